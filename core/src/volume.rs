@@ -1,0 +1,301 @@
+//! A dense scalar grid and its geometry.
+//!
+//! # Conventions
+//! - Voxels are stored x fastest, then y, then z: index = `i + nx * (j + ny * k)`.
+//! - **Voxel-centre convention**: voxel `(i, j, k)` is a point sample at voxel coordinate
+//!   `(i, j, k)`. The volume's *domain* is the box `[-0.5, n - 0.5]` on each axis (every voxel owns
+//!   the cube around its centre, as a GPU texture does), so a `1 x N x M` volume has thickness one
+//!   voxel and still renders.
+//! - `world_from_voxel(p) = (p - (n - 1) / 2) * spacing`: the grid is centred on the world origin
+//!   and scaled by the (possibly anisotropic) spacing.
+//! - **Boundary policy**: rays are clipped to the domain box, so nothing outside it is ever sampled.
+//!   Inside the box, positions between a border voxel centre and the box face (the outer half
+//!   voxel) read *clamp-to-edge*: the value of the nearest border voxel, so the trilinear field is
+//!   constant along the face normal there. No read ever leaves the voxel array.
+
+use glam::Vec3;
+
+/// Voxel storage; the element type is matched once per frame, not per sample.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VoxelData {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+    F32(Vec<f32>),
+}
+
+/// The voxel element type of a [`VoxelData`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum VoxelType {
+    U8,
+    U16,
+    F32,
+}
+
+impl VoxelType {
+    /// Bytes per voxel.
+    #[must_use]
+    pub const fn size(self) -> usize {
+        match self {
+            Self::U8 => 1,
+            Self::U16 => 2,
+            Self::F32 => 4,
+        }
+    }
+
+    /// Lower-case name: `u8`, `u16`, `f32`.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::U8 => "u8",
+            Self::U16 => "u16",
+            Self::F32 => "f32",
+        }
+    }
+}
+
+impl VoxelData {
+    #[must_use]
+    pub fn len(&self) -> usize {
+        match self {
+            Self::U8(v) => v.len(),
+            Self::U16(v) => v.len(),
+            Self::F32(v) => v.len(),
+        }
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    #[must_use]
+    pub fn voxel_type(&self) -> VoxelType {
+        match self {
+            Self::U8(_) => VoxelType::U8,
+            Self::U16(_) => VoxelType::U16,
+            Self::F32(_) => VoxelType::F32,
+        }
+    }
+
+    /// The voxel at linear index `i` as `f32`.
+    ///
+    /// # Panics
+    /// If `i` is out of bounds.
+    #[must_use]
+    pub fn get(&self, i: usize) -> f32 {
+        match self {
+            Self::U8(v) => f32::from(v[i]),
+            Self::U16(v) => f32::from(v[i]),
+            Self::F32(v) => v[i],
+        }
+    }
+}
+
+/// A voxel element type the samplers can read; implemented for `u8`, `u16` and `f32`.
+pub trait Voxel: Copy + Send + Sync + 'static {
+    fn to_f32(self) -> f32;
+}
+
+impl Voxel for u8 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        f32::from(self)
+    }
+}
+impl Voxel for u16 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        f32::from(self)
+    }
+}
+impl Voxel for f32 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
+    }
+}
+
+/// Why a volume could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum VolumeError {
+    #[error("dims must each be at least 1, got {0:?}")]
+    EmptyDims([usize; 3]),
+    #[error("dims {dims:?} imply {expected} voxels, but {got} were given")]
+    LengthMismatch { dims: [usize; 3], expected: usize, got: usize },
+    #[error("dims {0:?} overflow the addressable voxel count")]
+    TooLarge([usize; 3]),
+    #[error("spacing must be finite and positive on every axis, got {0:?}")]
+    BadSpacing([f32; 3]),
+    #[error("voxel {index} is {value}: float volumes must be finite (NaN and infinity are rejected; see Volume::new_masked)")]
+    NonFinite { index: usize, value: f32 },
+}
+
+/// A dense scalar volume: dims, spacing and voxels, with its value range computed once.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Volume {
+    dims: [usize; 3],
+    spacing: Vec3,
+    data: VoxelData,
+    range: (f32, f32),
+}
+
+impl Volume {
+    /// Builds a volume, validating dims against the data length and spacing.
+    ///
+    /// Float volumes must be finite: a NaN or infinite voxel is rejected with
+    /// [`VolumeError::NonFinite`]. Use [`Volume::new_masked`] to replace them instead.
+    pub fn new(dims: [usize; 3], spacing: [f32; 3], data: VoxelData) -> Result<Self, VolumeError> {
+        if dims.contains(&0) {
+            return Err(VolumeError::EmptyDims(dims));
+        }
+        let expected = dims[0]
+            .checked_mul(dims[1])
+            .and_then(|n| n.checked_mul(dims[2]))
+            .filter(|&n| n <= u32::MAX as usize)
+            .ok_or(VolumeError::TooLarge(dims))?;
+        if data.len() != expected {
+            return Err(VolumeError::LengthMismatch { dims, expected, got: data.len() });
+        }
+        if spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+            return Err(VolumeError::BadSpacing(spacing));
+        }
+        if let VoxelData::F32(v) = &data {
+            if let Some((index, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                return Err(VolumeError::NonFinite { index, value });
+            }
+        }
+        let range = value_range(&data);
+        Ok(Self { dims, spacing: Vec3::from(spacing), data, range })
+    }
+
+    /// Like [`Volume::new`], but a non-finite float voxel is replaced by the minimum of the finite
+    /// voxels (or 0 when none is finite), which transfer functions conventionally map to empty.
+    /// Returns the volume and how many voxels were masked.
+    pub fn new_masked(
+        dims: [usize; 3],
+        spacing: [f32; 3],
+        mut data: VoxelData,
+    ) -> Result<(Self, usize), VolumeError> {
+        let mut masked = 0;
+        if let VoxelData::F32(v) = &mut data {
+            let fill = v.iter().copied().filter(|x| x.is_finite()).fold(f32::INFINITY, f32::min);
+            let fill = if fill.is_finite() { fill } else { 0.0 };
+            for x in v.iter_mut().filter(|x| !x.is_finite()) {
+                *x = fill;
+                masked += 1;
+            }
+        }
+        Ok((Self::new(dims, spacing, data)?, masked))
+    }
+
+    #[must_use]
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    #[must_use]
+    pub fn spacing(&self) -> Vec3 {
+        self.spacing
+    }
+
+    #[must_use]
+    pub fn data(&self) -> &VoxelData {
+        &self.data
+    }
+
+    #[must_use]
+    pub fn voxel_type(&self) -> VoxelType {
+        self.data.voxel_type()
+    }
+
+    /// `(min, max)` over all voxels.
+    #[must_use]
+    pub fn value_range(&self) -> (f32, f32) {
+        self.range
+    }
+
+    #[must_use]
+    pub fn voxel_count(&self) -> usize {
+        self.data.len()
+    }
+
+    /// Bytes of voxel storage.
+    #[must_use]
+    pub fn byte_size(&self) -> usize {
+        self.voxel_count() * self.voxel_type().size()
+    }
+
+    /// Linear index of voxel `(i, j, k)`.
+    #[inline]
+    #[must_use]
+    pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        i + self.dims[0] * (j + self.dims[1] * k)
+    }
+
+    /// Voxel `(i, j, k)` as `f32`.
+    ///
+    /// # Panics
+    /// If any index is outside the dims.
+    #[must_use]
+    pub fn voxel(&self, i: usize, j: usize, k: usize) -> f32 {
+        assert!(i < self.dims[0] && j < self.dims[1] && k < self.dims[2], "voxel index out of range");
+        self.data.get(self.index(i, j, k))
+    }
+
+    /// World position of voxel coordinate `p` (see the module conventions).
+    #[must_use]
+    pub fn world_from_voxel(&self, p: Vec3) -> Vec3 {
+        (p - self.centre_voxel()) * self.spacing
+    }
+
+    /// Voxel coordinate of world position `w`; the inverse of [`Volume::world_from_voxel`].
+    #[must_use]
+    pub fn voxel_from_world(&self, w: Vec3) -> Vec3 {
+        w / self.spacing + self.centre_voxel()
+    }
+
+    /// The voxel coordinate that maps to the world origin, `(n - 1) / 2` per axis.
+    #[must_use]
+    pub fn centre_voxel(&self) -> Vec3 {
+        (self.dims_f32() - Vec3::ONE) * 0.5
+    }
+
+    /// Dims as floats.
+    #[must_use]
+    pub fn dims_f32(&self) -> Vec3 {
+        Vec3::new(self.dims[0] as f32, self.dims[1] as f32, self.dims[2] as f32)
+    }
+
+    /// The domain box in voxel coordinates, `[-0.5, n - 0.5]` per axis.
+    #[must_use]
+    pub fn voxel_box(&self) -> (Vec3, Vec3) {
+        (Vec3::splat(-0.5), self.dims_f32() - Vec3::splat(0.5))
+    }
+
+    /// Half the world-space extent of the domain box: the box is `[-h, h]`.
+    #[must_use]
+    pub fn world_half_extent(&self) -> Vec3 {
+        self.dims_f32() * self.spacing * 0.5
+    }
+
+    /// The smallest spacing: one "voxel" of step length in world units.
+    #[must_use]
+    pub fn min_spacing(&self) -> f32 {
+        self.spacing.min_element()
+    }
+}
+
+fn value_range(data: &VoxelData) -> (f32, f32) {
+    fn fold<T: Voxel>(v: &[T]) -> (f32, f32) {
+        v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| {
+            let x = x.to_f32();
+            (lo.min(x), hi.max(x))
+        })
+    }
+    match data {
+        VoxelData::U8(v) => fold(v),
+        VoxelData::U16(v) => fold(v),
+        VoxelData::F32(v) => fold(v),
+    }
+}
