@@ -1,6 +1,46 @@
-//! voxcast core: direct volume rendering by Levoy's pipeline and by the resample-first pipeline.
+//! voxcast core: direct volume rendering by Levoy's pipeline and by the resample-first ("fused")
+//! pipeline of Zuffo & Lopes, *A High Performance Direct Volume Rendering Pipeline*.
+//!
+//! Pure: no I/O, no async runtime, no JavaScript bindings; deterministic (the same image and
+//! counters whatever the thread count) and free of `unsafe`. Builds natively (tiles spread over
+//! rayon with the default `parallel` feature) and for `wasm32-unknown-unknown` (serial).
+//!
+//! ```
+//! use voxcast_core::{procedural, render, OrbitCamera, Pipeline, Preset, RenderSettings};
+//! let volume = procedural::head_phantom([32, 32, 16]);
+//! let tf = Preset::HeadPhantom.transfer_function();
+//! let settings = RenderSettings { width: 64, height: 64, pipeline: Pipeline::Fused, ..Default::default() };
+//! let frame = render(&volume, &tf, &OrbitCamera::default(), &settings).unwrap();
+//! assert_eq!(frame.image.rgba.len(), 64 * 64 * 4);
+//! assert_eq!(frame.stats.samples, frame.stats.samples_skipped + frame.stats.samples_composited);
+//! ```
+//!
+//! Dependencies point one way: volume → sampling → transfer/shading → composite → pipeline;
+//! camera feeds pipeline.
 #![forbid(unsafe_code)]
 
+mod camera;
+mod clock;
+mod composite;
+pub mod pipeline;
+pub mod procedural;
+mod render;
+pub mod sampling;
+mod shading;
+mod stats;
+mod transfer;
 mod volume;
 
-pub use volume::{Voxel, VoxelData, VoxelType, Volume, VolumeError};
+pub use camera::{CameraError, OrbitCamera, Projection, View, intersect_box};
+pub use clock::{Clock, system_clock};
+pub use composite::{Accum, back_to_front, to_rgba8};
+pub use pipeline::levoy::{RgboKey, RgboPrecision, RgboVolume};
+pub use pipeline::{Pipeline, RaySegment, RaySetup};
+pub use render::{Frame, Image, MAX_IMAGE_SIDE, Prepared, RenderError, RenderSettings, STEP_RANGE, render};
+pub use shading::{Light, Lighting, LightingError, Material, Shader};
+pub use stats::RenderStats;
+pub use transfer::{
+    ColourPoint, LUT_SIZE, Lut, LutEntry, MAX_POINTS, OpacityPoint, Preset, TransferError, TransferFunction,
+    correct_opacity,
+};
+pub use volume::{Volume, VolumeError, Voxel, VoxelData, VoxelType};

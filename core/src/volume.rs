@@ -127,7 +127,9 @@ pub enum VolumeError {
     TooLarge([usize; 3]),
     #[error("spacing must be finite and positive on every axis, got {0:?}")]
     BadSpacing([f32; 3]),
-    #[error("voxel {index} is {value}: float volumes must be finite (NaN and infinity are rejected; see Volume::new_masked)")]
+    #[error(
+        "voxel {index} is {value}: float volumes must be finite (NaN and infinity are rejected; see Volume::new_masked)"
+    )]
     NonFinite { index: usize, value: f32 },
 }
 
@@ -172,11 +174,7 @@ impl Volume {
     /// Like [`Volume::new`], but a non-finite float voxel is replaced by the minimum of the finite
     /// voxels (or 0 when none is finite), which transfer functions conventionally map to empty.
     /// Returns the volume and how many voxels were masked.
-    pub fn new_masked(
-        dims: [usize; 3],
-        spacing: [f32; 3],
-        mut data: VoxelData,
-    ) -> Result<(Self, usize), VolumeError> {
+    pub fn new_masked(dims: [usize; 3], spacing: [f32; 3], mut data: VoxelData) -> Result<(Self, usize), VolumeError> {
         let mut masked = 0;
         if let VoxelData::F32(v) = &mut data {
             let fill = v.iter().copied().filter(|x| x.is_finite()).fold(f32::INFINITY, f32::min);

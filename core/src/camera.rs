@@ -1,0 +1,190 @@
+//! Orbit camera, perspective or orthographic, and the rays it casts.
+//!
+//! World frame: the volume is centred on the origin (see [`crate::Volume::world_from_voxel`]),
+//! `+z` is up. Azimuth turns about `z` from the `+x` axis; elevation tilts towards `+z`.
+
+use glam::Vec3;
+
+/// How rays leave the camera.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Projection {
+    Perspective,
+    Orthographic,
+}
+
+impl Projection {
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Perspective => "perspective",
+            Self::Orthographic => "orthographic",
+        }
+    }
+}
+
+/// An orbit view around `target`.
+///
+/// At `zoom = 1` the volume's bounding sphere fits the view with a 10 % margin; larger zooms move
+/// a perspective camera closer (past `zoom ≈ 2.7` at the default field of view it is inside the
+/// bounding sphere, and further on inside the volume itself) and shrink an orthographic view.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrbitCamera {
+    pub azimuth_deg: f32,
+    pub elevation_deg: f32,
+    pub zoom: f32,
+    /// World point the camera looks at and orbits.
+    pub target: Vec3,
+    pub projection: Projection,
+    /// Vertical field of view of the perspective projection.
+    pub fov_y_deg: f32,
+}
+
+impl Default for OrbitCamera {
+    fn default() -> Self {
+        Self {
+            azimuth_deg: 30.0,
+            elevation_deg: 20.0,
+            zoom: 1.0,
+            target: Vec3::ZERO,
+            projection: Projection::Perspective,
+            fov_y_deg: 30.0,
+        }
+    }
+}
+
+/// Why a camera cannot produce a view.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CameraError {
+    #[error("{field} must be finite, got {value}")]
+    NotFinite { field: &'static str, value: f32 },
+    #[error("zoom must be in [0.01, 1000], got {0}")]
+    Zoom(f32),
+    #[error("fov_y_deg must be in [1, 170], got {0}")]
+    Fov(f32),
+    #[error("image size must be at least 1x1, got {0}x{1}")]
+    ImageSize(u32, u32),
+}
+
+/// A camera resolved for one image: an orthonormal frame and a projection scale.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct View {
+    pub eye: Vec3,
+    /// Unit viewing direction.
+    pub forward: Vec3,
+    pub right: Vec3,
+    pub up: Vec3,
+    pub projection: Projection,
+    /// Perspective: tangent of half the vertical field of view. Orthographic: half the view
+    /// height in world units.
+    pub scale: f32,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl OrbitCamera {
+    /// Checks every parameter; a camera that passes always yields finite rays.
+    pub fn validate(&self) -> Result<(), CameraError> {
+        for (field, value) in [
+            ("azimuth_deg", self.azimuth_deg),
+            ("elevation_deg", self.elevation_deg),
+            ("zoom", self.zoom),
+            ("target.x", self.target.x),
+            ("target.y", self.target.y),
+            ("target.z", self.target.z),
+            ("fov_y_deg", self.fov_y_deg),
+        ] {
+            if !value.is_finite() {
+                return Err(CameraError::NotFinite { field, value });
+            }
+        }
+        if !(0.01..=1000.0).contains(&self.zoom) {
+            return Err(CameraError::Zoom(self.zoom));
+        }
+        if !(1.0..=170.0).contains(&self.fov_y_deg) {
+            return Err(CameraError::Fov(self.fov_y_deg));
+        }
+        Ok(())
+    }
+
+    /// Resolves the camera for a `width x height` image of a scene whose bounding sphere (centred
+    /// on the world origin) has radius `radius`.
+    pub fn view(&self, radius: f32, width: u32, height: u32) -> Result<View, CameraError> {
+        self.validate()?;
+        if width == 0 || height == 0 {
+            return Err(CameraError::ImageSize(width, height));
+        }
+        let (az, el) = (self.azimuth_deg.to_radians(), self.elevation_deg.to_radians());
+        let offset = Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+        let forward = -offset;
+        // Straight up or down: z is no longer a usable up vector, so fall back to the azimuth's
+        // own frame (continuous as the elevation approaches ±90°).
+        let world_up = if forward.cross(Vec3::Z).length_squared() < 1e-8 {
+            Vec3::new(-az.cos(), -az.sin(), 0.0) * el.signum()
+        } else {
+            Vec3::Z
+        };
+        let right = forward.cross(world_up).normalize();
+        let up = right.cross(forward);
+        let half_fov = (self.fov_y_deg.to_radians() * 0.5).max(1e-3);
+        let fit = 1.1 * radius.max(1e-6);
+        let (eye, scale) = match self.projection {
+            Projection::Perspective => {
+                let distance = fit / half_fov.sin() / self.zoom;
+                (self.target + offset * distance, half_fov.tan())
+            }
+            Projection::Orthographic => {
+                // Far enough out that the whole scene is in front of the eye plane.
+                let distance = 2.0 * fit + self.target.length();
+                (self.target + offset * distance, fit / self.zoom)
+            }
+        };
+        Ok(View { eye, forward, right, up, projection: self.projection, scale, width, height })
+    }
+}
+
+impl View {
+    /// The ray through the centre of pixel `(px, py)` (row 0 at the top): origin and unit
+    /// direction, in world units.
+    #[inline]
+    #[must_use]
+    pub fn ray(&self, px: u32, py: u32) -> (Vec3, Vec3) {
+        let aspect = self.width as f32 / self.height as f32;
+        let u = (2.0 * (px as f32 + 0.5) / self.width as f32 - 1.0) * aspect;
+        let v = 1.0 - 2.0 * (py as f32 + 0.5) / self.height as f32;
+        match self.projection {
+            Projection::Perspective => {
+                let d = self.forward + (self.right * u + self.up * v) * self.scale;
+                (self.eye, d.normalize())
+            }
+            Projection::Orthographic => {
+                let o = self.eye + (self.right * u + self.up * v) * self.scale;
+                (o, self.forward)
+            }
+        }
+    }
+}
+
+/// Intersects the ray `o + t d` with the axis-aligned box `[lo, hi]`; returns the parameter
+/// interval `(t_near, t_far)` with `t_near <= t_far`, or `None` on a miss. A direction component of
+/// zero is handled exactly (a ray in the plane of a face, or grazing along it, is inside when its
+/// origin is within the slab, faces included), so no `0 * inf` NaN arises.
+#[must_use]
+pub fn intersect_box(o: Vec3, d: Vec3, lo: Vec3, hi: Vec3) -> Option<(f32, f32)> {
+    let mut t_near = f32::NEG_INFINITY;
+    let mut t_far = f32::INFINITY;
+    for axis in 0..3 {
+        let (o, d, lo, hi) = (o[axis], d[axis], lo[axis], hi[axis]);
+        if d == 0.0 {
+            if o < lo || o > hi {
+                return None;
+            }
+            continue;
+        }
+        let inv = 1.0 / d;
+        let (t0, t1) = ((lo - o) * inv, (hi - o) * inv);
+        t_near = t_near.max(t0.min(t1));
+        t_far = t_far.min(t0.max(t1));
+    }
+    (t_near <= t_far).then_some((t_near, t_far))
+}

@@ -1,0 +1,67 @@
+//! The resample-first pipeline (Zuffo & Lopes, section 3): resample the original scalar volume,
+//! classify the sample, and only when it is visible evaluate its gradient from the same eight
+//! corners (eq. 6) and shade it. No intermediate volume.
+
+use super::{Kernel, RaySegment};
+use crate::composite::Accum;
+use crate::sampling::Grid;
+use crate::shading::Shader;
+use crate::stats::RenderStats;
+use crate::transfer::Lut;
+use crate::volume::Voxel;
+
+#[derive(Debug)]
+pub(crate) struct FusedKernel<'a, T> {
+    pub grid: Grid<'a, T>,
+    pub lut: &'a Lut,
+    pub shader: &'a Shader,
+    pub skip_threshold: f32,
+    pub early_termination: f32,
+}
+
+impl<T: Voxel> Kernel for FusedKernel<'_, T> {
+    #[inline]
+    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+        let mut acc = Accum::default();
+        let needs_grad = self.shader.enabled || self.lut.gradient_reference.is_some();
+        let mut k = 0;
+        while k < ray.samples {
+            let p = ray.delta.mul_add(glam::Vec3::splat(k as f32), ray.start);
+            k += 1;
+            let cell = self.grid.cell(p);
+            let it = cell.interpolate();
+            let entry = self.lut.lookup(it.value);
+            // Section 3.2: a transparent sample costs no gradient, no shading, no compositing.
+            // With eq. 1 the gradient can only lower opacity, so the test is conservative.
+            if entry.alpha <= self.skip_threshold {
+                stats.samples_skipped += 1;
+                continue;
+            }
+            let (rgb, alpha) = if needs_grad {
+                let grad = self.grid.grad_to_world(cell.grad_from(&it));
+                stats.samples_gradient += 1;
+                let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
+                if alpha <= self.skip_threshold {
+                    stats.samples_skipped += 1;
+                    continue;
+                }
+                if self.shader.enabled {
+                    stats.samples_shaded += 1;
+                    (self.shader.shade(entry.rgb, grad), alpha)
+                } else {
+                    (entry.rgb, alpha)
+                }
+            } else {
+                (entry.rgb, entry.alpha)
+            };
+            stats.samples_composited += 1;
+            acc.add(rgb * alpha, alpha);
+            if acc.alpha >= self.early_termination {
+                stats.rays_terminated += 1;
+                break;
+            }
+        }
+        stats.samples += u64::from(k);
+        acc
+    }
+}

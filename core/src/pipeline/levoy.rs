@@ -1,0 +1,273 @@
+//! Levoy's pipeline: classify and shade every voxel into an RGBO volume (central-difference
+//! gradients, eq. 3; opacity optionally scaled by gradient magnitude, eq. 1), then resample R, G,
+//! B and O trilinearly along rays (28 lerps) and composite.
+//!
+//! # Storage
+//! Opacity-weighted (premultiplied) R, G, B and the opacity, the opacity already corrected for the
+//! frame's step. Premultiplied colours interpolate without bleeding the colour of transparent
+//! voxels into visible ones (Wittenbrink et al. 1998). Two precisions ([`RgboPrecision`]):
+//! - `U8`: four bytes a voxel, as in the paper (64 MB for 256^3). Quantisation limits the smallest
+//!   stored opacity to 1/255 and makes faint, premultiplied colours coarse: a translucent tissue
+//!   with opacity 0.01 per step keeps only two or three levels per channel, visible as mottling.
+//! - `F32`: sixteen bytes a voxel, no quantisation: the pipeline's own error, without storage's.
+
+use super::{Kernel, RaySegment};
+use crate::composite::Accum;
+use crate::sampling::{Grid, Lattice, trilerp};
+use crate::shading::Shader;
+use crate::stats::RenderStats;
+use crate::transfer::{Lut, TransferFunction};
+use crate::volume::{Volume, Voxel, VoxelData};
+use glam::Vec3;
+
+/// Precision of the stored RGBO voxels (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum RgboPrecision {
+    /// 4 x 8 bits, as in the paper.
+    #[default]
+    U8,
+    /// 4 x 32-bit floats.
+    F32,
+}
+
+impl RgboPrecision {
+    pub const ALL: [Self; 2] = [Self::U8, Self::F32];
+
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::U8 => "u8",
+            Self::F32 => "f32",
+        }
+    }
+
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    /// Bytes a voxel.
+    #[must_use]
+    pub const fn voxel_bytes(self) -> usize {
+        match self {
+            Self::U8 => 4,
+            Self::F32 => 16,
+        }
+    }
+}
+
+/// A stored RGBO voxel type.
+pub(crate) trait Texel: Copy + Default + Send + Sync + 'static {
+    /// Multiplier from a stored channel to `[0, 1]`.
+    const SCALE: f32;
+    fn encode(rgba: [f32; 4]) -> Self;
+    fn channel(self, ch: usize) -> f32;
+}
+
+impl Texel for [u8; 4] {
+    const SCALE: f32 = 1.0 / 255.0;
+    #[inline(always)]
+    fn encode(rgba: [f32; 4]) -> Self {
+        rgba.map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
+    }
+    #[inline(always)]
+    fn channel(self, ch: usize) -> f32 {
+        f32::from(self[ch])
+    }
+}
+
+impl Texel for [f32; 4] {
+    const SCALE: f32 = 1.0;
+    #[inline(always)]
+    fn encode(rgba: [f32; 4]) -> Self {
+        rgba
+    }
+    #[inline(always)]
+    fn channel(self, ch: usize) -> f32 {
+        self[ch]
+    }
+}
+
+/// RGBO voxels of either precision.
+#[derive(Clone, Debug)]
+pub(crate) enum RgboData {
+    U8(Vec<[u8; 4]>),
+    F32(Vec<[f32; 4]>),
+}
+
+/// Everything an RGBO volume depends on; a cached volume is reusable only for an equal key.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RgboKey {
+    pub precision: RgboPrecision,
+    pub dims: [usize; 3],
+    pub transfer: TransferFunction,
+    pub shader: Shader,
+    pub step_ratio: f32,
+    pub skip_threshold: f32,
+}
+
+/// Levoy's intermediate volume of classified and shaded voxels.
+#[derive(Clone, Debug)]
+pub struct RgboVolume {
+    pub key: RgboKey,
+    pub(crate) lattice: Lattice,
+    /// Premultiplied R, G, B and step-corrected opacity.
+    pub(crate) voxels: RgboData,
+    /// Voxels classified and shaded during the build.
+    pub voxels_classified: u64,
+    pub voxels_shaded: u64,
+    /// T1 of the build, seconds by the caller's clock.
+    pub build_seconds: f64,
+}
+
+impl RgboVolume {
+    /// Bytes of RGBO storage: 4 or 16 a voxel.
+    #[must_use]
+    pub fn byte_size(&self) -> usize {
+        let [x, y, z] = self.lattice.dims;
+        x * y * z * self.key.precision.voxel_bytes()
+    }
+
+    /// The stored voxel `(i, j, k)`: premultiplied RGB and opacity in `[0, 1]`.
+    #[must_use]
+    pub fn voxel(&self, i: usize, j: usize, k: usize) -> [f32; 4] {
+        let at = self.lattice.index(i, j, k);
+        match &self.voxels {
+            RgboData::U8(v) => v[at].map(|c| f32::from(c) / 255.0),
+            RgboData::F32(v) => v[at],
+        }
+    }
+
+    /// Classifies and shades every voxel of `volume` (T1). Voxels whose classified opacity is at
+    /// or below `key.skip_threshold` are stored transparent without a gradient or shading
+    /// (section 3.2, applied to both pipelines as in the paper). `parallel` spreads z-slices over
+    /// rayon's pool; the result is identical either way.
+    #[must_use]
+    pub fn build(volume: &Volume, key: RgboKey, lut: &Lut, parallel: bool, clock: crate::Clock) -> Self {
+        let started = clock();
+        let lattice = Lattice::new(volume.dims());
+        let (voxels, classified, shaded) = match key.precision {
+            RgboPrecision::U8 => {
+                let (v, c, s) = build_typed::<[u8; 4]>(volume, &key, lut, parallel);
+                (RgboData::U8(v), c, s)
+            }
+            RgboPrecision::F32 => {
+                let (v, c, s) = build_typed::<[f32; 4]>(volume, &key, lut, parallel);
+                (RgboData::F32(v), c, s)
+            }
+        };
+        Self {
+            key,
+            lattice,
+            voxels,
+            voxels_classified: classified,
+            voxels_shaded: shaded,
+            build_seconds: clock() - started,
+        }
+    }
+}
+
+fn build_typed<X: Texel>(volume: &Volume, key: &RgboKey, lut: &Lut, parallel: bool) -> (Vec<X>, u64, u64) {
+    let mut voxels = vec![X::default(); volume.voxel_count()];
+    let needs_grad = key.shader.enabled || lut.gradient_reference.is_some();
+    let slice = volume.dims()[0] * volume.dims()[1];
+    let (classified, shaded) = match volume.data() {
+        VoxelData::U8(d) => build_slices(&Grid::new(volume, d), key, lut, needs_grad, &mut voxels, slice, parallel),
+        VoxelData::U16(d) => build_slices(&Grid::new(volume, d), key, lut, needs_grad, &mut voxels, slice, parallel),
+        VoxelData::F32(d) => build_slices(&Grid::new(volume, d), key, lut, needs_grad, &mut voxels, slice, parallel),
+    };
+    (voxels, classified, shaded)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_slices<T: Voxel, X: Texel>(
+    grid: &Grid<'_, T>,
+    key: &RgboKey,
+    lut: &Lut,
+    needs_grad: bool,
+    out: &mut [X],
+    slice: usize,
+    parallel: bool,
+) -> (u64, u64) {
+    let one = |(k, dst): (usize, &mut [X])| build_slice(grid, key, lut, needs_grad, k, dst);
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    if parallel {
+        use rayon::prelude::*;
+        return out.par_chunks_mut(slice).enumerate().map(one).reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    }
+    let _ = parallel;
+    out.chunks_mut(slice).enumerate().map(one).fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+}
+
+fn build_slice<T: Voxel, X: Texel>(
+    grid: &Grid<'_, T>,
+    key: &RgboKey,
+    lut: &Lut,
+    needs_grad: bool,
+    k: usize,
+    dst: &mut [X],
+) -> (u64, u64) {
+    let [nx, ny, _] = grid.lattice.dims;
+    let mut shaded = 0;
+    for j in 0..ny {
+        for i in 0..nx {
+            let entry = lut.lookup(grid.data[grid.lattice.index(i, j, k)].to_f32());
+            if entry.alpha <= key.skip_threshold {
+                continue;
+            }
+            let (rgb, alpha) = if needs_grad {
+                let grad = grid.grad_to_world(grid.central_difference(i, j, k));
+                let alpha = lut.alpha_with_gradient(entry, grad.length_squared());
+                if key.shader.enabled {
+                    shaded += 1;
+                    (key.shader.shade(entry.rgb, grad), alpha)
+                } else {
+                    (entry.rgb, alpha)
+                }
+            } else {
+                (entry.rgb, entry.alpha)
+            };
+            let c = rgb * alpha;
+            dst[i + nx * j] = X::encode([c.x, c.y, c.z, alpha]);
+        }
+    }
+    ((nx * ny) as u64, shaded)
+}
+
+#[derive(Debug)]
+pub(crate) struct LevoyKernel<'a, X> {
+    pub voxels: &'a [X],
+    pub lattice: Lattice,
+    pub skip_threshold: f32,
+    pub early_termination: f32,
+}
+
+impl<X: Texel> Kernel for LevoyKernel<'_, X> {
+    #[inline]
+    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+        let mut acc = Accum::default();
+        let mut k = 0;
+        while k < ray.samples {
+            let p = ray.delta.mul_add(Vec3::splat(k as f32), ray.start);
+            k += 1;
+            let at = self.lattice.locate(p);
+            let corners = at.corners().map(|i| self.voxels[i]);
+            let channel = |ch: usize| trilerp(&corners.map(|c| c.channel(ch)), at.f) * X::SCALE;
+            // Opacity first (7 lerps): a transparent sample skips the 21 colour lerps.
+            let alpha = channel(3);
+            if alpha <= self.skip_threshold {
+                stats.samples_skipped += 1;
+                continue;
+            }
+            let rgb = Vec3::new(channel(0), channel(1), channel(2));
+            stats.samples_composited += 1;
+            acc.add(rgb, alpha);
+            if acc.alpha >= self.early_termination {
+                stats.rays_terminated += 1;
+                break;
+            }
+        }
+        stats.samples += u64::from(k);
+        acc
+    }
+}

@@ -1,0 +1,102 @@
+//! The two pipelines over shared ray set-up: [`levoy`] (classify and shade voxels, then resample
+//! RGBO) and [`fused`] (resample the scalar field, then classify and shade the sample).
+
+pub mod fused;
+pub mod levoy;
+
+use crate::camera::{View, intersect_box};
+use crate::composite::Accum;
+use crate::stats::RenderStats;
+use crate::volume::Volume;
+use glam::Vec3;
+
+/// Which pipeline renders a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Pipeline {
+    /// Levoy's: an RGBO volume of classified, shaded voxels, resampled along rays (28 lerps).
+    Levoy,
+    /// Zuffo & Lopes's resample-first pipeline: value and gradient from the same eight corners
+    /// (eq. 6), classification and shading per sample, transparent samples skipped (section 3.2).
+    Fused,
+}
+
+impl Pipeline {
+    pub const ALL: [Self; 2] = [Self::Levoy, Self::Fused];
+
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Levoy => "levoy",
+            Self::Fused => "fused",
+        }
+    }
+
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == name)
+    }
+}
+
+/// Per-frame geometry of rays in voxel space. A ray's parameter `t` is in world units, so a step
+/// of `dt` is the same world distance whatever the spacing; samples sit at
+/// `t_near + k dt` for `k = 0 .. ceil((t_far - t_near) / dt)`.
+#[derive(Clone, Copy, Debug)]
+pub struct RaySetup {
+    pub view: View,
+    centre_voxel: Vec3,
+    inv_spacing: Vec3,
+    box_lo: Vec3,
+    box_hi: Vec3,
+    /// Step in world units: `step * min_spacing`.
+    pub dt: f32,
+}
+
+/// One ray clipped to the volume: first sample position and per-sample increment (voxel space)
+/// and the sample count.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RaySegment {
+    pub start: Vec3,
+    pub delta: Vec3,
+    pub samples: u32,
+}
+
+impl RaySetup {
+    #[must_use]
+    pub fn new(volume: &Volume, view: View, step: f32) -> Self {
+        let (box_lo, box_hi) = volume.voxel_box();
+        Self {
+            view,
+            centre_voxel: volume.centre_voxel(),
+            inv_spacing: volume.spacing().recip(),
+            box_lo,
+            box_hi,
+            dt: step * volume.min_spacing(),
+        }
+    }
+
+    /// The clipped ray of pixel `(px, py)`, or `None` when it misses the volume. A camera inside
+    /// the volume starts its rays at the eye (`t_near` clamped to 0).
+    #[inline]
+    #[must_use]
+    pub fn segment(&self, px: u32, py: u32) -> Option<RaySegment> {
+        let (o, d) = self.view.ray(px, py);
+        let o = o * self.inv_spacing + self.centre_voxel;
+        let d = d * self.inv_spacing;
+        let (t_near, t_far) = intersect_box(o, d, self.box_lo, self.box_hi)?;
+        let t_near = t_near.max(0.0);
+        let samples = ((t_far - t_near) / self.dt).ceil();
+        (samples >= 1.0).then(|| RaySegment {
+            start: o + d * t_near,
+            delta: d * self.dt,
+            // Bounded: the domain's diagonal over the smallest step (0.05 voxel) fits easily.
+            samples: samples.min(u32::MAX as f32) as u32,
+        })
+    }
+}
+
+/// A pipeline's per-ray work, monomorphised per voxel type and pipeline (no dynamic dispatch in
+/// the sample loop).
+pub(crate) trait Kernel: Sync {
+    /// Marches one clipped ray, counting into `stats`.
+    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum;
+}

@@ -1,0 +1,322 @@
+//! Frame rendering: settings, validation, tile scheduling and the output image.
+
+use crate::camera::{CameraError, OrbitCamera};
+use crate::clock::Clock;
+use crate::composite::to_rgba8;
+use crate::pipeline::fused::FusedKernel;
+use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
+use crate::pipeline::{Kernel, Pipeline, RaySetup};
+use crate::sampling::Grid;
+use crate::shading::{Lighting, LightingError, Shader};
+use crate::stats::RenderStats;
+use crate::transfer::{Lut, TransferError, TransferFunction};
+use crate::volume::{Volume, VoxelData};
+
+/// Smallest and largest step, in voxels (the paper's SR).
+pub const STEP_RANGE: (f32, f32) = (0.05, 4.0);
+/// Largest image side the core renders.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Rows of one scheduling band; bands are rendered in 8-pixel-wide tiles for ray coherence.
+const BAND_ROWS: u32 = 8;
+const TILE_COLS: u32 = 8;
+
+/// Everything about a frame except the volume, transfer function and camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub pipeline: Pipeline,
+    /// Distance between samples in voxels (of the smallest spacing), in [`STEP_RANGE`].
+    pub step: f32,
+    /// A ray stops once its opacity reaches this, in `[0, 1]`; 1 stops only at full opacity.
+    pub early_termination: f32,
+    /// Samples whose classified opacity is at or below this are skipped, in `[0, 1)`. The default
+    /// 0 skips only exactly transparent samples, which changes no pixel.
+    pub skip_threshold: f32,
+    /// Straight RGBA behind the volume.
+    pub background: [f32; 4],
+    pub lighting: Lighting,
+    /// Storage of Levoy's RGBO volume (ignored by the fused pipeline).
+    pub rgbo_precision: RgboPrecision,
+    /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
+    /// the counters are identical either way.
+    pub parallel: bool,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            width: 512,
+            height: 512,
+            pipeline: Pipeline::Fused,
+            step: 0.5,
+            early_termination: 0.99,
+            skip_threshold: 0.0,
+            background: [0.0, 0.0, 0.0, 1.0],
+            lighting: Lighting::default(),
+            rgbo_precision: RgboPrecision::U8,
+            parallel: true,
+        }
+    }
+}
+
+/// Why a frame cannot be rendered.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RenderError {
+    #[error("{field} = {value} is outside [{min}, {max}]")]
+    OutOfRange { field: &'static str, value: f64, min: f64, max: f64 },
+    #[error("camera: {0}")]
+    Camera(#[from] CameraError),
+    #[error("transfer function: {0}")]
+    Transfer(#[from] TransferError),
+    #[error("lighting: {0}")]
+    Lighting(#[from] LightingError),
+    #[error("the RGBO volume given was built for other parameters")]
+    RgboMismatch,
+}
+
+impl RenderSettings {
+    pub fn validate(&self) -> Result<(), RenderError> {
+        let range = |field, value: f64, min: f64, max: f64| {
+            if (min..=max).contains(&value) { Ok(()) } else { Err(RenderError::OutOfRange { field, value, min, max }) }
+        };
+        range("width", f64::from(self.width), 1.0, f64::from(MAX_IMAGE_SIDE))?;
+        range("height", f64::from(self.height), 1.0, f64::from(MAX_IMAGE_SIDE))?;
+        range("step", f64::from(self.step), f64::from(STEP_RANGE.0), f64::from(STEP_RANGE.1))?;
+        range("early_termination", f64::from(self.early_termination), 0.0, 1.0)?;
+        range("skip_threshold", f64::from(self.skip_threshold), 0.0, 0.999)?;
+        for (field, v) in
+            ["background.r", "background.g", "background.b", "background.a"].into_iter().zip(self.background)
+        {
+            range(field, f64::from(v), 0.0, 1.0)?;
+        }
+        self.lighting.validate()?;
+        Ok(())
+    }
+}
+
+/// An RGBA8 image, rows top to bottom, straight alpha.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+impl Image {
+    /// The pixel at `(x, y)`.
+    ///
+    /// # Panics
+    /// If `(x, y)` is outside the image.
+    #[must_use]
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 4] {
+        assert!(x < self.width && y < self.height, "pixel outside the image");
+        let i = 4 * (y as usize * self.width as usize + x as usize);
+        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
+    }
+
+    /// Mean absolute difference per channel (0..255) over R, G, B and A, and the largest single
+    /// channel difference.
+    ///
+    /// # Panics
+    /// If the sizes differ.
+    #[must_use]
+    pub fn difference(&self, other: &Self) -> (f64, u8) {
+        assert_eq!((self.width, self.height), (other.width, other.height), "image sizes differ");
+        let (sum, max) = self.rgba.iter().zip(&other.rgba).fold((0u64, 0u8), |(s, m), (a, b)| {
+            let d = a.abs_diff(*b);
+            (s + u64::from(d), m.max(d))
+        });
+        (sum as f64 / self.rgba.len() as f64, max)
+    }
+}
+
+/// A rendered frame.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub image: Image,
+    pub stats: RenderStats,
+}
+
+/// A frame's inputs checked and resolved: view, lookup table, shader.
+#[derive(Debug)]
+pub struct Prepared<'a> {
+    pub volume: &'a Volume,
+    pub transfer: &'a TransferFunction,
+    pub settings: RenderSettings,
+    pub rays: RaySetup,
+    pub lut: Lut,
+    pub shader: Shader,
+}
+
+impl<'a> Prepared<'a> {
+    /// Validates everything and resolves camera, table and lighting for one frame.
+    pub fn new(
+        volume: &'a Volume,
+        transfer: &'a TransferFunction,
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+    ) -> Result<Self, RenderError> {
+        settings.validate()?;
+        transfer.validate()?;
+        let radius = volume.world_half_extent().length();
+        let view = camera.view(radius, settings.width, settings.height)?;
+        let range = volume.value_range();
+        let min_spacing = volume.min_spacing();
+        let lut = Lut::bake(transfer, range, settings.step, min_spacing);
+        let shader = Shader::new(&settings.lighting, view.forward, range.1 - range.0, min_spacing);
+        Ok(Self {
+            volume,
+            transfer,
+            settings: *settings,
+            rays: RaySetup::new(volume, view, settings.step),
+            lut,
+            shader,
+        })
+    }
+
+    /// The key an RGBO volume for this frame must have.
+    #[must_use]
+    pub fn rgbo_key(&self) -> RgboKey {
+        RgboKey {
+            precision: self.settings.rgbo_precision,
+            dims: self.volume.dims(),
+            transfer: self.transfer.clone(),
+            shader: self.shader,
+            step_ratio: self.settings.step,
+            skip_threshold: self.settings.skip_threshold,
+        }
+    }
+
+    /// Builds this frame's RGBO volume (T1), for Levoy's pipeline or a cache.
+    #[must_use]
+    pub fn build_rgbo(&self, clock: Clock) -> RgboVolume {
+        RgboVolume::build(self.volume, self.rgbo_key(), &self.lut, self.settings.parallel, clock)
+    }
+
+    /// Renders the frame. Levoy's pipeline uses `rgbo` when given (it must match
+    /// [`Prepared::rgbo_key`]) and otherwise builds one, paying T1 in this frame.
+    pub fn render(&self, rgbo: Option<&RgboVolume>, clock: Clock) -> Result<Frame, RenderError> {
+        let s = &self.settings;
+        let mut stats = RenderStats { pixels: u64::from(s.width) * u64::from(s.height), ..RenderStats::default() };
+        let (image, ray_stats) = match s.pipeline {
+            Pipeline::Fused => {
+                let started = clock();
+                let out = match self.volume.data() {
+                    VoxelData::U8(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
+                    VoxelData::U16(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
+                    VoxelData::F32(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
+                };
+                stats.render_seconds = clock() - started;
+                out
+            }
+            Pipeline::Levoy => {
+                let built;
+                let rgbo = match rgbo {
+                    Some(r) if r.key == self.rgbo_key() => r,
+                    Some(_) => return Err(RenderError::RgboMismatch),
+                    None => {
+                        built = self.build_rgbo(clock);
+                        stats.rgbo_built = true;
+                        stats.rgbo_build_seconds = built.build_seconds;
+                        stats.voxels_classified = built.voxels_classified;
+                        stats.voxels_shaded = built.voxels_shaded;
+                        &built
+                    }
+                };
+                stats.intermediate_bytes = rgbo.byte_size() as u64;
+                let (skip_threshold, early_termination) = (s.skip_threshold, s.early_termination);
+                let lattice = rgbo.lattice;
+                let started = clock();
+                let out = match &rgbo.voxels {
+                    RgboData::U8(voxels) => {
+                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination })
+                    }
+                    RgboData::F32(voxels) => {
+                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination })
+                    }
+                };
+                stats.render_seconds = clock() - started;
+                out
+            }
+        };
+        stats.add_rays(&ray_stats);
+        Ok(Frame { image, stats })
+    }
+
+    fn fused<T: crate::Voxel>(&self, grid: Grid<'a, T>) -> FusedKernel<'_, T> {
+        let s = &self.settings;
+        FusedKernel {
+            grid,
+            lut: &self.lut,
+            shader: &self.shader,
+            skip_threshold: s.skip_threshold,
+            early_termination: s.early_termination,
+        }
+    }
+
+    /// Casts every ray with `kernel`, band by band (in parallel when asked and available).
+    fn cast<K: Kernel>(&self, kernel: &K) -> (Image, RenderStats) {
+        let (w, h) = (self.settings.width, self.settings.height);
+        let mut rgba = vec![0u8; 4 * w as usize * h as usize];
+        let band_bytes = 4 * w as usize * BAND_ROWS as usize;
+        let one = |(b, dst): (usize, &mut [u8])| self.band(kernel, b as u32 * BAND_ROWS, dst);
+        #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+        let stats = if self.settings.parallel {
+            use rayon::prelude::*;
+            rgba.par_chunks_mut(band_bytes).enumerate().map(one).reduce(RenderStats::default, |mut a, b| {
+                a.add_rays(&b);
+                a
+            })
+        } else {
+            sum_serial(rgba.chunks_mut(band_bytes).enumerate().map(one))
+        };
+        #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+        let stats = sum_serial(rgba.chunks_mut(band_bytes).enumerate().map(one));
+        (Image { width: w, height: h, rgba }, stats)
+    }
+
+    /// Renders rows `y0 ..` of one band into `dst`, in tiles of [`TILE_COLS`] columns.
+    fn band<K: Kernel>(&self, kernel: &K, y0: u32, dst: &mut [u8]) -> RenderStats {
+        let w = self.settings.width;
+        let rows = (dst.len() / (4 * w as usize)) as u32;
+        let bg = self.settings.background;
+        let miss = to_rgba8(crate::composite::Accum::default().over(bg));
+        let mut stats = RenderStats::default();
+        for x0 in (0..w).step_by(TILE_COLS as usize) {
+            for dy in 0..rows {
+                for x in x0..(x0 + TILE_COLS).min(w) {
+                    let px = match self.rays.segment(x, y0 + dy) {
+                        Some(ray) => {
+                            stats.rays += 1;
+                            to_rgba8(kernel.march(&ray, &mut stats).over(bg))
+                        }
+                        None => miss,
+                    };
+                    let i = 4 * (dy as usize * w as usize + x as usize);
+                    dst[i..i + 4].copy_from_slice(&px);
+                }
+            }
+        }
+        stats
+    }
+}
+
+fn sum_serial(bands: impl Iterator<Item = RenderStats>) -> RenderStats {
+    bands.fold(RenderStats::default(), |mut a, b| {
+        a.add_rays(&b);
+        a
+    })
+}
+
+/// Renders one frame with the system clock: validation, Levoy's RGBO build when that pipeline is
+/// chosen (T1 reported separately), ray casting. See [`Prepared`] to reuse an RGBO volume.
+pub fn render(
+    volume: &Volume,
+    transfer: &TransferFunction,
+    camera: &OrbitCamera,
+    settings: &RenderSettings,
+) -> Result<Frame, RenderError> {
+    Prepared::new(volume, transfer, camera, settings)?.render(None, crate::clock::system_clock)
+}

@@ -1,0 +1,275 @@
+//! Reconstruction of the scalar field between voxels: trilinear value, the paper's fused value and
+//! gradient from the same eight corners (eq. 6), and central differences at voxels (eq. 3).
+//!
+//! # What a sampler reads (the table Open VKL asks for)
+//! | position (voxel coordinates)            | value                         | gradient                  |
+//! |-----------------------------------------|-------------------------------|---------------------------|
+//! | inside `[0, n-1]` on every axis         | trilinear in its cell         | exact derivative of that  |
+//! | in the outer half voxel `[-0.5, 0)` or `(n-1, n-0.5]` | clamp-to-edge  | 0 along that axis         |
+//! | beyond the domain box                   | never asked: rays are clipped | never asked               |
+//! | an axis with `n = 1`                    | the single voxel              | 0 along that axis         |
+//!
+//! Coordinates are clamped before indexing, so no read leaves the voxel array whatever the input
+//! (a NaN coordinate clamps to 0). Gradients returned here are in value units per **voxel**;
+//! [`Grid::grad_to_world`] divides by the spacing.
+
+use crate::volume::{Volume, Voxel};
+use glam::Vec3;
+
+/// Linear interpolation, `a + t (b - a)`: the unit the paper counts.
+#[inline(always)]
+#[must_use]
+pub fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    t.mul_add(b - a, a)
+}
+
+/// Cell location on a grid of given dims: clamping, cell index and corner offsets. Shared by the
+/// scalar grid and Levoy's RGBO grid so both read corners the same way.
+#[derive(Debug, Clone, Copy)]
+pub struct Lattice {
+    pub dims: [usize; 3],
+    /// Largest valid voxel coordinate per axis, `n - 1`.
+    max: Vec3,
+    stride_y: usize,
+    stride_z: usize,
+}
+
+/// A located cell: linear index of its origin corner, offsets to the far corners along each axis
+/// (0 where the axis ends), and the fractional position.
+#[derive(Debug, Clone, Copy)]
+pub struct CellIndex {
+    pub base: usize,
+    pub dx: usize,
+    pub dy: usize,
+    pub dz: usize,
+    pub f: Vec3,
+}
+
+impl CellIndex {
+    /// Linear indices of the eight corners, index `x + 2y + 4z`.
+    #[inline(always)]
+    #[must_use]
+    pub fn corners(&self) -> [usize; 8] {
+        let (o, dx, dy, dz) = (self.base, self.dx, self.dy, self.dz);
+        [o, o + dx, o + dy, o + dx + dy, o + dz, o + dx + dz, o + dy + dz, o + dx + dy + dz]
+    }
+}
+
+impl Lattice {
+    #[must_use]
+    pub fn new(dims: [usize; 3]) -> Self {
+        Self {
+            dims,
+            max: Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - Vec3::ONE,
+            stride_y: dims[0],
+            stride_z: dims[0] * dims[1],
+        }
+    }
+
+    /// Linear index of voxel `(i, j, k)`.
+    #[inline(always)]
+    #[must_use]
+    pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        i + self.stride_y * j + self.stride_z * k
+    }
+
+    /// Locates the cell containing voxel position `p`, clamped to `[0, n-1]` (a NaN clamps to 0).
+    #[inline(always)]
+    #[must_use]
+    pub fn locate(&self, p: Vec3) -> CellIndex {
+        let p = p.clamp(Vec3::ZERO, self.max);
+        let base = p.floor();
+        let f = p - base;
+        let (i, j, k) = (base.x as usize, base.y as usize, base.z as usize);
+        // The far corner stays inside the array: on the last voxel (or an axis of size 1) it
+        // repeats the near one, and its weight f is 0 there anyway.
+        CellIndex {
+            base: self.index(i, j, k),
+            dx: usize::from(i + 1 < self.dims[0]),
+            dy: if j + 1 < self.dims[1] { self.stride_y } else { 0 },
+            dz: if k + 1 < self.dims[2] { self.stride_z } else { 0 },
+            f,
+        }
+    }
+}
+
+/// Trilinear interpolation of eight corner values (index `x + 2y + 4z`): 7 lerps.
+#[inline(always)]
+#[must_use]
+pub fn trilerp(c: &[f32; 8], f: Vec3) -> f32 {
+    // Interpolate the four x-edges, then the two y-edges of the z = 0 and z = 1 faces, then z.
+    let c00 = lerp(c[0], c[1], f.x);
+    let c10 = lerp(c[2], c[3], f.x);
+    let c01 = lerp(c[4], c[5], f.x);
+    let c11 = lerp(c[6], c[7], f.x);
+    lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
+}
+
+/// A borrowed, typed view of a volume's voxels; built once per frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Grid<'a, T> {
+    pub data: &'a [T],
+    pub lattice: Lattice,
+    inv_spacing: Vec3,
+}
+
+/// The eight corners of a cell and the position inside it.
+#[derive(Debug, Clone, Copy)]
+pub struct Cell {
+    /// Corner values, index `x + 2y + 4z` (`c[0]` at the cell origin).
+    pub c: [f32; 8],
+    /// Fractional position in the cell, each in `[0, 1]`.
+    pub f: Vec3,
+}
+
+/// Value and gradient (value units per voxel) at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValueGrad {
+    pub value: f32,
+    pub grad: Vec3,
+}
+
+impl<'a, T: Voxel> Grid<'a, T> {
+    /// A view of `data` laid out as `volume` describes.
+    ///
+    /// # Panics
+    /// If `data.len()` does not match the volume's dims.
+    #[must_use]
+    pub fn new(volume: &Volume, data: &'a [T]) -> Self {
+        let dims = volume.dims();
+        assert_eq!(data.len(), dims[0] * dims[1] * dims[2], "grid data length");
+        Self { data, lattice: Lattice::new(dims), inv_spacing: volume.spacing().recip() }
+    }
+
+    /// Voxel `(i, j, k)` with each index clamped into range.
+    #[inline(always)]
+    #[must_use]
+    pub fn at_clamped(&self, i: isize, j: isize, k: isize) -> f32 {
+        let d = self.lattice.dims;
+        let c = |v: isize, n: usize| v.clamp(0, n as isize - 1) as usize;
+        self.data[self.lattice.index(c(i, d[0]), c(j, d[1]), c(k, d[2]))].to_f32()
+    }
+
+    /// Gathers the cell containing voxel position `p` (clamped to `[0, n-1]`).
+    #[inline(always)]
+    #[must_use]
+    pub fn cell(&self, p: Vec3) -> Cell {
+        let at = self.lattice.locate(p);
+        let d = self.data;
+        Cell { c: at.corners().map(|i| d[i].to_f32()), f: at.f }
+    }
+
+    /// Trilinear value at `p`: 7 lerps.
+    #[inline(always)]
+    #[must_use]
+    pub fn trilinear(&self, p: Vec3) -> f32 {
+        self.cell(p).value()
+    }
+
+    /// The paper's fused value and gradient at `p` (eq. 6), see [`Cell::value_grad`].
+    #[inline(always)]
+    #[must_use]
+    pub fn value_grad(&self, p: Vec3) -> ValueGrad {
+        self.cell(p).value_grad()
+    }
+
+    /// 6-neighbour central difference at voxel `(i, j, k)` (eq. 3), in value units per voxel.
+    /// At a border the difference is one-sided (`f(1) - f(0)`, not halved); an axis with one voxel
+    /// has derivative 0.
+    #[must_use]
+    pub fn central_difference(&self, i: usize, j: usize, k: usize) -> Vec3 {
+        let (i, j, k) = (i as isize, j as isize, k as isize);
+        let axis = |n: usize, at: isize, f: &dyn Fn(isize) -> f32| -> f32 {
+            let n = n as isize;
+            if n == 1 {
+                0.0
+            } else if at == 0 {
+                f(1) - f(0)
+            } else if at == n - 1 {
+                f(at) - f(at - 1)
+            } else {
+                0.5 * (f(at + 1) - f(at - 1))
+            }
+        };
+        Vec3::new(
+            axis(self.lattice.dims[0], i, &|x| self.at_clamped(x, j, k)),
+            axis(self.lattice.dims[1], j, &|y| self.at_clamped(i, y, k)),
+            axis(self.lattice.dims[2], k, &|z| self.at_clamped(i, j, z)),
+        )
+    }
+
+    /// Converts a gradient in value units per voxel to value units per world unit.
+    #[inline(always)]
+    #[must_use]
+    pub fn grad_to_world(&self, g: Vec3) -> Vec3 {
+        g * self.inv_spacing
+    }
+}
+
+impl Cell {
+    /// Trilinear value: 7 lerps (four x-edges, two y-edges, one z).
+    #[inline(always)]
+    #[must_use]
+    pub fn value(&self) -> f32 {
+        trilerp(&self.c, self.f)
+    }
+
+    /// Trilinear value keeping the x-edge and face intermediates that the fused gradient reuses.
+    #[inline(always)]
+    #[must_use]
+    pub fn interpolate(&self) -> Interp {
+        let (c, f) = (&self.c, self.f);
+        let edges = [lerp(c[0], c[1], f.x), lerp(c[2], c[3], f.x), lerp(c[4], c[5], f.x), lerp(c[6], c[7], f.x)];
+        let faces = [lerp(edges[0], edges[1], f.y), lerp(edges[2], edges[3], f.y)];
+        Interp { value: lerp(faces[0], faces[1], f.z), edges, faces }
+    }
+
+    /// The gradient of the trilinear polynomial (eq. 5) at the cell position, from the corners
+    /// and the intermediates of [`Cell::interpolate`] (eq. 6): **5 lerps and 6 subtractions**.
+    /// - `df/dz = f(x,y,1) - f(x,y,0)`: the two face values, 1 subtraction;
+    /// - `df/dy = f(x,1,z) - f(x,0,z)`: the x-edges lerped along z (2 lerps), 1 subtraction;
+    /// - `df/dx = f(1,y,z) - f(0,y,z)`: by linearity, the bilinear (y,z) interpolation of the
+    ///   four x-edge differences (4 subtractions, 3 lerps) instead of two bilinears.
+    #[inline(always)]
+    #[must_use]
+    pub fn grad_from(&self, it: &Interp) -> Vec3 {
+        let (c, f) = (&self.c, self.f);
+        let [e00, e10, e01, e11] = it.edges;
+        let gz = it.faces[1] - it.faces[0];
+        let gy = lerp(e10, e11, f.z) - lerp(e00, e01, f.z);
+        let (d00, d10, d01, d11) = (c[1] - c[0], c[3] - c[2], c[5] - c[4], c[7] - c[6]);
+        let gx = lerp(lerp(d00, d10, f.y), lerp(d01, d11, f.y), f.z);
+        Vec3::new(gx, gy, gz)
+    }
+
+    /// Value and gradient from the same eight corners (eq. 6), in value units per voxel:
+    /// **12 lerps and 6 subtractions** in all (the paper counts 15 lerps): 7 for the value
+    /// ([`Cell::interpolate`]) and 5 for the gradient ([`Cell::grad_from`]). The fused pipeline
+    /// calls the two halves separately so that a transparent sample pays only the first.
+    #[inline(always)]
+    #[must_use]
+    pub fn value_grad(&self) -> ValueGrad {
+        let it = self.interpolate();
+        ValueGrad { value: it.value, grad: self.grad_from(&it) }
+    }
+}
+
+/// The trilinear value with the intermediates of its evaluation (see [`Cell::interpolate`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Interp {
+    pub value: f32,
+    /// The four x-edge values, index `y + 2z`.
+    pub edges: [f32; 4],
+    /// The z = 0 and z = 1 face values.
+    pub faces: [f32; 2],
+}
+
+/// Lerps per sample of each reconstruction, as implemented (reported by benchmarks and docs).
+pub mod lerp_counts {
+    /// Trilinear value alone.
+    pub const TRILINEAR: u32 = 7;
+    /// Fused value + gradient (eq. 6) as implemented here; the paper counts 15.
+    pub const FUSED_VALUE_GRAD: u32 = 12;
+    /// Levoy's resampling of R, G, B and O.
+    pub const RGBO: u32 = 28;
+}
