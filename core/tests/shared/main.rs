@@ -1,0 +1,20 @@
+//! The core's shared tests: one body per test, run natively (`cargo test`) and on wasm32 under
+//! Node and headless Chromium (wasm-bindgen-test), through the `both!` macro.
+
+/// Declares test functions that run natively as `#[test]` and on wasm32 as `#[wasm_bindgen_test]`.
+macro_rules! both {
+    ($(fn $name:ident() $body:block)*) => {$(
+        #[cfg_attr(not(target_arch = "wasm32"), test)]
+        #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+        fn $name() $body
+    )*};
+}
+
+mod common;
+mod composite;
+mod counters;
+mod pipelines;
+mod procedural;
+mod sampling;
+mod shading;
+mod volume;

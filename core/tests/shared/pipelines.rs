@@ -1,0 +1,120 @@
+use crate::common::constant_volume;
+use voxcast_core::procedural::head_phantom;
+use voxcast_core::{
+    OrbitCamera, Pipeline, Prepared, Preset, Projection, RenderError, RenderSettings, RgboPrecision, render,
+    system_clock,
+};
+
+both! {
+    fn both_pipelines_agree_closely_on_the_head_phantom() {
+        // Levoy's pipeline classifies and shades before interpolating, the fused one after: the
+        // images differ at material boundaries, but not much on average.
+        let volume = head_phantom([64, 64, 30]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        let cam = OrbitCamera { zoom: 1.5, ..OrbitCamera::default() };
+        for precision in RgboPrecision::ALL {
+            let s = RenderSettings { width: 96, height: 96, rgbo_precision: precision, ..RenderSettings::default() };
+            let levoy = render(&volume, &tf, &cam, &RenderSettings { pipeline: Pipeline::Levoy, ..s }).unwrap();
+            let fused = render(&volume, &tf, &cam, &RenderSettings { pipeline: Pipeline::Fused, ..s }).unwrap();
+            let (mean, _) = levoy.image.difference(&fused.image);
+            assert!(mean < 6.0, "{precision:?}: mean absolute difference {mean} per channel");
+        }
+    }
+
+    fn images_and_counters_do_not_depend_on_threads() {
+        let volume = head_phantom([48, 48, 24]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        let cam = OrbitCamera::default();
+        for pipeline in Pipeline::ALL {
+            let s = RenderSettings { width: 70, height: 50, pipeline, ..RenderSettings::default() };
+            let serial = render(&volume, &tf, &cam, &RenderSettings { parallel: false, ..s }).unwrap();
+            let parallel = render(&volume, &tf, &cam, &RenderSettings { parallel: true, ..s }).unwrap();
+            assert_eq!(serial.image, parallel.image);
+            assert_eq!(serial.stats.samples, parallel.stats.samples);
+            assert_eq!(serial.stats.samples_shaded, parallel.stats.samples_shaded);
+            assert_eq!(serial.stats.voxels_shaded, parallel.stats.voxels_shaded);
+        }
+    }
+
+    fn rays_that_miss_give_the_background() {
+        let volume = constant_volume([4, 4, 4], [1.0; 3], 1.0);
+        let tf = Preset::Ramp.transfer_function();
+        let bg = [0.2, 0.4, 0.6, 1.0];
+        let cam = OrbitCamera { target: glam::Vec3::new(100.0, 0.0, 0.0), ..OrbitCamera::default() };
+        for pipeline in Pipeline::ALL {
+            let s = RenderSettings { width: 8, height: 8, pipeline, background: bg, ..RenderSettings::default() };
+            let frame = render(&volume, &tf, &cam, &s).unwrap();
+            assert_eq!(frame.stats.rays, 0);
+            assert!(frame.image.rgba.chunks(4).all(|p| p == [51, 102, 153, 255]));
+        }
+    }
+
+    fn a_camera_inside_the_volume_renders() {
+        let volume = head_phantom([32, 32, 16]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        // At zoom 20 the perspective eye sits well inside the box.
+        let cam = OrbitCamera { zoom: 20.0, ..OrbitCamera::default() };
+        for pipeline in Pipeline::ALL {
+            let s = RenderSettings { width: 32, height: 32, pipeline, ..RenderSettings::default() };
+            let frame = render(&volume, &tf, &cam, &s).unwrap();
+            assert_eq!(frame.stats.rays, 32 * 32, "every ray starts inside");
+            assert!(frame.stats.samples_composited > 0);
+            assert!(frame.image.rgba.chunks(4).any(|p| p[0] > 0));
+        }
+    }
+
+    fn orthographic_and_perspective_both_see_the_volume() {
+        let volume = head_phantom([32, 32, 16]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        for projection in [Projection::Perspective, Projection::Orthographic] {
+            let cam = OrbitCamera { projection, ..OrbitCamera::default() };
+            let frame = render(&volume, &tf, &cam, &RenderSettings { width: 24, height: 24, ..RenderSettings::default() }).unwrap();
+            assert!(frame.stats.rays > 100, "{projection:?}: {}", frame.stats.rays);
+            // The centre ray goes through the head.
+            assert!(frame.image.pixel(12, 12)[0] > 0);
+        }
+    }
+
+    fn a_cached_rgbo_volume_is_reused_only_when_it_matches() {
+        let volume = head_phantom([32, 32, 16]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        let cam = OrbitCamera::default();
+        let s = RenderSettings { width: 32, height: 32, pipeline: Pipeline::Levoy, ..RenderSettings::default() };
+        let prepared = Prepared::new(&volume, &tf, &cam, &s).unwrap();
+        let rgbo = prepared.build_rgbo(system_clock);
+        let fresh = prepared.render(None, system_clock).unwrap();
+        let cached = prepared.render(Some(&rgbo), system_clock).unwrap();
+        assert!(fresh.stats.rgbo_built && !cached.stats.rgbo_built);
+        assert_eq!(fresh.image, cached.image);
+        assert_eq!(cached.stats.intermediate_bytes, rgbo.byte_size() as u64);
+        // Another step changes the stored opacities: the cached volume no longer fits.
+        let other = Prepared::new(&volume, &tf, &cam, &RenderSettings { step: 1.0, ..s }).unwrap();
+        assert_eq!(other.render(Some(&rgbo), system_clock).unwrap_err(), RenderError::RgboMismatch);
+    }
+
+    fn absurd_parameters_are_rejected_with_the_field_named() {
+        let volume = constant_volume([2, 2, 2], [1.0; 3], 0.0);
+        let tf = Preset::Ramp.transfer_function();
+        let cam = OrbitCamera::default();
+        let ok = RenderSettings { width: 4, height: 4, ..RenderSettings::default() };
+        for (bad, field) in [
+            (RenderSettings { step: 0.0, ..ok }, "step"),
+            (RenderSettings { step: f32::NAN, ..ok }, "step"),
+            (RenderSettings { step: 5.0, ..ok }, "step"),
+            (RenderSettings { width: 0, ..ok }, "width"),
+            (RenderSettings { height: 100_000, ..ok }, "height"),
+            (RenderSettings { early_termination: 1.5, ..ok }, "early_termination"),
+            (RenderSettings { skip_threshold: -0.1, ..ok }, "skip_threshold"),
+        ] {
+            match render(&volume, &tf, &cam, &bad) {
+                Err(RenderError::OutOfRange { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+        let cam_bad = OrbitCamera { zoom: f32::NAN, ..cam };
+        assert!(matches!(render(&volume, &tf, &cam_bad, &ok), Err(RenderError::Camera(_))));
+        let mut tf_bad = tf.clone();
+        tf_bad.opacity[0].alpha = 2.0;
+        assert!(matches!(render(&volume, &tf_bad, &cam, &ok), Err(RenderError::Transfer(_))));
+    }
+}
