@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The whole test suite: set-up, then native tests, the core's tests on wasm32 in Node and in
+# headless Chromium, and the browser end-to-end test when the viewer is present.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+./scripts/setup.sh
+
+step() { printf '\n== %s\n' "$*"; }
+
+step "format and lints"
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+
+step "native tests"
+cargo test --workspace --quiet
+
+export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
+step "core tests on wasm32 in Node"
+cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown --quiet
+
+step "core tests on wasm32 in headless Chromium"
+CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
+  cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown --quiet
+
+if [ -x scripts/e2e.sh ]; then
+  step "browser end-to-end test"
+  ./scripts/e2e.sh
+fi
+echo
+echo "all tests passed"
