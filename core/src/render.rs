@@ -6,6 +6,7 @@ use crate::composite::to_rgba8;
 use crate::pipeline::fused::FusedKernel;
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::{Kernel, Pipeline, RaySetup};
+use crate::reconstruction::{Central, Cubic, Eq6, Reconstruct, Reconstruction};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
 use crate::stats::RenderStats;
@@ -36,6 +37,12 @@ pub struct RenderSettings {
     /// Straight RGBA behind the volume.
     pub background: [f32; 4],
     pub lighting: Lighting,
+    /// Value and gradient reconstruction of the fused pipeline (Levoy's always uses central
+    /// differences at voxels and trilinear RGBO resampling).
+    pub reconstruction: Reconstruction,
+    /// Offset each ray's first sample by a fixed pseudo-random fraction of a step (a hash of the
+    /// pixel), trading wood-grain rings for fine noise; reproducible image for image.
+    pub jitter: bool,
     /// Storage of Levoy's RGBO volume (ignored by the fused pipeline).
     pub rgbo_precision: RgboPrecision,
     /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
@@ -54,6 +61,8 @@ impl Default for RenderSettings {
             skip_threshold: 0.0,
             background: [0.0, 0.0, 0.0, 1.0],
             lighting: Lighting::default(),
+            reconstruction: Reconstruction::TrilinearEq6,
+            jitter: false,
             rgbo_precision: RgboPrecision::U8,
             parallel: true,
         }
@@ -170,7 +179,7 @@ impl<'a> Prepared<'a> {
             volume,
             transfer,
             settings: *settings,
-            rays: RaySetup::new(volume, view, settings.step),
+            rays: RaySetup::new(volume, view, settings.step, settings.jitter),
             lut,
             shader,
         })
@@ -204,9 +213,9 @@ impl<'a> Prepared<'a> {
             Pipeline::Fused => {
                 let started = clock();
                 let out = match self.volume.data() {
-                    VoxelData::U8(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
-                    VoxelData::U16(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
-                    VoxelData::F32(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
+                    VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d)),
+                    VoxelData::U16(d) => self.cast_fused(Grid::new(self.volume, d)),
+                    VoxelData::F32(d) => self.cast_fused(Grid::new(self.volume, d)),
                 };
                 stats.render_seconds = clock() - started;
                 out
@@ -245,10 +254,21 @@ impl<'a> Prepared<'a> {
         Ok(Frame { image, stats })
     }
 
-    fn fused<T: crate::Voxel>(&self, grid: Grid<'a, T>) -> FusedKernel<'_, T> {
+    /// The fused pipeline, monomorphised for the voxel type and the reconstruction.
+    fn cast_fused<T: crate::Voxel>(&self, grid: Grid<'a, T>) -> (Image, RenderStats) {
+        match self.settings.reconstruction {
+            Reconstruction::TrilinearEq6 => self.cast(&self.fused::<T, Eq6>(grid)),
+            Reconstruction::TrilinearCentral => self.cast(&self.fused::<T, Central>(grid)),
+            Reconstruction::CubicBSpline => self.cast(&self.fused::<T, Cubic<false>>(grid)),
+            Reconstruction::CatmullRom => self.cast(&self.fused::<T, Cubic<true>>(grid)),
+        }
+    }
+
+    fn fused<T: crate::Voxel, R: Reconstruct>(&self, grid: Grid<'a, T>) -> FusedKernel<'_, T, R> {
         let s = &self.settings;
         FusedKernel {
             grid,
+            reconstruction: std::marker::PhantomData,
             lut: &self.lut,
             shader: &self.shader,
             skip_threshold: s.skip_threshold,

@@ -4,6 +4,7 @@
 
 use super::{Kernel, RaySegment};
 use crate::composite::Accum;
+use crate::reconstruction::Reconstruct;
 use crate::sampling::Grid;
 use crate::shading::Shader;
 use crate::stats::RenderStats;
@@ -11,15 +12,16 @@ use crate::transfer::Lut;
 use crate::volume::Voxel;
 
 #[derive(Debug)]
-pub(crate) struct FusedKernel<'a, T> {
+pub(crate) struct FusedKernel<'a, T, R> {
     pub grid: Grid<'a, T>,
+    pub reconstruction: std::marker::PhantomData<R>,
     pub lut: &'a Lut,
     pub shader: &'a Shader,
     pub skip_threshold: f32,
     pub early_termination: f32,
 }
 
-impl<T: Voxel> Kernel for FusedKernel<'_, T> {
+impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
     #[inline]
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let mut acc = Accum::default();
@@ -28,9 +30,8 @@ impl<T: Voxel> Kernel for FusedKernel<'_, T> {
         while k < ray.samples {
             let p = ray.delta.mul_add(glam::Vec3::splat(k as f32), ray.start);
             k += 1;
-            let cell = self.grid.cell(p);
-            let it = cell.interpolate();
-            let entry = self.lut.lookup(it.value);
+            let (value, at) = R::value(&self.grid, p);
+            let entry = self.lut.lookup(value);
             // Section 3.2: a transparent sample costs no gradient, no shading, no compositing.
             // With eq. 1 the gradient can only lower opacity, so the test is conservative.
             if entry.alpha <= self.skip_threshold {
@@ -38,7 +39,7 @@ impl<T: Voxel> Kernel for FusedKernel<'_, T> {
                 continue;
             }
             let (rgb, alpha) = if needs_grad {
-                let grad = self.grid.grad_to_world(cell.grad_from(&it));
+                let grad = self.grid.grad_to_world(R::grad(&self.grid, &at));
                 stats.samples_gradient += 1;
                 let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
                 if alpha <= self.skip_threshold {

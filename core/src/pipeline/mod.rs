@@ -49,6 +49,7 @@ pub struct RaySetup {
     box_hi: Vec3,
     /// Step in world units: `step * min_spacing`.
     pub dt: f32,
+    jitter: bool,
 }
 
 /// One ray clipped to the volume: first sample position and per-sample increment (voxel space)
@@ -62,7 +63,7 @@ pub struct RaySegment {
 
 impl RaySetup {
     #[must_use]
-    pub fn new(volume: &Volume, view: View, step: f32) -> Self {
+    pub fn new(volume: &Volume, view: View, step: f32, jitter: bool) -> Self {
         let (box_lo, box_hi) = volume.voxel_box();
         Self {
             view,
@@ -71,6 +72,7 @@ impl RaySetup {
             box_lo,
             box_hi,
             dt: step * volume.min_spacing(),
+            jitter,
         }
     }
 
@@ -83,7 +85,10 @@ impl RaySetup {
         let o = o * self.inv_spacing + self.centre_voxel;
         let d = d * self.inv_spacing;
         let (t_near, t_far) = intersect_box(o, d, self.box_lo, self.box_hi)?;
-        let t_near = t_near.max(0.0);
+        let mut t_near = t_near.max(0.0);
+        if self.jitter {
+            t_near += jitter_fraction(px, py) * self.dt;
+        }
         let samples = ((t_far - t_near) / self.dt).ceil();
         (samples >= 1.0).then(|| RaySegment {
             start: o + d * t_near,
@@ -92,6 +97,19 @@ impl RaySetup {
             samples: samples.min(u32::MAX as f32) as u32,
         })
     }
+}
+
+/// A fixed pseudo-random fraction in `[0, 1)` per pixel (a 32-bit integer hash, "lowbias32"), so
+/// jittered images are reproducible and identical across builds and thread counts.
+#[must_use]
+pub fn jitter_fraction(px: u32, py: u32) -> f32 {
+    let mut x = px.wrapping_mul(0x9E37_79B9) ^ py.wrapping_mul(0x85EB_CA6B) ^ 0x5EED_1234;
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7FEB_352D);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846C_A68B);
+    x ^= x >> 16;
+    (x >> 8) as f32 / (1u32 << 24) as f32
 }
 
 /// A pipeline's per-ray work, monomorphised per voxel type and pipeline (no dynamic dispatch in

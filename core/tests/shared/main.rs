@@ -15,6 +15,7 @@ mod composite;
 mod counters;
 mod pipelines;
 mod procedural;
+mod reconstruction;
 mod sampling;
 mod shading;
 mod volume;
