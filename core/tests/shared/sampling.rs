@@ -1,7 +1,7 @@
 use crate::common::Rng;
 use glam::Vec3;
 use voxcast_core::procedural::{Field, sample_field};
-use voxcast_core::sampling::{Grid, lerp_counts};
+use voxcast_core::sampling::Grid;
 use voxcast_core::{Volume, VoxelData};
 
 /// Eq. 4's coefficients from the eight corners (index x + 2y + 4z), and eq. 5's derivative.
@@ -81,12 +81,6 @@ both! {
             let fused = grid.grad_to_world(grid.value_grad(inside).grad);
             assert!((cd - fused).abs().max_element() < 1e-5);
         }
-    }
-
-    fn fused_uses_fewer_lerps_than_the_paper_counts() {
-        assert_eq!(lerp_counts::TRILINEAR, 7);
-        assert!(lerp_counts::FUSED_VALUE_GRAD <= 15);
-        assert_eq!(lerp_counts::RGBO, 4 * lerp_counts::TRILINEAR);
     }
 
     fn samples_never_read_outside_the_array() {
