@@ -22,6 +22,7 @@
 mod camera;
 mod clock;
 mod composite;
+pub mod empty_space;
 pub mod pipeline;
 pub mod procedural;
 pub mod reconstruction;

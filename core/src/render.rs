@@ -3,6 +3,7 @@
 use crate::camera::{CameraError, OrbitCamera};
 use crate::clock::Clock;
 use crate::composite::to_rgba8;
+use crate::empty_space::{EmptySpace, macro_dims};
 use crate::pipeline::fused::FusedKernel;
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::{Kernel, Pipeline, RaySetup};
@@ -43,6 +44,9 @@ pub struct RenderSettings {
     /// Offset each ray's first sample by a fixed pseudo-random fraction of a step (a hash of the
     /// pixel), trading wood-grain rings for fine noise; reproducible image for image.
     pub jitter: bool,
+    /// Leap over macrocells that the transfer function makes fully transparent (exact: no pixel
+    /// changes; see [`crate::empty_space`]).
+    pub empty_space_skipping: bool,
     /// Storage of Levoy's RGBO volume (ignored by the fused pipeline).
     pub rgbo_precision: RgboPrecision,
     /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
@@ -63,6 +67,7 @@ impl Default for RenderSettings {
             lighting: Lighting::default(),
             reconstruction: Reconstruction::TrilinearEq6,
             jitter: false,
+            empty_space_skipping: true,
             rgbo_precision: RgboPrecision::U8,
             parallel: true,
         }
@@ -212,10 +217,18 @@ impl<'a> Prepared<'a> {
         let (image, ray_stats) = match s.pipeline {
             Pipeline::Fused => {
                 let started = clock();
+                // Catmull–Rom can overshoot any range, so it never leaps; the B-spline reads one
+                // voxel further than trilinear.
+                let recon = s.reconstruction;
+                let es = (s.empty_space_skipping && recon != Reconstruction::CatmullRom).then(|| {
+                    let apron = recon == Reconstruction::CubicBSpline;
+                    EmptySpace::classify(self.volume.macrocells(), &self.lut, s.skip_threshold, apron)
+                });
+                let empty = es.as_ref();
                 let out = match self.volume.data() {
-                    VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d)),
-                    VoxelData::U16(d) => self.cast_fused(Grid::new(self.volume, d)),
-                    VoxelData::F32(d) => self.cast_fused(Grid::new(self.volume, d)),
+                    VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d), empty),
+                    VoxelData::U16(d) => self.cast_fused(Grid::new(self.volume, d), empty),
+                    VoxelData::F32(d) => self.cast_fused(Grid::new(self.volume, d), empty),
                 };
                 stats.render_seconds = clock() - started;
                 out
@@ -237,13 +250,17 @@ impl<'a> Prepared<'a> {
                 stats.intermediate_bytes = rgbo.byte_size() as u64;
                 let (skip_threshold, early_termination) = (s.skip_threshold, s.early_termination);
                 let lattice = rgbo.lattice;
+                let es = s.empty_space_skipping.then(|| {
+                    EmptySpace::from_max_alpha(macro_dims(self.volume.dims()), &rgbo.max_alpha, skip_threshold)
+                });
+                let empty = es.as_ref();
                 let started = clock();
                 let out = match &rgbo.voxels {
                     RgboData::U8(voxels) => {
-                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination })
+                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty })
                     }
                     RgboData::F32(voxels) => {
-                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination })
+                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty })
                     }
                 };
                 stats.render_seconds = clock() - started;
@@ -255,19 +272,24 @@ impl<'a> Prepared<'a> {
     }
 
     /// The fused pipeline, monomorphised for the voxel type and the reconstruction.
-    fn cast_fused<T: crate::Voxel>(&self, grid: Grid<'a, T>) -> (Image, RenderStats) {
+    fn cast_fused<T: crate::Voxel>(&self, grid: Grid<'a, T>, empty: Option<&EmptySpace>) -> (Image, RenderStats) {
         match self.settings.reconstruction {
-            Reconstruction::TrilinearEq6 => self.cast(&self.fused::<T, Eq6>(grid)),
-            Reconstruction::TrilinearCentral => self.cast(&self.fused::<T, Central>(grid)),
-            Reconstruction::CubicBSpline => self.cast(&self.fused::<T, Cubic<false>>(grid)),
-            Reconstruction::CatmullRom => self.cast(&self.fused::<T, Cubic<true>>(grid)),
+            Reconstruction::TrilinearEq6 => self.cast(&self.fused::<T, Eq6>(grid, empty)),
+            Reconstruction::TrilinearCentral => self.cast(&self.fused::<T, Central>(grid, empty)),
+            Reconstruction::CubicBSpline => self.cast(&self.fused::<T, Cubic<false>>(grid, empty)),
+            Reconstruction::CatmullRom => self.cast(&self.fused::<T, Cubic<true>>(grid, empty)),
         }
     }
 
-    fn fused<T: crate::Voxel, R: Reconstruct>(&self, grid: Grid<'a, T>) -> FusedKernel<'_, T, R> {
+    fn fused<'k, T: crate::Voxel, R: Reconstruct>(
+        &'k self,
+        grid: Grid<'a, T>,
+        empty: Option<&'k EmptySpace>,
+    ) -> FusedKernel<'k, T, R> {
         let s = &self.settings;
         FusedKernel {
             grid,
+            empty,
             reconstruction: std::marker::PhantomData,
             lut: &self.lut,
             shader: &self.shader,

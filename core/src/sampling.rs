@@ -73,6 +73,14 @@ impl Lattice {
         i + self.stride_y * j + self.stride_z * k
     }
 
+    /// Integer coordinates of the cell containing `p` (clamped like [`Lattice::locate`]).
+    #[inline(always)]
+    #[must_use]
+    pub fn cell_coords(&self, p: Vec3) -> [usize; 3] {
+        let q = p.clamp(Vec3::ZERO, self.max).floor();
+        [q.x as usize, q.y as usize, q.z as usize]
+    }
+
     /// Locates the cell containing voxel position `p`, clamped to `[0, n-1]` (a NaN clamps to 0).
     #[inline(always)]
     #[must_use]

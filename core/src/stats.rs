@@ -15,6 +15,9 @@ pub struct RenderStats {
     pub rays_terminated: u64,
     /// Samples taken along rays (each resampled once).
     pub samples: u64,
+    /// Sample positions leapt over in empty macrocells (not taken): with leaping,
+    /// `samples + samples_leapt` is what the step and ray lengths imply.
+    pub samples_leapt: u64,
     /// Samples whose classified opacity was at or below the skip threshold (section 3.2): no
     /// gradient, no shading, no compositing (Levoy: no R, G, B resampling).
     pub samples_skipped: u64,
@@ -45,6 +48,7 @@ impl RenderStats {
         self.rays += other.rays;
         self.rays_terminated += other.rays_terminated;
         self.samples += other.samples;
+        self.samples_leapt += other.samples_leapt;
         self.samples_skipped += other.samples_skipped;
         self.samples_composited += other.samples_composited;
         self.samples_gradient += other.samples_gradient;

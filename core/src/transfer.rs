@@ -275,7 +275,22 @@ impl Lut {
     #[inline(always)]
     #[must_use]
     pub fn lookup(&self, v: f32) -> &LutEntry {
-        let i = ((v - self.lo) * self.scale + 0.5).clamp(0.0, (LUT_SIZE - 1) as f32) as usize;
+        &self.entries[self.index(v)]
+    }
+
+    /// The table index [`Lut::lookup`] reads for value `v`; monotonic in `v`.
+    #[inline(always)]
+    #[must_use]
+    pub fn index(&self, v: f32) -> usize {
+        ((v - self.lo) * self.scale + 0.5).clamp(0.0, (LUT_SIZE - 1) as f32) as usize
+    }
+
+    /// Entry `i` of the table.
+    ///
+    /// # Panics
+    /// If `i >= LUT_SIZE`.
+    #[must_use]
+    pub fn entry(&self, i: usize) -> &LutEntry {
         &self.entries[i]
     }
 

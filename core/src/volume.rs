@@ -13,7 +13,9 @@
 //!   voxel) read *clamp-to-edge*: the value of the nearest border voxel, so the trilinear field is
 //!   constant along the face normal there. No read ever leaves the voxel array.
 
+use crate::empty_space::MinMax;
 use glam::Vec3;
+use std::sync::OnceLock;
 
 /// Voxel storage; the element type is matched once per frame, not per sample.
 #[derive(Clone, Debug, PartialEq)]
@@ -133,13 +135,22 @@ pub enum VolumeError {
     NonFinite { index: usize, value: f32 },
 }
 
-/// A dense scalar volume: dims, spacing and voxels, with its value range computed once.
-#[derive(Clone, Debug, PartialEq)]
+/// A dense scalar volume: dims, spacing and voxels, with its value range computed once and its
+/// macrocell ranges (for empty-space skipping) computed on first use.
+#[derive(Clone, Debug)]
 pub struct Volume {
     dims: [usize; 3],
     spacing: Vec3,
     data: VoxelData,
     range: (f32, f32),
+    macrocells: OnceLock<MinMax>,
+}
+
+impl PartialEq for Volume {
+    /// Equal dims, spacing and voxels; caches do not count.
+    fn eq(&self, other: &Self) -> bool {
+        self.dims == other.dims && self.spacing == other.spacing && self.data == other.data
+    }
 }
 
 impl Volume {
@@ -168,7 +179,7 @@ impl Volume {
             }
         }
         let range = value_range(&data);
-        Ok(Self { dims, spacing: Vec3::from(spacing), data, range })
+        Ok(Self { dims, spacing: Vec3::from(spacing), data, range, macrocells: OnceLock::new() })
     }
 
     /// Like [`Volume::new`], but a non-finite float voxel is replaced by the minimum of the finite
@@ -205,6 +216,12 @@ impl Volume {
     #[must_use]
     pub fn voxel_type(&self) -> VoxelType {
         self.data.voxel_type()
+    }
+
+    /// Per-macrocell value ranges, computed on the first call (thread-safe) and kept.
+    #[must_use]
+    pub fn macrocells(&self) -> &MinMax {
+        self.macrocells.get_or_init(|| MinMax::new(self))
     }
 
     /// `(min, max)` over all voxels.

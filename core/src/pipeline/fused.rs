@@ -4,6 +4,7 @@
 
 use super::{Kernel, RaySegment};
 use crate::composite::Accum;
+use crate::empty_space::EmptySpace;
 use crate::reconstruction::Reconstruct;
 use crate::sampling::Grid;
 use crate::shading::Shader;
@@ -19,6 +20,7 @@ pub(crate) struct FusedKernel<'a, T, R> {
     pub shader: &'a Shader,
     pub skip_threshold: f32,
     pub early_termination: f32,
+    pub empty: Option<&'a EmptySpace>,
 }
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
@@ -27,8 +29,14 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
         let mut acc = Accum::default();
         let needs_grad = self.shader.enabled || self.lut.gradient_reference.is_some();
         let mut k = 0;
+        let mut leapt = 0;
         while k < ray.samples {
             let p = ray.delta.mul_add(glam::Vec3::splat(k as f32), ray.start);
+            if let Some(next) = self.empty.and_then(|e| e.leap(&self.grid.lattice, p, ray, k)) {
+                leapt += next - k;
+                k = next;
+                continue;
+            }
             k += 1;
             let (value, at) = R::value(&self.grid, p);
             let entry = self.lut.lookup(value);
@@ -62,7 +70,8 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
                 break;
             }
         }
-        stats.samples += u64::from(k);
+        stats.samples += u64::from(k - leapt);
+        stats.samples_leapt += u64::from(leapt);
         acc
     }
 }

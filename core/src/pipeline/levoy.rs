@@ -13,6 +13,7 @@
 
 use super::{Kernel, RaySegment};
 use crate::composite::Accum;
+use crate::empty_space::{self, EmptySpace};
 use crate::sampling::{Grid, Lattice, trilerp};
 use crate::shading::Shader;
 use crate::stats::RenderStats;
@@ -113,6 +114,8 @@ pub struct RgboVolume {
     pub(crate) lattice: Lattice,
     /// Premultiplied R, G, B and step-corrected opacity.
     pub(crate) voxels: RgboData,
+    /// Per-macrocell maximum of the stored opacity, for empty-space skipping.
+    pub(crate) max_alpha: Vec<f32>,
     /// Voxels classified and shaded during the build.
     pub voxels_classified: u64,
     pub voxels_shaded: u64,
@@ -156,10 +159,19 @@ impl RgboVolume {
                 (RgboData::F32(v), c, s)
             }
         };
+        let dims = volume.dims();
+        let max_alpha: Vec<f32> = match &voxels {
+            RgboData::U8(v) => empty_space::ranges(dims, 0, |i| f32::from(v[i][3]) / 255.0),
+            RgboData::F32(v) => empty_space::ranges(dims, 0, |i| v[i][3]),
+        }
+        .into_iter()
+        .map(|r| r.1)
+        .collect();
         Self {
             key,
             lattice,
             voxels,
+            max_alpha,
             voxels_classified: classified,
             voxels_shaded: shaded,
             build_seconds: clock() - started,
@@ -240,6 +252,7 @@ pub(crate) struct LevoyKernel<'a, X> {
     pub lattice: Lattice,
     pub skip_threshold: f32,
     pub early_termination: f32,
+    pub empty: Option<&'a EmptySpace>,
 }
 
 impl<X: Texel> Kernel for LevoyKernel<'_, X> {
@@ -247,8 +260,14 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let mut acc = Accum::default();
         let mut k = 0;
+        let mut leapt = 0;
         while k < ray.samples {
             let p = ray.delta.mul_add(Vec3::splat(k as f32), ray.start);
+            if let Some(next) = self.empty.and_then(|e| e.leap(&self.lattice, p, ray, k)) {
+                leapt += next - k;
+                k = next;
+                continue;
+            }
             k += 1;
             let at = self.lattice.locate(p);
             let corners = at.corners().map(|i| self.voxels[i]);
@@ -267,7 +286,8 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                 break;
             }
         }
-        stats.samples += u64::from(k);
+        stats.samples += u64::from(k - leapt);
+        stats.samples_leapt += u64::from(leapt);
         acc
     }
 }

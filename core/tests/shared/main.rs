@@ -13,6 +13,7 @@ macro_rules! both {
 mod common;
 mod composite;
 mod counters;
+mod empty_space;
 mod pipelines;
 mod procedural;
 mod reconstruction;

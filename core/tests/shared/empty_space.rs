@@ -1,0 +1,66 @@
+use voxcast_core::empty_space::{EmptySpace, MinMax};
+use voxcast_core::procedural::{Field, head_phantom, sample_field};
+use voxcast_core::{
+    Lut, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings, RgboPrecision, render,
+};
+
+both! {
+    fn leaping_over_empty_space_changes_no_pixel_and_saves_samples() {
+        let phantom = head_phantom([40, 36, 20]);
+        let ml = sample_field(&Field::MARSCHNER_LOBB, [25, 25, 25]);
+        let cases = [
+            (&phantom, Preset::HeadPhantom, OrbitCamera::default()),
+            (&phantom, Preset::CtBone, OrbitCamera { azimuth_deg: 100.0, elevation_deg: -30.0, ..OrbitCamera::default() }),
+            (&ml, Preset::MlIso, OrbitCamera { projection: Projection::Orthographic, ..OrbitCamera::default() }),
+            (&phantom, Preset::HeadPhantom, OrbitCamera { zoom: 12.0, ..OrbitCamera::default() }),
+        ];
+        for (volume, preset, cam) in cases {
+            let tf = preset.transfer_function();
+            for pipeline in Pipeline::ALL {
+                let methods: &[Reconstruction] = if pipeline == Pipeline::Fused { &Reconstruction::ALL } else { &[Reconstruction::TrilinearEq6] };
+                for &reconstruction in methods {
+                    for (jitter, skip_threshold, rgbo_precision) in [(false, 0.0, RgboPrecision::U8), (true, 0.01, RgboPrecision::F32)] {
+                        let s = RenderSettings {
+                            width: 40,
+                            height: 32,
+                            pipeline,
+                            reconstruction,
+                            jitter,
+                            skip_threshold,
+                            rgbo_precision,
+                            ..RenderSettings::default()
+                        };
+                        let all = render(volume, &tf, &cam, &RenderSettings { empty_space_skipping: false, ..s }).unwrap();
+                        let leap = render(volume, &tf, &cam, &RenderSettings { empty_space_skipping: true, ..s }).unwrap();
+                        let what = format!("{preset:?} {pipeline:?} {reconstruction:?} jitter {jitter}");
+                        assert_eq!(all.image, leap.image, "{what}");
+                        assert_eq!(all.stats.samples_composited, leap.stats.samples_composited, "{what}");
+                        assert_eq!(all.stats.samples, leap.stats.samples + leap.stats.samples_leapt, "{what}");
+                        assert_eq!(all.stats.samples_leapt, 0);
+                        if reconstruction != Reconstruction::CatmullRom && cam.zoom < 2.0 {
+                            assert!(leap.stats.samples_leapt > 0, "{what}: something is leapt");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn macrocells_classify_against_the_transfer_function() {
+        let volume = head_phantom([64, 64, 32]);
+        let minmax = MinMax::new(&volume);
+        assert_eq!(minmax.cells, [8, 8, 4]);
+        assert_eq!(volume.macrocells(), &minmax, "cached ranges equal a fresh computation");
+        let lut = |preset: Preset| Lut::bake(&preset.transfer_function(), volume.value_range(), 0.5, volume.min_spacing());
+        // The phantom's corners are air: empty for any preset that hides air.
+        let skin = EmptySpace::classify(&minmax, &lut(Preset::HeadPhantom), 0.0, false);
+        assert!(skin.empty_fraction() > 0.0 && skin.empty_fraction() < 1.0, "{}", skin.empty_fraction());
+        // A transfer function opaque everywhere leaves nothing empty.
+        let ramp = EmptySpace::classify(&minmax, &lut(Preset::Ramp), 0.5, false);
+        assert!(ramp.empty_fraction() > skin.empty_fraction());
+        let mut all_visible = Preset::Ramp.transfer_function();
+        all_visible.opacity = vec![voxcast_core::OpacityPoint { x: 0.0, alpha: 0.5 }];
+        let none = EmptySpace::classify(&minmax, &Lut::bake(&all_visible, volume.value_range(), 0.5, 1.0), 0.0, true);
+        assert_eq!(none.empty_fraction(), 0.0);
+    }
+}
