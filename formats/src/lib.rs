@@ -1,2 +1,68 @@
 //! Volume file parsers, from bytes (no file system access), shared by the server and the browser.
+//!
+//! Each parser takes the file's bytes and returns a [`Loaded`]: a validated
+//! [`voxcast_core::Volume`] plus notes on anything that was converted or dropped. Headers that
+//! name separate data files (`.nhdr`, `.mhd`, vtk.js `index.json`) get them through a
+//! [`Resolve`], which only ever sees names that passed [`safe_relative_path`].
+//!
+//! | format | function | variants |
+//! |---|---|---|
+//! | NRRD | [`parse_nrrd`] | attached `.nrrd` and detached `.nhdr` (single file, `LIST`, `%d` pattern); raw, gzip, ascii, hex |
+//! | NIfTI-1 | [`parse_nifti`] | `.nii`, `.nii.gz` (by magic), either byte order, `scl_slope`/`scl_inter` |
+//! | MetaImage | [`parse_metaimage`] | `.mha` (`LOCAL`) and `.mhd` + data file; raw, zlib, ascii |
+//! | legacy VTK | [`parse_vtk_legacy`] | `STRUCTURED_POINTS`, `BINARY` (big-endian) and `ASCII` |
+//! | vtk.js | [`parse_vtkjs`] | `HttpDataSetReader` `index.json` + (gzipped) raw array |
+//! | raw | [`parse_raw`] | headerless, described by a [`RawSpec`]; gzip by magic |
+//! | NumPy | [`parse_npy`], [`parse_npz`] | `.npy` v1–v3, `.npz` (stored or deflated) |
+//!
+//! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
+//! states is checked (overflow, [`MAX_VOXELS`], data length) before anything is allocated, and
+//! decompression is bounded by what the header implies (see [`compress`]).
 #![forbid(unsafe_code)]
+
+pub mod compress;
+mod convert;
+mod detect;
+mod error;
+mod geometry;
+mod metaimage;
+mod nifti;
+mod npy;
+mod nrrd;
+mod raw;
+mod resolve;
+mod vtk_legacy;
+mod vtkjs;
+
+pub use convert::{Endian, MAX_VOXELS, ScalarType};
+pub use detect::{detect_and_parse, detect_format};
+pub use error::{BoxError, Format, FormatError};
+pub use metaimage::parse_metaimage;
+pub use nifti::parse_nifti;
+pub use npy::{parse_npy, parse_npz};
+pub use nrrd::parse_nrrd;
+pub use raw::{RawSpec, parse_raw};
+pub use resolve::{NoDataFiles, Resolve, safe_relative_path};
+pub use vtk_legacy::parse_vtk_legacy;
+pub use vtkjs::parse_vtkjs;
+
+use voxcast_core::Volume;
+
+/// A parsed volume and what the parser had to say about it.
+#[derive(Clone, Debug)]
+#[non_exhaustive]
+pub struct Loaded {
+    /// The voxels, dims and spacing. Orientation and origin are never kept.
+    pub volume: Volume,
+    /// A display name. The `parse_*` functions use the file's own title when it has one (NRRD
+    /// `content`, VTK title line, NIfTI `descrip`, vtk.js `metadata.name`) and an empty string
+    /// otherwise; [`detect_and_parse`] uses the file name without its extensions.
+    pub name: String,
+    /// The format that was read.
+    pub format: Format,
+    /// The element type as stored in the file, before the conversions of the type policy.
+    pub source_type: ScalarType,
+    /// Human-readable remarks: type conversions ("int16 voxels are all >= 0: stored as u16"),
+    /// dropped information ("oblique orientation dropped…"), defaults that were assumed.
+    pub notes: Vec<String>,
+}

@@ -1,0 +1,176 @@
+//! Bounded gzip and zlib decompression (pure Rust, via `flate2`'s `miniz_oxide` backend).
+//!
+//! Nothing here inflates more than the caller's limit: a stream that would inflate past what the
+//! header implies (plus [`SLACK`] bytes) is stopped and reported as
+//! [`FormatError::DecompressedTooLarge`], so a decompression bomb costs at most that much memory.
+//! The initial buffer is also capped at [`MAX_RATIO`] times the compressed size, so a lying
+//! header over a tiny stream cannot make us reserve gigabytes up front.
+
+use std::io::Read;
+
+use flate2::read::{MultiGzDecoder, ZlibDecoder};
+
+use crate::{Format, FormatError};
+
+/// Extra decompressed bytes tolerated after the data a header implies (padding some writers add).
+pub const SLACK: usize = 4096;
+
+/// DEFLATE cannot expand input by more than about 1032:1; used to cap up-front reservations.
+const MAX_RATIO: usize = 1032;
+
+/// Whether `bytes` start with the gzip magic `1f 8b`.
+#[must_use]
+pub fn is_gzip(bytes: &[u8]) -> bool {
+    bytes.starts_with(&[0x1f, 0x8b])
+}
+
+/// A decompressing reader that reads exact amounts and checks what is left.
+pub(crate) struct Inflate<R: Read> {
+    inner: R,
+    format: Format,
+    codec: &'static str,
+    compressed_len: usize,
+    produced: usize,
+}
+
+/// A gzip stream over `bytes` (concatenated gzip members are read as one stream).
+pub(crate) fn gzip(format: Format, bytes: &[u8]) -> Inflate<MultiGzDecoder<&[u8]>> {
+    Inflate {
+        inner: MultiGzDecoder::new(bytes),
+        format,
+        codec: "gzip",
+        compressed_len: bytes.len(),
+        produced: 0,
+    }
+}
+
+/// A zlib stream over `bytes`.
+pub(crate) fn zlib(format: Format, bytes: &[u8]) -> Inflate<ZlibDecoder<&[u8]>> {
+    Inflate {
+        inner: ZlibDecoder::new(bytes),
+        format,
+        codec: "zlib",
+        compressed_len: bytes.len(),
+        produced: 0,
+    }
+}
+
+/// Wraps any decompressing reader (e.g. a zip entry) with the same checks.
+pub(crate) fn wrap<R: Read>(
+    format: Format,
+    codec: &'static str,
+    compressed_len: usize,
+    inner: R,
+) -> Inflate<R> {
+    Inflate {
+        inner,
+        format,
+        codec,
+        compressed_len,
+        produced: 0,
+    }
+}
+
+impl<R: Read> Inflate<R> {
+    /// Reads exactly `n` decompressed bytes; fewer is [`FormatError::Truncated`] naming `what`.
+    pub(crate) fn read_exact_vec(&mut self, n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
+        let mut out =
+            Vec::with_capacity(n.min(self.compressed_len.saturating_mul(MAX_RATIO).max(64)));
+        let got = (&mut self.inner)
+            .take(n as u64)
+            .read_to_end(&mut out)
+            .map_err(|e| self.error(&e))?;
+        self.produced += got;
+        if got < n {
+            return Err(FormatError::truncated(
+                self.format,
+                format!("{what} after {} decompression", self.codec),
+                n,
+                got,
+            ));
+        }
+        Ok(out)
+    }
+
+    /// Skips `n` decompressed bytes.
+    pub(crate) fn skip(&mut self, n: usize, what: &str) -> Result<(), FormatError> {
+        let got = std::io::copy(&mut (&mut self.inner).take(n as u64), &mut std::io::sink())
+            .map_err(|e| self.error(&e))?;
+        self.produced += got as usize;
+        if (got as usize) < n {
+            return Err(FormatError::truncated(
+                self.format,
+                format!("{what} after {} decompression", self.codec),
+                n,
+                got as usize,
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks the rest of the stream: up to [`SLACK`] trailing bytes are tolerated (and counted
+    /// in the returned value); more is [`FormatError::DecompressedTooLarge`]. A corrupt tail
+    /// (bad CRC, truncated member) is [`FormatError::Decompress`].
+    pub(crate) fn finish(mut self) -> Result<usize, FormatError> {
+        let limit = self.produced + SLACK;
+        let rest = std::io::copy(
+            &mut (&mut self.inner).take(SLACK as u64 + 1),
+            &mut std::io::sink(),
+        )
+        .map_err(|e| self.error(&e))?;
+        let rest = rest as usize;
+        if rest > SLACK {
+            return Err(FormatError::DecompressedTooLarge {
+                format: self.format,
+                codec: self.codec,
+                limit: limit as u64,
+            });
+        }
+        Ok(rest)
+    }
+
+    fn error(&self, e: &std::io::Error) -> FormatError {
+        FormatError::Decompress {
+            format: self.format,
+            codec: self.codec,
+            detail: e.to_string(),
+        }
+    }
+}
+
+/// Inflates `bytes` (gzip) to exactly `skip + n` bytes and returns the last `n`; pushes a note when
+/// trailing bytes were ignored.
+pub(crate) fn gunzip_exact(
+    format: Format,
+    bytes: &[u8],
+    skip: usize,
+    n: usize,
+    what: &str,
+    notes: &mut Vec<String>,
+) -> Result<Vec<u8>, FormatError> {
+    let mut z = gzip(format, bytes);
+    z.skip(skip, what)?;
+    let out = z.read_exact_vec(n, what)?;
+    trailing_note(z.finish()?, what, notes);
+    Ok(out)
+}
+
+/// Like [`gunzip_exact`] for a zlib stream.
+pub(crate) fn unzlib_exact(
+    format: Format,
+    bytes: &[u8],
+    n: usize,
+    what: &str,
+    notes: &mut Vec<String>,
+) -> Result<Vec<u8>, FormatError> {
+    let mut z = zlib(format, bytes);
+    let out = z.read_exact_vec(n, what)?;
+    trailing_note(z.finish()?, what, notes);
+    Ok(out)
+}
+
+pub(crate) fn trailing_note(extra: usize, what: &str, notes: &mut Vec<String>) {
+    if extra > 0 {
+        notes.push(format!("{extra} bytes after the {what} were ignored"));
+    }
+}

@@ -1,0 +1,389 @@
+//! MetaImage (ITK MetaIO): `.mha` with `ElementDataFile = LOCAL`, and `.mhd` with a data file.
+//!
+//! # Accepted
+//! - `Key = Value` lines, keys matched case-insensitively, up to `ElementDataFile` (the last
+//!   field, as MetaIO requires); `ObjectType` must be `Image` when present.
+//! - `NDims = 3`; `DimSize`; `ElementSpacing` (else `ElementSize`, else 1 with a note).
+//! - `ElementType`: `MET_CHAR`, `MET_UCHAR`, `MET_SHORT`, `MET_USHORT`, `MET_INT`, `MET_UINT`,
+//!   `MET_LONG`, `MET_ULONG` (4 bytes, as in MetaIO), `MET_LONG_LONG`, `MET_ULONG_LONG`,
+//!   `MET_FLOAT`, `MET_DOUBLE`.
+//! - `ElementByteOrderMSB` or `BinaryDataByteOrderMSB` (`True` = big-endian; default little).
+//! - `CompressedData = True` (zlib, or gzip by magic, as MetaIO's inflate accepts both);
+//!   `BinaryData = False` (ASCII values); `HeaderSize` bytes skipped in the data file (`-1`:
+//!   the data is the last bytes of an uncompressed file); `ElementNumberOfChannels = 1`.
+//! - `ElementDataFile = LOCAL` (data follows that line) or a relative file name fetched through
+//!   the [`Resolve`].
+//! - A `TransformMatrix` (or `Rotation`/`Orientation`) other than the identity is reported in
+//!   the notes and not applied.
+//!
+//! # Rejected
+//! Other `NDims`, multi-channel or array element types, `ElementDataFile = LIST` or a file
+//! pattern, missing required fields, truncated data, zlib data inflating past the header's
+//! size, and non-finite float voxels.
+
+use std::borrow::Cow;
+
+use crate::compress::{self, is_gzip, trailing_note};
+use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::geometry;
+use crate::resolve::{Resolve, fetch};
+use crate::{Format, FormatError, Loaded};
+
+const F: Format = Format::MetaImage;
+
+struct Field<'a> {
+    line: usize,
+    key: String,
+    value: &'a str,
+}
+
+/// Parses a MetaImage header with its local data (`.mha`), or a `.mhd` header whose data file is
+/// requested from `resolve`.
+pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
+    let (fields, data_start) = split_header(bytes)?;
+    let get = |k: &str| fields.iter().find(|f| f.key == k);
+    let require = |k: &'static str| {
+        get(&k.to_ascii_lowercase()).ok_or(FormatError::MissingField {
+            format: F,
+            field: k,
+        })
+    };
+    let mut notes = Vec::new();
+
+    if let Some(f) = get("objecttype") {
+        if !f.value.eq_ignore_ascii_case("image") {
+            return Err(FormatError::unsupported(
+                F,
+                "ObjectType",
+                f.value.to_owned(),
+            ));
+        }
+    }
+    let nd = require("NDims")?;
+    let ndims: usize = nd.value.parse().map_err(|_| {
+        FormatError::field(
+            F,
+            nd.line,
+            "NDims",
+            format!("`{}` is not a number", nd.value),
+        )
+    })?;
+    if ndims != 3 {
+        return Err(FormatError::unsupported(
+            F,
+            "NDims",
+            format!("{ndims} (line {}); only 3-D images are read", nd.line),
+        ));
+    }
+    let ds = require("DimSize")?;
+    let sizes: Vec<u64> = ds
+        .value
+        .split_whitespace()
+        .map(|t| {
+            t.parse().map_err(|_| {
+                FormatError::field(
+                    F,
+                    ds.line,
+                    "DimSize",
+                    format!("`{t}` is not a non-negative integer"),
+                )
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    if sizes.len() != 3 {
+        return Err(FormatError::field(
+            F,
+            ds.line,
+            "DimSize",
+            format!("{} sizes for NDims 3", sizes.len()),
+        ));
+    }
+    let count = voxel_count(F, &sizes)?;
+    let dims = [sizes[0], sizes[1], sizes[2]].map(|d| d as usize);
+
+    let et = require("ElementType")?;
+    let ty = element_type(et)?;
+    if let Some(f) = get("elementnumberofchannels") {
+        if f.value.trim() != "1" {
+            return Err(FormatError::unsupported(
+                F,
+                "ElementNumberOfChannels",
+                f.value.to_owned(),
+            ));
+        }
+    }
+
+    let spacing_field = get("elementspacing")
+        .map(|f| (f, "ElementSpacing"))
+        .or_else(|| get("elementsize").map(|f| (f, "ElementSize")));
+    let spacing = match spacing_field {
+        Some((f, name)) => {
+            let v = floats(f, name)?;
+            if v.len() != 3 {
+                return Err(FormatError::field(
+                    F,
+                    f.line,
+                    name,
+                    format!("{} values for NDims 3", v.len()),
+                ));
+            }
+            geometry::spacing(
+                F,
+                name,
+                f.line,
+                [Some(v[0]), Some(v[1]), Some(v[2])],
+                &mut notes,
+            )?
+        }
+        None => geometry::spacing(F, "ElementSpacing", 0, [None; 3], &mut notes)?,
+    };
+    if let Some(f) = get("transformmatrix")
+        .or_else(|| get("rotation"))
+        .or_else(|| get("orientation"))
+    {
+        let v = floats(f, "TransformMatrix")?;
+        if v.len() != 9 {
+            return Err(FormatError::field(
+                F,
+                f.line,
+                "TransformMatrix",
+                format!("{} values, expected 9", v.len()),
+            ));
+        }
+        let dirs = [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]];
+        geometry::orientation_note(&dirs, "TransformMatrix", &mut notes);
+    }
+
+    let msb = match get("elementbyteordermsb").or_else(|| get("binarydatabyteordermsb")) {
+        Some(f) => boolean(f)?,
+        None => false,
+    };
+    let endian = if msb { Endian::Big } else { Endian::Little };
+    let binary = get("binarydata").map(boolean).transpose()?.unwrap_or(true);
+    let compressed = get("compresseddata")
+        .map(boolean)
+        .transpose()?
+        .unwrap_or(false);
+    let header_size: i64 = match get("headersize") {
+        Some(f) => f.value.parse().map_err(|_| {
+            FormatError::field(
+                F,
+                f.line,
+                "HeaderSize",
+                format!("`{}` is not an integer", f.value),
+            )
+        })?,
+        None => 0,
+    };
+    if header_size < -1 || (header_size == -1 && (compressed || !binary)) {
+        return Err(FormatError::field(
+            F,
+            0,
+            "HeaderSize",
+            format!("{header_size} is not valid here"),
+        ));
+    }
+
+    let df = require("ElementDataFile")?;
+    let file: Cow<'_, [u8]> = if df.value.eq_ignore_ascii_case("local") {
+        Cow::Borrowed(&bytes[data_start..])
+    } else if df.value.to_ascii_uppercase().starts_with("LIST") || df.value.contains('%') {
+        return Err(FormatError::unsupported(
+            F,
+            "ElementDataFile",
+            format!("`{}`: file lists and patterns are not read", df.value),
+        ));
+    } else {
+        Cow::Owned(fetch(&mut resolve, F, df.value)?)
+    };
+    let what = if df.value.eq_ignore_ascii_case("local") {
+        "local data".to_owned()
+    } else {
+        format!("data file `{}`", df.value)
+    };
+    let total = byte_len(F, count, ty)?;
+    let skip = usize::try_from(header_size).ok();
+    let after_skip = |skip: usize| {
+        file.get(skip..).ok_or_else(|| {
+            FormatError::truncated(F, format!("{what} (HeaderSize {skip})"), skip, file.len())
+        })
+    };
+
+    let owned;
+    let (data, endian): (&[u8], Endian) = if !binary {
+        owned = convert::parse_ascii(F, after_skip(skip.unwrap_or(0))?, ty, count, &mut notes)?;
+        (&owned, Endian::Little)
+    } else if compressed {
+        let stream = after_skip(skip.unwrap_or(0))?;
+        let stream = match get("compresseddatasize") {
+            Some(f) => {
+                let n: usize = f.value.parse().map_err(|_| {
+                    FormatError::field(
+                        F,
+                        f.line,
+                        "CompressedDataSize",
+                        format!("`{}` is not a size", f.value),
+                    )
+                })?;
+                stream.get(..n).ok_or_else(|| {
+                    FormatError::truncated(
+                        F,
+                        format!("{what} (CompressedDataSize)"),
+                        n,
+                        stream.len(),
+                    )
+                })?
+            }
+            None => stream,
+        };
+        owned = if is_gzip(stream) {
+            compress::gunzip_exact(F, stream, 0, total, &what, &mut notes)?
+        } else {
+            compress::unzlib_exact(F, stream, total, &what, &mut notes)?
+        };
+        (&owned, endian)
+    } else {
+        let d = match skip {
+            None => file
+                .len()
+                .checked_sub(total)
+                .map(|s| &file[s..])
+                .ok_or_else(|| FormatError::truncated(F, what.clone(), total, file.len()))?,
+            Some(s) => {
+                let rest = after_skip(s)?;
+                let d = rest
+                    .get(..total)
+                    .ok_or_else(|| FormatError::truncated(F, what.clone(), total, rest.len()))?;
+                trailing_note(rest.len() - total, &what, &mut notes);
+                d
+            }
+        };
+        (d, endian)
+    };
+    let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
+    let volume = convert::make_volume(F, dims, spacing, voxels)?;
+    Ok(Loaded {
+        volume,
+        name: String::new(),
+        format: F,
+        source_type: ty,
+        notes,
+    })
+}
+
+/// Header fields up to and including `ElementDataFile`, and the offset just after that line.
+fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
+    let mut fields: Vec<Field<'_>> = Vec::new();
+    let mut pos = 0;
+    let mut line_no = 0;
+    while pos < bytes.len() {
+        let end = bytes[pos..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |i| pos + i);
+        let raw = &bytes[pos..end];
+        let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+        pos = (end + 1).min(bytes.len());
+        line_no += 1;
+        let Ok(line) = std::str::from_utf8(raw) else {
+            return Err(if line_no == 1 {
+                FormatError::BadMagic {
+                    format: F,
+                    detail: "the first line is not text".into(),
+                }
+            } else {
+                FormatError::field(
+                    F,
+                    line_no,
+                    "-",
+                    "header line is not text (is `ElementDataFile` missing?)",
+                )
+            });
+        };
+        if line.trim().is_empty() {
+            continue;
+        }
+        let Some((key, value)) = line.split_once('=') else {
+            return Err(if fields.is_empty() {
+                FormatError::BadMagic {
+                    format: F,
+                    detail: format!("first line `{}` is not `Key = Value`", truncate(line)),
+                }
+            } else {
+                FormatError::field(F, line_no, truncate(line), "expected `Key = Value`")
+            });
+        };
+        let key = key.trim().to_ascii_lowercase();
+        if fields.iter().any(|f| f.key == key) {
+            return Err(FormatError::field(F, line_no, key, "given twice"));
+        }
+        let done = key == "elementdatafile";
+        fields.push(Field {
+            line: line_no,
+            key,
+            value: value.trim(),
+        });
+        if done {
+            return Ok((fields, pos));
+        }
+    }
+    if fields.is_empty() {
+        return Err(FormatError::BadMagic {
+            format: F,
+            detail: "no `Key = Value` header".into(),
+        });
+    }
+    Err(FormatError::MissingField {
+        format: F,
+        field: "ElementDataFile",
+    })
+}
+
+fn truncate(s: &str) -> String {
+    s.chars().take(40).collect()
+}
+
+fn element_type(f: &Field<'_>) -> Result<ScalarType, FormatError> {
+    Ok(match f.value.to_ascii_uppercase().as_str() {
+        "MET_CHAR" => ScalarType::I8,
+        "MET_UCHAR" => ScalarType::U8,
+        "MET_SHORT" => ScalarType::I16,
+        "MET_USHORT" => ScalarType::U16,
+        "MET_INT" | "MET_LONG" => ScalarType::I32,
+        "MET_UINT" | "MET_ULONG" => ScalarType::U32,
+        "MET_LONG_LONG" => ScalarType::I64,
+        "MET_ULONG_LONG" => ScalarType::U64,
+        "MET_FLOAT" => ScalarType::F32,
+        "MET_DOUBLE" => ScalarType::F64,
+        other => {
+            return Err(FormatError::unsupported(
+                F,
+                "ElementType",
+                format!("{other} (line {})", f.line),
+            ));
+        }
+    })
+}
+
+fn boolean(f: &Field<'_>) -> Result<bool, FormatError> {
+    match f.value.to_ascii_lowercase().as_str() {
+        "true" | "1" | "yes" => Ok(true),
+        "false" | "0" | "no" => Ok(false),
+        v => Err(FormatError::field(
+            F,
+            f.line,
+            f.key.clone(),
+            format!("`{v}` is not True or False"),
+        )),
+    }
+}
+
+fn floats(f: &Field<'_>, name: &str) -> Result<Vec<f64>, FormatError> {
+    f.value
+        .split_whitespace()
+        .map(|t| {
+            t.parse::<f64>()
+                .map_err(|_| FormatError::field(F, f.line, name, format!("`{t}` is not a number")))
+        })
+        .collect()
+}

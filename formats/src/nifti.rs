@@ -1,0 +1,307 @@
+//! NIfTI-1 single files (`.nii`, and `.nii.gz` detected by its gzip magic).
+//!
+//! The 348-byte header is decoded by the `nifti` crate (`NiftiHeader::from_reader` over the
+//! in-memory bytes; it builds for wasm32 and, without default features, brings no ndarray or
+//! nalgebra). Everything after the header — sizes, data offset, conversion — is done here, so
+//! every size is checked against the data before anything is allocated and gzip inflation is
+//! bounded by `vox_offset` plus the voxel bytes.
+//!
+//! # Accepted
+//! - magic `n+1\0` at offset 344, either byte order (told by `dim[0]`, as `nifti_io` does).
+//! - datatypes uint8, int8, int16, uint16, int32, uint32, int64, uint64, float32, float64
+//!   (converted per the crate's type policy).
+//! - `dim[0]` 1..=7; a 4-D or higher file loads its first 3-D volume, with a note.
+//! - spacing from `pixdim[1..=3]` (zero or NaN means 1, with a note; negative keeps the
+//!   magnitude).
+//! - `scl_slope`/`scl_inter`: applied (giving f32) unless the slope is 0 (no scaling, per the
+//!   standard) or `slope == 1 && inter == 0`.
+//! - the qform/sform orientation is not applied; a non-identity one is reported in the notes.
+//!
+//! # Rejected
+//! NIfTI pairs (`ni1`, `.hdr`/`.img`), NIfTI-2, Analyze 7.5 (no magic), complex and RGB
+//! datatypes, negative dims, `vox_offset` inside the header, truncated data, and non-finite
+//! float voxels.
+
+use nifti::{Endianness, NiftiHeader};
+
+use crate::compress::{self, is_gzip, trailing_note};
+use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::geometry;
+use crate::{Format, FormatError, Loaded};
+
+const F: Format = Format::Nifti;
+const HEADER: usize = 348;
+
+/// Where the voxels are and what they are.
+struct Layout {
+    dims: [usize; 3],
+    count: usize,
+    ty: ScalarType,
+    offset: usize,
+    bytes: usize,
+    extra_volumes: usize,
+}
+
+/// Parses a NIfTI-1 file, plain or gzip-compressed (told by the first two bytes).
+pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let mut notes = Vec::new();
+    if is_gzip(bytes) {
+        let mut z = compress::gzip(F, bytes);
+        let head = z.read_exact_vec(HEADER, "header")?;
+        let h = header(&head)?;
+        let layout = layout(&h, &mut notes)?;
+        z.skip(layout.offset - HEADER, "header extensions")?;
+        let data = z.read_exact_vec(layout.bytes, "voxel data")?;
+        if layout.extra_volumes == 0 {
+            trailing_note(z.finish()?, "voxel data", &mut notes);
+        }
+        build(&h, &layout, &data, notes)
+    } else {
+        let h = header(bytes)?;
+        let layout = layout(&h, &mut notes)?;
+        let end = layout.offset + layout.bytes;
+        if bytes.len() < end {
+            return Err(FormatError::truncated(
+                F,
+                format!(
+                    "voxel data (vox_offset {} + {} bytes)",
+                    layout.offset, layout.bytes
+                ),
+                end,
+                bytes.len(),
+            ));
+        }
+        if layout.extra_volumes == 0 {
+            trailing_note(bytes.len() - end, "voxel data", &mut notes);
+        }
+        build(&h, &layout, &bytes[layout.offset..end], notes)
+    }
+}
+
+/// Checks the magic (with a precise message for look-alikes) and decodes the header.
+fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
+    if bytes.len() >= 8 && (&bytes[4..8] == b"n+2\0" || &bytes[4..8] == b"ni2\0") {
+        return Err(FormatError::unsupported(
+            F,
+            "version",
+            "NIfTI-2 (only NIfTI-1 is read)",
+        ));
+    }
+    let Some(head) = bytes.get(..HEADER) else {
+        return Err(FormatError::truncated(F, "header", HEADER, bytes.len()));
+    };
+    match &head[344..348] {
+        b"n+1\0" => {}
+        b"ni1\0" => {
+            return Err(FormatError::unsupported(
+                F,
+                "layout",
+                "NIfTI pair (`ni1`, .hdr + .img); only single .nii files are read",
+            ));
+        }
+        m => {
+            let size_le = i32::from_le_bytes([head[0], head[1], head[2], head[3]]);
+            let size_be = i32::from_be_bytes([head[0], head[1], head[2], head[3]]);
+            let detail = if size_le == 348 || size_be == 348 {
+                "sizeof_hdr is 348 but there is no `n+1` magic at offset 344 (Analyze 7.5 is not read)".to_owned()
+            } else {
+                format!("no `n+1` magic at offset 344 (found {m:02x?})")
+            };
+            return Err(FormatError::BadMagic { format: F, detail });
+        }
+    }
+    let h = NiftiHeader::from_reader(head).map_err(|e| FormatError::BadMagic {
+        format: F,
+        detail: e.to_string(),
+    })?;
+    if h.sizeof_hdr != 348 {
+        return Err(FormatError::field(
+            F,
+            0,
+            "sizeof_hdr",
+            format!("{} (expected 348)", h.sizeof_hdr),
+        ));
+    }
+    Ok(h)
+}
+
+fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatError> {
+    let ndim = usize::from(h.dim[0]);
+    if !(1..=7).contains(&ndim) {
+        return Err(FormatError::field(
+            F,
+            0,
+            "dim[0]",
+            format!("{ndim} is not a dimensionality in 1..=7"),
+        ));
+    }
+    let mut all = [1u64; 7];
+    for (i, slot) in all.iter_mut().enumerate().take(ndim) {
+        let d = h.dim[i + 1] as i16;
+        if d < 1 {
+            return Err(FormatError::field(
+                F,
+                0,
+                format!("dim[{}]", i + 1),
+                format!("{d} is not a positive size"),
+            ));
+        }
+        *slot = d as u64;
+    }
+    let dims = [all[0], all[1], all[2]];
+    let count = voxel_count(F, &dims)?;
+    // Reject absurd files as a whole, not only the first volume.
+    voxel_count(F, &all[..ndim.max(3)])?;
+    let extra: u64 = all[3..].iter().product();
+    let extra_volumes = (extra - 1) as usize;
+    if extra_volumes > 0 {
+        notes.push(format!(
+            "{ndim}-D NIfTI with {extra} volumes: only the first is loaded"
+        ));
+    }
+    let ty = match h.datatype {
+        2 => ScalarType::U8,
+        4 => ScalarType::I16,
+        8 => ScalarType::I32,
+        16 => ScalarType::F32,
+        64 => ScalarType::F64,
+        256 => ScalarType::I8,
+        512 => ScalarType::U16,
+        768 => ScalarType::U32,
+        1024 => ScalarType::I64,
+        1280 => ScalarType::U64,
+        code => {
+            let name = match code {
+                1 => "binary (1)",
+                32 => "complex64 (32)",
+                128 => "RGB24 (128)",
+                1536 => "float128 (1536)",
+                1792 => "complex128 (1792)",
+                2048 => "complex256 (2048)",
+                2304 => "RGBA32 (2304)",
+                _ => "",
+            };
+            let value = if name.is_empty() {
+                format!("code {code}")
+            } else {
+                name.to_owned()
+            };
+            return Err(FormatError::unsupported(F, "datatype", value));
+        }
+    };
+    if i64::from(h.bitpix) != (ty.size() * 8) as i64 {
+        notes.push(format!(
+            "bitpix {} disagrees with datatype {}: using the datatype",
+            h.bitpix,
+            ty.name()
+        ));
+    }
+    let vox = h.vox_offset;
+    if !vox.is_finite() || vox.fract() != 0.0 || vox < HEADER as f32 || vox > 1.0e9 {
+        return Err(FormatError::field(
+            F,
+            0,
+            "vox_offset",
+            format!("{vox} is not a byte offset at or after the 348-byte header"),
+        ));
+    }
+    let offset = vox as usize;
+    Ok(Layout {
+        dims: dims.map(|d| d as usize),
+        count,
+        ty,
+        offset,
+        bytes: byte_len(F, count, ty)?,
+        extra_volumes,
+    })
+}
+
+fn build(
+    h: &NiftiHeader,
+    layout: &Layout,
+    data: &[u8],
+    mut notes: Vec<String>,
+) -> Result<Loaded, FormatError> {
+    let endian = match h.endianness {
+        Endianness::Little => Endian::Little,
+        Endianness::Big => Endian::Big,
+    };
+    let pix = |i: usize| {
+        let p = f64::from(h.pixdim[i]);
+        if p == 0.0 || !p.is_finite() || i > usize::from(h.dim[0]) {
+            None
+        } else {
+            Some(p)
+        }
+    };
+    let spacing = geometry::spacing(F, "pixdim", 0, [pix(1), pix(2), pix(3)], &mut notes)?;
+    orientation(h, &mut notes);
+
+    let (slope, inter) = (f64::from(h.scl_slope), f64::from(h.scl_inter));
+    let scaled = slope != 0.0 && slope.is_finite() && !(slope == 1.0 && inter == 0.0);
+    let voxels = if scaled {
+        let inter = if inter.is_finite() { inter } else { 0.0 };
+        convert::decode_scaled(
+            F,
+            data,
+            layout.ty,
+            endian,
+            layout.count,
+            slope,
+            inter,
+            &mut notes,
+        )?
+    } else {
+        convert::decode(F, data, layout.ty, endian, layout.count, &mut notes)?
+    };
+    let volume = convert::make_volume(F, layout.dims, spacing, voxels)?;
+    let name = String::from_utf8_lossy(&h.descrip)
+        .trim_matches(|c: char| c == '\0' || c.is_whitespace())
+        .to_owned();
+    Ok(Loaded {
+        volume,
+        name,
+        format: F,
+        source_type: layout.ty,
+        notes,
+    })
+}
+
+/// Notes a qform/sform that is not the identity frame (the sform wins when both are set).
+fn orientation(h: &NiftiHeader, notes: &mut Vec<String>) {
+    if h.sform_code > 0 {
+        let rows = [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f64::from));
+        let dirs = [0, 1, 2].map(|j| [rows[0][j], rows[1][j], rows[2][j]]);
+        geometry::orientation_note(&dirs, "NIfTI sform", notes);
+    } else if h.qform_code > 0 {
+        let (b, c, d) = (
+            f64::from(h.quatern_b),
+            f64::from(h.quatern_c),
+            f64::from(h.quatern_d),
+        );
+        let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+        let r = [
+            [
+                a * a + b * b - c * c - d * d,
+                2.0 * (b * c - a * d),
+                2.0 * (b * d + a * c),
+            ],
+            [
+                2.0 * (b * c + a * d),
+                a * a + c * c - b * b - d * d,
+                2.0 * (c * d - a * b),
+            ],
+            [
+                2.0 * (b * d - a * c),
+                2.0 * (c * d + a * b),
+                a * a + d * d - c * c - b * b,
+            ],
+        ];
+        let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+        let dirs = [0, 1, 2].map(|j| {
+            let s = if j == 2 { qfac } else { 1.0 };
+            [r[0][j] * s, r[1][j] * s, r[2][j] * s]
+        });
+        geometry::orientation_note(&dirs, "NIfTI qform", notes);
+    }
+}

@@ -1,0 +1,714 @@
+//! NRRD (`NRRD0001`–`NRRD0005`), attached `.nrrd` and detached `.nhdr` headers.
+//!
+//! # Accepted
+//! - `dimension: 3`, or `dimension: 4` with a size-1 first or last axis (dropped, with a note).
+//! - `type`: every NRRD spelling of int8, uint8, int16, uint16, int32, uint32, int64, uint64,
+//!   float and double (converted per the crate's type policy).
+//! - `encoding`: `raw`, `gzip`/`gz`, `ascii`/`text`/`txt`, `hex`.
+//! - `endian: little|big` (required for multi-byte types in binary encodings).
+//! - `sizes`; `spacings` or `space directions` (spacing = norm of each direction vector; a
+//!   non-identity frame is dropped with a note, "oblique" when not axis-aligned).
+//! - `line skip` (applied to the data file before decompression), `byte skip` (after
+//!   decompression; `-1` with `raw` means the data is the last bytes of the file).
+//! - `data file: NAME`, `data file: LIST [subdim]` (names on the following header lines) and
+//!   `data file: FORMAT MIN MAX STEP [subdim]` (`%d`, `%03d`, …): files are fetched through the
+//!   [`Resolve`] and concatenated, each holding an equal share of the data.
+//! - `content` becomes the volume name; other fields and `key:=value` pairs are ignored.
+//!
+//! # Rejected
+//! A missing or unknown magic, a malformed or duplicated field, other dimensions, `block` type,
+//! `bzip2` encoding, dims over [`crate::MAX_VOXELS`], data shorter than the header implies,
+//! gzip data inflating past it, and non-finite float voxels.
+
+use std::borrow::Cow;
+
+use crate::compress::{self, trailing_note};
+use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::geometry;
+use crate::resolve::{Resolve, fetch};
+use crate::{Format, FormatError, Loaded};
+
+const F: Format = Format::Nrrd;
+/// Most data files a `LIST` or pattern may name.
+const MAX_FILES: usize = 1 << 16;
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Encoding {
+    Raw,
+    Gzip,
+    Ascii,
+    Hex,
+}
+
+struct Field<'a> {
+    line: usize,
+    key: String,
+    value: &'a str,
+}
+
+struct Header<'a> {
+    fields: Vec<Field<'a>>,
+    /// Names listed after `data file: LIST`, with their lines.
+    list: Vec<String>,
+    /// Offset of the attached data (after the blank line), if the header ended with one.
+    data_start: Option<usize>,
+}
+
+impl<'a> Header<'a> {
+    fn get(&self, key: &str) -> Option<&Field<'a>> {
+        self.fields.iter().find(|f| f.key == key)
+    }
+
+    fn get_any(&self, keys: &[&str]) -> Option<&Field<'a>> {
+        keys.iter().find_map(|k| self.get(k))
+    }
+
+    fn require(&self, key: &'static str) -> Result<&Field<'a>, FormatError> {
+        self.get(key).ok_or(FormatError::MissingField {
+            format: F,
+            field: key,
+        })
+    }
+}
+
+/// Parses an NRRD file or detached header.
+///
+/// `bytes` is the whole `.nrrd` file, or the `.nhdr` header; data files named by `data file:`
+/// are requested from `resolve` by their relative name (checked by
+/// [`crate::safe_relative_path`]). Pass [`crate::NoDataFiles`] when none can be provided.
+pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
+    let header = split_header(bytes)?;
+    let mut notes = Vec::new();
+
+    let ty_field = header.require("type")?;
+    let ty = scalar_type(ty_field)?;
+
+    let dim_field = header.require("dimension")?;
+    let dimension: usize = dim_field.value.trim().parse().map_err(|_| {
+        FormatError::field(
+            F,
+            dim_field.line,
+            "dimension",
+            format!("`{}` is not a number", dim_field.value),
+        )
+    })?;
+
+    let sizes_field = header.require("sizes")?;
+    let sizes: Vec<u64> = numbers(sizes_field, "sizes")?;
+    if sizes.len() != dimension {
+        return Err(FormatError::field(
+            F,
+            sizes_field.line,
+            "sizes",
+            format!("{} sizes given for dimension {dimension}", sizes.len()),
+        ));
+    }
+    let axes = spatial_axes(&sizes, dim_field.line)?;
+    if dimension == 4 {
+        let dropped = if axes[0] == 1 { 0 } else { 3 };
+        notes.push(format!("4-D NRRD: size-1 axis {dropped} dropped"));
+    }
+    let dims = axes.map(|a| sizes[a]);
+    let count = voxel_count(F, &dims)?;
+    let dims = dims.map(|d| d as usize);
+
+    let enc_field = header.require("encoding")?;
+    let encoding = match enc_field.value.trim().to_ascii_lowercase().as_str() {
+        "raw" => Encoding::Raw,
+        "gzip" | "gz" => Encoding::Gzip,
+        "ascii" | "text" | "txt" => Encoding::Ascii,
+        "hex" => Encoding::Hex,
+        other => return Err(FormatError::unsupported(F, "encoding", other.to_owned())),
+    };
+
+    let endian = match header.get("endian") {
+        Some(f) => match f.value.trim().to_ascii_lowercase().as_str() {
+            "little" => Endian::Little,
+            "big" => Endian::Big,
+            other => {
+                return Err(FormatError::field(
+                    F,
+                    f.line,
+                    "endian",
+                    format!("`{other}` is not `little` or `big`"),
+                ));
+            }
+        },
+        None if ty.size() > 1 && encoding != Encoding::Ascii => {
+            return Err(FormatError::MissingField {
+                format: F,
+                field: "endian",
+            });
+        }
+        None => Endian::Little,
+    };
+
+    let spacing = nrrd_spacing(&header, dimension, &axes, &mut notes)?;
+
+    let line_skip = match header.get_any(&["line skip", "lineskip"]) {
+        Some(f) => parse_num::<usize>(f, "line skip")?,
+        None => 0,
+    };
+    let byte_skip = match header.get_any(&["byte skip", "byteskip"]) {
+        Some(f) => {
+            let v = parse_num::<i64>(f, "byte skip")?;
+            if v < -1 {
+                return Err(FormatError::field(
+                    F,
+                    f.line,
+                    "byte skip",
+                    format!("{v} is below -1"),
+                ));
+            }
+            if v == -1 && encoding != Encoding::Raw {
+                return Err(FormatError::field(
+                    F,
+                    f.line,
+                    "byte skip",
+                    "-1 is only valid with raw encoding",
+                ));
+            }
+            usize::try_from(v).ok()
+        }
+        None => Some(0),
+    };
+
+    // The data, in the file's byte order (ascii is re-encoded little-endian).
+    let total = byte_len(F, count, ty)?;
+    let sources = data_sources(&header, count)?;
+    let nfiles = match &sources {
+        Sources::Attached(_) => 1,
+        Sources::Files(names) => names.len(),
+    };
+    if count % nfiles != 0 {
+        return Err(FormatError::inconsistent(
+            F,
+            format!("{count} voxels cannot be split evenly over {nfiles} data files"),
+        ));
+    }
+    let share_count = count / nfiles;
+    let share = total / nfiles;
+    let extract =
+        |raw: &[u8], what: &str, notes: &mut Vec<String>| -> Result<Vec<u8>, FormatError> {
+            let raw = skip_lines(raw, line_skip, what)?;
+            payload(
+                raw,
+                encoding,
+                ty,
+                byte_skip,
+                share,
+                share_count,
+                what,
+                notes,
+            )
+        };
+    let data: Cow<'_, [u8]> = match &sources {
+        Sources::Attached(start) => {
+            let raw = &bytes[*start..];
+            if encoding == Encoding::Raw && line_skip == 0 {
+                // Borrow the attached data rather than copying it.
+                Cow::Borrowed(raw_slice(
+                    raw,
+                    byte_skip,
+                    share,
+                    "attached data",
+                    &mut notes,
+                )?)
+            } else {
+                Cow::Owned(extract(raw, "attached data", &mut notes)?)
+            }
+        }
+        Sources::Files(names) => {
+            let mut all = Vec::new();
+            for name in names {
+                let file = fetch(&mut resolve, F, name)?;
+                all.extend_from_slice(&extract(&file, &format!("data file `{name}`"), &mut notes)?);
+            }
+            Cow::Owned(all)
+        }
+    };
+    let endian = if encoding == Encoding::Ascii {
+        Endian::Little
+    } else {
+        endian
+    };
+    let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
+    drop(data);
+    let volume = convert::make_volume(F, dims, spacing, voxels)?;
+    let name = header
+        .get("content")
+        .map(|f| f.value.trim().to_owned())
+        .unwrap_or_default();
+    Ok(Loaded {
+        volume,
+        name,
+        format: F,
+        source_type: ty,
+        notes,
+    })
+}
+
+/// Splits the header into fields; stops at the first blank line (attached data) or the end.
+fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
+    let mut header = Header {
+        fields: Vec::new(),
+        list: Vec::new(),
+        data_start: None,
+    };
+    let mut pos = 0;
+    let mut line_no = 0;
+    let mut in_list = false;
+    while pos < bytes.len() {
+        let end = bytes[pos..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |i| pos + i);
+        let raw = &bytes[pos..end];
+        let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+        pos = (end + 1).min(bytes.len());
+        line_no += 1;
+        if line_no == 1 {
+            check_magic(raw)?;
+            continue;
+        }
+        if raw.is_empty() {
+            header.data_start = Some(pos);
+            break;
+        }
+        let line = std::str::from_utf8(raw).map_err(|_| {
+            FormatError::field(
+                F,
+                line_no,
+                "-",
+                "header line is not text (missing blank line before the data?)",
+            )
+        })?;
+        if line.starts_with('#') {
+            continue;
+        }
+        if in_list {
+            header.list.push(line.trim().to_owned());
+            continue;
+        }
+        let Some(c) = line.find(':') else {
+            return Err(FormatError::field(
+                F,
+                line_no,
+                line.to_owned(),
+                "expected `field: value`",
+            ));
+        };
+        if line[c + 1..].starts_with('=') {
+            continue; // key:=value pair
+        }
+        let key = line[..c].trim().to_ascii_lowercase();
+        let value = line[c + 1..].trim();
+        if header.fields.iter().any(|f| f.key == key) {
+            return Err(FormatError::field(F, line_no, key, "given twice"));
+        }
+        if matches!(key.as_str(), "data file" | "datafile")
+            && value
+                .split_whitespace()
+                .next()
+                .is_some_and(|t| t.eq_ignore_ascii_case("list"))
+        {
+            in_list = true;
+        }
+        header.fields.push(Field {
+            line: line_no,
+            key,
+            value,
+        });
+    }
+    if line_no == 0 {
+        return Err(FormatError::BadMagic {
+            format: F,
+            detail: "the file is empty".into(),
+        });
+    }
+    Ok(header)
+}
+
+fn check_magic(line: &[u8]) -> Result<(), FormatError> {
+    let ok = line.len() == 8 && line.starts_with(b"NRRD000") && (b'1'..=b'5').contains(&line[7]);
+    if ok {
+        Ok(())
+    } else {
+        let shown = String::from_utf8_lossy(&line[..line.len().min(16)]).into_owned();
+        Err(FormatError::BadMagic {
+            format: F,
+            detail: format!("first line is `{shown}`, expected NRRD0001..NRRD0005"),
+        })
+    }
+}
+
+fn scalar_type(f: &Field<'_>) -> Result<ScalarType, FormatError> {
+    let v = f
+        .value
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+        .to_ascii_lowercase();
+    Ok(match v.as_str() {
+        "signed char" | "int8" | "int8_t" => ScalarType::I8,
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" => ScalarType::U8,
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
+            ScalarType::I16
+        }
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
+            ScalarType::U16
+        }
+        "int" | "signed int" | "int32" | "int32_t" => ScalarType::I32,
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => ScalarType::U32,
+        "longlong"
+        | "long long"
+        | "long long int"
+        | "signed long long"
+        | "signed long long int"
+        | "int64"
+        | "int64_t" => ScalarType::I64,
+        "ulonglong" | "unsigned long long" | "unsigned long long int" | "uint64" | "uint64_t" => {
+            ScalarType::U64
+        }
+        "float" => ScalarType::F32,
+        "double" => ScalarType::F64,
+        _ => return Err(FormatError::unsupported(F, "type", v)),
+    })
+}
+
+/// The three spatial axes among `sizes`: all of a 3-D array, or a 4-D array minus a size-1
+/// first or last axis.
+fn spatial_axes(sizes: &[u64], line: usize) -> Result<[usize; 3], FormatError> {
+    match sizes.len() {
+        3 => Ok([0, 1, 2]),
+        4 if sizes[0] == 1 => Ok([1, 2, 3]),
+        4 if sizes[3] == 1 => Ok([0, 1, 2]),
+        n => Err(FormatError::unsupported(
+            F,
+            "dimension",
+            format!(
+                "{n} with sizes {sizes:?} (line {line}): only 3-D volumes, or 4-D with a size-1 first or last axis"
+            ),
+        )),
+    }
+}
+
+fn nrrd_spacing(
+    header: &Header<'_>,
+    dimension: usize,
+    axes: &[usize; 3],
+    notes: &mut Vec<String>,
+) -> Result<[f32; 3], FormatError> {
+    if let Some(f) = header.get("space directions") {
+        let dirs = directions(f, dimension)?;
+        let mut spatial = [[0.0; 3]; 3];
+        let mut raw = [None; 3];
+        let mut all = true;
+        for (k, &a) in axes.iter().enumerate() {
+            match dirs[a] {
+                Some(d) => spatial[k] = d,
+                None => all = false,
+            }
+        }
+        if all {
+            raw = geometry::spacing_from_directions(&spatial, "`space directions` matrix", notes);
+        } else {
+            for (k, &a) in axes.iter().enumerate() {
+                raw[k] = dirs[a].map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+            }
+        }
+        if header.get("spacings").is_some() {
+            notes.push(
+                "both `spacings` and `space directions` given: using `space directions`".into(),
+            );
+        }
+        return geometry::spacing(F, "space directions", f.line, raw, notes);
+    }
+    if let Some(f) = header.get("spacings") {
+        let vals: Vec<f64> = f
+            .value
+            .split_whitespace()
+            .map(|t| {
+                t.parse::<f64>().map_err(|_| {
+                    FormatError::field(F, f.line, "spacings", format!("`{t}` is not a number"))
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        if vals.len() != dimension {
+            return Err(FormatError::field(
+                F,
+                f.line,
+                "spacings",
+                format!("{} values for dimension {dimension}", vals.len()),
+            ));
+        }
+        return geometry::spacing(F, "spacings", f.line, axes.map(|a| Some(vals[a])), notes);
+    }
+    geometry::spacing(F, "spacings", 0, [None; 3], notes)
+}
+
+/// Parses `(x,y,z) (x,y,z) none …`: one vector or `none` per axis.
+fn directions(f: &Field<'_>, dimension: usize) -> Result<Vec<Option<[f64; 3]>>, FormatError> {
+    let bad = |m: String| FormatError::field(F, f.line, "space directions", m);
+    let mut out = Vec::new();
+    let mut rest = f.value.trim();
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix("none") {
+            out.push(None);
+            rest = r.trim_start();
+            continue;
+        }
+        let Some(r) = rest.strip_prefix('(') else {
+            return Err(bad(format!("expected `(` or `none` at `{rest}`")));
+        };
+        let close = r.find(')').ok_or_else(|| bad("unclosed `(`".into()))?;
+        let comps: Vec<f64> = r[..close]
+            .split(',')
+            .map(|t| {
+                t.trim()
+                    .parse::<f64>()
+                    .map_err(|_| bad(format!("`{}` is not a number", t.trim())))
+            })
+            .collect::<Result<_, _>>()?;
+        if comps.len() != 3 {
+            return Err(FormatError::unsupported(
+                F,
+                "space dimension",
+                format!("{} (line {}); only 3-D space is read", comps.len(), f.line),
+            ));
+        }
+        out.push(Some([comps[0], comps[1], comps[2]]));
+        rest = r[close + 1..].trim_start();
+    }
+    if out.len() != dimension {
+        return Err(bad(format!(
+            "{} vectors for dimension {dimension}",
+            out.len()
+        )));
+    }
+    Ok(out)
+}
+
+enum Sources {
+    /// Data after the header, from this offset.
+    Attached(usize),
+    /// Detached data files, in order.
+    Files(Vec<String>),
+}
+
+fn data_sources(header: &Header<'_>, count: usize) -> Result<Sources, FormatError> {
+    let Some(f) = header.get_any(&["data file", "datafile"]) else {
+        return header.data_start.map(Sources::Attached).ok_or_else(|| {
+            FormatError::inconsistent(
+                F,
+                "no `data file` field and no data after a blank line ending the header",
+            )
+        });
+    };
+    let value = f.value.trim();
+    let tokens: Vec<&str> = value.split_whitespace().collect();
+    let field = |m: String| FormatError::field(F, f.line, "data file", m);
+    if tokens
+        .first()
+        .is_some_and(|t| t.eq_ignore_ascii_case("list"))
+    {
+        if header.list.is_empty() {
+            return Err(field("`LIST` is not followed by any file names".into()));
+        }
+        if header.list.len() > MAX_FILES.min(count) {
+            return Err(field(format!(
+                "{} files listed, more than allowed",
+                header.list.len()
+            )));
+        }
+        return Ok(Sources::Files(header.list.clone()));
+    }
+    if tokens.len() >= 4 && tokens[0].contains('%') {
+        let num = |t: &str| {
+            t.parse::<i64>()
+                .map_err(|_| field(format!("`{t}` is not an integer")))
+        };
+        let (min, max, step) = (num(tokens[1])?, num(tokens[2])?, num(tokens[3])?);
+        if step == 0 || (max - min).signum() * step.signum() < 0 {
+            return Err(field(format!(
+                "range {min}..{max} step {step} is empty or endless"
+            )));
+        }
+        let n = (max - min) / step + 1;
+        if n as u64 > MAX_FILES.min(count) as u64 {
+            return Err(field(format!("pattern names {n} files, more than allowed")));
+        }
+        let names = (0..n)
+            .map(|i| {
+                format_index(tokens[0], min + i * step)
+                    .ok_or_else(|| field(format!("`{}` needs exactly one %d", tokens[0])))
+            })
+            .collect::<Result<_, _>>()?;
+        return Ok(Sources::Files(names));
+    }
+    Ok(Sources::Files(vec![value.to_owned()]))
+}
+
+/// Expands the single `%d`/`%i`/`%u` conversion (with optional `0` flag and width) in `fmt`.
+fn format_index(fmt: &str, i: i64) -> Option<String> {
+    let mut out = String::new();
+    let mut done = false;
+    let mut chars = fmt.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c != '%' {
+            out.push(c);
+            continue;
+        }
+        if chars.peek() == Some(&'%') {
+            chars.next();
+            out.push('%');
+            continue;
+        }
+        let zero = chars.peek() == Some(&'0');
+        if zero {
+            chars.next();
+        }
+        let mut width = 0usize;
+        while let Some(d) = chars.peek().and_then(|c| c.to_digit(10)) {
+            width = width.checked_mul(10)?.checked_add(d as usize)?;
+            chars.next();
+        }
+        if done || width > 32 || !matches!(chars.next(), Some('d' | 'i' | 'u')) {
+            return None;
+        }
+        if zero {
+            out.push_str(&format!("{i:0width$}"));
+        } else {
+            out.push_str(&format!("{i:width$}"));
+        }
+        done = true;
+    }
+    done.then_some(out)
+}
+
+fn skip_lines<'d>(raw: &'d [u8], n: usize, what: &str) -> Result<&'d [u8], FormatError> {
+    let mut rest = raw;
+    for k in 0..n {
+        let nl = rest.iter().position(|&b| b == b'\n').ok_or_else(|| {
+            FormatError::inconsistent(F, format!("{what}: `line skip: {n}` but only {k} lines"))
+        })?;
+        rest = &rest[nl + 1..];
+    }
+    Ok(rest)
+}
+
+/// The `share` raw bytes of one uncompressed source after `byte skip` (`None` = `-1`: the end).
+fn raw_slice<'d>(
+    raw: &'d [u8],
+    byte_skip: Option<usize>,
+    share: usize,
+    what: &str,
+    notes: &mut Vec<String>,
+) -> Result<&'d [u8], FormatError> {
+    match byte_skip {
+        None => raw
+            .len()
+            .checked_sub(share)
+            .map(|start| &raw[start..])
+            .ok_or_else(|| FormatError::truncated(F, what, share, raw.len())),
+        Some(skip) => {
+            let rest = raw.get(skip..).ok_or_else(|| {
+                FormatError::truncated(F, format!("{what} (byte skip {skip})"), skip, raw.len())
+            })?;
+            let data = rest
+                .get(..share)
+                .ok_or_else(|| FormatError::truncated(F, what, share, rest.len()))?;
+            trailing_note(rest.len() - share, what, notes);
+            Ok(data)
+        }
+    }
+}
+
+/// Decodes one source's share of the data into bytes in the file's byte order.
+#[allow(clippy::too_many_arguments)]
+fn payload(
+    raw: &[u8],
+    encoding: Encoding,
+    ty: ScalarType,
+    byte_skip: Option<usize>,
+    share: usize,
+    share_count: usize,
+    what: &str,
+    notes: &mut Vec<String>,
+) -> Result<Vec<u8>, FormatError> {
+    let skip = byte_skip.unwrap_or(0);
+    match encoding {
+        Encoding::Raw => Ok(raw_slice(raw, byte_skip, share, what, notes)?.to_vec()),
+        Encoding::Gzip => compress::gunzip_exact(F, raw, skip, share, what, notes),
+        Encoding::Ascii => {
+            let text = raw.get(skip..).unwrap_or_default();
+            convert::parse_ascii(F, text, ty, share_count, notes)
+        }
+        Encoding::Hex => {
+            let text = raw.get(skip..).unwrap_or_default();
+            hex(text, share, what)
+        }
+    }
+}
+
+fn hex(text: &[u8], n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
+    let digits = text.iter().filter(|b| !b.is_ascii_whitespace());
+    let need = n.saturating_mul(2);
+    if text.len() < need {
+        return Err(FormatError::truncated(
+            F,
+            format!("{what} (hex digits)"),
+            need,
+            text.len(),
+        ));
+    }
+    let mut out = Vec::with_capacity(n);
+    let mut hi = None;
+    for &b in digits {
+        let v = (b as char).to_digit(16).ok_or_else(|| {
+            FormatError::inconsistent(F, format!("{what}: `{}` is not a hex digit", b as char))
+        })?;
+        match hi.take() {
+            None => hi = Some(v),
+            Some(h) => {
+                out.push((h * 16 + v) as u8);
+                if out.len() == n {
+                    return Ok(out);
+                }
+            }
+        }
+    }
+    Err(FormatError::truncated(
+        F,
+        format!("{what} (hex)"),
+        n,
+        out.len(),
+    ))
+}
+
+fn numbers(f: &Field<'_>, name: &str) -> Result<Vec<u64>, FormatError> {
+    f.value
+        .split_whitespace()
+        .map(|t| {
+            t.parse::<u64>().map_err(|_| {
+                FormatError::field(
+                    F,
+                    f.line,
+                    name,
+                    format!("`{t}` is not a non-negative integer"),
+                )
+            })
+        })
+        .collect()
+}
+
+fn parse_num<T: std::str::FromStr>(f: &Field<'_>, name: &str) -> Result<T, FormatError> {
+    f.value.trim().parse().map_err(|_| {
+        FormatError::field(
+            F,
+            f.line,
+            name,
+            format!("`{}` is not a valid number", f.value.trim()),
+        )
+    })
+}

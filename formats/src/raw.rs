@@ -1,0 +1,145 @@
+//! Headerless raw voxels, described by the caller (or by a file name such as
+//! `CThead_256x256x113_uint16_be.raw`).
+//!
+//! # Accepted
+//! Exactly `header_bytes + dims product * type size` bytes, or a gzip stream (told by its magic,
+//! when the length is not already exact) inflating to exactly that. x fastest.
+//!
+//! # Rejected
+//! Any other length (a raw file has no header to cross-check, so the exact size is the only
+//! evidence that the dims are right), dims over [`crate::MAX_VOXELS`], a non-positive spacing,
+//! corrupt gzip, and non-finite float voxels.
+
+use crate::compress::{self, is_gzip};
+use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::geometry;
+use crate::{Format, FormatError, Loaded};
+
+const F: Format = Format::Raw;
+
+/// What a raw file holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawSpec {
+    /// Voxels per axis, x fastest.
+    pub dims: [usize; 3],
+    /// Element type as stored.
+    pub scalar: ScalarType,
+    /// Byte order of multi-byte elements.
+    pub endian: Endian,
+    /// Voxel spacing; must be positive and finite.
+    pub spacing: [f32; 3],
+    /// Bytes to skip before the voxels (after decompression, for gzip).
+    pub header_bytes: usize,
+}
+
+impl RawSpec {
+    /// Little-endian, spacing 1, no header bytes.
+    #[must_use]
+    pub fn new(dims: [usize; 3], scalar: ScalarType) -> Self {
+        Self {
+            dims,
+            scalar,
+            endian: Endian::Little,
+            spacing: [1.0; 3],
+            header_bytes: 0,
+        }
+    }
+
+    /// Reads dims, type and byte order from a file name of the form
+    /// `anything_<X>x<Y>x<Z>_<type>[_be|_le|_big|_little][.raw][.gz]`, e.g.
+    /// `neghip_66x66x66_uint8.raw` or `CThead_256x256x113_uint16_be.raw`. The type is any name
+    /// [`ScalarType::from_name`] accepts. Spacing is 1 (file names do not carry it).
+    #[must_use]
+    pub fn from_file_name(name: &str) -> Option<Self> {
+        let base = name.rsplit(['/', '\\']).next()?;
+        let lower = base.to_ascii_lowercase();
+        let stem = lower.strip_suffix(".gz").unwrap_or(&lower);
+        let stem = stem.rsplit_once('.').map_or(stem, |(s, _)| s);
+        let parts: Vec<&str> = stem.split(['_', '-', '.']).collect();
+        let mut dims = None;
+        let mut scalar = None;
+        let mut endian = Endian::Little;
+        for p in &parts {
+            let xyz: Vec<&str> = p.split('x').collect();
+            if xyz.len() == 3 {
+                if let (Ok(x), Ok(y), Ok(z)) = (xyz[0].parse(), xyz[1].parse(), xyz[2].parse()) {
+                    dims = Some([x, y, z]);
+                    continue;
+                }
+            }
+            if let Some(t) = ScalarType::from_name(p) {
+                scalar = Some(t);
+            } else if matches!(*p, "be" | "big" | "bigendian" | "msb") {
+                endian = Endian::Big;
+            } else if matches!(*p, "le" | "little" | "littleendian" | "lsb") {
+                endian = Endian::Little;
+            }
+        }
+        Some(Self {
+            endian,
+            ..Self::new(dims?, scalar?)
+        })
+    }
+}
+
+/// Parses raw voxels per `spec`; gzip is detected by magic.
+pub fn parse_raw(bytes: &[u8], spec: &RawSpec) -> Result<Loaded, FormatError> {
+    let mut notes = Vec::new();
+    let count = voxel_count(F, &spec.dims.map(|d| d as u64))?;
+    let n = byte_len(F, count, spec.scalar)?;
+    let expected = n
+        .checked_add(spec.header_bytes)
+        .ok_or_else(|| FormatError::TooLarge {
+            format: F,
+            dims: spec.dims.map(|d| d as u64).to_vec(),
+        })?;
+    let spacing = geometry::spacing(
+        F,
+        "spacing",
+        0,
+        spec.spacing.map(|s| Some(f64::from(s))),
+        &mut notes,
+    )?;
+    let owned;
+    let data: &[u8] = if bytes.len() == expected {
+        &bytes[spec.header_bytes..]
+    } else if is_gzip(bytes) {
+        let mut z = compress::gzip(F, bytes);
+        z.skip(spec.header_bytes, "header bytes")?;
+        owned = z.read_exact_vec(n, "raw voxels")?;
+        let extra = z.finish()?;
+        if extra > 0 {
+            return Err(FormatError::inconsistent(
+                F,
+                format!("gzip data has {extra} bytes more than the {expected} the dims imply"),
+            ));
+        }
+        &owned
+    } else if bytes.len() < expected {
+        return Err(FormatError::truncated(
+            F,
+            format!("raw voxels for {:?} {}", spec.dims, spec.scalar.name()),
+            expected,
+            bytes.len(),
+        ));
+    } else {
+        return Err(FormatError::inconsistent(
+            F,
+            format!(
+                "{} bytes, but {:?} {} voxels need exactly {expected}",
+                bytes.len(),
+                spec.dims,
+                spec.scalar.name()
+            ),
+        ));
+    };
+    let voxels = convert::decode(F, data, spec.scalar, spec.endian, count, &mut notes)?;
+    let volume = convert::make_volume(F, spec.dims, spacing, voxels)?;
+    Ok(Loaded {
+        volume,
+        name: String::new(),
+        format: F,
+        source_type: spec.scalar,
+        notes,
+    })
+}

@@ -1,0 +1,317 @@
+//! Legacy VTK (`# vtk DataFile Version x.y`) `STRUCTURED_POINTS` files.
+//!
+//! # Accepted
+//! - `BINARY` (big-endian, as the VTK file-format spec requires) and `ASCII` data.
+//! - `DATASET STRUCTURED_POINTS` with `DIMENSIONS`, `SPACING` or `ASPECT_RATIO` (default 1 with a
+//!   note) and `ORIGIN` (ignored, as origins are never kept), in any order.
+//! - `POINT_DATA n` (must equal the voxel count) followed by `SCALARS name type [1]` and an
+//!   optional `LOOKUP_TABLE name`; keywords are matched case-insensitively.
+//! - types `unsigned_char`, `char`, `short`, `unsigned_short`, `int`, `unsigned_int`, `float`,
+//!   `double` and the sized `vtktypeint8` … `vtktypefloat64` spellings.
+//! - the title line becomes the volume name; anything after the first scalars is ignored.
+//!
+//! # Rejected
+//! Other dataset types, `CELL_DATA` or other attributes before the scalars, `bit`, `long`
+//! (its size depends on the writer's platform) and `vtkIdType`, more than one component,
+//! `POINT_DATA` differing from the dims, truncated data, and non-finite float voxels.
+
+use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::geometry;
+use crate::{Format, FormatError, Loaded};
+
+const F: Format = Format::VtkLegacy;
+
+/// Lines of a byte buffer with their 1-based numbers and the offset after each.
+struct Lines<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    line: usize,
+}
+
+impl<'a> Lines<'a> {
+    /// The next line (without `\r\n`), or `None` at the end of the buffer.
+    fn next_line(&mut self) -> Option<&'a [u8]> {
+        if self.pos >= self.bytes.len() {
+            return None;
+        }
+        let start = self.pos;
+        let end = self.bytes[start..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(self.bytes.len(), |i| start + i);
+        self.pos = (end + 1).min(self.bytes.len());
+        self.line += 1;
+        let l = &self.bytes[start..end];
+        Some(l.strip_suffix(b"\r").unwrap_or(l))
+    }
+
+    /// The next non-blank line as text.
+    fn next_text(&mut self, expecting: &str) -> Result<&'a str, FormatError> {
+        loop {
+            let Some(l) = self.next_line() else {
+                return Err(FormatError::inconsistent(
+                    F,
+                    format!("header ends before {expecting}"),
+                ));
+            };
+            let s = std::str::from_utf8(l).map_err(|_| {
+                FormatError::field(
+                    F,
+                    self.line,
+                    "-",
+                    format!("expected {expecting}, found binary bytes"),
+                )
+            })?;
+            if !s.trim().is_empty() {
+                return Ok(s.trim());
+            }
+        }
+    }
+}
+
+/// Parses a legacy VTK `STRUCTURED_POINTS` file (self-contained; no data files).
+pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let mut lines = Lines {
+        bytes,
+        pos: 0,
+        line: 0,
+    };
+    let magic = lines.next_line().unwrap_or_default();
+    if !magic.starts_with(b"# vtk DataFile") {
+        let shown = String::from_utf8_lossy(&magic[..magic.len().min(30)]).into_owned();
+        return Err(FormatError::BadMagic {
+            format: F,
+            detail: format!("first line `{shown}` is not `# vtk DataFile Version x.y`"),
+        });
+    }
+    let title = lines
+        .next_line()
+        .map(|t| String::from_utf8_lossy(t).trim().to_owned())
+        .unwrap_or_default();
+    let mode = lines.next_text("ASCII or BINARY")?;
+    let binary = match mode.to_ascii_uppercase().as_str() {
+        "BINARY" => true,
+        "ASCII" => false,
+        other => {
+            return Err(FormatError::field(
+                F,
+                lines.line,
+                "file type",
+                format!("`{other}` is not ASCII or BINARY"),
+            ));
+        }
+    };
+    let ds = lines.next_text("DATASET")?;
+    let mut words = ds.split_whitespace();
+    if !words
+        .next()
+        .is_some_and(|w| w.eq_ignore_ascii_case("DATASET"))
+    {
+        return Err(FormatError::field(
+            F,
+            lines.line,
+            "DATASET",
+            format!("expected `DATASET STRUCTURED_POINTS`, found `{ds}`"),
+        ));
+    }
+    let kind = words.next().unwrap_or("");
+    if !kind.eq_ignore_ascii_case("STRUCTURED_POINTS") {
+        return Err(FormatError::unsupported(
+            F,
+            "dataset",
+            format!("{kind} (only STRUCTURED_POINTS is read)"),
+        ));
+    }
+
+    let mut notes = Vec::new();
+    let mut dims: Option<(usize, [u64; 3])> = None;
+    let mut spacing: Option<(usize, [f64; 3])> = None;
+    let point_data = loop {
+        let l = lines.next_text("POINT_DATA")?;
+        let mut w = l.split_whitespace();
+        let key = w.next().unwrap_or("").to_ascii_uppercase();
+        let args: Vec<&str> = w.collect();
+        let line = lines.line;
+        match key.as_str() {
+            "DIMENSIONS" => {
+                dims = Some((
+                    line,
+                    three(&args, line, "DIMENSIONS", |t| t.parse::<u64>().ok())?,
+                ))
+            }
+            "SPACING" | "ASPECT_RATIO" => {
+                spacing = Some((
+                    line,
+                    three(&args, line, "SPACING", |t| t.parse::<f64>().ok())?,
+                ))
+            }
+            "ORIGIN" => {
+                three(&args, line, "ORIGIN", |t| t.parse::<f64>().ok())?;
+            }
+            "POINT_DATA" => {
+                let n: u64 = args.first().and_then(|t| t.parse().ok()).ok_or_else(|| {
+                    FormatError::field(F, line, "POINT_DATA", "expected a point count")
+                })?;
+                break (line, n);
+            }
+            "CELL_DATA" => {
+                return Err(FormatError::unsupported(
+                    F,
+                    "attribute",
+                    "CELL_DATA before POINT_DATA",
+                ));
+            }
+            _ => {
+                return Err(FormatError::field(
+                    F,
+                    line,
+                    key,
+                    "unexpected keyword in a STRUCTURED_POINTS header",
+                ));
+            }
+        }
+    };
+    let (dline, d) = dims.ok_or(FormatError::MissingField {
+        format: F,
+        field: "DIMENSIONS",
+    })?;
+    let count = voxel_count(F, &d)?;
+    if point_data.1 != count as u64 {
+        return Err(FormatError::inconsistent(
+            F,
+            format!(
+                "POINT_DATA {} (line {}) differs from DIMENSIONS {d:?} = {count} points (line {dline})",
+                point_data.1, point_data.0
+            ),
+        ));
+    }
+    let spacing = match spacing {
+        Some((line, s)) => geometry::spacing(F, "SPACING", line, s.map(Some), &mut notes)?,
+        None => geometry::spacing(F, "SPACING", 0, [None; 3], &mut notes)?,
+    };
+
+    let sc = lines.next_text("SCALARS")?;
+    let sline = lines.line;
+    let w: Vec<&str> = sc.split_whitespace().collect();
+    let key = w
+        .first()
+        .map(|k| k.to_ascii_uppercase())
+        .unwrap_or_default();
+    if key != "SCALARS" {
+        return Err(FormatError::unsupported(
+            F,
+            "attribute",
+            format!("`{key}` at line {sline}; only SCALARS directly after POINT_DATA is read"),
+        ));
+    }
+    if w.len() < 3 {
+        return Err(FormatError::field(
+            F,
+            sline,
+            "SCALARS",
+            "expected `SCALARS name type [components]`",
+        ));
+    }
+    let ty = scalar_type(w[2], sline)?;
+    if let Some(n) = w.get(3) {
+        if *n != "1" {
+            return Err(FormatError::unsupported(
+                F,
+                "SCALARS components",
+                format!("{n} (line {sline}); only 1 is read"),
+            ));
+        }
+    }
+    // Optional LOOKUP_TABLE line; data starts after it (or after SCALARS when absent).
+    let mut data_start = lines.pos;
+    {
+        let mut peek = Lines {
+            bytes,
+            pos: lines.pos,
+            line: lines.line,
+        };
+        while let Some(l) = peek.next_line() {
+            if l.iter().all(u8::is_ascii_whitespace) && !binary {
+                continue;
+            }
+            let t = String::from_utf8_lossy(&l[..l.len().min(12)]).to_ascii_uppercase();
+            if t.trim_start().starts_with("LOOKUP_TABLE") {
+                data_start = peek.pos;
+            }
+            break;
+        }
+    }
+    let rest = &bytes[data_start..];
+    let total = byte_len(F, count, ty)?;
+    let (data, endian) = if binary {
+        let data = rest
+            .get(..total)
+            .ok_or_else(|| FormatError::truncated(F, "binary scalars", total, rest.len()))?;
+        if rest[total..].iter().any(|b| !b.is_ascii_whitespace()) {
+            notes.push(format!(
+                "{} bytes after the scalars were ignored",
+                rest.len() - total
+            ));
+        }
+        (std::borrow::Cow::Borrowed(data), Endian::Big)
+    } else {
+        (
+            std::borrow::Cow::Owned(convert::parse_ascii(F, rest, ty, count, &mut notes)?),
+            Endian::Little,
+        )
+    };
+    let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
+    let volume = convert::make_volume(F, d.map(|x| x as usize), spacing, voxels)?;
+    Ok(Loaded {
+        volume,
+        name: title,
+        format: F,
+        source_type: ty,
+        notes,
+    })
+}
+
+fn three<T: Copy + Default>(
+    args: &[&str],
+    line: usize,
+    key: &str,
+    parse: impl Fn(&str) -> Option<T>,
+) -> Result<[T; 3], FormatError> {
+    if args.len() != 3 {
+        return Err(FormatError::field(
+            F,
+            line,
+            key,
+            format!("expected 3 values, found {}", args.len()),
+        ));
+    }
+    let mut out = [T::default(); 3];
+    for (o, a) in out.iter_mut().zip(args) {
+        *o = parse(a).ok_or_else(|| {
+            FormatError::field(F, line, key, format!("`{a}` is not a valid value"))
+        })?;
+    }
+    Ok(out)
+}
+
+fn scalar_type(name: &str, line: usize) -> Result<ScalarType, FormatError> {
+    Ok(match name.to_ascii_lowercase().as_str() {
+        "unsigned_char" | "vtktypeuint8" => ScalarType::U8,
+        "char" | "signed_char" | "vtktypeint8" => ScalarType::I8,
+        "short" | "vtktypeint16" => ScalarType::I16,
+        "unsigned_short" | "vtktypeuint16" => ScalarType::U16,
+        "int" | "vtktypeint32" => ScalarType::I32,
+        "unsigned_int" | "vtktypeuint32" => ScalarType::U32,
+        "vtktypeint64" => ScalarType::I64,
+        "vtktypeuint64" => ScalarType::U64,
+        "float" | "vtktypefloat32" => ScalarType::F32,
+        "double" | "vtktypefloat64" => ScalarType::F64,
+        other => {
+            return Err(FormatError::unsupported(
+                F,
+                "SCALARS type",
+                format!("{other} (line {line})"),
+            ));
+        }
+    })
+}
