@@ -91,7 +91,7 @@ pub(crate) fn orientation_note(dirs: &[[f64; 3]; 3], source: &str, notes: &mut V
     }
     if !aligned {
         notes.push(format!(
-            "oblique orientation dropped: the {source} is not axis-aligned; spacing is the length of each direction vector and voxels stay in file order"
+            "oblique orientation dropped: the {source} is not axis-aligned; only the spacing is kept and voxels stay in file order"
         ));
     } else if !identity {
         notes.push(format!(
