@@ -18,6 +18,24 @@
 //! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
 //! states is checked (overflow, [`MAX_VOXELS`], data length) before anything is allocated, and
 //! decompression is bounded by what the header implies (see [`compress`]).
+//!
+//! ```
+//! use voxcast_formats::{detect_and_parse, safe_relative_path};
+//!
+//! // A detached NRRD header and its data file, as a server would see them in one folder.
+//! let header = b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1 1 2\n\
+//!                encoding: raw\ndata file: head.raw\n";
+//! let folder = |name: &str| -> Result<Vec<u8>, String> {
+//!     let name = safe_relative_path(name)?; // a real server joins this to its folder
+//!     if name == "head.raw" { Ok((0..8).collect()) } else { Err(format!("no {name}")) }
+//! };
+//! let loaded = detect_and_parse("scans/head.nhdr", header, folder)?;
+//! assert_eq!(loaded.name, "head");
+//! assert_eq!(loaded.volume.dims(), [2, 2, 2]);
+//! assert_eq!(loaded.volume.spacing().to_array(), [1.0, 1.0, 2.0]);
+//! assert_eq!(loaded.volume.value_range(), (0.0, 7.0));
+//! # Ok::<(), voxcast_formats::FormatError>(())
+//! ```
 #![forbid(unsafe_code)]
 
 pub mod compress;

@@ -33,7 +33,10 @@ const F: Format = Format::MetaImage;
 
 struct Field<'a> {
     line: usize,
+    /// Lower-cased, for lookup.
     key: String,
+    /// As written, for messages.
+    name: &'a str,
     value: &'a str,
 }
 
@@ -176,11 +179,12 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
         None => 0,
     };
     if header_size < -1 || (header_size == -1 && (compressed || !binary)) {
+        let line = get("headersize").map_or(0, |f| f.line);
         return Err(FormatError::field(
             F,
-            0,
+            line,
             "HeaderSize",
-            format!("{header_size} is not valid here"),
+            format!("{header_size} is below -1, or -1 with compressed or ASCII data"),
         ));
     }
 
@@ -313,14 +317,16 @@ fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
                 FormatError::field(F, line_no, truncate(line), "expected `Key = Value`")
             });
         };
-        let key = key.trim().to_ascii_lowercase();
+        let name = key.trim();
+        let key = name.to_ascii_lowercase();
         if fields.iter().any(|f| f.key == key) {
-            return Err(FormatError::field(F, line_no, key, "given twice"));
+            return Err(FormatError::field(F, line_no, name, "given twice"));
         }
         let done = key == "elementdatafile";
         fields.push(Field {
             line: line_no,
             key,
+            name,
             value: value.trim(),
         });
         if done {
@@ -369,11 +375,11 @@ fn boolean(f: &Field<'_>) -> Result<bool, FormatError> {
     match f.value.to_ascii_lowercase().as_str() {
         "true" | "1" | "yes" => Ok(true),
         "false" | "0" | "no" => Ok(false),
-        v => Err(FormatError::field(
+        _ => Err(FormatError::field(
             F,
             f.line,
-            f.key.clone(),
-            format!("`{v}` is not True or False"),
+            f.name,
+            format!("`{}` is not True or False", f.value),
         )),
     }
 }

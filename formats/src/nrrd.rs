@@ -712,3 +712,20 @@ fn parse_num<T: std::str::FromStr>(f: &Field<'_>, name: &str) -> Result<T, Forma
         )
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::format_index;
+
+    #[test]
+    fn format_index_expands_one_integer_conversion() {
+        assert_eq!(format_index("s%03d.raw", 7).as_deref(), Some("s007.raw"));
+        assert_eq!(format_index("s%d.raw", 12).as_deref(), Some("s12.raw"));
+        assert_eq!(format_index("s%3i", 5).as_deref(), Some("s  5"));
+        assert_eq!(format_index("100%%_%u", 1).as_deref(), Some("100%_1"));
+        assert_eq!(format_index("none.raw", 1), None);
+        assert_eq!(format_index("%d_%d", 1), None);
+        assert_eq!(format_index("%s", 1), None);
+        assert_eq!(format_index("%099d", 1), None);
+    }
+}
