@@ -168,7 +168,6 @@ macro_rules! element {
                 }
             }
             #[inline]
-            #[allow(clippy::cast_lossless, clippy::cast_precision_loss)]
             fn to_f64(self) -> f64 {
                 self as f64
             }
@@ -235,16 +234,15 @@ pub(crate) fn decode(
     })
 }
 
-/// Decodes `count` elements and applies `raw * slope + inter`, always giving `F32`.
-#[allow(clippy::too_many_arguments)]
+/// Decodes `count` elements and applies `raw * slope + inter` (`scale = (slope, inter)`),
+/// always giving `F32`.
 pub(crate) fn decode_scaled(
     format: Format,
     bytes: &[u8],
     ty: ScalarType,
     endian: Endian,
     count: usize,
-    slope: f64,
-    inter: f64,
+    (slope, inter): (f64, f64),
     notes: &mut Vec<String>,
 ) -> Result<VoxelData, FormatError> {
     let bytes = exact(format, bytes, ty, count)?;
@@ -292,7 +290,6 @@ fn wide_to_f32<T: Element>(
         if x.abs() > EXACT {
             rounded += 1;
         }
-        #[allow(clippy::cast_possible_truncation)]
         out.push(x as f32);
     }
     if rounded == 0 {
@@ -314,7 +311,6 @@ fn finite(
 ) -> Result<Vec<f32>, FormatError> {
     let mut out = Vec::with_capacity(count);
     for (index, x) in it.enumerate() {
-        #[allow(clippy::cast_possible_truncation)]
         let y = x as f32;
         if !y.is_finite() {
             return Err(FormatError::NonFinite {
@@ -372,7 +368,6 @@ pub(crate) fn parse_ascii(
         match ty {
             ScalarType::F32 => {
                 let x: f64 = s.parse().map_err(|_| bad())?;
-                #[allow(clippy::cast_possible_truncation)]
                 out.extend_from_slice(&(x as f32).to_le_bytes());
             }
             ScalarType::F64 => {
@@ -421,9 +416,7 @@ fn parse_int<T: TryFrom<i64> + std::str::FromStr>(s: &str) -> Option<T> {
         return Some(v);
     }
     let x: f64 = s.parse().ok()?;
-    #[allow(clippy::cast_possible_truncation)]
     let i = x as i64;
-    #[allow(clippy::cast_precision_loss)]
     let exact = x.fract() == 0.0 && (i as f64) == x;
     if exact { T::try_from(i).ok() } else { None }
 }

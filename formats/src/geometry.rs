@@ -32,7 +32,6 @@ pub(crate) fn spacing(
                 if x < 0.0 {
                     notes.push(format!("negative spacing {x} on axis {axis}: using its magnitude (the flip is not applied)"));
                 }
-                #[allow(clippy::cast_possible_truncation)]
                 let v = x.abs() as f32;
                 if v <= 0.0 {
                     return Err(FormatError::field(

@@ -59,7 +59,13 @@ pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
     } else {
         let h = header(bytes)?;
         let layout = layout(&h, &mut notes)?;
-        let end = layout.offset + layout.bytes;
+        let end = layout
+            .offset
+            .checked_add(layout.bytes)
+            .ok_or_else(|| FormatError::TooLarge {
+                format: F,
+                dims: layout.dims.map(|d| d as u64).to_vec(),
+            })?;
         if bytes.len() < end {
             return Err(FormatError::truncated(
                 F,
@@ -247,8 +253,7 @@ fn build(
             layout.ty,
             endian,
             layout.count,
-            slope,
-            inter,
+            (slope, inter),
             &mut notes,
         )?
     } else {

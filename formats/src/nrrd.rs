@@ -188,41 +188,32 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
     }
     let share_count = count / nfiles;
     let share = total / nfiles;
-    let extract =
-        |raw: &[u8], what: &str, notes: &mut Vec<String>| -> Result<Vec<u8>, FormatError> {
-            let raw = skip_lines(raw, line_skip, what)?;
-            payload(
-                raw,
-                encoding,
-                ty,
-                byte_skip,
-                share,
-                share_count,
-                what,
-                notes,
-            )
-        };
+    let layout = DataLayout {
+        encoding,
+        ty,
+        line_skip,
+        byte_skip,
+        share,
+        share_count,
+    };
+    let single; // a lone data file, kept here so its bytes can be borrowed
     let data: Cow<'_, [u8]> = match &sources {
         Sources::Attached(start) => {
-            let raw = &bytes[*start..];
-            if encoding == Encoding::Raw && line_skip == 0 {
-                // Borrow the attached data rather than copying it.
-                Cow::Borrowed(raw_slice(
-                    raw,
-                    byte_skip,
-                    share,
-                    "attached data",
-                    &mut notes,
-                )?)
-            } else {
-                Cow::Owned(extract(raw, "attached data", &mut notes)?)
-            }
+            layout.extract(&bytes[*start..], "attached data", &mut notes)?
+        }
+        Sources::Files(names) if names.len() == 1 => {
+            single = fetch(&mut resolve, F, &names[0])?;
+            layout.extract(&single, &format!("data file `{}`", names[0]), &mut notes)?
         }
         Sources::Files(names) => {
             let mut all = Vec::new();
             for name in names {
                 let file = fetch(&mut resolve, F, name)?;
-                all.extend_from_slice(&extract(&file, &format!("data file `{name}`"), &mut notes)?);
+                all.extend_from_slice(&layout.extract(
+                    &file,
+                    &format!("data file `{name}`"),
+                    &mut notes,
+                )?);
             }
             Cow::Owned(all)
         }
@@ -624,30 +615,46 @@ fn raw_slice<'d>(
     }
 }
 
-/// Decodes one source's share of the data into bytes in the file's byte order.
-#[allow(clippy::too_many_arguments)]
-fn payload(
-    raw: &[u8],
+/// How each data source (attached data or one data file) holds its share of the voxels.
+struct DataLayout {
     encoding: Encoding,
     ty: ScalarType,
+    line_skip: usize,
+    /// `None` is `byte skip: -1` (raw only): the data is the last bytes.
     byte_skip: Option<usize>,
+    /// Bytes and voxels per source.
     share: usize,
     share_count: usize,
-    what: &str,
-    notes: &mut Vec<String>,
-) -> Result<Vec<u8>, FormatError> {
-    let skip = byte_skip.unwrap_or(0);
-    match encoding {
-        Encoding::Raw => Ok(raw_slice(raw, byte_skip, share, what, notes)?.to_vec()),
-        Encoding::Gzip => compress::gunzip_exact(F, raw, skip, share, what, notes),
-        Encoding::Ascii => {
-            let text = raw.get(skip..).unwrap_or_default();
-            convert::parse_ascii(F, text, ty, share_count, notes)
-        }
-        Encoding::Hex => {
-            let text = raw.get(skip..).unwrap_or_default();
-            hex(text, share, what)
-        }
+}
+
+impl DataLayout {
+    /// One source's share of the data, in the file's byte order (ascii is re-encoded
+    /// little-endian); raw data is borrowed, not copied.
+    fn extract<'d>(
+        &self,
+        raw: &'d [u8],
+        what: &str,
+        notes: &mut Vec<String>,
+    ) -> Result<Cow<'d, [u8]>, FormatError> {
+        let raw = skip_lines(raw, self.line_skip, what)?;
+        let skip = self.byte_skip.unwrap_or(0);
+        let text = || raw.get(skip..).unwrap_or_default();
+        Ok(match self.encoding {
+            Encoding::Raw => {
+                Cow::Borrowed(raw_slice(raw, self.byte_skip, self.share, what, notes)?)
+            }
+            Encoding::Gzip => Cow::Owned(compress::gunzip_exact(
+                F, raw, skip, self.share, what, notes,
+            )?),
+            Encoding::Ascii => Cow::Owned(convert::parse_ascii(
+                F,
+                text(),
+                self.ty,
+                self.share_count,
+                notes,
+            )?),
+            Encoding::Hex => Cow::Owned(hex(text(), self.share, what)?),
+        })
     }
 }
 
