@@ -3,8 +3,8 @@
 //! Nothing here inflates more than the caller's limit: a stream that would inflate past what the
 //! header implies (plus [`SLACK`] bytes) is stopped and reported as
 //! [`FormatError::DecompressedTooLarge`], so a decompression bomb costs at most that much memory.
-//! The initial buffer is also capped at [`MAX_RATIO`] times the compressed size, so a lying
-//! header over a tiny stream cannot make us reserve gigabytes up front.
+//! The initial buffer is also capped at 1032 times the compressed size (DEFLATE's maximum
+//! ratio), so a lying header over a tiny stream cannot make us reserve gigabytes up front.
 
 use std::io::Read;
 

@@ -1,25 +1,4 @@
 //! MetaImage (ITK MetaIO): `.mha` with `ElementDataFile = LOCAL`, and `.mhd` with a data file.
-//!
-//! # Accepted
-//! - `Key = Value` lines, keys matched case-insensitively, up to `ElementDataFile` (the last
-//!   field, as MetaIO requires); `ObjectType` must be `Image` when present.
-//! - `NDims = 3`; `DimSize`; `ElementSpacing` (else `ElementSize`, else 1 with a note).
-//! - `ElementType`: `MET_CHAR`, `MET_UCHAR`, `MET_SHORT`, `MET_USHORT`, `MET_INT`, `MET_UINT`,
-//!   `MET_LONG`, `MET_ULONG` (4 bytes, as in MetaIO), `MET_LONG_LONG`, `MET_ULONG_LONG`,
-//!   `MET_FLOAT`, `MET_DOUBLE`.
-//! - `ElementByteOrderMSB` or `BinaryDataByteOrderMSB` (`True` = big-endian; default little).
-//! - `CompressedData = True` (zlib, or gzip by magic, as MetaIO's inflate accepts both);
-//!   `BinaryData = False` (ASCII values); `HeaderSize` bytes skipped in the data file (`-1`:
-//!   the data is the last bytes of an uncompressed file); `ElementNumberOfChannels = 1`.
-//! - `ElementDataFile = LOCAL` (data follows that line) or a relative file name fetched through
-//!   the [`Resolve`].
-//! - A `TransformMatrix` (or `Rotation`/`Orientation`) other than the identity is reported in
-//!   the notes and not applied.
-//!
-//! # Rejected
-//! Other `NDims`, multi-channel or array element types, `ElementDataFile = LIST` or a file
-//! pattern, missing required fields, truncated data, zlib data inflating past the header's
-//! size, and non-finite float voxels.
 
 use std::borrow::Cow;
 
@@ -42,6 +21,27 @@ struct Field<'a> {
 
 /// Parses a MetaImage header with its local data (`.mha`), or a `.mhd` header whose data file is
 /// requested from `resolve`.
+///
+/// # Accepted
+/// - `Key = Value` lines, keys matched case-insensitively, up to `ElementDataFile` (the last
+///   field, as MetaIO requires); `ObjectType` must be `Image` when present.
+/// - `NDims = 3`; `DimSize`; `ElementSpacing` (else `ElementSize`, else 1 with a note).
+/// - `ElementType`: `MET_CHAR`, `MET_UCHAR`, `MET_SHORT`, `MET_USHORT`, `MET_INT`, `MET_UINT`,
+///   `MET_LONG`, `MET_ULONG` (4 bytes, as in MetaIO), `MET_LONG_LONG`, `MET_ULONG_LONG`,
+///   `MET_FLOAT`, `MET_DOUBLE`.
+/// - `ElementByteOrderMSB` or `BinaryDataByteOrderMSB` (`True` = big-endian; default little).
+/// - `CompressedData = True` (zlib, or gzip by magic, as MetaIO's inflate accepts both);
+///   `BinaryData = False` (ASCII values); `HeaderSize` bytes skipped in the data file (`-1`:
+///   the data is the last bytes of an uncompressed file); `ElementNumberOfChannels = 1`.
+/// - `ElementDataFile = LOCAL` (data follows that line) or a relative file name fetched through
+///   the [`Resolve`].
+/// - A `TransformMatrix` (or `Rotation`/`Orientation`) other than the identity is reported in
+///   the notes and not applied.
+///
+/// # Rejected
+/// Other `NDims`, multi-channel or array element types, `ElementDataFile = LIST` or a file
+/// pattern, missing required fields, truncated data, zlib data inflating past the header's
+/// size, and non-finite float voxels.
 pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
     let (fields, data_start) = split_header(bytes)?;
     let get = |k: &str| fields.iter().find(|f| f.key == k);

@@ -1,26 +1,4 @@
 //! NIfTI-1 single files (`.nii`, and `.nii.gz` detected by its gzip magic).
-//!
-//! The 348-byte header is decoded by the `nifti` crate (`NiftiHeader::from_reader` over the
-//! in-memory bytes; it builds for wasm32 and, without default features, brings no ndarray or
-//! nalgebra). Everything after the header — sizes, data offset, conversion — is done here, so
-//! every size is checked against the data before anything is allocated and gzip inflation is
-//! bounded by `vox_offset` plus the voxel bytes.
-//!
-//! # Accepted
-//! - magic `n+1\0` at offset 344, either byte order (told by `dim[0]`, as `nifti_io` does).
-//! - datatypes uint8, int8, int16, uint16, int32, uint32, int64, uint64, float32, float64
-//!   (converted per the crate's type policy).
-//! - `dim[0]` 1..=7; a 4-D or higher file loads its first 3-D volume, with a note.
-//! - spacing from `pixdim[1..=3]` (zero or NaN means 1, with a note; negative keeps the
-//!   magnitude).
-//! - `scl_slope`/`scl_inter`: applied (giving f32) unless the slope is 0 (no scaling, per the
-//!   standard) or `slope == 1 && inter == 0`.
-//! - the qform/sform orientation is not applied; a non-identity one is reported in the notes.
-//!
-//! # Rejected
-//! NIfTI pairs (`ni1`, `.hdr`/`.img`), NIfTI-2, Analyze 7.5 (no magic), complex and RGB
-//! datatypes, negative dims, `vox_offset` inside the header, truncated data, and non-finite
-//! float voxels.
 
 use nifti::{Endianness, NiftiHeader};
 
@@ -43,6 +21,28 @@ struct Layout {
 }
 
 /// Parses a NIfTI-1 file, plain or gzip-compressed (told by the first two bytes).
+///
+/// The 348-byte header is decoded by the `nifti` crate (`NiftiHeader::from_reader` over the
+/// in-memory bytes; it builds for wasm32 and, without default features, brings no ndarray or
+/// nalgebra). Everything after the header — sizes, data offset, conversion — is done here, so
+/// every size is checked against the data before anything is allocated and gzip inflation is
+/// bounded by `vox_offset` plus the voxel bytes.
+///
+/// # Accepted
+/// - magic `n+1\0` at offset 344, either byte order (told by `dim[0]`, as `nifti_io` does).
+/// - datatypes uint8, int8, int16, uint16, int32, uint32, int64, uint64, float32, float64
+///   (converted per the crate's type policy).
+/// - `dim[0]` 1..=7; a 4-D or higher file loads its first 3-D volume, with a note.
+/// - spacing from `pixdim[1..=3]` (zero or NaN means 1, with a note; negative keeps the
+///   magnitude).
+/// - `scl_slope`/`scl_inter`: applied (giving f32) unless the slope is 0 (no scaling, per the
+///   standard) or `slope == 1 && inter == 0`.
+/// - the qform/sform orientation is not applied; a non-identity one is reported in the notes.
+///
+/// # Rejected
+/// NIfTI pairs (`ni1`, `.hdr`/`.img`), NIfTI-2, Analyze 7.5 (no magic), complex and RGB
+/// datatypes, negative dims, `vox_offset` inside the header, truncated data, and non-finite
+/// float voxels.
 pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let mut notes = Vec::new();
     if is_gzip(bytes) {

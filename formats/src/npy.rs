@@ -1,19 +1,4 @@
 //! NumPy `.npy` arrays and `.npz` archives of them.
-//!
-//! # Accepted
-//! - `.npy` format versions 1, 2 and 3; a header dict with `descr`, `fortran_order`, `shape`.
-//! - `descr` `<`/`>`/`|`/`=` (native is taken as little-endian) with `u1`, `i1`, `b1` (bool,
-//!   read as uint8), `u2`, `i2`, `u4`, `i4`, `u8`, `i8`, `f4`, `f8`.
-//! - 3-D `shape`: C order `(z, y, x)` (x fastest) or, with `fortran_order: True`, `(x, y, z)`.
-//! - `.npz`: a zip (stored or deflated entries, via the `zip` crate with only its pure-Rust
-//!   deflate); the first `.npy` entry is read, with a note naming it when there are others.
-//!   Inflation is bounded by what the entry's `.npy` header implies.
-//! - No spacing is stored: spacing is 1 with a note.
-//!
-//! # Rejected
-//! A bad magic, unknown versions, structured, string, object, complex, half-float or datetime
-//! dtypes, other dimensionalities, headers over 1 MiB, truncated or over-long data, zips without
-//! a `.npy` entry or with other compression methods, and non-finite float voxels.
 
 use std::io::Cursor;
 
@@ -34,6 +19,21 @@ struct NpyHeader {
 }
 
 /// Parses a `.npy` file.
+///
+/// # Accepted
+/// - `.npy` format versions 1, 2 and 3; a header dict with `descr`, `fortran_order`, `shape`.
+/// - `descr` `<`/`>`/`|`/`=` (native is taken as little-endian) with `u1`, `i1`, `b1` (bool,
+///   read as uint8), `u2`, `i2`, `u4`, `i4`, `u8`, `i8`, `f4`, `f8`.
+/// - 3-D `shape`: C order `(z, y, x)` (x fastest) or, with `fortran_order: True`, `(x, y, z)`.
+/// - `.npz`: a zip (stored or deflated entries, via the `zip` crate with only its pure-Rust
+///   deflate); the first `.npy` entry is read, with a note naming it when there are others.
+///   Inflation is bounded by what the entry's `.npy` header implies.
+/// - No spacing is stored: spacing is 1 with a note.
+///
+/// # Rejected
+/// A bad magic, unknown versions, structured, string, object, complex, half-float or datetime
+/// dtypes, other dimensionalities, headers over 1 MiB, truncated or over-long data, zips without
+/// a `.npy` entry or with other compression methods, and non-finite float voxels.
 pub fn parse_npy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let f = Format::Npy;
     let (prefix, header_len) = preamble(f, bytes)?;

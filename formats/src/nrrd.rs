@@ -1,24 +1,4 @@
 //! NRRD (`NRRD0001`–`NRRD0005`), attached `.nrrd` and detached `.nhdr` headers.
-//!
-//! # Accepted
-//! - `dimension: 3`, or `dimension: 4` with a size-1 first or last axis (dropped, with a note).
-//! - `type`: every NRRD spelling of int8, uint8, int16, uint16, int32, uint32, int64, uint64,
-//!   float and double (converted per the crate's type policy).
-//! - `encoding`: `raw`, `gzip`/`gz`, `ascii`/`text`/`txt`, `hex`.
-//! - `endian: little|big` (required for multi-byte types in binary encodings).
-//! - `sizes`; `spacings` or `space directions` (spacing = norm of each direction vector; a
-//!   non-identity frame is dropped with a note, "oblique" when not axis-aligned).
-//! - `line skip` (applied to the data file before decompression), `byte skip` (after
-//!   decompression; `-1` with `raw` means the data is the last bytes of the file).
-//! - `data file: NAME`, `data file: LIST [subdim]` (names on the following header lines) and
-//!   `data file: FORMAT MIN MAX STEP [subdim]` (`%d`, `%03d`, …): files are fetched through the
-//!   [`Resolve`] and concatenated, each holding an equal share of the data.
-//! - `content` becomes the volume name; other fields and `key:=value` pairs are ignored.
-//!
-//! # Rejected
-//! A missing or unknown magic, a malformed or duplicated field, other dimensions, `block` type,
-//! `bzip2` encoding, dims over [`crate::MAX_VOXELS`], data shorter than the header implies,
-//! gzip data inflating past it, and non-finite float voxels.
 
 use std::borrow::Cow;
 
@@ -76,6 +56,26 @@ impl<'a> Header<'a> {
 /// `bytes` is the whole `.nrrd` file, or the `.nhdr` header; data files named by `data file:`
 /// are requested from `resolve` by their relative name (checked by
 /// [`crate::safe_relative_path`]). Pass [`crate::NoDataFiles`] when none can be provided.
+///
+/// # Accepted
+/// - `dimension: 3`, or `dimension: 4` with a size-1 first or last axis (dropped, with a note).
+/// - `type`: every NRRD spelling of int8, uint8, int16, uint16, int32, uint32, int64, uint64,
+///   float and double (converted per the crate's type policy).
+/// - `encoding`: `raw`, `gzip`/`gz`, `ascii`/`text`/`txt`, `hex`.
+/// - `endian: little|big` (required for multi-byte types in binary encodings).
+/// - `sizes`; `spacings` or `space directions` (spacing = norm of each direction vector; a
+///   non-identity frame is dropped with a note, "oblique" when not axis-aligned).
+/// - `line skip` (applied to the data file before decompression), `byte skip` (after
+///   decompression; `-1` with `raw` means the data is the last bytes of the file).
+/// - `data file: NAME`, `data file: LIST [subdim]` (names on the following header lines) and
+///   `data file: FORMAT MIN MAX STEP [subdim]` (`%d`, `%03d`, …): files are fetched through the
+///   [`Resolve`] and concatenated, each holding an equal share of the data.
+/// - `content` becomes the volume name; other fields and `key:=value` pairs are ignored.
+///
+/// # Rejected
+/// A missing or unknown magic, a malformed or duplicated field, other dimensions, `block` type,
+/// `bzip2` encoding, dims over [`crate::MAX_VOXELS`], data shorter than the header implies,
+/// gzip data inflating past it, and non-finite float voxels.
 pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
     let header = split_header(bytes)?;
     let mut notes = Vec::new();
@@ -168,7 +168,13 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
                     "-1 is only valid with raw encoding",
                 ));
             }
-            usize::try_from(v).ok()
+            if v == -1 {
+                None
+            } else {
+                Some(usize::try_from(v).map_err(|_| {
+                    FormatError::field(F, f.line, "byte skip", format!("{v} is too large"))
+                })?)
+            }
         }
         None => Some(0),
     };

@@ -1,14 +1,5 @@
-//! Headerless raw voxels, described by the caller (or by a file name such as
-//! `CThead_256x256x113_uint16_be.raw`).
-//!
-//! # Accepted
-//! Exactly `header_bytes + dims product * type size` bytes, or a gzip stream (told by its magic,
-//! when the length is not already exact) inflating to exactly that. x fastest.
-//!
-//! # Rejected
-//! Any other length (a raw file has no header to cross-check, so the exact size is the only
-//! evidence that the dims are right), dims over [`crate::MAX_VOXELS`], a non-positive spacing,
-//! corrupt gzip, and non-finite float voxels.
+//! Headerless raw voxels, described by the caller in a [`RawSpec`] (or by a file name such as
+//! `CThead_256x256x113_uint16_be.raw`, see [`RawSpec::from_file_name`]).
 
 use crate::compress::{self, is_gzip};
 use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
@@ -83,6 +74,15 @@ impl RawSpec {
 }
 
 /// Parses raw voxels per `spec`; gzip is detected by magic.
+///
+/// # Accepted
+/// Exactly `header_bytes + dims product * type size` bytes, or a gzip stream (told by its magic,
+/// when the length is not already exact) inflating to exactly that. x fastest.
+///
+/// # Rejected
+/// Any other length (a raw file has no header to cross-check, so the exact size is the only
+/// evidence that the dims are right), dims over [`crate::MAX_VOXELS`], a non-positive spacing,
+/// corrupt gzip, and non-finite float voxels.
 pub fn parse_raw(bytes: &[u8], spec: &RawSpec) -> Result<Loaded, FormatError> {
     let mut notes = Vec::new();
     let count = voxel_count(F, &spec.dims.map(|d| d as u64))?;

@@ -1,19 +1,4 @@
 //! Legacy VTK (`# vtk DataFile Version x.y`) `STRUCTURED_POINTS` files.
-//!
-//! # Accepted
-//! - `BINARY` (big-endian, as the VTK file-format spec requires) and `ASCII` data.
-//! - `DATASET STRUCTURED_POINTS` with `DIMENSIONS`, `SPACING` or `ASPECT_RATIO` (default 1 with a
-//!   note) and `ORIGIN` (ignored, as origins are never kept), in any order.
-//! - `POINT_DATA n` (must equal the voxel count) followed by `SCALARS name type [1]` and an
-//!   optional `LOOKUP_TABLE name`; keywords are matched case-insensitively.
-//! - types `unsigned_char`, `char`, `short`, `unsigned_short`, `int`, `unsigned_int`, `float`,
-//!   `double` and the sized `vtktypeint8` … `vtktypefloat64` spellings.
-//! - the title line becomes the volume name; anything after the first scalars is ignored.
-//!
-//! # Rejected
-//! Other dataset types, `CELL_DATA` or other attributes before the scalars, `bit`, `long`
-//! (its size depends on the writer's platform) and `vtkIdType`, more than one component,
-//! `POINT_DATA` differing from the dims, truncated data, and non-finite float voxels.
 
 use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
 use crate::geometry;
@@ -70,6 +55,21 @@ impl<'a> Lines<'a> {
 }
 
 /// Parses a legacy VTK `STRUCTURED_POINTS` file (self-contained; no data files).
+///
+/// # Accepted
+/// - `BINARY` (big-endian, as the VTK file-format spec requires) and `ASCII` data.
+/// - `DATASET STRUCTURED_POINTS` with `DIMENSIONS`, `SPACING` or `ASPECT_RATIO` (default 1 with a
+///   note) and `ORIGIN` (ignored, as origins are never kept), in any order.
+/// - `POINT_DATA n` (must equal the voxel count) followed by `SCALARS name type [1]` and an
+///   optional `LOOKUP_TABLE name`; keywords are matched case-insensitively.
+/// - types `unsigned_char`, `char`, `short`, `unsigned_short`, `int`, `unsigned_int`, `float`,
+///   `double` and the sized `vtktypeint8` … `vtktypefloat64` spellings.
+/// - the title line becomes the volume name; anything after the first scalars is ignored.
+///
+/// # Rejected
+/// Other dataset types, `CELL_DATA` or other attributes before the scalars, `bit`, `long`
+/// (its size depends on the writer's platform) and `vtkIdType`, more than one component,
+/// `POINT_DATA` differing from the dims, truncated data, and non-finite float voxels.
 pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let mut lines = Lines {
         bytes,

@@ -1,22 +1,5 @@
 //! vtk.js `HttpDataSetReader` image layout: an `index.json` describing a `vtkImageData`, with
 //! each array's raw bytes in a separate (usually gzipped) file.
-//!
-//! # Accepted
-//! - `vtkClass: "vtkImageData"` (when present), `extent: [x0, x1, y0, y1, z0, z1]`, `spacing`
-//!   (default 1 with a note), `origin` (ignored), `direction` (9 values; a non-identity
-//!   direction is reported in the notes and not applied), `metadata.name` (the volume name).
-//! - `pointData.arrays[]`: the array registered with `setScalars`, else the first one; with
-//!   `numberOfComponents: 1`, `dataType` one of `Int8Array`, `Uint8Array`,
-//!   `Uint8ClampedArray`, `Int16Array`, `Uint16Array`, `Int32Array`, `Uint32Array`,
-//!   `BigInt64Array`, `BigUint64Array`, `Float32Array`, `Float64Array`, and
-//!   `ref: { id, basepath, encode: "LittleEndian" | "BigEndian" }`.
-//! - The array file is requested from the [`Resolve`] as `<basepath>/<id>.gz`, then as
-//!   `<basepath>/<id>`; it may be gzipped (told by its name or magic) or raw.
-//!
-//! # Rejected
-//! Other `vtkClass` values, malformed JSON, a missing scalar array, inline `values` (no `ref`),
-//! multiple components, a `size` differing from the extent, truncated or over-long array data,
-//! and non-finite float voxels.
 
 use serde::Deserialize;
 
@@ -81,6 +64,23 @@ struct Metadata {
 
 /// Parses a vtk.js `index.json`; the scalar array file is requested from `resolve` by its path
 /// relative to the folder holding `index.json`.
+///
+/// # Accepted
+/// - `vtkClass: "vtkImageData"` (when present), `extent: [x0, x1, y0, y1, z0, z1]`, `spacing`
+///   (default 1 with a note), `origin` (ignored), `direction` (9 values; a non-identity
+///   direction is reported in the notes and not applied), `metadata.name` (the volume name).
+/// - `pointData.arrays[]`: the array registered with `setScalars`, else the first one; with
+///   `numberOfComponents: 1`, `dataType` one of `Int8Array`, `Uint8Array`,
+///   `Uint8ClampedArray`, `Int16Array`, `Uint16Array`, `Int32Array`, `Uint32Array`,
+///   `BigInt64Array`, `BigUint64Array`, `Float32Array`, `Float64Array`, and
+///   `ref: { id, basepath, encode: "LittleEndian" | "BigEndian" }`.
+/// - The array file is requested from the [`Resolve`] as `<basepath>/<id>.gz`, then as
+///   `<basepath>/<id>`; it may be gzipped (told by its name or magic) or raw.
+///
+/// # Rejected
+/// Other `vtkClass` values, malformed JSON, a missing scalar array, inline `values` (no `ref`),
+/// multiple components, a `size` differing from the extent, truncated or over-long array data,
+/// and non-finite float voxels.
 pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
     let index: Index = serde_json::from_slice(index_json)
         .map_err(|e| FormatError::field(F, e.line(), "index.json", e.to_string()))?;
