@@ -35,51 +35,24 @@ pub(crate) struct Inflate<R: Read> {
 
 /// A gzip stream over `bytes` (concatenated gzip members are read as one stream).
 pub(crate) fn gzip(format: Format, bytes: &[u8]) -> Inflate<MultiGzDecoder<&[u8]>> {
-    Inflate {
-        inner: MultiGzDecoder::new(bytes),
-        format,
-        codec: "gzip",
-        compressed_len: bytes.len(),
-        produced: 0,
-    }
+    Inflate { inner: MultiGzDecoder::new(bytes), format, codec: "gzip", compressed_len: bytes.len(), produced: 0 }
 }
 
 /// A zlib stream over `bytes`.
 pub(crate) fn zlib(format: Format, bytes: &[u8]) -> Inflate<ZlibDecoder<&[u8]>> {
-    Inflate {
-        inner: ZlibDecoder::new(bytes),
-        format,
-        codec: "zlib",
-        compressed_len: bytes.len(),
-        produced: 0,
-    }
+    Inflate { inner: ZlibDecoder::new(bytes), format, codec: "zlib", compressed_len: bytes.len(), produced: 0 }
 }
 
 /// Wraps any decompressing reader (e.g. a zip entry) with the same checks.
-pub(crate) fn wrap<R: Read>(
-    format: Format,
-    codec: &'static str,
-    compressed_len: usize,
-    inner: R,
-) -> Inflate<R> {
-    Inflate {
-        inner,
-        format,
-        codec,
-        compressed_len,
-        produced: 0,
-    }
+pub(crate) fn wrap<R: Read>(format: Format, codec: &'static str, compressed_len: usize, inner: R) -> Inflate<R> {
+    Inflate { inner, format, codec, compressed_len, produced: 0 }
 }
 
 impl<R: Read> Inflate<R> {
     /// Reads exactly `n` decompressed bytes; fewer is [`FormatError::Truncated`] naming `what`.
     pub(crate) fn read_exact_vec(&mut self, n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
-        let mut out =
-            Vec::with_capacity(n.min(self.compressed_len.saturating_mul(MAX_RATIO).max(64)));
-        let got = (&mut self.inner)
-            .take(n as u64)
-            .read_to_end(&mut out)
-            .map_err(|e| self.error(&e))?;
+        let mut out = Vec::with_capacity(n.min(self.compressed_len.saturating_mul(MAX_RATIO).max(64)));
+        let got = (&mut self.inner).take(n as u64).read_to_end(&mut out).map_err(|e| self.error(&e))?;
         self.produced += got;
         if got < n {
             return Err(FormatError::truncated(
@@ -94,8 +67,8 @@ impl<R: Read> Inflate<R> {
 
     /// Skips `n` decompressed bytes.
     pub(crate) fn skip(&mut self, n: usize, what: &str) -> Result<(), FormatError> {
-        let got = std::io::copy(&mut (&mut self.inner).take(n as u64), &mut std::io::sink())
-            .map_err(|e| self.error(&e))?;
+        let got =
+            std::io::copy(&mut (&mut self.inner).take(n as u64), &mut std::io::sink()).map_err(|e| self.error(&e))?;
         self.produced += got as usize;
         if (got as usize) < n {
             return Err(FormatError::truncated(
@@ -113,11 +86,8 @@ impl<R: Read> Inflate<R> {
     /// (bad CRC, truncated member) is [`FormatError::Decompress`].
     pub(crate) fn finish(mut self) -> Result<usize, FormatError> {
         let limit = self.produced + SLACK;
-        let rest = std::io::copy(
-            &mut (&mut self.inner).take(SLACK as u64 + 1),
-            &mut std::io::sink(),
-        )
-        .map_err(|e| self.error(&e))?;
+        let rest = std::io::copy(&mut (&mut self.inner).take(SLACK as u64 + 1), &mut std::io::sink())
+            .map_err(|e| self.error(&e))?;
         let rest = rest as usize;
         if rest > SLACK {
             return Err(FormatError::DecompressedTooLarge {
@@ -130,11 +100,7 @@ impl<R: Read> Inflate<R> {
     }
 
     fn error(&self, e: &std::io::Error) -> FormatError {
-        FormatError::Decompress {
-            format: self.format,
-            codec: self.codec,
-            detail: e.to_string(),
-        }
+        FormatError::Decompress { format: self.format, codec: self.codec, detail: e.to_string() }
     }
 }
 

@@ -101,29 +101,18 @@ pub enum Endian {
 /// error too. Call this before allocating anything sized by a header.
 pub(crate) fn voxel_count(format: Format, dims: &[u64]) -> Result<usize, FormatError> {
     if dims.contains(&0) {
-        return Err(FormatError::inconsistent(
-            format,
-            format!("dims {dims:?} contain a zero"),
-        ));
+        return Err(FormatError::inconsistent(format, format!("dims {dims:?} contain a zero")));
     }
     dims.iter()
         .try_fold(1u64, |n, &d| n.checked_mul(d))
         .filter(|&n| n <= MAX_VOXELS as u64)
         .and_then(|n| usize::try_from(n).ok())
-        .ok_or_else(|| FormatError::TooLarge {
-            format,
-            dims: dims.to_vec(),
-        })
+        .ok_or_else(|| FormatError::TooLarge { format, dims: dims.to_vec() })
 }
 
 /// Bytes needed for `count` elements of `ty`, overflow-checked.
 pub(crate) fn byte_len(format: Format, count: usize, ty: ScalarType) -> Result<usize, FormatError> {
-    count
-        .checked_mul(ty.size())
-        .ok_or_else(|| FormatError::TooLarge {
-            format,
-            dims: vec![count as u64],
-        })
+    count.checked_mul(ty.size()).ok_or_else(|| FormatError::TooLarge { format, dims: vec![count as u64] })
 }
 
 /// Builds the [`Volume`], mapping its errors into [`FormatError`].
@@ -134,15 +123,8 @@ pub(crate) fn make_volume(
     data: VoxelData,
 ) -> Result<Volume, FormatError> {
     Volume::new(dims, spacing, data).map_err(|source| match source {
-        VolumeError::NonFinite { index, value } => FormatError::NonFinite {
-            format,
-            index,
-            value: f64::from(value),
-        },
-        VolumeError::TooLarge(d) => FormatError::TooLarge {
-            format,
-            dims: d.iter().map(|&x| x as u64).collect(),
-        },
+        VolumeError::NonFinite { index, value } => FormatError::NonFinite { format, index, value: f64::from(value) },
+        VolumeError::TooLarge(d) => FormatError::TooLarge { format, dims: d.iter().map(|&x| x as u64).collect() },
         source => FormatError::Volume { format, source },
     })
 }
@@ -208,11 +190,7 @@ pub(crate) fn decode(
         ScalarType::I16 => {
             if values::<i16>(bytes, endian).all(|v| v >= 0) {
                 notes.push("int16 voxels are all >= 0: stored as u16".into());
-                VoxelData::U16(
-                    values::<i16>(bytes, endian)
-                        .map(|v| v.unsigned_abs())
-                        .collect(),
-                )
+                VoxelData::U16(values::<i16>(bytes, endian).map(|v| v.unsigned_abs()).collect())
             } else {
                 notes.push("int16 has negative voxels: stored as f32 (exact)".into());
                 VoxelData::F32(values::<i16>(bytes, endian).map(f32::from).collect())
@@ -222,11 +200,7 @@ pub(crate) fn decode(
         ScalarType::U32 => wide_to_f32(values::<u32>(bytes, endian), ty, count, notes),
         ScalarType::I64 => wide_to_f32(values::<i64>(bytes, endian), ty, count, notes),
         ScalarType::U64 => wide_to_f32(values::<u64>(bytes, endian), ty, count, notes),
-        ScalarType::F32 => VoxelData::F32(finite(
-            format,
-            values::<f32>(bytes, endian).map(f64::from),
-            count,
-        )?),
+        ScalarType::F32 => VoxelData::F32(finite(format, values::<f32>(bytes, endian).map(f64::from), count)?),
         ScalarType::F64 => {
             notes.push("double converted to f32".into());
             VoxelData::F32(finite(format, values::<f64>(bytes, endian), count)?)
@@ -246,10 +220,7 @@ pub(crate) fn decode_scaled(
     notes: &mut Vec<String>,
 ) -> Result<VoxelData, FormatError> {
     let bytes = exact(format, bytes, ty, count)?;
-    notes.push(format!(
-        "{} scaled by slope {slope} and intercept {inter}: stored as f32",
-        ty.name()
-    ));
+    notes.push(format!("{} scaled by slope {slope} and intercept {inter}: stored as f32", ty.name()));
     fn scaled<T: Element>(b: &[u8], e: Endian, s: f64, i: f64) -> impl Iterator<Item = f64> + '_ {
         values::<T>(b, e).map(move |v| v.to_f64() * s + i)
     }
@@ -270,9 +241,7 @@ pub(crate) fn decode_scaled(
 
 fn exact(format: Format, bytes: &[u8], ty: ScalarType, count: usize) -> Result<&[u8], FormatError> {
     let need = byte_len(format, count, ty)?;
-    bytes
-        .get(..need)
-        .ok_or_else(|| FormatError::truncated(format, "voxel data", need, bytes.len()))
+    bytes.get(..need).ok_or_else(|| FormatError::truncated(format, "voxel data", need, bytes.len()))
 }
 
 /// Integers wider than 16 bits become `f32`; counts the voxels that round.
@@ -295,29 +264,18 @@ fn wide_to_f32<T: Element>(
     if rounded == 0 {
         notes.push(format!("{} converted to f32 (exact)", ty.name()));
     } else {
-        notes.push(format!(
-            "{} converted to f32; {rounded} voxels beyond 2^24 were rounded",
-            ty.name()
-        ));
+        notes.push(format!("{} converted to f32; {rounded} voxels beyond 2^24 were rounded", ty.name()));
     }
     VoxelData::F32(out)
 }
 
 /// Collects values as `f32`, failing on the first NaN, infinity or `f32` overflow.
-fn finite(
-    format: Format,
-    it: impl Iterator<Item = f64>,
-    count: usize,
-) -> Result<Vec<f32>, FormatError> {
+fn finite(format: Format, it: impl Iterator<Item = f64>, count: usize) -> Result<Vec<f32>, FormatError> {
     let mut out = Vec::with_capacity(count);
     for (index, x) in it.enumerate() {
         let y = x as f32;
         if !y.is_finite() {
-            return Err(FormatError::NonFinite {
-                format,
-                index,
-                value: x,
-            });
+            return Err(FormatError::NonFinite { format, index, value: x });
         }
         out.push(y);
     }
@@ -344,25 +302,16 @@ pub(crate) fn parse_ascii(
         ));
     }
     let mut out = Vec::with_capacity(byte_len(format, count, ty)?);
-    let mut tokens = text
-        .split(|b| b.is_ascii_whitespace() || *b == b',')
-        .filter(|t| !t.is_empty());
+    let mut tokens = text.split(|b| b.is_ascii_whitespace() || *b == b',').filter(|t| !t.is_empty());
     for index in 0..count {
         let Some(tok) = tokens.next() else {
-            return Err(FormatError::inconsistent(
-                format,
-                format!("ascii data has {index} values, expected {count}"),
-            ));
+            return Err(FormatError::inconsistent(format, format!("ascii data has {index} values, expected {count}")));
         };
         let s = std::str::from_utf8(tok).unwrap_or("");
         let bad = || {
             FormatError::inconsistent(
                 format,
-                format!(
-                    "ascii value {index} `{}` is not a valid {}",
-                    String::from_utf8_lossy(tok),
-                    ty.name()
-                ),
+                format!("ascii value {index} `{}` is not a valid {}", String::from_utf8_lossy(tok), ty.name()),
             )
         };
         match ty {
@@ -370,42 +319,24 @@ pub(crate) fn parse_ascii(
                 let x: f64 = s.parse().map_err(|_| bad())?;
                 out.extend_from_slice(&(x as f32).to_le_bytes());
             }
-            ScalarType::F64 => {
-                out.extend_from_slice(&s.parse::<f64>().map_err(|_| bad())?.to_le_bytes())
-            }
-            ScalarType::U64 => {
-                out.extend_from_slice(&parse_int::<u64>(s).ok_or_else(bad)?.to_le_bytes())
-            }
+            ScalarType::F64 => out.extend_from_slice(&s.parse::<f64>().map_err(|_| bad())?.to_le_bytes()),
+            ScalarType::U64 => out.extend_from_slice(&parse_int::<u64>(s).ok_or_else(bad)?.to_le_bytes()),
             _ => {
                 let v = parse_int::<i64>(s).ok_or_else(bad)?;
                 match ty {
-                    ScalarType::I8 => {
-                        out.extend_from_slice(&i8::try_from(v).map_err(|_| bad())?.to_le_bytes())
-                    }
-                    ScalarType::U8 => {
-                        out.extend_from_slice(&u8::try_from(v).map_err(|_| bad())?.to_le_bytes())
-                    }
-                    ScalarType::I16 => {
-                        out.extend_from_slice(&i16::try_from(v).map_err(|_| bad())?.to_le_bytes())
-                    }
-                    ScalarType::U16 => {
-                        out.extend_from_slice(&u16::try_from(v).map_err(|_| bad())?.to_le_bytes())
-                    }
-                    ScalarType::I32 => {
-                        out.extend_from_slice(&i32::try_from(v).map_err(|_| bad())?.to_le_bytes())
-                    }
-                    ScalarType::U32 => {
-                        out.extend_from_slice(&u32::try_from(v).map_err(|_| bad())?.to_le_bytes())
-                    }
+                    ScalarType::I8 => out.extend_from_slice(&i8::try_from(v).map_err(|_| bad())?.to_le_bytes()),
+                    ScalarType::U8 => out.extend_from_slice(&u8::try_from(v).map_err(|_| bad())?.to_le_bytes()),
+                    ScalarType::I16 => out.extend_from_slice(&i16::try_from(v).map_err(|_| bad())?.to_le_bytes()),
+                    ScalarType::U16 => out.extend_from_slice(&u16::try_from(v).map_err(|_| bad())?.to_le_bytes()),
+                    ScalarType::I32 => out.extend_from_slice(&i32::try_from(v).map_err(|_| bad())?.to_le_bytes()),
+                    ScalarType::U32 => out.extend_from_slice(&u32::try_from(v).map_err(|_| bad())?.to_le_bytes()),
                     _ => out.extend_from_slice(&v.to_le_bytes()),
                 }
             }
         }
     }
     if tokens.next().is_some() {
-        notes.push(format!(
-            "values after the first {count} in the ascii data were ignored"
-        ));
+        notes.push(format!("values after the first {count} in the ascii data were ignored"));
     }
     Ok(out)
 }

@@ -3,8 +3,8 @@
 use crate::compress::{self, is_gzip};
 use crate::resolve::Resolve;
 use crate::{
-    Format, FormatError, Loaded, RawSpec, parse_metaimage, parse_nifti, parse_npy, parse_npz,
-    parse_nrrd, parse_raw, parse_vtk_legacy, parse_vtkjs,
+    Format, FormatError, Loaded, RawSpec, parse_metaimage, parse_nifti, parse_npy, parse_npz, parse_nrrd, parse_raw,
+    parse_vtk_legacy, parse_vtkjs,
 };
 
 /// MetaImage header keys that may start a file.
@@ -68,10 +68,7 @@ fn by_magic(base: &str, bytes: &[u8]) -> Option<Format> {
     }
     let text = &bytes[..bytes.len().min(256)];
     let first = text.split(|&b| b == b'\n').next().unwrap_or_default();
-    if let Some((key, _)) = std::str::from_utf8(first)
-        .ok()
-        .and_then(|l| l.split_once('='))
-    {
+    if let Some((key, _)) = std::str::from_utf8(first).ok().and_then(|l| l.split_once('=')) {
         if META_KEYS.contains(&key.trim().to_ascii_lowercase().as_str()) {
             return Some(Format::MetaImage);
         }
@@ -115,11 +112,7 @@ fn by_extension(base: &str) -> Option<Format> {
 ///
 /// Raw files must carry their layout in the name (see [`RawSpec::from_file_name`]); otherwise
 /// call [`parse_raw`] with a [`RawSpec`].
-pub fn detect_and_parse(
-    name: &str,
-    bytes: &[u8],
-    resolve: impl Resolve,
-) -> Result<Loaded, FormatError> {
+pub fn detect_and_parse(name: &str, bytes: &[u8], resolve: impl Resolve) -> Result<Loaded, FormatError> {
     let base = base_name(name);
     let lower = base.to_ascii_lowercase();
     let format = detect_format(name, bytes).ok_or_else(|| FormatError::UnknownFormat {
@@ -150,15 +143,11 @@ pub fn detect_and_parse(
     };
     if let Some(ext_format) = by_extension(&lower) {
         if ext_format != format {
-            loaded.notes.push(format!(
-                "the extension says {ext_format} but the content is {format}"
-            ));
+            loaded.notes.push(format!("the extension says {ext_format} but the content is {format}"));
         }
     }
     let stem = match name.rsplit(['/', '\\']).nth(1) {
-        Some(folder) if format == Format::VtkJs && lower == "index.json" && !folder.is_empty() => {
-            folder
-        }
+        Some(folder) if format == Format::VtkJs && lower == "index.json" && !folder.is_empty() => folder,
         _ => stem(base),
     };
     if !loaded.name.is_empty() && loaded.name != stem {
@@ -174,10 +163,6 @@ fn base_name(name: &str) -> &str {
 
 /// The file name without `.gz` and one further extension.
 fn stem(base: &str) -> &str {
-    let b = if base.to_ascii_lowercase().ends_with(".gz") {
-        &base[..base.len() - 3]
-    } else {
-        base
-    };
+    let b = if base.to_ascii_lowercase().ends_with(".gz") { &base[..base.len() - 3] } else { base };
     b.rsplit_once('.').map_or(b, |(s, _)| s)
 }

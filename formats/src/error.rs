@@ -66,12 +66,7 @@ pub enum FormatError {
     /// A header line or field could not be parsed or has an invalid value. `line` is 1-based;
     /// 0 means the field has no line (binary headers, JSON).
     #[error("{format} header{}: field `{field}`: {message}", line_suffix(.line))]
-    BadField {
-        format: Format,
-        line: usize,
-        field: String,
-        message: String,
-    },
+    BadField { format: Format, line: usize, field: String, message: String },
 
     /// A field the format requires is absent.
     #[error("{format} header: required field `{field}` is missing")]
@@ -79,20 +74,11 @@ pub enum FormatError {
 
     /// The header is valid but describes something this crate does not read.
     #[error("{format}: unsupported {what}: {value}")]
-    Unsupported {
-        format: Format,
-        what: &'static str,
-        value: String,
-    },
+    Unsupported { format: Format, what: &'static str, value: String },
 
     /// Fewer data bytes than the header implies.
     #[error("{format}: truncated {what}: expected {expected} bytes, got {got}")]
-    Truncated {
-        format: Format,
-        what: String,
-        expected: u64,
-        got: u64,
-    },
+    Truncated { format: Format, what: String, expected: u64, got: u64 },
 
     /// The header contradicts itself or the data (e.g. `POINT_DATA` differs from the dims).
     #[error("{format}: inconsistent header: {detail}")]
@@ -100,20 +86,12 @@ pub enum FormatError {
 
     /// The compressed stream is corrupt.
     #[error("{format}: {codec} decompression failed: {detail}")]
-    Decompress {
-        format: Format,
-        codec: &'static str,
-        detail: String,
-    },
+    Decompress { format: Format, codec: &'static str, detail: String },
 
     /// The compressed stream inflates to more than the header implies (a lying header or a
     /// decompression bomb); decompression was stopped at `limit` bytes.
     #[error("{format}: {codec} data inflates past the {limit} bytes the header implies")]
-    DecompressedTooLarge {
-        format: Format,
-        codec: &'static str,
-        limit: u64,
-    },
+    DecompressedTooLarge { format: Format, codec: &'static str, limit: u64 },
 
     /// The dims multiply to more voxels than [`crate::MAX_VOXELS`] (or overflow).
     #[error("{format}: dims {dims:?} exceed the limit of {max} voxels", max = crate::MAX_VOXELS)]
@@ -121,19 +99,11 @@ pub enum FormatError {
 
     /// A float voxel is NaN or infinite (also after conversion from `f64` or scaling).
     #[error("{format}: voxel {index} is {value}; float volumes must be finite")]
-    NonFinite {
-        format: Format,
-        index: usize,
-        value: f64,
-    },
+    NonFinite { format: Format, index: usize, value: f64 },
 
     /// A data file name in the header is absolute or escapes its folder.
     #[error("{format}: refusing data file `{name}`: {reason}")]
-    UnsafePath {
-        format: Format,
-        name: String,
-        reason: &'static str,
-    },
+    UnsafePath { format: Format, name: String, reason: &'static str },
 
     /// The resolver could not provide a data file.
     #[error("{format}: cannot read data file `{name}`: {source}")]
@@ -158,11 +128,7 @@ pub enum FormatError {
 }
 
 fn line_suffix(line: &usize) -> String {
-    if *line == 0 {
-        String::new()
-    } else {
-        format!(" line {line}")
-    }
+    if *line == 0 { String::new() } else { format!(" line {line}") }
 }
 
 impl FormatError {
@@ -187,50 +153,19 @@ impl FormatError {
         }
     }
 
-    pub(crate) fn field(
-        format: Format,
-        line: usize,
-        field: impl Into<String>,
-        message: impl Into<String>,
-    ) -> Self {
-        Self::BadField {
-            format,
-            line,
-            field: field.into(),
-            message: message.into(),
-        }
+    pub(crate) fn field(format: Format, line: usize, field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::BadField { format, line, field: field.into(), message: message.into() }
     }
 
-    pub(crate) fn unsupported(
-        format: Format,
-        what: &'static str,
-        value: impl Into<String>,
-    ) -> Self {
-        Self::Unsupported {
-            format,
-            what,
-            value: value.into(),
-        }
+    pub(crate) fn unsupported(format: Format, what: &'static str, value: impl Into<String>) -> Self {
+        Self::Unsupported { format, what, value: value.into() }
     }
 
     pub(crate) fn inconsistent(format: Format, detail: impl Into<String>) -> Self {
-        Self::Inconsistent {
-            format,
-            detail: detail.into(),
-        }
+        Self::Inconsistent { format, detail: detail.into() }
     }
 
-    pub(crate) fn truncated(
-        format: Format,
-        what: impl Into<String>,
-        expected: usize,
-        got: usize,
-    ) -> Self {
-        Self::Truncated {
-            format,
-            what: what.into(),
-            expected: expected as u64,
-            got: got as u64,
-        }
+    pub(crate) fn truncated(format: Format, what: impl Into<String>, expected: usize, got: usize) -> Self {
+        Self::Truncated { format, what: what.into(), expected: expected as u64, got: got as u64 }
     }
 }

@@ -30,7 +30,9 @@ pub(crate) fn spacing(
             }
             Some(x) => {
                 if x < 0.0 {
-                    notes.push(format!("negative spacing {x} on axis {axis}: using its magnitude (the flip is not applied)"));
+                    notes.push(format!(
+                        "negative spacing {x} on axis {axis}: using its magnitude (the flip is not applied)"
+                    ));
                 }
                 let v = x.abs() as f32;
                 if v <= 0.0 {
@@ -55,11 +57,7 @@ pub(crate) fn spacing(
 
 /// Spacing from direction vectors (one per axis, in any world frame): the norm of each vector.
 /// Also reports, as a note, an orientation that the volume cannot keep.
-pub(crate) fn spacing_from_directions(
-    dirs: &[[f64; 3]; 3],
-    source: &str,
-    notes: &mut Vec<String>,
-) -> [Option<f64>; 3] {
+pub(crate) fn spacing_from_directions(dirs: &[[f64; 3]; 3], source: &str, notes: &mut Vec<String>) -> [Option<f64>; 3] {
     let norms = dirs.map(|d| {
         let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         if n.is_finite() { Some(n) } else { None }
@@ -93,8 +91,6 @@ pub(crate) fn orientation_note(dirs: &[[f64; 3]; 3], source: &str, notes: &mut V
             "oblique orientation dropped: the {source} is not axis-aligned; only the spacing is kept and voxels stay in file order"
         ));
     } else if !identity {
-        notes.push(format!(
-            "orientation dropped: the {source} flips or permutes axes; voxels stay in file order"
-        ));
+        notes.push(format!("orientation dropped: the {source} flips or permutes axes; voxels stay in file order"));
     }
 }

@@ -45,32 +45,20 @@ struct Field<'a> {
 pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
     let (fields, data_start) = split_header(bytes)?;
     let get = |k: &str| fields.iter().find(|f| f.key == k);
-    let require = |k: &'static str| {
-        get(&k.to_ascii_lowercase()).ok_or(FormatError::MissingField {
-            format: F,
-            field: k,
-        })
-    };
+    let require =
+        |k: &'static str| get(&k.to_ascii_lowercase()).ok_or(FormatError::MissingField { format: F, field: k });
     let mut notes = Vec::new();
 
     if let Some(f) = get("objecttype") {
         if !f.value.eq_ignore_ascii_case("image") {
-            return Err(FormatError::unsupported(
-                F,
-                "ObjectType",
-                f.value.to_owned(),
-            ));
+            return Err(FormatError::unsupported(F, "ObjectType", f.value.to_owned()));
         }
     }
     let nd = require("NDims")?;
-    let ndims: usize = nd.value.parse().map_err(|_| {
-        FormatError::field(
-            F,
-            nd.line,
-            "NDims",
-            format!("`{}` is not a number", nd.value),
-        )
-    })?;
+    let ndims: usize = nd
+        .value
+        .parse()
+        .map_err(|_| FormatError::field(F, nd.line, "NDims", format!("`{}` is not a number", nd.value)))?;
     if ndims != 3 {
         return Err(FormatError::unsupported(
             F,
@@ -83,23 +71,12 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
         .value
         .split_whitespace()
         .map(|t| {
-            t.parse().map_err(|_| {
-                FormatError::field(
-                    F,
-                    ds.line,
-                    "DimSize",
-                    format!("`{t}` is not a non-negative integer"),
-                )
-            })
+            t.parse()
+                .map_err(|_| FormatError::field(F, ds.line, "DimSize", format!("`{t}` is not a non-negative integer")))
         })
         .collect::<Result<_, _>>()?;
     if sizes.len() != 3 {
-        return Err(FormatError::field(
-            F,
-            ds.line,
-            "DimSize",
-            format!("{} sizes for NDims 3", sizes.len()),
-        ));
+        return Err(FormatError::field(F, ds.line, "DimSize", format!("{} sizes for NDims 3", sizes.len())));
     }
     let count = voxel_count(F, &sizes)?;
     let dims = [sizes[0], sizes[1], sizes[2]].map(|d| d as usize);
@@ -108,50 +85,26 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
     let ty = element_type(et)?;
     if let Some(f) = get("elementnumberofchannels") {
         if f.value.trim() != "1" {
-            return Err(FormatError::unsupported(
-                F,
-                "ElementNumberOfChannels",
-                f.value.to_owned(),
-            ));
+            return Err(FormatError::unsupported(F, "ElementNumberOfChannels", f.value.to_owned()));
         }
     }
 
-    let spacing_field = get("elementspacing")
-        .map(|f| (f, "ElementSpacing"))
-        .or_else(|| get("elementsize").map(|f| (f, "ElementSize")));
+    let spacing_field =
+        get("elementspacing").map(|f| (f, "ElementSpacing")).or_else(|| get("elementsize").map(|f| (f, "ElementSize")));
     let spacing = match spacing_field {
         Some((f, name)) => {
             let v = floats(f, name)?;
             if v.len() != 3 {
-                return Err(FormatError::field(
-                    F,
-                    f.line,
-                    name,
-                    format!("{} values for NDims 3", v.len()),
-                ));
+                return Err(FormatError::field(F, f.line, name, format!("{} values for NDims 3", v.len())));
             }
-            geometry::spacing(
-                F,
-                name,
-                f.line,
-                [Some(v[0]), Some(v[1]), Some(v[2])],
-                &mut notes,
-            )?
+            geometry::spacing(F, name, f.line, [Some(v[0]), Some(v[1]), Some(v[2])], &mut notes)?
         }
         None => geometry::spacing(F, "ElementSpacing", 0, [None; 3], &mut notes)?,
     };
-    if let Some(f) = get("transformmatrix")
-        .or_else(|| get("rotation"))
-        .or_else(|| get("orientation"))
-    {
+    if let Some(f) = get("transformmatrix").or_else(|| get("rotation")).or_else(|| get("orientation")) {
         let v = floats(f, "TransformMatrix")?;
         if v.len() != 9 {
-            return Err(FormatError::field(
-                F,
-                f.line,
-                "TransformMatrix",
-                format!("{} values, expected 9", v.len()),
-            ));
+            return Err(FormatError::field(F, f.line, "TransformMatrix", format!("{} values, expected 9", v.len())));
         }
         let dirs = [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]];
         geometry::orientation_note(&dirs, "TransformMatrix", &mut notes);
@@ -163,19 +116,12 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
     };
     let endian = if msb { Endian::Big } else { Endian::Little };
     let binary = get("binarydata").map(boolean).transpose()?.unwrap_or(true);
-    let compressed = get("compresseddata")
-        .map(boolean)
-        .transpose()?
-        .unwrap_or(false);
+    let compressed = get("compresseddata").map(boolean).transpose()?.unwrap_or(false);
     let header_size: i64 = match get("headersize") {
-        Some(f) => f.value.parse().map_err(|_| {
-            FormatError::field(
-                F,
-                f.line,
-                "HeaderSize",
-                format!("`{}` is not an integer", f.value),
-            )
-        })?,
+        Some(f) => f
+            .value
+            .parse()
+            .map_err(|_| FormatError::field(F, f.line, "HeaderSize", format!("`{}` is not an integer", f.value)))?,
         None => 0,
     };
     if header_size < -1 || (header_size == -1 && (compressed || !binary)) {
@@ -208,9 +154,8 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
     let total = byte_len(F, count, ty)?;
     let skip = usize::try_from(header_size).ok();
     let after_skip = |skip: usize| {
-        file.get(skip..).ok_or_else(|| {
-            FormatError::truncated(F, format!("{what} (HeaderSize {skip})"), skip, file.len())
-        })
+        file.get(skip..)
+            .ok_or_else(|| FormatError::truncated(F, format!("{what} (HeaderSize {skip})"), skip, file.len()))
     };
 
     let owned;
@@ -222,21 +167,11 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
         let stream = match get("compresseddatasize") {
             Some(f) => {
                 let n: usize = f.value.parse().map_err(|_| {
-                    FormatError::field(
-                        F,
-                        f.line,
-                        "CompressedDataSize",
-                        format!("`{}` is not a size", f.value),
-                    )
+                    FormatError::field(F, f.line, "CompressedDataSize", format!("`{}` is not a size", f.value))
                 })?;
-                stream.get(..n).ok_or_else(|| {
-                    FormatError::truncated(
-                        F,
-                        format!("{what} (CompressedDataSize)"),
-                        n,
-                        stream.len(),
-                    )
-                })?
+                stream
+                    .get(..n)
+                    .ok_or_else(|| FormatError::truncated(F, format!("{what} (CompressedDataSize)"), n, stream.len()))?
             }
             None => stream,
         };
@@ -255,9 +190,7 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
                 .ok_or_else(|| FormatError::truncated(F, what.clone(), total, file.len()))?,
             Some(s) => {
                 let rest = after_skip(s)?;
-                let d = rest
-                    .get(..total)
-                    .ok_or_else(|| FormatError::truncated(F, what.clone(), total, rest.len()))?;
+                let d = rest.get(..total).ok_or_else(|| FormatError::truncated(F, what.clone(), total, rest.len()))?;
                 trailing_note(rest.len() - total, &what, &mut notes);
                 d
             }
@@ -266,13 +199,7 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
     };
     let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, dims, spacing, voxels)?;
-    Ok(Loaded {
-        volume,
-        name: String::new(),
-        format: F,
-        source_type: ty,
-        notes,
-    })
+    Ok(Loaded { volume, name: String::new(), format: F, source_type: ty, notes })
 }
 
 /// Header fields up to and including `ElementDataFile`, and the offset just after that line.
@@ -281,27 +208,16 @@ fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
     let mut pos = 0;
     let mut line_no = 0;
     while pos < bytes.len() {
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |i| pos + i);
+        let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| pos + i);
         let raw = &bytes[pos..end];
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
         pos = (end + 1).min(bytes.len());
         line_no += 1;
         let Ok(line) = std::str::from_utf8(raw) else {
             return Err(if line_no == 1 {
-                FormatError::BadMagic {
-                    format: F,
-                    detail: "the first line is not text".into(),
-                }
+                FormatError::BadMagic { format: F, detail: "the first line is not text".into() }
             } else {
-                FormatError::field(
-                    F,
-                    line_no,
-                    "-",
-                    "header line is not text (is `ElementDataFile` missing?)",
-                )
+                FormatError::field(F, line_no, "-", "header line is not text (is `ElementDataFile` missing?)")
             });
         };
         if line.trim().is_empty() {
@@ -323,26 +239,15 @@ fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
             return Err(FormatError::field(F, line_no, name, "given twice"));
         }
         let done = key == "elementdatafile";
-        fields.push(Field {
-            line: line_no,
-            key,
-            name,
-            value: value.trim(),
-        });
+        fields.push(Field { line: line_no, key, name, value: value.trim() });
         if done {
             return Ok((fields, pos));
         }
     }
     if fields.is_empty() {
-        return Err(FormatError::BadMagic {
-            format: F,
-            detail: "no `Key = Value` header".into(),
-        });
+        return Err(FormatError::BadMagic { format: F, detail: "no `Key = Value` header".into() });
     }
-    Err(FormatError::MissingField {
-        format: F,
-        field: "ElementDataFile",
-    })
+    Err(FormatError::MissingField { format: F, field: "ElementDataFile" })
 }
 
 fn truncate(s: &str) -> String {
@@ -362,11 +267,7 @@ fn element_type(f: &Field<'_>) -> Result<ScalarType, FormatError> {
         "MET_FLOAT" => ScalarType::F32,
         "MET_DOUBLE" => ScalarType::F64,
         other => {
-            return Err(FormatError::unsupported(
-                F,
-                "ElementType",
-                format!("{other} (line {})", f.line),
-            ));
+            return Err(FormatError::unsupported(F, "ElementType", format!("{other} (line {})", f.line)));
         }
     })
 }
@@ -375,21 +276,13 @@ fn boolean(f: &Field<'_>) -> Result<bool, FormatError> {
     match f.value.to_ascii_lowercase().as_str() {
         "true" | "1" | "yes" => Ok(true),
         "false" | "0" | "no" => Ok(false),
-        _ => Err(FormatError::field(
-            F,
-            f.line,
-            f.name,
-            format!("`{}` is not True or False", f.value),
-        )),
+        _ => Err(FormatError::field(F, f.line, f.name, format!("`{}` is not True or False", f.value))),
     }
 }
 
 fn floats(f: &Field<'_>, name: &str) -> Result<Vec<f64>, FormatError> {
     f.value
         .split_whitespace()
-        .map(|t| {
-            t.parse::<f64>()
-                .map_err(|_| FormatError::field(F, f.line, name, format!("`{t}` is not a number")))
-        })
+        .map(|t| t.parse::<f64>().map_err(|_| FormatError::field(F, f.line, name, format!("`{t}` is not a number"))))
         .collect()
 }

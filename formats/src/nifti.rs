@@ -62,17 +62,11 @@ pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
         let end = layout
             .offset
             .checked_add(layout.bytes)
-            .ok_or_else(|| FormatError::TooLarge {
-                format: F,
-                dims: layout.dims.map(|d| d as u64).to_vec(),
-            })?;
+            .ok_or_else(|| FormatError::TooLarge { format: F, dims: layout.dims.map(|d| d as u64).to_vec() })?;
         if bytes.len() < end {
             return Err(FormatError::truncated(
                 F,
-                format!(
-                    "voxel data (vox_offset {} + {} bytes)",
-                    layout.offset, layout.bytes
-                ),
+                format!("voxel data (vox_offset {} + {} bytes)", layout.offset, layout.bytes),
                 end,
                 bytes.len(),
             ));
@@ -87,11 +81,7 @@ pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
 /// Checks the magic (with a precise message for look-alikes) and decodes the header.
 fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
     if bytes.len() >= 8 && (&bytes[4..8] == b"n+2\0" || &bytes[4..8] == b"ni2\0") {
-        return Err(FormatError::unsupported(
-            F,
-            "version",
-            "NIfTI-2 (only NIfTI-1 is read)",
-        ));
+        return Err(FormatError::unsupported(F, "version", "NIfTI-2 (only NIfTI-1 is read)"));
     }
     let Some(head) = bytes.get(..HEADER) else {
         return Err(FormatError::truncated(F, "header", HEADER, bytes.len()));
@@ -116,17 +106,9 @@ fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
             return Err(FormatError::BadMagic { format: F, detail });
         }
     }
-    let h = NiftiHeader::from_reader(head).map_err(|e| FormatError::BadMagic {
-        format: F,
-        detail: e.to_string(),
-    })?;
+    let h = NiftiHeader::from_reader(head).map_err(|e| FormatError::BadMagic { format: F, detail: e.to_string() })?;
     if h.sizeof_hdr != 348 {
-        return Err(FormatError::field(
-            F,
-            0,
-            "sizeof_hdr",
-            format!("{} (expected 348)", h.sizeof_hdr),
-        ));
+        return Err(FormatError::field(F, 0, "sizeof_hdr", format!("{} (expected 348)", h.sizeof_hdr)));
     }
     Ok(h)
 }
@@ -134,23 +116,13 @@ fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
 fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatError> {
     let ndim = usize::from(h.dim[0]);
     if !(1..=7).contains(&ndim) {
-        return Err(FormatError::field(
-            F,
-            0,
-            "dim[0]",
-            format!("{ndim} is not a dimensionality in 1..=7"),
-        ));
+        return Err(FormatError::field(F, 0, "dim[0]", format!("{ndim} is not a dimensionality in 1..=7")));
     }
     let mut all = [1u64; 7];
     for (i, slot) in all.iter_mut().enumerate().take(ndim) {
         let d = h.dim[i + 1] as i16;
         if d < 1 {
-            return Err(FormatError::field(
-                F,
-                0,
-                format!("dim[{}]", i + 1),
-                format!("{d} is not a positive size"),
-            ));
+            return Err(FormatError::field(F, 0, format!("dim[{}]", i + 1), format!("{d} is not a positive size")));
         }
         *slot = d as u64;
     }
@@ -161,9 +133,7 @@ fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatErro
     let extra: u64 = all[3..].iter().product();
     let extra_volumes = (extra - 1) as usize;
     if extra_volumes > 0 {
-        notes.push(format!(
-            "{ndim}-D NIfTI with {extra} volumes: only the first is loaded"
-        ));
+        notes.push(format!("{ndim}-D NIfTI with {extra} volumes: only the first is loaded"));
     }
     let ty = match h.datatype {
         2 => ScalarType::U8,
@@ -187,20 +157,12 @@ fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatErro
                 2304 => "RGBA32 (2304)",
                 _ => "",
             };
-            let value = if name.is_empty() {
-                format!("code {code}")
-            } else {
-                name.to_owned()
-            };
+            let value = if name.is_empty() { format!("code {code}") } else { name.to_owned() };
             return Err(FormatError::unsupported(F, "datatype", value));
         }
     };
     if i64::from(h.bitpix) != (ty.size() * 8) as i64 {
-        notes.push(format!(
-            "bitpix {} disagrees with datatype {}: using the datatype",
-            h.bitpix,
-            ty.name()
-        ));
+        notes.push(format!("bitpix {} disagrees with datatype {}: using the datatype", h.bitpix, ty.name()));
     }
     let vox = h.vox_offset;
     if !vox.is_finite() || vox.fract() != 0.0 || vox < HEADER as f32 || vox > 1.0e9 {
@@ -212,33 +174,17 @@ fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatErro
         ));
     }
     let offset = vox as usize;
-    Ok(Layout {
-        dims: dims.map(|d| d as usize),
-        count,
-        ty,
-        offset,
-        bytes: byte_len(F, count, ty)?,
-        extra_volumes,
-    })
+    Ok(Layout { dims: dims.map(|d| d as usize), count, ty, offset, bytes: byte_len(F, count, ty)?, extra_volumes })
 }
 
-fn build(
-    h: &NiftiHeader,
-    layout: &Layout,
-    data: &[u8],
-    mut notes: Vec<String>,
-) -> Result<Loaded, FormatError> {
+fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) -> Result<Loaded, FormatError> {
     let endian = match h.endianness {
         Endianness::Little => Endian::Little,
         Endianness::Big => Endian::Big,
     };
     let pix = |i: usize| {
         let p = f64::from(h.pixdim[i]);
-        if p == 0.0 || !p.is_finite() || i > usize::from(h.dim[0]) {
-            None
-        } else {
-            Some(p)
-        }
+        if p == 0.0 || !p.is_finite() || i > usize::from(h.dim[0]) { None } else { Some(p) }
     };
     let spacing = geometry::spacing(F, "pixdim", 0, [pix(1), pix(2), pix(3)], &mut notes)?;
     orientation(h, &mut notes);
@@ -247,29 +193,13 @@ fn build(
     let scaled = slope != 0.0 && slope.is_finite() && !(slope == 1.0 && inter == 0.0);
     let voxels = if scaled {
         let inter = if inter.is_finite() { inter } else { 0.0 };
-        convert::decode_scaled(
-            F,
-            data,
-            layout.ty,
-            endian,
-            layout.count,
-            (slope, inter),
-            &mut notes,
-        )?
+        convert::decode_scaled(F, data, layout.ty, endian, layout.count, (slope, inter), &mut notes)?
     } else {
         convert::decode(F, data, layout.ty, endian, layout.count, &mut notes)?
     };
     let volume = convert::make_volume(F, layout.dims, spacing, voxels)?;
-    let name = String::from_utf8_lossy(&h.descrip)
-        .trim_matches(|c: char| c == '\0' || c.is_whitespace())
-        .to_owned();
-    Ok(Loaded {
-        volume,
-        name,
-        format: F,
-        source_type: layout.ty,
-        notes,
-    })
+    let name = String::from_utf8_lossy(&h.descrip).trim_matches(|c: char| c == '\0' || c.is_whitespace()).to_owned();
+    Ok(Loaded { volume, name, format: F, source_type: layout.ty, notes })
 }
 
 /// Notes a qform/sform that is not the identity frame (the sform wins when both are set).
@@ -279,28 +209,12 @@ fn orientation(h: &NiftiHeader, notes: &mut Vec<String>) {
         let dirs = [0, 1, 2].map(|j| [rows[0][j], rows[1][j], rows[2][j]]);
         geometry::orientation_note(&dirs, "NIfTI sform", notes);
     } else if h.qform_code > 0 {
-        let (b, c, d) = (
-            f64::from(h.quatern_b),
-            f64::from(h.quatern_c),
-            f64::from(h.quatern_d),
-        );
+        let (b, c, d) = (f64::from(h.quatern_b), f64::from(h.quatern_c), f64::from(h.quatern_d));
         let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
         let r = [
-            [
-                a * a + b * b - c * c - d * d,
-                2.0 * (b * c - a * d),
-                2.0 * (b * d + a * c),
-            ],
-            [
-                2.0 * (b * c + a * d),
-                a * a + c * c - b * b - d * d,
-                2.0 * (c * d - a * b),
-            ],
-            [
-                2.0 * (b * d - a * c),
-                2.0 * (c * d + a * b),
-                a * a + d * d - c * c - b * b,
-            ],
+            [a * a + b * b - c * c - d * d, 2.0 * (b * c - a * d), 2.0 * (b * d + a * c)],
+            [2.0 * (b * c + a * d), a * a + c * c - b * b - d * d, 2.0 * (c * d - a * b)],
+            [2.0 * (b * d - a * c), 2.0 * (c * d + a * b), a * a + d * d - c * c - b * b],
         ];
         let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
         let dirs = [0, 1, 2].map(|j| {

@@ -48,10 +48,7 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Loaded, FormatError> {
         return Err(FormatError::truncated(f, "array data", n, rest.len()));
     }
     if rest.len() > n {
-        return Err(FormatError::inconsistent(
-            f,
-            format!("{} bytes of data, the shape implies {n}", rest.len()),
-        ));
+        return Err(FormatError::inconsistent(f, format!("{} bytes of data, the shape implies {n}", rest.len())));
     }
     build(f, &h, rest, Vec::new())
 }
@@ -60,27 +57,14 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Loaded, FormatError> {
 pub fn parse_npz(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let f = Format::Npz;
     if !bytes.starts_with(b"PK") {
-        return Err(FormatError::BadMagic {
-            format: f,
-            detail: "no zip signature `PK`".into(),
-        });
+        return Err(FormatError::BadMagic { format: f, detail: "no zip signature `PK`".into() });
     }
     let zip_err = |e: zip::result::ZipError| match e {
-        zip::result::ZipError::UnsupportedArchive(m) => {
-            FormatError::unsupported(f, "zip feature", m.to_string())
-        }
-        e => FormatError::Decompress {
-            format: f,
-            codec: "zip",
-            detail: e.to_string(),
-        },
+        zip::result::ZipError::UnsupportedArchive(m) => FormatError::unsupported(f, "zip feature", m.to_string()),
+        e => FormatError::Decompress { format: f, codec: "zip", detail: e.to_string() },
     };
     let mut archive = zip::ZipArchive::new(Cursor::new(bytes)).map_err(zip_err)?;
-    let names: Vec<String> = archive
-        .file_names()
-        .filter(|n| n.ends_with(".npy"))
-        .map(str::to_owned)
-        .collect();
+    let names: Vec<String> = archive.file_names().filter(|n| n.ends_with(".npy")).map(str::to_owned).collect();
     // `file_names` is unordered: pick by archive index for a stable "first".
     let mut first = None;
     for i in 0..archive.len() {
@@ -91,10 +75,7 @@ pub fn parse_npz(bytes: &[u8]) -> Result<Loaded, FormatError> {
         }
     }
     let Some((index, name)) = first else {
-        return Err(FormatError::inconsistent(
-            f,
-            "the archive has no `.npy` entry",
-        ));
+        return Err(FormatError::inconsistent(f, "the archive has no `.npy` entry"));
     };
     let mut notes = Vec::new();
     if names.len() > 1 {
@@ -118,51 +99,28 @@ pub fn parse_npz(bytes: &[u8]) -> Result<Loaded, FormatError> {
     Ok(loaded)
 }
 
-fn build(
-    f: Format,
-    h: &NpyHeader,
-    data: &[u8],
-    mut notes: Vec<String>,
-) -> Result<Loaded, FormatError> {
+fn build(f: Format, h: &NpyHeader, data: &[u8], mut notes: Vec<String>) -> Result<Loaded, FormatError> {
     if h.is_bool {
         if let Some(i) = data[..h.count].iter().position(|&b| b > 1) {
-            return Err(FormatError::inconsistent(
-                f,
-                format!("bool voxel {i} is {}, not 0 or 1", data[i]),
-            ));
+            return Err(FormatError::inconsistent(f, format!("bool voxel {i} is {}, not 0 or 1", data[i])));
         }
         notes.push("bool array read as uint8 0/1".into());
     }
     let spacing = geometry::spacing(f, "spacing", 0, [None; 3], &mut notes)?;
     let voxels = convert::decode(f, data, h.ty, h.endian, h.count, &mut notes)?;
     let volume = convert::make_volume(f, h.dims, spacing, voxels)?;
-    Ok(Loaded {
-        volume,
-        name: String::new(),
-        format: f,
-        source_type: h.ty,
-        notes,
-    })
+    Ok(Loaded { volume, name: String::new(), format: f, source_type: h.ty, notes })
 }
 
 /// Checks the magic and version; returns the preamble length and the header length.
 fn preamble(f: Format, b: &[u8]) -> Result<(usize, usize), FormatError> {
     if !b.starts_with(MAGIC) {
-        return Err(FormatError::BadMagic {
-            format: f,
-            detail: "no `\\x93NUMPY` magic".into(),
-        });
+        return Err(FormatError::BadMagic { format: f, detail: "no `\\x93NUMPY` magic".into() });
     }
     let short = || FormatError::truncated(f, "npy preamble", 12, b.len());
     let major = *b.get(6).ok_or_else(short)?;
     let (prefix, len) = match major {
-        1 => (
-            10,
-            usize::from(u16::from_le_bytes([
-                *b.get(8).ok_or_else(short)?,
-                *b.get(9).ok_or_else(short)?,
-            ])),
-        ),
+        1 => (10, usize::from(u16::from_le_bytes([*b.get(8).ok_or_else(short)?, *b.get(9).ok_or_else(short)?]))),
         2 | 3 => {
             let l = b.get(8..12).ok_or_else(short)?;
             (12, u32::from_le_bytes([l[0], l[1], l[2], l[3]]) as usize)
@@ -182,38 +140,25 @@ fn preamble(f: Format, b: &[u8]) -> Result<(usize, usize), FormatError> {
 
 /// Parses the header dict, e.g. `{'descr': '<i2', 'fortran_order': False, 'shape': (256, 128, 128), }`.
 fn dict(f: Format, text: &[u8]) -> Result<NpyHeader, FormatError> {
-    let text =
-        std::str::from_utf8(text).map_err(|_| FormatError::field(f, 0, "header", "not text"))?;
+    let text = std::str::from_utf8(text).map_err(|_| FormatError::field(f, 0, "header", "not text"))?;
     let value_of = |key: &'static str| -> Result<&str, FormatError> {
         let at = text
             .find(&format!("'{key}'"))
             .or_else(|| text.find(&format!("\"{key}\"")))
-            .ok_or(FormatError::MissingField {
-                format: f,
-                field: key,
-            })?;
+            .ok_or(FormatError::MissingField { format: f, field: key })?;
         let rest = &text[at + key.len() + 2..];
-        let colon = rest
-            .find(':')
-            .ok_or_else(|| FormatError::field(f, 0, key, "no `:` after the key"))?;
+        let colon = rest.find(':').ok_or_else(|| FormatError::field(f, 0, key, "no `:` after the key"))?;
         Ok(rest[colon + 1..].trim_start())
     };
 
     let descr = value_of("descr")?;
-    let quote = descr
-        .chars()
-        .next()
-        .filter(|c| *c == '\'' || *c == '"')
-        .ok_or_else(|| {
-            FormatError::unsupported(
-                f,
-                "dtype",
-                format!(
-                    "`{}` (structured dtypes are not read)",
-                    descr.chars().take(40).collect::<String>()
-                ),
-            )
-        })?;
+    let quote = descr.chars().next().filter(|c| *c == '\'' || *c == '"').ok_or_else(|| {
+        FormatError::unsupported(
+            f,
+            "dtype",
+            format!("`{}` (structured dtypes are not read)", descr.chars().take(40).collect::<String>()),
+        )
+    })?;
     let descr = &descr[1..descr[1..].find(quote).map_or(descr.len(), |e| e + 1)];
     let (order, code) = descr.split_at(descr.len().min(1));
     let endian = match order {
@@ -242,12 +187,7 @@ fn dict(f: Format, text: &[u8]) -> Result<NpyHeader, FormatError> {
     } else if fortran.starts_with("False") {
         false
     } else {
-        return Err(FormatError::field(
-            f,
-            0,
-            "fortran_order",
-            "expected True or False",
-        ));
+        return Err(FormatError::field(f, 0, "fortran_order", "expected True or False"));
     };
 
     let shape = value_of("shape")?;
@@ -266,23 +206,9 @@ fn dict(f: Format, text: &[u8]) -> Result<NpyHeader, FormatError> {
         })
         .collect::<Result<_, _>>()?;
     if shape.len() != 3 {
-        return Err(FormatError::unsupported(
-            f,
-            "shape",
-            format!("{shape:?}: only 3-D arrays are read"),
-        ));
+        return Err(FormatError::unsupported(f, "shape", format!("{shape:?}: only 3-D arrays are read")));
     }
     let count = voxel_count(f, &shape)?;
-    let d = if fortran {
-        [shape[0], shape[1], shape[2]]
-    } else {
-        [shape[2], shape[1], shape[0]]
-    };
-    Ok(NpyHeader {
-        ty,
-        endian,
-        is_bool,
-        dims: d.map(|x| x as usize),
-        count,
-    })
+    let d = if fortran { [shape[0], shape[1], shape[2]] } else { [shape[2], shape[1], shape[0]] };
+    Ok(NpyHeader { ty, endian, is_bool, dims: d.map(|x| x as usize), count })
 }

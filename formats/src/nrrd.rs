@@ -44,10 +44,7 @@ impl<'a> Header<'a> {
     }
 
     fn require(&self, key: &'static str) -> Result<&Field<'a>, FormatError> {
-        self.get(key).ok_or(FormatError::MissingField {
-            format: F,
-            field: key,
-        })
+        self.get(key).ok_or(FormatError::MissingField { format: F, field: key })
     }
 }
 
@@ -85,12 +82,7 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
 
     let dim_field = header.require("dimension")?;
     let dimension: usize = dim_field.value.trim().parse().map_err(|_| {
-        FormatError::field(
-            F,
-            dim_field.line,
-            "dimension",
-            format!("`{}` is not a number", dim_field.value),
-        )
+        FormatError::field(F, dim_field.line, "dimension", format!("`{}` is not a number", dim_field.value))
     })?;
 
     let sizes_field = header.require("sizes")?;
@@ -126,19 +118,11 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
             "little" => Endian::Little,
             "big" => Endian::Big,
             other => {
-                return Err(FormatError::field(
-                    F,
-                    f.line,
-                    "endian",
-                    format!("`{other}` is not `little` or `big`"),
-                ));
+                return Err(FormatError::field(F, f.line, "endian", format!("`{other}` is not `little` or `big`")));
             }
         },
         None if ty.size() > 1 && encoding != Encoding::Ascii => {
-            return Err(FormatError::MissingField {
-                format: F,
-                field: "endian",
-            });
+            return Err(FormatError::MissingField { format: F, field: "endian" });
         }
         None => Endian::Little,
     };
@@ -153,27 +137,18 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
         Some(f) => {
             let v = parse_num::<i64>(f, "byte skip")?;
             if v < -1 {
-                return Err(FormatError::field(
-                    F,
-                    f.line,
-                    "byte skip",
-                    format!("{v} is below -1"),
-                ));
+                return Err(FormatError::field(F, f.line, "byte skip", format!("{v} is below -1")));
             }
             if v == -1 && encoding != Encoding::Raw {
-                return Err(FormatError::field(
-                    F,
-                    f.line,
-                    "byte skip",
-                    "-1 is only valid with raw encoding",
-                ));
+                return Err(FormatError::field(F, f.line, "byte skip", "-1 is only valid with raw encoding"));
             }
             if v == -1 {
                 None
             } else {
-                Some(usize::try_from(v).map_err(|_| {
-                    FormatError::field(F, f.line, "byte skip", format!("{v} is too large"))
-                })?)
+                Some(
+                    usize::try_from(v)
+                        .map_err(|_| FormatError::field(F, f.line, "byte skip", format!("{v} is too large")))?,
+                )
             }
         }
         None => Some(0),
@@ -194,19 +169,10 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
     }
     let share_count = count / nfiles;
     let share = total / nfiles;
-    let layout = DataLayout {
-        encoding,
-        ty,
-        line_skip,
-        byte_skip,
-        share,
-        share_count,
-    };
+    let layout = DataLayout { encoding, ty, line_skip, byte_skip, share, share_count };
     let single; // a lone data file, kept here so its bytes can be borrowed
     let data: Cow<'_, [u8]> = match &sources {
-        Sources::Attached(start) => {
-            layout.extract(&bytes[*start..], "attached data", &mut notes)?
-        }
+        Sources::Attached(start) => layout.extract(&bytes[*start..], "attached data", &mut notes)?,
         Sources::Files(names) if names.len() == 1 => {
             single = fetch(&mut resolve, F, &names[0])?;
             layout.extract(&single, &format!("data file `{}`", names[0]), &mut notes)?
@@ -215,51 +181,27 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
             let mut all = Vec::new();
             for name in names {
                 let file = fetch(&mut resolve, F, name)?;
-                all.extend_from_slice(&layout.extract(
-                    &file,
-                    &format!("data file `{name}`"),
-                    &mut notes,
-                )?);
+                all.extend_from_slice(&layout.extract(&file, &format!("data file `{name}`"), &mut notes)?);
             }
             Cow::Owned(all)
         }
     };
-    let endian = if encoding == Encoding::Ascii {
-        Endian::Little
-    } else {
-        endian
-    };
+    let endian = if encoding == Encoding::Ascii { Endian::Little } else { endian };
     let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
     drop(data);
     let volume = convert::make_volume(F, dims, spacing, voxels)?;
-    let name = header
-        .get("content")
-        .map(|f| f.value.trim().to_owned())
-        .unwrap_or_default();
-    Ok(Loaded {
-        volume,
-        name,
-        format: F,
-        source_type: ty,
-        notes,
-    })
+    let name = header.get("content").map(|f| f.value.trim().to_owned()).unwrap_or_default();
+    Ok(Loaded { volume, name, format: F, source_type: ty, notes })
 }
 
 /// Splits the header into fields; stops at the first blank line (attached data) or the end.
 fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
-    let mut header = Header {
-        fields: Vec::new(),
-        list: Vec::new(),
-        data_start: None,
-    };
+    let mut header = Header { fields: Vec::new(), list: Vec::new(), data_start: None };
     let mut pos = 0;
     let mut line_no = 0;
     let mut in_list = false;
     while pos < bytes.len() {
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |i| pos + i);
+        let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| pos + i);
         let raw = &bytes[pos..end];
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
         pos = (end + 1).min(bytes.len());
@@ -273,12 +215,7 @@ fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
             break;
         }
         let line = std::str::from_utf8(raw).map_err(|_| {
-            FormatError::field(
-                F,
-                line_no,
-                "-",
-                "header line is not text (missing blank line before the data?)",
-            )
+            FormatError::field(F, line_no, "-", "header line is not text (missing blank line before the data?)")
         })?;
         if line.starts_with('#') {
             continue;
@@ -288,12 +225,7 @@ fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
             continue;
         }
         let Some(c) = line.find(':') else {
-            return Err(FormatError::field(
-                F,
-                line_no,
-                line.to_owned(),
-                "expected `field: value`",
-            ));
+            return Err(FormatError::field(F, line_no, line.to_owned(), "expected `field: value`"));
         };
         if line[c + 1..].starts_with('=') {
             continue; // key:=value pair
@@ -304,24 +236,14 @@ fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
             return Err(FormatError::field(F, line_no, key, "given twice"));
         }
         if matches!(key.as_str(), "data file" | "datafile")
-            && value
-                .split_whitespace()
-                .next()
-                .is_some_and(|t| t.eq_ignore_ascii_case("list"))
+            && value.split_whitespace().next().is_some_and(|t| t.eq_ignore_ascii_case("list"))
         {
             in_list = true;
         }
-        header.fields.push(Field {
-            line: line_no,
-            key,
-            value,
-        });
+        header.fields.push(Field { line: line_no, key, value });
     }
     if line_no == 0 {
-        return Err(FormatError::BadMagic {
-            format: F,
-            detail: "the file is empty".into(),
-        });
+        return Err(FormatError::BadMagic { format: F, detail: "the file is empty".into() });
     }
     Ok(header)
 }
@@ -340,21 +262,12 @@ fn check_magic(line: &[u8]) -> Result<(), FormatError> {
 }
 
 fn scalar_type(f: &Field<'_>) -> Result<ScalarType, FormatError> {
-    let v = f
-        .value
-        .split_whitespace()
-        .collect::<Vec<_>>()
-        .join(" ")
-        .to_ascii_lowercase();
+    let v = f.value.split_whitespace().collect::<Vec<_>>().join(" ").to_ascii_lowercase();
     Ok(match v.as_str() {
         "signed char" | "int8" | "int8_t" => ScalarType::I8,
         "uchar" | "unsigned char" | "uint8" | "uint8_t" => ScalarType::U8,
-        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
-            ScalarType::I16
-        }
-        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
-            ScalarType::U16
-        }
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => ScalarType::I16,
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => ScalarType::U16,
         "int" | "signed int" | "int32" | "int32_t" => ScalarType::I32,
         "uint" | "unsigned int" | "uint32" | "uint32_t" => ScalarType::U32,
         "longlong"
@@ -364,9 +277,7 @@ fn scalar_type(f: &Field<'_>) -> Result<ScalarType, FormatError> {
         | "signed long long int"
         | "int64"
         | "int64_t" => ScalarType::I64,
-        "ulonglong" | "unsigned long long" | "unsigned long long int" | "uint64" | "uint64_t" => {
-            ScalarType::U64
-        }
+        "ulonglong" | "unsigned long long" | "unsigned long long int" | "uint64" | "uint64_t" => ScalarType::U64,
         "float" => ScalarType::F32,
         "double" => ScalarType::F64,
         _ => return Err(FormatError::unsupported(F, "type", v)),
@@ -415,9 +326,7 @@ fn nrrd_spacing(
             }
         }
         if header.get("spacings").is_some() {
-            notes.push(
-                "both `spacings` and `space directions` given: using `space directions`".into(),
-            );
+            notes.push("both `spacings` and `space directions` given: using `space directions`".into());
         }
         return geometry::spacing(F, "space directions", f.line, raw, notes);
     }
@@ -426,9 +335,8 @@ fn nrrd_spacing(
             .value
             .split_whitespace()
             .map(|t| {
-                t.parse::<f64>().map_err(|_| {
-                    FormatError::field(F, f.line, "spacings", format!("`{t}` is not a number"))
-                })
+                t.parse::<f64>()
+                    .map_err(|_| FormatError::field(F, f.line, "spacings", format!("`{t}` is not a number")))
             })
             .collect::<Result<_, _>>()?;
         if vals.len() != dimension {
@@ -461,11 +369,7 @@ fn directions(f: &Field<'_>, dimension: usize) -> Result<Vec<Option<[f64; 3]>>, 
         let close = r.find(')').ok_or_else(|| bad("unclosed `(`".into()))?;
         let comps: Vec<f64> = r[..close]
             .split(',')
-            .map(|t| {
-                t.trim()
-                    .parse::<f64>()
-                    .map_err(|_| bad(format!("`{}` is not a number", t.trim())))
-            })
+            .map(|t| t.trim().parse::<f64>().map_err(|_| bad(format!("`{}` is not a number", t.trim()))))
             .collect::<Result<_, _>>()?;
         if comps.len() != 3 {
             return Err(FormatError::unsupported(
@@ -478,10 +382,7 @@ fn directions(f: &Field<'_>, dimension: usize) -> Result<Vec<Option<[f64; 3]>>, 
         rest = r[close + 1..].trim_start();
     }
     if out.len() != dimension {
-        return Err(bad(format!(
-            "{} vectors for dimension {dimension}",
-            out.len()
-        )));
+        return Err(bad(format!("{} vectors for dimension {dimension}", out.len())));
     }
     Ok(out)
 }
@@ -496,40 +397,26 @@ enum Sources {
 fn data_sources(header: &Header<'_>, count: usize) -> Result<Sources, FormatError> {
     let Some(f) = header.get_any(&["data file", "datafile"]) else {
         return header.data_start.map(Sources::Attached).ok_or_else(|| {
-            FormatError::inconsistent(
-                F,
-                "no `data file` field and no data after a blank line ending the header",
-            )
+            FormatError::inconsistent(F, "no `data file` field and no data after a blank line ending the header")
         });
     };
     let value = f.value.trim();
     let tokens: Vec<&str> = value.split_whitespace().collect();
     let field = |m: String| FormatError::field(F, f.line, "data file", m);
-    if tokens
-        .first()
-        .is_some_and(|t| t.eq_ignore_ascii_case("list"))
-    {
+    if tokens.first().is_some_and(|t| t.eq_ignore_ascii_case("list")) {
         if header.list.is_empty() {
             return Err(field("`LIST` is not followed by any file names".into()));
         }
         if header.list.len() > MAX_FILES.min(count) {
-            return Err(field(format!(
-                "{} files listed, more than allowed",
-                header.list.len()
-            )));
+            return Err(field(format!("{} files listed, more than allowed", header.list.len())));
         }
         return Ok(Sources::Files(header.list.clone()));
     }
     if tokens.len() >= 4 && tokens[0].contains('%') {
-        let num = |t: &str| {
-            t.parse::<i64>()
-                .map_err(|_| field(format!("`{t}` is not an integer")))
-        };
+        let num = |t: &str| t.parse::<i64>().map_err(|_| field(format!("`{t}` is not an integer")));
         let (min, max, step) = (num(tokens[1])?, num(tokens[2])?, num(tokens[3])?);
         if step == 0 || (max - min).signum() * step.signum() < 0 {
-            return Err(field(format!(
-                "range {min}..{max} step {step} is empty or endless"
-            )));
+            return Err(field(format!("range {min}..{max} step {step} is empty or endless")));
         }
         let n = (max - min) / step + 1;
         if n as u64 > MAX_FILES.min(count) as u64 {
@@ -586,9 +473,10 @@ fn format_index(fmt: &str, i: i64) -> Option<String> {
 fn skip_lines<'d>(raw: &'d [u8], n: usize, what: &str) -> Result<&'d [u8], FormatError> {
     let mut rest = raw;
     for k in 0..n {
-        let nl = rest.iter().position(|&b| b == b'\n').ok_or_else(|| {
-            FormatError::inconsistent(F, format!("{what}: `line skip: {n}` but only {k} lines"))
-        })?;
+        let nl = rest
+            .iter()
+            .position(|&b| b == b'\n')
+            .ok_or_else(|| FormatError::inconsistent(F, format!("{what}: `line skip: {n}` but only {k} lines")))?;
         rest = &rest[nl + 1..];
     }
     Ok(rest)
@@ -609,12 +497,10 @@ fn raw_slice<'d>(
             .map(|start| &raw[start..])
             .ok_or_else(|| FormatError::truncated(F, what, share, raw.len())),
         Some(skip) => {
-            let rest = raw.get(skip..).ok_or_else(|| {
-                FormatError::truncated(F, format!("{what} (byte skip {skip})"), skip, raw.len())
-            })?;
-            let data = rest
-                .get(..share)
-                .ok_or_else(|| FormatError::truncated(F, what, share, rest.len()))?;
+            let rest = raw
+                .get(skip..)
+                .ok_or_else(|| FormatError::truncated(F, format!("{what} (byte skip {skip})"), skip, raw.len()))?;
+            let data = rest.get(..share).ok_or_else(|| FormatError::truncated(F, what, share, rest.len()))?;
             trailing_note(rest.len() - share, what, notes);
             Ok(data)
         }
@@ -636,29 +522,14 @@ struct DataLayout {
 impl DataLayout {
     /// One source's share of the data, in the file's byte order (ascii is re-encoded
     /// little-endian); raw data is borrowed, not copied.
-    fn extract<'d>(
-        &self,
-        raw: &'d [u8],
-        what: &str,
-        notes: &mut Vec<String>,
-    ) -> Result<Cow<'d, [u8]>, FormatError> {
+    fn extract<'d>(&self, raw: &'d [u8], what: &str, notes: &mut Vec<String>) -> Result<Cow<'d, [u8]>, FormatError> {
         let raw = skip_lines(raw, self.line_skip, what)?;
         let skip = self.byte_skip.unwrap_or(0);
         let text = || raw.get(skip..).unwrap_or_default();
         Ok(match self.encoding {
-            Encoding::Raw => {
-                Cow::Borrowed(raw_slice(raw, self.byte_skip, self.share, what, notes)?)
-            }
-            Encoding::Gzip => Cow::Owned(compress::gunzip_exact(
-                F, raw, skip, self.share, what, notes,
-            )?),
-            Encoding::Ascii => Cow::Owned(convert::parse_ascii(
-                F,
-                text(),
-                self.ty,
-                self.share_count,
-                notes,
-            )?),
+            Encoding::Raw => Cow::Borrowed(raw_slice(raw, self.byte_skip, self.share, what, notes)?),
+            Encoding::Gzip => Cow::Owned(compress::gunzip_exact(F, raw, skip, self.share, what, notes)?),
+            Encoding::Ascii => Cow::Owned(convert::parse_ascii(F, text(), self.ty, self.share_count, notes)?),
             Encoding::Hex => Cow::Owned(hex(text(), self.share, what)?),
         })
     }
@@ -668,19 +539,14 @@ fn hex(text: &[u8], n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
     let digits = text.iter().filter(|b| !b.is_ascii_whitespace());
     let need = n.saturating_mul(2);
     if text.len() < need {
-        return Err(FormatError::truncated(
-            F,
-            format!("{what} (hex digits)"),
-            need,
-            text.len(),
-        ));
+        return Err(FormatError::truncated(F, format!("{what} (hex digits)"), need, text.len()));
     }
     let mut out = Vec::with_capacity(n);
     let mut hi = None;
     for &b in digits {
-        let v = (b as char).to_digit(16).ok_or_else(|| {
-            FormatError::inconsistent(F, format!("{what}: `{}` is not a hex digit", b as char))
-        })?;
+        let v = (b as char)
+            .to_digit(16)
+            .ok_or_else(|| FormatError::inconsistent(F, format!("{what}: `{}` is not a hex digit", b as char)))?;
         match hi.take() {
             None => hi = Some(v),
             Some(h) => {
@@ -691,39 +557,24 @@ fn hex(text: &[u8], n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
             }
         }
     }
-    Err(FormatError::truncated(
-        F,
-        format!("{what} (hex)"),
-        n,
-        out.len(),
-    ))
+    Err(FormatError::truncated(F, format!("{what} (hex)"), n, out.len()))
 }
 
 fn numbers(f: &Field<'_>, name: &str) -> Result<Vec<u64>, FormatError> {
     f.value
         .split_whitespace()
         .map(|t| {
-            t.parse::<u64>().map_err(|_| {
-                FormatError::field(
-                    F,
-                    f.line,
-                    name,
-                    format!("`{t}` is not a non-negative integer"),
-                )
-            })
+            t.parse::<u64>()
+                .map_err(|_| FormatError::field(F, f.line, name, format!("`{t}` is not a non-negative integer")))
         })
         .collect()
 }
 
 fn parse_num<T: std::str::FromStr>(f: &Field<'_>, name: &str) -> Result<T, FormatError> {
-    f.value.trim().parse().map_err(|_| {
-        FormatError::field(
-            F,
-            f.line,
-            name,
-            format!("`{}` is not a valid number", f.value.trim()),
-        )
-    })
+    f.value
+        .trim()
+        .parse()
+        .map_err(|_| FormatError::field(F, f.line, name, format!("`{}` is not a valid number", f.value.trim())))
 }
 
 #[cfg(test)]

@@ -27,13 +27,7 @@ impl RawSpec {
     /// Little-endian, spacing 1, no header bytes.
     #[must_use]
     pub fn new(dims: [usize; 3], scalar: ScalarType) -> Self {
-        Self {
-            dims,
-            scalar,
-            endian: Endian::Little,
-            spacing: [1.0; 3],
-            header_bytes: 0,
-        }
+        Self { dims, scalar, endian: Endian::Little, spacing: [1.0; 3], header_bytes: 0 }
     }
 
     /// Reads dims, type and byte order from a file name of the form
@@ -66,10 +60,7 @@ impl RawSpec {
                 endian = Endian::Little;
             }
         }
-        Some(Self {
-            endian,
-            ..Self::new(dims?, scalar?)
-        })
+        Some(Self { endian, ..Self::new(dims?, scalar?) })
     }
 }
 
@@ -89,17 +80,8 @@ pub fn parse_raw(bytes: &[u8], spec: &RawSpec) -> Result<Loaded, FormatError> {
     let n = byte_len(F, count, spec.scalar)?;
     let expected = n
         .checked_add(spec.header_bytes)
-        .ok_or_else(|| FormatError::TooLarge {
-            format: F,
-            dims: spec.dims.map(|d| d as u64).to_vec(),
-        })?;
-    let spacing = geometry::spacing(
-        F,
-        "spacing",
-        0,
-        spec.spacing.map(|s| Some(f64::from(s))),
-        &mut notes,
-    )?;
+        .ok_or_else(|| FormatError::TooLarge { format: F, dims: spec.dims.map(|d| d as u64).to_vec() })?;
+    let spacing = geometry::spacing(F, "spacing", 0, spec.spacing.map(|s| Some(f64::from(s))), &mut notes)?;
     let owned;
     let data: &[u8] = if bytes.len() == expected {
         &bytes[spec.header_bytes..]
@@ -125,21 +107,10 @@ pub fn parse_raw(bytes: &[u8], spec: &RawSpec) -> Result<Loaded, FormatError> {
     } else {
         return Err(FormatError::inconsistent(
             F,
-            format!(
-                "{} bytes, but {:?} {} voxels need exactly {expected}",
-                bytes.len(),
-                spec.dims,
-                spec.scalar.name()
-            ),
+            format!("{} bytes, but {:?} {} voxels need exactly {expected}", bytes.len(), spec.dims, spec.scalar.name()),
         ));
     };
     let voxels = convert::decode(F, data, spec.scalar, spec.endian, count, &mut notes)?;
     let volume = convert::make_volume(F, spec.dims, spacing, voxels)?;
-    Ok(Loaded {
-        volume,
-        name: String::new(),
-        format: F,
-        source_type: spec.scalar,
-        notes,
-    })
+    Ok(Loaded { volume, name: String::new(), format: F, source_type: spec.scalar, notes })
 }

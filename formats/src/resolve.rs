@@ -35,10 +35,7 @@ pub struct NoDataFiles;
 
 impl Resolve for NoDataFiles {
     fn resolve(&mut self, _name: &str) -> Result<Vec<u8>, BoxError> {
-        Err(
-            "no data files are available to this parser (only self-contained files can be read)"
-                .into(),
-        )
+        Err("no data files are available to this parser (only self-contained files can be read)".into())
     }
 }
 
@@ -76,21 +73,8 @@ pub fn safe_relative_path(name: &str) -> Result<String, &'static str> {
 }
 
 /// Checks `name` and asks `resolve` for it, mapping failures into [`FormatError`].
-pub(crate) fn fetch(
-    resolve: &mut dyn Resolve,
-    format: Format,
-    name: &str,
-) -> Result<Vec<u8>, FormatError> {
-    let safe = safe_relative_path(name).map_err(|reason| FormatError::UnsafePath {
-        format,
-        name: name.to_owned(),
-        reason,
-    })?;
-    resolve
-        .resolve(&safe)
-        .map_err(|source| FormatError::Resolve {
-            format,
-            name: safe,
-            source,
-        })
+pub(crate) fn fetch(resolve: &mut dyn Resolve, format: Format, name: &str) -> Result<Vec<u8>, FormatError> {
+    let safe =
+        safe_relative_path(name).map_err(|reason| FormatError::UnsafePath { format, name: name.to_owned(), reason })?;
+    resolve.resolve(&safe).map_err(|source| FormatError::Resolve { format, name: safe, source })
 }

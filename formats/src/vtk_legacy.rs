@@ -20,10 +20,7 @@ impl<'a> Lines<'a> {
             return None;
         }
         let start = self.pos;
-        let end = self.bytes[start..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(self.bytes.len(), |i| start + i);
+        let end = self.bytes[start..].iter().position(|&b| b == b'\n').map_or(self.bytes.len(), |i| start + i);
         self.pos = (end + 1).min(self.bytes.len());
         self.line += 1;
         let l = &self.bytes[start..end];
@@ -34,18 +31,10 @@ impl<'a> Lines<'a> {
     fn next_text(&mut self, expecting: &str) -> Result<&'a str, FormatError> {
         loop {
             let Some(l) = self.next_line() else {
-                return Err(FormatError::inconsistent(
-                    F,
-                    format!("header ends before {expecting}"),
-                ));
+                return Err(FormatError::inconsistent(F, format!("header ends before {expecting}")));
             };
             let s = std::str::from_utf8(l).map_err(|_| {
-                FormatError::field(
-                    F,
-                    self.line,
-                    "-",
-                    format!("expected {expecting}, found binary bytes"),
-                )
+                FormatError::field(F, self.line, "-", format!("expected {expecting}, found binary bytes"))
             })?;
             if !s.trim().is_empty() {
                 return Ok(s.trim());
@@ -71,11 +60,7 @@ impl<'a> Lines<'a> {
 /// (its size depends on the writer's platform) and `vtkIdType`, more than one component,
 /// `POINT_DATA` differing from the dims, truncated data, and non-finite float voxels.
 pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
-    let mut lines = Lines {
-        bytes,
-        pos: 0,
-        line: 0,
-    };
+    let mut lines = Lines { bytes, pos: 0, line: 0 };
     let magic = lines.next_line().unwrap_or_default();
     if !magic.starts_with(b"# vtk DataFile") {
         let shown = String::from_utf8_lossy(&magic[..magic.len().min(30)]).into_owned();
@@ -84,29 +69,18 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
             detail: format!("first line `{shown}` is not `# vtk DataFile Version x.y`"),
         });
     }
-    let title = lines
-        .next_line()
-        .map(|t| String::from_utf8_lossy(t).trim().to_owned())
-        .unwrap_or_default();
+    let title = lines.next_line().map(|t| String::from_utf8_lossy(t).trim().to_owned()).unwrap_or_default();
     let mode = lines.next_text("ASCII or BINARY")?;
     let binary = match mode.to_ascii_uppercase().as_str() {
         "BINARY" => true,
         "ASCII" => false,
         other => {
-            return Err(FormatError::field(
-                F,
-                lines.line,
-                "file type",
-                format!("`{other}` is not ASCII or BINARY"),
-            ));
+            return Err(FormatError::field(F, lines.line, "file type", format!("`{other}` is not ASCII or BINARY")));
         }
     };
     let ds = lines.next_text("DATASET")?;
     let mut words = ds.split_whitespace();
-    if !words
-        .next()
-        .is_some_and(|w| w.eq_ignore_ascii_case("DATASET"))
-    {
+    if !words.next().is_some_and(|w| w.eq_ignore_ascii_case("DATASET")) {
         return Err(FormatError::field(
             F,
             lines.line,
@@ -116,11 +90,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     }
     let kind = words.next().unwrap_or("");
     if !kind.eq_ignore_ascii_case("STRUCTURED_POINTS") {
-        return Err(FormatError::unsupported(
-            F,
-            "dataset",
-            format!("{kind} (only STRUCTURED_POINTS is read)"),
-        ));
+        return Err(FormatError::unsupported(F, "dataset", format!("{kind} (only STRUCTURED_POINTS is read)")));
     }
 
     let mut notes = Vec::new();
@@ -133,48 +103,29 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
         let args: Vec<&str> = w.collect();
         let line = lines.line;
         match key.as_str() {
-            "DIMENSIONS" => {
-                dims = Some((
-                    line,
-                    three(&args, line, "DIMENSIONS", |t| t.parse::<u64>().ok())?,
-                ))
-            }
+            "DIMENSIONS" => dims = Some((line, three(&args, line, "DIMENSIONS", |t| t.parse::<u64>().ok())?)),
             "SPACING" | "ASPECT_RATIO" => {
-                spacing = Some((
-                    line,
-                    three(&args, line, "SPACING", |t| t.parse::<f64>().ok())?,
-                ))
+                spacing = Some((line, three(&args, line, "SPACING", |t| t.parse::<f64>().ok())?))
             }
             "ORIGIN" => {
                 three(&args, line, "ORIGIN", |t| t.parse::<f64>().ok())?;
             }
             "POINT_DATA" => {
-                let n: u64 = args.first().and_then(|t| t.parse().ok()).ok_or_else(|| {
-                    FormatError::field(F, line, "POINT_DATA", "expected a point count")
-                })?;
+                let n: u64 = args
+                    .first()
+                    .and_then(|t| t.parse().ok())
+                    .ok_or_else(|| FormatError::field(F, line, "POINT_DATA", "expected a point count"))?;
                 break (line, n);
             }
             "CELL_DATA" => {
-                return Err(FormatError::unsupported(
-                    F,
-                    "attribute",
-                    "CELL_DATA before POINT_DATA",
-                ));
+                return Err(FormatError::unsupported(F, "attribute", "CELL_DATA before POINT_DATA"));
             }
             _ => {
-                return Err(FormatError::field(
-                    F,
-                    line,
-                    key,
-                    "unexpected keyword in a STRUCTURED_POINTS header",
-                ));
+                return Err(FormatError::field(F, line, key, "unexpected keyword in a STRUCTURED_POINTS header"));
             }
         }
     };
-    let (dline, d) = dims.ok_or(FormatError::MissingField {
-        format: F,
-        field: "DIMENSIONS",
-    })?;
+    let (dline, d) = dims.ok_or(FormatError::MissingField { format: F, field: "DIMENSIONS" })?;
     let count = voxel_count(F, &d)?;
     if point_data.1 != count as u64 {
         return Err(FormatError::inconsistent(
@@ -193,10 +144,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let sc = lines.next_text("SCALARS")?;
     let sline = lines.line;
     let w: Vec<&str> = sc.split_whitespace().collect();
-    let key = w
-        .first()
-        .map(|k| k.to_ascii_uppercase())
-        .unwrap_or_default();
+    let key = w.first().map(|k| k.to_ascii_uppercase()).unwrap_or_default();
     if key != "SCALARS" {
         return Err(FormatError::unsupported(
             F,
@@ -205,12 +153,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
         ));
     }
     if w.len() < 3 {
-        return Err(FormatError::field(
-            F,
-            sline,
-            "SCALARS",
-            "expected `SCALARS name type [components]`",
-        ));
+        return Err(FormatError::field(F, sline, "SCALARS", "expected `SCALARS name type [components]`"));
     }
     let ty = scalar_type(w[2], sline)?;
     if let Some(n) = w.get(3) {
@@ -225,11 +168,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     // Optional LOOKUP_TABLE line; data starts after it (or after SCALARS when absent).
     let mut data_start = lines.pos;
     {
-        let mut peek = Lines {
-            bytes,
-            pos: lines.pos,
-            line: lines.line,
-        };
+        let mut peek = Lines { bytes, pos: lines.pos, line: lines.line };
         while let Some(l) = peek.next_line() {
             if l.iter().all(u8::is_ascii_whitespace) && !binary {
                 continue;
@@ -244,31 +183,17 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let rest = &bytes[data_start..];
     let total = byte_len(F, count, ty)?;
     let (data, endian) = if binary {
-        let data = rest
-            .get(..total)
-            .ok_or_else(|| FormatError::truncated(F, "binary scalars", total, rest.len()))?;
+        let data = rest.get(..total).ok_or_else(|| FormatError::truncated(F, "binary scalars", total, rest.len()))?;
         if rest[total..].iter().any(|b| !b.is_ascii_whitespace()) {
-            notes.push(format!(
-                "{} bytes after the scalars were ignored",
-                rest.len() - total
-            ));
+            notes.push(format!("{} bytes after the scalars were ignored", rest.len() - total));
         }
         (std::borrow::Cow::Borrowed(data), Endian::Big)
     } else {
-        (
-            std::borrow::Cow::Owned(convert::parse_ascii(F, rest, ty, count, &mut notes)?),
-            Endian::Little,
-        )
+        (std::borrow::Cow::Owned(convert::parse_ascii(F, rest, ty, count, &mut notes)?), Endian::Little)
     };
     let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, d.map(|x| x as usize), spacing, voxels)?;
-    Ok(Loaded {
-        volume,
-        name: title,
-        format: F,
-        source_type: ty,
-        notes,
-    })
+    Ok(Loaded { volume, name: title, format: F, source_type: ty, notes })
 }
 
 fn three<T: Copy + Default>(
@@ -278,18 +203,11 @@ fn three<T: Copy + Default>(
     parse: impl Fn(&str) -> Option<T>,
 ) -> Result<[T; 3], FormatError> {
     if args.len() != 3 {
-        return Err(FormatError::field(
-            F,
-            line,
-            key,
-            format!("expected 3 values, found {}", args.len()),
-        ));
+        return Err(FormatError::field(F, line, key, format!("expected 3 values, found {}", args.len())));
     }
     let mut out = [T::default(); 3];
     for (o, a) in out.iter_mut().zip(args) {
-        *o = parse(a).ok_or_else(|| {
-            FormatError::field(F, line, key, format!("`{a}` is not a valid value"))
-        })?;
+        *o = parse(a).ok_or_else(|| FormatError::field(F, line, key, format!("`{a}` is not a valid value")))?;
     }
     Ok(out)
 }
@@ -307,11 +225,7 @@ fn scalar_type(name: &str, line: usize) -> Result<ScalarType, FormatError> {
         "float" | "vtktypefloat32" => ScalarType::F32,
         "double" | "vtktypefloat64" => ScalarType::F64,
         other => {
-            return Err(FormatError::unsupported(
-                F,
-                "SCALARS type",
-                format!("{other} (line {line})"),
-            ));
+            return Err(FormatError::unsupported(F, "SCALARS type", format!("{other} (line {line})")));
         }
     })
 }

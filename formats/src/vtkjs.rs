@@ -82,8 +82,8 @@ struct Metadata {
 /// multiple components, a `size` differing from the extent, truncated or over-long array data,
 /// and non-finite float voxels.
 pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
-    let index: Index = serde_json::from_slice(index_json)
-        .map_err(|e| FormatError::field(F, e.line(), "index.json", e.to_string()))?;
+    let index: Index =
+        serde_json::from_slice(index_json).map_err(|e| FormatError::field(F, e.line(), "index.json", e.to_string()))?;
     if let Some(c) = &index.vtk_class {
         if c != "vtkImageData" {
             return Err(FormatError::unsupported(F, "vtkClass", c.clone()));
@@ -91,12 +91,7 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
     }
     let e = &index.extent;
     if e.len() != 6 {
-        return Err(FormatError::field(
-            F,
-            0,
-            "extent",
-            format!("{} values, expected 6", e.len()),
-        ));
+        return Err(FormatError::field(F, 0, "extent", format!("{} values, expected 6", e.len())));
     }
     let mut d = [0u64; 3];
     for axis in 0..3 {
@@ -106,43 +101,22 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
             .and_then(|n| n.checked_add(1))
             .and_then(|n| u64::try_from(n).ok())
             .filter(|&n| n > 0)
-            .ok_or_else(|| {
-                FormatError::field(
-                    F,
-                    0,
-                    "extent",
-                    format!("axis {axis}: [{lo}, {hi}] is empty"),
-                )
-            })?;
+            .ok_or_else(|| FormatError::field(F, 0, "extent", format!("axis {axis}: [{lo}, {hi}] is empty")))?;
     }
     let count = voxel_count(F, &d)?;
     let mut notes = Vec::new();
     let spacing = match &index.spacing {
-        Some(s) if s.len() == 3 => geometry::spacing(
-            F,
-            "spacing",
-            0,
-            [Some(s[0]), Some(s[1]), Some(s[2])],
-            &mut notes,
-        )?,
+        Some(s) if s.len() == 3 => {
+            geometry::spacing(F, "spacing", 0, [Some(s[0]), Some(s[1]), Some(s[2])], &mut notes)?
+        }
         Some(s) => {
-            return Err(FormatError::field(
-                F,
-                0,
-                "spacing",
-                format!("{} values, expected 3", s.len()),
-            ));
+            return Err(FormatError::field(F, 0, "spacing", format!("{} values, expected 3", s.len())));
         }
         None => geometry::spacing(F, "spacing", 0, [None; 3], &mut notes)?,
     };
     if let Some(m) = &index.direction {
         if m.len() != 9 {
-            return Err(FormatError::field(
-                F,
-                0,
-                "direction",
-                format!("{} values, expected 9", m.len()),
-            ));
+            return Err(FormatError::field(F, 0, "direction", format!("{} values, expected 9", m.len())));
         }
         let dirs = [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]];
         geometry::orientation_note(&dirs, "`direction` matrix", &mut notes);
@@ -151,43 +125,21 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
     let arrays = index.point_data.map(|p| p.arrays).unwrap_or_default();
     let pick = arrays
         .iter()
-        .position(|a| {
-            a.data
-                .reference
-                .as_ref()
-                .and_then(|r| r.registration.as_deref())
-                == Some("setScalars")
-        })
+        .position(|a| a.data.reference.as_ref().and_then(|r| r.registration.as_deref()) == Some("setScalars"))
         .unwrap_or(0);
-    let array = arrays
-        .get(pick)
-        .map(|a| &a.data)
-        .ok_or(FormatError::MissingField {
-            format: F,
-            field: "pointData.arrays",
-        })?;
+    let array =
+        arrays.get(pick).map(|a| &a.data).ok_or(FormatError::MissingField { format: F, field: "pointData.arrays" })?;
     if arrays.len() > 1 {
-        notes.push(format!(
-            "{} point arrays: read `{}`",
-            arrays.len(),
-            array.name.as_deref().unwrap_or("?")
-        ));
+        notes.push(format!("{} point arrays: read `{}`", arrays.len(), array.name.as_deref().unwrap_or("?")));
     }
     if array.number_of_components != 1 {
-        return Err(FormatError::unsupported(
-            F,
-            "numberOfComponents",
-            array.number_of_components.to_string(),
-        ));
+        return Err(FormatError::unsupported(F, "numberOfComponents", array.number_of_components.to_string()));
     }
     let ty = data_type(&array.data_type)?;
     if array.size != count as u64 {
         return Err(FormatError::inconsistent(
             F,
-            format!(
-                "array size {} differs from the extent's {d:?} = {count} voxels",
-                array.size
-            ),
+            format!("array size {} differs from the extent's {d:?} = {count} voxels", array.size),
         ));
     }
     let r = array
@@ -211,11 +163,7 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
             Ok(b) => (b, false),
             Err(FormatError::Resolve { name, source, .. }) => {
                 let source = format!("{source} (and `{gz_name}`: {first})").into();
-                return Err(FormatError::Resolve {
-                    format: F,
-                    name,
-                    source,
-                });
+                return Err(FormatError::Resolve { format: F, name, source });
             }
             Err(e) => return Err(e),
         },
@@ -235,10 +183,7 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
             std::cmp::Ordering::Greater => {
                 return Err(FormatError::inconsistent(
                     F,
-                    format!(
-                        "{what} has {} bytes, the header implies {total}",
-                        file.len()
-                    ),
+                    format!("{what} has {} bytes, the header implies {total}", file.len()),
                 ));
             }
             std::cmp::Ordering::Equal => &file,
@@ -247,13 +192,7 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
     let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, d.map(|x| x as usize), spacing, voxels)?;
     let name = index.metadata.and_then(|m| m.name).unwrap_or_default();
-    Ok(Loaded {
-        volume,
-        name,
-        format: F,
-        source_type: ty,
-        notes,
-    })
+    Ok(Loaded { volume, name, format: F, source_type: ty, notes })
 }
 
 fn data_type(name: &str) -> Result<ScalarType, FormatError> {

@@ -4,19 +4,14 @@
 use std::path::{Path, PathBuf};
 
 use voxcast_core::VoxelType;
-use voxcast_formats::{
-    Format, Loaded, RawSpec, ScalarType, detect_and_parse, parse_raw, safe_relative_path,
-};
+use voxcast_formats::{Format, Loaded, RawSpec, ScalarType, detect_and_parse, parse_raw, safe_relative_path};
 
 fn data_dir() -> Option<PathBuf> {
     let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"));
     if dir.is_dir() {
         Some(dir.to_path_buf())
     } else {
-        eprintln!(
-            "skipping: ../shared/data not found (looked in {})",
-            dir.display()
-        );
+        eprintln!("skipping: ../shared/data not found (looked in {})", dir.display());
         None
     }
 }
@@ -30,33 +25,16 @@ fn load(dir: &Path, folder: &str, file: &str) -> Loaded {
         let safe = safe_relative_path(name).map_err(std::io::Error::other)?;
         std::fs::read(folder.join(safe))
     };
-    detect_and_parse(
-        &format!("{}/{file}", folder.file_name().unwrap().to_string_lossy()),
-        &bytes,
-        resolve,
-    )
-    .unwrap_or_else(|e| panic!("{file}: {e}"))
+    detect_and_parse(&format!("{}/{file}", folder.file_name().unwrap().to_string_lossy()), &bytes, resolve)
+        .unwrap_or_else(|e| panic!("{file}: {e}"))
 }
 
 #[track_caller]
-fn check(
-    l: &Loaded,
-    format: Format,
-    dims: [usize; 3],
-    ty: VoxelType,
-    source: ScalarType,
-    range: (f32, f32),
-) {
+fn check(l: &Loaded, format: Format, dims: [usize; 3], ty: VoxelType, source: ScalarType, range: (f32, f32)) {
     let v = &l.volume;
     assert_eq!(l.format, format, "{}: format", l.name);
     assert_eq!(v.dims(), dims, "{}: dims", l.name);
-    assert_eq!(
-        v.voxel_type(),
-        ty,
-        "{}: voxel type; notes {:?}",
-        l.name,
-        l.notes
-    );
+    assert_eq!(v.voxel_type(), ty, "{}: voxel type; notes {:?}", l.name, l.notes);
     assert_eq!(l.source_type, source, "{}: source type", l.name);
     assert_eq!(v.value_range(), range, "{}: value range", l.name);
     eprintln!(
@@ -74,11 +52,7 @@ fn check(
 fn spacing_near(l: &Loaded, want: [f32; 3], tol: f32) {
     let s = l.volume.spacing().to_array();
     for a in 0..3 {
-        assert!(
-            (s[a] - want[a]).abs() <= tol,
-            "{}: spacing {s:?}, want {want:?}",
-            l.name
-        );
+        assert!((s[a] - want[a]).abs() <= tol, "{}: spacing {s:?}, want {want:?}", l.name);
     }
 }
 
@@ -86,14 +60,7 @@ fn spacing_near(l: &Loaded, want: [f32; 3], tol: f32) {
 fn ct_head_detached_nrrd_big_endian_u16() {
     let Some(dir) = data_dir() else { return };
     let l = load(&dir, "ct-head", "CThead.nhdr");
-    check(
-        &l,
-        Format::Nrrd,
-        [256, 256, 113],
-        VoxelType::U16,
-        ScalarType::U16,
-        (0.0, 3272.0),
-    );
+    check(&l, Format::Nrrd, [256, 256, 113], VoxelType::U16, ScalarType::U16, (0.0, 3272.0));
     assert_eq!(l.name, "CThead");
     spacing_near(&l, [1.0, 1.0, 2.0], 0.0);
 }
@@ -102,14 +69,7 @@ fn ct_head_detached_nrrd_big_endian_u16() {
 fn mri_head_t1_nifti_gz_u8() {
     let Some(dir) = data_dir() else { return };
     let l = load(&dir, "mri-head-t1", "chris_t1.nii.gz");
-    check(
-        &l,
-        Format::Nifti,
-        [188, 256, 190],
-        VoxelType::U8,
-        ScalarType::U8,
-        (0.0, 255.0),
-    );
+    check(&l, Format::Nifti, [188, 256, 190], VoxelType::U8, ScalarType::U8, (0.0, 255.0));
     assert_eq!(l.name, "chris_t1");
     let s = l.volume.spacing().to_array();
     assert!(s.iter().all(|&x| (0.8..1.1).contains(&x)), "spacing {s:?}");
@@ -119,68 +79,29 @@ fn mri_head_t1_nifti_gz_u8() {
 fn mri_flair_gzip_nrrd_oblique() {
     let Some(dir) = data_dir() else { return };
     let l = load(&dir, "mri-flair", "FLAIR.nrrd");
-    check(
-        &l,
-        Format::Nrrd,
-        [124, 160, 140],
-        VoxelType::U8,
-        ScalarType::U8,
-        (0.0, 255.0),
-    );
+    check(&l, Format::Nrrd, [124, 160, 140], VoxelType::U8, ScalarType::U8, (0.0, 255.0));
     spacing_near(&l, [1.0, 1.0, 1.0], 0.01);
-    assert!(
-        l.notes.iter().any(|n| n.contains("oblique")),
-        "notes {:?}",
-        l.notes
-    );
+    assert!(l.notes.iter().any(|n| n.contains("oblique")), "notes {:?}", l.notes);
 }
 
 #[test]
 fn ct_headsq_vtkjs_int16() {
     let Some(dir) = data_dir() else { return };
     let l = load(&dir, "ct-headsq-vtkjs", "index.json");
-    check(
-        &l,
-        Format::VtkJs,
-        [64, 64, 93],
-        VoxelType::U16,
-        ScalarType::I16,
-        (0.0, 3926.0),
-    );
+    check(&l, Format::VtkJs, [64, 64, 93], VoxelType::U16, ScalarType::I16, (0.0, 3926.0));
     assert_eq!(l.name, "ct-headsq-vtkjs");
     spacing_near(&l, [3.2, 3.2, 1.5], 1e-6);
-    assert!(
-        l.notes
-            .iter()
-            .any(|n| n.contains("int16") && n.contains("u16")),
-        "notes {:?}",
-        l.notes
-    );
-    assert!(
-        l.notes.iter().any(|n| n.contains("orientation")),
-        "notes {:?}",
-        l.notes
-    );
+    assert!(l.notes.iter().any(|n| n.contains("int16") && n.contains("u16")), "notes {:?}", l.notes);
+    assert!(l.notes.iter().any(|n| n.contains("orientation")), "notes {:?}", l.notes);
 }
 
 #[test]
 fn ironprot_legacy_vtk_binary_u8() {
     let Some(dir) = data_dir() else { return };
     let l = load(&dir, "ironprot", "ironProt.vtk");
-    check(
-        &l,
-        Format::VtkLegacy,
-        [68, 68, 68],
-        VoxelType::U8,
-        ScalarType::U8,
-        (0.0, 255.0),
-    );
+    check(&l, Format::VtkLegacy, [68, 68, 68], VoxelType::U8, ScalarType::U8, (0.0, 255.0));
     spacing_near(&l, [1.0, 1.0, 1.0], 0.0);
-    assert!(
-        l.notes.iter().any(|n| n.contains("Iron protein")),
-        "notes {:?}",
-        l.notes
-    );
+    assert!(l.notes.iter().any(|n| n.contains("Iron protein")), "notes {:?}", l.notes);
 }
 
 #[test]
@@ -188,14 +109,7 @@ fn neghip_raw_u8() {
     let Some(dir) = data_dir() else { return };
     // Through the file-name convention…
     let l = load(&dir, "neghip", "neghip_66x66x66_uint8.raw");
-    check(
-        &l,
-        Format::Raw,
-        [66, 66, 66],
-        VoxelType::U8,
-        ScalarType::U8,
-        (0.0, 255.0),
-    );
+    check(&l, Format::Raw, [66, 66, 66], VoxelType::U8, ScalarType::U8, (0.0, 255.0));
     // …and through an explicit spec.
     let bytes = std::fs::read(dir.join("neghip/neghip_66x66x66_uint8.raw")).unwrap();
     let l2 = parse_raw(&bytes, &RawSpec::new([66, 66, 66], ScalarType::U8)).unwrap();
@@ -206,14 +120,7 @@ fn neghip_raw_u8() {
 fn mri_head_small_metaimage_u8_spacing_4() {
     let Some(dir) = data_dir() else { return };
     let l = load(&dir, "mri-head-small", "HeadMRVolume.mhd");
-    check(
-        &l,
-        Format::MetaImage,
-        [48, 62, 42],
-        VoxelType::U8,
-        ScalarType::U8,
-        (0.0, 255.0),
-    );
+    check(&l, Format::MetaImage, [48, 62, 42], VoxelType::U8, ScalarType::U8, (0.0, 255.0));
     spacing_near(&l, [4.0, 4.0, 4.0], 0.0);
 }
 
@@ -221,14 +128,7 @@ fn mri_head_small_metaimage_u8_spacing_4() {
 fn ct_stent_npz_int16() {
     let Some(dir) = data_dir() else { return };
     let l = load(&dir, "ct-stent", "stent.npz");
-    check(
-        &l,
-        Format::Npz,
-        [128, 128, 256],
-        VoxelType::U16,
-        ScalarType::I16,
-        (0.0, 2000.0),
-    );
+    check(&l, Format::Npz, [128, 128, 256], VoxelType::U16, ScalarType::I16, (0.0, 2000.0));
     assert_eq!(l.name, "stent");
 }
 

@@ -6,9 +6,8 @@ mod common;
 use common::*;
 use voxcast_core::VoxelType;
 use voxcast_formats::{
-    Endian, Format, NoDataFiles, RawSpec, ScalarType, detect_and_parse, detect_format,
-    parse_metaimage, parse_nifti, parse_npy, parse_npz, parse_nrrd, parse_raw, parse_vtk_legacy,
-    parse_vtkjs,
+    Endian, Format, NoDataFiles, RawSpec, ScalarType, detect_and_parse, detect_format, parse_metaimage, parse_nifti,
+    parse_npy, parse_npz, parse_nrrd, parse_raw, parse_vtk_legacy, parse_vtkjs,
 };
 
 const ENDIANS: [Endian; 2] = [Endian::Little, Endian::Big];
@@ -47,18 +46,12 @@ fn nrrd_attached_every_type_endian_encoding() {
                         "raw" => bin,
                         "gzip" | "gz" => gzip(&bin),
                         "ascii" => ascii(&vals),
-                        _ => bin
-                            .iter()
-                            .map(|b| format!("{b:02x}"))
-                            .collect::<Vec<_>>()
-                            .join("\n")
-                            .into_bytes(),
+                        _ => bin.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join("\n").into_bytes(),
                     };
                     let mut file = format!("{}\n", nrrd_header(ty, e, encoding, "")).into_bytes();
                     file.extend_from_slice(&data);
                     let ctx = format!("nrrd {} {e:?} {encoding}", ty.name());
-                    let l =
-                        parse_nrrd(&file, NoDataFiles).unwrap_or_else(|err| panic!("{ctx}: {err}"));
+                    let l = parse_nrrd(&file, NoDataFiles).unwrap_or_else(|err| panic!("{ctx}: {err}"));
                     assert_eq!(l.format, Format::Nrrd);
                     assert_volume(&l, DIMS, [0.5, 1.5, 2.0], ty, &vals, &ctx);
                 }
@@ -83,18 +76,12 @@ fn nrrd_type_spellings() {
         ("unsigned long long int", ScalarType::U64),
     ] {
         let vals = values(ty, 8, true);
-        let mut file = format!(
-            "NRRD0005\ntype: {name}\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\n\n"
-        )
-        .into_bytes();
+        let mut file = format!("NRRD0005\ntype: {name}\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\n\n")
+            .into_bytes();
         file.extend_from_slice(&encode(ty, &vals, Endian::Little));
         let l = parse_nrrd(&file, NoDataFiles).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_volume(&l, [2, 2, 2], [1.0; 3], ty, &vals, name);
-        assert!(
-            l.notes.iter().any(|n| n.contains("no spacing")),
-            "{name}: {:?}",
-            l.notes
-        );
+        assert!(l.notes.iter().any(|n| n.contains("no spacing")), "{name}: {:?}", l.notes);
     }
 }
 
@@ -115,16 +102,12 @@ fn nrrd_detached_with_skips() {
     let gz = gzip(&pre);
     let mut files = Files::new(&[("sub/vol.raw", raw), ("tail.raw", tail), ("vol.raw.gz", gz)]);
     for (extra, enc) in [
-        (
-            "data file: ./sub//vol.raw\nline skip: 2\nbyte skip: 3\n",
-            "raw",
-        ),
+        ("data file: ./sub//vol.raw\nline skip: 2\nbyte skip: 3\n", "raw"),
         ("data file: tail.raw\nbyte skip: -1\n", "raw"),
         ("datafile: vol.raw.gz\nbyte skip: 5\n", "gzip"),
     ] {
         let header = nrrd_header(ty, Endian::Big, enc, extra);
-        let l = parse_nrrd(header.as_bytes(), files.resolver())
-            .unwrap_or_else(|e| panic!("{extra}: {e}"));
+        let l = parse_nrrd(header.as_bytes(), files.resolver()).unwrap_or_else(|e| panic!("{extra}: {e}"));
         assert_volume(&l, DIMS, [0.5, 1.5, 2.0], ty, &vals, extra);
     }
     assert_eq!(files.asked, ["sub/vol.raw", "tail.raw", "vol.raw.gz"]);
@@ -137,20 +120,12 @@ fn nrrd_detached_list_and_pattern() {
     let bin = encode(ty, &vals, Endian::Little);
     let slice = bin.len() / DIMS[2];
     let slices: Vec<Vec<u8>> = bin.chunks(slice).map(<[u8]>::to_vec).collect();
-    let named: Vec<(String, Vec<u8>)> = slices
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (format!("slice{:03}.raw", i * 2 + 1), s.clone()))
-        .collect();
+    let named: Vec<(String, Vec<u8>)> =
+        slices.iter().enumerate().map(|(i, s)| (format!("slice{:03}.raw", i * 2 + 1), s.clone())).collect();
     let refs: Vec<(&str, Vec<u8>)> = named.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
     let mut files = Files::new(&refs);
 
-    let pattern = nrrd_header(
-        ty,
-        Endian::Little,
-        "raw",
-        "data file: slice%03d.raw 1 9 2 2\n",
-    );
+    let pattern = nrrd_header(ty, Endian::Little, "raw", "data file: slice%03d.raw 1 9 2 2\n");
     let l = parse_nrrd(pattern.as_bytes(), files.resolver()).unwrap();
     assert_volume(&l, DIMS, [0.5, 1.5, 2.0], ty, &vals, "pattern");
 
@@ -174,22 +149,14 @@ fn nrrd_space_directions_and_4d() {
     file.extend_from_slice(&bin);
     let l = parse_nrrd(&file, NoDataFiles).unwrap();
     assert_volume(&l, DIMS, [2.0, 1.0, 3.0], ty, &vals, "oblique");
-    assert!(
-        l.notes.iter().any(|n| n.contains("oblique")),
-        "{:?}",
-        l.notes
-    );
+    assert!(l.notes.iter().any(|n| n.contains("oblique")), "{:?}", l.notes);
 
     let flipped = oblique.replace("(0,2,0) (0.6,0,0.8) (0,0,-3)", "(-2,0,0) (0,1,0) (0,0,3)");
     let mut file = flipped.into_bytes();
     file.extend_from_slice(&bin);
     let l = parse_nrrd(&file, NoDataFiles).unwrap();
     assert!(l.notes.iter().any(|n| n.contains("flips")), "{:?}", l.notes);
-    assert!(
-        !l.notes.iter().any(|n| n.contains("oblique")),
-        "{:?}",
-        l.notes
-    );
+    assert!(!l.notes.iter().any(|n| n.contains("oblique")), "{:?}", l.notes);
 
     let four = "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 1 3 4 5\nspace dimension: 3\n\
                 space directions: none (1,0,0) (0,1,0) (0,0,1)\nkinds: list domain domain domain\nencoding: raw\n\n";
@@ -203,7 +170,9 @@ fn nrrd_space_directions_and_4d() {
 #[test]
 fn nrrd_crlf_header_and_content_name() {
     let vals = values(ScalarType::U8, 8, false);
-    let mut file = b"NRRD0001\r\ncontent: tiny cube\r\ntype: uchar\r\ndimension: 3\r\nsizes: 2 2 2\r\nencoding: raw\r\n\r\n".to_vec();
+    let mut file =
+        b"NRRD0001\r\ncontent: tiny cube\r\ntype: uchar\r\ndimension: 3\r\nsizes: 2 2 2\r\nencoding: raw\r\n\r\n"
+            .to_vec();
     file.extend_from_slice(&encode(ScalarType::U8, &vals, Endian::Little));
     let l = parse_nrrd(&file, NoDataFiles).unwrap();
     assert_eq!(l.name, "tiny cube");
@@ -294,13 +263,7 @@ fn metaimage_every_type_endian_encoding() {
                         "raw" => (String::new(), bin),
                         "zlib" => {
                             let z = zlib(&bin);
-                            (
-                                format!(
-                                    "CompressedData = True\nCompressedDataSize = {}\n",
-                                    z.len()
-                                ),
-                                z,
-                            )
+                            (format!("CompressedData = True\nCompressedDataSize = {}\n", z.len()), z)
                         }
                         "gzip" => ("CompressedData = True\n".to_owned(), gzip(&bin)),
                         _ => ("BinaryData = False\n".to_owned(), ascii(&vals)),
@@ -308,8 +271,7 @@ fn metaimage_every_type_endian_encoding() {
                     let ctx = format!("mha {} {e:?} {mode}", ty.name());
                     let mut file = mha_header(ty, e, &extra, "LOCAL").into_bytes();
                     file.extend_from_slice(&data);
-                    let l = parse_metaimage(&file, NoDataFiles)
-                        .unwrap_or_else(|err| panic!("{ctx}: {err}"));
+                    let l = parse_metaimage(&file, NoDataFiles).unwrap_or_else(|err| panic!("{ctx}: {err}"));
                     assert_volume(&l, DIMS, [0.5, 1.0, 4.0], ty, &vals, &ctx);
                 }
             }
@@ -336,11 +298,7 @@ fn metaimage_detached_header_size_and_element_size() {
     let mut files = Files::new(&[("vol.raw", encode(ty, &vals, Endian::Little))]);
     let l = parse_metaimage(header.as_bytes(), files.resolver()).unwrap();
     assert_volume(&l, DIMS, [2.0; 3], ty, &vals, "ElementSize");
-    assert!(
-        l.notes.iter().any(|n| n.contains("permutes")),
-        "{:?}",
-        l.notes
-    );
+    assert!(l.notes.iter().any(|n| n.contains("permutes")), "{:?}", l.notes);
 }
 
 // ---- legacy VTK ------------------------------------------------------------------------------
@@ -370,14 +328,9 @@ fn vtk_legacy_every_type_binary_and_ascii() {
         for vals in cases(ty) {
             for binary in [true, false] {
                 for lookup in [true, false] {
-                    let data = if binary {
-                        encode(ty, &vals, Endian::Big)
-                    } else {
-                        ascii(&vals)
-                    };
+                    let data = if binary { encode(ty, &vals, Endian::Big) } else { ascii(&vals) };
                     let ctx = format!("vtk {} binary={binary} lookup={lookup}", ty.name());
-                    let l = parse_vtk_legacy(&vtk(ty, binary, &data, lookup))
-                        .unwrap_or_else(|e| panic!("{ctx}: {e}"));
+                    let l = parse_vtk_legacy(&vtk(ty, binary, &data, lookup)).unwrap_or_else(|e| panic!("{ctx}: {e}"));
                     assert_volume(&l, DIMS, [0.5, 1.0, 3.0], ty, &vals, &ctx);
                     assert_eq!(l.name, "my title");
                 }
@@ -422,27 +375,16 @@ fn vtkjs_every_type_endian_gzip_or_raw() {
             for e in ENDIANS {
                 for gz in [true, false] {
                     let bin = encode(ty, &vals, e);
-                    let enc = if e == Endian::Little {
-                        "LittleEndian"
-                    } else {
-                        "BigEndian"
-                    };
+                    let enc = if e == Endian::Little { "LittleEndian" } else { "BigEndian" };
                     let index = vtkjs_index(ty, enc, count(DIMS));
-                    let mut files = if gz {
-                        Files::new(&[("data/abc.gz", gzip(&bin))])
-                    } else {
-                        Files::new(&[("data/abc", bin)])
-                    };
+                    let mut files =
+                        if gz { Files::new(&[("data/abc.gz", gzip(&bin))]) } else { Files::new(&[("data/abc", bin)]) };
                     let ctx = format!("vtkjs {} {e:?} gz={gz}", ty.name());
-                    let l = parse_vtkjs(index.as_bytes(), files.resolver())
-                        .unwrap_or_else(|err| panic!("{ctx}: {err}"));
+                    let l =
+                        parse_vtkjs(index.as_bytes(), files.resolver()).unwrap_or_else(|err| panic!("{ctx}: {err}"));
                     assert_volume(&l, DIMS, [0.5, 1.0, 2.0], ty, &vals, &ctx);
                     assert_eq!(l.name, "vol.vti");
-                    assert!(
-                        !l.notes.iter().any(|n| n.contains("orientation")),
-                        "{ctx}: {:?}",
-                        l.notes
-                    );
+                    assert!(!l.notes.iter().any(|n| n.contains("orientation")), "{ctx}: {:?}", l.notes);
                 }
             }
         }
@@ -460,12 +402,8 @@ fn raw_every_type_endian_gzip_and_header_bytes() {
                     let mut bin = vec![0xAA; 7];
                     bin.extend_from_slice(&encode(ty, &vals, e));
                     let file = if gz { gzip(&bin) } else { bin };
-                    let spec = RawSpec {
-                        endian: e,
-                        spacing: [1.0, 2.0, 3.0],
-                        header_bytes: 7,
-                        ..RawSpec::new(DIMS, ty)
-                    };
+                    let spec =
+                        RawSpec { endian: e, spacing: [1.0, 2.0, 3.0], header_bytes: 7, ..RawSpec::new(DIMS, ty) };
                     let ctx = format!("raw {} {e:?} gz={gz}", ty.name());
                     let l = parse_raw(&file, &spec).unwrap_or_else(|err| panic!("{ctx}: {err}"));
                     assert_volume(&l, DIMS, [1.0, 2.0, 3.0], ty, &vals, &ctx);
@@ -478,15 +416,9 @@ fn raw_every_type_endian_gzip_and_header_bytes() {
 #[test]
 fn raw_spec_from_file_name() {
     let s = RawSpec::from_file_name("dir/CThead_256x256x113_uint16_be.raw").unwrap();
-    assert_eq!(
-        (s.dims, s.scalar, s.endian),
-        ([256, 256, 113], ScalarType::U16, Endian::Big)
-    );
+    assert_eq!((s.dims, s.scalar, s.endian), ([256, 256, 113], ScalarType::U16, Endian::Big));
     let s = RawSpec::from_file_name("neghip_66x66x66_uint8.raw.gz").unwrap();
-    assert_eq!(
-        (s.dims, s.scalar, s.endian),
-        ([66, 66, 66], ScalarType::U8, Endian::Little)
-    );
+    assert_eq!((s.dims, s.scalar, s.endian), ([66, 66, 66], ScalarType::U8, Endian::Little));
     let s = RawSpec::from_file_name("vol-10x20x30-f32-le.raw").unwrap();
     assert_eq!((s.dims, s.scalar), ([10, 20, 30], ScalarType::F32));
     assert_eq!(RawSpec::from_file_name("head.raw"), None);
@@ -504,11 +436,7 @@ fn npy_every_type_endian_order_version() {
                     let descr = npy_descr(ty, e);
                     // x fastest is C order with shape (z, y, x), or Fortran order with (x, y, z):
                     // the same bytes either way.
-                    let shape: Vec<usize> = if fortran {
-                        DIMS.to_vec()
-                    } else {
-                        DIMS.iter().rev().copied().collect()
-                    };
+                    let shape: Vec<usize> = if fortran { DIMS.to_vec() } else { DIMS.iter().rev().copied().collect() };
                     let file = npy(&descr, fortran, &shape, &encode(ty, &vals, e), version);
                     let ctx = format!("npy {descr} fortran={fortran} v{version}");
                     let l = parse_npy(&file).unwrap_or_else(|err| panic!("{ctx}: {err}"));
@@ -522,13 +450,7 @@ fn npy_every_type_endian_order_version() {
 #[test]
 fn npy_bool() {
     let vals: Vec<f64> = (0..8).map(|i| f64::from(i % 2)).collect();
-    let file = npy(
-        "|b1",
-        false,
-        &[2, 2, 2],
-        &encode(ScalarType::U8, &vals, Endian::Little),
-        1,
-    );
+    let file = npy("|b1", false, &[2, 2, 2], &encode(ScalarType::U8, &vals, Endian::Little), 1);
     let l = parse_npy(&file).unwrap();
     assert_volume(&l, [2, 2, 2], [1.0; 3], ScalarType::U8, &vals, "bool");
 }
@@ -537,31 +459,14 @@ fn npy_bool() {
 fn npz_stored_and_deflated() {
     let ty = ScalarType::I16;
     for vals in cases(ty) {
-        let inner = npy(
-            "<i2",
-            false,
-            &[5, 4, 3],
-            &encode(ty, &vals, Endian::Little),
-            1,
-        );
+        let inner = npy("<i2", false, &[5, 4, 3], &encode(ty, &vals, Endian::Little), 1);
         for deflate in [false, true] {
             let other = npy("<f8", false, &[1], &[0; 8], 1);
-            let file = zip(
-                &[
-                    ("readme.txt", b"hi"),
-                    ("arr_0.npy", &inner),
-                    ("arr_1.npy", &other),
-                ],
-                deflate,
-            );
+            let file = zip(&[("readme.txt", b"hi"), ("arr_0.npy", &inner), ("arr_1.npy", &other)], deflate);
             let l = parse_npz(&file).unwrap_or_else(|e| panic!("deflate={deflate}: {e}"));
             assert_volume(&l, DIMS, [1.0; 3], ty, &vals, "npz");
             assert_eq!(l.name, "arr_0");
-            assert!(
-                l.notes.iter().any(|n| n.contains("2 arrays")),
-                "{:?}",
-                l.notes
-            );
+            assert!(l.notes.iter().any(|n| n.contains("2 arrays")), "{:?}", l.notes);
         }
     }
 }
@@ -595,18 +500,8 @@ fn detect_by_magic_and_extension() {
         ("vol.npy", np.clone(), Format::Npy, "vol"),
         ("vol.npz", npz.clone(), Format::Npz, "vol"),
         ("scan/index.json", index.into_bytes(), Format::VtkJs, "scan"),
-        (
-            "v_3x4x5_uint8.raw",
-            bin.clone(),
-            Format::Raw,
-            "v_3x4x5_uint8",
-        ),
-        (
-            "v_3x4x5_uint8.raw.gz",
-            gzip(&bin),
-            Format::Raw,
-            "v_3x4x5_uint8",
-        ),
+        ("v_3x4x5_uint8.raw", bin.clone(), Format::Raw, "v_3x4x5_uint8"),
+        ("v_3x4x5_uint8.raw.gz", gzip(&bin), Format::Raw, "v_3x4x5_uint8"),
         // The content wins over a wrong extension.
         ("wrong.vtk", nii.clone(), Format::Nifti, "wrong"),
         ("noext", mha.clone(), Format::MetaImage, "noext"),
@@ -614,17 +509,12 @@ fn detect_by_magic_and_extension() {
     for (name, bytes, format, stem) in cases {
         assert_eq!(detect_format(name, &bytes), Some(format), "{name}");
         let mut files = Files::new(&[("data/abc.gz", gzip(&bin))]);
-        let l = detect_and_parse(name, &bytes, files.resolver())
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let l = detect_and_parse(name, &bytes, files.resolver()).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(l.format, format, "{name}");
         assert_eq!(l.name, stem, "{name}");
         assert_eq!(l.volume.dims(), DIMS, "{name}");
         if name == "wrong.vtk" {
-            assert!(
-                l.notes.iter().any(|n| n.contains("extension")),
-                "{:?}",
-                l.notes
-            );
+            assert!(l.notes.iter().any(|n| n.contains("extension")), "{:?}", l.notes);
         }
     }
     assert_eq!(detect_format("x.txt", b"hello"), None);

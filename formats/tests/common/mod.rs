@@ -35,11 +35,7 @@ pub fn values(ty: ScalarType, n: usize, nonneg: bool) -> Vec<f64> {
         .map(|i| {
             let i = i as f64;
             let signed = |span: f64, step: f64| {
-                if nonneg {
-                    (i * step) % (span / 2.0)
-                } else {
-                    (i * step) % span - span / 2.0
-                }
+                if nonneg { (i * step) % (span / 2.0) } else { (i * step) % span - span / 2.0 }
             };
             match ty {
                 ScalarType::U8 => (i * 37.0) % 256.0,
@@ -118,23 +114,11 @@ pub fn policy(ty: ScalarType, values: &[f64]) -> VoxelType {
 
 /// Checks dims, spacing, voxel type and every voxel.
 #[track_caller]
-pub fn assert_volume(
-    l: &Loaded,
-    dims: [usize; 3],
-    spacing: [f32; 3],
-    ty: ScalarType,
-    values: &[f64],
-    ctx: &str,
-) {
+pub fn assert_volume(l: &Loaded, dims: [usize; 3], spacing: [f32; 3], ty: ScalarType, values: &[f64], ctx: &str) {
     let v = &l.volume;
     assert_eq!(v.dims(), dims, "{ctx}: dims");
     assert_eq!(v.spacing().to_array(), spacing, "{ctx}: spacing");
-    assert_eq!(
-        v.voxel_type(),
-        policy(ty, values),
-        "{ctx}: voxel type (notes {:?})",
-        l.notes
-    );
+    assert_eq!(v.voxel_type(), policy(ty, values), "{ctx}: voxel type (notes {:?})", l.notes);
     assert_eq!(l.source_type, ty, "{ctx}: source type");
     assert_eq!(v.voxel_count(), values.len(), "{ctx}: voxel count");
     for (i, &want) in values.iter().enumerate() {
@@ -162,22 +146,13 @@ pub struct Files {
 
 impl Files {
     pub fn new(files: &[(&str, Vec<u8>)]) -> Self {
-        Self {
-            files: files
-                .iter()
-                .map(|(n, b)| ((*n).to_owned(), b.clone()))
-                .collect(),
-            asked: Vec::new(),
-        }
+        Self { files: files.iter().map(|(n, b)| ((*n).to_owned(), b.clone())).collect(), asked: Vec::new() }
     }
 
     pub fn resolver(&mut self) -> impl FnMut(&str) -> Result<Vec<u8>, String> + '_ {
         |name: &str| {
             self.asked.push(name.to_owned());
-            self.files
-                .get(name)
-                .cloned()
-                .ok_or_else(|| format!("no file `{name}`"))
+            self.files.get(name).cloned().ok_or_else(|| format!("no file `{name}`"))
         }
     }
 }
@@ -240,25 +215,13 @@ impl Nifti {
         let mut h = vec![0u8; 352];
         let e = self.endian;
         let put_i16 = |h: &mut [u8], at: usize, v: i16| {
-            h[at..at + 2].copy_from_slice(&if e == Endian::Little {
-                v.to_le_bytes()
-            } else {
-                v.to_be_bytes()
-            })
+            h[at..at + 2].copy_from_slice(&if e == Endian::Little { v.to_le_bytes() } else { v.to_be_bytes() })
         };
         let put_i32 = |h: &mut [u8], at: usize, v: i32| {
-            h[at..at + 4].copy_from_slice(&if e == Endian::Little {
-                v.to_le_bytes()
-            } else {
-                v.to_be_bytes()
-            })
+            h[at..at + 4].copy_from_slice(&if e == Endian::Little { v.to_le_bytes() } else { v.to_be_bytes() })
         };
         let put_f32 = |h: &mut [u8], at: usize, v: f32| {
-            h[at..at + 4].copy_from_slice(&if e == Endian::Little {
-                v.to_le_bytes()
-            } else {
-                v.to_be_bytes()
-            })
+            h[at..at + 4].copy_from_slice(&if e == Endian::Little { v.to_le_bytes() } else { v.to_be_bytes() })
         };
         put_i32(&mut h, 0, 348);
         for (i, &d) in self.dims.iter().enumerate() {
@@ -370,14 +333,7 @@ pub fn npy_descr(ty: ScalarType, e: Endian) -> String {
 pub fn npy(descr: &str, fortran: bool, shape: &[usize], data: &[u8], version: u8) -> Vec<u8> {
     let shape_s = match shape.len() {
         1 => format!("({},)", shape[0]),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(ToString::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+        _ => format!("({})", shape.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ")),
     };
     let fo = if fortran { "True" } else { "False" };
     let mut dict = format!("{{'descr': '{descr}', 'fortran_order': {fo}, 'shape': {shape_s}, }}");
@@ -402,11 +358,7 @@ pub fn npy(descr: &str, fortran: bool, shape: &[usize], data: &[u8], version: u8
 /// A zip of `(name, bytes)` entries, deflated or stored.
 pub fn zip(entries: &[(&str, &[u8])], deflate: bool) -> Vec<u8> {
     let mut w = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    let method = if deflate {
-        zip::CompressionMethod::Deflated
-    } else {
-        zip::CompressionMethod::Stored
-    };
+    let method = if deflate { zip::CompressionMethod::Deflated } else { zip::CompressionMethod::Stored };
     let opts = zip::write::SimpleFileOptions::default().compression_method(method);
     for (name, bytes) in entries {
         w.start_file(*name, opts).unwrap();
