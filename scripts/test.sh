@@ -16,11 +16,11 @@ cargo test --workspace --quiet
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"
-cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown --quiet
+cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
 step "core tests on wasm32 in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
-  cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown --quiet
+  cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
 if [ -x scripts/e2e.sh ]; then
   step "browser end-to-end test"
