@@ -98,9 +98,8 @@ pub fn central_interpolated<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> Vec3 {
     let dims = grid.lattice.dims;
     let max = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - Vec3::ONE;
     let q = p.clamp(Vec3::ZERO, max);
-    let base = q.floor();
-    let f = q - base;
-    let (i, j, k) = (base.x as usize, base.y as usize, base.z as usize);
+    let (i, j, k) = (q.x as usize, q.y as usize, q.z as usize);
+    let f = q - Vec3::new(i as f32, j as f32, k as f32);
     let up = |v: usize, n: usize| (v + 1).min(n - 1);
     let corners: [Vec3; 8] = std::array::from_fn(|c| {
         let ci = if c & 1 == 0 { i } else { up(i, dims[0]) };
@@ -165,7 +164,7 @@ pub fn cubic_value_grad<T: Voxel>(grid: &Grid<'_, T>, p: Vec3, catmull_rom: bool
     let dims = grid.lattice.dims;
     let max = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - Vec3::ONE;
     let q = p.clamp(Vec3::ZERO, max);
-    let base = q.floor();
+    let base = Vec3::new((q.x as usize) as f32, (q.y as usize) as f32, (q.z as usize) as f32);
     let f = q - base;
     let (wx, dx) = cubic_weights(f.x, catmull_rom);
     let (wy, dy) = cubic_weights(f.y, catmull_rom);

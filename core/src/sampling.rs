@@ -20,7 +20,7 @@ use glam::Vec3;
 #[inline(always)]
 #[must_use]
 pub fn lerp(a: f32, b: f32, t: f32) -> f32 {
-    t.mul_add(b - a, a)
+    a + t * (b - a)
 }
 
 /// Cell location on a grid of given dims: clamping, cell index and corner offsets. Shared by the
@@ -77,7 +77,8 @@ impl Lattice {
     #[inline(always)]
     #[must_use]
     pub fn cell_coords(&self, p: Vec3) -> [usize; 3] {
-        let q = p.clamp(Vec3::ZERO, self.max).floor();
+        // Clamped to be non-negative, so truncation is floor (and needs no libm call).
+        let q = p.clamp(Vec3::ZERO, self.max);
         [q.x as usize, q.y as usize, q.z as usize]
     }
 
@@ -86,9 +87,10 @@ impl Lattice {
     #[must_use]
     pub fn locate(&self, p: Vec3) -> CellIndex {
         let p = p.clamp(Vec3::ZERO, self.max);
-        let base = p.floor();
-        let f = p - base;
-        let (i, j, k) = (base.x as usize, base.y as usize, base.z as usize);
+        // Non-negative after the clamp: truncation is floor, without a libm `floorf` call on
+        // targets lacking SSE4.1.
+        let (i, j, k) = (p.x as usize, p.y as usize, p.z as usize);
+        let f = p - Vec3::new(i as f32, j as f32, k as f32);
         // The far corner stays inside the array: on the last voxel (or an axis of size 1) it
         // repeats the near one, and its weight f is 0 there anyway.
         CellIndex {

@@ -31,7 +31,7 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
         let mut k = 0;
         let mut leapt = 0;
         while k < ray.samples {
-            let p = ray.delta.mul_add(glam::Vec3::splat(k as f32), ray.start);
+            let p = ray.start + ray.delta * k as f32;
             if let Some(next) = self.empty.and_then(|e| e.leap(&self.grid.lattice, p, ray, k)) {
                 leapt += next - k;
                 k = next;

@@ -262,7 +262,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
         let mut k = 0;
         let mut leapt = 0;
         while k < ray.samples {
-            let p = ray.delta.mul_add(Vec3::splat(k as f32), ray.start);
+            let p = ray.start + ray.delta * k as f32;
             if let Some(next) = self.empty.and_then(|e| e.leap(&self.lattice, p, ray, k)) {
                 leapt += next - k;
                 k = next;
