@@ -2,7 +2,7 @@
 //! classify the sample, and only when it is visible evaluate its gradient from the same eight
 //! corners (eq. 6) and shade it. No intermediate volume.
 
-use super::{Kernel, RaySegment};
+use super::{Kernel, RaySegment, march_ray};
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
 use crate::reconstruction::Reconstruct;
@@ -26,52 +26,34 @@ pub(crate) struct FusedKernel<'a, T, R> {
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
     #[inline]
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
-        let mut acc = Accum::default();
         let needs_grad = self.shader.enabled || self.lut.gradient_reference.is_some();
-        let mut k = 0;
-        let mut leapt = 0;
-        while k < ray.samples {
-            let p = ray.start + ray.delta * k as f32;
-            if let Some(next) = self.empty.and_then(|e| e.leap(&self.grid.lattice, p, ray, k)) {
-                leapt += next - k;
-                k = next;
-                continue;
-            }
-            k += 1;
+        let empty = self.empty.map(|e| (e, &self.grid.lattice));
+        march_ray(ray, stats, empty, self.early_termination, |p, stats| {
             let (value, at) = R::value(&self.grid, p);
             let entry = self.lut.lookup(value);
             // Section 3.2: a transparent sample costs no gradient, no shading, no compositing.
             // With eq. 1 the gradient can only lower opacity, so the test is conservative.
             if entry.alpha <= self.skip_threshold {
                 stats.samples_skipped += 1;
-                continue;
+                return None;
             }
-            let (rgb, alpha) = if needs_grad {
-                let grad = self.grid.grad_to_world(R::grad(&self.grid, &at));
-                stats.samples_gradient += 1;
-                let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
-                if alpha <= self.skip_threshold {
-                    stats.samples_skipped += 1;
-                    continue;
-                }
-                if self.shader.enabled {
-                    stats.samples_shaded += 1;
-                    (self.shader.shade(entry.rgb, grad), alpha)
-                } else {
-                    (entry.rgb, alpha)
-                }
+            if !needs_grad {
+                return Some((entry.rgb * entry.alpha, entry.alpha));
+            }
+            let grad = self.grid.grad_to_world(R::grad(&self.grid, &at));
+            stats.samples_gradient += 1;
+            let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
+            if alpha <= self.skip_threshold {
+                stats.samples_skipped += 1;
+                return None;
+            }
+            let rgb = if self.shader.enabled {
+                stats.samples_shaded += 1;
+                self.shader.shade(entry.rgb, grad)
             } else {
-                (entry.rgb, entry.alpha)
+                entry.rgb
             };
-            stats.samples_composited += 1;
-            acc.add(rgb * alpha, alpha);
-            if acc.alpha >= self.early_termination {
-                stats.rays_terminated += 1;
-                break;
-            }
-        }
-        stats.samples += u64::from(k - leapt);
-        stats.samples_leapt += u64::from(leapt);
-        acc
+            Some((rgb * alpha, alpha))
+        })
     }
 }

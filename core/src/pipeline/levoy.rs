@@ -11,7 +11,7 @@
 //!   with opacity 0.01 per step keeps only two or three levels per channel, visible as mottling.
 //! - `F32`: sixteen bytes a voxel, no quantisation: the pipeline's own error, without storage's.
 
-use super::{Kernel, RaySegment};
+use super::{Kernel, RaySegment, march_ray};
 use crate::composite::Accum;
 use crate::empty_space::{self, EmptySpace};
 use crate::sampling::{Grid, Lattice, trilerp};
@@ -258,17 +258,8 @@ pub(crate) struct LevoyKernel<'a, X> {
 impl<X: Texel> Kernel for LevoyKernel<'_, X> {
     #[inline]
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
-        let mut acc = Accum::default();
-        let mut k = 0;
-        let mut leapt = 0;
-        while k < ray.samples {
-            let p = ray.start + ray.delta * k as f32;
-            if let Some(next) = self.empty.and_then(|e| e.leap(&self.lattice, p, ray, k)) {
-                leapt += next - k;
-                k = next;
-                continue;
-            }
-            k += 1;
+        let empty = self.empty.map(|e| (e, &self.lattice));
+        march_ray(ray, stats, empty, self.early_termination, |p, stats| {
             let at = self.lattice.locate(p);
             let corners = at.corners().map(|i| self.voxels[i]);
             let channel = |ch: usize| trilerp(&corners.map(|c| c.channel(ch)), at.f) * X::SCALE;
@@ -276,18 +267,9 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
             let alpha = channel(3);
             if alpha <= self.skip_threshold {
                 stats.samples_skipped += 1;
-                continue;
+                return None;
             }
-            let rgb = Vec3::new(channel(0), channel(1), channel(2));
-            stats.samples_composited += 1;
-            acc.add(rgb, alpha);
-            if acc.alpha >= self.early_termination {
-                stats.rays_terminated += 1;
-                break;
-            }
-        }
-        stats.samples += u64::from(k - leapt);
-        stats.samples_leapt += u64::from(leapt);
-        acc
+            Some((Vec3::new(channel(0), channel(1), channel(2)), alpha))
+        })
     }
 }

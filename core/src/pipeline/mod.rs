@@ -6,6 +6,8 @@ pub mod levoy;
 
 use crate::camera::{View, intersect_box};
 use crate::composite::Accum;
+use crate::empty_space::EmptySpace;
+use crate::sampling::Lattice;
 use crate::stats::RenderStats;
 use crate::volume::Volume;
 use glam::Vec3;
@@ -117,4 +119,40 @@ pub fn jitter_fraction(px: u32, py: u32) -> f32 {
 pub(crate) trait Kernel: Sync {
     /// Marches one clipped ray, counting into `stats`.
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum;
+}
+
+/// The sample loop both pipelines share: stepping, leaping over empty macrocells, compositing,
+/// early ray termination and the sample counters. `sample(p, stats)` classifies (and shades) the
+/// sample at voxel position `p`, returning premultiplied colour and opacity, or `None` when it is
+/// skipped as transparent (it counts its own skips and shading).
+#[inline(always)]
+pub(crate) fn march_ray(
+    ray: &RaySegment,
+    stats: &mut RenderStats,
+    empty: Option<(&EmptySpace, &Lattice)>,
+    early_termination: f32,
+    mut sample: impl FnMut(Vec3, &mut RenderStats) -> Option<(Vec3, f32)>,
+) -> Accum {
+    let mut acc = Accum::default();
+    let mut k = 0;
+    let mut leapt = 0;
+    while k < ray.samples {
+        let p = ray.start + ray.delta * k as f32;
+        if let Some(next) = empty.and_then(|(e, lattice)| e.leap(lattice, p, ray, k)) {
+            leapt += next - k;
+            k = next;
+            continue;
+        }
+        k += 1;
+        let Some((premul_rgb, alpha)) = sample(p, stats) else { continue };
+        stats.samples_composited += 1;
+        acc.add(premul_rgb, alpha);
+        if acc.alpha >= early_termination {
+            stats.rays_terminated += 1;
+            break;
+        }
+    }
+    stats.samples += u64::from(k - leapt);
+    stats.samples_leapt += u64::from(leapt);
+    acc
 }
