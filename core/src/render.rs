@@ -99,7 +99,7 @@ impl RenderSettings {
         range("height", f64::from(self.height), 1.0, f64::from(MAX_IMAGE_SIDE))?;
         range("step", f64::from(self.step), f64::from(STEP_RANGE.0), f64::from(STEP_RANGE.1))?;
         range("early_termination", f64::from(self.early_termination), 0.0, 1.0)?;
-        range("skip_threshold", f64::from(self.skip_threshold), 0.0, 0.999)?;
+        range("skip_threshold", f64::from(self.skip_threshold), 0.0, f64::from(0.999f32))?;
         for (field, v) in
             ["background.r", "background.g", "background.b", "background.a"].into_iter().zip(self.background)
         {
