@@ -1,0 +1,301 @@
+//! The router and its handlers.
+
+use crate::error::AppError;
+use crate::metrics::Gauges;
+use crate::params::{Fields, RenderParams};
+use crate::render::{Rendered, etag, render_png};
+use crate::volumes::{MEDIA_TYPE, encode_volume};
+use crate::{AppState, OPENAPI_JSON, page};
+use axum::Router;
+use axum::body::Body;
+use axum::extract::{MatchedPath, Path, Query, Request, State};
+use axum::http::{HeaderMap, HeaderName, HeaderValue, StatusCode, Uri, header};
+use axum::middleware::{self, Next};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::get;
+use http_body_util::BodyExt;
+use serde_json::json;
+use std::time::Instant;
+use voxcast_core::{RenderStats, TransferFunction};
+
+/// The whole service: `/api/...`, `/healthz`, `/metrics`, and `/` (the web viewer's files from
+/// [`crate::Config::web_dir`], or a placeholder page listing the volumes when that folder is
+/// absent). Every response is counted in the metrics.
+pub fn app(state: AppState) -> Router {
+    let api = Router::new()
+        .route("/volumes", get(list_volumes).post(crate::load::upload))
+        .route("/volumes/{id}", get(get_volume))
+        .route("/volumes/{id}/data", get(volume_data))
+        .route("/render", get(render_get).post(render_post))
+        .route("/presets", get(presets))
+        .route("/openapi.json", get(openapi))
+        .fallback(api_not_found)
+        .method_not_allowed_fallback(method_not_allowed);
+    let router = Router::new()
+        .nest("/api", api)
+        .route("/healthz", get(healthz))
+        .route("/metrics", get(metrics))
+        .method_not_allowed_fallback(method_not_allowed);
+    let web_dir = state.config.web_dir.clone().filter(|d| d.join("index.html").is_file());
+    let router = match web_dir {
+        Some(dir) => router.fallback_service(
+            tower_http::services::ServeDir::new(dir)
+                .append_index_html_on_directories(true)
+                .fallback(axum::handler::HandlerWithoutStateExt::into_service(not_found)),
+        ),
+        None => router.route("/", get(page::index)).fallback(not_found),
+    };
+    router
+        .layer(middleware::from_fn_with_state(state.clone(), track))
+        .layer(tower_http::catch_panic::CatchPanicLayer::custom(|_| {
+            AppError::internal("a handler panicked").into_response()
+        }))
+        .with_state(state)
+}
+
+/// Counts every response by route pattern, method and status.
+async fn track(State(s): State<AppState>, req: Request, next: Next) -> Response {
+    let route = req.extensions().get::<MatchedPath>().map_or_else(
+        || if req.uri().path().starts_with("/api/") { "/api/*unmatched" } else { "/*static" }.to_owned(),
+        |p| p.as_str().to_owned(),
+    );
+    let method = req.method().clone();
+    let response = next.run(req).await;
+    s.metrics.request(&route, method.as_str(), response.status().as_u16());
+    response
+}
+
+async fn api_not_found(req: Request) -> AppError {
+    AppError::not_found("no_such_endpoint", format!("no endpoint {} {}", req.method(), req.uri().path()))
+        .with_field("path")
+}
+
+async fn not_found() -> AppError {
+    AppError::not_found("not_found", "not found")
+}
+
+async fn method_not_allowed() -> AppError {
+    AppError::method_not_allowed()
+}
+
+async fn healthz(State(s): State<AppState>) -> Response {
+    let body = json!({
+        "status": "ok",
+        "version": env!("CARGO_PKG_VERSION"),
+        "volumes": s.volumes.list().len(),
+        "uptime_seconds": s.started.elapsed().as_secs_f64(),
+    });
+    axum::Json(body).into_response()
+}
+
+async fn metrics(State(s): State<AppState>) -> Response {
+    let g = Gauges {
+        renders_running: s.limiter.running(),
+        renders_waiting: s.limiter.waiting(),
+        render_slots: s.limiter.max_running(),
+        volumes: s.volumes.list().len(),
+        volume_bytes: s.volumes.bytes(),
+        cache: s.cache.stats(),
+        uptime_seconds: s.started.elapsed().as_secs_f64(),
+    };
+    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], s.metrics.render_text(&g)).into_response()
+}
+
+async fn openapi() -> Response {
+    ([(header::CONTENT_TYPE, "application/json")], OPENAPI_JSON).into_response()
+}
+
+async fn list_volumes(State(s): State<AppState>) -> Response {
+    let list = s.volumes.list();
+    let infos: Vec<_> = list.iter().map(|e| e.info()).collect();
+    axum::Json(json!({ "volumes": infos })).into_response()
+}
+
+async fn get_volume(State(s): State<AppState>, Path(id): Path<String>) -> Result<Response, AppError> {
+    let entry = s.volumes.resolve(Some(&id))?;
+    Ok(axum::Json(entry.info()).into_response())
+}
+
+async fn presets() -> Response {
+    let list: Vec<_> = TransferFunction::PRESETS
+        .iter()
+        .map(|p| json!({ "name": p.name(), "transfer_function": p.transfer_function() }))
+        .collect();
+    axum::Json(json!({ "presets": list })).into_response()
+}
+
+/// Voxels in the binary volume format (see [`crate::volumes`]).
+async fn volume_data(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let entry = s.volumes.resolve(Some(&id))?;
+    let tag = format!("\"v-{}\"", crate::hash::hex(entry.hash));
+    if if_none_match(&headers, &tag) {
+        return Ok(not_modified(&tag));
+    }
+    let bytes = tokio::task::spawn_blocking(move || encode_volume(&entry.volume)).await.map_err(AppError::internal)?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, MEDIA_TYPE.to_owned()),
+            (header::ETAG, tag),
+            (header::CACHE_CONTROL, "no-cache".to_owned()),
+        ],
+        bytes,
+    )
+        .into_response())
+}
+
+async fn render_get(State(s): State<AppState>, uri: Uri, headers: HeaderMap) -> Result<Response, AppError> {
+    let Query(pairs) = Query::<Vec<(String, String)>>::try_from_uri(&uri)
+        .map_err(|e| AppError::bad_request("malformed_query", format!("the query string is malformed: {e}")))?;
+    render(s, Fields::from_query(pairs)?, &headers).await
+}
+
+async fn render_post(State(s): State<AppState>, headers: HeaderMap, body: Body) -> Result<Response, AppError> {
+    if let Some(ct) = headers.get(header::CONTENT_TYPE) {
+        let ct = ct.to_str().unwrap_or("");
+        if !ct.trim_start().to_ascii_lowercase().starts_with("application/json") {
+            return Err(AppError::unsupported_media(
+                format!("POST /api/render takes a JSON body, not `{ct}`"),
+                "application/json",
+            ));
+        }
+    }
+    let bytes = read_body(body, &headers, s.config.max_json_bytes).await?;
+    render(s, Fields::from_json(&bytes)?, &headers).await
+}
+
+/// Validates, answers 304 when the client has this render, else renders under the limiter and
+/// the deadline.
+async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Response, AppError> {
+    let limits = crate::params::Limits { max_pixels: s.config.max_pixels };
+    let mut params = RenderParams::parse(fields, &limits)?;
+    let entry = s.volumes.resolve(params.volume.as_deref())?;
+    params.resolve_transfer(entry.default_preset);
+    let tag = etag(&entry, &params);
+    if if_none_match(headers, &tag) {
+        return Ok(not_modified(&tag));
+    }
+    let pipeline = params.settings.pipeline;
+    let volume_id = entry.id.clone();
+    let state = s.clone();
+    let work = async move {
+        let slot = state.limiter.acquire().await?;
+        tokio::task::spawn_blocking(move || {
+            let _slot = slot;
+            let started = Instant::now();
+            let out = render_png(&entry, &params, Some(&state.cache));
+            (out, started.elapsed().as_secs_f64())
+        })
+        .await
+        .map_err(AppError::internal)
+    };
+    let (out, seconds) = match tokio::time::timeout(s.config.render_timeout, work).await {
+        Err(_) => {
+            s.metrics.rejected("deadline");
+            return Err(AppError::unavailable(
+                "deadline_exceeded",
+                format!(
+                    "the render did not finish within this server's deadline of {} ms",
+                    s.config.render_timeout.as_millis()
+                ),
+                s.limiter.retry_after(),
+            ));
+        }
+        Ok(Err(e)) => {
+            if e.code == "overloaded" {
+                s.metrics.rejected("overloaded");
+            }
+            return Err(e);
+        }
+        Ok(Ok(done)) => done,
+    };
+    let Rendered { png, frame } = out?;
+    s.metrics.render(pipeline, seconds, &frame.stats);
+    let mut response = (StatusCode::OK, png).into_response();
+    let h = response.headers_mut();
+    h.insert(header::CONTENT_TYPE, HeaderValue::from_static("image/png"));
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    if let Ok(v) = HeaderValue::from_str(&tag) {
+        h.insert(header::ETAG, v);
+    }
+    stats_headers(h, &frame.stats, seconds);
+    h.insert(HeaderName::from_static("x-pipeline"), HeaderValue::from_static(pipeline.name()));
+    if let Ok(v) = HeaderValue::from_str(&volume_id) {
+        h.insert(HeaderName::from_static("x-volume"), v);
+    }
+    Ok(response)
+}
+
+/// Render statistics headers, all documented in the OpenAPI document.
+fn stats_headers(h: &mut HeaderMap, s: &RenderStats, wall_seconds: f64) {
+    let ms = |secs: f64| format!("{:.3}", secs * 1e3);
+    let pairs: [(&'static str, String); 15] = [
+        ("x-render-time-ms", ms(s.total_seconds())),
+        ("x-ray-time-ms", ms(s.render_seconds)),
+        ("x-rgbo-build-ms", ms(s.rgbo_build_seconds)),
+        ("x-wall-time-ms", ms(wall_seconds)),
+        ("x-samples", s.samples.to_string()),
+        ("x-samples-skipped", s.samples_skipped.to_string()),
+        ("x-samples-composited", s.samples_composited.to_string()),
+        ("x-samples-gradient", s.samples_gradient.to_string()),
+        ("x-samples-shaded", s.samples_shaded.to_string()),
+        ("x-rays", s.rays.to_string()),
+        ("x-rays-terminated", s.rays_terminated.to_string()),
+        ("x-voxels-classified", s.voxels_classified.to_string()),
+        ("x-voxels-shaded", s.voxels_shaded.to_string()),
+        ("x-rgbo-bytes", s.intermediate_bytes.to_string()),
+        ("x-rgbo-built", s.rgbo_built.to_string()),
+    ];
+    for (name, value) in pairs {
+        if let Ok(v) = HeaderValue::from_str(&value) {
+            h.insert(HeaderName::from_static(name), v);
+        }
+    }
+}
+
+/// Whether `If-None-Match` lists `tag` (weak comparison) or `*`.
+pub(crate) fn if_none_match(headers: &HeaderMap, tag: &str) -> bool {
+    headers.get_all(header::IF_NONE_MATCH).iter().filter_map(|v| v.to_str().ok()).any(|v| {
+        v.split(',').map(str::trim).any(|t| t == "*" || t.strip_prefix("W/").unwrap_or(t) == tag)
+    })
+}
+
+fn not_modified(tag: &str) -> Response {
+    let mut r = StatusCode::NOT_MODIFIED.into_response();
+    if let Ok(v) = HeaderValue::from_str(tag) {
+        r.headers_mut().insert(header::ETAG, v);
+    }
+    r.headers_mut().insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    r
+}
+
+/// Reads a body of at most `limit` bytes; more gives 413 naming the limit.
+pub(crate) async fn read_body(body: Body, headers: &HeaderMap, limit: usize) -> Result<Vec<u8>, AppError> {
+    let too_large = |got: String| {
+        AppError::too_large(
+            "body",
+            format!("the body is {got} bytes, more than this server's limit of {limit} bytes"),
+            format!("at most {limit} bytes"),
+        )
+    };
+    if let Some(len) = headers.get(header::CONTENT_LENGTH).and_then(|v| v.to_str().ok()?.parse::<u64>().ok()) {
+        if len > limit as u64 {
+            return Err(too_large(len.to_string()));
+        }
+    }
+    let mut body = body;
+    let mut buf = Vec::new();
+    while let Some(frame) = body.frame().await {
+        let frame = frame.map_err(|e| AppError::bad_request("body_read", format!("reading the body failed: {e}")))?;
+        if let Ok(data) = frame.into_data() {
+            if buf.len() + data.len() > limit {
+                return Err(too_large(format!("more than {limit}")));
+            }
+            buf.extend_from_slice(&data);
+        }
+    }
+    Ok(buf)
+}

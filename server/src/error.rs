@@ -1,0 +1,143 @@
+//! One error type for every handler: a status, a stable machine-readable code, and for client
+//! errors a precise message naming the field, what was wrong and what is allowed.
+//!
+//! Body: `{"error": {"status": 400, "code": "out_of_range", "field": "zoom",
+//! "message": "zoom = 0 is outside [0.01, 1000]", "allowed": "[0.01, 1000]"}}`; `field` and
+//! `allowed` are present only when they apply. 5xx bodies say little; the detail is logged.
+
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+
+/// An error answered as JSON.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AppError {
+    pub status: StatusCode,
+    /// Stable identifier of the error class, e.g. `out_of_range`, `unknown_parameter`.
+    pub code: &'static str,
+    /// The request field the error is about (query parameter or JSON path).
+    pub field: Option<String>,
+    pub message: String,
+    /// What the field accepts.
+    pub allowed: Option<String>,
+    /// Seconds for `Retry-After` (503 only).
+    pub retry_after: Option<u64>,
+}
+
+#[derive(Serialize)]
+struct Body<'a> {
+    error: Inner<'a>,
+}
+
+#[derive(Serialize)]
+struct Inner<'a> {
+    status: u16,
+    code: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    field: Option<&'a str>,
+    message: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    allowed: Option<&'a str>,
+}
+
+impl AppError {
+    fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+        Self { status, code, field: None, message: message.into(), allowed: None, retry_after: None }
+    }
+
+    /// A parameter whose value is out of its range or not one of its names.
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>, allowed: impl Into<String>) -> Self {
+        Self {
+            field: Some(field.into()),
+            allowed: Some(allowed.into()),
+            ..Self::new(StatusCode::BAD_REQUEST, "invalid_parameter", message)
+        }
+    }
+
+    /// A number outside `[min, max]` (or not finite).
+    pub fn out_of_range(field: &str, value: impl std::fmt::Display, min: f64, max: f64) -> Self {
+        let allowed = format!("[{min}, {max}]");
+        Self {
+            code: "out_of_range",
+            ..Self::invalid(field, format!("{field} = {value} is outside {allowed} (or not finite)"), allowed)
+        }
+    }
+
+    /// A parameter name the endpoint does not know.
+    pub fn unknown_parameter(field: &str, known: &[&str]) -> Self {
+        Self {
+            code: "unknown_parameter",
+            ..Self::invalid(field, format!("unknown parameter `{field}`"), known.join(", "))
+        }
+    }
+
+    pub fn bad_request(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, code, message)
+    }
+
+    pub fn not_found(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, code, message)
+    }
+
+    pub fn unsupported_media(message: impl Into<String>, allowed: impl Into<String>) -> Self {
+        Self { allowed: Some(allowed.into()), ..Self::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_format", message) }
+    }
+
+    pub fn too_large(field: &str, message: impl Into<String>, allowed: impl Into<String>) -> Self {
+        Self {
+            field: Some(field.into()),
+            allowed: Some(allowed.into()),
+            ..Self::new(StatusCode::PAYLOAD_TOO_LARGE, "too_large", message)
+        }
+    }
+
+    pub fn method_not_allowed() -> Self {
+        Self::new(StatusCode::METHOD_NOT_ALLOWED, "method_not_allowed", "this method is not allowed on this path")
+    }
+
+    /// Load shedding or a missed deadline: try again after `retry_after` seconds.
+    pub fn unavailable(code: &'static str, message: impl Into<String>, retry_after: u64) -> Self {
+        Self { retry_after: Some(retry_after), ..Self::new(StatusCode::SERVICE_UNAVAILABLE, code, message) }
+    }
+
+    /// A server fault: `detail` is logged, the client sees only that something failed.
+    pub fn internal(detail: impl std::fmt::Display) -> Self {
+        eprintln!("voxcast: internal error: {detail}");
+        Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", "internal server error")
+    }
+
+    /// Sets the field.
+    #[must_use]
+    pub fn with_field(mut self, field: impl Into<String>) -> Self {
+        self.field = Some(field.into());
+        self
+    }
+}
+
+impl std::fmt::Display for AppError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}: {}", self.status.as_u16(), self.code, self.message)
+    }
+}
+
+impl std::error::Error for AppError {}
+
+impl IntoResponse for AppError {
+    fn into_response(self) -> Response {
+        let body = Body {
+            error: Inner {
+                status: self.status.as_u16(),
+                code: self.code,
+                field: self.field.as_deref(),
+                message: &self.message,
+                allowed: self.allowed.as_deref(),
+            },
+        };
+        let json = serde_json::to_vec(&body).unwrap_or_else(|_| b"{\"error\":{}}".to_vec());
+        let mut response = (self.status, [(header::CONTENT_TYPE, "application/json")], json).into_response();
+        if let Some(secs) = self.retry_after {
+            response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(secs));
+        }
+        response
+    }
+}

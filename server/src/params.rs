@@ -1,0 +1,547 @@
+//! Render requests: raw query parameters or a JSON body, parsed into one validated
+//! [`RenderParams`] before any work starts.
+//!
+//! Both sources go through the same field readers, so a query string and a JSON body with the
+//! same values give the same parameters, the same canonical form and so the same ETag. Every
+//! rejection names the field and what it accepts (see [`crate::AppError`]).
+
+use crate::error::AppError;
+use serde::Serialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use voxcast_core::{
+    Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, RenderSettings, RgboPrecision,
+    TransferError, TransferFunction, MAX_IMAGE_SIDE, STEP_RANGE,
+};
+
+/// Every parameter a render request may carry (the JSON body adds `transfer_function`).
+pub const PARAMETERS: [&str; 25] = [
+    "volume",
+    "width",
+    "height",
+    "azimuth",
+    "elevation",
+    "zoom",
+    "projection",
+    "fov",
+    "target",
+    "pipeline",
+    "step",
+    "preset",
+    "shading",
+    "threshold",
+    "early_termination",
+    "background",
+    "ambient",
+    "diffuse",
+    "specular",
+    "shininess",
+    "light",
+    "surface_gradient",
+    "gradient_opacity",
+    "rgbo",
+    "transfer_function",
+];
+
+/// Ranges of the numeric parameters, as `(name, min, max)`; the core's own limits.
+pub const RANGES: [(&str, f64, f64); 12] = [
+    ("width", 1.0, MAX_IMAGE_SIDE as f64),
+    ("height", 1.0, MAX_IMAGE_SIDE as f64),
+    ("elevation", -90.0, 90.0),
+    ("zoom", 0.01, 1000.0),
+    ("fov", 1.0, 170.0),
+    ("step", STEP_RANGE.0 as f64, STEP_RANGE.1 as f64),
+    ("threshold", 0.0, 0.999),
+    ("early_termination", 0.0, 1.0),
+    ("ambient", 0.0, 4.0),
+    ("diffuse", 0.0, 4.0),
+    ("specular", 0.0, 4.0),
+    ("shininess", 1.0, 1024.0),
+];
+
+/// Limits that depend on the server's configuration rather than on the renderer.
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// Largest `width * height`.
+    pub max_pixels: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self { max_pixels: 2048 * 2048 }
+    }
+}
+
+/// Where the transfer function came from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TransferSource {
+    /// A named preset (given, or the volume's default).
+    Preset(Preset),
+    /// A full transfer function in the JSON body.
+    Custom,
+}
+
+/// A validated render request.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderParams {
+    /// Volume id; `None` means the server's default volume.
+    pub volume: Option<String>,
+    pub camera: OrbitCamera,
+    pub settings: RenderSettings,
+    /// `None` until [`RenderParams::resolve_transfer`] gives it the volume's default preset.
+    pub transfer: Option<(TransferSource, TransferFunction)>,
+    /// `gradient_opacity` given as a parameter, applied over the preset's or body's value.
+    gradient_opacity: Option<Option<f32>>,
+}
+
+/// A raw field: query text, or a JSON value.
+#[derive(Clone, Debug)]
+enum Raw {
+    Text(String),
+    Json(Value),
+}
+
+/// Raw fields by name, consumed as they are read so that leftovers are unknown names.
+#[derive(Debug, Default)]
+pub struct Fields(BTreeMap<String, Raw>);
+
+impl Fields {
+    /// Fields from `(name, value)` query pairs; a name given twice is an error.
+    pub fn from_query<I: IntoIterator<Item = (String, String)>>(pairs: I) -> Result<Self, AppError> {
+        let mut map = BTreeMap::new();
+        for (k, v) in pairs {
+            if map.contains_key(&k) {
+                return Err(AppError::invalid(&k, format!("`{k}` is given more than once"), "one value"));
+            }
+            map.insert(k, Raw::Text(v));
+        }
+        Ok(Self(map))
+    }
+
+    /// Fields from a JSON object.
+    pub fn from_json(bytes: &[u8]) -> Result<Self, AppError> {
+        let value: Value = serde_json::from_slice(bytes)
+            .map_err(|e| AppError::bad_request("malformed_json", format!("the body is not valid JSON: {e}")))?;
+        let Value::Object(obj) = value else {
+            return Err(AppError::bad_request("malformed_json", "the body must be a JSON object"));
+        };
+        Ok(Self(obj.into_iter().map(|(k, v)| (k, Raw::Json(v))).collect()))
+    }
+
+    fn take(&mut self, name: &str) -> Option<Raw> {
+        self.0.remove(name)
+    }
+
+    /// A text value (query text or JSON string; JSON numbers and booleans as written).
+    fn text(&mut self, name: &str) -> Result<Option<String>, AppError> {
+        match self.take(name) {
+            None => Ok(None),
+            Some(Raw::Text(s)) => Ok(Some(s)),
+            Some(Raw::Json(Value::String(s))) => Ok(Some(s)),
+            Some(Raw::Json(v @ (Value::Number(_) | Value::Bool(_)))) => Ok(Some(v.to_string())),
+            Some(Raw::Json(_)) => Err(AppError::invalid(name, format!("{name} must be a string"), "a string")),
+        }
+    }
+
+    /// A finite number in `[min, max]`.
+    fn number(&mut self, name: &str, min: f64, max: f64) -> Result<Option<f64>, AppError> {
+        let v = match self.take(name) {
+            None => return Ok(None),
+            Some(Raw::Text(s)) => parse_number(name, &s, min, max)?,
+            Some(Raw::Json(Value::String(s))) => parse_number(name, &s, min, max)?,
+            Some(Raw::Json(Value::Number(n))) => n.as_f64().ok_or_else(|| AppError::out_of_range(name, &n, min, max))?,
+            Some(Raw::Json(other)) => {
+                return Err(AppError::invalid(name, format!("{name} must be a number, got {other}"), range(min, max)));
+            }
+        };
+        if !(v.is_finite() && (min..=max).contains(&v)) {
+            return Err(AppError::out_of_range(name, v, min, max));
+        }
+        Ok(Some(v))
+    }
+
+    /// A number with its range from [`RANGES`].
+    fn ranged(&mut self, name: &str) -> Result<Option<f64>, AppError> {
+        let (_, min, max) = RANGES.iter().find(|r| r.0 == name).copied().unwrap_or((name, f64::MIN, f64::MAX));
+        self.number(name, min, max)
+    }
+
+    /// An integer in `[min, max]`.
+    fn integer(&mut self, name: &str) -> Result<Option<u32>, AppError> {
+        let Some(v) = self.ranged(name)? else { return Ok(None) };
+        if v.fract() != 0.0 {
+            return Err(AppError::invalid(name, format!("{name} = {v} must be a whole number"), "an integer"));
+        }
+        Ok(Some(v as u32))
+    }
+
+    /// Three finite numbers: `x,y,z` text or a JSON array.
+    fn vec3(&mut self, name: &str) -> Result<Option<[f32; 3]>, AppError> {
+        let Some(parts) = self.list(name)? else { return Ok(None) };
+        let allowed = "three finite numbers `x,y,z`";
+        if parts.len() != 3 {
+            return Err(AppError::invalid(name, format!("{name} needs 3 numbers, got {}", parts.len()), allowed));
+        }
+        let mut out = [0.0; 3];
+        for (o, p) in out.iter_mut().zip(&parts) {
+            *o = *p as f32;
+            if !o.is_finite() {
+                return Err(AppError::invalid(name, format!("{name} has a non-finite component {p}"), allowed));
+            }
+        }
+        Ok(Some(out))
+    }
+
+    /// A list of numbers: comma-separated text or a JSON array.
+    fn list(&mut self, name: &str) -> Result<Option<Vec<f64>>, AppError> {
+        let bad = |what: String| AppError::invalid(name, format!("{name}: {what}"), "comma-separated numbers");
+        match self.take(name) {
+            None => Ok(None),
+            Some(Raw::Text(s) | Raw::Json(Value::String(s))) => s
+                .split(',')
+                .map(|p| p.trim().parse::<f64>().map_err(|_| bad(format!("`{p}` is not a number"))))
+                .collect::<Result<_, _>>()
+                .map(Some),
+            Some(Raw::Json(Value::Array(a))) => a
+                .iter()
+                .map(|v| v.as_f64().ok_or_else(|| bad(format!("{v} is not a number"))))
+                .collect::<Result<_, _>>()
+                .map(Some),
+            Some(Raw::Json(other)) => Err(bad(format!("expected a list, got {other}"))),
+        }
+    }
+
+    /// One of `names`.
+    fn choice<T: Copy>(&mut self, name: &str, names: &[(&str, T)]) -> Result<Option<T>, AppError> {
+        let Some(s) = self.text(name)? else { return Ok(None) };
+        names.iter().find(|(n, _)| n.eq_ignore_ascii_case(s.trim())).map(|(_, v)| Some(*v)).ok_or_else(|| {
+            let list: Vec<&str> = names.iter().map(|(n, _)| *n).collect();
+            AppError::invalid(name, format!("{name} = `{s}` is not one of {}", list.join(", ")), list.join(", "))
+        })
+    }
+
+    /// Names left over after parsing.
+    fn leftover(&self) -> Option<&str> {
+        self.0.keys().next().map(String::as_str)
+    }
+}
+
+fn range(min: f64, max: f64) -> String {
+    format!("[{min}, {max}]")
+}
+
+fn parse_number(name: &str, s: &str, min: f64, max: f64) -> Result<f64, AppError> {
+    let t = s.trim();
+    t.parse::<f64>().map_err(|_| {
+        AppError::invalid(name, format!("{name} = `{s}` is not a number"), format!("a number in {}", range(min, max)))
+    })
+}
+
+const ON_OFF: [(&str, bool); 6] =
+    [("on", true), ("off", false), ("true", true), ("false", false), ("1", true), ("0", false)];
+
+impl RenderParams {
+    /// Parses and validates `fields`; everything but the volume's existence and its default
+    /// preset is checked here.
+    pub fn parse(mut f: Fields, limits: &Limits) -> Result<Self, AppError> {
+        let volume = f.text("volume")?;
+        let d = RenderSettings::default();
+        let width = f.integer("width")?.unwrap_or(d.width);
+        let height = f.integer("height")?.unwrap_or(d.height);
+        let pixels = u64::from(width) * u64::from(height);
+        if pixels > limits.max_pixels {
+            return Err(AppError::invalid(
+                "width*height",
+                format!("{width} x {height} = {pixels} pixels is more than this server's cap of {}", limits.max_pixels),
+                format!("width * height <= {}", limits.max_pixels),
+            ));
+        }
+
+        let c = OrbitCamera::default();
+        let camera = OrbitCamera {
+            azimuth_deg: f.number("azimuth", -1e6, 1e6)?.map_or(c.azimuth_deg, |v| v as f32),
+            elevation_deg: f.ranged("elevation")?.map_or(c.elevation_deg, |v| v as f32),
+            zoom: f.ranged("zoom")?.map_or(c.zoom, |v| v as f32),
+            target: f.vec3("target")?.map_or(c.target, glam::Vec3::from),
+            projection: f
+                .choice("projection", &[("perspective", Projection::Perspective), ("orthographic", Projection::Orthographic)])?
+                .unwrap_or(c.projection),
+            fov_y_deg: f.ranged("fov")?.map_or(c.fov_y_deg, |v| v as f32),
+        };
+
+        let pipeline = f.choice("pipeline", &Pipeline::ALL.map(|p| (p.name(), p)))?.unwrap_or(d.pipeline);
+        let step = f.ranged("step")?.map_or(d.step, |v| v as f32);
+        let skip_threshold = f.ranged("threshold")?.map_or(d.skip_threshold, |v| v as f32);
+        let early_termination = f.ranged("early_termination")?.map_or(d.early_termination, |v| v as f32);
+        let background = parse_background(&mut f)?.unwrap_or(d.background);
+        let rgbo_precision = f.choice("rgbo", &RgboPrecision::ALL.map(|p| (p.name(), p)))?.unwrap_or(d.rgbo_precision);
+
+        let l = Lighting::default();
+        let m = Material::default();
+        let material = Material {
+            ambient: f.ranged("ambient")?.map_or(m.ambient, |v| v as f32),
+            diffuse: f.ranged("diffuse")?.map_or(m.diffuse, |v| v as f32),
+            specular: f.ranged("specular")?.map_or(m.specular, |v| v as f32),
+            shininess: f.ranged("shininess")?.map_or(m.shininess, |v| v as f32),
+        };
+        let lighting = Lighting {
+            enabled: f.choice("shading", &ON_OFF)?.unwrap_or(l.enabled),
+            material,
+            light: parse_light(&mut f)?.unwrap_or(l.light),
+            surface_gradient: f.number("surface_gradient", 1e-6, 1.0)?.map_or(l.surface_gradient, |v| v as f32),
+        };
+        let settings = RenderSettings {
+            width,
+            height,
+            pipeline,
+            step,
+            early_termination,
+            skip_threshold,
+            background,
+            lighting,
+            rgbo_precision,
+            parallel: true,
+        };
+
+        let gradient_opacity = match f.text("gradient_opacity")? {
+            None => None,
+            Some(s) if s.eq_ignore_ascii_case("off") || s.eq_ignore_ascii_case("null") => Some(None),
+            Some(s) => {
+                let v = parse_number("gradient_opacity", &s, f64::MIN_POSITIVE, 1e6)?;
+                if !(v.is_finite() && v > 0.0 && v <= 1e6) {
+                    return Err(AppError::out_of_range("gradient_opacity", v, f64::MIN_POSITIVE, 1e6));
+                }
+                Some(Some(v as f32))
+            }
+        };
+        let preset = f.text("preset")?;
+        let custom = f.take("transfer_function");
+        let transfer = match (preset, custom) {
+            (Some(_), Some(_)) => {
+                return Err(AppError::invalid(
+                    "preset",
+                    "give either preset or transfer_function, not both",
+                    "one of preset, transfer_function",
+                ));
+            }
+            (Some(name), None) => {
+                let preset = parse_preset(&name)?;
+                Some((TransferSource::Preset(preset), preset.transfer_function()))
+            }
+            (None, Some(raw)) => Some((TransferSource::Custom, parse_transfer(raw)?)),
+            (None, None) => None,
+        };
+        finish(f, volume, camera, settings, transfer, gradient_opacity)
+    }
+
+    /// Gives the request `default` when it named no transfer function, and applies a
+    /// `gradient_opacity` parameter.
+    pub fn resolve_transfer(&mut self, default: Preset) {
+        if self.transfer.is_none() {
+            self.transfer = Some((TransferSource::Preset(default), default.transfer_function()));
+        }
+        if let (Some(g), Some((_, tf))) = (self.gradient_opacity.take(), self.transfer.as_mut()) {
+            tf.gradient_opacity = g;
+        }
+    }
+
+    /// The resolved transfer function (`None` before [`RenderParams::resolve_transfer`]).
+    #[must_use]
+    pub fn transfer_function(&self) -> Option<&TransferFunction> {
+        self.transfer.as_ref().map(|t| &t.1)
+    }
+
+    /// A canonical text of everything that determines the image except the volume (which the
+    /// ETag adds by content hash): defaults filled in, the transfer function resolved to its
+    /// control points, numbers in their shortest round-trip form.
+    #[must_use]
+    pub fn canonical(&self) -> String {
+        #[derive(Serialize)]
+        struct Canonical<'a> {
+            width: u32,
+            height: u32,
+            azimuth: f32,
+            elevation: f32,
+            zoom: f32,
+            target: [f32; 3],
+            projection: &'a str,
+            fov: f32,
+            pipeline: &'a str,
+            step: f32,
+            threshold: f32,
+            early_termination: f32,
+            background: [f32; 4],
+            shading: bool,
+            material: Material,
+            light: Option<[f32; 3]>,
+            surface_gradient: f32,
+            rgbo: &'a str,
+            transfer_function: Option<&'a TransferFunction>,
+        }
+        let (s, c) = (&self.settings, &self.camera);
+        let canonical = Canonical {
+            width: s.width,
+            height: s.height,
+            azimuth: c.azimuth_deg,
+            elevation: c.elevation_deg,
+            zoom: c.zoom,
+            target: c.target.to_array(),
+            projection: c.projection.name(),
+            fov: c.fov_y_deg,
+            pipeline: s.pipeline.name(),
+            step: s.step,
+            threshold: s.skip_threshold,
+            early_termination: s.early_termination,
+            background: s.background,
+            shading: s.lighting.enabled,
+            material: s.lighting.material,
+            light: match s.lighting.light {
+                Light::Headlight => None,
+                Light::Directional(d) => Some(d.to_array()),
+            },
+            surface_gradient: s.lighting.surface_gradient,
+            // Only Levoy's pipeline stores RGBO voxels; the fused image does not depend on it.
+            rgbo: if s.pipeline == Pipeline::Levoy { s.rgbo_precision.name() } else { "-" },
+            transfer_function: self.transfer.as_ref().map(|t| &t.1),
+        };
+        serde_json::to_string(&canonical).unwrap_or_default()
+    }
+}
+
+fn finish(
+    f: Fields,
+    volume: Option<String>,
+    camera: OrbitCamera,
+    settings: RenderSettings,
+    transfer: Option<(TransferSource, TransferFunction)>,
+    gradient_opacity: Option<Option<f32>>,
+) -> Result<RenderParams, AppError> {
+    if let Some(name) = f.leftover() {
+        return Err(AppError::unknown_parameter(name, &PARAMETERS));
+    }
+    // Belt and braces: the core's own checks, with the field names of this API.
+    settings.validate().map_err(|e| AppError::invalid("settings", e.to_string(), "see /api/openapi.json"))?;
+    camera.validate().map_err(|e| AppError::invalid("camera", e.to_string(), "see /api/openapi.json"))?;
+    Ok(RenderParams { volume, camera, settings, transfer, gradient_opacity })
+}
+
+/// The preset named `name`.
+pub fn parse_preset(name: &str) -> Result<Preset, AppError> {
+    Preset::from_name(name.trim()).ok_or_else(|| {
+        let names: Vec<&str> = TransferFunction::PRESETS.iter().map(|p| p.name()).collect();
+        AppError::invalid("preset", format!("unknown preset `{name}`"), names.join(", "))
+    })
+}
+
+fn parse_background(f: &mut Fields) -> Result<Option<[f32; 4]>, AppError> {
+    let allowed = "`#rrggbb`, `#rrggbbaa`, or `r,g,b[,a]` with components in [0, 1]";
+    let bad = |msg: String| AppError::invalid("background", msg, allowed);
+    if let Some(Raw::Text(s) | Raw::Json(Value::String(s))) = f.0.get("background") {
+        if let Some(hex) = s.trim().strip_prefix('#') {
+            let hex = hex.to_owned();
+            f.take("background");
+            if !(hex.len() == 6 || hex.len() == 8) || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+                return Err(bad(format!("background = `#{hex}` is not #rrggbb or #rrggbbaa")));
+            }
+            let mut out = [0.0, 0.0, 0.0, 1.0];
+            for (i, o) in out.iter_mut().enumerate().take(hex.len() / 2) {
+                *o = f32::from(u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).unwrap_or(0)) / 255.0;
+            }
+            return Ok(Some(out));
+        }
+    }
+    let Some(parts) = f.list("background").map_err(|e| bad(e.message))? else { return Ok(None) };
+    if !(parts.len() == 3 || parts.len() == 4) {
+        return Err(bad(format!("background needs 3 or 4 components, got {}", parts.len())));
+    }
+    let mut out = [0.0, 0.0, 0.0, 1.0];
+    for (i, (o, p)) in out.iter_mut().zip(&parts).enumerate() {
+        if !(p.is_finite() && (0.0..=1.0).contains(p)) {
+            return Err(bad(format!("background component {i} = {p} is outside [0, 1]")));
+        }
+        *o = *p as f32;
+    }
+    Ok(Some(out))
+}
+
+fn parse_light(f: &mut Fields) -> Result<Option<Light>, AppError> {
+    let allowed = "`headlight`, or a direction towards the light `x,y,z` (finite, non-zero)";
+    if let Some(Raw::Text(s) | Raw::Json(Value::String(s))) = f.0.get("light") {
+        if s.trim().eq_ignore_ascii_case("headlight") {
+            f.take("light");
+            return Ok(Some(Light::Headlight));
+        }
+    }
+    let Some(d) = f.vec3("light").map_err(|e| AppError::invalid("light", e.message, allowed))? else {
+        return Ok(None);
+    };
+    let d = glam::Vec3::from(d);
+    if d.length_squared() == 0.0 || !d.length_squared().is_finite() {
+        return Err(AppError::invalid("light", "the light direction must be non-zero", allowed));
+    }
+    Ok(Some(Light::Directional(d)))
+}
+
+/// A transfer function from JSON: `{"colour": [{"x", "rgb"}], "opacity": [{"x", "alpha"}],
+/// "gradient_opacity"?}`, validated by the core.
+fn parse_transfer(raw: Raw) -> Result<TransferFunction, AppError> {
+    let field = "transfer_function";
+    let allowed = "{\"colour\": [{\"x\": 0..1, \"rgb\": [r, g, b]}...], \"opacity\": [{\"x\": 0..1, \"alpha\": 0..1}...], \
+                   \"gradient_opacity\": null | number > 0}; x sorted, at most 256 points each";
+    let value = match raw {
+        Raw::Json(v) => v,
+        Raw::Text(s) => serde_json::from_str(&s)
+            .map_err(|e| AppError::invalid(field, format!("transfer_function is not JSON: {e}"), allowed))?,
+    };
+    let tf: TransferFunction = serde_json::from_value(value)
+        .map_err(|e| AppError::invalid(field, format!("malformed transfer_function: {e}"), allowed))?;
+    tf.validate().map_err(|e| {
+        let path = match &e {
+            TransferError::Empty { list } | TransferError::TooMany { list, .. } => format!("{field}.{list}"),
+            TransferError::OutOfRange { list, index, field: f, .. } => format!("{field}.{list}[{index}].{f}"),
+            TransferError::Unsorted { list, index, .. } => format!("{field}.{list}[{index}].x"),
+            TransferError::GradientReference(_) => format!("{field}.gradient_opacity"),
+            _ => field.to_owned(),
+        };
+        AppError { code: "invalid_transfer_function", ..AppError::invalid(path, e.to_string(), allowed) }
+    })?;
+    Ok(tf)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn q(pairs: &[(&str, &str)]) -> Result<RenderParams, AppError> {
+        let f = Fields::from_query(pairs.iter().map(|(k, v)| ((*k).to_owned(), (*v).to_owned())))?;
+        RenderParams::parse(f, &Limits::default())
+    }
+
+    #[test]
+    fn query_and_json_give_the_same_canonical_form() {
+        let mut a = q(&[("width", "64"), ("zoom", "1.5"), ("target", "1,2,3"), ("shading", "off")]).unwrap();
+        let f = Fields::from_json(br#"{"width": 64, "zoom": 1.5, "target": [1,2,3], "shading": false}"#).unwrap();
+        let mut b = RenderParams::parse(f, &Limits::default()).unwrap();
+        a.resolve_transfer(Preset::HeadPhantom);
+        b.resolve_transfer(Preset::HeadPhantom);
+        assert_eq!(a.canonical(), b.canonical());
+    }
+
+    #[test]
+    fn nan_and_infinity_are_out_of_range() {
+        for v in ["NaN", "inf", "-inf", "1e999"] {
+            let e = q(&[("zoom", v)]).unwrap_err();
+            assert_eq!(e.field.as_deref(), Some("zoom"), "{v}");
+            assert_eq!(e.code, "out_of_range");
+        }
+    }
+
+    #[test]
+    fn background_forms() {
+        let p = q(&[("background", "#ff000080")]).unwrap();
+        assert_eq!(p.settings.background, [1.0, 0.0, 0.0, 128.0 / 255.0]);
+        let p = q(&[("background", "0,0.5,1")]).unwrap();
+        assert_eq!(p.settings.background, [0.0, 0.5, 1.0, 1.0]);
+        assert_eq!(q(&[("background", "#12")]).unwrap_err().field.as_deref(), Some("background"));
+    }
+}

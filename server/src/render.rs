@@ -1,0 +1,85 @@
+//! One render, synchronously: validated parameters in, PNG bytes and the core's counters out.
+//! The server calls this on a blocking thread; the `render` command calls it directly.
+
+use crate::cache::RgboCache;
+use crate::error::AppError;
+use crate::hash::{Hasher128, hex};
+use crate::params::RenderParams;
+use crate::volumes::VolumeEntry;
+use voxcast_core::{Frame, Image, Pipeline, Prepared, RenderError, system_clock};
+
+/// A rendered frame as PNG.
+#[derive(Debug)]
+pub struct Rendered {
+    pub png: Vec<u8>,
+    pub frame: Frame,
+}
+
+/// The ETag of a render: the renderer's version, the volume's content hash and the canonical
+/// parameters. Quoted, as HTTP wants it.
+#[must_use]
+pub fn etag(entry: &VolumeEntry, params: &RenderParams) -> String {
+    let mut h = Hasher128::default();
+    h.write(concat!("voxcast-render/", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
+    h.write(&entry.hash.to_le_bytes());
+    h.write(params.canonical().as_bytes());
+    format!("\"r-{}\"", hex(h.finish()))
+}
+
+/// Renders `params` (transfer function resolved) of `entry`. Levoy's RGBO volume comes from
+/// `cache` when given (built and stored on a miss); the stats say whether T1 was paid here.
+pub fn render_frame(entry: &VolumeEntry, params: &RenderParams, cache: Option<&RgboCache>) -> Result<Frame, AppError> {
+    let tf = params.transfer_function().ok_or_else(|| AppError::internal("transfer function not resolved"))?;
+    let prepared = Prepared::new(&entry.volume, tf, &params.camera, &params.settings).map_err(render_error)?;
+    match (params.settings.pipeline, cache) {
+        (Pipeline::Levoy, Some(cache)) => {
+            let key = prepared.rgbo_key();
+            let (rgbo, built) = cache.get_or_build(entry.hash, &key, || prepared.build_rgbo(system_clock));
+            let mut frame = prepared.render(Some(&rgbo), system_clock).map_err(render_error)?;
+            if built {
+                let s = &mut frame.stats;
+                s.rgbo_built = true;
+                s.rgbo_build_seconds = rgbo.build_seconds;
+                s.voxels_classified = rgbo.voxels_classified;
+                s.voxels_shaded = rgbo.voxels_shaded;
+            }
+            Ok(frame)
+        }
+        _ => prepared.render(None, system_clock).map_err(render_error),
+    }
+}
+
+/// [`render_frame`] and PNG encoding.
+pub fn render_png(entry: &VolumeEntry, params: &RenderParams, cache: Option<&RgboCache>) -> Result<Rendered, AppError> {
+    let frame = render_frame(entry, params, cache)?;
+    let png = encode_png(&frame.image)?;
+    Ok(Rendered { png, frame })
+}
+
+/// RGBA8 PNG, fast compression (renders are small and requested often).
+pub fn encode_png(image: &Image) -> Result<Vec<u8>, AppError> {
+    use image::ImageEncoder;
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    let mut out = Vec::with_capacity(image.rgba.len() / 2);
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(&image.rgba, image.width, image.height, image::ExtendedColorType::Rgba8)
+        .map_err(AppError::internal)?;
+    Ok(out)
+}
+
+/// The core's validation errors as 400s with this API's field names.
+fn render_error(e: RenderError) -> AppError {
+    match &e {
+        RenderError::OutOfRange { field, min, max, value } => {
+            let name = match *field {
+                "skip_threshold" => "threshold",
+                other => other,
+            };
+            AppError::out_of_range(name, value, *min, *max)
+        }
+        RenderError::Transfer(t) => AppError::invalid("transfer_function", t.to_string(), "see /api/openapi.json"),
+        RenderError::Camera(c) => AppError::invalid("camera", c.to_string(), "see /api/openapi.json"),
+        RenderError::Lighting(l) => AppError::invalid("lighting", l.to_string(), "see /api/openapi.json"),
+        _ => AppError::internal(e),
+    }
+}
