@@ -11,7 +11,7 @@ use axum::body::Body;
 use axum::extract::{MatchedPath, Path, Query, Request, State};
 use axum::http::{HeaderMap, HeaderName, HeaderValue, StatusCode, Uri, header};
 use axum::middleware::{self, Next};
-use axum::response::{Html, IntoResponse, Response};
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use http_body_util::BodyExt;
 use serde_json::json;
@@ -232,12 +232,13 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
 /// Render statistics headers, all documented in the OpenAPI document.
 fn stats_headers(h: &mut HeaderMap, s: &RenderStats, wall_seconds: f64) {
     let ms = |secs: f64| format!("{:.3}", secs * 1e3);
-    let pairs: [(&'static str, String); 15] = [
+    let pairs: [(&'static str, String); 16] = [
         ("x-render-time-ms", ms(s.total_seconds())),
         ("x-ray-time-ms", ms(s.render_seconds)),
         ("x-rgbo-build-ms", ms(s.rgbo_build_seconds)),
         ("x-wall-time-ms", ms(wall_seconds)),
         ("x-samples", s.samples.to_string()),
+        ("x-samples-leapt", s.samples_leapt.to_string()),
         ("x-samples-skipped", s.samples_skipped.to_string()),
         ("x-samples-composited", s.samples_composited.to_string()),
         ("x-samples-gradient", s.samples_gradient.to_string()),

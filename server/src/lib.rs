@@ -22,9 +22,11 @@
 
 mod api;
 pub mod cache;
+pub mod cli;
 pub mod error;
 pub mod hash;
 pub mod limit;
+pub mod load;
 pub mod metrics;
 mod page;
 pub mod params;

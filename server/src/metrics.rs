@@ -21,6 +21,7 @@ struct Work {
     renders: u64,
     samples: u64,
     samples_skipped: u64,
+    samples_leapt: u64,
     samples_shaded: u64,
     rays: u64,
     rgbo_builds: u64,
@@ -80,6 +81,7 @@ impl Metrics {
         w.renders += 1;
         w.samples += stats.samples;
         w.samples_skipped += stats.samples_skipped;
+        w.samples_leapt += stats.samples_leapt;
         w.samples_shaded += stats.samples_shaded;
         w.rays += stats.rays;
         if stats.rgbo_built {
@@ -145,10 +147,13 @@ impl Metrics {
             let _ = writeln!(out, "voxcast_render_seconds_sum{{pipeline=\"{pipeline}\"}} {}", h.sum);
             let _ = writeln!(out, "voxcast_render_seconds_count{{pipeline=\"{pipeline}\"}} {}", h.count);
         }
-        let counters: [(&str, &str, fn(&Work) -> String); 6] = [
+        let counters: [(&str, &str, fn(&Work) -> String); 7] = [
             ("voxcast_samples_total", "Samples taken along rays, by pipeline.", |w| w.samples.to_string()),
             ("voxcast_samples_skipped_total", "Samples skipped as transparent (section 3.2).", |w| {
                 w.samples_skipped.to_string()
+            }),
+            ("voxcast_samples_leapt_total", "Sample positions leapt over in empty macrocells.", |w| {
+                w.samples_leapt.to_string()
             }),
             ("voxcast_samples_shaded_total", "Samples shaded (fused pipeline).", |w| w.samples_shaded.to_string()),
             ("voxcast_rays_total", "Rays that met a volume.", |w| w.rays.to_string()),

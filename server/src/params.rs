@@ -10,12 +10,12 @@ use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use voxcast_core::{
-    Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, RenderSettings, RgboPrecision,
-    TransferError, TransferFunction, MAX_IMAGE_SIDE, STEP_RANGE,
+    Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction,
+    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction,
 };
 
 /// Every parameter a render request may carry (the JSON body adds `transfer_function`).
-pub const PARAMETERS: [&str; 25] = [
+pub const PARAMETERS: [&str; 28] = [
     "volume",
     "width",
     "height",
@@ -40,6 +40,9 @@ pub const PARAMETERS: [&str; 25] = [
     "surface_gradient",
     "gradient_opacity",
     "rgbo",
+    "reconstruction",
+    "jitter",
+    "empty_space",
     "transfer_function",
 ];
 
@@ -126,6 +129,11 @@ impl Fields {
             return Err(AppError::bad_request("malformed_json", "the body must be a JSON object"));
         };
         Ok(Self(obj.into_iter().map(|(k, v)| (k, Raw::Json(v))).collect()))
+    }
+
+    /// Sets `name` to query text, replacing any earlier value.
+    pub fn set_text(&mut self, name: &str, value: &str) {
+        self.0.insert(name.to_owned(), Raw::Text(value.to_owned()));
     }
 
     fn take(&mut self, name: &str) -> Option<Raw> {
@@ -275,6 +283,10 @@ impl RenderParams {
         let early_termination = f.ranged("early_termination")?.map_or(d.early_termination, |v| v as f32);
         let background = parse_background(&mut f)?.unwrap_or(d.background);
         let rgbo_precision = f.choice("rgbo", &RgboPrecision::ALL.map(|p| (p.name(), p)))?.unwrap_or(d.rgbo_precision);
+        let reconstruction =
+            f.choice("reconstruction", &Reconstruction::ALL.map(|r| (r.name(), r)))?.unwrap_or(d.reconstruction);
+        let jitter = f.choice("jitter", &ON_OFF)?.unwrap_or(d.jitter);
+        let empty_space_skipping = f.choice("empty_space", &ON_OFF)?.unwrap_or(d.empty_space_skipping);
 
         let l = Lighting::default();
         let m = Material::default();
@@ -299,6 +311,9 @@ impl RenderParams {
             skip_threshold,
             background,
             lighting,
+            reconstruction,
+            jitter,
+            empty_space_skipping,
             rgbo_precision,
             parallel: true,
         };
@@ -376,6 +391,8 @@ impl RenderParams {
             light: Option<[f32; 3]>,
             surface_gradient: f32,
             rgbo: &'a str,
+            reconstruction: &'a str,
+            jitter: bool,
             transfer_function: Option<&'a TransferFunction>,
         }
         let (s, c) = (&self.settings, &self.camera);
@@ -402,6 +419,10 @@ impl RenderParams {
             surface_gradient: s.lighting.surface_gradient,
             // Only Levoy's pipeline stores RGBO voxels; the fused image does not depend on it.
             rgbo: if s.pipeline == Pipeline::Levoy { s.rgbo_precision.name() } else { "-" },
+            // Levoy's pipeline ignores the reconstruction; empty-space skipping changes no pixel
+            // (the core asserts it), so it is not part of the image's identity.
+            reconstruction: if s.pipeline == Pipeline::Fused { s.reconstruction.name() } else { "-" },
+            jitter: s.jitter,
             transfer_function: self.transfer.as_ref().map(|t| &t.1),
         };
         serde_json::to_string(&canonical).unwrap_or_default()

@@ -1,0 +1,214 @@
+//! The `voxcast` command line: `serve` (the default) and `render`.
+
+use crate::params::{Fields, Limits, RenderParams};
+use crate::render::{etag, render_png};
+use crate::{AppState, Config, app, head_phantom_entry, load};
+use anyhow::{Context, bail};
+use clap::{Args, Parser, Subcommand};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "voxcast",
+    version,
+    about = "Direct volume rendering: an HTTP render service (default) or one PNG from the command line.",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    serve: ServeArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Serve the REST API, the metrics and the web viewer (the default command).
+    Serve(ServeArgs),
+    /// Render one PNG with the parameters of `GET /api/render`, without a server.
+    Render(RenderArgs),
+}
+
+#[derive(Debug, Args)]
+struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    addr: SocketAddr,
+    /// A volume file to serve besides the embedded head phantom (repeatable). Detached headers
+    /// read their data files only from their own folder.
+    #[arg(long = "volume", value_name = "PATH")]
+    volumes: Vec<PathBuf>,
+    /// Folder of the web viewer's static files, served at `/`; without an index.html there, `/`
+    /// is a small page of server-rendered previews.
+    #[arg(long, default_value = "web/dist", value_name = "DIR")]
+    web_dir: PathBuf,
+    /// Largest upload, MiB.
+    #[arg(long, default_value_t = 256)]
+    max_body_mb: usize,
+    /// Largest width * height of a render.
+    #[arg(long, default_value_t = 2048 * 2048)]
+    max_pixels: u64,
+    /// Deadline of a render request (queueing included), ms.
+    #[arg(long, default_value_t = 30_000)]
+    render_timeout_ms: u64,
+    /// Renders running at once [default: one per core].
+    #[arg(long)]
+    max_renders: Option<usize>,
+    /// Renders that may wait for a slot; more get 503 [default: 4 per core, at least 16].
+    #[arg(long)]
+    max_queue: Option<usize>,
+    /// Byte budget of Levoy's RGBO cache, MiB.
+    #[arg(long, default_value_t = 512)]
+    rgbo_cache_mb: usize,
+    /// Byte budget of all loaded volumes, MiB.
+    #[arg(long, default_value_t = 4096)]
+    max_volume_mb: usize,
+}
+
+#[derive(Debug, Args)]
+struct RenderArgs {
+    /// The PNG to write.
+    #[arg(long, short)]
+    out: PathBuf,
+    /// The volume file to render [default: the embedded head phantom].
+    #[arg(long, value_name = "PATH")]
+    volume: Option<PathBuf>,
+    /// A JSON body as for `POST /api/render` (may carry a full transfer_function).
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Render parameters as in the query string, e.g. `width=256 pipeline=levoy azimuth=60`;
+    /// they override the JSON body's.
+    #[arg(value_name = "KEY=VALUE")]
+    params: Vec<String>,
+}
+
+impl ServeArgs {
+    fn config(&self) -> Config {
+        let d = Config::default();
+        Config {
+            max_body_bytes: self.max_body_mb << 20,
+            max_pixels: self.max_pixels,
+            render_timeout: Duration::from_millis(self.render_timeout_ms),
+            max_concurrent_renders: self.max_renders.unwrap_or(d.max_concurrent_renders),
+            max_queued_renders: self.max_queue.unwrap_or(d.max_queued_renders),
+            rgbo_cache_bytes: self.rgbo_cache_mb << 20,
+            max_volume_bytes: self.max_volume_mb << 20,
+            web_dir: Some(self.web_dir.clone()),
+            ..d
+        }
+    }
+}
+
+/// Runs the command line `args` (the first being the program name).
+pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> anyhow::Result<()> {
+    let cli = Cli::parse_from(args);
+    match cli.command {
+        Some(Command::Render(r)) => render(&r),
+        Some(Command::Serve(s)) => serve(&s),
+        None => serve(&cli.serve),
+    }
+}
+
+fn serve(args: &ServeArgs) -> anyhow::Result<()> {
+    let state = AppState::with_default_volume(args.config());
+    for path in &args.volumes {
+        let entry = load::load_path(path)?;
+        let entry = state.volumes.insert(entry).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?;
+        let [x, y, z] = entry.volume.dims();
+        eprintln!("voxcast: loaded {} as `{}` ({x}x{y}x{z} {})", path.display(), entry.id, entry.volume.voxel_type().name());
+        for note in &entry.notes {
+            eprintln!("voxcast:   {note}");
+        }
+    }
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    runtime.block_on(async {
+        let listener =
+            tokio::net::TcpListener::bind(args.addr).await.with_context(|| format!("cannot listen on {}", args.addr))?;
+        let addr = listener.local_addr()?;
+        let web = state.config.web_dir.as_ref().filter(|d| d.join("index.html").is_file());
+        eprintln!(
+            "voxcast: listening on http://{addr}/ ({} volumes; web viewer: {})",
+            state.volumes.list().len(),
+            web.map_or("not built, placeholder page".to_owned(), |d| d.display().to_string())
+        );
+        eprintln!("voxcast: try  curl -o head.png 'http://{addr}/api/render?width=512&height=512'");
+        axum::serve(listener, app(state)).with_graceful_shutdown(shutdown_signal()).await?;
+        eprintln!("voxcast: stopped");
+        anyhow::Ok(())
+    })
+}
+
+/// Resolves on SIGINT or SIGTERM; in-flight requests then finish before the server stops.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {},
+        () = term => {},
+    }
+    eprintln!("voxcast: shutting down, finishing requests in flight");
+}
+
+fn render(args: &RenderArgs) -> anyhow::Result<()> {
+    let entry = match &args.volume {
+        Some(path) => load::load_path(path)?,
+        None => head_phantom_entry(),
+    };
+    let mut fields = match &args.json {
+        Some(path) => {
+            let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+            Fields::from_json(&bytes).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?
+        }
+        None => Fields::default(),
+    };
+    for p in &args.params {
+        let Some((k, v)) = p.split_once('=') else { bail!("`{p}` is not KEY=VALUE") };
+        if k == "volume" {
+            bail!("choose the volume with --volume PATH");
+        }
+        fields.set_text(k, v);
+    }
+    let limits = Limits { max_pixels: u64::MAX };
+    let mut params = RenderParams::parse(fields, &limits).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
+    params.resolve_transfer(entry.default_preset);
+    let out = render_png(&entry, &params, None).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
+    std::fs::write(&args.out, &out.png).with_context(|| format!("cannot write {}", args.out.display()))?;
+    let s = &out.frame.stats;
+    eprintln!(
+        "{}: {} {}x{} of `{}`: {} samples ({} skipped, {} shaded), T1 {:.1} ms, rays {:.1} ms, RGBO {} bytes, ETag {}",
+        args.out.display(),
+        params.settings.pipeline.name(),
+        params.settings.width,
+        params.settings.height,
+        entry.name,
+        s.samples,
+        s.samples_skipped,
+        s.samples_shaded,
+        s.rgbo_build_seconds * 1e3,
+        s.render_seconds * 1e3,
+        s.intermediate_bytes,
+        etag(&entry, &params)
+    );
+    Ok(())
+}
+
+fn describe(e: &crate::AppError) -> String {
+    match &e.allowed {
+        Some(a) => format!("{} (allowed: {a})", e.message),
+        None => e.message.clone(),
+    }
+}

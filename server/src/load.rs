@@ -1,0 +1,198 @@
+//! Volumes from files (`--volume PATH`) and from uploads (`POST /api/volumes`), through the
+//! parsers of `voxcast-formats`.
+//!
+//! # What may be read
+//! - A file named on the command line, and the data files its header names (`.nhdr`, `.mhd`,
+//!   vtk.js `index.json`), but only inside the header's own folder: every name passes
+//!   [`safe_relative_path`] (no absolute paths, no `..`), and the joined path, symlinks resolved,
+//!   must still lie inside that folder.
+//! - An upload is self-contained: a detached header is refused with a message saying so,
+//!   because it cannot bring its data file along (use `.nrrd`, `.mha`, `.nii`, ...).
+//!
+//! Parsing either succeeds and adds one whole volume, or fails and changes nothing.
+
+use crate::AppState;
+use crate::api::read_body;
+use crate::error::AppError;
+use crate::volumes::{Source, VolumeEntry};
+use axum::body::Body;
+use axum::extract::{Query, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
+use axum::response::{IntoResponse, Response};
+use std::path::{Path, PathBuf};
+use voxcast_formats::{
+    Endian, FormatError, Loaded, NoDataFiles, RawSpec, ScalarType, detect_and_parse, parse_raw, safe_relative_path,
+};
+
+/// Parameters of `POST /api/volumes`.
+pub const UPLOAD_PARAMETERS: [&str; 6] = ["name", "dims", "type", "endian", "spacing", "header_bytes"];
+
+/// Reads the volume file at `path` (see the module docs for which data files it may pull in).
+pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
+    let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let dir = path
+        .parent()
+        .map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p })
+        .unwrap_or(Path::new("."))
+        .canonicalize()
+        .map_err(|e| anyhow::anyhow!("cannot resolve the folder of {}: {e}", path.display()))?;
+    let resolve = |name: &str| read_inside(&dir, name);
+    let name = path.to_string_lossy();
+    let loaded = detect_and_parse(&name, &bytes, resolve).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(entry(loaded, Source::File))
+}
+
+/// The bytes of `name` relative to `dir`, refusing anything that leaves `dir`.
+fn read_inside(dir: &Path, name: &str) -> Result<Vec<u8>, String> {
+    let rel = safe_relative_path(name)?;
+    let joined: PathBuf = dir.join(&rel);
+    let real = joined.canonicalize().map_err(|e| format!("{}: {e}", joined.display()))?;
+    if !real.starts_with(dir) {
+        return Err(format!("`{name}` resolves outside the header's folder {}", dir.display()));
+    }
+    std::fs::read(&real).map_err(|e| format!("{}: {e}", real.display()))
+}
+
+fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
+    let mut notes = loaded.notes;
+    notes.insert(0, format!("stored as {}", loaded.source_type.name()));
+    VolumeEntry::new(loaded.name, source, loaded.format.name().to_owned(), loaded.volume, notes)
+}
+
+/// The 4xx an unreadable upload gets: 415 for an unknown format, 413 for dims past the voxel
+/// limit, 400 for everything malformed, truncated or inconsistent.
+fn upload_error(e: &FormatError) -> AppError {
+    let message = e.to_string();
+    match e {
+        FormatError::UnknownFormat { .. } => AppError::unsupported_media(
+            message,
+            "NRRD (.nrrd), NIfTI-1 (.nii, .nii.gz), MetaImage (.mha), legacy VTK (.vtk), NumPy (.npy, .npz), \
+             raw (with dims and type); detected by content, then by the `name` extension",
+        ),
+        FormatError::TooLarge { .. } => {
+            AppError::too_large("body", message, format!("at most {} voxels", voxcast_formats::MAX_VOXELS))
+        }
+        FormatError::Resolve { name, .. } | FormatError::UnsafePath { name, .. } => AppError {
+            field: Some("body".into()),
+            allowed: Some("a self-contained file: .nrrd, .mha, .nii, .nii.gz, .vtk, .npy, .npz, raw".into()),
+            ..AppError::bad_request(
+                "detached_header",
+                format!(
+                    "this header names a separate data file `{name}`, which an upload cannot bring along; \
+                     upload a self-contained file (an attached .nrrd or .mha) or load it with --volume"
+                ),
+            )
+        },
+        _ => AppError { field: Some("body".into()), ..AppError::bad_request("malformed_file", message) },
+    }
+}
+
+/// `POST /api/volumes[?name=FILE][&dims=X,Y,Z&type=T&endian=little|big&spacing=X,Y,Z&header_bytes=N]`:
+/// the body is the file's bytes. Answers 201 with the new volume's description.
+pub async fn upload(State(s): State<AppState>, uri: Uri, headers: HeaderMap, body: Body) -> Result<Response, AppError> {
+    let result = upload_inner(&s, &uri, &headers, body).await;
+    s.metrics.upload(if result.is_ok() { "accepted" } else { "rejected" });
+    result
+}
+
+async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) -> Result<Response, AppError> {
+    let Query(pairs) = Query::<Vec<(String, String)>>::try_from_uri(uri)
+        .map_err(|e| AppError::bad_request("malformed_query", format!("the query string is malformed: {e}")))?;
+    if let Some((k, _)) = pairs.iter().find(|(k, _)| !UPLOAD_PARAMETERS.contains(&k.as_str())) {
+        return Err(AppError::unknown_parameter(k, &UPLOAD_PARAMETERS));
+    }
+    let get = |k: &str| pairs.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str());
+    if let Some(ct) = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()) {
+        if ct.to_ascii_lowercase().starts_with("multipart/") {
+            return Err(AppError::unsupported_media(
+                "send the file's bytes as the request body, not as multipart/form-data",
+                "any Content-Type but multipart; e.g. application/octet-stream",
+            ));
+        }
+    }
+    let name = get("name")
+        .map(str::to_owned)
+        .or_else(|| headers.get("x-file-name").and_then(|v| v.to_str().ok()).map(str::to_owned))
+        .unwrap_or_else(|| "upload".to_owned());
+    if name.len() > 255 || name.chars().any(char::is_control) {
+        return Err(AppError::invalid("name", "the name must be at most 255 printable characters", "a file name"));
+    }
+    let raw = raw_spec(&get)?;
+    let bytes = read_body(body, headers, s.config.max_body_bytes).await?;
+    if bytes.is_empty() {
+        return Err(AppError::bad_request("empty_body", "the body is empty: send the volume file's bytes")
+            .with_field("body"));
+    }
+    let slot = s.limiter.acquire().await?;
+    let parsed = tokio::task::spawn_blocking(move || {
+        let _slot = slot;
+        let loaded = match raw {
+            Some(spec) => parse_raw(&bytes, &spec).map(|mut l| {
+                l.name = stem(&name).to_owned();
+                l
+            }),
+            None => detect_and_parse(&name, &bytes, NoDataFiles),
+        };
+        loaded.map(|l| entry(l, Source::Upload))
+    })
+    .await
+    .map_err(AppError::internal)?;
+    let entry = parsed.map_err(|e| upload_error(&e))?;
+    let entry = s.volumes.insert(entry)?;
+    let location = format!("/api/volumes/{}", entry.id);
+    let mut response = (StatusCode::CREATED, axum::Json(entry.info())).into_response();
+    if let Ok(v) = HeaderValue::from_str(&location) {
+        response.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(response)
+}
+
+fn stem(name: &str) -> &str {
+    let base = name.rsplit(['/', '\\']).next().unwrap_or(name);
+    base.split('.').next().filter(|s| !s.is_empty()).unwrap_or("upload")
+}
+
+/// A raw layout from `dims`, `type`, `endian`, `spacing`, `header_bytes`; `None` without `dims`.
+fn raw_spec<'a>(get: &impl Fn(&str) -> Option<&'a str>) -> Result<Option<RawSpec>, AppError> {
+    let Some(dims) = get("dims") else {
+        if let Some(k) = ["type", "endian", "spacing", "header_bytes"].into_iter().find(|k| get(k).is_some()) {
+            return Err(AppError::invalid(k, format!("`{k}` describes a raw upload, which also needs `dims`"), "dims=X,Y,Z"));
+        }
+        return Ok(None);
+    };
+    let parse_list = |field: &str, s: &str| -> Result<Vec<f64>, AppError> {
+        s.split(',')
+            .map(|p| p.trim().parse::<f64>())
+            .collect::<Result<Vec<_>, _>>()
+            .ok()
+            .filter(|v| v.len() == 3 && v.iter().all(|x| x.is_finite() && *x > 0.0))
+            .ok_or_else(|| AppError::invalid(field, format!("{field} = `{s}` is not three positive numbers"), "X,Y,Z"))
+    };
+    let d = parse_list("dims", dims)?;
+    if d.iter().any(|x| x.fract() != 0.0 || *x > 1e9) {
+        return Err(AppError::invalid("dims", format!("dims = `{dims}` must be whole numbers"), "X,Y,Z integers >= 1"));
+    }
+    let type_names = "uint8, int8, uint16, int16, uint32, int32, uint64, int64, float32, float64";
+    let scalar = get("type")
+        .ok_or_else(|| AppError::invalid("type", "a raw upload needs `type`", type_names))
+        .and_then(|t| {
+            ScalarType::from_name(t)
+                .ok_or_else(|| AppError::invalid("type", format!("unknown voxel type `{t}`"), type_names))
+        })?;
+    let mut spec = RawSpec::new([d[0] as usize, d[1] as usize, d[2] as usize], scalar);
+    spec.endian = match get("endian").map(str::to_ascii_lowercase).as_deref() {
+        None | Some("little" | "le") => Endian::Little,
+        Some("big" | "be") => Endian::Big,
+        Some(other) => return Err(AppError::invalid("endian", format!("unknown byte order `{other}`"), "little, big")),
+    };
+    if let Some(sp) = get("spacing") {
+        let v = parse_list("spacing", sp)?;
+        spec.spacing = [v[0] as f32, v[1] as f32, v[2] as f32];
+    }
+    if let Some(h) = get("header_bytes") {
+        spec.header_bytes = h.trim().parse().map_err(|_| {
+            AppError::invalid("header_bytes", format!("header_bytes = `{h}` is not a whole number"), "an integer >= 0")
+        })?;
+    }
+    Ok(Some(spec))
+}
