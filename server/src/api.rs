@@ -259,9 +259,11 @@ fn stats_headers(h: &mut HeaderMap, s: &RenderStats, wall_seconds: f64) {
 
 /// Whether `If-None-Match` lists `tag` (weak comparison) or `*`.
 pub(crate) fn if_none_match(headers: &HeaderMap, tag: &str) -> bool {
-    headers.get_all(header::IF_NONE_MATCH).iter().filter_map(|v| v.to_str().ok()).any(|v| {
-        v.split(',').map(str::trim).any(|t| t == "*" || t.strip_prefix("W/").unwrap_or(t) == tag)
-    })
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|v| v.split(',').map(str::trim).any(|t| t == "*" || t.strip_prefix("W/").unwrap_or(t) == tag))
 }
 
 fn not_modified(tag: &str) -> Response {

@@ -117,15 +117,21 @@ fn serve(args: &ServeArgs) -> anyhow::Result<()> {
         let entry = load::load_path(path)?;
         let entry = state.volumes.insert(entry).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?;
         let [x, y, z] = entry.volume.dims();
-        eprintln!("voxcast: loaded {} as `{}` ({x}x{y}x{z} {})", path.display(), entry.id, entry.volume.voxel_type().name());
+        eprintln!(
+            "voxcast: loaded {} as `{}` ({x}x{y}x{z} {})",
+            path.display(),
+            entry.id,
+            entry.volume.voxel_type().name()
+        );
         for note in &entry.notes {
             eprintln!("voxcast:   {note}");
         }
     }
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async {
-        let listener =
-            tokio::net::TcpListener::bind(args.addr).await.with_context(|| format!("cannot listen on {}", args.addr))?;
+        let listener = tokio::net::TcpListener::bind(args.addr)
+            .await
+            .with_context(|| format!("cannot listen on {}", args.addr))?;
         let addr = listener.local_addr()?;
         let web = state.config.web_dir.as_ref().filter(|d| d.join("index.html").is_file());
         eprintln!(

@@ -55,7 +55,12 @@ impl AppError {
     }
 
     /// A number outside `[min, max]` (or not finite).
-    pub fn out_of_range(field: &str, value: impl std::fmt::Display, min: f64, max: f64) -> Self {
+    pub fn out_of_range(
+        field: &str,
+        value: impl std::fmt::Display,
+        min: impl std::fmt::Display,
+        max: impl std::fmt::Display,
+    ) -> Self {
         let allowed = format!("[{min}, {max}]");
         Self {
             code: "out_of_range",
@@ -80,7 +85,10 @@ impl AppError {
     }
 
     pub fn unsupported_media(message: impl Into<String>, allowed: impl Into<String>) -> Self {
-        Self { allowed: Some(allowed.into()), ..Self::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_format", message) }
+        Self {
+            allowed: Some(allowed.into()),
+            ..Self::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_format", message)
+        }
     }
 
     pub fn too_large(field: &str, message: impl Into<String>, allowed: impl Into<String>) -> Self {

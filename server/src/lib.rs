@@ -39,8 +39,8 @@ pub use error::AppError;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use voxcast_core::{Preset, procedural};
 use volumes::{Registry, Source, VolumeEntry};
+use voxcast_core::{Preset, procedural};
 
 /// The OpenAPI 3.1 description of the service, served at `/api/openapi.json`.
 pub const OPENAPI_JSON: &str = include_str!("../openapi.json");

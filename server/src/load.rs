@@ -120,8 +120,9 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     let raw = raw_spec(&get)?;
     let bytes = read_body(body, headers, s.config.max_body_bytes).await?;
     if bytes.is_empty() {
-        return Err(AppError::bad_request("empty_body", "the body is empty: send the volume file's bytes")
-            .with_field("body"));
+        return Err(
+            AppError::bad_request("empty_body", "the body is empty: send the volume file's bytes").with_field("body")
+        );
     }
     let slot = s.limiter.acquire().await?;
     let parsed = tokio::task::spawn_blocking(move || {
@@ -156,7 +157,11 @@ fn stem(name: &str) -> &str {
 fn raw_spec<'a>(get: &impl Fn(&str) -> Option<&'a str>) -> Result<Option<RawSpec>, AppError> {
     let Some(dims) = get("dims") else {
         if let Some(k) = ["type", "endian", "spacing", "header_bytes"].into_iter().find(|k| get(k).is_some()) {
-            return Err(AppError::invalid(k, format!("`{k}` describes a raw upload, which also needs `dims`"), "dims=X,Y,Z"));
+            return Err(AppError::invalid(
+                k,
+                format!("`{k}` describes a raw upload, which also needs `dims`"),
+                "dims=X,Y,Z",
+            ));
         }
         return Ok(None);
     };

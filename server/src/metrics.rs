@@ -28,6 +28,9 @@ struct Work {
     rgbo_build_seconds: f64,
 }
 
+/// Reads one counter of a pipeline's [`Work`], formatted.
+type WorkValue = fn(&Work) -> String;
+
 #[derive(Debug, Default)]
 struct Inner {
     /// (route, method, status) -> count.
@@ -147,7 +150,7 @@ impl Metrics {
             let _ = writeln!(out, "voxcast_render_seconds_sum{{pipeline=\"{pipeline}\"}} {}", h.sum);
             let _ = writeln!(out, "voxcast_render_seconds_count{{pipeline=\"{pipeline}\"}} {}", h.count);
         }
-        let counters: [(&str, &str, fn(&Work) -> String); 7] = [
+        let counters: [(&str, &str, WorkValue); 7] = [
             ("voxcast_samples_total", "Samples taken along rays, by pipeline.", |w| w.samples.to_string()),
             ("voxcast_samples_skipped_total", "Samples skipped as transparent (section 3.2).", |w| {
                 w.samples_skipped.to_string()
@@ -192,7 +195,12 @@ impl Metrics {
             ("voxcast_rgbo_cache_evictions_total", "counter", "RGBO volumes evicted.", c.evictions.to_string()),
             ("voxcast_rgbo_cache_bytes", "gauge", "Bytes of cached RGBO volumes.", c.bytes.to_string()),
             ("voxcast_rgbo_cache_budget_bytes", "gauge", "Byte budget of the RGBO cache.", c.budget.to_string()),
-            ("voxcast_uptime_seconds", "gauge", "Seconds since the service started.", format!("{:.3}", g.uptime_seconds)),
+            (
+                "voxcast_uptime_seconds",
+                "gauge",
+                "Seconds since the service started.",
+                format!("{:.3}", g.uptime_seconds),
+            ),
         ];
         for (name, kind, help, value) in gauges {
             family(&mut out, name, kind, help);

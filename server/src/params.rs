@@ -54,7 +54,9 @@ pub const RANGES: [(&str, f64, f64); 12] = [
     ("zoom", 0.01, 1000.0),
     ("fov", 1.0, 170.0),
     ("step", STEP_RANGE.0 as f64, STEP_RANGE.1 as f64),
-    ("threshold", 0.0, 0.999),
+    // The core accepts up to 0.999 compared in f64, which the f32 nearest 0.999 exceeds; 0.998
+    // keeps every accepted value valid for the core.
+    ("threshold", 0.0, 0.998),
     ("early_termination", 0.0, 1.0),
     ("ambient", 0.0, 4.0),
     ("diffuse", 0.0, 4.0),
@@ -157,13 +159,18 @@ impl Fields {
             None => return Ok(None),
             Some(Raw::Text(s)) => parse_number(name, &s, min, max)?,
             Some(Raw::Json(Value::String(s))) => parse_number(name, &s, min, max)?,
-            Some(Raw::Json(Value::Number(n))) => n.as_f64().ok_or_else(|| AppError::out_of_range(name, &n, min, max))?,
+            Some(Raw::Json(Value::Number(n))) => {
+                n.as_f64().ok_or_else(|| AppError::out_of_range(name, &n, min as f32, max as f32))?
+            }
             Some(Raw::Json(other)) => {
                 return Err(AppError::invalid(name, format!("{name} must be a number, got {other}"), range(min, max)));
             }
         };
-        if !(v.is_finite() && (min..=max).contains(&v)) {
-            return Err(AppError::out_of_range(name, v, min, max));
+        // Compared as the f32 the renderer will get, so a documented bound such as step = 0.05
+        // (an f32 constant) is accepted exactly as written.
+        let (v32, min32, max32) = (v as f32, min as f32, max as f32);
+        if !(v.is_finite() && v32.is_finite() && (min32..=max32).contains(&v32)) {
+            return Err(AppError::out_of_range(name, v, min32, max32));
         }
         Ok(Some(v))
     }
@@ -272,7 +279,10 @@ impl RenderParams {
             zoom: f.ranged("zoom")?.map_or(c.zoom, |v| v as f32),
             target: f.vec3("target")?.map_or(c.target, glam::Vec3::from),
             projection: f
-                .choice("projection", &[("perspective", Projection::Perspective), ("orthographic", Projection::Orthographic)])?
+                .choice(
+                    "projection",
+                    &[("perspective", Projection::Perspective), ("orthographic", Projection::Orthographic)],
+                )?
                 .unwrap_or(c.projection),
             fov_y_deg: f.ranged("fov")?.map_or(c.fov_y_deg, |v| v as f32),
         };
@@ -322,9 +332,13 @@ impl RenderParams {
             None => None,
             Some(s) if s.eq_ignore_ascii_case("off") || s.eq_ignore_ascii_case("null") => Some(None),
             Some(s) => {
-                let v = parse_number("gradient_opacity", &s, f64::MIN_POSITIVE, 1e6)?;
-                if !(v.is_finite() && v > 0.0 && v <= 1e6) {
-                    return Err(AppError::out_of_range("gradient_opacity", v, f64::MIN_POSITIVE, 1e6));
+                let v = parse_number("gradient_opacity", &s, 0.0, 1e6)?;
+                if !(v.is_finite() && v > 0.0 && v <= 1e6 && (v as f32) > 0.0) {
+                    return Err(AppError::invalid(
+                        "gradient_opacity",
+                        format!("gradient_opacity = {v} must be positive and at most 1e6, or `off`"),
+                        "(0, 1e6] or off",
+                    ));
                 }
                 Some(Some(v as f32))
             }

@@ -75,7 +75,7 @@ fn render_error(e: RenderError) -> AppError {
                 "skip_threshold" => "threshold",
                 other => other,
             };
-            AppError::out_of_range(name, value, *min, *max)
+            AppError::out_of_range(name, value, min, max)
         }
         RenderError::Transfer(t) => AppError::invalid("transfer_function", t.to_string(), "see /api/openapi.json"),
         RenderError::Camera(c) => AppError::invalid("camera", c.to_string(), "see /api/openapi.json"),

@@ -1,0 +1,92 @@
+//! Helpers: a small service, one-shot requests, JSON and PNG decoding.
+
+use axum::Router;
+use axum::body::Body;
+use axum::http::{HeaderMap, Request, StatusCode};
+use std::sync::OnceLock;
+use tower::ServiceExt;
+use voxcast_core::{Preset, procedural};
+use voxcast_server::volumes::{Source, VolumeEntry};
+use voxcast_server::{AppState, Config, app};
+
+/// The response of one request.
+#[derive(Debug)]
+pub struct Reply {
+    pub status: StatusCode,
+    pub headers: HeaderMap,
+    pub body: Vec<u8>,
+}
+
+impl Reply {
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body)))
+    }
+
+    pub fn header(&self, name: &str) -> &str {
+        self.headers.get(name).and_then(|v| v.to_str().ok()).unwrap_or_else(|| panic!("no header {name}"))
+    }
+
+    /// The JSON error's `(code, field)`, asserting the error shape.
+    pub fn error(&self) -> (String, Option<String>) {
+        assert_eq!(self.headers.get("content-type").unwrap(), "application/json", "error bodies are JSON");
+        let j = self.json();
+        let e = &j["error"];
+        assert_eq!(e["status"], self.status.as_u16(), "{j}");
+        assert!(e["message"].as_str().is_some_and(|m| !m.is_empty()), "{j}");
+        (e["code"].as_str().unwrap().to_owned(), e["field"].as_str().map(str::to_owned))
+    }
+
+    /// Decodes the PNG body as RGBA8.
+    pub fn rgba(&self) -> (u32, u32, Vec<u8>) {
+        assert_eq!(self.header("content-type"), "image/png");
+        let img = image::load_from_memory_with_format(&self.body, image::ImageFormat::Png).expect("a PNG").to_rgba8();
+        (img.width(), img.height(), img.into_raw())
+    }
+}
+
+/// Test configuration: small limits, no web dir.
+pub fn config() -> Config {
+    Config { web_dir: None, max_pixels: 512 * 512, ..Config::default() }
+}
+
+/// A small head phantom (32 x 32 x 16), named like the embedded one; built once.
+pub fn small_phantom() -> VolumeEntry {
+    static VOLUME: OnceLock<voxcast_core::Volume> = OnceLock::new();
+    let volume = VOLUME.get_or_init(|| procedural::head_phantom([32, 32, 16])).clone();
+    let mut e = VolumeEntry::new("head-phantom".into(), Source::Embedded, "procedural".into(), volume, vec![]);
+    e.default_preset = Preset::HeadPhantom;
+    e
+}
+
+/// A service holding the small phantom as `head-phantom`.
+pub fn state_with(config: Config) -> AppState {
+    let s = AppState::new(config);
+    s.volumes.insert(small_phantom()).unwrap();
+    s
+}
+
+pub fn state() -> AppState {
+    state_with(config())
+}
+
+pub async fn send(app: &Router, req: Request<Body>) -> Reply {
+    let res = app.clone().oneshot(req).await.unwrap();
+    let status = res.status();
+    let headers = res.headers().clone();
+    let body = axum::body::to_bytes(res.into_body(), usize::MAX).await.unwrap().to_vec();
+    Reply { status, headers, body }
+}
+
+pub async fn get(app: &Router, uri: &str) -> Reply {
+    send(app, Request::get(uri).body(Body::empty()).unwrap()).await
+}
+
+pub async fn post(app: &Router, uri: &str, content_type: &str, body: impl Into<Body>) -> Reply {
+    send(app, Request::post(uri).header("content-type", content_type).body(body.into()).unwrap()).await
+}
+
+pub fn router() -> (AppState, Router) {
+    let s = state();
+    (s.clone(), app(s))
+}

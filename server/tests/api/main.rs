@@ -1,0 +1,13 @@
+//! The service's tests, one binary with a module per area: every endpoint through
+//! `tower::ServiceExt::oneshot`, and a real socket on 127.0.0.1 with concurrent clients.
+
+mod cli;
+mod common;
+mod errors;
+mod limits;
+mod load;
+mod meta;
+mod render;
+mod socket;
+mod upload;
+mod volumes;
