@@ -59,6 +59,9 @@ struct ServeArgs {
     /// Renders that may wait for a slot; more get 503 [default: 4 per core, at least 16].
     #[arg(long)]
     max_queue: Option<usize>,
+    /// Uploads received and parsed at once; more get 503.
+    #[arg(long, default_value_t = 2)]
+    max_uploads: usize,
     /// Byte budget of Levoy's RGBO cache, MiB.
     #[arg(long, default_value_t = 512)]
     rgbo_cache_mb: usize,
@@ -93,6 +96,7 @@ impl ServeArgs {
             render_timeout: Duration::from_millis(self.render_timeout_ms),
             max_concurrent_renders: self.max_renders.unwrap_or(d.max_concurrent_renders),
             max_queued_renders: self.max_queue.unwrap_or(d.max_queued_renders),
+            max_concurrent_uploads: self.max_uploads,
             rgbo_cache_bytes: self.rgbo_cache_mb << 20,
             max_volume_bytes: self.max_volume_mb << 20,
             web_dir: Some(self.web_dir.clone()),

@@ -60,6 +60,9 @@ pub struct Config {
     pub max_concurrent_renders: usize,
     /// Requests that may wait for a slot; beyond that, 503 at once.
     pub max_queued_renders: usize,
+    /// Uploads being received and parsed at once (each may hold `max_body_bytes` in memory);
+    /// more get 503.
+    pub max_concurrent_uploads: usize,
     /// `Retry-After` seconds of a 503.
     pub retry_after_secs: u64,
     /// Byte budget of the RGBO cache.
@@ -82,6 +85,7 @@ impl Default for Config {
             render_timeout: Duration::from_secs(30),
             max_concurrent_renders: cores,
             max_queued_renders: 4 * cores.max(4),
+            max_concurrent_uploads: 2,
             retry_after_secs: 1,
             rgbo_cache_bytes: 512 << 20,
             max_volume_bytes: 4 << 30,
@@ -99,6 +103,8 @@ pub struct Shared {
     pub cache: cache::RgboCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
+    /// Bounds the memory of uploads in flight (bodies are read whole before parsing).
+    pub uploads: limit::Limiter,
     pub started: Instant,
 }
 
@@ -126,6 +132,7 @@ impl AppState {
                 config.max_queued_renders,
                 config.retry_after_secs,
             ),
+            uploads: limit::Limiter::new(config.max_concurrent_uploads, 0, config.retry_after_secs),
             started: Instant::now(),
             config,
         }))

@@ -62,7 +62,7 @@ impl Limiter {
             return Err(AppError::unavailable(
                 "overloaded",
                 format!(
-                    "the server is busy: {} renders running and {} waiting; try again shortly",
+                    "the server is busy: {} running and {} waiting (its limits); try again shortly",
                     self.max_running, self.max_waiting
                 ),
                 self.retry_after,

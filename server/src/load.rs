@@ -118,6 +118,7 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
         return Err(AppError::invalid("name", "the name must be at most 255 printable characters", "a file name"));
     }
     let raw = raw_spec(&get)?;
+    let _receiving = s.uploads.acquire().await?;
     let bytes = read_body(body, headers, s.config.max_body_bytes).await?;
     if bytes.is_empty() {
         return Err(

@@ -185,7 +185,7 @@ impl Registry {
                     "the volume needs {size} bytes; this server holds {} of at most {} bytes of volumes",
                     inner.bytes, self.max_bytes
                 ),
-                format!("at most {} bytes more", self.max_bytes - inner.bytes),
+                format!("at most {} bytes more", self.max_bytes.saturating_sub(inner.bytes)),
             ));
         }
         if inner.entries.len() >= self.max_count {

@@ -152,6 +152,19 @@ async fn the_body_limit_and_the_volume_budget_are_enforced() {
 }
 
 #[tokio::test]
+async fn uploads_in_flight_are_bounded() {
+    let s = state_with(voxcast_server::Config { max_concurrent_uploads: 1, ..config() });
+    let app = voxcast_server::app(s.clone());
+    let receiving = s.uploads.acquire().await.unwrap();
+    let r = post(&app, "/api/volumes?name=a_2x2x2_uint8.raw", "x/y", vec![1u8; 8]).await;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE);
+    assert!(r.headers.contains_key("retry-after"));
+    drop(receiving);
+    let r = post(&app, "/api/volumes?name=a_2x2x2_uint8.raw", "x/y", vec![1u8; 8]).await;
+    assert_eq!(r.status, StatusCode::CREATED);
+}
+
+#[tokio::test]
 async fn names_cannot_inject_markup_into_the_page() {
     let (_, app) = router();
     let (bytes, _) = nrrd([2, 2, 2]);
