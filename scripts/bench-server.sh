@@ -17,6 +17,11 @@ trap 'kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null || true' EXIT
 for _ in $(seq 100); do curl -sf "http://127.0.0.1:$port/healthz" >/dev/null && break; sleep 0.1; done
 url="http://127.0.0.1:$port/api/render?$query"
 curl -sf -o /dev/null "$url"   # warm-up: the first render builds the macrocell ranges
-echo "cores: $(nproc), load average: $(cut -d' ' -f1-3 /proc/loadavg)"
+cpu() { awk '{print $14 + $15}' "/proc/$pid/stat"; }   # server user+system time, clock ticks
+echo "cores: $(nproc), load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
+before=$(cpu)
 wrk -t2 -c8 -d"${secs}s" --timeout 30s --latency "$url"
+after=$(cpu)
+echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "server CPU seconds during the run: $(( (after - before) / $(getconf CLK_TCK) )) of $(( secs * $(nproc) )) available"
 curl -s "http://127.0.0.1:$port/metrics" | grep -E '^voxcast_render_seconds_(sum|count)|^voxcast_renders_rejected_total|^voxcast_samples_total'
