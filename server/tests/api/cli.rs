@@ -37,3 +37,51 @@ fn render_command_reports_bad_parameters() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("KEY=VALUE"));
 }
+
+/// `voxcast` with no subcommand serves the embedded phantom, loads `--volume` files, and stops
+/// cleanly on SIGTERM.
+#[cfg(unix)]
+#[test]
+fn serve_is_the_default_and_stops_on_sigterm() {
+    use std::io::{BufRead, BufReader, Read, Write};
+    let dir = std::env::temp_dir().join(format!("voxcast-serve-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("cube_4x4x4_uint8.raw"), [7u8; 64]).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_voxcast"))
+        .args(["--addr", "127.0.0.1:0", "--web-dir", "/nonexistent", "--volume"])
+        .arg(dir.join("cube_4x4x4_uint8.raw"))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut addr = None;
+    let mut line = String::new();
+    while stderr.read_line(&mut line).unwrap() > 0 {
+        if let Some(rest) = line.split("listening on http://").nth(1) {
+            addr = Some(rest.split('/').next().unwrap().to_owned());
+            break;
+        }
+        line.clear();
+    }
+    let addr = addr.expect("the server said where it listens");
+    let request = |path: &str| {
+        let mut s = std::net::TcpStream::connect(&addr).unwrap();
+        write!(s, "GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").unwrap();
+        let mut out = Vec::new();
+        s.read_to_end(&mut out).unwrap();
+        String::from_utf8_lossy(&out).into_owned()
+    };
+    let volumes = request("/api/volumes");
+    assert!(volumes.starts_with("HTTP/1.1 200"), "{volumes}");
+    assert!(volumes.contains("\"id\":\"head-phantom\"") && volumes.contains("\"id\":\"cube-4x4x4-uint8\""));
+    let png = request("/api/render?width=64&height=64");
+    assert!(png.starts_with("HTTP/1.1 200") && png.contains("content-type: image/png"), "{}", &png[..200]);
+    let status = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    let mut rest = String::new();
+    stderr.read_to_string(&mut rest).unwrap();
+    assert!(exit.success(), "exit {exit:?}: {rest}");
+    assert!(rest.contains("stopped"), "{rest}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
