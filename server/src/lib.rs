@@ -1,7 +1,7 @@
 //! voxcast's HTTP render service: PNG renders of loaded volumes over REST, the browser viewer's
 //! static files, Prometheus metrics, and the same renders from the command line.
 //!
-//! [`app`] builds the whole service as an axum [`Router`], so tests drive it with
+//! [`app`] builds the whole service as an [`axum::Router`], so tests drive it with
 //! `tower::ServiceExt::oneshot` and `main.rs` only binds a socket:
 //!
 //! ```no_run
@@ -14,10 +14,11 @@
 //! ```
 //!
 //! Module map: [`params`] (request parsing and validation), [`error`] (one JSON error type),
-//! [`volumes`] (registry and binary volume format), `load` (files and uploads through
+//! [`volumes`] (registry and binary volume format), [`load`] (files and uploads through
 //! `voxcast-formats`), [`cache`] (Levoy's RGBO volumes), [`limit`] (admission control),
-//! [`metrics`], [`render`] (one render to PNG), `api` (the handlers) and `page` (the
-//! placeholder page served when no web viewer is built).
+//! [`metrics`], [`render`] (one render to PNG), [`cli`] (the `voxcast` command), `api` (the
+//! router and handlers) and `page` (the placeholder page served when no web viewer is built).
+//! The HTTP API is documented in `docs/api.md` and in `server/openapi.json`.
 #![forbid(unsafe_code)]
 
 mod api;

@@ -48,7 +48,11 @@ pub async fn index(State(s): State<AppState>) -> Html<String> {
         .map(|p| format!("<option value=\"{0}\">{0}</option>", p.name()))
         .collect::<Vec<_>>()
         .join("");
-    let pipelines: String = Pipeline::ALL.iter().map(|p| format!("<option>{}</option>", p.name())).collect();
+    let default = voxcast_core::RenderSettings::default().pipeline;
+    let pipelines: String = Pipeline::ALL
+        .iter()
+        .map(|&p| format!("<option{}>{}</option>", if p == default { " selected" } else { "" }, p.name()))
+        .collect();
     let first = volumes.first().map(|e| esc(&e.id)).unwrap_or_default();
     Html(format!(
         r#"<!doctype html>
