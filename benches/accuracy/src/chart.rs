@@ -1,0 +1,100 @@
+//! SVG charts: an error measure against time per frame, one series per method (its points are the
+//! steps), the Pareto front marked.
+
+use crate::Row;
+use crate::scenes::Method;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Series colours, in [`Method::ALL`] order (colour-blind-safe Okabe–Ito palette).
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(230, 159, 0),
+    RGBColor(160, 110, 0),
+    RGBColor(0, 114, 178),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(213, 94, 0),
+];
+
+/// What a chart plots on its y axis.
+#[derive(Clone, Copy, Debug)]
+pub struct Measure {
+    pub label: &'static str,
+    pub value: fn(&Row) -> f64,
+    /// Larger is better (PSNR) rather than smaller (an angle).
+    pub higher_is_better: bool,
+}
+
+pub const PSNR: Measure = Measure { label: "PSNR against the analytic reference (dB)", value: |r| r.psnr, higher_is_better: true };
+pub const NORMAL_MEAN: Measure =
+    Measure { label: "mean normal error at shaded samples (degrees)", value: |r| r.normals.mean, higher_is_better: false };
+
+/// Writes `measure` against frame time for `rows` to `path`; the Pareto front of (time, measure)
+/// is drawn as a black line through ringed points.
+///
+/// # Errors
+/// If drawing or writing fails (as text).
+pub fn error_vs_time(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), String> {
+    draw(path, title, rows, measure).map_err(|e| e.to_string())
+}
+
+fn draw(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), Box<dyn std::error::Error>> {
+    let point = |r: &Row| (r.timing.frame_seconds * 1e3, (measure.value)(r));
+    let pts: Vec<(f64, f64)> = rows.iter().map(point).collect();
+    let (t_lo, t_hi) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y_lo, y_hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let pad = 0.08 * (y_hi - y_lo).max(1e-3);
+    let root = SVGBackend::new(path, (960, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
+        .build_cartesian_2d((t_lo * 0.8..t_hi * 1.25).log_scale(), (y_lo - pad)..(y_hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("time per frame (ms, one thread, log scale); points are steps, labelled in voxels")
+        .y_desc(measure.label)
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+
+    // The Pareto front first, under the series: better in the measure and faster.
+    let sign = if measure.higher_is_better { -1.0 } else { 1.0 };
+    let mut front: Vec<(f64, f64)> = crate::pareto(&pts.iter().map(|&(t, y)| (t, sign * y)).collect::<Vec<_>>())
+        .into_iter()
+        .zip(&pts)
+        .filter_map(|(on, &p)| on.then_some(p))
+        .collect();
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    chart
+        .draw_series(LineSeries::new(front.clone(), BLACK.stroke_width(2)))?
+        .label("Pareto front")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
+    chart.draw_series(front.iter().map(|&p| Circle::new(p, 9, BLACK.stroke_width(2))))?;
+
+    for (method, colour) in Method::ALL.into_iter().zip(COLOURS) {
+        let mine: Vec<&Row> = rows.iter().filter(|r| r.method == method).collect();
+        let series: Vec<(f64, f64)> = mine.iter().map(|r| point(r)).collect();
+        chart
+            .draw_series(LineSeries::new(series.clone(), colour.stroke_width(2)))?
+            .label(method.name())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3)));
+        chart.draw_series(series.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+        chart.draw_series(
+            mine.iter()
+                .zip(&series)
+                .map(|(r, &p)| Text::new(format!("{}", r.step), p, ("sans-serif", 11).into_font().color(&colour))),
+        )?;
+    }
+    chart
+        .configure_series_labels()
+        .position(if measure.higher_is_better { SeriesLabelPosition::LowerRight } else { SeriesLabelPosition::UpperRight })
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,307 @@
+//! The written report: `accuracy.md` with its conclusions, tables, charts and picture grid.
+
+use crate::measure::Picture;
+use crate::picture::{HEAT_FULL_SCALE, Tile};
+use crate::scenes::Method;
+use crate::{Conclusions, EARLY_TERMINATION, Error, Report, Row, SceneResult, chart};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// The row of `method` with the highest PSNR (over steps).
+fn best_of(rows: &[Row], method: Method) -> &Row {
+    rows.iter().filter(|r| r.method == method).max_by(|a, b| a.psnr.total_cmp(&b.psnr)).expect("every method ran")
+}
+
+fn ms(seconds: f64) -> f64 {
+    seconds * 1e3
+}
+
+/// The three answers issue 6 asks for, from the Marschner–Lobb 41³ results.
+#[must_use]
+pub fn conclusions(ml: &SceneResult) -> Conclusions {
+    let rows = &ml.rows;
+    let mut bests: Vec<&Row> = Method::ALL.iter().map(|&m| best_of(rows, m)).collect();
+    bests.sort_by(|a, b| b.psnr.total_cmp(&a.psnr));
+    let (top, next) = (bests[0], bests[1]);
+    let most_accurate = format!(
+        "**{}** ({}): {:.2} dB PSNR (RMSE {:.2}/255) at step {}, with a mean normal error of {:.2}° there; \
+         the next best, {}, reaches {:.2} dB (step {}).",
+        top.method.name(),
+        top.method.description(),
+        top.psnr,
+        top.rmse * 255.0,
+        top.step,
+        top.normals.mean,
+        next.method.name(),
+        next.psnr,
+        next.step,
+    );
+    let fastest = rows
+        .iter()
+        .filter(|r| r.psnr >= top.psnr - 1.0)
+        .min_by(|a, b| a.timing.frame_seconds.total_cmp(&b.timing.frame_seconds))
+        .expect("the most accurate row qualifies");
+    let fastest_within_1db = format!(
+        "**{} at step {}**: {:.2} dB ({:+.2} dB) in {:.1} ms per frame, {:.1}x as fast as {} at step {} ({:.1} ms).",
+        fastest.method.name(),
+        fastest.step,
+        fastest.psnr,
+        fastest.psnr - top.psnr,
+        ms(fastest.timing.frame_seconds),
+        top.timing.frame_seconds / fastest.timing.frame_seconds,
+        top.method.name(),
+        top.step,
+        ms(top.timing.frame_seconds),
+    );
+    let eq6_rows: Vec<&Row> = rows.iter().filter(|r| r.method == Method::EQ6).collect();
+    let n = eq6_rows.len();
+    let eq6_claim = Method::ALL
+        .into_iter()
+        .filter(|&m| m != Method::EQ6)
+        .map(|m| {
+            let pairs: Vec<(&Row, &Row)> = eq6_rows
+                .iter()
+                .map(|e| (*e, rows.iter().find(|r| r.method == m && r.step == e.step).expect("same steps")))
+                .collect();
+            let psnr_wins = pairs.iter().filter(|(e, o)| e.psnr > o.psnr).count();
+            let normal_wins = pairs.iter().filter(|(e, o)| e.normals.mean < o.normals.mean).count();
+            let d: Vec<f64> = pairs.iter().map(|(e, o)| e.psnr - o.psnr).collect();
+            let (d_lo, d_hi) = d.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            let verdict = if psnr_wins == n && normal_wins == n {
+                "holds"
+            } else if psnr_wins == 0 && normal_wins == 0 {
+                "does not hold"
+            } else {
+                "holds only in part"
+            };
+            let (e_mean, o_mean) = (
+                pairs.iter().map(|(e, _)| e.normals.mean).sum::<f64>() / n as f64,
+                pairs.iter().map(|(_, o)| o.normals.mean).sum::<f64>() / n as f64,
+            );
+            format!(
+                "against **{}**: {verdict}. PSNR of eq6 minus {}: {:+.2} to {:+.2} dB over the steps (eq6 higher at \
+                 {psnr_wins} of {n}); mean normal error, averaged over the steps, {:.2}° for eq6 against {:.2}° \
+                 (eq6 lower at {normal_wins} of {n}).",
+                m.name(),
+                m.name(),
+                d_lo,
+                d_hi,
+                e_mean,
+                o_mean,
+            )
+        })
+        .collect();
+    Conclusions { most_accurate, fastest_within_1db, eq6_claim }
+}
+
+fn table(out: &mut String, rows: &[Row]) {
+    out.push_str(
+        "| method | step | ms / frame | of which T1 | Msamples/s | RMSE (/255) | PSNR (dB) | normal error mean (°) | \
+         p95 (°) | max (°) | normals | flat | Pareto |\n|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|:-:|\n",
+    );
+    for r in rows {
+        let n = &r.normals;
+        // No shaded sample, no angle (not a zero one).
+        let angles = if n.count > 0 {
+            format!("{:.2} | {:.2} | {:.1}", n.mean, n.p95, n.max)
+        } else {
+            "– | – | –".to_owned()
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {angles} | {} | {} | {} |",
+            r.method.name(),
+            r.step,
+            ms(r.timing.frame_seconds),
+            ms(r.timing.build_seconds),
+            r.timing.samples_per_second / 1e6,
+            r.rmse * 255.0,
+            r.psnr,
+            n.count,
+            n.flat,
+            if r.pareto { "★" } else { "" },
+        );
+    }
+}
+
+/// Writes `accuracy.md`, the charts and the picture grid; returns the paths written.
+///
+/// # Errors
+/// If a file cannot be written.
+pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
+    let o = &report.options;
+    let dir = o.out.join("accuracy");
+    std::fs::create_dir_all(&dir)?;
+    let mut files = Vec::new();
+
+    for s in &report.scenes {
+        let path = dir.join(format!("{}-psnr.svg", s.scene.slug));
+        chart::error_vs_time(&path, &format!("{}: image error against time", s.scene.title), &s.rows, chart::PSNR)
+            .map_err(Error::Chart)?;
+        files.push(path);
+    }
+    let ml = &report.scenes[0];
+    let normals_chart = dir.join(format!("{}-normals.svg", ml.scene.slug));
+    chart::error_vs_time(&normals_chart, &format!("{}: normal error against time", ml.scene.title), &ml.rows, chart::NORMAL_MEAN)
+        .map_err(Error::Chart)?;
+    files.push(normals_chart);
+
+    // The picture grid: the reference and every method at the grid step, heat maps below.
+    let at_grid: Vec<(&Row, Picture)> = ml
+        .rows
+        .iter()
+        .filter(|r| r.step == o.grid_step)
+        .map(|r| (r, Picture::from_image(&r.timing.image)))
+        .collect();
+    let mut top = vec![Tile { label: "reference".into(), picture: &ml.reference }];
+    let mut heat = vec![Tile { label: format!("ref vs step x2 {:.1}db", crate::measure::psnr(ml.convergence_rmse)), picture: &ml.coarse }];
+    for (r, p) in &at_grid {
+        top.push(Tile { label: r.method.name().into(), picture: p });
+        heat.push(Tile { label: format!("error {:.2} db", r.psnr), picture: p });
+    }
+    let grid_path = dir.join(format!("{}-grid.png", ml.scene.slug));
+    crate::picture::grid(&grid_path, &top, &heat, &ml.reference)?;
+    files.push(grid_path);
+
+    let md_path = o.out.join("accuracy.md");
+    std::fs::write(&md_path, markdown(report))?;
+    files.insert(0, md_path);
+    Ok(files)
+}
+
+fn markdown(report: &Report) -> String {
+    let o = &report.options;
+    let c = &report.conclusions;
+    let ml = &report.scenes[0];
+    let mut m = String::new();
+    let _ = writeln!(m, "# Accuracy against speed: gradient estimators against analytic truth\n");
+    let _ = writeln!(
+        m,
+        "Generated by `cargo run --release -p voxcast-accuracy -- {}--out docs` (`benches/accuracy/`; issue 6, \
+         \"Ground truth and metrics\"). Do not edit by hand: rerun it.{}\n",
+        if o.quick { "--quick " } else { "" },
+        if o.quick { " **This is a quick run (small images, few steps, a coarse reference): its numbers are only a smoke test.**" } else { "" },
+    );
+    let _ = writeln!(m, "## Conclusions for {}\n", ml.scene.title);
+    let _ = writeln!(m, "- **Most accurate method:** {}", c.most_accurate);
+    let _ = writeln!(m, "- **Fastest within 1 dB of it:** {}", c.fastest_within_1db);
+    let _ = writeln!(
+        m,
+        "- **The paper's claim** that the eq. 6 gradient is \"more accurate\" (section 3.1; the conclusion expects \
+         \"better shading quality\"). The paper compares with Levoy's pipeline; here eq. 6 against each other \
+         method, at every step, by image PSNR and mean normal error:"
+    );
+    for line in &c.eq6_claim {
+        let _ = writeln!(m, "  - {line}");
+    }
+
+    let _ = writeln!(m, "\n## How it is measured\n");
+    let _ = writeln!(
+        m,
+        "- **Scenes**: analytic fields from `voxcast_core::procedural`, sampled on the voxel grid over `[-1, 1]³` \
+         (f32 voxels), with a narrow transfer-function peak (an iso shell), shading on (Blinn–Phong headlight, \
+         the core's defaults), {}x{} pixels, perspective orbit camera.",
+        o.width, o.height
+    );
+    for s in &report.scenes {
+        let _ = writeln!(m, "  - {} (`{}`): `{:?}`, dims {:?}.", s.scene.title, s.scene.slug, s.scene.field, s.scene.volume.dims());
+    }
+    let _ = writeln!(m, "- **Methods**:");
+    for method in Method::ALL {
+        let _ = writeln!(m, "  - `{}`: {}.", method.name(), method.description());
+    }
+    let _ = writeln!(
+        m,
+        "- **Steps** {:?} voxels, opacity corrected per step by the core; early termination at {EARLY_TERMINATION} \
+         everywhere, empty-space skipping on (exact).",
+        o.steps
+    );
+    let _ = writeln!(
+        m,
+        "- **Reference**: the same camera, rays (`RaySetup`), shader and compositing as the core, but the value and \
+         normal come from the closed form (`Field::value`, `Field::gradient`) and the transfer function is evaluated \
+         continuously (no 1024-entry table), at step {} voxels. The core's border convention is kept: in the \
+         outer half voxel the field is `f(clamp(p))`. Convergence: the reference at twice the step differs from it \
+         by the RMSE in the table below.",
+        o.reference_step
+    );
+    let _ = writeln!(
+        m,
+        "- **Image error**: RMSE over all pixels and R, G, B (8-bit output against the f32 reference, in /255), \
+         PSNR = 20 log10(1 / RMSE)."
+    );
+    let _ = writeln!(
+        m,
+        "- **Normal error**: the angle between the method's gradient and the analytic one, at the samples it \
+         shades: the fused methods' visible samples of every ray (the renderer's own positions, classification \
+         and early termination, recomputed with the core's samplers), unweighted; Levoy's at the voxels it \
+         shades (eq. 3 at the voxel, so the same at every step). `flat`: shaded samples the shader lights flat \
+         (gradient at or below its zero bound) or whose true gradient vanishes; they have no angle."
+    );
+    let _ = writeln!(
+        m,
+        "- **Time**: `render` with `parallel: false`, median of {} frame(s); a Levoy frame includes building its \
+         RGBO volume (T1, shown separately), as it must whenever the step or transfer function changes. \
+         Samples/s counts samples taken over ray-casting time. Two shared cores, other builds running: expect \
+         a few per cent of noise.",
+        o.frames
+    );
+    let _ = writeln!(m, "- **Pareto front** (★, black line): configurations no other is both faster and more accurate than (frame time, RMSE).\n");
+
+    let _ = writeln!(m, "## Reference convergence\n");
+    let _ = writeln!(m, "| scene | reference step | RMSE against step x2 (/255) | PSNR (dB) |\n|---|--:|--:|--:|");
+    for s in &report.scenes {
+        let _ = writeln!(
+            m,
+            "| {} | {} | {:.3} | {:.1} |",
+            s.scene.title,
+            o.reference_step,
+            s.convergence_rmse * 255.0,
+            crate::measure::psnr(s.convergence_rmse)
+        );
+    }
+
+    for s in &report.scenes {
+        let _ = writeln!(m, "\n## {}\n", s.scene.title);
+        let _ = writeln!(m, "![{} PSNR against time](accuracy/{}-psnr.svg)\n", s.scene.title, s.scene.slug);
+        if std::ptr::eq(s, ml) {
+            let _ = writeln!(m, "![{} normal error against time](accuracy/{}-normals.svg)\n", s.scene.title, s.scene.slug);
+        }
+        let top = Method::ALL.iter().map(|&me| best_of(&s.rows, me)).max_by(|a, b| a.psnr.total_cmp(&b.psnr)).expect("rows");
+        let front: Vec<String> =
+            s.rows.iter().filter(|r| r.pareto).map(|r| format!("{} at {}", r.method.name(), r.step)).collect();
+        let _ = writeln!(
+            m,
+            "Most accurate: {} at step {} ({:.2} dB). Pareto front: {}.\n",
+            top.method.name(),
+            top.step,
+            top.psnr,
+            front.join(", ")
+        );
+        table(&mut m, &s.rows);
+        if std::ptr::eq(s, ml) {
+            let _ = writeln!(
+                m,
+                "\n![{t} picture grid](accuracy/{}-grid.png)\n\nTop: the reference, then each method at step {} \
+                 (columns in the order of the methods above). Bottom: per-pixel RMS error against the reference \
+                 (black 0, pale yellow {HEAT_FULL_SCALE} or more); under the reference, the reference at twice \
+                 its step against it (convergence).",
+                s.scene.slug,
+                o.grid_step,
+                t = s.scene.title,
+            );
+        }
+    }
+
+    let _ = writeln!(m, "\n## Not covered here\n");
+    let _ = writeln!(
+        m,
+        "- `quality = auto` (pick method and step from an error budget) and where it lands on the charts: not \
+         built yet.\n- SSIM: only RMSE and PSNR.\n- The linear ramp of issue 6: every method is exact on a linear \
+         field away from the borders (asserted in `core/tests/shared/reconstruction.rs`), so it has nothing to \
+         chart.\n- Jittered ray starts, the B-spline prefilter, gradient opacity (eq. 1) and u8/u16 voxels: all \
+         runs use f32 voxels, unjittered rays and no gradient opacity.\n- The stability cases of issue 6 are tests \
+         in `core/tests/shared/`, not part of this report."
+    );
+    m
+}
