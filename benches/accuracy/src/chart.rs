@@ -4,6 +4,7 @@
 use crate::Row;
 use crate::scenes::Method;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// Series colours, in [`Method::ALL`] order (colour-blind-safe Okabe–Ito palette).
@@ -39,11 +40,14 @@ pub fn error_vs_time(path: &Path, title: &str, rows: &[Row], measure: Measure) -
 }
 
 fn draw(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), Box<dyn std::error::Error>> {
-    let point = |r: &Row| (r.timing.frame_seconds * 1e3, (measure.value)(r));
+    // x is log10 of milliseconds on a linear axis, labelled by hand at 1-2-5 values: plotters'
+    // own log axis labels a range of a few decades unevenly.
+    let point = |r: &Row| ((r.timing.frame_seconds * 1e3).log10(), (measure.value)(r));
     let pts: Vec<(f64, f64)> = rows.iter().map(point).collect();
-    let (t_lo, t_hi) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (t_lo, t_hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
     let (y_lo, y_hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let pad = 0.08 * (y_hi - y_lo).max(1e-3);
+    let (x_lo, x_hi) = (t_lo - 0.1, t_hi + 0.1);
     let root = SVGBackend::new(path, (960, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -51,14 +55,28 @@ fn draw(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), 
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(64)
-        .build_cartesian_2d((t_lo * 0.8..t_hi * 1.25).log_scale(), (y_lo - pad)..(y_hi + pad))?;
+        .build_cartesian_2d(x_lo..x_hi, (y_lo - pad)..(y_hi + pad))?;
     chart
         .configure_mesh()
+        .x_labels(0)
+        .disable_x_mesh()
         .x_desc("time per frame (ms, one thread, log scale); points are steps, labelled in voxels")
         .y_desc(measure.label)
         .label_style(("sans-serif", 14))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(240, 240, 240))
         .draw()?;
+    let ticks: Vec<f64> = (-2..6)
+        .flat_map(|e| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(e)))
+        .filter(|v| (x_lo..=x_hi).contains(&v.log10()))
+        .collect();
+    chart.draw_series(ticks.iter().map(|v| {
+        PathElement::new(vec![(v.log10(), y_lo - pad), (v.log10(), y_hi + pad)], RGBColor(225, 225, 225))
+    }))?;
+    let tick_style = ("sans-serif", 14).into_font().into_text_style(&root).pos(Pos::new(HPos::Center, VPos::Top));
+    for v in &ticks {
+        let (px, py) = chart.backend_coord(&(v.log10(), y_lo - pad));
+        root.draw(&Text::new(format!("{v}"), (px, py + 6), tick_style.clone()))?;
+    }
 
     // The Pareto front first, under the series: better in the measure and faster.
     let sign = if measure.higher_is_better { -1.0 } else { 1.0 };

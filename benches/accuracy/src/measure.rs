@@ -16,7 +16,7 @@ use voxcast_core::reconstruction::{central_interpolated, cubic_value_grad};
 use voxcast_core::sampling::Grid;
 use voxcast_core::{
     Accum, Image, Lighting, Prepared, RaySetup, Reconstruction, RenderError, RenderSettings, Shader, VoxelData,
-    correct_opacity, render,
+    correct_opacity, system_clock,
 };
 
 /// A straight RGB image with channels in `[0, 1]`, rows top to bottom.
@@ -250,8 +250,26 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Renders `frames` identical frames with the core (settings as given, normally single-threaded)
-/// and takes the median of each time.
+/// Seconds of CPU time of the calling thread (Linux's `/proc/thread-self/schedstat`, nanoseconds
+/// on the CPU), so that other processes on a shared machine do not inflate a frame's time; the
+/// wall clock ([`system_clock`]) where that file cannot be read. A [`voxcast_core::Clock`].
+#[must_use]
+pub fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
+        .map_or_else(system_clock, |ns| ns as f64 * 1e-9)
+}
+
+/// Whether [`thread_cpu_seconds`] measures CPU time here (and not the wall clock).
+#[must_use]
+pub fn has_thread_cpu_clock() -> bool {
+    let t0 = std::fs::read_to_string("/proc/thread-self/schedstat").ok().and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok());
+    t0.is_some_and(|ns| ns > 0)
+}
+
+/// Renders `frames` identical frames with the core (settings as given, normally single-threaded),
+/// timed by [`thread_cpu_seconds`], and takes the median of each time.
 ///
 /// # Errors
 /// If the core rejects the settings.
@@ -262,7 +280,8 @@ pub fn time_frames(scene: &Scene, settings: &RenderSettings, frames: usize) -> R
     assert!(frames > 0, "at least one frame");
     let mut runs = Vec::with_capacity(frames);
     for _ in 0..frames {
-        runs.push(render(&scene.volume, &scene.transfer, &scene.camera, settings)?);
+        let prepared = Prepared::new(&scene.volume, &scene.transfer, &scene.camera, settings)?;
+        runs.push(prepared.render(None, thread_cpu_seconds)?);
     }
     assert!(runs.windows(2).all(|w| w[0].image == w[1].image), "frames are identical");
     let total = median(runs.iter().map(|f| f.stats.total_seconds()).collect());

@@ -240,11 +240,16 @@ fn markdown(report: &Report) -> String {
     );
     let _ = writeln!(
         m,
-        "- **Time**: `render` with `parallel: false`, median of {} frame(s); a Levoy frame includes building its \
-         RGBO volume (T1, shown separately), as it must whenever the step or transfer function changes. \
-         Samples/s counts samples taken over ray-casting time. Two shared cores, other builds running: expect \
-         a few per cent of noise.",
-        o.frames
+        "- **Time**: the core's `Prepared::render` with `parallel: false`, median of {} frame(s), measured in {}; \
+         a Levoy frame includes building its RGBO volume (T1, shown separately), as it must whenever the step or \
+         transfer function changes. Samples/s counts samples taken over ray-casting time.",
+        o.frames,
+        if crate::measure::has_thread_cpu_clock() {
+            "CPU time of the rendering thread (`/proc/thread-self/schedstat`), so that other work on the machine \
+             does not count (cache sharing still does: expect some noise)"
+        } else {
+            "wall-clock time (no per-thread CPU clock here): other work on the machine adds noise"
+        }
     );
     let _ = writeln!(m, "- **Pareto front** (★, black line): configurations no other is both faster and more accurate than (frame time, RMSE).\n");
 
@@ -278,6 +283,24 @@ fn markdown(report: &Report) -> String {
             top.psnr,
             front.join(", ")
         );
+        for method in Method::ALL {
+            let mine = s.rows.iter().filter(|r| r.method == method);
+            if mine.clone().all(|r| r.normals.count == 0 && r.normals.flat == 0) {
+                let _ = writeln!(
+                    m,
+                    "`{}` shades nothing here: no voxel value lies inside the transfer function's peak, and a \
+                     classify-first pipeline only sees voxel values (a thin feature between voxels vanishes).\n",
+                    method.name()
+                );
+            }
+        }
+        if s.rows.iter().all(|r| r.normals.count == 0 || r.normals.max < 0.01) {
+            let _ = writeln!(
+                m,
+                "Every method gets the normals' direction exactly here (the field varies along one axis only, so \
+                 each estimate is parallel to it): the error is all in value, position and thickness.\n"
+            );
+        }
         table(&mut m, &s.rows);
         if std::ptr::eq(s, ml) {
             let _ = writeln!(

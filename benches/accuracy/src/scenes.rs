@@ -41,7 +41,7 @@ impl Scene {
             field,
             volume: sample_field(&field, dims),
             transfer: Preset::MlIso.transfer_function(),
-            camera: OrbitCamera { azimuth_deg: 30.0, elevation_deg: 25.0, ..OrbitCamera::default() },
+            camera: OrbitCamera { azimuth_deg: 30.0, elevation_deg: 25.0, zoom: 1.4, ..OrbitCamera::default() },
         }
     }
 
