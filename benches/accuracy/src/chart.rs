@@ -26,9 +26,13 @@ pub struct Measure {
     pub higher_is_better: bool,
 }
 
-pub const PSNR: Measure = Measure { label: "PSNR against the analytic reference (dB)", value: |r| r.psnr, higher_is_better: true };
-pub const NORMAL_MEAN: Measure =
-    Measure { label: "mean normal error at shaded samples (degrees)", value: |r| r.normals.mean, higher_is_better: false };
+pub const PSNR: Measure =
+    Measure { label: "PSNR against the analytic reference (dB)", value: |r| r.psnr, higher_is_better: true };
+pub const NORMAL_MEAN: Measure = Measure {
+    label: "mean normal error at shaded samples (degrees)",
+    value: |r| r.normals.mean,
+    higher_is_better: false,
+};
 
 /// Writes `measure` against frame time for `rows` to `path`; the Pareto front of (time, measure)
 /// is drawn as a black line through ringed points.
@@ -69,9 +73,11 @@ fn draw(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), 
         .flat_map(|e| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(e)))
         .filter(|v| (x_lo..=x_hi).contains(&v.log10()))
         .collect();
-    chart.draw_series(ticks.iter().map(|v| {
-        PathElement::new(vec![(v.log10(), y_lo - pad), (v.log10(), y_hi + pad)], RGBColor(225, 225, 225))
-    }))?;
+    chart.draw_series(
+        ticks
+            .iter()
+            .map(|v| PathElement::new(vec![(v.log10(), y_lo - pad), (v.log10(), y_hi + pad)], RGBColor(225, 225, 225))),
+    )?;
     let tick_style = ("sans-serif", 14).into_font().into_text_style(&root).pos(Pos::new(HPos::Center, VPos::Top));
     for v in &ticks {
         let (px, py) = chart.backend_coord(&(v.log10(), y_lo - pad));
@@ -108,7 +114,11 @@ fn draw(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), 
     }
     chart
         .configure_series_labels()
-        .position(if measure.higher_is_better { SeriesLabelPosition::LowerRight } else { SeriesLabelPosition::UpperRight })
+        .position(if measure.higher_is_better {
+            SeriesLabelPosition::LowerRight
+        } else {
+            SeriesLabelPosition::UpperRight
+        })
         .label_font(("sans-serif", 14))
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)

@@ -168,10 +168,7 @@ impl From<image::ImageError> for Error {
 /// least as accurate, and strictly better in one.
 #[must_use]
 pub fn pareto(points: &[(f64, f64)]) -> Vec<bool> {
-    points
-        .iter()
-        .map(|&(t, e)| !points.iter().any(|&(t2, e2)| t2 <= t && e2 <= e && (t2 < t || e2 < e)))
-        .collect()
+    points.iter().map(|&(t, e)| !points.iter().any(|&(t2, e2)| t2 <= t && e2 <= e && (t2 < t || e2 < e))).collect()
 }
 
 /// Runs the study and writes the report, charts and pictures under `options.out`.

@@ -19,7 +19,9 @@ fn main() -> ExitCode {
                 }
             },
             "-h" | "--help" => {
-                println!("usage: accuracy [--quick] [--out DIR]\n  writes DIR/accuracy.md and DIR/accuracy/ (default DIR: docs)");
+                println!(
+                    "usage: accuracy [--quick] [--out DIR]\n  writes DIR/accuracy.md and DIR/accuracy/ (default DIR: docs)"
+                );
                 return ExitCode::SUCCESS;
             }
             other => {

@@ -14,9 +14,11 @@ use rayon::prelude::*;
 use voxcast_core::procedural::Field;
 use voxcast_core::reconstruction::{central_interpolated, cubic_value_grad};
 use voxcast_core::sampling::Grid;
+#[cfg(not(unix))]
+use voxcast_core::system_clock;
 use voxcast_core::{
     Accum, Image, Lighting, Prepared, RaySetup, Reconstruction, RenderError, RenderSettings, Shader, VoxelData,
-    correct_opacity, system_clock,
+    correct_opacity,
 };
 
 /// A straight RGB image with channels in `[0, 1]`, rows top to bottom.
@@ -31,7 +33,8 @@ impl Picture {
     /// The RGB channels of an 8-bit image.
     #[must_use]
     pub fn from_image(image: &Image) -> Self {
-        let rgb = image.rgba.chunks_exact(4).map(|p| Vec3::new(p[0].into(), p[1].into(), p[2].into()) / 255.0).collect();
+        let rgb =
+            image.rgba.chunks_exact(4).map(|p| Vec3::new(p[0].into(), p[1].into(), p[2].into()) / 255.0).collect();
         Self { width: image.width, height: image.height, rgb }
     }
 
@@ -151,7 +154,13 @@ fn angle(shader: &Shader, est: Vec3, truth: Vec3) -> Option<f32> {
 ///
 /// # Errors
 /// If the core rejects the settings.
-pub fn normal_errors(scene: &Scene, method: Method, width: u32, height: u32, step: f32) -> Result<AngleStats, RenderError> {
+pub fn normal_errors(
+    scene: &Scene,
+    method: Method,
+    width: u32,
+    height: u32,
+    step: f32,
+) -> Result<AngleStats, RenderError> {
     let settings = method.settings(width, height, step);
     let prepared = Prepared::new(&scene.volume, &scene.transfer, &scene.camera, &settings)?;
     let volume = &scene.volume;
@@ -250,23 +259,24 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Seconds of CPU time of the calling thread (Linux's `/proc/thread-self/schedstat`, nanoseconds
-/// on the CPU), so that other processes on a shared machine do not inflate a frame's time; the
-/// wall clock ([`system_clock`]) where that file cannot be read. A [`voxcast_core::Clock`].
+/// Seconds of CPU time of the calling thread (`CLOCK_THREAD_CPUTIME_ID`), so that other
+/// processes on a shared machine do not inflate a frame's time. A [`voxcast_core::Clock`].
+#[cfg(unix)]
 #[must_use]
 pub fn thread_cpu_seconds() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
-        .map_or_else(system_clock, |ns| ns as f64 * 1e-9)
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
-/// Whether [`thread_cpu_seconds`] measures CPU time here (and not the wall clock).
+/// The wall clock where there is no per-thread CPU clock.
+#[cfg(not(unix))]
 #[must_use]
-pub fn has_thread_cpu_clock() -> bool {
-    let t0 = std::fs::read_to_string("/proc/thread-self/schedstat").ok().and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok());
-    t0.is_some_and(|ns| ns > 0)
+pub fn thread_cpu_seconds() -> f64 {
+    system_clock()
 }
+
+/// Whether [`thread_cpu_seconds`] measures CPU time (and not the wall clock).
+pub const HAS_THREAD_CPU_CLOCK: bool = cfg!(unix);
 
 /// Renders `frames` identical frames with the core (settings as given, normally single-threaded),
 /// timed by [`thread_cpu_seconds`], and takes the median of each time.

@@ -32,8 +32,16 @@ fn quick_mode_writes_a_complete_report() {
     assert!(claims.iter().all(|l| ["holds.", "does not hold.", "holds only in part."].iter().any(|v| l.contains(v))));
     // One table row per scene, method and step; every scene has a Pareto front.
     assert_eq!(report.scenes.len(), 4);
-    let rows = md.lines().filter(|l| l.starts_with("| levoy") || l.starts_with("| eq6") || l.starts_with("| central")
-        || l.starts_with("| bspline") || l.starts_with("| catmull-rom")).count();
+    let rows = md
+        .lines()
+        .filter(|l| {
+            l.starts_with("| levoy")
+                || l.starts_with("| eq6")
+                || l.starts_with("| central")
+                || l.starts_with("| bspline")
+                || l.starts_with("| catmull-rom")
+        })
+        .count();
     assert_eq!(rows, 4 * 6 * 3);
     for s in &report.scenes {
         assert!(s.rows.iter().any(|r| r.pareto), "{}", s.scene.slug);
@@ -41,7 +49,9 @@ fn quick_mode_writes_a_complete_report() {
         let fused_normals = s.rows.iter().filter(|r| matches!(r.method, voxcast_accuracy::scenes::Method::Fused(_)));
         assert!(fused_normals.clone().all(|r| r.normals.count > 0 && r.normals.mean.is_finite()), "{}", s.scene.slug);
     }
-    for name in ["ml41-psnr.svg", "ml81-psnr.svg", "sphere48-psnr.svg", "sheet48-psnr.svg", "ml41-normals.svg", "ml41-grid.png"] {
+    for name in
+        ["ml41-psnr.svg", "ml81-psnr.svg", "sphere48-psnr.svg", "sheet48-psnr.svg", "ml41-normals.svg", "ml41-grid.png"]
+    {
         let path = dir.join("accuracy").join(name);
         let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(bytes.len() > 1000, "{name} is {} bytes", bytes.len());
