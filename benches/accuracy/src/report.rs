@@ -173,6 +173,59 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
     Ok(files)
 }
 
+/// Every scene at the grid step: PSNR and mean normal error per method, and what eq. 6 against
+/// interpolated central differences shows across grid resolutions.
+fn summary(m: &mut String, report: &Report) {
+    let step = report.options.grid_step;
+    let _ = writeln!(m, "\n## All scenes at step {step}\n");
+    let _ = write!(m, "PSNR (dB) / mean normal error (°) at step {step}; best PSNR in bold.\n\n| scene |");
+    for method in Method::ALL {
+        let _ = write!(m, " {} |", method.name());
+    }
+    let _ = writeln!(m, "\n|---|{}", "--:|".repeat(Method::ALL.len()));
+    fn at(s: &SceneResult, method: Method, step: f32) -> Option<&Row> {
+        s.rows.iter().find(|r| r.method == method && r.step == step)
+    }
+    for s in &report.scenes {
+        let best =
+            Method::ALL.iter().filter_map(|&me| at(s, me, step)).map(|r| r.psnr).fold(f64::NEG_INFINITY, f64::max);
+        let _ = write!(m, "| {} |", s.scene.title);
+        for method in Method::ALL {
+            match at(s, method, step) {
+                Some(r) => {
+                    let psnr = if r.psnr == best { format!("**{:.2}**", r.psnr) } else { format!("{:.2}", r.psnr) };
+                    let angle = if r.normals.count > 0 { format!("{:.2}", r.normals.mean) } else { "–".into() };
+                    let _ = write!(m, " {psnr} / {angle} |");
+                }
+                None => {
+                    let _ = write!(m, " |");
+                }
+            }
+        }
+        m.push('\n');
+    }
+    // eq. 6 against central differences, coarse and fine Marschner–Lobb.
+    let normal = |slug: &str, method: Method| {
+        report.scenes.iter().find(|s| s.scene.slug == slug).and_then(|s| at(s, method, step)).map(|r| r.normals.mean)
+    };
+    let central = Method::Fused(voxcast_core::Reconstruction::TrilinearCentral);
+    if let (Some(e41), Some(c41), Some(e81), Some(c81)) =
+        (normal("ml41", Method::EQ6), normal("ml41", central), normal("ml81", Method::EQ6), normal("ml81", central))
+    {
+        if e41 < c41 && e81 > c81 {
+            let _ = writeln!(
+                m,
+                "\nEq. 6 beats interpolated central differences at 41³ ({e41:.1}° against {c41:.1}°) and loses at 81³ \
+                 ({e81:.1}° against {c81:.1}°). The likely reason: at 41³ the Marschner–Lobb rings are close to the grid's Nyquist \
+                 limit, where a central difference over two voxels (then trilinearly blurred) keeps far less of \
+                 the radial derivative than eq. 6's one-voxel difference; at 81³ the signal is well sampled and \
+                 the second-order, continuous central differences win over eq. 6's first-order gradient, which \
+                 jumps at every cell face."
+            );
+        }
+    }
+}
+
 fn markdown(report: &Report) -> String {
     let o = &report.options;
     let c = &report.conclusions;
@@ -202,6 +255,8 @@ fn markdown(report: &Report) -> String {
     for line in &c.eq6_claim {
         let _ = writeln!(m, "  - {line}");
     }
+
+    summary(&mut m, report);
 
     let _ = writeln!(m, "\n## How it is measured\n");
     let _ = writeln!(
