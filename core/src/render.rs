@@ -198,15 +198,30 @@ impl<'a> Prepared<'a> {
     /// Renders the frame. Levoy's pipeline uses `rgbo` when given (it must match
     /// [`Prepared::rgbo_key`]) and otherwise builds one, paying T1 in this frame.
     pub fn render(&self, rgbo: Option<&RgboVolume>, clock: Clock) -> Result<Frame, RenderError> {
+        self.render_rows(0, self.settings.height, rgbo, clock)
+    }
+
+    /// Renders only rows `y0 .. y1` of the frame (for callers that spread bands over workers):
+    /// the image is `width x (y1 - y0)` and its pixels equal those rows of [`Prepared::render`]'s;
+    /// the counters are those of these rows' rays (`pixels` counts the band's).
+    pub fn render_rows(&self, y0: u32, y1: u32, rgbo: Option<&RgboVolume>, clock: Clock) -> Result<Frame, RenderError> {
         let s = &self.settings;
-        let mut stats = RenderStats { pixels: u64::from(s.width) * u64::from(s.height), ..RenderStats::default() };
+        if y1 > s.height || y0 >= y1 {
+            return Err(RenderError::OutOfRange {
+                field: "rows",
+                value: f64::from(y1),
+                min: f64::from(y0) + 1.0,
+                max: f64::from(s.height),
+            });
+        }
+        let mut stats = RenderStats { pixels: u64::from(s.width) * u64::from(y1 - y0), ..RenderStats::default() };
         let (image, ray_stats) = match s.pipeline {
             Pipeline::Fused => {
                 let started = clock();
                 let out = match self.volume.data() {
-                    VoxelData::U8(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
-                    VoxelData::U16(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
-                    VoxelData::F32(d) => self.cast(&self.fused(Grid::new(self.volume, d))),
+                    VoxelData::U8(d) => self.cast(&self.fused(Grid::new(self.volume, d)), y0, y1),
+                    VoxelData::U16(d) => self.cast(&self.fused(Grid::new(self.volume, d)), y0, y1),
+                    VoxelData::F32(d) => self.cast(&self.fused(Grid::new(self.volume, d)), y0, y1),
                 };
                 stats.render_seconds = clock() - started;
                 out
@@ -231,10 +246,10 @@ impl<'a> Prepared<'a> {
                 let started = clock();
                 let out = match &rgbo.voxels {
                     RgboData::U8(voxels) => {
-                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination })
+                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination }, y0, y1)
                     }
                     RgboData::F32(voxels) => {
-                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination })
+                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination }, y0, y1)
                     }
                 };
                 stats.render_seconds = clock() - started;
@@ -256,12 +271,13 @@ impl<'a> Prepared<'a> {
         }
     }
 
-    /// Casts every ray with `kernel`, band by band (in parallel when asked and available).
-    fn cast<K: Kernel>(&self, kernel: &K) -> (Image, RenderStats) {
-        let (w, h) = (self.settings.width, self.settings.height);
+    /// Casts the rays of rows `y0 .. y1` with `kernel`, band by band (in parallel when asked and
+    /// available).
+    fn cast<K: Kernel>(&self, kernel: &K, y0: u32, y1: u32) -> (Image, RenderStats) {
+        let (w, h) = (self.settings.width, y1 - y0);
         let mut rgba = vec![0u8; 4 * w as usize * h as usize];
         let band_bytes = 4 * w as usize * BAND_ROWS as usize;
-        let one = |(b, dst): (usize, &mut [u8])| self.band(kernel, b as u32 * BAND_ROWS, dst);
+        let one = |(b, dst): (usize, &mut [u8])| self.band(kernel, y0 + b as u32 * BAND_ROWS, dst);
         #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
         let stats = if self.settings.parallel {
             use rayon::prelude::*;

@@ -117,4 +117,34 @@ both! {
         tf_bad.opacity[0].alpha = 2.0;
         assert!(matches!(render(&volume, &tf_bad, &cam, &ok), Err(RenderError::Transfer(_))));
     }
+
+    fn rendered_rows_equal_the_rows_of_the_full_image() {
+        // The browser's workers render bands with `render_rows`: stitched together they must be
+        // the full image, byte for byte, with the same counters (found in the web viewer).
+        let volume = head_phantom([40, 40, 20]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        let cam = OrbitCamera { azimuth_deg: 50.0, ..OrbitCamera::default() };
+        for pipeline in Pipeline::ALL {
+            let s = RenderSettings { width: 37, height: 29, pipeline, parallel: false, ..RenderSettings::default() };
+            let prepared = Prepared::new(&volume, &tf, &cam, &s).unwrap();
+            let rgbo = prepared.build_rgbo(system_clock);
+            let full = prepared.render(Some(&rgbo), system_clock).unwrap();
+            // Bands of uneven heights, not aligned to the core's 8-row scheduling bands.
+            let (mut rgba, mut samples, mut shaded, mut pixels) = (Vec::new(), 0, 0, 0);
+            for (y0, y1) in [(0, 3), (3, 13), (13, 14), (14, 29)] {
+                let band = prepared.render_rows(y0, y1, Some(&rgbo), system_clock).unwrap();
+                assert_eq!((band.image.width, band.image.height), (37, y1 - y0));
+                assert_eq!(band.stats.intermediate_bytes, full.stats.intermediate_bytes);
+                rgba.extend_from_slice(&band.image.rgba);
+                samples += band.stats.samples;
+                shaded += band.stats.samples_shaded;
+                pixels += band.stats.pixels;
+            }
+            assert!(rgba == full.image.rgba, "{pipeline:?}: stitched bands differ from the full image");
+            assert_eq!((samples, shaded, pixels), (full.stats.samples, full.stats.samples_shaded, full.stats.pixels));
+            for (y0, y1) in [(0, 0), (5, 4), (0, 30)] {
+                assert!(prepared.render_rows(y0, y1, Some(&rgbo), system_clock).is_err(), "rows {y0}..{y1}");
+            }
+        }
+    }
 }

@@ -1,6 +1,6 @@
 use glam::Vec3;
+use voxcast_core::VoxelType;
 use voxcast_core::procedural::{Field, HEAD_PHANTOM_DIMS, head_phantom, sample_field, shepp_logan_value};
-use voxcast_core::{VoxelType};
 
 both! {
     fn analytic_gradients_match_finite_differences_of_the_values() {

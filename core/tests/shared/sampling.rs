@@ -22,7 +22,9 @@ fn eq4_value(c: &[f32; 8], p: Vec3) -> f32 {
     let (x, y, z) = (p.x, p.y, p.z);
     let w = |i: usize| {
         let (ix, iy, iz) = ((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32);
-        (if ix > 0.0 { x } else { 1.0 - x }) * (if iy > 0.0 { y } else { 1.0 - y }) * (if iz > 0.0 { z } else { 1.0 - z })
+        (if ix > 0.0 { x } else { 1.0 - x })
+            * (if iy > 0.0 { y } else { 1.0 - y })
+            * (if iz > 0.0 { z } else { 1.0 - z })
     };
     (0..8).map(|i| c[i] * w(i)).sum()
 }
