@@ -1,0 +1,117 @@
+//! The JavaScript face of the crate (wasm32 only): an [`Engine`] per wasm instance (the page's
+//! main thread has one for histograms and file parsing; each worker has one that renders bands).
+//! Structured values cross as JSON strings, pixels and voxels as typed arrays.
+
+use crate::bench;
+use crate::params::ViewParams;
+use crate::session::{Session, volume_from_le_bytes, voxel_type_from_name};
+use voxcast_core::{STEP_RANGE, TransferFunction};
+use wasm_bindgen::prelude::*;
+
+#[wasm_bindgen]
+extern "C" {
+    /// `performance.now()`, present in windows and workers (std's `Instant` panics on wasm32).
+    #[wasm_bindgen(js_namespace = performance, js_name = now)]
+    fn performance_now() -> f64;
+}
+
+fn clock() -> f64 {
+    performance_now() / 1000.0
+}
+
+fn js_error(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+/// A volume and its renderer, in one wasm instance.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct Engine {
+    session: Session,
+    last_stats: String,
+}
+
+#[wasm_bindgen]
+impl Engine {
+    /// The embedded default: the 128x128x60 head phantom, generated in wasm.
+    pub fn phantom() -> Engine {
+        Self::wrap(bench::phantom_session())
+    }
+
+    /// A volume from little-endian voxels (x fastest), as [`Engine::voxel_bytes`] gives them.
+    pub fn from_voxels(
+        name: &str,
+        dims: &[u32],
+        spacing: &[f32],
+        voxel_type: &str,
+        bytes: &[u8],
+    ) -> Result<Engine, JsError> {
+        let dims: [u32; 3] = dims.try_into().map_err(|_| js_error("dims: expected 3 numbers"))?;
+        let spacing: [f32; 3] = spacing.try_into().map_err(|_| js_error("spacing: expected 3 numbers"))?;
+        let ty = voxel_type_from_name(voxel_type)
+            .ok_or_else(|| js_error(format!("voxel type {voxel_type:?}: expected u8, u16 or f32")))?;
+        let volume = volume_from_le_bytes(dims.map(|d| d as usize), spacing, ty, bytes).map_err(js_error)?;
+        Ok(Self::wrap(Session::new(volume, name, vec![])))
+    }
+
+    fn wrap(session: Session) -> Engine {
+        Engine { session, last_stats: String::new() }
+    }
+
+    /// Name, dims, spacing, voxel type, value range, bytes and parser notes, as JSON.
+    pub fn info(&self) -> String {
+        serde_json::to_string(&self.session.info()).unwrap_or_default()
+    }
+
+    /// The voxels as little-endian bytes, to start the workers' engines with.
+    pub fn voxel_bytes(&self) -> Vec<u8> {
+        self.session.voxel_bytes()
+    }
+
+    /// Voxel counts in `bins` equal bins over the value range.
+    pub fn histogram(&self, bins: usize) -> Vec<u32> {
+        self.session.histogram(bins)
+    }
+
+    /// Renders rows `y0 .. y1` of the frame described by `params` (JSON, see `ViewParams`):
+    /// RGBA8 bytes, `width x (y1 - y0)`. The band's counters are in [`Engine::last_stats`].
+    pub fn render_rows(&mut self, params: &str, y0: u32, y1: u32) -> Result<Vec<u8>, JsError> {
+        let params = ViewParams::from_json(params).map_err(js_error)?;
+        let (rgba, stats) = self.session.render_rows(&params, y0, y1, clock).map_err(js_error)?;
+        self.last_stats = serde_json::to_string(&stats).unwrap_or_default();
+        Ok(rgba)
+    }
+
+    /// The counters of the last band, as JSON.
+    pub fn last_stats(&self) -> String {
+        self.last_stats.clone()
+    }
+}
+
+/// The default view parameters, as JSON.
+#[wasm_bindgen]
+pub fn default_params() -> String {
+    serde_json::to_string(&ViewParams::default()).unwrap_or_default()
+}
+
+/// The core's transfer-function presets, as JSON `[{name, tf}]`.
+#[wasm_bindgen]
+pub fn presets() -> String {
+    let list: Vec<_> = TransferFunction::PRESETS
+        .iter()
+        .map(|p| serde_json::json!({ "name": p.name(), "tf": p.transfer_function() }))
+        .collect();
+    serde_json::Value::Array(list).to_string()
+}
+
+/// The core's step range, `[min, max]`, in voxels.
+#[wasm_bindgen]
+pub fn step_range() -> Vec<f32> {
+    vec![STEP_RANGE.0, STEP_RANGE.1]
+}
+
+/// The benchmark's view (head phantom, 512x512, step 0.5) for `pipeline`, as JSON.
+#[wasm_bindgen]
+pub fn bench_params(pipeline: &str) -> String {
+    serde_json::to_string(&bench::bench_params(pipeline)).unwrap_or_default()
+}

@@ -1,0 +1,185 @@
+//! A frame's parameters as the page sends them (JSON), resolved to the core's types.
+//!
+//! Names follow the server's render query (`azimuth`, `elevation`, `zoom`, `projection`,
+//! `pipeline`, `step`, `shading`) so the page can ask the server for the same view.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use voxcast_core::{
+    Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, RenderSettings, RgboPrecision,
+    TransferFunction,
+};
+
+/// Everything the page chooses for a frame. Missing fields take the core's defaults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ViewParams {
+    pub width: u32,
+    pub height: u32,
+    pub azimuth: f32,
+    pub elevation: f32,
+    pub zoom: f32,
+    /// `perspective` or `orthographic`.
+    pub projection: String,
+    pub fov: f32,
+    /// `levoy` or `fused`.
+    pub pipeline: String,
+    pub step: f32,
+    pub early_termination: f32,
+    pub skip_threshold: f32,
+    pub shading: bool,
+    pub ambient: f32,
+    pub diffuse: f32,
+    pub specular: f32,
+    pub shininess: f32,
+    pub surface_gradient: f32,
+    /// `headlight` (follows the camera) or `fixed` (a world light from the upper left front).
+    pub light: String,
+    /// Storage of Levoy's RGBO volume: `u8` (the paper's) or `f32`.
+    pub rgbo_precision: String,
+    pub background: [f32; 4],
+    pub tf: TransferFunction,
+}
+
+/// The world direction (towards the light) of the `fixed` light.
+pub const FIXED_LIGHT: Vec3 = Vec3::new(0.5, -0.6, 0.8);
+
+impl Default for ViewParams {
+    fn default() -> Self {
+        let cam = OrbitCamera::default();
+        let s = RenderSettings::default();
+        let m = s.lighting.material;
+        Self {
+            width: s.width,
+            height: s.height,
+            azimuth: cam.azimuth_deg,
+            elevation: cam.elevation_deg,
+            zoom: cam.zoom,
+            projection: cam.projection.name().into(),
+            fov: cam.fov_y_deg,
+            pipeline: s.pipeline.name().into(),
+            step: s.step,
+            early_termination: s.early_termination,
+            skip_threshold: s.skip_threshold,
+            shading: s.lighting.enabled,
+            ambient: m.ambient,
+            diffuse: m.diffuse,
+            specular: m.specular,
+            shininess: m.shininess,
+            surface_gradient: s.lighting.surface_gradient,
+            light: "headlight".into(),
+            rgbo_precision: s.rgbo_precision.name().into(),
+            background: s.background,
+            tf: Preset::HeadPhantom.transfer_function(),
+        }
+    }
+}
+
+/// A parameter the core has no value for; the message names the field and what is allowed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ParamError(pub String);
+
+impl std::fmt::Display for ParamError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ParamError {}
+
+impl ViewParams {
+    /// Parses the page's JSON.
+    pub fn from_json(json: &str) -> Result<Self, ParamError> {
+        serde_json::from_str(json).map_err(|e| ParamError(format!("view parameters: {e}")))
+    }
+
+    /// The camera, settings and transfer function of the frame. Ranges are checked by the core
+    /// when it prepares the frame; this only resolves names. `parallel` is off: in the browser,
+    /// parallelism is the page's workers.
+    pub fn resolve(&self) -> Result<(OrbitCamera, RenderSettings, &TransferFunction), ParamError> {
+        let projection = match self.projection.as_str() {
+            "perspective" => Projection::Perspective,
+            "orthographic" => Projection::Orthographic,
+            other => return Err(ParamError(format!("projection = {other:?}: expected perspective or orthographic"))),
+        };
+        let pipeline = Pipeline::from_name(&self.pipeline)
+            .ok_or_else(|| ParamError(format!("pipeline = {:?}: expected levoy or fused", self.pipeline)))?;
+        let rgbo_precision = RgboPrecision::from_name(&self.rgbo_precision)
+            .ok_or_else(|| ParamError(format!("rgbo_precision = {:?}: expected u8 or f32", self.rgbo_precision)))?;
+        let light = match self.light.as_str() {
+            "headlight" => Light::Headlight,
+            "fixed" => Light::Directional(FIXED_LIGHT),
+            other => return Err(ParamError(format!("light = {other:?}: expected headlight or fixed"))),
+        };
+        let camera = OrbitCamera {
+            azimuth_deg: self.azimuth,
+            elevation_deg: self.elevation,
+            zoom: self.zoom,
+            target: Vec3::ZERO,
+            projection,
+            fov_y_deg: self.fov,
+        };
+        let settings = RenderSettings {
+            width: self.width,
+            height: self.height,
+            pipeline,
+            step: self.step,
+            early_termination: self.early_termination,
+            skip_threshold: self.skip_threshold,
+            background: self.background,
+            lighting: Lighting {
+                enabled: self.shading,
+                material: Material {
+                    ambient: self.ambient,
+                    diffuse: self.diffuse,
+                    specular: self.specular,
+                    shininess: self.shininess,
+                },
+                light,
+                surface_gradient: self.surface_gradient,
+            },
+            rgbo_precision,
+            parallel: false,
+        };
+        Ok((camera, settings, &self.tf))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_json_gives_the_core_defaults() {
+        let p = ViewParams::from_json("{}").unwrap();
+        let (cam, settings, tf) = p.resolve().unwrap();
+        assert_eq!(cam, OrbitCamera::default());
+        assert_eq!(settings, RenderSettings { parallel: false, ..RenderSettings::default() });
+        assert_eq!(*tf, Preset::HeadPhantom.transfer_function());
+    }
+
+    #[test]
+    fn unknown_names_are_rejected_with_the_field_named() {
+        assert!(ViewParams::from_json(r#"{"azimut": 3}"#).unwrap_err().0.contains("azimut"));
+        for (json, field) in [
+            (r#"{"pipeline": "gpu"}"#, "pipeline"),
+            (r#"{"projection": "fisheye"}"#, "projection"),
+            (r#"{"light": "sun"}"#, "light"),
+            (r#"{"rgbo_precision": "f16"}"#, "rgbo_precision"),
+        ] {
+            let err = ViewParams::from_json(json).unwrap().resolve().unwrap_err();
+            assert!(err.0.starts_with(field), "{json}: {err}");
+        }
+    }
+
+    #[test]
+    fn a_full_transfer_function_parses() {
+        let json = r#"{"pipeline": "levoy", "tf": {"colour": [{"x": 0, "rgb": [1, 0, 0]}],
+            "opacity": [{"x": 0, "alpha": 0}, {"x": 1, "alpha": 0.5}], "gradient_opacity": 0.1}}"#;
+        let p = ViewParams::from_json(json).unwrap();
+        let (_, settings, tf) = p.resolve().unwrap();
+        assert_eq!(settings.pipeline, Pipeline::Levoy);
+        assert_eq!(tf.opacity.len(), 2);
+        assert_eq!(tf.gradient_opacity, Some(0.1));
+    }
+}

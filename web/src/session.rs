@@ -1,0 +1,268 @@
+//! One wasm instance's state: a volume and, for Levoy's pipeline, its cached RGBO volume.
+//!
+//! Every worker of the page holds a [`Session`] over the same volume and renders the bands of rows
+//! it is given. Levoy's RGBO volume depends on the transfer function, the lighting *and the view*
+//! (the headlight and the Blinn half vector follow the camera), so it is built once per frame per
+//! worker, on that worker's first band, and reused for the frame's other bands.
+
+use crate::params::{ParamError, ViewParams};
+use serde::Serialize;
+use voxcast_core::{Clock, Frame, Pipeline, Prepared, RgboVolume, Volume, VoxelData, VoxelType};
+
+/// A volume loaded in this instance.
+#[derive(Debug)]
+pub struct Session {
+    volume: Volume,
+    name: String,
+    notes: Vec<String>,
+    rgbo: Option<RgboVolume>,
+}
+
+/// What the page shows about a volume (and how it sends the voxels to workers).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct VolumeInfo {
+    pub name: String,
+    pub dims: [usize; 3],
+    pub spacing: [f32; 3],
+    pub voxel_type: &'static str,
+    pub range: [f32; 2],
+    pub bytes: usize,
+    pub notes: Vec<String>,
+}
+
+/// A band's counters as the page reads them (the core's [`voxcast_core::RenderStats`] plus the
+/// band's place).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BandStats {
+    pub y0: u32,
+    pub y1: u32,
+    pub pixels: u64,
+    pub rays: u64,
+    pub rays_terminated: u64,
+    pub samples: u64,
+    pub samples_skipped: u64,
+    pub samples_composited: u64,
+    pub samples_gradient: u64,
+    pub samples_shaded: u64,
+    pub voxels_classified: u64,
+    pub voxels_shaded: u64,
+    pub intermediate_bytes: u64,
+    pub rgbo_built: bool,
+    pub rgbo_build_seconds: f64,
+    pub render_seconds: f64,
+}
+
+impl BandStats {
+    fn new(y0: u32, y1: u32, frame: &Frame) -> Self {
+        let s = &frame.stats;
+        Self {
+            y0,
+            y1,
+            pixels: s.pixels,
+            rays: s.rays,
+            rays_terminated: s.rays_terminated,
+            samples: s.samples,
+            samples_skipped: s.samples_skipped,
+            samples_composited: s.samples_composited,
+            samples_gradient: s.samples_gradient,
+            samples_shaded: s.samples_shaded,
+            voxels_classified: s.voxels_classified,
+            voxels_shaded: s.voxels_shaded,
+            intermediate_bytes: s.intermediate_bytes,
+            rgbo_built: s.rgbo_built,
+            rgbo_build_seconds: s.rgbo_build_seconds,
+            render_seconds: s.render_seconds,
+        }
+    }
+}
+
+/// Parses a voxel type name (`u8`, `u16`, `f32`).
+pub fn voxel_type_from_name(name: &str) -> Option<VoxelType> {
+    [VoxelType::U8, VoxelType::U16, VoxelType::F32].into_iter().find(|t| t.name() == name)
+}
+
+/// Builds a volume from little-endian voxel bytes, as [`Session::voxel_bytes`] writes them.
+pub fn volume_from_le_bytes(
+    dims: [usize; 3],
+    spacing: [f32; 3],
+    voxel_type: VoxelType,
+    bytes: &[u8],
+) -> Result<Volume, String> {
+    let n = dims.iter().try_fold(1usize, |n, d| n.checked_mul(*d)).ok_or("dims overflow")?;
+    if n.checked_mul(voxel_type.size()) != Some(bytes.len()) {
+        return Err(format!(
+            "{} bytes given, but dims {dims:?} of {} take {}",
+            bytes.len(),
+            voxel_type.name(),
+            n.saturating_mul(voxel_type.size())
+        ));
+    }
+    let data = match voxel_type {
+        VoxelType::U8 => VoxelData::U8(bytes.to_vec()),
+        VoxelType::U16 => VoxelData::U16(bytes.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect()),
+        VoxelType::F32 => {
+            VoxelData::F32(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+        }
+    };
+    Volume::new(dims, spacing, data).map_err(|e| e.to_string())
+}
+
+impl Session {
+    #[must_use]
+    pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
+        Self { volume, name: name.into(), notes, rgbo: None }
+    }
+
+    #[must_use]
+    pub fn volume(&self) -> &Volume {
+        &self.volume
+    }
+
+    #[must_use]
+    pub fn info(&self) -> VolumeInfo {
+        let v = &self.volume;
+        let (lo, hi) = v.value_range();
+        VolumeInfo {
+            name: self.name.clone(),
+            dims: v.dims(),
+            spacing: v.spacing().to_array(),
+            voxel_type: v.voxel_type().name(),
+            range: [lo, hi],
+            bytes: v.byte_size(),
+            notes: self.notes.clone(),
+        }
+    }
+
+    /// The voxels as little-endian bytes (x fastest), to hand to other instances.
+    #[must_use]
+    pub fn voxel_bytes(&self) -> Vec<u8> {
+        match self.volume.data() {
+            VoxelData::U8(v) => v.clone(),
+            VoxelData::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            VoxelData::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        }
+    }
+
+    /// Voxel counts in `bins` equal bins over the value range (the last bin includes the maximum).
+    #[must_use]
+    pub fn histogram(&self, bins: usize) -> Vec<u32> {
+        let bins = bins.max(1);
+        let mut counts = vec![0u32; bins];
+        let (lo, hi) = self.volume.value_range();
+        let scale = if hi > lo { bins as f32 / (hi - lo) } else { 0.0 };
+        let data = self.volume.data();
+        for i in 0..data.len() {
+            let b = (((data.get(i) - lo) * scale) as usize).min(bins - 1);
+            counts[b] = counts[b].saturating_add(1);
+        }
+        counts
+    }
+
+    /// Renders rows `y0 .. y1` of the frame `params` describes. Levoy's RGBO volume is reused
+    /// while its key (transfer function, lighting, view direction, step) is unchanged.
+    pub fn render_rows(
+        &mut self,
+        params: &ViewParams,
+        y0: u32,
+        y1: u32,
+        clock: Clock,
+    ) -> Result<(Vec<u8>, BandStats), ParamError> {
+        let (camera, settings, tf) = params.resolve()?;
+        let prepared = Prepared::new(&self.volume, tf, &camera, &settings).map_err(|e| ParamError(e.to_string()))?;
+        let mut built = None;
+        if settings.pipeline == Pipeline::Levoy {
+            let key = prepared.rgbo_key();
+            if self.rgbo.as_ref().is_none_or(|r| r.key != key) {
+                self.rgbo = None; // free the old one before building the new one
+                let rgbo = prepared.build_rgbo(clock);
+                built = Some((rgbo.build_seconds, rgbo.voxels_classified, rgbo.voxels_shaded));
+                self.rgbo = Some(rgbo);
+            }
+        } else {
+            self.rgbo = None;
+        }
+        let mut frame =
+            prepared.render_rows(y0, y1, self.rgbo.as_ref(), clock).map_err(|e| ParamError(e.to_string()))?;
+        if let Some((seconds, classified, shaded)) = built {
+            let s = &mut frame.stats;
+            (s.rgbo_built, s.rgbo_build_seconds, s.voxels_classified, s.voxels_shaded) =
+                (true, seconds, classified, shaded);
+        }
+        let stats = BandStats::new(y0, y1, &frame);
+        Ok((frame.image.rgba, stats))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use voxcast_core::procedural::head_phantom;
+    use voxcast_core::{render, system_clock};
+
+    fn small() -> Session {
+        Session::new(head_phantom([24, 24, 12]), "phantom", vec![])
+    }
+
+    #[test]
+    fn bands_stitch_to_the_cores_full_image_for_both_pipelines() {
+        let mut session = small();
+        for pipeline in ["fused", "levoy"] {
+            let params = ViewParams { width: 20, height: 17, pipeline: pipeline.into(), ..ViewParams::default() };
+            let (cam, settings, tf) = params.resolve().unwrap();
+            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+            let (mut rgba, mut builds) = (Vec::new(), 0);
+            for (y0, y1) in [(0, 5), (5, 6), (6, 17)] {
+                let (band, stats) = session.render_rows(&params, y0, y1, system_clock).unwrap();
+                builds += u32::from(stats.rgbo_built);
+                assert_eq!(stats.intermediate_bytes, full.stats.intermediate_bytes);
+                rgba.extend(band);
+            }
+            assert!(rgba == full.image.rgba, "{pipeline}");
+            // One RGBO build for the frame's three bands, none for the fused pipeline.
+            assert_eq!(builds, u32::from(pipeline == "levoy"));
+        }
+    }
+
+    #[test]
+    fn a_new_view_rebuilds_the_rgbo_volume() {
+        let mut session = small();
+        let a = ViewParams { width: 8, height: 8, pipeline: "levoy".into(), ..ViewParams::default() };
+        let b = ViewParams { azimuth: a.azimuth + 10.0, ..a.clone() };
+        assert!(session.render_rows(&a, 0, 8, system_clock).unwrap().1.rgbo_built);
+        assert!(!session.render_rows(&a, 0, 8, system_clock).unwrap().1.rgbo_built);
+        assert!(session.render_rows(&b, 0, 8, system_clock).unwrap().1.rgbo_built);
+    }
+
+    #[test]
+    fn voxel_bytes_round_trip_every_type() {
+        let dims = [3, 2, 2];
+        for data in [
+            VoxelData::U8((0..12).collect()),
+            VoxelData::U16((0..12).map(|i| i * 1000).collect()),
+            VoxelData::F32((0..12).map(|i| i as f32 * -0.25).collect()),
+        ] {
+            let volume = Volume::new(dims, [1.0, 2.0, 0.5], data).unwrap();
+            let session = Session::new(volume.clone(), "v", vec![]);
+            let ty = voxel_type_from_name(session.info().voxel_type).unwrap();
+            let back = volume_from_le_bytes(dims, [1.0, 2.0, 0.5], ty, &session.voxel_bytes()).unwrap();
+            assert_eq!(back, volume);
+        }
+        assert!(volume_from_le_bytes(dims, [1.0; 3], VoxelType::U16, &[0; 23]).unwrap_err().contains("23 bytes"));
+    }
+
+    #[test]
+    fn the_histogram_counts_every_voxel() {
+        let session = small();
+        let h = session.histogram(64);
+        assert_eq!(h.iter().map(|&c| u64::from(c)).sum::<u64>(), 24 * 24 * 12);
+        assert!(h[0] > 0 && h[63] > 0, "the minimum and the maximum are in the end bins");
+    }
+
+    #[test]
+    fn bad_rows_and_ranges_are_errors_not_panics() {
+        let mut session = small();
+        let p = ViewParams { width: 8, height: 8, ..ViewParams::default() };
+        assert!(session.render_rows(&p, 0, 9, system_clock).is_err());
+        assert!(session.render_rows(&ViewParams { step: 0.0, ..p.clone() }, 0, 8, system_clock).is_err());
+    }
+}
