@@ -1,0 +1,66 @@
+//! The wasm bindings, exercised in wasm32 (Node, or headless Chromium with
+//! `WASM_BINDGEN_USE_BROWSER=1`): bands through the JavaScript-facing API equal the core's frame,
+//! and the clock from `performance.now()` gives real times (the core's own clock is 0 there).
+#![cfg(target_arch = "wasm32")]
+
+use voxcast_core::procedural::head_phantom;
+use voxcast_core::render;
+use voxcast_web::bindings::{Engine, bench_params, default_params, presets};
+use voxcast_web::params::ViewParams;
+use voxcast_web::session::Session;
+use wasm_bindgen_test::wasm_bindgen_test;
+
+fn small_engine() -> Engine {
+    let volume = head_phantom([24, 24, 12]);
+    let spacing = volume.spacing().to_array();
+    let session = Session::new(volume, "small", vec![]);
+    Engine::from_voxels("small", &[24, 24, 12], &spacing, "u8", &session.voxel_bytes()).unwrap()
+}
+
+#[wasm_bindgen_test]
+fn bands_through_the_bindings_equal_the_cores_frame() {
+    let mut engine = small_engine();
+    for pipeline in ["fused", "levoy"] {
+        let params = ViewParams { width: 30, height: 21, pipeline: pipeline.into(), ..ViewParams::default() };
+        let json = serde_json::to_string(&params).unwrap();
+        let (cam, settings, tf) = params.resolve().unwrap();
+        let full = render(&head_phantom([24, 24, 12]), tf, &cam, &settings).unwrap();
+        let mut rgba = engine.render_rows(&json, 0, 11).unwrap();
+        rgba.extend(engine.render_rows(&json, 11, 21).unwrap());
+        assert!(rgba == full.image.rgba, "{pipeline}");
+        let stats: serde_json::Value = serde_json::from_str(&engine.last_stats()).unwrap();
+        assert_eq!(stats["y0"], 11);
+        assert!(stats["render_seconds"].as_f64().unwrap() >= 0.0);
+    }
+}
+
+#[wasm_bindgen_test]
+fn the_wasm_clock_measures_time() {
+    let mut engine = small_engine();
+    let json = serde_json::to_string(&ViewParams { width: 64, height: 64, ..ViewParams::default() }).unwrap();
+    let _ = engine.render_rows(&json, 0, 64).unwrap();
+    let stats: serde_json::Value = serde_json::from_str(&engine.last_stats()).unwrap();
+    assert!(stats["samples"].as_u64().unwrap() > 0);
+    assert!(stats["render_seconds"].as_f64().unwrap() > 0.0, "performance.now() clock: {stats}");
+}
+
+#[wasm_bindgen_test]
+fn bad_input_is_an_error_not_a_trap() {
+    let mut engine = small_engine();
+    assert!(engine.render_rows("{not json", 0, 1).is_err());
+    assert!(engine.render_rows(r#"{"width": 4, "height": 4}"#, 0, 5).is_err());
+    assert!(engine.render_rows(r#"{"step": 99}"#, 0, 1).is_err());
+    assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "u16", &[0; 15]).is_err());
+    assert!(Engine::from_voxels("x", &[2, 2], &[1.0; 3], "u8", &[0; 4]).is_err());
+    assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "i64", &[0; 8]).is_err());
+}
+
+#[wasm_bindgen_test]
+fn the_page_gets_defaults_presets_and_the_bench_view() {
+    let defaults = ViewParams::from_json(&default_params()).unwrap();
+    assert_eq!(defaults, ViewParams::default());
+    let list: serde_json::Value = serde_json::from_str(&presets()).unwrap();
+    assert_eq!(list.as_array().unwrap().len(), voxcast_core::TransferFunction::PRESETS.len());
+    let bench = ViewParams::from_json(&bench_params("fused")).unwrap();
+    assert_eq!((bench.width, bench.height, bench.step), (512, 512, 0.5));
+}
