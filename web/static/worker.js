@@ -1,0 +1,38 @@
+// One render worker: its own wasm instance and its own copy of the volume; renders the bands of
+// rows the page hands out. Messages are handled strictly in order, so a band sent after a new
+// volume always renders that volume.
+import init, { Engine } from './pkg/voxcast_web.js';
+
+let engine = null;
+let queue = Promise.resolve();
+
+self.onmessage = (event) => {
+  queue = queue.then(() => handle(event.data)).catch((err) => {
+    self.postMessage({ type: 'error', frame: event.data.frame ?? null, message: String(err?.message ?? err) });
+  });
+};
+
+async function handle(msg) {
+  switch (msg.type) {
+    case 'init':
+      await init({ module_or_path: msg.module });
+      self.postMessage({ type: 'ready' });
+      break;
+    case 'volume': {
+      if (engine) engine.free();
+      engine = null;
+      engine = Engine.from_voxels(msg.name, msg.dims, msg.spacing, msg.voxelType, new Uint8Array(msg.bytes));
+      self.postMessage({ type: 'volume', token: msg.token });
+      break;
+    }
+    case 'band': {
+      if (!engine) throw new Error('no volume loaded');
+      const rgba = engine.render_rows(msg.params, msg.y0, msg.y1);
+      const stats = JSON.parse(engine.last_stats());
+      self.postMessage({ type: 'band', frame: msg.frame, y0: msg.y0, y1: msg.y1, rgba, stats }, [rgba.buffer]);
+      break;
+    }
+    default:
+      throw new Error(`unknown message ${msg.type}`);
+  }
+}
