@@ -4,7 +4,7 @@
 
 use crate::bench;
 use crate::params::ViewParams;
-use crate::session::{Session, volume_from_le_bytes, voxel_type_from_name};
+use crate::session::{Session, session_from_files, volume_from_le_bytes, voxel_type_from_name};
 use voxcast_core::{STEP_RANGE, TransferFunction};
 use wasm_bindgen::prelude::*;
 
@@ -52,6 +52,16 @@ impl Engine {
             .ok_or_else(|| js_error(format!("voxel type {voxel_type:?}: expected u8, u16 or f32")))?;
         let volume = volume_from_le_bytes(dims.map(|d| d as usize), spacing, ty, bytes).map_err(js_error)?;
         Ok(Self::wrap(Session::new(volume, name, vec![])))
+    }
+
+    /// A volume parsed from dropped files by the server's parsers (`voxcast-formats`): one
+    /// self-contained file, or a header with its data files.
+    pub fn from_files(names: Vec<String>, contents: Vec<js_sys::Uint8Array>) -> Result<Engine, JsError> {
+        if names.len() != contents.len() {
+            return Err(js_error("from_files: one content per name"));
+        }
+        let files = names.into_iter().zip(contents.iter().map(js_sys::Uint8Array::to_vec)).collect();
+        Ok(Self::wrap(session_from_files(files).map_err(js_error)?))
     }
 
     fn wrap(session: Session) -> Engine {

@@ -6,8 +6,8 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use voxcast_core::{
-    Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, RenderSettings, RgboPrecision,
-    TransferFunction,
+    Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings,
+    RgboPrecision, TransferFunction,
 };
 
 /// Everything the page chooses for a frame. Missing fields take the core's defaults.
@@ -37,6 +37,10 @@ pub struct ViewParams {
     pub light: String,
     /// Storage of Levoy's RGBO volume: `u8` (the paper's) or `f32`.
     pub rgbo_precision: String,
+    /// The fused pipeline's reconstruction: `eq6`, `central`, `bspline` or `catmull-rom`.
+    pub reconstruction: String,
+    pub jitter: bool,
+    pub empty_space_skipping: bool,
     pub background: [f32; 4],
     pub tf: TransferFunction,
 }
@@ -69,6 +73,9 @@ impl Default for ViewParams {
             surface_gradient: s.lighting.surface_gradient,
             light: "headlight".into(),
             rgbo_precision: s.rgbo_precision.name().into(),
+            reconstruction: s.reconstruction.name().into(),
+            jitter: s.jitter,
+            empty_space_skipping: s.empty_space_skipping,
             background: s.background,
             tf: Preset::HeadPhantom.transfer_function(),
         }
@@ -106,6 +113,10 @@ impl ViewParams {
             .ok_or_else(|| ParamError(format!("pipeline = {:?}: expected levoy or fused", self.pipeline)))?;
         let rgbo_precision = RgboPrecision::from_name(&self.rgbo_precision)
             .ok_or_else(|| ParamError(format!("rgbo_precision = {:?}: expected u8 or f32", self.rgbo_precision)))?;
+        let reconstruction = Reconstruction::from_name(&self.reconstruction).ok_or_else(|| {
+            let names: Vec<_> = Reconstruction::ALL.iter().map(|r| r.name()).collect();
+            ParamError(format!("reconstruction = {:?}: expected one of {}", self.reconstruction, names.join(", ")))
+        })?;
         let light = match self.light.as_str() {
             "headlight" => Light::Headlight,
             "fixed" => Light::Directional(FIXED_LIGHT),
@@ -138,6 +149,9 @@ impl ViewParams {
                 light,
                 surface_gradient: self.surface_gradient,
             },
+            reconstruction,
+            jitter: self.jitter,
+            empty_space_skipping: self.empty_space_skipping,
             rgbo_precision,
             parallel: false,
         };
@@ -166,6 +180,7 @@ mod tests {
             (r#"{"projection": "fisheye"}"#, "projection"),
             (r#"{"light": "sun"}"#, "light"),
             (r#"{"rgbo_precision": "f16"}"#, "rgbo_precision"),
+            (r#"{"reconstruction": "sinc"}"#, "reconstruction"),
         ] {
             let err = ViewParams::from_json(json).unwrap().resolve().unwrap_err();
             assert!(err.0.starts_with(field), "{json}: {err}");

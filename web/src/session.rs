@@ -40,6 +40,7 @@ pub struct BandStats {
     pub rays: u64,
     pub rays_terminated: u64,
     pub samples: u64,
+    pub samples_leapt: u64,
     pub samples_skipped: u64,
     pub samples_composited: u64,
     pub samples_gradient: u64,
@@ -62,6 +63,7 @@ impl BandStats {
             rays: s.rays,
             rays_terminated: s.rays_terminated,
             samples: s.samples,
+            samples_leapt: s.samples_leapt,
             samples_skipped: s.samples_skipped,
             samples_composited: s.samples_composited,
             samples_gradient: s.samples_gradient,
@@ -105,6 +107,40 @@ pub fn volume_from_le_bytes(
         }
     };
     Volume::new(dims, spacing, data).map_err(|e| e.to_string())
+}
+
+/// Parses dropped files with the server's parsers: the header (`.nhdr`, `.mhd`, vtk.js
+/// `index.json`) or the single self-contained file, with the other files as its data files.
+pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, String> {
+    let is_header = |name: &str| {
+        let n = name.to_ascii_lowercase();
+        n.ends_with(".nhdr") || n.ends_with(".mhd") || n.ends_with(".json")
+    };
+    let primary = files
+        .iter()
+        .position(|(n, _)| is_header(n))
+        .or_else(|| files.iter().position(|(n, b)| voxcast_formats::detect_format(n, b).is_some()))
+        .ok_or_else(|| match files.first() {
+            Some((n, _)) => {
+                format!("{n}: not a volume format voxcast reads (NRRD, NIfTI, MetaImage, VTK, vtk.js, npy)")
+            }
+            None => "no file given".to_owned(),
+        })?;
+    let (name, bytes) = &files[primary];
+    // Data files are matched by their base name: a browser drop has no folders.
+    let resolve = |wanted: &str| -> Result<Vec<u8>, String> {
+        let base = wanted.rsplit('/').next().unwrap_or(wanted);
+        files
+            .iter()
+            .find(|(n, _)| n == wanted || n == base)
+            .map(|(_, b)| b.clone())
+            .ok_or_else(|| format!("the header names the data file {wanted:?}: drop it together with the header"))
+    };
+    let loaded = voxcast_formats::detect_and_parse(name, bytes, resolve).map_err(|e| e.to_string())?;
+    let label = if loaded.name.is_empty() { name.clone() } else { loaded.name.clone() };
+    let mut notes = loaded.notes.clone();
+    notes.insert(0, format!("{} file {name}", loaded.format.name()));
+    Ok(Session::new(loaded.volume, label, notes))
 }
 
 impl Session {
@@ -248,6 +284,19 @@ mod tests {
             assert_eq!(back, volume);
         }
         assert!(volume_from_le_bytes(dims, [1.0; 3], VoxelType::U16, &[0; 23]).unwrap_err().contains("23 bytes"));
+    }
+
+    #[test]
+    fn a_dropped_nrrd_with_a_detached_data_file_parses() {
+        let header =
+            "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nspacings: 1 1 2\nencoding: raw\ndata file: v.raw\n\n";
+        let files = vec![("v.raw".to_owned(), (0..8).collect()), ("v.nhdr".to_owned(), header.as_bytes().to_vec())];
+        let session = session_from_files(files).unwrap();
+        let info = session.info();
+        assert_eq!((info.dims, info.spacing, info.range), ([2, 2, 2], [1.0, 1.0, 2.0], [0.0, 7.0]));
+        let missing = session_from_files(vec![("v.nhdr".to_owned(), header.as_bytes().to_vec())]).unwrap_err();
+        assert!(missing.contains("v.raw"), "{missing}");
+        assert!(session_from_files(vec![("notes.txt".to_owned(), b"hello".to_vec())]).is_err());
     }
 
     #[test]

@@ -4,6 +4,8 @@
 
 use super::{Kernel, RaySegment};
 use crate::composite::Accum;
+use crate::empty_space::EmptySpace;
+use crate::reconstruction::Reconstruct;
 use crate::sampling::Grid;
 use crate::shading::Shader;
 use crate::stats::RenderStats;
@@ -11,26 +13,33 @@ use crate::transfer::Lut;
 use crate::volume::Voxel;
 
 #[derive(Debug)]
-pub(crate) struct FusedKernel<'a, T> {
+pub(crate) struct FusedKernel<'a, T, R> {
     pub grid: Grid<'a, T>,
+    pub reconstruction: std::marker::PhantomData<R>,
     pub lut: &'a Lut,
     pub shader: &'a Shader,
     pub skip_threshold: f32,
     pub early_termination: f32,
+    pub empty: Option<&'a EmptySpace>,
 }
 
-impl<T: Voxel> Kernel for FusedKernel<'_, T> {
+impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
     #[inline]
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let mut acc = Accum::default();
         let needs_grad = self.shader.enabled || self.lut.gradient_reference.is_some();
         let mut k = 0;
+        let mut leapt = 0;
         while k < ray.samples {
             let p = ray.delta.mul_add(glam::Vec3::splat(k as f32), ray.start);
+            if let Some(next) = self.empty.and_then(|e| e.leap(&self.grid.lattice, p, ray, k)) {
+                leapt += next - k;
+                k = next;
+                continue;
+            }
             k += 1;
-            let cell = self.grid.cell(p);
-            let it = cell.interpolate();
-            let entry = self.lut.lookup(it.value);
+            let (value, at) = R::value(&self.grid, p);
+            let entry = self.lut.lookup(value);
             // Section 3.2: a transparent sample costs no gradient, no shading, no compositing.
             // With eq. 1 the gradient can only lower opacity, so the test is conservative.
             if entry.alpha <= self.skip_threshold {
@@ -38,7 +47,7 @@ impl<T: Voxel> Kernel for FusedKernel<'_, T> {
                 continue;
             }
             let (rgb, alpha) = if needs_grad {
-                let grad = self.grid.grad_to_world(cell.grad_from(&it));
+                let grad = self.grid.grad_to_world(R::grad(&self.grid, &at));
                 stats.samples_gradient += 1;
                 let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
                 if alpha <= self.skip_threshold {
@@ -61,7 +70,8 @@ impl<T: Voxel> Kernel for FusedKernel<'_, T> {
                 break;
             }
         }
-        stats.samples += u64::from(k);
+        stats.samples += u64::from(k - leapt);
+        stats.samples_leapt += u64::from(leapt);
         acc
     }
 }
