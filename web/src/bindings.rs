@@ -4,7 +4,7 @@
 
 use crate::bench;
 use crate::params::ViewParams;
-use crate::session::{Session, session_from_files, volume_from_le_bytes, voxel_type_from_name};
+use crate::session::{Session, session_from_files, volume_from_le_bytes, volume_from_vxcv, voxel_type_from_name};
 use voxcast_core::{STEP_RANGE, TransferFunction};
 use wasm_bindgen::prelude::*;
 
@@ -51,6 +51,12 @@ impl Engine {
         let ty = voxel_type_from_name(voxel_type)
             .ok_or_else(|| js_error(format!("voxel type {voxel_type:?}: expected u8, u16 or f32")))?;
         let volume = volume_from_le_bytes(dims.map(|d| d as usize), spacing, ty, bytes).map_err(js_error)?;
+        Ok(Self::wrap(Session::new(volume, name, vec![])))
+    }
+
+    /// A volume in the server's binary form (`GET /api/volumes/{id}/data`), named `name`.
+    pub fn from_server_data(name: &str, bytes: &[u8]) -> Result<Engine, JsError> {
+        let volume = volume_from_vxcv(bytes).map_err(js_error)?;
         Ok(Self::wrap(Session::new(volume, name, vec![])))
     }
 

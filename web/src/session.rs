@@ -109,6 +109,41 @@ pub fn volume_from_le_bytes(
     Volume::new(dims, spacing, data).map_err(|e| e.to_string())
 }
 
+/// Magic of the server's binary volume form (`GET /api/volumes/{id}/data`, `docs/api.md`).
+pub const VXCV_MAGIC: &[u8; 4] = b"VXCV";
+
+/// Decodes the server's binary volume form, version 1: a 64-byte little-endian header (magic
+/// `VXCV`, version, voxel type 0/1/2 = u8/u16/f32, dims, spacing, value range, voxel offset,
+/// voxel byte length), then the voxels, x fastest.
+pub fn volume_from_vxcv(bytes: &[u8]) -> Result<Volume, String> {
+    const HEADER: usize = 64;
+    if bytes.len() < HEADER || &bytes[..4] != VXCV_MAGIC {
+        return Err("not a voxcast volume (magic VXCV, 64-byte header)".into());
+    }
+    let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+    let f32_at = |o: usize| f32::from_bits(u32_at(o));
+    let version = u32_at(4);
+    if version != 1 {
+        return Err(format!("voxcast volume version {version}: this viewer reads version 1"));
+    }
+    let voxel_type = match u32_at(8) {
+        0 => VoxelType::U8,
+        1 => VoxelType::U16,
+        2 => VoxelType::F32,
+        t => return Err(format!("voxcast volume: unknown voxel type {t}")),
+    };
+    let dims = [u32_at(12), u32_at(16), u32_at(20)].map(|d| d as usize);
+    let spacing = [f32_at(24), f32_at(28), f32_at(32)];
+    let offset = u32_at(44) as usize;
+    let len = u64::from(u32_at(48)) | (u64::from(u32_at(52)) << 32);
+    let end =
+        usize::try_from(len).ok().and_then(|l| offset.checked_add(l)).filter(|&e| offset >= HEADER && e <= bytes.len());
+    let end = end.ok_or_else(|| {
+        format!("voxcast volume: {len} voxel bytes at offset {offset} overrun the {} bytes received", bytes.len())
+    })?;
+    volume_from_le_bytes(dims, spacing, voxel_type, &bytes[offset..end])
+}
+
 /// Parses dropped files with the server's parsers: the header (`.nhdr`, `.mhd`, vtk.js
 /// `index.json`) or the single self-contained file, with the other files as its data files.
 pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, String> {
@@ -297,6 +332,33 @@ mod tests {
         let missing = session_from_files(vec![("v.nhdr".to_owned(), header.as_bytes().to_vec())]).unwrap_err();
         assert!(missing.contains("v.raw"), "{missing}");
         assert!(session_from_files(vec![("notes.txt".to_owned(), b"hello".to_vec())]).is_err());
+    }
+
+    /// The server's binary form, written by hand from `docs/api.md`.
+    fn vxcv(ty: u32, dims: [u32; 3], spacing: [f32; 3], voxels: &[u8]) -> Vec<u8> {
+        let mut out = b"VXCV".to_vec();
+        for v in [1, ty, dims[0], dims[1], dims[2]] {
+            out.extend(u32::to_le_bytes(v));
+        }
+        for v in spacing.into_iter().chain([0.0, 1.0]) {
+            out.extend(f32::to_le_bytes(v));
+        }
+        out.extend(64u32.to_le_bytes());
+        out.extend((voxels.len() as u64).to_le_bytes());
+        out.extend([0; 8]);
+        out.extend(voxels);
+        out
+    }
+
+    #[test]
+    fn the_servers_binary_volume_form_decodes() {
+        let voxels: Vec<u8> = [0u16, 1, 500, 65535].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let v = volume_from_vxcv(&vxcv(1, [2, 2, 1], [0.5, 1.0, 2.0], &voxels)).unwrap();
+        assert_eq!((v.dims(), v.spacing().to_array(), v.value_range()), ([2, 2, 1], [0.5, 1.0, 2.0], (0.0, 65535.0)));
+        let good = vxcv(0, [2, 2, 2], [1.0; 3], &[7; 8]);
+        assert!(volume_from_vxcv(&good[..good.len() - 1]).unwrap_err().contains("overrun"));
+        assert!(volume_from_vxcv(&good[..40]).is_err());
+        assert!(volume_from_vxcv(&vxcv(9, [2, 2, 2], [1.0; 3], &[7; 8])).unwrap_err().contains("type 9"));
     }
 
     #[test]

@@ -31,38 +31,53 @@ export async function fetchVolumeData(id) {
   return new Uint8Array(await res.arrayBuffer());
 }
 
-/** The server's PNG of the same frame, as an ImageBitmap, and the stats headers it sent. */
-export async function serverRender(volumeId, params) {
+/** The world direction of the viewer's `fixed` light (`FIXED_LIGHT` in web/src/params.rs). */
+export const FIXED_LIGHT = [0.5, -0.6, 0.8];
+
+/**
+ * The body of `POST /api/render` for the viewer's parameters: the server's names (docs/api.md).
+ * The server has no reconstruction, jitter or leaping parameters: its defaults are the viewer's
+ * (eq. 6, no jitter, leaping on, which is exact), and a non-default choice is sent so that the
+ * server says it cannot match it rather than render something else.
+ */
+export function renderBody(volumeId, p) {
   const body = {
     volume: volumeId,
-    width: params.width,
-    height: params.height,
-    azimuth: params.azimuth,
-    elevation: params.elevation,
-    zoom: params.zoom,
-    projection: params.projection,
-    fov: params.fov,
-    pipeline: params.pipeline,
-    step: params.step,
-    early_termination: params.early_termination,
-    skip_threshold: params.skip_threshold,
-    shading: params.shading,
-    ambient: params.ambient,
-    diffuse: params.diffuse,
-    specular: params.specular,
-    shininess: params.shininess,
-    surface_gradient: params.surface_gradient,
-    light: params.light,
-    rgbo_precision: params.rgbo_precision,
-    background: params.background,
-    transfer_function: params.tf,
+    width: p.width,
+    height: p.height,
+    azimuth: p.azimuth,
+    elevation: p.elevation,
+    zoom: p.zoom,
+    projection: p.projection,
+    fov: p.fov,
+    pipeline: p.pipeline,
+    step: p.step,
+    threshold: p.skip_threshold,
+    early_termination: p.early_termination,
+    shading: p.shading ? 'on' : 'off',
+    ambient: p.ambient,
+    diffuse: p.diffuse,
+    specular: p.specular,
+    shininess: p.shininess,
+    surface_gradient: p.surface_gradient,
+    light: p.light === 'fixed' ? FIXED_LIGHT : 'headlight',
+    rgbo: p.rgbo_precision,
+    background: p.background,
+    transfer_function: p.tf,
   };
+  if (p.reconstruction !== 'eq6') body.reconstruction = p.reconstruction;
+  if (p.jitter) body.jitter = true;
+  return body;
+}
+
+/** The server's PNG of the same frame, as an ImageBitmap, and the stats headers it sent. */
+export async function serverRender(volumeId, params) {
   const res = await fetch('api/render', {
     method: 'POST',
     headers: { 'content-type': 'application/json', accept: 'image/png' },
-    body: JSON.stringify(body),
+    body: JSON.stringify(renderBody(volumeId, params)),
   });
   if (!res.ok) throw new Error(`POST /api/render: ${res.status} ${await errorText(res)}`);
   const headers = Object.fromEntries([...res.headers].filter(([k]) => k.startsWith('x-')));
-  return { bitmap: await createImageBitmap(await res.blob()), headers };
+  return { bitmap: await createImageBitmap(await res.blob(), { colorSpaceConversion: 'none', premultiplyAlpha: 'none' }), headers };
 }

@@ -51,7 +51,8 @@ const NUMBER_INPUTS = [
   'step', 'early_termination', 'skip_threshold', 'fov', 'ambient', 'diffuse', 'specular', 'shininess',
   'surface_gradient',
 ];
-const SELECTS = ['pipeline', 'rgbo_precision', 'projection', 'light'];
+const SELECTS = ['pipeline', 'rgbo_precision', 'reconstruction', 'projection', 'light'];
+const CHECKBOXES = ['shading', 'jitter', 'empty_space_skipping'];
 
 function showOutput(id) {
   const out = document.querySelector(`output[for=${id}]`);
@@ -70,8 +71,11 @@ for (const id of SELECTS) {
   el.value = params[id];
   el.addEventListener('change', () => { params[id] = el.value; refine(); });
 }
-$('shading').checked = params.shading;
-$('shading').addEventListener('change', () => { params.shading = $('shading').checked; refine(); });
+for (const id of CHECKBOXES) {
+  const el = $(id);
+  el.checked = params[id];
+  el.addEventListener('change', () => { params[id] = el.checked; refine(); });
+}
 
 const editor = new TfEditor($('tf'), (kind) => (kind === 'input' ? interact() : refine()));
 view.editor = editor;
@@ -226,6 +230,7 @@ function summary(f) {
     samplesPerWorkerSecond: s.render_seconds > 0 ? s.samples / s.render_seconds : 0,
     samplesShaded: s.samples_shaded,
     samplesSkipped: s.samples_skipped,
+    samplesLeapt: s.samples_leapt,
     samplesComposited: s.samples_composited,
     raysTerminated: s.rays_terminated,
     rgboBuilds: f.rgboBuilds,
@@ -246,6 +251,7 @@ function showFigures(f) {
     ['samples / s per worker', fmt.mega(v.samplesPerWorkerSecond)],
     ['shaded', `${fmt.int(v.samplesShaded)} (${fmt.pct(v.samplesShaded, v.samples)})`],
     ['skipped (transparent)', `${fmt.int(v.samplesSkipped)} (${fmt.pct(v.samplesSkipped, v.samples)})`],
+    ['leapt (empty space)', fmt.int(v.samplesLeapt)],
     ['rays terminated early', fmt.int(v.raysTerminated)],
     ['RGBO build (T1)', v.rgboBuilds ? `${v.rgboMs.toFixed(1)} ms × ${v.rgboBuilds} workers` : v.pipeline === 'levoy' ? 'cached' : '–'],
     ['intermediate data', v.intermediateBytes ? `${fmt.bytes(v.intermediateBytes)} per worker` : 'none'],
@@ -336,35 +342,39 @@ async function loadKey(key) {
       const id = key.slice('server:'.length);
       status(`loading volume ${id} from the server…`);
       const bytes = await api.fetchVolumeData(id);
-      await useEngine(Engine.from_server_data(bytes), key, id);
+      const entry = serverVolumes.find((v) => String(v.id) === id);
+      await useEngine(Engine.from_server_data(`${entry?.name ?? id} (server)`, bytes), key, id);
     }
   } catch (err) {
     status(`could not load ${key}: ${err.message ?? err}`, true);
   }
 }
 
-async function loadFile(file) {
+/** Parses dropped or opened files in wasm: one self-contained file, or a header and its data. */
+async function loadFiles(fileList) {
+  const files = [...fileList];
+  const label = files.map((f) => f.name).join(' + ');
   try {
-    status(`parsing ${file.name} in wasm…`);
-    const bytes = new Uint8Array(await file.arrayBuffer());
-    const engine = Engine.from_file(file.name, bytes);
-    await useEngine(engine, `file:${file.name}:${file.size}`, null);
-    view.droppedFile = file.name;
+    status(`parsing ${label} in wasm…`);
+    const contents = await Promise.all(files.map(async (f) => new Uint8Array(await f.arrayBuffer())));
+    const engine = Engine.from_files(files.map((f) => f.name), contents);
+    await useEngine(engine, `file:${label}:${files.reduce((n, f) => n + f.size, 0)}`, null);
+    view.droppedFile = label;
   } catch (err) {
-    status(`could not open ${file.name}: ${err.message ?? err}`, true);
+    status(`could not open ${label}: ${err.message ?? err}`, true);
   }
 }
 
 $('volume').addEventListener('change', () => loadKey($('volume').value));
-$('file').addEventListener('change', () => { if ($('file').files[0]) loadFile($('file').files[0]); });
+$('file').addEventListener('change', () => { if ($('file').files.length) loadFiles($('file').files); });
 const hint = $('drop-hint');
 window.addEventListener('dragover', (e) => { e.preventDefault(); hint.hidden = false; });
 window.addEventListener('dragleave', (e) => { if (!e.relatedTarget) hint.hidden = true; });
 window.addEventListener('drop', (e) => {
   e.preventDefault();
   hint.hidden = true;
-  const file = e.dataTransfer?.files?.[0];
-  if (file) loadFile(file);
+  const files = e.dataTransfer?.files;
+  if (files?.length) loadFiles(files);
 });
 
 // --- Compare with the server ------------------------------------------------------------------

@@ -7,7 +7,7 @@
 // byte the frame the core renders whole (`Prepared::render_rows`).
 
 const SUM_FIELDS = [
-  'pixels', 'rays', 'rays_terminated', 'samples', 'samples_skipped', 'samples_composited',
+  'pixels', 'rays', 'rays_terminated', 'samples', 'samples_leapt', 'samples_skipped', 'samples_composited',
   'samples_gradient', 'samples_shaded', 'render_seconds',
 ];
 
