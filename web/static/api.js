@@ -36,9 +36,6 @@ export const FIXED_LIGHT = [0.5, -0.6, 0.8];
 
 /**
  * The body of `POST /api/render` for the viewer's parameters: the server's names (docs/api.md).
- * The server has no reconstruction, jitter or leaping parameters: its defaults are the viewer's
- * (eq. 6, no jitter, leaping on, which is exact), and a non-default choice is sent so that the
- * server says it cannot match it rather than render something else.
  */
 export function renderBody(volumeId, p) {
   const body = {
@@ -63,10 +60,11 @@ export function renderBody(volumeId, p) {
     light: p.light === 'fixed' ? FIXED_LIGHT : 'headlight',
     rgbo: p.rgbo_precision,
     background: p.background,
+    reconstruction: p.reconstruction,
+    jitter: p.jitter ? 'on' : 'off',
+    empty_space: p.empty_space_skipping ? 'on' : 'off',
     transfer_function: p.tf,
   };
-  if (p.reconstruction !== 'eq6') body.reconstruction = p.reconstruction;
-  if (p.jitter) body.jitter = true;
   return body;
 }
 

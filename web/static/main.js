@@ -26,6 +26,7 @@ const view = {
   lastFull: null,
   compare: null,
   errors: [],
+  history: [],
   ready: false,
 };
 window.voxcast = view;
@@ -176,6 +177,8 @@ renderer.onframe = (f) => {
   draw(f);
   view.frames++;
   view.lastFrame = summary(f);
+  view.history.push(view.lastFrame);
+  if (view.history.length > 500) view.history.shift();
   if (f.meta.quality === 'full') {
     view.fullFrames++;
     view.lastFull = f;

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The browser viewer's tests: the web crate's wasm tests (Node and headless Chromium), then the
+# end-to-end test (tests/e2e) of the real page in headless Chromium against the real server on
+# 127.0.0.1. Builds web/dist (web/build.sh) and the server first. Called by scripts/test.sh.
+#   VOXCAST_SERVER_BIN=path   use this server binary instead of building one
+#   VOXCAST_UPDATE_DOCS=1     also refresh docs/viewer.png (the README's screenshot)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+target_dir=${CARGO_TARGET_DIR:-target}
+
+step() { printf '\n== %s\n' "$*"; }
+
+export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
+step "web crate tests on wasm32 in Node"
+cargo test -p voxcast-web --target wasm32-unknown-unknown
+step "web crate tests on wasm32 in headless Chromium"
+CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 cargo test -p voxcast-web --target wasm32-unknown-unknown
+
+step "build the viewer (web/dist)"
+./web/build.sh
+
+if [ -z "${VOXCAST_SERVER_BIN:-}" ]; then
+  step "build the server"
+  cargo build --release -p voxcast-server --bin voxcast
+  export VOXCAST_SERVER_BIN="$target_dir/release/voxcast"
+fi
+case "$VOXCAST_SERVER_BIN" in /*) ;; *) VOXCAST_SERVER_BIN="$PWD/$VOXCAST_SERVER_BIN" ;; esac
+
+step "viewer end-to-end test (headless Chromium, server on 127.0.0.1)"
+[ -d tests/e2e/node_modules ] || (cd tests/e2e && npm install --no-audit --no-fund --loglevel=error)
+(cd tests/e2e && node --test --test-reporter=spec viewer.test.mjs)

@@ -1,0 +1,300 @@
+// End-to-end test of the browser viewer: the real server binary on 127.0.0.1 serving web/dist,
+// the real page in headless Chromium (playwright-core driving /usr/bin/chromium).
+//
+// Environment: VOXCAST_SERVER_BIN (the `voxcast` binary; scripts/e2e.sh builds it), VOXCAST_WEB_DIR
+// (default web/dist), VOXCAST_UPDATE_DOCS=1 to also write docs/viewer.png for the README.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import { mkdirSync, writeFileSync, copyFileSync } from 'node:fs';
+import net from 'node:net';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
+const SERVER_BIN = process.env.VOXCAST_SERVER_BIN ?? path.join(ROOT, 'target/release/voxcast');
+const WEB_DIR = process.env.VOXCAST_WEB_DIR ?? path.join(ROOT, 'web/dist');
+const ARTIFACTS = path.join(ROOT, 'tests/e2e/artifacts');
+
+// Bounds, for a 2-core machine with both cores rendering.
+const FIRST_FRAME_MS = 30_000; // navigation to the first full-quality frame (wasm compile, volume fetch, render)
+const FRAME_MS = 30_000; // any later full-quality frame
+// Canvas vs server PNG. Same core, same parameters, two builds (wasm32 in Chromium, native
+// x86_64): the float code is the same IEEE single-precision arithmetic without fast-math or FMA
+// contraction, but transcendental functions (sin, cos, tan, powf in opacity correction and
+// shading) come from different libm implementations and may differ in the last bit, which can
+// move a pixel by one level after quantisation. Allowed: mean |difference| below 0.05 of a
+// level per channel, no channel off by more than 4 levels.
+const MAX_MEAN_DIFF = 0.05;
+const MAX_CHANNEL_DIFF = 4;
+
+let server;
+let browser;
+let page;
+let base;
+const consoleErrors = [];
+
+function freePort() {
+  return new Promise((resolve, reject) => {
+    const s = net.createServer();
+    s.once('error', reject);
+    s.listen(0, '127.0.0.1', () => {
+      const { port } = s.address();
+      s.close(() => resolve(port));
+    });
+  });
+}
+
+async function waitForHealth(url, ms) {
+  const deadline = Date.now() + ms;
+  for (;;) {
+    try {
+      const res = await fetch(`${url}/healthz`);
+      if (res.ok) return;
+    } catch { /* not up yet */ }
+    if (Date.now() > deadline) throw new Error(`server did not answer ${url}/healthz within ${ms} ms`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+}
+
+/** Waits for a full-quality frame newer than `afterId` (optionally matching `pred`). */
+async function nextFullFrame(afterId, pred = 'true') {
+  await page.waitForFunction(
+    ([id, p]) => {
+      const f = window.voxcast?.lastFull;
+      const s = window.voxcast?.lastFrame;
+      // eslint-disable-next-line no-new-func
+      return f && f.id > id && s && s.id === f.id && new Function('f', `return ${p}`)(s);
+    },
+    [afterId, pred],
+    { timeout: FRAME_MS, polling: 50 },
+  );
+  return page.evaluate(() => window.voxcast.lastFrame);
+}
+
+// Pixels stay in the page (serialising a megapixel canvas to Node takes seconds).
+
+/** Keeps the canvas's current pixels in the page, for `changedSinceSnapshot`. */
+function snapshot() {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    window.__snapshot = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+  });
+}
+
+/** Mean absolute difference per channel between the canvas and the snapshot. */
+function changedSinceSnapshot() {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const now = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    const was = window.__snapshot;
+    if (!was || was.length !== now.length) return 255;
+    let sum = 0;
+    for (let i = 0; i < now.length; i++) sum += Math.abs(now[i] - was[i]);
+    return sum / now.length;
+  });
+}
+
+/** Pixels of the canvas whose red channel is above 20 (not background). */
+function litPixels() {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] > 20) n++;
+    return n;
+  });
+}
+
+before(async () => {
+  const port = await freePort();
+  base = `http://127.0.0.1:${port}`;
+  server = spawn(SERVER_BIN, ['serve', '--addr', `127.0.0.1:${port}`, '--web-dir', WEB_DIR], {
+    cwd: ROOT,
+    stdio: ['ignore', 'inherit', 'inherit'],
+  });
+  server.on('exit', (code, signal) => {
+    if (code !== null && code !== 0) console.error(`server exited with ${code ?? signal}`);
+  });
+  await waitForHealth(base, 30_000);
+  browser = await chromium.launch({
+    executablePath: '/usr/bin/chromium',
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
+      '--disable-component-update', '--disable-sync'],
+  });
+  page = await browser.newPage({ viewport: { width: 1100, height: 720 } });
+  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
+  page.on('pageerror', (e) => consoleErrors.push(`page error: ${e.message}`));
+  mkdirSync(ARTIFACTS, { recursive: true });
+});
+
+after(async () => {
+  await browser?.close();
+  if (server && server.exitCode === null) {
+    server.kill('SIGTERM');
+    await new Promise((r) => server.once('exit', r));
+  }
+});
+
+test('the page loads without console errors and shows a full-quality frame in time', async () => {
+  const started = Date.now();
+  await page.goto(`${base}/`);
+  const frame = await nextFullFrame(0);
+  const elapsed = Date.now() - started;
+  console.log(`first full-quality frame ${frame.width}x${frame.height} after ${elapsed} ms (render ${frame.ms.toFixed(0)} ms, ${frame.workers} workers)`);
+  assert.ok(elapsed < FIRST_FRAME_MS, `first frame after ${elapsed} ms, bound ${FIRST_FRAME_MS}`);
+  const volume = await page.evaluate(() => window.voxcast.volume);
+  assert.deepEqual(volume.dims, [128, 128, 60], 'the server default (head phantom) is loaded through its data endpoint');
+  assert.match(await page.$eval('#volume', (el) => el.value), /^server:/);
+  assert.ok(frame.samples > 0 && frame.samplesShaded > 0);
+  const lit = await litPixels();
+  assert.ok(lit > 1000, `the phantom is visible (${lit} lit pixels)`);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'viewer.png') });
+  if (process.env.VOXCAST_UPDATE_DOCS === '1') copyFileSync(path.join(ARTIFACTS, 'viewer.png'), path.join(ROOT, 'docs/viewer.png'));
+  assert.deepEqual(consoleErrors, []);
+});
+
+test('the canvas equals the server PNG of the same view within tolerance', async () => {
+  const result = await page.evaluate(async () => {
+    const { serverRender } = await import('./api.js');
+    const v = window.voxcast;
+    const f = v.lastFull;
+    const c = document.getElementById('canvas');
+    const mine = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    const volumeId = document.getElementById('volume').value.slice('server:'.length);
+    const { bitmap, headers } = await serverRender(volumeId, f.params);
+    const o = new OffscreenCanvas(bitmap.width, bitmap.height);
+    const g = o.getContext('2d');
+    g.drawImage(bitmap, 0, 0);
+    const theirs = g.getImageData(0, 0, o.width, o.height).data;
+    let sum = 0;
+    let max = 0;
+    let differing = 0;
+    for (let i = 0; i < theirs.length; i++) {
+      const d = Math.abs(theirs[i] - mine[i]);
+      sum += d;
+      max = Math.max(max, d);
+      if (d) differing++;
+    }
+    return { size: [bitmap.width, bitmap.height], canvas: [c.width, c.height], mean: sum / theirs.length, max, differing, headers };
+  });
+  console.log(`canvas vs server PNG ${result.size.join('x')}: mean |d| ${result.mean.toFixed(5)}, max ${result.max}, ${result.differing} channels differ`);
+  assert.deepEqual(result.size, result.canvas);
+  assert.ok(result.mean < MAX_MEAN_DIFF, `mean difference ${result.mean}, allowed ${MAX_MEAN_DIFF}`);
+  assert.ok(result.max <= MAX_CHANNEL_DIFF, `largest difference ${result.max}, allowed ${MAX_CHANNEL_DIFF}`);
+  // The page's own switch shows the same comparison.
+  const id = await page.evaluate(() => window.voxcast.lastFull.id);
+  await page.check('#compare');
+  await page.waitForFunction((fid) => window.voxcast.compare && (window.voxcast.compare.frame === fid || window.voxcast.compare.error), id, { timeout: FRAME_MS });
+  const cmp = await page.evaluate(() => window.voxcast.compare);
+  assert.equal(cmp.error, undefined, cmp.error);
+  assert.ok(cmp.mean < MAX_MEAN_DIFF && cmp.max <= MAX_CHANNEL_DIFF, JSON.stringify(cmp));
+  assert.ok(await page.isVisible('#diff-canvas'));
+  await page.uncheck('#compare');
+});
+
+test('a drag orbits the view: coarse frames while dragging, then a full-quality frame', async () => {
+  const before = await page.evaluate(() => ({ id: window.voxcast.lastFull.id, az: window.voxcast.params.azimuth, n: window.voxcast.history.length }));
+  await snapshot();
+  const box = await page.locator('#canvas').boundingBox();
+  const [x, y] = [box.x + box.width / 2, box.y + box.height / 2];
+  await page.mouse.move(x, y);
+  await page.mouse.down();
+  for (let i = 1; i <= 20; i++) {
+    await page.mouse.move(x + i * 8, y + i * 2);
+    await page.waitForTimeout(30);
+  }
+  await page.mouse.up();
+  const frame = await nextFullFrame(before.id);
+  const after = await page.evaluate(() => window.voxcast.params.azimuth);
+  assert.notEqual(after, before.az);
+  const d = await changedSinceSnapshot();
+  assert.ok(d > 1, `the image changed (mean difference ${d})`);
+  const coarse = await page.evaluate((n) => window.voxcast.history.slice(n).filter((f) => f.quality === 'coarse'), before.n);
+  assert.ok(coarse.length > 0, 'coarse frames were shown while dragging');
+  const ms = coarse.map((f) => f.ms).sort((a, b) => a - b);
+  console.log(`while dragging: ${coarse.length} coarse frames ${coarse[0].width}x${coarse[0].height} step ${coarse[0].step}, median ${ms[ms.length >> 1].toFixed(1)} ms; at rest: ${frame.width}x${frame.height} ${frame.ms.toFixed(1)} ms`);
+});
+
+test('a transfer-function edit changes the image', async () => {
+  const id = await page.evaluate(() => window.voxcast.lastFull.id);
+  await snapshot();
+  // Drag the head preset's 0.3 point (features) up: more opaque.
+  const p = await page.evaluate(() => window.voxcast.editor.pointClient(3));
+  await page.mouse.move(p.x, p.y);
+  await page.mouse.down();
+  await page.mouse.move(p.x, p.y - 25, { steps: 5 });
+  await page.mouse.up();
+  await nextFullFrame(id);
+  const tf = await page.evaluate(() => window.voxcast.editor.value());
+  assert.ok(tf.opacity[3].alpha > 0.1, `point 3 raised: ${JSON.stringify(tf.opacity[3])}`);
+  const d = await changedSinceSnapshot();
+  assert.ok(d > 0.5, `the image changed (mean difference ${d})`);
+});
+
+test('switching the pipeline changes the reported intermediate bytes', async () => {
+  let id = await page.evaluate(() => window.voxcast.lastFull.id);
+  const fused = await page.evaluate(() => window.voxcast.lastFrame);
+  assert.equal(fused.pipeline, 'fused');
+  assert.equal(fused.intermediateBytes, 0);
+  await page.selectOption('#pipeline', 'levoy');
+  const levoy = await nextFullFrame(id, "f.pipeline === 'levoy'");
+  assert.equal(levoy.intermediateBytes, 128 * 128 * 60 * 4, 'RGBO volume of 4 bytes a voxel');
+  assert.match(await page.textContent('tr[data-figure="intermediate data"]'), /MiB per worker/);
+  id = levoy.id;
+  await page.selectOption('#pipeline', 'fused');
+  const back = await nextFullFrame(id, "f.pipeline === 'fused'");
+  assert.equal(back.intermediateBytes, 0);
+  assert.match(await page.textContent('tr[data-figure="intermediate data"]'), /none/);
+});
+
+/** A 40x36x32 NRRD (uint16, gzip-free raw): a bright ball in a dim box. */
+function ballNrrd() {
+  const [nx, ny, nz] = [40, 36, 32];
+  const header = `NRRD0004\ntype: uint16\ndimension: 3\nsizes: ${nx} ${ny} ${nz}\nspacings: 1 1 1.25\nencoding: raw\nendian: little\ncontent: e2e ball\n\n`;
+  const data = Buffer.alloc(nx * ny * nz * 2);
+  let i = 0;
+  for (let z = 0; z < nz; z++) for (let y = 0; y < ny; y++) for (let x = 0; x < nx; x++) {
+    const r = Math.hypot(x - nx / 2, y - ny / 2, (z - nz / 2) * 1.25);
+    data.writeUInt16LE(r < 12 ? 4000 : 500, 2 * i++);
+  }
+  return Buffer.concat([Buffer.from(header, 'latin1'), data]);
+}
+
+test('a dropped NRRD file renders', async () => {
+  const id = await page.evaluate(() => window.voxcast.lastFull.id);
+  const bytes = ballNrrd();
+  writeFileSync(path.join(ARTIFACTS, 'ball.nrrd'), bytes);
+  await page.evaluate(async (b64) => {
+    const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+    const dt = new DataTransfer();
+    dt.items.add(new File([bin], 'ball.nrrd'));
+    window.dispatchEvent(new DragEvent('dragover', { dataTransfer: dt, cancelable: true }));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, bytes.toString('base64'));
+  const frame = await nextFullFrame(id);
+  const volume = await page.evaluate(() => window.voxcast.volume);
+  assert.deepEqual(volume.dims, [40, 36, 32]);
+  assert.equal(volume.voxel_type, 'u16');
+  assert.deepEqual(volume.range, [500, 4000]);
+  assert.ok(frame.samplesComposited > 0);
+  const lit = await litPixels();
+  assert.ok(lit > 1000, `the ball is visible (${lit} lit pixels)`);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-dropped-nrrd.png') });
+  assert.deepEqual(consoleErrors, []);
+});
+
+test('the benchmark page reports wasm samples per second', async () => {
+  const bench = await browser.newPage();
+  bench.on('pageerror', (e) => consoleErrors.push(`bench page error: ${e.message}`));
+  await bench.goto(`${base}/bench.html?repeats=2`);
+  await bench.waitForFunction(() => window.benchResults, null, { timeout: 180_000, polling: 250 });
+  const text = await bench.textContent('#results');
+  console.log(text);
+  const results = await bench.evaluate(() => window.benchResults);
+  assert.ok(results.length >= 2 && results.every((r) => r.samplesPerSecond > 0 && r.samples > 0));
+  writeFileSync(path.join(ARTIFACTS, 'bench.json'), JSON.stringify(results, null, 2));
+  await bench.close();
+  assert.deepEqual(consoleErrors, []);
+});
