@@ -60,6 +60,19 @@ async function waitForHealth(url, ms) {
 
 /** Waits for a full-quality frame newer than `afterId` (optionally matching `pred`). */
 async function nextFullFrame(afterId, pred = 'true') {
+  await waitFullFrame(afterId, pred).catch(async (err) => {
+    const state = await page.evaluate(() => ({
+      status: document.getElementById('status').textContent,
+      lastFull: window.voxcast.lastFull?.id,
+      recent: window.voxcast.history.slice(-5).map((f) => `${f.id} ${f.quality} ${f.width}x${f.height}`),
+      errors: window.voxcast.errors,
+    }));
+    throw new Error(`${err.message}\nwaiting for a full frame after ${afterId} (${pred}); page: ${JSON.stringify(state)}`);
+  });
+  return page.evaluate(() => window.voxcast.lastFrame);
+}
+
+async function waitFullFrame(afterId, pred) {
   await page.waitForFunction(
     ([id, p]) => {
       const f = window.voxcast?.lastFull;
@@ -70,7 +83,6 @@ async function nextFullFrame(afterId, pred = 'true') {
     [afterId, pred],
     { timeout: FRAME_MS, polling: 50 },
   );
-  return page.evaluate(() => window.voxcast.lastFrame);
 }
 
 // Pixels stay in the page (serialising a megapixel canvas to Node takes seconds).
@@ -220,7 +232,9 @@ test('a drag orbits the view: coarse frames while dragging, then a full-quality 
 test('a transfer-function edit changes the image', async () => {
   const id = await page.evaluate(() => window.voxcast.lastFull.id);
   await snapshot();
-  // Drag the head preset's 0.3 point (features) up: more opaque.
+  // Drag the head preset's 0.3 point (features) up: more opaque. (Ticking the compare switch
+  // scrolled the panel, so bring the editor back into view first.)
+  await page.locator('#tf').scrollIntoViewIfNeeded();
   const p = await page.evaluate(() => window.voxcast.editor.pointClient(3));
   await page.mouse.move(p.x, p.y);
   await page.mouse.down();
