@@ -118,6 +118,7 @@ $('reset').addEventListener('click', () => {
 // --- Frames: coarse while interacting, full quality at rest -------------------------------------
 
 const REFINE_MS = 180;
+const PREVIEW_ABOVE_S = 0.6;
 const COARSE_TARGET_MS = 30;
 let refineTimer = 0;
 let coarsePending = false;
@@ -139,7 +140,10 @@ function coarseFactor(stepFactor) {
 function frameParams(quality) {
   const { width, height } = canvasSize();
   const p = { ...params, tf: transferFunction(), width, height };
-  if (quality === 'coarse') {
+  if (quality === 'preview') {
+    p.width = Math.max(1, Math.round(width / 2));
+    p.height = Math.max(1, Math.round(height / 2));
+  } else if (quality === 'coarse') {
     const stepFactor = Number($('coarse_step').value);
     const f = coarseFactor(stepFactor);
     p.width = Math.max(1, Math.round(width / f));
@@ -157,6 +161,13 @@ function request(quality) {
     return;
   }
   coarsePending = false;
+  // Adaptive refinement: when a full frame takes long, show a half-resolution, full-step
+  // preview first (a quarter of the work), then the full frame.
+  const last = view.lastFull;
+  if (quality === 'full' && last && last.seconds > PREVIEW_ABOVE_S) {
+    renderer.render(frameParams('preview'), { quality: 'preview', then: 'full' });
+    return;
+  }
   renderer.render(frameParams(quality), { quality });
 }
 
@@ -185,10 +196,11 @@ renderer.onframe = (f) => {
     status(`${f.width}×${f.height} in ${(f.seconds * 1000).toFixed(0)} ms, ${renderer.count} workers`);
     if ($('compare').checked) compareWithServer(f);
   } else {
-    status(`coarse ${f.width}×${f.height} in ${(f.seconds * 1000).toFixed(0)} ms`);
+    status(`${f.meta.quality} ${f.width}×${f.height} in ${(f.seconds * 1000).toFixed(0)} ms`);
   }
   showFigures(f);
-  if (coarsePending) request('coarse');
+  if (f.meta.then === 'full') renderer.render(frameParams('full'), { quality: 'full' });
+  else if (coarsePending) request('coarse');
 };
 renderer.onerror = (err) => {
   view.errors.push(String(err.message));
