@@ -440,6 +440,7 @@ async function compareWithServer(f) {
     scratch.width = f.width;
     scratch.height = f.height;
     scratch.getContext('2d').putImageData(diff, 0, 0);
+    diffCanvas.height = Math.max(1, Math.round((diffCanvas.width * f.height) / f.width));
     diffCanvas.getContext('2d').drawImage(scratch, 0, 0, diffCanvas.width, diffCanvas.height);
     view.compare = { frame: f.id, mean, max, differingPixels: differing, pixels: f.width * f.height, headers };
     out.textContent = `mean |Δ| ${mean.toFixed(4)} / 255 per channel, max ${max}, `
