@@ -19,10 +19,6 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 cargo test -p voxc
 step "build the viewer (web/dist)"
 ./web/build.sh
 
-if [ -z "${VOXCAST_SERVER_BIN:-}" ] && [ ! -f server/Cargo.toml ]; then
-  echo "e2e: skipped the end-to-end test: there is no server crate (server/Cargo.toml) to serve the page"
-  exit 0
-fi
 if [ -z "${VOXCAST_SERVER_BIN:-}" ]; then
   step "build the server"
   cargo build --release -p voxcast-server --bin voxcast
