@@ -19,4 +19,5 @@ mod procedural;
 mod reconstruction;
 mod sampling;
 mod shading;
+mod stability;
 mod volume;
