@@ -50,8 +50,8 @@ pub fn figure(r: &Results, ti: usize) -> anyhow::Result<String> {
         })
     };
     let x_max = r.summaries.iter().map(|s| s.units / 1e3).fold(0.0, f64::max).max(1.0) * 1.05;
-    let y_max = r.summaries.iter().filter(|s| s.key.table == ti).map(|s| s.max_s * 1e3).fold(0.0, f64::max).max(1e-3)
-        * 1.08;
+    let y_max =
+        r.summaries.iter().filter(|s| s.key.table == ti).map(|s| s.max_s * 1e3).fold(0.0, f64::max).max(1e-3) * 1.08;
     let paper_scale = r.plan.side_scale * r.plan.side_scale;
     let paper_max = table.rows.iter().map(|p| p.levoy_s).fold(0.0, f64::max) * 1.08;
 

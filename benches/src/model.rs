@@ -204,7 +204,7 @@ impl GroupFit {
     }
 }
 
-fn find<'a>(summaries: &'a [Summary], table: usize, threads: Threads, pipeline: Pipeline) -> Vec<&'a Summary> {
+fn find(summaries: &[Summary], table: usize, threads: Threads, pipeline: Pipeline) -> Vec<&Summary> {
     let mut v: Vec<&Summary> = summaries
         .iter()
         .filter(|s| s.key.table == table && s.key.threads == threads && s.key.pipeline == pipeline)

@@ -122,11 +122,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn image_sizes_give_the_nominal_units_within_half_a_percent() {
+    fn image_sizes_give_the_nominal_units_within_half_a_percent_but_one() {
         for table in TABLES {
             for (i, r) in table.rows.iter().enumerate().skip(1) {
                 let nominal = f64::from(r.units_k) * 1e3;
-                assert!((table.units(i) / nominal - 1.0).abs() < 0.005, "table {} row {i}", table.number);
+                let off = (table.units(i) / nominal - 1.0).abs();
+                // As printed: Table 2's 560 x 560 gives 392,000, not 400,000 (566 x 566 would).
+                let allowed = if (table.number, i) == (2, 4) { 0.021 } else { 0.005 };
+                assert!(off < allowed, "table {} row {i}: {off}", table.number);
             }
         }
     }

@@ -60,7 +60,7 @@ fn ratio(a: f64, b: f64) -> String {
     if b > 0.0 { format!("{:.2}", a / b) } else { "–".to_owned() }
 }
 
-fn summary<'a>(r: &'a Results, table: usize, row: usize, threads: Threads, p: Pipeline) -> Option<&'a Summary> {
+fn summary(r: &Results, table: usize, row: usize, threads: Threads, p: Pipeline) -> Option<&Summary> {
     r.summaries
         .iter()
         .find(|s| s.key.table == table && s.key.row == row && s.key.threads == threads && s.key.pipeline == p)
@@ -109,9 +109,17 @@ pub fn markdown(r: &Results) -> String {
             r.plan.reps
         );
     }
-    let _ = writeln!(o, "Written by `{}` (with [the CSV](paper-reproduction.csv), [Figure 14]({FIGURE_14}) and [Figure 15]({FIGURE_15}); all four are replaced together at the end of a run, so an interrupted run leaves the previous ones intact). Do not edit by hand.\n", r.command);
+    let _ = writeln!(
+        o,
+        "Written by `{}` (with [the CSV](paper-reproduction.csv), [Figure 14]({FIGURE_14}) and [Figure 15]({FIGURE_15}); all four are replaced together at the end of a run, so an interrupted run leaves the previous ones intact). Do not edit by hand.\n",
+        r.command
+    );
     let _ = writeln!(o, "| | |\n|---|---|");
-    let _ = writeln!(o, "| machine | {} ({} logical CPUs; \"all threads\" = rayon's pool of {}) |", m.cpu, m.logical_cpus, m.rayon_threads);
+    let _ = writeln!(
+        o,
+        "| machine | {} ({} logical CPUs; \"all threads\" = rayon's pool of {}) |",
+        m.cpu, m.logical_cpus, m.rayon_threads
+    );
     let _ = writeln!(o, "| system | {}, {} |", m.os, m.rustc);
     let _ = writeln!(o, "| commit | `{}` (`git rev-parse HEAD` when the run started) |", m.commit);
     let _ = writeln!(o, "| date | {} UTC; the run took {:.0} s |", m.date_utc, r.elapsed_s);
@@ -249,7 +257,10 @@ pub fn markdown(r: &Results) -> String {
                 ns(g.t2.value),
                 ns(g.t3.value)
             );
-            let _ = writeln!(o, "| X·Y/SR ·10³ | Levoy samples | T_Levoy measured (ms) | predicted (ms) | residual (ms) | error | fused samples | T_New measured (ms) | predicted (ms) | residual (ms) | error |");
+            let _ = writeln!(
+                o,
+                "| X·Y/SR ·10³ | Levoy samples | T_Levoy measured (ms) | predicted (ms) | residual (ms) | error | fused samples | T_New measured (ms) | predicted (ms) | residual (ms) | error |"
+            );
             let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|");
             for p in &g.rows {
                 let l = summary(r, ti, p.row, threads, Pipeline::Levoy).map_or(0, |s| s.stats.samples);
@@ -355,7 +366,8 @@ fn verdict(r: &Results) -> String {
     let all_same = cases.windows(2).all(|w| w[0] == w[1]);
     let Some(single) = group(r, 0, Threads::Single) else { return "No fit: too few sizes.".to_owned() };
     if all_same {
-        let _ = write!(o, "**On this machine it is {}, for both tables and both thread modes.**", case_text(&single.case));
+        let _ =
+            write!(o, "**On this machine it is {}, for both tables and both thread modes.**", case_text(&single.case));
     } else {
         let _ = write!(o, "**The case depends on the table and thread mode here:**");
         for g in &r.groups {
@@ -364,7 +376,11 @@ fn verdict(r: &Results) -> String {
     }
     let _ = write!(o, " The paper found case 3 (T2 > T3) on the SGI Indigo R4000.");
     // Why, from the measurements.
-    let fused_largest = r.summaries.iter().filter(|s| s.key.pipeline == Pipeline::Fused && s.stats.samples > 0).max_by_key(|s| s.stats.samples);
+    let fused_largest = r
+        .summaries
+        .iter()
+        .filter(|s| s.key.pipeline == Pipeline::Fused && s.stats.samples > 0)
+        .max_by_key(|s| s.stats.samples);
     if let Some(f) = fused_largest {
         let skipped = f.stats.samples_skipped as f64 / f.stats.samples as f64;
         let _ = write!(
@@ -381,7 +397,12 @@ fn verdict(r: &Results) -> String {
             skipped * 100.0
         );
     }
-    if let Some(l) = r.summaries.iter().filter(|s| s.key.pipeline == Pipeline::Levoy && s.key.threads == Threads::Single).max_by_key(|s| s.stats.samples) {
+    if let Some(l) = r
+        .summaries
+        .iter()
+        .filter(|s| s.key.pipeline == Pipeline::Levoy && s.key.threads == Threads::Single)
+        .max_by_key(|s| s.stats.samples)
+    {
         let paper = &TABLES[l.key.table];
         let _ = write!(
             o,
@@ -414,9 +435,16 @@ fn side_by_side(o: &mut String, r: &Results, ti: usize) {
          milliseconds; \"L/N\" is T_Levoy / T_New (above 1: the fused pipeline is faster).{}\n",
         table.number,
         table.sr,
-        if r.plan.side_scale == 1.0 { String::new() } else { format!(" Our image sides are the paper's times {} (quick mode).", r.plan.side_scale) }
+        if r.plan.side_scale == 1.0 {
+            String::new()
+        } else {
+            format!(" Our image sides are the paper's times {} (quick mode).", r.plan.side_scale)
+        }
     );
-    let _ = writeln!(o, "| X | Y | X·Y/SR ·10³ | paper T_Levoy (s) | paper T_New (s) | paper L/N | ours X x Y | 1 thread T_Levoy (ms) | T_New (ms) | L/N | all threads T_Levoy (ms) | T_New (ms) | L/N | samples (fused) |");
+    let _ = writeln!(
+        o,
+        "| X | Y | X·Y/SR ·10³ | paper T_Levoy (s) | paper T_New (s) | paper L/N | ours X x Y | 1 thread T_Levoy (ms) | T_New (ms) | L/N | all threads T_Levoy (ms) | T_New (ms) | L/N | samples (fused) |"
+    );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &row in &r.plan.rows {
         let p = &table.rows[row];
@@ -459,7 +487,10 @@ fn two_term_section(o: &mut String, r: &Results) {
          better: both coefficients positive and known to within 25 % (two standard errors), and a worst relative \
          error at most half the one-term model's.\n"
     );
-    let _ = writeln!(o, "| | one-term T3 (ns) | worst | RMS | Ts skipped (ns) | Tc composited (ns) | worst | RMS | skipped/composited over sizes | kept |");
+    let _ = writeln!(
+        o,
+        "| | one-term T3 (ns) | worst | RMS | Ts skipped (ns) | Tc composited (ns) | worst | RMS | skipped/composited over sizes | kept |"
+    );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|");
     let mut any_kept = false;
     for g in &r.groups {
@@ -509,7 +540,10 @@ fn memory_section(o: &mut String, r: &Results) {
          Peak resident memory (`VmHWM`) is that of a child process per pipeline running this binary (single-threaded), \
          against a baseline child that loads the same volume and prepares the frame but renders nothing.\n"
     );
-    let _ = writeln!(o, "| volume | dims | voxels (bytes) | frame | RGBO volume (Levoy) | gradient volume | fused intermediate | peak RSS: baseline | Levoy | fused | Levoy − baseline | fused − baseline | T1 (1 thread) |");
+    let _ = writeln!(
+        o,
+        "| volume | dims | voxels (bytes) | frame | RGBO volume (Levoy) | gradient volume | fused intermediate | peak RSS: baseline | Levoy | fused | Levoy − baseline | fused − baseline | T1 (1 thread) |"
+    );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let kib = |v: Option<u64>| v.map_or_else(|| "–".to_owned(), |k| format!("{:.1} MiB", k as f64 / 1024.0));
     let dkib = |v: Option<i64>| v.map_or_else(|| "–".to_owned(), |k| format!("{:+.1} MiB", k as f64 / 1024.0));

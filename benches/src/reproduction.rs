@@ -174,14 +174,26 @@ pub fn check_counters(summaries: &[Summary], voxels: u64) -> (usize, Vec<String>
     };
     for s in summaries {
         let st = &s.stats;
-        let at = format!("table {} row {} {} {}", TABLES[s.key.table].number, s.key.row, s.key.pipeline.name(), s.key.threads.key());
-        check(st.samples == st.samples_skipped + st.samples_composited, format!("{at}: samples != skipped + composited"));
+        let at = format!(
+            "table {} row {} {} {}",
+            TABLES[s.key.table].number,
+            s.key.row,
+            s.key.pipeline.name(),
+            s.key.threads.key()
+        );
+        check(
+            st.samples == st.samples_skipped + st.samples_composited,
+            format!("{at}: samples != skipped + composited"),
+        );
         check(st.samples_shaded <= st.samples_composited, format!("{at}: shaded > composited"));
         check(st.samples_gradient <= st.samples, format!("{at}: gradient > samples"));
         check(st.rays <= st.pixels && st.rays_terminated <= st.rays, format!("{at}: ray counts"));
         match s.key.pipeline {
             Pipeline::Levoy => {
-                check(st.voxels_classified == voxels, format!("{at}: RGBO build classified {} of {voxels} voxels", st.voxels_classified));
+                check(
+                    st.voxels_classified == voxels,
+                    format!("{at}: RGBO build classified {} of {voxels} voxels", st.voxels_classified),
+                );
                 check(st.samples_shaded == 0 && st.samples_gradient == 0, format!("{at}: Levoy shades samples"));
             }
             Pipeline::Fused => check(

@@ -38,11 +38,7 @@ fn resample<T: Voxel, U>(volume: &Volume, data: &[T], dims: [usize; 3], to: impl
     // Source coordinates of the taps of output voxel `i` on axis `a`.
     let coords = |a: usize| -> Vec<Vec<f32>> {
         (0..dims[a])
-            .map(|i| {
-                (0..taps[a])
-                    .map(|t| (i as f32 + (t as f32 + 0.5) / taps[a] as f32) * ratio[a] - 0.5)
-                    .collect()
-            })
+            .map(|i| (0..taps[a]).map(|t| (i as f32 + (t as f32 + 0.5) / taps[a] as f32) * ratio[a] - 0.5).collect())
             .collect()
     };
     let (cx, cy, cz) = (coords(0), coords(1), coords(2));

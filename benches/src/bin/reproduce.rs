@@ -63,7 +63,11 @@ fn main() -> anyhow::Result<()> {
         return Ok(());
     }
 
-    let plan = if args.quick { Plan { reps: args.reps.unwrap_or(1), ..Plan::quick() } } else { Plan::full(args.reps.unwrap_or(5)) };
+    let plan = if args.quick {
+        Plan { reps: args.reps.unwrap_or(1), ..Plan::quick() }
+    } else {
+        Plan::full(args.reps.unwrap_or(5))
+    };
     anyhow::ensure!(plan.reps >= 1, "--reps must be at least 1");
     eprintln!("volume: {}", workload.description());
     eprintln!(
