@@ -136,11 +136,24 @@ pub fn run_queue_wait_ns() -> Option<u64> {
 }
 
 /// The settings of every measured frame: the core's defaults (early ray termination at 0.99,
-/// transparent samples skipped in both pipelines, section 3.2; Blinn-Phong headlight; RGBO as
-/// 4 x u8 like the paper) with the given size, step and pipeline.
+/// transparent samples skipped in both pipelines, section 3.2; trilinear eq. 6 reconstruction;
+/// Blinn-Phong headlight; RGBO as 4 x u8 like the paper; no jitter) with the given size, step and
+/// pipeline, and **without empty-space skipping**: the paper's implementations had none (it names
+/// hierarchical enumeration only as a possible addition), and its model counts every sample along
+/// every ray.
 #[must_use]
 pub fn settings(pipeline: Pipeline, threads: Threads, step: f32, width: u32, height: u32) -> RenderSettings {
-    RenderSettings { width, height, pipeline, step, parallel: threads.parallel(), ..RenderSettings::default() }
+    RenderSettings {
+        width,
+        height,
+        pipeline,
+        step,
+        parallel: threads.parallel(),
+        empty_space_skipping: false,
+        reconstruction: voxcast_core::Reconstruction::TrilinearEq6,
+        jitter: false,
+        ..RenderSettings::default()
+    }
 }
 
 /// Renders and times one frame. A 0 x 0 size casts no rays: it times the set-up and, for Levoy's

@@ -152,7 +152,9 @@ pub fn markdown(r: &Results) -> String {
         o,
         "| settings | `RenderSettings::default()` but size, step and threads: early ray termination at opacity 0.99; \
          samples of classified opacity 0 skipped in both pipelines (section 3.2, as in the paper); Blinn-Phong \
-         headlight; Levoy's RGBO volume stored as 4 x u8 like the paper's |"
+         headlight; Levoy's RGBO volume stored as 4 x u8 like the paper's; trilinear value and eq. 6 gradient; and \
+         empty-space skipping **off** (the core's default is on), because the paper's implementations had none and \
+         its model counts every sample along every ray |"
     );
     let _ = writeln!(
         o,
@@ -322,7 +324,8 @@ pub fn markdown(r: &Results) -> String {
     if r.counter_failures.is_empty() {
         let _ = writeln!(
             o,
-            "All {} counter checks hold: for every frame samples = skipped + composited, shaded ≤ composited, \
+            "All {} counter checks hold: for every frame samples = skipped + composited (none leapt: empty-space \
+             skipping is off), shaded ≤ composited, \
              gradients ≤ samples, rays ≤ pixels; every Levoy RGBO build classified all {} voxels; the fused pipeline used \
              no intermediate data; every counter is identical with 1 and all threads, and in every repetition.\n",
             r.counter_checks,
@@ -589,7 +592,7 @@ pub fn csv(r: &Results) -> String {
     let _ = writeln!(
         o,
         "table,sr,row,width,height,units,threads,pipeline,reps,median_s,min_s,max_s,t1_median_s,ray_median_s,\
-         pixels,rays,rays_terminated,samples,samples_skipped,samples_composited,samples_gradient,samples_shaded,\
+         pixels,rays,rays_terminated,samples,samples_leapt,samples_skipped,samples_composited,samples_gradient,samples_shaded,\
          voxels_classified,voxels_shaded,intermediate_bytes,wait_ratio_median,predicted_s,relative_error,paper_width,\
          paper_height,paper_s"
     );
@@ -610,7 +613,7 @@ pub fn csv(r: &Results) -> String {
         let num = |v: f64| if v.is_finite() { format!("{v:.9}") } else { String::new() };
         let _ = writeln!(
             o,
-            "{},{},{},{},{},{:.0},{},{},{},{:.9},{:.9},{:.9},{:.9},{:.9},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{:.0},{},{},{},{:.9},{:.9},{:.9},{:.9},{:.9},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             table.number,
             table.sr,
             s.key.row,
@@ -629,6 +632,7 @@ pub fn csv(r: &Results) -> String {
             st.rays,
             st.rays_terminated,
             st.samples,
+            st.samples_leapt,
             st.samples_skipped,
             st.samples_composited,
             st.samples_gradient,

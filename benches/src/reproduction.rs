@@ -158,7 +158,8 @@ pub fn run(workload: &Workload, opts: &RunOptions) -> anyhow::Result<Results> {
     })
 }
 
-/// Checks the counters the model uses: for every frame `samples = skipped + composited`,
+/// Checks the counters the model uses: for every frame `samples = skipped + composited` and none
+/// leapt (empty-space skipping is off),
 /// `shaded <= composited`, `gradient <= samples`; Levoy builds classify every voxel; the fused
 /// pipeline has no intermediate bytes; and every counter is the same with 1 and all threads.
 /// Returns how many checks were made and the failures.

@@ -139,19 +139,13 @@ impl Workload {
     }
 }
 
-/// Reads the MRI head, or says why it cannot.
-///
-/// The NIfTI-1 parser belongs to `voxcast-formats`, which is written on the `formats` branch and
-/// not yet merged to main; until it is, this reports that and the phantom stands in. When it is
-/// merged, this becomes `voxcast_formats::parse_nifti(&bytes)` (kept in one place on purpose).
+/// Reads the MRI head with `voxcast-formats`, or says why it cannot.
 fn load_mri(path: &Path) -> Result<Volume, String> {
     if !path.exists() {
         return Err(format!("{} is absent", path.display()));
     }
-    Err(format!(
-        "{} is present, but voxcast-formats has no NIfTI-1 parser on main yet (it is on the `formats` branch)",
-        path.display()
-    ))
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    voxcast_formats::parse_nifti(&bytes).map(|loaded| loaded.volume).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The data folder: `$VOXCAST_DATA`, else `../shared/data` next to the workspace.

@@ -3,10 +3,15 @@
 //! median of `--frames` frames (default 9) after one warm-up frame. Levoy's pipeline is timed
 //! with T1 (building its RGBO volume in every frame) and without (a prebuilt volume reused).
 //!
+//! The first three rows take every sample along every ray (empty-space skipping off, as in the
+//! paper and the reproduction); the last three use the core's default empty-space skipping, where
+//! samples/s counts the samples taken (the leapt positions are listed apart).
+//!
 //! `cargo run --release -p voxcast-benches --bin throughput -- [--frames N] [--threads 1|all]`
 
 use clap::Parser;
 use voxcast_benches::measure::median;
+use voxcast_benches::report::thousands;
 use voxcast_core::{OrbitCamera, Pipeline, Prepared, Preset, RenderSettings, procedural, system_clock};
 
 #[derive(Parser, Debug)]
@@ -20,13 +25,16 @@ struct Args {
     threads: String,
 }
 
+/// One pipeline configuration, measured.
 struct Row {
     name: &'static str,
-    /// Median seconds: the frame's total (T1 included where built), and ray casting alone.
-    total_s: f64,
-    ray_s: f64,
-    samples: u64,
+    /// Median seconds: the whole frame (T1 included where built), T1, and ray casting alone.
+    frame_s: f64,
     t1_s: f64,
+    ray_s: f64,
+    /// Samples taken per frame, and positions leapt over (empty-space skipping only).
+    samples: u64,
+    leapt: u64,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -36,16 +44,26 @@ fn main() -> anyhow::Result<()> {
     let tf = Preset::HeadPhantom.transfer_function();
     let camera = OrbitCamera::default();
     let parallel = args.threads == "all";
-    let settings =
-        |pipeline| RenderSettings { width: 512, height: 512, step: 0.5, pipeline, parallel, ..Default::default() };
 
     let mut rows = Vec::new();
-    for (name, pipeline, prebuilt) in [
-        ("fused (resample first)", Pipeline::Fused, false),
-        ("Levoy, T1 in every frame", Pipeline::Levoy, false),
-        ("Levoy, prebuilt RGBO (no T1)", Pipeline::Levoy, true),
+    for (name, pipeline, prebuilt, empty_space_skipping) in [
+        ("fused (resample first)", Pipeline::Fused, false, false),
+        ("Levoy, T1 in every frame", Pipeline::Levoy, false, false),
+        ("Levoy, prebuilt RGBO (no T1)", Pipeline::Levoy, true, false),
+        ("fused, empty-space skipping", Pipeline::Fused, false, true),
+        ("Levoy, T1 in every frame, empty-space skipping", Pipeline::Levoy, false, true),
+        ("Levoy, prebuilt RGBO, empty-space skipping", Pipeline::Levoy, true, true),
     ] {
-        let prepared = Prepared::new(&volume, &tf, &camera, &settings(pipeline))?;
+        let settings = RenderSettings {
+            width: 512,
+            height: 512,
+            step: 0.5,
+            pipeline,
+            parallel,
+            empty_space_skipping,
+            ..RenderSettings::default()
+        };
+        let prepared = Prepared::new(&volume, &tf, &camera, &settings)?;
         let rgbo = prebuilt.then(|| prepared.build_rgbo(system_clock));
         let frame = |_| -> anyhow::Result<_> {
             let started = system_clock();
@@ -56,36 +74,39 @@ fn main() -> anyhow::Result<()> {
         let runs = (0..args.frames).map(frame).collect::<anyhow::Result<Vec<_>>>()?;
         let stats = runs[0].1;
         anyhow::ensure!(runs.iter().all(|r| r.1.samples == stats.samples), "sample counts differ between frames");
+        let med = |f: fn(&(f64, voxcast_core::RenderStats)) -> f64| median(&runs.iter().map(f).collect::<Vec<_>>());
         rows.push(Row {
             name,
-            total_s: median(&runs.iter().map(|r| r.0).collect::<Vec<_>>()),
-            ray_s: median(&runs.iter().map(|r| r.1.render_seconds).collect::<Vec<_>>()),
+            frame_s: med(|r| r.0),
+            t1_s: med(|r| r.1.rgbo_build_seconds),
+            ray_s: med(|r| r.1.render_seconds),
             samples: stats.samples,
-            t1_s: median(&runs.iter().map(|r| r.1.rgbo_build_seconds).collect::<Vec<_>>()),
+            leapt: stats.samples_leapt,
         });
     }
 
     let threads =
         if parallel { format!("all {} threads", rayon::current_num_threads()) } else { "1 thread".to_owned() };
     println!(
-        "128x128x60 head phantom, 512x512, step 0.5, preset head-phantom, default camera, {threads}, median of {} frames",
+        "128x128x60 head phantom, 512x512, step 0.5, preset head-phantom, default camera, {threads}, median of {} frames\n",
         args.frames
     );
-    println!();
     println!(
-        "| pipeline | samples/frame | frame (ms) | T1 (ms) | ray casting (ms) | samples/s (ray casting) | samples/s (whole frame) |"
+        "| pipeline | samples taken/frame | leapt/frame | frame (ms) | T1 (ms) | ray casting (ms) | samples/s (ray casting) \
+         | samples/s (whole frame) |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {:.1} | {:.1} | {:.1} | {:.2} M | {:.2} M |",
+            "| {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.2} M | {:.2} M |",
             r.name,
-            voxcast_benches::report::thousands(r.samples),
-            r.total_s * 1e3,
+            thousands(r.samples),
+            thousands(r.leapt),
+            r.frame_s * 1e3,
             r.t1_s * 1e3,
             r.ray_s * 1e3,
             r.samples as f64 / r.ray_s / 1e6,
-            r.samples as f64 / r.total_s / 1e6,
+            r.samples as f64 / r.frame_s / 1e6,
         );
     }
     Ok(())

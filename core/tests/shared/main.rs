@@ -13,8 +13,10 @@ macro_rules! both {
 mod common;
 mod composite;
 mod counters;
+mod empty_space;
 mod pipelines;
 mod procedural;
+mod reconstruction;
 mod sampling;
 mod shading;
 mod volume;
