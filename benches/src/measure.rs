@@ -120,19 +120,24 @@ pub struct Timing {
     /// Seconds this process's threads spent runnable but waiting for a CPU during the frame
     /// (`/proc/self/task/*/schedstat`): time taken by other load on the machine. `None` off Linux.
     pub wait_s: Option<f64>,
+    /// Seconds this process's threads ran on a CPU during the frame (`schedstat`, first field):
+    /// for a single-threaded frame, its time on an otherwise idle machine. `None` off Linux.
+    pub cpu_s: Option<f64>,
     pub stats: RenderStats,
 }
 
-/// Total run-queue wait of every thread of this process so far, nanoseconds (Linux
-/// `schedstat`, second field), or `None` where unavailable.
+/// Time on a CPU and run-queue wait of every thread of this process so far, nanoseconds (Linux
+/// `/proc/self/task/*/schedstat`, first and second fields), or `None` where unavailable.
 #[must_use]
-pub fn run_queue_wait_ns() -> Option<u64> {
-    let mut total = 0;
+pub fn schedstat_ns() -> Option<(u64, u64)> {
+    let (mut cpu, mut wait) = (0, 0);
     for task in std::fs::read_dir("/proc/self/task").ok()?.flatten() {
         let stat = std::fs::read_to_string(task.path().join("schedstat")).ok()?;
-        total += stat.split_whitespace().nth(1)?.parse::<u64>().ok()?;
+        let mut fields = stat.split_whitespace().map(str::parse::<u64>);
+        cpu += fields.next()?.ok()?;
+        wait += fields.next()?.ok()?;
     }
-    Some(total)
+    Some((cpu, wait))
 }
 
 /// The settings of every measured frame: the core's defaults (early ray termination at 0.99,
@@ -167,7 +172,7 @@ pub fn time_frame(
 ) -> anyhow::Result<Timing> {
     let cast = width > 0 && height > 0;
     let s = settings(pipeline, threads, step, width.max(1), height.max(1));
-    let waited = run_queue_wait_ns();
+    let sched = schedstat_ns();
     let started = system_clock();
     let prepared = Prepared::new(&workload.volume, &workload.transfer, &workload.camera, &s)?;
     let stats = if cast {
@@ -186,8 +191,15 @@ pub fn time_frame(
         RenderStats::default()
     };
     let total_s = system_clock() - started;
-    let wait_s = waited.zip(run_queue_wait_ns()).map(|(a, b)| b.saturating_sub(a) as f64 * 1e-9);
-    Ok(Timing { total_s, t1_s: stats.rgbo_build_seconds, ray_s: stats.render_seconds, wait_s, stats })
+    let delta = sched.zip(schedstat_ns()).map(|(a, b)| (b.0.saturating_sub(a.0), b.1.saturating_sub(a.1)));
+    Ok(Timing {
+        total_s,
+        t1_s: stats.rgbo_build_seconds,
+        ray_s: stats.render_seconds,
+        wait_s: delta.map(|d| d.1 as f64 * 1e-9),
+        cpu_s: delta.map(|d| d.0 as f64 * 1e-9),
+        stats,
+    })
 }
 
 /// The repetitions of one frame reduced to medians.
@@ -207,6 +219,8 @@ pub struct Summary {
     /// Median over repetitions of run-queue wait per second of wall time (0 on an idle machine;
     /// up to the thread count), or NaN where unknown.
     pub wait_ratio_median: f64,
+    /// Median on-CPU seconds (all threads summed), or NaN where unknown.
+    pub cpu_median_s: f64,
     /// Counters: identical in every repetition (checked).
     pub stats: RenderStats,
 }
@@ -253,6 +267,11 @@ pub fn summarise(key: FrameKey, size: (u32, u32), timings: &[Timing]) -> anyhow:
         ray_median_s: median(&pick(|t| t.ray_s)),
         wait_ratio_median: if timings.iter().all(|t| t.wait_s.is_some()) {
             median(&pick(|t| t.wait_s.unwrap_or(0.0) / t.total_s.max(1e-9)))
+        } else {
+            f64::NAN
+        },
+        cpu_median_s: if timings.iter().all(|t| t.cpu_s.is_some()) {
+            median(&pick(|t| t.cpu_s.unwrap_or(0.0)))
         } else {
             f64::NAN
         },

@@ -1,6 +1,7 @@
 //! Memory: bytes of the RGBO volume against none for the fused pipeline, and the peak resident
 //! memory of each pipeline's frame, each measured in its own child process (so the peaks are
-//! separate) running this same binary with `--rss-child`.
+//! separate) running this same binary with `--rss-child`. The child resets its peak after loading
+//! the volume, so the peak it reports is the frame's, not that of decompressing the file.
 
 use crate::measure::{Threads, settings};
 use crate::workload::{CUBE_DIMS, Workload};
@@ -83,16 +84,40 @@ pub struct ChildReport {
     pub image_bytes: u64,
     /// T1 of this frame, seconds (Levoy only).
     pub t1_s: f64,
-    /// Peak resident set of the whole process (`VmHWM`), KiB; `None` where `/proc` is missing.
+    /// Peak resident set (`VmHWM`, KiB) of loading the volume and preparing the frame.
+    pub load_peak_kib: Option<u64>,
+    /// Resident set just before the frame (KiB): the peak is reset to this (`clear_refs`).
+    pub before_kib: Option<u64>,
+    /// Peak resident set during the frame (KiB); `None` where `/proc` is missing.
     pub peak_kib: Option<u64>,
 }
 
-/// `VmHWM` of this process in KiB, from `/proc/self/status` (Linux).
+impl ChildReport {
+    /// What the frame itself added to the resident set at its peak, KiB.
+    #[must_use]
+    pub fn frame_peak_kib(&self) -> Option<i64> {
+        Some(self.peak_kib? as i64 - self.before_kib? as i64)
+    }
+}
+
+/// A field of `/proc/self/status` in KiB (`VmHWM`, `VmRSS`; Linux).
+#[must_use]
+pub fn status_kib(field: &str) -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.strip_prefix(field).is_some_and(|r| r.starts_with(':')))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// `VmHWM` of this process in KiB (Linux).
 #[must_use]
 pub fn peak_rss_kib() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
+    status_kib("VmHWM")
+}
+
+/// Resets this process's peak resident set to its current one (Linux 4.0+: `5` into
+/// `/proc/self/clear_refs`). Returns whether it worked.
+pub fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 
 /// The child's side: renders one single-threaded frame and reports (the caller prints it).
@@ -117,6 +142,9 @@ pub fn run_child(
     };
     let s = settings(pipeline, Threads::Single, step, width, height);
     let prepared = Prepared::new(volume, &workload.transfer, &workload.camera, &s)?;
+    // Separate the frame's peak from the transients of loading (decompression, resampling).
+    let load_peak_kib = peak_rss_kib();
+    let before_kib = if reset_peak_rss() { status_kib("VmRSS") } else { None };
     let (intermediate_bytes, image_bytes, t1_s) = match role {
         ChildRole::Baseline => (0, 0, 0.0),
         ChildRole::Render(_) => {
@@ -135,7 +163,9 @@ pub fn run_child(
         intermediate_bytes,
         image_bytes,
         t1_s,
-        peak_kib: peak_rss_kib(),
+        load_peak_kib,
+        before_kib,
+        peak_kib: before_kib.and(peak_rss_kib()),
     })
 }
 
@@ -174,14 +204,6 @@ pub struct MemoryRow {
     pub baseline: ChildReport,
     pub levoy: ChildReport,
     pub fused: ChildReport,
-}
-
-impl MemoryRow {
-    /// Peak above the baseline, KiB, for a pipeline's report.
-    #[must_use]
-    pub fn above_baseline(&self, r: &ChildReport) -> Option<i64> {
-        Some(r.peak_kib? as i64 - self.baseline.peak_kib? as i64)
-    }
 }
 
 /// Runs the three children for one volume.

@@ -338,6 +338,56 @@ pub fn fit_pooled(summaries: &[Summary], groups: &[GroupFit], threads: Threads) 
     Some(PooledFit { threads, t2, t3, errors: error_summary(pairs.collect::<Vec<_>>()) })
 }
 
+/// The single-thread model fitted to on-CPU time instead of wall time: a check of how much the
+/// load of other users of a shared machine moved the wall-time fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CpuFit {
+    pub table: usize,
+    /// T1 on a CPU: the Levoy frame of size 0 (set-up and RGBO build only).
+    pub t1: f64,
+    pub t2: Coef,
+    pub t3: Coef,
+    /// Both pipelines' rows with samples, on CPU time.
+    pub errors: ErrorSummary,
+    /// Median over the frames with samples of wall time / CPU time (1: no waiting).
+    pub wall_over_cpu: f64,
+}
+
+/// Fits [`CpuFit`] for one table, or `None` without CPU times or enough sizes.
+#[must_use]
+pub fn fit_cpu(summaries: &[Summary], table: usize) -> Option<CpuFit> {
+    let levoy = find(summaries, table, Threads::Single, Pipeline::Levoy);
+    let fused = find(summaries, table, Threads::Single, Pipeline::Fused);
+    if summaries.iter().any(|s| !s.cpu_median_s.is_finite()) {
+        return None;
+    }
+    let t1 = levoy.iter().find(|s| s.stats.samples == 0)?.cpu_median_s;
+    let n = |s: &Summary| s.stats.samples as f64;
+    let rays =
+        |v: &[&Summary]| v.iter().filter(|s| s.stats.samples > 0).map(|s| (n(s), s.cpu_median_s)).collect::<Vec<_>>();
+    let (l, f) = (rays(&levoy), rays(&fused));
+    if l.len() < 2 || f.len() < 2 {
+        return None;
+    }
+    let t2 = slope(&l.iter().map(|&(n, y)| (n, y - t1)).collect::<Vec<_>>())?;
+    let t3 = slope(&f.iter().map(|&(n, y)| (n, y)).collect::<Vec<_>>())?;
+    let pairs = l.iter().map(|&(n, y)| (t1 + n * t2.value, y)).chain(f.iter().map(|&(n, y)| (n * t3.value, y)));
+    let ratios: Vec<f64> = levoy
+        .iter()
+        .chain(&fused)
+        .filter(|s| s.stats.samples > 0 && s.cpu_median_s > 0.0)
+        .map(|s| s.median_s / s.cpu_median_s)
+        .collect();
+    Some(CpuFit {
+        table,
+        t1,
+        t2,
+        t3,
+        errors: error_summary(pairs.collect::<Vec<_>>()),
+        wall_over_cpu: if ratios.is_empty() { f64::NAN } else { crate::measure::median(&ratios) },
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

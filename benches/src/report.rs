@@ -3,7 +3,7 @@
 use crate::measure::{Summary, Threads};
 use crate::model::{Case, Coef, GroupFit};
 use crate::paper::TABLES;
-use crate::reproduction::{FIGURE_14, FIGURE_15, PAPER_CUBE_RGBO_BYTES, Results};
+use crate::reproduction::{FIGURE_14, FIGURE_15, FIGURE_16, PAPER_CUBE_RGBO_BYTES, Results};
 use std::fmt::Write as _;
 use voxcast_core::Pipeline;
 
@@ -111,7 +111,7 @@ pub fn markdown(r: &Results) -> String {
     }
     let _ = writeln!(
         o,
-        "Written by `{}` (with [the CSV](paper-reproduction.csv), [Figure 14]({FIGURE_14}) and [Figure 15]({FIGURE_15}); all four are replaced together at the end of a run, so an interrupted run leaves the previous ones intact). Do not edit by hand.\n",
+        "Written by `{}` (with [the CSV](paper-reproduction.csv), [Figure 14]({FIGURE_14}), [Figure 15]({FIGURE_15}) and [the image]({FIGURE_16}); all are replaced together at the end of a run, so an interrupted run leaves the previous ones intact). Do not edit by hand.\n",
         r.command
     );
     let _ = writeln!(o, "| | |\n|---|---|");
@@ -307,6 +307,7 @@ pub fn markdown(r: &Results) -> String {
         }
     }
 
+    noise_section(&mut o, r);
     two_term_section(&mut o, r);
     memory_section(&mut o, r);
 
@@ -319,6 +320,12 @@ pub fn markdown(r: &Results) -> String {
     );
     let _ = writeln!(o, "![Figure 14 reproduced (SR = 0.2)]({FIGURE_14})\n");
     let _ = writeln!(o, "![Figure 15 reproduced (SR = 0.8)]({FIGURE_15})\n");
+    let _ = writeln!(
+        o,
+        "The image of the evaluation, like the paper's Figure 16: the fused pipeline (left) and Levoy's (right) at \
+         384 x 384, SR 0.5, same view, transfer function and settings as the measured frames.\n"
+    );
+    let _ = writeln!(o, "![Figure 16: the measured view, fused (left) and Levoy (right)]({FIGURE_16})\n");
 
     let _ = writeln!(o, "## Counters\n");
     if r.counter_failures.is_empty() {
@@ -481,6 +488,42 @@ fn side_by_side(o: &mut String, r: &Results, ti: usize) {
     let _ = writeln!(o);
 }
 
+fn noise_section(o: &mut String, r: &Results) {
+    if r.cpu.is_empty() {
+        return;
+    }
+    let _ = writeln!(o, "## Noise check: the single-thread fit on CPU time\n");
+    let _ = writeln!(
+        o,
+        "This machine is shared: other users' work takes CPU time from ours, which lengthens wall times (the paper's \
+         measure) without changing the work done. The same model fitted to the on-CPU time of each single-threaded \
+         frame (Linux `schedstat`) shows how far that moved the fit; where the two disagree, the CPU-time fit is the \
+         one to trust for T2 against T3.\n"
+    );
+    let _ = writeln!(
+        o,
+        "| | T1 on CPU (ms) | T2 (ns) | T3 (ns) | T2/T3 | worst error | median wall / CPU time | wall-time T2, T3 (ns) |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
+    for c in &r.cpu {
+        let wall = group(r, c.table, Threads::Single)
+            .map_or_else(|| "–".to_owned(), |g| format!("{}, {}", ns(g.t2.value), ns(g.t3.value)));
+        let _ = writeln!(
+            o,
+            "| Table {}, 1 thread | {} | {} | {} | {:.2} | {} | {:.2} | {} |",
+            TABLES[c.table].number,
+            ms(c.t1),
+            ns_se(c.t2),
+            ns_se(c.t3),
+            c.t2.value / c.t3.value,
+            pct(c.errors.worst),
+            c.wall_over_cpu,
+            wall
+        );
+    }
+    let _ = writeln!(o);
+}
+
 fn two_term_section(o: &mut String, r: &Results) {
     let _ = writeln!(o, "## Two terms for the fused pipeline?\n");
     let _ = writeln!(
@@ -540,14 +583,16 @@ fn memory_section(o: &mut String, r: &Results) {
         o,
         "Levoy's pipeline keeps an RGBO volume of 4 bytes a voxel (the paper's storage; no gradient volume is stored: \
          central differences are computed and consumed voxel by voxel during the build); the fused pipeline keeps none. \
-         Peak resident memory (`VmHWM`) is that of a child process per pipeline running this binary (single-threaded), \
-         against a baseline child that loads the same volume and prepares the frame but renders nothing.\n"
+         Resident memory (`VmRSS`/`VmHWM`) is that of one child process per pipeline running this binary \
+         single-threaded; each loads the volume and prepares the frame, then resets its peak (`clear_refs`) so that \
+         the peak it reports is the frame's: \"frame peak\" is that peak minus the resident set just before the frame. \
+         A baseline child does the same and renders nothing.\n"
     );
     let _ = writeln!(
         o,
-        "| volume | dims | voxels (bytes) | frame | RGBO volume (Levoy) | gradient volume | fused intermediate | peak RSS: baseline | Levoy | fused | Levoy − baseline | fused − baseline | T1 (1 thread) |"
+        "| volume | dims | voxels (bytes) | frame | RGBO volume (Levoy) | gradient volume | fused intermediate | resident before the frame | frame peak: baseline | Levoy | fused | T1 (1 thread) |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let kib = |v: Option<u64>| v.map_or_else(|| "–".to_owned(), |k| format!("{:.1} MiB", k as f64 / 1024.0));
     let dkib = |v: Option<i64>| v.map_or_else(|| "–".to_owned(), |k| format!("{:+.1} MiB", k as f64 / 1024.0));
     for row in &r.memory {
@@ -555,7 +600,7 @@ fn memory_section(o: &mut String, r: &Results) {
         let [a, b, c] = l.dims;
         let _ = writeln!(
             o,
-            "| {} | {a}x{b}x{c} | {} | {} x {}, SR {} | {} | 0 | {} | {} | {} | {} | {} | {} | {} ms |",
+            "| {} | {a}x{b}x{c} | {} | {} x {}, SR {} | {} | 0 | {} | {} | {} | {} | {} | {} ms |",
             if l.volume == crate::memory::ChildVolume::Head { r.volume_short } else { "the same head at 256^3" },
             thousands(l.volume_bytes),
             l.width,
@@ -563,11 +608,10 @@ fn memory_section(o: &mut String, r: &Results) {
             l.step,
             mib(l.intermediate_bytes),
             mib(row.fused.intermediate_bytes),
-            kib(row.baseline.peak_kib),
-            kib(l.peak_kib),
-            kib(row.fused.peak_kib),
-            dkib(row.above_baseline(l)),
-            dkib(row.above_baseline(&row.fused)),
+            kib(l.before_kib),
+            dkib(row.baseline.frame_peak_kib()),
+            dkib(l.frame_peak_kib()),
+            dkib(row.fused.frame_peak_kib()),
             ms(l.t1_s),
         );
     }
@@ -576,7 +620,9 @@ fn memory_section(o: &mut String, r: &Results) {
         let _ = writeln!(
             o,
             "\nThe paper's example (section 6): 256^3 voxels at 4 bytes = {} (\"64 Mbytes\"); measured here: {}. Both \
-             pipelines also hold the output image ({} bytes at this frame size).\n",
+             pipelines also hold the output image ({} bytes at this frame size). Resident memory counts only pages \
+             written: the RGBO volume is allocated zeroed and the build writes only voxels that are not transparent, \
+             so the pages of empty space never become resident and Levoy's frame peak can be below the RGBO bytes.\n",
             mib(PAPER_CUBE_RGBO_BYTES),
             mib(c.levoy.intermediate_bytes),
             thousands(c.levoy.image_bytes)
@@ -593,7 +639,7 @@ pub fn csv(r: &Results) -> String {
         o,
         "table,sr,row,width,height,units,threads,pipeline,reps,median_s,min_s,max_s,t1_median_s,ray_median_s,\
          pixels,rays,rays_terminated,samples,samples_leapt,samples_skipped,samples_composited,samples_gradient,samples_shaded,\
-         voxels_classified,voxels_shaded,intermediate_bytes,wait_ratio_median,predicted_s,relative_error,paper_width,\
+         voxels_classified,voxels_shaded,intermediate_bytes,cpu_median_s,wait_ratio_median,predicted_s,relative_error,paper_width,\
          paper_height,paper_s"
     );
     for s in &r.summaries {
@@ -613,7 +659,7 @@ pub fn csv(r: &Results) -> String {
         let num = |v: f64| if v.is_finite() { format!("{v:.9}") } else { String::new() };
         let _ = writeln!(
             o,
-            "{},{},{},{},{},{:.0},{},{},{},{:.9},{:.9},{:.9},{:.9},{:.9},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{:.0},{},{},{},{:.9},{:.9},{:.9},{:.9},{:.9},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             table.number,
             table.sr,
             s.key.row,
@@ -640,6 +686,7 @@ pub fn csv(r: &Results) -> String {
             st.voxels_classified,
             st.voxels_shaded,
             st.intermediate_bytes,
+            num(s.cpu_median_s),
             num(s.wait_ratio_median),
             num(predicted),
             num(rel),

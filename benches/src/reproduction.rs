@@ -4,7 +4,7 @@
 use crate::machine::Machine;
 use crate::measure::{FrameKey, Plan, Summary, Threads, Timing, counters, summarise, time_frame};
 use crate::memory::{ChildVolume, MemoryRow, measure_memory};
-use crate::model::{GroupFit, PooledFit, fit_group, fit_pooled};
+use crate::model::{CpuFit, GroupFit, PooledFit, fit_cpu, fit_group, fit_pooled};
 use crate::paper::TABLES;
 use crate::workload::Workload;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -17,6 +17,7 @@ pub const REPORT: &str = "paper-reproduction.md";
 pub const CSV: &str = "paper-reproduction.csv";
 pub const FIGURE_14: &str = "paper-fig14.svg";
 pub const FIGURE_15: &str = "paper-fig15.svg";
+pub const FIGURE_16: &str = "paper-fig16.png";
 
 /// Everything a run measured and fitted.
 #[derive(Debug)]
@@ -32,6 +33,8 @@ pub struct Results {
     pub summaries: Vec<Summary>,
     pub groups: Vec<GroupFit>,
     pub pooled: Vec<PooledFit>,
+    /// The single-thread fits on CPU time, per table (empty off Linux).
+    pub cpu: Vec<CpuFit>,
     /// Memory rows: the head at the largest size of Table 2, and the 256^3 volume.
     pub memory: Vec<MemoryRow>,
     /// Failed counter checks (empty when every check holds).
@@ -138,6 +141,7 @@ pub fn run(workload: &Workload, opts: &RunOptions) -> anyhow::Result<Results> {
     };
     bar.finish_and_clear();
 
+    let cpu = (0..TABLES.len()).filter_map(|t| fit_cpu(&summaries, t)).collect();
     let (counter_checks, counter_failures) = check_counters(&summaries, workload.volume.voxel_count() as u64);
     Ok(Results {
         machine,
@@ -150,6 +154,7 @@ pub fn run(workload: &Workload, opts: &RunOptions) -> anyhow::Result<Results> {
         summaries,
         groups,
         pooled,
+        cpu,
         memory,
         counter_failures,
         counter_checks,
@@ -215,7 +220,7 @@ pub fn check_counters(summaries: &[Summary], voxels: u64) -> (usize, Vec<String>
 /// Writes `files` (name, contents) into `dir` atomically: each to a temporary file in `dir`
 /// first, then all renamed over their targets, so an interrupted run leaves every earlier output
 /// intact. Stale temporaries of an earlier interrupted run are removed.
-pub fn write_atomically(dir: &Path, files: &[(&str, String)]) -> anyhow::Result<()> {
+pub fn write_atomically(dir: &Path, files: &[(&str, Vec<u8>)]) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
     remove_stale_temporaries(dir);
     let pid = std::process::id();
@@ -236,10 +241,36 @@ pub fn remove_stale_temporaries(dir: &Path) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if [REPORT, CSV, FIGURE_14, FIGURE_15].iter().any(|n| name.starts_with(&format!(".{n}.tmp-"))) {
+        if [REPORT, CSV, FIGURE_14, FIGURE_15, FIGURE_16].iter().any(|n| name.starts_with(&format!(".{n}.tmp-"))) {
             let _ = std::fs::remove_file(e.path());
         }
     }
+}
+
+/// The image of the evaluation, like the paper's Figure 16: the workload rendered by the fused
+/// pipeline (left) and Levoy's (right) at 384 x 384, SR 0.5, with the measured frames' settings,
+/// as PNG bytes.
+pub fn figure_16(workload: &Workload) -> anyhow::Result<Vec<u8>> {
+    const SIDE: u32 = 384;
+    let mut both = vec![0u8; (2 * SIDE * SIDE * 4) as usize];
+    for (i, pipeline) in [Pipeline::Fused, Pipeline::Levoy].into_iter().enumerate() {
+        let s = crate::measure::settings(pipeline, Threads::All, 0.5, SIDE, SIDE);
+        let frame = voxcast_core::Prepared::new(&workload.volume, &workload.transfer, &workload.camera, &s)?
+            .render(None, voxcast_core::system_clock)?;
+        for (y, row) in frame.image.rgba.chunks_exact((SIDE * 4) as usize).enumerate() {
+            let at = ((y as u32 * 2 * SIDE + i as u32 * SIDE) * 4) as usize;
+            both[at..at + row.len()].copy_from_slice(row);
+        }
+    }
+    let mut png = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut png),
+        &both,
+        2 * SIDE,
+        SIDE,
+        image::ExtendedColorType::Rgba8,
+    )?;
+    Ok(png)
 }
 
 /// The 256^3 RGBO bytes the paper quotes (section 6): 4 bytes a voxel.

@@ -9,7 +9,9 @@ use clap::Parser;
 use std::path::PathBuf;
 use voxcast_benches::measure::Plan;
 use voxcast_benches::memory::{ChildRole, ChildVolume, run_child};
-use voxcast_benches::reproduction::{CSV, FIGURE_14, FIGURE_15, REPORT, RunOptions, run, write_atomically};
+use voxcast_benches::reproduction::{
+    CSV, FIGURE_14, FIGURE_15, FIGURE_16, REPORT, RunOptions, figure_16, run, write_atomically,
+};
 use voxcast_benches::workload::{VolumeChoice, Workload, default_data_dir};
 use voxcast_benches::{charts, report};
 
@@ -96,10 +98,11 @@ fn main() -> anyhow::Result<()> {
     let results = run(&workload, &opts)?;
 
     let files = [
-        (REPORT, report::markdown(&results)),
-        (CSV, report::csv(&results)),
-        (FIGURE_14, charts::figure(&results, 0)?),
-        (FIGURE_15, charts::figure(&results, 1)?),
+        (REPORT, report::markdown(&results).into_bytes()),
+        (CSV, report::csv(&results).into_bytes()),
+        (FIGURE_14, charts::figure(&results, 0)?.into_bytes()),
+        (FIGURE_15, charts::figure(&results, 1)?.into_bytes()),
+        (FIGURE_16, figure_16(&workload)?),
     ];
     write_atomically(&args.out, &files)?;
 
@@ -120,6 +123,6 @@ fn main() -> anyhow::Result<()> {
     if !results.counter_failures.is_empty() {
         anyhow::bail!("{} counter checks failed (see the report)", results.counter_failures.len());
     }
-    eprintln!("wrote {} in {}", [REPORT, CSV, FIGURE_14, FIGURE_15].join(", "), args.out.display());
+    eprintln!("wrote {} in {}", [REPORT, CSV, FIGURE_14, FIGURE_15, FIGURE_16].join(", "), args.out.display());
     Ok(())
 }
