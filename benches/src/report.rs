@@ -385,45 +385,67 @@ fn verdict(r: &Results) -> String {
         }
     }
     let _ = write!(o, " The paper found case 3 (T2 > T3) on the SGI Indigo R4000.");
-    // Why, from the measurements.
-    let fused_largest = r
-        .summaries
-        .iter()
-        .filter(|s| s.key.pipeline == Pipeline::Fused && s.stats.samples > 0)
-        .max_by_key(|s| s.stats.samples);
-    if let Some(f) = fused_largest {
-        let skipped = f.stats.samples_skipped as f64 / f.stats.samples as f64;
+    // Why, from the measurements: the single-thread fits and the counters of the largest frames.
+    let largest = |ti: usize, p: Pipeline| {
+        r.summaries
+            .iter()
+            .filter(|s| s.key.table == ti && s.key.pipeline == p && s.key.threads == Threads::Single)
+            .max_by_key(|s| s.stats.samples)
+    };
+    let _ = write!(o, "\n\nWhy, from the measurements (1 thread).");
+    for (ti, table) in TABLES.iter().enumerate() {
+        let (Some(g), Some(l), Some(f)) =
+            (group(r, ti, Threads::Single), largest(ti, Pipeline::Levoy), largest(ti, Pipeline::Fused))
+        else {
+            continue;
+        };
+        let diff = g.t2.value - g.t3.value;
         let _ = write!(
             o,
-            "\n\nWhy, from the measured costs: T2 (Levoy, per sample) is {} ns and T3 (fused, per sample) is {} ns \
-             single-threaded at SR = {}. A Levoy sample gathers eight 4-byte RGBO voxels and interpolates opacity (7 \
-             lerps), and the colour (21 more) only when it is visible; a fused sample gathers eight 1-byte voxels, \
-             interpolates (7 lerps) and classifies, and only when visible computes the gradient from the same corners \
-             (5 lerps) and shades it. {:.0} % of the fused samples are transparent and skipped here, so T3 is mostly \
-             the cheap path.",
-            ns(single.t2.value),
-            ns(single.t3.value),
-            TABLES[0].sr,
-            skipped * 100.0
+            " At SR = {} a Levoy sample costs T2 = {} ns and a fused one T3 = {} ns ({} ns {} per sample); T1 is {} ms, \
+             {:.1} % of Levoy's time at the largest size (the paper's: {:.1} %, {} s of {} s).",
+            table.sr,
+            ns(g.t2.value),
+            ns(g.t3.value),
+            ns(diff.abs()),
+            if diff >= 0.0 { "saved by the fused pipeline" } else { "more in the fused pipeline" },
+            ms(g.t1),
+            100.0 * g.t1 / l.median_s,
+            100.0 * table.rows[0].levoy_s / table.rows[15].levoy_s,
+            table.rows[0].levoy_s,
+            table.rows[15].levoy_s,
         );
+        if ti == 0 {
+            let skipped = f.stats.samples_skipped as f64 / f.stats.samples.max(1) as f64;
+            let _ = write!(
+                o,
+                " In the largest frame of Table 1, {:.0} % of the fused pipeline's samples are transparent and skipped \
+                 after resampling one byte channel and classifying (7 lerps and a lookup); the other {} samples also get \
+                 the eq. 6 gradient (5 lerps) and Blinn-Phong shading. Levoy's shaded {} voxels once in T1 instead, and \
+                 its samples resample four channels (opacity first, 7 lerps, then 21 more for visible ones) from a \
+                 volume four times the size. The paper argues from lerp counts (28 against 15); the per-kernel costs \
+                 on this machine are measured by the kernel benchmarks (below).",
+                skipped * 100.0,
+                thousands(f.stats.samples_composited),
+                thousands(l.stats.voxels_shaded),
+            );
+        }
     }
-    if let Some(l) = r
-        .summaries
-        .iter()
-        .filter(|s| s.key.pipeline == Pipeline::Levoy && s.key.threads == Threads::Single)
-        .max_by_key(|s| s.stats.samples)
-    {
-        let paper = &TABLES[l.key.table];
-        let _ = write!(
-            o,
-            " T1 is {} ms here against {} s on the Indigo: {:.1} % of Levoy's time at the largest size, where the paper's \
-             was {:.0} %; so what decides between the pipelines here is T2 against T3, not T1.",
-            ms(l.t1_median_s),
-            paper.rows[0].levoy_s,
-            100.0 * l.t1_median_s / l.median_s,
-            100.0 * paper.rows[0].levoy_s / paper.rows[15].levoy_s
-        );
-    }
+    o.push_str(if !all_same {
+        ""
+    } else {
+        match single.case {
+        Case::Three => " So the fused pipeline saves T1 and a part of every sample, as in the paper.",
+        Case::Two => {
+            " So per sample the two are equal within noise here, and the fused pipeline's advantage is T1 alone: a \
+             constant, a shrinking share as images grow."
+        }
+        Case::One { .. } => {
+            " So here Levoy's samples are cheaper, and the fused pipeline is ahead only while the T1 it saves outweighs \
+             that, below the equal-performance point."
+            }
+        }
+    });
     if let Some((worst, g)) = worst_error(r) {
         let _ = write!(
             o,
