@@ -50,10 +50,23 @@ pub fn figure(r: &Results, ti: usize) -> anyhow::Result<String> {
         })
     };
     let x_max = r.summaries.iter().map(|s| s.units / 1e3).fold(0.0, f64::max).max(1.0) * 1.05;
-    let y_max =
-        r.summaries.iter().filter(|s| s.key.table == ti).map(|s| s.max_s * 1e3).fold(0.0, f64::max).max(1e-3) * 1.08;
+    // Medians and model lines set the range (a single slow repetition must not squash the chart).
+    let ours = |f: &dyn Fn(&crate::measure::Summary) -> bool| {
+        r.summaries.iter().filter(|s| s.key.table == ti && f(s)).map(|s| s.median_s * 1e3).fold(0.0, f64::max)
+    };
+    let predicted = r
+        .groups
+        .iter()
+        .filter(|g| g.table == ti)
+        .flat_map(|g| g.rows.iter().map(|p| p.levoy_predicted.max(p.fused_predicted) * 1e3))
+        .fold(0.0, f64::max);
+    let y_max = ours(&|_| true).max(predicted).max(1e-3) * 1.1;
     let paper_scale = r.plan.side_scale * r.plan.side_scale;
-    let paper_max = table.rows.iter().map(|p| p.levoy_s).fold(0.0, f64::max) * 1.08;
+    // The right-hand axis puts the paper's largest T_Levoy level with our largest single-thread
+    // one, so the two pairs of lines compare in shape.
+    let our_levoy = ours(&|s| s.key.pipeline == Pipeline::Levoy && s.key.threads == Threads::Single).max(1e-3);
+    let paper_levoy = table.rows.iter().map(|p| p.levoy_s).fold(0.0, f64::max);
+    let paper_max = paper_levoy * y_max / our_levoy;
 
     let mut svg = String::new();
     {
@@ -87,7 +100,7 @@ pub fn figure(r: &Results, ti: usize) -> anyhow::Result<String> {
             .draw()?;
         chart
             .configure_secondary_axes()
-            .y_desc("paper, SGI Indigo R4000 (s)")
+            .y_desc("paper, SGI Indigo R4000 (s; scaled to end level with ours)")
             .y_label_formatter(&|v| format!("{v:.0}"))
             .draw()?;
 

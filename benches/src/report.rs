@@ -316,7 +316,8 @@ pub fn markdown(r: &Results) -> String {
         o,
         "In the manner of Figures 14 and 15: time against X·Y/SR, both pipelines (Levoy red circles, fused blue \
          squares), measured medians as points (filled: 1 thread; hollow: all threads) and the fitted model as lines; the paper's own two lines in grey on \
-         the right-hand axis (seconds on the SGI Indigo R4000).\n"
+         the right-hand axis (seconds on the SGI Indigo R4000), scaled so that its largest T_Levoy is level with ours: \
+         the lines compare in shape.\n"
     );
     let _ = writeln!(o, "![Figure 14 reproduced (SR = 0.2)]({FIGURE_14})\n");
     let _ = writeln!(o, "![Figure 15 reproduced (SR = 0.8)]({FIGURE_15})\n");

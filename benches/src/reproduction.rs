@@ -9,6 +9,7 @@ use crate::paper::TABLES;
 use crate::workload::Workload;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::HashMap;
+use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 use voxcast_core::Pipeline;
 
@@ -77,7 +78,9 @@ pub fn run(workload: &Workload, opts: &RunOptions) -> anyhow::Result<Results> {
     let frames = plan.frames();
     let weight = |k: &FrameKey| plan.weight(&TABLES[k.table], k.row);
     let total: u64 = frames.iter().map(weight).sum::<u64>() * plan.reps as u64;
-    let bar = if opts.progress { ProgressBar::new(total) } else { ProgressBar::hidden() };
+    // Without a terminal the bar would draw nothing: print a line per repetition instead.
+    let drawn = opts.progress && std::io::stderr().is_terminal();
+    let bar = if drawn { ProgressBar::new(total) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {percent:>3}% ETA {eta_precise} {msg}")
             .expect("valid template")
@@ -112,8 +115,13 @@ pub fn run(workload: &Workload, opts: &RunOptions) -> anyhow::Result<Results> {
             timings.entry(*key).or_default().push(t);
             bar.inc(weight(key));
         }
-        if !opts.progress {
-            eprintln!("repetition {}/{} done", rep + 1, plan.reps);
+        if !drawn {
+            eprintln!(
+                "repetition {}/{} done after {:.0} s",
+                rep + 1,
+                plan.reps,
+                voxcast_core::system_clock() - started
+            );
         }
     }
     let summaries = frames

@@ -24,9 +24,10 @@ struct Args {
     /// Timed repetitions of every frame (default 5; 1 with --quick).
     #[arg(long)]
     reps: Option<usize>,
-    /// Folder for the report, CSV and charts.
-    #[arg(long, default_value = "docs")]
-    out: PathBuf,
+    /// Folder for the report, CSV and charts (default `docs`; with --quick, a folder in the
+    /// system's temporary directory, so a smoke test never replaces the committed report).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Which head: the MRI head when readable (auto), the MRI head or fail (mri), the phantom.
     #[arg(long, default_value = "auto", value_parser = ["auto", "mri", "phantom"])]
     volume: String,
@@ -65,6 +66,9 @@ fn main() -> anyhow::Result<()> {
         return Ok(());
     }
 
+    let out = args.out.clone().unwrap_or_else(|| {
+        if args.quick { std::env::temp_dir().join("voxcast-reproduce-quick") } else { PathBuf::from("docs") }
+    });
     let plan = if args.quick {
         Plan { reps: args.reps.unwrap_or(1), ..Plan::quick() }
     } else {
@@ -76,7 +80,7 @@ fn main() -> anyhow::Result<()> {
         "plan: {} sizes x 2 tables x 2 pipelines x 2 thread modes, {} repetition(s); outputs to {}",
         plan.rows.len(),
         plan.reps,
-        args.out.display()
+        out.display()
     );
 
     let mut command = "cargo run --release -p voxcast-benches --bin reproduce".to_owned();
@@ -104,7 +108,7 @@ fn main() -> anyhow::Result<()> {
         (FIGURE_15, charts::figure(&results, 1)?.into_bytes()),
         (FIGURE_16, figure_16(&workload)?),
     ];
-    write_atomically(&args.out, &files)?;
+    write_atomically(&out, &files)?;
 
     for g in &results.groups {
         eprintln!(
@@ -123,6 +127,6 @@ fn main() -> anyhow::Result<()> {
     if !results.counter_failures.is_empty() {
         anyhow::bail!("{} counter checks failed (see the report)", results.counter_failures.len());
     }
-    eprintln!("wrote {} in {}", [REPORT, CSV, FIGURE_14, FIGURE_15, FIGURE_16].join(", "), args.out.display());
+    eprintln!("wrote {} in {}", [REPORT, CSV, FIGURE_14, FIGURE_15, FIGURE_16].join(", "), out.display());
     Ok(())
 }
