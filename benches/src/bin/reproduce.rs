@@ -21,7 +21,7 @@ struct Args {
     /// Six of the sixteen sizes at a quarter of the side, one repetition: under a minute.
     #[arg(long)]
     quick: bool,
-    /// Timed repetitions of every frame (default 5; 1 with --quick).
+    /// Timed repetitions of every frame (default 7; 1 with --quick).
     #[arg(long)]
     reps: Option<usize>,
     /// Folder for the report, CSV and charts (default `docs`; with --quick, a folder in the
@@ -72,7 +72,7 @@ fn main() -> anyhow::Result<()> {
     let plan = if args.quick {
         Plan { reps: args.reps.unwrap_or(1), ..Plan::quick() }
     } else {
-        Plan::full(args.reps.unwrap_or(5))
+        Plan::full(args.reps.unwrap_or(7))
     };
     anyhow::ensure!(plan.reps >= 1, "--reps must be at least 1");
     eprintln!("volume: {}", workload.description());
