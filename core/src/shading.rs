@@ -103,6 +103,9 @@ pub struct Shader {
     pub grad_epsilon2: f32,
     /// `1 / surface_gradient`, with the gradient in world units.
     pub inv_surface_gradient: f32,
+    /// `|N·H|` below which the highlight `specular * |N·H|^shininess` is under 1/1024 and is
+    /// dropped without calling `powf` (most samples, at the default shininess of 24).
+    pub specular_cutoff: f32,
 }
 
 impl Shader {
@@ -125,6 +128,7 @@ impl Shader {
             half,
             grad_epsilon2: eps * eps,
             inv_surface_gradient: surface.recip(),
+            specular_cutoff: specular_cutoff(&lighting.material),
         }
     }
 
@@ -149,8 +153,14 @@ impl Shader {
         let inv = g.recip();
         let n_dot_l = (grad.dot(self.light) * inv).abs().min(1.0);
         let n_dot_h = (grad.dot(self.half) * inv).abs().min(1.0);
-        let phong = rgb * (m.ambient + m.diffuse * n_dot_l) + Vec3::splat(m.specular * n_dot_h.powf(m.shininess));
+        let highlight = if n_dot_h > self.specular_cutoff { m.specular * n_dot_h.powf(m.shininess) } else { 0.0 };
+        let phong = rgb * (m.ambient + m.diffuse * n_dot_l) + Vec3::splat(highlight);
         let w = (g * self.inv_surface_gradient).min(1.0);
         flat.lerp(phong, w).clamp(Vec3::ZERO, Vec3::ONE)
     }
+}
+
+/// The `|N·H|` under which `specular * |N·H|^shininess < 1/1024` (a quarter of an 8-bit level).
+fn specular_cutoff(m: &Material) -> f32 {
+    if m.specular <= 0.0 { 1.0 } else { (1.0 / (1024.0 * m.specular)).min(1.0).powf(1.0 / m.shininess) }
 }

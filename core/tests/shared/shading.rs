@@ -55,3 +55,20 @@ both! {
         }
     }
 }
+
+both! {
+    fn weak_highlights_are_dropped_below_a_quarter_level() {
+        let s = shader();
+        let rgb = Vec3::splat(0.5);
+        let m = Material::default();
+        // Sweep the angle: the result differs from full Blinn–Phong by less than 1/1024.
+        for i in 0..=200 {
+            let t = i as f32 / 200.0 * std::f32::consts::FRAC_PI_2;
+            let g = Vec3::new(t.cos(), t.sin(), 0.0) * 3.0;
+            let n_dot = t.cos().abs().min(1.0);
+            let full = (rgb * (m.ambient + m.diffuse * n_dot) + Vec3::splat(m.specular * n_dot.powf(m.shininess))).min(Vec3::ONE);
+            let got = s.shade(rgb, g);
+            assert!((got - full).abs().max_element() < 1.0 / 1024.0 + 1e-6, "angle {t}: {got} vs {full}");
+        }
+    }
+}
