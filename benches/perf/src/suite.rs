@@ -1,0 +1,513 @@
+//! The report's sections: standard scene set, optimisations, empty-space classification cost,
+//! scaling with volume size, image size and threads, peak memory, and VTK side by side.
+
+use crate::measure::{self, Run, median, orbit};
+use crate::memory;
+use crate::report::{Table, mega, ms, pct, saved, sig};
+use crate::scenes::Source;
+use crate::vtk;
+use std::path::PathBuf;
+use std::time::Instant;
+use voxcast_core::empty_space::{EmptySpace, MinMax};
+use voxcast_core::{Lut, Pipeline, Preset, RenderSettings, procedural};
+
+/// How much to measure.
+#[derive(Clone, Debug)]
+pub struct Config {
+    pub quick: bool,
+    pub out: PathBuf,
+    /// `../shared/data`, or `None` for the phantom stand-ins.
+    pub data: Option<PathBuf>,
+    /// Views per orbit of the standard scene set and the thread scaling.
+    pub frames: usize,
+    pub sizes: Vec<u32>,
+    pub steps: Vec<f32>,
+    /// Views per orbit of the optimisation and scaling tables.
+    pub short_frames: usize,
+    pub volume_sizes: Vec<usize>,
+    pub image_sizes: Vec<u32>,
+    pub vtk: bool,
+    pub vtk_frames: usize,
+    pub vtk_rounds: usize,
+    /// Only these sections (all when empty).
+    pub only: Vec<String>,
+}
+
+impl Config {
+    #[must_use]
+    pub fn full() -> Self {
+        Self {
+            quick: false,
+            out: PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/perf")),
+            data: None,
+            frames: 12,
+            sizes: vec![512, 1024],
+            steps: vec![0.5, 1.0],
+            short_frames: 6,
+            volume_sizes: vec![64, 128, 256, 384, 512],
+            image_sizes: vec![128, 256, 512, 768, 1024],
+            vtk: true,
+            vtk_frames: 12,
+            vtk_rounds: 2,
+            only: Vec::new(),
+        }
+    }
+
+    /// Under a minute: the same sections at small sizes and few views, without VTK.
+    #[must_use]
+    pub fn quick() -> Self {
+        Self {
+            quick: true,
+            frames: 3,
+            sizes: vec![128],
+            steps: vec![1.0],
+            short_frames: 2,
+            volume_sizes: vec![32, 64],
+            image_sizes: vec![64, 128],
+            vtk: false,
+            vtk_frames: 3,
+            vtk_rounds: 1,
+            ..Self::full()
+        }
+    }
+
+    #[must_use]
+    pub fn wants(&self, section: &str) -> bool {
+        self.only.is_empty() || self.only.iter().any(|s| s == section)
+    }
+}
+
+/// Sections a run can be limited to with `--only`.
+pub const SECTIONS: [&str; 8] = ["scenes", "optimisations", "classify", "volume-size", "image-size", "threads", "memory", "vtk"];
+
+/// The transfer functions of the scene set.
+pub const PRESETS: [Preset; 2] = [Preset::CtSkin, Preset::CtBone];
+
+fn settings(size: u32, step: f32, pipeline: Pipeline) -> RenderSettings {
+    RenderSettings { width: size, height: size, step, pipeline, ..RenderSettings::default() }
+}
+
+/// One scene of the standard set, measured on all cores and on one.
+#[derive(Debug)]
+pub struct SceneResult {
+    pub volume: String,
+    pub key: &'static str,
+    pub size: u32,
+    pub step: f32,
+    pub preset: Preset,
+    pub fused_all: Run,
+    pub fused_one: Run,
+    pub levoy_all: Run,
+    pub levoy_one: Run,
+}
+
+/// The standard scene set: every volume, size, step and transfer function, both pipelines, all
+/// cores and one.
+pub fn scenes(cfg: &Config, sources: &[Source]) -> Vec<SceneResult> {
+    let cams = orbit(cfg.frames);
+    let mut out = Vec::new();
+    for src in sources {
+        for &size in &cfg.sizes {
+            for &step in &cfg.steps {
+                for preset in PRESETS {
+                    eprintln!("scenes: {} {size} step {step} {}", src.label, preset.name());
+                    let tf = preset.transfer_function();
+                    let fused = settings(size, step, Pipeline::Fused);
+                    let levoy = settings(size, step, Pipeline::Levoy);
+                    let one = |s: RenderSettings| RenderSettings { parallel: false, ..s };
+                    out.push(SceneResult {
+                        volume: src.label.clone(),
+                        key: src.key,
+                        size,
+                        step,
+                        preset,
+                        fused_all: measure::run(&src.volume, &tf, &fused, &cams),
+                        fused_one: measure::run(&src.volume, &tf, &one(fused), &cams),
+                        levoy_all: measure::run(&src.volume, &tf, &levoy, &cams),
+                        levoy_one: measure::run(&src.volume, &tf, &one(levoy), &cams),
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The scene-set table.
+#[must_use]
+pub fn scenes_table(results: &[SceneResult]) -> String {
+    let n = rayon::current_num_threads();
+    let head = [
+        "volume",
+        "image",
+        "step",
+        "TF",
+        "pipeline",
+        &format!("frame ms, {n} threads"),
+        "fps",
+        "frame ms, 1 thread",
+        "speed-up",
+        &format!("T1 ms, {n} / 1 threads"),
+        "Msamples / frame",
+        "composited",
+        "leapt",
+        &format!("Msamples/s/core, {n} threads"),
+        "Msamples/s, 1 thread",
+    ];
+    let mut t = Table::new(&head);
+    for r in results {
+        let rows: [(&str, &Run, &Run, fn(&Run) -> f64); 3] = [
+            ("fused", &r.fused_all, &r.fused_one, Run::frame),
+            ("Levoy, cached RGBO", &r.levoy_all, &r.levoy_one, Run::frame),
+            ("Levoy, T1 every view", &r.levoy_all, &r.levoy_one, Run::frame_with_t1),
+        ];
+        for (name, all, one, frame) in rows {
+            let (fa, fo) = (frame(all), frame(one));
+            let samples = all.mean(|s| s.samples);
+            let leapt = all.mean(|s| s.samples_leapt);
+            t.row(vec![
+                r.volume.clone(),
+                format!("{0}x{0}", r.size),
+                r.step.to_string(),
+                r.preset.name().to_owned(),
+                name.to_owned(),
+                ms(fa),
+                sig(1.0 / fa),
+                ms(fo),
+                format!("{}x", sig(fo / fa)),
+                if all.t1() > 0.0 { format!("{} / {}", ms(all.t1()), ms(one.t1())) } else { "-".to_owned() },
+                mega(samples),
+                pct(all.mean(|s| s.samples_composited), samples),
+                pct(leapt, samples + leapt),
+                mega(all.samples_per_core()),
+                mega(one.samples_per_core()),
+            ]);
+        }
+    }
+    t.markdown()
+}
+
+/// The issue's three goals, from the first CT-head scene with the skin transfer function.
+#[must_use]
+pub fn goals(results: &[SceneResult], vtk: Option<&Result<vtk::Comparison, String>>) -> String {
+    let Some(r) = results.iter().find(|r| r.key == "ct-head" && r.preset == Preset::CtSkin) else {
+        return "Not measured: the scene set was not run.\n".to_owned();
+    };
+    let fps = 1.0 / r.fused_all.frame();
+    let n = r.fused_all.threads;
+    let scene = format!("{}, {1}x{1}, step {2}, {3}, shading on", r.volume, r.size, r.step, r.preset.name());
+    let goal_scene = r.size == 512 && r.step == 0.5;
+    let vtk_line = match vtk {
+        Some(Ok(c)) => format!(
+            "{}x: VTK's median frame {} ms, ours {} ms (goal: 2x or more) — **{}**",
+            sig(c.ratio),
+            ms(c.vtk_frame),
+            ms(c.ours_frame),
+            if c.ratio >= 2.0 { "met" } else { "missed" }
+        ),
+        Some(Err(e)) => format!("not measured: {e}"),
+        None => "not measured in this run (VTK comparison skipped)".to_owned(),
+    };
+    let one_core = r.fused_one.samples_per_core();
+    let verdict = |ok: bool| if ok { "met" } else { "missed" };
+    format!(
+        "Scene: {scene}{note}. Fused pipeline.\n\n\
+         | goal | measured | target | |\n| --- | --- | --- | --- |\n\
+         | frames per second, {n} threads (median over the orbit) | {fps} fps ({frame} ms) | 30 fps | **{v1}** |\n\
+         | ratio against VTK's fixed-point ray caster, same run | {vtk_line} | 2x | |\n\
+         | shaded fused kernel, samples per second per core | {one} M/s on 1 thread; {all} M/s per core on {n} threads | 100 M/s | **{v3}** |\n",
+        note = if goal_scene { "" } else { " (NOT the goal scene 512x512 step 0.5: this is a --quick run)" },
+        fps = sig(fps),
+        frame = ms(r.fused_all.frame()),
+        v1 = verdict(fps >= 30.0),
+        one = mega(one_core),
+        all = mega(r.fused_all.samples_per_core()),
+        v3 = verdict(one_core >= 100e6),
+    )
+}
+
+/// Each optimisation switched off (or on) alone, per scene and pipeline: samples and time saved.
+pub fn optimisations(cfg: &Config, sources: &[Source]) -> String {
+    let cams = orbit(cfg.short_frames);
+    let mut t = Table::new(&[
+        "scene",
+        "pipeline",
+        "frame ms",
+        "Msamples",
+        "ESS off: Msamples",
+        "ESS saves",
+        "ERT off (1.0): Msamples",
+        "ERT saves",
+        "skip 0.02: skipped (0 → 0.02)",
+        "skip 0.02 saves",
+        "T1 ms (skip 0 → 0.02)",
+        "image Δ mean/max: ESS off, ERT off, skip 0.02",
+    ]);
+    for src in sources {
+        for &size in &cfg.sizes {
+            for &step in &cfg.steps {
+                for preset in PRESETS {
+                    eprintln!("optimisations: {} {size} step {step} {}", src.label, preset.name());
+                    let tf = preset.transfer_function();
+                    for pipeline in [Pipeline::Fused, Pipeline::Levoy] {
+                        let base = settings(size, step, pipeline);
+                        let run = |s: RenderSettings| measure::run(&src.volume, &tf, &s, &cams);
+                        let b = run(base);
+                        let es = run(RenderSettings { empty_space_skipping: false, ..base });
+                        let et = run(RenderSettings { early_termination: 1.0, ..base });
+                        let sk = run(RenderSettings { skip_threshold: 0.02, ..base });
+                        let diff = |r: &Run| {
+                            let (mean, max) = b.first.difference(&r.first);
+                            format!("{mean:.2}/{max}")
+                        };
+                        let samples = |r: &Run| r.mean(|s| s.samples);
+                        let skipped = |r: &Run| pct(r.mean(|s| s.samples_skipped), r.mean(|s| s.samples));
+                        t.row(vec![
+                            format!("{} {size} step {step} {}", src.key, preset.name()),
+                            pipeline.name().to_owned(),
+                            ms(b.frame()),
+                            mega(samples(&b)),
+                            mega(samples(&es)),
+                            saved(es.frame(), b.frame()),
+                            mega(samples(&et)),
+                            saved(et.frame(), b.frame()),
+                            format!("{} → {}", skipped(&b), skipped(&sk)),
+                            saved(b.frame(), sk.frame()),
+                            if pipeline == Pipeline::Levoy {
+                                format!("{} → {}", ms(b.t1()), ms(sk.t1()))
+                            } else {
+                                "-".to_owned()
+                            },
+                            format!("{}, {}, {}", diff(&es), diff(&et), diff(&sk)),
+                        ]);
+                    }
+                }
+            }
+        }
+    }
+    t.markdown()
+}
+
+/// What a transfer-function change costs empty-space skipping: the per-volume min-max pass (once)
+/// and the per-change classification.
+#[must_use]
+pub fn classify_cost(sources: &[Source], step: f32) -> String {
+    let mut t = Table::new(&[
+        "volume",
+        "macrocells",
+        "min-max ranges ms (once per volume)",
+        "TF",
+        "LUT bake ms",
+        "classify ms (per TF change)",
+        "empty macrocells",
+    ]);
+    let time = |reps: usize, f: &mut dyn FnMut()| {
+        median(
+            (0..reps)
+                .map(|_| {
+                    let started = Instant::now();
+                    f();
+                    started.elapsed().as_secs_f64()
+                })
+                .collect(),
+        )
+    };
+    for src in sources {
+        let v = &src.volume;
+        let minmax_s = time(3, &mut || {
+            std::hint::black_box(MinMax::new(v));
+        });
+        let minmax = v.macrocells();
+        for preset in PRESETS {
+            let tf = preset.transfer_function();
+            let mut lut = None;
+            let bake_s = time(9, &mut || lut = Some(Lut::bake(&tf, v.value_range(), step, v.min_spacing())));
+            let lut = lut.expect("baked");
+            let mut es = None;
+            let classify_s = time(9, &mut || es = Some(EmptySpace::classify(minmax, &lut, 0.0, false)));
+            let [x, y, z] = minmax.cells;
+            t.row(vec![
+                src.label.clone(),
+                format!("{x}x{y}x{z}"),
+                ms(minmax_s),
+                preset.name().to_owned(),
+                ms(bake_s),
+                ms(classify_s),
+                format!("{:.1}%", 100.0 * es.expect("classified").empty_fraction()),
+            ]);
+        }
+    }
+    t.markdown()
+}
+
+/// Cost against volume size: the head phantom at `n^3`.
+pub fn volume_size(cfg: &Config) -> String {
+    let size = if cfg.quick { 128 } else { 512 };
+    let step = 0.5;
+    let cams = orbit(cfg.short_frames);
+    let tf = Preset::HeadPhantom.transfer_function();
+    let mut t = Table::new(&[
+        "volume",
+        "Mvoxels",
+        "MB",
+        "fused frame ms",
+        "Msamples / frame",
+        "fused ns/sample/core",
+        "Levoy frame ms (cached)",
+        "Levoy ns/sample/core",
+        "T1 ms",
+        "T1 ns/voxel/core",
+        "RGBO MB",
+    ]);
+    for &n in &cfg.volume_sizes {
+        eprintln!("volume size: {n}^3");
+        let started = Instant::now();
+        let volume = procedural::head_phantom([n, n, n]);
+        eprintln!("  generated in {:.1} s", started.elapsed().as_secs_f64());
+        let fused = measure::run(&volume, &tf, &settings(size, step, Pipeline::Fused), &cams);
+        let levoy = measure::run(&volume, &tf, &settings(size, step, Pipeline::Levoy), &cams);
+        let voxels = volume.voxel_count() as f64;
+        t.row(vec![
+            format!("phantom {n}^3 u8"),
+            mega(voxels),
+            sig(volume.byte_size() as f64 / 1e6),
+            ms(fused.frame()),
+            mega(fused.mean(|s| s.samples)),
+            sig(fused.ns_per_sample()),
+            ms(levoy.frame()),
+            sig(levoy.ns_per_sample()),
+            ms(levoy.t1()),
+            sig(levoy.t1() * levoy.threads as f64 * 1e9 / voxels),
+            sig(levoy.mean(|s| s.intermediate_bytes) / 1e6),
+        ]);
+    }
+    format!(
+        "Head phantom (`procedural::head_phantom([n, n, n])`, u8, `Preset::HeadPhantom`), {size}x{size}, step {step}, \
+         shading on, all cores, median of {} views. Samples per ray grow with n (the step is in voxels), so \
+         ns/sample/core is the figure to compare across sizes.\n\n{}",
+        cfg.short_frames,
+        t.markdown()
+    )
+}
+
+/// Cost against image size on the first volume.
+pub fn image_size(cfg: &Config, src: &Source) -> String {
+    let step = 0.5;
+    let cams = orbit(cfg.short_frames);
+    let tf = Preset::CtSkin.transfer_function();
+    let mut t = Table::new(&[
+        "image",
+        "rays / frame",
+        "fused frame ms",
+        "fused ns/ray",
+        "Msamples / frame",
+        "fused ns/sample/core",
+        "Levoy frame ms (cached)",
+        "Levoy ns/sample/core",
+        "T1 ms",
+    ]);
+    for &size in &cfg.image_sizes {
+        eprintln!("image size: {size}");
+        let fused = measure::run(&src.volume, &tf, &settings(size, step, Pipeline::Fused), &cams);
+        let levoy = measure::run(&src.volume, &tf, &settings(size, step, Pipeline::Levoy), &cams);
+        let rays = fused.mean(|s| s.rays);
+        t.row(vec![
+            format!("{size}x{size}"),
+            mega(rays),
+            ms(fused.frame()),
+            sig(fused.frame() * 1e9 / rays),
+            mega(fused.mean(|s| s.samples)),
+            sig(fused.ns_per_sample()),
+            ms(levoy.frame()),
+            sig(levoy.ns_per_sample()),
+            ms(levoy.t1()),
+        ]);
+    }
+    format!(
+        "{}, `Preset::CtSkin`, step {step}, shading on, all cores, median of {} views.\n\n{}",
+        src.label,
+        cfg.short_frames,
+        t.markdown()
+    )
+}
+
+/// Scaling from one thread to all: `parallel: false`, and rayon pools of 1 .. all threads.
+pub fn threads(cfg: &Config, src: &Source) -> String {
+    let (size, step) = (cfg.sizes[0], if cfg.quick { 1.0 } else { 0.5 });
+    let cams = orbit(cfg.frames);
+    let tf = Preset::CtSkin.transfer_function();
+    let all = std::thread::available_parallelism().map_or(2, usize::from).max(2);
+    let pools: Vec<usize> = (1..=all).collect();
+    let mut head = vec!["what".to_owned(), "parallel: false".to_owned()];
+    head.extend(pools.iter().map(|p| format!("pool of {p}")));
+    head.push(format!("speed-up 1 → {all}"));
+    head.push("efficiency".to_owned());
+    let mut t = Table::new(&head.iter().map(String::as_str).collect::<Vec<_>>());
+    for pipeline in [Pipeline::Fused, Pipeline::Levoy] {
+        eprintln!("threads: {}", pipeline.name());
+        let s = settings(size, step, pipeline);
+        let serial = measure::run(&src.volume, &tf, &RenderSettings { parallel: false, ..s }, &cams);
+        let runs: Vec<Run> = pools.iter().map(|&p| measure::run_in_pool(p, &src.volume, &tf, &s, &cams)).collect();
+        let metrics: Vec<(&str, fn(&Run) -> f64)> = match pipeline {
+            Pipeline::Fused => vec![("fused frame ms", Run::frame)],
+            Pipeline::Levoy => vec![("Levoy frame ms (cached)", Run::frame), ("Levoy T1 ms", Run::t1)],
+        };
+        for (name, f) in metrics {
+            let (first, last) = (f(&runs[0]), f(&runs[runs.len() - 1]));
+            let mut row = vec![name.to_owned(), ms(f(&serial))];
+            row.extend(runs.iter().map(|r| ms(f(r))));
+            row.push(format!("{}x", sig(first / last)));
+            row.push(pct(first / last, all as f64));
+            t.row(row);
+        }
+    }
+    format!(
+        "{}, {size}x{size}, step {step}, `Preset::CtSkin`, shading on, median of {} views. `pool of n`: \
+         `parallel: true` inside `rayon::ThreadPoolBuilder::new().num_threads(n)`; `parallel: false` renders \
+         the same bands serially without rayon.\n\n{}",
+        src.label,
+        cfg.frames,
+        t.markdown()
+    )
+}
+
+/// Peak resident memory per pipeline, each in its own child process.
+pub fn memory(cfg: &Config, sources: &[Source]) -> String {
+    let (size, step) = (cfg.sizes[0], if cfg.quick { 1.0 } else { 0.5 });
+    let frames = if cfg.quick { 1 } else { 3 };
+    let mut t = Table::new(&[
+        "volume",
+        "pipeline",
+        "peak RSS MB (VmHWM)",
+        "above loading the volume, MB",
+        "volume MB",
+        "intermediate (RGBO) MB",
+    ]);
+    for src in sources {
+        let mut baseline = None;
+        for mode in memory::MODES {
+            eprintln!("memory: {} {mode}", src.key);
+            match memory::measure(src.key, mode, size, step, frames, cfg.data.as_deref()) {
+                Ok(p) => {
+                    let mb = |kb: u64| sig(kb as f64 / 1024.0);
+                    let base = *baseline.get_or_insert(p.hwm_kb);
+                    t.row(vec![
+                        src.label.clone(),
+                        if mode == "none" { "none (load only)".to_owned() } else { mode.to_owned() },
+                        mb(p.hwm_kb),
+                        if mode == "none" { "-".to_owned() } else { mb(p.hwm_kb.saturating_sub(base)) },
+                        sig(p.volume_bytes as f64 / 1e6),
+                        sig(p.intermediate_bytes as f64 / 1e6),
+                    ]);
+                }
+                Err(e) => t.row(vec![src.label.clone(), mode.to_owned(), format!("failed: {e}"), "-".into(), "-".into(), "-".into()]),
+            }
+        }
+    }
+    format!(
+        "Each row is a fresh child process of this binary (`perf --mem-child`) that loads the volume, renders \
+         {frames} view(s) at {size}x{size}, step {step}, `Preset::CtSkin`, all cores, and reads `VmHWM` from \
+         `/proc/self/status` at its end. Loading includes the file's bytes and the parser's buffers.\n\n{}",
+        t.markdown()
+    )
+}

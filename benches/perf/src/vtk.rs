@@ -1,0 +1,215 @@
+//! Side by side with VTK's `vtkFixedPointVolumeRayCastMapper` (`vtk_compare.py`, run from here so
+//! one command times both renderers in the same run): same volume, image size, sample distance,
+//! transfer function, shading and orbit.
+
+use crate::measure::{self, Run, median, orbit};
+use crate::report::{Table, ms, sig};
+use crate::scenes::Source;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use voxcast_core::{Image, Lighting, Pipeline, Preset, RenderSettings, VoxelData};
+
+/// What VTK's script reported for one orbit.
+#[derive(Debug)]
+pub struct VtkRun {
+    pub version: String,
+    pub window: String,
+    pub threads: u64,
+    pub first_frame: f64,
+    pub frames: Vec<f64>,
+    pub mapper: Vec<f64>,
+}
+
+/// The comparison's outcome.
+#[derive(Debug)]
+pub struct Comparison {
+    pub markdown: String,
+    /// VTK's median frame time over ours (fused pipeline, all cores).
+    pub ratio: f64,
+    pub ours_frame: f64,
+    pub vtk_frame: f64,
+}
+
+/// The script beside this crate's manifest.
+#[must_use]
+pub fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("vtk_compare.py")
+}
+
+/// Writes the volume as a headerless raw file for VTK when the source has none of its own.
+fn raw_file(source: &Source) -> Result<(PathBuf, &'static str, bool), String> {
+    if let Some((path, dtype)) = &source.raw {
+        return Ok((path.clone(), dtype, false));
+    }
+    let path = std::env::temp_dir().join(format!("voxcast-perf-{}-{}.raw", source.key, std::process::id()));
+    let (bytes, dtype): (Vec<u8>, _) = match source.volume.data() {
+        VoxelData::U8(d) => (d.clone(), "u1"),
+        VoxelData::U16(d) => (d.iter().flat_map(|v| v.to_le_bytes()).collect(), "<u2"),
+        VoxelData::F32(d) => (d.iter().flat_map(|v| v.to_le_bytes()).collect(), "<f4"),
+    };
+    std::fs::write(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok((path, dtype, true))
+}
+
+/// Runs `vtk_compare.py` once.
+fn run_vtk(source: &Source, raw: &(PathBuf, &str), size: u32, step: f32, frames: usize, png: &Path) -> Result<VtkRun, String> {
+    let volume = &source.volume;
+    let tf = Preset::CtSkin.transfer_function();
+    let tf_json = serde_json::json!({
+        "colour": tf.colour.iter().map(|c| [c.x, c.rgb[0], c.rgb[1], c.rgb[2]]).collect::<Vec<_>>(),
+        "opacity": tf.opacity.iter().map(|o| [o.x, o.alpha]).collect::<Vec<_>>(),
+    });
+    let m = Lighting::default().material;
+    let (lo, hi) = volume.value_range();
+    let [x, y, z] = volume.dims();
+    let sp = volume.spacing();
+    let mut cmd = Command::new("python3");
+    cmd.arg(script())
+        .arg("--raw")
+        .arg(&raw.0)
+        .args(["--dtype", raw.1])
+        .args(["--dims", &x.to_string(), &y.to_string(), &z.to_string()])
+        .args(["--spacing", &sp.x.to_string(), &sp.y.to_string(), &sp.z.to_string()])
+        .args(["--size", &size.to_string(), "--step", &step.to_string(), "--frames", &frames.to_string()])
+        .args(["--azimuth0", "30", "--elevation", "20"])
+        .args(["--tf", &tf_json.to_string(), "--range", &lo.to_string(), &hi.to_string()])
+        .args(["--material", &m.ambient.to_string(), &m.diffuse.to_string(), &m.specular.to_string()])
+        .arg(m.shininess.to_string())
+        .arg("--out")
+        .arg(png);
+    let out = cmd.output().map_err(|e| format!("could not start python3: {e}"))?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        return Err(format!(
+            "vtk_compare.py failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).lines().rev().take(6).collect::<Vec<_>>().join(" / ")
+        ));
+    }
+    let v: serde_json::Value = stdout
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .ok_or_else(|| format!("vtk_compare.py printed no JSON: {stdout}"))?;
+    let floats = |f: &str| v[f].as_array().map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default();
+    Ok(VtkRun {
+        version: v["vtk_version"].as_str().unwrap_or("?").to_owned(),
+        window: v["render_window"].as_str().unwrap_or("?").to_owned(),
+        threads: v["threads"].as_u64().unwrap_or(0),
+        first_frame: v["first_frame_seconds"].as_f64().unwrap_or(0.0),
+        frames: floats("frame_seconds"),
+        mapper: floats("mapper_seconds"),
+    })
+}
+
+/// Ours | VTK | 4x their absolute difference, side by side.
+fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<(f64, u8), String> {
+    let theirs = image::open(vtk_png).map_err(|e| format!("{}: {e}", vtk_png.display()))?.to_rgba8();
+    let (w, h) = (ours.width, ours.height);
+    if theirs.dimensions() != (w, h) {
+        return Err(format!("VTK's image is {:?}, ours {w}x{h}", theirs.dimensions()));
+    }
+    let mut canvas = image::RgbaImage::new(3 * w, h);
+    let (mut sum, mut max) = (0u64, 0u8);
+    for y in 0..h {
+        for x in 0..w {
+            let a = ours.pixel(x, y);
+            let b = theirs.get_pixel(x, y).0;
+            let d: [u8; 3] = std::array::from_fn(|c| a[c].abs_diff(b[c]));
+            for v in d {
+                sum += u64::from(v);
+                max = max.max(v);
+            }
+            let [dr, dg, db] = d.map(|v| v.saturating_mul(4));
+            canvas.put_pixel(x, y, image::Rgba([a[0], a[1], a[2], 255]));
+            canvas.put_pixel(w + x, y, image::Rgba([b[0], b[1], b[2], 255]));
+            canvas.put_pixel(2 * w + x, y, image::Rgba([dr, dg, db, 255]));
+        }
+    }
+    canvas.save(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok((sum as f64 / (3.0 * f64::from(w) * f64::from(h)), max))
+}
+
+/// Times ours and VTK's over the same orbit, `rounds` times alternately, and writes the
+/// side-by-side image to `out_dir/vtk-side-by-side.png`.
+///
+/// # Errors
+/// When VTK cannot run here, with what was tried.
+pub fn compare(source: &Source, size: u32, step: f32, frames: usize, rounds: usize, out_dir: &Path) -> Result<Comparison, String> {
+    let raw = raw_file(source)?;
+    let tf = Preset::CtSkin.transfer_function();
+    let cams = orbit(frames);
+    let fused = RenderSettings { width: size, height: size, step, pipeline: Pipeline::Fused, ..RenderSettings::default() };
+    let levoy = RenderSettings { pipeline: Pipeline::Levoy, ..fused };
+    let vtk_png = std::env::temp_dir().join(format!("voxcast-perf-vtk-{}.png", std::process::id()));
+    let mut ours: Vec<Run> = Vec::new();
+    let mut ours_levoy: Vec<Run> = Vec::new();
+    let mut theirs: Vec<VtkRun> = Vec::new();
+    let result = (|| {
+        for round in 0..rounds {
+            eprintln!("  vtk round {}/{rounds}: voxcast", round + 1);
+            ours.push(measure::run(&source.volume, &tf, &fused, &cams));
+            ours_levoy.push(measure::run(&source.volume, &tf, &levoy, &cams));
+            eprintln!("  vtk round {}/{rounds}: VTK", round + 1);
+            theirs.push(run_vtk(source, &(raw.0.clone(), raw.1), size, step, frames, &vtk_png)?);
+        }
+        Ok::<_, String>(())
+    })();
+    if raw.2 {
+        let _ = std::fs::remove_file(&raw.0);
+    }
+    result?;
+    let image_path = out_dir.join("vtk-side-by-side.png");
+    let (mean_diff, max_diff) = side_by_side(&ours[0].first, &vtk_png, &image_path)?;
+    let _ = std::fs::remove_file(&vtk_png);
+
+    let all = |runs: &[Run], f: fn(&measure::FrameTime) -> f64| median(runs.iter().flat_map(|r| r.frames.iter().map(f)).collect());
+    let ours_frame = all(&ours, |f| f.frame);
+    let ours_cast = all(&ours, |f| f.cast);
+    let levoy_frame = all(&ours_levoy, |f| f.frame);
+    let levoy_t1 = all(&ours_levoy, |f| f.frame + f.t1);
+    let vtk_frame = median(theirs.iter().flat_map(|r| r.frames.iter().copied()).collect());
+    let vtk_mapper = median(theirs.iter().flat_map(|r| r.mapper.iter().copied()).collect());
+    let vtk_first = median(theirs.iter().map(|r| r.first_frame).collect());
+    let v = &theirs[0];
+
+    let mut t = Table::new(&["renderer", "median frame ms", "fps", "first frame ms", "VTK frame / this frame"]);
+    let ratio = |x: f64| format!("{}x", sig(vtk_frame / x));
+    t.row(vec!["voxcast fused (all cores)".into(), ms(ours_frame), sig(1.0 / ours_frame), "-".into(), ratio(ours_frame)]);
+    t.row(vec!["voxcast fused, ray casting only".into(), ms(ours_cast), sig(1.0 / ours_cast), "-".into(), ratio(ours_cast)]);
+    t.row(vec!["voxcast Levoy, cached RGBO".into(), ms(levoy_frame), sig(1.0 / levoy_frame), "-".into(), ratio(levoy_frame)]);
+    t.row(vec!["voxcast Levoy, T1 every view".into(), ms(levoy_t1), sig(1.0 / levoy_t1), "-".into(), ratio(levoy_t1)]);
+    t.row(vec![
+        format!("VTK {} vtkFixedPointVolumeRayCastMapper, Render()", v.version),
+        ms(vtk_frame),
+        sig(1.0 / vtk_frame),
+        ms(vtk_first),
+        "1x".into(),
+    ]);
+    t.row(vec!["VTK mapper's own TimeToDraw".into(), ms(vtk_mapper), sig(1.0 / vtk_mapper), "-".into(), format!("{}x", sig(vtk_frame / vtk_mapper))]);
+
+    let s = source.volume.spacing();
+    let markdown = format!(
+        "{label}, {size}x{size}, step {step} voxel (VTK sample distance {sd} world units), `Preset::CtSkin` \
+         (VTK: the same control points denormalised over {range:?}, scalar opacity unit distance {unit}), \
+         shading on (ambient/diffuse/specular/power 0.25/0.7/0.3/24, headlight), perspective 30 degrees, \
+         the same {frames}-azimuth orbit; {rounds} rounds run alternately (voxcast, then VTK, per round), \
+         medians over all frames of all rounds. VTK: {window}, {threads} threads (its default), \
+         automatic sample-distance adjustment off, image sample distance 1; its first frame \
+         (gradient and normal tables built) is excluded from its median, as our warm-up frame is.\n\n\
+         {table}\n**Ratio: VTK's frame takes {r}x ours** (fused, all cores; {rm}x against VTK's mapper time alone).\n\n\
+         ![voxcast fused | VTK fixed-point | 4x absolute difference](vtk-side-by-side.png)\n\n\
+         Left: voxcast (fused), middle: VTK, right: 4x the absolute difference (mean {mean_diff:.1}, \
+         max {max_diff} of 255 per channel). Both are the first view of the orbit (azimuth 30, elevation 20).\n",
+        label = source.label,
+        sd = step * source.volume.min_spacing(),
+        range = source.volume.value_range(),
+        unit = s.min_element(),
+        window = v.window,
+        threads = v.threads,
+        table = t.markdown(),
+        r = sig(vtk_frame / ours_frame),
+        rm = sig(vtk_mapper / ours_frame),
+    );
+    Ok(Comparison { markdown, ratio: vtk_frame / ours_frame, ours_frame, vtk_frame })
+}
