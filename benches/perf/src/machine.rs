@@ -88,6 +88,20 @@ pub fn status_kb(field: &str) -> Option<u64> {
     status.lines().find_map(|l| l.strip_prefix(field)?.strip_prefix(':')?.trim().strip_suffix("kB")?.trim().parse().ok())
 }
 
+/// CPU seconds this process's threads have run so far (the sum over `/proc/self/task/*/schedstat`,
+/// nanosecond resolution), or `None` where that is unavailable. Unlike wall time, this does not
+/// grow while other processes hold the cores.
+#[must_use]
+pub fn cpu_seconds() -> Option<f64> {
+    // A thread that exits between the listing and the read is skipped.
+    let run_ns = |task: std::fs::DirEntry| -> Option<u64> {
+        std::fs::read_to_string(task.path().join("schedstat")).ok()?.split_whitespace().next()?.parse().ok()
+    };
+    let tasks = std::fs::read_dir("/proc/self/task").ok()?;
+    let ns: u64 = tasks.filter_map(|t| t.ok().and_then(run_ns)).sum();
+    (ns > 0).then_some(ns as f64 * 1e-9)
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -95,5 +109,15 @@ mod tests {
         assert_eq!(super::civil_from_days(0), (1970, 1, 1));
         assert_eq!(super::civil_from_days(19_723), (2024, 1, 1));
         assert_eq!(super::civil_from_days(19_782), (2024, 2, 29));
+    }
+
+    #[test]
+    fn cpu_time_grows_with_work() {
+        let Some(before) = super::cpu_seconds() else { return };
+        let mut x = 0u64;
+        for i in 0..20_000_000u64 {
+            x = std::hint::black_box(x.wrapping_mul(31).wrapping_add(i));
+        }
+        assert!(super::cpu_seconds().unwrap() > before, "{x}");
     }
 }

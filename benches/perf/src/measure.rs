@@ -1,5 +1,6 @@
 //! Timing frames over an orbit: medians of wall-clock frame times, T1 and ray casting separately.
 
+use crate::machine::cpu_seconds;
 use std::time::Instant;
 use voxcast_core::{
     Image, OrbitCamera, Pipeline, Prepared, RenderSettings, RenderStats, TransferFunction, Volume, system_clock,
@@ -24,6 +25,11 @@ pub struct FrameTime {
     pub t1: f64,
     /// Seconds of ray casting alone, by the core's clock.
     pub cast: f64,
+    /// CPU seconds all of this process's threads ran during the frame (T1 excluded), or 0 where
+    /// `/proc` cannot tell.
+    pub cpu: f64,
+    /// CPU seconds of T1.
+    pub t1_cpu: f64,
     pub stats: RenderStats,
 }
 
@@ -70,6 +76,25 @@ impl Run {
         self.median_of(|f| f.t1)
     }
 
+    /// Median CPU seconds of a frame (T1 excluded), all threads.
+    #[must_use]
+    pub fn cpu(&self) -> f64 {
+        self.median_of(|f| f.cpu)
+    }
+
+    /// Median CPU seconds of T1.
+    #[must_use]
+    pub fn t1_cpu(&self) -> f64 {
+        self.median_of(|f| f.t1_cpu)
+    }
+
+    /// Median over frames of samples per CPU second (all threads' CPU time of the frame): a
+    /// throughput per core that does not fall when other processes share the cores.
+    #[must_use]
+    pub fn samples_per_cpu_second(&self) -> f64 {
+        self.median_of(|f| if f.cpu > 0.0 { f.stats.samples as f64 / f.cpu } else { 0.0 })
+    }
+
     /// Mean of a counter over the orbit's frames.
     #[must_use]
     pub fn mean(&self, f: impl Fn(&RenderStats) -> u64) -> f64 {
@@ -99,9 +124,11 @@ impl Run {
 /// If the core rejects the inputs (the benchmark's scenes are all valid).
 #[must_use]
 pub fn frame(volume: &Volume, tf: &TransferFunction, cam: &OrbitCamera, settings: &RenderSettings) -> (FrameTime, Image) {
-    let started = Instant::now();
+    let cpu = || cpu_seconds().unwrap_or(0.0);
+    let (cpu0, started) = (cpu(), Instant::now());
     let prepared = Prepared::new(volume, tf, cam, settings).expect("valid scene");
-    let prepare = started.elapsed().as_secs_f64();
+    let (prepare, prepare_cpu) = (started.elapsed().as_secs_f64(), cpu() - cpu0);
+    let cpu1 = cpu();
     let (t1, rgbo) = match settings.pipeline {
         Pipeline::Fused => (0.0, None),
         Pipeline::Levoy => {
@@ -109,10 +136,12 @@ pub fn frame(volume: &Volume, tf: &TransferFunction, cam: &OrbitCamera, settings
             (rgbo.build_seconds, Some(rgbo))
         }
     };
-    let started = Instant::now();
+    let (cpu2, started) = (cpu(), Instant::now());
+    let t1_cpu = if rgbo.is_some() { cpu2 - cpu1 } else { 0.0 };
     let out = prepared.render(rgbo.as_ref(), system_clock).expect("valid scene");
     let frame = prepare + started.elapsed().as_secs_f64();
-    (FrameTime { frame, t1, cast: out.stats.render_seconds, stats: out.stats }, out.image)
+    let cpu = prepare_cpu + cpu() - cpu2;
+    (FrameTime { frame, t1, cast: out.stats.render_seconds, cpu, t1_cpu, stats: out.stats }, out.image)
 }
 
 /// Renders every view of `cams` after one untimed warm-up frame of the first (which also builds

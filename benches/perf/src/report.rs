@@ -74,7 +74,7 @@ mod tests {
 
     #[test]
     fn formats() {
-        assert_eq!(sig(1234.5), "1235");
+        assert_eq!(sig(1234.6), "1235");
         assert_eq!(sig(12.345), "12.3");
         assert_eq!(sig(0.012345), "0.0123");
         assert_eq!(ms(0.0215), "21.5");

@@ -58,14 +58,14 @@ impl Config {
     pub fn quick() -> Self {
         Self {
             quick: true,
-            frames: 3,
+            frames: 2,
             sizes: vec![128],
             steps: vec![1.0],
             short_frames: 2,
             volume_sizes: vec![32, 64],
             image_sizes: vec![64, 128],
             vtk: false,
-            vtk_frames: 3,
+            vtk_frames: 2,
             vtk_rounds: 1,
             ..Self::full()
         }
@@ -148,20 +148,23 @@ pub fn scenes_table(results: &[SceneResult]) -> String {
         "frame ms, 1 thread",
         "speed-up",
         &format!("T1 ms, {n} / 1 threads"),
+        "CPU ms / frame, 1 thread",
         "Msamples / frame",
         "composited",
         "leapt",
         &format!("Msamples/s/core, {n} threads"),
         "Msamples/s, 1 thread",
+        "Msamples per CPU-s, 1 thread",
     ];
     let mut t = Table::new(&head);
     for r in results {
-        let rows: [(&str, &Run, &Run, fn(&Run) -> f64); 3] = [
-            ("fused", &r.fused_all, &r.fused_one, Run::frame),
-            ("Levoy, cached RGBO", &r.levoy_all, &r.levoy_one, Run::frame),
-            ("Levoy, T1 every view", &r.levoy_all, &r.levoy_one, Run::frame_with_t1),
+        let with_t1 = |r: &Run| r.cpu() + r.t1_cpu();
+        let rows: [(&str, &Run, &Run, fn(&Run) -> f64, &dyn Fn(&Run) -> f64); 3] = [
+            ("fused", &r.fused_all, &r.fused_one, Run::frame, &Run::cpu),
+            ("Levoy, cached RGBO", &r.levoy_all, &r.levoy_one, Run::frame, &Run::cpu),
+            ("Levoy, T1 every view", &r.levoy_all, &r.levoy_one, Run::frame_with_t1, &with_t1),
         ];
-        for (name, all, one, frame) in rows {
+        for (name, all, one, frame, cpu) in rows {
             let (fa, fo) = (frame(all), frame(one));
             let samples = all.mean(|s| s.samples);
             let leapt = all.mean(|s| s.samples_leapt);
@@ -176,11 +179,13 @@ pub fn scenes_table(results: &[SceneResult]) -> String {
                 ms(fo),
                 format!("{}x", sig(fo / fa)),
                 if all.t1() > 0.0 { format!("{} / {}", ms(all.t1()), ms(one.t1())) } else { "-".to_owned() },
+                ms(cpu(one)),
                 mega(samples),
                 pct(all.mean(|s| s.samples_composited), samples),
                 pct(leapt, samples + leapt),
                 mega(all.samples_per_core()),
                 mega(one.samples_per_core()),
+                mega(one.samples_per_cpu_second()),
             ]);
         }
     }
@@ -215,7 +220,11 @@ pub fn goals(results: &[SceneResult], vtk: Option<&Result<vtk::Comparison, Strin
          | goal | measured | target | |\n| --- | --- | --- | --- |\n\
          | frames per second, {n} threads (median over the orbit) | {fps} fps ({frame} ms) | 30 fps | **{v1}** |\n\
          | ratio against VTK's fixed-point ray caster, same run | {vtk_line} | 2x | |\n\
-         | shaded fused kernel, samples per second per core | {one} M/s on 1 thread; {all} M/s per core on {n} threads | 100 M/s | **{v3}** |\n",
+         | shaded fused kernel, samples per second per core | {one} M/s on 1 thread; {all} M/s per core on {n} threads; {cpu} M per CPU-second on 1 thread | 100 M/s | **{v3}** |\n\n\
+         Frames per second and samples per second are wall-clock figures, as the goals are; on this shared \
+         machine they fall with the load (see the load averages). The frame's CPU time, all threads, was \
+         {cpu_ms} ms ({n} threads), and {cpu_one} ms on 1 thread: a CPU-time frame rate of {cpu_fps} fps if \
+         {n} cores were free and scaled perfectly (an estimate, not a measurement).\n",
         note = if goal_scene { "" } else { " (NOT the goal scene 512x512 step 0.5: this is a --quick run)" },
         fps = sig(fps),
         frame = ms(r.fused_all.frame()),
@@ -223,6 +232,10 @@ pub fn goals(results: &[SceneResult], vtk: Option<&Result<vtk::Comparison, Strin
         one = mega(one_core),
         all = mega(r.fused_all.samples_per_core()),
         v3 = verdict(one_core >= 100e6),
+        cpu = mega(r.fused_one.samples_per_cpu_second()),
+        cpu_ms = ms(r.fused_all.cpu()),
+        cpu_one = ms(r.fused_one.cpu()),
+        cpu_fps = sig(n as f64 / r.fused_one.cpu()),
     )
 }
 
@@ -353,10 +366,12 @@ pub fn volume_size(cfg: &Config) -> String {
         "fused frame ms",
         "Msamples / frame",
         "fused ns/sample/core",
+        "fused CPU ns/sample",
         "Levoy frame ms (cached)",
         "Levoy ns/sample/core",
+        "Levoy CPU ns/sample",
         "T1 ms",
-        "T1 ns/voxel/core",
+        "T1 CPU ns/voxel",
         "RGBO MB",
     ]);
     for &n in &cfg.volume_sizes {
@@ -374,10 +389,12 @@ pub fn volume_size(cfg: &Config) -> String {
             ms(fused.frame()),
             mega(fused.mean(|s| s.samples)),
             sig(fused.ns_per_sample()),
+            sig(1e9 / fused.samples_per_cpu_second()),
             ms(levoy.frame()),
             sig(levoy.ns_per_sample()),
+            sig(1e9 / levoy.samples_per_cpu_second()),
             ms(levoy.t1()),
-            sig(levoy.t1() * levoy.threads as f64 * 1e9 / voxels),
+            sig(levoy.t1_cpu() * 1e9 / voxels),
             sig(levoy.mean(|s| s.intermediate_bytes) / 1e6),
         ]);
     }
@@ -402,8 +419,10 @@ pub fn image_size(cfg: &Config, src: &Source) -> String {
         "fused ns/ray",
         "Msamples / frame",
         "fused ns/sample/core",
+        "fused CPU ns/sample",
         "Levoy frame ms (cached)",
         "Levoy ns/sample/core",
+        "Levoy CPU ns/sample",
         "T1 ms",
     ]);
     for &size in &cfg.image_sizes {
@@ -418,8 +437,10 @@ pub fn image_size(cfg: &Config, src: &Source) -> String {
             sig(fused.frame() * 1e9 / rays),
             mega(fused.mean(|s| s.samples)),
             sig(fused.ns_per_sample()),
+            sig(1e9 / fused.samples_per_cpu_second()),
             ms(levoy.frame()),
             sig(levoy.ns_per_sample()),
+            sig(1e9 / levoy.samples_per_cpu_second()),
             ms(levoy.t1()),
         ]);
     }
@@ -449,15 +470,26 @@ pub fn threads(cfg: &Config, src: &Source) -> String {
         let serial = measure::run(&src.volume, &tf, &RenderSettings { parallel: false, ..s }, &cams);
         let runs: Vec<Run> = pools.iter().map(|&p| measure::run_in_pool(p, &src.volume, &tf, &s, &cams)).collect();
         let metrics: Vec<(&str, fn(&Run) -> f64)> = match pipeline {
-            Pipeline::Fused => vec![("fused frame ms", Run::frame)],
-            Pipeline::Levoy => vec![("Levoy frame ms (cached)", Run::frame), ("Levoy T1 ms", Run::t1)],
+            Pipeline::Fused => vec![("fused frame ms", Run::frame), ("fused CPU ms, all threads", Run::cpu)],
+            Pipeline::Levoy => vec![
+                ("Levoy frame ms (cached)", Run::frame),
+                ("Levoy CPU ms (cached), all threads", Run::cpu),
+                ("Levoy T1 ms", Run::t1),
+                ("Levoy T1 CPU ms, all threads", Run::t1_cpu),
+            ],
         };
         for (name, f) in metrics {
             let (first, last) = (f(&runs[0]), f(&runs[runs.len() - 1]));
             let mut row = vec![name.to_owned(), ms(f(&serial))];
             row.extend(runs.iter().map(|r| ms(f(r))));
-            row.push(format!("{}x", sig(first / last)));
-            row.push(pct(first / last, all as f64));
+            if name.contains("CPU") {
+                // CPU time is not expected to fall with threads: its growth is the parallel overhead.
+                row.push(format!("{}x (CPU)", sig(first / last)));
+                row.push("-".to_owned());
+            } else {
+                row.push(format!("{}x", sig(first / last)));
+                row.push(pct(first / last, all as f64));
+            }
             t.row(row);
         }
     }
