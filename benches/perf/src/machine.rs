@@ -34,9 +34,15 @@ pub fn cpu() -> String {
         .map_or_else(|| "unknown CPU".to_owned(), |m| m.trim().to_owned());
     let processors = info.lines().filter(|l| l.starts_with("processor")).count();
     let flags = info.lines().find_map(|l| l.strip_prefix("flags").and_then(|r| r.split(':').nth(1))).unwrap_or("");
-    let simd: Vec<&str> =
-        ["sse4_2", "avx", "avx2", "fma", "avx512f"].into_iter().filter(|f| flags.split_whitespace().any(|x| x == *f)).collect();
-    format!("{model}, {processors} logical processors (rayon: {} threads), SIMD: {}", rayon::current_num_threads(), simd.join(" "))
+    let simd: Vec<&str> = ["sse4_2", "avx", "avx2", "fma", "avx512f"]
+        .into_iter()
+        .filter(|f| flags.split_whitespace().any(|x| x == *f))
+        .collect();
+    format!(
+        "{model}, {processors} logical processors (rayon: {} threads), SIMD: {}",
+        rayon::current_num_threads(),
+        simd.join(" ")
+    )
 }
 
 /// `/proc/loadavg`'s first three fields.
@@ -85,7 +91,9 @@ pub fn rustc() -> String {
 #[must_use]
 pub fn status_kb(field: &str) -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    status.lines().find_map(|l| l.strip_prefix(field)?.strip_prefix(':')?.trim().strip_suffix("kB")?.trim().parse().ok())
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':')?.trim().strip_suffix("kB")?.trim().parse().ok())
 }
 
 /// CPU seconds this process's threads have run so far (the sum over `/proc/self/task/*/schedstat`,

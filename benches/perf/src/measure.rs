@@ -10,9 +10,7 @@ use voxcast_core::{
 /// (the default camera's view first).
 #[must_use]
 pub fn orbit(n: usize) -> Vec<OrbitCamera> {
-    (0..n)
-        .map(|i| OrbitCamera { azimuth_deg: 30.0 + 360.0 * i as f32 / n as f32, ..OrbitCamera::default() })
-        .collect()
+    (0..n).map(|i| OrbitCamera { azimuth_deg: 30.0 + 360.0 * i as f32 / n as f32, ..OrbitCamera::default() }).collect()
 }
 
 /// One timed frame.
@@ -123,7 +121,12 @@ impl Run {
 /// # Panics
 /// If the core rejects the inputs (the benchmark's scenes are all valid).
 #[must_use]
-pub fn frame(volume: &Volume, tf: &TransferFunction, cam: &OrbitCamera, settings: &RenderSettings) -> (FrameTime, Image) {
+pub fn frame(
+    volume: &Volume,
+    tf: &TransferFunction,
+    cam: &OrbitCamera,
+    settings: &RenderSettings,
+) -> (FrameTime, Image) {
     let cpu = || cpu_seconds().unwrap_or(0.0);
     let (cpu0, started) = (cpu(), Instant::now());
     let prepared = Prepared::new(volume, tf, cam, settings).expect("valid scene");

@@ -66,7 +66,14 @@ pub fn child(args: &[String], data: Option<&Path>) -> Result<(), String> {
 ///
 /// # Errors
 /// The child failed or printed something else.
-pub fn measure(key: &str, mode: &str, size: u32, step: f32, frames: usize, data: Option<&Path>) -> Result<Peak, String> {
+pub fn measure(
+    key: &str,
+    mode: &str,
+    size: u32,
+    step: f32,
+    frames: usize,
+    data: Option<&Path>,
+) -> Result<Peak, String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let mut cmd = Command::new(exe);
     cmd.args(["--mem-child", key, mode, &size.to_string(), &step.to_string(), &frames.to_string()]);
@@ -85,5 +92,9 @@ pub fn measure(key: &str, mode: &str, size: u32, step: f32, frames: usize, data:
         .find_map(|l| serde_json::from_str(l).ok())
         .ok_or_else(|| format!("child {key} {mode} printed no report: {text}"))?;
     let field = |f: &str| v[f].as_u64().ok_or_else(|| format!("child report lacks {f}"));
-    Ok(Peak { hwm_kb: field("hwm_kb")?, volume_bytes: field("volume_bytes")?, intermediate_bytes: field("intermediate_bytes")? })
+    Ok(Peak {
+        hwm_kb: field("hwm_kb")?,
+        volume_bytes: field("volume_bytes")?,
+        intermediate_bytes: field("intermediate_bytes")?,
+    })
 }

@@ -20,20 +20,42 @@ pub struct Source {
     pub real: bool,
 }
 
-/// The real volumes of the scene set: key, folder and file, dims of the stand-in phantom, and the
-/// raw data file next to the header (for VTK).
-const VOLUMES: [(&str, &str, &str, [usize; 3], Option<(&str, &str)>); 2] = [
-    ("ct-head", "ct-head", "CThead.nhdr", [256, 256, 113], Some(("CThead_256x256x113_uint16_be.raw", ">u2"))),
-    ("mri-head", "mri-head-t1", "chris_t1.nii.gz", [188, 256, 190], None),
+/// A real volume of the scene set.
+struct RealVolume {
+    key: &'static str,
+    folder: &'static str,
+    file: &'static str,
+    /// Dims of the phantom that stands in when the file is absent.
+    stand_in: [usize; 3],
+    /// The raw data file beside the header and its numpy dtype, for VTK.
+    raw: Option<(&'static str, &'static str)>,
+}
+
+const VOLUMES: [RealVolume; 2] = [
+    RealVolume {
+        key: "ct-head",
+        folder: "ct-head",
+        file: "CThead.nhdr",
+        stand_in: [256, 256, 113],
+        raw: Some(("CThead_256x256x113_uint16_be.raw", ">u2")),
+    },
+    RealVolume {
+        key: "mri-head",
+        folder: "mri-head-t1",
+        file: "chris_t1.nii.gz",
+        stand_in: [188, 256, 190],
+        raw: None,
+    },
 ];
 
 /// Keys of the scene set's volumes, in report order.
-pub const KEYS: [&str; 2] = [VOLUMES[0].0, VOLUMES[1].0];
+pub const KEYS: [&str; 2] = [VOLUMES[0].key, VOLUMES[1].key];
 
 /// `../shared/data` beside the repository (or `override_dir`), if it holds the manifest.
 #[must_use]
 pub fn data_dir(override_dir: Option<&Path>) -> Option<PathBuf> {
-    let dir = override_dir.map_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"), Path::to_path_buf);
+    let dir = override_dir
+        .map_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"), Path::to_path_buf);
     dir.join("MANIFEST.md").is_file().then_some(dir)
 }
 
@@ -43,8 +65,8 @@ pub fn data_dir(override_dir: Option<&Path>) -> Option<PathBuf> {
 /// An unknown key, or the file's I/O or parse error (a present but unreadable file is an error,
 /// not a reason to fall back).
 pub fn load(key: &str, data: Option<&Path>) -> Result<Source, String> {
-    let &(key, folder, file, dims, raw) =
-        VOLUMES.iter().find(|v| v.0 == key).ok_or_else(|| format!("unknown volume {key}"))?;
+    let v = VOLUMES.iter().find(|v| v.key == key).ok_or_else(|| format!("unknown volume {key}"))?;
+    let (key, folder, file, dims, raw) = (v.key, v.folder, v.file, v.stand_in, v.raw);
     let Some(data) = data else {
         let volume = procedural::head_phantom(dims);
         return Ok(Source {

@@ -43,7 +43,7 @@ impl Config {
             frames: 12,
             sizes: vec![512, 1024],
             steps: vec![0.5, 1.0],
-            short_frames: 6,
+            short_frames: 5,
             volume_sizes: vec![64, 128, 256, 384, 512],
             image_sizes: vec![128, 256, 512, 768, 1024],
             vtk: true,
@@ -78,7 +78,11 @@ impl Config {
 }
 
 /// Sections a run can be limited to with `--only`.
-pub const SECTIONS: [&str; 8] = ["scenes", "optimisations", "classify", "volume-size", "image-size", "threads", "memory", "vtk"];
+pub const SECTIONS: [&str; 8] =
+    ["scenes", "optimisations", "classify", "volume-size", "image-size", "threads", "memory", "vtk"];
+
+/// A figure read off a run.
+type Metric = fn(&Run) -> f64;
 
 /// The transfer functions of the scene set.
 pub const PRESETS: [Preset; 2] = [Preset::CtSkin, Preset::CtBone];
@@ -158,11 +162,10 @@ pub fn scenes_table(results: &[SceneResult]) -> String {
     ];
     let mut t = Table::new(&head);
     for r in results {
-        let with_t1 = |r: &Run| r.cpu() + r.t1_cpu();
-        let rows: [(&str, &Run, &Run, fn(&Run) -> f64, &dyn Fn(&Run) -> f64); 3] = [
-            ("fused", &r.fused_all, &r.fused_one, Run::frame, &Run::cpu),
-            ("Levoy, cached RGBO", &r.levoy_all, &r.levoy_one, Run::frame, &Run::cpu),
-            ("Levoy, T1 every view", &r.levoy_all, &r.levoy_one, Run::frame_with_t1, &with_t1),
+        let rows: [(&str, &Run, &Run, Metric, Metric); 3] = [
+            ("fused", &r.fused_all, &r.fused_one, Run::frame, Run::cpu),
+            ("Levoy, cached RGBO", &r.levoy_all, &r.levoy_one, Run::frame, Run::cpu),
+            ("Levoy, T1 every view", &r.levoy_all, &r.levoy_one, Run::frame_with_t1, |r| r.cpu() + r.t1_cpu()),
         ];
         for (name, all, one, frame, cpu) in rows {
             let (fa, fo) = (frame(all), frame(one));
@@ -469,7 +472,7 @@ pub fn threads(cfg: &Config, src: &Source) -> String {
         let s = settings(size, step, pipeline);
         let serial = measure::run(&src.volume, &tf, &RenderSettings { parallel: false, ..s }, &cams);
         let runs: Vec<Run> = pools.iter().map(|&p| measure::run_in_pool(p, &src.volume, &tf, &s, &cams)).collect();
-        let metrics: Vec<(&str, fn(&Run) -> f64)> = match pipeline {
+        let metrics: Vec<(&str, Metric)> = match pipeline {
             Pipeline::Fused => vec![("fused frame ms", Run::frame), ("fused CPU ms, all threads", Run::cpu)],
             Pipeline::Levoy => vec![
                 ("Levoy frame ms (cached)", Run::frame),
@@ -532,7 +535,14 @@ pub fn memory(cfg: &Config, sources: &[Source]) -> String {
                         sig(p.intermediate_bytes as f64 / 1e6),
                     ]);
                 }
-                Err(e) => t.row(vec![src.label.clone(), mode.to_owned(), format!("failed: {e}"), "-".into(), "-".into(), "-".into()]),
+                Err(e) => t.row(vec![
+                    src.label.clone(),
+                    mode.to_owned(),
+                    format!("failed: {e}"),
+                    "-".into(),
+                    "-".into(),
+                    "-".into(),
+                ]),
             }
         }
     }

@@ -52,7 +52,14 @@ fn raw_file(source: &Source) -> Result<(PathBuf, &'static str, bool), String> {
 }
 
 /// Runs `vtk_compare.py` once.
-fn run_vtk(source: &Source, raw: &(PathBuf, &str), size: u32, step: f32, frames: usize, png: &Path) -> Result<VtkRun, String> {
+fn run_vtk(
+    source: &Source,
+    raw: &(PathBuf, &str),
+    size: u32,
+    step: f32,
+    frames: usize,
+    png: &Path,
+) -> Result<VtkRun, String> {
     let volume = &source.volume;
     let tf = Preset::CtSkin.transfer_function();
     let tf_json = serde_json::json!({
@@ -91,7 +98,8 @@ fn run_vtk(source: &Source, raw: &(PathBuf, &str), size: u32, step: f32, frames:
         .rev()
         .find_map(|l| serde_json::from_str(l).ok())
         .ok_or_else(|| format!("vtk_compare.py printed no JSON: {stdout}"))?;
-    let floats = |f: &str| v[f].as_array().map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default();
+    let floats =
+        |f: &str| v[f].as_array().map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default();
     Ok(VtkRun {
         version: v["vtk_version"].as_str().unwrap_or("?").to_owned(),
         window: v["render_window"].as_str().unwrap_or("?").to_owned(),
@@ -135,11 +143,19 @@ fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<(f64, u8), S
 ///
 /// # Errors
 /// When VTK cannot run here, with what was tried.
-pub fn compare(source: &Source, size: u32, step: f32, frames: usize, rounds: usize, out_dir: &Path) -> Result<Comparison, String> {
+pub fn compare(
+    source: &Source,
+    size: u32,
+    step: f32,
+    frames: usize,
+    rounds: usize,
+    out_dir: &Path,
+) -> Result<Comparison, String> {
     let raw = raw_file(source)?;
     let tf = Preset::CtSkin.transfer_function();
     let cams = orbit(frames);
-    let fused = RenderSettings { width: size, height: size, step, pipeline: Pipeline::Fused, ..RenderSettings::default() };
+    let fused =
+        RenderSettings { width: size, height: size, step, pipeline: Pipeline::Fused, ..RenderSettings::default() };
     let levoy = RenderSettings { pipeline: Pipeline::Levoy, ..fused };
     let vtk_png = std::env::temp_dir().join(format!("voxcast-perf-vtk-{}.png", std::process::id()));
     let mut ours: Vec<Run> = Vec::new();
@@ -163,7 +179,9 @@ pub fn compare(source: &Source, size: u32, step: f32, frames: usize, rounds: usi
     let (mean_diff, max_diff) = side_by_side(&ours[0].first, &vtk_png, &image_path)?;
     let _ = std::fs::remove_file(&vtk_png);
 
-    let all = |runs: &[Run], f: fn(&measure::FrameTime) -> f64| median(runs.iter().flat_map(|r| r.frames.iter().map(f)).collect());
+    let all = |runs: &[Run], f: fn(&measure::FrameTime) -> f64| {
+        median(runs.iter().flat_map(|r| r.frames.iter().map(f)).collect())
+    };
     let ours_frame = all(&ours, |f| f.frame);
     let ours_cast = all(&ours, |f| f.cast);
     let levoy_frame = all(&ours_levoy, |f| f.frame);
@@ -175,9 +193,27 @@ pub fn compare(source: &Source, size: u32, step: f32, frames: usize, rounds: usi
 
     let mut t = Table::new(&["renderer", "median frame ms", "fps", "first frame ms", "VTK frame / this frame"]);
     let ratio = |x: f64| format!("{}x", sig(vtk_frame / x));
-    t.row(vec!["voxcast fused (all cores)".into(), ms(ours_frame), sig(1.0 / ours_frame), "-".into(), ratio(ours_frame)]);
-    t.row(vec!["voxcast fused, ray casting only".into(), ms(ours_cast), sig(1.0 / ours_cast), "-".into(), ratio(ours_cast)]);
-    t.row(vec!["voxcast Levoy, cached RGBO".into(), ms(levoy_frame), sig(1.0 / levoy_frame), "-".into(), ratio(levoy_frame)]);
+    t.row(vec![
+        "voxcast fused (all cores)".into(),
+        ms(ours_frame),
+        sig(1.0 / ours_frame),
+        "-".into(),
+        ratio(ours_frame),
+    ]);
+    t.row(vec![
+        "voxcast fused, ray casting only".into(),
+        ms(ours_cast),
+        sig(1.0 / ours_cast),
+        "-".into(),
+        ratio(ours_cast),
+    ]);
+    t.row(vec![
+        "voxcast Levoy, cached RGBO".into(),
+        ms(levoy_frame),
+        sig(1.0 / levoy_frame),
+        "-".into(),
+        ratio(levoy_frame),
+    ]);
     t.row(vec!["voxcast Levoy, T1 every view".into(), ms(levoy_t1), sig(1.0 / levoy_t1), "-".into(), ratio(levoy_t1)]);
     t.row(vec![
         format!("VTK {} vtkFixedPointVolumeRayCastMapper, Render()", v.version),
@@ -186,7 +222,13 @@ pub fn compare(source: &Source, size: u32, step: f32, frames: usize, rounds: usi
         ms(vtk_first),
         "1x".into(),
     ]);
-    t.row(vec!["VTK mapper's own TimeToDraw".into(), ms(vtk_mapper), sig(1.0 / vtk_mapper), "-".into(), format!("{}x", sig(vtk_frame / vtk_mapper))]);
+    t.row(vec![
+        "VTK mapper's own TimeToDraw".into(),
+        ms(vtk_mapper),
+        sig(1.0 / vtk_mapper),
+        "-".into(),
+        format!("{}x", sig(vtk_frame / vtk_mapper)),
+    ]);
 
     let s = source.volume.spacing();
     let markdown = format!(

@@ -56,7 +56,10 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     assert_eq!(path.parent(), Some(dir.0.as_path()));
     let name = path.file_name().unwrap().to_str().unwrap();
     // YYYY-MM-DD.md
-    assert!(name.len() == 13 && name.ends_with(".md") && name.as_bytes()[4] == b'-' && name.as_bytes()[7] == b'-', "{name}");
+    assert!(
+        name.len() == 13 && name.ends_with(".md") && name.as_bytes()[4] == b'-' && name.as_bytes()[7] == b'-',
+        "{name}"
+    );
     let doc = std::fs::read_to_string(&path).unwrap();
 
     assert!(doc.starts_with("# Performance report "), "{doc}");
@@ -87,7 +90,9 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
             assert_eq!(r.len(), rows[0].len(), "{heading}: ragged row {r:?}");
         }
     }
-    let table = |heading: &str| &tables.iter().find(|(h, _)| h == heading).unwrap_or_else(|| panic!("no table under {heading}")).1;
+    let table = |heading: &str| {
+        &tables.iter().find(|(h, _)| h == heading).unwrap_or_else(|| panic!("no table under {heading}")).1
+    };
 
     // Scene set: 2 volumes x 1 size x 1 step x 2 transfer functions, three pipeline rows each.
     let scenes = table("Standard scene set");
