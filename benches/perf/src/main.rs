@@ -103,7 +103,7 @@ fn main() {
 
 /// Runs the configured sections and writes the report; returns its path.
 fn run(cfg: &Config) -> Result<PathBuf, String> {
-    let started = std::time::Instant::now();
+    let run_started = std::time::Instant::now();
     let load_start = machine::load_average();
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let sources: Vec<scenes::Source> =
@@ -114,13 +114,30 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
     let mut section = |title: &str, text: String| {
         let _ = write!(body, "\n## {title}\n\n{text}\n");
     };
+    // Load averages around each measurement, appended to its section.
+    let loads = |start: &str, started: std::time::Instant| {
+        format!(
+            "\n_Load average at the start of this section: {start}; at its end: {}; {:.0} s._\n",
+            machine::load_average(),
+            started.elapsed().as_secs_f64()
+        )
+    };
+    let measured = |f: &mut dyn FnMut() -> String| {
+        let (start, started) = (machine::load_average(), std::time::Instant::now());
+        let text = f();
+        text + &loads(&start, started)
+    };
+    let (scenes_load, started) = (machine::load_average(), std::time::Instant::now());
     let results = if cfg.wants("scenes") { suite::scenes(cfg, &sources) } else { Vec::new() };
+    let scenes_load = loads(&scenes_load, started);
+    let (vtk_load, started) = (machine::load_average(), std::time::Instant::now());
     let vtk = (cfg.vtk && cfg.wants("vtk")).then(|| {
         eprintln!("vtk: side by side");
         std::fs::create_dir_all(&cfg.out).map_err(|e| e.to_string()).and_then(|()| {
             vtk::compare(ct, if cfg.quick { 128 } else { 512 }, 0.5, cfg.vtk_frames, cfg.vtk_rounds, &cfg.out)
         })
     });
+    let vtk_load = loads(&vtk_load, started);
     if cfg.wants("scenes") {
         section("Goals of issue 7", suite::goals(&results, vtk.as_ref()));
         let n = cfg.frames;
@@ -134,7 +151,7 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
                  *T1 every view*: plus T1, as a headlight needs (the Blinn half vector follows the viewer, so \
                  even a world-fixed light makes the RGBO volume view-dependent). *Msamples/s/core*: samples / \
                  ray-casting seconds / threads. *Composited*: share of samples that were visible; *leapt*: \
-                 share of sample positions skipped by empty-space leaping.\n\n{}",
+                 share of sample positions skipped by empty-space leaping.\n\n{}{scenes_load}",
                 suite::scenes_table(&results)
             ),
         );
@@ -148,7 +165,7 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
                  the frame without it. Levoy frames are cached-RGBO frames (T1 is in its own column). The image \
                  difference is of the first view against the defaults' (mean / max of 255 per channel).\n\n{}",
                 cfg.short_frames,
-                suite::optimisations(cfg, &sources)
+                measured(&mut || suite::optimisations(cfg, &sources))
             ),
         );
     }
@@ -159,25 +176,25 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
                 "Macrocells of 8^3 cells. The min-max pass runs once per volume (cached in the `Volume`); a \
                  transfer-function change costs a LUT bake and a classification (fused pipeline; Levoy's takes \
                  its maxima from the RGBO volume during T1). Median of 9.\n\n{}",
-                suite::classify_cost(&sources, 0.5)
+                measured(&mut || suite::classify_cost(&sources, 0.5))
             ),
         );
     }
     if cfg.wants("volume-size") {
-        section("Scaling with volume size", suite::volume_size(cfg));
+        section("Scaling with volume size", measured(&mut || suite::volume_size(cfg)));
     }
     if cfg.wants("image-size") {
-        section("Scaling with image size", suite::image_size(cfg, ct));
+        section("Scaling with image size", measured(&mut || suite::image_size(cfg, ct)));
     }
     if cfg.wants("threads") {
-        section("Scaling with threads", suite::threads(cfg, ct));
+        section("Scaling with threads", measured(&mut || suite::threads(cfg, ct)));
     }
     if cfg.wants("memory") {
-        section("Peak memory", suite::memory(cfg, &sources));
+        section("Peak memory", measured(&mut || suite::memory(cfg, &sources)));
     }
     if cfg.wants("vtk") {
         let text = match &vtk {
-            Some(Ok(c)) => c.markdown.clone(),
+            Some(Ok(c)) => c.markdown.clone() + &vtk_load,
             Some(Err(e)) => format!("VTK could not be run: {e}\n"),
             None => "Skipped (`--quick` skips VTK unless `--vtk` is given; `--no-vtk`).\n".to_owned(),
         };
@@ -196,7 +213,7 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
         machine::rustc(),
         if cfg!(debug_assertions) { "debug assertions ON (numbers are not representative)" } else { "release" },
         machine::load_average(),
-        started.elapsed().as_secs_f64(),
+        run_started.elapsed().as_secs_f64(),
     );
     for s in &sources {
         let _ = writeln!(doc, "- volume: {} — {}", s.label, s.origin);
@@ -214,8 +231,9 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
     doc.push_str(&body);
 
     std::fs::create_dir_all(&cfg.out).map_err(|e| format!("{}: {e}", cfg.out.display()))?;
+    let out = cfg.out.canonicalize().unwrap_or_else(|_| cfg.out.clone());
     let name = if cfg.only.is_empty() { format!("{date}.md") } else { format!("{date}-{}.md", cfg.only.join("-")) };
-    let path = cfg.out.join(name);
+    let path = out.join(name);
     std::fs::write(&path, doc).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(path)
 }

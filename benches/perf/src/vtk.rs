@@ -110,8 +110,18 @@ fn run_vtk(
     })
 }
 
+/// How the two images compare.
+#[derive(Clone, Copy, Debug)]
+struct Pixels {
+    mean_diff: f64,
+    max_diff: u8,
+    /// Mean channel value over pixels where either image is not black.
+    ours_brightness: f64,
+    vtk_brightness: f64,
+}
+
 /// Ours | VTK | 4x their absolute difference, side by side.
-fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<(f64, u8), String> {
+fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<Pixels, String> {
     let theirs = image::open(vtk_png).map_err(|e| format!("{}: {e}", vtk_png.display()))?.to_rgba8();
     let (w, h) = (ours.width, ours.height);
     if theirs.dimensions() != (w, h) {
@@ -119,6 +129,8 @@ fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<(f64, u8), S
     }
     let mut canvas = image::RgbaImage::new(3 * w, h);
     let (mut sum, mut max) = (0u64, 0u8);
+    // Mean brightness of each image over the pixels where either shows the volume.
+    let (mut ours_sum, mut theirs_sum, mut covered) = (0u64, 0u64, 0u64);
     for y in 0..h {
         for x in 0..w {
             let a = ours.pixel(x, y);
@@ -128,6 +140,11 @@ fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<(f64, u8), S
                 sum += u64::from(v);
                 max = max.max(v);
             }
+            if a[..3].iter().chain(&b[..3]).any(|&c| c > 0) {
+                ours_sum += a[..3].iter().map(|&c| u64::from(c)).sum::<u64>();
+                theirs_sum += b[..3].iter().map(|&c| u64::from(c)).sum::<u64>();
+                covered += 3;
+            }
             let [dr, dg, db] = d.map(|v| v.saturating_mul(4));
             canvas.put_pixel(x, y, image::Rgba([a[0], a[1], a[2], 255]));
             canvas.put_pixel(w + x, y, image::Rgba([b[0], b[1], b[2], 255]));
@@ -135,7 +152,13 @@ fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<(f64, u8), S
         }
     }
     canvas.save(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    Ok((sum as f64 / (3.0 * f64::from(w) * f64::from(h)), max))
+    let covered = covered.max(1) as f64;
+    Ok(Pixels {
+        mean_diff: sum as f64 / (3.0 * f64::from(w) * f64::from(h)),
+        max_diff: max,
+        ours_brightness: ours_sum as f64 / covered,
+        vtk_brightness: theirs_sum as f64 / covered,
+    })
 }
 
 /// Times ours and VTK's over the same orbit, `rounds` times alternately, and writes the
@@ -176,7 +199,7 @@ pub fn compare(
     }
     result?;
     let image_path = out_dir.join("vtk-side-by-side.png");
-    let (mean_diff, max_diff) = side_by_side(&ours[0].first, &vtk_png, &image_path)?;
+    let px = side_by_side(&ours[0].first, &vtk_png, &image_path)?;
     let _ = std::fs::remove_file(&vtk_png);
 
     let all = |runs: &[Run], f: fn(&measure::FrameTime) -> f64| {
@@ -242,7 +265,11 @@ pub fn compare(
          {table}\n**Ratio: VTK's frame takes {r}x ours** (fused, all cores; {rm}x against VTK's mapper time alone).\n\n\
          ![voxcast fused | VTK fixed-point | 4x absolute difference](vtk-side-by-side.png)\n\n\
          Left: voxcast (fused), middle: VTK, right: 4x the absolute difference (mean {mean_diff:.1}, \
-         max {max_diff} of 255 per channel). Both are the first view of the orbit (azimuth 30, elevation 20).\n",
+         max {max_diff} of 255 per channel). Both are the first view of the orbit (azimuth 30, elevation 20). \
+         The geometry (camera, silhouette, sampling) matches; the shading does not quite: over the pixels \
+         where either image shows the volume, the mean channel value is {ob:.1} for voxcast and {vb:.1} for \
+         VTK, whose fixed-point mapper shades per voxel from precomputed, quantised normals through its own \
+         lighting tables, so most of the difference panel is brightness, not shape.\n",
         label = source.label,
         sd = step * source.volume.min_spacing(),
         range = source.volume.value_range(),
@@ -252,6 +279,10 @@ pub fn compare(
         table = t.markdown(),
         r = sig(vtk_frame / ours_frame),
         rm = sig(vtk_mapper / ours_frame),
+        mean_diff = px.mean_diff,
+        max_diff = px.max_diff,
+        ob = px.ours_brightness,
+        vb = px.vtk_brightness,
     );
     Ok(Comparison { markdown, ratio: vtk_frame / ours_frame, ours_frame, vtk_frame })
 }
