@@ -86,6 +86,16 @@ pub fn case_text(case: &Case) -> String {
     }
 }
 
+/// "X·Y/SR ≈ N (S x S)" for case 1, else "–".
+fn equal_point(case: &Case) -> String {
+    match case {
+        Case::One { equal_units, equal_side } => {
+            format!("X·Y/SR ≈ {} ({:.0} x {:.0})", thousands(*equal_units as u64), equal_side, equal_side)
+        }
+        _ => "–".to_owned(),
+    }
+}
+
 /// The worst relative error of the kept model over every table and thread mode, with where.
 #[must_use]
 pub fn worst_error(r: &Results) -> Option<(f64, &GroupFit)> {
@@ -182,14 +192,14 @@ pub fn markdown(r: &Results) -> String {
     );
     let _ = writeln!(
         o,
-        "| | SR | T1 | T2 (ns/sample) | T3 (ns/sample) | T2/T3 | T2·r̄, T3·r̄ (µs/unit) | r̄ (voxels) | case | worst model error |"
+        "| | SR | T1 | T2 (ns/sample) | T3 (ns/sample) | T2/T3 | T2·r̄, T3·r̄ (µs/unit) | r̄ (voxels) | case | equal performance at | worst model error |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|");
     for (ti, table) in TABLES.iter().enumerate() {
         let pf = table.fit();
         let _ = writeln!(
             o,
-            "| paper, Table {} (SGI Indigo R4000) | {} | {:.0} s | – | – | {:.2} (per unit) | {:.1}, {:.1} | – | case {} | – |",
+            "| paper, Table {} (SGI Indigo R4000) | {} | {:.0} s | – | – | {:.2} (per unit) | {:.1}, {:.1} | – | case {} | – | – |",
             table.number,
             table.sr,
             pf.t1_s,
@@ -202,7 +212,7 @@ pub fn markdown(r: &Results) -> String {
             if let Some(g) = group(r, ti, threads) {
                 let _ = writeln!(
                     o,
-                    "| ours, Table {}, {} | {} | {} ms | {} | {} | {:.2} | {:.2}, {:.2} | {:.1} | case {} | {} |",
+                    "| ours, Table {}, {} | {} | {} ms | {} | {} | {:.2} | {:.2}, {:.2} | {:.1} | case {} | {} | {} |",
                     table.number,
                     threads.label(),
                     table.sr,
@@ -214,6 +224,7 @@ pub fn markdown(r: &Results) -> String {
                     g.t3.value * g.rbar_fused * 1e6,
                     g.rbar_fused,
                     g.case.number(),
+                    equal_point(&g.case),
                     pct(g.worst_error()),
                 );
             }
@@ -222,7 +233,7 @@ pub fn markdown(r: &Results) -> String {
     for p in &r.pooled {
         let _ = writeln!(
             o,
-            "| ours, both tables pooled, {} | 0.2, 0.8 | per table | {} | {} | {:.2} | | | | {} |",
+            "| ours, both tables pooled, {} | 0.2, 0.8 | per table | {} | {} | {:.2} | | | | | {} |",
             p.threads.label(),
             ns_se(p.t2),
             ns_se(p.t3),
@@ -376,7 +387,19 @@ fn verdict(r: &Results) -> String {
     let mut o = String::new();
     let all_same = cases.windows(2).all(|w| w[0] == w[1]);
     let Some(single) = group(r, 0, Threads::Single) else { return "No fit: too few sizes.".to_owned() };
-    if all_same {
+    if all_same && matches!(single.case, Case::One { .. }) {
+        let _ = write!(
+            o,
+            "**On this machine it is case 1 (T2 < T3), for both tables and both thread modes: the fused pipeline is \
+             faster only below the equal-performance point,"
+        );
+        let points: Vec<String> = r
+            .groups
+            .iter()
+            .map(|g| format!(" {} for Table {}, {}", equal_point(&g.case), TABLES[g.table].number, g.threads.label()))
+            .collect();
+        let _ = write!(o, "{}.**", points.join(";"));
+    } else if all_same {
         let _ =
             write!(o, "**On this machine it is {}, for both tables and both thread modes.**", case_text(&single.case));
     } else {
@@ -590,8 +613,9 @@ fn two_term_section(o: &mut String, r: &Results) {
         } else {
             "The one-term model is kept everywhere. Within a table every size renders the same view, so the share of \
              skipped samples is almost the same at every size (the narrow range in the table): the two counters are \
-             nearly collinear and the data cannot split T3 between them. The split is measured directly by the \
-             kernel benchmarks instead."
+             nearly collinear and the data cannot split T3 between them (hence two-term coefficients with standard \
+             errors larger than themselves, some negative). The split is measured directly by the kernel benchmarks \
+             instead."
         }
     );
 }
