@@ -47,6 +47,21 @@ impl Reconstruction {
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|r| r.name() == name)
     }
+
+    /// Value and gradient (value units per voxel) at voxel position `p`, as the fused kernel
+    /// computes them with this method (the kernel itself dispatches once per frame, not here).
+    #[must_use]
+    pub fn value_grad<T: Voxel>(self, grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
+        match self {
+            Self::TrilinearEq6 => {
+                let vg = grid.value_grad(p);
+                (vg.value, vg.grad)
+            }
+            Self::TrilinearCentral => (grid.trilinear(p), central_interpolated(grid, p)),
+            Self::CubicBSpline => cubic_value_grad(grid, p, false),
+            Self::CatmullRom => cubic_value_grad(grid, p, true),
+        }
+    }
 }
 
 /// A reconstruction, monomorphised into the fused kernel: `value` first (classification needs

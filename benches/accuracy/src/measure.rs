@@ -12,7 +12,6 @@ use crate::scenes::{Method, Scene};
 use glam::Vec3;
 use rayon::prelude::*;
 use voxcast_core::procedural::Field;
-use voxcast_core::reconstruction::{central_interpolated, cubic_value_grad};
 use voxcast_core::sampling::Grid;
 #[cfg(not(unix))]
 use voxcast_core::system_clock;
@@ -227,15 +226,7 @@ pub fn normal_errors(
 
 /// Value and gradient (value units per voxel) by `recon`, as the fused kernel computes them.
 fn reconstruct(grid: &Grid<'_, f32>, recon: Reconstruction, p: Vec3) -> (f32, Vec3) {
-    match recon {
-        Reconstruction::TrilinearEq6 => {
-            let vg = grid.value_grad(p);
-            (vg.value, vg.grad)
-        }
-        Reconstruction::TrilinearCentral => (grid.trilinear(p), central_interpolated(grid, p)),
-        Reconstruction::CubicBSpline => cubic_value_grad(grid, p, false),
-        Reconstruction::CatmullRom => cubic_value_grad(grid, p, true),
-    }
+    recon.value_grad(grid, p)
 }
 
 /// Median timings of a few identical frames, and the image.

@@ -1,7 +1,6 @@
 use crate::common::{Rng, constant_volume};
 use glam::Vec3;
 use voxcast_core::procedural::{Field, sample_field};
-use voxcast_core::reconstruction::{central_interpolated, cubic_value_grad};
 use voxcast_core::sampling::Grid;
 use voxcast_core::{OrbitCamera, Pipeline, Preset, Reconstruction, RenderSettings, Volume, VoxelData, render};
 
@@ -12,15 +11,7 @@ fn grid_of(volume: &Volume) -> Grid<'_, f32> {
 
 /// (value, gradient in voxel units) by each method, for direct comparison.
 fn sample(grid: &Grid<'_, f32>, method: Reconstruction, p: Vec3) -> (f32, Vec3) {
-    match method {
-        Reconstruction::TrilinearEq6 => {
-            let vg = grid.value_grad(p);
-            (vg.value, vg.grad)
-        }
-        Reconstruction::TrilinearCentral => (grid.trilinear(p), central_interpolated(grid, p)),
-        Reconstruction::CubicBSpline => cubic_value_grad(grid, p, false),
-        Reconstruction::CatmullRom => cubic_value_grad(grid, p, true),
-    }
+    method.value_grad(grid, p)
 }
 
 both! {
