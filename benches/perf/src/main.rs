@@ -161,8 +161,9 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
             "Optimisations, one at a time",
             format!(
                 "Against the defaults (empty-space skipping (ESS) on, early ray termination (ERT) at 0.99, skip \
-                 threshold 0), all cores, median of {} views. *Saves*: time the optimisation saves relative to \
-                 the frame without it. Levoy frames are cached-RGBO frames (T1 is in its own column). The image \
+                 threshold 0), all cores, median of {} views. *Saves*: CPU time (all threads) the optimisation \
+                 saves relative to the frame without it; CPU time rather than wall time, which on this shared \
+                 machine varies with the load more than these savings do. Levoy frames are cached-RGBO frames (T1 is in its own column). The image \
                  difference is of the first view against the defaults' (mean / max of 255 per channel).\n\n{}",
                 cfg.short_frames,
                 measured(&mut || suite::optimisations(cfg, &sources))

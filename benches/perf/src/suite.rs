@@ -249,6 +249,7 @@ pub fn optimisations(cfg: &Config, sources: &[Source]) -> String {
         "scene",
         "pipeline",
         "frame ms",
+        "CPU ms",
         "Msamples",
         "ESS off: Msamples",
         "ESS saves",
@@ -282,13 +283,14 @@ pub fn optimisations(cfg: &Config, sources: &[Source]) -> String {
                             format!("{} {size} step {step} {}", src.key, preset.name()),
                             pipeline.name().to_owned(),
                             ms(b.frame()),
+                            ms(b.cpu()),
                             mega(samples(&b)),
                             mega(samples(&es)),
-                            saved(es.frame(), b.frame()),
+                            saved(es.cpu(), b.cpu()),
                             mega(samples(&et)),
-                            saved(et.frame(), b.frame()),
+                            saved(et.cpu(), b.cpu()),
                             format!("{} → {}", skipped(&b), skipped(&sk)),
-                            saved(b.frame(), sk.frame()),
+                            saved(b.cpu(), sk.cpu()),
                             if pipeline == Pipeline::Levoy {
                                 format!("{} → {}", ms(b.t1()), ms(sk.t1()))
                             } else {

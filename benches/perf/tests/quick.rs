@@ -113,7 +113,7 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     assert_eq!(table("Optimisations, one at a time").len() - 2, 2 * 2 * 2);
     // Empty-space skipping never changes a pixel.
     for r in &table("Optimisations, one at a time")[2..] {
-        assert!(r[11].starts_with("0.00/0,"), "leaping changed the image: {r:?}");
+        assert!(r[12].starts_with("0.00/0,"), "leaping changed the image: {r:?}");
     }
     assert_eq!(table("Empty-space classification cost").len() - 2, 2 * 2);
     assert_eq!(table("Scaling with volume size").len() - 2, 2);
