@@ -637,7 +637,7 @@ fn memory_section(o: &mut String, r: &Results) {
     );
     let _ = writeln!(
         o,
-        "| volume | dims | voxels (bytes) | frame | RGBO volume (Levoy) | gradient volume | fused intermediate | resident before the frame | frame peak: baseline | Levoy | fused | T1 (1 thread) |"
+        "| volume | dims | voxels (bytes) | frame | RGBO volume (Levoy) | gradient volume | fused intermediate | resident before the frame | frame peak: baseline | Levoy | fused | Levoy T1 in its child (1 thread, first build) |"
     );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let kib = |v: Option<u64>| v.map_or_else(|| "–".to_owned(), |k| format!("{:.1} MiB", k as f64 / 1024.0));
