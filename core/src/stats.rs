@@ -6,6 +6,7 @@
 /// Invariants: `samples = samples_skipped + samples_composited`, and
 /// `samples_shaded <= samples_composited`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct RenderStats {
     /// Pixels in the image.
     pub pixels: u64,

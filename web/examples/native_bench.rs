@@ -17,7 +17,7 @@ fn main() {
         for _ in 0..repeats {
             // A new azimuth each time would rebuild Levoy's RGBO; the same view reuses it, so T1
             // is reported apart from ray casting, as in the page.
-            let (_, stats) = session.render_rows(&params, 0, params.height, system_clock).unwrap();
+            let stats = session.render_rows(&params, 0, params.height, system_clock).unwrap().1.stats;
             if stats.rgbo_built {
                 t1 = stats.rgbo_build_seconds;
             }

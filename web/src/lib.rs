@@ -13,7 +13,7 @@
 //! let mut session = Session::new(voxcast_core::procedural::head_phantom([16, 16, 8]), "phantom", vec![]);
 //! let params = ViewParams { width: 8, height: 8, ..ViewParams::default() };
 //! let (rgba, stats) = session.render_rows(&params, 2, 6, voxcast_core::system_clock).unwrap();
-//! assert_eq!((rgba.len(), stats.pixels), (8 * 4 * 4, 8 * 4));
+//! assert_eq!((rgba.len(), stats.stats.pixels), (8 * 4 * 4, 8 * 4));
 //! ```
 #![forbid(unsafe_code)]
 

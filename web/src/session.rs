@@ -7,7 +7,7 @@
 
 use crate::params::{ParamError, ViewParams};
 use serde::Serialize;
-use voxcast_core::{Clock, Frame, Pipeline, Prepared, RgboVolume, Volume, VoxelData, VoxelType};
+use voxcast_core::{Clock, Pipeline, Prepared, RenderStats, RgboVolume, Volume, VoxelData, VoxelType};
 
 /// A volume loaded in this instance.
 #[derive(Debug)]
@@ -30,52 +30,14 @@ pub struct VolumeInfo {
     pub notes: Vec<String>,
 }
 
-/// A band's counters as the page reads them (the core's [`voxcast_core::RenderStats`] plus the
-/// band's place).
+/// A band's counters as the page reads them: the band's place and the core's
+/// [`RenderStats`], whose fields serialise flat beside `y0` and `y1`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct BandStats {
     pub y0: u32,
     pub y1: u32,
-    pub pixels: u64,
-    pub rays: u64,
-    pub rays_terminated: u64,
-    pub samples: u64,
-    pub samples_leapt: u64,
-    pub samples_skipped: u64,
-    pub samples_composited: u64,
-    pub samples_gradient: u64,
-    pub samples_shaded: u64,
-    pub voxels_classified: u64,
-    pub voxels_shaded: u64,
-    pub intermediate_bytes: u64,
-    pub rgbo_built: bool,
-    pub rgbo_build_seconds: f64,
-    pub render_seconds: f64,
-}
-
-impl BandStats {
-    fn new(y0: u32, y1: u32, frame: &Frame) -> Self {
-        let s = &frame.stats;
-        Self {
-            y0,
-            y1,
-            pixels: s.pixels,
-            rays: s.rays,
-            rays_terminated: s.rays_terminated,
-            samples: s.samples,
-            samples_leapt: s.samples_leapt,
-            samples_skipped: s.samples_skipped,
-            samples_composited: s.samples_composited,
-            samples_gradient: s.samples_gradient,
-            samples_shaded: s.samples_shaded,
-            voxels_classified: s.voxels_classified,
-            voxels_shaded: s.voxels_shaded,
-            intermediate_bytes: s.intermediate_bytes,
-            rgbo_built: s.rgbo_built,
-            rgbo_build_seconds: s.rgbo_build_seconds,
-            render_seconds: s.render_seconds,
-        }
-    }
+    #[serde(flatten)]
+    pub stats: RenderStats,
 }
 
 /// Parses a voxel type name (`u8`, `u16`, `f32`).
@@ -259,7 +221,7 @@ impl Session {
             (s.rgbo_built, s.rgbo_build_seconds, s.voxels_classified, s.voxels_shaded) =
                 (true, seconds, classified, shaded);
         }
-        let stats = BandStats::new(y0, y1, &frame);
+        let stats = BandStats { y0, y1, stats: frame.stats };
         Ok((frame.image.rgba, stats))
     }
 }
@@ -284,8 +246,8 @@ mod tests {
             let (mut rgba, mut builds) = (Vec::new(), 0);
             for (y0, y1) in [(0, 5), (5, 6), (6, 17)] {
                 let (band, stats) = session.render_rows(&params, y0, y1, system_clock).unwrap();
-                builds += u32::from(stats.rgbo_built);
-                assert_eq!(stats.intermediate_bytes, full.stats.intermediate_bytes);
+                builds += u32::from(stats.stats.rgbo_built);
+                assert_eq!(stats.stats.intermediate_bytes, full.stats.intermediate_bytes);
                 rgba.extend(band);
             }
             assert!(rgba == full.image.rgba, "{pipeline}");
@@ -295,13 +257,25 @@ mod tests {
     }
 
     #[test]
+    fn band_stats_serialise_flat_as_the_page_reads_them() {
+        let mut session = small();
+        let params = ViewParams { width: 8, height: 8, ..ViewParams::default() };
+        let (_, stats) = session.render_rows(&params, 2, 6, system_clock).unwrap();
+        let json = serde_json::to_value(&stats).unwrap();
+        assert_eq!((json["y0"].as_u64(), json["y1"].as_u64()), (Some(2), Some(6)));
+        assert_eq!(json["pixels"].as_u64(), Some(32));
+        assert_eq!(json["samples"].as_u64(), Some(stats.stats.samples));
+        assert!(json.get("stats").is_none(), "counters must not nest: {json}");
+    }
+
+    #[test]
     fn a_new_view_rebuilds_the_rgbo_volume() {
         let mut session = small();
         let a = ViewParams { width: 8, height: 8, pipeline: "levoy".into(), ..ViewParams::default() };
         let b = ViewParams { azimuth: a.azimuth + 10.0, ..a.clone() };
-        assert!(session.render_rows(&a, 0, 8, system_clock).unwrap().1.rgbo_built);
-        assert!(!session.render_rows(&a, 0, 8, system_clock).unwrap().1.rgbo_built);
-        assert!(session.render_rows(&b, 0, 8, system_clock).unwrap().1.rgbo_built);
+        assert!(session.render_rows(&a, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
+        assert!(!session.render_rows(&a, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
+        assert!(session.render_rows(&b, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
     }
 
     #[test]
