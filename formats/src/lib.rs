@@ -43,6 +43,7 @@ mod convert;
 mod detect;
 mod error;
 mod geometry;
+mod lines;
 mod metaimage;
 mod nifti;
 mod npy;

@@ -5,6 +5,7 @@ use std::borrow::Cow;
 use crate::compress::{self, is_gzip, trailing_note};
 use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
 use crate::geometry;
+use crate::lines::Lines;
 use crate::resolve::{Resolve, fetch};
 use crate::{Format, FormatError, Loaded};
 
@@ -205,14 +206,9 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
 /// Header fields up to and including `ElementDataFile`, and the offset just after that line.
 fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
     let mut fields: Vec<Field<'_>> = Vec::new();
-    let mut pos = 0;
-    let mut line_no = 0;
-    while pos < bytes.len() {
-        let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| pos + i);
-        let raw = &bytes[pos..end];
-        let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
-        pos = (end + 1).min(bytes.len());
-        line_no += 1;
+    let mut lines = Lines::new(bytes);
+    while let Some(raw) = lines.next_line() {
+        let line_no = lines.line;
         let Ok(line) = std::str::from_utf8(raw) else {
             return Err(if line_no == 1 {
                 FormatError::BadMagic { format: F, detail: "the first line is not text".into() }
@@ -241,7 +237,7 @@ fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
         let done = key == "elementdatafile";
         fields.push(Field { line: line_no, key, name, value: value.trim() });
         if done {
-            return Ok((fields, pos));
+            return Ok((fields, lines.pos));
         }
     }
     if fields.is_empty() {

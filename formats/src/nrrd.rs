@@ -5,6 +5,7 @@ use std::borrow::Cow;
 use crate::compress::{self, trailing_note};
 use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
 use crate::geometry;
+use crate::lines::Lines;
 use crate::resolve::{Resolve, fetch};
 use crate::{Format, FormatError, Loaded};
 
@@ -197,21 +198,16 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
 /// Splits the header into fields; stops at the first blank line (attached data) or the end.
 fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
     let mut header = Header { fields: Vec::new(), list: Vec::new(), data_start: None };
-    let mut pos = 0;
-    let mut line_no = 0;
+    let mut lines = Lines::new(bytes);
     let mut in_list = false;
-    while pos < bytes.len() {
-        let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| pos + i);
-        let raw = &bytes[pos..end];
-        let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
-        pos = (end + 1).min(bytes.len());
-        line_no += 1;
+    while let Some(raw) = lines.next_line() {
+        let line_no = lines.line;
         if line_no == 1 {
             check_magic(raw)?;
             continue;
         }
         if raw.is_empty() {
-            header.data_start = Some(pos);
+            header.data_start = Some(lines.pos);
             break;
         }
         let line = std::str::from_utf8(raw).map_err(|_| {
@@ -242,7 +238,7 @@ fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
         }
         header.fields.push(Field { line: line_no, key, value });
     }
-    if line_no == 0 {
+    if lines.line == 0 {
         return Err(FormatError::BadMagic { format: F, detail: "the file is empty".into() });
     }
     Ok(header)

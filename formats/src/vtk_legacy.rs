@@ -2,43 +2,21 @@
 
 use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
 use crate::geometry;
+use crate::lines::Lines;
 use crate::{Format, FormatError, Loaded};
 
 const F: Format = Format::VtkLegacy;
 
-/// Lines of a byte buffer with their 1-based numbers and the offset after each.
-struct Lines<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-    line: usize,
-}
-
-impl<'a> Lines<'a> {
-    /// The next line (without `\r\n`), or `None` at the end of the buffer.
-    fn next_line(&mut self) -> Option<&'a [u8]> {
-        if self.pos >= self.bytes.len() {
-            return None;
-        }
-        let start = self.pos;
-        let end = self.bytes[start..].iter().position(|&b| b == b'\n').map_or(self.bytes.len(), |i| start + i);
-        self.pos = (end + 1).min(self.bytes.len());
-        self.line += 1;
-        let l = &self.bytes[start..end];
-        Some(l.strip_suffix(b"\r").unwrap_or(l))
-    }
-
-    /// The next non-blank line as text.
-    fn next_text(&mut self, expecting: &str) -> Result<&'a str, FormatError> {
-        loop {
-            let Some(l) = self.next_line() else {
-                return Err(FormatError::inconsistent(F, format!("header ends before {expecting}")));
-            };
-            let s = std::str::from_utf8(l).map_err(|_| {
-                FormatError::field(F, self.line, "-", format!("expected {expecting}, found binary bytes"))
-            })?;
-            if !s.trim().is_empty() {
-                return Ok(s.trim());
-            }
+/// The next non-blank line as text.
+fn next_text<'a>(lines: &mut Lines<'a>, expecting: &str) -> Result<&'a str, FormatError> {
+    loop {
+        let Some(l) = lines.next_line() else {
+            return Err(FormatError::inconsistent(F, format!("header ends before {expecting}")));
+        };
+        let s = std::str::from_utf8(l)
+            .map_err(|_| FormatError::field(F, lines.line, "-", format!("expected {expecting}, found binary bytes")))?;
+        if !s.trim().is_empty() {
+            return Ok(s.trim());
         }
     }
 }
@@ -60,7 +38,7 @@ impl<'a> Lines<'a> {
 /// (its size depends on the writer's platform) and `vtkIdType`, more than one component,
 /// `POINT_DATA` differing from the dims, truncated data, and non-finite float voxels.
 pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
-    let mut lines = Lines { bytes, pos: 0, line: 0 };
+    let mut lines = Lines::new(bytes);
     let magic = lines.next_line().unwrap_or_default();
     if !magic.starts_with(b"# vtk DataFile") {
         let shown = String::from_utf8_lossy(&magic[..magic.len().min(30)]).into_owned();
@@ -70,7 +48,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
         });
     }
     let title = lines.next_line().map(|t| String::from_utf8_lossy(t).trim().to_owned()).unwrap_or_default();
-    let mode = lines.next_text("ASCII or BINARY")?;
+    let mode = next_text(&mut lines, "ASCII or BINARY")?;
     let binary = match mode.to_ascii_uppercase().as_str() {
         "BINARY" => true,
         "ASCII" => false,
@@ -78,7 +56,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
             return Err(FormatError::field(F, lines.line, "file type", format!("`{other}` is not ASCII or BINARY")));
         }
     };
-    let ds = lines.next_text("DATASET")?;
+    let ds = next_text(&mut lines, "DATASET")?;
     let mut words = ds.split_whitespace();
     if !words.next().is_some_and(|w| w.eq_ignore_ascii_case("DATASET")) {
         return Err(FormatError::field(
@@ -97,7 +75,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let mut dims: Option<(usize, [u64; 3])> = None;
     let mut spacing: Option<(usize, [f64; 3])> = None;
     let point_data = loop {
-        let l = lines.next_text("POINT_DATA")?;
+        let l = next_text(&mut lines, "POINT_DATA")?;
         let mut w = l.split_whitespace();
         let key = w.next().unwrap_or("").to_ascii_uppercase();
         let args: Vec<&str> = w.collect();
@@ -141,7 +119,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
         None => geometry::spacing(F, "SPACING", 0, [None; 3], &mut notes)?,
     };
 
-    let sc = lines.next_text("SCALARS")?;
+    let sc = next_text(&mut lines, "SCALARS")?;
     let sline = lines.line;
     let w: Vec<&str> = sc.split_whitespace().collect();
     let key = w.first().map(|k| k.to_ascii_uppercase()).unwrap_or_default();
@@ -168,7 +146,7 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
     // Optional LOOKUP_TABLE line; data starts after it (or after SCALARS when absent).
     let mut data_start = lines.pos;
     {
-        let mut peek = Lines { bytes, pos: lines.pos, line: lines.line };
+        let mut peek = lines.clone();
         while let Some(l) = peek.next_line() {
             if l.iter().all(u8::is_ascii_whitespace) && !binary {
                 continue;

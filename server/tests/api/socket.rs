@@ -6,7 +6,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
-use voxcast_server::app;
+use voxcast_server::{AppState, app};
 
 /// `(status, headers (lower-case names), body)` of one request.
 async fn http_get(addr: SocketAddr, path: &str) -> (u16, Vec<(String, String)>, Vec<u8>) {
@@ -30,10 +30,15 @@ async fn http_get(addr: SocketAddr, path: &str) -> (u16, Vec<(String, String)>, 
     (status, headers, body)
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn eight_concurrent_clients_on_a_real_socket() {
-    let s = state();
-    let router = app(s.clone());
+/// The service on an ephemeral loopback port, shut down gracefully when `stop` is sent.
+struct Served {
+    addr: SocketAddr,
+    stop: tokio::sync::oneshot::Sender<()>,
+    server: tokio::task::JoinHandle<std::io::Result<()>>,
+}
+
+async fn serve(state: &AppState) -> Served {
+    let router = app(state.clone());
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
@@ -44,6 +49,13 @@ async fn eight_concurrent_clients_on_a_real_socket() {
             })
             .await
     });
+    Served { addr, stop, server }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn eight_concurrent_clients_on_a_real_socket() {
+    let s = state();
+    let Served { addr, stop, server } = serve(&s).await;
     let views: Vec<String> = (0..8)
         .map(|i| {
             let pipeline = if i % 2 == 0 { "fused" } else { "levoy" };
@@ -89,17 +101,7 @@ async fn eight_concurrent_clients_on_a_real_socket() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn graceful_shutdown_finishes_the_request_in_flight() {
     let s = state();
-    let router = app(s.clone());
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = listener.local_addr().unwrap();
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(async move {
-        axum::serve(listener, router)
-            .with_graceful_shutdown(async {
-                let _ = stopped.await;
-            })
-            .await
-    });
+    let Served { addr, stop, server } = serve(&s).await;
     // A render long enough to still be running when the shutdown starts.
     let slow = tokio::spawn(http_get(addr, "/api/render?width=400&height=400&step=0.05&empty_space=off"));
     let t0 = std::time::Instant::now();
