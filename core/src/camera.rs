@@ -1,7 +1,9 @@
 //! Orbit camera, perspective or orthographic, and the rays it casts.
 //!
-//! World frame: the volume is centred on the origin (see [`crate::Volume::world_from_voxel`]),
-//! `+z` is up. Azimuth turns about `z` from the `+x` axis; elevation tilts towards `+z`.
+//! World frame: the volume is centred on the origin (see [`crate::Volume::world_from_voxel`]).
+//! The camera orbits about its [`UpAxis`], `+z` by default: azimuth turns about `z` from the `+x`
+//! axis and elevation tilts towards `+z`. Volumes stored head-down (slice 0 at the top, as the CT
+//! head is) look upright with `UpAxis::MinusZ`.
 
 use glam::Vec3;
 
@@ -22,6 +24,55 @@ impl Projection {
     }
 }
 
+/// The world axis that points up on screen at zero roll; the orbit turns about it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum UpAxis {
+    PlusX,
+    MinusX,
+    PlusY,
+    MinusY,
+    #[default]
+    PlusZ,
+    MinusZ,
+}
+
+impl UpAxis {
+    pub const ALL: [Self; 6] = [Self::PlusX, Self::MinusX, Self::PlusY, Self::MinusY, Self::PlusZ, Self::MinusZ];
+
+    /// `x`, `-x`, `y`, `-y`, `z`, `-z` (no `+`, which a query string decodes to a space).
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::PlusX => "x",
+            Self::MinusX => "-x",
+            Self::PlusY => "y",
+            Self::MinusY => "-y",
+            Self::PlusZ => "z",
+            Self::MinusZ => "-z",
+        }
+    }
+
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == name)
+    }
+
+    /// `(up, a, b)`: the up vector and the right-handed pair spanning the orbit's plane, azimuth 0
+    /// along `a` and 90° along `b = up × a` (for `+z`: `x` and `y`).
+    #[must_use]
+    pub fn frame(self) -> (Vec3, Vec3, Vec3) {
+        let (up, a) = match self {
+            Self::PlusX => (Vec3::X, Vec3::Y),
+            Self::MinusX => (Vec3::NEG_X, Vec3::Y),
+            Self::PlusY => (Vec3::Y, Vec3::Z),
+            Self::MinusY => (Vec3::NEG_Y, Vec3::Z),
+            Self::PlusZ => (Vec3::Z, Vec3::X),
+            Self::MinusZ => (Vec3::NEG_Z, Vec3::X),
+        };
+        (up, a, up.cross(a))
+    }
+}
+
 /// An orbit view around `target`.
 ///
 /// At `zoom = 1` the volume's bounding sphere fits the view with a 10 % margin; larger zooms move
@@ -37,6 +88,8 @@ pub struct OrbitCamera {
     pub projection: Projection,
     /// Vertical field of view of the perspective projection.
     pub fov_y_deg: f32,
+    /// The world axis the orbit turns about and the screen shows as up.
+    pub up: UpAxis,
 }
 
 impl Default for OrbitCamera {
@@ -48,6 +101,7 @@ impl Default for OrbitCamera {
             target: Vec3::ZERO,
             projection: Projection::Perspective,
             fov_y_deg: 30.0,
+            up: UpAxis::PlusZ,
         }
     }
 }
@@ -115,15 +169,13 @@ impl OrbitCamera {
             return Err(CameraError::ImageSize(width, height));
         }
         let (az, el) = (self.azimuth_deg.to_radians(), self.elevation_deg.to_radians());
-        let offset = Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+        let (axis, a, b) = self.up.frame();
+        let around = a * az.cos() + b * az.sin();
+        let offset = around * el.cos() + axis * el.sin();
         let forward = -offset;
-        // Straight up or down: z is no longer a usable up vector, so fall back to the azimuth's
-        // own frame (continuous as the elevation approaches ±90°).
-        let world_up = if forward.cross(Vec3::Z).length_squared() < 1e-8 {
-            Vec3::new(-az.cos(), -az.sin(), 0.0) * el.signum()
-        } else {
-            Vec3::Z
-        };
+        // Straight up or down: the up axis is no longer a usable up vector, so fall back to the
+        // azimuth's own frame (continuous as the elevation approaches ±90°).
+        let world_up = if forward.cross(axis).length_squared() < 1e-8 { -around * el.signum() } else { axis };
         let right = forward.cross(world_up).normalize();
         let up = right.cross(forward);
         let half_fov = (self.fov_y_deg.to_radians() * 0.5).max(1e-3);

@@ -33,7 +33,7 @@ mod stats;
 mod transfer;
 mod volume;
 
-pub use camera::{CameraError, OrbitCamera, Projection, View, intersect_box};
+pub use camera::{CameraError, OrbitCamera, Projection, UpAxis, View, intersect_box};
 pub use clock::{Clock, system_clock};
 pub use composite::{Accum, back_to_front, to_rgba8};
 pub use pipeline::levoy::{RgboKey, RgboPrecision, RgboVolume};

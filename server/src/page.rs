@@ -79,6 +79,7 @@ label {{ display: flex; flex-direction: column; font-size: 13px; }}
 <label>preset <select name="preset"><option value="">volume default</option>{presets}</select></label>
 <label>azimuth <input name="azimuth" type="range" min="-180" max="180" value="30"></label>
 <label>elevation <input name="elevation" type="range" min="-90" max="90" value="20"></label>
+<label>up <select name="up"><option>z</option><option>-z</option><option>y</option><option>-y</option><option>x</option><option>-x</option></select></label>
 <label>zoom <input name="zoom" type="range" min="0.5" max="4" step="0.05" value="1"></label>
 <label>step <input name="step" type="number" min="0.05" max="4" step="0.05" value="0.5"></label>
 <label>shading <select name="shading"><option>on</option><option>off</option></select></label>

@@ -11,16 +11,17 @@ use serde_json::Value;
 use std::collections::BTreeMap;
 use voxcast_core::{
     Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction,
-    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction,
+    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis,
 };
 
 /// Every parameter a render request may carry (the JSON body adds `transfer_function`).
-pub const PARAMETERS: [&str; 28] = [
+pub const PARAMETERS: [&str; 29] = [
     "volume",
     "width",
     "height",
     "azimuth",
     "elevation",
+    "up",
     "zoom",
     "projection",
     "fov",
@@ -285,6 +286,7 @@ impl RenderParams {
                 )?
                 .unwrap_or(c.projection),
             fov_y_deg: f.ranged("fov")?.map_or(c.fov_y_deg, |v| v as f32),
+            up: f.choice("up", &UpAxis::ALL.map(|a| (a.name(), a)))?.unwrap_or(c.up),
         };
 
         let pipeline = f.choice("pipeline", &Pipeline::ALL.map(|p| (p.name(), p)))?.unwrap_or(d.pipeline);
@@ -391,6 +393,7 @@ impl RenderParams {
             height: u32,
             azimuth: f32,
             elevation: f32,
+            up: &'a str,
             zoom: f32,
             target: [f32; 3],
             projection: &'a str,
@@ -415,6 +418,7 @@ impl RenderParams {
             height: s.height,
             azimuth: c.azimuth_deg,
             elevation: c.elevation_deg,
+            up: c.up.name(),
             zoom: c.zoom,
             target: c.target.to_array(),
             projection: c.projection.name(),

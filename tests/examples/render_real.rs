@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release -p voxcast-tests --example render_real -- docs/images/real`
 
-use voxcast_core::{OrbitCamera, Pipeline, Preset, RenderSettings, render};
+use voxcast_core::{OrbitCamera, Pipeline, Preset, RenderSettings, UpAxis, render};
 use voxcast_tests::{REAL_VOLUMES, load, shared_data};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -13,6 +13,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (folder, file) in REAL_VOLUMES {
         let loaded = load(&dir.join(folder).join(file))?;
         let preset = if folder.starts_with("ct-") { Preset::CtSkinBone } else { Preset::CtSkin };
+        // The CT head's slices run from the crown down and its header carries no orientation:
+        // `-z` up shows it upright, and the orbit about `-z` turns the other way.
+        let cam = if folder == "ct-head" { OrbitCamera { up: UpAxis::MinusZ, azimuth_deg: 60.0, ..cam } } else { cam };
         for pipeline in Pipeline::ALL {
             let s = RenderSettings { width: 384, height: 384, pipeline, ..RenderSettings::default() };
             let frame = render(&loaded.volume, &preset.transfer_function(), &cam, &s)?;

@@ -7,7 +7,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use voxcast_core::{
     Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings,
-    RgboPrecision, TransferFunction,
+    RgboPrecision, TransferFunction, UpAxis,
 };
 
 /// Everything the page chooses for a frame. Missing fields take the core's defaults.
@@ -18,6 +18,8 @@ pub struct ViewParams {
     pub height: u32,
     pub azimuth: f32,
     pub elevation: f32,
+    /// The world axis shown up: `x`, `-x`, `y`, `-y`, `z` or `-z`.
+    pub up: String,
     pub zoom: f32,
     /// `perspective` or `orthographic`.
     pub projection: String,
@@ -58,6 +60,7 @@ impl Default for ViewParams {
             height: s.height,
             azimuth: cam.azimuth_deg,
             elevation: cam.elevation_deg,
+            up: cam.up.name().into(),
             zoom: cam.zoom,
             projection: cam.projection.name().into(),
             fov: cam.fov_y_deg,
@@ -122,6 +125,10 @@ impl ViewParams {
             "fixed" => Light::Directional(FIXED_LIGHT),
             other => return Err(ParamError(format!("light = {other:?}: expected headlight or fixed"))),
         };
+        let up = UpAxis::from_name(&self.up).ok_or_else(|| {
+            let names: Vec<_> = UpAxis::ALL.iter().map(|a| a.name()).collect();
+            ParamError(format!("up = {:?}: expected one of {}", self.up, names.join(", ")))
+        })?;
         let camera = OrbitCamera {
             azimuth_deg: self.azimuth,
             elevation_deg: self.elevation,
@@ -129,6 +136,7 @@ impl ViewParams {
             target: Vec3::ZERO,
             projection,
             fov_y_deg: self.fov,
+            up,
         };
         let settings = RenderSettings {
             width: self.width,
@@ -181,10 +189,18 @@ mod tests {
             (r#"{"light": "sun"}"#, "light"),
             (r#"{"rgbo_precision": "f16"}"#, "rgbo_precision"),
             (r#"{"reconstruction": "sinc"}"#, "reconstruction"),
+            (r#"{"up": "+z"}"#, "up"),
         ] {
             let err = ViewParams::from_json(json).unwrap().resolve().unwrap_err();
             assert!(err.0.starts_with(field), "{json}: {err}");
         }
+    }
+
+    #[test]
+    fn the_up_axis_reaches_the_camera() {
+        let (camera, _, _) = ViewParams::from_json(r#"{"up": "-z"}"#).unwrap().resolve().unwrap();
+        assert_eq!(camera.up, voxcast_core::UpAxis::MinusZ);
+        assert_eq!(ViewParams::default().resolve().unwrap().0.up, voxcast_core::UpAxis::PlusZ);
     }
 
     #[test]

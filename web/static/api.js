@@ -44,6 +44,7 @@ export function renderBody(volumeId, p) {
     height: p.height,
     azimuth: p.azimuth,
     elevation: p.elevation,
+    up: p.up,
     zoom: p.zoom,
     projection: p.projection,
     fov: p.fov,

@@ -52,7 +52,7 @@ const NUMBER_INPUTS = [
   'step', 'early_termination', 'skip_threshold', 'fov', 'ambient', 'diffuse', 'specular', 'shininess',
   'surface_gradient',
 ];
-const SELECTS = ['pipeline', 'rgbo_precision', 'reconstruction', 'projection', 'light'];
+const SELECTS = ['pipeline', 'rgbo_precision', 'reconstruction', 'projection', 'up', 'light'];
 const CHECKBOXES = ['shading', 'jitter', 'empty_space_skipping'];
 
 function showOutput(id) {

@@ -13,6 +13,7 @@ const BAD_QUERIES: &[(&str, u16, &str, &str)] = &[
     ("step=5", 400, "out_of_range", "step"),
     ("step=0.01", 400, "out_of_range", "step"),
     ("elevation=91", 400, "out_of_range", "elevation"),
+    ("up=w", 400, "invalid_parameter", "up"),
     ("azimuth=abc", 400, "invalid_parameter", "azimuth"),
     ("width=0", 400, "out_of_range", "width"),
     ("width=12.5", 400, "invalid_parameter", "width"),

@@ -5,7 +5,7 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use voxcast_core::{
     ColourPoint, Light, OpacityPoint, OrbitCamera, Pipeline, Preset, Projection, RenderSettings, TransferFunction,
-    render,
+    UpAxis, render,
 };
 
 /// The core's own render of the small phantom, for comparison.
@@ -229,4 +229,19 @@ async fn every_named_choice_renders() {
         let r = get(&app, &format!("/api/render?width=16&height=16&{q}")).await;
         assert_eq!(r.status, StatusCode::OK, "{q}: {}", String::from_utf8_lossy(&r.body));
     }
+}
+
+#[tokio::test]
+async fn the_up_axis_turns_the_view_and_keys_the_etag() {
+    let (_, app) = router();
+    let base = "/api/render?width=40&height=32&preset=head-phantom";
+    let z = get(&app, base).await;
+    let minus_z = get(&app, &format!("{base}&up=-z")).await;
+    assert_eq!(minus_z.status, StatusCode::OK, "{}", String::from_utf8_lossy(&minus_z.body));
+    assert_ne!(z.header("etag"), minus_z.header("etag"));
+    let camera = OrbitCamera { up: UpAxis::MinusZ, ..OrbitCamera::default() };
+    let settings = RenderSettings { width: 40, height: 32, ..RenderSettings::default() };
+    let expected = core_render(&Preset::HeadPhantom.transfer_function(), &camera, &settings);
+    assert!(minus_z.rgba().2 == expected.image.rgba, "the server renders the core's -z view");
+    assert!(z.rgba().2 != minus_z.rgba().2);
 }
