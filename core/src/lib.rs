@@ -25,6 +25,7 @@ mod composite;
 pub mod empty_space;
 pub mod pipeline;
 pub mod procedural;
+pub mod quality;
 pub mod reconstruction;
 mod render;
 pub mod sampling;

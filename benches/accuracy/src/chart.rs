@@ -34,22 +34,40 @@ pub const NORMAL_MEAN: Measure = Measure {
     higher_is_better: false,
 };
 
+/// A point marked on top of the sweep (where `quality = auto` landed): frame seconds, the
+/// measure's value, a label.
+#[derive(Clone, Debug)]
+pub struct Mark {
+    pub frame_seconds: f64,
+    pub value: f64,
+    pub label: String,
+}
+
 /// Writes `measure` against frame time for `rows` to `path`; the Pareto front of (time, measure)
-/// is drawn as a black line through ringed points.
+/// is drawn as a black line through ringed points, and `marks` as black crosses with labels.
 ///
 /// # Errors
 /// If drawing or writing fails (as text).
-pub fn error_vs_time(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), String> {
-    draw(path, title, rows, measure).map_err(|e| e.to_string())
+pub fn error_vs_time(path: &Path, title: &str, rows: &[Row], measure: Measure, marks: &[Mark]) -> Result<(), String> {
+    draw(path, title, rows, measure, marks).map_err(|e| e.to_string())
 }
 
-fn draw(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), Box<dyn std::error::Error>> {
+fn draw(
+    path: &Path,
+    title: &str,
+    rows: &[Row],
+    measure: Measure,
+    marks: &[Mark],
+) -> Result<(), Box<dyn std::error::Error>> {
     // x is log10 of milliseconds on a linear axis, labelled by hand at 1-2-5 values: plotters'
     // own log axis labels a range of a few decades unevenly.
     let point = |r: &Row| ((r.timing.frame_seconds * 1e3).log10(), (measure.value)(r));
     let pts: Vec<(f64, f64)> = rows.iter().map(point).collect();
-    let (t_lo, t_hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (y_lo, y_hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let mark_pts: Vec<(f64, f64)> = marks.iter().map(|m| ((m.frame_seconds * 1e3).log10(), m.value)).collect();
+    let (t_lo, t_hi) =
+        pts.iter().chain(&mark_pts).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y_lo, y_hi) =
+        pts.iter().chain(&mark_pts).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let pad = 0.08 * (y_hi - y_lo).max(1e-3);
     let (x_lo, x_hi) = (t_lo - 0.1, t_hi + 0.1);
     let root = SVGBackend::new(path, (960, 600)).into_drawing_area();
@@ -111,6 +129,19 @@ fn draw(path: &Path, title: &str, rows: &[Row], measure: Measure) -> Result<(), 
                 .zip(&series)
                 .map(|(r, &p)| Text::new(format!("{}", r.step), p, ("sans-serif", 11).into_font().color(&colour))),
         )?;
+    }
+    if !marks.is_empty() {
+        chart
+            .draw_series(mark_pts.iter().map(|&p| Cross::new(p, 8, BLACK.stroke_width(3))))?
+            .label("quality = auto (budget in dB)")
+            .legend(|(x, y)| Cross::new((x + 12, y), 6, BLACK.stroke_width(3)));
+        chart.draw_series(marks.iter().zip(&mark_pts).map(|(m, &p)| {
+            Text::new(
+                m.label.clone(),
+                p,
+                ("sans-serif", 13).into_font().color(&BLACK).pos(Pos::new(HPos::Left, VPos::Bottom)),
+            )
+        }))?;
     }
     chart
         .configure_series_labels()

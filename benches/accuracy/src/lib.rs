@@ -4,24 +4,31 @@
 //! For every scene (analytic fields sampled on a grid), method and step, [`run`] renders with the
 //! core (single-threaded, median of a few frames), renders a reference from the closed-form field
 //! and gradient with a much smaller step (and checks that it has converged by halving that step),
-//! measures image RMSE and PSNR against it and the normal angular error at the samples the method
-//! shades, and writes `accuracy.md`, SVG charts and a PNG picture grid.
+//! measures image RMSE, PSNR and SSIM against it and the normal angular error at the samples the
+//! method shades, and writes `accuracy.md`, SVG charts and PNG picture grids. It then fits the
+//! model of `quality = auto` ([`fit`]), measures where the committed model's picks land
+//! ([`auto`]), and compares jittered with unjittered rays and eq. 1 on and off ([`variants`]).
 //!
 //! ```no_run
 //! let report = voxcast_accuracy::run(&voxcast_accuracy::Options::quick("target/accuracy".into())).unwrap();
 //! println!("{}", report.conclusions.most_accurate);
 //! ```
 
+pub mod auto;
 pub mod chart;
+pub mod fit;
 pub mod measure;
 pub mod picture;
 pub mod report;
 pub mod scenes;
+pub mod ssim;
+pub mod variants;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use measure::{AngleStats, Picture};
 use scenes::{Method, Scene};
 use std::path::PathBuf;
+use voxcast_core::quality::{MODEL, Model, SceneFeatures};
 
 /// Early ray termination of every render, the core's and the reference's: high enough that the
 /// light it drops (at most 0.1 %) is no floor under the errors measured.
@@ -90,6 +97,8 @@ pub struct Row {
     pub timing: measure::Timing,
     pub rmse: f64,
     pub psnr: f64,
+    /// Mean SSIM over R, G, B against the reference ([`ssim`]).
+    pub ssim: f64,
     pub normals: AngleStats,
     /// On the Pareto front of (frame time, RMSE) of its scene.
     pub pareto: bool,
@@ -105,6 +114,10 @@ pub struct SceneResult {
     /// RMSE between the references at `2 * reference_step` and `reference_step`.
     pub convergence_rmse: f64,
     pub rows: Vec<Row>,
+    /// What `quality = auto` reads of the scene.
+    pub features: SceneFeatures,
+    /// Auto's picks, committed model then leave-one-scene-out.
+    pub auto: Vec<auto::AutoRow>,
 }
 
 /// The study's answers for Marschner–Lobb 41³ (sentences with their numbers).
@@ -122,6 +135,12 @@ pub struct Report {
     pub options: Options,
     pub scenes: Vec<SceneResult>,
     pub conclusions: Conclusions,
+    /// The model refitted on this run (compare with the committed `quality::MODEL`).
+    pub fitted: Model,
+    /// Eq. 6 with and without jitter on the sphere, at low rates.
+    pub jitter: Vec<variants::Variant>,
+    /// Marschner–Lobb 41³ with eq. 1 gradient opacity.
+    pub eq1: variants::Eq1,
     /// Files written.
     pub files: Vec<PathBuf>,
 }
@@ -201,9 +220,11 @@ pub fn run(options: &Options) -> Result<Report, Error> {
             for &step in &options.steps {
                 bar.set_message(format!("{}: {} at step {step}", scene.slug, method.name()));
                 let timing = measure::time_frames(&scene, &method.settings(w, h, step), options.frames)?;
-                let rmse = Picture::from_image(&timing.image).rmse(&reference);
+                let picture = Picture::from_image(&timing.image);
+                let rmse = picture.rmse(&reference);
+                let ssim = ssim::ssim(&picture, &reference);
                 let normals = measure::normal_errors(&scene, method, w, h, step)?;
-                rows.push(Row { method, step, timing, rmse, psnr: measure::psnr(rmse), normals, pareto: false });
+                rows.push(Row { method, step, timing, rmse, psnr: measure::psnr(rmse), ssim, normals, pareto: false });
                 bar.inc(1);
             }
         }
@@ -211,11 +232,32 @@ pub fn run(options: &Options) -> Result<Report, Error> {
         for (row, on) in rows.iter_mut().zip(front) {
             row.pareto = on;
         }
-        results.push(SceneResult { scene, reference, coarse, convergence_rmse, rows });
+        let features = SceneFeatures::measure(&scene.volume, &scene.transfer);
+        results.push(SceneResult { scene, reference, coarse, convergence_rmse, rows, features, auto: Vec::new() });
     }
+    let size = (w, h, options.frames);
+    let all: Vec<(&SceneResult, SceneFeatures)> = results.iter().map(|s| (s, s.features)).collect();
+    let fitted = fit::fit(&all);
+    let mut picks = Vec::new();
+    for (i, s) in results.iter().enumerate() {
+        bar.set_message(format!("{}: quality = auto", s.scene.slug));
+        let others: Vec<(&SceneResult, SceneFeatures)> =
+            all.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).collect();
+        let mut rows = auto::evaluate(&MODEL, auto::Fit::Committed, &s.scene, s, &s.features, size)?;
+        rows.extend(auto::evaluate(&fit::fit(&others), auto::Fit::LeaveOneOut, &s.scene, s, &s.features, size)?);
+        picks.push(rows);
+    }
+    for (s, rows) in results.iter_mut().zip(picks) {
+        s.auto = rows;
+    }
+    bar.set_message("jitter and eq. 1");
+    let sphere = results.iter().find(|s| s.scene.slug == "sphere48").expect("the sphere scene");
+    let jitter = variants::jitter(sphere, size)?;
+    let eq1 = variants::eq1(Scene::marschner_lobb(41), options.grid_step, options.reference_step, size)?;
     bar.finish_and_clear();
     let conclusions = report::conclusions(&results[0]);
-    let mut report = Report { options: options.clone(), scenes: results, conclusions, files: Vec::new() };
+    let mut report =
+        Report { options: options.clone(), scenes: results, conclusions, fitted, jitter, eq1, files: Vec::new() };
     report.files = report::write(&report)?;
     Ok(report)
 }

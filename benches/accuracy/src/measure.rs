@@ -66,8 +66,9 @@ pub fn truth(field: &Field, w: Vec3) -> (f32, Vec3) {
 
 /// Renders `scene` from its closed-form field and gradient with step `step` (voxels; any size,
 /// the core's step range does not apply), the continuous transfer function (no lookup table), the
-/// core's shader and compositing, rays and camera, and early termination at
-/// [`EARLY_TERMINATION`]. Rows in parallel.
+/// core's shader and compositing, rays and camera, eq. 1 gradient opacity when the transfer
+/// function has it (with the analytic gradient), and early termination at [`EARLY_TERMINATION`].
+/// Rows in parallel.
 ///
 /// # Panics
 /// If the scene's camera is invalid.
@@ -91,9 +92,13 @@ pub fn reference(scene: &Scene, width: u32, height: u32, step: f32) -> Picture {
                             let p = ray.delta.mul_add(Vec3::splat(k as f32), ray.start);
                             let (v, grad) = truth(&scene.field, volume.world_from_voxel(p));
                             let at = (v - lo) / (hi - lo);
-                            let alpha_ref = tf.opacity_at(at);
+                            let mut alpha_ref = tf.opacity_at(at);
                             if alpha_ref <= 0.0 {
                                 continue;
+                            }
+                            // Eq. 1: the gradient in normalised value units per reference step.
+                            if let Some(g_ref) = tf.gradient_opacity {
+                                alpha_ref *= (grad.length() * volume.min_spacing() / (hi - lo) / g_ref).min(1.0);
                             }
                             let alpha = correct_opacity(alpha_ref, step);
                             acc.add(shader.shade(tf.colour_at(at), grad) * alpha, alpha);

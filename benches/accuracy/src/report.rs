@@ -1,5 +1,6 @@
 //! The written report: `accuracy.md` with its conclusions, tables, charts and picture grid.
 
+use crate::auto::{BUDGETS_DB, Fit};
 use crate::measure::Picture;
 use crate::picture::{HEAT_FULL_SCALE, Tile};
 use crate::scenes::Method;
@@ -96,8 +97,8 @@ pub fn conclusions(ml: &SceneResult) -> Conclusions {
 
 fn table(out: &mut String, rows: &[Row]) {
     out.push_str(
-        "| method | step | ms / frame | of which T1 | Msamples/s | RMSE (/255) | PSNR (dB) | normal error mean (°) | \
-         p95 (°) | max (°) | normals | flat | Pareto |\n|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|:-:|\n",
+        "| method | step | ms / frame | of which T1 | Msamples/s | RMSE (/255) | PSNR (dB) | SSIM | normal error mean \
+         (°) | p95 (°) | max (°) | normals | flat | Pareto |\n|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|:-:|\n",
     );
     for r in rows {
         let n = &r.normals;
@@ -109,7 +110,7 @@ fn table(out: &mut String, rows: &[Row]) {
         };
         let _ = writeln!(
             out,
-            "| {} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {angles} | {} | {} | {} |",
+            "| {} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.4} | {angles} | {} | {} | {} |",
             r.method.name(),
             r.step,
             ms(r.timing.frame_seconds),
@@ -117,6 +118,7 @@ fn table(out: &mut String, rows: &[Row]) {
             r.timing.samples_per_second / 1e6,
             r.rmse * 255.0,
             r.psnr,
+            r.ssim,
             n.count,
             n.flat,
             if r.pareto { "★" } else { "" },
@@ -136,8 +138,24 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
 
     for s in &report.scenes {
         let path = dir.join(format!("{}-psnr.svg", s.scene.slug));
-        chart::error_vs_time(&path, &format!("{}: image error against time", s.scene.title), &s.rows, chart::PSNR)
-            .map_err(Error::Chart)?;
+        let marks: Vec<chart::Mark> = s
+            .auto
+            .iter()
+            .filter(|a| a.fit == Fit::Committed)
+            .map(|a| chart::Mark {
+                frame_seconds: a.frame_seconds,
+                value: a.psnr,
+                label: format!("auto {} dB", a.budget_db),
+            })
+            .collect();
+        chart::error_vs_time(
+            &path,
+            &format!("{}: image error against time", s.scene.title),
+            &s.rows,
+            chart::PSNR,
+            &marks,
+        )
+        .map_err(Error::Chart)?;
         files.push(path);
     }
     let ml = &report.scenes[0];
@@ -147,6 +165,7 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
         &format!("{}: normal error against time", ml.scene.title),
         &ml.rows,
         chart::NORMAL_MEAN,
+        &[],
     )
     .map_err(Error::Chart)?;
     files.push(normals_chart);
@@ -167,6 +186,22 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
     crate::picture::grid(&grid_path, &top, &heat, &ml.reference)?;
     files.push(grid_path);
 
+    // The jitter pair: each low step without and with jitter, heat maps below.
+    let sphere = report.scenes.iter().find(|s| s.scene.slug == "sphere48").expect("the sphere scene");
+    let top: Vec<Tile<'_>> = report
+        .jitter
+        .iter()
+        .map(|v| Tile {
+            label: format!("step {} {}", v.step, if v.jitter { "jitter" } else { "no jitter" }),
+            picture: &v.picture,
+        })
+        .collect();
+    let heat: Vec<Tile<'_>> =
+        report.jitter.iter().map(|v| Tile { label: format!("error {:.2} db", v.psnr), picture: &v.picture }).collect();
+    let jitter_path = dir.join(format!("{}-jitter.png", sphere.scene.slug));
+    crate::picture::grid(&jitter_path, &top, &heat, &sphere.reference)?;
+    files.push(jitter_path);
+
     let md_path = o.out.join("accuracy.md");
     std::fs::write(&md_path, markdown(report))?;
     files.insert(0, md_path);
@@ -178,7 +213,7 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
 fn summary(m: &mut String, report: &Report) {
     let step = report.options.grid_step;
     let _ = writeln!(m, "\n## All scenes at step {step}\n");
-    let _ = write!(m, "PSNR (dB) / mean normal error (°) at step {step}; best PSNR in bold.\n\n| scene |");
+    let _ = write!(m, "PSNR (dB) / SSIM / mean normal error (°) at step {step}; best PSNR in bold.\n\n| scene |");
     for method in Method::ALL {
         let _ = write!(m, " {} |", method.name());
     }
@@ -195,7 +230,7 @@ fn summary(m: &mut String, report: &Report) {
                 Some(r) => {
                     let psnr = if r.psnr == best { format!("**{:.2}**", r.psnr) } else { format!("{:.2}", r.psnr) };
                     let angle = if r.normals.count > 0 { format!("{:.2}", r.normals.mean) } else { "–".into() };
-                    let _ = write!(m, " {psnr} / {angle} |");
+                    let _ = write!(m, " {psnr} / {:.3} / {angle} |", r.ssim);
                 }
                 None => {
                     let _ = write!(m, " |");
@@ -221,6 +256,182 @@ fn summary(m: &mut String, report: &Report) {
                  the radial derivative than eq. 6's one-voxel difference; at 81³ the signal is well sampled and \
                  the second-order, continuous central differences win over eq. 6's first-order gradient, which \
                  jumps at every cell face."
+            );
+        }
+    }
+}
+
+fn method_at(method: Method, step: f32) -> String {
+    format!("{} at {}", method.name(), step)
+}
+
+/// Where `quality = auto` lands, per scene and budget, for the committed and the leave-one-out
+/// model.
+fn auto_section(m: &mut String, report: &Report) {
+    let _ = writeln!(m, "\n## `quality = auto`\n");
+    let _ = writeln!(
+        m,
+        "`voxcast_core::quality::choose(volume, transfer_function, budget_db)` (the server's `quality=auto&budget_db=`, \
+         the viewer's *auto* control) reads three features of the scene in one pass over the voxels, predicts every \
+         fused method's RMSE at every step with the fitted model below, and returns the cheapest method and \
+         step predicted to meet the PSNR budget (module docs of `core/src/quality.rs`). Each scene's PSNR chart \
+         marks the committed model's picks for budgets {:?} dB with black crosses. *Cheapest meeting* is the \
+         fastest configuration of the sweep whose measured PSNR meets the budget (on the Pareto front by \
+         construction); the ratio is auto's frame time over its. *Leave one out* refits the model on the other \
+         scenes first: the committed model was fitted on these very scenes, so only that row is out of sample.\n",
+        BUDGETS_DB
+    );
+    let _ = writeln!(
+        m,
+        "| scene | slope | curvature | roughness | turning | occupied | visible voxels |\n|---|--:|--:|--:|--:|--:|--:|"
+    );
+    for s in &report.scenes {
+        let f = &s.features;
+        let _ = writeln!(
+            m,
+            "| {} | {:.4} | {:.5} | {:.3} | {:.4} | {:.2} | {} |",
+            s.scene.title, f.slope, f.curvature, f.roughness, f.turning, f.occupied, f.visible
+        );
+    }
+    let _ = writeln!(
+        m,
+        "\n| scene | budget (dB) | model | pick | predicted PSNR | measured PSNR | SSIM | met | ms / frame | cheapest \
+         meeting | its ms | time ratio |\n|---|--:|---|---|--:|--:|--:|:-:|--:|---|--:|--:|"
+    );
+    let mut tally = [(0, 0, Vec::new()), (0, 0, Vec::new())];
+    for s in &report.scenes {
+        for a in &s.auto {
+            let (cheapest, its_ms, ratio) = match (a.cheapest, a.time_ratio()) {
+                (Some((method, step, t)), Some(r)) => {
+                    (method_at(method, step), format!("{:.1}", ms(t)), format!("{r:.2}"))
+                }
+                _ => ("none in the sweep".to_owned(), "–".to_owned(), "–".to_owned()),
+            };
+            let t = &mut tally[usize::from(a.fit == Fit::LeaveOneOut)];
+            if a.cheapest.is_some() {
+                t.1 += 1;
+                t.0 += usize::from(a.met());
+                if let Some(r) = a.time_ratio() {
+                    t.2.push(r);
+                }
+            }
+            let _ = writeln!(
+                m,
+                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.4} | {} | {:.1} | {cheapest} | {its_ms} | {ratio} |",
+                s.scene.title,
+                a.budget_db,
+                if a.fit == Fit::Committed { "committed" } else { "leave one out" },
+                method_at(Method::Fused(a.choice.reconstruction), a.choice.step),
+                a.choice.predicted_psnr,
+                a.psnr,
+                a.ssim,
+                if a.met() { "yes" } else { "**no**" },
+                ms(a.frame_seconds),
+            );
+        }
+    }
+    for (t, name) in tally.iter_mut().zip(["committed model", "leave-one-out model"]) {
+        t.2.sort_by(f64::total_cmp);
+        let median = t.2.get(t.2.len() / 2).copied().unwrap_or(f64::NAN);
+        let max = t.2.last().copied().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            m,
+            "\n- **{name}**: met {} of the {} budgets that some configuration of the sweep meets; frame time over the \
+             cheapest meeting configuration: median {median:.2}x, worst {max:.2}x.",
+            t.0, t.1
+        );
+    }
+}
+
+/// The committed model against this run's refit, and the refit as Rust.
+fn model_section(m: &mut String, report: &Report) {
+    use voxcast_core::quality::MODEL;
+    let _ = writeln!(m, "\n## Fitted model\n");
+    let _ = writeln!(
+        m,
+        "Fitted by `benches/accuracy/src/fit.rs` on the fused rows of all scenes (method in its docs). Committed: \
+         `MODEL` in `core/src/quality.rs`, used by every auto pick above; refit: this run. To refit, copy the \
+         Rust below over `MODEL` and rerun the study (the error terms depend only on RMSE, which is deterministic; \
+         the costs come from timings and move with the machine's noise).\n"
+    );
+    let _ = writeln!(
+        m,
+        "| term | committed | this run |\n|---|--:|--:|\n| step: ln b | {:.4} | {:.4} |\n| step: q | {:.4} | {:.4} |",
+        MODEL.ln_b, report.fitted.ln_b, MODEL.q, report.fitted.q
+    );
+    for (c, f) in MODEL.methods.iter().zip(&report.fitted.methods) {
+        let n = c.reconstruction.name();
+        let _ = writeln!(
+            m,
+            "| {n}: floor shading | {:.5} | {:.5} |\n| {n}: floor position | {:.5} | {:.5} |\n| {n}: margin (dB) | \
+             {:.2} | {:.2} |\n| {n}: cost per sample | {:.2} | {:.2} |",
+            c.shading, f.shading, c.position, f.position, c.margin_db, f.margin_db, c.cost, f.cost
+        );
+    }
+    let _ = writeln!(m, "\n```rust\n{}```", crate::fit::as_rust(&report.fitted));
+}
+
+/// Jitter at low rates, and eq. 1 on and off.
+fn variants_section(m: &mut String, report: &Report) {
+    let _ = writeln!(m, "\n## Jittered ray starts at low sampling rates\n");
+    let _ = writeln!(
+        m,
+        "Eq. 6 on the sphere at steps {:?}, rays starting on the sampling lattice and jittered by a fixed per-pixel \
+         fraction of a step (`jitter`). Without jitter the shell shows wood-grain rings (every ray samples the same \
+         depths); with it the rings become fine noise, which RMSE counts about the same and SSIM, which weighs \
+         structure, may not.\n",
+        crate::variants::JITTER_STEPS
+    );
+    let _ = writeln!(m, "| step | jitter | ms / frame | RMSE (/255) | PSNR (dB) | SSIM |\n|--:|:-:|--:|--:|--:|--:|");
+    for v in &report.jitter {
+        let _ = writeln!(
+            m,
+            "| {} | {} | {:.1} | {:.2} | {:.2} | {:.4} |",
+            v.step,
+            if v.jitter { "on" } else { "off" },
+            ms(v.frame_seconds),
+            v.rmse * 255.0,
+            v.psnr,
+            v.ssim
+        );
+    }
+    let _ = writeln!(
+        m,
+        "\n![jitter pairs](accuracy/sphere48-jitter.png)\n\nTop: each step without and with jitter. Bottom: per-pixel \
+         error against the reference (scale as in the grid above)."
+    );
+    let e = &report.eq1;
+    let ml = &report.scenes[0];
+    let _ = writeln!(m, "\n## Eq. 1 gradient-scaled opacity\n");
+    let _ = writeln!(
+        m,
+        "{} with Levoy's eq. 1 on (`gradient_opacity = {}`: opacity times `min(1, |grad| / {})`, the gradient in \
+         normalised value units per voxel), against its own analytic reference (eq. 1 with the closed-form \
+         gradient; convergence {:.1} dB), every method at step {}, next to the same without eq. 1 from the sweep. \
+         Eq. 1 makes opacity depend on the gradient estimate too, so a method's gradient error now moves \
+         classification as well as shading.\n",
+        e.scene.title,
+        crate::variants::EQ1_REFERENCE,
+        crate::variants::EQ1_REFERENCE,
+        crate::measure::psnr(e.convergence_rmse),
+        report.options.grid_step
+    );
+    let _ = writeln!(
+        m,
+        "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|"
+    );
+    for v in &e.rows {
+        if let Some(off) = ml.rows.iter().find(|r| r.method == v.method && r.step == v.step) {
+            let _ = writeln!(
+                m,
+                "| {} | {:.2} | {:.2} | {:.4} | {:.4} | {:.1} | {:.1} |",
+                v.method.name(),
+                off.psnr,
+                v.psnr,
+                off.ssim,
+                v.ssim,
+                ms(off.timing.frame_seconds),
+                ms(v.frame_seconds)
             );
         }
     }
@@ -257,6 +468,8 @@ fn markdown(report: &Report) -> String {
     }
 
     summary(&mut m, report);
+    auto_section(&mut m, report);
+    variants_section(&mut m, report);
 
     let _ = writeln!(m, "\n## How it is measured\n");
     let _ = writeln!(
@@ -298,7 +511,10 @@ fn markdown(report: &Report) -> String {
     let _ = writeln!(
         m,
         "- **Image error**: RMSE over all pixels and R, G, B (8-bit output against the f32 reference, in /255), \
-         PSNR = 20 log10(1 / RMSE)."
+         PSNR = 20 log10(1 / RMSE); SSIM (Wang et al. 2004: 11x11 Gaussian window, sigma 1.5, C1 = 0.01², \
+         C2 = 0.03², channels in [0, 1]) per R, G, B and averaged, over the pixels whose window is inside the \
+         image, as scikit-image computes it (`benches/accuracy/src/ssim.rs`, checked against scikit-image 0.26 \
+         in its tests)."
     );
     let _ = writeln!(
         m,
@@ -391,15 +607,17 @@ fn markdown(report: &Report) -> String {
         }
     }
 
+    model_section(&mut m, report);
+
     let _ = writeln!(m, "\n## Not covered here\n");
     let _ = writeln!(
         m,
-        "- `quality = auto` (pick method and step from an error budget) and where it lands on the charts: not \
-         built yet.\n- SSIM: only RMSE and PSNR.\n- The linear ramp of issue 6: every method is exact on a linear \
-         field away from the borders (asserted in `core/tests/shared/reconstruction.rs`), so it has nothing to \
-         chart.\n- Jittered ray starts, the B-spline prefilter, gradient opacity (eq. 1) and u8/u16 voxels: all \
-         runs use f32 voxels, unjittered rays and no gradient opacity.\n- The stability cases of issue 6 are tests \
-         in `core/tests/shared/`, not part of this report."
+        "- A real CT volume: it has no analytic truth, and a reference rendered by one of the methods would favour \
+         that method; auto is measured on the analytic scenes only.\n- The linear ramp of issue 6: every method is \
+         exact on a linear field away from the borders (asserted in `core/tests/shared/reconstruction.rs`), and the \
+         border bound is a test (`core/tests/shared/borders.rs`, stated in `ARCHITECTURE.md`), so it has nothing to \
+         chart.\n- The B-spline prefilter and u8/u16 voxels: all runs use f32 voxels.\n- The stability cases of \
+         issue 6 are tests in `core/tests/shared/`, not part of this report."
     );
     m
 }
