@@ -174,11 +174,19 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let mut params = RenderParams::parse(fields, &limits)?;
     let entry = s.volumes.resolve(params.volume.as_deref())?;
     params.resolve_transfer(entry.default_preset);
+    if params.auto_budget_db.is_some() {
+        // quality=auto reads the whole volume: off the async threads.
+        let volume_entry = entry.clone();
+        params = tokio::task::spawn_blocking(move || params.resolve_quality(&volume_entry.volume).map(|()| params))
+            .await
+            .map_err(AppError::internal)??;
+    }
     let tag = etag(&entry, &params);
     if if_none_match(headers, &tag) {
         return Ok(not_modified(&tag));
     }
     let pipeline = params.settings.pipeline;
+    let auto = params.auto;
     let volume_id = entry.id.clone();
     let state = s.clone();
     let work = async move {
@@ -223,6 +231,19 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     }
     stats_headers(h, &frame.stats, seconds);
     h.insert(HeaderName::from_static("x-pipeline"), HeaderValue::from_static(pipeline.name()));
+    if let Some(choice) = auto {
+        let pairs = [
+            ("x-auto-reconstruction", choice.reconstruction.name().to_owned()),
+            ("x-auto-step", choice.step.to_string()),
+            ("x-auto-predicted-psnr", format!("{:.2}", choice.predicted_psnr)),
+            ("x-auto-meets-budget", choice.meets_budget.to_string()),
+        ];
+        for (name, value) in pairs {
+            if let Ok(v) = HeaderValue::from_str(&value) {
+                h.insert(HeaderName::from_static(name), v);
+            }
+        }
+    }
     if let Ok(v) = HeaderValue::from_str(&volume_id) {
         h.insert(HeaderName::from_static("x-volume"), v);
     }

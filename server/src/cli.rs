@@ -195,6 +195,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let limits = Limits { max_pixels: u64::MAX };
     let mut params = RenderParams::parse(fields, &limits).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     params.resolve_transfer(entry.default_preset);
+    params.resolve_quality(&entry.volume).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     let out = render_png(&entry, &params, None).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     std::fs::write(&args.out, &out.png).with_context(|| format!("cannot write {}", args.out.display()))?;
     let s = &out.frame.stats;

@@ -9,13 +9,14 @@ use crate::error::AppError;
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
+use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB};
 use voxcast_core::{
     Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction,
-    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction,
+    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, Volume,
 };
 
 /// Every parameter a render request may carry (the JSON body adds `transfer_function`).
-pub const PARAMETERS: [&str; 28] = [
+pub const PARAMETERS: [&str; 30] = [
     "volume",
     "width",
     "height",
@@ -43,8 +44,16 @@ pub const PARAMETERS: [&str; 28] = [
     "reconstruction",
     "jitter",
     "empty_space",
+    "quality",
+    "budget_db",
     "transfer_function",
 ];
+
+/// The PSNR budget of `quality=auto` when `budget_db` is not given, dB.
+pub const DEFAULT_BUDGET_DB: f32 = 30.0;
+
+/// What `quality=auto` chooses, so it may not be given with it.
+const CHOSEN_BY_AUTO: [&str; 3] = ["pipeline", "step", "reconstruction"];
 
 /// Ranges of the numeric parameters, as `(name, min, max)`; the core's own limits.
 pub const RANGES: [(&str, f64, f64); 12] = [
@@ -97,6 +106,10 @@ pub struct RenderParams {
     pub transfer: Option<(TransferSource, TransferFunction)>,
     /// `gradient_opacity` given as a parameter, applied over the preset's or body's value.
     gradient_opacity: Option<Option<f32>>,
+    /// `quality=auto`: the PSNR budget (dB), until [`RenderParams::resolve_quality`] applies it.
+    pub auto_budget_db: Option<f32>,
+    /// What `quality=auto` chose, once resolved.
+    pub auto: Option<AutoChoice>,
 }
 
 /// A raw field: query text, or a JSON value.
@@ -236,6 +249,10 @@ impl Fields {
     }
 
     /// Names left over after parsing.
+    fn has(&self, name: &str) -> bool {
+        self.0.contains_key(name)
+    }
+
     fn leftover(&self) -> Option<&str> {
         self.0.keys().next().map(String::as_str)
     }
@@ -287,6 +304,20 @@ impl RenderParams {
             fov_y_deg: f.ranged("fov")?.map_or(c.fov_y_deg, |v| v as f32),
         };
 
+        let auto = f.choice("quality", &[("manual", false), ("auto", true)])?.unwrap_or(false);
+        let budget = f.number("budget_db", f64::from(BUDGET_RANGE_DB.0), f64::from(BUDGET_RANGE_DB.1))?;
+        if auto {
+            if let Some(name) = CHOSEN_BY_AUTO.into_iter().find(|n| f.has(n)) {
+                return Err(AppError::invalid(
+                    name,
+                    format!("`{name}` is chosen by quality=auto: give one or the other"),
+                    "quality=manual (the default) to set it",
+                ));
+            }
+        } else if budget.is_some() {
+            return Err(AppError::invalid("budget_db", "budget_db applies only with quality=auto", "quality=auto"));
+        }
+        let auto_budget_db = auto.then(|| budget.map_or(DEFAULT_BUDGET_DB, |b| b as f32));
         let pipeline = f.choice("pipeline", &Pipeline::ALL.map(|p| (p.name(), p)))?.unwrap_or(d.pipeline);
         let step = f.ranged("step")?.map_or(d.step, |v| v as f32);
         let skip_threshold = f.ranged("threshold")?.map_or(d.skip_threshold, |v| v as f32);
@@ -360,7 +391,22 @@ impl RenderParams {
             (None, Some(raw)) => Some((TransferSource::Custom, parse_transfer(raw)?)),
             (None, None) => None,
         };
-        finish(f, volume, camera, settings, transfer, gradient_opacity)
+        let mut params = finish(f, volume, camera, settings, transfer, gradient_opacity)?;
+        params.auto_budget_db = auto_budget_db;
+        Ok(params)
+    }
+
+    /// With `quality=auto`, measures `volume` under the resolved transfer function and applies the
+    /// cheapest pipeline, reconstruction and step predicted to meet the budget
+    /// (`voxcast_core::quality`). Call after [`RenderParams::resolve_transfer`]; a pass over the
+    /// volume, so not on an async thread.
+    pub fn resolve_quality(&mut self, volume: &Volume) -> Result<(), AppError> {
+        let (Some(budget), Some(tf)) = (self.auto_budget_db.take(), self.transfer_function()) else { return Ok(()) };
+        let choice = quality::choose(volume, tf, budget)
+            .map_err(|e| AppError::invalid("budget_db", e.to_string(), "[10, 60]"))?;
+        self.settings = choice.apply(&self.settings);
+        self.auto = Some(choice);
+        Ok(())
     }
 
     /// Gives the request `default` when it named no transfer function, and applies a
@@ -457,7 +503,7 @@ fn finish(
     // Belt and braces: the core's own checks, with the field names of this API.
     settings.validate().map_err(|e| AppError::invalid("settings", e.to_string(), "see /api/openapi.json"))?;
     camera.validate().map_err(|e| AppError::invalid("camera", e.to_string(), "see /api/openapi.json"))?;
-    Ok(RenderParams { volume, camera, settings, transfer, gradient_opacity })
+    Ok(RenderParams { volume, camera, settings, transfer, gradient_opacity, auto_budget_db: None, auto: None })
 }
 
 /// The preset named `name`.

@@ -43,6 +43,13 @@ const BAD_QUERIES: &[(&str, u16, &str, &str)] = &[
     ("zoom=1&zoom=2", 400, "invalid_parameter", "zoom"),
     ("volume=nope", 404, "unknown_volume", "volume"),
     ("transfer_function=%7Bnot-json", 400, "invalid_parameter", "transfer_function"),
+    ("quality=best", 400, "invalid_parameter", "quality"),
+    ("quality=auto&budget_db=5", 400, "out_of_range", "budget_db"),
+    ("quality=auto&budget_db=NaN", 400, "out_of_range", "budget_db"),
+    ("budget_db=30", 400, "invalid_parameter", "budget_db"),
+    ("quality=auto&step=0.5", 400, "invalid_parameter", "step"),
+    ("quality=auto&pipeline=levoy", 400, "invalid_parameter", "pipeline"),
+    ("quality=auto&reconstruction=eq6", 400, "invalid_parameter", "reconstruction"),
 ];
 
 #[tokio::test]

@@ -7,6 +7,7 @@ mod errors;
 mod limits;
 mod load;
 mod meta;
+mod quality;
 mod render;
 mod socket;
 mod upload;
