@@ -2,8 +2,8 @@
 //! least cost, chosen from what the volume and the transfer function contain.
 //!
 //! A few numbers describe a scene ([`SceneFeatures::measure`], one pass over at most
-//! [`FEATURE_VOXELS`] voxels): how fast classified opacity changes per voxel along the data
-//! (transfer-function slope times gradient magnitude: what a coarse step misses), how much the
+//! [`FEATURE_VOXELS`] voxels): how thin the visible features are (transfer-function slope times
+//! gradient magnitude over the opacity: what a coarse step misses), how much the
 //! data bends where it is visible (slope times second differences: what trilinear or cubic
 //! reconstruction gets wrong between voxels), and the data's roughness (second over first
 //! differences: 0 for linear data, about 2 at the grid's Nyquist limit), and how fast the normal
@@ -45,8 +45,10 @@ pub const STEP_DIVISIONS: f32 = 20.0;
 /// What [`choose`] reads of a volume and transfer function.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SceneFeatures {
-    /// Mean over visible voxels of `|d alpha / dx| * |grad x|`: opacity (per reference step)
-    /// gained or lost per voxel along the data, `x` the value normalised to the volume's range.
+    /// Mean over visible voxels of `|d alpha / dx| * |grad x|`, over the transfer function's
+    /// largest opacity: opacity gained or lost per voxel along the data relative to the peak, so
+    /// about the inverse thickness (in voxels) of the visible features; `x` is the value
+    /// normalised to the volume's range.
     pub slope: f32,
     /// Mean over visible voxels of `|d alpha / dx| * |second differences of x|`.
     pub curvature: f32,
@@ -102,40 +104,42 @@ pub struct AutoChoice {
     pub relative_cost: f64,
 }
 
-/// Fitted by `cargo run --release -p voxcast-accuracy -- --out docs` (section "Fitted model" of
-/// `docs/accuracy.md`, which prints these constants as Rust for the next refit).
+/// Fitted by the accuracy study, `cargo run --release -p voxcast-accuracy -- --out docs`, on its
+/// four analytic scenes (256x256, steps 0.1 to 2, reference step 0.02): the error terms from its
+/// RMSEs, the costs from its single-threaded frame times. Section "Fitted model" of
+/// `docs/accuracy.md` prints each run's refit as Rust, for the next refit.
 pub const MODEL: Model = Model {
-    ln_b: -3.0,
-    q: 1.5,
+    ln_b: -4.6674,
+    q: 1.8168,
     max_step: 2.0,
     methods: [
         MethodModel {
             reconstruction: Reconstruction::TrilinearEq6,
-            shading: 0.1,
-            position: 0.01,
-            margin_db: 0.0,
-            cost: 1.0,
+            shading: 0.12195,
+            position: 0.00632,
+            margin_db: 4.40,
+            cost: 1.00,
         },
         MethodModel {
             reconstruction: Reconstruction::TrilinearCentral,
-            shading: 0.1,
-            position: 0.01,
-            margin_db: 0.0,
-            cost: 1.3,
+            shading: 0.12109,
+            position: 0.00622,
+            margin_db: 3.51,
+            cost: 1.38,
         },
         MethodModel {
             reconstruction: Reconstruction::CubicBSpline,
-            shading: 0.1,
-            position: 0.01,
-            margin_db: 0.0,
-            cost: 1.8,
+            shading: 0.06479,
+            position: 0.02484,
+            margin_db: 4.28,
+            cost: 2.91,
         },
         MethodModel {
             reconstruction: Reconstruction::CatmullRom,
-            shading: 0.1,
-            position: 0.01,
-            margin_db: 0.0,
-            cost: 2.0,
+            shading: 0.06461,
+            position: 0.00597,
+            margin_db: 4.72,
+            cost: 3.81,
         },
     ],
 };
@@ -251,9 +255,10 @@ impl SceneFeatures {
             }
         }
         let n = visible.max(1) as f64;
+        let peak = tf.opacity.iter().map(|p| p.alpha).fold(0.0f32, f32::max);
         let occupied = occupied_fraction(volume, tf, lo, width);
         Self {
-            slope: (slope_sum / n) as f32,
+            slope: (slope_sum / n / f64::from(peak.max(1e-6))) as f32,
             curvature: (curv_sum / n) as f32,
             roughness: if d1_sum > 0.0 { (d2_sum / d1_sum) as f32 } else { 0.0 },
             turning: (turn_sum / n) as f32,

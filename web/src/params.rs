@@ -41,9 +41,17 @@ pub struct ViewParams {
     pub reconstruction: String,
     pub jitter: bool,
     pub empty_space_skipping: bool,
+    /// `manual`, or `auto`: the reconstruction and step are chosen for `budget_db` by
+    /// `voxcast_core::quality` (then `pipeline`, `reconstruction` and `step` are ignored).
+    pub quality: String,
+    /// PSNR budget of `quality = auto`, dB.
+    pub budget_db: f32,
     pub background: [f32; 4],
     pub tf: TransferFunction,
 }
+
+/// The budget of `quality = auto` by default, dB (the server's default too).
+pub const DEFAULT_BUDGET_DB: f32 = 30.0;
 
 /// The world direction (towards the light) of the `fixed` light.
 pub const FIXED_LIGHT: Vec3 = Vec3::new(0.5, -0.6, 0.8);
@@ -76,6 +84,8 @@ impl Default for ViewParams {
             reconstruction: s.reconstruction.name().into(),
             jitter: s.jitter,
             empty_space_skipping: s.empty_space_skipping,
+            quality: "manual".into(),
+            budget_db: DEFAULT_BUDGET_DB,
             background: s.background,
             tf: Preset::HeadPhantom.transfer_function(),
         }
@@ -100,6 +110,15 @@ impl ViewParams {
         serde_json::from_str(json).map_err(|e| ParamError(format!("view parameters: {e}")))
     }
 
+    /// The budget when `quality` is `auto`, `None` when it is `manual`.
+    pub fn auto_budget(&self) -> Result<Option<f32>, ParamError> {
+        match self.quality.as_str() {
+            "manual" => Ok(None),
+            "auto" => Ok(Some(self.budget_db)),
+            other => Err(ParamError(format!("quality = {other:?}: expected manual or auto"))),
+        }
+    }
+
     /// The camera, settings and transfer function of the frame. Ranges are checked by the core
     /// when it prepares the frame; this only resolves names. `parallel` is off: in the browser,
     /// parallelism is the page's workers.
@@ -117,6 +136,7 @@ impl ViewParams {
             let names: Vec<_> = Reconstruction::ALL.iter().map(|r| r.name()).collect();
             ParamError(format!("reconstruction = {:?}: expected one of {}", self.reconstruction, names.join(", ")))
         })?;
+        self.auto_budget()?;
         let light = match self.light.as_str() {
             "headlight" => Light::Headlight,
             "fixed" => Light::Directional(FIXED_LIGHT),
@@ -181,6 +201,7 @@ mod tests {
             (r#"{"light": "sun"}"#, "light"),
             (r#"{"rgbo_precision": "f16"}"#, "rgbo_precision"),
             (r#"{"reconstruction": "sinc"}"#, "reconstruction"),
+            (r#"{"quality": "best"}"#, "quality"),
         ] {
             let err = ViewParams::from_json(json).unwrap().resolve().unwrap_err();
             assert!(err.0.starts_with(field), "{json}: {err}");

@@ -7,7 +7,8 @@
 
 use crate::params::{ParamError, ViewParams};
 use serde::Serialize;
-use voxcast_core::{Clock, Frame, Pipeline, Prepared, RgboVolume, Volume, VoxelData, VoxelType};
+use voxcast_core::quality::{self, AutoChoice};
+use voxcast_core::{Clock, Frame, Pipeline, Prepared, RgboVolume, TransferFunction, Volume, VoxelData, VoxelType};
 
 /// A volume loaded in this instance.
 #[derive(Debug)]
@@ -16,6 +17,18 @@ pub struct Session {
     name: String,
     notes: Vec<String>,
     rgbo: Option<RgboVolume>,
+    /// The last `quality = auto` choice and what it was made for (transfer function, budget):
+    /// measuring the scene is a pass over the volume, not to be paid per band.
+    auto: Option<((TransferFunction, u32), AutoChoice)>,
+}
+
+/// What `quality = auto` chose for a frame, as the page shows it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AutoPick {
+    pub reconstruction: &'static str,
+    pub step: f32,
+    pub predicted_psnr: f64,
+    pub meets_budget: bool,
 }
 
 /// What the page shows about a volume (and how it sends the voxels to workers).
@@ -51,6 +64,8 @@ pub struct BandStats {
     pub rgbo_built: bool,
     pub rgbo_build_seconds: f64,
     pub render_seconds: f64,
+    /// With `quality = auto`, what it chose.
+    pub auto: Option<AutoPick>,
 }
 
 impl BandStats {
@@ -74,6 +89,7 @@ impl BandStats {
             rgbo_built: s.rgbo_built,
             rgbo_build_seconds: s.rgbo_build_seconds,
             render_seconds: s.render_seconds,
+            auto: None,
         }
     }
 }
@@ -181,7 +197,7 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, Stri
 impl Session {
     #[must_use]
     pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
-        Self { volume, name: name.into(), notes, rgbo: None }
+        Self { volume, name: name.into(), notes, rgbo: None, auto: None }
     }
 
     #[must_use]
@@ -238,7 +254,26 @@ impl Session {
         y1: u32,
         clock: Clock,
     ) -> Result<(Vec<u8>, BandStats), ParamError> {
-        let (camera, settings, tf) = params.resolve()?;
+        let (camera, mut settings, tf) = params.resolve()?;
+        let mut auto = None;
+        if let Some(budget) = params.auto_budget()? {
+            let key = (tf.clone(), budget.to_bits());
+            let choice = match &self.auto {
+                Some((k, c)) if *k == key => *c,
+                _ => {
+                    let c = quality::choose(&self.volume, tf, budget).map_err(|e| ParamError(e.to_string()))?;
+                    self.auto = Some((key, c));
+                    c
+                }
+            };
+            settings = choice.apply(&settings);
+            auto = Some(AutoPick {
+                reconstruction: choice.reconstruction.name(),
+                step: choice.step,
+                predicted_psnr: choice.predicted_psnr,
+                meets_budget: choice.meets_budget,
+            });
+        }
         let prepared = Prepared::new(&self.volume, tf, &camera, &settings).map_err(|e| ParamError(e.to_string()))?;
         let mut built = None;
         if settings.pipeline == Pipeline::Levoy {
@@ -259,7 +294,7 @@ impl Session {
             (s.rgbo_built, s.rgbo_build_seconds, s.voxels_classified, s.voxels_shaded) =
                 (true, seconds, classified, shaded);
         }
-        let stats = BandStats::new(y0, y1, &frame);
+        let stats = BandStats { auto, ..BandStats::new(y0, y1, &frame) };
         Ok((frame.image.rgba, stats))
     }
 }
@@ -292,6 +327,29 @@ mod tests {
             // One RGBO build for the frame's three bands, none for the fused pipeline.
             assert_eq!(builds, u32::from(pipeline == "levoy"));
         }
+    }
+
+    #[test]
+    fn auto_quality_renders_the_cores_choice_and_reports_it() {
+        let mut session = small();
+        let params = ViewParams {
+            width: 16,
+            height: 12,
+            pipeline: "levoy".into(),
+            quality: "auto".into(),
+            budget_db: 35.0,
+            ..ViewParams::default()
+        };
+        let (cam, settings, tf) = params.resolve().unwrap();
+        let choice = quality::choose(session.volume(), tf, 35.0).unwrap();
+        let full = render(session.volume(), tf, &cam, &choice.apply(&settings)).unwrap();
+        let (rgba, stats) = session.render_rows(&params, 0, 12, system_clock).unwrap();
+        assert!(rgba == full.image.rgba, "the band is the core's render of the choice (fused, not the levoy asked)");
+        let pick = stats.auto.expect("auto reports its pick");
+        assert_eq!((pick.reconstruction, pick.step), (choice.reconstruction.name(), choice.step));
+        let (_, manual) =
+            session.render_rows(&ViewParams { quality: "manual".into(), ..params }, 0, 12, system_clock).unwrap();
+        assert!(manual.auto.is_none() && manual.rgbo_built, "manual renders levoy as asked");
     }
 
     #[test]

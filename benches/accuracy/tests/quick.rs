@@ -22,7 +22,16 @@ fn quick_mode_writes_a_complete_report() {
         "**The paper's claim**",
         "## Reference convergence",
         "| method | step | ms / frame |",
+        "| SSIM |",
         "quick run",
+        "## `quality = auto`",
+        "| scene | budget (dB) | model | pick |",
+        "- **committed model**: met",
+        "- **leave-one-out model**: met",
+        "## Fitted model",
+        "pub const MODEL: Model = Model {",
+        "## Jittered ray starts at low sampling rates",
+        "## Eq. 1 gradient-scaled opacity",
     ] {
         assert!(md.contains(needle), "report lacks {needle:?}");
     }
@@ -34,24 +43,36 @@ fn quick_mode_writes_a_complete_report() {
     assert_eq!(report.scenes.len(), 4);
     let rows = md
         .lines()
-        .filter(|l| {
-            l.starts_with("| levoy")
-                || l.starts_with("| eq6")
-                || l.starts_with("| central")
-                || l.starts_with("| bspline")
-                || l.starts_with("| catmull-rom")
-        })
+        .filter(|l| voxcast_accuracy::scenes::Method::ALL.iter().any(|m| l.starts_with(&format!("| {} |", m.name()))))
         .count();
-    assert_eq!(rows, 4 * 6 * 3);
+    // The sweep, then the eq. 1 table (one row per method).
+    assert_eq!(rows, 4 * 6 * 3 + 6);
+    // Auto's picks: every budget, committed and leave-one-out, in every scene, measured.
+    let budgets = voxcast_accuracy::auto::BUDGETS_DB.len();
+    for s in &report.scenes {
+        assert_eq!(s.auto.len(), 2 * budgets, "{}", s.scene.slug);
+        assert!(s.auto.iter().all(|a| a.psnr.is_finite() && a.ssim > 0.0 && a.ssim <= 1.0), "{}", s.scene.slug);
+        assert!(s.rows.iter().all(|r| r.ssim > 0.0 && r.ssim <= 1.0), "{}", s.scene.slug);
+    }
+    assert_eq!(report.jitter.len(), 4);
+    assert!(report.jitter.iter().any(|v| v.jitter) && report.jitter.iter().any(|v| !v.jitter));
+    assert_eq!(report.eq1.rows.len(), 6);
+    assert!(report.eq1.rows.iter().all(|v| v.eq1));
     for s in &report.scenes {
         assert!(s.rows.iter().any(|r| r.pareto), "{}", s.scene.slug);
         assert!(s.rows.iter().all(|r| r.psnr.is_finite() && r.psnr > 5.0), "{}", s.scene.slug);
         let fused_normals = s.rows.iter().filter(|r| matches!(r.method, voxcast_accuracy::scenes::Method::Fused(_)));
         assert!(fused_normals.clone().all(|r| r.normals.count > 0 && r.normals.mean.is_finite()), "{}", s.scene.slug);
     }
-    for name in
-        ["ml41-psnr.svg", "ml81-psnr.svg", "sphere48-psnr.svg", "sheet48-psnr.svg", "ml41-normals.svg", "ml41-grid.png"]
-    {
+    for name in [
+        "ml41-psnr.svg",
+        "ml81-psnr.svg",
+        "sphere48-psnr.svg",
+        "sheet48-psnr.svg",
+        "ml41-normals.svg",
+        "ml41-grid.png",
+        "sphere48-jitter.png",
+    ] {
         let path = dir.join("accuracy").join(name);
         let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(bytes.len() > 1000, "{name} is {} bytes", bytes.len());
@@ -59,5 +80,6 @@ fn quick_mode_writes_a_complete_report() {
     }
     let svg = std::fs::read_to_string(dir.join("accuracy/ml41-psnr.svg")).unwrap();
     assert!(svg.contains("Pareto front") && svg.contains("catmull-rom"), "chart legend");
+    assert!(svg.contains("quality = auto") && svg.contains("auto 30 dB"), "auto is marked on the chart");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -17,6 +17,7 @@ mod counters;
 mod empty_space;
 mod pipelines;
 mod procedural;
+mod quality;
 mod reconstruction;
 mod sampling;
 mod shading;
