@@ -65,6 +65,12 @@ export function renderBody(volumeId, p) {
     empty_space: p.empty_space_skipping ? 'on' : 'off',
     transfer_function: p.tf,
   };
+  if (p.quality === 'auto') {
+    // The server chooses these itself, from the same core and volume, and refuses them with auto.
+    for (const k of ['pipeline', 'step', 'reconstruction']) delete body[k];
+    body.quality = 'auto';
+    body.budget_db = p.budget_db;
+  }
   return body;
 }
 

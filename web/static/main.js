@@ -50,9 +50,11 @@ view.params = params;
 
 const NUMBER_INPUTS = [
   'step', 'early_termination', 'skip_threshold', 'fov', 'ambient', 'diffuse', 'specular', 'shininess',
-  'surface_gradient',
+  'surface_gradient', 'budget_db',
 ];
-const SELECTS = ['pipeline', 'rgbo_precision', 'reconstruction', 'projection', 'light'];
+const SELECTS = ['pipeline', 'rgbo_precision', 'reconstruction', 'projection', 'light', 'quality'];
+// quality = auto chooses these; the page greys them out.
+const CHOSEN_BY_AUTO = ['pipeline', 'reconstruction', 'step'];
 const CHECKBOXES = ['shading', 'jitter', 'empty_space_skipping'];
 
 function showOutput(id) {
@@ -72,6 +74,13 @@ for (const id of SELECTS) {
   el.value = params[id];
   el.addEventListener('change', () => { params[id] = el.value; refine(); });
 }
+function showQuality() {
+  const auto = params.quality === 'auto';
+  for (const id of CHOSEN_BY_AUTO) $(id).disabled = auto;
+  $('budget_db').disabled = !auto;
+}
+showQuality();
+$('quality').addEventListener('change', showQuality);
 for (const id of CHECKBOXES) {
   const el = $(id);
   el.checked = params[id];
@@ -237,8 +246,9 @@ function summary(f) {
     quality: f.meta.quality,
     width: f.width,
     height: f.height,
-    pipeline: f.params.pipeline,
-    step: f.params.step,
+    pipeline: f.auto ? 'fused' : f.params.pipeline,
+    step: f.auto ? f.auto.step : f.params.step,
+    auto: f.auto ?? null,
     ms: f.seconds * 1000,
     samples: s.samples,
     samplesPerSecond: f.seconds > 0 ? s.samples / f.seconds : 0,
@@ -261,6 +271,9 @@ function showFigures(f) {
   const rows = [
     ['frame', `${v.quality}, ${v.width}×${v.height}, step ${v.step}`],
     ['frame time', `${v.ms.toFixed(1)} ms`],
+    ['quality', v.auto
+      ? `auto: ${v.auto.reconstruction} at step ${v.auto.step}, predicted ${v.auto.predicted_psnr.toFixed(1)} dB${v.auto.meets_budget ? '' : ' (budget out of reach)'}`
+      : 'manual'],
     ['samples', fmt.int(v.samples)],
     ['samples / s (wall)', fmt.mega(v.samplesPerSecond)],
     ['samples / s per worker', fmt.mega(v.samplesPerWorkerSecond)],

@@ -124,6 +124,8 @@ export class Renderer {
       f.rgboSeconds = Math.max(f.rgboSeconds, s.rgbo_build_seconds);
     }
     f.intermediateBytes = Math.max(f.intermediateBytes, s.intermediate_bytes);
+    // quality = auto: every band of a frame carries the same pick.
+    if (s.auto) f.auto = s.auto;
     f.outstanding--;
     this.#dispatch(slot);
     if (f.outstanding === 0) {

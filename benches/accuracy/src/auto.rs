@@ -34,6 +34,8 @@ pub struct AutoRow {
     /// The cheapest row of the scene's sweep that meets the budget (on the Pareto front by
     /// construction), if any does.
     pub cheapest: Option<(Method, f32, f64)>,
+    /// The same among the fused methods only, the ones auto chooses from.
+    pub cheapest_fused: Option<(Method, f32, f64)>,
 }
 
 impl AutoRow {
@@ -47,6 +49,12 @@ impl AutoRow {
     #[must_use]
     pub fn time_ratio(&self) -> Option<f64> {
         self.cheapest.map(|(_, _, t)| self.frame_seconds / t)
+    }
+
+    /// Frame time over the cheapest meeting fused row's.
+    #[must_use]
+    pub fn time_ratio_fused(&self) -> Option<f64> {
+        self.cheapest_fused.map(|(_, _, t)| self.frame_seconds / t)
     }
 }
 
@@ -77,7 +85,10 @@ pub fn evaluate(
         let timing = measure::time_frames(scene, &settings, frames)?;
         let picture = Picture::from_image(&timing.image);
         let rmse = picture.rmse(&result.reference);
-        let cheapest = cheapest_meeting(&result.rows, budget_db).map(|r| (r.method, r.step, r.timing.frame_seconds));
+        let key = |r: &Row| (r.method, r.step, r.timing.frame_seconds);
+        let cheapest = cheapest_meeting(&result.rows, budget_db).map(key);
+        let fused: Vec<Row> = result.rows.iter().filter(|r| matches!(r.method, Method::Fused(_))).cloned().collect();
+        let cheapest_fused = cheapest_meeting(&fused, budget_db).map(key);
         out.push(AutoRow {
             budget_db,
             fit,
@@ -87,6 +98,7 @@ pub fn evaluate(
             psnr: measure::psnr(rmse),
             ssim: crate::ssim::ssim(&picture, &result.reference),
             cheapest,
+            cheapest_fused,
         });
     }
     Ok(out)

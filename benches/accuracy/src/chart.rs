@@ -135,12 +135,11 @@ fn draw(
             .draw_series(mark_pts.iter().map(|&p| Cross::new(p, 8, BLACK.stroke_width(3))))?
             .label("quality = auto (budget in dB)")
             .legend(|(x, y)| Cross::new((x + 12, y), 6, BLACK.stroke_width(3)));
+        // Labels right of the cross, or left of it in the right quarter of the chart.
+        let right_edge = x_lo + 0.75 * (x_hi - x_lo);
         chart.draw_series(marks.iter().zip(&mark_pts).map(|(m, &p)| {
-            Text::new(
-                m.label.clone(),
-                p,
-                ("sans-serif", 13).into_font().color(&BLACK).pos(Pos::new(HPos::Left, VPos::Bottom)),
-            )
+            let h = if p.0 > right_edge { HPos::Right } else { HPos::Left };
+            Text::new(m.label.clone(), p, ("sans-serif", 13).into_font().color(&BLACK).pos(Pos::new(h, VPos::Bottom)))
         }))?;
     }
     chart

@@ -138,15 +138,24 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
 
     for s in &report.scenes {
         let path = dir.join(format!("{}-psnr.svg", s.scene.slug));
-        let marks: Vec<chart::Mark> = s
-            .auto
-            .iter()
-            .filter(|a| a.fit == Fit::Committed)
-            .map(|a| chart::Mark {
-                frame_seconds: a.frame_seconds,
-                value: a.psnr,
-                label: format!("auto {} dB", a.budget_db),
-            })
+        // Budgets that picked the same configuration share one mark.
+        let mut marks: Vec<(voxcast_core::quality::AutoChoice, chart::Mark, Vec<String>)> = Vec::new();
+        for a in s.auto.iter().filter(|a| a.fit == Fit::Committed) {
+            let same = |c: &voxcast_core::quality::AutoChoice| {
+                (c.reconstruction, c.step) == (a.choice.reconstruction, a.choice.step)
+            };
+            match marks.iter_mut().find(|(c, _, _)| same(c)) {
+                Some((_, _, budgets)) => budgets.push(a.budget_db.to_string()),
+                None => marks.push((
+                    a.choice,
+                    chart::Mark { frame_seconds: a.frame_seconds, value: a.psnr, label: String::new() },
+                    vec![a.budget_db.to_string()],
+                )),
+            }
+        }
+        let marks: Vec<chart::Mark> = marks
+            .into_iter()
+            .map(|(_, mark, budgets)| chart::Mark { label: format!("auto {} dB", budgets.join(", ")), ..mark })
             .collect();
         chart::error_vs_time(
             &path,
@@ -272,7 +281,7 @@ fn auto_section(m: &mut String, report: &Report) {
     let _ = writeln!(
         m,
         "`voxcast_core::quality::choose(volume, transfer_function, budget_db)` (the server's `quality=auto&budget_db=`, \
-         the viewer's *auto* control) reads three features of the scene in one pass over the voxels, predicts every \
+         the viewer's *auto* control) reads the features of the scene tabled below in one pass over the voxels, predicts every \
          fused method's RMSE at every step with the fitted model below, and returns the cheapest method and \
          step predicted to meet the PSNR budget (module docs of `core/src/quality.rs`). Each scene's PSNR chart \
          marks the committed model's picks for budgets {:?} dB with black crosses. *Cheapest meeting* is the \
@@ -296,17 +305,18 @@ fn auto_section(m: &mut String, report: &Report) {
     let _ = writeln!(
         m,
         "\n| scene | budget (dB) | model | pick | predicted PSNR | measured PSNR | SSIM | met | ms / frame | cheapest \
-         meeting | its ms | time ratio |\n|---|--:|---|---|--:|--:|--:|:-:|--:|---|--:|--:|"
+         meeting | its ms | time ratio | cheapest fused meeting | its ms | time ratio |\n\
+         |---|--:|---|---|--:|--:|--:|:-:|--:|---|--:|--:|---|--:|--:|"
     );
-    let mut tally = [(0, 0, Vec::new()), (0, 0, Vec::new())];
+    let mut tally = [(0, 0, Vec::new(), Vec::new()), (0, 0, Vec::new(), Vec::new())];
     for s in &report.scenes {
         for a in &s.auto {
-            let (cheapest, its_ms, ratio) = match (a.cheapest, a.time_ratio()) {
-                (Some((method, step, t)), Some(r)) => {
-                    (method_at(method, step), format!("{:.1}", ms(t)), format!("{r:.2}"))
-                }
-                _ => ("none in the sweep".to_owned(), "–".to_owned(), "–".to_owned()),
+            let cell = |best: Option<(Method, f32, f64)>, ratio: Option<f64>| match (best, ratio) {
+                (Some((method, step, t)), Some(r)) => format!("{} | {:.1} | {r:.2}", method_at(method, step), ms(t)),
+                _ => "none in the sweep | – | –".to_owned(),
             };
+            let cheapest = cell(a.cheapest, a.time_ratio());
+            let cheapest_fused = cell(a.cheapest_fused, a.time_ratio_fused());
             let t = &mut tally[usize::from(a.fit == Fit::LeaveOneOut)];
             if a.cheapest.is_some() {
                 t.1 += 1;
@@ -314,10 +324,13 @@ fn auto_section(m: &mut String, report: &Report) {
                 if let Some(r) = a.time_ratio() {
                     t.2.push(r);
                 }
+                if let Some(r) = a.time_ratio_fused() {
+                    t.3.push(r);
+                }
             }
             let _ = writeln!(
                 m,
-                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.4} | {} | {:.1} | {cheapest} | {its_ms} | {ratio} |",
+                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.4} | {} | {:.1} | {cheapest} | {cheapest_fused} |",
                 s.scene.title,
                 a.budget_db,
                 if a.fit == Fit::Committed { "committed" } else { "leave one out" },
@@ -331,13 +344,16 @@ fn auto_section(m: &mut String, report: &Report) {
         }
     }
     for (t, name) in tally.iter_mut().zip(["committed model", "leave-one-out model"]) {
-        t.2.sort_by(f64::total_cmp);
-        let median = t.2.get(t.2.len() / 2).copied().unwrap_or(f64::NAN);
-        let max = t.2.last().copied().unwrap_or(f64::NAN);
+        let stats = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            (v.get(v.len() / 2).copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN))
+        };
+        let ((median, max), (median_fused, max_fused)) = (stats(&mut t.2), stats(&mut t.3));
         let _ = writeln!(
             m,
             "\n- **{name}**: met {} of the {} budgets that some configuration of the sweep meets; frame time over the \
-             cheapest meeting configuration: median {median:.2}x, worst {max:.2}x.",
+             cheapest meeting configuration: median {median:.2}x, worst {max:.2}x; over the cheapest meeting fused \
+             one: median {median_fused:.2}x, worst {max_fused:.2}x.",
             t.0, t.1
         );
     }
@@ -378,8 +394,7 @@ fn variants_section(m: &mut String, report: &Report) {
         m,
         "Eq. 6 on the sphere at steps {:?}, rays starting on the sampling lattice and jittered by a fixed per-pixel \
          fraction of a step (`jitter`). Without jitter the shell shows wood-grain rings (every ray samples the same \
-         depths); with it the rings become fine noise, which RMSE counts about the same and SSIM, which weighs \
-         structure, may not.\n",
+         depths); with it the rings become fine noise. The table says how RMSE and SSIM weigh that trade.\n",
         crate::variants::JITTER_STEPS
     );
     let _ = writeln!(m, "| step | jitter | ms / frame | RMSE (/255) | PSNR (dB) | SSIM |\n|--:|:-:|--:|--:|--:|--:|");
@@ -394,6 +409,17 @@ fn variants_section(m: &mut String, report: &Report) {
             v.psnr,
             v.ssim
         );
+    }
+    for pair in report.jitter.chunks(2) {
+        if let [off, on] = pair {
+            let _ = writeln!(
+                m,
+                "\nAt step {}, jitter changes PSNR by {:+.2} dB and SSIM by {:+.4}.",
+                off.step,
+                on.psnr - off.psnr,
+                on.ssim - off.ssim
+            );
+        }
     }
     let _ = writeln!(
         m,
@@ -420,6 +446,17 @@ fn variants_section(m: &mut String, report: &Report) {
         m,
         "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|"
     );
+    let best = |psnr: &dyn Fn(&crate::variants::Variant) -> Option<f64>| {
+        e.rows
+            .iter()
+            .filter_map(|v| psnr(v).map(|p| (v.method.name(), p)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or_else(|| "–".to_owned(), |(n, p)| format!("{n} ({p:.2} dB)"))
+    };
+    let off_psnr = |v: &crate::variants::Variant| {
+        ml.rows.iter().find(|r| r.method == v.method && r.step == v.step).map(|r| r.psnr)
+    };
+    let _ = writeln!(m, "Most accurate without eq. 1: {}; with it: {}.\n", best(&off_psnr), best(&|v| Some(v.psnr)));
     for v in &e.rows {
         if let Some(off) = ml.rows.iter().find(|r| r.method == v.method && r.step == v.step) {
             let _ = writeln!(
