@@ -109,37 +109,37 @@ pub struct AutoChoice {
 /// RMSEs, the costs from its single-threaded frame times. Section "Fitted model" of
 /// `docs/accuracy.md` prints each run's refit as Rust, for the next refit.
 pub const MODEL: Model = Model {
-    ln_b: -4.6674,
-    q: 1.8168,
+    ln_b: -4.6749,
+    q: 1.8268,
     max_step: 2.0,
     methods: [
         MethodModel {
             reconstruction: Reconstruction::TrilinearEq6,
-            shading: 0.12195,
-            position: 0.00632,
+            shading: 0.12192,
+            position: 0.00633,
             margin_db: 4.40,
             cost: 1.00,
         },
         MethodModel {
             reconstruction: Reconstruction::TrilinearCentral,
-            shading: 0.12109,
-            position: 0.00622,
-            margin_db: 3.51,
-            cost: 1.38,
+            shading: 0.11983,
+            position: 0.00623,
+            margin_db: 3.59,
+            cost: 1.45,
         },
         MethodModel {
             reconstruction: Reconstruction::CubicBSpline,
-            shading: 0.06479,
-            position: 0.02484,
-            margin_db: 4.28,
-            cost: 2.91,
+            shading: 0.06371,
+            position: 0.02504,
+            margin_db: 4.24,
+            cost: 3.25,
         },
         MethodModel {
             reconstruction: Reconstruction::CatmullRom,
-            shading: 0.06461,
-            position: 0.00597,
+            shading: 0.06441,
+            position: 0.00598,
             margin_db: 4.72,
-            cost: 3.81,
+            cost: 3.37,
         },
     ],
 };
