@@ -263,6 +263,22 @@ test('switching the pipeline changes the reported intermediate bytes', async () 
   assert.match(await page.textContent('tr[data-figure="intermediate data"]'), /none/);
 });
 
+test('quality auto picks a fused reconstruction and step for the budget and says so', async () => {
+  let id = await page.evaluate(() => window.voxcast.lastFull.id);
+  await page.selectOption('#quality', 'auto');
+  const auto = await nextFullFrame(id, 'f.auto !== null');
+  assert.equal(auto.pipeline, 'fused');
+  assert.ok(auto.auto.step >= 0.05 && auto.auto.step <= 4, `step ${auto.auto.step}`);
+  assert.equal(auto.step, auto.auto.step);
+  assert.match(await page.textContent('tr[data-figure="quality"]'), /auto: (eq6|central|bspline|catmull-rom) at step /);
+  assert.ok(await page.isDisabled('#step'), 'auto chooses the step');
+  id = auto.id;
+  await page.selectOption('#quality', 'manual');
+  const manual = await nextFullFrame(id, 'f.auto === null');
+  assert.equal(manual.step, await page.evaluate(() => window.voxcast.params.step));
+  assert.ok(!(await page.isDisabled('#step')));
+});
+
 /** A 40x36x32 NRRD (uint16, gzip-free raw): a bright ball in a dim box. */
 function ballNrrd() {
   const [nx, ny, nz] = [40, 36, 32];

@@ -138,8 +138,9 @@ fn draw(
         // Labels right of the cross, or left of it in the right quarter of the chart.
         let right_edge = x_lo + 0.75 * (x_hi - x_lo);
         chart.draw_series(marks.iter().zip(&mark_pts).map(|(m, &p)| {
-            let h = if p.0 > right_edge { HPos::Right } else { HPos::Left };
-            Text::new(m.label.clone(), p, ("sans-serif", 13).into_font().color(&BLACK).pos(Pos::new(h, VPos::Bottom)))
+            let (h, dx) = if p.0 > right_edge { (HPos::Right, -10) } else { (HPos::Left, 10) };
+            let style = ("sans-serif", 13).into_font().color(&BLACK).pos(Pos::new(h, VPos::Bottom));
+            EmptyElement::at(p) + Text::new(m.label.clone(), (dx, -4), style)
         }))?;
     }
     chart

@@ -442,10 +442,6 @@ fn variants_section(m: &mut String, report: &Report) {
         crate::measure::psnr(e.convergence_rmse),
         report.options.grid_step
     );
-    let _ = writeln!(
-        m,
-        "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|"
-    );
     let best = |psnr: &dyn Fn(&crate::variants::Variant) -> Option<f64>| {
         e.rows
             .iter()
@@ -457,6 +453,10 @@ fn variants_section(m: &mut String, report: &Report) {
         ml.rows.iter().find(|r| r.method == v.method && r.step == v.step).map(|r| r.psnr)
     };
     let _ = writeln!(m, "Most accurate without eq. 1: {}; with it: {}.\n", best(&off_psnr), best(&|v| Some(v.psnr)));
+    let _ = writeln!(
+        m,
+        "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|"
+    );
     for v in &e.rows {
         if let Some(off) = ml.rows.iter().find(|r| r.method == v.method && r.step == v.step) {
             let _ = writeln!(
