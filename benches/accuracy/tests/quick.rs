@@ -80,6 +80,6 @@ fn quick_mode_writes_a_complete_report() {
     }
     let svg = std::fs::read_to_string(dir.join("accuracy/ml41-psnr.svg")).unwrap();
     assert!(svg.contains("Pareto front") && svg.contains("catmull-rom"), "chart legend");
-    assert!(svg.contains("quality = auto") && svg.contains("auto 30 dB"), "auto is marked on the chart");
+    assert!(svg.contains("quality = auto") && svg.contains("auto 20 dB"), "auto is marked on the chart");
     let _ = std::fs::remove_dir_all(&dir);
 }
