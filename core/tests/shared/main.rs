@@ -10,6 +10,7 @@ macro_rules! both {
     )*};
 }
 
+mod borders;
 mod camera;
 mod common;
 mod composite;
@@ -17,6 +18,7 @@ mod counters;
 mod empty_space;
 mod pipelines;
 mod procedural;
+mod quality;
 mod reconstruction;
 mod sampling;
 mod shading;
