@@ -15,7 +15,7 @@ use crate::pipeline::RaySegment;
 use crate::sampling::Lattice;
 use crate::transfer::{LUT_SIZE, Lut};
 use crate::volume::{Volume, Voxel, VoxelData};
-use glam::Vec3;
+use glam::{BVec3A, Vec3, Vec3A};
 
 /// Cells per macrocell side.
 pub const MACROCELL: usize = 8;
@@ -76,6 +76,26 @@ pub fn macro_dims(dims: [usize; 3]) -> [usize; 3] {
     dims.map(|n| n.saturating_sub(1).div_ceil(MACROCELL).max(1))
 }
 
+/// A stretch of a ray's samples inside one macrocell (see [`EmptySpace::run`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MacrocellRun {
+    /// The macrocell holds no visible sample: the run is leapt over.
+    pub empty: bool,
+    /// Index of the first sample after the run.
+    pub end: u32,
+}
+
+/// Per-ray constants of the macrocell walk ([`EmptySpace::walk`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Walk {
+    inv_delta: Vec3A,
+    up: BVec3A,
+    still: BVec3A,
+    margin: Vec3A,
+    /// Lower corner of the last macrocell per axis.
+    last_lo: Vec3A,
+}
+
 /// Which macrocells are empty for one frame.
 #[derive(Clone, Debug)]
 pub struct EmptySpace {
@@ -116,44 +136,47 @@ impl EmptySpace {
         self.empty.iter().filter(|&&e| e).count() as f64 / self.empty.len().max(1) as f64
     }
 
-    /// If the sample at `p` (voxel coordinates, sample `k` of `ray`) lies in an empty macrocell,
-    /// the index of the first later sample that may lie outside it; else `None`. Conservative: it
-    /// never jumps past a sample of a non-empty macrocell (the exit is pulled back by 1e-3 voxel
-    /// and the next sample re-checks).
+    /// The per-ray constants of [`EmptySpace::run`].
     #[inline(always)]
     #[must_use]
-    pub fn leap(&self, lattice: &Lattice, p: Vec3, ray: &RaySegment, k: u32) -> Option<u32> {
+    pub fn walk(&self, ray: &RaySegment) -> Walk {
+        let d = Vec3A::from(ray.delta);
+        let still = d.cmpeq(Vec3A::ZERO);
+        Walk {
+            // Axes the ray does not move along get 0 (their steps are set infinite in `run`).
+            inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
+            up: d.cmpgt(Vec3A::ZERO),
+            still,
+            margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
+            last_lo: Vec3A::from_array(self.cells.map(|n| ((n - 1) * MACROCELL) as f32)),
+        }
+    }
+
+    /// The macrocell run that sample `k` of `ray` (at voxel position `p`) starts: whether its
+    /// macrocell is empty, and the index of the first later sample that may lie outside that
+    /// macrocell. Samples `k .. end` all lie in it. Conservative: the exit is pulled back by 1e-3
+    /// voxel (far more than the rounding of `p` and of the step count), so a run never claims a
+    /// sample of a neighbouring macrocell, and the sample at `end` starts a new run. This is the
+    /// ray's macrocell walk (a DDA that visits each macrocell once instead of testing every
+    /// sample), branch-free over the three axes.
+    #[inline(always)]
+    #[must_use]
+    pub fn run(&self, lattice: &Lattice, walk: &Walk, p: Vec3, ray: &RaySegment, k: u32) -> MacrocellRun {
         let c = lattice.cell_coords(p);
         let b: [usize; 3] = std::array::from_fn(|a| (c[a] / MACROCELL).min(self.cells[a] - 1));
-        if !self.empty[b[0] + self.cells[0] * (b[1] + self.cells[1] * b[2])] {
-            return None;
-        }
+        let empty = self.empty[b[0] + self.cells[0] * (b[1] + self.cells[1] * b[2])];
         // The macrocell's box in voxel coordinates; border macrocells extend over the outer half
-        // voxel (which reads clamp-to-edge, i.e. from the same cells).
-        let lo = Vec3::from_array(std::array::from_fn(|a| {
-            if b[a] == 0 { f32::NEG_INFINITY } else { (b[a] * MACROCELL) as f32 }
-        }));
-        let hi = Vec3::from_array(std::array::from_fn(|a| {
-            if b[a] + 1 >= self.cells[a] { f32::INFINITY } else { ((b[a] + 1) * MACROCELL) as f32 }
-        }));
-        // Samples advance by ray.delta: find how many steps stay inside [lo, hi).
-        let mut steps = f32::INFINITY;
-        for a in 0..3 {
-            let d = ray.delta[a];
-            let bound = if d > 0.0 {
-                hi[a]
-            } else if d < 0.0 {
-                lo[a]
-            } else {
-                continue;
-            };
-            if bound.is_finite() {
-                steps = steps.min((bound - p[a] - 1e-3 * d.signum()) / d);
-            }
-        }
+        // voxel (which reads clamp-to-edge, i.e. from the same cells) and beyond: a ray leaving
+        // through them leaves the domain.
+        let lo = Vec3A::from_array(b.map(|v| v as u32 as f32)) * MACROCELL as f32;
+        let bound = Vec3A::select(walk.up, lo + MACROCELL as f32, lo);
+        let outer = (walk.up & lo.cmpge(walk.last_lo)) | (!walk.up & lo.cmple(Vec3A::ZERO)) | walk.still;
+        // Samples advance by ray.delta: how many steps stay inside the box, per axis.
+        let steps = (bound - Vec3A::from(p) - walk.margin) * walk.inv_delta;
+        let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();
         // Samples k+1 ..= k+floor(steps) are still inside: the first that may not be is after them.
-        let next =
+        let end =
             if steps.is_finite() { k.saturating_add(1).saturating_add(steps.max(0.0) as u32) } else { ray.samples };
-        Some(next.min(ray.samples))
+        MacrocellRun { empty, end: end.min(ray.samples) }
     }
 }

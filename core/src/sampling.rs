@@ -77,9 +77,8 @@ impl Lattice {
     #[inline(always)]
     #[must_use]
     pub fn cell_coords(&self, p: Vec3) -> [usize; 3] {
-        // Clamped to be non-negative, so truncation is floor (and needs no libm call).
         let q = p.clamp(Vec3::ZERO, self.max);
-        [q.x as usize, q.y as usize, q.z as usize]
+        [trunc_index(q.x), trunc_index(q.y), trunc_index(q.z)]
     }
 
     /// Locates the cell containing voxel position `p`, clamped to `[0, n-1]` (a NaN clamps to 0).
@@ -87,10 +86,10 @@ impl Lattice {
     #[must_use]
     pub fn locate(&self, p: Vec3) -> CellIndex {
         let p = p.clamp(Vec3::ZERO, self.max);
-        // Non-negative after the clamp: truncation is floor, without a libm `floorf` call on
-        // targets lacking SSE4.1.
-        let (i, j, k) = (p.x as usize, p.y as usize, p.z as usize);
-        let f = p - Vec3::new(i as f32, j as f32, k as f32);
+        let (i, j, k) = (trunc_index(p.x), trunc_index(p.y), trunc_index(p.z));
+        // `i as u32 as f32`: exact (i < 2^24 on any axis a volume can have) and, unlike
+        // `usize as f32`, a single conversion instruction.
+        let f = p - Vec3::new(i as u32 as f32, j as u32 as f32, k as u32 as f32);
         // The far corner stays inside the array: on the last voxel (or an axis of size 1) it
         // repeats the near one, and its weight f is 0 there anyway.
         CellIndex {
@@ -101,6 +100,16 @@ impl Lattice {
             f,
         }
     }
+}
+
+/// `floor(v)` as an index, for `v` already clamped to `[0, n-1]`: non-negative, so truncation is
+/// floor and needs no libm `floorf` (targets without SSE4.1). Through `i32`, whose saturating
+/// conversion is one instruction and two compares; `f32 as usize` costs three times that on
+/// x86_64 (a 64-bit unsigned conversion has no instruction before AVX-512).
+#[inline(always)]
+#[must_use]
+pub fn trunc_index(v: f32) -> usize {
+    v as i32 as usize
 }
 
 /// Trilinear interpolation of eight corner values (index `x + 2y + 4z`): 7 lerps.

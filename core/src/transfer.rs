@@ -282,7 +282,7 @@ impl Lut {
     #[inline(always)]
     #[must_use]
     pub fn index(&self, v: f32) -> usize {
-        ((v - self.lo) * self.scale + 0.5).clamp(0.0, (LUT_SIZE - 1) as f32) as usize
+        crate::sampling::trunc_index(((v - self.lo) * self.scale + 0.5).clamp(0.0, (LUT_SIZE - 1) as f32))
     }
 
     /// Entry `i` of the table.

@@ -125,6 +125,11 @@ pub(crate) trait Kernel: Sync {
 /// early ray termination and the sample counters. `sample(p, stats)` classifies (and shades) the
 /// sample at voxel position `p`, returning premultiplied colour and opacity, or `None` when it is
 /// skipped as transparent (it counts its own skips and shading).
+///
+/// With empty-space skipping the ray walks macrocell by macrocell: the emptiness test and the exit
+/// computation run once per macrocell the ray enters ([`EmptySpace::run`]), and the samples of a
+/// non-empty macrocell are taken without further tests. The samples taken and leapt are exactly
+/// those of a test at every sample (asserted against it in the tests).
 #[inline(always)]
 pub(crate) fn march_ray(
     ray: &RaySegment,
@@ -136,20 +141,31 @@ pub(crate) fn march_ray(
     let mut acc = Accum::default();
     let mut k = 0;
     let mut leapt = 0;
-    while k < ray.samples {
-        let p = ray.start + ray.delta * k as f32;
-        if let Some(next) = empty.and_then(|(e, lattice)| e.leap(lattice, p, ray, k)) {
-            leapt += next - k;
-            k = next;
-            continue;
-        }
-        k += 1;
-        let Some((premul_rgb, alpha)) = sample(p, stats) else { continue };
-        stats.samples_composited += 1;
-        acc.add(premul_rgb, alpha);
-        if acc.alpha >= early_termination {
-            stats.rays_terminated += 1;
-            break;
+    let walk = empty.map(|(e, _)| e.walk(ray));
+    'ray: while k < ray.samples {
+        let end = match empty {
+            None => ray.samples,
+            Some((e, lattice)) => {
+                let walk = walk.as_ref().expect("set with empty");
+                let run = e.run(lattice, walk, ray.start + ray.delta * k as f32, ray, k);
+                if run.empty {
+                    leapt += run.end - k;
+                    k = run.end;
+                    continue;
+                }
+                run.end
+            }
+        };
+        while k < end {
+            let p = ray.start + ray.delta * k as f32;
+            k += 1;
+            let Some((premul_rgb, alpha)) = sample(p, stats) else { continue };
+            stats.samples_composited += 1;
+            acc.add(premul_rgb, alpha);
+            if acc.alpha >= early_termination {
+                stats.rays_terminated += 1;
+                break 'ray;
+            }
         }
     }
     stats.samples += u64::from(k - leapt);

@@ -1,5 +1,9 @@
-use voxcast_core::empty_space::{EmptySpace, MinMax};
+use crate::common::Rng;
+use glam::Vec3;
+use voxcast_core::RaySegment;
+use voxcast_core::empty_space::{EmptySpace, MACROCELL, MinMax};
 use voxcast_core::procedural::{Field, head_phantom, sample_field};
+use voxcast_core::sampling::Lattice;
 use voxcast_core::{
     Lut, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings, RgboPrecision, render,
 };
@@ -62,5 +66,55 @@ both! {
         all_visible.opacity = vec![voxcast_core::OpacityPoint { x: 0.0, alpha: 0.5 }];
         let none = EmptySpace::classify(&minmax, &Lut::bake(&all_visible, volume.value_range(), 0.5, 1.0), 0.0, true);
         assert_eq!(none.empty_fraction(), 0.0);
+    }
+
+    fn a_macrocell_run_never_claims_a_sample_of_another_macrocell() {
+        // The walk's exactness rests on this: every sample of a run lies in the run's macrocell
+        // (as the sample itself would locate it), so taking or leaping the whole run is what a
+        // test at every sample would do. Random rays through a 41x30x17 lattice, including axis-
+        // aligned ones and rays that start on macrocell faces.
+        let volume = head_phantom([41, 30, 17]);
+        let lut = Lut::bake(&Preset::HeadPhantom.transfer_function(), volume.value_range(), 0.5, 1.0);
+        let es = EmptySpace::classify(volume.macrocells(), &lut, 0.0, false);
+        let lattice = Lattice::new(volume.dims());
+        let cells = volume.macrocells().cells;
+        let macro_of = |p: Vec3| {
+            let c = lattice.cell_coords(p);
+            std::array::from_fn::<usize, 3, _>(|a| (c[a] / MACROCELL).min(cells[a] - 1))
+        };
+        let mut rng = Rng::new(7);
+        let (mut runs, mut samples) = (0u64, 0u64);
+        for case in 0..400 {
+            let start = if case % 5 == 0 {
+                Vec3::new(8.0 * (rng.unit() * 5.0).floor(), rng.range(-0.5, 29.5), 8.0)
+            } else {
+                Vec3::new(rng.range(-0.5, 40.5), rng.range(-0.5, 29.5), rng.range(-0.5, 16.5))
+            };
+            let mut dir = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+            if case % 7 == 0 {
+                dir.y = 0.0;
+            }
+            if case % 11 == 0 {
+                dir = Vec3::new(0.0, 0.0, -1.0);
+            }
+            let step = [0.05, 0.5, 1.0, 3.0][case % 4];
+            let ray = RaySegment { start, delta: dir.normalize_or_zero() * step, samples: 1 + (60.0 / step) as u32 };
+            let walk = es.walk(&ray);
+            let mut k = 0;
+            while k < ray.samples {
+                let run = es.run(&lattice, &walk, ray.start + ray.delta * k as f32, &ray, k);
+                assert!(run.end > k && run.end <= ray.samples, "a run advances");
+                let first = macro_of(ray.start + ray.delta * k as f32);
+                for j in k..run.end {
+                    let at = macro_of(ray.start + ray.delta * j as f32);
+                    assert_eq!(at, first, "case {case}: sample {j} of the run from {k} to {}", run.end);
+                }
+                runs += 1;
+                samples += u64::from(run.end - k);
+                k = run.end;
+            }
+        }
+        // The walk is worth it: runs are long (several samples per run on average).
+        assert!(samples > 4 * runs, "{samples} samples in {runs} runs");
     }
 }
