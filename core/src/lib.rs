@@ -19,6 +19,7 @@
 //! camera feeds pipeline.
 #![forbid(unsafe_code)]
 
+pub mod batch;
 mod camera;
 mod clock;
 mod composite;

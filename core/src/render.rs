@@ -4,7 +4,7 @@ use crate::camera::{CameraError, OrbitCamera};
 use crate::clock::Clock;
 use crate::composite::to_rgba8;
 use crate::empty_space::{EmptySpace, macro_dims};
-use crate::pipeline::fused::FusedKernel;
+use crate::pipeline::fused::{FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::{Kernel, Pipeline, RaySetup};
 use crate::reconstruction::{Central, Cubic, Eq6, Reconstruct, Reconstruction};
@@ -49,6 +49,10 @@ pub struct RenderSettings {
     pub empty_space_skipping: bool,
     /// Storage of Levoy's RGBO volume (ignored by the fused pipeline).
     pub rgbo_precision: RgboPrecision,
+    /// Evaluate four consecutive samples of a ray at a time on SIMD lanes ([`crate::batch`]):
+    /// the fused pipeline with the paper's reconstruction (eq. 6) and Levoy's. The image and the
+    /// counters are identical either way; off selects the scalar loop (kept, and tested against).
+    pub simd: bool,
     /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
     /// the counters are identical either way.
     pub parallel: bool,
@@ -69,6 +73,7 @@ impl Default for RenderSettings {
             jitter: false,
             empty_space_skipping: true,
             rgbo_precision: RgboPrecision::U8,
+            simd: true,
             parallel: true,
         }
     }
@@ -263,7 +268,7 @@ impl<'a> Prepared<'a> {
                     }
                 };
                 stats.intermediate_bytes = rgbo.byte_size() as u64;
-                let (skip_threshold, early_termination) = (s.skip_threshold, s.early_termination);
+                let (skip_threshold, early_termination, simd) = (s.skip_threshold, s.early_termination, s.simd);
                 let lattice = rgbo.lattice;
                 let es = s.empty_space_skipping.then(|| {
                     EmptySpace::from_max_alpha(macro_dims(self.volume.dims()), &rgbo.max_alpha, skip_threshold)
@@ -271,12 +276,16 @@ impl<'a> Prepared<'a> {
                 let empty = es.as_ref();
                 let started = clock();
                 let out = match &rgbo.voxels {
-                    RgboData::U8(voxels) => {
-                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty }, y0, y1)
-                    }
-                    RgboData::F32(voxels) => {
-                        self.cast(&LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty }, y0, y1)
-                    }
+                    RgboData::U8(voxels) => self.cast(
+                        &LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty, simd },
+                        y0,
+                        y1,
+                    ),
+                    RgboData::F32(voxels) => self.cast(
+                        &LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty, simd },
+                        y0,
+                        y1,
+                    ),
                 };
                 stats.render_seconds = clock() - started;
                 out
@@ -295,6 +304,9 @@ impl<'a> Prepared<'a> {
         y1: u32,
     ) -> (Image, RenderStats) {
         match self.settings.reconstruction {
+            Reconstruction::TrilinearEq6 if self.settings.simd => {
+                self.cast(&FusedKernel4(self.fused::<T, Eq6>(grid, empty)), y0, y1)
+            }
             Reconstruction::TrilinearEq6 => self.cast(&self.fused::<T, Eq6>(grid, empty), y0, y1),
             Reconstruction::TrilinearCentral => self.cast(&self.fused::<T, Central>(grid, empty), y0, y1),
             Reconstruction::CubicBSpline => self.cast(&self.fused::<T, Cubic<false>>(grid, empty), y0, y1),

@@ -29,9 +29,9 @@ pub fn lerp(a: f32, b: f32, t: f32) -> f32 {
 pub struct Lattice {
     pub dims: [usize; 3],
     /// Largest valid voxel coordinate per axis, `n - 1`.
-    max: Vec3,
-    stride_y: usize,
-    stride_z: usize,
+    pub(crate) max: Vec3,
+    pub(crate) stride_y: usize,
+    pub(crate) stride_z: usize,
 }
 
 /// A located cell: linear index of its origin corner, offsets to the far corners along each axis

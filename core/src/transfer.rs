@@ -285,10 +285,20 @@ impl Lut {
         crate::sampling::trunc_index(((v - self.lo) * self.scale + 0.5).clamp(0.0, (LUT_SIZE - 1) as f32))
     }
 
+    /// The table indices of four values, as [`Lut::index`] gives each (see [`crate::batch`]).
+    #[inline(always)]
+    #[must_use]
+    pub fn index4(&self, v: glam::Vec4) -> [usize; 4] {
+        use glam::Vec4;
+        let x = (v - Vec4::splat(self.lo)) * Vec4::splat(self.scale) + Vec4::splat(0.5);
+        crate::batch::whole_lanes(x.clamp(Vec4::ZERO, Vec4::splat((LUT_SIZE - 1) as f32)).trunc())
+    }
+
     /// Entry `i` of the table.
     ///
     /// # Panics
     /// If `i >= LUT_SIZE`.
+    #[inline(always)]
     #[must_use]
     pub fn entry(&self, i: usize) -> &LutEntry {
         &self.entries[i]

@@ -325,6 +325,8 @@ impl RenderParams {
             jitter,
             empty_space_skipping,
             rgbo_precision,
+            // Four-lane sampling: the same image as the scalar loop, faster.
+            simd: true,
             parallel: true,
         };
 

@@ -153,6 +153,8 @@ impl ViewParams {
             jitter: self.jitter,
             empty_space_skipping: self.empty_space_skipping,
             rgbo_precision,
+            // Four-lane sampling: the same image as the scalar loop, faster.
+            simd: true,
             parallel: false,
         };
         Ok((camera, settings, &self.tf))

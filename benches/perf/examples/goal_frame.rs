@@ -5,7 +5,7 @@
 //! cargo run --release -p voxcast-perf --example goal_frame -- [fused|levoy] [frames] [key=value ...]
 //! ```
 //!
-//! `key=value` overrides: `ess=0|1`, `parallel=0|1`, `size=N`, `step=S`. Prints the median
+//! `key=value` overrides: `ess=0|1`, `simd=0|1`, `parallel=0|1`, `size=N`, `step=S`. Prints the median
 //! wall time per frame, a hash of the image and the frame's counters.
 
 use std::path::Path;
@@ -23,6 +23,7 @@ fn main() {
         match k {
             "ess" => s.empty_space_skipping = v == "1",
             "parallel" => s.parallel = v == "1",
+            "simd" => s.simd = v == "1",
             "size" => (s.width, s.height) = (v.parse().expect("size"), v.parse().expect("size")),
             "step" => s.step = v.parse().expect("step"),
             other => panic!("unknown key {other}"),

@@ -2,15 +2,17 @@
 //! classify the sample, and only when it is visible evaluate its gradient from the same eight
 //! corners (eq. 6) and shade it. No intermediate volume.
 
-use super::{Kernel, RaySegment, march_ray};
+use super::{Classified, Kernel, RaySegment, march_ray, march_ray4};
+use crate::batch::Cells4;
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
-use crate::reconstruction::Reconstruct;
+use crate::reconstruction::{Eq6, Reconstruct};
 use crate::sampling::Grid;
 use crate::shading::Shader;
 use crate::stats::RenderStats;
-use crate::transfer::Lut;
+use crate::transfer::{Lut, LutEntry};
 use crate::volume::Voxel;
+use glam::Vec3;
 
 #[derive(Debug)]
 pub(crate) struct FusedKernel<'a, T, R> {
@@ -23,37 +25,84 @@ pub(crate) struct FusedKernel<'a, T, R> {
     pub empty: Option<&'a EmptySpace>,
 }
 
+impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
+    /// Everything after resampling, for a sample whose table entry is `entry`: section 3.2's
+    /// skip, then (for a visible sample only) the gradient `grad()` in value units per voxel,
+    /// eq. 1 and shading.
+    #[inline(always)]
+    fn classify(&self, entry: &LutEntry, grad: impl FnOnce() -> Vec3, stats: &mut RenderStats) -> Classified {
+        // Section 3.2: a transparent sample costs no gradient, no shading, no compositing.
+        // With eq. 1 the gradient can only lower opacity, so the test is conservative.
+        if entry.alpha <= self.skip_threshold {
+            stats.samples_skipped += 1;
+            return None;
+        }
+        if !(self.shader.enabled || self.lut.gradient_reference.is_some()) {
+            return Some((entry.rgb * entry.alpha, entry.alpha));
+        }
+        let grad = self.grid.grad_to_world(grad());
+        stats.samples_gradient += 1;
+        let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
+        if alpha <= self.skip_threshold {
+            stats.samples_skipped += 1;
+            return None;
+        }
+        let rgb = if self.shader.enabled {
+            stats.samples_shaded += 1;
+            self.shader.shade(entry.rgb, grad)
+        } else {
+            entry.rgb
+        };
+        Some((rgb * alpha, alpha))
+    }
+
+    #[inline(always)]
+    fn sample(&self, p: Vec3, stats: &mut RenderStats) -> Classified {
+        let (value, at) = R::value(&self.grid, p);
+        self.classify(self.lut.lookup(value), || R::grad(&self.grid, &at), stats)
+    }
+}
+
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
     #[inline]
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
-        let needs_grad = self.shader.enabled || self.lut.gradient_reference.is_some();
         let empty = self.empty.map(|e| (e, &self.grid.lattice));
-        march_ray(ray, stats, empty, self.early_termination, |p, stats| {
-            let (value, at) = R::value(&self.grid, p);
-            let entry = self.lut.lookup(value);
-            // Section 3.2: a transparent sample costs no gradient, no shading, no compositing.
-            // With eq. 1 the gradient can only lower opacity, so the test is conservative.
-            if entry.alpha <= self.skip_threshold {
-                stats.samples_skipped += 1;
-                return None;
-            }
-            if !needs_grad {
-                return Some((entry.rgb * entry.alpha, entry.alpha));
-            }
-            let grad = self.grid.grad_to_world(R::grad(&self.grid, &at));
-            stats.samples_gradient += 1;
-            let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
-            if alpha <= self.skip_threshold {
-                stats.samples_skipped += 1;
-                return None;
-            }
-            let rgb = if self.shader.enabled {
-                stats.samples_shaded += 1;
-                self.shader.shade(entry.rgb, grad)
-            } else {
-                entry.rgb
-            };
-            Some((rgb * alpha, alpha))
-        })
+        march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats))
+    }
+}
+
+/// The fused pipeline with the paper's reconstruction (eq. 6), four samples at a time
+/// ([`crate::batch`]): position, cell, trilinear value and table index on four lanes; gradient
+/// and shading per visible lane from the same corners. Images and counters equal
+/// [`FusedKernel`]'s.
+#[derive(Debug)]
+pub(crate) struct FusedKernel4<'a, T>(pub FusedKernel<'a, T, Eq6>);
+
+impl<T: Voxel> Kernel for FusedKernel4<'_, T> {
+    #[inline]
+    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+        let k = &self.0;
+        let empty = k.empty.map(|e| (e, &k.grid.lattice));
+        march_ray4(
+            ray,
+            stats,
+            empty,
+            k.early_termination,
+            |p, stats| k.sample(p, stats),
+            |i| {
+                let cells = Cells4::gather(k.grid.data, &k.grid.lattice, ray, i);
+                (k.lut.index4(cells.value), cells)
+            },
+            |(index, cells), lane, stats| {
+                k.classify(
+                    k.lut.entry(index[lane]),
+                    || {
+                        let (cell, it) = cells.lane(lane);
+                        cell.grad_from(&it)
+                    },
+                    stats,
+                )
+            },
+        )
     }
 }

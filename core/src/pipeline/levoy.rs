@@ -11,7 +11,8 @@
 //!   with opacity 0.01 per step keeps only two or three levels per channel, visible as mottling.
 //! - `F32`: sixteen bytes a voxel, no quantisation: the pipeline's own error, without storage's.
 
-use super::{Kernel, RaySegment, march_ray};
+use super::{Classified, Kernel, RaySegment, march_ray, march_ray4};
+use crate::batch::{gather4, trilerp4};
 use crate::composite::Accum;
 use crate::empty_space::{self, EmptySpace};
 use crate::sampling::{Grid, Lattice, trilerp};
@@ -253,23 +254,65 @@ pub(crate) struct LevoyKernel<'a, X> {
     pub skip_threshold: f32,
     pub early_termination: f32,
     pub empty: Option<&'a EmptySpace>,
+    /// Four samples at a time ([`crate::batch`]); the image and counters are the same.
+    pub simd: bool,
+}
+
+impl<X: Texel> LevoyKernel<'_, X> {
+    /// Premultiplied colour of a sample from its corners, once its opacity is known visible.
+    #[inline(always)]
+    fn colour(corners: &[X; 8], f: Vec3) -> Vec3 {
+        let channel = |ch: usize| trilerp(&corners.map(|c| c.channel(ch)), f) * X::SCALE;
+        Vec3::new(channel(0), channel(1), channel(2))
+    }
+
+    #[inline(always)]
+    fn sample(&self, p: Vec3, stats: &mut RenderStats) -> Classified {
+        let at = self.lattice.locate(p);
+        let corners = at.corners().map(|i| self.voxels[i]);
+        // Opacity first (7 lerps): a transparent sample skips the 21 colour lerps.
+        let alpha = trilerp(&corners.map(|c| c.channel(3)), at.f) * X::SCALE;
+        if alpha <= self.skip_threshold {
+            stats.samples_skipped += 1;
+            return None;
+        }
+        Some((Self::colour(&corners, at.f), alpha))
+    }
 }
 
 impl<X: Texel> Kernel for LevoyKernel<'_, X> {
     #[inline]
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let empty = self.empty.map(|e| (e, &self.lattice));
-        march_ray(ray, stats, empty, self.early_termination, |p, stats| {
-            let at = self.lattice.locate(p);
-            let corners = at.corners().map(|i| self.voxels[i]);
-            let channel = |ch: usize| trilerp(&corners.map(|c| c.channel(ch)), at.f) * X::SCALE;
-            // Opacity first (7 lerps): a transparent sample skips the 21 colour lerps.
-            let alpha = channel(3);
-            if alpha <= self.skip_threshold {
-                stats.samples_skipped += 1;
-                return None;
-            }
-            Some((Vec3::new(channel(0), channel(1), channel(2)), alpha))
-        })
+        if !self.simd {
+            return march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats));
+        }
+        march_ray4(
+            ray,
+            stats,
+            empty,
+            self.early_termination,
+            |p, stats| self.sample(p, stats),
+            |k| {
+                // Opacity of four samples on four lanes; colour only for the visible ones.
+                let at = self.lattice.locate4(ray, k);
+                let mut texels = [[X::default(); 8]; 4];
+                for (lane, corners) in texels.iter_mut().enumerate() {
+                    for (texel, &i) in corners.iter_mut().zip(&at.corners[lane]) {
+                        *texel = self.voxels[i];
+                    }
+                }
+                let alpha = trilerp4(&gather4(|lane, corner| texels[lane][corner].channel(3)), &at.f) * X::SCALE;
+                (at, texels, alpha)
+            },
+            |(at, texels, alpha), lane, stats| {
+                let alpha = alpha[lane];
+                if alpha <= self.skip_threshold {
+                    stats.samples_skipped += 1;
+                    return None;
+                }
+                Some((Self::colour(&texels[lane], at.f_lane(lane)), alpha))
+            },
+        )
     }
 }

@@ -121,10 +121,12 @@ pub(crate) trait Kernel: Sync {
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum;
 }
 
+/// A classified sample: premultiplied colour and opacity, or `None` when skipped as transparent.
+pub(crate) type Classified = Option<(Vec3, f32)>;
+
 /// The sample loop both pipelines share: stepping, leaping over empty macrocells, compositing,
 /// early ray termination and the sample counters. `sample(p, stats)` classifies (and shades) the
-/// sample at voxel position `p`, returning premultiplied colour and opacity, or `None` when it is
-/// skipped as transparent (it counts its own skips and shading).
+/// sample at voxel position `p` (it counts its own skips and shading).
 ///
 /// With empty-space skipping the ray walks macrocell by macrocell: the emptiness test and the exit
 /// computation run once per macrocell the ray enters ([`EmptySpace::run`]), and the samples of a
@@ -136,36 +138,117 @@ pub(crate) fn march_ray(
     stats: &mut RenderStats,
     empty: Option<(&EmptySpace, &Lattice)>,
     early_termination: f32,
-    mut sample: impl FnMut(Vec3, &mut RenderStats) -> Option<(Vec3, f32)>,
+    mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
 ) -> Accum {
-    let mut acc = Accum::default();
-    let mut k = 0;
-    let mut leapt = 0;
-    let walk = empty.map(|(e, _)| e.walk(ray));
-    'ray: while k < ray.samples {
-        let end = match empty {
-            None => ray.samples,
-            Some((e, lattice)) => {
-                let walk = walk.as_ref().expect("set with empty");
-                let run = e.run(lattice, walk, ray.start + ray.delta * k as f32, ray, k);
-                if run.empty {
-                    leapt += run.end - k;
-                    k = run.end;
-                    continue;
-                }
-                run.end
-            }
-        };
+    walk_ray(ray, stats, empty, |mut k, end, acc, stats| {
         while k < end {
             let p = ray.start + ray.delta * k as f32;
             k += 1;
-            let Some((premul_rgb, alpha)) = sample(p, stats) else { continue };
-            stats.samples_composited += 1;
-            acc.add(premul_rgb, alpha);
-            if acc.alpha >= early_termination {
-                stats.rays_terminated += 1;
-                break 'ray;
+            let classified = sample(p, stats);
+            if composite(acc, stats, classified, early_termination) {
+                return (k, true);
             }
+        }
+        (k, false)
+    })
+}
+
+/// [`march_ray`] four samples at a time (see [`crate::batch`]): `classify4(k)` evaluates samples
+/// `k .. k + 4` together (position, cell, trilinear value, table index), then `finish(&lanes,
+/// lane, stats)` completes them one by one, in order, so that compositing, early termination and
+/// every counter are those of the scalar loop. The last samples of a run that do not fill a
+/// batch go through `sample`. Images and counters equal [`march_ray`]'s (asserted).
+#[inline(always)]
+pub(crate) fn march_ray4<L>(
+    ray: &RaySegment,
+    stats: &mut RenderStats,
+    empty: Option<(&EmptySpace, &Lattice)>,
+    early_termination: f32,
+    mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
+    mut classify4: impl FnMut(u32) -> L,
+    mut finish: impl FnMut(&L, usize, &mut RenderStats) -> Classified,
+) -> Accum {
+    walk_ray(ray, stats, empty, |mut k, end, acc, stats| {
+        while k + 4 <= end {
+            let lanes = classify4(k);
+            for lane in 0..4 {
+                k += 1;
+                let classified = finish(&lanes, lane, stats);
+                if composite(acc, stats, classified, early_termination) {
+                    return (k, true);
+                }
+            }
+        }
+        while k < end {
+            let p = ray.start + ray.delta * k as f32;
+            k += 1;
+            let classified = sample(p, stats);
+            if composite(acc, stats, classified, early_termination) {
+                return (k, true);
+            }
+        }
+        (k, false)
+    })
+}
+
+/// Adds a classified sample to the ray; true when the ray is now opaque enough to stop.
+#[inline(always)]
+fn composite(acc: &mut Accum, stats: &mut RenderStats, sample: Classified, early_termination: f32) -> bool {
+    let Some((premul_rgb, alpha)) = sample else { return false };
+    stats.samples_composited += 1;
+    acc.add(premul_rgb, alpha);
+    if acc.alpha >= early_termination {
+        stats.rays_terminated += 1;
+        return true;
+    }
+    false
+}
+
+/// Samples a walk gathers (over consecutive non-empty macrocells) before taking them, when the
+/// ray has that many: long spans fill [`march_ray4`]'s batches, where single macrocell runs are
+/// often shorter than a batch (a ray clips a macrocell's corner).
+const SPAN: u32 = 16;
+
+/// The macrocell walk: `take(k, end, acc, stats)` takes samples `k .. end` (all in non-empty
+/// macrocells, or the whole ray without empty-space skipping) and returns the next sample index
+/// and whether the ray terminated. Consecutive non-empty runs are joined into spans of at least
+/// [`SPAN`] samples where the ray allows; empty runs are leapt.
+#[inline(always)]
+fn walk_ray(
+    ray: &RaySegment,
+    stats: &mut RenderStats,
+    empty: Option<(&EmptySpace, &Lattice)>,
+    mut take: impl FnMut(u32, u32, &mut Accum, &mut RenderStats) -> (u32, bool),
+) -> Accum {
+    let mut acc = Accum::default();
+    let walk = empty.map(|(es, lattice)| (es, lattice, es.walk(ray)));
+    // Samples k .. end lie in non-empty macrocells and are not taken yet.
+    let (mut k, mut end, mut leapt) = (0, 0, 0);
+    while k < ray.samples {
+        let mut leap_to = None;
+        match &walk {
+            None => end = ray.samples,
+            Some((es, lattice, walk)) => {
+                while end < ray.samples && end - k < SPAN {
+                    let run = es.run(lattice, walk, ray.start + ray.delta * end as f32, ray, end);
+                    if run.empty {
+                        leap_to = Some(run.end);
+                        break;
+                    }
+                    end = run.end;
+                }
+            }
+        }
+        if end > k {
+            let (next, terminated) = take(k, end, &mut acc, stats);
+            k = next;
+            if terminated {
+                break;
+            }
+        }
+        if let Some(to) = leap_to {
+            leapt += to - k;
+            (k, end) = (to, to);
         }
     }
     stats.samples += u64::from(k - leapt);

@@ -10,6 +10,7 @@ macro_rules! both {
     )*};
 }
 
+mod batch;
 mod common;
 mod composite;
 mod counters;

@@ -1,0 +1,143 @@
+//! Four consecutive samples of one ray at a time: positions, cell location, fractions, the
+//! trilinear value (and Levoy's trilinear opacity) and the lookup-table index of samples
+//! `k .. k + 4`, each lane one sample, in glam's `Vec4`. glam compiles `Vec4` to SSE2 on x86_64
+//! (baseline, no opt-in), to simd128 on wasm32 when that target feature is enabled
+//! (`RUSTFLAGS=-C target-feature=+simd128`), and to plain scalar code elsewhere: a stable,
+//! portable SIMD path without `unsafe` or a new dependency.
+//!
+//! The voxel gathers stay scalar (eight per sample, at computed addresses), and so do the
+//! gradient and shading, which only visible samples pay (section 3.2): the kernels finish the
+//! four lanes one by one, in order, from these results.
+//!
+//! # Identical to the scalar path
+//! Every lane performs the scalar path's operations in the same order: `start + delta * k`, the
+//! clamp, truncation, `p - trunc(p)`, the lerps `a + t (b - a)` (separate multiply and add: no
+//! fused multiply-add on any target) and the table index, so images and counters are equal bit
+//! for bit (asserted across pipelines, volumes and views in `core/tests/shared/batch.rs`).
+
+use crate::pipeline::RaySegment;
+use crate::sampling::{Cell, Interp, Lattice};
+use crate::volume::Voxel;
+use glam::{Vec3, Vec4};
+
+/// Samples per batch.
+pub const LANES: usize = 4;
+
+/// `a + t (b - a)` on four lanes.
+#[inline(always)]
+#[must_use]
+pub fn lerp4(a: Vec4, b: Vec4, t: Vec4) -> Vec4 {
+    a + t * (b - a)
+}
+
+/// Integer values of four lanes holding whole numbers in `[0, 2^23)` (already truncated and
+/// clamped): adding `2^23` puts the integer in the mantissa bits, with no saturating conversion.
+#[inline(always)]
+#[must_use]
+pub fn whole_lanes(t: Vec4) -> [usize; LANES] {
+    const TWO_23: f32 = 8_388_608.0;
+    (t + Vec4::splat(TWO_23)).to_array().map(|v| (v.to_bits() - TWO_23.to_bits()) as usize)
+}
+
+/// Four located cells: the linear indices of each lane's eight corners (index `x + 2y + 4z`) and
+/// the fractional positions, one `Vec4` per axis.
+#[derive(Clone, Copy, Debug)]
+pub struct Located4 {
+    pub corners: [[usize; 8]; LANES],
+    pub f: [Vec4; 3],
+}
+
+impl Located4 {
+    /// Lane `lane`'s fractional position.
+    #[inline(always)]
+    #[must_use]
+    pub fn f_lane(&self, lane: usize) -> Vec3 {
+        Vec3::new(self.f[0][lane], self.f[1][lane], self.f[2][lane])
+    }
+}
+
+impl Lattice {
+    /// Locates the cells of samples `k .. k + 4` of `ray`, as [`Lattice::locate`] does each.
+    #[inline(always)]
+    #[must_use]
+    pub fn locate4(&self, ray: &RaySegment, k: u32) -> Located4 {
+        let kf = Vec4::new(k as f32, (k + 1) as f32, (k + 2) as f32, (k + 3) as f32);
+        let axis = |start: f32, delta: f32, max: f32| {
+            let p = (Vec4::splat(start) + Vec4::splat(delta) * kf).clamp(Vec4::ZERO, Vec4::splat(max));
+            let whole = p.trunc();
+            (whole_lanes(whole), p - whole)
+        };
+        let (i, fx) = axis(ray.start.x, ray.delta.x, self.max.x);
+        let (j, fy) = axis(ray.start.y, ray.delta.y, self.max.y);
+        let (k, fz) = axis(ray.start.z, ray.delta.z, self.max.z);
+        let corners = std::array::from_fn(|l| {
+            let o = self.index(i[l], j[l], k[l]);
+            let dx = usize::from(i[l] + 1 < self.dims[0]);
+            let dy = if j[l] + 1 < self.dims[1] { self.stride_y } else { 0 };
+            let dz = if k[l] + 1 < self.dims[2] { self.stride_z } else { 0 };
+            [o, o + dx, o + dy, o + dx + dy, o + dz, o + dx + dz, o + dy + dz, o + dx + dy + dz]
+        });
+        Located4 { corners, f: [fx, fy, fz] }
+    }
+}
+
+/// `value(lane, corner)` of four cells' eight corners, one `Vec4` per corner (lane = sample).
+/// Plain loops: `array::map` over nested arrays is not always inlined, and then copies.
+#[inline(always)]
+#[must_use]
+pub fn gather4(mut value: impl FnMut(usize, usize) -> f32) -> [Vec4; 8] {
+    let mut c = [[0.0; LANES]; 8];
+    for (corner, lanes) in c.iter_mut().enumerate() {
+        for (lane, v) in lanes.iter_mut().enumerate() {
+            *v = value(lane, corner);
+        }
+    }
+    c.map(Vec4::from_array)
+}
+
+/// Trilinear interpolation of four cells' corners: 7 lerps on four lanes, as [`crate::sampling::trilerp`].
+#[inline(always)]
+#[must_use]
+pub fn trilerp4(c: &[Vec4; 8], f: &[Vec4; 3]) -> Vec4 {
+    let c00 = lerp4(c[0], c[1], f[0]);
+    let c10 = lerp4(c[2], c[3], f[0]);
+    let c01 = lerp4(c[4], c[5], f[0]);
+    let c11 = lerp4(c[6], c[7], f[0]);
+    lerp4(lerp4(c00, c10, f[1]), lerp4(c01, c11, f[1]), f[2])
+}
+
+/// Four scalar cells gathered and interpolated together, keeping the intermediates the fused
+/// gradient (eq. 6) reuses, as [`Cell::interpolate`] does per cell.
+#[derive(Clone, Copy, Debug)]
+pub struct Cells4 {
+    pub at: Located4,
+    pub c: [Vec4; 8],
+    pub value: Vec4,
+    pub edges: [Vec4; 4],
+    pub faces: [Vec4; 2],
+}
+
+impl Cells4 {
+    /// Gathers the cells of samples `k .. k + 4` of `ray` from `data` and interpolates them.
+    #[inline(always)]
+    #[must_use]
+    pub fn gather<T: Voxel>(data: &[T], lattice: &Lattice, ray: &RaySegment, k: u32) -> Self {
+        let at = lattice.locate4(ray, k);
+        let c = gather4(|lane, corner| data[at.corners[lane][corner]].to_f32());
+        let f = &at.f;
+        let edges =
+            [lerp4(c[0], c[1], f[0]), lerp4(c[2], c[3], f[0]), lerp4(c[4], c[5], f[0]), lerp4(c[6], c[7], f[0])];
+        let faces = [lerp4(edges[0], edges[1], f[1]), lerp4(edges[2], edges[3], f[1])];
+        Self { at, c, value: lerp4(faces[0], faces[1], f[2]), edges, faces }
+    }
+
+    /// Lane `lane` as the scalar path's cell and interpolation, bit for bit.
+    #[inline(always)]
+    #[must_use]
+    pub fn lane(&self, lane: usize) -> (Cell, Interp) {
+        let cell = Cell { c: self.c.map(|v| v[lane]), f: self.at.f_lane(lane) };
+        let it =
+            Interp { value: self.value[lane], edges: self.edges.map(|v| v[lane]), faces: self.faces.map(|v| v[lane]) };
+        (cell, it)
+    }
+}

@@ -1,0 +1,112 @@
+//! The four-lane sample path (`RenderSettings::simd`, `voxcast_core::batch`) against the scalar
+//! loop: identical images and counters, and its building blocks lane for lane.
+
+use crate::common::Rng;
+use glam::{Vec3, Vec4};
+use voxcast_core::batch::{Cells4, whole_lanes};
+use voxcast_core::procedural::{Field, head_phantom, sample_field};
+use voxcast_core::sampling::{Grid, Lattice};
+use voxcast_core::{
+    Lut, OrbitCamera, Pipeline, Preset, Projection, RaySegment, Reconstruction, RenderSettings, RgboPrecision, Volume,
+    VoxelData, render,
+};
+
+/// The phantom as u16 (the CT head's type), to cover every voxel type.
+fn phantom_u16(dims: [usize; 3]) -> Volume {
+    let v = head_phantom(dims);
+    let VoxelData::U8(d) = v.data() else { panic!("the phantom is u8") };
+    Volume::new(dims, [1.0, 1.0, 2.0], VoxelData::U16(d.iter().map(|&x| u16::from(x) * 13).collect())).unwrap()
+}
+
+both! {
+    fn four_lanes_render_the_scalar_image_and_counters() {
+        let u8_phantom = head_phantom([40, 36, 20]);
+        let u16_phantom = phantom_u16([33, 40, 18]);
+        let f32_ml = sample_field(&Field::MARSCHNER_LOBB, [25, 25, 25]);
+        let cases = [
+            (&u8_phantom, Preset::HeadPhantom, OrbitCamera::default()),
+            (&u16_phantom, Preset::CtSkin, OrbitCamera { azimuth_deg: 100.0, elevation_deg: -30.0, ..OrbitCamera::default() }),
+            (&u16_phantom, Preset::CtBone, OrbitCamera { azimuth_deg: 0.0, elevation_deg: 0.0, ..OrbitCamera::default() }),
+            (&f32_ml, Preset::MlIso, OrbitCamera { projection: Projection::Orthographic, ..OrbitCamera::default() }),
+            (&u8_phantom, Preset::HeadPhantom, OrbitCamera { zoom: 12.0, ..OrbitCamera::default() }),
+        ];
+        for (volume, preset, cam) in cases {
+            let tf = preset.transfer_function();
+            for pipeline in Pipeline::ALL {
+                for (jitter, skip_threshold, rgbo_precision, empty_space_skipping, step, early_termination) in [
+                    (false, 0.0, RgboPrecision::U8, true, 0.5, 0.99),
+                    (true, 0.01, RgboPrecision::F32, true, 0.3, 0.95),
+                    (false, 0.0, RgboPrecision::U8, false, 1.0, 1.0),
+                ] {
+                    let s = RenderSettings {
+                        width: 40,
+                        height: 32,
+                        pipeline,
+                        reconstruction: Reconstruction::TrilinearEq6,
+                        jitter,
+                        skip_threshold,
+                        rgbo_precision,
+                        empty_space_skipping,
+                        step,
+                        early_termination,
+                        ..RenderSettings::default()
+                    };
+                    let scalar = render(volume, &tf, &cam, &RenderSettings { simd: false, ..s }).unwrap();
+                    let lanes = render(volume, &tf, &cam, &RenderSettings { simd: true, ..s }).unwrap();
+                    let what = format!("{preset:?} {pipeline:?} jitter {jitter} ess {empty_space_skipping} step {step}");
+                    assert_eq!(scalar.image, lanes.image, "{what}");
+                    let counters = |f: &voxcast_core::Frame| {
+                        let t = &f.stats;
+                        [t.rays, t.rays_terminated, t.samples, t.samples_leapt, t.samples_skipped, t.samples_composited, t.samples_gradient, t.samples_shaded]
+                    };
+                    assert_eq!(counters(&scalar), counters(&lanes), "{what}");
+                    assert!(lanes.stats.samples_composited > 0, "{what}: something is visible");
+                }
+            }
+        }
+    }
+
+    fn four_located_and_interpolated_cells_equal_four_scalar_ones() {
+        let volume = phantom_u16([21, 17, 9]);
+        let VoxelData::U16(data) = volume.data() else { unreachable!("built as u16") };
+        let grid = Grid::new(&volume, data);
+        let lattice = Lattice::new(volume.dims());
+        let lut = Lut::bake(&Preset::CtSkin.transfer_function(), volume.value_range(), 0.5, 1.0);
+        let mut rng = Rng::new(11);
+        for _ in 0..300 {
+            // Starts and steps reaching past the domain on every side, so the clamps are exercised.
+            let start = Vec3::new(rng.range(-3.0, 23.0), rng.range(-3.0, 19.0), rng.range(-3.0, 11.0));
+            let delta = Vec3::new(rng.range(-1.5, 1.5), rng.range(-1.5, 1.5), rng.range(-1.5, 1.5));
+            let ray = RaySegment { start, delta, samples: 64 };
+            let k = (rng.unit() * 60.0) as u32;
+            let cells = Cells4::gather(data, &lattice, &ray, k);
+            let index = lut.index4(cells.value);
+            for (lane, &index) in index.iter().enumerate() {
+                let p = ray.start + ray.delta * (k + lane as u32) as f32;
+                let scalar = grid.cell(p);
+                let it = scalar.interpolate();
+                let (cell, lane_it) = cells.lane(lane);
+                assert_eq!(cell.c, scalar.c);
+                assert_eq!(cell.f.to_array().map(f32::to_bits), scalar.f.to_array().map(f32::to_bits));
+                assert_eq!(lane_it.value.to_bits(), it.value.to_bits());
+                assert_eq!((lane_it.edges, lane_it.faces), (it.edges, it.faces));
+                assert_eq!(cell.grad_from(&lane_it), scalar.grad_from(&it));
+                assert_eq!(index, lut.index(it.value), "table index of {}", it.value);
+            }
+        }
+    }
+
+    fn whole_lanes_are_the_integers_of_whole_floats() {
+        let v = Vec4::new(0.0, 1.0, 255.0, 8_388_607.0);
+        assert_eq!(whole_lanes(v), [0, 1, 255, 8_388_607]);
+        let lut = Lut::bake(&Preset::Ramp.transfer_function(), (0.0, 1.0), 1.0, 1.0);
+        // Out of range, exactly between entries and at the ends: the scalar index, lane for lane.
+        let values = [-5.0, 0.0, 0.5 / 1023.0, 1.0, 7.0, 0.25, 1e30, -1e30];
+        for chunk in values.chunks(4) {
+            let got = lut.index4(Vec4::from_slice(chunk));
+            for (g, &x) in got.iter().zip(chunk) {
+                assert_eq!(*g, lut.index(x), "{x}");
+            }
+        }
+    }
+}
