@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use suite::Config;
 
 const USAGE: &str = "usage: perf [vtk] [--quick] [--out DIR] [--data DIR | --no-data] [--frames N] [--no-vtk | --vtk] \
-                     [--only SECTION,...]\n  sections: scenes optimisations classify volume-size image-size threads memory vtk";
+                     [--only SECTION,...]\n  sections: scenes simd optimisations classify volume-size image-size threads memory vtk";
 
 struct Args {
     cfg: Config,
@@ -155,6 +155,9 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
                 suite::scenes_table(&results)
             ),
         );
+    }
+    if cfg.wants("simd") {
+        section("Four-lane sampling against the scalar loop", measured(&mut || suite::simd(cfg, &sources)));
     }
     if cfg.wants("optimisations") {
         section(

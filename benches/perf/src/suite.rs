@@ -9,7 +9,8 @@ use crate::vtk;
 use std::path::PathBuf;
 use std::time::Instant;
 use voxcast_core::empty_space::{EmptySpace, MinMax};
-use voxcast_core::{Lut, Pipeline, Preset, RenderSettings, procedural};
+use voxcast_core::sampling::lerp_counts;
+use voxcast_core::{Lut, OrbitCamera, Pipeline, Preset, RenderSettings, TransferFunction, procedural};
 
 /// How much to measure.
 #[derive(Clone, Debug)]
@@ -78,8 +79,8 @@ impl Config {
 }
 
 /// Sections a run can be limited to with `--only`.
-pub const SECTIONS: [&str; 8] =
-    ["scenes", "optimisations", "classify", "volume-size", "image-size", "threads", "memory", "vtk"];
+pub const SECTIONS: [&str; 9] =
+    ["scenes", "simd", "optimisations", "classify", "volume-size", "image-size", "threads", "memory", "vtk"];
 
 /// A figure read off a run.
 type Metric = fn(&Run) -> f64;
@@ -89,6 +90,30 @@ pub const PRESETS: [Preset; 2] = [Preset::CtSkin, Preset::CtBone];
 
 fn settings(size: u32, step: f32, pipeline: Pipeline) -> RenderSettings {
     RenderSettings { width: size, height: size, step, pipeline, ..RenderSettings::default() }
+}
+
+/// One point of the scene grid: a volume, an image size, a step and a transfer function.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneKey<'a> {
+    pub src: &'a Source,
+    pub size: u32,
+    pub step: f32,
+    pub preset: Preset,
+}
+
+/// The standard scene grid (every volume, size, step and transfer function), in report order,
+/// shared by every section that walks it.
+#[must_use]
+pub fn scene_grid<'a>(cfg: &Config, sources: &'a [Source]) -> Vec<SceneKey<'a>> {
+    let mut out = Vec::new();
+    for src in sources {
+        for &size in &cfg.sizes {
+            for &step in &cfg.steps {
+                out.extend(PRESETS.map(|preset| SceneKey { src, size, step, preset }));
+            }
+        }
+    }
+    out
 }
 
 /// One scene of the standard set, measured on all cores and on one.
@@ -109,32 +134,27 @@ pub struct SceneResult {
 /// cores and one.
 pub fn scenes(cfg: &Config, sources: &[Source]) -> Vec<SceneResult> {
     let cams = orbit(cfg.frames);
-    let mut out = Vec::new();
-    for src in sources {
-        for &size in &cfg.sizes {
-            for &step in &cfg.steps {
-                for preset in PRESETS {
-                    eprintln!("scenes: {} {size} step {step} {}", src.label, preset.name());
-                    let tf = preset.transfer_function();
-                    let fused = settings(size, step, Pipeline::Fused);
-                    let levoy = settings(size, step, Pipeline::Levoy);
-                    let one = |s: RenderSettings| RenderSettings { parallel: false, ..s };
-                    out.push(SceneResult {
-                        volume: src.label.clone(),
-                        key: src.key,
-                        size,
-                        step,
-                        preset,
-                        fused_all: measure::run(&src.volume, &tf, &fused, &cams),
-                        fused_one: measure::run(&src.volume, &tf, &one(fused), &cams),
-                        levoy_all: measure::run(&src.volume, &tf, &levoy, &cams),
-                        levoy_one: measure::run(&src.volume, &tf, &one(levoy), &cams),
-                    });
-                }
+    scene_grid(cfg, sources)
+        .into_iter()
+        .map(|SceneKey { src, size, step, preset }| {
+            eprintln!("scenes: {} {size} step {step} {}", src.label, preset.name());
+            let tf = preset.transfer_function();
+            let fused = settings(size, step, Pipeline::Fused);
+            let levoy = settings(size, step, Pipeline::Levoy);
+            let one = |s: RenderSettings| RenderSettings { parallel: false, ..s };
+            SceneResult {
+                volume: src.label.clone(),
+                key: src.key,
+                size,
+                step,
+                preset,
+                fused_all: measure::run(&src.volume, &tf, &fused, &cams),
+                fused_one: measure::run(&src.volume, &tf, &one(fused), &cams),
+                levoy_all: measure::run(&src.volume, &tf, &levoy, &cams),
+                levoy_one: measure::run(&src.volume, &tf, &one(levoy), &cams),
             }
-        }
-    }
-    out
+        })
+        .collect()
 }
 
 /// The scene-set table.
@@ -260,50 +280,132 @@ pub fn optimisations(cfg: &Config, sources: &[Source]) -> String {
         "T1 ms (skip 0 → 0.02)",
         "image Δ mean/max: ESS off, ERT off, skip 0.02",
     ]);
-    for src in sources {
-        for &size in &cfg.sizes {
-            for &step in &cfg.steps {
-                for preset in PRESETS {
-                    eprintln!("optimisations: {} {size} step {step} {}", src.label, preset.name());
-                    let tf = preset.transfer_function();
-                    for pipeline in [Pipeline::Fused, Pipeline::Levoy] {
-                        let base = settings(size, step, pipeline);
-                        let run = |s: RenderSettings| measure::run(&src.volume, &tf, &s, &cams);
-                        let b = run(base);
-                        let es = run(RenderSettings { empty_space_skipping: false, ..base });
-                        let et = run(RenderSettings { early_termination: 1.0, ..base });
-                        let sk = run(RenderSettings { skip_threshold: 0.02, ..base });
-                        let diff = |r: &Run| {
-                            let (mean, max) = b.first.difference(&r.first);
-                            format!("{mean:.2}/{max}")
-                        };
-                        let samples = |r: &Run| r.mean(|s| s.samples);
-                        let skipped = |r: &Run| pct(r.mean(|s| s.samples_skipped), r.mean(|s| s.samples));
-                        t.row(vec![
-                            format!("{} {size} step {step} {}", src.key, preset.name()),
-                            pipeline.name().to_owned(),
-                            ms(b.frame()),
-                            ms(b.cpu()),
-                            mega(samples(&b)),
-                            mega(samples(&es)),
-                            saved(es.cpu(), b.cpu()),
-                            mega(samples(&et)),
-                            saved(et.cpu(), b.cpu()),
-                            format!("{} → {}", skipped(&b), skipped(&sk)),
-                            saved(b.cpu(), sk.cpu()),
-                            if pipeline == Pipeline::Levoy {
-                                format!("{} → {}", ms(b.t1()), ms(sk.t1()))
-                            } else {
-                                "-".to_owned()
-                            },
-                            format!("{}, {}, {}", diff(&es), diff(&et), diff(&sk)),
-                        ]);
-                    }
-                }
-            }
+    for SceneKey { src, size, step, preset } in scene_grid(cfg, sources) {
+        eprintln!("optimisations: {} {size} step {step} {}", src.label, preset.name());
+        let tf = preset.transfer_function();
+        for pipeline in [Pipeline::Fused, Pipeline::Levoy] {
+            let base = settings(size, step, pipeline);
+            let run = |s: RenderSettings| measure::run(&src.volume, &tf, &s, &cams);
+            let b = run(base);
+            let es = run(RenderSettings { empty_space_skipping: false, ..base });
+            let et = run(RenderSettings { early_termination: 1.0, ..base });
+            let sk = run(RenderSettings { skip_threshold: 0.02, ..base });
+            let diff = |r: &Run| {
+                let (mean, max) = b.first.difference(&r.first);
+                format!("{mean:.2}/{max}")
+            };
+            let samples = |r: &Run| r.mean(|s| s.samples);
+            let skipped = |r: &Run| pct(r.mean(|s| s.samples_skipped), r.mean(|s| s.samples));
+            t.row(vec![
+                format!("{} {size} step {step} {}", src.key, preset.name()),
+                pipeline.name().to_owned(),
+                ms(b.frame()),
+                ms(b.cpu()),
+                mega(samples(&b)),
+                mega(samples(&es)),
+                saved(es.cpu(), b.cpu()),
+                mega(samples(&et)),
+                saved(et.cpu(), b.cpu()),
+                format!("{} → {}", skipped(&b), skipped(&sk)),
+                saved(b.cpu(), sk.cpu()),
+                if pipeline == Pipeline::Levoy {
+                    format!("{} → {}", ms(b.t1()), ms(sk.t1()))
+                } else {
+                    "-".to_owned()
+                },
+                format!("{}, {}, {}", diff(&es), diff(&et), diff(&sk)),
+            ]);
         }
     }
     t.markdown()
+}
+
+/// Two settings measured in alternation, `rounds` times over the orbit each, so that a change in
+/// the machine's load falls on both alike; the frames of all rounds are pooled per setting.
+fn interleaved(
+    src: &Source,
+    tf: &TransferFunction,
+    a: &RenderSettings,
+    b: &RenderSettings,
+    cams: &[OrbitCamera],
+    rounds: usize,
+) -> (Run, Run) {
+    let (mut ra, mut rb) = (measure::run(&src.volume, tf, a, cams), measure::run(&src.volume, tf, b, cams));
+    for _ in 1..rounds {
+        ra.frames.extend(measure::run(&src.volume, tf, a, cams).frames);
+        rb.frames.extend(measure::run(&src.volume, tf, b, cams).frames);
+    }
+    (ra, rb)
+}
+
+/// The four-lane sample path against the scalar loop on the first volume, one thread, and the
+/// interpolation work per sample of each pipeline (the paper's 15 lerps against 28).
+pub fn simd(cfg: &Config, sources: &[Source]) -> String {
+    let src = &sources[0];
+    let cams = orbit(cfg.short_frames);
+    let (size, step) = (cfg.sizes[0], if cfg.quick { 1.0 } else { 0.5 });
+    let rounds = if cfg.quick { 1 } else { 3 };
+    let mut t = Table::new(&[
+        "TF",
+        "pipeline",
+        "scalar frame ms",
+        "four-lane frame ms",
+        "scalar CPU ns/sample",
+        "four-lane CPU ns/sample",
+        "speed-up (CPU)",
+        "four-lane Msamples per CPU-s",
+        "image and counters",
+        "lerps / sample (all samples)",
+        "lerps / visible sample",
+    ]);
+    for preset in PRESETS {
+        let tf = preset.transfer_function();
+        for pipeline in [Pipeline::Fused, Pipeline::Levoy] {
+            eprintln!("simd: {} {} {}", src.label, preset.name(), pipeline.name());
+            let base = RenderSettings { parallel: false, ..settings(size, step, pipeline) };
+            let (scalar, lanes) = interleaved(
+                src,
+                &tf,
+                &RenderSettings { simd: false, ..base },
+                &RenderSettings { simd: true, ..base },
+                &cams,
+                rounds,
+            );
+            let cpu_ns = |r: &Run| 1e9 / r.samples_per_cpu_second();
+            let same = scalar.first == lanes.first && scalar.frames[0].stats.samples == lanes.frames[0].stats.samples;
+            // Lerps as implemented: every sample pays the 7 of its value (Levoy: of its opacity);
+            // a visible one adds the fused gradient's 5 (eq. 6) or Levoy's 21 colour lerps.
+            let n = lanes.mean(|s| s.samples);
+            let (extra, visible, per_visible) = match pipeline {
+                Pipeline::Fused => (5.0, lanes.mean(|s| s.samples_gradient), lerp_counts::FUSED_VALUE_GRAD),
+                Pipeline::Levoy => (21.0, lanes.mean(|s| s.samples_composited), lerp_counts::RGBO),
+            };
+            t.row(vec![
+                preset.name().to_owned(),
+                pipeline.name().to_owned(),
+                ms(scalar.frame()),
+                ms(lanes.frame()),
+                sig(cpu_ns(&scalar)),
+                sig(cpu_ns(&lanes)),
+                format!("{}x", sig(cpu_ns(&scalar) / cpu_ns(&lanes))),
+                mega(lanes.samples_per_cpu_second()),
+                if same { "identical".to_owned() } else { "DIFFER".to_owned() },
+                sig(7.0 + extra * visible / n.max(1.0)),
+                format!("{per_visible} (paper: {})", if pipeline == Pipeline::Fused { 15 } else { 28 }),
+            ]);
+        }
+    }
+    format!(
+        "{}, {size}x{size}, step {step}, shading on, one thread (`parallel: false`), median of {} views x {rounds} \
+         rounds, scalar and four-lane runs alternating. *CPU ns/sample*: CPU time of the frame over its samples \
+         (leapt positions excluded). *Four-lane*: `RenderSettings::simd` (`voxcast_core::batch`, glam `Vec4`, \
+         SSE2 on this build); the scalar loop is `simd: false`. *Lerps*: as implemented, 7 per sample for the value \
+         (Levoy: the opacity), plus 5 for the fused gradient (eq. 6) or 21 for Levoy's colour, each only on \
+         visible samples (section 3.2 skips the rest); the paper counts 15 and 28 per sample.\n\n{}",
+        src.label,
+        cfg.short_frames,
+        t.markdown()
+    )
 }
 
 /// What a transfer-function change costs empty-space skipping: the per-volume min-max pass (once)
