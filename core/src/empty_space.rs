@@ -12,7 +12,7 @@
 //! stored RGBO opacities instead, which is exact for what it resamples.
 
 use crate::pipeline::RaySegment;
-use crate::sampling::Lattice;
+use crate::sampling::{Lattice, trunc_index};
 use crate::transfer::{LUT_SIZE, Lut};
 use crate::volume::{Volume, Voxel, VoxelData};
 use glam::{BVec3A, Vec3, Vec3A};
@@ -92,8 +92,12 @@ pub struct Walk {
     up: BVec3A,
     still: BVec3A,
     margin: Vec3A,
-    /// Lower corner of the last macrocell per axis.
-    last_lo: Vec3A,
+    /// The lattice's largest voxel coordinates, `n - 1`.
+    max: Vec3A,
+    /// The last macrocell's coordinates, `cells - 1`.
+    last: Vec3A,
+    /// Linear-index weights of macrocell coordinates, `(1, cx, cx cy)`.
+    weights: Vec3A,
 }
 
 /// Which macrocells are empty for one frame.
@@ -139,16 +143,19 @@ impl EmptySpace {
     /// The per-ray constants of [`EmptySpace::run`].
     #[inline(always)]
     #[must_use]
-    pub fn walk(&self, ray: &RaySegment) -> Walk {
+    pub fn walk(&self, lattice: &Lattice, ray: &RaySegment) -> Walk {
         let d = Vec3A::from(ray.delta);
         let still = d.cmpeq(Vec3A::ZERO);
+        let [cx, cy, _] = self.cells.map(|n| n as f32);
         Walk {
             // Axes the ray does not move along get 0 (their steps are set infinite in `run`).
             inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
             up: d.cmpgt(Vec3A::ZERO),
             still,
             margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
-            last_lo: Vec3A::from_array(self.cells.map(|n| ((n - 1) * MACROCELL) as f32)),
+            max: Vec3A::from(lattice.max),
+            last: Vec3A::from_array(self.cells.map(|n| (n - 1) as f32)),
+            weights: Vec3A::new(1.0, cx, cx * cy),
         }
     }
 
@@ -161,16 +168,19 @@ impl EmptySpace {
     /// sample), branch-free over the three axes.
     #[inline(always)]
     #[must_use]
-    pub fn run(&self, lattice: &Lattice, walk: &Walk, p: Vec3, ray: &RaySegment, k: u32) -> MacrocellRun {
-        let c = lattice.cell_coords(p);
-        let b: [usize; 3] = std::array::from_fn(|a| (c[a] / MACROCELL).min(self.cells[a] - 1));
-        let empty = self.empty[b[0] + self.cells[0] * (b[1] + self.cells[1] * b[2])];
+    pub fn run(&self, walk: &Walk, p: Vec3, ray: &RaySegment, k: u32) -> MacrocellRun {
+        // The macrocell of p's cell, `min(floor(clamp(p)) / 8, cells - 1)` per axis, in floats:
+        // every value is a whole number below 2^24, so this is exact, and the linear index
+        // needs one float-to-integer conversion instead of three.
+        let q = Vec3A::from(p).clamp(Vec3A::ZERO, walk.max);
+        let b = (q * (1.0 / MACROCELL as f32)).trunc().min(walk.last);
+        let empty = self.empty[trunc_index(b.dot(walk.weights))];
         // The macrocell's box in voxel coordinates; border macrocells extend over the outer half
         // voxel (which reads clamp-to-edge, i.e. from the same cells) and beyond: a ray leaving
         // through them leaves the domain.
-        let lo = Vec3A::from_array(b.map(|v| v as u32 as f32)) * MACROCELL as f32;
+        let lo = b * MACROCELL as f32;
         let bound = Vec3A::select(walk.up, lo + MACROCELL as f32, lo);
-        let outer = (walk.up & lo.cmpge(walk.last_lo)) | (!walk.up & lo.cmple(Vec3A::ZERO)) | walk.still;
+        let outer = (walk.up & b.cmpge(walk.last)) | (!walk.up & b.cmple(Vec3A::ZERO)) | walk.still;
         // Samples advance by ray.delta: how many steps stay inside the box, per axis.
         let steps = (bound - Vec3A::from(p) - walk.margin) * walk.inv_delta;
         let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();

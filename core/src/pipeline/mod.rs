@@ -221,16 +221,16 @@ fn walk_ray(
     mut take: impl FnMut(u32, u32, &mut Accum, &mut RenderStats) -> (u32, bool),
 ) -> Accum {
     let mut acc = Accum::default();
-    let walk = empty.map(|(es, lattice)| (es, lattice, es.walk(ray)));
+    let walk = empty.map(|(es, lattice)| (es, es.walk(lattice, ray)));
     // Samples k .. end lie in non-empty macrocells and are not taken yet.
     let (mut k, mut end, mut leapt) = (0, 0, 0);
     while k < ray.samples {
         let mut leap_to = None;
         match &walk {
             None => end = ray.samples,
-            Some((es, lattice, walk)) => {
+            Some((es, walk)) => {
                 while end < ray.samples && end - k < SPAN {
-                    let run = es.run(lattice, walk, ray.start + ray.delta * end as f32, ray, end);
+                    let run = es.run(walk, ray.start + ray.delta * end as f32, ray, end);
                     if run.empty {
                         leap_to = Some(run.end);
                         break;

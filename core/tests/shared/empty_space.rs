@@ -99,10 +99,10 @@ both! {
             }
             let step = [0.05, 0.5, 1.0, 3.0][case % 4];
             let ray = RaySegment { start, delta: dir.normalize_or_zero() * step, samples: 1 + (60.0 / step) as u32 };
-            let walk = es.walk(&ray);
+            let walk = es.walk(&lattice, &ray);
             let mut k = 0;
             while k < ray.samples {
-                let run = es.run(&lattice, &walk, ray.start + ray.delta * k as f32, &ray, k);
+                let run = es.run(&walk, ray.start + ray.delta * k as f32, &ray, k);
                 assert!(run.end > k && run.end <= ray.samples, "a run advances");
                 let first = macro_of(ray.start + ray.delta * k as f32);
                 for j in k..run.end {
