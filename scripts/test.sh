@@ -18,6 +18,11 @@ export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"
 cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
+step "core tests on wasm32 with SIMD (simd128) in Node"
+# The viewer ships with simd128 (web/build.sh); the tests above are the build without it.
+RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128" \
+  cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
+
 step "core tests on wasm32 in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
   cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown

@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # Builds the browser viewer into web/dist/: the wasm crate through wasm-bindgen (--target web)
 # plus the static files. The server serves web/dist/ (its --web-dir). Nothing here is committed.
-#   web/build.sh            release build (what the README's run command uses)
+#   web/build.sh            release build (what the README's run command uses), with wasm SIMD
+#   VOXCAST_WASM_SIMD=0 web/build.sh   without SIMD (simd128), for browsers that lack it
+# wasm SIMD (simd128: Chrome 91, Firefox 89, Safari 16.4 and later) compiles the core's four-lane
+# sample path (glam's Vec4) to v128 instructions; without it the same code runs on scalar lanes
+# and renders the same image. Measured on the benchmark scene: see ARCHITECTURE.md.
 # Honours CARGO_TARGET_DIR. Runs wasm-opt when one is installed (apt package binaryen); the
 # viewer does not need it.
 set -euo pipefail
@@ -9,14 +13,20 @@ cd "$(dirname "$0")/.."
 target_dir=${CARGO_TARGET_DIR:-target}
 dist=web/dist
 
+simd=${VOXCAST_WASM_SIMD:-1}
+if [ "$simd" = 1 ]; then
+  # Appended to the caller's flags: only this build's target code gets simd128.
+  export RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128"
+fi
 cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
 rm -rf "$dist"
 mkdir -p "$dist/pkg"
 wasm-bindgen --target web --out-dir "$dist/pkg" "$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
 if command -v wasm-opt >/dev/null; then
   # The bulk-memory and sign-ext features are what rustc emits for wasm32 by default.
-  wasm-opt -O3 --enable-bulk-memory --enable-sign-ext --enable-nontrapping-float-to-int \
-    --enable-mutable-globals -o "$dist/pkg/voxcast_web_bg.wasm" "$dist/pkg/voxcast_web_bg.wasm"
+  features=(--enable-bulk-memory --enable-sign-ext --enable-nontrapping-float-to-int --enable-mutable-globals)
+  if [ "$simd" = 1 ]; then features+=(--enable-simd); fi
+  wasm-opt -O3 "${features[@]}" -o "$dist/pkg/voxcast_web_bg.wasm" "$dist/pkg/voxcast_web_bg.wasm"
 fi
 cp -r web/static/. "$dist/"
-echo "web/build.sh: built $dist ($(du -sh "$dist" | cut -f1))"
+echo "web/build.sh: built $dist ($(du -sh "$dist" | cut -f1)), wasm SIMD $([ "$simd" = 1 ] && echo on || echo off)"
