@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# wasm against native, one thread, on the browser benchmark's scene (head phantom, 512x512,
+# step 0.5): builds the viewer crate for wasm32 with and without SIMD (simd128) for Node, runs
+# web/bench-node.cjs on both, then the native example it is compared with. Honours
+# CARGO_TARGET_DIR; needs node and the pinned wasm-bindgen-cli (scripts/setup.sh installs it).
+#   scripts/wasm-bench.sh [repeats]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+target_dir=${CARGO_TARGET_DIR:-target}
+repeats=${1:-5}
+out="$target_dir/wasm-bench"
+for variant in plain simd; do
+  flags=${RUSTFLAGS:-}
+  if [ "$variant" = simd ]; then flags="$flags -C target-feature=+simd128"; fi
+  RUSTFLAGS="$flags" cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
+  wasm-bindgen --target nodejs --out-dir "$out/$variant" "$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
+done
+for variant in plain simd; do
+  node web/bench-node.cjs "$PWD/$out/$variant/voxcast_web.js" "$repeats" "$variant"
+done
+cargo run --release --quiet -p voxcast-web --example native_bench -- "$repeats"
