@@ -72,6 +72,7 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
         [
             "Goals of issue 7",
             "Standard scene set",
+            "Four-lane sampling against the scalar loop",
             "Optimisations, one at a time",
             "Empty-space classification cost",
             "Scaling with volume size",
@@ -108,6 +109,18 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     assert_eq!(goals.len() - 2, 3);
     assert!(goals[2][1].contains("fps"));
     assert!(goals[4][1].contains("M/s"));
+
+    // Four lanes against the scalar loop: both transfer functions and pipelines, the same image
+    // and counters, and the lerp counts of the paper's comparison.
+    let lanes = table("Four-lane sampling against the scalar loop");
+    assert_eq!(lanes.len() - 2, 2 * 2);
+    for r in &lanes[2..] {
+        assert_eq!(r[8], "identical", "{r:?}");
+        let per_visible = if r[1] == "fused" { "12 (paper: 15)" } else { "28 (paper: 28)" };
+        assert_eq!(r[10], per_visible, "{r:?}");
+        let all: f64 = r[9].parse().unwrap();
+        assert!((7.0..=28.0).contains(&all), "{r:?}");
+    }
 
     // Optimisations: each scene with both pipelines.
     assert_eq!(table("Optimisations, one at a time").len() - 2, 2 * 2 * 2);
