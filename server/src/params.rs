@@ -16,7 +16,7 @@ use voxcast_core::{
 };
 
 /// Every parameter a render request may carry (the JSON body adds `transfer_function`).
-pub const PARAMETERS: [&str; 31] = [
+pub const PARAMETERS: [&str; 32] = [
     "volume",
     "width",
     "height",
@@ -45,6 +45,7 @@ pub const PARAMETERS: [&str; 31] = [
     "reconstruction",
     "jitter",
     "empty_space",
+    "simd",
     "quality",
     "budget_db",
     "transfer_function",
@@ -330,6 +331,7 @@ impl RenderParams {
             f.choice("reconstruction", &Reconstruction::ALL.map(|r| (r.name(), r)))?.unwrap_or(d.reconstruction);
         let jitter = f.choice("jitter", &ON_OFF)?.unwrap_or(d.jitter);
         let empty_space_skipping = f.choice("empty_space", &ON_OFF)?.unwrap_or(d.empty_space_skipping);
+        let simd = f.choice("simd", &ON_OFF)?.unwrap_or(d.simd);
 
         let l = Lighting::default();
         let m = Material::default();
@@ -358,8 +360,9 @@ impl RenderParams {
             jitter,
             empty_space_skipping,
             rgbo_precision,
-            // Four-lane sampling: the same image as the scalar loop, faster.
-            simd: true,
+            // Four-lane sampling: the same image as the scalar loop, so, like empty-space
+            // skipping, it is not part of the canonical form (the ETag).
+            simd,
             parallel: true,
         };
 

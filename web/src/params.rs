@@ -43,6 +43,9 @@ pub struct ViewParams {
     pub reconstruction: String,
     pub jitter: bool,
     pub empty_space_skipping: bool,
+    /// Four samples per instruction (wasm simd128 when built with it); off runs the scalar loop.
+    /// The image is the same either way.
+    pub simd: bool,
     /// `manual`, or `auto`: the reconstruction and step are chosen for `budget_db` by
     /// `voxcast_core::quality` (then `pipeline`, `reconstruction` and `step` are ignored).
     pub quality: String,
@@ -87,6 +90,7 @@ impl Default for ViewParams {
             reconstruction: s.reconstruction.name().into(),
             jitter: s.jitter,
             empty_space_skipping: s.empty_space_skipping,
+            simd: s.simd,
             quality: "manual".into(),
             budget_db: DEFAULT_BUDGET_DB,
             background: s.background,
@@ -181,8 +185,7 @@ impl ViewParams {
             jitter: self.jitter,
             empty_space_skipping: self.empty_space_skipping,
             rgbo_precision,
-            // Four-lane sampling: the same image as the scalar loop, faster.
-            simd: true,
+            simd: self.simd,
             parallel: false,
         };
         Ok((camera, settings, &self.tf))
@@ -217,6 +220,12 @@ mod tests {
             let err = ViewParams::from_json(json).unwrap().resolve().unwrap_err();
             assert!(err.0.starts_with(field), "{json}: {err}");
         }
+    }
+
+    #[test]
+    fn the_scalar_loop_can_be_chosen() {
+        assert!(ViewParams::default().resolve().unwrap().1.simd);
+        assert!(!ViewParams::from_json(r#"{"simd": false}"#).unwrap().resolve().unwrap().1.simd);
     }
 
     #[test]

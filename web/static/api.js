@@ -64,6 +64,7 @@ export function renderBody(volumeId, p) {
     reconstruction: p.reconstruction,
     jitter: p.jitter ? 'on' : 'off',
     empty_space: p.empty_space_skipping ? 'on' : 'off',
+    simd: p.simd ? 'on' : 'off',
     transfer_function: p.tf,
   };
   if (p.quality === 'auto') {

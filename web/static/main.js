@@ -55,7 +55,7 @@ const NUMBER_INPUTS = [
 const SELECTS = ['pipeline', 'rgbo_precision', 'reconstruction', 'projection', 'up', 'light', 'quality'];
 // quality = auto chooses these; the page greys them out.
 const CHOSEN_BY_AUTO = ['pipeline', 'reconstruction', 'step'];
-const CHECKBOXES = ['shading', 'jitter', 'empty_space_skipping'];
+const CHECKBOXES = ['shading', 'jitter', 'empty_space_skipping', 'simd'];
 
 function showOutput(id) {
   const out = document.querySelector(`output[for=${id}]`);

@@ -25,6 +25,7 @@ const BAD_QUERIES: &[(&str, u16, &str, &str)] = &[
     ("reconstruction=sinc", 400, "invalid_parameter", "reconstruction"),
     ("rgbo=u16", 400, "invalid_parameter", "rgbo"),
     ("shading=maybe", 400, "invalid_parameter", "shading"),
+    ("simd=maybe", 400, "invalid_parameter", "simd"),
     ("preset=rainbow", 400, "invalid_parameter", "preset"),
     ("threshold=1", 400, "out_of_range", "threshold"),
     ("early_termination=-0.1", 400, "out_of_range", "early_termination"),

@@ -245,3 +245,17 @@ async fn the_up_axis_turns_the_view_and_keys_the_etag() {
     assert!(minus_z.rgba().2 == expected.image.rgba, "the server renders the core's -z view");
     assert!(z.rgba().2 != minus_z.rgba().2);
 }
+
+#[tokio::test]
+async fn the_scalar_loop_renders_the_same_png_as_the_four_lane_path() {
+    let (_, app) = router();
+    for pipeline in ["fused", "levoy"] {
+        let base = format!("/api/render?width=48&height=40&preset=head-phantom&pipeline={pipeline}&step=0.7");
+        let lanes = get(&app, &base).await;
+        let scalar = get(&app, &format!("{base}&simd=off")).await;
+        assert_eq!(scalar.status, StatusCode::OK, "{}", String::from_utf8_lossy(&scalar.body));
+        assert!(scalar.body == lanes.body, "{pipeline}: simd=off changes the image");
+        assert_eq!(scalar.header("x-samples"), lanes.header("x-samples"));
+        assert_eq!(scalar.header("etag"), lanes.header("etag"), "same image, same ETag");
+    }
+}
