@@ -140,17 +140,30 @@ pub(crate) fn march_ray(
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
 ) -> Accum {
-    walk_ray(ray, stats, empty, |mut k, end, acc, stats| {
-        while k < end {
-            let p = ray.start + ray.delta * k as f32;
-            k += 1;
-            let classified = sample(p, stats);
-            if composite(acc, stats, classified, early_termination) {
-                return (k, true);
-            }
+    walk_ray(ray, stats, empty, |k, end, acc, stats| take_each(ray, k, end, acc, stats, early_termination, &mut sample))
+}
+
+/// Takes samples `k .. end` one at a time; returns the next sample index and whether the ray
+/// terminated.
+#[inline(always)]
+fn take_each(
+    ray: &RaySegment,
+    mut k: u32,
+    end: u32,
+    acc: &mut Accum,
+    stats: &mut RenderStats,
+    early_termination: f32,
+    sample: &mut impl FnMut(Vec3, &mut RenderStats) -> Classified,
+) -> (u32, bool) {
+    while k < end {
+        let p = ray.start + ray.delta * k as f32;
+        k += 1;
+        let classified = sample(p, stats);
+        if composite(acc, stats, classified, early_termination) {
+            return (k, true);
         }
-        (k, false)
-    })
+    }
+    (k, false)
 }
 
 /// [`march_ray`] four samples at a time (see [`crate::batch`]): `classify4(k)` evaluates samples
@@ -179,15 +192,7 @@ pub(crate) fn march_ray4<L>(
                 }
             }
         }
-        while k < end {
-            let p = ray.start + ray.delta * k as f32;
-            k += 1;
-            let classified = sample(p, stats);
-            if composite(acc, stats, classified, early_termination) {
-                return (k, true);
-            }
-        }
-        (k, false)
+        take_each(ray, k, end, acc, stats, early_termination, &mut sample)
     })
 }
 
