@@ -359,16 +359,32 @@ impl Model {
 /// # Errors
 /// [`RenderError::OutOfRange`] when `budget_db` is outside [`BUDGET_RANGE_DB`] (or NaN).
 pub fn choose(volume: &Volume, tf: &TransferFunction, budget_db: f32) -> Result<AutoChoice, RenderError> {
+    check_budget(budget_db)?;
+    choose_with(&SceneFeatures::measure(volume, tf), budget_db)
+}
+
+/// [`choose`] from features measured before (a caller may keep them per volume and transfer
+/// function: they depend on nothing else).
+///
+/// # Errors
+/// [`RenderError::OutOfRange`] when `budget_db` is outside [`BUDGET_RANGE_DB`] (or NaN).
+pub fn choose_with(features: &SceneFeatures, budget_db: f32) -> Result<AutoChoice, RenderError> {
+    check_budget(budget_db)?;
+    Ok(MODEL.choose_for(features, budget_db))
+}
+
+fn check_budget(budget_db: f32) -> Result<(), RenderError> {
     let (min, max) = BUDGET_RANGE_DB;
-    if !(min..=max).contains(&budget_db) {
-        return Err(RenderError::OutOfRange {
+    if (min..=max).contains(&budget_db) {
+        Ok(())
+    } else {
+        Err(RenderError::OutOfRange {
             field: "budget_db",
             value: f64::from(budget_db),
             min: f64::from(min),
             max: f64::from(max),
-        });
+        })
     }
-    Ok(MODEL.choose_for(&SceneFeatures::measure(volume, tf), budget_db))
 }
 
 impl AutoChoice {

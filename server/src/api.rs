@@ -174,12 +174,22 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let mut params = RenderParams::parse(fields, &limits)?;
     let entry = s.volumes.resolve(params.volume.as_deref())?;
     params.resolve_transfer(entry.default_preset);
+    let mut features_cached = false;
     if params.auto_budget_db.is_some() {
         // quality=auto reads the whole volume: off the async threads.
-        let volume_entry = entry.clone();
-        params = tokio::task::spawn_blocking(move || params.resolve_quality(&volume_entry.volume).map(|()| params))
-            .await
-            .map_err(AppError::internal)??;
+        let (volume_entry, state) = (entry.clone(), s.clone());
+        let resolved = tokio::task::spawn_blocking(move || {
+            let mut cached = false;
+            let measure = |tf: &_| {
+                let (features, hit) = state.features.get_or_measure(volume_entry.hash, &volume_entry.volume, tf);
+                cached = hit;
+                features
+            };
+            params.resolve_quality(measure).map(|()| (params, cached))
+        })
+        .await
+        .map_err(AppError::internal)??;
+        (params, features_cached) = resolved;
     }
     let tag = etag(&entry, &params);
     if if_none_match(headers, &tag) {
@@ -237,6 +247,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             ("x-auto-step", choice.step.to_string()),
             ("x-auto-predicted-psnr", format!("{:.2}", choice.predicted_psnr)),
             ("x-auto-meets-budget", choice.meets_budget.to_string()),
+            ("x-auto-features", if features_cached { "cached" } else { "measured" }.to_owned()),
         ];
         for (name, value) in pairs {
             if let Ok(v) = HeaderValue::from_str(&value) {

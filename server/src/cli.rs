@@ -8,6 +8,7 @@ use clap::{Args, Parser, Subcommand};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
+use voxcast_core::quality::SceneFeatures;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -195,7 +196,9 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let limits = Limits { max_pixels: u64::MAX };
     let mut params = RenderParams::parse(fields, &limits).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     params.resolve_transfer(entry.default_preset);
-    params.resolve_quality(&entry.volume).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
+    params
+        .resolve_quality(|tf| SceneFeatures::measure(&entry.volume, tf))
+        .map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     let out = render_png(&entry, &params, None).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     std::fs::write(&args.out, &out.png).with_context(|| format!("cannot write {}", args.out.display()))?;
     let s = &out.frame.stats;

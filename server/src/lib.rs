@@ -25,6 +25,7 @@ mod api;
 pub mod cache;
 pub mod cli;
 pub mod error;
+pub mod features;
 pub mod hash;
 pub mod limit;
 pub mod load;
@@ -102,6 +103,8 @@ pub struct Shared {
     pub config: Config,
     pub volumes: Registry,
     pub cache: cache::RgboCache,
+    /// `quality=auto`'s scene features per (volume, transfer function).
+    pub features: features::FeatureCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
     /// Bounds the memory of uploads in flight (bodies are read whole before parsing).
@@ -127,6 +130,7 @@ impl AppState {
         Self(Arc::new(Shared {
             volumes: Registry::new(config.max_volume_bytes, config.max_volumes),
             cache: cache::RgboCache::new(config.rgbo_cache_bytes),
+            features: features::FeatureCache::default(),
             metrics: metrics::Metrics::default(),
             limiter: limit::Limiter::new(
                 config.max_concurrent_renders,

@@ -9,10 +9,10 @@ use crate::error::AppError;
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
-use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB};
+use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB, SceneFeatures};
 use voxcast_core::{
     Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction,
-    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis, Volume,
+    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis,
 };
 
 /// Every parameter a render request may carry (the JSON body adds `transfer_function`).
@@ -403,13 +403,17 @@ impl RenderParams {
         Ok(params)
     }
 
-    /// With `quality=auto`, measures `volume` under the resolved transfer function and applies the
-    /// cheapest pipeline, reconstruction and step predicted to meet the budget
-    /// (`voxcast_core::quality`). Call after [`RenderParams::resolve_transfer`]; a pass over the
-    /// volume, so not on an async thread.
-    pub fn resolve_quality(&mut self, volume: &Volume) -> Result<(), AppError> {
+    /// With `quality=auto`, measures the scene under the resolved transfer function (`measure`,
+    /// e.g. [`SceneFeatures::measure`] of the volume, or a cache of it) and applies the cheapest
+    /// pipeline, reconstruction and step predicted to meet the budget (`voxcast_core::quality`).
+    /// Call after [`RenderParams::resolve_transfer`]; measuring is a pass over the volume, so not
+    /// on an async thread.
+    pub fn resolve_quality(
+        &mut self,
+        measure: impl FnOnce(&TransferFunction) -> SceneFeatures,
+    ) -> Result<(), AppError> {
         let (Some(budget), Some(tf)) = (self.auto_budget_db.take(), self.transfer_function()) else { return Ok(()) };
-        let choice = quality::choose(volume, tf, budget)
+        let choice = quality::choose_with(&measure(tf), budget)
             .map_err(|e| AppError::invalid("budget_db", e.to_string(), "[10, 60]"))?;
         self.settings = choice.apply(&self.settings);
         self.auto = Some(choice);

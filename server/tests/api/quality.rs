@@ -64,3 +64,20 @@ async fn the_default_budget_is_documented_and_etags_follow_the_resolved_settings
     assert_eq!(manual.header("etag"), implicit.header("etag"));
     assert!(manual.headers.get("x-auto-step").is_none());
 }
+
+#[tokio::test]
+async fn scene_features_are_measured_once_per_volume_and_transfer_function() {
+    let (state, app) = router();
+    let ask = |query: &str| format!("/api/render?width=24&height=20&quality=auto&{query}");
+    let first = get(&app, &ask("preset=head-phantom&budget_db=25")).await;
+    assert_eq!(first.status, StatusCode::OK, "{}", String::from_utf8_lossy(&first.body));
+    assert_eq!(first.header("x-auto-features"), "measured");
+    // Another view and another budget: the same scene.
+    let again = get(&app, &ask("preset=head-phantom&budget_db=40&azimuth=120")).await;
+    assert_eq!(again.header("x-auto-features"), "cached");
+    let other = get(&app, &ask("preset=ct-bone&budget_db=25")).await;
+    assert_eq!(other.header("x-auto-features"), "measured", "another transfer function");
+    assert_eq!(state.features.len(), 2);
+    // The cached features choose what fresh ones do.
+    assert_eq!(again.header("x-auto-step").parse::<f32>().unwrap(), core_choice(40.0).step);
+}

@@ -1,0 +1,82 @@
+//! `quality=auto`'s scene features, kept per (volume content, transfer function): measuring them
+//! is a pass over up to 2^21 voxels, and they depend on nothing else, so orbiting, zooming or
+//! changing the budget reuses them.
+
+use std::collections::VecDeque;
+use std::sync::Mutex;
+use voxcast_core::quality::SceneFeatures;
+use voxcast_core::{TransferFunction, Volume};
+
+/// Entries kept (each is a few dozen bytes plus its transfer function's text).
+pub const CAPACITY: usize = 64;
+
+/// A small most-recently-used list; the oldest entry goes first.
+#[derive(Debug, Default)]
+pub struct FeatureCache {
+    entries: Mutex<VecDeque<(Key, SceneFeatures)>>,
+}
+
+type Key = (u128, String);
+
+impl FeatureCache {
+    /// The features of `volume` (content hash `hash`) under `tf`, and whether they were cached.
+    /// Measuring runs outside the lock, so concurrent requests never wait on each other's pass.
+    pub fn get_or_measure(&self, hash: u128, volume: &Volume, tf: &TransferFunction) -> (SceneFeatures, bool) {
+        let key = (hash, serde_json::to_string(tf).unwrap_or_default());
+        if let Some(found) = self.lookup(&key) {
+            return (found, true);
+        }
+        let features = SceneFeatures::measure(volume, tf);
+        let mut entries = self.entries.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if !entries.iter().any(|(k, _)| *k == key) {
+            if entries.len() == CAPACITY {
+                entries.pop_front();
+            }
+            entries.push_back((key, features));
+        }
+        (features, false)
+    }
+
+    fn lookup(&self, key: &Key) -> Option<SceneFeatures> {
+        let mut entries = self.entries.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let i = entries.iter().position(|(k, _)| k == key)?;
+        let entry = entries.remove(i)?;
+        let features = entry.1;
+        entries.push_back(entry);
+        Some(features)
+    }
+
+    /// Entries held.
+    pub fn len(&self) -> usize {
+        self.entries.lock().unwrap_or_else(std::sync::PoisonError::into_inner).len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use voxcast_core::Preset;
+    use voxcast_core::procedural::head_phantom;
+
+    #[test]
+    fn measures_once_per_volume_and_transfer_function_and_evicts_the_oldest() {
+        let cache = FeatureCache::default();
+        let volume = head_phantom([16, 16, 8]);
+        let (skin, bone) = (Preset::CtSkin.transfer_function(), Preset::CtBone.transfer_function());
+        let (first, cached) = cache.get_or_measure(1, &volume, &skin);
+        assert!(!cached);
+        assert_eq!(first, SceneFeatures::measure(&volume, &skin));
+        assert_eq!(cache.get_or_measure(1, &volume, &skin), (first, true));
+        assert!(!cache.get_or_measure(1, &volume, &bone).1, "another transfer function");
+        assert!(!cache.get_or_measure(2, &volume, &skin).1, "another volume");
+        for hash in 10..10 + CAPACITY as u128 {
+            cache.get_or_measure(hash, &volume, &skin);
+        }
+        assert_eq!(cache.len(), CAPACITY);
+        assert!(!cache.get_or_measure(1, &volume, &skin).1, "the oldest entries went first");
+    }
+}
