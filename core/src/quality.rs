@@ -106,7 +106,8 @@ pub struct AutoChoice {
 
 /// Fitted by the accuracy study, `cargo run --release -p voxcast-accuracy -- --out docs`, on its
 /// four analytic scenes (256x256, steps 0.1 to 2, reference step 0.02): the error terms from its
-/// RMSEs, the costs from its single-threaded frame times. Section "Fitted model" of
+/// RMSEs, the costs from its single-threaded frame times (refitted after the four-lane eq. 6 path
+/// landed, which made eq. 6 cheaper against the others). Section "Fitted model" of
 /// `docs/accuracy.md` prints each run's refit as Rust, for the next refit.
 pub const MODEL: Model = Model {
     ln_b: -4.6749,
@@ -125,21 +126,21 @@ pub const MODEL: Model = Model {
             shading: 0.11983,
             position: 0.00623,
             margin_db: 3.59,
-            cost: 1.45,
+            cost: 3.79,
         },
         MethodModel {
             reconstruction: Reconstruction::CubicBSpline,
             shading: 0.06371,
             position: 0.02504,
             margin_db: 4.24,
-            cost: 3.25,
+            cost: 3.99,
         },
         MethodModel {
             reconstruction: Reconstruction::CatmullRom,
             shading: 0.06441,
             position: 0.00598,
             margin_db: 4.72,
-            cost: 3.37,
+            cost: 5.22,
         },
     ],
 };
