@@ -70,13 +70,7 @@ impl Lattice {
         let (i, fx) = axis(ray.start.x, ray.delta.x, self.max.x);
         let (j, fy) = axis(ray.start.y, ray.delta.y, self.max.y);
         let (k, fz) = axis(ray.start.z, ray.delta.z, self.max.z);
-        let corners = std::array::from_fn(|l| {
-            let o = self.index(i[l], j[l], k[l]);
-            let dx = usize::from(i[l] + 1 < self.dims[0]);
-            let dy = if j[l] + 1 < self.dims[1] { self.stride_y } else { 0 };
-            let dz = if k[l] + 1 < self.dims[2] { self.stride_z } else { 0 };
-            [o, o + dx, o + dy, o + dx + dy, o + dz, o + dx + dz, o + dy + dz, o + dx + dy + dz]
-        });
+        let corners = std::array::from_fn(|l| self.cell_index(i[l], j[l], k[l], Vec3::ZERO).corners());
         Located4 { corners, f: [fx, fy, fz] }
     }
 }

@@ -90,8 +90,15 @@ impl Lattice {
         // `i as u32 as f32`: exact (i < 2^24 on any axis a volume can have) and, unlike
         // `usize as f32`, a single conversion instruction.
         let f = p - Vec3::new(i as u32 as f32, j as u32 as f32, k as u32 as f32);
-        // The far corner stays inside the array: on the last voxel (or an axis of size 1) it
-        // repeats the near one, and its weight f is 0 there anyway.
+        self.cell_index(i, j, k, f)
+    }
+
+    /// The cell whose origin corner is voxel `(i, j, k)`, at fractional position `f`. The far
+    /// corner stays inside the array: on the last voxel (or an axis of size 1) it repeats the near
+    /// one, and its weight is 0 there anyway.
+    #[inline(always)]
+    #[must_use]
+    pub fn cell_index(&self, i: usize, j: usize, k: usize, f: Vec3) -> CellIndex {
         CellIndex {
             base: self.index(i, j, k),
             dx: usize::from(i + 1 < self.dims[0]),
