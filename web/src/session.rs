@@ -7,7 +7,7 @@
 
 use crate::params::{ParamError, ViewParams};
 use serde::Serialize;
-use voxcast_core::quality::{self, AutoChoice};
+use voxcast_core::quality::{self, SceneFeatures};
 use voxcast_core::{
     Clock, Pipeline, Prepared, RenderStats, RgboVolume, TransferFunction, Volume, VoxelData, VoxelType,
 };
@@ -19,9 +19,9 @@ pub struct Session {
     name: String,
     notes: Vec<String>,
     rgbo: Option<RgboVolume>,
-    /// The last `quality = auto` choice and what it was made for (transfer function, budget):
-    /// measuring the scene is a pass over the volume, not to be paid per band.
-    auto: Option<((TransferFunction, u32), AutoChoice)>,
+    /// The scene features `quality = auto` last measured and the transfer function they are for:
+    /// measuring is a pass over the volume, not to be paid per band nor per budget.
+    features: Option<(TransferFunction, SceneFeatures)>,
 }
 
 /// What `quality = auto` chose for a frame, as the page shows it.
@@ -160,7 +160,7 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, Stri
 impl Session {
     #[must_use]
     pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
-        Self { volume, name: name.into(), notes, rgbo: None, auto: None }
+        Self { volume, name: name.into(), notes, rgbo: None, features: None }
     }
 
     #[must_use]
@@ -220,15 +220,15 @@ impl Session {
         let (camera, mut settings, tf) = params.resolve()?;
         let mut auto = None;
         if let Some(budget) = params.auto_budget()? {
-            let key = (tf.clone(), budget.to_bits());
-            let choice = match &self.auto {
-                Some((k, c)) if *k == key => *c,
+            let features = match &self.features {
+                Some((for_tf, f)) if for_tf == tf => *f,
                 _ => {
-                    let c = quality::choose(&self.volume, tf, budget).map_err(|e| ParamError(e.to_string()))?;
-                    self.auto = Some((key, c));
-                    c
+                    let f = SceneFeatures::measure(&self.volume, tf);
+                    self.features = Some((tf.clone(), f));
+                    f
                 }
             };
+            let choice = quality::choose_with(&features, budget).map_err(|e| ParamError(e.to_string()))?;
             settings = choice.apply(&settings);
             auto = Some(AutoPick {
                 reconstruction: choice.reconstruction.name(),
