@@ -16,7 +16,7 @@
 //! for bit (asserted across pipelines, volumes and views in `core/tests/shared/batch.rs`).
 
 use crate::pipeline::RaySegment;
-use crate::sampling::{Cell, Interp, Lattice};
+use crate::sampling::{Cell, CellIndex, Interp, Lattice};
 use crate::volume::Voxel;
 use glam::{Vec3, Vec4};
 
@@ -39,11 +39,11 @@ pub fn whole_lanes(t: Vec4) -> [usize; LANES] {
     (t + Vec4::splat(TWO_23)).to_array().map(|v| (v.to_bits() - TWO_23.to_bits()) as usize)
 }
 
-/// Four located cells: the linear indices of each lane's eight corners (index `x + 2y + 4z`) and
-/// the fractional positions, one `Vec4` per axis.
+/// Four located cells ([`Lattice::locate`] lane by lane): each lane's cell (origin, corner
+/// offsets; its `f` unused) and the fractional positions, one `Vec4` per axis.
 #[derive(Clone, Copy, Debug)]
 pub struct Located4 {
-    pub corners: [[usize; 8]; LANES],
+    pub cells: [CellIndex; LANES],
     pub f: [Vec4; 3],
 }
 
@@ -54,24 +54,46 @@ impl Located4 {
     pub fn f_lane(&self, lane: usize) -> Vec3 {
         Vec3::new(self.f[0][lane], self.f[1][lane], self.f[2][lane])
     }
+
+    /// Lane `lane`'s cell, as [`Lattice::locate`] gives it for that sample.
+    #[inline(always)]
+    #[must_use]
+    pub fn lane(&self, lane: usize) -> CellIndex {
+        CellIndex { f: self.f_lane(lane), ..self.cells[lane] }
+    }
+
+    /// Linear indices of lane `lane`'s eight corners, index `x + 2y + 4z`.
+    #[inline(always)]
+    #[must_use]
+    pub fn corners(&self, lane: usize) -> [usize; 8] {
+        self.cells[lane].corners()
+    }
 }
 
 impl Lattice {
-    /// Locates the cells of samples `k .. k + 4` of `ray`, as [`Lattice::locate`] does each.
+    /// Locates the cells of samples `k .. k + 4` of `ray`, as [`Lattice::locate`] does each (the
+    /// same border rule: origin `min(floor(q), n-2)` inside, the edge voxel without a far corner
+    /// in the outer half voxel).
     #[inline(always)]
     #[must_use]
     pub fn locate4(&self, ray: &RaySegment, k: u32) -> Located4 {
         let kf = Vec4::new(k as f32, (k + 1) as f32, (k + 2) as f32, (k + 3) as f32);
         let axis = |start: f32, delta: f32, max: f32| {
-            let p = (Vec4::splat(start) + Vec4::splat(delta) * kf).clamp(Vec4::ZERO, Vec4::splat(max));
-            let whole = p.trunc();
-            (whole_lanes(whole), p - whole)
+            let p = Vec4::splat(start) + Vec4::splat(delta) * kf;
+            let top = Vec4::splat(max);
+            let q = p.clamp(Vec4::ZERO, top);
+            let last_cell = Vec4::splat((max - 1.0).max(0.0));
+            let whole = Vec4::select(p.cmpgt(top), top, q.trunc().min(last_cell));
+            let far = (p.cmpge(Vec4::ZERO) & whole.cmplt(top)).bitmask();
+            (whole_lanes(whole), far, q - whole)
         };
-        let (i, fx) = axis(ray.start.x, ray.delta.x, self.max.x);
-        let (j, fy) = axis(ray.start.y, ray.delta.y, self.max.y);
-        let (k, fz) = axis(ray.start.z, ray.delta.z, self.max.z);
-        let corners = std::array::from_fn(|l| self.cell_index(i[l], j[l], k[l], Vec3::ZERO).corners());
-        Located4 { corners, f: [fx, fy, fz] }
+        let (i, fi, fx) = axis(ray.start.x, ray.delta.x, self.max.x);
+        let (j, fj, fy) = axis(ray.start.y, ray.delta.y, self.max.y);
+        let (k, fk, fz) = axis(ray.start.z, ray.delta.z, self.max.z);
+        let far = |mask: u32, l: usize| mask >> l & 1 != 0;
+        let cells =
+            std::array::from_fn(|l| self.cell_with(i[l], j[l], k[l], [far(fi, l), far(fj, l), far(fk, l)], Vec3::ZERO));
+        Located4 { cells, f: [fx, fy, fz] }
     }
 }
 
@@ -117,7 +139,8 @@ impl Cells4 {
     #[must_use]
     pub fn gather<T: Voxel>(data: &[T], lattice: &Lattice, ray: &RaySegment, k: u32) -> Self {
         let at = lattice.locate4(ray, k);
-        let c = gather4(|lane, corner| data[at.corners[lane][corner]].to_f32());
+        let corners: [[usize; 8]; LANES] = std::array::from_fn(|l| at.corners(l));
+        let c = gather4(|lane, corner| data[corners[lane][corner]].to_f32());
         let f = &at.f;
         let edges =
             [lerp4(c[0], c[1], f[0]), lerp4(c[2], c[3], f[0]), lerp4(c[4], c[5], f[0]), lerp4(c[6], c[7], f[0])];

@@ -2,16 +2,24 @@
 //! macrocells, each `MACROCELL` cells on a side, classified per frame as empty when no sample
 //! inside it can be visible. Rays leap over empty macrocells without sampling them.
 //!
-//! Exactness: a trilinear sample in a cell is a convex combination of the cell's eight corners,
-//! so its value lies within the min..max of the voxels of the macrocell's cells (voxels
-//! `[8b, 8b + 8]`, faces shared with the neighbours). If every lookup-table entry that range can
-//! reach has opacity at or below the skip threshold, every sample in the macrocell would be
-//! skipped anyway: leaping changes no pixel (asserted in the tests). The cubic B-spline reads one
-//! more voxel on each side, so its ranges get a one-voxel apron; Catmull–Rom's weights go negative
-//! (it can overshoot any range), so it never leaps. Levoy's pipeline classifies macrocells from the
-//! stored RGBO opacities instead, which is exact for what it resamples.
+//! Exactness: every reconstruction's value lies within a known bound of the voxels it reads
+//! ([`crate::reconstruction::ValueBound`]). A trilinear sample in a cell is a convex combination
+//! of the cell's eight corners, so its value lies within the min..max of the voxels of the
+//! macrocell's cells (voxels `[8b, 8b + 8]`, faces shared with the neighbours). The cubics read
+//! the 4x4x4 taps `i - 1 ..= i + 2` around a cell of origin `i` in `[8b, 8b + 7]`: one voxel
+//! before the macrocell's first cell and two after its last cell's origin, i.e. the voxels
+//! `[8b - 1, 8b + 9]` (the range with a one-voxel apron). The B-spline is a convex combination of
+//! them; Catmull–Rom's negative lobes can leave their range `[m, M]` by at most
+//! [`crate::reconstruction::CATMULL_ROM_OVERSHOOT`]` (M - m)` on each side, so its range is
+//! widened by that. Every range is widened further by [`ROUNDING_MARGIN`] of its magnitude for
+//! float rounding (the 64-term sums of the cubics round by far less). If every lookup-table entry
+//! the widened range can reach has opacity at or below the skip threshold, every sample in the
+//! macrocell would be skipped anyway: leaping changes no pixel and no counter but
+//! `samples_leapt` (asserted in the tests for every method). Levoy's pipeline classifies
+//! macrocells from the stored RGBO opacities instead, which is exact for what it resamples.
 
 use crate::pipeline::RaySegment;
+use crate::reconstruction::ValueBound;
 use crate::sampling::{Lattice, trunc_index};
 use crate::transfer::{LUT_SIZE, Lut};
 use crate::volume::{Volume, Voxel, VoxelData};
@@ -19,6 +27,20 @@ use glam::{BVec3A, Vec3, Vec3A};
 
 /// Cells per macrocell side.
 pub const MACROCELL: usize = 8;
+
+/// Relative margin added to every macrocell range for float rounding: a reconstruction's value
+/// is a weighted sum of at most 64 voxels whose computed result may differ from the exact one by
+/// a few units in the last place of the largest magnitude involved (2^-24 each); 1e-4 of it is
+/// far more, and far less than a lookup-table entry (1/1024 of the value range).
+pub const ROUNDING_MARGIN: f32 = 1e-4;
+
+/// `[lo, hi]` widened by `overshoot (hi - lo)` and the rounding margin on each side.
+#[inline]
+#[must_use]
+pub fn widen(lo: f32, hi: f32, overshoot: f32) -> (f32, f32) {
+    let extra = overshoot * (hi - lo) + ROUNDING_MARGIN * lo.abs().max(hi.abs());
+    (lo - extra, hi + extra)
+}
 
 /// Per-macrocell value range of a volume, computed once per volume.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,19 +130,28 @@ pub struct EmptySpace {
 }
 
 impl EmptySpace {
-    /// Classifies the macrocells of `minmax` against `lut`: empty when every table entry their
-    /// value range reaches has opacity at or below `skip_threshold`.
+    /// Classifies the macrocells of `minmax` against `lut` for a trilinear-valued method
+    /// (`apron: false`) or a convex cubic (`apron: true`); see [`EmptySpace::classify_bound`].
     #[must_use]
     pub fn classify(minmax: &MinMax, lut: &Lut, skip_threshold: f32, apron: bool) -> Self {
+        Self::classify_bound(minmax, lut, skip_threshold, ValueBound { apron, overshoot: 0.0 })
+    }
+
+    /// Classifies the macrocells of `minmax` against `lut`: empty when every table entry that
+    /// a value of the reconstruction can reach (the macrocell's range, with the apron and
+    /// overshoot of `bound` and the rounding margin) has opacity at or below `skip_threshold`.
+    #[must_use]
+    pub fn classify_bound(minmax: &MinMax, lut: &Lut, skip_threshold: f32, bound: ValueBound) -> Self {
         // visible_before[i]: how many entries below i are visible, for O(1) range queries.
         let mut visible_before = vec![0u32; LUT_SIZE + 1];
         for i in 0..LUT_SIZE {
             visible_before[i + 1] = visible_before[i] + u32::from(lut.entry(i).alpha > skip_threshold);
         }
-        let ranges = if apron { &minmax.range_apron } else { &minmax.range };
+        let ranges = if bound.apron { &minmax.range_apron } else { &minmax.range };
         let empty = ranges
             .iter()
             .map(|&(lo, hi)| {
+                let (lo, hi) = widen(lo, hi, bound.overshoot);
                 let (a, b) = (lut.index(lo), lut.index(hi));
                 visible_before[b + 1] == visible_before[a]
             })

@@ -10,11 +10,26 @@
 //!
 //! The eq. 6 gradient is continuous inside a cell but jumps across cell faces (the trilinear
 //! polynomial is only C0); interpolated central differences are continuous everywhere; the cubic
-//! B-spline is C2 and Catmull–Rom C1. All read clamp-to-edge, like [`crate::sampling`].
+//! B-spline is C2 and Catmull–Rom C1. All follow the border rule of [`crate::sampling`] on both
+//! faces of every axis: their own value and gradient inside `[0, n-1]` (at `p = n-1` the limit
+//! from inside), clamp-to-edge value and a zero gradient component along the face normal in the
+//! outer half voxel.
+//!
+//! # One sample path for every method
+//! Each method is a [`Reconstruct`] impl, monomorphised into the fused kernels. The four-lane
+//! path ([`crate::batch`]) runs every method: [`Reconstruct::value4`] evaluates four consecutive
+//! samples of a ray at once (by default each lane through [`Reconstruct::value`], correct for any
+//! method; the trilinear-valued methods share the four-lane cells of [`crate::batch::Cells4`], the
+//! cubics weigh their 64 taps on lanes), and the gradient runs only for visible lanes, from the
+//! same located cell as the scalar loop's, so images and counters are identical either way
+//! (asserted for every method in `core/tests/shared/batch.rs`). Every method leaps empty space
+//! ([`Reconstruction::value_bound`]).
 
-use crate::sampling::{Cell, Grid, Interp, trilerp};
+use crate::batch::{Cells4, LANES, Located4};
+use crate::pipeline::RaySegment;
+use crate::sampling::{Cell, CellIndex, Grid, Interp, trilerp};
 use crate::volume::Voxel;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// The reconstruction filter and gradient estimator of the fused pipeline.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -48,29 +63,87 @@ impl Reconstruction {
         Self::ALL.into_iter().find(|r| r.name() == name)
     }
 
-    /// Value and gradient (value units per voxel) at voxel position `p`, as the fused kernel
-    /// computes them with this method (the kernel itself dispatches once per frame, not here).
+    /// Value and gradient (value units per voxel) at voxel position `p`, exactly as the fused
+    /// kernel computes them with this method (the kernel itself dispatches once per frame).
     #[must_use]
     pub fn value_grad<T: Voxel>(self, grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
+        fn both<R: Reconstruct, T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
+            let (v, at) = R::value(grid, p);
+            (v, R::grad(grid, &at))
+        }
         match self {
-            Self::TrilinearEq6 => {
-                let vg = grid.value_grad(p);
-                (vg.value, vg.grad)
-            }
-            Self::TrilinearCentral => (grid.trilinear(p), central_interpolated(grid, p)),
-            Self::CubicBSpline => cubic_value_grad(grid, p, false),
-            Self::CatmullRom => cubic_value_grad(grid, p, true),
+            Self::TrilinearEq6 => both::<Eq6, T>(grid, p),
+            Self::TrilinearCentral => both::<Central, T>(grid, p),
+            Self::CubicBSpline => both::<Cubic<false>, T>(grid, p),
+            Self::CatmullRom => both::<Cubic<true>, T>(grid, p),
+        }
+    }
+
+    /// Where this method's values lie relative to the voxels it reads, which empty-space skipping
+    /// needs to leap exactly ([`crate::empty_space`]).
+    #[must_use]
+    pub const fn value_bound(self) -> ValueBound {
+        match self {
+            // A convex combination of the cell's eight corners.
+            Self::TrilinearEq6 | Self::TrilinearCentral => ValueBound { apron: false, overshoot: 0.0 },
+            // A convex combination of the 4x4x4 taps, one voxel beyond the cell on each side.
+            Self::CubicBSpline => ValueBound { apron: true, overshoot: 0.0 },
+            // Negative lobes: within the taps' range widened by CATMULL_ROM_OVERSHOOT of it.
+            Self::CatmullRom => ValueBound { apron: true, overshoot: CATMULL_ROM_OVERSHOOT },
         }
     }
 }
 
-/// A reconstruction, monomorphised into the fused kernel: `value` first (classification needs
+/// Where a reconstruction's values lie: within the range `[m, M]` of the voxels of the sample's
+/// cell (with `apron`, of the cell widened by one voxel on each side, the 4x4x4 taps of a cubic),
+/// widened by `overshoot (M - m)` on each side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValueBound {
+    pub apron: bool,
+    pub overshoot: f32,
+}
+
+/// How far Catmull–Rom can leave its taps' range `[m, M]`, as a fraction of `M - m`, on each side.
+///
+/// Per axis the weights are `w0 = -t (1-t)^2 / 2`, `w1`, `w2`, `w3 = -t^2 (1-t) / 2` with
+/// `w0, w3 <= 0 <= w1, w2` and sum 1, so `sum |w| = 1 - 2 (w0 + w3) = 1 + t (1-t) <= 1.25`
+/// (at `t = 1/2`). The tensor product's weights `W` have `sum W = 1` and `sum |W| <= 1.25^3`, so
+/// their negative part is `N = (sum |W| - 1) / 2 <= (1.25^3 - 1) / 2` and their positive part
+/// `1 + N`; then `v - m = sum W (x - m)` lies in `[-N (M - m), (1 + N)(M - m)]`. The bound is
+/// attained at `t = 1/2` on all axes by taps at `M` under positive and `m` under negative weights
+/// (asserted in `core/tests/shared/empty_space.rs`).
+pub const CATMULL_ROM_OVERSHOOT: f32 = (1.25 * 1.25 * 1.25 - 1.0) / 2.0;
+
+/// A reconstruction, monomorphised into the fused kernels: `value` first (classification needs
 /// only it), `grad` later and only for visible samples.
 pub(crate) trait Reconstruct: Sync {
+    /// What `grad` needs of the sample, from `value`.
     type At: Copy;
     fn value<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Self::At);
     /// Gradient in value units per voxel.
     fn grad<T: Voxel>(grid: &Grid<'_, T>, at: &Self::At) -> Vec3;
+
+    /// Samples `k .. k + 4` of `ray` on four lanes: their values and what `grad` needs of each.
+    /// Must equal `value` at `ray.start + ray.delta * (k + lane) as f32` bit for bit (the scalar
+    /// loop's positions); this default is that, lane by lane, so any method is correct on the
+    /// four-lane path. Methods override it where lanes pay.
+    #[inline(always)]
+    fn value4<T: Voxel>(grid: &Grid<'_, T>, ray: &RaySegment, k: u32) -> (Vec4, [Self::At; LANES]) {
+        let mut values = [0.0; LANES];
+        let at = std::array::from_fn(|lane| {
+            let (v, at) = Self::value(grid, ray.start + ray.delta * (k + lane as u32) as f32);
+            values[lane] = v;
+            at
+        });
+        (Vec4::from_array(values), at)
+    }
+}
+
+/// A method whose value is the trilinear one: on the four-lane path it shares
+/// [`Cells4`] (one gather and 7 lerps on lanes) and finishes each visible lane from it.
+pub(crate) trait TrilinearValued: Reconstruct {
+    /// Lane `lane`'s gradient from the four-lane cells, equal to `grad` of that sample's `value`.
+    fn grad_lane<T: Voxel>(grid: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3;
 }
 
 #[derive(Debug)]
@@ -90,119 +163,235 @@ impl Reconstruct for Eq6 {
     }
     #[inline(always)]
     fn grad<T: Voxel>(_: &Grid<'_, T>, (cell, it): &Self::At) -> Vec3 {
+        // A corner offset of 0 (outer half voxel) repeats the near corner: the component is 0.
         cell.grad_from(it)
     }
 }
 
-impl Reconstruct for Central {
-    type At = Vec3;
+impl TrilinearValued for Eq6 {
     #[inline(always)]
-    fn value<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Self::At) {
-        (grid.trilinear(p), p)
-    }
-    #[inline(always)]
-    fn grad<T: Voxel>(grid: &Grid<'_, T>, p: &Vec3) -> Vec3 {
-        central_interpolated(grid, *p)
+    fn grad_lane<T: Voxel>(_: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3 {
+        let (cell, it) = cells.lane(lane);
+        cell.grad_from(&it)
     }
 }
 
-/// Central differences (eq. 3, one-sided at borders) at the eight corners of `p`'s cell,
-/// interpolated trilinearly.
+impl Reconstruct for Central {
+    type At = (CellIndex, [f32; 8]);
+    #[inline(always)]
+    fn value<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Self::At) {
+        let at = grid.lattice.locate(p);
+        let cell = grid.gather(&at);
+        (cell.value(), (at, cell.c))
+    }
+    #[inline(always)]
+    fn grad<T: Voxel>(grid: &Grid<'_, T>, (at, c): &Self::At) -> Vec3 {
+        central_from_cell(grid, at, c)
+    }
+}
+
+impl TrilinearValued for Central {
+    #[inline(always)]
+    fn grad_lane<T: Voxel>(grid: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3 {
+        central_from_cell(grid, &cells.at.lane(lane), &cells.c.map(|v| v[lane]))
+    }
+}
+
+/// Central differences (eq. 3, one-sided at border voxels) at the eight corners of `p`'s cell,
+/// interpolated trilinearly; 0 along a face normal in the outer half voxel.
 #[must_use]
 pub fn central_interpolated<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> Vec3 {
-    let dims = grid.lattice.dims;
-    let max = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - Vec3::ONE;
-    let q = p.clamp(Vec3::ZERO, max);
-    let (i, j, k) = (q.x as usize, q.y as usize, q.z as usize);
-    let f = q - Vec3::new(i as f32, j as f32, k as f32);
-    let up = |v: usize, n: usize| (v + 1).min(n - 1);
-    let corners: [Vec3; 8] = std::array::from_fn(|c| {
-        let ci = if c & 1 == 0 { i } else { up(i, dims[0]) };
-        let cj = if c & 2 == 0 { j } else { up(j, dims[1]) };
-        let ck = if c & 4 == 0 { k } else { up(k, dims[2]) };
-        grid.central_difference(ci, cj, ck)
-    });
-    Vec3::new(trilerp(&corners.map(|g| g.x), f), trilerp(&corners.map(|g| g.y), f), trilerp(&corners.map(|g| g.z), f))
+    let at = grid.lattice.locate(p);
+    central_from_cell(grid, &at, &grid.gather(&at).c)
+}
+
+/// [`central_interpolated`] of a located cell whose corner values are `c`: 24 more reads (the
+/// corners' outer neighbours), 24 differences and 3 trilinear interpolations (21 lerps). Along an
+/// axis without a far corner (outer half voxel, one voxel) the component is 0.
+#[inline(always)]
+fn central_from_cell<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, c: &[f32; 8]) -> Vec3 {
+    let lattice = &grid.lattice;
+    let corners = at.corners();
+    let far = [at.dx, at.dy, at.dz];
+    let axis = |a: usize| -> f32 {
+        if far[a] == 0 {
+            return 0.0;
+        }
+        let (i, n, s) = (at.ijk[a], lattice.dims[a], lattice.stride(a));
+        // The neighbour before the near corner and after the far one; at a border voxel the
+        // difference is one-sided (the voxel itself, not halved).
+        let (before, before_scale) = if i > 0 { (s, 0.5) } else { (0, 1.0) };
+        let (after, after_scale) = if i + 2 < n { (s, 0.5) } else { (0, 1.0) };
+        let bit = 1 << a;
+        let mut d = [0.0; 8];
+        for near in (0..8).filter(|corner| corner & bit == 0) {
+            let far_corner = near | bit;
+            d[near] = (c[far_corner] - grid.at_index(corners[near] - before)) * before_scale;
+            d[far_corner] = (grid.at_index(corners[far_corner] + after) - c[near]) * after_scale;
+        }
+        trilerp(&d, at.f)
+    };
+    Vec3::new(axis(0), axis(1), axis(2))
 }
 
 impl<const CATMULL_ROM: bool> Reconstruct for Cubic<CATMULL_ROM> {
-    type At = Vec3;
+    type At = CellIndex;
     #[inline(always)]
     fn value<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Self::At) {
-        let g = cubic_value_grad(grid, p, CATMULL_ROM);
-        (g.0, g.1)
+        let at = grid.lattice.locate(p);
+        (cubic_value(grid, &at, CATMULL_ROM), at)
     }
     #[inline(always)]
-    fn grad<T: Voxel>(_: &Grid<'_, T>, grad: &Vec3) -> Vec3 {
-        *grad
+    fn grad<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex) -> Vec3 {
+        cubic_grad(grid, at, CATMULL_ROM)
+    }
+    /// The 64 taps of four samples weighed on four lanes, each lane in the scalar order.
+    #[inline(always)]
+    fn value4<T: Voxel>(grid: &Grid<'_, T>, ray: &RaySegment, k: u32) -> (Vec4, [Self::At; LANES]) {
+        let located = grid.lattice.locate4(ray, k);
+        let values = cubic_value4(grid, &located, CATMULL_ROM);
+        (values, std::array::from_fn(|lane| located.lane(lane)))
     }
 }
 
-/// Weights and derivative weights of the four taps at fraction `t`.
+/// Arithmetic shared by one lane (`f32`) and four (`Vec4`), so that the cubic weights of the
+/// four-lane path are the scalar ones operation for operation.
+trait Lane:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Add<f32, Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Mul<f32, Output = Self>
+    + std::ops::Div<f32, Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+}
+impl Lane for f32 {}
+impl Lane for Vec4 {}
+
+/// Weights of the four taps at fraction `t` (cubic B-spline or Catmull–Rom).
 #[inline(always)]
-fn cubic_weights(t: f32, catmull_rom: bool) -> ([f32; 4], [f32; 4]) {
+fn cubic_weights<S: Lane>(t: S, catmull_rom: bool) -> [S; 4]
+where
+    f32: std::ops::Mul<S, Output = S> + std::ops::Sub<S, Output = S>,
+{
     let (t2, t3) = (t * t, t * t * t);
     if catmull_rom {
-        (
-            [
-                (-t3 + 2.0 * t2 - t) * 0.5,
-                (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
-                (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
-                (t3 - t2) * 0.5,
-            ],
-            [
-                (-3.0 * t2 + 4.0 * t - 1.0) * 0.5,
-                (9.0 * t2 - 10.0 * t) * 0.5,
-                (-9.0 * t2 + 8.0 * t + 1.0) * 0.5,
-                (3.0 * t2 - 2.0 * t) * 0.5,
-            ],
-        )
+        [
+            (-t3 + 2.0 * t2 - t) * 0.5,
+            (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
+            (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
+            (t3 - t2) * 0.5,
+        ]
     } else {
         let s = 1.0 - t;
-        (
-            [
-                s * s * s / 6.0,
-                (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
-                (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
-                t3 / 6.0,
-            ],
-            [-s * s * 0.5, (3.0 * t2 - 4.0 * t) * 0.5, (-3.0 * t2 + 2.0 * t + 1.0) * 0.5, t2 * 0.5],
-        )
+        [s * s * s / 6.0, (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0, (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0, t3 / 6.0]
     }
 }
 
-/// Tricubic value and analytic gradient (value units per voxel) at `p`, over the 4x4x4 taps
-/// around it, clamped to the array. The cubic value is evaluated on the clamped position, so in the
-/// outer half voxel it is constant along the face normal, like the trilinear reads.
-#[must_use]
-pub fn cubic_value_grad<T: Voxel>(grid: &Grid<'_, T>, p: Vec3, catmull_rom: bool) -> (f32, Vec3) {
-    let dims = grid.lattice.dims;
-    let max = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - Vec3::ONE;
-    let q = p.clamp(Vec3::ZERO, max);
-    let base = Vec3::new((q.x as usize) as f32, (q.y as usize) as f32, (q.z as usize) as f32);
-    let f = q - base;
-    let (wx, dx) = cubic_weights(f.x, catmull_rom);
-    let (wy, dy) = cubic_weights(f.y, catmull_rom);
-    let (wz, dz) = cubic_weights(f.z, catmull_rom);
-    let tap = |b: f32, o: isize, n: usize| (b as isize + o - 1).clamp(0, n as isize - 1) as usize;
-    let (mut v, mut g) = (0.0, Vec3::ZERO);
+/// Derivative weights of the four taps at fraction `t`.
+#[inline(always)]
+fn cubic_derivative_weights(t: f32, catmull_rom: bool) -> [f32; 4] {
+    let t2 = t * t;
+    if catmull_rom {
+        [
+            (-3.0 * t2 + 4.0 * t - 1.0) * 0.5,
+            (9.0 * t2 - 10.0 * t) * 0.5,
+            (-9.0 * t2 + 8.0 * t + 1.0) * 0.5,
+            (3.0 * t2 - 2.0 * t) * 0.5,
+        ]
+    } else {
+        let s = 1.0 - t;
+        [-s * s * 0.5, (3.0 * t2 - 4.0 * t) * 0.5, (-3.0 * t2 + 2.0 * t + 1.0) * 0.5, t2 * 0.5]
+    }
+}
+
+/// Linear-index offsets of the four taps along each axis around a located cell, `i - 1 ..= i + 2`
+/// clamped to the array.
+#[inline(always)]
+fn cubic_taps<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex) -> [[usize; 4]; 3] {
+    let lattice = &grid.lattice;
+    std::array::from_fn(|a| {
+        let (i, n, s) = (at.ijk[a], lattice.dims[a], lattice.stride(a));
+        std::array::from_fn(|o| (i + o).saturating_sub(1).min(n - 1) * s)
+    })
+}
+
+/// Tricubic value at a located cell: 4x4x4 taps, rows along x first.
+#[inline(always)]
+fn cubic_value<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool) -> f32 {
+    let [tx, ty, tz] = cubic_taps(grid, at);
+    let (wx, wy, wz) =
+        (cubic_weights(at.f.x, catmull_rom), cubic_weights(at.f.y, catmull_rom), cubic_weights(at.f.z, catmull_rom));
+    let mut v = 0.0;
     for c in 0..4 {
-        let k = tap(base.z, c, dims[2]);
         for b in 0..4 {
-            let j = tap(base.y, b, dims[1]);
+            let mut row = 0.0;
+            for a in 0..4 {
+                row += wx[a] * grid.at_index(tx[a] + ty[b] + tz[c]);
+            }
+            v += wy[b] * wz[c] * row;
+        }
+    }
+    v
+}
+
+/// [`cubic_value`] of four located cells, one lane each: every lane's operations are the scalar
+/// ones in the same order.
+#[inline(always)]
+fn cubic_value4<T: Voxel>(grid: &Grid<'_, T>, located: &Located4, catmull_rom: bool) -> Vec4 {
+    let taps: [[[usize; 4]; 3]; LANES] = std::array::from_fn(|lane| cubic_taps(grid, &located.cells[lane]));
+    let [wx, wy, wz] = located.f.map(|f| cubic_weights(f, catmull_rom));
+    let mut v = Vec4::ZERO;
+    for c in 0..4 {
+        for b in 0..4 {
+            let mut row = Vec4::ZERO;
+            for (a, w) in wx.iter().enumerate() {
+                let x = std::array::from_fn(|lane| {
+                    let [tx, ty, tz] = &taps[lane];
+                    grid.at_index(tx[a] + ty[b] + tz[c])
+                });
+                row += *w * Vec4::from_array(x);
+            }
+            v += wy[b] * wz[c] * row;
+        }
+    }
+    v
+}
+
+/// Analytic gradient (value units per voxel) of the tricubic at a located cell; 0 along an axis
+/// without a far corner (the outer half voxel, where the field is constant along the normal).
+#[inline(always)]
+fn cubic_grad<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool) -> Vec3 {
+    let [tx, ty, tz] = cubic_taps(grid, at);
+    let (wx, wy, wz) =
+        (cubic_weights(at.f.x, catmull_rom), cubic_weights(at.f.y, catmull_rom), cubic_weights(at.f.z, catmull_rom));
+    let (dx, dy, dz) = (
+        cubic_derivative_weights(at.f.x, catmull_rom),
+        cubic_derivative_weights(at.f.y, catmull_rom),
+        cubic_derivative_weights(at.f.z, catmull_rom),
+    );
+    let mut g = Vec3::ZERO;
+    for c in 0..4 {
+        for b in 0..4 {
             // Interpolate along x first, value and derivative.
             let (mut row, mut row_d) = (0.0, 0.0);
             for a in 0..4 {
-                let x = grid.data[grid.lattice.index(tap(base.x, a, dims[0]), j, k)].to_f32();
-                row += wx[a as usize] * x;
-                row_d += dx[a as usize] * x;
+                let x = grid.at_index(tx[a] + ty[b] + tz[c]);
+                row += wx[a] * x;
+                row_d += dx[a] * x;
             }
-            let (b, c) = (b as usize, c as usize);
-            v += wy[b] * wz[c] * row;
             g += Vec3::new(wy[b] * wz[c] * row_d, dy[b] * wz[c] * row, wy[b] * dz[c] * row);
         }
     }
-    // Clamp-to-edge: outside [0, n-1] the field is constant along that axis.
-    let inside = Vec3::select(p.cmplt(Vec3::ZERO) | p.cmpgt(max), Vec3::ZERO, Vec3::ONE);
-    (v, g * inside)
+    g * at.inside()
+}
+
+/// Tricubic value and analytic gradient (value units per voxel) at `p` (see
+/// [`Reconstruction::value_grad`]).
+#[must_use]
+pub fn cubic_value_grad<T: Voxel>(grid: &Grid<'_, T>, p: Vec3, catmull_rom: bool) -> (f32, Vec3) {
+    let at = grid.lattice.locate(p);
+    (cubic_value(grid, &at, catmull_rom), cubic_grad(grid, &at, catmull_rom))
 }

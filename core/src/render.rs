@@ -4,10 +4,10 @@ use crate::camera::{CameraError, OrbitCamera};
 use crate::clock::Clock;
 use crate::composite::to_rgba8;
 use crate::empty_space::{EmptySpace, macro_dims};
-use crate::pipeline::fused::{FusedKernel, FusedKernel4};
+use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::{Kernel, Pipeline, RaySetup};
-use crate::reconstruction::{Central, Cubic, Eq6, Reconstruct, Reconstruction};
+use crate::reconstruction::{Central, Cubic, Eq6, Reconstruct, Reconstruction, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
 use crate::stats::RenderStats;
@@ -50,8 +50,8 @@ pub struct RenderSettings {
     /// Storage of Levoy's RGBO volume (ignored by the fused pipeline).
     pub rgbo_precision: RgboPrecision,
     /// Evaluate four consecutive samples of a ray at a time on SIMD lanes ([`crate::batch`]):
-    /// the fused pipeline with the paper's reconstruction (eq. 6) and Levoy's. The image and the
-    /// counters are identical either way; off selects the scalar loop (kept, and tested against).
+    /// both pipelines, every reconstruction. The image and the counters are identical either
+    /// way; off selects the scalar loop (kept, and tested against).
     pub simd: bool,
     /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
     /// the counters are identical either way.
@@ -237,13 +237,11 @@ impl<'a> Prepared<'a> {
         let (image, ray_stats) = match s.pipeline {
             Pipeline::Fused => {
                 let started = clock();
-                // Catmull–Rom can overshoot any range, so it never leaps; the B-spline reads one
-                // voxel further than trilinear.
-                let recon = s.reconstruction;
-                let es = (s.empty_space_skipping && recon != Reconstruction::CatmullRom).then(|| {
-                    let apron = recon == Reconstruction::CubicBSpline;
-                    EmptySpace::classify(self.volume.macrocells(), &self.lut, s.skip_threshold, apron)
-                });
+                // Every method leaps, within the value bound of what it reads.
+                let bound = s.reconstruction.value_bound();
+                let es = s
+                    .empty_space_skipping
+                    .then(|| EmptySpace::classify_bound(self.volume.macrocells(), &self.lut, s.skip_threshold, bound));
                 let empty = es.as_ref();
                 let out = match self.volume.data() {
                     VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
@@ -304,14 +302,35 @@ impl<'a> Prepared<'a> {
         y1: u32,
     ) -> (Image, RenderStats) {
         match self.settings.reconstruction {
-            Reconstruction::TrilinearEq6 if self.settings.simd => {
-                self.cast(&FusedKernel4(self.fused::<T, Eq6>(grid, empty)), y0, y1)
-            }
-            Reconstruction::TrilinearEq6 => self.cast(&self.fused::<T, Eq6>(grid, empty), y0, y1),
-            Reconstruction::TrilinearCentral => self.cast(&self.fused::<T, Central>(grid, empty), y0, y1),
-            Reconstruction::CubicBSpline => self.cast(&self.fused::<T, Cubic<false>>(grid, empty), y0, y1),
-            Reconstruction::CatmullRom => self.cast(&self.fused::<T, Cubic<true>>(grid, empty), y0, y1),
+            Reconstruction::TrilinearEq6 => self.cast_cells::<T, Eq6>(grid, empty, y0, y1),
+            Reconstruction::TrilinearCentral => self.cast_cells::<T, Central>(grid, empty, y0, y1),
+            Reconstruction::CubicBSpline => self.cast_lanes::<T, Cubic<false>>(grid, empty, y0, y1),
+            Reconstruction::CatmullRom => self.cast_lanes::<T, Cubic<true>>(grid, empty, y0, y1),
         }
+    }
+
+    /// A reconstruction on the four-lane path (`simd`) or the scalar loop.
+    fn cast_lanes<T: crate::Voxel, R: Reconstruct>(
+        &self,
+        grid: Grid<'a, T>,
+        empty: Option<&EmptySpace>,
+        y0: u32,
+        y1: u32,
+    ) -> (Image, RenderStats) {
+        let kernel = self.fused::<T, R>(grid, empty);
+        if self.settings.simd { self.cast(&FusedKernel4(kernel), y0, y1) } else { self.cast(&kernel, y0, y1) }
+    }
+
+    /// A trilinear-valued reconstruction on the four-lane cells (`simd`) or the scalar loop.
+    fn cast_cells<T: crate::Voxel, R: TrilinearValued>(
+        &self,
+        grid: Grid<'a, T>,
+        empty: Option<&EmptySpace>,
+        y0: u32,
+        y1: u32,
+    ) -> (Image, RenderStats) {
+        let kernel = self.fused::<T, R>(grid, empty);
+        if self.settings.simd { self.cast(&FusedCells4(kernel), y0, y1) } else { self.cast(&kernel, y0, y1) }
     }
 
     fn fused<'k, T: crate::Voxel, R: Reconstruct>(

@@ -2,12 +2,21 @@
 //! gradient from the same eight corners (eq. 6), and central differences at voxels (eq. 3).
 //!
 //! # What a sampler reads (the table Open VKL asks for)
+//! The rule is the same for every reconstruction ([`crate::reconstruction`]) and on the low and
+//! the high face of every axis alike (asserted per method, both faces, in
+//! `core/tests/shared/borders.rs`):
+//!
 //! | position (voxel coordinates)            | value                         | gradient                  |
 //! |-----------------------------------------|-------------------------------|---------------------------|
-//! | inside `[0, n-1]` on every axis         | trilinear in its cell         | exact derivative of that  |
-//! | in the outer half voxel `[-0.5, 0)` or `(n-1, n-0.5]` | clamp-to-edge  | 0 along that axis         |
+//! | inside `[0, n-1]` on every axis         | the method's (trilinear here) | the method's (here the exact derivative of the trilinear cell); at `p = n-1` exactly the limit from inside |
+//! | in the outer half voxel `[-0.5, 0)` or `(n-1, n-0.5]` | clamp-to-edge: the value at the clamped position | 0 along that axis, the other components those at the clamped position |
 //! | beyond the domain box                   | never asked: rays are clipped | never asked               |
 //! | an axis with `n = 1`                    | the single voxel              | 0 along that axis         |
+//!
+//! [`Lattice::locate`] implements it for every method: inside, the cell is the one whose origin is
+//! `min(floor(p), n-2)` (so `p = n-1` is the last cell's far face, `f = 1`, not a cell of width 0);
+//! outside, the cell is the edge voxel with `f = 0` and no far corner (offset 0), so a gradient
+//! along that axis is 0 by construction and a method masks its own with [`CellIndex::inside`].
 //!
 //! Coordinates are clamped before indexing, so no read leaves the voxel array whatever the input
 //! (a NaN coordinate clamps to 0). Gradients returned here are in value units per **voxel**;
@@ -34,10 +43,13 @@ pub struct Lattice {
     pub(crate) stride_z: usize,
 }
 
-/// A located cell: linear index of its origin corner, offsets to the far corners along each axis
-/// (0 where the axis ends), and the fractional position.
+/// A located cell: its origin voxel, the linear index of that voxel, offsets to the far corners
+/// along each axis (0 in the outer half voxel and on an axis of one voxel), and the fractional
+/// position.
 #[derive(Debug, Clone, Copy)]
 pub struct CellIndex {
+    /// Integer coordinates of the origin corner.
+    pub ijk: [usize; 3],
     pub base: usize,
     pub dx: usize,
     pub dy: usize,
@@ -52,6 +64,16 @@ impl CellIndex {
     pub fn corners(&self) -> [usize; 8] {
         let (o, dx, dy, dz) = (self.base, self.dx, self.dy, self.dz);
         [o, o + dx, o + dy, o + dx + dy, o + dz, o + dx + dz, o + dy + dz, o + dx + dy + dz]
+    }
+
+    /// 1 along the axes where the cell has a far corner, 0 where it has none (the outer half
+    /// voxel, an axis of one voxel): the mask a method applies to its gradient so that the
+    /// component along a face normal is 0 outside `[0, n-1]`.
+    #[inline(always)]
+    #[must_use]
+    pub fn inside(&self) -> Vec3 {
+        let on = |d: usize| if d == 0 { 0.0 } else { 1.0 };
+        Vec3::new(on(self.dx), on(self.dy), on(self.dz))
     }
 }
 
@@ -81,31 +103,60 @@ impl Lattice {
         [trunc_index(q.x), trunc_index(q.y), trunc_index(q.z)]
     }
 
-    /// Locates the cell containing voxel position `p`, clamped to `[0, n-1]` (a NaN clamps to 0).
+    /// Locates the cell of voxel position `p` by the rule of the module table: clamped to
+    /// `[0, n-1]` (a NaN clamps to 0); inside, the cell with origin `min(floor(p), n-2)`, so that
+    /// `p = n-1` is the far face (`f = 1`) of the last cell; in the outer half voxel, the edge
+    /// voxel with `f = 0` and no far corner.
     #[inline(always)]
     #[must_use]
     pub fn locate(&self, p: Vec3) -> CellIndex {
-        let p = p.clamp(Vec3::ZERO, self.max);
-        let (i, j, k) = (trunc_index(p.x), trunc_index(p.y), trunc_index(p.z));
+        let q = p.clamp(Vec3::ZERO, self.max);
+        let (i, fi) = self.axis(p.x, q.x, 0);
+        let (j, fj) = self.axis(p.y, q.y, 1);
+        let (k, fk) = self.axis(p.z, q.z, 2);
         // `i as u32 as f32`: exact (i < 2^24 on any axis a volume can have) and, unlike
         // `usize as f32`, a single conversion instruction.
-        let f = p - Vec3::new(i as u32 as f32, j as u32 as f32, k as u32 as f32);
-        self.cell_index(i, j, k, f)
+        let f = q - Vec3::new(i as u32 as f32, j as u32 as f32, k as u32 as f32);
+        self.cell_with(i, j, k, [fi, fj, fk], f)
     }
 
-    /// The cell whose origin corner is voxel `(i, j, k)`, at fractional position `f`. The far
-    /// corner stays inside the array: on the last voxel (or an axis of size 1) it repeats the near
-    /// one, and its weight is 0 there anyway.
+    /// The origin coordinate along `axis` of the cell of a sample at `p` (clamped: `q`), and
+    /// whether the cell has a far corner along it.
+    #[inline(always)]
+    fn axis(&self, p: f32, q: f32, axis: usize) -> (usize, bool) {
+        let n = self.dims[axis];
+        let i = if p > self.max[axis] { n - 1 } else { trunc_index(q).min(n.saturating_sub(2)) };
+        (i, p >= 0.0 && i + 1 < n)
+    }
+
+    /// The cell whose origin corner is voxel `(i, j, k)`, at fractional position `f`, with a far
+    /// corner along every axis where the lattice has one. The far corner stays inside the array:
+    /// on the last voxel (or an axis of size 1) it repeats the near one.
     #[inline(always)]
     #[must_use]
     pub fn cell_index(&self, i: usize, j: usize, k: usize, f: Vec3) -> CellIndex {
+        self.cell_with(i, j, k, [true; 3], f)
+    }
+
+    /// [`Lattice::cell_index`] with the far corners allowed only along the axes of `far`.
+    #[inline(always)]
+    #[must_use]
+    pub fn cell_with(&self, i: usize, j: usize, k: usize, far: [bool; 3], f: Vec3) -> CellIndex {
         CellIndex {
+            ijk: [i, j, k],
             base: self.index(i, j, k),
-            dx: usize::from(i + 1 < self.dims[0]),
-            dy: if j + 1 < self.dims[1] { self.stride_y } else { 0 },
-            dz: if k + 1 < self.dims[2] { self.stride_z } else { 0 },
+            dx: usize::from(far[0] && i + 1 < self.dims[0]),
+            dy: if far[1] && j + 1 < self.dims[1] { self.stride_y } else { 0 },
+            dz: if far[2] && k + 1 < self.dims[2] { self.stride_z } else { 0 },
             f,
         }
+    }
+
+    /// Linear-index stride along `axis`.
+    #[inline(always)]
+    #[must_use]
+    pub fn stride(&self, axis: usize) -> usize {
+        [1, self.stride_y, self.stride_z][axis]
     }
 }
 
@@ -176,13 +227,26 @@ impl<'a, T: Voxel> Grid<'a, T> {
         self.data[self.lattice.index(c(i, d[0]), c(j, d[1]), c(k, d[2]))].to_f32()
     }
 
-    /// Gathers the cell containing voxel position `p` (clamped to `[0, n-1]`).
+    /// Gathers the cell of voxel position `p` ([`Lattice::locate`]).
     #[inline(always)]
     #[must_use]
     pub fn cell(&self, p: Vec3) -> Cell {
-        let at = self.lattice.locate(p);
+        self.gather(&self.lattice.locate(p))
+    }
+
+    /// Gathers the eight corners of a located cell.
+    #[inline(always)]
+    #[must_use]
+    pub fn gather(&self, at: &CellIndex) -> Cell {
         let d = self.data;
         Cell { c: at.corners().map(|i| d[i].to_f32()), f: at.f }
+    }
+
+    /// Voxel at linear index `i`, as `f32`.
+    #[inline(always)]
+    #[must_use]
+    pub fn at_index(&self, i: usize) -> f32 {
+        self.data[i].to_f32()
     }
 
     /// Trilinear value at `p`: 7 lerps.

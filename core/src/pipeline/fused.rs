@@ -1,12 +1,12 @@
 //! The resample-first pipeline (Zuffo & Lopes, section 3): resample the original scalar volume,
-//! classify the sample, and only when it is visible evaluate its gradient from the same eight
-//! corners (eq. 6) and shade it. No intermediate volume.
+//! classify the sample, and only when it is visible evaluate its gradient (eq. 6: from the same
+//! eight corners; or another [`crate::reconstruction`]) and shade it. No intermediate volume.
 
 use super::{Classified, Kernel, RaySegment, march_ray, march_ray4};
 use crate::batch::Cells4;
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
-use crate::reconstruction::{Eq6, Reconstruct};
+use crate::reconstruction::{Reconstruct, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::Shader;
 use crate::stats::RenderStats;
@@ -71,14 +71,39 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
     }
 }
 
-/// The fused pipeline with the paper's reconstruction (eq. 6), four samples at a time
-/// ([`crate::batch`]): position, cell, trilinear value and table index on four lanes; gradient
-/// and shading per visible lane from the same corners. Images and counters equal
-/// [`FusedKernel`]'s.
+/// The fused pipeline four samples at a time ([`crate::batch`]), for any reconstruction: the
+/// method's [`Reconstruct::value4`] and the table index on four lanes, then section 3.2, the
+/// gradient and shading per visible lane. Images and counters equal [`FusedKernel`]'s.
 #[derive(Debug)]
-pub(crate) struct FusedKernel4<'a, T>(pub FusedKernel<'a, T, Eq6>);
+pub(crate) struct FusedKernel4<'a, T, R>(pub FusedKernel<'a, T, R>);
 
-impl<T: Voxel> Kernel for FusedKernel4<'_, T> {
+impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
+    #[inline]
+    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+        let k = &self.0;
+        let empty = k.empty.map(|e| (e, &k.grid.lattice));
+        march_ray4(
+            ray,
+            stats,
+            empty,
+            k.early_termination,
+            |p, stats| k.sample(p, stats),
+            |i| {
+                let (values, at) = R::value4(&k.grid, ray, i);
+                (k.lut.index4(values), at)
+            },
+            |(index, at), lane, stats| k.classify(k.lut.entry(index[lane]), || R::grad(&k.grid, &at[lane]), stats),
+        )
+    }
+}
+
+/// [`FusedKernel4`] for the trilinear-valued methods (eq. 6, interpolated central differences):
+/// position, cell, the 7 trilinear lerps and the table index on four lanes ([`Cells4`]); the
+/// gradient per visible lane from the same corners. Images and counters equal [`FusedKernel`]'s.
+#[derive(Debug)]
+pub(crate) struct FusedCells4<'a, T, R>(pub FusedKernel<'a, T, R>);
+
+impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
     #[inline]
     fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let k = &self.0;
@@ -94,14 +119,7 @@ impl<T: Voxel> Kernel for FusedKernel4<'_, T> {
                 (k.lut.index4(cells.value), cells)
             },
             |(index, cells), lane, stats| {
-                k.classify(
-                    k.lut.entry(index[lane]),
-                    || {
-                        let (cell, it) = cells.lane(lane);
-                        cell.grad_from(&it)
-                    },
-                    stats,
-                )
+                k.classify(k.lut.entry(index[lane]), || R::grad_lane(&k.grid, cells, lane), stats)
             },
         )
     }

@@ -298,7 +298,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                 let at = self.lattice.locate4(ray, k);
                 let mut texels = [[X::default(); 8]; 4];
                 for (lane, corners) in texels.iter_mut().enumerate() {
-                    for (texel, &i) in corners.iter_mut().zip(&at.corners[lane]) {
+                    for (texel, &i) in corners.iter_mut().zip(&at.corners(lane)) {
                         *texel = self.voxels[i];
                     }
                 }
