@@ -1,5 +1,6 @@
 //! The four-lane sample path (`RenderSettings::simd`, `voxcast_core::batch`) against the scalar
-//! loop: identical images and counters, and its building blocks lane for lane.
+//! loop: identical images and counters for both pipelines and every reconstruction, and its
+//! building blocks lane for lane.
 
 use crate::common::Rng;
 use glam::{Vec3, Vec4};
@@ -19,7 +20,7 @@ fn phantom_u16(dims: [usize; 3]) -> Volume {
 }
 
 both! {
-    fn four_lanes_render_the_scalar_image_and_counters() {
+    fn four_lanes_render_the_scalar_image_and_counters_for_every_method() {
         let u8_phantom = head_phantom([40, 36, 20]);
         let u16_phantom = phantom_u16([33, 40, 18]);
         let f32_ml = sample_field(&Field::MARSCHNER_LOBB, [25, 25, 25]);
@@ -32,7 +33,11 @@ both! {
         ];
         for (volume, preset, cam) in cases {
             let tf = preset.transfer_function();
-            for pipeline in Pipeline::ALL {
+            for (pipeline, reconstruction) in Reconstruction::ALL
+                .into_iter()
+                .map(|r| (Pipeline::Fused, r))
+                .chain([(Pipeline::Levoy, Reconstruction::TrilinearEq6)])
+            {
                 for (jitter, skip_threshold, rgbo_precision, empty_space_skipping, step, early_termination) in [
                     (false, 0.0, RgboPrecision::U8, true, 0.5, 0.99),
                     (true, 0.01, RgboPrecision::F32, true, 0.3, 0.95),
@@ -42,7 +47,7 @@ both! {
                         width: 40,
                         height: 32,
                         pipeline,
-                        reconstruction: Reconstruction::TrilinearEq6,
+                        reconstruction,
                         jitter,
                         skip_threshold,
                         rgbo_precision,
@@ -53,7 +58,7 @@ both! {
                     };
                     let scalar = render(volume, &tf, &cam, &RenderSettings { simd: false, ..s }).unwrap();
                     let lanes = render(volume, &tf, &cam, &RenderSettings { simd: true, ..s }).unwrap();
-                    let what = format!("{preset:?} {pipeline:?} jitter {jitter} ess {empty_space_skipping} step {step}");
+                    let what = format!("{preset:?} {pipeline:?} {reconstruction:?} jitter {jitter} ess {empty_space_skipping} step {step}");
                     assert_eq!(scalar.image, lanes.image, "{what}");
                     let counters = |f: &voxcast_core::Frame| {
                         let t = &f.stats;
@@ -61,6 +66,9 @@ both! {
                     };
                     assert_eq!(counters(&scalar), counters(&lanes), "{what}");
                     assert!(lanes.stats.samples_composited > 0, "{what}: something is visible");
+                    if pipeline == Pipeline::Fused {
+                        assert!(lanes.stats.samples_shaded > 0, "{what}: gradients are taken");
+                    }
                 }
             }
         }

@@ -4,7 +4,7 @@
 //! differences at border voxels are exact on linear fields, and the cubics' clamped outer taps
 //! are off by at most the bound stated below.
 
-use crate::common::ortho_along_x;
+use crate::common::{Rng, ortho_along_x};
 use glam::Vec3;
 use voxcast_core::procedural::{Field, sample_field};
 use voxcast_core::sampling::Grid;
@@ -178,9 +178,9 @@ both! {
         // a face their derivative along its normal is off by up to half the true one and their
         // value by up to a sixth of a voxel's change (BORDER_BOUND).
         let n = Vec3::new(nx as f32, ny as f32, nz as f32) - Vec3::ONE;
-        // Up to just short of the last voxel centre: from it on, the outer half voxel's
-        // clamp-to-edge convention (constant along the face normal) applies.
-        let top = n - Vec3::splat(1e-3);
+        // Up to the last voxel centre itself (the limit from inside); beyond it the outer half
+        // voxel's rule applies (tested below).
+        let top = n;
         let per_voxel = coeffs * volume.spacing();
         for a in 0..=12 {
             for b in 0..=12 {
@@ -202,6 +202,131 @@ both! {
                         assert!(err.cmple(g_tol).all(), "{method:?} at {p}: gradient {g} against {per_voxel}");
                     }
                 }
+            }
+        }
+    }
+
+    fn every_method_obeys_the_border_rule_on_both_faces_of_every_axis() {
+        // The rule (core/src/sampling.rs, ARCHITECTURE.md "Borders"): inside [0, n-1] the method's
+        // own value and gradient, continuous up to the faces (at p = 0 and p = n-1 the limit from
+        // inside); in the outer half voxel [-0.5, 0) and (n-1, n-0.5] the clamp-to-edge value, the
+        // gradient component along that face's normal 0 and the other components those at the
+        // clamped position. Probed on both faces of every axis, at random tangential positions.
+        let mut rng = Rng::new(31);
+        let dims = [7usize, 6, 5];
+        let data = (0..dims[0] * dims[1] * dims[2]).map(|_| rng.range(0.0, 1.0)).collect();
+        let volume = Volume::new(dims, [1.0; 3], VoxelData::F32(data)).unwrap();
+        let grid = grid_of(&volume);
+        let eps = 1e-4;
+        for method in Reconstruction::ALL {
+            let mut normal_at_faces = [0usize; 2];
+            for axis in 0..3 {
+                let n = dims[axis] as f32 - 1.0;
+                for _ in 0..40 {
+                    let base = Vec3::new(rng.range(0.0, 6.0), rng.range(0.0, 5.0), rng.range(0.0, 4.0));
+                    let at = |x: f32| {
+                        let mut p = base;
+                        p[axis] = x;
+                        method.value_grad(&grid, p)
+                    };
+                    for (face, edge, inward, outside) in
+                        [(0, 0.0, eps, [-1e-3, -0.25, -0.5]), (1, n, n - eps, [n + 1e-3, n + 0.25, n + 0.5])]
+                    {
+                        let (v_edge, g_edge) = at(edge);
+                        let (v_in, g_in) = at(inward);
+                        let what = format!("{method:?} axis {axis} face {face} at {base}");
+                        // Continuous up to the face: the value and the whole gradient (the normal
+                        // component included) are the limits from inside.
+                        assert!((v_edge - v_in).abs() < 1e-3, "{what}: value {v_edge} against {v_in} just inside");
+                        assert!((g_edge - g_in).abs().max_element() < 1e-2, "{what}: gradient {g_edge} against {g_in} just inside");
+                        if g_edge[axis].abs() > 1e-3 {
+                            normal_at_faces[face] += 1;
+                        }
+                        for x in outside {
+                            let (v, g) = at(x);
+                            assert_eq!(g[axis], 0.0, "{what}, {x}: gradient {g} along the normal");
+                            assert!((v - v_edge).abs() < 1e-5, "{what}, {x}: value {v} against {v_edge} at the face");
+                            for t in (0..3).filter(|&t| t != axis) {
+                                assert!((g[t] - g_edge[t]).abs() < 1e-4, "{what}, {x}: gradient {g} against {g_edge} at the face");
+                            }
+                        }
+                    }
+                }
+            }
+            // The normal component at the faces is the method's own (random data: rarely 0), on
+            // the low and the high face alike.
+            for (face, count) in normal_at_faces.into_iter().enumerate() {
+                assert!(count > 100, "{method:?} face {face}: {count} of 120 probes have a normal gradient");
+            }
+        }
+    }
+
+    fn a_mirrored_volume_samples_and_renders_mirrored_for_every_method() {
+        // Low/high symmetry: flipping an axis of the data mirrors every value and gradient
+        // (the component along that axis negated), the outer half voxels included, within 1e-3
+        // (`a + t (b - a)` and `b + (1 - t)(a - b)` round differently), and mirrors the 8-bit
+        // image exactly (u8 data, every method of both pipelines).
+        let mut rng = Rng::new(41);
+        let dims = [6usize, 7, 5];
+        let index = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
+        let data: Vec<u8> = (0..dims[0] * dims[1] * dims[2]).map(|_| (rng.range(0.0, 255.0)) as u8).collect();
+        for axis in 0..3 {
+            let mut flipped = vec![0u8; data.len()];
+            for k in 0..dims[2] {
+                for j in 0..dims[1] {
+                    for i in 0..dims[0] {
+                        let mut m = [i, j, k];
+                        m[axis] = dims[axis] - 1 - m[axis];
+                        flipped[index(m[0], m[1], m[2])] = data[index(i, j, k)];
+                    }
+                }
+            }
+            let (a, b) = (
+                Volume::new(dims, [1.0; 3], VoxelData::U8(data.clone())).unwrap(),
+                Volume::new(dims, [1.0; 3], VoxelData::U8(flipped)).unwrap(),
+            );
+            let (VoxelData::U8(da), VoxelData::U8(db)) = (a.data(), b.data()) else { unreachable!() };
+            let (ga, gb) = (Grid::new(&a, da), Grid::new(&b, db));
+            let n = dims[axis] as f32 - 1.0;
+            let flip = Vec3::select(glam::BVec3::new(axis == 0, axis == 1, axis == 2), Vec3::splat(-1.0), Vec3::ONE);
+            for method in Reconstruction::ALL {
+                for _ in 0..60 {
+                    let mut p = Vec3::new(rng.range(-0.5, 5.5), rng.range(-0.5, 6.5), rng.range(-0.5, 4.5));
+                    for x in [-0.5, -0.3, 0.0, 0.4, n - 0.4, n, n + 0.3, n + 0.5, p[axis]] {
+                        p[axis] = x;
+                        let mut q = p;
+                        q[axis] = n - x;
+                        let (va, gradient_a) = method.value_grad(&ga, p);
+                        let (vb, gradient_b) = method.value_grad(&gb, q);
+                        assert!((va - vb).abs() < 1e-3, "{method:?} axis {axis} at {p}: {va} against mirrored {vb}");
+                        let err = (gradient_a - gradient_b * flip).abs().max_element();
+                        assert!(err < 1e-3, "{method:?} axis {axis} at {p}: {gradient_a} against mirrored {gradient_b}");
+                    }
+                }
+            }
+            // Rendered: looking down -x (image right is +y), the y-flipped volume gives the image
+            // mirrored left to right. A 32-pixel-wide image keeps the pixel positions' mirror
+            // exact (dyadic fractions).
+            if axis != 1 {
+                continue;
+            }
+            let mut tf = constant_tf();
+            tf.opacity = vec![OpacityPoint { x: 0.0, alpha: 0.0 }, OpacityPoint { x: 0.5, alpha: 0.6 }, OpacityPoint { x: 1.0, alpha: 0.0 }];
+            for settings in methods() {
+                let settings = RenderSettings { width: 32, height: 32, ..settings };
+                let frame = |v: &Volume| Prepared::new(v, &tf, &ortho_along_x(), &settings).unwrap().render(None, system_clock).unwrap();
+                let (fa, fb) = (frame(&a), frame(&b));
+                let (mut worst, mut differ) = (0u8, 0usize);
+                for y in 0..32 {
+                    for x in 0..32 {
+                        let (pa, pb) = (fa.image.pixel(x, y), fb.image.pixel(31 - x, y));
+                        let d = pa.iter().zip(&pb).map(|(u, v)| u.abs_diff(*v)).max().unwrap_or(0);
+                        worst = worst.max(d);
+                        differ += usize::from(d > 0);
+                    }
+                }
+                assert!(fa.stats.samples_composited > 0);
+                assert_eq!(worst, 0, "{:?}/{:?}: the mirrored image differs by {worst} levels ({differ} pixels)", settings.pipeline, settings.reconstruction);
             }
         }
     }

@@ -3,13 +3,16 @@ use glam::Vec3;
 use voxcast_core::RaySegment;
 use voxcast_core::empty_space::{EmptySpace, MACROCELL, MinMax};
 use voxcast_core::procedural::{Field, head_phantom, sample_field};
+use voxcast_core::reconstruction::CATMULL_ROM_OVERSHOOT;
+use voxcast_core::sampling::Grid;
 use voxcast_core::sampling::Lattice;
 use voxcast_core::{
-    Lut, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings, RgboPrecision, render,
+    Lut, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings, RgboPrecision, Volume, VoxelData,
+    render,
 };
 
 both! {
-    fn leaping_over_empty_space_changes_no_pixel_and_saves_samples() {
+    fn leaping_over_empty_space_changes_no_pixel_and_no_counter_for_every_method() {
         let phantom = head_phantom([40, 36, 20]);
         let ml = sample_field(&Field::MARSCHNER_LOBB, [25, 25, 25]);
         let cases = [
@@ -38,10 +41,20 @@ both! {
                         let leap = render(volume, &tf, &cam, &RenderSettings { empty_space_skipping: true, ..s }).unwrap();
                         let what = format!("{preset:?} {pipeline:?} {reconstruction:?} jitter {jitter}");
                         assert_eq!(all.image, leap.image, "{what}");
-                        assert_eq!(all.stats.samples_composited, leap.stats.samples_composited, "{what}");
+                        // Every counter but the samples taken and leapt is unchanged; leapt
+                        // samples are exactly the ones no longer taken.
+                        let counters = |f: &voxcast_core::Frame| {
+                            let t = &f.stats;
+                            [t.rays, t.rays_terminated, t.samples_skipped + (all.stats.samples - t.samples), t.samples_composited, t.samples_gradient, t.samples_shaded]
+                        };
+                        assert_eq!(counters(&all), counters(&leap), "{what}");
                         assert_eq!(all.stats.samples, leap.stats.samples + leap.stats.samples_leapt, "{what}");
                         assert_eq!(all.stats.samples_leapt, 0);
-                        if reconstruction != Reconstruction::CatmullRom && cam.zoom < 2.0 {
+                        // Widened by its overshoot, every macrocell range of the 25^3 Marschner–Lobb
+                        // field (3^3 macrocells, each spanning most of the field) reaches the
+                        // iso-value, so Catmull–Rom leaps nothing there; the phantom's air it does.
+                        let wide = reconstruction == Reconstruction::CatmullRom && preset == Preset::MlIso;
+                        if cam.zoom < 2.0 && !wide {
                             assert!(leap.stats.samples_leapt > 0, "{what}: something is leapt");
                         }
                     }
@@ -116,5 +129,57 @@ both! {
         }
         // The walk is worth it: runs are long (several samples per run on average).
         assert!(samples > 4 * runs, "{samples} samples in {runs} runs");
+    }
+
+    fn catmull_rom_overshoots_its_taps_range_by_the_bound_and_no_more() {
+        // The bound (reconstruction::CATMULL_ROM_OVERSHOOT): per axis sum |w| = 1 + t (1-t) <=
+        // 1.25, so the tensor product leaves the taps' range [m, M] by at most
+        // ((1.25^3 - 1) / 2) (M - m) on each side.
+        assert_eq!(CATMULL_ROM_OVERSHOOT, (1.25f32.powi(3) - 1.0) / 2.0);
+        let (m, big_m) = (10.0f32, 30.0f32);
+        let bound = CATMULL_ROM_OVERSHOOT * (big_m - m);
+        // Attained at t = 1/2 on every axis: taps at M under positive weights, m under negative
+        // ones (per-axis signs - + + -), and the mirror image for the minimum.
+        let sign = |i: usize| if i == 0 || i == 3 { -1.0f32 } else { 1.0 };
+        for (high, low, expected) in [(big_m, m, big_m + bound), (m, big_m, m - bound)] {
+            let data = (0..64)
+                .map(|n| if sign(n % 4) * sign(n / 4 % 4) * sign(n / 16) > 0.0 { high } else { low })
+                .collect();
+            let volume = Volume::new([4, 4, 4], [1.0; 3], VoxelData::F32(data)).unwrap();
+            let VoxelData::F32(d) = volume.data() else { unreachable!() };
+            let (v, _) = Reconstruction::CatmullRom.value_grad(&Grid::new(&volume, d), Vec3::splat(1.5));
+            assert!((v - expected).abs() < 1e-4, "{v} against the bound {expected}");
+        }
+        // Random binary data (a label map, where overshoot is common) and positions, borders
+        // included: never beyond the bound of the taps' range (the clamped 4x4x4 neighbourhood
+        // of the sample's cell).
+        let mut rng = Rng::new(99);
+        let dims = [9, 7, 6];
+        for _ in 0..20 {
+            let data: Vec<f32> = (0..dims[0] * dims[1] * dims[2]).map(|_| if rng.unit() < 0.5 { -50.0 } else { 80.0 }).collect();
+            let volume = Volume::new(dims, [1.0; 3], VoxelData::F32(data.clone())).unwrap();
+            let VoxelData::F32(d) = volume.data() else { unreachable!() };
+            let grid = Grid::new(&volume, d);
+            let mut worst = 0.0f32;
+            for _ in 0..200 {
+                let p = Vec3::new(rng.range(-0.5, 8.5), rng.range(-0.5, 6.5), rng.range(-0.5, 5.5));
+                let (v, _) = Reconstruction::CatmullRom.value_grad(&grid, p);
+                let at = grid.lattice.locate(p);
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                for k in 0..4 {
+                    for j in 0..4 {
+                        for i in 0..4 {
+                            let c = |o: usize, a: usize| (at.ijk[a] + o).saturating_sub(1).min(dims[a] - 1);
+                            let x = data[grid.lattice.index(c(i, 0), c(j, 1), c(k, 2))];
+                            (lo, hi) = (lo.min(x), hi.max(x));
+                        }
+                    }
+                }
+                let out = (lo - v).max(v - hi) / (hi - lo);
+                worst = worst.max(out);
+            }
+            assert!(worst <= CATMULL_ROM_OVERSHOOT + 1e-5, "overshoot {worst} of the range");
+            assert!(worst > 0.0, "random data do overshoot");
+        }
     }
 }
