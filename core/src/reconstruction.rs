@@ -27,7 +27,7 @@
 
 use crate::batch::{Cells4, LANES, Located4};
 use crate::pipeline::RaySegment;
-use crate::sampling::{Cell, CellIndex, Grid, Interp, trilerp};
+use crate::sampling::{Cell, CellIndex, Grid, Interp, lerp};
 use crate::volume::Voxel;
 use glam::{Vec3, Vec4};
 
@@ -206,32 +206,41 @@ pub fn central_interpolated<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> Vec3 {
 }
 
 /// [`central_interpolated`] of a located cell whose corner values are `c`: 24 more reads (the
-/// corners' outer neighbours), 24 differences and 3 trilinear interpolations (21 lerps). Along an
-/// axis without a far corner (outer half voxel, one voxel) the component is 0.
+/// corners' outer neighbours), 24 differences and per axis a lerp of the four edges' end
+/// differences (on four lanes) and a bilinear interpolation of the four (3 lerps): 21 lerps in
+/// all, as three trilinear interpolations would take. Along an axis without a far corner (outer
+/// half voxel, one voxel) the component is 0.
 #[inline(always)]
 fn central_from_cell<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, c: &[f32; 8]) -> Vec3 {
+    // The near corners of the four edges along each axis (their far corners add the axis bit),
+    // ordered so that the bilinear interpolation below runs over the two other axes in order.
+    const NEAR: [[usize; 4]; 3] = [[0, 2, 4, 6], [0, 1, 4, 5], [0, 1, 2, 3]];
     let lattice = &grid.lattice;
     let corners = at.corners();
-    let far = [at.dx, at.dy, at.dz];
-    let axis = |a: usize| -> f32 {
-        if far[a] == 0 {
-            return 0.0;
-        }
+    let f = at.f;
+    let edges = |a: usize| -> Vec4 {
         let (i, n, s) = (at.ijk[a], lattice.dims[a], lattice.stride(a));
         // The neighbour before the near corner and after the far one; at a border voxel the
         // difference is one-sided (the voxel itself, not halved).
         let (before, before_scale) = if i > 0 { (s, 0.5) } else { (0, 1.0) };
         let (after, after_scale) = if i + 2 < n { (s, 0.5) } else { (0, 1.0) };
         let bit = 1 << a;
-        let mut d = [0.0; 8];
-        for near in (0..8).filter(|corner| corner & bit == 0) {
-            let far_corner = near | bit;
-            d[near] = (c[far_corner] - grid.at_index(corners[near] - before)) * before_scale;
-            d[far_corner] = (grid.at_index(corners[far_corner] + after) - c[near]) * after_scale;
-        }
-        trilerp(&d, at.f)
+        let near = lanes(NEAR[a], |e| c[e]);
+        let far = lanes(NEAR[a], |e| c[e | bit]);
+        let before = lanes(NEAR[a], |e| grid.at_index(corners[e] - before));
+        let after = lanes(NEAR[a], |e| grid.at_index(corners[e | bit] + after));
+        // Central differences at the near and the far corner of each edge, lerped along it.
+        crate::batch::lerp4((far - before) * before_scale, (after - near) * after_scale, Vec4::splat(f[a]))
     };
-    Vec3::new(axis(0), axis(1), axis(2))
+    let bilerp = |e: Vec4, s: f32, t: f32| lerp(lerp(e.x, e.y, s), lerp(e.z, e.w, s), t);
+    let g = Vec3::new(bilerp(edges(0), f.y, f.z), bilerp(edges(1), f.x, f.z), bilerp(edges(2), f.x, f.y));
+    Vec3::select(at.inside().cmpeq(Vec3::ZERO), Vec3::ZERO, g)
+}
+
+/// `v` of four indices, one lane each.
+#[inline(always)]
+fn lanes(index: [usize; 4], v: impl Fn(usize) -> f32) -> Vec4 {
+    Vec4::new(v(index[0]), v(index[1]), v(index[2]), v(index[3]))
 }
 
 impl<const CATMULL_ROM: bool> Reconstruct for Cubic<CATMULL_ROM> {
