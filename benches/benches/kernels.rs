@@ -7,7 +7,12 @@
 //! phantom, half a voxel apart as along a ray (random gathers would measure cache misses, not the
 //! kernels), `black_box`ed; each iteration runs a batch of [`BATCH`] samples and criterion reports
 //! elements per second.
-//! `cargo bench -p voxcast-benches --bench kernels` (about two minutes).
+//!
+//! The group "frames per reconstruction" renders whole fused frames (the phantom, 256x256, step
+//! 0.5, shaded, one thread) with every reconstruction on the scalar loop, the four-lane path and
+//! the four-lane path with empty-space skipping, in ray positions per second (samples taken plus
+//! leapt), so the methods' throughputs compare on the same sample path.
+//! `cargo bench -p voxcast-benches --bench kernels` (about three minutes).
 
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main, measurement::WallTime};
 use glam::Vec3;
@@ -15,8 +20,8 @@ use std::hint::black_box;
 use std::time::Duration;
 use voxcast_core::sampling::{Grid, Lattice, trilerp};
 use voxcast_core::{
-    Accum, Lighting, Lut, OrbitCamera, Pipeline, Prepared, Preset, RenderSettings, Shader, VoxelData, procedural,
-    system_clock,
+    Accum, Lighting, Lut, OrbitCamera, Pipeline, Prepared, Preset, Reconstruction, RenderSettings, Shader, VoxelData,
+    procedural, system_clock,
 };
 
 /// Samples per iteration.
@@ -195,11 +200,45 @@ fn kernels(c: &mut Criterion) {
     configure(&mut g);
     g.sample_size(10);
     g.throughput(Throughput::Elements(volume.voxel_count() as u64));
-    let settings = RenderSettings { pipeline: Pipeline::Levoy, parallel: false, ..RenderSettings::default() };
+    let settings = RenderSettings {
+        pipeline: Pipeline::Levoy,
+        parallel: false,
+        reconstruction: Reconstruction::TrilinearEq6,
+        ..RenderSettings::default()
+    };
     let prepared = Prepared::new(&volume, &tf, &OrbitCamera::default(), &settings).expect("valid frame");
     g.bench_function("RGBO build per voxel (128x128x60, 1 thread)", |b| {
         b.iter(|| black_box(prepared.build_rgbo(system_clock)).byte_size())
     });
+    g.finish();
+
+    // Whole fused frames per reconstruction: scalar loop, four lanes, four lanes and leaping.
+    let mut g = c.benchmark_group("frames per reconstruction");
+    configure(&mut g);
+    g.sample_size(10);
+    let camera = OrbitCamera { azimuth_deg: 30.0, elevation_deg: 20.0, ..OrbitCamera::default() };
+    for reconstruction in Reconstruction::ALL {
+        for (path, simd, empty_space_skipping) in
+            [("scalar", false, false), ("four-lane", true, false), ("four-lane + leaping", true, true)]
+        {
+            let settings = RenderSettings {
+                width: 256,
+                height: 256,
+                step: 0.5,
+                reconstruction,
+                simd,
+                empty_space_skipping,
+                parallel: false,
+                ..RenderSettings::default()
+            };
+            let prepared = Prepared::new(&volume, &tf, &camera, &settings).expect("valid frame");
+            let stats = prepared.render(None, system_clock).expect("renders").stats;
+            g.throughput(Throughput::Elements(stats.samples + stats.samples_leapt));
+            g.bench_function(format!("{} {path}", reconstruction.name()), |b| {
+                b.iter(|| black_box(prepared.render(None, system_clock).expect("renders")).stats.samples)
+            });
+        }
+    }
     g.finish();
 }
 

@@ -35,9 +35,11 @@ use glam::{Vec3, Vec4};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Reconstruction {
     /// The paper's: trilinear value and its exact derivative from the same eight corners (eq. 6).
-    #[default]
     TrilinearEq6,
     /// Trilinear value; gradient by trilinear interpolation of central differences at the corners.
+    /// The default: free of eq. 6's contour lines at cell faces on real scans, for a fraction
+    /// more time (measured in `docs/accuracy/default.md`).
+    #[default]
     TrilinearCentral,
     /// Tricubic B-spline value and analytic gradient (no prefilter).
     CubicBSpline,

@@ -69,7 +69,7 @@ impl Default for RenderSettings {
             skip_threshold: 0.0,
             background: [0.0, 0.0, 0.0, 1.0],
             lighting: Lighting::default(),
-            reconstruction: Reconstruction::TrilinearEq6,
+            reconstruction: Reconstruction::default(),
             jitter: false,
             empty_space_skipping: true,
             rgbo_precision: RgboPrecision::U8,

@@ -42,8 +42,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let ct_view = OrbitCamera { up: UpAxis::MinusZ, azimuth_deg: 60.0, ..view };
     let scenes = [
         Scene { name: "mri-skin", volume: mri, preset: Preset::CtSkin, camera: view, crop: [150, 120, 200, 200] },
-        Scene { name: "ct-skin", volume: ct.clone(), preset: Preset::CtSkin, camera: ct_view, crop: [230, 110, 200, 200] },
-        Scene { name: "ct-skin-bone", volume: ct, preset: Preset::CtSkinBone, camera: ct_view, crop: [230, 110, 200, 200] },
+        Scene {
+            name: "ct-skin",
+            volume: ct.clone(),
+            preset: Preset::CtSkin,
+            camera: ct_view,
+            crop: [230, 110, 200, 200],
+        },
+        Scene {
+            name: "ct-skin-bone",
+            volume: ct,
+            preset: Preset::CtSkinBone,
+            camera: ct_view,
+            crop: [230, 110, 200, 200],
+        },
     ];
     let base = RenderSettings { width: SIZE, height: SIZE, step: 0.5, parallel: false, ..RenderSettings::default() };
     println!("| scene | method | frame ms, median (min–max) | vs eq. 6 | samples | shaded |");

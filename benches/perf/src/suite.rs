@@ -88,8 +88,16 @@ type Metric = fn(&Run) -> f64;
 /// The transfer functions of the scene set.
 pub const PRESETS: [Preset; 2] = [Preset::CtSkin, Preset::CtBone];
 
+/// The performance scenes measure the paper's fused pipeline (eq. 6), whatever the default.
 fn settings(size: u32, step: f32, pipeline: Pipeline) -> RenderSettings {
-    RenderSettings { width: size, height: size, step, pipeline, ..RenderSettings::default() }
+    RenderSettings {
+        width: size,
+        height: size,
+        step,
+        pipeline,
+        reconstruction: voxcast_core::Reconstruction::TrilinearEq6,
+        ..RenderSettings::default()
+    }
 }
 
 /// One point of the scene grid: a volume, an image size, a step and a transfer function.

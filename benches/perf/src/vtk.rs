@@ -177,8 +177,14 @@ pub fn compare(
     let raw = raw_file(source)?;
     let tf = Preset::CtSkin.transfer_function();
     let cams = orbit(frames);
-    let fused =
-        RenderSettings { width: size, height: size, step, pipeline: Pipeline::Fused, ..RenderSettings::default() };
+    let fused = RenderSettings {
+        width: size,
+        height: size,
+        step,
+        pipeline: Pipeline::Fused,
+        reconstruction: voxcast_core::Reconstruction::TrilinearEq6,
+        ..RenderSettings::default()
+    };
     let levoy = RenderSettings { pipeline: Pipeline::Levoy, ..fused };
     let vtk_png = std::env::temp_dir().join(format!("voxcast-perf-vtk-{}.png", std::process::id()));
     let mut ours: Vec<Run> = Vec::new();

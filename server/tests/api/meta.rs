@@ -77,6 +77,14 @@ async fn openapi_documents_every_route_and_parameter() {
     for name in voxcast_server::params::PARAMETERS {
         assert!(get_params.contains(&name), "GET /api/render does not document `{name}`");
     }
+    // The documented default reconstruction is the one a request without it renders with.
+    let documented = doc["paths"]["/api/render"]["get"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "reconstruction")
+        .map(|p| p["schema"]["default"].as_str().unwrap().to_owned());
+    assert_eq!(documented.as_deref(), Some(voxcast_core::RenderSettings::default().reconstruction.name()));
     let text = String::from_utf8(r.body).unwrap();
     for header in ["X-Render-Time-Ms", "X-Samples", "X-Samples-Shaded", "X-Rgbo-Bytes", "X-Rgbo-Built", "ETag"] {
         assert!(text.contains(header), "{header} is not documented");

@@ -206,6 +206,7 @@ async fn every_named_choice_renders() {
     for q in [
         "projection=perspective",
         "projection=orthographic",
+        "reconstruction=eq6",
         "reconstruction=central",
         "reconstruction=bspline",
         "reconstruction=catmull-rom",
