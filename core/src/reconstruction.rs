@@ -4,8 +4,8 @@
 //! | method | value | gradient | voxels read | cost |
 //! |---|---|---|---|---|
 //! | [`Reconstruction::TrilinearEq6`] | trilinear | derivative of the trilinear polynomial, from the same 8 corners (eq. 6) | 8 | 7 + 5 lerps |
-//! | [`Reconstruction::TrilinearCentral`] | trilinear | central differences (eq. 3) at the 8 corners, interpolated trilinearly | 32 | 7 + 21 lerps, 24 differences |
-//! | [`Reconstruction::CubicBSpline`] | cubic B-spline (approximating: smooths) | its analytic derivative | 64 | 4 weights and 4 derivative weights per axis |
+//! | [`Reconstruction::TrilinearCentral`] (the default) | trilinear | central differences (eq. 3, one-sided at border voxels) at the 8 corners, interpolated trilinearly | 32 | 7 + 21 lerps, 24 differences |
+//! | [`Reconstruction::CubicBSpline`] | cubic B-spline (approximating: smooths) | its analytic derivative | 64 | value: 4 weights per axis; gradient (visible samples only): the 64 taps again with 4 weights and 4 derivative weights per axis |
 //! | [`Reconstruction::CatmullRom`] | Catmull–Rom (interpolating) | its analytic derivative | 64 | as B-spline |
 //!
 //! The eq. 6 gradient is continuous inside a cell but jumps across cell faces (the trilinear

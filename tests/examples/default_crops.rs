@@ -7,6 +7,8 @@
 //! method, methods alternating within each repeat so a change of load falls on all alike.
 //!
 //! `cargo run --release -p voxcast-tests --example default_crops -- docs/accuracy [repeats]`
+//! (`VOXCAST_METHODS=eq6` times only the methods named, for A/B runs of two builds; the crops
+//! need eq6 and central.)
 
 use std::time::Instant;
 use voxcast_core::{OrbitCamera, Preset, Reconstruction, RenderSettings, UpAxis, Volume, render};
@@ -57,6 +59,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             crop: [230, 110, 200, 200],
         },
     ];
+    let methods: Vec<Reconstruction> = match std::env::var("VOXCAST_METHODS") {
+        Ok(names) => names
+            .split(',')
+            .map(|n| Reconstruction::from_name(n).ok_or(format!("VOXCAST_METHODS: unknown method {n}")))
+            .collect::<Result<_, _>>()?,
+        Err(_) => METHODS.to_vec(),
+    };
     let base = RenderSettings { width: SIZE, height: SIZE, step: 0.5, parallel: false, ..RenderSettings::default() };
     println!("| scene | method | frame ms, median (min–max) | vs eq. 6 | samples | shaded |");
     println!("|---|---|---|---|---|---|");
@@ -64,13 +73,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let tf = scene.preset.transfer_function();
         let settings = |reconstruction| RenderSettings { reconstruction, ..base };
         // One warm-up frame per method (and the images), then alternating timed repeats.
-        let frames: Vec<_> = METHODS
+        let frames: Vec<_> = methods
             .iter()
             .map(|&m| render(&scene.volume, &tf, &scene.camera, &settings(m)))
             .collect::<Result<_, _>>()?;
-        let mut times = vec![Vec::with_capacity(repeats); METHODS.len()];
+        let mut times = vec![Vec::with_capacity(repeats); methods.len()];
         for _ in 0..repeats {
-            for (slot, &m) in METHODS.iter().enumerate() {
+            for (slot, &m) in methods.iter().enumerate() {
                 let started = Instant::now();
                 let frame = render(&scene.volume, &tf, &scene.camera, &settings(m))?;
                 times[slot].push(started.elapsed().as_secs_f64() * 1e3);
@@ -78,7 +87,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         let medians: Vec<f64> = times.iter_mut().map(|t| median(t)).collect();
-        for (slot, m) in METHODS.iter().enumerate() {
+        for (slot, m) in methods.iter().enumerate() {
             let t = &times[slot];
             let stats = &frames[slot].stats;
             println!(
@@ -94,6 +103,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         // Eq. 6 | central differences, side by side, each crop enlarged 2x.
+        if methods[..] != METHODS[..] {
+            continue;
+        }
         let [x0, y0, w, h] = scene.crop;
         let pair = [&frames[0].image, &frames[1].image];
         let (gap, scale) = (8, 2);
@@ -113,7 +125,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         image::save_buffer(&path, &rgba, pw, ph, image::ColorType::Rgba8)?;
         eprintln!("wrote {}", path.display());
         if std::env::var_os("VOXCAST_FULL_FRAMES").is_some() {
-            for (slot, m) in METHODS.iter().enumerate() {
+            for (slot, m) in methods.iter().enumerate() {
                 let f = &frames[slot].image;
                 let path = out.join(format!("full-{}-{}.png", scene.name, m.name()));
                 image::save_buffer(&path, &f.rgba, f.width, f.height, image::ColorType::Rgba8)?;
