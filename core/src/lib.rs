@@ -25,6 +25,7 @@ mod clock;
 mod composite;
 pub mod empty_space;
 pub mod pipeline;
+pub mod prefilter;
 pub mod procedural;
 pub mod quality;
 pub mod reconstruction;

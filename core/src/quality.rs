@@ -87,7 +87,7 @@ pub struct Model {
     pub q: f64,
     /// Largest step fitted (voxels); [`choose`] goes no further.
     pub max_step: f32,
-    pub methods: [MethodModel; 4],
+    pub methods: [MethodModel; Reconstruction::ALL.len()],
 }
 
 /// What [`choose`] picked, and what the model expects of it.
@@ -141,6 +141,15 @@ pub const MODEL: Model = Model {
             position: 0.00598,
             margin_db: 4.72,
             cost: 5.22,
+        },
+        // Provisional: the unprefiltered B-spline's constants until the study refits them (the
+        // same 64 taps, so the same cost; listed after it, so it never wins a tie).
+        MethodModel {
+            reconstruction: Reconstruction::CubicBSplinePrefiltered,
+            shading: 0.06371,
+            position: 0.02504,
+            margin_db: 4.24,
+            cost: 3.99,
         },
     ],
 };
@@ -349,7 +358,7 @@ impl Model {
                 .iter()
                 .map(|m| pick(m, STEP_RANGE.0.max(1.0 / STEP_DIVISIONS)))
                 .max_by(|a, b| a.predicted_psnr.total_cmp(&b.predicted_psnr))
-                .expect("four methods")
+                .expect("a method")
         })
     }
 }

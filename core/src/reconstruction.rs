@@ -7,6 +7,7 @@
 //! | [`Reconstruction::TrilinearCentral`] | trilinear | central differences (eq. 3) at the 8 corners, interpolated trilinearly | 32 | 7 + 21 lerps, 24 differences |
 //! | [`Reconstruction::CubicBSpline`] | cubic B-spline (approximating: smooths) | its analytic derivative | 64 | 4 weights and 4 derivative weights per axis |
 //! | [`Reconstruction::CatmullRom`] | Catmull–Rom (interpolating) | its analytic derivative | 64 | as B-spline |
+//! | [`Reconstruction::CubicBSplinePrefiltered`] | cubic B-spline over prefiltered coefficients (interpolating, [`crate::prefilter`]) | its analytic derivative | 64 coefficients (f32, 4 bytes a voxel, built once per volume) | as B-spline |
 //!
 //! The eq. 6 gradient is continuous inside a cell but jumps across cell faces (the trilinear
 //! polynomial is only C0); interpolated central differences are continuous everywhere; the cubic
@@ -28,10 +29,19 @@ pub enum Reconstruction {
     CubicBSpline,
     /// Tricubic Catmull–Rom value and analytic gradient.
     CatmullRom,
+    /// Tricubic B-spline over the volume's prefiltered coefficients (interpolating), value and
+    /// analytic gradient ([`crate::prefilter`]).
+    CubicBSplinePrefiltered,
 }
 
 impl Reconstruction {
-    pub const ALL: [Self; 4] = [Self::TrilinearEq6, Self::TrilinearCentral, Self::CubicBSpline, Self::CatmullRom];
+    pub const ALL: [Self; 5] = [
+        Self::TrilinearEq6,
+        Self::TrilinearCentral,
+        Self::CubicBSpline,
+        Self::CatmullRom,
+        Self::CubicBSplinePrefiltered,
+    ];
 
     #[must_use]
     pub const fn name(self) -> &'static str {
@@ -40,6 +50,7 @@ impl Reconstruction {
             Self::TrilinearCentral => "central",
             Self::CubicBSpline => "bspline",
             Self::CatmullRom => "catmull-rom",
+            Self::CubicBSplinePrefiltered => "bspline-prefiltered",
         }
     }
 
@@ -50,6 +61,8 @@ impl Reconstruction {
 
     /// Value and gradient (value units per voxel) at voxel position `p`, as the fused kernel
     /// computes them with this method (the kernel itself dispatches once per frame, not here).
+    /// The prefiltered B-spline prefilters `grid` on every call here (O(n));
+    /// [`Reconstruction::value_grad_volume`] reads a volume's cached coefficients instead.
     #[must_use]
     pub fn value_grad<T: Voxel>(self, grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
         match self {
@@ -60,6 +73,7 @@ impl Reconstruction {
             Self::TrilinearCentral => (grid.trilinear(p), central_interpolated(grid, p)),
             Self::CubicBSpline => cubic_value_grad(grid, p, false),
             Self::CatmullRom => cubic_value_grad(grid, p, true),
+            Self::CubicBSplinePrefiltered => crate::prefilter::prefiltered_value_grad(grid, p),
         }
     }
 }
@@ -140,7 +154,7 @@ impl<const CATMULL_ROM: bool> Reconstruct for Cubic<CATMULL_ROM> {
 
 /// Weights and derivative weights of the four taps at fraction `t`.
 #[inline(always)]
-fn cubic_weights(t: f32, catmull_rom: bool) -> ([f32; 4], [f32; 4]) {
+pub(crate) fn cubic_weights(t: f32, catmull_rom: bool) -> ([f32; 4], [f32; 4]) {
     let (t2, t3) = (t * t, t * t * t);
     if catmull_rom {
         (

@@ -7,6 +7,7 @@ use crate::empty_space::{EmptySpace, macro_dims};
 use crate::pipeline::fused::{FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::{Kernel, Pipeline, RaySetup};
+use crate::prefilter::CubicPrefiltered;
 use crate::reconstruction::{Central, Cubic, Eq6, Reconstruct, Reconstruction};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
@@ -238,11 +239,15 @@ impl<'a> Prepared<'a> {
             Pipeline::Fused => {
                 let started = clock();
                 // Catmull–Rom can overshoot any range, so it never leaps; the B-spline reads one
-                // voxel further than trilinear.
+                // voxel further than trilinear; the prefiltered one leaps by the ranges of the
+                // coefficients it reads.
                 let recon = s.reconstruction;
                 let es = (s.empty_space_skipping && recon != Reconstruction::CatmullRom).then(|| {
-                    let apron = recon == Reconstruction::CubicBSpline;
-                    EmptySpace::classify(self.volume.macrocells(), &self.lut, s.skip_threshold, apron)
+                    let (minmax, apron) = match recon {
+                        Reconstruction::CubicBSplinePrefiltered => (&self.volume.bspline().macrocells, true),
+                        _ => (self.volume.macrocells(), recon == Reconstruction::CubicBSpline),
+                    };
+                    EmptySpace::classify(minmax, &self.lut, s.skip_threshold, apron)
                 });
                 let empty = es.as_ref();
                 let out = match self.volume.data() {
@@ -311,6 +316,11 @@ impl<'a> Prepared<'a> {
             Reconstruction::TrilinearCentral => self.cast(&self.fused::<T, Central>(grid, empty), y0, y1),
             Reconstruction::CubicBSpline => self.cast(&self.fused::<T, Cubic<false>>(grid, empty), y0, y1),
             Reconstruction::CatmullRom => self.cast(&self.fused::<T, Cubic<true>>(grid, empty), y0, y1),
+            // Its kernel samples the coefficient volume (f32), whatever the voxel type.
+            Reconstruction::CubicBSplinePrefiltered => {
+                let coefficients = Grid::new(self.volume, &self.volume.bspline().coefficients);
+                self.cast(&self.fused::<f32, CubicPrefiltered>(coefficients, empty), y0, y1)
+            }
         }
     }
 

@@ -14,6 +14,7 @@
 //!   constant along the face normal there. No read ever leaves the voxel array.
 
 use crate::empty_space::MinMax;
+use crate::prefilter::BSplineCoefficients;
 use glam::Vec3;
 use std::sync::OnceLock;
 
@@ -136,7 +137,8 @@ pub enum VolumeError {
 }
 
 /// A dense scalar volume: dims, spacing and voxels, with its value range computed once and its
-/// macrocell ranges (for empty-space skipping) computed on first use.
+/// macrocell ranges (for empty-space skipping) and cubic B-spline coefficients (for the
+/// prefiltered B-spline) computed on first use.
 #[derive(Clone, Debug)]
 pub struct Volume {
     dims: [usize; 3],
@@ -144,6 +146,7 @@ pub struct Volume {
     data: VoxelData,
     range: (f32, f32),
     macrocells: OnceLock<MinMax>,
+    bspline: OnceLock<BSplineCoefficients>,
 }
 
 impl PartialEq for Volume {
@@ -179,7 +182,7 @@ impl Volume {
             }
         }
         let range = value_range(&data);
-        Ok(Self { dims, spacing: Vec3::from(spacing), data, range, macrocells: OnceLock::new() })
+        Ok(Self { dims, spacing: Vec3::from(spacing), data, range, macrocells: OnceLock::new(), bspline: OnceLock::new() })
     }
 
     /// Like [`Volume::new`], but a non-finite float voxel is replaced by the minimum of the finite
@@ -222,6 +225,22 @@ impl Volume {
     #[must_use]
     pub fn macrocells(&self) -> &MinMax {
         self.macrocells.get_or_init(|| MinMax::new(self))
+    }
+
+    /// Cubic B-spline coefficients of the voxels (f32, 4 bytes a voxel) and their macrocell
+    /// ranges, computed on the first call (thread-safe) and kept: what
+    /// [`crate::Reconstruction::CubicBSplinePrefiltered`] samples.
+    #[must_use]
+    pub fn bspline(&self) -> &BSplineCoefficients {
+        self.bspline.get_or_init(|| BSplineCoefficients::new(self))
+    }
+
+    /// Bytes of the caches built so far (macrocell ranges, B-spline coefficients), beyond
+    /// [`Volume::byte_size`]'s voxels.
+    #[must_use]
+    pub fn cached_bytes(&self) -> usize {
+        let ranges = self.macrocells.get().map_or(0, |m| (m.range.len() + m.range_apron.len()) * 8);
+        ranges + self.bspline.get().map_or(0, BSplineCoefficients::byte_size)
     }
 
     /// `(min, max)` over all voxels.

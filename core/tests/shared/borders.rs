@@ -191,7 +191,14 @@ both! {
                     for method in Reconstruction::ALL {
                         let (v, g) = method.value_grad(&grid, p);
                         let cubic = matches!(method, Reconstruction::CubicBSpline | Reconstruction::CatmullRom);
-                        let (v_tol, g_tol) = if cubic && in_border_cell.any() {
+                        let (v_tol, g_tol) = if method == Reconstruction::CubicBSplinePrefiltered {
+                            // Its mirror extension folds the ramp at each face: off by at most
+                            // |per voxel| |z|^d at d whole voxels from a face, per axis and face
+                            // (asserted in `prefilter.rs`).
+                            let z = |d: Vec3| Vec3::new(0.268f32.powf(d.x), 0.268f32.powf(d.y), 0.268f32.powf(d.z));
+                            let fold = per_voxel.abs() * (z(p.floor()) + z((n - p).floor()));
+                            (fold.element_sum() * 1.05 + 1e-4, fold * 1.05 + Vec3::splat(1e-4))
+                        } else if cubic && in_border_cell.any() {
                             let axes = Vec3::select(in_border_cell, per_voxel.abs(), Vec3::ZERO);
                             (axes.element_sum() / 6.0 + 1e-4, axes * 0.5 + Vec3::splat(1e-4))
                         } else {

@@ -41,7 +41,11 @@ both! {
                         assert_eq!(all.stats.samples_composited, leap.stats.samples_composited, "{what}");
                         assert_eq!(all.stats.samples, leap.stats.samples + leap.stats.samples_leapt, "{what}");
                         assert_eq!(all.stats.samples_leapt, 0);
-                        if reconstruction != Reconstruction::CatmullRom && cam.zoom < 2.0 {
+                        // Marschner–Lobb at 25^3 is near the grid's Nyquist limit: its B-spline
+                        // coefficients swing over -0.7 .. 1.6, so every macrocell's coefficient
+                        // range meets the iso-value and the prefiltered B-spline leaps nothing.
+                        let rings = reconstruction == Reconstruction::CubicBSplinePrefiltered && preset == Preset::MlIso;
+                        if reconstruction != Reconstruction::CatmullRom && cam.zoom < 2.0 && !rings {
                             assert!(leap.stats.samples_leapt > 0, "{what}: something is leapt");
                         }
                     }

@@ -18,6 +18,7 @@ mod composite;
 mod counters;
 mod empty_space;
 mod pipelines;
+mod prefilter;
 mod procedural;
 mod quality;
 mod reconstruction;

@@ -14,16 +14,23 @@ fn sample(grid: &Grid<'_, f32>, method: Reconstruction, p: Vec3) -> (f32, Vec3) 
     method.value_grad(grid, p)
 }
 
+/// The same from a volume: the prefiltered B-spline reads its cached coefficients.
+fn sample_volume(volume: &Volume, method: Reconstruction, p: Vec3) -> (f32, Vec3) {
+    method.value_grad_volume(volume, p)
+}
+
 both! {
     fn every_method_is_exact_on_linear_fields_away_from_borders() {
         let coeffs = Vec3::new(0.5, -1.25, 2.0);
         let volume = sample_field(&Field::Linear { coeffs, offset: 0.1 }, [12, 12, 12]);
         let grid = grid_of(&volume);
         let mut rng = Rng::new(5);
-        for method in Reconstruction::ALL {
+        // The prefiltered B-spline's mirror extension bends a ramp within a few voxels of a face
+        // (by |z|^d at d voxels, asserted in `prefilter.rs`); 12 voxels have no interior that far in.
+        for method in Reconstruction::ALL.into_iter().filter(|&m| m != Reconstruction::CubicBSplinePrefiltered) {
             for _ in 0..300 {
                 let p = Vec3::new(rng.range(2.0, 9.0), rng.range(2.0, 9.0), rng.range(2.0, 9.0));
-                let (v, g) = sample(&grid, method, p);
+                let (v, g) = sample_volume(&volume, method, p);
                 let truth = coeffs.dot(volume.world_from_voxel(p)) + 0.1;
                 assert!((v - truth).abs() < 1e-4, "{method:?} value {v} vs {truth}");
                 let gw = grid.grad_to_world(g);
@@ -57,20 +64,22 @@ both! {
         let volume = Volume::new([10, 10, 10], [1.0; 3], VoxelData::F32(data)).unwrap();
         let grid = grid_of(&volume);
         let eps = 1e-4;
-        let mut jumps = [0.0f32; 4];
+        let mut jumps = [0.0f32; Reconstruction::ALL.len()];
         for _ in 0..200 {
             let (y, z) = (rng.range(2.0, 7.0), rng.range(2.0, 7.0));
             for (slot, method) in Reconstruction::ALL.into_iter().enumerate() {
-                let (_, a) = sample(&grid, method, Vec3::new(4.0 - eps, y, z));
-                let (_, b) = sample(&grid, method, Vec3::new(4.0 + eps, y, z));
+                let (_, a) = sample_volume(&volume, method, Vec3::new(4.0 - eps, y, z));
+                let (_, b) = sample_volume(&volume, method, Vec3::new(4.0 + eps, y, z));
                 jumps[slot] = jumps[slot].max((a - b).length());
             }
         }
-        let [eq6, central, bspline, catmull] = jumps;
+        let [eq6, central, bspline, catmull, prefiltered] = jumps;
         // The tangential components of eq. 6 change slope at the face: a jump of the order of the
         // data's variation. The interpolated central differences and the cubics are continuous.
         assert!(eq6 > 0.1, "eq6 jump {eq6}");
-        for (name, j) in [("central", central), ("bspline", bspline), ("catmull-rom", catmull)] {
+        for (name, j) in
+            [("central", central), ("bspline", bspline), ("catmull-rom", catmull), ("bspline-prefiltered", prefiltered)]
+        {
             assert!(j < 0.01, "{name} jump {j}");
         }
     }
@@ -82,18 +91,19 @@ both! {
         let volume = sample_field(&field, [81, 81, 81]);
         let grid = grid_of(&volume);
         let mut rng = Rng::new(23);
-        let mut err = [0.0f64; 4];
+        let mut err = [0.0f64; Reconstruction::ALL.len()];
         let n = 400;
         for _ in 0..n {
             let p = Vec3::new(rng.range(8.0, 72.0), rng.range(8.0, 72.0), rng.range(8.0, 72.0));
             let truth = field.gradient(volume.world_from_voxel(p));
             for (slot, method) in Reconstruction::ALL.into_iter().enumerate() {
-                let g = grid.grad_to_world(sample(&grid, method, p).1);
+                let g = grid.grad_to_world(sample_volume(&volume, method, p).1);
                 err[slot] += f64::from((g - truth).length() / truth.length().max(1e-3));
             }
         }
-        let [eq6, central, _bspline, catmull] = err.map(|e| e / n as f64);
+        let [eq6, central, bspline, catmull, prefiltered] = err.map(|e| e / n as f64);
         assert!(catmull < eq6, "catmull-rom {catmull} vs eq6 {eq6}");
+        assert!(prefiltered < bspline, "prefiltered B-spline {prefiltered} vs B-spline {bspline}");
         assert!(central.is_finite() && eq6.is_finite());
     }
 
