@@ -8,13 +8,14 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// Series colours, in [`Method::ALL`] order (colour-blind-safe Okabe–Ito palette).
-const COLOURS: [RGBColor; 6] = [
+const COLOURS: [RGBColor; Method::ALL.len()] = [
     RGBColor(230, 159, 0),
     RGBColor(160, 110, 0),
     RGBColor(0, 114, 178),
     RGBColor(0, 158, 115),
     RGBColor(204, 121, 167),
     RGBColor(213, 94, 0),
+    RGBColor(86, 180, 233),
 ];
 
 /// What a chart plots on its y axis.

@@ -157,6 +157,7 @@ pub fn as_rust(model: &Model) -> String {
             Reconstruction::TrilinearCentral => "TrilinearCentral",
             Reconstruction::CubicBSpline => "CubicBSpline",
             Reconstruction::CatmullRom => "CatmullRom",
+            Reconstruction::CubicBSplinePrefiltered => "CubicBSplinePrefiltered",
         };
         let _ = writeln!(
             s,

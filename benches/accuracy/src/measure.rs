@@ -205,7 +205,7 @@ pub fn normal_errors(
                     let mut acc_alpha = 0.0;
                     for k in 0..ray.samples {
                         let p = ray.delta.mul_add(Vec3::splat(k as f32), ray.start);
-                        let (value, grad) = reconstruct(&grid, recon, p);
+                        let (value, grad) = reconstruct(volume, recon, p);
                         let alpha = lut.lookup(value).alpha;
                         if alpha <= settings.skip_threshold {
                             continue;
@@ -229,9 +229,10 @@ pub fn normal_errors(
     Ok(AngleStats::from_angles(per_row.into_iter().flat_map(|r| r.0).collect(), flat))
 }
 
-/// Value and gradient (value units per voxel) by `recon`, as the fused kernel computes them.
-fn reconstruct(grid: &Grid<'_, f32>, recon: Reconstruction, p: Vec3) -> (f32, Vec3) {
-    recon.value_grad(grid, p)
+/// Value and gradient (value units per voxel) by `recon`, as the fused kernel computes them (the
+/// prefiltered B-spline from the volume's cached coefficients).
+fn reconstruct(volume: &voxcast_core::Volume, recon: Reconstruction, p: Vec3) -> (f32, Vec3) {
+    recon.value_grad_volume(volume, p)
 }
 
 /// Median timings of a few identical frames, and the image.

@@ -96,13 +96,14 @@ pub enum Method {
 impl Method {
     /// Every method charted: Levoy with 8-bit storage (the paper's) and with f32 storage (which
     /// separates storage quantisation from the pipeline's own error), and the four fused ones.
-    pub const ALL: [Self; 6] = [
+    pub const ALL: [Self; 7] = [
         Self::Levoy(RgboPrecision::U8),
         Self::Levoy(RgboPrecision::F32),
         Self::Fused(Reconstruction::TrilinearEq6),
         Self::Fused(Reconstruction::TrilinearCentral),
         Self::Fused(Reconstruction::CubicBSpline),
         Self::Fused(Reconstruction::CatmullRom),
+        Self::Fused(Reconstruction::CubicBSplinePrefiltered),
     ];
 
     /// The paper's method (eq. 6).
@@ -131,6 +132,9 @@ impl Method {
             }
             Self::Fused(Reconstruction::CubicBSpline) => "fused, cubic B-spline value and analytic gradient (method 4)",
             Self::Fused(Reconstruction::CatmullRom) => "fused, Catmull–Rom value and analytic gradient (method 4)",
+            Self::Fused(Reconstruction::CubicBSplinePrefiltered) => {
+                "fused, cubic B-spline over prefiltered (interpolating) coefficients, analytic gradient (method 4)"
+            }
         }
     }
 

@@ -62,7 +62,6 @@ both! {
         let mut rng = Rng::new(17);
         let data = (0..10 * 10 * 10).map(|_| rng.range(0.0, 1.0)).collect();
         let volume = Volume::new([10, 10, 10], [1.0; 3], VoxelData::F32(data)).unwrap();
-        let grid = grid_of(&volume);
         let eps = 1e-4;
         let mut jumps = [0.0f32; Reconstruction::ALL.len()];
         for _ in 0..200 {
