@@ -69,8 +69,11 @@ impl BSplineCoefficients {
         };
         prefilter(&mut coefficients, dims);
         let c = &coefficients;
-        let macrocells =
-            MinMax { cells: macro_dims(dims), range: ranges(dims, 0, |i| c[i]), range_apron: ranges(dims, 1, |i| c[i]) };
+        let macrocells = MinMax {
+            cells: macro_dims(dims),
+            range: ranges(dims, 0, |i| c[i]),
+            range_apron: ranges(dims, 1, |i| c[i]),
+        };
         Self { dims, coefficients, macrocells }
     }
 

@@ -182,7 +182,14 @@ impl Volume {
             }
         }
         let range = value_range(&data);
-        Ok(Self { dims, spacing: Vec3::from(spacing), data, range, macrocells: OnceLock::new(), bspline: OnceLock::new() })
+        Ok(Self {
+            dims,
+            spacing: Vec3::from(spacing),
+            data,
+            range,
+            macrocells: OnceLock::new(),
+            bspline: OnceLock::new(),
+        })
     }
 
     /// Like [`Volume::new`], but a non-finite float voxel is replaced by the minimum of the finite

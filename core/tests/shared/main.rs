@@ -10,6 +10,7 @@ macro_rules! both {
     )*};
 }
 
+mod absolute;
 mod batch;
 mod borders;
 mod camera;
