@@ -77,11 +77,19 @@ impl BSplineCoefficients {
         Self { dims, coefficients, macrocells }
     }
 
-    /// Bytes held: the coefficients and their macrocell ranges.
+    /// Bytes held: the coefficients and their macrocell ranges ([`BSplineCoefficients::bytes_for`]).
     #[must_use]
     pub fn byte_size(&self) -> usize {
         let ranges = self.macrocells.range.len() + self.macrocells.range_apron.len();
         (self.coefficients.len() + 2 * ranges) * std::mem::size_of::<f32>()
+    }
+
+    /// Bytes the coefficients of a volume of `dims` take, before building them: 4 a voxel and
+    /// 16 a macrocell (two `(min, max)` ranges).
+    #[must_use]
+    pub fn bytes_for(dims: [usize; 3]) -> usize {
+        let [cx, cy, cz] = macro_dims(dims);
+        (dims[0] * dims[1] * dims[2] + 4 * cx * cy * cz) * std::mem::size_of::<f32>()
     }
 }
 

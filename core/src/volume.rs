@@ -242,6 +242,13 @@ impl Volume {
         self.bspline.get_or_init(|| BSplineCoefficients::new(self))
     }
 
+    /// Whether [`Volume::bspline`] has been built (a caller accounting memory may check before
+    /// asking for it).
+    #[must_use]
+    pub fn bspline_built(&self) -> bool {
+        self.bspline.get().is_some()
+    }
+
     /// Bytes of the caches built so far (macrocell ranges, B-spline coefficients), beyond
     /// [`Volume::byte_size`]'s voxels.
     #[must_use]

@@ -95,6 +95,7 @@ async fn metrics(State(s): State<AppState>) -> Response {
         render_slots: s.limiter.max_running(),
         volumes: s.volumes.list().len(),
         volume_bytes: s.volumes.bytes(),
+        volume_cache_bytes: s.volumes.cached_bytes(),
         cache: s.cache.stats(),
         uptime_seconds: s.started.elapsed().as_secs_f64(),
     };
@@ -190,6 +191,11 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         .await
         .map_err(AppError::internal)??;
         (params, features_cached) = resolved;
+    }
+    if params.settings.pipeline == voxcast_core::Pipeline::Fused
+        && params.settings.reconstruction == voxcast_core::Reconstruction::CubicBSplinePrefiltered
+    {
+        s.volumes.admit_bspline(&entry)?;
     }
     let tag = etag(&entry, &params);
     if if_none_match(headers, &tag) {

@@ -55,6 +55,8 @@ pub struct Gauges {
     pub render_slots: usize,
     pub volumes: usize,
     pub volume_bytes: usize,
+    /// Bytes of the volumes' caches (macrocell ranges, B-spline coefficients).
+    pub volume_cache_bytes: usize,
     pub cache: CacheStats,
     pub uptime_seconds: f64,
 }
@@ -184,12 +186,18 @@ impl Metrics {
             let _ = writeln!(out, "voxcast_uploads_total{{outcome=\"{outcome}\"}} {n}");
         }
         let c = &g.cache;
-        let gauges: [(&str, &str, &str, String); 11] = [
+        let gauges: [(&str, &str, &str, String); 12] = [
             ("voxcast_renders_running", "gauge", "Renders running now.", g.renders_running.to_string()),
             ("voxcast_renders_waiting", "gauge", "Renders waiting for a slot.", g.renders_waiting.to_string()),
             ("voxcast_render_slots", "gauge", "Renders that may run at once.", g.render_slots.to_string()),
             ("voxcast_volumes", "gauge", "Volumes loaded.", g.volumes.to_string()),
             ("voxcast_volume_bytes", "gauge", "Bytes of voxels loaded.", g.volume_bytes.to_string()),
+            (
+                "voxcast_volume_cache_bytes",
+                "gauge",
+                "Bytes of the volumes' caches (macrocell ranges, B-spline coefficients).",
+                g.volume_cache_bytes.to_string(),
+            ),
             ("voxcast_rgbo_cache_hits_total", "counter", "RGBO cache hits.", c.hits.to_string()),
             ("voxcast_rgbo_cache_misses_total", "counter", "RGBO cache misses.", c.misses.to_string()),
             ("voxcast_rgbo_cache_evictions_total", "counter", "RGBO volumes evicted.", c.evictions.to_string()),

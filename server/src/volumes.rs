@@ -173,6 +173,36 @@ impl Registry {
         self.read().bytes
     }
 
+    /// Bytes of the volumes' own caches built so far (macrocell ranges, B-spline coefficients),
+    /// which count against the same budget as the voxels.
+    #[must_use]
+    pub fn cached_bytes(&self) -> usize {
+        self.read().entries.iter().map(|e| e.volume.cached_bytes()).sum()
+    }
+
+    /// Checks that `entry`'s B-spline coefficients (4 bytes a voxel, built on its first
+    /// `bspline-prefiltered` render and kept) fit the volume budget beside everything held; once
+    /// built they cost nothing more. A 413 naming `reconstruction` otherwise. (Renders run one
+    /// per slot, so at most that many builds can pass this check at once.)
+    pub fn admit_bspline(&self, entry: &VolumeEntry) -> Result<(), AppError> {
+        if entry.volume.bspline_built() {
+            return Ok(());
+        }
+        let need = voxcast_core::prefilter::BSplineCoefficients::bytes_for(entry.volume.dims());
+        let held = self.bytes() + self.cached_bytes();
+        if held + need > self.max_bytes {
+            return Err(AppError::too_large(
+                "reconstruction",
+                format!(
+                    "bspline-prefiltered needs {need} bytes of coefficients for volume `{}`; this server holds {held} of at most {} bytes of volumes and their caches",
+                    entry.id, self.max_bytes
+                ),
+                "another reconstruction, or a larger volume budget (--max-volume-mb)",
+            ));
+        }
+        Ok(())
+    }
+
     /// Adds `entry` under a fresh id derived from its name (`CThead` gives `cthead`, then
     /// `cthead-2`...). Fails, changing nothing, when the budget would be exceeded.
     pub fn insert(&self, mut entry: VolumeEntry) -> Result<Arc<VolumeEntry>, AppError> {

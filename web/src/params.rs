@@ -39,7 +39,8 @@ pub struct ViewParams {
     pub light: String,
     /// Storage of Levoy's RGBO volume: `u8` (the paper's) or `f32`.
     pub rgbo_precision: String,
-    /// The fused pipeline's reconstruction: `eq6`, `central`, `bspline` or `catmull-rom`.
+    /// The fused pipeline's reconstruction: `eq6`, `central`, `bspline`, `catmull-rom` or
+    /// `bspline-prefiltered`.
     pub reconstruction: String,
     pub jitter: bool,
     pub empty_space_skipping: bool,
@@ -219,6 +220,21 @@ mod tests {
         ] {
             let err = ViewParams::from_json(json).unwrap().resolve().unwrap_err();
             assert!(err.0.starts_with(field), "{json}: {err}");
+        }
+    }
+
+    #[test]
+    fn every_reconstruction_is_offered_by_the_page_and_reaches_the_settings() {
+        // The page's select lists exactly the core's methods, by name.
+        let page = include_str!("../static/index.html");
+        let start = page.find(r#"<select id="reconstruction">"#).expect("the reconstruction select");
+        let select = &page[start..start + page[start..].find("</select>").expect("closed")];
+        let offered = select.matches("<option value=").count();
+        assert_eq!(offered, Reconstruction::ALL.len(), "{select}");
+        for r in Reconstruction::ALL {
+            assert!(select.contains(&format!(r#"<option value="{}">"#, r.name())), "{} missing from the page", r.name());
+            let json = format!(r#"{{"reconstruction": "{}"}}"#, r.name());
+            assert_eq!(ViewParams::from_json(&json).unwrap().resolve().unwrap().1.reconstruction, r);
         }
     }
 

@@ -250,12 +250,15 @@ both! {
         let volume = head_phantom([24, 20, 12]);
         let voxels = 24 * 20 * 12;
         let before = volume.cached_bytes();
-        let (cached, _) = (volume.bspline(), ());
+        assert!(!volume.bspline_built());
+        let cached = volume.bspline();
+        assert!(volume.bspline_built());
         let fresh = BSplineCoefficients::new(&volume);
         assert_eq!(cached, &fresh);
         assert!(std::ptr::eq(cached, volume.bspline()), "built once");
         let ranges = cached.macrocells.range.len() + cached.macrocells.range_apron.len();
         assert_eq!(cached.byte_size(), 4 * voxels + 8 * ranges);
+        assert_eq!(BSplineCoefficients::bytes_for(volume.dims()), cached.byte_size());
         assert_eq!(volume.cached_bytes(), before + cached.byte_size());
         // The per-call prefilter of a grid equals the cached coefficients' evaluation, bit for bit.
         let VoxelData::U8(d) = volume.data() else { panic!("the phantom is u8") };

@@ -77,6 +77,15 @@ async fn openapi_documents_every_route_and_parameter() {
     for name in voxcast_server::params::PARAMETERS {
         assert!(get_params.contains(&name), "GET /api/render does not document `{name}`");
     }
+    // Every reconstruction the core has is a documented choice.
+    let recon = doc["paths"]["/api/render"]["get"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "reconstruction")
+        .expect("reconstruction is documented");
+    let names: Vec<&str> = recon["schema"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(names, voxcast_core::Reconstruction::ALL.map(|r| r.name()));
     let text = String::from_utf8(r.body).unwrap();
     for header in ["X-Render-Time-Ms", "X-Samples", "X-Samples-Shaded", "X-Rgbo-Bytes", "X-Rgbo-Built", "ETag"] {
         assert!(text.contains(header), "{header} is not documented");

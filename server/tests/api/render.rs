@@ -1,6 +1,6 @@
 //! `GET` and `POST /api/render`: pixels, stats headers, ETags, the RGBO cache.
 
-use crate::common::{get, post, router, send, small_phantom};
+use crate::common::{config, get, post, router, send, small_phantom, state, state_with};
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use voxcast_core::{
@@ -142,6 +142,7 @@ fn gauges(s: &voxcast_server::AppState) -> voxcast_server::metrics::Gauges {
         render_slots: 1,
         volumes: 1,
         volume_bytes: 0,
+        volume_cache_bytes: 0,
         cache: s.cache.stats(),
         uptime_seconds: 0.0,
     }
@@ -209,6 +210,7 @@ async fn every_named_choice_renders() {
         "reconstruction=central",
         "reconstruction=bspline",
         "reconstruction=catmull-rom",
+        "reconstruction=bspline-prefiltered",
         "jitter=on",
         "empty_space=off",
         "shading=off",
@@ -258,4 +260,45 @@ async fn the_scalar_loop_renders_the_same_png_as_the_four_lane_path() {
         assert_eq!(scalar.header("x-samples"), lanes.header("x-samples"));
         assert_eq!(scalar.header("etag"), lanes.header("etag"), "same image, same ETag");
     }
+}
+
+#[tokio::test]
+async fn the_prefiltered_bspline_renders_and_its_coefficients_are_accounted() {
+    let s = state();
+    let app = voxcast_server::app(s.clone());
+    let metric = |text: &str, series: &str| -> f64 {
+        text.lines().find_map(|l| l.strip_prefix(series).and_then(|v| v.strip_prefix(' '))).unwrap().parse().unwrap()
+    };
+    let before = String::from_utf8(get(&app, "/metrics").await.body).unwrap();
+    let before = metric(&before, "voxcast_volume_cache_bytes");
+    let r = get(&app, "/api/render?width=24&height=24&reconstruction=bspline-prefiltered").await;
+    assert_eq!(r.status, StatusCode::OK, "{}", String::from_utf8_lossy(&r.body));
+    let entry = s.volumes.resolve(None).unwrap();
+    assert!(entry.volume.bspline_built());
+    let after = String::from_utf8(get(&app, "/metrics").await.body).unwrap();
+    let coefficients = voxcast_core::prefilter::BSplineCoefficients::bytes_for(entry.volume.dims()) as f64;
+    assert!(metric(&after, "voxcast_volume_cache_bytes") >= before + coefficients, "{after}");
+    // The service's pixels are the core's.
+    let (cam, settings) = (voxcast_core::OrbitCamera::default(), voxcast_core::RenderSettings {
+        width: 24,
+        height: 24,
+        reconstruction: voxcast_core::Reconstruction::CubicBSplinePrefiltered,
+        ..voxcast_core::RenderSettings::default()
+    });
+    let tf = entry.default_preset.transfer_function();
+    let frame = voxcast_core::render(&entry.volume, &tf, &cam, &settings).unwrap();
+    assert_eq!(r.rgba().2, frame.image.rgba);
+}
+
+#[tokio::test]
+async fn coefficients_beyond_the_volume_budget_are_refused_and_change_nothing() {
+    // A budget that holds the phantom's voxels (16 KiB) but not its coefficients (64 KiB more).
+    let s = state_with(voxcast_server::Config { max_volume_bytes: 40 << 10, ..config() });
+    let app = voxcast_server::app(s.clone());
+    let r = get(&app, "/api/render?width=16&height=16&reconstruction=bspline-prefiltered").await;
+    assert_eq!(r.status, StatusCode::PAYLOAD_TOO_LARGE);
+    assert_eq!(r.error(), ("too_large".to_owned(), Some("reconstruction".to_owned())));
+    assert!(!s.volumes.resolve(None).unwrap().volume.bspline_built(), "nothing was built");
+    // The other methods still render.
+    assert_eq!(get(&app, "/api/render?width=16&height=16&reconstruction=bspline").await.status, StatusCode::OK);
 }
