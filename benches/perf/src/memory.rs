@@ -6,7 +6,7 @@ use crate::measure::orbit;
 use crate::scenes;
 use std::path::Path;
 use std::process::Command;
-use voxcast_core::{Pipeline, Preset, RenderSettings, RgboPrecision, render};
+use voxcast_core::{Pipeline, Preset, Reconstruction, RenderSettings, RgboPrecision, render};
 
 /// What a child measured.
 #[derive(Clone, Copy, Debug, Default)]
@@ -14,10 +14,14 @@ pub struct Peak {
     pub hwm_kb: u64,
     pub volume_bytes: u64,
     pub intermediate_bytes: u64,
+    /// The volume's own caches after the renders (macrocell ranges; the prefiltered B-spline's
+    /// coefficients, 4 bytes a voxel, when it rendered).
+    pub cached_bytes: u64,
 }
 
-/// What a child renders: `none` (load only, the baseline), `fused`, `levoy-u8`, `levoy-f32`.
-pub const MODES: [&str; 4] = ["none", "fused", "levoy-u8", "levoy-f32"];
+/// What a child renders: `none` (load only, the baseline), `fused`, `levoy-u8`, `levoy-f32`, and
+/// `fused-bspline-prefiltered` (whose coefficient volume is kept with the volume).
+pub const MODES: [&str; 5] = ["none", "fused", "levoy-u8", "levoy-f32", "fused-bspline-prefiltered"];
 
 /// The child's side (`perf --mem-child KEY MODE SIZE STEP FRAMES`): load, render, report, exit.
 ///
@@ -45,6 +49,10 @@ pub fn child(args: &[String], data: Option<&Path>) -> Result<(), String> {
         "fused" => Some(settings(Pipeline::Fused, RgboPrecision::U8)),
         "levoy-u8" => Some(settings(Pipeline::Levoy, RgboPrecision::U8)),
         "levoy-f32" => Some(settings(Pipeline::Levoy, RgboPrecision::F32)),
+        "fused-bspline-prefiltered" => Some(RenderSettings {
+            reconstruction: Reconstruction::CubicBSplinePrefiltered,
+            ..settings(Pipeline::Fused, RgboPrecision::U8)
+        }),
         other => return Err(format!("unknown mode {other}")),
     };
     let mut intermediate = 0;
@@ -57,7 +65,12 @@ pub fn child(args: &[String], data: Option<&Path>) -> Result<(), String> {
     let hwm = status_kb("VmHWM").ok_or("no VmHWM in /proc/self/status")?;
     println!(
         "{}",
-        serde_json::json!({"hwm_kb": hwm, "volume_bytes": source.volume.byte_size(), "intermediate_bytes": intermediate})
+        serde_json::json!({
+            "hwm_kb": hwm,
+            "volume_bytes": source.volume.byte_size(),
+            "intermediate_bytes": intermediate,
+            "cached_bytes": source.volume.cached_bytes(),
+        })
     );
     Ok(())
 }
@@ -96,5 +109,6 @@ pub fn measure(
         hwm_kb: field("hwm_kb")?,
         volume_bytes: field("volume_bytes")?,
         intermediate_bytes: field("intermediate_bytes")?,
+        cached_bytes: field("cached_bytes")?,
     })
 }

@@ -621,6 +621,7 @@ pub fn memory(cfg: &Config, sources: &[Source]) -> String {
         "above loading the volume, MB",
         "volume MB",
         "intermediate (RGBO) MB",
+        "volume caches MB",
     ]);
     for src in sources {
         let mut baseline = None;
@@ -637,12 +638,14 @@ pub fn memory(cfg: &Config, sources: &[Source]) -> String {
                         if mode == "none" { "-".to_owned() } else { mb(p.hwm_kb.saturating_sub(base)) },
                         sig(p.volume_bytes as f64 / 1e6),
                         sig(p.intermediate_bytes as f64 / 1e6),
+                        sig(p.cached_bytes as f64 / 1e6),
                     ]);
                 }
                 Err(e) => t.row(vec![
                     src.label.clone(),
                     mode.to_owned(),
                     format!("failed: {e}"),
+                    "-".into(),
                     "-".into(),
                     "-".into(),
                     "-".into(),
@@ -653,7 +656,9 @@ pub fn memory(cfg: &Config, sources: &[Source]) -> String {
     format!(
         "Each row is a fresh child process of this binary (`perf --mem-child`) that loads the volume, renders \
          {frames} view(s) at {size}x{size}, step {step}, `Preset::CtSkin`, all cores, and reads `VmHWM` from \
-         `/proc/self/status` at its end. Loading includes the file's bytes and the parser's buffers.\n\n{}",
+         `/proc/self/status` at its end. Loading includes the file's bytes and the parser's buffers. \
+         `volume caches`: what the volume keeps after the renders (macrocell ranges; for \
+         `fused-bspline-prefiltered` also its B-spline coefficients, 4 bytes a voxel).\n\n{}",
         t.markdown()
     )
 }
