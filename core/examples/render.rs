@@ -25,8 +25,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let rgbo_precision = voxcast_core::RgboPrecision::from_name(&rgbo).ok_or("VOXCAST_RGBO: u8 or f32")?;
     let mut settings = RenderSettings { pipeline, rgbo_precision, ..RenderSettings::default() };
     let recon = std::env::var("VOXCAST_RECON").unwrap_or_else(|_| "eq6".into());
-    settings.reconstruction =
-        voxcast_core::Reconstruction::from_name(&recon).ok_or("VOXCAST_RECON: eq6, central, bspline, catmull-rom or bspline-prefiltered")?;
+    settings.reconstruction = voxcast_core::Reconstruction::from_name(&recon)
+        .ok_or("VOXCAST_RECON: eq6, central, bspline, catmull-rom or bspline-prefiltered")?;
     settings.jitter = std::env::var("VOXCAST_JITTER").is_ok_and(|v| v == "1");
     settings.lighting.enabled = std::env::var("VOXCAST_SHADING").map_or(true, |v| v != "off");
     let camera =

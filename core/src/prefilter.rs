@@ -108,7 +108,12 @@ pub fn prefilter(values: &mut [f32], dims: [usize; 3]) {
     // Along x: each row is a line (one column).
     if nx > 1 {
         for row in values.chunks_mut(nx) {
-            filter_rows(&mut row.chunks_mut(1).collect::<Vec<_>>(), &mut scratch);
+            scratch.clear();
+            scratch.extend(row.iter().map(|&v| GAIN * f64::from(v)));
+            filter_columns(&mut scratch, nx, 1);
+            for (dst, &c) in row.iter_mut().zip(&scratch) {
+                *dst = c as f32;
+            }
         }
     }
     // Along y: in each z slice, the ny rows filtered column by column (contiguous rows).

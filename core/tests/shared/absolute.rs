@@ -11,7 +11,6 @@
 //! A premultiply that squared alpha, a missing or doubled opacity correction, or a compositing
 //! slip each break one of these.
 
-use glam::Vec3;
 use voxcast_core::{
     ColourPoint, Lighting, OpacityPoint, OrbitCamera, Pipeline, Prepared, Projection, Reconstruction, RenderSettings,
     RgboPrecision, TransferFunction, Volume, VoxelData, intersect_box, system_clock,

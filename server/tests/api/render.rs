@@ -279,12 +279,15 @@ async fn the_prefiltered_bspline_renders_and_its_coefficients_are_accounted() {
     let coefficients = voxcast_core::prefilter::BSplineCoefficients::bytes_for(entry.volume.dims()) as f64;
     assert!(metric(&after, "voxcast_volume_cache_bytes") >= before + coefficients, "{after}");
     // The service's pixels are the core's.
-    let (cam, settings) = (voxcast_core::OrbitCamera::default(), voxcast_core::RenderSettings {
-        width: 24,
-        height: 24,
-        reconstruction: voxcast_core::Reconstruction::CubicBSplinePrefiltered,
-        ..voxcast_core::RenderSettings::default()
-    });
+    let (cam, settings) = (
+        voxcast_core::OrbitCamera::default(),
+        voxcast_core::RenderSettings {
+            width: 24,
+            height: 24,
+            reconstruction: voxcast_core::Reconstruction::CubicBSplinePrefiltered,
+            ..voxcast_core::RenderSettings::default()
+        },
+    );
     let tf = entry.default_preset.transfer_function();
     let frame = voxcast_core::render(&entry.volume, &tf, &cam, &settings).unwrap();
     assert_eq!(r.rgba().2, frame.image.rgba);
