@@ -7,6 +7,7 @@
 //! | [`Reconstruction::TrilinearCentral`] (the default) | trilinear | central differences (eq. 3, one-sided at border voxels) at the 8 corners, interpolated trilinearly | 32 | 7 + 21 lerps, 24 differences |
 //! | [`Reconstruction::CubicBSpline`] | cubic B-spline (approximating: smooths) | its analytic derivative | 64 | value: 4 weights per axis; gradient (visible samples only): the 64 taps again with 4 weights and 4 derivative weights per axis |
 //! | [`Reconstruction::CatmullRom`] | Catmull–Rom (interpolating) | its analytic derivative | 64 | as B-spline |
+//! | [`Reconstruction::CubicBSplinePrefiltered`] | cubic B-spline over prefiltered coefficients (interpolating, [`crate::prefilter`]) | its analytic derivative | 64 coefficients (f32, 4 bytes a voxel, built once per volume) | as B-spline |
 //!
 //! The eq. 6 gradient is continuous inside a cell but jumps across cell faces (the trilinear
 //! polynomial is only C0); interpolated central differences are continuous everywhere; the cubic
@@ -27,7 +28,7 @@
 
 use crate::batch::{Cells4, LANES, Located4};
 use crate::pipeline::RaySegment;
-use crate::sampling::{Cell, CellIndex, Grid, Interp, lerp};
+use crate::sampling::{Cell, CellIndex, Grid, Interp, Lattice, lerp};
 use crate::volume::Voxel;
 use glam::{Vec3, Vec4};
 
@@ -45,10 +46,19 @@ pub enum Reconstruction {
     CubicBSpline,
     /// Tricubic Catmull–Rom value and analytic gradient.
     CatmullRom,
+    /// Tricubic B-spline over the volume's prefiltered coefficients (interpolating), value and
+    /// analytic gradient ([`crate::prefilter`]).
+    CubicBSplinePrefiltered,
 }
 
 impl Reconstruction {
-    pub const ALL: [Self; 4] = [Self::TrilinearEq6, Self::TrilinearCentral, Self::CubicBSpline, Self::CatmullRom];
+    pub const ALL: [Self; 5] = [
+        Self::TrilinearEq6,
+        Self::TrilinearCentral,
+        Self::CubicBSpline,
+        Self::CatmullRom,
+        Self::CubicBSplinePrefiltered,
+    ];
 
     #[must_use]
     pub const fn name(self) -> &'static str {
@@ -57,6 +67,7 @@ impl Reconstruction {
             Self::TrilinearCentral => "central",
             Self::CubicBSpline => "bspline",
             Self::CatmullRom => "catmull-rom",
+            Self::CubicBSplinePrefiltered => "bspline-prefiltered",
         }
     }
 
@@ -67,6 +78,8 @@ impl Reconstruction {
 
     /// Value and gradient (value units per voxel) at voxel position `p`, exactly as the fused
     /// kernel computes them with this method (the kernel itself dispatches once per frame).
+    /// The prefiltered B-spline prefilters `grid` on every call here (O(n));
+    /// [`Reconstruction::value_grad_volume`] reads a volume's cached coefficients instead.
     #[must_use]
     pub fn value_grad<T: Voxel>(self, grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
         fn both<R: Reconstruct, T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
@@ -78,6 +91,7 @@ impl Reconstruction {
             Self::TrilinearCentral => both::<Central, T>(grid, p),
             Self::CubicBSpline => both::<Cubic<false>, T>(grid, p),
             Self::CatmullRom => both::<Cubic<true>, T>(grid, p),
+            Self::CubicBSplinePrefiltered => crate::prefilter::prefiltered_value_grad(grid, p),
         }
     }
 
@@ -88,8 +102,10 @@ impl Reconstruction {
         match self {
             // A convex combination of the cell's eight corners.
             Self::TrilinearEq6 | Self::TrilinearCentral => ValueBound { apron: false, overshoot: 0.0 },
-            // A convex combination of the 4x4x4 taps, one voxel beyond the cell on each side.
-            Self::CubicBSpline => ValueBound { apron: true, overshoot: 0.0 },
+            // A convex combination of the 4x4x4 taps, one voxel beyond the cell on each side
+            // (for the prefiltered B-spline: of its coefficients; mirrored taps stay inside the
+            // apron).
+            Self::CubicBSpline | Self::CubicBSplinePrefiltered => ValueBound { apron: true, overshoot: 0.0 },
             // Negative lobes: within the taps' range widened by CATMULL_ROM_OVERSHOOT of it.
             Self::CatmullRom => ValueBound { apron: true, overshoot: CATMULL_ROM_OVERSHOOT },
         }
@@ -153,7 +169,11 @@ pub(crate) struct Eq6;
 #[derive(Debug)]
 pub(crate) struct Central;
 #[derive(Debug)]
-pub(crate) struct Cubic<const CATMULL_ROM: bool>;
+pub(crate) struct Cubic<const CATMULL_ROM: bool, const MIRROR: bool = false>;
+
+/// The cubic B-spline over prefiltered coefficients ([`crate::prefilter`]), outer taps mirrored:
+/// its grid is the coefficient volume (f32), not the voxels.
+pub(crate) type CubicPrefiltered = Cubic<false, true>;
 
 impl Reconstruct for Eq6 {
     type At = (Cell, Interp);
@@ -245,22 +265,22 @@ fn lanes(index: [usize; 4], v: impl Fn(usize) -> f32) -> Vec4 {
     Vec4::new(v(index[0]), v(index[1]), v(index[2]), v(index[3]))
 }
 
-impl<const CATMULL_ROM: bool> Reconstruct for Cubic<CATMULL_ROM> {
+impl<const CATMULL_ROM: bool, const MIRROR: bool> Reconstruct for Cubic<CATMULL_ROM, MIRROR> {
     type At = CellIndex;
     #[inline(always)]
     fn value<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Self::At) {
         let at = grid.lattice.locate(p);
-        (cubic_value(grid, &at, CATMULL_ROM), at)
+        (cubic_value(grid, &at, CATMULL_ROM, MIRROR), at)
     }
     #[inline(always)]
     fn grad<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex) -> Vec3 {
-        cubic_grad(grid, at, CATMULL_ROM)
+        cubic_grad(grid, at, CATMULL_ROM, MIRROR)
     }
     /// The 64 taps of four samples weighed on four lanes, each lane in the scalar order.
     #[inline(always)]
     fn value4<T: Voxel>(grid: &Grid<'_, T>, ray: &RaySegment, k: u32) -> (Vec4, [Self::At; LANES]) {
         let located = grid.lattice.locate4(ray, k);
-        let values = cubic_value4(grid, &located, CATMULL_ROM);
+        let values = cubic_value4(grid, &located, CATMULL_ROM, MIRROR);
         (values, std::array::from_fn(|lane| located.lane(lane)))
     }
 }
@@ -318,21 +338,29 @@ fn cubic_derivative_weights(t: f32, catmull_rom: bool) -> [f32; 4] {
     }
 }
 
-/// Linear-index offsets of the four taps along each axis around a located cell, `i - 1 ..= i + 2`
-/// clamped to the array.
+/// Linear-index offsets of the four taps along each axis around a located cell, `i - 1 ..= i + 2`,
+/// clamped to the array, or with `mirror` reflected at the border voxels
+/// ([`crate::prefilter::mirror`], the extension the prefilter assumes).
 #[inline(always)]
-fn cubic_taps<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex) -> [[usize; 4]; 3] {
+fn cubic_taps<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, mirror: bool) -> [[usize; 4]; 3] {
     let lattice = &grid.lattice;
     std::array::from_fn(|a| {
         let (i, n, s) = (at.ijk[a], lattice.dims[a], lattice.stride(a));
-        std::array::from_fn(|o| (i + o).saturating_sub(1).min(n - 1) * s)
+        std::array::from_fn(|o| {
+            let tap = if mirror {
+                crate::prefilter::mirror(i as isize + o as isize - 1, n)
+            } else {
+                (i + o).saturating_sub(1).min(n - 1)
+            };
+            tap * s
+        })
     })
 }
 
 /// Tricubic value at a located cell: 4x4x4 taps, rows along x first.
 #[inline(always)]
-fn cubic_value<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool) -> f32 {
-    let [tx, ty, tz] = cubic_taps(grid, at);
+fn cubic_value<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool, mirror: bool) -> f32 {
+    let [tx, ty, tz] = cubic_taps(grid, at, mirror);
     let (wx, wy, wz) =
         (cubic_weights(at.f.x, catmull_rom), cubic_weights(at.f.y, catmull_rom), cubic_weights(at.f.z, catmull_rom));
     let mut v = 0.0;
@@ -351,8 +379,8 @@ fn cubic_value<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool) 
 /// [`cubic_value`] of four located cells, one lane each: every lane's operations are the scalar
 /// ones in the same order.
 #[inline(always)]
-fn cubic_value4<T: Voxel>(grid: &Grid<'_, T>, located: &Located4, catmull_rom: bool) -> Vec4 {
-    let taps: [[[usize; 4]; 3]; LANES] = std::array::from_fn(|lane| cubic_taps(grid, &located.cells[lane]));
+fn cubic_value4<T: Voxel>(grid: &Grid<'_, T>, located: &Located4, catmull_rom: bool, mirror: bool) -> Vec4 {
+    let taps: [[[usize; 4]; 3]; LANES] = std::array::from_fn(|lane| cubic_taps(grid, &located.cells[lane], mirror));
     let [wx, wy, wz] = located.f.map(|f| cubic_weights(f, catmull_rom));
     let mut v = Vec4::ZERO;
     for c in 0..4 {
@@ -374,8 +402,8 @@ fn cubic_value4<T: Voxel>(grid: &Grid<'_, T>, located: &Located4, catmull_rom: b
 /// Analytic gradient (value units per voxel) of the tricubic at a located cell; 0 along an axis
 /// without a far corner (the outer half voxel, where the field is constant along the normal).
 #[inline(always)]
-fn cubic_grad<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool) -> Vec3 {
-    let [tx, ty, tz] = cubic_taps(grid, at);
+fn cubic_grad<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool, mirror: bool) -> Vec3 {
+    let [tx, ty, tz] = cubic_taps(grid, at, mirror);
     let (wx, wy, wz) =
         (cubic_weights(at.f.x, catmull_rom), cubic_weights(at.f.y, catmull_rom), cubic_weights(at.f.z, catmull_rom));
     let (dx, dy, dz) = (
@@ -383,18 +411,24 @@ fn cubic_grad<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool) -
         cubic_derivative_weights(at.f.y, catmull_rom),
         cubic_derivative_weights(at.f.z, catmull_rom),
     );
+    // Separably: x along each row (value and derivative), then y within each z plane, then z.
+    // Each axis's derivative weights meet whole rows or planes, so taps that are the same numbers
+    // on both sides of a sample (mirrored taps at a border voxel centre) cancel exactly.
     let mut g = Vec3::ZERO;
     for c in 0..4 {
+        let (mut plane, mut plane_dx, mut plane_dy) = (0.0, 0.0, 0.0);
         for b in 0..4 {
-            // Interpolate along x first, value and derivative.
             let (mut row, mut row_d) = (0.0, 0.0);
             for a in 0..4 {
                 let x = grid.at_index(tx[a] + ty[b] + tz[c]);
                 row += wx[a] * x;
                 row_d += dx[a] * x;
             }
-            g += Vec3::new(wy[b] * wz[c] * row_d, dy[b] * wz[c] * row, wy[b] * dz[c] * row);
+            plane += wy[b] * row;
+            plane_dx += wy[b] * row_d;
+            plane_dy += dy[b] * row;
         }
+        g += Vec3::new(wz[c] * plane_dx, wz[c] * plane_dy, dz[c] * plane);
     }
     g * at.inside()
 }
@@ -404,5 +438,20 @@ fn cubic_grad<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool) -
 #[must_use]
 pub fn cubic_value_grad<T: Voxel>(grid: &Grid<'_, T>, p: Vec3, catmull_rom: bool) -> (f32, Vec3) {
     let at = grid.lattice.locate(p);
-    (cubic_value(grid, &at, catmull_rom), cubic_grad(grid, &at, catmull_rom))
+    (cubic_value(grid, &at, catmull_rom, false), cubic_grad(grid, &at, catmull_rom, false))
+}
+
+/// [`cubic_value_grad`] of `data` laid out on `lattice`, with the outer taps clamped or (`mirror`)
+/// reflected at the border voxels.
+#[must_use]
+pub fn cubic_value_grad_on<T: Voxel>(
+    data: &[T],
+    lattice: &Lattice,
+    p: Vec3,
+    catmull_rom: bool,
+    mirror: bool,
+) -> (f32, Vec3) {
+    let grid = Grid::on_lattice(data, *lattice);
+    let at = lattice.locate(p);
+    (cubic_value(&grid, &at, catmull_rom, mirror), cubic_grad(&grid, &at, catmull_rom, mirror))
 }

@@ -218,6 +218,17 @@ impl<'a, T: Voxel> Grid<'a, T> {
         Self { data, lattice: Lattice::new(dims), inv_spacing: volume.spacing().recip() }
     }
 
+    /// A view of `data` laid out on `lattice`, with unit spacing (for sampling in voxel units).
+    ///
+    /// # Panics
+    /// If `data.len()` does not match the lattice's dims.
+    #[must_use]
+    pub fn on_lattice(data: &'a [T], lattice: Lattice) -> Self {
+        let dims = lattice.dims;
+        assert_eq!(data.len(), dims[0] * dims[1] * dims[2], "grid data length");
+        Self { data, lattice, inv_spacing: Vec3::ONE }
+    }
+
     /// Voxel `(i, j, k)` with each index clamped into range.
     #[inline(always)]
     #[must_use]

@@ -53,7 +53,13 @@ both! {
                         // Widened by its overshoot, every macrocell range of the 25^3 Marschner–Lobb
                         // field (3^3 macrocells, each spanning most of the field) reaches the
                         // iso-value, so Catmull–Rom leaps nothing there; the phantom's air it does.
-                        let wide = reconstruction == Reconstruction::CatmullRom && preset == Preset::MlIso;
+                        // The same field's B-spline coefficients swing over -0.7 .. 1.6, so every
+                        // macrocell's coefficient range meets the iso-value and the prefiltered
+                        // B-spline leaps nothing there either.
+                        let wide = matches!(
+                            reconstruction,
+                            Reconstruction::CatmullRom | Reconstruction::CubicBSplinePrefiltered
+                        ) && preset == Preset::MlIso;
                         if cam.zoom < 2.0 && !wide {
                             assert!(leap.stats.samples_leapt > 0, "{what}: something is leapt");
                         }

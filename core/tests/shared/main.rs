@@ -10,6 +10,7 @@ macro_rules! both {
     )*};
 }
 
+mod absolute;
 mod batch;
 mod borders;
 mod camera;
@@ -18,6 +19,7 @@ mod composite;
 mod counters;
 mod empty_space;
 mod pipelines;
+mod prefilter;
 mod procedural;
 mod quality;
 mod reconstruction;
