@@ -10,6 +10,7 @@ use std::io::Read;
 
 use flate2::read::{MultiGzDecoder, ZlibDecoder};
 
+use crate::error::widen;
 use crate::{Format, FormatError};
 
 /// Extra decompressed bytes tolerated after the data a header implies (padding some writers add).
@@ -52,8 +53,8 @@ impl<R: Read> Inflate<R> {
     /// Reads exactly `n` decompressed bytes; fewer is [`FormatError::Truncated`] naming `what`.
     pub(crate) fn read_exact_vec(&mut self, n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
         let mut out = Vec::with_capacity(n.min(self.compressed_len.saturating_mul(MAX_RATIO).max(64)));
-        let got = (&mut self.inner).take(n as u64).read_to_end(&mut out).map_err(|e| self.error(&e))?;
-        self.produced += got;
+        let got = (&mut self.inner).take(widen(n)).read_to_end(&mut out).map_err(|e| self.error(&e))?;
+        self.produced = self.produced.saturating_add(got);
         if got < n {
             return Err(FormatError::truncated(
                 self.format,
@@ -67,16 +68,12 @@ impl<R: Read> Inflate<R> {
 
     /// Skips `n` decompressed bytes.
     pub(crate) fn skip(&mut self, n: usize, what: &str) -> Result<(), FormatError> {
-        let got =
-            std::io::copy(&mut (&mut self.inner).take(n as u64), &mut std::io::sink()).map_err(|e| self.error(&e))?;
-        self.produced += got as usize;
-        if (got as usize) < n {
-            return Err(FormatError::truncated(
-                self.format,
-                format!("{what} after {} decompression", self.codec),
-                n,
-                got as usize,
-            ));
+        let got = std::io::copy(&mut (&mut self.inner).take(widen(n)), &mut std::io::sink())
+            .map_err(|e| self.error(&e))?;
+        let got = usize::try_from(got).unwrap_or(usize::MAX);
+        self.produced = self.produced.saturating_add(got);
+        if got < n {
+            return Err(FormatError::truncated(self.format, format!("{what} after {} decompression", self.codec), n, got));
         }
         Ok(())
     }
@@ -85,18 +82,13 @@ impl<R: Read> Inflate<R> {
     /// in the returned value); more is [`FormatError::DecompressedTooLarge`]. A corrupt tail
     /// (bad CRC, truncated member) is [`FormatError::Decompress`].
     pub(crate) fn finish(mut self) -> Result<usize, FormatError> {
-        let limit = self.produced + SLACK;
-        let rest = std::io::copy(&mut (&mut self.inner).take(SLACK as u64 + 1), &mut std::io::sink())
+        let limit = widen(self.produced).saturating_add(widen(SLACK));
+        let rest = std::io::copy(&mut (&mut self.inner).take(widen(SLACK).saturating_add(1)), &mut std::io::sink())
             .map_err(|e| self.error(&e))?;
-        let rest = rest as usize;
-        if rest > SLACK {
-            return Err(FormatError::DecompressedTooLarge {
-                format: self.format,
-                codec: self.codec,
-                limit: limit as u64,
-            });
+        if rest > widen(SLACK) {
+            return Err(FormatError::DecompressedTooLarge { format: self.format, codec: self.codec, limit });
         }
-        Ok(rest)
+        Ok(usize::try_from(rest).unwrap_or(SLACK))
     }
 
     fn error(&self, e: &std::io::Error) -> FormatError {

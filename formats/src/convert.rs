@@ -18,6 +18,7 @@
 
 use voxcast_core::{Volume, VolumeError, VoxelData};
 
+use crate::error::widen;
 use crate::{Format, FormatError};
 
 /// The most voxels any parser accepts (2^31). Dims are checked against it with overflow-checked
@@ -97,22 +98,17 @@ pub enum Endian {
     Big,
 }
 
-/// Voxel count of `dims`, checked for overflow and against [`MAX_VOXELS`]; a zero dim is an
-/// error too. Call this before allocating anything sized by a header.
-pub(crate) fn voxel_count(format: Format, dims: &[u64]) -> Result<usize, FormatError> {
-    if dims.contains(&0) {
-        return Err(FormatError::inconsistent(format, format!("dims {dims:?} contain a zero")));
-    }
-    dims.iter()
-        .try_fold(1u64, |n, &d| n.checked_mul(d))
-        .filter(|&n| n <= MAX_VOXELS as u64)
-        .and_then(|n| usize::try_from(n).ok())
-        .ok_or_else(|| FormatError::TooLarge { format, dims: dims.to_vec() })
-}
-
 /// Bytes needed for `count` elements of `ty`, overflow-checked.
 pub(crate) fn byte_len(format: Format, count: usize, ty: ScalarType) -> Result<usize, FormatError> {
-    count.checked_mul(ty.size()).ok_or_else(|| FormatError::TooLarge { format, dims: vec![count as u64] })
+    count.checked_mul(ty.size()).ok_or_else(|| FormatError::TooLarge {
+        format,
+        dims: Vec::new(),
+        what: format!("{count} voxels of {}", ty.name()),
+        needed: None,
+        limit: u64::MAX,
+        unit: "bytes",
+        limit_name: "address space",
+    })
 }
 
 /// Builds the [`Volume`], mapping its errors into [`FormatError`].
@@ -124,7 +120,18 @@ pub(crate) fn make_volume(
 ) -> Result<Volume, FormatError> {
     Volume::new(dims, spacing, data).map_err(|source| match source {
         VolumeError::NonFinite { index, value } => FormatError::NonFinite { format, index, value: f64::from(value) },
-        VolumeError::TooLarge(d) => FormatError::TooLarge { format, dims: d.iter().map(|&x| x as u64).collect() },
+        VolumeError::TooLarge(d) => {
+            let dims: Vec<u64> = d.iter().map(|&x| widen(x)).collect();
+            FormatError::TooLarge {
+                format,
+                what: format!("dims {dims:?}"),
+                dims,
+                needed: None,
+                limit: widen(MAX_VOXELS),
+                unit: "voxels",
+                limit_name: "voxel limit of the renderer",
+            }
+        }
         source => FormatError::Volume { format, source },
     })
 }
@@ -257,7 +264,7 @@ fn wide_to_f32<T: Element>(
     for v in it {
         let x = v.to_f64();
         if x.abs() > EXACT {
-            rounded += 1;
+            rounded = rounded.saturating_add(1);
         }
         out.push(x as f32);
     }

@@ -1,11 +1,9 @@
 //! Choosing the parser: magic bytes first, then the file name's extension.
 
 use crate::compress::{self, is_gzip};
+use crate::limits::Limits;
 use crate::resolve::Resolve;
-use crate::{
-    Format, FormatError, Loaded, RawSpec, parse_metaimage, parse_nifti, parse_npy, parse_npz, parse_nrrd, parse_raw,
-    parse_vtk_legacy, parse_vtkjs,
-};
+use crate::{Format, FormatError, Loaded, RawSpec, metaimage, nifti, npy, nrrd, parse_raw_with, vtk_legacy, vtkjs};
 
 /// MetaImage header keys that may start a file.
 const META_KEYS: &[&str] = &[
@@ -48,7 +46,7 @@ fn by_magic(base: &str, bytes: &[u8]) -> Option<Format> {
     if bytes.starts_with(b"# vtk DataFile") {
         return Some(Format::VtkLegacy);
     }
-    if bytes.len() >= 348 && matches!(&bytes[344..348], b"n+1\0" | b"ni1\0") {
+    if matches!(bytes.get(344..348), Some(b"n+1\0" | b"ni1\0")) {
         return Some(Format::Nifti);
     }
     if bytes.starts_with(b"\x93NUMPY") {
@@ -66,7 +64,7 @@ fn by_magic(base: &str, bytes: &[u8]) -> Option<Format> {
         }
         return None;
     }
-    let text = &bytes[..bytes.len().min(256)];
+    let text = bytes.get(..256).unwrap_or(bytes);
     let first = text.split(|&b| b == b'\n').next().unwrap_or_default();
     if let Some((key, _)) = std::str::from_utf8(first).ok().and_then(|l| l.split_once('=')) {
         if META_KEYS.contains(&key.trim().to_ascii_lowercase().as_str()) {
@@ -83,7 +81,7 @@ fn by_magic(base: &str, bytes: &[u8]) -> Option<Format> {
 fn gzip_is_nifti(bytes: &[u8]) -> bool {
     compress::gzip(Format::Nifti, bytes)
         .read_exact_vec(348, "header")
-        .is_ok_and(|h| matches!(&h[344..348], b"n+1\0" | b"ni1\0"))
+        .is_ok_and(|h| matches!(h.get(344..348), Some(b"n+1\0" | b"ni1\0")))
 }
 
 fn by_extension(base: &str) -> Option<Format> {
@@ -111,8 +109,19 @@ fn by_extension(base: &str) -> Option<Format> {
 /// content wins and a note says so.
 ///
 /// Raw files must carry their layout in the name (see [`RawSpec::from_file_name`]); otherwise
-/// call [`parse_raw`] with a [`RawSpec`].
+/// the caller must supply it ([`crate::parse_raw`] with a [`RawSpec`]). Uses [`Limits::default`].
 pub fn detect_and_parse(name: &str, bytes: &[u8], resolve: impl Resolve) -> Result<Loaded, FormatError> {
+    detect_and_parse_with(name, bytes, resolve, &Limits::default())
+}
+
+/// [`detect_and_parse`] within the caller's [`Limits`] (for a server: its volume budget), checked
+/// against the header's declared sizes before anything is allocated or inflated.
+pub fn detect_and_parse_with(
+    name: &str,
+    bytes: &[u8],
+    resolve: impl Resolve,
+    limits: &Limits,
+) -> Result<Loaded, FormatError> {
     let base = base_name(name);
     let lower = base.to_ascii_lowercase();
     let format = detect_format(name, bytes).ok_or_else(|| FormatError::UnknownFormat {
@@ -124,21 +133,22 @@ pub fn detect_and_parse(name: &str, bytes: &[u8], resolve: impl Resolve) -> Resu
         },
     })?;
     let mut loaded = match format {
-        Format::Nrrd => parse_nrrd(bytes, resolve)?,
-        Format::Nifti => parse_nifti(bytes)?,
-        Format::MetaImage => parse_metaimage(bytes, resolve)?,
-        Format::VtkLegacy => parse_vtk_legacy(bytes)?,
-        Format::VtkJs => parse_vtkjs(bytes, resolve)?,
-        Format::Npy => parse_npy(bytes)?,
-        Format::Npz => parse_npz(bytes)?,
+        Format::Nrrd => nrrd::parse(bytes, resolve, limits)?,
+        Format::Nifti => nifti::parse(bytes, limits)?,
+        Format::MetaImage => metaimage::parse(bytes, resolve, limits)?,
+        Format::VtkLegacy => vtk_legacy::parse(bytes, limits)?,
+        Format::VtkJs => vtkjs::parse(bytes, resolve, limits)?,
+        Format::Npy => npy::parse(bytes, limits)?,
+        Format::Npz => npy::parse_archive(bytes, limits)?,
         Format::Raw => {
             let spec = RawSpec::from_file_name(base).ok_or_else(|| FormatError::UnknownFormat {
                 name: name.to_owned(),
-                detail: "a raw file's name must carry its layout, like `head_256x256x113_uint16_be.raw`; \
-                         otherwise use parse_raw with a RawSpec"
+                detail: "raw data needs its layout: dims and voxel type (and byte order for multi-byte types); \
+                         none were given, and the file name does not carry them \
+                         (as in `head_256x256x113_uint16_be.raw`)"
                     .into(),
             })?;
-            parse_raw(bytes, &spec)?
+            parse_raw_with(bytes, &spec, limits)?
         }
     };
     if let Some(ext_format) = by_extension(&lower) {
@@ -163,6 +173,10 @@ fn base_name(name: &str) -> &str {
 
 /// The file name without `.gz` and one further extension.
 fn stem(base: &str) -> &str {
-    let b = if base.to_ascii_lowercase().ends_with(".gz") { &base[..base.len() - 3] } else { base };
+    let b = if base.to_ascii_lowercase().ends_with(".gz") {
+        base.char_indices().nth_back(2).and_then(|(i, _)| base.get(..i)).unwrap_or(base)
+    } else {
+        base
+    };
     b.rsplit_once('.').map_or(b, |(s, _)| s)
 }

@@ -93,9 +93,25 @@ pub enum FormatError {
     #[error("{format}: {codec} data inflates past the {limit} bytes the header implies")]
     DecompressedTooLarge { format: Format, codec: &'static str, limit: u64 },
 
-    /// The dims multiply to more voxels than [`crate::MAX_VOXELS`] (or overflow).
-    #[error("{format}: dims {dims:?} exceed the limit of {max} voxels", max = crate::MAX_VOXELS)]
-    TooLarge { format: Format, dims: Vec<u64> },
+    /// The header declares more than the parse may hold: more voxels than
+    /// [`crate::Limits::max_voxels`], more bytes than [`crate::Limits::max_bytes`] (the volume
+    /// budget), or a product that overflows. Checked before anything is allocated or inflated.
+    #[error("{format}: {what} need {}, over the {limit_name} of {limit} {unit}", needed_text(*.needed, .unit))]
+    TooLarge {
+        format: Format,
+        /// The dims as declared (empty when the size is not a grid's).
+        dims: Vec<u64>,
+        /// What was measured, e.g. "dims [2048, 1024, 1024] of float".
+        what: String,
+        /// The size asked for; `None` when it overflows 64 bits.
+        needed: Option<u64>,
+        /// The limit it exceeds.
+        limit: u64,
+        /// `voxels` or `bytes`.
+        unit: &'static str,
+        /// `voxel limit` or `volume budget`.
+        limit_name: &'static str,
+    },
 
     /// A float voxel is NaN or infinite (also after conversion from `f64` or scaling).
     #[error("{format}: voxel {index} is {value}; float volumes must be finite")]
@@ -125,6 +141,28 @@ pub enum FormatError {
         #[source]
         source: VolumeError,
     },
+}
+
+/// `s` for an error message: at most 40 characters, control characters escaped (so a binary
+/// line never shows as an empty name).
+pub(crate) fn shown(s: &str) -> String {
+    let mut out: String = s.chars().take(40).flat_map(char::escape_debug).collect();
+    if s.chars().nth(40).is_some() {
+        out.push('…');
+    }
+    out
+}
+
+/// `usize` to `u64` (lossless on every target Rust supports here; saturates otherwise).
+pub(crate) fn widen(n: usize) -> u64 {
+    u64::try_from(n).unwrap_or(u64::MAX)
+}
+
+fn needed_text(needed: Option<u64>, unit: &str) -> String {
+    match needed {
+        Some(n) => format!("{n} {unit}"),
+        None => format!("more than 2^64 {unit}"),
+    }
 }
 
 fn line_suffix(line: &usize) -> String {
@@ -166,6 +204,6 @@ impl FormatError {
     }
 
     pub(crate) fn truncated(format: Format, what: impl Into<String>, expected: usize, got: usize) -> Self {
-        Self::Truncated { format, what: what.into(), expected: expected as u64, got: got as u64 }
+        Self::Truncated { format, what: what.into(), expected: widen(expected), got: widen(got) }
     }
 }

@@ -3,10 +3,17 @@
 
 use crate::{Format, FormatError};
 
+/// Smallest accepted spacing (in the file's units). Below it the box is too small for `f32` ray
+/// math (and 1e-40 is not even a normal `f32`): such a file would load and render blank.
+pub const MIN_SPACING: f64 = 1e-6;
+/// Largest accepted spacing.
+pub const MAX_SPACING: f64 = 1e6;
+
 /// Turns per-axis spacings from a header into the positive `f32` spacing a volume needs.
 ///
-/// `None` or NaN (unknown) becomes 1 with a note; a negative spacing keeps its magnitude with a
-/// note (the flip is dropped); zero or infinite is an error naming `field`.
+/// `None` (not given) becomes 1 with a note; a negative spacing keeps its magnitude with a note
+/// (the flip is dropped). A given spacing that is NaN, infinite, zero, or whose magnitude is
+/// outside [`MIN_SPACING`]..=[`MAX_SPACING`] is an error naming `field` and the axis.
 pub(crate) fn spacing(
     format: Format,
     field: &str,
@@ -16,36 +23,25 @@ pub(crate) fn spacing(
 ) -> Result<[f32; 3], FormatError> {
     let mut out = [1.0f32; 3];
     let mut unknown = Vec::new();
-    for (axis, s) in raw.iter().enumerate() {
-        match *s {
-            None => unknown.push(axis),
-            Some(x) if x.is_nan() => unknown.push(axis),
-            Some(x) if x == 0.0 || x.is_infinite() || x.abs() > f64::from(f32::MAX) => {
-                return Err(FormatError::field(
-                    format,
-                    line,
-                    field,
-                    format!("spacing {x} on axis {axis} must be finite and non-zero"),
-                ));
-            }
-            Some(x) => {
-                if x < 0.0 {
-                    notes.push(format!(
-                        "negative spacing {x} on axis {axis}: using its magnitude (the flip is not applied)"
-                    ));
-                }
-                let v = x.abs() as f32;
-                if v <= 0.0 {
-                    return Err(FormatError::field(
-                        format,
-                        line,
-                        field,
-                        format!("spacing {x} on axis {axis} underflows f32"),
-                    ));
-                }
-                out[axis] = v;
-            }
+    for (axis, (s, o)) in raw.iter().zip(out.iter_mut()).enumerate() {
+        let Some(x) = *s else {
+            unknown.push(axis);
+            continue;
+        };
+        let bad = |why: String| FormatError::field(format, line, field, format!("spacing {x} on axis {axis} {why}"));
+        if !x.is_finite() {
+            return Err(bad("is not a finite number".into()));
         }
+        let m = x.abs();
+        if !(MIN_SPACING..=MAX_SPACING).contains(&m) {
+            return Err(bad(format!(
+                "is outside the accepted range: its magnitude must be within {MIN_SPACING:e}..={MAX_SPACING:e}"
+            )));
+        }
+        if x < 0.0 {
+            notes.push(format!("negative spacing {x} on axis {axis}: using its magnitude (the flip is not applied)"));
+        }
+        *o = m as f32;
     }
     if unknown.len() == 3 {
         notes.push("no spacing given: using 1 1 1".into());
@@ -58,10 +54,7 @@ pub(crate) fn spacing(
 /// Spacing from direction vectors (one per axis, in any world frame): the norm of each vector.
 /// Also reports, as a note, an orientation that the volume cannot keep.
 pub(crate) fn spacing_from_directions(dirs: &[[f64; 3]; 3], source: &str, notes: &mut Vec<String>) -> [Option<f64>; 3] {
-    let norms = dirs.map(|d| {
-        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        if n.is_finite() { Some(n) } else { None }
-    });
+    let norms = dirs.map(|d| Some(norm(&d)));
     orientation_note(dirs, source, notes);
     norms
 }
@@ -74,7 +67,7 @@ pub(crate) fn orientation_note(dirs: &[[f64; 3]; 3], source: &str, notes: &mut V
     let mut aligned = true;
     let mut identity = true;
     for (axis, d) in dirs.iter().enumerate() {
-        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let n = norm(d);
         if n.is_nan() || n <= 0.0 || !n.is_finite() {
             return; // degenerate: spacing validation reports it
         }
@@ -82,7 +75,7 @@ pub(crate) fn orientation_note(dirs: &[[f64; 3]; 3], source: &str, notes: &mut V
         if big != 1 {
             aligned = false;
         }
-        if (d[axis] / n - 1.0).abs() > TOL {
+        if d.get(axis).is_none_or(|c| (c / n - 1.0).abs() > TOL) {
             identity = false;
         }
     }
@@ -93,4 +86,10 @@ pub(crate) fn orientation_note(dirs: &[[f64; 3]; 3], source: &str, notes: &mut V
     } else if !identity {
         notes.push(format!("orientation dropped: the {source} flips or permutes axes; voxels stay in file order"));
     }
+}
+
+/// The Euclidean norm of a direction vector.
+pub(crate) fn norm(d: &[f64; 3]) -> f64 {
+    let [x, y, z] = *d;
+    (x * x + y * y + z * z).sqrt()
 }

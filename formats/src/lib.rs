@@ -16,8 +16,15 @@
 //! | NumPy | [`parse_npy`], [`parse_npz`] | `.npy` v1–v3, `.npz` (stored or deflated) |
 //!
 //! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
-//! states is checked (overflow, [`MAX_VOXELS`], data length) before anything is allocated, and
-//! decompression is bounded by what the header implies (see [`compress`]).
+//! states is checked (overflow, [`MAX_VOXELS`], the byte budget of [`Limits`], data length) before
+//! anything is allocated or inflated, and decompression is bounded by what the header implies
+//! (see [`compress`]). [`detect_and_parse_with`] and [`parse_raw_with`] take the caller's
+//! [`Limits`] (a server's volume budget); the other functions use [`Limits::default`].
+//!
+//! The library code denies `unwrap`, `expect`, `panic!`, indexing and slicing that may panic,
+//! string slicing, and integer arithmetic that may overflow (clippy's `unwrap_used`,
+//! `expect_used`, `panic`, `indexing_slicing`, `string_slice`, `arithmetic_side_effects`):
+//! no input can make a parser panic; the tests may use them.
 //!
 //! ```
 //! use voxcast_formats::{detect_and_parse, safe_relative_path};
@@ -37,12 +44,25 @@
 //! # Ok::<(), voxcast_formats::FormatError>(())
 //! ```
 #![forbid(unsafe_code)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::string_slice,
+        clippy::arithmetic_side_effects,
+        clippy::unreachable
+    )
+)]
 
 pub mod compress;
 mod convert;
 mod detect;
 mod error;
 mod geometry;
+mod limits;
 mod lines;
 mod metaimage;
 mod nifti;
@@ -54,13 +74,15 @@ mod vtk_legacy;
 mod vtkjs;
 
 pub use convert::{Endian, MAX_VOXELS, ScalarType};
-pub use detect::{detect_and_parse, detect_format};
+pub use detect::{detect_and_parse, detect_and_parse_with, detect_format};
 pub use error::{BoxError, Format, FormatError};
 pub use metaimage::parse_metaimage;
 pub use nifti::parse_nifti;
 pub use npy::{parse_npy, parse_npz};
 pub use nrrd::parse_nrrd;
-pub use raw::{RawSpec, parse_raw};
+pub use limits::{DEFAULT_MAX_BYTES, Limits};
+pub use geometry::{MAX_SPACING, MIN_SPACING};
+pub use raw::{RawSpec, parse_raw, parse_raw_with};
 pub use resolve::{NoDataFiles, Resolve, safe_relative_path};
 pub use vtk_legacy::parse_vtk_legacy;
 pub use vtkjs::parse_vtkjs;

@@ -18,14 +18,13 @@ impl<'a> Lines<'a> {
 
     /// The next line (without `\r\n`), or `None` at the end of the buffer.
     pub fn next_line(&mut self) -> Option<&'a [u8]> {
-        if self.pos >= self.bytes.len() {
-            return None;
-        }
-        let start = self.pos;
-        let end = self.bytes[start..].iter().position(|&b| b == b'\n').map_or(self.bytes.len(), |i| start + i);
-        self.pos = (end + 1).min(self.bytes.len());
-        self.line += 1;
-        let l = &self.bytes[start..end];
+        let rest = self.bytes.get(self.pos..).filter(|r| !r.is_empty())?;
+        let (l, consumed) = match rest.iter().position(|&b| b == b'\n') {
+            Some(i) => (rest.get(..i).unwrap_or_default(), i.saturating_add(1)),
+            None => (rest, rest.len()),
+        };
+        self.pos = self.pos.saturating_add(consumed).min(self.bytes.len());
+        self.line = self.line.saturating_add(1);
         Some(l.strip_suffix(b"\r").unwrap_or(l))
     }
 }

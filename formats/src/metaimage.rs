@@ -3,8 +3,10 @@
 use std::borrow::Cow;
 
 use crate::compress::{self, is_gzip, trailing_note};
-use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::convert::{self, Endian, ScalarType};
+use crate::error::shown;
 use crate::geometry;
+use crate::limits::{Declared, Limits};
 use crate::lines::Lines;
 use crate::resolve::{Resolve, fetch};
 use crate::{Format, FormatError, Loaded};
@@ -42,8 +44,14 @@ struct Field<'a> {
 /// # Rejected
 /// Other `NDims`, multi-channel or array element types, `ElementDataFile = LIST` or a file
 /// pattern, missing required fields, truncated data, zlib data inflating past the header's
-/// size, and non-finite float voxels.
-pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
+/// size, a spacing outside [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`], and non-finite float
+/// voxels.
+pub fn parse_metaimage(bytes: &[u8], resolve: impl Resolve) -> Result<Loaded, FormatError> {
+    parse(bytes, resolve, &Limits::default())
+}
+
+/// [`parse_metaimage`] within `limits`.
+pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) -> Result<Loaded, FormatError> {
     let (fields, data_start) = split_header(bytes)?;
     let get = |k: &str| fields.iter().find(|f| f.key == k);
     let require =
@@ -72,18 +80,19 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
         .value
         .split_whitespace()
         .map(|t| {
-            t.parse()
-                .map_err(|_| FormatError::field(F, ds.line, "DimSize", format!("`{t}` is not a non-negative integer")))
+            t.parse().map_err(|_| {
+                FormatError::field(F, ds.line, "DimSize", format!("`{}` is not a non-negative integer", shown(t)))
+            })
         })
         .collect::<Result<_, _>>()?;
-    if sizes.len() != 3 {
+    let &[dx, dy, dz] = sizes.as_slice() else {
         return Err(FormatError::field(F, ds.line, "DimSize", format!("{} sizes for NDims 3", sizes.len())));
-    }
-    let count = voxel_count(F, &sizes)?;
-    let dims = [sizes[0], sizes[1], sizes[2]].map(|d| d as usize);
+    };
 
     let et = require("ElementType")?;
     let ty = element_type(et)?;
+    let Declared { count, bytes: total } = limits.declare(F, &sizes, ty)?;
+    let dims = [dx, dy, dz].map(|d| usize::try_from(d).unwrap_or(usize::MAX));
     if let Some(f) = get("elementnumberofchannels") {
         if f.value.trim() != "1" {
             return Err(FormatError::unsupported(F, "ElementNumberOfChannels", f.value.to_owned()));
@@ -95,19 +104,19 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
     let spacing = match spacing_field {
         Some((f, name)) => {
             let v = floats(f, name)?;
-            if v.len() != 3 {
+            let &[x, y, z] = v.as_slice() else {
                 return Err(FormatError::field(F, f.line, name, format!("{} values for NDims 3", v.len())));
-            }
-            geometry::spacing(F, name, f.line, [Some(v[0]), Some(v[1]), Some(v[2])], &mut notes)?
+            };
+            geometry::spacing(F, name, f.line, [Some(x), Some(y), Some(z)], &mut notes)?
         }
         None => geometry::spacing(F, "ElementSpacing", 0, [None; 3], &mut notes)?,
     };
     if let Some(f) = get("transformmatrix").or_else(|| get("rotation")).or_else(|| get("orientation")) {
         let v = floats(f, "TransformMatrix")?;
-        if v.len() != 9 {
+        let &[a, b, c, d, e, g, h, i, j] = v.as_slice() else {
             return Err(FormatError::field(F, f.line, "TransformMatrix", format!("{} values, expected 9", v.len())));
-        }
-        let dirs = [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]];
+        };
+        let dirs = [[a, b, c], [d, e, g], [h, i, j]];
         geometry::orientation_note(&dirs, "TransformMatrix", &mut notes);
     }
 
@@ -122,7 +131,7 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
         Some(f) => f
             .value
             .parse()
-            .map_err(|_| FormatError::field(F, f.line, "HeaderSize", format!("`{}` is not an integer", f.value)))?,
+            .map_err(|_| FormatError::field(F, f.line, "HeaderSize", format!("`{}` is not an integer", shown(f.value))))?,
         None => 0,
     };
     if header_size < -1 || (header_size == -1 && (compressed || !binary)) {
@@ -137,7 +146,7 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
 
     let df = require("ElementDataFile")?;
     let file: Cow<'_, [u8]> = if df.value.eq_ignore_ascii_case("local") {
-        Cow::Borrowed(&bytes[data_start..])
+        Cow::Borrowed(bytes.get(data_start..).unwrap_or_default())
     } else if df.value.to_ascii_uppercase().starts_with("LIST") || df.value.contains('%') {
         return Err(FormatError::unsupported(
             F,
@@ -152,7 +161,6 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
     } else {
         format!("data file `{}`", df.value)
     };
-    let total = byte_len(F, count, ty)?;
     let skip = usize::try_from(header_size).ok();
     let after_skip = |skip: usize| {
         file.get(skip..)
@@ -168,7 +176,7 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
         let stream = match get("compresseddatasize") {
             Some(f) => {
                 let n: usize = f.value.parse().map_err(|_| {
-                    FormatError::field(F, f.line, "CompressedDataSize", format!("`{}` is not a size", f.value))
+                    FormatError::field(F, f.line, "CompressedDataSize", format!("`{}` is not a size", shown(f.value)))
                 })?;
                 stream
                     .get(..n)
@@ -187,12 +195,12 @@ pub fn parse_metaimage(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded
             None => file
                 .len()
                 .checked_sub(total)
-                .map(|s| &file[s..])
+                .and_then(|s| file.get(s..))
                 .ok_or_else(|| FormatError::truncated(F, what.clone(), total, file.len()))?,
             Some(s) => {
                 let rest = after_skip(s)?;
                 let d = rest.get(..total).ok_or_else(|| FormatError::truncated(F, what.clone(), total, rest.len()))?;
-                trailing_note(rest.len() - total, &what, &mut notes);
+                trailing_note(rest.len().saturating_sub(total), &what, &mut notes);
                 d
             }
         };
@@ -213,18 +221,21 @@ fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
             return Err(if line_no == 1 {
                 FormatError::BadMagic { format: F, detail: "the first line is not text".into() }
             } else {
-                FormatError::field(F, line_no, "-", "header line is not text (is `ElementDataFile` missing?)")
+                missing_data_file(line_no, "is not text")
             });
         };
         if line.trim().is_empty() {
             continue;
         }
-        let Some((key, value)) = line.split_once('=') else {
+        let Some((key, value)) = line.split_once('=').filter(|(k, _)| !k.trim().is_empty()) else {
             return Err(if fields.is_empty() {
                 FormatError::BadMagic {
                     format: F,
                     detail: format!("first line `{}` is not `Key = Value`", truncate(line)),
                 }
+            } else if fields.iter().any(|f| f.key == "ndims" || f.key == "dimsize") {
+                // Binary data after a header that never named its data file.
+                missing_data_file(line_no, "is not `Key = Value`")
             } else {
                 FormatError::field(F, line_no, truncate(line), "expected `Key = Value`")
             });
@@ -247,7 +258,18 @@ fn split_header(bytes: &[u8]) -> Result<(Vec<Field<'_>>, usize), FormatError> {
 }
 
 fn truncate(s: &str) -> String {
-    s.chars().take(40).collect()
+    shown(s)
+}
+
+/// The header ran into a line that cannot be a field before `ElementDataFile` ended it.
+fn missing_data_file(line: usize, why: &str) -> FormatError {
+    FormatError::inconsistent(
+        F,
+        format!(
+            "required field `ElementDataFile` is missing: line {line} {why}, and the header must end with \
+             `ElementDataFile = LOCAL` (data follows) or `ElementDataFile = <file name>`"
+        ),
+    )
 }
 
 fn element_type(f: &Field<'_>) -> Result<ScalarType, FormatError> {
@@ -279,6 +301,8 @@ fn boolean(f: &Field<'_>) -> Result<bool, FormatError> {
 fn floats(f: &Field<'_>, name: &str) -> Result<Vec<f64>, FormatError> {
     f.value
         .split_whitespace()
-        .map(|t| t.parse::<f64>().map_err(|_| FormatError::field(F, f.line, name, format!("`{t}` is not a number"))))
+        .map(|t| {
+            t.parse::<f64>().map_err(|_| FormatError::field(F, f.line, name, format!("`{}` is not a number", shown(t))))
+        })
         .collect()
 }

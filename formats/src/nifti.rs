@@ -3,8 +3,10 @@
 use nifti::{Endianness, NiftiHeader};
 
 use crate::compress::{self, is_gzip, trailing_note};
-use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::convert::{self, Endian, ScalarType};
+use crate::error::widen;
 use crate::geometry;
+use crate::limits::{Declared, Limits};
 use crate::{Format, FormatError, Loaded};
 
 const F: Format = Format::Nifti;
@@ -33,24 +35,32 @@ struct Layout {
 /// - datatypes uint8, int8, int16, uint16, int32, uint32, int64, uint64, float32, float64
 ///   (converted per the crate's type policy).
 /// - `dim[0]` 1..=7; a 4-D or higher file loads its first 3-D volume, with a note.
-/// - spacing from `pixdim[1..=3]` (zero or NaN means 1, with a note; negative keeps the
-///   magnitude).
+/// - spacing from `pixdim[1..=3]` (zero means unknown: 1, with a note; negative keeps the
+///   magnitude); NaN, infinite, or a magnitude outside
+///   [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`] is refused.
 /// - `scl_slope`/`scl_inter`: applied (giving f32) unless the slope is 0 (no scaling, per the
 ///   standard) or `slope == 1 && inter == 0`.
 /// - the qform/sform orientation is not applied; a non-identity one is reported in the notes.
 ///
 /// # Rejected
 /// NIfTI pairs (`ni1`, `.hdr`/`.img`), NIfTI-2, Analyze 7.5 (no magic), complex and RGB
-/// datatypes, negative dims, `vox_offset` inside the header, truncated data, and non-finite
-/// float voxels.
+/// datatypes, `dim[0]` outside 1..=7 in both byte orders, negative dims, dims past the voxel
+/// limit or the byte budget of [`Limits`] (checked from the header, before the gzip stream is
+/// inflated past it), `vox_offset` inside the header, truncated data, and non-finite float
+/// voxels.
 pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
+    parse(bytes, &Limits::default())
+}
+
+/// [`parse_nifti`] within `limits`.
+pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError> {
     let mut notes = Vec::new();
     if is_gzip(bytes) {
         let mut z = compress::gzip(F, bytes);
         let head = z.read_exact_vec(HEADER, "header")?;
         let h = header(&head)?;
-        let layout = layout(&h, &mut notes)?;
-        z.skip(layout.offset - HEADER, "header extensions")?;
+        let layout = layout(&h, limits, &mut notes)?;
+        z.skip(layout.offset.saturating_sub(HEADER), "header extensions")?;
         let data = z.read_exact_vec(layout.bytes, "voxel data")?;
         if layout.extra_volumes == 0 {
             trailing_note(z.finish()?, "voxel data", &mut notes);
@@ -58,11 +68,9 @@ pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
         build(&h, &layout, &data, notes)
     } else {
         let h = header(bytes)?;
-        let layout = layout(&h, &mut notes)?;
-        let end = layout
-            .offset
-            .checked_add(layout.bytes)
-            .ok_or_else(|| FormatError::TooLarge { format: F, dims: layout.dims.map(|d| d as u64).to_vec() })?;
+        let layout = layout(&h, limits, &mut notes)?;
+        // The offset is below 1e9 and the bytes within the budget: no overflow on 64-bit targets.
+        let end = layout.offset.saturating_add(layout.bytes);
         if bytes.len() < end {
             return Err(FormatError::truncated(
                 F,
@@ -72,21 +80,21 @@ pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
             ));
         }
         if layout.extra_volumes == 0 {
-            trailing_note(bytes.len() - end, "voxel data", &mut notes);
+            trailing_note(bytes.len().saturating_sub(end), "voxel data", &mut notes);
         }
-        build(&h, &layout, &bytes[layout.offset..end], notes)
+        build(&h, &layout, bytes.get(layout.offset..end).unwrap_or_default(), notes)
     }
 }
 
 /// Checks the magic (with a precise message for look-alikes) and decodes the header.
 fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
-    if bytes.len() >= 8 && (&bytes[4..8] == b"n+2\0" || &bytes[4..8] == b"ni2\0") {
+    if matches!(bytes.get(4..8), Some(b"n+2\0" | b"ni2\0")) {
         return Err(FormatError::unsupported(F, "version", "NIfTI-2 (only NIfTI-1 is read)"));
     }
     let Some(head) = bytes.get(..HEADER) else {
         return Err(FormatError::truncated(F, "header", HEADER, bytes.len()));
     };
-    match &head[344..348] {
+    match head.get(344..348).unwrap_or_default() {
         b"n+1\0" => {}
         b"ni1\0" => {
             return Err(FormatError::unsupported(
@@ -96,8 +104,9 @@ fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
             ));
         }
         m => {
-            let size_le = i32::from_le_bytes([head[0], head[1], head[2], head[3]]);
-            let size_be = i32::from_be_bytes([head[0], head[1], head[2], head[3]]);
+            let four = field4(head, 0);
+            let size_le = i32::from_le_bytes(four);
+            let size_be = i32::from_be_bytes(four);
             let detail = if size_le == 348 || size_be == 348 {
                 "sizeof_hdr is 348 but there is no `n+1` magic at offset 344 (Analyze 7.5 is not read)".to_owned()
             } else {
@@ -106,6 +115,21 @@ fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
             return Err(FormatError::BadMagic { format: F, detail });
         }
     }
+    // The byte order is told by dim[0] (offset 40), as nifti_io does: 1..=7 in one of them.
+    // Checked here so a bad dim[0] is reported as such, not as a byte-swapped sizeof_hdr.
+    let two = field2(head, 40);
+    let (dim0_le, dim0_be) = (i16::from_le_bytes(two), i16::from_be_bytes(two));
+    if !(1..=7).contains(&dim0_le) && !(1..=7).contains(&dim0_be) {
+        return Err(FormatError::field(
+            F,
+            0,
+            "dim[0]",
+            format!(
+                "{dim0_le} (little-endian) or {dim0_be} (big-endian) is not a dimensionality in 1..=7; \
+                 dim[0] also tells the byte order"
+            ),
+        ));
+    }
     let h = NiftiHeader::from_reader(head).map_err(|e| FormatError::BadMagic { format: F, detail: e.to_string() })?;
     if h.sizeof_hdr != 348 {
         return Err(FormatError::field(F, 0, "sizeof_hdr", format!("{} (expected 348)", h.sizeof_hdr)));
@@ -113,25 +137,45 @@ fn header(bytes: &[u8]) -> Result<NiftiHeader, FormatError> {
     Ok(h)
 }
 
-fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatError> {
+/// Four header bytes at `at` (zeros past the end; the caller has checked the length).
+fn field4(head: &[u8], at: usize) -> [u8; 4] {
+    let mut out = [0; 4];
+    for (o, b) in out.iter_mut().zip(head.iter().skip(at)) {
+        *o = *b;
+    }
+    out
+}
+
+/// Two header bytes at `at`.
+fn field2(head: &[u8], at: usize) -> [u8; 2] {
+    let [a, b, _, _] = field4(head, at);
+    [a, b]
+}
+
+fn layout(h: &NiftiHeader, limits: &Limits, notes: &mut Vec<String>) -> Result<Layout, FormatError> {
     let ndim = usize::from(h.dim[0]);
     if !(1..=7).contains(&ndim) {
         return Err(FormatError::field(F, 0, "dim[0]", format!("{ndim} is not a dimensionality in 1..=7")));
     }
     let mut all = [1u64; 7];
-    for (i, slot) in all.iter_mut().enumerate().take(ndim) {
-        let d = h.dim[i + 1] as i16;
-        if d < 1 {
-            return Err(FormatError::field(F, 0, format!("dim[{}]", i + 1), format!("{d} is not a positive size")));
-        }
-        *slot = d as u64;
+    for (i, (slot, &raw)) in all.iter_mut().zip(h.dim.iter().skip(1)).enumerate().take(ndim) {
+        let d = i16::from_ne_bytes(raw.to_ne_bytes());
+        let Ok(d) = u64::try_from(d).map_err(|_| ()).and_then(|d| if d >= 1 { Ok(d) } else { Err(()) }) else {
+            return Err(FormatError::field(
+                F,
+                0,
+                format!("dim[{}]", i.saturating_add(1)),
+                format!("{d} is not a positive size"),
+            ));
+        };
+        *slot = d;
     }
-    let dims = [all[0], all[1], all[2]];
-    let count = voxel_count(F, &dims)?;
+    let [x, y, z, rest @ ..] = all;
+    let dims = [x, y, z];
     // Reject absurd files as a whole, not only the first volume.
-    voxel_count(F, &all[..ndim.max(3)])?;
-    let extra: u64 = all[3..].iter().product();
-    let extra_volumes = (extra - 1) as usize;
+    limits.voxels(F, all.get(..ndim.max(3)).unwrap_or(&all))?;
+    let extra: u64 = rest.iter().product(); // within the voxel limit, checked just above
+    let extra_volumes = usize::try_from(extra.saturating_sub(1)).unwrap_or(usize::MAX);
     if extra_volumes > 0 {
         notes.push(format!("{ndim}-D NIfTI with {extra} volumes: only the first is loaded"));
     }
@@ -161,7 +205,7 @@ fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatErro
             return Err(FormatError::unsupported(F, "datatype", value));
         }
     };
-    if i64::from(h.bitpix) != (ty.size() * 8) as i64 {
+    if usize::try_from(h.bitpix).ok() != ty.size().checked_mul(8) {
         notes.push(format!("bitpix {} disagrees with datatype {}: using the datatype", h.bitpix, ty.name()));
     }
     let vox = h.vox_offset;
@@ -173,8 +217,20 @@ fn layout(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Layout, FormatErro
             format!("{vox} is not a byte offset at or after the 348-byte header"),
         ));
     }
-    let offset = vox as usize;
-    Ok(Layout { dims: dims.map(|d| d as usize), count, ty, offset, bytes: byte_len(F, count, ty)?, extra_volumes })
+    let offset = vox as usize; // integral, in 348..=1e9: exact
+    let Declared { count, bytes } = limits.declare(F, &dims, ty)?;
+    let (slope, inter) = (f64::from(h.scl_slope), f64::from(h.scl_inter));
+    if scaled(slope, inter) {
+        let decoded = widen(count).checked_mul(4);
+        limits.check_bytes(F, &dims, || format!("dims {dims:?} scaled to float"), decoded)?;
+    }
+    let dims = dims.map(|d| usize::try_from(d).unwrap_or(usize::MAX));
+    Ok(Layout { dims, count, ty, offset, bytes, extra_volumes })
+}
+
+/// Whether `scl_slope`/`scl_inter` scale the voxels (per the standard, a zero slope does not).
+fn scaled(slope: f64, inter: f64) -> bool {
+    slope != 0.0 && slope.is_finite() && !(slope == 1.0 && inter == 0.0)
 }
 
 fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) -> Result<Loaded, FormatError> {
@@ -182,16 +238,17 @@ fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) 
         Endianness::Little => Endian::Little,
         Endianness::Big => Endian::Big,
     };
+    // A zero pixdim (or one past dim[0]) is unknown; NaN, infinity and absurd magnitudes are
+    // given values and refused by `geometry::spacing`.
     let pix = |i: usize| {
-        let p = f64::from(h.pixdim[i]);
-        if p == 0.0 || !p.is_finite() || i > usize::from(h.dim[0]) { None } else { Some(p) }
+        let p = f64::from(h.pixdim.get(i).copied().unwrap_or(0.0));
+        if p == 0.0 || i > usize::from(h.dim[0]) { None } else { Some(p) }
     };
     let spacing = geometry::spacing(F, "pixdim", 0, [pix(1), pix(2), pix(3)], &mut notes)?;
     orientation(h, &mut notes);
 
     let (slope, inter) = (f64::from(h.scl_slope), f64::from(h.scl_inter));
-    let scaled = slope != 0.0 && slope.is_finite() && !(slope == 1.0 && inter == 0.0);
-    let voxels = if scaled {
+    let voxels = if scaled(slope, inter) {
         let inter = if inter.is_finite() { inter } else { 0.0 };
         convert::decode_scaled(F, data, layout.ty, endian, layout.count, (slope, inter), &mut notes)?
     } else {
@@ -205,8 +262,8 @@ fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) 
 /// Notes a qform/sform that is not the identity frame (the sform wins when both are set).
 fn orientation(h: &NiftiHeader, notes: &mut Vec<String>) {
     if h.sform_code > 0 {
-        let rows = [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f64::from));
-        let dirs = [0, 1, 2].map(|j| [rows[0][j], rows[1][j], rows[2][j]]);
+        let [x, y, z] = [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f64::from));
+        let dirs = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
         geometry::orientation_note(&dirs, "NIfTI sform", notes);
     } else if h.qform_code > 0 {
         let (b, c, d) = (f64::from(h.quatern_b), f64::from(h.quatern_c), f64::from(h.quatern_d));
@@ -217,10 +274,8 @@ fn orientation(h: &NiftiHeader, notes: &mut Vec<String>) {
             [2.0 * (b * d - a * c), 2.0 * (c * d + a * b), a * a + d * d - c * c - b * b],
         ];
         let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
-        let dirs = [0, 1, 2].map(|j| {
-            let s = if j == 2 { qfac } else { 1.0 };
-            [r[0][j] * s, r[1][j] * s, r[2][j] * s]
-        });
+        let [r0, r1, r2] = r;
+        let dirs = [[r0[0], r1[0], r2[0]], [r0[1], r1[1], r2[1]], [r0[2] * qfac, r1[2] * qfac, r2[2] * qfac]];
         geometry::orientation_note(&dirs, "NIfTI qform", notes);
     }
 }

@@ -3,8 +3,10 @@
 use std::io::Cursor;
 
 use crate::compress::{self, Inflate, trailing_note};
-use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::convert::{self, Endian, ScalarType};
+use crate::error::shown;
 use crate::geometry;
+use crate::limits::{Declared, Limits};
 use crate::{Format, FormatError, Loaded};
 
 const MAGIC: &[u8] = b"\x93NUMPY";
@@ -16,6 +18,8 @@ struct NpyHeader {
     is_bool: bool,
     dims: [usize; 3],
     count: usize,
+    /// Stored bytes of the array.
+    bytes: usize,
 }
 
 /// Parses a `.npy` file.
@@ -35,15 +39,19 @@ struct NpyHeader {
 /// dtypes, other dimensionalities, headers over 1 MiB, truncated or over-long data, zips without
 /// a `.npy` entry or with other compression methods, and non-finite float voxels.
 pub fn parse_npy(bytes: &[u8]) -> Result<Loaded, FormatError> {
+    parse(bytes, &Limits::default())
+}
+
+/// [`parse_npy`] within `limits`.
+pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError> {
     let f = Format::Npy;
     let (prefix, header_len) = preamble(f, bytes)?;
-    let text = bytes
-        .get(prefix..prefix + header_len)
-        .ok_or_else(|| FormatError::truncated(f, "header", prefix + header_len, bytes.len()))?;
-    let h = dict(f, text)?;
-    let start = prefix + header_len;
-    let n = byte_len(f, h.count, h.ty)?;
-    let rest = &bytes[start..];
+    // Both are small (a preamble of 10 or 12 bytes, a header of at most MAX_HEADER).
+    let start = prefix.saturating_add(header_len);
+    let text = bytes.get(prefix..start).ok_or_else(|| FormatError::truncated(f, "header", start, bytes.len()))?;
+    let h = dict(f, text, limits)?;
+    let n = h.bytes;
+    let rest = bytes.get(start..).unwrap_or_default();
     if rest.len() < n {
         return Err(FormatError::truncated(f, "array data", n, rest.len()));
     }
@@ -55,6 +63,11 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Loaded, FormatError> {
 
 /// Parses a `.npz` archive: the first `.npy` entry.
 pub fn parse_npz(bytes: &[u8]) -> Result<Loaded, FormatError> {
+    parse_archive(bytes, &Limits::default())
+}
+
+/// [`parse_npz`] within `limits`.
+pub(crate) fn parse_archive(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError> {
     let f = Format::Npz;
     if !bytes.starts_with(b"PK") {
         return Err(FormatError::BadMagic { format: f, detail: "no zip signature `PK`".into() });
@@ -91,8 +104,8 @@ pub fn parse_npz(bytes: &[u8]) -> Result<Loaded, FormatError> {
     let (prefix, header_len) = preamble(f, &pre)?;
     debug_assert_eq!(prefix, pre.len());
     let text = z.read_exact_vec(header_len, "npy header")?;
-    let h = dict(f, &text)?;
-    let data = z.read_exact_vec(byte_len(f, h.count, h.ty)?, "array data")?;
+    let h = dict(f, &text, limits)?;
+    let data = z.read_exact_vec(h.bytes, "array data")?;
     trailing_note(z.finish()?, "array data", &mut notes);
     let mut loaded = build(f, &h, &data, notes)?;
     loaded.name = name.trim_end_matches(".npy").to_owned();
@@ -101,8 +114,8 @@ pub fn parse_npz(bytes: &[u8]) -> Result<Loaded, FormatError> {
 
 fn build(f: Format, h: &NpyHeader, data: &[u8], mut notes: Vec<String>) -> Result<Loaded, FormatError> {
     if h.is_bool {
-        if let Some(i) = data[..h.count].iter().position(|&b| b > 1) {
-            return Err(FormatError::inconsistent(f, format!("bool voxel {i} is {}, not 0 or 1", data[i])));
+        if let Some((i, b)) = data.iter().take(h.count).enumerate().find(|(_, b)| **b > 1) {
+            return Err(FormatError::inconsistent(f, format!("bool voxel {i} is {b}, not 0 or 1")));
         }
         notes.push("bool array read as uint8 0/1".into());
     }
@@ -122,8 +135,10 @@ fn preamble(f: Format, b: &[u8]) -> Result<(usize, usize), FormatError> {
     let (prefix, len) = match major {
         1 => (10, usize::from(u16::from_le_bytes([*b.get(8).ok_or_else(short)?, *b.get(9).ok_or_else(short)?]))),
         2 | 3 => {
-            let l = b.get(8..12).ok_or_else(short)?;
-            (12, u32::from_le_bytes([l[0], l[1], l[2], l[3]]) as usize)
+            let &[a, b1, c, d] = b.get(8..12).ok_or_else(short)? else {
+                return Err(short());
+            };
+            (12, usize::try_from(u32::from_le_bytes([a, b1, c, d])).unwrap_or(usize::MAX))
         }
         v => return Err(FormatError::unsupported(f, "npy version", v.to_string())),
     };
@@ -139,32 +154,32 @@ fn preamble(f: Format, b: &[u8]) -> Result<(usize, usize), FormatError> {
 }
 
 /// Parses the header dict, e.g. `{'descr': '<i2', 'fortran_order': False, 'shape': (256, 128, 128), }`.
-fn dict(f: Format, text: &[u8]) -> Result<NpyHeader, FormatError> {
+fn dict(f: Format, text: &[u8], limits: &Limits) -> Result<NpyHeader, FormatError> {
     let text = std::str::from_utf8(text).map_err(|_| FormatError::field(f, 0, "header", "not text"))?;
     let value_of = |key: &'static str| -> Result<&str, FormatError> {
-        let at = text
-            .find(&format!("'{key}'"))
-            .or_else(|| text.find(&format!("\"{key}\"")))
+        let quoted = [format!("'{key}'"), format!("\"{key}\"")];
+        let rest = quoted
+            .iter()
+            .find_map(|q| text.split_once(q.as_str()).map(|(_, rest)| rest))
             .ok_or(FormatError::MissingField { format: f, field: key })?;
-        let rest = &text[at + key.len() + 2..];
-        let colon = rest.find(':').ok_or_else(|| FormatError::field(f, 0, key, "no `:` after the key"))?;
-        Ok(rest[colon + 1..].trim_start())
+        let (_, value) = rest.split_once(':').ok_or_else(|| FormatError::field(f, 0, key, "no `:` after the key"))?;
+        Ok(value.trim_start())
     };
 
     let descr = value_of("descr")?;
-    let quote = descr.chars().next().filter(|c| *c == '\'' || *c == '"').ok_or_else(|| {
-        FormatError::unsupported(
-            f,
-            "dtype",
-            format!("`{}` (structured dtypes are not read)", descr.chars().take(40).collect::<String>()),
-        )
+    let mut chars = descr.chars();
+    let quote = chars.next().filter(|c| *c == '\'' || *c == '"').ok_or_else(|| {
+        FormatError::unsupported(f, "dtype", format!("`{}` (structured dtypes are not read)", shown(descr)))
     })?;
-    let descr = &descr[1..descr[1..].find(quote).map_or(descr.len(), |e| e + 1)];
-    let (order, code) = descr.split_at(descr.len().min(1));
+    let inner = chars.as_str();
+    let descr = inner.split_once(quote).map_or(inner, |(d, _)| d);
+    let mut chars = descr.chars();
+    let order = chars.next();
+    let code = chars.as_str();
     let endian = match order {
-        "<" | "|" | "=" => Endian::Little,
-        ">" => Endian::Big,
-        _ => return Err(FormatError::unsupported(f, "dtype", descr.to_owned())),
+        Some('<' | '|' | '=') => Endian::Little,
+        Some('>') => Endian::Big,
+        _ => return Err(FormatError::unsupported(f, "dtype", shown(descr))),
     };
     let (ty, is_bool) = match code {
         "u1" => (ScalarType::U8, false),
@@ -178,7 +193,7 @@ fn dict(f: Format, text: &[u8]) -> Result<NpyHeader, FormatError> {
         "i8" => (ScalarType::I64, false),
         "f4" => (ScalarType::F32, false),
         "f8" => (ScalarType::F64, false),
-        _ => return Err(FormatError::unsupported(f, "dtype", descr.to_owned())),
+        _ => return Err(FormatError::unsupported(f, "dtype", shown(descr))),
     };
 
     let fortran = value_of("fortran_order")?;
@@ -193,7 +208,7 @@ fn dict(f: Format, text: &[u8]) -> Result<NpyHeader, FormatError> {
     let shape = value_of("shape")?;
     let inner = shape
         .strip_prefix('(')
-        .and_then(|s| s.find(')').map(|e| &s[..e]))
+        .and_then(|s| s.split_once(')').map(|(inner, _)| inner))
         .ok_or_else(|| FormatError::field(f, 0, "shape", "expected a tuple"))?;
     let shape: Vec<u64> = inner
         .split(',')
@@ -202,13 +217,14 @@ fn dict(f: Format, text: &[u8]) -> Result<NpyHeader, FormatError> {
         .map(|t| {
             t.trim_end_matches('L')
                 .parse::<u64>()
-                .map_err(|_| FormatError::field(f, 0, "shape", format!("`{t}` is not a size")))
+                .map_err(|_| FormatError::field(f, 0, "shape", format!("`{}` is not a size", shown(t))))
         })
         .collect::<Result<_, _>>()?;
-    if shape.len() != 3 {
+    let &[s0, s1, s2] = shape.as_slice() else {
         return Err(FormatError::unsupported(f, "shape", format!("{shape:?}: only 3-D arrays are read")));
-    }
-    let count = voxel_count(f, &shape)?;
-    let d = if fortran { [shape[0], shape[1], shape[2]] } else { [shape[2], shape[1], shape[0]] };
-    Ok(NpyHeader { ty, endian, is_bool, dims: d.map(|x| x as usize), count })
+    };
+    let Declared { count, bytes } = limits.declare(f, &shape, ty)?;
+    let d = if fortran { [s0, s1, s2] } else { [s2, s1, s0] };
+    // Each is at most the count, which fits in usize.
+    Ok(NpyHeader { ty, endian, is_bool, dims: d.map(|x| usize::try_from(x).unwrap_or(usize::MAX)), count, bytes })
 }

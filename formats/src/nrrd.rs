@@ -3,8 +3,9 @@
 use std::borrow::Cow;
 
 use crate::compress::{self, trailing_note};
-use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::convert::{self, Endian, ScalarType};
 use crate::geometry;
+use crate::limits::{Declared, Limits};
 use crate::lines::Lines;
 use crate::resolve::{Resolve, fetch};
 use crate::{Format, FormatError, Loaded};
@@ -73,8 +74,14 @@ impl<'a> Header<'a> {
 /// # Rejected
 /// A missing or unknown magic, a malformed or duplicated field, other dimensions, `block` type,
 /// `bzip2` encoding, dims over [`crate::MAX_VOXELS`], data shorter than the header implies,
-/// gzip data inflating past it, and non-finite float voxels.
-pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
+/// gzip data inflating past it, a spacing outside [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`]
+/// or a NaN or infinite `space directions` component, and non-finite float voxels.
+pub fn parse_nrrd(bytes: &[u8], resolve: impl Resolve) -> Result<Loaded, FormatError> {
+    parse(bytes, resolve, &Limits::default())
+}
+
+/// [`parse_nrrd`] within `limits`.
+pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) -> Result<Loaded, FormatError> {
     let header = split_header(bytes)?;
     let mut notes = Vec::new();
 
@@ -98,12 +105,10 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
     }
     let axes = spatial_axes(&sizes, dim_field.line)?;
     if dimension == 4 {
-        let dropped = if axes[0] == 1 { 0 } else { 3 };
+        let dropped = if axes.first() == Some(&1) { 0 } else { 3 };
         notes.push(format!("4-D NRRD: size-1 axis {dropped} dropped"));
     }
-    let dims = axes.map(|a| sizes[a]);
-    let count = voxel_count(F, &dims)?;
-    let dims = dims.map(|d| d as usize);
+    let dims = axes.map(|a| sizes.get(a).copied().unwrap_or(0));
 
     let enc_field = header.require("encoding")?;
     let encoding = match enc_field.value.trim().to_ascii_lowercase().as_str() {
@@ -156,27 +161,33 @@ pub fn parse_nrrd(bytes: &[u8], mut resolve: impl Resolve) -> Result<Loaded, For
     };
 
     // The data, in the file's byte order (ascii is re-encoded little-endian).
-    let total = byte_len(F, count, ty)?;
+    let Declared { count, bytes: total } = limits.declare(F, &dims, ty)?;
+    let dims = dims.map(|d| usize::try_from(d).unwrap_or(usize::MAX));
     let sources = data_sources(&header, count)?;
     let nfiles = match &sources {
         Sources::Attached(_) => 1,
         Sources::Files(names) => names.len(),
     };
-    if count % nfiles != 0 {
+    let (Some(share_count), Some(0)) = (count.checked_div(nfiles), count.checked_rem(nfiles)) else {
         return Err(FormatError::inconsistent(
             F,
             format!("{count} voxels cannot be split evenly over {nfiles} data files"),
         ));
+    };
+    let share = share_count.saturating_mul(ty.size());
+    if share.saturating_mul(nfiles) != total {
+        return Err(FormatError::inconsistent(F, format!("{total} bytes cannot be split over {nfiles} data files")));
     }
-    let share_count = count / nfiles;
-    let share = total / nfiles;
     let layout = DataLayout { encoding, ty, line_skip, byte_skip, share, share_count };
     let single; // a lone data file, kept here so its bytes can be borrowed
     let data: Cow<'_, [u8]> = match &sources {
-        Sources::Attached(start) => layout.extract(&bytes[*start..], "attached data", &mut notes)?,
+        Sources::Attached(start) => {
+            layout.extract(bytes.get(*start..).unwrap_or_default(), "attached data", &mut notes)?
+        }
         Sources::Files(names) if names.len() == 1 => {
-            single = fetch(&mut resolve, F, &names[0])?;
-            layout.extract(&single, &format!("data file `{}`", names[0]), &mut notes)?
+            let name = names.first().map_or("", String::as_str);
+            single = fetch(&mut resolve, F, name)?;
+            layout.extract(&single, &format!("data file `{name}`"), &mut notes)?
         }
         Sources::Files(names) => {
             let mut all = Vec::new();
@@ -220,14 +231,14 @@ fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
             header.list.push(line.trim().to_owned());
             continue;
         }
-        let Some(c) = line.find(':') else {
-            return Err(FormatError::field(F, line_no, line.to_owned(), "expected `field: value`"));
+        let Some((key, value)) = line.split_once(':') else {
+            return Err(FormatError::field(F, line_no, shown(line), "expected `field: value`"));
         };
-        if line[c + 1..].starts_with('=') {
+        if value.starts_with('=') {
             continue; // key:=value pair
         }
-        let key = line[..c].trim().to_ascii_lowercase();
-        let value = line[c + 1..].trim();
+        let key = key.trim().to_ascii_lowercase();
+        let value = value.trim();
         if header.fields.iter().any(|f| f.key == key) {
             return Err(FormatError::field(F, line_no, key, "given twice"));
         }
@@ -245,11 +256,11 @@ fn split_header(bytes: &[u8]) -> Result<Header<'_>, FormatError> {
 }
 
 fn check_magic(line: &[u8]) -> Result<(), FormatError> {
-    let ok = line.len() == 8 && line.starts_with(b"NRRD000") && (b'1'..=b'5').contains(&line[7]);
+    let ok = matches!(line, [b'N', b'R', b'R', b'D', b'0', b'0', b'0', b'1'..=b'5']);
     if ok {
         Ok(())
     } else {
-        let shown = String::from_utf8_lossy(&line[..line.len().min(16)]).into_owned();
+        let shown = shown(&String::from_utf8_lossy(line.get(..16).unwrap_or(line)));
         Err(FormatError::BadMagic {
             format: F,
             detail: format!("first line is `{shown}`, expected NRRD0001..NRRD0005"),
@@ -283,15 +294,16 @@ fn scalar_type(f: &Field<'_>) -> Result<ScalarType, FormatError> {
 /// The three spatial axes among `sizes`: all of a 3-D array, or a 4-D array minus a size-1
 /// first or last axis.
 fn spatial_axes(sizes: &[u64], line: usize) -> Result<[usize; 3], FormatError> {
-    match sizes.len() {
-        3 => Ok([0, 1, 2]),
-        4 if sizes[0] == 1 => Ok([1, 2, 3]),
-        4 if sizes[3] == 1 => Ok([0, 1, 2]),
-        n => Err(FormatError::unsupported(
+    match *sizes {
+        [_, _, _] => Ok([0, 1, 2]),
+        [1, _, _, _] => Ok([1, 2, 3]),
+        [_, _, _, 1] => Ok([0, 1, 2]),
+        _ => Err(FormatError::unsupported(
             F,
             "dimension",
             format!(
-                "{n} with sizes {sizes:?} (line {line}): only 3-D volumes, or 4-D with a size-1 first or last axis"
+                "{} with sizes {sizes:?} (line {line}): only 3-D volumes, or 4-D with a size-1 first or last axis",
+                sizes.len()
             ),
         )),
     }
@@ -306,33 +318,33 @@ fn nrrd_spacing(
     if let Some(f) = header.get("space directions") {
         let dirs = directions(f, dimension)?;
         let mut spatial = [[0.0; 3]; 3];
-        let mut raw = [None; 3];
         let mut all = true;
-        for (k, &a) in axes.iter().enumerate() {
-            match dirs[a] {
-                Some(d) => spatial[k] = d,
+        let spatial_dirs = axes.map(|a| dirs.get(a).copied().flatten());
+        for (slot, d) in spatial.iter_mut().zip(&spatial_dirs) {
+            match d {
+                Some(d) => *slot = *d,
                 None => all = false,
             }
         }
-        if all {
-            raw = geometry::spacing_from_directions(&spatial, "`space directions` matrix", notes);
+        let raw = if all {
+            geometry::spacing_from_directions(&spatial, "`space directions` matrix", notes)
         } else {
-            for (k, &a) in axes.iter().enumerate() {
-                raw[k] = dirs[a].map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
-            }
-        }
+            spatial_dirs.map(|d| d.map(|d| geometry::norm(&d)))
+        };
         if header.get("spacings").is_some() {
             notes.push("both `spacings` and `space directions` given: using `space directions`".into());
         }
         return geometry::spacing(F, "space directions", f.line, raw, notes);
     }
     if let Some(f) = header.get("spacings") {
-        let vals: Vec<f64> = f
+        // NRRD writes an unknown spacing as `nan`: that axis gets 1, with a note.
+        let vals: Vec<Option<f64>> = f
             .value
             .split_whitespace()
             .map(|t| {
                 t.parse::<f64>()
-                    .map_err(|_| FormatError::field(F, f.line, "spacings", format!("`{t}` is not a number")))
+                    .map(|x| if x.is_nan() { None } else { Some(x) })
+                    .map_err(|_| FormatError::field(F, f.line, "spacings", format!("`{}` is not a number", shown(t))))
             })
             .collect::<Result<_, _>>()?;
         if vals.len() != dimension {
@@ -343,7 +355,7 @@ fn nrrd_spacing(
                 format!("{} values for dimension {dimension}", vals.len()),
             ));
         }
-        return geometry::spacing(F, "spacings", f.line, axes.map(|a| Some(vals[a])), notes);
+        return geometry::spacing(F, "spacings", f.line, axes.map(|a| vals.get(a).copied().flatten()), notes);
     }
     geometry::spacing(F, "spacings", 0, [None; 3], notes)
 }
@@ -360,22 +372,29 @@ fn directions(f: &Field<'_>, dimension: usize) -> Result<Vec<Option<[f64; 3]>>, 
             continue;
         }
         let Some(r) = rest.strip_prefix('(') else {
-            return Err(bad(format!("expected `(` or `none` at `{rest}`")));
+            return Err(bad(format!("expected `(` or `none` at `{}`", shown(rest))));
         };
-        let close = r.find(')').ok_or_else(|| bad("unclosed `(`".into()))?;
-        let comps: Vec<f64> = r[..close]
+        let (inside, after) = r.split_once(')').ok_or_else(|| bad("unclosed `(`".into()))?;
+        let comps: Vec<f64> = inside
             .split(',')
-            .map(|t| t.trim().parse::<f64>().map_err(|_| bad(format!("`{}` is not a number", t.trim()))))
+            .map(|t| {
+                let t = t.trim();
+                match t.parse::<f64>() {
+                    Ok(x) if x.is_finite() => Ok(x),
+                    Ok(_) => Err(bad(format!("component `{}` is not a finite number", shown(t)))),
+                    Err(_) => Err(bad(format!("`{}` is not a number", shown(t)))),
+                }
+            })
             .collect::<Result<_, _>>()?;
-        if comps.len() != 3 {
+        let &[x, y, z] = comps.as_slice() else {
             return Err(FormatError::unsupported(
                 F,
                 "space dimension",
                 format!("{} (line {}); only 3-D space is read", comps.len(), f.line),
             ));
-        }
-        out.push(Some([comps[0], comps[1], comps[2]]));
-        rest = r[close + 1..].trim_start();
+        };
+        out.push(Some([x, y, z]));
+        rest = after.trim_start();
     }
     if out.len() != dimension {
         return Err(bad(format!("{} vectors for dimension {dimension}", out.len())));
@@ -408,23 +427,33 @@ fn data_sources(header: &Header<'_>, count: usize) -> Result<Sources, FormatErro
         }
         return Ok(Sources::Files(header.list.clone()));
     }
-    if tokens.len() >= 4 && tokens[0].contains('%') {
-        let num = |t: &str| t.parse::<i64>().map_err(|_| field(format!("`{t}` is not an integer")));
-        let (min, max, step) = (num(tokens[1])?, num(tokens[2])?, num(tokens[3])?);
-        if step == 0 || (max - min).signum() * step.signum() < 0 {
-            return Err(field(format!("range {min}..{max} step {step} is empty or endless")));
+    if let [pattern, min, max, step, ..] = tokens.as_slice() {
+        if pattern.contains('%') {
+            let num = |t: &str| t.parse::<i64>().map_err(|_| field(format!("`{}` is not an integer", shown(t))));
+            let (min, max, step) = (num(min)?, num(max)?, num(step)?);
+            // i128: no difference, quotient or product of i64 values overflows it.
+            let (lo, hi, st) = (i128::from(min), i128::from(max), i128::from(step));
+            let span = hi.saturating_sub(lo);
+            if step == 0 || span.signum().saturating_mul(st.signum()) < 0 {
+                return Err(field(format!("range {min}..{max} step {step} is empty or endless")));
+            }
+            let n = span.checked_div(st).unwrap_or(i128::MAX).saturating_add(1);
+            let allowed = MAX_FILES.min(count);
+            let n = usize::try_from(n)
+                .ok()
+                .filter(|&n| n <= allowed)
+                .ok_or_else(|| field(format!("pattern names {n} files, more than the {allowed} allowed")))?;
+            let mut names = Vec::with_capacity(n);
+            let mut index = lo;
+            for _ in 0..n {
+                let i = i64::try_from(index).map_err(|_| field(format!("file index {index} overflows")))?;
+                let name = format_index(pattern, i)
+                    .ok_or_else(|| field(format!("`{}` needs exactly one %d", shown(pattern))))?;
+                names.push(name);
+                index = index.saturating_add(st);
+            }
+            return Ok(Sources::Files(names));
         }
-        let n = (max - min) / step + 1;
-        if n as u64 > MAX_FILES.min(count) as u64 {
-            return Err(field(format!("pattern names {n} files, more than allowed")));
-        }
-        let names = (0..n)
-            .map(|i| {
-                format_index(tokens[0], min + i * step)
-                    .ok_or_else(|| field(format!("`{}` needs exactly one %d", tokens[0])))
-            })
-            .collect::<Result<_, _>>()?;
-        return Ok(Sources::Files(names));
     }
     Ok(Sources::Files(vec![value.to_owned()]))
 }
@@ -469,11 +498,11 @@ fn format_index(fmt: &str, i: i64) -> Option<String> {
 fn skip_lines<'d>(raw: &'d [u8], n: usize, what: &str) -> Result<&'d [u8], FormatError> {
     let mut rest = raw;
     for k in 0..n {
-        let nl = rest
+        rest = rest
             .iter()
             .position(|&b| b == b'\n')
+            .and_then(|nl| rest.get(nl.saturating_add(1)..))
             .ok_or_else(|| FormatError::inconsistent(F, format!("{what}: `line skip: {n}` but only {k} lines")))?;
-        rest = &rest[nl + 1..];
     }
     Ok(rest)
 }
@@ -490,14 +519,14 @@ fn raw_slice<'d>(
         None => raw
             .len()
             .checked_sub(share)
-            .map(|start| &raw[start..])
+            .and_then(|start| raw.get(start..))
             .ok_or_else(|| FormatError::truncated(F, what, share, raw.len())),
         Some(skip) => {
             let rest = raw
                 .get(skip..)
                 .ok_or_else(|| FormatError::truncated(F, format!("{what} (byte skip {skip})"), skip, raw.len()))?;
             let data = rest.get(..share).ok_or_else(|| FormatError::truncated(F, what, share, rest.len()))?;
-            trailing_note(rest.len() - share, what, notes);
+            trailing_note(rest.len().saturating_sub(share), what, notes);
             Ok(data)
         }
     }
@@ -546,7 +575,7 @@ fn hex(text: &[u8], n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
         match hi.take() {
             None => hi = Some(v),
             Some(h) => {
-                out.push((h * 16 + v) as u8);
+                out.push(u8::try_from(h.saturating_mul(16).saturating_add(v)).unwrap_or(u8::MAX));
                 if out.len() == n {
                     return Ok(out);
                 }
@@ -561,7 +590,7 @@ fn numbers(f: &Field<'_>, name: &str) -> Result<Vec<u64>, FormatError> {
         .split_whitespace()
         .map(|t| {
             t.parse::<u64>()
-                .map_err(|_| FormatError::field(F, f.line, name, format!("`{t}` is not a non-negative integer")))
+                .map_err(|_| FormatError::field(F, f.line, name, format!("`{}` is not a non-negative integer", shown(t))))
         })
         .collect()
 }
@@ -570,7 +599,12 @@ fn parse_num<T: std::str::FromStr>(f: &Field<'_>, name: &str) -> Result<T, Forma
     f.value
         .trim()
         .parse()
-        .map_err(|_| FormatError::field(F, f.line, name, format!("`{}` is not a valid number", f.value.trim())))
+        .map_err(|_| FormatError::field(F, f.line, name, format!("`{}` is not a valid number", shown(f.value.trim()))))
+}
+
+/// `s` for an error message: at most 40 characters, control characters escaped.
+fn shown(s: &str) -> String {
+    crate::error::shown(s)
 }
 
 #[cfg(test)]

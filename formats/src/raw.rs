@@ -2,8 +2,10 @@
 //! `CThead_256x256x113_uint16_be.raw`, see [`RawSpec::from_file_name`]).
 
 use crate::compress::{self, is_gzip};
-use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::convert::{self, Endian, ScalarType};
+use crate::error::widen;
 use crate::geometry;
+use crate::limits::{Declared, Limits};
 use crate::{Format, FormatError, Loaded};
 
 const F: Format = Format::Raw;
@@ -46,8 +48,8 @@ impl RawSpec {
         let mut endian = Endian::Little;
         for p in &parts {
             let xyz: Vec<&str> = p.split('x').collect();
-            if xyz.len() == 3 {
-                if let (Ok(x), Ok(y), Ok(z)) = (xyz[0].parse(), xyz[1].parse(), xyz[2].parse()) {
+            if let [x, y, z] = xyz.as_slice() {
+                if let (Ok(x), Ok(y), Ok(z)) = (x.parse(), y.parse(), z.parse()) {
                     dims = Some([x, y, z]);
                     continue;
                 }
@@ -64,7 +66,7 @@ impl RawSpec {
     }
 }
 
-/// Parses raw voxels per `spec`; gzip is detected by magic.
+/// Parses raw voxels per `spec`; gzip is detected by magic. Uses [`Limits::default`].
 ///
 /// # Accepted
 /// Exactly `header_bytes + dims product * type size` bytes, or a gzip stream (told by its magic,
@@ -72,43 +74,67 @@ impl RawSpec {
 ///
 /// # Rejected
 /// Any other length (a raw file has no header to cross-check, so the exact size is the only
-/// evidence that the dims are right), dims over [`crate::MAX_VOXELS`], a non-positive spacing,
-/// corrupt gzip, and non-finite float voxels.
+/// evidence that the dims are right), dims over the voxel limit or the byte budget of
+/// [`Limits`], `header_bytes` past the file (or, for gzip, past the byte budget), a spacing
+/// outside [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`], corrupt gzip, and non-finite float
+/// voxels.
 pub fn parse_raw(bytes: &[u8], spec: &RawSpec) -> Result<Loaded, FormatError> {
+    parse_raw_with(bytes, spec, &Limits::default())
+}
+
+/// [`parse_raw`] within the caller's [`Limits`].
+pub fn parse_raw_with(bytes: &[u8], spec: &RawSpec, limits: &Limits) -> Result<Loaded, FormatError> {
     let mut notes = Vec::new();
-    let count = voxel_count(F, &spec.dims.map(|d| d as u64))?;
-    let n = byte_len(F, count, spec.scalar)?;
-    let expected = n
-        .checked_add(spec.header_bytes)
-        .ok_or_else(|| FormatError::TooLarge { format: F, dims: spec.dims.map(|d| d as u64).to_vec() })?;
+    let dims = spec.dims.map(widen);
+    let Declared { count, bytes: n } = limits.declare(F, &dims, spec.scalar)?;
     let spacing = geometry::spacing(F, "spacing", 0, spec.spacing.map(|s| Some(f64::from(s))), &mut notes)?;
+    let header = spec.header_bytes;
+    let header_field = |message: String| FormatError::field(F, 0, "header_bytes", message);
     let owned;
-    let data: &[u8] = if bytes.len() == expected {
-        &bytes[spec.header_bytes..]
-    } else if is_gzip(bytes) {
+    let data: &[u8] = if is_gzip(bytes) && bytes.len() != n.saturating_add(header) {
+        if widen(header) > limits.max_bytes {
+            return Err(header_field(format!(
+                "{header} bytes to skip is more than the {} bytes this parse may inflate",
+                limits.max_bytes
+            )));
+        }
         let mut z = compress::gzip(F, bytes);
-        z.skip(spec.header_bytes, "header bytes")?;
+        z.skip(header, "header bytes")?;
         owned = z.read_exact_vec(n, "raw voxels")?;
         let extra = z.finish()?;
         if extra > 0 {
             return Err(FormatError::inconsistent(
                 F,
-                format!("gzip data has {extra} bytes more than the {expected} the dims imply"),
+                format!("gzip data has {extra} bytes more than the {header} header bytes and {n} voxel bytes"),
             ));
         }
         &owned
-    } else if bytes.len() < expected {
-        return Err(FormatError::truncated(
-            F,
-            format!("raw voxels for {:?} {}", spec.dims, spec.scalar.name()),
-            expected,
-            bytes.len(),
-        ));
     } else {
-        return Err(FormatError::inconsistent(
-            F,
-            format!("{} bytes, but {:?} {} voxels need exactly {expected}", bytes.len(), spec.dims, spec.scalar.name()),
-        ));
+        let Some(rest) = bytes.get(header..) else {
+            return Err(header_field(format!("{header} bytes to skip, but the file has only {}", bytes.len())));
+        };
+        match rest.len().cmp(&n) {
+            std::cmp::Ordering::Equal => rest,
+            std::cmp::Ordering::Less => {
+                return Err(FormatError::truncated(
+                    F,
+                    format!("raw voxels for {:?} {} after {header} header bytes", spec.dims, spec.scalar.name()),
+                    n,
+                    rest.len(),
+                ));
+            }
+            std::cmp::Ordering::Greater => {
+                return Err(FormatError::inconsistent(
+                    F,
+                    format!(
+                        "{} bytes after {header} header bytes, but {:?} {} voxels need exactly {n}",
+                        rest.len(),
+                        spec.dims,
+                        spec.scalar.name()
+                    ),
+                ));
+            }
+        }
     };
     let voxels = convert::decode(F, data, spec.scalar, spec.endian, count, &mut notes)?;
     let volume = convert::make_volume(F, spec.dims, spacing, voxels)?;

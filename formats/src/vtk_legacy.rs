@@ -1,7 +1,9 @@
 //! Legacy VTK (`# vtk DataFile Version x.y`) `STRUCTURED_POINTS` files.
 
-use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::convert::{self, Endian, ScalarType};
+use crate::error::{shown, widen};
 use crate::geometry;
+use crate::limits::{Declared, Limits};
 use crate::lines::Lines;
 use crate::{Format, FormatError, Loaded};
 
@@ -36,15 +38,21 @@ fn next_text<'a>(lines: &mut Lines<'a>, expecting: &str) -> Result<&'a str, Form
 /// # Rejected
 /// Other dataset types, `CELL_DATA` or other attributes before the scalars, `bit`, `long`
 /// (its size depends on the writer's platform) and `vtkIdType`, more than one component,
-/// `POINT_DATA` differing from the dims, truncated data, and non-finite float voxels.
+/// `POINT_DATA` differing from the dims, dims past the limits, a spacing outside
+/// [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`], truncated data, and non-finite float voxels.
 pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
+    parse(bytes, &Limits::default())
+}
+
+/// [`parse_vtk_legacy`] within `limits`.
+pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError> {
     let mut lines = Lines::new(bytes);
     let magic = lines.next_line().unwrap_or_default();
     if !magic.starts_with(b"# vtk DataFile") {
-        let shown = String::from_utf8_lossy(&magic[..magic.len().min(30)]).into_owned();
+        let first = shown(&String::from_utf8_lossy(magic));
         return Err(FormatError::BadMagic {
             format: F,
-            detail: format!("first line `{shown}` is not `# vtk DataFile Version x.y`"),
+            detail: format!("first line `{first}` is not `# vtk DataFile Version x.y`"),
         });
     }
     let title = lines.next_line().map(|t| String::from_utf8_lossy(t).trim().to_owned()).unwrap_or_default();
@@ -104,8 +112,8 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
         }
     };
     let (dline, d) = dims.ok_or(FormatError::MissingField { format: F, field: "DIMENSIONS" })?;
-    let count = voxel_count(F, &d)?;
-    if point_data.1 != count as u64 {
+    let count = limits.voxels(F, &d)?;
+    if point_data.1 != widen(count) {
         return Err(FormatError::inconsistent(
             F,
             format!(
@@ -130,10 +138,11 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
             format!("`{key}` at line {sline}; only SCALARS directly after POINT_DATA is read"),
         ));
     }
-    if w.len() < 3 {
+    let Some(type_name) = w.get(2) else {
         return Err(FormatError::field(F, sline, "SCALARS", "expected `SCALARS name type [components]`"));
-    }
-    let ty = scalar_type(w[2], sline)?;
+    };
+    let ty = scalar_type(type_name, sline)?;
+    let Declared { count, bytes: total } = limits.declare(F, &d, ty)?;
     if let Some(n) = w.get(3) {
         if *n != "1" {
             return Err(FormatError::unsupported(
@@ -151,26 +160,26 @@ pub fn parse_vtk_legacy(bytes: &[u8]) -> Result<Loaded, FormatError> {
             if l.iter().all(u8::is_ascii_whitespace) && !binary {
                 continue;
             }
-            let t = String::from_utf8_lossy(&l[..l.len().min(12)]).to_ascii_uppercase();
-            if t.trim_start().starts_with("LOOKUP_TABLE") {
+            if l.trim_ascii_start().get(..12).is_some_and(|t| t.eq_ignore_ascii_case(b"LOOKUP_TABLE")) {
                 data_start = peek.pos;
             }
             break;
         }
     }
-    let rest = &bytes[data_start..];
-    let total = byte_len(F, count, ty)?;
+    let rest = bytes.get(data_start..).unwrap_or_default();
     let (data, endian) = if binary {
-        let data = rest.get(..total).ok_or_else(|| FormatError::truncated(F, "binary scalars", total, rest.len()))?;
-        if rest[total..].iter().any(|b| !b.is_ascii_whitespace()) {
-            notes.push(format!("{} bytes after the scalars were ignored", rest.len() - total));
+        let (data, after) = rest
+            .split_at_checked(total)
+            .ok_or_else(|| FormatError::truncated(F, "binary scalars", total, rest.len()))?;
+        if after.iter().any(|b| !b.is_ascii_whitespace()) {
+            notes.push(format!("{} bytes after the scalars were ignored", after.len()));
         }
         (std::borrow::Cow::Borrowed(data), Endian::Big)
     } else {
         (std::borrow::Cow::Owned(convert::parse_ascii(F, rest, ty, count, &mut notes)?), Endian::Little)
     };
     let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
-    let volume = convert::make_volume(F, d.map(|x| x as usize), spacing, voxels)?;
+    let volume = convert::make_volume(F, d.map(|x| usize::try_from(x).unwrap_or(usize::MAX)), spacing, voxels)?;
     Ok(Loaded { volume, name: title, format: F, source_type: ty, notes })
 }
 
@@ -185,7 +194,7 @@ fn three<T: Copy + Default>(
     }
     let mut out = [T::default(); 3];
     for (o, a) in out.iter_mut().zip(args) {
-        *o = parse(a).ok_or_else(|| FormatError::field(F, line, key, format!("`{a}` is not a valid value")))?;
+        *o = parse(a).ok_or_else(|| FormatError::field(F, line, key, format!("`{}` is not a valid value", shown(a))))?;
     }
     Ok(out)
 }

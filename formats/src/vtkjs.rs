@@ -4,8 +4,10 @@
 use serde::Deserialize;
 
 use crate::compress::{self, is_gzip};
-use crate::convert::{self, Endian, ScalarType, byte_len, voxel_count};
+use crate::convert::{self, Endian, ScalarType};
+use crate::error::widen;
 use crate::geometry;
+use crate::limits::{Declared, Limits};
 use crate::resolve::{Resolve, fetch};
 use crate::{Format, FormatError, Loaded};
 
@@ -80,8 +82,14 @@ struct Metadata {
 /// # Rejected
 /// Other `vtkClass` values, malformed JSON, a missing scalar array, inline `values` (no `ref`),
 /// multiple components, a `size` differing from the extent, truncated or over-long array data,
-/// and non-finite float voxels.
-pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loaded, FormatError> {
+/// dims past the limits, a spacing outside [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`], and
+/// non-finite float voxels.
+pub fn parse_vtkjs(index_json: &[u8], resolve: impl Resolve) -> Result<Loaded, FormatError> {
+    parse(index_json, resolve, &Limits::default())
+}
+
+/// [`parse_vtkjs`] within `limits`.
+pub(crate) fn parse(index_json: &[u8], mut resolve: impl Resolve, limits: &Limits) -> Result<Loaded, FormatError> {
     let index: Index =
         serde_json::from_slice(index_json).map_err(|e| FormatError::field(F, e.line(), "index.json", e.to_string()))?;
     if let Some(c) = &index.vtk_class {
@@ -89,36 +97,32 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
             return Err(FormatError::unsupported(F, "vtkClass", c.clone()));
         }
     }
-    let e = &index.extent;
-    if e.len() != 6 {
-        return Err(FormatError::field(F, 0, "extent", format!("{} values, expected 6", e.len())));
-    }
+    let &[x0, x1, y0, y1, z0, z1] = index.extent.as_slice() else {
+        return Err(FormatError::field(F, 0, "extent", format!("{} values, expected 6", index.extent.len())));
+    };
     let mut d = [0u64; 3];
-    for axis in 0..3 {
-        let (lo, hi) = (e[2 * axis], e[2 * axis + 1]);
-        d[axis] = hi
+    for (axis, (slot, (lo, hi))) in d.iter_mut().zip([(x0, x1), (y0, y1), (z0, z1)]).enumerate() {
+        *slot = hi
             .checked_sub(lo)
             .and_then(|n| n.checked_add(1))
             .and_then(|n| u64::try_from(n).ok())
             .filter(|&n| n > 0)
             .ok_or_else(|| FormatError::field(F, 0, "extent", format!("axis {axis}: [{lo}, {hi}] is empty")))?;
     }
-    let count = voxel_count(F, &d)?;
+    let count = limits.voxels(F, &d)?;
     let mut notes = Vec::new();
-    let spacing = match &index.spacing {
-        Some(s) if s.len() == 3 => {
-            geometry::spacing(F, "spacing", 0, [Some(s[0]), Some(s[1]), Some(s[2])], &mut notes)?
-        }
+    let spacing = match index.spacing.as_deref() {
+        Some(&[x, y, z]) => geometry::spacing(F, "spacing", 0, [Some(x), Some(y), Some(z)], &mut notes)?,
         Some(s) => {
             return Err(FormatError::field(F, 0, "spacing", format!("{} values, expected 3", s.len())));
         }
         None => geometry::spacing(F, "spacing", 0, [None; 3], &mut notes)?,
     };
     if let Some(m) = &index.direction {
-        if m.len() != 9 {
+        let &[a, b, c, d, e, g, h, i, j] = m.as_slice() else {
             return Err(FormatError::field(F, 0, "direction", format!("{} values, expected 9", m.len())));
-        }
-        let dirs = [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]];
+        };
+        let dirs = [[a, b, c], [d, e, g], [h, i, j]];
         geometry::orientation_note(&dirs, "`direction` matrix", &mut notes);
     }
 
@@ -136,7 +140,7 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
         return Err(FormatError::unsupported(F, "numberOfComponents", array.number_of_components.to_string()));
     }
     let ty = data_type(&array.data_type)?;
-    if array.size != count as u64 {
+    if array.size != widen(count) {
         return Err(FormatError::inconsistent(
             F,
             format!("array size {} differs from the extent's {d:?} = {count} voxels", array.size),
@@ -155,7 +159,7 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
         Some(b) if !b.is_empty() => format!("{b}/{}", r.id),
         _ => r.id.clone(),
     };
-    let total = byte_len(F, count, ty)?;
+    let Declared { bytes: total, .. } = limits.declare(F, &d, ty)?;
     let gz_name = format!("{base}.gz");
     let (file, named_gz) = match fetch(&mut resolve, F, &gz_name) {
         Ok(b) => (b, true),
@@ -190,7 +194,7 @@ pub fn parse_vtkjs(index_json: &[u8], mut resolve: impl Resolve) -> Result<Loade
         }
     };
     let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
-    let volume = convert::make_volume(F, d.map(|x| x as usize), spacing, voxels)?;
+    let volume = convert::make_volume(F, d.map(|x| usize::try_from(x).unwrap_or(usize::MAX)), spacing, voxels)?;
     let name = index.metadata.and_then(|m| m.name).unwrap_or_default();
     Ok(Loaded { volume, name, format: F, source_type: ty, notes })
 }

@@ -107,7 +107,12 @@ fn wrong_magic_in_every_format() {
 
     assert_err!(detect_and_parse("x.bin", b"\x00\x01\x02", NoDataFiles), FormatError::UnknownFormat { .. });
     assert_err!(detect_and_parse("x.gz", &gzip(b"plain text"), NoDataFiles), FormatError::UnknownFormat { .. }, "gzip");
-    assert_err!(detect_and_parse("x.raw", &[0; 10], NoDataFiles), FormatError::UnknownFormat { .. }, "RawSpec");
+    let msg = assert_err!(
+        detect_and_parse("x.raw", &[0; 10], NoDataFiles),
+        FormatError::UnknownFormat { .. },
+        "raw data needs its layout: dims and voxel type"
+    );
+    assert!(!msg.contains("RawSpec") && !msg.contains("parse_raw"), "library internals in `{msg}`");
 }
 
 // ---- lying headers -----------------------------------------------------------------------------
