@@ -68,12 +68,17 @@ impl<R: Read> Inflate<R> {
 
     /// Skips `n` decompressed bytes.
     pub(crate) fn skip(&mut self, n: usize, what: &str) -> Result<(), FormatError> {
-        let got = std::io::copy(&mut (&mut self.inner).take(widen(n)), &mut std::io::sink())
-            .map_err(|e| self.error(&e))?;
+        let got =
+            std::io::copy(&mut (&mut self.inner).take(widen(n)), &mut std::io::sink()).map_err(|e| self.error(&e))?;
         let got = usize::try_from(got).unwrap_or(usize::MAX);
         self.produced = self.produced.saturating_add(got);
         if got < n {
-            return Err(FormatError::truncated(self.format, format!("{what} after {} decompression", self.codec), n, got));
+            return Err(FormatError::truncated(
+                self.format,
+                format!("{what} after {} decompression", self.codec),
+                n,
+                got,
+            ));
         }
         Ok(())
     }

@@ -146,7 +146,14 @@ pub enum FormatError {
 /// `s` for an error message: at most 40 characters, control characters escaped (so a binary
 /// line never shows as an empty name).
 pub(crate) fn shown(s: &str) -> String {
-    let mut out: String = s.chars().take(40).flat_map(char::escape_debug).collect();
+    let mut out = String::new();
+    for c in s.chars().take(40) {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
     if s.chars().nth(40).is_some() {
         out.push('…');
     }

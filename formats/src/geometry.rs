@@ -32,8 +32,9 @@ pub(crate) fn spacing(
         if !x.is_finite() {
             return Err(bad("is not a finite number".into()));
         }
-        let m = x.abs();
-        if !(MIN_SPACING..=MAX_SPACING).contains(&m) {
+        // Compared in f32, the type stored: a spacing given as f32 1e-6 is accepted.
+        let m = x.abs() as f32;
+        if !(MIN_SPACING as f32..=MAX_SPACING as f32).contains(&m) {
             return Err(bad(format!(
                 "is outside the accepted range: its magnitude must be within {MIN_SPACING:e}..={MAX_SPACING:e}"
             )));
@@ -41,7 +42,7 @@ pub(crate) fn spacing(
         if x < 0.0 {
             notes.push(format!("negative spacing {x} on axis {axis}: using its magnitude (the flip is not applied)"));
         }
-        *o = m as f32;
+        *o = m;
     }
     if unknown.len() == 3 {
         notes.push("no spacing given: using 1 1 1".into());

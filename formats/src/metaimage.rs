@@ -128,10 +128,9 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     let binary = get("binarydata").map(boolean).transpose()?.unwrap_or(true);
     let compressed = get("compresseddata").map(boolean).transpose()?.unwrap_or(false);
     let header_size: i64 = match get("headersize") {
-        Some(f) => f
-            .value
-            .parse()
-            .map_err(|_| FormatError::field(F, f.line, "HeaderSize", format!("`{}` is not an integer", shown(f.value))))?,
+        Some(f) => f.value.parse().map_err(|_| {
+            FormatError::field(F, f.line, "HeaderSize", format!("`{}` is not an integer", shown(f.value)))
+        })?,
         None => 0,
     };
     if header_size < -1 || (header_size == -1 && (compressed || !binary)) {

@@ -589,8 +589,9 @@ fn numbers(f: &Field<'_>, name: &str) -> Result<Vec<u64>, FormatError> {
     f.value
         .split_whitespace()
         .map(|t| {
-            t.parse::<u64>()
-                .map_err(|_| FormatError::field(F, f.line, name, format!("`{}` is not a non-negative integer", shown(t))))
+            t.parse::<u64>().map_err(|_| {
+                FormatError::field(F, f.line, name, format!("`{}` is not a non-negative integer", shown(t)))
+            })
         })
         .collect()
 }

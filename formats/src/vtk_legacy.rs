@@ -194,7 +194,8 @@ fn three<T: Copy + Default>(
     }
     let mut out = [T::default(); 3];
     for (o, a) in out.iter_mut().zip(args) {
-        *o = parse(a).ok_or_else(|| FormatError::field(F, line, key, format!("`{}` is not a valid value", shown(a))))?;
+        *o =
+            parse(a).ok_or_else(|| FormatError::field(F, line, key, format!("`{}` is not a valid value", shown(a))))?;
     }
     Ok(out)
 }
