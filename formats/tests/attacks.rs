@@ -162,7 +162,7 @@ fn byte_budget_is_checked_from_the_header_in_every_format() {
     // int16 may become f32 (4 bytes a voxel): the decoded worst case counts.
     let i16_raw = RawSpec::new(dims, ScalarType::I16);
     let msg = assert_err!(
-        parse_raw_with(&vec![0u8; 128], &i16_raw, &Limits::with_max_bytes(200)),
+        parse_raw_with(&[0u8; 128], &i16_raw, &Limits::with_max_bytes(200)),
         FormatError::TooLarge { .. },
         "decoded from int16"
     );
