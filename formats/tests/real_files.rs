@@ -1,19 +1,30 @@
 //! The real volumes in `../shared/data` (see its MANIFEST.md) load with their stated dims, types
-//! and value ranges. Skipped, with a message, where that folder is absent.
+//! and value ranges. Where that folder is absent each test prints a `SKIPPED` line (not captured
+//! by the harness) and passes, unless `CI` is set: then it fails.
 
 use std::path::{Path, PathBuf};
 
 use voxcast_core::VoxelType;
 use voxcast_formats::{Format, Loaded, RawSpec, ScalarType, detect_and_parse, parse_raw, safe_relative_path};
 
+/// `../shared/data`, or `None` after a visible skip line. With `CI` set (non-empty) a missing
+/// folder fails the test instead: CI must run these.
+///
+/// The skip line goes to the process's stderr directly (`io::stderr().write_all`), which the
+/// test harness does not capture (it captures only the `print!`/`eprint!` macros), so it shows
+/// in a plain `cargo test` run.
 fn data_dir() -> Option<PathBuf> {
     let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"));
     if dir.is_dir() {
-        Some(dir.to_path_buf())
-    } else {
-        eprintln!("skipping: ../shared/data not found (looked in {})", dir.display());
-        None
+        return Some(dir.to_path_buf());
     }
+    let test = std::thread::current().name().unwrap_or("a real-data test").to_owned();
+    if std::env::var_os("CI").is_some_and(|v| !v.is_empty()) {
+        panic!("{test}: CI is set but the real volumes are missing (looked in {})", dir.display());
+    }
+    let line = format!("SKIPPED {test}: ../shared/data not found (looked in {})\n", dir.display());
+    let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
+    None
 }
 
 /// Loads `folder/file` through `detect_and_parse`, resolving data files in the same folder the

@@ -1,0 +1,12 @@
+//! The render parameter readers from a query string, as `GET /api/render` decodes it.
+#![no_main]
+use voxcast_server::params::{Fields, Limits, RenderParams};
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    let Ok(pairs) = serde_urlencoded::from_bytes::<Vec<(String, String)>>(data) else { return };
+    let Ok(fields) = Fields::from_query(pairs) else { return };
+    if let Ok(mut p) = RenderParams::parse(fields, &Limits { max_pixels: 2048 * 2048 }) {
+        p.resolve_transfer(voxcast_core::Preset::HeadPhantom);
+        let _ = p.canonical();
+    }
+});
