@@ -5,8 +5,9 @@ use crate::convert::ScalarType;
 use crate::error::widen;
 use crate::{Format, FormatError, MAX_VOXELS};
 
-/// The default byte budget of [`Limits`]: 4 GiB.
-pub const DEFAULT_MAX_BYTES: u64 = 4 << 30;
+/// The default byte budget of [`Limits`]: 4 GiB on 64-bit targets, 1 GiB on 32-bit ones (wasm32,
+/// whose whole address space is 4 GiB).
+pub const DEFAULT_MAX_BYTES: u64 = if cfg!(target_pointer_width = "32") { 1 << 30 } else { 4 << 30 };
 
 /// Bounds on what one parse may hold in memory.
 ///

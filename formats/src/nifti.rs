@@ -60,6 +60,15 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
         let head = z.read_exact_vec(HEADER, "header")?;
         let h = header(&head)?;
         let layout = layout(&h, limits, &mut notes)?;
+        // What a .nii.gz inflates: the header, its extensions and the voxels.
+        let inflated = widen(layout.offset).checked_add(widen(layout.bytes));
+        let dims = layout.dims.map(widen);
+        limits.check_bytes(
+            F,
+            &dims,
+            || format!("vox_offset {} plus the voxels of {dims:?}", layout.offset),
+            inflated,
+        )?;
         z.skip(layout.offset.saturating_sub(HEADER), "header extensions")?;
         let data = z.read_exact_vec(layout.bytes, "voxel data")?;
         if layout.extra_volumes == 0 {

@@ -95,7 +95,8 @@ pub(crate) fn parse_archive(bytes: &[u8], limits: &Limits) -> Result<Loaded, For
         notes.push(format!("archive has {} arrays: read `{name}`", names.len()));
     }
     let entry = archive.by_index(index).map_err(zip_err)?;
-    let compressed = usize::try_from(entry.compressed_size()).unwrap_or(usize::MAX);
+    // The entry's stated compressed size is the archive's word: never more than the archive.
+    let compressed = usize::try_from(entry.compressed_size()).unwrap_or(usize::MAX).min(bytes.len());
     let mut z: Inflate<_> = compress::wrap(f, "zip", compressed, entry);
     let mut pre = z.read_exact_vec(10, "npy preamble")?;
     if pre.get(6).is_some_and(|&major| major >= 2) {

@@ -4,6 +4,7 @@ use std::borrow::Cow;
 
 use crate::compress::{self, trailing_note};
 use crate::convert::{self, Endian, ScalarType};
+use crate::error::widen;
 use crate::geometry;
 use crate::limits::{Declared, Limits};
 use crate::lines::Lines;
@@ -177,6 +178,11 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     let share = share_count.saturating_mul(ty.size());
     if share.saturating_mul(nfiles) != total {
         return Err(FormatError::inconsistent(F, format!("{total} bytes cannot be split over {nfiles} data files")));
+    }
+    if encoding == Encoding::Gzip {
+        // `byte skip` is inflated and dropped: it counts against the budget like the data.
+        let inflated = byte_skip.and_then(|b| widen(b).checked_add(widen(share)));
+        limits.check_bytes(F, &sizes, || format!("byte skip {byte_skip:?} plus a data share of {share}"), inflated)?;
     }
     let layout = DataLayout { encoding, ty, line_skip, byte_skip, share, share_count };
     let single; // a lone data file, kept here so its bytes can be borrowed

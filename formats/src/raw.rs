@@ -92,9 +92,9 @@ pub fn parse_raw_with(bytes: &[u8], spec: &RawSpec, limits: &Limits) -> Result<L
     let header_field = |message: String| FormatError::field(F, 0, "header_bytes", message);
     let owned;
     let data: &[u8] = if is_gzip(bytes) && bytes.len() != n.saturating_add(header) {
-        if widen(header) > limits.max_bytes {
+        if widen(header).checked_add(widen(n)).is_none_or(|total| total > limits.max_bytes) {
             return Err(header_field(format!(
-                "{header} bytes to skip is more than the {} bytes this parse may inflate",
+                "{header} bytes to skip plus {n} voxel bytes is more than the {} bytes this parse may inflate",
                 limits.max_bytes
             )));
         }

@@ -277,3 +277,30 @@ fn raw_without_layout_says_what_to_give() {
         assert!(!msg.contains("RawSpec") && !msg.contains("parse_raw"), "{msg}");
     }
 }
+
+/// Bytes inflated only to be skipped (NRRD `byte skip` with gzip, NIfTI `vox_offset` in a
+/// `.nii.gz`, raw `header_bytes` in gzip) count against the budget: no CPU spent inflating
+/// gigabytes a tiny file asks to skip.
+#[test]
+fn bytes_inflated_to_be_skipped_count_against_the_budget() {
+    let t = Instant::now();
+    let nrrd = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: gzip\nbyte skip: 1000000000000\n\n";
+    assert_err!(parse_nrrd(&cat(nrrd, &gzip(&[0; 64])), NoDataFiles), FormatError::TooLarge { .. }, "volume budget");
+
+    // A 352-byte header whose vox_offset says the voxels start near 1e9 (the writer would pad).
+    let mut head = Nifti::new([2, 2, 2], ScalarType::U8).write(&[]);
+    head[108..112].copy_from_slice(&999_999_488f32.to_le_bytes());
+    let file = gzip(&head);
+    let small = Limits::with_max_bytes(1 << 20);
+    assert_err!(
+        detect_and_parse_with("a.nii.gz", &file, NoDataFiles, &small),
+        FormatError::TooLarge { .. },
+        "vox_offset 999999488",
+        "volume budget of 1048576 bytes"
+    );
+
+    let mut spec = RawSpec::new([2, 2, 2], ScalarType::U8);
+    spec.header_bytes = 1 << 20;
+    assert_err!(parse_raw_with(&gzip(&[0; 64]), &spec, &small), FormatError::BadField { .. }, "header_bytes");
+    assert!(t.elapsed() < Duration::from_secs(1), "took {:?}", t.elapsed());
+}
