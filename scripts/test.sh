@@ -14,6 +14,9 @@ cargo clippy --workspace --all-targets --quiet -- -D warnings
 step "native tests"
 cargo test --workspace --quiet
 
+step "fuzzing every parser, 25 s a target (nightly, cargo fuzz; zero crashes)"
+./scripts/fuzz.sh 25
+
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"
 cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown

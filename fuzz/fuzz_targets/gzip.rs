@@ -11,7 +11,8 @@ libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     nrrd.extend_from_slice(data);
     let _ = parse_nrrd(&nrrd, NoDataFiles);
     let mut mha =
-        b"NDims = 3\nDimSize = 4 4 4\nElementType = MET_FLOAT\nCompressedData = True\nElementDataFile = LOCAL\n".to_vec();
+        b"NDims = 3\nDimSize = 4 4 4\nElementType = MET_FLOAT\nCompressedData = True\nElementDataFile = LOCAL\n"
+            .to_vec();
     mha.extend_from_slice(data);
     let _ = parse_metaimage(&mha, NoDataFiles);
 });
