@@ -119,8 +119,11 @@ done
   echo "and \`params_json\` (the server's render parameter readers, through \`RenderParams::parse\`,"
   echo "\`resolve_transfer\` and \`canonical\`)."
   echo
-  echo "Crashes found while building this (each a regression test in \`formats/tests/attacks.rs\`"
-  echo "or \`formats/tests/fuzz_regressions.rs\`) are listed there; a run with a crash fails."
+  echo "Crashes in this run: ${#failed[@]} target(s)${failed[*]:+ (${failed[*]})}. A run with a crash fails; its input"
+  echo "is kept in \`fuzz/artifacts/<target>/\` and becomes a regression test in \`formats/tests/\`."
+  echo "The parser attacks of issue 12 (found by hand, before the fuzzer) are the regression tests of"
+  echo "\`formats/tests/attacks.rs\`; the seeds include two of them (\`nrrd/attack_pattern\`,"
+  echo "\`npy/attack_descr\`)."
 } > "$report"
 
 if [ "$doc" = 1 ]; then
