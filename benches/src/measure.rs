@@ -1,8 +1,9 @@
 //! Timing frames of both pipelines over the paper's image sizes, with repetitions and medians.
 
+use crate::config::Run;
 use crate::paper::{PaperTable, TABLES};
 use crate::workload::Workload;
-use voxcast_core::{Pipeline, Prepared, RenderSettings, RenderStats, system_clock};
+use voxcast_core::{Pipeline, Prepared, RenderStats, system_clock};
 
 /// Single-threaded (as the paper's sequential implementation) or on every thread of rayon's pool.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -48,19 +49,23 @@ pub struct Plan {
     /// Timed repetitions of every frame (each after one untimed warm-up pass over the plan's
     /// smallest frames).
     pub reps: usize,
+    /// The configurations measured (each with its own thread modes, [`Run::threads`]).
+    pub runs: Vec<Run>,
 }
 
 impl Plan {
     /// The paper's 16 sizes, `reps` repetitions.
     #[must_use]
     pub fn full(reps: usize) -> Self {
-        Self { rows: (0..16).collect(), side_scale: 1.0, reps }
+        Self { rows: (0..16).collect(), side_scale: 1.0, reps, runs: Run::ALL.to_vec() }
     }
 
-    /// Six of the sizes at a quarter of the side (a sixteenth of the work), one repetition.
+    /// Six of the sizes (with both tables' 400 x 400 rows, which the SR sweep and Figure 16 use)
+    /// at a quarter of the side (a sixteenth of the work), three repetitions
+    /// (enough for the bootstrap to run; not enough to quote).
     #[must_use]
     pub fn quick() -> Self {
-        Self { rows: vec![0, 3, 6, 9, 12, 15], side_scale: 0.25, reps: 1 }
+        Self { rows: vec![0, 2, 5, 8, 12, 15], side_scale: 0.25, reps: 3, runs: Run::ALL.to_vec() }
     }
 
     /// The image size of `row` of `table` under this plan (0 x 0 stays 0 x 0).
@@ -79,16 +84,19 @@ impl Plan {
         (f64::from(x) * f64::from(y) / f64::from(table.sr) / 1000.0) as u64 + 20
     }
 
-    /// Every frame of one repetition, in the order measured: tables, then threads, then sizes,
-    /// both pipelines back to back so that they see the same machine load.
+    /// Every frame of one repetition, in the order measured: tables, then thread modes, then
+    /// sizes, then runs, both pipelines back to back, so that the two pipelines and the two runs
+    /// of one size see the same machine load.
     #[must_use]
     pub fn frames(&self) -> Vec<FrameKey> {
         let mut out = Vec::new();
         for table in 0..TABLES.len() {
             for threads in Threads::BOTH {
                 for &row in &self.rows {
-                    for pipeline in Pipeline::ALL {
-                        out.push(FrameKey { table, row, threads, pipeline });
+                    for &run in self.runs.iter().filter(|r| r.threads().contains(&threads)) {
+                        for pipeline in Pipeline::ALL {
+                            out.push(FrameKey { run, table, row, threads, pipeline });
+                        }
                     }
                 }
             }
@@ -100,6 +108,7 @@ impl Plan {
 /// One frame of the plan.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct FrameKey {
+    pub run: Run,
     /// Index into [`TABLES`].
     pub table: usize,
     /// Index into the table's rows.
@@ -140,41 +149,22 @@ pub fn schedstat_ns() -> Option<(u64, u64)> {
     Some((cpu, wait))
 }
 
-/// The settings of every measured frame: the core's defaults (early ray termination at 0.99,
-/// transparent samples skipped in both pipelines, section 3.2; trilinear eq. 6 reconstruction;
-/// Blinn-Phong headlight; RGBO as 4 x u8 like the paper; no jitter) with the given size, step and
-/// pipeline, and **without empty-space skipping**: the paper's implementations had none (it names
-/// hierarchical enumeration only as a possible addition), and its model counts every sample along
-/// every ray.
-#[must_use]
-pub fn settings(pipeline: Pipeline, threads: Threads, step: f32, width: u32, height: u32) -> RenderSettings {
-    RenderSettings {
-        width,
-        height,
-        pipeline,
-        step,
-        parallel: threads.parallel(),
-        empty_space_skipping: false,
-        reconstruction: voxcast_core::Reconstruction::TrilinearEq6,
-        jitter: false,
-        ..RenderSettings::default()
-    }
-}
-
 /// Renders and times one frame. A 0 x 0 size casts no rays: it times the set-up and, for Levoy's
 /// pipeline, the RGBO build (T1) alone.
 pub fn time_frame(
     workload: &Workload,
+    run: Run,
     pipeline: Pipeline,
     threads: Threads,
     step: f32,
     (width, height): (u32, u32),
 ) -> anyhow::Result<Timing> {
     let cast = width > 0 && height > 0;
-    let s = settings(pipeline, threads, step, width.max(1), height.max(1));
+    let s = run.settings(pipeline, threads, step, width.max(1), height.max(1));
+    let tf = workload.transfer_for(run);
     let sched = schedstat_ns();
     let started = system_clock();
-    let prepared = Prepared::new(&workload.volume, &workload.transfer, &workload.camera, &s)?;
+    let prepared = Prepared::new(&workload.volume, &tf, &workload.camera, &s)?;
     let stats = if cast {
         prepared.render(None, system_clock)?.stats
     } else if pipeline == Pipeline::Levoy {
@@ -202,8 +192,8 @@ pub fn time_frame(
     })
 }
 
-/// The repetitions of one frame reduced to medians.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The repetitions of one frame reduced to medians (the repetitions kept for the bootstrap).
+#[derive(Clone, Debug, PartialEq)]
 pub struct Summary {
     pub key: FrameKey,
     pub width: u32,
@@ -223,6 +213,10 @@ pub struct Summary {
     pub cpu_median_s: f64,
     /// Counters: identical in every repetition (checked).
     pub stats: RenderStats,
+    /// Every repetition's wall time, in the order measured.
+    pub totals: Vec<f64>,
+    /// Every repetition's T1 (0 for the fused pipeline).
+    pub t1s: Vec<f64>,
 }
 
 /// Median of a non-empty list.
@@ -276,5 +270,7 @@ pub fn summarise(key: FrameKey, size: (u32, u32), timings: &[Timing]) -> anyhow:
             f64::NAN
         },
         stats: counters(&first.stats),
+        totals: total,
+        t1s: pick(|t| t.t1_s),
     })
 }

@@ -3,7 +3,8 @@
 //! separate) running this same binary with `--rss-child`. The child resets its peak after loading
 //! the volume, so the peak it reports is the frame's, not that of decompressing the file.
 
-use crate::measure::{Threads, settings};
+use crate::config::Run;
+use crate::measure::Threads;
 use crate::workload::{CUBE_DIMS, Workload};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -140,8 +141,10 @@ pub fn run_child(
         ChildRole::Render(p) => p,
         ChildRole::Baseline => Pipeline::Fused,
     };
-    let s = settings(pipeline, Threads::Single, step, width, height);
-    let prepared = Prepared::new(volume, &workload.transfer, &workload.camera, &s)?;
+    // The paper's run: its memory argument is about its pipelines.
+    let s = Run::Paper.settings(pipeline, Threads::Single, step, width, height);
+    let tf = workload.transfer_for(Run::Paper);
+    let prepared = Prepared::new(volume, &tf, &workload.camera, &s)?;
     // Separate the frame's peak from the transients of loading (decompression, resampling).
     let load_peak_kib = peak_rss_kib();
     let before_kib = if reset_peak_rss() { status_kib("VmRSS") } else { None };

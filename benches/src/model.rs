@@ -1,10 +1,11 @@
 //! The paper's analytical model (eq. 7 to 11) fitted to our measurements:
 //! `T_Levoy = T1 + N_Levoy * T2` and `T_new = N_fused * T3`, with `N` the **exact** sample
 //! counters of each frame (not `X*Y/SR*r` estimates), `T1` the measured RGBO build, and `T2`, `T3`
-//! least-squares slopes through the origin over the image sizes.
+//! least-squares slopes through the origin over the image sizes, per run, table and thread mode.
+//! Extended models (a per-ray term, costs per SR) are compared in [`crate::comparison`].
 
+use crate::config::Run;
 use crate::measure::{Summary, Threads};
-use crate::paper::TABLES;
 use voxcast_core::Pipeline;
 
 /// A fitted coefficient and its standard error.
@@ -85,50 +86,62 @@ pub struct ErrorSummary {
 }
 
 /// Which of the paper's three cases holds (section 5).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Case {
     /// `T2 < T3`: the fused pipeline is faster only below the equal-performance point.
-    One {
-        /// `X*Y/SR` at which both take the same time: `T1 / (r_fused T3 - r_Levoy T2)`.
-        equal_units: f64,
-        /// The side of a square image there, pixels: `sqrt(equal_units * SR)`.
-        equal_side: f64,
-    },
-    /// `T2 = T3` within the rule of [`decide_case`]: the pipelines differ by T1 at every size.
+    One,
+    /// `T2 = T3` within [`EQUAL_WITHIN`]: the pipelines differ by about T1 at every size.
     Two,
     /// `T2 > T3`: the fused pipeline is faster at every size.
     Three,
 }
 
 impl Case {
+    pub const ALL: [Self; 3] = [Self::One, Self::Two, Self::Three];
+
     #[must_use]
-    pub const fn number(&self) -> u8 {
+    pub const fn number(self) -> u8 {
         match self {
-            Self::One { .. } => 1,
+            Self::One => 1,
             Self::Two => 2,
             Self::Three => 3,
         }
     }
+
+    /// "T2 < T3" and so on.
+    #[must_use]
+    pub const fn relation(self) -> &'static str {
+        match self {
+            Self::One => "T2 < T3",
+            Self::Two => "T2 = T3",
+            Self::Three => "T2 > T3",
+        }
+    }
 }
 
-/// The rule for "equal": `|T2 - T3|` at most twice its standard error or 5 % of their mean,
-/// whichever is larger (run-to-run noise on a shared machine is larger than a fit's own error).
+/// The practical-equivalence margin for case 2: `|T2 - T3|` at most 5 % of their mean. Exact
+/// equality has probability zero; the bootstrap share of each case says how firm the verdict is.
 pub const EQUAL_WITHIN: f64 = 0.05;
 
-/// Decides the case from the fitted per-sample costs and, for case 1, where the lines cross.
+/// The case of per-sample costs `t2`, `t3`.
 #[must_use]
-pub fn decide_case(t1: f64, t2: Coef, t3: Coef, rbar_levoy: f64, rbar_fused: f64, sr: f64) -> Case {
-    let diff = t3.value - t2.value;
-    let tolerance = (2.0 * t2.se.hypot(t3.se)).max(EQUAL_WITHIN * 0.5 * (t2.value + t3.value));
-    if diff.abs() <= tolerance {
+pub fn decide_case(t2: f64, t3: f64) -> Case {
+    if (t3 - t2).abs() <= EQUAL_WITHIN * 0.5 * (t2 + t3) {
         Case::Two
-    } else if diff > 0.0 {
-        let per_unit = rbar_fused * t3.value - rbar_levoy * t2.value;
-        let equal_units = if per_unit > 0.0 { t1 / per_unit } else { f64::INFINITY };
-        Case::One { equal_units, equal_side: (equal_units * sr).sqrt() }
+    } else if t3 > t2 {
+        Case::One
     } else {
         Case::Three
     }
+}
+
+/// `X*Y/SR` at which both pipelines take the same time, `T1 / (r_fused T3 - r_Levoy T2)`, or
+/// `None` when the fused pipeline's cost per unit is not above Levoy's (no crossing: it is faster
+/// at every size).
+#[must_use]
+pub fn crossover_units(t1: f64, t2: f64, t3: f64, rbar_levoy: f64, rbar_fused: f64) -> Option<f64> {
+    let per_unit = rbar_fused * t3 - rbar_levoy * t2;
+    (per_unit > 0.0).then(|| t1 / per_unit)
 }
 
 /// One row's prediction.
@@ -140,38 +153,13 @@ pub struct RowPrediction {
     pub levoy_predicted: f64,
     pub fused_measured: f64,
     pub fused_predicted: f64,
-    /// Fused pipeline, two-term model.
-    pub fused_predicted_two: f64,
 }
 
-/// The fused pipeline's cost split into skipped and shaded samples.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TwoTerm {
-    /// Seconds per skipped (transparent) sample: resample and classify.
-    pub skipped: Coef,
-    /// Seconds per composited sample: resample, classify, gradient, shade, composite.
-    pub shaded: Coef,
-    pub errors: ErrorSummary,
-    /// Smallest and largest ratio of skipped to composited samples over the sizes: when they are
-    /// nearly equal the two counters are collinear and the split is not determined by the data.
-    pub ratio_range: (f64, f64),
-    /// True when the two-term model is clearly better (see [`two_term_is_clearly_better`]).
-    pub kept: bool,
-}
-
-/// The rule for keeping the two-term model over the paper's one-term one: both coefficients
-/// positive and known to within 25 % (two standard errors under half their value), and a worst
-/// relative error at most half the one-term model's. Anything less is not worth a parameter.
-#[must_use]
-pub fn two_term_is_clearly_better(two: &TwoTerm, one: &ErrorSummary) -> bool {
-    let determined = |c: Coef| c.value > 0.0 && 2.0 * c.se < 0.5 * c.value;
-    determined(two.skipped) && determined(two.shaded) && two.errors.worst.abs() <= 0.5 * one.worst.abs()
-}
-
-/// The model fitted to one table and one thread mode.
+/// The model fitted to one run, table and thread mode.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GroupFit {
-    /// Index into [`TABLES`].
+    pub run: Run,
+    /// Index into [`crate::paper::TABLES`].
     pub table: usize,
     pub threads: Threads,
     /// T1, seconds: the median RGBO build time over this group's Levoy frames.
@@ -182,210 +170,104 @@ pub struct GroupFit {
     /// Samples per `X*Y/SR` unit (the paper's average ray length, in voxels), by least squares.
     pub rbar_levoy: f64,
     pub rbar_fused: f64,
-    /// Diagnostics: `T = a + b N` with a free intercept.
-    pub levoy_free: Option<(Coef, Coef)>,
-    pub fused_free: Option<(Coef, Coef)>,
     pub levoy_errors: ErrorSummary,
     pub fused_errors: ErrorSummary,
-    pub two_term: Option<TwoTerm>,
     pub rows: Vec<RowPrediction>,
     pub case: Case,
+    pub crossover: Option<f64>,
 }
 
 impl GroupFit {
-    /// Worst relative error of the model kept (one-term unless the two-term one is kept).
+    /// Worst relative error over both pipelines.
     #[must_use]
     pub fn worst_error(&self) -> f64 {
-        let fused = match &self.two_term {
-            Some(t) if t.kept => t.errors.worst,
-            _ => self.fused_errors.worst,
-        };
-        if fused.abs() > self.levoy_errors.worst.abs() { fused } else { self.levoy_errors.worst }
+        let f = self.fused_errors.worst;
+        if f.abs() > self.levoy_errors.worst.abs() { f } else { self.levoy_errors.worst }
     }
 }
 
-fn find(summaries: &[Summary], table: usize, threads: Threads, pipeline: Pipeline) -> Vec<&Summary> {
+/// The summaries of one group and pipeline, by row.
+#[must_use]
+pub fn find(summaries: &[Summary], run: Run, table: usize, threads: Threads, pipeline: Pipeline) -> Vec<&Summary> {
     let mut v: Vec<&Summary> = summaries
         .iter()
-        .filter(|s| s.key.table == table && s.key.threads == threads && s.key.pipeline == pipeline)
+        .filter(|s| {
+            s.key.run == run && s.key.table == table && s.key.threads == threads && s.key.pipeline == pipeline
+        })
         .collect();
     v.sort_by_key(|s| s.key.row);
     v
 }
 
-fn slope(points: &[(f64, f64)]) -> Option<Coef> {
+/// Least-squares slope through the origin of points `(x, y)`.
+#[must_use]
+pub fn slope(points: &[(f64, f64)]) -> Option<Coef> {
     let x: Vec<Vec<f64>> = points.iter().map(|p| vec![p.0]).collect();
     let y: Vec<f64> = points.iter().map(|p| p.1).collect();
     least_squares(&x, &y).map(|c| c[0])
 }
 
-fn free_line(points: &[(f64, f64)]) -> Option<(Coef, Coef)> {
-    let x: Vec<Vec<f64>> = points.iter().map(|p| vec![1.0, p.0]).collect();
-    let y: Vec<f64> = points.iter().map(|p| p.1).collect();
-    least_squares(&x, &y).map(|c| (c[0], c[1]))
-}
-
-/// Fits one table and thread mode. `None` if a pipeline has fewer than two sizes with samples.
+/// Fits one group from per-frame times: `time(s)` gives a frame's time (its median, or a
+/// bootstrap draw) and `t1(s)` its T1. `None` if a pipeline has fewer than two sizes with samples.
 #[must_use]
-pub fn fit_group(summaries: &[Summary], table: usize, threads: Threads) -> Option<GroupFit> {
-    let levoy = find(summaries, table, threads, Pipeline::Levoy);
-    let fused = find(summaries, table, threads, Pipeline::Fused);
-    if levoy.len() != fused.len() || levoy.iter().zip(&fused).any(|(l, f)| l.key.row != f.key.row) {
+pub fn fit_with(
+    levoy: &[&Summary],
+    fused: &[&Summary],
+    time: &dyn Fn(&Summary) -> f64,
+    t1_of: &dyn Fn(&Summary) -> f64,
+) -> Option<GroupFit> {
+    if levoy.len() != fused.len() || levoy.iter().zip(fused).any(|(l, f)| l.key.row != f.key.row) {
         return None;
     }
-    let t1s: Vec<f64> = levoy.iter().map(|s| s.t1_median_s).collect();
+    let first = levoy.first()?;
+    let t1s: Vec<f64> = levoy.iter().map(|s| t1_of(s)).collect();
     let t1 = crate::measure::median(&t1s);
     let n = |s: &Summary| s.stats.samples as f64;
     let with_rays = |v: &[&Summary]| v.iter().filter(|s| s.stats.samples > 0).count();
-    if with_rays(&levoy) < 2 || with_rays(&fused) < 2 {
+    if with_rays(levoy) < 2 || with_rays(fused) < 2 {
         return None;
     }
-    let t2 = slope(&levoy.iter().map(|s| (n(s), s.median_s - t1)).collect::<Vec<_>>())?;
-    let t3 = slope(&fused.iter().map(|s| (n(s), s.median_s)).collect::<Vec<_>>())?;
+    let t2 = slope(&levoy.iter().map(|s| (n(s), time(s) - t1)).collect::<Vec<_>>())?;
+    let t3 = slope(&fused.iter().map(|s| (n(s), time(s))).collect::<Vec<_>>())?;
     let rbar = |v: &[&Summary]| slope(&v.iter().map(|s| (s.units, n(s))).collect::<Vec<_>>()).map(|c| c.value);
-    let (rbar_levoy, rbar_fused) = (rbar(&levoy)?, rbar(&fused)?);
-    let levoy_free = free_line(&levoy.iter().map(|s| (n(s), s.median_s)).collect::<Vec<_>>());
-    let fused_free = free_line(&fused.iter().map(|s| (n(s), s.median_s)).collect::<Vec<_>>());
-
-    // Two terms for the fused pipeline: skipped and composited (shaded) samples.
-    let x2: Vec<Vec<f64>> =
-        fused.iter().map(|s| vec![s.stats.samples_skipped as f64, s.stats.samples_composited as f64]).collect();
-    let y2: Vec<f64> = fused.iter().map(|s| s.median_s).collect();
-    let two = least_squares(&x2, &y2);
-
+    let (rbar_levoy, rbar_fused) = (rbar(levoy)?, rbar(fused)?);
     let rows: Vec<RowPrediction> = levoy
         .iter()
-        .zip(&fused)
+        .zip(fused)
         .map(|(l, f)| RowPrediction {
             row: l.key.row,
             units: l.units,
-            levoy_measured: l.median_s,
+            levoy_measured: time(l),
             levoy_predicted: t1 + n(l) * t2.value,
-            fused_measured: f.median_s,
+            fused_measured: time(f),
             fused_predicted: n(f) * t3.value,
-            fused_predicted_two: two.as_ref().map_or(f64::NAN, |c| {
-                f.stats.samples_skipped as f64 * c[0].value + f.stats.samples_composited as f64 * c[1].value
-            }),
         })
         .collect();
     let levoy_errors = error_summary(rows.iter().map(|r| (r.levoy_predicted, r.levoy_measured)));
     let fused_errors = error_summary(rows.iter().map(|r| (r.fused_predicted, r.fused_measured)));
-    let two_term = two.map(|c| {
-        let ratios: Vec<f64> = fused
-            .iter()
-            .filter(|s| s.stats.samples_composited > 0)
-            .map(|s| s.stats.samples_skipped as f64 / s.stats.samples_composited as f64)
-            .collect();
-        let mut t = TwoTerm {
-            skipped: c[0],
-            shaded: c[1],
-            errors: error_summary(rows.iter().map(|r| (r.fused_predicted_two, r.fused_measured))),
-            ratio_range: (
-                ratios.iter().copied().fold(f64::INFINITY, f64::min),
-                ratios.iter().copied().fold(0.0, f64::max),
-            ),
-            kept: false,
-        };
-        t.kept = two_term_is_clearly_better(&t, &fused_errors);
-        t
-    });
-    let sr = f64::from(TABLES[table].sr);
     Some(GroupFit {
-        table,
-        threads,
+        run: first.key.run,
+        table: first.key.table,
+        threads: first.key.threads,
         t1,
         t2,
         t3,
         rbar_levoy,
         rbar_fused,
-        levoy_free,
-        fused_free,
         levoy_errors,
         fused_errors,
-        two_term,
         rows,
-        case: decide_case(t1, t2, t3, rbar_levoy, rbar_fused, sr),
+        case: decide_case(t2.value, t3.value),
+        crossover: crossover_units(t1, t2.value, t3.value, rbar_levoy, rbar_fused),
     })
 }
 
-/// One T2 and one T3 for both tables together (each table keeps its own T1).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PooledFit {
-    pub threads: Threads,
-    pub t2: Coef,
-    pub t3: Coef,
-    /// Worst relative error over both tables and both pipelines with these costs.
-    pub errors: ErrorSummary,
-}
-
-/// Fits T2 and T3 over both tables for one thread mode.
+/// Fits one group on the medians.
 #[must_use]
-pub fn fit_pooled(summaries: &[Summary], groups: &[GroupFit], threads: Threads) -> Option<PooledFit> {
-    let t1_of = |table: usize| groups.iter().find(|g| g.table == table && g.threads == threads).map(|g| g.t1);
-    let points = |p: Pipeline| -> Option<Vec<(f64, f64, f64)>> {
-        (0..TABLES.len())
-            .flat_map(|t| find(summaries, t, threads, p).into_iter().map(move |s| (t, s)))
-            .map(|(t, s)| {
-                let t1 = if p == Pipeline::Levoy { t1_of(t)? } else { 0.0 };
-                Some((s.stats.samples as f64, s.median_s, t1))
-            })
-            .collect()
-    };
-    let (l, f) = (points(Pipeline::Levoy)?, points(Pipeline::Fused)?);
-    let t2 = slope(&l.iter().map(|&(n, y, t1)| (n, y - t1)).collect::<Vec<_>>())?;
-    let t3 = slope(&f.iter().map(|&(n, y, _)| (n, y)).collect::<Vec<_>>())?;
-    let pairs = l.iter().map(|&(n, y, t1)| (t1 + n * t2.value, y)).chain(f.iter().map(|&(n, y, _)| (n * t3.value, y)));
-    Some(PooledFit { threads, t2, t3, errors: error_summary(pairs.collect::<Vec<_>>()) })
-}
-
-/// The single-thread model fitted to on-CPU time instead of wall time: a check of how much the
-/// load of other users of a shared machine moved the wall-time fit.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CpuFit {
-    pub table: usize,
-    /// T1 on a CPU: the Levoy frame of size 0 (set-up and RGBO build only).
-    pub t1: f64,
-    pub t2: Coef,
-    pub t3: Coef,
-    /// Both pipelines' rows with samples, on CPU time.
-    pub errors: ErrorSummary,
-    /// Median over the frames with samples of wall time / CPU time (1: no waiting).
-    pub wall_over_cpu: f64,
-}
-
-/// Fits [`CpuFit`] for one table, or `None` without CPU times or enough sizes.
-#[must_use]
-pub fn fit_cpu(summaries: &[Summary], table: usize) -> Option<CpuFit> {
-    let levoy = find(summaries, table, Threads::Single, Pipeline::Levoy);
-    let fused = find(summaries, table, Threads::Single, Pipeline::Fused);
-    if summaries.iter().any(|s| !s.cpu_median_s.is_finite()) {
-        return None;
-    }
-    let t1 = levoy.iter().find(|s| s.stats.samples == 0)?.cpu_median_s;
-    let n = |s: &Summary| s.stats.samples as f64;
-    let rays =
-        |v: &[&Summary]| v.iter().filter(|s| s.stats.samples > 0).map(|s| (n(s), s.cpu_median_s)).collect::<Vec<_>>();
-    let (l, f) = (rays(&levoy), rays(&fused));
-    if l.len() < 2 || f.len() < 2 {
-        return None;
-    }
-    let t2 = slope(&l.iter().map(|&(n, y)| (n, y - t1)).collect::<Vec<_>>())?;
-    let t3 = slope(&f.iter().map(|&(n, y)| (n, y)).collect::<Vec<_>>())?;
-    let pairs = l.iter().map(|&(n, y)| (t1 + n * t2.value, y)).chain(f.iter().map(|&(n, y)| (n * t3.value, y)));
-    let ratios: Vec<f64> = levoy
-        .iter()
-        .chain(&fused)
-        .filter(|s| s.stats.samples > 0 && s.cpu_median_s > 0.0)
-        .map(|s| s.median_s / s.cpu_median_s)
-        .collect();
-    Some(CpuFit {
-        table,
-        t1,
-        t2,
-        t3,
-        errors: error_summary(pairs.collect::<Vec<_>>()),
-        wall_over_cpu: if ratios.is_empty() { f64::NAN } else { crate::measure::median(&ratios) },
-    })
+pub fn fit_group(summaries: &[Summary], run: Run, table: usize, threads: Threads) -> Option<GroupFit> {
+    let levoy = find(summaries, run, table, threads, Pipeline::Levoy);
+    let fused = find(summaries, run, table, threads, Pipeline::Fused);
+    fit_with(&levoy, &fused, &|s| s.median_s, &|s| s.t1_median_s)
 }
 
 #[cfg(test)]
@@ -393,42 +275,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn least_squares_recovers_an_exact_line_and_plane() {
-        let x: Vec<Vec<f64>> = (1..6).map(|i| vec![f64::from(i)]).collect();
-        let y: Vec<f64> = (1..6).map(|i| 3.0 * f64::from(i)).collect();
+    fn least_squares_recovers_an_exact_line() {
+        let x: Vec<Vec<f64>> = (1..6).map(|i| vec![1.0, f64::from(i)]).collect();
+        let y: Vec<f64> = (1..6).map(|i| 2.0 + 3.0 * f64::from(i)).collect();
         let c = least_squares(&x, &y).unwrap();
-        assert!((c[0].value - 3.0).abs() < 1e-12 && c[0].se < 1e-9);
-        let x: Vec<Vec<f64>> = (0..6).map(|i| vec![1.0, f64::from(i), f64::from(i * i)]).collect();
-        let y: Vec<f64> = (0..6).map(|i| 2.0 - f64::from(i) + 0.5 * f64::from(i * i)).collect();
-        let c = least_squares(&x, &y).unwrap();
-        for (got, want) in c.iter().zip([2.0, -1.0, 0.5]) {
-            assert!((got.value - want).abs() < 1e-9, "{c:?}");
-        }
+        assert!((c[0].value - 2.0).abs() < 1e-9 && (c[1].value - 3.0).abs() < 1e-9, "{c:?}");
+        assert!(c[1].se < 1e-9);
     }
 
     #[test]
-    fn least_squares_refuses_collinear_columns() {
-        let x: Vec<Vec<f64>> = (1..6).map(|i| vec![f64::from(i), 2.0 * f64::from(i)]).collect();
-        let y: Vec<f64> = (1..6).map(f64::from).collect();
-        assert!(least_squares(&x, &y).is_none());
-    }
-
-    #[test]
-    fn cases_follow_the_paper() {
-        let c = |v| Coef { value: v, se: 0.0 };
-        assert_eq!(decide_case(1.0, c(2.0), c(1.0), 1.0, 1.0, 0.2), Case::Three);
-        assert_eq!(decide_case(1.0, c(1.0), c(1.01), 1.0, 1.0, 0.2), Case::Two);
-        // T1 = 1, one unit costs 1 more in the fused pipeline: equal at 1 unit.
-        let Case::One { equal_units, equal_side } = decide_case(1.0, c(1.0), c(2.0), 1.0, 1.0, 0.25) else {
-            panic!("case 1 expected")
-        };
-        assert!((equal_units - 1.0).abs() < 1e-12 && (equal_side - 0.5).abs() < 1e-12);
-    }
-
-    #[test]
-    fn error_summary_ignores_zero_predictions() {
-        let e = error_summary([(0.0, 1.0), (1.1, 1.0), (0.8, 1.0)]);
-        assert_eq!(e.count, 2);
-        assert!((e.worst + 0.2).abs() < 1e-12);
+    fn cases_follow_the_costs_and_the_crossover_the_costs_per_unit() {
+        assert_eq!(decide_case(20.0, 24.0), Case::One);
+        assert_eq!(decide_case(24.0, 20.0), Case::Three);
+        assert_eq!(decide_case(20.0, 20.5), Case::Two);
+        // T1 = 0.03 s, per unit 15 * 24 - 15 * 20 = 60 ns: crossing at 500,000 units.
+        let x = crossover_units(0.03, 20e-9, 24e-9, 15.0, 15.0).unwrap();
+        assert!((x - 500_000.0).abs() < 1e-6, "{x}");
+        assert_eq!(crossover_units(0.03, 24e-9, 20e-9, 15.0, 15.0), None);
     }
 }

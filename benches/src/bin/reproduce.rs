@@ -9,19 +9,17 @@ use clap::Parser;
 use std::path::PathBuf;
 use voxcast_benches::measure::Plan;
 use voxcast_benches::memory::{ChildRole, ChildVolume, run_child};
-use voxcast_benches::reproduction::{
-    CSV, FIGURE_14, FIGURE_15, FIGURE_16, REPORT, RunOptions, figure_16, run, write_atomically,
-};
+use voxcast_benches::reproduction::{CSV, FIGURE_14, FIGURE_15, FIGURE_16, REPORT, RunOptions, run, write_atomically};
 use voxcast_benches::workload::{VolumeChoice, Workload, default_data_dir};
 use voxcast_benches::{charts, report};
 
 #[derive(Parser, Debug)]
 #[command(about = "Reproduce Tables 1-2 and Figures 14-15 of Zuffo & Lopes on this machine")]
 struct Args {
-    /// Six of the sixteen sizes at a quarter of the side, one repetition: under a minute.
+    /// Six of the sixteen sizes at a quarter of the side, three repetitions: under a minute.
     #[arg(long)]
     quick: bool,
-    /// Timed repetitions of every frame (default 7; 1 with --quick).
+    /// Timed repetitions of every frame (default 7; 3 with --quick).
     #[arg(long)]
     reps: Option<usize>,
     /// Folder for the report, CSV and charts (default `docs`; with --quick, a folder in the
@@ -70,14 +68,15 @@ fn main() -> anyhow::Result<()> {
         if args.quick { std::env::temp_dir().join("voxcast-reproduce-quick") } else { PathBuf::from("docs") }
     });
     let plan = if args.quick {
-        Plan { reps: args.reps.unwrap_or(1), ..Plan::quick() }
+        Plan { reps: args.reps.unwrap_or(3), ..Plan::quick() }
     } else {
         Plan::full(args.reps.unwrap_or(7))
     };
-    anyhow::ensure!(plan.reps >= 1, "--reps must be at least 1");
+    anyhow::ensure!(plan.reps >= 2, "--reps must be at least 2 (the bootstrap resamples repetitions)");
     eprintln!("volume: {}", workload.description());
     eprintln!(
-        "plan: {} sizes x 2 tables x 2 pipelines x 2 thread modes, {} repetition(s); outputs to {}",
+        "plan: {} sizes x 2 tables x 2 pipelines, run A (paper's setting, 1 thread) and run B (today's default, 1 and \
+         all threads), plus an SR sweep; {} repetition(s); outputs to {}",
         plan.rows.len(),
         plan.reps,
         out.display()
@@ -106,19 +105,20 @@ fn main() -> anyhow::Result<()> {
         (CSV, report::csv(&results).into_bytes()),
         (FIGURE_14, charts::figure(&results, 0)?.into_bytes()),
         (FIGURE_15, charts::figure(&results, 1)?.into_bytes()),
-        (FIGURE_16, figure_16(&workload)?),
+        (FIGURE_16, results.fig16_png.clone()),
     ];
     write_atomically(&out, &files)?;
 
-    for g in &results.groups {
+    for (g, u) in results.groups.iter().zip(&results.uncertainty) {
         eprintln!(
-            "table {} {}: T1 {} ms, T2 {} ns, T3 {} ns -> {}",
+            "{} table {} {}: T1 {} ms, T2 {} ns, T3 {} ns -> {}",
+            g.run.key(),
             voxcast_benches::paper::TABLES[g.table].number,
             g.threads.label(),
-            report::ms(g.t1),
-            report::ns(g.t2.value),
-            report::ns(g.t3.value),
-            report::case_text(&g.case)
+            voxcast_benches::prose::interval(&u.t1, 1e3),
+            voxcast_benches::prose::interval(&u.t2, 1e9),
+            voxcast_benches::prose::interval(&u.t3, 1e9),
+            voxcast_benches::prose::verdict(g.case, u)
         );
     }
     if let Some((worst, _)) = report::worst_error(&results) {
@@ -127,6 +127,11 @@ fn main() -> anyhow::Result<()> {
     if !results.counter_failures.is_empty() {
         anyhow::bail!("{} counter checks failed (see the report)", results.counter_failures.len());
     }
-    eprintln!("wrote {} in {}", [REPORT, CSV, FIGURE_14, FIGURE_15, FIGURE_16].join(", "), out.display());
+    eprintln!(
+        "wrote {} in {} after {:.0} s",
+        [REPORT, CSV, FIGURE_14, FIGURE_15, FIGURE_16].join(", "),
+        out.display(),
+        results.elapsed_s
+    );
     Ok(())
 }
