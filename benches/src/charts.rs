@@ -218,8 +218,8 @@ fn ratio_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
         .map(|p| p.1)
         .chain(series.iter().flat_map(|(_, v)| v.iter().map(|p| p.3)))
         .fold(1.0, f64::max)
-        .min(4.0)
-        * 1.1;
+        .min(6.0)
+        * 1.3;
     let mut chart = ChartBuilder::on(area)
         .caption("(c) T_Levoy / T_New (no unit; above 1: fused faster)", ("sans-serif", 16))
         .margin(10)

@@ -69,7 +69,9 @@ pub fn difference(a: &Image, b: &Image, gain: u16) -> Image {
 
 fn render(workload: &Workload, pipeline: Pipeline, sr: f32, (w, h): (u32, u32)) -> anyhow::Result<Image> {
     let run = Run::Paper;
-    let s = voxcast_core::RenderSettings { parallel: true, ..run.settings(pipeline, Threads::All, sr, w, h) };
+    // Run A's settings on every thread and four lanes: the same pixels as its scalar, 1-thread
+    // frames (the core asserts both), in a fraction of the time.
+    let s = voxcast_core::RenderSettings { parallel: true, simd: true, ..run.settings(pipeline, Threads::All, sr, w, h) };
     let tf = workload.transfer_for(run);
     Ok(Prepared::new(&workload.volume, &tf, &workload.camera, &s)?.render(None, system_clock)?.image)
 }
@@ -133,7 +135,13 @@ mod tests {
     use super::*;
 
     fn img(w: u32, h: u32, f: impl Fn(u32, u32) -> u8) -> Image {
-        let rgba = (0..h).flat_map(|y| (0..w).flat_map(move |x| [f(x, y), f(x, y), f(x, y), 255])).collect();
+        let mut rgba = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let v = f(x, y);
+                rgba.extend([v, v, v, 255]);
+            }
+        }
         Image { width: w, height: h, rgba }
     }
 

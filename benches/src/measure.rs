@@ -51,21 +51,32 @@ pub struct Plan {
     pub reps: usize,
     /// The configurations measured (each with its own thread modes, [`Run::threads`]).
     pub runs: Vec<Run>,
+    /// The rows run A measures (a subset of `rows`: without early termination or the four-lane
+    /// path its frames cost about ten times run B's, and the full run must fit in ~20 minutes on
+    /// a loaded 2-core machine).
+    pub paper_rows: Vec<usize>,
 }
 
 impl Plan {
     /// The paper's 16 sizes, `reps` repetitions.
     #[must_use]
     pub fn full(reps: usize) -> Self {
-        Self { rows: (0..16).collect(), side_scale: 1.0, reps, runs: Run::ALL.to_vec() }
+        Self {
+            rows: (0..16).collect(),
+            side_scale: 1.0,
+            reps,
+            runs: Run::ALL.to_vec(),
+            paper_rows: vec![0, 2, 4, 6, 8, 10, 12, 14, 15],
+        }
     }
 
     /// Six of the sizes (with both tables' 400 x 400 rows, which the SR sweep and Figure 16 use)
-    /// at a quarter of the side (a sixteenth of the work), three repetitions
+    /// at a fifth of the side (a 25th of the work), three repetitions
     /// (enough for the bootstrap to run; not enough to quote).
     #[must_use]
     pub fn quick() -> Self {
-        Self { rows: vec![0, 2, 5, 8, 12, 15], side_scale: 0.25, reps: 3, runs: Run::ALL.to_vec() }
+        let rows = vec![0, 2, 5, 8, 12, 15];
+        Self { paper_rows: rows.clone(), rows, side_scale: 0.2, reps: 3, runs: Run::ALL.to_vec() }
     }
 
     /// The image size of `row` of `table` under this plan (0 x 0 stays 0 x 0).
@@ -94,6 +105,9 @@ impl Plan {
             for threads in Threads::BOTH {
                 for &row in &self.rows {
                     for &run in self.runs.iter().filter(|r| r.threads().contains(&threads)) {
+                        if run == Run::Paper && !self.paper_rows.contains(&row) {
+                            continue;
+                        }
                         for pipeline in Pipeline::ALL {
                             out.push(FrameKey { run, table, row, threads, pipeline });
                         }

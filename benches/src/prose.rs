@@ -23,21 +23,19 @@ pub fn share(v: f64) -> String {
     }
 }
 
-/// Two significant figures (three under 1000 when the first digit is 1), for quantities whose
+/// Two significant figures (all integer digits when there are more), for quantities whose
 /// interval is wider than a percent.
 #[must_use]
 pub fn sig(v: f64) -> String {
     if !v.is_finite() {
         return "–".to_owned();
     }
-    let a = v.abs();
-    if a == 0.0 {
+    if v == 0.0 {
         return "0".to_owned();
     }
-    let digits = if a.log10().floor() as i32 >= 0 && a < 1000.0 && a.to_string().starts_with('1') { 3 } else { 2 };
-    let mag = a.log10().floor() as i32;
-    let decimals = (digits - 1 - mag).max(0) as usize;
-    let round = 10f64.powi(mag + 1 - digits);
+    let mag = v.abs().log10().floor() as i32;
+    let decimals = (1 - mag).max(0) as usize;
+    let round = 10f64.powi(mag - 1);
     let r = (v / round).round() * round;
     format!("{r:.decimals$}")
 }
@@ -229,7 +227,7 @@ mod tests {
 
     #[test]
     fn changes_are_described_by_their_intervals() {
-        assert!(change(&iv(0.13, 0.09, 0.17)).starts_with("rises by 13 % [9, 17]"));
+        assert!(change(&iv(0.13, 0.09, 0.17)).starts_with("rises by 13 % [9.0, 17]"));
         assert!(change(&iv(-0.2, -0.3, -0.1)).starts_with("falls by 20 % [10, 30]"));
         assert!(change(&iv(0.05, -0.02, 0.12)).starts_with("does not change measurably"));
     }
@@ -247,7 +245,9 @@ mod tests {
         assert_eq!(sig(618_037.0), "620000");
         assert_eq!(sig(20.53), "21");
         assert_eq!(sig(0.0123), "0.012");
-        assert_eq!(sig(1.234), "1.23");
+        assert_eq!(sig(1.234), "1.2");
+        assert_eq!(sig(150.0), "150");
+        assert_eq!(sig(-0.26), "-0.26");
         assert_eq!(share(0.999), "over 99.5 %");
         assert_eq!(share(0.5), "50 %");
     }

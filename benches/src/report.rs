@@ -214,11 +214,14 @@ fn header(o: &mut String, r: &Results) {
     }
     let _ = writeln!(
         o,
-        "| plan | {} sizes x 2 tables x 2 pipelines, run A on 1 thread, run B on 1 and all threads, plus an SR sweep \
+        "| plan | {} sizes x 2 tables x 2 pipelines; run A on 1 thread at {} of them (rows {}: its frames cost several \
+         times run B's), run B on 1 and all threads at all; plus an SR sweep \
          ({} at one size, 1 thread, both runs); {} repetition(s) of every frame after an untimed warm-up, interleaved \
          (every frame once, then again), the two pipelines and the two runs of a size back to back so that other \
          users' load falls on all of them; points are medians, intervals bootstrap 95 % over the repetitions |",
         r.plan.rows.len(),
+        r.plan.paper_rows.len(),
+        r.plan.paper_rows.iter().map(ToString::to_string).collect::<Vec<_>>().join(", "),
         SWEEP_SRS.iter().map(|s| format!("SR {s}")).collect::<Vec<_>>().join(", "),
         r.plan.reps
     );
@@ -308,12 +311,13 @@ fn departures(o: &mut String, r: &Results) {
             "data".into(),
             "Hoffman's 128x128x60 MRI head (Iowa), voxel size not given".into(),
             format!(
-                "{}; voxels {sx:.2} x {sy:.2} x {sz:.2} (mm for the MRI), so anisotropic like the paper's 60-slice \
-                 volume presumably was",
-                r.volume
+                "{}x{}x{} voxels of {sx:.2} x {sy:.2} x {sz:.2} (mm for the MRI head: chris_t1, 188x256x190 at 0.88 \
+                 mm, box-prefiltered and resampled over the same box, so each axis keeps its extent); see the volume row",
+                r.volume_dims[0], r.volume_dims[1], r.volume_dims[2]
             ),
             "same voxel count, so the same T1 work; a different head changes how many samples are visible (r̄ and \
-             the visible share), hence T2 and T3 a little; none on the case, which compares per-sample costs"
+             the visible share), hence T2 and T3; the anisotropic voxels (2.2x thicker along z than x) put fewer \
+             samples per voxel along z"
                 .into(),
             "A, B".into(),
         ],
@@ -711,7 +715,7 @@ fn mechanism_section(o: &mut String, r: &Results) {
     );
     let _ = writeln!(
         o,
-        "| run | SR | fused: value+classify, gradient(+eq. 1), shade, composite = sum | T3 fitted | Levoy: opacity, colour, composite = sum | T2 fitted |\n|---|---|---|---|---|---|"
+        "| run | SR | fused: value+classify, gradient(+eq. 1), shade, composite = sum | T3 fitted | remainder (loop) | Levoy: opacity, colour, composite = sum | T2 fitted | remainder (loop) |\n|---|---|---|---|---|---|---|---|"
     );
     let mut explain = Vec::new();
     for &run in &r.plan.runs {
@@ -727,7 +731,7 @@ fn mechanism_section(o: &mut String, r: &Results) {
             let rb = rebuild(k, &l, &f, run.eq1());
             let _ = writeln!(
                 o,
-                "| {} | {} | {:.2}, {:.2}, {:.2}, {:.2} = **{:.2}** | {} | {:.2}, {:.2}, {:.2} = **{:.2}** | {} |",
+                "| {} | {} | {:.2}, {:.2}, {:.2}, {:.2} = **{:.2}** | {} | {} | {:.2}, {:.2}, {:.2} = **{:.2}** | {} | {} |",
                 if run == Run::Paper { "A" } else { "B" },
                 TABLES[ti].sr,
                 rb.fused_parts[0],
@@ -736,11 +740,13 @@ fn mechanism_section(o: &mut String, r: &Results) {
                 rb.fused_parts[3],
                 rb.fused_ns,
                 interval(&u.t3, 1e9),
+                sig(g.t3.value * 1e9 - rb.fused_ns),
                 rb.levoy_parts[0],
                 rb.levoy_parts[1],
                 rb.levoy_parts[2],
                 rb.levoy_ns,
-                interval(&u.t2, 1e9)
+                interval(&u.t2, 1e9),
+                sig(g.t2.value * 1e9 - rb.levoy_ns)
             );
             let grad_shade = k.gradient + if run.eq1() { k.eq1 } else { 0.0 } + k.shade * f.shadings / f.gradients.max(1e-12);
             let budget = case3_budget(g.t2.value * 1e9, g.t3.value * 1e9, &f, grad_shade);
@@ -774,12 +780,27 @@ fn why_case(
 ) -> String {
     let visible_fused = rb.fused_parts[1] + rb.fused_parts[2];
     let visible_levoy = rb.levoy_parts[1];
-    let (dearer, cheaper) = if visible_fused > visible_levoy { ("fused", "Levoy's") } else { ("Levoy's", "fused") };
+    let visible = if visible_fused > visible_levoy {
+        "the fused pipeline's visible-only work is the dearer"
+    } else {
+        "Levoy's visible-only work is the dearer"
+    };
+    let always = if rb.fused_parts[0] > rb.levoy_parts[0] {
+        "the fused pipeline's is the dearer"
+    } else {
+        "Levoy's is the dearer"
+    };
+    let (rem_f, rem_l) = (g.t3.value * 1e9 - rb.fused_ns, g.t2.value * 1e9 - rb.levoy_ns);
+    let loops = if rem_f > rem_l {
+        "the fused pipeline's is the larger"
+    } else {
+        "Levoy's is the larger"
+    };
     let base = format!(
-        "{} (SR {}), {}: a visible share of {:.1} % (fused) and {:.1} % (Levoy) of the samples; per sample taken the \
-         fused pipeline's visible-only work costs {:.2} ns (gradient{} and shading) against Levoy's {:.2} ns (21 colour \
-         lerps), so the {dearer} pipeline's visible samples make its average sample dearer than the {cheaper}; the \
-         always-paid parts are {:.2} ns (fused value + classify) and {:.2} ns (Levoy opacity)",
+        "{} (SR {}), {}: a visible share of {:.1} % (fused) and {:.1} % (Levoy) of the samples. Per sample taken, the \
+         visible-only work costs {:.2} ns in the fused pipeline (gradient{} and shading) and {:.2} ns in Levoy's (21 \
+         colour lerps): {visible}; the always-paid part costs {:.2} ns (fused value + classify) and {:.2} ns (Levoy \
+         opacity): {always}; the loop remainder not in the kernels is {} and {} ns: {loops}",
         run.label(),
         TABLES[ti].sr,
         prose::verdict(g.case, u),
@@ -790,6 +811,8 @@ fn why_case(
         visible_levoy,
         rb.fused_parts[0],
         rb.levoy_parts[0],
+        sig(rem_f),
+        sig(rem_l),
     );
     let tail = match (g.case, budget) {
         (Case::Three, _) => ". It is already the paper's case 3.".to_owned(),
@@ -805,7 +828,10 @@ fn why_case(
         ),
         (_, None) => format!(
             ". Case 3 cannot be reached by cheaper gradients and shading alone: even at no cost the rest of the fused \
-             sample stays above T2 = {} ns; its resampling and classification (or the loop) would have to get cheaper",
+             sample ({} ns, of which {} ns loop remainder) stays above T2 = {} ns; its loop, resampling or \
+             classification would have to get cheaper",
+            sig(g.t3.value * 1e9 - f.gradients * grad_shade),
+            sig(rem_f),
             sig(g.t2.value * 1e9)
         ),
     };

@@ -197,7 +197,8 @@ pub fn otsu_threshold(volume: &Volume) -> f32 {
     }
     let total: u64 = hist.iter().sum();
     let sum_all: f64 = hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum();
-    let (mut w0, mut sum0, mut best, mut best_t) = (0u64, 0.0, -1.0, 0usize);
+    // Equal variances over a run of empty bins: take the middle of the run of best splits.
+    let (mut w0, mut sum0, mut best, mut best_lo, mut best_hi) = (0u64, 0.0, -1.0, 0usize, 0usize);
     for (t, &c) in hist.iter().enumerate() {
         w0 += c;
         sum0 += t as f64 * c as f64;
@@ -207,12 +208,15 @@ pub fn otsu_threshold(volume: &Volume) -> f32 {
         }
         let (m0, m1) = (sum0 / w0 as f64, (sum_all - sum0) / w1 as f64);
         let between = w0 as f64 * w1 as f64 * (m0 - m1).powi(2);
-        if between > best {
+        if between > best * (1.0 + 1e-12) {
             best = between;
-            best_t = t;
+            (best_lo, best_hi) = (t, t);
+        } else if between >= best * (1.0 - 1e-12) {
+            best_hi = t;
         }
     }
-    best_t as f32 / 255.0
+    // Bin t splits values <= t from those above: the threshold is its upper edge.
+    (best_lo + best_hi + 1) as f32 / 2.0 / 255.0
 }
 
 /// A transfer function for a T1 MRI head, from the data: Otsu's threshold `t` between air and

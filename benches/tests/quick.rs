@@ -1,5 +1,6 @@
 //! Runs `reproduce --quick` into a temporary folder and checks what it wrote: the report's
-//! structure (both tables side by side with the paper, the case stated, the model row by row,
+//! structure (both runs, departures, both tables side by side with the paper, intervals and the
+//! case with its bootstrap share, the model comparison, the mechanism, Figure 16's numbers,
 //! memory), the charts, and that the counters the model is fitted to add up in the CSV.
 
 use std::collections::HashMap;
@@ -52,41 +53,61 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
     for heading in [
         "# Reproduction of Zuffo & Lopes",
         "## Summary",
+        "## Departures from the paper",
         "## Table 1 (SR = 0.2) side by side with the paper",
         "## Table 2 (SR = 0.8) side by side with the paper",
-        "## The model, row by row",
-        "## Two terms for the fused pipeline?",
+        "## The SR effect",
+        "## The model tested and extended",
+        "## The mechanism",
         "## Memory",
         "## Figures",
         "## Counters",
         "| machine |",
         "| commit |",
+        "| load |",
         "| volume |",
+        "sample path: **scalar loop**",
+        "sample path: **four lanes**",
         "Quick mode",
     ] {
         assert!(md.contains(heading), "report lacks `{heading}`");
     }
     assert!(md.contains("head phantom") || md.contains("MRI head"), "the report must name the volume");
-    assert!(
-        md.contains("**On this machine it is case") || md.contains("**The case depends"),
-        "the report must state the case"
-    );
+    // Every departure the issue lists has a row.
+    let departures = table_after(&md, "## Departures from the paper");
+    for what in ["data", "transfer function", "eq. 1", "early ray termination", "empty-space skipping", "threads", "storage", "lerp counts"] {
+        assert!(departures.iter().any(|r| r.starts_with(&format!("| {what}"))), "no departure row for {what}");
+    }
+    // Every group: T1, T2, T3 with intervals and a case with its bootstrap share.
+    let summary = table_after(&md, "## Summary");
+    let ours: Vec<&&str> = summary.iter().filter(|r| r.starts_with("| run ")).collect();
+    assert_eq!(ours.len(), 2 * 3, "two tables x (run A 1 thread, run B 1 and all threads)");
+    for r in &ours {
+        assert!(r.matches('[').count() >= 4, "intervals for T1, T2, T3, T2/T3: {r}");
+        assert!(r.contains("case ") && r.contains(" %)"), "case with its share: {r}");
+    }
+    assert!(md.contains("bootstrap draws") || md.contains("not settled"), "the verdict with its share");
 
     // Both tables side by side: one row per size, the paper's numbers next to ours.
     for (heading, first_paper_levoy) in [("## Table 1 (SR = 0.2)", "22"), ("## Table 2 (SR = 0.8)", "23")] {
         let rows = table_after(&md, heading);
         assert_eq!(rows.len(), QUICK_ROWS, "{heading}: {rows:?}");
         let cells: Vec<&str> = rows[0].split('|').map(str::trim).collect();
-        assert_eq!(cells[4], first_paper_levoy, "{heading}: the paper's T_Levoy at size 0");
+        assert_eq!(cells[2], first_paper_levoy, "{heading}: the paper's T_Levoy at size 0");
+        assert!(rows[1].matches('[').count() == 3, "{heading}: an L/N interval per group: {}", rows[1]);
     }
-    // Predicted vs measured with the relative error for every row of every table and thread mode.
-    let model_tables = md.matches("### Table ").count();
-    assert_eq!(model_tables, 4, "two tables x two thread modes");
-    for heading in ["### Table 1 (SR = 0.2), 1 thread", "### Table 2 (SR = 0.8), all"] {
+    // The model comparison: three models per pipeline, one kept, for each run and thread mode.
+    for heading in ["### run A, the paper's setting, 1 thread", "### run B, today's default path, 1 thread"] {
         let rows = table_after(&md, heading);
-        assert_eq!(rows.len(), QUICK_ROWS, "{heading}");
-        assert!(rows.iter().skip(1).all(|r| r.matches('%').count() == 2), "{heading}: errors for both pipelines");
+        assert_eq!(rows.len(), 6, "{heading}: 3 models x 2 pipelines");
+        assert_eq!(rows.iter().filter(|r| r.contains("**kept**")).count(), 2, "{heading}: one kept per pipeline");
     }
+    assert!(md.contains("SR sweep at"), "the held-out SR sweep");
+    // The mechanism: operations per sample for both runs, SRs and pipelines; kernel costs.
+    let mech = table_after(&md, "## The mechanism");
+    assert_eq!(mech.len(), 2 * 2 * 2, "runs x SRs x pipelines");
+    assert!(md.contains("Levoy colour (21 lerps)"), "kernel costs");
+    assert!(md.contains("PSNR fused vs Levoy"), "Figure 16's numbers");
     assert_eq!(table_after(&md, "## Memory").len(), 2, "the head and the 256^3 volume");
     assert!(md.contains("67,108,864 B"), "the 256^3 RGBO volume is 64 MiB at 4 bytes a voxel");
     assert!(md.contains("counter checks hold"), "counter checks failed:\n{md}");
@@ -95,14 +116,17 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
         let svg = std::fs::read_to_string(dir.0.join(file)).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{file} is not a whole SVG");
         assert!(svg.contains(figure) && svg.contains("Levoy") && svg.contains("fused"), "{file}: caption, legend");
+        assert!(svg.contains("its own s") && svg.contains("no unit"), "{file}: the paper on its own axis, the ratio panel");
     }
+    let png = std::fs::read(dir.0.join("paper-fig16.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG", "Figure 16 is a PNG");
 
     // The CSV: every frame, and the counters the model uses add up.
     let csv = std::fs::read_to_string(dir.0.join("paper-reproduction.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let rows: Vec<HashMap<&str, &str>> = lines.map(|l| header.iter().copied().zip(l.split(',')).collect()).collect();
-    assert_eq!(rows.len(), 2 * QUICK_ROWS * 2 * 2, "tables x sizes x threads x pipelines");
+    assert_eq!(rows.len(), 2 * QUICK_ROWS * 3 * 2, "tables x sizes x (run A 1 thread, run B 1 and all) x pipelines");
     let int = |r: &HashMap<&str, &str>, k: &str| -> u64 { r[k].parse().unwrap_or_else(|_| panic!("{k} = {}", r[k])) };
     let mut by_key = HashMap::new();
     for r in &rows {
@@ -120,11 +144,16 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
             }
             "fused" => {
                 assert_eq!(int(r, "intermediate_bytes"), 0, "{r:?}");
-                // Shading on, no gradient opacity: every composited sample was shaded.
+                // Shading on: every composited sample was shaded (eq. 1 may drop a sample after its
+                // gradient, before shading).
                 assert_eq!(int(r, "samples_shaded"), composited, "{r:?}");
             }
             other => panic!("unknown pipeline {other}"),
         }
+        if r["run"] == "paper" {
+            assert_eq!(int(r, "samples_leapt"), 0, "run A has no empty-space skipping: {r:?}");
+        }
+        assert_eq!(r["rep_times_s"].split(';').count(), int(r, "reps") as usize, "every repetition kept: {r:?}");
         if samples > 0 {
             let predicted: f64 = r["predicted_s"].parse().unwrap();
             assert!(predicted > 0.0 && r["relative_error"].parse::<f64>().unwrap().is_finite(), "{r:?}");
@@ -133,10 +162,10 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
             .iter()
             .map(|k| int(r, k))
             .collect();
-        by_key.entry((r["table"], r["row"], r["pipeline"])).or_insert_with(Vec::new).push(counters);
+        by_key.entry((r["run"], r["table"], r["row"], r["pipeline"])).or_insert_with(Vec::new).push(counters);
     }
     for (key, v) in &by_key {
-        assert_eq!(v.len(), 2, "{key:?}: 1 and all threads");
-        assert_eq!(v[0], v[1], "{key:?}: counters differ between 1 and all threads");
+        assert_eq!(v.len(), if key.0 == "today" { 2 } else { 1 }, "{key:?}: thread modes");
+        assert_eq!(v[0], v[v.len() - 1], "{key:?}: counters differ between 1 and all threads");
     }
 }

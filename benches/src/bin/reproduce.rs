@@ -16,10 +16,10 @@ use voxcast_benches::{charts, report};
 #[derive(Parser, Debug)]
 #[command(about = "Reproduce Tables 1-2 and Figures 14-15 of Zuffo & Lopes on this machine")]
 struct Args {
-    /// Six of the sixteen sizes at a quarter of the side, three repetitions: under a minute.
+    /// Six of the sixteen sizes at a fifth of the side, three repetitions: under a minute.
     #[arg(long)]
     quick: bool,
-    /// Timed repetitions of every frame (default 7; 3 with --quick).
+    /// Timed repetitions of every frame (default 5; 3 with --quick).
     #[arg(long)]
     reps: Option<usize>,
     /// Folder for the report, CSV and charts (default `docs`; with --quick, a folder in the
@@ -70,7 +70,7 @@ fn main() -> anyhow::Result<()> {
     let plan = if args.quick {
         Plan { reps: args.reps.unwrap_or(3), ..Plan::quick() }
     } else {
-        Plan::full(args.reps.unwrap_or(7))
+        Plan::full(args.reps.unwrap_or(5))
     };
     anyhow::ensure!(plan.reps >= 2, "--reps must be at least 2 (the bootstrap resamples repetitions)");
     eprintln!("volume: {}", workload.description());
