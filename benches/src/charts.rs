@@ -50,7 +50,9 @@ fn ours_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
         let mut v: Vec<_> = r
             .summaries
             .iter()
-            .filter(|s| s.key.run == run && s.key.table == ti && s.key.threads == Threads::Single && s.key.pipeline == p)
+            .filter(|s| {
+                s.key.run == run && s.key.table == ti && s.key.threads == Threads::Single && s.key.pipeline == p
+            })
             .map(|s| (s.units / 1e3, s.median_s * 1e3, s.min_s * 1e3, s.max_s * 1e3))
             .collect();
         v.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -97,7 +99,9 @@ fn ours_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
                     EmptyElement::at((p.0, y.min(y_max))) + PathElement::new(vec![(-3, 0), (3, 0)], bar)
                 }))?;
             }
-            chart.draw_series(v.iter().map(|&(x, _, lo, hi)| PathElement::new(vec![(x, lo), (x, hi.min(y_max))], bar)))?;
+            chart.draw_series(
+                v.iter().map(|&(x, _, lo, hi)| PathElement::new(vec![(x, lo), (x, hi.min(y_max))], bar)),
+            )?;
             if let Some(g) = r.groups.iter().find(|g| g.run == run && g.table == ti && g.threads == Threads::Single) {
                 let line: Vec<(f64, f64)> = g
                     .rows
@@ -114,7 +118,11 @@ fn ours_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
                     chart.draw_series(LineSeries::new(line, c.stroke_width(1)))?;
                 }
             }
-            let text = format!("{}, {}", label(p), if run == Run::Paper { "run A (paper's setting)" } else { "run B (today's default)" });
+            let text = format!(
+                "{}, {}",
+                label(p),
+                if run == Run::Paper { "run A (paper's setting)" } else { "run B (today's default)" }
+            );
             let line_style = c.stroke_width(1);
             match p {
                 Pipeline::Levoy => {
@@ -128,11 +136,13 @@ fn ours_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
                 }
                 Pipeline::Fused => {
                     let square = move |at| EmptyElement::at(at) + Rectangle::new([(-4, -4), (4, 4)], style);
-                    chart.draw_series(v.iter().map(|&(x, y, _, _)| square((x, y))))?.label(text).legend(move |(x, y)| {
-                        EmptyElement::at((x, y))
-                            + PathElement::new(vec![(0, 0), (18, 0)], line_style)
-                            + Rectangle::new([(5, -4), (13, 4)], style)
-                    });
+                    chart.draw_series(v.iter().map(|&(x, y, _, _)| square((x, y))))?.label(text).legend(
+                        move |(x, y)| {
+                            EmptyElement::at((x, y))
+                                + PathElement::new(vec![(0, 0), (18, 0)], line_style)
+                                + Rectangle::new([(5, -4), (13, 4)], style)
+                        },
+                    );
                 }
             }
         }
@@ -179,13 +189,12 @@ fn paper_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
         let style = PAPER.filled();
         let series = match p {
             Pipeline::Levoy => chart.draw_series(v.iter().map(|&xy| Circle::new(xy, 4, style)))?,
-            Pipeline::Fused => chart.draw_series(
-                v.iter().map(|&xy| EmptyElement::at(xy) + Rectangle::new([(-4, -4), (4, 4)], style)),
-            )?,
+            Pipeline::Fused => chart
+                .draw_series(v.iter().map(|&xy| EmptyElement::at(xy) + Rectangle::new([(-4, -4), (4, 4)], style)))?,
         };
-        series
-            .label(format!("paper: {}", label(p)))
-            .legend(move |(x, y)| EmptyElement::at((x, y)) + PathElement::new(vec![(0, 0), (18, 0)], PAPER.stroke_width(2)));
+        series.label(format!("paper: {}", label(p))).legend(move |(x, y)| {
+            EmptyElement::at((x, y)) + PathElement::new(vec![(0, 0), (18, 0)], PAPER.stroke_width(2))
+        });
     }
     chart
         .configure_series_labels()
@@ -200,16 +209,17 @@ fn paper_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
 fn ratio_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
     let table = &TABLES[ti];
     let paper_scale = r.plan.side_scale * r.plan.side_scale;
-    let paper: Vec<(f64, f64)> = table
-        .rows
-        .iter()
-        .skip(1)
-        .map(|row| (f64::from(row.units_k) * paper_scale, row.levoy_s / row.new_s))
-        .collect();
-    let mut series: Vec<(Run, Vec<(f64, f64, f64, f64)>)> = Vec::new();
+    let paper: Vec<(f64, f64)> =
+        table.rows.iter().skip(1).map(|row| (f64::from(row.units_k) * paper_scale, row.levoy_s / row.new_s)).collect();
+    // (run, [(units, point, lo, hi)])
+    type Series = Vec<(Run, Vec<(f64, f64, f64, f64)>)>;
+    let mut series: Series = Vec::new();
     for &run in &r.plan.runs {
         if let Some((_, u)) = r.group(run, ti, Threads::Single) {
-            series.push((run, u.rows.iter().map(|row| (row.units / 1e3, row.ratio.point, row.ratio.lo, row.ratio.hi)).collect()));
+            series.push((
+                run,
+                u.rows.iter().map(|row| (row.units / 1e3, row.ratio.point, row.ratio.lo, row.ratio.hi)).collect(),
+            ));
         }
     }
     let x_max = 1500.0 * paper_scale * 1.05;
@@ -245,10 +255,18 @@ fn ratio_panel(area: &Area<'_>, r: &Results, ti: usize) -> anyhow::Result<()> {
     for (run, v) in &series {
         let c = if *run == Run::Paper { BLACK } else { RUN_B };
         let style = if *run == Run::Paper { c.filled() } else { c.stroke_width(2) };
-        chart.draw_series(v.iter().map(|&(x, _, lo, hi)| PathElement::new(vec![(x, lo.min(y_hi)), (x, hi.min(y_hi))], c.mix(0.6).stroke_width(1))))?;
+        chart.draw_series(v.iter().map(|&(x, _, lo, hi)| {
+            PathElement::new(vec![(x, lo.min(y_hi)), (x, hi.min(y_hi))], c.mix(0.6).stroke_width(1))
+        }))?;
         chart
-            .draw_series(v.iter().map(|&(x, y, _, _)| EmptyElement::at((x, y.min(y_hi))) + Circle::new((0, 0), 4, style)))?
-            .label(if *run == Run::Paper { "run A (paper's setting), 1 thread" } else { "run B (today's default), 1 thread" })
+            .draw_series(
+                v.iter().map(|&(x, y, _, _)| EmptyElement::at((x, y.min(y_hi))) + Circle::new((0, 0), 4, style)),
+            )?
+            .label(if *run == Run::Paper {
+                "run A (paper's setting), 1 thread"
+            } else {
+                "run B (today's default), 1 thread"
+            })
             .legend(move |(x, y)| EmptyElement::at((x, y)) + Circle::new((9, 0), 4, style));
     }
     chart

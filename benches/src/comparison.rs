@@ -227,9 +227,8 @@ pub fn compare_pipeline(pipeline: Pipeline, pts: &[Point]) -> Option<PipelineCom
     let fits: Vec<ModelFit> = ModelKind::ALL.iter().filter_map(|&k| fit_model(k, pts)).collect();
     let kept = keep(&fits)?;
     let first: Vec<Point> = pts.iter().filter(|p| p.table == 0).copied().collect();
-    let second: Vec<f64> = fit_points(ModelKind::M0, &first).map_or_else(Vec::new, |c| {
-        pts.iter().filter(|p| p.table == 1).map(|p| rel(ModelKind::M0, &c, p)).collect()
-    });
+    let second: Vec<f64> = fit_points(ModelKind::M0, &first)
+        .map_or_else(Vec::new, |c| pts.iter().filter(|p| p.table == 1).map(|p| rel(ModelKind::M0, &c, p)).collect());
     Some(PipelineComparison { pipeline, fits, kept, cross_sr_rms: rms(&second), cross_sr_worst: worst(&second) })
 }
 
@@ -251,11 +250,11 @@ mod tests {
     fn synthetic(per_sample: [f64; 2], per_ray: f64, noise: f64) -> Vec<Point> {
         let mut rng = crate::bootstrap::Rng::new(3);
         let mut out = Vec::new();
-        for table in 0..2 {
+        for (table, cost) in per_sample.into_iter().enumerate() {
             for i in 1..=8 {
                 let rays = 20_000.0 * f64::from(i);
                 let samples = rays * if table == 0 { 60.0 } else { 15.0 };
-                let clean = samples * per_sample[table] + rays * per_ray;
+                let clean = samples * cost + rays * per_ray;
                 let jitter = 1.0 + noise * ((rng.below(1000) as f64 / 1000.0) - 0.5);
                 out.push(Point { table, units: rays, samples, rays, y: clean * jitter });
             }

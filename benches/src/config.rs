@@ -65,7 +65,8 @@ impl Run {
     /// The settings of a frame of this run.
     #[must_use]
     pub fn settings(self, pipeline: Pipeline, threads: Threads, step: f32, width: u32, height: u32) -> RenderSettings {
-        let base = RenderSettings { width, height, pipeline, step, parallel: threads.parallel(), ..RenderSettings::default() };
+        let base =
+            RenderSettings { width, height, pipeline, step, parallel: threads.parallel(), ..RenderSettings::default() };
         match self {
             Self::Paper => RenderSettings {
                 simd: false,
@@ -98,7 +99,10 @@ mod tests {
         assert_eq!(p.reconstruction, Reconstruction::TrilinearEq6);
         let t = Run::Today.settings(Pipeline::Fused, Threads::All, 0.8, 10, 10);
         let d = RenderSettings::default();
-        assert_eq!((t.simd, t.early_termination, t.empty_space_skipping), (d.simd, d.early_termination, d.empty_space_skipping));
+        assert_eq!(
+            (t.simd, t.early_termination, t.empty_space_skipping),
+            (d.simd, d.early_termination, d.empty_space_skipping)
+        );
         assert_eq!(t.reconstruction, d.reconstruction);
         assert_eq!(Run::Paper.sample_path(), "scalar loop");
         let base = voxcast_core::Preset::Ramp.transfer_function();

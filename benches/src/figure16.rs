@@ -71,7 +71,8 @@ fn render(workload: &Workload, pipeline: Pipeline, sr: f32, (w, h): (u32, u32)) 
     let run = Run::Paper;
     // Run A's settings on every thread and four lanes: the same pixels as its scalar, 1-thread
     // frames (the core asserts both), in a fraction of the time.
-    let s = voxcast_core::RenderSettings { parallel: true, simd: true, ..run.settings(pipeline, Threads::All, sr, w, h) };
+    let s =
+        voxcast_core::RenderSettings { parallel: true, simd: true, ..run.settings(pipeline, Threads::All, sr, w, h) };
     let tf = workload.transfer_for(run);
     Ok(Prepared::new(&workload.volume, &tf, &workload.camera, &s)?.render(None, system_clock)?.image)
 }
@@ -93,8 +94,7 @@ pub fn figure_16(workload: &Workload, settings: &[(f32, (u32, u32))]) -> anyhow:
             .zip(levoy.rgba.chunks_exact(4))
             .filter(|(p, q)| (0..3).any(|c| p[c].abs_diff(q[c]) > 8))
             .count();
-        let max_diff =
-            fused.rgba.iter().zip(&levoy.rgba).map(|(a, b)| a.abs_diff(*b)).max().unwrap_or(0);
+        let max_diff = fused.rgba.iter().zip(&levoy.rgba).map(|(a, b)| a.abs_diff(*b)).max().unwrap_or(0);
         out.push(Comparison16 {
             sr,
             width: size.0,

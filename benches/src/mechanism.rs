@@ -186,14 +186,14 @@ pub fn measure_kernels(workload: &Workload, step: f32, repeats: usize) -> Option
         black_box(&visible).iter().map(|&p| lut.lookup(grid.cell(p).interpolate().value).alpha).sum()
     });
     let eq1 = time_per(nv, repeats, || {
-        black_box(&entries).iter().zip(black_box(&grads)).map(|(e, g)| lut.alpha_with_gradient(e, g.length_squared())).sum()
-    });
-    let shade = time_per(nv, repeats, || {
-        black_box(&colours)
+        black_box(&entries)
             .iter()
             .zip(black_box(&grads))
-            .fold(Vec3::ZERO, |acc, (&c, &g)| acc + shader.shade(c, g))
-            .x
+            .map(|(e, g)| lut.alpha_with_gradient(e, g.length_squared()))
+            .sum()
+    });
+    let shade = time_per(nv, repeats, || {
+        black_box(&colours).iter().zip(black_box(&grads)).fold(Vec3::ZERO, |acc, (&c, &g)| acc + shader.shade(c, g)).x
     });
     let composite = time_per(nv, repeats, || {
         let mut acc = Accum::default();
@@ -260,12 +260,7 @@ pub fn rebuild(k: &KernelCosts, levoy: &OpsPerSample, fused: &OpsPerSample, eq1:
         fused.composites * k.composite,
     ];
     let levoy_parts = [k.levoy_opacity, levoy.composites * k.levoy_colour, levoy.composites * k.composite];
-    Rebuilt {
-        levoy_ns: levoy_parts.iter().sum(),
-        fused_ns: fused_parts.iter().sum(),
-        fused_parts,
-        levoy_parts,
-    }
+    Rebuilt { levoy_ns: levoy_parts.iter().sum(), fused_ns: fused_parts.iter().sum(), fused_parts, levoy_parts }
 }
 
 /// What it would take to reach case 3 (T3 < T2) from fitted `t2_ns`, `t3_ns`: the largest

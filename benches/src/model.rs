@@ -191,9 +191,7 @@ impl GroupFit {
 pub fn find(summaries: &[Summary], run: Run, table: usize, threads: Threads, pipeline: Pipeline) -> Vec<&Summary> {
     let mut v: Vec<&Summary> = summaries
         .iter()
-        .filter(|s| {
-            s.key.run == run && s.key.table == table && s.key.threads == threads && s.key.pipeline == pipeline
-        })
+        .filter(|s| s.key.run == run && s.key.table == table && s.key.threads == threads && s.key.pipeline == pipeline)
         .collect();
     v.sort_by_key(|s| s.key.row);
     v

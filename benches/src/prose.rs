@@ -52,20 +52,18 @@ pub fn interval(i: &Interval, k: f64) -> String {
 pub fn verdict(point: Case, u: &GroupUncertainty) -> String {
     let s = u.share(point);
     if s >= 0.95 {
-        format!(
-            "case {} ({}) in {} of {} bootstrap draws",
-            point.number(),
-            point.relation(),
-            share(s),
-            u.resamples
-        )
+        format!("case {} ({}) in {} of {} bootstrap draws", point.number(), point.relation(), share(s), u.resamples)
     } else {
         let parts: Vec<String> = Case::ALL
             .iter()
             .filter(|c| u.share(**c) > 0.0)
             .map(|c| format!("case {} in {}", c.number(), share(u.share(*c))))
             .collect();
-        format!("not settled: the point estimate is case {}, but the bootstrap gives {}", point.number(), parts.join(", "))
+        format!(
+            "not settled: the point estimate is case {}, but the bootstrap gives {}",
+            point.number(),
+            parts.join(", ")
+        )
     }
 }
 
@@ -114,7 +112,9 @@ pub fn crossover_against_rows(crossover: Option<(&Interval, f64)>, rows: &[RowRa
         }
         None => {
             if levoy.is_empty() {
-                format!("the model has no crossover (the fused pipeline is cheaper per unit); {measured}, which agrees.")
+                format!(
+                    "the model has no crossover (the fused pipeline is cheaper per unit); {measured}, which agrees."
+                )
             } else {
                 format!(
                     "the model has no crossover (the fused pipeline is cheaper per unit), but it is {measured}: the \
@@ -137,7 +137,12 @@ pub fn change(rel: &Interval) -> String {
         let neg = Interval { point: -rel.point, lo: -rel.hi, hi: -rel.lo };
         format!("falls by {}", body(&neg, 100.0))
     } else {
-        format!("does not change measurably ({} %, interval [{}, {}] includes 0)", sig(rel.point * 100.0), sig(rel.lo * 100.0), sig(rel.hi * 100.0))
+        format!(
+            "does not change measurably ({} %, interval [{}, {}] includes 0)",
+            sig(rel.point * 100.0),
+            sig(rel.lo * 100.0),
+            sig(rel.hi * 100.0)
+        )
     }
 }
 
@@ -157,7 +162,9 @@ pub fn fewer_more(ours: f64, theirs: f64) -> &'static str {
 /// this workload.
 #[must_use]
 pub fn lerp_sentence(levoy: f64, fused: f64) -> String {
-    let who = if levoy > fused { "Levoy's pipeline does more lerps per sample, as the paper argues" } else {
+    let who = if levoy > fused {
+        "Levoy's pipeline does more lerps per sample, as the paper argues"
+    } else {
         "the fused pipeline does as many or more lerps per sample than Levoy's, the reverse of the paper's argument"
     };
     format!(
@@ -202,7 +209,9 @@ mod tests {
         assert!(verdict(Case::One, &unc([1.0, 0.0, 0.0])).starts_with("case 1 (T2 < T3) in 100 %"));
         let split = verdict(Case::One, &unc([0.6, 0.3, 0.1]));
         assert!(split.starts_with("not settled"), "{split}");
-        assert!(split.contains("case 1 in 60 %") && split.contains("case 2 in 30 %") && split.contains("case 3 in 10 %"));
+        assert!(
+            split.contains("case 1 in 60 %") && split.contains("case 2 in 30 %") && split.contains("case 3 in 10 %")
+        );
         // A point estimate the draws contradict is not printed as the verdict.
         let wrong = verdict(Case::Three, &unc([0.97, 0.03, 0.0]));
         assert!(wrong.starts_with("not settled"), "{wrong}");
@@ -216,7 +225,8 @@ mod tests {
         assert!(s.contains("The rows agree") && !s.contains("contradict"), "{s}");
         assert!(s.contains("fused faster at X·Y/SR = 100k") && s.contains("Levoy faster at 1500k"), "{s}");
         // The issue's example: fused still faster (L/N above 1) beyond the claimed crossover.
-        let against = [row(100_000.0, 1.8, 1.7, 1.9), row(600_000.0, 1.06, 1.02, 1.1), row(1_500_000.0, 0.9, 0.85, 0.95)];
+        let against =
+            [row(100_000.0, 1.8, 1.7, 1.9), row(600_000.0, 1.06, 1.02, 1.1), row(1_500_000.0, 0.9, 0.85, 0.95)];
         let s = crossover_against_rows(Some((&x, 1.0)), &against);
         assert!(s.contains("**contradict**") && s.contains("at 600k"), "{s}");
         let none = crossover_against_rows(None, &against);

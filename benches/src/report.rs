@@ -177,7 +177,11 @@ fn header(o: &mut String, r: &Results) {
          the end; median run-queue wait (time this process was runnable but waited for a CPU, per second of frame \
          time) {} with 1 thread, {} with all threads |",
         m.load_start.as_deref().unwrap_or("unknown"),
-        r.load_during.iter().map(|l| l.split_whitespace().next().unwrap_or("?").to_owned()).collect::<Vec<_>>().join(", "),
+        r.load_during
+            .iter()
+            .map(|l| l.split_whitespace().next().unwrap_or("?").to_owned())
+            .collect::<Vec<_>>()
+            .join(", "),
         r.load_end.as_deref().unwrap_or("unknown"),
         waits(Threads::Single),
         waits(Threads::All)
@@ -439,21 +443,23 @@ fn side_by_side(o: &mut String, r: &Results, ti: usize) {
         let size = r.plan.size(table, row);
         let mut line = format!(
             "| {} | {} | {} | {:.2} | {} x {} |",
-            p.units_k, p.levoy_s, p.new_s, p.levoy_s / p.new_s, size.0, size.1
+            p.units_k,
+            p.levoy_s,
+            p.new_s,
+            p.levoy_s / p.new_s,
+            size.0,
+            size.1
         );
         for &(run, t) in &groups {
             let l = summary(r, run, ti, row, t, Pipeline::Levoy);
             let f = summary(r, run, ti, row, t, Pipeline::Fused);
-            let ratio = r
-                .group(run, ti, t)
-                .and_then(|(_, u)| u.rows.iter().find(|x| x.row == row))
-                .map_or_else(
-                    || match (l, f) {
-                        (Some(l), Some(f)) => format!("{:.0} (T1 alone)", l.median_s / f.median_s.max(1e-12)),
-                        _ => "–".to_owned(),
-                    },
-                    |x| format!("{:.2} [{:.2}, {:.2}]", x.ratio.point, x.ratio.lo, x.ratio.hi),
-                );
+            let ratio = r.group(run, ti, t).and_then(|(_, u)| u.rows.iter().find(|x| x.row == row)).map_or_else(
+                || match (l, f) {
+                    (Some(l), Some(f)) => format!("{:.0} (T1 alone)", l.median_s / f.median_s.max(1e-12)),
+                    _ => "–".to_owned(),
+                },
+                |x| format!("{:.2} [{:.2}, {:.2}]", x.ratio.point, x.ratio.lo, x.ratio.hi),
+            );
             let _ = write!(
                 line,
                 " {} | {} | {} |",
@@ -486,7 +492,10 @@ fn sr_effect(o: &mut String, r: &Results) {
         p1.t2_per_unit / p1.t3_per_unit,
         p2.t2_per_unit / p2.t3_per_unit
     );
-    let _ = writeln!(o, "| | T2 from SR 0.2 to 0.8 | T3 from SR 0.2 to 0.8 | T2/T3 at 0.2 | at 0.8 |\n|---|---|---|---|---|");
+    let _ = writeln!(
+        o,
+        "| | T2 from SR 0.2 to 0.8 | T3 from SR 0.2 to 0.8 | T2/T3 at 0.2 | at 0.8 |\n|---|---|---|---|---|"
+    );
     for &run in &r.plan.runs {
         for t in run.threads() {
             let (Some((g1, u1)), Some((g2, u2))) = (r.group(run, 0, t), r.group(run, 1, t)) else { continue };
@@ -541,7 +550,9 @@ fn model_section(o: &mut String, r: &Results) {
                 let coefs = match f.kind {
                     ModelKind::M0 => format!("{} ns/sample", ns_se(&f.coefs[0])),
                     ModelKind::M1 => format!("{} ns/sample, {} ns/ray", ns_se(&f.coefs[0]), ns_se(&f.coefs[1])),
-                    ModelKind::M2 => format!("{} (SR 0.2), {} (SR 0.8) ns/sample", ns_se(&f.coefs[0]), ns_se(&f.coefs[1])),
+                    ModelKind::M2 => {
+                        format!("{} (SR 0.2), {} (SR 0.8) ns/sample", ns_se(&f.coefs[0]), ns_se(&f.coefs[1]))
+                    }
                 };
                 let _ = writeln!(
                     o,
@@ -586,7 +597,10 @@ fn model_section(o: &mut String, r: &Results) {
                  Levoy's predictions use the T1 of Table 1's fit.\n",
                 sweep[0].width, sweep[0].height
             );
-            let _ = writeln!(o, "| SR | pipeline | samples | rays | measured (ms) | M0 (error) | M1 (error) | M2 |\n|---|---|---|---|---|---|---|---|");
+            let _ = writeln!(
+                o,
+                "| SR | pipeline | samples | rays | measured (ms) | M0 (error) | M1 (error) | M2 |\n|---|---|---|---|---|---|---|---|"
+            );
             let mut errs = [Vec::new(), Vec::new()];
             for p in &sweep {
                 let Some(pc) = c.pipelines.iter().find(|x| x.pipeline == p.pipeline) else { continue };
@@ -719,7 +733,7 @@ fn mechanism_section(o: &mut String, r: &Results) {
     );
     let mut explain = Vec::new();
     for &run in &r.plan.runs {
-        for ti in 0..TABLES.len() {
+        for (ti, table) in TABLES.iter().enumerate() {
             let (Some(k), Some(l), Some(f), Some((g, u))) = (
                 kernels_at(r, ti),
                 ops(r, run, ti, Pipeline::Levoy),
@@ -733,7 +747,7 @@ fn mechanism_section(o: &mut String, r: &Results) {
                 o,
                 "| {} | {} | {:.2}, {:.2}, {:.2}, {:.2} = **{:.2}** | {} | {} | {:.2}, {:.2}, {:.2} = **{:.2}** | {} | {} |",
                 if run == Run::Paper { "A" } else { "B" },
-                TABLES[ti].sr,
+                table.sr,
                 rb.fused_parts[0],
                 rb.fused_parts[1],
                 rb.fused_parts[2],
@@ -748,7 +762,8 @@ fn mechanism_section(o: &mut String, r: &Results) {
                 interval(&u.t2, 1e9),
                 sig(g.t2.value * 1e9 - rb.levoy_ns)
             );
-            let grad_shade = k.gradient + if run.eq1() { k.eq1 } else { 0.0 } + k.shade * f.shadings / f.gradients.max(1e-12);
+            let grad_shade =
+                k.gradient + if run.eq1() { k.eq1 } else { 0.0 } + k.shade * f.shadings / f.gradients.max(1e-12);
             let budget = case3_budget(g.t2.value * 1e9, g.t3.value * 1e9, &f, grad_shade);
             explain.push(why_case(run, ti, g, u, &l, &f, &rb, grad_shade, budget));
         }
@@ -791,11 +806,7 @@ fn why_case(
         "Levoy's is the dearer"
     };
     let (rem_f, rem_l) = (g.t3.value * 1e9 - rb.fused_ns, g.t2.value * 1e9 - rb.levoy_ns);
-    let loops = if rem_f > rem_l {
-        "the fused pipeline's is the larger"
-    } else {
-        "Levoy's is the larger"
-    };
+    let loops = if rem_f > rem_l { "the fused pipeline's is the larger" } else { "Levoy's is the larger" };
     let base = format!(
         "{} (SR {}), {}: a visible share of {:.1} % (fused) and {:.1} % (Levoy) of the samples. Per sample taken, the \
          visible-only work costs {:.2} ns in the fused pipeline (gradient{} and shading) and {:.2} ns in Levoy's (21 \
@@ -848,7 +859,10 @@ fn figures_section(o: &mut String, r: &Results) {
          which has no unit and compares directly (bars: bootstrap 95 %).\n",
         r.plan.reps
     );
-    let _ = writeln!(o, "![Figure 14 reproduced (SR = 0.2)]({FIGURE_14})\n\n![Figure 15 reproduced (SR = 0.8)]({FIGURE_15})\n");
+    let _ = writeln!(
+        o,
+        "![Figure 14 reproduced (SR = 0.2)]({FIGURE_14})\n\n![Figure 15 reproduced (SR = 0.8)]({FIGURE_15})\n"
+    );
     let _ = writeln!(
         o,
         "Figure 16 as a comparison at the timed 400 x 400 rows of run A (rows: SR 0.2, then SR 0.8; columns: fused, \
@@ -882,9 +896,13 @@ fn figures_section(o: &mut String, r: &Results) {
         let rings = if (f - l).abs() < 1.0 {
             "both pipelines are about equally far from their fine-step renders (within 1 dB): the step's rings are of similar strength".to_owned()
         } else if f < l {
-            format!("the fused image is further from its fine-step render than Levoy's ({f:.1} against {l:.1} dB): its step artefacts (wood-grain rings) are the stronger")
+            format!(
+                "the fused image is further from its fine-step render than Levoy's ({f:.1} against {l:.1} dB): its step artefacts (wood-grain rings) are the stronger"
+            )
         } else {
-            format!("Levoy's image is further from its fine-step render than the fused one ({l:.1} against {f:.1} dB): its step artefacts are the stronger")
+            format!(
+                "Levoy's image is further from its fine-step render than the fused one ({l:.1} against {f:.1} dB): its step artefacts are the stronger"
+            )
         };
         let _ = writeln!(
             o,
@@ -976,7 +994,6 @@ fn memory_section(o: &mut String, r: &Results) {
         );
     }
 }
-
 
 /// The CSV: one row per run, table, size, thread mode and pipeline, with medians, every
 /// repetition, counters and the per-table model's prediction.

@@ -120,7 +120,8 @@ pub fn run(workload: &Workload, opts: &RunOptions) -> anyhow::Result<Results> {
         .flat_map(|&run| SWEEP_SRS.iter().flat_map(move |&sr| Pipeline::ALL.map(|p| (run, p, sr))))
         .collect();
     let weight = |k: &FrameKey| plan.weight(&TABLES[k.table], k.row);
-    let sweep_weight = |sr: f32| (f64::from(sweep_size.0) * f64::from(sweep_size.1) / f64::from(sr) / 1000.0) as u64 + 20;
+    let sweep_weight =
+        |sr: f32| (f64::from(sweep_size.0) * f64::from(sweep_size.1) / f64::from(sr) / 1000.0) as u64 + 20;
     let total: u64 = (frames.iter().map(weight).sum::<u64>()
         + sweep_keys.iter().map(|k| sweep_weight(k.2)).sum::<u64>())
         * plan.reps as u64;
@@ -227,8 +228,7 @@ pub fn run(workload: &Workload, opts: &RunOptions) -> anyhow::Result<Results> {
 
     bar.set_message("kernel micro-timings");
     let repeats = if opts.quick { 9 } else { 41 };
-    let kernels =
-        TABLES.iter().filter_map(|t| measure_kernels(workload, t.sr, repeats).map(|k| (t.sr, k))).collect();
+    let kernels = TABLES.iter().filter_map(|t| measure_kernels(workload, t.sr, repeats).map(|k| (t.sr, k))).collect();
 
     bar.set_message("figure 16");
     let fig_settings: Vec<(f32, (u32, u32))> =

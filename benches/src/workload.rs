@@ -230,7 +230,12 @@ pub fn mri_transfer(volume: &Volume) -> (TransferFunction, String) {
     let c = |x: f32, r, g, b| ColourPoint { x: x.clamp(0.0, 1.0), rgb: [r, g, b] };
     let o = |x: f32, alpha| OpacityPoint { x: x.clamp(0.0, 1.0), alpha };
     let tf = TransferFunction {
-        colour: vec![c(0.0, 0.0, 0.0, 0.0), c(t, 0.85, 0.6, 0.5), c((2.5 * t).min(1.0), 1.0, 0.9, 0.82), c(1.0, 1.0, 0.95, 0.9)],
+        colour: vec![
+            c(0.0, 0.0, 0.0, 0.0),
+            c(t, 0.85, 0.6, 0.5),
+            c((2.5 * t).min(1.0), 1.0, 0.9, 0.82),
+            c(1.0, 1.0, 0.95, 0.9),
+        ],
         opacity: vec![o(0.0, 0.0), o(0.8 * t, 0.0), o(1.4 * t, 0.5), o(1.0, 0.5)],
         gradient_opacity: None,
     };

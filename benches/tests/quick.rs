@@ -75,7 +75,16 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
     assert!(md.contains("head phantom") || md.contains("MRI head"), "the report must name the volume");
     // Every departure the issue lists has a row.
     let departures = table_after(&md, "## Departures from the paper");
-    for what in ["data", "transfer function", "eq. 1", "early ray termination", "empty-space skipping", "threads", "storage", "lerp counts"] {
+    for what in [
+        "data",
+        "transfer function",
+        "eq. 1",
+        "early ray termination",
+        "empty-space skipping",
+        "threads",
+        "storage",
+        "lerp counts",
+    ] {
         assert!(departures.iter().any(|r| r.starts_with(&format!("| {what}"))), "no departure row for {what}");
     }
     // Every group: T1, T2, T3 with intervals and a case with its bootstrap share.
@@ -116,7 +125,10 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
         let svg = std::fs::read_to_string(dir.0.join(file)).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{file} is not a whole SVG");
         assert!(svg.contains(figure) && svg.contains("Levoy") && svg.contains("fused"), "{file}: caption, legend");
-        assert!(svg.contains("its own s") && svg.contains("no unit"), "{file}: the paper on its own axis, the ratio panel");
+        assert!(
+            svg.contains("its own s") && svg.contains("no unit"),
+            "{file}: the paper on its own axis, the ratio panel"
+        );
     }
     let png = std::fs::read(dir.0.join("paper-fig16.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG", "Figure 16 is a PNG");
