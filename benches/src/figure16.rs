@@ -1,7 +1,9 @@
 //! Figure 16 as a comparison: both pipelines' images at timed settings (the paper's run, the
 //! 400 x 400 rows of both tables), their difference, PSNR and SSIM against each other, and each
-//! against the same pipeline at a four-times finer step (SR 0.05), which isolates the step's
-//! artefacts (wood-grain rings) from the difference between the pipelines.
+//! against the same pipeline at a finer step (SR 0.05; Levoy's with f32 RGBO storage, since 8-bit
+//! storage quantises the faint per-step opacities of a small step), which isolates the step's
+//! artefacts (wood-grain rings, and for Levoy the 8-bit storage) from the difference between the
+//! pipelines.
 
 use crate::config::Run;
 use crate::measure::Threads;
@@ -67,7 +69,7 @@ pub fn difference(a: &Image, b: &Image, gain: u16) -> Image {
     Image { width: a.width, height: a.height, rgba }
 }
 
-fn render(workload: &Workload, pipeline: Pipeline, sr: f32, (w, h): (u32, u32)) -> anyhow::Result<Image> {
+fn render(workload: &Workload, pipeline: Pipeline, sr: f32, (w, h): (u32, u32), f32_rgbo: bool) -> anyhow::Result<Image> {
     let run = Run::Paper;
     // Run A's settings on every thread and four lanes: the same pixels as its scalar, 1-thread
     // frames (the core asserts both), in a fraction of the time.
@@ -83,10 +85,12 @@ pub fn figure_16(workload: &Workload, settings: &[(f32, (u32, u32))]) -> anyhow:
     let mut rows = Vec::new();
     let mut out = Vec::new();
     for &(sr, size) in settings {
-        let fused = render(workload, Pipeline::Fused, sr, size)?;
-        let levoy = render(workload, Pipeline::Levoy, sr, size)?;
-        let fine_f = render(workload, Pipeline::Fused, REFERENCE_SR, size)?;
-        let fine_l = render(workload, Pipeline::Levoy, REFERENCE_SR, size)?;
+        let fused = render(workload, Pipeline::Fused, sr, size, false)?;
+        let levoy = render(workload, Pipeline::Levoy, sr, size, false)?;
+        let fine_f = render(workload, Pipeline::Fused, REFERENCE_SR, size, false)?;
+        // At a small step the per-step opacities are faint and 8-bit RGBO storage quantises them:
+        // Levoy's reference stores f32.
+        let fine_l = render(workload, Pipeline::Levoy, REFERENCE_SR, size, true)?;
         let diff = difference(&fused, &levoy, 4);
         let over: usize = fused
             .rgba

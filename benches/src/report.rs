@@ -892,30 +892,52 @@ fn figures_section(o: &mut String, r: &Results) {
     }
     let _ = writeln!(o);
     for c in &r.fig16 {
-        let [f, l] = c.psnr_vs_fine_db;
-        let rings = if (f - l).abs() < 1.0 {
-            "both pipelines are about equally far from their fine-step renders (within 1 dB): the step's rings are of similar strength".to_owned()
-        } else if f < l {
-            format!(
-                "the fused image is further from its fine-step render than Levoy's ({f:.1} against {l:.1} dB): its step artefacts (wood-grain rings) are the stronger"
-            )
-        } else {
-            format!(
-                "Levoy's image is further from its fine-step render than the fused one ({l:.1} against {f:.1} dB): its step artefacts are the stronger"
-            )
-        };
-        let _ = writeln!(
-            o,
-            "- SR {}: the two pipelines differ by {:.1} dB PSNR (SSIM {:.3}); {rings}.",
-            c.sr, c.psnr_db, c.ssim
-        );
+        let _ = writeln!(o, "- {}", fig16_sentence(c));
     }
     let _ = writeln!(
         o,
         "\nNo analytic reference exists for an MRI head (the accuracy study's references are analytic fields), so each \
-         pipeline is compared with itself at a four-times finer step instead: that isolates the step's artefacts from \
-         the difference between the pipelines.\n"
+         pipeline is compared with itself at SR {} (Levoy's with f32 RGBO storage: at a small step the per-step \
+         opacities are faint and 8-bit storage quantises them). What the committed image shows, looked at when this \
+         code was written (a 400 x 400 run at load 13): both pipelines draw the scalp as an opaque skin surface with \
+         horizontal terraces, one per slice of the 60-slice volume (2.79 mm apart), the same at SR 0.2 and 0.8, so \
+         they come from the data's slices, not from the step. The \
+         terraces are harder in the fused image: its eq. 6 derivative along an axis is constant inside a cell and \
+         jumps at every cell face, so the normal, and the shading, change in steps from slice to slice; Levoy's \
+         normals are central differences interpolated trilinearly in colour, which blurs them. The difference image \
+         is brightest along the terraces and in a thin shell at the silhouette, where Levoy's pipeline blends \
+         premultiplied colour and opacity of the skin voxels and their transparent neighbours (a partial-volume \
+         shell of lower opacity) while the fused pipeline classifies the interpolated value (a sharper edge). No \
+         colour bleeding from transparent voxels is visible: the RGBO volume is premultiplied.\n",
+        crate::figure16::REFERENCE_SR
     );
+}
+
+/// One setting of Figure 16 in words, from its numbers: how far the pipelines are from each
+/// other and from their own fine-step renders, and so whether the difference is the step's or
+/// the pipelines'.
+#[must_use]
+pub fn fig16_sentence(c: &crate::figure16::Comparison16) -> String {
+    let [f, l] = c.psnr_vs_fine_db;
+    let steps = if (f - l).abs() < 1.0 {
+        "both are about equally far from their fine-step renders (within 1 dB)".to_owned()
+    } else if f < l {
+        format!("the fused image is the further from its fine-step render ({f:.1} against {l:.1} dB): the stronger step artefacts are the fused pipeline's")
+    } else {
+        format!("Levoy's image is the further from its fine-step render ({l:.1} against {f:.1} dB): the stronger step artefacts are Levoy's")
+    };
+    let whose = if f.min(l) > c.psnr_db + 6.0 {
+        "each pipeline is much closer to its own fine-step render than to the other pipeline, so what separates the two images is the pipeline (classification order, gradient), not the step"
+    } else {
+        "the step's artefacts are of the same order as the difference between the pipelines"
+    };
+    format!(
+        "SR {}: fused and Levoy differ by {:.1} dB PSNR (SSIM {:.3}; {:.1} % of pixels by more than 8 levels); {steps}; {whose}.",
+        c.sr,
+        c.psnr_db,
+        c.ssim,
+        100.0 * c.share_over_8
+    )
 }
 
 fn counters_section(o: &mut String, r: &Results) {
@@ -1071,6 +1093,31 @@ pub fn csv(r: &Results) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::figure16::Comparison16;
+
+    fn c16(psnr_db: f64, fine: [f64; 2]) -> Comparison16 {
+        Comparison16 {
+            sr: 0.2,
+            width: 10,
+            height: 10,
+            psnr_db,
+            ssim: 0.9,
+            psnr_vs_fine_db: fine,
+            ssim_vs_fine: [0.99, 0.99],
+            max_diff: 10,
+            share_over_8: 0.1,
+        }
+    }
+
+    #[test]
+    fn the_figure_16_sentence_follows_its_numbers() {
+        let s = fig16_sentence(&c16(27.0, [52.0, 39.0]));
+        assert!(s.contains("Levoy's image is the further") && s.contains("is the pipeline"), "{s}");
+        let s = fig16_sentence(&c16(27.0, [30.0, 45.0]));
+        assert!(s.contains("the fused image is the further") && s.contains("same order"), "{s}");
+        let s = fig16_sentence(&c16(27.0, [40.0, 40.5]));
+        assert!(s.contains("about equally far"), "{s}");
+    }
 
     #[test]
     fn thousands_groups_digits() {
