@@ -69,12 +69,21 @@ pub fn difference(a: &Image, b: &Image, gain: u16) -> Image {
     Image { width: a.width, height: a.height, rgba }
 }
 
-fn render(workload: &Workload, pipeline: Pipeline, sr: f32, (w, h): (u32, u32), f32_rgbo: bool) -> anyhow::Result<Image> {
+fn render(
+    workload: &Workload,
+    pipeline: Pipeline,
+    sr: f32,
+    (w, h): (u32, u32),
+    f32_rgbo: bool,
+) -> anyhow::Result<Image> {
     let run = Run::Paper;
     // Run A's settings on every thread and four lanes: the same pixels as its scalar, 1-thread
     // frames (the core asserts both), in a fraction of the time.
-    let s =
+    let mut s =
         voxcast_core::RenderSettings { parallel: true, simd: true, ..run.settings(pipeline, Threads::All, sr, w, h) };
+    if f32_rgbo {
+        s.rgbo_precision = voxcast_core::RgboPrecision::F32;
+    }
     let tf = workload.transfer_for(run);
     Ok(Prepared::new(&workload.volume, &tf, &workload.camera, &s)?.render(None, system_clock)?.image)
 }

@@ -922,9 +922,13 @@ pub fn fig16_sentence(c: &crate::figure16::Comparison16) -> String {
     let steps = if (f - l).abs() < 1.0 {
         "both are about equally far from their fine-step renders (within 1 dB)".to_owned()
     } else if f < l {
-        format!("the fused image is the further from its fine-step render ({f:.1} against {l:.1} dB): the stronger step artefacts (step, and for Levoy 8-bit storage) are the fused pipeline's")
+        format!(
+            "the fused image is the further from its fine-step render ({f:.1} against {l:.1} dB): the stronger step artefacts (step, and for Levoy 8-bit storage) are the fused pipeline's"
+        )
     } else {
-        format!("Levoy's image is the further from its fine-step render ({l:.1} against {f:.1} dB): the stronger artefacts of step and storage are Levoy's (its image stores 8-bit RGBO, its reference f32)")
+        format!(
+            "Levoy's image is the further from its fine-step render ({l:.1} against {f:.1} dB): the stronger artefacts of step and storage are Levoy's (its image stores 8-bit RGBO, its reference f32)"
+        )
     };
     let whose = if f.min(l) > c.psnr_db + 6.0 {
         "each pipeline is much closer to its own fine-step render than to the other pipeline, so what separates the two images is the pipeline (classification order, gradient), not the step"
