@@ -38,8 +38,11 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
     std::fs::write(dir.0.join(".paper-reproduction.md.tmp-1"), "partial").unwrap();
 
     let started = std::time::Instant::now();
+    // In CI the MRI head of ../shared/data must be there: `--volume mri` fails without it.
+    // Elsewhere `auto` falls back to the phantom and says so.
+    let volume = if std::env::var_os("CI").is_some() { "mri" } else { "auto" };
     let out = Command::new(env!("CARGO_BIN_EXE_reproduce"))
-        .args(["--quick", "--no-progress", "--out"])
+        .args(["--quick", "--no-progress", "--volume", volume, "--out"])
         .arg(&dir.0)
         .output()
         .expect("run reproduce");
@@ -47,6 +50,9 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
     assert!(out.status.success(), "reproduce --quick failed:\n{stderr}");
     eprintln!("reproduce --quick took {:.1} s", started.elapsed().as_secs_f64());
     assert!(stderr.starts_with("volume: "), "the first line must say which volume was used:\n{stderr}");
+    if stderr.lines().next().is_some_and(|l| l.contains("phantom")) {
+        eprintln!("SKIP (partly): the MRI head of ../shared/data is absent; the quick run used the phantom");
+    }
     assert!(!dir.0.join(".paper-reproduction.md.tmp-1").exists(), "stale temporary left behind");
 
     let md = std::fs::read_to_string(dir.0.join("paper-reproduction.md")).unwrap();
