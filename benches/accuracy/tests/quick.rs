@@ -35,9 +35,10 @@ fn quick_mode_writes_a_complete_report() {
     ] {
         assert!(md.contains(needle), "report lacks {needle:?}");
     }
-    // eq. 6 against each of the five other methods, with a verdict.
+    // eq. 6 against each of the other methods, with a verdict.
+    let methods = voxcast_accuracy::scenes::Method::ALL.len();
     let claims: Vec<&str> = md.lines().filter(|l| l.trim_start().starts_with("- against **")).collect();
-    assert_eq!(claims.len(), 5, "{claims:?}");
+    assert_eq!(claims.len(), methods - 1, "{claims:?}");
     assert!(claims.iter().all(|l| ["holds.", "does not hold.", "holds only in part."].iter().any(|v| l.contains(v))));
     // One table row per scene, method and step; every scene has a Pareto front.
     assert_eq!(report.scenes.len(), 4);
@@ -46,7 +47,7 @@ fn quick_mode_writes_a_complete_report() {
         .filter(|l| voxcast_accuracy::scenes::Method::ALL.iter().any(|m| l.starts_with(&format!("| {} |", m.name()))))
         .count();
     // The sweep, then the eq. 1 table (one row per method).
-    assert_eq!(rows, 4 * 6 * 3 + 6);
+    assert_eq!(rows, 4 * methods * 3 + methods);
     // Auto's picks: every budget, committed and leave-one-out, in every scene, measured.
     let budgets = voxcast_accuracy::auto::BUDGETS_DB.len();
     for s in &report.scenes {
@@ -56,7 +57,7 @@ fn quick_mode_writes_a_complete_report() {
     }
     assert_eq!(report.jitter.len(), 4);
     assert!(report.jitter.iter().any(|v| v.jitter) && report.jitter.iter().any(|v| !v.jitter));
-    assert_eq!(report.eq1.rows.len(), 6);
+    assert_eq!(report.eq1.rows.len(), methods);
     assert!(report.eq1.rows.iter().all(|v| v.eq1));
     for s in &report.scenes {
         assert!(s.rows.iter().any(|r| r.pareto), "{}", s.scene.slug);
