@@ -9,7 +9,8 @@ use voxcast_core::prefilter::{BSplineCoefficients, HORIZON, POLE, bspline_value_
 use voxcast_core::procedural::head_phantom;
 use voxcast_core::sampling::{Grid, Lattice};
 use voxcast_core::{
-    OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings, Volume, VoxelData, render,
+    Accum, OrbitCamera, Pipeline, Prepared, Preset, Projection, Reconstruction, RenderSettings, Volume, VoxelData,
+    render, system_clock, to_rgba8,
 };
 
 const PREFILTERED: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
@@ -308,6 +309,50 @@ both! {
                     assert_eq!(f.image, leap.image, "{what}: u8 and f32 voxels");
                 }
             }
+        }
+    }
+
+    fn frames_equal_a_plain_march_over_the_cached_coefficients() {
+        // Each pixel marched here by hand, sample by sample, with `value_grad_volume`: the kernel,
+        // its macrocell walk and its leaps must give the same bytes.
+        let volume = head_phantom([40, 36, 20]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        let cam = OrbitCamera { azimuth_deg: 40.0, elevation_deg: 15.0, ..OrbitCamera::default() };
+        for (jitter, skip_threshold, early_termination) in [(false, 0.0, 0.99), (true, 0.02, 1.0)] {
+            let s = RenderSettings { width: 36, height: 30, reconstruction: PREFILTERED, jitter, skip_threshold, early_termination, ..RenderSettings::default() };
+            let prepared = Prepared::new(&volume, &tf, &cam, &s).unwrap();
+            let frame = prepared.render(None, system_clock).unwrap();
+            let inv_spacing = volume.spacing().recip();
+            let mut composited = 0u64;
+            for y in 0..s.height {
+                for x in 0..s.width {
+                    let mut acc = Accum::default();
+                    if let Some(ray) = prepared.rays.segment(x, y) {
+                        for k in 0..ray.samples {
+                            let p = ray.start + ray.delta * k as f32;
+                            let (v, g) = PREFILTERED.value_grad_volume(&volume, p);
+                            let entry = prepared.lut.lookup(v);
+                            if entry.alpha <= skip_threshold {
+                                continue;
+                            }
+                            let g = g * inv_spacing;
+                            let alpha = prepared.lut.alpha_with_gradient(entry, g.length_squared());
+                            if alpha <= skip_threshold {
+                                continue;
+                            }
+                            let rgb = prepared.shader.shade(entry.rgb, g);
+                            acc.add(rgb * alpha, alpha);
+                            composited += 1;
+                            if acc.alpha >= early_termination {
+                                break;
+                            }
+                        }
+                    }
+                    assert_eq!(frame.image.pixel(x, y), to_rgba8(acc.over(s.background)), "jitter {jitter}: pixel ({x}, {y})");
+                }
+            }
+            assert_eq!(frame.stats.samples_composited, composited);
+            assert!(frame.stats.samples_leapt > 0);
         }
     }
 }
