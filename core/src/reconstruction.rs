@@ -37,8 +37,8 @@ pub enum Reconstruction {
     /// The paper's: trilinear value and its exact derivative from the same eight corners (eq. 6).
     TrilinearEq6,
     /// Trilinear value; gradient by trilinear interpolation of central differences at the corners.
-    /// The default: free of eq. 6's contour lines at cell faces on real scans, for a fraction
-    /// more time (measured in `docs/accuracy/default.md`).
+    /// The default: free of eq. 6's contour lines at cell faces on real scans, for 1.04x to 1.29x
+    /// eq. 6's frame time (measured in `docs/accuracy/default.md`).
     #[default]
     TrilinearCentral,
     /// Tricubic B-spline value and analytic gradient (no prefilter).
