@@ -14,8 +14,10 @@ pub enum Run {
     /// approach", so both get it). One thread, as the paper's sequential implementation.
     Paper,
     /// Today's default path: `RenderSettings::default()` but size, step and threads (four lanes,
-    /// early termination at the default opacity, empty-space skipping on, the default
-    /// reconstruction), the same transfer function without eq. 1. One thread and all threads.
+    /// early termination at the default opacity, empty-space skipping on), with the paper's
+    /// reconstruction (eq. 6) named explicitly, since the service's default is now interpolated
+    /// central differences and this run is about the paper's two pipelines; the same transfer
+    /// function without eq. 1. One thread and all threads.
     Today,
 }
 
@@ -76,7 +78,7 @@ impl Run {
                 jitter: false,
                 ..base
             },
-            Self::Today => base,
+            Self::Today => RenderSettings { reconstruction: Reconstruction::TrilinearEq6, ..base },
         }
     }
 
@@ -103,7 +105,7 @@ mod tests {
             (t.simd, t.early_termination, t.empty_space_skipping),
             (d.simd, d.early_termination, d.empty_space_skipping)
         );
-        assert_eq!(t.reconstruction, d.reconstruction);
+        assert_eq!(t.reconstruction, Reconstruction::TrilinearEq6);
         assert_eq!(Run::Paper.sample_path(), "scalar loop");
         let base = voxcast_core::Preset::Ramp.transfer_function();
         assert_eq!(Run::Paper.transfer(&base, 0.1).gradient_opacity, Some(0.1));

@@ -61,6 +61,8 @@ fn main() -> anyhow::Result<()> {
             pipeline,
             parallel,
             empty_space_skipping,
+            // The paper's reconstruction, named: the default is now central differences.
+            reconstruction: voxcast_core::Reconstruction::TrilinearEq6,
             ..RenderSettings::default()
         };
         let prepared = Prepared::new(&volume, &tf, &camera, &settings)?;
