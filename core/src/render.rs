@@ -93,6 +93,21 @@ pub enum RenderError {
     Lighting(#[from] LightingError),
     #[error("the RGBO volume given was built for other parameters")]
     RgboMismatch,
+    /// The [`Interrupt`] said stop (deadline passed, client gone, shutdown).
+    #[error("the render was cancelled")]
+    Cancelled,
+}
+
+/// Asked before every tile of every band whether the frame should go on; `false` stops it and
+/// [`Prepared::render`] answers [`RenderError::Cancelled`]. It may also block (a caller's
+/// scheduler lending the thread to another frame); it never changes a pixel of a frame that ends.
+#[derive(Clone, Copy)]
+pub struct Interrupt<'a>(pub &'a (dyn Fn() -> bool + Sync));
+
+impl std::fmt::Debug for Interrupt<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Interrupt")
+    }
 }
 
 impl RenderSettings {
@@ -167,6 +182,10 @@ pub struct Prepared<'a> {
     pub rays: RaySetup,
     pub lut: Lut,
     pub shader: Shader,
+    /// Checked per tile when set ([`Prepared::with_interrupt`]).
+    pub interrupt: Option<Interrupt<'a>>,
+    /// Set when the interrupt stopped a tile.
+    stopped: std::sync::atomic::AtomicBool,
 }
 
 impl<'a> Prepared<'a> {
@@ -192,7 +211,16 @@ impl<'a> Prepared<'a> {
             rays: RaySetup::new(volume, view, settings.step, settings.jitter),
             lut,
             shader,
+            interrupt: None,
+            stopped: std::sync::atomic::AtomicBool::new(false),
         })
+    }
+
+    /// This frame, asking `interrupt` before every tile whether to go on.
+    #[must_use]
+    pub fn with_interrupt(mut self, interrupt: Interrupt<'a>) -> Self {
+        self.interrupt = Some(interrupt);
+        self
     }
 
     /// The key an RGBO volume for this frame must have.
@@ -291,6 +319,9 @@ impl<'a> Prepared<'a> {
                 out
             }
         };
+        if self.stopped.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(RenderError::Cancelled);
+        }
         stats.add_rays(&ray_stats);
         Ok(Frame { image, stats })
     }
@@ -361,6 +392,12 @@ impl<'a> Prepared<'a> {
         let miss = to_rgba8(crate::composite::Accum::default().over(bg));
         let mut stats = RenderStats::default();
         for x0 in (0..w).step_by(TILE_COLS as usize) {
+            if let Some(Interrupt(go_on)) = self.interrupt {
+                if self.stopped.load(std::sync::atomic::Ordering::Relaxed) || !go_on() {
+                    self.stopped.store(true, std::sync::atomic::Ordering::Relaxed);
+                    return stats;
+                }
+            }
             for dy in 0..rows {
                 for x in x0..(x0 + TILE_COLS).min(w) {
                     let px = match self.rays.segment(x, y0 + dy) {

@@ -4,7 +4,7 @@ use crate::error::AppError;
 use crate::metrics::Gauges;
 use crate::params::{Fields, RenderParams};
 use crate::render::{Rendered, etag, render_png};
-use crate::volumes::{MEDIA_TYPE, encode_volume};
+use crate::volumes::{MEDIA_TYPE, VolumeStream};
 use crate::{AppState, OPENAPI_JSON, page};
 use axum::Router;
 use axum::body::Body;
@@ -15,8 +15,11 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use http_body_util::BodyExt;
 use serde_json::json;
+use crate::fair::{CancelOnDrop, CancelReason};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use voxcast_core::{RenderStats, TransferFunction};
+use voxcast_core::{Interrupt, RenderStats, TransferFunction};
 
 /// The whole service: `/api/...`, `/healthz`, `/metrics`, and `/` (the web viewer's files from
 /// [`crate::Config::web_dir`], or a placeholder page listing the volumes when that folder is
@@ -24,7 +27,7 @@ use voxcast_core::{RenderStats, TransferFunction};
 pub fn app(state: AppState) -> Router {
     let api = Router::new()
         .route("/volumes", get(list_volumes).post(crate::load::upload))
-        .route("/volumes/{id}", get(get_volume))
+        .route("/volumes/{id}", get(get_volume).delete(crate::load::delete_volume))
         .route("/volumes/{id}/data", get(volume_data))
         .route("/render", get(render_get).post(render_post))
         .route("/presets", get(presets))
@@ -47,10 +50,56 @@ pub fn app(state: AppState) -> Router {
     };
     router
         .layer(middleware::from_fn_with_state(state.clone(), track))
+        .layer(middleware::from_fn(request_limits))
         .layer(tower_http::catch_panic::CatchPanicLayer::custom(|_| {
             AppError::internal("a handler panicked").into_response()
         }))
         .with_state(state)
+}
+
+/// Longest request target (path and query) answered; longer gets a JSON 414.
+pub const MAX_URI_BYTES: usize = 8 << 10;
+/// Largest total of header names and values; more gets a JSON 431.
+pub const MAX_HEADER_BYTES: usize = 16 << 10;
+/// Most header lines; more gets a JSON 431.
+pub const MAX_HEADERS: usize = 100;
+
+/// 414 and 431 as this API's JSON errors. hyper's own limits (a 256 KiB request head,
+/// [`MAX_HEADERS`] x 2 lines, 64 KiB targets) lie above these, so requests between the two get a
+/// JSON answer; only heads past hyper's limits get its bare status line.
+async fn request_limits(req: Request, next: Next) -> Response {
+    let target = req.uri().path_and_query().map_or(0, |p| p.as_str().len());
+    if target > MAX_URI_BYTES {
+        return AppError {
+            field: Some("uri".into()),
+            allowed: Some(format!("at most {MAX_URI_BYTES} bytes of path and query")),
+            ..AppError::new_status(
+                StatusCode::URI_TOO_LONG,
+                "uri_too_long",
+                format!("the request target is {target} bytes, more than this server's limit of {MAX_URI_BYTES}"),
+            )
+        }
+        .into_response();
+    }
+    let headers = req.headers();
+    let bytes: usize = headers.iter().map(|(k, v)| k.as_str().len() + v.len()).sum();
+    if headers.len() > MAX_HEADERS || bytes > MAX_HEADER_BYTES {
+        return AppError {
+            field: Some("headers".into()),
+            allowed: Some(format!("at most {MAX_HEADERS} headers and {MAX_HEADER_BYTES} bytes of names and values")),
+            ..AppError::new_status(
+                StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
+                "headers_too_large",
+                format!(
+                    "the request has {} headers of {bytes} bytes, more than this server's limits of {MAX_HEADERS} \
+                     headers and {MAX_HEADER_BYTES} bytes",
+                    headers.len()
+                ),
+            )
+        }
+        .into_response();
+    }
+    next.run(req).await
 }
 
 /// Counts every response by route pattern, method and status.
@@ -124,7 +173,8 @@ async fn presets() -> Response {
     axum::Json(json!({ "presets": list })).into_response()
 }
 
-/// Voxels in the binary volume format (see [`crate::volumes`]).
+/// Voxels in the binary volume format (see [`crate::volumes`]), streamed in chunks straight from
+/// the shared volume (no copy of the whole volume per request) under a download limit.
 async fn volume_data(
     State(s): State<AppState>,
     Path(id): Path<String>,
@@ -135,14 +185,22 @@ async fn volume_data(
     if if_none_match(&headers, &tag) {
         return Ok(not_modified(&tag));
     }
-    let bytes = tokio::task::spawn_blocking(move || encode_volume(&entry.volume)).await.map_err(AppError::internal)?;
+    let slot = match s.downloads.acquire().await {
+        Ok(slot) => slot,
+        Err(e) => {
+            s.metrics.download("refused");
+            return Err(e);
+        }
+    };
+    s.metrics.download("served");
+    let body = VolumeStream::new(entry, slot, s.config.body_grace, s.config.min_body_rate);
     Ok((
         [
             (header::CONTENT_TYPE, MEDIA_TYPE.to_owned()),
             (header::ETAG, tag),
             (header::CACHE_CONTROL, "no-cache".to_owned()),
         ],
-        bytes,
+        Body::new(body),
     )
         .into_response())
 }
@@ -163,7 +221,7 @@ async fn render_post(State(s): State<AppState>, headers: HeaderMap, body: Body) 
             ));
         }
     }
-    let bytes = read_body(body, &headers, s.config.max_json_bytes).await?;
+    let bytes = read_body(body, &headers, s.config.max_json_bytes, Pace::of(&s.config)).await?;
     render(s, Fields::from_json(&bytes)?, &headers).await
 }
 
@@ -199,28 +257,36 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let auto = params.auto;
     let volume_id = entry.id.clone();
     let state = s.clone();
+    let deadline = Instant::now() + s.config.render_timeout;
+    let cancel = Arc::new(AtomicBool::new(false));
     let work = async move {
+        // Dropped when the deadline answers first or the client leaves: the render stops.
+        let _cancel_on_drop = CancelOnDrop(cancel.clone());
         let slot = state.limiter.acquire().await?;
         tokio::task::spawn_blocking(move || {
             let _slot = slot;
             let started = Instant::now();
-            let out = render_png(&entry, &params, Some(&state.cache));
-            (out, started.elapsed().as_secs_f64())
+            let threads = state.scheduler.tokens();
+            let job = state.scheduler.job(threads, deadline, cancel);
+            let go_on = || job.go_on();
+            let out = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                Ok(pool) => pool.install(|| render_png(&entry, &params, Some(&state.cache), Some(Interrupt(&go_on)))),
+                Err(e) => Err(AppError::internal(e)),
+            };
+            let seconds = started.elapsed().as_secs_f64();
+            state.metrics.render_seconds(pipeline, seconds);
+            if let Some(reason) = job.reason() {
+                state.metrics.cancelled(reason.name());
+            }
+            (out, seconds, job.reason())
         })
         .await
         .map_err(AppError::internal)
     };
-    let (out, seconds) = match tokio::time::timeout(s.config.render_timeout, work).await {
+    let (out, seconds, stopped) = match tokio::time::timeout(s.config.render_timeout, work).await {
         Err(_) => {
             s.metrics.rejected("deadline");
-            return Err(AppError::unavailable(
-                "deadline_exceeded",
-                format!(
-                    "the render did not finish within this server's deadline of {} ms",
-                    s.config.render_timeout.as_millis()
-                ),
-                s.limiter.retry_after(),
-            ));
+            return Err(deadline_exceeded(&s));
         }
         Ok(Err(e)) => {
             if e.code == "overloaded" {
@@ -230,8 +296,22 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         }
         Ok(Ok(done)) => done,
     };
+    match stopped {
+        Some(CancelReason::Deadline) => {
+            s.metrics.rejected("deadline");
+            return Err(deadline_exceeded(&s));
+        }
+        Some(CancelReason::Shutdown) => {
+            return Err(AppError::unavailable(
+                "shutting_down",
+                "the server is shutting down; the render was cancelled",
+                s.limiter.retry_after(),
+            ));
+        }
+        Some(CancelReason::ClientGone) | None => {}
+    }
     let Rendered { png, frame } = out?;
-    s.metrics.render(pipeline, seconds, &frame.stats);
+    s.metrics.render(pipeline, &frame.stats);
     let mut response = (StatusCode::OK, png).into_response();
     let h = response.headers_mut();
     h.insert(header::CONTENT_TYPE, HeaderValue::from_static("image/png"));
@@ -259,6 +339,14 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         h.insert(HeaderName::from_static("x-volume"), v);
     }
     Ok(response)
+}
+
+fn deadline_exceeded(s: &AppState) -> AppError {
+    AppError::unavailable(
+        "deadline_exceeded",
+        format!("the render did not finish within this server's deadline of {} ms", s.config.render_timeout.as_millis()),
+        s.limiter.retry_after(),
+    )
 }
 
 /// Render statistics headers, all documented in the OpenAPI document.
@@ -307,8 +395,41 @@ fn not_modified(tag: &str) -> Response {
     r
 }
 
-/// Reads a body of at most `limit` bytes; more gives 413 naming the limit.
-pub(crate) async fn read_body(body: Body, headers: &HeaderMap, limit: usize) -> Result<Vec<u8>, AppError> {
+/// How fast a request body must arrive: at most `grace` between chunks, and on average at least
+/// `min_rate` bytes/s once `grace` has passed.
+#[derive(Clone, Copy, Debug)]
+pub struct Pace {
+    pub grace: std::time::Duration,
+    pub min_rate: u64,
+}
+
+impl Pace {
+    #[must_use]
+    pub fn of(config: &crate::Config) -> Self {
+        Self { grace: config.body_grace, min_rate: config.min_body_rate }
+    }
+
+    /// Whether `bytes` in `elapsed` is too slow.
+    #[must_use]
+    pub fn too_slow(&self, bytes: usize, elapsed: std::time::Duration) -> bool {
+        elapsed > self.grace && (bytes as f64) < self.min_rate as f64 * elapsed.as_secs_f64()
+    }
+
+    fn error(&self, bytes: usize, elapsed: std::time::Duration) -> AppError {
+        AppError::request_timeout(format!(
+            "the body arrived too slowly: {bytes} bytes in {:.1} s; this server needs a chunk at least every \
+             {:.1} s and on average {} bytes/s after the first {:.1} s",
+            elapsed.as_secs_f64(),
+            self.grace.as_secs_f64(),
+            self.min_rate,
+            self.grace.as_secs_f64()
+        ))
+    }
+}
+
+/// Reads a body of at most `limit` bytes; more gives 413 naming the limit, a body slower than
+/// `pace` gives 408.
+pub(crate) async fn read_body(body: Body, headers: &HeaderMap, limit: usize, pace: Pace) -> Result<Vec<u8>, AppError> {
     let too_large = |got: String| {
         AppError::too_large(
             "body",
@@ -321,15 +442,23 @@ pub(crate) async fn read_body(body: Body, headers: &HeaderMap, limit: usize) -> 
             return Err(too_large(len.to_string()));
         }
     }
+    let started = Instant::now();
     let mut body = body;
     let mut buf = Vec::new();
-    while let Some(frame) = body.frame().await {
+    loop {
+        let Ok(next) = tokio::time::timeout(pace.grace, body.frame()).await else {
+            return Err(pace.error(buf.len(), started.elapsed()));
+        };
+        let Some(frame) = next else { break };
         let frame = frame.map_err(|e| AppError::bad_request("body_read", format!("reading the body failed: {e}")))?;
         if let Ok(data) = frame.into_data() {
-            if buf.len() + data.len() > limit {
+            if buf.len().saturating_add(data.len()) > limit {
                 return Err(too_large(format!("more than {limit}")));
             }
             buf.extend_from_slice(&data);
+        }
+        if pace.too_slow(buf.len(), started.elapsed()) {
+            return Err(pace.error(buf.len(), started.elapsed()));
         }
     }
     Ok(buf)

@@ -2,7 +2,7 @@
 
 use crate::params::{Fields, Limits, RenderParams};
 use crate::render::{etag, render_png};
-use crate::{AppState, Config, app, head_phantom_entry, load};
+use crate::{AppState, Config, head_phantom_entry, load};
 use anyhow::{Context, bail};
 use clap::{Args, Parser, Subcommand};
 use std::net::SocketAddr;
@@ -54,7 +54,7 @@ struct ServeArgs {
     /// Deadline of a render request (queueing included), ms.
     #[arg(long, default_value_t = 30_000)]
     render_timeout_ms: u64,
-    /// Renders running at once [default: one per core].
+    /// Renders admitted at once [default: four per core]; the CPU is shared between them fairly.
     #[arg(long)]
     max_renders: Option<usize>,
     /// Renders that may wait for a slot; more get 503 [default: 4 per core, at least 16].
@@ -66,9 +66,36 @@ struct ServeArgs {
     /// Byte budget of Levoy's RGBO cache, MiB.
     #[arg(long, default_value_t = 512)]
     rgbo_cache_mb: usize,
-    /// Byte budget of all loaded volumes, MiB.
+    /// Byte budget of all loaded volumes (voxels plus 4 KiB each), MiB.
     #[arg(long, default_value_t = 4096)]
     max_volume_mb: usize,
+    /// Largest voxel bytes of one uploaded volume after decompression, MiB.
+    #[arg(long, default_value_t = 512)]
+    max_upload_volume_mb: usize,
+    /// A connection must send a whole request head within this, ms; also the idle keep-alive
+    /// timeout.
+    #[arg(long, default_value_t = 10_000)]
+    header_timeout_ms: u64,
+    /// Open connections at most [default: 4096, or half the descriptor limit if lower].
+    #[arg(long)]
+    max_connections: Option<usize>,
+    /// A request body may pause at most this long, ms, and must average --min-body-rate after it.
+    #[arg(long, default_value_t = 5_000)]
+    body_grace_ms: u64,
+    /// Slowest average rate of a request body (and of a volume download's reader), bytes/s.
+    #[arg(long, default_value_t = 64 << 10)]
+    min_body_rate: u64,
+    /// Volume downloads streaming at once; more get 503.
+    #[arg(long, default_value_t = 16)]
+    max_downloads: usize,
+    /// Allow anyone to `DELETE /api/volumes/{id}` (uploaded and file volumes; never the embedded
+    /// phantom). Without this or --admin-token, DELETE answers 403.
+    #[arg(long, conflicts_with = "admin_token")]
+    allow_delete: bool,
+    /// Allow `DELETE /api/volumes/{id}` to requests with `Authorization: Bearer TOKEN` [default:
+    /// env VOXCAST_ADMIN_TOKEN, which keeps the token out of the process list].
+    #[arg(long, value_name = "TOKEN")]
+    admin_token: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -100,7 +127,18 @@ impl ServeArgs {
             max_concurrent_uploads: self.max_uploads,
             rgbo_cache_bytes: self.rgbo_cache_mb << 20,
             max_volume_bytes: self.max_volume_mb << 20,
+            max_upload_volume_bytes: self.max_upload_volume_mb << 20,
             web_dir: Some(self.web_dir.clone()),
+            header_timeout: Duration::from_millis(self.header_timeout_ms),
+            max_connections: self.max_connections.unwrap_or(d.max_connections),
+            body_grace: Duration::from_millis(self.body_grace_ms),
+            min_body_rate: self.min_body_rate,
+            max_concurrent_downloads: self.max_downloads,
+            delete: match (&self.admin_token.clone().or_else(|| std::env::var("VOXCAST_ADMIN_TOKEN").ok()), self.allow_delete) {
+                (Some(t), _) if !t.is_empty() => crate::DeletePolicy::Token(t.clone()),
+                (_, true) => crate::DeletePolicy::Anyone,
+                _ => crate::DeletePolicy::Disabled,
+            },
             ..d
         }
     }
@@ -120,7 +158,13 @@ fn serve(args: &ServeArgs) -> anyhow::Result<()> {
     let state = AppState::with_default_volume(args.config());
     for path in &args.volumes {
         let entry = load::load_path(path)?;
-        let entry = state.volumes.insert(entry).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?;
+        let inserted =
+            state.volumes.insert(entry).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?;
+        if let crate::volumes::Inserted::Existing(e) = &inserted {
+            eprintln!("voxcast: {} holds the same voxels as `{}`, not loaded again", path.display(), e.id);
+            continue;
+        }
+        let entry = inserted.entry();
         let [x, y, z] = entry.volume.dims();
         eprintln!(
             "voxcast: loaded {} as `{}` ({x}x{y}x{z} {})",
@@ -145,13 +189,14 @@ fn serve(args: &ServeArgs) -> anyhow::Result<()> {
             web.map_or("not built, placeholder page".to_owned(), |d| d.display().to_string())
         );
         eprintln!("voxcast: try  curl -o head.png 'http://{addr}/api/render?width=512&height=512'");
-        axum::serve(listener, app(state)).with_graceful_shutdown(shutdown_signal()).await?;
+        crate::serve::serve(listener, state, shutdown_signal()).await?;
         eprintln!("voxcast: stopped");
         anyhow::Ok(())
     })
 }
 
-/// Resolves on SIGINT or SIGTERM; in-flight requests then finish before the server stops.
+/// Resolves on SIGINT or SIGTERM; renders in flight are then cancelled, responses in flight
+/// finish, and the server stops within its shutdown grace (3 s).
 pub async fn shutdown_signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
@@ -199,7 +244,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     params
         .resolve_quality(|tf| SceneFeatures::measure(&entry.volume, tf))
         .map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
-    let out = render_png(&entry, &params, None).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
+    let out = render_png(&entry, &params, None, None).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     std::fs::write(&args.out, &out.png).with_context(|| format!("cannot write {}", args.out.display()))?;
     let s = &out.frame.stats;
     eprintln!(

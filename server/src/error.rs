@@ -45,6 +45,24 @@ impl AppError {
         Self { status, code, field: None, message: message.into(), allowed: None, retry_after: None }
     }
 
+    /// Any status with a code and message.
+    pub fn new_status(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(status, code, message)
+    }
+
+    /// A request body too slow (408).
+    pub fn request_timeout(message: impl Into<String>) -> Self {
+        Self { field: Some("body".into()), ..Self::new(StatusCode::REQUEST_TIMEOUT, "body_too_slow", message) }
+    }
+
+    pub fn forbidden(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::FORBIDDEN, code, message)
+    }
+
+    pub fn unauthorized(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNAUTHORIZED, "unauthorized", message)
+    }
+
     /// A parameter whose value is out of its range or not one of its names.
     pub fn invalid(field: impl Into<String>, message: impl Into<String>, allowed: impl Into<String>) -> Self {
         Self {

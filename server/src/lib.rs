@@ -9,7 +9,7 @@
 //! use voxcast_server::{AppState, Config, app};
 //! let state = AppState::with_default_volume(Config::default());
 //! let listener = tokio::net::TcpListener::bind("127.0.0.1:8080").await?;
-//! axum::serve(listener, app(state)).await?;
+//! voxcast_server::serve::serve(listener, state, std::future::pending()).await?;
 //! # Ok(()) }
 //! ```
 //!
@@ -25,14 +25,17 @@ mod api;
 pub mod cache;
 pub mod cli;
 pub mod error;
+pub mod fair;
 pub mod features;
 pub mod hash;
+pub mod json;
 pub mod limit;
 pub mod load;
 pub mod metrics;
 mod page;
 pub mod params;
 pub mod render;
+pub mod serve;
 pub mod volumes;
 
 pub use api::app;
@@ -58,7 +61,10 @@ pub struct Config {
     pub max_pixels: u64,
     /// Deadline of a render request, waiting for a slot included.
     pub render_timeout: Duration,
-    /// Renders (and upload parses) running at once; default one per core.
+    /// Renders (and upload parses) admitted to run at once; default four per core. The CPU is
+    /// shared between them by [`fair::Scheduler`] (one token per core), so a slot bounds memory
+    /// (an image buffer, a pool of threads) rather than CPU, and a cheap render finds one while
+    /// expensive ones run.
     pub max_concurrent_renders: usize,
     /// Requests that may wait for a slot; beyond that, 503 at once.
     pub max_queued_renders: usize,
@@ -71,28 +77,70 @@ pub struct Config {
     pub rgbo_cache_bytes: usize,
     /// Byte budget of all loaded volumes (the embedded default included).
     pub max_volume_bytes: usize,
-    /// Most volumes held.
-    pub max_volumes: usize,
+    /// Largest voxel bytes of one uploaded volume (after decompression; checked against a raw
+    /// upload's declared layout before parsing, and against every parsed upload before it is
+    /// kept). Files given with `--volume` are bounded only by [`Config::max_volume_bytes`].
+    pub max_upload_volume_bytes: usize,
     /// Static files of the web viewer, served at `/`; a placeholder page when absent.
     pub web_dir: Option<PathBuf>,
+    /// A connection must send a whole request head within this (also the idle keep-alive
+    /// timeout: hyper runs the same timer while it waits for the next request).
+    pub header_timeout: Duration,
+    /// Open connections at most; beyond, new ones wait in the listen backlog.
+    pub max_connections: usize,
+    /// A request body (upload, JSON) may pause at most this long between chunks, and must
+    /// average [`Config::min_body_rate`] bytes/s once this long has passed.
+    pub body_grace: Duration,
+    /// Slowest average rate of a request body after [`Config::body_grace`], bytes per second.
+    pub min_body_rate: u64,
+    /// Downloads (`GET /api/volumes/{id}/data`) streaming at once; more get 503.
+    pub max_concurrent_downloads: usize,
+    /// How `DELETE /api/volumes/{id}` is allowed (refused by default).
+    pub delete: DeletePolicy,
+    /// After a stop signal, how long connections may take to finish before they are dropped.
+    pub shutdown_grace: Duration,
+}
+
+/// Who may delete volumes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum DeletePolicy {
+    /// Nobody: `DELETE` answers 403.
+    Disabled,
+    /// Anyone (`--allow-delete`).
+    Anyone,
+    /// Requests with `Authorization: Bearer <token>` (`--admin-token`).
+    Token(String),
+}
+
+/// Cores available to this process.
+#[must_use]
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
 }
 
 impl Default for Config {
     fn default() -> Self {
-        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+        let cores = cores();
         Self {
             max_body_bytes: 256 << 20,
             max_json_bytes: 1 << 20,
             max_pixels: 2048 * 2048,
             render_timeout: Duration::from_secs(30),
-            max_concurrent_renders: cores,
+            max_concurrent_renders: 4 * cores,
             max_queued_renders: 4 * cores.max(4),
             max_concurrent_uploads: 2,
             retry_after_secs: 1,
             rgbo_cache_bytes: 512 << 20,
             max_volume_bytes: 4 << 30,
-            max_volumes: 256,
+            max_upload_volume_bytes: 512 << 20,
             web_dir: Some(PathBuf::from("web/dist")),
+            header_timeout: Duration::from_secs(10),
+            max_connections: serve::default_max_connections(),
+            body_grace: Duration::from_secs(5),
+            min_body_rate: 64 << 10,
+            max_concurrent_downloads: 16,
+            delete: DeletePolicy::Disabled,
+            shutdown_grace: Duration::from_secs(3),
         }
     }
 }
@@ -107,6 +155,10 @@ pub struct Shared {
     pub features: features::FeatureCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
+    /// Shares the CPU between renders tile by tile and cancels them ([`fair`]).
+    pub scheduler: Arc<fair::Scheduler>,
+    /// Bounds the volume downloads streaming at once.
+    pub downloads: limit::Limiter,
     /// Bounds the memory of uploads in flight (bodies are read whole before parsing).
     pub uploads: limit::Limiter,
     pub started: Instant,
@@ -128,7 +180,7 @@ impl AppState {
     #[must_use]
     pub fn new(config: Config) -> Self {
         Self(Arc::new(Shared {
-            volumes: Registry::new(config.max_volume_bytes, config.max_volumes),
+            volumes: Registry::new(config.max_volume_bytes),
             cache: cache::RgboCache::new(config.rgbo_cache_bytes),
             features: features::FeatureCache::default(),
             metrics: metrics::Metrics::default(),
@@ -138,6 +190,8 @@ impl AppState {
                 config.retry_after_secs,
             ),
             uploads: limit::Limiter::new(config.max_concurrent_uploads, 0, config.retry_after_secs),
+            scheduler: Arc::new(fair::Scheduler::new(cores())),
+            downloads: limit::Limiter::new(config.max_concurrent_downloads, 0, config.retry_after_secs),
             started: Instant::now(),
             config,
         }))

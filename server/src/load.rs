@@ -12,7 +12,8 @@
 //! Parsing either succeeds and adds one whole volume, or fails and changes nothing.
 
 use crate::AppState;
-use crate::api::read_body;
+use crate::api::{Pace, read_body};
+use crate::volumes::{Inserted, check_renderable};
 use crate::error::AppError;
 use crate::volumes::{Source, VolumeEntry};
 use axum::body::Body;
@@ -39,6 +40,7 @@ pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
     let resolve = |name: &str| read_inside(&dir, name);
     let name = path.to_string_lossy();
     let loaded = detect_and_parse(&name, &bytes, resolve).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(entry(loaded, Source::File))
 }
 
@@ -88,11 +90,53 @@ fn upload_error(e: &FormatError) -> AppError {
 }
 
 /// `POST /api/volumes[?name=FILE][&dims=X,Y,Z&type=T&endian=little|big&spacing=X,Y,Z&header_bytes=N]`:
-/// the body is the file's bytes. Answers 201 with the new volume's description.
+/// the body is the file's bytes. Answers 201 with the new volume's description, or 200 with the
+/// volume already holding the same content (type, dims, spacing, voxels).
 pub async fn upload(State(s): State<AppState>, uri: Uri, headers: HeaderMap, body: Body) -> Result<Response, AppError> {
     let result = upload_inner(&s, &uri, &headers, body).await;
-    s.metrics.upload(if result.is_ok() { "accepted" } else { "rejected" });
+    s.metrics.upload(match &result {
+        Ok(r) if r.status() == StatusCode::OK => "deduplicated",
+        Ok(_) => "accepted",
+        Err(_) => "rejected",
+    });
     result
+}
+
+/// `DELETE /api/volumes/{id}`: removes an uploaded or file volume (not an embedded one) when the
+/// server allows it ([`crate::DeletePolicy`]); 204.
+pub async fn delete_volume(
+    State(s): State<AppState>,
+    axum::extract::Path(id): axum::extract::Path<String>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    match &s.config.delete {
+        crate::DeletePolicy::Disabled => {
+            return Err(AppError::forbidden(
+                "deletion_disabled",
+                "this server does not delete volumes; start it with --allow-delete or --admin-token TOKEN",
+            ));
+        }
+        crate::DeletePolicy::Anyone => {}
+        crate::DeletePolicy::Token(token) => {
+            let given = headers
+                .get(header::AUTHORIZATION)
+                .and_then(|v| v.to_str().ok())
+                .and_then(|v| v.strip_prefix("Bearer "))
+                .unwrap_or("");
+            if !same_secret(given.trim().as_bytes(), token.as_bytes()) {
+                return Err(AppError::unauthorized(
+                    "deleting a volume needs `Authorization: Bearer <admin token>` (the server's --admin-token)",
+                ));
+            }
+        }
+    }
+    s.volumes.remove(&id)?;
+    Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+/// Compares without stopping at the first difference.
+fn same_secret(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
 async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) -> Result<Response, AppError> {
@@ -118,8 +162,31 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
         return Err(AppError::invalid("name", "the name must be at most 255 printable characters", "a file name"));
     }
     let raw = raw_spec(&get)?;
+    let cap = s.config.max_upload_volume_bytes;
+    if let Some(spec) = &raw {
+        // The declared layout's size, before a byte is read or allocated.
+        let declared = spec
+            .dims
+            .iter()
+            .try_fold(1usize, |a, &d| a.checked_mul(d))
+            .and_then(|n| n.checked_mul(stored_bytes(spec.scalar)));
+        let fits = declared.filter(|&n| n <= cap);
+        let Some(n) = fits else {
+            return Err(AppError::too_large(
+                "dims",
+                format!(
+                    "dims {:?} of {} declare {} bytes of voxels, more than this server's upload limit of {cap} bytes",
+                    spec.dims,
+                    get("type").unwrap_or(""),
+                    declared.map_or("more than 2^64".to_owned(), |n| n.to_string())
+                ),
+                format!("at most {cap} bytes of voxels"),
+            ));
+        };
+        s.volumes.check_room(n.saturating_add(crate::volumes::ENTRY_OVERHEAD_BYTES))?;
+    }
     let _receiving = s.uploads.acquire().await?;
-    let bytes = read_body(body, headers, s.config.max_body_bytes).await?;
+    let bytes = read_body(body, headers, s.config.max_body_bytes, Pace::of(&s.config)).await?;
     if bytes.is_empty() {
         return Err(
             AppError::bad_request("empty_body", "the body is empty: send the volume file's bytes").with_field("body")
@@ -140,13 +207,36 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     .await
     .map_err(AppError::internal)?;
     let entry = parsed.map_err(|e| upload_error(&e))?;
-    let entry = s.volumes.insert(entry)?;
+    let size = entry.volume.byte_size();
+    if size > cap {
+        return Err(AppError::too_large(
+            "body",
+            format!("the file holds {size} bytes of voxels, more than this server's upload limit of {cap} bytes"),
+            format!("at most {cap} bytes of voxels"),
+        ));
+    }
+    check_renderable(&entry.volume).map_err(|m| {
+        AppError::invalid("spacing", m, "positive spacings within a factor of 1000 of each other, extent representable in f32")
+    })?;
+    let inserted = s.volumes.insert(entry)?;
+    let status = if matches!(inserted, Inserted::New(_)) { StatusCode::CREATED } else { StatusCode::OK };
+    let entry = inserted.entry();
     let location = format!("/api/volumes/{}", entry.id);
-    let mut response = (StatusCode::CREATED, axum::Json(entry.info())).into_response();
+    let mut response = (status, axum::Json(entry.info())).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {
         response.headers_mut().insert(header::LOCATION, v);
     }
     Ok(response)
+}
+
+/// Bytes per voxel the service keeps for a stored type (see `voxcast_formats`' conversions:
+/// 8-bit types stay u8, 16-bit u16, wider ones f32).
+fn stored_bytes(t: ScalarType) -> usize {
+    match t.size() {
+        1 => 1,
+        2 => 2,
+        _ => 4,
+    }
 }
 
 fn stem(name: &str) -> &str {

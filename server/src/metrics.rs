@@ -38,6 +38,8 @@ struct Inner {
     render_seconds: BTreeMap<&'static str, Histogram>,
     work: BTreeMap<&'static str, Work>,
     rejected: BTreeMap<&'static str, u64>,
+    cancelled: BTreeMap<&'static str, u64>,
+    downloads: BTreeMap<&'static str, u64>,
     uploads: BTreeMap<&'static str, u64>,
 }
 
@@ -69,8 +71,9 @@ impl Metrics {
         *self.lock().requests.entry((route.to_owned(), method.to_owned(), status)).or_default() += 1;
     }
 
-    /// One finished render: wall time of the request's render (T1 included) and its counters.
-    pub fn render(&self, pipeline: Pipeline, seconds: f64, stats: &RenderStats) {
+    /// The wall time of one render that ran (T1 included), whether it finished, was cancelled or
+    /// ended past its deadline.
+    pub fn render_seconds(&self, pipeline: Pipeline, seconds: f64) {
         let mut inner = self.lock();
         let h = inner.render_seconds.entry(pipeline.name()).or_default();
         for (c, le) in h.counts.iter_mut().zip(BUCKETS) {
@@ -80,6 +83,21 @@ impl Metrics {
         }
         h.count += 1;
         h.sum += seconds;
+    }
+
+    /// A render stopped before its end: `deadline`, `client_gone` or `shutdown`.
+    pub fn cancelled(&self, reason: &'static str) {
+        *self.lock().cancelled.entry(reason).or_default() += 1;
+    }
+
+    /// A volume download: `served` or `refused` (no download place).
+    pub fn download(&self, outcome: &'static str) {
+        *self.lock().downloads.entry(outcome).or_default() += 1;
+    }
+
+    /// The counters of one finished render (its time goes to [`Metrics::render_seconds`]).
+    pub fn render(&self, pipeline: Pipeline, stats: &RenderStats) {
+        let mut inner = self.lock();
         let w = inner.work.entry(pipeline.name()).or_default();
         w.renders += 1;
         w.samples += stats.samples;
@@ -140,7 +158,7 @@ impl Metrics {
             &mut out,
             "voxcast_render_seconds",
             "histogram",
-            "Wall time of renders (RGBO build included), by pipeline.",
+            "Wall time of renders that ran (RGBO build included; cancelled and late ones too), by pipeline.",
         );
         for (pipeline, h) in &inner.render_seconds {
             for (c, le) in h.counts.iter().zip(BUCKETS) {
@@ -178,8 +196,23 @@ impl Metrics {
             let n = inner.rejected.get(reason).copied().unwrap_or(0);
             let _ = writeln!(out, "voxcast_renders_rejected_total{{reason=\"{reason}\"}} {n}");
         }
+        family(
+            &mut out,
+            "voxcast_renders_cancelled_total",
+            "counter",
+            "Renders stopped before their end: deadline passed, client gone, or shutdown.",
+        );
+        for reason in crate::fair::CancelReason::ALL.map(crate::fair::CancelReason::name) {
+            let n = inner.cancelled.get(reason).copied().unwrap_or(0);
+            let _ = writeln!(out, "voxcast_renders_cancelled_total{{reason=\"{reason}\"}} {n}");
+        }
+        family(&mut out, "voxcast_downloads_total", "counter", "Volume downloads, by outcome.");
+        for outcome in ["served", "refused"] {
+            let n = inner.downloads.get(outcome).copied().unwrap_or(0);
+            let _ = writeln!(out, "voxcast_downloads_total{{outcome=\"{outcome}\"}} {n}");
+        }
         family(&mut out, "voxcast_uploads_total", "counter", "Volume uploads, by outcome.");
-        for outcome in ["accepted", "rejected"] {
+        for outcome in ["accepted", "deduplicated", "rejected"] {
             let n = inner.uploads.get(outcome).copied().unwrap_or(0);
             let _ = writeln!(out, "voxcast_uploads_total{{outcome=\"{outcome}\"}} {n}");
         }

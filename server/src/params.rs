@@ -140,7 +140,7 @@ impl Fields {
 
     /// Fields from a JSON object.
     pub fn from_json(bytes: &[u8]) -> Result<Self, AppError> {
-        let value: Value = serde_json::from_slice(bytes)
+        let value: Value = crate::json::parse_strict(bytes)
             .map_err(|e| AppError::bad_request("malformed_json", format!("the body is not valid JSON: {e}")))?;
         let Value::Object(obj) = value else {
             return Err(AppError::bad_request("malformed_json", "the body must be a JSON object"));
@@ -584,9 +584,10 @@ fn parse_transfer(raw: Raw) -> Result<TransferFunction, AppError> {
                    \"gradient_opacity\": null | number > 0}; x sorted, at most 256 points each";
     let value = match raw {
         Raw::Json(v) => v,
-        Raw::Text(s) => serde_json::from_str(&s)
+        Raw::Text(s) => crate::json::parse_strict(s.as_bytes())
             .map_err(|e| AppError::invalid(field, format!("transfer_function is not JSON: {e}"), allowed))?,
     };
+    check_transfer_keys(&value)?;
     let tf: TransferFunction = serde_json::from_value(value)
         .map_err(|e| AppError::invalid(field, format!("malformed transfer_function: {e}"), allowed))?;
     tf.validate().map_err(|e| {
@@ -600,6 +601,38 @@ fn parse_transfer(raw: Raw) -> Result<TransferFunction, AppError> {
         AppError { code: "invalid_transfer_function", ..AppError::invalid(path, e.to_string(), allowed) }
     })?;
     Ok(tf)
+}
+
+/// Names a transfer function's JSON may use, by level; anything else is refused like an unknown
+/// query parameter (`transfer_function.colour[0].rbg`).
+fn check_transfer_keys(value: &Value) -> Result<(), AppError> {
+    const TOP: [&str; 3] = ["colour", "opacity", "gradient_opacity"];
+    const COLOUR: [&str; 2] = ["x", "rgb"];
+    const OPACITY: [&str; 2] = ["x", "alpha"];
+    let unknown = |path: String, known: &[&str]| AppError {
+        code: "unknown_parameter",
+        ..AppError::invalid(path.clone(), format!("unknown field `{path}`"), known.join(", "))
+    };
+    let Value::Object(top) = value else { return Ok(()) };
+    for (k, v) in top {
+        if !TOP.contains(&k.as_str()) {
+            return Err(unknown(format!("transfer_function.{k}"), &TOP));
+        }
+        let known: &[&str] = match k.as_str() {
+            "colour" => &COLOUR,
+            "opacity" => &OPACITY,
+            _ => continue,
+        };
+        let Value::Array(points) = v else { continue };
+        for (i, p) in points.iter().enumerate() {
+            if let Value::Object(point) = p {
+                if let Some(bad) = point.keys().find(|n| !known.contains(&n.as_str())) {
+                    return Err(unknown(format!("transfer_function.{k}[{i}].{bad}"), known));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@ use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
 use crate::params::RenderParams;
 use crate::volumes::VolumeEntry;
-use voxcast_core::{Frame, Image, Pipeline, Prepared, RenderError, system_clock};
+use voxcast_core::{Frame, Image, Interrupt, Pipeline, Prepared, RenderError, system_clock};
 
 /// A rendered frame as PNG.
 #[derive(Debug)]
@@ -28,9 +28,22 @@ pub fn etag(entry: &VolumeEntry, params: &RenderParams) -> String {
 
 /// Renders `params` (transfer function resolved) of `entry`. Levoy's RGBO volume comes from
 /// `cache` when given (built and stored on a miss); the stats say whether T1 was paid here.
-pub fn render_frame(entry: &VolumeEntry, params: &RenderParams, cache: Option<&RgboCache>) -> Result<Frame, AppError> {
+/// `interrupt` is asked before every tile (the service's fair scheduler and cancellation); a
+/// stopped frame is [`RenderError::Cancelled`].
+pub fn render_frame(
+    entry: &VolumeEntry,
+    params: &RenderParams,
+    cache: Option<&RgboCache>,
+    interrupt: Option<Interrupt<'_>>,
+) -> Result<Frame, AppError> {
     let tf = params.transfer_function().ok_or_else(|| AppError::internal("transfer function not resolved"))?;
-    let prepared = Prepared::new(&entry.volume, tf, &params.camera, &params.settings).map_err(render_error)?;
+    let mut prepared = Prepared::new(&entry.volume, tf, &params.camera, &params.settings).map_err(render_error)?;
+    if let Some(i) = interrupt {
+        prepared = prepared.with_interrupt(i);
+        if !(i.0)() {
+            return Err(render_error(RenderError::Cancelled));
+        }
+    }
     match (params.settings.pipeline, cache) {
         (Pipeline::Levoy, Some(cache)) => {
             let key = prepared.rgbo_key();
@@ -50,8 +63,13 @@ pub fn render_frame(entry: &VolumeEntry, params: &RenderParams, cache: Option<&R
 }
 
 /// [`render_frame`] and PNG encoding.
-pub fn render_png(entry: &VolumeEntry, params: &RenderParams, cache: Option<&RgboCache>) -> Result<Rendered, AppError> {
-    let frame = render_frame(entry, params, cache)?;
+pub fn render_png(
+    entry: &VolumeEntry,
+    params: &RenderParams,
+    cache: Option<&RgboCache>,
+    interrupt: Option<Interrupt<'_>>,
+) -> Result<Rendered, AppError> {
+    let frame = render_frame(entry, params, cache, interrupt)?;
     let png = encode_png(&frame.image)?;
     Ok(Rendered { png, frame })
 }
@@ -68,7 +86,7 @@ pub fn encode_png(image: &Image) -> Result<Vec<u8>, AppError> {
 }
 
 /// The core's validation errors as 400s with this API's field names.
-fn render_error(e: RenderError) -> AppError {
+pub fn render_error(e: RenderError) -> AppError {
     match &e {
         RenderError::OutOfRange { field, min, max, value } => {
             let name = match *field {
@@ -80,6 +98,7 @@ fn render_error(e: RenderError) -> AppError {
         RenderError::Transfer(t) => AppError::invalid("transfer_function", t.to_string(), "see /api/openapi.json"),
         RenderError::Camera(c) => AppError::invalid("camera", c.to_string(), "see /api/openapi.json"),
         RenderError::Lighting(l) => AppError::invalid("lighting", l.to_string(), "see /api/openapi.json"),
+        RenderError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
         _ => AppError::internal(e),
     }
 }

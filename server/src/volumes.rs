@@ -115,23 +115,55 @@ struct Inner {
     bytes: usize,
 }
 
-/// Loaded volumes by id, bounded by total voxel bytes and count. Volumes are immutable once
-/// inserted; an insert either adds one whole volume or changes nothing.
+/// Bytes a volume is charged in the registry besides its voxels (id, name, notes, macrocells'
+/// share): so the byte budget also bounds how many tiny volumes can be held.
+pub const ENTRY_OVERHEAD_BYTES: usize = 4 << 10;
+
+/// What [`Registry::insert`] did.
+#[derive(Debug)]
+pub enum Inserted {
+    /// A new volume under a fresh id.
+    New(Arc<VolumeEntry>),
+    /// The same content (type, dims, spacing, every voxel) was already held: that volume.
+    Existing(Arc<VolumeEntry>),
+}
+
+impl Inserted {
+    #[must_use]
+    pub fn entry(&self) -> &Arc<VolumeEntry> {
+        match self {
+            Self::New(e) | Self::Existing(e) => e,
+        }
+    }
+}
+
+/// Loaded volumes by id, bounded by total bytes (voxels plus [`ENTRY_OVERHEAD_BYTES`] each).
+/// Volumes are immutable once inserted; an insert either adds one whole volume or changes
+/// nothing, and content already held is not stored twice.
 #[derive(Debug)]
 pub struct Registry {
     inner: RwLock<Inner>,
     max_bytes: usize,
-    max_count: usize,
+}
+
+/// Bytes a volume is charged.
+#[must_use]
+pub fn charged_bytes(volume: &Volume) -> usize {
+    volume.byte_size().saturating_add(ENTRY_OVERHEAD_BYTES)
 }
 
 impl Registry {
     #[must_use]
-    pub fn new(max_bytes: usize, max_count: usize) -> Self {
-        Self { inner: RwLock::default(), max_bytes, max_count }
+    pub fn new(max_bytes: usize) -> Self {
+        Self { inner: RwLock::default(), max_bytes }
     }
 
     fn read(&self) -> std::sync::RwLockReadGuard<'_, Inner> {
         self.inner.read().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn write(&self) -> std::sync::RwLockWriteGuard<'_, Inner> {
+        self.inner.write().unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     /// All volumes, in insertion order.
@@ -167,18 +199,44 @@ impl Registry {
         })
     }
 
-    /// Total voxel bytes held.
+    /// Total bytes charged (voxels plus the per-volume overhead).
     #[must_use]
     pub fn bytes(&self) -> usize {
         self.read().bytes
     }
 
+    /// Byte budget.
+    #[must_use]
+    pub fn max_bytes(&self) -> usize {
+        self.max_bytes
+    }
+
+    /// A 413 unless `size` more bytes fit in the budget now.
+    pub fn check_room(&self, size: usize) -> Result<(), AppError> {
+        let held = self.bytes();
+        if held.saturating_add(size) > self.max_bytes {
+            return Err(AppError::too_large(
+                "body",
+                format!(
+                    "the volume needs {size} bytes; this server holds {held} of at most {} bytes of volumes",
+                    self.max_bytes
+                ),
+                format!("at most {} bytes more", self.max_bytes.saturating_sub(held)),
+            ));
+        }
+        Ok(())
+    }
+
     /// Adds `entry` under a fresh id derived from its name (`CThead` gives `cthead`, then
-    /// `cthead-2`...). Fails, changing nothing, when the budget would be exceeded.
-    pub fn insert(&self, mut entry: VolumeEntry) -> Result<Arc<VolumeEntry>, AppError> {
-        let mut inner = self.inner.write().unwrap_or_else(std::sync::PoisonError::into_inner);
-        let size = entry.volume.byte_size();
-        if inner.bytes + size > self.max_bytes {
+    /// `cthead-2`...), or returns the volume already holding the same content. Fails, changing
+    /// nothing, when the budget would be exceeded.
+    pub fn insert(&self, mut entry: VolumeEntry) -> Result<Inserted, AppError> {
+        let mut inner = self.write();
+        if let Some(same) = inner.entries.iter().find(|e| e.hash == entry.hash && e.volume == entry.volume) {
+            return Ok(Inserted::Existing(same.clone()));
+        }
+        let size = charged_bytes(&entry.volume);
+        if inner.bytes.saturating_add(size) > self.max_bytes {
             return Err(AppError::too_large(
                 "body",
                 format!(
@@ -186,13 +244,6 @@ impl Registry {
                     inner.bytes, self.max_bytes
                 ),
                 format!("at most {} bytes more", self.max_bytes.saturating_sub(inner.bytes)),
-            ));
-        }
-        if inner.entries.len() >= self.max_count {
-            return Err(AppError::too_large(
-                "body",
-                format!("this server already holds its maximum of {} volumes", self.max_count),
-                format!("at most {} volumes", self.max_count),
             ));
         }
         let base = slug(&entry.name);
@@ -206,8 +257,70 @@ impl Registry {
         let entry = Arc::new(entry);
         inner.bytes += size;
         inner.entries.push(entry.clone());
+        Ok(Inserted::New(entry))
+    }
+
+    /// Removes the volume `id`, freeing its bytes (renders and downloads in flight keep their
+    /// own reference until they end). Embedded volumes are not removed.
+    pub fn remove(&self, id: &str) -> Result<Arc<VolumeEntry>, AppError> {
+        let mut inner = self.write();
+        let Some(i) = inner.entries.iter().position(|e| e.id == id) else {
+            let ids: Vec<String> = inner.entries.iter().map(|e| e.id.clone()).collect();
+            return Err(AppError {
+                field: Some("id".into()),
+                allowed: Some(ids.join(", ")),
+                ..AppError::not_found("unknown_volume", format!("no volume with id `{id}`"))
+            });
+        };
+        if inner.entries[i].source == Source::Embedded {
+            return Err(AppError::forbidden(
+                "embedded_volume",
+                format!("`{id}` is built into the server and cannot be deleted"),
+            )
+            .with_field("id"));
+        }
+        let entry = inner.entries.remove(i);
+        inner.bytes = inner.bytes.saturating_sub(charged_bytes(&entry.volume));
         Ok(entry)
     }
+}
+
+/// Largest ratio of the largest to the smallest spacing: the step is a fraction of the smallest,
+/// so a ray along the largest axis takes this many times more samples than it crosses voxels.
+pub const MAX_ANISOTROPY: f32 = 1000.0;
+
+/// Refuses a volume that would render nothing or absurdly because of its spacing: a spacing
+/// that is not a normal positive f32, an anisotropy past [`MAX_ANISOTROPY`], or an extent whose
+/// rays underflow or overflow (the default view's central ray must meet the volume with at least
+/// one sample).
+pub fn check_renderable(volume: &Volume) -> Result<(), String> {
+    let s = volume.spacing();
+    let text = format!("spacing {} x {} x {}", s.x, s.y, s.z);
+    if !s.to_array().iter().all(|v| v.is_normal() && *v > 0.0) {
+        return Err(format!("{text}: every spacing must be a positive, normal number"));
+    }
+    let ratio = s.max_element() / s.min_element();
+    if ratio > MAX_ANISOTROPY {
+        return Err(format!(
+            "{text}: the largest spacing is {ratio:.3e} times the smallest, more than this server's {MAX_ANISOTROPY}"
+        ));
+    }
+    let settings = voxcast_core::RenderSettings { width: 9, height: 9, ..Default::default() };
+    let tf = Preset::CtSkinBone.transfer_function();
+    let camera = voxcast_core::OrbitCamera::default();
+    let hits = voxcast_core::Prepared::new(volume, &tf, &camera, &settings)
+        .ok()
+        .and_then(|p| p.rays.segment(4, 4))
+        .is_some_and(|ray| ray.samples > 0);
+    if !hits {
+        let e = volume.world_half_extent() * 2.0;
+        return Err(format!(
+            "{text}: the volume's extent {} x {} x {} is too small or too large to render in f32 (no ray meets \
+             it); give the spacing in a unit where it lies between about 1e-6 and 1e6",
+            e.x, e.y, e.z
+        ));
+    }
+    Ok(())
 }
 
 /// A URL-safe id: lower-case ASCII letters, digits and single dashes, at most 48 characters.
@@ -231,6 +344,14 @@ pub fn slug(name: &str) -> String {
 /// Encodes `volume` in the binary volume format (module docs).
 #[must_use]
 pub fn encode_volume(volume: &Volume) -> Vec<u8> {
+    let mut out = encode_header(volume);
+    out.extend_from_slice(&voxel_bytes(volume, 0, volume.data().len()));
+    out
+}
+
+/// The 64-byte header of the binary volume format.
+#[must_use]
+pub fn encode_header(volume: &Volume) -> Vec<u8> {
     let dims = volume.dims();
     let (lo, hi) = volume.value_range();
     let code: u32 = match volume.voxel_type() {
@@ -253,12 +374,94 @@ pub fn encode_volume(volume: &Volume) -> Vec<u8> {
     out.extend_from_slice(&(HEADER_BYTES as u32).to_le_bytes());
     out.extend_from_slice(&(volume.byte_size() as u64).to_le_bytes());
     out.resize(HEADER_BYTES, 0);
-    match volume.data() {
-        VoxelData::U8(v) => out.extend_from_slice(v),
-        VoxelData::U16(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
-        VoxelData::F32(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
-    }
     out
+}
+
+/// Voxels `from .. to` (indices, clamped to the volume) as little-endian bytes.
+#[must_use]
+pub fn voxel_bytes(volume: &Volume, from: usize, to: usize) -> Vec<u8> {
+    let to = to.min(volume.data().len());
+    let from = from.min(to);
+    match volume.data() {
+        VoxelData::U8(v) => v.get(from..to).unwrap_or_default().to_vec(),
+        VoxelData::U16(v) => v.get(from..to).unwrap_or_default().iter().flat_map(|x| x.to_le_bytes()).collect(),
+        VoxelData::F32(v) => v.get(from..to).unwrap_or_default().iter().flat_map(|x| x.to_le_bytes()).collect(),
+    }
+}
+
+/// Bytes of voxels sent per chunk of a download.
+pub const CHUNK_BYTES: usize = 256 << 10;
+
+/// The body of `GET /api/volumes/{id}/data`: the header, then the voxels in chunks of
+/// [`CHUNK_BYTES`] read from the shared volume as the connection takes them, so a download holds
+/// one chunk, not a copy of the volume. It holds its download place until it ends, and ends with
+/// an error (the connection closes) when the client reads slower than `min_rate` bytes/s on
+/// average after `grace`.
+#[derive(Debug)]
+pub struct VolumeStream {
+    entry: Arc<VolumeEntry>,
+    header_sent: bool,
+    /// Next voxel index to send.
+    next: usize,
+    sent: usize,
+    started: std::time::Instant,
+    grace: std::time::Duration,
+    min_rate: u64,
+    _slot: crate::limit::Slot,
+}
+
+impl VolumeStream {
+    #[must_use]
+    pub fn new(entry: Arc<VolumeEntry>, slot: crate::limit::Slot, grace: std::time::Duration, min_rate: u64) -> Self {
+        let started = std::time::Instant::now();
+        Self { entry, header_sent: false, next: 0, sent: 0, started, grace, min_rate, _slot: slot }
+    }
+}
+
+impl http_body::Body for VolumeStream {
+    type Data = axum::body::Bytes;
+    type Error = std::io::Error;
+
+    fn poll_frame(
+        mut self: std::pin::Pin<&mut Self>,
+        _cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<Option<Result<http_body::Frame<Self::Data>, Self::Error>>> {
+        use std::task::Poll;
+        let entry = self.entry.clone();
+        let elapsed = self.started.elapsed();
+        if elapsed > self.grace && (self.sent as f64) < self.min_rate as f64 * elapsed.as_secs_f64() {
+            return Poll::Ready(Some(Err(std::io::Error::new(
+                std::io::ErrorKind::TimedOut,
+                "the client reads the volume slower than the server's minimum rate",
+            ))));
+        }
+        let volume = &entry.volume;
+        let chunk = if self.header_sent {
+            let per = (CHUNK_BYTES / volume.voxel_type().size()).max(1);
+            let from = self.next;
+            if from >= volume.data().len() {
+                return Poll::Ready(None);
+            }
+            let to = from.saturating_add(per).min(volume.data().len());
+            let bytes = voxel_bytes(volume, from, to);
+            self.next = to;
+            bytes
+        } else {
+            self.header_sent = true;
+            encode_header(volume)
+        };
+        self.sent += chunk.len();
+        Poll::Ready(Some(Ok(http_body::Frame::data(axum::body::Bytes::from(chunk)))))
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.header_sent && self.next >= self.entry.volume.data().len()
+    }
+
+    fn size_hint(&self) -> http_body::SizeHint {
+        let total = (HEADER_BYTES + self.entry.volume.byte_size()) as u64;
+        http_body::SizeHint::with_exact(total.saturating_sub(self.sent as u64))
+    }
 }
 
 /// Decodes the binary volume format; the inverse of [`encode_volume`].
