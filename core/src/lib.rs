@@ -41,7 +41,9 @@ pub use composite::{Accum, back_to_front, to_rgba8};
 pub use pipeline::levoy::{RgboKey, RgboPrecision, RgboVolume};
 pub use pipeline::{Pipeline, RaySegment, RaySetup, jitter_fraction};
 pub use reconstruction::Reconstruction;
-pub use render::{Frame, Image, Interrupt, MAX_IMAGE_SIDE, Prepared, RenderError, RenderSettings, STEP_RANGE, render};
+pub use render::{
+    Frame, Gate, Image, Interrupt, MAX_IMAGE_SIDE, Prepared, RenderError, RenderSettings, STEP_RANGE, render,
+};
 pub use shading::{Light, Lighting, LightingError, Material, Shader};
 pub use stats::RenderStats;
 pub use transfer::{

@@ -98,11 +98,26 @@ pub enum RenderError {
     Cancelled,
 }
 
-/// Asked before every tile of every band whether the frame should go on; `false` stops it and
-/// [`Prepared::render`] answers [`RenderError::Cancelled`]. It may also block (a caller's
-/// scheduler lending the thread to another frame); it never changes a pixel of a frame that ends.
+/// A caller's hook into the band loop ([`Prepared::with_interrupt`]): [`Gate::go_on`] is asked
+/// before every tile of every band whether the frame should go on (`false` stops it and
+/// [`Prepared::render`] answers [`RenderError::Cancelled`]); it may block, e.g. a scheduler lending
+/// the CPU to another frame. [`Gate::band_done`] is told when a thread ends a band (its next call,
+/// if any, starts another band). Neither changes a pixel of a frame that ends.
+pub trait Gate: Sync {
+    fn go_on(&self) -> bool;
+    fn band_done(&self) {}
+}
+
+/// Any `Fn() -> bool` is a gate that only answers `go_on`.
+impl<F: Fn() -> bool + Sync> Gate for F {
+    fn go_on(&self) -> bool {
+        self()
+    }
+}
+
+/// The gate a frame consults.
 #[derive(Clone, Copy)]
-pub struct Interrupt<'a>(pub &'a (dyn Fn() -> bool + Sync));
+pub struct Interrupt<'a>(pub &'a dyn Gate);
 
 impl std::fmt::Debug for Interrupt<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -392,9 +407,10 @@ impl<'a> Prepared<'a> {
         let miss = to_rgba8(crate::composite::Accum::default().over(bg));
         let mut stats = RenderStats::default();
         for x0 in (0..w).step_by(TILE_COLS as usize) {
-            if let Some(Interrupt(go_on)) = self.interrupt {
-                if self.stopped.load(std::sync::atomic::Ordering::Relaxed) || !go_on() {
+            if let Some(Interrupt(gate)) = self.interrupt {
+                if self.stopped.load(std::sync::atomic::Ordering::Relaxed) || !gate.go_on() {
                     self.stopped.store(true, std::sync::atomic::Ordering::Relaxed);
+                    gate.band_done();
                     return stats;
                 }
             }
@@ -411,6 +427,9 @@ impl<'a> Prepared<'a> {
                     dst[i..i + 4].copy_from_slice(&px);
                 }
             }
+        }
+        if let Some(Interrupt(gate)) = self.interrupt {
+            gate.band_done();
         }
         stats
     }

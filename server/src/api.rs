@@ -1,6 +1,7 @@
 //! The router and its handlers.
 
 use crate::error::AppError;
+use crate::fair::{CancelOnDrop, CancelReason};
 use crate::metrics::Gauges;
 use crate::params::{Fields, RenderParams};
 use crate::render::{Rendered, etag, render_png};
@@ -15,7 +16,6 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use http_body_util::BodyExt;
 use serde_json::json;
-use crate::fair::{CancelOnDrop, CancelReason};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -268,9 +268,8 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             let started = Instant::now();
             let threads = state.scheduler.tokens();
             let job = state.scheduler.job(threads, deadline, cancel);
-            let go_on = || job.go_on();
             let out = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-                Ok(pool) => pool.install(|| render_png(&entry, &params, Some(&state.cache), Some(Interrupt(&go_on)))),
+                Ok(pool) => pool.install(|| render_png(&entry, &params, Some(&state.cache), Some(Interrupt(&job)))),
                 Err(e) => Err(AppError::internal(e)),
             };
             let seconds = started.elapsed().as_secs_f64();
@@ -344,7 +343,10 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
 fn deadline_exceeded(s: &AppState) -> AppError {
     AppError::unavailable(
         "deadline_exceeded",
-        format!("the render did not finish within this server's deadline of {} ms", s.config.render_timeout.as_millis()),
+        format!(
+            "the render did not finish within this server's deadline of {} ms",
+            s.config.render_timeout.as_millis()
+        ),
         s.limiter.retry_after(),
     )
 }

@@ -134,7 +134,10 @@ impl ServeArgs {
             body_grace: Duration::from_millis(self.body_grace_ms),
             min_body_rate: self.min_body_rate,
             max_concurrent_downloads: self.max_downloads,
-            delete: match (&self.admin_token.clone().or_else(|| std::env::var("VOXCAST_ADMIN_TOKEN").ok()), self.allow_delete) {
+            delete: match (
+                &self.admin_token.clone().or_else(|| std::env::var("VOXCAST_ADMIN_TOKEN").ok()),
+                self.allow_delete,
+            ) {
                 (Some(t), _) if !t.is_empty() => crate::DeletePolicy::Token(t.clone()),
                 (_, true) => crate::DeletePolicy::Anyone,
                 _ => crate::DeletePolicy::Disabled,
@@ -158,8 +161,7 @@ fn serve(args: &ServeArgs) -> anyhow::Result<()> {
     let state = AppState::with_default_volume(args.config());
     for path in &args.volumes {
         let entry = load::load_path(path)?;
-        let inserted =
-            state.volumes.insert(entry).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?;
+        let inserted = state.volumes.insert(entry).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?;
         if let crate::volumes::Inserted::Existing(e) = &inserted {
             eprintln!("voxcast: {} holds the same voxels as `{}`, not loaded again", path.display(), e.id);
             continue;

@@ -2,8 +2,9 @@
 //!
 //! Every render runs on its own small rayon pool (one thread per core), so renders never queue
 //! behind each other's bands inside one shared pool. What bounds the CPU is a fixed number of
-//! *tokens* (one per core): a pool thread holds a token while it renders a tile, and before each
-//! tile it asks the [`Scheduler`] again ([`Job::go_on`], the core's [`voxcast_core::Interrupt`]).
+//! *tokens* (one per core): a pool thread holds a token while it renders a band, gives it back at
+//! the band's end ([`Job::band_done`]), and before each tile it asks the [`Scheduler`] again
+//! ([`Job::go_on`]; the core's [`voxcast_core::Gate`]).
 //! When another render is waiting and has received less CPU time so far, the thread hands its
 //! token over and waits. A render that has just arrived has received nothing, so a cheap render
 //! takes the CPU from an expensive one within one tile (an 8x8 block of rays) and finishes at
@@ -217,6 +218,32 @@ impl Job {
     }
 }
 
+impl Job {
+    /// The thread ends a band: its token (if it holds one) goes back, so a thread that rayon
+    /// leaves idle never sits on a token.
+    pub fn band_done(&self) {
+        let mut st = self.sched.lock();
+        let Some(me) = st.renders.get_mut(&self.id) else { return };
+        let i = rayon::current_thread_index().unwrap_or(0) % me.held.len();
+        if let Some(since) = me.held[i].take() {
+            me.attained += since.elapsed();
+            st.free += 1;
+            drop(st);
+            self.sched.wake.notify_all();
+        }
+    }
+}
+
+impl voxcast_core::Gate for Job {
+    fn go_on(&self) -> bool {
+        Job::go_on(self)
+    }
+
+    fn band_done(&self) {
+        Job::band_done(self);
+    }
+}
+
 impl Drop for Job {
     fn drop(&mut self) {
         let mut st = self.sched.lock();
@@ -277,11 +304,11 @@ mod tests {
     fn cancel_flag_deadline_and_shutdown_stop_with_their_reason() {
         let sched = Arc::new(Scheduler::new(2));
         let flag = Arc::new(AtomicBool::new(false));
-        let job = sched.job(1, Instant::now() + Duration::from_secs(60), flag.clone());
-        assert!(job.go_on());
+        let gone = sched.job(1, Instant::now() + Duration::from_secs(60), flag.clone());
+        assert!(gone.go_on());
         drop(CancelOnDrop(flag));
-        assert!(!job.go_on());
-        assert_eq!(job.reason(), Some(CancelReason::ClientGone));
+        assert!(!gone.go_on());
+        assert_eq!(gone.reason(), Some(CancelReason::ClientGone));
         let late = sched.job(1, Instant::now(), Arc::default());
         assert!(!late.go_on());
         assert_eq!(late.reason(), Some(CancelReason::Deadline));
@@ -289,7 +316,7 @@ mod tests {
         sched.shut_down();
         assert!(!job.go_on());
         assert_eq!(job.reason(), Some(CancelReason::Shutdown));
-        drop((job, late));
+        drop((gone, job, late));
         assert_eq!(sched.active(), 0);
         assert_eq!(sched.lock().free, 2, "every token came back");
     }

@@ -13,8 +13,8 @@
 
 use crate::AppState;
 use crate::api::{Pace, read_body};
-use crate::volumes::{Inserted, check_renderable};
 use crate::error::AppError;
+use crate::volumes::{Inserted, check_renderable};
 use crate::volumes::{Source, VolumeEntry};
 use axum::body::Body;
 use axum::extract::{Query, State};
@@ -39,7 +39,14 @@ pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
         .map_err(|e| anyhow::anyhow!("cannot resolve the folder of {}: {e}", path.display()))?;
     let resolve = |name: &str| read_inside(&dir, name);
     let name = path.to_string_lossy();
-    let loaded = detect_and_parse(&name, &bytes, resolve).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| detect_and_parse(&name, &bytes, resolve)));
+    let Ok(parsed) = parsed else {
+        anyhow::bail!(
+            "{}: the parser failed on this file (a parser bug, reported above); the file is refused",
+            path.display()
+        );
+    };
+    let loaded = parsed.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(entry(loaded, Source::File))
 }
@@ -195,17 +202,25 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     let slot = s.limiter.acquire().await?;
     let parsed = tokio::task::spawn_blocking(move || {
         let _slot = slot;
-        let loaded = match raw {
-            Some(spec) => parse_raw(&bytes, &spec).map(|mut l| {
-                l.name = stem(&name).to_owned();
-                l
-            }),
-            None => detect_and_parse(&name, &bytes, NoDataFiles),
-        };
-        loaded.map(|l| entry(l, Source::Upload))
+        // A parser fault must not become a 500 or take the service down: refuse the file.
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let loaded = match raw {
+                Some(spec) => parse_raw(&bytes, &spec).map(|mut l| {
+                    l.name = stem(&name).to_owned();
+                    l
+                }),
+                None => detect_and_parse(&name, &bytes, NoDataFiles),
+            };
+            loaded.map(|l| entry(l, Source::Upload))
+        }))
     })
     .await
     .map_err(AppError::internal)?;
+    let parsed = parsed.map_err(|_| {
+        eprintln!("voxcast: a parser panicked on an upload (a bug); the upload was refused");
+        AppError::bad_request("malformed_file", "the file could not be parsed: the parser failed on it; it was refused")
+            .with_field("body")
+    })?;
     let entry = parsed.map_err(|e| upload_error(&e))?;
     let size = entry.volume.byte_size();
     if size > cap {
@@ -216,7 +231,11 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
         ));
     }
     check_renderable(&entry.volume).map_err(|m| {
-        AppError::invalid("spacing", m, "positive spacings within a factor of 1000 of each other, extent representable in f32")
+        AppError::invalid(
+            "spacing",
+            m,
+            "positive spacings within a factor of 1000 of each other, extent representable in f32",
+        )
     })?;
     let inserted = s.volumes.insert(entry)?;
     let status = if matches!(inserted, Inserted::New(_)) { StatusCode::CREATED } else { StatusCode::OK };

@@ -40,7 +40,10 @@ pub fn render_frame(
     let mut prepared = Prepared::new(&entry.volume, tf, &params.camera, &params.settings).map_err(render_error)?;
     if let Some(i) = interrupt {
         prepared = prepared.with_interrupt(i);
-        if !(i.0)() {
+        // Stopped or cancelled before the first tile (the check also waits for a fair turn).
+        let go = i.0.go_on();
+        i.0.band_done();
+        if !go {
             return Err(render_error(RenderError::Cancelled));
         }
     }

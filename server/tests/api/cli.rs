@@ -85,3 +85,33 @@ fn serve_is_the_default_and_stops_on_sigterm() {
     assert!(rest.contains("stopped"), "{rest}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn render_command_with_a_bad_volume_file_exits_with_an_error_not_a_panic() {
+    let dir = std::env::temp_dir().join(format!("voxcast-cli-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases: [(&str, &[u8]); 3] = [
+        // The attack of issue 12: a data-file list whose step overflows.
+        (
+            "overflow.nhdr",
+            b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: s%d.raw 0 -9223372036854775808 -1\n\n",
+        ),
+        ("truncated.nrrd", b"NRRD0004\ntype: uint16\ndimension: 3\nsizes: 9 9 9\nencoding: raw\n\n\x01\x02"),
+        ("garbage.nii", b"\x00\x01not a nifti header"),
+    ];
+    for (name, bytes) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_voxcast"))
+            .args(["render", "--out"])
+            .arg(dir.join("x.png"))
+            .arg("--volume")
+            .arg(&path)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: exit {:?}, {err}", out.status);
+        assert!(err.contains(name), "{name}: the error names the file: {err}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}

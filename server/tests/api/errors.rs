@@ -172,27 +172,83 @@ async fn unknown_paths_and_methods_are_json() {
 }
 
 #[tokio::test]
-async fn hostile_queries_never_panic() {
+async fn hostile_queries_get_their_one_expected_answer() {
     let (_, app) = router();
-    for q in [
-        "%ff%fe=1",
-        "width=%00",
-        "width",
-        "=",
-        "&&&",
-        "target=,,",
-        "background=%23zzzzzz",
-        "background=%23%F0%9F%98%80%F0%9F%98%80",
-        "light=1e39,0,0",
-        "zoom=1e-400",
-        "azimuth=1e308",
-        "transfer_function=null",
-        "transfer_function=%5B%5D",
+    // `(query, status)`: each has exactly one right answer (no "4xx or 2xx").
+    for (q, status) in [
+        ("%ff%fe=1", 400),
+        ("width=%00", 400),
+        ("width", 400),
+        ("=", 400),
+        ("&&&", 200),
+        ("target=,,", 400),
+        ("background=%23zzzzzz", 400),
+        ("background=%23%F0%9F%98%80%F0%9F%98%80", 400),
+        ("light=1e39,0,0", 400),
+        ("zoom=1e-400", 400),
+        ("azimuth=1e308", 400),
+        ("transfer_function=null", 400),
+        ("transfer_function=%5B%5D", 400),
     ] {
         let r = get(&app, &format!("/api/render?{q}&width=8&height=8")).await;
-        assert!(r.status.is_client_error() || r.status.is_success(), "{q}: {}", r.status);
-        if r.status.is_client_error() {
+        assert_eq!(r.status.as_u16(), status, "{q}: {}", String::from_utf8_lossy(&r.body));
+        if status != 200 {
             r.error();
         }
     }
+}
+
+#[tokio::test]
+async fn duplicate_json_keys_and_unknown_transfer_function_keys_are_refused_like_duplicate_parameters() {
+    let (_, app) = router();
+    let tf = |extra: &str| {
+        format!(
+            r#"{{"width": 8, "height": 8, "transfer_function": {{"colour": [{{"x": 0, "rgb": [1, 1, 1]{extra}}}],
+                "opacity": [{{"x": 0, "alpha": 0}}, {{"x": 1, "alpha": 1}}]}}}}"#
+        )
+    };
+    let ok = post(&app, "/api/render", "application/json", tf("")).await;
+    assert_eq!(ok.status, StatusCode::OK, "{}", String::from_utf8_lossy(&ok.body));
+    for (body, code, says) in [
+        (r#"{"width": 8, "width": 16}"#.to_owned(), "malformed_json", "duplicate key `width`"),
+        (tf(r#", "x": 0.5"#), "malformed_json", "duplicate key `transfer_function.colour[0].x`"),
+        (tf(r#", "rbg": [0, 0, 0]"#), "unknown_parameter", "transfer_function.colour[0].rbg"),
+        (
+            r#"{"transfer_function": {"colour": [], "opacity": [], "gamma": 2}}"#.to_owned(),
+            "unknown_parameter",
+            "transfer_function.gamma",
+        ),
+    ] {
+        let r = post(&app, "/api/render", "application/json", body.clone()).await;
+        assert_eq!(r.status, StatusCode::BAD_REQUEST, "{body}");
+        let (got, _) = r.error();
+        assert_eq!(got, code, "{body}");
+        let m = r.json()["error"]["message"].as_str().unwrap().to_owned();
+        assert!(m.contains(says), "{body}: {m}");
+    }
+    // The same rule as the query string.
+    let r = get(&app, "/api/render?width=8&width=16").await;
+    assert_eq!(r.status, StatusCode::BAD_REQUEST);
+}
+
+#[tokio::test]
+async fn long_targets_and_large_header_blocks_get_json_414_and_431() {
+    let (_, app) = router();
+    let long = format!("/api/render?width=8&height=8&preset={}", "a".repeat(9000));
+    let r = get(&app, &long).await;
+    assert_eq!(r.status, StatusCode::URI_TOO_LONG);
+    assert_eq!(r.error(), ("uri_too_long".into(), Some("uri".into())));
+    let mut req = Request::get("/healthz");
+    for i in 0..20 {
+        req = req.header(format!("x-filler-{i}"), "v".repeat(1000));
+    }
+    let r = send(&app, req.body(Body::empty()).unwrap()).await;
+    assert_eq!(r.status, StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE);
+    assert_eq!(r.error(), ("headers_too_large".into(), Some("headers".into())));
+    let mut req = Request::get("/healthz");
+    for i in 0..150 {
+        req = req.header(format!("x-n-{i}"), "1");
+    }
+    let r = send(&app, req.body(Body::empty()).unwrap()).await;
+    assert_eq!(r.status, StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE);
 }

@@ -4,11 +4,14 @@
 mod cli;
 mod common;
 mod errors;
+mod fairness;
 mod limits;
 mod load;
 mod meta;
 mod quality;
+mod registry;
 mod render;
+mod slow_clients;
 mod socket;
 mod upload;
 mod volumes;

@@ -9,7 +9,7 @@ use tokio::net::{TcpListener, TcpStream};
 use voxcast_server::{AppState, app};
 
 /// `(status, headers (lower-case names), body)` of one request.
-async fn http_get(addr: SocketAddr, path: &str) -> (u16, Vec<(String, String)>, Vec<u8>) {
+pub async fn http_get(addr: SocketAddr, path: &str) -> (u16, Vec<(String, String)>, Vec<u8>) {
     let mut s = TcpStream::connect(addr).await.unwrap();
     let req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
     s.write_all(req.as_bytes()).await.unwrap();
@@ -30,25 +30,22 @@ async fn http_get(addr: SocketAddr, path: &str) -> (u16, Vec<(String, String)>, 
     (status, headers, body)
 }
 
-/// The service on an ephemeral loopback port, shut down gracefully when `stop` is sent.
-struct Served {
-    addr: SocketAddr,
-    stop: tokio::sync::oneshot::Sender<()>,
-    server: tokio::task::JoinHandle<std::io::Result<()>>,
+/// The service on an ephemeral loopback port (served as `voxcast serve` does), shut down when
+/// `stop` is sent.
+pub struct Served {
+    pub addr: SocketAddr,
+    pub stop: tokio::sync::oneshot::Sender<()>,
+    pub server: tokio::task::JoinHandle<std::io::Result<()>>,
 }
 
-async fn serve(state: &AppState) -> Served {
-    let router = app(state.clone());
+pub async fn serve(state: &AppState) -> Served {
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(async move {
-        axum::serve(listener, router)
-            .with_graceful_shutdown(async {
-                let _ = stopped.await;
-            })
-            .await
-    });
+    let state = state.clone();
+    let server = tokio::spawn(voxcast_server::serve::serve(listener, state, async {
+        let _ = stopped.await;
+    }));
     Served { addr, stop, server }
 }
 
@@ -99,20 +96,42 @@ async fn eight_concurrent_clients_on_a_real_socket() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn graceful_shutdown_finishes_the_request_in_flight() {
+async fn shutdown_cancels_a_long_render_and_ends_within_seconds() {
     let s = state();
     let Served { addr, stop, server } = serve(&s).await;
-    // A render long enough to still be running when the shutdown starts.
-    let slow = tokio::spawn(http_get(addr, "/api/render?width=400&height=400&step=0.05&empty_space=off"));
+    // A render of many seconds: 512^2, the finest step, no leaping, Catmull-Rom.
+    let slow = tokio::spawn(http_get(
+        addr,
+        "/api/render?width=512&height=512&step=0.05&empty_space=off&reconstruction=catmull-rom",
+    ));
     let t0 = std::time::Instant::now();
     while s.limiter.running() == 0 {
         assert!(t0.elapsed() < Duration::from_secs(20), "the render never started");
         tokio::time::sleep(Duration::from_millis(2)).await;
     }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let stopping = std::time::Instant::now();
     stop.send(()).unwrap();
     let (status, _, body) = slow.await.unwrap();
-    assert_eq!(status, 200, "the request in flight was finished, not dropped");
-    assert!(image::load_from_memory(&body).is_ok());
-    tokio::time::timeout(Duration::from_secs(20), server).await.expect("the server stopped").unwrap().unwrap();
+    assert_eq!(status, 503, "the render in flight was cancelled: {}", String::from_utf8_lossy(&body));
+    let j: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(j["error"]["code"], "shutting_down", "{j}");
+    tokio::time::timeout(Duration::from_secs(5), server).await.expect("the server stopped").unwrap().unwrap();
+    assert!(stopping.elapsed() < Duration::from_secs(5), "stopped in {:?}", stopping.elapsed());
     assert!(TcpStream::connect(addr).await.is_err(), "no longer listening");
+    let m = s.metrics.render_text(&gauges(&s));
+    assert!(m.contains("voxcast_renders_cancelled_total{reason=\"shutdown\"} 1"), "{m}");
+}
+
+/// The metrics' gauges, for reading the exposition text in tests.
+pub fn gauges(s: &AppState) -> voxcast_server::metrics::Gauges {
+    voxcast_server::metrics::Gauges {
+        renders_running: 0,
+        renders_waiting: 0,
+        render_slots: 0,
+        volumes: 0,
+        volume_bytes: 0,
+        cache: s.cache.stats(),
+        uptime_seconds: 0.0,
+    }
 }

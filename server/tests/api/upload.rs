@@ -7,7 +7,7 @@ use voxcast_core::{Volume, VoxelData};
 use voxcast_server::volumes::decode_volume;
 
 /// An attached NRRD of `dims` uint16 big-endian voxels `i * 7 % 1000`, spacing 0.5 1 2.
-fn nrrd(dims: [usize; 3]) -> (Vec<u8>, Volume) {
+pub fn nrrd(dims: [usize; 3]) -> (Vec<u8>, Volume) {
     let n = dims.iter().product::<usize>();
     let values: Vec<u16> = (0..n).map(|i| (i * 7 % 1000) as u16).collect();
     let mut bytes = format!(
@@ -59,10 +59,13 @@ async fn a_small_nrrd_uploads_renders_and_round_trips() {
     )
     .unwrap();
     assert!(png.rgba().2 == reference.image.rgba);
-    // The same file again gets a fresh id.
+    // The same file again is the same volume (200), another file of that name gets a fresh id.
     let (bytes, _) = nrrd([12, 10, 8]);
     let again = post(&app, "/api/volumes?name=tiny.nrrd", "application/octet-stream", bytes).await;
-    assert_eq!(again.json()["id"], "tiny-2");
+    assert_eq!((again.status, again.json()["id"].clone()), (StatusCode::OK, "tiny".into()));
+    let (other, _) = nrrd([12, 10, 9]);
+    let other = post(&app, "/api/volumes?name=tiny.nrrd", "application/octet-stream", other).await;
+    assert_eq!((other.status, other.json()["id"].clone()), (StatusCode::CREATED, "tiny-2".into()));
 }
 
 #[tokio::test]
@@ -133,7 +136,8 @@ async fn raw_uploads_take_their_layout_from_the_query() {
 async fn the_body_limit_and_the_volume_budget_are_enforced() {
     let s = state_with(voxcast_server::Config {
         max_body_bytes: 4096,
-        max_volume_bytes: (32 * 32 * 16) + 3000,
+        // The phantom and `a` (2000 bytes), each with its 4 KiB overhead, and 1000 bytes to spare.
+        max_volume_bytes: (32 * 32 * 16) + 2000 + 2 * voxcast_server::volumes::ENTRY_OVERHEAD_BYTES + 1000,
         ..config()
     });
     let app = voxcast_server::app(s.clone());
@@ -145,10 +149,11 @@ async fn the_body_limit_and_the_volume_budget_are_enforced() {
     // Fits the body limit (2 * 1000 bytes + header) but not the remaining volume budget.
     let (a, _) = nrrd([10, 10, 10]);
     assert_eq!(post(&app, "/api/volumes?name=a.nrrd", "x/y", a.clone()).await.status, StatusCode::CREATED);
-    let r = post(&app, "/api/volumes?name=b.nrrd", "x/y", a).await;
+    let (b, _) = nrrd([10, 10, 11]);
+    let r = post(&app, "/api/volumes?name=b.nrrd", "x/y", b).await;
     assert_eq!(r.status, StatusCode::PAYLOAD_TOO_LARGE);
     assert_eq!(volume_ids(&app).await, ["head-phantom", "a"]);
-    assert_eq!(s.volumes.bytes(), 32 * 32 * 16 + 2000);
+    assert_eq!(s.volumes.bytes(), 32 * 32 * 16 + 2000 + 2 * voxcast_server::volumes::ENTRY_OVERHEAD_BYTES);
 }
 
 #[tokio::test]
