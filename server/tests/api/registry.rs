@@ -126,11 +126,11 @@ async fn spacings_that_would_render_nothing_are_refused_with_the_reason() {
         assert!(m.contains(says), "{spacing}: {m}");
     }
     // An ordinary anisotropic spacing still loads and renders rays.
-    let r = post(&app, "/api/volumes?name=ok.raw&dims=4,4,4&type=uint8&spacing=0.001,0.001,0.5", "x/y", vec![9u8; 64])
-        .await;
+    let data: Vec<u8> = (0..512u32).map(|i| (i * 37 % 256) as u8).collect();
+    let r = post(&app, "/api/volumes?name=ok.raw&dims=8,8,8&type=uint8&spacing=0.5,0.5,2", "x/y", data).await;
     assert_eq!(r.status, StatusCode::CREATED, "{}", String::from_utf8_lossy(&r.body));
     let png = get(&app, "/api/render?volume=ok&width=16&height=16").await;
-    assert_ne!(png.header("x-rays"), "0");
+    assert_ne!(png.header("x-rays"), "0", "{:?}", png.headers);
 }
 
 #[tokio::test]
