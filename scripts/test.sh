@@ -12,7 +12,14 @@ cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings
 
 step "native tests"
+# Tests that need ../shared/data list themselves here when it is missing (they fail under CI).
+skip_log="$PWD/target/voxcast-skipped-tests.txt"
+rm -f "$skip_log"
 cargo test --workspace --quiet
+if [ -s "$skip_log" ]; then
+  echo "== tests skipped for missing data:"
+  cat "$skip_log"
+fi
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"

@@ -1,12 +1,11 @@
 //! Every real volume of `../shared/data` through the parsers and both pipelines.
 
 use voxcast_core::{OrbitCamera, Pipeline, Preset, RenderSettings, render};
-use voxcast_tests::{REAL_VOLUMES, load, shared_data};
+use voxcast_tests::{REAL_VOLUMES, data_or_skip, load};
 
 #[test]
 fn every_real_volume_renders_with_both_pipelines_and_they_agree() {
-    let Some(dir) = shared_data() else {
-        println!("skipping: ../shared/data not found (it exists only in this workplace and its CI)");
+    let Some(dir) = data_or_skip("voxcast-tests every_real_volume_renders_with_both_pipelines_and_they_agree") else {
         return;
     };
     let tf = Preset::CtSkin.transfer_function();

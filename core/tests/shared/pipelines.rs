@@ -21,21 +21,6 @@ both! {
         }
     }
 
-    fn images_and_counters_do_not_depend_on_threads() {
-        let volume = head_phantom([48, 48, 24]);
-        let tf = Preset::HeadPhantom.transfer_function();
-        let cam = OrbitCamera::default();
-        for pipeline in Pipeline::ALL {
-            let s = RenderSettings { width: 70, height: 50, pipeline, ..RenderSettings::default() };
-            let serial = render(&volume, &tf, &cam, &RenderSettings { parallel: false, ..s }).unwrap();
-            let parallel = render(&volume, &tf, &cam, &RenderSettings { parallel: true, ..s }).unwrap();
-            assert_eq!(serial.image, parallel.image);
-            assert_eq!(serial.stats.samples, parallel.stats.samples);
-            assert_eq!(serial.stats.samples_shaded, parallel.stats.samples_shaded);
-            assert_eq!(serial.stats.voxels_shaded, parallel.stats.voxels_shaded);
-        }
-    }
-
     fn rays_that_miss_give_the_background() {
         let volume = constant_volume([4, 4, 4], [1.0; 3], 1.0);
         let tf = Preset::Ramp.transfer_function();
@@ -144,6 +129,47 @@ both! {
             assert_eq!((samples, shaded, pixels), (full.stats.samples, full.stats.samples_shaded, full.stats.pixels));
             for (y0, y1) in [(0, 0), (5, 4), (0, 30)] {
                 assert!(prepared.render_rows(y0, y1, Some(&rgbo), system_clock).is_err(), "rows {y0}..{y1}");
+            }
+        }
+    }
+}
+
+/// Images and every counter are identical with 1, 2 and 3 threads (explicit rayon pools, so
+/// the thread count really varies) and with the serial loop. Native only, by cfg: wasm32 has no
+/// threads here and renders the same bands serially, so there is nothing to vary.
+#[cfg(all(not(target_arch = "wasm32"), feature = "parallel"))]
+#[test]
+fn images_and_counters_are_identical_with_1_2_and_3_threads() {
+    let volume = head_phantom([48, 48, 24]);
+    let tf = Preset::HeadPhantom.transfer_function();
+    let cam = OrbitCamera { azimuth_deg: 35.0, ..OrbitCamera::default() };
+    // Timings aside, every field of the stats must match.
+    let counters = |mut s: voxcast_core::RenderStats| {
+        s.render_seconds = 0.0;
+        s.rgbo_build_seconds = 0.0;
+        s
+    };
+    for pipeline in Pipeline::ALL {
+        for jitter in [false, true] {
+            // 70 x 53: bands and tiles of uneven sizes at the edges.
+            let s = RenderSettings { width: 70, height: 53, pipeline, jitter, ..RenderSettings::default() };
+            let serial = render(&volume, &tf, &cam, &RenderSettings { parallel: false, ..s }).unwrap();
+            assert!(serial.stats.samples_composited > 0, "{pipeline:?}: something is visible");
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let frame = pool.install(|| {
+                    assert_eq!(rayon::current_num_threads(), threads);
+                    render(&volume, &tf, &cam, &RenderSettings { parallel: true, ..s }).unwrap()
+                });
+                assert!(
+                    frame.image == serial.image,
+                    "{pipeline:?} jitter {jitter}: image differs with {threads} threads"
+                );
+                assert_eq!(
+                    counters(frame.stats),
+                    counters(serial.stats),
+                    "{pipeline:?} jitter {jitter}, {threads} threads"
+                );
             }
         }
     }

@@ -52,14 +52,9 @@ fn data_files_outside_the_headers_folder_are_refused() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"));
-    if dir.join("MANIFEST.md").is_file() {
-        Some(dir.to_path_buf())
-    } else {
-        eprintln!("skipping: ../shared/data not found (looked in {})", dir.display());
-        None
-    }
+/// The shared data, or `None` after a visible skip (a failure when env `CI` is set).
+fn data_dir(test: &str) -> Option<PathBuf> {
+    voxcast_tests::data_or_skip(&format!("voxcast-server api {test}"))
 }
 
 /// `(path in ../shared/data, dims, value range)` from its MANIFEST.md.
@@ -76,7 +71,7 @@ const REAL: &[(&str, [usize; 3], (f32, f32))] = &[
 
 #[tokio::test]
 async fn the_real_volumes_load_and_render() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = data_dir("the_real_volumes_load_and_render") else { return };
     let state = AppState::new(config());
     for (path, dims, range) in REAL {
         let e = load_path(&data.join(path)).unwrap_or_else(|e| panic!("{path}: {e:#}"));
