@@ -106,11 +106,9 @@ async fn timed(addr: SocketAddr, path: &str) -> (f64, u16) {
 
 fn nrrd_u8(dims: [usize; 3], seed: u32) -> Vec<u8> {
     let n = dims.iter().product::<usize>();
-    let mut b = format!(
-        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: {} {} {}\nencoding: raw\n\n",
-        dims[0], dims[1], dims[2]
-    )
-    .into_bytes();
+    let mut b =
+        format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: {} {} {}\nencoding: raw\n\n", dims[0], dims[1], dims[2])
+            .into_bytes();
     b.extend((0..n as u32).map(|i| (i.wrapping_mul(2_654_435_761) ^ seed) as u8));
     b
 }
@@ -135,7 +133,13 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
     let nrrd_overflow =
         b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: s%d.raw 0 -9223372036854775808 -1\n\n";
     let r = post(addr, "/api/volumes?name=x.nhdr", nrrd_overflow).await;
-    rows.push(row("panic", "NRRD `data file: s%d.raw 0 -9223372036854775808 -1`", "4xx", format!("{} {}", r.status, r.code()), (400..500).contains(&r.status)));
+    rows.push(row(
+        "panic",
+        "NRRD `data file: s%d.raw 0 -9223372036854775808 -1`",
+        "4xx",
+        format!("{} {}", r.status, r.code()),
+        (400..500).contains(&r.status),
+    ));
     let mut npy = b"\x93NUMPY\x01\x00".to_vec();
     let header = "{'descr': '\u{e9}4', 'fortran_order': False, 'shape': (2, 2, 2), }";
     let mut h = header.as_bytes().to_vec();
@@ -147,7 +151,13 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
     npy.extend_from_slice(&h);
     npy.extend_from_slice(&[0u8; 32]);
     let r = post(addr, "/api/volumes?name=x.npy", &npy).await;
-    rows.push(row("panic", "`.npy` with descr `'\u{e9}4'`", "4xx", format!("{} {}", r.status, r.code()), (400..500).contains(&r.status)));
+    rows.push(row(
+        "panic",
+        "`.npy` with descr `'\u{e9}4'`",
+        "4xx",
+        format!("{} {}", r.status, r.code()),
+        (400..500).contains(&r.status),
+    ));
     // Unreachable: partial request heads.
     let mut slow = Vec::new();
     for _ in 0..2000 {
@@ -241,14 +251,31 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
         during - before < 16.0,
     ));
     let r = post(addr, "/api/volumes?name=big.raw&dims=1024,1024,1024&type=uint8", &vec![0u8; 1 << 20]).await;
-    rows.push(row("memory", "1 MB raw upload declaring 1024^3 u8", "413 before reading", format!("{} {}", r.status, r.code()), r.status == 413));
+    rows.push(row(
+        "memory",
+        "1 MB raw upload declaring 1024^3 u8",
+        "413 before reading",
+        format!("{} {}", r.status, r.code()),
+        r.status == 413,
+    ));
     // Lost capacity.
     let file = nrrd_u8([16, 16, 8], 5);
-    let (r1, r2) = (post(addr, "/api/volumes?name=dup.nrrd", &file).await, post(addr, "/api/volumes?name=dup.nrrd", &file).await);
-    rows.push(row("lost capacity", "the same upload twice", "201 then 200, same id", format!("{} then {}", r1.status, r2.status), r1.status == 201 && r2.status == 200));
-    let del = request(addr, "DELETE", "/api/volumes/dup", &format!("Authorization: Bearer {token}\r\n"), &[]).await.unwrap_or_default();
+    let (r1, r2) =
+        (post(addr, "/api/volumes?name=dup.nrrd", &file).await, post(addr, "/api/volumes?name=dup.nrrd", &file).await);
+    rows.push(row(
+        "lost capacity",
+        "the same upload twice",
+        "201 then 200, same id",
+        format!("{} then {}", r1.status, r2.status),
+        r1.status == 201 && r2.status == 200,
+    ));
+    let del = request(addr, "DELETE", "/api/volumes/dup", &format!("Authorization: Bearer {token}\r\n"), &[])
+        .await
+        .unwrap_or_default();
     let del_phantom =
-        request(addr, "DELETE", "/api/volumes/head-phantom", &format!("Authorization: Bearer {token}\r\n"), &[]).await.unwrap_or_default();
+        request(addr, "DELETE", "/api/volumes/head-phantom", &format!("Authorization: Bearer {token}\r\n"), &[])
+            .await
+            .unwrap_or_default();
     let del_anon = request(addr, "DELETE", "/api/volumes/third", "", &[]).await.unwrap_or_default();
     rows.push(row(
         "lost capacity",
@@ -263,27 +290,82 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
             created += 1;
         }
     }
-    rows.push(row("lost capacity", "300 uploads of 4 KB", "all 201", format!("{created} of 300 created"), created == 300));
+    rows.push(row(
+        "lost capacity",
+        "300 uploads of 4 KB",
+        "all 201",
+        format!("{created} of 300 created"),
+        created == 300,
+    ));
     // Silent wrongness.
     let r = post(addr, "/api/volumes?name=s.raw&dims=4,4,4&type=uint8&spacing=1e-40,1e-40,1e-40", &[9u8; 64]).await;
-    rows.push(row("silent wrongness", "raw spacing 1e-40", "400 naming spacing", format!("{} {}: {}", r.status, r.code(), r.message()), r.status == 400));
+    rows.push(row(
+        "silent wrongness",
+        "raw spacing 1e-40",
+        "400 naming spacing",
+        format!("{} {}: {}", r.status, r.code(), r.message()),
+        r.status == 400,
+    ));
     let nan = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nspace: left-posterior-superior\nspace directions: (NaN,0,0) (0,1,0) (0,0,1)\nencoding: raw\n\n\x01\x02\x03\x04\x05\x06\x07\x08";
     let r = post(addr, "/api/volumes?name=nan.nrrd", nan).await;
-    rows.push(row("silent wrongness", "NRRD `space directions` with NaN", "4xx", format!("{} {}: {}", r.status, r.code(), r.message()), (400..500).contains(&r.status)));
+    rows.push(row(
+        "silent wrongness",
+        "NRRD `space directions` with NaN",
+        "4xx",
+        format!("{} {}: {}", r.status, r.code(), r.message()),
+        (400..500).contains(&r.status),
+    ));
     // Inconsistent rules and messages.
     let r = post(addr, "/api/render", br#"{"width": 8, "width": 16}"#).await;
-    rows.push(row("rules", "JSON body with a duplicate key", "400 like a duplicate query parameter", format!("{} {}", r.status, r.code()), r.status == 400));
+    rows.push(row(
+        "rules",
+        "JSON body with a duplicate key",
+        "400 like a duplicate query parameter",
+        format!("{} {}", r.status, r.code()),
+        r.status == 400,
+    ));
     let r = post(addr, "/api/render", br#"{"transfer_function": {"colour": [], "opacity": [], "gamma": 1}}"#).await;
-    rows.push(row("rules", "unknown key inside transfer_function", "400 unknown_parameter", format!("{} {}", r.status, r.code()), r.status == 400 && r.code() == "unknown_parameter"));
+    rows.push(row(
+        "rules",
+        "unknown key inside transfer_function",
+        "400 unknown_parameter",
+        format!("{} {}", r.status, r.code()),
+        r.status == 400 && r.code() == "unknown_parameter",
+    ));
     let r = get(addr, &format!("/api/render?preset={}", "a".repeat(20_000))).await;
-    rows.push(row("rules", "20 KB request target", "JSON 414", format!("{} {} json={}", r.status, r.code(), r.is_json()), r.status == 414 && r.is_json()));
+    rows.push(row(
+        "rules",
+        "20 KB request target",
+        "JSON 414",
+        format!("{} {} json={}", r.status, r.code(), r.is_json()),
+        r.status == 414 && r.is_json(),
+    ));
     let big = (0..40).map(|i| format!("X-F{i}: {}\r\n", "v".repeat(1000))).collect::<String>();
     let r = request(addr, "GET", "/healthz", &big, &[]).await.unwrap_or_default();
-    rows.push(row("rules", "40 KB of headers", "JSON 431", format!("{} {} json={}", r.status, r.code(), r.is_json()), r.status == 431 && r.is_json()));
+    rows.push(row(
+        "rules",
+        "40 KB of headers",
+        "JSON 431",
+        format!("{} {} json={}", r.status, r.code(), r.is_json()),
+        r.status == 431 && r.is_json(),
+    ));
     let r = post(addr, "/api/volumes?name=x.raw", &[1u8; 64]).await;
-    rows.push(row("messages", "raw file without layout", "names dims=&type=", format!("{}: {}", r.status, r.message()), r.message().contains("dims")));
-    let r = post(addr, "/api/volumes?name=x.raw&dims=2,2,2&type=uint8&header_bytes=18446744073709551615", &[1u8; 64]).await;
-    rows.push(row("messages", "header_bytes=2^64-1", "names header_bytes", format!("{}: {}", r.status, r.message()), r.message().contains("header")));
+    rows.push(row(
+        "messages",
+        "raw file without layout",
+        "names dims=&type=",
+        format!("{}: {}", r.status, r.message()),
+        r.message().contains("dims"),
+    ));
+    let r =
+        post(addr, "/api/volumes?name=x.raw&dims=2,2,2&type=uint8&header_bytes=18446744073709551615", &[1u8; 64]).await;
+    rows.push(row(
+        "messages",
+        "header_bytes=2^64-1",
+        "names header_bytes",
+        format!("{}: {}", r.status, r.message()),
+        r.message().contains("header"),
+    ));
     rows
 }
 
@@ -361,7 +443,8 @@ async fn load_level(addr: SocketAddr, concurrency: usize, seconds: f64) -> (usiz
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let addr: SocketAddr = args.get(1).and_then(|a| a.parse().ok()).unwrap_or_else(|| "127.0.0.1:8089".parse().unwrap());
+    let addr: SocketAddr =
+        args.get(1).and_then(|a| a.parse().ok()).unwrap_or_else(|| "127.0.0.1:8089".parse().unwrap());
     let pid: u32 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(0);
     let token = args.get(3).cloned().unwrap_or_default();
     let seconds: f64 = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(10.0);
@@ -390,7 +473,8 @@ async fn main() {
     let (idle_ms, _) = timed(addr, "/api/render?width=256&height=256&azimuth=1").await;
     for c in [1, 8, 32, 128] {
         let (n, rate, p50, p99, shed, other) = load_level(addr, c, seconds).await;
-        let _ = writeln!(out, "| {c} | {n} | {rate:.1} | {p50:.1} | {p99:.1} | {shed} | {other} | {:.1} |", rss_mb(pid));
+        let _ =
+            writeln!(out, "| {c} | {n} | {rate:.1} | {p50:.1} | {p99:.1} | {shed} | {other} | {:.1} |", rss_mb(pid));
     }
     // Recovery: after the flood, how long until a render answers 200 within 2x its idle latency.
     let t0 = Instant::now();
