@@ -38,7 +38,7 @@ kill -TERM "$pid"
 wait "$pid" || true
 t1=$(date +%s.%N)
 wait "$curl_pid" || true
-shutdown_s=$(echo "$t1 - $t0" | bc)
+shutdown_s=$(printf '%.2f' "$(echo "$t1 - $t0" | bc)")
 shutdown_status=$(cat target/reliability-shutdown-status.txt)
 
 {

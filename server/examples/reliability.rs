@@ -109,7 +109,10 @@ fn nrrd_u8(dims: [usize; 3], seed: u32) -> Vec<u8> {
     let mut b =
         format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: {} {} {}\nencoding: raw\n\n", dims[0], dims[1], dims[2])
             .into_bytes();
-    b.extend((0..n as u32).map(|i| (i.wrapping_mul(2_654_435_761) ^ seed) as u8));
+    let start = b.len();
+    b.extend((0..n as u32).map(|i| i.wrapping_mul(2_654_435_761) as u8));
+    // The seed in the first voxels, so every seed is different content.
+    b[start..start + 4].copy_from_slice(&seed.to_le_bytes());
     b
 }
 

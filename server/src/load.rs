@@ -70,8 +70,19 @@ fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
 
 /// The 4xx an unreadable upload gets: 415 for an unknown format, 413 for dims past the voxel
 /// limit, 400 for everything malformed, truncated or inconsistent.
-fn upload_error(e: &FormatError) -> AppError {
+fn upload_error(e: &FormatError, name: &str) -> AppError {
     let message = e.to_string();
+    let lower = name.to_ascii_lowercase();
+    if matches!(e, FormatError::UnknownFormat { .. }) && (lower.ends_with(".raw") || lower.ends_with(".raw.gz")) {
+        return AppError::invalid(
+            "dims",
+            format!(
+                "`{name}` is raw voxels without a layout: give it in the query, `dims=X,Y,Z&type=T` (and \
+                 optionally `endian`, `spacing`, `header_bytes`), or in the name, like `head_256x256x113_uint16_be.raw`"
+            ),
+            "dims=X,Y,Z&type=uint8|int8|uint16|int16|uint32|int32|uint64|int64|float32|float64",
+        );
+    }
     match e {
         FormatError::UnknownFormat { .. } => AppError::unsupported_media(
             message,
@@ -199,6 +210,21 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
             AppError::bad_request("empty_body", "the body is empty: send the volume file's bytes").with_field("body")
         );
     }
+    let gzip = bytes.starts_with(&[0x1f, 0x8b]);
+    if let Some(spec) = raw.as_ref().filter(|_| !gzip) {
+        if spec.header_bytes >= bytes.len() {
+            return Err(AppError::invalid(
+                "header_bytes",
+                format!(
+                    "header_bytes = {} skips the whole body of {} bytes: no voxels are left",
+                    spec.header_bytes,
+                    bytes.len()
+                ),
+                format!("an integer below the body's length, {}", bytes.len()),
+            ));
+        }
+    }
+    let upload_name = name.clone();
     let slot = s.limiter.acquire().await?;
     let parsed = tokio::task::spawn_blocking(move || {
         let _slot = slot;
@@ -221,7 +247,7 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
         AppError::bad_request("malformed_file", "the file could not be parsed: the parser failed on it; it was refused")
             .with_field("body")
     })?;
-    let entry = parsed.map_err(|e| upload_error(&e))?;
+    let entry = parsed.map_err(|e| upload_error(&e, &upload_name))?;
     let size = entry.volume.byte_size();
     if size > cap {
         return Err(AppError::too_large(

@@ -174,3 +174,24 @@ async fn a_large_u16_volume_streams_in_chunks_equal_to_the_one_shot_encoding() {
     let r = get(&app(s), "/api/volumes/big/data").await;
     assert_eq!(r.body, encode_volume(&volume));
 }
+
+#[tokio::test]
+async fn raw_upload_messages_speak_the_api_not_the_library() {
+    let (_, app) = crate::common::router();
+    let r = post(&app, "/api/volumes?name=x.raw", "x/y", vec![1u8; 64]).await;
+    assert_eq!(r.status, StatusCode::BAD_REQUEST);
+    assert_eq!(r.error(), ("invalid_parameter".into(), Some("dims".into())));
+    let m = r.json()["error"]["message"].as_str().unwrap().to_owned();
+    assert!(m.contains("dims=X,Y,Z&type=T") && !m.contains("RawSpec"), "{m}");
+    let r = post(
+        &app,
+        "/api/volumes?name=x.raw&dims=2,2,2&type=uint8&header_bytes=18446744073709551615",
+        "x/y",
+        vec![1u8; 64],
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::BAD_REQUEST);
+    assert_eq!(r.error(), ("invalid_parameter".into(), Some("header_bytes".into())));
+    let m = r.json()["error"]["message"].as_str().unwrap().to_owned();
+    assert!(m.contains("header_bytes = 18446744073709551615") && m.contains("64 bytes"), "{m}");
+}
