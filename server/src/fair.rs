@@ -59,10 +59,22 @@ struct State {
 }
 
 impl State {
-    /// Whether a waiting render other than `id` has received less (ties: the older first).
+    /// Whether a waiting render other than `id` has received less (ties: the older first): then
+    /// `id` hands over the token it holds.
     fn someone_ahead(&self, id: u64) -> bool {
+        self.ahead(id, |r| r.waiting > 0)
+    }
+
+    /// Whether a render other than `id` that has received less is waiting or rendering: then
+    /// `id` leaves a free token to it (a thread of the cheap render that ends a band takes its
+    /// token back at once instead of losing it to the expensive render for a tile).
+    fn someone_ahead_active(&self, id: u64) -> bool {
+        self.ahead(id, |r| r.waiting > 0 || r.held.iter().any(Option::is_some))
+    }
+
+    fn ahead(&self, id: u64, active: impl Fn(&Rec) -> bool) -> bool {
         let Some(me) = self.renders.get(&id) else { return false };
-        self.renders.iter().any(|(&other, r)| other != id && r.waiting > 0 && (r.attained, other) < (me.attained, id))
+        self.renders.iter().any(|(&other, r)| other != id && active(r) && (r.attained, other) < (me.attained, id))
     }
 }
 
@@ -200,7 +212,7 @@ impl Job {
                 sched.wake.notify_all();
                 return self.stop(why);
             }
-            if st.free > 0 && !st.someone_ahead(self.id) {
+            if st.free > 0 && !st.someone_ahead_active(self.id) {
                 break;
             }
             // Bounded wait: a deadline or a cancel flag is noticed within 20 ms.
