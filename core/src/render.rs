@@ -93,6 +93,36 @@ pub enum RenderError {
     Lighting(#[from] LightingError),
     #[error("the RGBO volume given was built for other parameters")]
     RgboMismatch,
+    /// The [`Interrupt`] said stop (deadline passed, client gone, shutdown).
+    #[error("the render was cancelled")]
+    Cancelled,
+}
+
+/// A caller's hook into the band loop ([`Prepared::with_interrupt`]): [`Gate::go_on`] is asked
+/// before every tile of every band whether the frame should go on (`false` stops it and
+/// [`Prepared::render`] answers [`RenderError::Cancelled`]); it may block, e.g. a scheduler lending
+/// the CPU to another frame. [`Gate::band_done`] is told when a thread ends a band (its next call,
+/// if any, starts another band). Neither changes a pixel of a frame that ends.
+pub trait Gate: Sync {
+    fn go_on(&self) -> bool;
+    fn band_done(&self) {}
+}
+
+/// Any `Fn() -> bool` is a gate that only answers `go_on`.
+impl<F: Fn() -> bool + Sync> Gate for F {
+    fn go_on(&self) -> bool {
+        self()
+    }
+}
+
+/// The gate a frame consults.
+#[derive(Clone, Copy)]
+pub struct Interrupt<'a>(pub &'a dyn Gate);
+
+impl std::fmt::Debug for Interrupt<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Interrupt")
+    }
 }
 
 impl RenderSettings {
@@ -167,6 +197,10 @@ pub struct Prepared<'a> {
     pub rays: RaySetup,
     pub lut: Lut,
     pub shader: Shader,
+    /// Checked per tile when set ([`Prepared::with_interrupt`]).
+    pub interrupt: Option<Interrupt<'a>>,
+    /// Set when the interrupt stopped a tile.
+    stopped: std::sync::atomic::AtomicBool,
 }
 
 impl<'a> Prepared<'a> {
@@ -192,7 +226,16 @@ impl<'a> Prepared<'a> {
             rays: RaySetup::new(volume, view, settings.step, settings.jitter),
             lut,
             shader,
+            interrupt: None,
+            stopped: std::sync::atomic::AtomicBool::new(false),
         })
+    }
+
+    /// This frame, asking `interrupt` before every tile whether to go on.
+    #[must_use]
+    pub fn with_interrupt(mut self, interrupt: Interrupt<'a>) -> Self {
+        self.interrupt = Some(interrupt);
+        self
     }
 
     /// The key an RGBO volume for this frame must have.
@@ -294,6 +337,9 @@ impl<'a> Prepared<'a> {
                 out
             }
         };
+        if self.stopped.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(RenderError::Cancelled);
+        }
         stats.add_rays(&ray_stats);
         Ok(Frame { image, stats })
     }
@@ -390,6 +436,13 @@ impl<'a> Prepared<'a> {
         let miss = to_rgba8(crate::composite::Accum::default().over(bg));
         let mut stats = RenderStats::default();
         for x0 in (0..w).step_by(TILE_COLS as usize) {
+            if let Some(Interrupt(gate)) = self.interrupt {
+                if self.stopped.load(std::sync::atomic::Ordering::Relaxed) || !gate.go_on() {
+                    self.stopped.store(true, std::sync::atomic::Ordering::Relaxed);
+                    gate.band_done();
+                    return stats;
+                }
+            }
             for dy in 0..rows {
                 for x in x0..(x0 + TILE_COLS).min(w) {
                     let px = match self.rays.segment(x, y0 + dy) {
@@ -403,6 +456,9 @@ impl<'a> Prepared<'a> {
                     dst[i..i + 4].copy_from_slice(&px);
                 }
             }
+        }
+        if let Some(Interrupt(gate)) = self.interrupt {
+            gate.band_done();
         }
         stats
     }

@@ -28,7 +28,8 @@ pub(crate) fn spacing(
             unknown.push(axis);
             continue;
         };
-        let bad = |why: String| FormatError::field(format, line, field, format!("spacing {x} on axis {axis} {why}"));
+        let bad =
+            |why: String| FormatError::field(format, line, field, format!("spacing {} on axis {axis} {why}", show(x)));
         if !x.is_finite() {
             return Err(bad("is not a finite number".into()));
         }
@@ -93,4 +94,10 @@ pub(crate) fn orientation_note(dirs: &[[f64; 3]; 3], source: &str, notes: &mut V
 pub(crate) fn norm(d: &[f64; 3]) -> f64 {
     let [x, y, z] = *d;
     (x * x + y * y + z * z).sqrt()
+}
+
+/// A spacing as a reader would write it: plain for ordinary magnitudes, in exponent form for tiny
+/// or huge ones (1e-40 rather than forty zeros).
+fn show(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e7).contains(&x.abs()) { format!("{x:e}") } else { format!("{x}") }
 }

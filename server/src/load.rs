@@ -12,8 +12,9 @@
 //! Parsing either succeeds and adds one whole volume, or fails and changes nothing.
 
 use crate::AppState;
-use crate::api::read_body;
+use crate::api::{Pace, read_body};
 use crate::error::AppError;
+use crate::volumes::{Inserted, check_renderable};
 use crate::volumes::{Source, VolumeEntry};
 use axum::body::Body;
 use axum::extract::{Query, State};
@@ -21,14 +22,22 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use std::path::{Path, PathBuf};
 use voxcast_formats::{
-    Endian, FormatError, Loaded, NoDataFiles, RawSpec, ScalarType, detect_and_parse, parse_raw, safe_relative_path,
+    Endian, FormatError, Limits, Loaded, NoDataFiles, RawSpec, ScalarType, detect_and_parse_with, parse_raw_with,
+    safe_relative_path,
 };
 
 /// Parameters of `POST /api/volumes`.
 pub const UPLOAD_PARAMETERS: [&str; 6] = ["name", "dims", "type", "endian", "spacing", "header_bytes"];
 
-/// Reads the volume file at `path` (see the module docs for which data files it may pull in).
+/// Reads the volume file at `path` (see the module docs for which data files it may pull in),
+/// within the formats crate's default budget.
 pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
+    load_path_within(path, usize::MAX)
+}
+
+/// [`load_path`] with at most `max_bytes` of voxels, checked from the file's header before
+/// anything is inflated or allocated (and never more than the formats crate's default budget).
+pub fn load_path_within(path: &Path, max_bytes: usize) -> anyhow::Result<VolumeEntry> {
     let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
     let dir = path
         .parent()
@@ -38,7 +47,18 @@ pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
         .map_err(|e| anyhow::anyhow!("cannot resolve the folder of {}: {e}", path.display()))?;
     let resolve = |name: &str| read_inside(&dir, name);
     let name = path.to_string_lossy();
-    let loaded = detect_and_parse(&name, &bytes, resolve).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let limits = budget(max_bytes);
+    let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        detect_and_parse_with(&name, &bytes, resolve, &limits)
+    }));
+    let Ok(parsed) = parsed else {
+        anyhow::bail!(
+            "{}: the parser failed on this file (a parser bug, reported above); the file is refused",
+            path.display()
+        );
+    };
+    let loaded = parsed.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(entry(loaded, Source::File))
 }
 
@@ -53,6 +73,12 @@ fn read_inside(dir: &Path, name: &str) -> Result<Vec<u8>, String> {
     std::fs::read(&real).map_err(|e| format!("{}: {e}", real.display()))
 }
 
+/// Parser limits for at most `max_bytes` of voxels (never above the formats crate's default).
+fn budget(max_bytes: usize) -> Limits {
+    let default = Limits::default();
+    Limits::with_max_bytes(u64::try_from(max_bytes).unwrap_or(u64::MAX).min(default.max_bytes))
+}
+
 fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
     let mut notes = loaded.notes;
     notes.insert(0, format!("stored as {}", loaded.source_type.name()));
@@ -61,16 +87,41 @@ fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
 
 /// The 4xx an unreadable upload gets: 415 for an unknown format, 413 for dims past the voxel
 /// limit, 400 for everything malformed, truncated or inconsistent.
-fn upload_error(e: &FormatError) -> AppError {
+fn upload_error(e: &FormatError, name: &str) -> AppError {
     let message = e.to_string();
+    let lower = name.to_ascii_lowercase();
+    if matches!(e, FormatError::UnknownFormat { .. }) && (lower.ends_with(".raw") || lower.ends_with(".raw.gz")) {
+        return AppError::invalid(
+            "dims",
+            format!(
+                "`{name}` is raw voxels without a layout: give it in the query, `dims=X,Y,Z&type=T` (and \
+                 optionally `endian`, `spacing`, `header_bytes`), or in the name, like `head_256x256x113_uint16_be.raw`"
+            ),
+            "dims=X,Y,Z&type=uint8|int8|uint16|int16|uint32|int32|uint64|int64|float32|float64",
+        );
+    }
+    // A raw upload's layout comes from the query: a bad value there names the query parameter.
+    if let FormatError::BadField { format: voxcast_formats::Format::Raw, field, .. } = e {
+        if let Some(&param) = UPLOAD_PARAMETERS.iter().find(|&&p| p == field) {
+            let allowed = match param {
+                "spacing" => "three finite numbers of magnitude 1e-6 to 1e6, comma-separated",
+                "header_bytes" => "an integer below the body's length",
+                _ => "see docs/api.md",
+            };
+            return AppError::invalid(param, message, allowed);
+        }
+    }
     match e {
         FormatError::UnknownFormat { .. } => AppError::unsupported_media(
             message,
             "NRRD (.nrrd), NIfTI-1 (.nii, .nii.gz), MetaImage (.mha), legacy VTK (.vtk), NumPy (.npy, .npz), \
              raw (with dims and type); detected by content, then by the `name` extension",
         ),
-        FormatError::TooLarge { .. } => {
-            AppError::too_large("body", message, format!("at most {} voxels", voxcast_formats::MAX_VOXELS))
+        FormatError::TooLarge { limit, unit, .. } => {
+            AppError::too_large("body", message, format!("at most {limit} {unit}"))
+        }
+        FormatError::DecompressedTooLarge { limit, .. } => {
+            AppError::too_large("body", message, format!("at most {limit} bytes once inflated"))
         }
         FormatError::Resolve { name, .. } | FormatError::UnsafePath { name, .. } => AppError {
             field: Some("body".into()),
@@ -88,11 +139,53 @@ fn upload_error(e: &FormatError) -> AppError {
 }
 
 /// `POST /api/volumes[?name=FILE][&dims=X,Y,Z&type=T&endian=little|big&spacing=X,Y,Z&header_bytes=N]`:
-/// the body is the file's bytes. Answers 201 with the new volume's description.
+/// the body is the file's bytes. Answers 201 with the new volume's description, or 200 with the
+/// volume already holding the same content (type, dims, spacing, voxels).
 pub async fn upload(State(s): State<AppState>, uri: Uri, headers: HeaderMap, body: Body) -> Result<Response, AppError> {
     let result = upload_inner(&s, &uri, &headers, body).await;
-    s.metrics.upload(if result.is_ok() { "accepted" } else { "rejected" });
+    s.metrics.upload(match &result {
+        Ok(r) if r.status() == StatusCode::OK => "deduplicated",
+        Ok(_) => "accepted",
+        Err(_) => "rejected",
+    });
     result
+}
+
+/// `DELETE /api/volumes/{id}`: removes an uploaded or file volume (not an embedded one) when the
+/// server allows it ([`crate::DeletePolicy`]); 204.
+pub async fn delete_volume(
+    State(s): State<AppState>,
+    axum::extract::Path(id): axum::extract::Path<String>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    match &s.config.delete {
+        crate::DeletePolicy::Disabled => {
+            return Err(AppError::forbidden(
+                "deletion_disabled",
+                "this server does not delete volumes; start it with --allow-delete or --admin-token TOKEN",
+            ));
+        }
+        crate::DeletePolicy::Anyone => {}
+        crate::DeletePolicy::Token(token) => {
+            let given = headers
+                .get(header::AUTHORIZATION)
+                .and_then(|v| v.to_str().ok())
+                .and_then(|v| v.strip_prefix("Bearer "))
+                .unwrap_or("");
+            if !same_secret(given.trim().as_bytes(), token.as_bytes()) {
+                return Err(AppError::unauthorized(
+                    "deleting a volume needs `Authorization: Bearer <admin token>` (the server's --admin-token)",
+                ));
+            }
+        }
+    }
+    s.volumes.remove(&id)?;
+    Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+/// Compares without stopping at the first difference.
+fn same_secret(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
 async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) -> Result<Response, AppError> {
@@ -118,35 +211,110 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
         return Err(AppError::invalid("name", "the name must be at most 255 printable characters", "a file name"));
     }
     let raw = raw_spec(&get)?;
+    let cap = s.config.max_upload_volume_bytes;
+    if let Some(spec) = &raw {
+        // The declared layout's size, before a byte is read or allocated.
+        let declared = spec
+            .dims
+            .iter()
+            .try_fold(1usize, |a, &d| a.checked_mul(d))
+            .and_then(|n| n.checked_mul(stored_bytes(spec.scalar)));
+        let fits = declared.filter(|&n| n <= cap);
+        let Some(n) = fits else {
+            return Err(AppError::too_large(
+                "dims",
+                format!(
+                    "dims {:?} of {} declare {} bytes of voxels, more than this server's upload limit of {cap} bytes",
+                    spec.dims,
+                    get("type").unwrap_or(""),
+                    declared.map_or("more than 2^64".to_owned(), |n| n.to_string())
+                ),
+                format!("at most {cap} bytes of voxels"),
+            ));
+        };
+        s.volumes.check_room(n.saturating_add(crate::volumes::ENTRY_OVERHEAD_BYTES))?;
+    }
     let _receiving = s.uploads.acquire().await?;
-    let bytes = read_body(body, headers, s.config.max_body_bytes).await?;
+    let bytes = read_body(body, headers, s.config.max_body_bytes, Pace::of(&s.config)).await?;
     if bytes.is_empty() {
         return Err(
             AppError::bad_request("empty_body", "the body is empty: send the volume file's bytes").with_field("body")
         );
     }
+    let gzip = bytes.starts_with(&[0x1f, 0x8b]);
+    if let Some(spec) = raw.as_ref().filter(|_| !gzip) {
+        if spec.header_bytes >= bytes.len() {
+            return Err(AppError::invalid(
+                "header_bytes",
+                format!(
+                    "header_bytes = {} skips the whole body of {} bytes: no voxels are left",
+                    spec.header_bytes,
+                    bytes.len()
+                ),
+                format!("an integer below the body's length, {}", bytes.len()),
+            ));
+        }
+    }
+    let upload_name = name.clone();
+    // The parsers check the header's declared size against this before they inflate or allocate.
+    let limits = budget(cap.min(s.volumes.max_bytes().saturating_sub(s.volumes.bytes())));
     let slot = s.limiter.acquire().await?;
     let parsed = tokio::task::spawn_blocking(move || {
         let _slot = slot;
-        let loaded = match raw {
-            Some(spec) => parse_raw(&bytes, &spec).map(|mut l| {
-                l.name = stem(&name).to_owned();
-                l
-            }),
-            None => detect_and_parse(&name, &bytes, NoDataFiles),
-        };
-        loaded.map(|l| entry(l, Source::Upload))
+        // A parser fault must not become a 500 or take the service down: refuse the file.
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let loaded = match raw {
+                Some(spec) => parse_raw_with(&bytes, &spec, &limits).map(|mut l| {
+                    l.name = stem(&name).to_owned();
+                    l
+                }),
+                None => detect_and_parse_with(&name, &bytes, NoDataFiles, &limits),
+            };
+            loaded.map(|l| entry(l, Source::Upload))
+        }))
     })
     .await
     .map_err(AppError::internal)?;
-    let entry = parsed.map_err(|e| upload_error(&e))?;
-    let entry = s.volumes.insert(entry)?;
+    let parsed = parsed.map_err(|_| {
+        eprintln!("voxcast: a parser panicked on an upload (a bug); the upload was refused");
+        AppError::bad_request("malformed_file", "the file could not be parsed: the parser failed on it; it was refused")
+            .with_field("body")
+    })?;
+    let entry = parsed.map_err(|e| upload_error(&e, &upload_name))?;
+    let size = entry.volume.byte_size();
+    if size > cap {
+        return Err(AppError::too_large(
+            "body",
+            format!("the file holds {size} bytes of voxels, more than this server's upload limit of {cap} bytes"),
+            format!("at most {cap} bytes of voxels"),
+        ));
+    }
+    check_renderable(&entry.volume).map_err(|m| {
+        AppError::invalid(
+            "spacing",
+            m,
+            "positive spacings within a factor of 1000 of each other, extent representable in f32",
+        )
+    })?;
+    let inserted = s.volumes.insert(entry)?;
+    let status = if matches!(inserted, Inserted::New(_)) { StatusCode::CREATED } else { StatusCode::OK };
+    let entry = inserted.entry();
     let location = format!("/api/volumes/{}", entry.id);
-    let mut response = (StatusCode::CREATED, axum::Json(entry.info())).into_response();
+    let mut response = (status, axum::Json(entry.info())).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {
         response.headers_mut().insert(header::LOCATION, v);
     }
     Ok(response)
+}
+
+/// Bytes per voxel the service keeps for a stored type (see `voxcast_formats`' conversions:
+/// 8-bit types stay u8, 16-bit u16, wider ones f32).
+fn stored_bytes(t: ScalarType) -> usize {
+    match t.size() {
+        1 => 1,
+        2 => 2,
+        _ => 4,
+    }
 }
 
 fn stem(name: &str) -> &str {
