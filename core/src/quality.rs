@@ -33,6 +33,7 @@ use crate::reconstruction::Reconstruction;
 use crate::render::{RenderError, RenderSettings, STEP_RANGE};
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
+use std::borrow::Cow;
 
 /// Budgets [`choose`] accepts, PSNR in dB over 8-bit R, G, B.
 pub const BUDGET_RANGE_DB: (f32, f32) = (10.0, 60.0);
@@ -41,6 +42,9 @@ pub const BUDGET_RANGE_DB: (f32, f32) = (10.0, 60.0);
 pub const FEATURE_VOXELS: usize = 1 << 21;
 /// Steps [`choose`] returns are whole multiples of `1 / STEP_DIVISIONS` voxels, rounded down.
 pub const STEP_DIVISIONS: f32 = 20.0;
+/// When no configuration is predicted to meet the budget, [`choose`] takes the cheapest one
+/// predicted within this many dB of the best prediction.
+pub const KNEE_DB: f64 = 0.5;
 
 /// What [`choose`] reads of a volume and transfer function.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -77,17 +81,21 @@ pub struct MethodModel {
     pub margin_db: f64,
     /// Time per sample relative to eq. 6.
     pub cost: f64,
+    /// Whether the method leaps empty space (its cost scales with the occupied fraction).
+    pub leaps: bool,
 }
 
 /// The fitted model: the step term shared by all methods, and one [`MethodModel`] each.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Model {
     /// `ln step_error = ln_b + q ln(slope * step)`.
     pub ln_b: f64,
     pub q: f64,
-    /// Largest step fitted (voxels); [`choose`] goes no further.
+    /// Smallest and largest step fitted (voxels); [`choose`] never leaves `[min_step, max_step]`.
+    pub min_step: f32,
     pub max_step: f32,
-    pub methods: [MethodModel; 4],
+    /// One entry per reconstruction fitted; a reconstruction without one is never chosen.
+    pub methods: Cow<'static, [MethodModel]>,
 }
 
 /// What [`choose`] picked, and what the model expects of it.
@@ -98,8 +106,12 @@ pub struct AutoChoice {
     pub step: f32,
     /// Predicted PSNR (dB), margin included.
     pub predicted_psnr: f64,
-    /// Whether the prediction meets the budget; when no method can, the most accurate is chosen.
+    /// Whether the prediction meets the budget. When no configuration in the fitted step range
+    /// is predicted to, the cheapest predicted within [`KNEE_DB`] of the best prediction is
+    /// chosen (the knee), never a step outside the fitted range.
     pub meets_budget: bool,
+    /// How far the prediction falls short of the budget (dB); 0 when it meets it.
+    pub shortfall_db: f64,
     /// Predicted frame cost relative to eq. 6 at step 1 on a fully occupied volume.
     pub relative_cost: f64,
 }
@@ -112,14 +124,16 @@ pub struct AutoChoice {
 pub const MODEL: Model = Model {
     ln_b: -4.6749,
     q: 1.8268,
+    min_step: 0.1,
     max_step: 2.0,
-    methods: [
+    methods: Cow::Borrowed(&[
         MethodModel {
             reconstruction: Reconstruction::TrilinearEq6,
             shading: 0.12192,
             position: 0.00633,
             margin_db: 4.40,
             cost: 1.00,
+            leaps: true,
         },
         MethodModel {
             reconstruction: Reconstruction::TrilinearCentral,
@@ -127,6 +141,7 @@ pub const MODEL: Model = Model {
             position: 0.00623,
             margin_db: 3.59,
             cost: 3.79,
+            leaps: true,
         },
         MethodModel {
             reconstruction: Reconstruction::CubicBSpline,
@@ -134,6 +149,7 @@ pub const MODEL: Model = Model {
             position: 0.02504,
             margin_db: 4.24,
             cost: 3.99,
+            leaps: true,
         },
         MethodModel {
             reconstruction: Reconstruction::CatmullRom,
@@ -141,8 +157,9 @@ pub const MODEL: Model = Model {
             position: 0.00598,
             margin_db: 4.72,
             cost: 5.22,
+            leaps: false,
         },
-    ],
+    ]),
 };
 
 /// PSNR in dB of an RMSE with channels in `[0, 1]`.
@@ -306,7 +323,7 @@ impl Model {
     /// Relative frame cost of `method` at `step`.
     #[must_use]
     pub fn cost(method: &MethodModel, f: &SceneFeatures, step: f32) -> f64 {
-        let occupied = if method.reconstruction == Reconstruction::CatmullRom { 1.0 } else { f.occupied.max(0.01) };
+        let occupied = if method.leaps { f.occupied.max(0.01) } else { 1.0 };
         method.cost * f64::from(occupied) / f64::from(step)
     }
 
@@ -323,34 +340,52 @@ impl Model {
         Some(step.min(f64::from(self.max_step)) as f32)
     }
 
-    /// The cheapest method and step predicted to meet `budget_db` on `f`.
+    /// The fitted step range in whole twentieths of a voxel, inside the core's step range.
+    fn step_bounds(&self) -> (f32, f32) {
+        let lo = ((self.min_step * STEP_DIVISIONS - 1e-3).ceil() / STEP_DIVISIONS).max(STEP_RANGE.0);
+        let hi = ((self.max_step * STEP_DIVISIONS + 1e-3).floor() / STEP_DIVISIONS).min(STEP_RANGE.1);
+        (lo, hi.max(lo))
+    }
+
+    /// The cheapest method and step predicted to meet `budget_db` on `f`; when none is (in the
+    /// fitted step range), the knee: the cheapest predicted within [`KNEE_DB`] of the best.
     #[must_use]
     pub fn choose_for(&self, f: &SceneFeatures, budget_db: f32) -> AutoChoice {
-        let rmse = rmse_of(f64::from(budget_db));
-        // Divided last, so that a step prints as it reads (0.9, not 0.90000004).
-        let quantise =
-            |s: f32| ((s * STEP_DIVISIONS + 1e-3).floor() / STEP_DIVISIONS).clamp(STEP_RANGE.0, STEP_RANGE.1);
-        let pick = |m: &MethodModel, step: f32| AutoChoice {
-            reconstruction: m.reconstruction,
-            step,
-            predicted_psnr: psnr_of(self.predict(m, f, step)),
-            meets_budget: psnr_of(self.predict(m, f, step)) >= f64::from(budget_db),
-            relative_cost: Self::cost(m, f, step),
+        let (lo, hi) = self.step_bounds();
+        // Rounded down to a twentieth (divided last, so that a step prints as it reads: 0.9,
+        // not 0.90000004), within the fitted range.
+        let quantise = |s: f32| ((s * STEP_DIVISIONS + 1e-3).floor() / STEP_DIVISIONS).min(hi);
+        let pick = |m: &MethodModel, step: f32| {
+            let predicted_psnr = psnr_of(self.predict(m, f, step));
+            AutoChoice {
+                reconstruction: m.reconstruction,
+                step,
+                predicted_psnr,
+                meets_budget: predicted_psnr >= f64::from(budget_db),
+                shortfall_db: (f64::from(budget_db) - predicted_psnr).max(0.0),
+                relative_cost: Self::cost(m, f, step),
+            }
         };
-        let meeting = self
-            .methods
-            .iter()
-            .filter_map(|m| self.step_for(m, f, rmse).map(|s| pick(m, quantise(s))))
-            .filter(|c| c.meets_budget)
-            .min_by(|a, b| a.relative_cost.total_cmp(&b.relative_cost));
-        // No method meets the budget: the most accurate at the smallest step.
-        meeting.unwrap_or_else(|| {
+        let cheapest = |target_db: f64| {
             self.methods
                 .iter()
-                .map(|m| pick(m, STEP_RANGE.0.max(1.0 / STEP_DIVISIONS)))
-                .max_by(|a, b| a.predicted_psnr.total_cmp(&b.predicted_psnr))
-                .expect("four methods")
-        })
+                .filter_map(|m| self.step_for(m, f, rmse_of(target_db)).map(|s| (m, quantise(s))))
+                .filter(|&(_, s)| s >= lo)
+                .map(|(m, s)| pick(m, s))
+                .filter(|c| c.predicted_psnr >= target_db)
+                .min_by(|a, b| a.relative_cost.total_cmp(&b.relative_cost))
+        };
+        if let Some(c) = cheapest(f64::from(budget_db)) {
+            return c;
+        }
+        // Unreachable: every method's best is at the smallest fitted step.
+        let best = self.methods.iter().map(|m| pick(m, lo).predicted_psnr).fold(f64::NEG_INFINITY, f64::max);
+        cheapest(best - KNEE_DB)
+            .or_else(|| {
+                self.methods.iter().map(|m| pick(m, lo)).max_by(|a, b| a.predicted_psnr.total_cmp(&b.predicted_psnr))
+            })
+            .map(|c| AutoChoice { meets_budget: false, shortfall_db: (f64::from(budget_db) - c.predicted_psnr).max(0.0), ..c })
+            .expect("the model has a method")
     }
 }
 

@@ -247,6 +247,8 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             ("x-auto-step", choice.step.to_string()),
             ("x-auto-predicted-psnr", format!("{:.2}", choice.predicted_psnr)),
             ("x-auto-meets-budget", choice.meets_budget.to_string()),
+            // How far the prediction falls short of the budget (0.00 when it meets it).
+            ("x-auto-shortfall-db", format!("{:.2}", choice.shortfall_db)),
             ("x-auto-features", if features_cached { "cached" } else { "measured" }.to_owned()),
         ];
         for (name, value) in pairs {

@@ -35,9 +35,22 @@ fn weights() -> [f64; 2 * RADIUS + 1] {
 /// If the sizes differ or a side is shorter than the 11-pixel window.
 #[must_use]
 pub fn ssim_channel(a: &[f64], b: &[f64], width: usize, height: usize) -> f64 {
+    ssim_channel_masked(a, b, width, height, None)
+}
+
+/// [`ssim_channel`] averaged over the inner pixels where `mask` is true (all when `None`); 1
+/// when no inner pixel is masked.
+///
+/// # Panics
+/// As [`ssim_channel`], or if the mask has the wrong size.
+#[must_use]
+pub fn ssim_channel_masked(a: &[f64], b: &[f64], width: usize, height: usize, mask: Option<&[bool]>) -> f64 {
     assert_eq!(a.len(), width * height, "image a has the wrong size");
     assert_eq!(b.len(), width * height, "image b has the wrong size");
     assert!(width > 2 * RADIUS && height > 2 * RADIUS, "images smaller than the SSIM window");
+    if let Some(m) = mask {
+        assert_eq!(m.len(), width * height, "mask has the wrong size");
+    }
     let w = weights();
     // Filter the five moments along x (rows), then along y at the inner pixels.
     let moments = |f: &dyn Fn(usize) -> f64| -> Vec<f64> {
@@ -64,13 +77,16 @@ pub fn ssim_channel(a: &[f64], b: &[f64], width: usize, height: usize) -> f64 {
     for y in RADIUS..height - RADIUS {
         for x in RADIUS..width - RADIUS {
             let i = y * width + x;
+            if mask.is_some_and(|m| !m[i]) {
+                continue;
+            }
             let (ma, mb) = (mu_a[i], mu_b[i]);
             let (va, vb, cov) = (aa[i] - ma * ma, bb[i] - mb * mb, ab[i] - ma * mb);
             sum += ((2.0 * ma * mb + C1) * (2.0 * cov + C2)) / ((ma * ma + mb * mb + C1) * (va + vb + C2));
             n += 1;
         }
     }
-    sum / n as f64
+    if n == 0 { 1.0 } else { sum / n as f64 }
 }
 
 /// Mean SSIM over R, G, B of two pictures.
@@ -79,10 +95,19 @@ pub fn ssim_channel(a: &[f64], b: &[f64], width: usize, height: usize) -> f64 {
 /// If the sizes differ or a side is shorter than 11 pixels.
 #[must_use]
 pub fn ssim(a: &Picture, b: &Picture) -> f64 {
+    ssim_masked(a, b, None)
+}
+
+/// [`ssim`] averaged over the pixels of `mask` only (the foreground).
+///
+/// # Panics
+/// As [`ssim`].
+#[must_use]
+pub fn ssim_masked(a: &Picture, b: &Picture, mask: Option<&[bool]>) -> f64 {
     assert_eq!((a.width, a.height), (b.width, b.height), "picture sizes differ");
     let (w, h) = (a.width as usize, a.height as usize);
     let channel = |p: &Picture, c: usize| p.rgb.iter().map(|v| f64::from(v[c])).collect::<Vec<_>>();
-    (0..3).map(|c| ssim_channel(&channel(a, c), &channel(b, c), w, h)).sum::<f64>() / 3.0
+    (0..3).map(|c| ssim_channel_masked(&channel(a, c), &channel(b, c), w, h, mask)).sum::<f64>() / 3.0
 }
 
 #[cfg(test)]

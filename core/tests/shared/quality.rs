@@ -60,3 +60,46 @@ both! {
         assert!(quality::choose(&volume, &tf, 30.0).is_ok());
     }
 }
+
+both! {
+    fn an_unreachable_budget_picks_the_knee_inside_the_fitted_step_range() {
+        // Rough data at a budget no method reaches.
+        let volume = sample_field(&Field::MarschnerLobb { fm: 6.0, alpha: 0.25 }, [41; 3]);
+        let f = SceneFeatures::measure(&volume, &Preset::MlIso.transfer_function());
+        let budget = 59.0;
+        let c = MODEL.choose_for(&f, budget);
+        assert!(!c.meets_budget, "{c:?}");
+        assert!((c.shortfall_db - (f64::from(budget) - c.predicted_psnr)).abs() < 1e-9, "{c:?}");
+        assert!(c.step >= MODEL.min_step - 1e-6 && c.step <= MODEL.max_step + 1e-6, "outside the fitted range: {c:?}");
+        // Brute force over every method and every twentieth of the fitted range: the best
+        // prediction, and the cheapest configuration within KNEE_DB of it.
+        let (lo, hi) = ((MODEL.min_step * STEP_DIVISIONS).ceil() as u32, (MODEL.max_step * STEP_DIVISIONS).floor() as u32);
+        let all: Vec<(f64, f64)> = MODEL
+            .methods
+            .iter()
+            .flat_map(|m| {
+                (lo..=hi).map(move |n| {
+                    let s = n as f32 / STEP_DIVISIONS;
+                    (quality::psnr_of(MODEL.predict(m, &f, s)), quality::Model::cost(m, &f, s))
+                })
+            })
+            .collect();
+        let best = all.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+        assert!(best < f64::from(budget), "the budget must be unreachable for this test: best {best}");
+        assert!(c.predicted_psnr >= best - quality::KNEE_DB - 1e-9, "{c:?} against best {best}");
+        let knee = all.iter().filter(|p| p.0 >= best - quality::KNEE_DB).map(|p| p.1).fold(f64::INFINITY, f64::min);
+        assert!((c.relative_cost - knee).abs() <= 1e-9 * knee, "{c:?} costs more than the knee {knee}");
+    }
+
+    fn a_met_budget_has_no_shortfall_and_stays_in_the_fitted_range() {
+        let volume = sample_field(&Field::SphereDistance { centre: Vec3::ZERO }, [32; 3]);
+        let f = SceneFeatures::measure(&volume, &Preset::Ramp.transfer_function());
+        for budget in [15.0, 25.0, 35.0] {
+            let c = MODEL.choose_for(&f, budget);
+            assert!(c.step >= MODEL.min_step - 1e-6 && c.step <= MODEL.max_step + 1e-6, "{c:?}");
+            if c.meets_budget {
+                assert_eq!(c.shortfall_db, 0.0, "{c:?}");
+            }
+        }
+    }
+}

@@ -12,7 +12,8 @@ fn core_choice(budget_db: f32) -> AutoChoice {
 #[tokio::test]
 async fn auto_renders_the_cores_choice_pixel_for_pixel_and_says_what_it_chose() {
     let (_, app) = router();
-    for budget in [20.0f32, 35.0] {
+    // 60 dB is beyond any method on the phantom: the knee is served, with its shortfall.
+    for budget in [20.0f32, 35.0, 60.0] {
         let r =
             get(&app, &format!("/api/render?width=48&height=40&preset=head-phantom&quality=auto&budget_db={budget}"))
                 .await;
@@ -21,6 +22,12 @@ async fn auto_renders_the_cores_choice_pixel_for_pixel_and_says_what_it_chose() 
         assert_eq!(r.header("x-auto-reconstruction"), choice.reconstruction.name());
         assert_eq!(r.header("x-auto-step").parse::<f32>().unwrap(), choice.step);
         assert_eq!(r.header("x-auto-meets-budget"), choice.meets_budget.to_string());
+        let shortfall: f64 = r.header("x-auto-shortfall-db").parse().unwrap();
+        assert!((shortfall - choice.shortfall_db).abs() < 0.006, "{shortfall} {choice:?}");
+        assert_eq!(choice.meets_budget, shortfall == 0.0, "{choice:?}");
+        if budget == 60.0 {
+            assert!(!choice.meets_budget && shortfall > 0.0, "{choice:?}");
+        }
         assert!(r.header("x-auto-predicted-psnr").parse::<f64>().unwrap().is_finite());
         assert_eq!(r.header("x-pipeline"), "fused");
         let settings = choice.apply(&RenderSettings { width: 48, height: 40, ..RenderSettings::default() });
