@@ -7,14 +7,17 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
-/// Series colours, in [`Method::ALL`] order (colour-blind-safe Okabe–Ito palette).
-const COLOURS: [RGBColor; 6] = [
+/// Series colours, in [`Method::all`] order (the colour-blind-safe Okabe–Ito palette, then
+/// two more), repeated if there are more methods.
+const COLOURS: [RGBColor; 8] = [
     RGBColor(230, 159, 0),
     RGBColor(160, 110, 0),
     RGBColor(0, 114, 178),
     RGBColor(0, 158, 115),
     RGBColor(204, 121, 167),
     RGBColor(213, 94, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(90, 90, 90),
 ];
 
 /// What a chart plots on its y axis.
@@ -27,7 +30,12 @@ pub struct Measure {
 }
 
 pub const PSNR: Measure =
-    Measure { label: "PSNR against the analytic reference (dB)", value: |r| r.psnr, higher_is_better: true };
+    Measure { label: "whole-frame PSNR against the reference (dB)", value: |r| r.psnr, higher_is_better: true };
+pub const PSNR_MASKED: Measure = Measure {
+    label: "foreground PSNR (pixels either image covers, dB)",
+    value: |r| r.psnr_masked,
+    higher_is_better: true,
+};
 pub const NORMAL_MEAN: Measure = Measure {
     label: "mean normal error at shaded samples (degrees)",
     value: |r| r.normals.mean,
@@ -63,9 +71,15 @@ fn draw(
     // own log axis labels a range of a few decades unevenly.
     let point = |r: &Row| ((r.timing.frame_seconds * 1e3).log10(), (measure.value)(r));
     let pts: Vec<(f64, f64)> = rows.iter().map(point).collect();
+    let lows: Vec<f64> = rows.iter().map(|r| (r.timing.frame_min.max(1e-6) * 1e3).log10()).collect();
+    let highs: Vec<f64> = rows.iter().map(|r| (r.timing.frame_max.max(1e-6) * 1e3).log10()).collect();
     let mark_pts: Vec<(f64, f64)> = marks.iter().map(|m| ((m.frame_seconds * 1e3).log10(), m.value)).collect();
     let (t_lo, t_hi) =
         pts.iter().chain(&mark_pts).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (t_lo, t_hi) = (
+        lows.iter().copied().fold(t_lo, f64::min),
+        highs.iter().copied().fold(t_hi, f64::max),
+    );
     let (y_lo, y_hi) =
         pts.iter().chain(&mark_pts).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let pad = 0.08 * (y_hi - y_lo).max(1e-3);
@@ -82,7 +96,7 @@ fn draw(
         .configure_mesh()
         .x_labels(0)
         .disable_x_mesh()
-        .x_desc("time per frame (ms, one thread, log scale); points are steps, labelled in voxels")
+        .x_desc("time per frame (ms, one thread, log scale; median, bars min-max); points are steps, labelled in voxels")
         .y_desc(measure.label)
         .label_style(("sans-serif", 14))
         .light_line_style(RGBColor(240, 240, 240))
@@ -116,8 +130,17 @@ fn draw(
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
     chart.draw_series(front.iter().map(|&p| Circle::new(p, 9, BLACK.stroke_width(2))))?;
 
-    for (method, colour) in Method::ALL.into_iter().zip(COLOURS) {
+    for (method, colour) in Method::all().into_iter().zip(COLOURS.iter().copied().cycle()) {
         let mine: Vec<&Row> = rows.iter().filter(|r| r.method == method).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        // Error bars: the range of the repeats' frame times.
+        chart.draw_series(mine.iter().map(|r| {
+            let y = (measure.value)(r);
+            let (a, b) = ((r.timing.frame_min.max(1e-6) * 1e3).log10(), (r.timing.frame_max.max(1e-6) * 1e3).log10());
+            PathElement::new(vec![(a, y), (b, y)], colour.stroke_width(1))
+        }))?;
         let series: Vec<(f64, f64)> = mine.iter().map(|r| point(r)).collect();
         chart
             .draw_series(LineSeries::new(series.clone(), colour.stroke_width(2)))?

@@ -18,6 +18,7 @@
 
 use crate::scenes::Method;
 use crate::{Row, SceneResult};
+use std::borrow::Cow;
 use std::fmt::Write as _;
 use voxcast_core::Reconstruction;
 use voxcast_core::quality::{MethodModel, Model, SceneFeatures, psnr_of};
@@ -59,19 +60,26 @@ fn finest(rows: &[Row], method: Method) -> Option<&Row> {
     rows.iter().filter(|r| r.method == method).min_by(|a, b| a.step.total_cmp(&b.step))
 }
 
-/// Fits the model to `scenes` (with their features, in the same order). Scenes left out of a
-/// leave-one-out fit are simply not passed.
+/// Fits the model to `scenes` (with their features, in the same order): the analytic scenes
+/// only, so that every other scene is out of sample. Every reconstruction of
+/// `Reconstruction::ALL` with rows gets a [`MethodModel`].
 ///
 /// # Panics
-/// If `scenes` is empty or a scene lacks a fused method.
+/// If `scenes` is empty or has no eq. 6 rows.
 #[must_use]
 pub fn fit(scenes: &[(&SceneResult, SceneFeatures)]) -> Model {
     assert!(!scenes.is_empty(), "nothing to fit");
-    let max_step = scenes[0].0.rows.iter().map(|r| r.step).fold(0.0, f32::max);
+    let steps = || scenes.iter().flat_map(|(s, _)| s.rows.iter().map(|r| r.step));
+    let max_step = steps().fold(0.0, f32::max);
+    let min_step = steps().fold(f32::INFINITY, f32::min);
+    let fitted: Vec<Reconstruction> = Reconstruction::ALL
+        .into_iter()
+        .filter(|&r| scenes.iter().all(|(s, _)| finest(&s.rows, Method::Fused(r)).is_some()))
+        .collect();
     // Step term: rows clearly above their floor.
     let mut step_points = Vec::new();
     for (s, f) in scenes {
-        for recon in Reconstruction::ALL {
+        for &recon in &fitted {
             let method = Method::Fused(recon);
             let floor = finest(&s.rows, method).expect("every method ran").rmse;
             for r in s.rows.iter().filter(|r| r.method == method) {
@@ -83,24 +91,16 @@ pub fn fit(scenes: &[(&SceneResult, SceneFeatures)]) -> Model {
         }
     }
     let (ln_b, q) = if step_points.len() >= 2 { line(&step_points) } else { (-10.0, 1.0) };
-    let mut model = Model {
-        ln_b,
-        q,
-        max_step,
-        methods: Reconstruction::ALL.map(|reconstruction| MethodModel {
-            reconstruction,
-            shading: 0.0,
-            position: 0.0,
-            margin_db: 0.0,
-            cost: 1.0,
-        }),
+    let leaps = |method: Method| {
+        scenes.iter().any(|(s, _)| s.rows.iter().any(|r| r.method == method && r.timing.samples_leapt > 0))
     };
     let per_sample = |method: Method| {
+        let leap = leaps(method);
         median(
             scenes
                 .iter()
                 .flat_map(|(s, f)| {
-                    let occupied = if method == Method::Fused(Reconstruction::CatmullRom) { 1.0 } else { f.occupied };
+                    let occupied = if leap { f.occupied } else { 1.0 };
                     s.rows
                         .iter()
                         .filter(move |r| r.method == method)
@@ -110,8 +110,9 @@ pub fn fit(scenes: &[(&SceneResult, SceneFeatures)]) -> Model {
         )
     };
     let eq6_cost = per_sample(Method::EQ6);
-    for m in &mut model.methods {
-        let method = Method::Fused(m.reconstruction);
+    let mut methods: Vec<MethodModel> = Vec::new();
+    for &recon in &fitted {
+        let method = Method::Fused(recon);
         // Rows (x1, x2) of x1 * shading^2 + x2 * position^2 = 1.
         let eqs: Vec<(f64, f64)> = scenes
             .iter()
@@ -122,12 +123,19 @@ pub fn fit(scenes: &[(&SceneResult, SceneFeatures)]) -> Model {
             })
             .collect();
         let (u, v) = non_negative_2(&eqs);
-        (m.shading, m.position) = (u.sqrt(), v.sqrt());
-        m.cost = per_sample(method) / eq6_cost;
+        methods.push(MethodModel {
+            reconstruction: recon,
+            shading: u.sqrt(),
+            position: v.sqrt(),
+            margin_db: 0.0,
+            cost: per_sample(method) / eq6_cost,
+            leaps: leaps(method),
+        });
     }
+    let mut model = Model { ln_b, q, min_step, max_step, methods: Cow::Owned(methods) };
     // Margins last, from the fitted curves.
-    let unmargined = model;
-    for (m, u) in model.methods.iter_mut().zip(&unmargined.methods) {
+    let unmargined = model.clone();
+    for (m, u) in model.methods.to_mut().iter_mut().zip(unmargined.methods.iter()) {
         let method = Method::Fused(m.reconstruction);
         m.margin_db = scenes
             .iter()
@@ -135,7 +143,7 @@ pub fn fit(scenes: &[(&SceneResult, SceneFeatures)]) -> Model {
                 s.rows
                     .iter()
                     .filter(move |r| r.method == method)
-                    .map(move |r| psnr_of(unmargined.predict(u, f, r.step)) - r.psnr)
+                    .map(|r| psnr_of(unmargined.predict(u, f, r.step)) - r.psnr)
             })
             .fold(0.0, f64::max);
     }
@@ -148,24 +156,18 @@ pub fn as_rust(model: &Model) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "pub const MODEL: Model = Model {{\n    ln_b: {:.4},\n    q: {:.4},\n    max_step: {:?},\n    methods: [",
-        model.ln_b, model.q, model.max_step
+        "pub const MODEL: Model = Model {{\n    ln_b: {:.4},\n    q: {:.4},\n    min_step: {:?},\n    max_step: {:?},\n    methods: Cow::Borrowed(&[",
+        model.ln_b, model.q, model.min_step, model.max_step
     );
-    for m in &model.methods {
-        let variant = match m.reconstruction {
-            Reconstruction::TrilinearEq6 => "TrilinearEq6",
-            Reconstruction::TrilinearCentral => "TrilinearCentral",
-            Reconstruction::CubicBSpline => "CubicBSpline",
-            Reconstruction::CatmullRom => "CatmullRom",
-        };
+    for m in model.methods.iter() {
         let _ = writeln!(
             s,
-            "        MethodModel {{\n            reconstruction: Reconstruction::{variant},\n            shading: {:.5},\n            \
-             position: {:.5},\n            margin_db: {:.2},\n            cost: {:.2},\n        }},",
-            m.shading, m.position, m.margin_db, m.cost
+            "        MethodModel {{\n            reconstruction: Reconstruction::{:?},\n            shading: {:.5},\n            \
+             position: {:.5},\n            margin_db: {:.2},\n            cost: {:.2},\n            leaps: {},\n        }},",
+            m.reconstruction, m.shading, m.position, m.margin_db, m.cost, m.leaps
         );
     }
-    s.push_str("    ],\n};\n");
+    s.push_str("    ]),\n};\n");
     s
 }
 

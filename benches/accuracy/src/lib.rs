@@ -1,13 +1,17 @@
-//! The accuracy study of issue 6: each of voxcast's gradient estimators and pipelines against
-//! analytic ground truth, error against time across sampling steps, with the Pareto front marked.
+//! The accuracy study (issues 6 and 11): each of voxcast's methods against ground truth, error
+//! against time across sampling steps, the Pareto front marked.
 //!
-//! For every scene (analytic fields sampled on a grid), method and step, [`run`] renders with the
-//! core (single-threaded, median of a few frames), renders a reference from the closed-form field
-//! and gradient with a much smaller step (and checks that it has converged by halving that step),
-//! measures image RMSE, PSNR and SSIM against it and the normal angular error at the samples the
-//! method shades, and writes `accuracy.md`, SVG charts and PNG picture grids. It then fits the
-//! model of `quality = auto` ([`fit`]), measures where the committed model's picks land
-//! ([`auto`]), and compares jittered with unjittered rays and eq. 1 on and off ([`variants`]).
+//! - **Analytic scenes** (noise-free f32 fields with closed-form value and gradient): the fit of
+//!   `quality = auto` ([`fit`]) uses these only.
+//! - **Unseen scenes**, never fitted on: real scans reduced by 2 against their full resolution,
+//!   and the stability sweeps (noise, quantisation, anisotropic spacing, a label volume, a
+//!   homogeneous region, transfer-function width), each with several views.
+//!
+//! For every scene, method and step, [`run`] renders with the core (single-threaded, median of
+//! several frames with their range), renders a reference with the study's own renderer
+//! ([`measure::reference`]: only the rays are the core's), and measures whole-frame and
+//! foreground PSNR and SSIM, the normal error of every method at the same positions, and where
+//! auto lands ([`auto`]). [`run_volume`] does the real-scan study on any file.
 //!
 //! ```no_run
 //! let report = voxcast_accuracy::run(&voxcast_accuracy::Options::quick("target/accuracy".into())).unwrap();
@@ -23,100 +27,154 @@ pub mod report;
 pub mod scenes;
 pub mod ssim;
 pub mod variants;
+pub mod volumes;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use measure::{AngleStats, Picture};
-use scenes::{Method, Scene};
-use std::path::PathBuf;
-use voxcast_core::quality::{MODEL, Model, SceneFeatures};
+use scenes::{Group, Method, Scene};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use voxcast_core::quality::{Model, SceneFeatures};
+use voxcast_core::{Preset, Reconstruction, TransferFunction, Volume};
 
 /// Early ray termination of every render, the core's and the reference's: high enough that the
 /// light it drops (at most 0.1 %) is no floor under the errors measured.
 pub const EARLY_TERMINATION: f32 = 0.999;
 
-/// What to run and where to write.
-#[derive(Clone, Debug)]
-pub struct Options {
+/// Image size, steps and reference step of one class of scenes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sweep {
     pub width: u32,
     pub height: u32,
     /// Sampling steps, voxels.
     pub steps: Vec<f32>,
-    /// The reference's step (voxels); its convergence is checked against twice this step.
+    /// The reference's step (voxels of the methods' volume); its convergence is checked against
+    /// twice this step.
     pub reference_step: f32,
-    /// Frames timed per configuration (the median is reported).
+    /// Views per scene.
+    pub views: usize,
+}
+
+/// What to run and where to write.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The analytic scenes of the fit.
+    pub analytic: Sweep,
+    /// The stability sweeps.
+    pub sweeps: Sweep,
+    /// The real scans.
+    pub scans: Sweep,
+    /// Frames timed per configuration (median and range reported).
     pub frames: usize,
-    /// The step of the picture grid (one of `steps`).
+    /// The step of the picture grids (one of every sweep's steps).
     pub grid_step: f32,
     /// `accuracy.md` goes here, the charts and pictures in `accuracy/` below it.
     pub out: PathBuf,
+    /// `../shared/data`, for the real scans (skipped, and said so, when `None`).
+    pub data: Option<PathBuf>,
     /// Quick mode (noted in the report).
     pub quick: bool,
     /// Show a progress bar on a terminal.
     pub progress: bool,
 }
 
+/// `../shared/data` beside the repository, if present.
+#[must_use]
+pub fn shared_data() -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    dir.join("MANIFEST.md").is_file().then_some(dir)
+}
+
 impl Options {
-    /// The full study: 256x256, steps 0.1 to 2, reference step 0.02, median of 3 frames.
+    /// The full study.
     #[must_use]
     pub fn full(out: PathBuf) -> Self {
         Self {
-            width: 256,
-            height: 256,
-            steps: vec![0.1, 0.25, 0.5, 1.0, 2.0],
-            reference_step: 0.02,
-            frames: 3,
+            analytic: Sweep {
+                width: 256,
+                height: 256,
+                steps: vec![0.1, 0.25, 0.5, 1.0, 2.0],
+                reference_step: 0.02,
+                views: 1,
+            },
+            sweeps: Sweep { width: 128, height: 128, steps: vec![0.25, 0.5, 1.0, 2.0], reference_step: 0.05, views: 3 },
+            scans: Sweep {
+                width: 128,
+                height: 128,
+                steps: vec![0.1, 0.25, 0.5, 1.0, 2.0],
+                reference_step: 0.05,
+                views: 3,
+            },
+            frames: 5,
             grid_step: 0.5,
             out,
+            data: shared_data(),
             quick: false,
             progress: true,
         }
     }
 
-    /// A few seconds: 96x96, three steps, a coarser reference, one frame each.
+    /// Well under a minute: small images, two steps, coarse references, two frames each.
     #[must_use]
     pub fn quick(out: PathBuf) -> Self {
+        let small = |w| Sweep { width: w, height: w, steps: vec![0.5, 2.0], reference_step: 0.2, views: 1 };
         Self {
-            width: 96,
-            height: 96,
-            steps: vec![0.25, 0.5, 2.0],
-            reference_step: 0.1,
-            frames: 1,
+            analytic: Sweep { views: 1, ..small(64) },
+            sweeps: Sweep { views: 2, ..small(32) },
+            scans: Sweep { views: 1, ..small(48) },
+            frames: 2,
             grid_step: 0.5,
             out,
+            data: shared_data(),
             quick: true,
             progress: false,
         }
     }
 }
 
-/// One method at one step in one scene.
+/// One method at one step in one scene, over its views.
 #[derive(Clone, Debug)]
 pub struct Row {
     pub method: Method,
     pub step: f32,
+    /// Of the first view.
     pub timing: measure::Timing,
+    /// Whole-frame RMSE over the views (root of the mean squared error).
     pub rmse: f64,
     pub psnr: f64,
-    /// Mean SSIM over R, G, B against the reference ([`ssim`]).
+    /// Over the pixels either image covers, pooled over the views.
+    pub psnr_masked: f64,
+    /// Mean SSIM over R, G, B and the views ([`ssim`]), whole frame and foreground.
     pub ssim: f64,
+    pub ssim_masked: f64,
+    /// Normal error at the samples the method itself shades (analytic scenes only).
     pub normals: AngleStats,
     /// On the Pareto front of (frame time, RMSE) of its scene.
     pub pareto: bool,
+    /// The view with the lowest PSNR, its picture and PSNR (kept at the grid step only).
+    pub worst: Option<(usize, Picture, f64)>,
 }
 
 /// Everything measured for one scene.
 #[derive(Debug)]
 pub struct SceneResult {
     pub scene: Scene,
-    pub reference: Picture,
-    /// The reference at twice the step, for the convergence check.
+    /// Per view.
+    pub references: Vec<Picture>,
+    /// The reference of the first view at twice the step, for the convergence check.
     pub coarse: Picture,
     /// RMSE between the references at `2 * reference_step` and `reference_step`.
     pub convergence_rmse: f64,
+    pub reference_step: f32,
+    pub size: (u32, u32),
     pub rows: Vec<Row>,
-    /// What `quality = auto` reads of the scene.
+    /// Every method's normal error at the same positions (first view, grid step).
+    pub normals_same: Vec<(Method, AngleStats)>,
+    /// What `quality = auto` reads of the scene, and the feature pass's time (seconds, one
+    /// thread).
     pub features: SceneFeatures,
-    /// Auto's picks, committed model then leave-one-scene-out.
+    pub feature_seconds: f64,
+    /// Auto's picks.
     pub auto: Vec<auto::AutoRow>,
 }
 
@@ -133,14 +191,21 @@ pub struct Conclusions {
 #[derive(Debug)]
 pub struct Report {
     pub options: Options,
+    /// Analytic scenes first (Marschner–Lobb 41³ the first), then the unseen ones.
     pub scenes: Vec<SceneResult>,
     pub conclusions: Conclusions,
-    /// The model refitted on this run (compare with the committed `quality::MODEL`).
+    /// The model fitted on the analytic scenes of this run (auto's picks use it).
     pub fitted: Model,
+    /// The reconstruction of the scans' references.
+    pub scan_reference: Reconstruction,
+    /// Why real scans are missing, if they are.
+    pub scans_skipped: Option<String>,
     /// Eq. 6 with and without jitter on the sphere, at low rates.
     pub jitter: Vec<variants::Variant>,
     /// Marschner–Lobb 41³ with eq. 1 gradient opacity.
     pub eq1: variants::Eq1,
+    /// Wall-clock seconds of the run.
+    pub elapsed_seconds: f64,
     /// Files written.
     pub files: Vec<PathBuf>,
 }
@@ -152,6 +217,7 @@ pub enum Error {
     Io(std::io::Error),
     Chart(String),
     Image(image::ImageError),
+    Input(String),
 }
 
 impl std::fmt::Display for Error {
@@ -161,6 +227,7 @@ impl std::fmt::Display for Error {
             Self::Io(e) => write!(f, "i/o: {e}"),
             Self::Chart(e) => write!(f, "chart: {e}"),
             Self::Image(e) => write!(f, "png: {e}"),
+            Self::Input(e) => write!(f, "{e}"),
         }
     }
 }
@@ -190,74 +257,316 @@ pub fn pareto(points: &[(f64, f64)]) -> Vec<bool> {
     points.iter().map(|&(t, e)| !points.iter().any(|&(t2, e2)| t2 <= t && e2 <= e && (t2 < t || e2 < e))).collect()
 }
 
-/// Runs the study and writes the report, charts and pictures under `options.out`.
+/// Loads any file the formats crate reads; data files named by a header come from its folder.
 ///
 /// # Errors
-/// If the core rejects a configuration or a file cannot be written.
-pub fn run(options: &Options) -> Result<Report, Error> {
-    let scenes = Scene::all();
-    let (w, h) = (options.width, options.height);
-    let jobs = scenes.len() * (2 + Method::ALL.len() * options.steps.len());
-    let bar = if options.progress { ProgressBar::new(jobs as u64) } else { ProgressBar::hidden() };
+/// The file's I/O or parse error, naming the file.
+pub fn load_volume(path: &Path) -> Result<Volume, Error> {
+    let bytes = std::fs::read(path).map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
+    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_owned();
+    voxcast_formats::detect_and_parse(&name, &bytes, |rel: &str| std::fs::read(dir.join(rel)))
+        .map(|l| l.volume)
+        .map_err(|e| Error::Input(format!("{}: {e}", path.display())))
+}
+
+fn progress(on: bool, jobs: u64) -> ProgressBar {
+    let bar = if on { ProgressBar::new(jobs) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} [{elapsed} < {eta}] {msg}")
             .expect("a valid template")
             .progress_chars("=> "),
     );
-    let mut results = Vec::new();
-    for scene in scenes {
-        // The per-volume macrocell ranges are computed on first use: not inside a timed frame.
-        let _ = scene.volume.macrocells();
-        bar.set_message(format!("{}: reference at step {}", scene.slug, 2.0 * options.reference_step));
-        let coarse = measure::reference(&scene, w, h, 2.0 * options.reference_step);
-        bar.inc(1);
-        bar.set_message(format!("{}: reference at step {}", scene.slug, options.reference_step));
-        let reference = measure::reference(&scene, w, h, options.reference_step);
-        bar.inc(1);
-        let convergence_rmse = coarse.rmse(&reference);
-        let mut rows = Vec::new();
-        for method in Method::ALL {
-            for &step in &options.steps {
-                bar.set_message(format!("{}: {} at step {step}", scene.slug, method.name()));
-                let timing = measure::time_frames(&scene, &method.settings(w, h, step), options.frames)?;
-                let picture = Picture::from_image(&timing.image);
-                let rmse = picture.rmse(&reference);
-                let ssim = ssim::ssim(&picture, &reference);
-                let normals = measure::normal_errors(&scene, method, w, h, step)?;
-                rows.push(Row { method, step, timing, rmse, psnr: measure::psnr(rmse), ssim, normals, pareto: false });
-                bar.inc(1);
+    bar
+}
+
+/// Combines per-view errors into a row.
+fn combine(errors: &[(measure::ImageError, f64, f64)]) -> (f64, f64, f64, f64) {
+    let n = errors.len() as f64;
+    let mse = errors.iter().map(|e| e.0.mse).sum::<f64>() / n;
+    let masked: usize = errors.iter().map(|e| e.0.masked).sum();
+    let mse_m = if masked > 0 {
+        errors.iter().map(|e| e.0.mse_masked * e.0.masked as f64).sum::<f64>() / masked as f64
+    } else {
+        0.0
+    };
+    let ssim = errors.iter().map(|e| e.1).sum::<f64>() / n;
+    let ssim_m = errors.iter().map(|e| e.2).sum::<f64>() / n;
+    (mse.sqrt(), mse_m.sqrt(), ssim, ssim_m)
+}
+
+/// Renders `method` at `step` in every view of `result.scene` (the first view timed `frames`
+/// times) and measures it against the references.
+///
+/// # Errors
+/// If the core rejects the configuration.
+pub fn measure_row(
+    scene: &Scene,
+    references: &[Picture],
+    size: (u32, u32),
+    method: Method,
+    step: f32,
+    frames: usize,
+    keep_worst: bool,
+) -> Result<Row, Error> {
+    let settings = method.settings(size.0, size.1, step);
+    let mut timing = None;
+    let mut errors = Vec::new();
+    let mut worst: Option<(usize, Picture, f64)> = None;
+    for (v, camera) in scene.views.iter().enumerate() {
+        let t = measure::time_frames(scene, camera, &settings, if v == 0 { frames } else { 1 })?;
+        let picture = Picture::from_image(&t.image);
+        let e = picture.error(&references[v]);
+        let mask = picture.union_mask(&references[v]);
+        let s = ssim::ssim(&picture, &references[v]);
+        let sm = ssim::ssim_masked(&picture, &references[v], Some(&mask));
+        let p = measure::psnr(e.mse.sqrt());
+        if keep_worst && worst.as_ref().is_none_or(|w| p < w.2) {
+            worst = Some((v, picture, p));
+        }
+        errors.push((e, s, sm));
+        if v == 0 {
+            timing = Some(t);
+        }
+    }
+    let (rmse, rmse_m, ssim, ssim_masked) = combine(&errors);
+    Ok(Row {
+        method,
+        step,
+        timing: timing.expect("a scene has a view"),
+        rmse,
+        psnr: measure::psnr(rmse),
+        psnr_masked: measure::psnr(rmse_m),
+        ssim,
+        ssim_masked,
+        normals: AngleStats::default(),
+        pareto: false,
+        worst,
+    })
+}
+
+/// Measures one scene: references, every method at every step, normals, features.
+///
+/// # Errors
+/// If the core rejects a configuration.
+pub fn measure_scene(
+    scene: Scene,
+    sweep: &Sweep,
+    frames: usize,
+    grid_step: f32,
+    own_normals: bool,
+    bar: &ProgressBar,
+) -> Result<SceneResult, Error> {
+    let (w, h) = (sweep.width, sweep.height);
+    let _ = scene.volume.macrocells();
+    bar.set_message(format!("{}: references", scene.slug));
+    let references: Vec<Picture> =
+        (0..scene.views.len()).map(|v| measure::reference(&scene, v, w, h, sweep.reference_step)).collect();
+    let coarse = measure::reference(&scene, 0, w, h, 2.0 * sweep.reference_step);
+    let convergence_rmse = coarse.rmse(&references[0]);
+    bar.inc(1);
+    let methods = Method::all();
+    let mut rows = Vec::new();
+    for &method in &methods {
+        for &step in &sweep.steps {
+            bar.set_message(format!("{}: {} at step {step}", scene.slug, method.name()));
+            let mut row = measure_row(&scene, &references, (w, h), method, step, frames, step == grid_step)?;
+            if own_normals {
+                row.normals = measure::normals_own_samples(&scene, method, w, h, step)?;
             }
+            rows.push(row);
+            bar.inc(1);
         }
-        let front = pareto(&rows.iter().map(|r| (r.timing.frame_seconds, r.rmse)).collect::<Vec<_>>());
-        for (row, on) in rows.iter_mut().zip(front) {
-            row.pareto = on;
+    }
+    let front = pareto(&rows.iter().map(|r| (r.timing.frame_seconds, r.rmse)).collect::<Vec<_>>());
+    for (row, on) in rows.iter_mut().zip(front) {
+        row.pareto = on;
+    }
+    let same = measure::normals_same_positions(&scene, &methods, 0, w, h, grid_step);
+    let t0 = measure::thread_cpu_seconds();
+    let features = SceneFeatures::measure(&scene.volume, &scene.render_transfer);
+    let feature_seconds = measure::thread_cpu_seconds() - t0;
+    Ok(SceneResult {
+        references,
+        coarse,
+        convergence_rmse,
+        reference_step: sweep.reference_step,
+        size: (w, h),
+        rows,
+        normals_same: methods.into_iter().zip(same).collect(),
+        features,
+        feature_seconds,
+        auto: Vec::new(),
+        scene,
+    })
+}
+
+/// The fused method with the highest mean PSNR at the finest step over `analytic`: the most
+/// accurate, which reconstructs the scans' references.
+#[must_use]
+pub fn most_accurate(analytic: &[SceneResult]) -> Reconstruction {
+    let score = |r: Reconstruction| {
+        analytic
+            .iter()
+            .filter_map(|s| {
+                s.rows
+                    .iter()
+                    .filter(|row| row.method == Method::Fused(r))
+                    .min_by(|a, b| a.step.total_cmp(&b.step))
+                    .map(|row| row.psnr)
+            })
+            .sum::<f64>()
+    };
+    Reconstruction::ALL.into_iter().max_by(|a, b| score(*a).total_cmp(&score(*b))).expect("reconstructions")
+}
+
+/// The real scans of `../shared/data` (the CT head with `ct-skin-bone`, the MRI head with
+/// `ct-skin`) and the CT head's noise variants, or why not.
+fn scan_scenes(options: &Options, reference: Reconstruction) -> Result<Vec<Scene>, String> {
+    let dir = options.data.as_ref().ok_or("../shared/data not found")?;
+    let views = options.scans.views;
+    let ct = Arc::new(
+        load_volume(&dir.join("ct-head/CThead.nhdr")).map_err(|e| format!("the CT head: {e}"))?,
+    );
+    let mri = Arc::new(
+        load_volume(&dir.join("mri-head-t1/chris_t1.nii.gz")).map_err(|e| format!("the MRI head: {e}"))?,
+    );
+    let ct_tf = Preset::CtSkinBone.transfer_function();
+    let mut out = vec![
+        Scene::scan("CT head (reduced by 2), ct-skin-bone", "scan-ct", ct.clone(), ct_tf.clone(), scenes::scan_camera(true), views, reference),
+        Scene::scan("MRI head T1 (reduced by 2), ct-skin", "scan-mri", mri, Preset::CtSkin.transfer_function(), scenes::scan_camera(false), views, reference),
+    ];
+    let reduced = volumes::reduce_by_2(&ct);
+    for (i, sigma) in volumes::NOISE_LEVELS.into_iter().enumerate() {
+        let noisy = volumes::add_noise(&reduced, sigma, 0xc7 + i as u64);
+        out.push(Scene::scan_variant(
+            &format!("CT head (reduced by 2) + noise {sigma}"),
+            &format!("noise-ct-{i}"),
+            Group::Noise,
+            ct.clone(),
+            noisy,
+            ct_tf.clone(),
+            scenes::scan_camera(true),
+            views,
+            reference,
+        ));
+    }
+    Ok(out)
+}
+
+/// Runs the study and writes the report, charts and pictures under `options.out`.
+///
+/// # Errors
+/// If the core rejects a configuration or a file cannot be written.
+pub fn run(options: &Options) -> Result<Report, Error> {
+    let start = std::time::Instant::now();
+    let methods = Method::all().len();
+    let analytic = Scene::analytic_all();
+    let sweeps = Scene::sweeps(options.sweeps.views);
+    let n_scans = if options.data.is_some() { 5 } else { 0 };
+    let jobs = analytic.len() * (1 + methods * options.analytic.steps.len())
+        + sweeps.len() * (1 + methods * options.sweeps.steps.len())
+        + n_scans * (1 + methods * options.scans.steps.len());
+    let bar = progress(options.progress, jobs as u64);
+    let mut results = Vec::new();
+    for scene in analytic {
+        results.push(measure_scene(scene, &options.analytic, options.frames, options.grid_step, true, &bar)?);
+    }
+    let fit_set: Vec<(&SceneResult, SceneFeatures)> = results.iter().map(|s| (s, s.features)).collect();
+    let fitted = fit::fit(&fit_set);
+    let scan_reference = most_accurate(&results);
+    for scene in sweeps {
+        results.push(measure_scene(scene, &options.sweeps, options.frames, options.grid_step, false, &bar)?);
+    }
+    let scans_skipped = match scan_scenes(options, scan_reference) {
+        Ok(scans) => {
+            for scene in scans {
+                results.push(measure_scene(scene, &options.scans, options.frames, options.grid_step, false, &bar)?);
+            }
+            None
         }
-        let features = SceneFeatures::measure(&scene.volume, &scene.transfer);
-        results.push(SceneResult { scene, reference, coarse, convergence_rmse, rows, features, auto: Vec::new() });
-    }
-    let size = (w, h, options.frames);
-    let all: Vec<(&SceneResult, SceneFeatures)> = results.iter().map(|s| (s, s.features)).collect();
-    let fitted = fit::fit(&all);
-    let mut picks = Vec::new();
-    for (i, s) in results.iter().enumerate() {
-        bar.set_message(format!("{}: quality = auto", s.scene.slug));
-        let others: Vec<(&SceneResult, SceneFeatures)> =
-            all.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).collect();
-        let mut rows = auto::evaluate(&MODEL, auto::Fit::Committed, &s.scene, s, &s.features, size)?;
-        rows.extend(auto::evaluate(&fit::fit(&others), auto::Fit::LeaveOneOut, &s.scene, s, &s.features, size)?);
-        picks.push(rows);
-    }
-    for (s, rows) in results.iter_mut().zip(picks) {
-        s.auto = rows;
+        Err(why) => {
+            eprintln!("accuracy: SKIPPED the real scans: {why}");
+            Some(why)
+        }
+    };
+    bar.set_message("quality = auto");
+    for s in &mut results {
+        s.auto = auto::evaluate(&fitted, s, options.frames)?;
     }
     bar.set_message("jitter and eq. 1");
     let sphere = results.iter().find(|s| s.scene.slug == "sphere48").expect("the sphere scene");
+    let size = (options.analytic.width, options.analytic.height, options.frames);
     let jitter = variants::jitter(sphere, size)?;
-    let eq1 = variants::eq1(Scene::marschner_lobb(41), options.grid_step, options.reference_step, size)?;
+    let eq1 =
+        variants::eq1(Scene::marschner_lobb(41), options.grid_step, options.analytic.reference_step, size)?;
     bar.finish_and_clear();
     let conclusions = report::conclusions(&results[0]);
-    let mut report =
-        Report { options: options.clone(), scenes: results, conclusions, fitted, jitter, eq1, files: Vec::new() };
+    let mut report = Report {
+        options: options.clone(),
+        scenes: results,
+        conclusions,
+        fitted,
+        scan_reference,
+        scans_skipped,
+        jitter,
+        eq1,
+        elapsed_seconds: start.elapsed().as_secs_f64(),
+        files: Vec::new(),
+    };
     report.files = report::write(&report)?;
     Ok(report)
+}
+
+/// The real-scan study of one file: the methods' Pareto front on the file reduced by 2 against
+/// its full resolution, and auto's pick at each budget.
+#[derive(Debug)]
+pub struct VolumeReport {
+    pub result: SceneResult,
+    /// The committed model's picks.
+    pub text: String,
+}
+
+/// Runs the real-scan study on `path` under `transfer` and writes `accuracy-volume.md` and its
+/// chart under `out`. The reference is the full resolution reconstructed with the method the
+/// committed model predicts most accurate on it.
+///
+/// # Errors
+/// If the file cannot be read or the core rejects a configuration.
+pub fn run_volume(
+    path: &Path,
+    transfer: TransferFunction,
+    camera: voxcast_core::OrbitCamera,
+    sweep: &Sweep,
+    frames: usize,
+    out: &Path,
+) -> Result<VolumeReport, Error> {
+    transfer.validate().map_err(|e| Error::Input(format!("transfer function: {e}")))?;
+    let full = Arc::new(load_volume(path)?);
+    if full.dims().iter().filter(|&&n| n >= 4).count() < 3 {
+        return Err(Error::Input(format!(
+            "{}: {:?} voxels is too small to reduce by 2 and still render (at least 4 per axis)",
+            path.display(),
+            full.dims()
+        )));
+    }
+    let features_full = SceneFeatures::measure(&full, &transfer);
+    let model = voxcast_core::quality::MODEL;
+    let reference = model
+        .methods
+        .iter()
+        .min_by(|a, b| model.floor(a, &features_full).total_cmp(&model.floor(b, &features_full)))
+        .map_or(Reconstruction::CatmullRom, |m| m.reconstruction);
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("volume").to_owned();
+    let scene = Scene::scan(&name, "volume", full, transfer, camera, sweep.views, reference);
+    let bar = progress(false, 0);
+    let mut result = measure_scene(scene, sweep, frames, sweep.steps[sweep.steps.len() / 2], false, &bar)?;
+    result.auto = auto::evaluate(&model, &result, frames)?;
+    std::fs::create_dir_all(out)?;
+    let text = report::volume_markdown(&result, path, reference);
+    std::fs::write(out.join("accuracy-volume.md"), &text)?;
+    let chart_path = out.join("accuracy-volume-psnr.svg");
+    chart::error_vs_time(&chart_path, &format!("{name}: image error against time"), &result.rows, chart::PSNR, &[])
+        .map_err(Error::Chart)?;
+    Ok(VolumeReport { result, text })
 }

@@ -25,7 +25,26 @@ pub struct Tile<'a> {
 /// # Panics
 /// If `top` and `heat` differ in length.
 pub fn grid(path: &Path, top: &[Tile<'_>], heat: &[Tile<'_>], reference: &Picture) -> Result<(), image::ImageError> {
+    let refs: Vec<&Picture> = vec![reference; top.len()];
+    grid_per_column(path, top, heat, &refs)
+}
+
+/// [`grid`] with a reference per column (columns from different scenes or views).
+///
+/// # Errors
+/// If the PNG cannot be written.
+///
+/// # Panics
+/// If the slices differ in length or are empty.
+pub fn grid_per_column(
+    path: &Path,
+    top: &[Tile<'_>],
+    heat: &[Tile<'_>],
+    references: &[&Picture],
+) -> Result<(), image::ImageError> {
     assert_eq!(top.len(), heat.len(), "one heat map per column");
+    assert_eq!(top.len(), references.len(), "one reference per column");
+    let reference = references[0];
     let (w, h) = (reference.width, reference.height);
     let scale = if w >= 192 { 2 } else { 1 };
     let strip = 7 * scale;
@@ -33,7 +52,7 @@ pub fn grid(path: &Path, top: &[Tile<'_>], heat: &[Tile<'_>], reference: &Pictur
     let mut out = RgbImage::from_pixel(cols * (w + gap) - gap, 2 * (h + strip) + gap, Rgb([255, 255, 255]));
     // Labels are cut to the tile's width.
     let fit = |s: &str| s.chars().take((w / (4 * scale)) as usize).collect::<String>();
-    for (c, (t, hm)) in top.iter().zip(heat).enumerate() {
+    for (c, ((t, hm), reference)) in top.iter().zip(heat).zip(references).enumerate() {
         let x0 = c as u32 * (w + gap);
         text(&mut out, x0 + scale, scale, scale, &fit(&t.label));
         blit(&mut out, x0, strip, t.picture, |v| v);
@@ -49,6 +68,7 @@ pub fn grid(path: &Path, top: &[Tile<'_>], heat: &[Tile<'_>], reference: &Pictur
                 .zip(&reference.rgb)
                 .map(|(a, b)| heat_colour(((*a - *b).length_squared() / 3.0).sqrt() / HEAT_FULL_SCALE))
                 .collect(),
+            covered: Vec::new(),
         };
         blit(&mut out, x0, y1 + strip, &diff, |v| v);
     }

@@ -1,10 +1,10 @@
 //! The written report: `accuracy.md` with its conclusions, tables, charts and picture grid.
 
-use crate::auto::{BUDGETS_DB, Fit};
-use crate::measure::Picture;
+use crate::auto::{self, BUDGETS_DB};
 use crate::picture::{HEAT_FULL_SCALE, Tile};
+use crate::scenes::Group;
 use crate::scenes::Method;
-use crate::{Conclusions, EARLY_TERMINATION, Error, Report, Row, SceneResult, chart};
+use crate::{Conclusions, Error, Report, Row, SceneResult, chart};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -21,7 +21,7 @@ fn ms(seconds: f64) -> f64 {
 #[must_use]
 pub fn conclusions(ml: &SceneResult) -> Conclusions {
     let rows = &ml.rows;
-    let mut bests: Vec<&Row> = Method::ALL.iter().map(|&m| best_of(rows, m)).collect();
+    let mut bests: Vec<&Row> = Method::all().into_iter().map(|m| best_of(rows, m)).collect();
     bests.sort_by(|a, b| b.psnr.total_cmp(&a.psnr));
     let (top, next) = (bests[0], bests[1]);
     let most_accurate = format!(
@@ -56,7 +56,7 @@ pub fn conclusions(ml: &SceneResult) -> Conclusions {
     );
     let eq6_rows: Vec<&Row> = rows.iter().filter(|r| r.method == Method::EQ6).collect();
     let n = eq6_rows.len();
-    let eq6_claim = Method::ALL
+    let eq6_claim = Method::all()
         .into_iter()
         .filter(|&m| m != Method::EQ6)
         .map(|m| {
@@ -97,8 +97,8 @@ pub fn conclusions(ml: &SceneResult) -> Conclusions {
 
 fn table(out: &mut String, rows: &[Row]) {
     out.push_str(
-        "| method | step | ms / frame | of which T1 | Msamples/s | RMSE (/255) | PSNR (dB) | SSIM | normal error mean \
-         (°) | p95 (°) | max (°) | normals | flat | Pareto |\n|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|:-:|\n",
+        "| method | step | ms / frame | min–max | of which T1 | Msamples/s | RMSE (/255) | PSNR (dB) | foreground PSNR | SSIM | foreground SSIM | normal error mean \
+         (°) | p95 (°) | max (°) | normals | flat | Pareto |\n|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|:-:|\n",
     );
     for r in rows {
         let n = &r.normals;
@@ -110,15 +110,19 @@ fn table(out: &mut String, rows: &[Row]) {
         };
         let _ = writeln!(
             out,
-            "| {} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.4} | {angles} | {} | {} | {} |",
+            "| {} | {} | {:.1} | {:.1}–{:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.4} | {:.4} | {angles} | {} | {} | {} |",
             r.method.name(),
             r.step,
             ms(r.timing.frame_seconds),
+            ms(r.timing.frame_min),
+            ms(r.timing.frame_max),
             ms(r.timing.build_seconds),
             r.timing.samples_per_second / 1e6,
             r.rmse * 255.0,
             r.psnr,
+            r.psnr_masked,
             r.ssim,
+            r.ssim_masked,
             n.count,
             n.flat,
             if r.pareto { "★" } else { "" },
@@ -126,7 +130,59 @@ fn table(out: &mut String, rows: &[Row]) {
     }
 }
 
-/// Writes `accuracy.md`, the charts and the picture grid; returns the paths written.
+/// The table of an unseen scene: no own-sample normals, the spread and both errors.
+fn sweep_table(out: &mut String, s: &SceneResult) {
+    out.push_str(
+        "| method | step | ms / frame | min–max | Msamples/s | PSNR (dB) | foreground PSNR | SSIM | foreground SSIM | Pareto |\n\
+         |---|--:|--:|--:|--:|--:|--:|--:|--:|:-:|\n",
+    );
+    for r in &s.rows {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {:.1} | {:.1}–{:.1} | {:.1} | {:.2} | {:.2} | {:.4} | {:.4} | {} |",
+            r.method.name(),
+            r.step,
+            ms(r.timing.frame_seconds),
+            ms(r.timing.frame_min),
+            ms(r.timing.frame_max),
+            r.timing.samples_per_second / 1e6,
+            r.psnr,
+            r.psnr_masked,
+            r.ssim,
+            r.ssim_masked,
+            if r.pareto { "★" } else { "" },
+        );
+    }
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_owned()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, std::num::NonZero::get);
+    format!("{cpu}, {cores} cores")
+}
+
+/// The load average now (`/proc/loadavg`).
+#[must_use]
+pub fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into())
+}
+
+fn commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Writes `accuracy.md`, the charts and the pictures; returns the paths written.
 ///
 /// # Errors
 /// If a file cannot be written.
@@ -135,80 +191,104 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
     let dir = o.out.join("accuracy");
     std::fs::create_dir_all(&dir)?;
     let mut files = Vec::new();
-
     for s in &report.scenes {
         let path = dir.join(format!("{}-psnr.svg", s.scene.slug));
-        // Budgets that picked the same configuration share one mark.
-        let mut marks: Vec<(voxcast_core::quality::AutoChoice, chart::Mark, Vec<String>)> = Vec::new();
-        for a in s.auto.iter().filter(|a| a.fit == Fit::Committed) {
-            let same = |c: &voxcast_core::quality::AutoChoice| {
-                (c.reconstruction, c.step) == (a.choice.reconstruction, a.choice.step)
-            };
-            match marks.iter_mut().find(|(c, _, _)| same(c)) {
-                Some((_, _, budgets)) => budgets.push(a.budget_db.to_string()),
-                None => marks.push((
-                    a.choice,
-                    chart::Mark { frame_seconds: a.frame_seconds, value: a.psnr, label: String::new() },
-                    vec![a.budget_db.to_string()],
-                )),
+        let mut marks: Vec<chart::Mark> = Vec::new();
+        for a in &s.auto {
+            let label = format!("auto {} dB", a.budget_db);
+            match marks.iter_mut().find(|m| m.frame_seconds == a.frame_seconds && m.value == a.psnr) {
+                Some(m) => m.label.push_str(&format!(", {}", a.budget_db)),
+                None => marks.push(chart::Mark { frame_seconds: a.frame_seconds, value: a.psnr, label }),
             }
         }
-        let marks: Vec<chart::Mark> = marks
-            .into_iter()
-            .map(|(_, mark, budgets)| chart::Mark { label: format!("auto {} dB", budgets.join(", ")), ..mark })
-            .collect();
-        chart::error_vs_time(
-            &path,
-            &format!("{}: image error against time", s.scene.title),
-            &s.rows,
-            chart::PSNR,
-            &marks,
-        )
-        .map_err(Error::Chart)?;
+        chart::error_vs_time(&path, &format!("{}: image error against time", s.scene.title), &s.rows, chart::PSNR, &marks)
+            .map_err(Error::Chart)?;
         files.push(path);
+        if s.scene.group != Group::Analytic {
+            let path = dir.join(format!("{}-foreground.svg", s.scene.slug));
+            chart::error_vs_time(
+                &path,
+                &format!("{}: foreground error against time", s.scene.title),
+                &s.rows,
+                chart::PSNR_MASKED,
+                &[],
+            )
+            .map_err(Error::Chart)?;
+            files.push(path);
+        }
     }
     let ml = &report.scenes[0];
     let normals_chart = dir.join(format!("{}-normals.svg", ml.scene.slug));
-    chart::error_vs_time(
-        &normals_chart,
-        &format!("{}: normal error against time", ml.scene.title),
-        &ml.rows,
-        chart::NORMAL_MEAN,
-        &[],
-    )
-    .map_err(Error::Chart)?;
+    chart::error_vs_time(&normals_chart, &format!("{}: normal error against time", ml.scene.title), &ml.rows, chart::NORMAL_MEAN, &[])
+        .map_err(Error::Chart)?;
     files.push(normals_chart);
 
-    // The picture grid: the reference and every method at the grid step, heat maps below.
-    let at_grid: Vec<(&Row, Picture)> =
-        ml.rows.iter().filter(|r| r.step == o.grid_step).map(|r| (r, Picture::from_image(&r.timing.image))).collect();
-    let mut top = vec![Tile { label: "reference".into(), picture: &ml.reference }];
+    // The picture grid of Marschner–Lobb 41³.
+    let at_grid: Vec<&Row> = ml.rows.iter().filter(|r| r.step == o.grid_step && r.worst.is_some()).collect();
+    let mut top = vec![Tile { label: "reference".into(), picture: &ml.references[0] }];
     let mut heat = vec![Tile {
         label: format!("ref vs step x2 {:.1}db", crate::measure::psnr(ml.convergence_rmse)),
         picture: &ml.coarse,
     }];
-    for (r, p) in &at_grid {
+    for r in &at_grid {
+        let (_, p, _) = r.worst.as_ref().expect("kept at the grid step");
         top.push(Tile { label: r.method.name().into(), picture: p });
         heat.push(Tile { label: format!("error {:.2} db", r.psnr), picture: p });
     }
     let grid_path = dir.join(format!("{}-grid.png", ml.scene.slug));
-    crate::picture::grid(&grid_path, &top, &heat, &ml.reference)?;
+    crate::picture::grid(&grid_path, &top, &heat, &ml.references[0])?;
     files.push(grid_path);
 
-    // The jitter pair: each low step without and with jitter, heat maps below.
+    // The worst case per method of each group: the scene and view with the lowest PSNR at the
+    // grid step.
+    let mut groups = vec![Group::Scan];
+    groups.extend(Group::SWEEPS);
+    for g in groups {
+        let members: Vec<&SceneResult> = report.scenes.iter().filter(|s| s.scene.group == g).collect();
+        if members.is_empty() {
+            continue;
+        }
+        let (mut top, mut heat, mut refs) = (Vec::new(), Vec::new(), Vec::new());
+        for method in Method::all() {
+            let worst = members
+                .iter()
+                .filter_map(|s| {
+                    s.rows.iter().find(|r| r.method == method && r.step == o.grid_step).and_then(|r| {
+                        r.worst.as_ref().map(|(v, p, psnr)| (*s, *v, p, *psnr))
+                    })
+                })
+                .min_by(|a, b| a.3.total_cmp(&b.3));
+            if let Some((s, v, p, psnr)) = worst {
+                top.push(Tile { label: format!("{} {} v{v}", method.name(), short(&s.scene.slug)), picture: p });
+                heat.push(Tile { label: format!("error {psnr:.1} db"), picture: p });
+                refs.push(&s.references[v]);
+            }
+        }
+        // The worst scene's reference first.
+        if let (Some(first), Some(s)) = (refs.first().copied(), members.first()) {
+            let _ = s;
+            top.insert(0, Tile { label: "reference".into(), picture: first });
+            heat.insert(0, Tile { label: "(of col. 2)".into(), picture: first });
+            refs.insert(0, first);
+        }
+        if top.len() > 1 {
+            let path = dir.join(format!("{}-worst.png", g.slug()));
+            crate::picture::grid_per_column(&path, &top, &heat, &refs)?;
+            files.push(path);
+        }
+    }
+
+    // The jitter pair.
     let sphere = report.scenes.iter().find(|s| s.scene.slug == "sphere48").expect("the sphere scene");
     let top: Vec<Tile<'_>> = report
         .jitter
         .iter()
-        .map(|v| Tile {
-            label: format!("step {} {}", v.step, if v.jitter { "jitter" } else { "no jitter" }),
-            picture: &v.picture,
-        })
+        .map(|v| Tile { label: format!("step {} {}", v.step, if v.jitter { "jitter" } else { "no jitter" }), picture: &v.picture })
         .collect();
     let heat: Vec<Tile<'_>> =
         report.jitter.iter().map(|v| Tile { label: format!("error {:.2} db", v.psnr), picture: &v.picture }).collect();
     let jitter_path = dir.join(format!("{}-jitter.png", sphere.scene.slug));
-    crate::picture::grid(&jitter_path, &top, &heat, &sphere.reference)?;
+    crate::picture::grid(&jitter_path, &top, &heat, &sphere.references[0])?;
     files.push(jitter_path);
 
     let md_path = o.out.join("accuracy.md");
@@ -217,171 +297,331 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
     Ok(files)
 }
 
-/// Every scene at the grid step: PSNR and mean normal error per method, and what eq. 6 against
-/// interpolated central differences shows across grid resolutions.
-fn summary(m: &mut String, report: &Report) {
-    let step = report.options.grid_step;
-    let _ = writeln!(m, "\n## All scenes at step {step}\n");
-    let _ = write!(m, "PSNR (dB) / SSIM / mean normal error (°) at step {step}; best PSNR in bold.\n\n| scene |");
-    for method in Method::ALL {
-        let _ = write!(m, " {} |", method.name());
-    }
-    let _ = writeln!(m, "\n|---|{}", "--:|".repeat(Method::ALL.len()));
-    fn at(s: &SceneResult, method: Method, step: f32) -> Option<&Row> {
-        s.rows.iter().find(|r| r.method == method && r.step == step)
-    }
-    for s in &report.scenes {
-        let best =
-            Method::ALL.iter().filter_map(|&me| at(s, me, step)).map(|r| r.psnr).fold(f64::NEG_INFINITY, f64::max);
-        let _ = write!(m, "| {} |", s.scene.title);
-        for method in Method::ALL {
-            match at(s, method, step) {
-                Some(r) => {
-                    let psnr = if r.psnr == best { format!("**{:.2}**", r.psnr) } else { format!("{:.2}", r.psnr) };
-                    let angle = if r.normals.count > 0 { format!("{:.2}", r.normals.mean) } else { "–".into() };
-                    let _ = write!(m, " {psnr} / {:.3} / {angle} |", r.ssim);
-                }
-                None => {
-                    let _ = write!(m, " |");
-                }
-            }
-        }
-        m.push('\n');
-    }
-    // eq. 6 against central differences, coarse and fine Marschner–Lobb.
-    let normal = |slug: &str, method: Method| {
-        report.scenes.iter().find(|s| s.scene.slug == slug).and_then(|s| at(s, method, step)).map(|r| r.normals.mean)
-    };
-    let central = Method::Fused(voxcast_core::Reconstruction::TrilinearCentral);
-    if let (Some(e41), Some(c41), Some(e81), Some(c81)) =
-        (normal("ml41", Method::EQ6), normal("ml41", central), normal("ml81", Method::EQ6), normal("ml81", central))
-    {
-        if e41 < c41 && e81 > c81 {
-            let _ = writeln!(
-                m,
-                "\nEq. 6 beats interpolated central differences at 41³ ({e41:.1}° against {c41:.1}°) and loses at 81³ \
-                 ({e81:.1}° against {c81:.1}°). The likely reason: at 41³ the Marschner–Lobb rings are close to the grid's Nyquist \
-                 limit, where a central difference over two voxels (then trilinearly blurred) keeps far less of \
-                 the radial derivative than eq. 6's one-voxel difference; at 81³ the signal is well sampled and \
-                 the second-order, continuous central differences win over eq. 6's first-order gradient, which \
-                 jumps at every cell face."
-            );
-        }
-    }
+/// A slug cut for a tile label.
+fn short(slug: &str) -> String {
+    slug.chars().take(10).collect()
 }
 
 fn method_at(method: Method, step: f32) -> String {
     format!("{} at {}", method.name(), step)
 }
 
-/// Where `quality = auto` lands, per scene and budget, for the committed and the leave-one-out
-/// model.
-fn auto_section(m: &mut String, report: &Report) {
-    let _ = writeln!(m, "\n## `quality = auto`\n");
+fn median_max(v: &mut [f64]) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v.get(v.len() / 2).copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN))
+}
+
+/// Every scene at the grid step.
+fn summary(m: &mut String, report: &Report) {
+    let step = report.options.grid_step;
+    let methods = Method::all();
+    let _ = writeln!(m, "\n## All scenes at step {step}\n");
+    let _ = write!(
+        m,
+        "Whole-frame PSNR (dB) / foreground PSNR (dB) / SSIM at step {step}, over the scene's views; best whole-frame PSNR in bold.\n\n| scene |"
+    );
+    for method in &methods {
+        let _ = write!(m, " {} |", method.name());
+    }
+    let _ = writeln!(m, "\n|---|{}", "--:|".repeat(methods.len()));
+    for s in &report.scenes {
+        let at = |method: Method| s.rows.iter().find(|r| r.method == method && r.step == step);
+        let best = methods.iter().filter_map(|&me| at(me)).map(|r| r.psnr).fold(f64::NEG_INFINITY, f64::max);
+        let _ = write!(m, "| {} |", s.scene.title);
+        for &method in &methods {
+            match at(method) {
+                Some(r) => {
+                    let psnr = if r.psnr == best { format!("**{:.2}**", r.psnr) } else { format!("{:.2}", r.psnr) };
+                    let _ = write!(m, " {psnr} / {:.2} / {:.3} |", r.psnr_masked, r.ssim);
+                }
+                None => m.push_str(" |"),
+            }
+        }
+        m.push('\n');
+    }
+}
+
+/// Per-method throughput: the parity of the fast path.
+fn throughput(m: &mut String, report: &Report) {
+    let _ = writeln!(m, "\n## Throughput per method\n");
     let _ = writeln!(
         m,
-        "`voxcast_core::quality::choose(volume, transfer_function, budget_db)` (the server's `quality=auto&budget_db=`, \
-         the viewer's *auto* control) reads the features of the scene tabled below in one pass over the voxels, predicts every \
-         fused method's RMSE at every step with the fitted model below, and returns the cheapest method and \
-         step predicted to meet the PSNR budget (module docs of `core/src/quality.rs`). Each scene's PSNR chart \
-         marks the committed model's picks for budgets {:?} dB with black crosses. *Cheapest meeting* is the \
-         fastest configuration of the sweep whose measured PSNR meets the budget (on the Pareto front by \
-         construction); the ratio is auto's frame time over its. *Leave one out* refits the model on the other \
-         scenes first: the committed model was fitted on these very scenes, so only that row is out of sample.\n",
+        "Samples taken per second of ray casting (one thread), median and range over every row of every scene, and \
+         the fraction of samples leapt by empty-space skipping. Each method runs its own default path \
+         (`RenderSettings::default()`, `simd: true`): where a method has no four-lane path it runs the scalar loop, \
+         and where it does not leap it leaps nothing; both show here.\n"
+    );
+    let _ = writeln!(m, "| method | median Msamples/s | min | max | samples leapt | rows |\n|---|--:|--:|--:|--:|--:|");
+    for method in Method::all() {
+        let mut v: Vec<f64> = report
+            .scenes
+            .iter()
+            .flat_map(|s| s.rows.iter().filter(move |r| r.method == method).map(|r| r.timing.samples_per_second / 1e6))
+            .collect();
+        if v.is_empty() {
+            continue;
+        }
+        let (taken, leapt) = report.scenes.iter().flat_map(|s| s.rows.iter().filter(move |r| r.method == method)).fold(
+            (0u64, 0u64),
+            |(a, b), r| (a + r.timing.samples, b + r.timing.samples_leapt),
+        );
+        v.sort_by(f64::total_cmp);
+        let _ = writeln!(
+            m,
+            "| {} | {:.1} | {:.1} | {:.1} | {:.1} % | {} |",
+            method.name(),
+            v[v.len() / 2],
+            v[0],
+            v[v.len() - 1],
+            100.0 * leapt as f64 / (taken + leapt).max(1) as f64,
+            v.len()
+        );
+    }
+}
+
+/// Normal error of every method at the same positions, and the verdict on the paper's claim.
+fn normals_section(m: &mut String, report: &Report) {
+    let step = report.options.grid_step;
+    let methods = Method::all();
+    let _ = writeln!(m, "\n## Normal error at the same positions\n");
+    let _ = writeln!(
+        m,
+        "Mean angle (°) between each method's gradient and the truth's, and `flat` (positions the method shades \
+         flat: its gradient at or below the zero bound, or the true gradient vanishes), at the same positions for \
+         every method: the samples the truth makes visible along the first view's rays at step {step}, up to the \
+         truth's early termination. Levoy's normal is what its pipeline shows between voxels, its central-difference \
+         voxel gradients interpolated trilinearly, which is also the interpolated-central-differences method's \
+         gradient: the two columns agree by construction, and Levoy's pipeline differs from it only in what it \
+         interpolates (shaded colours, not normals). The truth is the closed form, or for scans the full resolution \
+         reconstructed with `{}`.\n",
+        report.scan_reference.name()
+    );
+    let _ = write!(m, "| scene | positions |");
+    for method in &methods {
+        let _ = write!(m, " {} |", method.name());
+    }
+    let _ = writeln!(m, "\n|---|--:|{}", "--:|".repeat(methods.len()));
+    let (mut eq6_wins, mut total) = (0, 0);
+    for s in &report.scenes {
+        let n = s.normals_same.first().map_or(0, |(_, a)| a.count + a.flat);
+        let _ = write!(m, "| {} | {n} |", s.scene.title);
+        for (_, a) in &s.normals_same {
+            if a.count > 0 {
+                let _ = write!(m, " {:.2} (flat {}) |", a.mean, a.flat);
+            } else {
+                let _ = write!(m, " – (flat {}) |", a.flat);
+            }
+        }
+        m.push('\n');
+        let get = |me: Method| s.normals_same.iter().find(|(x, _)| *x == me).map(|(_, a)| a.mean);
+        if let (Some(e), Some(l)) = (get(Method::EQ6), get(Method::Levoy(voxcast_core::RgboPrecision::U8))) {
+            if s.normals_same.iter().all(|(_, a)| a.count > 0) {
+                total += 1;
+                eq6_wins += usize::from(e < l);
+            }
+        }
+    }
+    let _ = writeln!(
+        m,
+        "\n**The paper's claim, like for like**: eq. 6's normal is closer to the truth than Levoy's (interpolated \
+         central differences) in {eq6_wins} of {total} scenes at the same positions. {}",
+        if eq6_wins * 2 > total {
+            "The claim holds on most scenes by normal error."
+        } else if eq6_wins == 0 {
+            "The claim does not hold by normal error on any scene here."
+        } else {
+            "The claim holds only on a minority of the scenes by normal error: it depends on the data (eq. 6's \
+             one-voxel difference keeps more of a near-Nyquist signal; the smoother central differences win on \
+             well-sampled, noisy or quantised data)."
+        }
+    );
+}
+
+/// Which method to pick on each real scan, by budget: the cheapest measured configuration
+/// meeting it, and auto's pick.
+fn recommendations(m: &mut String, report: &Report) {
+    let scans: Vec<&SceneResult> = report.scenes.iter().filter(|s| s.scene.group == Group::Scan).collect();
+    let _ = writeln!(m, "\n## Which method for a real scan\n");
+    if scans.is_empty() {
+        let _ = writeln!(m, "No real scan in this run: {}.", report.scans_skipped.as_deref().unwrap_or("skipped"));
+        return;
+    }
+    let _ = writeln!(
+        m,
+        "The cheapest configuration of the sweep that meets each whole-frame PSNR budget on each scan (against its own \
+         full resolution), its foreground PSNR, and what auto picks.\n"
+    );
+    let _ = writeln!(
+        m,
+        "| scan | budget (dB) | cheapest meeting | ms | foreground PSNR | cheapest fused | ms | auto's pick | ms | measured PSNR |\n|---|--:|---|--:|--:|---|--:|---|--:|--:|"
+    );
+    for s in &scans {
+        for a in &s.auto {
+            let row_of = |c: Option<(Method, f32, f64)>| {
+                c.and_then(|(me, st, _)| s.rows.iter().find(|r| r.method == me && r.step == st))
+            };
+            let cell = |r: Option<&Row>| match r {
+                Some(r) => format!("{} | {:.1}", method_at(r.method, r.step), ms(r.timing.frame_seconds)),
+                None => "none in the sweep | –".into(),
+            };
+            let cheapest = row_of(a.cheapest);
+            let _ = writeln!(
+                m,
+                "| {} | {} | {} | {} | {} | {} | {:.1} | {:.2} |",
+                s.scene.title,
+                a.budget_db,
+                cell(cheapest),
+                cheapest.map_or("–".into(), |r| format!("{:.2}", r.psnr_masked)),
+                cell(row_of(a.cheapest_fused)),
+                method_at(Method::Fused(a.choice.reconstruction), a.choice.step),
+                ms(a.frame_seconds),
+                a.psnr
+            );
+        }
+    }
+}
+
+fn auto_section(m: &mut String, report: &Report) {
+    let _ = writeln!(m, "\n## `quality = auto`, out of sample\n");
+    let _ = writeln!(
+        m,
+        "`voxcast_core::quality::choose` reads the scene's features in one bounded pass, predicts every fused \
+         method's whole-frame RMSE at every step and returns the cheapest method and step predicted to meet the \
+         budget; when none is, the cheapest predicted within {} dB of the best prediction, never a step outside the \
+         fitted range (the server says `X-Auto-Meets-Budget: false` and `X-Auto-Shortfall-Db`). The picks below are \
+         this run's refit (section *Fitted model*), **fitted on the analytic scenes only**; every other scene is out of \
+         sample. Budgets {:?} dB (whole-frame PSNR, the unit of `budget_db`). *Cheapest meeting*: the fastest measured \
+         configuration of the sweep whose PSNR meets the budget; the ratio is auto's frame time over it.\n",
+        voxcast_core::quality::KNEE_DB,
         BUDGETS_DB
     );
     let _ = writeln!(
         m,
-        "| scene | slope | curvature | roughness | turning | occupied | visible voxels |\n|---|--:|--:|--:|--:|--:|--:|"
+        "| scene | slope | curvature | roughness | turning | occupied | visible voxels | feature pass (ms) |\n|---|--:|--:|--:|--:|--:|--:|--:|"
     );
     for s in &report.scenes {
         let f = &s.features;
         let _ = writeln!(
             m,
-            "| {} | {:.4} | {:.5} | {:.3} | {:.4} | {:.2} | {} |",
-            s.scene.title, f.slope, f.curvature, f.roughness, f.turning, f.occupied, f.visible
+            "| {} | {:.4} | {:.5} | {:.3} | {:.4} | {:.2} | {} | {:.1} |",
+            s.scene.title,
+            f.slope,
+            f.curvature,
+            f.roughness,
+            f.turning,
+            f.occupied,
+            f.visible,
+            ms(s.feature_seconds)
         );
     }
+    let max_feature = report.scenes.iter().map(|s| s.feature_seconds).fold(0.0, f64::max);
     let _ = writeln!(
         m,
-        "\n| scene | budget (dB) | model | pick | predicted PSNR | measured PSNR | SSIM | met | ms / frame | cheapest \
-         meeting | its ms | time ratio | cheapest fused meeting | its ms | time ratio |\n\
-         |---|--:|---|---|--:|--:|--:|:-:|--:|---|--:|--:|---|--:|--:|"
+        "\nThe feature pass visits at most {} voxels (a regular sub-lattice of larger volumes); its longest here took \
+         {:.1} ms of one thread.\n",
+        voxcast_core::quality::FEATURE_VOXELS,
+        ms(max_feature)
     );
-    let mut tally = [(0, 0, Vec::new(), Vec::new()), (0, 0, Vec::new(), Vec::new())];
+    let _ = writeln!(
+        m,
+        "| scene | budget (dB) | pick | predicted PSNR | measured PSNR | foreground PSNR | met | ms / frame | cheapest meeting | its ms | ratio | cheapest fused | its ms | ratio |\n\
+         |---|--:|---|--:|--:|--:|:-:|--:|---|--:|--:|---|--:|--:|"
+    );
     for s in &report.scenes {
         for a in &s.auto {
             let cell = |best: Option<(Method, f32, f64)>, ratio: Option<f64>| match (best, ratio) {
                 (Some((method, step, t)), Some(r)) => format!("{} | {:.1} | {r:.2}", method_at(method, step), ms(t)),
                 _ => "none in the sweep | – | –".to_owned(),
             };
-            let cheapest = cell(a.cheapest, a.time_ratio());
-            let cheapest_fused = cell(a.cheapest_fused, a.time_ratio_fused());
-            let t = &mut tally[usize::from(a.fit == Fit::LeaveOneOut)];
-            if a.cheapest.is_some() {
-                t.1 += 1;
-                t.0 += usize::from(a.met());
-                if let Some(r) = a.time_ratio() {
-                    t.2.push(r);
-                }
-                if let Some(r) = a.time_ratio_fused() {
-                    t.3.push(r);
-                }
-            }
             let _ = writeln!(
                 m,
-                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.4} | {} | {:.1} | {cheapest} | {cheapest_fused} |",
+                "| {} | {} | {}{} | {:.2} | {:.2} | {:.2} | {} | {:.1} | {} | {} |",
                 s.scene.title,
                 a.budget_db,
-                if a.fit == Fit::Committed { "committed" } else { "leave one out" },
                 method_at(Method::Fused(a.choice.reconstruction), a.choice.step),
+                if a.choice.meets_budget { String::new() } else { format!(" (knee, short {:.1} dB)", a.choice.shortfall_db) },
                 a.choice.predicted_psnr,
                 a.psnr,
-                a.ssim,
+                a.psnr_masked,
                 if a.met() { "yes" } else { "**no**" },
                 ms(a.frame_seconds),
+                cell(a.cheapest, a.time_ratio()),
+                cell(a.cheapest_fused, a.time_ratio_fused()),
             );
         }
     }
-    for (t, name) in tally.iter_mut().zip(["committed model", "leave-one-out model"]) {
-        let stats = |v: &mut Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            (v.get(v.len() / 2).copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN))
-        };
-        let ((median, max), (median_fused, max_fused)) = (stats(&mut t.2), stats(&mut t.3));
+    let _ = writeln!(m, "\n### Per scene\n");
+    let _ = writeln!(
+        m,
+        "| scene | out of sample | budgets met / meetable | median ratio | worst ratio |\n|---|:-:|--:|--:|--:|"
+    );
+    for s in &report.scenes {
+        let (met, meetable, mut r, _) = auto::tally(std::iter::once(s));
+        let (med, max) = median_max(&mut r);
         let _ = writeln!(
             m,
-            "\n- **{name}**: met {} of the {} budgets that some configuration of the sweep meets; frame time over the \
-             cheapest meeting configuration: median {median:.2}x, worst {max:.2}x; over the cheapest meeting fused \
-             one: median {median_fused:.2}x, worst {max_fused:.2}x.",
-            t.0, t.1
+            "| {} | {} | {met} / {meetable} | {med:.2} | {max:.2} |",
+            s.scene.title,
+            if auto::unseen(s) { "yes" } else { "no (fitted)" }
         );
+    }
+    for (name, pick) in [("out of sample (every scene not fitted on)", true), ("in sample (the analytic scenes)", false)] {
+        let (met, meetable, mut r, mut rf) = auto::tally(report.scenes.iter().filter(|s| auto::unseen(s) == pick));
+        let (med, max) = median_max(&mut r);
+        let (med_f, max_f) = median_max(&mut rf);
+        let pct = if meetable > 0 { 100.0 * met as f64 / meetable as f64 } else { f64::NAN };
+        let _ = writeln!(
+            m,
+            "\n- **{name}**: met {met} of the {meetable} budgets that some configuration of the sweep meets ({pct:.0} %); \
+             frame time over the cheapest meeting configuration: median {med:.2}x, worst {max:.2}x; over the cheapest \
+             meeting fused one: median {med_f:.2}x, worst {max_f:.2}x."
+        );
+        if pick {
+            let ok = |b: bool| if b { "met" } else { "**not met**" };
+            let _ = writeln!(
+                m,
+                "  Targets: budgets met >= 90 %: {}; median ratio <= 1.3x: {}; worst <= 3x: {}.",
+                ok(pct >= 90.0),
+                ok(med <= 1.3),
+                ok(max <= 3.0)
+            );
+        }
     }
 }
 
-/// The committed model against this run's refit, and the refit as Rust.
+/// The model fitted in this run, against the committed one.
 fn model_section(m: &mut String, report: &Report) {
     use voxcast_core::quality::MODEL;
     let _ = writeln!(m, "\n## Fitted model\n");
     let _ = writeln!(
         m,
-        "Fitted by `benches/accuracy/src/fit.rs` on the fused rows of all scenes (method in its docs). Committed: \
-         `MODEL` in `core/src/quality.rs`, used by every auto pick above; refit: this run. To refit, copy the \
-         Rust below over `MODEL` and rerun the study (the error terms depend only on RMSE, which is deterministic; \
-         the costs come from timings and move with the machine's noise).\n"
+        "Fitted by `benches/accuracy/src/fit.rs` on the fused rows of the analytic scenes only (method in its docs). \
+         Committed: `MODEL` in `core/src/quality.rs` (what the service and the viewer use); this run's refit is what \
+         the picks above used. To commit it, copy the Rust below over `MODEL` (the error terms depend only on RMSE, \
+         which is deterministic; the costs come from timings and move with the machine's noise).\n"
     );
     let _ = writeln!(
         m,
-        "| term | committed | this run |\n|---|--:|--:|\n| step: ln b | {:.4} | {:.4} |\n| step: q | {:.4} | {:.4} |",
-        MODEL.ln_b, report.fitted.ln_b, MODEL.q, report.fitted.q
+        "| term | committed | this run |\n|---|--:|--:|\n| step: ln b | {:.4} | {:.4} |\n| step: q | {:.4} | {:.4} |\n| steps fitted | {}–{} | {}–{} |",
+        MODEL.ln_b, report.fitted.ln_b, MODEL.q, report.fitted.q, MODEL.min_step, MODEL.max_step, report.fitted.min_step, report.fitted.max_step
     );
-    for (c, f) in MODEL.methods.iter().zip(&report.fitted.methods) {
-        let n = c.reconstruction.name();
+    for f in report.fitted.methods.iter() {
+        let n = f.reconstruction.name();
+        let c = MODEL.methods.iter().find(|c| c.reconstruction == f.reconstruction);
+        let cv = |g: fn(&voxcast_core::quality::MethodModel) -> String| c.map_or("–".into(), g);
         let _ = writeln!(
             m,
-            "| {n}: floor shading | {:.5} | {:.5} |\n| {n}: floor position | {:.5} | {:.5} |\n| {n}: margin (dB) | \
-             {:.2} | {:.2} |\n| {n}: cost per sample | {:.2} | {:.2} |",
-            c.shading, f.shading, c.position, f.position, c.margin_db, f.margin_db, c.cost, f.cost
+            "| {n}: floor shading | {} | {:.5} |\n| {n}: floor position | {} | {:.5} |\n| {n}: margin (dB) | {} | {:.2} |\n| {n}: cost per sample | {} | {:.2} |\n| {n}: leaps | {} | {} |",
+            cv(|c| format!("{:.5}", c.shading)),
+            f.shading,
+            cv(|c| format!("{:.5}", c.position)),
+            f.position,
+            cv(|c| format!("{:.2}", c.margin_db)),
+            f.margin_db,
+            cv(|c| format!("{:.2}", c.cost)),
+            f.cost,
+            cv(|c| c.leaps.to_string()),
+            f.leaps
         );
     }
     let _ = writeln!(m, "\n```rust\n{}```", crate::fit::as_rust(&report.fitted));
@@ -393,8 +633,7 @@ fn variants_section(m: &mut String, report: &Report) {
     let _ = writeln!(
         m,
         "Eq. 6 on the sphere at steps {:?}, rays starting on the sampling lattice and jittered by a fixed per-pixel \
-         fraction of a step (`jitter`). Without jitter the shell shows wood-grain rings (every ray samples the same \
-         depths); with it the rings become fine noise. The table says how RMSE and SSIM weigh that trade.\n",
+         fraction of a step (`jitter`).\n",
         crate::variants::JITTER_STEPS
     );
     let _ = writeln!(m, "| step | jitter | ms / frame | RMSE (/255) | PSNR (dB) | SSIM |\n|--:|:-:|--:|--:|--:|--:|");
@@ -410,53 +649,20 @@ fn variants_section(m: &mut String, report: &Report) {
             v.ssim
         );
     }
-    for pair in report.jitter.chunks(2) {
-        if let [off, on] = pair {
-            let _ = writeln!(
-                m,
-                "\nAt step {}, jitter changes PSNR by {:+.2} dB and SSIM by {:+.4}.",
-                off.step,
-                on.psnr - off.psnr,
-                on.ssim - off.ssim
-            );
-        }
-    }
-    let _ = writeln!(
-        m,
-        "\n![jitter pairs](accuracy/sphere48-jitter.png)\n\nTop: each step without and with jitter. Bottom: per-pixel \
-         error against the reference (scale as in the grid above)."
-    );
+    let _ = writeln!(m, "\n![jitter pairs](accuracy/sphere48-jitter.png)");
     let e = &report.eq1;
     let ml = &report.scenes[0];
     let _ = writeln!(m, "\n## Eq. 1 gradient-scaled opacity\n");
     let _ = writeln!(
         m,
-        "{} with Levoy's eq. 1 on (`gradient_opacity = {}`: opacity times `min(1, |grad| / {})`, the gradient in \
-         normalised value units per voxel), against its own analytic reference (eq. 1 with the closed-form \
-         gradient; convergence {:.1} dB), every method at step {}, next to the same without eq. 1 from the sweep. \
-         Eq. 1 makes opacity depend on the gradient estimate too, so a method's gradient error now moves \
-         classification as well as shading.\n",
+        "{} with eq. 1 on (`gradient_opacity = {}`), against its own reference (convergence {:.1} dB), every method at \
+         step {}, next to the same without eq. 1.\n",
         e.scene.title,
-        crate::variants::EQ1_REFERENCE,
         crate::variants::EQ1_REFERENCE,
         crate::measure::psnr(e.convergence_rmse),
         report.options.grid_step
     );
-    let best = |psnr: &dyn Fn(&crate::variants::Variant) -> Option<f64>| {
-        e.rows
-            .iter()
-            .filter_map(|v| psnr(v).map(|p| (v.method.name(), p)))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map_or_else(|| "–".to_owned(), |(n, p)| format!("{n} ({p:.2} dB)"))
-    };
-    let off_psnr = |v: &crate::variants::Variant| {
-        ml.rows.iter().find(|r| r.method == v.method && r.step == v.step).map(|r| r.psnr)
-    };
-    let _ = writeln!(m, "Most accurate without eq. 1: {}; with it: {}.\n", best(&off_psnr), best(&|v| Some(v.psnr)));
-    let _ = writeln!(
-        m,
-        "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|"
-    );
+    let _ = writeln!(m, "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|");
     for v in &e.rows {
         if let Some(off) = ml.rows.iter().find(|r| r.method == v.method && r.step == v.step) {
             let _ = writeln!(
@@ -479,182 +685,255 @@ fn markdown(report: &Report) -> String {
     let c = &report.conclusions;
     let ml = &report.scenes[0];
     let mut m = String::new();
-    let _ = writeln!(m, "# Accuracy against speed: gradient estimators against analytic truth\n");
+    let _ = writeln!(m, "# Accuracy against speed: every method against ground truth\n");
     let _ = writeln!(
         m,
-        "Generated by `cargo run --release -p voxcast-accuracy -- {}--out docs` (`benches/accuracy/`; issue 6, \
-         \"Ground truth and metrics\"). Do not edit by hand: rerun it.{}\n",
+        "Generated by `cargo run --release -p voxcast-accuracy -- {}--out docs` (`benches/accuracy/`; issues 6 and 11). \
+         Do not edit by hand: rerun it.{}\n",
         if o.quick { "--quick " } else { "" },
-        if o.quick {
-            " **This is a quick run (small images, few steps, a coarse reference): its numbers are only a smoke test.**"
-        } else {
-            ""
-        },
+        if o.quick { " **This is a quick run (tiny images, two steps, coarse references): its numbers are only a smoke test.**" } else { "" },
     );
-    let _ = writeln!(m, "## Conclusions for {}\n", ml.scene.title);
+    let _ = writeln!(
+        m,
+        "- **Run**: commit `{}`, {}, load average {} at the end; {:.0} s wall clock; {} frames timed per point \
+         (median, min–max shown), CPU time of the rendering thread{}.",
+        commit(),
+        machine(),
+        load(),
+        report.elapsed_seconds,
+        o.frames,
+        if crate::measure::HAS_THREAD_CPU_CLOCK { " (`CLOCK_THREAD_CPUTIME_ID`)" } else { " (wall clock: no thread clock here)" }
+    );
+    let _ = writeln!(
+        m,
+        "- **Methods**: {} (every reconstruction of `Reconstruction::ALL`, and Levoy's pipeline with 8-bit and f32 RGBO).",
+        Method::all().iter().map(|me| format!("`{}`", me.name())).collect::<Vec<_>>().join(", ")
+    );
+    if let Some(why) = &report.scans_skipped {
+        let _ = writeln!(m, "- **Real scans skipped**: {why}.");
+    }
+    let _ = writeln!(m, "\n## Conclusions for {}\n", ml.scene.title);
     let _ = writeln!(m, "- **Most accurate method:** {}", c.most_accurate);
     let _ = writeln!(m, "- **Fastest within 1 dB of it:** {}", c.fastest_within_1db);
     let _ = writeln!(
         m,
-        "- **The paper's claim** that the eq. 6 gradient is \"more accurate\" (section 3.1; the conclusion expects \
-         \"better shading quality\"). The paper compares with Levoy's pipeline; here eq. 6 against each other \
-         method, at every step, by image PSNR and mean normal error:"
+        "- **The paper's claim** that the eq. 6 gradient is \"more accurate\" (section 3.1), here by image PSNR and \
+         the normal error at each method's own shaded samples (the like-for-like normals are in their own section):"
     );
     for line in &c.eq6_claim {
         let _ = writeln!(m, "  - {line}");
     }
-
+    recommendations(&mut m, report);
     summary(&mut m, report);
+    throughput(&mut m, report);
+    normals_section(&mut m, report);
     auto_section(&mut m, report);
+
+    // Real scans and sweeps.
+    let mut groups = vec![Group::Scan];
+    groups.extend(Group::SWEEPS);
+    for g in groups {
+        let members: Vec<&SceneResult> = report.scenes.iter().filter(|s| s.scene.group == g).collect();
+        if members.is_empty() {
+            continue;
+        }
+        let _ = writeln!(m, "\n## {}\n", g.title());
+        let _ = writeln!(m, "{}\n", group_text(g, report));
+        if dir_has(report, &format!("{}-worst.png", g.slug())) {
+            let _ = writeln!(
+                m,
+                "![worst case per method](accuracy/{}-worst.png)\n\nThe worst case per method at step {}: the scene and \
+                 view (`v0`…) with the lowest PSNR; the first column is that of the second column's reference. Bottom: \
+                 per-pixel error against each one's own reference (black 0, pale yellow {HEAT_FULL_SCALE} or more).\n",
+                g.slug(),
+                o.grid_step
+            );
+        }
+        for s in members {
+            let _ = writeln!(
+                m,
+                "### {}\n\n{} voxels {:?}, spacing {:?}, {} view(s), {}x{} pixels, reference step {} (convergence {:.1} dB).\n",
+                s.scene.title,
+                crate::volumes::type_name(s.scene.volume.voxel_type()),
+                s.scene.volume.dims(),
+                s.scene.volume.spacing().to_array(),
+                s.scene.views.len(),
+                s.size.0,
+                s.size.1,
+                s.reference_step,
+                crate::measure::psnr(s.convergence_rmse)
+            );
+            let _ = writeln!(
+                m,
+                "![{t}](accuracy/{slug}-psnr.svg)\n\n![{t} foreground](accuracy/{slug}-foreground.svg)\n",
+                t = s.scene.title,
+                slug = s.scene.slug
+            );
+            sweep_table(&mut m, s);
+        }
+    }
+
     variants_section(&mut m, report);
 
     let _ = writeln!(m, "\n## How it is measured\n");
     let _ = writeln!(
         m,
-        "- **Scenes**: analytic fields from `voxcast_core::procedural`, sampled on the voxel grid over `[-1, 1]³` \
-         (f32 voxels), with a narrow transfer-function peak (an iso shell), shading on (Blinn–Phong headlight, \
-         the core's defaults), {}x{} pixels, perspective orbit camera.",
-        o.width, o.height
-    );
-    for s in &report.scenes {
-        let _ = writeln!(
-            m,
-            "  - {} (`{}`): `{:?}`, dims {:?}.",
-            s.scene.title,
-            s.scene.slug,
-            s.scene.field,
-            s.scene.volume.dims()
-        );
-    }
-    let _ = writeln!(m, "- **Methods**:");
-    for method in Method::ALL {
-        let _ = writeln!(m, "  - `{}`: {}.", method.name(), method.description());
-    }
-    let _ = writeln!(
-        m,
-        "- **Steps** {:?} voxels, opacity corrected per step by the core; early termination at {EARLY_TERMINATION} \
-         everywhere, empty-space skipping on (exact).",
-        o.steps
+        "- **Reference renderer** (`benches/accuracy/src/measure.rs`): shares only the camera's rays (`RaySetup`) with \
+         the core. Classification (the transfer function evaluated continuously, no lookup table), opacity correction \
+         `1 - (1 - alpha)^(step)`, Blinn–Phong with the flat-colour blend (two-sided headlight, the core's default \
+         material; unlike the core it keeps highlights under 1/1024), front-to-back compositing and the background are \
+         written again in the study's code. A test renders a scene with both and bounds their difference \
+         (`benches/accuracy/tests/reference.rs`)."
     );
     let _ = writeln!(
         m,
-        "- **Reference**: the same camera, rays (`RaySetup`), shader and compositing as the core, but the value and \
-         normal come from the closed form (`Field::value`, `Field::gradient`) and the transfer function is evaluated \
-         continuously (no 1024-entry table), at step {} voxels. The core's border convention is kept: in the \
-         outer half voxel the field is `f(clamp(p))`. Convergence: the reference at twice the step differs from it \
-         by the RMSE in the table below.",
-        o.reference_step
+        "- **Analytic truth**: the closed form (`Field::value`, `Field::gradient`, and a clamped ramp for the label \
+         and plateau scenes), under the core's border convention (`f(clamp(p))` in the outer half voxel)."
     );
     let _ = writeln!(
         m,
-        "- **Image error**: RMSE over all pixels and R, G, B (8-bit output against the f32 reference, in /255), \
-         PSNR = 20 log10(1 / RMSE); SSIM (Wang et al. 2004: 11x11 Gaussian window, sigma 1.5, C1 = 0.01², \
-         C2 = 0.03², channels in [0, 1]) per R, G, B and averaged, over the pixels whose window is inside the \
-         image, as scikit-image computes it (`benches/accuracy/src/ssim.rs`, checked against scikit-image 0.26 \
-         in its tests)."
+        "- **Real scans**: the methods render the scan reduced by 2 (`volumes::reduce_by_2`: a [1 2 1]/4 binomial per \
+         axis, then the mean of two linear taps over each output voxel's footprint, `ceil(n/2)` voxels over the same \
+         box: on even axes exactly [1 3 3 1]/8, response 0.35 at the new Nyquist frequency where a 2x2x2 box alone \
+         passes 0.71; the voxel type is kept). The reference is the full-resolution scan reconstructed with `{}` (the \
+         method with the best PSNR at the finest step over the analytic scenes of this run) at step {} voxels of the \
+         reduced scan, same views and transfer function (in data units). **What this measures**: how close each method \
+         on a half-resolution scan comes to the best this renderer can make of the full-resolution one — \
+         reconstruction of detail lost below the new Nyquist frequency, staircasing, normals and sampling. **What it \
+         cannot**: any error the full-resolution scan itself carries (it is not the anatomy), and it favours methods \
+         that resemble the reference's own filter; a method scoring above another by less than the reference's own \
+         error (its convergence, and the gap between methods on the analytic scenes) is not shown better.",
+        report.scan_reference.name(),
+        o.scans.reference_step
     );
     let _ = writeln!(
         m,
-        "- **Normal error**: the angle between the method's gradient and the analytic one, at the samples it \
-         shades: the fused methods' visible samples of every ray (the renderer's own positions, classification \
-         and early termination, recomputed with the core's samplers), unweighted; Levoy's at the voxels it \
-         shades (eq. 3 at the voxel, so the same at every step). `flat`: shaded samples the shader lights flat \
-         (gradient at or below its zero bound) or whose true gradient vanishes; they have no angle."
+        "- **Image error**: whole-frame RMSE over all pixels and R, G, B (8-bit output against the f32 reference), PSNR \
+         = 20 log10(1 / RMSE), pooled over the views; **foreground** PSNR and SSIM over the pixels either image covers \
+         (the reference's opacity at least half an 8-bit level, or a method's pixel not the black background). SSIM: \
+         Wang et al. 2004 (11x11 Gaussian, sigma 1.5), per R, G, B, as scikit-image computes it."
     );
     let _ = writeln!(
         m,
-        "- **Time**: the core's `Prepared::render` with `parallel: false`, median of {} frame(s), measured in {}; \
-         a Levoy frame includes building its RGBO volume (T1, shown separately), as it must whenever the step or \
-         transfer function changes. Samples/s counts samples taken over ray-casting time.",
-        o.frames,
-        if crate::measure::HAS_THREAD_CPU_CLOCK {
-            "CPU time of the rendering thread (`CLOCK_THREAD_CPUTIME_ID`), so that other work on the machine \
-             does not count (cache sharing still does: expect some noise)"
-        } else {
-            "wall-clock time (no per-thread CPU clock here): other work on the machine adds noise"
-        }
+        "- **Time**: `Prepared::render` with `parallel: false`, the first view, {} frames per point: median and \
+         min–max (error bars on every chart); a Levoy frame includes its RGBO build (T1).",
+        o.frames
     );
-    let _ = writeln!(
-        m,
-        "- **Pareto front** (★, black line): configurations no other is both faster and more accurate than (frame time, RMSE).\n"
-    );
+    let _ = writeln!(m, "- **Pareto front** (★, black line): configurations no other is both faster and more accurate than.\n");
 
-    let _ = writeln!(m, "## Reference convergence\n");
-    let _ = writeln!(m, "| scene | reference step | RMSE against step x2 (/255) | PSNR (dB) |\n|---|--:|--:|--:|");
-    for s in &report.scenes {
-        let _ = writeln!(
-            m,
-            "| {} | {} | {:.3} | {:.1} |",
-            s.scene.title,
-            o.reference_step,
-            s.convergence_rmse * 255.0,
-            crate::measure::psnr(s.convergence_rmse)
-        );
-    }
-
-    for s in &report.scenes {
-        let _ = writeln!(m, "\n## {}\n", s.scene.title);
+    let _ = writeln!(m, "## Analytic scenes\n");
+    for s in report.scenes.iter().filter(|s| s.scene.group == Group::Analytic) {
+        let _ = writeln!(m, "\n### {}\n", s.scene.title);
         let _ = writeln!(m, "![{} PSNR against time](accuracy/{}-psnr.svg)\n", s.scene.title, s.scene.slug);
         if std::ptr::eq(s, ml) {
-            let _ =
-                writeln!(m, "![{} normal error against time](accuracy/{}-normals.svg)\n", s.scene.title, s.scene.slug);
+            let _ = writeln!(m, "![{} normal error against time](accuracy/{}-normals.svg)\n", s.scene.title, s.scene.slug);
         }
-        let top =
-            Method::ALL.iter().map(|&me| best_of(&s.rows, me)).max_by(|a, b| a.psnr.total_cmp(&b.psnr)).expect("rows");
-        let front: Vec<String> =
-            s.rows.iter().filter(|r| r.pareto).map(|r| format!("{} at {}", r.method.name(), r.step)).collect();
         let _ = writeln!(
             m,
-            "Most accurate: {} at step {} ({:.2} dB). Pareto front: {}.\n",
-            top.method.name(),
-            top.step,
-            top.psnr,
-            front.join(", ")
+            "Reference step {}, convergence against twice it {:.1} dB. Normal columns: at the samples each method itself \
+             shades (Levoy's at its voxels), as in earlier runs.\n",
+            s.reference_step,
+            crate::measure::psnr(s.convergence_rmse)
         );
-        for method in Method::ALL {
-            let mine = s.rows.iter().filter(|r| r.method == method);
-            if mine.clone().all(|r| r.normals.count == 0 && r.normals.flat == 0) {
-                let _ = writeln!(
-                    m,
-                    "`{}` shades nothing here: no voxel value lies inside the transfer function's peak, and a \
-                     classify-first pipeline only sees voxel values (a thin feature between voxels vanishes).\n",
-                    method.name()
-                );
-            }
-        }
-        if s.rows.iter().all(|r| r.normals.count == 0 || r.normals.max < 0.01) {
-            let _ = writeln!(
-                m,
-                "Every method gets the normals' direction exactly here (the field varies along one axis only, so \
-                 each estimate is parallel to it): the error is all in value, position and thickness.\n"
-            );
-        }
         table(&mut m, &s.rows);
         if std::ptr::eq(s, ml) {
             let _ = writeln!(
                 m,
-                "\n![{t} picture grid](accuracy/{}-grid.png)\n\nTop: the reference, then each method at step {} \
-                 (columns in the order of the methods above). Bottom: per-pixel RMS error against the reference \
-                 (black 0, pale yellow {HEAT_FULL_SCALE} or more); under the reference, the reference at twice \
-                 its step against it (convergence).",
+                "\n![picture grid](accuracy/{}-grid.png)\n\nTop: the reference, then each method at step {}. Bottom: \
+                 per-pixel error (black 0, pale yellow {HEAT_FULL_SCALE} or more).",
                 s.scene.slug,
-                o.grid_step,
-                t = s.scene.title,
+                o.grid_step
             );
         }
     }
-
     model_section(&mut m, report);
+    let _ = writeln!(m, "\n## Options of this run\n\n```text\n{:#?}\n```", o);
+    m
+}
 
-    let _ = writeln!(m, "\n## Not covered here\n");
+fn dir_has(report: &Report, name: &str) -> bool {
+    report.files.iter().any(|f| f.ends_with(name)) || report.options.out.join("accuracy").join(name).is_file()
+}
+
+fn group_text(g: Group, report: &Report) -> String {
+    match g {
+        Group::Scan => format!(
+            "Each scan reduced by 2 against its full resolution (reconstructed with `{}`); see *How it is measured* for \
+             what this reference can and cannot say.",
+            report.scan_reference.name()
+        ),
+        Group::Noise => format!(
+            "Gaussian noise of standard deviation {:?} of the value range added to Marschner–Lobb 41³ and to the CT \
+             head reduced by 2; the truth is the noise-free field or the noise-free full-resolution scan.",
+            crate::volumes::NOISE_LEVELS
+        ),
+        Group::Quantisation => "The sphere's distance field stored as u8, u16 and f32 (its range mapped onto the type's), \
+             the same narrow shell: terracing where a shell spans few levels."
+            .into(),
+        Group::Anisotropy => "The sphere sampled with z spacing exactly 3x x and y (49x49x17), the paper's MRI head being \
+             anisotropic; steps are in voxels of the smallest spacing."
+            .into(),
+        Group::Segmented => "A binary label map (u8, 0 and 255) of a ball; the truth is the ball with a one-voxel ramp \
+             across its exact surface, the opacity peak at the ramp's middle: Catmull–Rom's overshoot and eq. 6's \
+             staircase against the smoother filters."
+            .into(),
+        Group::Homogeneous => "A plateau of constant value inside radius 0.45 falling to 0 at 0.75, translucent, so \
+             rays cross its zero-gradient interior: the flat-shading rule is exercised (the `flat` counts of the normal \
+             section are non-zero)."
+            .into(),
+        Group::TfWidth => "Marschner–Lobb 61³ under the narrow iso shell and under a wide opacity ramp.".into(),
+        Group::Analytic => String::new(),
+    }
+}
+
+/// The `--volume` report.
+#[must_use]
+pub fn volume_markdown(s: &SceneResult, path: &std::path::Path, reference: voxcast_core::Reconstruction) -> String {
+    let mut m = String::new();
+    let _ = writeln!(m, "# Accuracy against speed on {}\n", path.display());
     let _ = writeln!(
         m,
-        "- A real CT volume: it has no analytic truth, and a reference rendered by one of the methods would favour \
-         that method; auto is measured on the analytic scenes only.\n- The linear ramp of issue 6: every method is \
-         exact on a linear field away from the borders (asserted in `core/tests/shared/reconstruction.rs`), and the \
-         border bound is a test (`core/tests/shared/borders.rs`, stated in `ARCHITECTURE.md`), so it has nothing to \
-         chart.\n- The B-spline prefilter and u8/u16 voxels: all runs use f32 voxels.\n- The stability cases of \
-         issue 6 are tests in `core/tests/shared/`, not part of this report."
+        "The file reduced by 2 ({:?} voxels) against its full resolution ({}), reconstructed with `{}` (the method the \
+         committed model predicts most accurate on it), {} view(s), {}x{} pixels, reference step {} (convergence {:.1} \
+         dB). Load average {}.\n",
+        s.scene.volume.dims(),
+        match &s.scene.truth {
+            crate::scenes::Truth::Scan { volume, .. } => format!("{:?}", volume.dims()),
+            crate::scenes::Truth::Analytic(_) => "analytic".into(),
+        },
+        reference.name(),
+        s.scene.views.len(),
+        s.size.0,
+        s.size.1,
+        s.reference_step,
+        crate::measure::psnr(s.convergence_rmse),
+        load()
     );
+    let front: Vec<String> = s
+        .rows
+        .iter()
+        .filter(|r| r.pareto)
+        .map(|r| format!("{} ({:.1} ms, {:.2} dB)", method_at(r.method, r.step), ms(r.timing.frame_seconds), r.psnr))
+        .collect();
+    let _ = writeln!(m, "**Pareto front**: {}.\n", front.join(", "));
+    let _ = writeln!(m, "## Auto's picks (committed model)\n");
+    let _ = writeln!(m, "| budget (dB) | pick | predicted | measured PSNR | met | ms | cheapest meeting | its ms |\n|--:|---|--:|--:|:-:|--:|---|--:|");
+    for a in &s.auto {
+        let _ = writeln!(
+            m,
+            "| {} | {}{} | {:.2} | {:.2} | {} | {:.1} | {} | {} |",
+            a.budget_db,
+            method_at(Method::Fused(a.choice.reconstruction), a.choice.step),
+            if a.choice.meets_budget { String::new() } else { format!(" (knee, short {:.1} dB)", a.choice.shortfall_db) },
+            a.choice.predicted_psnr,
+            a.psnr,
+            if a.met() { "yes" } else { "no" },
+            ms(a.frame_seconds),
+            a.cheapest.map_or("none".into(), |(me, st, _)| method_at(me, st)),
+            a.cheapest.map_or("–".into(), |(_, _, t)| format!("{:.1}", ms(t))),
+        );
+    }
+    let _ = writeln!(m, "\n## Every configuration\n\n![chart](accuracy-volume-psnr.svg)\n");
+    sweep_table(&mut m, s);
     m
 }

@@ -35,7 +35,7 @@ fn measure_one(
     (width, height, frames): (u32, u32, usize),
 ) -> Result<Variant, Error> {
     let settings = voxcast_core::RenderSettings { jitter, ..method.settings(width, height, step) };
-    let timing = measure::time_frames(scene, &settings, frames)?;
+    let timing = measure::time_frames(scene, &scene.views[0], &settings, frames)?;
     let picture = Picture::from_image(&timing.image);
     let rmse = picture.rmse(reference);
     Ok(Variant {
@@ -59,7 +59,7 @@ pub fn jitter(result: &SceneResult, size: (u32, u32, usize)) -> Result<Vec<Varia
     let mut out = Vec::new();
     for step in JITTER_STEPS {
         for on in [false, true] {
-            out.push(measure_one(&result.scene, &result.reference, Method::EQ6, step, on, size)?);
+            out.push(measure_one(&result.scene, &result.references[0], Method::EQ6, step, on, size)?);
         }
     }
     Ok(out)
@@ -79,12 +79,14 @@ pub struct Eq1 {
 /// # Errors
 /// If the core rejects a configuration.
 pub fn eq1(mut scene: Scene, step: f32, reference_step: f32, size: (u32, u32, usize)) -> Result<Eq1, Error> {
-    scene.transfer.gradient_opacity = Some(EQ1_REFERENCE);
+    let mut tf = scene.transfer.clone();
+    tf.gradient_opacity = Some(EQ1_REFERENCE);
+    scene.set_transfer(tf);
     let (w, h, _) = size;
-    let reference = measure::reference(&scene, w, h, reference_step);
-    let coarse = measure::reference(&scene, w, h, 2.0 * reference_step);
+    let reference = measure::reference(&scene, 0, w, h, reference_step);
+    let coarse = measure::reference(&scene, 0, w, h, 2.0 * reference_step);
     let mut rows = Vec::new();
-    for method in Method::ALL {
+    for method in Method::all() {
         rows.push(measure_one(&scene, &reference, method, step, false, size)?);
     }
     Ok(Eq1 { convergence_rmse: coarse.rmse(&reference), scene, rows })
