@@ -384,7 +384,11 @@ impl Model {
             .or_else(|| {
                 self.methods.iter().map(|m| pick(m, lo)).max_by(|a, b| a.predicted_psnr.total_cmp(&b.predicted_psnr))
             })
-            .map(|c| AutoChoice { meets_budget: false, shortfall_db: (f64::from(budget_db) - c.predicted_psnr).max(0.0), ..c })
+            .map(|c| AutoChoice {
+                meets_budget: false,
+                shortfall_db: (f64::from(budget_db) - c.predicted_psnr).max(0.0),
+                ..c
+            })
             .expect("the model has a method")
     }
 }

@@ -48,7 +48,8 @@ impl AutoRow {
 /// The cheapest row of `rows` with PSNR at or above `budget_db`.
 #[must_use]
 pub fn cheapest_meeting<'a>(rows: impl Iterator<Item = &'a Row>, budget_db: f32) -> Option<&'a Row> {
-    rows.filter(|r| r.psnr >= f64::from(budget_db)).min_by(|a, b| a.timing.frame_seconds.total_cmp(&b.timing.frame_seconds))
+    rows.filter(|r| r.psnr >= f64::from(budget_db))
+        .min_by(|a, b| a.timing.frame_seconds.total_cmp(&b.timing.frame_seconds))
 }
 
 /// Renders and measures `model`'s pick for `result`'s scene at each budget (a pick the sweep
@@ -88,8 +89,11 @@ pub fn evaluate(model: &Model, result: &SceneResult, frames: usize) -> Result<Ve
             psnr_masked: row.psnr_masked,
             ssim: row.ssim,
             cheapest: cheapest_meeting(result.rows.iter(), budget_db).map(key),
-            cheapest_fused: cheapest_meeting(result.rows.iter().filter(|r| matches!(r.method, Method::Fused(_))), budget_db)
-                .map(key),
+            cheapest_fused: cheapest_meeting(
+                result.rows.iter().filter(|r| matches!(r.method, Method::Fused(_))),
+                budget_db,
+            )
+            .map(key),
         });
     }
     Ok(out)

@@ -76,10 +76,7 @@ fn draw(
     let mark_pts: Vec<(f64, f64)> = marks.iter().map(|m| ((m.frame_seconds * 1e3).log10(), m.value)).collect();
     let (t_lo, t_hi) =
         pts.iter().chain(&mark_pts).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (t_lo, t_hi) = (
-        lows.iter().copied().fold(t_lo, f64::min),
-        highs.iter().copied().fold(t_hi, f64::max),
-    );
+    let (t_lo, t_hi) = (lows.iter().copied().fold(t_lo, f64::min), highs.iter().copied().fold(t_hi, f64::max));
     let (y_lo, y_hi) =
         pts.iter().chain(&mark_pts).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let pad = 0.08 * (y_hi - y_lo).max(1e-3);
@@ -96,7 +93,9 @@ fn draw(
         .configure_mesh()
         .x_labels(0)
         .disable_x_mesh()
-        .x_desc("time per frame (ms, one thread, log scale; median, bars min-max); points are steps, labelled in voxels")
+        .x_desc(
+            "time per frame (ms, one thread, log scale; median, bars min-max); points are steps, labelled in voxels",
+        )
         .y_desc(measure.label)
         .label_style(("sans-serif", 14))
         .light_line_style(RGBColor(240, 240, 240))

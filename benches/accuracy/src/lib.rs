@@ -91,8 +91,8 @@ impl Options {
     pub fn full(out: PathBuf) -> Self {
         Self {
             analytic: Sweep {
-                width: 256,
-                height: 256,
+                width: 192,
+                height: 192,
                 steps: vec![0.1, 0.25, 0.5, 1.0, 2.0],
                 reference_step: 0.02,
                 views: 1,
@@ -356,28 +356,35 @@ pub fn measure_scene(
     grid_step: f32,
     own_normals: bool,
     bar: &ProgressBar,
+    known: Option<(Vec<Picture>, Picture)>,
 ) -> Result<SceneResult, Error> {
+    use rayon::prelude::*;
     let (w, h) = (sweep.width, sweep.height);
     let _ = scene.volume.macrocells();
     bar.set_message(format!("{}: references", scene.slug));
-    let references: Vec<Picture> =
-        (0..scene.views.len()).map(|v| measure::reference(&scene, v, w, h, sweep.reference_step)).collect();
-    let coarse = measure::reference(&scene, 0, w, h, 2.0 * sweep.reference_step);
+    let (references, coarse) = known.unwrap_or_else(|| {
+        let references: Vec<Picture> =
+            (0..scene.views.len()).map(|v| measure::reference(&scene, v, w, h, sweep.reference_step)).collect();
+        (references, measure::reference(&scene, 0, w, h, 2.0 * sweep.reference_step))
+    });
     let convergence_rmse = coarse.rmse(&references[0]);
     bar.inc(1);
     let methods = Method::all();
-    let mut rows = Vec::new();
-    for &method in &methods {
-        for &step in &sweep.steps {
-            bar.set_message(format!("{}: {} at step {step}", scene.slug, method.name()));
+    bar.set_message(format!("{}: every method and step", scene.slug));
+    // Configurations run in parallel, one per core (each timed on its own thread's CPU clock).
+    let jobs: Vec<(Method, f32)> = methods.iter().flat_map(|&m| sweep.steps.iter().map(move |&s| (m, s))).collect();
+    let mut rows = jobs
+        .par_iter()
+        .map(|&(method, step)| {
             let mut row = measure_row(&scene, &references, (w, h), method, step, frames, step == grid_step)?;
             if own_normals {
                 row.normals = measure::normals_own_samples(&scene, method, w, h, step)?;
             }
-            rows.push(row);
             bar.inc(1);
-        }
-    }
+            Ok(row)
+        })
+        .collect::<Result<Vec<Row>, Error>>()?;
+    rows.sort_by_key(|r| jobs.iter().position(|j| *j == (r.method, r.step)));
     let front = pareto(&rows.iter().map(|r| (r.timing.frame_seconds, r.rmse)).collect::<Vec<_>>());
     for (row, on) in rows.iter_mut().zip(front) {
         row.pareto = on;
@@ -425,16 +432,29 @@ pub fn most_accurate(analytic: &[SceneResult]) -> Reconstruction {
 fn scan_scenes(options: &Options, reference: Reconstruction) -> Result<Vec<Scene>, String> {
     let dir = options.data.as_ref().ok_or("../shared/data not found")?;
     let views = options.scans.views;
-    let ct = Arc::new(
-        load_volume(&dir.join("ct-head/CThead.nhdr")).map_err(|e| format!("the CT head: {e}"))?,
-    );
-    let mri = Arc::new(
-        load_volume(&dir.join("mri-head-t1/chris_t1.nii.gz")).map_err(|e| format!("the MRI head: {e}"))?,
-    );
+    let ct = Arc::new(load_volume(&dir.join("ct-head/CThead.nhdr")).map_err(|e| format!("the CT head: {e}"))?);
+    let mri =
+        Arc::new(load_volume(&dir.join("mri-head-t1/chris_t1.nii.gz")).map_err(|e| format!("the MRI head: {e}"))?);
     let ct_tf = Preset::CtSkinBone.transfer_function();
     let mut out = vec![
-        Scene::scan("CT head (reduced by 2), ct-skin-bone", "scan-ct", ct.clone(), ct_tf.clone(), scenes::scan_camera(true), views, reference),
-        Scene::scan("MRI head T1 (reduced by 2), ct-skin", "scan-mri", mri, Preset::CtSkin.transfer_function(), scenes::scan_camera(false), views, reference),
+        Scene::scan(
+            "CT head (reduced by 2), ct-skin-bone",
+            "scan-ct",
+            ct.clone(),
+            ct_tf.clone(),
+            scenes::scan_camera(true),
+            views,
+            reference,
+        ),
+        Scene::scan(
+            "MRI head T1 (reduced by 2), ct-skin",
+            "scan-mri",
+            mri,
+            Preset::CtSkin.transfer_function(),
+            scenes::scan_camera(false),
+            views,
+            reference,
+        ),
     ];
     let reduced = volumes::reduce_by_2(&ct);
     for (i, sigma) in volumes::NOISE_LEVELS.into_iter().enumerate() {
@@ -470,18 +490,30 @@ pub fn run(options: &Options) -> Result<Report, Error> {
     let bar = progress(options.progress, jobs as u64);
     let mut results = Vec::new();
     for scene in analytic {
-        results.push(measure_scene(scene, &options.analytic, options.frames, options.grid_step, true, &bar)?);
+        results.push(measure_scene(scene, &options.analytic, options.frames, options.grid_step, true, &bar, None)?);
     }
     let fit_set: Vec<(&SceneResult, SceneFeatures)> = results.iter().map(|s| (s, s.features)).collect();
     let fitted = fit::fit(&fit_set);
     let scan_reference = most_accurate(&results);
     for scene in sweeps {
-        results.push(measure_scene(scene, &options.sweeps, options.frames, options.grid_step, false, &bar)?);
+        results.push(measure_scene(scene, &options.sweeps, options.frames, options.grid_step, false, &bar, None)?);
     }
     let scans_skipped = match scan_scenes(options, scan_reference) {
         Ok(scans) => {
+            // Scenes of the same truth and views (the CT head and its noisy variants) share the
+            // reference renders.
+            let mut known: Vec<(String, (Vec<Picture>, Picture))> = Vec::new();
             for scene in scans {
-                results.push(measure_scene(scene, &options.scans, options.frames, options.grid_step, false, &bar)?);
+                let key = match &scene.truth {
+                    scenes::Truth::Scan { name, .. } => format!("{name} {:?}", scene.views),
+                    scenes::Truth::Analytic(a) => format!("{a:?}"),
+                };
+                let cached = known.iter().find(|(k, _)| *k == key).map(|(_, r)| r.clone());
+                let r = measure_scene(scene, &options.scans, options.frames, options.grid_step, false, &bar, cached)?;
+                if !known.iter().any(|(k, _)| *k == key) {
+                    known.push((key, (r.references.clone(), r.coarse.clone())));
+                }
+                results.push(r);
             }
             None
         }
@@ -498,8 +530,7 @@ pub fn run(options: &Options) -> Result<Report, Error> {
     let sphere = results.iter().find(|s| s.scene.slug == "sphere48").expect("the sphere scene");
     let size = (options.analytic.width, options.analytic.height, options.frames);
     let jitter = variants::jitter(sphere, size)?;
-    let eq1 =
-        variants::eq1(Scene::marschner_lobb(41), options.grid_step, options.analytic.reference_step, size)?;
+    let eq1 = variants::eq1(Scene::marschner_lobb(41), options.grid_step, options.analytic.reference_step, size)?;
     bar.finish_and_clear();
     let conclusions = report::conclusions(&results[0]);
     let mut report = Report {
@@ -560,7 +591,7 @@ pub fn run_volume(
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("volume").to_owned();
     let scene = Scene::scan(&name, "volume", full, transfer, camera, sweep.views, reference);
     let bar = progress(false, 0);
-    let mut result = measure_scene(scene, sweep, frames, sweep.steps[sweep.steps.len() / 2], false, &bar)?;
+    let mut result = measure_scene(scene, sweep, frames, sweep.steps[sweep.steps.len() / 2], false, &bar, None)?;
     result.auto = auto::evaluate(&model, &result, frames)?;
     std::fs::create_dir_all(out)?;
     let text = report::volume_markdown(&result, path, reference);

@@ -35,13 +35,15 @@ fn main() -> ExitCode {
             "--out" => value("--out").map(|d| out = d.into()),
             "--volume" => value("--volume").map(|f| volume = Some(PathBuf::from(f))),
             "--preset" => value("--preset").and_then(|p| {
-                Preset::from_name(&p)
-                    .map(|p| tf = Some(p.transfer_function()))
-                    .ok_or_else(|| format!("unknown preset {p:?}; one of: {}", TransferFunction::PRESETS.map(Preset::name).join(", ")))
+                Preset::from_name(&p).map(|p| tf = Some(p.transfer_function())).ok_or_else(|| {
+                    format!("unknown preset {p:?}; one of: {}", TransferFunction::PRESETS.map(Preset::name).join(", "))
+                })
             }),
             "--tf" => value("--tf").and_then(|f| transfer_from_json(&f).map(|t| tf = Some(t))),
             "--up" => value("--up").and_then(|a| {
-                UpAxis::from_name(&a).map(|a| up = Some(a)).ok_or_else(|| format!("unknown axis {a:?}: x, -x, y, -y, z or -z"))
+                UpAxis::from_name(&a)
+                    .map(|a| up = Some(a))
+                    .ok_or_else(|| format!("unknown axis {a:?}: x, -x, y, -y, z or -z"))
             }),
             "-h" | "--help" => {
                 println!("{USAGE}");
@@ -87,7 +89,11 @@ fn main() -> ExitCode {
             for f in &report.files {
                 println!("wrote {}", f.display());
             }
-            println!("elapsed: {:.1} s (load average {})", start.elapsed().as_secs_f64(), voxcast_accuracy::report::load());
+            println!(
+                "elapsed: {:.1} s (load average {})",
+                start.elapsed().as_secs_f64(),
+                voxcast_accuracy::report::load()
+            );
             ExitCode::SUCCESS
         }
         Err(e) => {

@@ -243,11 +243,13 @@ pub fn reference(scene: &Scene, view_index: usize, width: u32, height: u32, step
     let view = view_of(scene, &scene.views[view_index], width, height);
     let data = &scene.volume;
     let (scale, _) = scene.data_from_truth;
-    let (lo_d, hi_d) = data.value_range();
-    let w_d = (hi_d - lo_d).max(f32::MIN_POSITIVE);
-    let lit = Lit::headlight(view.forward, w_d, data.min_spacing());
     let (lo, hi) = scene.truth_range;
     let w_t = (hi - lo).max(f32::MIN_POSITIVE);
+    // The truth's range in data units sets the shading bounds (the core uses its volume's own
+    // range, which noise widens and a reduction narrows: a difference of the method's, not the
+    // truth's).
+    let w_d = w_t * scale;
+    let lit = Lit::headlight(view.forward, w_d, data.min_spacing());
     let tf = &scene.transfer;
     let world_step = step * data.min_spacing();
     let (rays_volume, grid): (&Volume, Option<AnyGrid<'_>>) = match &scene.truth {

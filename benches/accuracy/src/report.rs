@@ -158,7 +158,9 @@ fn sweep_table(out: &mut String, s: &SceneResult) {
 fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_owned()))
+        .and_then(|c| {
+            c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_owned())
+        })
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(0, std::num::NonZero::get);
     format!("{cpu}, {cores} cores")
@@ -201,8 +203,14 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
                 None => marks.push(chart::Mark { frame_seconds: a.frame_seconds, value: a.psnr, label }),
             }
         }
-        chart::error_vs_time(&path, &format!("{}: image error against time", s.scene.title), &s.rows, chart::PSNR, &marks)
-            .map_err(Error::Chart)?;
+        chart::error_vs_time(
+            &path,
+            &format!("{}: image error against time", s.scene.title),
+            &s.rows,
+            chart::PSNR,
+            &marks,
+        )
+        .map_err(Error::Chart)?;
         files.push(path);
         if s.scene.group != Group::Analytic {
             let path = dir.join(format!("{}-foreground.svg", s.scene.slug));
@@ -219,8 +227,14 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
     }
     let ml = &report.scenes[0];
     let normals_chart = dir.join(format!("{}-normals.svg", ml.scene.slug));
-    chart::error_vs_time(&normals_chart, &format!("{}: normal error against time", ml.scene.title), &ml.rows, chart::NORMAL_MEAN, &[])
-        .map_err(Error::Chart)?;
+    chart::error_vs_time(
+        &normals_chart,
+        &format!("{}: normal error against time", ml.scene.title),
+        &ml.rows,
+        chart::NORMAL_MEAN,
+        &[],
+    )
+    .map_err(Error::Chart)?;
     files.push(normals_chart);
 
     // The picture grid of Marschner–Lobb 41³.
@@ -253,9 +267,10 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
             let worst = members
                 .iter()
                 .filter_map(|s| {
-                    s.rows.iter().find(|r| r.method == method && r.step == o.grid_step).and_then(|r| {
-                        r.worst.as_ref().map(|(v, p, psnr)| (*s, *v, p, *psnr))
-                    })
+                    s.rows
+                        .iter()
+                        .find(|r| r.method == method && r.step == o.grid_step)
+                        .and_then(|r| r.worst.as_ref().map(|(v, p, psnr)| (*s, *v, p, *psnr)))
                 })
                 .min_by(|a, b| a.3.total_cmp(&b.3));
             if let Some((s, v, p, psnr)) = worst {
@@ -283,7 +298,10 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
     let top: Vec<Tile<'_>> = report
         .jitter
         .iter()
-        .map(|v| Tile { label: format!("step {} {}", v.step, if v.jitter { "jitter" } else { "no jitter" }), picture: &v.picture })
+        .map(|v| Tile {
+            label: format!("step {} {}", v.step, if v.jitter { "jitter" } else { "no jitter" }),
+            picture: &v.picture,
+        })
         .collect();
     let heat: Vec<Tile<'_>> =
         report.jitter.iter().map(|v| Tile { label: format!("error {:.2} db", v.psnr), picture: &v.picture }).collect();
@@ -361,10 +379,11 @@ fn throughput(m: &mut String, report: &Report) {
         if v.is_empty() {
             continue;
         }
-        let (taken, leapt) = report.scenes.iter().flat_map(|s| s.rows.iter().filter(move |r| r.method == method)).fold(
-            (0u64, 0u64),
-            |(a, b), r| (a + r.timing.samples, b + r.timing.samples_leapt),
-        );
+        let (taken, leapt) = report
+            .scenes
+            .iter()
+            .flat_map(|s| s.rows.iter().filter(move |r| r.method == method))
+            .fold((0u64, 0u64), |(a, b), r| (a + r.timing.samples, b + r.timing.samples_leapt));
         v.sort_by(f64::total_cmp);
         let _ = writeln!(
             m,
@@ -539,7 +558,11 @@ fn auto_section(m: &mut String, report: &Report) {
                 s.scene.title,
                 a.budget_db,
                 method_at(Method::Fused(a.choice.reconstruction), a.choice.step),
-                if a.choice.meets_budget { String::new() } else { format!(" (knee, short {:.1} dB)", a.choice.shortfall_db) },
+                if a.choice.meets_budget {
+                    String::new()
+                } else {
+                    format!(" (knee, short {:.1} dB)", a.choice.shortfall_db)
+                },
                 a.choice.predicted_psnr,
                 a.psnr,
                 a.psnr_masked,
@@ -565,7 +588,9 @@ fn auto_section(m: &mut String, report: &Report) {
             if auto::unseen(s) { "yes" } else { "no (fitted)" }
         );
     }
-    for (name, pick) in [("out of sample (every scene not fitted on)", true), ("in sample (the analytic scenes)", false)] {
+    for (name, pick) in
+        [("out of sample (every scene not fitted on)", true), ("in sample (the analytic scenes)", false)]
+    {
         let (met, meetable, mut r, mut rf) = auto::tally(report.scenes.iter().filter(|s| auto::unseen(s) == pick));
         let (med, max) = median_max(&mut r);
         let (med_f, max_f) = median_max(&mut rf);
@@ -603,7 +628,14 @@ fn model_section(m: &mut String, report: &Report) {
     let _ = writeln!(
         m,
         "| term | committed | this run |\n|---|--:|--:|\n| step: ln b | {:.4} | {:.4} |\n| step: q | {:.4} | {:.4} |\n| steps fitted | {}–{} | {}–{} |",
-        MODEL.ln_b, report.fitted.ln_b, MODEL.q, report.fitted.q, MODEL.min_step, MODEL.max_step, report.fitted.min_step, report.fitted.max_step
+        MODEL.ln_b,
+        report.fitted.ln_b,
+        MODEL.q,
+        report.fitted.q,
+        MODEL.min_step,
+        MODEL.max_step,
+        report.fitted.min_step,
+        report.fitted.max_step
     );
     for f in report.fitted.methods.iter() {
         let n = f.reconstruction.name();
@@ -662,7 +694,10 @@ fn variants_section(m: &mut String, report: &Report) {
         crate::measure::psnr(e.convergence_rmse),
         report.options.grid_step
     );
-    let _ = writeln!(m, "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|");
+    let _ = writeln!(
+        m,
+        "| method | PSNR off (dB) | PSNR on (dB) | SSIM off | SSIM on | ms off | ms on |\n|---|--:|--:|--:|--:|--:|--:|"
+    );
     for v in &e.rows {
         if let Some(off) = ml.rows.iter().find(|r| r.method == v.method && r.step == v.step) {
             let _ = writeln!(
@@ -691,7 +726,11 @@ fn markdown(report: &Report) -> String {
         "Generated by `cargo run --release -p voxcast-accuracy -- {}--out docs` (`benches/accuracy/`; issues 6 and 11). \
          Do not edit by hand: rerun it.{}\n",
         if o.quick { "--quick " } else { "" },
-        if o.quick { " **This is a quick run (tiny images, two steps, coarse references): its numbers are only a smoke test.**" } else { "" },
+        if o.quick {
+            " **This is a quick run (tiny images, two steps, coarse references): its numbers are only a smoke test.**"
+        } else {
+            ""
+        },
     );
     let _ = writeln!(
         m,
@@ -702,7 +741,11 @@ fn markdown(report: &Report) -> String {
         load(),
         report.elapsed_seconds,
         o.frames,
-        if crate::measure::HAS_THREAD_CPU_CLOCK { " (`CLOCK_THREAD_CPUTIME_ID`)" } else { " (wall clock: no thread clock here)" }
+        if crate::measure::HAS_THREAD_CPU_CLOCK {
+            " (`CLOCK_THREAD_CPUTIME_ID`)"
+        } else {
+            " (wall clock: no thread clock here)"
+        }
     );
     let _ = writeln!(
         m,
@@ -819,14 +862,18 @@ fn markdown(report: &Report) -> String {
          min–max (error bars on every chart); a Levoy frame includes its RGBO build (T1).",
         o.frames
     );
-    let _ = writeln!(m, "- **Pareto front** (★, black line): configurations no other is both faster and more accurate than.\n");
+    let _ = writeln!(
+        m,
+        "- **Pareto front** (★, black line): configurations no other is both faster and more accurate than.\n"
+    );
 
     let _ = writeln!(m, "## Analytic scenes\n");
     for s in report.scenes.iter().filter(|s| s.scene.group == Group::Analytic) {
         let _ = writeln!(m, "\n### {}\n", s.scene.title);
         let _ = writeln!(m, "![{} PSNR against time](accuracy/{}-psnr.svg)\n", s.scene.title, s.scene.slug);
         if std::ptr::eq(s, ml) {
-            let _ = writeln!(m, "![{} normal error against time](accuracy/{}-normals.svg)\n", s.scene.title, s.scene.slug);
+            let _ =
+                writeln!(m, "![{} normal error against time](accuracy/{}-normals.svg)\n", s.scene.title, s.scene.slug);
         }
         let _ = writeln!(
             m,
@@ -841,8 +888,7 @@ fn markdown(report: &Report) -> String {
                 m,
                 "\n![picture grid](accuracy/{}-grid.png)\n\nTop: the reference, then each method at step {}. Bottom: \
                  per-pixel error (black 0, pale yellow {HEAT_FULL_SCALE} or more).",
-                s.scene.slug,
-                o.grid_step
+                s.scene.slug, o.grid_step
             );
         }
     }
@@ -917,14 +963,21 @@ pub fn volume_markdown(s: &SceneResult, path: &std::path::Path, reference: voxca
         .collect();
     let _ = writeln!(m, "**Pareto front**: {}.\n", front.join(", "));
     let _ = writeln!(m, "## Auto's picks (committed model)\n");
-    let _ = writeln!(m, "| budget (dB) | pick | predicted | measured PSNR | met | ms | cheapest meeting | its ms |\n|--:|---|--:|--:|:-:|--:|---|--:|");
+    let _ = writeln!(
+        m,
+        "| budget (dB) | pick | predicted | measured PSNR | met | ms | cheapest meeting | its ms |\n|--:|---|--:|--:|:-:|--:|---|--:|"
+    );
     for a in &s.auto {
         let _ = writeln!(
             m,
             "| {} | {}{} | {:.2} | {:.2} | {} | {:.1} | {} | {} |",
             a.budget_db,
             method_at(Method::Fused(a.choice.reconstruction), a.choice.step),
-            if a.choice.meets_budget { String::new() } else { format!(" (knee, short {:.1} dB)", a.choice.shortfall_db) },
+            if a.choice.meets_budget {
+                String::new()
+            } else {
+                format!(" (knee, short {:.1} dB)", a.choice.shortfall_db)
+            },
             a.choice.predicted_psnr,
             a.psnr,
             if a.met() { "yes" } else { "no" },

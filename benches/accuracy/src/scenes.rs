@@ -23,7 +23,11 @@ pub enum Analytic {
     /// `clamp((at - inner) / width, 0, 1)`: 1 where `inner < at - width`, falling linearly to 0
     /// across `[at - width, at]` (a solid with a one-ramp-wide boundary: a label's ideal edge, or
     /// a homogeneous plateau).
-    Ramp { inner: Field, at: f32, width: f32 },
+    Ramp {
+        inner: Field,
+        at: f32,
+        width: f32,
+    },
 }
 
 impl Analytic {
@@ -250,7 +254,14 @@ impl Scene {
     #[must_use]
     pub fn marschner_lobb(n: usize) -> Self {
         let f = Field::MARSCHNER_LOBB;
-        Self::analytic(&format!("Marschner–Lobb {n}³"), &format!("ml{n}"), Group::Analytic, Analytic::Field(f), sample_field(&f, [n; 3]), 1)
+        Self::analytic(
+            &format!("Marschner–Lobb {n}³"),
+            &format!("ml{n}"),
+            Group::Analytic,
+            Analytic::Field(f),
+            sample_field(&f, [n; 3]),
+            1,
+        )
     }
 
     /// Distance to the centre at 48³: an opaque shell at radius 0.7 (a transfer-function peak one
@@ -258,7 +269,14 @@ impl Scene {
     #[must_use]
     pub fn sphere() -> Self {
         let f = Field::SphereDistance { centre: Vec3::ZERO };
-        let mut scene = Self::analytic("Sphere (distance field) 48³", "sphere48", Group::Analytic, Analytic::Field(f), sample_field(&f, [48; 3]), 1);
+        let mut scene = Self::analytic(
+            "Sphere (distance field) 48³",
+            "sphere48",
+            Group::Analytic,
+            Analytic::Field(f),
+            sample_field(&f, [48; 3]),
+            1,
+        );
         scene.set_transfer(iso_shell(scene.truth_range, 0.7, 2.0 / 47.0, 0.8, [0.95, 0.75, 0.55]));
         scene
     }
@@ -268,7 +286,14 @@ impl Scene {
     #[must_use]
     pub fn sheet() -> Self {
         let f = Field::Sheet { width: 0.05 };
-        let mut scene = Self::analytic("Thin sheet 48³", "sheet48", Group::Analytic, Analytic::Field(f), sample_field(&f, [48; 3]), 1);
+        let mut scene = Self::analytic(
+            "Thin sheet 48³",
+            "sheet48",
+            Group::Analytic,
+            Analytic::Field(f),
+            sample_field(&f, [48; 3]),
+            1,
+        );
         scene.set_transfer(iso_shell(scene.truth_range, 0.5, 0.2, 0.5, [0.6, 0.8, 0.95]));
         for v in &mut scene.views {
             v.elevation_deg = 35.0;
@@ -452,7 +477,11 @@ impl Scene {
             title.into(),
             slug.into(),
             group,
-            Truth::Scan { volume: full, reconstruction: reference, name: title.into() },
+            Truth::Scan {
+                name: format!("{:?} {:?}", full.dims(), full.value_range()),
+                volume: full,
+                reconstruction: reference,
+            },
             range,
             rendered,
             transfer,
@@ -519,7 +548,9 @@ impl Method {
             Self::Levoy(RgboPrecision::U8) => {
                 "Levoy: eq. 3 central differences and shading at voxels, 8-bit RGBO resampled (method 1)".into()
             }
-            Self::Levoy(RgboPrecision::F32) => "Levoy with f32 RGBO storage: method 1 without storage quantisation".into(),
+            Self::Levoy(RgboPrecision::F32) => {
+                "Levoy with f32 RGBO storage: method 1 without storage quantisation".into()
+            }
             Self::Fused(Reconstruction::TrilinearEq6) => "fused, trilinear value, eq. 6 derivative (method 2)".into(),
             Self::Fused(Reconstruction::TrilinearCentral) => {
                 "fused, trilinear value, central differences interpolated at the sample (method 3)".into()

@@ -155,7 +155,10 @@ fn reduce_axis(src: &[f32], dims: [usize; 3], axis: usize) -> (Vec<f32>, [usize;
         for k in 0..if axis == 2 { 1 } else { nz } {
             for j in 0..if axis == 1 { 1 } else { ny } {
                 for i in 0..if axis == 0 { 1 } else { nx } {
-                    v.push((i + j * dims[0] + k * dims[0] * dims[1], i + j * out_dims[0] + k * out_dims[0] * out_dims[1]));
+                    v.push((
+                        i + j * dims[0] + k * dims[0] * dims[1],
+                        i + j * out_dims[0] + k * out_dims[0] * out_dims[1],
+                    ));
                 }
             }
         }

@@ -71,7 +71,12 @@ fn quick_mode_writes_a_complete_report() {
         assert_eq!(s.normals_same.len(), methods.len(), "{}", s.scene.slug);
         assert!(s.references.len() == s.scene.views.len() && !s.scene.views.is_empty());
         // Picks stay inside the fitted range.
-        assert!(s.auto.iter().all(|a| a.choice.step >= report.fitted.min_step - 1e-6 && a.choice.step <= report.fitted.max_step + 1e-6));
+        assert!(
+            s.auto
+                .iter()
+                .all(|a| a.choice.step >= report.fitted.min_step - 1e-6
+                    && a.choice.step <= report.fitted.max_step + 1e-6)
+        );
     }
     // Levoy's like-for-like normal is the interpolated central differences.
     for s in &report.scenes {
@@ -89,7 +94,14 @@ fn quick_mode_writes_a_complete_report() {
     }
     assert_eq!(report.scenes.iter().any(|s| s.scene.group == Group::Scan), have_data);
     assert_eq!(report.scans_skipped.is_none(), have_data);
-    let mut files = vec!["ml41-psnr.svg", "ml41-normals.svg", "ml41-grid.png", "sphere48-jitter.png", "noise-worst.png", "homogeneous-worst.png"];
+    let mut files = vec![
+        "ml41-psnr.svg",
+        "ml41-normals.svg",
+        "ml41-grid.png",
+        "sphere48-jitter.png",
+        "noise-worst.png",
+        "homogeneous-worst.png",
+    ];
     if have_data {
         files.extend(["scan-ct-psnr.svg", "scan-mri-foreground.svg", "scans-worst.png"]);
     }
@@ -100,7 +112,10 @@ fn quick_mode_writes_a_complete_report() {
         assert!(md.contains(&format!("accuracy/{name}")), "report links {name}");
     }
     let svg = std::fs::read_to_string(dir.join("accuracy/ml41-psnr.svg")).unwrap();
-    assert!(svg.contains("Pareto front") && svg.contains("catmull-rom") && svg.contains("bars min-max"), "chart legend");
+    assert!(
+        svg.contains("Pareto front") && svg.contains("catmull-rom") && svg.contains("bars min-max"),
+        "chart legend"
+    );
     assert!(svg.contains("quality = auto"), "auto is marked on the chart");
     let _ = std::fs::remove_dir_all(&dir);
 }

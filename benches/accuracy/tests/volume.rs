@@ -20,10 +20,9 @@ fn a_synthetic_nrrd_gets_a_pareto_front_and_auto_picks() {
     let dir = temp_dir("volume");
     // A ball of u8 values written as an attached NRRD.
     let n = 20usize;
-    let mut bytes = format!(
-        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: {n} {n} {n}\nspacings: 1 1 1\nencoding: raw\n\n"
-    )
-    .into_bytes();
+    let mut bytes =
+        format!("NRRD0004\ntype: uchar\ndimension: 3\nsizes: {n} {n} {n}\nspacings: 1 1 1\nencoding: raw\n\n")
+            .into_bytes();
     for k in 0..n {
         for j in 0..n {
             for i in 0..n {
@@ -39,7 +38,11 @@ fn a_synthetic_nrrd_gets_a_pareto_front_and_auto_picks() {
     assert_eq!(r.result.scene.volume.dims(), [10, 10, 10], "reduced by 2");
     assert!(r.result.rows.iter().any(|row| row.pareto));
     assert_eq!(r.result.auto.len(), voxcast_accuracy::auto::BUDGETS_DB.len());
-    assert!(r.result.rows.iter().all(|row| row.psnr.is_finite() && row.psnr > 5.0), "{:?}", r.result.rows.iter().map(|r| r.psnr).collect::<Vec<_>>());
+    assert!(
+        r.result.rows.iter().all(|row| row.psnr.is_finite() && row.psnr > 5.0),
+        "{:?}",
+        r.result.rows.iter().map(|r| r.psnr).collect::<Vec<_>>()
+    );
     let md = std::fs::read_to_string(dir.join("accuracy-volume.md")).unwrap();
     assert!(md.contains("**Pareto front**") && md.contains("## Auto's picks"), "{md}");
     assert!(dir.join("accuracy-volume-psnr.svg").is_file());
@@ -49,12 +52,26 @@ fn a_synthetic_nrrd_gets_a_pareto_front_and_auto_picks() {
 #[test]
 fn a_missing_or_unreadable_file_is_a_clear_error() {
     let dir = temp_dir("volume-bad");
-    let err = run_volume(&dir.join("nope.nrrd"), Preset::CtSkin.transfer_function(), OrbitCamera::default(), &sweep(), 1, &dir)
-        .unwrap_err();
+    let err = run_volume(
+        &dir.join("nope.nrrd"),
+        Preset::CtSkin.transfer_function(),
+        OrbitCamera::default(),
+        &sweep(),
+        1,
+        &dir,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("nope.nrrd"), "{err}");
     std::fs::write(dir.join("junk.nrrd"), b"not a volume").unwrap();
-    let err = run_volume(&dir.join("junk.nrrd"), Preset::CtSkin.transfer_function(), OrbitCamera::default(), &sweep(), 1, &dir)
-        .unwrap_err();
+    let err = run_volume(
+        &dir.join("junk.nrrd"),
+        Preset::CtSkin.transfer_function(),
+        OrbitCamera::default(),
+        &sweep(),
+        1,
+        &dir,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("junk.nrrd"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
