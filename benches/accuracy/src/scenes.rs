@@ -154,10 +154,7 @@ pub fn remap(tf: &TransferFunction, a: f32, b: f32) -> TransferFunction {
     if a == 1.0 && b == 0.0 {
         return tf.clone();
     }
-    fn axis<P: Copy>(points: &[P], px: impl Fn(&P) -> f32, at: impl Fn(f32) -> P, a: f32, b: f32) -> Vec<P>
-    where
-        P: WithX,
-    {
+    fn axis<P: Copy + WithX>(points: &[P], px: impl Fn(&P) -> f32, at: impl Fn(f32) -> P, a: f32, b: f32) -> Vec<P> {
         // Breakpoints of the new function: the ends and every old breakpoint mapped into [0, 1].
         let mut xs: Vec<f32> = vec![0.0, 1.0];
         xs.extend(points.iter().map(|p| (px(p) - b) / a).filter(|x| (0.0..=1.0).contains(x)));
@@ -212,6 +209,7 @@ fn analytic_camera() -> OrbitCamera {
 impl Scene {
     /// A scene whose methods render `volume` (data units `data_from_truth` of the truth) under
     /// `transfer` (over `truth_range`).
+    #[allow(clippy::too_many_arguments)]
     #[must_use]
     pub fn new(
         title: String,

@@ -119,8 +119,8 @@ pub fn reduce_by_2(volume: &Volume) -> Volume {
     let dims = volume.dims();
     let mut cur: Vec<f32> = (0..volume.data().len()).map(|i| volume.data().get(i)).collect();
     let mut cur_dims = dims;
-    for axis in 0..3 {
-        if dims[axis] < 2 {
+    for (axis, &n) in dims.iter().enumerate() {
+        if n < 2 {
             continue;
         }
         let (next, nd) = reduce_axis(&cur, cur_dims, axis);
