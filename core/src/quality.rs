@@ -117,47 +117,47 @@ pub struct AutoChoice {
 }
 
 /// Fitted by the accuracy study, `cargo run --release -p voxcast-accuracy -- --out docs`, on its
-/// four analytic scenes (256x256, steps 0.1 to 2, reference step 0.02): the error terms from its
-/// RMSEs, the costs from its single-threaded frame times (refitted after the four-lane eq. 6 path
-/// landed, which made eq. 6 cheaper against the others). Section "Fitted model" of
+/// four analytic scenes only (128x128, steps 0.1 to 2, reference step 0.02; every reconstruction
+/// on the four-lane path with leaping): the error terms from its RMSEs, the costs from its
+/// single-threaded frame times. The study scores it on scenes it was not fitted on. Section "Fitted model" of
 /// `docs/accuracy.md` prints each run's refit as Rust, for the next refit.
 pub const MODEL: Model = Model {
-    ln_b: -4.6749,
-    q: 1.8268,
+    ln_b: -4.6678,
+    q: 1.8213,
     min_step: 0.1,
     max_step: 2.0,
     methods: Cow::Borrowed(&[
         MethodModel {
             reconstruction: Reconstruction::TrilinearEq6,
-            shading: 0.12192,
-            position: 0.00633,
+            shading: 0.12345,
+            position: 0.00632,
             margin_db: 4.40,
             cost: 1.00,
             leaps: true,
         },
         MethodModel {
             reconstruction: Reconstruction::TrilinearCentral,
-            shading: 0.11983,
-            position: 0.00623,
-            margin_db: 3.59,
-            cost: 3.79,
+            shading: 0.11628,
+            position: 0.00619,
+            margin_db: 3.03,
+            cost: 1.10,
             leaps: true,
         },
         MethodModel {
             reconstruction: Reconstruction::CubicBSpline,
-            shading: 0.06371,
-            position: 0.02504,
-            margin_db: 4.24,
-            cost: 3.99,
+            shading: 0.06688,
+            position: 0.02442,
+            margin_db: 4.37,
+            cost: 2.68,
             leaps: true,
         },
         MethodModel {
             reconstruction: Reconstruction::CatmullRom,
-            shading: 0.06441,
-            position: 0.00598,
-            margin_db: 4.72,
-            cost: 5.22,
-            leaps: false,
+            shading: 0.06353,
+            position: 0.00595,
+            margin_db: 4.71,
+            cost: 3.10,
+            leaps: true,
         },
     ]),
 };

@@ -91,16 +91,16 @@ impl Options {
     pub fn full(out: PathBuf) -> Self {
         Self {
             analytic: Sweep {
-                width: 192,
-                height: 192,
+                width: 128,
+                height: 128,
                 steps: vec![0.1, 0.25, 0.5, 1.0, 2.0],
                 reference_step: 0.02,
                 views: 1,
             },
-            sweeps: Sweep { width: 128, height: 128, steps: vec![0.25, 0.5, 1.0, 2.0], reference_step: 0.05, views: 3 },
+            sweeps: Sweep { width: 96, height: 96, steps: vec![0.25, 0.5, 1.0, 2.0], reference_step: 0.05, views: 3 },
             scans: Sweep {
-                width: 128,
-                height: 128,
+                width: 112,
+                height: 112,
                 steps: vec![0.1, 0.25, 0.5, 1.0, 2.0],
                 reference_step: 0.05,
                 views: 3,
