@@ -7,7 +7,7 @@ use crate::empty_space::{EmptySpace, macro_dims};
 use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::{Kernel, Pipeline, RaySetup};
-use crate::reconstruction::{Central, Cubic, Eq6, Reconstruct, Reconstruction, TrilinearValued};
+use crate::reconstruction::{Central, Cubic, CubicPrefiltered, Eq6, Reconstruct, Reconstruction, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
 use crate::stats::RenderStats;
@@ -237,11 +237,16 @@ impl<'a> Prepared<'a> {
         let (image, ray_stats) = match s.pipeline {
             Pipeline::Fused => {
                 let started = clock();
-                // Every method leaps, within the value bound of what it reads.
+                // Every method leaps, within the value bound of what it reads; the prefiltered
+                // B-spline reads its coefficients, so it leaps by their ranges.
                 let bound = s.reconstruction.value_bound();
+                let minmax = match s.reconstruction {
+                    Reconstruction::CubicBSplinePrefiltered => &self.volume.bspline().macrocells,
+                    _ => self.volume.macrocells(),
+                };
                 let es = s
                     .empty_space_skipping
-                    .then(|| EmptySpace::classify_bound(self.volume.macrocells(), &self.lut, s.skip_threshold, bound));
+                    .then(|| EmptySpace::classify_bound(minmax, &self.lut, s.skip_threshold, bound));
                 let empty = es.as_ref();
                 let out = match self.volume.data() {
                     VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
@@ -306,6 +311,11 @@ impl<'a> Prepared<'a> {
             Reconstruction::TrilinearCentral => self.cast_cells::<T, Central>(grid, empty, y0, y1),
             Reconstruction::CubicBSpline => self.cast_lanes::<T, Cubic<false>>(grid, empty, y0, y1),
             Reconstruction::CatmullRom => self.cast_lanes::<T, Cubic<true>>(grid, empty, y0, y1),
+            // Its kernel samples the coefficient volume (f32), whatever the voxel type.
+            Reconstruction::CubicBSplinePrefiltered => {
+                let coefficients = Grid::new(self.volume, &self.volume.bspline().coefficients);
+                self.cast_lanes::<f32, CubicPrefiltered>(coefficients, empty, y0, y1)
+            }
         }
     }
 

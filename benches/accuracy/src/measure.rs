@@ -119,9 +119,17 @@ pub fn truth(field: &Analytic, w: Vec3) -> (f32, Vec3) {
     (field.value(c), field.gradient(c) * inside)
 }
 
-/// A grid over any voxel type.
+/// A grid over any voxel type (and the volume, for the prefiltered B-spline's cached
+/// coefficients).
 #[derive(Debug)]
-pub enum AnyGrid<'a> {
+pub struct AnyGrid<'a> {
+    volume: &'a Volume,
+    lattice: voxcast_core::sampling::Lattice,
+    grid: Typed<'a>,
+}
+
+#[derive(Debug)]
+enum Typed<'a> {
     U8(Grid<'a, u8>),
     U16(Grid<'a, u16>),
     F32(Grid<'a, f32>),
@@ -130,30 +138,36 @@ pub enum AnyGrid<'a> {
 impl<'a> AnyGrid<'a> {
     #[must_use]
     pub fn new(volume: &'a Volume) -> Self {
-        match volume.data() {
-            VoxelData::U8(d) => Self::U8(Grid::new(volume, d)),
-            VoxelData::U16(d) => Self::U16(Grid::new(volume, d)),
-            VoxelData::F32(d) => Self::F32(Grid::new(volume, d)),
+        let grid = match volume.data() {
+            VoxelData::U8(d) => Typed::U8(Grid::new(volume, d)),
+            VoxelData::U16(d) => Typed::U16(Grid::new(volume, d)),
+            VoxelData::F32(d) => Typed::F32(Grid::new(volume, d)),
+        };
+        Self { volume, lattice: voxcast_core::sampling::Lattice::new(volume.dims()), grid }
+    }
+
+    fn to_world(&self, d: Vec3) -> Vec3 {
+        match &self.grid {
+            Typed::U8(g) => g.grad_to_world(d),
+            Typed::U16(g) => g.grad_to_world(d),
+            Typed::F32(g) => g.grad_to_world(d),
         }
     }
 
-    /// Value and world gradient by `recon` at voxel position `p`.
+    /// Value and world gradient by `recon` at voxel position `p`, as the fused kernel computes
+    /// them (the prefiltered B-spline from the volume's cached coefficients).
     #[must_use]
     pub fn value_grad(&self, recon: Reconstruction, p: Vec3) -> (f32, Vec3) {
-        match self {
-            Self::U8(g) => {
-                let (v, d) = recon.value_grad(g, p);
-                (v, g.grad_to_world(d))
+        let (v, d) = if recon == Reconstruction::CubicBSplinePrefiltered {
+            voxcast_core::prefilter::bspline_value_grad(&self.volume.bspline().coefficients, &self.lattice, p)
+        } else {
+            match &self.grid {
+                Typed::U8(g) => recon.value_grad(g, p),
+                Typed::U16(g) => recon.value_grad(g, p),
+                Typed::F32(g) => recon.value_grad(g, p),
             }
-            Self::U16(g) => {
-                let (v, d) = recon.value_grad(g, p);
-                (v, g.grad_to_world(d))
-            }
-            Self::F32(g) => {
-                let (v, d) = recon.value_grad(g, p);
-                (v, g.grad_to_world(d))
-            }
-        }
+        };
+        (v, self.to_world(d))
     }
 
     /// Levoy's normal between voxels: the central-difference (eq. 3) voxel gradients
@@ -161,10 +175,10 @@ impl<'a> AnyGrid<'a> {
     #[must_use]
     pub fn levoy_grad(&self, p: Vec3) -> Vec3 {
         use voxcast_core::reconstruction::central_interpolated;
-        match self {
-            Self::U8(g) => g.grad_to_world(central_interpolated(g, p)),
-            Self::U16(g) => g.grad_to_world(central_interpolated(g, p)),
-            Self::F32(g) => g.grad_to_world(central_interpolated(g, p)),
+        match &self.grid {
+            Typed::U8(g) => g.grad_to_world(central_interpolated(g, p)),
+            Typed::U16(g) => g.grad_to_world(central_interpolated(g, p)),
+            Typed::F32(g) => g.grad_to_world(central_interpolated(g, p)),
         }
     }
 }
@@ -483,7 +497,7 @@ pub fn normals_own_samples(
                     let mut acc_alpha = 0.0;
                     for k in 0..ray.samples {
                         let p = ray.start + ray.delta * k as f32;
-                        let (value, grad) = recon.value_grad(&grid, p);
+                        let (value, grad) = recon.value_grad_volume(volume, p);
                         let alpha = lut.lookup(value).alpha;
                         if alpha <= settings.skip_threshold {
                             continue;
