@@ -122,8 +122,8 @@ pub struct AutoChoice {
 /// single-threaded frame times. The study scores it on scenes it was not fitted on. Section "Fitted model" of
 /// `docs/accuracy.md` prints each run's refit as Rust, for the next refit.
 pub const MODEL: Model = Model {
-    ln_b: -4.6678,
-    q: 1.8213,
+    ln_b: -4.6420,
+    q: 1.8127,
     min_step: 0.1,
     max_step: 2.0,
     methods: Cow::Borrowed(&[
@@ -131,7 +131,7 @@ pub const MODEL: Model = Model {
             reconstruction: Reconstruction::TrilinearEq6,
             shading: 0.12345,
             position: 0.00632,
-            margin_db: 4.40,
+            margin_db: 4.38,
             cost: 1.00,
             leaps: true,
         },
@@ -139,8 +139,8 @@ pub const MODEL: Model = Model {
             reconstruction: Reconstruction::TrilinearCentral,
             shading: 0.11628,
             position: 0.00619,
-            margin_db: 3.03,
-            cost: 1.10,
+            margin_db: 2.88,
+            cost: 1.08,
             leaps: true,
         },
         MethodModel {
@@ -148,15 +148,23 @@ pub const MODEL: Model = Model {
             shading: 0.06688,
             position: 0.02442,
             margin_db: 4.37,
-            cost: 2.68,
+            cost: 2.46,
             leaps: true,
         },
         MethodModel {
             reconstruction: Reconstruction::CatmullRom,
             shading: 0.06353,
             position: 0.00595,
-            margin_db: 4.71,
-            cost: 3.10,
+            margin_db: 4.54,
+            cost: 2.95,
+            leaps: true,
+        },
+        MethodModel {
+            reconstruction: Reconstruction::CubicBSplinePrefiltered,
+            shading: 0.06518,
+            position: 0.00172,
+            margin_db: 4.09,
+            cost: 3.06,
             leaps: true,
         },
     ]),
