@@ -135,7 +135,8 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     assert_eq!(threads[0][1], "parallel: false");
     assert!(threads[0].iter().any(|c| c == "pool of 1"));
     let memory = table("Peak memory");
-    assert_eq!(memory.len() - 2, 2 * 4);
+    // none, fused, levoy-u8, levoy-f32, fused-bspline-prefiltered per scene.
+    assert_eq!(memory.len() - 2, 2 * 5);
     for r in &memory[2..] {
         assert!(!r[2].starts_with("failed"), "memory child failed: {r:?}");
         let mb: f64 = r[2].parse().unwrap();
@@ -145,5 +146,8 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     let rgbo = |mode: &str| -> f64 { memory.iter().find(|r| r[1] == mode).unwrap()[5].parse().unwrap() };
     assert_eq!(rgbo("fused"), 0.0);
     assert!((rgbo("levoy-f32") / rgbo("levoy-u8") - 4.0).abs() < 0.05);
+    // The prefiltered B-spline keeps its coefficients (4 bytes a voxel) with the volume.
+    let caches = |mode: &str| -> f64 { memory.iter().find(|r| r[1] == mode).unwrap()[6].parse().unwrap() };
+    assert!(caches("fused-bspline-prefiltered") > caches("fused"), "{memory:?}");
     assert!(doc.contains("Skipped (`--quick` skips VTK"));
 }
