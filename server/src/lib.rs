@@ -19,6 +19,8 @@
 //! [`metrics`], [`render`] (one render to PNG), [`cli`] (the `voxcast` command), `api` (the
 //! router and handlers) and `page` (the placeholder page served when no web viewer is built).
 //! The HTTP API is documented in `docs/api.md` and in `server/openapi.json`.
+// Handlers answer every input with a status: no unwrap, expect or panic outside tests.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 #![forbid(unsafe_code)]
 
 mod api;
