@@ -121,16 +121,17 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
     // Crash: a gzip NRRD declaring 2^31 float voxels (8 GiB) with a small stream.
     let mut z = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
     std::io::Write::write_all(&mut z, &vec![0u8; 8 << 20]).unwrap_or_default();
-    let mut bomb = b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2048 1024 1024\nencoding: gzip\n\n".to_vec();
+    let mut bomb =
+        b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2048 1024 1024\nendian: little\nencoding: gzip\n\n".to_vec();
     bomb.extend(z.finish().unwrap_or_default());
     let r = post(addr, "/api/volumes?name=bomb.nrrd", &bomb).await;
     let up = alive(addr).await;
     rows.push(row(
         "crash",
         format!("{} KB gzip NRRD declaring 2^31 float32 voxels", bomb.len() >> 10),
-        "4xx, server alive",
+        "413 naming the budget, before inflating; server alive",
         format!("{} {}; alive: {up}", r.status, r.code()),
-        (400..500).contains(&r.status) && up,
+        r.status == 413 && up,
     ));
     // Panics.
     let nrrd_overflow =
