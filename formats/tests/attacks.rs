@@ -2,6 +2,7 @@
 //! feeds the exact input of the report, or the input class it stands for, and asserts a clear
 //! error, fast, with no panic and no allocation of what the header declares.
 
+#[macro_use]
 mod common;
 
 use std::time::{Duration, Instant};
@@ -11,26 +12,6 @@ use voxcast_formats::{
     FormatError, Limits, NoDataFiles, RawSpec, ScalarType, detect_and_parse, detect_and_parse_with, parse_metaimage,
     parse_nifti, parse_npy, parse_npz, parse_nrrd, parse_raw, parse_raw_with, parse_vtk_legacy, parse_vtkjs,
 };
-
-macro_rules! assert_err {
-    ($result:expr, $pat:pat $(, $needle:expr)*) => {{
-        match $result {
-            Ok(_) => panic!("expected an error matching {}, got Ok", stringify!($pat)),
-            Err(e) => {
-                assert!(matches!(e, $pat), "expected {}, got {e:?}", stringify!($pat));
-                let msg = e.to_string();
-                $( assert!(msg.contains($needle), "message `{msg}` lacks `{}`", $needle); )*
-                msg
-            }
-        }
-    }};
-}
-
-fn cat(header: &str, data: &[u8]) -> Vec<u8> {
-    let mut f = header.as_bytes().to_vec();
-    f.extend_from_slice(data);
-    f
-}
 
 // ---- panics --------------------------------------------------------------------------------------
 

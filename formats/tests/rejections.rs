@@ -1,6 +1,7 @@
 //! Broken, lying, hostile and unsupported inputs fail with the right error, fast, and without
 //! touching files outside the header's folder.
 
+#[macro_use]
 mod common;
 
 use std::time::{Duration, Instant};
@@ -10,26 +11,6 @@ use voxcast_formats::{
     Endian, FormatError, NoDataFiles, RawSpec, ScalarType, detect_and_parse, parse_metaimage, parse_nifti, parse_npy,
     parse_npz, parse_nrrd, parse_raw, parse_vtk_legacy, parse_vtkjs, safe_relative_path,
 };
-
-macro_rules! assert_err {
-    ($result:expr, $pat:pat $(, $needle:expr)*) => {{
-        match $result {
-            Ok(_) => panic!("expected an error matching {}, got Ok", stringify!($pat)),
-            Err(e) => {
-                assert!(matches!(e, $pat), "expected {}, got {e:?}", stringify!($pat));
-                let msg = e.to_string();
-                $( assert!(msg.contains($needle), "message `{msg}` lacks `{}`", $needle); )*
-                msg
-            }
-        }
-    }};
-}
-
-fn nrrd(header: &str, data: &[u8]) -> Vec<u8> {
-    let mut f = header.as_bytes().to_vec();
-    f.extend_from_slice(data);
-    f
-}
 
 const U8_333: &str = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 3 3 3\nencoding: raw\n\n";
 
@@ -42,21 +23,21 @@ fn bomb() -> Vec<u8> {
 
 #[test]
 fn truncated_data_in_every_format() {
-    let msg = assert_err!(parse_nrrd(&nrrd(U8_333, &[1; 20]), NoDataFiles), FormatError::Truncated { .. }, "27", "20");
+    let msg = assert_err!(parse_nrrd(&cat(U8_333, &[1; 20]), NoDataFiles), FormatError::Truncated { .. }, "27", "20");
     assert!(msg.contains("expected 27 bytes, got 20"), "{msg}");
 
     let gz = gzip(&[1; 20]);
     assert_err!(
-        parse_nrrd(&nrrd(&U8_333.replace("raw", "gzip"), &gz), NoDataFiles),
+        parse_nrrd(&cat(&U8_333.replace("raw", "gzip"), &gz), NoDataFiles),
         FormatError::Truncated { .. },
         "gzip"
     );
     assert_err!(
-        parse_nrrd(&nrrd(&U8_333.replace("raw", "ascii"), b"1 2 3"), NoDataFiles),
+        parse_nrrd(&cat(&U8_333.replace("raw", "ascii"), b"1 2 3"), NoDataFiles),
         FormatError::Truncated { .. }
     );
     assert_err!(
-        parse_nrrd(&nrrd(&U8_333.replace("raw", "ascii"), &ascii(&[100.0; 20])), NoDataFiles),
+        parse_nrrd(&cat(&U8_333.replace("raw", "ascii"), &ascii(&[100.0; 20])), NoDataFiles),
         FormatError::Inconsistent { .. },
         "20 values, expected 27"
     );
@@ -67,10 +48,10 @@ fn truncated_data_in_every_format() {
     assert_err!(parse_nifti(&n.write(&[])[..200]), FormatError::Truncated { .. }, "header");
 
     let mha = "NDims = 3\nDimSize = 3 3 3\nElementType = MET_USHORT\nElementDataFile = LOCAL\n";
-    assert_err!(parse_metaimage(&nrrd(mha, &[0; 53]), NoDataFiles), FormatError::Truncated { .. }, "54", "53");
+    assert_err!(parse_metaimage(&cat(mha, &[0; 53]), NoDataFiles), FormatError::Truncated { .. }, "54", "53");
 
     let vtk = "# vtk DataFile Version 3.0\nt\nBINARY\nDATASET STRUCTURED_POINTS\nDIMENSIONS 3 3 3\nPOINT_DATA 27\nSCALARS s float\nLOOKUP_TABLE default\n";
-    assert_err!(parse_vtk_legacy(&nrrd(vtk, &[0; 100])), FormatError::Truncated { .. }, "108", "100");
+    assert_err!(parse_vtk_legacy(&cat(vtk, &[0; 100])), FormatError::Truncated { .. }, "108", "100");
 
     assert_err!(parse_raw(&[0; 26], &RawSpec::new([3, 3, 3], ScalarType::U8)), FormatError::Truncated { .. });
 
@@ -121,7 +102,7 @@ fn wrong_magic_in_every_format() {
 fn lying_headers() {
     // Sizes promise more voxels than there are bytes.
     let big = "NRRD0004\ntype: float\ndimension: 3\nsizes: 64 64 64\nendian: little\nencoding: raw\n\n";
-    assert_err!(parse_nrrd(&nrrd(big, &[0; 4096]), NoDataFiles), FormatError::Truncated { .. }, "1048576");
+    assert_err!(parse_nrrd(&cat(big, &[0; 4096]), NoDataFiles), FormatError::Truncated { .. }, "1048576");
     assert_err!(
         parse_nrrd(b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 3 3\nencoding: raw\n\n", NoDataFiles),
         FormatError::BadField { .. },
@@ -136,7 +117,7 @@ fn lying_headers() {
     );
 
     let vtk = "# vtk DataFile Version 3.0\nt\nBINARY\nDATASET STRUCTURED_POINTS\nDIMENSIONS 3 3 3\nPOINT_DATA 28\nSCALARS s unsigned_char\n";
-    assert_err!(parse_vtk_legacy(&nrrd(vtk, &[0; 28])), FormatError::Inconsistent { .. }, "POINT_DATA 28");
+    assert_err!(parse_vtk_legacy(&cat(vtk, &[0; 28])), FormatError::Inconsistent { .. }, "POINT_DATA 28");
 
     let index = r#"{"extent": [0, 2, 0, 2, 0, 2], "spacing": [1, 1, 1],
         "pointData": {"arrays": [{"data": {"dataType": "Uint8Array", "size": 30, "ref": {"id": "a", "basepath": "d"}}}]}}"#;
@@ -156,7 +137,7 @@ fn lying_headers() {
     // Gzip data longer than the header implies (beyond the slack) is refused.
     let long = gzip(&vec![1u8; 27 + 10_000]);
     assert_err!(
-        parse_nrrd(&nrrd(&U8_333.replace("raw", "gzip"), &long), NoDataFiles),
+        parse_nrrd(&cat(&U8_333.replace("raw", "gzip"), &long), NoDataFiles),
         FormatError::DecompressedTooLarge { .. }
     );
 }
@@ -165,7 +146,7 @@ fn lying_headers() {
 
 #[test]
 fn unsupported_types_encodings_and_layouts() {
-    let h = |s: &str| nrrd(s, &[0; 64]);
+    let h = |s: &str| cat(s, &[0; 64]);
     assert_err!(
         parse_nrrd(&h(&U8_333.replace("uchar", "block")), NoDataFiles),
         FormatError::Unsupported { .. },
@@ -196,7 +177,7 @@ fn unsupported_types_encodings_and_layouts() {
     assert_err!(parse_nifti(&n2), FormatError::Unsupported { .. }, "NIfTI-2");
 
     let mha = |extra: &str, ty: &str| {
-        nrrd(&format!("NDims = 3\nDimSize = 2 2 2\n{extra}ElementType = {ty}\nElementDataFile = LOCAL\n"), &[0; 64])
+        cat(&format!("NDims = 3\nDimSize = 2 2 2\n{extra}ElementType = {ty}\nElementDataFile = LOCAL\n"), &[0; 64])
     };
     assert_err!(
         parse_metaimage(&mha("", "MET_FLOAT_ARRAY"), NoDataFiles),
@@ -219,7 +200,7 @@ fn unsupported_types_encodings_and_layouts() {
     );
 
     let vtk = |ds: &str, scalars: &str| {
-        nrrd(
+        cat(
             &format!(
                 "# vtk DataFile Version 3.0\nt\nBINARY\nDATASET {ds}\nDIMENSIONS 2 2 2\nPOINT_DATA 8\n{scalars}\n"
             ),
@@ -288,9 +269,9 @@ impl ReplaceSlice for Vec<u8> {
 fn absurd_dims_fail_fast_without_allocating() {
     let start = Instant::now();
     let huge = "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nendian: little\nencoding: raw\n\n";
-    assert_err!(parse_nrrd(&nrrd(huge, &[0; 16]), NoDataFiles), FormatError::TooLarge { .. }, "100000");
+    assert_err!(parse_nrrd(&cat(huge, &[0; 16]), NoDataFiles), FormatError::TooLarge { .. }, "100000");
     assert_err!(
-        parse_nrrd(&nrrd(&huge.replace("100000 100000 100000", "18446744073709551615 2 2"), &[0; 16]), NoDataFiles),
+        parse_nrrd(&cat(&huge.replace("100000 100000 100000", "18446744073709551615 2 2"), &[0; 16]), NoDataFiles),
         FormatError::TooLarge { .. }
     );
     let mha = "NDims = 3\nDimSize = 100000 100000 100000\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
@@ -308,11 +289,11 @@ fn absurd_dims_fail_fast_without_allocating() {
 
     // Under the voxel cap but gigabytes, over a few bytes of data: refused before allocating.
     let gib = "NRRD0004\ntype: float\ndimension: 3\nsizes: 1024 1024 512\nendian: little\nencoding: ENC\n\n";
-    assert_err!(parse_nrrd(&nrrd(&gib.replace("ENC", "raw"), &[0; 64]), NoDataFiles), FormatError::Truncated { .. });
-    assert_err!(parse_nrrd(&nrrd(&gib.replace("ENC", "ascii"), b"1 2 3"), NoDataFiles), FormatError::Truncated { .. });
-    assert_err!(parse_nrrd(&nrrd(&gib.replace("ENC", "hex"), b"00ff"), NoDataFiles), FormatError::Truncated { .. });
+    assert_err!(parse_nrrd(&cat(&gib.replace("ENC", "raw"), &[0; 64]), NoDataFiles), FormatError::Truncated { .. });
+    assert_err!(parse_nrrd(&cat(&gib.replace("ENC", "ascii"), b"1 2 3"), NoDataFiles), FormatError::Truncated { .. });
+    assert_err!(parse_nrrd(&cat(&gib.replace("ENC", "hex"), b"00ff"), NoDataFiles), FormatError::Truncated { .. });
     assert_err!(
-        parse_nrrd(&nrrd(&gib.replace("ENC", "gzip"), &gzip(&[0; 64])), NoDataFiles),
+        parse_nrrd(&cat(&gib.replace("ENC", "gzip"), &gzip(&[0; 64])), NoDataFiles),
         FormatError::Truncated { .. }
     );
     assert!(start.elapsed() < Duration::from_secs(5), "took {:?}", start.elapsed());
@@ -335,10 +316,10 @@ fn bad_gzip_and_zlib() {
     for (what, data) in
         [("corrupt", corrupt.clone()), ("bad crc", bad_crc.clone()), ("cut", cut), ("not gzip", vec![0x42; 40])]
     {
-        let r = parse_nrrd(&nrrd(&gz_header, &data), NoDataFiles);
+        let r = parse_nrrd(&cat(&gz_header, &data), NoDataFiles);
         assert!(matches!(r, Err(FormatError::Decompress { .. } | FormatError::Truncated { .. })), "{what}: {r:?}");
     }
-    assert_err!(parse_nrrd(&nrrd(&gz_header, &bad_crc), NoDataFiles), FormatError::Decompress { .. }, "gzip");
+    assert_err!(parse_nrrd(&cat(&gz_header, &bad_crc), NoDataFiles), FormatError::Decompress { .. }, "gzip");
 
     let nii = gzip(&Nifti::new([3, 3, 3], ScalarType::U8).write(&payload));
     let mut bad = nii.clone();
@@ -350,14 +331,14 @@ fn bad_gzip_and_zlib() {
     let mut z = zlib(&payload);
     let n = z.len();
     z[n - 1] ^= 0xff; // Adler-32
-    assert_err!(parse_metaimage(&nrrd(mha, &z), NoDataFiles), FormatError::Decompress { .. }, "zlib");
+    assert_err!(parse_metaimage(&cat(mha, &z), NoDataFiles), FormatError::Decompress { .. }, "zlib");
 }
 
 #[test]
 fn decompression_bombs_stop_at_the_header_size() {
     let big = gzip(&bomb());
     let msg = assert_err!(
-        parse_nrrd(&nrrd(&U8_333.replace("raw", "gzip"), &big), NoDataFiles),
+        parse_nrrd(&cat(&U8_333.replace("raw", "gzip"), &big), NoDataFiles),
         FormatError::DecompressedTooLarge { .. }
     );
     assert!(msg.contains(&format!("{}", 27 + voxcast_formats::compress::SLACK)), "{msg}");
@@ -368,7 +349,7 @@ fn decompression_bombs_stop_at_the_header_size() {
     assert_err!(parse_nifti(&gzip(&file)), FormatError::DecompressedTooLarge { .. });
 
     let mha = "NDims = 3\nDimSize = 3 3 3\nElementType = MET_UCHAR\nCompressedData = True\nElementDataFile = LOCAL\n";
-    assert_err!(parse_metaimage(&nrrd(mha, &zlib(&bomb())), NoDataFiles), FormatError::DecompressedTooLarge { .. });
+    assert_err!(parse_metaimage(&cat(mha, &zlib(&bomb())), NoDataFiles), FormatError::DecompressedTooLarge { .. });
 
     let index = r#"{"extent": [0, 2, 0, 2, 0, 2], "pointData": {"arrays": [{"data": {"dataType": "Uint8Array", "size": 27, "ref": {"id": "a", "basepath": "d"}}}]}}"#;
     let mut files = Files::new(&[("d/a.gz", big.clone())]);
@@ -389,7 +370,7 @@ fn non_finite_floats_are_errors() {
     let mut vals = vec![1.0f64; 8];
     vals[5] = f64::NAN;
     let msg = assert_err!(
-        parse_nrrd(&nrrd(&h.replace("TYPE", "float"), &encode(ScalarType::F32, &vals, Endian::Little)), NoDataFiles),
+        parse_nrrd(&cat(&h.replace("TYPE", "float"), &encode(ScalarType::F32, &vals, Endian::Little)), NoDataFiles),
         FormatError::NonFinite { index: 5, .. },
         "voxel 5",
         "finite"
@@ -397,15 +378,15 @@ fn non_finite_floats_are_errors() {
     assert!(msg.contains("NaN"), "{msg}");
     vals[5] = f64::INFINITY;
     assert_err!(
-        parse_nrrd(&nrrd(&h.replace("TYPE", "double"), &encode(ScalarType::F64, &vals, Endian::Little)), NoDataFiles),
+        parse_nrrd(&cat(&h.replace("TYPE", "double"), &encode(ScalarType::F64, &vals, Endian::Little)), NoDataFiles),
         FormatError::NonFinite { index: 5, .. }
     );
     vals[5] = 1e300; // finite as f64, overflows f32
     assert_err!(
-        parse_nrrd(&nrrd(&h.replace("TYPE", "double"), &encode(ScalarType::F64, &vals, Endian::Little)), NoDataFiles),
+        parse_nrrd(&cat(&h.replace("TYPE", "double"), &encode(ScalarType::F64, &vals, Endian::Little)), NoDataFiles),
         FormatError::NonFinite { index: 5, .. }
     );
-    let ascii_nan = nrrd(&h.replace("TYPE", "float").replace("raw", "ascii"), b"1 2 3 nan 5 6 7 8");
+    let ascii_nan = cat(&h.replace("TYPE", "float").replace("raw", "ascii"), b"1 2 3 nan 5 6 7 8");
     assert_err!(parse_nrrd(&ascii_nan, NoDataFiles), FormatError::NonFinite { index: 3, .. });
 
     let mut n = Nifti::new([2, 2, 2], ScalarType::I16);
@@ -421,31 +402,31 @@ fn non_finite_floats_are_errors() {
 fn header_mistakes_name_the_field_and_line() {
     let missing = "NRRD0004\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n";
     assert_err!(
-        parse_nrrd(&nrrd(missing, &[0; 8]), NoDataFiles),
+        parse_nrrd(&cat(missing, &[0; 8]), NoDataFiles),
         FormatError::MissingField { field: "type", .. },
         "type"
     );
     let no_endian = "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n";
-    assert_err!(parse_nrrd(&nrrd(no_endian, &[0; 16]), NoDataFiles), FormatError::MissingField { field: "endian", .. });
+    assert_err!(parse_nrrd(&cat(no_endian, &[0; 16]), NoDataFiles), FormatError::MissingField { field: "endian", .. });
     let twice = "NRRD0004\ntype: uchar\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n";
     assert_err!(
-        parse_nrrd(&nrrd(twice, &[0; 8]), NoDataFiles),
+        parse_nrrd(&cat(twice, &[0; 8]), NoDataFiles),
         FormatError::BadField { line: 3, .. },
         "twice",
         "line 3"
     );
     let garbage = "NRRD0004\ntype: uchar\nthis line has no colon\n\n";
-    assert_err!(parse_nrrd(&nrrd(garbage, &[0; 8]), NoDataFiles), FormatError::BadField { line: 3, .. });
+    assert_err!(parse_nrrd(&cat(garbage, &[0; 8]), NoDataFiles), FormatError::BadField { line: 3, .. });
     let bad_size = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 two 2\nencoding: raw\n\n";
-    assert_err!(parse_nrrd(&nrrd(bad_size, &[0; 8]), NoDataFiles), FormatError::BadField { line: 4, .. }, "`two`");
+    assert_err!(parse_nrrd(&cat(bad_size, &[0; 8]), NoDataFiles), FormatError::BadField { line: 4, .. }, "`two`");
     let zero_spacing = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1 0 1\nencoding: raw\n\n";
     assert_err!(
-        parse_nrrd(&nrrd(zero_spacing, &[0; 8]), NoDataFiles),
+        parse_nrrd(&cat(zero_spacing, &[0; 8]), NoDataFiles),
         FormatError::BadField { line: 5, .. },
         "spacings"
     );
     let zero_dim = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 0 2\nencoding: raw\n\n";
-    assert_err!(parse_nrrd(&nrrd(zero_dim, &[0; 8]), NoDataFiles), FormatError::Inconsistent { .. }, "zero");
+    assert_err!(parse_nrrd(&cat(zero_dim, &[0; 8]), NoDataFiles), FormatError::Inconsistent { .. }, "zero");
 
     assert_err!(
         parse_metaimage(b"NDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\n", NoDataFiles),

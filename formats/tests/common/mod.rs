@@ -366,3 +366,26 @@ pub fn zip(entries: &[(&str, &[u8])], deflate: bool) -> Vec<u8> {
     }
     w.finish().unwrap().into_inner()
 }
+
+/// `Err` matching a pattern, whose message contains every needle; evaluates to the message.
+#[allow(unused_macros)]
+macro_rules! assert_err {
+    ($result:expr, $pat:pat $(, $needle:expr)*) => {{
+        match $result {
+            Ok(_) => panic!("expected an error matching {}, got Ok", stringify!($pat)),
+            Err(e) => {
+                assert!(matches!(e, $pat), "expected {}, got {e:?}", stringify!($pat));
+                let msg = e.to_string();
+                $( assert!(msg.contains($needle), "message `{msg}` lacks `{}`", $needle); )*
+                msg
+            }
+        }
+    }};
+}
+
+/// A file of `header` followed by `data`.
+pub fn cat(header: &str, data: &[u8]) -> Vec<u8> {
+    let mut f = header.as_bytes().to_vec();
+    f.extend_from_slice(data);
+    f
+}
