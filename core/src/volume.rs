@@ -14,6 +14,7 @@
 //!   constant along the face normal there. No read ever leaves the voxel array.
 
 use crate::empty_space::MinMax;
+use crate::orientation::Orientation;
 use crate::prefilter::BSplineCoefficients;
 use glam::Vec3;
 use std::sync::OnceLock;
@@ -145,14 +146,18 @@ pub struct Volume {
     spacing: Vec3,
     data: VoxelData,
     range: (f32, f32),
+    orientation: Orientation,
     macrocells: OnceLock<MinMax>,
     bspline: OnceLock<BSplineCoefficients>,
 }
 
 impl PartialEq for Volume {
-    /// Equal dims, spacing and voxels; caches do not count.
+    /// Equal dims, spacing, orientation and voxels; caches do not count.
     fn eq(&self, other: &Self) -> bool {
-        self.dims == other.dims && self.spacing == other.spacing && self.data == other.data
+        self.dims == other.dims
+            && self.spacing == other.spacing
+            && self.orientation == other.orientation
+            && self.data == other.data
     }
 }
 
@@ -187,6 +192,7 @@ impl Volume {
             spacing: Vec3::from(spacing),
             data,
             range,
+            orientation: Orientation::IDENTITY,
             macrocells: OnceLock::new(),
             bspline: OnceLock::new(),
         })
@@ -216,6 +222,19 @@ impl Volume {
     #[must_use]
     pub fn spacing(&self) -> Vec3 {
         self.spacing
+    }
+
+    /// Where the volume sits in LPS patient space ([`Orientation::IDENTITY`] unless set).
+    #[must_use]
+    pub fn orientation(&self) -> &Orientation {
+        &self.orientation
+    }
+
+    /// The volume placed in patient space by `orientation` (voxels and caches unchanged).
+    #[must_use]
+    pub fn with_orientation(mut self, orientation: Orientation) -> Self {
+        self.orientation = orientation;
+        self
     }
 
     #[must_use]

@@ -87,13 +87,14 @@ pub use resolve::{NoDataFiles, Resolve, safe_relative_path};
 pub use vtk_legacy::parse_vtk_legacy;
 pub use vtkjs::parse_vtkjs;
 
-use voxcast_core::Volume;
+use voxcast_core::{Modality, Volume};
 
 /// A parsed volume and what the parser had to say about it.
 #[derive(Clone, Debug)]
 #[non_exhaustive]
 pub struct Loaded {
-    /// The voxels, dims and spacing. Orientation and origin are never kept.
+    /// The voxels, dims and spacing, and (once a reader keeps it) the orientation in LPS
+    /// patient space ([`voxcast_core::Orientation`]).
     pub volume: Volume,
     /// A display name. The `parse_*` functions use the file's own title when it has one (NRRD
     /// `content`, VTK title line, NIfTI `descrip`, vtk.js `metadata.name`) and an empty string
@@ -106,4 +107,7 @@ pub struct Loaded {
     /// Human-readable remarks: type conversions ("int16 voxels are all >= 0: stored as u16"),
     /// dropped information ("oblique orientation dropped…"), defaults that were assumed.
     pub notes: Vec<String>,
+    /// The kind of scan the file states (DICOM Modality, a NIfTI label intent), `None` when it
+    /// says nothing.
+    pub modality: Option<Modality>,
 }

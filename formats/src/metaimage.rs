@@ -207,7 +207,7 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     };
     let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, dims, spacing, voxels)?;
-    Ok(Loaded { volume, name: String::new(), format: F, source_type: ty, notes })
+    Ok(Loaded { volume, name: String::new(), format: F, source_type: ty, notes, modality: None })
 }
 
 /// Header fields up to and including `ElementDataFile`, and the offset just after that line.

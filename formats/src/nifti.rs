@@ -265,7 +265,7 @@ fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) 
     };
     let volume = convert::make_volume(F, layout.dims, spacing, voxels)?;
     let name = String::from_utf8_lossy(&h.descrip).trim_matches(|c: char| c == '\0' || c.is_whitespace()).to_owned();
-    Ok(Loaded { volume, name, format: F, source_type: layout.ty, notes })
+    Ok(Loaded { volume, name, format: F, source_type: layout.ty, notes, modality: None })
 }
 
 /// Notes a qform/sform that is not the identity frame (the sform wins when both are set).

@@ -209,7 +209,7 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     drop(data);
     let volume = convert::make_volume(F, dims, spacing, voxels)?;
     let name = header.get("content").map(|f| f.value.trim().to_owned()).unwrap_or_default();
-    Ok(Loaded { volume, name, format: F, source_type: ty, notes })
+    Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None })
 }
 
 /// Splits the header into fields; stops at the first blank line (attached data) or the end.

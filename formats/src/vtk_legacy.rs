@@ -180,7 +180,7 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
     };
     let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, d.map(|x| usize::try_from(x).unwrap_or(usize::MAX)), spacing, voxels)?;
-    Ok(Loaded { volume, name: title, format: F, source_type: ty, notes })
+    Ok(Loaded { volume, name: title, format: F, source_type: ty, notes, modality: None })
 }
 
 fn three<T: Copy + Default>(

@@ -196,7 +196,7 @@ pub(crate) fn parse(index_json: &[u8], mut resolve: impl Resolve, limits: &Limit
     let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, d.map(|x| usize::try_from(x).unwrap_or(usize::MAX)), spacing, voxels)?;
     let name = index.metadata.and_then(|m| m.name).unwrap_or_default();
-    Ok(Loaded { volume, name, format: F, source_type: ty, notes })
+    Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None })
 }
 
 fn data_type(name: &str) -> Result<ScalarType, FormatError> {
