@@ -28,4 +28,4 @@ case "$VOXCAST_SERVER_BIN" in /*) ;; *) VOXCAST_SERVER_BIN="$PWD/$VOXCAST_SERVER
 
 step "viewer end-to-end test (headless Chromium, server on 127.0.0.1)"
 [ -d tests/e2e/node_modules ] || (cd tests/e2e && npm install --no-audit --no-fund --loglevel=error)
-(cd tests/e2e && node --test --test-reporter=spec viewer.test.mjs)
+(cd tests/e2e && node --test --test-concurrency=1 --test-reporter=spec ./*.test.mjs)

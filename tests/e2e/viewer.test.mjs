@@ -1,158 +1,34 @@
-// End-to-end test of the browser viewer: the real server binary on 127.0.0.1 serving web/dist,
-// the real page in headless Chromium (playwright-core driving /usr/bin/chromium).
-//
-// Environment: VOXCAST_SERVER_BIN (the `voxcast` binary; scripts/e2e.sh builds it), VOXCAST_WEB_DIR
-// (default web/dist), VOXCAST_UPDATE_DOCS=1 to also write docs/viewer.png for the README.
+// End-to-end test of the browser viewer: the page loads, matches the server's PNG, orbits,
+// edits, switches pipelines, picks auto quality, renders a dropped file, runs its benchmark.
+// Set-up and helpers: harness.mjs. VOXCAST_UPDATE_DOCS=1 also writes docs/viewer.png for the README.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { spawn } from 'node:child_process';
-import { mkdirSync, writeFileSync, copyFileSync } from 'node:fs';
-import net from 'node:net';
+import { writeFileSync, copyFileSync } from 'node:fs';
 import path from 'node:path';
-import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
+import {
+  ROOT, ARTIFACTS, FIRST_FRAME_MS, FRAME_MS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF,
+  startViewer, nextFullFrame, snapshot, changedSinceSnapshot, litPixels, compareWithServer,
+} from './harness.mjs';
 
-const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
-const SERVER_BIN = process.env.VOXCAST_SERVER_BIN ?? path.join(ROOT, 'target/release/voxcast');
-const WEB_DIR = process.env.VOXCAST_WEB_DIR ?? path.join(ROOT, 'web/dist');
-const ARTIFACTS = path.join(ROOT, 'tests/e2e/artifacts');
-
-// Bounds, for a 2-core machine with both cores rendering.
-const FIRST_FRAME_MS = 30_000; // navigation to the first full-quality frame (wasm compile, volume fetch, render)
-const FRAME_MS = 30_000; // any later full-quality frame
-// Canvas vs server PNG. Same core, same parameters, two builds (wasm32 in Chromium, native
-// x86_64): the float code is the same IEEE single-precision arithmetic without fast-math or FMA
-// contraction, but transcendental functions (sin, cos, tan, powf in opacity correction and
-// shading) come from different libm implementations and may differ in the last bit, which can
-// move a pixel by one level after quantisation. Allowed: mean |difference| below 0.05 of a
-// level per channel, no channel off by more than 4 levels.
-const MAX_MEAN_DIFF = 0.05;
-const MAX_CHANNEL_DIFF = 4;
-
-let server;
-let browser;
+let viewer;
 let page;
 let base;
-const consoleErrors = [];
-
-function freePort() {
-  return new Promise((resolve, reject) => {
-    const s = net.createServer();
-    s.once('error', reject);
-    s.listen(0, '127.0.0.1', () => {
-      const { port } = s.address();
-      s.close(() => resolve(port));
-    });
-  });
-}
-
-async function waitForHealth(url, ms) {
-  const deadline = Date.now() + ms;
-  for (;;) {
-    try {
-      const res = await fetch(`${url}/healthz`);
-      if (res.ok) return;
-    } catch { /* not up yet */ }
-    if (Date.now() > deadline) throw new Error(`server did not answer ${url}/healthz within ${ms} ms`);
-    await new Promise((r) => setTimeout(r, 100));
-  }
-}
-
-/** Waits for a full-quality frame newer than `afterId` (optionally matching `pred`). */
-async function nextFullFrame(afterId, pred = 'true') {
-  await waitFullFrame(afterId, pred).catch(async (err) => {
-    const state = await page.evaluate(() => ({
-      status: document.getElementById('status').textContent,
-      lastFull: window.voxcast.lastFull?.id,
-      recent: window.voxcast.history.slice(-5).map((f) => `${f.id} ${f.quality} ${f.width}x${f.height}`),
-      errors: window.voxcast.errors,
-    }));
-    throw new Error(`${err.message}\nwaiting for a full frame after ${afterId} (${pred}); page: ${JSON.stringify(state)}`);
-  });
-  return page.evaluate(() => window.voxcast.lastFrame);
-}
-
-async function waitFullFrame(afterId, pred) {
-  await page.waitForFunction(
-    ([id, p]) => {
-      const f = window.voxcast?.lastFull;
-      const s = window.voxcast?.lastFrame;
-      // eslint-disable-next-line no-new-func
-      return f && f.id > id && s && s.id === f.id && new Function('f', `return ${p}`)(s);
-    },
-    [afterId, pred],
-    { timeout: FRAME_MS, polling: 50 },
-  );
-}
-
-// Pixels stay in the page (serialising a megapixel canvas to Node takes seconds).
-
-/** Keeps the canvas's current pixels in the page, for `changedSinceSnapshot`. */
-function snapshot() {
-  return page.evaluate(() => {
-    const c = document.getElementById('canvas');
-    window.__snapshot = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-  });
-}
-
-/** Mean absolute difference per channel between the canvas and the snapshot. */
-function changedSinceSnapshot() {
-  return page.evaluate(() => {
-    const c = document.getElementById('canvas');
-    const now = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-    const was = window.__snapshot;
-    if (!was || was.length !== now.length) return 255;
-    let sum = 0;
-    for (let i = 0; i < now.length; i++) sum += Math.abs(now[i] - was[i]);
-    return sum / now.length;
-  });
-}
-
-/** Pixels of the canvas whose red channel is above 20 (not background). */
-function litPixels() {
-  return page.evaluate(() => {
-    const c = document.getElementById('canvas');
-    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-    let n = 0;
-    for (let i = 0; i < d.length; i += 4) if (d[i] > 20) n++;
-    return n;
-  });
-}
+let browser;
+let consoleErrors;
 
 before(async () => {
-  const port = await freePort();
-  base = `http://127.0.0.1:${port}`;
-  server = spawn(SERVER_BIN, ['serve', '--addr', `127.0.0.1:${port}`, '--web-dir', WEB_DIR], {
-    cwd: ROOT,
-    stdio: ['ignore', 'inherit', 'inherit'],
-  });
-  server.on('exit', (code, signal) => {
-    if (code !== null && code !== 0) console.error(`server exited with ${code ?? signal}`);
-  });
-  await waitForHealth(base, 30_000);
-  browser = await chromium.launch({
-    executablePath: '/usr/bin/chromium',
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
-      '--disable-component-update', '--disable-sync'],
-  });
-  page = await browser.newPage({ viewport: { width: 1100, height: 720 } });
-  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
-  page.on('pageerror', (e) => consoleErrors.push(`page error: ${e.message}`));
-  mkdirSync(ARTIFACTS, { recursive: true });
+  viewer = await startViewer();
+  ({ page, base, browser, consoleErrors } = viewer);
 });
 
 after(async () => {
-  await browser?.close();
-  if (server && server.exitCode === null) {
-    server.kill('SIGTERM');
-    await new Promise((r) => server.once('exit', r));
-  }
+  await viewer?.stop();
 });
 
 test('the page loads without console errors and shows a full-quality frame in time', async () => {
   const started = Date.now();
   await page.goto(`${base}/`);
-  const frame = await nextFullFrame(0);
+  const frame = await nextFullFrame(page, 0);
   const elapsed = Date.now() - started;
   console.log(`first full-quality frame ${frame.width}x${frame.height} after ${elapsed} ms (render ${frame.ms.toFixed(0)} ms, ${frame.workers} workers)`);
   assert.ok(elapsed < FIRST_FRAME_MS, `first frame after ${elapsed} ms, bound ${FIRST_FRAME_MS}`);
@@ -160,7 +36,7 @@ test('the page loads without console errors and shows a full-quality frame in ti
   assert.deepEqual(volume.dims, [128, 128, 60], 'the server default (head phantom) is loaded through its data endpoint');
   assert.match(await page.$eval('#volume', (el) => el.value), /^server:/);
   assert.ok(frame.samples > 0 && frame.samplesShaded > 0);
-  const lit = await litPixels();
+  const lit = await litPixels(page);
   assert.ok(lit > 1000, `the phantom is visible (${lit} lit pixels)`);
   await page.screenshot({ path: path.join(ARTIFACTS, 'viewer.png') });
   if (process.env.VOXCAST_UPDATE_DOCS === '1') copyFileSync(path.join(ARTIFACTS, 'viewer.png'), path.join(ROOT, 'docs/viewer.png'));
@@ -168,29 +44,7 @@ test('the page loads without console errors and shows a full-quality frame in ti
 });
 
 test('the canvas equals the server PNG of the same view within tolerance', async () => {
-  const result = await page.evaluate(async () => {
-    const { serverRender } = await import('./api.js');
-    const v = window.voxcast;
-    const f = v.lastFull;
-    const c = document.getElementById('canvas');
-    const mine = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-    const volumeId = document.getElementById('volume').value.slice('server:'.length);
-    const { bitmap, headers } = await serverRender(volumeId, f.params);
-    const o = new OffscreenCanvas(bitmap.width, bitmap.height);
-    const g = o.getContext('2d');
-    g.drawImage(bitmap, 0, 0);
-    const theirs = g.getImageData(0, 0, o.width, o.height).data;
-    let sum = 0;
-    let max = 0;
-    let differing = 0;
-    for (let i = 0; i < theirs.length; i++) {
-      const d = Math.abs(theirs[i] - mine[i]);
-      sum += d;
-      max = Math.max(max, d);
-      if (d) differing++;
-    }
-    return { size: [bitmap.width, bitmap.height], canvas: [c.width, c.height], mean: sum / theirs.length, max, differing, headers };
-  });
+  const result = await compareWithServer(page);
   console.log(`canvas vs server PNG ${result.size.join('x')}: mean |d| ${result.mean.toFixed(5)}, max ${result.max}, ${result.differing} channels differ`);
   assert.deepEqual(result.size, result.canvas);
   assert.ok(result.mean < MAX_MEAN_DIFF, `mean difference ${result.mean}, allowed ${MAX_MEAN_DIFF}`);
@@ -208,7 +62,7 @@ test('the canvas equals the server PNG of the same view within tolerance', async
 
 test('a drag orbits the view: coarse frames while dragging, then a full-quality frame', async () => {
   const before = await page.evaluate(() => ({ id: window.voxcast.lastFull.id, az: window.voxcast.params.azimuth, n: window.voxcast.history.length }));
-  await snapshot();
+  await snapshot(page);
   const box = await page.locator('#canvas').boundingBox();
   const [x, y] = [box.x + box.width / 2, box.y + box.height / 2];
   await page.mouse.move(x, y);
@@ -218,10 +72,10 @@ test('a drag orbits the view: coarse frames while dragging, then a full-quality 
     await page.waitForTimeout(30);
   }
   await page.mouse.up();
-  const frame = await nextFullFrame(before.id);
+  const frame = await nextFullFrame(page, before.id);
   const after = await page.evaluate(() => window.voxcast.params.azimuth);
   assert.notEqual(after, before.az);
-  const d = await changedSinceSnapshot();
+  const d = await changedSinceSnapshot(page);
   assert.ok(d > 1, `the image changed (mean difference ${d})`);
   const coarse = await page.evaluate((n) => window.voxcast.history.slice(n).filter((f) => f.quality === 'coarse'), before.n);
   assert.ok(coarse.length > 0, 'coarse frames were shown while dragging');
@@ -231,7 +85,7 @@ test('a drag orbits the view: coarse frames while dragging, then a full-quality 
 
 test('a transfer-function edit changes the image', async () => {
   const id = await page.evaluate(() => window.voxcast.lastFull.id);
-  await snapshot();
+  await snapshot(page);
   // Drag the head preset's 0.3 point (features) up: more opaque. (Ticking the compare switch
   // scrolled the panel, so bring the editor back into view first.)
   await page.locator('#tf').scrollIntoViewIfNeeded();
@@ -240,10 +94,10 @@ test('a transfer-function edit changes the image', async () => {
   await page.mouse.down();
   await page.mouse.move(p.x, p.y - 25, { steps: 5 });
   await page.mouse.up();
-  await nextFullFrame(id);
+  await nextFullFrame(page, id);
   const tf = await page.evaluate(() => window.voxcast.editor.value());
   assert.ok(tf.opacity[3].alpha > 0.1, `point 3 raised: ${JSON.stringify(tf.opacity[3])}`);
-  const d = await changedSinceSnapshot();
+  const d = await changedSinceSnapshot(page);
   assert.ok(d > 0.5, `the image changed (mean difference ${d})`);
 });
 
@@ -253,12 +107,12 @@ test('switching the pipeline changes the reported intermediate bytes', async () 
   assert.equal(fused.pipeline, 'fused');
   assert.equal(fused.intermediateBytes, 0);
   await page.selectOption('#pipeline', 'levoy');
-  const levoy = await nextFullFrame(id, "f.pipeline === 'levoy'");
+  const levoy = await nextFullFrame(page, id, "f.pipeline === 'levoy'");
   assert.equal(levoy.intermediateBytes, 128 * 128 * 60 * 4, 'RGBO volume of 4 bytes a voxel');
   assert.match(await page.textContent('tr[data-figure="intermediate data"]'), /MiB per worker/);
   id = levoy.id;
   await page.selectOption('#pipeline', 'fused');
-  const back = await nextFullFrame(id, "f.pipeline === 'fused'");
+  const back = await nextFullFrame(page, id, "f.pipeline === 'fused'");
   assert.equal(back.intermediateBytes, 0);
   assert.match(await page.textContent('tr[data-figure="intermediate data"]'), /none/);
 });
@@ -266,7 +120,7 @@ test('switching the pipeline changes the reported intermediate bytes', async () 
 test('quality auto picks a fused reconstruction and step for the budget and says so', async () => {
   let id = await page.evaluate(() => window.voxcast.lastFull.id);
   await page.selectOption('#quality', 'auto');
-  const auto = await nextFullFrame(id, 'f.auto !== null');
+  const auto = await nextFullFrame(page, id, 'f.auto !== null');
   assert.equal(auto.pipeline, 'fused');
   assert.ok(auto.auto.step >= 0.05 && auto.auto.step <= 4, `step ${auto.auto.step}`);
   assert.equal(auto.step, auto.auto.step);
@@ -274,7 +128,7 @@ test('quality auto picks a fused reconstruction and step for the budget and says
   assert.ok(await page.isDisabled('#step'), 'auto chooses the step');
   id = auto.id;
   await page.selectOption('#quality', 'manual');
-  const manual = await nextFullFrame(id, 'f.auto === null');
+  const manual = await nextFullFrame(page, id, 'f.auto === null');
   assert.equal(manual.step, await page.evaluate(() => window.voxcast.params.step));
   assert.ok(!(await page.isDisabled('#step')));
 });
@@ -303,13 +157,13 @@ test('a dropped NRRD file renders', async () => {
     window.dispatchEvent(new DragEvent('dragover', { dataTransfer: dt, cancelable: true }));
     window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
   }, bytes.toString('base64'));
-  const frame = await nextFullFrame(id);
+  const frame = await nextFullFrame(page, id);
   const volume = await page.evaluate(() => window.voxcast.volume);
   assert.deepEqual(volume.dims, [40, 36, 32]);
   assert.equal(volume.voxel_type, 'u16');
   assert.deepEqual(volume.range, [500, 4000]);
   assert.ok(frame.samplesComposited > 0);
-  const lit = await litPixels();
+  const lit = await litPixels(page);
   assert.ok(lit > 1000, `the ball is visible (${lit} lit pixels)`);
   await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-dropped-nrrd.png') });
   assert.deepEqual(consoleErrors, []);

@@ -1,0 +1,180 @@
+// Shared set-up of the browser end-to-end tests: the real server binary on 127.0.0.1 serving
+// web/dist, the real page in headless Chromium (playwright-core driving /usr/bin/chromium), and
+// helpers that read the page's `window.voxcast` state. Each `*.test.mjs` file starts its own
+// server and browser with `startViewer` (scripts/e2e.sh runs the files one after another).
+//
+// Environment: VOXCAST_SERVER_BIN (the `voxcast` binary; scripts/e2e.sh builds it), VOXCAST_WEB_DIR
+// (default web/dist).
+import { spawn } from 'node:child_process';
+import { mkdirSync } from 'node:fs';
+import net from 'node:net';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+export const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
+export const SERVER_BIN = process.env.VOXCAST_SERVER_BIN ?? path.join(ROOT, 'target/release/voxcast');
+export const WEB_DIR = process.env.VOXCAST_WEB_DIR ?? path.join(ROOT, 'web/dist');
+export const ARTIFACTS = path.join(ROOT, 'tests/e2e/artifacts');
+
+// Bounds, for a 2-core machine with both cores rendering.
+export const FIRST_FRAME_MS = 30_000; // navigation to the first full-quality frame (wasm compile, volume fetch, render)
+export const FRAME_MS = 30_000; // any later full-quality frame
+// Canvas vs server PNG. Same core, same parameters, two builds (wasm32 in Chromium, native
+// x86_64): the float code is the same IEEE single-precision arithmetic without fast-math or FMA
+// contraction, but transcendental functions (sin, cos, tan, powf in opacity correction and
+// shading) come from different libm implementations and may differ in the last bit, which can
+// move a pixel by one level after quantisation. Allowed: mean |difference| below 0.05 of a
+// level per channel, no channel off by more than 4 levels.
+export const MAX_MEAN_DIFF = 0.05;
+export const MAX_CHANNEL_DIFF = 4;
+
+export function freePort() {
+  return new Promise((resolve, reject) => {
+    const s = net.createServer();
+    s.once('error', reject);
+    s.listen(0, '127.0.0.1', () => {
+      const { port } = s.address();
+      s.close(() => resolve(port));
+    });
+  });
+}
+
+export async function waitForHealth(url, ms) {
+  const deadline = Date.now() + ms;
+  for (;;) {
+    try {
+      const res = await fetch(`${url}/healthz`);
+      if (res.ok) return;
+    } catch { /* not up yet */ }
+    if (Date.now() > deadline) throw new Error(`server did not answer ${url}/healthz within ${ms} ms`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+}
+
+/**
+ * Starts the server (extra `serverArgs` after `serve --addr --web-dir`) and Chromium with one page
+ * (`viewport`, `deviceScaleFactor`). Returns `{ base, server, browser, page, consoleErrors, stop }`;
+ * console errors and page errors of the page are collected in `consoleErrors`.
+ */
+export async function startViewer({ serverArgs = [], viewport = { width: 1100, height: 720 }, deviceScaleFactor = 1 } = {}) {
+  const port = await freePort();
+  const base = `http://127.0.0.1:${port}`;
+  const server = spawn(SERVER_BIN, ['serve', '--addr', `127.0.0.1:${port}`, '--web-dir', WEB_DIR, ...serverArgs], {
+    cwd: ROOT,
+    stdio: ['ignore', 'inherit', 'inherit'],
+  });
+  server.on('exit', (code, signal) => {
+    if (code !== null && code !== 0) console.error(`server exited with ${code ?? signal}`);
+  });
+  await waitForHealth(base, 30_000);
+  const browser = await chromium.launch({
+    executablePath: '/usr/bin/chromium',
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
+      '--disable-component-update', '--disable-sync'],
+  });
+  const page = await browser.newPage({ viewport, deviceScaleFactor });
+  const consoleErrors = [];
+  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
+  page.on('pageerror', (e) => consoleErrors.push(`page error: ${e.message}`));
+  mkdirSync(ARTIFACTS, { recursive: true });
+  const stop = async () => {
+    await browser.close();
+    if (server.exitCode === null) {
+      server.kill('SIGTERM');
+      await new Promise((r) => server.once('exit', r));
+    }
+  };
+  return { base, server, browser, page, consoleErrors, stop };
+}
+
+/** Waits for a full-quality frame newer than `afterId` (optionally matching `pred`, an expression of `f`). */
+export async function nextFullFrame(page, afterId, pred = 'true') {
+  await waitFullFrame(page, afterId, pred).catch(async (err) => {
+    const state = await page.evaluate(() => ({
+      status: document.getElementById('status').textContent,
+      lastFull: window.voxcast.lastFull?.id,
+      recent: window.voxcast.history.slice(-5).map((f) => `${f.id} ${f.quality} ${f.width}x${f.height}`),
+      errors: window.voxcast.errors,
+    }));
+    throw new Error(`${err.message}\nwaiting for a full frame after ${afterId} (${pred}); page: ${JSON.stringify(state)}`);
+  });
+  return page.evaluate(() => window.voxcast.lastFrame);
+}
+
+async function waitFullFrame(page, afterId, pred) {
+  await page.waitForFunction(
+    ([id, p]) => {
+      const f = window.voxcast?.lastFull;
+      const s = window.voxcast?.lastFrame;
+      // eslint-disable-next-line no-new-func
+      return f && f.id > id && s && s.id === f.id && new Function('f', `return ${p}`)(s);
+    },
+    [afterId, pred],
+    { timeout: FRAME_MS, polling: 50 },
+  );
+}
+
+// Pixels stay in the page (serialising a megapixel canvas to Node takes seconds).
+
+/** Keeps the canvas's current pixels in the page, for `changedSinceSnapshot`. */
+export function snapshot(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    window.__snapshot = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+  });
+}
+
+/** Mean absolute difference per channel between the canvas and the snapshot. */
+export function changedSinceSnapshot(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const now = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    const was = window.__snapshot;
+    if (!was || was.length !== now.length) return 255;
+    let sum = 0;
+    for (let i = 0; i < now.length; i++) sum += Math.abs(now[i] - was[i]);
+    return sum / now.length;
+  });
+}
+
+/** Pixels of the canvas whose red channel is above 20 (not background). */
+export function litPixels(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] > 20) n++;
+    return n;
+  });
+}
+
+/**
+ * Compares the canvas with the server's PNG of the last full frame's parameters (same volume):
+ * `{ size, canvas, mean, max, differing, headers }`.
+ */
+export function compareWithServer(page) {
+  return page.evaluate(async () => {
+    const { serverRender } = await import('./api.js');
+    const v = window.voxcast;
+    const f = v.lastFull;
+    const c = document.getElementById('canvas');
+    const mine = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    const volumeId = document.getElementById('volume').value.slice('server:'.length);
+    const { bitmap, headers } = await serverRender(volumeId, f.params);
+    const o = new OffscreenCanvas(bitmap.width, bitmap.height);
+    const g = o.getContext('2d');
+    g.drawImage(bitmap, 0, 0);
+    const theirs = g.getImageData(0, 0, o.width, o.height).data;
+    let sum = 0;
+    let max = 0;
+    let differing = 0;
+    for (let i = 0; i < theirs.length; i++) {
+      const d = Math.abs(theirs[i] - mine[i]);
+      sum += d;
+      max = Math.max(max, d);
+      if (d) differing++;
+    }
+    return { size: [bitmap.width, bitmap.height], canvas: [c.width, c.height], mean: sum / theirs.length, max, differing, headers };
+  });
+}
