@@ -15,29 +15,11 @@
 //! fused multiply-add on any target) and the table index, so images and counters are equal bit
 //! for bit (asserted across pipelines, volumes and views in `core/tests/shared/batch.rs`).
 
-use crate::pipeline::RaySegment;
+pub use crate::lanes::{LANES, lerp4, whole_lanes};
+use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Interp, Lattice};
 use crate::volume::Voxel;
 use glam::{Vec3, Vec4};
-
-/// Samples per batch.
-pub const LANES: usize = 4;
-
-/// `a + t (b - a)` on four lanes.
-#[inline(always)]
-#[must_use]
-pub fn lerp4(a: Vec4, b: Vec4, t: Vec4) -> Vec4 {
-    a + t * (b - a)
-}
-
-/// Integer values of four lanes holding whole numbers in `[0, 2^23)` (already truncated and
-/// clamped): adding `2^23` puts the integer in the mantissa bits, with no saturating conversion.
-#[inline(always)]
-#[must_use]
-pub fn whole_lanes(t: Vec4) -> [usize; LANES] {
-    const TWO_23: f32 = 8_388_608.0;
-    (t + Vec4::splat(TWO_23)).to_array().map(|v| (v.to_bits() - TWO_23.to_bits()) as usize)
-}
 
 /// Four located cells ([`Lattice::locate`] lane by lane): each lane's cell (origin, corner
 /// offsets; its `f` unused) and the fractional positions, one `Vec4` per axis.

@@ -18,15 +18,12 @@
 //! `samples_leapt` (asserted in the tests for every method). Levoy's pipeline classifies
 //! macrocells from the stored RGBO opacities instead, which is exact for what it resamples.
 
-use crate::pipeline::RaySegment;
+pub use crate::macrocell::{MACROCELL, MinMax, macro_dims, ranges};
+use crate::ray::RaySegment;
 use crate::reconstruction::ValueBound;
 use crate::sampling::{Lattice, trunc_index};
 use crate::transfer::{LUT_SIZE, Lut};
-use crate::volume::{Volume, Voxel, VoxelData};
 use glam::{BVec3A, Vec3, Vec3A};
-
-/// Cells per macrocell side.
-pub const MACROCELL: usize = 8;
 
 /// Relative margin added to every macrocell range for float rounding: a reconstruction's value
 /// is a weighted sum of at most 64 voxels whose computed result may differ from the exact one by
@@ -40,62 +37,6 @@ pub const ROUNDING_MARGIN: f32 = 1e-4;
 pub fn widen(lo: f32, hi: f32, overshoot: f32) -> (f32, f32) {
     let extra = overshoot * (hi - lo) + ROUNDING_MARGIN * lo.abs().max(hi.abs());
     (lo - extra, hi + extra)
-}
-
-/// Per-macrocell value range of a volume, computed once per volume.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MinMax {
-    pub cells: [usize; 3],
-    /// `(min, max)` over each macrocell's voxels, without and with a one-voxel apron.
-    pub range: Vec<(f32, f32)>,
-    pub range_apron: Vec<(f32, f32)>,
-}
-
-impl MinMax {
-    /// Computes the ranges (one pass over the volume per apron).
-    #[must_use]
-    pub fn new(volume: &Volume) -> Self {
-        let dims = volume.dims();
-        let (range, range_apron) = match volume.data() {
-            VoxelData::U8(d) => (ranges(dims, 0, |i| d[i].to_f32()), ranges(dims, 1, |i| d[i].to_f32())),
-            VoxelData::U16(d) => (ranges(dims, 0, |i| d[i].to_f32()), ranges(dims, 1, |i| d[i].to_f32())),
-            VoxelData::F32(d) => (ranges(dims, 0, |i| d[i]), ranges(dims, 1, |i| d[i])),
-        };
-        Self { cells: macro_dims(dims), range, range_apron }
-    }
-}
-
-/// `(min, max)` of `value(linear index)` over each macrocell's voxels `[8b - apron, 8b + 8 + apron]`
-/// (clamped to the volume).
-pub(crate) fn ranges(dims: [usize; 3], apron: usize, value: impl Fn(usize) -> f32) -> Vec<(f32, f32)> {
-    let cells = macro_dims(dims);
-    let lattice = Lattice::new(dims);
-    let span =
-        |b: usize, n: usize| (b * MACROCELL).saturating_sub(apron)..=(b * MACROCELL + MACROCELL + apron).min(n - 1);
-    let mut out = Vec::with_capacity(cells[0] * cells[1] * cells[2]);
-    for bz in 0..cells[2] {
-        for by in 0..cells[1] {
-            for bx in 0..cells[0] {
-                let mut r = (f32::INFINITY, f32::NEG_INFINITY);
-                for k in span(bz, dims[2]) {
-                    for j in span(by, dims[1]) {
-                        for i in span(bx, dims[0]) {
-                            let v = value(lattice.index(i, j, k));
-                            r = (r.0.min(v), r.1.max(v));
-                        }
-                    }
-                }
-                out.push(r);
-            }
-        }
-    }
-    out
-}
-
-/// Macrocells per axis for a volume of `dims` voxels.
-#[must_use]
-pub fn macro_dims(dims: [usize; 3]) -> [usize; 3] {
-    dims.map(|n| n.saturating_sub(1).div_ceil(MACROCELL).max(1))
 }
 
 /// A stretch of a ray's samples inside one macrocell (see [`EmptySpace::run`]).

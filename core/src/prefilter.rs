@@ -31,7 +31,7 @@
 //! stays exact. The coefficients themselves overshoot the voxel range (an interpolating spline
 //! rings), which the lookup table's clamp absorbs in the same monotonic way for samples and ranges.
 
-use crate::empty_space::{MinMax, macro_dims, ranges};
+use crate::macrocell::{MinMax, macro_dims, ranges};
 use crate::reconstruction::Reconstruction;
 use crate::sampling::{Grid, Lattice};
 use crate::volume::{Volume, Voxel, VoxelData};

@@ -27,7 +27,7 @@
 //! ([`Reconstruction::value_bound`]).
 
 use crate::batch::{Cells4, LANES, Located4};
-use crate::pipeline::RaySegment;
+use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Grid, Interp, Lattice, lerp};
 use crate::volume::Voxel;
 use glam::{Vec3, Vec4};
@@ -252,7 +252,7 @@ fn central_from_cell<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, c: &[f32; 8])
         let before = lanes(NEAR[a], |e| grid.at_index(corners[e] - before));
         let after = lanes(NEAR[a], |e| grid.at_index(corners[e | bit] + after));
         // Central differences at the near and the far corner of each edge, lerped along it.
-        crate::batch::lerp4((far - before) * before_scale, (after - near) * after_scale, Vec4::splat(f[a]))
+        crate::lanes::lerp4((far - before) * before_scale, (after - near) * after_scale, Vec4::splat(f[a]))
     };
     let bilerp = |e: Vec4, s: f32, t: f32| lerp(lerp(e.x, e.y, s), lerp(e.z, e.w, s), t);
     let g = Vec3::new(bilerp(edges(0), f.y, f.z), bilerp(edges(1), f.x, f.z), bilerp(edges(2), f.x, f.y));

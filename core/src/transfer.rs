@@ -291,7 +291,7 @@ impl Lut {
     pub fn index4(&self, v: glam::Vec4) -> [usize; 4] {
         use glam::Vec4;
         let x = (v - Vec4::splat(self.lo)) * Vec4::splat(self.scale) + Vec4::splat(0.5);
-        crate::batch::whole_lanes(x.clamp(Vec4::ZERO, Vec4::splat((LUT_SIZE - 1) as f32)).trunc())
+        crate::lanes::whole_lanes(x.clamp(Vec4::ZERO, Vec4::splat((LUT_SIZE - 1) as f32)).trunc())
     }
 
     /// Entry `i` of the table.

@@ -13,7 +13,7 @@
 //!   voxel) read *clamp-to-edge*: the value of the nearest border voxel, so the trilinear field is
 //!   constant along the face normal there. No read ever leaves the voxel array.
 
-use crate::empty_space::MinMax;
+use crate::macrocell::{MinMax, macro_dims, ranges};
 use crate::orientation::Orientation;
 use crate::prefilter::BSplineCoefficients;
 use glam::Vec3;
@@ -366,3 +366,18 @@ fn value_range(data: &VoxelData) -> (f32, f32) {
         VoxelData::F32(v) => fold(v),
     }
 }
+
+impl MinMax {
+    /// Computes the ranges (one pass over the volume per apron).
+    #[must_use]
+    pub fn new(volume: &Volume) -> Self {
+        let dims = volume.dims();
+        let (range, range_apron) = match volume.data() {
+            VoxelData::U8(d) => (ranges(dims, 0, |i| d[i].to_f32()), ranges(dims, 1, |i| d[i].to_f32())),
+            VoxelData::U16(d) => (ranges(dims, 0, |i| d[i].to_f32()), ranges(dims, 1, |i| d[i].to_f32())),
+            VoxelData::F32(d) => (ranges(dims, 0, |i| d[i]), ranges(dims, 1, |i| d[i])),
+        };
+        Self { cells: macro_dims(dims), range, range_apron }
+    }
+}
+

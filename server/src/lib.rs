@@ -24,6 +24,7 @@
 #![forbid(unsafe_code)]
 
 mod api;
+mod body;
 pub mod cache;
 pub mod cli;
 pub mod error;

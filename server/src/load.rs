@@ -12,7 +12,7 @@
 //! Parsing either succeeds and adds one whole volume, or fails and changes nothing.
 
 use crate::AppState;
-use crate::api::{Pace, read_body};
+use crate::body::{Pace, read_body};
 use crate::error::AppError;
 use crate::volumes::{Inserted, check_renderable};
 use crate::volumes::{Source, VolumeEntry};

@@ -8,7 +8,7 @@
 //!   at the cap the listener stops accepting (new connections wait in the kernel's backlog) until
 //!   one closes, so the process never runs out of descriptors and the timeouts free places.
 //! - Body read timeouts and a minimum upload rate are enforced where bodies are read
-//!   ([`crate::api::read_body`]).
+//!   ([`crate::body::read_body`]).
 //! - **Shutdown**: when `shutdown` resolves, the listener closes, every render in flight is
 //!   cancelled at its next tile ([`crate::fair::Scheduler::shut_down`]), connections finish their
 //!   current response and close; after [`Config::shutdown_grace`] the rest are dropped.

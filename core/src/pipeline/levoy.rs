@@ -14,7 +14,8 @@
 use super::{Classified, Kernel, RaySegment, march_ray, march_ray4};
 use crate::batch::{gather4, trilerp4};
 use crate::composite::Accum;
-use crate::empty_space::{self, EmptySpace};
+use crate::empty_space::EmptySpace;
+use crate::macrocell;
 use crate::sampling::{Grid, Lattice, trilerp};
 use crate::shading::Shader;
 use crate::stats::RenderStats;
@@ -162,8 +163,8 @@ impl RgboVolume {
         };
         let dims = volume.dims();
         let max_alpha: Vec<f32> = match &voxels {
-            RgboData::U8(v) => empty_space::ranges(dims, 0, |i| f32::from(v[i][3]) / 255.0),
-            RgboData::F32(v) => empty_space::ranges(dims, 0, |i| v[i][3]),
+            RgboData::U8(v) => macrocell::ranges(dims, 0, |i| f32::from(v[i][3]) / 255.0),
+            RgboData::F32(v) => macrocell::ranges(dims, 0, |i| v[i][3]),
         }
         .into_iter()
         .map(|r| r.1)

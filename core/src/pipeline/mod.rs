@@ -7,6 +7,7 @@ pub mod levoy;
 use crate::camera::{View, intersect_box};
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
+pub use crate::ray::RaySegment;
 use crate::sampling::Lattice;
 use crate::stats::RenderStats;
 use crate::volume::Volume;
@@ -52,15 +53,6 @@ pub struct RaySetup {
     /// Step in world units: `step * min_spacing`.
     pub dt: f32,
     jitter: bool,
-}
-
-/// One ray clipped to the volume: first sample position and per-sample increment (voxel space)
-/// and the sample count.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RaySegment {
-    pub start: Vec3,
-    pub delta: Vec3,
-    pub samples: u32,
 }
 
 impl RaySetup {
