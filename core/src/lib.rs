@@ -39,6 +39,7 @@ mod shading;
 mod stats;
 mod transfer;
 mod volume;
+pub mod wide;
 
 pub use camera::{CameraError, OrbitCamera, Projection, UpAxis, View, intersect_box};
 pub use clock::{Clock, system_clock};
@@ -57,3 +58,4 @@ pub use transfer::{
     correct_opacity,
 };
 pub use volume::{Volume, VolumeError, Voxel, VoxelData, VoxelType};
+pub use voxcast_simd::Path as SimdPath;

@@ -47,4 +47,3 @@ pub fn ranges(dims: [usize; 3], apron: usize, value: impl Fn(usize) -> f32) -> V
 pub fn macro_dims(dims: [usize; 3]) -> [usize; 3] {
     dims.map(|n| n.saturating_sub(1).div_ceil(MACROCELL).max(1))
 }
-

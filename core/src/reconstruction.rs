@@ -162,6 +162,9 @@ pub(crate) trait Reconstruct: Sync {
 pub(crate) trait TrilinearValued: Reconstruct {
     /// Lane `lane`'s gradient from the four-lane cells, equal to `grad` of that sample's `value`.
     fn grad_lane<T: Voxel>(grid: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3;
+    /// The gradient of a sample from its located cell, corner values and interpolation (one
+    /// lane of [`crate::wide::CellsN`]), equal to `grad` of that sample's `value`.
+    fn grad_parts<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, cell: &Cell, it: &Interp) -> Vec3;
 }
 
 #[derive(Debug)]
@@ -196,6 +199,10 @@ impl TrilinearValued for Eq6 {
         let (cell, it) = cells.lane(lane);
         cell.grad_from(&it)
     }
+    #[inline(always)]
+    fn grad_parts<T: Voxel>(_: &Grid<'_, T>, _: &CellIndex, cell: &Cell, it: &Interp) -> Vec3 {
+        cell.grad_from(it)
+    }
 }
 
 impl Reconstruct for Central {
@@ -216,6 +223,10 @@ impl TrilinearValued for Central {
     #[inline(always)]
     fn grad_lane<T: Voxel>(grid: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3 {
         central_from_cell(grid, &cells.at.lane(lane), &cells.c.map(|v| v[lane]))
+    }
+    #[inline(always)]
+    fn grad_parts<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, cell: &Cell, _: &Interp) -> Vec3 {
+        central_from_cell(grid, at, &cell.c)
     }
 }
 

@@ -13,6 +13,7 @@ use crate::shading::{Lighting, LightingError, Shader};
 use crate::stats::RenderStats;
 use crate::transfer::{Lut, TransferError, TransferFunction};
 use crate::volume::{Volume, VoxelData};
+use voxcast_simd::Path as SimdPath;
 
 /// Smallest and largest step, in voxels (the paper's SR).
 pub const STEP_RANGE: (f32, f32) = (0.05, 4.0);
@@ -53,6 +54,11 @@ pub struct RenderSettings {
     /// both pipelines, every reconstruction. The image and the counters are identical either
     /// way; off selects the scalar loop (kept, and tested against).
     pub simd: bool,
+    /// The SIMD path of the batched sample loops (`simd: true`): `None` picks the widest this CPU
+    /// has ([`SimdPath::detect`]: AVX-512F, AVX2 or the baseline SSE2 / simd128), `Some` forces
+    /// one (an unsupported one is an error). The image and the counters are identical on every
+    /// path (asserted); only the speed differs.
+    pub simd_path: Option<SimdPath>,
     /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
     /// the counters are identical either way.
     pub parallel: bool,
@@ -74,6 +80,7 @@ impl Default for RenderSettings {
             empty_space_skipping: true,
             rgbo_precision: RgboPrecision::U8,
             simd: true,
+            simd_path: None,
             parallel: true,
         }
     }
@@ -96,6 +103,9 @@ pub enum RenderError {
     /// The [`Interrupt`] said stop (deadline passed, client gone, shutdown).
     #[error("the render was cancelled")]
     Cancelled,
+    /// [`RenderSettings::simd_path`] names a path this CPU does not have.
+    #[error("simd_path = {0}: this CPU does not support it (supported: {1})")]
+    SimdPathUnsupported(&'static str, String),
 }
 
 /// A caller's hook into the band loop ([`Prepared::with_interrupt`]): [`Gate::go_on`] is asked
@@ -141,6 +151,10 @@ impl RenderSettings {
             range(field, f64::from(v), 0.0, 1.0)?;
         }
         self.lighting.validate()?;
+        if let Some(path) = self.simd_path.filter(|p| !p.supported()) {
+            let names: Vec<&str> = SimdPath::available().into_iter().map(SimdPath::name).collect();
+            return Err(RenderError::SimdPathUnsupported(path.name(), names.join(", ")));
+        }
         Ok(())
     }
 }
@@ -197,6 +211,9 @@ pub struct Prepared<'a> {
     pub rays: RaySetup,
     pub lut: Lut,
     pub shader: Shader,
+    /// The SIMD path the sample loops run on: [`RenderSettings::simd_path`], or the widest this
+    /// CPU has; the baseline for the scalar loop (`simd: false`).
+    pub simd_path: SimdPath,
     /// Checked per tile when set ([`Prepared::with_interrupt`]).
     pub interrupt: Option<Interrupt<'a>>,
     /// Set when the interrupt stopped a tile.
@@ -226,6 +243,11 @@ impl<'a> Prepared<'a> {
             rays: RaySetup::new(volume, view, settings.step, settings.jitter),
             lut,
             shader,
+            simd_path: if settings.simd {
+                settings.simd_path.unwrap_or_else(SimdPath::detect)
+            } else {
+                SimdPath::Baseline
+            },
             interrupt: None,
             stopped: std::sync::atomic::AtomicBool::new(false),
         })
@@ -316,6 +338,7 @@ impl<'a> Prepared<'a> {
                 stats.intermediate_bytes = rgbo.byte_size() as u64;
                 let (skip_threshold, early_termination, simd) = (s.skip_threshold, s.early_termination, s.simd);
                 let lattice = rgbo.lattice;
+                let wide = crate::wide::fits(&lattice);
                 let es = s.empty_space_skipping.then(|| {
                     EmptySpace::from_max_alpha(macro_dims(self.volume.dims()), &rgbo.max_alpha, skip_threshold)
                 });
@@ -323,12 +346,12 @@ impl<'a> Prepared<'a> {
                 let started = clock();
                 let out = match &rgbo.voxels {
                     RgboData::U8(voxels) => self.cast(
-                        &LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty, simd },
+                        &LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty, simd, wide },
                         y0,
                         y1,
                     ),
                     RgboData::F32(voxels) => self.cast(
-                        &LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty, simd },
+                        &LevoyKernel { voxels, lattice, skip_threshold, early_termination, empty, simd, wide },
                         y0,
                         y1,
                     ),
@@ -385,8 +408,9 @@ impl<'a> Prepared<'a> {
         y0: u32,
         y1: u32,
     ) -> (Image, RenderStats) {
+        let wide = crate::wide::fits(&grid.lattice);
         let kernel = self.fused::<T, R>(grid, empty);
-        if self.settings.simd { self.cast(&FusedCells4(kernel), y0, y1) } else { self.cast(&kernel, y0, y1) }
+        if self.settings.simd { self.cast(&FusedCells4 { kernel, wide }, y0, y1) } else { self.cast(&kernel, y0, y1) }
     }
 
     fn fused<'k, T: crate::Voxel, R: Reconstruct>(
@@ -428,8 +452,16 @@ impl<'a> Prepared<'a> {
         (Image { width: w, height: h, rgba }, stats)
     }
 
-    /// Renders rows `y0 ..` of one band into `dst`, in tiles of [`TILE_COLS`] columns.
+    /// Renders rows `y0 ..` of one band into `dst` on the frame's SIMD path: the one place that
+    /// chooses it ([`voxcast_simd::dispatch`] compiles [`Prepared::band_on`] for each path).
     fn band<K: Kernel>(&self, kernel: &K, y0: u32, dst: &mut [u8]) -> RenderStats {
+        voxcast_simd::dispatch(self.simd_path, Band { frame: self, kernel, y0, dst })
+    }
+
+    /// Renders rows `y0 ..` of one band into `dst`, in tiles of [`TILE_COLS`] columns, batches
+    /// of up to `N` samples.
+    #[inline(always)]
+    fn band_on<K: Kernel, const N: usize>(&self, kernel: &K, y0: u32, dst: &mut [u8]) -> RenderStats {
         let w = self.settings.width;
         let rows = (dst.len() / (4 * w as usize)) as u32;
         let bg = self.settings.background;
@@ -448,7 +480,7 @@ impl<'a> Prepared<'a> {
                     let px = match self.rays.segment(x, y0 + dy) {
                         Some(ray) => {
                             stats.rays += 1;
-                            to_rgba8(kernel.march(&ray, &mut stats).over(bg))
+                            to_rgba8(kernel.march::<N>(&ray, &mut stats).over(bg))
                         }
                         None => miss,
                     };
@@ -461,6 +493,22 @@ impl<'a> Prepared<'a> {
             gate.band_done();
         }
         stats
+    }
+}
+
+/// One band as a [`voxcast_simd::Job`].
+struct Band<'f, 'a, 'k, 'd, K> {
+    frame: &'f Prepared<'a>,
+    kernel: &'k K,
+    y0: u32,
+    dst: &'d mut [u8],
+}
+
+impl<K: Kernel> voxcast_simd::Job for Band<'_, '_, '_, '_, K> {
+    type Output = RenderStats;
+    #[inline(always)]
+    fn run<const N: usize>(self) -> RenderStats {
+        self.frame.band_on::<K, N>(self.kernel, self.y0, self.dst)
     }
 }
 

@@ -245,8 +245,8 @@ pub struct LutEntry {
 #[derive(Clone, Debug)]
 pub struct Lut {
     entries: Box<[LutEntry]>,
-    lo: f32,
-    scale: f32,
+    pub(crate) lo: f32,
+    pub(crate) scale: f32,
     /// `step / reference_step`, the opacity-correction exponent.
     pub step_ratio: f32,
     /// Eq. 1 reference in value units per world unit, if gradient opacity is on.

@@ -380,4 +380,3 @@ impl MinMax {
         Self { cells: macro_dims(dims), range, range_apron }
     }
 }
-

@@ -404,4 +404,3 @@ fn not_modified(tag: &str) -> Response {
     r.headers_mut().insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
     r
 }
-

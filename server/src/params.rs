@@ -363,6 +363,8 @@ impl RenderParams {
             // Four-lane sampling: the same image as the scalar loop, so, like empty-space
             // skipping, it is not part of the canonical form (the ETag).
             simd,
+            // The widest SIMD path this CPU has (same image on every path).
+            simd_path: None,
             parallel: true,
         };
 

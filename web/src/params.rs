@@ -187,6 +187,7 @@ impl ViewParams {
             empty_space_skipping: self.empty_space_skipping,
             rgbo_precision,
             simd: self.simd,
+            simd_path: None,
             parallel: false,
         };
         Ok((camera, settings, &self.tf))

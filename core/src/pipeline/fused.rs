@@ -2,7 +2,7 @@
 //! classify the sample, and only when it is visible evaluate its gradient (eq. 6: from the same
 //! eight corners; or another [`crate::reconstruction`]) and shade it. No intermediate volume.
 
-use super::{Classified, Kernel, RaySegment, march_ray, march_ray4};
+use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
 use crate::batch::Cells4;
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
@@ -12,6 +12,7 @@ use crate::shading::Shader;
 use crate::stats::RenderStats;
 use crate::transfer::{Lut, LutEntry};
 use crate::volume::Voxel;
+use crate::wide::CellsN;
 use glam::Vec3;
 
 #[derive(Debug)]
@@ -64,8 +65,8 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
 }
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
-    #[inline]
-    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+    #[inline(always)]
+    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let empty = self.empty.map(|e| (e, &self.grid.lattice));
         march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats))
     }
@@ -78,11 +79,12 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
 pub(crate) struct FusedKernel4<'a, T, R>(pub FusedKernel<'a, T, R>);
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
-    #[inline]
-    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+    /// Four lanes on every path (the cubics' 64 taps weigh on `Vec4`s), compiled for the path.
+    #[inline(always)]
+    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let k = &self.0;
         let empty = k.empty.map(|e| (e, &k.grid.lattice));
-        march_ray4(
+        march_ray_n::<4, _>(
             ray,
             stats,
             empty,
@@ -98,17 +100,45 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
 }
 
 /// [`FusedKernel4`] for the trilinear-valued methods (eq. 6, interpolated central differences):
-/// position, cell, the 7 trilinear lerps and the table index on four lanes ([`Cells4`]); the
-/// gradient per visible lane from the same corners. Images and counters equal [`FusedKernel`]'s.
+/// position, cell, the 7 trilinear lerps and the table index on `N` lanes ([`Cells4`] for four,
+/// [`CellsN`] for the wider paths); the gradient per visible lane from the same corners. Images
+/// and counters equal [`FusedKernel`]'s.
 #[derive(Debug)]
-pub(crate) struct FusedCells4<'a, T, R>(pub FusedKernel<'a, T, R>);
+pub(crate) struct FusedCells4<'a, T, R> {
+    pub kernel: FusedKernel<'a, T, R>,
+    /// The volume's linear indices fit the wide path's `u32` lanes ([`crate::wide::fits`]).
+    pub wide: bool,
+}
 
 impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
-    #[inline]
-    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
-        let k = &self.0;
+    #[inline(always)]
+    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+        let k = &self.kernel;
         let empty = k.empty.map(|e| (e, &k.grid.lattice));
-        march_ray4(
+        if N > 4 && self.wide {
+            return march_ray_n::<N, _>(
+                ray,
+                stats,
+                empty,
+                k.early_termination,
+                |p, stats| k.sample(p, stats),
+                |i| {
+                    let cells = CellsN::<N>::gather(k.grid.data, &k.grid.lattice, ray, i);
+                    (k.lut.index_n(cells.value), cells)
+                },
+                |(index, cells), lane, stats| {
+                    k.classify(
+                        k.lut.entry(index[lane] as usize),
+                        || {
+                            let (at, cell, it) = cells.lane(lane);
+                            R::grad_parts(&k.grid, &at, &cell, &it)
+                        },
+                        stats,
+                    )
+                },
+            );
+        }
+        march_ray_n::<4, _>(
             ray,
             stats,
             empty,

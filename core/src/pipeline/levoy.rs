@@ -11,7 +11,7 @@
 //!   with opacity 0.01 per step keeps only two or three levels per channel, visible as mottling.
 //! - `F32`: sixteen bytes a voxel, no quantisation: the pipeline's own error, without storage's.
 
-use super::{Classified, Kernel, RaySegment, march_ray, march_ray4};
+use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
 use crate::batch::{gather4, trilerp4};
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
@@ -21,6 +21,7 @@ use crate::shading::Shader;
 use crate::stats::RenderStats;
 use crate::transfer::{Lut, TransferFunction};
 use crate::volume::{Volume, Voxel, VoxelData};
+use crate::wide::{F32s, trilerp_n};
 use glam::Vec3;
 
 /// Precision of the stored RGBO voxels (see the module docs).
@@ -255,8 +256,11 @@ pub(crate) struct LevoyKernel<'a, X> {
     pub skip_threshold: f32,
     pub early_termination: f32,
     pub empty: Option<&'a EmptySpace>,
-    /// Four samples at a time ([`crate::batch`]); the image and counters are the same.
+    /// Four samples at a time ([`crate::batch`]), or `N` on the wider paths
+    /// ([`crate::wide`]); the image and counters are the same.
     pub simd: bool,
+    /// The volume's linear indices fit the wide path's `u32` lanes ([`crate::wide::fits`]).
+    pub wide: bool,
 }
 
 impl<X: Texel> LevoyKernel<'_, X> {
@@ -282,13 +286,49 @@ impl<X: Texel> LevoyKernel<'_, X> {
 }
 
 impl<X: Texel> Kernel for LevoyKernel<'_, X> {
-    #[inline]
-    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+    #[inline(always)]
+    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let empty = self.empty.map(|e| (e, &self.lattice));
         if !self.simd {
             return march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats));
         }
-        march_ray4(
+        let finish = |at_f: Vec3, texels: &[X; 8], alpha: f32, stats: &mut RenderStats| {
+            if alpha <= self.skip_threshold {
+                stats.samples_skipped += 1;
+                return None;
+            }
+            Some((Self::colour(texels, at_f), alpha))
+        };
+        if N > 4 && self.wide {
+            return march_ray_n::<N, _>(
+                ray,
+                stats,
+                empty,
+                self.early_termination,
+                |p, stats| self.sample(p, stats),
+                |k| {
+                    // Opacity of N samples on N lanes; colour only for the visible ones.
+                    let at = self.lattice.locate_n::<N>(ray, k);
+                    let mut texels = [[X::default(); 8]; N];
+                    for corner in 0..8 {
+                        let index = at.corner(corner);
+                        for (lane, t) in texels.iter_mut().enumerate() {
+                            t[corner] = self.voxels[index[lane] as usize];
+                        }
+                    }
+                    let mut c = [F32s([0.0; N]); 8];
+                    for (corner, lanes) in c.iter_mut().enumerate() {
+                        for (lane, t) in texels.iter().enumerate() {
+                            lanes.0[lane] = t[corner].channel(3);
+                        }
+                    }
+                    let alpha = trilerp_n(&c, &at.f) * F32s::splat(X::SCALE);
+                    (at, texels, alpha)
+                },
+                |(at, texels, alpha), lane, stats| finish(at.f_lane(lane), &texels[lane], alpha.0[lane], stats),
+            );
+        }
+        march_ray_n::<4, _>(
             ray,
             stats,
             empty,
@@ -306,14 +346,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                 let alpha = trilerp4(&gather4(|lane, corner| texels[lane][corner].channel(3)), &at.f) * X::SCALE;
                 (at, texels, alpha)
             },
-            |(at, texels, alpha), lane, stats| {
-                let alpha = alpha[lane];
-                if alpha <= self.skip_threshold {
-                    stats.samples_skipped += 1;
-                    return None;
-                }
-                Some((Self::colour(&texels[lane], at.f_lane(lane)), alpha))
-            },
+            |(at, texels, alpha), lane, stats| finish(at.f_lane(lane), &texels[lane], alpha[lane], stats),
         )
     }
 }

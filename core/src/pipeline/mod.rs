@@ -109,8 +109,11 @@ pub fn jitter_fraction(px: u32, py: u32) -> f32 {
 /// A pipeline's per-ray work, monomorphised per voxel type and pipeline (no dynamic dispatch in
 /// the sample loop).
 pub(crate) trait Kernel: Sync {
-    /// Marches one clipped ray, counting into `stats`.
-    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum;
+    /// Marches one clipped ray, counting into `stats`, in batches of up to `N` samples where the
+    /// kernel has a batched path ([`voxcast_simd::dispatch`] picks `N` per SIMD path: 4, 8 or
+    /// 16; the image and counters do not depend on it). Implementations are
+    /// `#[inline(always)]`, so that they compile into the dispatch's target-feature function.
+    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum;
 }
 
 /// A classified sample: premultiplied colour and opacity, or `None` when skipped as transparent.
@@ -132,7 +135,9 @@ pub(crate) fn march_ray(
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
 ) -> Accum {
-    walk_ray(ray, stats, empty, |k, end, acc, stats| take_each(ray, k, end, acc, stats, early_termination, &mut sample))
+    walk_ray(ray, stats, empty, SPAN, |k, end, acc, stats| {
+        take_each(ray, k, end, acc, stats, early_termination, &mut sample)
+    })
 }
 
 /// Takes samples `k .. end` one at a time; returns the next sample index and whether the ray
@@ -158,25 +163,26 @@ fn take_each(
     (k, false)
 }
 
-/// [`march_ray`] four samples at a time (see [`crate::batch`]): `classify4(k)` evaluates samples
-/// `k .. k + 4` together (position, cell, trilinear value, table index), then `finish(&lanes,
-/// lane, stats)` completes them one by one, in order, so that compositing, early termination and
-/// every counter are those of the scalar loop. The last samples of a run that do not fill a
-/// batch go through `sample`. Images and counters equal [`march_ray`]'s (asserted).
+/// [`march_ray`] `N` samples at a time (see [`crate::batch`] and [`crate::wide`]):
+/// `classify(k)` evaluates samples `k .. k + N` together (position, cell, trilinear value, table
+/// index), then `finish(&lanes, lane, stats)` completes them one by one, in order, so that
+/// compositing, early termination and every counter are those of the scalar loop. The last
+/// samples of a run that do not fill a batch go through `sample`. Images and counters equal
+/// [`march_ray`]'s (asserted).
 #[inline(always)]
-pub(crate) fn march_ray4<L>(
+pub(crate) fn march_ray_n<const N: usize, L>(
     ray: &RaySegment,
     stats: &mut RenderStats,
     empty: Option<(&EmptySpace, &Lattice)>,
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
-    mut classify4: impl FnMut(u32) -> L,
+    mut classify: impl FnMut(u32) -> L,
     mut finish: impl FnMut(&L, usize, &mut RenderStats) -> Classified,
 ) -> Accum {
-    walk_ray(ray, stats, empty, |mut k, end, acc, stats| {
-        while k + 4 <= end {
-            let lanes = classify4(k);
-            for lane in 0..4 {
+    walk_ray(ray, stats, empty, span(N), |mut k, end, acc, stats| {
+        while k + N as u32 <= end {
+            let lanes = classify(k);
+            for lane in 0..N {
                 k += 1;
                 let classified = finish(&lanes, lane, stats);
                 if composite(acc, stats, classified, early_termination) {
@@ -202,19 +208,26 @@ fn composite(acc: &mut Accum, stats: &mut RenderStats, sample: Classified, early
 }
 
 /// Samples a walk gathers (over consecutive non-empty macrocells) before taking them, when the
-/// ray has that many: long spans fill [`march_ray4`]'s batches, where single macrocell runs are
+/// ray has that many: long spans fill [`march_ray_n`]'s batches, where single macrocell runs are
 /// often shorter than a batch (a ray clips a macrocell's corner).
 const SPAN: u32 = 16;
+
+/// The span for batches of `n` samples: [`SPAN`], or two batches where that is more.
+const fn span(n: usize) -> u32 {
+    let two = 2 * n as u32;
+    if two > SPAN { two } else { SPAN }
+}
 
 /// The macrocell walk: `take(k, end, acc, stats)` takes samples `k .. end` (all in non-empty
 /// macrocells, or the whole ray without empty-space skipping) and returns the next sample index
 /// and whether the ray terminated. Consecutive non-empty runs are joined into spans of at least
-/// [`SPAN`] samples where the ray allows; empty runs are leapt.
+/// `span` samples where the ray allows; empty runs are leapt.
 #[inline(always)]
 fn walk_ray(
     ray: &RaySegment,
     stats: &mut RenderStats,
     empty: Option<(&EmptySpace, &Lattice)>,
+    span: u32,
     mut take: impl FnMut(u32, u32, &mut Accum, &mut RenderStats) -> (u32, bool),
 ) -> Accum {
     let mut acc = Accum::default();
@@ -226,7 +239,7 @@ fn walk_ray(
         match &walk {
             None => end = ray.samples,
             Some((es, walk)) => {
-                while end < ray.samples && end - k < SPAN {
+                while end < ray.samples && end - k < span {
                     let run = es.run(walk, ray.start + ray.delta * end as f32, ray, end);
                     if run.empty {
                         leap_to = Some(run.end);

@@ -7,9 +7,10 @@ use glam::{Vec3, Vec4};
 use voxcast_core::batch::{Cells4, whole_lanes};
 use voxcast_core::procedural::{Field, head_phantom, sample_field};
 use voxcast_core::sampling::{Grid, Lattice};
+use voxcast_core::wide::{CellsN, F32s};
 use voxcast_core::{
-    Lut, OrbitCamera, Pipeline, Preset, Projection, RaySegment, Reconstruction, RenderSettings, RgboPrecision, Volume,
-    VoxelData, render,
+    Lut, OrbitCamera, Pipeline, Preset, Projection, RaySegment, Reconstruction, RenderSettings, RgboPrecision,
+    SimdPath, Volume, VoxelData, render,
 };
 
 /// The phantom as u16 (the CT head's type), to cover every voxel type.
@@ -19,15 +20,25 @@ fn phantom_u16(dims: [usize; 3]) -> Volume {
     Volume::new(dims, [1.0, 1.0, 2.0], VoxelData::U16(d.iter().map(|&x| u16::from(x) * 13).collect())).unwrap()
 }
 
-both! {
-    fn four_lanes_render_the_scalar_image_and_counters_for_every_method() {
+/// Renders every case of the batched path with `settings` against the scalar loop; the frames
+/// and counters must be identical.
+fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
+    {
         let u8_phantom = head_phantom([40, 36, 20]);
         let u16_phantom = phantom_u16([33, 40, 18]);
         let f32_ml = sample_field(&Field::MARSCHNER_LOBB, [25, 25, 25]);
         let cases = [
             (&u8_phantom, Preset::HeadPhantom, OrbitCamera::default()),
-            (&u16_phantom, Preset::CtSkin, OrbitCamera { azimuth_deg: 100.0, elevation_deg: -30.0, ..OrbitCamera::default() }),
-            (&u16_phantom, Preset::CtBone, OrbitCamera { azimuth_deg: 0.0, elevation_deg: 0.0, ..OrbitCamera::default() }),
+            (
+                &u16_phantom,
+                Preset::CtSkin,
+                OrbitCamera { azimuth_deg: 100.0, elevation_deg: -30.0, ..OrbitCamera::default() },
+            ),
+            (
+                &u16_phantom,
+                Preset::CtBone,
+                OrbitCamera { azimuth_deg: 0.0, elevation_deg: 0.0, ..OrbitCamera::default() },
+            ),
             (&f32_ml, Preset::MlIso, OrbitCamera { projection: Projection::Orthographic, ..OrbitCamera::default() }),
             (&u8_phantom, Preset::HeadPhantom, OrbitCamera { zoom: 12.0, ..OrbitCamera::default() }),
         ];
@@ -57,12 +68,23 @@ both! {
                         ..RenderSettings::default()
                     };
                     let scalar = render(volume, &tf, &cam, &RenderSettings { simd: false, ..s }).unwrap();
-                    let lanes = render(volume, &tf, &cam, &RenderSettings { simd: true, ..s }).unwrap();
-                    let what = format!("{preset:?} {pipeline:?} {reconstruction:?} jitter {jitter} ess {empty_space_skipping} step {step}");
+                    let lanes = render(volume, &tf, &cam, &RenderSettings { simd: true, simd_path, ..s }).unwrap();
+                    let what = format!(
+                        "{simd_path:?}: {preset:?} {pipeline:?} {reconstruction:?} jitter {jitter} ess {empty_space_skipping} step {step}"
+                    );
                     assert_eq!(scalar.image, lanes.image, "{what}");
                     let counters = |f: &voxcast_core::Frame| {
                         let t = &f.stats;
-                        [t.rays, t.rays_terminated, t.samples, t.samples_leapt, t.samples_skipped, t.samples_composited, t.samples_gradient, t.samples_shaded]
+                        [
+                            t.rays,
+                            t.rays_terminated,
+                            t.samples,
+                            t.samples_leapt,
+                            t.samples_skipped,
+                            t.samples_composited,
+                            t.samples_gradient,
+                            t.samples_shaded,
+                        ]
                     };
                     assert_eq!(counters(&scalar), counters(&lanes), "{what}");
                     assert!(lanes.stats.samples_composited > 0, "{what}: something is visible");
@@ -71,6 +93,79 @@ both! {
                     }
                 }
             }
+        }
+    }
+}
+
+both! {
+    fn four_lanes_render_the_scalar_image_and_counters_for_every_method() {
+        assert_lanes_match_scalar(Some(SimdPath::Baseline));
+    }
+
+    // Every SIMD path this CPU has (AVX2: 8 lanes, AVX-512F: 16; on wasm32 only the baseline)
+    // renders the scalar loop's image and counters.
+    fn every_simd_path_renders_the_scalar_image_and_counters() {
+        let paths = SimdPath::available();
+        eprintln!("SIMD paths on this machine: {paths:?}");
+        for path in paths.into_iter().filter(|&p| p != SimdPath::Baseline) {
+            assert_lanes_match_scalar(Some(path));
+        }
+        // The default picks the widest one.
+        assert_lanes_match_scalar(None);
+    }
+
+    fn an_unsupported_simd_path_is_a_clear_error() {
+        let volume = head_phantom([8, 8, 8]);
+        let tf = Preset::HeadPhantom.transfer_function();
+        for path in SimdPath::ALL {
+            let s = RenderSettings { width: 8, height: 8, simd_path: Some(path), ..RenderSettings::default() };
+            match render(&volume, &tf, &OrbitCamera::default(), &s) {
+                Ok(_) => assert!(path.supported(), "{path}"),
+                Err(e) => {
+                    assert!(!path.supported(), "{path}: {e}");
+                    assert!(e.to_string().contains(path.name()) && e.to_string().contains("does not support"), "{e}");
+                }
+            }
+        }
+    }
+
+    fn n_located_and_interpolated_cells_equal_scalar_ones() {
+        fn check<const N: usize>(rng: &mut Rng) {
+            let volume = phantom_u16([21, 17, 9]);
+            let VoxelData::U16(data) = volume.data() else { unreachable!("built as u16") };
+            let grid = Grid::new(&volume, data);
+            let lattice = Lattice::new(volume.dims());
+            let lut = Lut::bake(&Preset::CtSkin.transfer_function(), volume.value_range(), 0.5, 1.0);
+            for _ in 0..200 {
+                let start = Vec3::new(rng.range(-3.0, 23.0), rng.range(-3.0, 19.0), rng.range(-3.0, 11.0));
+                let delta = Vec3::new(rng.range(-1.5, 1.5), rng.range(-1.5, 1.5), rng.range(-1.5, 1.5));
+                let ray = RaySegment { start, delta, samples: 96 };
+                let k = (rng.unit() * 70.0) as u32;
+                let cells = CellsN::<N>::gather(data, &lattice, &ray, k);
+                let index = lut.index_n(cells.value);
+                for (lane, &index) in index.iter().enumerate() {
+                    let p = ray.start + ray.delta * (k + lane as u32) as f32;
+                    let at = lattice.locate(p);
+                    let scalar = grid.cell(p);
+                    let it = scalar.interpolate();
+                    let (lane_at, cell, lane_it) = cells.lane(lane);
+                    assert_eq!((lane_at.ijk, lane_at.base, lane_at.dx, lane_at.dy, lane_at.dz), (at.ijk, at.base, at.dx, at.dy, at.dz));
+                    assert_eq!(cell.c, scalar.c);
+                    assert_eq!(cell.f.to_array().map(f32::to_bits), scalar.f.to_array().map(f32::to_bits));
+                    assert_eq!(lane_it.value.to_bits(), it.value.to_bits());
+                    assert_eq!((lane_it.edges, lane_it.faces), (it.edges, it.faces));
+                    assert_eq!(index as usize, lut.index(it.value), "table index of {}", it.value);
+                }
+            }
+        }
+        let mut rng = Rng::new(12);
+        check::<8>(&mut rng);
+        check::<16>(&mut rng);
+        let lut = Lut::bake(&Preset::Ramp.transfer_function(), (0.0, 1.0), 1.0, 1.0);
+        let values = [-5.0, 0.0, 0.5 / 1023.0, 1.0, 7.0, 0.25, 1e30, -1e30];
+        let got = lut.index_n(F32s(values));
+        for (g, &x) in got.iter().zip(&values) {
+            assert_eq!(*g as usize, lut.index(x), "{x}");
         }
     }
 

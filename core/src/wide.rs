@@ -1,0 +1,285 @@
+//! `N` consecutive samples of one ray at a time, for any lane count `N` (8 on the AVX2 path, 16
+//! on AVX-512; [`voxcast_simd`] picks `N` and compiles the kernels for that path's target
+//! features). The four-lane path ([`crate::batch`], glam's `Vec4`) stays the baseline's.
+//!
+//! Lanes are plain arrays (`[f32; N]`, `[u32; N]`) whose operations are loops over the lanes,
+//! which LLVM turns into `N`-wide vector instructions inside the target-feature function; the
+//! voxel gathers stay scalar loads at computed indices (see ARCHITECTURE.md for the measured
+//! choice).
+//!
+//! # Identical to the scalar path
+//! Every lane performs the scalar path's operations in the same order as [`crate::batch`] does
+//! (the same `max` / `min` operand order as SSE2's `maxps` / `minps`, which glam's `clamp` uses;
+//! truncation of clamped, non-negative values through `i32`; lerps as separate multiply and add),
+//! so images and counters are equal bit for bit to the scalar loop and the four-lane path
+//! (asserted per path in `core/tests/shared/batch.rs`).
+
+use crate::ray::RaySegment;
+use crate::sampling::{Cell, CellIndex, Interp, Lattice};
+use crate::transfer::{LUT_SIZE, Lut};
+use crate::volume::Voxel;
+use glam::Vec3;
+
+/// `N` `f32` lanes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct F32s<const N: usize>(pub [f32; N]);
+
+impl<const N: usize> F32s<N> {
+    #[inline(always)]
+    #[must_use]
+    pub fn splat(v: f32) -> Self {
+        Self([v; N])
+    }
+
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f32, f32) -> f32) -> Self {
+        let mut out = [0.0; N];
+        for l in 0..N {
+            out[l] = f(self.0[l], o.0[l]);
+        }
+        Self(out)
+    }
+
+    /// `self > o ? self : o` per lane (SSE's `maxps` and glam's `Vec4::max`).
+    #[inline(always)]
+    #[must_use]
+    pub fn max(self, o: Self) -> Self {
+        self.zip(o, |a, b| if a > b { a } else { b })
+    }
+
+    /// `self < o ? self : o` per lane (SSE's `minps` and glam's `Vec4::min`).
+    #[inline(always)]
+    #[must_use]
+    pub fn min(self, o: Self) -> Self {
+        self.zip(o, |a, b| if a < b { a } else { b })
+    }
+
+    /// Truncation of values in `[0, 2^31)`, exact.
+    #[inline(always)]
+    #[must_use]
+    pub fn trunc_small(self) -> Self {
+        let mut out = [0.0; N];
+        for l in 0..N {
+            out[l] = self.0[l] as i32 as f32;
+        }
+        Self(out)
+    }
+
+    /// The integers of lanes holding whole numbers in `[0, 2^23)`, as [`crate::lanes::whole_lanes`].
+    #[inline(always)]
+    #[must_use]
+    pub fn whole(self) -> [u32; N] {
+        const TWO_23: f32 = 8_388_608.0;
+        let mut out = [0; N];
+        for l in 0..N {
+            out[l] = (self.0[l] + TWO_23).to_bits() - TWO_23.to_bits();
+        }
+        out
+    }
+}
+
+impl<const N: usize> std::ops::Add for F32s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.zip(o, |a, b| a + b)
+    }
+}
+
+impl<const N: usize> std::ops::Sub for F32s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self.zip(o, |a, b| a - b)
+    }
+}
+
+impl<const N: usize> std::ops::Mul for F32s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.zip(o, |a, b| a * b)
+    }
+}
+
+/// `a + t (b - a)` per lane.
+#[inline(always)]
+#[must_use]
+pub fn lerp_n<const N: usize>(a: F32s<N>, b: F32s<N>, t: F32s<N>) -> F32s<N> {
+    a + t * (b - a)
+}
+
+/// Trilinear interpolation of `N` cells' corners: 7 lerps on `N` lanes.
+#[inline(always)]
+#[must_use]
+pub fn trilerp_n<const N: usize>(c: &[F32s<N>; 8], f: &[F32s<N>; 3]) -> F32s<N> {
+    let c00 = lerp_n(c[0], c[1], f[0]);
+    let c10 = lerp_n(c[2], c[3], f[0]);
+    let c01 = lerp_n(c[4], c[5], f[0]);
+    let c11 = lerp_n(c[6], c[7], f[0]);
+    lerp_n(lerp_n(c00, c10, f[1]), lerp_n(c01, c11, f[1]), f[2])
+}
+
+/// `N` located cells, structure of arrays: origin coordinates, far-corner offsets and fractional
+/// positions per lane, and the corner indices (`u32`: a wide kernel runs only on volumes of fewer
+/// than 2^32 voxels, [`fits`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LocatedN<const N: usize> {
+    pub ijk: [[u32; N]; 3],
+    pub base: [u32; N],
+    pub d: [[u32; N]; 3],
+    pub f: [F32s<N>; 3],
+}
+
+/// Whether a lattice's linear indices fit the wide path's `u32` lanes.
+#[must_use]
+pub fn fits(lattice: &Lattice) -> bool {
+    lattice.dims.iter().try_fold(1u64, |a, &n| a.checked_mul(n as u64)).is_some_and(|n| n <= u64::from(u32::MAX))
+}
+
+impl<const N: usize> LocatedN<N> {
+    /// Lane `lane`'s cell, as [`Lattice::locate`] gives it for that sample.
+    #[inline(always)]
+    #[must_use]
+    pub fn lane(&self, lane: usize) -> CellIndex {
+        CellIndex {
+            ijk: self.ijk.map(|a| a[lane] as usize),
+            base: self.base[lane] as usize,
+            dx: self.d[0][lane] as usize,
+            dy: self.d[1][lane] as usize,
+            dz: self.d[2][lane] as usize,
+            f: self.f_lane(lane),
+        }
+    }
+
+    /// Lane `lane`'s fractional position.
+    #[inline(always)]
+    #[must_use]
+    pub fn f_lane(&self, lane: usize) -> Vec3 {
+        Vec3::new(self.f[0].0[lane], self.f[1].0[lane], self.f[2].0[lane])
+    }
+
+    /// Linear indices of every lane's corner `corner` (index `x + 2y + 4z`).
+    #[inline(always)]
+    #[must_use]
+    pub fn corner(&self, corner: usize) -> [u32; N] {
+        let mut out = self.base;
+        for a in 0..3 {
+            if corner >> a & 1 != 0 {
+                for l in 0..N {
+                    out[l] += self.d[a][l];
+                }
+            }
+        }
+        out
+    }
+}
+
+impl Lattice {
+    /// Locates the cells of samples `k .. k + N` of `ray`, as [`Lattice::locate`] does each.
+    #[inline(always)]
+    #[must_use]
+    pub fn locate_n<const N: usize>(&self, ray: &RaySegment, k: u32) -> LocatedN<N> {
+        let mut kf = [0.0; N];
+        for (l, v) in kf.iter_mut().enumerate() {
+            *v = (k + l as u32) as f32;
+        }
+        let kf = F32s(kf);
+        let strides = [1, self.stride_y as u32, self.stride_z as u32];
+        let axis = |start: f32, delta: f32, max: f32| {
+            let p = F32s::splat(start) + F32s::splat(delta) * kf;
+            let top = F32s::splat(max);
+            let q = p.max(F32s::splat(0.0)).min(top);
+            let last_cell = F32s::splat((max - 1.0).max(0.0));
+            let t = q.trunc_small().min(last_cell);
+            let mut whole = [0.0; N];
+            let mut far = [false; N];
+            for l in 0..N {
+                whole[l] = if p.0[l] > max { max } else { t.0[l] };
+                far[l] = p.0[l] >= 0.0 && whole[l] < max;
+            }
+            let whole = F32s(whole);
+            (whole.whole(), far, q - whole)
+        };
+        let axes = [
+            axis(ray.start.x, ray.delta.x, self.max.x),
+            axis(ray.start.y, ray.delta.y, self.max.y),
+            axis(ray.start.z, ray.delta.z, self.max.z),
+        ];
+        let mut base = [0u32; N];
+        let mut d = [[0u32; N]; 3];
+        for l in 0..N {
+            base[l] = axes[0].0[l] + strides[1] * axes[1].0[l] + strides[2] * axes[2].0[l];
+        }
+        for a in 0..3 {
+            for l in 0..N {
+                d[a][l] = if axes[a].1[l] { strides[a] } else { 0 };
+            }
+        }
+        LocatedN { ijk: [axes[0].0, axes[1].0, axes[2].0], base, d, f: [axes[0].2, axes[1].2, axes[2].2] }
+    }
+}
+
+/// `value(index)` of every lane's eight corners, one `F32s` per corner.
+#[inline(always)]
+#[must_use]
+pub fn gather_n<const N: usize>(at: &LocatedN<N>, mut value: impl FnMut(usize) -> f32) -> [F32s<N>; 8] {
+    let mut c = [F32s([0.0; N]); 8];
+    for (corner, lanes) in c.iter_mut().enumerate() {
+        let index = at.corner(corner);
+        for l in 0..N {
+            lanes.0[l] = value(index[l] as usize);
+        }
+    }
+    c
+}
+
+/// `N` scalar cells gathered and interpolated together, keeping the intermediates the fused
+/// gradient (eq. 6) reuses, as [`Cell::interpolate`] does per cell.
+#[derive(Clone, Copy, Debug)]
+pub struct CellsN<const N: usize> {
+    pub at: LocatedN<N>,
+    pub c: [F32s<N>; 8],
+    pub value: F32s<N>,
+    pub edges: [F32s<N>; 4],
+    pub faces: [F32s<N>; 2],
+}
+
+impl<const N: usize> CellsN<N> {
+    /// Gathers the cells of samples `k .. k + N` of `ray` from `data` and interpolates them.
+    #[inline(always)]
+    #[must_use]
+    pub fn gather<T: Voxel>(data: &[T], lattice: &Lattice, ray: &RaySegment, k: u32) -> Self {
+        let at = lattice.locate_n::<N>(ray, k);
+        let c = gather_n(&at, |i| data[i].to_f32());
+        let f = &at.f;
+        let edges =
+            [lerp_n(c[0], c[1], f[0]), lerp_n(c[2], c[3], f[0]), lerp_n(c[4], c[5], f[0]), lerp_n(c[6], c[7], f[0])];
+        let faces = [lerp_n(edges[0], edges[1], f[1]), lerp_n(edges[2], edges[3], f[1])];
+        Self { at, c, value: lerp_n(faces[0], faces[1], f[2]), edges, faces }
+    }
+
+    /// Lane `lane` as the scalar path's located cell, cell and interpolation, bit for bit.
+    #[inline(always)]
+    #[must_use]
+    pub fn lane(&self, lane: usize) -> (CellIndex, Cell, Interp) {
+        let at = self.at.lane(lane);
+        let cell = Cell { c: self.c.map(|v| v.0[lane]), f: at.f };
+        let it = Interp {
+            value: self.value.0[lane],
+            edges: self.edges.map(|v| v.0[lane]),
+            faces: self.faces.map(|v| v.0[lane]),
+        };
+        (at, cell, it)
+    }
+}
+
+impl Lut {
+    /// The table indices of `N` values, as [`Lut::index`] gives each (and [`Lut::index4`]).
+    #[inline(always)]
+    #[must_use]
+    pub fn index_n<const N: usize>(&self, v: F32s<N>) -> [u32; N] {
+        let x = (v - F32s::splat(self.lo)) * F32s::splat(self.scale) + F32s::splat(0.5);
+        x.max(F32s::splat(0.0)).min(F32s::splat((LUT_SIZE - 1) as f32)).trunc_small().whole()
+    }
+}
