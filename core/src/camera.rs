@@ -1,9 +1,14 @@
 //! Orbit camera, perspective or orthographic, and the rays it casts.
 //!
-//! World frame: the volume is centred on the origin (see [`crate::Volume::world_from_voxel`]).
-//! The camera orbits about its [`UpAxis`], `+z` by default: azimuth turns about `z` from the `+x`
-//! axis and elevation tilts towards `+z`. Volumes stored head-down (slice 0 at the top, as the CT
-//! head is) look upright with `UpAxis::MinusZ`.
+//! World frame: LPS patient space (mm) with the volume's centre at the origin (see
+//! [`crate::Volume::world_from_voxel`]): `+x` the patient's left, `+y` posterior, `+z` superior.
+//! The camera orbits about its [`UpAxis`], `+z` (superior) by default: azimuth turns about `z`
+//! from the `+x` axis (left) towards `+y` (posterior), and elevation tilts towards `+z`. The
+//! default view, azimuth -90° and elevation 20°, puts the camera anterior of the patient, a little
+//! above, looking posterior with superior up: a head whose file states its orientation comes up
+//! upright and facing the viewer. A file without orientation is taken as LPS voxel axes
+//! ([`crate::Orientation::IDENTITY`]); one stored head-down (slice 0 at the crown) then looks
+//! upright with `UpAxis::MinusZ`, or with the orientation it lacks given (`LPI`).
 
 use glam::Vec3;
 
@@ -95,7 +100,7 @@ pub struct OrbitCamera {
 impl Default for OrbitCamera {
     fn default() -> Self {
         Self {
-            azimuth_deg: 30.0,
+            azimuth_deg: -90.0,
             elevation_deg: 20.0,
             zoom: 1.0,
             target: Vec3::ZERO,

@@ -8,6 +8,16 @@
 //! patient position of voxel coordinate `p` is `origin + direction * (p * spacing)`.
 //!
 //! A file without orientation gets [`Orientation::IDENTITY`]: voxel axes along L, P, S, origin 0.
+//!
+//! # Rendering is rigid
+//! Rays are turned into the voxel frame by the *nearest rotation* (or rotation with a reflection,
+//! when the file's axes are left-handed) of the direction matrix, [`Orientation::rigid`], never by
+//! a general inverse: lengths and angles stay those of patient space, so the step, the gradients
+//! and the lighting need no correction. A direction matrix a little off orthogonal (rounding in a
+//! file) is thereby orthonormalised; a sheared one (axes not perpendicular, e.g. a gantry-tilted
+//! CT) renders as its nearest rotation, and [`Orientation::shear`] tells readers how far that is
+//! from the file so they can say so in a note ([`Orientation::SHEAR_NOTE`]). The file's matrix is
+//! kept and reported ([`Orientation::direction`], [`Orientation::patient_from_voxel`]).
 
 use glam::{Mat3, Vec3};
 
@@ -15,6 +25,8 @@ use glam::{Mat3, Vec3};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Orientation {
     direction: Mat3,
+    /// The nearest orthogonal matrix to `direction` (same determinant sign).
+    rigid: Mat3,
     origin: Vec3,
 }
 
@@ -37,7 +49,11 @@ impl Default for Orientation {
 
 impl Orientation {
     /// Voxel axes along L, P, S; voxel `(0, 0, 0)` at the origin.
-    pub const IDENTITY: Self = Self { direction: Mat3::IDENTITY, origin: Vec3::ZERO };
+    pub const IDENTITY: Self = Self { direction: Mat3::IDENTITY, rigid: Mat3::IDENTITY, origin: Vec3::ZERO };
+
+    /// [`Orientation::shear`] above which a reader notes that the rendering uses the nearest
+    /// rotation rather than the file's (sheared) axes.
+    pub const SHEAR_NOTE: f32 = 1e-3;
 
     /// Smallest accepted `|det|` of the normalised direction matrix: below it the axes are too
     /// close to coplanar to invert in `f32` ray math.
@@ -60,10 +76,89 @@ impl Orientation {
         }
         let direction = Mat3::from_cols(unit[0], unit[1], unit[2]);
         let det = direction.determinant();
-        if !(det.abs() >= Self::MIN_DET) {
+        if det.is_nan() || det.abs() < Self::MIN_DET {
             return Err(OrientationError::Degenerate { det });
         }
-        Ok(Self { direction, origin: Vec3::from(origin) })
+        let rigid = if direction == Mat3::IDENTITY { Mat3::IDENTITY } else { nearest_orthogonal(direction) };
+        Ok(Self { direction, rigid, origin: Vec3::from(origin) })
+    }
+
+    /// The rotation (with a reflection when `det < 0`) the renderer uses: the orthogonal matrix
+    /// nearest to [`Orientation::direction`] in the Frobenius norm (its polar factor). Exactly the
+    /// direction matrix when that is a signed permutation or the identity.
+    #[must_use]
+    pub fn rigid(&self) -> Mat3 {
+        self.rigid
+    }
+
+    /// How far the file's direction matrix is from [`Orientation::rigid`]: the largest absolute
+    /// difference of an element (0 for an orthonormal matrix, up to rounding).
+    #[must_use]
+    pub fn shear(&self) -> f32 {
+        let d = self.direction - self.rigid;
+        [d.x_axis, d.y_axis, d.z_axis].iter().map(|c| c.abs().max_element()).fold(0.0, f32::max)
+    }
+
+    /// The LPS position (mm) of voxel coordinate `p` of a volume with voxel `spacing`:
+    /// `origin + direction * (p * spacing)` (the file's direction matrix).
+    #[must_use]
+    pub fn patient_from_voxel(&self, p: Vec3, spacing: Vec3) -> Vec3 {
+        self.origin + self.direction * (p * spacing)
+    }
+
+    /// The anatomical letters the voxel axes `i`, `j`, `k` point to most (`L`/`R`, `P`/`A`,
+    /// `S`/`I`), e.g. `LPS` for the identity and `RAS` for a NIfTI-style volume: ITK's and
+    /// MetaImage's `AnatomicalOrientation` code.
+    #[must_use]
+    pub fn code(&self) -> String {
+        [self.direction.x_axis, self.direction.y_axis, self.direction.z_axis]
+            .iter()
+            .map(|c| {
+                let a = c.abs();
+                let (axis, v) = if a.x >= a.y && a.x >= a.z {
+                    (0, c.x)
+                } else if a.y >= a.z {
+                    (1, c.y)
+                } else {
+                    (2, c.z)
+                };
+                let letters = [('L', 'R'), ('P', 'A'), ('S', 'I')];
+                let (pos, neg) = letters.get(axis).copied().unwrap_or(('?', '?'));
+                if v >= 0.0 { pos } else { neg }
+            })
+            .collect()
+    }
+
+    /// An orientation from a three-letter anatomical code (`RAI`, `LPS`, ...: the direction each
+    /// voxel axis `i`, `j`, `k` points to, ITK's convention) and an origin; `None` for a code
+    /// that is not one letter of each of the pairs L/R, P/A, S/I.
+    #[must_use]
+    pub fn from_code(code: &str, origin: [f32; 3]) -> Option<Self> {
+        let mut columns = [[0.0f32; 3]; 3];
+        let mut seen = [false; 3];
+        let mut chars = code.trim().chars();
+        for column in &mut columns {
+            let c = chars.next()?.to_ascii_uppercase();
+            let (axis, sign) = match c {
+                'L' => (0, 1.0),
+                'R' => (0, -1.0),
+                'P' => (1, 1.0),
+                'A' => (1, -1.0),
+                'S' => (2, 1.0),
+                'I' => (2, -1.0),
+                _ => return None,
+            };
+            let slot = seen.get_mut(axis)?;
+            if *slot {
+                return None;
+            }
+            *slot = true;
+            *column.get_mut(axis)? = sign;
+        }
+        if chars.next().is_some() {
+            return None;
+        }
+        Self::new(columns, origin).ok()
     }
 
     /// The direction matrix: column `a` is the unit LPS direction of voxel axis `a`.
@@ -91,6 +186,22 @@ impl Orientation {
     pub fn is_identity_direction(&self) -> bool {
         self.direction == Mat3::IDENTITY
     }
+}
+
+/// The orthogonal polar factor of `m` (Higham's iteration `R <- (R + R^-T) / 2`, in f64), with
+/// `m`'s determinant sign. `m` must be invertible ([`Orientation::MIN_DET`] is checked before).
+fn nearest_orthogonal(m: Mat3) -> Mat3 {
+    let mut r = glam::DMat3::from_cols(m.x_axis.as_dvec3(), m.y_axis.as_dvec3(), m.z_axis.as_dvec3());
+    for _ in 0..64 {
+        let next = (r + r.inverse().transpose()) * 0.5;
+        let change = (next - r).to_cols_array().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        r = next;
+        if change < 1e-15 {
+            break;
+        }
+    }
+    // A signed permutation is its own polar factor and comes out exact (its inverse is exact).
+    Mat3::from_cols(r.x_axis.as_vec3(), r.y_axis.as_vec3(), r.z_axis.as_vec3())
 }
 
 /// What kind of scan a volume is, as far as its file says or its values show. Chooses the

@@ -218,12 +218,18 @@ impl<'a> Prepared<'a> {
         let range = volume.value_range();
         let min_spacing = volume.min_spacing();
         let lut = Lut::bake(transfer, range, settings.step, min_spacing);
-        let shader = Shader::new(&settings.lighting, view.forward, range.1 - range.0, min_spacing);
+        let rays = RaySetup::new(volume, view, settings.step, settings.jitter);
+        // Gradients are taken along the volume's axes: light and view turn with the rays.
+        let mut lighting = settings.lighting;
+        if let crate::shading::Light::Directional(d) = lighting.light {
+            lighting.light = crate::shading::Light::Directional(rays.to_volume_axes(d));
+        }
+        let shader = Shader::new(&lighting, rays.to_volume_axes(view.forward), range.1 - range.0, min_spacing);
         Ok(Self {
             volume,
             transfer,
             settings: *settings,
-            rays: RaySetup::new(volume, view, settings.step, settings.jitter),
+            rays,
             lut,
             shader,
             interrupt: None,

@@ -6,8 +6,11 @@
 //!   `(i, j, k)`. The volume's *domain* is the box `[-0.5, n - 0.5]` on each axis (every voxel owns
 //!   the cube around its centre, as a GPU texture does), so a `1 x N x M` volume has thickness one
 //!   voxel and still renders.
-//! - `world_from_voxel(p) = (p - (n - 1) / 2) * spacing`: the grid is centred on the world origin
-//!   and scaled by the (possibly anisotropic) spacing.
+//! - `world_from_voxel(p) = R ((p - (n - 1) / 2) * spacing)`: the grid is centred on the world
+//!   origin, scaled by the (possibly anisotropic) spacing and turned into LPS patient axes by the
+//!   orientation's rigid part `R` ([`Orientation::rigid`]; the identity for a file without
+//!   orientation, when world = voxel axes as before). So the world frame is patient space (LPS,
+//!   mm) translated to put the volume's centre at the origin: the camera orbits there.
 //! - **Boundary policy**: rays are clipped to the domain box, so nothing outside it is ever sampled.
 //!   Inside the box, positions between a border voxel centre and the box face (the outer half
 //!   voxel) read *clamp-to-edge*: the value of the nearest border voxel, so the trilinear field is
@@ -313,13 +316,29 @@ impl Volume {
     /// World position of voxel coordinate `p` (see the module conventions).
     #[must_use]
     pub fn world_from_voxel(&self, p: Vec3) -> Vec3 {
-        (p - self.centre_voxel()) * self.spacing
+        let axes = (p - self.centre_voxel()) * self.spacing;
+        if self.orientation.is_identity_direction() { axes } else { self.orientation.rigid() * axes }
     }
 
     /// Voxel coordinate of world position `w`; the inverse of [`Volume::world_from_voxel`].
     #[must_use]
     pub fn voxel_from_world(&self, w: Vec3) -> Vec3 {
-        w / self.spacing + self.centre_voxel()
+        let axes = if self.orientation.is_identity_direction() { w } else { self.orientation.rigid().transpose() * w };
+        axes / self.spacing + self.centre_voxel()
+    }
+
+    /// LPS patient position (mm) of voxel coordinate `p`, by the file's direction matrix and
+    /// origin ([`Orientation::patient_from_voxel`]).
+    #[must_use]
+    pub fn patient_from_voxel(&self, p: Vec3) -> Vec3 {
+        self.orientation.patient_from_voxel(p, self.spacing)
+    }
+
+    /// LPS patient position of the volume's centre (voxel coordinate `(n - 1) / 2`): the world
+    /// origin.
+    #[must_use]
+    pub fn patient_centre(&self) -> Vec3 {
+        self.patient_from_voxel(self.centre_voxel())
     }
 
     /// The voxel coordinate that maps to the world origin, `(n - 1) / 2` per axis.

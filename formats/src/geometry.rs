@@ -1,7 +1,103 @@
 //! Spacing and orientation: what headers say about geometry, reduced to what
-//! [`voxcast_core::Volume`] keeps (a positive spacing per axis; no orientation, no origin).
+//! [`voxcast_core::Volume`] keeps: a positive spacing per axis (the norm of each axis's vector
+//! where a header gives vectors) and an [`Orientation`] in LPS patient space (unit direction of
+//! each voxel axis and the position of voxel `(0, 0, 0)`).
 
 use crate::{Format, FormatError};
+use voxcast_core::{Orientation, OrientationError};
+
+/// A patient frame a header names its vectors in, as the signs that turn its `x, y, z` into LPS.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Frame {
+    pub signs: [f64; 3],
+    /// How a note names it (`RAS`, `LPS`, ...).
+    pub name: &'static str,
+}
+
+impl Frame {
+    pub const LPS: Self = Self { signs: [1.0, 1.0, 1.0], name: "LPS" };
+    pub const RAS: Self = Self { signs: [-1.0, -1.0, 1.0], name: "RAS" };
+    pub const LAS: Self = Self { signs: [1.0, -1.0, 1.0], name: "LAS" };
+
+    fn to_lps(self, v: [f64; 3]) -> [f64; 3] {
+        let [a, b, c] = self.signs;
+        let [x, y, z] = v;
+        [a * x, b * y, c * z]
+    }
+}
+
+/// The orientation of a volume whose voxel axes `i, j, k` have the vectors `columns` (any
+/// non-zero length; only the direction is kept) and whose voxel `(0, 0, 0)` sits at `origin`,
+/// both in `frame`. Pushes a note saying what was read (the axes' anatomical code, whether
+/// oblique, the origin) and, for a sheared matrix, that rendering uses its nearest rotation. A
+/// non-finite value, a zero vector or (nearly) coplanar axes are an error naming `field`.
+pub(crate) fn orientation(
+    format: Format,
+    field: &str,
+    line: usize,
+    frame: Frame,
+    columns: [[f64; 3]; 3],
+    origin: [f64; 3],
+    notes: &mut Vec<String>,
+) -> Result<Orientation, FormatError> {
+    let lps = columns.map(|c| frame.to_lps(c));
+    let origin = frame.to_lps(origin);
+    // Normalised in f64 first, so vectors of any magnitude within f64 survive the cast to f32.
+    let mut unit = [[0.0f32; 3]; 3];
+    for (u, c) in unit.iter_mut().zip(&lps) {
+        let n = norm(c);
+        let [x, y, z] = *c;
+        *u = if n.is_finite() && n > 0.0 {
+            [(x / n) as f32, (y / n) as f32, (z / n) as f32]
+        } else {
+            [x as f32, y as f32, z as f32]
+        };
+    }
+    let origin32 = origin.map(|v| v as f32);
+    let o = Orientation::new(unit, origin32).map_err(|e| {
+        let why = match e {
+            OrientationError::NonFinite { .. } => "values must be finite numbers".to_owned(),
+            OrientationError::ZeroAxis { axis } => format!("the vector of voxel axis {axis} is zero"),
+            OrientationError::Degenerate { det } => format!(
+                "the voxel axes are (nearly) coplanar (determinant {det:.2e} of the unit vectors): not an orientation"
+            ),
+        };
+        FormatError::field(format, line, field, why)
+    })?;
+    let kind = if o.is_identity_direction() {
+        "the identity"
+    } else if o.is_axis_aligned() {
+        "axis-aligned"
+    } else {
+        "oblique"
+    };
+    let [ox, oy, oz] = origin32;
+    notes.push(format!(
+        "orientation from {field} ({} frame): voxel axes point {} ({kind}, LPS patient space), voxel (0, 0, 0) at \
+         ({ox}, {oy}, {oz}) mm LPS",
+        frame.name,
+        o.code()
+    ));
+    if o.shear() > Orientation::SHEAR_NOTE {
+        notes.push(format!(
+            "the {field} axes are not perpendicular (up to {:.3} off an orthonormal frame): rendered with the nearest \
+             rotation, without the shear",
+            o.shear()
+        ));
+    }
+    Ok(o)
+}
+
+/// Three finite numbers from `values` (a position or vector), or an error naming `field`.
+pub(crate) fn three(format: Format, field: &str, line: usize, values: &[f64]) -> Result<[f64; 3], FormatError> {
+    let &[x, y, z] = values else {
+        return Err(FormatError::field(format, line, field, format!("{} values, expected 3", values.len())));
+    };
+    if ![x, y, z].iter().all(|v| v.is_finite()) {
+        return Err(FormatError::field(format, line, field, format!("({x}, {y}, {z}) is not three finite numbers")));
+    }
+    Ok([x, y, z])
+}
 
 /// Smallest accepted spacing (in the file's units). Below it the box is too small for `f32` ray
 /// math (and 1e-40 is not even a normal `f32`): such a file would load and render blank.
@@ -51,43 +147,6 @@ pub(crate) fn spacing(
         notes.push(format!("no spacing for axes {unknown:?}: using 1 there"));
     }
     Ok(out)
-}
-
-/// Spacing from direction vectors (one per axis, in any world frame): the norm of each vector.
-/// Also reports, as a note, an orientation that the volume cannot keep.
-pub(crate) fn spacing_from_directions(dirs: &[[f64; 3]; 3], source: &str, notes: &mut Vec<String>) -> [Option<f64>; 3] {
-    let norms = dirs.map(|d| Some(norm(&d)));
-    orientation_note(dirs, source, notes);
-    norms
-}
-
-/// Pushes a note when the direction vectors are not the identity frame: "oblique" when some
-/// axis is not aligned with a world axis, otherwise a flip or permutation. Voxels always stay in
-/// file order; only spacing is kept.
-pub(crate) fn orientation_note(dirs: &[[f64; 3]; 3], source: &str, notes: &mut Vec<String>) {
-    const TOL: f64 = 1e-4;
-    let mut aligned = true;
-    let mut identity = true;
-    for (axis, d) in dirs.iter().enumerate() {
-        let n = norm(d);
-        if n.is_nan() || n <= 0.0 || !n.is_finite() {
-            return; // degenerate: spacing validation reports it
-        }
-        let big = d.iter().filter(|c| (*c / n).abs() > TOL).count();
-        if big != 1 {
-            aligned = false;
-        }
-        if d.get(axis).is_none_or(|c| (c / n - 1.0).abs() > TOL) {
-            identity = false;
-        }
-    }
-    if !aligned {
-        notes.push(format!(
-            "oblique orientation dropped: the {source} is not axis-aligned; only the spacing is kept and voxels stay in file order"
-        ));
-    } else if !identity {
-        notes.push(format!("orientation dropped: the {source} flips or permutes axes; voxels stay in file order"));
-    }
 }
 
 /// The Euclidean norm of a direction vector.

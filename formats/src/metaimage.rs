@@ -10,6 +10,7 @@ use crate::limits::{Declared, Limits};
 use crate::lines::Lines;
 use crate::resolve::{Resolve, fetch};
 use crate::{Format, FormatError, Loaded};
+use voxcast_core::Orientation;
 
 const F: Format = Format::MetaImage;
 
@@ -38,8 +39,12 @@ struct Field<'a> {
 ///   the data is the last bytes of an uncompressed file); `ElementNumberOfChannels = 1`.
 /// - `ElementDataFile = LOCAL` (data follows that line) or a relative file name fetched through
 ///   the [`Resolve`].
-/// - A `TransformMatrix` (or `Rotation`/`Orientation`) other than the identity is reported in
-///   the notes and not applied.
+/// - Orientation, in LPS (ITK's frame): `TransformMatrix` (or `Rotation`/`Orientation`), nine
+///   numbers, each three the direction of voxel axis `i`, `j`, `k` (MetaIO's order); without
+///   one, `AnatomicalOrientation` (ITK's three-letter code naming where each axis comes *from*:
+///   `RAI` is the identity, axes towards L, P, S; `?` letters mean unknown and are ignored);
+///   `Offset` (or `Origin`/`Position`) is the position of voxel `(0, 0, 0)`. A code that
+///   disagrees with the matrix is noted (the matrix wins).
 ///
 /// # Rejected
 /// Other `NDims`, multi-channel or array element types, `ElementDataFile = LIST` or a file
@@ -111,14 +116,7 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
         }
         None => geometry::spacing(F, "ElementSpacing", 0, [None; 3], &mut notes)?,
     };
-    if let Some(f) = get("transformmatrix").or_else(|| get("rotation")).or_else(|| get("orientation")) {
-        let v = floats(f, "TransformMatrix")?;
-        let &[a, b, c, d, e, g, h, i, j] = v.as_slice() else {
-            return Err(FormatError::field(F, f.line, "TransformMatrix", format!("{} values, expected 9", v.len())));
-        };
-        let dirs = [[a, b, c], [d, e, g], [h, i, j]];
-        geometry::orientation_note(&dirs, "TransformMatrix", &mut notes);
-    }
+    let orientation = orientation(&get, &mut notes)?;
 
     let msb = match get("elementbyteordermsb").or_else(|| get("binarydatabyteordermsb")) {
         Some(f) => boolean(f)?,
@@ -207,6 +205,10 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     };
     let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, dims, spacing, voxels)?;
+    let volume = match orientation {
+        Some(o) => volume.with_orientation(o),
+        None => volume,
+    };
     Ok(Loaded { volume, name: String::new(), format: F, source_type: ty, notes, modality: None })
 }
 
@@ -304,4 +306,96 @@ fn floats(f: &Field<'_>, name: &str) -> Result<Vec<f64>, FormatError> {
             t.parse::<f64>().map_err(|_| FormatError::field(F, f.line, name, format!("`{}` is not a number", shown(t))))
         })
         .collect()
+}
+
+/// The orientation of `TransformMatrix` (or `AnatomicalOrientation`) and `Offset`; `None` when
+/// the header states none of them.
+fn orientation<'f>(
+    get: &impl Fn(&str) -> Option<&'f Field<'f>>,
+    notes: &mut Vec<String>,
+) -> Result<Option<Orientation>, FormatError> {
+    let matrix = [("transformmatrix", "TransformMatrix"), ("rotation", "Rotation"), ("orientation", "Orientation")]
+        .into_iter()
+        .find_map(|(k, name)| get(k).map(|f| (f, name)));
+    let offset = [("offset", "Offset"), ("origin", "Origin"), ("position", "Position")]
+        .into_iter()
+        .find_map(|(k, name)| get(k).map(|f| (f, name)));
+    let code = get("anatomicalorientation");
+    let from_code = match code {
+        Some(f) => anatomical(f, notes)?,
+        None => None,
+    };
+    let origin = match offset {
+        Some((f, name)) => (geometry::three(F, name, f.line, &floats(f, name)?)?, f.line, name),
+        None => ([0.0; 3], 0, ""),
+    };
+    let (columns, field, line) = match (matrix, from_code) {
+        (Some((f, name)), _) => {
+            let v = floats(f, name)?;
+            let &[a, b, c, d, e, g, h, i, j] = v.as_slice() else {
+                return Err(FormatError::field(F, f.line, name, format!("{} values, expected 9", v.len())));
+            };
+            ([[a, b, c], [d, e, g], [h, i, j]], name, f.line)
+        }
+        (None, Some(columns)) => (columns, "AnatomicalOrientation", code.map_or(0, |f| f.line)),
+        (None, None) if offset.is_some() => ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], origin.2, origin.1),
+        (None, None) => return Ok(None),
+    };
+    let o = geometry::orientation(F, field, line, geometry::Frame::LPS, columns, origin.0, notes)?;
+    if let (Some(f), Some(code_columns), true) = (code, from_code, matrix.is_some()) {
+        let agrees = geometry::orientation(
+            F,
+            "AnatomicalOrientation",
+            f.line,
+            geometry::Frame::LPS,
+            code_columns,
+            origin.0,
+            &mut Vec::new(),
+        )
+        .is_ok_and(|c| c.code() == o.code());
+        if !agrees {
+            notes.push(format!(
+                "AnatomicalOrientation `{}` disagrees with the matrix (axes towards {}): the matrix is used",
+                f.value.trim(),
+                o.code()
+            ));
+        }
+    }
+    Ok(Some(o))
+}
+
+/// ITK's anatomical code (each letter where an axis comes from) as unit axis vectors in LPS;
+/// `None` for a code with unknown (`?`) letters.
+fn anatomical(f: &Field<'_>, notes: &mut Vec<String>) -> Result<Option<[[f64; 3]; 3]>, FormatError> {
+    let code = f.value.trim().to_ascii_uppercase();
+    if code.contains('?') {
+        notes.push(format!("AnatomicalOrientation `{}` is partly unknown: ignored", f.value.trim()));
+        return Ok(None);
+    }
+    // From-letters: an axis coming from R points to L, and so on.
+    let towards: String = code
+        .chars()
+        .map(|c| match c {
+            'R' => 'L',
+            'L' => 'R',
+            'A' => 'P',
+            'P' => 'A',
+            'I' => 'S',
+            'S' => 'I',
+            other => other,
+        })
+        .collect();
+    let Some(o) = Orientation::from_code(&towards, [0.0; 3]) else {
+        return Err(FormatError::field(
+            F,
+            f.line,
+            "AnatomicalOrientation",
+            format!(
+                "`{}` is not three letters, one of each pair R/L, A/P, I/S (ITK's code, e.g. RAI)",
+                shown(f.value.trim())
+            ),
+        ));
+    };
+    let d = o.direction();
+    Ok(Some([d.x_axis, d.y_axis, d.z_axis].map(|c| c.to_array().map(f64::from))))
 }

@@ -8,6 +8,7 @@ use crate::error::widen;
 use crate::geometry;
 use crate::limits::{Declared, Limits};
 use crate::{Format, FormatError, Loaded};
+use voxcast_core::Orientation;
 
 const F: Format = Format::Nifti;
 const HEADER: usize = 348;
@@ -40,7 +41,11 @@ struct Layout {
 ///   [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`] is refused.
 /// - `scl_slope`/`scl_inter`: applied (giving f32) unless the slope is 0 (no scaling, per the
 ///   standard) or `slope == 1 && inter == 0`.
-/// - the qform/sform orientation is not applied; a non-identity one is reported in the notes.
+/// - orientation (converted from NIfTI's RAS to LPS by negating `x` and `y`): the sform when
+///   `sform_code > 0` (its columns' directions; the spacing stays `pixdim`'s), else the qform
+///   when `qform_code > 0` (quaternion `b, c, d` with `a = sqrt(1 - b² - c² - d²)`, `qfac` from
+///   `pixdim[0]`, `qoffset`), else the standard's method 1 (voxel axes along R, A, S, origin 0,
+///   with a note). A malformed matrix (non-finite, zero or coplanar axes) is refused.
 ///
 /// # Rejected
 /// NIfTI pairs (`ni1`, `.hdr`/`.img`), NIfTI-2, Analyze 7.5 (no magic), complex and RGB
@@ -254,7 +259,7 @@ fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) 
         if p == 0.0 || i > usize::from(h.dim[0]) { None } else { Some(p) }
     };
     let spacing = geometry::spacing(F, "pixdim", 0, [pix(1), pix(2), pix(3)], &mut notes)?;
-    orientation(h, &mut notes);
+    let orientation = orientation(h, &mut notes)?;
 
     let (slope, inter) = (f64::from(h.scl_slope), f64::from(h.scl_inter));
     let voxels = if scaled(slope, inter) {
@@ -263,20 +268,36 @@ fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) 
     } else {
         convert::decode(F, data, layout.ty, endian, layout.count, &mut notes)?
     };
-    let volume = convert::make_volume(F, layout.dims, spacing, voxels)?;
+    let volume = convert::make_volume(F, layout.dims, spacing, voxels)?.with_orientation(orientation);
     let name = String::from_utf8_lossy(&h.descrip).trim_matches(|c: char| c == '\0' || c.is_whitespace()).to_owned();
     Ok(Loaded { volume, name, format: F, source_type: layout.ty, notes, modality: None })
 }
 
-/// Notes a qform/sform that is not the identity frame (the sform wins when both are set).
-fn orientation(h: &NiftiHeader, notes: &mut Vec<String>) {
+/// The orientation the header states: sform when `sform_code > 0`, else qform when
+/// `qform_code > 0`, else NIfTI's method 1 (the voxel grid along the RAS axes).
+fn orientation(h: &NiftiHeader, notes: &mut Vec<String>) -> Result<Orientation, FormatError> {
+    let ras = geometry::Frame::RAS;
     if h.sform_code > 0 {
         let [x, y, z] = [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f64::from));
-        let dirs = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
-        geometry::orientation_note(&dirs, "NIfTI sform", notes);
-    } else if h.qform_code > 0 {
-        let (b, c, d) = (f64::from(h.quatern_b), f64::from(h.quatern_c), f64::from(h.quatern_d));
-        let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+        let columns = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
+        let field = format!("sform (sform_code {})", h.sform_code);
+        return geometry::orientation(F, &field, 0, ras, columns, [x[3], y[3], z[3]], notes);
+    }
+    if h.qform_code > 0 {
+        let (mut b, mut c, mut d) = (f64::from(h.quatern_b), f64::from(h.quatern_c), f64::from(h.quatern_d));
+        let field = format!("qform (qform_code {})", h.qform_code);
+        if ![b, c, d].iter().all(|v| v.is_finite()) {
+            return Err(FormatError::field(F, 0, field, format!("quaternion ({b}, {c}, {d}) is not finite")));
+        }
+        let bcd = b * b + c * c + d * d;
+        // nifti1_io: a rounding-error unit quaternion has a = 0 and b, c, d renormalised.
+        let a = if bcd > 1.0 {
+            let n = bcd.sqrt();
+            (b, c, d) = (b / n, c / n, d / n);
+            0.0
+        } else {
+            (1.0 - bcd).sqrt()
+        };
         let r = [
             [a * a + b * b - c * c - d * d, 2.0 * (b * c - a * d), 2.0 * (b * d + a * c)],
             [2.0 * (b * c + a * d), a * a + c * c - b * b - d * d, 2.0 * (c * d - a * b)],
@@ -284,7 +305,16 @@ fn orientation(h: &NiftiHeader, notes: &mut Vec<String>) {
         ];
         let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
         let [r0, r1, r2] = r;
-        let dirs = [[r0[0], r1[0], r2[0]], [r0[1], r1[1], r2[1]], [r0[2] * qfac, r1[2] * qfac, r2[2] * qfac]];
-        geometry::orientation_note(&dirs, "NIfTI qform", notes);
+        let columns = [[r0[0], r1[0], r2[0]], [r0[1], r1[1], r2[1]], [r0[2] * qfac, r1[2] * qfac, r2[2] * qfac]];
+        let origin = [h.quatern_x, h.quatern_y, h.quatern_z].map(f64::from);
+        return geometry::orientation(F, &field, 0, ras, columns, origin, notes);
     }
+    notes.push(
+        "no orientation (qform_code and sform_code are 0): NIfTI method 1, voxel axes along R, A, S with voxel \
+         (0, 0, 0) at the origin"
+            .into(),
+    );
+    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let mut quiet = Vec::new();
+    geometry::orientation(F, "method 1", 0, ras, identity, [0.0; 3], &mut quiet)
 }

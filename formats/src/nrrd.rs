@@ -10,6 +10,7 @@ use crate::limits::{Declared, Limits};
 use crate::lines::Lines;
 use crate::resolve::{Resolve, fetch};
 use crate::{Format, FormatError, Loaded};
+use voxcast_core::Orientation;
 
 const F: Format = Format::Nrrd;
 /// Most data files a `LIST` or pattern may name.
@@ -63,8 +64,13 @@ impl<'a> Header<'a> {
 ///   float and double (converted per the crate's type policy).
 /// - `encoding`: `raw`, `gzip`/`gz`, `ascii`/`text`/`txt`, `hex`.
 /// - `endian: little|big` (required for multi-byte types in binary encodings).
-/// - `sizes`; `spacings` or `space directions` (spacing = norm of each direction vector; a
-///   non-identity frame is dropped with a note, "oblique" when not axis-aligned).
+/// - `sizes`; `spacings` or `space directions` (spacing = norm of each direction vector).
+/// - orientation from `space directions` (the directions of the three spatial axes) and
+///   `space origin`, in the frame `space` names: `left-posterior-superior`/`LPS`,
+///   `right-anterior-superior`/`RAS`, `left-anterior-superior`/`LAS` (and their `-time`
+///   variants) are turned into LPS; `scanner-xyz`, `3D-right-handed`, `3D-left-handed` (no
+///   anatomical meaning) and a bare `space dimension: 3` are taken as LPS, with a note. A
+///   `space origin` without directions places the axis-aligned grid.
 /// - `line skip` (applied to the data file before decompression), `byte skip` (after
 ///   decompression; `-1` with `raw` means the data is the last bytes of the file).
 /// - `data file: NAME`, `data file: LIST [subdim]` (names on the following header lines) and
@@ -135,6 +141,7 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     };
 
     let spacing = nrrd_spacing(&header, dimension, &axes, &mut notes)?;
+    let orientation = nrrd_orientation(&header, dimension, &axes, &mut notes)?;
 
     let line_skip = match header.get_any(&["line skip", "lineskip"]) {
         Some(f) => parse_num::<usize>(f, "line skip")?,
@@ -208,6 +215,10 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
     drop(data);
     let volume = convert::make_volume(F, dims, spacing, voxels)?;
+    let volume = match orientation {
+        Some(o) => volume.with_orientation(o),
+        None => volume,
+    };
     let name = header.get("content").map(|f| f.value.trim().to_owned()).unwrap_or_default();
     Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None })
 }
@@ -333,7 +344,7 @@ fn nrrd_spacing(
             }
         }
         let raw = if all {
-            geometry::spacing_from_directions(&spatial, "`space directions` matrix", notes)
+            spatial.map(|d| Some(geometry::norm(&d)))
         } else {
             spatial_dirs.map(|d| d.map(|d| geometry::norm(&d)))
         };
@@ -364,6 +375,85 @@ fn nrrd_spacing(
         return geometry::spacing(F, "spacings", f.line, axes.map(|a| vals.get(a).copied().flatten()), notes);
     }
     geometry::spacing(F, "spacings", 0, [None; 3], notes)
+}
+
+/// The patient frame of `space` (or a bare `space dimension: 3`), with a note for frames that
+/// are taken as LPS.
+fn space_frame(header: &Header<'_>, notes: &mut Vec<String>) -> Result<geometry::Frame, FormatError> {
+    let Some(f) = header.get("space") else {
+        if header.get("space dimension").is_some() {
+            notes.push("`space dimension` without `space`: the vectors are taken as LPS".into());
+        } else {
+            notes.push("`space directions` without `space`: the vectors are taken as LPS".into());
+        }
+        return Ok(geometry::Frame::LPS);
+    };
+    let v = f.value.trim().to_ascii_lowercase();
+    let name = v.strip_suffix("-time").unwrap_or(&v);
+    Ok(match name {
+        "left-posterior-superior" | "lps" => geometry::Frame::LPS,
+        "right-anterior-superior" | "ras" => geometry::Frame::RAS,
+        "left-anterior-superior" | "las" => geometry::Frame::LAS,
+        "scanner-xyz" | "3d-right-handed" | "3d-left-handed" => {
+            notes.push(format!("space `{}` has no anatomical meaning: taken as LPS", f.value.trim()));
+            geometry::Frame::LPS
+        }
+        _ => {
+            return Err(FormatError::field(
+                F,
+                f.line,
+                "space",
+                format!(
+                    "`{}` is not a NRRD space (left-posterior-superior, right-anterior-superior, \
+                     left-anterior-superior, scanner-xyz, 3D-right-handed, 3D-left-handed, or their -time variants)",
+                    shown(f.value.trim())
+                ),
+            ));
+        }
+    })
+}
+
+/// The orientation of `space directions` and `space origin`, `None` when the header gives
+/// neither (or an axis's direction is `none`).
+fn nrrd_orientation(
+    header: &Header<'_>,
+    dimension: usize,
+    axes: &[usize; 3],
+    notes: &mut Vec<String>,
+) -> Result<Option<Orientation>, FormatError> {
+    let dirs_field = header.get("space directions");
+    let origin_field = header.get("space origin");
+    if dirs_field.is_none() && origin_field.is_none() {
+        return Ok(None);
+    }
+    let frame = space_frame(header, notes)?;
+    let origin = match origin_field {
+        Some(f) => {
+            let v = directions(f, 1).map_err(|_| {
+                FormatError::field(F, f.line, "space origin", format!("`{}` is not one vector (x,y,z)", shown(f.value)))
+            })?;
+            let o =
+                v.first().copied().flatten().ok_or_else(|| {
+                    FormatError::field(F, f.line, "space origin", "`none` is not a position".to_owned())
+                })?;
+            (o, f.line)
+        }
+        None => ([0.0; 3], 0),
+    };
+    let (columns, line) = match dirs_field {
+        Some(f) => {
+            let dirs = directions(f, dimension)?;
+            let spatial = axes.map(|a| dirs.get(a).copied().flatten());
+            let [Some(i), Some(j), Some(k)] = spatial else {
+                notes.push("a spatial axis's `space directions` is `none`: orientation not applied".into());
+                return Ok(None);
+            };
+            ([i, j, k], f.line)
+        }
+        None => ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], origin.1),
+    };
+    let field = if dirs_field.is_some() { "`space directions`" } else { "`space origin`" };
+    geometry::orientation(F, field, line, frame, columns, origin.0, notes).map(Some)
 }
 
 /// Parses `(x,y,z) (x,y,z) none …`: one vector or `none` per axis.

@@ -28,7 +28,8 @@ fn next_text<'a>(lines: &mut Lines<'a>, expecting: &str) -> Result<&'a str, Form
 /// # Accepted
 /// - `BINARY` (big-endian, as the VTK file-format spec requires) and `ASCII` data.
 /// - `DATASET STRUCTURED_POINTS` with `DIMENSIONS`, `SPACING` or `ASPECT_RATIO` (default 1 with a
-///   note) and `ORIGIN` (ignored, as origins are never kept), in any order.
+///   note), `ORIGIN` and `DIRECTION` (nine numbers, row-major as VTK 9 writes image data: column
+///   `a` is voxel axis `a`'s direction), in any order; VTK's world frame is taken as LPS.
 /// - `POINT_DATA n` (must equal the voxel count) followed by `SCALARS name type [1]` and an
 ///   optional `LOOKUP_TABLE name`; keywords are matched case-insensitively.
 /// - types `unsigned_char`, `char`, `short`, `unsigned_short`, `int`, `unsigned_int`, `float`,
@@ -82,6 +83,8 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
     let mut notes = Vec::new();
     let mut dims: Option<(usize, [u64; 3])> = None;
     let mut spacing: Option<(usize, [f64; 3])> = None;
+    let mut origin: Option<(usize, [f64; 3])> = None;
+    let mut direction: Option<(usize, [[f64; 3]; 3])> = None;
     let point_data = loop {
         let l = next_text(&mut lines, "POINT_DATA")?;
         let mut w = l.split_whitespace();
@@ -93,8 +96,17 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
             "SPACING" | "ASPECT_RATIO" => {
                 spacing = Some((line, three(&args, line, "SPACING", |t| t.parse::<f64>().ok())?))
             }
-            "ORIGIN" => {
-                three(&args, line, "ORIGIN", |t| t.parse::<f64>().ok())?;
+            "ORIGIN" => origin = Some((line, three(&args, line, "ORIGIN", |t| t.parse::<f64>().ok())?)),
+            "DIRECTION" => {
+                let v: Vec<f64> = args
+                    .iter()
+                    .map(|t| t.parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| FormatError::field(F, line, "DIRECTION", "expected nine numbers".to_owned()))?;
+                let &[a, b, c, d, e, g, h, i, j] = v.as_slice() else {
+                    return Err(FormatError::field(F, line, "DIRECTION", format!("{} values, expected 9", v.len())));
+                };
+                direction = Some((line, [[a, d, h], [b, e, i], [c, g, j]]));
             }
             "POINT_DATA" => {
                 let n: u64 = args
@@ -125,6 +137,23 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
     let spacing = match spacing {
         Some((line, s)) => geometry::spacing(F, "SPACING", line, s.map(Some), &mut notes)?,
         None => geometry::spacing(F, "SPACING", 0, [None; 3], &mut notes)?,
+    };
+
+    let orientation = match (direction, origin) {
+        (None, None) => None,
+        (direction, origin) => {
+            let (field, line) = match (direction, origin) {
+                (Some((line, _)), _) => ("DIRECTION", line),
+                (None, Some((line, _))) => ("ORIGIN", line),
+                (None, None) => ("ORIGIN", 0),
+            };
+            let columns = direction.map_or([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], |d| d.1);
+            let origin = origin.map_or([0.0; 3], |o| o.1);
+            if !origin.iter().all(|v| v.is_finite()) {
+                return Err(FormatError::field(F, line, "ORIGIN", format!("{origin:?} is not three finite numbers")));
+            }
+            Some(geometry::orientation(F, field, line, geometry::Frame::LPS, columns, origin, &mut notes)?)
+        }
     };
 
     let sc = next_text(&mut lines, "SCALARS")?;
@@ -180,6 +209,10 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
     };
     let voxels = convert::decode(F, &data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, d.map(|x| usize::try_from(x).unwrap_or(usize::MAX)), spacing, voxels)?;
+    let volume = match orientation {
+        Some(o) => volume.with_orientation(o),
+        None => volume,
+    };
     Ok(Loaded { volume, name: title, format: F, source_type: ty, notes, modality: None })
 }
 

@@ -19,6 +19,7 @@ struct Index {
     vtk_class: Option<String>,
     extent: Vec<i64>,
     spacing: Option<Vec<f64>>,
+    origin: Option<Vec<f64>>,
     direction: Option<Vec<f64>>,
     point_data: Option<Attributes>,
     metadata: Option<Metadata>,
@@ -69,8 +70,8 @@ struct Metadata {
 ///
 /// # Accepted
 /// - `vtkClass: "vtkImageData"` (when present), `extent: [x0, x1, y0, y1, z0, z1]`, `spacing`
-///   (default 1 with a note), `origin` (ignored), `direction` (9 values; a non-identity
-///   direction is reported in the notes and not applied), `metadata.name` (the volume name).
+///   (default 1 with a note), `origin` and `direction` (9 values, column-major as
+///   vtk.js keeps them: each three the direction of one voxel axis; taken as LPS), `metadata.name` (the volume name).
 /// - `pointData.arrays[]`: the array registered with `setScalars`, else the first one; with
 ///   `numberOfComponents: 1`, `dataType` one of `Int8Array`, `Uint8Array`,
 ///   `Uint8ClampedArray`, `Int16Array`, `Uint16Array`, `Int32Array`, `Uint32Array`,
@@ -118,13 +119,26 @@ pub(crate) fn parse(index_json: &[u8], mut resolve: impl Resolve, limits: &Limit
         }
         None => geometry::spacing(F, "spacing", 0, [None; 3], &mut notes)?,
     };
-    if let Some(m) = &index.direction {
-        let &[a, b, c, d, e, g, h, i, j] = m.as_slice() else {
-            return Err(FormatError::field(F, 0, "direction", format!("{} values, expected 9", m.len())));
-        };
-        let dirs = [[a, b, c], [d, e, g], [h, i, j]];
-        geometry::orientation_note(&dirs, "`direction` matrix", &mut notes);
-    }
+    let columns = match &index.direction {
+        Some(m) => {
+            let &[a, b, c, d, e, g, h, i, j] = m.as_slice() else {
+                return Err(FormatError::field(F, 0, "direction", format!("{} values, expected 9", m.len())));
+            };
+            // vtk.js keeps the matrix column-major: each three are one voxel axis's direction.
+            Some([[a, b, c], [d, e, g], [h, i, j]])
+        }
+        None => None,
+    };
+    let origin = index.origin.as_deref().map(|o| geometry::three(F, "origin", 0, o)).transpose()?;
+    let orientation = match (columns, origin) {
+        (None, None) => None,
+        (columns, origin) => {
+            let field = if columns.is_some() { "`direction` and `origin`" } else { "`origin`" };
+            let columns = columns.unwrap_or([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+            let origin = origin.unwrap_or([0.0; 3]);
+            Some(geometry::orientation(F, field, 0, geometry::Frame::LPS, columns, origin, &mut notes)?)
+        }
+    };
 
     let arrays = index.point_data.map(|p| p.arrays).unwrap_or_default();
     let pick = arrays
@@ -195,6 +209,10 @@ pub(crate) fn parse(index_json: &[u8], mut resolve: impl Resolve, limits: &Limit
     };
     let voxels = convert::decode(F, data, ty, endian, count, &mut notes)?;
     let volume = convert::make_volume(F, d.map(|x| usize::try_from(x).unwrap_or(usize::MAX)), spacing, voxels)?;
+    let volume = match orientation {
+        Some(o) => volume.with_orientation(o),
+        None => volume,
+    };
     let name = index.metadata.and_then(|m| m.name).unwrap_or_default();
     Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None })
 }

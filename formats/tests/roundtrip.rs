@@ -150,13 +150,16 @@ fn nrrd_space_directions_and_4d() {
     let l = parse_nrrd(&file, NoDataFiles).unwrap();
     assert_volume(&l, DIMS, [2.0, 1.0, 3.0], ty, &vals, "oblique");
     assert!(l.notes.iter().any(|n| n.contains("oblique")), "{:?}", l.notes);
+    let d = l.volume.orientation().direction();
+    assert_eq!([d.x_axis, d.y_axis, d.z_axis].map(|c| c.to_array()), [[0.0, 1.0, 0.0], [0.6, 0.0, 0.8], [0.0, 0.0, -1.0]]);
 
     let flipped = oblique.replace("(0,2,0) (0.6,0,0.8) (0,0,-3)", "(-2,0,0) (0,1,0) (0,0,3)");
     let mut file = flipped.into_bytes();
     file.extend_from_slice(&bin);
     let l = parse_nrrd(&file, NoDataFiles).unwrap();
-    assert!(l.notes.iter().any(|n| n.contains("flips")), "{:?}", l.notes);
+    assert!(l.notes.iter().any(|n| n.contains("voxel axes point RPS (axis-aligned")), "{:?}", l.notes);
     assert!(!l.notes.iter().any(|n| n.contains("oblique")), "{:?}", l.notes);
+    assert_eq!(l.volume.orientation().code(), "RPS");
 
     let four = "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 1 3 4 5\nspace dimension: 3\n\
                 space directions: none (1,0,0) (0,1,0) (0,0,1)\nkinds: list domain domain domain\nencoding: raw\n\n";
@@ -298,7 +301,8 @@ fn metaimage_detached_header_size_and_element_size() {
     let mut files = Files::new(&[("vol.raw", encode(ty, &vals, Endian::Little))]);
     let l = parse_metaimage(header.as_bytes(), files.resolver()).unwrap();
     assert_volume(&l, DIMS, [2.0; 3], ty, &vals, "ElementSize");
-    assert!(l.notes.iter().any(|n| n.contains("permutes")), "{:?}", l.notes);
+    assert!(l.notes.iter().any(|n| n.contains("voxel axes point PLS (axis-aligned")), "{:?}", l.notes);
+    assert_eq!(l.volume.orientation().code(), "PLS");
 }
 
 // ---- legacy VTK ------------------------------------------------------------------------------
@@ -384,7 +388,7 @@ fn vtkjs_every_type_endian_gzip_or_raw() {
                         parse_vtkjs(index.as_bytes(), files.resolver()).unwrap_or_else(|err| panic!("{ctx}: {err}"));
                     assert_volume(&l, DIMS, [0.5, 1.0, 2.0], ty, &vals, &ctx);
                     assert_eq!(l.name, "vol.vti");
-                    assert!(!l.notes.iter().any(|n| n.contains("orientation")), "{ctx}: {:?}", l.notes);
+                    assert!(l.volume.orientation().is_identity_direction(), "{ctx}: {:?}", l.notes);
                 }
             }
         }

@@ -10,7 +10,7 @@ use crate::empty_space::EmptySpace;
 use crate::sampling::Lattice;
 use crate::stats::RenderStats;
 use crate::volume::Volume;
-use glam::Vec3;
+use glam::{Mat3, Vec3};
 
 /// Which pipeline renders a frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -42,9 +42,16 @@ impl Pipeline {
 /// Per-frame geometry of rays in voxel space. A ray's parameter `t` is in world units, so a step
 /// of `dt` is the same world distance whatever the spacing; samples sit at
 /// `t_near + k dt` for `k = 0 .. ceil((t_far - t_near) / dt)`.
+///
+/// The view lives in the world frame (patient space about the volume's centre,
+/// [`Volume::world_from_voxel`]); rays are turned into the volume's axes by the transpose of the
+/// orientation's rigid part, a rotation, so `t` keeps its length. The volume is never resampled.
 #[derive(Clone, Copy, Debug)]
 pub struct RaySetup {
     pub view: View,
+    /// World to volume axes (`R^T`), `None` when the volume's axes are the world's (identity
+    /// direction: the rays are exactly those of a volume without orientation).
+    axes_from_world: Option<Mat3>,
     centre_voxel: Vec3,
     inv_spacing: Vec3,
     box_lo: Vec3,
@@ -67,8 +74,10 @@ impl RaySetup {
     #[must_use]
     pub fn new(volume: &Volume, view: View, step: f32, jitter: bool) -> Self {
         let (box_lo, box_hi) = volume.voxel_box();
+        let o = volume.orientation();
         Self {
             view,
+            axes_from_world: (!o.is_identity_direction()).then(|| o.rigid().transpose()),
             centre_voxel: volume.centre_voxel(),
             inv_spacing: volume.spacing().recip(),
             box_lo,
@@ -78,12 +87,21 @@ impl RaySetup {
         }
     }
 
+    /// World direction `v` in the volume's axes (where gradients are taken): unchanged for a
+    /// volume with identity direction.
+    #[inline]
+    #[must_use]
+    pub fn to_volume_axes(&self, v: Vec3) -> Vec3 {
+        self.axes_from_world.map_or(v, |m| m * v)
+    }
+
     /// The clipped ray of pixel `(px, py)`, or `None` when it misses the volume. A camera inside
     /// the volume starts its rays at the eye (`t_near` clamped to 0).
     #[inline]
     #[must_use]
     pub fn segment(&self, px: u32, py: u32) -> Option<RaySegment> {
         let (o, d) = self.view.ray(px, py);
+        let (o, d) = (self.to_volume_axes(o), self.to_volume_axes(d));
         let o = o * self.inv_spacing + self.centre_voxel;
         let d = d * self.inv_spacing;
         let (t_near, t_far) = intersect_box(o, d, self.box_lo, self.box_hi)?;
