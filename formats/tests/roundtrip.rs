@@ -151,7 +151,10 @@ fn nrrd_space_directions_and_4d() {
     assert_volume(&l, DIMS, [2.0, 1.0, 3.0], ty, &vals, "oblique");
     assert!(l.notes.iter().any(|n| n.contains("oblique")), "{:?}", l.notes);
     let d = l.volume.orientation().direction();
-    assert_eq!([d.x_axis, d.y_axis, d.z_axis].map(|c| c.to_array()), [[0.0, 1.0, 0.0], [0.6, 0.0, 0.8], [0.0, 0.0, -1.0]]);
+    assert_eq!(
+        [d.x_axis, d.y_axis, d.z_axis].map(|c| c.to_array()),
+        [[0.0, 1.0, 0.0], [0.6, 0.0, 0.8], [0.0, 0.0, -1.0]]
+    );
 
     let flipped = oblique.replace("(0,2,0) (0.6,0,0.8) (0,0,-3)", "(-2,0,0) (0,1,0) (0,0,3)");
     let mut file = flipped.into_bytes();

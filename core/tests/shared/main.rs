@@ -18,6 +18,7 @@ mod common;
 mod composite;
 mod counters;
 mod empty_space;
+mod orientation;
 mod pipelines;
 mod prefilter;
 mod procedural;
