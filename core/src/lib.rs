@@ -40,7 +40,7 @@ mod volume;
 pub use camera::{CameraError, OrbitCamera, Projection, UpAxis, View, intersect_box};
 pub use clock::{Clock, system_clock};
 pub use composite::{Accum, back_to_front, to_rgba8};
-pub use orientation::{Modality, Orientation, OrientationError};
+pub use orientation::{LABEL_MIN_COMPONENT, Modality, Orientation, OrientationError, direction_letters, screen_labels};
 pub use pipeline::levoy::{RgboKey, RgboPrecision, RgboVolume};
 pub use pipeline::{Pipeline, RaySegment, RaySetup, jitter_fraction};
 pub use reconstruction::Reconstruction;

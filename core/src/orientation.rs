@@ -188,6 +188,34 @@ impl Orientation {
     }
 }
 
+/// The anatomical letters of a world (LPS) direction, strongest first: `L`/`R` for `±x`, `P`/`A`
+/// for `±y`, `S`/`I` for `±z`, each component of at least [`LABEL_MIN_COMPONENT`] of the unit
+/// vector (so a direction 45° between left and anterior reads `LA` or `AL`, one within 17° of an
+/// axis a single letter). The viewer's `orientation.js` computes the same letters.
+#[must_use]
+pub fn direction_letters(v: Vec3) -> String {
+    let v = v.normalize_or_zero();
+    let mut parts = [(v.x, 'L', 'R'), (v.y, 'P', 'A'), (v.z, 'S', 'I')];
+    // Stable: equal magnitudes keep the x, y, z order.
+    parts.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
+    parts
+        .iter()
+        .filter(|p| p.0.abs() >= LABEL_MIN_COMPONENT)
+        .map(|&(c, pos, neg)| if c > 0.0 { pos } else { neg })
+        .collect()
+}
+
+/// Smallest component of a unit direction that [`direction_letters`] names (sin 17.5°).
+pub const LABEL_MIN_COMPONENT: f32 = 0.3;
+
+/// The patient directions at the four edges of a view whose screen right and up are the world
+/// (LPS) vectors `right` and `up`: `[left, right, top, bottom]`, e.g. `["R", "L", "S", "I"]` for
+/// the default anterior view (the patient's left on the viewer's right, as when facing them).
+#[must_use]
+pub fn screen_labels(right: Vec3, up: Vec3) -> [String; 4] {
+    [direction_letters(-right), direction_letters(right), direction_letters(up), direction_letters(-up)]
+}
+
 /// The orthogonal polar factor of `m` (Higham's iteration `R <- (R + R^-T) / 2`, in f64), with
 /// `m`'s determinant sign. `m` must be invertible ([`Orientation::MIN_DET`] is checked before).
 fn nearest_orthogonal(m: Mat3) -> Mat3 {

@@ -262,6 +262,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let pipeline = params.settings.pipeline;
     let auto = params.auto;
     let volume_id = entry.id.clone();
+    let labels = crate::orientation::orientation_labels(&params);
     let state = s.clone();
     let deadline = Instant::now() + s.config.render_timeout;
     let cancel = Arc::new(AtomicBool::new(false));
@@ -344,6 +345,9 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     }
     if let Ok(v) = HeaderValue::from_str(&volume_id) {
         h.insert(HeaderName::from_static("x-volume"), v);
+    }
+    if let Ok(v) = HeaderValue::from_str(&labels) {
+        h.insert(HeaderName::from_static("x-orientation-labels"), v);
     }
     Ok(response)
 }

@@ -41,6 +41,12 @@ struct ServeArgs {
     /// read their data files only from their own folder.
     #[arg(long = "volume", value_name = "PATH")]
     volumes: Vec<PathBuf>,
+    /// The orientation of a `--volume` whose file states none or a wrong one (repeatable): its
+    /// name (the file name without extensions, e.g. `CThead`) and the patient directions its
+    /// voxel axes i, j, k point to, e.g. `CThead=LPI` for slices stored crown first. Replaces the
+    /// file's direction (the origin is kept), with a note.
+    #[arg(long = "orientation", value_name = "NAME=AXES")]
+    orientations: Vec<String>,
     /// Folder of the web viewer's static files, served at `/`; without an index.html there, `/`
     /// is a small page of server-rendered previews.
     #[arg(long, default_value = "web/dist", value_name = "DIR")]
@@ -106,6 +112,10 @@ struct RenderArgs {
     /// The volume file to render [default: the embedded head phantom].
     #[arg(long, value_name = "PATH")]
     volume: Option<PathBuf>,
+    /// The patient directions the volume's voxel axes i, j, k point to, e.g. `LPI`, replacing the
+    /// file's (see `serve --orientation`).
+    #[arg(long, value_name = "AXES")]
+    orientation: Option<String>,
     /// A JSON body as for `POST /api/render` (may carry a full transfer_function).
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -164,9 +174,14 @@ fn mib(mb: usize) -> usize {
 
 fn serve(args: &ServeArgs) -> anyhow::Result<()> {
     let state = AppState::with_default_volume(args.config());
+    let assumed = crate::orientation::parse_assumed(&args.orientations)?;
     for path in &args.volumes {
         let room = state.volumes.max_bytes().saturating_sub(state.volumes.bytes());
         let entry = load::load_path_within(path, room)?;
+        let entry = match assumed.iter().find(|(name, _)| name.eq_ignore_ascii_case(&entry.name)) {
+            Some((_, axes)) => crate::orientation::assume(entry, axes)?,
+            None => entry,
+        };
         let inserted = state.volumes.insert(entry).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message))?;
         if let crate::volumes::Inserted::Existing(e) = &inserted {
             eprintln!("voxcast: {} holds the same voxels as `{}`, not loaded again", path.display(), e.id);
@@ -231,6 +246,10 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let entry = match &args.volume {
         Some(path) => load::load_path(path)?,
         None => head_phantom_entry(),
+    };
+    let entry = match &args.orientation {
+        Some(axes) => crate::orientation::assume(entry, axes)?,
+        None => entry,
     };
     let mut fields = match &args.json {
         Some(path) => {

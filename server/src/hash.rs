@@ -82,7 +82,9 @@ pub fn hash_bytes(bytes: &[u8]) -> u128 {
     h.finish()
 }
 
-/// Hash of a volume's content: voxel type, dims, spacing and every voxel (little-endian).
+/// Hash of a volume's content: voxel type, dims, spacing, every voxel (little-endian) and, when it
+/// is not the identity, the orientation (direction and origin; so a volume without orientation
+/// keeps the hash it had before orientations were read).
 #[must_use]
 pub fn volume_hash(volume: &Volume) -> u128 {
     let mut h = Hasher128::default();
@@ -97,6 +99,13 @@ pub fn volume_hash(volume: &Volume) -> u128 {
         VoxelData::U8(v) => h.write(v),
         VoxelData::U16(v) => v.chunks(4096).for_each(|c| h.write(&le_bytes(c, |x| x.to_le_bytes()))),
         VoxelData::F32(v) => v.chunks(4096).for_each(|c| h.write(&le_bytes(c, |x| x.to_bits().to_le_bytes()))),
+    }
+    let o = volume.orientation();
+    if *o != voxcast_core::Orientation::IDENTITY {
+        h.write(b"orientation");
+        for x in o.direction().to_cols_array().iter().chain(o.origin().to_array().iter()) {
+            h.write(&x.to_bits().to_le_bytes());
+        }
     }
     h.finish()
 }

@@ -34,6 +34,7 @@ pub mod json;
 pub mod limit;
 pub mod load;
 pub mod metrics;
+pub mod orientation;
 mod page;
 pub mod params;
 pub mod render;

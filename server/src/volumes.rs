@@ -1,8 +1,9 @@
 //! The volume registry (ids, names, content hashes, a memory budget) and the compact binary
 //! form of `GET /api/volumes/{id}/data`.
 //!
-//! # Binary volume format (`application/x-voxcast-volume`, version 1)
-//! A 64-byte header, then the voxels. All numbers little-endian.
+//! # Binary volume format (`application/x-voxcast-volume`, version 2)
+//! A 128-byte header, then the voxels. All numbers little-endian. Version 1 (64-byte header,
+//! no orientation: the identity) is still read.
 //!
 //! | offset | type | field |
 //! |---|---|---|
@@ -12,12 +13,15 @@
 //! | 12 | `u32 x 3` | dims `nx, ny, nz` |
 //! | 24 | `f32 x 3` | spacing `sx, sy, sz` (world units per voxel) |
 //! | 36 | `f32 x 2` | value range `min, max` |
-//! | 44 | `u32` | offset of the voxels in bytes (64 in version 1; readers must honour it) |
+//! | 44 | `u32` | offset of the voxels in bytes (128 in version 2, 64 in version 1; readers must honour it) |
 //! | 48 | `u64` | byte length of the voxels, `nx * ny * nz * bytes_per_voxel` |
 //! | 56 | `[u8; 8]` | reserved, zero |
-//! | 64 | | voxels, x fastest, then y, then z |
+//! | 64 | `f32 x 9` | direction in LPS: the unit vectors of voxel axes `i`, `j`, `k`, three each (version 2) |
+//! | 100 | `f32 x 3` | LPS position (mm) of voxel `(0, 0, 0)` (version 2) |
+//! | 112 | `[u8; 16]` | reserved, zero |
+//! | 128 | | voxels, x fastest, then y, then z |
 //!
-//! The offset 64 keeps the voxels aligned for a `Uint16Array`/`Float32Array` view in a browser.
+//! The offset 128 keeps the voxels aligned for a `Uint16Array`/`Float32Array` view in a browser.
 
 use crate::error::AppError;
 use crate::hash::{hex, volume_hash};
@@ -28,7 +32,7 @@ use voxcast_core::{Preset, Volume, VoxelData, VoxelType};
 /// Magic bytes of the binary volume format.
 pub const MAGIC: &[u8; 4] = b"VXCV";
 /// Header bytes; the voxels follow.
-pub const HEADER_BYTES: usize = 64;
+pub const HEADER_BYTES: usize = 128;
 /// Media type of the binary volume format.
 pub const MEDIA_TYPE: &str = "application/x-voxcast-volume";
 
@@ -77,6 +81,9 @@ pub struct VolumeInfo<'a> {
     pub default_preset: &'a str,
     pub notes: &'a [String],
     pub data_url: String,
+    /// Where the volume sits in LPS patient space (`direction`, `origin`, `axes`, ...).
+    #[serde(flatten)]
+    pub orientation: crate::orientation::OrientationInfo,
 }
 
 impl VolumeEntry {
@@ -105,6 +112,7 @@ impl VolumeEntry {
             default_preset: self.default_preset.name(),
             notes: &self.notes,
             data_url: format!("/api/volumes/{}/data", self.id),
+            orientation: crate::orientation::OrientationInfo::of(v),
         }
     }
 }
@@ -379,7 +387,7 @@ pub fn encode_volume(volume: &Volume) -> Vec<u8> {
     out
 }
 
-/// The 64-byte header of the binary volume format.
+/// The 128-byte header of the binary volume format.
 #[must_use]
 pub fn encode_header(volume: &Volume) -> Vec<u8> {
     let dims = volume.dims();
@@ -391,7 +399,7 @@ pub fn encode_header(volume: &Volume) -> Vec<u8> {
     };
     let mut out = Vec::with_capacity(HEADER_BYTES + volume.byte_size());
     out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&1u32.to_le_bytes());
+    out.extend_from_slice(&2u32.to_le_bytes());
     out.extend_from_slice(&code.to_le_bytes());
     for d in dims {
         out.extend_from_slice(&(d as u32).to_le_bytes());
@@ -403,6 +411,11 @@ pub fn encode_header(volume: &Volume) -> Vec<u8> {
     out.extend_from_slice(&hi.to_le_bytes());
     out.extend_from_slice(&(HEADER_BYTES as u32).to_le_bytes());
     out.extend_from_slice(&(volume.byte_size() as u64).to_le_bytes());
+    out.resize(64, 0);
+    let o = volume.orientation();
+    for x in o.direction().to_cols_array().iter().chain(o.origin().to_array().iter()) {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
     out.resize(HEADER_BYTES, 0);
     out
 }
@@ -498,12 +511,23 @@ impl http_body::Body for VolumeStream {
 pub fn decode_volume(bytes: &[u8]) -> Result<Volume, String> {
     let u32_at = |o: usize| bytes.get(o..o + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
     let f32_at = |o: usize| u32_at(o).map(f32::from_bits);
-    if bytes.len() < HEADER_BYTES || &bytes[..4] != MAGIC {
-        return Err("not a voxcast volume (magic VXCV, 64-byte header)".into());
+    if bytes.len() < 64 || &bytes[..4] != MAGIC {
+        return Err("not a voxcast volume (magic VXCV, 64- or 128-byte header)".into());
     }
-    if u32_at(4) != Some(1) {
-        return Err(format!("unsupported version {:?}", u32_at(4)));
+    let version = u32_at(4);
+    if !matches!(version, Some(1 | 2)) {
+        return Err(format!("unsupported version {version:?}"));
     }
+    let orientation = if version == Some(2) {
+        if bytes.len() < HEADER_BYTES {
+            return Err("truncated version 2 header (128 bytes)".into());
+        }
+        let v = |i: usize| f32_at(64 + 4 * i).unwrap_or(f32::NAN);
+        let col = |a: usize| [v(3 * a), v(3 * a + 1), v(3 * a + 2)];
+        voxcast_core::Orientation::new([col(0), col(1), col(2)], [v(9), v(10), v(11)]).map_err(|e| e.to_string())?
+    } else {
+        voxcast_core::Orientation::IDENTITY
+    };
     let dims = [0, 1, 2].map(|i| u32_at(12 + 4 * i).unwrap_or(0) as usize);
     let spacing = [0, 1, 2].map(|i| f32_at(24 + 4 * i).unwrap_or(0.0));
     let offset = u32_at(44).unwrap_or(0) as usize;
@@ -514,7 +538,7 @@ pub fn decode_volume(bytes: &[u8]) -> Result<Volume, String> {
         Some(2) => VoxelData::F32(body.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()),
         other => return Err(format!("unknown voxel type {other:?}")),
     };
-    Volume::new(dims, spacing, data).map_err(|e| e.to_string())
+    Ok(Volume::new(dims, spacing, data).map_err(|e| e.to_string())?.with_orientation(orientation))
 }
 
 #[cfg(test)]
@@ -540,6 +564,13 @@ mod tests {
             let bytes = encode_volume(&v);
             assert_eq!(bytes.len(), HEADER_BYTES + v.byte_size());
             assert_eq!(decode_volume(&bytes).unwrap(), v);
+            let o =
+                voxcast_core::Orientation::new([[0.0, 0.6, 0.8], [-1.0, 0.0, 0.0], [0.0, -0.8, 0.6]], [1.0, -2.5, 3.0])
+                    .unwrap();
+            let v = v.with_orientation(o);
+            let bytes = encode_volume(&v);
+            assert_eq!(decode_volume(&bytes).unwrap(), v);
+            assert_eq!(decode_volume(&bytes).unwrap().orientation(), &o);
         }
     }
 }

@@ -4,7 +4,9 @@
 
 use crate::bench;
 use crate::params::ViewParams;
-use crate::session::{Session, session_from_files, volume_from_le_bytes, volume_from_vxcv, voxel_type_from_name};
+use crate::session::{
+    Session, orientation_from_numbers, session_from_files, volume_from_le_bytes, volume_from_vxcv, voxel_type_from_name,
+};
 use voxcast_core::{STEP_RANGE, TransferFunction};
 use wasm_bindgen::prelude::*;
 
@@ -38,20 +40,24 @@ impl Engine {
         Self::wrap(bench::phantom_session())
     }
 
-    /// A volume from little-endian voxels (x fastest), as [`Engine::voxel_bytes`] gives them.
+    /// A volume from little-endian voxels (x fastest), as [`Engine::voxel_bytes`] gives them,
+    /// placed in patient space by `orientation` (12 numbers as `info().orientation` gives them;
+    /// empty for none).
     pub fn from_voxels(
         name: &str,
         dims: &[u32],
         spacing: &[f32],
         voxel_type: &str,
         bytes: &[u8],
+        orientation: &[f32],
     ) -> Result<Engine, JsError> {
         let dims: [u32; 3] = dims.try_into().map_err(|_| js_error("dims: expected 3 numbers"))?;
         let spacing: [f32; 3] = spacing.try_into().map_err(|_| js_error("spacing: expected 3 numbers"))?;
         let ty = voxel_type_from_name(voxel_type)
             .ok_or_else(|| js_error(format!("voxel type {voxel_type:?}: expected u8, u16 or f32")))?;
+        let orientation = orientation_from_numbers(orientation).map_err(js_error)?;
         let volume = volume_from_le_bytes(dims.map(|d| d as usize), spacing, ty, bytes).map_err(js_error)?;
-        Ok(Self::wrap(Session::new(volume, name, vec![])))
+        Ok(Self::wrap(Session::new(volume.with_orientation(orientation), name, vec![])))
     }
 
     /// A volume in the server's binary form (`GET /api/volumes/{id}/data`), named `name`.

@@ -43,6 +43,11 @@ pub struct VolumeInfo {
     pub range: [f32; 2],
     pub bytes: usize,
     pub notes: Vec<String>,
+    /// Where the volume sits in LPS patient space: the unit directions of voxel axes i, j, k
+    /// (three numbers each), then the position (mm) of voxel (0, 0, 0).
+    pub orientation: [f32; 12],
+    /// The patient directions the voxel axes point to most (`LPS` for none given).
+    pub axes: String,
 }
 
 /// A band's counters as the page reads them: the band's place and the core's
@@ -88,23 +93,50 @@ pub fn volume_from_le_bytes(
     Volume::new(dims, spacing, data).map_err(|e| e.to_string())
 }
 
+/// An orientation as 12 numbers: the direction of voxel axes i, j, k, then the origin.
+#[must_use]
+pub fn orientation_numbers(o: &voxcast_core::Orientation) -> [f32; 12] {
+    let mut out = [0.0; 12];
+    let d = o.direction().to_cols_array();
+    out[..9].copy_from_slice(&d);
+    out[9..].copy_from_slice(&o.origin().to_array());
+    out
+}
+
+/// The inverse of [`orientation_numbers`]; an empty slice is the identity.
+pub fn orientation_from_numbers(v: &[f32]) -> Result<voxcast_core::Orientation, String> {
+    if v.is_empty() {
+        return Ok(voxcast_core::Orientation::IDENTITY);
+    }
+    let &[a, b, c, d, e, f, g, h, i, x, y, z] = v else {
+        return Err(format!("orientation: expected 12 numbers (3 axis directions and an origin), got {}", v.len()));
+    };
+    voxcast_core::Orientation::new([[a, b, c], [d, e, f], [g, h, i]], [x, y, z])
+        .map_err(|e| format!("orientation: {e}"))
+}
+
 /// Magic of the server's binary volume form (`GET /api/volumes/{id}/data`, `docs/api.md`).
 pub const VXCV_MAGIC: &[u8; 4] = b"VXCV";
 
-/// Decodes the server's binary volume form, version 1: a 64-byte little-endian header (magic
+/// Decodes the server's binary volume form, version 2 (a 128-byte little-endian header: magic
 /// `VXCV`, version, voxel type 0/1/2 = u8/u16/f32, dims, spacing, value range, voxel offset,
-/// voxel byte length), then the voxels, x fastest.
+/// voxel byte length, then at byte 64 the LPS direction of voxel axes i, j, k and the origin)
+/// or version 1 (the first 64 bytes, no orientation), then the voxels, x fastest.
 pub fn volume_from_vxcv(bytes: &[u8]) -> Result<Volume, String> {
-    const HEADER: usize = 64;
-    if bytes.len() < HEADER || &bytes[..4] != VXCV_MAGIC {
-        return Err("not a voxcast volume (magic VXCV, 64-byte header)".into());
+    const HEADER_V1: usize = 64;
+    const HEADER_V2: usize = 128;
+    if bytes.len() < HEADER_V1 || &bytes[..4] != VXCV_MAGIC {
+        return Err("not a voxcast volume (magic VXCV, 64- or 128-byte header)".into());
     }
     let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
     let f32_at = |o: usize| f32::from_bits(u32_at(o));
     let version = u32_at(4);
-    if version != 1 {
-        return Err(format!("voxcast volume version {version}: this viewer reads version 1"));
-    }
+    let header = match version {
+        1 => HEADER_V1,
+        2 if bytes.len() >= HEADER_V2 => HEADER_V2,
+        2 => return Err("voxcast volume: truncated version 2 header (128 bytes)".into()),
+        _ => return Err(format!("voxcast volume version {version}: this viewer reads versions 1 and 2")),
+    };
     let voxel_type = match u32_at(8) {
         0 => VoxelType::U8,
         1 => VoxelType::U16,
@@ -116,11 +148,19 @@ pub fn volume_from_vxcv(bytes: &[u8]) -> Result<Volume, String> {
     let offset = u32_at(44) as usize;
     let len = u64::from(u32_at(48)) | (u64::from(u32_at(52)) << 32);
     let end =
-        usize::try_from(len).ok().and_then(|l| offset.checked_add(l)).filter(|&e| offset >= HEADER && e <= bytes.len());
+        usize::try_from(len).ok().and_then(|l| offset.checked_add(l)).filter(|&e| offset >= header && e <= bytes.len());
     let end = end.ok_or_else(|| {
         format!("voxcast volume: {len} voxel bytes at offset {offset} overrun the {} bytes received", bytes.len())
     })?;
-    volume_from_le_bytes(dims, spacing, voxel_type, &bytes[offset..end])
+    let orientation = if version == 2 {
+        let v = |i: usize| f32_at(64 + 4 * i);
+        let col = |a: usize| [v(3 * a), v(3 * a + 1), v(3 * a + 2)];
+        voxcast_core::Orientation::new([col(0), col(1), col(2)], [v(9), v(10), v(11)])
+            .map_err(|e| format!("voxcast volume: orientation: {e}"))?
+    } else {
+        voxcast_core::Orientation::IDENTITY
+    };
+    Ok(volume_from_le_bytes(dims, spacing, voxel_type, &bytes[offset..end])?.with_orientation(orientation))
 }
 
 /// Parses dropped files with the server's parsers: the header (`.nhdr`, `.mhd`, vtk.js
@@ -180,6 +220,8 @@ impl Session {
             range: [lo, hi],
             bytes: v.byte_size(),
             notes: self.notes.clone(),
+            orientation: orientation_numbers(v.orientation()),
+            axes: v.orientation().code(),
         }
     }
 
@@ -392,6 +434,23 @@ mod tests {
         assert!(volume_from_vxcv(&good[..good.len() - 1]).unwrap_err().contains("overrun"));
         assert!(volume_from_vxcv(&good[..40]).is_err());
         assert!(volume_from_vxcv(&vxcv(9, [2, 2, 2], [1.0; 3], &[7; 8])).unwrap_err().contains("type 9"));
+        // Version 2 carries the orientation at byte 64 and the voxels at 128.
+        let mut v2 = good[..64].to_vec();
+        v2[4] = 2;
+        v2[44] = 128;
+        let (dir, origin) = ([0.0f32, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0], [5.0f32, -6.0, 7.5]);
+        for x in dir.iter().chain(&origin) {
+            v2.extend(x.to_le_bytes());
+        }
+        v2.resize(128, 0);
+        v2.extend([7; 8]);
+        let v = volume_from_vxcv(&v2).unwrap();
+        assert_eq!(v.orientation().code(), "SLP");
+        assert_eq!(v.orientation().origin().to_array(), origin);
+        v2[64] = 0; // a zero i axis: not an orientation
+        v2[64..68].copy_from_slice(&0f32.to_le_bytes());
+        v2[68..76].copy_from_slice(&[0; 8]);
+        assert!(volume_from_vxcv(&v2).unwrap_err().contains("orientation"), "{:?}", volume_from_vxcv(&v2));
     }
 
     #[test]

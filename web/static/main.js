@@ -5,6 +5,7 @@ import { Renderer } from './renderer.js';
 import { TfEditor } from './tf-editor.js';
 import { COLOUR_MAPS } from './colourmaps.js';
 import * as api from './api.js';
+import { OrientationLabels } from './orientation.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
@@ -193,8 +194,10 @@ function refine() {
   request('full');
 }
 
+const orientationLabels = new OrientationLabels($('view'));
 renderer.onframe = (f) => {
   draw(f);
+  view.labels = orientationLabels.update(f.params);
   view.frames++;
   view.lastFrame = summary(f);
   view.history.push(view.lastFrame);
@@ -346,6 +349,7 @@ async function useEngine(engine, key, serverId) {
   status(`sending ${info.name} to ${renderer.count} workers…`);
   await renderer.setVolume({
     name: info.name, dims: info.dims, spacing: info.spacing, voxelType: info.voxel_type, bytes: engine.voxel_bytes(),
+    orientation: info.orientation,
   });
   if (view.engine) view.engine.free();
   view.engine = engine;
@@ -354,7 +358,7 @@ async function useEngine(engine, key, serverId) {
   editor.setHistogram(engine.histogram(256));
   const [lo, hi] = info.range;
   $('volume-info').textContent = `${info.dims.join('×')} ${info.voxel_type}, spacing ${info.spacing.map((s) => +s.toFixed(4)).join('×')}, `
-    + `values ${+lo.toPrecision(4)}…${+hi.toPrecision(4)}, ${fmt.bytes(info.bytes)}`
+    + `values ${+lo.toPrecision(4)}…${+hi.toPrecision(4)}, ${fmt.bytes(info.bytes)}, axes ${info.axes} (LPS)`
     + (info.notes.length ? ` — ${info.notes.join('; ')}` : '');
   if (![...$('volume').options].some((o) => o.value === key)) $('volume').add(new Option(info.name, key));
   $('volume').value = key;

@@ -37,13 +37,13 @@ export class Renderer {
   }
 
   /** Sends a volume to every worker (each gets its own copy) and waits until all hold it. */
-  async setVolume({ name, dims, spacing, voxelType, bytes }) {
+  async setVolume({ name, dims, spacing, voxelType, bytes, orientation = [] }) {
     this.frame = null; // anything in flight is for the old volume
     const token = this.nextId++;
     await Promise.all(this.workers.map((slot) => new Promise((resolve, reject) => {
       slot.waiters.push({ type: 'volume', resolve, reject });
       const copy = bytes.slice().buffer;
-      slot.worker.postMessage({ type: 'volume', token, name, dims, spacing, voxelType, bytes: copy }, [copy]);
+      slot.worker.postMessage({ type: 'volume', token, name, dims, spacing, voxelType, bytes: copy, orientation }, [copy]);
     })));
   }
 

@@ -21,7 +21,8 @@ async function handle(msg) {
     case 'volume': {
       if (engine) engine.free();
       engine = null;
-      engine = Engine.from_voxels(msg.name, msg.dims, msg.spacing, msg.voxelType, new Uint8Array(msg.bytes));
+      engine = Engine.from_voxels(msg.name, msg.dims, msg.spacing, msg.voxelType, new Uint8Array(msg.bytes),
+        new Float32Array(msg.orientation ?? []));
       self.postMessage({ type: 'volume', token: msg.token });
       break;
     }

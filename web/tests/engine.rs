@@ -14,7 +14,7 @@ fn small_engine() -> Engine {
     let volume = head_phantom([24, 24, 12]);
     let spacing = volume.spacing().to_array();
     let session = Session::new(volume, "small", vec![]);
-    Engine::from_voxels("small", &[24, 24, 12], &spacing, "u8", &session.voxel_bytes()).unwrap()
+    Engine::from_voxels("small", &[24, 24, 12], &spacing, "u8", &session.voxel_bytes(), &[]).unwrap()
 }
 
 #[wasm_bindgen_test]
@@ -50,9 +50,9 @@ fn bad_input_is_an_error_not_a_trap() {
     assert!(engine.render_rows("{not json", 0, 1).is_err());
     assert!(engine.render_rows(r#"{"width": 4, "height": 4}"#, 0, 5).is_err());
     assert!(engine.render_rows(r#"{"step": 99}"#, 0, 1).is_err());
-    assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "u16", &[0; 15]).is_err());
-    assert!(Engine::from_voxels("x", &[2, 2], &[1.0; 3], "u8", &[0; 4]).is_err());
-    assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "i64", &[0; 8]).is_err());
+    assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "u16", &[0; 15], &[]).is_err());
+    assert!(Engine::from_voxels("x", &[2, 2], &[1.0; 3], "u8", &[0; 4], &[]).is_err());
+    assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "i64", &[0; 8], &[]).is_err());
 }
 
 #[wasm_bindgen_test]

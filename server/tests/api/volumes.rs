@@ -35,7 +35,7 @@ async fn data_is_the_documented_binary_form() {
     let b = &r.body;
     assert_eq!(&b[..4], b"VXCV");
     let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
-    assert_eq!(u32_at(4), 1, "version");
+    assert_eq!(u32_at(4), 2, "version");
     assert_eq!(u32_at(8), 0, "u8");
     assert_eq!([u32_at(12), u32_at(16), u32_at(20)], [32, 32, 16]);
     assert_eq!(u32_at(44) as usize, HEADER_BYTES);
