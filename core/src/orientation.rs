@@ -190,7 +190,7 @@ impl Orientation {
 
 /// The anatomical letters of a world (LPS) direction, strongest first: `L`/`R` for `±x`, `P`/`A`
 /// for `±y`, `S`/`I` for `±z`, each component of at least [`LABEL_MIN_COMPONENT`] of the unit
-/// vector (so a direction 45° between left and anterior reads `LA` or `AL`, one within 17° of an
+/// vector (so a direction 45° between left and anterior reads `LA` or `AL`, one within 22° of an
 /// axis a single letter). The viewer's `orientation.js` computes the same letters.
 #[must_use]
 pub fn direction_letters(v: Vec3) -> String {
@@ -205,8 +205,9 @@ pub fn direction_letters(v: Vec3) -> String {
         .collect()
 }
 
-/// Smallest component of a unit direction that [`direction_letters`] names (sin 17.5°).
-pub const LABEL_MIN_COMPONENT: f32 = 0.3;
+/// Smallest component of a unit direction that [`direction_letters`] names (about sin 22.3°, so
+/// the default view's 20° of elevation still labels its top edge `S` alone).
+pub const LABEL_MIN_COMPONENT: f32 = 0.38;
 
 /// The patient directions at the four edges of a view whose screen right and up are the world
 /// (LPS) vectors `right` and `up`: `[left, right, top, bottom]`, e.g. `["R", "L", "S", "I"]` for

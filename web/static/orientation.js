@@ -6,7 +6,7 @@
 // the same labels with every PNG (`X-Orientation-Labels`); the end-to-end test compares them.
 
 /** Smallest component of a unit direction that gets a letter (the core's LABEL_MIN_COMPONENT). */
-export const MIN_COMPONENT = 0.3;
+export const MIN_COMPONENT = 0.38;
 
 const AXES = {
   x: [[1, 0, 0], [0, 1, 0]],
