@@ -1,6 +1,8 @@
 //! Orientation from every file: each reader's source of direction cosines and origin, checked
 //! against patient positions worked out by hand; malformed orientations refused; and the same
 //! anatomy stored permuted, flipped or oblique renders the image of it stored axis-aligned.
+//! Runs natively and on wasm32 (`cargo test -p voxcast-formats --test orientation --target
+//! wasm32-unknown-unknown`, in Node), where the viewer parses dropped files.
 
 mod common;
 
@@ -66,7 +68,8 @@ fn lps(v: Vec3) -> Vec3 {
     Vec3::new(-v.x, -v.y, v.z)
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn nifti_sform_permuted_flipped_and_oblique() {
     let dims = [3, 4, 5];
     // i -> 2 mm towards anterior (+y RAS), j -> 0.5 mm along -x RAS (towards the left), k -> 3 mm
@@ -97,7 +100,8 @@ fn nifti_sform_permuted_flipped_and_oblique() {
     assert_eq!(parse_nifti(&both).unwrap().volume.orientation(), l.volume.orientation());
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn nifti_qform_quaternion_and_qfac_and_method_one() {
     let dims = [3, 4, 5];
     let h = std::f32::consts::FRAC_1_SQRT_2;
@@ -121,7 +125,8 @@ fn nifti_qform_quaternion_and_qfac_and_method_one() {
     assert!(l.notes.iter().any(|n| n.contains("method 1")), "{:?}", l.notes);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn nifti_malformed_orientation_is_refused() {
     let dims = [3, 4, 5];
     let base = || nifti_u8(dims, [1.0; 3]);
@@ -147,7 +152,8 @@ fn nrrd(extra: &str) -> Vec<u8> {
     cat(&format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 3 4 5\n{extra}encoding: raw\n\n"), &[9u8; 60])
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn nrrd_space_directions_and_origin_in_every_named_space() {
     let dirs = "space directions: (0,2,0) (-0.5,0,0) (0,0,-3)\nspace origin: (10,-20,30)\n";
     let hand = |p: Vec3| Vec3::new(10.0 - 0.5 * p.y, -20.0 + 2.0 * p.x, 30.0 - 3.0 * p.z);
@@ -191,7 +197,8 @@ fn nrrd_space_directions_and_origin_in_every_named_space() {
     assert!(!l.notes.iter().any(|n| n.contains("orientation")), "{:?}", l.notes);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn nrrd_malformed_orientation_is_refused() {
     for (extra, needle) in [
         ("space: LPS\nspace directions: (1,0,0) (2,0,0) (0,0,1)\n", "coplanar"),
@@ -217,7 +224,8 @@ fn mha(extra: &str) -> Vec<u8> {
     )
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn metaimage_transform_matrix_offset_and_anatomical_code() {
     // MetaIO's order: each three numbers are one voxel axis's direction.
     let l = parse_metaimage(&mha("TransformMatrix = 0 1 0 -1 0 0 0 0 -1\nOffset = 10 -20 30\n"), NoDataFiles).unwrap();
@@ -260,7 +268,8 @@ fn metaimage_transform_matrix_offset_and_anatomical_code() {
 
 // ---- VTK -------------------------------------------------------------------------------------
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn vtk_legacy_origin_and_direction_and_vtkjs() {
     let vtk = |extra: &str| {
         cat(
@@ -421,7 +430,8 @@ fn parse(name: &str, bytes: &[u8]) -> Loaded {
     .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn the_same_anatomy_stored_permuted_flipped_or_oblique_renders_the_same_image() {
     let dims = [20usize, 22, 24];
     let spacing = Vec3::new(1.0, 1.1, 1.2);
