@@ -29,7 +29,7 @@ const META_KEYS: &[&str] = &[
 /// (`ObjectType`, `NDims`, …), and a JSON object for vtk.js. Gzip (`1f 8b`) is NIfTI when the
 /// name ends in `.nii.gz` or the inflated header carries the NIfTI magic, raw when the name ends
 /// in `.raw.gz`. Otherwise the extension decides: `.nrrd`/`.nhdr`, `.nii`, `.mha`/`.mhd`,
-/// `.vtk`, `.json`, `.raw`, `.npy`, `.npz`.
+/// `.vtk`, `.json`, `.raw`, `.npy`, `.npz`, `.dcm`; `DICM` at byte 128 is DICOM (one file: a one-slice series).
 #[must_use]
 pub fn detect_format(name: &str, bytes: &[u8]) -> Option<Format> {
     let base = base_name(name).to_ascii_lowercase();
@@ -48,6 +48,9 @@ fn by_magic(base: &str, bytes: &[u8]) -> Option<Format> {
     }
     if matches!(bytes.get(344..348), Some(b"n+1\0" | b"ni1\0")) {
         return Some(Format::Nifti);
+    }
+    if bytes.get(128..132) == Some(b"DICM") {
+        return Some(Format::Dicom);
     }
     if bytes.starts_with(b"\x93NUMPY") {
         return Some(Format::Npy);
@@ -95,6 +98,7 @@ fn by_extension(base: &str) -> Option<Format> {
         "raw" => Format::Raw,
         "npy" => Format::Npy,
         "npz" => Format::Npz,
+        "dcm" => Format::Dicom,
         _ => return None,
     })
 }
@@ -140,6 +144,8 @@ pub fn detect_and_parse_with(
         Format::VtkJs => vtkjs::parse(bytes, resolve, limits)?,
         Format::Npy => npy::parse(bytes, limits)?,
         Format::Npz => npy::parse_archive(bytes, limits)?,
+        // One file: a series of one slice (a folder or a set of files goes to `parse_dicom_series`).
+        Format::Dicom => crate::parse_dicom_series_with(&[(name, bytes)], None, limits)?,
         Format::Raw => {
             let spec = RawSpec::from_file_name(base).ok_or_else(|| FormatError::UnknownFormat {
                 name: name.to_owned(),

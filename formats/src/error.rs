@@ -28,6 +28,8 @@ pub enum Format {
     Npy,
     /// NumPy `.npz` (a zip of `.npy` files).
     Npz,
+    /// A DICOM series (a set of Part 10 files, one slice each).
+    Dicom,
 }
 
 impl Format {
@@ -43,6 +45,7 @@ impl Format {
             Self::Raw => "raw",
             Self::Npy => "NumPy .npy",
             Self::Npz => "NumPy .npz",
+            Self::Dicom => "DICOM",
         }
     }
 }
@@ -134,6 +137,11 @@ pub enum FormatError {
     #[error("cannot tell the format of `{name}`: {detail}")]
     UnknownFormat { name: String, detail: String },
 
+    /// A DICOM file of a series is unreadable or does not fit the series: names the file (or
+    /// the files, for a pair that clash) and the attribute, as `(gggg,eeee) Name`.
+    #[error("DICOM file `{file}`: {tag}: {message}")]
+    Dicom { file: String, tag: String, message: String },
+
     /// The parsed grid was rejected by [`voxcast_core::Volume::new`].
     #[error("{format}: invalid volume: {source}")]
     Volume {
@@ -194,6 +202,7 @@ impl FormatError {
             | Self::UnsafePath { format, .. }
             | Self::Resolve { format, .. }
             | Self::Volume { format, .. } => Some(*format),
+            Self::Dicom { .. } => Some(Format::Dicom),
             Self::UnknownFormat { .. } => None,
         }
     }

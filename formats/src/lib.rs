@@ -14,6 +14,7 @@
 //! | vtk.js | [`parse_vtkjs`] | `HttpDataSetReader` `index.json` + (gzipped) raw array |
 //! | raw | [`parse_raw`] | headerless, described by a [`RawSpec`]; gzip by magic |
 //! | NumPy | [`parse_npy`], [`parse_npz`] | `.npy` v1–v3, `.npz` (stored or deflated) |
+//! | DICOM series | [`parse_dicom_series`], [`list_dicom_series`] | a set of files, one slice each: native (implicit/explicit VR LE, explicit BE, deflated), RLE Lossless, JPEG baseline/lossless; see [`dicom`](crate::parse_dicom_series) |
 //!
 //! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
 //! states is checked (overflow, [`MAX_VOXELS`], the byte budget of [`Limits`], data length) before
@@ -60,6 +61,7 @@
 pub mod compress;
 mod convert;
 mod detect;
+mod dicom;
 mod error;
 mod geometry;
 mod limits;
@@ -74,6 +76,7 @@ mod vtk_legacy;
 mod vtkjs;
 
 pub use convert::{Endian, MAX_VOXELS, ScalarType};
+pub use dicom::{DicomListing, DicomSeries, is_dicom, list_dicom_series, parse_dicom_series, parse_dicom_series_with};
 pub use detect::{detect_and_parse, detect_and_parse_with, detect_format};
 pub use error::{BoxError, Format, FormatError};
 pub use geometry::{MAX_SPACING, MIN_SPACING};

@@ -1,0 +1,137 @@
+//! The pixels of one slice: native, RLE or JPEG, to little-endian samples of `Bits Allocated`,
+//! and the stored value of each sample (masked to `Bits Stored`, sign-extended when signed).
+
+use std::borrow::Cow;
+
+use super::element::PIXEL_DATA;
+use super::header::{Slice, err};
+use super::rle;
+use super::syntax::Compression;
+use crate::FormatError;
+
+/// How the samples of a slice are laid out; the same for every slice of a series.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Layout {
+    pub rows: usize,
+    pub columns: usize,
+    /// 1, 2 or 4.
+    pub bytes_per_sample: usize,
+    pub bits_stored: u32,
+    pub signed: bool,
+}
+
+impl Layout {
+    pub(crate) fn pixels(&self) -> usize {
+        self.rows.saturating_mul(self.columns)
+    }
+
+    /// Bytes of one frame (checked by the caller against the limits first).
+    pub(crate) fn frame_bytes(&self) -> usize {
+        self.pixels().saturating_mul(self.bytes_per_sample)
+    }
+
+    /// The stored value of the little-endian sample `chunk`.
+    pub(crate) fn value(&self, chunk: &[u8]) -> i64 {
+        let mut b = [0u8; 8];
+        for (d, s) in b.iter_mut().zip(chunk) {
+            *d = *s;
+        }
+        let raw = u64::from_le_bytes(b);
+        let bits = self.bits_stored.clamp(1, 32);
+        let mask = (1u64 << bits).wrapping_sub(1);
+        let v = raw & mask;
+        let sign = 1u64 << bits.saturating_sub(1);
+        let unsigned = i64::try_from(v).unwrap_or(0);
+        if self.signed && v & sign != 0 {
+            unsigned.wrapping_sub(i64::try_from(mask).unwrap_or(0)).wrapping_sub(1)
+        } else {
+            unsigned
+        }
+    }
+}
+
+/// The frame of `slice` as little-endian samples, exactly `layout.frame_bytes()` long.
+pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s, [u8]>, FormatError> {
+    let want = layout.frame_bytes();
+    let file = slice.file.as_str();
+    let pixel_err = |m: String| err(file, Some(PIXEL_DATA), m);
+    match (&slice.syntax.compression, &slice.dataset.fragments) {
+        (Compression::None | Compression::Deflate, None) => {
+            let found = slice.dataset.get(PIXEL_DATA).ok_or_else(|| pixel_err("missing".into()))?;
+            let bytes = slice.body.get(found.value.clone()).unwrap_or_default();
+            // One byte of padding to an even length is allowed.
+            if bytes.len() != want && bytes.len() != want.saturating_add(1) {
+                return Err(pixel_err(format!(
+                    "{} bytes, but {} rows x {} columns x {} bytes a sample need {want}",
+                    bytes.len(),
+                    layout.rows,
+                    layout.columns,
+                    layout.bytes_per_sample
+                )));
+            }
+            let bytes = bytes.get(..want).unwrap_or_default();
+            if slice.syntax.encoding.big_endian && layout.bytes_per_sample > 1 {
+                let mut v = bytes.to_vec();
+                for c in v.chunks_exact_mut(layout.bytes_per_sample) {
+                    c.reverse();
+                }
+                Ok(Cow::Owned(v))
+            } else {
+                Ok(Cow::Borrowed(bytes))
+            }
+        }
+        (Compression::None | Compression::Deflate, Some(_)) => {
+            Err(pixel_err(format!("encapsulated pixel data in a native transfer syntax, {}", slice.syntax.name())))
+        }
+        (_, None) => Err(pixel_err(format!("native pixel data in an encapsulated transfer syntax, {}", slice.syntax.name()))),
+        (Compression::Rle, Some(fragments)) => {
+            let [one] = fragments.as_slice() else {
+                return Err(pixel_err(format!("{} fragments; an RLE frame is one fragment", fragments.len())));
+            };
+            let data = slice.body.get(one.clone()).unwrap_or_default();
+            rle::decode(data, layout.pixels(), layout.bytes_per_sample).map(Cow::Owned).map_err(pixel_err)
+        }
+        (Compression::Jpeg, Some(fragments)) => jpeg(slice, fragments, layout).map(Cow::Owned).map_err(pixel_err),
+        (Compression::Unsupported, Some(_)) => Err(err(
+            file,
+            Some(super::element::TRANSFER_SYNTAX),
+            format!(
+                "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG baseline and lossless)",
+                slice.syntax.name()
+            ),
+        )),
+    }
+}
+
+/// A JPEG frame (fragments joined), checked against the layout before it is decoded.
+fn jpeg(slice: &Slice<'_>, fragments: &[std::ops::Range<usize>], layout: &Layout) -> Result<Vec<u8>, String> {
+    let mut stream = Vec::new();
+    for f in fragments {
+        stream.extend_from_slice(slice.body.get(f.clone()).unwrap_or_default());
+    }
+    let mut dec = jpeg_decoder::Decoder::new(stream.as_slice());
+    dec.set_max_decoding_buffer_size(layout.frame_bytes().saturating_add(64));
+    dec.read_info().map_err(|e| format!("JPEG header: {e}"))?;
+    let info = dec.info().ok_or("JPEG stream without a frame header")?;
+    let (w, h) = (usize::from(info.width), usize::from(info.height));
+    if (w, h) != (layout.columns, layout.rows) {
+        return Err(format!("JPEG frame is {w}x{h}, the header says {}x{}", layout.columns, layout.rows));
+    }
+    let bytes = match (info.pixel_format, layout.bytes_per_sample) {
+        (jpeg_decoder::PixelFormat::L8, 1) => 1,
+        (jpeg_decoder::PixelFormat::L16, 2) => 2,
+        (f, b) => return Err(format!("JPEG pixels are {f:?}, Bits Allocated says {} bits", b.saturating_mul(8))),
+    };
+    let mut out = dec.decode().map_err(|e| format!("JPEG decoding failed: {e}"))?;
+    if out.len() != layout.frame_bytes() {
+        return Err(format!("JPEG decoded to {} bytes, the frame needs {}", out.len(), layout.frame_bytes()));
+    }
+    if bytes == 2 {
+        // jpeg-decoder writes 16-bit samples in native byte order.
+        for c in out.chunks_exact_mut(2) {
+            let v = u16::from_ne_bytes([c.first().copied().unwrap_or(0), c.get(1).copied().unwrap_or(0)]);
+            c.copy_from_slice(&v.to_le_bytes());
+        }
+    }
+    Ok(out)
+}

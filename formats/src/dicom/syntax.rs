@@ -1,0 +1,72 @@
+//! Transfer syntaxes: how a data set is encoded and how its pixels are compressed.
+
+use super::element::Encoding;
+
+/// How the pixel data (and, for deflate, the whole data set) is compressed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) enum Compression {
+    /// Native (uncompressed) pixels.
+    None,
+    /// Deflated Explicit VR Little Endian: the data set after the meta information is a raw
+    /// DEFLATE stream; pixels are native.
+    Deflate,
+    /// RLE Lossless (PS3.5 annex G).
+    Rle,
+    /// JPEG baseline, extended or lossless (processes 1, 2-4, 14, 14 SV1), via `jpeg-decoder`.
+    Jpeg,
+    /// An encapsulated syntax this crate does not decode (JPEG-LS, JPEG 2000, HTJ2K, MPEG, …).
+    Unsupported,
+}
+
+/// A transfer syntax as far as this reader cares.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct TransferSyntax {
+    pub uid: String,
+    pub encoding: Encoding,
+    pub compression: Compression,
+}
+
+impl TransferSyntax {
+    /// From the UID. Unknown UIDs are read as explicit VR little endian (every encapsulated
+    /// syntax is) with [`Compression::Unsupported`] pixels, so their headers still list.
+    pub(crate) fn from_uid(uid: &str) -> Self {
+        let (encoding, compression) = match uid {
+            "1.2.840.10008.1.2" => (Encoding::IMPLICIT_LE, Compression::None),
+            "1.2.840.10008.1.2.1" => (Encoding::EXPLICIT_LE, Compression::None),
+            "1.2.840.10008.1.2.1.99" => (Encoding::EXPLICIT_LE, Compression::Deflate),
+            "1.2.840.10008.1.2.2" => (Encoding::EXPLICIT_BE, Compression::None),
+            "1.2.840.10008.1.2.5" => (Encoding::EXPLICIT_LE, Compression::Rle),
+            "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51" | "1.2.840.10008.1.2.4.57"
+            | "1.2.840.10008.1.2.4.70" => (Encoding::EXPLICIT_LE, Compression::Jpeg),
+            _ => (Encoding::EXPLICIT_LE, Compression::Unsupported),
+        };
+        Self { uid: uid.to_owned(), encoding, compression }
+    }
+
+    /// For a file without meta information: the encoding guessed from its first element.
+    pub(crate) fn guessed(encoding: Encoding) -> Self {
+        let uid = if encoding.explicit { "1.2.840.10008.1.2.1" } else { "1.2.840.10008.1.2" };
+        Self { uid: uid.to_owned(), encoding, compression: Compression::None }
+    }
+
+    /// A readable name for messages.
+    pub(crate) fn name(&self) -> String {
+        let known = match self.uid.as_str() {
+            "1.2.840.10008.1.2" => "Implicit VR Little Endian",
+            "1.2.840.10008.1.2.1" => "Explicit VR Little Endian",
+            "1.2.840.10008.1.2.1.99" => "Deflated Explicit VR Little Endian",
+            "1.2.840.10008.1.2.2" => "Explicit VR Big Endian",
+            "1.2.840.10008.1.2.5" => "RLE Lossless",
+            "1.2.840.10008.1.2.4.50" => "JPEG Baseline",
+            "1.2.840.10008.1.2.4.51" => "JPEG Extended",
+            "1.2.840.10008.1.2.4.57" => "JPEG Lossless",
+            "1.2.840.10008.1.2.4.70" => "JPEG Lossless SV1",
+            "1.2.840.10008.1.2.4.80" => "JPEG-LS Lossless",
+            "1.2.840.10008.1.2.4.81" => "JPEG-LS Near-Lossless",
+            "1.2.840.10008.1.2.4.90" => "JPEG 2000 Lossless",
+            "1.2.840.10008.1.2.4.91" => "JPEG 2000",
+            _ => "",
+        };
+        if known.is_empty() { self.uid.clone() } else { format!("{known} ({})", self.uid) }
+    }
+}
