@@ -233,7 +233,12 @@ impl Reader<'_> {
                 ITEM => {
                     self.value(tag, len)?;
                 }
-                _ => return Err(ElementError::new(Some(tag), format!("expected a sequence item, found {}", tag_name(t)))),
+                _ => {
+                    return Err(ElementError::new(
+                        Some(tag),
+                        format!("expected a sequence item, found {}", tag_name(t)),
+                    ));
+                }
             }
         }
     }

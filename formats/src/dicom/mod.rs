@@ -72,7 +72,10 @@ pub fn list_dicom_series<S: AsRef<str>, B: AsRef<[u8]>>(
 
 /// Loads the series `uid` (Series Instance UID), or the default series when `None`, from a set
 /// of `(name, bytes)` files, with [`Limits::default`].
-pub fn parse_dicom_series<S: AsRef<str>, B: AsRef<[u8]>>(files: &[(S, B)], uid: Option<&str>) -> Result<Loaded, FormatError> {
+pub fn parse_dicom_series<S: AsRef<str>, B: AsRef<[u8]>>(
+    files: &[(S, B)],
+    uid: Option<&str>,
+) -> Result<Loaded, FormatError> {
     series::load(files, uid, &Limits::default())
 }
 

@@ -83,7 +83,9 @@ pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s,
         (Compression::None | Compression::Deflate, Some(_)) => {
             Err(pixel_err(format!("encapsulated pixel data in a native transfer syntax, {}", slice.syntax.name())))
         }
-        (_, None) => Err(pixel_err(format!("native pixel data in an encapsulated transfer syntax, {}", slice.syntax.name()))),
+        (_, None) => {
+            Err(pixel_err(format!("native pixel data in an encapsulated transfer syntax, {}", slice.syntax.name())))
+        }
         (Compression::Rle, Some(fragments)) => {
             let [one] = fragments.as_slice() else {
                 return Err(pixel_err(format!("{} fragments; an RLE frame is one fragment", fragments.len())));

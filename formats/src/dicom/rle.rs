@@ -15,9 +15,7 @@ pub(crate) fn decode(frame: &[u8], pixels: usize, bytes_per_sample: usize) -> Re
         return Err("the RLE header is shorter than 64 bytes".into());
     }
     if segments != bytes_per_sample {
-        return Err(format!(
-            "{segments} RLE segments where {bytes_per_sample} (one per byte of a sample) belong"
-        ));
+        return Err(format!("{segments} RLE segments where {bytes_per_sample} (one per byte of a sample) belong"));
     }
     let len = pixels.checked_mul(bytes_per_sample).ok_or("frame size overflows")?;
     let mut out = vec![0u8; len];

@@ -72,9 +72,7 @@ fn read_set<'a, S: AsRef<str>, B: AsRef<[u8]>>(files: &'a [(S, B)], limits: &Lim
 fn describe(uid: &str, slices: &[Slice<'_>]) -> DicomSeries {
     let images: Vec<&Slice<'_>> = slices.iter().filter(|s| s.has_pixels()).collect();
     let first = images.first().copied().or(slices.first());
-    let dims = images.first().and_then(|s| {
-        Some([usize::from(s.columns?), usize::from(s.rows?), images.len()])
-    });
+    let dims = images.first().and_then(|s| Some([usize::from(s.columns?), usize::from(s.rows?), images.len()]));
     DicomSeries {
         uid: uid.to_owned(),
         description: first.map(|s| s.description.clone()).unwrap_or_default(),
@@ -90,12 +88,18 @@ fn describe(uid: &str, slices: &[Slice<'_>]) -> DicomSeries {
 fn ordered(set: &Set<'_>) -> Vec<DicomSeries> {
     let mut v: Vec<DicomSeries> = set.groups.iter().map(|(uid, s)| describe(uid, s)).collect();
     v.sort_by(|a, b| {
-        b.slices.cmp(&a.slices).then(a.number.unwrap_or(i64::MAX).cmp(&b.number.unwrap_or(i64::MAX))).then(a.uid.cmp(&b.uid))
+        b.slices
+            .cmp(&a.slices)
+            .then(a.number.unwrap_or(i64::MAX).cmp(&b.number.unwrap_or(i64::MAX)))
+            .then(a.uid.cmp(&b.uid))
     });
     v
 }
 
-pub(crate) fn list<S: AsRef<str>, B: AsRef<[u8]>>(files: &[(S, B)], limits: &Limits) -> Result<DicomListing, FormatError> {
+pub(crate) fn list<S: AsRef<str>, B: AsRef<[u8]>>(
+    files: &[(S, B)],
+    limits: &Limits,
+) -> Result<DicomListing, FormatError> {
     let set = read_set(files, limits)?;
     Ok(DicomListing { series: ordered(&set), skipped: set.skipped })
 }
@@ -193,13 +197,23 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     let high_bit = first.high_bit.unwrap_or(bits_stored.saturating_sub(1));
     let file0 = first.file.clone();
     if samples != 1 {
-        return Err(err(&file0, Some(h::SAMPLES_PER_PIXEL), format!("{samples}: only one sample a pixel (grey-scale) is read")));
+        return Err(err(
+            &file0,
+            Some(h::SAMPLES_PER_PIXEL),
+            format!("{samples}: only one sample a pixel (grey-scale) is read"),
+        ));
     }
     if !matches!(photometric.as_str(), "MONOCHROME1" | "MONOCHROME2") {
-        return Err(err(&file0, Some(h::PHOTOMETRIC), format!("`{photometric}`: only MONOCHROME1 and MONOCHROME2 are read")));
+        return Err(err(
+            &file0,
+            Some(h::PHOTOMETRIC),
+            format!("`{photometric}`: only MONOCHROME1 and MONOCHROME2 are read"),
+        ));
     }
     if photometric == "MONOCHROME1" {
-        notes.push("MONOCHROME1: values kept as stored (the display convention, white for low values, is not applied)".into());
+        notes.push(
+            "MONOCHROME1: values kept as stored (the display convention, white for low values, is not applied)".into(),
+        );
     }
     if !matches!(bits_allocated, 8 | 16 | 32) {
         return Err(err(&file0, Some(h::BITS_ALLOCATED), format!("{bits_allocated}: only 8, 16 and 32 are read")));
@@ -211,7 +225,11 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
         return Err(err(&file0, Some(h::HIGH_BIT), format!("{high_bit}: only High Bit = Bits Stored - 1 is read")));
     }
     if pixel_rep > 1 {
-        return Err(err(&file0, Some(h::PIXEL_REPRESENTATION), format!("{pixel_rep}: must be 0 (unsigned) or 1 (signed)")));
+        return Err(err(
+            &file0,
+            Some(h::PIXEL_REPRESENTATION),
+            format!("{pixel_rep}: must be 0 (unsigned) or 1 (signed)"),
+        ));
     }
     let pixel_spacing = first.pixel_spacing;
     let orientation0 = first.orientation;
@@ -251,7 +269,9 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
                     format!("{a:?} differs from {b:?} of `{file0}`: the series mixes orientations"),
                 ));
             }
-            (None, _) if slices.len() > 1 => return Err(err(&s.file, Some(h::ORIENTATION), "required attribute is missing")),
+            (None, _) if slices.len() > 1 => {
+                return Err(err(&s.file, Some(h::ORIENTATION), "required attribute is missing"));
+            }
             _ => {}
         }
         match (s.pixel_spacing, pixel_spacing) {
@@ -259,7 +279,11 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
                 return Err(err(&s.file, Some(h::PIXEL_SPACING), format!("{a:?} differs from {b:?} of `{file0}`")));
             }
             (None, Some(_)) | (Some(_), None) => {
-                return Err(err(&s.file, Some(h::PIXEL_SPACING), format!("present in only some files (compare `{file0}`)")));
+                return Err(err(
+                    &s.file,
+                    Some(h::PIXEL_SPACING),
+                    format!("present in only some files (compare `{file0}`)"),
+                ));
             }
             _ => {}
         }
@@ -278,7 +302,9 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     };
     let normal = cross(row, col);
     let nlen = dot(normal, normal).sqrt();
-    let orthogonal = (dot(row, row).sqrt() - 1.0).abs() < 1e-2 && (dot(col, col).sqrt() - 1.0).abs() < 1e-2 && dot(row, col).abs() < 1e-2;
+    let orthogonal = (dot(row, row).sqrt() - 1.0).abs() < 1e-2
+        && (dot(col, col).sqrt() - 1.0).abs() < 1e-2
+        && dot(row, col).abs() < 1e-2;
     if !(nlen > 0.5 && orthogonal) {
         return Err(err(&file0, Some(h::ORIENTATION), format!("{row:?} {col:?} are not two orthogonal unit vectors")));
     }
@@ -299,28 +325,45 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
         let mean = along / steps;
         let tol = (REL_TOL * mean).max(ABS_TOL_MM);
         let step = scale(sub(last, origin), 1.0 / steps);
-        for (i, (pair, files)) in positions.windows(2).zip(slices.windows(2)).enumerate() {
-            let (Some(&a), Some(&b), Some(fa), Some(fb)) = (pair.first(), pair.get(1), files.first(), files.get(1)) else {
+        let gaps: Vec<f64> = positions
+            .windows(2)
+            .map(|p| match p {
+                [a, b] => dot(sub(*b, *a), normal),
+                _ => 0.0,
+            })
+            .collect();
+        // The smallest step is the reference: a missing slice shows as one step too large.
+        let reference = gaps.iter().copied().fold(f64::INFINITY, f64::min);
+        for ((pair, files), &gap) in positions.windows(2).zip(slices.windows(2)).zip(&gaps) {
+            if let (Some(a), Some(fa), Some(fb)) = (pair.first(), files.first(), files.get(1)) {
+                if gap < ABS_TOL_MM {
+                    return Err(err(
+                        &format!("{} and {}", fa.file, fb.file),
+                        Some(h::POSITION),
+                        format!(
+                            "duplicate slice position {a:?} along the normal: the series holds the same slice twice"
+                        ),
+                    ));
+                }
+            }
+        }
+        for (files, &gap) in slices.windows(2).zip(&gaps) {
+            let (Some(fa), Some(fb)) = (files.first(), files.get(1)) else {
                 continue;
             };
-            let gap = dot(sub(b, a), normal);
-            if gap < ABS_TOL_MM {
-                return Err(err(
-                    &format!("{} and {}", fa.file, fb.file),
-                    Some(h::POSITION),
-                    format!("duplicate slice position {a:?} along the normal: the series holds the same slice twice"),
-                ));
-            }
-            if (gap - mean).abs() > tol {
+            if (gap - reference).abs() > tol {
                 return Err(err(
                     &format!("{} and {}", fa.file, fb.file),
                     Some(h::POSITION),
                     format!(
-                        "uneven slice spacing: these neighbours are {gap:.4} mm apart, the series' mean is {mean:.4} mm \
-                         (tolerance {tol:.4} mm); a missing slice or a mix of series"
+                        "uneven slice spacing: these neighbours are {gap:.4} mm apart, the smallest step in the series is \
+                         {reference:.4} mm (tolerance {tol:.4} mm): a missing slice, or slices of different series"
                     ),
                 ));
             }
+        }
+        for (i, (&b, fb)) in positions.iter().zip(&slices).enumerate().skip(1) {
+            let i = i.saturating_sub(1);
             // On one line: position i+1 is where the mean step puts it.
             let expected = [
                 origin[0] + step[0] * (i as f64 + 1.0),
@@ -383,7 +426,8 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     };
     let dims = [layout.columns, layout.rows, n];
     let declared = limits.declare(Format::Dicom, &dims.map(widen), source_type)?;
-    let rescale: Vec<(f64, f64)> = slices.iter().map(|s| (s.slope.unwrap_or(1.0), s.intercept.unwrap_or(0.0))).collect();
+    let rescale: Vec<(f64, f64)> =
+        slices.iter().map(|s| (s.slope.unwrap_or(1.0), s.intercept.unwrap_or(0.0))).collect();
     let scaled = rescale.iter().any(|&(m, b)| m != 1.0 || b != 0.0);
     let data = if scaled {
         let mut out = Vec::with_capacity(declared.count);
@@ -393,7 +437,11 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
                 let v = layout.value(c) as f64 * m + b;
                 let v32 = v as f32;
                 if !v32.is_finite() {
-                    return Err(err(&s.file, Some(h::RESCALE_SLOPE), format!("rescaled value {v} is not a finite f32")));
+                    return Err(err(
+                        &s.file,
+                        Some(h::RESCALE_SLOPE),
+                        format!("rescaled value {v} is not a finite f32"),
+                    ));
                 }
                 out.push(v32);
             }

@@ -36,7 +36,9 @@ impl TransferSyntax {
             "1.2.840.10008.1.2.1.99" => (Encoding::EXPLICIT_LE, Compression::Deflate),
             "1.2.840.10008.1.2.2" => (Encoding::EXPLICIT_BE, Compression::None),
             "1.2.840.10008.1.2.5" => (Encoding::EXPLICIT_LE, Compression::Rle),
-            "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51" | "1.2.840.10008.1.2.4.57"
+            "1.2.840.10008.1.2.4.50"
+            | "1.2.840.10008.1.2.4.51"
+            | "1.2.840.10008.1.2.4.57"
             | "1.2.840.10008.1.2.4.70" => (Encoding::EXPLICIT_LE, Compression::Jpeg),
             _ => (Encoding::EXPLICIT_LE, Compression::Unsupported),
         };

@@ -1,0 +1,363 @@
+//! A small DICOM writer for tests: single-frame grey-scale slices in any transfer syntax the
+//! reader supports, with the attributes a series needs, plus a nested sequence of undefined
+//! length and a private element that the reader must skip.
+
+use std::io::Write;
+
+pub const IMPLICIT_LE: &str = "1.2.840.10008.1.2";
+pub const EXPLICIT_LE: &str = "1.2.840.10008.1.2.1";
+pub const DEFLATED: &str = "1.2.840.10008.1.2.1.99";
+pub const EXPLICIT_BE: &str = "1.2.840.10008.1.2.2";
+pub const RLE: &str = "1.2.840.10008.1.2.5";
+pub const JPEG_LOSSLESS_SV1: &str = "1.2.840.10008.1.2.4.70";
+pub const JPEG_LS: &str = "1.2.840.10008.1.2.4.80";
+
+/// One slice to write.
+#[derive(Clone, Debug)]
+pub struct SliceSpec {
+    pub syntax: &'static str,
+    pub preamble: bool,
+    pub series_uid: Option<String>,
+    pub description: String,
+    pub modality: Option<String>,
+    pub series_number: i64,
+    pub instance: i64,
+    pub rows: u16,
+    pub columns: u16,
+    pub bits_allocated: u16,
+    pub bits_stored: u16,
+    pub signed: bool,
+    pub photometric: String,
+    pub samples_per_pixel: u16,
+    pub position: Option<[f64; 3]>,
+    pub orientation: Option<[f64; 6]>,
+    pub pixel_spacing: Option<[f64; 2]>,
+    pub thickness: Option<f64>,
+    pub slope: Option<f64>,
+    pub intercept: Option<f64>,
+    /// Stored values, row by row (column index fastest).
+    pub pixels: Vec<i64>,
+    /// Write Pixel Data at all.
+    pub with_pixels: bool,
+    /// Bytes added to (positive) or cut from (negative) the native Pixel Data.
+    pub pixel_len_delta: isize,
+    /// Drop these tags.
+    pub omit: Vec<u32>,
+}
+
+impl SliceSpec {
+    /// An axial CT slice `rows x columns` at height `z`, signed 16 bit, slope 1, intercept -1024.
+    pub fn ct(uid: &str, rows: u16, columns: u16, z: f64, pixels: Vec<i64>) -> Self {
+        Self {
+            syntax: EXPLICIT_LE,
+            preamble: true,
+            series_uid: Some(uid.to_owned()),
+            description: "synthetic CT".into(),
+            modality: Some("CT".into()),
+            series_number: 1,
+            instance: 1,
+            rows,
+            columns,
+            bits_allocated: 16,
+            bits_stored: 12,
+            signed: true,
+            photometric: "MONOCHROME2".into(),
+            samples_per_pixel: 1,
+            position: Some([-10.0, -20.0, z]),
+            orientation: Some([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]),
+            pixel_spacing: Some([0.5, 0.75]),
+            thickness: Some(5.0),
+            slope: Some(1.0),
+            intercept: Some(-1024.0),
+            pixels,
+            with_pixels: true,
+            pixel_len_delta: 0,
+            omit: Vec::new(),
+        }
+    }
+}
+
+struct Enc {
+    explicit: bool,
+    big: bool,
+}
+
+fn vr_of(tag: u32) -> &'static [u8; 2] {
+    match tag {
+        0x0002_0001 => b"OB",
+        0x0002_0000 => b"UL",
+        0x0002_0002 | 0x0002_0003 | 0x0002_0010 | 0x0002_0012 | 0x0008_0016 | 0x0008_0018 | 0x0020_000D
+        | 0x0020_000E => b"UI",
+        0x0008_0060 | 0x0028_0004 => b"CS",
+        0x0008_103E | 0x0009_1001 => b"LO",
+        0x0008_1140 => b"SQ",
+        0x0020_0011 | 0x0020_0013 | 0x0028_0008 => b"IS",
+        0x0018_0050 | 0x0020_0032 | 0x0020_0037 | 0x0028_0030 | 0x0028_1052 | 0x0028_1053 => b"DS",
+        0x0028_0002 | 0x0028_0010 | 0x0028_0011 | 0x0028_0100 | 0x0028_0101 | 0x0028_0102 | 0x0028_0103 => b"US",
+        0x7FE0_0010 => b"OW",
+        _ => b"UN",
+    }
+}
+
+fn long_vr(vr: &[u8; 2]) -> bool {
+    matches!(vr, b"OB" | b"OW" | b"SQ" | b"UN" | b"UT")
+}
+
+fn put16(out: &mut Vec<u8>, v: u16, big: bool) {
+    out.extend(if big { v.to_be_bytes() } else { v.to_le_bytes() });
+}
+fn put32(out: &mut Vec<u8>, v: u32, big: bool) {
+    out.extend(if big { v.to_be_bytes() } else { v.to_le_bytes() });
+}
+
+fn element(out: &mut Vec<u8>, enc: &Enc, tag: u32, value: &[u8]) {
+    element_len(out, enc, tag, value, value.len() as u32);
+}
+
+fn element_len(out: &mut Vec<u8>, enc: &Enc, tag: u32, value: &[u8], len: u32) {
+    put16(out, (tag >> 16) as u16, enc.big);
+    put16(out, tag as u16, enc.big);
+    if enc.explicit {
+        let vr = vr_of(tag);
+        out.extend(vr);
+        if long_vr(vr) {
+            out.extend([0, 0]);
+            put32(out, len, enc.big);
+        } else {
+            put16(out, len as u16, enc.big);
+        }
+    } else {
+        put32(out, len, enc.big);
+    }
+    out.extend(value);
+}
+
+/// Pads a string value to even length (spaces; NUL for UIDs).
+fn text(s: &str, uid: bool) -> Vec<u8> {
+    let mut v = s.as_bytes().to_vec();
+    if v.len() % 2 == 1 {
+        v.push(if uid { 0 } else { b' ' });
+    }
+    v
+}
+
+fn ds(values: &[f64]) -> Vec<u8> {
+    text(&values.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join("\\"), false)
+}
+
+/// The stored samples as little-endian bytes of `bits_allocated`.
+pub fn sample_bytes(s: &SliceSpec, big: bool) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mask: u64 = if s.bits_allocated == 64 { u64::MAX } else { (1u64 << s.bits_stored) - 1 };
+    for &v in &s.pixels {
+        let raw = (v as u64) & mask;
+        match s.bits_allocated {
+            8 => out.push(raw as u8),
+            16 => put16(&mut out, raw as u16, big),
+            32 => put32(&mut out, raw as u32, big),
+            b => panic!("bits {b}"),
+        }
+    }
+    out
+}
+
+/// RLE Lossless encoding of one frame (literal runs only, plus one replicate run when a byte
+/// repeats, to exercise both packet kinds).
+pub fn rle_frame(s: &SliceSpec) -> Vec<u8> {
+    let bps = (s.bits_allocated / 8) as usize;
+    let le = sample_bytes(s, false);
+    let mut segments = Vec::new();
+    for plane in 0..bps {
+        let lane = bps - 1 - plane;
+        let bytes: Vec<u8> = le.iter().skip(lane).step_by(bps).copied().collect();
+        let mut seg = Vec::new();
+        let mut i = 0;
+        while i < bytes.len() {
+            let mut run = 1;
+            while i + run < bytes.len() && bytes[i + run] == bytes[i] && run < 128 {
+                run += 1;
+            }
+            if run >= 2 {
+                seg.push((1i16 - run as i16) as i8 as u8);
+                seg.push(bytes[i]);
+                i += run;
+            } else {
+                let n = (bytes.len() - i).min(128).min(1);
+                seg.push((n - 1) as u8);
+                seg.extend(&bytes[i..i + n]);
+                i += n;
+            }
+        }
+        if seg.len() % 2 == 1 {
+            seg.push(0x80); // no-op packet as padding
+        }
+        segments.push(seg);
+    }
+    let mut header = vec![0u8; 64];
+    header[0..4].copy_from_slice(&(bps as u32).to_le_bytes());
+    let mut offset = 64u32;
+    for (i, seg) in segments.iter().enumerate() {
+        header[4 + 4 * i..8 + 4 * i].copy_from_slice(&offset.to_le_bytes());
+        offset += seg.len() as u32;
+    }
+    let mut out = header;
+    for seg in segments {
+        out.extend(seg);
+    }
+    out
+}
+
+/// The file for `s`.
+pub fn write(s: &SliceSpec) -> Vec<u8> {
+    write_with_frame(s, None)
+}
+
+/// The file for `s`, with `frame` as the single encapsulated fragment when given (JPEG tests).
+pub fn write_with_frame(s: &SliceSpec, frame: Option<Vec<u8>>) -> Vec<u8> {
+    let enc = match s.syntax {
+        IMPLICIT_LE => Enc { explicit: false, big: false },
+        EXPLICIT_BE => Enc { explicit: true, big: true },
+        _ => Enc { explicit: true, big: false },
+    };
+    let mut ds_bytes = Vec::new();
+    let add = |out: &mut Vec<u8>, tag: u32, value: Vec<u8>| {
+        if !s.omit.contains(&tag) {
+            element(out, &enc, tag, &value);
+        }
+    };
+    let us = |v: u16| if enc.big { v.to_be_bytes().to_vec() } else { v.to_le_bytes().to_vec() };
+    add(&mut ds_bytes, 0x0008_0016, text("1.2.840.10008.5.1.4.1.1.2", true));
+    add(&mut ds_bytes, 0x0008_0018, text(&format!("1.2.3.4.{}", s.instance), true));
+    if let Some(m) = &s.modality {
+        add(&mut ds_bytes, 0x0008_0060, text(m, false));
+    }
+    add(&mut ds_bytes, 0x0008_103E, text(&s.description, false));
+    // A sequence of undefined length with one item of undefined length, holding an element with
+    // a tag the reader keeps at top level (it must not be picked up from inside the sequence).
+    if !s.omit.contains(&0x0008_1140) {
+        element_len(&mut ds_bytes, &enc, 0x0008_1140, &[], u32::MAX);
+        put16(&mut ds_bytes, 0xFFFE, enc.big);
+        put16(&mut ds_bytes, 0xE000, enc.big);
+        put32(&mut ds_bytes, u32::MAX, enc.big);
+        element(&mut ds_bytes, &enc, 0x0028_0010, &us(9999));
+        put16(&mut ds_bytes, 0xFFFE, enc.big);
+        put16(&mut ds_bytes, 0xE00D, enc.big);
+        put32(&mut ds_bytes, 0, enc.big);
+        put16(&mut ds_bytes, 0xFFFE, enc.big);
+        put16(&mut ds_bytes, 0xE0DD, enc.big);
+        put32(&mut ds_bytes, 0, enc.big);
+    }
+    add(&mut ds_bytes, 0x0009_1001, text("private", false));
+    if let Some(t) = s.thickness {
+        add(&mut ds_bytes, 0x0018_0050, ds(&[t]));
+    }
+    if let Some(u) = &s.series_uid {
+        add(&mut ds_bytes, 0x0020_000E, text(u, true));
+    }
+    add(&mut ds_bytes, 0x0020_0011, text(&s.series_number.to_string(), false));
+    add(&mut ds_bytes, 0x0020_0013, text(&s.instance.to_string(), false));
+    if let Some(p) = s.position {
+        add(&mut ds_bytes, 0x0020_0032, ds(&p));
+    }
+    if let Some(o) = s.orientation {
+        add(&mut ds_bytes, 0x0020_0037, ds(&o));
+    }
+    add(&mut ds_bytes, 0x0028_0002, us(s.samples_per_pixel));
+    add(&mut ds_bytes, 0x0028_0004, text(&s.photometric, false));
+    add(&mut ds_bytes, 0x0028_0010, us(s.rows));
+    add(&mut ds_bytes, 0x0028_0011, us(s.columns));
+    if let Some(p) = s.pixel_spacing {
+        add(&mut ds_bytes, 0x0028_0030, ds(&p));
+    }
+    add(&mut ds_bytes, 0x0028_0100, us(s.bits_allocated));
+    add(&mut ds_bytes, 0x0028_0101, us(s.bits_stored));
+    add(&mut ds_bytes, 0x0028_0102, us(s.bits_stored - 1));
+    add(&mut ds_bytes, 0x0028_0103, us(u16::from(s.signed)));
+    if let Some(b) = s.intercept {
+        add(&mut ds_bytes, 0x0028_1052, ds(&[b]));
+    }
+    if let Some(m) = s.slope {
+        add(&mut ds_bytes, 0x0028_1053, ds(&[m]));
+    }
+    if s.with_pixels {
+        let encapsulated = frame.clone().or_else(|| (s.syntax == RLE).then(|| rle_frame(s)));
+        match encapsulated {
+            Some(mut f) => {
+                if f.len() % 2 == 1 {
+                    f.push(0);
+                }
+                put16(&mut ds_bytes, 0x7FE0, enc.big);
+                put16(&mut ds_bytes, 0x0010, enc.big);
+                ds_bytes.extend(b"OB\0\0");
+                put32(&mut ds_bytes, u32::MAX, enc.big);
+                for item in [Vec::new(), f] {
+                    put16(&mut ds_bytes, 0xFFFE, enc.big);
+                    put16(&mut ds_bytes, 0xE000, enc.big);
+                    put32(&mut ds_bytes, item.len() as u32, enc.big);
+                    ds_bytes.extend(item);
+                }
+                put16(&mut ds_bytes, 0xFFFE, enc.big);
+                put16(&mut ds_bytes, 0xE0DD, enc.big);
+                put32(&mut ds_bytes, 0, enc.big);
+            }
+            None => {
+                let mut px = sample_bytes(s, enc.big);
+                if s.pixel_len_delta < 0 {
+                    px.truncate(px.len() - (-s.pixel_len_delta) as usize);
+                } else {
+                    px.extend(std::iter::repeat_n(0, s.pixel_len_delta as usize));
+                }
+                add(&mut ds_bytes, 0x7FE0_0010, px);
+            }
+        }
+    }
+    if s.syntax == DEFLATED {
+        let mut z = flate2::write::DeflateEncoder::new(Vec::new(), flate2::Compression::default());
+        z.write_all(&ds_bytes).unwrap();
+        ds_bytes = z.finish().unwrap();
+    }
+    if !s.preamble {
+        return ds_bytes;
+    }
+    let meta_enc = Enc { explicit: true, big: false };
+    let mut meta = Vec::new();
+    element(&mut meta, &meta_enc, 0x0002_0001, &[0, 1]);
+    element(&mut meta, &meta_enc, 0x0002_0002, &text("1.2.840.10008.5.1.4.1.1.2", true));
+    element(&mut meta, &meta_enc, 0x0002_0003, &text(&format!("1.2.3.4.{}", s.instance), true));
+    element(&mut meta, &meta_enc, 0x0002_0010, &text(s.syntax, true));
+    let mut out = vec![0u8; 128];
+    out.extend(b"DICM");
+    element(&mut out, &meta_enc, 0x0002_0000, &(meta.len() as u32).to_le_bytes());
+    out.extend(meta);
+    out.extend(ds_bytes);
+    out
+}
+
+/// A series of `n` axial slices `rows x columns`, `dz` mm apart from `z0`, voxel `(i, j, k)`
+/// stored as `f(i, j, k)`.
+pub fn series(
+    uid: &str,
+    rows: u16,
+    columns: u16,
+    n: usize,
+    z0: f64,
+    dz: f64,
+    f: impl Fn(usize, usize, usize) -> i64,
+) -> Vec<SliceSpec> {
+    (0..n)
+        .map(|k| {
+            let pixels = (0..rows as usize)
+                .flat_map(|j| (0..columns as usize).map(move |i| (i, j)))
+                .map(|(i, j)| f(i, j, k))
+                .collect();
+            let mut s = SliceSpec::ct(uid, rows, columns, z0 + dz * k as f64, pixels);
+            s.instance = k as i64 + 1;
+            s
+        })
+        .collect()
+}
+
+/// Named files of `specs`, `slice-NNN.dcm`.
+pub fn files(prefix: &str, specs: &[SliceSpec]) -> Vec<(String, Vec<u8>)> {
+    specs.iter().enumerate().map(|(i, s)| (format!("{prefix}{i:03}.dcm"), write(s))).collect()
+}

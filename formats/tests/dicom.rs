@@ -1,0 +1,413 @@
+//! DICOM series: synthetic series written by `common::dicom`, in every supported transfer
+//! syntax, sorted, spaced and rescaled; several series in one set; and every bad series refused
+//! with the file and the attribute named.
+
+#[macro_use]
+mod common;
+
+use common::dicom::*;
+use voxcast_core::{Modality, VoxelData};
+use voxcast_formats::{
+    Format, FormatError, Limits, detect_and_parse, list_dicom_series, parse_dicom_series, parse_dicom_series_with,
+};
+
+const UID: &str = "1.2.826.0.1.3680043.2.1125.1";
+const ROWS: u16 = 3;
+const COLS: u16 = 5;
+const N: usize = 4;
+
+/// Stored value of voxel (i, j, k): spans negative HU after the -1024 intercept.
+fn stored(i: usize, j: usize, k: usize) -> i64 {
+    (i * 300 + j * 70 + k * 11) as i64
+}
+
+fn ct_series() -> Vec<SliceSpec> {
+    series(UID, ROWS, COLS, N, 40.0, 2.5, stored)
+}
+
+/// Deterministic shuffle: odd positions descending, then even positions ascending.
+fn shuffled<T: Clone>(v: &[T]) -> Vec<T> {
+    let odd = v.iter().skip(1).step_by(2).rev();
+    let even = v.iter().step_by(2);
+    odd.chain(even).cloned().collect()
+}
+
+fn f32s(l: &voxcast_formats::Loaded) -> Vec<f32> {
+    match l.volume.data() {
+        VoxelData::F32(v) => v.clone(),
+        other => panic!("expected f32 voxels, got {:?}", other.voxel_type()),
+    }
+}
+
+fn expected_hu(slope: f64, intercept: f64) -> Vec<f32> {
+    let mut out = Vec::new();
+    for k in 0..N {
+        for j in 0..ROWS as usize {
+            for i in 0..COLS as usize {
+                out.push((stored(i, j, k) as f64 * slope + intercept) as f32);
+            }
+        }
+    }
+    out
+}
+
+fn err_text(r: Result<voxcast_formats::Loaded, FormatError>) -> String {
+    match r {
+        Ok(l) => panic!("expected an error, loaded {:?}", l.volume.dims()),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn assert_names(msg: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(msg.contains(p), "`{msg}` should contain `{p}`");
+    }
+}
+
+#[test]
+fn shuffled_files_sort_along_the_normal_with_spacing_from_positions_and_hu() {
+    // Slice thickness says 5 mm; the positions say 2.5 mm: the positions win.
+    let files = shuffled(&files("s", &ct_series()));
+    assert_ne!(files[0].0, "s000.dcm");
+    let l = parse_dicom_series(&files, None).unwrap();
+    assert_eq!(l.format, Format::Dicom);
+    assert_eq!(l.volume.dims(), [COLS as usize, ROWS as usize, N]);
+    // Pixel Spacing is row spacing \ column spacing: i (along a row) gets the second value.
+    assert_eq!(l.volume.spacing().to_array(), [0.75, 0.5, 2.5]);
+    assert_eq!(f32s(&l), expected_hu(1.0, -1024.0));
+    assert!(l.volume.value_range().0 < 0.0, "HU must be signed");
+    assert_eq!(l.modality, Some(Modality::Ct));
+    assert_eq!(l.name, "synthetic CT");
+    let o = l.volume.orientation();
+    assert!(o.is_identity_direction());
+    assert_eq!(o.origin().to_array(), [-10.0, -20.0, 40.0]);
+    assert!(l.notes.iter().any(|n| n.contains("Rescale") && n.contains("HU")), "{:?}", l.notes);
+}
+
+#[test]
+fn descending_positions_and_an_oblique_orientation() {
+    // Rows along (cos, sin, 0), columns along (0, 0, -1) (a coronal-ish oblique plane); the
+    // normal is row x col; positions stacked along it, written in reverse order.
+    let (c, s) = (0.6f64, 0.8f64);
+    let row = [c, s, 0.0];
+    let col = [0.0, 0.0, -1.0];
+    let normal =
+        [row[1] * col[2] - row[2] * col[1], row[2] * col[0] - row[0] * col[2], row[0] * col[1] - row[1] * col[0]];
+    let base = [5.0, -3.0, 12.0];
+    let mut specs = ct_series();
+    for (k, sp) in specs.iter_mut().enumerate() {
+        let d = 1.25 * k as f64;
+        sp.position = Some([base[0] + normal[0] * d, base[1] + normal[1] * d, base[2] + normal[2] * d]);
+        sp.orientation = Some([row[0], row[1], row[2], col[0], col[1], col[2]]);
+        sp.instance = (N - k) as i64;
+    }
+    specs.reverse();
+    let l = parse_dicom_series(&files("o", &specs), None).unwrap();
+    let o = l.volume.orientation();
+    let d = o.direction();
+    let close = |a: [f32; 3], b: [f64; 3]| a.iter().zip(b).all(|(x, y)| (f64::from(*x) - y).abs() < 1e-5);
+    assert!(
+        close(d.x_axis.to_array(), row) && close(d.y_axis.to_array(), col) && close(d.z_axis.to_array(), normal),
+        "{d:?}"
+    );
+    assert!(close(o.origin().to_array(), base));
+    assert!((l.volume.spacing().z - 1.25).abs() < 1e-6);
+    assert_eq!(f32s(&l), expected_hu(1.0, -1024.0), "slice k=0 must be the one at the base position");
+}
+
+#[test]
+fn every_supported_transfer_syntax_reads_the_same_volume() {
+    let reference = f32s(&parse_dicom_series(&files("a", &ct_series()), None).unwrap());
+    for (syntax, preamble) in [
+        (IMPLICIT_LE, true),
+        (EXPLICIT_BE, true),
+        (DEFLATED, true),
+        (RLE, true),
+        (IMPLICIT_LE, false),
+        (EXPLICIT_LE, false),
+    ] {
+        let mut specs = ct_series();
+        for s in &mut specs {
+            s.syntax = syntax;
+            s.preamble = preamble;
+        }
+        let l = parse_dicom_series(&shuffled(&files("t", &specs)), None)
+            .unwrap_or_else(|e| panic!("{syntax} preamble {preamble}: {e}"));
+        assert_eq!(f32s(&l), reference, "{syntax} preamble {preamble}");
+        assert_eq!(l.volume.spacing().to_array(), [0.75, 0.5, 2.5]);
+    }
+}
+
+#[test]
+fn rle_with_8_and_16_bit_unsigned_and_runs() {
+    for bits in [8u16, 16] {
+        let mut specs = series(UID, 4, 6, 3, 0.0, 1.0, |i, j, k| if j == 1 { 7 } else { (i + 2 * j + 5 * k) as i64 });
+        for s in &mut specs {
+            s.syntax = RLE;
+            s.bits_allocated = bits;
+            s.bits_stored = bits;
+            s.signed = false;
+            s.slope = None;
+            s.intercept = None;
+        }
+        let l = parse_dicom_series(&files("r", &specs), None).unwrap();
+        let native: Vec<f32> = specs.iter().flat_map(|s| s.pixels.iter().map(|&v| v as f32)).collect();
+        let got: Vec<f32> = (0..l.volume.voxel_count()).map(|i| l.volume.data().get(i)).collect();
+        assert_eq!(got, native, "{bits} bit");
+        let want = if bits == 8 { voxcast_core::VoxelType::U8 } else { voxcast_core::VoxelType::U16 };
+        assert_eq!(l.volume.voxel_type(), want);
+    }
+}
+
+#[test]
+fn rescale_slope_and_the_type_policy_without_rescale() {
+    let mut specs = ct_series();
+    for s in &mut specs {
+        s.slope = Some(2.0);
+        s.intercept = Some(-1000.5);
+    }
+    assert_eq!(f32s(&parse_dicom_series(&files("m", &specs), None).unwrap()), expected_hu(2.0, -1000.5));
+
+    // No rescale, signed, no negative voxel: u16 with a note.
+    let mut specs = ct_series();
+    for s in &mut specs {
+        s.slope = None;
+        s.intercept = None;
+    }
+    let l = parse_dicom_series(&files("u", &specs), None).unwrap();
+    assert_eq!(l.volume.voxel_type(), voxcast_core::VoxelType::U16);
+    assert!(l.notes.iter().any(|n| n.contains("int16 voxels are all >= 0")));
+
+    // No rescale, signed with negatives (12 bits stored, sign-extended): f32, exact.
+    for s in &mut specs {
+        s.pixels.iter_mut().for_each(|v| *v -= 1500);
+    }
+    let l = parse_dicom_series(&files("n", &specs), None).unwrap();
+    let want: Vec<f32> = expected_hu(1.0, -1500.0);
+    assert_eq!(f32s(&l), want);
+    assert_eq!(l.volume.value_range().0, -1500.0);
+}
+
+#[test]
+fn several_series_are_listed_and_chosen_by_uid() {
+    let big = ct_series();
+    let mut small = series("1.2.3.999", 2, 2, 2, 0.0, 3.0, |i, _, _| i as i64);
+    for s in &mut small {
+        s.modality = Some("MR".into());
+        s.description = "T1 small".into();
+        s.series_number = 7;
+        s.slope = None;
+        s.intercept = None;
+        s.signed = false;
+    }
+    let mut set = files("big", &big);
+    set.extend(files("small", &small));
+    set.push(("README.txt".into(), b"not dicom at all".to_vec()));
+    let set = shuffled(&set);
+    let listing = list_dicom_series(&set, &Limits::default()).unwrap();
+    assert_eq!(listing.skipped, vec!["README.txt".to_owned()]);
+    assert_eq!(listing.series.len(), 2);
+    let first = &listing.series[0];
+    assert_eq!((first.uid.as_str(), first.slices, first.modality.as_str()), (UID, N, "CT"));
+    assert_eq!(first.dims, Some([COLS as usize, ROWS as usize, N]));
+    let second = &listing.series[1];
+    assert_eq!(
+        (second.uid.as_str(), second.slices, second.modality.as_str(), second.description.as_str(), second.number),
+        ("1.2.3.999", 2, "MR", "T1 small", Some(7))
+    );
+    assert_eq!(second.dims, Some([2, 2, 2]));
+
+    let default = parse_dicom_series(&set, None).unwrap();
+    assert_eq!(default.volume.dims(), [COLS as usize, ROWS as usize, N]);
+    assert!(default.notes.iter().any(|n| n.contains("2 series") && n.contains("1.2.3.999")), "{:?}", default.notes);
+    assert!(default.notes.iter().any(|n| n.contains("README.txt") && n.contains("skipped")));
+    let mr = parse_dicom_series(&set, Some("1.2.3.999")).unwrap();
+    assert_eq!(mr.volume.dims(), [2, 2, 2]);
+    assert_eq!(mr.modality, Some(Modality::Mr));
+    assert_eq!(mr.volume.spacing().z, 3.0);
+    let msg = err_text(parse_dicom_series(&set, Some("9.9")));
+    assert_names(&msg, &["(0020,000E) Series Instance UID", "9.9", UID, "1.2.3.999"]);
+}
+
+#[test]
+fn one_file_is_a_one_slice_volume_via_detect() {
+    let mut s = ct_series().remove(0);
+    s.thickness = Some(3.0);
+    let bytes = write(&s);
+    let l = detect_and_parse("scans/one.dcm", &bytes, voxcast_formats::NoDataFiles).unwrap();
+    assert_eq!(l.volume.dims(), [COLS as usize, ROWS as usize, 1]);
+    assert_eq!(l.volume.spacing().z, 3.0);
+    assert_eq!(l.name, "one");
+}
+
+// ---- bad series --------------------------------------------------------------------------------
+
+fn bad(edit: impl Fn(&mut Vec<SliceSpec>)) -> String {
+    let mut specs = ct_series();
+    edit(&mut specs);
+    err_text(parse_dicom_series(&shuffled(&files("b", &specs)), None))
+}
+
+#[test]
+fn mixed_sizes_orientations_and_types_name_the_file_and_tag() {
+    let msg = bad(|s| {
+        s[2].rows = 4;
+        s[2].pixels.extend([0; COLS as usize]);
+    });
+    assert_names(&msg, &["(0028,0010) Rows", "mixes image sizes"]);
+    assert!(msg.contains("b002.dcm") || msg.contains("b000.dcm"), "{msg}");
+    let msg = bad(|s| s[1].orientation = Some([0.0, 1.0, 0.0, 1.0, 0.0, 0.0]));
+    assert_names(&msg, &["(0020,0037) Image Orientation (Patient)", "mixes orientations"]);
+    let msg = bad(|s| s[3].pixel_spacing = Some([0.5, 0.8]));
+    assert_names(&msg, &["(0028,0030) Pixel Spacing"]);
+    let msg = bad(|s| s[0].bits_stored = 16);
+    assert_names(&msg, &["(0028,0101) Bits Stored"]);
+    let msg = bad(|s| s.iter_mut().for_each(|x| x.samples_per_pixel = 3));
+    assert_names(&msg, &["(0028,0002) Samples per Pixel", "one sample"]);
+    let msg = bad(|s| s.iter_mut().for_each(|x| x.photometric = "PALETTE COLOR".into()));
+    assert_names(&msg, &["(0028,0004) Photometric Interpretation", "PALETTE COLOR"]);
+}
+
+#[test]
+fn gaps_uneven_spacing_duplicates_and_off_line_positions() {
+    let msg = bad(|s| {
+        s.remove(2);
+    });
+    assert_names(&msg, &["b001.dcm and b002.dcm", "(0020,0032) Image Position (Patient)", "uneven slice spacing"]);
+    let msg = bad(|s| s[3].position = Some([-10.0, -20.0, 40.0 + 2.5 * 3.0 + 0.2]));
+    assert_names(&msg, &["(0020,0032)", "uneven", "b003.dcm"]);
+    let msg = bad(|s| s[2].position = s[1].position);
+    assert_names(&msg, &["duplicate slice position", "b001.dcm", "b002.dcm", "(0020,0032)"]);
+    let msg = bad(|s| s[2].position = Some([-9.0, -20.0, 45.0]));
+    assert_names(&msg, &["b002.dcm", "off the line", "(0020,0032)"]);
+    // Within the tolerance (1 % of the spacing): accepted.
+    let mut specs = ct_series();
+    specs[2].position = Some([-10.0, -20.0, 45.0 + 0.01]);
+    parse_dicom_series(&files("ok", &specs), None).unwrap();
+}
+
+#[test]
+fn missing_required_attributes_name_file_and_tag() {
+    for (tag, name) in [
+        (0x0028_0010u32, "(0028,0010) Rows"),
+        (0x0028_0011, "(0028,0011) Columns"),
+        (0x0028_0100, "(0028,0100) Bits Allocated"),
+        (0x0028_0103, "(0028,0103) Pixel Representation"),
+        (0x0028_0002, "(0028,0002) Samples per Pixel"),
+        (0x0028_0004, "(0028,0004) Photometric Interpretation"),
+        (0x0020_0032, "(0020,0032) Image Position (Patient)"),
+        (0x0020_0037, "(0020,0037) Image Orientation (Patient)"),
+    ] {
+        let msg = bad(|s| {
+            for x in s.iter_mut() {
+                x.omit.push(tag);
+            }
+        });
+        assert_names(&msg, &[name, "missing"]);
+        let msg = bad(|s| s[1].omit.push(tag));
+        assert_names(&msg, &[name]);
+    }
+    // No Series Instance UID: the file is its own group; loading it by the empty UID names it.
+    let mut specs = ct_series();
+    specs[0].series_uid = None;
+    let set = files("b", &specs);
+    let listing = list_dicom_series(&set, &Limits::default()).unwrap();
+    assert_eq!(listing.series.len(), 2);
+    let msg = err_text(parse_dicom_series(&set, Some("")));
+    assert_names(&msg, &["b000.dcm", "(0020,000E) Series Instance UID", "missing"]);
+}
+
+#[test]
+fn a_non_image_file_in_the_series_and_wrong_pixel_lengths() {
+    let msg = bad(|s| s[1].with_pixels = false);
+    assert_names(&msg, &["b001.dcm", "(7FE0,0010) Pixel Data", "not an image"]);
+    let msg = bad(|s| s[2].pixel_len_delta = -2);
+    assert_names(&msg, &["b002.dcm", "(7FE0,0010) Pixel Data", "28 bytes", "need 30"]);
+    let msg = bad(|s| s[2].pixel_len_delta = 4);
+    assert_names(&msg, &["b002.dcm", "(7FE0,0010) Pixel Data", "34 bytes"]);
+    let msg = bad(|s| {
+        for x in s.iter_mut() {
+            x.syntax = RLE;
+        }
+        x_truncate_rle(&mut s[1]);
+    });
+    assert_names(&msg, &["(7FE0,0010) Pixel Data", "RLE"]);
+}
+
+/// Makes the RLE frame of `s` decode short: fewer pixels in the spec than rows x columns.
+fn x_truncate_rle(s: &mut SliceSpec) {
+    s.pixels.truncate(s.pixels.len() - 3);
+}
+
+#[test]
+fn non_dicom_files_are_skipped_but_broken_dicom_files_are_errors() {
+    let mut set = files("b", &ct_series());
+    set.push((".DS_Store".into(), vec![0, 0, 0, 1, b'B', b'u', b'd', b'1']));
+    let l = parse_dicom_series(&set, None).unwrap();
+    assert!(l.notes.iter().any(|n| n.contains(".DS_Store")));
+
+    let only: Vec<(String, Vec<u8>)> = vec![("a.txt".into(), b"hello".to_vec())];
+    let e = parse_dicom_series(&only, None).unwrap_err();
+    assert!(matches!(e, FormatError::BadMagic { format: Format::Dicom, .. }), "{e}");
+
+    let mut set = files("b", &ct_series());
+    let cut = set[2].1.len() - 7;
+    set[2].1.truncate(cut);
+    let msg = err_text(parse_dicom_series(&set, None));
+    assert_names(&msg, &["b002.dcm", "(7FE0,0010)", "truncated"]);
+
+    let mut set = files("b", &ct_series());
+    set[1].1.truncate(140);
+    let msg = err_text(parse_dicom_series(&set, None));
+    assert_names(&msg, &["b001.dcm", "truncated"]);
+}
+
+#[test]
+fn unsupported_compression_and_multi_frame_are_clear_errors() {
+    let msg = bad(|s| {
+        for x in s.iter_mut() {
+            x.syntax = JPEG_LS;
+        }
+    });
+    // Written natively under a JPEG-LS UID: the reader sees native pixels where fragments belong.
+    assert_names(&msg, &["(7FE0,0010) Pixel Data", "JPEG-LS"]);
+    let mut specs = ct_series();
+    for s in &mut specs {
+        s.syntax = JPEG_LS;
+    }
+    let set: Vec<(String, Vec<u8>)> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (format!("j{i}.dcm"), write_with_frame(s, Some(vec![1, 2, 3, 4]))))
+        .collect();
+    let msg = err_text(parse_dicom_series(&set, None));
+    assert_names(&msg, &["(0002,0010) Transfer Syntax UID", "JPEG-LS Lossless", "cannot be decoded"]);
+}
+
+#[test]
+fn the_volume_budget_is_checked_before_allocation() {
+    let set = files("b", &ct_series());
+    let e = parse_dicom_series_with(&set, None, &Limits::with_max_bytes(100)).unwrap_err();
+    assert!(matches!(e, FormatError::TooLarge { format: Format::Dicom, .. }), "{e}");
+    parse_dicom_series_with(&set, None, &Limits::with_max_bytes(4 * 60)).unwrap();
+}
+
+#[test]
+fn hostile_bytes_never_panic() {
+    // Every prefix and a sweep of single-byte corruptions of a valid file (each syntax).
+    for syntax in [EXPLICIT_LE, IMPLICIT_LE, EXPLICIT_BE, DEFLATED, RLE] {
+        let mut s = ct_series().remove(0);
+        s.syntax = syntax;
+        let good = write(&s);
+        for cut in 0..good.len() {
+            let _ = parse_dicom_series(&[("x.dcm", &good[..cut])], None);
+        }
+        for at in (0..good.len()).step_by(3) {
+            for v in [0x00, 0xFF, 0x7F, 0x80] {
+                let mut b = good.clone();
+                b[at] = v;
+                let _ = parse_dicom_series(&[("x.dcm", b.as_slice())], None);
+            }
+        }
+    }
+}
