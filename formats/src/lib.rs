@@ -14,7 +14,7 @@
 //! | vtk.js | [`parse_vtkjs`] | `HttpDataSetReader` `index.json` + (gzipped) raw array |
 //! | raw | [`parse_raw`] | headerless, described by a [`RawSpec`]; gzip by magic |
 //! | NumPy | [`parse_npy`], [`parse_npz`] | `.npy` v1–v3, `.npz` (stored or deflated) |
-//! | DICOM series | [`parse_dicom_series`], [`list_dicom_series`] | a set of files, one slice each: native (implicit/explicit VR LE, explicit BE, deflated), RLE Lossless, JPEG baseline/lossless; see [`dicom`](crate::parse_dicom_series) |
+//! | DICOM series | [`parse_dicom_series`], [`list_dicom_series`] | a set of files, one slice each: native (implicit/explicit VR LE, explicit BE, deflated), RLE Lossless, JPEG Lossless; see [`dicom`](crate::parse_dicom_series) |
 //!
 //! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
 //! states is checked (overflow, [`MAX_VOXELS`], the byte budget of [`Limits`], data length) before

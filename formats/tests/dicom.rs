@@ -160,6 +160,52 @@ fn rle_with_8_and_16_bit_unsigned_and_runs() {
 }
 
 #[test]
+fn jpeg_lossless_frames_decode_to_the_native_volume() {
+    let reference = parse_dicom_series(&files("a", &ct_series()), None).unwrap();
+    for bits in [16u16, 8] {
+        let mut specs = ct_series();
+        if bits == 8 {
+            specs = series(UID, ROWS, COLS, N, 40.0, 2.5, |i, j, k| (i * 40 + j * 9 + k) as i64);
+            for s in &mut specs {
+                s.bits_allocated = 8;
+                s.bits_stored = 8;
+                s.signed = false;
+            }
+        }
+        let native = parse_dicom_series(&files("a", &specs), None).unwrap();
+        let set: Vec<(String, Vec<u8>)> = specs
+            .iter()
+            .map(|s| {
+                let mut s = s.clone();
+                s.syntax = JPEG_LOSSLESS_SV1;
+                (format!("j{}.dcm", s.instance), write_with_frame(&s, Some(jpeg_lossless(&s))))
+            })
+            .collect();
+        let l = parse_dicom_series(&shuffled(&set), None).unwrap_or_else(|e| panic!("{bits} bit: {e}"));
+        let got: Vec<f32> = (0..l.volume.voxel_count()).map(|i| l.volume.data().get(i)).collect();
+        let want: Vec<f32> = (0..native.volume.voxel_count()).map(|i| native.volume.data().get(i)).collect();
+        assert_eq!(got, want, "{bits} bit");
+        if bits == 16 {
+            assert_eq!(f32s(&l), f32s(&reference));
+        }
+    }
+    // A frame whose size contradicts Rows/Columns is refused before decoding.
+    let mut specs = ct_series();
+    let set: Vec<(String, Vec<u8>)> = specs
+        .iter_mut()
+        .map(|s| {
+            s.syntax = JPEG_LOSSLESS_SV1;
+            let mut other = s.clone();
+            other.columns = 4;
+            other.pixels.truncate(4 * ROWS as usize);
+            (format!("j{}.dcm", s.instance), write_with_frame(s, Some(jpeg_lossless(&other))))
+        })
+        .collect();
+    let msg = err_text(parse_dicom_series(&set, None));
+    assert_names(&msg, &["(7FE0,0010) Pixel Data", "JPEG frame is 4x3", "5x3"]);
+}
+
+#[test]
 fn rescale_slope_and_the_type_policy_without_rescale() {
     let mut specs = ct_series();
     for s in &mut specs {

@@ -98,7 +98,7 @@ pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s,
             file,
             Some(super::element::TRANSFER_SYNTAX),
             format!(
-                "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG baseline and lossless)",
+                "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG Lossless)",
                 slice.syntax.name()
             ),
         )),

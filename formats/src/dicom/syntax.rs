@@ -12,7 +12,7 @@ pub(crate) enum Compression {
     Deflate,
     /// RLE Lossless (PS3.5 annex G).
     Rle,
-    /// JPEG baseline, extended or lossless (processes 1, 2-4, 14, 14 SV1), via `jpeg-decoder`.
+    /// JPEG Lossless (process 14, and its selection value 1), via `jpeg-decoder`.
     Jpeg,
     /// An encapsulated syntax this crate does not decode (JPEG-LS, JPEG 2000, HTJ2K, MPEG, …).
     Unsupported,

@@ -361,3 +361,71 @@ pub fn series(
 pub fn files(prefix: &str, specs: &[SliceSpec]) -> Vec<(String, Vec<u8>)> {
     specs.iter().enumerate().map(|(i, s)| (format!("{prefix}{i:03}.dcm"), write(s))).collect()
 }
+
+/// A lossless JPEG (process 14, selection value 1, one component) of `s`'s stored samples
+/// (masked to Bits Stored), precision `bits_allocated`, with one Huffman table giving every
+/// difference category a 5-bit code.
+pub fn jpeg_lossless(s: &SliceSpec) -> Vec<u8> {
+    let precision = s.bits_allocated as u32;
+    let mask: i64 = (1i64 << s.bits_stored) - 1;
+    let w = s.columns as usize;
+    let h = s.rows as usize;
+    let px: Vec<i64> = s.pixels.iter().map(|v| v & mask).collect();
+    let mut out = vec![0xFF, 0xD8];
+    // SOF3
+    out.extend([0xFF, 0xC3, 0, 11, precision as u8]);
+    out.extend((h as u16).to_be_bytes());
+    out.extend((w as u16).to_be_bytes());
+    out.extend([1, 1, 0x11, 0]);
+    // DHT: 17 symbols (categories 0..=16), all 5 bits long.
+    out.extend([0xFF, 0xC4, 0, 36, 0x00]);
+    let mut bits = [0u8; 16];
+    bits[4] = 17;
+    out.extend(bits);
+    out.extend(0..=16u8);
+    // SOS: predictor 1, point transform 0.
+    out.extend([0xFF, 0xDA, 0, 8, 1, 1, 0x00, 1, 0, 0]);
+    let mut data = Vec::new();
+    let mut state = (0u64, 0u32);
+    let put = |v: u64, len: u32, data: &mut Vec<u8>, state: &mut (u64, u32)| {
+        let (acc, n) = state;
+        *acc = (*acc << len) | (v & ((1u64 << len) - 1));
+        *n += len;
+        while *n >= 8 {
+            let b = (*acc >> (*n - 8)) as u8;
+            data.push(b);
+            if b == 0xFF {
+                data.push(0);
+            }
+            *n -= 8;
+        }
+    };
+    let modulus = 1i64 << precision;
+    for y in 0..h {
+        for x in 0..w {
+            let pred = match (x, y) {
+                (0, 0) => 1i64 << (precision - 1),
+                (_, 0) => px[x - 1],
+                (0, _) => px[(y - 1) * w],
+                _ => px[y * w + x - 1],
+            };
+            let mut diff = (px[y * w + x] - pred).rem_euclid(modulus);
+            if diff >= modulus / 2 {
+                diff -= modulus;
+            }
+            let ssss = if diff == 0 { 0 } else { 64 - diff.unsigned_abs().leading_zeros() };
+            put(u64::from(ssss), 5, &mut data, &mut state);
+            if (1..16).contains(&ssss) {
+                let extra = if diff > 0 { diff } else { diff + (1 << ssss) - 1 };
+                put(extra as u64, ssss, &mut data, &mut state);
+            }
+        }
+    }
+    if state.1 > 0 {
+        let pad = 8 - state.1;
+        put((1u64 << pad) - 1, pad, &mut data, &mut state);
+    }
+    out.extend(data);
+    out.extend([0xFF, 0xD9]);
+    out
+}
