@@ -77,7 +77,10 @@ mod vtkjs;
 
 pub use convert::{Endian, MAX_VOXELS, ScalarType};
 pub use detect::{detect_and_parse, detect_and_parse_with, detect_format};
-pub use dicom::{DicomListing, DicomSeries, is_dicom, list_dicom_series, parse_dicom_series, parse_dicom_series_with};
+pub use dicom::{
+    DicomListing, DicomSeries, MAX_ZIP_ENTRIES, is_dicom, list_dicom_series, parse_dicom_series,
+    parse_dicom_series_with, unzip_files,
+};
 pub use error::{BoxError, Format, FormatError};
 pub use geometry::{MAX_SPACING, MIN_SPACING};
 pub use limits::{DEFAULT_MAX_BYTES, Limits};

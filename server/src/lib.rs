@@ -26,6 +26,7 @@
 mod api;
 pub mod cache;
 pub mod cli;
+pub mod dicom;
 pub mod error;
 pub mod fair;
 pub mod features;

@@ -27,7 +27,7 @@ use voxcast_formats::{
 };
 
 /// Parameters of `POST /api/volumes`.
-pub const UPLOAD_PARAMETERS: [&str; 6] = ["name", "dims", "type", "endian", "spacing", "header_bytes"];
+pub const UPLOAD_PARAMETERS: [&str; 7] = ["name", "dims", "type", "endian", "spacing", "header_bytes", "series"];
 
 /// Reads the volume file at `path` (see the module docs for which data files it may pull in),
 /// within the formats crate's default budget.
@@ -38,6 +38,9 @@ pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
 /// [`load_path`] with at most `max_bytes` of voxels, checked from the file's header before
 /// anything is inflated or allocated (and never more than the formats crate's default budget).
 pub fn load_path_within(path: &Path, max_bytes: usize) -> anyhow::Result<VolumeEntry> {
+    if let Some((dir, uid)) = crate::dicom::dicom_dir(path) {
+        return crate::dicom::load_dir(&dir, uid.as_deref(), budget(max_bytes));
+    }
     let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
     let dir = path
         .parent()
@@ -74,15 +77,18 @@ fn read_inside(dir: &Path, name: &str) -> Result<Vec<u8>, String> {
 }
 
 /// Parser limits for at most `max_bytes` of voxels (never above the formats crate's default).
-fn budget(max_bytes: usize) -> Limits {
+pub(crate) fn budget(max_bytes: usize) -> Limits {
     let default = Limits::default();
     Limits::with_max_bytes(u64::try_from(max_bytes).unwrap_or(u64::MAX).min(default.max_bytes))
 }
 
-fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
+pub(crate) fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
     let mut notes = loaded.notes;
     notes.insert(0, format!("stored as {}", loaded.source_type.name()));
-    VolumeEntry::new(loaded.name, source, loaded.format.name().to_owned(), loaded.volume, notes)
+    let modality = loaded.modality;
+    let mut e = VolumeEntry::new(loaded.name, source, loaded.format.name().to_owned(), loaded.volume, notes);
+    e.modality = modality;
+    e
 }
 
 /// The 4xx an unreadable upload gets: 415 for an unknown format, 413 for dims past the voxel
@@ -115,7 +121,8 @@ fn upload_error(e: &FormatError, name: &str) -> AppError {
         FormatError::UnknownFormat { .. } => AppError::unsupported_media(
             message,
             "NRRD (.nrrd), NIfTI-1 (.nii, .nii.gz), MetaImage (.mha), legacy VTK (.vtk), NumPy (.npy, .npz), \
-             raw (with dims and type); detected by content, then by the `name` extension",
+             DICOM (one .dcm, or a .zip of a series), raw (with dims and type); detected by content, then by the \
+             `name` extension",
         ),
         FormatError::TooLarge { limit, unit, .. } => {
             AppError::too_large("body", message, format!("at most {limit} {unit}"))
@@ -256,6 +263,7 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
         }
     }
     let upload_name = name.clone();
+    let series = get("series").map(str::to_owned);
     // The parsers check the header's declared size against this before they inflate or allocate.
     let limits = budget(cap.min(s.volumes.max_bytes().saturating_sub(s.volumes.bytes())));
     let slot = s.limiter.acquire().await?;
@@ -268,6 +276,13 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
                     l.name = stem(&name).to_owned();
                     l
                 }),
+                // A zip of DICOM files (a folder): one series, `series=UID` or the default.
+                None if crate::dicom::is_dicom_zip(&bytes, &name) => {
+                    crate::dicom::parse_zip(&bytes, series.as_deref(), &limits).map(|mut l| {
+                        crate::dicom::name_after(&mut l, stem(&name));
+                        l
+                    })
+                }
                 None => detect_and_parse_with(&name, &bytes, NoDataFiles, &limits),
             };
             loaded.map(|l| entry(l, Source::Upload))

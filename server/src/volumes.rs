@@ -59,6 +59,8 @@ pub struct VolumeEntry {
     pub default_preset: Preset,
     /// Remarks of the loader (conversions, dropped orientation...).
     pub notes: Vec<String>,
+    /// The kind of scan the file states (DICOM Modality), if it says.
+    pub modality: Option<voxcast_core::Modality>,
 }
 
 /// The JSON description of a volume in `GET /api/volumes`.
@@ -75,6 +77,8 @@ pub struct VolumeInfo<'a> {
     pub bytes: usize,
     pub content_hash: String,
     pub default_preset: &'a str,
+    /// `ct`, `mr`, `label`, `other`, or null when the file does not say.
+    pub modality: Option<&'static str>,
     pub notes: &'a [String],
     pub data_url: String,
 }
@@ -84,7 +88,7 @@ impl VolumeEntry {
     pub fn new(name: String, source: Source, format: String, volume: Volume, notes: Vec<String>) -> Self {
         let hash = volume_hash(&volume);
         let default_preset = Preset::CtSkinBone;
-        Self { id: String::new(), name, source, format, volume, hash, default_preset, notes }
+        Self { id: String::new(), name, source, format, volume, hash, default_preset, notes, modality: None }
     }
 
     #[must_use]
@@ -103,6 +107,7 @@ impl VolumeEntry {
             bytes: v.byte_size(),
             content_hash: hex(self.hash),
             default_preset: self.default_preset.name(),
+            modality: self.modality.map(voxcast_core::Modality::name),
             notes: &self.notes,
             data_url: format!("/api/volumes/{}/data", self.id),
         }

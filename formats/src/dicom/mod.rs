@@ -44,6 +44,7 @@
 //! `README`, a `.DS_Store`) are skipped, and a note names them; `DICOMDIR` and other non-image
 //! objects in series of their own are listed but never chosen by default over an image series.
 
+mod archive;
 mod element;
 mod header;
 mod pixels;
@@ -51,6 +52,7 @@ mod rle;
 mod series;
 mod syntax;
 
+pub use archive::{MAX_ZIP_ENTRIES, unzip_files};
 pub use series::{DicomListing, DicomSeries};
 
 use crate::{FormatError, Limits, Loaded};

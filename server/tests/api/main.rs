@@ -3,6 +3,7 @@
 
 mod cli;
 mod common;
+mod dicom;
 mod errors;
 mod fairness;
 mod limits;
