@@ -126,6 +126,9 @@ pub fn volume_from_vxcv(bytes: &[u8]) -> Result<Volume, String> {
 /// Parses dropped files with the server's parsers: the header (`.nhdr`, `.mhd`, vtk.js
 /// `index.json`) or the single self-contained file, with the other files as its data files.
 pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, String> {
+    if let Some(session) = dicom_session(&files)? {
+        return Ok(session);
+    }
     let is_header = |name: &str| {
         let n = name.to_ascii_lowercase();
         n.ends_with(".nhdr") || n.ends_with(".mhd") || n.ends_with(".json")
@@ -155,6 +158,31 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, Stri
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("{} file {name}", loaded.format.name()));
     Ok(Session::new(loaded.volume, label, notes))
+}
+
+/// A DICOM series when the files are DICOM (a dropped folder or many `.dcm` files) or one zip of
+/// them; `None` for anything else. Files that are not DICOM are skipped with a note, as on the
+/// server; the default series is loaded (the notes name the others).
+fn dicom_session(files: &[(String, Vec<u8>)]) -> Result<Option<Session>, String> {
+    let unzipped;
+    let set: &[(String, Vec<u8>)] = match files {
+        [(name, bytes)] if name.to_ascii_lowercase().ends_with(".zip") => {
+            unzipped = voxcast_formats::unzip_files(bytes, &voxcast_formats::Limits::default())
+                .map_err(|e| format!("{name}: {e}"))?;
+            &unzipped
+        }
+        // One file: `detect_and_parse` reads a single DICOM file as a one-slice series.
+        [_] => return Ok(None),
+        _ => files,
+    };
+    if !set.iter().any(|(_, b)| voxcast_formats::is_dicom(b)) {
+        return Ok(None);
+    }
+    let loaded = voxcast_formats::parse_dicom_series(set, None).map_err(|e| e.to_string())?;
+    let label = if loaded.name.is_empty() { "DICOM series".to_owned() } else { loaded.name.clone() };
+    let mut notes = loaded.notes.clone();
+    notes.insert(0, format!("DICOM series, {} slices from {} files", loaded.volume.dims()[2], set.len()));
+    Ok(Some(Session::new(loaded.volume, label, notes)))
 }
 
 impl Session {
@@ -262,6 +290,12 @@ impl Session {
     }
 }
 
+/// The DICOM test writer of the formats crate.
+#[cfg(test)]
+#[path = "../../formats/tests/common/dicom.rs"]
+#[allow(dead_code, clippy::all, clippy::pedantic)]
+mod dicom_writer;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,6 +399,25 @@ mod tests {
         let missing = session_from_files(vec![("v.nhdr".to_owned(), header.as_bytes().to_vec())]).unwrap_err();
         assert!(missing.contains("v.raw"), "{missing}");
         assert!(session_from_files(vec![("notes.txt".to_owned(), b"hello".to_vec())]).is_err());
+    }
+
+    use super::dicom_writer;
+
+    #[test]
+    fn a_dropped_dicom_folder_is_one_series_with_its_orientation() {
+        let specs = dicom_writer::series("1.2.3", 4, 6, 5, 10.0, 1.5, |i, j, k| (i + 10 * j + 100 * k) as i64);
+        let mut files = dicom_writer::files("head/IM", &specs);
+        files.reverse();
+        files.push(("head/DICOMDIR.txt".into(), b"index".to_vec()));
+        let session = session_from_files(files.clone()).unwrap();
+        let info = session.info();
+        assert_eq!((info.dims, info.spacing), ([6, 4, 5], [0.75, 0.5, 1.5]));
+        assert_eq!(info.range, [-1024.0, -1024.0 + 5.0 + 30.0 + 400.0]);
+        assert!(info.notes.iter().any(|n| n.contains("DICOM series, 5 slices")), "{:?}", info.notes);
+        // Broken series: the error names the file and the tag.
+        files.remove(2);
+        let err = session_from_files(files).unwrap_err();
+        assert!(err.contains("(0020,0032)") && err.contains("uneven"), "{err}");
     }
 
     /// The server's binary form, written by hand from `docs/api.md`.
