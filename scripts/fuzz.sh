@@ -24,7 +24,7 @@ for a in "$@"; do
     *) secs="$a" ;;
   esac
 done
-all=(nrrd nifti metaimage vtk_legacy vtkjs npy npz raw gzip detect vxcv params_query params_json)
+all=(nrrd nifti metaimage vtk_legacy vtkjs npy npz raw gzip detect vxcv params_query params_json dicom)
 [ ${#targets[@]} -gt 0 ] || targets=("${all[@]}")
 
 # The nightly toolchain (cargo fuzz needs -Z flags) and cargo-fuzz itself.
@@ -112,7 +112,7 @@ done
   echo
   echo "Targets (\`fuzz/fuzz_targets/\`): \`nrrd\`, \`metaimage\` (any data file a header names is"
   echo "the input itself), \`nifti\`, \`vtk_legacy\`, \`vtkjs\` (JSON, a NUL, then the array file),"
-  echo "\`npy\`, \`npz\` (zip framing), \`raw\` (8 bytes choose dims, type, byte order, header"
+  echo "\`npy\`, \`npz\` (zip framing), \`dicom\` (1 to 4 files cut from the input, and the input as a zip), \`raw\` (8 bytes choose dims, type, byte order, header"
   echo "bytes and spacing), \`gzip\` (the input as the gzip stream of a NIfTI, raw, NRRD and"
   echo "MetaImage file), \`detect\` (detection and dispatch by name and magic, as an upload),"
   echo "\`vxcv\` (the server's and the viewer's decoders of the compact volume form), \`params_query\`"

@@ -99,6 +99,52 @@ for i, (t, name) in enumerate([("nrrd", "raw"), ("nifti", "u8_gz"), ("metaimage"
         data = data[8:]
     add("detect", f"{t}_{name}", bytes([[1, 4, 5, 7, 12, 13, 10][i]]) + data)
 add("detect", "vtkjs", bytes([8]) + json.dumps(idx).encode())
+# DICOM: explicit VR LE slices (a 2-slice series: count byte 1 = two files of equal length),
+# implicit VR LE, RLE with an undefined-length sequence, and a zip of two slices.
+def dcm_el(g, e, vr, value, explicit=True):
+    if not explicit:
+        return struct.pack("<HHI", g, e, len(value)) + value
+    if vr in ("OB", "OW", "SQ", "UN", "UT"):
+        return struct.pack("<HH2sHI", g, e, vr.encode(), 0, len(value)) + value
+    return struct.pack("<HH2sH", g, e, vr.encode(), len(value)) + value
+def dcm_s(text, pad=b" "):
+    b = text.encode()
+    return b + pad if len(b) % 2 else b
+def dicom(z, ts="1.2.840.10008.1.2.1", explicit=True, pixels=None, seq=False):
+    us = lambda v: struct.pack("<H", v)
+    ds = b"".join([
+        dcm_el(0x0008, 0x0060, "CS", dcm_s("CT"), explicit),
+        dcm_el(0x0020, 0x000E, "UI", dcm_s("1.2.3", b"\0"), explicit),
+        dcm_el(0x0020, 0x0032, "DS", dcm_s("0\\0\\%g" % z), explicit),
+        dcm_el(0x0020, 0x0037, "DS", dcm_s("1\\0\\0\\0\\1\\0"), explicit),
+        dcm_el(0x0028, 0x0002, "US", us(1), explicit),
+        dcm_el(0x0028, 0x0004, "CS", dcm_s("MONOCHROME2"), explicit),
+        dcm_el(0x0028, 0x0010, "US", us(2), explicit),
+        dcm_el(0x0028, 0x0011, "US", us(2), explicit),
+        dcm_el(0x0028, 0x0030, "DS", dcm_s("1\\1"), explicit),
+        dcm_el(0x0028, 0x0100, "US", us(16), explicit),
+        dcm_el(0x0028, 0x0101, "US", us(12), explicit),
+        dcm_el(0x0028, 0x0103, "US", us(1), explicit),
+        dcm_el(0x0028, 0x1052, "DS", dcm_s("-1024"), explicit),
+    ])
+    if seq:
+        ds = struct.pack("<HH2sHI", 0x0008, 0x1140, b"SQ", 0, 0xFFFFFFFF) + struct.pack("<HHI", 0xFFFE, 0xE000, 0xFFFFFFFF) \
+            + dcm_el(0x0028, 0x0010, "US", us(9)) + struct.pack("<HHI", 0xFFFE, 0xE00D, 0) + struct.pack("<HHI", 0xFFFE, 0xE0DD, 0) + ds
+    if pixels is None:
+        ds += dcm_el(0x7FE0, 0x0010, "OW", struct.pack("<4h", 1, 2, 3, -4), explicit)
+    else:
+        ds += struct.pack("<HH2sHI", 0x7FE0, 0x0010, b"OB", 0, 0xFFFFFFFF) + struct.pack("<HHI", 0xFFFE, 0xE000, 0) \
+            + struct.pack("<HHI", 0xFFFE, 0xE000, len(pixels)) + pixels + struct.pack("<HHI", 0xFFFE, 0xE0DD, 0)
+    meta = dcm_el(0x0002, 0x0010, "UI", dcm_s(ts, b"\0"))
+    return bytes(128) + b"DICM" + dcm_el(0x0002, 0x0000, "UL", struct.pack("<I", len(meta))) + meta + ds
+rle = struct.pack("<16I", 2, 64, 68, *([0] * 13)) + bytes([1, 0, 0x80, 0x80]) + bytes([3, 1, 2, 3, 4, 0x80])
+add("dicom", "two_slices", bytes([1]) + dicom(0) + dicom(2.5))
+add("dicom", "implicit", bytes([0]) + dicom(0, "1.2.840.10008.1.2", explicit=False))
+add("dicom", "rle_seq", bytes([0]) + dicom(0, "1.2.840.10008.1.2.5", pixels=rle + b"\0", seq=True))
+zbuf = io.BytesIO()
+with zipfile.ZipFile(zbuf, "w", zipfile.ZIP_DEFLATED) as zf:
+    zf.writestr("a.dcm", dicom(0)); zf.writestr("b.dcm", dicom(1.5)); zf.writestr("README", "x")
+add("dicom", "zip", bytes([0]) + zbuf.getvalue())
 # VXCV
 def vxcv(ty, dims, voxels):
     h = bytearray(64)

@@ -5,6 +5,7 @@ import { Renderer } from './renderer.js';
 import { TfEditor } from './tf-editor.js';
 import { COLOUR_MAPS } from './colourmaps.js';
 import * as api from './api.js';
+import { filesFromDrop } from './dicom-drop.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
@@ -401,8 +402,9 @@ window.addEventListener('dragleave', (e) => { if (!e.relatedTarget) hint.hidden 
 window.addEventListener('drop', (e) => {
   e.preventDefault();
   hint.hidden = true;
-  const files = e.dataTransfer?.files;
-  if (files?.length) loadFiles(files);
+  // Folders (a DICOM series) are walked by dicom-drop.js; plain files come back as they are.
+  filesFromDrop(e.dataTransfer).then((files) => { if (files.length) loadFiles(files); })
+    .catch((err) => status(`could not read the drop: ${err.message ?? err}`, true));
 });
 
 // --- Compare with the server ------------------------------------------------------------------

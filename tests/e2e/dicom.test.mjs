@@ -1,0 +1,162 @@
+// End-to-end: a synthetic DICOM series (written here: explicit VR little endian, signed 16-bit
+// CT with a -1024 intercept, files shuffled) dropped on the viewer as many files parses in wasm
+// and renders; the same series uploaded to the server as a zip renders the same image there.
+// The folder walk of dicom-drop.js is checked on a mock directory tree (a synthetic
+// DataTransfer cannot carry a real directory).
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import path from 'node:path';
+import {
+  ARTIFACTS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF, startViewer, nextFullFrame, litPixels,
+} from './harness.mjs';
+
+const [COLS, ROWS, SLICES] = [36, 30, 24];
+const UID = '1.2.826.0.1.3680043.2.1125.77';
+
+function element(group, elem, vr, value) {
+  const long = ['OB', 'OW', 'SQ', 'UN', 'UT'].includes(vr);
+  const head = Buffer.alloc(long ? 12 : 8);
+  head.writeUInt16LE(group, 0);
+  head.writeUInt16LE(elem, 2);
+  head.write(vr, 4, 'latin1');
+  if (long) head.writeUInt32LE(value.length, 8);
+  else head.writeUInt16LE(value.length, 6);
+  return Buffer.concat([head, value]);
+}
+const str = (s, pad = ' ') => Buffer.from(s.length % 2 ? s + pad : s, 'latin1');
+const us = (v) => { const b = Buffer.alloc(2); b.writeUInt16LE(v); return b; };
+
+/** One slice: a ball of 1000 HU in -1000 HU air, at height k * 2.5 mm. */
+function slice(k) {
+  const px = Buffer.alloc(COLS * ROWS * 2);
+  for (let j = 0; j < ROWS; j++) for (let i = 0; i < COLS; i++) {
+    const r = Math.hypot((i - COLS / 2) * 0.8, (j - ROWS / 2) * 0.9, (k - SLICES / 2) * 2.5);
+    px.writeInt16LE((r < 9 ? 1000 : -1000) + 1024, 2 * (j * COLS + i));
+  }
+  const ds = Buffer.concat([
+    element(0x0008, 0x0060, 'CS', str('CT')),
+    element(0x0008, 0x103e, 'LO', str('e2e ball')),
+    element(0x0020, 0x000e, 'UI', str(UID, '\0')),
+    element(0x0020, 0x0013, 'IS', str(String(k + 1))),
+    element(0x0020, 0x0032, 'DS', str(`-14\\-13.5\\${(k * 2.5).toFixed(1)}`)),
+    element(0x0020, 0x0037, 'DS', str('1\\0\\0\\0\\1\\0')),
+    element(0x0028, 0x0002, 'US', us(1)),
+    element(0x0028, 0x0004, 'CS', str('MONOCHROME2')),
+    element(0x0028, 0x0010, 'US', us(ROWS)),
+    element(0x0028, 0x0011, 'US', us(COLS)),
+    element(0x0028, 0x0030, 'DS', str('0.9\\0.8')),
+    element(0x0028, 0x0100, 'US', us(16)),
+    element(0x0028, 0x0101, 'US', us(16)),
+    element(0x0028, 0x0102, 'US', us(15)),
+    element(0x0028, 0x0103, 'US', us(1)),
+    element(0x0028, 0x1052, 'DS', str('-1024')),
+    element(0x0028, 0x1053, 'DS', str('1')),
+    element(0x7fe0, 0x0010, 'OW', px),
+  ]);
+  const meta = element(0x0002, 0x0010, 'UI', str('1.2.840.10008.1.2.1', '\0'));
+  const len = Buffer.alloc(4); len.writeUInt32LE(meta.length);
+  return Buffer.concat([Buffer.alloc(128), Buffer.from('DICM'), element(0x0002, 0x0000, 'UL', len), meta, ds]);
+}
+
+const CRC = Array.from({ length: 256 }, (_, n) => { let c = n; for (let k = 0; k < 8; k++) c = c & 1 ? 0xedb88320 ^ (c >>> 1) : c >>> 1; return c >>> 0; });
+const crc32 = (b) => { let c = 0xffffffff; for (const x of b) c = CRC[(c ^ x) & 0xff] ^ (c >>> 8); return (c ^ 0xffffffff) >>> 0; };
+
+/** A zip of stored (uncompressed) entries. */
+function zip(files) {
+  const locals = [];
+  const centrals = [];
+  let offset = 0;
+  for (const [name, data] of files) {
+    const n = Buffer.from(name);
+    const h = Buffer.alloc(30);
+    h.writeUInt32LE(0x04034b50, 0); h.writeUInt16LE(20, 4); h.writeUInt32LE(crc32(data), 14);
+    h.writeUInt32LE(data.length, 18); h.writeUInt32LE(data.length, 22); h.writeUInt16LE(n.length, 26);
+    const c = Buffer.alloc(46);
+    c.writeUInt32LE(0x02014b50, 0); c.writeUInt16LE(20, 4); c.writeUInt16LE(20, 6); c.writeUInt32LE(crc32(data), 16);
+    c.writeUInt32LE(data.length, 20); c.writeUInt32LE(data.length, 24); c.writeUInt16LE(n.length, 28); c.writeUInt32LE(offset, 42);
+    locals.push(h, n, data);
+    centrals.push(c, n);
+    offset += 30 + n.length + data.length;
+  }
+  const cd = Buffer.concat(centrals);
+  const end = Buffer.alloc(22);
+  end.writeUInt32LE(0x06054b50, 0); end.writeUInt16LE(files.length, 8); end.writeUInt16LE(files.length, 10);
+  end.writeUInt32LE(cd.length, 12); end.writeUInt32LE(offset, 16);
+  return Buffer.concat([...locals, cd, end]);
+}
+
+// Shuffled file order (odd slices descending, then even ascending) and a stray non-DICOM file.
+const order = [...Array(SLICES).keys()];
+const shuffled = [...order.filter((k) => k % 2).reverse(), ...order.filter((k) => k % 2 === 0)];
+const FILES = [...shuffled.map((k) => [`IM${String(k).padStart(4, '0')}.dcm`, slice(k)]), ['README.txt', Buffer.from('a synthetic ball')]];
+
+let viewer;
+before(async () => { viewer = await startViewer(); });
+after(async () => { await viewer?.stop(); });
+
+test('a dropped DICOM series renders in wasm and matches the server PNG of the uploaded zip', async () => {
+  const { page, base, consoleErrors } = viewer;
+  await page.goto(`${base}/`);
+  const first = await nextFullFrame(page, 0);
+  await page.evaluate(async (files) => {
+    const dt = new DataTransfer();
+    for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
+    window.dispatchEvent(new DragEvent('dragover', { dataTransfer: dt, cancelable: true }));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, FILES.map(([n, b]) => [n, b.toString('base64')]));
+  const frame = await nextFullFrame(page, first.id);
+  const volume = await page.evaluate(() => window.voxcast.volume);
+  assert.deepEqual(volume.dims, [COLS, ROWS, SLICES]);
+  assert.deepEqual(volume.spacing, [0.8, 0.9, 2.5].map((x) => Math.fround(x)));
+  assert.equal(volume.voxel_type, 'f32');
+  assert.deepEqual(volume.range, [-1000, 1000]);
+  assert.ok(volume.notes.some((n) => n.includes('README.txt')), JSON.stringify(volume.notes));
+  assert.ok(frame.samplesComposited > 0);
+  const lit = await litPixels(page);
+  assert.ok(lit > 500, `the ball is visible (${lit} lit pixels)`);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-dropped-dicom.png') });
+
+  // The same series as a zip upload: the server's PNG of the same view.
+  const res = await fetch(`${base}/api/volumes?name=ball.zip`, { method: 'POST', body: zip(FILES) });
+  const info = await res.json();
+  assert.equal(res.status, 201, JSON.stringify(info));
+  assert.equal(info.format, 'DICOM');
+  assert.equal(info.modality, 'ct');
+  assert.deepEqual(info.dims, [COLS, ROWS, SLICES]);
+  const cmp = await page.evaluate(async (id) => {
+    const { serverRender } = await import('./api.js');
+    const f = window.voxcast.lastFull;
+    const c = document.getElementById('canvas');
+    const mine = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    const { bitmap } = await serverRender(id, f.params);
+    const o = new OffscreenCanvas(bitmap.width, bitmap.height);
+    const g = o.getContext('2d');
+    g.drawImage(bitmap, 0, 0);
+    const theirs = g.getImageData(0, 0, o.width, o.height).data;
+    let sum = 0; let max = 0;
+    for (let i = 0; i < theirs.length; i++) { const d = Math.abs(theirs[i] - mine[i]); sum += d; max = Math.max(max, d); }
+    return { size: [bitmap.width, bitmap.height], canvas: [c.width, c.height], mean: sum / theirs.length, max };
+  }, info.id);
+  console.log(`dropped DICOM vs server PNG ${cmp.size.join('x')}: mean |d| ${cmp.mean.toFixed(5)}, max ${cmp.max}`);
+  assert.deepEqual(cmp.size, cmp.canvas);
+  assert.ok(cmp.mean < MAX_MEAN_DIFF, `mean difference ${cmp.mean}, allowed ${MAX_MEAN_DIFF}`);
+  assert.ok(cmp.max <= MAX_CHANNEL_DIFF, `largest difference ${cmp.max}, allowed ${MAX_CHANNEL_DIFF}`);
+  assert.deepEqual(consoleErrors, []);
+});
+
+test('dicom-drop.js walks a dropped folder tree into files named by their paths', async () => {
+  const { page } = viewer;
+  const names = await page.evaluate(async () => {
+    const { filesFromDrop } = await import('./dicom-drop.js');
+    const file = (name) => ({ name, isFile: true, isDirectory: false, file: (ok) => ok(new File(['x'], name)) });
+    const dir = (name, children) => ({
+      name, isFile: false, isDirectory: true,
+      // readEntries hands out batches until an empty one, like Chromium's (100 at a time).
+      createReader: () => { let done = false; return { readEntries: (ok) => { ok(done ? [] : children); done = true; } }; },
+    });
+    const tree = dir('study', [file('b.dcm'), dir('series2', [file('c.dcm')]), file('.DS_Store'), file('a.dcm')]);
+    const dt = { items: [{ kind: 'file', webkitGetAsEntry: () => tree }], files: [] };
+    return (await filesFromDrop(dt)).map((f) => f.name);
+  });
+  assert.deepEqual(names, ['study/a.dcm', 'study/b.dcm', 'study/series2/c.dcm']);
+});
