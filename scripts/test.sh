@@ -28,6 +28,9 @@ export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"
 cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
+step "DICOM reader tests on wasm32 in Node (the viewer parses dropped series there)"
+cargo test -p voxcast-formats --test dicom --target wasm32-unknown-unknown
+
 step "core tests on wasm32 with SIMD (simd128) in Node"
 # The viewer ships with simd128 (web/build.sh); the tests above are the build without it.
 RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128" \

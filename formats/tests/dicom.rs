@@ -1,6 +1,7 @@
 //! DICOM series: synthetic series written by `common::dicom`, in every supported transfer
 //! syntax, sorted, spaced and rescaled; several series in one set; and every bad series refused
-//! with the file and the attribute named.
+//! with the file and the attribute named. Runs natively and on wasm32 (Node, wasm-bindgen-test:
+//! `scripts/test.sh`), where the viewer parses dropped series.
 
 #[macro_use]
 mod common;
@@ -64,7 +65,8 @@ fn assert_names(msg: &str, parts: &[&str]) {
     }
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn shuffled_files_sort_along_the_normal_with_spacing_from_positions_and_hu() {
     // Slice thickness says 5 mm; the positions say 2.5 mm: the positions win.
     let files = shuffled(&files("s", &ct_series()));
@@ -84,7 +86,8 @@ fn shuffled_files_sort_along_the_normal_with_spacing_from_positions_and_hu() {
     assert!(l.notes.iter().any(|n| n.contains("Rescale") && n.contains("HU")), "{:?}", l.notes);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn descending_positions_and_an_oblique_orientation() {
     // Rows along (cos, sin, 0), columns along (0, 0, -1) (a coronal-ish oblique plane); the
     // normal is row x col; positions stacked along it, written in reverse order.
@@ -115,7 +118,8 @@ fn descending_positions_and_an_oblique_orientation() {
     assert_eq!(f32s(&l), expected_hu(1.0, -1024.0), "slice k=0 must be the one at the base position");
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn every_supported_transfer_syntax_reads_the_same_volume() {
     let reference = f32s(&parse_dicom_series(&files("a", &ct_series()), None).unwrap());
     for (syntax, preamble) in [
@@ -138,7 +142,8 @@ fn every_supported_transfer_syntax_reads_the_same_volume() {
     }
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn rle_with_8_and_16_bit_unsigned_and_runs() {
     for bits in [8u16, 16] {
         let mut specs = series(UID, 4, 6, 3, 0.0, 1.0, |i, j, k| if j == 1 { 7 } else { (i + 2 * j + 5 * k) as i64 });
@@ -159,7 +164,8 @@ fn rle_with_8_and_16_bit_unsigned_and_runs() {
     }
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn jpeg_lossless_frames_decode_to_the_native_volume() {
     let reference = parse_dicom_series(&files("a", &ct_series()), None).unwrap();
     for bits in [16u16, 8] {
@@ -205,7 +211,8 @@ fn jpeg_lossless_frames_decode_to_the_native_volume() {
     assert_names(&msg, &["(7FE0,0010) Pixel Data", "JPEG frame is 4x3", "5x3"]);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn rescale_slope_and_the_type_policy_without_rescale() {
     let mut specs = ct_series();
     for s in &mut specs {
@@ -234,7 +241,8 @@ fn rescale_slope_and_the_type_policy_without_rescale() {
     assert_eq!(l.volume.value_range().0, -1500.0);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn several_series_are_listed_and_chosen_by_uid() {
     let big = ct_series();
     let mut small = series("1.2.3.999", 2, 2, 2, 0.0, 3.0, |i, _, _| i as i64);
@@ -275,7 +283,8 @@ fn several_series_are_listed_and_chosen_by_uid() {
     assert_names(&msg, &["(0020,000E) Series Instance UID", "9.9", UID, "1.2.3.999"]);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn one_file_is_a_one_slice_volume_via_detect() {
     let mut s = ct_series().remove(0);
     s.thickness = Some(3.0);
@@ -294,7 +303,8 @@ fn bad(edit: impl Fn(&mut Vec<SliceSpec>)) -> String {
     err_text(parse_dicom_series(&shuffled(&files("b", &specs)), None))
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn mixed_sizes_orientations_and_types_name_the_file_and_tag() {
     let msg = bad(|s| {
         s[2].rows = 4;
@@ -314,7 +324,8 @@ fn mixed_sizes_orientations_and_types_name_the_file_and_tag() {
     assert_names(&msg, &["(0028,0004) Photometric Interpretation", "PALETTE COLOR"]);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn gaps_uneven_spacing_duplicates_and_off_line_positions() {
     let msg = bad(|s| {
         s.remove(2);
@@ -332,7 +343,8 @@ fn gaps_uneven_spacing_duplicates_and_off_line_positions() {
     parse_dicom_series(&files("ok", &specs), None).unwrap();
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn missing_required_attributes_name_file_and_tag() {
     for (tag, name) in [
         (0x0028_0010u32, "(0028,0010) Rows"),
@@ -363,7 +375,8 @@ fn missing_required_attributes_name_file_and_tag() {
     assert_names(&msg, &["b000.dcm", "(0020,000E) Series Instance UID", "missing"]);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn a_non_image_file_in_the_series_and_wrong_pixel_lengths() {
     let msg = bad(|s| s[1].with_pixels = false);
     assert_names(&msg, &["b001.dcm", "(7FE0,0010) Pixel Data", "not an image"]);
@@ -385,7 +398,8 @@ fn x_truncate_rle(s: &mut SliceSpec) {
     s.pixels.truncate(s.pixels.len() - 3);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn non_dicom_files_are_skipped_but_broken_dicom_files_are_errors() {
     let mut set = files("b", &ct_series());
     set.push((".DS_Store".into(), vec![0, 0, 0, 1, b'B', b'u', b'd', b'1']));
@@ -408,7 +422,8 @@ fn non_dicom_files_are_skipped_but_broken_dicom_files_are_errors() {
     assert_names(&msg, &["b001.dcm", "truncated"]);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn unsupported_compression_and_multi_frame_are_clear_errors() {
     let msg = bad(|s| {
         for x in s.iter_mut() {
@@ -430,15 +445,43 @@ fn unsupported_compression_and_multi_frame_are_clear_errors() {
     assert_names(&msg, &["(0002,0010) Transfer Syntax UID", "JPEG-LS Lossless", "cannot be decoded"]);
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn the_volume_budget_is_checked_before_allocation() {
     let set = files("b", &ct_series());
     let e = parse_dicom_series_with(&set, None, &Limits::with_max_bytes(100)).unwrap_err();
     assert!(matches!(e, FormatError::TooLarge { format: Format::Dicom, .. }), "{e}");
     parse_dicom_series_with(&set, None, &Limits::with_max_bytes(4 * 60)).unwrap();
+    // A deflated data set inflates no further than the budget.
+    let mut specs = ct_series();
+    specs.iter_mut().for_each(|s| s.syntax = DEFLATED);
+    let e = parse_dicom_series_with(&files("d", &specs), None, &Limits::with_max_bytes(200)).unwrap_err();
+    assert!(matches!(e, FormatError::DecompressedTooLarge { format: Format::Dicom, .. }), "{e}");
 }
 
-#[test]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn a_zip_of_the_series_unpacks_within_twice_the_budget() {
+    use std::io::Write;
+    let set = files("study/IM", &ct_series());
+    let mut z = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    z.add_directory("study/", opts).unwrap();
+    for (name, bytes) in &set {
+        z.start_file(name.as_str(), opts).unwrap();
+        z.write_all(bytes).unwrap();
+    }
+    let archive = z.finish().unwrap().into_inner();
+    let unzipped = voxcast_formats::unzip_files(&archive, &Limits::default()).unwrap();
+    assert_eq!(unzipped, set, "directories are left out, files kept in order");
+    let total: usize = set.iter().map(|(_, b)| b.len()).sum();
+    let e = voxcast_formats::unzip_files(&archive, &Limits::with_max_bytes((total / 2 - 1) as u64)).unwrap_err();
+    assert!(matches!(e, FormatError::DecompressedTooLarge { format: Format::Dicom, .. }), "{e}");
+    voxcast_formats::unzip_files(&archive, &Limits::with_max_bytes(total.div_ceil(2) as u64)).unwrap();
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn hostile_bytes_never_panic() {
     // Every prefix and a sweep of single-byte corruptions of a valid file (each syntax).
     for syntax in [EXPLICIT_LE, IMPLICIT_LE, EXPLICIT_BE, DEFLATED, RLE] {

@@ -198,10 +198,10 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
         rescale_type: v.string(RESCALE_TYPE),
         file: file.to_owned(),
         syntax,
-        dataset: dataset.clone(),
+        dataset: Dataset::default(),
         body: Cow::Borrowed(&[]),
     };
-    Ok(Some(Slice { body, ..slice }))
+    Ok(Some(Slice { body, dataset, ..slice }))
 }
 
 /// Typed access to the kept elements.
@@ -231,7 +231,7 @@ impl Values<'_> {
         if f.vr.is_some_and(|vr| &vr != b"US" && &vr != b"SS") {
             return Err(err(self.file, Some(tag), format!("value representation {} instead of US", vr_text(f.vr))));
         }
-        let Some(&[a, c]) = b.get(..2).map(|s| s as &[u8]).filter(|_| b.len() == 2) else {
+        let Ok([a, c]) = <[u8; 2]>::try_from(b) else {
             return Err(err(self.file, Some(tag), format!("{} bytes where a 2-byte US value belongs", b.len())));
         };
         Ok(Some(if self.big { u16::from_be_bytes([a, c]) } else { u16::from_le_bytes([a, c]) }))
