@@ -27,6 +27,7 @@ mod api;
 mod body;
 pub mod cache;
 pub mod cli;
+pub mod dicom;
 pub mod error;
 pub mod fair;
 pub mod features;
