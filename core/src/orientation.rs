@@ -60,7 +60,7 @@ impl Orientation {
         }
         let direction = Mat3::from_cols(unit[0], unit[1], unit[2]);
         let det = direction.determinant();
-        if !(det.abs() >= Self::MIN_DET) {
+        if det.is_nan() || det.abs() < Self::MIN_DET {
             return Err(OrientationError::Degenerate { det });
         }
         Ok(Self { direction, origin: Vec3::from(origin) })
