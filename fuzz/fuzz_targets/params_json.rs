@@ -5,7 +5,8 @@ use voxcast_server::params::{Fields, Limits, RenderParams};
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     let Ok(fields) = Fields::from_json(data) else { return };
     if let Ok(mut p) = RenderParams::parse(fields, &Limits { max_pixels: 2048 * 2048 }) {
-        p.resolve_transfer(voxcast_core::Preset::HeadPhantom);
+        let h = voxcast_core::histogram::Histogram::of(&voxcast_core::procedural::head_phantom([8, 8, 8]));
+        let _ = p.resolve_transfer(voxcast_core::presets::NamedPreset::Range(voxcast_core::Preset::HeadPhantom), &h, false);
         let _ = p.canonical();
     }
 });

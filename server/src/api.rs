@@ -19,7 +19,8 @@ use serde_json::json;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use voxcast_core::{Interrupt, RenderStats, TransferFunction};
+use voxcast_core::presets::NamedPreset;
+use voxcast_core::{Interrupt, RenderStats};
 
 /// The whole service: `/api/...`, `/healthz`, `/metrics`, and `/` (the web viewer's files from
 /// [`crate::Config::web_dir`], or a placeholder page listing the volumes when that folder is
@@ -31,6 +32,7 @@ pub fn app(state: AppState) -> Router {
         .route("/volumes/{id}/data", get(volume_data))
         .route("/render", get(render_get).post(render_post))
         .route("/presets", get(presets))
+        .route("/slice", get(slice_get))
         .route("/openapi.json", get(openapi))
         .fallback(api_not_found)
         .method_not_allowed_fallback(method_not_allowed);
@@ -166,12 +168,78 @@ async fn get_volume(State(s): State<AppState>, Path(id): Path<String>) -> Result
     Ok(axum::Json(entry.info()).into_response())
 }
 
-async fn presets() -> Response {
-    let list: Vec<_> = TransferFunction::PRESETS
+/// Every named preset and how it is placed; range presets carry their transfer function, and
+/// with `?volume=ID` every preset is placed for that volume (`transfer_function`, or `error` when
+/// it does not apply to it).
+async fn presets(State(s): State<AppState>, uri: Uri) -> Result<Response, AppError> {
+    let Query(pairs) = Query::<Vec<(String, String)>>::try_from_uri(&uri)
+        .map_err(|e| AppError::bad_request("malformed_query", format!("the query string is malformed: {e}")))?;
+    let mut volume = None;
+    for (k, v) in pairs {
+        match k.as_str() {
+            "volume" if volume.is_none() => volume = Some(s.volumes.resolve(Some(&v))?),
+            "volume" => return Err(AppError::invalid("volume", "`volume` is given more than once", "one value")),
+            other => return Err(AppError::unknown_parameter(other, &["volume"])),
+        }
+    }
+    let list: Vec<_> = NamedPreset::ALL
         .iter()
-        .map(|p| json!({ "name": p.name(), "transfer_function": p.transfer_function() }))
+        .map(|p| {
+            let mut item = json!({ "name": p.name(), "placement": p.placement() });
+            match (&volume, p) {
+                (Some(entry), _) => match entry.preset_tf(*p) {
+                    Ok(tf) => item["transfer_function"] = json!(tf),
+                    Err(e) => item["error"] = json!(e.message),
+                },
+                (None, NamedPreset::Range(r)) => item["transfer_function"] = json!(r.transfer_function()),
+                (None, _) => {}
+            }
+            item
+        })
         .collect();
-    axum::Json(json!({ "presets": list })).into_response()
+    let mut body = json!({ "presets": list });
+    if let Some(entry) = &volume {
+        body["volume"] = json!(entry.id);
+        body["default_preset"] = json!(entry.default_preset.name());
+    }
+    Ok(axum::Json(body).into_response())
+}
+
+/// `GET /api/slice`: an 8-bit grey PNG of one slice through a window/level ([`crate::slice`]).
+async fn slice_get(State(s): State<AppState>, uri: Uri, headers: HeaderMap) -> Result<Response, AppError> {
+    let Query(pairs) = Query::<Vec<(String, String)>>::try_from_uri(&uri)
+        .map_err(|e| AppError::bad_request("malformed_query", format!("the query string is malformed: {e}")))?;
+    let params = crate::slice::SliceParams::parse(pairs)?;
+    let entry = s.volumes.resolve(params.volume.as_deref())?;
+    let slice = params.resolve(&entry)?;
+    let tag = crate::slice::slice_etag(&entry, &slice);
+    if if_none_match(&headers, &tag) {
+        return Ok(not_modified(&tag));
+    }
+    let plane = voxcast_core::slice::anatomical_plane(entry.volume.orientation(), slice.axis);
+    let volume_id = entry.id.clone();
+    let png = tokio::task::spawn_blocking(move || crate::slice::slice_png(&entry, &slice))
+        .await
+        .map_err(AppError::internal)??;
+    let mut response = (StatusCode::OK, png).into_response();
+    let h = response.headers_mut();
+    h.insert(header::CONTENT_TYPE, HeaderValue::from_static("image/png"));
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    let pairs = [
+        ("etag", tag),
+        ("x-volume", volume_id),
+        ("x-slice-axis", slice.axis.name().to_owned()),
+        ("x-slice-index", slice.index.to_string()),
+        ("x-slice-plane", plane.unwrap_or("oblique").to_owned()),
+        ("x-window", slice.window.width.to_string()),
+        ("x-level", slice.window.level.to_string()),
+    ];
+    for (name, value) in pairs {
+        if let Ok(v) = HeaderValue::from_str(&value) {
+            h.insert(HeaderName::from_static(name), v);
+        }
+    }
+    Ok(response)
 }
 
 /// Voxels in the binary volume format (see [`crate::volumes`]), streamed in chunks straight from
@@ -232,7 +300,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let limits = crate::params::Limits { max_pixels: s.config.max_pixels };
     let mut params = RenderParams::parse(fields, &limits)?;
     let entry = s.volumes.resolve(params.volume.as_deref())?;
-    params.resolve_transfer(entry.default_preset);
+    params.resolve_transfer_for(&entry)?;
     let mut features_cached = false;
     if params.auto_budget_db.is_some() {
         // quality=auto reads the whole volume: off the async threads.

@@ -248,7 +248,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     }
     let limits = Limits { max_pixels: u64::MAX };
     let mut params = RenderParams::parse(fields, &limits).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
-    params.resolve_transfer(entry.default_preset);
+    params.resolve_transfer_for(&entry).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     params
         .resolve_quality(|tf| SceneFeatures::measure(&entry.volume, tf))
         .map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;

@@ -38,6 +38,7 @@ mod page;
 pub mod params;
 pub mod render;
 pub mod serve;
+pub mod slice;
 pub mod volumes;
 
 pub use api::app;
@@ -222,6 +223,7 @@ pub fn head_phantom_entry() -> VolumeEntry {
         volume,
         vec!["3D Shepp–Logan head phantom, built in".into()],
     );
-    entry.default_preset = Preset::HeadPhantom;
+    // The phantom's own preset, whatever its values look like.
+    entry.default_preset = voxcast_core::presets::NamedPreset::Range(Preset::HeadPhantom);
     entry
 }

@@ -83,6 +83,7 @@ fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
     let mut notes = loaded.notes;
     notes.insert(0, format!("stored as {}", loaded.source_type.name()));
     VolumeEntry::new(loaded.name, source, loaded.format.name().to_owned(), loaded.volume, notes)
+        .with_modality(loaded.modality)
 }
 
 /// The 4xx an unreadable upload gets: 415 for an unknown format, 413 for dims past the voxel

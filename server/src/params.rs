@@ -9,9 +9,11 @@ use crate::error::AppError;
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
+use voxcast_core::histogram::Histogram;
+use voxcast_core::presets::NamedPreset;
 use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB, SceneFeatures};
 use voxcast_core::{
-    Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction,
+    Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Projection, Reconstruction,
     RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis,
 };
 
@@ -91,8 +93,8 @@ impl Default for Limits {
 /// Where the transfer function came from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TransferSource {
-    /// A named preset (given, or the volume's default).
-    Preset(Preset),
+    /// A named preset (given, or the volume's default), resolved for the volume.
+    Preset(NamedPreset),
     /// A full transfer function in the JSON body.
     Custom,
 }
@@ -106,6 +108,8 @@ pub struct RenderParams {
     pub settings: RenderSettings,
     /// `None` until [`RenderParams::resolve_transfer`] gives it the volume's default preset.
     pub transfer: Option<(TransferSource, TransferFunction)>,
+    /// A `preset` given by name, placed per volume by [`RenderParams::resolve_transfer`].
+    pub preset: Option<NamedPreset>,
     /// `gradient_opacity` given as a parameter, applied over the preset's or body's value.
     gradient_opacity: Option<Option<f32>>,
     /// `quality=auto`: the PSNR budget (dB), until [`RenderParams::resolve_quality`] applies it.
@@ -383,6 +387,7 @@ impl RenderParams {
         };
         let preset = f.text("preset")?;
         let custom = f.take("transfer_function");
+        let mut named = None;
         let transfer = match (preset, custom) {
             (Some(_), Some(_)) => {
                 return Err(AppError::invalid(
@@ -392,14 +397,15 @@ impl RenderParams {
                 ));
             }
             (Some(name), None) => {
-                let preset = parse_preset(&name)?;
-                Some((TransferSource::Preset(preset), preset.transfer_function()))
+                named = Some(parse_preset(&name)?);
+                None
             }
             (None, Some(raw)) => Some((TransferSource::Custom, parse_transfer(raw)?)),
             (None, None) => None,
         };
         let mut params = finish(f, volume, camera, settings, transfer, gradient_opacity)?;
         params.auto_budget_db = auto_budget_db;
+        params.preset = named;
         Ok(params)
     }
 
@@ -420,15 +426,37 @@ impl RenderParams {
         Ok(())
     }
 
-    /// Gives the request `default` when it named no transfer function, and applies a
-    /// `gradient_opacity` parameter.
-    pub fn resolve_transfer(&mut self, default: Preset) {
+    /// Places the named preset (or `default` when the request named no transfer function) for a
+    /// volume with histogram `histogram` (`hounsfield`: values in HU), and applies a
+    /// `gradient_opacity` parameter. A preset that does not apply to the volume is a 400 naming
+    /// `preset`.
+    pub fn resolve_transfer(
+        &mut self,
+        default: NamedPreset,
+        histogram: &Histogram,
+        hounsfield: bool,
+    ) -> Result<(), AppError> {
         if self.transfer.is_none() {
-            self.transfer = Some((TransferSource::Preset(default), default.transfer_function()));
+            let preset = self.preset.unwrap_or(default);
+            let tf = preset.transfer_function(histogram, hounsfield).map_err(|e| AppError {
+                code: "preset_not_applicable",
+                ..AppError::invalid("preset", e.to_string(), "a preset of the volume (GET /api/volumes: defaults.presets)")
+            })?;
+            self.transfer = Some((TransferSource::Preset(preset), tf));
         }
         if let (Some(g), Some((_, tf))) = (self.gradient_opacity.take(), self.transfer.as_mut()) {
             tf.gradient_opacity = g;
         }
+        Ok(())
+    }
+
+    /// [`RenderParams::resolve_transfer`] for a registered volume, with its default preset.
+    pub fn resolve_transfer_for(&mut self, entry: &crate::volumes::VolumeEntry) -> Result<(), AppError> {
+        if let (None, Some(p)) = (&self.transfer, self.preset) {
+            // The volume's own error: it lists the presets that apply to it.
+            entry.preset_tf(p)?;
+        }
+        self.resolve_transfer(entry.default_preset, &entry.histogram, entry.defaults.hounsfield)
     }
 
     /// The resolved transfer function (`None` before [`RenderParams::resolve_transfer`]).
@@ -516,13 +544,22 @@ fn finish(
     // Belt and braces: the core's own checks, with the field names of this API.
     settings.validate().map_err(|e| AppError::invalid("settings", e.to_string(), "see /api/openapi.json"))?;
     camera.validate().map_err(|e| AppError::invalid("camera", e.to_string(), "see /api/openapi.json"))?;
-    Ok(RenderParams { volume, camera, settings, transfer, gradient_opacity, auto_budget_db: None, auto: None })
+    Ok(RenderParams {
+        volume,
+        camera,
+        settings,
+        transfer,
+        preset: None,
+        gradient_opacity,
+        auto_budget_db: None,
+        auto: None,
+    })
 }
 
-/// The preset named `name`.
-pub fn parse_preset(name: &str) -> Result<Preset, AppError> {
-    Preset::from_name(name.trim()).ok_or_else(|| {
-        let names: Vec<&str> = TransferFunction::PRESETS.iter().map(|p| p.name()).collect();
+/// The preset named `name` (placed per volume later).
+pub fn parse_preset(name: &str) -> Result<NamedPreset, AppError> {
+    NamedPreset::from_name(name.trim()).ok_or_else(|| {
+        let names: Vec<&str> = NamedPreset::ALL.iter().map(|p| p.name()).collect();
         AppError::invalid("preset", format!("unknown preset `{name}`"), names.join(", "))
     })
 }
@@ -638,6 +675,7 @@ fn check_transfer_keys(value: &Value) -> Result<(), AppError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use voxcast_core::Preset;
 
     fn q(pairs: &[(&str, &str)]) -> Result<RenderParams, AppError> {
         let f = Fields::from_query(pairs.iter().map(|(k, v)| ((*k).to_owned(), (*v).to_owned())))?;
@@ -649,8 +687,9 @@ mod tests {
         let mut a = q(&[("width", "64"), ("zoom", "1.5"), ("target", "1,2,3"), ("shading", "off")]).unwrap();
         let f = Fields::from_json(br#"{"width": 64, "zoom": 1.5, "target": [1,2,3], "shading": false}"#).unwrap();
         let mut b = RenderParams::parse(f, &Limits::default()).unwrap();
-        a.resolve_transfer(Preset::HeadPhantom);
-        b.resolve_transfer(Preset::HeadPhantom);
+        let h = Histogram::of(&voxcast_core::procedural::head_phantom([8, 8, 8]));
+        a.resolve_transfer(NamedPreset::Range(Preset::HeadPhantom), &h, false).unwrap();
+        b.resolve_transfer(NamedPreset::Range(Preset::HeadPhantom), &h, false).unwrap();
         assert_eq!(a.canonical(), b.canonical());
     }
 

@@ -23,7 +23,11 @@ use crate::error::AppError;
 use crate::hash::{hex, volume_hash};
 use serde::Serialize;
 use std::sync::{Arc, RwLock};
-use voxcast_core::{Preset, Volume, VoxelData, VoxelType};
+use voxcast_core::defaults::VolumeDefaults;
+use voxcast_core::histogram::Histogram;
+use voxcast_core::presets::NamedPreset;
+use voxcast_core::slice::{SliceAxis, anatomical_plane};
+use voxcast_core::{Modality, Preset, Volume, VoxelData, VoxelType};
 
 /// Magic bytes of the binary volume format.
 pub const MAGIC: &[u8; 4] = b"VXCV";
@@ -55,10 +59,45 @@ pub struct VolumeEntry {
     pub volume: Volume,
     /// [`volume_hash`] of the voxels, dims and spacing.
     pub hash: u128,
-    /// The preset used when a render request names no transfer function.
-    pub default_preset: Preset,
+    /// The preset used when a render request names no transfer function (the defaults' preset
+    /// unless the server chose another, as for the embedded phantom).
+    pub default_preset: NamedPreset,
     /// Remarks of the loader (conversions, dropped orientation...).
     pub notes: Vec<String>,
+    /// The value histogram, computed once: presets and windows are placed from it.
+    pub histogram: Histogram,
+    /// The modality the file states, if any.
+    pub stated_modality: Option<Modality>,
+    /// What the volume opens with (`voxcast_core::defaults`).
+    pub defaults: VolumeDefaults,
+}
+
+/// The per-volume defaults in `GET /api/volumes`.
+#[derive(Debug, Serialize)]
+pub struct DefaultsInfo<'a> {
+    pub modality: &'static str,
+    /// `file` (stated by the file) or `inferred` (from the voxel type and histogram).
+    pub modality_source: &'static str,
+    /// Values are CT numbers in Hounsfield units.
+    pub hounsfield: bool,
+    pub preset: &'static str,
+    pub window: WindowInfo,
+    pub zoom: f32,
+    /// The transfer-function presets that apply to this volume.
+    pub presets: Vec<&'static str>,
+    /// The window presets that apply to this volume.
+    pub windows: Vec<&'static str>,
+    /// Anatomical names of the slices across `i`, `j`, `k` (axis-aligned orientations), else null.
+    pub slice_planes: Option<[&'static str; 3]>,
+    pub notes: &'a [String],
+}
+
+/// A window/level.
+#[derive(Debug, Serialize)]
+pub struct WindowInfo {
+    pub preset: &'static str,
+    pub width: f32,
+    pub level: f32,
 }
 
 /// The JSON description of a volume in `GET /api/volumes`.
@@ -75,6 +114,8 @@ pub struct VolumeInfo<'a> {
     pub bytes: usize,
     pub content_hash: String,
     pub default_preset: &'a str,
+    pub modality: &'static str,
+    pub defaults: DefaultsInfo<'a>,
     pub notes: &'a [String],
     pub data_url: String,
 }
@@ -83,8 +124,43 @@ impl VolumeEntry {
     #[must_use]
     pub fn new(name: String, source: Source, format: String, volume: Volume, notes: Vec<String>) -> Self {
         let hash = volume_hash(&volume);
-        let default_preset = Preset::CtSkinBone;
-        Self { id: String::new(), name, source, format, volume, hash, default_preset, notes }
+        let histogram = Histogram::of(&volume);
+        let defaults = VolumeDefaults::decide(&volume, &histogram, None);
+        let default_preset = defaults.preset;
+        Self {
+            id: String::new(),
+            name,
+            source,
+            format,
+            volume,
+            hash,
+            default_preset,
+            notes,
+            histogram,
+            stated_modality: None,
+            defaults,
+        }
+    }
+
+    /// Sets the modality the file states and decides the defaults again.
+    #[must_use]
+    pub fn with_modality(mut self, stated: Option<Modality>) -> Self {
+        self.stated_modality = stated;
+        self.defaults = VolumeDefaults::decide(&self.volume, &self.histogram, stated);
+        self.default_preset = self.defaults.preset;
+        self
+    }
+
+    /// Resolves `preset` for this volume (HU presets only on CT in HU, `labels` only on a label
+    /// map); a 400 naming `preset` and this volume's presets otherwise.
+    pub fn preset_tf(&self, preset: NamedPreset) -> Result<voxcast_core::TransferFunction, AppError> {
+        preset.transfer_function(&self.histogram, self.defaults.hounsfield).map_err(|e| {
+            let offered: Vec<&str> = self.defaults.offered_presets(&self.histogram).iter().map(|p| p.name()).collect();
+            AppError {
+                code: "preset_not_applicable",
+                ..AppError::invalid("preset", format!("volume `{}`: {e}", self.id), offered.join(", "))
+            }
+        })
     }
 
     #[must_use]
@@ -103,8 +179,33 @@ impl VolumeEntry {
             bytes: v.byte_size(),
             content_hash: hex(self.hash),
             default_preset: self.default_preset.name(),
+            modality: self.defaults.modality.name(),
+            defaults: self.defaults_info(),
             notes: &self.notes,
             data_url: format!("/api/volumes/{}/data", self.id),
+        }
+    }
+}
+
+impl VolumeEntry {
+    fn defaults_info(&self) -> DefaultsInfo<'_> {
+        let d = &self.defaults;
+        let orientation = self.volume.orientation();
+        let planes = SliceAxis::ALL.map(|a| anatomical_plane(orientation, a));
+        DefaultsInfo {
+            modality: d.modality.name(),
+            modality_source: d.modality_source.name(),
+            hounsfield: d.hounsfield,
+            preset: self.default_preset.name(),
+            window: WindowInfo { preset: d.window_preset.name(), width: d.window.width, level: d.window.level },
+            zoom: d.zoom,
+            presets: d.offered_presets(&self.histogram).iter().map(|p| p.name()).collect(),
+            windows: d.offered_windows().iter().map(|w| w.name()).collect(),
+            slice_planes: match planes {
+                [Some(a), Some(b), Some(c)] => Some([a, b, c]),
+                _ => None,
+            },
+            notes: &d.notes,
         }
     }
 }

@@ -13,7 +13,9 @@ pub const BENCH_STEP: f32 = 0.5;
 /// The 128x128x60 head phantom, as the page's embedded default.
 #[must_use]
 pub fn phantom_session() -> Session {
-    Session::new(head_phantom(HEAD_PHANTOM_DIMS), "head phantom (128x128x60, embedded)", vec![])
+    let mut s = Session::new(head_phantom(HEAD_PHANTOM_DIMS), "head phantom (128x128x60, embedded)", vec![]);
+    s.preset_override = Some(voxcast_core::presets::NamedPreset::Range(voxcast_core::Preset::HeadPhantom));
+    s
 }
 
 /// The benchmark view: the default camera and head-phantom preset at 512x512, step 0.5, shading

@@ -102,6 +102,51 @@ impl Engine {
     pub fn last_stats(&self) -> String {
         self.last_stats.clone()
     }
+
+    /// Sets the modality the volume's source states (`ct`, `mr`, `label`, `other`; empty for
+    /// none) and, optionally, a preset it insists on (empty for none).
+    pub fn set_source_facts(&mut self, modality: &str, preset: &str) -> Result<(), JsError> {
+        self.session.stated_modality = match modality {
+            "" => None,
+            m => Some(crate::inspect::modality_from_name(m).ok_or_else(|| js_error(format!("modality {m:?}")))?),
+        };
+        self.session.preset_override = match preset {
+            "" => None,
+            p => Some(voxcast_core::presets::NamedPreset::from_name(p).ok_or_else(|| js_error(format!("preset {p:?}")))?),
+        };
+        Ok(())
+    }
+
+    /// The volume's defaults and its placed presets and windows, as JSON (`inspect::PageDefaults`).
+    pub fn defaults(&self) -> String {
+        serde_json::to_string(&self.session.defaults()).unwrap_or_default()
+    }
+
+    /// Slice `index` across voxel axis `axis` (`i`, `j`, `k`) through a window: grey bytes,
+    /// `slice_shape(axis)[0]` wide.
+    pub fn slice(&self, axis: &str, index: u32, width: f32, level: f32) -> Result<Vec<u8>, JsError> {
+        crate::inspect::slice(self.session.volume(), axis, index, width, level).map(|s| s.2).map_err(js_error)
+    }
+
+    /// `[image width, image height, slice count]` of slices across `axis`.
+    pub fn slice_shape(&self, axis: &str) -> Result<Vec<u32>, JsError> {
+        let s = crate::inspect::slice_shape(self.session.volume(), axis).map_err(js_error)?;
+        Ok(s.iter().map(|&n| n as u32).collect())
+    }
+
+    /// `[i, j, k, value]` of the voxel at pixel `(column, row)` of a slice; empty outside it.
+    pub fn value_at(&self, axis: &str, index: u32, column: u32, row: u32) -> Result<Vec<f64>, JsError> {
+        let v = crate::inspect::value_at(self.session.volume(), axis, index, column, row).map_err(js_error)?;
+        Ok(v.map(|a| a.to_vec()).unwrap_or_default())
+    }
+
+    /// The four corners (x0, y0, ... x3, y3, frame pixels) of slice `index` across `axis` in the
+    /// frame `params` (JSON) describes; empty when a corner is behind the eye.
+    pub fn slice_outline(&self, params: &str, axis: &str, index: u32) -> Result<Vec<f32>, JsError> {
+        let params = ViewParams::from_json(params).map_err(js_error)?;
+        let quad = crate::inspect::slice_outline(self.session.volume(), &params, axis, index).map_err(js_error)?;
+        Ok(quad.map(|q| q.iter().flatten().copied().collect()).unwrap_or_default())
+    }
 }
 
 /// The default view parameters, as JSON.

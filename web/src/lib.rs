@@ -20,5 +20,6 @@
 pub mod bench;
 #[cfg(target_arch = "wasm32")]
 pub mod bindings;
+pub mod inspect;
 pub mod params;
 pub mod session;

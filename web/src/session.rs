@@ -7,9 +7,12 @@
 
 use crate::params::{ParamError, ViewParams};
 use serde::Serialize;
+use std::sync::OnceLock;
+use voxcast_core::histogram::Histogram;
+use voxcast_core::presets::NamedPreset;
 use voxcast_core::quality::{self, SceneFeatures};
 use voxcast_core::{
-    Clock, Pipeline, Prepared, RenderStats, RgboVolume, TransferFunction, Volume, VoxelData, VoxelType,
+    Clock, Modality, Pipeline, Prepared, RenderStats, RgboVolume, TransferFunction, Volume, VoxelData, VoxelType,
 };
 
 /// A volume loaded in this instance.
@@ -22,6 +25,12 @@ pub struct Session {
     /// The scene features `quality = auto` last measured and the transfer function they are for:
     /// measuring is a pass over the volume, not to be paid per band nor per budget.
     features: Option<(TransferFunction, SceneFeatures)>,
+    /// The modality the file states (a dropped file's, or the server listing's).
+    pub stated_modality: Option<Modality>,
+    /// A preset the volume's source insists on (the embedded phantom's own).
+    pub preset_override: Option<NamedPreset>,
+    /// The value histogram, on first use (the page's main thread; workers never need it).
+    histogram: OnceLock<Histogram>,
 }
 
 /// What `quality = auto` chose for a frame, as the page shows it.
@@ -154,13 +163,35 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, Stri
     let label = if loaded.name.is_empty() { name.clone() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("{} file {name}", loaded.format.name()));
-    Ok(Session::new(loaded.volume, label, notes))
+    let mut session = Session::new(loaded.volume, label, notes);
+    session.stated_modality = loaded.modality;
+    Ok(session)
 }
 
 impl Session {
     #[must_use]
     pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
-        Self { volume, name: name.into(), notes, rgbo: None, features: None }
+        Self {
+            volume,
+            name: name.into(),
+            notes,
+            rgbo: None,
+            features: None,
+            stated_modality: None,
+            preset_override: None,
+            histogram: OnceLock::new(),
+        }
+    }
+
+    /// The volume's value histogram (computed on first use).
+    pub fn value_histogram(&self) -> &Histogram {
+        self.histogram.get_or_init(|| Histogram::of(&self.volume))
+    }
+
+    /// What the volume opens with: the core's defaults, as the server lists them.
+    #[must_use]
+    pub fn defaults(&self) -> crate::inspect::PageDefaults {
+        crate::inspect::page_defaults(&self.volume, self.value_histogram(), self.stated_modality, self.preset_override)
     }
 
     #[must_use]

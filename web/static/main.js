@@ -5,6 +5,7 @@ import { Renderer } from './renderer.js';
 import { TfEditor } from './tf-editor.js';
 import { COLOUR_MAPS } from './colourmaps.js';
 import * as api from './api.js';
+import { Slices } from './slices.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
@@ -42,6 +43,8 @@ view.renderer = renderer;
 
 const DEFAULTS = JSON.parse(default_params());
 const PRESETS = JSON.parse(presets());
+// The presets of the current volume, placed for it (HU, percentiles, labels): its defaults.
+let volumePresets = PRESETS;
 const CAMERA_KEYS = ['azimuth', 'elevation', 'zoom'];
 const params = structuredClone(DEFAULTS);
 view.params = params;
@@ -94,7 +97,7 @@ $('colourmap').add(new Option('(preset’s own)', ''));
 for (const name of Object.keys(COLOUR_MAPS)) $('colourmap').add(new Option(name, name));
 
 function applyPreset(name) {
-  const preset = PRESETS.find((p) => p.name === name) ?? PRESETS[0];
+  const preset = volumePresets.find((p) => p.name === name) ?? volumePresets[0];
   $('preset').value = preset.name;
   editor.setTf(preset.tf);
   const map = $('colourmap').value;
@@ -107,7 +110,7 @@ $('preset').addEventListener('change', () => { applyPreset($('preset').value); r
 $('colourmap').addEventListener('change', () => {
   const map = $('colourmap').value;
   if (map) editor.setColours(COLOUR_MAPS[map]);
-  else editor.setColours(PRESETS.find((p) => p.name === $('preset').value).tf.colour);
+  else editor.setColours(volumePresets.find((p) => p.name === $('preset').value).tf.colour);
   refine();
 });
 for (const id of ['gradient_opacity_on', 'gradient_opacity']) $(id).addEventListener('change', refine);
@@ -195,6 +198,7 @@ function refine() {
 
 renderer.onframe = (f) => {
   draw(f);
+  slices.onFrame(f);
   view.frames++;
   view.lastFrame = summary(f);
   view.history.push(view.lastFrame);
@@ -340,24 +344,55 @@ new ResizeObserver(() => {
 
 let serverVolumes = [];
 let current = { key: null, serverId: null };
+// Volumes parsed in the page (dropped or opened files): their engines stay, so the menu can
+// choose them again. Server volumes are fetched again when chosen.
+const kept = new Map();
+let loadToken = 0;
+const slices = new Slices({ view, status, onPlanes: () => {} });
+view.kept = kept;
+
+/** Per-volume presets and defaults (the core's, as the server lists them) into the controls. */
+function applyDefaults(defaults) {
+  view.defaults = defaults;
+  volumePresets = defaults.presets;
+  const keep = $('tf-pin').checked;
+  const before = editor.value();
+  $('preset').replaceChildren(...volumePresets.map((p) => new Option(p.name, p.name)));
+  if (keep) {
+    editor.setTf(before);
+  } else {
+    applyPreset(defaults.preset);
+    params.zoom = defaults.zoom;
+  }
+}
 
 async function useEngine(engine, key, serverId) {
+  const token = ++loadToken;
   const info = JSON.parse(engine.info());
   status(`sending ${info.name} to ${renderer.count} workers…`);
   await renderer.setVolume({
     name: info.name, dims: info.dims, spacing: info.spacing, voxelType: info.voxel_type, bytes: engine.voxel_bytes(),
   });
-  if (view.engine) view.engine.free();
+  if (token !== loadToken) {
+    // A later choice won while this one was on its way to the workers.
+    if (!kept.has(key)) engine.free();
+    return;
+  }
+  if (view.engine && view.engine !== engine && ![...kept.values()].includes(view.engine)) view.engine.free();
   view.engine = engine;
   view.volume = info;
   current = { key, serverId };
   editor.setHistogram(engine.histogram(256));
+  const defaults = JSON.parse(engine.defaults());
+  applyDefaults(defaults);
   const [lo, hi] = info.range;
-  $('volume-info').textContent = `${info.dims.join('×')} ${info.voxel_type}, spacing ${info.spacing.map((s) => +s.toFixed(4)).join('×')}, `
-    + `values ${+lo.toPrecision(4)}…${+hi.toPrecision(4)}, ${fmt.bytes(info.bytes)}`
-    + (info.notes.length ? ` — ${info.notes.join('; ')}` : '');
+  const notes = [...info.notes, ...defaults.notes];
+  $('volume-info').textContent = `${info.name}: ${info.dims.join('×')} ${info.voxel_type}, spacing ${info.spacing.map((s) => +s.toFixed(4)).join('×')}, `
+    + `values ${+lo.toPrecision(4)}…${+hi.toPrecision(4)}${defaults.units ? ` ${defaults.units}` : ''}, ${fmt.bytes(info.bytes)}`
+    + (notes.length ? ` — ${notes.join('; ')}` : '');
   if (![...$('volume').options].some((o) => o.value === key)) $('volume').add(new Option(info.name, key));
   $('volume').value = key;
+  slices.setVolume(engine, info, defaults);
   view.ready = true;
   refine();
 }
@@ -371,9 +406,18 @@ async function loadKey(key) {
       status(`loading volume ${id} from the server…`);
       const bytes = await api.fetchVolumeData(id);
       const entry = serverVolumes.find((v) => String(v.id) === id);
-      await useEngine(Engine.from_server_data(`${entry?.name ?? id} (server)`, bytes), key, id);
+      const engine = Engine.from_server_data(`${entry?.name ?? id} (server)`, bytes);
+      // The server's word on its volume: what its file states, and its default preset.
+      if (entry) engine.set_source_facts(entry.defaults?.modality_source === 'file' ? entry.modality : '', entry.default_preset ?? '');
+      await useEngine(engine, key, id);
+    } else if (kept.has(key)) {
+      await useEngine(kept.get(key), key, null);
+    } else {
+      throw new Error('not a volume this page has');
     }
   } catch (err) {
+    // The menu shows what is on screen.
+    if (current.key) $('volume').value = current.key;
     status(`could not load ${key}: ${err.message ?? err}`, true);
   }
 }
@@ -386,7 +430,11 @@ async function loadFiles(fileList) {
     status(`parsing ${label} in wasm…`);
     const contents = await Promise.all(files.map(async (f) => new Uint8Array(await f.arrayBuffer())));
     const engine = Engine.from_files(files.map((f) => f.name), contents);
-    await useEngine(engine, `file:${label}:${files.reduce((n, f) => n + f.size, 0)}`, null);
+    const key = `file:${label}:${files.reduce((n, f) => n + f.size, 0)}`;
+    const old = kept.get(key);
+    kept.set(key, engine);
+    if (old && old !== engine && old !== view.engine) old.free();
+    await useEngine(engine, key, null);
     view.droppedFile = label;
   } catch (err) {
     status(`could not open ${label}: ${err.message ?? err}`, true);

@@ -55,7 +55,7 @@ pub fn small_phantom() -> VolumeEntry {
     static VOLUME: OnceLock<voxcast_core::Volume> = OnceLock::new();
     let volume = VOLUME.get_or_init(|| procedural::head_phantom([32, 32, 16])).clone();
     let mut e = VolumeEntry::new("head-phantom".into(), Source::Embedded, "procedural".into(), volume, vec![]);
-    e.default_preset = Preset::HeadPhantom;
+    e.default_preset = voxcast_core::presets::NamedPreset::Range(Preset::HeadPhantom);
     e
 }
 

@@ -11,6 +11,7 @@ mod meta;
 mod quality;
 mod registry;
 mod render;
+mod slices;
 mod slow_clients;
 mod socket;
 mod upload;

@@ -62,6 +62,7 @@ async fn openapi_documents_every_route_and_parameter() {
         "/api/volumes/{id}/data",
         "/api/render",
         "/api/presets",
+        "/api/slice",
         "/api/openapi.json",
         "/healthz",
         "/metrics",
@@ -91,6 +92,24 @@ async fn openapi_documents_every_route_and_parameter() {
         recon["schema"]["default"].as_str(),
         Some(voxcast_core::RenderSettings::default().reconstruction.name())
     );
+    // Every named preset is a documented choice, and every slice parameter is documented.
+    let preset = doc["paths"]["/api/render"]["get"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "preset")
+        .expect("preset is documented");
+    let names: Vec<&str> = preset["schema"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(names, voxcast_core::presets::NamedPreset::ALL.map(|p| p.name()));
+    let slice_params: Vec<&str> = doc["paths"]["/api/slice"]["get"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|p| p["name"].as_str())
+        .collect();
+    for name in voxcast_server::slice::SLICE_PARAMETERS {
+        assert!(slice_params.contains(&name), "GET /api/slice does not document `{name}`");
+    }
     let text = String::from_utf8(r.body).unwrap();
     for header in ["X-Render-Time-Ms", "X-Samples", "X-Samples-Shaded", "X-Rgbo-Bytes", "X-Rgbo-Built", "ETag"] {
         assert!(text.contains(header), "{header} is not documented");
@@ -105,8 +124,12 @@ async fn presets_list_the_cores_presets() {
     let (_, app) = router();
     let j = get(&app, "/api/presets").await.json();
     let names: Vec<&str> = j["presets"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
-    assert_eq!(names, voxcast_core::TransferFunction::PRESETS.map(|p| p.name()));
+    assert_eq!(names, voxcast_core::presets::NamedPreset::ALL.map(|p| p.name()));
     assert!(j["presets"][0]["transfer_function"]["opacity"].is_array());
+    // Presets placed per volume carry no transfer function without a volume.
+    let hu = j["presets"].as_array().unwrap().iter().find(|p| p["name"] == "ct-hu-bone").unwrap();
+    assert_eq!(hu["placement"], "hounsfield");
+    assert!(hu.get("transfer_function").is_none());
 }
 
 #[tokio::test]

@@ -289,7 +289,7 @@ async fn the_prefiltered_bspline_renders_and_its_coefficients_are_accounted() {
             ..voxcast_core::RenderSettings::default()
         },
     );
-    let tf = entry.default_preset.transfer_function();
+    let tf = entry.preset_tf(entry.default_preset).unwrap();
     let frame = voxcast_core::render(&entry.volume, &tf, &cam, &settings).unwrap();
     assert_eq!(r.rgba().2, frame.image.rgba);
 }

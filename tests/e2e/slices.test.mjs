@@ -1,0 +1,132 @@
+// End-to-end test of the slice views: three slices beside the 3D view, byte for byte the server's
+// GET /api/slice PNGs at the same window/level (presets and drags), the wheel and keys move
+// through slices, the value (HU) under the cursor is shown, the planes are drawn in 3D.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { writeFileSync, mkdirSync } from 'node:fs';
+import path from 'node:path';
+import { ARTIFACTS, startViewer, nextFullFrame } from './harness.mjs';
+import { ctHuNrrd } from './ct-data.mjs';
+
+let viewer;
+let page;
+let ctId;
+
+before(async () => {
+  mkdirSync(ARTIFACTS, { recursive: true });
+  const ctPath = path.join(ARTIFACTS, 'slices-ct-hu.nrrd');
+  writeFileSync(ctPath, ctHuNrrd('e2e ct slices'));
+  viewer = await startViewer({ serverArgs: ['--volume', ctPath] });
+  ({ page } = viewer);
+  const list = await (await fetch(`${viewer.base}/api/volumes`)).json();
+  ctId = list.volumes.find((v) => v.modality === 'ct').id;
+  await page.goto(`${viewer.base}/?volume=${ctId}&layout=3d%2Bslices`);
+  await nextFullFrame(page, 0);
+  await page.waitForFunction(() => ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
+});
+
+after(async () => {
+  await viewer?.stop();
+});
+
+/** Compares the page's last wasm slice across `axis` with the server's PNG of it: differing bytes. */
+function compareSlice(axis, extra = '') {
+  return page.evaluate(async ([a, volume, q]) => {
+    const s = window.voxcast.slices.last[a];
+    const url = `api/slice?volume=${volume}&axis=${a}&index=${s.index}${q || `&window=${s.window}&level=${s.level}`}`;
+    const res = await fetch(url);
+    if (!res.ok) return { error: `${res.status} ${await res.text()}` };
+    const bitmap = await createImageBitmap(await res.blob(), { colorSpaceConversion: 'none', premultiplyAlpha: 'none' });
+    const o = new OffscreenCanvas(bitmap.width, bitmap.height);
+    const g = o.getContext('2d');
+    g.drawImage(bitmap, 0, 0);
+    const px = g.getImageData(0, 0, o.width, o.height).data;
+    let differing = 0;
+    for (let p = 0; p < s.grey.length; p++) if (px[4 * p] !== s.grey[p]) differing++;
+    return { size: [bitmap.width, bitmap.height], mine: [s.width, s.height], differing, index: s.index, window: s.window, level: s.level, tag: res.headers.get('etag') };
+  }, [axis, ctId, extra]);
+}
+
+async function allMatch(label, extra) {
+  for (const axis of ['i', 'j', 'k']) {
+    const r = await compareSlice(axis, extra);
+    assert.equal(r.error, undefined, r.error);
+    assert.deepEqual(r.size, r.mine, `${label} ${axis}: size`);
+    assert.equal(r.differing, 0, `${label} ${axis}: ${r.differing} pixels differ from the server's slice`);
+  }
+}
+
+test('the three slices are the server\'s slice PNGs at the default window, and named anatomically', async () => {
+  const d = await page.evaluate(() => ({ visible: !document.getElementById('slices').hidden, index: window.voxcast.slices.index, win: window.voxcast.slices.window, planes: window.voxcast.defaults.slice_planes }));
+  assert.ok(d.visible);
+  assert.deepEqual(d.index, { i: 24, j: 22, k: 18 }, 'the middle slices');
+  assert.deepEqual([d.win.width, d.win.level, d.win.preset], [400, 40, 'ct-soft-tissue']);
+  assert.deepEqual(d.planes, ['sagittal', 'coronal', 'axial']);
+  assert.match(await page.textContent('#slices figure:nth-child(3) figcaption'), /axial 19\/36/);
+  await allMatch('default');
+  await page.screenshot({ path: path.join(ARTIFACTS, 'slices.png') });
+});
+
+test('window presets and a window/level drag match the server', async () => {
+  await page.selectOption('#window-preset', 'ct-bone');
+  await page.waitForFunction(() => window.voxcast.slices.last.k.window === 1800);
+  await allMatch('ct-bone');
+  await allMatch('ct-bone by name', '&window_preset=ct-bone');
+  const canvas = page.locator('#slices canvas[data-axis="k"]');
+  const box = await canvas.boundingBox();
+  const [x, y] = [box.x + box.width / 2, box.y + box.height / 2];
+  await page.mouse.move(x, y);
+  await page.mouse.down();
+  await page.mouse.move(x - 60, y + 20, { steps: 6 });
+  await page.mouse.up();
+  await page.waitForFunction(() => window.voxcast.slices.window.preset === 'custom' && window.voxcast.slices.last.k.window < 1800);
+  const w = await page.evaluate(() => window.voxcast.slices.window);
+  console.log(`after the drag: window ${w.width.toFixed(1)}, level ${w.level.toFixed(1)}`);
+  assert.ok(w.width < 1800 && w.level > 400, JSON.stringify(w));
+  assert.equal(await page.inputValue('#window-preset'), 'custom');
+  await allMatch('dragged');
+});
+
+test('the wheel and the arrow keys move through slices, and the 3D view shows the planes', async () => {
+  const canvas = page.locator('#slices canvas[data-axis="k"]');
+  const box = await canvas.boundingBox();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await page.mouse.wheel(0, 100);
+  await page.waitForFunction(() => window.voxcast.slices.last.k.index === 19);
+  await canvas.focus();
+  await page.keyboard.press('ArrowDown');
+  await page.keyboard.press('ArrowDown');
+  await page.waitForFunction(() => window.voxcast.slices.last.k.index === 17);
+  await page.keyboard.press('End');
+  await page.waitForFunction(() => window.voxcast.slices.last.k.index === 35);
+  const r = await compareSlice('k');
+  assert.equal(r.differing, 0);
+  assert.equal(r.index, 35);
+  const planes = await page.evaluate(() => window.voxcast.slices.planes);
+  for (const a of ['i', 'j', 'k']) {
+    assert.equal(planes[a]?.length, 8, `plane ${a} drawn`);
+    assert.ok(planes[a].every(Number.isFinite));
+  }
+});
+
+test('the value under the cursor is shown in HU', async () => {
+  await page.evaluate(() => window.voxcast.slices.setIndex('k', 18));
+  await page.waitForFunction(() => window.voxcast.slices.last.k.index === 18);
+  // Voxel (i 23, j 21, k 18) lies in the bone core: 1000 + ((23 * 7 + 21 * 3 + 18) % 21) - 10 HU.
+  const [i, j, k] = [23, 21, 18];
+  const want = 1000 + ((i * 7 + j * 3 + k) % 21) - 10;
+  const p = await page.evaluate(([c, r]) => window.voxcast.slices.clientOf('k', c, r), [i, j]);
+  await page.mouse.move(p.x, p.y);
+  await page.waitForFunction(() => window.voxcast.slices.hover);
+  const text = await page.textContent('#slice-readout');
+  assert.match(text, new RegExp(`voxel \\(${i}, ${j}, ${k}\\) = ${want} HU`), text);
+  // Soft tissue and air too.
+  for (const [ci, cj] of [[23, 9], [2, 2]]) {
+    const q = await page.evaluate(([c, r]) => window.voxcast.slices.clientOf('k', c, r), [ci, cj]);
+    await page.mouse.move(q.x, q.y);
+    const r = Math.hypot(ci - 23.5, cj - 21.5, 0.5 * 1.5);
+    const v = (r < 6 ? 1000 : r < 15 ? 40 : -1000) + ((ci * 7 + cj * 3 + k) % 21) - 10;
+    await page.waitForFunction((s) => document.getElementById('slice-readout').textContent.includes(s), `= ${v} HU`);
+  }
+  assert.deepEqual(viewer.consoleErrors, []);
+});

@@ -1,0 +1,156 @@
+// End-to-end test of volume choice: every volume the viewer has had (server-listed or dropped)
+// can be chosen again, and the menu, the info line and the image agree; each volume opens with
+// its own default preset (a CT in HU with a HU preset, a label map with the label colours), and
+// the pin keeps a transfer function across volumes. Set-up: harness.mjs.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { writeFileSync, mkdirSync } from 'node:fs';
+import path from 'node:path';
+import { ctHuNrrd } from './ct-data.mjs';
+import { ARTIFACTS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF, startViewer, nextFullFrame, compareWithServer, litPixels } from './harness.mjs';
+
+/** A 40x36x32 uint16 NRRD: a ball (4000) in a box (500), two values: a label map. */
+function ballNrrd() {
+  const [nx, ny, nz] = [40, 36, 32];
+  const header = `NRRD0004\ntype: uint16\ndimension: 3\nsizes: ${nx} ${ny} ${nz}\nspacings: 1 1 1.25\nencoding: raw\nendian: little\ncontent: e2e ball\n\n`;
+  const data = Buffer.alloc(nx * ny * nz * 2);
+  let i = 0;
+  for (let z = 0; z < nz; z++) for (let y = 0; y < ny; y++) for (let x = 0; x < nx; x++) {
+    data.writeUInt16LE(Math.hypot(x - nx / 2, y - ny / 2, (z - nz / 2) * 1.25) < 12 ? 4000 : 500, 2 * i++);
+  }
+  return Buffer.concat([Buffer.from(header, 'latin1'), data]);
+}
+
+let viewer;
+let page;
+let ctId;
+let ctTf;
+
+before(async () => {
+  mkdirSync(ARTIFACTS, { recursive: true });
+  const ctPath = path.join(ARTIFACTS, 'volumes-ct-hu.nrrd');
+  writeFileSync(ctPath, ctHuNrrd());
+  viewer = await startViewer({ serverArgs: ['--volume', ctPath] });
+  ({ page } = viewer);
+  await page.goto(`${viewer.base}/`);
+  await nextFullFrame(page, 0);
+  ctId = await page.evaluate(() => window.voxcast.serverVolumes.find((v) => v.modality === 'ct').id);
+});
+
+after(async () => {
+  await viewer?.stop();
+});
+
+const state = () => page.evaluate(() => ({
+  menu: document.getElementById('volume').value,
+  info: document.getElementById('volume-info').textContent,
+  dims: window.voxcast.volume.dims,
+  preset: document.getElementById('preset').value,
+  tf: window.voxcast.editor.value(),
+  defaults: window.voxcast.defaults,
+  zoom: window.voxcast.params.zoom,
+  lastFull: window.voxcast.lastFull.id,
+}));
+
+async function choose(key) {
+  const id = await page.evaluate(() => window.voxcast.lastFull.id);
+  await page.selectOption('#volume', key);
+  await nextFullFrame(page, id);
+  await page.waitForFunction((k) => document.getElementById('volume').value === k && window.voxcast.lastFull, key);
+  return state();
+}
+
+/** The canvas's pixels, kept in the page under `name`; returns how many channels differ from `other`. */
+function keep(name, other) {
+  return page.evaluate(([n, o]) => {
+    const c = document.getElementById('canvas');
+    const px = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    window[`__${n}`] = px;
+    const ref = o && window[`__${o}`];
+    if (!ref) return null;
+    let d = 0;
+    for (let i = 0; i < px.length; i++) if (px[i] !== ref[i]) d++;
+    return d;
+  }, [name, other]);
+}
+
+test('the CT in HU opens with its HU preset, zoom and window, as the server lists them, and matches the server PNG', async () => {
+  const s = await choose(`server:${ctId}`);
+  const listed = await page.evaluate((id) => window.voxcast.serverVolumes.find((v) => v.id === id), ctId);
+  assert.equal(listed.default_preset, 'ct-hu-skin-bone');
+  assert.equal(listed.defaults.hounsfield, true);
+  assert.equal(s.preset, 'ct-hu-skin-bone', 'the viewer applies the listed default preset');
+  assert.equal(s.defaults.hounsfield, true);
+  assert.equal(s.zoom, listed.defaults.zoom);
+  assert.deepEqual(s.dims, [48, 44, 36]);
+  assert.match(s.info, /48×44×36/);
+  assert.match(s.info, /HU/);
+  const placed = s.defaults.presets.find((p) => p.name === 'ct-hu-skin-bone').tf;
+  assert.deepEqual(s.tf, placed);
+  ctTf = s.tf;
+  assert.ok(s.defaults.presets.some((p) => p.name === 'ct-hu-lung'), 'HU presets are offered');
+  const cmp = await compareWithServer(page);
+  console.log(`CT (HU) canvas vs server PNG: mean ${cmp.mean.toFixed(5)}, max ${cmp.max}`);
+  assert.ok(cmp.mean < MAX_MEAN_DIFF && cmp.max <= MAX_CHANNEL_DIFF, JSON.stringify(cmp));
+  assert.ok((await litPixels(page)) > 500);
+  await keep('ct');
+});
+
+test('a dropped file gets its own defaults (a label map), not the previous transfer function', async () => {
+  const id = await page.evaluate(() => window.voxcast.lastFull.id);
+  const bytes = ballNrrd();
+  await page.evaluate(async (b64) => {
+    const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+    const dt = new DataTransfer();
+    dt.items.add(new File([bin], 'ball.nrrd'));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, bytes.toString('base64'));
+  await nextFullFrame(page, id);
+  await page.waitForFunction(() => window.voxcast.volume.dims[0] === 40);
+  const s = await state();
+  assert.match(s.menu, /^file:/);
+  assert.deepEqual(s.dims, [40, 36, 32]);
+  assert.match(s.info, /40×36×32/);
+  assert.equal(s.defaults.modality, 'label');
+  assert.equal(s.preset, 'labels');
+  assert.notDeepEqual(s.tf, ctTf, 'the CT\'s transfer function is not kept');
+  assert.deepEqual(s.tf, s.defaults.presets.find((p) => p.name === 'labels').tf);
+  assert.ok((await litPixels(page)) > 500, 'the ball is visible in its label colour');
+  assert.ok((await keep('dropped', 'ct')) > 0, 'not the CT image');
+  await page.screenshot({ path: path.join(ARTIFACTS, 'volumes-dropped.png') });
+});
+
+test('every volume can be chosen again; menu, info line and image agree', async () => {
+  const dropped = await page.evaluate(() => document.getElementById('volume').value);
+  const options = await page.$$eval('#volume option', (os) => os.map((o) => o.value));
+  assert.ok(options.includes(dropped) && options.includes(`server:${ctId}`), options.join(', '));
+  let s = await choose(`server:${ctId}`);
+  assert.deepEqual(s.dims, [48, 44, 36]);
+  assert.match(s.info, /48×44×36/);
+  assert.equal(s.preset, 'ct-hu-skin-bone');
+  assert.equal(await keep('ct2', 'ct'), 0, 'the CT image, as before');
+  s = await choose(dropped);
+  assert.equal(s.menu, dropped, 'the menu shows the dropped file');
+  assert.deepEqual(s.dims, [40, 36, 32]);
+  assert.match(s.info, /40×36×32/);
+  assert.match(s.info, /e2e ball/);
+  assert.equal(s.preset, 'labels');
+  assert.equal(await keep('dropped2', 'dropped'), 0, 'the image is the dropped volume\'s, pixel for pixel');
+  s = await choose('phantom');
+  assert.equal(s.preset, 'head-phantom');
+  assert.deepEqual(s.dims, [128, 128, 60]);
+});
+
+test('a pinned transfer function is kept when the volume changes', async () => {
+  await choose(`server:${ctId}`);
+  const before = await state();
+  await page.check('#tf-pin');
+  const dropped = await page.$$eval('#volume option', (os) => os.map((o) => o.value).find((v) => v.startsWith('file:')));
+  const s = await choose(dropped);
+  assert.deepEqual(s.dims, [40, 36, 32]);
+  assert.deepEqual(s.tf, before.tf, 'the CT transfer function stays');
+  await page.uncheck('#tf-pin');
+  const back = await choose(`server:${ctId}`);
+  assert.equal(back.preset, 'ct-hu-skin-bone');
+  assert.deepEqual(viewer.consoleErrors, []);
+});

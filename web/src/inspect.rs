@@ -1,0 +1,198 @@
+//! What the page asks about the volume on its main thread, besides rendering: the per-volume
+//! defaults and presets (the core's `defaults` and `presets`, as the server lists them), slices
+//! through a window/level (the core's `render_slice`, as `GET /api/slice` serves them), the value
+//! under the cursor, and where a slice plane lies in the 3D view.
+
+use crate::params::ViewParams;
+use serde::Serialize;
+use voxcast_core::defaults::VolumeDefaults;
+use voxcast_core::histogram::Histogram;
+use voxcast_core::presets::NamedPreset;
+use voxcast_core::screen::screen_from_world;
+use voxcast_core::slice::{SliceAxis, anatomical_plane, render_slice, slice_count, voxel_at};
+use voxcast_core::window::Window;
+use voxcast_core::{Modality, TransferFunction, Volume};
+
+/// A modality from its API name (`ct`, `mr`, `label`, `other`).
+#[must_use]
+pub fn modality_from_name(name: &str) -> Option<Modality> {
+    [Modality::Ct, Modality::Mr, Modality::Label, Modality::Other].into_iter().find(|m| m.name() == name)
+}
+
+/// A preset placed for this volume, as the page's menu lists it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PlacedPreset {
+    pub name: &'static str,
+    pub placement: &'static str,
+    pub tf: TransferFunction,
+}
+
+/// A window preset resolved for this volume.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PlacedWindow {
+    pub name: &'static str,
+    pub width: f32,
+    pub level: f32,
+}
+
+/// The defaults as the page applies them (the server's `defaults` object, with the presets'
+/// transfer functions placed).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PageDefaults {
+    pub modality: &'static str,
+    pub modality_source: &'static str,
+    pub hounsfield: bool,
+    pub preset: &'static str,
+    pub window: PlacedWindow,
+    pub zoom: f32,
+    pub presets: Vec<PlacedPreset>,
+    pub windows: Vec<PlacedWindow>,
+    /// Names of the slices across `i`, `j`, `k`: anatomical for axis-aligned orientations.
+    pub slice_planes: [&'static str; 3],
+    /// The unit of values shown to the user (`HU` for CT in HU, else empty).
+    pub units: &'static str,
+    pub notes: Vec<String>,
+}
+
+/// The page's defaults for `volume` (histogram `h`, the file's stated modality, and a preset the
+/// source insists on, such as the embedded phantom's own).
+#[must_use]
+pub fn page_defaults(
+    volume: &Volume,
+    h: &Histogram,
+    stated: Option<Modality>,
+    preset_override: Option<NamedPreset>,
+) -> PageDefaults {
+    let d = VolumeDefaults::decide(volume, h, stated);
+    let preset = preset_override.unwrap_or(d.preset);
+    let mut presets: Vec<PlacedPreset> = d
+        .offered_presets(h)
+        .into_iter()
+        .filter_map(|p| {
+            let tf = p.transfer_function(h, d.hounsfield).ok()?;
+            Some(PlacedPreset { name: p.name(), placement: p.placement(), tf })
+        })
+        .collect();
+    if !presets.iter().any(|p| p.name == preset.name()) {
+        if let Ok(tf) = preset.transfer_function(h, d.hounsfield) {
+            presets.insert(0, PlacedPreset { name: preset.name(), placement: preset.placement(), tf });
+        }
+    }
+    let windows = d
+        .offered_windows()
+        .into_iter()
+        .filter_map(|w| {
+            let win = w.window(h, d.hounsfield).ok()?;
+            Some(PlacedWindow { name: w.name(), width: win.width, level: win.level })
+        })
+        .collect();
+    let orientation = volume.orientation();
+    let planes = SliceAxis::ALL.map(|a| anatomical_plane(orientation, a));
+    let slice_planes = match planes {
+        [Some(a), Some(b), Some(c)] => [a, b, c],
+        _ => SliceAxis::ALL.map(SliceAxis::name),
+    };
+    PageDefaults {
+        modality: d.modality.name(),
+        modality_source: d.modality_source.name(),
+        hounsfield: d.hounsfield,
+        preset: preset.name(),
+        window: PlacedWindow { name: d.window_preset.name(), width: d.window.width, level: d.window.level },
+        zoom: d.zoom,
+        presets,
+        windows,
+        slice_planes,
+        units: if d.hounsfield { "HU" } else { "" },
+        notes: d.notes,
+    }
+}
+
+fn axis(name: &str) -> Result<SliceAxis, String> {
+    SliceAxis::from_name(name).ok_or_else(|| format!("axis {name:?}: expected i, j or k"))
+}
+
+/// Slice `index` across `axis` through the window `(width, level)`: `(image width, height, grey
+/// bytes)`.
+pub fn slice(volume: &Volume, axis_name: &str, index: u32, width: f32, level: f32) -> Result<(usize, usize, Vec<u8>), String> {
+    let a = axis(axis_name)?;
+    let window = Window::new(width, level).map_err(|e| e.to_string())?;
+    let img = render_slice(volume, a, index as usize, window).map_err(|e| e.to_string())?;
+    Ok((img.width, img.height, img.grey))
+}
+
+/// `[image width, image height, slice count]` of slices across `axis`.
+pub fn slice_shape(volume: &Volume, axis_name: &str) -> Result<[usize; 3], String> {
+    let a = axis(axis_name)?;
+    let (u, v, _) = a.image_axes();
+    let dims = volume.dims();
+    Ok([dims[u], dims[v], slice_count(volume, a)])
+}
+
+/// The voxel at pixel `(column, row)` of a slice and its value: `[i, j, k, value]`, or `None`
+/// outside.
+pub fn value_at(volume: &Volume, axis_name: &str, index: u32, column: u32, row: u32) -> Result<Option<[f64; 4]>, String> {
+    let a = axis(axis_name)?;
+    Ok(voxel_at(volume, a, index as usize, column as usize, row as usize).map(|p| {
+        [p[0] as f64, p[1] as f64, p[2] as f64, f64::from(volume.voxel(p[0], p[1], p[2]))]
+    }))
+}
+
+/// The image positions (pixels of a `params.width x params.height` frame) of the four corners of
+/// slice `index` across `axis` (the plane through the voxel centres, spanning the domain box),
+/// in order around the quad; `None` when a corner is behind the eye.
+pub fn slice_outline(volume: &Volume, params: &ViewParams, axis_name: &str, index: u32) -> Result<Option<[[f32; 2]; 4]>, String> {
+    let a = axis(axis_name)?;
+    let (camera, settings, _) = params.resolve().map_err(|e| e.to_string())?;
+    let radius = volume.world_half_extent().length();
+    let view = camera.view(radius, settings.width, settings.height).map_err(|e| e.to_string())?;
+    let (lo, hi) = volume.voxel_box();
+    let (u, v, _) = a.image_axes();
+    let mut out = [[0.0; 2]; 4];
+    for (n, (su, sv)) in [(false, false), (true, false), (true, true), (false, true)].into_iter().enumerate() {
+        let mut p = glam::Vec3::ZERO;
+        p[a.index()] = index as f32;
+        p[u] = if su { hi[u] } else { lo[u] };
+        p[v] = if sv { hi[v] } else { lo[v] };
+        let Some(xy) = screen_from_world(&view, volume.world_from_voxel(p)) else { return Ok(None) };
+        out[n] = xy;
+    }
+    Ok(Some(out))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use voxcast_core::procedural::head_phantom;
+
+    #[test]
+    fn the_page_gets_the_servers_defaults_and_placed_presets() {
+        let v = head_phantom([24, 24, 12]);
+        let h = Histogram::of(&v);
+        let d = page_defaults(&v, &h, None, None);
+        let core = VolumeDefaults::decide(&v, &h, None);
+        assert_eq!((d.preset, d.zoom, d.modality), (core.preset.name(), core.zoom, core.modality.name()));
+        assert_eq!(d.slice_planes, ["sagittal", "coronal", "axial"]);
+        assert!(d.presets.iter().all(|p| p.tf.validate().is_ok()));
+        let forced = page_defaults(&v, &h, Some(Modality::Mr), Some(NamedPreset::Range(voxcast_core::Preset::HeadPhantom)));
+        assert_eq!((forced.preset, forced.modality), ("head-phantom", "mr"));
+        assert!(forced.presets.iter().any(|p| p.name == "head-phantom"));
+    }
+
+    #[test]
+    fn slices_values_and_outlines() {
+        let v = head_phantom([16, 12, 8]);
+        let (w, h, grey) = slice(&v, "j", 3, 255.0, 127.5).unwrap();
+        assert_eq!((w, h, grey.len()), (16, 8, 128));
+        assert_eq!(slice_shape(&v, "i").unwrap(), [12, 8, 16]);
+        let [i, j, k, value] = value_at(&v, "k", 2, 5, 4).unwrap().unwrap();
+        assert_eq!((i, j, k), (5.0, 4.0, 2.0));
+        assert_eq!(value as f32, v.voxel(5, 4, 2));
+        assert!(value_at(&v, "k", 2, 16, 0).unwrap().is_none());
+        assert!(slice(&v, "q", 0, 1.0, 0.0).is_err() && slice(&v, "k", 8, 1.0, 0.0).is_err());
+        // The k plane through the middle, seen from above, covers the middle of the frame.
+        let params = ViewParams { width: 100, height: 100, elevation: 89.0, ..ViewParams::default() };
+        let quad = slice_outline(&v, &params, "k", 4).unwrap().unwrap();
+        let centre = quad.iter().fold([0.0, 0.0], |c, p| [c[0] + p[0] / 4.0, c[1] + p[1] / 4.0]);
+        assert!((centre[0] - 50.0).abs() < 2.0 && (centre[1] - 50.0).abs() < 2.0, "{quad:?}");
+    }
+}

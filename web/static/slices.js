@@ -1,0 +1,304 @@
+// Slice views beside the 3D view: three slices across the voxel axes (named sagittal, coronal and
+// axial when the volume is axis-aligned in patient space), window/level by drag and by presets,
+// wheel or arrow keys through the slices, the value under the cursor, and the slice planes drawn
+// over the 3D view. Every slice comes from the core's `render_slice` in wasm, the function the
+// server's GET /api/slice calls, so the two give the same bytes.
+
+const AXES = ['i', 'j', 'k'];
+const COLOURS = { i: '#ff7070', j: '#70e070', k: '#70a8ff' };
+// Voxel axes of a slice's columns and rows (core/src/slice.rs).
+const IMAGE_AXES = { i: [1, 2], j: [0, 2], k: [0, 1] };
+
+const $ = (id) => document.getElementById(id);
+
+function formatValue(v) {
+  return Number.isInteger(v) ? String(v) : (+v.toPrecision(5)).toString();
+}
+
+export class Slices {
+  constructor({ view, status }) {
+    this.view = view;
+    this.status = status;
+    this.engine = null;
+    this.info = null;
+    this.defaults = null;
+    this.index = { i: 0, j: 0, k: 0 };
+    this.shape = {};
+    this.window = { width: 1, level: 0.5, preset: '' };
+    this.last = {};
+    this.readout = '';
+    this.lastFrame = null;
+    this.figures = {};
+    this.pending = new Set();
+    view.slices = this;
+    const box = $('slices');
+    for (const axis of AXES) {
+      const figure = document.createElement('figure');
+      const canvas = document.createElement('canvas');
+      canvas.tabIndex = 0;
+      canvas.dataset.axis = axis;
+      const caption = document.createElement('figcaption');
+      figure.append(canvas, caption);
+      box.append(figure);
+      this.figures[axis] = { canvas, caption, rect: null };
+      this.#listen(axis, canvas);
+      new ResizeObserver(() => this.#schedule(axis)).observe(canvas);
+    }
+    $('layout').addEventListener('change', () => this.setLayout($('layout').value));
+    $('window-preset').addEventListener('change', () => {
+      const w = this.defaults?.windows.find((x) => x.name === $('window-preset').value);
+      if (w) this.setWindow(w.width, w.level, w.name);
+    });
+    for (const id of ['window-width', 'window-level']) {
+      $(id).addEventListener('change', () => {
+        const width = Number($('window-width').value);
+        const level = Number($('window-level').value);
+        if (width > 0 && Number.isFinite(level)) this.setWindow(width, level, 'custom');
+      });
+    }
+    $('show-planes').addEventListener('change', () => this.drawPlanes());
+    const wanted = new URLSearchParams(location.search).get('layout');
+    if (wanted === '3d+slices') {
+      $('layout').value = wanted;
+      this.setLayout(wanted);
+    }
+  }
+
+  get visible() {
+    return !$('slices').hidden;
+  }
+
+  setLayout(layout) {
+    const on = layout === '3d+slices';
+    $('slices').hidden = !on;
+    $('view').classList.toggle('with-slices', on);
+    $('planes-overlay').hidden = !on;
+    this.layout = layout;
+    if (on) for (const axis of AXES) this.#schedule(axis);
+    this.drawPlanes();
+  }
+
+  /** A new volume: middle slices, its default window, its window presets, its plane names. */
+  setVolume(engine, info, defaults) {
+    this.engine = engine;
+    this.info = info;
+    this.defaults = defaults;
+    for (const [n, axis] of AXES.entries()) {
+      const [w, h, count] = engine.slice_shape(axis);
+      this.shape[axis] = { width: w, height: h, count };
+      this.index[axis] = Math.floor(count / 2);
+      this.figures[axis].canvas.setAttribute('aria-label', `${defaults.slice_planes[n]} slice: wheel or arrow keys to move, drag for window and level`);
+    }
+    const select = $('window-preset');
+    select.replaceChildren(...defaults.windows.map((w) => new Option(`${w.name} (W ${+w.width.toPrecision(4)}, L ${+w.level.toPrecision(4)})`, w.name)),
+      new Option('custom', 'custom'));
+    this.setWindow(defaults.window.width, defaults.window.level, defaults.window.name);
+  }
+
+  setWindow(width, level, preset) {
+    this.window = { width, level, preset };
+    $('window-preset').value = preset;
+    $('window-width').value = +width.toPrecision(6);
+    $('window-level').value = +level.toPrecision(6);
+    for (const axis of AXES) this.#schedule(axis);
+  }
+
+  setIndex(axis, n) {
+    const count = this.shape[axis]?.count ?? 1;
+    const index = Math.max(0, Math.min(count - 1, Math.round(n)));
+    if (index === this.index[axis]) return;
+    this.index[axis] = index;
+    this.#schedule(axis);
+    this.drawPlanes();
+  }
+
+  onFrame(f) {
+    this.lastFrame = f;
+    this.drawPlanes();
+  }
+
+  #schedule(axis) {
+    if (!this.engine || !this.visible) return;
+    this.pending.add(axis);
+    if (this.pending.size > 1) return;
+    requestAnimationFrame(() => {
+      const axes = [...this.pending];
+      this.pending.clear();
+      for (const a of axes) this.draw(a);
+    });
+  }
+
+  /** Renders slice `axis` in wasm and draws it, scaled by the spacing, centred in its canvas. */
+  draw(axis) {
+    const { canvas, caption } = this.figures[axis];
+    const { width, height } = this.shape[axis];
+    const index = this.index[axis];
+    const { width: ww, level } = this.window;
+    let grey;
+    try {
+      grey = this.engine.slice(axis, index, ww, level);
+    } catch (err) {
+      this.status(`slice ${axis} ${index}: ${err.message ?? err}`, true);
+      return;
+    }
+    this.last[axis] = { axis, index, width, height, window: ww, level, grey };
+    const rgba = new Uint8ClampedArray(width * height * 4);
+    for (let p = 0; p < grey.length; p++) {
+      const g = grey[p];
+      rgba[4 * p] = g;
+      rgba[4 * p + 1] = g;
+      rgba[4 * p + 2] = g;
+      rgba[4 * p + 3] = 255;
+    }
+    const scratch = document.createElement('canvas');
+    scratch.width = width;
+    scratch.height = height;
+    scratch.getContext('2d').putImageData(new ImageData(rgba, width, height), 0, 0);
+    const dpr = window.devicePixelRatio || 1;
+    const cw = Math.max(1, Math.round(canvas.clientWidth * dpr));
+    const ch = Math.max(1, Math.round(canvas.clientHeight * dpr));
+    if (canvas.width !== cw || canvas.height !== ch) {
+      canvas.width = cw;
+      canvas.height = ch;
+    }
+    const [u, v] = IMAGE_AXES[axis];
+    const sp = this.info.spacing;
+    const physW = width * sp[u];
+    const physH = height * sp[v];
+    const scale = Math.min(cw / physW, ch / physH);
+    const dw = physW * scale;
+    const dh = physH * scale;
+    const rect = { x: (cw - dw) / 2, y: (ch - dh) / 2, w: dw, h: dh, dpr };
+    this.figures[axis].rect = rect;
+    const g = canvas.getContext('2d');
+    g.fillStyle = '#000';
+    g.fillRect(0, 0, cw, ch);
+    g.imageSmoothingEnabled = false;
+    g.drawImage(scratch, rect.x, rect.y, rect.w, rect.h);
+    g.strokeStyle = COLOURS[axis];
+    g.lineWidth = Math.max(1, dpr);
+    g.strokeRect(rect.x + 0.5, rect.y + 0.5, rect.w - 1, rect.h - 1);
+    const n = AXES.indexOf(axis);
+    caption.textContent = `${this.defaults.slice_planes[n]} ${index + 1}/${this.shape[axis].count}`;
+  }
+
+  /** The slice pixel `{ column, row }` under a pointer event, or null. */
+  pixelAt(axis, e) {
+    const { canvas, rect } = this.figures[axis];
+    if (!rect) return null;
+    const b = canvas.getBoundingClientRect();
+    const x = (e.clientX - b.left) * rect.dpr - rect.x;
+    const y = (e.clientY - b.top) * rect.dpr - rect.y;
+    const { width, height } = this.shape[axis];
+    const column = Math.floor((x / rect.w) * width);
+    const row = Math.floor((y / rect.h) * height);
+    if (column < 0 || row < 0 || column >= width || row >= height) return null;
+    return { column, row };
+  }
+
+  /** Client position of pixel (column, row)'s centre on slice `axis` (for tests and tooling). */
+  clientOf(axis, column, row) {
+    const { canvas, rect } = this.figures[axis];
+    const b = canvas.getBoundingClientRect();
+    const { width, height } = this.shape[axis];
+    return {
+      x: b.left + (rect.x + ((column + 0.5) / width) * rect.w) / rect.dpr,
+      y: b.top + (rect.y + ((row + 0.5) / height) * rect.h) / rect.dpr,
+    };
+  }
+
+  #showValue(axis, e) {
+    const p = this.pixelAt(axis, e);
+    if (!p || !this.engine) return;
+    const [i, j, k, value] = this.engine.value_at(axis, this.index[axis], p.column, p.row);
+    const n = AXES.indexOf(axis);
+    const units = this.defaults.units ? ` ${this.defaults.units}` : '';
+    this.readout = `${this.defaults.slice_planes[n]} ${this.index[axis] + 1}: voxel (${i}, ${j}, ${k}) = ${formatValue(value)}${units}`;
+    this.hover = { axis, i, j, k, value };
+    $('slice-readout').textContent = this.readout;
+  }
+
+  #listen(axis, canvas) {
+    canvas.addEventListener('wheel', (e) => {
+      e.preventDefault();
+      this.setIndex(axis, this.index[axis] + (e.deltaY > 0 ? 1 : e.deltaY < 0 ? -1 : 0));
+      this.#showValue(axis, e);
+    }, { passive: false });
+    canvas.addEventListener('keydown', (e) => {
+      const count = this.shape[axis]?.count ?? 1;
+      const step = { ArrowUp: 1, ArrowRight: 1, ArrowDown: -1, ArrowLeft: -1, PageUp: 10, PageDown: -10 }[e.key];
+      if (step !== undefined) this.setIndex(axis, this.index[axis] + step);
+      else if (e.key === 'Home') this.setIndex(axis, 0);
+      else if (e.key === 'End') this.setIndex(axis, count - 1);
+      else return;
+      e.preventDefault();
+    });
+    let drag = null;
+    canvas.addEventListener('pointerdown', (e) => {
+      if (e.button !== 0) return;
+      canvas.focus();
+      drag = { x: e.clientX, y: e.clientY, width: this.window.width, level: this.window.level, moved: false };
+      canvas.setPointerCapture(e.pointerId);
+    });
+    canvas.addEventListener('pointermove', (e) => {
+      if (!drag) {
+        this.#showValue(axis, e);
+        return;
+      }
+      const dx = e.clientX - drag.x;
+      const dy = e.clientY - drag.y;
+      if (Math.abs(dx) + Math.abs(dy) > 2) drag.moved = true;
+      if (!drag.moved) return;
+      // Right widens the window, down raises the level (the image darkens), as in Slicer.
+      const width = Math.max(drag.width * 1e-4, drag.width * Math.exp(dx * 0.01));
+      this.setWindow(width, drag.level + dy * drag.width * 0.005, 'custom');
+    });
+    const end = (e) => {
+      if (!drag) return;
+      if (!drag.moved) {
+        // A click: the other two slices move to the voxel under the cursor.
+        const p = this.pixelAt(axis, e);
+        if (p && this.engine) {
+          const v = this.engine.value_at(axis, this.index[axis], p.column, p.row);
+          for (const [n, other] of AXES.entries()) if (other !== axis) this.setIndex(other, v[n]);
+        }
+      }
+      drag = null;
+      if (canvas.hasPointerCapture(e.pointerId)) canvas.releasePointerCapture(e.pointerId);
+    };
+    canvas.addEventListener('pointerup', end);
+    canvas.addEventListener('pointercancel', end);
+  }
+
+  /** The three slice planes as outlines over the 3D view (projected by the core's camera). */
+  drawPlanes() {
+    const overlay = $('planes-overlay');
+    const main = $('canvas');
+    const f = this.lastFrame;
+    if (!this.visible || !this.engine || !f) return;
+    const viewBox = $('view').getBoundingClientRect();
+    const b = main.getBoundingClientRect();
+    Object.assign(overlay.style, { left: `${b.left - viewBox.left}px`, top: `${b.top - viewBox.top}px`, width: `${b.width}px`, height: `${b.height}px` });
+    const dpr = window.devicePixelRatio || 1;
+    overlay.width = Math.max(1, Math.round(b.width * dpr));
+    overlay.height = Math.max(1, Math.round(b.height * dpr));
+    const g = overlay.getContext('2d');
+    g.clearRect(0, 0, overlay.width, overlay.height);
+    this.planes = {};
+    if (!$('show-planes').checked) return;
+    const json = JSON.stringify(f.params);
+    const sx = overlay.width / f.params.width;
+    const sy = overlay.height / f.params.height;
+    for (const axis of AXES) {
+      const q = this.engine.slice_outline(json, axis, this.index[axis]);
+      if (q.length !== 8) continue;
+      this.planes[axis] = Array.from(q);
+      g.strokeStyle = COLOURS[axis];
+      g.lineWidth = 1.5 * dpr;
+      g.beginPath();
+      for (let n = 0; n < 4; n++) g[n ? 'lineTo' : 'moveTo'](q[2 * n] * sx, q[2 * n + 1] * sy);
+      g.closePath();
+      g.stroke();
+    }
+  }
+}
