@@ -13,6 +13,7 @@ mod orientation;
 mod quality;
 mod registry;
 mod render;
+mod slices;
 mod slow_clients;
 mod socket;
 mod upload;
