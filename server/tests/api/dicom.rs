@@ -96,7 +96,7 @@ fn a_folder_loads_recursively_and_a_series_is_picked_by_uid() {
     let e = voxcast_server::load::load_path(&dir.join("study")).unwrap();
     assert_eq!((e.name.as_str(), e.format.as_str()), ("study", "DICOM"));
     assert_eq!(e.volume.dims(), [10, 8, 6]);
-    assert_eq!(e.modality, Some(voxcast_core::Modality::Ct));
+    assert_eq!(e.stated_modality, Some(voxcast_core::Modality::Ct));
     assert_eq!(e.volume.orientation().origin().to_array(), [-10.0, -20.0, -20.0]);
     let mr = voxcast_server::load::load_path(&dir.join(format!("study#{MR}"))).unwrap();
     assert_eq!(mr.volume.dims(), [4, 4, 3]);
