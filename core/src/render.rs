@@ -3,9 +3,11 @@
 use crate::camera::{CameraError, OrbitCamera};
 use crate::clock::Clock;
 use crate::composite::to_rgba8;
+use crate::crop::{Crop, CropError};
 use crate::empty_space::{EmptySpace, macro_dims};
 use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
+use crate::pipeline::projection::{RenderMode, Window};
 use crate::pipeline::{Kernel, Pipeline, RaySetup};
 use crate::reconstruction::{Central, Cubic, CubicPrefiltered, Eq6, Reconstruct, Reconstruction, TrilinearValued};
 use crate::sampling::Grid;
@@ -56,6 +58,17 @@ pub struct RenderSettings {
     /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
     /// the counters are identical either way.
     pub parallel: bool,
+    /// What the frame shows: compositing (the default), a projection or an isosurface
+    /// ([`crate::pipeline::projection`]).
+    pub mode: RenderMode,
+    /// The isosurface mode's value, in the volume's value units (finite).
+    pub iso_value: f32,
+    /// Window/level of the projections, in value units; `None`: the volume's value range.
+    pub window: Option<Window>,
+    /// Crop box and clip plane ([`crate::crop`]); the default crops nothing.
+    pub crop: Crop,
+    /// Refinement pass ([`crate::passes`]): 0, the default, is the plain frame.
+    pub pass: u32,
 }
 
 impl Default for RenderSettings {
@@ -75,6 +88,11 @@ impl Default for RenderSettings {
             rgbo_precision: RgboPrecision::U8,
             simd: true,
             parallel: true,
+            mode: RenderMode::Composite,
+            iso_value: 0.0,
+            window: None,
+            crop: Crop::FULL,
+            pass: 0,
         }
     }
 }
@@ -91,6 +109,8 @@ pub enum RenderError {
     Transfer(#[from] TransferError),
     #[error("lighting: {0}")]
     Lighting(#[from] LightingError),
+    #[error("crop: {0}")]
+    Crop(#[from] CropError),
     #[error("the RGBO volume given was built for other parameters")]
     RgboMismatch,
     /// The [`Interrupt`] said stop (deadline passed, client gone, shutdown).
@@ -141,6 +161,14 @@ impl RenderSettings {
             range(field, f64::from(v), 0.0, 1.0)?;
         }
         self.lighting.validate()?;
+        self.crop.validate()?;
+        if !self.iso_value.is_finite() {
+            return Err(RenderError::OutOfRange { field: "iso", value: f64::from(self.iso_value), min: -3.4e38, max: 3.4e38 });
+        }
+        if let Some(w) = self.window {
+            range("level", f64::from(w.level), -3.4e38, 3.4e38)?;
+            range("window", f64::from(w.width), f64::from(f32::MIN_POSITIVE), 3.4e38)?;
+        }
         Ok(())
     }
 }
@@ -223,7 +251,9 @@ impl<'a> Prepared<'a> {
             volume,
             transfer,
             settings: *settings,
-            rays: RaySetup::new(volume, view, settings.step, settings.jitter),
+            rays: RaySetup::new(volume, view, settings.step, settings.jitter)
+                .with_crop(settings.crop.to_voxel(volume))
+                .with_pass(settings.pass),
             lut,
             shader,
             interrupt: None,
@@ -278,6 +308,13 @@ impl<'a> Prepared<'a> {
         }
         let mut stats = RenderStats { pixels: u64::from(s.width) * u64::from(y1 - y0), ..RenderStats::default() };
         let (image, ray_stats) = match s.pipeline {
+            // Projections and the isosurface resample the scalar field whatever the pipeline.
+            _ if s.mode != RenderMode::Composite => {
+                let started = clock();
+                let out = self.cast_mode(y0, y1);
+                stats.render_seconds = clock() - started;
+                out
+            }
             Pipeline::Fused => {
                 let started = clock();
                 // Every method leaps, within the value bound of what it reads; the prefiltered
@@ -408,7 +445,7 @@ impl<'a> Prepared<'a> {
 
     /// Casts the rays of rows `y0 .. y1` with `kernel`, band by band (in parallel when asked and
     /// available).
-    fn cast<K: Kernel>(&self, kernel: &K, y0: u32, y1: u32) -> (Image, RenderStats) {
+    pub(crate) fn cast<K: Kernel>(&self, kernel: &K, y0: u32, y1: u32) -> (Image, RenderStats) {
         let (w, h) = (self.settings.width, y1 - y0);
         let mut rgba = vec![0u8; 4 * w as usize * h as usize];
         let band_bytes = 4 * w as usize * BAND_ROWS as usize;

@@ -3,9 +3,11 @@
 
 pub mod fused;
 pub mod levoy;
+pub mod projection;
 
 use crate::camera::{View, intersect_box};
 use crate::composite::Accum;
+use crate::crop::VoxelCrop;
 use crate::empty_space::EmptySpace;
 use crate::sampling::Lattice;
 use crate::stats::RenderStats;
@@ -52,6 +54,11 @@ pub struct RaySetup {
     /// Step in world units: `step * min_spacing`.
     pub dt: f32,
     jitter: bool,
+    /// The frame's crop in voxel coordinates, `None` when it crops nothing ([`crate::crop`]).
+    pub crop: Option<VoxelCrop>,
+    /// The refinement pass ([`crate::passes`]): offsets every first sample by
+    /// [`crate::passes::pass_offset`] of a step; 0 is the plain frame.
+    pass: u32,
 }
 
 /// One ray clipped to the volume: first sample position and per-sample increment (voxel space)
@@ -75,7 +82,21 @@ impl RaySetup {
             box_hi,
             dt: step * volume.min_spacing(),
             jitter,
+            crop: None,
+            pass: 0,
         }
+    }
+
+    /// These rays cropped by `crop` ([`crate::Crop::to_voxel`]).
+    #[must_use]
+    pub fn with_crop(self, crop: Option<VoxelCrop>) -> Self {
+        Self { crop, ..self }
+    }
+
+    /// These rays for refinement pass `pass` ([`crate::passes`]).
+    #[must_use]
+    pub fn with_pass(self, pass: u32) -> Self {
+        Self { pass, ..self }
     }
 
     /// The clipped ray of pixel `(px, py)`, or `None` when it misses the volume. A camera inside
@@ -87,8 +108,15 @@ impl RaySetup {
         let o = o * self.inv_spacing + self.centre_voxel;
         let d = d * self.inv_spacing;
         let (t_near, t_far) = intersect_box(o, d, self.box_lo, self.box_hi)?;
+        let (t_near, t_far) = match &self.crop {
+            None => (t_near, t_far),
+            Some(crop) => crop.clip(o, d, t_near, t_far)?,
+        };
         let mut t_near = t_near.max(0.0);
-        if self.jitter {
+        if self.pass > 0 {
+            let base = if self.jitter { jitter_fraction(px, py) } else { 0.0 };
+            t_near += (base + crate::passes::pass_offset(self.pass)).fract() * self.dt;
+        } else if self.jitter {
             t_near += jitter_fraction(px, py) * self.dt;
         }
         let samples = ((t_far - t_near) / self.dt).ceil();

@@ -1,0 +1,488 @@
+//! Render modes beside compositing: maximum, minimum and average intensity projection and an
+//! isosurface, over the fused pipeline's resampled scalar field (any [`crate::Reconstruction`]).
+//! No transfer-function opacity is involved and no RGBO volume: the `pipeline` setting does not
+//! apply to these modes.
+//!
+//! # Colour
+//! - **Projections** (MIP, MinIP, average) are grey by window/level ([`Window`], in the volume's
+//!   value units; by default the whole value range): `g = clamp((v - (level - width / 2)) / width,
+//!   0, 1)`, opaque. A projection shows a value per pixel, not materials: opacities mean nothing to
+//!   it, and a transfer function's colours (skin, bone) would paint one value two ways depending on
+//!   the preset. Grey with window/level is how radiologists read a CT MIP, and the slice views use
+//!   the same mapping. Rays that miss the volume (or the crop) show the background.
+//! - **Isosurface**: the transfer function's colour at the iso value, Blinn–Phong shaded (the
+//!   frame's lighting) by the unit gradient at the refined hit, opaque. The solid is `{v >= iso}`;
+//!   a ray's hit is its first sample at or above the iso value, refined between it and the sample
+//!   before by four regula-falsi steps and a final secant on the reconstructed field. A ray whose
+//!   first sample is already inside the solid entered it through a cut (a crop face, the clip
+//!   plane or the volume's border): the hit is that sample, shaded with the cut's normal (a cap),
+//!   as is a hit whose gradient is zero.
+//!
+//! # Leaping and early termination (exact)
+//! Per macrocell the reconstruction's values lie in its range widened by the method's bound
+//! ([`crate::reconstruction::ValueBound`], the same bound compositing leaps by). With empty-space
+//! skipping a ray walks the macrocells ([`crate::empty_space`]'s DDA, the same conservative
+//! exits) and leaps a run when no sample in it can change the result:
+//! - MIP: the macrocell's upper bound is at or below the ray's current maximum; MinIP: its lower
+//!   bound at or above the current minimum;
+//! - isosurface: its upper bound is below the iso value (no sample can hit);
+//! - average: only when every sample in it is exactly the volume's minimum `m` (its range is
+//!   `[m, m]` and the method reproduces a constant exactly: the trilinear ones always, the cubics
+//!   when `m = 0`), since the average sums `v - m` (in f64) and adding an exact 0 changes no bit;
+//!   the leapt samples still count in the denominator.
+//!
+//! Early termination: MIP stops once its maximum reaches the volume's upper bound (MinIP: the
+//! lower), the isosurface at its hit; both are exact. The average never stops early. The image
+//! and every counter but `samples_leapt` are the same with and without leaping, and the four-lane
+//! path equals the scalar loop (values on lanes by [`crate::reconstruction::Reconstruct::value4`],
+//! folded in sample order), asserted in `core/tests/shared/modes.rs`.
+//!
+//! Counters: every sample a projection takes is composited; an isosurface ray's samples before
+//! the hit are skipped and the hit is composited (with one gradient, and shaded when lighting is
+//! on); a hit counts as a terminated ray.
+
+use super::{Kernel, RaySegment};
+use crate::batch::LANES;
+use crate::composite::Accum;
+use crate::crop::VoxelCrop;
+use crate::empty_space::{MACROCELL, widen};
+use crate::reconstruction::Reconstruct;
+use crate::sampling::{Grid, trunc_index};
+use crate::shading::Shader;
+use crate::stats::RenderStats;
+use crate::volume::Voxel;
+use glam::{BVec3A, Vec3, Vec3A};
+
+/// What a frame shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum RenderMode {
+    /// Classification, shading and front-to-back compositing (either pipeline).
+    #[default]
+    Composite,
+    /// Maximum intensity projection.
+    Mip,
+    /// Minimum intensity projection.
+    MinIp,
+    /// Average intensity projection (the mean of the ray's samples).
+    Average,
+    /// The first hit of the iso value (`RenderSettings::iso_value`), shaded.
+    Isosurface,
+}
+
+impl RenderMode {
+    pub const ALL: [Self; 5] = [Self::Composite, Self::Mip, Self::MinIp, Self::Average, Self::Isosurface];
+
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Composite => "composite",
+            Self::Mip => "mip",
+            Self::MinIp => "minip",
+            Self::Average => "average",
+            Self::Isosurface => "isosurface",
+        }
+    }
+
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// True for MIP, MinIP and average (grey by window/level).
+    #[must_use]
+    pub const fn is_projection(self) -> bool {
+        matches!(self, Self::Mip | Self::MinIp | Self::Average)
+    }
+}
+
+/// Window/level of the projections, in the volume's value units (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Window {
+    /// The value shown mid-grey.
+    pub level: f32,
+    /// The values from black to white, `> 0`.
+    pub width: f32,
+}
+
+impl Window {
+    /// The window spanning `(lo, hi)` (a whole value range); width at least `f32::MIN_POSITIVE`.
+    #[must_use]
+    pub fn spanning(lo: f32, hi: f32) -> Self {
+        Self { level: 0.5 * (lo + hi), width: (hi - lo).max(f32::MIN_POSITIVE) }
+    }
+
+    /// Grey level of value `v`, in `[0, 1]`.
+    #[inline]
+    #[must_use]
+    pub fn grey(&self, v: f32) -> f32 {
+        ((v - (self.level - 0.5 * self.width)) / self.width).clamp(0.0, 1.0)
+    }
+}
+
+/// Per-frame bounds of the macrocells for a mode: each macrocell's widened value range, the
+/// volume's widened range, and (for the average) which macrocells hold only the minimum.
+#[derive(Debug)]
+pub(crate) struct ModeBounds {
+    pub cells: [usize; 3],
+    pub ranges: Vec<(f32, f32)>,
+    /// Average only: the macrocell's every sample is exactly the volume minimum.
+    pub constant_min: Vec<bool>,
+    pub global: (f32, f32),
+}
+
+impl ModeBounds {
+    /// `raw`: the method's unwidened macrocell ranges (with its apron); `exact_constants`: the
+    /// method reproduces a constant field exactly; `vmin`: the volume's minimum.
+    pub fn new(cells: [usize; 3], raw: &[(f32, f32)], overshoot: f32, exact_constants: bool, vmin: f32) -> Self {
+        let ranges: Vec<(f32, f32)> = raw.iter().map(|&(lo, hi)| widen(lo, hi, overshoot)).collect();
+        let global = ranges.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |g, r| (g.0.min(r.0), g.1.max(r.1)));
+        let constant_min = raw.iter().map(|&(lo, hi)| lo == vmin && hi == vmin && exact_constants).collect();
+        Self { cells, ranges, constant_min, global }
+    }
+}
+
+/// A mode's kernel for one frame, over the fused pipeline's grid and reconstruction `R`.
+#[derive(Debug)]
+pub(crate) struct ModeKernel<'a, T, R> {
+    pub grid: Grid<'a, T>,
+    pub reconstruction: std::marker::PhantomData<R>,
+    pub mode: RenderMode,
+    pub bounds: &'a ModeBounds,
+    /// Leap macrocells (empty-space skipping on).
+    pub leap: bool,
+    pub simd: bool,
+    pub window: Window,
+    pub vmin: f32,
+    pub iso: f32,
+    pub iso_rgb: Vec3,
+    pub shader: &'a Shader,
+    /// The kept region's faces, for caps.
+    pub faces: VoxelCrop,
+}
+
+/// What a ray has gathered so far.
+#[derive(Clone, Copy, Debug)]
+enum State {
+    /// MIP: maximum; MinIP: minimum; average: the sum of `v - vmin`.
+    Value(f64),
+    /// Isosurface: the index of the first sample at or above the iso value.
+    Hit(u32),
+    Searching,
+}
+
+impl<T: Voxel, R: Reconstruct> ModeKernel<'_, T, R> {
+    #[inline(always)]
+    fn value(&self, ray: &RaySegment, k: f32) -> f32 {
+        R::value(&self.grid, ray.start + ray.delta * k).0
+    }
+
+    /// Whether the macrocell run `b` can be leapt in state `state`.
+    #[inline(always)]
+    fn leapable(&self, b: usize, state: State) -> bool {
+        let (lo, hi) = self.bounds.ranges[b];
+        match (self.mode, state) {
+            (RenderMode::Mip, State::Value(m)) => f64::from(hi) <= m,
+            (RenderMode::MinIp, State::Value(m)) => f64::from(lo) >= m,
+            (RenderMode::Average, _) => self.bounds.constant_min[b],
+            (RenderMode::Isosurface, State::Searching) => hi < self.iso,
+            _ => false,
+        }
+    }
+
+    /// Folds sample `k` (value `v`) into `state`; true when the ray is done.
+    #[inline(always)]
+    fn fold(&self, state: &mut State, k: u32, v: f32, stats: &mut RenderStats) -> bool {
+        match self.mode {
+            RenderMode::Mip | RenderMode::MinIp => {
+                stats.samples_composited += 1;
+                let v = f64::from(v);
+                let m = match *state {
+                    State::Value(m) if self.mode == RenderMode::Mip => m.max(v),
+                    State::Value(m) => m.min(v),
+                    _ => v,
+                };
+                *state = State::Value(m);
+                let done = if self.mode == RenderMode::Mip {
+                    m >= f64::from(self.bounds.global.1)
+                } else {
+                    m <= f64::from(self.bounds.global.0)
+                };
+                if done {
+                    stats.rays_terminated += 1;
+                }
+                done
+            }
+            RenderMode::Average => {
+                stats.samples_composited += 1;
+                let s = match *state {
+                    State::Value(s) => s,
+                    _ => 0.0,
+                };
+                *state = State::Value(s + f64::from(v - self.vmin));
+                false
+            }
+            _ => {
+                if v >= self.iso {
+                    stats.samples_composited += 1;
+                    stats.rays_terminated += 1;
+                    *state = State::Hit(k);
+                    true
+                } else {
+                    stats.samples_skipped += 1;
+                    false
+                }
+            }
+        }
+    }
+
+    /// Takes samples `k .. end`; returns the next index and whether the ray is done.
+    #[inline(always)]
+    fn take(&self, ray: &RaySegment, mut k: u32, end: u32, state: &mut State, stats: &mut RenderStats) -> (u32, bool) {
+        if self.simd {
+            while k + LANES as u32 <= end {
+                let (values, _) = R::value4(&self.grid, ray, k);
+                for lane in 0..LANES {
+                    let i = k;
+                    k += 1;
+                    if self.fold(state, i, values[lane], stats) {
+                        return (k, true);
+                    }
+                }
+            }
+        }
+        while k < end {
+            let i = k;
+            k += 1;
+            if self.fold(state, i, self.value(ray, i as f32), stats) {
+                return (k, true);
+            }
+        }
+        (k, false)
+    }
+
+    /// The ray's result from its final state; `total` samples were taken or leapt.
+    fn finish(&self, ray: &RaySegment, state: State, total: u32, stats: &mut RenderStats) -> Accum {
+        let grey = |v: f32| {
+            let g = self.window.grey(v);
+            Accum { rgb: Vec3::splat(g), alpha: 1.0 }
+        };
+        match (self.mode, state) {
+            (RenderMode::Mip | RenderMode::MinIp, State::Value(m)) => grey(m as f32),
+            (RenderMode::Average, State::Value(s)) => grey((s / f64::from(total.max(1))) as f32 + self.vmin),
+            // Every sample of an average ray was leapt: all were the minimum.
+            (RenderMode::Average, _) => grey(self.vmin),
+            (RenderMode::Isosurface, State::Hit(k)) => self.shade_hit(ray, k, stats),
+            _ => Accum::default(),
+        }
+    }
+
+    /// The refined, shaded hit of sample `k` (module docs).
+    fn shade_hit(&self, ray: &RaySegment, k: u32, stats: &mut RenderStats) -> Accum {
+        let t = if k == 0 {
+            0.0
+        } else {
+            let (a, b) = ((k - 1) as f32, k as f32);
+            refine_crossing(|t| self.value(ray, t), a, b, self.iso)
+        };
+        let p = ray.start + ray.delta * t;
+        let (_, at) = R::value(&self.grid, p);
+        let grad = self.grid.grad_to_world(R::grad(&self.grid, &at));
+        stats.samples_gradient += 1;
+        let surface = self.shader.inv_surface_gradient.recip();
+        // A cap (the first sample is inside) or a flat spot: the cut's normal.
+        let normal = if k > 0 && grad.length_squared() > self.shader.grad_epsilon2 {
+            grad.normalize()
+        } else {
+            self.faces.nearest_face_normal(ray.start)
+        };
+        let rgb = if self.shader.enabled {
+            stats.samples_shaded += 1;
+            self.shader.shade(self.iso_rgb, normal * surface)
+        } else {
+            self.iso_rgb
+        };
+        Accum { rgb, alpha: 1.0 }
+    }
+}
+
+/// Where `value` crosses `iso` between `a` (below it) and `b` (at or above it): four
+/// regula-falsi steps, each keeping the bracket, then a final secant; in `[a, b]`. Deterministic
+/// (a fixed number of evaluations), so every build and path refines a hit alike.
+#[must_use]
+pub fn refine_crossing(value: impl Fn(f32) -> f32, a: f32, b: f32, iso: f32) -> f32 {
+    let (mut a, mut b) = (a, b);
+    let (mut va, mut vb) = (value(a), value(b));
+    let secant = |a: f32, b: f32, va: f32, vb: f32| {
+        let w = if vb > va { ((iso - va) / (vb - va)).clamp(0.0, 1.0) } else { 1.0 };
+        a + w * (b - a)
+    };
+    for _ in 0..4 {
+        let t = secant(a, b, va, vb);
+        if t <= a || t >= b {
+            break;
+        }
+        let v = value(t);
+        if v >= iso {
+            (b, vb) = (t, v);
+        } else {
+            (a, va) = (t, v);
+        }
+    }
+    secant(a, b, va, vb)
+}
+
+impl<T: Voxel, R: Reconstruct> Kernel for ModeKernel<'_, T, R> {
+    fn march(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+        let mut state = State::Searching;
+        let (mut k, mut leapt) = (0u32, 0u32);
+        if self.leap {
+            let walk = MacroWalk::new(self.bounds.cells, &self.grid.lattice.max, ray);
+            while k < ray.samples {
+                let (b, end) = walk.run(ray.start + ray.delta * k as f32, ray, k);
+                if self.leapable(b, state) {
+                    leapt += end - k;
+                    k = end;
+                    continue;
+                }
+                let (next, done) = self.take(ray, k, end, &mut state, stats);
+                k = next;
+                if done {
+                    break;
+                }
+            }
+        } else {
+            k = self.take(ray, 0, ray.samples, &mut state, stats).0;
+        }
+        stats.samples += u64::from(k - leapt);
+        stats.samples_leapt += u64::from(leapt);
+        self.finish(ray, state, k, stats)
+    }
+}
+
+/// The macrocell walk of [`crate::empty_space::EmptySpace::run`] (the same DDA and the same
+/// conservative exits, pulled back by 1e-3 voxel), answering the macrocell's index instead of
+/// a per-frame emptiness, since a mode's test depends on the ray's state.
+#[derive(Clone, Copy, Debug)]
+struct MacroWalk {
+    inv_delta: Vec3A,
+    up: BVec3A,
+    still: BVec3A,
+    margin: Vec3A,
+    max: Vec3A,
+    last: Vec3A,
+    weights: Vec3A,
+}
+
+impl MacroWalk {
+    fn new(cells: [usize; 3], max: &Vec3, ray: &RaySegment) -> Self {
+        let d = Vec3A::from(ray.delta);
+        let still = d.cmpeq(Vec3A::ZERO);
+        let [cx, cy, _] = cells.map(|n| n as f32);
+        Self {
+            inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
+            up: d.cmpgt(Vec3A::ZERO),
+            still,
+            margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
+            max: Vec3A::from(*max),
+            last: Vec3A::from_array(cells.map(|n| (n - 1) as f32)),
+            weights: Vec3A::new(1.0, cx, cx * cy),
+        }
+    }
+
+    /// The macrocell of sample `k` (at `p`) and the index of the first later sample that may lie
+    /// outside it.
+    #[inline(always)]
+    fn run(&self, p: Vec3, ray: &RaySegment, k: u32) -> (usize, u32) {
+        let q = Vec3A::from(p).clamp(Vec3A::ZERO, self.max);
+        let b = (q * (1.0 / MACROCELL as f32)).trunc().min(self.last);
+        let index = trunc_index(b.dot(self.weights));
+        let lo = b * MACROCELL as f32;
+        let bound = Vec3A::select(self.up, lo + MACROCELL as f32, lo);
+        let outer = (self.up & b.cmpge(self.last)) | (!self.up & b.cmple(Vec3A::ZERO)) | self.still;
+        let steps = (bound - Vec3A::from(p) - self.margin) * self.inv_delta;
+        let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();
+        let end =
+            if steps.is_finite() { k.saturating_add(1).saturating_add(steps.max(0.0) as u32) } else { ray.samples };
+        (index, end.min(ray.samples))
+    }
+}
+
+impl crate::render::Prepared<'_> {
+    /// Rows `y0 .. y1` of a frame in a mode other than compositing, monomorphised for the voxel
+    /// type and the reconstruction.
+    pub(crate) fn cast_mode(&self, y0: u32, y1: u32) -> (crate::Image, RenderStats) {
+        use crate::reconstruction::{Central, Cubic, CubicPrefiltered, Eq6, Reconstruction};
+        use crate::volume::VoxelData;
+        let s = &self.settings;
+        let volume = self.volume;
+        let bound = s.reconstruction.value_bound();
+        let minmax = match s.reconstruction {
+            Reconstruction::CubicBSplinePrefiltered => &volume.bspline().macrocells,
+            _ => volume.macrocells(),
+        };
+        let raw = if bound.apron { &minmax.range_apron } else { &minmax.range };
+        let (vmin, vmax) = volume.value_range();
+        let exact_constants = !bound.apron || vmin == 0.0;
+        let bounds = ModeBounds::new(minmax.cells, raw, bound.overshoot, exact_constants, vmin);
+        let ctx = ModeContext {
+            bounds: &bounds,
+            window: s.window.unwrap_or_else(|| Window::spanning(vmin, vmax)),
+            vmin,
+            iso_rgb: self.lut.lookup(s.iso_value).rgb,
+            faces: self.rays.crop.unwrap_or_else(|| VoxelCrop::domain(volume)),
+        };
+        macro_rules! by_method {
+            ($grid:expr) => {
+                match s.reconstruction {
+                    Reconstruction::TrilinearEq6 => self.cast(&ctx.kernel::<_, Eq6>(self, $grid), y0, y1),
+                    Reconstruction::TrilinearCentral => self.cast(&ctx.kernel::<_, Central>(self, $grid), y0, y1),
+                    Reconstruction::CubicBSpline => self.cast(&ctx.kernel::<_, Cubic<false>>(self, $grid), y0, y1),
+                    Reconstruction::CatmullRom => self.cast(&ctx.kernel::<_, Cubic<true>>(self, $grid), y0, y1),
+                    Reconstruction::CubicBSplinePrefiltered => {
+                        let coefficients = Grid::new(volume, &volume.bspline().coefficients);
+                        self.cast(&ctx.kernel::<f32, CubicPrefiltered>(self, coefficients), y0, y1)
+                    }
+                }
+            };
+        }
+        match volume.data() {
+            VoxelData::U8(d) => by_method!(Grid::new(volume, d)),
+            VoxelData::U16(d) => by_method!(Grid::new(volume, d)),
+            VoxelData::F32(d) => by_method!(Grid::new(volume, d)),
+        }
+    }
+}
+
+/// What every mode kernel of a frame shares.
+struct ModeContext<'a> {
+    bounds: &'a ModeBounds,
+    window: Window,
+    vmin: f32,
+    iso_rgb: Vec3,
+    faces: VoxelCrop,
+}
+
+impl<'a> ModeContext<'a> {
+    fn kernel<'k, T: Voxel, R: Reconstruct>(
+        &'k self,
+        prepared: &'k crate::render::Prepared<'_>,
+        grid: Grid<'k, T>,
+    ) -> ModeKernel<'k, T, R> {
+        let s = &prepared.settings;
+        ModeKernel {
+            grid,
+            reconstruction: std::marker::PhantomData,
+            mode: s.mode,
+            bounds: self.bounds,
+            leap: s.empty_space_skipping,
+            simd: s.simd,
+            window: self.window,
+            vmin: self.vmin,
+            iso: s.iso_value,
+            iso_rgb: self.iso_rgb,
+            shader: &prepared.shader,
+            faces: self.faces,
+        }
+    }
+}
