@@ -10,13 +10,15 @@ use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB, SceneFeatures};
+use voxcast_core::passes::MAX_PASSES;
 use voxcast_core::{
-    Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction,
-    RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis,
+    ClipPlane, Crop, Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection,
+    Reconstruction, RenderMode, RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis,
+    Window,
 };
 
 /// Every parameter a render request may carry (the JSON body adds `transfer_function`).
-pub const PARAMETERS: [&str; 32] = [
+pub const PARAMETERS: [&str; 39] = [
     "volume",
     "width",
     "height",
@@ -48,6 +50,13 @@ pub const PARAMETERS: [&str; 32] = [
     "simd",
     "quality",
     "budget_db",
+    "mode",
+    "iso",
+    "window",
+    "level",
+    "crop",
+    "clip",
+    "passes",
     "transfer_function",
 ];
 
@@ -112,6 +121,8 @@ pub struct RenderParams {
     pub auto_budget_db: Option<f32>,
     /// What `quality=auto` chose, once resolved.
     pub auto: Option<AutoChoice>,
+    /// Refinement passes averaged into the image (`passes`, 1 = the plain frame).
+    pub passes: u32,
 }
 
 /// A raw field: query text, or a JSON value.
@@ -332,6 +343,23 @@ impl RenderParams {
         let jitter = f.choice("jitter", &ON_OFF)?.unwrap_or(d.jitter);
         let empty_space_skipping = f.choice("empty_space", &ON_OFF)?.unwrap_or(d.empty_space_skipping);
         let simd = f.choice("simd", &ON_OFF)?.unwrap_or(d.simd);
+        let (mode, iso_value, window) = parse_mode(&mut f)?;
+        let crop = parse_crop(&mut f)?;
+        let passes = f.number("passes", 1.0, f64::from(MAX_PASSES))?.map_or(Ok(1), |v| {
+            if v.fract() == 0.0 {
+                Ok(v as u32)
+            } else {
+                Err(AppError::invalid("passes", format!("passes = {v} must be a whole number"), "an integer"))
+            }
+        })?;
+        // Every pass renders the whole frame: the work is bounded like 16 frames of the pixel cap.
+        if u64::from(passes) * pixels > 16 * limits.max_pixels {
+            return Err(AppError::invalid(
+                "passes",
+                format!("{passes} passes of {pixels} pixels exceed this server's budget of {}", 16 * limits.max_pixels),
+                format!("passes * width * height <= {}", 16 * limits.max_pixels),
+            ));
+        }
 
         let l = Lighting::default();
         let m = Material::default();
@@ -364,6 +392,11 @@ impl RenderParams {
             // skipping, it is not part of the canonical form (the ETag).
             simd,
             parallel: true,
+            mode,
+            iso_value,
+            window,
+            crop,
+            pass: 0,
         };
 
         let gradient_opacity = match f.text("gradient_opacity")? {
@@ -400,6 +433,7 @@ impl RenderParams {
         };
         let mut params = finish(f, volume, camera, settings, transfer, gradient_opacity)?;
         params.auto_budget_db = auto_budget_db;
+        params.passes = passes;
         Ok(params)
     }
 
@@ -466,6 +500,19 @@ impl RenderParams {
             reconstruction: &'a str,
             jitter: bool,
             transfer_function: Option<&'a TransferFunction>,
+            // Absent at their defaults, so a request without them keeps its earlier ETag.
+            #[serde(skip_serializing_if = "Option::is_none")]
+            mode: Option<&'a str>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            iso: Option<f32>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            window: Option<[f32; 2]>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            crop: Option<[f32; 6]>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            clip: Option<[f32; 4]>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            passes: Option<u32>,
         }
         let (s, c) = (&self.settings, &self.camera);
         let canonical = Canonical {
@@ -478,7 +525,8 @@ impl RenderParams {
             target: c.target.to_array(),
             projection: c.projection.name(),
             fov: c.fov_y_deg,
-            pipeline: s.pipeline.name(),
+            // The other modes resample the scalar field whatever the pipeline.
+            pipeline: if s.mode == RenderMode::Composite { s.pipeline.name() } else { "-" },
             step: s.step,
             threshold: s.skip_threshold,
             early_termination: s.early_termination,
@@ -497,6 +545,18 @@ impl RenderParams {
             reconstruction: if s.pipeline == Pipeline::Fused { s.reconstruction.name() } else { "-" },
             jitter: s.jitter,
             transfer_function: self.transfer.as_ref().map(|t| &t.1),
+            mode: (s.mode != RenderMode::Composite).then(|| s.mode.name()),
+            iso: (s.mode == RenderMode::Isosurface).then_some(s.iso_value),
+            window: s.window.filter(|_| s.mode.is_projection()).map(|w| [w.level, w.width]),
+            crop: (s.crop.lo != Crop::FULL.lo || s.crop.hi != Crop::FULL.hi).then(|| {
+                let (lo, hi) = (s.crop.lo, s.crop.hi);
+                [lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]]
+            }),
+            clip: s.crop.plane.map(|p| {
+                let n = glam::Vec3::from(p.normal).normalize();
+                [n.x, n.y, n.z, p.offset]
+            }),
+            passes: (self.passes > 1).then_some(self.passes),
         };
         serde_json::to_string(&canonical).unwrap_or_default()
     }
@@ -516,7 +576,80 @@ fn finish(
     // Belt and braces: the core's own checks, with the field names of this API.
     settings.validate().map_err(|e| AppError::invalid("settings", e.to_string(), "see /api/openapi.json"))?;
     camera.validate().map_err(|e| AppError::invalid("camera", e.to_string(), "see /api/openapi.json"))?;
-    Ok(RenderParams { volume, camera, settings, transfer, gradient_opacity, auto_budget_db: None, auto: None })
+    Ok(RenderParams {
+        volume,
+        camera,
+        settings,
+        transfer,
+        gradient_opacity,
+        auto_budget_db: None,
+        auto: None,
+        passes: 1,
+    })
+}
+
+/// `mode`, `iso` (isosurface only, required there) and `window` with `level` (projections only,
+/// both or neither).
+fn parse_mode(f: &mut Fields) -> Result<(RenderMode, f32, Option<Window>), AppError> {
+    let names = RenderMode::ALL.map(|m| (m.name(), m));
+    let mode = f.choice("mode", &names)?.unwrap_or_default();
+    let iso = f.number("iso", -3.4e38, 3.4e38)?;
+    let window = f.number("window", 1e-30, 3.4e38)?;
+    let level = f.number("level", -3.4e38, 3.4e38)?;
+    let iso = match (mode, iso) {
+        (RenderMode::Isosurface, Some(v)) => v as f32,
+        (RenderMode::Isosurface, None) => {
+            return Err(AppError::invalid("iso", "mode=isosurface needs iso (a value in the volume's units)", "a number"));
+        }
+        (_, Some(_)) => return Err(AppError::invalid("iso", "iso applies only with mode=isosurface", "mode=isosurface")),
+        (_, None) => 0.0,
+    };
+    let window = match (window, level) {
+        (None, None) => None,
+        (Some(width), Some(level)) if mode.is_projection() => {
+            Some(Window { level: level as f32, width: (width as f32).max(f32::MIN_POSITIVE) })
+        }
+        (Some(_), Some(_)) => {
+            let field = "window";
+            return Err(AppError::invalid(field, "window and level apply only with mode=mip, minip or average", "a projection mode"));
+        }
+        (Some(_), None) => return Err(AppError::invalid("level", "window needs level too", "both window and level")),
+        (None, Some(_)) => return Err(AppError::invalid("window", "level needs window too", "both window and level")),
+    };
+    Ok((mode, iso, window))
+}
+
+/// `crop=x0,x1,y0,y1,z0,z1` (normalised, `0 <= lo < hi <= 1`) and `clip=nx,ny,nz,offset` (world
+/// normal towards the removed side, offset in bounding radii in `[-1, 1]`).
+fn parse_crop(f: &mut Fields) -> Result<Crop, AppError> {
+    let mut crop = Crop::FULL;
+    let box_allowed = "six numbers `x0,x1,y0,y1,z0,z1` with 0 <= low < high <= 1 per axis";
+    if let Some(parts) = f.list("crop").map_err(|e| AppError::invalid("crop", e.message, box_allowed))? {
+        if parts.len() != 6 {
+            return Err(AppError::invalid("crop", format!("crop needs 6 numbers, got {}", parts.len()), box_allowed));
+        }
+        for axis in 0..3 {
+            let (lo, hi) = (parts[2 * axis], parts[2 * axis + 1]);
+            if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
+                let name = ["x", "y", "z"][axis];
+                return Err(AppError::invalid("crop", format!("crop {name} = [{lo}, {hi}] is not 0 <= low < high <= 1"), box_allowed));
+            }
+            (crop.lo[axis], crop.hi[axis]) = (lo as f32, hi as f32);
+        }
+    }
+    let clip_allowed = "four numbers `nx,ny,nz,offset`: a non-zero normal and an offset in [-1, 1]";
+    if let Some(parts) = f.list("clip").map_err(|e| AppError::invalid("clip", e.message, clip_allowed))? {
+        if parts.len() != 4 {
+            return Err(AppError::invalid("clip", format!("clip needs 4 numbers, got {}", parts.len()), clip_allowed));
+        }
+        let plane = ClipPlane { normal: [parts[0] as f32, parts[1] as f32, parts[2] as f32], offset: parts[3] as f32 };
+        let check = Crop { plane: Some(plane), ..Crop::FULL };
+        check.validate().map_err(|e| AppError::invalid("clip", e.to_string(), clip_allowed))?;
+        crop.plane = Some(plane);
+    }
+    // The box is stored as f32: a low and high a hair apart may meet.
+    crop.validate().map_err(|e| AppError::invalid("crop", e.to_string(), box_allowed))?;
+    Ok(crop)
 }
 
 /// The preset named `name`.

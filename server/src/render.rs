@@ -30,14 +30,38 @@ pub fn etag(entry: &VolumeEntry, params: &RenderParams) -> String {
 /// `cache` when given (built and stored on a miss); the stats say whether T1 was paid here.
 /// `interrupt` is asked before every tile (the service's fair scheduler and cancellation); a
 /// stopped frame is [`RenderError::Cancelled`].
+/// With `passes > 1` the frame is the mean of that many refinement passes
+/// (`voxcast_core::passes`), each asking `interrupt` as a frame does.
 pub fn render_frame(
     entry: &VolumeEntry,
     params: &RenderParams,
     cache: Option<&RgboCache>,
     interrupt: Option<Interrupt<'_>>,
 ) -> Result<Frame, AppError> {
+    if params.passes <= 1 {
+        return render_pass(entry, params, &params.settings, cache, interrupt);
+    }
+    let s = &params.settings;
+    voxcast_core::passes::accumulate(params.passes, s.width, s.height, |pass| {
+        render_pass(entry, params, &voxcast_core::RenderSettings { pass, ..*s }, cache, interrupt)
+    })
+}
+
+impl From<RenderError> for AppError {
+    fn from(e: RenderError) -> Self {
+        render_error(e)
+    }
+}
+
+fn render_pass(
+    entry: &VolumeEntry,
+    params: &RenderParams,
+    settings: &voxcast_core::RenderSettings,
+    cache: Option<&RgboCache>,
+    interrupt: Option<Interrupt<'_>>,
+) -> Result<Frame, AppError> {
     let tf = params.transfer_function().ok_or_else(|| AppError::internal("transfer function not resolved"))?;
-    let mut prepared = Prepared::new(&entry.volume, tf, &params.camera, &params.settings).map_err(render_error)?;
+    let mut prepared = Prepared::new(&entry.volume, tf, &params.camera, settings).map_err(render_error)?;
     if let Some(i) = interrupt {
         prepared = prepared.with_interrupt(i);
         // Stopped or cancelled before the first tile (the check also waits for a fair turn).
@@ -47,8 +71,8 @@ pub fn render_frame(
             return Err(render_error(RenderError::Cancelled));
         }
     }
-    match (params.settings.pipeline, cache) {
-        (Pipeline::Levoy, Some(cache)) => {
+    match (settings.pipeline, cache) {
+        (Pipeline::Levoy, Some(cache)) if settings.mode == voxcast_core::RenderMode::Composite => {
             let key = prepared.rgbo_key();
             let (rgbo, built) = cache.get_or_build(entry.hash, &key, || prepared.build_rgbo(system_clock));
             let mut frame = prepared.render(Some(&rgbo), system_clock).map_err(render_error)?;
@@ -101,6 +125,7 @@ pub fn render_error(e: RenderError) -> AppError {
         RenderError::Transfer(t) => AppError::invalid("transfer_function", t.to_string(), "see /api/openapi.json"),
         RenderError::Camera(c) => AppError::invalid("camera", c.to_string(), "see /api/openapi.json"),
         RenderError::Lighting(l) => AppError::invalid("lighting", l.to_string(), "see /api/openapi.json"),
+        RenderError::Crop(c) => AppError::invalid("crop", c.to_string(), "see /api/openapi.json"),
         RenderError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
         _ => AppError::internal(e),
     }

@@ -6,8 +6,8 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use voxcast_core::{
-    Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderSettings,
-    RgboPrecision, TransferFunction, UpAxis,
+    ClipPlane, Crop, Light, Lighting, Material, OrbitCamera, Pipeline, Preset, Projection, Reconstruction, RenderMode,
+    RenderSettings, RgboPrecision, TransferFunction, UpAxis, Window,
 };
 
 /// Everything the page chooses for a frame. Missing fields take the core's defaults.
@@ -54,6 +54,18 @@ pub struct ViewParams {
     pub budget_db: f32,
     pub background: [f32; 4],
     pub tf: TransferFunction,
+    /// `composite`, `mip`, `minip`, `average` or `isosurface` (the server's `mode`).
+    pub mode: String,
+    /// The isosurface's value, in the volume's units (the server's `iso`).
+    pub iso: f32,
+    /// Window/level of the projections, `[level, width]` in value units; `null`: the value range.
+    pub window: Option<[f32; 2]>,
+    /// Crop box `[x0, x1, y0, y1, z0, z1]`, normalised (the server's `crop`).
+    pub crop: [f32; 6],
+    /// Clip plane `[nx, ny, nz, offset]` (the server's `clip`), or `null`.
+    pub clip: Option<[f32; 4]>,
+    /// Refinement pass: 0 is the plain frame; the page averages passes 0 .. N-1.
+    pub pass: u32,
 }
 
 /// The budget of `quality = auto` by default, dB (the server's default too).
@@ -96,6 +108,12 @@ impl Default for ViewParams {
             budget_db: DEFAULT_BUDGET_DB,
             background: s.background,
             tf: Preset::HeadPhantom.transfer_function(),
+            mode: s.mode.name().into(),
+            iso: s.iso_value,
+            window: None,
+            crop: [0.0, 1.0, 0.0, 1.0, 0.0, 1.0],
+            clip: None,
+            pass: 0,
         }
     }
 }
@@ -145,6 +163,16 @@ impl ViewParams {
             ParamError(format!("reconstruction = {:?}: expected one of {}", self.reconstruction, names.join(", ")))
         })?;
         self.auto_budget()?;
+        let mode = RenderMode::from_name(&self.mode).ok_or_else(|| {
+            let names: Vec<_> = RenderMode::ALL.iter().map(|m| m.name()).collect();
+            ParamError(format!("mode = {:?}: expected one of {}", self.mode, names.join(", ")))
+        })?;
+        let c = self.crop;
+        let crop = Crop {
+            lo: [c[0], c[2], c[4]],
+            hi: [c[1], c[3], c[5]],
+            plane: self.clip.map(|p| ClipPlane { normal: [p[0], p[1], p[2]], offset: p[3] }),
+        };
         let light = match self.light.as_str() {
             "headlight" => Light::Headlight,
             "fixed" => Light::Directional(FIXED_LIGHT),
@@ -188,6 +216,11 @@ impl ViewParams {
             rgbo_precision,
             simd: self.simd,
             parallel: false,
+            mode,
+            iso_value: self.iso,
+            window: self.window.map(|[level, width]| Window { level, width }),
+            crop,
+            pass: self.pass,
         };
         Ok((camera, settings, &self.tf))
     }
@@ -240,6 +273,19 @@ mod tests {
             let json = format!(r#"{{"reconstruction": "{}"}}"#, r.name());
             assert_eq!(ViewParams::from_json(&json).unwrap().resolve().unwrap().1.reconstruction, r);
         }
+    }
+
+    #[test]
+    fn mode_crop_clip_and_pass_reach_the_settings() {
+        let json = r#"{"mode": "isosurface", "iso": 0.4, "crop": [0.1, 0.9, 0, 1, 0.2, 0.5],
+            "clip": [1, 0, 0, 0.25], "pass": 3, "window": [100, 50]}"#;
+        let (_, s, _) = ViewParams::from_json(json).unwrap().resolve().unwrap();
+        assert_eq!((s.mode, s.iso_value, s.pass), (RenderMode::Isosurface, 0.4, 3));
+        assert_eq!((s.crop.lo, s.crop.hi), ([0.1, 0.0, 0.2], [0.9, 1.0, 0.5]));
+        assert_eq!(s.crop.plane, Some(ClipPlane { normal: [1.0, 0.0, 0.0], offset: 0.25 }));
+        assert_eq!(s.window, Some(Window { level: 100.0, width: 50.0 }));
+        let err = ViewParams::from_json(r#"{"mode": "xray"}"#).unwrap().resolve().unwrap_err();
+        assert!(err.0.starts_with("mode"), "{err}");
     }
 
     #[test]
