@@ -1,0 +1,1 @@
+//! Refinement passes (`voxcast_core::passes`).
