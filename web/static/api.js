@@ -67,6 +67,13 @@ export function renderBody(volumeId, p) {
     simd: p.simd ? 'on' : 'off',
     transfer_function: p.tf,
   };
+  // View tools (modes.js): sent only where they apply, as the server wants them.
+  if (p.mode && p.mode !== 'composite') body.mode = p.mode;
+  if (p.mode === 'isosurface') body.iso = p.iso;
+  if (['mip', 'minip', 'average'].includes(p.mode) && p.window) [body.level, body.window] = p.window;
+  if (p.crop && p.crop.join() !== '0,1,0,1,0,1') body.crop = p.crop;
+  if (p.clip) body.clip = p.clip;
+  if (p.passes > 1) body.passes = p.passes;
   if (p.quality === 'auto') {
     // The server chooses these itself, from the same core and volume, and refuses them with auto.
     for (const k of ['pipeline', 'step', 'reconstruction']) delete body[k];

@@ -5,6 +5,8 @@ import { Renderer } from './renderer.js';
 import { TfEditor } from './tf-editor.js';
 import { COLOUR_MAPS } from './colourmaps.js';
 import * as api from './api.js';
+import { setupModes } from './modes.js';
+import { Refinement } from './refine.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
@@ -119,6 +121,9 @@ function transferFunction() {
   return tf;
 }
 
+const tools = setupModes({ params, interact, refine, canvas, panel: $('panel') });
+view.tools = tools;
+
 $('reset').addEventListener('click', () => {
   for (const k of CAMERA_KEYS) params[k] = DEFAULTS[k];
   refine();
@@ -164,6 +169,7 @@ function frameParams(quality) {
 
 function request(quality) {
   if (!view.ready) return;
+  refinement.cancel();
   if (quality === 'coarse' && renderer.busy && renderer.frame.meta.quality === 'coarse') {
     // Coalesce: render the latest view when the coarse frame in flight is done.
     coarsePending = true;
@@ -193,7 +199,21 @@ function refine() {
   request('full');
 }
 
+const refinement = new Refinement({
+  renderer,
+  draw: (rgba, width, height) => draw({ rgba, width, height }),
+  report: (s) => {
+    view.refine = { frame: s.frame, passes: s.passes, change: s.change, done: s.done, converged: !!s.converged, cancelled: !!s.cancelled, params: s.base };
+    tools.showPasses(s);
+    if (!s.cancelled) status(`${statusEl.textContent.split(' · ')[0]} · ${s.passes} passes${s.done ? '' : '…'}`);
+  },
+  budget: () => tools.passBudget(),
+  enabled: (p) => tools.refines(p),
+});
+view.refinement = refinement;
+
 renderer.onframe = (f) => {
+  if (f.meta.quality === 'pass') { refinement.onPass(f); return; }
   draw(f);
   view.frames++;
   view.lastFrame = summary(f);
@@ -210,6 +230,7 @@ renderer.onframe = (f) => {
   showFigures(f);
   if (f.meta.then === 'full') renderer.render(frameParams('full'), { quality: 'full' });
   else if (coarsePending) request('coarse');
+  else if (f.meta.quality === 'full') refinement.start(f);
 };
 renderer.onerror = (err) => {
   view.errors.push(String(err.message));
@@ -352,6 +373,7 @@ async function useEngine(engine, key, serverId) {
   view.volume = info;
   current = { key, serverId };
   editor.setHistogram(engine.histogram(256));
+  tools.onVolume(info);
   const [lo, hi] = info.range;
   $('volume-info').textContent = `${info.dims.join('×')} ${info.voxel_type}, spacing ${info.spacing.map((s) => +s.toFixed(4)).join('×')}, `
     + `values ${+lo.toPrecision(4)}…${+hi.toPrecision(4)}, ${fmt.bytes(info.bytes)}`

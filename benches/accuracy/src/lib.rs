@@ -22,6 +22,7 @@ pub mod auto;
 pub mod chart;
 pub mod fit;
 pub mod measure;
+pub mod passes;
 pub mod picture;
 pub mod report;
 pub mod scenes;

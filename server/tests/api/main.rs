@@ -8,6 +8,7 @@ mod fairness;
 mod limits;
 mod load;
 mod meta;
+mod modes;
 mod quality;
 mod registry;
 mod render;

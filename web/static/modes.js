@@ -1,0 +1,187 @@
+// Render modes, cropping and idle refinement controls: a "View tools" section of the panel.
+//
+// - mode: compositing, maximum / minimum / average intensity projection (grey by window/level,
+//   in the volume's units; empty fields mean the whole value range), isosurface (iso value slider
+//   over the volume's range);
+// - crop box: two sliders per axis (normalised 0..1 of the volume's extent, the server's `crop`);
+// - clip plane: an axis normal and an offset slider (in bounding radii, the server's `clip`);
+//   Shift + drag on the view moves the plane;
+// - refine at rest: off, only jittered frames (the default: an unjittered frame is exactly the
+//   image a link or the service gives for the view, a jittered one is noisy until refined), or
+//   always; with a pass budget. The pass count shows beside it.
+//
+// Everything lands in `params` (`mode`, `iso`, `window`, `crop`, `clip`), the view parameters the
+// workers and the server read.
+
+const MODES = [
+  ['composite', 'compositing (transfer function)'],
+  ['mip', 'maximum intensity (MIP)'],
+  ['minip', 'minimum intensity (MinIP)'],
+  ['average', 'average intensity'],
+  ['isosurface', 'isosurface'],
+];
+const AXES = ['x', 'y', 'z'];
+const NORMALS = { x: [1, 0, 0], '-x': [-1, 0, 0], y: [0, 1, 0], '-y': [0, -1, 0], z: [0, 0, 1], '-z': [0, 0, -1] };
+
+function el(tag, attrs = {}, ...children) {
+  const e = Object.assign(document.createElement(tag), attrs);
+  e.append(...children);
+  return e;
+}
+
+function range(id, min, max, step, value, title) {
+  return el('input', { id, type: 'range', min, max, step, value, title });
+}
+
+/**
+ * Builds the controls into the panel (after its first fieldset) and wires them to `params`.
+ * `interact()` asks for a coarse frame (a slider moving), `refine()` for the full frame.
+ * Returns `{ onVolume(info), refineMode(), passBudget(), showPasses(state) }`.
+ */
+export function setupModes({ params, interact, refine, canvas, panel }) {
+  params.mode = params.mode ?? 'composite';
+  params.crop = params.crop ?? [0, 1, 0, 1, 0, 1];
+  params.clip = params.clip ?? null;
+  params.window = params.window ?? null;
+
+  const mode = el('select', { id: 'mode' }, ...MODES.map(([v, t]) => new Option(t, v)));
+  mode.value = params.mode;
+  const iso = range('iso', 0, 1, 'any', params.iso ?? 0, 'the value the surface is drawn at, in the volume’s units');
+  const isoOut = el('output', { htmlFor: 'iso' });
+  const win = el('input', { id: 'window', type: 'number', step: 'any', placeholder: 'full range', title: 'values from black to white' });
+  const level = el('input', { id: 'level', type: 'number', step: 'any', placeholder: 'mid range', title: 'the value shown mid-grey' });
+  const isoRow = el('label', { id: 'iso-row' }, 'iso value ', iso, isoOut);
+  const wlRow = el('label', { id: 'wl-row' }, 'window ', win, ' level ', level);
+
+  const crops = AXES.flatMap((a, i) => [
+    range(`crop_${a}0`, 0, 1, 0.01, params.crop[2 * i], `crop ${a}: low side`),
+    range(`crop_${a}1`, 0, 1, 0.01, params.crop[2 * i + 1], `crop ${a}: high side`),
+  ]);
+  const cropRows = AXES.map((a, i) => el('label', { className: 'crop' }, `crop ${a} `, crops[2 * i], crops[2 * i + 1]));
+  const resetCrop = el('button', { id: 'crop_reset', type: 'button', textContent: 'uncrop' });
+
+  const clip = el('select', { id: 'clip', title: 'removes the side the normal points to' },
+    new Option('off', ''), ...Object.keys(NORMALS).map((n) => new Option(`normal ${n}`, n)));
+  const clipOffset = range('clip_offset', -1, 1, 0.01, 0, 'plane position, in bounding radii from the centre (Shift + drag on the view)');
+  const clipOut = el('output', { htmlFor: 'clip_offset' });
+
+  const refineSel = el('select', { id: 'refine', title: 'average jittered passes while the view rests' },
+    new Option('off', 'off'), new Option('jittered frames', 'jitter'), new Option('always', 'always'));
+  refineSel.value = 'jitter';
+  const budget = el('select', { id: 'pass_budget' }, ...[8, 16, 32, 64].map((n) => new Option(String(n), String(n))));
+  budget.value = '32';
+  const passes = el('output', { id: 'passes', textContent: '–' });
+
+  const section = el('fieldset', { id: 'view-tools' },
+    el('legend', { textContent: 'View tools' }),
+    el('label', {}, 'mode ', mode), isoRow, wlRow,
+    ...cropRows, resetCrop,
+    el('label', {}, 'clip plane ', clip), el('label', {}, 'plane at ', clipOffset, clipOut),
+    el('label', {}, 'refine at rest ', refineSel, ' up to ', budget, ' passes'),
+    el('p', { className: 'small' }, 'passes: ', passes));
+  const first = panel.querySelector('fieldset');
+  first.after(section);
+
+  let valueRange = [0, 1];
+  const showRows = () => {
+    isoRow.hidden = params.mode !== 'isosurface';
+    wlRow.hidden = !['mip', 'minip', 'average'].includes(params.mode);
+    isoOut.textContent = String(+Number(params.iso).toPrecision(4));
+    clipOut.textContent = Number(clipOffset.value).toFixed(2);
+  };
+  const readWindow = () => {
+    const w = Number(win.value);
+    const l = Number(level.value);
+    params.window = win.value !== '' && level.value !== '' && w > 0 && Number.isFinite(l) ? [l, w] : null;
+  };
+  const readCrop = (moved) => {
+    const v = crops.map((c) => Number(c.value));
+    for (let i = 0; i < 3; i++) {
+      // Keep low below high on every axis: the slider moved pushes the other.
+      if (v[2 * i] > v[2 * i + 1] - 0.01) {
+        if (moved === crops[2 * i]) v[2 * i + 1] = Math.min(1, v[2 * i] + 0.01);
+        else v[2 * i] = Math.max(0, v[2 * i + 1] - 0.01);
+        if (v[2 * i] > v[2 * i + 1] - 0.01) v[2 * i] = v[2 * i + 1] - 0.01;
+        crops[2 * i].value = v[2 * i];
+        crops[2 * i + 1].value = v[2 * i + 1];
+      }
+    }
+    params.crop = v.map((x) => +x.toFixed(4));
+  };
+  const readClip = () => {
+    params.clip = clip.value ? [...NORMALS[clip.value], Number(clipOffset.value)] : null;
+  };
+
+  mode.addEventListener('change', () => { params.mode = mode.value; showRows(); refine(); });
+  iso.addEventListener('input', () => { params.iso = Number(iso.value); showRows(); interact(); });
+  iso.addEventListener('change', () => { params.iso = Number(iso.value); refine(); });
+  for (const e of [win, level]) e.addEventListener('change', () => { readWindow(); refine(); });
+  for (const c of crops) {
+    c.addEventListener('input', () => { readCrop(c); interact(); });
+    c.addEventListener('change', () => { readCrop(c); refine(); });
+  }
+  resetCrop.addEventListener('click', () => {
+    crops.forEach((c, i) => { c.value = i % 2; });
+    readCrop(null);
+    refine();
+  });
+  clip.addEventListener('change', () => { readClip(); refine(); });
+  clipOffset.addEventListener('input', () => { readClip(); showRows(); if (params.clip) interact(); });
+  clipOffset.addEventListener('change', () => { readClip(); if (params.clip) refine(); });
+  budget.addEventListener('change', refine);
+  refineSel.addEventListener('change', refine);
+
+  // Shift + drag on the view moves the clip plane (before the orbit handler sees the pointer).
+  let planeDrag = null;
+  window.addEventListener('pointerdown', (e) => {
+    if (e.target !== canvas || !e.shiftKey || !params.clip) return;
+    e.stopPropagation();
+    planeDrag = { y: e.clientY, offset: Number(clipOffset.value) };
+    canvas.setPointerCapture(e.pointerId);
+  }, { capture: true });
+  window.addEventListener('pointermove', (e) => {
+    if (!planeDrag) return;
+    e.stopPropagation();
+    const offset = Math.min(1, Math.max(-1, planeDrag.offset - (e.clientY - planeDrag.y) / Math.max(1, canvas.clientHeight) * 2));
+    clipOffset.value = offset;
+    readClip();
+    showRows();
+    interact();
+  }, { capture: true });
+  const endPlane = (e) => {
+    if (!planeDrag) return;
+    e.stopPropagation();
+    planeDrag = null;
+    if (canvas.hasPointerCapture(e.pointerId)) canvas.releasePointerCapture(e.pointerId);
+    refine();
+  };
+  window.addEventListener('pointerup', endPlane, { capture: true });
+  window.addEventListener('pointercancel', endPlane, { capture: true });
+
+  showRows();
+  return {
+    /** A new volume: the iso slider spans its values and starts a third of the way up. */
+    onVolume(info) {
+      valueRange = info.range;
+      const [lo, hi] = valueRange;
+      iso.min = lo;
+      iso.max = hi;
+      iso.step = (hi - lo) / 1000 || 'any';
+      params.iso = lo + (hi - lo) / 3;
+      iso.value = params.iso;
+      showRows();
+    },
+    /** Whether a full frame of `p` is refined at rest. */
+    refines(p) {
+      return refineSel.value === 'always' || (refineSel.value === 'jitter' && p.jitter);
+    },
+    passBudget() {
+      return Number(budget.value);
+    },
+    showPasses(s) {
+      passes.textContent = s.cancelled
+        ? `${s.passes} (stopped by an interaction)`
+        : `${s.passes}${s.done ? (s.converged ? ' (converged)' : ' (budget reached)') : ''}, change ${Number.isFinite(s.change) ? s.change.toFixed(2) : '–'} / 255`;
+    },
+  };
+}
