@@ -8,6 +8,8 @@ import * as api from './api.js';
 import { OrientationLabels } from './orientation.js';
 import { filesFromDrop } from './dicom-drop.js';
 import { Slices } from './slices.js';
+import { setupModes } from './modes.js';
+import { Refinement } from './refine.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
@@ -124,6 +126,9 @@ function transferFunction() {
   return tf;
 }
 
+const tools = setupModes({ params, interact, refine, canvas, panel: $('panel') });
+view.tools = tools;
+
 $('reset').addEventListener('click', () => {
   for (const k of CAMERA_KEYS) params[k] = DEFAULTS[k];
   refine();
@@ -169,6 +174,7 @@ function frameParams(quality) {
 
 function request(quality) {
   if (!view.ready) return;
+  refinement.cancel();
   if (quality === 'coarse' && renderer.busy && renderer.frame.meta.quality === 'coarse') {
     // Coalesce: render the latest view when the coarse frame in flight is done.
     coarsePending = true;
@@ -199,7 +205,21 @@ function refine() {
 }
 
 const orientationLabels = new OrientationLabels($('view'));
+const refinement = new Refinement({
+  renderer,
+  draw: (rgba, width, height) => draw({ rgba, width, height }),
+  report: (s) => {
+    view.refine = { frame: s.frame, passes: s.passes, change: s.change, done: s.done, converged: !!s.converged, cancelled: !!s.cancelled, params: s.base };
+    tools.showPasses(s);
+    if (!s.cancelled) status(`${statusEl.textContent.split(' · ')[0]} · ${s.passes} passes${s.done ? '' : '…'}`);
+  },
+  budget: () => tools.passBudget(),
+  enabled: (p) => tools.refines(p),
+});
+view.refinement = refinement;
+
 renderer.onframe = (f) => {
+  if (f.meta.quality === 'pass') { refinement.onPass(f); return; }
   draw(f);
   view.labels = orientationLabels.update(f.params);
   slices.onFrame(f);
@@ -218,6 +238,7 @@ renderer.onframe = (f) => {
   showFigures(f);
   if (f.meta.then === 'full') renderer.render(frameParams('full'), { quality: 'full' });
   else if (coarsePending) request('coarse');
+  else if (f.meta.quality === 'full') refinement.start(f);
 };
 renderer.onerror = (err) => {
   view.errors.push(String(err.message));
@@ -390,6 +411,7 @@ async function useEngine(engine, key, serverId) {
   editor.setHistogram(engine.histogram(256));
   const defaults = JSON.parse(engine.defaults());
   applyDefaults(defaults);
+  tools.onVolume(info);
   const [lo, hi] = info.range;
   const notes = [...info.notes, ...defaults.notes];
   $('volume-info').textContent = `${info.name}: ${info.dims.join('×')} ${info.voxel_type}, spacing ${info.spacing.map((s) => +s.toFixed(4)).join('×')}, `

@@ -10,6 +10,7 @@ mod limits;
 mod load;
 mod meta;
 mod orientation;
+mod modes;
 mod quality;
 mod registry;
 mod render;
