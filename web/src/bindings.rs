@@ -98,6 +98,13 @@ impl Engine {
         Ok(rgba)
     }
 
+    /// The camera target after dragging the view by `(dx, dy)` pixels of the frame `params` (JSON)
+    /// describes: `[x, y, z]`.
+    pub fn pan_target(&self, params: &str, dx: f32, dy: f32) -> Result<Vec<f32>, JsError> {
+        let params = ViewParams::from_json(params).map_err(js_error)?;
+        Ok(self.session.pan_target(&params, dx, dy).map_err(js_error)?.to_vec())
+    }
+
     /// The counters of the last band, as JSON.
     pub fn last_stats(&self) -> String {
         self.last_stats.clone()
@@ -130,4 +137,17 @@ pub fn step_range() -> Vec<f32> {
 #[wasm_bindgen]
 pub fn bench_params(pipeline: &str) -> String {
     serde_json::to_string(&bench::bench_params(pipeline)).unwrap_or_default()
+}
+
+/// The cost model of `quality = auto` (`voxcast_core::quality::MODEL`) as JSON
+/// `{reconstruction: {cost, leaps}}`: time per sample relative to eq. 6, and whether the method
+/// leaps empty space. The page predicts frame times from it and the last frame's counters.
+#[wasm_bindgen]
+pub fn method_costs() -> String {
+    let map: serde_json::Map<String, serde_json::Value> = voxcast_core::quality::MODEL
+        .methods
+        .iter()
+        .map(|m| (m.reconstruction.name().to_owned(), serde_json::json!({ "cost": m.cost, "leaps": m.leaps })))
+        .collect();
+    serde_json::Value::Object(map).to_string()
 }

@@ -21,4 +21,5 @@ pub mod bench;
 #[cfg(target_arch = "wasm32")]
 pub mod bindings;
 pub mod params;
+pub mod rgbo_cache;
 pub mod session;

@@ -21,6 +21,9 @@ pub struct ViewParams {
     /// The world axis shown up: `x`, `-x`, `y`, `-y`, `z` or `-z`.
     pub up: String,
     pub zoom: f32,
+    /// The point the camera orbits and looks at (world units, the volume's centre is 0): moved
+    /// by panning. The server's `target`.
+    pub target: [f32; 3],
     /// `perspective` or `orthographic`.
     pub projection: String,
     pub fov: f32,
@@ -52,6 +55,15 @@ pub struct ViewParams {
     pub quality: String,
     /// PSNR budget of `quality = auto`, dB.
     pub budget_db: f32,
+    /// Multiplies the step the frame renders with, after `quality = auto`'s choice (capped at the
+    /// core's largest step): how coarse frames while dragging honour the coarse setting in every
+    /// mode. 1 renders the step as given or chosen.
+    pub step_factor: f32,
+    /// Shade as the camera at this `[azimuth, elevation]` would (same up axis), instead of the
+    /// frame's own: a light that stays fixed in the world while the view moves. Levoy's RGBO
+    /// volume depends on the view only through the shading, so frames that share it reuse one
+    /// RGBO volume across orbit steps. `None`: the frame's own view, as the server renders.
+    pub shade_as: Option<[f32; 2]>,
     pub background: [f32; 4],
     pub tf: TransferFunction,
 }
@@ -74,6 +86,7 @@ impl Default for ViewParams {
             elevation: cam.elevation_deg,
             up: cam.up.name().into(),
             zoom: cam.zoom,
+            target: cam.target.to_array(),
             projection: cam.projection.name().into(),
             fov: cam.fov_y_deg,
             pipeline: s.pipeline.name().into(),
@@ -94,6 +107,8 @@ impl Default for ViewParams {
             simd: s.simd,
             quality: "manual".into(),
             budget_db: DEFAULT_BUDGET_DB,
+            step_factor: 1.0,
+            shade_as: None,
             background: s.background,
             tf: Preset::HeadPhantom.transfer_function(),
         }
@@ -116,6 +131,16 @@ impl ViewParams {
     /// Parses the page's JSON.
     pub fn from_json(json: &str) -> Result<Self, ParamError> {
         serde_json::from_str(json).map_err(|e| ParamError(format!("view parameters: {e}")))
+    }
+
+    /// The step factor of coarse frames, checked: finite, in `[1, 80]`.
+    pub fn checked_step_factor(&self) -> Result<f32, ParamError> {
+        let f = self.step_factor;
+        if f.is_finite() && (1.0..=80.0).contains(&f) {
+            Ok(f)
+        } else {
+            Err(ParamError(format!("step_factor = {f}: expected a number in [1, 80]")))
+        }
     }
 
     /// The budget when `quality` is `auto`, `None` when it is `manual`.
@@ -158,7 +183,7 @@ impl ViewParams {
             azimuth_deg: self.azimuth,
             elevation_deg: self.elevation,
             zoom: self.zoom,
-            target: Vec3::ZERO,
+            target: Vec3::from_array(self.target),
             projection,
             fov_y_deg: self.fov,
             up,

@@ -3,13 +3,16 @@
 //! Every worker of the page holds a [`Session`] over the same volume and renders the bands of rows
 //! it is given. Levoy's RGBO volume depends on the transfer function, the lighting *and the view*
 //! (the headlight and the Blinn half vector follow the camera), so it is built once per frame per
-//! worker, on that worker's first band, and reused for the frame's other bands.
+//! worker, on that worker's first band, and reused for the frame's other bands; frames shaded as
+//! from one fixed view ([`ViewParams::shade_as`], the page's coarse frames while orbiting) share
+//! one RGBO volume across orbit steps ([`RgboCache`]).
 
 use crate::params::{ParamError, ViewParams};
+use crate::rgbo_cache::RgboCache;
 use serde::Serialize;
 use voxcast_core::quality::{self, SceneFeatures};
 use voxcast_core::{
-    Clock, Pipeline, Prepared, RenderStats, RgboVolume, TransferFunction, Volume, VoxelData, VoxelType,
+    Clock, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData, VoxelType,
 };
 
 /// A volume loaded in this instance.
@@ -18,7 +21,7 @@ pub struct Session {
     volume: Volume,
     name: String,
     notes: Vec<String>,
-    rgbo: Option<RgboVolume>,
+    rgbo: RgboCache,
     /// The scene features `quality = auto` last measured and the transfer function they are for:
     /// measuring is a pass over the volume, not to be paid per band nor per budget.
     features: Option<(TransferFunction, SceneFeatures)>,
@@ -55,6 +58,8 @@ pub struct BandStats {
     pub stats: RenderStats,
     /// With `quality = auto`, what it chose.
     pub auto: Option<AutoPick>,
+    /// The step the band rendered with (voxels): the given or chosen one times `step_factor`.
+    pub step: f32,
 }
 
 /// Parses a voxel type name (`u8`, `u16`, `f32`).
@@ -160,7 +165,7 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, Stri
 impl Session {
     #[must_use]
     pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
-        Self { volume, name: name.into(), notes, rgbo: None, features: None }
+        Self { volume, name: name.into(), notes, rgbo: RgboCache::default(), features: None }
     }
 
     #[must_use]
@@ -208,6 +213,23 @@ impl Session {
         counts
     }
 
+    /// The camera target after dragging the view by `(dx, dy)` pixels of the frame `params`
+    /// describes (x right, y down): the point at the target's depth moves with the pointer.
+    pub fn pan_target(&self, params: &ViewParams, dx: f32, dy: f32) -> Result<[f32; 3], ParamError> {
+        let (camera, settings, _) = params.resolve()?;
+        let radius = self.volume.world_half_extent().length();
+        let view = camera.view(radius, settings.width, settings.height).map_err(|e| ParamError(e.to_string()))?;
+        let per_pixel = match view.projection {
+            voxcast_core::Projection::Perspective => 2.0 * (view.eye - camera.target).length() * view.scale,
+            voxcast_core::Projection::Orthographic => 2.0 * view.scale,
+        } / settings.height as f32;
+        let moved = camera.target - view.right * (dx * per_pixel) + view.up * (dy * per_pixel);
+        if !moved.is_finite() {
+            return Err(ParamError(format!("pan by ({dx}, {dy}) pixels: not a finite target")));
+        }
+        Ok(moved.to_array())
+    }
+
     /// Renders rows `y0 .. y1` of the frame `params` describes. Levoy's RGBO volume is reused
     /// while its key (transfer function, lighting, view direction, step) is unchanged.
     pub fn render_rows(
@@ -237,27 +259,33 @@ impl Session {
                 meets_budget: choice.meets_budget,
             });
         }
-        let prepared = Prepared::new(&self.volume, tf, &camera, &settings).map_err(|e| ParamError(e.to_string()))?;
-        let mut built = None;
-        if settings.pipeline == Pipeline::Levoy {
-            let key = prepared.rgbo_key();
-            if self.rgbo.as_ref().is_none_or(|r| r.key != key) {
-                self.rgbo = None; // free the old one before building the new one
-                let rgbo = prepared.build_rgbo(clock);
-                built = Some((rgbo.build_seconds, rgbo.voxels_classified, rgbo.voxels_shaded));
-                self.rgbo = Some(rgbo);
+        let factor = params.checked_step_factor()?;
+        if factor != 1.0 {
+            settings.step = (settings.step * factor).min(voxcast_core::STEP_RANGE.1);
+        }
+        let err = |e: voxcast_core::RenderError| ParamError(e.to_string());
+        let mut prepared = Prepared::new(&self.volume, tf, &camera, &settings).map_err(err)?;
+        if let Some([azimuth_deg, elevation_deg]) = params.shade_as {
+            let shading_camera = voxcast_core::OrbitCamera { azimuth_deg, elevation_deg, ..camera };
+            let radius = self.volume.world_half_extent().length();
+            let view = shading_camera.view(radius, settings.width, settings.height).map_err(|e| err(e.into()))?;
+            let (lo, hi) = self.volume.value_range();
+            prepared.shader = Shader::new(&settings.lighting, view.forward, hi - lo, self.volume.min_spacing());
+        }
+        let frame = if settings.pipeline == Pipeline::Levoy {
+            let (rgbo, built) = self.rgbo.get_or_build(&prepared.rgbo_key(), || prepared.build_rgbo(clock));
+            let mut frame = prepared.render_rows(y0, y1, Some(rgbo), clock).map_err(err)?;
+            if let Some(b) = built {
+                let s = &mut frame.stats;
+                (s.rgbo_built, s.rgbo_build_seconds, s.voxels_classified, s.voxels_shaded) =
+                    (true, b.seconds, b.voxels_classified, b.voxels_shaded);
             }
+            frame
         } else {
-            self.rgbo = None;
-        }
-        let mut frame =
-            prepared.render_rows(y0, y1, self.rgbo.as_ref(), clock).map_err(|e| ParamError(e.to_string()))?;
-        if let Some((seconds, classified, shaded)) = built {
-            let s = &mut frame.stats;
-            (s.rgbo_built, s.rgbo_build_seconds, s.voxels_classified, s.voxels_shaded) =
-                (true, seconds, classified, shaded);
-        }
-        let stats = BandStats { y0, y1, stats: frame.stats, auto };
+            self.rgbo.clear();
+            prepared.render_rows(y0, y1, None, clock).map_err(err)?
+        };
+        let stats = BandStats { y0, y1, stats: frame.stats, auto, step: settings.step };
         Ok((frame.image.rgba, stats))
     }
 }
@@ -266,7 +294,7 @@ impl Session {
 mod tests {
     use super::*;
     use voxcast_core::procedural::head_phantom;
-    use voxcast_core::{render, system_clock};
+    use voxcast_core::{RenderSettings, render, system_clock};
 
     fn small() -> Session {
         Session::new(head_phantom([24, 24, 12]), "phantom", vec![])
@@ -335,6 +363,112 @@ mod tests {
         assert!(session.render_rows(&a, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
         assert!(!session.render_rows(&a, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
         assert!(session.render_rows(&b, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
+    }
+
+    #[test]
+    fn frames_shaded_from_one_view_share_the_rgbo_volume_across_orbit_steps() {
+        let mut session = small();
+        let base = ViewParams { width: 12, height: 10, pipeline: "levoy".into(), ..ViewParams::default() };
+        let frozen = Some([base.azimuth, base.elevation]);
+        // Shaded as from its own view, a frame is exactly the plain frame (image and counters).
+        let plain = session.render_rows(&base, 0, 10, system_clock).unwrap();
+        let own = session.render_rows(&ViewParams { shade_as: frozen, ..base.clone() }, 0, 10, system_clock).unwrap();
+        assert!(own.0 == plain.0);
+        assert!(!own.1.stats.rgbo_built, "the same key: the plain frame's RGBO volume is reused");
+        assert_eq!(own.1.stats.samples, plain.1.stats.samples);
+        // Orbit steps under the frozen light build nothing.
+        for da in [5.0, 10.0, 40.0] {
+            let p = ViewParams { azimuth: base.azimuth + da, elevation: base.elevation - da / 4.0, shade_as: frozen, ..base.clone() };
+            assert!(!session.render_rows(&p, 0, 10, system_clock).unwrap().1.stats.rgbo_built, "orbit {da}");
+        }
+    }
+
+    #[test]
+    fn a_world_fixed_light_without_specular_looks_the_same_shaded_from_any_view() {
+        // Diffuse shading under a directional light does not depend on the viewer, so the frozen
+        // view may change no pixel then: the frozen shader is the frame's shader, not another.
+        let mut session = small();
+        for pipeline in ["levoy", "fused"] {
+            let p = ViewParams {
+                width: 14,
+                height: 11,
+                pipeline: pipeline.into(),
+                light: "fixed".into(),
+                specular: 0.0,
+                azimuth: 70.0,
+                ..ViewParams::default()
+            };
+            let (cam, settings, tf) = p.resolve().unwrap();
+            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+            let frozen = ViewParams { shade_as: Some([10.0, -30.0]), ..p.clone() };
+            let (rgba, stats) = session.render_rows(&frozen, 0, 11, system_clock).unwrap();
+            assert!(rgba == full.image.rgba, "{pipeline}");
+            assert_eq!(stats.stats.samples_shaded, full.stats.samples_shaded, "{pipeline}");
+            // With a headlight the frozen view does change the shading.
+            let head = ViewParams { light: "headlight".into(), ..frozen };
+            let (moved, _) = session.render_rows(&head, 0, 11, system_clock).unwrap();
+            let own = session.render_rows(&ViewParams { shade_as: None, ..head.clone() }, 0, 11, system_clock).unwrap().0;
+            assert!(moved != own, "{pipeline}");
+        }
+    }
+
+    #[test]
+    fn the_step_factor_applies_after_auto_and_manual_alike() {
+        let mut session = small();
+        let manual = ViewParams { width: 10, height: 8, step: 0.5, step_factor: 3.0, ..ViewParams::default() };
+        let (cam, settings, tf) = manual.resolve().unwrap();
+        let want = render(session.volume(), tf, &cam, &RenderSettings { step: 1.5, ..settings }).unwrap();
+        let (rgba, stats) = session.render_rows(&manual, 0, 8, system_clock).unwrap();
+        assert!(rgba == want.image.rgba);
+        assert_eq!(stats.step, 1.5);
+        let auto = ViewParams { quality: "auto".into(), budget_db: 30.0, ..manual.clone() };
+        let choice = quality::choose(session.volume(), tf, 30.0).unwrap();
+        let step = (choice.step * 3.0).min(voxcast_core::STEP_RANGE.1);
+        let want = render(session.volume(), tf, &cam, &RenderSettings { step, ..choice.apply(&settings) }).unwrap();
+        let (rgba, stats) = session.render_rows(&auto, 0, 8, system_clock).unwrap();
+        assert!(rgba == want.image.rgba, "auto honours the coarse step factor");
+        assert_eq!(stats.step, step);
+        let capped = session.render_rows(&ViewParams { step: 3.0, ..manual.clone() }, 0, 8, system_clock).unwrap();
+        assert_eq!(capped.1.step, voxcast_core::STEP_RANGE.1);
+        for bad in [0.5, f32::NAN, 81.0] {
+            let err = session.render_rows(&ViewParams { step_factor: bad, ..manual.clone() }, 0, 8, system_clock);
+            assert!(err.unwrap_err().0.starts_with("step_factor"), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_panned_target_is_the_cores_camera_target() {
+        let mut session = small();
+        let p = ViewParams { width: 12, height: 9, target: [3.0, -2.0, 1.0], ..ViewParams::default() };
+        let (cam, settings, tf) = p.resolve().unwrap();
+        assert_eq!(cam.target, glam::Vec3::new(3.0, -2.0, 1.0));
+        let full = render(session.volume(), tf, &cam, &settings).unwrap();
+        assert!(session.render_rows(&p, 0, 9, system_clock).unwrap().0 == full.image.rgba);
+        let centred = session.render_rows(&ViewParams { target: [0.0; 3], ..p }, 0, 9, system_clock).unwrap().0;
+        assert!(centred != full.image.rgba);
+    }
+
+    #[test]
+    fn panning_moves_the_target_in_the_view_plane_by_the_pixels_dragged() {
+        let session = small();
+        for projection in ["perspective", "orthographic"] {
+            let p = ViewParams { width: 200, height: 100, projection: projection.into(), azimuth: 30.0, ..ViewParams::default() };
+            let (cam, settings, _) = p.resolve().unwrap();
+            let view = cam.view(session.volume().world_half_extent().length(), settings.width, settings.height).unwrap();
+            let t = glam::Vec3::from_array(session.pan_target(&p, 10.0, 0.0).unwrap());
+            let t2 = glam::Vec3::from_array(session.pan_target(&p, 20.0, -20.0).unwrap());
+            assert!(t.dot(view.forward).abs() < 1e-5 && t2.dot(view.forward).abs() < 1e-5, "{projection}: in the view plane");
+            assert!(t.dot(view.right) < 0.0, "{projection}: dragging right moves the target left, the picture right");
+            assert!((t2.dot(view.right) - 2.0 * t.dot(view.right)).abs() < 1e-4, "{projection}: linear in the pixels");
+            assert!((t2.dot(view.up) - 2.0 * t.dot(view.right)).abs() < 1e-4, "{projection}: same scale up and right");
+            // A drag of the whole frame height moves the target across the view's height at its depth.
+            let full = glam::Vec3::from_array(session.pan_target(&p, 0.0, 100.0).unwrap()).length();
+            let want = match projection {
+                "perspective" => 2.0 * (view.eye - cam.target).length() * view.scale,
+                _ => 2.0 * view.scale,
+            };
+            assert!((full - want).abs() < 1e-3 * want, "{projection}: {full} vs {want}");
+        }
     }
 
     #[test]
