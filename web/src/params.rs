@@ -258,7 +258,7 @@ mod tests {
         assert_eq!(offered, Reconstruction::ALL.len(), "{select}");
         for r in Reconstruction::ALL {
             assert!(
-                select.contains(&format!(r#"<option value="{}">"#, r.name())),
+                select.contains(&format!(r#"<option value="{}""#, r.name())),
                 "{} missing from the page",
                 r.name()
             );

@@ -46,6 +46,7 @@ export function renderBody(volumeId, p) {
     elevation: p.elevation,
     up: p.up,
     zoom: p.zoom,
+    target: p.target,
     projection: p.projection,
     fov: p.fov,
     pipeline: p.pipeline,

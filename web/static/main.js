@@ -1,10 +1,19 @@
 // The viewer page: controls, orbit and zoom, adaptive refinement, figures, volume loading and the
 // compare-with-server switch. Every pixel comes from the Rust core compiled to wasm, in workers.
-import init, { Engine, default_params, presets } from './pkg/voxcast_web.js';
+import init, { Engine, default_params, presets, method_costs } from './pkg/voxcast_web.js';
 import { Renderer } from './renderer.js';
 import { TfEditor } from './tf-editor.js';
 import { COLOUR_MAPS } from './colourmaps.js';
+import { GradientCurve } from './gradient-curve.js';
+import { attachGestures } from './gestures.js';
+import { attachKeyboard } from './keyboard.js';
+import { backingSize, watchPixelRatio } from './canvas-size.js';
+import { saveScreenshot } from './screenshot.js';
+import * as tfFile from './tf-file.js';
+import * as urlState from './url-state.js';
 import * as api from './api.js';
+import { FrameCost } from './frame-cost.js';
+import { Progress, SHOW_ABOVE_MS, formatSeconds } from './progress.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
@@ -42,7 +51,7 @@ view.renderer = renderer;
 
 const DEFAULTS = JSON.parse(default_params());
 const PRESETS = JSON.parse(presets());
-const CAMERA_KEYS = ['azimuth', 'elevation', 'zoom'];
+const CAMERA_KEYS = ['azimuth', 'elevation', 'zoom', 'target'];
 const params = structuredClone(DEFAULTS);
 view.params = params;
 
@@ -87,8 +96,12 @@ for (const id of CHECKBOXES) {
   el.addEventListener('change', () => { params[id] = el.checked; refine(); });
 }
 
-const editor = new TfEditor($('tf'), (kind) => (kind === 'input' ? interact() : refine()));
+const editor = new TfEditor($('tf'), (kind) => (kind === 'input' ? interact() : refine()), {
+  colourInput: $('tf-colour'), deleteButton: $('tf-delete'), selectedLabel: $('tf-selected'),
+});
 view.editor = editor;
+const gradientCurve = new GradientCurve($('gradient-curve'), (kind) => (kind === 'input' ? interact() : refine()));
+view.gradientCurve = gradientCurve;
 for (const p of PRESETS) $('preset').add(new Option(p.name, p.name));
 $('colourmap').add(new Option('(preset’s own)', ''));
 for (const name of Object.keys(COLOUR_MAPS)) $('colourmap').add(new Option(name, name));
@@ -99,8 +112,7 @@ function applyPreset(name) {
   editor.setTf(preset.tf);
   const map = $('colourmap').value;
   if (map) editor.setColours(COLOUR_MAPS[map]);
-  $('gradient_opacity_on').checked = preset.tf.gradient_opacity != null;
-  if (preset.tf.gradient_opacity != null) $('gradient_opacity').value = preset.tf.gradient_opacity;
+  gradientCurve.setValue(preset.tf.gradient_opacity);
 }
 applyPreset('head-phantom');
 $('preset').addEventListener('change', () => { applyPreset($('preset').value); refine(); });
@@ -110,56 +122,124 @@ $('colourmap').addEventListener('change', () => {
   else editor.setColours(PRESETS.find((p) => p.name === $('preset').value).tf.colour);
   refine();
 });
-for (const id of ['gradient_opacity_on', 'gradient_opacity']) $(id).addEventListener('change', refine);
 
 function transferFunction() {
   const tf = editor.value();
-  const g = Number($('gradient_opacity').value);
-  tf.gradient_opacity = $('gradient_opacity_on').checked && g > 0 ? g : null;
+  tf.gradient_opacity = gradientCurve.value();
   return tf;
 }
 
-$('reset').addEventListener('click', () => {
-  for (const k of CAMERA_KEYS) params[k] = DEFAULTS[k];
-  refine();
-});
+$('reset').addEventListener('click', () => resetView());
 
 // --- Frames: coarse while interacting, full quality at rest -------------------------------------
 
 const REFINE_MS = 180;
-const PREVIEW_ABOVE_S = 0.6;
 const COARSE_TARGET_MS = 30;
+// A full frame predicted to take longer than this is shown progressively: a preview first, then
+// the full frame drawn band by band over it.
+const PROGRESSIVE_MS = 400;
+// The preview aims at this (its resolution divisor follows from the prediction).
+const PREVIEW_MS = 120;
+// Methods predicted slower than this a frame get a warning beside the controls.
+const SLOW_WARNING_MS = 2000;
 let refineTimer = 0;
 let coarsePending = false;
+const frameCost = new FrameCost(JSON.parse(method_costs()));
+const progress = new Progress($('progress'));
+view.frameCost = frameCost;
+view.timeline = {};
+// While the user orbits Levoy's pipeline, coarse frames shade as from the view where the
+// interaction started (a light fixed in the world meanwhile), so they share one RGBO volume.
+let shadeAs = null;
+// quality = auto: the last pick, for predictions (the pick depends on the transfer function and
+// the budget only).
+let lastAuto = null;
+const autoKey = (p) => JSON.stringify([p.tf, p.budget_db]);
 
 function canvasSize() {
   return { width: Math.max(1, canvas.width), height: Math.max(1, canvas.height) };
 }
 
-/** Resolution divisor while interacting: fixed, or chosen from the last full frame's speed. */
-function coarseFactor(stepFactor) {
-  const choice = $('coarse').value;
-  if (choice !== 'auto') return Number(choice);
-  const f = view.lastFull;
-  if (!f) return 2;
-  const castMs = (f.seconds - f.rgboSeconds) * 1000;
-  return Math.min(4, Math.max(1, Math.ceil(Math.sqrt(castMs / (COARSE_TARGET_MS * stepFactor)))));
+/** What a frame of `p` renders: pipeline, reconstruction and step after auto and the factor. */
+function plan(p) {
+  const factor = p.step_factor ?? 1;
+  let pipeline = p.pipeline;
+  let reconstruction = p.reconstruction;
+  let step = p.step;
+  if (p.quality === 'auto') {
+    const pick = lastAuto && lastAuto.key === autoKey(p) ? lastAuto.pick : null;
+    pipeline = 'fused';
+    reconstruction = pick?.reconstruction ?? null;
+    step = pick?.step ?? null;
+  }
+  if (step !== null) step = Math.min(4, step * factor);
+  const rgboKey = pipeline === 'levoy'
+    ? JSON.stringify([p.tf, step, p.rgbo_precision, p.skip_threshold, p.shading, p.ambient, p.diffuse, p.specular,
+      p.shininess, p.surface_gradient, p.light, p.shade_as ?? [p.azimuth, p.elevation, p.up]])
+    : null;
+  return { pipeline, reconstruction, step, rgboKey };
+}
+
+/** Predicted wall milliseconds of a frame of `p`, or null when nothing predicts it yet. */
+function predictMs(p) {
+  const pl = plan(p);
+  return pl.step === null ? null : frameCost.predict(p.width * p.height, pl);
+}
+
+/** Resolution divisor from a prediction at full resolution: aims at `targetMs`, within [lo, hi]. */
+function divisorFor(predicted, targetMs, lo, hi, unknown) {
+  if (predicted === null) return unknown;
+  return Math.min(hi, Math.max(lo, Math.ceil(Math.sqrt(predicted / targetMs))));
+}
+
+function scaled(p, divisor) {
+  p.width = Math.max(1, Math.round(p.width / divisor));
+  p.height = Math.max(1, Math.round(p.height / divisor));
+  return p;
 }
 
 function frameParams(quality) {
   const { width, height } = canvasSize();
   const p = { ...params, tf: transferFunction(), width, height };
   if (quality === 'preview') {
-    p.width = Math.max(1, Math.round(width / 2));
-    p.height = Math.max(1, Math.round(height / 2));
+    // Levoy's preview keeps the step: its RGBO volume is then the full frame's too.
+    const levoy = plan(p).pipeline === 'levoy';
+    p.step_factor = levoy ? 1 : 2;
+    scaled(p, divisorFor(predictMs(p), PREVIEW_MS, 2, 8, 4));
   } else if (quality === 'coarse') {
-    const stepFactor = Number($('coarse_step').value);
-    const f = coarseFactor(stepFactor);
-    p.width = Math.max(1, Math.round(width / f));
-    p.height = Math.max(1, Math.round(height / f));
-    p.step = Math.min(4, p.step * stepFactor);
+    p.step_factor = Number($('coarse_step').value);
+    if (plan(p).pipeline === 'levoy' && $('levoy_fixed_light').checked) {
+      // The last full frame's view: with step x 1 its RGBO volume is reused as it is.
+      const at = view.lastFull?.params ?? params;
+      shadeAs ??= [at.azimuth, at.elevation];
+      p.shade_as = shadeAs;
+    }
+    const choice = $('coarse').value;
+    scaled(p, choice === 'auto' ? divisorFor(predictMs(p), COARSE_TARGET_MS, 1, 8, 4) : Number(choice));
   }
   return p;
+}
+
+function start(p, meta) {
+  meta.plan = plan(p);
+  meta.predictedMs = meta.plan.step === null ? null : frameCost.predict(p.width * p.height, meta.plan);
+  const id = renderer.render(p, meta);
+  progress.start(id, `${meta.quality} ${p.width}×${p.height}`, renderer.frame.bands, meta.predictedMs);
+  if (!progress.root.hidden) status(progress.text_());
+  return id;
+}
+progress.onupdate = (text) => status(text);
+
+/** The warning beside the controls when the settings are predicted slow at full resolution. */
+function showCostWarning(p, predicted) {
+  const el = $('cost-warning');
+  const slow = predicted !== null && predicted > SLOW_WARNING_MS;
+  el.hidden = !slow;
+  if (!slow) return;
+  const pl = plan(p);
+  const what = pl.pipeline === 'levoy' ? 'Levoy' : pl.reconstruction;
+  el.textContent = `Slow: about ${formatSeconds(predicted / 1000)} a frame at ${p.width}×${p.height} (${what}, step ${+pl.step.toFixed(3)}). `
+    + 'The view shows a preview first and stays responsive; a larger step or a trilinear method is faster.';
 }
 
 function request(quality) {
@@ -170,14 +250,21 @@ function request(quality) {
     return;
   }
   coarsePending = false;
-  // Adaptive refinement: when a full frame takes long, show a half-resolution, full-step
-  // preview first (a quarter of the work), then the full frame.
-  const last = view.lastFull;
-  if (quality === 'full' && last && last.seconds > PREVIEW_ABOVE_S) {
-    renderer.render(frameParams('preview'), { quality: 'preview', then: 'full' });
+  if (quality !== 'full') {
+    start(frameParams(quality), { quality });
     return;
   }
-  renderer.render(frameParams(quality), { quality });
+  shadeAs = null;
+  const p = frameParams('full');
+  const predicted = predictMs(p);
+  showCostWarning(p, predicted);
+  // Never freeze: a frame predicted slow (or not predictable yet, as on opening a volume) shows a
+  // quick preview first, then renders progressively.
+  if (predicted === null || predicted > PROGRESSIVE_MS) {
+    start(frameParams('preview'), { quality: 'preview', then: 'full' });
+    return;
+  }
+  start(p, { quality: 'full' });
 }
 
 /** During an interaction: a coarse frame now, the full-quality one once the user pauses. */
@@ -193,8 +280,20 @@ function refine() {
   request('full');
 }
 
+renderer.onband = (f, y0, y1) => {
+  progress.band(f.id);
+  // A progressive frame is drawn band by band over its preview.
+  if (f.meta.progressive && f.width === canvas.width && f.height === canvas.height && f.outstanding > 0) {
+    ctx.putImageData(new ImageData(f.rgba.subarray(y0 * f.width * 4, y1 * f.width * 4), f.width, y1 - y0), 0, y0);
+  }
+};
+
 renderer.onframe = (f) => {
+  progress.stop();
   draw(f);
+  if (f.meta.plan) frameCost.learn(f, f.meta.plan);
+  if (f.auto) lastAuto = { key: autoKey(f.params), pick: f.auto };
+  view.timeline[f.meta.quality] ??= performance.now();
   view.frames++;
   view.lastFrame = summary(f);
   view.history.push(view.lastFrame);
@@ -204,14 +303,20 @@ renderer.onframe = (f) => {
     view.lastFull = f;
     status(`${f.width}×${f.height} in ${(f.seconds * 1000).toFixed(0)} ms, ${renderer.count} workers`);
     if ($('compare').checked) compareWithServer(f);
+    urlState.write();
+    $('share').href = urlState.link();
   } else {
     status(`${f.meta.quality} ${f.width}×${f.height} in ${(f.seconds * 1000).toFixed(0)} ms`);
   }
   showFigures(f);
-  if (f.meta.then === 'full') renderer.render(frameParams('full'), { quality: 'full' });
-  else if (coarsePending) request('coarse');
+  if (f.meta.then === 'full') {
+    const p = frameParams('full');
+    start(p, { quality: 'full', progressive: true });
+    showCostWarning(p, renderer.frame.meta.predictedMs);
+  } else if (coarsePending) request('coarse');
 };
 renderer.onerror = (err) => {
+  progress.stop();
   view.errors.push(String(err.message));
   status(err.message, true);
 };
@@ -247,7 +352,9 @@ function summary(f) {
     width: f.width,
     height: f.height,
     pipeline: f.auto ? 'fused' : f.params.pipeline,
-    step: f.auto ? f.auto.step : f.params.step,
+    step: f.step ?? (f.auto ? f.auto.step : f.params.step),
+    predictedMs: f.meta.predictedMs ?? null,
+    shadeAs: f.params.shade_as ?? null,
     auto: f.auto ?? null,
     ms: f.seconds * 1000,
     samples: s.samples,
@@ -263,6 +370,8 @@ function summary(f) {
     intermediateBytes: f.intermediateBytes,
     workers: renderer.count,
     droppedBands: renderer.droppedBands,
+    droppedFrames: renderer.droppedFrames ?? 0,
+    bands: f.bands,
   };
 }
 
@@ -296,45 +405,46 @@ function showFigures(f) {
 
 // --- Orbit and zoom ---------------------------------------------------------------------------
 
-let drag = null;
-canvas.addEventListener('pointerdown', (e) => {
-  if (e.button !== 0) return;
-  drag = { x: e.clientX, y: e.clientY };
-  canvas.setPointerCapture(e.pointerId);
-  canvas.classList.add('dragging');
-});
-canvas.addEventListener('pointermove', (e) => {
-  if (!drag) return;
-  const dx = e.clientX - drag.x;
-  const dy = e.clientY - drag.y;
-  drag = { x: e.clientX, y: e.clientY };
-  params.azimuth = (((params.azimuth - dx * 0.4) % 360) + 360) % 360;
-  params.elevation = Math.min(89, Math.max(-89, params.elevation + dy * 0.4));
+function orbit(dAzimuth, dElevation) {
+  params.azimuth = (((params.azimuth + dAzimuth) % 360) + 360) % 360;
+  params.elevation = Math.min(89, Math.max(-89, params.elevation + dElevation));
   interact();
-});
-const endDrag = (e) => {
-  if (!drag) return;
-  drag = null;
-  canvas.classList.remove('dragging');
-  if (canvas.hasPointerCapture(e.pointerId)) canvas.releasePointerCapture(e.pointerId);
+}
+function zoomBy(factor) {
+  params.zoom = Math.min(20, Math.max(0.1, params.zoom * factor));
+  interact();
+}
+/** Pans by CSS pixels of the view: the picture follows the pointer. */
+function pan(dx, dy) {
+  if (!view.engine) return;
+  const { width, height } = canvasSize();
+  const s = width / Math.max(1, canvas.clientWidth);
+  const target = view.engine.pan_target(JSON.stringify({ ...params, tf: transferFunction(), width, height, shade_as: null }), dx * s, dy * s);
+  params.target = Array.from(target);
+  interact();
+}
+function resetView() {
+  for (const k of CAMERA_KEYS) params[k] = structuredClone(DEFAULTS[k]);
   refine();
-};
-canvas.addEventListener('pointerup', endDrag);
-canvas.addEventListener('pointercancel', endDrag);
-canvas.addEventListener('wheel', (e) => {
-  e.preventDefault();
-  params.zoom = Math.min(20, Math.max(0.1, params.zoom * Math.exp(-e.deltaY * 0.0015)));
-  interact();
-}, { passive: false });
+}
+attachGestures(canvas, {
+  orbit: (dx, dy) => orbit(-dx * 0.4, dy * 0.4),
+  zoom: zoomBy,
+  pan,
+  end: refine,
+});
+attachKeyboard(canvas, { orbit: (da, de) => orbit(-da, de), zoom: zoomBy, pan, reset: resetView, end: refine });
 
-new ResizeObserver(() => {
-  const w = Math.max(1, Math.round(canvas.clientWidth));
-  const h = Math.max(1, Math.round(canvas.clientHeight));
-  if (w === canvas.width && h === canvas.height) return;
-  canvas.width = w;
-  canvas.height = h;
+function resizeCanvas() {
+  const { width, height } = backingSize(canvas.clientWidth, canvas.clientHeight, window.devicePixelRatio || 1);
+  if (width === canvas.width && height === canvas.height) return;
+  canvas.width = width;
+  canvas.height = height;
   if (view.lastFrame) interact();
-}).observe(canvas);
+}
+new ResizeObserver(resizeCanvas).observe(canvas);
+watchPixelRatio(resizeCanvas);
+
 
 // --- Volumes: embedded phantom, the server's list, dropped files ------------------------------
 
@@ -353,6 +463,8 @@ async function useEngine(engine, key, serverId) {
   current = { key, serverId };
   editor.setHistogram(engine.histogram(256));
   const [lo, hi] = info.range;
+  editor.setRange(lo, hi);
+  gradientCurve.setUnits(hi - lo, Math.min(...info.spacing));
   $('volume-info').textContent = `${info.dims.join('×')} ${info.voxel_type}, spacing ${info.spacing.map((s) => +s.toFixed(4)).join('×')}, `
     + `values ${+lo.toPrecision(4)}…${+hi.toPrecision(4)}, ${fmt.bytes(info.bytes)}`
     + (info.notes.length ? ` — ${info.notes.join('; ')}` : '');
@@ -464,7 +576,102 @@ async function compareWithServer(f) {
   }
 }
 
+// --- Page tools: panel, screenshot, transfer-function files ----------------------------------
+
+$('panel-toggle').addEventListener('click', () => {
+  const collapsed = document.body.classList.toggle('panel-collapsed');
+  $('panel-toggle').setAttribute('aria-expanded', String(!collapsed));
+});
+$('screenshot').addEventListener('click', async () => {
+  const name = (view.volume?.name ?? 'view').replace(/[^\w.-]+/g, '_');
+  try {
+    view.screenshot = await saveScreenshot(canvas, `voxcast-${name}.png`);
+  } catch (err) {
+    status(`screenshot: ${err.message}`, true);
+  }
+});
+$('tf-save').addEventListener('click', () => {
+  tfFile.download('transfer-function.json', new Blob([tfFile.serialise(transferFunction())], { type: 'application/json' }));
+});
+$('tf-load').addEventListener('click', () => $('tf-file').click());
+$('tf-file').addEventListener('change', async () => {
+  const file = $('tf-file').files[0];
+  if (!file) return;
+  try {
+    const tf = tfFile.parse(await file.text());
+    editor.setTf(tf);
+    gradientCurve.setValue(tf.gradient_opacity);
+    refine();
+  } catch (err) {
+    status(`could not load ${file.name}: ${err.message}`, true);
+  }
+  $('tf-file').value = '';
+});
+
+// --- The view state in the URL (one line a field; url-state.js) ------------------------------
+
+const num = (v) => {
+  const n = Number(v);
+  if (v === '' || !Number.isFinite(n)) throw new Error(`${v} is not a number`);
+  return n;
+};
+function setControl(id, v) {
+  const el = $(id);
+  if (CHECKBOXES.includes(id)) {
+    if (v !== 'true' && v !== 'false') throw new Error(`${v}: expected true or false`);
+    params[id] = v === 'true';
+    el.checked = params[id];
+  } else if (NUMBER_INPUTS.includes(id)) {
+    params[id] = num(v);
+    el.value = params[id];
+    showOutput(id);
+  } else {
+    if (![...el.options].some((o) => o.value === v)) throw new Error(`${v}: not one of the choices`);
+    params[id] = v;
+    el.value = v;
+  }
+}
+function presetTf() {
+  const tf = structuredClone((PRESETS.find((p) => p.name === $('preset').value) ?? PRESETS[0]).tf);
+  if ($('colourmap').value) tf.colour = structuredClone(COLOUR_MAPS[$('colourmap').value]);
+  return tf;
+}
+const tfEdited = () => JSON.stringify(transferFunction()) !== JSON.stringify(presetTf());
+urlState.field('volume', () => (current.key === 'phantom' ? 'phantom' : current.serverId), () => {}); // read by the start-up below
+urlState.field('camera', () => [params.azimuth, params.elevation, params.zoom].join(','), (v) => {
+  const [azimuth, elevation, zoom] = v.split(',').map(num);
+  Object.assign(params, { azimuth, elevation, zoom: zoom ?? params.zoom });
+});
+urlState.field('target', () => params.target.join(','), (v) => {
+  const t = v.split(',').map(num);
+  if (t.length !== 3) throw new Error('expected x,y,z');
+  params.target = t;
+});
+for (const id of ['up', 'projection', 'fov', 'pipeline', 'reconstruction', 'step', 'quality', 'budget_db', 'rgbo_precision', 'light', 'shading', 'jitter']) {
+  urlState.field(id, () => String(params[id]), (v) => setControl(id, v));
+}
+urlState.field('colours', () => $('colourmap').value || null, (v) => {
+  if (!COLOUR_MAPS[v]) throw new Error(`unknown colour map ${v}`);
+  $('colourmap').value = v;
+  editor.setColours(COLOUR_MAPS[v]);
+});
+urlState.field('preset', () => (tfEdited() ? null : $('preset').value), (v) => {
+  if (!PRESETS.some((p) => p.name === v)) throw new Error(`unknown preset ${v}`);
+  applyPreset(v);
+});
+urlState.field('tf', () => (tfEdited() ? JSON.stringify(transferFunction()) : null), (v) => {
+  const tf = tfFile.parse(v);
+  editor.setTf(tf);
+  gradientCurve.setValue(tf.gradient_opacity);
+});
+view.urlState = urlState;
+
 // --- Start ------------------------------------------------------------------------------------
+
+urlState.freezeDefaults();
+view.urlErrors = urlState.apply();
+for (const e of view.urlErrors) console.warn(`voxcast: link: ${e}`);
+showQuality();
 
 status(`starting ${workerCount} workers…`);
 await renderer.ready;

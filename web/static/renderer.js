@@ -5,6 +5,16 @@
 // supersedes the current one at once: bands already in flight come back stale and are dropped,
 // bands not yet handed out are never rendered. Stitched together, a frame's bands are byte for
 // byte the frame the core renders whole (`Prepared::render_rows`).
+//
+// Cancelling: a worker cannot be interrupted inside a band (it runs one wasm call to its end), so
+// a superseded frame costs at most the bands in flight. Frames predicted slow are therefore cut
+// into bands predicted to take about `BAND_MS` each (`meta.predictedMs`), so a new interaction
+// waits for at most about one such band per worker before its own bands start.
+
+/** The time one band should take on one worker when the frame's time is predicted. */
+export const BAND_MS = 60;
+/** A band in the middle of the image costs about this many times the frame's mean row. */
+const PEAK_ROW_FACTOR = 2.5;
 
 const SUM_FIELDS = [
   'pixels', 'rays', 'rays_terminated', 'samples', 'samples_leapt', 'samples_skipped', 'samples_composited',
@@ -20,6 +30,8 @@ export class Renderer {
     this.nextId = 1;
     this.droppedBands = 0;
     this.onframe = () => {};
+    /** Called with `(frame, y0, y1)` as each band of the current frame arrives. */
+    this.onband = () => {};
     this.onerror = () => {};
     const ready = [];
     for (let i = 0; i < count; i++) {
@@ -54,7 +66,7 @@ export class Renderer {
   render(params, meta = {}) {
     if (this.frame) this.droppedFrames = (this.droppedFrames ?? 0) + 1;
     const { width, height } = params;
-    const rows = Math.max(1, Math.ceil(height / (this.count * 4)));
+    const rows = bandRows(height, this.count, meta.predictedMs);
     const bands = [];
     for (let y0 = 0; y0 < height; y0 += rows) bands.push([y0, Math.min(height, y0 + rows)]);
     this.frame = {
@@ -65,6 +77,7 @@ export class Renderer {
       width,
       height,
       queue: bands,
+      bands: bands.length,
       outstanding: bands.length,
       rgba: new Uint8ClampedArray(width * height * 4),
       stats: Object.fromEntries(SUM_FIELDS.map((f) => [f, 0])),
@@ -126,12 +139,26 @@ export class Renderer {
     f.intermediateBytes = Math.max(f.intermediateBytes, s.intermediate_bytes);
     // quality = auto: every band of a frame carries the same pick.
     if (s.auto) f.auto = s.auto;
+    f.step = s.step;
     f.outstanding--;
     this.#dispatch(slot);
+    this.onband(f, msg.y0, msg.y1);
     if (f.outstanding === 0) {
       this.frame = null;
       f.seconds = (performance.now() - f.started) / 1000;
       this.onframe(f);
     }
   }
+}
+
+/**
+ * Rows per band: a quarter of a worker's share of the frame by default; for a frame predicted to
+ * take `predictedMs` (wall time over all workers), few enough rows that a band in the middle of
+ * the image takes about `BAND_MS` on one worker.
+ */
+export function bandRows(height, workers, predictedMs) {
+  const even = Math.max(1, Math.ceil(height / (workers * 4)));
+  if (!(predictedMs > 0)) return even;
+  const rowMs = (predictedMs * workers * PEAK_ROW_FACTOR) / height;
+  return Math.max(1, Math.min(even, Math.floor(BAND_MS / rowMs)));
 }
