@@ -54,6 +54,7 @@ const PRESETS = JSON.parse(presets());
 const CAMERA_KEYS = ['azimuth', 'elevation', 'zoom', 'target'];
 const params = structuredClone(DEFAULTS);
 view.params = params;
+view.defaults = DEFAULTS;
 
 // --- Controls --------------------------------------------------------------------------------
 
@@ -371,6 +372,7 @@ function summary(f) {
     workers: renderer.count,
     droppedBands: renderer.droppedBands,
     droppedFrames: renderer.droppedFrames ?? 0,
+    at: performance.now(),
     bands: f.bands,
   };
 }
