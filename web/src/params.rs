@@ -257,11 +257,7 @@ mod tests {
         let offered = select.matches("<option value=").count();
         assert_eq!(offered, Reconstruction::ALL.len(), "{select}");
         for r in Reconstruction::ALL {
-            assert!(
-                select.contains(&format!(r#"<option value="{}""#, r.name())),
-                "{} missing from the page",
-                r.name()
-            );
+            assert!(select.contains(&format!(r#"<option value="{}""#, r.name())), "{} missing from the page", r.name());
             let json = format!(r#"{{"reconstruction": "{}"}}"#, r.name());
             assert_eq!(ViewParams::from_json(&json).unwrap().resolve().unwrap().1.reconstruction, r);
         }

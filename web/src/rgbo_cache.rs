@@ -53,8 +53,11 @@ impl RgboCache {
                 // Make room first: the old volumes are freed before the new one is allocated.
                 self.keep_older(0);
                 let rgbo = build();
-                let built =
-                    Built { seconds: rgbo.build_seconds, voxels_classified: rgbo.voxels_classified, voxels_shaded: rgbo.voxels_shaded };
+                let built = Built {
+                    seconds: rgbo.build_seconds,
+                    voxels_classified: rgbo.voxels_classified,
+                    voxels_shaded: rgbo.voxels_shaded,
+                };
                 self.entries.insert(0, rgbo);
                 self.keep_older(1);
                 Some(built)

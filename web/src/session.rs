@@ -11,9 +11,7 @@ use crate::params::{ParamError, ViewParams};
 use crate::rgbo_cache::RgboCache;
 use serde::Serialize;
 use voxcast_core::quality::{self, SceneFeatures};
-use voxcast_core::{
-    Clock, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData, VoxelType,
-};
+use voxcast_core::{Clock, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData, VoxelType};
 
 /// A volume loaded in this instance.
 #[derive(Debug)]
@@ -378,7 +376,12 @@ mod tests {
         assert_eq!(own.1.stats.samples, plain.1.stats.samples);
         // Orbit steps under the frozen light build nothing.
         for da in [5.0, 10.0, 40.0] {
-            let p = ViewParams { azimuth: base.azimuth + da, elevation: base.elevation - da / 4.0, shade_as: frozen, ..base.clone() };
+            let p = ViewParams {
+                azimuth: base.azimuth + da,
+                elevation: base.elevation - da / 4.0,
+                shade_as: frozen,
+                ..base.clone()
+            };
             assert!(!session.render_rows(&p, 0, 10, system_clock).unwrap().1.stats.rgbo_built, "orbit {da}");
         }
     }
@@ -407,7 +410,8 @@ mod tests {
             // With a headlight the frozen view does change the shading.
             let head = ViewParams { light: "headlight".into(), ..frozen };
             let (moved, _) = session.render_rows(&head, 0, 11, system_clock).unwrap();
-            let own = session.render_rows(&ViewParams { shade_as: None, ..head.clone() }, 0, 11, system_clock).unwrap().0;
+            let own =
+                session.render_rows(&ViewParams { shade_as: None, ..head.clone() }, 0, 11, system_clock).unwrap().0;
             assert!(moved != own, "{pipeline}");
         }
     }
@@ -452,12 +456,22 @@ mod tests {
     fn panning_moves_the_target_in_the_view_plane_by_the_pixels_dragged() {
         let session = small();
         for projection in ["perspective", "orthographic"] {
-            let p = ViewParams { width: 200, height: 100, projection: projection.into(), azimuth: 30.0, ..ViewParams::default() };
+            let p = ViewParams {
+                width: 200,
+                height: 100,
+                projection: projection.into(),
+                azimuth: 30.0,
+                ..ViewParams::default()
+            };
             let (cam, settings, _) = p.resolve().unwrap();
-            let view = cam.view(session.volume().world_half_extent().length(), settings.width, settings.height).unwrap();
+            let view =
+                cam.view(session.volume().world_half_extent().length(), settings.width, settings.height).unwrap();
             let t = glam::Vec3::from_array(session.pan_target(&p, 10.0, 0.0).unwrap());
             let t2 = glam::Vec3::from_array(session.pan_target(&p, 20.0, -20.0).unwrap());
-            assert!(t.dot(view.forward).abs() < 1e-5 && t2.dot(view.forward).abs() < 1e-5, "{projection}: in the view plane");
+            assert!(
+                t.dot(view.forward).abs() < 1e-5 && t2.dot(view.forward).abs() < 1e-5,
+                "{projection}: in the view plane"
+            );
             assert!(t.dot(view.right) < 0.0, "{projection}: dragging right moves the target left, the picture right");
             assert!((t2.dot(view.right) - 2.0 * t.dot(view.right)).abs() < 1e-4, "{projection}: linear in the pixels");
             assert!((t2.dot(view.up) - 2.0 * t.dot(view.right)).abs() < 1e-4, "{projection}: same scale up and right");

@@ -226,7 +226,7 @@ function start(p, meta) {
   meta.predictedMs = meta.plan.step === null ? null : frameCost.predict(p.width * p.height, meta.plan);
   const id = renderer.render(p, meta);
   progress.start(id, `${meta.quality} ${p.width}×${p.height}`, renderer.frame.bands, meta.predictedMs);
-  if (!progress.root.hidden) status(progress.text_());
+  if (!progress.root.hidden) status(progress.describe());
   return id;
 }
 progress.onupdate = (text) => status(text);
@@ -238,9 +238,11 @@ function showCostWarning(p, predicted) {
   el.hidden = !slow;
   if (!slow) return;
   const pl = plan(p);
-  const what = pl.pipeline === 'levoy' ? 'Levoy' : pl.reconstruction;
-  el.textContent = `Slow: about ${formatSeconds(predicted / 1000)} a frame at ${p.width}×${p.height} (${what}, step ${+pl.step.toFixed(3)}). `
-    + 'The view shows a preview first and stays responsive; a larger step or a trilinear method is faster.';
+  const what = pl.pipeline === 'levoy' ? 'Levoy' : $('reconstruction').selectedOptions[0]?.textContent ?? pl.reconstruction;
+  const cubic = pl.pipeline === 'fused' && !['eq6', 'central'].includes(pl.reconstruction);
+  const advice = [pl.step < 0.5 ? 'a larger sample spacing' : null, cubic ? 'linear smoothing' : null, 'a smaller window'].filter(Boolean);
+  el.textContent = `Slow: about ${formatSeconds(predicted / 1000)} a frame at ${p.width}×${p.height} (${what}, spacing ${+pl.step.toFixed(3)}). `
+    + `The view shows a preview first and stays responsive; ${advice.join(' or ')} is faster.`;
 }
 
 function request(quality) {

@@ -41,7 +41,7 @@ export class Progress {
   }
 
   /** What the indicator says now (the status line shows it too). */
-  text_() {
+  describe() {
     const f = this.frame;
     if (!f) return '';
     const pct = Math.floor((100 * f.done) / f.bands);
@@ -55,7 +55,7 @@ export class Progress {
     if (!f || this.root.hidden) return;
     this.bar.max = f.bands;
     this.bar.value = f.done;
-    this.text.textContent = this.text_();
+    this.text.textContent = this.describe();
     this.onupdate?.(this.text.textContent);
   }
 }
