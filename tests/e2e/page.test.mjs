@@ -146,7 +146,8 @@ test('Levoy orbits on one RGBO volume while the light is kept (orbit fps printed
   const kept = await orbit(true);
   const builds = (r) => r.coarse.filter((f) => f.rgboBuilds > 0).length;
   console.log(`Levoy orbit: ${rebuilt.fps.toFixed(1)} fps rebuilding the RGBO volume every frame (${builds(rebuilt)} of ${rebuilt.coarse.length} built), `
-    + `${kept.fps.toFixed(1)} fps keeping the light (${builds(kept)} of ${kept.coarse.length} built)`);
+    + `${kept.fps.toFixed(1)} fps keeping the light (${builds(kept)} of ${kept.coarse.length} built); `
+    + `coarse frames ${kept.coarse[0].width}x${kept.coarse[0].height} at step ${kept.coarse[0].step}`);
   assert.ok(rebuilt.coarse.length >= 2 && kept.coarse.length >= 2);
   assert.equal(builds(rebuilt), rebuilt.coarse.length, 'with a headlight every orbit step rebuilds');
   assert.ok(builds(kept) <= 1, 'keeping the light, the orbit builds at most once');

@@ -66,11 +66,9 @@ export function attachGestures(el, on) {
   el.addEventListener('pointercancel', up);
   el.addEventListener('contextmenu', (e) => e.preventDefault());
 
-  let wheelEnd = 0;
   el.addEventListener('wheel', (e) => {
     e.preventDefault();
     const scale = e.deltaMode === 1 ? 16 : 1; // lines to pixels
     on.zoom(Math.exp(-e.deltaY * scale * (e.ctrlKey ? 0.01 : 0.0015)));
-    clearTimeout(wheelEnd);
   }, { passive: false });
 }

@@ -132,8 +132,9 @@ export class GradientCurve {
     g.textAlign = 'right';
     g.fillText(`${fmt(this.perMm(MAX_REFERENCE))} / mm`, w - PAD, h);
     g.textAlign = 'center';
+    g.textBaseline = 'middle';
     const label = this.reference === null ? 'off: every edge at full opacity' : `full opacity from ${fmt(this.perMm(this.reference))} / mm`;
-    g.fillText(label, w / 2, h);
+    g.fillText(label, PAD + plotW / 2, PAD + plotH * 0.62);
     c.setAttribute('aria-valuemin', '0');
     c.setAttribute('aria-valuemax', String(MAX_REFERENCE));
     c.setAttribute('aria-valuenow', String(this.reference ?? 0));
