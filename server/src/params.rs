@@ -10,9 +10,9 @@ use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use voxcast_core::histogram::Histogram;
+use voxcast_core::passes::MAX_PASSES;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB, SceneFeatures};
-use voxcast_core::passes::MAX_PASSES;
 use voxcast_core::{
     ClipPlane, Crop, Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Projection, Reconstruction,
     RenderMode, RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis, Window,
@@ -475,7 +475,11 @@ impl RenderParams {
             let preset = self.preset.unwrap_or(default);
             let tf = preset.transfer_function(histogram, hounsfield).map_err(|e| AppError {
                 code: "preset_not_applicable",
-                ..AppError::invalid("preset", e.to_string(), "a preset of the volume (GET /api/volumes: defaults.presets)")
+                ..AppError::invalid(
+                    "preset",
+                    e.to_string(),
+                    "a preset of the volume (GET /api/volumes: defaults.presets)",
+                )
             })?;
             self.transfer = Some((TransferSource::Preset(preset), tf));
         }
@@ -629,9 +633,15 @@ fn parse_mode(f: &mut Fields) -> Result<(RenderMode, f32, Option<Window>), AppEr
     let iso = match (mode, iso) {
         (RenderMode::Isosurface, Some(v)) => v as f32,
         (RenderMode::Isosurface, None) => {
-            return Err(AppError::invalid("iso", "mode=isosurface needs iso (a value in the volume's units)", "a number"));
+            return Err(AppError::invalid(
+                "iso",
+                "mode=isosurface needs iso (a value in the volume's units)",
+                "a number",
+            ));
         }
-        (_, Some(_)) => return Err(AppError::invalid("iso", "iso applies only with mode=isosurface", "mode=isosurface")),
+        (_, Some(_)) => {
+            return Err(AppError::invalid("iso", "iso applies only with mode=isosurface", "mode=isosurface"));
+        }
         (_, None) => 0.0,
     };
     let window = match (window, level) {
@@ -641,7 +651,11 @@ fn parse_mode(f: &mut Fields) -> Result<(RenderMode, f32, Option<Window>), AppEr
         }
         (Some(_), Some(_)) => {
             let field = "window";
-            return Err(AppError::invalid(field, "window and level apply only with mode=mip, minip or average", "a projection mode"));
+            return Err(AppError::invalid(
+                field,
+                "window and level apply only with mode=mip, minip or average",
+                "a projection mode",
+            ));
         }
         (Some(_), None) => return Err(AppError::invalid("level", "window needs level too", "both window and level")),
         (None, Some(_)) => return Err(AppError::invalid("window", "level needs window too", "both window and level")),
@@ -662,7 +676,11 @@ fn parse_crop(f: &mut Fields) -> Result<Crop, AppError> {
             let (lo, hi) = (parts[2 * axis], parts[2 * axis + 1]);
             if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
                 let name = ["x", "y", "z"][axis];
-                return Err(AppError::invalid("crop", format!("crop {name} = [{lo}, {hi}] is not 0 <= low < high <= 1"), box_allowed));
+                return Err(AppError::invalid(
+                    "crop",
+                    format!("crop {name} = [{lo}, {hi}] is not 0 <= low < high <= 1"),
+                    box_allowed,
+                ));
             }
             (crop.lo[axis], crop.hi[axis]) = (lo as f32, hi as f32);
         }

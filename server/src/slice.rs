@@ -34,7 +34,8 @@ pub struct Slice {
 }
 
 fn number(name: &str, s: &str) -> Result<f64, AppError> {
-    let v: f64 = s.trim().parse().map_err(|_| AppError::invalid(name, format!("{name} = `{s}` is not a number"), "a number"))?;
+    let v: f64 =
+        s.trim().parse().map_err(|_| AppError::invalid(name, format!("{name} = `{s}` is not a number"), "a number"))?;
     if !v.is_finite() || !(v as f32).is_finite() {
         return Err(AppError::invalid(name, format!("{name} = {s} is not finite"), "a finite number"));
     }
@@ -66,7 +67,11 @@ impl SliceParams {
                 "index" => {
                     let n = number("index", &v)?;
                     if n < 0.0 || n.fract() != 0.0 {
-                        return Err(AppError::invalid("index", format!("index = {v} must be a whole number >= 0"), "0..count-1"));
+                        return Err(AppError::invalid(
+                            "index",
+                            format!("index = {v} must be a whole number >= 0"),
+                            "0..count-1",
+                        ));
                     }
                     p.index = Some(n);
                 }
@@ -95,7 +100,9 @@ impl SliceParams {
                 "window_preset, or window and level",
             )),
             (Some(_), None, None) => Err(AppError::invalid("level", "window needs level", "window and level together")),
-            (None, Some(_), None) => Err(AppError::invalid("window", "level needs window", "window and level together")),
+            (None, Some(_), None) => {
+                Err(AppError::invalid("window", "level needs window", "window and level together"))
+            }
         }
     }
 
@@ -154,7 +161,8 @@ pub fn slice_png(entry: &VolumeEntry, s: &Slice) -> Result<Vec<u8>, AppError> {
     let img = render_slice(&entry.volume, s.axis, s.index, s.window)
         .map_err(|e| AppError::invalid("index", e.to_string(), "0..count-1"))?;
     let mut out = Vec::with_capacity(img.grey.len() / 2);
-    let (w, h) = (u32::try_from(img.width).map_err(AppError::internal)?, u32::try_from(img.height).map_err(AppError::internal)?);
+    let (w, h) =
+        (u32::try_from(img.width).map_err(AppError::internal)?, u32::try_from(img.height).map_err(AppError::internal)?);
     PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
         .write_image(&img.grey, w, h, image::ExtendedColorType::L8)
         .map_err(AppError::internal)?;

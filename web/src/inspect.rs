@@ -113,7 +113,13 @@ fn axis(name: &str) -> Result<SliceAxis, String> {
 
 /// Slice `index` across `axis` through the window `(width, level)`: `(image width, height, grey
 /// bytes)`.
-pub fn slice(volume: &Volume, axis_name: &str, index: u32, width: f32, level: f32) -> Result<(usize, usize, Vec<u8>), String> {
+pub fn slice(
+    volume: &Volume,
+    axis_name: &str,
+    index: u32,
+    width: f32,
+    level: f32,
+) -> Result<(usize, usize, Vec<u8>), String> {
     let a = axis(axis_name)?;
     let window = Window::new(width, level).map_err(|e| e.to_string())?;
     let img = render_slice(volume, a, index as usize, window).map_err(|e| e.to_string())?;
@@ -130,17 +136,27 @@ pub fn slice_shape(volume: &Volume, axis_name: &str) -> Result<[usize; 3], Strin
 
 /// The voxel at pixel `(column, row)` of a slice and its value: `[i, j, k, value]`, or `None`
 /// outside.
-pub fn value_at(volume: &Volume, axis_name: &str, index: u32, column: u32, row: u32) -> Result<Option<[f64; 4]>, String> {
+pub fn value_at(
+    volume: &Volume,
+    axis_name: &str,
+    index: u32,
+    column: u32,
+    row: u32,
+) -> Result<Option<[f64; 4]>, String> {
     let a = axis(axis_name)?;
-    Ok(voxel_at(volume, a, index as usize, column as usize, row as usize).map(|p| {
-        [p[0] as f64, p[1] as f64, p[2] as f64, f64::from(volume.voxel(p[0], p[1], p[2]))]
-    }))
+    Ok(voxel_at(volume, a, index as usize, column as usize, row as usize)
+        .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64, f64::from(volume.voxel(p[0], p[1], p[2]))]))
 }
 
 /// The image positions (pixels of a `params.width x params.height` frame) of the four corners of
 /// slice `index` across `axis` (the plane through the voxel centres, spanning the domain box),
 /// in order around the quad; `None` when a corner is behind the eye.
-pub fn slice_outline(volume: &Volume, params: &ViewParams, axis_name: &str, index: u32) -> Result<Option<[[f32; 2]; 4]>, String> {
+pub fn slice_outline(
+    volume: &Volume,
+    params: &ViewParams,
+    axis_name: &str,
+    index: u32,
+) -> Result<Option<[[f32; 2]; 4]>, String> {
     let a = axis(axis_name)?;
     let (camera, settings, _) = params.resolve().map_err(|e| e.to_string())?;
     let radius = volume.world_half_extent().length();
@@ -173,7 +189,8 @@ mod tests {
         assert_eq!((d.preset, d.zoom, d.modality), (core.preset.name(), core.zoom, core.modality.name()));
         assert_eq!(d.slice_planes, ["sagittal", "coronal", "axial"]);
         assert!(d.presets.iter().all(|p| p.tf.validate().is_ok()));
-        let forced = page_defaults(&v, &h, Some(Modality::Mr), Some(NamedPreset::Range(voxcast_core::Preset::HeadPhantom)));
+        let forced =
+            page_defaults(&v, &h, Some(Modality::Mr), Some(NamedPreset::Range(voxcast_core::Preset::HeadPhantom)));
         assert_eq!((forced.preset, forced.modality), ("head-phantom", "mr"));
         assert!(forced.presets.iter().any(|p| p.name == "head-phantom"));
     }

@@ -22,4 +22,5 @@ pub mod bench;
 pub mod bindings;
 pub mod inspect;
 pub mod params;
+pub mod rgbo_cache;
 pub mod session;

@@ -17,7 +17,13 @@ fn ct_hu(name: &str, bone: f32) -> VolumeEntry {
         for j in 0..ny {
             for i in 0..nx {
                 let r = ((i as f32 - 11.5).powi(2) + (j as f32 - 9.5).powi(2) + (k as f32 - 7.5).powi(2)).sqrt();
-                let base = if r < 3.0 { bone } else if r < 7.0 { 40.0 } else { -1000.0 };
+                let base = if r < 3.0 {
+                    bone
+                } else if r < 7.0 {
+                    40.0
+                } else {
+                    -1000.0
+                };
                 data.push(base + ((i * 7 + j * 3 + k) % 21) as f32 - 10.0);
             }
         }
