@@ -10,7 +10,7 @@ addr=127.0.0.1:${VOXCAST_RELIABILITY_PORT:-18089}
 token="rel-$RANDOM$RANDOM"
 log=target/reliability-server.log
 start_server() {
-  VOXCAST_ADMIN_TOKEN="$token" target/release/voxcast serve --addr "$addr" --web-dir /nonexistent \
+  VOXCAST_ADMIN_TOKEN="$token" target/release/voxcast serve --addr "$addr" --web-dir /nonexistent --store none \
     --header-timeout-ms 2000 --body-grace-ms 2000 >>"$log" 2>&1 &
   pid=$!
   for _ in $(seq 100); do

@@ -156,13 +156,23 @@ async fn openapi() -> Response {
 }
 
 async fn list_volumes(State(s): State<AppState>) -> Response {
+    // With a store: also the volumes other replicas stored (from their headers, voxels unread).
+    let state = s.clone();
+    let stored = tokio::task::spawn_blocking(move || {
+        state.volumes.sweep();
+        state.volumes.stored_only()
+    })
+    .await
+    .unwrap_or_default();
     let list = s.volumes.list();
-    let infos: Vec<_> = list.iter().map(|e| e.info()).collect();
+    let sources: Vec<_> = stored.iter().map(|(_, m)| m.source()).collect();
+    let mut infos: Vec<_> = list.iter().map(|e| e.info()).collect();
+    infos.extend(stored.iter().zip(&sources).map(|((id, m), source)| m.info(id, source)));
     axum::Json(json!({ "volumes": infos })).into_response()
 }
 
 async fn get_volume(State(s): State<AppState>, Path(id): Path<String>) -> Result<Response, AppError> {
-    let entry = s.volumes.resolve(Some(&id))?;
+    let entry = crate::resolve::resolve(&s, Some(&id)).await?;
     Ok(axum::Json(entry.info()).into_response())
 }
 
@@ -181,7 +191,7 @@ async fn volume_data(
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let entry = s.volumes.resolve(Some(&id))?;
+    let entry = crate::resolve::resolve(&s, Some(&id)).await?;
     let tag = format!("\"v-{}\"", crate::hash::hex(entry.hash));
     if if_none_match(&headers, &tag) {
         return Ok(not_modified(&tag));
@@ -231,7 +241,7 @@ async fn render_post(State(s): State<AppState>, headers: HeaderMap, body: Body) 
 async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Response, AppError> {
     let limits = crate::params::Limits { max_pixels: s.config.max_pixels };
     let mut params = RenderParams::parse(fields, &limits)?;
-    let entry = s.volumes.resolve(params.volume.as_deref())?;
+    let entry = crate::resolve::resolve(&s, params.volume.as_deref()).await?;
     params.resolve_transfer(entry.default_preset);
     let mut features_cached = false;
     if params.auto_budget_db.is_some() {

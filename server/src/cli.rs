@@ -96,6 +96,15 @@ struct ServeArgs {
     /// env VOXCAST_ADMIN_TOKEN, which keeps the token out of the process list].
     #[arg(long, value_name = "TOKEN")]
     admin_token: Option<String>,
+    /// Folder of the content-addressed volume store shared by replicas: every loaded and
+    /// uploaded volume is written there once and served again after a restart; `none` keeps
+    /// volumes in memory only [default: $XDG_DATA_HOME/voxcast/store or
+    /// ~/.local/share/voxcast/store].
+    #[arg(long, value_name = "DIR|none")]
+    store: Option<String>,
+    /// Byte budget of the volume store on disk, MiB; an upload past it gets 507.
+    #[arg(long, default_value_t = 65_536)]
+    store_max_mb: usize,
 }
 
 #[derive(Debug, Args)]
@@ -162,8 +171,34 @@ fn mib(mb: usize) -> usize {
     mb.saturating_mul(1 << 20)
 }
 
+/// The store `--store` names (the default folder when absent), or `None` for `none`.
+fn open_store(args: &ServeArgs) -> anyhow::Result<Option<crate::store::Store>> {
+    let dir = match args.store.as_deref() {
+        Some("none") => return Ok(None),
+        Some(dir) => PathBuf::from(dir),
+        None => crate::store::default_dir()
+            .context("no data folder for the default volume store (set XDG_DATA_HOME or HOME, or pass --store)")?,
+    };
+    let max = u64::try_from(mib(args.store_max_mb)).unwrap_or(u64::MAX);
+    let store = crate::store::Store::open(&dir, max)?;
+    Ok(Some(store))
+}
+
 fn serve(args: &ServeArgs) -> anyhow::Result<()> {
-    let state = AppState::with_default_volume(args.config());
+    let store = open_store(args)?;
+    let state = AppState::with_default_volume_in(args.config(), store);
+    if let Some(store) = state.volumes.store() {
+        let started = std::time::Instant::now();
+        let (loaded, skipped) = state.volumes.load_store();
+        eprintln!(
+            "voxcast: volume store {}: {loaded} volumes loaded in {:.3} s",
+            store.dir().display(),
+            started.elapsed().as_secs_f64()
+        );
+        for line in skipped {
+            eprintln!("voxcast:   not loaded: {line}");
+        }
+    }
     for path in &args.volumes {
         let room = state.volumes.max_bytes().saturating_sub(state.volumes.bytes());
         let entry = load::load_path_within(path, room)?;

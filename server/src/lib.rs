@@ -37,7 +37,9 @@ pub mod metrics;
 mod page;
 pub mod params;
 pub mod render;
+pub mod resolve;
 pub mod serve;
+pub mod store;
 pub mod volumes;
 
 pub use api::app;
@@ -181,8 +183,14 @@ impl AppState {
     /// A service with no volumes.
     #[must_use]
     pub fn new(config: Config) -> Self {
+        Self::with_store(config, None)
+    }
+
+    /// A service with no volumes in memory, backed by `store` ([`store`]) when given.
+    #[must_use]
+    pub fn with_store(config: Config, store: Option<store::Store>) -> Self {
         Self(Arc::new(Shared {
-            volumes: Registry::new(config.max_volume_bytes),
+            volumes: Registry::with_store(config.max_volume_bytes, store),
             cache: cache::RgboCache::new(config.rgbo_cache_bytes),
             features: features::FeatureCache::default(),
             metrics: metrics::Metrics::default(),
@@ -202,7 +210,13 @@ impl AppState {
     /// A service holding the embedded head phantom (id `head-phantom`).
     #[must_use]
     pub fn with_default_volume(config: Config) -> Self {
-        let state = Self::new(config);
+        Self::with_default_volume_in(config, None)
+    }
+
+    /// [`AppState::with_default_volume`] backed by `store` when given.
+    #[must_use]
+    pub fn with_default_volume_in(config: Config, store: Option<store::Store>) -> Self {
+        let state = Self::with_store(config, store);
         // The embedded volume is 1 MB; only a budget below that could refuse it.
         if let Err(e) = state.volumes.insert(head_phantom_entry()) {
             eprintln!("voxcast: the embedded head phantom was not loaded: {e}");

@@ -179,7 +179,9 @@ pub async fn delete_volume(
             }
         }
     }
-    s.volumes.remove(&id)?;
+    // With a store this writes and syncs a folder: off the async threads.
+    let state = s.clone();
+    tokio::task::spawn_blocking(move || state.volumes.remove(&id)).await.map_err(AppError::internal)??;
     Ok(StatusCode::NO_CONTENT.into_response())
 }
 
@@ -296,7 +298,9 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
             "positive spacings within a factor of 1000 of each other, extent representable in f32",
         )
     })?;
-    let inserted = s.volumes.insert(entry)?;
+    // With a store the volume is written and synced before it is served: off the async threads.
+    let state = s.clone();
+    let inserted = tokio::task::spawn_blocking(move || state.volumes.insert(entry)).await.map_err(AppError::internal)??;
     let status = if matches!(inserted, Inserted::New(_)) { StatusCode::CREATED } else { StatusCode::OK };
     let entry = inserted.entry();
     let location = format!("/api/volumes/{}", entry.id);

@@ -113,6 +113,8 @@ impl VolumeEntry {
 struct Inner {
     entries: Vec<Arc<VolumeEntry>>,
     bytes: usize,
+    /// Ids of the entries that are also in the store (so may be dropped and reloaded).
+    stored: std::collections::HashSet<String>,
 }
 
 /// Bytes a volume is charged in the registry besides its voxels (id, name, notes, macrocells'
@@ -144,6 +146,8 @@ impl Inserted {
 pub struct Registry {
     inner: RwLock<Inner>,
     max_bytes: usize,
+    /// The shared volume store every non-embedded volume is written to ([`crate::store`]).
+    store: Option<crate::store::Store>,
 }
 
 /// Bytes a volume is charged.
@@ -155,7 +159,20 @@ pub fn charged_bytes(volume: &Volume) -> usize {
 impl Registry {
     #[must_use]
     pub fn new(max_bytes: usize) -> Self {
-        Self { inner: RwLock::default(), max_bytes }
+        Self { inner: RwLock::default(), max_bytes, store: None }
+    }
+
+    /// A registry backed by `store` (see [`crate::store`]): inserts are written through it, ids
+    /// come from it, and volumes other processes stored are found in it.
+    #[must_use]
+    pub fn with_store(max_bytes: usize, store: Option<crate::store::Store>) -> Self {
+        Self { inner: RwLock::default(), max_bytes, store }
+    }
+
+    /// The volume store, if any.
+    #[must_use]
+    pub fn store(&self) -> Option<&crate::store::Store> {
+        self.store.as_ref()
     }
 
     fn read(&self) -> std::sync::RwLockReadGuard<'_, Inner> {
@@ -260,9 +277,34 @@ impl Registry {
     /// Adds `entry` under a fresh id derived from its name (`CThead` gives `cthead`, then
     /// `cthead-2`...), or returns the volume already holding the same content. Fails, changing
     /// nothing, when the budget would be exceeded.
-    pub fn insert(&self, mut entry: VolumeEntry) -> Result<Inserted, AppError> {
+    pub fn insert(&self, entry: VolumeEntry) -> Result<Inserted, AppError> {
+        let Some(store) = self.store.as_ref().filter(|_| entry.source != Source::Embedded) else {
+            return self.insert_as(entry, None);
+        };
+        if let Some(same) = self.read().entries.iter().find(|e| e.hash == entry.hash && e.volume == entry.volume) {
+            return Ok(Inserted::Existing(same.clone()));
+        }
+        self.check_room(charged_bytes(&entry.volume))?;
+        // Written (once per content) before it is served; the id is the store's, shared by every
+        // process using it. Ids held here but not stored (embedded volumes) are not handed out.
+        let taken = |id: &str| {
+            let inner = self.read();
+            inner.entries.iter().any(|e| e.id == id) && !inner.stored.contains(id)
+        };
+        let put = store.put(&entry, &slug(&entry.name), taken).map_err(crate::store::app_error)?;
+        match self.insert_as(entry, Some(put.id))? {
+            Inserted::New(e) if !put.new => Ok(Inserted::Existing(e)),
+            other => Ok(other),
+        }
+    }
+
+    /// Inserts under `stored_id` (a store-backed volume) or a fresh id.
+    fn insert_as(&self, mut entry: VolumeEntry, stored_id: Option<String>) -> Result<Inserted, AppError> {
         let mut inner = self.write();
         if let Some(same) = inner.entries.iter().find(|e| e.hash == entry.hash && e.volume == entry.volume) {
+            return Ok(Inserted::Existing(same.clone()));
+        }
+        if let Some(same) = stored_id.as_ref().and_then(|id| inner.entries.iter().find(|e| &e.id == id)) {
             return Ok(Inserted::Existing(same.clone()));
         }
         let size = charged_bytes(&entry.volume);
@@ -276,13 +318,22 @@ impl Registry {
                 format!("at most {} bytes more", self.max_bytes.saturating_sub(inner.bytes)),
             ));
         }
-        let base = slug(&entry.name);
-        let mut id = base.clone();
-        let mut n = 2;
-        while inner.entries.iter().any(|e| e.id == id) {
-            id = format!("{base}-{n}");
-            n += 1;
-        }
+        let id = match stored_id {
+            Some(id) => {
+                inner.stored.insert(id.clone());
+                id
+            }
+            None => {
+                let base = slug(&entry.name);
+                let mut id = base.clone();
+                let mut n = 2;
+                while inner.entries.iter().any(|e| e.id == id) {
+                    id = format!("{base}-{n}");
+                    n += 1;
+                }
+                id
+            }
+        };
         entry.id = id;
         let entry = Arc::new(entry);
         inner.bytes += size;
@@ -292,7 +343,22 @@ impl Registry {
 
     /// Removes the volume `id`, freeing its bytes (renders and downloads in flight keep their
     /// own reference until they end). Embedded volumes are not removed.
-    pub fn remove(&self, id: &str) -> Result<Arc<VolumeEntry>, AppError> {
+    /// With a store, removes it from the store too (every process sharing it stops serving it:
+    /// [`Registry::sweep`]); `None` when it was only in the store.
+    pub fn remove(&self, id: &str) -> Result<Option<Arc<VolumeEntry>>, AppError> {
+        if let Some(store) = &self.store {
+            let embedded = self.get(id).is_some_and(|e| e.source == Source::Embedded);
+            if !embedded && store.remove(id).map_err(crate::store::app_error)? {
+                let mut inner = self.write();
+                inner.stored.remove(id);
+                if let Some(i) = inner.entries.iter().position(|e| e.id == id) {
+                    let entry = inner.entries.remove(i);
+                    inner.bytes = inner.bytes.saturating_sub(charged_bytes(&entry.volume));
+                    return Ok(Some(entry));
+                }
+                return Ok(None);
+            }
+        }
         let mut inner = self.write();
         let Some(i) = inner.entries.iter().position(|e| e.id == id) else {
             let ids: Vec<String> = inner.entries.iter().map(|e| e.id.clone()).collect();
@@ -311,7 +377,90 @@ impl Registry {
         }
         let entry = inner.entries.remove(i);
         inner.bytes = inner.bytes.saturating_sub(charged_bytes(&entry.volume));
-        Ok(entry)
+        Ok(Some(entry))
+    }
+}
+
+/// The store-backed side of the registry: volumes other processes wrote, loaded on demand.
+impl Registry {
+    /// Drops the in-memory copies of stored volumes whose name left the store (another process
+    /// deleted them), so every replica stops serving a deleted volume at its next request.
+    pub fn sweep(&self) {
+        let Some(store) = &self.store else { return };
+        let stored: Vec<Arc<VolumeEntry>> = {
+            let inner = self.read();
+            inner.entries.iter().filter(|e| inner.stored.contains(&e.id)).cloned().collect()
+        };
+        for e in stored {
+            if store.key_of(&e.id) != Some(crate::store::store_key(&e)) {
+                let mut inner = self.write();
+                if let Some(i) = inner.entries.iter().position(|x| Arc::ptr_eq(x, &e)) {
+                    inner.entries.remove(i);
+                    inner.stored.remove(&e.id);
+                    inner.bytes = inner.bytes.saturating_sub(charged_bytes(&e.volume));
+                }
+            }
+        }
+    }
+
+    /// Stored volumes not in memory here, with their headers and metadata (no voxels read).
+    /// Corrupt ones are reported, moved aside and left out.
+    #[must_use]
+    pub fn stored_only(&self) -> Vec<(String, crate::store::StoredMeta)> {
+        let Some(store) = &self.store else { return Vec::new() };
+        let names = store.names().unwrap_or_else(|e| {
+            eprintln!("voxcast: {e}");
+            Vec::new()
+        });
+        names
+            .into_iter()
+            .filter(|(id, _)| self.get(id).is_none())
+            .filter_map(|(id, key)| store.meta(key).ok().map(|m| (id, m)))
+            .collect()
+    }
+
+    /// The volume `id` from memory, else loaded from the store (verified) and kept; `None` when
+    /// neither has it. Reads the whole file: call it from a blocking thread.
+    pub fn load_stored(&self, id: &str) -> Result<Option<Arc<VolumeEntry>>, AppError> {
+        if let Some(e) = self.get(id) {
+            return Ok(Some(e));
+        }
+        let Some(store) = &self.store else { return Ok(None) };
+        let Some(key) = store.key_of(id) else { return Ok(None) };
+        let meta = store.meta(key).map_err(crate::store::app_error)?;
+        let need = usize::try_from(meta.voxel_bytes).unwrap_or(usize::MAX).saturating_add(ENTRY_OVERHEAD_BYTES);
+        self.check_room(need).map_err(|e| AppError {
+            message: format!("volume `{id}` is in the shared store, but {}", e.message),
+            ..e
+        })?;
+        let (entry, _) = match store.load(id) {
+            Ok(loaded) => loaded,
+            Err(crate::store::StoreError::NotFound(_)) => return Ok(None),
+            Err(e) => return Err(crate::store::app_error(e)),
+        };
+        match self.insert_as(entry, Some(id.to_owned()))? {
+            Inserted::New(e) | Inserted::Existing(e) => Ok(Some(e)),
+        }
+    }
+
+    /// Loads every stored volume that fits the budget, oldest name first (at start-up): how many
+    /// were loaded, and one line for each that was not (corrupt, or past the budget; those past
+    /// the budget are still listed and load on demand when room is made).
+    pub fn load_store(&self) -> (usize, Vec<String>) {
+        let Some(store) = &self.store else { return (0, Vec::new()) };
+        let names = match store.names() {
+            Ok(n) => n,
+            Err(e) => return (0, vec![e.to_string()]),
+        };
+        let (mut loaded, mut skipped) = (0, Vec::new());
+        for (id, _) in names {
+            match self.load_stored(&id) {
+                Ok(Some(_)) => loaded += 1,
+                Ok(None) => {}
+                Err(e) => skipped.push(format!("`{id}`: {}", e.message)),
+            }
+        }
+        (loaded, skipped)
     }
 }
 

@@ -60,7 +60,9 @@ export async function waitForHealth(url, ms) {
 export async function startViewer({ serverArgs = [], viewport = { width: 1100, height: 720 }, deviceScaleFactor = 1 } = {}) {
   const port = await freePort();
   const base = `http://127.0.0.1:${port}`;
-  const server = spawn(SERVER_BIN, ['serve', '--addr', `127.0.0.1:${port}`, '--web-dir', WEB_DIR, ...serverArgs], {
+  // In-memory volumes unless a test names a store: runs must not see each other's uploads.
+  const store = serverArgs.includes('--store') ? [] : ['--store', 'none'];
+  const server = spawn(SERVER_BIN, ['serve', '--addr', `127.0.0.1:${port}`, '--web-dir', WEB_DIR, ...store, ...serverArgs], {
     cwd: ROOT,
     stdio: ['ignore', 'inherit', 'inherit'],
   });

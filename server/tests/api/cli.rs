@@ -48,7 +48,7 @@ fn serve_is_the_default_and_stops_on_sigterm() {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("cube_4x4x4_uint8.raw"), [7u8; 64]).unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_voxcast"))
-        .args(["--addr", "127.0.0.1:0", "--web-dir", "/nonexistent", "--volume"])
+        .args(["--addr", "127.0.0.1:0", "--web-dir", "/nonexistent", "--store", "none", "--volume"])
         .arg(dir.join("cube_4x4x4_uint8.raw"))
         .stderr(std::process::Stdio::piped())
         .spawn()
