@@ -12,7 +12,7 @@
 //! it once: the others wait for the first build and then reuse it.
 
 use std::sync::{Arc, Mutex, PoisonError};
-use voxcast_core::{RgboKey, RgboVolume};
+use voxcast_core::{RgboKey, RgboPrecision, RgboVolume};
 
 #[derive(Debug)]
 struct Entry {
@@ -122,6 +122,27 @@ impl RgboCache {
         let last_used = inner.tick;
         inner.bytes += bytes;
         inner.entries.push(Entry { volume, key: rgbo.key.clone(), rgbo, bytes, last_used });
+    }
+
+    /// Refuses (413 naming `pipeline`) a Levoy render whose RGBO volume of `voxels` voxels at
+    /// `precision` would exceed the whole cache budget: building it would allocate that much for
+    /// one frame, outside any bound. Checked before anything is built.
+    pub fn admit(&self, voxels: usize, precision: RgboPrecision) -> Result<(), crate::AppError> {
+        let need = voxels.saturating_mul(precision.voxel_bytes());
+        if need > self.budget {
+            return Err(crate::AppError::too_large(
+                "pipeline",
+                format!(
+                    "Levoy's pipeline needs an RGBO volume of {need} bytes ({voxels} voxels at {} bytes, rgbo={}) for this \
+                     volume, more than this server's RGBO budget of {} bytes (--rgbo-cache-mb)",
+                    precision.voxel_bytes(),
+                    precision.name(),
+                    self.budget
+                ),
+                "pipeline=fused (no intermediate volume), rgbo=u8, or a larger --rgbo-cache-mb",
+            ));
+        }
+        Ok(())
     }
 
     #[must_use]

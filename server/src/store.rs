@@ -449,7 +449,7 @@ impl Store {
             _ => io_err(&self.dir)(e),
         })?;
         let file_bytes = f.metadata().map_err(io_err(&self.dir))?.len();
-        let meta = read_meta(&mut f, key, file_bytes).map_err(|reason| self.quarantine(&path, reason))?;
+        let meta = read_meta(&mut f, key, file_bytes).map_err(|reason| self.quarantine(&path, key, reason))?;
         self.metas.lock().unwrap_or_else(PoisonError::into_inner).insert(key, meta.clone());
         Ok(meta)
     }
@@ -473,15 +473,16 @@ impl Store {
             }
             Ok((entry, meta))
         });
-        let (mut entry, meta) = loaded.map_err(|reason| self.quarantine(&path, reason))?;
+        let (mut entry, meta) = loaded.map_err(|reason| self.quarantine(&path, key, reason))?;
         entry.id = id.to_owned();
         self.metas.lock().unwrap_or_else(PoisonError::into_inner).insert(key, meta.clone());
         Ok((entry, meta))
     }
 
     /// Reports a corrupt object and moves it to `corrupt/` so no process serves it again.
-    fn quarantine(&self, path: &Path, reason: String) -> StoreError {
+    fn quarantine(&self, path: &Path, key: u128, reason: String) -> StoreError {
         self.corrupt.fetch_add(1, Ordering::Relaxed);
+        self.metas.lock().unwrap_or_else(PoisonError::into_inner).remove(&key);
         let err = StoreError::Corrupt { path: path.display().to_string(), reason };
         eprintln!("voxcast: {err}; moved to corrupt/ and skipped");
         if let Some(name) = path.file_name() {

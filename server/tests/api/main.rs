@@ -15,3 +15,5 @@ mod slow_clients;
 mod socket;
 mod upload;
 mod volumes;
+mod store;
+mod scale;
