@@ -30,4 +30,12 @@ if [ "${VOXCAST_SKIP_BROWSER:-0}" != 1 ]; then
     (cd tests/e2e && { [ -d node_modules ] || npm install --no-audit --no-fund --loglevel=error; })
   fi
 fi
+step "nginx (the cluster test's load balancer, Debian's package; run as the user, no service)"
+if ! command -v nginx >/dev/null && [ ! -x /usr/sbin/nginx ]; then
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq nginx >/dev/null
+  # The package starts a system service on port 80; the cluster runs its own nginx instead.
+  if command -v systemctl >/dev/null; then $SUDO systemctl disable --now nginx >/dev/null 2>&1 || true; fi
+  $SUDO nginx -s stop >/dev/null 2>&1 || true
+fi
 echo "setup done"

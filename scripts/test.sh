@@ -37,6 +37,9 @@ step "core tests on wasm32 in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
   cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
+step "cluster: 3 replicas sharing a volume store behind nginx, one killed under load"
+PATH="$PATH:/usr/sbin" ./scripts/cluster-test.sh
+
 if [ -x scripts/e2e.sh ]; then
   step "browser end-to-end test"
   ./scripts/e2e.sh

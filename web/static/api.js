@@ -80,7 +80,8 @@ export function renderBody(volumeId, p) {
 export async function serverRender(volumeId, params) {
   const res = await fetch('api/render', {
     method: 'POST',
-    headers: { 'content-type': 'application/json', accept: 'image/png' },
+    // X-Voxcast-Volume: a load balancer routes by it (scripts/cluster-lib.sh), as GETs by ?volume=.
+    headers: { 'content-type': 'application/json', accept: 'image/png', 'x-voxcast-volume': volumeId },
     body: JSON.stringify(renderBody(volumeId, params)),
   });
   if (!res.ok) throw new Error(`POST /api/render: ${res.status} ${await errorText(res)}`);
