@@ -158,13 +158,24 @@ async fn openapi() -> Response {
 }
 
 async fn list_volumes(State(s): State<AppState>) -> Response {
+    // With a store: also the volumes other replicas stored (from their headers, voxels unread).
+    let state = s.clone();
+    let stored = tokio::task::spawn_blocking(move || {
+        state.volumes.sweep();
+        state.volumes.stored_only()
+    })
+    .await
+    .unwrap_or_default();
     let list = s.volumes.list();
-    let infos: Vec<_> = list.iter().map(|e| e.info()).collect();
+    let sources: Vec<_> = stored.iter().map(|(_, m)| m.source()).collect();
+    let mut infos: Vec<serde_json::Value> =
+        list.iter().map(|e| serde_json::to_value(e.info()).unwrap_or_default()).collect();
+    infos.extend(stored.iter().zip(&sources).map(|((id, m), source)| m.info(id, source)));
     axum::Json(json!({ "volumes": infos })).into_response()
 }
 
 async fn get_volume(State(s): State<AppState>, Path(id): Path<String>) -> Result<Response, AppError> {
-    let entry = s.volumes.resolve(Some(&id))?;
+    let entry = crate::resolve::resolve(&s, Some(&id)).await?;
     Ok(axum::Json(entry.info()).into_response())
 }
 
@@ -177,7 +188,7 @@ async fn presets(State(s): State<AppState>, uri: Uri) -> Result<Response, AppErr
     let mut volume = None;
     for (k, v) in pairs {
         match k.as_str() {
-            "volume" if volume.is_none() => volume = Some(s.volumes.resolve(Some(&v))?),
+            "volume" if volume.is_none() => volume = Some(crate::resolve::resolve(&s, Some(&v)).await?),
             "volume" => return Err(AppError::invalid("volume", "`volume` is given more than once", "one value")),
             other => return Err(AppError::unknown_parameter(other, &["volume"])),
         }
@@ -210,7 +221,7 @@ async fn slice_get(State(s): State<AppState>, uri: Uri, headers: HeaderMap) -> R
     let Query(pairs) = Query::<Vec<(String, String)>>::try_from_uri(&uri)
         .map_err(|e| AppError::bad_request("malformed_query", format!("the query string is malformed: {e}")))?;
     let params = crate::slice::SliceParams::parse(pairs)?;
-    let entry = s.volumes.resolve(params.volume.as_deref())?;
+    let entry = crate::resolve::resolve(&s, params.volume.as_deref()).await?;
     let slice = params.resolve(&entry)?;
     let tag = crate::slice::slice_etag(&entry, &slice);
     if if_none_match(&headers, &tag) {
@@ -249,7 +260,7 @@ async fn volume_data(
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let entry = s.volumes.resolve(Some(&id))?;
+    let entry = crate::resolve::resolve(&s, Some(&id)).await?;
     let tag = format!("\"v-{}\"", crate::hash::hex(entry.hash));
     if if_none_match(&headers, &tag) {
         return Ok(not_modified(&tag));
@@ -299,7 +310,7 @@ async fn render_post(State(s): State<AppState>, headers: HeaderMap, body: Body) 
 async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Response, AppError> {
     let limits = crate::params::Limits { max_pixels: s.config.max_pixels };
     let mut params = RenderParams::parse(fields, &limits)?;
-    let entry = s.volumes.resolve(params.volume.as_deref())?;
+    let entry = crate::resolve::resolve(&s, params.volume.as_deref()).await?;
     params.resolve_transfer_for(&entry)?;
     let mut features_cached = false;
     if params.auto_budget_db.is_some() {
@@ -322,6 +333,9 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         && params.settings.reconstruction == voxcast_core::Reconstruction::CubicBSplinePrefiltered
     {
         s.volumes.admit_bspline(&entry)?;
+    }
+    if params.settings.pipeline == voxcast_core::Pipeline::Levoy {
+        s.cache.admit(entry.volume.voxel_count(), params.settings.rgbo_precision)?;
     }
     let tag = etag(&entry, &params);
     if if_none_match(headers, &tag) {
