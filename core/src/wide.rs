@@ -54,13 +54,18 @@ impl<const N: usize> F32s<N> {
         self.zip(o, |a, b| if a < b { a } else { b })
     }
 
-    /// Truncation of values in `[0, 2^31)`, exact.
+    /// Truncation of values in `[0, 2^23)`, exact: `r = (v + 2^23) - 2^23` is `v` rounded to
+    /// a whole number, one less where that rounded up. Four vector instructions, where `as i32`
+    /// (saturating) does not vectorise well.
     #[inline(always)]
     #[must_use]
     pub fn trunc_small(self) -> Self {
+        const TWO_23: f32 = 8_388_608.0;
         let mut out = [0.0; N];
         for l in 0..N {
-            out[l] = self.0[l] as i32 as f32;
+            let v = self.0[l];
+            let r = (v + TWO_23) - TWO_23;
+            out[l] = if r > v { r - 1.0 } else { r };
         }
         Self(out)
     }
@@ -186,25 +191,10 @@ impl Lattice {
         }
         let kf = F32s(kf);
         let strides = [1, self.stride_y as u32, self.stride_z as u32];
-        let axis = |start: f32, delta: f32, max: f32| {
-            let p = F32s::splat(start) + F32s::splat(delta) * kf;
-            let top = F32s::splat(max);
-            let q = p.max(F32s::splat(0.0)).min(top);
-            let last_cell = F32s::splat((max - 1.0).max(0.0));
-            let t = q.trunc_small().min(last_cell);
-            let mut whole = [0.0; N];
-            let mut far = [false; N];
-            for l in 0..N {
-                whole[l] = if p.0[l] > max { max } else { t.0[l] };
-                far[l] = p.0[l] >= 0.0 && whole[l] < max;
-            }
-            let whole = F32s(whole);
-            (whole.whole(), far, q - whole)
-        };
         let axes = [
-            axis(ray.start.x, ray.delta.x, self.max.x),
-            axis(ray.start.y, ray.delta.y, self.max.y),
-            axis(ray.start.z, ray.delta.z, self.max.z),
+            locate_axis(kf, ray.start.x, ray.delta.x, self.max.x),
+            locate_axis(kf, ray.start.y, ray.delta.y, self.max.y),
+            locate_axis(kf, ray.start.z, ray.delta.z, self.max.z),
         ];
         let mut base = [0u32; N];
         let mut d = [[0u32; N]; 3];
@@ -220,15 +210,38 @@ impl Lattice {
     }
 }
 
+/// One axis of [`Lattice::locate_n`]: the cell origins, whether each has a far corner, and the
+/// fractions. A function, not a closure: a closure is compiled on its own, without the target
+/// features of the dispatch function that inlines its caller.
+#[inline(always)]
+fn locate_axis<const N: usize>(kf: F32s<N>, start: f32, delta: f32, max: f32) -> ([u32; N], [bool; N], F32s<N>) {
+    let p = F32s::splat(start) + F32s::splat(delta) * kf;
+    let top = F32s::splat(max);
+    let q = p.max(F32s::splat(0.0)).min(top);
+    let last_cell = F32s::splat((max - 1.0).max(0.0));
+    let t = q.trunc_small().min(last_cell);
+    let mut whole = [0.0; N];
+    let mut far = [false; N];
+    for l in 0..N {
+        whole[l] = if p.0[l] > max { max } else { t.0[l] };
+        far[l] = p.0[l] >= 0.0 && whole[l] < max;
+    }
+    let whole = F32s(whole);
+    (whole.whole(), far, q - whole)
+}
+
 /// `value(index)` of every lane's eight corners, one `F32s` per corner.
 #[inline(always)]
 #[must_use]
-pub fn gather_n<const N: usize>(at: &LocatedN<N>, mut value: impl FnMut(usize) -> f32) -> [F32s<N>; 8] {
+pub fn gather_n<const N: usize, T: Voxel>(at: &LocatedN<N>, data: &[T]) -> [F32s<N>; 8] {
+    // Every index is inside already (the cell location clamps); the `min` proves it to the
+    // compiler once per vector instead of a bounds check per load.
+    let last = data.len().saturating_sub(1) as u32;
     let mut c = [F32s([0.0; N]); 8];
     for (corner, lanes) in c.iter_mut().enumerate() {
         let index = at.corner(corner);
         for l in 0..N {
-            lanes.0[l] = value(index[l] as usize);
+            lanes.0[l] = data[index[l].min(last) as usize].to_f32();
         }
     }
     c
@@ -251,7 +264,7 @@ impl<const N: usize> CellsN<N> {
     #[must_use]
     pub fn gather<T: Voxel>(data: &[T], lattice: &Lattice, ray: &RaySegment, k: u32) -> Self {
         let at = lattice.locate_n::<N>(ray, k);
-        let c = gather_n(&at, |i| data[i].to_f32());
+        let c = gather_n(&at, data);
         let f = &at.f;
         let edges =
             [lerp_n(c[0], c[1], f[0]), lerp_n(c[2], c[3], f[0]), lerp_n(c[4], c[5], f[0]), lerp_n(c[6], c[7], f[0])];

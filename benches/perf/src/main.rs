@@ -24,7 +24,8 @@ use std::path::PathBuf;
 use suite::Config;
 
 const USAGE: &str = "usage: perf [vtk] [--quick] [--out DIR] [--data DIR | --no-data] [--frames N] [--no-vtk | --vtk] \
-                     [--only SECTION,...]\n  sections: scenes simd optimisations classify volume-size image-size threads memory vtk";
+                     [--only SECTION,...] [--chromium BENCH.json]\n  sections: scenes simd-paths simd optimisations classify \
+                     volume-size image-size threads memory vtk";
 
 struct Args {
     cfg: Config,
@@ -62,6 +63,7 @@ fn parse(mut argv: impl Iterator<Item = String>) -> Result<Args, String> {
                     return Err(format!("unknown section {bad}\n{USAGE}"));
                 }
             }
+            "--chromium" => cfg.chromium = Some(PathBuf::from(value("--chromium")?)),
             "--mem-child" => mem_child = Some(it.by_ref().take(5).collect()),
             "-h" | "--help" => return Err(USAGE.to_owned()),
             other => return Err(format!("unknown argument {other}\n{USAGE}")),
@@ -131,15 +133,29 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
     let results = if cfg.wants("scenes") { suite::scenes(cfg, &sources) } else { Vec::new() };
     let scenes_load = loads(&scenes_load, started);
     let (vtk_load, started) = (machine::load_average(), std::time::Instant::now());
-    let vtk = (cfg.vtk && cfg.wants("vtk")).then(|| {
-        eprintln!("vtk: side by side");
-        std::fs::create_dir_all(&cfg.out).map_err(|e| e.to_string()).and_then(|()| {
-            vtk::compare(ct, if cfg.quick { 128 } else { 512 }, 0.5, cfg.vtk_frames, cfg.vtk_rounds, &cfg.out)
-        })
+    // The goal's three transfer functions, each side by side with VTK in its own alternating run.
+    let vtk: Option<Vec<Result<vtk::Comparison, String>>> = (cfg.vtk && cfg.wants("vtk")).then(|| {
+        suite::VTK_PRESETS
+            .iter()
+            .map(|&preset| {
+                eprintln!("vtk: side by side, {}", preset.name());
+                std::fs::create_dir_all(&cfg.out).map_err(|e| e.to_string()).and_then(|()| {
+                    vtk::compare(
+                        ct,
+                        preset,
+                        if cfg.quick { 128 } else { 512 },
+                        0.5,
+                        cfg.vtk_frames,
+                        cfg.vtk_rounds,
+                        &cfg.out,
+                    )
+                })
+            })
+            .collect()
     });
     let vtk_load = loads(&vtk_load, started);
     if cfg.wants("scenes") {
-        section("Goals of issue 7", suite::goals(&results, vtk.as_ref()));
+        section("Goals of issues 7 and 13", suite::goals(&results, vtk.as_deref(), cfg.chromium.as_deref()));
         let n = cfg.frames;
         section(
             "Standard scene set",
@@ -155,6 +171,9 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
                 suite::scenes_table(&results)
             ),
         );
+    }
+    if cfg.wants("simd-paths") {
+        section("SIMD paths chosen at run time", measured(&mut || suite::simd_paths(cfg, &sources)));
     }
     if cfg.wants("simd") {
         section("Four-lane sampling against the scalar loop", measured(&mut || suite::simd(cfg, &sources)));
@@ -198,8 +217,17 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
     }
     if cfg.wants("vtk") {
         let text = match &vtk {
-            Some(Ok(c)) => c.markdown.clone() + &vtk_load,
-            Some(Err(e)) => format!("VTK could not be run: {e}\n"),
+            Some(all) => {
+                let parts: Vec<String> = all
+                    .iter()
+                    .zip(suite::VTK_PRESETS)
+                    .map(|(c, preset)| match c {
+                        Ok(c) => format!("### {}\n\n{}", preset.name(), c.markdown),
+                        Err(e) => format!("### {}\n\nVTK could not be run: {e}\n", preset.name()),
+                    })
+                    .collect();
+                parts.join("\n") + &vtk_load
+            }
             None => "Skipped (`--quick` skips VTK unless `--vtk` is given; `--no-vtk`).\n".to_owned(),
         };
         section("Side by side with VTK", text);
@@ -208,11 +236,14 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
     let date = machine::today();
     let mut doc = format!(
         "# Performance report {date}{}\n\n\
-         - command: `perf {}`\n- machine: {}\n- commit: `{}`\n- toolchain: {}, profile: {}\n\
+         - command: `perf {}`\n- machine: {}\n- SIMD path taken (run-time detection): **{}** (this CPU runs: {})\n\
+         - commit: `{}`\n- toolchain: {}, profile: {}\n\
          - load average (1, 5, 15 min) at start: {load_start}; at end: {}\n- wall time of the run: {:.0} s\n",
         if cfg.quick { " (--quick)" } else { "" },
         std::env::args().skip(1).collect::<Vec<_>>().join(" "),
         machine::cpu(),
+        voxcast_core::SimdPath::detect(),
+        voxcast_core::SimdPath::available().iter().map(|p| p.name()).collect::<Vec<_>>().join(", "),
         machine::commit(&repo),
         machine::rustc(),
         if cfg!(debug_assertions) { "debug assertions ON (numbers are not representative)" } else { "release" },

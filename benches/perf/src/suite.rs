@@ -32,6 +32,9 @@ pub struct Config {
     pub vtk_rounds: usize,
     /// Only these sections (all when empty).
     pub only: Vec<String>,
+    /// The browser benchmark's results (`bench.json` of `scripts/e2e.sh`'s benchmark page in
+    /// headless Chromium), for the goal's wasm-over-native row.
+    pub chromium: Option<PathBuf>,
 }
 
 impl Config {
@@ -51,6 +54,7 @@ impl Config {
             vtk_frames: 12,
             vtk_rounds: 2,
             only: Vec::new(),
+            chromium: None,
         }
     }
 
@@ -79,8 +83,21 @@ impl Config {
 }
 
 /// Sections a run can be limited to with `--only`.
-pub const SECTIONS: [&str; 9] =
-    ["scenes", "simd", "optimisations", "classify", "volume-size", "image-size", "threads", "memory", "vtk"];
+pub const SECTIONS: [&str; 10] = [
+    "scenes",
+    "simd-paths",
+    "simd",
+    "optimisations",
+    "classify",
+    "volume-size",
+    "image-size",
+    "threads",
+    "memory",
+    "vtk",
+];
+
+/// The transfer functions the goal compares with VTK.
+pub const VTK_PRESETS: [Preset; 3] = [Preset::CtSkin, Preset::CtBone, Preset::CtSkinBone];
 
 /// A figure read off a run.
 type Metric = fn(&Run) -> f64;
@@ -225,7 +242,11 @@ pub fn scenes_table(results: &[SceneResult]) -> String {
 
 /// The issue's three goals, from the first CT-head scene with the skin transfer function.
 #[must_use]
-pub fn goals(results: &[SceneResult], vtk: Option<&Result<vtk::Comparison, String>>) -> String {
+pub fn goals(
+    results: &[SceneResult],
+    vtk: Option<&[Result<vtk::Comparison, String>]>,
+    chromium: Option<&std::path::Path>,
+) -> String {
     let Some(r) = results.iter().find(|r| r.key == "ct-head" && r.preset == Preset::CtSkin) else {
         return "Not measured: the scene set was not run.\n".to_owned();
     };
@@ -233,41 +254,111 @@ pub fn goals(results: &[SceneResult], vtk: Option<&Result<vtk::Comparison, Strin
     let n = r.fused_all.threads;
     let scene = format!("{}, {1}x{1}, step {2}, {3}, shading on", r.volume, r.size, r.step, r.preset.name());
     let goal_scene = r.size == 512 && r.step == 0.5;
-    let vtk_line = match vtk {
-        Some(Ok(c)) => format!(
-            "{}x: VTK's median frame {} ms, ours {} ms (goal: 2x or more) — **{}**",
-            sig(c.ratio),
-            ms(c.vtk_frame),
-            ms(c.ours_frame),
-            if c.ratio >= 2.0 { "met" } else { "missed" }
+    let verdict = |ok: bool| if ok { "met" } else { "missed" };
+    let vtk_rows: String = match vtk {
+        Some(all) => all
+            .iter()
+            .zip(VTK_PRESETS)
+            .map(|(c, preset)| match c {
+                Ok(c) => format!(
+                    "| VTK's median frame over ours, {} (same run, alternating) | {}x: VTK {} ms, ours {} ms | 2x | **{}** |\n",
+                    preset.name(),
+                    sig(c.ratio),
+                    ms(c.vtk_frame),
+                    ms(c.ours_frame),
+                    verdict(c.ratio >= 2.0)
+                ),
+                Err(e) => format!("| VTK's median frame over ours, {} | not measured: {e} | 2x | |\n", preset.name()),
+            })
+            .collect(),
+        None => "| VTK's median frame over ours | not measured in this run (VTK comparison skipped) | 2x | |\n".to_owned(),
+    };
+    let big =
+        results.iter().find(|b| b.key == "ct-head" && b.preset == Preset::CtSkin && b.size == 1024 && b.step == r.step);
+    let big_row = match big {
+        Some(b) => {
+            let f = 1.0 / b.fused_all.frame();
+            format!(
+                "| 1024x1024, same scene, {} threads | {} fps ({} ms) | 8 fps | **{}** |\n",
+                b.fused_all.threads,
+                sig(f),
+                ms(b.fused_all.frame()),
+                verdict(f >= 8.0)
+            )
+        }
+        None => "| 1024x1024, same scene | not measured in this run | 8 fps | |\n".to_owned(),
+    };
+    let chromium_row = match chromium.map(chromium_ratio) {
+        Some(Ok((wasm, native, ratio))) => format!(
+            "| wasm in headless Chromium (one worker) over native (one thread, {}), browser benchmark scene | {}: {} against {} M samples/s | 0.8 | **{}** |\n",
+            voxcast_core::SimdPath::detect(),
+            sig(ratio),
+            mega(wasm),
+            mega(native),
+            verdict(ratio >= 0.8)
         ),
-        Some(Err(e)) => format!("not measured: {e}"),
-        None => "not measured in this run (VTK comparison skipped)".to_owned(),
+        Some(Err(e)) => format!("| wasm in headless Chromium over native | not measured: {e} | 0.8 | |\n"),
+        None => "| wasm in headless Chromium over native | not measured in this run (give `--chromium bench.json` from `scripts/e2e.sh`) | 0.8 | |\n".to_owned(),
     };
     let one_core = r.fused_one.samples_per_core();
-    let verdict = |ok: bool| if ok { "met" } else { "missed" };
     format!(
-        "Scene: {scene}{note}. Fused pipeline.\n\n\
+        "Scene: {scene}{note}. Fused pipeline (eq. 6). SIMD path: {path}.\n\n\
          | goal | measured | target | |\n| --- | --- | --- | --- |\n\
          | frames per second, {n} threads (median over the orbit) | {fps} fps ({frame} ms) | 30 fps | **{v1}** |\n\
-         | ratio against VTK's fixed-point ray caster, same run | {vtk_line} | 2x | |\n\
-         | shaded fused kernel, samples per second per core | {one} M/s on 1 thread; {all} M/s per core on {n} threads; {cpu} M per CPU-second on 1 thread | 100 M/s | **{v3}** |\n\n\
+         {vtk_rows}\
+         | shaded fused kernel, samples per second per core | {one} M/s on 1 thread; {all} M/s per core on {n} threads; {cpu} M per CPU-second on 1 thread | 100 M/s (milestone 60 M/s) | **{v3}** |\n\
+         {big_row}{chromium_row}\n\
          Frames per second and samples per second are wall-clock figures, as the goals are; on this shared \
          machine they fall with the load (see the load averages). The frame's CPU time, all threads, was \
          {cpu_ms} ms ({n} threads), and {cpu_one} ms on 1 thread: a CPU-time frame rate of {cpu_fps} fps if \
          {n} cores were free and scaled perfectly (an estimate, not a measurement).\n",
         note = if goal_scene { "" } else { " (NOT the goal scene 512x512 step 0.5: this is a --quick run)" },
+        path = voxcast_core::SimdPath::detect(),
         fps = sig(fps),
         frame = ms(r.fused_all.frame()),
         v1 = verdict(fps >= 30.0),
         one = mega(one_core),
         all = mega(r.fused_all.samples_per_core()),
-        v3 = verdict(one_core >= 100e6),
+        v3 = if one_core >= 100e6 {
+            "met"
+        } else if one_core >= 60e6 {
+            "milestone met"
+        } else {
+            "missed"
+        },
         cpu = mega(r.fused_one.samples_per_cpu_second()),
         cpu_ms = ms(r.fused_all.cpu()),
         cpu_one = ms(r.fused_one.cpu()),
         cpu_fps = sig(n as f64 / r.fused_one.cpu()),
     )
+}
+
+/// The browser benchmark's one-worker fused samples/s (`bench.json` from the benchmark page),
+/// native single-thread samples/s on the same scene (the page's own parameters, best of 5, as
+/// `web/examples/native_bench.rs`), and their ratio.
+fn chromium_ratio(path: &std::path::Path) -> Result<(f64, f64, f64), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let wasm = v
+        .as_array()
+        .and_then(|a| a.iter().find(|r| r["pipeline"] == "fused" && r["workers"] == 1))
+        .and_then(|r| r["samplesPerSecond"].as_f64())
+        .ok_or_else(|| format!("{}: no fused one-worker result", path.display()))?;
+    let mut session = voxcast_web::bench::phantom_session();
+    let params = voxcast_web::bench::bench_params("fused");
+    let mut best = f64::INFINITY;
+    let mut samples = 0;
+    for _ in 0..5 {
+        let stats = session
+            .render_rows(&params, 0, params.height, voxcast_core::system_clock)
+            .map_err(|e| format!("native bench: {e:?}"))?
+            .1
+            .stats;
+        best = best.min(stats.render_seconds);
+        samples = stats.samples;
+    }
+    let native = samples as f64 / best;
+    Ok((wasm, native, wasm / native))
 }
 
 /// Each optimisation switched off (or on) alone, per scene and pipeline: samples and time saved.
@@ -667,6 +758,85 @@ pub fn memory(cfg: &Config, sources: &[Source]) -> String {
          `/proc/self/status` at its end. Loading includes the file's bytes and the parser's buffers. \
          `volume caches`: what the volume keeps after the renders (macrocell ranges; for \
          `fused-bspline-prefiltered` also its B-spline coefficients, 4 bytes a voxel).\n\n{}",
+        t.markdown()
+    )
+}
+
+/// Every SIMD path this CPU runs (and the scalar loop), one thread, on the goal scene with the
+/// goal's three transfer functions (fused, eq. 6) and Levoy's pipeline (ct-skin): rounds of
+/// one orbit per path, alternating, so load drifts hit every path alike.
+pub fn simd_paths(cfg: &Config, sources: &[Source]) -> String {
+    use voxcast_core::SimdPath;
+    let src = &sources[0];
+    let cams = orbit(cfg.short_frames);
+    let (size, step) = (cfg.sizes[0], if cfg.quick { 1.0 } else { 0.5 });
+    let rounds = if cfg.quick { 1 } else { 3 };
+    let paths = SimdPath::available();
+    let mut t = Table::new(&[
+        "TF",
+        "pipeline",
+        "path",
+        "lanes",
+        "frame ms: median [min, max]",
+        "CPU ns/sample",
+        "Msamples per CPU-s",
+        "CPU speed-up over sse2",
+        "image and counters",
+    ]);
+    let cases: Vec<(Preset, Pipeline)> =
+        VTK_PRESETS.iter().map(|&p| (p, Pipeline::Fused)).chain([(Preset::CtSkin, Pipeline::Levoy)]).collect();
+    for (preset, pipeline) in cases {
+        let tf = preset.transfer_function();
+        let base = RenderSettings { parallel: false, ..settings(size, step, pipeline) };
+        // Index 0: the scalar loop; then one per path.
+        let variants: Vec<(String, RenderSettings)> =
+            std::iter::once(("scalar loop".to_owned(), RenderSettings { simd: false, ..base }))
+                .chain(paths.iter().map(|&p| (p.name().to_owned(), RenderSettings { simd_path: Some(p), ..base })))
+                .collect();
+        eprintln!("simd-paths: {} {} {}", src.label, preset.name(), pipeline.name());
+        let mut runs: Vec<Option<Run>> = variants.iter().map(|_| None).collect();
+        for _ in 0..rounds {
+            for (slot, (_, s)) in runs.iter_mut().zip(&variants) {
+                let r = measure::run(&src.volume, &tf, s, &cams);
+                match slot {
+                    Some(all) => all.frames.extend(r.frames),
+                    None => *slot = Some(r),
+                }
+            }
+        }
+        let runs: Vec<Run> = runs.into_iter().flatten().collect();
+        let counters = |r: &Run| {
+            let s = &r.frames[0].stats;
+            [s.samples, s.samples_leapt, s.samples_skipped, s.samples_composited, s.samples_shaded, s.rays_terminated]
+        };
+        let cpu_ns = |r: &Run| 1e9 / r.samples_per_cpu_second();
+        let sse2 = cpu_ns(&runs[1]);
+        for ((name, s), r) in variants.iter().zip(&runs) {
+            let frames: Vec<f64> = r.frames.iter().map(|f| f.frame).collect();
+            let (lo, hi) = frames.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+            let same = r.first == runs[0].first && counters(r) == counters(&runs[0]);
+            t.row(vec![
+                preset.name().to_owned(),
+                pipeline.name().to_owned(),
+                name.clone(),
+                if s.simd { s.simd_path.map_or(4, SimdPath::lanes).to_string() } else { "1".to_owned() },
+                format!("{} [{}, {}]", ms(r.frame()), ms(lo), ms(hi)),
+                sig(cpu_ns(r)),
+                mega(r.samples_per_cpu_second()),
+                format!("{}x", sig(sse2 / cpu_ns(r))),
+                if same { "identical".to_owned() } else { "DIFFER".to_owned() },
+            ]);
+        }
+    }
+    format!(
+        "{}, {size}x{size}, step {step}, shading on, fused eq. 6 (the goal's) and Levoy (cached RGBO), one thread \
+         (`parallel: false`), {} views x {rounds} rounds, every variant once per round in turn. *path*: \
+         `RenderSettings::simd_path` forced (`voxcast_simd::dispatch`: the same kernels compiled for SSE2, AVX2 or \
+         AVX-512F and called after run-time detection); *scalar loop*: `simd: false`. *CPU ns/sample*: CPU time \
+         of the frame over its samples (leapt positions excluded). *image and counters*: the first view's image \
+         and counters against the scalar loop's.\n\n{}",
+        src.label,
+        cfg.short_frames,
         t.markdown()
     )
 }

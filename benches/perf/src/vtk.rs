@@ -54,6 +54,7 @@ fn raw_file(source: &Source) -> Result<(PathBuf, &'static str, bool), String> {
 /// Runs `vtk_compare.py` once.
 fn run_vtk(
     source: &Source,
+    preset: Preset,
     raw: &(PathBuf, &str),
     size: u32,
     step: f32,
@@ -61,7 +62,7 @@ fn run_vtk(
     png: &Path,
 ) -> Result<VtkRun, String> {
     let volume = &source.volume;
-    let tf = Preset::CtSkin.transfer_function();
+    let tf = preset.transfer_function();
     let tf_json = serde_json::json!({
         "colour": tf.colour.iter().map(|c| [c.x, c.rgb[0], c.rgb[1], c.rgb[2]]).collect::<Vec<_>>(),
         "opacity": tf.opacity.iter().map(|o| [o.x, o.alpha]).collect::<Vec<_>>(),
@@ -168,6 +169,7 @@ fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<Pixels, Stri
 /// When VTK cannot run here, with what was tried.
 pub fn compare(
     source: &Source,
+    preset: Preset,
     size: u32,
     step: f32,
     frames: usize,
@@ -175,7 +177,7 @@ pub fn compare(
     out_dir: &Path,
 ) -> Result<Comparison, String> {
     let raw = raw_file(source)?;
-    let tf = Preset::CtSkin.transfer_function();
+    let tf = preset.transfer_function();
     let cams = orbit(frames);
     let fused = RenderSettings {
         width: size,
@@ -196,7 +198,7 @@ pub fn compare(
             ours.push(measure::run(&source.volume, &tf, &fused, &cams));
             ours_levoy.push(measure::run(&source.volume, &tf, &levoy, &cams));
             eprintln!("  vtk round {}/{rounds}: VTK", round + 1);
-            theirs.push(run_vtk(source, &(raw.0.clone(), raw.1), size, step, frames, &vtk_png)?);
+            theirs.push(run_vtk(source, preset, &(raw.0.clone(), raw.1), size, step, frames, &vtk_png)?);
         }
         Ok::<_, String>(())
     })();
@@ -204,7 +206,13 @@ pub fn compare(
         let _ = std::fs::remove_file(&raw.0);
     }
     result?;
-    let image_path = out_dir.join("vtk-side-by-side.png");
+    // The report's image is of ct-skin; the other transfer functions get their own file.
+    let image_name = if preset == Preset::CtSkin {
+        "vtk-side-by-side.png".to_owned()
+    } else {
+        format!("vtk-side-by-side-{}.png", preset.name())
+    };
+    let image_path = out_dir.join(&image_name);
     let px = side_by_side(&ours[0].first, &vtk_png, &image_path)?;
     let _ = std::fs::remove_file(&vtk_png);
 
@@ -261,7 +269,7 @@ pub fn compare(
 
     let s = source.volume.spacing();
     let markdown = format!(
-        "{label}, {size}x{size}, step {step} voxel (VTK sample distance {sd} world units), `Preset::CtSkin` \
+        "{label}, {size}x{size}, step {step} voxel (VTK sample distance {sd} world units), `{preset}` \
          (VTK: the same control points denormalised over {range:?}, scalar opacity unit distance {unit}), \
          shading on (ambient/diffuse/specular/power 0.25/0.7/0.3/24, headlight), perspective 30 degrees, \
          the same {frames}-azimuth orbit; {rounds} rounds run alternately (voxcast, then VTK, per round), \
@@ -269,7 +277,7 @@ pub fn compare(
          automatic sample-distance adjustment off, image sample distance 1; its first frame \
          (gradient and normal tables built) is excluded from its median, as our warm-up frame is.\n\n\
          {table}\n**Ratio: VTK's frame takes {r}x ours** (fused, all cores; {rm}x against VTK's mapper time alone).\n\n\
-         ![voxcast fused | VTK fixed-point | 4x absolute difference](vtk-side-by-side.png)\n\n\
+         ![voxcast fused | VTK fixed-point | 4x absolute difference]({image_name})\n\n\
          Left: voxcast (fused), middle: VTK, right: 4x the absolute difference (mean {mean_diff:.1}, \
          max {max_diff} of 255 per channel). Both are the first view of the orbit (azimuth 30, elevation 20). \
          The geometry (camera, silhouette, sampling) matches; the shading does not quite: over the pixels \
@@ -277,6 +285,7 @@ pub fn compare(
          VTK, whose fixed-point mapper shades per voxel from precomputed, quantised normals through its own \
          lighting tables, so most of the difference panel is brightness, not shape.\n",
         label = source.label,
+        preset = preset.name(),
         sd = step * source.volume.min_spacing(),
         range = source.volume.value_range(),
         unit = s.min_element(),

@@ -310,10 +310,12 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                     // Opacity of N samples on N lanes; colour only for the visible ones.
                     let at = self.lattice.locate_n::<N>(ray, k);
                     let mut texels = [[X::default(); 8]; N];
+                    // Inside already; the `min` spares a bounds check per load (as `gather_n`).
+                    let last = self.voxels.len().saturating_sub(1) as u32;
                     for corner in 0..8 {
                         let index = at.corner(corner);
                         for (lane, t) in texels.iter_mut().enumerate() {
-                            t[corner] = self.voxels[index[lane] as usize];
+                            t[corner] = self.voxels[index[lane].min(last) as usize];
                         }
                     }
                     let mut c = [F32s([0.0; N]); 8];
