@@ -54,9 +54,9 @@ pub struct RenderSettings {
     /// both pipelines, every reconstruction. The image and the counters are identical either
     /// way; off selects the scalar loop (kept, and tested against).
     pub simd: bool,
-    /// The SIMD path of the batched sample loops (`simd: true`): `None` picks the widest this CPU
-    /// has ([`SimdPath::detect`]: AVX-512F, AVX2 or the baseline SSE2 / simd128), `Some` forces
-    /// one (an unsupported one is an error). The image and the counters are identical on every
+    /// The SIMD path of the batched sample loops (`simd: true`): `None` picks
+    /// [`SimdPath::detect`]'s (AVX2 where the CPU has it, else the baseline SSE2 / simd128),
+    /// `Some` forces one, AVX-512F included (an unsupported one is an error). The image and the counters are identical on every
     /// path (asserted); only the speed differs.
     pub simd_path: Option<SimdPath>,
     /// Spread tiles over rayon's pool (native builds with the `parallel` feature); the image and
@@ -211,8 +211,8 @@ pub struct Prepared<'a> {
     pub rays: RaySetup,
     pub lut: Lut,
     pub shader: Shader,
-    /// The SIMD path the sample loops run on: [`RenderSettings::simd_path`], or the widest this
-    /// CPU has; the baseline for the scalar loop (`simd: false`).
+    /// The SIMD path the sample loops run on: [`RenderSettings::simd_path`], or
+    /// [`SimdPath::detect`]'s; the baseline for the scalar loop (`simd: false`).
     pub simd_path: SimdPath,
     /// Checked per tile when set ([`Prepared::with_interrupt`]).
     pub interrupt: Option<Interrupt<'a>>,

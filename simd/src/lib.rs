@@ -1,6 +1,6 @@
 //! Which SIMD path a render runs on, chosen at run time: one portable binary (built for the
-//! x86-64 baseline, SSE2) runs its sample loops inside a `#[target_feature(enable = "avx2")]` or
-//! `"avx512f"` function when the CPU has it, so that the same generic kernel code is compiled
+//! x86-64 baseline, SSE2) runs its sample loops inside a `#[target_feature(enable = "avx2")]`
+//! function when the CPU has it (or an `"avx512f"` one when asked, [`Path::detect`]), so that the same generic kernel code is compiled
 //! three times (baseline, AVX2, AVX-512) and the widest one the CPU supports is called.
 //!
 //! The kernels do not know which path chose them: they are generic over a lane count `N`
@@ -79,10 +79,13 @@ impl Path {
         }
     }
 
-    /// The widest path this CPU supports.
+    /// The path a render takes unless told otherwise: AVX2 where the CPU has it, else the
+    /// baseline. AVX-512F is never chosen by itself: on the goal scene its sixteen lanes cost
+    /// more CPU time a frame than AVX2's eight (more lanes computed past a ray's termination or
+    /// a run's end; measured in docs/perf/2026-12-17-simd-paths.md), so it runs only when forced.
     #[must_use]
     pub fn detect() -> Self {
-        Self::ALL.into_iter().rev().find(|p| p.supported()).unwrap_or(Self::Baseline)
+        if Self::Avx2.supported() { Self::Avx2 } else { Self::Baseline }
     }
 
     /// Every path this CPU supports, narrowest first.

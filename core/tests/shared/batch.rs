@@ -110,7 +110,7 @@ both! {
         for path in paths.into_iter().filter(|&p| p != SimdPath::Baseline) {
             assert_lanes_match_scalar(Some(path));
         }
-        // The default picks the widest one.
+        // The default (the detected path).
         assert_lanes_match_scalar(None);
     }
 
