@@ -14,6 +14,9 @@
 //! so images and counters are equal bit for bit to the scalar loop and the four-lane path
 //! (asserted per path in `core/tests/shared/batch.rs`).
 
+// Lane loops index several arrays by the lane in one body; iterator chains would hide that.
+#![allow(clippy::needless_range_loop)]
+
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Interp, Lattice};
 use crate::transfer::{LUT_SIZE, Lut};
