@@ -91,15 +91,17 @@ function headNifti(m, n = 44) {
   return Buffer.concat([h, data]);
 }
 
-// Oblique: 35 degrees about a skew axis after a permutation with a flip (i towards -z ...).
+// Oblique: 35 degrees about a skew axis after a permutation with flips (i towards inferior, j
+// towards the left, k towards anterior: axes ILA).
 const PERMUTE = [[0, 1, 0], [0, 0, -1], [-1, 0, 0]];
 const OBLIQUE = matMul(rotation([1, 0.5, -0.4], 35), PERMUTE);
 const ALIGNED = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
 
 async function upload(name, bytes) {
   const res = await fetch(`${base}/api/volumes?name=${name}`, { method: 'POST', body: bytes });
-  assert.ok(res.status === 201 || res.status === 200, `upload ${name}: ${res.status} ${await res.text()}`);
-  return res.json();
+  const text = await res.text();
+  assert.ok(res.status === 201 || res.status === 200, `upload ${name}: ${res.status} ${text}`);
+  return JSON.parse(text);
 }
 
 /** The canvas against the server's PNG of volume `id` for the last full frame's parameters. */
@@ -140,12 +142,18 @@ function compareServerRenders(a, b) {
     const [pa, pb] = [await pixels(ida), await pixels(idb)];
     let sum = 0;
     let max = 0;
-    for (let i = 0; i < pa.length; i++) {
-      const d = Math.abs(pa[i] - pb[i]);
-      sum += d;
-      max = Math.max(max, d);
+    let over16 = 0;
+    for (let i = 0; i < pa.length; i += 4) {
+      let worst = 0;
+      for (let c = 0; c < 4; c++) {
+        const d = Math.abs(pa[i + c] - pb[i + c]);
+        sum += d;
+        worst = Math.max(worst, d);
+      }
+      max = Math.max(max, worst);
+      if (worst > 16) over16++;
     }
-    return { mean: sum / pa.length, max };
+    return { mean: sum / pa.length, max, over16: over16 / (pa.length / 4) };
   }, [a, b]);
 }
 
@@ -193,7 +201,7 @@ test('a dropped NIfTI with an oblique sform renders upright, facing the viewer, 
   writeFileSync(path.join(ARTIFACTS, 'oblique-head.nii'), oblique);
   const up = await upload('oblique-head.nii', oblique);
   const upAligned = await upload('aligned-head.nii', aligned);
-  assert.equal(up.axes, 'SRP', `the server read the sform's axes: ${JSON.stringify(up)}`);
+  assert.equal(up.axes, 'ILA', `the server read the sform's axes: ${JSON.stringify(up)}`);
   assert.equal(up.oblique, true);
   assert.equal(upAligned.axes, 'LPS');
   assert.ok(up.notes.some((n) => n.includes('sform')), up.notes.join('; '));
@@ -210,8 +218,8 @@ test('a dropped NIfTI with an oblique sform renders upright, facing the viewer, 
   }, oblique.toString('base64'));
   frame = await nextFullFrame(page, frame.id);
   const volume = await page.evaluate(() => window.voxcast.volume);
-  assert.equal(volume.axes, 'SRP');
-  assert.match(await page.$eval('#volume-info', (el) => el.textContent), /axes SRP \(LPS\)/);
+  assert.equal(volume.axes, 'ILA');
+  assert.match(await page.$eval('#volume-info', (el) => el.textContent), /axes ILA \(LPS\)/);
   const params = await page.evaluate(() => window.voxcast.lastFull.params);
   assert.deepEqual([params.azimuth, params.elevation, params.up], [-90, 20, 'z'], 'the default view, up untouched');
   await page.screenshot({ path: path.join(ARTIFACTS, 'orientation-oblique-nifti.png') });
@@ -241,12 +249,12 @@ test('a dropped NIfTI with an oblique sform renders upright, facing the viewer, 
   console.log(`canvas vs server PNG (oblique): mean ${cmp.mean.toFixed(4)}, max ${cmp.max}`);
   assert.ok(cmp.mean <= MAX_MEAN_DIFF && cmp.max <= MAX_CHANNEL_DIFF, JSON.stringify(cmp));
   assert.deepEqual(cmp.labels, labels, 'the server labels its PNG the same way');
-  // And the oblique file renders what the axis-aligned one does, up to resampling the head on a
-  // rotated grid (the core's test bounds it at mean 0.25 / max 16 levels at 40x40; here a
-  // larger frame, so the same mean bound and a looser max).
+  // And the oblique file renders what the axis-aligned one does, up to sampling the head (8-bit
+  // values) on a rotated grid: mean under half a level, at most 0.5 % of the pixels off by more
+  // than 16 levels (silhouette pixels, where a sub-voxel shift of the surface shows).
   const same = await compareServerRenders(up.id, upAligned.id);
-  console.log(`server PNG oblique vs axis-aligned: mean ${same.mean.toFixed(4)}, max ${same.max}`);
-  assert.ok(same.mean < 0.5 && same.max <= 64, JSON.stringify(same));
+  console.log(`server PNG oblique vs axis-aligned: ${JSON.stringify(same)}`);
+  assert.ok(same.mean < 0.5 && same.over16 < 0.005, JSON.stringify(same));
 
   // Orbit by dragging 225 px to the right: azimuth -90 - 90 = -180, the camera on the patient's
   // right, looking left: anterior on the viewer's right.
