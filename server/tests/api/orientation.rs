@@ -73,7 +73,9 @@ async fn renders_label_their_edges_and_a_permuted_volume_renders_the_aligned_png
     assert_eq!(b["axes"], "SLP");
     assert_ne!(a["content_hash"], b["content_hash"]);
     for view in ["", "&azimuth=40&elevation=-30", "&azimuth=170&elevation=60&up=-y", "&pipeline=levoy&azimuth=10"] {
-        let q = |id: &serde_json::Value| format!("/api/render?volume={}&width=48&height=40&preset=ct-skin{view}", id.as_str().unwrap());
+        let q = |id: &serde_json::Value| {
+            format!("/api/render?volume={}&width=48&height=40&preset=ct-skin{view}", id.as_str().unwrap())
+        };
         let (ra, rb) = (get(&app, &q(&a["id"])).await, get(&app, &q(&b["id"])).await);
         assert_eq!(ra.status, StatusCode::OK);
         let (_, _, pa) = ra.rgba();
@@ -108,5 +110,8 @@ fn an_orientation_given_on_the_command_line_replaces_the_files() {
         assert!(assume(entry, bad).is_err(), "{bad}");
     }
     assert!(voxcast_server::orientation::parse_assumed(&["CThead".into()]).is_err());
-    assert_eq!(voxcast_server::orientation::parse_assumed(&["CThead=lpi".into()]).unwrap(), [("CThead".into(), "lpi".into())]);
+    assert_eq!(
+        voxcast_server::orientation::parse_assumed(&["CThead=lpi".into()]).unwrap(),
+        [("CThead".into(), "lpi".into())]
+    );
 }

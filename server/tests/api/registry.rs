@@ -147,7 +147,10 @@ async fn downloads_stream_the_documented_bytes_under_a_limit() {
     .await
     .unwrap();
     assert_eq!(held.status(), StatusCode::OK);
-    assert_eq!(held.headers()["content-length"], (64 + 32 * 32 * 16).to_string().as_str());
+    assert_eq!(
+        held.headers()["content-length"],
+        (voxcast_server::volumes::HEADER_BYTES + 32 * 32 * 16).to_string().as_str()
+    );
     let r = get(&app, "/api/volumes/head-phantom/data").await;
     assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE);
     assert!(r.headers.contains_key("retry-after"));
