@@ -84,6 +84,10 @@ fn mri_head_t1_nifti_gz_u8() {
     assert_eq!(l.name, "chris_t1");
     let s = l.volume.spacing().to_array();
     assert!(s.iter().all(|&x| (0.8..1.1).contains(&x)), "spacing {s:?}");
+    // sform_code 2, a scaled identity in RAS with origin (-83.12, -118.12, -77.12): LPS axes R, A, S.
+    let o = l.volume.orientation();
+    assert_eq!(o.code(), "RAS");
+    assert!((o.origin() - glam::Vec3::new(83.12, 118.12, -77.12)).abs().max_element() < 1e-3, "{:?}", o.origin());
 }
 
 #[test]
@@ -93,6 +97,13 @@ fn mri_flair_gzip_nrrd_oblique() {
     check(&l, Format::Nrrd, [124, 160, 140], VoxelType::U8, ScalarType::U8, (0.0, 255.0));
     spacing_near(&l, [1.0, 1.0, 1.0], 0.01);
     assert!(l.notes.iter().any(|n| n.contains("oblique")), "notes {:?}", l.notes);
+    // LPS `space directions` (-0.994, 0.050, -0.102) (-0.016, -0.951, -0.309) (-0.112, -0.305, 0.946).
+    let o = l.volume.orientation();
+    assert_eq!(o.code(), "RAS");
+    assert!(!o.is_axis_aligned());
+    let i = o.direction().x_axis;
+    assert!((i - glam::Vec3::new(-0.993_592, 0.049_705, -0.101_510)).abs().max_element() < 1e-3, "{i}");
+    assert!(o.shear() < 1e-3, "nearly orthonormal: {}", o.shear());
 }
 
 #[test]
