@@ -37,7 +37,8 @@ struct ServeArgs {
     /// Address to listen on.
     #[arg(long, default_value = "127.0.0.1:8080")]
     addr: SocketAddr,
-    /// A volume file to serve besides the embedded head phantom (repeatable). Detached headers
+    /// A volume file, or a folder of DICOM files (`DIR`, or `DIR#SERIES_UID` to pick a series), to
+    /// serve besides the embedded head phantom (repeatable). Detached headers
     /// read their data files only from their own folder.
     #[arg(long = "volume", value_name = "PATH")]
     volumes: Vec<PathBuf>,

@@ -107,7 +107,7 @@ test('a dropped DICOM series renders in wasm and matches the server PNG of the u
   const frame = await nextFullFrame(page, first.id);
   const volume = await page.evaluate(() => window.voxcast.volume);
   assert.deepEqual(volume.dims, [COLS, ROWS, SLICES]);
-  assert.deepEqual(volume.spacing, [0.8, 0.9, 2.5].map((x) => Math.fround(x)));
+  assert.deepEqual(volume.spacing, [0.8, 0.9, 2.5]);
   assert.equal(volume.voxel_type, 'f32');
   assert.deepEqual(volume.range, [-1000, 1000]);
   assert.ok(volume.notes.some((n) => n.includes('README.txt')), JSON.stringify(volume.notes));
@@ -152,7 +152,10 @@ test('dicom-drop.js walks a dropped folder tree into files named by their paths'
     const dir = (name, children) => ({
       name, isFile: false, isDirectory: true,
       // readEntries hands out batches until an empty one, like Chromium's (100 at a time).
-      createReader: () => { let done = false; return { readEntries: (ok) => { ok(done ? [] : children); done = true; } }; },
+      createReader: () => {
+        let done = false;
+        return { readEntries: (ok) => { const batch = done ? [] : children; done = true; setTimeout(() => ok(batch)); } };
+      },
     });
     const tree = dir('study', [file('b.dcm'), dir('series2', [file('c.dcm')]), file('.DS_Store'), file('a.dcm')]);
     const dt = { items: [{ kind: 'file', webkitGetAsEntry: () => tree }], files: [] };

@@ -117,7 +117,10 @@ pub(crate) fn load<S: AsRef<str>, B: AsRef<[u8]>>(
     };
     let mut notes = Vec::new();
     if !set.skipped.is_empty() {
-        notes.push(format!("{} files are not DICOM and were skipped: {}", set.skipped.len(), shown_list(&set.skipped)));
+        let n = set.skipped.len();
+        let what =
+            if n == 1 { "1 file is not DICOM and was".to_owned() } else { format!("{n} files are not DICOM and were") };
+        notes.push(format!("{what} skipped: {}", shown_list(&set.skipped)));
     }
     if order.len() > 1 {
         let others: Vec<String> =
