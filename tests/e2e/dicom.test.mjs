@@ -2,12 +2,14 @@
 // CT with a -1024 intercept, files shuffled) dropped on the viewer as many files parses in wasm
 // and renders; the same series uploaded to the server as a zip renders the same image there.
 // The folder walk of dicom-drop.js is checked on a mock directory tree (a synthetic
-// DataTransfer cannot carry a real directory).
+// DataTransfer cannot carry a real directory). VOXCAST_UPDATE_DOCS=1 also writes
+// docs/viewer-dicom.png for the README.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
+import { copyFileSync } from 'node:fs';
 import path from 'node:path';
 import {
-  ARTIFACTS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF, startViewer, nextFullFrame, litPixels,
+  ROOT, ARTIFACTS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF, startViewer, nextFullFrame, litPixels,
 } from './harness.mjs';
 
 const [COLS, ROWS, SLICES] = [36, 30, 24];
@@ -115,6 +117,9 @@ test('a dropped DICOM series renders in wasm and matches the server PNG of the u
   const lit = await litPixels(page);
   assert.ok(lit > 500, `the ball is visible (${lit} lit pixels)`);
   await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-dropped-dicom.png') });
+  if (process.env.VOXCAST_UPDATE_DOCS === '1') {
+    copyFileSync(path.join(ARTIFACTS, 'viewer-dropped-dicom.png'), path.join(ROOT, 'docs/viewer-dicom.png'));
+  }
 
   // The same series as a zip upload: the server's PNG of the same view.
   const res = await fetch(`${base}/api/volumes?name=ball.zip`, { method: 'POST', body: zip(FILES) });
