@@ -406,6 +406,12 @@ fn non_dicom_files_are_skipped_but_broken_dicom_files_are_errors() {
     let l = parse_dicom_series(&set, None).unwrap();
     assert!(l.notes.iter().any(|n| n.contains(".DS_Store")));
 
+    // Bytes that start like a bare data set (group 0008) but do not walk as one: not DICOM.
+    let mut set = files("b", &ct_series());
+    set.push(("thumbs.db".into(), vec![0x08, 0x00, 0x05, 0x00, 0xFF, 0xFF, 0xFF, 0x7F, 1, 2]));
+    let l = parse_dicom_series(&set, None).unwrap();
+    assert!(l.notes.iter().any(|n| n.contains("thumbs.db")), "{:?}", l.notes);
+
     let only: Vec<(String, Vec<u8>)> = vec![("a.txt".into(), b"hello".to_vec())];
     let e = parse_dicom_series(&only, None).unwrap_err();
     assert!(matches!(e, FormatError::BadMagic { format: Format::Dicom, .. }), "{e}");

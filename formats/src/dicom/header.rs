@@ -171,7 +171,13 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
         Cow::Borrowed(bytes)
     };
     let start = if matches!(body, Cow::Owned(_)) { 0 } else { pre.start };
-    let dataset = read_dataset(&body, start, syntax.encoding, |t| KEPT.contains(&t)).map_err(elem)?;
+    let dataset = match read_dataset(&body, start, syntax.encoding, |t| KEPT.contains(&t)) {
+        Ok(d) => d,
+        // Without `DICM` the first bytes were only a guess: a file that does not walk as a data
+        // set is not DICOM (skipped), not a broken DICOM file.
+        Err(_) if pre.guessed.is_some() => return Ok(None),
+        Err(e) => return Err(elem(e)),
+    };
     let v = Values { file, body: &body, dataset: &dataset, big: syntax.encoding.big_endian };
     let slice = Slice {
         series_uid: v.string(SERIES_UID),

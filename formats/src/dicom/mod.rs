@@ -39,9 +39,10 @@
 //! Allocated, Pixel Representation, Samples per Pixel, Photometric Interpretation, Series
 //! Instance UID, and Image Position/Orientation when there is more than one slice); a DICOM file
 //! without Pixel Data inside the image series; a Pixel Data length that does not match the
-//! header; a DICOM file that cannot be read at all, whichever series it is in. As in 3D Slicer's
+//! header; a DICOM file (one with `DICM`) that cannot be read at all, whichever series it is in. As in 3D Slicer's
 //! DICOM import, files that are not DICOM at all (no `DICM`, no data set at byte 0: a
-//! `README`, a `.DS_Store`) are skipped, and a note names them; `DICOMDIR` and other non-image
+//! `README`, a `.DS_Store`, or bytes that start like a bare data set but do not walk as one) are
+//! skipped, and a note names them; `DICOMDIR` and other non-image
 //! objects in series of their own are listed but never chosen by default over an image series.
 
 mod archive;
