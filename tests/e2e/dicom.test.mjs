@@ -2,12 +2,14 @@
 // CT with a -1024 intercept, files shuffled) dropped on the viewer as many files parses in wasm
 // and renders; the same series uploaded to the server as a zip renders the same image there.
 // The folder walk of dicom-drop.js is checked on a mock directory tree (a synthetic
-// DataTransfer cannot carry a real directory).
+// DataTransfer cannot carry a real directory). VOXCAST_UPDATE_DOCS=1 also writes
+// docs/viewer-dicom.png for the README.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
+import { copyFileSync } from 'node:fs';
 import path from 'node:path';
 import {
-  ARTIFACTS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF, startViewer, nextFullFrame, litPixels,
+  ROOT, ARTIFACTS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF, startViewer, nextFullFrame, litPixels,
 } from './harness.mjs';
 
 const [COLS, ROWS, SLICES] = [36, 30, 24];
@@ -107,7 +109,7 @@ test('a dropped DICOM series renders in wasm and matches the server PNG of the u
   const frame = await nextFullFrame(page, first.id);
   const volume = await page.evaluate(() => window.voxcast.volume);
   assert.deepEqual(volume.dims, [COLS, ROWS, SLICES]);
-  assert.deepEqual(volume.spacing, [0.8, 0.9, 2.5].map((x) => Math.fround(x)));
+  assert.deepEqual(volume.spacing, [0.8, 0.9, 2.5]);
   assert.equal(volume.voxel_type, 'f32');
   assert.deepEqual(volume.range, [-1000, 1000]);
   assert.ok(volume.notes.some((n) => n.includes('README.txt')), JSON.stringify(volume.notes));
@@ -115,6 +117,9 @@ test('a dropped DICOM series renders in wasm and matches the server PNG of the u
   const lit = await litPixels(page);
   assert.ok(lit > 500, `the ball is visible (${lit} lit pixels)`);
   await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-dropped-dicom.png') });
+  if (process.env.VOXCAST_UPDATE_DOCS === '1') {
+    copyFileSync(path.join(ARTIFACTS, 'viewer-dropped-dicom.png'), path.join(ROOT, 'docs/viewer-dicom.png'));
+  }
 
   // The same series as a zip upload: the server's PNG of the same view.
   const res = await fetch(`${base}/api/volumes?name=ball.zip`, { method: 'POST', body: zip(FILES) });
@@ -152,7 +157,10 @@ test('dicom-drop.js walks a dropped folder tree into files named by their paths'
     const dir = (name, children) => ({
       name, isFile: false, isDirectory: true,
       // readEntries hands out batches until an empty one, like Chromium's (100 at a time).
-      createReader: () => { let done = false; return { readEntries: (ok) => { ok(done ? [] : children); done = true; } }; },
+      createReader: () => {
+        let done = false;
+        return { readEntries: (ok) => { const batch = done ? [] : children; done = true; setTimeout(() => ok(batch)); } };
+      },
     });
     const tree = dir('study', [file('b.dcm'), dir('series2', [file('c.dcm')]), file('.DS_Store'), file('a.dcm')]);
     const dt = { items: [{ kind: 'file', webkitGetAsEntry: () => tree }], files: [] };
