@@ -95,7 +95,7 @@ impl VolumeDefaults {
         let (modality, modality_source) = match stated {
             Some(m) => (m, ModalitySource::File),
             None if hu.is_ok() => (Modality::Ct, ModalitySource::Inferred),
-            None if labels_of(h).is_ok() && h.range().0 >= 0.0 && h.distinct().is_some_and(|d| d.len() >= 2) => {
+            None if labels_of(h).is_ok() && h.distinct().is_some_and(|d| d.len() >= 2) => {
                 (Modality::Label, ModalitySource::Inferred)
             }
             None => (Modality::Other, ModalitySource::Inferred),

@@ -62,7 +62,7 @@ pub enum PresetError {
     )]
     NotHounsfield { preset: &'static str, why: String },
     #[error(
-        "preset `labels` needs a label map (whole values, at most {max} distinct, range under 4096 values); this volume {why}"
+        "preset `labels` needs a label map (whole values from 0, at most {max} distinct, range under 4096 values); this volume {why}"
     )]
     NotLabels { max: usize, why: String },
 }
@@ -247,6 +247,9 @@ pub fn labels_of(h: &Histogram) -> Result<Vec<(f32, u64)>, PresetError> {
     let no = |why: String| PresetError::NotLabels { max: MAX_LABELS, why };
     if !h.is_integer() {
         return Err(no("has values that are not whole numbers".into()));
+    }
+    if h.range().0 < 0.0 {
+        return Err(no(format!("has negative values (minimum {})", h.range().0)));
     }
     let Some(labels) = h.distinct() else {
         let (lo, hi) = h.range();

@@ -216,14 +216,23 @@ impl AppState {
 #[must_use]
 pub fn head_phantom_entry() -> VolumeEntry {
     let volume = procedural::head_phantom(procedural::HEAD_PHANTOM_DIMS);
-    let mut entry = VolumeEntry::new(
+    let entry = VolumeEntry::new(
         "head-phantom".into(),
         Source::Embedded,
         "procedural".into(),
         volume,
         vec!["3D Shepp–Logan head phantom, built in".into()],
     );
-    // The phantom's own preset, whatever its values look like.
+    phantom_facts(entry)
+}
+
+/// What the server states about a head phantom: not a scan of any modality (its piecewise
+/// constant values would pass for a label map), and its own preset.
+#[must_use]
+pub fn phantom_facts(entry: VolumeEntry) -> VolumeEntry {
+    let mut entry = entry.with_modality(Some(voxcast_core::Modality::Other));
     entry.default_preset = voxcast_core::presets::NamedPreset::Range(Preset::HeadPhantom);
+    entry.defaults.preset = entry.default_preset;
+    entry.defaults.notes = vec!["a built-in phantom, not a scan: its own preset head-phantom".into()];
     entry
 }

@@ -82,7 +82,7 @@ pub struct DefaultsInfo<'a> {
     pub hounsfield: bool,
     pub preset: &'static str,
     pub window: WindowInfo,
-    pub zoom: f32,
+    pub zoom: f64,
     /// The transfer-function presets that apply to this volume.
     pub presets: Vec<&'static str>,
     /// The window presets that apply to this volume.
@@ -96,8 +96,13 @@ pub struct DefaultsInfo<'a> {
 #[derive(Debug, Serialize)]
 pub struct WindowInfo {
     pub preset: &'static str,
-    pub width: f32,
-    pub level: f32,
+    pub width: f64,
+    pub level: f64,
+}
+
+/// An f32 as the f64 of its shortest decimal form, so every JSON path prints it alike.
+fn short(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(f64::from(v))
 }
 
 /// The JSON description of a volume in `GET /api/volumes`.
@@ -197,8 +202,12 @@ impl VolumeEntry {
             modality_source: d.modality_source.name(),
             hounsfield: d.hounsfield,
             preset: self.default_preset.name(),
-            window: WindowInfo { preset: d.window_preset.name(), width: d.window.width, level: d.window.level },
-            zoom: d.zoom,
+            window: WindowInfo {
+                preset: d.window_preset.name(),
+                width: short(d.window.width),
+                level: short(d.window.level),
+            },
+            zoom: short(d.zoom),
             presets: d.offered_presets(&self.histogram).iter().map(|p| p.name()).collect(),
             windows: d.offered_windows().iter().map(|w| w.name()).collect(),
             slice_planes: match planes {

@@ -14,6 +14,7 @@ pub const BENCH_STEP: f32 = 0.5;
 #[must_use]
 pub fn phantom_session() -> Session {
     let mut s = Session::new(head_phantom(HEAD_PHANTOM_DIMS), "head phantom (128x128x60, embedded)", vec![]);
+    s.stated_modality = Some(voxcast_core::Modality::Other);
     s.preset_override = Some(voxcast_core::presets::NamedPreset::Range(voxcast_core::Preset::HeadPhantom));
     s
 }

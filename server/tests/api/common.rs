@@ -5,7 +5,7 @@ use axum::body::Body;
 use axum::http::{HeaderMap, Request, StatusCode};
 use std::sync::OnceLock;
 use tower::ServiceExt;
-use voxcast_core::{Preset, procedural};
+use voxcast_core::procedural;
 use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, Config, app};
 
@@ -54,9 +54,8 @@ pub fn config() -> Config {
 pub fn small_phantom() -> VolumeEntry {
     static VOLUME: OnceLock<voxcast_core::Volume> = OnceLock::new();
     let volume = VOLUME.get_or_init(|| procedural::head_phantom([32, 32, 16])).clone();
-    let mut e = VolumeEntry::new("head-phantom".into(), Source::Embedded, "procedural".into(), volume, vec![]);
-    e.default_preset = voxcast_core::presets::NamedPreset::Range(Preset::HeadPhantom);
-    e
+    let e = VolumeEntry::new("head-phantom".into(), Source::Embedded, "procedural".into(), volume, vec![]);
+    voxcast_server::phantom_facts(e)
 }
 
 /// A service holding the small phantom as `head-phantom`.

@@ -38,7 +38,7 @@ fn grey(reply: &crate::common::Reply) -> (u32, u32, Vec<u8>) {
 async fn the_listing_carries_each_volumes_defaults() {
     let s = state();
     s.volumes.insert(ct_hu("ct", 1000.0)).unwrap();
-    let stated = ct_hu("stated-mr", 1000.0).with_modality(Some(Modality::Mr));
+    let stated = ct_hu("stated-mr", 1200.0).with_modality(Some(Modality::Mr));
     s.volumes.insert(stated).unwrap();
     let app = app(s);
     let j = get(&app, "/api/volumes").await.json();
