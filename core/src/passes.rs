@@ -106,7 +106,10 @@ pub fn render_passes(
     accumulate(passes, settings.width, settings.height, |pass| {
         let prepared = Prepared::new(volume, transfer, camera, &RenderSettings { pass, ..*settings })?;
         let mut built = None;
-        if settings.pipeline == crate::Pipeline::Levoy && settings.mode == crate::RenderMode::Composite && rgbo.is_none() {
+        if settings.pipeline == crate::Pipeline::Levoy
+            && settings.mode == crate::RenderMode::Composite
+            && rgbo.is_none()
+        {
             built = Some(prepared.build_rgbo(clock));
         }
         let mut frame = prepared.render(built.as_ref().or(rgbo.as_ref()), clock)?;

@@ -163,7 +163,12 @@ impl RenderSettings {
         self.lighting.validate()?;
         self.crop.validate()?;
         if !self.iso_value.is_finite() {
-            return Err(RenderError::OutOfRange { field: "iso", value: f64::from(self.iso_value), min: -3.4e38, max: 3.4e38 });
+            return Err(RenderError::OutOfRange {
+                field: "iso",
+                value: f64::from(self.iso_value),
+                min: -3.4e38,
+                max: 3.4e38,
+            });
         }
         if let Some(w) = self.window {
             range("level", f64::from(w.level), -3.4e38, 3.4e38)?;

@@ -9,8 +9,8 @@ use crate::error::AppError;
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
-use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB, SceneFeatures};
 use voxcast_core::passes::MAX_PASSES;
+use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB, SceneFeatures};
 use voxcast_core::{
     ClipPlane, Crop, Light, Lighting, MAX_IMAGE_SIDE, Material, OrbitCamera, Pipeline, Preset, Projection,
     Reconstruction, RenderMode, RenderSettings, RgboPrecision, STEP_RANGE, TransferError, TransferFunction, UpAxis,
@@ -353,11 +353,12 @@ impl RenderParams {
             }
         })?;
         // Every pass renders the whole frame: the work is bounded like 16 frames of the pixel cap.
-        if u64::from(passes) * pixels > 16 * limits.max_pixels {
+        let pass_budget = limits.max_pixels.saturating_mul(16);
+        if u64::from(passes).saturating_mul(pixels) > pass_budget {
             return Err(AppError::invalid(
                 "passes",
-                format!("{passes} passes of {pixels} pixels exceed this server's budget of {}", 16 * limits.max_pixels),
-                format!("passes * width * height <= {}", 16 * limits.max_pixels),
+                format!("{passes} passes of {pixels} pixels exceed this server's budget of {pass_budget}"),
+                format!("passes * width * height <= {pass_budget}"),
             ));
         }
 
@@ -599,9 +600,15 @@ fn parse_mode(f: &mut Fields) -> Result<(RenderMode, f32, Option<Window>), AppEr
     let iso = match (mode, iso) {
         (RenderMode::Isosurface, Some(v)) => v as f32,
         (RenderMode::Isosurface, None) => {
-            return Err(AppError::invalid("iso", "mode=isosurface needs iso (a value in the volume's units)", "a number"));
+            return Err(AppError::invalid(
+                "iso",
+                "mode=isosurface needs iso (a value in the volume's units)",
+                "a number",
+            ));
         }
-        (_, Some(_)) => return Err(AppError::invalid("iso", "iso applies only with mode=isosurface", "mode=isosurface")),
+        (_, Some(_)) => {
+            return Err(AppError::invalid("iso", "iso applies only with mode=isosurface", "mode=isosurface"));
+        }
         (_, None) => 0.0,
     };
     let window = match (window, level) {
@@ -611,7 +618,11 @@ fn parse_mode(f: &mut Fields) -> Result<(RenderMode, f32, Option<Window>), AppEr
         }
         (Some(_), Some(_)) => {
             let field = "window";
-            return Err(AppError::invalid(field, "window and level apply only with mode=mip, minip or average", "a projection mode"));
+            return Err(AppError::invalid(
+                field,
+                "window and level apply only with mode=mip, minip or average",
+                "a projection mode",
+            ));
         }
         (Some(_), None) => return Err(AppError::invalid("level", "window needs level too", "both window and level")),
         (None, Some(_)) => return Err(AppError::invalid("window", "level needs window too", "both window and level")),
@@ -632,7 +643,11 @@ fn parse_crop(f: &mut Fields) -> Result<Crop, AppError> {
             let (lo, hi) = (parts[2 * axis], parts[2 * axis + 1]);
             if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
                 let name = ["x", "y", "z"][axis];
-                return Err(AppError::invalid("crop", format!("crop {name} = [{lo}, {hi}] is not 0 <= low < high <= 1"), box_allowed));
+                return Err(AppError::invalid(
+                    "crop",
+                    format!("crop {name} = [{lo}, {hi}] is not 0 <= low < high <= 1"),
+                    box_allowed,
+                ));
             }
             (crop.lo[axis], crop.hi[axis]) = (lo as f32, hi as f32);
         }

@@ -239,7 +239,8 @@ impl Session {
         }
         let prepared = Prepared::new(&self.volume, tf, &camera, &settings).map_err(|e| ParamError(e.to_string()))?;
         let mut built = None;
-        if settings.pipeline == Pipeline::Levoy {
+        // The other modes resample the scalar field: no RGBO volume.
+        if settings.pipeline == Pipeline::Levoy && settings.mode == voxcast_core::RenderMode::Composite {
             let key = prepared.rgbo_key();
             if self.rgbo.as_ref().is_none_or(|r| r.key != key) {
                 self.rgbo = None; // free the old one before building the new one
@@ -289,6 +290,35 @@ mod tests {
             assert!(rgba == full.image.rgba, "{pipeline}");
             // One RGBO build for the frame's three bands, none for the fused pipeline.
             assert_eq!(builds, u32::from(pipeline == "levoy"));
+        }
+    }
+
+    #[test]
+    fn modes_crops_and_passes_stitch_to_the_cores_image_without_an_rgbo_volume() {
+        let mut session = small();
+        for (mode, pipeline) in [("mip", "levoy"), ("isosurface", "fused"), ("composite", "levoy")] {
+            let params = ViewParams {
+                width: 20,
+                height: 17,
+                pipeline: pipeline.into(),
+                mode: mode.into(),
+                iso: 90.0,
+                crop: [0.1, 0.9, 0.0, 0.8, 0.0, 1.0],
+                clip: Some([1.0, 0.5, 0.0, 0.1]),
+                pass: 3,
+                jitter: true,
+                ..ViewParams::default()
+            };
+            let (cam, settings, tf) = params.resolve().unwrap();
+            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+            let (mut rgba, mut builds) = (Vec::new(), 0);
+            for (y0, y1) in [(0, 9), (9, 17)] {
+                let (band, stats) = session.render_rows(&params, y0, y1, system_clock).unwrap();
+                builds += u32::from(stats.stats.rgbo_built);
+                rgba.extend(band);
+            }
+            assert!(rgba == full.image.rgba, "{mode} {pipeline}");
+            assert_eq!(builds, u32::from(mode == "composite"), "{mode} {pipeline}");
         }
     }
 

@@ -3,9 +3,9 @@
 //! `N` jittered passes (`voxcast_core::passes`) at coarse steps; on the CT head also a smoother
 //! reconstruction, since its rings come from its 2 mm slices, not from the step.
 
+use crate::Error;
 use crate::measure::{self, Picture, thread_cpu_seconds};
 use crate::scenes::{Method, Scene};
-use crate::Error;
 use voxcast_core::passes::render_passes;
 use voxcast_core::{Reconstruction, RenderSettings};
 
@@ -48,7 +48,13 @@ pub fn configurations(smoother: bool) -> Vec<(Method, f32, bool, u32)> {
 ///
 /// # Errors
 /// If the core rejects a configuration.
-pub fn measure(scene: &Scene, reference: &Picture, smoother: bool, size: (u32, u32), repeats: usize) -> Result<Vec<Row>, Error> {
+pub fn measure(
+    scene: &Scene,
+    reference: &Picture,
+    smoother: bool,
+    size: (u32, u32),
+    repeats: usize,
+) -> Result<Vec<Row>, Error> {
     let (w, h) = size;
     let mut rows = Vec::new();
     for (method, step, jitter, passes) in configurations(smoother) {
@@ -56,7 +62,14 @@ pub fn measure(scene: &Scene, reference: &Picture, smoother: bool, size: (u32, u
         let mut times = Vec::new();
         let mut image = None;
         for _ in 0..repeats.max(1) {
-            let frame = render_passes(&scene.volume, &scene.render_transfer, &scene.views[0], &settings, passes, thread_cpu_seconds)?;
+            let frame = render_passes(
+                &scene.volume,
+                &scene.render_transfer,
+                &scene.views[0],
+                &settings,
+                passes,
+                thread_cpu_seconds,
+            )?;
             times.push(frame.stats.total_seconds());
             image = Some(frame.image);
         }
@@ -80,7 +93,9 @@ pub fn measure(scene: &Scene, reference: &Picture, smoother: bool, size: (u32, u
 /// The rows as a markdown table.
 #[must_use]
 pub fn table(rows: &[Row]) -> String {
-    let mut out = String::from("| method | step | jitter | passes | ms (CPU, all passes) | RMSE (/255) | PSNR (dB) | SSIM |\n|---|--:|:-:|--:|--:|--:|--:|--:|\n");
+    let mut out = String::from(
+        "| method | step | jitter | passes | ms (CPU, all passes) | RMSE (/255) | PSNR (dB) | SSIM |\n|---|--:|:-:|--:|--:|--:|--:|--:|\n",
+    );
     for r in rows {
         let name = match r.method {
             Method::Fused(rec) => rec.name().to_owned(),

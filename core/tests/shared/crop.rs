@@ -20,7 +20,14 @@ fn solid_ball(n: usize) -> Volume {
 
 fn counters(f: &Frame, all_samples: u64) -> [u64; 6] {
     let t = &f.stats;
-    [t.rays, t.rays_terminated, t.samples_skipped + (all_samples - t.samples), t.samples_composited, t.samples_gradient, t.samples_shaded]
+    [
+        t.rays,
+        t.rays_terminated,
+        t.samples_skipped + (all_samples - t.samples),
+        t.samples_composited,
+        t.samples_gradient,
+        t.samples_shaded,
+    ]
 }
 
 both! {

@@ -4,9 +4,7 @@
 use crate::common::{get, router, small_phantom};
 use axum::http::StatusCode;
 use voxcast_core::passes::render_passes;
-use voxcast_core::{
-    ClipPlane, Crop, OrbitCamera, Preset, RenderMode, RenderSettings, Window, render, system_clock,
-};
+use voxcast_core::{ClipPlane, Crop, OrbitCamera, Preset, RenderMode, RenderSettings, Window, render, system_clock};
 
 fn settings(mode: RenderMode) -> RenderSettings {
     RenderSettings { width: 48, height: 40, mode, ..RenderSettings::default() }
@@ -22,13 +20,29 @@ async fn modes_crops_and_passes_serve_the_cores_pixels() {
     let crop = Crop { lo: [0.1, 0.0, 0.2], hi: [0.9, 0.7, 1.0], plane: Some(plane) };
     let cases = [
         ("mode=mip", RenderSettings { ..settings(RenderMode::Mip) }, 1),
-        ("mode=minip&window=120&level=60", RenderSettings { window: Some(Window { level: 60.0, width: 120.0 }), ..settings(RenderMode::MinIp) }, 1),
+        (
+            "mode=minip&window=120&level=60",
+            RenderSettings { window: Some(Window { level: 60.0, width: 120.0 }), ..settings(RenderMode::MinIp) },
+            1,
+        ),
         ("mode=average", settings(RenderMode::Average), 1),
         ("mode=isosurface&iso=100", RenderSettings { iso_value: 100.0, ..settings(RenderMode::Isosurface) }, 1),
         ("crop=0.1,0.9,0,0.7,0.2,1&clip=1,-0.5,0.2,0.1", RenderSettings { crop, ..settings(RenderMode::Composite) }, 1),
-        ("mode=mip&crop=0.1,0.9,0,0.7,0.2,1&clip=1,-0.5,0.2,0.1", RenderSettings { crop, ..settings(RenderMode::Mip) }, 1),
-        ("passes=6&jitter=on&step=1.5", RenderSettings { jitter: true, step: 1.5, ..settings(RenderMode::Composite) }, 6),
-        ("passes=4&pipeline=levoy", RenderSettings { pipeline: voxcast_core::Pipeline::Levoy, ..settings(RenderMode::Composite) }, 4),
+        (
+            "mode=mip&crop=0.1,0.9,0,0.7,0.2,1&clip=1,-0.5,0.2,0.1",
+            RenderSettings { crop, ..settings(RenderMode::Mip) },
+            1,
+        ),
+        (
+            "passes=6&jitter=on&step=1.5",
+            RenderSettings { jitter: true, step: 1.5, ..settings(RenderMode::Composite) },
+            6,
+        ),
+        (
+            "passes=4&pipeline=levoy",
+            RenderSettings { pipeline: voxcast_core::Pipeline::Levoy, ..settings(RenderMode::Composite) },
+            4,
+        ),
     ];
     let mut etags = Vec::new();
     for (query, s, passes) in cases {

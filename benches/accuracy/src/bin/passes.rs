@@ -16,7 +16,13 @@ fn main() -> ExitCode {
     let sphere = Scene::sphere();
     let reference = measure::reference(&sphere, 0, size.0, size.1, reference_step);
     match passes::measure(&sphere, &reference, false, size, repeats) {
-        Ok(rows) => println!("\n### {} ({}x{}, reference step {reference_step})\n\n{}", sphere.title, size.0, size.1, passes::table(&rows)),
+        Ok(rows) => println!(
+            "\n### {} ({}x{}, reference step {reference_step})\n\n{}",
+            sphere.title,
+            size.0,
+            size.1,
+            passes::table(&rows)
+        ),
         Err(e) => {
             eprintln!("passes: {e}");
             return ExitCode::FAILURE;
@@ -45,7 +51,11 @@ fn main() -> ExitCode {
             let step = if quick { 0.25 } else { 0.05 };
             let reference = measure::reference(&scene, 0, w, h, step);
             match passes::measure(&scene, &reference, true, (w, h), repeats) {
-                Ok(rows) => println!("\n### {} ({w}x{h}, reference: full resolution, bspline-prefiltered, step {step})\n\n{}", scene.title, passes::table(&rows)),
+                Ok(rows) => println!(
+                    "\n### {} ({w}x{h}, reference: full resolution, bspline-prefiltered, step {step})\n\n{}",
+                    scene.title,
+                    passes::table(&rows)
+                ),
                 Err(e) => {
                     eprintln!("passes: {e}");
                     return ExitCode::FAILURE;
