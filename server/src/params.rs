@@ -356,11 +356,12 @@ impl RenderParams {
             }
         })?;
         // Every pass renders the whole frame: the work is bounded like 16 frames of the pixel cap.
-        if u64::from(passes) * pixels > 16 * limits.max_pixels {
+        let pass_budget = limits.max_pixels.saturating_mul(16);
+        if u64::from(passes).saturating_mul(pixels) > pass_budget {
             return Err(AppError::invalid(
                 "passes",
-                format!("{passes} passes of {pixels} pixels exceed this server's budget of {}", 16 * limits.max_pixels),
-                format!("passes * width * height <= {}", 16 * limits.max_pixels),
+                format!("{passes} passes of {pixels} pixels exceed this server's budget of {pass_budget}"),
+                format!("passes * width * height <= {pass_budget}"),
             ));
         }
 

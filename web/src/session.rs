@@ -373,7 +373,8 @@ impl Session {
             let (lo, hi) = self.volume.value_range();
             prepared.shader = Shader::new(&settings.lighting, view.forward, hi - lo, self.volume.min_spacing());
         }
-        let frame = if settings.pipeline == Pipeline::Levoy {
+        // The other modes resample the scalar field: no RGBO volume.
+        let frame = if settings.pipeline == Pipeline::Levoy && settings.mode == voxcast_core::RenderMode::Composite {
             let (rgbo, built) = self.rgbo.get_or_build(&prepared.rgbo_key(), || prepared.build_rgbo(clock));
             let mut frame = prepared.render_rows(y0, y1, Some(rgbo), clock).map_err(err)?;
             if let Some(b) = built {
@@ -424,6 +425,35 @@ mod tests {
             assert!(rgba == full.image.rgba, "{pipeline}");
             // One RGBO build for the frame's three bands, none for the fused pipeline.
             assert_eq!(builds, u32::from(pipeline == "levoy"));
+        }
+    }
+
+    #[test]
+    fn modes_crops_and_passes_stitch_to_the_cores_image_without_an_rgbo_volume() {
+        let mut session = small();
+        for (mode, pipeline) in [("mip", "levoy"), ("isosurface", "fused"), ("composite", "levoy")] {
+            let params = ViewParams {
+                width: 20,
+                height: 17,
+                pipeline: pipeline.into(),
+                mode: mode.into(),
+                iso: 90.0,
+                crop: [0.1, 0.9, 0.0, 0.8, 0.0, 1.0],
+                clip: Some([1.0, 0.5, 0.0, 0.1]),
+                pass: 3,
+                jitter: true,
+                ..ViewParams::default()
+            };
+            let (cam, settings, tf) = params.resolve().unwrap();
+            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+            let (mut rgba, mut builds) = (Vec::new(), 0);
+            for (y0, y1) in [(0, 9), (9, 17)] {
+                let (band, stats) = session.render_rows(&params, y0, y1, system_clock).unwrap();
+                builds += u32::from(stats.stats.rgbo_built);
+                rgba.extend(band);
+            }
+            assert!(rgba == full.image.rgba, "{mode} {pipeline}");
+            assert_eq!(builds, u32::from(mode == "composite"), "{mode} {pipeline}");
         }
     }
 
