@@ -51,6 +51,7 @@ pub fn app(state: AppState) -> Router {
     router
         .layer(middleware::from_fn_with_state(state.clone(), track))
         .layer(middleware::from_fn(request_limits))
+        .layer(middleware::from_fn(crate::isolation::isolate))
         .layer(tower_http::catch_panic::CatchPanicLayer::custom(|_| {
             AppError::internal("a handler panicked").into_response()
         }))

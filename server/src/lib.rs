@@ -28,6 +28,7 @@ pub mod cache;
 pub mod cli;
 pub mod error;
 pub mod fair;
+pub mod isolation;
 pub mod features;
 pub mod hash;
 pub mod json;

@@ -73,6 +73,17 @@ test('opening shows a quick preview before the full frame', async () => {
 });
 
 test('a slow frame shows its progress and predicted time, and a drag cancels it at once', async () => {
+  try {
+    await slowFrameCancelledByADrag();
+  } finally {
+    // Back to a quick method (the drag's full frame would be slow again).
+    await page.selectOption('#reconstruction', 'eq6');
+    await setValue('step', 0.5);
+    await nextFullFrame(page, await lastId(), 'f.step === 0.5');
+  }
+});
+
+async function slowFrameCancelledByADrag() {
   const startId = await lastId();
   await page.selectOption('#reconstruction', 'catmull-rom');
   await setValue('step', 0.05);
@@ -93,19 +104,20 @@ test('a slow frame shows its progress and predicted time, and a drag cancels it 
   assert.ok(before.some((f) => f.quality === 'preview'), 'a preview came first');
   // Let a few bands arrive, then drag: the first coarse frame must come within a band or two.
   await page.waitForFunction(() => window.voxcast.renderer.frame?.outstanding < window.voxcast.renderer.frame?.bands - 2, null, { timeout: FRAME_MS });
+  const cancelled = await page.evaluate(() => window.voxcast.renderer.cancelledBands);
   const { start } = await drag(page, 6, 40);
+  await page.waitForFunction((n) => window.voxcast.history.some((f) => f.id > n && f.quality === 'coarse'), startId, { timeout: FRAME_MS });
   const after = await historyAfter(startId);
   const firstCoarse = after.find((f) => f.quality === 'coarse');
-  assert.ok(firstCoarse, 'a coarse frame came while dragging');
   const latency = firstCoarse.at - start;
-  console.log(`a drag during the slow frame: first coarse frame after ${latency.toFixed(0)} ms (${firstCoarse.width}x${firstCoarse.height}, step ${firstCoarse.step})`);
+  const state = await page.evaluate(() => ({ isolated: window.voxcast.renderer.wanted !== null, cancelled: window.voxcast.renderer.cancelledBands }));
+  console.log(`a drag during the slow frame: first coarse frame after ${latency.toFixed(0)} ms (${firstCoarse.width}x${firstCoarse.height}, step ${firstCoarse.step}); `
+    + `${state.cancelled - cancelled} bands stopped mid-band (cross-origin isolated: ${state.isolated})`);
   assert.ok(!after.some((f) => f.id === during.id), 'the slow frame was cancelled, never finished');
-  assert.ok(latency < 4000, `coarse frame after ${latency} ms`);
-  // Back to a quick method (the drag's full frame would be slow again).
-  await page.selectOption('#reconstruction', 'eq6');
-  await setValue('step', 0.5);
-  await nextFullFrame(page, await lastId(), 'f.step === 0.5');
-});
+  assert.ok(state.isolated, 'the page shares its frame id with the workers');
+  assert.ok(state.cancelled > cancelled, 'the bands in flight stopped in the middle');
+  assert.ok(latency < 2000, `coarse frame after ${latency} ms`);
+}
 
 test('quality auto at 30 dB never blocks a drag: coarse frames keep coming and honour the coarse setting', async () => {
   await page.selectOption('#quality', 'auto');

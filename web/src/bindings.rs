@@ -13,6 +13,11 @@ extern "C" {
     /// `performance.now()`, present in windows and workers (std's `Instant` panics on wasm32).
     #[wasm_bindgen(js_namespace = performance, js_name = now)]
     fn performance_now() -> f64;
+
+    /// The worker's `self.voxcastWanted(frame)`: whether frame `frame` is still the page's
+    /// current one (read from a SharedArrayBuffer the page writes; `worker.js`).
+    #[wasm_bindgen(js_namespace = self, js_name = voxcastWanted)]
+    fn frame_wanted(frame: u32) -> bool;
 }
 
 fn clock() -> f64 {
@@ -103,6 +108,17 @@ impl Engine {
     pub fn pan_target(&self, params: &str, dx: f32, dy: f32) -> Result<Vec<f32>, JsError> {
         let params = ViewParams::from_json(params).map_err(js_error)?;
         Ok(self.session.pan_target(&params, dx, dy).map_err(js_error)?.to_vec())
+    }
+
+    /// [`Engine::render_rows`] of frame `frame`, stopping between tiles once the worker's
+    /// `self.voxcastWanted(frame)` says the page no longer wants it: then the error's message is
+    /// [`crate::session::CANCELLED`].
+    pub fn render_rows_of(&mut self, params: &str, y0: u32, y1: u32, frame: u32) -> Result<Vec<u8>, JsError> {
+        let params = ViewParams::from_json(params).map_err(js_error)?;
+        let gate = move || frame_wanted(frame);
+        let (rgba, stats) = self.session.render_rows_gated(&params, y0, y1, clock, Some(&gate)).map_err(js_error)?;
+        self.last_stats = serde_json::to_string(&stats).unwrap_or_default();
+        Ok(rgba)
     }
 
     /// The counters of the last band, as JSON.

@@ -11,7 +11,12 @@ use crate::params::{ParamError, ViewParams};
 use crate::rgbo_cache::RgboCache;
 use serde::Serialize;
 use voxcast_core::quality::{self, SceneFeatures};
-use voxcast_core::{Clock, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData, VoxelType};
+use voxcast_core::{
+    Clock, Gate, Interrupt, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData, VoxelType,
+};
+
+/// The error of a band its gate stopped ([`Session::render_rows_gated`]).
+pub const CANCELLED: &str = "the render was cancelled";
 
 /// A volume loaded in this instance.
 #[derive(Debug)]
@@ -237,6 +242,20 @@ impl Session {
         y1: u32,
         clock: Clock,
     ) -> Result<(Vec<u8>, BandStats), ParamError> {
+        self.render_rows_gated(params, y0, y1, clock, None)
+    }
+
+    /// [`Session::render_rows`], asking `gate` before every tile of 8 columns whether to go on: a
+    /// `false` stops the band and answers the error [`CANCELLED`] (the page's superseded frames).
+    /// A band that ends has the same pixels and counters as without the gate.
+    pub fn render_rows_gated(
+        &mut self,
+        params: &ViewParams,
+        y0: u32,
+        y1: u32,
+        clock: Clock,
+        gate: Option<&dyn Gate>,
+    ) -> Result<(Vec<u8>, BandStats), ParamError> {
         let (camera, mut settings, tf) = params.resolve()?;
         let mut auto = None;
         if let Some(budget) = params.auto_budget()? {
@@ -263,6 +282,9 @@ impl Session {
         }
         let err = |e: voxcast_core::RenderError| ParamError(e.to_string());
         let mut prepared = Prepared::new(&self.volume, tf, &camera, &settings).map_err(err)?;
+        if let Some(gate) = gate {
+            prepared = prepared.with_interrupt(Interrupt(gate));
+        }
         if let Some([azimuth_deg, elevation_deg]) = params.shade_as {
             let shading_camera = voxcast_core::OrbitCamera { azimuth_deg, elevation_deg, ..camera };
             let radius = self.volume.world_half_extent().length();
@@ -482,6 +504,30 @@ mod tests {
                 _ => 2.0 * view.scale,
             };
             assert!((full - want).abs() < 1e-3 * want, "{projection}: {full} vs {want}");
+        }
+    }
+
+    #[test]
+    fn a_gate_stops_a_band_and_changes_no_pixel_of_a_band_that_ends() {
+        assert_eq!(voxcast_core::RenderError::Cancelled.to_string(), CANCELLED);
+        let mut session = small();
+        for pipeline in ["fused", "levoy"] {
+            let p = ViewParams { width: 40, height: 9, pipeline: pipeline.into(), ..ViewParams::default() };
+            let plain = session.render_rows(&p, 0, 9, system_clock).unwrap();
+            let asked = std::sync::atomic::AtomicUsize::new(0);
+            let go_on = || {
+                asked.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                true
+            };
+            let gated = session.render_rows_gated(&p, 0, 9, system_clock, Some(&go_on)).unwrap();
+            assert!(gated.0 == plain.0, "{pipeline}");
+            assert_eq!(gated.1.stats.samples, plain.1.stats.samples);
+            assert!(asked.into_inner() >= 5, "asked per tile of 8 columns");
+            // Stopped after the first tile: the band answers CANCELLED, not a partial image.
+            let left = std::sync::atomic::AtomicUsize::new(1);
+            let once = || left.fetch_sub(1, std::sync::atomic::Ordering::Relaxed) > 0;
+            let err = session.render_rows_gated(&p, 0, 9, system_clock, Some(&once)).unwrap_err();
+            assert_eq!(err.0, CANCELLED, "{pipeline}");
         }
     }
 

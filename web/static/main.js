@@ -374,6 +374,8 @@ function summary(f) {
     workers: renderer.count,
     droppedBands: renderer.droppedBands,
     droppedFrames: renderer.droppedFrames ?? 0,
+    cancelledBands: renderer.cancelledBands,
+    crossOriginIsolated: renderer.wanted !== null,
     at: performance.now(),
     bands: f.bands,
   };

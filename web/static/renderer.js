@@ -6,10 +6,11 @@
 // bands not yet handed out are never rendered. Stitched together, a frame's bands are byte for
 // byte the frame the core renders whole (`Prepared::render_rows`).
 //
-// Cancelling: a worker cannot be interrupted inside a band (it runs one wasm call to its end), so
-// a superseded frame costs at most the bands in flight. Frames predicted slow are therefore cut
-// into bands predicted to take about `BAND_MS` each (`meta.predictedMs`), so a new interaction
-// waits for at most about one such band per worker before its own bands start.
+// Cancelling: when the page is cross-origin isolated (the voxcast server sends the headers), the
+// current frame's id lives in a SharedArrayBuffer every worker reads between tiles of 8 columns,
+// so a superseded frame's bands stop within a tile and come back `cancelled`. Without it a worker
+// runs its band to the end; frames predicted slow are therefore also cut into bands predicted to
+// take about `BAND_MS` each (`meta.predictedMs`), which bounds the wait to about one band.
 
 /** The time one band should take on one worker when the frame's time is predicted. */
 export const BAND_MS = 60;
@@ -29,6 +30,10 @@ export class Renderer {
     this.frame = null;
     this.nextId = 1;
     this.droppedBands = 0;
+    this.cancelledBands = 0;
+    const shared = typeof SharedArrayBuffer !== 'undefined' && globalThis.crossOriginIsolated ? new SharedArrayBuffer(4) : null;
+    /** The current frame's id, shared with the workers (null: not cross-origin isolated). */
+    this.wanted = shared ? new Int32Array(shared) : null;
     this.onframe = () => {};
     /** Called with `(frame, y0, y1)` as each band of the current frame arrives. */
     this.onband = () => {};
@@ -42,7 +47,7 @@ export class Renderer {
       }));
       worker.onmessage = (e) => this.#message(slot, e.data);
       worker.onerror = (e) => this.onerror(new Error(`worker ${i}: ${e.message}`));
-      worker.postMessage({ type: 'init', module });
+      worker.postMessage({ type: 'init', module, wanted: shared });
       this.workers.push(slot);
     }
     this.ready = Promise.all(ready);
@@ -52,6 +57,7 @@ export class Renderer {
   async setVolume({ name, dims, spacing, voxelType, bytes }) {
     this.frame = null; // anything in flight is for the old volume
     const token = this.nextId++;
+    if (this.wanted) Atomics.store(this.wanted, 0, token);
     await Promise.all(this.workers.map((slot) => new Promise((resolve, reject) => {
       slot.waiters.push({ type: 'volume', resolve, reject });
       const copy = bytes.slice().buffer;
@@ -69,8 +75,10 @@ export class Renderer {
     const rows = bandRows(height, this.count, meta.predictedMs);
     const bands = [];
     for (let y0 = 0; y0 < height; y0 += rows) bands.push([y0, Math.min(height, y0 + rows)]);
+    const id = this.nextId++;
+    if (this.wanted) Atomics.store(this.wanted, 0, id);
     this.frame = {
-      id: this.nextId++,
+      id,
       params,
       json: JSON.stringify(params),
       meta,
@@ -117,6 +125,12 @@ export class Renderer {
         this.frame = null;
         this.onerror(new Error(msg.message));
       }
+      this.#dispatch(slot);
+      return;
+    }
+    if (msg.type === 'cancelled') {
+      slot.busy = false;
+      this.cancelledBands++;
       this.#dispatch(slot);
       return;
     }

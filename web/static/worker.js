@@ -5,6 +5,13 @@ import init, { Engine } from './pkg/voxcast_web.js';
 
 let engine = null;
 let queue = Promise.resolve();
+// The page's current frame id, in a SharedArrayBuffer it writes when the page is cross-origin
+// isolated (else null: bands then always run to their end). The core asks `voxcastWanted` between
+// tiles of 8 columns, so a superseded frame's band stops within a tile.
+let wanted = null;
+self.voxcastWanted = (frame) => wanted === null || Atomics.load(wanted, 0) === frame;
+/** The core's error for a band its gate stopped (`voxcast_web::session::CANCELLED`). */
+const CANCELLED = 'the render was cancelled';
 
 self.onmessage = (event) => {
   queue = queue.then(() => handle(event.data)).catch((err) => {
@@ -16,6 +23,7 @@ async function handle(msg) {
   switch (msg.type) {
     case 'init':
       await init({ module_or_path: msg.module });
+      if (msg.wanted) wanted = new Int32Array(msg.wanted);
       self.postMessage({ type: 'ready' });
       break;
     case 'volume': {
@@ -27,7 +35,14 @@ async function handle(msg) {
     }
     case 'band': {
       if (!engine) throw new Error('no volume loaded');
-      const rgba = engine.render_rows(msg.params, msg.y0, msg.y1);
+      let rgba;
+      try {
+        rgba = engine.render_rows_of(msg.params, msg.y0, msg.y1, msg.frame);
+      } catch (err) {
+        if (String(err?.message ?? err) !== CANCELLED) throw err;
+        self.postMessage({ type: 'cancelled', frame: msg.frame, y0: msg.y0, y1: msg.y1 });
+        break;
+      }
       const stats = JSON.parse(engine.last_stats());
       self.postMessage({ type: 'band', frame: msg.frame, y0: msg.y0, y1: msg.y1, rgba, stats }, [rgba.buffer]);
       break;

@@ -134,6 +134,12 @@ async fn web_dir_is_served_when_it_has_an_index() {
     let r = get(&app, "/js/app.js").await;
     assert_eq!(r.status, StatusCode::OK);
     assert!(r.header("content-type").contains("javascript"));
+    // Cross-origin isolated, so the viewer can share a SharedArrayBuffer with its workers.
+    for path in ["/", "/js/app.js", "/api/volumes", "/missing.js"] {
+        let r = get(&app, path).await;
+        assert_eq!(r.header("cross-origin-opener-policy"), "same-origin", "{path}");
+        assert_eq!(r.header("cross-origin-embedder-policy"), "require-corp", "{path}");
+    }
     for escape in ["/../Cargo.toml", "/js/../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd", "/missing.js"] {
         let r = get(&app, escape).await;
         assert_eq!(r.status, StatusCode::NOT_FOUND, "{escape}");
