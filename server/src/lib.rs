@@ -30,6 +30,7 @@ pub mod cli;
 pub mod dicom;
 pub mod error;
 pub mod fair;
+pub mod isolation;
 pub mod features;
 pub mod hash;
 pub mod json;
