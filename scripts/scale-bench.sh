@@ -13,10 +13,10 @@ out=target/scale-bench.md
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 {
   echo "Scale bench ($(date -u '+%Y-%m-%d %H:%M UTC'), commit $(git rev-parse --short HEAD)$(git diff --quiet || echo ' with uncommitted changes'), $(nproc) cores, load average before $(cut -d' ' -f1-3 /proc/loadavg))."
-  echo "Fused renders: 512², default step, reconstruction and preset (head-phantom), azimuth 30; the store file was just written, so it is read from the page cache."
+  echo "Fused renders: 512², default step, reconstruction and preset (head-phantom), azimuth 30; the store file was just written, so it is read from the page cache. Peak RSS is the server's VmHWM after the fused renders, then after the Levoy request (an RGBO volume's zero pages stay untouched, so its RSS can be below its size)."
   echo
-  echo "| volume | voxel bytes | generate + store s | load s | fused first ms | fused next ms (2 runs) | Levoy | peak RSS MiB | RSS - voxels MiB |"
-  echo "|---|---|---|---|---|---|---|---|---|"
+  echo "| volume | voxel bytes | generate + store s | load s | fused first ms | fused next ms (2 runs) | peak RSS MiB (fused) | peak - voxels MiB | Levoy | peak RSS MiB after Levoy |"
+  echo "|---|---|---|---|---|---|---|---|---|---|"
 } >"$out"
 for n in $sizes; do
   store=$(mktemp -d -t voxcast-scale.XXXXXX)
@@ -34,14 +34,16 @@ for n in $sizes; do
   for _ in 1 2 3; do
     times+=("$(curl -fsS -o /dev/null -D - "$url" | tr -d '\r' | sed -n 's/^x-render-time-ms: //Ip')")
   done
+  hwm_fused=$(awk '/VmHWM/ { print $2 }' "/proc/$pid/status")
   levoy=$(curl -sS -o "$store/levoy.json" -w '%{http_code} %{time_total}' "http://127.0.0.1:$port/api/render?volume=synthetic-$n&width=512&height=512&azimuth=30&pipeline=levoy")
   if [ "${levoy%% *}" = 200 ]; then levoy="200 in ${levoy#* } s"; else levoy="${levoy%% *}: $(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["error"]["message"])' "$store/levoy.json")"; fi
   hwm=$(awk '/VmHWM/ { print $2 }' "/proc/$pid/status")
   kill "$pid"; wait "$pid" 2>/dev/null || true
   bytes=$((n * n * n * 2))
-  printf '| %s³ u16 | %s | %.1f | %s | %s | %s, %s | %s | %.0f | %.0f |\n' "$n" "$bytes" \
-    "$(echo "$t1 - $t0" | bc)" "$load" "${times[0]}" "${times[1]}" "${times[2]}" "$levoy" \
-    "$(echo "$hwm / 1024" | bc -l)" "$(echo "$hwm / 1024 - $bytes / 1048576" | bc -l)" >>"$out"
+  printf '| %s³ u16 | %s | %.1f | %s | %s | %s, %s | %.0f | %.0f | %s | %.0f |\n' "$n" "$bytes" \
+    "$(echo "$t1 - $t0" | bc)" "$load" "${times[0]}" "${times[1]}" "${times[2]}" \
+    "$(echo "$hwm_fused / 1024" | bc -l)" "$(echo "$hwm_fused / 1024 - $bytes / 1048576" | bc -l)" "$levoy" \
+    "$(echo "$hwm / 1024" | bc -l)" >>"$out"
   rm -rf "$store"
 done
 echo >>"$out"

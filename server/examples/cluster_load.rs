@@ -101,7 +101,8 @@ fn main() {
             rt.block_on(run(addr, seconds, rate, &args[4], args[5..].to_vec()));
         }
         Some("summary") if args.len() == 2 || args.len() == 4 => {
-            let window = (args.len() == 4).then(|| (args[2].parse().expect("FROM_MS"), args[3].parse().expect("TO_MS")));
+            let window =
+                (args.len() == 4).then(|| (args[2].parse().expect("FROM_MS"), args[3].parse().expect("TO_MS")));
             summary(&args[1], window);
         }
         _ => {

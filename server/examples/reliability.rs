@@ -147,7 +147,7 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
     let mut npy = b"\x93NUMPY\x01\x00".to_vec();
     let header = "{'descr': '\u{e9}4', 'fortran_order': False, 'shape': (2, 2, 2), }";
     let mut h = header.as_bytes().to_vec();
-    while (10 + h.len() + 1) % 64 != 0 {
+    while !(10 + h.len() + 1).is_multiple_of(64) {
         h.push(b' ');
     }
     h.push(b'\n');

@@ -22,6 +22,9 @@
 // Handlers answer every input with a status: no unwrap, expect or panic outside tests.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 #![forbid(unsafe_code)]
+// This crate needs Rust 1.89 (std's `File::lock`, for the volume store), where clippy offers
+// let-chains for nested `if let`s; rewriting the existing ones is left to its own change.
+#![allow(clippy::collapsible_if)]
 
 mod api;
 pub mod cache;

@@ -300,7 +300,8 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     })?;
     // With a store the volume is written and synced before it is served: off the async threads.
     let state = s.clone();
-    let inserted = tokio::task::spawn_blocking(move || state.volumes.insert(entry)).await.map_err(AppError::internal)??;
+    let inserted =
+        tokio::task::spawn_blocking(move || state.volumes.insert(entry)).await.map_err(AppError::internal)??;
     let status = if matches!(inserted, Inserted::New(_)) { StatusCode::CREATED } else { StatusCode::OK };
     let entry = inserted.entry();
     let location = format!("/api/volumes/{}", entry.id);

@@ -13,12 +13,12 @@ pub async fn resolve(s: &AppState, id: Option<&str>) -> Result<Arc<VolumeEntry>,
         return s.volumes.resolve(Some(id));
     }
     // A stored volume deleted by another process must not be served from memory.
-    s.volumes.sweep();
-    if let Some(e) = s.volumes.get(id) {
+    if let Some(e) = s.volumes.get_current(id) {
         return Ok(e);
     }
     let (state, key) = (s.clone(), id.to_owned());
-    let found = tokio::task::spawn_blocking(move || state.volumes.load_stored(&key)).await.map_err(AppError::internal)??;
+    let found =
+        tokio::task::spawn_blocking(move || state.volumes.load_stored(&key)).await.map_err(AppError::internal)??;
     match found {
         Some(e) => Ok(e),
         None => s.volumes.resolve(Some(id)),

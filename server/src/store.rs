@@ -69,6 +69,10 @@ pub enum StoreError {
     Corrupt { path: String, reason: String },
     #[error("no volume `{0}` in the store")]
     NotFound(String),
+    #[error(
+        "the volume's content hash {0} names a stored volume with other voxels (a hash collision); it was not stored"
+    )]
+    Collision(String),
 }
 
 /// What the listing needs besides the header's geometry; JSON in the file (see module docs).
@@ -190,6 +194,12 @@ fn valid_id(id: &str) -> bool {
     !id.is_empty() && id.len() <= 64 && id.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
 }
 
+#[derive(Debug, PartialEq, Eq)]
+enum Linked {
+    New,
+    Existed,
+}
+
 /// What [`Store::put`] did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Put {
@@ -209,6 +219,8 @@ pub struct Store {
     metas: Mutex<HashMap<u128, StoredMeta>>,
     /// Objects found corrupt and moved aside since start.
     corrupt: AtomicU64,
+    /// Volumes read (and verified) since start.
+    loads: AtomicU64,
 }
 
 fn io_err(dir: &Path) -> impl Fn(io::Error) -> StoreError + '_ {
@@ -230,10 +242,9 @@ fn sync_dir(dir: &Path) -> io::Result<()> {
 /// The default store folder: `$XDG_DATA_HOME/voxcast/store`, else `~/.local/share/voxcast/store`.
 #[must_use]
 pub fn default_dir() -> Option<PathBuf> {
-    let data = std::env::var_os("XDG_DATA_HOME")
-        .filter(|v| !v.is_empty())
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").filter(|v| !v.is_empty()).map(|h| PathBuf::from(h).join(".local/share")))?;
+    let data = std::env::var_os("XDG_DATA_HOME").filter(|v| !v.is_empty()).map(PathBuf::from).or_else(|| {
+        std::env::var_os("HOME").filter(|v| !v.is_empty()).map(|h| PathBuf::from(h).join(".local/share"))
+    })?;
     Some(data.join("voxcast").join("store"))
 }
 
@@ -244,7 +255,8 @@ impl Store {
         for sub in ["objects", "names", "corrupt"] {
             fs::create_dir_all(dir.join(sub)).map_err(io_err(&dir))?;
         }
-        let store = Self { dir, max_bytes, metas: Mutex::default(), corrupt: AtomicU64::new(0) };
+        let store =
+            Self { dir, max_bytes, metas: Mutex::default(), corrupt: AtomicU64::new(0), loads: AtomicU64::new(0) };
         drop(store.lock()?);
         store.remove_stale_tmp();
         Ok(store)
@@ -258,6 +270,12 @@ impl Store {
     #[must_use]
     pub fn max_bytes(&self) -> u64 {
         self.max_bytes
+    }
+
+    /// Volumes this process has read from the store (each a whole file, verified).
+    #[must_use]
+    pub fn load_count(&self) -> u64 {
+        self.loads.load(Ordering::Relaxed)
     }
 
     /// Objects found corrupt (and moved to `corrupt/`) by this process.
@@ -348,10 +366,15 @@ impl Store {
         // The bulk write happens outside the lock; only the link is decided under it.
         let tmp = if object.exists() { None } else { Some(self.write_tmp(entry)?) };
         let _lock = self.lock()?;
-        if let Some((tmp, size)) = tmp {
-            let result = self.link_object(&tmp, &object, size);
-            let _ = fs::remove_file(&tmp);
-            result?;
+        match tmp {
+            Some((tmp, size)) => {
+                let result = self.link_object(&tmp, &object, size);
+                let _ = fs::remove_file(&tmp);
+                if result? == Linked::Existed {
+                    self.check_same(&object, key, entry)?;
+                }
+            }
+            None => self.check_same(&object, key, entry)?,
         }
         if let Some((id, _)) = self.names()?.into_iter().find(|(_, k)| *k == key) {
             return Ok(Put { id, new: false });
@@ -366,9 +389,42 @@ impl Store {
         Ok(Put { id, new: true })
     }
 
-    fn link_object(&self, tmp: &Path, object: &Path, size: u64) -> Result<(), StoreError> {
+    /// The content is addressed by a 128-bit hash that is not cryptographic: an object already
+    /// under `key` must hold exactly `entry`'s voxels (compared chunk by chunk) before `entry`
+    /// is taken for it.
+    fn check_same(&self, object: &Path, key: u128, entry: &VolumeEntry) -> Result<(), StoreError> {
+        let mut f = File::open(object).map_err(io_err(&self.dir))?;
+        let file_bytes = f.metadata().map_err(io_err(&self.dir))?.len();
+        let same = read_meta(&mut f, key, file_bytes).and_then(|m| {
+            let v = &entry.volume;
+            if m.dims != v.dims() || m.voxel_type != v.voxel_type() || m.spacing != v.spacing().to_array() {
+                return Ok(false);
+            }
+            let per = READ_CHUNK / v.voxel_type().size();
+            let mut chunk = vec![0u8; READ_CHUNK];
+            let mut from = 0;
+            while from < v.voxel_count() {
+                let to = (from + per).min(v.voxel_count());
+                let want = crate::volumes::voxel_bytes(v, from, to);
+                let got = &mut chunk[..want.len()];
+                f.read_exact(got).map_err(|e| format!("its voxels cannot be read: {e}"))?;
+                if *got != *want {
+                    return Ok(false);
+                }
+                from = to;
+            }
+            Ok(true)
+        });
+        match same {
+            Ok(true) => Ok(()),
+            Ok(false) => Err(StoreError::Collision(hex(key))),
+            Err(reason) => Err(self.quarantine(object, key, reason)),
+        }
+    }
+
+    fn link_object(&self, tmp: &Path, object: &Path, size: u64) -> Result<Linked, StoreError> {
         if object.exists() {
-            return Ok(());
+            return Ok(Linked::Existed);
         }
         let held = self.bytes()?;
         if held.saturating_add(size) > self.max_bytes {
@@ -377,10 +433,11 @@ impl Store {
         match fs::hard_link(tmp, object) {
             Ok(()) => {}
             // Another writer linked the same content first: theirs is identical.
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => return Ok(()),
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => return Ok(Linked::Existed),
             Err(e) => return Err(io_err(&self.dir)(e)),
         }
-        sync_dir(&self.dir.join("objects")).map_err(io_err(&self.dir))
+        sync_dir(&self.dir.join("objects")).map_err(io_err(&self.dir))?;
+        Ok(Linked::New)
     }
 
     fn write_name(&self, id: &str, key: u128) -> Result<(), StoreError> {
@@ -475,6 +532,7 @@ impl Store {
         });
         let (mut entry, meta) = loaded.map_err(|reason| self.quarantine(&path, key, reason))?;
         entry.id = id.to_owned();
+        self.loads.fetch_add(1, Ordering::Relaxed);
         self.metas.lock().unwrap_or_else(PoisonError::into_inner).insert(key, meta.clone());
         Ok((entry, meta))
     }
@@ -514,8 +572,12 @@ pub fn app_error(e: StoreError) -> crate::AppError {
                 "the volume's stored file failed verification; it was set aside and is no longer served",
             )
         }
-        StoreError::NotFound(id) => crate::AppError::not_found("unknown_volume", format!("no volume with id `{id}`"))
-            .with_field("volume"),
+        StoreError::NotFound(id) => {
+            crate::AppError::not_found("unknown_volume", format!("no volume with id `{id}`")).with_field("volume")
+        }
+        StoreError::Collision(_) => {
+            crate::AppError::new_status(StatusCode::CONFLICT, "hash_collision", e.to_string()).with_field("body")
+        }
         StoreError::Io { .. } => crate::AppError::internal(e),
     }
 }

@@ -148,6 +148,13 @@ pub struct Registry {
     max_bytes: usize,
     /// The shared volume store every non-embedded volume is written to ([`crate::store`]).
     store: Option<crate::store::Store>,
+    /// Held while a volume is read from the store, so concurrent requests for an unloaded
+    /// volume read it once (the others then find it in memory) and at most one volume's
+    /// voxels are being read at a time.
+    loading: std::sync::Mutex<()>,
+    /// When each stored volume was last asked for (a tick), to evict the least recently used
+    /// one from memory when another must be read from the store.
+    used: std::sync::Mutex<(u64, std::collections::HashMap<String, u64>)>,
 }
 
 /// Bytes a volume is charged.
@@ -159,14 +166,26 @@ pub fn charged_bytes(volume: &Volume) -> usize {
 impl Registry {
     #[must_use]
     pub fn new(max_bytes: usize) -> Self {
-        Self { inner: RwLock::default(), max_bytes, store: None }
+        Self {
+            inner: RwLock::default(),
+            max_bytes,
+            store: None,
+            loading: std::sync::Mutex::new(()),
+            used: std::sync::Mutex::default(),
+        }
     }
 
     /// A registry backed by `store` (see [`crate::store`]): inserts are written through it, ids
     /// come from it, and volumes other processes stored are found in it.
     #[must_use]
     pub fn with_store(max_bytes: usize, store: Option<crate::store::Store>) -> Self {
-        Self { inner: RwLock::default(), max_bytes, store }
+        Self {
+            inner: RwLock::default(),
+            max_bytes,
+            store,
+            loading: std::sync::Mutex::new(()),
+            used: std::sync::Mutex::default(),
+        }
     }
 
     /// The volume store, if any.
@@ -386,21 +405,29 @@ impl Registry {
     /// Drops the in-memory copies of stored volumes whose name left the store (another process
     /// deleted them), so every replica stops serving a deleted volume at its next request.
     pub fn sweep(&self) {
-        let Some(store) = &self.store else { return };
-        let stored: Vec<Arc<VolumeEntry>> = {
-            let inner = self.read();
-            inner.entries.iter().filter(|e| inner.stored.contains(&e.id)).cloned().collect()
-        };
-        for e in stored {
-            if store.key_of(&e.id) != Some(crate::store::store_key(&e)) {
-                let mut inner = self.write();
-                if let Some(i) = inner.entries.iter().position(|x| Arc::ptr_eq(x, &e)) {
-                    inner.entries.remove(i);
-                    inner.stored.remove(&e.id);
-                    inner.bytes = inner.bytes.saturating_sub(charged_bytes(&e.volume));
-                }
-            }
+        let stored: Vec<String> = self.read().stored.iter().cloned().collect();
+        for id in stored {
+            let _ = self.get_current(&id);
         }
+    }
+
+    /// [`Registry::get`], but a stored volume whose name no longer holds its content in the
+    /// store (deleted by another process) is dropped from memory and not returned.
+    #[must_use]
+    pub fn get_current(&self, id: &str) -> Option<Arc<VolumeEntry>> {
+        let e = self.get(id)?;
+        let Some(store) = self.store.as_ref().filter(|_| self.read().stored.contains(id)) else { return Some(e) };
+        if store.key_of(id) == Some(crate::store::store_key(&e)) {
+            self.touch(id);
+            return Some(e);
+        }
+        let mut inner = self.write();
+        if let Some(i) = inner.entries.iter().position(|x| Arc::ptr_eq(x, &e)) {
+            inner.entries.remove(i);
+            inner.stored.remove(id);
+            inner.bytes = inner.bytes.saturating_sub(charged_bytes(&e.volume));
+        }
+        None
     }
 
     /// Stored volumes not in memory here, with their headers and metadata (no voxels read).
@@ -419,16 +446,61 @@ impl Registry {
             .collect()
     }
 
-    /// The volume `id` from memory, else loaded from the store (verified) and kept; `None` when
-    /// neither has it. Reads the whole file: call it from a blocking thread.
+    /// The volume `id` from memory, else loaded from the store (verified) and kept, evicting the
+    /// least recently used stored volumes from memory (they stay in the store) when it would not
+    /// fit the budget; `None` when neither has it. Reads the whole file: call it from a blocking
+    /// thread.
     pub fn load_stored(&self, id: &str) -> Result<Option<Arc<VolumeEntry>>, AppError> {
-        if let Some(e) = self.get(id) {
+        self.load_stored_with(id, true)
+    }
+
+    fn touch(&self, id: &str) {
+        let mut used = self.used.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        used.0 += 1;
+        let tick = used.0;
+        used.1.insert(id.to_owned(), tick);
+    }
+
+    /// Drops stored volumes from memory, least recently used first, until `need` more bytes fit
+    /// (renders in flight keep their own reference until they end). Never drops embedded or
+    /// memory-only volumes.
+    fn evict_for(&self, need: usize, keep: &str) {
+        loop {
+            let mut inner = self.write();
+            if inner.bytes.saturating_add(need) <= self.max_bytes {
+                return;
+            }
+            let used = self.used.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let victim = inner
+                .entries
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| inner.stored.contains(&e.id) && e.id != keep)
+                .min_by_key(|(_, e)| used.1.get(&e.id).copied().unwrap_or(0))
+                .map(|(i, _)| i);
+            drop(used);
+            let Some(i) = victim else { return };
+            let e = inner.entries.remove(i);
+            inner.stored.remove(&e.id);
+            inner.bytes = inner.bytes.saturating_sub(charged_bytes(&e.volume));
+        }
+    }
+
+    fn load_stored_with(&self, id: &str, evict: bool) -> Result<Option<Arc<VolumeEntry>>, AppError> {
+        if let Some(e) = self.get_current(id) {
             return Ok(Some(e));
         }
         let Some(store) = &self.store else { return Ok(None) };
+        let _loading = self.loading.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(e) = self.get_current(id) {
+            return Ok(Some(e));
+        }
         let Some(key) = store.key_of(id) else { return Ok(None) };
         let meta = store.meta(key).map_err(crate::store::app_error)?;
         let need = usize::try_from(meta.voxel_bytes).unwrap_or(usize::MAX).saturating_add(ENTRY_OVERHEAD_BYTES);
+        if evict {
+            self.evict_for(need, id);
+        }
         self.check_room(need).map_err(|e| AppError {
             message: format!("volume `{id}` is in the shared store, but {}", e.message),
             ..e
@@ -438,6 +510,7 @@ impl Registry {
             Err(crate::store::StoreError::NotFound(_)) => return Ok(None),
             Err(e) => return Err(crate::store::app_error(e)),
         };
+        self.touch(id);
         match self.insert_as(entry, Some(id.to_owned()))? {
             Inserted::New(e) | Inserted::Existing(e) => Ok(Some(e)),
         }
@@ -454,7 +527,7 @@ impl Registry {
         };
         let (mut loaded, mut skipped) = (0, Vec::new());
         for (id, _) in names {
-            match self.load_stored(&id) {
+            match self.load_stored_with(&id, false) {
                 Ok(Some(_)) => loaded += 1,
                 Ok(None) => {}
                 Err(e) => skipped.push(format!("`{id}`: {}", e.message)),

@@ -195,10 +195,12 @@ async fn rgbo_cache_stays_within_its_byte_budget() {
     assert_eq!(st.entries, 1);
     assert!(st.bytes <= st.budget);
     assert_eq!(st.evictions, 3);
-    // A volume bigger than the whole budget is rendered, never kept.
+    // An RGBO volume bigger than the whole budget is refused before it is built (issue 17: it
+    // used to be built for the one frame, outside any bound), and the cache is unchanged.
     let big = get(&app, "/api/render?pipeline=levoy&width=16&height=16&rgbo=f32").await;
-    assert_eq!(big.status, StatusCode::OK);
-    assert_eq!(s.cache.stats().entries, 1);
+    assert_eq!(big.status, StatusCode::PAYLOAD_TOO_LARGE);
+    assert_eq!(big.error(), ("too_large".to_owned(), Some("pipeline".to_owned())));
+    assert_eq!((s.cache.stats().entries, s.cache.stats().misses), (1, 4));
 }
 
 #[tokio::test]

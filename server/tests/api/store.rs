@@ -185,7 +185,11 @@ fn writer_processes_share_one_store() {
     let store = open(&tmp.0);
     let mut ids: Vec<String> = store.names().unwrap().into_iter().map(|(id, _)| id).collect();
     ids.sort();
-    assert_eq!(ids, ["cube0-6x5x4-uint8", "cube1-6x5x4-uint8", "cube2-6x5x4-uint8"], "the same file twice is one volume");
+    assert_eq!(
+        ids,
+        ["cube0-6x5x4-uint8", "cube1-6x5x4-uint8", "cube2-6x5x4-uint8"],
+        "the same file twice is one volume"
+    );
     assert_eq!(objects(&tmp.0).len(), 3);
     for id in &ids {
         store.load(id).unwrap();
@@ -258,7 +262,10 @@ async fn uploads_past_the_store_limit_get_507_and_change_nothing() {
     assert!(r.json()["error"]["message"].as_str().unwrap().contains("at most 3000"), "{}", r.json());
     assert_eq!(objects(&tmp.0).len(), 1, "no second object, no temporary file");
     assert!(s.volumes.get("b").is_none());
-    assert_eq!(s.volumes.store().unwrap().bytes().unwrap(), std::fs::metadata(tmp.0.join("objects").join(&objects(&tmp.0)[0])).unwrap().len());
+    assert_eq!(
+        s.volumes.store().unwrap().bytes().unwrap(),
+        std::fs::metadata(tmp.0.join("objects").join(&objects(&tmp.0)[0])).unwrap().len()
+    );
 }
 
 #[test]
@@ -317,4 +324,87 @@ fn the_embedded_volume_is_not_stored_and_its_id_is_never_handed_out() {
     let e = s.volumes.insert(entry("head-phantom", [4, 4, 4], 9)).unwrap();
     assert_eq!(e.entry().id, "head-phantom-2");
     assert_eq!(open(&tmp.0).names().unwrap().len(), 1);
+}
+
+#[tokio::test]
+async fn a_replica_holds_what_fits_and_reads_the_rest_from_the_store_on_demand() {
+    let tmp = TempDir::new("evict");
+    let writer = open(&tmp.0);
+    let ids: Vec<String> =
+        (0..4u16).map(|i| writer.put(&entry("vol", [32, 32, 16], i), "vol", |_| false).unwrap().id).collect();
+    // Room for the phantom and two of the four 32 KiB volumes.
+    let each = voxcast_server::volumes::charged_bytes(&entry("vol", [32, 32, 16], 0).volume);
+    let phantom = voxcast_server::volumes::charged_bytes(&small_phantom().volume);
+    let config = voxcast_server::Config { max_volume_bytes: phantom + 2 * each, ..config() };
+    let s = AppState::with_store(config, Some(open(&tmp.0)));
+    s.volumes.insert(small_phantom()).unwrap();
+    let (loaded, skipped) = s.volumes.load_store();
+    assert_eq!((loaded, skipped.len()), (2, 2), "start-up loads what fits, evicts nothing: {skipped:?}");
+    let app = app(s.clone());
+    for round in 0..2 {
+        for id in &ids {
+            let r = get(&app, &format!("/api/render?volume={id}&width=16&height=16")).await;
+            assert_eq!(r.status, StatusCode::OK, "round {round}, {id}: {}", String::from_utf8_lossy(&r.body));
+            assert!(s.volumes.bytes() <= s.volumes.max_bytes());
+            assert!(s.volumes.get(id).is_some(), "the volume just rendered is held");
+        }
+    }
+    // The least recently used went first: the last two rendered are held, the phantom too.
+    let held: Vec<String> = s.volumes.list().iter().map(|e| e.id.clone()).collect();
+    assert_eq!(held, ["head-phantom", ids[2].as_str(), ids[3].as_str()]);
+    let j = get(&app, "/api/volumes").await.json();
+    assert_eq!(j["volumes"].as_array().unwrap().len(), 5, "every stored volume is listed: {j}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn concurrent_requests_for_an_unloaded_volume_read_it_once() {
+    let tmp = TempDir::new("once");
+    let id = open(&tmp.0).put(&entry("big", [256, 256, 64], 3), "big", |_| false).unwrap().id;
+    let s = AppState::with_store(config(), Some(open(&tmp.0)));
+    let app = app(s.clone());
+    let replies = futures_join(&app, &format!("/api/render?volume={id}&width=16&height=16"), 8).await;
+    assert!(replies.iter().all(|r| r.status == StatusCode::OK));
+    assert_eq!(s.volumes.store().unwrap().load_count(), 1, "one read of the file for eight requests");
+    assert_eq!(s.volumes.list().len(), 1);
+    assert_eq!(s.volumes.bytes(), voxcast_server::volumes::charged_bytes(&s.volumes.get(&id).unwrap().volume));
+}
+
+async fn futures_join(app: &axum::Router, uri: &str, n: usize) -> Vec<crate::common::Reply> {
+    let tasks: Vec<_> = (0..n)
+        .map(|_| {
+            let (app, uri) = (app.clone(), uri.to_owned());
+            tokio::spawn(async move { get(&app, &uri).await })
+        })
+        .collect();
+    let mut out = Vec::new();
+    for t in tasks {
+        out.push(t.await.unwrap());
+    }
+    out
+}
+
+#[test]
+fn other_voxels_under_a_key_are_a_collision_not_the_same_volume() {
+    // The key is a 128-bit hash that is not cryptographic: plant A's object under B's key (what
+    // a collision would look like) and store B.
+    let tmp = TempDir::new("collision");
+    let store = open(&tmp.0);
+    let (a, b) = (entry("a", [8, 8, 8], 1), entry("b", [8, 8, 8], 2));
+    store.put(&a, "a", |_| false).unwrap();
+    assert!(store.remove("a").unwrap());
+    let a_key = voxcast_server::store::store_key(&a);
+    let b_key = voxcast_server::store::store_key(&b);
+    let mut bytes = Vec::new();
+    voxcast_server::store::write_object(&mut bytes, &a).unwrap();
+    let obj = |k: u128| tmp.0.join("objects").join(format!("{}.vxcv", voxcast_server::hash::hex(k)));
+    assert!(!obj(a_key).exists());
+    std::fs::write(obj(b_key), bytes).unwrap();
+    let err = store.put(&b, "b", |_| false).unwrap_err();
+    assert!(matches!(err, StoreError::Collision(_)), "{err}");
+    assert!(store.names().unwrap().is_empty(), "no name handed out");
+    // The same content again is accepted as the same volume.
+    std::fs::remove_file(obj(b_key)).unwrap();
+    let first = store.put(&b, "b", |_| false).unwrap();
+    let again = store.put(&b, "b", |_| false).unwrap();
+    assert_eq!((first.new, again.new, again.id.as_str()), (true, false, "b"));
 }
