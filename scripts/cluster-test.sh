@@ -13,8 +13,9 @@ cargo build --release --quiet -p voxcast-server --bin voxcast --example cluster_
 LOAD=target/release/examples/cluster_load
 n=3
 SECONDS_PER_PHASE=${CLUSTER_TEST_SECONDS:-8}
-RATE=${CLUSTER_TEST_RATE:-12}
-RGBO_MB=2
+RATE=${CLUSTER_TEST_RATE:-16}
+RGBO_MB=1
+NVOL=24
 free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
 CLUSTER_RUN=$(mktemp -d -t voxcast-cluster-test.XXXXXX)
 CLUSTER_STORE=$CLUSTER_RUN/store
@@ -41,24 +42,26 @@ start_nginx
 front="http://127.0.0.1:$CLUSTER_PORT"
 echo "cluster: $front, replicas on $(replica_port 1)..$(replica_port "$n"), store $CLUSTER_STORE"
 
-# Eight 48^3 u8 volumes (a ball of a different radius and value each), uploaded through nginx.
+# NVOL 32^3 u8 volumes (a ball of a different radius and value each), uploaded through nginx.
+# Each one's u8 RGBO volume is 128 KiB, so a replica's 1 MiB RGBO cache holds 8 of the 24: about
+# its share under consistent hashing, a third of what each replica sees under round-robin.
 vols=()
-for v in $(seq 8); do
+for v in $(seq "$NVOL"); do
   python3 - "$v" >"$CLUSTER_RUN/vol$v.raw" <<'EOF'
 import sys
-v = int(sys.argv[1]); n = 48; r2 = (8 + 1.5 * v) ** 2; c = (n - 1) / 2
+v = int(sys.argv[1]); n = 32; r2 = (5 + 0.4 * v) ** 2; c = (n - 1) / 2
 row = bytearray(n)
 out = bytearray()
 for z in range(n):
     for y in range(n):
         for x in range(n):
             d = (x - c) ** 2 + (y - c) ** 2 + (z - c) ** 2
-            row[x] = min(255, 60 + 20 * v) if d < r2 else (30 if d < r2 * 1.3 else 0)
+            row[x] = min(255, 60 + 8 * v) if d < r2 else (30 if d < r2 * 1.3 else 0)
         out += row
 sys.stdout.buffer.write(out)
 EOF
   code=$(curl -sS -o "$CLUSTER_RUN/up$v.json" -w '%{http_code}' --data-binary "@$CLUSTER_RUN/vol$v.raw" \
-    "$front/api/volumes?name=ball$v&dims=48,48,48&type=uint8&spacing=1,1,1")
+    "$front/api/volumes?name=ball$v&dims=32,32,32&type=uint8&spacing=1,1,1")
   [ "$code" = 201 ] || fail "upload $v through nginx: $code $(cat "$CLUSTER_RUN/up$v.json")"
   vols+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["id"])' "$CLUSTER_RUN/up$v.json")")
 done
@@ -84,7 +87,7 @@ if [ -f web/dist/index.html ]; then
 fi
 for _ in 1 2 3; do
   count=$(curl -fsS "$front/api/volumes" | python3 -c 'import json,sys; print(len(json.load(sys.stdin)["volumes"]))')
-  [ "$count" = 9 ] || fail "the listing through nginx has $count volumes, not 9"
+  [ "$count" = $((NVOL + 1)) ] || fail "the listing through nginx has $count volumes, not $((NVOL + 1))"
 done
 id=${vols[0]}
 r_get=$(curl -fsS -o /dev/null -D - "$front/api/render?volume=$id&width=32&height=32" | tr -d '\r' | sed -n 's/^x-voxcast-replica: //Ip')
@@ -107,7 +110,7 @@ scrape() {
 paths_for() {
   local step=$1 p=() id z
   for id in "${vols[@]}"; do
-    for z in 1.0 1.15 1.3; do p+=("/api/render?volume=$id&pipeline=levoy&width=96&height=96&zoom=$z&step=$step"); done
+    for z in 1.0 1.3; do p+=("/api/render?volume=$id&pipeline=levoy&width=96&height=96&zoom=$z&step=$step"); done
   done
   printf '%s\n' "${p[@]}" | shuf --random-source=<(yes)
 }
@@ -155,7 +158,7 @@ retried=$(awk '$4 ~ /,/' "$CLUSTER_RUN/kill.txt" | wc -l)
 row() { read -r sent ok failed p50 p99 <<<"$2"; printf '| %s | %s | %s | %s | %s | %s | %s |\n' "$1" "$sent" "$ok" "$failed" "$p50" "$p99" "$3"; }
 {
   echo "Cluster test ($(date -u '+%Y-%m-%d %H:%M UTC'), commit $(git rev-parse --short HEAD)$(git diff --quiet || echo ' with uncommitted changes'), load average $(cut -d' ' -f1-3 /proc/loadavg)):"
-  echo "$n replicas, nginx $(nginx -v 2>&1 | sed 's/.*nginx\///'), $RATE Levoy renders/s (96², 8 volumes of 48³ x 3 zooms, open loop) for $SECONDS_PER_PHASE s a phase, --rgbo-cache-mb $RGBO_MB a replica."
+  echo "$n replicas, nginx $(nginx -v 2>&1 | sed 's/.*nginx\///'), $RATE Levoy renders/s (96², $NVOL volumes of 32³ x 2 zooms, open loop) for $SECONDS_PER_PHASE s a phase, --rgbo-cache-mb $RGBO_MB a replica."
   echo
   echo "| phase | sent | succeeded | failed | p50 ms | p99 ms | RGBO cache hit rate |"
   echo "|---|---|---|---|---|---|---|"
