@@ -408,3 +408,38 @@ fn other_voxels_under_a_key_are_a_collision_not_the_same_volume() {
     let again = store.put(&b, "b", |_| false).unwrap();
     assert_eq!((first.new, again.new, again.id.as_str()), (true, false, "b"));
 }
+
+#[test]
+fn the_default_store_is_under_the_data_folder_and_none_keeps_memory_only() {
+    let data = TempDir::new("xdg");
+    std::fs::write(data.0.join("cube_4x4x4_uint8.raw"), [9u8; 64]).unwrap();
+    let run = |store: Option<&str>| {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_voxcast"));
+        cmd.args(["serve", "--addr", "127.0.0.1:0", "--web-dir", "/nonexistent", "--volume"])
+            .arg(data.0.join("cube_4x4x4_uint8.raw"))
+            .env("XDG_DATA_HOME", data.0.join("xdg"))
+            .stderr(std::process::Stdio::piped());
+        if let Some(s) = store {
+            cmd.args(["--store", s]);
+        }
+        let mut child = cmd.spawn().unwrap();
+        use std::io::BufRead;
+        let lines: Vec<String> = std::io::BufReader::new(child.stderr.take().unwrap())
+            .lines()
+            .map(Result::unwrap)
+            .take_while(|l| !l.contains("listening on"))
+            .collect();
+        child.kill().unwrap();
+        child.wait().unwrap();
+        lines
+    };
+    let lines = run(Some("none"));
+    assert!(!data.0.join("xdg").exists(), "--store none writes nothing: {lines:?}");
+    let lines = run(None);
+    let store = data.0.join("xdg/voxcast/store");
+    assert!(lines.iter().any(|l| l.contains(&format!("volume store {}", store.display()))), "{lines:?}");
+    assert_eq!(open(&store).names().unwrap().len(), 1, "the --volume file was stored");
+    // A restart loads it from the store (its --volume then finds the same voxels held).
+    let lines = run(None);
+    assert!(lines.iter().any(|l| l.contains("1 volumes loaded")), "{lines:?}");
+}
