@@ -148,7 +148,14 @@ async fn metrics(State(s): State<AppState>) -> Response {
         cache: s.cache.stats(),
         uptime_seconds: s.started.elapsed().as_secs_f64(),
     };
-    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], s.metrics.render_text(&g)).into_response()
+    let mut text = s.metrics.render_text(&g);
+    if s.volumes.store().is_some() {
+        // A folder listing: off the async threads.
+        let state = s.clone();
+        let lines = tokio::task::spawn_blocking(move || state.volumes.store().map(crate::store::metrics_text));
+        text.push_str(&lines.await.ok().flatten().unwrap_or_default());
+    }
+    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response()
 }
 
 async fn openapi() -> Response {

@@ -553,6 +553,27 @@ impl Store {
     }
 }
 
+/// The store's lines of `GET /metrics` (Prometheus text format): volumes and bytes stored (the
+/// folder, shared by every replica using it), the limit, and this process's reads and corrupt
+/// files found.
+#[must_use]
+pub fn metrics_text(store: &Store) -> String {
+    use std::fmt::Write as _;
+    let volumes = store.names().map_or(0, |n| n.len());
+    let bytes = store.bytes().unwrap_or(0);
+    let mut out = String::new();
+    for (name, kind, help, value) in [
+        ("voxcast_store_volumes", "gauge", "Volume names in the store folder.", volumes as u64),
+        ("voxcast_store_bytes", "gauge", "Bytes of volume files in the store folder.", bytes),
+        ("voxcast_store_budget_bytes", "gauge", "The store's byte limit (--store-max-mb).", store.max_bytes()),
+        ("voxcast_store_loads_total", "counter", "Volumes read and verified from the store.", store.load_count()),
+        ("voxcast_store_corrupt_total", "counter", "Stored files that failed verification (set aside).", store.corrupt_count()),
+    ] {
+        let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}");
+    }
+    out
+}
+
 /// The API's answer to a store failure: 507 when full (naming the limit), 500 for a corrupt
 /// object (it was moved aside; the message says which), 500 for I/O (logged).
 #[must_use]

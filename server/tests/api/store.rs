@@ -230,6 +230,16 @@ fn a_corrupt_file_is_reported_set_aside_and_not_served() {
         let j = get(&app, "/api/volumes").await_blocking();
         let ids: Vec<&str> = j["volumes"].as_array().unwrap().iter().map(|v| v["id"].as_str().unwrap()).collect();
         assert_eq!(ids, ["good"], "{case}");
+        let metrics = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap()
+            .block_on(get(&app, "/metrics"))
+            .body;
+        let metrics = String::from_utf8(metrics).unwrap();
+        for line in ["voxcast_store_corrupt_total 1", "voxcast_store_loads_total 1", "voxcast_store_volumes 2"] {
+            assert!(metrics.lines().any(|l| l == line), "{case}: no `{line}` in\n{metrics}");
+        }
     }
 }
 
