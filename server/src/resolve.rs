@@ -13,8 +13,7 @@ pub async fn resolve(s: &AppState, id: Option<&str>) -> Result<Arc<VolumeEntry>,
         return s.volumes.resolve(Some(id));
     }
     // A stored volume deleted by another process must not be served from memory.
-    s.volumes.sweep();
-    if let Some(e) = s.volumes.get(id) {
+    if let Some(e) = s.volumes.get_current(id) {
         return Ok(e);
     }
     let (state, key) = (s.clone(), id.to_owned());

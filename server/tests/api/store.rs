@@ -230,6 +230,16 @@ fn a_corrupt_file_is_reported_set_aside_and_not_served() {
         let j = get(&app, "/api/volumes").await_blocking();
         let ids: Vec<&str> = j["volumes"].as_array().unwrap().iter().map(|v| v["id"].as_str().unwrap()).collect();
         assert_eq!(ids, ["good"], "{case}");
+        let metrics = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap()
+            .block_on(get(&app, "/metrics"))
+            .body;
+        let metrics = String::from_utf8(metrics).unwrap();
+        for line in ["voxcast_store_corrupt_total 1", "voxcast_store_loads_total 1", "voxcast_store_volumes 2"] {
+            assert!(metrics.lines().any(|l| l == line), "{case}: no `{line}` in\n{metrics}");
+        }
     }
 }
 
@@ -324,4 +334,122 @@ fn the_embedded_volume_is_not_stored_and_its_id_is_never_handed_out() {
     let e = s.volumes.insert(entry("head-phantom", [4, 4, 4], 9)).unwrap();
     assert_eq!(e.entry().id, "head-phantom-2");
     assert_eq!(open(&tmp.0).names().unwrap().len(), 1);
+}
+
+#[tokio::test]
+async fn a_replica_holds_what_fits_and_reads_the_rest_from_the_store_on_demand() {
+    let tmp = TempDir::new("evict");
+    let writer = open(&tmp.0);
+    let ids: Vec<String> =
+        (0..4u16).map(|i| writer.put(&entry("vol", [32, 32, 16], i), "vol", |_| false).unwrap().id).collect();
+    // Room for the phantom and two of the four 32 KiB volumes.
+    let each = voxcast_server::volumes::charged_bytes(&entry("vol", [32, 32, 16], 0).volume);
+    let phantom = voxcast_server::volumes::charged_bytes(&small_phantom().volume);
+    let config = voxcast_server::Config { max_volume_bytes: phantom + 2 * each, ..config() };
+    let s = AppState::with_store(config, Some(open(&tmp.0)));
+    s.volumes.insert(small_phantom()).unwrap();
+    let (loaded, skipped) = s.volumes.load_store();
+    assert_eq!((loaded, skipped.len()), (2, 2), "start-up loads what fits, evicts nothing: {skipped:?}");
+    let app = app(s.clone());
+    for round in 0..2 {
+        for id in &ids {
+            let r = get(&app, &format!("/api/render?volume={id}&width=16&height=16")).await;
+            assert_eq!(r.status, StatusCode::OK, "round {round}, {id}: {}", String::from_utf8_lossy(&r.body));
+            assert!(s.volumes.bytes() <= s.volumes.max_bytes());
+            assert!(s.volumes.get(id).is_some(), "the volume just rendered is held");
+        }
+    }
+    // The least recently used went first: the last two rendered are held, the phantom too.
+    let held: Vec<String> = s.volumes.list().iter().map(|e| e.id.clone()).collect();
+    assert_eq!(held, ["head-phantom", ids[2].as_str(), ids[3].as_str()]);
+    let j = get(&app, "/api/volumes").await.json();
+    assert_eq!(j["volumes"].as_array().unwrap().len(), 5, "every stored volume is listed: {j}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn concurrent_requests_for_an_unloaded_volume_read_it_once() {
+    let tmp = TempDir::new("once");
+    let id = open(&tmp.0).put(&entry("big", [256, 256, 64], 3), "big", |_| false).unwrap().id;
+    let s = AppState::with_store(config(), Some(open(&tmp.0)));
+    let app = app(s.clone());
+    let replies = futures_join(&app, &format!("/api/render?volume={id}&width=16&height=16"), 8).await;
+    assert!(replies.iter().all(|r| r.status == StatusCode::OK));
+    assert_eq!(s.volumes.store().unwrap().load_count(), 1, "one read of the file for eight requests");
+    assert_eq!(s.volumes.list().len(), 1);
+    assert_eq!(s.volumes.bytes(), voxcast_server::volumes::charged_bytes(&s.volumes.get(&id).unwrap().volume));
+}
+
+async fn futures_join(app: &axum::Router, uri: &str, n: usize) -> Vec<crate::common::Reply> {
+    let tasks: Vec<_> = (0..n)
+        .map(|_| {
+            let (app, uri) = (app.clone(), uri.to_owned());
+            tokio::spawn(async move { get(&app, &uri).await })
+        })
+        .collect();
+    let mut out = Vec::new();
+    for t in tasks {
+        out.push(t.await.unwrap());
+    }
+    out
+}
+
+#[test]
+fn other_voxels_under_a_key_are_a_collision_not_the_same_volume() {
+    // The key is a 128-bit hash that is not cryptographic: plant A's object under B's key (what
+    // a collision would look like) and store B.
+    let tmp = TempDir::new("collision");
+    let store = open(&tmp.0);
+    let (a, b) = (entry("a", [8, 8, 8], 1), entry("b", [8, 8, 8], 2));
+    store.put(&a, "a", |_| false).unwrap();
+    assert!(store.remove("a").unwrap());
+    let a_key = voxcast_server::store::store_key(&a);
+    let b_key = voxcast_server::store::store_key(&b);
+    let mut bytes = Vec::new();
+    voxcast_server::store::write_object(&mut bytes, &a).unwrap();
+    let obj = |k: u128| tmp.0.join("objects").join(format!("{}.vxcv", voxcast_server::hash::hex(k)));
+    assert!(!obj(a_key).exists());
+    std::fs::write(obj(b_key), bytes).unwrap();
+    let err = store.put(&b, "b", |_| false).unwrap_err();
+    assert!(matches!(err, StoreError::Collision(_)), "{err}");
+    assert!(store.names().unwrap().is_empty(), "no name handed out");
+    // The same content again is accepted as the same volume.
+    std::fs::remove_file(obj(b_key)).unwrap();
+    let first = store.put(&b, "b", |_| false).unwrap();
+    let again = store.put(&b, "b", |_| false).unwrap();
+    assert_eq!((first.new, again.new, again.id.as_str()), (true, false, "b"));
+}
+
+#[test]
+fn the_default_store_is_under_the_data_folder_and_none_keeps_memory_only() {
+    let data = TempDir::new("xdg");
+    std::fs::write(data.0.join("cube_4x4x4_uint8.raw"), [9u8; 64]).unwrap();
+    let run = |store: Option<&str>| {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_voxcast"));
+        cmd.args(["serve", "--addr", "127.0.0.1:0", "--web-dir", "/nonexistent", "--volume"])
+            .arg(data.0.join("cube_4x4x4_uint8.raw"))
+            .env("XDG_DATA_HOME", data.0.join("xdg"))
+            .stderr(std::process::Stdio::piped());
+        if let Some(s) = store {
+            cmd.args(["--store", s]);
+        }
+        let mut child = cmd.spawn().unwrap();
+        use std::io::BufRead;
+        let lines: Vec<String> = std::io::BufReader::new(child.stderr.take().unwrap())
+            .lines()
+            .map(Result::unwrap)
+            .take_while(|l| !l.contains("listening on"))
+            .collect();
+        child.kill().unwrap();
+        child.wait().unwrap();
+        lines
+    };
+    let lines = run(Some("none"));
+    assert!(!data.0.join("xdg").exists(), "--store none writes nothing: {lines:?}");
+    let lines = run(None);
+    let store = data.0.join("xdg/voxcast/store");
+    assert!(lines.iter().any(|l| l.contains(&format!("volume store {}", store.display()))), "{lines:?}");
+    assert_eq!(open(&store).names().unwrap().len(), 1, "the --volume file was stored");
+    // A restart loads it from the store (its --volume then finds the same voxels held).
+    let lines = run(None);
+    assert!(lines.iter().any(|l| l.contains("1 volumes loaded")), "{lines:?}");
 }
