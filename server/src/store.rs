@@ -578,7 +578,12 @@ pub fn metrics_text(store: &Store) -> String {
         ("voxcast_store_bytes", "gauge", "Bytes of volume files in the store folder.", bytes),
         ("voxcast_store_budget_bytes", "gauge", "The store's byte limit (--store-max-mb).", store.max_bytes()),
         ("voxcast_store_loads_total", "counter", "Volumes read and verified from the store.", store.load_count()),
-        ("voxcast_store_corrupt_total", "counter", "Stored files that failed verification (set aside).", store.corrupt_count()),
+        (
+            "voxcast_store_corrupt_total",
+            "counter",
+            "Stored files that failed verification (set aside).",
+            store.corrupt_count(),
+        ),
     ] {
         let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}");
     }

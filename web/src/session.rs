@@ -15,7 +15,8 @@ use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::quality::{self, SceneFeatures};
 use voxcast_core::{
-    Clock, Gate, Interrupt, Modality, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData, VoxelType,
+    Clock, Gate, Interrupt, Modality, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData,
+    VoxelType,
 };
 
 /// The error of a band its gate stopped ([`Session::render_rows_gated`]).
