@@ -213,6 +213,64 @@ fn jpeg_lossless_frames_decode_to_the_native_volume() {
 
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn lossy_jpeg_baseline_and_extended_decode_at_8_bits_with_a_note() {
+    // 8-bit unsigned, 20 x 12 (partial blocks at the right and bottom), constant per 8x8 block.
+    let (rows, cols, n) = (12u16, 20u16, 3usize);
+    let value = |i: usize, j: usize, k: usize| (20 + 90 * (i / 8) + 40 * (j / 8) + 5 * k) as i64;
+    let mut specs = series(UID, rows, cols, n, 0.0, 2.0, value);
+    for s in &mut specs {
+        (s.bits_allocated, s.bits_stored, s.signed) = (8, 8, false);
+        (s.slope, s.intercept) = (None, None);
+    }
+    let native = parse_dicom_series(&files("n", &specs), None).unwrap();
+    assert!(!native.notes.iter().any(|m| m.contains("lossy")), "{:?}", native.notes);
+    let want: Vec<u8> = (0..n)
+        .flat_map(|k| (0..rows as usize).flat_map(move |j| (0..cols as usize).map(move |i| value(i, j, k) as u8)))
+        .collect();
+    assert_eq!(native.volume.data(), &VoxelData::U8(want.clone()));
+    for (syntax, sof, name) in [
+        (JPEG_BASELINE, 0xC0, "JPEG Baseline (1.2.840.10008.1.2.4.50)"),
+        (JPEG_EXTENDED, 0xC1, "JPEG Extended (1.2.840.10008.1.2.4.51)"),
+    ] {
+        let set: Vec<(String, Vec<u8>)> = specs
+            .iter()
+            .map(|s| {
+                let mut s = s.clone();
+                s.syntax = syntax;
+                (format!("j{}.dcm", s.instance), write_with_frame(&s, Some(jpeg_dct(&s, sof, 8))))
+            })
+            .collect();
+        let l = parse_dicom_series(&shuffled(&set), None).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(l.volume.data(), &VoxelData::U8(want.clone()), "{name}");
+        assert_eq!(l.volume.orientation(), native.volume.orientation(), "{name}");
+        let note = format!("3 of 3 slices decoded from lossy {name}");
+        assert!(l.notes.iter().any(|m| m.contains(&note)), "{name}: {:?}", l.notes);
+    }
+    // 12-bit DCT JPEG (Extended only) is refused, naming the file, the syntax and why.
+    let mut specs = ct_series();
+    for s in &mut specs {
+        s.syntax = JPEG_EXTENDED;
+        s.pixels.fill(1000);
+    }
+    let set: Vec<(String, Vec<u8>)> = specs
+        .iter()
+        .map(|s| (format!("x{}.dcm", s.instance), write_with_frame(s, Some(jpeg_dct(s, 0xC1, 12)))))
+        .collect();
+    let msg = err_text(parse_dicom_series(&set, None));
+    assert_names(
+        &msg,
+        &[
+            "`x1.dcm`",
+            "(7FE0,0010) Pixel Data",
+            "JPEG Extended (1.2.840.10008.1.2.4.51)",
+            "Bits Allocated 16",
+            "8 bits only",
+        ],
+    );
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn rescale_slope_and_the_type_policy_without_rescale() {
     let mut specs = ct_series();
     for s in &mut specs {
@@ -303,21 +361,59 @@ fn bad(edit: impl Fn(&mut Vec<SliceSpec>)) -> String {
     err_text(parse_dicom_series(&shuffled(&files("b", &specs)), None))
 }
 
+/// The file a bad series' error names, and the message. The files come shuffled; the named file
+/// must not depend on that order.
+fn bad_file(edit: impl Fn(&mut Vec<SliceSpec>)) -> (String, String) {
+    let mut specs = ct_series();
+    edit(&mut specs);
+    let set = files("b", &specs);
+    let mut reversed = set.clone();
+    reversed.reverse();
+    let named = |files: &[(String, Vec<u8>)]| match parse_dicom_series(files, None) {
+        Err(e @ FormatError::Dicom { .. }) => {
+            let FormatError::Dicom { file, .. } = &e else { unreachable!() };
+            (file.clone(), e.to_string())
+        }
+        Err(e) => panic!("expected a DICOM error, got {e}"),
+        Ok(l) => panic!("expected an error, loaded {:?}", l.volume.dims()),
+    };
+    let first = named(&shuffled(&set));
+    assert_eq!(named(&reversed), first, "the error must not depend on the order of the files");
+    first
+}
+
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn mixed_sizes_orientations_and_types_name_the_file_and_tag() {
-    let msg = bad(|s| {
+    // The file named is the first by name that differs from the first by name (the reference,
+    // named in the message too), whatever order the files come in.
+    let (file, msg) = bad_file(|s| {
         s[2].rows = 4;
         s[2].pixels.extend([0; COLS as usize]);
     });
-    assert_names(&msg, &["(0028,0010) Rows", "mixes image sizes"]);
-    assert!(msg.contains("b002.dcm") || msg.contains("b000.dcm"), "{msg}");
-    let msg = bad(|s| s[1].orientation = Some([0.0, 1.0, 0.0, 1.0, 0.0, 0.0]));
-    assert_names(&msg, &["(0020,0037) Image Orientation (Patient)", "mixes orientations"]);
-    let msg = bad(|s| s[3].pixel_spacing = Some([0.5, 0.8]));
-    assert_names(&msg, &["(0028,0030) Pixel Spacing"]);
-    let msg = bad(|s| s[0].bits_stored = 16);
-    assert_names(&msg, &["(0028,0101) Bits Stored"]);
+    assert_eq!(file, "b002.dcm", "{msg}");
+    assert_names(&msg, &["(0028,0010) Rows", "mixes image sizes", "4 differs from the 3 of `b000.dcm`"]);
+    let (file, msg) = bad_file(|s| {
+        for x in &mut s[1..] {
+            x.columns = 6;
+            x.pixels = vec![0; ROWS as usize * 6];
+        }
+    });
+    assert_eq!(file, "b001.dcm", "{msg}");
+    assert_names(&msg, &["(0028,0011) Columns", "6 differs from the 5 of `b000.dcm`"]);
+    let (file, msg) = bad_file(|s| s[1].orientation = Some([0.0, 1.0, 0.0, 1.0, 0.0, 0.0]));
+    assert_eq!(file, "b001.dcm", "{msg}");
+    assert_names(&msg, &["(0020,0037) Image Orientation (Patient)", "mixes orientations", "`b000.dcm`"]);
+    let (file, msg) = bad_file(|s| s[3].pixel_spacing = Some([0.5, 0.8]));
+    assert_eq!(file, "b003.dcm", "{msg}");
+    assert_names(&msg, &["(0028,0030) Pixel Spacing", "`b000.dcm`"]);
+    // The odd one out is the reference: the next file by name is the first to differ from it.
+    let (file, msg) = bad_file(|s| s[0].bits_stored = 16);
+    assert_eq!(file, "b001.dcm", "{msg}");
+    assert_names(&msg, &["(0028,0101) Bits Stored", "12 differs from the 16 of `b000.dcm`"]);
+    let (file, msg) = bad_file(|s| s[2].bits_stored = 10);
+    assert_eq!(file, "b002.dcm", "{msg}");
+    assert_names(&msg, &["(0028,0101) Bits Stored", "10 differs from the 12 of `b000.dcm`"]);
     let msg = bad(|s| s.iter_mut().for_each(|x| x.samples_per_pixel = 3));
     assert_names(&msg, &["(0028,0002) Samples per Pixel", "one sample"]);
     let msg = bad(|s| s.iter_mut().for_each(|x| x.photometric = "PALETTE COLOR".into()));
@@ -356,14 +452,16 @@ fn missing_required_attributes_name_file_and_tag() {
         (0x0020_0032, "(0020,0032) Image Position (Patient)"),
         (0x0020_0037, "(0020,0037) Image Orientation (Patient)"),
     ] {
-        let msg = bad(|s| {
+        let (file, msg) = bad_file(|s| {
             for x in s.iter_mut() {
                 x.omit.push(tag);
             }
         });
         assert_names(&msg, &[name, "missing"]);
-        let msg = bad(|s| s[1].omit.push(tag));
+        assert_eq!(file, "b000.dcm", "{msg}");
+        let (file, msg) = bad_file(|s| s[1].omit.push(tag));
         assert_names(&msg, &[name]);
+        assert_eq!(file, "b001.dcm", "{msg}");
     }
     // No Series Instance UID: the file is its own group; loading it by the empty UID names it.
     let mut specs = ct_series();

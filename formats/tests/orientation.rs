@@ -7,7 +7,7 @@
 mod common;
 
 use common::*;
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Quat, Vec3};
 use voxcast_core::{
     Image, OrbitCamera, Orientation, Pipeline, Preset, Projection, RenderSettings, Volume, VoxelData, render,
 };
@@ -123,6 +123,43 @@ fn nifti_qform_quaternion_and_qfac_and_method_one() {
     assert_eq!(l.volume.orientation().code(), "RAS");
     assert_eq!(l.volume.orientation().origin(), Vec3::ZERO);
     assert!(l.notes.iter().any(|n| n.contains("method 1")), "{:?}", l.notes);
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn nifti_qform_only_oblique_with_qfac_is_the_rotation_it_encodes() {
+    let dims = [3, 4, 5];
+    let pixdim = Vec3::new(1.5, 0.8, 2.5);
+    // 50 degrees about a skew axis: no voxel axis runs along a patient axis. The quaternion is
+    // (cos 25°, sin 25° axis); the expected matrix is Rodrigues' (glam's axis-angle), not the
+    // reader's quaternion formula.
+    let axis = Vec3::new(1.0, -2.0, 2.0) / 3.0;
+    let bcd = (axis * 25f32.to_radians().sin()).to_array();
+    let r = Mat3::from_axis_angle(axis, 50f32.to_radians());
+    let offset = Vec3::new(-12.0, 7.5, 31.0);
+    let ras_to_lps = Mat3::from_diagonal(Vec3::new(-1.0, -1.0, 1.0));
+    for qfac in [-1.0f32, 1.0] {
+        // Only a qform: the writer leaves sform_code 0.
+        let l = parse_nifti(&with_qform(nifti_u8(dims, pixdim.to_array()), 2, bcd, offset.to_array(), qfac)).unwrap();
+        let flip = Mat3::from_diagonal(Vec3::new(1.0, 1.0, qfac));
+        let want = ras_to_lps * r * flip;
+        let o = l.volume.orientation();
+        for (a, (got, want)) in [
+            (o.direction().x_axis, want.x_axis),
+            (o.direction().y_axis, want.y_axis),
+            (o.direction().z_axis, want.z_axis),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            assert!(close(got, want), "qfac {qfac}: direction of voxel axis {a}: {got} vs {want}");
+        }
+        assert!(close(o.origin(), lps(offset)), "qfac {qfac}: origin {}", o.origin());
+        assert!(!o.is_axis_aligned(), "qfac {qfac}");
+        assert_eq!(o.direction().determinant().signum(), qfac, "qfac {qfac} sets the handedness");
+        assert_positions(&l, |p| lps(offset + r * (flip * (p * pixdim))), &format!("oblique qform, qfac {qfac}"));
+        assert!(l.notes.iter().any(|n| n.contains("qform (qform_code 2)") && n.contains("oblique")), "{:?}", l.notes);
+    }
 }
 
 #[cfg_attr(not(target_arch = "wasm32"), test)]
@@ -383,6 +420,19 @@ fn nifti_of(dims: [usize; 3], spacing: Vec3, m: Mat3, origin: Vec3, voxels: &[f3
     with_sform(n.write(&f32_bytes(voxels)), 2, rows)
 }
 
+/// The same NIfTI with only a qform (sform_code 0): the RAS matrix as a unit quaternion
+/// (`a >= 0`), with qfac -1 and the k column negated first when `m` is left-handed.
+fn nifti_qform_of(dims: [usize; 3], spacing: Vec3, m: Mat3, origin: Vec3, voxels: &[f32]) -> Vec<u8> {
+    let mut n = Nifti::new(dims, ScalarType::F32);
+    n.pixdim = spacing.to_array();
+    let ras = Vec3::new(-1.0, -1.0, 1.0);
+    let r = Mat3::from_diagonal(ras) * m;
+    let qfac = if r.determinant() < 0.0 { -1.0 } else { 1.0 };
+    let q = Quat::from_mat3(&(r * Mat3::from_diagonal(Vec3::new(1.0, 1.0, qfac))));
+    let q = if q.w < 0.0 { -q } else { q };
+    with_qform(n.write(&f32_bytes(voxels)), 1, [q.x, q.y, q.z], (origin * ras).to_array(), qfac)
+}
+
 fn nrrd_of(dims: [usize; 3], spacing: Vec3, m: Mat3, origin: Vec3, voxels: &[f32]) -> Vec<u8> {
     let v = |c: Vec3| format!("({},{},{})", c.x, c.y, c.z);
     let header = format!(
@@ -423,7 +473,7 @@ type Origin = Vec3;
 
 fn parse(name: &str, bytes: &[u8]) -> Loaded {
     match name {
-        "nifti" => parse_nifti(bytes),
+        "nifti" | "nifti qform" => parse_nifti(bytes),
         "nrrd" => parse_nrrd(bytes, NoDataFiles),
         _ => parse_metaimage(bytes, NoDataFiles),
     }
@@ -437,18 +487,30 @@ fn the_same_anatomy_stored_permuted_flipped_or_oblique_renders_the_same_image() 
     let spacing = Vec3::new(1.0, 1.1, 1.2);
     let (voxels, _) = sample(dims, spacing, Mat3::IDENTITY);
     let reference = images(&Volume::new(dims, spacing.to_array(), VoxelData::F32(voxels)).unwrap());
-    let writers: [(&str, Writer); 3] = [("nifti", nifti_of), ("nrrd", nrrd_of), ("mha", mha_of)];
+    let writers: [(&str, Writer); 4] =
+        [("nifti", nifti_of), ("nifti qform", nifti_qform_of), ("nrrd", nrrd_of), ("mha", mha_of)];
+    let qform_only = |name: &str, l: &Loaded| {
+        if name == "nifti qform" {
+            assert!(l.notes.iter().any(|n| n.contains("qform (qform_code 1)")), "{:?}", l.notes);
+        }
+    };
 
-    // Permuted and flipped: i towards inferior, j towards the right, k towards posterior.
-    let m = Mat3::from_cols(Vec3::NEG_Z, Vec3::NEG_X, Vec3::Y);
+    // Permuted and flipped: i towards inferior, j towards the right, k towards posterior (a
+    // rotation), or towards anterior (with a reflection: qfac -1 in the qform).
     let (d, s) = ([dims[2], dims[0], dims[1]], Vec3::new(spacing.z, spacing.x, spacing.y));
-    let (voxels, origin) = sample(d, s, m);
-    for (name, write) in writers {
-        let l = parse(name, &write(d, s, m, origin, &voxels));
-        assert_eq!(l.volume.orientation().code(), "IRP", "{name}");
-        let (mean, max) = difference(&reference, &images(&l.volume));
-        eprintln!("{name} permuted and flipped: worst mean {mean:.4}, max {max}");
-        assert_eq!((mean, max), (0.0, 0), "{name}: a signed permutation renders exactly the same images");
+    for (m, code) in [
+        (Mat3::from_cols(Vec3::NEG_Z, Vec3::NEG_X, Vec3::Y), "IRP"),
+        (Mat3::from_cols(Vec3::NEG_Z, Vec3::NEG_X, Vec3::NEG_Y), "IRA"),
+    ] {
+        let (voxels, origin) = sample(d, s, m);
+        for (name, write) in writers {
+            let l = parse(name, &write(d, s, m, origin, &voxels));
+            assert_eq!(l.volume.orientation().code(), code, "{name}");
+            qform_only(name, &l);
+            let (mean, max) = difference(&reference, &images(&l.volume));
+            eprintln!("{name} permuted and flipped ({code}): worst mean {mean:.4}, max {max}");
+            assert_eq!((mean, max), (0.0, 0), "{name} {code}: a signed permutation renders exactly the same images");
+        }
     }
 
     // Oblique: 30 degrees about a skew axis, with a reflection, on a 1 mm grid.
@@ -463,6 +525,7 @@ fn the_same_anatomy_stored_permuted_flipped_or_oblique_renders_the_same_image() 
     for (name, write) in writers {
         let l = parse(name, &write(cube, Vec3::ONE, m, origin, &voxels));
         assert!(!l.volume.orientation().is_axis_aligned(), "{name}");
+        qform_only(name, &l);
         let (mean, max) = difference(&reference, &images(&l.volume));
         eprintln!("{name} oblique: worst mean {mean:.4}, max {max} (orientation dropped: {dropped_mean:.3})");
         assert!(mean < 0.25 && max <= 24, "{name}: mean {mean}, max {max}");

@@ -34,7 +34,9 @@
 //! (0008,0060): `CT`, `MR`, else other.
 //!
 //! **Bad sets** are refused whole, with [`FormatError::Dicom`] naming the file (or the two files
-//! that clash) and the attribute: a series mixing sizes, bit depths or orientations; uneven
+//! that clash) and the attribute; where files disagree, the file named is the first, in order of
+//! file name, that differs from the first file by name (which the message names as the
+//! reference): a series mixing sizes, bit depths or orientations; uneven
 //! spacing or a gap; duplicate positions; a required attribute missing (Rows, Columns, Bits
 //! Allocated, Pixel Representation, Samples per Pixel, Photometric Interpretation, Series
 //! Instance UID, and Image Position/Orientation when there is more than one slice); a DICOM file

@@ -93,12 +93,22 @@ pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s,
             let data = slice.body.get(one.clone()).unwrap_or_default();
             rle::decode(data, layout.pixels(), layout.bytes_per_sample).map(Cow::Owned).map_err(pixel_err)
         }
-        (Compression::Jpeg, Some(fragments)) => jpeg(slice, fragments, layout).map(Cow::Owned).map_err(pixel_err),
+        (Compression::Jpeg, Some(_)) if slice.syntax.lossy() && layout.bytes_per_sample != 1 => {
+            Err(pixel_err(format!(
+                "{}: Bits Allocated {}: lossy JPEG is decoded at 8 bits only (jpeg-decoder does not decode 12-bit DCT \
+             JPEG)",
+                slice.syntax.name(),
+                layout.bytes_per_sample.saturating_mul(8)
+            )))
+        }
+        (Compression::Jpeg, Some(fragments)) => jpeg(slice, fragments, layout)
+            .map(Cow::Owned)
+            .map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name()))),
         (Compression::Unsupported, Some(_)) => Err(err(
             file,
             Some(super::element::TRANSFER_SYNTAX),
             format!(
-                "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG Lossless)",
+                "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG Lossless, 8-bit JPEG Baseline and Extended)",
                 slice.syntax.name()
             ),
         )),

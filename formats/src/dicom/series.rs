@@ -175,6 +175,9 @@ fn split_iop(o: [f64; 6]) -> ([f64; 3], [f64; 3]) {
 }
 
 fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>) -> Result<Loaded, FormatError> {
+    // By name first, so that the reference file (the first) and the file an error names (the
+    // first by name that differs from it) do not depend on the order the files came in.
+    slices.sort_by(|a, b| a.file.cmp(&b.file));
     // Every file must be an image, and state what a volume needs.
     for s in &slices {
         if s.series_uid.is_none() {
@@ -410,6 +413,16 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     let to32 = |v: [f64; 3]| v.map(|x| x as f32);
     let orientation = Orientation::new([to32(row), to32(col), to32(kdir)], to32(origin))
         .map_err(|e| err(&file0, Some(h::ORIENTATION), e.to_string()))?;
+
+    let lossy: Vec<&Slice<'_>> = slices.iter().filter(|s| s.syntax.lossy()).collect();
+    if let Some(s) = lossy.first() {
+        notes.push(format!(
+            "{} of {n} slices decoded from lossy {} by jpeg-decoder: the values are what the compression left, not \
+             the scanner's originals",
+            lossy.len(),
+            s.syntax.name()
+        ));
+    }
 
     // Voxels.
     let layout = Layout {

@@ -12,7 +12,8 @@ pub(crate) enum Compression {
     Deflate,
     /// RLE Lossless (PS3.5 annex G).
     Rle,
-    /// JPEG Lossless (process 14, and its selection value 1), via `jpeg-decoder`.
+    /// JPEG via `jpeg-decoder`: Lossless (process 14, and its selection value 1), and the lossy
+    /// Baseline (process 1) and Extended (processes 2 and 4) at 8 bits ([`TransferSyntax::lossy`]).
     Jpeg,
     /// An encapsulated syntax this crate does not decode (JPEG-LS, JPEG 2000, HTJ2K, MPEG, …).
     Unsupported,
@@ -43,6 +44,12 @@ impl TransferSyntax {
             _ => (Encoding::EXPLICIT_LE, Compression::Unsupported),
         };
         Self { uid: uid.to_owned(), encoding, compression }
+    }
+
+    /// Whether the pixels were compressed with loss (JPEG Baseline and Extended): the decoded
+    /// values approximate the scanner's, as the compression left them.
+    pub(crate) fn lossy(&self) -> bool {
+        matches!(self.uid.as_str(), "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51")
     }
 
     /// For a file without meta information: the encoding guessed from its first element.

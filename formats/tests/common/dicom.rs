@@ -9,6 +9,8 @@ pub const EXPLICIT_LE: &str = "1.2.840.10008.1.2.1";
 pub const DEFLATED: &str = "1.2.840.10008.1.2.1.99";
 pub const EXPLICIT_BE: &str = "1.2.840.10008.1.2.2";
 pub const RLE: &str = "1.2.840.10008.1.2.5";
+pub const JPEG_BASELINE: &str = "1.2.840.10008.1.2.4.50";
+pub const JPEG_EXTENDED: &str = "1.2.840.10008.1.2.4.51";
 pub const JPEG_LOSSLESS_SV1: &str = "1.2.840.10008.1.2.4.70";
 pub const JPEG_LS: &str = "1.2.840.10008.1.2.4.80";
 
@@ -419,6 +421,78 @@ pub fn jpeg_lossless(s: &SliceSpec) -> Vec<u8> {
                 let extra = if diff > 0 { diff } else { diff + (1 << ssss) - 1 };
                 put(extra as u64, ssss, &mut data, &mut state);
             }
+        }
+    }
+    if state.1 > 0 {
+        let pad = 8 - state.1;
+        put((1u64 << pad) - 1, pad, &mut data, &mut state);
+    }
+    out.extend(data);
+    out.extend([0xFF, 0xD9]);
+    out
+}
+
+/// A DCT JPEG (marker `sof`: 0xC0 baseline, 0xC1 extended) of `s`'s samples at `precision`
+/// bits, one component, every quantiser 1 and every 8x8 block coded by its DC coefficient alone
+/// (all AC coefficients 0). That is exact for pixels constant over each 8x8 block of the image
+/// (checked here), so the decoded values are known.
+pub fn jpeg_dct(s: &SliceSpec, sof: u8, precision: u8) -> Vec<u8> {
+    let (w, h) = (s.columns as usize, s.rows as usize);
+    let mut out = vec![0xFF, 0xD8];
+    // DQT: table 0, 8-bit, all ones.
+    out.extend([0xFF, 0xDB, 0, 67, 0x00]);
+    out.extend([1u8; 64]);
+    out.extend([0xFF, sof, 0, 11, precision]);
+    out.extend((h as u16).to_be_bytes());
+    out.extend((w as u16).to_be_bytes());
+    out.extend([1, 1, 0x11, 0]);
+    // DHT DC 0: 17 categories, all 5 bits long. DHT AC 0: EOB alone, code `0`.
+    out.extend([0xFF, 0xC4, 0, 36, 0x00]);
+    let mut bits = [0u8; 16];
+    bits[4] = 17;
+    out.extend(bits);
+    out.extend(0..=16u8);
+    out.extend([0xFF, 0xC4, 0, 20, 0x10, 1]);
+    out.extend([0u8; 15]);
+    out.push(0x00);
+    // SOS: one component, tables 0/0, spectral 0..63, no approximation.
+    out.extend([0xFF, 0xDA, 0, 8, 1, 1, 0x00, 0, 63, 0]);
+    let mut data = Vec::new();
+    let mut state = (0u64, 0u32);
+    let put = |v: u64, len: u32, data: &mut Vec<u8>, state: &mut (u64, u32)| {
+        let (acc, n) = state;
+        *acc = (*acc << len) | (v & ((1u64 << len) - 1));
+        *n += len;
+        while *n >= 8 {
+            let b = (*acc >> (*n - 8)) as u8;
+            data.push(b);
+            if b == 0xFF {
+                data.push(0);
+            }
+            *n -= 8;
+        }
+    };
+    let level = 1i64 << (precision - 1);
+    let mut previous = 0i64;
+    for by in 0..h.div_ceil(8) {
+        for bx in 0..w.div_ceil(8) {
+            let v = s.pixels[by * 8 * w + bx * 8];
+            for y in by * 8..(by * 8 + 8).min(h) {
+                for x in bx * 8..(bx * 8 + 8).min(w) {
+                    assert_eq!(s.pixels[y * w + x], v, "jpeg_dct: pixels must be constant over each 8x8 block");
+                }
+            }
+            // The forward DCT of a constant block: DC = 8 (v - level).
+            let dc = 8 * (v - level);
+            let diff = dc - previous;
+            previous = dc;
+            let ssss = if diff == 0 { 0 } else { 64 - diff.unsigned_abs().leading_zeros() };
+            put(u64::from(ssss), 5, &mut data, &mut state);
+            if ssss > 0 {
+                let extra = if diff > 0 { diff } else { diff + (1 << ssss) - 1 };
+                put(extra as u64, ssss, &mut data, &mut state);
+            }
+            put(0, 1, &mut data, &mut state);
         }
     }
     if state.1 > 0 {
