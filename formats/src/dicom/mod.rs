@@ -10,7 +10,7 @@
 //! | | |
 //! |---|---|
 //! | files | Part 10 (128-byte preamble + `DICM` + group 0002), and bare data sets (no preamble, first element (0008,xxxx), explicit or implicit VR little endian guessed from it) |
-//! | transfer syntaxes | Implicit VR LE, Explicit VR LE, Explicit VR BE, Deflated Explicit VR LE, RLE Lossless, JPEG Lossless (process 14 and SV1, 2 to 16 bit) via `jpeg-decoder`; lossy JPEG, JPEG-LS, JPEG 2000 and others are a clear error naming the transfer syntax |
+//! | transfer syntaxes | Implicit VR LE, Explicit VR LE, Explicit VR BE, Deflated Explicit VR LE, RLE Lossless, JPEG Lossless (process 14 and SV1, 2 to 16 bit) and lossy JPEG Baseline and Extended (8 bit; decoded as the compression left the values, with a note saying so; 12-bit Extended refused) via `jpeg-decoder`; JPEG-LS, JPEG 2000 and others are a clear error naming the transfer syntax |
 //! | pixels | Samples per Pixel 1, MONOCHROME1/2, Bits Allocated 8, 16 or 32, any Bits Stored with High Bit = Bits Stored - 1, signed or unsigned; one frame a file |
 //!
 //! **Series.** Files are grouped by Series Instance UID (0020,000E). [`list_dicom_series`] lists
