@@ -370,11 +370,10 @@ fn bad_file(edit: impl Fn(&mut Vec<SliceSpec>)) -> (String, String) {
     let mut reversed = set.clone();
     reversed.reverse();
     let named = |files: &[(String, Vec<u8>)]| match parse_dicom_series(files, None) {
-        Err(e @ FormatError::Dicom { .. }) => {
-            let FormatError::Dicom { file, .. } = &e else { unreachable!() };
-            (file.clone(), e.to_string())
-        }
-        Err(e) => panic!("expected a DICOM error, got {e}"),
+        Err(e) => match &e {
+            FormatError::Dicom { file, .. } => (file.clone(), e.to_string()),
+            _ => panic!("expected a DICOM error, got {e}"),
+        },
         Ok(l) => panic!("expected an error, loaded {:?}", l.volume.dims()),
     };
     let first = named(&shuffled(&set));
