@@ -95,8 +95,8 @@ pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s,
         }
         (Compression::Jpeg, Some(_)) if slice.syntax.lossy() && layout.bytes_per_sample != 1 => {
             Err(pixel_err(format!(
-                "{}: Bits Allocated {}: lossy JPEG is decoded at 8 bits only (jpeg-decoder does not decode 12-bit DCT \
-             JPEG)",
+                "{}: Bits Allocated {}: lossy JPEG is decoded at 8 bits only (jpeg-decoder does not decode \
+                 12-bit DCT JPEG)",
                 slice.syntax.name(),
                 layout.bytes_per_sample.saturating_mul(8)
             )))
@@ -108,7 +108,8 @@ pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s,
             file,
             Some(super::element::TRANSFER_SYNTAX),
             format!(
-                "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG Lossless, 8-bit JPEG Baseline and Extended)",
+                "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG \
+                 Lossless, 8-bit JPEG Baseline and Extended)",
                 slice.syntax.name()
             ),
         )),
