@@ -1,6 +1,6 @@
 // End-to-end test of the viewer page itself: never freezing (a preview first, a slow frame
 // cancelled by a drag, auto quality never blocking a drag, Levoy's orbit reusing its RGBO volume),
-// the URL round trip, high-DPI rendering, the 600 px layout, keyboard and pointer gestures, the
+// the URL round trip (camera, transfer function, render mode, crop, clip plane, layout, slices), high-DPI rendering, the 600 px layout, keyboard and pointer gestures, the
 // editor's accessibility and editing, transfer-function files and the screenshot button.
 // Prints the time to the first preview, drag fps and Levoy's orbit fps with and without reuse.
 import { test, before, after } from 'node:test';
@@ -207,6 +207,124 @@ test('the URL carries the view state: a link reopens the same picture', async ()
   await nextFullFrame(page, id);
 });
 
+/** Hashes of the three slice canvases' pixels, computed in the page. */
+const sliceHashes = (p) => p.evaluate(() => Object.fromEntries([...document.querySelectorAll('#slices canvas')].map((c) => {
+  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+  let h = 2166136261;
+  for (let i = 0; i < d.length; i++) h = Math.imul(h ^ d[i], 16777619);
+  return [c.dataset.axis, `${c.width}x${c.height}:${(h >>> 0).toString(16)}`];
+})));
+
+/** What the link must bring back: the view tools' and the slices' state, controls included. */
+const toolState = (p) => p.evaluate(() => {
+  const v = window.voxcast;
+  const val = (id) => document.getElementById(id).value;
+  return {
+    mode: v.params.mode, iso: v.params.mode === 'isosurface' ? v.params.iso : null, window: v.params.window, crop: v.params.crop, clip: v.params.clip,
+    layout: v.slices.layout, index: v.slices.index, sliceWindow: v.slices.window,
+    controls: {
+      mode: val('mode'), window: val('window'), level: val('level'), crop: ['x', 'y', 'z'].flatMap((a) => [val(`crop_${a}0`), val(`crop_${a}1`)]),
+      clip: val('clip'), layout: val('layout'), slicesShown: !document.getElementById('slices').hidden,
+      windowPreset: val('window-preset'), windowWidth: val('window-width'), windowLevel: val('window-level'),
+      captions: [...document.querySelectorAll('#slices figcaption')].map((c) => c.textContent),
+    },
+  };
+});
+
+/** The last frame is a full frame of `canvas`'s size (nothing newer on its way from a resize). */
+const settled = (p) => p.waitForFunction(() => {
+  const v = window.voxcast;
+  const c = document.getElementById('canvas');
+  return v?.lastFull && v.lastFrame.id === v.lastFull.id && v.lastFull.width === c.width && v.lastFull.height === c.height;
+}, null, { timeout: FRAME_MS });
+
+/** Opens `url` in a new page of the same size, waits for its full frame and drawn slices. */
+async function reopen(url, index) {
+  const other = await browser.newPage({ viewport: { width: 900, height: 560 } });
+  other.on('pageerror', (e) => consoleErrors.push(`reopened page: ${e.message}`));
+  await other.goto(url);
+  await nextFullFrame(other, 0);
+  await settled(other);
+  await other.waitForFunction((ix) => ['i', 'j', 'k'].every((a) => window.voxcast.slices.last[a]?.index === ix[a]), index);
+  await other.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  return other;
+}
+
+test('the URL carries the render mode, window/level, iso value, crop, clip plane, layout and slices', async () => {
+  let id = await lastId();
+  await page.selectOption('#layout', '3d+slices');
+  await page.waitForFunction(() => ['i', 'j', 'k'].every((a) => window.voxcast.slices.last[a]));
+  const middle = await page.evaluate(() => ({ ...window.voxcast.slices.index }));
+  // Move every slice (keys on the focused slice views) and set a slice window.
+  for (const [axis, keys] of [['i', ['ArrowUp', 'ArrowUp', 'ArrowUp']], ['j', ['PageDown']], ['k', ['ArrowDown', 'ArrowDown']]]) {
+    await page.focus(`#slices canvas[data-axis="${axis}"]`);
+    for (const k of keys) await page.keyboard.press(k);
+  }
+  const moved = { i: middle.i + 3, j: middle.j - 10, k: middle.k - 2 };
+  await page.waitForFunction((ix) => ['i', 'j', 'k'].every((a) => window.voxcast.slices.last[a]?.index === ix[a]), moved);
+  await page.fill('#window-width', '90.5');
+  await page.fill('#window-level', '61.25');
+  await page.$eval('#window-level', (el) => el.dispatchEvent(new Event('change')));
+  // MIP with a window, a crop box and a clip plane.
+  await page.selectOption('#mode', 'mip');
+  await page.fill('#level', '120');
+  await page.fill('#window', '80');
+  await page.$eval('#window', (el) => el.dispatchEvent(new Event('change')));
+  await setValue('crop_z1', 0.8);
+  await setValue('crop_x0', 0.1);
+  await page.selectOption('#clip', '-y');
+  await setValue('clip_offset', 0.25);
+  await nextFullFrame(page, id, 'true');
+  await page.waitForFunction(() => {
+    const f = window.voxcast.lastFull.params;
+    return f.mode === 'mip' && f.window?.[1] === 80 && f.crop[0] === 0.1 && f.clip?.[3] === 0.25 && window.voxcast.slices.last.k.window === 90.5;
+  }, null, { timeout: FRAME_MS });
+  await settled(page);
+  const state = await toolState(page);
+  assert.deepEqual([state.mode, state.window, state.crop, state.clip, state.layout, state.index],
+    ['mip', [120, 80], [0.1, 1, 0, 1, 0, 0.8], [0, -1, 0, 0.25], '3d+slices', moved], 'the state set');
+  assert.deepEqual([state.sliceWindow.width, state.sliceWindow.level, state.sliceWindow.preset], [90.5, 61.25, 'custom']);
+  const url = page.url();
+  console.log(`link with view tools and slices: ${url.length} characters: ${url.slice(url.indexOf('?'))}`.slice(0, 400));
+  for (const key of ['mode=mip', 'window=80', 'level=120', 'crop=', 'clip=', 'layout=3d%2Bslices', 'slices=', 'slice_window=']) {
+    assert.ok(url.includes(key), `${key} in ${url}`);
+  }
+  const hash = await canvasHash(page);
+  const slicesHash = await sliceHashes(page);
+  const other = await reopen(url, moved);
+  assert.deepEqual(await other.evaluate(() => window.voxcast.urlErrors), []);
+  assert.deepEqual(await toolState(other), state, 'the same state and controls');
+  assert.equal(await canvasHash(other), hash, 'the same 3D pixels');
+  assert.deepEqual(await sliceHashes(other), slicesHash, 'the same slice pixels');
+  await other.close();
+
+  // An isosurface at a chosen value.
+  id = await lastId();
+  await page.selectOption('#mode', 'isosurface');
+  const iso = await page.evaluate(() => { const el = document.getElementById('iso'); return +(Number(el.min) + 0.55 * (el.max - el.min)).toPrecision(6); });
+  await setValue('iso', iso);
+  await nextFullFrame(page, id, 'true');
+  await page.waitForFunction(() => window.voxcast.lastFull.params.iso === Number(document.getElementById('iso').value) && window.voxcast.lastFull.params.mode === 'isosurface', null, { timeout: FRAME_MS });
+  await settled(page);
+  const isoState = await toolState(page);
+  assert.equal(isoState.mode, 'isosurface');
+  assert.ok(page.url().includes('iso='), page.url());
+  const isoHash = await canvasHash(page);
+  const third = await reopen(page.url(), moved);
+  assert.deepEqual(await toolState(third), isoState, 'the isosurface state');
+  assert.equal(await canvasHash(third), isoHash, 'the same isosurface pixels');
+  await third.close();
+
+  // Back to the defaults for the tests after this one.
+  id = await lastId();
+  await page.selectOption('#mode', 'composite');
+  await page.selectOption('#clip', '');
+  await page.click('#crop_reset');
+  await page.selectOption('#layout', '3d');
+  await nextFullFrame(page, id, 'true');
+  await page.waitForFunction(() => !location.search.includes('mode=') && !location.search.includes('crop=') && !location.search.includes('layout='));
+});
+
 test('keyboard: the 3D view takes focus, arrows orbit, + zooms, 0 resets', async () => {
   await page.focus('#canvas');
   assert.equal(await page.evaluate(() => document.activeElement.id), 'canvas');
@@ -222,8 +340,8 @@ test('keyboard: the 3D view takes focus, arrows orbit, + zooms, 0 resets', async
   id = await lastId();
   await page.keyboard.press('0');
   await nextFullFrame(page, id);
-  const [c, d] = await page.evaluate(() => [window.voxcast.params, window.voxcast.defaults]);
-  assert.deepEqual([c.azimuth, c.elevation, c.zoom, c.target], [d.azimuth, d.elevation, d.zoom, d.target]);
+  const [c, d, volumeZoom] = await page.evaluate(() => [window.voxcast.params, window.voxcast.paramDefaults, window.voxcast.defaults.zoom]);
+  assert.deepEqual([c.azimuth, c.elevation, c.zoom, c.target], [d.azimuth, d.elevation, volumeZoom, d.target], 'the default view at the volume\'s zoom');
 });
 
 test('pinch zooms and two fingers pan (touch pointers)', async () => {

@@ -61,7 +61,8 @@ let volumePresets = PRESETS;
 const CAMERA_KEYS = ['azimuth', 'elevation', 'zoom', 'target'];
 const params = structuredClone(DEFAULTS);
 view.params = params;
-view.defaults = DEFAULTS;
+view.defaults = DEFAULTS; // the volume's defaults once one is loaded (applyDefaults)
+view.paramDefaults = DEFAULTS;
 
 // --- Controls --------------------------------------------------------------------------------
 
@@ -460,6 +461,8 @@ function pan(dx, dy) {
 }
 function resetView() {
   for (const k of CAMERA_KEYS) params[k] = structuredClone(DEFAULTS[k]);
+  // The zoom the volume opened with (its defaults), not the core's.
+  if (view.defaults?.zoom !== undefined) params.zoom = view.defaults.zoom;
   refine();
 }
 attachGestures(canvas, {
@@ -489,7 +492,10 @@ let current = { key: null, serverId: null };
 // choose them again. Server volumes are fetched again when chosen.
 const kept = new Map();
 let loadToken = 0;
-const slices = new Slices({ view, status, onPlanes: () => {} });
+// The start-up link is applied once, over the first volume's defaults (useEngine); until then
+// nothing writes the URL.
+let linkPending = true;
+const slices = new Slices({ view, status, onChange: () => linkChanged() });
 view.kept = kept;
 
 /** Per-volume presets and defaults (the core's, as the server lists them) into the controls. */
@@ -538,6 +544,12 @@ async function useEngine(engine, key, serverId) {
   if (![...$('volume').options].some((o) => o.value === key)) $('volume').add(new Option(info.name, key));
   $('volume').value = key;
   slices.setVolume(engine, info, defaults);
+  if (linkPending) {
+    linkPending = false;
+    view.urlErrors = urlState.apply();
+    for (const e of view.urlErrors) console.warn(`voxcast: link: ${e}`);
+    showQuality();
+  }
   view.ready = true;
   refine();
 }
@@ -714,7 +726,7 @@ function setControl(id, v) {
   }
 }
 function presetTf() {
-  const tf = structuredClone((PRESETS.find((p) => p.name === $('preset').value) ?? PRESETS[0]).tf);
+  const tf = structuredClone((volumePresets.find((p) => p.name === $('preset').value) ?? volumePresets[0]).tf);
   if ($('colourmap').value) tf.colour = structuredClone(COLOUR_MAPS[$('colourmap').value]);
   return tf;
 }
@@ -723,7 +735,7 @@ urlState.field('volume', () => (current.key === 'phantom' ? 'phantom' : current.
 urlState.field('camera', () => [params.azimuth, params.elevation, params.zoom].join(','), (v) => {
   const [azimuth, elevation, zoom] = v.split(',').map(num);
   Object.assign(params, { azimuth, elevation, zoom: zoom ?? params.zoom });
-});
+}, { always: true }); // the volume's defaults set the zoom
 urlState.field('target', () => params.target.join(','), (v) => {
   const t = v.split(',').map(num);
   if (t.length !== 3) throw new Error('expected x,y,z');
@@ -738,21 +750,49 @@ urlState.field('colours', () => $('colourmap').value || null, (v) => {
   editor.setColours(COLOUR_MAPS[v]);
 });
 urlState.field('preset', () => (tfEdited() ? null : $('preset').value), (v) => {
-  if (!PRESETS.some((p) => p.name === v)) throw new Error(`unknown preset ${v}`);
+  if (!volumePresets.some((p) => p.name === v)) throw new Error(`unknown preset ${v}`);
   applyPreset(v);
-});
+}, { always: true });
 urlState.field('tf', () => (tfEdited() ? JSON.stringify(transferFunction()) : null), (v) => {
   const tf = tfFile.parse(v);
   editor.setTf(tf);
   gradientCurve.setValue(tf.gradient_opacity);
 });
+// View tools (modes.js) and slices (slices.js).
+const numbers = (v, n) => {
+  const a = v.split(',').map(num);
+  if (a.length !== n) throw new Error(`expected ${n} numbers`);
+  return a;
+};
+urlState.field('mode', () => params.mode, (v) => tools.setMode(v));
+urlState.field('iso', () => (params.mode === 'isosurface' ? String(params.iso) : null), (v) => tools.setIso(num(v)), { always: true });
+urlState.field('window', () => (params.window ? String(params.window[1]) : null), (v) => tools.setWindowPart('window', num(v)));
+urlState.field('level', () => (params.window ? String(params.window[0]) : null), (v) => tools.setWindowPart('level', num(v)));
+urlState.field('crop', () => params.crop.join(','), (v) => tools.setCrop(numbers(v, 6)));
+urlState.field('clip', () => (params.clip ? params.clip.join(',') : null), (v) => tools.setClip(numbers(v, 4)));
+urlState.field('layout', () => slices.layout, (v) => slices.setLayout(v));
+urlState.field('slices', () => (slices.engine ? ['i', 'j', 'k'].map((a) => slices.index[a]).join(',') : null), (v) => {
+  const [i, j, k] = numbers(v, 3);
+  Object.entries({ i, j, k }).forEach(([a, n]) => slices.setIndex(a, n));
+}, { always: true });
+urlState.field('slice_window', () => (slices.engine ? `${slices.window.width},${slices.window.level}` : null), (v) => {
+  const [width, level] = numbers(v, 2);
+  if (!(width > 0)) throw new Error('the width must be above 0');
+  const preset = slices.defaults.windows.find((w) => w.width === width && w.level === level);
+  slices.setWindow(width, level, preset?.name ?? 'custom');
+}, { always: true });
 view.urlState = urlState;
+
+/** The layout, a slice or the slice window changed: the link follows (frames write it too). */
+function linkChanged() {
+  if (linkPending) return;
+  urlState.write();
+  $('share').href = urlState.link();
+}
 
 // --- Start ------------------------------------------------------------------------------------
 
 urlState.freezeDefaults();
-view.urlErrors = urlState.apply();
-for (const e of view.urlErrors) console.warn(`voxcast: link: ${e}`);
 showQuality();
 
 status(`starting ${workerCount} workers…`);

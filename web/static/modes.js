@@ -36,7 +36,7 @@ function range(id, min, max, step, value, title) {
 /**
  * Builds the controls into the panel (after its first fieldset) and wires them to `params`.
  * `interact()` asks for a coarse frame (a slider moving), `refine()` for the full frame.
- * Returns `{ onVolume(info), refineMode(), passBudget(), showPasses(state) }`.
+ * Returns `{ onVolume(info), refines(p), passBudget(), showPasses(state) }` and the setters a link uses.
  */
 export function setupModes({ params, interact, refine, canvas, panel }) {
   params.mode = params.mode ?? 'composite';
@@ -177,6 +177,39 @@ export function setupModes({ params, interact, refine, canvas, panel }) {
     },
     passBudget() {
       return Number(budget.value);
+    },
+    // The link's state (main.js registers them with url-state.js); each throws on a value it
+    // cannot show, and the link skips that field.
+    setMode(v) {
+      if (!MODES.some(([m]) => m === v)) throw new Error(`${v}: not a render mode`);
+      params.mode = v;
+      mode.value = v;
+      showRows();
+    },
+    setIso(v) {
+      params.iso = v;
+      iso.value = v;
+      showRows();
+    },
+    /** `which`: 'window' or 'level'; the pair becomes `params.window` once both are set. */
+    setWindowPart(which, v) {
+      (which === 'window' ? win : level).value = v;
+      readWindow();
+    },
+    setCrop(v) {
+      if (v.length !== 6 || v.some((x) => !(x >= 0 && x <= 1)) || [0, 2, 4].some((i) => v[i] >= v[i + 1])) {
+        throw new Error('expected x0,x1,y0,y1,z0,z1 with 0 <= low < high <= 1');
+      }
+      v.forEach((x, i) => { crops[i].value = x; });
+      params.crop = v;
+    },
+    setClip(v) {
+      const key = Object.keys(NORMALS).find((n) => NORMALS[n].every((c, i) => c === v[i]));
+      if (v.length !== 4 || !key || !(Math.abs(v[3]) <= 1)) throw new Error('expected an axis normal and an offset in -1..1');
+      clip.value = key;
+      clipOffset.value = v[3];
+      params.clip = [...NORMALS[key], v[3]];
+      showRows();
     },
     showPasses(s) {
       passes.textContent = s.cancelled

@@ -16,9 +16,12 @@ function formatValue(v) {
 }
 
 export class Slices {
-  constructor({ view, status }) {
+  /** `onChange()`: the layout, a slice index or the window changed (main.js updates the link). */
+  constructor({ view, status, onChange = () => {} }) {
     this.view = view;
     this.status = status;
+    this.onChange = onChange;
+    this.layout = '3d';
     this.engine = null;
     this.info = null;
     this.defaults = null;
@@ -57,11 +60,6 @@ export class Slices {
       });
     }
     $('show-planes').addEventListener('change', () => this.drawPlanes());
-    const wanted = new URLSearchParams(location.search).get('layout');
-    if (wanted === '3d+slices') {
-      $('layout').value = wanted;
-      this.setLayout(wanted);
-    }
   }
 
   get visible() {
@@ -69,6 +67,8 @@ export class Slices {
   }
 
   setLayout(layout) {
+    if (layout !== '3d' && layout !== '3d+slices') throw new Error(`${layout}: expected 3d or 3d+slices`);
+    $('layout').value = layout;
     const on = layout === '3d+slices';
     $('slices').hidden = !on;
     $('view').classList.toggle('with-slices', on);
@@ -76,6 +76,7 @@ export class Slices {
     this.layout = layout;
     if (on) for (const axis of AXES) this.#schedule(axis);
     this.drawPlanes();
+    this.onChange();
   }
 
   /** A new volume: middle slices, its default window, its window presets, its plane names. */
@@ -101,6 +102,7 @@ export class Slices {
     $('window-width').value = +width.toPrecision(6);
     $('window-level').value = +level.toPrecision(6);
     for (const axis of AXES) this.#schedule(axis);
+    this.onChange();
   }
 
   setIndex(axis, n) {
@@ -110,6 +112,7 @@ export class Slices {
     this.index[axis] = index;
     this.#schedule(axis);
     this.drawPlanes();
+    this.onChange();
   }
 
   onFrame(f) {

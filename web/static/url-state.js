@@ -4,17 +4,21 @@
 //   urlState.field('pipeline', () => params.pipeline, (v) => setControl('pipeline', v));
 //
 // `freezeDefaults()` notes every field's value at start-up; `write()` puts only the fields that
-// differ from it into the query (history.replaceState, no new history entry); `apply()` calls the
+// differ from it into the query (a field registered with `{ always: true }`, whose value the
+// volume's own defaults decide, whenever it is not null) (history.replaceState, no new history entry); `apply()` calls the
 // setters of the fields the query names, in registration order. Numbers are written in full
 // (JavaScript's shortest round-trip form), so a link reproduces the view exactly.
 
 const fields = [];
 let defaults = new Map();
 
-/** Registers a field: `get()` returns a string (or null: absent), `set(string)` applies one. */
-export function field(name, get, set) {
+/**
+ * Registers a field: `get()` returns a string (or null: absent), `set(string)` applies one.
+ * `always`: written even when equal to its start-up value (for values a volume's defaults set).
+ */
+export function field(name, get, set, { always = false } = {}) {
   if (fields.some((f) => f.name === name)) throw new Error(`url state: field ${name} registered twice`);
-  fields.push({ name, get, set });
+  fields.push({ name, get, set, always });
 }
 
 /** Notes the current values as the defaults (left out of the URL). */
@@ -27,7 +31,7 @@ export function query() {
   const q = new URLSearchParams();
   for (const f of fields) {
     const v = f.get();
-    if (v !== null && v !== undefined && v !== defaults.get(f.name)) q.set(f.name, v);
+    if (v !== null && v !== undefined && (f.always || v !== defaults.get(f.name))) q.set(f.name, v);
   }
   return q.toString();
 }
