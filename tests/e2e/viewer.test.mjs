@@ -38,10 +38,41 @@ test('the page loads without console errors and shows a full-quality frame in ti
   assert.ok(frame.samples > 0 && frame.samplesShaded > 0);
   const lit = await litPixels(page);
   assert.ok(lit > 1000, `the phantom is visible (${lit} lit pixels)`);
+  // The README's screenshot: the 3D view with the three slices (and the orientation labels).
+  await page.selectOption('#layout', '3d+slices');
+  await page.waitForFunction(() => !document.getElementById('slices').hidden
+    && ['i', 'j', 'k'].every((a) => window.voxcast.slices.last[a]), null, { timeout: FRAME_MS });
+  await settledFullFrame(page);
+  // Orientation labels at the 3D view's edges (not the slices'), clear of the toolbar.
+  const labels = await page.evaluate(() => {
+    const c = document.getElementById('canvas').getBoundingClientRect();
+    const t = document.getElementById('toolbar').getBoundingClientRect();
+    return [...document.querySelectorAll('.orientation-label')].map((el) => {
+      const r = el.getBoundingClientRect();
+      const clear = r.left >= t.right || r.right <= t.left || r.top >= t.bottom || r.bottom <= t.top;
+      return [el.textContent, +((r.left + r.width / 2 - c.left) / c.width).toFixed(2), +((r.top + r.height / 2 - c.top) / c.height).toFixed(2), clear];
+    });
+  });
+  console.log(`labels (text, x, y on the 3D canvas, clear of the toolbar): ${JSON.stringify(labels)}`);
+  assert.deepEqual(labels.map((l) => l[0]), ['R', 'L', 'S', 'I'], 'orientation labels at the left, right, top and bottom edges');
+  const [left, right, top, bottom] = labels;
+  assert.ok(left[1] < 0.1 && right[1] > 0.9 && top[2] < 0.15 && bottom[2] > 0.85, 'at the 3D canvas\'s edges');
+  assert.ok(Math.abs(top[1] - 0.5) < 0.1 && Math.abs(bottom[1] - 0.5) < 0.1 && labels.every((l) => l[3]), 'centred, clear of the toolbar');
   await page.screenshot({ path: path.join(ARTIFACTS, 'viewer.png') });
   if (process.env.VOXCAST_UPDATE_DOCS === '1') copyFileSync(path.join(ARTIFACTS, 'viewer.png'), path.join(ROOT, 'docs/viewer.png'));
+  await page.selectOption('#layout', '3d');
+  await settledFullFrame(page);
   assert.deepEqual(consoleErrors, []);
 });
+
+/** Waits until the last frame is a full frame of the canvas's current size (after a layout change). */
+function settledFullFrame(p) {
+  return p.waitForFunction(() => {
+    const v = window.voxcast;
+    const c = document.getElementById('canvas');
+    return v.lastFull && v.lastFrame.id === v.lastFull.id && v.lastFull.width === c.width && v.lastFull.height === c.height;
+  }, null, { timeout: FRAME_MS, polling: 50 });
+}
 
 test('the canvas equals the server PNG of the same view within tolerance', async () => {
   const result = await compareWithServer(page);

@@ -295,7 +295,7 @@ function refine() {
   request('full');
 }
 
-const orientationLabels = new OrientationLabels($('view'));
+const orientationLabels = new OrientationLabels($('view'), canvas, $('toolbar'));
 const refinement = new Refinement({
   renderer,
   draw: (rgba, width, height) => draw({ rgba, width, height }),
@@ -474,6 +474,7 @@ attachGestures(canvas, {
 attachKeyboard(canvas, { orbit: (da, de) => orbit(-da, de), zoom: zoomBy, pan, reset: resetView, end: refine });
 
 function resizeCanvas() {
+  orientationLabels.place();
   const { width, height } = backingSize(canvas.clientWidth, canvas.clientHeight, window.devicePixelRatio || 1);
   if (width === canvas.width && height === canvas.height) return;
   canvas.width = width;

@@ -62,23 +62,30 @@ export function parseLabelsHeader(text) {
   return Object.fromEntries((text ?? '').split(/\s+/).filter(Boolean).map((kv) => kv.split('=')));
 }
 
+// Where each label sits on the canvas (fractions of its box), its offset in px and its anchor.
 const PLACES = {
-  left: 'left: 6px; top: 50%; transform: translateY(-50%);',
-  right: 'right: 6px; top: 50%; transform: translateY(-50%);',
-  top: 'top: 6px; left: 50%; transform: translateX(-50%);',
-  bottom: 'bottom: 30px; left: 50%; transform: translateX(-50%);',
+  left: { at: [0, 0.5], offset: [6, 0], transform: 'translateY(-50%)' },
+  right: { at: [1, 0.5], offset: [-6, 0], transform: 'translate(-100%, -50%)' },
+  top: { at: [0.5, 0], offset: [0, 6], transform: 'translateX(-50%)' },
+  bottom: { at: [0.5, 1], offset: [0, -30], transform: 'translate(-50%, -100%)' },
 };
 
-/** Four labels over the view (`container` holds the canvas and is positioned). */
+/**
+ * Four labels at the edges of `canvas` (the 3D view, also when slices share `container`, which
+ * holds the canvas and is positioned); the top one moves below `avoid` (the toolbar) if they meet.
+ */
 export class OrientationLabels {
-  constructor(container) {
+  constructor(container, canvas, avoid = null) {
+    this.container = container;
+    this.canvas = canvas;
+    this.avoid = avoid;
     this.el = {};
     for (const [edge, place] of Object.entries(PLACES)) {
       const d = document.createElement('div');
       d.className = 'orientation-label';
       d.dataset.edge = edge;
       d.setAttribute('aria-label', `patient direction at the ${edge} edge`);
-      d.style.cssText = `position: absolute; ${place} pointer-events: none; font: bold 15px system-ui, sans-serif; `
+      d.style.cssText = `position: absolute; transform: ${place.transform}; pointer-events: none; font: bold 15px system-ui, sans-serif; `
         + 'color: #ffd966; text-shadow: 0 0 3px #000, 0 0 2px #000; letter-spacing: 1px;';
       container.append(d);
       this.el[edge] = d;
@@ -90,7 +97,24 @@ export class OrientationLabels {
   update(params) {
     const labels = edgeLabels(params);
     for (const [edge, text] of Object.entries(labels)) this.el[edge].textContent = text;
+    this.place();
     this.value = labels;
     return labels;
+  }
+
+  /** Puts the labels at the canvas's edges. */
+  place() {
+    const v = this.container.getBoundingClientRect();
+    const b = this.canvas.getBoundingClientRect();
+    for (const [edge, { at, offset }] of Object.entries(PLACES)) {
+      const s = this.el[edge].style;
+      s.left = `${b.left - v.left + at[0] * b.width + offset[0]}px`;
+      s.top = `${b.top - v.top + at[1] * b.height + offset[1]}px`;
+    }
+    const a = this.avoid?.getBoundingClientRect();
+    const t = this.el.top.getBoundingClientRect();
+    if (a && t.left < a.right && t.right > a.left && t.top < a.bottom && t.bottom > a.top) {
+      this.el.top.style.top = `${a.bottom - v.top + 4}px`;
+    }
   }
 }
