@@ -1,6 +1,9 @@
 // End-to-end: a synthetic DICOM series (written here: explicit VR little endian, signed 16-bit
-// CT with a -1024 intercept, files shuffled) dropped on the viewer as many files parses in wasm
-// and renders; the same series uploaded to the server as a zip renders the same image there.
+// CT with a -1024 intercept, files shuffled; rows run to the patient's right and the slice normal
+// points down, so the file order is not LPS) dropped on the viewer as many files parses in wasm
+// and renders with the CT preset the server lists for it, upright: a knot on the ball's left
+// superior side shows at the view's L and S edges. The same series uploaded to the server as a
+// zip renders the same image there.
 // The folder walk of dicom-drop.js is checked on a mock directory tree (a synthetic
 // DataTransfer cannot carry a real directory). VOXCAST_UPDATE_DOCS=1 also writes
 // docs/viewer-dicom.png for the README.
@@ -28,20 +31,29 @@ function element(group, elem, vr, value) {
 const str = (s, pad = ' ') => Buffer.from(s.length % 2 ? s + pad : s, 'latin1');
 const us = (v) => { const b = Buffer.alloc(2); b.writeUInt16LE(v); return b; };
 
-/** One slice: a ball of 1000 HU in -1000 HU air, at height k * 2.5 mm. */
+// Image Orientation (Patient): rows along -x (to the patient's right), columns along +y
+// (posterior); the normal, row x column, is -z. Image Position (Patient) of pixel (0, 0).
+const [X0, Y0] = [14, -13.5];
+const IOP = '-1\\0\\0\\0\\1\\0';
+/** The ball's centre (mm, LPS), and a knot on its left (+x) superior (+z) side. */
+const CENTRE = [X0 - ((COLS - 1) / 2) * 0.8, Y0 + ((ROWS - 1) / 2) * 0.9, ((SLICES - 1) / 2) * 2.5];
+const KNOT = [CENTRE[0] + 8, CENTRE[1], CENTRE[2] + 8];
+
+/** One slice: a ball of 1000 HU (radius 9 mm) with a knot (radius 4 mm) in -1000 HU air, at height k * 2.5 mm. */
 function slice(k) {
   const px = Buffer.alloc(COLS * ROWS * 2);
   for (let j = 0; j < ROWS; j++) for (let i = 0; i < COLS; i++) {
-    const r = Math.hypot((i - COLS / 2) * 0.8, (j - ROWS / 2) * 0.9, (k - SLICES / 2) * 2.5);
-    px.writeInt16LE((r < 9 ? 1000 : -1000) + 1024, 2 * (j * COLS + i));
+    const p = [X0 - i * 0.8, Y0 + j * 0.9, k * 2.5];
+    const inside = Math.hypot(...p.map((c, n) => c - CENTRE[n])) < 9 || Math.hypot(...p.map((c, n) => c - KNOT[n])) < 4;
+    px.writeInt16LE((inside ? 1000 : -1000) + 1024, 2 * (j * COLS + i));
   }
   const ds = Buffer.concat([
     element(0x0008, 0x0060, 'CS', str('CT')),
     element(0x0008, 0x103e, 'LO', str('e2e ball')),
     element(0x0020, 0x000e, 'UI', str(UID, '\0')),
     element(0x0020, 0x0013, 'IS', str(String(k + 1))),
-    element(0x0020, 0x0032, 'DS', str(`-14\\-13.5\\${(k * 2.5).toFixed(1)}`)),
-    element(0x0020, 0x0037, 'DS', str('1\\0\\0\\0\\1\\0')),
+    element(0x0020, 0x0032, 'DS', str(`${X0}\\${Y0}\\${(k * 2.5).toFixed(1)}`)),
+    element(0x0020, 0x0037, 'DS', str(IOP)),
     element(0x0028, 0x0002, 'US', us(1)),
     element(0x0028, 0x0004, 'CS', str('MONOCHROME2')),
     element(0x0028, 0x0010, 'US', us(ROWS)),
@@ -92,6 +104,42 @@ const order = [...Array(SLICES).keys()];
 const shuffled = [...order.filter((k) => k % 2).reverse(), ...order.filter((k) => k % 2 === 0)];
 const FILES = [...shuffled.map((k) => [`IM${String(k).padStart(4, '0')}.dcm`, slice(k)]), ['README.txt', Buffer.from('a synthetic ball')]];
 
+/** Extent of the lit pixels (red > 40) from the canvas centre: up, down, left, right. */
+function litExtent(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let [top, bottom, left, right] = [Infinity, -Infinity, Infinity, -Infinity];
+    for (let y = 0; y < c.height; y++) {
+      for (let x = 0; x < c.width; x++) {
+        if (d[4 * (y * c.width + x)] > 40) {
+          top = Math.min(top, y);
+          bottom = Math.max(bottom, y);
+          left = Math.min(left, x);
+          right = Math.max(right, x);
+        }
+      }
+    }
+    const [cx, cy] = [c.width / 2, c.height / 2];
+    return { up: cy - top, down: bottom - cy, left: cx - left, right: right - cx, width: c.width, height: c.height };
+  });
+}
+
+/** The labels' text and where their centres are, relative to the canvas (0..1). */
+function labelPlaces(page) {
+  return page.evaluate(() => {
+    const canvas = document.getElementById('canvas').getBoundingClientRect();
+    return Object.fromEntries([...document.querySelectorAll('.orientation-label')].map((el) => {
+      const r = el.getBoundingClientRect();
+      return [el.dataset.edge, {
+        text: el.textContent,
+        x: (r.left + r.width / 2 - canvas.left) / canvas.width,
+        y: (r.top + r.height / 2 - canvas.top) / canvas.height,
+      }];
+    }));
+  });
+}
+
 let viewer;
 before(async () => { viewer = await startViewer(); });
 after(async () => { await viewer?.stop(); });
@@ -116,6 +164,25 @@ test('a dropped DICOM series renders in wasm and matches the server PNG of the u
   assert.ok(frame.samplesComposited > 0);
   const lit = await litPixels(page);
   assert.ok(lit > 500, `the ball is visible (${lit} lit pixels)`);
+  console.log(`dropped series: axes ${volume.axes}, preset ${await page.inputValue('#preset')}`);
+  assert.equal(volume.axes, 'RPI', 'rows to the right, columns posterior, slices downwards');
+
+  // Upright, the right way round, and labelled so: at the default view the knot (patient's left,
+  // superior) reaches further to the L edge (right) and the S edge (top) than the ball does the other way.
+  const params = await page.evaluate(() => window.voxcast.lastFull.params);
+  assert.deepEqual([params.azimuth, params.elevation, params.up], [-90, 20, 'z'], 'the default view, up untouched');
+  const labels = await page.evaluate(() => window.voxcast.labels);
+  assert.deepEqual(labels, { left: 'R', right: 'L', top: 'S', bottom: 'I' });
+  const places = await labelPlaces(page);
+  for (const [edge, text] of Object.entries(labels)) assert.equal(places[edge].text, text, edge);
+  assert.ok(places.left.x < 0.1 && Math.abs(places.left.y - 0.5) < 0.1, JSON.stringify(places.left));
+  assert.ok(places.right.x > 0.9 && Math.abs(places.right.y - 0.5) < 0.1, JSON.stringify(places.right));
+  assert.ok(places.top.y < 0.15 && Math.abs(places.top.x - 0.5) < 0.1, JSON.stringify(places.top));
+  assert.ok(places.bottom.y > 0.85 && Math.abs(places.bottom.x - 0.5) < 0.1, JSON.stringify(places.bottom));
+  const e = await litExtent(page);
+  console.log(`lit extent from the centre: ${JSON.stringify(e)}`);
+  assert.ok(e.right > e.left * 1.1, `the knot on the patient's left is at the L edge (right): ${JSON.stringify(e)}`);
+  assert.ok(e.up > e.down * 1.1, `the knot above the ball is at the S edge (top): ${JSON.stringify(e)}`);
   await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-dropped-dicom.png') });
   if (process.env.VOXCAST_UPDATE_DOCS === '1') {
     copyFileSync(path.join(ARTIFACTS, 'viewer-dropped-dicom.png'), path.join(ROOT, 'docs/viewer-dicom.png'));
@@ -128,6 +195,12 @@ test('a dropped DICOM series renders in wasm and matches the server PNG of the u
   assert.equal(info.format, 'DICOM');
   assert.equal(info.modality, 'ct');
   assert.deepEqual(info.dims, [COLS, ROWS, SLICES]);
+  assert.equal(info.axes, 'RPI');
+  // The viewer opened the dropped series with the preset the server lists for it: a CT preset in HU.
+  assert.match(info.default_preset, /^ct-hu-/, JSON.stringify(info));
+  assert.equal(await page.inputValue('#preset'), info.default_preset);
+  const tfs = await page.evaluate(() => ({ shown: window.voxcast.editor.value(), preset: window.voxcast.defaults.presets.find((p) => p.name === document.getElementById('preset').value).tf }));
+  assert.deepEqual(tfs.shown.opacity, tfs.preset.opacity, 'the preset\'s transfer function, unedited');
   const cmp = await page.evaluate(async (id) => {
     const { serverRender } = await import('./api.js');
     const f = window.voxcast.lastFull;
