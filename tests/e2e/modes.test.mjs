@@ -116,8 +116,10 @@ test('a crop box and a clip plane change the image and match the server', async 
   await nextFullFrame(page, last, 'true');
 });
 
-test('idle refinement accumulates jittered passes, shows the count, equals the server, and a drag cancels it', async () => {
-  await page.selectOption('#pass_budget', '16');
+test('idle refinement converges (under half a level per pass) within its budget, shows the count, equals the server, and a drag cancels it', async () => {
+  // The largest budget the viewer offers; on this scene (phantom, step 1.5, jittered) the passes
+  // converge well before it, so reaching it is a failure.
+  await page.selectOption('#pass_budget', '64');
   let id = await lastId();
   await setValue('step', 1.5);
   id = (await nextFullFrame(page, id)).id;
@@ -127,9 +129,9 @@ test('idle refinement accumulates jittered passes, shows the count, equals the s
   await page.waitForFunction((fid) => window.voxcast.refine?.frame === fid && window.voxcast.refine.done, full.id, { timeout: 4 * FRAME_MS, polling: 100 });
   const r = await page.evaluate(() => window.voxcast.refine);
   console.log(`refinement: ${r.passes} passes in ${Date.now() - started} ms (frame ${full.ms.toFixed(0)} ms), last change ${r.change.toFixed(3)} / 255, converged ${r.converged}`);
-  assert.ok(r.passes >= 2 && r.passes <= 16, `${r.passes} passes`);
-  assert.ok(r.converged ? r.change < 0.5 : r.passes === 16, JSON.stringify(r));
-  assert.match(await page.textContent('#passes'), new RegExp(`^${r.passes} \\((converged|budget reached)\\)`));
+  assert.ok(r.converged && r.change < 0.5, `converged under 0.5 / 255 per pass: ${JSON.stringify(r)}`);
+  assert.ok(r.passes >= 2 && r.passes < 64, `${r.passes} passes, within the budget of 64`);
+  assert.equal(await page.textContent('#passes'), `${r.passes} (converged), change ${r.change.toFixed(2)} / 255`);
   assert.match(await page.textContent('#status'), new RegExp(`· ${r.passes} passes$`));
   // The canvas is the server's `passes=N` of the same view.
   const cmp = await page.evaluate(async (n) => {
@@ -159,7 +161,8 @@ test('idle refinement accumulates jittered passes, shows the count, equals the s
   id = await lastId();
   await setValue('step', 1.4);
   const next = await nextFullFrame(page, id);
-  await page.waitForFunction((fid) => window.voxcast.refine?.frame === fid && window.voxcast.refine.passes >= 2, next.id, { timeout: FRAME_MS, polling: 50 });
+  // Drag while the first passes are in flight (this scene converges within a few passes).
+  await page.waitForFunction((fid) => window.voxcast.refinement.state?.frame === fid && !window.voxcast.refinement.state.done, next.id, { timeout: FRAME_MS, polling: 20 });
   const box = await page.locator('#canvas').boundingBox();
   await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
   await page.mouse.down();
