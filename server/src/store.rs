@@ -36,7 +36,7 @@
 //! them). A file that fails either is reported, moved to `corrupt/` and skipped.
 
 use crate::hash::{Hasher128, hex};
-use crate::volumes::{HEADER_BYTES, MAGIC, Source, VolumeEntry};
+use crate::volumes::{MAGIC, Source, VolumeEntry};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fs::{self, File, OpenOptions};
@@ -50,6 +50,10 @@ use voxcast_core::{Modality, Orientation, Volume, VoxelData, VoxelType};
 
 /// Version of the store's binary form.
 pub const STORE_VERSION: u32 = 2;
+
+/// The store file's fixed header: the transfer form's version-1 64 bytes (the download's
+/// version 2 grew to 128 for the orientation, which the store keeps in its metadata instead).
+const HEAD_BYTES: usize = 64;
 /// Largest metadata document accepted on read.
 pub const MAX_METADATA_BYTES: usize = 1 << 20;
 /// Bytes read per chunk when loading voxels (the only buffer besides the voxels themselves).
@@ -656,7 +660,7 @@ pub fn write_object(out: &mut impl Write, entry: &VolumeEntry) -> io::Result<u64
 /// Writes `volume` with `meta` in the store's form; the bytes written.
 pub fn write_object_with(out: &mut impl Write, volume: &Volume, meta: &Metadata) -> io::Result<u64> {
     let json = serde_json::to_vec(meta).map_err(io::Error::other)?;
-    let offset = (HEADER_BYTES + json.len()).div_ceil(64) * 64;
+    let offset = (HEAD_BYTES + json.len()).div_ceil(64) * 64;
     let dims = volume.dims();
     let (lo, hi) = volume.value_range();
     let mut head = Vec::with_capacity(offset);
@@ -707,7 +711,7 @@ fn check_word(head60: &[u8], json: &[u8]) -> u32 {
 
 /// Reads and checks the header and metadata; leaves `f` at the voxels.
 fn read_meta(f: &mut File, key: u128, file_bytes: u64) -> Result<StoredMeta, String> {
-    let mut head = [0u8; HEADER_BYTES];
+    let mut head = [0u8; HEAD_BYTES];
     f.read_exact(&mut head).map_err(|e| format!("its header cannot be read: {e}"))?;
     if &head[..4] != MAGIC {
         return Err("it does not start with VXCV".into());
@@ -728,10 +732,10 @@ fn read_meta(f: &mut File, key: u128, file_bytes: u64) -> Result<StoredMeta, Str
     let offset = u32_at(&head, 44) as usize;
     let voxel_bytes = u64::from_le_bytes(head[48..56].try_into().map_err(|_| "short header")?);
     let meta_len = u32_at(&head, 56) as usize;
-    if meta_len > MAX_METADATA_BYTES || offset < HEADER_BYTES + meta_len {
+    if meta_len > MAX_METADATA_BYTES || offset < HEAD_BYTES + meta_len {
         return Err(format!("metadata of {meta_len} bytes does not fit before the voxels at {offset}"));
     }
-    let mut rest = vec![0u8; offset - HEADER_BYTES];
+    let mut rest = vec![0u8; offset - HEAD_BYTES];
     f.read_exact(&mut rest).map_err(|e| format!("its metadata cannot be read: {e}"))?;
     let json = &rest[..meta_len];
     if check_word(&head, json) != u32_at(&head, 60) {

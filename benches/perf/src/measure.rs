@@ -185,10 +185,12 @@ mod tests {
     }
 
     #[test]
-    fn orbit_starts_at_the_default_view() {
+    fn orbit_starts_at_azimuth_30_as_vtk_compare_does() {
+        // The suite's orbit keeps its first reports' start (azimuth 30, `vtk_compare.py
+        // --azimuth0 30`), not the viewer's default view (anterior, azimuth -90).
         let cams = orbit(12);
         assert_eq!(cams.len(), 12);
-        assert_eq!(cams[0], OrbitCamera::default());
+        assert_eq!(cams[0], OrbitCamera { azimuth_deg: 30.0, ..OrbitCamera::default() });
         assert!((cams[11].azimuth_deg - 360.0).abs() < 1e-3);
     }
 }

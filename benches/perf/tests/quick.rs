@@ -70,8 +70,9 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     assert_eq!(
         headings,
         [
-            "Goals of issue 7",
+            "Goals of issues 7 and 13",
             "Standard scene set",
+            "SIMD paths chosen at run time",
             "Four-lane sampling against the scalar loop",
             "Optimisations, one at a time",
             "Empty-space classification cost",
@@ -104,9 +105,12 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
         let fps: f64 = r[6].parse().unwrap_or_else(|_| panic!("fps {:?}", r[6]));
         assert!(fps > 0.0);
     }
-    // Goals: the three figures are there.
-    let goals = table("Goals of issue 7");
-    assert_eq!(goals.len() - 2, 3);
+    // Goals: fps, VTK, samples per core, 1024x1024, Chromium (the last two say why they were
+    // not measured in a quick run, which has no VTK, no 1024 and no browser figures).
+    let goals = table("Goals of issues 7 and 13");
+    assert_eq!(goals.len() - 2, 5);
+    assert!(goals[5][1].starts_with("not measured"), "{:?}", goals[5]);
+    assert!(goals[6][1].starts_with("not measured"), "{:?}", goals[6]);
     assert!(goals[2][1].contains("fps"));
     assert!(goals[4][1].contains("M/s"));
 

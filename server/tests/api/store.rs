@@ -257,7 +257,7 @@ impl<F: std::future::Future<Output = crate::common::Reply>> Blocking for F {
 #[tokio::test]
 async fn uploads_past_the_store_limit_get_507_and_change_nothing() {
     let tmp = TempDir::new("full");
-    let store = Store::open(&tmp.0, 3000).unwrap();
+    let store = Store::open(&tmp.0, 5000).unwrap();
     let s = AppState::with_store(config(), Some(store));
     s.volumes.insert(small_phantom()).unwrap();
     let app = app(s.clone());
@@ -269,7 +269,7 @@ async fn uploads_past_the_store_limit_get_507_and_change_nothing() {
     assert_eq!(r.status, StatusCode::INSUFFICIENT_STORAGE, "{}", String::from_utf8_lossy(&r.body));
     let (code, field) = r.error();
     assert_eq!((code.as_str(), field.as_deref()), ("store_full", Some("body")));
-    assert!(r.json()["error"]["message"].as_str().unwrap().contains("at most 3000"), "{}", r.json());
+    assert!(r.json()["error"]["message"].as_str().unwrap().contains("at most 5000"), "{}", r.json());
     assert_eq!(objects(&tmp.0).len(), 1, "no second object, no temporary file");
     assert!(s.volumes.get("b").is_none());
     assert_eq!(
