@@ -205,6 +205,8 @@ pub struct Report {
     pub jitter: Vec<variants::Variant>,
     /// Marschner–Lobb 41³ with eq. 1 gradient opacity.
     pub eq1: variants::Eq1,
+    /// Refinement passes against a smaller step: the sphere, and the CT head when present.
+    pub passes: Vec<passes::Table>,
     /// Wall-clock seconds of the run.
     pub elapsed_seconds: f64,
     /// Files written.
@@ -532,6 +534,25 @@ pub fn run(options: &Options) -> Result<Report, Error> {
     let size = (options.analytic.width, options.analytic.height, options.frames);
     let jitter = variants::jitter(sphere, size)?;
     let eq1 = variants::eq1(Scene::marschner_lobb(41), options.grid_step, options.analytic.reference_step, size)?;
+    bar.set_message("refinement passes");
+    let repeats = options.frames.min(3);
+    let mut passes_tables = Vec::new();
+    let (w, h) = (options.analytic.width, options.analytic.height);
+    passes_tables.push(passes::Table {
+        title: format!("{} ({w}x{h}, the scene's reference)", sphere.scene.title),
+        rows: passes::measure(&sphere.scene, &sphere.references[0], false, (w, h), repeats)?,
+    });
+    if let Some(ct) = results.iter().find(|s| s.scene.slug == "scan-ct") {
+        let (w, h) = (options.scans.width, options.scans.height);
+        passes_tables.push(passes::Table {
+            title: format!(
+                "{} ({w}x{h}, reference: the full-resolution scan, `{}`)",
+                ct.scene.title,
+                scan_reference.name()
+            ),
+            rows: passes::measure(&ct.scene, &ct.references[0], true, (w, h), repeats)?,
+        });
+    }
     bar.finish_and_clear();
     let conclusions = report::conclusions(&results[0]);
     let mut report = Report {
@@ -543,6 +564,7 @@ pub fn run(options: &Options) -> Result<Report, Error> {
         scans_skipped,
         jitter,
         eq1,
+        passes: passes_tables,
         elapsed_seconds: start.elapsed().as_secs_f64(),
         files: Vec::new(),
     };

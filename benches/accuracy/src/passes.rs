@@ -23,6 +23,14 @@ pub struct Row {
     pub ssim: f64,
 }
 
+/// One scene's measurements, as the report shows them.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// The scene, its image size and its reference.
+    pub title: String,
+    pub rows: Vec<Row>,
+}
+
 /// The configurations: `(method, step, jitter, passes)`.
 #[must_use]
 pub fn configurations(smoother: bool) -> Vec<(Method, f32, bool, u32)> {
@@ -110,6 +118,34 @@ pub fn table(rows: &[Row]) -> String {
             r.rmse * 255.0,
             r.psnr,
             r.ssim
+        ));
+    }
+    out
+}
+
+/// What the rows say, in sentences with their numbers: for each coarse step with passes, the
+/// most passes measured against one frame at half the step.
+#[must_use]
+pub fn summary(rows: &[Row]) -> String {
+    let mut out = String::new();
+    let single = |step: f32| rows.iter().find(|r| r.step == step && r.passes == 1 && !r.jitter);
+    for step in [2.0_f32, 1.0] {
+        let Some(most) = rows.iter().filter(|r| r.step == step && r.jitter).max_by_key(|r| r.passes) else {
+            continue;
+        };
+        let (Some(one), Some(half)) = (single(step), single(step / 2.0)) else { continue };
+        out.push_str(&format!(
+            "- Step {step}: one frame RMSE {:.2}/255 in {:.1} ms; {} jittered passes RMSE {:.2} in {:.1} ms \
+             ({:.1}x the time); one frame at step {} RMSE {:.2} in {:.1} ms.\n",
+            one.rmse * 255.0,
+            one.seconds * 1e3,
+            most.passes,
+            most.rmse * 255.0,
+            most.seconds * 1e3,
+            most.seconds / one.seconds.max(1e-12),
+            step / 2.0,
+            half.rmse * 255.0,
+            half.seconds * 1e3,
         ));
     }
     out

@@ -659,6 +659,23 @@ fn model_section(m: &mut String, report: &Report) {
     let _ = writeln!(m, "\n```rust\n{}```", crate::fit::as_rust(&report.fitted));
 }
 
+/// Refinement passes (`passes=N`: jittered passes averaged) against single frames at smaller
+/// steps, error against CPU time.
+fn passes_section(m: &mut String, report: &Report) {
+    let _ = writeln!(m, "\n## Refinement passes against a smaller step\n");
+    let _ = writeln!(
+        m,
+        "The viewer's idle refinement and the service's `passes=N` average N passes whose ray starts are shifted by a \
+         fixed low-discrepancy sequence of step fractions (`voxcast_core::passes`; so rows with jitter off and 16 \
+         passes are jittered too). Time is the thread CPU time of all passes (median of {} repeats), one thread.\n",
+        report.options.frames.min(3)
+    );
+    for t in &report.passes {
+        let _ =
+            writeln!(m, "### {}\n\n{}\n{}", t.title, crate::passes::table(&t.rows), crate::passes::summary(&t.rows));
+    }
+}
+
 /// Jitter at low rates, and eq. 1 on and off.
 fn variants_section(m: &mut String, report: &Report) {
     let _ = writeln!(m, "\n## Jittered ray starts at low sampling rates\n");
@@ -682,6 +699,7 @@ fn variants_section(m: &mut String, report: &Report) {
         );
     }
     let _ = writeln!(m, "\n![jitter pairs](accuracy/sphere48-jitter.png)");
+    passes_section(m, report);
     let e = &report.eq1;
     let ml = &report.scenes[0];
     let _ = writeln!(m, "\n## Eq. 1 gradient-scaled opacity\n");

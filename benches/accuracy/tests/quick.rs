@@ -40,12 +40,22 @@ fn quick_mode_writes_a_complete_report() {
         "## A segmented (binary label) volume",
         "## A visible homogeneous region",
         "## Transfer-function width",
+        "## Refinement passes against a smaller step",
         "foreground PSNR",
         "quick run",
         "load average",
         "commit `",
     ] {
         assert!(md.contains(needle), "report lacks {needle:?}");
+    }
+    // Refinement passes: the sphere, and the CT head with a smoother reconstruction when the data
+    // is there; every configuration measured, and more passes never cost less CPU time than one.
+    assert_eq!(report.passes.len(), if have_data { 2 } else { 1 });
+    for (i, t) in report.passes.iter().enumerate() {
+        assert_eq!(t.rows.len(), voxcast_accuracy::passes::configurations(i == 1).len(), "{}", t.title);
+        assert!(t.rows.iter().all(|r| r.rmse.is_finite() && r.seconds > 0.0), "{}", t.title);
+        assert!(md.contains(&format!("### {}", t.title)), "{}", t.title);
+        assert!(md.contains("jittered passes RMSE"), "no summary line");
     }
     let methods = Method::all();
     // eq. 6 against each other method, with a verdict.
