@@ -1,7 +1,8 @@
 //! Which SIMD path a render runs on, chosen at run time: one portable binary (built for the
 //! x86-64 baseline, SSE2) runs its sample loops inside a `#[target_feature(enable = "avx2")]`
-//! function when the CPU has it (or an `"avx512f"` one when asked, [`Path::detect`]), so that the same generic kernel code is compiled
-//! three times (baseline, AVX2, AVX-512) and the widest one the CPU supports is called.
+//! function when the CPU has it (or an `"avx512f"` one when asked, [`Path::detect`]), so that
+//! the same generic kernel code is compiled three times (baseline, AVX2, AVX-512) and AVX2 is
+//! called where the CPU has it.
 //!
 //! The kernels do not know which path chose them: they are generic over a lane count `N`
 //! ([`Job::run`]), and [`dispatch`] picks `N` (4, 8 or 16 `f32` lanes) and the compiled copy.
@@ -80,9 +81,10 @@ impl Path {
     }
 
     /// The path a render takes unless told otherwise: AVX2 where the CPU has it, else the
-    /// baseline. AVX-512F is never chosen by itself: on the goal scene its sixteen lanes cost
-    /// more CPU time a frame than AVX2's eight (more lanes computed past a ray's termination or
-    /// a run's end; measured in docs/perf/2026-12-17-simd-paths.md), so it runs only when forced.
+    /// baseline. AVX-512F is never chosen by itself: it has not been shown faster. The one
+    /// measurement (an Intel Xeon with AVX-512F, not committed) had its sixteen lanes costing more
+    /// CPU time a goal frame than AVX2's eight (more lanes computed past a ray's termination or a
+    /// run's end); the machine of the committed reports has no AVX-512. It runs only when forced.
     #[must_use]
     pub fn detect() -> Self {
         if Self::Avx2.supported() { Self::Avx2 } else { Self::Baseline }
