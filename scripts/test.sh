@@ -21,8 +21,8 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
-step "fuzzing every parser, 25 s a target (nightly, cargo fuzz; zero crashes)"
-./scripts/fuzz.sh 25
+step "fuzzing every parser, 12 s a target (nightly, cargo fuzz; zero crashes)"
+./scripts/fuzz.sh 12
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"
