@@ -174,7 +174,9 @@ pub fn load() -> String {
         .unwrap_or_else(|_| "unknown".into())
 }
 
-fn commit() -> String {
+/// The commit the study ran at (`git rev-parse --short=12 HEAD`), or `unknown`.
+#[must_use]
+pub fn commit() -> String {
     std::process::Command::new("git")
         .args(["rev-parse", "--short=12", "HEAD"])
         .output()

@@ -12,7 +12,7 @@ fn main() -> ExitCode {
     let quick = std::env::args().any(|a| a == "--quick");
     let (size, repeats, reference_step) = if quick { ((48, 48), 1, 0.2) } else { ((128, 128), 3, 0.02) };
     let started = std::time::Instant::now();
-    println!("commit {}, load at start {}", commit(), report::load());
+    println!("commit {}, load at start {}", report::commit(), report::load());
     let sphere = Scene::sphere();
     let reference = measure::reference(&sphere, 0, size.0, size.1, reference_step);
     match passes::measure(&sphere, &reference, false, size, repeats) {
@@ -65,14 +65,4 @@ fn main() -> ExitCode {
     }
     println!("elapsed {:.1} s, load at end {}", started.elapsed().as_secs_f64(), report::load());
     ExitCode::SUCCESS
-}
-
-fn commit() -> String {
-    std::process::Command::new("git")
-        .args(["rev-parse", "--short=12", "HEAD"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
-        .unwrap_or_else(|| "unknown".into())
 }
