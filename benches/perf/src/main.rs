@@ -175,6 +175,9 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
     if cfg.wants("simd-paths") {
         section("SIMD paths chosen at run time", measured(&mut || suite::simd_paths(cfg, &sources)));
     }
+    if cfg.wants("ceiling") {
+        section("Where the goal frame's time goes, and the ceilings", measured(&mut || suite::ceiling(cfg, &sources)));
+    }
     if cfg.wants("simd") {
         section("Four-lane sampling against the scalar loop", measured(&mut || suite::simd(cfg, &sources)));
     }

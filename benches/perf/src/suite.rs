@@ -83,9 +83,10 @@ impl Config {
 }
 
 /// Sections a run can be limited to with `--only`.
-pub const SECTIONS: [&str; 10] = [
+pub const SECTIONS: [&str; 11] = [
     "scenes",
     "simd-paths",
+    "ceiling",
     "simd",
     "optimisations",
     "classify",
@@ -838,5 +839,118 @@ pub fn simd_paths(cfg: &Config, sources: &[Source]) -> String {
         src.label,
         cfg.short_frames,
         t.markdown()
+    )
+}
+
+/// The goal frame's cost taken apart on one thread: what a ray costs with no sample taken, what
+/// a transparent and a shaded sample cost where rays are long (no leaping, no termination), and
+/// what is left per ray in the goal frame once its samples are paid for. The ceilings of the goal
+/// rows follow from these measured unit costs.
+pub fn ceiling(cfg: &Config, sources: &[Source]) -> String {
+    use voxcast_core::{ColourPoint, OpacityPoint};
+    let src = &sources[0];
+    let cams = orbit(cfg.short_frames);
+    let (size, step) = (cfg.sizes[0], if cfg.quick { 1.0 } else { 0.5 });
+    let rounds = if cfg.quick { 1 } else { 3 };
+    let flat = |alpha: f32| TransferFunction {
+        colour: vec![ColourPoint { x: 0.0, rgb: [1.0, 1.0, 1.0] }],
+        opacity: vec![OpacityPoint { x: 0.0, alpha }],
+        gradient_opacity: None,
+    };
+    let goal = RenderSettings { parallel: false, ..settings(size, step, Pipeline::Fused) };
+    let no_ess = RenderSettings { empty_space_skipping: false, ..goal };
+    // A faint, uniform opacity: every sample visible and shaded, no ray reaches 0.99.
+    let faint = 1e-4;
+    let variants: [(&str, TransferFunction, RenderSettings); 4] = [
+        ("goal frame (ct-skin, leaping on)", Preset::CtSkin.transfer_function(), goal),
+        ("rays only: opacity 0, every macrocell leapt", flat(0.0), goal),
+        ("transparent samples: opacity 0, leaping off", flat(0.0), no_ess),
+        ("shaded samples: uniform opacity 1e-4, leaping off", flat(faint), no_ess),
+    ];
+    eprintln!("ceiling: {}", src.label);
+    let mut runs: Vec<Option<Run>> = variants.iter().map(|_| None).collect();
+    for _ in 0..rounds {
+        for (slot, (_, tf, s)) in runs.iter_mut().zip(&variants) {
+            let r = measure::run(&src.volume, tf, s, &cams);
+            match slot {
+                Some(all) => all.frames.extend(r.frames),
+                None => *slot = Some(r),
+            }
+        }
+    }
+    let runs: Vec<Run> = runs.into_iter().flatten().collect();
+    // Per-frame CPU nanoseconds per unit, median over frames.
+    let per = |r: &Run, unit: fn(&voxcast_core::RenderStats) -> u64| {
+        median(r.frames.iter().filter(|f| unit(&f.stats) > 0).map(|f| f.cpu * 1e9 / unit(&f.stats) as f64).collect())
+    };
+    let mut t = Table::new(&[
+        "variant",
+        "CPU ms / frame",
+        "rays",
+        "samples taken",
+        "shaded",
+        "leapt",
+        "CPU ns / ray",
+        "CPU ns / sample taken",
+    ]);
+    for ((name, _, _), r) in variants.iter().zip(&runs) {
+        t.row(vec![
+            (*name).to_owned(),
+            ms(r.cpu()),
+            sig(r.mean(|s| s.rays)),
+            sig(r.mean(|s| s.samples)),
+            sig(r.mean(|s| s.samples_shaded)),
+            sig(r.mean(|s| s.samples_leapt)),
+            sig(per(r, |s| s.rays)),
+            sig(per(r, |s| s.samples)),
+        ]);
+    }
+    let t_skip = per(&runs[2], |s| s.samples);
+    let t_shade = per(&runs[3], |s| s.samples);
+    let t_empty_ray = per(&runs[1], |s| s.rays);
+    let g = &runs[0];
+    let (cpu, rays, taken, shaded) =
+        (g.cpu() * 1e9, g.mean(|s| s.rays), g.mean(|s| s.samples), g.mean(|s| s.samples_shaded));
+    let sampling = (taken - shaded) * t_skip + shaded * t_shade;
+    let rest = cpu - sampling;
+    let two = |ns: f64| 2.0 / (ns * 1e-9);
+    format!(
+        "{}, {size}x{size}, step {step}, fused eq. 6, shading on, one thread (`parallel: false`), SIMD path {}, {} \
+         views x {rounds} rounds, the variants in turn each round. CPU time per frame (the frame's thread), medians \
+         per frame. The transfer functions of the last three are uniform: *rays only* leaps every macrocell, so \
+         its cost is the footprint, the ray set-up and a macrocell walk over the whole ray; the two dense variants \
+         take every sample of long rays (no leaping, no termination), so their cost per sample is the kernel's \
+         best case on this path: a sample skipped at the first test (gather, 7 lerps, table), and a sample with \
+         gradient, shading and compositing.\n\n{}\n\
+         The goal frame costs {} ms. At the unit costs above its samples cost {} ms: {} transparent samples at {} \
+         ns and {} shaded ones at {} ns. The remaining {} ms ({} of the frame) is per-ray work: {} ns for each \
+         of its {} rays (set-up, the macrocell walk up to the surface, the short runs around it), against {} ns \
+         for a ray that leaps the whole volume.\n\n\
+         Ceilings on this path, from these unit costs (two cores scaling perfectly, which the scene set measures \
+         at 1.8x to 2.2x):\n\n\
+         - shaded samples per second per core: at most {} M/s (the dense shaded variant; the goal asks 100 M/s, \
+         i.e. 10 ns a sample, {}x less than it costs here);\n\
+         - frames per second, if the per-ray work cost nothing: {} fps; if the samples cost nothing: {} fps; the \
+         goal frame as measured: {} fps on two cores.\n",
+        src.label,
+        voxcast_core::SimdPath::detect(),
+        cfg.short_frames,
+        t.markdown(),
+        sig(cpu * 1e-6),
+        sig(sampling * 1e-6),
+        sig(taken - shaded),
+        sig(t_skip),
+        sig(shaded),
+        sig(t_shade),
+        sig(rest * 1e-6),
+        pct(rest, cpu),
+        sig(rest / rays),
+        sig(rays),
+        sig(t_empty_ray),
+        mega(1e9 / t_shade),
+        sig(t_shade / 10.0),
+        sig(two(sampling)),
+        sig(two(rest)),
+        sig(two(cpu)),
     )
 }

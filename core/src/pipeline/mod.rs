@@ -11,6 +11,7 @@ use crate::crop::VoxelCrop;
 use crate::empty_space::EmptySpace;
 pub use crate::ray::RaySegment;
 use crate::sampling::Lattice;
+use crate::screen::{PixelRect, footprint};
 use crate::stats::RenderStats;
 use crate::volume::Volume;
 use glam::{Mat3, Vec3};
@@ -67,6 +68,9 @@ pub struct RaySetup {
     /// The refinement pass ([`crate::passes`]): offsets every first sample by
     /// [`crate::passes::pass_offset`] of a step; 0 is the plain frame.
     pass: u32,
+    /// The pixels whose rays may meet the volume's box ([`crate::screen::footprint`]): every
+    /// other pixel is a miss without a ray.
+    footprint: PixelRect,
 }
 
 impl RaySetup {
@@ -74,7 +78,16 @@ impl RaySetup {
     pub fn new(volume: &Volume, view: View, step: f32, jitter: bool) -> Self {
         let (box_lo, box_hi) = volume.voxel_box();
         let o = volume.orientation();
+        let corners: [Vec3; 8] = std::array::from_fn(|c| {
+            let pick = |bit: usize, lo: f32, hi: f32| if c >> bit & 1 == 0 { lo } else { hi };
+            volume.world_from_voxel(Vec3::new(
+                pick(0, box_lo.x, box_hi.x),
+                pick(1, box_lo.y, box_hi.y),
+                pick(2, box_lo.z, box_hi.z),
+            ))
+        });
         Self {
+            footprint: footprint(&view, &corners),
             view,
             axes_from_world: (!o.is_identity_direction()).then(|| o.rigid().transpose()),
             centre_voxel: volume.centre_voxel(),
@@ -113,6 +126,23 @@ impl RaySetup {
     #[inline]
     #[must_use]
     pub fn segment(&self, px: u32, py: u32) -> Option<RaySegment> {
+        if !self.footprint.contains(px, py) {
+            return None;
+        }
+        self.segment_unbounded(px, py)
+    }
+
+    /// The pixels outside which [`RaySetup::segment`] answers `None` without casting a ray.
+    #[must_use]
+    pub fn footprint(&self) -> PixelRect {
+        self.footprint
+    }
+
+    /// [`RaySetup::segment`] without its footprint test (for the test that the footprint drops
+    /// no ray).
+    #[inline]
+    #[must_use]
+    pub fn segment_unbounded(&self, px: u32, py: u32) -> Option<RaySegment> {
         let (o, d) = self.view.ray(px, py);
         let (o, d) = (self.to_volume_axes(o), self.to_volume_axes(d));
         let o = o * self.inv_spacing + self.centre_voxel;

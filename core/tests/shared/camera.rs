@@ -58,3 +58,41 @@ both! {
         assert!(plus.rgba != minus.rgba, "the up axis changes the picture");
     }
 }
+
+both! {
+    fn the_footprint_drops_no_ray_and_skips_pixels_beside_the_volume() {
+        // Every pixel outside the footprint must be a miss of the unbounded ray-box test, over
+        // boxes of several shapes, spacings and orientations, both projections, near and far
+        // cameras and one inside the box.
+        use voxcast_core::{Orientation, Projection, Prepared};
+        let (c, s) = (0.6f32.cos(), 0.6f32.sin());
+        let oblique = Orientation::new([[c, s, 0.0], [-s * 0.8, c * 0.8, 0.6], [s * 0.6, -c * 0.6, 0.8]], [0.0; 3]).unwrap();
+        let volumes = [
+            crate::common::constant_volume([24, 16, 9], [1.0, 1.0, 2.0], 1.0),
+            crate::common::constant_volume([7, 30, 12], [0.5, 0.9, 1.3], 1.0).with_orientation(oblique),
+        ];
+        let tf = Preset::CtSkin.transfer_function();
+        let mut skipped = 0u64;
+        for volume in &volumes {
+            for projection in [Projection::Perspective, Projection::Orthographic] {
+                for (azimuth_deg, elevation_deg, zoom) in
+                    [(-90.0, 20.0, 1.0), (33.0, -61.0, 2.5), (180.0, 89.0, 0.4), (271.0, 5.0, 8.0), (10.0, 40.0, 30.0)]
+                {
+                    let camera = OrbitCamera { azimuth_deg, elevation_deg, zoom, projection, ..OrbitCamera::default() };
+                    let settings = RenderSettings { width: 61, height: 47, ..RenderSettings::default() };
+                    let prepared = Prepared::new(volume, &tf, &camera, &settings).unwrap();
+                    let rays = &prepared.rays;
+                    let rect = rays.footprint();
+                    for y in 0..settings.height {
+                        for x in 0..settings.width {
+                            let (bounded, unbounded) = (rays.segment(x, y), rays.segment_unbounded(x, y));
+                            assert_eq!(bounded, unbounded, "{projection:?} {azimuth_deg} {zoom}: pixel ({x}, {y}), {rect:?}");
+                            skipped += u64::from(!rect.contains(x, y));
+                        }
+                    }
+                }
+            }
+        }
+        assert!(skipped > 10_000, "the footprint skipped only {skipped} pixels");
+    }
+}
