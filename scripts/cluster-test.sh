@@ -9,8 +9,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v nginx >/dev/null || { echo "nginx is missing: run scripts/setup.sh" >&2; exit 1; }
-cargo build --release --quiet -p voxcast-server --bin voxcast --example cluster_load
-LOAD=target/release/examples/cluster_load
+# VOXCAST_TEST_PROFILE=test (what scripts/test.sh sets) reuses the native tests' build (opt-level
+# 2) instead of a release build of every dependency; the default is release.
+profile=${VOXCAST_TEST_PROFILE:-release}
+case "$profile" in release) out=target/release ;; test|dev) out=target/debug ;; *) out=target/$profile ;; esac
+cargo build --profile "$profile" --quiet -p voxcast-server --bin voxcast --example cluster_load
+LOAD=$out/examples/cluster_load
+export CLUSTER_BIN=$out/voxcast
 n=3
 SECONDS_PER_PHASE=${CLUSTER_TEST_SECONDS:-8}
 RATE=${CLUSTER_TEST_RATE:-16}

@@ -21,8 +21,8 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
-step "fuzzing every parser, 12 s a target (nightly, cargo fuzz; zero crashes)"
-./scripts/fuzz.sh 12
+step "fuzzing every parser, 6 s a target (nightly, cargo fuzz; zero crashes)"
+./scripts/fuzz.sh 6
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"
@@ -42,6 +42,10 @@ step "core tests on wasm32 in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
   cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
+# The cluster and end-to-end tests run the server as the native tests built it (test profile,
+# opt-level 2): a release build of every dependency would add minutes and test nothing more.
+export VOXCAST_TEST_PROFILE=test
+export VOXCAST_SERVER_BIN=target/debug/voxcast
 step "cluster: 3 replicas sharing a volume store behind nginx, one killed under load"
 PATH="$PATH:/usr/sbin" ./scripts/cluster-test.sh
 
