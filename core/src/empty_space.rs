@@ -63,11 +63,66 @@ pub struct Walk {
     weights: Vec3A,
 }
 
-/// Which macrocells are empty for one frame.
+/// The longest leap the reach map records, in macrocells: an empty macrocell of reach `r` sits at
+/// the centre of a cube of `(2r - 1)^3` empty macrocells, which one run crosses (`r` is capped
+/// here, so a leap through open air takes a run per `2 * MAX_REACH - 1` macrocells at most).
+pub const MAX_REACH: u8 = 8;
+
+/// Which macrocells are empty for one frame, and how far around each the emptiness reaches.
 #[derive(Clone, Debug)]
 pub struct EmptySpace {
     cells: [usize; 3],
-    empty: Vec<bool>,
+    /// Per macrocell: 0 when it may hold a visible sample; otherwise its distance in macrocells
+    /// (the maximum norm) to the nearest macrocell that may, capped at [`MAX_REACH`]. Every
+    /// macrocell closer than that is empty, so a run may leap the whole cube of them.
+    reach: Vec<u8>,
+}
+
+/// The reach map of a grid of `cells` macrocells whose `empty` flags are given: per macrocell,
+/// `min(MAX_REACH, distance to the nearest non-empty macrocell)` in the maximum norm, 0 for a
+/// non-empty one (none in the grid: every empty one gets `MAX_REACH`). The distance transform of
+/// the maximum norm is separable, one axis after the other: along x the capped distance to the
+/// row's nearest non-empty macrocell (two sweeps), then along y and along z
+/// `d'(x) = min over |o| < MAX_REACH of max(|o|, d(x + o))`, whole rows of macrocells at a time
+/// (capping commutes with every pass, so the capped result is exact; checked against a brute-force
+/// search in the tests).
+#[must_use]
+pub fn reach_map(cells: [usize; 3], empty: &[bool]) -> Vec<u8> {
+    let cap = MAX_REACH;
+    let mut d: Vec<u8> = empty.iter().map(|&e| if e { cap } else { 0 }).collect();
+    if cells[0] == 0 {
+        return d;
+    }
+    for row in d.chunks_mut(cells[0]) {
+        let mut from_left = cap;
+        for v in row.iter_mut() {
+            from_left = if *v == 0 { 0 } else { from_left.saturating_add(1).min(cap) };
+            *v = from_left;
+        }
+        let mut from_right = cap;
+        for v in row.iter_mut().rev() {
+            from_right = if *v == 0 { 0 } else { from_right.saturating_add(1).min(cap) };
+            *v = (*v).min(from_right);
+        }
+    }
+    for axis in 1..3 {
+        let (inner, n) = (if axis == 1 { cells[0] } else { cells[0] * cells[1] }, cells[axis]);
+        let src = d.clone();
+        for (dst, src) in d.chunks_mut(inner * n).zip(src.chunks(inner * n)) {
+            for o in 1..usize::from(cap).min(n) {
+                let via = o as u8;
+                for x in 0..n {
+                    let row = &mut dst[x * inner..(x + 1) * inner];
+                    for y in [x.checked_sub(o), (x + o < n).then_some(x + o)].into_iter().flatten() {
+                        for (t, &s) in row.iter_mut().zip(&src[y * inner..(y + 1) * inner]) {
+                            *t = (*t).min(s.max(via));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    d
 }
 
 impl EmptySpace {
@@ -89,7 +144,7 @@ impl EmptySpace {
             visible_before[i + 1] = visible_before[i] + u32::from(lut.entry(i).alpha > skip_threshold);
         }
         let ranges = if bound.apron { &minmax.range_apron } else { &minmax.range };
-        let empty = ranges
+        let empty: Vec<bool> = ranges
             .iter()
             .map(|&(lo, hi)| {
                 let (lo, hi) = widen(lo, hi, bound.overshoot);
@@ -97,19 +152,38 @@ impl EmptySpace {
                 visible_before[b + 1] == visible_before[a]
             })
             .collect();
-        Self { cells: minmax.cells, empty }
+        Self::from_empty(minmax.cells, &empty)
+    }
+
+    /// From per-macrocell emptiness flags (`cells` macrocells, x fastest).
+    #[must_use]
+    pub fn from_empty(cells: [usize; 3], empty: &[bool]) -> Self {
+        Self { cells, reach: reach_map(cells, empty) }
+    }
+
+    /// Whether macrocell `b` is empty.
+    #[must_use]
+    pub fn is_empty(&self, b: [usize; 3]) -> bool {
+        self.reach_at(b) > 0
+    }
+
+    /// Macrocell `b`'s reach (see [`reach_map`]).
+    #[must_use]
+    pub fn reach_at(&self, b: [usize; 3]) -> u8 {
+        self.reach[b[0] + self.cells[0] * (b[1] + self.cells[1] * b[2])]
     }
 
     /// Classifies macrocells from per-macrocell maxima of stored opacity (Levoy's RGBO volume).
     #[must_use]
     pub fn from_max_alpha(cells: [usize; 3], max_alpha: &[f32], skip_threshold: f32) -> Self {
-        Self { cells, empty: max_alpha.iter().map(|&a| a <= skip_threshold).collect() }
+        let empty: Vec<bool> = max_alpha.iter().map(|&a| a <= skip_threshold).collect();
+        Self::from_empty(cells, &empty)
     }
 
     /// Fraction of macrocells that are empty.
     #[must_use]
     pub fn empty_fraction(&self) -> f64 {
-        self.empty.iter().filter(|&&e| e).count() as f64 / self.empty.len().max(1) as f64
+        self.reach.iter().filter(|&&r| r > 0).count() as f64 / self.reach.len().max(1) as f64
     }
 
     /// The per-ray constants of [`EmptySpace::run`].
@@ -132,11 +206,13 @@ impl EmptySpace {
     }
 
     /// The macrocell run that sample `k` of `ray` (at voxel position `p`) starts: whether its
-    /// macrocell is empty, and the index of the first later sample that may lie outside that
-    /// macrocell. Samples `k .. end` all lie in it. Conservative: the exit is pulled back by 1e-3
-    /// voxel (far more than the rounding of `p` and of the step count), so a run never claims a
-    /// sample of a neighbouring macrocell, and the sample at `end` starts a new run. This is the
-    /// ray's macrocell walk (a DDA that visits each macrocell once instead of testing every
+    /// macrocell is empty, and the index of the first later sample that may lie outside the run's
+    /// box: the macrocell itself when it is not empty, else the cube of macrocells its reach
+    /// guarantees empty ([`reach_map`]). Samples `k .. end` all lie in that box (so in the
+    /// macrocell, or in empty macrocells). Conservative: the exit is pulled back by 1e-3 voxel
+    /// (far more than the rounding of `p` and of the step count), so a run never claims a sample
+    /// outside its box, and the sample at `end` starts a new run. This is the ray's macrocell walk
+    /// (a DDA that visits each macrocell, or cube of empty ones, once instead of testing every
     /// sample), branch-free over the three axes.
     #[inline(always)]
     #[must_use]
@@ -146,19 +222,22 @@ impl EmptySpace {
         // needs one float-to-integer conversion instead of three.
         let q = Vec3A::from(p).clamp(Vec3A::ZERO, walk.max);
         let b = (q * (1.0 / MACROCELL as f32)).trunc().min(walk.last);
-        let empty = self.empty[trunc_index(b.dot(walk.weights))];
-        // The macrocell's box in voxel coordinates; border macrocells extend over the outer half
-        // voxel (which reads clamp-to-edge, i.e. from the same cells) and beyond: a ray leaving
+        let reach = self.reach[trunc_index(b.dot(walk.weights))];
+        // The run's box in macrocells: `b` alone, or the cube of half-width `reach - 1` around it.
+        let r = f32::from(reach.saturating_sub(1));
+        let (lo_cell, hi_cell) = (b - r, b + r);
+        // Its box in voxel coordinates; boxes at the border extend over the outer half voxel
+        // (which reads clamp-to-edge, i.e. from the same cells) and beyond: a ray leaving
         // through them leaves the domain.
-        let lo = b * MACROCELL as f32;
-        let bound = Vec3A::select(walk.up, lo + MACROCELL as f32, lo);
-        let outer = (walk.up & b.cmpge(walk.last)) | (!walk.up & b.cmple(Vec3A::ZERO)) | walk.still;
+        let lo = lo_cell * MACROCELL as f32;
+        let bound = Vec3A::select(walk.up, (hi_cell + 1.0) * MACROCELL as f32, lo);
+        let outer = (walk.up & hi_cell.cmpge(walk.last)) | (!walk.up & lo_cell.cmple(Vec3A::ZERO)) | walk.still;
         // Samples advance by ray.delta: how many steps stay inside the box, per axis.
         let steps = (bound - Vec3A::from(p) - walk.margin) * walk.inv_delta;
         let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();
         // Samples k+1 ..= k+floor(steps) are still inside: the first that may not be is after them.
         let end =
             if steps.is_finite() { k.saturating_add(1).saturating_add(steps.max(0.0) as u32) } else { ray.samples };
-        MacrocellRun { empty, end: end.min(ray.samples) }
+        MacrocellRun { empty: reach > 0, end: end.min(ray.samples) }
     }
 }

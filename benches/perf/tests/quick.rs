@@ -73,6 +73,7 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
             "Goals of issues 7 and 13",
             "Standard scene set",
             "SIMD paths chosen at run time",
+            "Where the goal frame's time goes, and the ceilings",
             "Four-lane sampling against the scalar loop",
             "Optimisations, one at a time",
             "Empty-space classification cost",
@@ -105,6 +106,21 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
         let fps: f64 = r[6].parse().unwrap_or_else(|_| panic!("fps {:?}", r[6]));
         assert!(fps > 0.0);
     }
+    // Ceilings: the goal frame and three uniform variants. Rays only leaps every sample; the
+    // dense variants leap none, and the faint one shades every sample it takes.
+    let ceiling = table("Where the goal frame's time goes, and the ceilings");
+    assert_eq!(ceiling.len() - 2, 4);
+    assert_eq!((ceiling[3][3].as_str(), ceiling[3][4].as_str()), ("0", "0"), "rays only: {:?}", ceiling[3]);
+    assert_eq!((ceiling[4][4].as_str(), ceiling[4][5].as_str()), ("0", "0"), "transparent: {:?}", ceiling[4]);
+    assert_eq!(ceiling[5][3], ceiling[5][4], "every sample of the faint variant is shaded");
+    assert_eq!(ceiling[5][5], "0");
+    // CPU time has a coarse clock: the quick run's tiny rays-only frames may read 0.
+    for r in &ceiling[2..] {
+        let ns: f64 = r[6].parse().unwrap_or_else(|_| panic!("ns per ray {:?}", r[6]));
+        assert!(ns >= 0.0, "{r:?}");
+    }
+    assert!(ceiling[2][6].parse::<f64>().unwrap() > 0.0, "the goal frame takes time: {:?}", ceiling[2]);
+
     // Goals: fps, VTK, samples per core, 1024x1024, Chromium (the last two say why they were
     // not measured in a quick run, which has no VTK, no 1024 and no browser figures).
     let goals = table("Goals of issues 7 and 13");

@@ -15,7 +15,17 @@ both! {
     fn leaping_over_empty_space_changes_no_pixel_and_no_counter_for_every_method() {
         let phantom = head_phantom([40, 36, 20]);
         let ml = sample_field(&Field::MARSCHNER_LOBB, [25, 25, 25]);
+        // Empty but for a block at one corner: runs leap across cubes of empty macrocells.
+        let dims = [57, 41, 33];
+        let block: Vec<f32> = (0..dims[0] * dims[1] * dims[2])
+            .map(|i| {
+                let (x, y, z) = (i % dims[0], i / dims[0] % dims[1], i / (dims[0] * dims[1]));
+                if x < 9 && y < 12 && z < 7 { (x + y + z) as f32 } else { 0.0 }
+            })
+            .collect();
+        let sparse = Volume::new(dims, [1.0, 1.0, 1.5], VoxelData::F32(block)).unwrap();
         let cases = [
+            (&sparse, Preset::Ramp, OrbitCamera { azimuth_deg: 37.0, elevation_deg: 25.0, ..OrbitCamera::default() }),
             (&phantom, Preset::HeadPhantom, OrbitCamera::default()),
             (&phantom, Preset::CtBone, OrbitCamera { azimuth_deg: 100.0, elevation_deg: -30.0, ..OrbitCamera::default() }),
             (&ml, Preset::MlIso, OrbitCamera { projection: Projection::Orthographic, ..OrbitCamera::default() }),
@@ -88,53 +98,100 @@ both! {
     }
 
     fn a_macrocell_run_never_claims_a_sample_of_another_macrocell() {
-        // The walk's exactness rests on this: every sample of a run lies in the run's macrocell
-        // (as the sample itself would locate it), so taking or leaping the whole run is what a
-        // test at every sample would do. Random rays through a 41x30x17 lattice, including axis-
-        // aligned ones and rays that start on macrocell faces.
-        let volume = head_phantom([41, 30, 17]);
-        let lut = Lut::bake(&Preset::HeadPhantom.transfer_function(), volume.value_range(), 0.5, 1.0);
-        let es = EmptySpace::classify(volume.macrocells(), &lut, 0.0, false);
-        let lattice = Lattice::new(volume.dims());
-        let cells = volume.macrocells().cells;
-        let macro_of = |p: Vec3| {
-            let c = lattice.cell_coords(p);
-            std::array::from_fn::<usize, 3, _>(|a| (c[a] / MACROCELL).min(cells[a] - 1))
-        };
+        // The walk's exactness rests on this: every sample of a run that is taken lies in the
+        // run's macrocell, and every sample of a run that is leapt lies in an empty macrocell (as
+        // the sample itself would locate it), so taking or leaping the whole run is what a test
+        // at every sample would do. Random rays through a 41x30x17 lattice, including axis-
+        // aligned ones and rays that start on macrocell faces: the head phantom's, and one empty
+        // but for a corner, whose empty runs leap across several macrocells.
+        let phantom = head_phantom([41, 30, 17]);
+        let dims = [41, 30, 17];
+        let corner: Vec<f32> = (0..dims[0] * dims[1] * dims[2])
+            .map(|i| if i % dims[0] < 4 && i / dims[0] % dims[1] < 4 && i / (dims[0] * dims[1]) < 4 { 1.0 } else { 0.0 })
+            .collect();
+        let sparse = Volume::new(dims, [1.0; 3], VoxelData::F32(corner)).unwrap();
         let mut rng = Rng::new(7);
-        let (mut runs, mut samples) = (0u64, 0u64);
-        for case in 0..400 {
-            let start = if case % 5 == 0 {
-                Vec3::new(8.0 * (rng.unit() * 5.0).floor(), rng.range(-0.5, 29.5), 8.0)
-            } else {
-                Vec3::new(rng.range(-0.5, 40.5), rng.range(-0.5, 29.5), rng.range(-0.5, 16.5))
+        let (mut runs, mut samples, mut leapt_across) = (0u64, 0u64, 0u64);
+        for (volume, preset) in [(&phantom, Preset::HeadPhantom), (&sparse, Preset::Ramp)] {
+            let lut = Lut::bake(&preset.transfer_function(), volume.value_range(), 0.5, 1.0);
+            let es = EmptySpace::classify(volume.macrocells(), &lut, 0.0, false);
+            let lattice = Lattice::new(volume.dims());
+            let cells = volume.macrocells().cells;
+            let macro_of = |p: Vec3| {
+                let c = lattice.cell_coords(p);
+                std::array::from_fn::<usize, 3, _>(|a| (c[a] / MACROCELL).min(cells[a] - 1))
             };
-            let mut dir = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
-            if case % 7 == 0 {
-                dir.y = 0.0;
-            }
-            if case % 11 == 0 {
-                dir = Vec3::new(0.0, 0.0, -1.0);
-            }
-            let step = [0.05, 0.5, 1.0, 3.0][case % 4];
-            let ray = RaySegment { start, delta: dir.normalize_or_zero() * step, samples: 1 + (60.0 / step) as u32 };
-            let walk = es.walk(&lattice, &ray);
-            let mut k = 0;
-            while k < ray.samples {
-                let run = es.run(&walk, ray.start + ray.delta * k as f32, &ray, k);
-                assert!(run.end > k && run.end <= ray.samples, "a run advances");
-                let first = macro_of(ray.start + ray.delta * k as f32);
-                for j in k..run.end {
-                    let at = macro_of(ray.start + ray.delta * j as f32);
-                    assert_eq!(at, first, "case {case}: sample {j} of the run from {k} to {}", run.end);
+            for case in 0..400 {
+                let start = if case % 5 == 0 {
+                    Vec3::new(8.0 * (rng.unit() * 5.0).floor(), rng.range(-0.5, 29.5), 8.0)
+                } else {
+                    Vec3::new(rng.range(-0.5, 40.5), rng.range(-0.5, 29.5), rng.range(-0.5, 16.5))
+                };
+                let mut dir = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+                if case % 7 == 0 {
+                    dir.y = 0.0;
                 }
-                runs += 1;
-                samples += u64::from(run.end - k);
-                k = run.end;
+                if case % 11 == 0 {
+                    dir = Vec3::new(0.0, 0.0, -1.0);
+                }
+                let step = [0.05, 0.5, 1.0, 3.0][case % 4];
+                let ray = RaySegment { start, delta: dir.normalize_or_zero() * step, samples: 1 + (60.0 / step) as u32 };
+                let walk = es.walk(&lattice, &ray);
+                let mut k = 0;
+                while k < ray.samples {
+                    let run = es.run(&walk, ray.start + ray.delta * k as f32, &ray, k);
+                    assert!(run.end > k && run.end <= ray.samples, "a run advances");
+                    let first = macro_of(ray.start + ray.delta * k as f32);
+                    assert_eq!(run.empty, es.is_empty(first), "case {case}: the run from {k} is its macrocell's");
+                    for j in k..run.end {
+                        let at = macro_of(ray.start + ray.delta * j as f32);
+                        if run.empty {
+                            // An empty run may cross the cube of empty macrocells its reach vouches for.
+                            assert!(es.is_empty(at), "case {case}: sample {j} of the empty run from {k} to {} is in {at:?}", run.end);
+                            leapt_across += u64::from(at != first);
+                        } else {
+                            assert_eq!(at, first, "case {case}: sample {j} of the run from {k} to {}", run.end);
+                        }
+                    }
+                    runs += 1;
+                    samples += u64::from(run.end - k);
+                    k = run.end;
+                }
             }
         }
-        // The walk is worth it: runs are long (several samples per run on average).
+
+        // The walk is worth it: runs are long (several samples per run on average), and empty
+        // runs do cross macrocells.
         assert!(samples > 4 * runs, "{samples} samples in {runs} runs");
+        assert!(leapt_across > 100, "only {leapt_across} samples leapt beyond their run's first macrocell");
+    }
+
+    fn the_reach_map_is_the_capped_distance_to_the_nearest_non_empty_macrocell() {
+        // Against a brute-force search over random occupancies of grids of several shapes
+        // (flat ones included), sparse and dense, and the all-empty and all-full grids.
+        use voxcast_core::empty_space::{MAX_REACH, reach_map};
+        let mut rng = Rng::new(11);
+        for (case, cells) in [[1, 1, 1], [5, 1, 1], [1, 9, 3], [7, 6, 5], [20, 3, 17], [33, 12, 9], [2, 2, 40]].into_iter().enumerate() {
+            for density in [0.0, 0.01, 0.05, 0.3, 1.0] {
+                let n = cells[0] * cells[1] * cells[2];
+                let empty: Vec<bool> = (0..n).map(|_| rng.unit() >= density).collect();
+                let reach = reach_map(cells, &empty);
+                let at = |i: usize| [i % cells[0], i / cells[0] % cells[1], i / (cells[0] * cells[1])];
+                for (i, &got) in reach.iter().enumerate() {
+                    let a = at(i);
+                    let nearest = (0..n)
+                        .filter(|&j| !empty[j])
+                        .map(|j| {
+                            let b = at(j);
+                            (0..3).map(|k| a[k].abs_diff(b[k])).max().unwrap()
+                        })
+                        .min()
+                        .unwrap_or(usize::MAX);
+                    let want = nearest.min(usize::from(MAX_REACH)) as u8;
+                    assert_eq!(got, want, "case {case} {cells:?} density {density}: macrocell {a:?}");
+                }
+            }
+        }
     }
 
     fn catmull_rom_overshoots_its_taps_range_by_the_bound_and_no_more() {
