@@ -63,6 +63,69 @@ pub struct Walk {
     weights: Vec3A,
 }
 
+impl Walk {
+    /// The per-ray constants of a walk over `cells` macrocells of a lattice whose largest voxel
+    /// coordinates are `max` (`n - 1`).
+    #[inline(always)]
+    #[must_use]
+    pub fn new(cells: [usize; 3], max: Vec3, ray: &RaySegment) -> Self {
+        let d = Vec3A::from(ray.delta);
+        let still = d.cmpeq(Vec3A::ZERO);
+        let [cx, cy, _] = cells.map(|n| n as f32);
+        Self {
+            // Axes the ray does not move along get 0 (their steps are set infinite in `exit`).
+            inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
+            up: d.cmpgt(Vec3A::ZERO),
+            still,
+            margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
+            max: Vec3A::from(max),
+            last: Vec3A::from_array(cells.map(|n| (n - 1) as f32)),
+            weights: Vec3A::new(1.0, cx, cx * cy),
+        }
+    }
+
+    /// The macrocell of the sample at voxel position `p`: its coordinates,
+    /// `min(floor(clamp(p)) / 8, cells - 1)` per axis, and its linear index. In floats: every
+    /// value is a whole number below 2^24, so this is exact, and the linear index needs one
+    /// float-to-integer conversion instead of three.
+    #[inline(always)]
+    #[must_use]
+    pub fn locate(&self, p: Vec3) -> (Vec3A, usize) {
+        let q = Vec3A::from(p).clamp(Vec3A::ZERO, self.max);
+        let b = (q * (1.0 / MACROCELL as f32)).trunc().min(self.last);
+        (b, trunc_index(b.dot(self.weights)))
+    }
+
+    /// The index of the first sample after sample `k` of `ray` (at `p`, inside the box) that may
+    /// lie outside the box of macrocells `lo ..= hi` (coordinates). Boxes at the border extend
+    /// over the outer half voxel (which reads clamp-to-edge, i.e. from the same cells) and
+    /// beyond: a ray leaving through them leaves the domain. Conservative: the exit is pulled
+    /// back by 1e-3 voxel (far more than the rounding of `p` and of the step count), so samples
+    /// `k .. exit` all lie in the box.
+    #[inline(always)]
+    #[must_use]
+    pub fn exit(&self, p: Vec3, lo: Vec3A, hi: Vec3A, ray: &RaySegment, k: u32) -> u32 {
+        let bound = Vec3A::select(self.up, (hi + 1.0) * MACROCELL as f32, lo * MACROCELL as f32);
+        let outer = (self.up & hi.cmpge(self.last)) | (!self.up & lo.cmple(Vec3A::ZERO)) | self.still;
+        // Samples advance by ray.delta: how many steps stay inside the box, per axis.
+        let steps = (bound - Vec3A::from(p) - self.margin) * self.inv_delta;
+        let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();
+        // Samples k+1 ..= k+floor(steps) are still inside: the first that may not be is after them.
+        let end =
+            if steps.is_finite() { k.saturating_add(1).saturating_add(steps.max(0.0) as u32) } else { ray.samples };
+        end.min(ray.samples)
+    }
+
+    /// The macrocell of sample `k` (at `p`) and the index of the first later sample that may lie
+    /// outside it (the walk of a test that depends on more than the macrocell, as the modes').
+    #[inline(always)]
+    #[must_use]
+    pub fn cell_run(&self, p: Vec3, ray: &RaySegment, k: u32) -> (usize, u32) {
+        let (b, index) = self.locate(p);
+        (index, self.exit(p, b, b, ray, k))
+    }
+}
+
 /// The longest leap the reach map records, in macrocells: an empty macrocell of reach `r` sits at
 /// the centre of a cube of `(2r - 1)^3` empty macrocells, which one run crosses (`r` is capped
 /// here, so a leap through open air takes a run per `2 * MAX_REACH - 1` macrocells at most).
@@ -190,19 +253,7 @@ impl EmptySpace {
     #[inline(always)]
     #[must_use]
     pub fn walk(&self, lattice: &Lattice, ray: &RaySegment) -> Walk {
-        let d = Vec3A::from(ray.delta);
-        let still = d.cmpeq(Vec3A::ZERO);
-        let [cx, cy, _] = self.cells.map(|n| n as f32);
-        Walk {
-            // Axes the ray does not move along get 0 (their steps are set infinite in `run`).
-            inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
-            up: d.cmpgt(Vec3A::ZERO),
-            still,
-            margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
-            max: Vec3A::from(lattice.max),
-            last: Vec3A::from_array(self.cells.map(|n| (n - 1) as f32)),
-            weights: Vec3A::new(1.0, cx, cx * cy),
-        }
+        Walk::new(self.cells, lattice.max, ray)
     }
 
     /// The macrocell run that sample `k` of `ray` (at voxel position `p`) starts: whether its
@@ -217,27 +268,10 @@ impl EmptySpace {
     #[inline(always)]
     #[must_use]
     pub fn run(&self, walk: &Walk, p: Vec3, ray: &RaySegment, k: u32) -> MacrocellRun {
-        // The macrocell of p's cell, `min(floor(clamp(p)) / 8, cells - 1)` per axis, in floats:
-        // every value is a whole number below 2^24, so this is exact, and the linear index
-        // needs one float-to-integer conversion instead of three.
-        let q = Vec3A::from(p).clamp(Vec3A::ZERO, walk.max);
-        let b = (q * (1.0 / MACROCELL as f32)).trunc().min(walk.last);
-        let reach = self.reach[trunc_index(b.dot(walk.weights))];
+        let (b, index) = walk.locate(p);
+        let reach = self.reach[index];
         // The run's box in macrocells: `b` alone, or the cube of half-width `reach - 1` around it.
         let r = f32::from(reach.saturating_sub(1));
-        let (lo_cell, hi_cell) = (b - r, b + r);
-        // Its box in voxel coordinates; boxes at the border extend over the outer half voxel
-        // (which reads clamp-to-edge, i.e. from the same cells) and beyond: a ray leaving
-        // through them leaves the domain.
-        let lo = lo_cell * MACROCELL as f32;
-        let bound = Vec3A::select(walk.up, (hi_cell + 1.0) * MACROCELL as f32, lo);
-        let outer = (walk.up & hi_cell.cmpge(walk.last)) | (!walk.up & lo_cell.cmple(Vec3A::ZERO)) | walk.still;
-        // Samples advance by ray.delta: how many steps stay inside the box, per axis.
-        let steps = (bound - Vec3A::from(p) - walk.margin) * walk.inv_delta;
-        let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();
-        // Samples k+1 ..= k+floor(steps) are still inside: the first that may not be is after them.
-        let end =
-            if steps.is_finite() { k.saturating_add(1).saturating_add(steps.max(0.0) as u32) } else { ray.samples };
-        MacrocellRun { empty: reach > 0, end: end.min(ray.samples) }
+        MacrocellRun { empty: reach > 0, end: walk.exit(p, b - r, b + r, ray, k) }
     }
 }

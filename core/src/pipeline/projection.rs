@@ -45,13 +45,13 @@ use super::{Kernel, RaySegment};
 use crate::batch::LANES;
 use crate::composite::Accum;
 use crate::crop::VoxelCrop;
-use crate::empty_space::{MACROCELL, widen};
+use crate::empty_space::{Walk, widen};
 use crate::reconstruction::Reconstruct;
-use crate::sampling::{Grid, trunc_index};
+use crate::sampling::Grid;
 use crate::shading::Shader;
 use crate::stats::RenderStats;
 use crate::volume::Voxel;
-use glam::{BVec3A, Vec3, Vec3A};
+use glam::Vec3;
 
 /// What a frame shows.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -337,9 +337,9 @@ impl<T: Voxel, R: Reconstruct> Kernel for ModeKernel<'_, T, R> {
         let mut state = State::Searching;
         let (mut k, mut leapt) = (0u32, 0u32);
         if self.leap {
-            let walk = MacroWalk::new(self.bounds.cells, &self.grid.lattice.max, ray);
+            let walk = Walk::new(self.bounds.cells, self.grid.lattice.max, ray);
             while k < ray.samples {
-                let (b, end) = walk.run(ray.start + ray.delta * k as f32, ray, k);
+                let (b, end) = walk.cell_run(ray.start + ray.delta * k as f32, ray, k);
                 if self.leapable(b, state) {
                     leapt += end - k;
                     k = end;
@@ -357,54 +357,6 @@ impl<T: Voxel, R: Reconstruct> Kernel for ModeKernel<'_, T, R> {
         stats.samples += u64::from(k - leapt);
         stats.samples_leapt += u64::from(leapt);
         self.finish(ray, state, k, stats)
-    }
-}
-
-/// The macrocell walk of [`crate::empty_space::EmptySpace::run`] (the same DDA and the same
-/// conservative exits, pulled back by 1e-3 voxel), answering the macrocell's index instead of
-/// a per-frame emptiness, since a mode's test depends on the ray's state.
-#[derive(Clone, Copy, Debug)]
-struct MacroWalk {
-    inv_delta: Vec3A,
-    up: BVec3A,
-    still: BVec3A,
-    margin: Vec3A,
-    max: Vec3A,
-    last: Vec3A,
-    weights: Vec3A,
-}
-
-impl MacroWalk {
-    fn new(cells: [usize; 3], max: &Vec3, ray: &RaySegment) -> Self {
-        let d = Vec3A::from(ray.delta);
-        let still = d.cmpeq(Vec3A::ZERO);
-        let [cx, cy, _] = cells.map(|n| n as f32);
-        Self {
-            inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
-            up: d.cmpgt(Vec3A::ZERO),
-            still,
-            margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
-            max: Vec3A::from(*max),
-            last: Vec3A::from_array(cells.map(|n| (n - 1) as f32)),
-            weights: Vec3A::new(1.0, cx, cx * cy),
-        }
-    }
-
-    /// The macrocell of sample `k` (at `p`) and the index of the first later sample that may lie
-    /// outside it.
-    #[inline(always)]
-    fn run(&self, p: Vec3, ray: &RaySegment, k: u32) -> (usize, u32) {
-        let q = Vec3A::from(p).clamp(Vec3A::ZERO, self.max);
-        let b = (q * (1.0 / MACROCELL as f32)).trunc().min(self.last);
-        let index = trunc_index(b.dot(self.weights));
-        let lo = b * MACROCELL as f32;
-        let bound = Vec3A::select(self.up, lo + MACROCELL as f32, lo);
-        let outer = (self.up & b.cmpge(self.last)) | (!self.up & b.cmple(Vec3A::ZERO)) | self.still;
-        let steps = (bound - Vec3A::from(p) - self.margin) * self.inv_delta;
-        let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();
-        let end =
-            if steps.is_finite() { k.saturating_add(1).saturating_add(steps.max(0.0) as u32) } else { ray.samples };
-        (index, end.min(ray.samples))
     }
 }
 
