@@ -13,7 +13,11 @@ command -v nginx >/dev/null || { echo "nginx is missing: run scripts/setup.sh" >
 # 2) instead of a release build of every dependency; the default is release.
 profile=${VOXCAST_TEST_PROFILE:-release}
 case "$profile" in release) out=target/release ;; test|dev) out=target/debug ;; *) out=target/$profile ;; esac
-cargo build --profile "$profile" --quiet -p voxcast-server --bin voxcast --example cluster_load
+# With the test profile, the whole workspace's features (as `cargo test --workspace` built them):
+# the binaries are then already built; `-p voxcast-server` alone would rebuild what its features
+# change.
+if [ "$profile" = release ]; then packages=(-p voxcast-server); else packages=(--workspace); fi
+cargo build --profile "$profile" --quiet "${packages[@]}" --bin voxcast --example cluster_load
 LOAD=$out/examples/cluster_load
 export CLUSTER_BIN=$out/voxcast
 n=3

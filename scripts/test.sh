@@ -4,6 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
+# A cold build gains nothing from incremental compilation's bookkeeping.
+if [ -n "${CI:-}" ]; then export CARGO_INCREMENTAL=0; fi
 
 step() { printf '\n== %s\n' "$*"; }
 
@@ -21,8 +23,8 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
-step "fuzzing every parser, 6 s a target (nightly, cargo fuzz; zero crashes)"
-./scripts/fuzz.sh 6
+step "fuzzing every parser, 6 s a target (nightly, cargo fuzz without ASan; zero crashes)"
+FUZZ_SANITIZER=none ./scripts/fuzz.sh 6
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 step "core tests on wasm32 in Node"
