@@ -430,12 +430,26 @@ fn interleaved(
     cams: &[OrbitCamera],
     rounds: usize,
 ) -> (Run, Run) {
-    let (mut ra, mut rb) = (measure::run(&src.volume, tf, a, cams), measure::run(&src.volume, tf, b, cams));
+    let mut runs = in_turn(src, &[(tf, a), (tf, b)], cams, rounds).into_iter();
+    let (ra, rb) = (runs.next(), runs.next());
+    (ra.expect("two variants"), rb.expect("two variants"))
+}
+
+/// Every variant (transfer function and settings) over `cams`, once per round in turn for
+/// `rounds` rounds (at least one), each variant's frames of all rounds in one [`Run`].
+fn in_turn(
+    src: &Source,
+    variants: &[(&TransferFunction, &RenderSettings)],
+    cams: &[OrbitCamera],
+    rounds: usize,
+) -> Vec<Run> {
+    let mut runs: Vec<Run> = variants.iter().map(|(tf, s)| measure::run(&src.volume, tf, s, cams)).collect();
     for _ in 1..rounds {
-        ra.frames.extend(measure::run(&src.volume, tf, a, cams).frames);
-        rb.frames.extend(measure::run(&src.volume, tf, b, cams).frames);
+        for (run, (tf, s)) in runs.iter_mut().zip(variants) {
+            run.frames.extend(measure::run(&src.volume, tf, s, cams).frames);
+        }
     }
-    (ra, rb)
+    runs
 }
 
 /// The four-lane sample path against the scalar loop on the first volume, one thread, and the
@@ -795,17 +809,8 @@ pub fn simd_paths(cfg: &Config, sources: &[Source]) -> String {
                 .chain(paths.iter().map(|&p| (p.name().to_owned(), RenderSettings { simd_path: Some(p), ..base })))
                 .collect();
         eprintln!("simd-paths: {} {} {}", src.label, preset.name(), pipeline.name());
-        let mut runs: Vec<Option<Run>> = variants.iter().map(|_| None).collect();
-        for _ in 0..rounds {
-            for (slot, (_, s)) in runs.iter_mut().zip(&variants) {
-                let r = measure::run(&src.volume, &tf, s, &cams);
-                match slot {
-                    Some(all) => all.frames.extend(r.frames),
-                    None => *slot = Some(r),
-                }
-            }
-        }
-        let runs: Vec<Run> = runs.into_iter().flatten().collect();
+        let pairs: Vec<(&TransferFunction, &RenderSettings)> = variants.iter().map(|(_, s)| (&tf, s)).collect();
+        let runs = in_turn(src, &pairs, &cams, rounds);
         let counters = |r: &Run| {
             let s = &r.frames[0].stats;
             [s.samples, s.samples_leapt, s.samples_skipped, s.samples_composited, s.samples_shaded, s.rays_terminated]
@@ -868,17 +873,8 @@ pub fn ceiling(cfg: &Config, sources: &[Source]) -> String {
         ("shaded samples: uniform opacity 1e-4, leaping off", flat(faint), no_ess),
     ];
     eprintln!("ceiling: {}", src.label);
-    let mut runs: Vec<Option<Run>> = variants.iter().map(|_| None).collect();
-    for _ in 0..rounds {
-        for (slot, (_, tf, s)) in runs.iter_mut().zip(&variants) {
-            let r = measure::run(&src.volume, tf, s, &cams);
-            match slot {
-                Some(all) => all.frames.extend(r.frames),
-                None => *slot = Some(r),
-            }
-        }
-    }
-    let runs: Vec<Run> = runs.into_iter().flatten().collect();
+    let pairs: Vec<(&TransferFunction, &RenderSettings)> = variants.iter().map(|(_, tf, s)| (tf, s)).collect();
+    let runs = in_turn(src, &pairs, &cams, rounds);
     // Per-frame CPU nanoseconds per unit, median over frames.
     let per = |r: &Run, unit: fn(&voxcast_core::RenderStats) -> u64| {
         median(r.frames.iter().filter(|f| unit(&f.stats) > 0).map(|f| f.cpu * 1e9 / unit(&f.stats) as f64).collect())
