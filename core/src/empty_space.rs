@@ -1,14 +1,15 @@
 //! Empty-space skipping, the paper's "hierarchical spatial enumeration" in one level: a grid of
-//! macrocells, each `MACROCELL` cells on a side, classified per frame as empty when no sample
-//! inside it can be visible. Rays leap over empty macrocells without sampling them.
+//! macrocells, each `s` cells on a side ([`MacroGrid`]: 4, or 8 for large volumes), classified
+//! per frame as empty when no sample inside it can be visible. Rays leap over empty macrocells
+//! without sampling them, across whole cubes of them at once ([`reach_map`]).
 //!
 //! Exactness: every reconstruction's value lies within a known bound of the voxels it reads
 //! ([`crate::reconstruction::ValueBound`]). A trilinear sample in a cell is a convex combination
 //! of the cell's eight corners, so its value lies within the min..max of the voxels of the
-//! macrocell's cells (voxels `[8b, 8b + 8]`, faces shared with the neighbours). The cubics read
-//! the 4x4x4 taps `i - 1 ..= i + 2` around a cell of origin `i` in `[8b, 8b + 7]`: one voxel
+//! macrocell's cells (voxels `[sb, sb + s]`, faces shared with the neighbours). The cubics read
+//! the 4x4x4 taps `i - 1 ..= i + 2` around a cell of origin `i` in `[sb, sb + s - 1]`: one voxel
 //! before the macrocell's first cell and two after its last cell's origin, i.e. the voxels
-//! `[8b - 1, 8b + 9]` (the range with a one-voxel apron). The B-spline is a convex combination of
+//! `[sb - 1, sb + s + 1]` (the range with a one-voxel apron). The B-spline is a convex combination of
 //! them; Catmull–Rom's negative lobes can leave their range `[m, M]` by at most
 //! [`crate::reconstruction::CATMULL_ROM_OVERSHOOT`]` (M - m)` on each side, so its range is
 //! widened by that. Every range is widened further by [`ROUNDING_MARGIN`] of its magnitude for
@@ -18,7 +19,7 @@
 //! `samples_leapt` (asserted in the tests for every method). Levoy's pipeline classifies
 //! macrocells from the stored RGBO opacities instead, which is exact for what it resamples.
 
-pub use crate::macrocell::{MACROCELL, MinMax, macro_dims, ranges};
+pub use crate::macrocell::{MacroGrid, MinMax, ranges};
 use crate::ray::RaySegment;
 use crate::reconstruction::ValueBound;
 use crate::sampling::{Lattice, trunc_index};
@@ -57,6 +58,9 @@ pub struct Walk {
     margin: Vec3A,
     /// The lattice's largest voxel coordinates, `n - 1`.
     max: Vec3A,
+    /// Cells per macrocell side, and its inverse (both powers of two: exact).
+    size: f32,
+    inv_size: f32,
     /// The last macrocell's coordinates, `cells - 1`.
     last: Vec3A,
     /// Linear-index weights of macrocell coordinates, `(1, cx, cx cy)`.
@@ -64,11 +68,12 @@ pub struct Walk {
 }
 
 impl Walk {
-    /// The per-ray constants of a walk over `cells` macrocells of a lattice whose largest voxel
-    /// coordinates are `max` (`n - 1`).
+    /// The per-ray constants of a walk over the macrocells of `grid`, on a lattice whose largest
+    /// voxel coordinates are `max` (`n - 1`).
     #[inline(always)]
     #[must_use]
-    pub fn new(cells: [usize; 3], max: Vec3, ray: &RaySegment) -> Self {
+    pub fn new(grid: MacroGrid, max: Vec3, ray: &RaySegment) -> Self {
+        let cells = grid.cells;
         let d = Vec3A::from(ray.delta);
         let still = d.cmpeq(Vec3A::ZERO);
         let [cx, cy, _] = cells.map(|n| n as f32);
@@ -79,20 +84,22 @@ impl Walk {
             still,
             margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
             max: Vec3A::from(max),
+            size: grid.size as f32,
+            inv_size: 1.0 / grid.size as f32,
             last: Vec3A::from_array(cells.map(|n| (n - 1) as f32)),
             weights: Vec3A::new(1.0, cx, cx * cy),
         }
     }
 
     /// The macrocell of the sample at voxel position `p`: its coordinates,
-    /// `min(floor(clamp(p)) / 8, cells - 1)` per axis, and its linear index. In floats: every
+    /// `min(floor(clamp(p)) / s, cells - 1)` per axis, and its linear index. In floats: every
     /// value is a whole number below 2^24, so this is exact, and the linear index needs one
     /// float-to-integer conversion instead of three.
     #[inline(always)]
     #[must_use]
     pub fn locate(&self, p: Vec3) -> (Vec3A, usize) {
         let q = Vec3A::from(p).clamp(Vec3A::ZERO, self.max);
-        let b = (q * (1.0 / MACROCELL as f32)).trunc().min(self.last);
+        let b = (q * self.inv_size).trunc().min(self.last);
         (b, trunc_index(b.dot(self.weights)))
     }
 
@@ -105,7 +112,7 @@ impl Walk {
     #[inline(always)]
     #[must_use]
     pub fn exit(&self, p: Vec3, lo: Vec3A, hi: Vec3A, ray: &RaySegment, k: u32) -> u32 {
-        let bound = Vec3A::select(self.up, (hi + 1.0) * MACROCELL as f32, lo * MACROCELL as f32);
+        let bound = Vec3A::select(self.up, (hi + 1.0) * self.size, lo * self.size);
         let outer = (self.up & hi.cmpge(self.last)) | (!self.up & lo.cmple(Vec3A::ZERO)) | self.still;
         // Samples advance by ray.delta: how many steps stay inside the box, per axis.
         let steps = (bound - Vec3A::from(p) - self.margin) * self.inv_delta;
@@ -131,10 +138,51 @@ impl Walk {
 /// here, so a leap through open air takes a run per `2 * MAX_REACH - 1` macrocells at most).
 pub const MAX_REACH: u8 = 8;
 
+/// Everything a scalar classification ([`EmptySpace::classify_bound`]) depends on besides the
+/// macrocell ranges it reads: which table entries are visible (opacity above the skip
+/// threshold), how values map to entries, and the reconstruction's value bound. Frames with equal
+/// keys over the same ranges classify identically, so a caller that renders one volume frame
+/// after frame (the web viewer, band by band) may keep the classification
+/// ([`crate::Prepared::with_empty_space`]). A step or lighting change that leaves every entry's
+/// visibility alone keeps the key.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ClassKey {
+    /// The ranges read: the grid and whether they are the prefiltered B-spline coefficients'.
+    pub grid: MacroGrid,
+    pub coefficients: bool,
+    /// Bits of the value-to-entry map (`lo`, `scale`) and of the bound's overshoot; the apron.
+    mapping: [u32; 3],
+    apron: bool,
+    /// One bit per table entry: visible.
+    visible: [u64; LUT_SIZE / 64],
+}
+
+impl ClassKey {
+    /// The key of classifying `minmax` (the coefficients' when `coefficients`) against `lut`.
+    #[must_use]
+    pub fn new(minmax: &MinMax, coefficients: bool, lut: &Lut, skip_threshold: f32, bound: ValueBound) -> Self {
+        let mut visible = [0u64; LUT_SIZE / 64];
+        for i in 0..LUT_SIZE {
+            visible[i / 64] |= u64::from(lut.entry(i).alpha > skip_threshold) << (i % 64);
+        }
+        Self {
+            grid: minmax.grid,
+            coefficients,
+            mapping: [lut.lo.to_bits(), lut.scale.to_bits(), bound.overshoot.to_bits()],
+            apron: bound.apron,
+            visible,
+        }
+    }
+
+    fn is_visible(&self, i: usize) -> bool {
+        self.visible[i / 64] >> (i % 64) & 1 == 1
+    }
+}
+
 /// Which macrocells are empty for one frame, and how far around each the emptiness reaches.
 #[derive(Clone, Debug)]
 pub struct EmptySpace {
-    cells: [usize; 3],
+    grid: MacroGrid,
     /// Per macrocell: 0 when it may hold a visible sample; otherwise its distance in macrocells
     /// (the maximum norm) to the nearest macrocell that may, capped at [`MAX_REACH`]. Every
     /// macrocell closer than that is empty, so a run may leap the whole cube of them.
@@ -201,10 +249,16 @@ impl EmptySpace {
     /// overshoot of `bound` and the rounding margin) has opacity at or below `skip_threshold`.
     #[must_use]
     pub fn classify_bound(minmax: &MinMax, lut: &Lut, skip_threshold: f32, bound: ValueBound) -> Self {
+        Self::classify_keyed(minmax, lut, &ClassKey::new(minmax, false, lut, skip_threshold, bound), bound)
+    }
+
+    /// [`EmptySpace::classify_bound`] with the key already made (its visible entries).
+    #[must_use]
+    pub fn classify_keyed(minmax: &MinMax, lut: &Lut, key: &ClassKey, bound: ValueBound) -> Self {
         // visible_before[i]: how many entries below i are visible, for O(1) range queries.
         let mut visible_before = vec![0u32; LUT_SIZE + 1];
         for i in 0..LUT_SIZE {
-            visible_before[i + 1] = visible_before[i] + u32::from(lut.entry(i).alpha > skip_threshold);
+            visible_before[i + 1] = visible_before[i] + u32::from(key.is_visible(i));
         }
         let ranges = if bound.apron { &minmax.range_apron } else { &minmax.range };
         let empty: Vec<bool> = ranges
@@ -215,13 +269,19 @@ impl EmptySpace {
                 visible_before[b + 1] == visible_before[a]
             })
             .collect();
-        Self::from_empty(minmax.cells, &empty)
+        Self::from_empty(minmax.grid, &empty)
     }
 
-    /// From per-macrocell emptiness flags (`cells` macrocells, x fastest).
+    /// From per-macrocell emptiness flags (the macrocells of `grid`, x fastest).
     #[must_use]
-    pub fn from_empty(cells: [usize; 3], empty: &[bool]) -> Self {
-        Self { cells, reach: reach_map(cells, empty) }
+    pub fn from_empty(grid: MacroGrid, empty: &[bool]) -> Self {
+        Self { grid, reach: reach_map(grid.cells, empty) }
+    }
+
+    /// The macrocell grid classified.
+    #[must_use]
+    pub fn grid(&self) -> MacroGrid {
+        self.grid
     }
 
     /// Whether macrocell `b` is empty.
@@ -233,14 +293,15 @@ impl EmptySpace {
     /// Macrocell `b`'s reach (see [`reach_map`]).
     #[must_use]
     pub fn reach_at(&self, b: [usize; 3]) -> u8 {
-        self.reach[b[0] + self.cells[0] * (b[1] + self.cells[1] * b[2])]
+        let [cx, cy, _] = self.grid.cells;
+        self.reach[b[0] + cx * (b[1] + cy * b[2])]
     }
 
     /// Classifies macrocells from per-macrocell maxima of stored opacity (Levoy's RGBO volume).
     #[must_use]
-    pub fn from_max_alpha(cells: [usize; 3], max_alpha: &[f32], skip_threshold: f32) -> Self {
+    pub fn from_max_alpha(grid: MacroGrid, max_alpha: &[f32], skip_threshold: f32) -> Self {
         let empty: Vec<bool> = max_alpha.iter().map(|&a| a <= skip_threshold).collect();
-        Self::from_empty(cells, &empty)
+        Self::from_empty(grid, &empty)
     }
 
     /// Fraction of macrocells that are empty.
@@ -253,7 +314,7 @@ impl EmptySpace {
     #[inline(always)]
     #[must_use]
     pub fn walk(&self, lattice: &Lattice, ray: &RaySegment) -> Walk {
-        Walk::new(self.cells, lattice.max, ray)
+        Walk::new(self.grid, lattice.max, ray)
     }
 
     /// The macrocell run that sample `k` of `ray` (at voxel position `p`) starts: whether its

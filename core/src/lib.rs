@@ -59,7 +59,8 @@ pub use pipeline::projection::{RenderMode, Window};
 pub use pipeline::{Pipeline, RaySegment, RaySetup, jitter_fraction};
 pub use reconstruction::Reconstruction;
 pub use render::{
-    Frame, Gate, Image, Interrupt, MAX_IMAGE_SIDE, Prepared, RenderError, RenderSettings, STEP_RANGE, render,
+    Classified, Frame, Gate, Image, Interrupt, MAX_IMAGE_SIDE, Prepared, RenderError, RenderSettings, STEP_RANGE,
+    render,
 };
 pub use shading::{Light, Lighting, LightingError, Material, Shader};
 pub use stats::RenderStats;

@@ -31,7 +31,7 @@
 //! stays exact. The coefficients themselves overshoot the voxel range (an interpolating spline
 //! rings), which the lookup table's clamp absorbs in the same monotonic way for samples and ranges.
 
-use crate::macrocell::{MinMax, macro_dims, ranges};
+use crate::macrocell::{MacroGrid, MinMax, ranges};
 use crate::reconstruction::Reconstruction;
 use crate::sampling::{Grid, Lattice};
 use crate::volume::{Volume, Voxel, VoxelData};
@@ -69,11 +69,9 @@ impl BSplineCoefficients {
         };
         prefilter(&mut coefficients, dims);
         let c = &coefficients;
-        let macrocells = MinMax {
-            cells: macro_dims(dims),
-            range: ranges(dims, 0, |i| c[i]),
-            range_apron: ranges(dims, 1, |i| c[i]),
-        };
+        let grid = MacroGrid::of(dims);
+        let macrocells =
+            MinMax { grid, range: ranges(dims, grid, 0, |i| c[i]), range_apron: ranges(dims, grid, 1, |i| c[i]) };
         Self { dims, coefficients, macrocells }
     }
 
@@ -88,8 +86,7 @@ impl BSplineCoefficients {
     /// 16 a macrocell (two `(min, max)` ranges).
     #[must_use]
     pub fn bytes_for(dims: [usize; 3]) -> usize {
-        let [cx, cy, cz] = macro_dims(dims);
-        (dims[0] * dims[1] * dims[2] + 4 * cx * cy * cz) * std::mem::size_of::<f32>()
+        (dims[0] * dims[1] * dims[2] + 4 * MacroGrid::of(dims).count()) * std::mem::size_of::<f32>()
     }
 }
 

@@ -4,7 +4,7 @@ use crate::camera::{CameraError, OrbitCamera};
 use crate::clock::Clock;
 use crate::composite::to_rgba8;
 use crate::crop::{Crop, CropError};
-use crate::empty_space::{EmptySpace, macro_dims};
+use crate::empty_space::{ClassKey, EmptySpace, MinMax};
 use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::projection::{RenderMode, Window};
@@ -251,7 +251,12 @@ pub struct Prepared<'a> {
     pub interrupt: Option<Interrupt<'a>>,
     /// Set when the interrupt stopped a tile.
     stopped: std::sync::atomic::AtomicBool,
+    /// A classification of macrocells kept from an earlier frame ([`Prepared::with_empty_space`]).
+    classified: Option<Classified>,
 }
+
+/// A scalar classification of macrocells and its key ([`Prepared::classify`]).
+pub type Classified = std::sync::Arc<(ClassKey, EmptySpace)>;
 
 impl<'a> Prepared<'a> {
     /// Validates everything and resolves camera, table and lighting for one frame.
@@ -289,7 +294,52 @@ impl<'a> Prepared<'a> {
             },
             interrupt: None,
             stopped: std::sync::atomic::AtomicBool::new(false),
+            classified: None,
         })
+    }
+
+    /// The macrocell ranges this frame's reconstruction leaps by (the prefiltered B-spline's
+    /// are its coefficients'), and whether they are the coefficients'.
+    fn scalar_ranges(&self) -> (&'a MinMax, bool) {
+        match self.settings.reconstruction {
+            Reconstruction::CubicBSplinePrefiltered => (&self.volume.bspline().macrocells, true),
+            _ => (self.volume.macrocells(), false),
+        }
+    }
+
+    /// The key of this frame's classification of macrocells: `None` when it classifies none from
+    /// the scalar field (leaping off, Levoy's pipeline, or a mode other than compositing).
+    #[must_use]
+    pub fn class_key(&self) -> Option<ClassKey> {
+        let s = &self.settings;
+        let scalar = s.empty_space_skipping && s.pipeline == Pipeline::Fused && s.mode == RenderMode::Composite;
+        scalar.then(|| {
+            let (minmax, coefficients) = self.scalar_ranges();
+            ClassKey::new(minmax, coefficients, &self.lut, s.skip_threshold, s.reconstruction.value_bound())
+        })
+    }
+
+    /// Classifies this frame's macrocells (as [`Prepared::render_rows`] does unless it was given
+    /// a classification of the same key), for a caller to keep: `None` when it classifies none.
+    #[must_use]
+    pub fn classify(&self) -> Option<Classified> {
+        self.class_key().map(|key| {
+            let es = EmptySpace::classify_keyed(
+                self.scalar_ranges().0,
+                &self.lut,
+                &key,
+                self.settings.reconstruction.value_bound(),
+            );
+            std::sync::Arc::new((key, es))
+        })
+    }
+
+    /// This frame, leaping by `classified` when its key is this frame's (else it classifies
+    /// anew, as without it): the image and counters are the same either way.
+    #[must_use]
+    pub fn with_empty_space(mut self, classified: Classified) -> Self {
+        self.classified = Some(classified);
+        self
     }
 
     /// This frame, asking `interrupt` before every tile whether to go on.
@@ -350,15 +400,20 @@ impl<'a> Prepared<'a> {
                 let started = clock();
                 // Every method leaps, within the value bound of what it reads; the prefiltered
                 // B-spline reads its coefficients, so it leaps by their ranges.
-                let bound = s.reconstruction.value_bound();
-                let minmax = match s.reconstruction {
-                    Reconstruction::CubicBSplinePrefiltered => &self.volume.bspline().macrocells,
-                    _ => self.volume.macrocells(),
+                let own;
+                let empty = match (self.class_key(), &self.classified) {
+                    (Some(key), Some(kept)) if kept.0 == key => Some(&kept.1),
+                    (Some(key), _) => {
+                        own = EmptySpace::classify_keyed(
+                            self.scalar_ranges().0,
+                            &self.lut,
+                            &key,
+                            s.reconstruction.value_bound(),
+                        );
+                        Some(&own)
+                    }
+                    (None, _) => None,
                 };
-                let es = s
-                    .empty_space_skipping
-                    .then(|| EmptySpace::classify_bound(minmax, &self.lut, s.skip_threshold, bound));
-                let empty = es.as_ref();
                 let out = match self.volume.data() {
                     VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
                     VoxelData::U16(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
@@ -385,9 +440,9 @@ impl<'a> Prepared<'a> {
                 let (skip_threshold, early_termination, simd) = (s.skip_threshold, s.early_termination, s.simd);
                 let lattice = rgbo.lattice;
                 let wide = crate::wide::fits(&lattice);
-                let es = s.empty_space_skipping.then(|| {
-                    EmptySpace::from_max_alpha(macro_dims(self.volume.dims()), &rgbo.max_alpha, skip_threshold)
-                });
+                let es = s
+                    .empty_space_skipping
+                    .then(|| EmptySpace::from_max_alpha(rgbo.grid, &rgbo.max_alpha, skip_threshold));
                 let empty = es.as_ref();
                 let started = clock();
                 let out = match &rgbo.voxels {

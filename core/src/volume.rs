@@ -16,7 +16,7 @@
 //!   voxel) read *clamp-to-edge*: the value of the nearest border voxel, so the trilinear field is
 //!   constant along the face normal there. No read ever leaves the voxel array.
 
-use crate::macrocell::{MinMax, macro_dims, ranges};
+use crate::macrocell::{MacroGrid, MinMax, ranges};
 use crate::orientation::Orientation;
 use crate::prefilter::BSplineCoefficients;
 use glam::Vec3;
@@ -391,11 +391,12 @@ impl MinMax {
     #[must_use]
     pub fn new(volume: &Volume) -> Self {
         let dims = volume.dims();
+        let g = MacroGrid::of(dims);
         let (range, range_apron) = match volume.data() {
-            VoxelData::U8(d) => (ranges(dims, 0, |i| d[i].to_f32()), ranges(dims, 1, |i| d[i].to_f32())),
-            VoxelData::U16(d) => (ranges(dims, 0, |i| d[i].to_f32()), ranges(dims, 1, |i| d[i].to_f32())),
-            VoxelData::F32(d) => (ranges(dims, 0, |i| d[i]), ranges(dims, 1, |i| d[i])),
+            VoxelData::U8(d) => (ranges(dims, g, 0, |i| d[i].to_f32()), ranges(dims, g, 1, |i| d[i].to_f32())),
+            VoxelData::U16(d) => (ranges(dims, g, 0, |i| d[i].to_f32()), ranges(dims, g, 1, |i| d[i].to_f32())),
+            VoxelData::F32(d) => (ranges(dims, g, 0, |i| d[i]), ranges(dims, g, 1, |i| d[i])),
         };
-        Self { cells: macro_dims(dims), range, range_apron }
+        Self { grid: g, range, range_apron }
     }
 }

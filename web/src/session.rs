@@ -32,6 +32,12 @@ pub struct Session {
     /// The scene features `quality = auto` last measured and the transfer function they are for:
     /// measuring is a pass over the volume, not to be paid per band nor per budget.
     features: Option<(TransferFunction, SceneFeatures)>,
+    /// The last classification of macrocells, with its key: a frame's bands, and frames whose
+    /// transfer function leaves every table entry's visibility alone, share it instead of each
+    /// classifying (and building the reach map) anew.
+    classified: Option<voxcast_core::Classified>,
+    /// How many classifications were made (so the tests can see them shared).
+    classifications: u64,
     /// The modality the file states (a dropped file's, or the server listing's).
     pub stated_modality: Option<Modality>,
     /// A preset the volume's source insists on (the embedded phantom's own).
@@ -254,6 +260,8 @@ impl Session {
             notes,
             rgbo: RgboCache::default(),
             features: None,
+            classified: None,
+            classifications: 0,
             stated_modality: None,
             preset_override: None,
             histogram: OnceLock::new(),
@@ -387,6 +395,19 @@ impl Session {
         if let Some(gate) = gate {
             prepared = prepared.with_interrupt(Interrupt(gate));
         }
+        if let Some(key) = prepared.class_key() {
+            let kept = match &self.classified {
+                Some(kept) if kept.0 == key => Some(kept.clone()),
+                _ => {
+                    self.classifications += 1;
+                    self.classified = prepared.classify();
+                    self.classified.clone()
+                }
+            };
+            if let Some(kept) = kept {
+                prepared = prepared.with_empty_space(kept);
+            }
+        }
         if let Some([azimuth_deg, elevation_deg]) = params.shade_as {
             let shading_camera = voxcast_core::OrbitCamera { azimuth_deg, elevation_deg, ..camera };
             let radius = self.volume.world_half_extent().length();
@@ -447,6 +468,36 @@ mod tests {
             // One RGBO build for the frame's three bands, none for the fused pipeline.
             assert_eq!(builds, u32::from(pipeline == "levoy"));
         }
+    }
+
+    #[test]
+    fn bands_share_one_classification_until_a_transfer_function_changes_what_is_visible() {
+        // Each frame is checked against the core's own full render (which classifies afresh).
+        let mut session = small();
+        let frame = |session: &mut Session, params: &ViewParams| {
+            let (cam, settings, tf) = params.resolve().unwrap();
+            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+            let mut rgba = Vec::new();
+            for (y0, y1) in [(0, 5), (5, 11), (11, 17)] {
+                rgba.extend(session.render_rows(params, y0, y1, system_clock).unwrap().0);
+            }
+            assert!(rgba == full.image.rgba, "{:?}", params.tf);
+            session.classifications
+        };
+        let skin = ViewParams { width: 20, height: 17, ..ViewParams::default() };
+        assert_eq!(frame(&mut session, &skin), 1, "three bands, one classification");
+        // Air made visible: another key. Kept from the first frame, the classification would
+        // leap the air this one shows, and the image above would differ.
+        let mut air = skin.clone();
+        air.tf.opacity = vec![voxcast_core::OpacityPoint { x: 0.0, alpha: 0.05 }];
+        assert_eq!(frame(&mut session, &air), 2);
+        assert_eq!(frame(&mut session, &skin), 3);
+        // A longer step changes opacities, not which entries are visible: the same key.
+        assert_eq!(frame(&mut session, &ViewParams { step: 1.5, ..skin.clone() }), 3);
+        // No leaping, or a mode: nothing classified.
+        assert_eq!(frame(&mut session, &ViewParams { empty_space_skipping: false, ..skin.clone() }), 3);
+        assert_eq!(frame(&mut session, &ViewParams { mode: "mip".into(), ..skin.clone() }), 3);
+        assert_eq!(frame(&mut session, &ViewParams { reconstruction: "catmull-rom".into(), ..skin }), 4);
     }
 
     #[test]

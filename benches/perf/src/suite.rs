@@ -532,7 +532,7 @@ pub fn classify_cost(sources: &[Source], step: f32) -> String {
         "min-max ranges ms (once per volume)",
         "TF",
         "LUT bake ms",
-        "classify ms (per TF change)",
+        "classify ms (every frame)",
         "empty macrocells",
     ]);
     let time = |reps: usize, f: &mut dyn FnMut()| {
@@ -559,10 +559,11 @@ pub fn classify_cost(sources: &[Source], step: f32) -> String {
             let lut = lut.expect("baked");
             let mut es = None;
             let classify_s = time(9, &mut || es = Some(EmptySpace::classify(minmax, &lut, 0.0, false)));
-            let [x, y, z] = minmax.cells;
+            let [x, y, z] = minmax.grid.cells;
+            let size = minmax.grid.size;
             t.row(vec![
                 src.label.clone(),
-                format!("{x}x{y}x{z}"),
+                format!("{x}x{y}x{z} of {size}^3 cells"),
                 ms(minmax_s),
                 preset.name().to_owned(),
                 ms(bake_s),

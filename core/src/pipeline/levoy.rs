@@ -117,7 +117,9 @@ pub struct RgboVolume {
     pub(crate) lattice: Lattice,
     /// Premultiplied R, G, B and step-corrected opacity.
     pub(crate) voxels: RgboData,
-    /// Per-macrocell maximum of the stored opacity, for empty-space skipping.
+    /// The volume's macrocell grid, and per macrocell the maximum of the stored opacity, for
+    /// empty-space skipping.
+    pub(crate) grid: crate::macrocell::MacroGrid,
     pub(crate) max_alpha: Vec<f32>,
     /// Voxels classified and shaded during the build.
     pub voxels_classified: u64,
@@ -163,9 +165,10 @@ impl RgboVolume {
             }
         };
         let dims = volume.dims();
+        let grid = macrocell::MacroGrid::of(dims);
         let max_alpha: Vec<f32> = match &voxels {
-            RgboData::U8(v) => macrocell::ranges(dims, 0, |i| f32::from(v[i][3]) / 255.0),
-            RgboData::F32(v) => macrocell::ranges(dims, 0, |i| v[i][3]),
+            RgboData::U8(v) => macrocell::ranges(dims, grid, 0, |i| f32::from(v[i][3]) / 255.0),
+            RgboData::F32(v) => macrocell::ranges(dims, grid, 0, |i| v[i][3]),
         }
         .into_iter()
         .map(|r| r.1)
@@ -174,6 +177,7 @@ impl RgboVolume {
             key,
             lattice,
             voxels,
+            grid,
             max_alpha,
             voxels_classified: classified,
             voxels_shaded: shaded,

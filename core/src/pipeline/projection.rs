@@ -46,6 +46,7 @@ use crate::batch::LANES;
 use crate::composite::Accum;
 use crate::crop::VoxelCrop;
 use crate::empty_space::{Walk, widen};
+use crate::macrocell::MacroGrid;
 use crate::reconstruction::Reconstruct;
 use crate::sampling::Grid;
 use crate::shading::Shader;
@@ -124,7 +125,7 @@ impl Window {
 /// volume's widened range, and (for the average) which macrocells hold only the minimum.
 #[derive(Debug)]
 pub(crate) struct ModeBounds {
-    pub cells: [usize; 3],
+    pub grid: MacroGrid,
     pub ranges: Vec<(f32, f32)>,
     /// Average only: the macrocell's every sample is exactly the volume minimum.
     pub constant_min: Vec<bool>,
@@ -134,11 +135,11 @@ pub(crate) struct ModeBounds {
 impl ModeBounds {
     /// `raw`: the method's unwidened macrocell ranges (with its apron); `exact_constants`: the
     /// method reproduces a constant field exactly; `vmin`: the volume's minimum.
-    pub fn new(cells: [usize; 3], raw: &[(f32, f32)], overshoot: f32, exact_constants: bool, vmin: f32) -> Self {
+    pub fn new(grid: MacroGrid, raw: &[(f32, f32)], overshoot: f32, exact_constants: bool, vmin: f32) -> Self {
         let ranges: Vec<(f32, f32)> = raw.iter().map(|&(lo, hi)| widen(lo, hi, overshoot)).collect();
         let global = ranges.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |g, r| (g.0.min(r.0), g.1.max(r.1)));
         let constant_min = raw.iter().map(|&(lo, hi)| lo == vmin && hi == vmin && exact_constants).collect();
-        Self { cells, ranges, constant_min, global }
+        Self { grid, ranges, constant_min, global }
     }
 }
 
@@ -337,7 +338,7 @@ impl<T: Voxel, R: Reconstruct> Kernel for ModeKernel<'_, T, R> {
         let mut state = State::Searching;
         let (mut k, mut leapt) = (0u32, 0u32);
         if self.leap {
-            let walk = Walk::new(self.bounds.cells, self.grid.lattice.max, ray);
+            let walk = Walk::new(self.bounds.grid, self.grid.lattice.max, ray);
             while k < ray.samples {
                 let (b, end) = walk.cell_run(ray.start + ray.delta * k as f32, ray, k);
                 if self.leapable(b, state) {
@@ -376,7 +377,7 @@ impl crate::render::Prepared<'_> {
         let raw = if bound.apron { &minmax.range_apron } else { &minmax.range };
         let (vmin, vmax) = volume.value_range();
         let exact_constants = !bound.apron || vmin == 0.0;
-        let bounds = ModeBounds::new(minmax.cells, raw, bound.overshoot, exact_constants, vmin);
+        let bounds = ModeBounds::new(minmax.grid, raw, bound.overshoot, exact_constants, vmin);
         let ctx = ModeContext {
             bounds: &bounds,
             window: s.window.unwrap_or_else(|| Window::spanning(vmin, vmax)),

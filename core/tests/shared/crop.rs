@@ -105,7 +105,7 @@ both! {
                         if mode == RenderMode::Composite {
                             assert_eq!(counters(&all, all.stats.samples), counters(&leap, all.stats.samples), "{what}");
                         }
-                        let uncropped = render(&volume, &tf, &cam, &RenderSettings { crop: Crop::FULL, ..s }).unwrap();
+                        let uncropped = render(&volume, &tf, &cam, &RenderSettings { crop: Crop::FULL, empty_space_skipping: false, ..s }).unwrap();
                         assert!(all.stats.samples < uncropped.stats.samples, "{what}: the crop removes samples");
                     }
                 }

@@ -1,7 +1,8 @@
 use crate::common::Rng;
 use glam::Vec3;
 use voxcast_core::RaySegment;
-use voxcast_core::empty_space::{EmptySpace, MACROCELL, MinMax};
+use voxcast_core::empty_space::{EmptySpace, MacroGrid, MinMax, ranges};
+use voxcast_core::macrocell::{COARSE, FINE, FINE_MAX_MACROCELLS};
 use voxcast_core::procedural::{Field, head_phantom, sample_field};
 use voxcast_core::reconstruction::CATMULL_ROM_OVERSHOOT;
 use voxcast_core::sampling::Grid;
@@ -79,10 +80,89 @@ both! {
         }
     }
 
+    fn the_separable_ranges_are_the_ranges_by_definition() {
+        // Random volumes of many shapes (one-voxel axes, sizes that are and are not multiples of
+        // the macrocell), on both grids, with and without the apron.
+        let mut rng = Rng::new(5);
+        for dims in [[1, 1, 1], [2, 1, 1], [9, 1, 3], [17, 16, 15], [5, 33, 2], [40, 9, 26], [13, 13, 13]] {
+            let n = dims[0] * dims[1] * dims[2];
+            let values: Vec<f32> = (0..n).map(|_| rng.range(-50.0, 200.0).round()).collect();
+            for size in [FINE, COARSE] {
+                let grid = MacroGrid::with_size(dims, size);
+                for apron in [0, 1] {
+                    let want = ranges_by_definition(dims, grid, apron, &values);
+                    assert_eq!(want.len(), grid.count());
+                    assert_eq!(ranges(dims, grid, apron, |i| values[i]), want, "{dims:?} size {size} apron {apron}");
+                }
+            }
+        }
+    }
+
+    fn a_volume_has_the_fine_grid_up_to_its_bound_and_the_coarse_one_beyond() {
+        // 257^3 voxels: 64^3 fine macrocells, exactly the bound. One voxel more along x: 65.
+        assert_eq!(64 * 64 * 64, FINE_MAX_MACROCELLS);
+        assert_eq!(MacroGrid::of([257, 257, 257]), MacroGrid { size: FINE, cells: [64, 64, 64] });
+        assert_eq!(MacroGrid::of([258, 257, 257]), MacroGrid { size: COARSE, cells: [33, 32, 32] });
+        assert_eq!(MacroGrid::of([1, 1, 1]), MacroGrid { size: FINE, cells: [1, 1, 1] });
+        assert_eq!(MacroGrid::of([256, 256, 113]), MacroGrid { size: FINE, cells: [64, 64, 28] });
+    }
+
+    fn a_large_volume_on_the_coarse_grid_leaps_without_changing_a_pixel_or_a_counter() {
+        // A slab of 4101x1029x2 voxels has 1025x257 fine macrocells, past the bound, so it gets
+        // the coarse grid; blobs in it, air around them.
+        let dims = [4101, 1029, 2];
+        let voxels: Vec<u8> = (0..dims[0] * dims[1] * dims[2])
+            .map(|i| {
+                let (x, y) = ((i % dims[0]) as f32, (i / dims[0] % dims[1]) as f32);
+                let blob = |cx: f32, cy: f32, r: f32| (x - cx).powi(2) + (y - cy).powi(2) < r * r;
+                if blob(700.0, 300.0, 150.0) || blob(2900.0, 800.0, 90.0) || blob(3800.0, 200.0, 40.0) { 220 } else { 0 }
+            })
+            .collect();
+        let volume = Volume::new(dims, [1.0; 3], VoxelData::U8(voxels)).unwrap();
+        assert_eq!(volume.macrocells().grid.size, COARSE);
+        let tf = Preset::Ramp.transfer_function();
+        let cam = OrbitCamera { elevation_deg: 55.0, azimuth_deg: 20.0, ..OrbitCamera::default() };
+        for pipeline in Pipeline::ALL {
+            let s = RenderSettings { width: 48, height: 32, pipeline, ..RenderSettings::default() };
+            let all = render(&volume, &tf, &cam, &RenderSettings { empty_space_skipping: false, ..s }).unwrap();
+            let leap = render(&volume, &tf, &cam, &RenderSettings { empty_space_skipping: true, ..s }).unwrap();
+            assert_eq!(all.image, leap.image, "{pipeline:?}");
+            assert_eq!(all.stats.samples, leap.stats.samples + leap.stats.samples_leapt, "{pipeline:?}");
+            assert_eq!(
+                [all.stats.rays, all.stats.samples_composited, all.stats.samples_shaded],
+                [leap.stats.rays, leap.stats.samples_composited, leap.stats.samples_shaded],
+                "{pipeline:?}"
+            );
+            assert!(leap.stats.samples_composited > 0 && leap.stats.samples_leapt > leap.stats.samples, "{pipeline:?}: {:?}", leap.stats);
+        }
+    }
+
+    fn a_kept_classification_serves_only_frames_of_its_key() {
+        use voxcast_core::{OpacityPoint, Prepared, system_clock};
+        let volume = head_phantom([40, 36, 20]);
+        let cam = OrbitCamera { azimuth_deg: 30.0, ..OrbitCamera::default() };
+        let s = RenderSettings { width: 40, height: 32, ..RenderSettings::default() };
+        let skin = Preset::HeadPhantom.transfer_function();
+        let mut air = skin.clone();
+        air.opacity = vec![OpacityPoint { x: 0.0, alpha: 0.05 }];
+        let kept = Prepared::new(&volume, &skin, &cam, &s).unwrap().classify().expect("leaping on: classified");
+        for tf in [&skin, &air] {
+            let plain = Prepared::new(&volume, tf, &cam, &s).unwrap().render(None, system_clock).unwrap();
+            let given = Prepared::new(&volume, tf, &cam, &s).unwrap().with_empty_space(kept.clone());
+            assert_eq!(given.class_key() == Some(kept.0.clone()), std::ptr::eq(tf, &skin));
+            let given = given.render(None, system_clock).unwrap();
+            assert_eq!(plain.image, given.image);
+            assert_eq!((plain.stats.samples, plain.stats.samples_leapt), (given.stats.samples, given.stats.samples_leapt));
+        }
+        // Nothing to classify with leaping off.
+        let off = RenderSettings { empty_space_skipping: false, ..s };
+        assert!(Prepared::new(&volume, &skin, &cam, &off).unwrap().classify().is_none());
+    }
+
     fn macrocells_classify_against_the_transfer_function() {
         let volume = head_phantom([64, 64, 32]);
         let minmax = MinMax::new(&volume);
-        assert_eq!(minmax.cells, [8, 8, 4]);
+        assert_eq!(minmax.grid, MacroGrid { size: 4, cells: [16, 16, 8] });
         assert_eq!(volume.macrocells(), &minmax, "cached ranges equal a fresh computation");
         let lut = |preset: Preset| Lut::bake(&preset.transfer_function(), volume.value_range(), 0.5, volume.min_spacing());
         // The phantom's corners are air: empty for any preset that hides air.
@@ -103,7 +183,8 @@ both! {
         // the sample itself would locate it), so taking or leaping the whole run is what a test
         // at every sample would do. Random rays through a 41x30x17 lattice, including axis-
         // aligned ones and rays that start on macrocell faces: the head phantom's, and one empty
-        // but for a corner, whose empty runs leap across several macrocells.
+        // but for a corner, whose empty runs leap across several macrocells; on both grids (the
+        // volume's own, fine one and the coarse one of large volumes).
         let phantom = head_phantom([41, 30, 17]);
         let dims = [41, 30, 17];
         let corner: Vec<f32> = (0..dims[0] * dims[1] * dims[2])
@@ -112,18 +193,22 @@ both! {
         let sparse = Volume::new(dims, [1.0; 3], VoxelData::F32(corner)).unwrap();
         let mut rng = Rng::new(7);
         let (mut runs, mut samples, mut leapt_across) = (0u64, 0u64, 0u64);
-        for (volume, preset) in [(&phantom, Preset::HeadPhantom), (&sparse, Preset::Ramp)] {
+        let grids = [(&phantom, Preset::HeadPhantom, FINE), (&sparse, Preset::Ramp, FINE), (&sparse, Preset::Ramp, COARSE)];
+        assert_eq!(sparse.macrocells().grid.size, FINE, "a small volume has the fine grid");
+        for (volume, preset, size) in grids {
             let lut = Lut::bake(&preset.transfer_function(), volume.value_range(), 0.5, 1.0);
-            let es = EmptySpace::classify(volume.macrocells(), &lut, 0.0, false);
+            let minmax = minmax_of_size(volume, size);
+            let es = EmptySpace::classify(&minmax, &lut, 0.0, false);
             let lattice = Lattice::new(volume.dims());
-            let cells = volume.macrocells().cells;
+            let cells = minmax.grid.cells;
             let macro_of = |p: Vec3| {
                 let c = lattice.cell_coords(p);
-                std::array::from_fn::<usize, 3, _>(|a| (c[a] / MACROCELL).min(cells[a] - 1))
+                std::array::from_fn::<usize, 3, _>(|a| (c[a] / size).min(cells[a] - 1))
             };
             for case in 0..400 {
                 let start = if case % 5 == 0 {
-                    Vec3::new(8.0 * (rng.unit() * 5.0).floor(), rng.range(-0.5, 29.5), 8.0)
+                    let face = (rng.unit() * (40 / size) as f32).floor() * size as f32;
+                    Vec3::new(face, rng.range(-0.5, 29.5), size as f32)
                 } else {
                     Vec3::new(rng.range(-0.5, 40.5), rng.range(-0.5, 29.5), rng.range(-0.5, 16.5))
                 };
@@ -245,4 +330,41 @@ both! {
             assert!(worst > 0.0, "random data do overshoot");
         }
     }
+}
+
+/// The macrocell ranges of `volume` on the grid of `size`-cell macrocells (whichever grid the
+/// volume itself would choose).
+fn minmax_of_size(volume: &Volume, size: usize) -> MinMax {
+    let dims = volume.dims();
+    let grid = MacroGrid::with_size(dims, size);
+    let value = |i: usize| match volume.data() {
+        VoxelData::U8(d) => f32::from(d[i]),
+        VoxelData::U16(d) => f32::from(d[i]),
+        VoxelData::F32(d) => d[i],
+    };
+    MinMax { grid, range: ranges(dims, grid, 0, value), range_apron: ranges(dims, grid, 1, value) }
+}
+
+/// The plain definition of [`ranges`]: per macrocell, every voxel of its box, one by one.
+fn ranges_by_definition(dims: [usize; 3], grid: MacroGrid, apron: usize, value: &[f32]) -> Vec<(f32, f32)> {
+    let s = grid.size;
+    let span = |b: usize, n: usize| (b * s).saturating_sub(apron)..=(b * s + s + apron).min(n - 1);
+    let mut out = Vec::new();
+    for bz in 0..grid.cells[2] {
+        for by in 0..grid.cells[1] {
+            for bx in 0..grid.cells[0] {
+                let mut r = (f32::INFINITY, f32::NEG_INFINITY);
+                for k in span(bz, dims[2]) {
+                    for j in span(by, dims[1]) {
+                        for i in span(bx, dims[0]) {
+                            let v = value[i + dims[0] * (j + dims[1] * k)];
+                            r = (r.0.min(v), r.1.max(v));
+                        }
+                    }
+                }
+                out.push(r);
+            }
+        }
+    }
+    out
 }

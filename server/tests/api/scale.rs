@@ -40,8 +40,8 @@ async fn a_fused_render_builds_only_the_macrocell_ranges() {
     assert_eq!(r.status, StatusCode::OK);
     let entry = s.volumes.get("head-phantom").unwrap();
     assert!(!entry.volume.bspline_built(), "no B-spline coefficients unasked");
-    // Two f32 ranges a macrocell of 8^3 cells (plain and with an apron): 1/64 of a u16 volume.
-    let cells = (32usize.div_ceil(8) + 1) * (32usize.div_ceil(8) + 1) * (16usize.div_ceil(8) + 1);
-    assert!(entry.volume.cached_bytes() <= cells * 16, "{} bytes cached", entry.volume.cached_bytes());
+    // Two f32 ranges a macrocell (plain and with an apron), on the volume's grid.
+    let cells = voxcast_core::macrocell::MacroGrid::of(entry.volume.dims()).count();
+    assert_eq!(entry.volume.cached_bytes(), cells * 16, "{} bytes cached", entry.volume.cached_bytes());
     assert_eq!(s.cache.stats().bytes, 0);
 }
