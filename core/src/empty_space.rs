@@ -304,6 +304,12 @@ impl EmptySpace {
         Self::from_empty(grid, &empty)
     }
 
+    /// Bytes held (one a macrocell).
+    #[must_use]
+    pub fn byte_size(&self) -> usize {
+        self.reach.len()
+    }
+
     /// Fraction of macrocells that are empty.
     #[must_use]
     pub fn empty_fraction(&self) -> f64 {

@@ -27,6 +27,7 @@ pub mod crop;
 pub mod defaults;
 pub mod empty_space;
 pub mod histogram;
+mod keep;
 mod lanes;
 pub mod macrocell;
 mod orientation;
@@ -53,6 +54,7 @@ pub use camera::{CameraError, OrbitCamera, Projection, UpAxis, View, intersect_b
 pub use clock::{Clock, system_clock};
 pub use composite::{Accum, back_to_front, to_rgba8};
 pub use crop::{ClipPlane, Crop, CropError};
+pub use keep::KeptClassification;
 pub use orientation::{LABEL_MIN_COMPONENT, Modality, Orientation, OrientationError, direction_letters, screen_labels};
 pub use pipeline::levoy::{RgboKey, RgboPrecision, RgboVolume};
 pub use pipeline::projection::{RenderMode, Window};

@@ -71,6 +71,8 @@ fn render_pass(
             return Err(render_error(RenderError::Cancelled));
         }
     }
+    // After the fair turn: the classification is the frame's first work.
+    prepared = entry.classified.apply(prepared);
     match (settings.pipeline, cache) {
         (Pipeline::Levoy, Some(cache)) if settings.mode == voxcast_core::RenderMode::Composite => {
             let key = prepared.rgbo_key();

@@ -74,6 +74,9 @@ pub struct VolumeEntry {
     pub stated_modality: Option<Modality>,
     /// What the volume opens with (`voxcast_core::defaults`).
     pub defaults: VolumeDefaults,
+    /// The last classification of its macrocells, which renders of the same transfer function
+    /// (by its visible table entries) share.
+    pub classified: voxcast_core::KeptClassification,
 }
 
 /// The per-volume defaults in `GET /api/volumes`.
@@ -151,6 +154,7 @@ impl VolumeEntry {
             histogram,
             stated_modality: None,
             defaults,
+            classified: voxcast_core::KeptClassification::default(),
         }
     }
 

@@ -32,12 +32,10 @@ pub struct Session {
     /// The scene features `quality = auto` last measured and the transfer function they are for:
     /// measuring is a pass over the volume, not to be paid per band nor per budget.
     features: Option<(TransferFunction, SceneFeatures)>,
-    /// The last classification of macrocells, with its key: a frame's bands, and frames whose
-    /// transfer function leaves every table entry's visibility alone, share it instead of each
+    /// The last classification of macrocells: a frame's bands, and frames whose transfer
+    /// function leaves every table entry's visibility alone, share it instead of each
     /// classifying (and building the reach map) anew.
-    classified: Option<voxcast_core::Classified>,
-    /// How many classifications were made (so the tests can see them shared).
-    classifications: u64,
+    classified: voxcast_core::KeptClassification,
     /// The modality the file states (a dropped file's, or the server listing's).
     pub stated_modality: Option<Modality>,
     /// A preset the volume's source insists on (the embedded phantom's own).
@@ -260,8 +258,7 @@ impl Session {
             notes,
             rgbo: RgboCache::default(),
             features: None,
-            classified: None,
-            classifications: 0,
+            classified: voxcast_core::KeptClassification::default(),
             stated_modality: None,
             preset_override: None,
             histogram: OnceLock::new(),
@@ -395,19 +392,7 @@ impl Session {
         if let Some(gate) = gate {
             prepared = prepared.with_interrupt(Interrupt(gate));
         }
-        if let Some(key) = prepared.class_key() {
-            let kept = match &self.classified {
-                Some(kept) if kept.0 == key => Some(kept.clone()),
-                _ => {
-                    self.classifications += 1;
-                    self.classified = prepared.classify();
-                    self.classified.clone()
-                }
-            };
-            if let Some(kept) = kept {
-                prepared = prepared.with_empty_space(kept);
-            }
-        }
+        prepared = self.classified.apply(prepared);
         if let Some([azimuth_deg, elevation_deg]) = params.shade_as {
             let shading_camera = voxcast_core::OrbitCamera { azimuth_deg, elevation_deg, ..camera };
             let radius = self.volume.world_half_extent().length();
@@ -482,7 +467,7 @@ mod tests {
                 rgba.extend(session.render_rows(params, y0, y1, system_clock).unwrap().0);
             }
             assert!(rgba == full.image.rgba, "{:?}", params.tf);
-            session.classifications
+            session.classified.made()
         };
         let skin = ViewParams { width: 20, height: 17, ..ViewParams::default() };
         assert_eq!(frame(&mut session, &skin), 1, "three bands, one classification");

@@ -162,7 +162,10 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
             format!(
                 "Shading on (headlight, Blinn–Phong 0.25/0.7/0.3/24), early termination 0.99, skip threshold 0, \
                  empty-space skipping on, RGBO u8; median over an orbit of {n} views (azimuth 30 + 360 i / {n}, \
-                 elevation 20) after one warm-up frame. *Frame*: wall time of `Prepared::new` + `render`. \
+                 elevation 20) after one warm-up frame. *Frame*: wall time of `Prepared::new` + `render`; the \
+                 classification of macrocells (made in the warm-up frame) is kept for the run's frames, as the \
+                 viewer's session and the server's volumes keep it while the transfer function's visible \
+                 entries stay the same. \
                  *Levoy, cached RGBO*: the frame with its RGBO volume already built (T1 excluded); \
                  *T1 every view*: plus T1, as a headlight needs (the Blinn half vector follows the viewer, so \
                  even a world-fixed light makes the RGBO volume view-dependent). *Msamples/s/core*: samples / \

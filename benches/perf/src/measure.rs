@@ -3,7 +3,8 @@
 use crate::machine::cpu_seconds;
 use std::time::Instant;
 use voxcast_core::{
-    Image, OrbitCamera, Pipeline, Prepared, RenderSettings, RenderStats, TransferFunction, Volume, system_clock,
+    Image, KeptClassification, OrbitCamera, Pipeline, Prepared, RenderSettings, RenderStats, TransferFunction, Volume,
+    system_clock,
 };
 
 /// `n` cameras orbiting the volume: azimuths `30 + 360 i / n` degrees at 20 degrees elevation
@@ -116,7 +117,9 @@ impl Run {
 }
 
 /// Renders one frame of `settings.pipeline` (Levoy: building the RGBO volume first, timed
-/// separately), returning its timings and image.
+/// separately), returning its timings and image. The frame leaps by `kept`'s classification of
+/// macrocells when its key is the frame's (else it classifies, within the frame's time, and keeps
+/// it), as the viewer's session and the server's volumes do.
 ///
 /// # Panics
 /// If the core rejects the inputs (the benchmark's scenes are all valid).
@@ -126,10 +129,11 @@ pub fn frame(
     tf: &TransferFunction,
     cam: &OrbitCamera,
     settings: &RenderSettings,
+    kept: &KeptClassification,
 ) -> (FrameTime, Image) {
     let cpu = || cpu_seconds().unwrap_or(0.0);
     let (cpu0, started) = (cpu(), Instant::now());
-    let prepared = Prepared::new(volume, tf, cam, settings).expect("valid scene");
+    let prepared = kept.apply(Prepared::new(volume, tf, cam, settings).expect("valid scene"));
     let (prepare, prepare_cpu) = (started.elapsed().as_secs_f64(), cpu() - cpu0);
     let cpu1 = cpu();
     let (t1, rgbo) = match settings.pipeline {
@@ -148,12 +152,14 @@ pub fn frame(
 }
 
 /// Renders every view of `cams` after one untimed warm-up frame of the first (which also builds
-/// the volume's macrocell ranges, cached per volume).
+/// the volume's macrocell ranges, cached per volume, and the run's classification of them, kept
+/// for its frames: the transfer function does not change during a run).
 #[must_use]
 pub fn run(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings, cams: &[OrbitCamera]) -> Run {
     let threads = if settings.parallel { rayon::current_num_threads() } else { 1 };
-    let (_, first) = frame(volume, tf, &cams[0], settings);
-    let frames = cams.iter().map(|cam| frame(volume, tf, cam, settings).0).collect();
+    let kept = KeptClassification::default();
+    let (_, first) = frame(volume, tf, &cams[0], settings, &kept);
+    let frames = cams.iter().map(|cam| frame(volume, tf, cam, settings, &kept).0).collect();
     Run { frames, threads, first }
 }
 

@@ -44,4 +44,16 @@ async fn a_fused_render_builds_only_the_macrocell_ranges() {
     let cells = voxcast_core::macrocell::MacroGrid::of(entry.volume.dims()).count();
     assert_eq!(entry.volume.cached_bytes(), cells * 16, "{} bytes cached", entry.volume.cached_bytes());
     assert_eq!(s.cache.stats().bytes, 0);
+    // The render's classification of macrocells is kept for the next of the same transfer
+    // function (another view, another step), and made anew for another.
+    assert_eq!((entry.classified.made(), entry.classified.byte_size()), (1, cells));
+    let again = get(&app, "/api/render?width=32&height=32&pipeline=fused&azimuth=70&step=0.7").await;
+    assert_eq!(again.status, StatusCode::OK);
+    assert_eq!(entry.classified.made(), 1);
+    let other = get(&app, "/api/render?width=32&height=32&pipeline=fused&preset=ramp").await;
+    assert_eq!(other.status, StatusCode::OK);
+    assert_eq!(entry.classified.made(), 2);
+    let plain = get(&app, "/api/render?width=32&height=32&pipeline=fused&azimuth=70&step=0.7&empty_space=off").await;
+    assert_eq!(plain.status, StatusCode::OK);
+    assert_eq!(entry.classified.made(), 2, "no leaping, nothing classified");
 }
