@@ -3,11 +3,14 @@
 # step 0.5): builds the viewer crate for wasm32 with and without SIMD (simd128) for Node, runs
 # web/bench-node.cjs on both, then the native example it is compared with. Honours
 # CARGO_TARGET_DIR; needs node and the pinned wasm-bindgen-cli (scripts/setup.sh installs it).
-#   scripts/wasm-bench.sh [repeats]
+# With `ceiling` as the second argument, the perf suite's ceiling variants on that scene instead
+# (per ray, per transparent and per shaded sample), in wasm with simd128 and natively.
+#   scripts/wasm-bench.sh [repeats] [ceiling]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target_dir=${CARGO_TARGET_DIR:-target}
 repeats=${1:-5}
+mode=${2:-}
 out="$target_dir/wasm-bench"
 for variant in plain simd; do
   flags=${RUSTFLAGS:-}
@@ -16,6 +19,7 @@ for variant in plain simd; do
   wasm-bindgen --target nodejs --out-dir "$out/$variant" "$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
 done
 for variant in plain simd; do
-  node web/bench-node.cjs "$PWD/$out/$variant/voxcast_web.js" "$repeats" "$variant"
+  if [ "$mode" = ceiling ] && [ "$variant" = plain ]; then continue; fi
+  node web/bench-node.cjs "$PWD/$out/$variant/voxcast_web.js" "$repeats" "$variant" $mode
 done
-cargo run --release --quiet -p voxcast-web --example native_bench -- "$repeats"
+cargo run --release --quiet -p voxcast-web --example native_bench -- "$repeats" $mode

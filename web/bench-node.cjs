@@ -1,8 +1,17 @@
 // Single-thread wasm in Node (V8, the engine of Chromium) on the browser benchmark's scene: the
 // samples per second web/static/bench.html reports for one worker, without a browser.
-// node web/bench-node.cjs PKG_DIR/voxcast_web.js [repeats] [label]   (see scripts/wasm-bench.sh)
+// node web/bench-node.cjs PKG_DIR/voxcast_web.js [repeats] [label] [ceiling]   (see scripts/wasm-bench.sh)
+// With `ceiling`: the perf suite's ceiling variants on the same scene (voxcast_web::bench::ceiling_run).
 const pkg = require(process.argv[2]);
 const repeats = Number(process.argv[3] || 5);
+if (process.argv[5] === 'ceiling') {
+  for (const r of JSON.parse(pkg.ceiling_run(repeats))) {
+    console.log(`wasm ${process.argv[4] || ''} ceiling ${r.name}: ${(r.seconds * 1e3).toFixed(1)} ms (best of ${repeats}), `
+      + `${r.rays} rays, ${r.samples} samples, ${r.shaded} shaded: ${(r.seconds * 1e9 / Math.max(1, r.rays)).toFixed(1)} ns a ray, `
+      + `${(r.seconds * 1e9 / Math.max(1, r.samples)).toFixed(2)} ns a sample`);
+  }
+  process.exit(0);
+}
 const e = pkg.Engine.phantom();
 for (const p of ['fused', 'levoy']) {
   const params = pkg.bench_params(p);

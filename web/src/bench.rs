@@ -31,3 +31,107 @@ pub fn bench_params(pipeline: &str) -> ViewParams {
         ..ViewParams::default()
     }
 }
+
+/// The variants of the perf suite's ceiling section (`voxcast-perf --only ceiling`) on the
+/// benchmark scene, fused: the benchmark view itself; *rays only* (opacity 0, every macrocell
+/// leapt: set-up and walk); *transparent* (opacity 0, leaping off: every sample skipped at the
+/// first test); *shaded* (a faint uniform opacity, leaping off: every sample shaded and
+/// composited, no ray terminates); and *shaded, no highlight* (the same with specular 0: no
+/// `powf`). Timed in wasm and natively, they split the wasm-over-native
+/// ratio into per-ray and per-sample parts.
+#[must_use]
+pub fn ceiling_params(side: u32) -> Vec<(&'static str, ViewParams)> {
+    use voxcast_core::{ColourPoint, OpacityPoint, TransferFunction};
+    let flat = |alpha: f32| TransferFunction {
+        colour: vec![ColourPoint { x: 0.0, rgb: [1.0, 1.0, 1.0] }],
+        opacity: vec![OpacityPoint { x: 0.0, alpha }],
+        gradient_opacity: None,
+    };
+    let goal = ViewParams { width: side, height: side, ..bench_params("fused") };
+    vec![
+        ("benchmark view", goal.clone()),
+        ("rays only", ViewParams { tf: flat(0.0), ..goal.clone() }),
+        ("transparent samples", ViewParams { tf: flat(0.0), empty_space_skipping: false, ..goal.clone() }),
+        ("shaded samples", ViewParams { tf: flat(1e-4), empty_space_skipping: false, ..goal.clone() }),
+        (
+            "shaded samples, no highlight",
+            ViewParams { tf: flat(1e-4), empty_space_skipping: false, specular: 0.0, ..goal },
+        ),
+    ]
+}
+
+/// Best-of-`repeats` ray-casting seconds (the core's clock), rays and samples taken of each
+/// [`ceiling_params`] variant (`side` pixels square) on `session`, after one warm-up frame each: what
+/// `web/bench-node.cjs ... ceiling` prints in wasm and `native_bench ceiling` natively.
+#[must_use]
+pub fn ceiling_run(session: &mut Session, side: u32, repeats: usize, clock: voxcast_core::Clock) -> Vec<CeilingRow> {
+    ceiling_params(side)
+        .into_iter()
+        .map(|(name, params)| {
+            let mut frame = || session.render_rows(&params, 0, params.height, clock).map(|(_, s)| s.stats);
+            let mut row = CeilingRow { name, seconds: f64::INFINITY, rays: 0, samples: 0, shaded: 0 };
+            if frame().is_err() {
+                return row;
+            }
+            for _ in 0..repeats.max(1) {
+                if let Ok(s) = frame() {
+                    row = CeilingRow {
+                        seconds: row.seconds.min(s.render_seconds),
+                        rays: s.rays,
+                        samples: s.samples,
+                        shaded: s.samples_shaded,
+                        ..row
+                    };
+                }
+            }
+            row
+        })
+        .collect()
+}
+
+/// One variant's result of [`ceiling_run`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct CeilingRow {
+    pub name: &'static str,
+    pub seconds: f64,
+    pub rays: u64,
+    pub samples: u64,
+    pub shaded: u64,
+}
+
+impl CeilingRow {
+    /// Nanoseconds a ray (for *rays only*) and a sample taken (for the dense variants).
+    #[must_use]
+    pub fn ns_per_ray(&self) -> f64 {
+        self.seconds * 1e9 / self.rays.max(1) as f64
+    }
+
+    #[must_use]
+    pub fn ns_per_sample(&self) -> f64 {
+        self.seconds * 1e9 / self.samples.max(1) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use voxcast_core::procedural::head_phantom;
+
+    #[test]
+    fn the_ceiling_variants_isolate_rays_transparent_samples_and_shaded_samples() {
+        let mut session = Session::new(head_phantom([32, 32, 16]), "phantom", vec![]);
+        let rows = ceiling_run(&mut session, 48, 1, voxcast_core::system_clock);
+        let names: Vec<&str> = rows.iter().map(|r| r.name).collect();
+        assert_eq!(
+            names,
+            ["benchmark view", "rays only", "transparent samples", "shaded samples", "shaded samples, no highlight"]
+        );
+        let [view, rays, transparent, shaded, plain] = &rows[..] else { unreachable!() };
+        assert!(rows.iter().all(|r| r.seconds.is_finite() && r.rays == view.rays && r.rays > 0), "{rows:?}");
+        assert!(view.shaded > 0 && view.samples > view.shaded, "{view:?}");
+        assert_eq!((rays.samples, rays.shaded), (0, 0), "everything leapt");
+        assert!(transparent.samples > view.samples && transparent.shaded == 0, "{transparent:?}");
+        assert_eq!((shaded.samples, shaded.shaded), (transparent.samples, transparent.samples), "every sample shaded");
+        assert_eq!((plain.samples, plain.shaded), (shaded.samples, shaded.shaded));
+    }
+}

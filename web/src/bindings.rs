@@ -202,6 +202,13 @@ pub fn step_range() -> Vec<f32> {
     vec![STEP_RANGE.0, STEP_RANGE.1]
 }
 
+/// [`bench::ceiling_run`] on the embedded phantom, as JSON (`web/bench-node.cjs ... ceiling`).
+#[wasm_bindgen]
+pub fn ceiling_run(repeats: usize) -> String {
+    let mut session = bench::phantom_session();
+    serde_json::to_string(&bench::ceiling_run(&mut session, bench::BENCH_SIDE, repeats, clock)).unwrap_or_default()
+}
+
 /// The benchmark's view (head phantom, 512x512, step 0.5) for `pipeline`, as JSON.
 #[wasm_bindgen]
 pub fn bench_params(pipeline: &str) -> String {
