@@ -6,7 +6,8 @@
 //! ```
 //!
 //! `key=value` overrides: `ess=0|1`, `simd=0|1`, `parallel=0|1`, `size=N`, `step=S`,
-//! `path=sse2|avx2|avx512` (SIMD path), `recon=eq6|central|...`, `tf=ct-skin|ct-bone|...`. Prints the median
+//! `path=sse2|avx2|avx512` (SIMD path), `recon=eq6|central|...`, `tf=ct-skin|ct-bone|...`,
+//! `mode=composite|mip|minip|average|isosurface`. Prints the median
 //! wall time per frame, a hash of the image and the frame's counters.
 
 use std::path::Path;
@@ -31,6 +32,7 @@ fn main() {
             "path" => s.simd_path = Some(voxcast_core::SimdPath::from_name(v).expect("path: sse2, avx2 or avx512")),
             "recon" => s.reconstruction = voxcast_core::Reconstruction::from_name(v).expect("recon"),
             "tf" => preset = Preset::from_name(v).expect("tf: a preset name"),
+            "mode" => s.mode = voxcast_core::RenderMode::from_name(v).expect("mode: a render mode"),
             other => panic!("unknown key {other}"),
         }
     }
