@@ -201,6 +201,8 @@ test('a dropped NRRD file renders', async () => {
 });
 
 test('the benchmark page reports wasm samples per second', async () => {
+  // The viewer tab's own workers would share the two cores with the benchmark's.
+  await page.goto('about:blank');
   const bench = await browser.newPage();
   bench.on('pageerror', (e) => consoleErrors.push(`bench page error: ${e.message}`));
   await bench.goto(`${base}/bench.html?repeats=2`);
