@@ -138,8 +138,8 @@ impl Walk {
 /// here, so a leap through open air takes a run per `2 * MAX_REACH - 1` macrocells at most).
 pub const MAX_REACH: u8 = 8;
 
-/// Everything a scalar classification ([`EmptySpace::classify_bound`]) depends on besides the
-/// macrocell ranges it reads: which table entries are visible (opacity above the skip
+/// Everything a scalar classification ([`EmptySpace::classify_bound`]) depends on: the macrocell
+/// ranges it reads (by their fingerprint), which table entries are visible (opacity above the skip
 /// threshold), how values map to entries, and the reconstruction's value bound. Frames with equal
 /// keys over the same ranges classify identically, so a caller that renders one volume frame
 /// after frame (the web viewer, band by band) may keep the classification
@@ -147,8 +147,10 @@ pub const MAX_REACH: u8 = 8;
 /// visibility alone keeps the key.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ClassKey {
-    /// The ranges read: the grid and whether they are the prefiltered B-spline coefficients'.
+    /// The ranges read: the grid, their fingerprint ([`MinMax::fingerprint`]) and whether they
+    /// are the prefiltered B-spline coefficients'.
     pub grid: MacroGrid,
+    pub ranges: u64,
     pub coefficients: bool,
     /// Bits of the value-to-entry map (`lo`, `scale`) and of the bound's overshoot; the apron.
     mapping: [u32; 3],
@@ -167,6 +169,7 @@ impl ClassKey {
         }
         Self {
             grid: minmax.grid,
+            ranges: minmax.fingerprint,
             coefficients,
             mapping: [lut.lo.to_bits(), lut.scale.to_bits(), bound.overshoot.to_bits()],
             apron: bound.apron,

@@ -56,6 +56,23 @@ pub struct MinMax {
     /// `(min, max)` over each macrocell's voxels, without and with a one-voxel apron.
     pub range: Vec<(f32, f32)>,
     pub range_apron: Vec<(f32, f32)>,
+    /// A 64-bit hash (FNV-1a) of the grid and of every range's bits: equal ranges have equal
+    /// fingerprints, so a classification kept under a key that holds it is never taken for
+    /// another volume's (`empty_space::ClassKey`).
+    pub fingerprint: u64,
+}
+
+impl MinMax {
+    /// The ranges of `grid`'s macrocells, with their fingerprint.
+    #[must_use]
+    pub fn from_ranges(grid: MacroGrid, range: Vec<(f32, f32)>, range_apron: Vec<(f32, f32)>) -> Self {
+        let words = grid.cells.iter().map(|&n| n as u64).chain([grid.size as u64]);
+        let bits =
+            range.iter().chain(&range_apron).flat_map(|&(lo, hi)| [u64::from(lo.to_bits()), u64::from(hi.to_bits())]);
+        let fingerprint =
+            words.chain(bits).fold(0xcbf2_9ce4_8422_2325u64, |h, w| (h ^ w).wrapping_mul(0x100_0000_01b3));
+        Self { grid, range, range_apron, fingerprint }
+    }
 }
 
 /// `(min, max)` of `value(linear index)` over each macrocell's voxels

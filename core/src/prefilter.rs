@@ -70,8 +70,7 @@ impl BSplineCoefficients {
         prefilter(&mut coefficients, dims);
         let c = &coefficients;
         let grid = MacroGrid::of(dims);
-        let macrocells =
-            MinMax { grid, range: ranges(dims, grid, 0, |i| c[i]), range_apron: ranges(dims, grid, 1, |i| c[i]) };
+        let macrocells = MinMax::from_ranges(grid, ranges(dims, grid, 0, |i| c[i]), ranges(dims, grid, 1, |i| c[i]));
         Self { dims, coefficients, macrocells }
     }
 

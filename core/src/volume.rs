@@ -397,6 +397,6 @@ impl MinMax {
             VoxelData::U16(d) => (ranges(dims, g, 0, |i| d[i].to_f32()), ranges(dims, g, 1, |i| d[i].to_f32())),
             VoxelData::F32(d) => (ranges(dims, g, 0, |i| d[i]), ranges(dims, g, 1, |i| d[i])),
         };
-        Self { grid: g, range, range_apron }
+        Self::from_ranges(g, range, range_apron)
     }
 }

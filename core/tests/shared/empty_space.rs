@@ -154,6 +154,28 @@ both! {
             assert_eq!(plain.image, given.image);
             assert_eq!((plain.stats.samples, plain.stats.samples_leapt), (given.stats.samples, given.stats.samples_leapt));
         }
+        // Another volume of the same dims and value range (the phantom with a block of its air
+        // made dense): its ranges differ, so the kept classification, which would leap the
+        // block, is not taken for it.
+        let mut voxels = match volume.data() {
+            VoxelData::F32(d) => d.clone(),
+            VoxelData::U8(d) => d.iter().map(|&v| f32::from(v)).collect(),
+            VoxelData::U16(d) => d.iter().map(|&v| f32::from(v)).collect(),
+        };
+        let dims = volume.dims();
+        let (lo, hi) = volume.value_range();
+        for (i, v) in voxels.iter_mut().enumerate() {
+            let (x, y, z) = (i % dims[0], i / dims[0] % dims[1], i / (dims[0] * dims[1]));
+            if x < 6 && y < 6 && z < 6 {
+                *v = hi;
+            }
+        }
+        let other = Volume::new(dims, volume.spacing().to_array(), VoxelData::F32(voxels)).unwrap();
+        assert_eq!(other.value_range(), (lo, hi));
+        let plain = Prepared::new(&other, &skin, &cam, &s).unwrap().render(None, system_clock).unwrap();
+        let given = Prepared::new(&other, &skin, &cam, &s).unwrap().with_empty_space(kept.clone());
+        assert_ne!(given.class_key(), Some(kept.0.clone()), "another volume's ranges, another key");
+        assert_eq!(plain.image, given.render(None, system_clock).unwrap().image);
         // Nothing to classify with leaping off.
         let off = RenderSettings { empty_space_skipping: false, ..s };
         assert!(Prepared::new(&volume, &skin, &cam, &off).unwrap().classify().is_none());
@@ -342,7 +364,7 @@ fn minmax_of_size(volume: &Volume, size: usize) -> MinMax {
         VoxelData::U16(d) => f32::from(d[i]),
         VoxelData::F32(d) => d[i],
     };
-    MinMax { grid, range: ranges(dims, grid, 0, value), range_apron: ranges(dims, grid, 1, value) }
+    MinMax::from_ranges(grid, ranges(dims, grid, 0, value), ranges(dims, grid, 1, value))
 }
 
 /// The plain definition of [`ranges`]: per macrocell, every voxel of its box, one by one.
