@@ -147,9 +147,8 @@ pub const MAX_REACH: u8 = 8;
 /// visibility alone keeps the key.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ClassKey {
-    /// The ranges read: the grid, their fingerprint ([`MinMax::fingerprint`]) and whether they
-    /// are the prefiltered B-spline coefficients'.
-    pub grid: MacroGrid,
+    /// The ranges read: their fingerprint ([`MinMax::fingerprint`], which covers the grid) and
+    /// whether they are the prefiltered B-spline coefficients'.
     pub ranges: u64,
     pub coefficients: bool,
     /// Bits of the value-to-entry map (`lo`, `scale`) and of the bound's overshoot; the apron.
@@ -168,7 +167,6 @@ impl ClassKey {
             visible[i / 64] |= u64::from(lut.entry(i).alpha > skip_threshold) << (i % 64);
         }
         Self {
-            grid: minmax.grid,
             ranges: minmax.fingerprint,
             coefficients,
             mapping: [lut.lo.to_bits(), lut.scale.to_bits(), bound.overshoot.to_bits()],
@@ -279,12 +277,6 @@ impl EmptySpace {
     #[must_use]
     pub fn from_empty(grid: MacroGrid, empty: &[bool]) -> Self {
         Self { grid, reach: reach_map(grid.cells, empty) }
-    }
-
-    /// The macrocell grid classified.
-    #[must_use]
-    pub fn grid(&self) -> MacroGrid {
-        self.grid
     }
 
     /// Whether macrocell `b` is empty.

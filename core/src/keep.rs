@@ -29,7 +29,7 @@ impl KeptClassification {
         let classified = match kept {
             Some(c) => c,
             None => {
-                let Some(c) = prepared.classify() else { return prepared };
+                let c = prepared.classify_under(key);
                 self.made.fetch_add(1, Ordering::Relaxed);
                 *lock() = Some(c.clone());
                 c

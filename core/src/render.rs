@@ -323,15 +323,18 @@ impl<'a> Prepared<'a> {
     /// a classification of the same key), for a caller to keep: `None` when it classifies none.
     #[must_use]
     pub fn classify(&self) -> Option<Classified> {
-        self.class_key().map(|key| {
-            let es = EmptySpace::classify_keyed(
-                self.scalar_ranges().0,
-                &self.lut,
-                &key,
-                self.settings.reconstruction.value_bound(),
-            );
-            std::sync::Arc::new((key, es))
-        })
+        self.class_key().map(|key| self.classify_under(key))
+    }
+
+    /// This frame's classification under `key` (its [`Prepared::class_key`]).
+    pub(crate) fn classify_under(&self, key: ClassKey) -> Classified {
+        let es = EmptySpace::classify_keyed(
+            self.scalar_ranges().0,
+            &self.lut,
+            &key,
+            self.settings.reconstruction.value_bound(),
+        );
+        std::sync::Arc::new((key, es))
     }
 
     /// This frame, leaping by `classified` when its key is this frame's (else it classifies
@@ -404,13 +407,8 @@ impl<'a> Prepared<'a> {
                 let empty = match (self.class_key(), &self.classified) {
                     (Some(key), Some(kept)) if kept.0 == key => Some(&kept.1),
                     (Some(key), _) => {
-                        own = EmptySpace::classify_keyed(
-                            self.scalar_ranges().0,
-                            &self.lut,
-                            &key,
-                            s.reconstruction.value_bound(),
-                        );
-                        Some(&own)
+                        own = self.classify_under(key);
+                        Some(&own.1)
                     }
                     (None, _) => None,
                 };

@@ -59,6 +59,17 @@ pub const LUT_SIZE: usize = 1024;
 pub const MAX_POINTS: usize = 256;
 
 impl TransferFunction {
+    /// White at opacity `alpha` for every value, no gradient opacity (the perf suite's and the
+    /// browser benchmark's uniform variants).
+    #[must_use]
+    pub fn uniform(alpha: f32) -> Self {
+        Self {
+            colour: vec![ColourPoint { x: 0.0, rgb: [1.0, 1.0, 1.0] }],
+            opacity: vec![OpacityPoint { x: 0.0, alpha }],
+            gradient_opacity: None,
+        }
+    }
+
     /// Checks ranges and ordering; every renderer calls this before baking.
     pub fn validate(&self) -> Result<(), TransferError> {
         fn unit(list: &'static str, index: usize, field: &'static str, v: f32) -> Result<(), TransferError> {

@@ -41,12 +41,7 @@ pub fn bench_params(pipeline: &str) -> ViewParams {
 /// ratio into per-ray and per-sample parts.
 #[must_use]
 pub fn ceiling_params(side: u32) -> Vec<(&'static str, ViewParams)> {
-    use voxcast_core::{ColourPoint, OpacityPoint, TransferFunction};
-    let flat = |alpha: f32| TransferFunction {
-        colour: vec![ColourPoint { x: 0.0, rgb: [1.0, 1.0, 1.0] }],
-        opacity: vec![OpacityPoint { x: 0.0, alpha }],
-        gradient_opacity: None,
-    };
+    let flat = voxcast_core::TransferFunction::uniform;
     let goal = ViewParams { width: side, height: side, ..bench_params("fused") };
     vec![
         ("benchmark view", goal.clone()),

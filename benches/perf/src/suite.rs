@@ -853,16 +853,11 @@ pub fn simd_paths(cfg: &Config, sources: &[Source]) -> String {
 /// what is left per ray in the goal frame once its samples are paid for. The ceilings of the goal
 /// rows follow from these measured unit costs.
 pub fn ceiling(cfg: &Config, sources: &[Source]) -> String {
-    use voxcast_core::{ColourPoint, OpacityPoint};
     let src = &sources[0];
     let cams = orbit(cfg.short_frames);
     let (size, step) = (cfg.sizes[0], if cfg.quick { 1.0 } else { 0.5 });
     let rounds = if cfg.quick { 1 } else { 3 };
-    let flat = |alpha: f32| TransferFunction {
-        colour: vec![ColourPoint { x: 0.0, rgb: [1.0, 1.0, 1.0] }],
-        opacity: vec![OpacityPoint { x: 0.0, alpha }],
-        gradient_opacity: None,
-    };
+    let flat = TransferFunction::uniform;
     let goal = RenderSettings { parallel: false, ..settings(size, step, Pipeline::Fused) };
     let no_ess = RenderSettings { empty_space_skipping: false, ..goal };
     // A faint, uniform opacity: every sample visible and shaded, no ray reaches 0.99.
