@@ -1,5 +1,8 @@
-//! Lane arithmetic shared by the batch kernels and the lookup table: below both (it knows only
-//! glam).
+//! Lane arithmetic shared by the batch kernels, the lookup table and shading: below all of them
+//! (it knows only glam). [`F32s`] is the `N`-lane type of the wide paths ([`crate::wide`]).
+
+// Lane loops index several arrays by the lane in one body; iterator chains would hide that.
+#![allow(clippy::needless_range_loop)]
 
 use glam::Vec4;
 
@@ -21,3 +24,148 @@ pub fn whole_lanes(t: Vec4) -> [usize; LANES] {
     const TWO_23: f32 = 8_388_608.0;
     (t + Vec4::splat(TWO_23)).to_array().map(|v| (v.to_bits() - TWO_23.to_bits()) as usize)
 }
+
+/// `N` `f32` lanes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct F32s<const N: usize>(pub [f32; N]);
+
+impl<const N: usize> F32s<N> {
+    #[inline(always)]
+    #[must_use]
+    pub fn splat(v: f32) -> Self {
+        Self([v; N])
+    }
+
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f32, f32) -> f32) -> Self {
+        let mut out = [0.0; N];
+        for l in 0..N {
+            out[l] = f(self.0[l], o.0[l]);
+        }
+        Self(out)
+    }
+
+    /// `self > o ? self : o` per lane (SSE's `maxps` and glam's `Vec4::max`).
+    #[inline(always)]
+    #[must_use]
+    pub fn max(self, o: Self) -> Self {
+        self.zip(o, |a, b| if a > b { a } else { b })
+    }
+
+    /// `self < o ? self : o` per lane (SSE's `minps` and glam's `Vec4::min`).
+    #[inline(always)]
+    #[must_use]
+    pub fn min(self, o: Self) -> Self {
+        self.zip(o, |a, b| if a < b { a } else { b })
+    }
+
+    /// Truncation of values in `[0, 2^23)`, exact: `r = (v + 2^23) - 2^23` is `v` rounded to
+    /// a whole number, one less where that rounded up. Four vector instructions, where `as i32`
+    /// (saturating) does not vectorise well.
+    #[inline(always)]
+    #[must_use]
+    pub fn trunc_small(self) -> Self {
+        const TWO_23: f32 = 8_388_608.0;
+        let mut out = [0.0; N];
+        for l in 0..N {
+            let v = self.0[l];
+            let r = (v + TWO_23) - TWO_23;
+            out[l] = if r > v { r - 1.0 } else { r };
+        }
+        Self(out)
+    }
+
+    /// The integers of lanes holding whole numbers in `[0, 2^23)`, as [`crate::lanes::whole_lanes`].
+    #[inline(always)]
+    #[must_use]
+    pub fn whole(self) -> [u32; N] {
+        const TWO_23: f32 = 8_388_608.0;
+        let mut out = [0; N];
+        for l in 0..N {
+            out[l] = (self.0[l] + TWO_23).to_bits() - TWO_23.to_bits();
+        }
+        out
+    }
+}
+
+impl<const N: usize> std::ops::Add for F32s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.zip(o, |a, b| a + b)
+    }
+}
+
+impl<const N: usize> std::ops::Sub for F32s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self.zip(o, |a, b| a - b)
+    }
+}
+
+impl<const N: usize> std::ops::Mul for F32s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.zip(o, |a, b| a * b)
+    }
+}
+
+impl<const N: usize> std::ops::Div for F32s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        self.zip(o, |a, b| a / b)
+    }
+}
+
+impl<const N: usize> F32s<N> {
+    /// `f32::sqrt` per lane (correctly rounded, as the scalar one).
+    #[inline(always)]
+    #[must_use]
+    pub fn sqrt(self) -> Self {
+        let mut out = self.0;
+        for v in &mut out {
+            *v = v.sqrt();
+        }
+        Self(out)
+    }
+
+    /// `f32::abs` per lane.
+    #[inline(always)]
+    #[must_use]
+    pub fn abs(self) -> Self {
+        let mut out = self.0;
+        for v in &mut out {
+            *v = v.abs();
+        }
+        Self(out)
+    }
+
+    /// Per lane `a` where `mask` is set, else `b`.
+    #[inline(always)]
+    #[must_use]
+    pub fn select(mask: [bool; N], a: Self, b: Self) -> Self {
+        let mut out = [0.0; N];
+        for l in 0..N {
+            out[l] = if mask[l] { a.0[l] } else { b.0[l] };
+        }
+        Self(out)
+    }
+
+    /// Lane `lane` of three lane vectors, as a `Vec3`.
+    #[inline(always)]
+    #[must_use]
+    pub fn lane3(v: &[Self; 3], lane: usize) -> glam::Vec3 {
+        glam::Vec3::new(v[0].0[lane], v[1].0[lane], v[2].0[lane])
+    }
+}
+
+/// `a + t (b - a)` per lane.
+#[inline(always)]
+#[must_use]
+pub fn lerp_n<const N: usize>(a: F32s<N>, b: F32s<N>, t: F32s<N>) -> F32s<N> {
+    a + t * (b - a)
+}
+

@@ -29,6 +29,7 @@
 use crate::batch::{Cells4, LANES, Located4};
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Grid, Interp, Lattice, lerp};
+use crate::wide::{CellsN, F32s, lerp_n};
 use crate::volume::Voxel;
 use glam::{Vec3, Vec4};
 
@@ -165,6 +166,33 @@ pub(crate) trait TrilinearValued: Reconstruct {
     /// The gradient of a sample from its located cell, corner values and interpolation (one
     /// lane of [`crate::wide::CellsN`]), equal to `grad` of that sample's `value`.
     fn grad_parts<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, cell: &Cell, it: &Interp) -> Vec3;
+    /// The gradients of `N` cells on lanes ([`crate::wide::CellsN`]), each lane in `needed`
+    /// equal to `grad_parts` of that lane bit for bit (the other lanes' are unspecified). This
+    /// default takes the needed lanes one by one; methods override it where lanes pay.
+    #[inline(always)]
+    fn grad_n<T: Voxel, const N: usize>(grid: &Grid<'_, T>, cells: &CellsN<N>, needed: &[bool; N]) -> [F32s<N>; 3] {
+        grad_lane_by_lane::<Self, T, N>(grid, cells, needed)
+    }
+}
+
+/// [`TrilinearValued::grad_n`] of the needed lanes one by one, by `R::grad_parts`.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
+fn grad_lane_by_lane<R: TrilinearValued + ?Sized, T: Voxel, const N: usize>(
+    grid: &Grid<'_, T>,
+    cells: &CellsN<N>,
+    needed: &[bool; N],
+) -> [F32s<N>; 3] {
+    let mut g = [F32s::splat(0.0); 3];
+    for lane in 0..N {
+        if needed[lane] {
+            let (at, cell, it) = cells.lane(lane);
+            for (axis, v) in g.iter_mut().zip(R::grad_parts(grid, &at, &cell, &it).to_array()) {
+                axis.0[lane] = v;
+            }
+        }
+    }
+    g
 }
 
 #[derive(Debug)]
@@ -203,6 +231,17 @@ impl TrilinearValued for Eq6 {
     fn grad_parts<T: Voxel>(_: &Grid<'_, T>, _: &CellIndex, cell: &Cell, it: &Interp) -> Vec3 {
         cell.grad_from(it)
     }
+    /// [`Cell::grad_from`] on every lane: its 5 lerps and 6 subtractions, in its order.
+    #[inline(always)]
+    fn grad_n<T: Voxel, const N: usize>(_: &Grid<'_, T>, cells: &CellsN<N>, _: &[bool; N]) -> [F32s<N>; 3] {
+        let (c, f) = (&cells.c, &cells.at.f);
+        let [e00, e10, e01, e11] = cells.edges;
+        let gz = cells.faces[1] - cells.faces[0];
+        let gy = lerp_n(e10, e11, f[2]) - lerp_n(e00, e01, f[2]);
+        let (d00, d10, d01, d11) = (c[1] - c[0], c[3] - c[2], c[5] - c[4], c[7] - c[6]);
+        let gx = lerp_n(lerp_n(d00, d10, f[1]), lerp_n(d01, d11, f[1]), f[2]);
+        [gx, gy, gz]
+    }
 }
 
 impl Reconstruct for Central {
@@ -228,7 +267,62 @@ impl TrilinearValued for Central {
     fn grad_parts<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, cell: &Cell, _: &Interp) -> Vec3 {
         central_from_cell(grid, at, &cell.c)
     }
+    /// [`central_from_cell`] on lanes: the 24 outer neighbours are read for the needed lanes
+    /// only, the differences and the 21 lerps run on all lanes, in its order.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
+    fn grad_n<T: Voxel, const N: usize>(grid: &Grid<'_, T>, cells: &CellsN<N>, needed: &[bool; N]) -> [F32s<N>; 3] {
+        let (lattice, at) = (&grid.lattice, &cells.at);
+        let corners = at.corners();
+        let f = &at.f;
+        let mut g = [F32s::splat(0.0); 3];
+        for (a, g) in g.iter_mut().enumerate() {
+            let (n, s, bit) = (lattice.dims[a], lattice.stride(a), 1 << a);
+            // The one-sided differences at border voxels, per lane.
+            let (mut before, mut before_scale) = ([0; N], [1.0; N]);
+            let (mut after, mut after_scale) = ([0; N], [1.0; N]);
+            for l in 0..N {
+                let i = at.ijk[a][l] as usize;
+                if i > 0 {
+                    (before[l], before_scale[l]) = (s, 0.5);
+                }
+                if i + 2 < n {
+                    (after[l], after_scale[l]) = (s, 0.5);
+                }
+            }
+            let mut edges = [F32s::splat(0.0); 4];
+            for (edge, &e) in edges.iter_mut().zip(&CENTRAL_NEAR[a]) {
+                let (mut outer_before, mut outer_after) = ([0.0; N], [0.0; N]);
+                for l in 0..N {
+                    if needed[l] {
+                        outer_before[l] = grid.at_index(corners[e][l] as usize - before[l]);
+                        outer_after[l] = grid.at_index(corners[e | bit][l] as usize + after[l]);
+                    }
+                }
+                *edge = lerp_n(
+                    (cells.c[e | bit] - F32s(outer_before)) * F32s(before_scale),
+                    (F32s(outer_after) - cells.c[e]) * F32s(after_scale),
+                    f[a],
+                );
+            }
+            let (u, v) = CENTRAL_ACROSS[a];
+            let bilerp = lerp_n(lerp_n(edges[0], edges[1], f[u]), lerp_n(edges[2], edges[3], f[u]), f[v]);
+            let mut out = [0.0; N];
+            for l in 0..N {
+                out[l] = if at.d[a][l] == 0 { 0.0 } else { bilerp.0[l] };
+            }
+            *g = F32s(out);
+        }
+        g
+    }
 }
+
+/// The near corners of the four edges along each axis (their far corners add the axis bit),
+/// ordered so that the bilinear interpolation of [`central_from_cell`] runs over the two other
+/// axes ([`CENTRAL_ACROSS`]) in order.
+const CENTRAL_NEAR: [[usize; 4]; 3] = [[0, 2, 4, 6], [0, 1, 4, 5], [0, 1, 2, 3]];
+/// The two axes across each axis's edges, in the order their lerps run.
+const CENTRAL_ACROSS: [(usize, usize); 3] = [(1, 2), (0, 2), (0, 1)];
 
 /// Central differences (eq. 3, one-sided at border voxels) at the eight corners of `p`'s cell,
 /// interpolated trilinearly; 0 along a face normal in the outer half voxel.
@@ -245,9 +339,6 @@ pub fn central_interpolated<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> Vec3 {
 /// half voxel, one voxel) the component is 0.
 #[inline(always)]
 fn central_from_cell<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, c: &[f32; 8]) -> Vec3 {
-    // The near corners of the four edges along each axis (their far corners add the axis bit),
-    // ordered so that the bilinear interpolation below runs over the two other axes in order.
-    const NEAR: [[usize; 4]; 3] = [[0, 2, 4, 6], [0, 1, 4, 5], [0, 1, 2, 3]];
     let lattice = &grid.lattice;
     let corners = at.corners();
     let f = at.f;
@@ -258,10 +349,10 @@ fn central_from_cell<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, c: &[f32; 8])
         let (before, before_scale) = if i > 0 { (s, 0.5) } else { (0, 1.0) };
         let (after, after_scale) = if i + 2 < n { (s, 0.5) } else { (0, 1.0) };
         let bit = 1 << a;
-        let near = lanes(NEAR[a], |e| c[e]);
-        let far = lanes(NEAR[a], |e| c[e | bit]);
-        let before = lanes(NEAR[a], |e| grid.at_index(corners[e] - before));
-        let after = lanes(NEAR[a], |e| grid.at_index(corners[e | bit] + after));
+        let near = lanes(CENTRAL_NEAR[a], |e| c[e]);
+        let far = lanes(CENTRAL_NEAR[a], |e| c[e | bit]);
+        let before = lanes(CENTRAL_NEAR[a], |e| grid.at_index(corners[e] - before));
+        let after = lanes(CENTRAL_NEAR[a], |e| grid.at_index(corners[e | bit] + after));
         // Central differences at the near and the far corner of each edge, lerped along it.
         crate::lanes::lerp4((far - before) * before_scale, (after - near) * after_scale, Vec4::splat(f[a]))
     };
@@ -465,4 +556,55 @@ pub fn cubic_value_grad_on<T: Voxel>(
     let grid = Grid::on_lattice(data, *lattice);
     let at = lattice.locate(p);
     (cubic_value(&grid, &at, catmull_rom, mirror), cubic_grad(&grid, &at, catmull_rom, mirror))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::procedural::head_phantom;
+    use crate::volume::VoxelData;
+
+    /// `R::grad_n` against `R::grad_parts` of each needed lane, bit for bit, on rays that start
+    /// and end outside the volume (its clamps and border rules), in volumes as thin as two voxels.
+    fn lanes_are_lane_by_lane<R: TrilinearValued, const N: usize>(dims: [usize; 3], seed: u32) {
+        let volume = head_phantom(dims);
+        let VoxelData::U8(data) = volume.data() else { panic!("the phantom is u8") };
+        let grid = Grid::new(&volume, data);
+        let mut state = seed;
+        let mut unit = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            (state >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let size = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32);
+        for _ in 0..200 {
+            let start = Vec3::new(unit(), unit(), unit()) * (size + 4.0) - 2.0;
+            let delta = (Vec3::new(unit(), unit(), unit()) - 0.5) * 1.5;
+            let ray = RaySegment { start, delta, samples: 64 };
+            let cells = CellsN::<N>::gather(data, &grid.lattice, &ray, (unit() * 40.0) as u32);
+            let needed: [bool; N] = std::array::from_fn(|_| unit() < 0.6);
+            for needed in [[true; N], needed] {
+                let g = R::grad_n(&grid, &cells, &needed);
+                for lane in (0..N).filter(|&l| needed[l]) {
+                    let (at, cell, it) = cells.lane(lane);
+                    let want = R::grad_parts(&grid, &at, &cell, &it);
+                    let got = Vec3::new(g[0].0[lane], g[1].0[lane], g[2].0[lane]);
+                    assert_eq!(got.to_array().map(f32::to_bits), want.to_array().map(f32::to_bits), "{at:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn gradients_on_lanes_are_the_gradients_lane_by_lane() {
+        for (dims, seed) in [([23, 19, 11], 1), ([2, 9, 3], 2), ([5, 2, 2], 3)] {
+            lanes_are_lane_by_lane::<Eq6, 4>(dims, seed);
+            lanes_are_lane_by_lane::<Eq6, 8>(dims, seed);
+            lanes_are_lane_by_lane::<Eq6, 16>(dims, seed);
+            lanes_are_lane_by_lane::<Central, 4>(dims, seed);
+            lanes_are_lane_by_lane::<Central, 8>(dims, seed);
+            lanes_are_lane_by_lane::<Central, 16>(dims, seed);
+        }
+    }
 }

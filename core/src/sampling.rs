@@ -22,6 +22,7 @@
 //! (a NaN coordinate clamps to 0). Gradients returned here are in value units per **voxel**;
 //! [`Grid::grad_to_world`] divides by the spacing.
 
+use crate::lanes::F32s;
 use crate::volume::{Volume, Voxel};
 use glam::Vec3;
 
@@ -304,6 +305,14 @@ impl<'a, T: Voxel> Grid<'a, T> {
     #[must_use]
     pub fn grad_to_world(&self, g: Vec3) -> Vec3 {
         g * self.inv_spacing
+    }
+
+    /// [`Grid::grad_to_world`] of `N` gradients on lanes, lane by lane the same numbers.
+    #[inline(always)]
+    #[must_use]
+    pub fn grad_to_world_n<const N: usize>(&self, g: [F32s<N>; 3]) -> [F32s<N>; 3] {
+        let s = self.inv_spacing;
+        [g[0] * F32s::splat(s.x), g[1] * F32s::splat(s.y), g[2] * F32s::splat(s.z)]
     }
 }
 

@@ -11,6 +11,7 @@
 //! [`Shader::grad_epsilon`] gives exactly the flat colour without computing a normal; the result
 //! is always finite and continuous in the gradient.
 
+use crate::lanes::F32s;
 use glam::Vec3;
 
 /// Material coefficients of the Blinn–Phong model.
@@ -157,6 +158,57 @@ impl Shader {
         let phong = rgb * (m.ambient + m.diffuse * n_dot_l) + Vec3::splat(highlight);
         let w = (g * self.inv_surface_gradient).min(1.0);
         flat.lerp(phong, w).clamp(Vec3::ZERO, Vec3::ONE)
+    }
+}
+
+impl Shader {
+    /// [`Shader::shade`] of `N` samples at once, lane by lane bit-identical to it: colours `rgb`
+    /// and world gradients `grad` (with `g2` their squared lengths, as `Vec3::length_squared`
+    /// gives them), one lane a sample. Every lane performs the scalar operations in their order
+    /// (no fused multiply-add; the `max` / `min` operand order of glam's `clamp`), so only the
+    /// highlight's `powf` stays scalar, and it runs only for lanes in `needed` (the others'
+    /// results are not used).
+    #[inline(always)]
+    #[must_use]
+    #[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
+    pub fn shade_n<const N: usize>(
+        &self,
+        rgb: &[F32s<N>; 3],
+        grad: &[F32s<N>; 3],
+        g2: F32s<N>,
+        needed: &[bool; N],
+    ) -> [F32s<N>; 3] {
+        let m = &self.material;
+        let (zero, one) = (F32s::splat(0.0), F32s::splat(1.0));
+        let flat_scale = F32s::splat(m.ambient + m.diffuse);
+        let flat = [rgb[0] * flat_scale, rgb[1] * flat_scale, rgb[2] * flat_scale];
+        let mut zero_gradient = [false; N];
+        for l in 0..N {
+            zero_gradient[l] = g2.0[l] <= self.grad_epsilon2;
+        }
+        let g = g2.sqrt();
+        let inv = one / g;
+        let dot = |v: Vec3| grad[0] * F32s::splat(v.x) + grad[1] * F32s::splat(v.y) + grad[2] * F32s::splat(v.z);
+        let n_dot_l = (dot(self.light) * inv).abs().min(one);
+        let n_dot_h = (dot(self.half) * inv).abs().min(one);
+        let mut highlight = [0.0; N];
+        for l in 0..N {
+            if needed[l] && !zero_gradient[l] && n_dot_h.0[l] > self.specular_cutoff {
+                highlight[l] = m.specular * n_dot_h.0[l].powf(m.shininess);
+            }
+        }
+        let lit = F32s::splat(m.ambient) + F32s::splat(m.diffuse) * n_dot_l;
+        let w = (g * F32s::splat(self.inv_surface_gradient)).min(one);
+        let keep = one - w;
+        // A loop, not `array::from_fn`: its closure would be compiled on its own, without the
+        // target features of the dispatch function that inlines this.
+        let mut out = [zero; 3];
+        for i in 0..3 {
+            let phong = rgb[i] * lit + F32s(highlight);
+            let blend = (flat[i] * keep + phong * w).max(zero).min(one);
+            out[i] = F32s::select(zero_gradient, flat[i].max(zero).min(one), blend);
+        }
+        out
     }
 }
 

@@ -17,105 +17,12 @@
 // Lane loops index several arrays by the lane in one body; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
 
+pub use crate::lanes::{F32s, lerp_n};
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Interp, Lattice};
 use crate::transfer::{LUT_SIZE, Lut};
 use crate::volume::Voxel;
 use glam::Vec3;
-
-/// `N` `f32` lanes.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct F32s<const N: usize>(pub [f32; N]);
-
-impl<const N: usize> F32s<N> {
-    #[inline(always)]
-    #[must_use]
-    pub fn splat(v: f32) -> Self {
-        Self([v; N])
-    }
-
-    #[inline(always)]
-    fn zip(self, o: Self, f: impl Fn(f32, f32) -> f32) -> Self {
-        let mut out = [0.0; N];
-        for l in 0..N {
-            out[l] = f(self.0[l], o.0[l]);
-        }
-        Self(out)
-    }
-
-    /// `self > o ? self : o` per lane (SSE's `maxps` and glam's `Vec4::max`).
-    #[inline(always)]
-    #[must_use]
-    pub fn max(self, o: Self) -> Self {
-        self.zip(o, |a, b| if a > b { a } else { b })
-    }
-
-    /// `self < o ? self : o` per lane (SSE's `minps` and glam's `Vec4::min`).
-    #[inline(always)]
-    #[must_use]
-    pub fn min(self, o: Self) -> Self {
-        self.zip(o, |a, b| if a < b { a } else { b })
-    }
-
-    /// Truncation of values in `[0, 2^23)`, exact: `r = (v + 2^23) - 2^23` is `v` rounded to
-    /// a whole number, one less where that rounded up. Four vector instructions, where `as i32`
-    /// (saturating) does not vectorise well.
-    #[inline(always)]
-    #[must_use]
-    pub fn trunc_small(self) -> Self {
-        const TWO_23: f32 = 8_388_608.0;
-        let mut out = [0.0; N];
-        for l in 0..N {
-            let v = self.0[l];
-            let r = (v + TWO_23) - TWO_23;
-            out[l] = if r > v { r - 1.0 } else { r };
-        }
-        Self(out)
-    }
-
-    /// The integers of lanes holding whole numbers in `[0, 2^23)`, as [`crate::lanes::whole_lanes`].
-    #[inline(always)]
-    #[must_use]
-    pub fn whole(self) -> [u32; N] {
-        const TWO_23: f32 = 8_388_608.0;
-        let mut out = [0; N];
-        for l in 0..N {
-            out[l] = (self.0[l] + TWO_23).to_bits() - TWO_23.to_bits();
-        }
-        out
-    }
-}
-
-impl<const N: usize> std::ops::Add for F32s<N> {
-    type Output = Self;
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        self.zip(o, |a, b| a + b)
-    }
-}
-
-impl<const N: usize> std::ops::Sub for F32s<N> {
-    type Output = Self;
-    #[inline(always)]
-    fn sub(self, o: Self) -> Self {
-        self.zip(o, |a, b| a - b)
-    }
-}
-
-impl<const N: usize> std::ops::Mul for F32s<N> {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, o: Self) -> Self {
-        self.zip(o, |a, b| a * b)
-    }
-}
-
-/// `a + t (b - a)` per lane.
-#[inline(always)]
-#[must_use]
-pub fn lerp_n<const N: usize>(a: F32s<N>, b: F32s<N>, t: F32s<N>) -> F32s<N> {
-    a + t * (b - a)
-}
 
 /// Trilinear interpolation of `N` cells' corners: 7 lerps on `N` lanes.
 #[inline(always)]
@@ -167,19 +74,24 @@ impl<const N: usize> LocatedN<N> {
         Vec3::new(self.f[0].0[lane], self.f[1].0[lane], self.f[2].0[lane])
     }
 
-    /// Linear indices of every lane's corner `corner` (index `x + 2y + 4z`).
+    /// Linear indices of every lane's eight corners (index `x + 2y + 4z`): seven additions of
+    /// lanes, each corner from one before it.
     #[inline(always)]
     #[must_use]
-    pub fn corner(&self, corner: usize) -> [u32; N] {
-        let mut out = self.base;
-        for a in 0..3 {
-            if corner >> a & 1 != 0 {
-                for l in 0..N {
-                    out[l] += self.d[a][l];
-                }
+    pub fn corners(&self) -> [[u32; N]; 8] {
+        let add = |a: &[u32; N], d: &[u32; N]| {
+            let mut out = *a;
+            for l in 0..N {
+                out[l] += d[l];
             }
-        }
-        out
+            out
+        };
+        let [dx, dy, dz] = &self.d;
+        let c0 = self.base;
+        let c2 = add(&c0, dy);
+        let c4 = add(&c0, dz);
+        let c6 = add(&c4, dy);
+        [c0, add(&c0, dx), c2, add(&c2, dx), c4, add(&c4, dx), c6, add(&c6, dx)]
     }
 }
 
@@ -237,14 +149,18 @@ fn locate_axis<const N: usize>(kf: F32s<N>, start: f32, delta: f32, max: f32) ->
 #[inline(always)]
 #[must_use]
 pub fn gather_n<const N: usize, T: Voxel>(at: &LocatedN<N>, data: &[T]) -> [F32s<N>; 8] {
-    // Every index is inside already (the cell location clamps); the `min` proves it to the
-    // compiler once per vector instead of a bounds check per load.
-    let last = data.len().saturating_sub(1) as u32;
     let mut c = [F32s([0.0; N]); 8];
-    for (corner, lanes) in c.iter_mut().enumerate() {
-        let index = at.corner(corner);
+    // Every index is inside already (the cell location clamps); the `min` with the last index
+    // of a slice known not to be empty proves it to the compiler (no bounds check per load).
+    let Some(last) = data.len().checked_sub(1) else { return c };
+    for (lanes, index) in c.iter_mut().zip(at.corners()) {
+        // The loads first, then the conversion of all lanes (one vector conversion).
+        let mut raw = [data[0]; N];
         for l in 0..N {
-            lanes.0[l] = data[index[l].min(last) as usize].to_f32();
+            raw[l] = data[(index[l] as usize).min(last)];
+        }
+        for l in 0..N {
+            lanes.0[l] = raw[l].to_f32();
         }
     }
     c

@@ -12,7 +12,7 @@ use crate::shading::Shader;
 use crate::stats::RenderStats;
 use crate::transfer::{Lut, LutEntry};
 use crate::volume::Voxel;
-use crate::wide::CellsN;
+use crate::wide::{CellsN, F32s};
 use glam::Vec3;
 
 #[derive(Debug)]
@@ -38,23 +38,94 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
             stats.samples_skipped += 1;
             return None;
         }
-        if !(self.shader.enabled || self.lut.gradient_reference.is_some()) {
+        if !self.needs_gradient() {
             return Some((entry.rgb * entry.alpha, entry.alpha));
         }
         let grad = self.grid.grad_to_world(grad());
+        self.lit(entry, grad.length_squared(), || self.shader.shade(entry.rgb, grad), stats)
+    }
+
+    /// Whether a visible sample needs its gradient (for shading or eq. 1).
+    #[inline(always)]
+    fn needs_gradient(&self) -> bool {
+        self.shader.enabled || self.lut.gradient_reference.is_some()
+    }
+
+    /// A visible sample from its squared world gradient `g2` on: eq. 1, the second skip test,
+    /// and its shaded colour `shade()` (called only when shading is on and the sample stays
+    /// visible), premultiplied.
+    #[inline(always)]
+    fn lit(&self, entry: &LutEntry, g2: f32, shade: impl FnOnce() -> Vec3, stats: &mut RenderStats) -> Classified {
         stats.samples_gradient += 1;
-        let alpha = self.lut.alpha_with_gradient(entry, grad.length_squared());
+        let alpha = self.lut.alpha_with_gradient(entry, g2);
         if alpha <= self.skip_threshold {
             stats.samples_skipped += 1;
             return None;
         }
         let rgb = if self.shader.enabled {
             stats.samples_shaded += 1;
-            self.shader.shade(entry.rgb, grad)
+            shade()
         } else {
             entry.rgb
         };
         Some((rgb * alpha, alpha))
+    }
+
+    /// The gradients and shaded colours of a batch's lanes at once, before the lanes are taken
+    /// one by one ([`FusedKernel::finish_lane`]): `None` when no lane is visible or none needs a
+    /// gradient. `grad(needed)` gives the gradients (value units per voxel) of at least the
+    /// lanes in `needed`, those that pass section 3.2's test.
+    ///
+    /// All lanes are shaded however few are visible: keeping the cells for a lane-by-lane
+    /// finish of sparse batches cost more than it saved (callgrind, the goal frames; see
+    /// docs/perf/2026-12-17-shaded-lanes.md).
+    #[inline(always)]
+    fn lit_lanes<const N: usize>(
+        &self,
+        index: &[u32; N],
+        grad: impl FnOnce(&[bool; N]) -> [F32s<N>; 3],
+    ) -> Option<LitLanes<N>> {
+        if !self.needs_gradient() {
+            return None;
+        }
+        let mut needed = [false; N];
+        let mut rgb = [F32s::splat(0.0); 3];
+        for (lane, &i) in index.iter().enumerate() {
+            let entry = self.lut.entry(i as usize);
+            // The negation of `finish_lane`'s skip test, exactly (whatever the value).
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let visible = !(entry.alpha <= self.skip_threshold);
+            needed[lane] = visible;
+            for (c, v) in rgb.iter_mut().zip(entry.rgb.to_array()) {
+                c.0[lane] = v;
+            }
+        }
+        if !needed.contains(&true) {
+            return None;
+        }
+        let g = self.grid.grad_to_world_n(grad(&needed));
+        let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+        let rgb = if self.shader.enabled { self.shader.shade_n(&rgb, &g, g2, &needed) } else { rgb };
+        Some(LitLanes { rgb, g2 })
+    }
+
+    /// Lane `lane` of a batch whose lanes `lit` finished ([`FusedKernel::lit_lanes`]): the same
+    /// result and counters as [`FusedKernel::classify`] of that sample.
+    #[inline(always)]
+    fn finish_lane<const N: usize>(
+        &self,
+        entry: &LutEntry,
+        lit: Option<&LitLanes<N>>,
+        lane: usize,
+        stats: &mut RenderStats,
+    ) -> Classified {
+        if entry.alpha <= self.skip_threshold {
+            stats.samples_skipped += 1;
+            return None;
+        }
+        // `None` with a visible lane: no gradient needed.
+        let Some(lit) = lit else { return Some((entry.rgb * entry.alpha, entry.alpha)) };
+        self.lit(entry, lit.g2.0[lane], || F32s::lane3(&lit.rgb, lane), stats)
     }
 
     #[inline(always)]
@@ -70,6 +141,14 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
         let empty = self.empty.map(|e| (e, &self.grid.lattice));
         march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats))
     }
+}
+
+/// A batch's visible lanes, finished together ([`FusedKernel::lit_lanes`]): the shaded colours
+/// (the table's colours when shading is off) and the squared world gradients, one lane a sample.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LitLanes<const N: usize> {
+    rgb: [F32s<N>; 3],
+    g2: F32s<N>,
 }
 
 /// The fused pipeline four samples at a time ([`crate::batch`]), for any reconstruction: the
@@ -115,7 +194,7 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
     fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let k = &self.kernel;
         let empty = k.empty.map(|e| (e, &k.grid.lattice));
-        if N > 4 && self.wide {
+        if self.wide {
             return march_ray_n::<N, _>(
                 ray,
                 stats,
@@ -124,17 +203,12 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                 |p, stats| k.sample(p, stats),
                 |i| {
                     let cells = CellsN::<N>::gather(k.grid.data, &k.grid.lattice, ray, i);
-                    (k.lut.index_n(cells.value), cells)
+                    let index = k.lut.index_n(cells.value);
+                    let lit = k.lit_lanes(&index, |needed| R::grad_n(&k.grid, &cells, needed));
+                    (index, lit)
                 },
-                |(index, cells), lane, stats| {
-                    k.classify(
-                        k.lut.entry(index[lane] as usize),
-                        || {
-                            let (at, cell, it) = cells.lane(lane);
-                            R::grad_parts(&k.grid, &at, &cell, &it)
-                        },
-                        stats,
-                    )
+                |(index, lit), lane, stats| {
+                    k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats)
                 },
             );
         }

@@ -314,12 +314,13 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                     // Opacity of N samples on N lanes; colour only for the visible ones.
                     let at = self.lattice.locate_n::<N>(ray, k);
                     let mut texels = [[X::default(); 8]; N];
-                    // Inside already; the `min` spares a bounds check per load (as `gather_n`).
-                    let last = self.voxels.len().saturating_sub(1) as u32;
-                    for corner in 0..8 {
-                        let index = at.corner(corner);
-                        for (lane, t) in texels.iter_mut().enumerate() {
-                            t[corner] = self.voxels[index[lane].min(last) as usize];
+                    // Inside already; the `min` with the last index of a slice known not to be
+                    // empty spares a bounds check per load (as `gather_n`).
+                    if let Some(last) = self.voxels.len().checked_sub(1) {
+                        for (corner, index) in at.corners().iter().enumerate() {
+                            for (lane, t) in texels.iter_mut().enumerate() {
+                                t[corner] = self.voxels[(index[lane] as usize).min(last)];
+                            }
                         }
                     }
                     let mut c = [F32s([0.0; N]); 8];

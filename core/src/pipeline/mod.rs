@@ -211,7 +211,7 @@ pub(crate) fn march_ray(
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
 ) -> Accum {
-    walk_ray(ray, stats, empty, SPAN, |k, end, acc, stats| {
+    walk_ray(ray, stats, empty, SPAN, #[inline(always)] |k, end, acc, stats| {
         take_each(ray, k, end, acc, stats, early_termination, &mut sample)
     })
 }
@@ -255,7 +255,9 @@ pub(crate) fn march_ray_n<const N: usize, L>(
     mut classify: impl FnMut(u32) -> L,
     mut finish: impl FnMut(&L, usize, &mut RenderStats) -> Classified,
 ) -> Accum {
-    walk_ray(ray, stats, empty, span(N), |mut k, end, acc, stats| {
+    // `inline(always)` on the closure too: otherwise LLVM may compile it on its own, without the
+    // target features of the dispatch function (a large finish made it do so).
+    walk_ray(ray, stats, empty, span(N), #[inline(always)] |mut k, end, acc, stats| {
         while k + N as u32 <= end {
             let lanes = classify(k);
             for lane in 0..N {

@@ -9,7 +9,7 @@ use voxcast_core::procedural::{Field, head_phantom, sample_field};
 use voxcast_core::sampling::{Grid, Lattice};
 use voxcast_core::wide::{CellsN, F32s};
 use voxcast_core::{
-    Lut, OrbitCamera, Pipeline, Preset, Projection, RaySegment, Reconstruction, RenderSettings, RgboPrecision,
+    Light, Lighting, Lut, Material, OrbitCamera, Shader, Pipeline, Preset, Projection, RaySegment, Reconstruction, RenderSettings, RgboPrecision,
     SimdPath, Volume, VoxelData, render,
 };
 
@@ -23,6 +23,8 @@ fn phantom_u16(dims: [usize; 3]) -> Volume {
 /// Renders every case of the batched path with `settings` against the scalar loop; the frames
 /// and counters must be identical.
 fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
+    // Samples that eq. 1's gradient opacity made transparent after their gradient.
+    let mut eq1_skips = 0;
     {
         let u8_phantom = head_phantom([40, 36, 20]);
         let u16_phantom = phantom_u16([33, 40, 18]);
@@ -42,8 +44,27 @@ fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
             (&f32_ml, Preset::MlIso, OrbitCamera { projection: Projection::Orthographic, ..OrbitCamera::default() }),
             (&u8_phantom, Preset::HeadPhantom, OrbitCamera { zoom: 12.0, ..OrbitCamera::default() }),
         ];
-        for (volume, preset, cam) in cases {
-            let tf = preset.transfer_function();
+        // Besides each preset as it is: shading off, and eq. 1's gradient opacity under a
+        // directional light with a sharp highlight (the lanes' shading, their second skip test
+        // and their zero-gradient rule against the scalar ones).
+        let lightings = [
+            Lighting::default(),
+            Lighting { enabled: false, ..Lighting::default() },
+            Lighting {
+                light: Light::Directional(Vec3::new(0.3, -0.8, 0.5)),
+                material: Material { specular: 0.9, shininess: 7.0, ..Material::default() },
+                surface_gradient: 0.2,
+                ..Lighting::default()
+            },
+        ];
+        for ((volume, preset, cam), (variant, lighting)) in cases
+            .into_iter()
+            .flat_map(|case| lightings.iter().enumerate().map(move |l| (case, l)))
+        {
+            let mut tf = preset.transfer_function();
+            if variant == 2 {
+                tf.gradient_opacity = Some(0.05);
+            }
             for (pipeline, reconstruction) in Reconstruction::ALL
                 .into_iter()
                 .map(|r| (Pipeline::Fused, r))
@@ -65,12 +86,13 @@ fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
                         empty_space_skipping,
                         step,
                         early_termination,
+                        lighting: *lighting,
                         ..RenderSettings::default()
                     };
                     let scalar = render(volume, &tf, &cam, &RenderSettings { simd: false, ..s }).unwrap();
                     let lanes = render(volume, &tf, &cam, &RenderSettings { simd: true, simd_path, ..s }).unwrap();
                     let what = format!(
-                        "{simd_path:?}: {preset:?} {pipeline:?} {reconstruction:?} jitter {jitter} ess {empty_space_skipping} step {step}"
+                        "{simd_path:?}: {preset:?} lighting {variant} {pipeline:?} {reconstruction:?} jitter {jitter} ess {empty_space_skipping} step {step}"
                     );
                     assert_eq!(scalar.image, lanes.image, "{what}");
                     let counters = |f: &voxcast_core::Frame| {
@@ -88,16 +110,76 @@ fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
                     };
                     assert_eq!(counters(&scalar), counters(&lanes), "{what}");
                     assert!(lanes.stats.samples_composited > 0, "{what}: something is visible");
-                    if pipeline == Pipeline::Fused {
+                    if pipeline == Pipeline::Fused && lighting.enabled {
                         assert!(lanes.stats.samples_shaded > 0, "{what}: gradients are taken");
+                    }
+                    if pipeline == Pipeline::Fused && tf.gradient_opacity.is_some() {
+                        eq1_skips += lanes.stats.samples_gradient - lanes.stats.samples_shaded;
                     }
                 }
             }
         }
     }
+    assert!(eq1_skips > 0, "{simd_path:?}: eq. 1 made some sample transparent after its gradient");
+}
+
+/// [`Shader::shade_n`] on `N` lanes against [`Shader::shade`] of each lane, bit for bit, for
+/// gradients of every size: zero, under the zero-gradient bound, about the surface gradient,
+/// large, overflowing and not a number.
+fn assert_shading_on_lanes_is_shading_lane_by_lane<const N: usize>(rng: &mut Rng, shader: &Shader) {
+    let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+    for round in 0..400 {
+        let (mut rgb, mut grad) = ([F32s([0.0; N]); 3], [F32s([0.0; N]); 3]);
+        for l in 0..N {
+            let scale = match (l + round) % 7 {
+                0 => 0.0,
+                1 => 1e-9,
+                2 => rng.range(0.0, 2.0),
+                3 => rng.range(2.0, 500.0),
+                4 => rng.range(0.0, 0.2),
+                5 => 1e30,
+                _ => [f32::INFINITY, f32::NAN][round % 2],
+            };
+            let dir = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+            for (a, v) in (dir * scale).to_array().into_iter().enumerate() {
+                grad[a].0[l] = v;
+            }
+            for c in &mut rgb {
+                c.0[l] = rng.unit();
+            }
+        }
+        let g2 = grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2];
+        let shaded = shader.shade_n(&rgb, &grad, g2, &[true; N]);
+        for l in 0..N {
+            let (c, g) = (F32s::lane3(&rgb, l), F32s::lane3(&grad, l));
+            assert!(same(g2.0[l], g.length_squared()), "{g}: g2");
+            let (want, got) = (shader.shade(c, g), F32s::lane3(&shaded, l));
+            assert!(want.to_array().into_iter().zip(got.to_array()).all(|(w, g)| same(w, g)), "{c} {g}: {want} vs {got}");
+        }
+    }
 }
 
 both! {
+    fn shading_on_lanes_is_shading_lane_by_lane() {
+        let mut rng = Rng::new(21);
+        let forward = Vec3::new(0.2, -0.9, 0.4);
+        for lighting in [
+            Lighting::default(),
+            Lighting {
+                light: Light::Directional(Vec3::new(-0.5, 0.1, 0.8)),
+                material: Material { specular: 1.5, shininess: 3.0, ..Material::default() },
+                surface_gradient: 0.5,
+                ..Lighting::default()
+            },
+            Lighting { material: Material { specular: 0.0, ..Material::default() }, ..Lighting::default() },
+        ] {
+            let shader = Shader::new(&lighting, forward, 1000.0, 0.8);
+            assert_shading_on_lanes_is_shading_lane_by_lane::<4>(&mut rng, &shader);
+            assert_shading_on_lanes_is_shading_lane_by_lane::<8>(&mut rng, &shader);
+            assert_shading_on_lanes_is_shading_lane_by_lane::<16>(&mut rng, &shader);
+        }
+    }
+
     fn four_lanes_render_the_scalar_image_and_counters_for_every_method() {
         assert_lanes_match_scalar(Some(SimdPath::Baseline));
     }
