@@ -143,6 +143,14 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
     }
 }
 
+/// Whether the four-lane path ([`voxcast_simd::Path::Baseline`]) takes the `N`-lane cells
+/// ([`CellsN`], shaded on lanes) rather than [`Cells4`] (shaded lane by lane). On x86-64's SSE2
+/// the `N`-lane cells cost fewer instructions (callgrind, the goal frames); in wasm (V8,
+/// simd128) they made a transparent sample cost 44 ns instead of 24 and a shaded one 169 instead
+/// of 117, and [`Cells4`] shaded on lanes 33 and 159 (`scripts/wasm-bench.sh 3 ceiling`), so
+/// wasm keeps [`Cells4`] as it was.
+const FOUR_AS_N: bool = !cfg!(target_arch = "wasm32");
+
 /// A batch's visible lanes, finished together ([`FusedKernel::lit_lanes`]): the shaded colours
 /// (the table's colours when shading is off) and the squared world gradients, one lane a sample.
 #[derive(Clone, Copy, Debug)]
@@ -194,7 +202,7 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
     fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let k = &self.kernel;
         let empty = k.empty.map(|e| (e, &k.grid.lattice));
-        if self.wide {
+        if self.wide && (N > 4 || FOUR_AS_N) {
             return march_ray_n::<N, _>(
                 ray,
                 stats,
