@@ -125,20 +125,21 @@ impl<const N: usize> F32s<N> {
     #[inline(always)]
     #[must_use]
     pub fn sqrt(self) -> Self {
-        let mut out = self.0;
-        for v in &mut out {
-            *v = v.sqrt();
-        }
-        Self(out)
+        self.each(f32::sqrt)
     }
 
     /// `f32::abs` per lane.
     #[inline(always)]
     #[must_use]
     pub fn abs(self) -> Self {
+        self.each(f32::abs)
+    }
+
+    #[inline(always)]
+    fn each(self, f: impl Fn(f32) -> f32) -> Self {
         let mut out = self.0;
         for v in &mut out {
-            *v = v.abs();
+            *v = f(*v);
         }
         Self(out)
     }
@@ -168,4 +169,3 @@ impl<const N: usize> F32s<N> {
 pub fn lerp_n<const N: usize>(a: F32s<N>, b: F32s<N>, t: F32s<N>) -> F32s<N> {
     a + t * (b - a)
 }
-

@@ -29,8 +29,8 @@
 use crate::batch::{Cells4, LANES, Located4};
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Grid, Interp, Lattice, lerp};
-use crate::wide::{CellsN, F32s, lerp_n};
 use crate::volume::Voxel;
+use crate::wide::{CellsN, F32s, lerp_n};
 use glam::{Vec3, Vec4};
 
 /// The reconstruction filter and gradient estimator of the fused pipeline.

@@ -215,9 +215,7 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                     let lit = k.lit_lanes(&index, |needed| R::grad_n(&k.grid, &cells, needed));
                     (index, lit)
                 },
-                |(index, lit), lane, stats| {
-                    k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats)
-                },
+                |(index, lit), lane, stats| k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats),
             );
         }
         march_ray_n::<4, _>(

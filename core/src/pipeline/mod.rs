@@ -211,9 +211,14 @@ pub(crate) fn march_ray(
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
 ) -> Accum {
-    walk_ray(ray, stats, empty, SPAN, #[inline(always)] |k, end, acc, stats| {
-        take_each(ray, k, end, acc, stats, early_termination, &mut sample)
-    })
+    walk_ray(
+        ray,
+        stats,
+        empty,
+        SPAN,
+        #[inline(always)]
+        |k, end, acc, stats| take_each(ray, k, end, acc, stats, early_termination, &mut sample),
+    )
 }
 
 /// Takes samples `k .. end` one at a time; returns the next sample index and whether the ray
@@ -257,19 +262,26 @@ pub(crate) fn march_ray_n<const N: usize, L>(
 ) -> Accum {
     // `inline(always)` on the closure too: otherwise LLVM may compile it on its own, without the
     // target features of the dispatch function (a large finish made it do so).
-    walk_ray(ray, stats, empty, span(N), #[inline(always)] |mut k, end, acc, stats| {
-        while k + N as u32 <= end {
-            let lanes = classify(k);
-            for lane in 0..N {
-                k += 1;
-                let classified = finish(&lanes, lane, stats);
-                if composite(acc, stats, classified, early_termination) {
-                    return (k, true);
+    walk_ray(
+        ray,
+        stats,
+        empty,
+        span(N),
+        #[inline(always)]
+        |mut k, end, acc, stats| {
+            while k + N as u32 <= end {
+                let lanes = classify(k);
+                for lane in 0..N {
+                    k += 1;
+                    let classified = finish(&lanes, lane, stats);
+                    if composite(acc, stats, classified, early_termination) {
+                        return (k, true);
+                    }
                 }
             }
-        }
-        take_each(ray, k, end, acc, stats, early_termination, &mut sample)
-    })
+            take_each(ray, k, end, acc, stats, early_termination, &mut sample)
+        },
+    )
 }
 
 /// Adds a classified sample to the ray; true when the ray is now opaque enough to stop.

@@ -9,8 +9,8 @@ use voxcast_core::procedural::{Field, head_phantom, sample_field};
 use voxcast_core::sampling::{Grid, Lattice};
 use voxcast_core::wide::{CellsN, F32s};
 use voxcast_core::{
-    Light, Lighting, Lut, Material, OrbitCamera, Shader, Pipeline, Preset, Projection, RaySegment, Reconstruction, RenderSettings, RgboPrecision,
-    SimdPath, Volume, VoxelData, render,
+    Light, Lighting, Lut, Material, OrbitCamera, Pipeline, Preset, Projection, RaySegment, Reconstruction,
+    RenderSettings, RgboPrecision, Shader, SimdPath, Volume, VoxelData, render,
 };
 
 /// The phantom as u16 (the CT head's type), to cover every voxel type.
@@ -57,9 +57,8 @@ fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
                 ..Lighting::default()
             },
         ];
-        for ((volume, preset, cam), (variant, lighting)) in cases
-            .into_iter()
-            .flat_map(|case| lightings.iter().enumerate().map(move |l| (case, l)))
+        for ((volume, preset, cam), (variant, lighting)) in
+            cases.into_iter().flat_map(|case| lightings.iter().enumerate().map(move |l| (case, l)))
         {
             let mut tf = preset.transfer_function();
             if variant == 2 {
@@ -154,7 +153,10 @@ fn assert_shading_on_lanes_is_shading_lane_by_lane<const N: usize>(rng: &mut Rng
             let (c, g) = (F32s::lane3(&rgb, l), F32s::lane3(&grad, l));
             assert!(same(g2.0[l], g.length_squared()), "{g}: g2");
             let (want, got) = (shader.shade(c, g), F32s::lane3(&shaded, l));
-            assert!(want.to_array().into_iter().zip(got.to_array()).all(|(w, g)| same(w, g)), "{c} {g}: {want} vs {got}");
+            assert!(
+                want.to_array().into_iter().zip(got.to_array()).all(|(w, g)| same(w, g)),
+                "{c} {g}: {want} vs {got}"
+            );
         }
     }
 }
