@@ -20,10 +20,12 @@
 //! Each method is a [`Reconstruct`] impl, monomorphised into the fused kernels. The four-lane
 //! path ([`crate::batch`]) runs every method: [`Reconstruct::value4`] evaluates four consecutive
 //! samples of a ray at once (by default each lane through [`Reconstruct::value`], correct for any
-//! method; the trilinear-valued methods share the four-lane cells of [`crate::batch::Cells4`], the
-//! cubics weigh their 64 taps on lanes), and the gradient runs only for visible lanes, from the
-//! same located cell as the scalar loop's, so images and counters are identical either way
-//! (asserted for every method in `core/tests/shared/batch.rs`). Every method leaps empty space
+//! method; the cubics weigh their 64 taps on lanes). The trilinear-valued methods run on the
+//! `N`-lane cells of [`crate::wide::CellsN`] (in wasm on [`crate::batch::Cells4`]) and take the
+//! gradients of a batch with a visible lane on lanes ([`TrilinearValued::grad_n`]); the cubics'
+//! gradient runs only for visible lanes. Either way from the same located cell as the scalar
+//! loop's, so images and counters are identical (asserted for every method in
+//! `core/tests/shared/batch.rs`). Every method leaps empty space
 //! ([`Reconstruction::value_bound`]).
 
 use crate::batch::{Cells4, LANES, Located4};
@@ -158,8 +160,9 @@ pub(crate) trait Reconstruct: Sync {
     }
 }
 
-/// A method whose value is the trilinear one: on the four-lane path it shares
-/// [`Cells4`] (one gather and 7 lerps on lanes) and finishes each visible lane from it.
+/// A method whose value is the trilinear one: on the batched paths it shares [`CellsN`] (one
+/// gather and 7 lerps on lanes) and takes a batch's gradients on lanes ([`Self::grad_n`]); in
+/// wasm's four-lane path it shares [`Cells4`] and finishes each visible lane from it.
 pub(crate) trait TrilinearValued: Reconstruct {
     /// Lane `lane`'s gradient from the four-lane cells, equal to `grad` of that sample's `value`.
     fn grad_lane<T: Voxel>(grid: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3;
@@ -598,7 +601,7 @@ mod tests {
 
     #[test]
     fn gradients_on_lanes_are_the_gradients_lane_by_lane() {
-        for (dims, seed) in [([23, 19, 11], 1), ([2, 9, 3], 2), ([5, 2, 2], 3)] {
+        for (dims, seed) in [([23, 19, 11], 1), ([2, 9, 3], 2), ([5, 2, 2], 3), ([1, 6, 5], 4), ([7, 1, 1], 5)] {
             lanes_are_lane_by_lane::<Eq6, 4>(dims, seed);
             lanes_are_lane_by_lane::<Eq6, 8>(dims, seed);
             lanes_are_lane_by_lane::<Eq6, 16>(dims, seed);

@@ -1,6 +1,7 @@
 //! `N` consecutive samples of one ray at a time, for any lane count `N` (8 on the AVX2 path, 16
 //! on AVX-512; [`voxcast_simd`] picks `N` and compiles the kernels for that path's target
-//! features). The four-lane path ([`crate::batch`], glam's `Vec4`) stays the baseline's.
+//! features). Off wasm32 the four-lane baseline (SSE2) takes these lanes too, with `N = 4`; in
+//! wasm it keeps [`crate::batch`] (glam's `Vec4`).
 //!
 //! Lanes are plain arrays (`[f32; N]`, `[u32; N]`) whose operations are loops over the lanes,
 //! which LLVM turns into `N`-wide vector instructions inside the target-feature function; the

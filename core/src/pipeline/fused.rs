@@ -144,7 +144,8 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
 }
 
 /// Whether the four-lane path ([`voxcast_simd::Path::Baseline`]) takes the `N`-lane cells
-/// ([`CellsN`], shaded on lanes) rather than [`Cells4`] (shaded lane by lane). On x86-64's SSE2
+/// ([`CellsN`], shaded on lanes) rather than [`Cells4`] (shaded lane by lane): everywhere but
+/// wasm32, though only x86-64 was measured (the images are the same either way). On x86-64's SSE2
 /// the `N`-lane cells cost fewer instructions (callgrind, the goal frames); in wasm (V8,
 /// simd128) they made a transparent sample cost 44 ns instead of 24 and a shaded one 169 instead
 /// of 117, and [`Cells4`] shaded on lanes 33 and 159 (`scripts/wasm-bench.sh 3 ceiling`), so
@@ -187,9 +188,10 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
 }
 
 /// [`FusedKernel4`] for the trilinear-valued methods (eq. 6, interpolated central differences):
-/// position, cell, the 7 trilinear lerps and the table index on `N` lanes ([`Cells4`] for four,
-/// [`CellsN`] for the wider paths); the gradient per visible lane from the same corners. Images
-/// and counters equal [`FusedKernel`]'s.
+/// position, cell, the 7 trilinear lerps and the table index on `N` lanes ([`CellsN`]; in wasm
+/// [`Cells4`] for four lanes, [`FOUR_AS_N`]), then the gradient and shading of a batch's lanes
+/// together ([`FusedKernel::lit_lanes`]; lane by lane on [`Cells4`]), from the same corners.
+/// Images and counters equal [`FusedKernel`]'s.
 #[derive(Debug)]
 pub(crate) struct FusedCells4<'a, T, R> {
     pub kernel: FusedKernel<'a, T, R>,

@@ -44,9 +44,10 @@ fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
             (&f32_ml, Preset::MlIso, OrbitCamera { projection: Projection::Orthographic, ..OrbitCamera::default() }),
             (&u8_phantom, Preset::HeadPhantom, OrbitCamera { zoom: 12.0, ..OrbitCamera::default() }),
         ];
-        // Besides each preset as it is: shading off, and eq. 1's gradient opacity under a
+        // Besides each preset as it is: shading off, eq. 1's gradient opacity under a
         // directional light with a sharp highlight (the lanes' shading, their second skip test
-        // and their zero-gradient rule against the scalar ones).
+        // and their zero-gradient rule against the scalar ones), and eq. 1 with shading off
+        // (gradients on lanes without shading).
         let lightings = [
             Lighting::default(),
             Lighting { enabled: false, ..Lighting::default() },
@@ -56,12 +57,13 @@ fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
                 surface_gradient: 0.2,
                 ..Lighting::default()
             },
+            Lighting { enabled: false, ..Lighting::default() },
         ];
         for ((volume, preset, cam), (variant, lighting)) in
             cases.into_iter().flat_map(|case| lightings.iter().enumerate().map(move |l| (case, l)))
         {
             let mut tf = preset.transfer_function();
-            if variant == 2 {
+            if variant >= 2 {
                 tf.gradient_opacity = Some(0.05);
             }
             for (pipeline, reconstruction) in Reconstruction::ALL
@@ -148,8 +150,11 @@ fn assert_shading_on_lanes_is_shading_lane_by_lane<const N: usize>(rng: &mut Rng
             }
         }
         let g2 = grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2];
-        let shaded = shader.shade_n(&rgb, &grad, g2, &[true; N]);
-        for l in 0..N {
+        // Every lane needed, or some: the needed lanes' colours must not depend on the others.
+        let some: [bool; N] = std::array::from_fn(|_| rng.unit() < 0.5);
+        let needed = if round % 2 == 0 { [true; N] } else { some };
+        let shaded = shader.shade_n(&rgb, &grad, g2, &needed);
+        for l in (0..N).filter(|&l| needed[l]) {
             let (c, g) = (F32s::lane3(&rgb, l), F32s::lane3(&grad, l));
             assert!(same(g2.0[l], g.length_squared()), "{g}: g2");
             let (want, got) = (shader.shade(c, g), F32s::lane3(&shaded, l));
