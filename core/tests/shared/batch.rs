@@ -75,7 +75,12 @@ fn assert_lanes_match_scalar(simd_path: Option<SimdPath>) {
                     (false, 0.0, RgboPrecision::U8, true, 0.5, 0.99),
                     (true, 0.01, RgboPrecision::F32, true, 0.3, 0.95),
                     (false, 0.0, RgboPrecision::U8, false, 1.0, 1.0),
-                ] {
+                ]
+                .into_iter()
+                // The lighting variants with the first settings only: each test must stay well
+                // under the 20 s a headless browser's page may be busy.
+                .take(if variant == 0 { 3 } else { 1 })
+                {
                     let s = RenderSettings {
                         width: 40,
                         height: 32,
