@@ -25,6 +25,28 @@ pub fn whole_lanes(t: Vec4) -> [usize; LANES] {
     (t + Vec4::splat(TWO_23)).to_array().map(|v| (v.to_bits() - TWO_23.to_bits()) as usize)
 }
 
+/// A lane mask: all ones where a lane's condition holds, zero elsewhere (`u32` lanes, as
+/// vector comparisons give them; `[bool; N]` makes LLVM pack and unpack bits).
+pub type Mask<const N: usize> = [u32; N];
+
+/// The mask of the lanes `l` for which `f(l)` holds.
+#[inline(always)]
+#[must_use]
+pub fn mask<const N: usize>(f: impl Fn(usize) -> bool) -> Mask<N> {
+    let mut m = [0; N];
+    for l in 0..N {
+        m[l] = if f(l) { u32::MAX } else { 0 };
+    }
+    m
+}
+
+/// Whether any lane of `m` is set.
+#[inline(always)]
+#[must_use]
+pub fn any<const N: usize>(m: Mask<N>) -> bool {
+    m.iter().fold(0, |a, &b| a | b) != 0
+}
+
 /// `N` `f32` lanes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct F32s<const N: usize>(pub [f32; N]);
@@ -60,17 +82,34 @@ impl<const N: usize> F32s<N> {
     }
 
     /// Truncation of values in `[0, 2^23)`, exact: `r = (v + 2^23) - 2^23` is `v` rounded to
-    /// a whole number, one less where that rounded up. Four vector instructions, where `as i32`
-    /// (saturating) does not vectorise well.
+    /// a whole number, one less where that rounded up (`r - 1` there, `r - 0` elsewhere: the
+    /// same bits as a select, `r` being non-negative). Five vector instructions, where `as i32`
+    /// (saturating) does not vectorise well; the subtraction of a masked one instead of a
+    /// per-lane `if` keeps LLVM from splitting the lanes (it had turned one lane's `if` into a
+    /// branch and the rest into half-width pieces).
     #[inline(always)]
     #[must_use]
     pub fn trunc_small(self) -> Self {
         const TWO_23: f32 = 8_388_608.0;
+        let r = (self + Self::splat(TWO_23)) - Self::splat(TWO_23);
+        r - Self::select_mask(r.gt(self), Self::splat(1.0), Self::splat(0.0))
+    }
+
+    /// `self > o` per lane, as a mask of all-ones or zero lanes.
+    #[inline(always)]
+    #[must_use]
+    pub fn gt(self, o: Self) -> Mask<N> {
+        mask(|l| self.0[l] > o.0[l])
+    }
+
+    /// Per lane `a` where `m` is all ones, else `b` (bitwise: LLVM keeps it one blend on full
+    /// vectors, where a per-lane `if` may become branches).
+    #[inline(always)]
+    #[must_use]
+    pub fn select_mask(m: Mask<N>, a: Self, b: Self) -> Self {
         let mut out = [0.0; N];
         for l in 0..N {
-            let v = self.0[l];
-            let r = (v + TWO_23) - TWO_23;
-            out[l] = if r > v { r - 1.0 } else { r };
+            out[l] = f32::from_bits((m[l] & a.0[l].to_bits()) | (!m[l] & b.0[l].to_bits()));
         }
         Self(out)
     }

@@ -19,6 +19,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub use crate::lanes::{F32s, lerp_n};
+use crate::lanes::{Mask, mask};
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Interp, Lattice};
 use crate::transfer::{LUT_SIZE, Lut};
@@ -119,30 +120,26 @@ impl Lattice {
         }
         for a in 0..3 {
             for l in 0..N {
-                d[a][l] = if axes[a].1[l] { strides[a] } else { 0 };
+                d[a][l] = axes[a].1[l] & strides[a];
             }
         }
         LocatedN { ijk: [axes[0].0, axes[1].0, axes[2].0], base, d, f: [axes[0].2, axes[1].2, axes[2].2] }
     }
 }
 
-/// One axis of [`Lattice::locate_n`]: the cell origins, whether each has a far corner, and the
-/// fractions. A function, not a closure: a closure is compiled on its own, without the target
-/// features of the dispatch function that inlines its caller.
+/// One axis of [`Lattice::locate_n`]: the cell origins, the mask of those with a far corner,
+/// and the fractions. A function, not a closure: a closure is compiled on its own, without the
+/// target features of the dispatch function that inlines its caller. Masks and bitwise selects,
+/// not `bool`s and `if`s, keep every step one instruction on full vectors.
 #[inline(always)]
-fn locate_axis<const N: usize>(kf: F32s<N>, start: f32, delta: f32, max: f32) -> ([u32; N], [bool; N], F32s<N>) {
+fn locate_axis<const N: usize>(kf: F32s<N>, start: f32, delta: f32, max: f32) -> ([u32; N], Mask<N>, F32s<N>) {
     let p = F32s::splat(start) + F32s::splat(delta) * kf;
     let top = F32s::splat(max);
     let q = p.max(F32s::splat(0.0)).min(top);
     let last_cell = F32s::splat((max - 1.0).max(0.0));
     let t = q.trunc_small().min(last_cell);
-    let mut whole = [0.0; N];
-    let mut far = [false; N];
-    for l in 0..N {
-        whole[l] = if p.0[l] > max { max } else { t.0[l] };
-        far[l] = p.0[l] >= 0.0 && whole[l] < max;
-    }
-    let whole = F32s(whole);
+    let whole = F32s::select_mask(p.gt(top), top, t);
+    let far = mask(|l| p.0[l] >= 0.0 && whole.0[l] < max);
     (whole.whole(), far, q - whole)
 }
 

@@ -6,6 +6,7 @@ use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
 use crate::batch::Cells4;
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
+use crate::lanes::{Mask, any, mask};
 use crate::reconstruction::{Reconstruct, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::Shader;
@@ -71,10 +72,22 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
         Some((rgb * alpha, alpha))
     }
 
+    /// The mask of the lanes whose table entries (`index`) pass section 3.2's first test: the
+    /// negation of [`FusedKernel::classify`]'s skip test, exactly (whatever the value).
+    #[inline(always)]
+    fn visible_lanes<const N: usize>(&self, index: &[u32; N]) -> Mask<N> {
+        let mut alpha = [0.0; N];
+        for (a, &i) in alpha.iter_mut().zip(index) {
+            *a = self.lut.entry(i as usize).alpha;
+        }
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        mask(|l| !(alpha[l] <= self.skip_threshold))
+    }
+
     /// The gradients and shaded colours of a batch's lanes at once, before the lanes are taken
-    /// one by one ([`FusedKernel::finish_lane`]): `None` when no lane is visible or none needs a
-    /// gradient. `grad(needed)` gives the gradients (value units per voxel) of at least the
-    /// lanes in `needed`, those that pass section 3.2's test.
+    /// one by one ([`FusedKernel::finish_lane`]): `None` when no lane needs a gradient.
+    /// `visible` holds the lanes that pass section 3.2's test (at least one); `grad(needed)`
+    /// gives the gradients (value units per voxel) of at least those lanes.
     ///
     /// All lanes are shaded however few are visible: keeping the cells for a lane-by-lane
     /// finish of sparse batches cost more than it saved (callgrind, the goal frames; see
@@ -83,30 +96,30 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
     fn lit_lanes<const N: usize>(
         &self,
         index: &[u32; N],
+        visible: Mask<N>,
         grad: impl FnOnce(&[bool; N]) -> [F32s<N>; 3],
     ) -> Option<LitLanes<N>> {
         if !self.needs_gradient() {
             return None;
         }
-        let mut needed = [false; N];
+        let needed = visible.map(|m| m != 0);
         let mut rgb = [F32s::splat(0.0); 3];
         for (lane, &i) in index.iter().enumerate() {
-            let entry = self.lut.entry(i as usize);
-            // The negation of `finish_lane`'s skip test, exactly (whatever the value).
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            let visible = !(entry.alpha <= self.skip_threshold);
-            needed[lane] = visible;
-            for (c, v) in rgb.iter_mut().zip(entry.rgb.to_array()) {
+            for (c, v) in rgb.iter_mut().zip(self.lut.entry(i as usize).rgb.to_array()) {
                 c.0[lane] = v;
             }
-        }
-        if !needed.contains(&true) {
-            return None;
         }
         let g = self.grid.grad_to_world_n(grad(&needed));
         let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
         let rgb = if self.shader.enabled { self.shader.shade_n(&rgb, &g, g2, &needed) } else { rgb };
         Some(LitLanes { rgb, g2 })
+    }
+
+    /// Whether the table entries `index` of four lanes all fail section 3.2's first test (the
+    /// four-lane batches' `None`, [`super::march_ray_n`]).
+    #[inline(always)]
+    fn all_transparent4(&self, index: &[usize; 4]) -> bool {
+        index.iter().all(|&i| self.lut.entry(i).alpha <= self.skip_threshold)
     }
 
     /// Lane `lane` of a batch whose lanes `lit` finished ([`FusedKernel::lit_lanes`]): the same
@@ -180,7 +193,8 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
             |p, stats| k.sample(p, stats),
             |i| {
                 let (values, at) = R::value4(&k.grid, ray, i);
-                (k.lut.index4(values), at)
+                let index = k.lut.index4(values);
+                (!k.all_transparent4(&index)).then_some((index, at))
             },
             |(index, at), lane, stats| k.classify(k.lut.entry(index[lane]), || R::grad(&k.grid, &at[lane]), stats),
         )
@@ -214,8 +228,12 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                 |i| {
                     let cells = CellsN::<N>::gather(k.grid.data, &k.grid.lattice, ray, i);
                     let index = k.lut.index_n(cells.value);
-                    let lit = k.lit_lanes(&index, |needed| R::grad_n(&k.grid, &cells, needed));
-                    (index, lit)
+                    let visible = k.visible_lanes(&index);
+                    if !any(visible) {
+                        return None;
+                    }
+                    let lit = k.lit_lanes(&index, visible, |needed| R::grad_n(&k.grid, &cells, needed));
+                    Some((index, lit))
                 },
                 |(index, lit), lane, stats| k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats),
             );
@@ -228,7 +246,8 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
             |p, stats| k.sample(p, stats),
             |i| {
                 let cells = Cells4::gather(k.grid.data, &k.grid.lattice, ray, i);
-                (k.lut.index4(cells.value), cells)
+                let index = k.lut.index4(cells.value);
+                (!k.all_transparent4(&index)).then_some((index, cells))
             },
             |(index, cells), lane, stats| {
                 k.classify(k.lut.entry(index[lane]), || R::grad_lane(&k.grid, cells, lane), stats)

@@ -330,7 +330,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                         }
                     }
                     let alpha = trilerp_n(&c, &at.f) * F32s::splat(X::SCALE);
-                    (at, texels, alpha)
+                    (!alpha.0.iter().all(|&a| a <= self.skip_threshold)).then_some((at, texels, alpha))
                 },
                 |(at, texels, alpha), lane, stats| finish(at.f_lane(lane), &texels[lane], alpha.0[lane], stats),
             );
@@ -351,7 +351,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                     }
                 }
                 let alpha = trilerp4(&gather4(|lane, corner| texels[lane][corner].channel(3)), &at.f) * X::SCALE;
-                (at, texels, alpha)
+                (!alpha.to_array().iter().all(|&a| a <= self.skip_threshold)).then_some((at, texels, alpha))
             },
             |(at, texels, alpha), lane, stats| finish(at.f_lane(lane), &texels[lane], alpha[lane], stats),
         )

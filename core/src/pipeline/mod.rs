@@ -247,9 +247,11 @@ fn take_each(
 /// [`march_ray`] `N` samples at a time (see [`crate::batch`] and [`crate::wide`]):
 /// `classify(k)` evaluates samples `k .. k + N` together (position, cell, trilinear value, table
 /// index), then `finish(&lanes, lane, stats)` completes them one by one, in order, so that
-/// compositing, early termination and every counter are those of the scalar loop. The last
-/// samples of a run that do not fill a batch go through `sample`. Images and counters equal
-/// [`march_ray`]'s (asserted).
+/// compositing, early termination and every counter are those of the scalar loop. `classify`
+/// answers `None` when every lane fails section 3.2's first test (its opacity at or below the
+/// skip threshold): `finish` would skip each one, so the batch only counts `N` skipped samples.
+/// The last samples of a run that do not fill a batch go through `sample`. Images and counters
+/// equal [`march_ray`]'s (asserted).
 #[inline(always)]
 pub(crate) fn march_ray_n<const N: usize, L>(
     ray: &RaySegment,
@@ -257,7 +259,7 @@ pub(crate) fn march_ray_n<const N: usize, L>(
     empty: Option<(&EmptySpace, &Lattice)>,
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
-    mut classify: impl FnMut(u32) -> L,
+    mut classify: impl FnMut(u32) -> Option<L>,
     mut finish: impl FnMut(&L, usize, &mut RenderStats) -> Classified,
 ) -> Accum {
     // `inline(always)` on the closure too: otherwise LLVM may compile it on its own, without the
@@ -270,7 +272,11 @@ pub(crate) fn march_ray_n<const N: usize, L>(
         #[inline(always)]
         |mut k, end, acc, stats| {
             while k + N as u32 <= end {
-                let lanes = classify(k);
+                let Some(lanes) = classify(k) else {
+                    stats.samples_skipped += N as u64;
+                    k += N as u32;
+                    continue;
+                };
                 for lane in 0..N {
                     k += 1;
                     let classified = finish(&lanes, lane, stats);
