@@ -22,7 +22,7 @@
 pub use crate::macrocell::{MacroGrid, MinMax, ranges};
 use crate::ray::RaySegment;
 use crate::reconstruction::ValueBound;
-use crate::sampling::{Lattice, trunc_index};
+use crate::sampling::Lattice;
 use crate::transfer::{LUT_SIZE, Lut};
 use glam::{BVec3A, Vec3, Vec3A};
 
@@ -53,7 +53,13 @@ pub struct MacrocellRun {
 #[derive(Clone, Copy, Debug)]
 pub struct Walk {
     inv_delta: Vec3A,
-    up: BVec3A,
+    /// Per axis: 1 where the ray moves up, -1 down, 0 where it does not move.
+    sign: Vec3A,
+    /// Per axis: 1 where the ray moves up, else 0 (a box's exit face is its far face there).
+    up: Vec3A,
+    /// Per axis: `sign` times the outermost macrocell coordinate in the ray's direction (`cells
+    /// - 1` up, 0 down); a box whose exit coordinate times `sign` reaches it exits the domain.
+    edge: Vec3A,
     still: BVec3A,
     margin: Vec3A,
     /// The lattice's largest voxel coordinates, `n - 1`.
@@ -63,9 +69,12 @@ pub struct Walk {
     inv_size: f32,
     /// The last macrocell's coordinates, `cells - 1`.
     last: Vec3A,
-    /// Linear-index weights of macrocell coordinates, `(1, cx, cx cy)`.
-    weights: Vec3A,
+    /// Linear-index strides of macrocell coordinates, `(1, cx, cx cy)`.
+    strides: [usize; 3],
 }
+
+/// `2^23`: adding it to a whole float in `[0, 2^23)` puts the integer in the mantissa bits.
+const TWO_23: f32 = 8_388_608.0;
 
 impl Walk {
     /// The per-ray constants of a walk over the macrocells of `grid`, on a lattice whose largest
@@ -76,51 +85,64 @@ impl Walk {
         let cells = grid.cells;
         let d = Vec3A::from(ray.delta);
         let still = d.cmpeq(Vec3A::ZERO);
-        let [cx, cy, _] = cells.map(|n| n as f32);
+        let up = d.cmpgt(Vec3A::ZERO);
+        let sign = Vec3A::select(still, Vec3A::ZERO, Vec3A::select(up, Vec3A::ONE, Vec3A::NEG_ONE));
+        let last = Vec3A::from_array(cells.map(|n| (n - 1) as f32));
         Self {
             // Axes the ray does not move along get 0 (their steps are set infinite in `exit`).
             inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
-            up: d.cmpgt(Vec3A::ZERO),
+            sign,
+            up: Vec3A::select(up, Vec3A::ONE, Vec3A::ZERO),
+            edge: Vec3A::select(up, last, Vec3A::ZERO),
             still,
             margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
             max: Vec3A::from(max),
             size: grid.size as f32,
             inv_size: 1.0 / grid.size as f32,
-            last: Vec3A::from_array(cells.map(|n| (n - 1) as f32)),
-            weights: Vec3A::new(1.0, cx, cx * cy),
+            last,
+            strides: [1, cells[0], cells[0] * cells[1]],
         }
     }
 
     /// The macrocell of the sample at voxel position `p`: its coordinates,
-    /// `min(floor(clamp(p)) / s, cells - 1)` per axis, and its linear index. In floats: every
-    /// value is a whole number below 2^24, so this is exact, and the linear index needs one
-    /// float-to-integer conversion instead of three.
+    /// `min(floor(clamp(p)) / s, cells - 1)` per axis, and its linear index. Every coordinate is
+    /// a whole number below 2^23 (a lattice axis has fewer than 2^24 voxels, a macrocell at least
+    /// 2 on a side), so the truncation `(v + 2^23) - 2^23` (one less where that rounded up) and
+    /// the integers from the mantissa bits are exact, with no saturating conversion.
     #[inline(always)]
     #[must_use]
     pub fn locate(&self, p: Vec3) -> (Vec3A, usize) {
-        let q = Vec3A::from(p).clamp(Vec3A::ZERO, self.max);
-        let b = (q * self.inv_size).trunc().min(self.last);
-        (b, trunc_index(b.dot(self.weights)))
+        let q = (Vec3A::from(p).clamp(Vec3A::ZERO, self.max)) * self.inv_size;
+        let r = (q + TWO_23) - TWO_23;
+        let b = (r - Vec3A::select(r.cmpgt(q), Vec3A::ONE, Vec3A::ZERO)).min(self.last);
+        let [x, y, z] = (b + TWO_23).to_array().map(|v| (v.to_bits() - TWO_23.to_bits()) as usize);
+        (b, x + self.strides[1] * y + self.strides[2] * z)
     }
 
     /// The index of the first sample after sample `k` of `ray` (at `p`, inside the box) that may
-    /// lie outside the box of macrocells `lo ..= hi` (coordinates). Boxes at the border extend
-    /// over the outer half voxel (which reads clamp-to-edge, i.e. from the same cells) and
-    /// beyond: a ray leaving through them leaves the domain. Conservative: the exit is pulled
-    /// back by 1e-3 voxel (far more than the rounding of `p` and of the step count), so samples
-    /// `k .. exit` all lie in the box.
+    /// lie outside the cube of macrocells of half-width `r` around macrocell `b` (coordinates;
+    /// clipped to the grid). Boxes at the border extend over the outer half voxel (which reads
+    /// clamp-to-edge, i.e. from the same cells) and beyond: a ray leaving through them leaves the
+    /// domain. Conservative: the exit is pulled back by 1e-3 voxel (far more than the rounding of
+    /// `p` and of the step count), so samples `k .. exit` all lie in the box.
     #[inline(always)]
     #[must_use]
-    pub fn exit(&self, p: Vec3, lo: Vec3A, hi: Vec3A, ray: &RaySegment, k: u32) -> u32 {
-        let bound = Vec3A::select(self.up, (hi + 1.0) * self.size, lo * self.size);
-        let outer = (self.up & hi.cmpge(self.last)) | (!self.up & lo.cmple(Vec3A::ZERO)) | self.still;
-        // Samples advance by ray.delta: how many steps stay inside the box, per axis.
-        let steps = (bound - Vec3A::from(p) - self.margin) * self.inv_delta;
-        let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element();
-        // Samples k+1 ..= k+floor(steps) are still inside: the first that may not be is after them.
-        let end =
-            if steps.is_finite() { k.saturating_add(1).saturating_add(steps.max(0.0) as u32) } else { ray.samples };
-        end.min(ray.samples)
+    pub fn exit(&self, p: Vec3, b: Vec3A, r: f32, ray: &RaySegment, k: u32) -> u32 {
+        // The box's coordinate on the exit side, per axis: `b + r` up, `b - r` down.
+        let e = b + self.sign * r;
+        let outer = (e * self.sign).cmpge(self.edge * self.sign) | self.still;
+        // Its exit face: `(e + 1) s` up, `e s` down. Samples advance by ray.delta: how many
+        // steps stay inside the box, per axis.
+        let steps = ((e + self.up) * self.size - Vec3A::from(p) - self.margin) * self.inv_delta;
+        let steps = Vec3A::select(outer, Vec3A::INFINITY, steps).min_element().max(0.0);
+        // Samples k+1 ..= k+floor(steps) are still inside: the first that may not be is after them
+        // (the ray's end when that is nearer, or when no face bounds the box).
+        let room = ray.samples.saturating_sub(k.saturating_add(1));
+        if steps < room as f32 {
+            k.saturating_add(1).saturating_add(steps as u32).min(ray.samples)
+        } else {
+            ray.samples
+        }
     }
 
     /// The macrocell of sample `k` (at `p`) and the index of the first later sample that may lie
@@ -129,7 +151,7 @@ impl Walk {
     #[must_use]
     pub fn cell_run(&self, p: Vec3, ray: &RaySegment, k: u32) -> (usize, u32) {
         let (b, index) = self.locate(p);
-        (index, self.exit(p, b, b, ray, k))
+        (index, self.exit(p, b, 0.0, ray, k))
     }
 }
 
@@ -334,6 +356,6 @@ impl EmptySpace {
         let reach = self.reach[index];
         // The run's box in macrocells: `b` alone, or the cube of half-width `reach - 1` around it.
         let r = f32::from(reach.saturating_sub(1));
-        MacrocellRun { empty: reach > 0, end: walk.exit(p, b - r, b + r, ray, k) }
+        MacrocellRun { empty: reach > 0, end: walk.exit(p, b, r, ray, k) }
     }
 }

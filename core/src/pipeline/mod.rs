@@ -8,7 +8,7 @@ pub mod projection;
 use crate::camera::{View, intersect_box};
 use crate::composite::Accum;
 use crate::crop::VoxelCrop;
-use crate::empty_space::EmptySpace;
+use crate::empty_space::{EmptySpace, MacrocellRun, Walk};
 pub use crate::ray::RaySegment;
 use crate::sampling::Lattice;
 use crate::screen::{PixelRect, footprint};
@@ -316,8 +316,9 @@ const fn span(n: usize) -> u32 {
 
 /// The macrocell walk: `take(k, end, acc, stats)` takes samples `k .. end` (all in non-empty
 /// macrocells, or the whole ray without empty-space skipping) and returns the next sample index
-/// and whether the ray terminated. Consecutive non-empty runs are joined into spans of at least
-/// `span` samples where the ray allows; empty runs are leapt.
+/// and whether the ray terminated. Empty runs are leapt one after another in a loop of their own;
+/// consecutive non-empty runs are joined into spans of at least `span` samples where the ray
+/// allows.
 #[inline(always)]
 fn walk_ray(
     ray: &RaySegment,
@@ -327,34 +328,51 @@ fn walk_ray(
     mut take: impl FnMut(u32, u32, &mut Accum, &mut RenderStats) -> (u32, bool),
 ) -> Accum {
     let mut acc = Accum::default();
+    let n = ray.samples;
     let walk = empty.map(|(es, lattice)| (es, es.walk(lattice, ray)));
-    // Samples k .. end lie in non-empty macrocells and are not taken yet.
-    let (mut k, mut end, mut leapt) = (0, 0, 0);
-    while k < ray.samples {
-        let mut leap_to = None;
-        match &walk {
-            None => end = ray.samples,
+    // A function, not a closure: a closure may be compiled on its own, without the target
+    // features of the dispatch function.
+    #[inline(always)]
+    fn run_at(es: &EmptySpace, walk: &Walk, ray: &RaySegment, k: u32) -> MacrocellRun {
+        es.run(walk, ray.start + ray.delta * k as f32, ray, k)
+    }
+    let (mut k, mut leapt) = (0, 0);
+    'ray: while k < n {
+        // Samples k .. end lie in non-empty macrocells; `after` is an empty run found at `end`.
+        // One call of `take` only: a second copy of the kernel made LLVM compile it apart from
+        // the dispatch function.
+        let (end, after) = match &walk {
+            None => (n, None),
             Some((es, walk)) => {
-                while end < ray.samples && end - k < span {
-                    let run = es.run(walk, ray.start + ray.delta * end as f32, ray, end);
-                    if run.empty {
-                        leap_to = Some(run.end);
+                let mut run = run_at(es, walk, ray, k);
+                while run.empty {
+                    leapt += run.end - k;
+                    k = run.end;
+                    if k >= n {
+                        break 'ray;
+                    }
+                    run = run_at(es, walk, ray, k);
+                }
+                let (mut end, mut after) = (run.end, None);
+                while end < n && end - k < span {
+                    let next = run_at(es, walk, ray, end);
+                    if next.empty {
+                        after = Some(next);
                         break;
                     }
-                    end = run.end;
+                    end = next.end;
                 }
+                (end, after)
             }
+        };
+        let (next, terminated) = take(k, end, &mut acc, stats);
+        k = next;
+        if terminated {
+            break;
         }
-        if end > k {
-            let (next, terminated) = take(k, end, &mut acc, stats);
-            k = next;
-            if terminated {
-                break;
-            }
-        }
-        if let Some(to) = leap_to {
-            leapt += to - k;
-            (k, end) = (to, to);
+        if let Some(run) = after {
+            leapt += run.end - k;
+            k = run.end;
         }
     }
     stats.samples += u64::from(k - leapt);
