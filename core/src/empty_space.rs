@@ -1,7 +1,7 @@
 //! Empty-space skipping, the paper's "hierarchical spatial enumeration" in one level: a grid of
 //! macrocells, each `s` cells on a side ([`MacroGrid`]: 4, or 8 for large volumes), classified
 //! per frame as empty when no sample inside it can be visible. Rays leap over empty macrocells
-//! without sampling them, across whole cubes of them at once ([`reach_map`]).
+//! without sampling them, across whole cubes of them at once ([`reach_maps`]).
 //!
 //! Exactness: every reconstruction's value lies within a known bound of the voxels it reads
 //! ([`crate::reconstruction::ValueBound`]). A trilinear sample in a cell is a convex combination
@@ -71,6 +71,9 @@ pub struct Walk {
     last: Vec3A,
     /// Linear-index strides of macrocell coordinates, `(1, cx, cx cy)`.
     strides: [usize; 3],
+    /// Where the reach map of the ray's octant starts ([`EmptySpace::walk`]; 0 from
+    /// [`Walk::new`]).
+    reach_base: usize,
 }
 
 /// `2^23`: adding it to a whole float in `[0, 2^23)` puts the integer in the mantissa bits.
@@ -101,6 +104,7 @@ impl Walk {
             inv_size: 1.0 / grid.size as f32,
             last,
             strides: [1, cells[0], cells[0] * cells[1]],
+            reach_base: 0,
         }
     }
 
@@ -120,11 +124,13 @@ impl Walk {
     }
 
     /// The index of the first sample after sample `k` of `ray` (at `p`, inside the box) that may
-    /// lie outside the cube of macrocells of half-width `r` around macrocell `b` (coordinates;
-    /// clipped to the grid). Boxes at the border extend over the outer half voxel (which reads
-    /// clamp-to-edge, i.e. from the same cells) and beyond: a ray leaving through them leaves the
-    /// domain. Conservative: the exit is pulled back by 1e-3 voxel (far more than the rounding of
-    /// `p` and of the step count), so samples `k .. exit` all lie in the box.
+    /// lie outside the box of macrocells from `b` (coordinates) to `r` macrocells ahead of it in
+    /// the ray's direction along every axis (clipped to the grid; the ray, moving away from the
+    /// box's other faces, can only leave it through these). Boxes at the border extend over the
+    /// outer half voxel (which reads clamp-to-edge, i.e. from the same cells) and beyond: a ray
+    /// leaving through them leaves the domain. Conservative: the exit is pulled back by 1e-3 voxel
+    /// (far more than the rounding of `p` and of the step count), so samples `k .. exit` all lie
+    /// in the box.
     #[inline(always)]
     #[must_use]
     pub fn exit(&self, p: Vec3, b: Vec3A, r: f32, ray: &RaySegment, k: u32) -> u32 {
@@ -155,9 +161,10 @@ impl Walk {
     }
 }
 
-/// The longest leap the reach map records, in macrocells: an empty macrocell of reach `r` sits at
-/// the centre of a cube of `(2r - 1)^3` empty macrocells, which one run crosses (`r` is capped
-/// here, so a leap through open air takes a run per `2 * MAX_REACH - 1` macrocells at most).
+/// The longest leap the reach maps record, in macrocells: an empty macrocell of reach `r` is the
+/// corner of a cube of `r^3` empty macrocells that extends in the ray's direction ([`reach_maps`]),
+/// which one run crosses (`r` is capped here, so a leap through open air takes a run per
+/// `MAX_REACH` macrocells at most).
 pub const MAX_REACH: u8 = 8;
 
 /// Everything a scalar classification ([`EmptySpace::classify_bound`]) depends on: the macrocell
@@ -206,57 +213,82 @@ impl ClassKey {
 #[derive(Clone, Debug)]
 pub struct EmptySpace {
     grid: MacroGrid,
-    /// Per macrocell: 0 when it may hold a visible sample; otherwise its distance in macrocells
-    /// (the maximum norm) to the nearest macrocell that may, capped at [`MAX_REACH`]. Every
-    /// macrocell closer than that is empty, so a run may leap the whole cube of them.
+    /// Eight reach maps ([`reach_maps`]), one per octant of ray directions, one after the other:
+    /// per macrocell 0 when it may hold a visible sample; otherwise the side, capped at
+    /// [`MAX_REACH`], of the largest cube of empty macrocells that has it as its corner and extends
+    /// in the octant's direction along every axis, so a ray of that octant may leap the cube.
     reach: Vec<u8>,
 }
 
-/// The reach map of a grid of `cells` macrocells whose `empty` flags are given: per macrocell,
-/// `min(MAX_REACH, distance to the nearest non-empty macrocell)` in the maximum norm, 0 for a
-/// non-empty one (none in the grid: every empty one gets `MAX_REACH`). The distance transform of
-/// the maximum norm is separable, one axis after the other: along x the capped distance to the
-/// row's nearest non-empty macrocell (two sweeps), then along y and along z
-/// `d'(x) = min over |o| < MAX_REACH of max(|o|, d(x + o))`, whole rows of macrocells at a time
-/// (capping commutes with every pass, so the capped result is exact; checked against a brute-force
-/// search in the tests).
+/// The octant of a ray direction `d`: bit `a` set where the ray moves down axis `a` (an axis it
+/// does not move along counts as up: the ray stays in its macrocell's slab there).
+#[inline(always)]
 #[must_use]
-pub fn reach_map(cells: [usize; 3], empty: &[bool]) -> Vec<u8> {
+pub fn octant(d: Vec3) -> usize {
+    usize::from(d.x < 0.0) | usize::from(d.y < 0.0) << 1 | usize::from(d.z < 0.0) << 2
+}
+
+/// The reach maps of a grid of `cells` macrocells whose `empty` flags are given, one per octant
+/// ([`octant`]), one after the other. For octant `o`, with `s_a = -1` where bit `a` of `o` is set
+/// and `+1` elsewhere, macrocell `b`'s entry is `min(MAX_REACH, d)` with `d` the distance
+/// `max_a s_a (c_a - b_a)` to the nearest non-empty macrocell `c` of the quadrant
+/// `s_a (c_a - b_a) >= 0` (0 for a non-empty `b`; `MAX_REACH` when the quadrant has none:
+/// macrocells beyond the grid count as empty, a ray leaves the domain there). So every macrocell
+/// `c` with `0 <= s_a (c_a - b_a) < d` on every axis is empty: a ray moving in the octant's
+/// directions from `b` leaps that cube, which reaches twice as far ahead as a cube centred on `b`
+/// would, and is not shortened by what lies behind the ray.
+///
+/// The distance is separable, one axis after the other: along x the capped distance to the row's
+/// nearest non-empty macrocell on the octant's side (one sweep), then along y and along z
+/// `d'(x) = min over 0 <= o < MAX_REACH of max(o, d(x + s o))`, whole rows of macrocells at a
+/// time (capping commutes with every pass, so the capped result is exact; checked against a
+/// brute-force search in the tests). The two x maps feed four y maps, which feed the eight.
+#[must_use]
+pub fn reach_maps(cells: [usize; 3], empty: &[bool]) -> Vec<u8> {
     let cap = MAX_REACH;
-    let mut d: Vec<u8> = empty.iter().map(|&e| if e { cap } else { 0 }).collect();
-    if cells[0] == 0 {
-        return d;
+    let base: Vec<u8> = empty.iter().map(|&e| if e { cap } else { 0 }).collect();
+    if base.is_empty() {
+        return base;
     }
-    for row in d.chunks_mut(cells[0]) {
-        let mut from_left = cap;
-        for v in row.iter_mut() {
-            from_left = if *v == 0 { 0 } else { from_left.saturating_add(1).min(cap) };
-            *v = from_left;
+    let along_x = |down: bool| {
+        let mut d = base.clone();
+        for row in d.chunks_mut(cells[0]) {
+            // Up: the nearest non-empty at or after x, so the sweep runs from the row's end.
+            let mut from = cap;
+            let mut step = |v: &mut u8| {
+                from = if *v == 0 { 0 } else { from.saturating_add(1).min(cap) };
+                *v = from;
+            };
+            if down { row.iter_mut().for_each(&mut step) } else { row.iter_mut().rev().for_each(&mut step) }
         }
-        let mut from_right = cap;
-        for v in row.iter_mut().rev() {
-            from_right = if *v == 0 { 0 } else { from_right.saturating_add(1).min(cap) };
-            *v = (*v).min(from_right);
-        }
-    }
-    for axis in 1..3 {
+        d
+    };
+    let along = |src: &[u8], axis: usize, down: bool| {
         let (inner, n) = (if axis == 1 { cells[0] } else { cells[0] * cells[1] }, cells[axis]);
-        let src = d.clone();
+        let mut d = src.to_vec();
         for (dst, src) in d.chunks_mut(inner * n).zip(src.chunks(inner * n)) {
             for o in 1..usize::from(cap).min(n) {
                 let via = o as u8;
                 for x in 0..n {
+                    let Some(y) = (if down { x.checked_sub(o) } else { (x + o < n).then_some(x + o) }) else {
+                        continue;
+                    };
                     let row = &mut dst[x * inner..(x + 1) * inner];
-                    for y in [x.checked_sub(o), (x + o < n).then_some(x + o)].into_iter().flatten() {
-                        for (t, &s) in row.iter_mut().zip(&src[y * inner..(y + 1) * inner]) {
-                            *t = (*t).min(s.max(via));
-                        }
+                    for (t, &s) in row.iter_mut().zip(&src[y * inner..(y + 1) * inner]) {
+                        *t = (*t).min(s.max(via));
                     }
                 }
             }
         }
+        d
+    };
+    let x = [along_x(false), along_x(true)];
+    let xy: Vec<Vec<u8>> = (0..4).map(|o| along(&x[o & 1], 1, o & 2 != 0)).collect();
+    let mut maps = Vec::with_capacity(8 * base.len());
+    for o in 0..8 {
+        maps.extend_from_slice(&along(&xy[o & 3], 2, o & 4 != 0));
     }
-    d
+    maps
 }
 
 impl EmptySpace {
@@ -298,20 +330,20 @@ impl EmptySpace {
     /// From per-macrocell emptiness flags (the macrocells of `grid`, x fastest).
     #[must_use]
     pub fn from_empty(grid: MacroGrid, empty: &[bool]) -> Self {
-        Self { grid, reach: reach_map(grid.cells, empty) }
+        Self { grid, reach: reach_maps(grid.cells, empty) }
     }
 
     /// Whether macrocell `b` is empty.
     #[must_use]
     pub fn is_empty(&self, b: [usize; 3]) -> bool {
-        self.reach_at(b) > 0
+        self.reach_at(b, 0) > 0
     }
 
-    /// Macrocell `b`'s reach (see [`reach_map`]).
+    /// Macrocell `b`'s reach for rays of octant `octant` (see [`reach_maps`]).
     #[must_use]
-    pub fn reach_at(&self, b: [usize; 3]) -> u8 {
+    pub fn reach_at(&self, b: [usize; 3], octant: usize) -> u8 {
         let [cx, cy, _] = self.grid.cells;
-        self.reach[b[0] + cx * (b[1] + cy * b[2])]
+        self.reach[octant * self.grid.count() + b[0] + cx * (b[1] + cy * b[2])]
     }
 
     /// Classifies macrocells from per-macrocell maxima of stored opacity (Levoy's RGBO volume).
@@ -321,7 +353,7 @@ impl EmptySpace {
         Self::from_empty(grid, &empty)
     }
 
-    /// Bytes held (one a macrocell).
+    /// Bytes held (eight a macrocell).
     #[must_use]
     pub fn byte_size(&self) -> usize {
         self.reach.len()
@@ -330,20 +362,21 @@ impl EmptySpace {
     /// Fraction of macrocells that are empty.
     #[must_use]
     pub fn empty_fraction(&self) -> f64 {
-        self.reach.iter().filter(|&&r| r > 0).count() as f64 / self.reach.len().max(1) as f64
+        let first = &self.reach[..self.grid.count().min(self.reach.len())];
+        first.iter().filter(|&&r| r > 0).count() as f64 / first.len().max(1) as f64
     }
 
     /// The per-ray constants of [`EmptySpace::run`].
     #[inline(always)]
     #[must_use]
     pub fn walk(&self, lattice: &Lattice, ray: &RaySegment) -> Walk {
-        Walk::new(self.grid, lattice.max, ray)
+        Walk { reach_base: octant(ray.delta) * self.grid.count(), ..Walk::new(self.grid, lattice.max, ray) }
     }
 
     /// The macrocell run that sample `k` of `ray` (at voxel position `p`) starts: whether its
     /// macrocell is empty, and the index of the first later sample that may lie outside the run's
-    /// box: the macrocell itself when it is not empty, else the cube of macrocells its reach
-    /// guarantees empty ([`reach_map`]). Samples `k .. end` all lie in that box (so in the
+    /// box: the macrocell itself when it is not empty, else the cube of macrocells its reach for
+    /// the ray's octant guarantees empty ([`reach_maps`]). Samples `k .. end` all lie in that box (so in the
     /// macrocell, or in empty macrocells). Conservative: the exit is pulled back by 1e-3 voxel
     /// (far more than the rounding of `p` and of the step count), so a run never claims a sample
     /// outside its box, and the sample at `end` starts a new run. This is the ray's macrocell walk
@@ -353,8 +386,9 @@ impl EmptySpace {
     #[must_use]
     pub fn run(&self, walk: &Walk, p: Vec3, ray: &RaySegment, k: u32) -> MacrocellRun {
         let (b, index) = walk.locate(p);
-        let reach = self.reach[index];
-        // The run's box in macrocells: `b` alone, or the cube of half-width `reach - 1` around it.
+        let reach = self.reach[walk.reach_base + index];
+        // The run's box in macrocells: `b` alone, or the cube of side `reach` from `b` on in the
+        // ray's direction (the exit faces are `reach - 1` macrocells ahead).
         let r = f32::from(reach.saturating_sub(1));
         MacrocellRun { empty: reach > 0, end: walk.exit(p, b, r, ray, k) }
     }

@@ -273,32 +273,40 @@ both! {
         assert!(leapt_across > 100, "only {leapt_across} samples leapt beyond their run's first macrocell");
     }
 
-    fn the_reach_map_is_the_capped_distance_to_the_nearest_non_empty_macrocell() {
+    fn each_octants_reach_map_is_the_capped_distance_to_the_nearest_non_empty_macrocell_ahead() {
         // Against a brute-force search over random occupancies of grids of several shapes
-        // (flat ones included), sparse and dense, and the all-empty and all-full grids.
-        use voxcast_core::empty_space::{MAX_REACH, reach_map};
+        // (flat ones included), sparse and dense, and the all-empty and all-full grids: for
+        // octant o (bit a: the ray moves down axis a), the nearest non-empty macrocell c with
+        // s_a (c_a - b_a) >= 0 on every axis, in the maximum norm.
+        use voxcast_core::empty_space::{MAX_REACH, octant, reach_maps};
         let mut rng = Rng::new(11);
         for (case, cells) in [[1, 1, 1], [5, 1, 1], [1, 9, 3], [7, 6, 5], [20, 3, 17], [33, 12, 9], [2, 2, 40]].into_iter().enumerate() {
             for density in [0.0, 0.01, 0.05, 0.3, 1.0] {
                 let n = cells[0] * cells[1] * cells[2];
                 let empty: Vec<bool> = (0..n).map(|_| rng.unit() >= density).collect();
-                let reach = reach_map(cells, &empty);
+                let reach = reach_maps(cells, &empty);
+                assert_eq!(reach.len(), 8 * n);
                 let at = |i: usize| [i % cells[0], i / cells[0] % cells[1], i / (cells[0] * cells[1])];
                 for (i, &got) in reach.iter().enumerate() {
-                    let a = at(i);
+                    let (o, a) = (i / n, at(i % n));
+                    let ahead = |k: usize, c: usize| if o >> k & 1 == 1 { a[k].checked_sub(c) } else { c.checked_sub(a[k]) };
                     let nearest = (0..n)
                         .filter(|&j| !empty[j])
-                        .map(|j| {
-                            let b = at(j);
-                            (0..3).map(|k| a[k].abs_diff(b[k])).max().unwrap()
+                        .filter_map(|j| {
+                            let c = at(j);
+                            (0..3).map(|k| ahead(k, c[k])).collect::<Option<Vec<usize>>>().map(|d| d.into_iter().max().unwrap())
                         })
                         .min()
                         .unwrap_or(usize::MAX);
                     let want = nearest.min(usize::from(MAX_REACH)) as u8;
-                    assert_eq!(got, want, "case {case} {cells:?} density {density}: macrocell {a:?}");
+                    assert_eq!(got, want, "case {case} {cells:?} density {density}: octant {o} macrocell {a:?}");
                 }
             }
         }
+        // The octant of a direction: bit a where it moves down axis a; still axes count as up.
+        assert_eq!(octant(Vec3::new(1.0, -2.0, 0.0)), 0b010);
+        assert_eq!(octant(Vec3::new(-1.0, 0.0, -0.5)), 0b101);
+        assert_eq!(octant(Vec3::new(-0.0, 3.0, 1.0)), 0);
     }
 
     fn catmull_rom_overshoots_its_taps_range_by_the_bound_and_no_more() {
