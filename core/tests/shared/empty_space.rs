@@ -287,18 +287,22 @@ both! {
                 let reach = reach_maps(cells, &empty);
                 assert_eq!(reach.len(), 8 * n);
                 let at = |i: usize| [i % cells[0], i / cells[0] % cells[1], i / (cells[0] * cells[1])];
+                let cap = usize::from(MAX_REACH);
                 for (i, &got) in reach.iter().enumerate() {
                     let (o, a) = (i / n, at(i % n));
-                    let ahead = |k: usize, c: usize| if o >> k & 1 == 1 { a[k].checked_sub(c) } else { c.checked_sub(a[k]) };
-                    let nearest = (0..n)
-                        .filter(|&j| !empty[j])
-                        .filter_map(|j| {
-                            let c = at(j);
-                            (0..3).map(|k| ahead(k, c[k])).collect::<Option<Vec<usize>>>().map(|d| d.into_iter().max().unwrap())
-                        })
-                        .min()
-                        .unwrap_or(usize::MAX);
-                    let want = nearest.min(usize::from(MAX_REACH)) as u8;
+                    // Every macrocell of the quadrant closer than the cap, by its offsets from `a`.
+                    let mut nearest = usize::MAX;
+                    for off in 0..cap * cap * cap {
+                        let d = [off % cap, off / cap % cap, off / (cap * cap)];
+                        let c = [0, 1, 2].map(|k| {
+                            if o >> k & 1 == 1 { a[k].checked_sub(d[k]) } else { Some(a[k] + d[k]).filter(|&c| c < cells[k]) }
+                        });
+                        let [Some(x), Some(y), Some(z)] = c else { continue };
+                        if !empty[x + cells[0] * (y + cells[1] * z)] {
+                            nearest = nearest.min(d.into_iter().max().unwrap());
+                        }
+                    }
+                    let want = nearest.min(cap) as u8;
                     assert_eq!(got, want, "case {case} {cells:?} density {density}: octant {o} macrocell {a:?}");
                 }
             }
