@@ -43,7 +43,13 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
             return Some((entry.rgb * entry.alpha, entry.alpha));
         }
         let grad = self.grid.grad_to_world(grad());
-        self.lit(entry, grad.length_squared(), || self.shader.shade(entry.rgb, grad), stats)
+        self.lit(
+            entry,
+            grad.length_squared(),
+            #[inline(always)]
+            || self.shader.shade(entry.rgb, grad),
+            stats,
+        )
     }
 
     /// Whether a visible sample needs its gradient (for shading or eq. 1).
@@ -138,13 +144,24 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
         }
         // `None` with a visible lane: no gradient needed.
         let Some(lit) = lit else { return Some((entry.rgb * entry.alpha, entry.alpha)) };
-        self.lit(entry, lit.g2.0[lane], || F32s::lane3(&lit.rgb, lane), stats)
+        self.lit(
+            entry,
+            lit.g2.0[lane],
+            #[inline(always)]
+            || F32s::lane3(&lit.rgb, lane),
+            stats,
+        )
     }
 
     #[inline(always)]
     fn sample(&self, p: Vec3, stats: &mut RenderStats) -> Classified {
         let (value, at) = R::value(&self.grid, p);
-        self.classify(self.lut.lookup(value), || R::grad(&self.grid, &at), stats)
+        self.classify(
+            self.lut.lookup(value),
+            #[inline(always)]
+            || R::grad(&self.grid, &at),
+            stats,
+        )
     }
 }
 
@@ -196,7 +213,14 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
                 let index = k.lut.index4(values);
                 (!k.all_transparent4(&index)).then_some((index, at))
             },
-            |(index, at), lane, stats| k.classify(k.lut.entry(index[lane]), || R::grad(&k.grid, &at[lane]), stats),
+            |(index, at), lane, stats| {
+                k.classify(
+                    k.lut.entry(index[lane]),
+                    #[inline(always)]
+                    || R::grad(&k.grid, &at[lane]),
+                    stats,
+                )
+            },
         )
     }
 }
@@ -250,7 +274,12 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                 (!k.all_transparent4(&index)).then_some((index, cells))
             },
             |(index, cells), lane, stats| {
-                k.classify(k.lut.entry(index[lane]), || R::grad_lane(&k.grid, cells, lane), stats)
+                k.classify(
+                    k.lut.entry(index[lane]),
+                    #[inline(always)]
+                    || R::grad_lane(&k.grid, cells, lane),
+                    stats,
+                )
             },
         )
     }
