@@ -44,7 +44,7 @@ impl KeptClassification {
         self.made.load(Ordering::Relaxed)
     }
 
-    /// Bytes held (the reach map of the kept classification).
+    /// Bytes held (the eight reach maps of the kept classification, a byte a macrocell each).
     #[must_use]
     pub fn byte_size(&self) -> usize {
         self.last.lock().unwrap_or_else(std::sync::PoisonError::into_inner).as_ref().map_or(0, |c| c.1.byte_size())

@@ -45,8 +45,9 @@ async fn a_fused_render_builds_only_the_macrocell_ranges() {
     assert_eq!(entry.volume.cached_bytes(), cells * 16, "{} bytes cached", entry.volume.cached_bytes());
     assert_eq!(s.cache.stats().bytes, 0);
     // The render's classification of macrocells is kept for the next of the same transfer
-    // function (another view, another step), and made anew for another.
-    assert_eq!((entry.classified.made(), entry.classified.byte_size()), (1, cells));
+    // function (another view, another step), and made anew for another. It holds eight reach
+    // maps, one per octant of ray directions, a byte a macrocell each.
+    assert_eq!((entry.classified.made(), entry.classified.byte_size()), (1, 8 * cells));
     let again = get(&app, "/api/render?width=32&height=32&pipeline=fused&azimuth=70&step=0.7").await;
     assert_eq!(again.status, StatusCode::OK);
     assert_eq!(entry.classified.made(), 1);
