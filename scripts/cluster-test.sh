@@ -148,9 +148,13 @@ mapfile -t paths < <(paths_for 0.7)
 load_pid=$!
 sleep 2
 lost_h=$(scrape voxcast_rgbo_cache_hits_total only 2); lost_m=$(scrape voxcast_rgbo_cache_misses_total only 2)
-kill_ms=$(date +%s%3N)
 kill_replica 2
+# Replica 2 is dead from here (kill_replica waits for the process) until start_replica: no
+# request can be answered by it in between. Taking the time before the kill, or the end at
+# "healthy" (after the new process may already have answered), let the check race the replica.
+kill_ms=$(date +%s%3N)
 sleep 2.5
+restart_ms=$(date +%s%3N)
 start_replica 2
 wait_healthy "$(replica_port 2)"
 back_ms=$(date +%s%3N)
@@ -159,7 +163,7 @@ hits=$(( $(scrape voxcast_rgbo_cache_hits_total) + lost_h - h0 )); misses=$(( $(
 hr_kill=$(hit_rate "$hits" "$misses")
 s_kill=$("$LOAD" summary "$CLUSTER_RUN/kill.txt")
 s_window=$("$LOAD" summary "$CLUSTER_RUN/kill.txt" "$kill_ms" "$back_ms")
-served_by_2=$(awk -v a="$kill_ms" -v b="$back_ms" -v r="127.0.0.1:$(replica_port 2)" '$1 >= a && $1 < b && $4 == r' "$CLUSTER_RUN/kill.txt" | wc -l)
+served_by_2=$(awk -v a="$kill_ms" -v b="$restart_ms" -v r="127.0.0.1:$(replica_port 2)" '$1 >= a && $1 < b && $4 == r' "$CLUSTER_RUN/kill.txt" | wc -l)
 after_back=$(awk -v b="$back_ms" -v r="127.0.0.1:$(replica_port 2)" '$1 >= b && $4 == r' "$CLUSTER_RUN/kill.txt" | wc -l)
 # nginx lists every replica it tried in X-Voxcast-Replica: a comma means a retry on the next one.
 retried=$(awk '$4 ~ /,/' "$CLUSTER_RUN/kill.txt" | wc -l)
@@ -176,7 +180,7 @@ row() { read -r sent ok failed p50 p99 <<<"$2"; printf '| %s | %s | %s | %s | %s
   row "consistent, replica 2 killed and restarted" "$s_kill" "$hr_kill"
   row "... during the kill ($(( back_ms - kill_ms )) ms until healthy again)" "$s_window" "-"
   echo
-  echo "Kill phase: $((SECONDS_PER_PHASE + 4)) s; requests answered by replica 2 while it was down: $served_by_2, after it was back: $after_back; requests nginx retried on another replica: $retried."
+  echo "Kill phase: $((SECONDS_PER_PHASE + 4)) s; requests answered by replica 2 while it was down (killed to restarted): $served_by_2, after it was healthy again: $after_back; requests nginx retried on another replica: $retried."
 } | tee target/cluster-test.md
 read -r _ _ failed _ _ <<<"$s_kill"
 read -r _ _ failed_c _ _ <<<"$s_consistent"
