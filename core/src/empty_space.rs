@@ -19,12 +19,13 @@
 //! `samples_leapt` (asserted in the tests for every method). Levoy's pipeline classifies
 //! macrocells from the stored RGBO opacities instead, which is exact for what it resamples.
 
+use crate::lanes::TWO_23;
 pub use crate::macrocell::{MacroGrid, MinMax, ranges};
 use crate::ray::RaySegment;
 use crate::reconstruction::ValueBound;
 use crate::sampling::Lattice;
 use crate::transfer::{LUT_SIZE, Lut};
-use glam::{BVec3A, Vec3, Vec3A};
+use glam::{Vec3, Vec3A};
 
 /// Relative margin added to every macrocell range for float rounding: a reconstruction's value
 /// is a weighted sum of at most 64 voxels whose computed result may differ from the exact one by
@@ -57,10 +58,10 @@ pub struct Walk {
     sign: Vec3A,
     /// Per axis: 1 where the ray moves up, else 0 (a box's exit face is its far face there).
     up: Vec3A,
-    /// Per axis: `sign` times the outermost macrocell coordinate in the ray's direction (`cells
-    /// - 1` up, 0 down); a box whose exit coordinate times `sign` reaches it exits the domain.
+    /// Per axis: `sign` times the outermost macrocell coordinate in the ray's direction
+    /// (`cells - 1` up, 0 down); a box whose exit coordinate times `sign` reaches it exits the
+    /// domain (on an axis the ray does not move along both are 0: never bounded there).
     edge: Vec3A,
-    still: BVec3A,
     margin: Vec3A,
     /// The lattice's largest voxel coordinates, `n - 1`.
     max: Vec3A,
@@ -75,9 +76,6 @@ pub struct Walk {
     /// [`Walk::new`]).
     reach_base: usize,
 }
-
-/// `2^23`: adding it to a whole float in `[0, 2^23)` puts the integer in the mantissa bits.
-const TWO_23: f32 = 8_388_608.0;
 
 impl Walk {
     /// The per-ray constants of a walk over the macrocells of `grid`, on a lattice whose largest
@@ -96,8 +94,7 @@ impl Walk {
             inv_delta: Vec3A::select(still, Vec3A::ZERO, d.recip()),
             sign,
             up: Vec3A::select(up, Vec3A::ONE, Vec3A::ZERO),
-            edge: Vec3A::select(up, last, Vec3A::ZERO),
-            still,
+            edge: Vec3A::select(up, last, Vec3A::ZERO) * sign,
             margin: Vec3A::select(still, Vec3A::ZERO, 1e-3 * d.signum()),
             max: Vec3A::from(max),
             size: grid.size as f32,
@@ -136,7 +133,7 @@ impl Walk {
     pub fn exit(&self, p: Vec3, b: Vec3A, r: f32, ray: &RaySegment, k: u32) -> u32 {
         // The box's coordinate on the exit side, per axis: `b + r` up, `b - r` down.
         let e = b + self.sign * r;
-        let outer = (e * self.sign).cmpge(self.edge * self.sign) | self.still;
+        let outer = (e * self.sign).cmpge(self.edge);
         // Its exit face: `(e + 1) s` up, `e s` down. Samples advance by ray.delta: how many
         // steps stay inside the box, per axis.
         let steps = ((e + self.up) * self.size - Vec3A::from(p) - self.margin) * self.inv_delta;

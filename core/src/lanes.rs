@@ -16,12 +16,15 @@ pub fn lerp4(a: Vec4, b: Vec4, t: Vec4) -> Vec4 {
     a + t * (b - a)
 }
 
+/// `2^23`: added to a float in `[0, 2^23)` it rounds it to a whole number held in the mantissa
+/// bits (the truncations and integer conversions of the lane code and the macrocell walk).
+pub const TWO_23: f32 = 8_388_608.0;
+
 /// Integer values of four lanes holding whole numbers in `[0, 2^23)` (already truncated and
 /// clamped): adding `2^23` puts the integer in the mantissa bits, with no saturating conversion.
 #[inline(always)]
 #[must_use]
 pub fn whole_lanes(t: Vec4) -> [usize; LANES] {
-    const TWO_23: f32 = 8_388_608.0;
     (t + Vec4::splat(TWO_23)).to_array().map(|v| (v.to_bits() - TWO_23.to_bits()) as usize)
 }
 
@@ -90,7 +93,6 @@ impl<const N: usize> F32s<N> {
     #[inline(always)]
     #[must_use]
     pub fn trunc_small(self) -> Self {
-        const TWO_23: f32 = 8_388_608.0;
         let r = (self + Self::splat(TWO_23)) - Self::splat(TWO_23);
         r - Self::select_mask(r.gt(self), Self::splat(1.0), Self::splat(0.0))
     }
@@ -118,7 +120,6 @@ impl<const N: usize> F32s<N> {
     #[inline(always)]
     #[must_use]
     pub fn whole(self) -> [u32; N] {
-        const TWO_23: f32 = 8_388_608.0;
         let mut out = [0; N];
         for l in 0..N {
             out[l] = (self.0[l] + TWO_23).to_bits() - TWO_23.to_bits();

@@ -28,6 +28,13 @@ pub(crate) struct FusedKernel<'a, T, R> {
 }
 
 impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
+    /// Section 3.2's test: an opacity at or below the skip threshold is skipped (its negation
+    /// is visibility, whatever the value).
+    #[inline(always)]
+    fn transparent(&self, alpha: f32) -> bool {
+        alpha <= self.skip_threshold
+    }
+
     /// Everything after resampling, for a sample whose table entry is `entry`: section 3.2's
     /// skip, then (for a visible sample only) the gradient `grad()` in value units per voxel,
     /// eq. 1 and shading.
@@ -35,7 +42,7 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
     fn classify(&self, entry: &LutEntry, grad: impl FnOnce() -> Vec3, stats: &mut RenderStats) -> Classified {
         // Section 3.2: a transparent sample costs no gradient, no shading, no compositing.
         // With eq. 1 the gradient can only lower opacity, so the test is conservative.
-        if entry.alpha <= self.skip_threshold {
+        if self.transparent(entry.alpha) {
             stats.samples_skipped += 1;
             return None;
         }
@@ -65,7 +72,7 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
     fn lit(&self, entry: &LutEntry, g2: f32, shade: impl FnOnce() -> Vec3, stats: &mut RenderStats) -> Classified {
         stats.samples_gradient += 1;
         let alpha = self.lut.alpha_with_gradient(entry, g2);
-        if alpha <= self.skip_threshold {
+        if self.transparent(alpha) {
             stats.samples_skipped += 1;
             return None;
         }
@@ -78,16 +85,14 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
         Some((rgb * alpha, alpha))
     }
 
-    /// The mask of the lanes whose table entries (`index`) pass section 3.2's first test: the
-    /// negation of [`FusedKernel::classify`]'s skip test, exactly (whatever the value).
+    /// The mask of the lanes whose table entries (`index`) pass section 3.2's first test.
     #[inline(always)]
     fn visible_lanes<const N: usize>(&self, index: &[u32; N]) -> Mask<N> {
         let mut alpha = [0.0; N];
         for (a, &i) in alpha.iter_mut().zip(index) {
             *a = self.lut.entry(i as usize).alpha;
         }
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        mask(|l| !(alpha[l] <= self.skip_threshold))
+        mask(|l| !self.transparent(alpha[l]))
     }
 
     /// The gradients and shaded colours of a batch's lanes at once, before the lanes are taken
@@ -125,7 +130,7 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
     /// four-lane batches' `None`, [`super::march_ray_n`]).
     #[inline(always)]
     fn all_transparent4(&self, index: &[usize; 4]) -> bool {
-        index.iter().all(|&i| self.lut.entry(i).alpha <= self.skip_threshold)
+        index.iter().all(|&i| self.transparent(self.lut.entry(i).alpha))
     }
 
     /// Lane `lane` of a batch whose lanes `lit` finished ([`FusedKernel::lit_lanes`]): the same
@@ -138,7 +143,7 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
         lane: usize,
         stats: &mut RenderStats,
     ) -> Classified {
-        if entry.alpha <= self.skip_threshold {
+        if self.transparent(entry.alpha) {
             stats.samples_skipped += 1;
             return None;
         }

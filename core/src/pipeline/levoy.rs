@@ -275,13 +275,19 @@ impl<X: Texel> LevoyKernel<'_, X> {
         Vec3::new(channel(0), channel(1), channel(2))
     }
 
+    /// Section 3.2's test on a resampled opacity: at or below the skip threshold it is skipped.
+    #[inline(always)]
+    fn transparent(&self, alpha: f32) -> bool {
+        alpha <= self.skip_threshold
+    }
+
     #[inline(always)]
     fn sample(&self, p: Vec3, stats: &mut RenderStats) -> Classified {
         let at = self.lattice.locate(p);
         let corners = at.corners().map(|i| self.voxels[i]);
         // Opacity first (7 lerps): a transparent sample skips the 21 colour lerps.
         let alpha = trilerp(&corners.map(|c| c.channel(3)), at.f) * X::SCALE;
-        if alpha <= self.skip_threshold {
+        if self.transparent(alpha) {
             stats.samples_skipped += 1;
             return None;
         }
@@ -297,7 +303,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
             return march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats));
         }
         let finish = |at_f: Vec3, texels: &[X; 8], alpha: f32, stats: &mut RenderStats| {
-            if alpha <= self.skip_threshold {
+            if self.transparent(alpha) {
                 stats.samples_skipped += 1;
                 return None;
             }
@@ -330,7 +336,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                         }
                     }
                     let alpha = trilerp_n(&c, &at.f) * F32s::splat(X::SCALE);
-                    (!alpha.0.iter().all(|&a| a <= self.skip_threshold)).then_some((at, texels, alpha))
+                    (!alpha.0.iter().all(|&a| self.transparent(a))).then_some((at, texels, alpha))
                 },
                 |(at, texels, alpha), lane, stats| finish(at.f_lane(lane), &texels[lane], alpha.0[lane], stats),
             );
@@ -351,7 +357,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                     }
                 }
                 let alpha = trilerp4(&gather4(|lane, corner| texels[lane][corner].channel(3)), &at.f) * X::SCALE;
-                (!alpha.to_array().iter().all(|&a| a <= self.skip_threshold)).then_some((at, texels, alpha))
+                (!alpha.to_array().iter().all(|&a| self.transparent(a))).then_some((at, texels, alpha))
             },
             |(at, texels, alpha), lane, stats| finish(at.f_lane(lane), &texels[lane], alpha[lane], stats),
         )
