@@ -20,6 +20,6 @@ for variant in plain simd; do
 done
 for variant in plain simd; do
   if [ "$mode" = ceiling ] && [ "$variant" = plain ]; then continue; fi
-  node web/bench-node.cjs "$PWD/$out/$variant/voxcast_web.js" "$repeats" "$variant" $mode
+  node web/bench-node.cjs "$(cd "$out/$variant" && pwd)/voxcast_web.js" "$repeats" "$variant" $mode
 done
 cargo run --release --quiet -p voxcast-web --example native_bench -- "$repeats" $mode

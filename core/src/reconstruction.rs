@@ -32,7 +32,8 @@ use crate::batch::{Cells4, LANES, Located4};
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Grid, Interp, Lattice, lerp};
 use crate::volume::Voxel;
-use crate::wide::{CellsN, F32s, lerp_n};
+use crate::lanes::mask;
+use crate::wide::{CellsN, F32s, LocatedN, lerp_n};
 use glam::{Vec3, Vec4};
 
 /// The reconstruction filter and gradient estimator of the fused pipeline.
@@ -271,53 +272,86 @@ impl TrilinearValued for Central {
         central_from_cell(grid, at, &cell.c)
     }
     /// [`central_from_cell`] on lanes: the 24 outer neighbours are read for the needed lanes
-    /// only, the differences and the 21 lerps run on all lanes, in its order.
+    /// only, lane by lane (a lane in the same cell as the needed lane read before it copies that
+    /// lane's: consecutive samples share cells); the border rules, the differences and the 21
+    /// lerps run on all lanes, in its order.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
     fn grad_n<T: Voxel, const N: usize>(grid: &Grid<'_, T>, cells: &CellsN<N>, needed: &[bool; N]) -> [F32s<N>; 3] {
         let (lattice, at) = (&grid.lattice, &cells.at);
-        let corners = at.corners();
+        let outer = central_outer_n(grid, at, needed);
         let f = &at.f;
-        let mut g = [F32s::splat(0.0); 3];
+        let (half, one, zero) = (F32s::splat(0.5), F32s::splat(1.0), F32s::splat(0.0));
+        let mut g = [zero; 3];
         for (a, g) in g.iter_mut().enumerate() {
-            let (n, s, bit) = (lattice.dims[a], lattice.stride(a), 1 << a);
-            // The one-sided differences at border voxels, per lane.
-            let (mut before, mut before_scale) = ([0; N], [1.0; N]);
-            let (mut after, mut after_scale) = ([0; N], [1.0; N]);
-            for l in 0..N {
-                let i = at.ijk[a][l] as usize;
-                if i > 0 {
-                    (before[l], before_scale[l]) = (s, 0.5);
-                }
-                if i + 2 < n {
-                    (after[l], after_scale[l]) = (s, 0.5);
-                }
-            }
-            let mut edges = [F32s::splat(0.0); 4];
-            for (edge, &e) in edges.iter_mut().zip(&CENTRAL_NEAR[a]) {
-                let (mut outer_before, mut outer_after) = ([0.0; N], [0.0; N]);
-                for l in 0..N {
-                    if needed[l] {
-                        outer_before[l] = grid.at_index(corners[e][l] as usize - before[l]);
-                        outer_after[l] = grid.at_index(corners[e | bit][l] as usize + after[l]);
-                    }
-                }
+            let (n, bit) = (lattice.dims[a] as u32, 1 << a);
+            // The one-sided differences at border voxels (not halved), per lane.
+            let i = &at.ijk[a];
+            let before_scale = F32s::select_mask(mask(|l| i[l] > 0), half, one);
+            let after_scale = F32s::select_mask(mask(|l| i[l] + 2 < n), half, one);
+            let mut edges = [zero; 4];
+            for (k, (edge, &e)) in edges.iter_mut().zip(&CENTRAL_NEAR[a]).enumerate() {
+                let [outer_before, outer_after] = &outer[a][k];
                 *edge = lerp_n(
-                    (cells.c[e | bit] - F32s(outer_before)) * F32s(before_scale),
-                    (F32s(outer_after) - cells.c[e]) * F32s(after_scale),
+                    (cells.c[e | bit] - F32s(*outer_before)) * before_scale,
+                    (F32s(*outer_after) - cells.c[e]) * after_scale,
                     f[a],
                 );
             }
             let (u, v) = CENTRAL_ACROSS[a];
             let bilerp = lerp_n(lerp_n(edges[0], edges[1], f[u]), lerp_n(edges[2], edges[3], f[u]), f[v]);
-            let mut out = [0.0; N];
-            for l in 0..N {
-                out[l] = if at.d[a][l] == 0 { 0.0 } else { bilerp.0[l] };
-            }
-            *g = F32s(out);
+            *g = F32s::select_mask(mask(|l| at.d[a][l] == 0), zero, bilerp);
         }
         g
     }
+}
+
+/// The outer neighbours [`central_from_cell`] reads, of the `needed` lanes of `at`: per axis
+/// and edge ([`CENTRAL_NEAR`]) the voxel before the near corner and the one after the far
+/// corner (at a border voxel, the corner itself), one lane a sample; other lanes hold 0. A
+/// lane whose cell (origin and corner offsets) is the previous needed lane's copies its values
+/// instead of reading them again.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
+fn central_outer_n<T: Voxel, const N: usize>(
+    grid: &Grid<'_, T>,
+    at: &LocatedN<N>,
+    needed: &[bool; N],
+) -> [[[[f32; N]; 2]; 4]; 3] {
+    let lattice = &grid.lattice;
+    let corners = at.corners();
+    let mut outer = [[[[0.0; N]; 2]; 4]; 3];
+    let mut previous: Option<usize> = None;
+    for l in 0..N {
+        if !needed[l] {
+            continue;
+        }
+        let same = |p: usize| at.base[p] == at.base[l] && (0..3).all(|a| at.d[a][p] == at.d[a][l]);
+        match previous {
+            Some(p) if same(p) => {
+                for axis in &mut outer {
+                    for edge in axis.iter_mut() {
+                        for side in edge.iter_mut() {
+                            side[l] = side[p];
+                        }
+                    }
+                }
+            }
+            _ => {
+                for (a, axis) in outer.iter_mut().enumerate() {
+                    let (i, n, s, bit) = (at.ijk[a][l] as usize, lattice.dims[a], lattice.stride(a), 1 << a);
+                    let before = if i > 0 { s } else { 0 };
+                    let after = if i + 2 < n { s } else { 0 };
+                    for (edge, &e) in axis.iter_mut().zip(&CENTRAL_NEAR[a]) {
+                        edge[0][l] = grid.at_index(corners[e][l] as usize - before);
+                        edge[1][l] = grid.at_index(corners[e | bit][l] as usize + after);
+                    }
+                }
+            }
+        }
+        previous = Some(l);
+    }
+    outer
 }
 
 /// The near corners of the four edges along each axis (their far corners add the axis bit),
