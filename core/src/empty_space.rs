@@ -162,7 +162,7 @@ impl Walk {
 /// corner of a cube of `r^3` empty macrocells that extends in the ray's direction ([`reach_maps`]),
 /// which one run crosses (`r` is capped here, so a leap through open air takes a run per
 /// `MAX_REACH` macrocells at most).
-pub const MAX_REACH: u8 = 8;
+pub const MAX_REACH: u8 = 16;
 
 /// Everything a scalar classification ([`EmptySpace::classify_bound`]) depends on: the macrocell
 /// ranges it reads (by their fingerprint), which table entries are visible (opacity above the skip

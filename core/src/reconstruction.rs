@@ -279,7 +279,8 @@ impl TrilinearValued for Central {
     #[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
     fn grad_n<T: Voxel, const N: usize>(grid: &Grid<'_, T>, cells: &CellsN<N>, needed: &[bool; N]) -> [F32s<N>; 3] {
         let (lattice, at) = (&grid.lattice, &cells.at);
-        let outer = central_outer_n(grid, at, needed);
+        let mut outer = [[[[0.0; N]; 2]; 4]; 3];
+        central_outer_n(grid, at, needed, &mut outer);
         let f = &at.f;
         let (half, one, zero) = (F32s::splat(0.5), F32s::splat(1.0), F32s::splat(0.0));
         let mut g = [zero; 3];
@@ -308,19 +309,20 @@ impl TrilinearValued for Central {
 
 /// The outer neighbours [`central_from_cell`] reads, of the `needed` lanes of `at`: per axis
 /// and edge ([`CENTRAL_NEAR`]) the voxel before the near corner and the one after the far
-/// corner (at a border voxel, the corner itself), one lane a sample; other lanes hold 0. A
-/// lane whose cell (origin and corner offsets) is the previous needed lane's copies its values
-/// instead of reading them again.
+/// corner (at a border voxel, the corner itself), one lane a sample, into `outer` (other lanes
+/// are left as they are). A lane whose cell (origin and corner offsets) is the previous needed
+/// lane's copies its values instead of reading them again. Written in place: returned, the
+/// 768 bytes of eight lanes were copied with `memcpy`.
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
 fn central_outer_n<T: Voxel, const N: usize>(
     grid: &Grid<'_, T>,
     at: &LocatedN<N>,
     needed: &[bool; N],
-) -> [[[[f32; N]; 2]; 4]; 3] {
+    outer: &mut [[[[f32; N]; 2]; 4]; 3],
+) {
     let lattice = &grid.lattice;
     let corners = at.corners();
-    let mut outer = [[[[0.0; N]; 2]; 4]; 3];
     let mut previous: Option<usize> = None;
     for l in 0..N {
         if !needed[l] {
@@ -329,7 +331,7 @@ fn central_outer_n<T: Voxel, const N: usize>(
         let same = |p: usize| at.base[p] == at.base[l] && (0..3).all(|a| at.d[a][p] == at.d[a][l]);
         match previous {
             Some(p) if same(p) => {
-                for axis in &mut outer {
+                for axis in outer.iter_mut() {
                     for edge in axis.iter_mut() {
                         for side in edge.iter_mut() {
                             side[l] = side[p];
@@ -351,7 +353,6 @@ fn central_outer_n<T: Voxel, const N: usize>(
         }
         previous = Some(l);
     }
-    outer
 }
 
 /// The near corners of the four edges along each axis (their far corners add the axis bit),

@@ -290,16 +290,19 @@ both! {
                 let cap = usize::from(MAX_REACH);
                 for (i, &got) in reach.iter().enumerate() {
                     let (o, a) = (i / n, at(i % n));
-                    // Every macrocell of the quadrant closer than the cap, by its offsets from `a`.
+                    // Every macrocell of the quadrant closer than the cap, by its offsets from `a`
+                    // (per axis fewer than the cap, and inside the grid).
+                    let extent = |k: usize| cap.min(if o >> k & 1 == 1 { a[k] + 1 } else { cells[k] - a[k] });
+                    let toward = |k: usize, d: usize| if o >> k & 1 == 1 { a[k] - d } else { a[k] + d };
                     let mut nearest = usize::MAX;
-                    for off in 0..cap * cap * cap {
-                        let d = [off % cap, off / cap % cap, off / (cap * cap)];
-                        let c = [0, 1, 2].map(|k| {
-                            if o >> k & 1 == 1 { a[k].checked_sub(d[k]) } else { Some(a[k] + d[k]).filter(|&c| c < cells[k]) }
-                        });
-                        let [Some(x), Some(y), Some(z)] = c else { continue };
-                        if !empty[x + cells[0] * (y + cells[1] * z)] {
-                            nearest = nearest.min(d.into_iter().max().unwrap());
+                    for dz in 0..extent(2) {
+                        for dy in 0..extent(1) {
+                            for dx in 0..extent(0) {
+                                let (x, y, z) = (toward(0, dx), toward(1, dy), toward(2, dz));
+                                if !empty[x + cells[0] * (y + cells[1] * z)] {
+                                    nearest = nearest.min(dx.max(dy).max(dz));
+                                }
+                            }
                         }
                     }
                     let want = nearest.min(cap) as u8;
