@@ -29,10 +29,10 @@
 //! ([`Reconstruction::value_bound`]).
 
 use crate::batch::{Cells4, LANES, Located4};
+use crate::lanes::mask;
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Grid, Interp, Lattice, lerp};
 use crate::volume::Voxel;
-use crate::lanes::mask;
 use crate::wide::{CellsN, F32s, LocatedN, lerp_n};
 use glam::{Vec3, Vec4};
 
@@ -162,41 +162,15 @@ pub(crate) trait Reconstruct: Sync {
 }
 
 /// A method whose value is the trilinear one: on the batched paths it shares [`CellsN`] (one
-/// gather and 7 lerps on lanes) and takes a batch's gradients on lanes ([`Self::grad_n`]); in
-/// wasm's four-lane path it shares [`Cells4`] and finishes each visible lane from it.
+/// gather and 7 lerps on lanes) and takes a batch's gradients on lanes ([`Self::grad_n`]; in
+/// wasm from [`Cells4`] made into [`CellsN`]); for volumes too large for `u32` lanes it shares
+/// [`Cells4`] and finishes each visible lane from it ([`Self::grad_lane`]).
 pub(crate) trait TrilinearValued: Reconstruct {
     /// Lane `lane`'s gradient from the four-lane cells, equal to `grad` of that sample's `value`.
     fn grad_lane<T: Voxel>(grid: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3;
-    /// The gradient of a sample from its located cell, corner values and interpolation (one
-    /// lane of [`crate::wide::CellsN`]), equal to `grad` of that sample's `value`.
-    fn grad_parts<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, cell: &Cell, it: &Interp) -> Vec3;
     /// The gradients of `N` cells on lanes ([`crate::wide::CellsN`]), each lane in `needed`
-    /// equal to `grad_parts` of that lane bit for bit (the other lanes' are unspecified). This
-    /// default takes the needed lanes one by one; methods override it where lanes pay.
-    #[inline(always)]
-    fn grad_n<T: Voxel, const N: usize>(grid: &Grid<'_, T>, cells: &CellsN<N>, needed: &[bool; N]) -> [F32s<N>; 3] {
-        grad_lane_by_lane::<Self, T, N>(grid, cells, needed)
-    }
-}
-
-/// [`TrilinearValued::grad_n`] of the needed lanes one by one, by `R::grad_parts`.
-#[inline(always)]
-#[allow(clippy::needless_range_loop)] // lane loops index several arrays by the lane
-fn grad_lane_by_lane<R: TrilinearValued + ?Sized, T: Voxel, const N: usize>(
-    grid: &Grid<'_, T>,
-    cells: &CellsN<N>,
-    needed: &[bool; N],
-) -> [F32s<N>; 3] {
-    let mut g = [F32s::splat(0.0); 3];
-    for lane in 0..N {
-        if needed[lane] {
-            let (at, cell, it) = cells.lane(lane);
-            for (axis, v) in g.iter_mut().zip(R::grad_parts(grid, &at, &cell, &it).to_array()) {
-                axis.0[lane] = v;
-            }
-        }
-    }
-    g
+    /// equal to `grad` of that lane's sample bit for bit (the other lanes' are unspecified).
+    fn grad_n<T: Voxel, const N: usize>(grid: &Grid<'_, T>, cells: &CellsN<N>, needed: &[bool; N]) -> [F32s<N>; 3];
 }
 
 #[derive(Debug)]
@@ -231,10 +205,6 @@ impl TrilinearValued for Eq6 {
         let (cell, it) = cells.lane(lane);
         cell.grad_from(&it)
     }
-    #[inline(always)]
-    fn grad_parts<T: Voxel>(_: &Grid<'_, T>, _: &CellIndex, cell: &Cell, it: &Interp) -> Vec3 {
-        cell.grad_from(it)
-    }
     /// [`Cell::grad_from`] on every lane: its 5 lerps and 6 subtractions, in its order.
     #[inline(always)]
     fn grad_n<T: Voxel, const N: usize>(_: &Grid<'_, T>, cells: &CellsN<N>, _: &[bool; N]) -> [F32s<N>; 3] {
@@ -266,10 +236,6 @@ impl TrilinearValued for Central {
     #[inline(always)]
     fn grad_lane<T: Voxel>(grid: &Grid<'_, T>, cells: &Cells4, lane: usize) -> Vec3 {
         central_from_cell(grid, &cells.at.lane(lane), &cells.c.map(|v| v[lane]))
-    }
-    #[inline(always)]
-    fn grad_parts<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, cell: &Cell, _: &Interp) -> Vec3 {
-        central_from_cell(grid, at, &cell.c)
     }
     /// [`central_from_cell`] on lanes: the 24 outer neighbours are read for the needed lanes
     /// only, lane by lane (a lane in the same cell as the needed lane read before it copies that
@@ -602,7 +568,7 @@ mod tests {
     use crate::procedural::head_phantom;
     use crate::volume::VoxelData;
 
-    /// `R::grad_n` against `R::grad_parts` of each needed lane, bit for bit, on rays that start
+    /// `R::grad_n` against the scalar `R::grad` of each needed lane's sample, bit for bit, on rays that start
     /// and end outside the volume (its clamps and border rules), in volumes as thin as two voxels.
     fn lanes_are_lane_by_lane<R: TrilinearValued, const N: usize>(dims: [usize; 3], seed: u32) {
         let volume = head_phantom(dims);
@@ -620,15 +586,16 @@ mod tests {
             let start = Vec3::new(unit(), unit(), unit()) * (size + 4.0) - 2.0;
             let delta = (Vec3::new(unit(), unit(), unit()) - 0.5) * 1.5;
             let ray = RaySegment { start, delta, samples: 64 };
-            let cells = CellsN::<N>::gather(data, &grid.lattice, &ray, (unit() * 40.0) as u32);
+            let k = (unit() * 40.0) as u32;
+            let cells = CellsN::<N>::gather(data, &grid.lattice, &ray, k);
             let needed: [bool; N] = std::array::from_fn(|_| unit() < 0.6);
             for needed in [[true; N], needed] {
                 let g = R::grad_n(&grid, &cells, &needed);
                 for lane in (0..N).filter(|&l| needed[l]) {
-                    let (at, cell, it) = cells.lane(lane);
-                    let want = R::grad_parts(&grid, &at, &cell, &it);
+                    let (_, at) = R::value(&grid, ray.start + ray.delta * (k + lane as u32) as f32);
+                    let want = R::grad(&grid, &at);
                     let got = Vec3::new(g[0].0[lane], g[1].0[lane], g[2].0[lane]);
-                    assert_eq!(got.to_array().map(f32::to_bits), want.to_array().map(f32::to_bits), "{at:?}");
+                    assert_eq!(got.to_array().map(f32::to_bits), want.to_array().map(f32::to_bits), "lane {lane}");
                 }
             }
         }

@@ -1,7 +1,8 @@
 //! `N` consecutive samples of one ray at a time, for any lane count `N` (8 on the AVX2 path, 16
 //! on AVX-512; [`voxcast_simd`] picks `N` and compiles the kernels for that path's target
 //! features). Off wasm32 the four-lane baseline (SSE2) takes these lanes too, with `N = 4`; in
-//! wasm it keeps [`crate::batch`] (glam's `Vec4`).
+//! wasm it locates and interpolates on [`crate::batch`] (glam's `Vec4`) and shades the visible
+//! batches on these lanes ([`CellsN::from_cells4`]).
 //!
 //! Lanes are plain arrays (`[f32; N]`, `[u32; N]`) whose operations are loops over the lanes,
 //! which LLVM turns into `N`-wide vector instructions inside the target-feature function; the
@@ -18,13 +19,14 @@
 // Lane loops index several arrays by the lane in one body; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
 
+use crate::batch::Cells4;
 pub use crate::lanes::{F32s, lerp_n};
 use crate::lanes::{Mask, mask};
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Interp, Lattice};
 use crate::transfer::{LUT_SIZE, Lut};
 use crate::volume::Voxel;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// Trilinear interpolation of `N` cells' corners: 7 lerps on `N` lanes.
 #[inline(always)]
@@ -202,6 +204,46 @@ impl<const N: usize> CellsN<N> {
         };
         (at, cell, it)
     }
+}
+
+impl CellsN<4> {
+    /// The four-lane cells of [`Cells4`] as `N`-lane cells, lane for lane and bit for bit (for a
+    /// volume whose linear indices fit `u32` lanes, [`fits`]): wasm's four-lane path locates
+    /// and interpolates on `Vec4`s, which V8 runs faster, and shades a batch's visible lanes on
+    /// these ([`TrilinearValued::grad_n`](crate::reconstruction)), which it runs faster too.
+    #[inline(always)]
+    #[must_use]
+    pub fn from_cells4(cells: &Cells4) -> Self {
+        let cell = &cells.at.cells;
+        let mut at = LocatedN { ijk: [[0; 4]; 3], base: [0; 4], d: [[0; 4]; 3], f: lanes_of(&cells.at.f) };
+        for l in 0..4 {
+            for a in 0..3 {
+                at.ijk[a][l] = cell[l].ijk[a] as u32;
+            }
+            at.base[l] = cell[l].base as u32;
+            at.d[0][l] = cell[l].dx as u32;
+            at.d[1][l] = cell[l].dy as u32;
+            at.d[2][l] = cell[l].dz as u32;
+        }
+        Self {
+            at,
+            c: lanes_of(&cells.c),
+            value: F32s(cells.value.to_array()),
+            edges: lanes_of(&cells.edges),
+            faces: lanes_of(&cells.faces),
+        }
+    }
+}
+
+/// `Vec4`s as four-lane `F32s`. A loop: `array::map` is not always inlined in wasm (V8 then
+/// runs a call and copies per batch).
+#[inline(always)]
+fn lanes_of<const K: usize>(v: &[Vec4; K]) -> [F32s<4>; K] {
+    let mut out = [F32s([0.0; 4]); K];
+    for (o, v) in out.iter_mut().zip(v) {
+        *o = F32s(v.to_array());
+    }
+    out
 }
 
 impl Lut {

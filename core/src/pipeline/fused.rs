@@ -179,12 +179,15 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
 }
 
 /// Whether the four-lane path ([`voxcast_simd::Path::Baseline`]) takes the `N`-lane cells
-/// ([`CellsN`], shaded on lanes) rather than [`Cells4`] (shaded lane by lane): everywhere but
-/// wasm32, though only x86-64 was measured (the images are the same either way). On x86-64's SSE2
-/// the `N`-lane cells cost fewer instructions (callgrind, the goal frames); in wasm (V8,
-/// simd128) they made a transparent sample cost 44 ns instead of 24 and a shaded one 169 instead
-/// of 117, and [`Cells4`] shaded on lanes 33 and 159 (`scripts/wasm-bench.sh 3 ceiling`), so
-/// wasm keeps [`Cells4`] as it was.
+/// ([`CellsN`]) for everything rather than [`Cells4`] (glam's `Vec4`) to locate and
+/// interpolate: everywhere but wasm32, though only x86-64 was measured (the images are the same
+/// either way). On x86-64's SSE2 the `N`-lane cells cost fewer instructions (callgrind, the goal
+/// frames). In wasm (V8, simd128) a transparent sample costs less on [`Cells4`] and a shaded one
+/// less on lanes, so wasm locates and interpolates on [`Cells4`] and shades a batch's visible
+/// lanes on [`CellsN`] ([`CellsN::from_cells4`]): `scripts/wasm-bench.sh 3 ceiling` (session 10,
+/// central differences) gave the benchmark view 700 ms on [`Cells4`] with lane-by-lane shading,
+/// 539 ms on [`CellsN`] throughout (transparent samples 25.2 ns instead of 21.9) and 546 ms
+/// this way (23.6 ns; shaded 88.5 ns instead of 122.7).
 const FOUR_AS_N: bool = !cfg!(target_arch = "wasm32");
 
 /// A batch's visible lanes, finished together ([`FusedKernel::lit_lanes`]): the shaded colours
@@ -232,9 +235,10 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
 
 /// [`FusedKernel4`] for the trilinear-valued methods (eq. 6, interpolated central differences):
 /// position, cell, the 7 trilinear lerps and the table index on `N` lanes ([`CellsN`]; in wasm
-/// [`Cells4`] for four lanes, [`FOUR_AS_N`]), then the gradient and shading of a batch's lanes
-/// together ([`FusedKernel::lit_lanes`]; lane by lane on [`Cells4`]), from the same corners.
-/// Images and counters equal [`FusedKernel`]'s.
+/// on [`Cells4`], [`FOUR_AS_N`]), then the gradient and shading of a batch's lanes together
+/// ([`FusedKernel::lit_lanes`]), from the same corners. Volumes too large for `u32` lanes
+/// ([`crate::wide::fits`]) take [`Cells4`] and shade lane by lane. Images and counters equal
+/// [`FusedKernel`]'s.
 #[derive(Debug)]
 pub(crate) struct FusedCells4<'a, T, R> {
     pub kernel: FusedKernel<'a, T, R>,
@@ -261,6 +265,33 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                     if !any(visible) {
                         return None;
                     }
+                    let lit = k.lit_lanes(&index, visible, |needed| R::grad_n(&k.grid, &cells, needed));
+                    Some((index, lit))
+                },
+                |(index, lit), lane, stats| k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats),
+            );
+        }
+        if self.wide {
+            // wasm's four lanes (FOUR_AS_N): located and interpolated on `Vec4`s, the visible
+            // batches' gradients and shading on lanes.
+            return march_ray_n::<4, _>(
+                ray,
+                stats,
+                empty,
+                k.early_termination,
+                |p, stats| k.sample(p, stats),
+                |i| {
+                    let cells = Cells4::gather(k.grid.data, &k.grid.lattice, ray, i);
+                    let wide = k.lut.index4(cells.value);
+                    let mut index = [0u32; 4];
+                    for (to, &from) in index.iter_mut().zip(&wide) {
+                        *to = from as u32;
+                    }
+                    let visible = k.visible_lanes(&index);
+                    if !any(visible) {
+                        return None;
+                    }
+                    let cells = CellsN::<4>::from_cells4(&cells);
                     let lit = k.lit_lanes(&index, visible, |needed| R::grad_n(&k.grid, &cells, needed));
                     Some((index, lit))
                 },

@@ -290,6 +290,15 @@ both! {
                 assert_eq!(cell.grad_from(&lane_it), scalar.grad_from(&it));
                 assert_eq!(index, lut.index(it.value), "table index of {}", it.value);
             }
+            // wasm's four-lane path shades visible batches on N-lane cells made from these.
+            let from = CellsN::<4>::from_cells4(&cells);
+            let direct = CellsN::<4>::gather(data, &lattice, &ray, k);
+            let bits = |v: &[F32s<4>]| v.iter().flat_map(|l| l.0.map(f32::to_bits)).collect::<Vec<_>>();
+            assert_eq!((from.at.ijk, from.at.base, from.at.d), (direct.at.ijk, direct.at.base, direct.at.d));
+            assert_eq!(bits(&from.at.f), bits(&direct.at.f));
+            assert_eq!(bits(&from.c), bits(&direct.c));
+            assert_eq!(bits(&[from.value]), bits(&[direct.value]));
+            assert_eq!((bits(&from.edges), bits(&from.faces)), (bits(&direct.edges), bits(&direct.faces)));
         }
     }
 
