@@ -271,8 +271,15 @@ impl<X: Texel> LevoyKernel<'_, X> {
     /// Premultiplied colour of a sample from its corners, once its opacity is known visible.
     #[inline(always)]
     fn colour(corners: &[X; 8], f: Vec3) -> Vec3 {
-        let channel = |ch: usize| trilerp(&corners.map(|c| c.channel(ch)), f) * X::SCALE;
-        Vec3::new(channel(0), channel(1), channel(2))
+        // Loops, not `array::map`: in wasm the map was compiled as a function of its own (V8
+        // profile: 7.6 % of the browser benchmark in it).
+        let mut rgb = [[0.0; 8]; 3];
+        for (i, c) in corners.iter().enumerate() {
+            for (ch, v) in rgb.iter_mut().enumerate() {
+                v[i] = c.channel(ch);
+            }
+        }
+        Vec3::new(trilerp(&rgb[0], f) * X::SCALE, trilerp(&rgb[1], f) * X::SCALE, trilerp(&rgb[2], f) * X::SCALE)
     }
 
     /// Section 3.2's test on a resampled opacity: at or below the skip threshold it is skipped.
