@@ -343,26 +343,30 @@ pub fn central_interpolated<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> Vec3 {
 /// half voxel, one voxel) the component is 0.
 #[inline(always)]
 fn central_from_cell<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, c: &[f32; 8]) -> Vec3 {
-    let lattice = &grid.lattice;
-    let corners = at.corners();
     let f = at.f;
-    let edges = |a: usize| -> Vec4 {
-        let (i, n, s) = (at.ijk[a], lattice.dims[a], lattice.stride(a));
-        // The neighbour before the near corner and after the far one; at a border voxel the
-        // difference is one-sided (the voxel itself, not halved).
-        let (before, before_scale) = if i > 0 { (s, 0.5) } else { (0, 1.0) };
-        let (after, after_scale) = if i + 2 < n { (s, 0.5) } else { (0, 1.0) };
-        let bit = 1 << a;
-        let near = lanes(CENTRAL_NEAR[a], |e| c[e]);
-        let far = lanes(CENTRAL_NEAR[a], |e| c[e | bit]);
-        let before = lanes(CENTRAL_NEAR[a], |e| grid.at_index(corners[e] - before));
-        let after = lanes(CENTRAL_NEAR[a], |e| grid.at_index(corners[e | bit] + after));
-        // Central differences at the near and the far corner of each edge, lerped along it.
-        crate::lanes::lerp4((far - before) * before_scale, (after - near) * after_scale, Vec4::splat(f[a]))
-    };
+    let corners = at.corners();
+    let edges = |a: usize| central_edges(grid, at, &corners, c, a);
     let bilerp = |e: Vec4, s: f32, t: f32| lerp(lerp(e.x, e.y, s), lerp(e.z, e.w, s), t);
     let g = Vec3::new(bilerp(edges(0), f.y, f.z), bilerp(edges(1), f.x, f.z), bilerp(edges(2), f.x, f.y));
     Vec3::select(at.inside().cmpeq(Vec3::ZERO), Vec3::ZERO, g)
+}
+
+/// Axis `a`'s four edges of [`central_from_cell`]: the central differences at each edge's near
+/// and far corner, lerped along it. A function, not a closure: called three times, the closure
+/// was compiled on its own (callgrind: 160 instructions a call in the goal frame's span ends).
+#[inline(always)]
+fn central_edges<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, corners: &[usize; 8], c: &[f32; 8], a: usize) -> Vec4 {
+    let (i, n, s) = (at.ijk[a], grid.lattice.dims[a], grid.lattice.stride(a));
+    // The neighbour before the near corner and after the far one; at a border voxel the
+    // difference is one-sided (the voxel itself, not halved).
+    let (before, before_scale) = if i > 0 { (s, 0.5) } else { (0, 1.0) };
+    let (after, after_scale) = if i + 2 < n { (s, 0.5) } else { (0, 1.0) };
+    let bit = 1 << a;
+    let near = lanes(CENTRAL_NEAR[a], |e| c[e]);
+    let far = lanes(CENTRAL_NEAR[a], |e| c[e | bit]);
+    let before = lanes(CENTRAL_NEAR[a], |e| grid.at_index(corners[e] - before));
+    let after = lanes(CENTRAL_NEAR[a], |e| grid.at_index(corners[e | bit] + after));
+    crate::lanes::lerp4((far - before) * before_scale, (after - near) * after_scale, Vec4::splat(at.f[a]))
 }
 
 /// `v` of four indices, one lane each.
