@@ -178,6 +178,28 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
     }
 }
 
+impl<T: Voxel, R: TrilinearValued> FusedKernel<'_, T, R> {
+    /// A batch of the trilinear-valued methods from its table indices on: `None` when no lane
+    /// passes section 3.2's first test, else the indices and the batch's gradients and shading
+    /// ([`FusedKernel::lit_lanes`]) from the cells `cells()` gives (asked only then; a
+    /// reference where the batch has them, a conversion in wasm).
+    #[inline(always)]
+    #[allow(clippy::type_complexity)] // the batch march_ray_n hands to finish_lane
+    fn lit_batch<const N: usize, C: std::borrow::Borrow<CellsN<N>>>(
+        &self,
+        index: [u32; N],
+        cells: impl FnOnce() -> C,
+    ) -> Option<([u32; N], Option<LitLanes<N>>)> {
+        let visible = self.visible_lanes(&index);
+        if !any(visible) {
+            return None;
+        }
+        let cells = cells();
+        let lit = self.lit_lanes(&index, visible, |needed| R::grad_n(&self.grid, cells.borrow(), needed));
+        Some((index, lit))
+    }
+}
+
 /// Whether the four-lane path ([`voxcast_simd::Path::Baseline`]) takes the `N`-lane cells
 /// ([`CellsN`]) for everything rather than [`Cells4`] (glam's `Vec4`) to locate and
 /// interpolate: everywhere but wasm32, though only x86-64 was measured (the images are the same
@@ -260,13 +282,11 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                 |p, stats| k.sample(p, stats),
                 |i| {
                     let cells = CellsN::<N>::gather(k.grid.data, &k.grid.lattice, ray, i);
-                    let index = k.lut.index_n(cells.value);
-                    let visible = k.visible_lanes(&index);
-                    if !any(visible) {
-                        return None;
-                    }
-                    let lit = k.lit_lanes(&index, visible, |needed| R::grad_n(&k.grid, &cells, needed));
-                    Some((index, lit))
+                    k.lit_batch(
+                        k.lut.index_n(cells.value),
+                        #[inline(always)]
+                        || &cells,
+                    )
                 },
                 |(index, lit), lane, stats| k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats),
             );
@@ -282,18 +302,15 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                 |p, stats| k.sample(p, stats),
                 |i| {
                     let cells = Cells4::gather(k.grid.data, &k.grid.lattice, ray, i);
-                    let wide = k.lut.index4(cells.value);
                     let mut index = [0u32; 4];
-                    for (to, &from) in index.iter_mut().zip(&wide) {
+                    for (to, &from) in index.iter_mut().zip(&k.lut.index4(cells.value)) {
                         *to = from as u32;
                     }
-                    let visible = k.visible_lanes(&index);
-                    if !any(visible) {
-                        return None;
-                    }
-                    let cells = CellsN::<4>::from_cells4(&cells);
-                    let lit = k.lit_lanes(&index, visible, |needed| R::grad_n(&k.grid, &cells, needed));
-                    Some((index, lit))
+                    k.lit_batch(
+                        index,
+                        #[inline(always)]
+                        || CellsN::from_cells4(&cells),
+                    )
                 },
                 |(index, lit), lane, stats| k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats),
             );
