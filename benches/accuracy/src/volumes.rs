@@ -3,7 +3,7 @@
 
 use crate::scenes::Analytic;
 use glam::Vec3;
-use voxcast_core::{Volume, VoxelData, VoxelType};
+use voxcast_core::{Orientation, Volume, VoxelData, VoxelType};
 
 /// Standard deviations of the additive Gaussian noise, as fractions of the value range.
 pub const NOISE_LEVELS: [f32; 3] = [0.01, 0.03, 0.1];
@@ -41,7 +41,9 @@ pub fn add_noise(volume: &Volume, sigma: f32, seed: u64) -> Volume {
     let mut rng = SplitMix(seed);
     let d = volume.data();
     let data: Vec<f32> = (0..d.len()).map(|i| d.get(i) + s * rng.normal()).collect();
-    Volume::new(volume.dims(), volume.spacing().to_array(), VoxelData::F32(data)).expect("finite noise")
+    Volume::new(volume.dims(), volume.spacing().to_array(), VoxelData::F32(data))
+        .expect("finite noise")
+        .with_orientation(*volume.orientation())
 }
 
 #[must_use]
@@ -72,7 +74,7 @@ pub fn quantise(volume: &Volume, ty: VoxelType) -> (Volume, (f32, f32)) {
         VoxelType::U8 => VoxelData::U8((0..d.len()).map(|i| q(i) as u8).collect()),
         _ => VoxelData::U16((0..d.len()).map(|i| q(i) as u16).collect()),
     };
-    (Volume::new(dims, spacing, data).expect("valid"), (scale, -lo * scale))
+    (Volume::new(dims, spacing, data).expect("valid").with_orientation(*volume.orientation()), (scale, -lo * scale))
 }
 
 /// Samples `field` on the voxel grid over `[-1, 1]^3`, as `voxcast_core::procedural::sample_field`.
@@ -134,7 +136,15 @@ pub fn reduce_by_2(volume: &Volume) -> Volume {
         VoxelData::U16(_) => VoxelData::U16(cur.iter().map(|v| v.round().clamp(0.0, 65535.0) as u16).collect()),
         VoxelData::F32(_) => VoxelData::F32(cur),
     };
-    Volume::new(cur_dims, spacing, data).expect("a reduced valid volume is valid")
+    // Placed where the scan is: the same axes, voxel (0, 0, 0)'s centre moved by half the
+    // spacing's growth along each axis, so the domain box stays (dropping the orientation turned
+    // an oriented scan, the MRI head's, away from its reference).
+    let o = volume.orientation();
+    let (direction, s_new) = (o.direction(), Vec3::from(spacing));
+    let origin = o.origin() + direction * ((s_new - s) * 0.5);
+    let orientation = Orientation::new(direction.to_cols_array_2d(), origin.to_array())
+        .expect("a valid orientation moved by a finite offset is valid");
+    Volume::new(cur_dims, spacing, data).expect("a reduced valid volume is valid").with_orientation(orientation)
 }
 
 fn reduce_axis(src: &[f32], dims: [usize; 3], axis: usize) -> (Vec<f32>, [usize; 3]) {
@@ -207,6 +217,26 @@ mod tests {
                 assert!((r.voxel(i, j, 0) - expect).abs() < 1e-4, "{i} {j}: {} {expect}", r.voxel(i, j, 0));
             }
         }
+    }
+
+    #[test]
+    fn a_reduced_scan_stays_where_the_scan_is() {
+        // An oriented scan (axes permuted and flipped, origin off zero): the reduced volume has
+        // the same axes, and its domain box (voxel centres +- half a spacing) is the scan's.
+        let o = Orientation::new([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], [10.0, -4.0, 2.5]).unwrap();
+        let v = Volume::new([9, 6, 5], [0.5, 1.0, 2.0], VoxelData::U8(vec![7; 270])).unwrap().with_orientation(o);
+        let r = reduce_by_2(&v);
+        assert_eq!(r.orientation().direction(), o.direction());
+        for corner in [Vec3::splat(-0.5), Vec3::new(8.5, 5.5, 4.5)] {
+            let far = corner.x > 0.0;
+            let rc = if far { Vec3::new(4.5, 2.5, 2.5) } else { corner };
+            let a = v.orientation().patient_from_voxel(corner, v.spacing());
+            let b = r.orientation().patient_from_voxel(rc, r.spacing());
+            assert!((a - b).abs().max_element() < 1e-5, "{a} against {b}");
+        }
+        let noisy = add_noise(&v, 0.01, 1);
+        assert_eq!(noisy.orientation(), v.orientation());
+        assert_eq!(quantise(&noisy, VoxelType::U16).0.orientation(), v.orientation());
     }
 
     #[test]
