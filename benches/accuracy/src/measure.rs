@@ -263,7 +263,6 @@ pub fn reference(scene: &Scene, view_index: usize, width: u32, height: u32, step
     // range, which noise widens and a reduction narrows: a difference of the method's, not the
     // truth's).
     let w_d = w_t * scale;
-    let lit = Lit::headlight(view.forward, w_d, data.min_spacing());
     let tf = &scene.transfer;
     let world_step = step * data.min_spacing();
     let (rays_volume, grid): (&Volume, Option<AnyGrid<'_>>) = match &scene.truth {
@@ -271,6 +270,10 @@ pub fn reference(scene: &Scene, view_index: usize, width: u32, height: u32, step
         Truth::Scan { volume, .. } => (volume, Some(AnyGrid::new(volume))),
     };
     let rays = RaySetup::new(rays_volume, view, world_step / rays_volume.min_spacing(), false);
+    // Gradients are in the volume's axes (scaled per voxel, not rotated), so the light is too,
+    // as the core's shader has it: for an oriented scan (the MRI head) the patient-space view
+    // direction lit the reference from elsewhere.
+    let lit = Lit::headlight(rays.to_volume_axes(view.forward), w_d, data.min_spacing());
     let ratio = world_step / data.min_spacing();
     let sample = |p: Vec3| -> (f32, Vec3) {
         match (&scene.truth, &grid) {

@@ -59,6 +59,43 @@ fn reference_and_core_agree_within_two_levels_on_a_linear_field() {
 }
 
 #[test]
+fn reference_and_core_agree_on_an_oriented_scan() {
+    // The linear scene's volume placed in patient space with its z axis along -x: a scan truth
+    // (the same volume, eq. 6) against the core's eq. 6. Gradients are in the volume's axes, so
+    // the reference must light them from the view direction in those axes, as the core does (it
+    // lit them from the patient-space direction, and the MRI head's reference disagreed).
+    let base = linear_scene();
+    let o = voxcast_core::Orientation::new([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]], [3.0, -2.0, 1.0]).unwrap();
+    let volume = base.volume.clone().with_orientation(o);
+    let truth = Truth::Scan {
+        name: "oriented linear".into(),
+        volume: std::sync::Arc::new(volume.clone()),
+        reconstruction: voxcast_core::Reconstruction::TrilinearEq6,
+    };
+    let scene = Scene::new(
+        "oriented".into(),
+        "oriented".into(),
+        Group::Scan,
+        truth,
+        base.truth_range,
+        volume,
+        base.transfer.clone(),
+        base.views.clone(),
+        (1.0, 0.0),
+    );
+    let (w, h, step) = (64, 56, 0.25);
+    for v in 0..scene.views.len() {
+        let reference = measure::reference(&scene, v, w, h, step);
+        let settings = Method::EQ6.settings(w, h, step);
+        let frame = measure::time_frames(&scene, &scene.views[v], &settings, 1).unwrap();
+        let core = Picture::from_image(&frame.image);
+        let max = core.rgb.iter().zip(&reference.rgb).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0, f32::max);
+        assert!(max <= 2.0 / 255.0, "view {v}: max difference {} levels", max * 255.0);
+        assert!(core.error(&reference).masked > (w * h / 4) as usize, "view {v}: the volume covers the frame");
+    }
+}
+
+#[test]
 fn reference_converges_to_the_core_on_a_curved_shell() {
     // The sphere shell at a fine step: the reference (closed form) and the core's most accurate
     // reconstructions differ only by reconstruction error, which is small on a smooth field.
