@@ -39,17 +39,23 @@ fn linear_scene() -> Scene {
     )
 }
 
+/// The core's eq. 6 frame of view `v` against the reference: the error and the largest
+/// channel difference.
+fn eq6_against_reference(scene: &Scene, v: usize, w: u32, h: u32, step: f32) -> (measure::ImageError, f32) {
+    let reference = measure::reference(scene, v, w, h, step);
+    let settings = Method::EQ6.settings(w, h, step);
+    let frame = measure::time_frames(scene, &scene.views[v], &settings, 1).unwrap();
+    let core = Picture::from_image(&frame.image);
+    let max = core.rgb.iter().zip(&reference.rgb).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0, f32::max);
+    (core.error(&reference), max)
+}
+
 #[test]
 fn reference_and_core_agree_within_two_levels_on_a_linear_field() {
     let scene = linear_scene();
     let (w, h, step) = (64, 56, 0.25);
     for v in 0..scene.views.len() {
-        let reference = measure::reference(&scene, v, w, h, step);
-        let settings = Method::EQ6.settings(w, h, step);
-        let frame = measure::time_frames(&scene, &scene.views[v], &settings, 1).unwrap();
-        let core = Picture::from_image(&frame.image);
-        let err = core.error(&reference);
-        let max = core.rgb.iter().zip(&reference.rgb).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0, f32::max);
+        let (err, max) = eq6_against_reference(&scene, v, w, h, step);
         // The core's 8-bit output (half a level), its 1024-entry lookup table and its dropped
         // highlights under 1/1024: together at most 2 levels a channel, 0.5 levels RMS.
         assert!(max <= 2.0 / 255.0, "view {v}: max difference {} levels", max * 255.0);
@@ -65,7 +71,8 @@ fn reference_and_core_agree_on_an_oriented_scan() {
     // the reference must light them from the view direction in those axes, as the core does (it
     // lit them from the patient-space direction, and the MRI head's reference disagreed).
     let base = linear_scene();
-    let o = voxcast_core::Orientation::new([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]], [3.0, -2.0, 1.0]).unwrap();
+    let o =
+        voxcast_core::Orientation::new([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]], [3.0, -2.0, 1.0]).unwrap();
     let volume = base.volume.clone().with_orientation(o);
     let truth = Truth::Scan {
         name: "oriented linear".into(),
@@ -85,13 +92,9 @@ fn reference_and_core_agree_on_an_oriented_scan() {
     );
     let (w, h, step) = (64, 56, 0.25);
     for v in 0..scene.views.len() {
-        let reference = measure::reference(&scene, v, w, h, step);
-        let settings = Method::EQ6.settings(w, h, step);
-        let frame = measure::time_frames(&scene, &scene.views[v], &settings, 1).unwrap();
-        let core = Picture::from_image(&frame.image);
-        let max = core.rgb.iter().zip(&reference.rgb).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0, f32::max);
+        let (err, max) = eq6_against_reference(&scene, v, w, h, step);
         assert!(max <= 2.0 / 255.0, "view {v}: max difference {} levels", max * 255.0);
-        assert!(core.error(&reference).masked > (w * h / 4) as usize, "view {v}: the volume covers the frame");
+        assert!(err.masked > (w * h / 4) as usize, "view {v}: the volume covers the frame");
     }
 }
 

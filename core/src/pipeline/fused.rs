@@ -198,6 +198,29 @@ impl<T: Voxel, R: TrilinearValued> FusedKernel<'_, T, R> {
         let lit = self.lit_lanes(&index, visible, |needed| R::grad_n(&self.grid, cells.borrow(), needed));
         Some((index, lit))
     }
+
+    /// [`march_ray_n`] of `M` lanes whose batches `classify` gives as [`FusedKernel::lit_batch`]
+    /// does, finished lane by lane ([`FusedKernel::finish_lane`]).
+    #[inline(always)]
+    fn march_lit<const M: usize>(
+        &self,
+        ray: &RaySegment,
+        stats: &mut RenderStats,
+        empty: Option<(&EmptySpace, &crate::sampling::Lattice)>,
+        classify: impl FnMut(u32) -> Option<([u32; M], Option<LitLanes<M>>)>,
+    ) -> Accum {
+        march_ray_n::<M, _>(
+            ray,
+            stats,
+            empty,
+            self.early_termination,
+            |p, stats| self.sample(p, stats),
+            classify,
+            |(index, lit), lane, stats| {
+                self.finish_lane(self.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats)
+            },
+        )
+    }
 }
 
 /// Whether the four-lane path ([`voxcast_simd::Path::Baseline`]) takes the `N`-lane cells
@@ -274,46 +297,30 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
         let k = &self.kernel;
         let empty = k.empty.map(|e| (e, &k.grid.lattice));
         if self.wide && (N > 4 || FOUR_AS_N) {
-            return march_ray_n::<N, _>(
-                ray,
-                stats,
-                empty,
-                k.early_termination,
-                |p, stats| k.sample(p, stats),
-                |i| {
-                    let cells = CellsN::<N>::gather(k.grid.data, &k.grid.lattice, ray, i);
-                    k.lit_batch(
-                        k.lut.index_n(cells.value),
-                        #[inline(always)]
-                        || &cells,
-                    )
-                },
-                |(index, lit), lane, stats| k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats),
-            );
+            return k.march_lit::<N>(ray, stats, empty, |i| {
+                let cells = CellsN::<N>::gather(k.grid.data, &k.grid.lattice, ray, i);
+                k.lit_batch(
+                    k.lut.index_n(cells.value),
+                    #[inline(always)]
+                    || &cells,
+                )
+            });
         }
         if self.wide {
             // wasm's four lanes (FOUR_AS_N): located and interpolated on `Vec4`s, the visible
             // batches' gradients and shading on lanes.
-            return march_ray_n::<4, _>(
-                ray,
-                stats,
-                empty,
-                k.early_termination,
-                |p, stats| k.sample(p, stats),
-                |i| {
-                    let cells = Cells4::gather(k.grid.data, &k.grid.lattice, ray, i);
-                    let mut index = [0u32; 4];
-                    for (to, &from) in index.iter_mut().zip(&k.lut.index4(cells.value)) {
-                        *to = from as u32;
-                    }
-                    k.lit_batch(
-                        index,
-                        #[inline(always)]
-                        || CellsN::from_cells4(&cells),
-                    )
-                },
-                |(index, lit), lane, stats| k.finish_lane(k.lut.entry(index[lane] as usize), lit.as_ref(), lane, stats),
-            );
+            return k.march_lit::<4>(ray, stats, empty, |i| {
+                let cells = Cells4::gather(k.grid.data, &k.grid.lattice, ray, i);
+                let mut index = [0u32; 4];
+                for (to, &from) in index.iter_mut().zip(&k.lut.index4(cells.value)) {
+                    *to = from as u32;
+                }
+                k.lit_batch(
+                    index,
+                    #[inline(always)]
+                    || CellsN::from_cells4(&cells),
+                )
+            });
         }
         march_ray_n::<4, _>(
             ray,
