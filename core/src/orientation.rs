@@ -173,6 +173,12 @@ impl Orientation {
         self.origin
     }
 
+    /// The same axes with the centre of voxel `(0, 0, 0)` moved by `offset` (LPS, mm).
+    #[must_use]
+    pub fn moved(&self, offset: Vec3) -> Self {
+        Self { origin: self.origin + offset, ..*self }
+    }
+
     /// Whether every voxel axis runs along a patient axis (a permutation with signs).
     #[must_use]
     pub fn is_axis_aligned(&self) -> bool {

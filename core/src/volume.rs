@@ -233,6 +233,19 @@ impl Volume {
         &self.orientation
     }
 
+    /// `data` on a grid of `dims` voxels over this volume's domain box, placed where this volume
+    /// is: per axis the spacing `s n / n'` (`s` itself where the count is unchanged), the same
+    /// axes, and the centre of voxel `(0, 0, 0)` moved by half the spacing's change so the box
+    /// stays. For volumes derived from this one (resampled, reduced, noisy, quantised): built
+    /// with [`Volume::new`] alone they would lose the scan's orientation.
+    pub fn regridded(&self, dims: [usize; 3], data: VoxelData) -> Result<Self, VolumeError> {
+        let s = self.spacing;
+        let spacing = [0, 1, 2]
+            .map(|a| if dims[a] == self.dims[a] { s[a] } else { s[a] * self.dims[a] as f32 / dims[a].max(1) as f32 });
+        let offset = self.orientation.direction() * ((Vec3::from(spacing) - s) * 0.5);
+        Ok(Self::new(dims, spacing, data)?.with_orientation(self.orientation.moved(offset)))
+    }
+
     /// The volume placed in patient space by `orientation` (voxels and caches unchanged).
     #[must_use]
     pub fn with_orientation(mut self, orientation: Orientation) -> Self {

@@ -3,7 +3,7 @@
 
 use crate::scenes::Analytic;
 use glam::Vec3;
-use voxcast_core::{Orientation, Volume, VoxelData, VoxelType};
+use voxcast_core::{Volume, VoxelData, VoxelType};
 
 /// Standard deviations of the additive Gaussian noise, as fractions of the value range.
 pub const NOISE_LEVELS: [f32; 3] = [0.01, 0.03, 0.1];
@@ -41,9 +41,7 @@ pub fn add_noise(volume: &Volume, sigma: f32, seed: u64) -> Volume {
     let mut rng = SplitMix(seed);
     let d = volume.data();
     let data: Vec<f32> = (0..d.len()).map(|i| d.get(i) + s * rng.normal()).collect();
-    Volume::new(volume.dims(), volume.spacing().to_array(), VoxelData::F32(data))
-        .expect("finite noise")
-        .with_orientation(*volume.orientation())
+    volume.regridded(volume.dims(), VoxelData::F32(data)).expect("finite noise")
 }
 
 #[must_use]
@@ -62,7 +60,6 @@ pub fn type_name(ty: VoxelType) -> &'static str {
 pub fn quantise(volume: &Volume, ty: VoxelType) -> (Volume, (f32, f32)) {
     let (lo, hi) = volume.value_range();
     let d = volume.data();
-    let (dims, spacing) = (volume.dims(), volume.spacing().to_array());
     let top = match ty {
         VoxelType::U8 => 255.0,
         VoxelType::U16 => 65535.0,
@@ -74,7 +71,7 @@ pub fn quantise(volume: &Volume, ty: VoxelType) -> (Volume, (f32, f32)) {
         VoxelType::U8 => VoxelData::U8((0..d.len()).map(|i| q(i) as u8).collect()),
         _ => VoxelData::U16((0..d.len()).map(|i| q(i) as u16).collect()),
     };
-    (Volume::new(dims, spacing, data).expect("valid").with_orientation(*volume.orientation()), (scale, -lo * scale))
+    (volume.regridded(volume.dims(), data).expect("valid"), (scale, -lo * scale))
 }
 
 /// Samples `field` on the voxel grid over `[-1, 1]^3`, as `voxcast_core::procedural::sample_field`.
@@ -129,22 +126,14 @@ pub fn reduce_by_2(volume: &Volume) -> Volume {
         cur = next;
         cur_dims = nd;
     }
-    let s = volume.spacing();
-    let spacing = [0, 1, 2].map(|a| s[a] * dims[a] as f32 / cur_dims[a] as f32);
     let data = match volume.data() {
         VoxelData::U8(_) => VoxelData::U8(cur.iter().map(|v| v.round().clamp(0.0, 255.0) as u8).collect()),
         VoxelData::U16(_) => VoxelData::U16(cur.iter().map(|v| v.round().clamp(0.0, 65535.0) as u16).collect()),
         VoxelData::F32(_) => VoxelData::F32(cur),
     };
-    // Placed where the scan is: the same axes, voxel (0, 0, 0)'s centre moved by half the
-    // spacing's growth along each axis, so the domain box stays (dropping the orientation turned
-    // an oriented scan, the MRI head's, away from its reference).
-    let o = volume.orientation();
-    let (direction, s_new) = (o.direction(), Vec3::from(spacing));
-    let origin = o.origin() + direction * ((s_new - s) * 0.5);
-    let orientation = Orientation::new(direction.to_cols_array_2d(), origin.to_array())
-        .expect("a valid orientation moved by a finite offset is valid");
-    Volume::new(cur_dims, spacing, data).expect("a reduced valid volume is valid").with_orientation(orientation)
+    // Placed where the scan is (`Volume::regridded`): dropping the orientation turned an
+    // oriented scan, the MRI head's, away from its reference.
+    volume.regridded(cur_dims, data).expect("a reduced valid volume is valid")
 }
 
 fn reduce_axis(src: &[f32], dims: [usize; 3], axis: usize) -> (Vec<f32>, [usize; 3]) {
@@ -201,6 +190,7 @@ fn reduce_axis(src: &[f32], dims: [usize; 3], axis: usize) -> (Vec<f32>, [usize;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use voxcast_core::Orientation;
     use voxcast_core::procedural::{Field, sample_field};
 
     #[test]

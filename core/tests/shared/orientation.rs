@@ -149,6 +149,23 @@ both! {
         }
     }
 
+    fn a_regridded_volume_stays_where_the_volume_is() {
+        // Another grid over the same box: the same axes, the same patient box and centre; the
+        // same counts keep spacing and orientation exactly.
+        let o = Orientation::new([[0.0, -1.0, 0.0], [-2.0, 0.0, 0.0], [0.0, 0.0, 0.5]], [10.0, 20.0, -5.0]).unwrap();
+        let v = Volume::new([9, 6, 5], [0.5, 2.0, 1.5], VoxelData::U8(vec![3; 270])).unwrap().with_orientation(o);
+        let r = v.regridded([5, 3, 5], VoxelData::U8(vec![1; 75])).unwrap();
+        assert_eq!((r.dims(), r.orientation().direction()), ([5, 3, 5], o.direction()));
+        assert_eq!(r.spacing(), Vec3::new(0.9, 4.0, 1.5));
+        for (a, b) in [(Vec3::splat(-0.5), Vec3::splat(-0.5)), (Vec3::new(8.5, 5.5, 4.5), Vec3::new(4.5, 2.5, 4.5))] {
+            assert!((v.patient_from_voxel(a) - r.patient_from_voxel(b)).abs().max_element() < 1e-5, "{a} {b}");
+        }
+        assert!((v.patient_centre() - r.patient_centre()).abs().max_element() < 1e-5);
+        let same = v.regridded(v.dims(), VoxelData::U8(vec![1; 270])).unwrap();
+        assert_eq!((same.spacing(), *same.orientation()), (v.spacing(), o));
+        assert!(v.regridded([0, 3, 5], VoxelData::U8(vec![])).is_err());
+    }
+
     fn every_ray_sample_lies_on_the_world_ray_of_its_pixel() {
         for rigid in [rotation(Vec3::new(1.0, 2.0, 0.5), 37.0), Mat3::from_cols(Vec3::NEG_Z, Vec3::X, Vec3::NEG_Y)] {
             let v = sampled([12, 10, 14], [1.0, 1.5, 0.8], rigid);
