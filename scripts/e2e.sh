@@ -11,6 +11,9 @@ target_dir=${CARGO_TARGET_DIR:-target}
 step() { printf '\n== %s\n' "$*"; }
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
+# The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
+# the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
+export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
 step "web crate tests on wasm32 in Node"
 cargo test -p voxcast-web --target wasm32-unknown-unknown
 step "web crate tests on wasm32 in headless Chromium"

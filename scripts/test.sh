@@ -27,6 +27,9 @@ step "fuzzing every parser, 6 s a target (nightly, cargo fuzz without ASan; zero
 FUZZ_SANITIZER=none ./scripts/fuzz.sh 6
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
+# The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
+# the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
+export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
 step "core tests on wasm32 in Node"
 cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
