@@ -100,25 +100,61 @@ impl VoxelData {
 
 /// A voxel element type the samplers can read; implemented for `u8`, `u16` and `f32`.
 pub trait Voxel: Copy + Send + Sync + 'static {
+    /// Two neighbouring voxels as one value, for reads of pairs ([`crate::wide::gather_n`]).
+    type Pair: Copy;
     fn to_f32(self) -> f32;
+    /// Voxels `p` and `p + 1` of `data` (`p + 1 < data.len()`: the caller proves it).
+    fn pair(data: &[Self], p: usize) -> Self::Pair;
+    /// The first and the second voxel of a pair, as `to_f32` gives them.
+    fn split(pair: Self::Pair) -> (f32, f32);
 }
 
 impl Voxel for u8 {
+    type Pair = u32;
     #[inline(always)]
     fn to_f32(self) -> f32 {
         f32::from(self)
+    }
+    #[inline(always)]
+    fn pair(data: &[Self], p: usize) -> u32 {
+        let w = &data[p..p + 2];
+        u32::from(w[0]) | u32::from(w[1]) << 8
+    }
+    #[inline(always)]
+    fn split(pair: u32) -> (f32, f32) {
+        ((pair & 0xff) as f32, (pair >> 8) as f32)
     }
 }
 impl Voxel for u16 {
+    type Pair = u32;
     #[inline(always)]
     fn to_f32(self) -> f32 {
         f32::from(self)
     }
+    #[inline(always)]
+    fn pair(data: &[Self], p: usize) -> u32 {
+        let w = &data[p..p + 2];
+        u32::from(w[0]) | u32::from(w[1]) << 16
+    }
+    #[inline(always)]
+    fn split(pair: u32) -> (f32, f32) {
+        ((pair & 0xffff) as f32, (pair >> 16) as f32)
+    }
 }
 impl Voxel for f32 {
+    type Pair = (f32, f32);
     #[inline(always)]
     fn to_f32(self) -> f32 {
         self
+    }
+    #[inline(always)]
+    fn pair(data: &[Self], p: usize) -> (f32, f32) {
+        let w = &data[p..p + 2];
+        (w[0], w[1])
+    }
+    #[inline(always)]
+    fn split(pair: (f32, f32)) -> (f32, f32) {
+        pair
     }
 }
 

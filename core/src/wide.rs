@@ -146,6 +146,13 @@ fn locate_axis<const N: usize>(kf: F32s<N>, start: f32, delta: f32, max: f32) ->
 }
 
 /// `value(index)` of every lane's eight corners, one `F32s` per corner.
+///
+/// The corners come in four x-adjacent pairs, `(j, j + dx)` with `dx` 0 or 1, read as the two
+/// voxels `j` and `j + 1` from one index (so one bounds proof, and for `u16` voxels one 32-bit
+/// load, a pair). Two cases need a fix, both pure selections, so the values are those of eight
+/// separate reads bit for bit: a lane without a far x corner (`dx = 0`) takes the pair's first
+/// voxel twice, and a pair whose `j` is the array's last voxel (only possible with `dx = 0`) is
+/// read from `j - 1` and takes its second voxel twice.
 #[inline(always)]
 #[must_use]
 pub fn gather_n<const N: usize, T: Voxel>(at: &LocatedN<N>, data: &[T]) -> [F32s<N>; 8] {
@@ -153,6 +160,38 @@ pub fn gather_n<const N: usize, T: Voxel>(at: &LocatedN<N>, data: &[T]) -> [F32s
     // Every index is inside already (the cell location clamps); the `min` with the last index
     // of a slice known not to be empty proves it to the compiler (no bounds check per load).
     let Some(last) = data.len().checked_sub(1) else { return c };
+    let Some(last_pair) = last.checked_sub(1) else { return gather_corners(at, data, last) };
+    let [_, dy, dz] = &at.d;
+    let dx0 = mask(|l| at.d[0][l] == 0);
+    let mut j = [at.base; 4];
+    for l in 0..N {
+        j[1][l] += dy[l];
+        j[2][l] += dz[l];
+        j[3][l] = j[2][l] + dy[l];
+    }
+    // `fits`: every index and `last_pair` are below 2^32.
+    let last_pair32 = last_pair as u32;
+    for (q, index) in j.iter().enumerate() {
+        let mut words = [T::pair(data, 0); N];
+        for l in 0..N {
+            words[l] = T::pair(data, (index[l] as usize).min(last_pair));
+        }
+        let (mut even, mut odd) = (F32s([0.0; N]), F32s([0.0; N]));
+        for l in 0..N {
+            (even.0[l], odd.0[l]) = T::split(words[l]);
+        }
+        let at_last = mask(|l| index[l] > last_pair32);
+        let even = F32s::select_mask(at_last, odd, even);
+        c[2 * q] = even;
+        c[2 * q + 1] = F32s::select_mask(dx0, even, odd);
+    }
+    c
+}
+
+/// [`gather_n`] corner by corner (an array of one voxel, which has no pair to read).
+#[inline(always)]
+fn gather_corners<const N: usize, T: Voxel>(at: &LocatedN<N>, data: &[T], last: usize) -> [F32s<N>; 8] {
+    let mut c = [F32s([0.0; N]); 8];
     for (lanes, index) in c.iter_mut().zip(at.corners()) {
         // The loads first, then the conversion of all lanes (one vector conversion).
         let mut raw = [data[0]; N];

@@ -123,7 +123,7 @@ impl RaySetup {
 
     /// The clipped ray of pixel `(px, py)`, or `None` when it misses the volume. A camera inside
     /// the volume starts its rays at the eye (`t_near` clamped to 0).
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn segment(&self, px: u32, py: u32) -> Option<RaySegment> {
         if !self.footprint.contains(px, py) {
@@ -140,7 +140,7 @@ impl RaySetup {
 
     /// [`RaySetup::segment`] without its footprint test (for the test that the footprint drops
     /// no ray).
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn segment_unbounded(&self, px: u32, py: u32) -> Option<RaySegment> {
         let (o, d) = self.view.ray(px, py);

@@ -263,6 +263,50 @@ both! {
         }
     }
 
+    fn pair_reads_give_each_corner_for_every_voxel_type_and_border() {
+        // `gather_n` reads the x-adjacent corners as pairs and fixes two cases by selection: a
+        // cell without a far x corner, and the array's last voxel. Every voxel here differs from
+        // every other, so a corner taken from the wrong half of a pair shows. Thin and one-voxel
+        // axes, and rays starting outside the domain on every side, reach both cases.
+        fn check<const N: usize, T: voxcast_core::Voxel + PartialEq + std::fmt::Debug>(
+            rng: &mut Rng,
+            dims: [usize; 3],
+            data: &[T],
+        ) {
+            let volume = Volume::new(dims, [1.0; 3], VoxelData::F32(data.iter().map(|v| v.to_f32()).collect())).unwrap();
+            let grid = Grid::new(&volume, data);
+            let lattice = Lattice::new(dims);
+            let hi = dims.map(|n| n as f32 + 1.5);
+            for _ in 0..150 {
+                let start = Vec3::new(rng.range(-2.0, hi[0]), rng.range(-2.0, hi[1]), rng.range(-2.0, hi[2]));
+                let delta = Vec3::new(rng.range(-0.7, 0.7), rng.range(-0.7, 0.7), rng.range(-0.7, 0.7));
+                let ray = RaySegment { start, delta, samples: 40 };
+                let k = (rng.unit() * 30.0) as u32;
+                let cells = CellsN::<N>::gather(data, &lattice, &ray, k);
+                for lane in 0..N {
+                    let p = ray.start + ray.delta * (k + lane as u32) as f32;
+                    let (_, cell, _) = cells.lane(lane);
+                    assert_eq!(cell.c.map(f32::to_bits), grid.cell(p).c.map(f32::to_bits), "{dims:?} at {p}");
+                }
+            }
+        }
+        fn all<const N: usize>(rng: &mut Rng) {
+            for dims in [[1, 1, 1], [2, 1, 1], [1, 3, 2], [2, 2, 2], [3, 1, 4], [5, 4, 3]] {
+                let n = dims.iter().product::<usize>();
+                let u8s: Vec<u8> = (0..n).map(|i| (i * 7 % 251) as u8 + 1).collect();
+                let u16s: Vec<u16> = (0..n).map(|i| (i * 977 % 65_521) as u16 + 3).collect();
+                let f32s: Vec<f32> = (0..n).map(|i| i as f32 * -1.25 + 0.375).collect();
+                check::<N, u8>(rng, dims, &u8s);
+                check::<N, u16>(rng, dims, &u16s);
+                check::<N, f32>(rng, dims, &f32s);
+            }
+        }
+        let mut rng = Rng::new(31);
+        all::<4>(&mut rng);
+        all::<8>(&mut rng);
+        all::<16>(&mut rng);
+    }
+
     fn four_located_and_interpolated_cells_equal_four_scalar_ones() {
         let volume = phantom_u16([21, 17, 9]);
         let VoxelData::U16(data) = volume.data() else { unreachable!("built as u16") };
