@@ -271,13 +271,20 @@ pub(crate) fn march_ray_n<const N: usize, L>(
         span(N),
         #[inline(always)]
         |mut k, end, acc, stats| {
-            while k + N as u32 <= end {
+            // Full batches, then the run's last samples as one partial batch (its first `take`
+            // lanes finished) when that many are left and the batch's lanes are still samples of
+            // the ray (inside the domain), else one at a time.
+            while k < end {
+                let take = (end - k).min(N as u32);
+                if take < N as u32 && (take < partial_batch(N) || k + N as u32 > ray.samples) {
+                    break;
+                }
                 let Some(lanes) = classify(k) else {
-                    stats.samples_skipped += N as u64;
-                    k += N as u32;
+                    stats.samples_skipped += u64::from(take);
+                    k += take;
                     continue;
                 };
-                for lane in 0..N {
+                for lane in 0..take as usize {
                     k += 1;
                     let classified = finish(&lanes, lane, stats);
                     if composite(acc, stats, classified, early_termination) {
@@ -288,6 +295,12 @@ pub(crate) fn march_ray_n<const N: usize, L>(
             take_each(ray, k, end, acc, stats, early_termination, &mut sample)
         },
     )
+}
+
+/// The fewest samples a run's end takes as a partial batch of `n` lanes in [`march_ray_n`]: half
+/// a batch (fewer go one at a time, which costs less for them; callgrind, the goal frames).
+const fn partial_batch(n: usize) -> u32 {
+    (n / 2) as u32
 }
 
 /// Adds a classified sample to the ray; true when the ray is now opaque enough to stop.
