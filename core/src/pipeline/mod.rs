@@ -271,9 +271,13 @@ pub(crate) fn march_ray_n<const N: usize, L>(
         span(N),
         #[inline(always)]
         |mut k, end, acc, stats| {
-            // Full batches, then the run's last samples as one partial batch (its first `take`
-            // lanes finished) when that many are left and the batch's lanes are still samples of
-            // the ray (inside the domain), else one at a time.
+            // Full batches, then (not in wasm32, [`partial_batch`]) the run's last samples as one
+            // partial batch, its first `take` lanes finished, when at least half a batch is left
+            // and the batch's lanes are still samples of the ray (inside the domain); the rest one
+            // at a time. One call each of `classify` and `finish`: a second copy made LLVM compile
+            // the kernel apart from the dispatch function (eq. 6 goal frame 292 M to 423 M
+            // instructions).
+            #[cfg(not(target_arch = "wasm32"))]
             while k < end {
                 let take = (end - k).min(N as u32);
                 if take < N as u32 && (take < partial_batch(N) || k + N as u32 > ray.samples) {
@@ -292,13 +296,33 @@ pub(crate) fn march_ray_n<const N: usize, L>(
                     }
                 }
             }
+            // wasm32: full batches only, over a fixed count of lanes (the loop above made V8's
+            // fused frames slower).
+            #[cfg(target_arch = "wasm32")]
+            while k + N as u32 <= end {
+                let Some(lanes) = classify(k) else {
+                    stats.samples_skipped += N as u64;
+                    k += N as u32;
+                    continue;
+                };
+                for lane in 0..N {
+                    k += 1;
+                    let classified = finish(&lanes, lane, stats);
+                    if composite(acc, stats, classified, early_termination) {
+                        return (k, true);
+                    }
+                }
+            }
             take_each(ray, k, end, acc, stats, early_termination, &mut sample)
         },
     )
 }
 
 /// The fewest samples a run's end takes as a partial batch of `n` lanes in [`march_ray_n`]: half
-/// a batch (fewer go one at a time, which costs less for them; callgrind, the goal frames).
+/// a batch (fewer go one at a time, which costs less for them; callgrind, the goal frames). Not
+/// in wasm32, where that loop made V8's fused frames slower (`scripts/wasm-bench.sh`: 547 to 603
+/// ms, medians of four alternating runs).
+#[cfg(not(target_arch = "wasm32"))]
 const fn partial_batch(n: usize) -> u32 {
     (n / 2) as u32
 }

@@ -283,10 +283,15 @@ both! {
                 let ray = RaySegment { start, delta, samples: 40 };
                 let k = (rng.unit() * 30.0) as u32;
                 let cells = CellsN::<N>::gather(data, &lattice, &ray, k);
+                let four = Cells4::gather(data, &lattice, &ray, k);
                 for lane in 0..N {
                     let p = ray.start + ray.delta * (k + lane as u32) as f32;
                     let (_, cell, _) = cells.lane(lane);
-                    assert_eq!(cell.c.map(f32::to_bits), grid.cell(p).c.map(f32::to_bits), "{dims:?} at {p}");
+                    let want = grid.cell(p).c.map(f32::to_bits);
+                    assert_eq!(cell.c.map(f32::to_bits), want, "{N} lanes, {dims:?} at {p}");
+                    if lane < 4 {
+                        assert_eq!(four.lane(lane).0.c.map(f32::to_bits), want, "four lanes, {dims:?} at {p}");
+                    }
                 }
             }
         }
