@@ -203,7 +203,7 @@ impl OrbitCamera {
 impl View {
     /// The ray through the centre of pixel `(px, py)` (row 0 at the top): origin and unit
     /// direction, in world units.
-    #[inline(always)]
+    #[inline]
     #[must_use]
     pub fn ray(&self, px: u32, py: u32) -> (Vec3, Vec3) {
         let aspect = self.width as f32 / self.height as f32;
@@ -226,7 +226,6 @@ impl View {
 /// interval `(t_near, t_far)` with `t_near <= t_far`, or `None` on a miss. A direction component of
 /// zero is handled exactly (a ray in the plane of a face, or grazing along it, is inside when its
 /// origin is within the slab, faces included), so no `0 * inf` NaN arises.
-#[inline(always)]
 #[must_use]
 pub fn intersect_box(o: Vec3, d: Vec3, lo: Vec3, hi: Vec3) -> Option<(f32, f32)> {
     let mut t_near = f32::NEG_INFINITY;

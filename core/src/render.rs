@@ -576,7 +576,8 @@ impl<'a> Prepared<'a> {
             }
             for dy in 0..rows {
                 for x in x0..(x0 + TILE_COLS).min(w) {
-                    let px = match self.rays.segment(x, y0 + dy) {
+                    let ray = if N > 4 { self.rays.segment_in_line(x, y0 + dy) } else { self.rays.segment(x, y0 + dy) };
+                    let px = match ray {
                         Some(ray) => {
                             stats.rays += 1;
                             to_rgba8(kernel.march::<N>(&ray, &mut stats).over(bg))

@@ -291,9 +291,19 @@ impl<X: Texel> LevoyKernel<'_, X> {
     #[inline(always)]
     fn sample(&self, p: Vec3, stats: &mut RenderStats) -> Classified {
         let at = self.lattice.locate(p);
-        let corners = at.corners().map(|i| self.voxels[i]);
+        // Loops, not `array::map`: the map was compiled as a function of its own (`try_map`)
+        // once the ray set-up was inlined beside it.
+        let index = at.corners();
+        let mut corners = [self.voxels[index[0]]; 8];
+        let mut opacity = [0.0; 8];
+        for c in 1..8 {
+            corners[c] = self.voxels[index[c]];
+        }
+        for c in 0..8 {
+            opacity[c] = corners[c].channel(3);
+        }
         // Opacity first (7 lerps): a transparent sample skips the 21 colour lerps.
-        let alpha = trilerp(&corners.map(|c| c.channel(3)), at.f) * X::SCALE;
+        let alpha = trilerp(&opacity, at.f) * X::SCALE;
         if self.transparent(alpha) {
             stats.samples_skipped += 1;
             return None;

@@ -123,13 +123,27 @@ impl RaySetup {
 
     /// The clipped ray of pixel `(px, py)`, or `None` when it misses the volume. A camera inside
     /// the volume starts its rays at the eye (`t_near` clamped to 0).
-    #[inline(always)]
+    #[inline]
     #[must_use]
     pub fn segment(&self, px: u32, py: u32) -> Option<RaySegment> {
         if !self.footprint.contains(px, py) {
             return None;
         }
         self.segment_unbounded(px, py)
+    }
+
+    /// [`RaySetup::segment`], always inlined: the wide paths' bands call it, so that the set-up
+    /// compiles into their target-feature function (its `ceil` is then an instruction, not a
+    /// libm call: eq. 6 goal frame, AVX2, 300.1 M instructions to 292.6 M). The scalar loop and
+    /// the four-lane path call [`RaySetup::segment`]: inlined beside them it made LLVM compile
+    /// their gathers (`array::map`) apart, 13 % more instructions for the scalar loop.
+    #[inline(always)]
+    #[must_use]
+    pub(crate) fn segment_in_line(&self, px: u32, py: u32) -> Option<RaySegment> {
+        if !self.footprint.contains(px, py) {
+            return None;
+        }
+        self.segment_unbounded_in_line(px, py)
     }
 
     /// The pixels outside which [`RaySetup::segment`] answers `None` without casting a ray.
@@ -140,9 +154,14 @@ impl RaySetup {
 
     /// [`RaySetup::segment`] without its footprint test (for the test that the footprint drops
     /// no ray).
-    #[inline(always)]
+    #[inline(never)]
     #[must_use]
     pub fn segment_unbounded(&self, px: u32, py: u32) -> Option<RaySegment> {
+        self.segment_unbounded_in_line(px, py)
+    }
+
+    #[inline(always)]
+    fn segment_unbounded_in_line(&self, px: u32, py: u32) -> Option<RaySegment> {
         let (o, d) = self.view.ray(px, py);
         let (o, d) = (self.to_volume_axes(o), self.to_volume_axes(d));
         let o = o * self.inv_spacing + self.centre_voxel;
