@@ -453,18 +453,22 @@ fn cubic_derivative_weights(t: f32, catmull_rom: bool) -> [f32; 4] {
 /// ([`crate::prefilter::mirror`], the extension the prefilter assumes).
 #[inline(always)]
 fn cubic_taps<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, mirror: bool) -> [[usize; 4]; 3] {
+    // Loops, not `array::from_fn`: its closures were compiled as functions of their own in the
+    // wide paths' dispatch function (the prefiltered B-spline's goal frame 13 % more instructions).
     let lattice = &grid.lattice;
-    std::array::from_fn(|a| {
+    let mut taps = [[0; 4]; 3];
+    for (a, axis) in taps.iter_mut().enumerate() {
         let (i, n, s) = (at.ijk[a], lattice.dims[a], lattice.stride(a));
-        std::array::from_fn(|o| {
-            let tap = if mirror {
+        for (o, tap) in axis.iter_mut().enumerate() {
+            let t = if mirror {
                 crate::prefilter::mirror(i as isize + o as isize - 1, n)
             } else {
                 (i + o).saturating_sub(1).min(n - 1)
             };
-            tap * s
-        })
-    })
+            *tap = t * s;
+        }
+    }
+    taps
 }
 
 /// Tricubic value at a located cell: 4x4x4 taps, rows along x first.
@@ -490,8 +494,13 @@ fn cubic_value<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, catmull_rom: bool, 
 /// ones in the same order.
 #[inline(always)]
 fn cubic_value4<T: Voxel>(grid: &Grid<'_, T>, located: &Located4, catmull_rom: bool, mirror: bool) -> Vec4 {
-    let taps: [[[usize; 4]; 3]; LANES] = std::array::from_fn(|lane| cubic_taps(grid, &located.cells[lane], mirror));
-    let [wx, wy, wz] = located.f.map(|f| cubic_weights(f, catmull_rom));
+    let mut taps = [[[0; 4]; 3]; LANES];
+    for (lane, t) in taps.iter_mut().enumerate() {
+        *t = cubic_taps(grid, &located.cells[lane], mirror);
+    }
+    let [fx, fy, fz] = &located.f;
+    let (wx, wy, wz) =
+        (cubic_weights(*fx, catmull_rom), cubic_weights(*fy, catmull_rom), cubic_weights(*fz, catmull_rom));
     let mut v = Vec4::ZERO;
     for c in 0..4 {
         for b in 0..4 {

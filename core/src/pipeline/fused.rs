@@ -209,7 +209,7 @@ impl<T: Voxel, R: TrilinearValued> FusedKernel<'_, T, R> {
         empty: Option<(&EmptySpace, &crate::sampling::Lattice)>,
         classify: impl FnMut(u32) -> Option<([u32; M], Option<LitLanes<M>>)>,
     ) -> Accum {
-        march_ray_n::<M, _>(
+        march_ray_n::<M, true, _>(
             ray,
             stats,
             empty,
@@ -255,7 +255,10 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
     fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
         let k = &self.0;
         let empty = k.empty.map(|e| (e, &k.grid.lattice));
-        march_ray_n::<4, _>(
+        // No partial batches: a cubic batch costs about four samples' work, so a half-empty one
+        // costs more than its samples one at a time (the accuracy study's prefiltered B-spline
+        // frames took 38 % longer with them).
+        march_ray_n::<4, false, _>(
             ray,
             stats,
             empty,
@@ -322,7 +325,7 @@ impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
                 )
             });
         }
-        march_ray_n::<4, _>(
+        march_ray_n::<4, true, _>(
             ray,
             stats,
             empty,

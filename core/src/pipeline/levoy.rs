@@ -327,7 +327,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
             Some((Self::colour(texels, at_f), alpha))
         };
         if N > 4 && self.wide {
-            return march_ray_n::<N, _>(
+            return march_ray_n::<N, true, _>(
                 ray,
                 stats,
                 empty,
@@ -358,7 +358,7 @@ impl<X: Texel> Kernel for LevoyKernel<'_, X> {
                 |(at, texels, alpha), lane, stats| finish(at.f_lane(lane), &texels[lane], alpha.0[lane], stats),
             );
         }
-        march_ray_n::<4, _>(
+        march_ray_n::<4, true, _>(
             ray,
             stats,
             empty,

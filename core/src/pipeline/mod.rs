@@ -134,9 +134,10 @@ impl RaySetup {
 
     /// [`RaySetup::segment`], always inlined: the wide paths' bands call it, so that the set-up
     /// compiles into their target-feature function (its `ceil` is then an instruction, not a
-    /// libm call: eq. 6 goal frame, AVX2, 300.1 M instructions to 292.6 M). The scalar loop and
-    /// the four-lane path call [`RaySetup::segment`]: inlined beside them it made LLVM compile
-    /// their gathers (`array::map`) apart, 13 % more instructions for the scalar loop.
+    /// libm call: eq. 6 goal frame, AVX2, 300.1 M instructions to 290.2 M). The scalar loop and
+    /// the four-lane path call [`RaySetup::segment`], whose unbounded part stays a function of
+    /// its own: inlined beside the scalar loop it made LLVM compile the loop's gathers apart, and
+    /// the scalar frame took 381.7 M instructions against 302.2 M (298.1 M this way).
     #[inline(always)]
     #[must_use]
     pub(crate) fn segment_in_line(&self, px: u32, py: u32) -> Option<RaySegment> {
@@ -272,7 +273,7 @@ fn take_each(
 /// The last samples of a run that do not fill a batch go through `sample`. Images and counters
 /// equal [`march_ray`]'s (asserted).
 #[inline(always)]
-pub(crate) fn march_ray_n<const N: usize, L>(
+pub(crate) fn march_ray_n<const N: usize, const PARTIAL: bool, L>(
     ray: &RaySegment,
     stats: &mut RenderStats,
     empty: Option<(&EmptySpace, &Lattice)>,
@@ -290,8 +291,9 @@ pub(crate) fn march_ray_n<const N: usize, L>(
         span(N),
         #[inline(always)]
         |mut k, end, acc, stats| {
-            // Full batches, then (not in wasm32, [`partial_batch`]) the run's last samples as one
-            // partial batch, its first `take` lanes finished, when at least half a batch is left
+            // Full batches, then (with `PARTIAL`, not in wasm32, [`partial_batch`]) the run's last
+            // samples as one partial batch, its first `take` lanes finished, when at least half a
+            // batch is left
             // and the batch's lanes are still samples of the ray (inside the domain); the rest one
             // at a time. One call each of `classify` and `finish`: a second copy made LLVM compile
             // the kernel apart from the dispatch function (eq. 6 goal frame 292 M to 423 M
@@ -299,7 +301,7 @@ pub(crate) fn march_ray_n<const N: usize, L>(
             #[cfg(not(target_arch = "wasm32"))]
             while k < end {
                 let take = (end - k).min(N as u32);
-                if take < N as u32 && (take < partial_batch(N) || k + N as u32 > ray.samples) {
+                if take < N as u32 && (!PARTIAL || take < partial_batch(N) || k + N as u32 > ray.samples) {
                     break;
                 }
                 let Some(lanes) = classify(k) else {
@@ -337,8 +339,8 @@ pub(crate) fn march_ray_n<const N: usize, L>(
     )
 }
 
-/// The fewest samples a run's end takes as a partial batch of `n` lanes in [`march_ray_n`]: half
-/// a batch (fewer go one at a time, which costs less for them; callgrind, the goal frames). Not
+/// The fewest samples a run's end takes as a partial batch of `n` lanes in [`march_ray_n`] (with
+/// `PARTIAL`: the trilinear-valued kernels and Levoy's, whose batches are cheap): half a batch (fewer go one at a time, which costs less for them; callgrind, the goal frames). Not
 /// in wasm32, where that loop made V8's fused frames slower (`scripts/wasm-bench.sh`: 547 to 603
 /// ms, medians of four alternating runs).
 #[cfg(not(target_arch = "wasm32"))]
