@@ -53,28 +53,28 @@ pub struct MacrocellRun {
 /// Per-ray constants of the macrocell walk ([`EmptySpace::walk`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Walk {
-    inv_delta: Vec3A,
+    pub(crate) inv_delta: Vec3A,
     /// Per axis: 1 where the ray moves up, -1 down, 0 where it does not move.
-    sign: Vec3A,
+    pub(crate) sign: Vec3A,
     /// Per axis: 1 where the ray moves up, else 0 (a box's exit face is its far face there).
-    up: Vec3A,
+    pub(crate) up: Vec3A,
     /// Per axis: `sign` times the outermost macrocell coordinate in the ray's direction
     /// (`cells - 1` up, 0 down); a box whose exit coordinate times `sign` reaches it exits the
     /// domain (on an axis the ray does not move along both are 0: never bounded there).
-    edge: Vec3A,
-    margin: Vec3A,
+    pub(crate) edge: Vec3A,
+    pub(crate) margin: Vec3A,
     /// The lattice's largest voxel coordinates, `n - 1`.
-    max: Vec3A,
+    pub(crate) max: Vec3A,
     /// Cells per macrocell side, and its inverse (both powers of two: exact).
-    size: f32,
-    inv_size: f32,
+    pub(crate) size: f32,
+    pub(crate) inv_size: f32,
     /// The last macrocell's coordinates, `cells - 1`.
-    last: Vec3A,
+    pub(crate) last: Vec3A,
     /// Linear-index strides of macrocell coordinates, `(1, cx, cx cy)`.
-    strides: [usize; 3],
+    pub(crate) strides: [usize; 3],
     /// Where the reach map of the ray's octant starts ([`EmptySpace::walk`]; 0 from
     /// [`Walk::new`]).
-    reach_base: usize,
+    pub(crate) reach_base: usize,
 }
 
 impl Walk {
@@ -209,12 +209,12 @@ impl ClassKey {
 /// Which macrocells are empty for one frame, and how far around each the emptiness reaches.
 #[derive(Clone, Debug)]
 pub struct EmptySpace {
-    grid: MacroGrid,
+    pub(crate) grid: MacroGrid,
     /// Eight reach maps ([`reach_maps`]), one per octant of ray directions, one after the other:
     /// per macrocell 0 when it may hold a visible sample; otherwise the side, capped at
     /// [`MAX_REACH`], of the largest cube of empty macrocells that has it as its corner and extends
     /// in the octant's direction along every axis, so a ray of that octant may leap the cube.
-    reach: Vec<u8>,
+    pub(crate) reach: Vec<u8>,
 }
 
 /// The octant of a ray direction `d`: bit `a` set where the ray moves down axis `a` (an axis it

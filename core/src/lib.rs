@@ -29,6 +29,7 @@ pub mod empty_space;
 pub mod histogram;
 mod keep;
 mod lanes;
+pub mod leap;
 pub mod macrocell;
 mod orientation;
 pub mod passes;

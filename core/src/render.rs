@@ -5,6 +5,7 @@ use crate::clock::Clock;
 use crate::composite::to_rgba8;
 use crate::crop::{Crop, CropError};
 use crate::empty_space::{ClassKey, EmptySpace, MinMax};
+use crate::leap::{Entry, PACKET, first_leaps, fits_packet};
 use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::projection::{RenderMode, Window};
@@ -23,7 +24,8 @@ pub const STEP_RANGE: (f32, f32) = (0.05, 4.0);
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 /// Rows of one scheduling band; bands are rendered in 8-pixel-wide tiles for ray coherence.
 const BAND_ROWS: u32 = 8;
-const TILE_COLS: u32 = 8;
+/// A tile's columns: one packet of rays ([`crate::leap`]) a tile row.
+const TILE_COLS: u32 = PACKET as u32;
 
 /// Everything about a frame except the volume, transfer function and camera.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -566,6 +568,9 @@ impl<'a> Prepared<'a> {
         let bg = self.settings.background;
         let miss = to_rgba8(crate::composite::Accum::default().over(bg));
         let mut stats = RenderStats::default();
+        // Packets only on the batched paths: the scalar loop (`simd: false`) walks each ray on
+        // its own, the plain walk the packets are checked against.
+        let packets = kernel.leaps().filter(|(es, _)| self.settings.simd && fits_packet(es));
         for x0 in (0..w).step_by(TILE_COLS as usize) {
             if let Some(Interrupt(gate)) = self.interrupt {
                 if self.stopped.load(std::sync::atomic::Ordering::Relaxed) || !gate.go_on() {
@@ -574,13 +579,23 @@ impl<'a> Prepared<'a> {
                     return stats;
                 }
             }
+            let x1 = (x0 + TILE_COLS).min(w);
             for dy in 0..rows {
-                for x in x0..(x0 + TILE_COLS).min(w) {
-                    let ray = if N > 4 { self.rays.segment_in_line(x, y0 + dy) } else { self.rays.segment(x, y0 + dy) };
+                // The tile row's rays, then (on the batched paths, with empty-space skipping)
+                // their first leaps as one packet, then each ray's march from there.
+                let mut rays = [None; PACKET];
+                for (ray, x) in rays.iter_mut().zip(x0..x1) {
+                    *ray = if N > 4 { self.rays.segment_in_line(x, y0 + dy) } else { self.rays.segment(x, y0 + dy) };
+                }
+                let from = match packets {
+                    Some((es, lattice)) if rays.iter().any(Option::is_some) => first_leaps(es, lattice, &rays),
+                    _ => [Entry::default(); PACKET],
+                };
+                for ((ray, from), x) in rays.iter().zip(from).zip(x0..x1) {
                     let px = match ray {
                         Some(ray) => {
                             stats.rays += 1;
-                            to_rgba8(kernel.march::<N>(&ray, &mut stats).over(bg))
+                            to_rgba8(kernel.march::<N>(ray, from, &mut stats).over(bg))
                         }
                         None => miss,
                     };

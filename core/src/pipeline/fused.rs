@@ -6,6 +6,7 @@ use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
 use crate::batch::Cells4;
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
+use crate::leap::{Entry, Leaps};
 use crate::lanes::{Mask, any, mask};
 use crate::reconstruction::{Reconstruct, TrilinearValued};
 use crate::sampling::Grid;
@@ -171,9 +172,13 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
 }
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
+    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
+        self.empty.map(|es| (es, &self.grid.lattice))
+    }
+
     #[inline(always)]
-    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
-        let empty = self.empty.map(|e| (e, &self.grid.lattice));
+    fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum {
+        let empty = self.empty.map(|es| Leaps { es, lattice: &self.grid.lattice, from });
         march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats))
     }
 }
@@ -206,7 +211,7 @@ impl<T: Voxel, R: TrilinearValued> FusedKernel<'_, T, R> {
         &self,
         ray: &RaySegment,
         stats: &mut RenderStats,
-        empty: Option<(&EmptySpace, &crate::sampling::Lattice)>,
+        empty: Option<Leaps<'_>>,
         classify: impl FnMut(u32) -> Option<([u32; M], Option<LitLanes<M>>)>,
     ) -> Accum {
         march_ray_n::<M, true, _>(
@@ -250,11 +255,15 @@ pub(crate) struct LitLanes<const N: usize> {
 pub(crate) struct FusedKernel4<'a, T, R>(pub FusedKernel<'a, T, R>);
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
+    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
+        self.0.leaps()
+    }
+
     /// Four lanes on every path (the cubics' 64 taps weigh on `Vec4`s), compiled for the path.
     #[inline(always)]
-    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+    fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum {
         let k = &self.0;
-        let empty = k.empty.map(|e| (e, &k.grid.lattice));
+        let empty = k.empty.map(|es| Leaps { es, lattice: &k.grid.lattice, from });
         // No partial batches: a cubic batch costs about four samples' work, so a half-empty one
         // costs more than its samples one at a time (the accuracy study's prefiltered B-spline
         // frames took 38 % longer with them).
@@ -295,10 +304,14 @@ pub(crate) struct FusedCells4<'a, T, R> {
 }
 
 impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
+    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
+        self.kernel.leaps()
+    }
+
     #[inline(always)]
-    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+    fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum {
         let k = &self.kernel;
-        let empty = k.empty.map(|e| (e, &k.grid.lattice));
+        let empty = k.empty.map(|es| Leaps { es, lattice: &k.grid.lattice, from });
         if self.wide && (N > 4 || FOUR_AS_N) {
             return k.march_lit::<N>(ray, stats, empty, |i| {
                 let cells = CellsN::<N>::gather(k.grid.data, &k.grid.lattice, ray, i);

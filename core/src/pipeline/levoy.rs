@@ -15,6 +15,7 @@ use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
 use crate::batch::{gather4, trilerp4};
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
+use crate::leap::{Entry, Leaps};
 use crate::macrocell;
 use crate::sampling::{Grid, Lattice, trilerp};
 use crate::shading::Shader;
@@ -313,9 +314,13 @@ impl<X: Texel> LevoyKernel<'_, X> {
 }
 
 impl<X: Texel> Kernel for LevoyKernel<'_, X> {
+    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)> {
+        self.empty.map(|es| (es, &self.lattice))
+    }
+
     #[inline(always)]
-    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
-        let empty = self.empty.map(|e| (e, &self.lattice));
+    fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum {
+        let empty = self.empty.map(|es| Leaps { es, lattice: &self.lattice, from });
         if !self.simd {
             return march_ray(ray, stats, empty, self.early_termination, |p, stats| self.sample(p, stats));
         }

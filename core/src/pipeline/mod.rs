@@ -9,6 +9,7 @@ use crate::camera::{View, intersect_box};
 use crate::composite::Accum;
 use crate::crop::VoxelCrop;
 use crate::empty_space::{EmptySpace, MacrocellRun, Walk};
+use crate::leap::{Entry, Leaps};
 pub use crate::ray::RaySegment;
 use crate::sampling::Lattice;
 use crate::screen::{PixelRect, footprint};
@@ -209,7 +210,13 @@ pub(crate) trait Kernel: Sync {
     /// kernel has a batched path ([`voxcast_simd::dispatch`] picks `N` per SIMD path: 4, 8 or
     /// 16; the image and counters do not depend on it). Implementations are
     /// `#[inline(always)]`, so that they compile into the dispatch's target-feature function.
-    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum;
+    fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum;
+
+    /// The empty space and lattice the kernel's rays walk with [`walk_ray`], which a band may
+    /// walk a packet of rays' first leaps over ([`crate::leap::first_leaps`]) and hand each
+    /// ray's [`Entry`] to [`Kernel::march`]; `None` for a kernel without that walk (whose
+    /// `march` takes the default entry).
+    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)>;
 }
 
 /// A classified sample: premultiplied colour and opacity, or `None` when skipped as transparent.
@@ -227,7 +234,7 @@ pub(crate) type Classified = Option<(Vec3, f32)>;
 pub(crate) fn march_ray(
     ray: &RaySegment,
     stats: &mut RenderStats,
-    empty: Option<(&EmptySpace, &Lattice)>,
+    empty: Option<Leaps<'_>>,
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
 ) -> Accum {
@@ -276,7 +283,7 @@ fn take_each(
 pub(crate) fn march_ray_n<const N: usize, const PARTIAL: bool, L>(
     ray: &RaySegment,
     stats: &mut RenderStats,
-    empty: Option<(&EmptySpace, &Lattice)>,
+    empty: Option<Leaps<'_>>,
     early_termination: f32,
     mut sample: impl FnMut(Vec3, &mut RenderStats) -> Classified,
     mut classify: impl FnMut(u32) -> Option<L>,
@@ -381,20 +388,23 @@ const fn span(n: usize) -> u32 {
 fn walk_ray(
     ray: &RaySegment,
     stats: &mut RenderStats,
-    empty: Option<(&EmptySpace, &Lattice)>,
+    empty: Option<Leaps<'_>>,
     span: u32,
     mut take: impl FnMut(u32, u32, &mut Accum, &mut RenderStats) -> (u32, bool),
 ) -> Accum {
     let mut acc = Accum::default();
     let n = ray.samples;
-    let walk = empty.map(|(es, lattice)| (es, es.walk(lattice, ray)));
+    let walk = empty.map(|l| (l.es, l.es.walk(l.lattice, ray)));
+    let from = empty.map_or(Entry::default(), |l| l.from);
     // A function, not a closure: a closure may be compiled on its own, without the target
     // features of the dispatch function.
     #[inline(always)]
     fn run_at(es: &EmptySpace, walk: &Walk, ray: &RaySegment, k: u32) -> MacrocellRun {
         es.run(walk, ray.start + ray.delta * k as f32, ray, k)
     }
-    let (mut k, mut leapt) = (0, 0);
+    // The walk goes on from `from`: the ray's first sample, or where a packet's first leaps
+    // left it ([`crate::leap::first_leaps`]), with the non-empty run that starts there.
+    let (mut k, mut leapt, mut known) = (from.k, from.leapt, from.run);
     'ray: while k < n {
         // Samples k .. end lie in non-empty macrocells; `after` is an empty run found at `end`.
         // One call of `take` only: a second copy of the kernel made LLVM compile it apart from
@@ -402,7 +412,10 @@ fn walk_ray(
         let (end, after) = match &walk {
             None => (n, None),
             Some((es, walk)) => {
-                let mut run = run_at(es, walk, ray, k);
+                let mut run = match known.take() {
+                    Some(run) => run,
+                    None => run_at(es, walk, ray, k),
+                };
                 while run.empty {
                     leapt += run.end - k;
                     k = run.end;

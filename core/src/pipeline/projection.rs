@@ -45,7 +45,9 @@ use super::{Kernel, RaySegment};
 use crate::batch::LANES;
 use crate::composite::Accum;
 use crate::crop::VoxelCrop;
-use crate::empty_space::{Walk, widen};
+use crate::empty_space::{EmptySpace, Walk, widen};
+use crate::leap::Entry;
+use crate::sampling::Lattice;
 use crate::macrocell::MacroGrid;
 use crate::reconstruction::Reconstruct;
 use crate::sampling::Grid;
@@ -334,7 +336,14 @@ pub fn refine_crossing(value: impl Fn(f32) -> f32, a: f32, b: f32, iso: f32) -> 
 }
 
 impl<T: Voxel, R: Reconstruct> Kernel for ModeKernel<'_, T, R> {
-    fn march<const N: usize>(&self, ray: &RaySegment, stats: &mut RenderStats) -> Accum {
+    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)> {
+        None
+    }
+
+    /// The modes walk on their own (their leaps depend on the ray's state): `from` is the default
+    /// entry ([`Kernel::leaps`] is `None`).
+    fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum {
+        debug_assert_eq!(from, Entry::default());
         let mut state = State::Searching;
         let (mut k, mut leapt) = (0u32, 0u32);
         if self.leap {
