@@ -28,12 +28,22 @@ use crate::sampling::Lattice;
 pub const PACKET: usize = 8;
 
 /// Where a ray's walk goes on from: sample `k`, after `leapt` samples leapt, and, when `k` is
-/// still a sample of the ray, the (non-empty) run that starts there.
+/// still a sample of the ray, the first span of non-empty runs that starts there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Entry {
     pub k: u32,
     pub leapt: u32,
-    pub run: Option<MacrocellRun>,
+    pub span: Option<Span>,
+}
+
+/// A ray's first span as `walk_ray` joins it: consecutive non-empty runs from the entry's `k`
+/// to `end`, joined while shorter than `len` samples (the walk's span length, for which it was
+/// found), and `after`, the empty run found at `end` when the joining stopped there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Span {
+    pub len: u32,
+    pub end: u32,
+    pub after: Option<MacrocellRun>,
 }
 
 /// A ray's walk over the macrocells: the frame's empty space, the lattice it covers, and where
@@ -104,24 +114,42 @@ pub fn fits_packet(es: &EmptySpace) -> bool {
 
 /// The first leaps of `rays` (adjacent rays of a tile row; `None` where a pixel has no ray):
 /// per ray, the [`Entry`] its own walk reaches after the empty runs before its first non-empty
-/// macrocell (or its end), as `walk_ray` would find them one run at a time. A missing ray gets
-/// the default entry. For an `es` that [`fits_packet`].
+/// macrocell (or its end), with the first span of non-empty runs joined to at least `span`
+/// samples, as `walk_ray` finds them one run at a time. A missing ray gets the default entry.
+/// For an `es` that [`fits_packet`].
 #[inline(always)]
 #[must_use]
-pub fn first_leaps(es: &EmptySpace, lattice: &Lattice, rays: &[Option<RaySegment>; PACKET]) -> [Entry; PACKET] {
+pub fn first_leaps(
+    es: &EmptySpace,
+    lattice: &Lattice,
+    rays: &[Option<RaySegment>; PACKET],
+    span: u32,
+) -> [Entry; PACKET] {
     let lanes = Lanes::new(es, lattice, rays);
     let walk = Walk::new(es.grid, lattice.max, &RaySegment { start: glam::Vec3::ZERO, delta: glam::Vec3::ONE, samples: 0 });
     let (max, last) = (walk.max.to_array(), walk.last.to_array());
     let strides = [1, walk.strides[1] as u32, walk.strides[2] as u32];
     let Some(reach_last) = es.reach.len().checked_sub(1) else { return [Entry::default(); PACKET] };
+    // Per lane: the entry's `k` and leapt count, and the probe, the sample whose run comes next
+    // (`k` while leaping, the span's end while joining).
     let mut k = [0u32; PACKET];
     let mut leapt = [0u32; PACKET];
-    let mut first_end = [0u32; PACKET];
-    let mut live: Mask<PACKET> = mask(|l| lanes.samples[l] > 0);
-    while any(live) {
+    let mut probe = [0u32; PACKET];
+    let mut after_end = [0u32; PACKET];
+    let mut has_after = [0u32; PACKET];
+    let mut leaping: Mask<PACKET> = mask(|l| lanes.samples[l] > 0);
+    let mut joining: Mask<PACKET> = [0; PACKET];
+    loop {
+        let mut live = [0; PACKET];
+        for l in 0..PACKET {
+            live[l] = leaping[l] | joining[l];
+        }
+        if !any(live) {
+            break;
+        }
         let mut kf = [0.0; PACKET];
         for l in 0..PACKET {
-            kf[l] = k[l] as f32;
+            kf[l] = probe[l] as f32;
         }
         let kf = F32s(kf);
         // Per axis: the sample's position (`start + delta k`), its macrocell coordinate
@@ -158,31 +186,40 @@ pub fn first_leaps(es: &EmptySpace, lattice: &Lattice, rays: &[Option<RaySegment
             steps = if a == 0 { s } else { steps.min(s) };
         }
         let steps = steps.max(F32s::splat(0.0));
+        // Every lane's run end (`Walk::exit`'s last step), then the updates as selects over
+        // all lanes (a lane's branches would split the packet).
+        let mut end = [0u32; PACKET];
         for l in 0..PACKET {
-            let n = lanes.samples[l];
-            let room = n.saturating_sub(k[l].saturating_add(1));
-            let end = if steps.0[l] < room as f32 {
-                k[l].saturating_add(1).saturating_add(steps.0[l] as u32).min(n)
-            } else {
-                n
-            };
+            let (n, at) = (lanes.samples[l], probe[l]);
+            let room = n.saturating_sub(at.saturating_add(1));
+            let inside = steps.0[l] < room as f32;
+            let ahead = if inside { steps.0[l] as u32 } else { 0 };
+            end[l] = if inside { at.saturating_add(1).saturating_add(ahead).min(n) } else { n };
+        }
+        for l in 0..PACKET {
+            let (n, e) = (lanes.samples[l], end[l]);
             let empty = reach[l] > 0;
-            if live[l] != 0 {
-                if empty {
-                    leapt[l] += end - k[l];
-                    k[l] = end;
-                    live[l] = if k[l] < n { u32::MAX } else { 0 };
-                } else {
-                    first_end[l] = end;
-                    live[l] = 0;
-                }
-            }
+            // `walk_ray`'s loop of empty runs; then the first non-empty run, and the span's
+            // next runs, joined while the span is shorter than `span` and the ray goes on; the
+            // joining stops at an empty run.
+            let leap = leaping[l] != 0 && empty;
+            let stop = joining[l] != 0 && empty;
+            let join = (leaping[l] | joining[l]) != 0 && !empty;
+            leapt[l] += if leap { e - probe[l] } else { 0 };
+            k[l] = if leap { e } else { k[l] };
+            probe[l] = if leap || join { e } else { probe[l] };
+            after_end[l] = if stop { e } else { after_end[l] };
+            has_after[l] |= u32::from(stop);
+            let more = join && e < n && e - k[l] < span;
+            joining[l] = if more { u32::MAX } else { 0 };
+            leaping[l] = if leap && e < n { u32::MAX } else { 0 };
         }
     }
     let mut out = [Entry::default(); PACKET];
     for l in 0..PACKET {
-        let run = (k[l] < lanes.samples[l]).then_some(MacrocellRun { empty: false, end: first_end[l] });
-        out[l] = Entry { k: k[l], leapt: leapt[l], run };
+        let after = (has_after[l] != 0).then_some(MacrocellRun { empty: true, end: after_end[l] });
+        let span = (k[l] < lanes.samples[l]).then_some(Span { len: span, end: probe[l], after });
+        out[l] = Entry { k: k[l], leapt: leapt[l], span };
     }
     out
 }
@@ -192,19 +229,29 @@ mod tests {
     use super::*;
     use crate::empty_space::MacroGrid;
 
-    /// The walk of one ray up to its first non-empty run, run by run, as `walk_ray` does it.
-    fn walked(es: &EmptySpace, lattice: &Lattice, ray: &RaySegment) -> Entry {
+    /// The walk of one ray up to the end of its first span, run by run, as `walk_ray` does it.
+    fn walked(es: &EmptySpace, lattice: &Lattice, ray: &RaySegment, span: u32) -> Entry {
         let walk = es.walk(lattice, ray);
+        let run_at = |k: u32| es.run(&walk, ray.start + ray.delta * k as f32, ray, k);
         let (mut k, mut leapt) = (0, 0);
         while k < ray.samples {
-            let run = es.run(&walk, ray.start + ray.delta * k as f32, ray, k);
+            let run = run_at(k);
             if !run.empty {
-                return Entry { k, leapt, run: Some(run) };
+                let (mut end, mut after) = (run.end, None);
+                while end < ray.samples && end - k < span {
+                    let next = run_at(end);
+                    if next.empty {
+                        after = Some(next);
+                        break;
+                    }
+                    end = next.end;
+                }
+                return Entry { k, leapt, span: Some(Span { len: span, end, after }) };
             }
             leapt += run.end - k;
             k = run.end;
         }
-        Entry { k, leapt, run: None }
+        Entry { k, leapt, span: None }
     }
 
     #[test]
@@ -225,7 +272,7 @@ mod tests {
         let es = EmptySpace::from_empty(grid, &empty);
         assert!(fits_packet(&es));
         let unit = |r: u32| (r % 2001) as f32 / 1000.0 - 1.0;
-        let mut checked = [0usize; 3];
+        let mut checked = [0usize; 4];
         for _ in 0..400 {
             let rays: [Option<RaySegment>; PACKET] = std::array::from_fn(|_| {
                 if next() % 7 == 0 {
@@ -246,20 +293,26 @@ mod tests {
                 let d = if d.length() < 1e-3 { glam::Vec3::X } else { d.normalize() * 0.5 };
                 Some(RaySegment { start, delta: d, samples: next() % 200 })
             });
-            let got = first_leaps(&es, &lattice, &rays);
+            let span = [1, 16, 32][next() as usize % 3];
+            let got = first_leaps(&es, &lattice, &rays, span);
             for (ray, got) in rays.iter().zip(got) {
                 match ray {
                     None => assert_eq!(got, Entry::default()),
                     Some(ray) => {
-                        let want = walked(&es, &lattice, ray);
+                        let want = walked(&es, &lattice, ray, span);
                         assert_eq!(got, want, "{ray:?}");
-                        checked[usize::from(want.leapt > 0) + usize::from(want.run.is_none())] += 1;
+                        match want.span {
+                            None => checked[0] += 1,
+                            Some(Span { after: None, .. }) => checked[1] += 1,
+                            Some(Span { after: Some(_), .. }) => checked[2] += 1,
+                        }
+                        checked[3] += usize::from(want.leapt > 0 && want.span.is_some());
                     }
                 }
             }
         }
-        // Rays that leapt and stopped in a non-empty macrocell, that leapt out of the domain, and
-        // that started in a non-empty one all occur.
+        // Rays that leapt to their end, whose first span reaches its end or its length, whose
+        // span stops at an empty run, and that leapt before their span all occur.
         assert!(checked.iter().all(|&c| c > 20), "{checked:?}");
     }
 }

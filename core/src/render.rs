@@ -570,7 +570,7 @@ impl<'a> Prepared<'a> {
         let mut stats = RenderStats::default();
         // Packets only on the batched paths: the scalar loop (`simd: false`) walks each ray on
         // its own, the plain walk the packets are checked against.
-        let packets = kernel.leaps().filter(|(es, _)| self.settings.simd && fits_packet(es));
+        let packets = kernel.leaps::<N>().filter(|(es, _, _)| self.settings.simd && fits_packet(es));
         for x0 in (0..w).step_by(TILE_COLS as usize) {
             if let Some(Interrupt(gate)) = self.interrupt {
                 if self.stopped.load(std::sync::atomic::Ordering::Relaxed) || !gate.go_on() {
@@ -588,7 +588,9 @@ impl<'a> Prepared<'a> {
                     *ray = if N > 4 { self.rays.segment_in_line(x, y0 + dy) } else { self.rays.segment(x, y0 + dy) };
                 }
                 let from = match packets {
-                    Some((es, lattice)) if rays.iter().any(Option::is_some) => first_leaps(es, lattice, &rays),
+                    Some((es, lattice, span)) if rays.iter().any(Option::is_some) => {
+                        first_leaps(es, lattice, &rays, span)
+                    }
                     _ => [Entry::default(); PACKET],
                 };
                 for ((ray, from), x) in rays.iter().zip(from).zip(x0..x1) {

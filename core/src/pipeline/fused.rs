@@ -2,7 +2,7 @@
 //! classify the sample, and only when it is visible evaluate its gradient (eq. 6: from the same
 //! eight corners; or another [`crate::reconstruction`]) and shade it. No intermediate volume.
 
-use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
+use super::{Classified, Kernel, RaySegment, SPAN, march_ray, march_ray_n, span};
 use crate::batch::Cells4;
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
@@ -172,8 +172,8 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
 }
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
-    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
-        self.empty.map(|es| (es, &self.grid.lattice))
+    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice, u32)> {
+        self.empty.map(|es| (es, &self.grid.lattice, SPAN))
     }
 
     #[inline(always)]
@@ -255,8 +255,8 @@ pub(crate) struct LitLanes<const N: usize> {
 pub(crate) struct FusedKernel4<'a, T, R>(pub FusedKernel<'a, T, R>);
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
-    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
-        self.0.leaps()
+    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice, u32)> {
+        self.0.empty.map(|es| (es, &self.0.grid.lattice, span(4)))
     }
 
     /// Four lanes on every path (the cubics' 64 taps weigh on `Vec4`s), compiled for the path.
@@ -304,8 +304,10 @@ pub(crate) struct FusedCells4<'a, T, R> {
 }
 
 impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
-    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
-        self.kernel.leaps()
+    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice, u32)> {
+        // The lanes `march` takes on this path.
+        let lanes = if self.wide && (N > 4 || FOUR_AS_N) { N } else { 4 };
+        self.kernel.empty.map(|es| (es, &self.kernel.grid.lattice, span(lanes)))
     }
 
     #[inline(always)]

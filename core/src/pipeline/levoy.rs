@@ -11,7 +11,7 @@
 //!   with opacity 0.01 per step keeps only two or three levels per channel, visible as mottling.
 //! - `F32`: sixteen bytes a voxel, no quantisation: the pipeline's own error, without storage's.
 
-use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
+use super::{Classified, Kernel, RaySegment, SPAN, march_ray, march_ray_n, span};
 use crate::batch::{gather4, trilerp4};
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
@@ -314,8 +314,14 @@ impl<X: Texel> LevoyKernel<'_, X> {
 }
 
 impl<X: Texel> Kernel for LevoyKernel<'_, X> {
-    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)> {
-        self.empty.map(|es| (es, &self.lattice))
+    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &Lattice, u32)> {
+        // The span of the walk `march` takes on this path.
+        let len = match (self.simd, N > 4 && self.wide) {
+            (false, _) => SPAN,
+            (true, true) => span(N),
+            (true, false) => span(4),
+        };
+        self.empty.map(|es| (es, &self.lattice, len))
     }
 
     #[inline(always)]

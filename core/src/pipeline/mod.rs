@@ -212,11 +212,13 @@ pub(crate) trait Kernel: Sync {
     /// `#[inline(always)]`, so that they compile into the dispatch's target-feature function.
     fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum;
 
-    /// The empty space and lattice the kernel's rays walk with [`walk_ray`], which a band may
-    /// walk a packet of rays' first leaps over ([`crate::leap::first_leaps`]) and hand each
-    /// ray's [`Entry`] to [`Kernel::march`]; `None` for a kernel without that walk (whose
-    /// `march` takes the default entry).
-    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)>;
+    /// The empty space and lattice the kernel's rays walk with [`walk_ray`] on the path of `N`
+    /// lanes, and the walk's span length there: a band may walk a packet of rays' first leaps
+    /// over them ([`crate::leap::first_leaps`]) and hand each ray's [`Entry`] to
+    /// [`Kernel::march`]. `None` for a kernel without that walk (whose `march` takes the default
+    /// entry). A span length other than the walk's is safe (the walk then joins the first span
+    /// itself), only slower.
+    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &Lattice, u32)>;
 }
 
 /// A classified sample: premultiplied colour and opacity, or `None` when skipped as transparent.
@@ -371,10 +373,10 @@ fn composite(acc: &mut Accum, stats: &mut RenderStats, sample: Classified, early
 /// Samples a walk gathers (over consecutive non-empty macrocells) before taking them, when the
 /// ray has that many: long spans fill [`march_ray_n`]'s batches, where single macrocell runs are
 /// often shorter than a batch (a ray clips a macrocell's corner).
-const SPAN: u32 = 16;
+pub(crate) const SPAN: u32 = 16;
 
 /// The span for batches of `n` samples: [`SPAN`], or two batches where that is more.
-const fn span(n: usize) -> u32 {
+pub(crate) const fn span(n: usize) -> u32 {
     let two = 2 * n as u32;
     if two > SPAN { two } else { SPAN }
 }
@@ -403,19 +405,18 @@ fn walk_ray(
         es.run(walk, ray.start + ray.delta * k as f32, ray, k)
     }
     // The walk goes on from `from`: the ray's first sample, or where a packet's first leaps
-    // left it ([`crate::leap::first_leaps`]), with the non-empty run that starts there.
-    let (mut k, mut leapt, mut known) = (from.k, from.leapt, from.run);
+    // left it ([`crate::leap::first_leaps`]), with the first span, when it was joined to this
+    // walk's span length.
+    let (mut k, mut leapt, mut known) = (from.k, from.leapt, from.span.filter(|s| s.len == span));
     'ray: while k < n {
         // Samples k .. end lie in non-empty macrocells; `after` is an empty run found at `end`.
         // One call of `take` only: a second copy of the kernel made LLVM compile it apart from
         // the dispatch function.
-        let (end, after) = match &walk {
-            None => (n, None),
-            Some((es, walk)) => {
-                let mut run = match known.take() {
-                    Some(run) => run,
-                    None => run_at(es, walk, ray, k),
-                };
+        let (end, after) = match (&walk, known.take()) {
+            (None, _) => (n, None),
+            (Some(_), Some(first)) => (first.end, first.after),
+            (Some((es, walk)), None) => {
+                let mut run = run_at(es, walk, ray, k);
                 while run.empty {
                     leapt += run.end - k;
                     k = run.end;
