@@ -5,7 +5,7 @@
 //! each run is about 70 instructions of dependent arithmetic and one load (locate the macrocell,
 //! read its reach, compute the exit). Walked ray by ray, most of a run's time is that chain's
 //! latency. Most runs are a ray's first ones, through the air before the first non-empty
-//! macrocell (on the CT head's goal frame 407 k of 760 k run look-ups). [`first_leaps`] walks
+//! macrocell (on the CT head's goal frame 407 k of its 653 k run look-ups). [`first_leaps`] walks
 //! them for [`PACKET`] adjacent rays together, one ray a lane, so the chains of the packet's rays
 //! overlap; each ray then continues its own walk from where its lane stopped
 //! ([`crate::pipeline`]'s `walk_ray`, from a [`Entry`]).
