@@ -255,8 +255,12 @@ pub(crate) struct LitLanes<const N: usize> {
 pub(crate) struct FusedKernel4<'a, T, R>(pub FusedKernel<'a, T, R>);
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
+    /// No packets for the cubics: with them the prefiltered B-spline measured slower
+    /// (`goal_frame`, ct-skin-bone at 112², eight alternating rounds: median 56.2 ms against
+    /// 53.2 without, for the same instructions within 0.7 %; not explained), while Catmull–Rom
+    /// with ct-bone at 512² was 2 % faster. Their rays walk whole, as before packets.
     fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice, u32)> {
-        self.0.empty.map(|es| (es, &self.0.grid.lattice, span(4)))
+        None
     }
 
     /// Four lanes on every path (the cubics' 64 taps weigh on `Vec4`s), compiled for the path.
