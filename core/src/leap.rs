@@ -126,7 +126,10 @@ pub fn first_leaps(
     span: u32,
 ) -> [Entry; PACKET] {
     let lanes = Lanes::new(es, lattice, rays);
-    let walk = Walk::new(es.grid, lattice.max, &RaySegment { start: glam::Vec3::ZERO, delta: glam::Vec3::ONE, samples: 0 });
+    // The walk's constants that do not depend on the ray (the grid's and the lattice's), from a
+    // walk of any ray.
+    let walk =
+        Walk::new(es.grid, lattice.max, &RaySegment { start: glam::Vec3::ZERO, delta: glam::Vec3::ONE, samples: 0 });
     let (max, last) = (walk.max.to_array(), walk.last.to_array());
     let strides = [1, walk.strides[1] as u32, walk.strides[2] as u32];
     let Some(reach_last) = es.reach.len().checked_sub(1) else { return [Entry::default(); PACKET] };
@@ -278,11 +281,8 @@ mod tests {
                 if next() % 7 == 0 {
                     return None;
                 }
-                let start = glam::Vec3::new(
-                    unit(next()) * 50.0 + 20.0,
-                    unit(next()) * 45.0 + 18.0,
-                    unit(next()) * 35.0 + 14.0,
-                );
+                let start =
+                    glam::Vec3::new(unit(next()) * 50.0 + 20.0, unit(next()) * 45.0 + 18.0, unit(next()) * 35.0 + 14.0);
                 // Directions of every octant, some along an axis or a plane.
                 let mut d = glam::Vec3::new(unit(next()), unit(next()), unit(next()));
                 for a in 0..3 {
