@@ -7,14 +7,14 @@
 //! latency. Most runs are a ray's first ones, through the air before the first non-empty
 //! macrocell (on the CT head's goal frame 407 k of its 653 k run look-ups). [`first_leaps`] walks
 //! them for [`PACKET`] adjacent rays together, one ray a lane, so the chains of the packet's rays
-//! overlap; each ray then continues its own walk from where its lane stopped
-//! ([`crate::pipeline`]'s `walk_ray`, from a [`Entry`]).
+//! overlap, and joins each ray's first span of non-empty runs; each ray then continues its own
+//! walk from where its lane stopped ([`crate::pipeline`]'s `walk_ray`, from an [`Entry`]).
 //!
 //! Exact: each lane performs [`EmptySpace::run`]'s operations on its own ray, in the same order
 //! (the lane arithmetic of [`crate::lanes`], whose `max` / `min` / truncation are glam's), so it
-//! finds the same runs, the same first non-empty macrocell and the same leapt count as the ray's
-//! own walk (asserted against it on random rays of every octant in the tests; the frames are
-//! identical to the scalar loop's, which walks without packets).
+//! finds the same runs, the same first span and the same leapt count as the ray's own walk
+//! (asserted against it on random rays of every octant in the tests; the frames are identical
+//! to the scalar loop's, which walks without packets).
 
 // Lane loops index several arrays by the lane in one body; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
