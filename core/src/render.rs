@@ -9,7 +9,7 @@ use crate::leap::{Entry, PACKET, first_leaps, fits_packet};
 use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::projection::{RenderMode, Window};
-use crate::pipeline::{Kernel, Pipeline, RaySetup};
+use crate::pipeline::{Kernel, Pipeline, RaySetup, span};
 use crate::reconstruction::{Central, Cubic, CubicPrefiltered, Eq6, Reconstruct, Reconstruction, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
@@ -570,7 +570,7 @@ impl<'a> Prepared<'a> {
         let mut stats = RenderStats::default();
         // Packets only on the batched paths: the scalar loop (`simd: false`) walks each ray on
         // its own, the plain walk the packets are checked against.
-        let packets = kernel.leaps::<N>().filter(|(es, _, _)| self.settings.simd && fits_packet(es));
+        let packets = kernel.leaps().filter(|(es, _)| self.settings.simd && fits_packet(es));
         for x0 in (0..w).step_by(TILE_COLS as usize) {
             if let Some(Interrupt(gate)) = self.interrupt {
                 if self.stopped.load(std::sync::atomic::Ordering::Relaxed) || !gate.go_on() {
@@ -588,9 +588,7 @@ impl<'a> Prepared<'a> {
                     *ray = if N > 4 { self.rays.segment_in_line(x, y0 + dy) } else { self.rays.segment(x, y0 + dy) };
                 }
                 let from = match packets {
-                    Some((es, lattice, span)) if rays.iter().any(Option::is_some) => {
-                        first_leaps(es, lattice, &rays, span)
-                    }
+                    Some((es, lattice)) if rays.iter().any(Option::is_some) => first_leaps(es, lattice, &rays, span(N)),
                     _ => [Entry::default(); PACKET],
                 };
                 for ((ray, from), x) in rays.iter().zip(from).zip(x0..x1) {

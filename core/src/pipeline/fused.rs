@@ -2,7 +2,7 @@
 //! classify the sample, and only when it is visible evaluate its gradient (eq. 6: from the same
 //! eight corners; or another [`crate::reconstruction`]) and shade it. No intermediate volume.
 
-use super::{Classified, Kernel, RaySegment, SPAN, march_ray, march_ray_n, span};
+use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
 use crate::batch::Cells4;
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
@@ -172,8 +172,8 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
 }
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel<'_, T, R> {
-    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice, u32)> {
-        self.empty.map(|es| (es, &self.grid.lattice, SPAN))
+    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
+        self.empty.map(|es| (es, &self.grid.lattice))
     }
 
     #[inline(always)]
@@ -259,7 +259,7 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
     /// (`goal_frame`, ct-skin-bone at 112², eight alternating rounds: median 56.2 ms against
     /// 53.2 without, for the same instructions within 0.7 %; not explained), while Catmull–Rom
     /// with ct-bone at 512² was 2 % faster. Their rays walk whole, as before packets.
-    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice, u32)> {
+    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
         None
     }
 
@@ -308,10 +308,8 @@ pub(crate) struct FusedCells4<'a, T, R> {
 }
 
 impl<T: Voxel, R: TrilinearValued> Kernel for FusedCells4<'_, T, R> {
-    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice, u32)> {
-        // The lanes `march` takes on this path.
-        let lanes = if self.wide && (N > 4 || FOUR_AS_N) { N } else { 4 };
-        self.kernel.empty.map(|es| (es, &self.kernel.grid.lattice, span(lanes)))
+    fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
+        self.kernel.leaps()
     }
 
     #[inline(always)]

@@ -11,7 +11,7 @@
 //!   with opacity 0.01 per step keeps only two or three levels per channel, visible as mottling.
 //! - `F32`: sixteen bytes a voxel, no quantisation: the pipeline's own error, without storage's.
 
-use super::{Classified, Kernel, RaySegment, SPAN, march_ray, march_ray_n, span};
+use super::{Classified, Kernel, RaySegment, march_ray, march_ray_n};
 use crate::batch::{gather4, trilerp4};
 use crate::composite::Accum;
 use crate::empty_space::EmptySpace;
@@ -294,6 +294,8 @@ impl<X: Texel> LevoyKernel<'_, X> {
         let at = self.lattice.locate(p);
         // Loops, not `array::map`: the map was compiled as a function of its own (`try_map`)
         // once the ray set-up was inlined beside it.
+        // Two loops, loads first: one loop of load and opacity took more instructions (scalar
+        // Levoy at 128², no leaping: 287.0 M against 277.6 M).
         let index = at.corners();
         let mut corners = [self.voxels[index[0]]; 8];
         let mut opacity = [0.0; 8];
@@ -314,14 +316,8 @@ impl<X: Texel> LevoyKernel<'_, X> {
 }
 
 impl<X: Texel> Kernel for LevoyKernel<'_, X> {
-    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &Lattice, u32)> {
-        // The span of the walk `march` takes on this path.
-        let len = match (self.simd, N > 4 && self.wide) {
-            (false, _) => SPAN,
-            (true, true) => span(N),
-            (true, false) => span(4),
-        };
-        self.empty.map(|es| (es, &self.lattice, len))
+    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)> {
+        self.empty.map(|es| (es, &self.lattice))
     }
 
     #[inline(always)]

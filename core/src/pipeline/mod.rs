@@ -212,13 +212,13 @@ pub(crate) trait Kernel: Sync {
     /// `#[inline(always)]`, so that they compile into the dispatch's target-feature function.
     fn march<const N: usize>(&self, ray: &RaySegment, from: Entry, stats: &mut RenderStats) -> Accum;
 
-    /// The empty space and lattice the kernel's rays walk with [`walk_ray`] on the path of `N`
-    /// lanes, and the walk's span length there: a band may walk a packet of rays' first leaps
-    /// over them ([`crate::leap::first_leaps`]) and hand each ray's [`Entry`] to
-    /// [`Kernel::march`]. `None` for a kernel without that walk (whose `march` takes the default
-    /// entry). A span length other than the walk's is safe (the walk then joins the first span
-    /// itself), only slower.
-    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &Lattice, u32)>;
+    /// The empty space and lattice the kernel's rays walk with [`walk_ray`]: a band may walk a
+    /// packet of rays' first leaps over them ([`crate::leap::first_leaps`], spans of
+    /// [`span`]`(N)` samples) and hand each ray's [`Entry`] to [`Kernel::march`]. `None` for a
+    /// kernel that takes no packets (whose `march` takes the default entry). A walk whose span
+    /// length differs (a kernel that batches fewer lanes than its path's `N`) joins its first
+    /// span itself: the same samples, only slower.
+    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)>;
 }
 
 /// A classified sample: premultiplied colour and opacity, or `None` when skipped as transparent.
@@ -373,7 +373,7 @@ fn composite(acc: &mut Accum, stats: &mut RenderStats, sample: Classified, early
 /// Samples a walk gathers (over consecutive non-empty macrocells) before taking them, when the
 /// ray has that many: long spans fill [`march_ray_n`]'s batches, where single macrocell runs are
 /// often shorter than a batch (a ray clips a macrocell's corner).
-pub(crate) const SPAN: u32 = 16;
+const SPAN: u32 = 16;
 
 /// The span for batches of `n` samples: [`SPAN`], or two batches where that is more.
 pub(crate) const fn span(n: usize) -> u32 {

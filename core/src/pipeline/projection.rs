@@ -336,7 +336,7 @@ pub fn refine_crossing(value: impl Fn(f32) -> f32, a: f32, b: f32, iso: f32) -> 
 }
 
 impl<T: Voxel, R: Reconstruct> Kernel for ModeKernel<'_, T, R> {
-    fn leaps<const N: usize>(&self) -> Option<(&EmptySpace, &Lattice, u32)> {
+    fn leaps(&self) -> Option<(&EmptySpace, &Lattice)> {
         None
     }
 
