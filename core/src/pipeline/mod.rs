@@ -327,7 +327,9 @@ pub(crate) fn march_ray_n<const N: usize, const PARTIAL: bool, L>(
                 }
             }
             // wasm32: full batches only, over a fixed count of lanes (the loop above made V8's
-            // fused frames slower).
+            // fused frames slower; with its partial batches turned off instead, V8's Levoy
+            // frames took 11 % longer: `web/bench-node.cjs`, simd128, 388 and 397 ms against
+            // 349 and 358).
             #[cfg(target_arch = "wasm32")]
             while k + N as u32 <= end {
                 let Some(lanes) = classify(k) else {
