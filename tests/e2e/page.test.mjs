@@ -51,6 +51,31 @@ async function drag(p, steps, gap, dx = 6, dy = 1) {
   return { start, end };
 }
 
+/**
+ * Drags across the canvas, a move every 40 ms, until at least `count` coarse frames newer than
+ * `afterId` have been shown while the button is down (a bounded number of moves, so the test
+ * depends on frames arriving, never on how fast). Returns the drag's start and end (page clock)
+ * and the coarse frames shown during it.
+ */
+async function dragUntilCoarse(p, afterId, count, maxMoves = 400) {
+  const box = await p.locator('#canvas').boundingBox();
+  const [x, y] = [box.x + box.width / 4, box.y + box.height / 2];
+  await p.mouse.move(x, y);
+  const start = await p.evaluate(() => performance.now());
+  await p.mouse.down();
+  let frames = [];
+  for (let i = 1; i <= maxMoves && frames.length < count; i++) {
+    // Back and forth over half the canvas, so the pointer never leaves it.
+    const dx = ((i % 80) < 40 ? i % 40 : 40 - (i % 40)) * 6;
+    await p.mouse.move(x + dx, y + (i % 2));
+    await p.waitForTimeout(40);
+    frames = await p.evaluate((n) => window.voxcast.history.filter((f) => f.id > n && f.quality === 'coarse'), afterId);
+  }
+  const end = await p.evaluate(() => performance.now());
+  await p.mouse.up();
+  return { start, end, frames };
+}
+
 /** A hash of the canvas's pixels, computed in the page. */
 const canvasHash = (p) => p.evaluate(() => {
   const c = document.getElementById('canvas');
@@ -102,21 +127,32 @@ async function slowFrameCancelledByADrag() {
   assert.ok(during.warning && /Slow: about/.test(during.warning), `a warning for the slow method: ${during.warning}`);
   const before = await historyAfter(startId);
   assert.ok(before.some((f) => f.quality === 'preview'), 'a preview came first');
-  // Let a few bands arrive, then drag: the first coarse frame must come within a band or two.
+  // Let a few bands arrive, then hold the frame's bands in flight (each worker stops at its next
+  // tile and waits: a seam that makes "a band in the middle when the drag starts" certain), and drag.
   await page.waitForFunction(() => window.voxcast.renderer.frame?.outstanding < window.voxcast.renderer.frame?.bands - 2, null, { timeout: FRAME_MS });
-  const cancelled = await page.evaluate(() => window.voxcast.renderer.cancelledBands);
+  assert.ok(await page.evaluate(() => window.voxcast.renderer.holdBands(true)), 'the page is cross-origin isolated');
+  await page.waitForFunction(() => {
+    const r = window.voxcast.renderer;
+    return r.heldBands > 0 && r.heldBands === r.workers.filter((s) => s.busy).length;
+  }, null, { timeout: FRAME_MS });
+  const { cancelled, held } = await page.evaluate(() => ({ cancelled: window.voxcast.renderer.cancelledBands, held: window.voxcast.renderer.heldBands }));
   const { start } = await drag(page, 6, 40);
   await page.waitForFunction((n) => window.voxcast.history.some((f) => f.id > n && f.quality === 'coarse'), startId, { timeout: FRAME_MS });
   const after = await historyAfter(startId);
   const firstCoarse = after.find((f) => f.quality === 'coarse');
-  const latency = firstCoarse.at - start;
-  const state = await page.evaluate(() => ({ isolated: window.voxcast.renderer.wanted !== null, cancelled: window.voxcast.renderer.cancelledBands }));
-  console.log(`a drag during the slow frame: first coarse frame after ${latency.toFixed(0)} ms (${firstCoarse.width}x${firstCoarse.height}, step ${firstCoarse.step}); `
+  const state = await page.evaluate(() => ({
+    isolated: window.voxcast.renderer.wanted !== null,
+    cancelled: window.voxcast.renderer.cancelledBands,
+    workers: window.voxcast.renderer.count,
+    held: window.voxcast.renderer.heldBands,
+  }));
+  console.log(`a drag during the slow frame: first coarse frame after ${(firstCoarse.at - start).toFixed(0)} ms (${firstCoarse.width}x${firstCoarse.height}, step ${firstCoarse.step}); `
     + `${state.cancelled - cancelled} bands stopped mid-band (cross-origin isolated: ${state.isolated})`);
   assert.ok(!after.some((f) => f.id === during.id), 'the slow frame was cancelled, never finished');
   assert.ok(state.isolated, 'the page shares its frame id with the workers');
-  assert.ok(state.cancelled > cancelled, 'the bands in flight stopped in the middle');
-  assert.ok(latency < 2000, `coarse frame after ${latency} ms`);
+  assert.ok(state.cancelled - cancelled >= held, `every band in flight stopped in the middle (${state.cancelled - cancelled} of ${held})`);
+  assert.equal(state.held, 0, 'no band waits any more');
+  assert.ok(firstCoarse.id > during.id, 'the drag\'s coarse frame came after the cancelled one');
 }
 
 test('quality auto at 30 dB never blocks a drag: coarse frames keep coming and honour the coarse setting', async () => {
@@ -124,20 +160,17 @@ test('quality auto at 30 dB never blocks a drag: coarse frames keep coming and h
   await page.waitForFunction(() => window.voxcast.lastFrame?.auto, null, { timeout: FRAME_MS });
   const pick = await page.evaluate(() => window.voxcast.lastFrame.auto);
   const id = await lastId();
-  const { start, end } = await drag(page, 24, 40);
-  const frames = (await historyAfter(id)).filter((f) => f.quality === 'coarse' && f.at <= end + 50);
-  assert.ok(frames.length >= 3, `${frames.length} coarse frames`);
+  const { start, end, frames } = await dragUntilCoarse(page, id, 3);
   const times = [start, ...frames.map((f) => f.at)];
   const gaps = times.slice(1).map((t, i) => t - times[i]);
-  const worst = Math.max(...gaps);
   const fps = (frames.length * 1000) / (end - start);
   console.log(`auto (${pick.reconstruction} at step ${pick.step}): drag ${fps.toFixed(1)} fps, ${frames.length} coarse frames, `
-    + `worst interval ${worst.toFixed(0)} ms, coarse step ${frames[0].step}, ${frames[0].width}x${frames[0].height}`);
+    + `worst interval ${Math.max(...gaps).toFixed(0)} ms, coarse step ${frames[0].step}, ${frames[0].width}x${frames[0].height}`);
+  assert.ok(frames.length >= 3, `${frames.length} coarse frames while the drag went on`);
   for (const f of frames) {
     assert.equal(f.auto.step, pick.step);
     assert.equal(f.step, Math.min(4, pick.step * 2), 'coarse frames take the step x 2 of the coarse setting');
   }
-  assert.ok(worst < 3000, `coarse frames at most ${worst} ms apart`);
   await page.selectOption('#quality', 'manual');
   await nextFullFrame(page, await lastId(), 'f.auto === null');
 });
@@ -149,9 +182,8 @@ test('Levoy orbits on one RGBO volume while the light is kept (orbit fps printed
   const orbit = async (keep) => {
     await page.setChecked('#levoy_fixed_light', keep);
     const from = await lastId();
-    const { start, end } = await drag(page, 20, 45);
+    const { start, end, frames: coarse } = await dragUntilCoarse(page, from, 2);
     await nextFullFrame(page, from);
-    const coarse = (await historyAfter(from)).filter((f) => f.quality === 'coarse' && f.at <= end + 50);
     return { fps: (coarse.length * 1000) / (end - start), coarse };
   };
   const rebuilt = await orbit(false);

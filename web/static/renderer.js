@@ -31,8 +31,12 @@ export class Renderer {
     this.nextId = 1;
     this.droppedBands = 0;
     this.cancelledBands = 0;
-    const shared = typeof SharedArrayBuffer !== 'undefined' && globalThis.crossOriginIsolated ? new SharedArrayBuffer(4) : null;
-    /** The current frame's id, shared with the workers (null: not cross-origin isolated). */
+    const shared = typeof SharedArrayBuffer !== 'undefined' && globalThis.crossOriginIsolated ? new SharedArrayBuffer(12) : null;
+    /**
+     * Shared with the workers (null: not cross-origin isolated): [0] the current frame's id;
+     * [1] a frame whose bands wait at their next tile (`holdBands`, a test seam; 0: none);
+     * [2] how many workers wait there now.
+     */
     this.wanted = shared ? new Int32Array(shared) : null;
     this.onframe = () => {};
     /** Called with `(frame, y0, y1)` as each band of the current frame arrives. */
@@ -57,7 +61,7 @@ export class Renderer {
   async setVolume({ name, dims, spacing, voxelType, bytes, orientation = [] }) {
     this.frame = null; // anything in flight is for the old volume
     const token = this.nextId++;
-    if (this.wanted) Atomics.store(this.wanted, 0, token);
+    this.#want(token);
     await Promise.all(this.workers.map((slot) => new Promise((resolve, reject) => {
       slot.waiters.push({ type: 'volume', resolve, reject });
       const copy = bytes.slice().buffer;
@@ -76,7 +80,7 @@ export class Renderer {
     const bands = [];
     for (let y0 = 0; y0 < height; y0 += rows) bands.push([y0, Math.min(height, y0 + rows)]);
     const id = this.nextId++;
-    if (this.wanted) Atomics.store(this.wanted, 0, id);
+    this.#want(id);
     this.frame = {
       id,
       params,
@@ -96,6 +100,31 @@ export class Renderer {
     };
     for (const slot of this.workers) this.#dispatch(slot);
     return this.frame.id;
+  }
+
+  /** Publishes the frame the workers should render and wakes any band held for an older one. */
+  #want(id) {
+    if (!this.wanted) return;
+    Atomics.store(this.wanted, 0, id);
+    Atomics.notify(this.wanted, 0);
+  }
+
+  /**
+   * A test seam: the current frame's bands stop at their next tile and wait there until the
+   * frame is superseded (they then come back cancelled) or `holdBands(false)` lets them go on.
+   * It makes "a band in flight when the next frame starts" certain instead of a matter of
+   * timing. Returns false when the page is not cross-origin isolated (no shared memory).
+   */
+  holdBands(on) {
+    if (!this.wanted) return false;
+    Atomics.store(this.wanted, 1, on && this.frame ? this.frame.id : 0);
+    Atomics.notify(this.wanted, 0);
+    return true;
+  }
+
+  /** How many workers wait in a held band now (see `holdBands`). */
+  get heldBands() {
+    return this.wanted ? Atomics.load(this.wanted, 2) : 0;
   }
 
   /** True while a frame is being rendered. */

@@ -7,9 +7,19 @@ let engine = null;
 let queue = Promise.resolve();
 // The page's current frame id, in a SharedArrayBuffer it writes when the page is cross-origin
 // isolated (else null: bands then always run to their end). The core asks `voxcastWanted` between
-// tiles of 8 columns, so a superseded frame's band stops within a tile.
+// tiles of 8 columns, so a superseded frame's band stops within a tile. A band of the frame the
+// page holds (`Renderer.holdBands`, a test seam) waits at that point until the page supersedes
+// the frame or lets it go.
 let wanted = null;
-self.voxcastWanted = (frame) => wanted === null || Atomics.load(wanted, 0) === frame;
+self.voxcastWanted = (frame) => {
+  if (wanted === null) return true;
+  if (Atomics.load(wanted, 1) === frame && Atomics.load(wanted, 0) === frame) {
+    Atomics.add(wanted, 2, 1);
+    while (Atomics.load(wanted, 1) === frame && Atomics.load(wanted, 0) === frame) Atomics.wait(wanted, 0, frame, 1000);
+    Atomics.sub(wanted, 2, 1);
+  }
+  return Atomics.load(wanted, 0) === frame;
+};
 /** The core's error for a band its gate stopped (`voxcast_web::session::CANCELLED`). */
 const CANCELLED = 'the render was cancelled';
 
