@@ -1,8 +1,8 @@
 //! `perf`: issue 7's benchmark. Renders the standard scene set (the CT head and the MRI head of
 //! `../shared/data`, or phantom stand-ins when it is absent) with both pipelines, measures the
 //! optimisations one at a time, scaling with volume size, image size and threads, peak memory per
-//! pipeline, and VTK's fixed-point ray caster side by side, and writes a dated Markdown report
-//! (`docs/perf/YYYY-MM-DD.md`).
+//! pipeline, and VTK's fixed-point ray caster side by side, and writes a Markdown report, dated
+//! inside, at a stable name (`docs/perf/report.md`; earlier reports are in `docs/perf/archive/`).
 //!
 //! ```text
 //! cargo run --release -p voxcast-perf                  # the full run (about half an hour on 2 cores)
@@ -22,6 +22,9 @@ mod vtk;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use suite::Config;
+
+/// The report's file name in the output folder.
+const REPORT_NAME: &str = "report.md";
 
 const USAGE: &str = "usage: perf [vtk] [--quick] [--out DIR] [--data DIR | --no-data] [--frames N] [--no-vtk | --vtk] \
                      [--only SECTION,...] [--chromium BENCH.json]\n  sections: scenes simd-paths simd optimisations classify \
@@ -273,8 +276,9 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
 
     std::fs::create_dir_all(&cfg.out).map_err(|e| format!("{}: {e}", cfg.out.display()))?;
     let out = cfg.out.canonicalize().unwrap_or_else(|_| cfg.out.clone());
-    let name = if cfg.only.is_empty() { format!("{date}.md") } else { format!("{date}-{}.md", cfg.only.join("-")) };
-    let path = out.join(name);
+    // The current report has a stable name that README and the docs link to; earlier ones live in
+    // `archive/` (move the previous `report.md` there, dated, before committing a new run).
+    let path = out.join(REPORT_NAME);
     std::fs::write(&path, doc).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(path)
 }

@@ -103,7 +103,7 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
     ///
     /// All lanes are shaded however few are visible: keeping the cells for a lane-by-lane
     /// finish of sparse batches cost more than it saved (callgrind, the goal frames; see
-    /// docs/perf/2026-12-17-shaded-lanes.md).
+    /// docs/perf/archive/2026-12-17-shaded-lanes.md).
     #[inline(always)]
     fn lit_lanes<const N: usize>(
         &self,
