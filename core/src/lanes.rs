@@ -86,7 +86,7 @@ impl<const N: usize> F32s<N> {
 
     /// Truncation of values in `[0, 2^23)`, exact: `r = (v + 2^23) - 2^23` is `v` rounded to
     /// a whole number, one less where that rounded up (`r - 1` there, `r - 0` elsewhere: the
-    /// same bits as a select, `r` being non-negative). Five vector instructions, where `as i32`
+    /// same bits as a select, `r` being non-negative). A few lane-wise instructions, where `as i32`
     /// (saturating) does not vectorise well; the subtraction of a masked one instead of a
     /// per-lane `if` keeps LLVM from splitting the lanes (it had turned one lane's `if` into a
     /// branch and the rest into half-width pieces).

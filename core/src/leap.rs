@@ -2,10 +2,10 @@
 //! lanes run along one ray ([`crate::wide`]).
 //!
 //! A ray's macrocell walk is a chain: where a run ends decides where the next one starts, and
-//! each run is about 70 instructions of dependent arithmetic and one load (locate the macrocell,
-//! read its reach, compute the exit). Walked ray by ray, most of a run's time is that chain's
-//! latency. Most runs are a ray's first ones, through the air before the first non-empty
-//! macrocell (on the CT head's goal frame 407 k of its 653 k run look-ups). [`first_leaps`] walks
+//! each run is a short chain of dependent arithmetic and one load (locate the macrocell, read its
+//! reach, compute the exit). Walked ray by ray, most of a run's time is that chain's latency.
+//! Most runs are a ray's first ones, through the air before the first non-empty macrocell
+//! (measured in docs/decisions.md, "Coherent packets for the walk's first runs"). [`first_leaps`] walks
 //! them for [`PACKET`] adjacent rays together, one ray a lane, so the chains of the packet's rays
 //! overlap, and joins each ray's first span of non-empty runs; each ray then continues its own
 //! walk from where its lane stopped ([`crate::pipeline`]'s `walk_ray`, from an [`Entry`]).

@@ -11,10 +11,10 @@ pub const FINE: usize = 4;
 pub const COARSE: usize = 8;
 
 /// The most macrocells the fine grid may have. Every frame classifies every macrocell and builds
-/// its reach map, serially, before its rays start: at this bound that is what the coarse grid of
-/// a 512^3 volume costs (a few milliseconds). A smaller macrocell hugs surfaces closer, so rays
-/// take fewer of the transparent samples beside them (the CT head's goal frame: 2.39 M samples
-/// taken at 8^3, 1.33 M at 4^3, the same image).
+/// its reach map, serially, before its rays start: at this bound that costs no more than the
+/// coarse grid of a 512^3 volume. A smaller macrocell hugs surfaces closer, so rays take fewer of
+/// the transparent samples beside them, for the same image (docs/decisions.md, "Empty-space
+/// skipping").
 pub const FINE_MAX_MACROCELLS: usize = 1 << 18;
 
 /// The macrocell grid of a volume: how many cells a macrocell has on a side, and how many

@@ -42,8 +42,8 @@ pub enum Reconstruction {
     /// The paper's: trilinear value and its exact derivative from the same eight corners (eq. 6).
     TrilinearEq6,
     /// Trilinear value; gradient by trilinear interpolation of central differences at the corners.
-    /// The default: free of eq. 6's contour lines at cell faces on real scans, for 1.04x to 1.29x
-    /// eq. 6's frame time (measured in `docs/accuracy/default.md`).
+    /// The default: free of eq. 6's contour lines at cell faces on real scans, for a modest cost
+    /// over eq. 6 (measured in `docs/accuracy/default.md`).
     #[default]
     TrilinearCentral,
     /// Tricubic B-spline value and analytic gradient (no prefilter).
@@ -353,7 +353,7 @@ fn central_from_cell<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, c: &[f32; 8])
 
 /// Axis `a`'s four edges of [`central_from_cell`]: the central differences at each edge's near
 /// and far corner, lerped along it. A function, not a closure: called three times, the closure
-/// was compiled on its own (callgrind: 160 instructions a call in the goal frame's span ends).
+/// was compiled as a function of its own, outside the target-feature function.
 #[inline(always)]
 fn central_edges<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, corners: &[usize; 8], c: &[f32; 8], a: usize) -> Vec4 {
     let (i, n, s) = (at.ijk[a], grid.lattice.dims[a], grid.lattice.stride(a));
@@ -454,7 +454,7 @@ fn cubic_derivative_weights(t: f32, catmull_rom: bool) -> [f32; 4] {
 #[inline(always)]
 fn cubic_taps<T: Voxel>(grid: &Grid<'_, T>, at: &CellIndex, mirror: bool) -> [[usize; 4]; 3] {
     // Loops, not `array::from_fn`: its closures were compiled as functions of their own in the
-    // wide paths' dispatch function (the prefiltered B-spline's goal frame 13 % more instructions).
+    // wide paths' dispatch function, outside its target features.
     let lattice = &grid.lattice;
     let mut taps = [[0; 4]; 3];
     for (a, axis) in taps.iter_mut().enumerate() {

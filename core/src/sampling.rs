@@ -163,7 +163,7 @@ impl Lattice {
 
 /// `floor(v)` as an index, for `v` already clamped to `[0, n-1]`: non-negative, so truncation is
 /// floor and needs no libm `floorf` (targets without SSE4.1). Through `i32`, whose saturating
-/// conversion is one instruction and two compares; `f32 as usize` costs three times that on
+/// conversion is one instruction and two compares; `f32 as usize` needs a longer sequence on
 /// x86_64 (a 64-bit unsigned conversion has no instruction before AVX-512).
 #[inline(always)]
 #[must_use]
@@ -251,8 +251,7 @@ impl<'a, T: Voxel> Grid<'a, T> {
     #[must_use]
     pub fn gather(&self, at: &CellIndex) -> Cell {
         // A loop, not `array::map`: the map was compiled as a function of its own (`try_map`)
-        // once the ray set-up was inlined beside it (the scalar loop's frames 26 % more
-        // instructions).
+        // once the ray set-up was inlined beside it, a call per sample.
         let index = at.corners();
         let mut c = [0.0; 8];
         for (c, &i) in c.iter_mut().zip(&index) {

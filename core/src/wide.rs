@@ -6,8 +6,8 @@
 //!
 //! Lanes are plain arrays (`[f32; N]`, `[u32; N]`) whose operations are loops over the lanes,
 //! which LLVM turns into `N`-wide vector instructions inside the target-feature function; the
-//! voxel gathers stay scalar loads at computed indices (see ARCHITECTURE.md for the measured
-//! choice).
+//! voxel gathers stay scalar loads at computed indices (hardware gathers need a raw pointer, i.e.
+//! `unsafe`; docs/decisions.md, "SIMD paths chosen at run time", has the measurement).
 //!
 //! # Identical to the scalar path
 //! Every lane performs the scalar path's operations in the same order as [`crate::batch`] does

@@ -81,10 +81,9 @@ impl Path {
     }
 
     /// The path a render takes unless told otherwise: AVX2 where the CPU has it, else the
-    /// baseline. AVX-512F is never chosen by itself: it has not been shown faster. The one
-    /// measurement (an Intel Xeon with AVX-512F, not committed) had its sixteen lanes costing more
-    /// CPU time a goal frame than AVX2's eight (more lanes computed past a ray's termination or a
-    /// run's end); the machine of the committed reports has no AVX-512. It runs only when forced.
+    /// baseline. AVX-512F is never chosen by itself: it has not been shown faster (sixteen lanes
+    /// compute more lanes past a ray's termination or a run's end; docs/decisions.md has the one
+    /// measurement). It runs only when forced.
     #[must_use]
     pub fn detect() -> Self {
         if Self::Avx2.supported() { Self::Avx2 } else { Self::Baseline }

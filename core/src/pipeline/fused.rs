@@ -102,8 +102,8 @@ impl<T: Voxel, R: Reconstruct> FusedKernel<'_, T, R> {
     /// gives the gradients (value units per voxel) of at least those lanes.
     ///
     /// All lanes are shaded however few are visible: keeping the cells for a lane-by-lane
-    /// finish of sparse batches cost more than it saved (callgrind, the goal frames; see
-    /// docs/perf/archive/2026-12-17-shaded-lanes.md).
+    /// finish of sparse batches costs more than it saves (docs/decisions.md, "The shaded finish
+    /// on lanes").
     #[inline(always)]
     fn lit_lanes<const N: usize>(
         &self,
@@ -231,13 +231,11 @@ impl<T: Voxel, R: TrilinearValued> FusedKernel<'_, T, R> {
 /// Whether the four-lane path ([`voxcast_simd::Path::Baseline`]) takes the `N`-lane cells
 /// ([`CellsN`]) for everything rather than [`Cells4`] (glam's `Vec4`) to locate and
 /// interpolate: everywhere but wasm32, though only x86-64 was measured (the images are the same
-/// either way). On x86-64's SSE2 the `N`-lane cells cost fewer instructions (callgrind, the goal
-/// frames). In wasm (V8, simd128) a transparent sample costs less on [`Cells4`] and a shaded one
-/// less on lanes, so wasm locates and interpolates on [`Cells4`] and shades a batch's visible
-/// lanes on [`CellsN`] ([`CellsN::from_cells4`]): `scripts/wasm-bench.sh 3 ceiling` (session 10,
-/// central differences) gave the benchmark view 700 ms on [`Cells4`] with lane-by-lane shading,
-/// 539 ms on [`CellsN`] throughout (transparent samples 25.2 ns instead of 21.9) and 546 ms
-/// this way (23.6 ns; shaded 88.5 ns instead of 122.7).
+/// either way). On x86-64's SSE2 the `N`-lane cells are the cheaper. In wasm (V8, simd128) a
+/// transparent sample costs less on [`Cells4`] and a shaded one less on lanes, so wasm locates
+/// and interpolates on [`Cells4`] and shades a batch's visible lanes on [`CellsN`]
+/// ([`CellsN::from_cells4`]). The measurements (`scripts/wasm-bench.sh 3 ceiling`) are in
+/// docs/decisions.md, "The shaded finish on lanes".
 const FOUR_AS_N: bool = !cfg!(target_arch = "wasm32");
 
 /// A batch's visible lanes, finished together ([`FusedKernel::lit_lanes`]): the shaded colours
@@ -255,10 +253,9 @@ pub(crate) struct LitLanes<const N: usize> {
 pub(crate) struct FusedKernel4<'a, T, R>(pub FusedKernel<'a, T, R>);
 
 impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
-    /// No packets for the cubics: with them the prefiltered B-spline measured slower
-    /// (`goal_frame`, ct-skin-bone at 112², eight alternating rounds: median 56.2 ms against
-    /// 53.2 without, for the same instructions within 0.7 %; not explained), while Catmull–Rom
-    /// with ct-bone at 512² was 2 % faster. Their rays walk whole, as before packets.
+    /// No packets for the cubics: with them the prefiltered B-spline measured slower for the
+    /// same instructions (not explained) and Catmull–Rom gained little (docs/decisions.md,
+    /// "Coherent packets for the walk's first runs"). Their rays walk whole, as before packets.
     fn leaps(&self) -> Option<(&EmptySpace, &crate::sampling::Lattice)> {
         None
     }
@@ -269,8 +266,8 @@ impl<T: Voxel, R: Reconstruct> Kernel for FusedKernel4<'_, T, R> {
         let k = &self.0;
         let empty = k.empty.map(|es| Leaps { es, lattice: &k.grid.lattice, from });
         // No partial batches: a cubic batch costs about four samples' work, so a half-empty one
-        // costs more than its samples one at a time (the accuracy study's prefiltered B-spline
-        // frames took 38 % longer with them).
+        // costs more than its samples one at a time (measured on the accuracy study's
+        // prefiltered B-spline frames; docs/decisions.md).
         march_ray_n::<4, false, _>(
             ray,
             stats,

@@ -272,8 +272,8 @@ impl<X: Texel> LevoyKernel<'_, X> {
     /// Premultiplied colour of a sample from its corners, once its opacity is known visible.
     #[inline(always)]
     fn colour(corners: &[X; 8], f: Vec3) -> Vec3 {
-        // Loops, not `array::map`: in wasm the map was compiled as a function of its own (V8
-        // profile: 7.6 % of the browser benchmark in it).
+        // Loops, not `array::map`: in wasm the map was compiled as a function of its own, a
+        // call per visible sample.
         let mut rgb = [[0.0; 8]; 3];
         for (i, c) in corners.iter().enumerate() {
             for (ch, v) in rgb.iter_mut().enumerate() {
@@ -294,8 +294,8 @@ impl<X: Texel> LevoyKernel<'_, X> {
         let at = self.lattice.locate(p);
         // Loops, not `array::map`: the map was compiled as a function of its own (`try_map`)
         // once the ray set-up was inlined beside it.
-        // Two loops, loads first: one loop of load and opacity took more instructions (scalar
-        // Levoy at 128², no leaping: 287.0 M against 277.6 M).
+        // Two loops, loads first: one loop of load and opacity took more instructions
+        // (docs/decisions.md).
         let index = at.corners();
         let mut corners = [self.voxels[index[0]]; 8];
         let mut opacity = [0.0; 8];

@@ -135,10 +135,9 @@ impl RaySetup {
 
     /// [`RaySetup::segment`], always inlined: the wide paths' bands call it, so that the set-up
     /// compiles into their target-feature function (its `ceil` is then an instruction, not a
-    /// libm call: eq. 6 goal frame, AVX2, 300.1 M instructions to 290.2 M). The scalar loop and
-    /// the four-lane path call [`RaySetup::segment`], whose unbounded part stays a function of
-    /// its own: inlined beside the scalar loop it made LLVM compile the loop's gathers apart, and
-    /// the scalar frame took 381.7 M instructions against 302.2 M (298.1 M this way).
+    /// libm call). The scalar loop and the four-lane path call [`RaySetup::segment`], whose
+    /// unbounded part stays a function of its own: inlined beside the scalar loop it made LLVM
+    /// compile the loop's gathers apart. Measurements: docs/decisions.md.
     #[inline(always)]
     #[must_use]
     pub(crate) fn segment_in_line(&self, px: u32, py: u32) -> Option<RaySegment> {
@@ -305,8 +304,7 @@ pub(crate) fn march_ray_n<const N: usize, const PARTIAL: bool, L>(
             // batch is left
             // and the batch's lanes are still samples of the ray (inside the domain); the rest one
             // at a time. One call each of `classify` and `finish`: a second copy made LLVM compile
-            // the kernel apart from the dispatch function (eq. 6 goal frame 292 M to 423 M
-            // instructions).
+            // the kernel apart from the dispatch function, outside its target features.
             #[cfg(not(target_arch = "wasm32"))]
             while k < end {
                 let take = (end - k).min(N as u32);
@@ -326,10 +324,9 @@ pub(crate) fn march_ray_n<const N: usize, const PARTIAL: bool, L>(
                     }
                 }
             }
-            // wasm32: full batches only, over a fixed count of lanes (the loop above made V8's
-            // fused frames slower; with its partial batches turned off instead, V8's Levoy
-            // frames took 11 % longer: `web/bench-node.cjs`, simd128, 388 and 397 ms against
-            // 349 and 358).
+            // wasm32: full batches only, over a fixed count of lanes (in V8 the loop above made
+            // the fused frames slower, and the same loop without partial batches Levoy's;
+            // measured with `web/bench-node.cjs`, docs/decisions.md).
             #[cfg(target_arch = "wasm32")]
             while k + N as u32 <= end {
                 let Some(lanes) = classify(k) else {
@@ -351,9 +348,9 @@ pub(crate) fn march_ray_n<const N: usize, const PARTIAL: bool, L>(
 }
 
 /// The fewest samples a run's end takes as a partial batch of `n` lanes in [`march_ray_n`] (with
-/// `PARTIAL`: the trilinear-valued kernels and Levoy's, whose batches are cheap): half a batch (fewer go one at a time, which costs less for them; callgrind, the goal frames). Not
-/// in wasm32, where that loop made V8's fused frames slower (`scripts/wasm-bench.sh`: 547 to 603
-/// ms, medians of four alternating runs).
+/// `PARTIAL`: the trilinear-valued kernels and Levoy's, whose batches are cheap): half a batch
+/// (fewer go one at a time, which costs less for them). Not in wasm32, where that loop made V8's
+/// fused frames slower. Measurements: docs/decisions.md.
 #[cfg(not(target_arch = "wasm32"))]
 const fn partial_batch(n: usize) -> u32 {
     (n / 2) as u32
