@@ -5,7 +5,7 @@
 #   VOXCAST_WASM_SIMD=0 web/build.sh   without SIMD (simd128), for browsers that lack it
 # wasm SIMD (simd128: Chrome 91, Firefox 89, Safari 16.4 and later) compiles the core's four-lane
 # sample path (glam's Vec4) to v128 instructions; without it the same code runs on scalar lanes
-# and renders the same image. Measured on the benchmark scene: see ARCHITECTURE.md.
+# and renders the same image. Measured on the benchmark scene: see docs/decisions.md.
 # Honours CARGO_TARGET_DIR. Runs wasm-opt when one is installed (apt package binaryen); the
 # viewer does not need it.
 set -euo pipefail

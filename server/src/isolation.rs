@@ -1,7 +1,7 @@
 //! Cross-origin isolation of the web viewer's pages: `Cross-Origin-Opener-Policy: same-origin`
 //! and `Cross-Origin-Embedder-Policy: require-corp` on every response, so the page may share a
 //! `SharedArrayBuffer` with its render workers (a flag that stops a superseded frame's band in
-//! the middle; see ARCHITECTURE.md, "The viewer never waits on a frame it no longer wants").
+//! the middle; see docs/decisions.md, "The viewer never waits on a frame it no longer wants").
 //! Everything the viewer loads is same-origin, which those policies allow as it is.
 
 use axum::extract::Request;

@@ -1,4 +1,4 @@
-//! Volume borders: no dark rim. The bounds asserted here are the ones stated in ARCHITECTURE.md
+//! Volume borders: no dark rim. The bounds asserted here are the ones stated in docs/decisions.md
 //! ("Borders"): opacity follows each ray's chord through the domain box for every method and both
 //! pipelines, face-on and oblique; shading at the silhouette equals the interior's; one-sided
 //! differences at border voxels are exact on linear fields, and the cubics' clamped outer taps
@@ -105,7 +105,7 @@ both! {
                         covered += 1;
                         // Straight colour: the interior's wherever there is enough opacity for 8
                         // bits to carry it (8-bit RGBO storage darkens faint colour everywhere
-                        // alike, ARCHITECTURE.md "RGBO storage", so the interior is the yardstick).
+                        // alike, docs/decisions.md "RGBO storage", so the interior is the yardstick).
                         if got > 0.05 {
                             for (c, r) in px[..3].iter().zip(&interior[..3]) {
                                 assert!(
@@ -214,7 +214,7 @@ both! {
     }
 
     fn every_method_obeys_the_border_rule_on_both_faces_of_every_axis() {
-        // The rule (core/src/sampling.rs, ARCHITECTURE.md "Borders"): inside [0, n-1] the method's
+        // The rule (core/src/sampling.rs, docs/decisions.md "Borders"): inside [0, n-1] the method's
         // own value and gradient, continuous up to the faces (at p = 0 and p = n-1 the limit from
         // inside); in the outer half voxel [-0.5, 0) and (n-1, n-0.5] the clamp-to-edge value, the
         // gradient component along that face's normal 0 and the other components those at the
