@@ -2,17 +2,30 @@
 #
 # A cluster is N `voxcast serve` replicas on loopback ports sharing one volume store, and nginx
 # (Debian's package, run as the current user with its own prefix in $CLUSTER_RUN, no system
-# service) in front:
-# - `hash $volume_key consistent`: the volume of `?volume=`, else of the `X-Voxcast-Volume`
-#   header (the viewer sets it on POST /api/render), else of the path /api/volumes/{id}...; a
-#   request naming no volume goes to a random replica. So each volume's Levoy RGBO cache and
+# service) in front. The configuration's decisions, with the measurements behind them, are in
+# docs/scale.md:
+# - `hash $volume_key consistent`: the volume of the path /api/volumes/{id}..., else of
+#   `?volume=`, else of the `X-Voxcast-Volume` header (the viewer sets it on POST /api/render);
+#   a request naming no volume goes to a random replica. So each volume's Levoy RGBO cache and
 #   `quality=auto` features stay warm on one replica.
-# - `proxy_next_upstream error timeout http_502 http_503 http_504`: a GET (or HEAD) whose
-#   replica refuses the connection, dies mid-request or sheds load is retried on the next one;
-#   nginx never retries a POST (`non_idempotent` is not set).
+# - The client's `X-Voxcast-Volume` is only a routing hint: nginx overwrites it with the volume
+#   it routed on (`-` for none), and a replica refuses (400 `misrouted`) a request naming another
+#   volume than that, so no header makes a replica load what a plain request would not.
+# - `proxy_next_upstream error timeout invalid_header http_502 http_504`: a GET (or HEAD) whose
+#   replica refuses the connection or dies mid-request is retried on the next one; nginx never
+#   retries a POST it has sent (`non_idempotent` is not set). Not `http_503`: a 503 is a
+#   replica shedding load on purpose (Retry-After), passed to the client as one server would;
+#   counted as a failure it took replicas out of the ring and overloaded the others.
 # - Health: open-source nginx has no active health checks (`health_check` is NGINX Plus), so it
-#   is passive: `max_fails=1 fail_timeout=2s` takes a replica out for 2 s after a failed request,
-#   then tries it again. The scripts poll each replica's /healthz themselves.
+#   is passive: `max_fails=1 fail_timeout=2s` takes a replica out for 2 s after a failed attempt
+#   (a refused or reset connection, a timeout; never a 4xx or a 503), then tries it again. The
+#   scripts poll each replica's /healthz themselves.
+# - Refusals before the body is read reach the client intact: nginx buffers the whole body
+#   (`proxy_request_buffering on`), refuses bodies past the replicas' `--max-body-mb` itself
+#   (`client_max_body_size`, a JSON 413), and a replica answers an early refusal with
+#   `Connection: close` and reads the rest of the body before closing (server/src/serve.rs).
+#   Upstream keep-alive connections idle 5 s at most, below a replica's 10 s idle timeout, so
+#   nginx never reuses one the replica is closing.
 # - Metrics stay per replica: nginx answers /metrics with 404 and the list of replica
 #   addresses; Prometheus scrapes each replica directly (one static target per port).
 #
@@ -64,6 +77,13 @@ write_nginx_conf() {
   done
   local hash="hash \$volume_key consistent;"
   [ "$balance" = consistent ] || hash="# round-robin (the default balancing)"
+  # nginx refuses bodies the replicas would refuse, before sending them (the same limit).
+  local body_mb=256 a prev=""
+  for a in "${CLUSTER_ARGS[@]}"; do
+    [ "$prev" = --max-body-mb ] && body_mb=$a
+    case $a in --max-body-mb=*) body_mb=${a#--max-body-mb=} ;; esac
+    prev=$a
+  done
   local user=""
   # As root, nginx would switch its workers to `nobody`, who cannot write this prefix.
   [ "$(id -u)" = 0 ] && user="user root;"
@@ -84,25 +104,34 @@ http {
     fastcgi_temp_path $CLUSTER_RUN/tmp/fastcgi;
     uwsgi_temp_path $CLUSTER_RUN/tmp/uwsgi;
     scgi_temp_path $CLUSTER_RUN/tmp/scgi;
-    # Uploads: as large as the replicas take (--max-body-mb 256 by default).
-    client_max_body_size 256m;
+    # Uploads: as large as the replicas take (their --max-body-mb), refused here beyond.
+    client_max_body_size ${body_mb}m;
 
-    # The volume a request is about: ?volume=, else the X-Voxcast-Volume header, else the id
-    # in /api/volumes/{id}[/data]; none: a random replica.
+    # The volume a request is about, as the replica reads it: the id in
+    # /api/volumes/{id}[/data] (only id characters: the value becomes a header), else
+    # ?volume=, else the client's X-Voxcast-Volume; "-" for none. Sent to the replica in
+    # X-Voxcast-Volume, replacing the client's; the hash key, or a random one for none.
     map \$uri \$path_volume {
-        ~^/api/volumes/(?<pv>[A-Za-z0-9-]+) \$pv;
+        ~^/api/volumes/(?<pv>[A-Za-z0-9._~-]+)(/|\$) \$pv;
         default "";
     }
-    map "\$arg_volume|\$http_x_voxcast_volume|\$path_volume" \$volume_key {
-        ~^(?<qv>[^|]+)\| \$qv;
-        ~^\|(?<hv>[^|]+)\| \$hv;
-        ~^\|\|(?<iv>.+)\$ \$iv;
-        default \$request_id;
+    map "\$path_volume|\$arg_volume|\$http_x_voxcast_volume" \$volume_hint {
+        ~^(?<pv>[^|]+)\| \$pv;
+        ~^\|(?<qv>[^|]+)\| \$qv;
+        ~^\|\|(?<hv>.+)\$ \$hv;
+        default "-";
+    }
+    map \$volume_hint \$volume_key {
+        "-" \$request_id;
+        default \$volume_hint;
     }
 
     upstream voxcast {
         $hash
 $servers        keepalive 16;
+        # Below a replica's idle timeout (--header-timeout-ms, 10 s): nginx closes an idle
+        # connection before the replica does, never sending a request into one being closed.
+        keepalive_timeout 5s;
     }
 
     server {
@@ -112,13 +141,22 @@ $servers        keepalive 16;
             proxy_http_version 1.1;
             proxy_set_header Connection "";
             proxy_set_header Host \$host;
+            proxy_set_header X-Voxcast-Volume \$volume_hint;
             proxy_connect_timeout 1s;
             proxy_read_timeout 60s;
-            proxy_next_upstream error timeout http_502 http_503 http_504;
+            # Not http_503: a replica's 503 is deliberate load shedding (see the top of this file).
+            proxy_next_upstream error timeout invalid_header http_502 http_504;
             proxy_next_upstream_tries 3;
             proxy_next_upstream_timeout 15s;
+            proxy_request_buffering on;
             proxy_buffering on;
             add_header X-Voxcast-Replica \$upstream_addr always;
+        }
+        # nginx's own 413 (past client_max_body_size) in the replicas' JSON error form.
+        error_page 413 @body_too_large;
+        location @body_too_large {
+            default_type application/json;
+            return 413 '{"error":{"status":413,"code":"too_large","field":"body","message":"the body is larger than the limit of ${body_mb} MiB (--max-body-mb of the replicas)","allowed":"at most ${body_mb} MiB"}}\n';
         }
         # Metrics are per replica: scrape each of them, not the balancer.
         location = /metrics {

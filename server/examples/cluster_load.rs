@@ -4,8 +4,8 @@
 //! sends RATE requests a second for SECONDS to ADDR (cycling through the PATHs), each on its own
 //! connection and started on schedule whether or not earlier ones have answered (a steady load
 //! does not slow down when the service does), and writes one line per request to OUT:
-//! `start_unix_ms latency_ms status replica` (status 0: no HTTP answer; replica from nginx's
-//! `X-Voxcast-Replica`).
+//! `start_unix_ms latency_ms status replica path` (status 0: no HTTP answer; replica from nginx's
+//! `X-Voxcast-Replica`, `-` without it).
 //!
 //! `... -- summary OUT [FROM_MS TO_MS]` prints `sent succeeded failed p50_ms p99_ms` over all
 //! requests, and over those started in `[FROM_MS, TO_MS)` when given.
@@ -53,14 +53,14 @@ async fn run(addr: SocketAddr, seconds: f64, rate: f64, out: &str, paths: Vec<St
         tasks.push(tokio::spawn(async move {
             let (t0, clock) = (now_ms(), Instant::now());
             let (status, replica) = get(addr, &path).await;
-            (t0, clock.elapsed().as_secs_f64() * 1e3, status, replica)
+            (t0, clock.elapsed().as_secs_f64() * 1e3, status, replica, path)
         }));
     }
     let mut lines = String::new();
     for t in tasks {
-        let (t0, ms, status, replica) = t.await.unwrap_or((0, 0.0, 0, String::new()));
+        let (t0, ms, status, replica, path) = t.await.unwrap_or((0, 0.0, 0, String::new(), String::new()));
         let replica = if replica.is_empty() { "-".to_owned() } else { replica.replace(' ', "") };
-        lines.push_str(&format!("{t0} {ms:.2} {status} {replica}\n"));
+        lines.push_str(&format!("{t0} {ms:.2} {status} {replica} {path}\n"));
     }
     std::fs::write(out, lines).unwrap_or_else(|e| panic!("cannot write {out}: {e}"));
 }

@@ -34,6 +34,8 @@ pub fn app(state: AppState) -> Router {
         .route("/presets", get(presets))
         .route("/slice", get(slice_get))
         .route("/openapi.json", get(openapi))
+        // A balancer's routing hint must match the volume the path or query names (crate::route).
+        .route_layer(middleware::from_fn(crate::route::check_uri))
         .fallback(api_not_found)
         .method_not_allowed_fallback(method_not_allowed);
     let router = Router::new()
@@ -318,6 +320,8 @@ async fn render_post(State(s): State<AppState>, headers: HeaderMap, body: Body) 
 async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Response, AppError> {
     let limits = crate::params::Limits { max_pixels: s.config.max_pixels };
     let mut params = RenderParams::parse(fields, &limits)?;
+    // POST's volume is in the body: checked against the balancer's routing hint here.
+    crate::route::check(headers, params.volume.as_deref())?;
     let entry = crate::resolve::resolve(&s, params.volume.as_deref()).await?;
     params.resolve_transfer_for(&entry)?;
     let mut features_cached = false;

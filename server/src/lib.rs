@@ -16,8 +16,10 @@
 //! Module map: [`params`] (request parsing and validation), [`error`] (one JSON error type),
 //! [`volumes`] (registry and binary volume format), [`load`] (files and uploads through
 //! `voxcast-formats`), [`cache`] (Levoy's RGBO volumes), [`limit`] (admission control),
-//! [`metrics`], [`render`] (one render to PNG), [`cli`] (the `voxcast` command), `api` (the
-//! router and handlers) and `page` (the placeholder page served when no web viewer is built).
+//! [`metrics`], [`render`] (one render to PNG), [`route`] (a load balancer's routing hint), [`cli`]
+//! (the `voxcast` command), [`serve`] (the socket: timeouts, the connection cap, lingering after
+//! refusals), `api` (the router and handlers) and `page` (the placeholder page served when no web
+//! viewer is built).
 //! The HTTP API is documented in `docs/api.md` and in `server/openapi.json`.
 // Handlers answer every input with a status: no unwrap, expect or panic outside tests.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
@@ -45,6 +47,7 @@ mod page;
 pub mod params;
 pub mod render;
 pub mod resolve;
+pub mod route;
 pub mod serve;
 pub mod slice;
 pub mod store;
