@@ -14,6 +14,7 @@ mod orientation;
 mod quality;
 mod registry;
 mod render;
+mod routing;
 mod scale;
 mod slices;
 mod slow_clients;
