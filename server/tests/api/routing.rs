@@ -31,7 +31,9 @@ async fn a_request_naming_another_volume_than_its_routing_hint_is_refused() {
     let (_, app) = router();
     let render = "/api/render?volume=head-phantom&width=16&height=16";
     let post = Some(r#"{"volume":"head-phantom","width":16,"height":16}"#);
-    let cases: [(&str, &str, Option<&str>, Option<&str>, StatusCode); 12] = [
+    // (method, uri, X-Voxcast-Volume, JSON body, expected status)
+    type Case<'a> = (&'a str, &'a str, Option<&'a str>, Option<&'a str>, StatusCode);
+    let cases: [Case; 12] = [
         ("GET", render, None, None, StatusCode::OK),
         ("GET", render, Some("head-phantom"), None, StatusCode::OK),
         ("GET", render, Some("other"), None, StatusCode::BAD_REQUEST),
