@@ -109,7 +109,6 @@ misrouted() { # ARGS...: curl arguments; the answer must be 400 misrouted.
 }
 body="{\"volume\":\"$probe\",\"width\":32,\"height\":32}"
 misrouted -H 'content-type: application/json' -H "x-voxcast-volume: $other" --data "$body" "$front/api/render"
-misrouted -H 'content-type: application/json' --data "$body" "$front/api/render"
 misrouted -H 'content-type: application/json' -H "x-voxcast-volume: $other" --data "$body" \
   "http://127.0.0.1:$other_port/api/render"
 misrouted -H "x-voxcast-volume: $other" "http://127.0.0.1:$other_port/api/render?volume=$probe&width=32&height=32"
@@ -118,6 +117,10 @@ misrouted -H "x-voxcast-volume: $other" "http://127.0.0.1:$other_port/api/volume
 misrouted "$front/api/render?volume=%$(printf '%02x' "'${probe:0:1}")${probe:1}&width=32&height=32"
 after=$(gauge "$other_port" voxcast_volumes)
 [ "$before" = "$after" ] || fail "refused requests loaded the probe on port $other_port: $before -> $after volumes"
+# A POST without a hint is routed on no volume and served where it lands, as a plain request
+# without a routing key is (after the gauge check: it may land on that replica and load the probe).
+code=$(curl -sS -o /dev/null -w '%{http_code}' -H 'content-type: application/json' --data "$body" "$front/api/render")
+[ "$code" = 200 ] || fail "POST /api/render without X-Voxcast-Volume through nginx: $code"
 # A client's header cannot override the query nginx routes on: the replica sees nginx's hint.
 code=$(curl -sS -o /dev/null -w '%{http_code}' -H "x-voxcast-volume: $other" "$front/api/render?volume=$probe&width=32&height=32")
 [ "$code" = 200 ] || fail "GET ?volume=$probe with a client's X-Voxcast-Volume: $other through nginx: $code"
@@ -125,7 +128,7 @@ code=$(curl -sS -o /dev/null -w '%{http_code}' -H "x-voxcast-volume: $other" "$f
 code=$(curl -sS -o /dev/null -w '%{http_code}' "http://127.0.0.1:$other_port/api/render?volume=$probe&width=32&height=32")
 [ "$code" = 200 ] && [ "$(gauge "$other_port" voxcast_volumes)" = $((after + 1)) ] \
   || fail "a plain render of the probe on port $other_port: $code, volumes $(gauge "$other_port" voxcast_volumes)"
-echo "routing hints: 6 misrouted requests refused (400), the probe not loaded by them; nginx overrides client hints: yes"
+echo "routing hints: 5 misrouted requests refused (400), the probe not loaded by them; nginx overrides client hints: yes"
 
 # Every replica renders every upload (from the shared store), with one ETag per volume.
 for id in "${vols[@]}"; do

@@ -6,9 +6,12 @@
 //! sets it on `POST /api/render`, whose volume is in a JSON body nginx does not read). nginx then
 //! overwrites the header with the volume it routed on, [`NONE`] for none. A client's header is
 //! only a hint for that routing: it never makes a replica load another volume than a plain
-//! request for it would. A request that carries the header and names a volume must name exactly
-//! the volume of the header; otherwise it is refused with 400 `misrouted` before anything is read
-//! from the store. Without the header (one server, no balancer) nothing is checked.
+//! request for it would. A request that carries the header with a volume and names a volume must
+//! name exactly the volume of the header; otherwise it is refused with 400 `misrouted` before
+//! anything is read from the store. Without the header (one server, no balancer), or with
+//! [`NONE`] (the balancer routed on no volume, e.g. a `POST /api/render` whose client set no
+//! hint), nothing is checked: such a request lands on whichever replica the balancer picked, as
+//! any plain request without a routing key does, and is served like on a single server.
 
 use crate::error::AppError;
 use axum::RequestPartsExt;
@@ -29,8 +32,8 @@ pub fn check(headers: &HeaderMap, named: Option<&str>) -> Result<(), AppError> {
     let Some(named) = named else { return Ok(()) };
     for hint in headers.get_all(HEADER) {
         let hint = String::from_utf8_lossy(hint.as_bytes());
-        if hint != named {
-            let routed = if hint == NONE { "no volume".to_owned() } else { format!("volume `{hint}`") };
+        if hint != NONE && hint != named {
+            let routed = format!("volume `{hint}`");
             return Err(AppError {
                 field: Some("X-Voxcast-Volume".into()),
                 allowed: Some(format!("X-Voxcast-Volume: {named}, or no X-Voxcast-Volume header")),

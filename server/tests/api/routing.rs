@@ -37,14 +37,16 @@ async fn a_request_naming_another_volume_than_its_routing_hint_is_refused() {
         ("GET", render, None, None, StatusCode::OK),
         ("GET", render, Some("head-phantom"), None, StatusCode::OK),
         ("GET", render, Some("other"), None, StatusCode::BAD_REQUEST),
-        ("GET", render, Some("-"), None, StatusCode::BAD_REQUEST),
+        // Routed on no volume: served as a request without a balancer is.
+        ("GET", render, Some("-"), None, StatusCode::OK),
         ("GET", "/api/volumes/head-phantom", Some("other"), None, StatusCode::BAD_REQUEST),
         ("GET", "/api/volumes/head-phantom/data", Some("other"), None, StatusCode::BAD_REQUEST),
         ("GET", "/api/slice?volume=head-phantom", Some("other"), None, StatusCode::BAD_REQUEST),
         ("POST", "/api/render", None, post, StatusCode::OK),
         ("POST", "/api/render", Some("head-phantom"), post, StatusCode::OK),
         ("POST", "/api/render", Some("other"), post, StatusCode::BAD_REQUEST),
-        ("POST", "/api/render", Some("-"), post, StatusCode::BAD_REQUEST),
+        // A POST whose client set no hint: nginx routed it on no volume, any replica serves it.
+        ("POST", "/api/render", Some("-"), post, StatusCode::OK),
         // Naming no volume (the default one): any hint.
         ("GET", "/api/render?width=16&height=16", Some("-"), None, StatusCode::OK),
     ];
