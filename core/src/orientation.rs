@@ -59,20 +59,24 @@ impl Orientation {
     /// close to coplanar to invert in `f32` ray math.
     pub const MIN_DET: f32 = 1e-3;
 
+    /// Largest `|length - 1|` of a column taken as already unit: such a column is kept bit for
+    /// bit. Dividing any column by its length lands within it (f32 rounding of a unit vector's
+    /// length is a few ulps, this is about 8), so normalising is idempotent: an orientation
+    /// built from another's [`Orientation::direction`] has the very same bits (a stored volume's
+    /// content hash, which covers them, survives a round trip).
+    pub const UNIT_TOLERANCE: f32 = 1e-6;
+
     /// An orientation from the directions of the voxel axes `i`, `j`, `k` (`columns[a]`, in LPS,
-    /// any non-zero length: each is normalised) and the LPS position of voxel `(0, 0, 0)`.
+    /// any non-zero length: each is normalised unless it is unit within
+    /// [`Orientation::UNIT_TOLERANCE`], so `new` of a `direction()` is the same orientation) and the
+    /// LPS position of voxel `(0, 0, 0)`.
     pub fn new(columns: [[f32; 3]; 3], origin: [f32; 3]) -> Result<Self, OrientationError> {
         if columns.iter().flatten().chain(origin.iter()).any(|v| !v.is_finite()) {
             return Err(OrientationError::NonFinite { direction: columns, origin });
         }
         let mut unit = [Vec3::ZERO; 3];
         for (axis, (c, u)) in columns.iter().zip(unit.iter_mut()).enumerate() {
-            let v = Vec3::from(*c);
-            let n = v.length();
-            if !(n.is_finite() && n > 0.0) {
-                return Err(OrientationError::ZeroAxis { axis });
-            }
-            *u = v / n;
+            *u = canonical_axis(Vec3::from(*c)).ok_or(OrientationError::ZeroAxis { axis })?;
         }
         let direction = Mat3::from_cols(unit[0], unit[1], unit[2]);
         let det = direction.determinant();
@@ -194,6 +198,23 @@ impl Orientation {
     }
 }
 
+/// `v` as a unit vector, idempotently: kept as it is when its length is within
+/// [`Orientation::UNIT_TOLERANCE`] of 1, else divided by its length (whose result is within it).
+/// `None` for a zero (or non-finite length) vector.
+fn canonical_axis(v: Vec3) -> Option<Vec3> {
+    let n = v.length();
+    if !(n.is_finite() && n > 0.0) {
+        return None;
+    }
+    if (n - 1.0).abs() <= Orientation::UNIT_TOLERANCE {
+        return Some(v);
+    }
+    let u = v / n;
+    // Dividing lands within the tolerance (asserted by the tests over random vectors); one more
+    // division makes sure of it for any input, so a second call never changes the bits.
+    if (u.length() - 1.0).abs() <= Orientation::UNIT_TOLERANCE { Some(u) } else { Some(u / u.length()) }
+}
+
 /// The anatomical letters of a world (LPS) direction, strongest first: `L`/`R` for `±x`, `P`/`A`
 /// for `±y`, `S`/`I` for `±z`, each component of at least [`LABEL_MIN_COMPONENT`] of the unit
 /// vector (so a direction 45° between left and anterior reads `LA` or `AL`, one within 22° of an
@@ -298,5 +319,56 @@ mod tests {
             Orientation::new([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0, f32::INFINITY, 0.0]),
             Err(OrientationError::NonFinite { .. })
         ));
+    }
+
+    /// A tiny deterministic generator (xorshift64*), so the property tests need no crate.
+    struct Rng(u64);
+
+    impl Rng {
+        fn unit(&mut self) -> f32 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            ((self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32) / (1u64 << 24) as f32
+        }
+    }
+
+    #[test]
+    fn normalising_is_idempotent_bit_for_bit() {
+        // Random directions of every magnitude from 1e-3 to 1e3, near-unit ones and near-axis
+        // ones: a column divided by its length is kept by the next call, bit for bit.
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        for i in 0..200_000 {
+            let scale = match i % 4 {
+                0 => 1.0 + (rng.unit() - 0.5) * 1e-5,
+                1 => 10f32.powf(rng.unit() * 6.0 - 3.0),
+                _ => 1.0,
+            };
+            let mut v = Vec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5);
+            if i % 7 == 0 {
+                v = Vec3::new(1.0, v.y * 1e-4, v.z * 1e-6);
+            }
+            let Some(once) = canonical_axis(v * scale) else { continue };
+            assert!((once.length() - 1.0).abs() <= Orientation::UNIT_TOLERANCE, "{v:?} * {scale}");
+            let twice = canonical_axis(once).unwrap();
+            assert_eq!(once.to_array().map(f32::to_bits), twice.to_array().map(f32::to_bits), "{v:?} * {scale}");
+        }
+    }
+
+    #[test]
+    fn an_orientation_rebuilt_from_its_direction_is_the_same() {
+        let mut rng = Rng(7);
+        let mut checked = 0;
+        for _ in 0..20_000 {
+            let mut c = [[0.0f32; 3]; 3];
+            c.iter_mut().flatten().for_each(|x| *x = (rng.unit() - 0.5) * 3.0);
+            let origin = [rng.unit() * 500.0 - 250.0, rng.unit() * 500.0, -rng.unit() * 900.0];
+            let Ok(o) = Orientation::new(c, origin) else { continue };
+            let d = o.direction();
+            let again = Orientation::new([d.x_axis.to_array(), d.y_axis.to_array(), d.z_axis.to_array()], origin);
+            assert_eq!(again, Ok(o), "{c:?}");
+            checked += 1;
+        }
+        assert!(checked > 10_000, "only {checked} random matrices were orientations");
     }
 }
