@@ -136,6 +136,7 @@ async fn healthz(State(s): State<AppState>) -> Response {
         "version": env!("CARGO_PKG_VERSION"),
         "volumes": s.volumes.list().len(),
         "uptime_seconds": s.started.elapsed().as_secs_f64(),
+        "store": s.volumes.store().map(crate::store::Store::health),
     });
     axum::Json(body).into_response()
 }

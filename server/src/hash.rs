@@ -1,77 +1,58 @@
-//! A stable 128-bit content hash for ETags and cache keys.
+//! Content identity and cache keys: BLAKE3, truncated to 128 bits.
 //!
-//! Not cryptographic: two lanes of multiply-rotate mixing over 64-bit little-endian words
-//! (FNV-style constants), finalised with the murmur3 avalanche. Stable across runs, platforms
-//! and Rust releases (unlike `std`'s `DefaultHasher`), so ETags survive a restart. A client can
-//! at worst make its own renders collide, which only costs it a wrong cached image.
+//! One hash for everything that names content: store keys, upload dedup, ETags, the RGBO cache
+//! and the auto-feature cache. It is cryptographic because those names are trusted across
+//! clients and replicas: with a forgeable hash, an upload made to collide with another volume
+//! poisons the shared caches, makes ETags answer 304 for the wrong volume, or takes the other
+//! volume's store key first. BLAKE3 (the `blake3` crate, pure Rust) is collision- and
+//! preimage-resistant and faster than the memory it reads.
+//!
+//! Ids keep the first 128 bits of the 256-bit digest: finding any collision then takes about
+//! 2^64 hash evaluations (the birthday bound), a second preimage of a given volume about 2^128,
+//! both far out of reach, while the hex stays 32 digits (the form of every existing URL and
+//! ETag). The `u128` is the digest's first 16 bytes read big-endian, so [`hex`] prints the first
+//! 32 hex digits of the digest.
+//!
+//! [`volume_hash`] is the API's `content_hash` (docs/api.md defines its bytes): BLAKE3 in key
+//! derivation mode with the context [`CONTENT_CONTEXT`] over a fixed record of every field that
+//! changes a render, then the voxels. Stable across runs, platforms and releases.
 
-use voxcast_core::{Volume, VoxelData};
+use voxcast_core::{Modality, Volume, VoxelData, VoxelType};
 
-/// Streaming 128-bit hasher.
+/// The key derivation context of [`volume_hash`]; a change of the record's layout changes it.
+pub const CONTENT_CONTEXT: &str = "voxcast 2026-12-24 volume content v3";
+/// The context of [`Hasher128::default`] (render and slice ETags, check words).
+const GENERAL_CONTEXT: &str = "voxcast 2026-12-24 keys v1";
+
+/// Streaming 128-bit hasher: the first 128 bits of a BLAKE3 digest.
 #[derive(Clone, Debug)]
-pub struct Hasher128 {
-    a: u64,
-    b: u64,
-    len: u64,
-    buf: [u8; 8],
-    fill: usize,
-}
+pub struct Hasher128(blake3::Hasher);
 
 impl Default for Hasher128 {
+    /// A hasher for ETags and check words; callers start their input with a tag of their own.
     fn default() -> Self {
-        Self { a: 0xcbf2_9ce4_8422_2325, b: 0x9e37_79b9_7f4a_7c15, len: 0, buf: [0; 8], fill: 0 }
+        Self::with_context(GENERAL_CONTEXT)
     }
 }
 
 impl Hasher128 {
-    #[inline]
-    fn word(&mut self, w: u64) {
-        self.a = (self.a ^ w).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(29);
-        self.b = (self.b ^ w.rotate_left(32)).wrapping_mul(0xff51_afd7_ed55_8ccd).rotate_left(31);
+    /// A hasher in BLAKE3's key derivation mode for `context` (domain separation).
+    #[must_use]
+    pub fn with_context(context: &str) -> Self {
+        Self(blake3::Hasher::new_derive_key(context))
     }
 
-    pub fn write(&mut self, mut bytes: &[u8]) {
-        self.len += bytes.len() as u64;
-        if self.fill > 0 {
-            let n = (8 - self.fill).min(bytes.len());
-            self.buf[self.fill..self.fill + n].copy_from_slice(&bytes[..n]);
-            self.fill += n;
-            bytes = &bytes[n..];
-            if self.fill < 8 {
-                return;
-            }
-            self.word(u64::from_le_bytes(self.buf));
-            self.fill = 0;
-        }
-        let mut chunks = bytes.chunks_exact(8);
-        for c in &mut chunks {
-            let mut w = [0; 8];
-            w.copy_from_slice(c);
-            self.word(u64::from_le_bytes(w));
-        }
-        let rest = chunks.remainder();
-        self.buf[..rest.len()].copy_from_slice(rest);
-        self.fill = rest.len();
+    pub fn write(&mut self, bytes: &[u8]) {
+        self.0.update(bytes);
     }
 
     #[must_use]
-    pub fn finish(mut self) -> u128 {
-        if self.fill > 0 {
-            self.buf[self.fill..].fill(0);
-            self.word(u64::from_le_bytes(self.buf));
-        }
-        self.word(self.len);
-        let (a, b) = (fmix(self.a ^ self.b.rotate_left(17)), fmix(self.b ^ self.a));
-        (u128::from(a) << 64) | u128::from(b)
+    pub fn finish(&self) -> u128 {
+        let d = self.0.finalize();
+        let mut first = [0u8; 16];
+        first.copy_from_slice(&d.as_bytes()[..16]);
+        u128::from_be_bytes(first)
     }
-}
-
-fn fmix(mut k: u64) -> u64 {
-    k ^= k >> 33;
-    k = k.wrapping_mul(0xff51_afd7_ed55_8ccd);
-    k ^= k >> 33;
-    k = k.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
-    k ^ (k >> 33)
 }
 
 /// Hash of arbitrary bytes.
@@ -82,30 +63,67 @@ pub fn hash_bytes(bytes: &[u8]) -> u128 {
     h.finish()
 }
 
-/// Hash of a volume's content: voxel type, dims, spacing, every voxel (little-endian) and, when it
-/// is not the identity, the orientation (direction and origin; so a volume without orientation
-/// keeps the hash it had before orientations were read).
+/// The fields besides the voxels that [`volume_hash`] covers, as exact bits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Geometry<'a> {
+    pub voxel_type: VoxelType,
+    pub dims: [u64; 3],
+    pub spacing: [f32; 3],
+    /// The unit LPS directions of voxel axes `i`, `j`, `k`, three each.
+    pub direction: [f32; 9],
+    pub origin: [f32; 3],
+    /// The modality the file states (`ct`, `mr`, `label`, `other`), which picks defaults.
+    pub modality: Option<&'a str>,
+}
+
+impl<'a> Geometry<'a> {
+    /// The geometry of `volume` stated to be `modality`.
+    #[must_use]
+    pub fn of(volume: &Volume, modality: Option<Modality>) -> Self {
+        let o = volume.orientation();
+        Self {
+            voxel_type: volume.voxel_type(),
+            dims: volume.dims().map(|d| d as u64),
+            spacing: volume.spacing().to_array(),
+            direction: o.direction().to_cols_array(),
+            origin: o.origin().to_array(),
+            modality: modality.map(Modality::name),
+        }
+    }
+
+    /// A hasher that has taken this record; the voxels (little-endian, x fastest) follow.
+    #[must_use]
+    pub fn hasher(&self) -> Hasher128 {
+        let mut h = Hasher128::with_context(CONTENT_CONTEXT);
+        let code: u32 = match self.voxel_type {
+            VoxelType::U8 => 0,
+            VoxelType::U16 => 1,
+            VoxelType::F32 => 2,
+        };
+        h.write(&code.to_le_bytes());
+        for d in self.dims {
+            h.write(&d.to_le_bytes());
+        }
+        for v in self.spacing.iter().chain(&self.direction).chain(&self.origin) {
+            h.write(&v.to_bits().to_le_bytes());
+        }
+        let m = self.modality.unwrap_or("").as_bytes();
+        h.write(&(m.len() as u32).to_le_bytes());
+        h.write(m);
+        h
+    }
+}
+
+/// The content identity of a volume stated to be `modality`: the record of
+/// [`Geometry::hasher`] (voxel type, dims, spacing, direction, origin, modality) and every voxel.
+/// Readers apply rescaling to the voxels, so there is no rescale field.
 #[must_use]
-pub fn volume_hash(volume: &Volume) -> u128 {
-    let mut h = Hasher128::default();
-    h.write(volume.voxel_type().name().as_bytes());
-    for d in volume.dims() {
-        h.write(&(d as u64).to_le_bytes());
-    }
-    for s in volume.spacing().to_array() {
-        h.write(&s.to_bits().to_le_bytes());
-    }
+pub fn volume_hash(volume: &Volume, modality: Option<Modality>) -> u128 {
+    let mut h = Geometry::of(volume, modality).hasher();
     match volume.data() {
         VoxelData::U8(v) => h.write(v),
         VoxelData::U16(v) => v.chunks(4096).for_each(|c| h.write(&le_bytes(c, |x| x.to_le_bytes()))),
         VoxelData::F32(v) => v.chunks(4096).for_each(|c| h.write(&le_bytes(c, |x| x.to_bits().to_le_bytes()))),
-    }
-    let o = volume.orientation();
-    if *o != voxcast_core::Orientation::IDENTITY {
-        h.write(b"orientation");
-        for x in o.direction().to_cols_array().iter().chain(o.origin().to_array().iter()) {
-            h.write(&x.to_bits().to_le_bytes());
-        }
     }
     h.finish()
 }
@@ -125,7 +143,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn streaming_equals_one_shot_and_length_matters() {
+    fn streaming_equals_one_shot_and_is_blake3() {
         let data: Vec<u8> = (0..1000u32).map(|i| (i * 7) as u8).collect();
         let mut h = Hasher128::default();
         for c in data.chunks(13) {
@@ -134,5 +152,44 @@ mod tests {
         assert_eq!(h.finish(), hash_bytes(&data));
         assert_ne!(hash_bytes(b"a"), hash_bytes(b"a\0"));
         assert_ne!(hash_bytes(b""), hash_bytes(b"\0"));
+        // The first 16 bytes of BLAKE3's derive-key digest, as `b3sum --derive-key` prints them.
+        let full = blake3::derive_key(GENERAL_CONTEXT, b"abc");
+        assert_eq!(hex(hash_bytes(b"abc")), &blake3::Hash::from(full).to_hex()[..32]);
+    }
+
+    #[test]
+    fn every_field_of_the_record_changes_the_hash() {
+        let base = Geometry {
+            voxel_type: VoxelType::U16,
+            dims: [2, 2, 2],
+            spacing: [1.0, 1.0, 2.0],
+            direction: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            origin: [0.0; 3],
+            modality: None,
+        };
+        let mut variants = vec![base];
+        variants.push(Geometry { voxel_type: VoxelType::F32, ..base });
+        variants.push(Geometry { dims: [2, 4, 1], ..base });
+        for i in 0..3 {
+            let mut g = base;
+            g.spacing[i] = f32::from_bits(g.spacing[i].to_bits() + 1);
+            variants.push(g);
+            let mut g = base;
+            g.origin[i] = f32::from_bits(g.origin[i].to_bits() ^ 0x8000_0000);
+            variants.push(g);
+        }
+        for i in 0..9 {
+            let mut g = base;
+            g.direction[i] = f32::from_bits(g.direction[i].to_bits() + 1);
+            variants.push(g);
+        }
+        variants.push(Geometry { modality: Some("ct"), ..base });
+        variants.push(Geometry { modality: Some("mr"), ..base });
+        let hashes: Vec<u128> = variants.iter().map(|g| g.hasher().finish()).collect();
+        for (i, a) in hashes.iter().enumerate() {
+            for b in &hashes[i + 1..] {
+                assert_ne!(a, b, "{:?}", variants[i]);
+            }
+        }
     }
 }

@@ -48,6 +48,8 @@ pub mod resolve;
 pub mod serve;
 pub mod slice;
 pub mod store;
+pub mod store_faults;
+pub mod store_v2;
 pub mod volumes;
 
 pub use api::app;

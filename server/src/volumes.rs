@@ -61,7 +61,7 @@ pub struct VolumeEntry {
     /// The file format it was read from (`procedural` for embedded volumes).
     pub format: String,
     pub volume: Volume,
-    /// [`volume_hash`] of the voxels, dims and spacing.
+    /// [`volume_hash`]: the content identity (voxels, geometry, stated modality).
     pub hash: u128,
     /// The preset used when a render request names no transfer function (the defaults' preset
     /// unless the server chose another, as for the embedded phantom).
@@ -138,7 +138,7 @@ pub struct VolumeInfo<'a> {
 impl VolumeEntry {
     #[must_use]
     pub fn new(name: String, source: Source, format: String, volume: Volume, notes: Vec<String>) -> Self {
-        let hash = volume_hash(&volume);
+        let hash = volume_hash(&volume, None);
         let histogram = Histogram::of(&volume);
         let defaults = VolumeDefaults::decide(&volume, &histogram, None);
         let default_preset = defaults.preset;
@@ -162,6 +162,7 @@ impl VolumeEntry {
     #[must_use]
     pub fn with_modality(mut self, stated: Option<Modality>) -> Self {
         self.stated_modality = stated;
+        self.hash = volume_hash(&self.volume, stated);
         self.defaults = VolumeDefaults::decide(&self.volume, &self.histogram, stated);
         self.default_preset = self.defaults.preset;
         self
@@ -422,8 +423,10 @@ impl Registry {
         let Some(store) = self.store.as_ref().filter(|_| entry.source != Source::Embedded) else {
             return self.insert_as(entry, None);
         };
-        if let Some(same) = self.read().entries.iter().find(|e| e.hash == entry.hash && e.volume == entry.volume) {
-            return Ok(Inserted::Existing(same.clone()));
+        let same = self.read().entries.iter().find(|e| e.hash == entry.hash && e.volume == entry.volume).cloned();
+        // Held here but deleted from the store by another replica: stored again, not taken for it.
+        if let Some(same) = same.filter(|e| self.get_current(&e.id).is_some()) {
+            return Ok(Inserted::Existing(same));
         }
         self.check_room(charged_bytes(&entry.volume))?;
         // Written (once per content) before it is served; the id is the store's, shared by every

@@ -19,5 +19,7 @@ mod slices;
 mod slow_clients;
 mod socket;
 mod store;
+mod store_healing;
+mod store_identity;
 mod upload;
 mod volumes;

@@ -13,13 +13,24 @@ use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, app};
 
 /// A fresh store folder under the system temp dir, removed when dropped.
-struct TempDir(PathBuf);
+pub(crate) struct TempDir(pub(crate) PathBuf);
 
 impl TempDir {
-    fn new(tag: &str) -> Self {
+    pub(crate) fn new(tag: &str) -> Self {
+        Self::under(&std::env::temp_dir(), tag)
+    }
+
+    /// In `/dev/shm` when there is one (a memory filesystem, where `fsync` is free), for tests
+    /// that write thousands of volumes; the system temp dir otherwise.
+    pub(crate) fn in_memory(tag: &str) -> Self {
+        let shm = Path::new("/dev/shm");
+        if shm.is_dir() { Self::under(shm, tag) } else { Self::new(tag) }
+    }
+
+    fn under(parent: &Path, tag: &str) -> Self {
         static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("voxcast-store-{tag}-{}-{n}", std::process::id()));
+        let dir = parent.join(format!("voxcast-store-{tag}-{}-{n}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         Self(dir)
@@ -394,29 +405,26 @@ async fn futures_join(app: &axum::Router, uri: &str, n: usize) -> Vec<crate::com
 }
 
 #[test]
-fn other_voxels_under_a_key_are_a_collision_not_the_same_volume() {
-    // The key is a 128-bit hash that is not cryptographic: plant A's object under B's key (what
-    // a collision would look like) and store B.
-    let tmp = TempDir::new("collision");
+fn other_voxels_planted_under_a_key_are_set_aside_and_the_upload_stored() {
+    // Keys are cryptographic, so other voxels under a key are a damaged or planted file, never
+    // a collision: plant A's object under B's key and store B. B must be stored (not refused,
+    // not taken for A), the planted file set aside.
+    let tmp = TempDir::new("planted");
     let store = open(&tmp.0);
     let (a, b) = (entry("a", [8, 8, 8], 1), entry("b", [8, 8, 8], 2));
-    store.put(&a, "a", |_| false).unwrap();
-    assert!(store.remove("a").unwrap());
-    let a_key = voxcast_server::store::store_key(&a);
     let b_key = voxcast_server::store::store_key(&b);
     let mut bytes = Vec::new();
     voxcast_server::store::write_object(&mut bytes, &a).unwrap();
-    let obj = |k: u128| tmp.0.join("objects").join(format!("{}.vxcv", voxcast_server::hash::hex(k)));
-    assert!(!obj(a_key).exists());
-    std::fs::write(obj(b_key), bytes).unwrap();
-    let err = store.put(&b, "b", |_| false).unwrap_err();
-    assert!(matches!(err, StoreError::Collision(_)), "{err}");
-    assert!(store.names().unwrap().is_empty(), "no name handed out");
-    // The same content again is accepted as the same volume.
-    std::fs::remove_file(obj(b_key)).unwrap();
+    let obj = tmp.0.join("objects").join(format!("{}.vxcv", voxcast_server::hash::hex(b_key)));
+    std::fs::write(&obj, bytes).unwrap();
     let first = store.put(&b, "b", |_| false).unwrap();
+    assert_eq!((first.new, first.id.as_str()), (true, "b"));
+    assert_eq!(store.corrupt_count(), 1, "the planted file was found out");
+    assert!(tmp.0.join("corrupt").join(obj.file_name().unwrap()).exists());
+    let (loaded, _) = store.load("b").unwrap();
+    assert_eq!(loaded.volume, b.volume, "B's own voxels");
     let again = store.put(&b, "b", |_| false).unwrap();
-    assert_eq!((first.new, again.new, again.id.as_str()), (true, false, "b"));
+    assert_eq!((again.new, again.id.as_str()), (false, "b"));
 }
 
 #[test]
