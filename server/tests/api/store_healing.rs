@@ -320,3 +320,41 @@ fn reuploads_racing_deletes_never_answer_500() {
         "nothing left after the last DELETE"
     );
 }
+
+#[tokio::test]
+async fn a_real_full_disk_answers_507_and_leaves_nothing_behind() {
+    // The seam's disk is simulated; this one is a 1 MiB tmpfs, which needs root (mount). The
+    // volume (1.5 MiB of voxels) cannot fit.
+    let tmp = TempDir::new("tmpfs");
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"])
+        .arg(&tmp.0)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        println!(
+            "SKIP a_real_full_disk_answers_507_and_leaves_nothing_behind: cannot mount a tmpfs (needs root); \
+             a_full_disk_answers_507_and_leaves_nothing_behind covers the behaviour with a simulated disk"
+        );
+        return;
+    }
+    struct Unmount<'a>(&'a Path);
+    impl Drop for Unmount<'_> {
+        fn drop(&mut self) {
+            let _ = std::process::Command::new("umount").arg(self.0).status();
+        }
+    }
+    let _unmount = Unmount(&tmp.0);
+    let s = AppState::with_store(config(), Some(Store::open(&tmp.0, u64::MAX).unwrap()));
+    let app = app(s.clone());
+    let (bytes, _) = nrrd([128, 96, 64]);
+    let r = post(&app, "/api/volumes?name=big.nrrd", "application/octet-stream", bytes).await;
+    assert_eq!(r.status, StatusCode::INSUFFICIENT_STORAGE, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.error().0, "store_no_space");
+    assert!(files(&tmp.0, "objects").is_empty() && files(&tmp.0, "names").is_empty());
+    // A small one still fits afterwards.
+    let (small, _) = nrrd([12, 10, 8]);
+    let r = post(&app, "/api/volumes?name=small.nrrd", "application/octet-stream", small).await;
+    assert_eq!(r.status, StatusCode::CREATED);
+}
