@@ -37,7 +37,7 @@
 //! |---|---|---|
 //! | 0..56 | | as the download (magic, version 3, type, dims, spacing, range, voxel offset, voxel length) |
 //! | 56 | `u32` | metadata length in bytes |
-//! | 60 | `u32` | check: the low 32 bits of [`hash_bytes`] over bytes 0..60, 64..128 and the metadata |
+//! | 60 | `u32` | check: the low 32 bits of BLAKE3 (its own context) over bytes 0..60, 64..128 and the metadata |
 //! | 64 | `f32 x 9` | unit LPS directions of voxel axes `i`, `j`, `k`, three each |
 //! | 100 | `f32 x 3` | LPS position (mm) of voxel `(0, 0, 0)` |
 //! | 112 | `[u8; 16]` | reserved, zero |
@@ -384,6 +384,18 @@ impl Store {
         if !read_only {
             match OpenOptions::new().create(true).truncate(false).write(true).open(dir.join("lock")) {
                 Ok(_) => {}
+                Err(e) if refuses_writes(&e) => read_only = true,
+                Err(e) => return Err(io_err(&dir)(e)),
+            }
+        }
+        // The lock file may be writable in a folder that is not: try each folder written to.
+        for sub in ["objects", "names"] {
+            if read_only {
+                break;
+            }
+            let probe = dir.join(sub).join(tmp_name("probe"));
+            match File::create(&probe) {
+                Ok(_) => drop(fs::remove_file(&probe)),
                 Err(e) if refuses_writes(&e) => read_only = true,
                 Err(e) => return Err(io_err(&dir)(e)),
             }
@@ -802,7 +814,7 @@ impl Store {
     }
 
     /// Reads and verifies the volume named `id`: one pass over the file into the voxel buffer
-    /// (plus a chunk of [`READ_CHUNK`] bytes), hashing the bytes as they are read.
+    /// (plus a chunk of `READ_CHUNK` bytes, 1 MiB), hashing the bytes as they are read.
     pub fn load(&self, id: &str) -> Result<(VolumeEntry, StoredMeta), StoreError> {
         let key = self.key_of(id).ok_or_else(|| StoreError::NotFound(id.to_owned()))?;
         let path = self.object_path(key);
