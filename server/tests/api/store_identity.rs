@@ -96,37 +96,42 @@ fn oriented(rng: &mut Rng, i: usize) -> VolumeEntry {
 fn random_orientations_read_back_intact_from_a_second_store_and_after_a_restart() {
     // Found at 7560a40: the loader renormalised directions on every load, f32 rounding changed
     // them, and about 22 % of oblique volumes were set aside as corrupt on a second read.
-    const N: usize = 2000;
-    let tmp = TempDir::in_memory("orient");
-    let (writer, reader) = (Store::open(&tmp.0, u64::MAX).unwrap(), Store::open(&tmp.0, u64::MAX).unwrap());
+    // Eight stores of 250 each: a put looks through every name of its store, so one store of
+    // 2000 would spend the test's time on that.
+    const STORES: usize = 8;
+    const PER_STORE: usize = 250;
     let mut rng = Rng(0x5eed_0f0b_119e);
-    let mut written = Vec::with_capacity(N);
-    for i in 0..N {
-        let e = oriented(&mut rng, i);
-        let put = writer.put(&e, &format!("o{i}"), |_| false).unwrap();
-        assert!(put.new, "orientation {i} is new content");
-        // The second process's read.
-        let (got, _) = reader.load(&put.id).unwrap_or_else(|err| panic!("orientation {i}: {err}"));
-        assert_eq!(got.hash, e.hash, "orientation {i}: same content hash");
-        assert_eq!(got.volume, e.volume, "orientation {i}: same voxels and orientation");
-        assert_eq!(
-            got.volume.orientation().direction().to_cols_array().map(f32::to_bits),
-            e.volume.orientation().direction().to_cols_array().map(f32::to_bits),
-            "orientation {i}: the same bits"
-        );
-        written.push((put.id, e));
+    for s in 0..STORES {
+        let tmp = TempDir::in_memory("orient");
+        let (writer, reader) = (Store::open(&tmp.0, u64::MAX).unwrap(), Store::open(&tmp.0, u64::MAX).unwrap());
+        let mut written = Vec::with_capacity(PER_STORE);
+        for i in s * PER_STORE..(s + 1) * PER_STORE {
+            let e = oriented(&mut rng, i);
+            let put = writer.put(&e, &format!("o{i}"), |_| false).unwrap();
+            assert!(put.new, "orientation {i} is new content");
+            // The second process's read.
+            let (got, _) = reader.load(&put.id).unwrap_or_else(|err| panic!("orientation {i}: {err}"));
+            assert_eq!(got.hash, e.hash, "orientation {i}: same content hash");
+            assert_eq!(got.volume, e.volume, "orientation {i}: same voxels and orientation");
+            assert_eq!(
+                got.volume.orientation().direction().to_cols_array().map(f32::to_bits),
+                e.volume.orientation().direction().to_cols_array().map(f32::to_bits),
+                "orientation {i}: the same bits"
+            );
+            written.push((put.id, e));
+        }
+        // A restart: a new instance on the same folder.
+        drop((writer, reader));
+        let restarted = Store::open(&tmp.0, u64::MAX).unwrap();
+        assert_eq!(restarted.healed(), &voxcast_server::store::Healed::default(), "nothing to clean up");
+        for (id, e) in &written {
+            let (got, meta) = restarted.load(id).unwrap_or_else(|err| panic!("`{id}` after a restart: {err}"));
+            assert_eq!((got.hash, meta.key, &got.volume), (e.hash, e.hash, &e.volume), "`{id}` after a restart");
+            assert_eq!(got.stated_modality, e.stated_modality, "`{id}`");
+        }
+        assert_eq!(restarted.corrupt_count(), 0);
+        assert_eq!(restarted.names().unwrap().len(), PER_STORE);
     }
-    // A restart: a new instance on the same folder.
-    drop((writer, reader));
-    let restarted = Store::open(&tmp.0, u64::MAX).unwrap();
-    assert_eq!(restarted.healed(), &voxcast_server::store::Healed::default(), "nothing to clean up");
-    for (id, e) in &written {
-        let (got, meta) = restarted.load(id).unwrap_or_else(|err| panic!("`{id}` after a restart: {err}"));
-        assert_eq!((got.hash, meta.key, &got.volume), (e.hash, e.hash, &e.volume), "`{id}` after a restart");
-        assert_eq!(got.stated_modality, e.stated_modality, "`{id}`");
-    }
-    assert_eq!(restarted.corrupt_count(), 0);
-    assert_eq!(restarted.names().unwrap().len(), N);
 }
 
 /// A base volume and variants each differing from it in one voxel or one field of geometry.
