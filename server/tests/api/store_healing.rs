@@ -250,7 +250,7 @@ fn a_store_folder_without_write_permission_opens_read_only() {
         set(0o755);
         println!(
             "SKIP a_store_folder_without_write_permission_opens_read_only: this user writes through permissions (root); \
-             a_read_only_store_starts_serves_reads_and_refuses_writes_with_507 covers the behaviour"
+             a_read_only_mount_opens_read_only covers it as root"
         );
         return;
     }
@@ -357,4 +357,39 @@ async fn a_real_full_disk_answers_507_and_leaves_nothing_behind() {
     let (small, _) = nrrd([12, 10, 8]);
     let r = post(&app, "/api/volumes?name=small.nrrd", "application/octet-stream", small).await;
     assert_eq!(r.status, StatusCode::CREATED);
+}
+
+#[test]
+fn a_read_only_mount_opens_read_only() {
+    // A store on a tmpfs remounted read-only (needs root: mount), which stops root too.
+    let tmp = TempDir::new("ro-mount");
+    let mount = |args: &[&str]| {
+        std::process::Command::new("mount")
+            .args(args)
+            .arg(&tmp.0)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !mount(&["-t", "tmpfs", "-o", "size=4m", "tmpfs"]) {
+        println!(
+            "SKIP a_read_only_mount_opens_read_only: cannot mount a tmpfs (needs root); \
+             a_store_folder_without_write_permission_opens_read_only covers it for other users"
+        );
+        return;
+    }
+    struct Unmount<'a>(&'a Path);
+    impl Drop for Unmount<'_> {
+        fn drop(&mut self) {
+            let _ = std::process::Command::new("umount").arg(self.0).status();
+        }
+    }
+    let _unmount = Unmount(&tmp.0);
+    let kept = store_with_one(&tmp.0);
+    assert!(mount(&["-o", "remount,ro"]), "remount read-only");
+    let store = Store::open(&tmp.0, u64::MAX).unwrap();
+    assert!(store.is_read_only());
+    assert_eq!(store.load("kept").unwrap().0.hash, kept.hash);
+    let err = store.put(&seeded(2), "other", |_| false).unwrap_err();
+    assert!(matches!(err, voxcast_server::store::StoreError::ReadOnly { .. }), "{err}");
 }
