@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
-# Coverage-guided fuzzing of every parser: cargo fuzz (libFuzzer, AddressSanitizer, debug
-# assertions and overflow checks on) on the nightly toolchain.
+# Coverage-guided fuzzing of every parser with libFuzzer: cargo fuzz with AddressSanitizer on the
+# nightly toolchain, or the stable toolchain without a sanitizer (debug assertions and overflow
+# checks on either way).
 #
 #   scripts/fuzz.sh [SECONDS_PER_TARGET] [--doc] [TARGET...]
 #
-# SECONDS_PER_TARGET defaults to 60 (the test suite runs 6). FUZZ_SANITIZER=none (what the test
-# suite sets, to halve its build) fuzzes without AddressSanitizer: every crate the targets fuzz
-# forbids `unsafe`, so ASan guards only dependencies' unsafe code; panics, overflow checks,
-# timeouts and the RSS limit apply either way. The default is address (ASan), as --doc runs use. For each target the seed corpus is
+# SECONDS_PER_TARGET defaults to 60 (the test suite runs a few). FUZZ_SANITIZER=none (what the
+# test suite sets) fuzzes without AddressSanitizer, built on the stable toolchain with the same
+# coverage instrumentation cargo fuzz applies (the sanitizer-coverage `-C` flags are stable), so
+# the suite installs neither nightly nor cargo-fuzz: every crate the targets fuzz forbids
+# `unsafe`, so ASan guards only dependencies' unsafe code; panics, overflow checks, timeouts and
+# the RSS limit apply either way. The default is address (ASan, cargo fuzz on nightly), as --doc
+# runs use. For each target the seed corpus is
 # built in fuzz/corpus/<target>/ (kept between runs, git-ignored) from the committed synthetic
 # seeds in fuzz/seeds/<target>/ and, when ../shared/data is present, from the headers of the real
 # volumes (never copied into the repository). Any crash, panic, leak, timeout (10 s an input) or
@@ -30,22 +34,44 @@ done
 all=(nrrd nifti metaimage vtk_legacy vtkjs npy npz raw gzip detect vxcv params_query params_json dicom)
 [ ${#targets[@]} -gt 0 ] || targets=("${all[@]}")
 
-# The nightly toolchain (cargo fuzz needs -Z flags) and cargo-fuzz itself.
-if ! rustup toolchain list | grep -q '^nightly'; then
-  RUSTUP_AUTO_INSTALL=1 rustup toolchain install nightly --profile minimal
-fi
-if ! command -v cargo-fuzz > /dev/null; then
-  cargo install cargo-fuzz --locked
-fi
-
 sanitizer=${FUZZ_SANITIZER:-address}
+host=$(rustc -vV | sed -n 's/^host: //p')
+fuzz_target_dir=fuzz/target
 case "$sanitizer" in
-  address) sanitizer_note="libFuzzer with AddressSanitizer" ;;
-  none) sanitizer_note="libFuzzer without a sanitizer (FUZZ_SANITIZER=none)" ;;
+  address)
+    sanitizer_note="libFuzzer with AddressSanitizer"
+    # The nightly toolchain (AddressSanitizer needs -Z flags) and cargo-fuzz itself.
+    if ! rustup toolchain list | grep -q '^nightly'; then
+      RUSTUP_AUTO_INSTALL=1 rustup toolchain install nightly --profile minimal
+    fi
+    if ! command -v cargo-fuzz > /dev/null; then
+      cargo install cargo-fuzz --locked
+    fi
+    toolchain_note="$(cargo +nightly --version)"
+    echo "building the fuzz targets (nightly, sanitizer: address, debug assertions)"
+    cargo +nightly fuzz build -s address > fuzz/build.log 2>&1 || { tail -40 fuzz/build.log; exit 1; }
+    fuzz_bin() { echo "$fuzz_target_dir/$host/release/$1"; }
+    ;;
+  none)
+    sanitizer_note="libFuzzer without a sanitizer (FUZZ_SANITIZER=none)"
+    toolchain_note="$(cargo --version)"
+    quick_dir=""
+    if [ "${FUZZ_QUICK:-0}" = 1 ]; then quick_dir="-quick"; fi
+    echo "building the fuzz targets (stable, coverage instrumentation, no sanitizer, debug assertions)"
+    # The flags cargo fuzz sets for `-s none`; --target keeps them off build scripts and proc macros.
+    # FUZZ_QUICK=1 (the test suite's seconds-long runs) builds at opt-level 1 without debug info:
+    # a much shorter build of the same instrumented targets.
+    if [ "${FUZZ_QUICK:-0}" = 1 ]; then export CARGO_PROFILE_RELEASE_OPT_LEVEL=1 CARGO_PROFILE_RELEASE_DEBUG=0; fi
+    RUSTFLAGS="--cfg fuzzing -Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4 \
+-Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cllvm-args=-sanitizer-coverage-pc-table \
+-Cllvm-args=-sanitizer-coverage-trace-compares -Cdebug-assertions -Coverflow-checks" \
+      cargo build --manifest-path fuzz/Cargo.toml --release --target "$host" --target-dir "$fuzz_target_dir/stable$quick_dir" \
+      --bins > fuzz/build.log 2>&1 || { tail -40 fuzz/build.log; exit 1; }
+    fuzz_bin() { echo "$fuzz_target_dir/stable$quick_dir/$host/release/$1"; }
+    if [ "${FUZZ_QUICK:-0}" = 1 ]; then sanitizer_note="$sanitizer_note, built at opt-level 1 (FUZZ_QUICK=1)"; fi
+    ;;
   *) echo "FUZZ_SANITIZER must be address or none, not $sanitizer" >&2; exit 2 ;;
 esac
-echo "building the fuzz targets (nightly, sanitizer: $sanitizer, debug assertions)"
-cargo +nightly fuzz build -s "$sanitizer" > fuzz/build.log 2>&1 || { tail -40 fuzz/build.log; exit 1; }
 
 # Seeds: committed synthetic files, then the first 64 KiB of real files where they exist.
 data=../shared/data
@@ -83,7 +109,8 @@ for t in "${targets[@]}"; do
   log="fuzz/run-$t.log"
   echo "== fuzz $t for ${secs} s"
   status=0
-  cargo +nightly fuzz run -s "$sanitizer" "$t" "fuzz/corpus/$t" -- \
+  mkdir -p "fuzz/artifacts/$t"
+  "$(fuzz_bin "$t")" "fuzz/corpus/$t" -artifact_prefix="fuzz/artifacts/$t/" \
     -max_total_time="$secs" -max_len=65536 -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
     -print_final_stats=1 > "$log" 2>&1 || status=$?
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
@@ -108,7 +135,7 @@ done
   echo
   echo "Generated by \`scripts/fuzz.sh $secs --doc\` on $(date -u +%Y-%m-%d) at commit"
   echo "\`$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- formats fuzz server/src web/src || echo '+changes')\`,"
-  echo "$(cargo +nightly --version), load average $(cut -d' ' -f1-3 /proc/loadavg) (2 cores shared)."
+  echo "$toolchain_note, load average $(cut -d' ' -f1-3 /proc/loadavg) (2 cores shared)."
   echo "Each target ran ${secs} s under cargo fuzz ($sanitizer_note, debug assertions"
   echo "and overflow checks on; inputs up to 64 KiB, 10 s and 2 GB each), from $seeds_note."
   echo "\`cov\` is libFuzzer's count of covered edges (all instrumented code the target reaches,"

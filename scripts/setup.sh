@@ -1,41 +1,72 @@
 #!/usr/bin/env bash
 # Installs everything the build and the tests need on a fresh machine of this kind (Debian,
 # rustup, Node 20). Idempotent: each step is skipped when already done.
+#
+#   scripts/setup.sh [PART...]    PART: rust, system, npm (default: all three)
+#
+# rust: the wasm32 target and the pinned wasm-bindgen-cli; system: Chromium, ChromeDriver and
+# nginx from apt (one install; VOXCAST_SKIP_BROWSER=1 leaves the browser out); npm: the
+# end-to-end tests' packages. The parts are independent, so the test suite runs `system` and
+# `npm` (network and disk) beside the compilation of `rust` and the native tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 WASM_BINDGEN_VERSION=$(sed -n 's/^wasm-bindgen = "=\(.*\)"/\1/p' Cargo.toml)
 SUDO=""
 if [ "$(id -u)" != 0 ] && command -v sudo >/dev/null; then SUDO=sudo; fi
+# Another apt client (or a second part of this script) may hold the lock for a while.
+APT=(apt-get -o DPkg::Lock::Timeout=600 -qq)
 
 step() { printf '\n== %s\n' "$*"; }
 
-step "rust target wasm32-unknown-unknown"
-rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
+setup_rust() {
+  step "rust target wasm32-unknown-unknown"
+  rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
 
-step "wasm-bindgen-cli $WASM_BINDGEN_VERSION"
-if ! wasm-bindgen --version 2>/dev/null | grep -q " $WASM_BINDGEN_VERSION\$"; then
-  # No --locked: one locked dependency is not served by this machine's registry.
-  cargo install wasm-bindgen-cli --version "=$WASM_BINDGEN_VERSION"
-fi
-
-if [ "${VOXCAST_SKIP_BROWSER:-0}" != 1 ]; then
-  step "chromium and chromedriver"
-  if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
-    $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium chromium-driver >/dev/null
+  step "wasm-bindgen-cli $WASM_BINDGEN_VERSION"
+  if ! wasm-bindgen --version 2>/dev/null | grep -q " $WASM_BINDGEN_VERSION\$"; then
+    # No --locked: one locked dependency is not served by this machine's registry. --debug: a
+    # cold install then takes about half the compile time of a release build, and the tools
+    # spend most of their time in Node or Chromium running the tests, not in their own code.
+    cargo install wasm-bindgen-cli --debug --version "=$WASM_BINDGEN_VERSION"
   fi
-  if [ -f tests/e2e/package.json ]; then
+}
+
+setup_system() {
+  local want=()
+  if [ "${VOXCAST_SKIP_BROWSER:-0}" != 1 ]; then
+    command -v chromium >/dev/null || want+=(chromium)
+    command -v chromedriver >/dev/null || want+=(chromium-driver)
+  fi
+  local nginx_new=0
+  if ! command -v nginx >/dev/null && [ ! -x /usr/sbin/nginx ]; then want+=(nginx); nginx_new=1; fi
+  step "apt packages: ${want[*]:-none missing} (nginx is the cluster test's load balancer, run as the user)"
+  if [ ${#want[@]} -gt 0 ]; then
+    $SUDO "${APT[@]}" update
+    DEBIAN_FRONTEND=noninteractive $SUDO "${APT[@]}" install -y "${want[@]}" >/dev/null
+  fi
+  if [ "$nginx_new" = 1 ]; then
+    # The package starts a system service on port 80; the cluster runs its own nginx instead.
+    if command -v systemctl >/dev/null; then $SUDO systemctl disable --now nginx >/dev/null 2>&1 || true; fi
+    $SUDO nginx -s stop >/dev/null 2>&1 || true
+  fi
+}
+
+setup_npm() {
+  if [ "${VOXCAST_SKIP_BROWSER:-0}" != 1 ] && [ -f tests/e2e/package.json ]; then
     step "npm packages for the end-to-end tests"
-    (cd tests/e2e && { [ -d node_modules ] || npm install --no-audit --no-fund --loglevel=error; })
+    (cd tests/e2e && { [ -d node_modules ] || npm ci --no-audit --no-fund --loglevel=error; })
   fi
-fi
-step "nginx (the cluster test's load balancer, Debian's package; run as the user, no service)"
-if ! command -v nginx >/dev/null && [ ! -x /usr/sbin/nginx ]; then
-  $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq nginx >/dev/null
-  # The package starts a system service on port 80; the cluster runs its own nginx instead.
-  if command -v systemctl >/dev/null; then $SUDO systemctl disable --now nginx >/dev/null 2>&1 || true; fi
-  $SUDO nginx -s stop >/dev/null 2>&1 || true
-fi
-echo "setup done"
+}
+
+parts=("$@")
+[ ${#parts[@]} -gt 0 ] || parts=(rust system npm)
+for part in "${parts[@]}"; do
+  case "$part" in
+    rust) setup_rust ;;
+    system) setup_system ;;
+    npm) setup_npm ;;
+    *) echo "setup.sh: unknown part '$part' (rust, system or npm)" >&2; exit 2 ;;
+  esac
+done
+echo "setup done: ${parts[*]}"

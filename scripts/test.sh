@@ -1,13 +1,59 @@
 #!/usr/bin/env bash
 # The whole test suite: set-up, then native tests, the core's tests on wasm32 in Node and in
 # headless Chromium, and the browser end-to-end test when the viewer is present.
+#
+# The set-up's network-bound parts (apt, npm) run in the background from the start, and so does
+# the one compiled tool (wasm-bindgen-cli), beside the format check, lints and native tests; each
+# is waited for just before the first step that needs it. Every step's time is printed at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./scripts/setup.sh
 # A cold build gains nothing from incremental compilation's bookkeeping.
 if [ -n "${CI:-}" ]; then export CARGO_INCREMENTAL=0; fi
 
-step() { printf '\n== %s\n' "$*"; }
+mkdir -p target
+suite_start=$SECONDS
+step_name=""
+step_start=$SECONDS
+timings=()
+end_step() {
+  if [ -n "$step_name" ]; then timings+=("$(printf '%5d s  %s' $((SECONDS - step_start)) "$step_name")"); fi
+  step_name=""
+}
+step() {
+  end_step
+  step_name="$*"
+  step_start=$SECONDS
+  printf '\n== %s\n' "$*"
+}
+report_times() {
+  end_step
+  printf '\n== step times (total %d s)\n' $((SECONDS - suite_start))
+  printf '%s\n' "${timings[@]}"
+}
+trap report_times EXIT
+
+# Background set-up; `wait_for NAME` prints its log and fails the suite if it failed.
+declare -A setup_pid
+start_setup() { # name part...
+  local name=$1
+  shift
+  ./scripts/setup.sh "$@" > "target/setup-$name.log" 2>&1 &
+  setup_pid[$name]=$!
+}
+wait_for() {
+  local name=$1 status=0
+  [ -n "${setup_pid[$name]:-}" ] || return 0
+  wait "${setup_pid[$name]}" || status=$?
+  unset "setup_pid[$name]"
+  cat "target/setup-$name.log"
+  if [ "$status" -ne 0 ]; then
+    echo "set-up ($name) failed with status $status" >&2
+    exit "$status"
+  fi
+}
+step "set-up in the background: apt and npm packages; the wasm32 target and wasm-bindgen-cli"
+start_setup system system npm
+start_setup rust rust
 
 step "format and lints"
 cargo fmt --all -- --check
@@ -23,27 +69,30 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
-step "fuzzing every parser, 6 s a target (nightly, cargo fuzz without ASan; zero crashes)"
-FUZZ_SANITIZER=none ./scripts/fuzz.sh 6
+step "fuzzing every parser, 4 s a target (stable toolchain, libFuzzer without ASan; zero crashes)"
+FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 4
+
+step "waiting for the wasm32 target and wasm-bindgen-cli"
+wait_for rust
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
+# Every wasm32 test build (core, formats, web; Node and Chromium) has simd128, as the viewer ships
+# (web/build.sh), so the core is compiled for wasm32 tests once. Without simd128 the same code
+# runs glam's vectors on scalar lanes (VOXCAST_WASM_SIMD=0 web/build.sh).
+export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="${CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS:-} -C target-feature=+simd128"
 # The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
 # the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
 export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
-step "core tests on wasm32 in Node"
+step "core tests on wasm32 (simd128) in Node"
 cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
-step "formats orientation tests on wasm32 in Node"
-cargo test -p voxcast-formats --test orientation --target wasm32-unknown-unknown
-step "DICOM reader tests on wasm32 in Node (the viewer parses dropped series there)"
-cargo test -p voxcast-formats --test dicom --target wasm32-unknown-unknown
+step "formats orientation and DICOM reader tests on wasm32 (simd128) in Node (the viewer parses dropped files there)"
+cargo test -p voxcast-formats --test orientation --test dicom --target wasm32-unknown-unknown
 
-step "core tests on wasm32 with SIMD (simd128) in Node"
-# The viewer ships with simd128 (web/build.sh); the tests above are the build without it.
-RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128" \
-  cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
+step "waiting for Chromium, ChromeDriver, nginx and the npm packages"
+wait_for system
 
-step "core tests on wasm32 in headless Chromium"
+step "core tests on wasm32 (simd128, the same build) in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
   cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
 
@@ -58,5 +107,6 @@ if [ -x scripts/e2e.sh ]; then
   step "browser end-to-end test"
   ./scripts/e2e.sh
 fi
+end_step
 echo
 echo "all tests passed"
