@@ -137,7 +137,18 @@ async function slowFrameCancelledByADrag() {
   }, null, { timeout: FRAME_MS });
   const { cancelled, held } = await page.evaluate(() => ({ cancelled: window.voxcast.renderer.cancelledBands, held: window.voxcast.renderer.heldBands }));
   const { start } = await drag(page, 6, 40);
-  await page.waitForFunction((n) => window.voxcast.history.some((f) => f.id > n && f.quality === 'coarse'), startId, { timeout: FRAME_MS });
+  await page.waitForFunction((n) => window.voxcast.history.some((f) => f.id > n && f.quality === 'coarse'), startId, { timeout: FRAME_MS })
+    .catch(async (err) => {
+      const state = await page.evaluate(() => {
+        const r = window.voxcast.renderer;
+        return {
+          frame: r.frame && { id: r.frame.id, quality: r.frame.meta.quality, outstanding: r.frame.outstanding, queued: r.frame.queue.length },
+          shared: r.wanted && [...r.wanted], busy: r.workers.map((s) => s.busy), cancelled: r.cancelledBands, dropped: r.droppedBands,
+          recent: window.voxcast.history.slice(-4).map((f) => `${f.id} ${f.quality}`), errors: window.voxcast.errors,
+        };
+      });
+      throw new Error(`${err.message}\nno coarse frame after the drag; renderer: ${JSON.stringify(state)}`);
+    });
   const after = await historyAfter(startId);
   const firstCoarse = after.find((f) => f.quality === 'coarse');
   const state = await page.evaluate(() => ({
