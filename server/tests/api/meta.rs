@@ -56,6 +56,20 @@ async fn openapi_documents_every_route_and_parameter() {
     assert_eq!(r.status, StatusCode::OK);
     let doc = r.json();
     assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
+    // Every method each route serves, with the statuses it answers.
+    for (path, method, statuses) in [
+        ("/api/volumes/{id}", "get", &["200", "404"][..]),
+        ("/api/volumes/{id}", "delete", &["204", "401", "403", "404", "507"][..]),
+        ("/api/volumes/{id}/data", "get", &["200", "404"][..]),
+        ("/api/volumes", "get", &["200"][..]),
+        ("/api/volumes", "post", &["200", "201", "400", "413", "507"][..]),
+    ] {
+        let op = &doc["paths"][path][method];
+        assert!(op.is_object(), "{method} {path} is not documented");
+        for status in statuses {
+            assert!(op["responses"][*status].is_object(), "{method} {path} does not document {status}");
+        }
+    }
     for path in [
         "/api/volumes",
         "/api/volumes/{id}",
