@@ -294,6 +294,16 @@ impl SceneFeatures {
     }
 }
 
+/// Fraction of `volume`'s macrocells (their value range with a one-voxel apron) where `tf` has
+/// visible opacity: the `occupied` of [`SceneFeatures`] without the rest of the pass, for a
+/// caller that predicts a frame's cost ([`Model::cost`]) before rendering it.
+#[must_use]
+pub fn occupancy(volume: &Volume, tf: &TransferFunction) -> f32 {
+    let (lo, hi) = volume.value_range();
+    let width = if hi > lo { hi - lo } else { 1.0 };
+    occupied_fraction(volume, tf, lo, width)
+}
+
 /// Fraction of macrocells whose value range (with its one-voxel apron) meets visible opacity.
 fn occupied_fraction(volume: &Volume, tf: &TransferFunction, lo: f32, width: f32) -> f32 {
     let cells = &volume.macrocells().range_apron;

@@ -5,13 +5,14 @@
 //! [`FormatError::DecompressedTooLarge`], so a decompression bomb costs at most that much memory.
 //! The initial buffer is also capped at 1032 times the compressed size (DEFLATE's maximum
 //! ratio), so a lying header over a tiny stream cannot make us reserve gigabytes up front.
+//! Every byte a stream produces is also counted against the parse's [`Inflation`] budget.
 
 use std::io::Read;
 
 use flate2::read::{MultiGzDecoder, ZlibDecoder};
 
 use crate::error::widen;
-use crate::{Format, FormatError};
+use crate::{Format, FormatError, Inflation};
 
 /// Extra decompressed bytes tolerated after the data a header implies (padding some writers add).
 pub const SLACK: usize = 4096;
@@ -32,28 +33,37 @@ pub(crate) struct Inflate<R: Read> {
     codec: &'static str,
     compressed_len: usize,
     produced: usize,
+    budget: Inflation,
 }
 
 /// A gzip stream over `bytes` (concatenated gzip members are read as one stream).
-pub(crate) fn gzip(format: Format, bytes: &[u8]) -> Inflate<MultiGzDecoder<&[u8]>> {
-    Inflate { inner: MultiGzDecoder::new(bytes), format, codec: "gzip", compressed_len: bytes.len(), produced: 0 }
+pub(crate) fn gzip<'b>(format: Format, bytes: &'b [u8], budget: &Inflation) -> Inflate<MultiGzDecoder<&'b [u8]>> {
+    wrap(format, "gzip", bytes.len(), MultiGzDecoder::new(bytes), budget)
 }
 
 /// A zlib stream over `bytes`.
-pub(crate) fn zlib(format: Format, bytes: &[u8]) -> Inflate<ZlibDecoder<&[u8]>> {
-    Inflate { inner: ZlibDecoder::new(bytes), format, codec: "zlib", compressed_len: bytes.len(), produced: 0 }
+pub(crate) fn zlib<'b>(format: Format, bytes: &'b [u8], budget: &Inflation) -> Inflate<ZlibDecoder<&'b [u8]>> {
+    wrap(format, "zlib", bytes.len(), ZlibDecoder::new(bytes), budget)
 }
 
 /// Wraps any decompressing reader (e.g. a zip entry) with the same checks.
-pub(crate) fn wrap<R: Read>(format: Format, codec: &'static str, compressed_len: usize, inner: R) -> Inflate<R> {
-    Inflate { inner, format, codec, compressed_len, produced: 0 }
+pub(crate) fn wrap<R: Read>(
+    format: Format,
+    codec: &'static str,
+    compressed_len: usize,
+    inner: R,
+    budget: &Inflation,
+) -> Inflate<R> {
+    Inflate { inner, format, codec, compressed_len, produced: 0, budget: budget.clone() }
 }
 
 impl<R: Read> Inflate<R> {
     /// Reads exactly `n` decompressed bytes; fewer is [`FormatError::Truncated`] naming `what`.
     pub(crate) fn read_exact_vec(&mut self, n: usize, what: &str) -> Result<Vec<u8>, FormatError> {
+        self.budget.check(self.format, self.codec, what, widen(n))?;
         let mut out = Vec::with_capacity(n.min(self.compressed_len.saturating_mul(MAX_RATIO).max(64)));
         let got = (&mut self.inner).take(widen(n)).read_to_end(&mut out).map_err(|e| self.error(&e))?;
+        self.budget.charge(self.format, self.codec, what, widen(got))?;
         self.produced = self.produced.saturating_add(got);
         if got < n {
             return Err(FormatError::truncated(
@@ -68,8 +78,10 @@ impl<R: Read> Inflate<R> {
 
     /// Skips `n` decompressed bytes.
     pub(crate) fn skip(&mut self, n: usize, what: &str) -> Result<(), FormatError> {
+        self.budget.check(self.format, self.codec, what, widen(n))?;
         let got =
             std::io::copy(&mut (&mut self.inner).take(widen(n)), &mut std::io::sink()).map_err(|e| self.error(&e))?;
+        self.budget.charge(self.format, self.codec, what, got)?;
         let got = usize::try_from(got).unwrap_or(usize::MAX);
         self.produced = self.produced.saturating_add(got);
         if got < n {
@@ -93,6 +105,7 @@ impl<R: Read> Inflate<R> {
         if rest > widen(SLACK) {
             return Err(FormatError::DecompressedTooLarge { format: self.format, codec: self.codec, limit });
         }
+        self.budget.charge(self.format, self.codec, "trailing bytes", rest)?;
         Ok(usize::try_from(rest).unwrap_or(SLACK))
     }
 
@@ -110,8 +123,9 @@ pub(crate) fn gunzip_exact(
     n: usize,
     what: &str,
     notes: &mut Vec<String>,
+    budget: &Inflation,
 ) -> Result<Vec<u8>, FormatError> {
-    let mut z = gzip(format, bytes);
+    let mut z = gzip(format, bytes, budget);
     z.skip(skip, what)?;
     let out = z.read_exact_vec(n, what)?;
     trailing_note(z.finish()?, what, notes);
@@ -125,8 +139,9 @@ pub(crate) fn unzlib_exact(
     n: usize,
     what: &str,
     notes: &mut Vec<String>,
+    budget: &Inflation,
 ) -> Result<Vec<u8>, FormatError> {
-    let mut z = zlib(format, bytes);
+    let mut z = zlib(format, bytes, budget);
     let out = z.read_exact_vec(n, what)?;
     trailing_note(z.finish()?, what, notes);
     Ok(out)

@@ -82,7 +82,9 @@ fn by_magic(base: &str, bytes: &[u8]) -> Option<Format> {
 
 /// Inflates just the 348-byte header and looks for the NIfTI-1 magic.
 fn gzip_is_nifti(bytes: &[u8]) -> bool {
-    compress::gzip(Format::Nifti, bytes)
+    // A peek of 348 bytes, on a budget of its own: detection takes no limits.
+    let peek = crate::Inflation::new(348, "nothing: detection inflates only a NIfTI header");
+    compress::gzip(Format::Nifti, bytes, &peek)
         .read_exact_vec(348, "header")
         .is_ok_and(|h| matches!(h.get(344..348), Some(b"n+1\0" | b"ni1\0")))
 }

@@ -96,6 +96,22 @@ pub enum FormatError {
     #[error("{format}: {codec} data inflates past the {limit} bytes the header implies")]
     DecompressedTooLarge { format: Format, codec: &'static str, limit: u64 },
 
+    /// Inflating would take the parse past its inflation budget ([`crate::Inflation`]): the
+    /// bytes every decompressing path of one parse produced together. `raise` says how.
+    #[error(
+        "{format}: inflating {what} ({codec}) needs {needed} more bytes, past this request's inflation budget of \
+         {limit} bytes ({used} already inflated); raise it with {raise}"
+    )]
+    InflationBudget {
+        format: Format,
+        codec: &'static str,
+        what: String,
+        needed: u64,
+        used: u64,
+        limit: u64,
+        raise: String,
+    },
+
     /// The header declares more than the parse may hold: more voxels than
     /// [`crate::Limits::max_voxels`], more bytes than [`crate::Limits::max_bytes`] (the volume
     /// budget), or a product that overflows. Checked before anything is allocated or inflated.
@@ -197,6 +213,7 @@ impl FormatError {
             | Self::Inconsistent { format, .. }
             | Self::Decompress { format, .. }
             | Self::DecompressedTooLarge { format, .. }
+            | Self::InflationBudget { format, .. }
             | Self::TooLarge { format, .. }
             | Self::NonFinite { format, .. }
             | Self::UnsafePath { format, .. }

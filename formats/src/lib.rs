@@ -19,8 +19,10 @@
 //! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
 //! states is checked (overflow, [`MAX_VOXELS`], the byte budget of [`Limits`], data length) before
 //! anything is allocated or inflated, and decompression is bounded by what the header implies
-//! (see [`compress`]). [`detect_and_parse_with`] and [`parse_raw_with`] take the caller's
-//! [`Limits`] (a server's volume budget); the other functions use [`Limits::default`].
+//! (see [`compress`]); everything inflated in one parse, over all its files and streams, counts
+//! against one [`Inflation`] budget. [`detect_and_parse_with`] and [`parse_raw_with`] take the
+//! caller's [`Limits`] (a server's volume and inflation budgets); the other functions use
+//! [`Limits::default`].
 //!
 //! The library code denies `unwrap`, `expect`, `panic!`, indexing and slicing that may panic,
 //! string slicing, and integer arithmetic that may overflow (clippy's `unwrap_used`,
@@ -64,6 +66,7 @@ mod detect;
 mod dicom;
 mod error;
 mod geometry;
+mod inflation;
 mod limits;
 mod lines;
 mod metaimage;
@@ -83,6 +86,7 @@ pub use dicom::{
 };
 pub use error::{BoxError, Format, FormatError};
 pub use geometry::{MAX_SPACING, MIN_SPACING};
+pub use inflation::Inflation;
 pub use limits::{DEFAULT_MAX_BYTES, Limits};
 pub use metaimage::parse_metaimage;
 pub use nifti::parse_nifti;

@@ -3,7 +3,7 @@
 
 use crate::convert::ScalarType;
 use crate::error::widen;
-use crate::{Format, FormatError, MAX_VOXELS};
+use crate::{Format, FormatError, Inflation, MAX_VOXELS};
 
 /// The default byte budget of [`Limits`]: 4 GiB on 64-bit targets, 1 GiB on 32-bit ones (wasm32,
 /// whose whole address space is 4 GiB).
@@ -19,18 +19,26 @@ pub const DEFAULT_MAX_BYTES: u64 = if cfg!(target_pointer_width = "32") { 1 << 3
 /// either byte figure exceeds `max_bytes`, before any buffer of that size exists and before
 /// decompression starts. A server passes its volume budget here (what is left of
 /// `--max-volume-mb`, or a smaller per-upload cap on inflated size).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+///
+/// Besides, every byte any decompressing path produces is counted against `inflation`, one
+/// budget for the whole parse ([`Inflation`]); clones of a `Limits` share that count.
+#[derive(Clone, Debug)]
 pub struct Limits {
     /// Most voxels in the volume; at most [`MAX_VOXELS`] whatever is set.
     pub max_voxels: u64,
     /// Most bytes of voxel data: the stored (inflated) bytes and the decoded volume, each.
     pub max_bytes: u64,
+    /// What all the decompression of this parse may produce together.
+    pub inflation: Inflation,
 }
 
+/// How the default inflation budget is raised, for its error message.
+const DEFAULT_RAISE: &str = "a larger `Limits::inflation` (twice `max_bytes` by default)";
+
 impl Default for Limits {
-    /// [`MAX_VOXELS`] voxels and [`DEFAULT_MAX_BYTES`] bytes.
+    /// [`MAX_VOXELS`] voxels, [`DEFAULT_MAX_BYTES`] bytes, an inflation budget of twice that.
     fn default() -> Self {
-        Self { max_voxels: widen(MAX_VOXELS), max_bytes: DEFAULT_MAX_BYTES }
+        Self::with_max_bytes(DEFAULT_MAX_BYTES)
     }
 }
 
@@ -44,10 +52,21 @@ pub(crate) struct Declared {
 }
 
 impl Limits {
-    /// Limits with the default voxel limit and `max_bytes` as the byte budget.
+    /// Limits with the default voxel limit, `max_bytes` as the byte budget and twice that as
+    /// the inflation budget (pixels plus headers, with room for a second series in a set).
     #[must_use]
     pub fn with_max_bytes(max_bytes: u64) -> Self {
-        Self { max_bytes, ..Self::default() }
+        Self {
+            max_voxels: widen(MAX_VOXELS),
+            max_bytes,
+            inflation: Inflation::new(max_bytes.saturating_mul(2), DEFAULT_RAISE),
+        }
+    }
+
+    /// The same limits with `inflation` as the inflation budget.
+    #[must_use]
+    pub fn with_inflation(self, inflation: Inflation) -> Self {
+        Self { inflation, ..self }
     }
 
     fn voxel_limit(&self) -> u64 {

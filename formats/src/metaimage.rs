@@ -182,9 +182,9 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
             None => stream,
         };
         owned = if is_gzip(stream) {
-            compress::gunzip_exact(F, stream, 0, total, &what, &mut notes)?
+            compress::gunzip_exact(F, stream, 0, total, &what, &mut notes, &limits.inflation)?
         } else {
-            compress::unzlib_exact(F, stream, total, &what, &mut notes)?
+            compress::unzlib_exact(F, stream, total, &what, &mut notes, &limits.inflation)?
         };
         (&owned, endian)
     } else {

@@ -61,7 +61,7 @@ pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
 pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError> {
     let mut notes = Vec::new();
     if is_gzip(bytes) {
-        let mut z = compress::gzip(F, bytes);
+        let mut z = compress::gzip(F, bytes, &limits.inflation);
         let head = z.read_exact_vec(HEADER, "header")?;
         let h = header(&head)?;
         let layout = layout(&h, limits, &mut notes)?;

@@ -97,7 +97,7 @@ pub(crate) fn parse_archive(bytes: &[u8], limits: &Limits) -> Result<Loaded, For
     let entry = archive.by_index(index).map_err(zip_err)?;
     // The entry's stated compressed size is the archive's word: never more than the archive.
     let compressed = usize::try_from(entry.compressed_size()).unwrap_or(usize::MAX).min(bytes.len());
-    let mut z: Inflate<_> = compress::wrap(f, "zip", compressed, entry);
+    let mut z: Inflate<_> = compress::wrap(f, "zip", compressed, entry, &limits.inflation);
     let mut pre = z.read_exact_vec(10, "npy preamble")?;
     if pre.get(6).is_some_and(|&major| major >= 2) {
         pre.extend(z.read_exact_vec(2, "npy preamble")?);

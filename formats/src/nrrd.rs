@@ -2,6 +2,7 @@
 
 use std::borrow::Cow;
 
+use crate::Inflation;
 use crate::compress::{self, trailing_note};
 use crate::convert::{self, Endian, ScalarType};
 use crate::error::widen;
@@ -195,18 +196,23 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
     let single; // a lone data file, kept here so its bytes can be borrowed
     let data: Cow<'_, [u8]> = match &sources {
         Sources::Attached(start) => {
-            layout.extract(bytes.get(*start..).unwrap_or_default(), "attached data", &mut notes)?
+            layout.extract(bytes.get(*start..).unwrap_or_default(), "attached data", &mut notes, &limits.inflation)?
         }
         Sources::Files(names) if names.len() == 1 => {
             let name = names.first().map_or("", String::as_str);
             single = fetch(&mut resolve, F, name)?;
-            layout.extract(&single, &format!("data file `{name}`"), &mut notes)?
+            layout.extract(&single, &format!("data file `{name}`"), &mut notes, &limits.inflation)?
         }
         Sources::Files(names) => {
             let mut all = Vec::new();
             for name in names {
                 let file = fetch(&mut resolve, F, name)?;
-                all.extend_from_slice(&layout.extract(&file, &format!("data file `{name}`"), &mut notes)?);
+                all.extend_from_slice(&layout.extract(
+                    &file,
+                    &format!("data file `{name}`"),
+                    &mut notes,
+                    &limits.inflation,
+                )?);
             }
             Cow::Owned(all)
         }
@@ -643,13 +649,19 @@ struct DataLayout {
 impl DataLayout {
     /// One source's share of the data, in the file's byte order (ascii is re-encoded
     /// little-endian); raw data is borrowed, not copied.
-    fn extract<'d>(&self, raw: &'d [u8], what: &str, notes: &mut Vec<String>) -> Result<Cow<'d, [u8]>, FormatError> {
+    fn extract<'d>(
+        &self,
+        raw: &'d [u8],
+        what: &str,
+        notes: &mut Vec<String>,
+        budget: &Inflation,
+    ) -> Result<Cow<'d, [u8]>, FormatError> {
         let raw = skip_lines(raw, self.line_skip, what)?;
         let skip = self.byte_skip.unwrap_or(0);
         let text = || raw.get(skip..).unwrap_or_default();
         Ok(match self.encoding {
             Encoding::Raw => Cow::Borrowed(raw_slice(raw, self.byte_skip, self.share, what, notes)?),
-            Encoding::Gzip => Cow::Owned(compress::gunzip_exact(F, raw, skip, self.share, what, notes)?),
+            Encoding::Gzip => Cow::Owned(compress::gunzip_exact(F, raw, skip, self.share, what, notes, budget)?),
             Encoding::Ascii => Cow::Owned(convert::parse_ascii(F, text(), self.ty, self.share_count, notes)?),
             Encoding::Hex => Cow::Owned(hex(text(), self.share, what)?),
         })

@@ -98,7 +98,7 @@ pub fn parse_raw_with(bytes: &[u8], spec: &RawSpec, limits: &Limits) -> Result<L
                 limits.max_bytes
             )));
         }
-        let mut z = compress::gzip(F, bytes);
+        let mut z = compress::gzip(F, bytes, &limits.inflation);
         z.skip(header, "header bytes")?;
         owned = z.read_exact_vec(n, "raw voxels")?;
         let extra = z.finish()?;

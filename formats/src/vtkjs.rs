@@ -191,7 +191,7 @@ pub(crate) fn parse(index_json: &[u8], mut resolve: impl Resolve, limits: &Limit
     let gzipped = named_gz || (is_gzip(&file) && file.len() != total);
     let owned;
     let data: &[u8] = if gzipped {
-        owned = compress::gunzip_exact(F, &file, 0, total, &what, &mut notes)?;
+        owned = compress::gunzip_exact(F, &file, 0, total, &what, &mut notes, &limits.inflation)?;
         &owned
     } else {
         match file.len().cmp(&total) {

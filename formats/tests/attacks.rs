@@ -285,3 +285,20 @@ fn bytes_inflated_to_be_skipped_count_against_the_budget() {
     assert_err!(parse_raw_with(&gzip(&[0; 64]), &spec, &small), FormatError::BadField { .. }, "header_bytes");
     assert!(t.elapsed() < Duration::from_secs(1), "took {:?}", t.elapsed());
 }
+
+/// A gzip stream is counted against the parse's inflation budget as it inflates, whatever its
+/// header declares: past the budget it stops with an error naming the budget and how to raise it.
+#[test]
+fn gzip_inflation_counts_against_the_inflation_budget() {
+    let voxels = vec![7u8; 64 * 64 * 16];
+    let spec = voxcast_formats::RawSpec::new([64, 64, 16], voxcast_formats::ScalarType::U8);
+    let gz = gzip(&voxels);
+    let tight = voxcast_formats::Limits::default().with_inflation(voxcast_formats::Inflation::new(60_000, "--flag"));
+    let e = voxcast_formats::parse_raw_with(&gz, &spec, &tight).unwrap_err();
+    assert!(matches!(e, FormatError::InflationBudget { codec: "gzip", limit: 60_000, .. }), "{e}");
+    assert!(e.to_string().contains("raise it with --flag"), "{e}");
+    assert_eq!(tight.inflation.used(), 0, "refused before inflating: the header declares more than is left");
+    let roomy = voxcast_formats::Limits::default().with_inflation(voxcast_formats::Inflation::new(70_000, "--flag"));
+    voxcast_formats::parse_raw_with(&gz, &spec, &roomy).unwrap();
+    assert_eq!(roomy.inflation.used(), 65_536);
+}

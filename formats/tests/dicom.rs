@@ -579,7 +579,7 @@ fn a_zip_of_the_series_unpacks_within_twice_the_budget() {
     assert_eq!(unzipped, set, "directories are left out, files kept in order");
     let total: usize = set.iter().map(|(_, b)| b.len()).sum();
     let e = voxcast_formats::unzip_files(&archive, &Limits::with_max_bytes((total / 2 - 1) as u64)).unwrap_err();
-    assert!(matches!(e, FormatError::DecompressedTooLarge { format: Format::Dicom, .. }), "{e}");
+    assert!(matches!(e, FormatError::InflationBudget { format: Format::Dicom, codec: "zip", .. }), "{e}");
     voxcast_formats::unzip_files(&archive, &Limits::with_max_bytes(total.div_ceil(2) as u64)).unwrap();
 }
 
@@ -602,4 +602,46 @@ fn hostile_bytes_never_panic() {
             }
         }
     }
+}
+
+/// Found at 7560a40: a zip of deflated files, each within the volume limit, was held inflated
+/// all at once. Every inflating path now charges one budget for the whole parse.
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn deflated_rle_and_zip_inflation_share_one_budget_per_parse() {
+    use voxcast_formats::Inflation;
+    for syntax in [DEFLATED, RLE] {
+        let mut specs = ct_series();
+        specs.iter_mut().for_each(|s| s.syntax = syntax);
+        let set = files("s", &specs);
+        // Each file alone is far below the volume limit; together they pass the budget.
+        let limits = Limits::default().with_inflation(Inflation::new(70, "--max-inflate-mb"));
+        let e = parse_dicom_series_with(&set, None, &limits).unwrap_err();
+        assert!(matches!(e, FormatError::InflationBudget { format: Format::Dicom, .. }), "{syntax}: {e}");
+        let msg = e.to_string();
+        assert_names(&msg, &["inflation budget of 70 bytes", "raise it with --max-inflate-mb"]);
+        assert!(limits.inflation.used() <= 70, "{syntax}: the count stops at the limit");
+        // A budget that holds the series reads the same volume as without one.
+        let roomy = Limits::default().with_inflation(Inflation::new(1 << 20, "--max-inflate-mb"));
+        let a = parse_dicom_series_with(&set, None, &roomy).unwrap();
+        assert_eq!(a.volume, parse_dicom_series(&set, None).unwrap().volume, "{syntax}");
+        assert!(roomy.inflation.used() >= (N * usize::from(ROWS) * usize::from(COLS) * 2) as u64, "{syntax}: counted");
+    }
+    // The entries of a zip and the data sets inside them draw on the same budget.
+    use std::io::Write;
+    let mut specs = ct_series();
+    specs.iter_mut().for_each(|s| s.syntax = DEFLATED);
+    let set = files("z/IM", &specs);
+    let mut z = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    for (name, bytes) in &set {
+        z.start_file(name.as_str(), opts).unwrap();
+        z.write_all(bytes).unwrap();
+    }
+    let archive = z.finish().unwrap().into_inner();
+    let total: u64 = set.iter().map(|(_, b)| b.len() as u64).sum();
+    let limits = Limits::default().with_inflation(Inflation::new(total + 10, "--max-inflate-mb"));
+    let files = voxcast_formats::unzip_files(&archive, &limits).unwrap();
+    let e = parse_dicom_series_with(&files, None, &limits).unwrap_err();
+    assert!(matches!(e, FormatError::InflationBudget { codec: "deflate", .. }), "{e}");
 }

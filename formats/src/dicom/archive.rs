@@ -9,8 +9,9 @@ use crate::{Format, FormatError, Limits};
 pub const MAX_ZIP_ENTRIES: usize = 100_000;
 
 /// The files of a zip archive (folders and `__MACOSX/` resource forks left out), in archive
-/// order. The inflated total may reach twice the volume budget of `limits` (pixels plus
-/// headers, with room for a second series) and is stopped there: a bomb costs no more.
+/// order. Every inflated byte counts against the inflation budget of `limits` (twice its volume
+/// budget by default: pixels plus headers, with room for a second series), and inflation stops
+/// there: a bomb costs no more.
 pub fn unzip_files(bytes: &[u8], limits: &Limits) -> Result<Vec<(String, Vec<u8>)>, FormatError> {
     let f = Format::Dicom;
     let zip_err = |e: zip::result::ZipError| FormatError::Decompress { format: f, codec: "zip", detail: e.to_string() };
@@ -22,8 +23,7 @@ pub fn unzip_files(bytes: &[u8], limits: &Limits) -> Result<Vec<(String, Vec<u8>
             format!("{} entries (at most {MAX_ZIP_ENTRIES})", archive.len()),
         ));
     }
-    let budget = limits.max_bytes.saturating_mul(2);
-    let mut total: u64 = 0;
+    let budget = &limits.inflation;
     let mut out = Vec::new();
     for i in 0..archive.len() {
         let entry = archive.by_index(i).map_err(zip_err)?;
@@ -31,23 +31,17 @@ pub fn unzip_files(bytes: &[u8], limits: &Limits) -> Result<Vec<(String, Vec<u8>
         if entry.is_dir() || name.starts_with("__MACOSX/") {
             continue;
         }
-        let left = budget.saturating_sub(total);
+        let what = format!("zip entry `{name}`");
+        let left = budget.left();
         let mut data = Vec::new();
         let reserve = usize::try_from(entry.size().min(left).min(widen(bytes.len()).saturating_mul(1032))).unwrap_or(0);
-        data.try_reserve(reserve).map_err(|_| FormatError::DecompressedTooLarge {
-            format: f,
-            codec: "zip",
-            limit: budget,
-        })?;
+        data.try_reserve(reserve).map_err(|_| budget.exceeded(f, "zip", &what, entry.size()))?;
         entry.take(left.saturating_add(1)).read_to_end(&mut data).map_err(|e| FormatError::Decompress {
             format: f,
             codec: "zip",
             detail: format!("`{name}`: {e}"),
         })?;
-        total = total.saturating_add(widen(data.len()));
-        if total > budget {
-            return Err(FormatError::DecompressedTooLarge { format: f, codec: "zip", limit: budget });
-        }
+        budget.charge(f, "zip", &what, widen(data.len()))?;
         out.push((name, data));
     }
     Ok(out)

@@ -154,7 +154,10 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
     let body: Cow<'a, [u8]> = if syntax.compression == Compression::Deflate {
         let rest = bytes.get(pre.start..).unwrap_or_default();
         let mut out = Vec::new();
-        let cap = limits.max_bytes.saturating_add(1);
+        // At most one volume's bytes a file, and never past what the request may still inflate:
+        // a set of deflated files is held inflated together, so their sum is what is bounded.
+        let budget = &limits.inflation;
+        let cap = limits.max_bytes.min(budget.left()).saturating_add(1);
         flate2::read::DeflateDecoder::new(rest)
             .take(cap)
             .read_to_end(&mut out)
@@ -166,6 +169,7 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
                 limit: limits.max_bytes,
             });
         }
+        budget.charge(Format::Dicom, "deflate", &format!("the data set of `{file}`"), widen(out.len()))?;
         Cow::Owned(out)
     } else {
         Cow::Borrowed(bytes)

@@ -7,7 +7,7 @@ use super::element::PIXEL_DATA;
 use super::header::{Slice, err};
 use super::rle;
 use super::syntax::Compression;
-use crate::FormatError;
+use crate::{Format, FormatError, Inflation};
 
 /// How the samples of a slice are laid out; the same for every slice of a series.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,10 +50,18 @@ impl Layout {
     }
 }
 
-/// The frame of `slice` as little-endian samples, exactly `layout.frame_bytes()` long.
-pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s, [u8]>, FormatError> {
+/// The frame of `slice` as little-endian samples, exactly `layout.frame_bytes()` long. A frame
+/// decoded from RLE or JPEG is counted against `budget` before it is decoded.
+pub(crate) fn frame<'s>(
+    slice: &'s Slice<'_>,
+    layout: &Layout,
+    budget: &Inflation,
+) -> Result<Cow<'s, [u8]>, FormatError> {
     let want = layout.frame_bytes();
     let file = slice.file.as_str();
+    let decoded = |codec: &'static str| {
+        budget.charge(Format::Dicom, codec, &format!("the pixels of `{file}`"), crate::error::widen(want))
+    };
     let pixel_err = |m: String| err(file, Some(PIXEL_DATA), m);
     match (&slice.syntax.compression, &slice.dataset.fragments) {
         (Compression::None | Compression::Deflate, None) => {
@@ -91,6 +99,7 @@ pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s,
                 return Err(pixel_err(format!("{} fragments; an RLE frame is one fragment", fragments.len())));
             };
             let data = slice.body.get(one.clone()).unwrap_or_default();
+            decoded("RLE")?;
             rle::decode(data, layout.pixels(), layout.bytes_per_sample).map(Cow::Owned).map_err(pixel_err)
         }
         (Compression::Jpeg, Some(_)) if slice.syntax.lossy() && layout.bytes_per_sample != 1 => {
@@ -101,9 +110,11 @@ pub(crate) fn frame<'s>(slice: &'s Slice<'_>, layout: &Layout) -> Result<Cow<'s,
                 layout.bytes_per_sample.saturating_mul(8)
             )))
         }
-        (Compression::Jpeg, Some(fragments)) => jpeg(slice, fragments, layout)
-            .map(Cow::Owned)
-            .map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name()))),
+        (Compression::Jpeg, Some(fragments)) => decoded("JPEG")
+            .and_then(|()| {
+                jpeg(slice, fragments, layout).map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name())))
+            })
+            .map(Cow::Owned),
         (Compression::Unsupported, Some(_)) => Err(err(
             file,
             Some(super::element::TRANSFER_SYNTAX),

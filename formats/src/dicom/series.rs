@@ -448,7 +448,7 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     let data = if scaled {
         let mut out = Vec::with_capacity(declared.count);
         for (s, &(m, b)) in slices.iter().zip(&rescale) {
-            let f = pixels::frame(s, &layout)?;
+            let f = pixels::frame(s, &layout, &limits.inflation)?;
             for c in f.chunks_exact(layout.bytes_per_sample) {
                 let v = layout.value(c) as f64 * m + b;
                 let v32 = v as f32;
@@ -473,14 +473,14 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
         let mut min = i64::MAX;
         if layout.signed {
             for s in &slices {
-                let f = pixels::frame(s, &layout)?;
+                let f = pixels::frame(s, &layout, &limits.inflation)?;
                 min = f.chunks_exact(layout.bytes_per_sample).map(|c| layout.value(c)).fold(min, i64::min);
             }
         }
         let negative = layout.signed && min < 0;
         let gather = |put: &mut dyn FnMut(i64)| -> Result<(), FormatError> {
             for s in &slices {
-                let f = pixels::frame(s, &layout)?;
+                let f = pixels::frame(s, &layout, &limits.inflation)?;
                 for c in f.chunks_exact(layout.bytes_per_sample) {
                     put(layout.value(c));
                 }
