@@ -165,7 +165,62 @@ async fn openapi() -> Response {
     ([(header::CONTENT_TYPE, "application/json")], OPENAPI_JSON).into_response()
 }
 
-async fn list_volumes(State(s): State<AppState>) -> Response {
+/// Largest `limit` of a page of `GET /api/volumes`.
+pub const MAX_PAGE: usize = 1000;
+
+/// `GET /api/volumes?limit=N&after=ID`: a page in order of id, with `next` (the `after` of the
+/// following page, null on the last); without `limit` or `after`, every volume as before.
+async fn list_volumes(State(s): State<AppState>, uri: Uri) -> Result<Response, AppError> {
+    let Query(pairs) = Query::<Vec<(String, String)>>::try_from_uri(&uri)
+        .map_err(|e| AppError::bad_request("malformed_query", format!("the query string is malformed: {e}")))?;
+    let (mut limit, mut after) = (None, None);
+    for (k, v) in pairs {
+        match k.as_str() {
+            "limit" if limit.is_none() => {
+                let n = v.trim().parse::<usize>().ok().filter(|n| (1..=MAX_PAGE).contains(n)).ok_or_else(|| {
+                    AppError::invalid(
+                        "limit",
+                        format!("limit = `{v}` is not a whole number from 1 to {MAX_PAGE}"),
+                        format!("1..{MAX_PAGE}"),
+                    )
+                })?;
+                limit = Some(n);
+            }
+            "after" if after.is_none() => {
+                if v.is_empty() || v.len() > 64 || !v.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+                    return Err(AppError::invalid(
+                        "after",
+                        format!("after = `{}` is not a volume id (the `next` of the page before)", v.escape_debug()),
+                        "a volume id: letters, digits and dashes, at most 64",
+                    ));
+                }
+                after = Some(v);
+            }
+            "limit" | "after" => {
+                return Err(AppError::invalid(&k, format!("`{k}` is given more than once"), "one value"));
+            }
+            other => return Err(AppError::unknown_parameter(other, &["limit", "after"])),
+        }
+    }
+    if limit.is_none() && after.is_none() {
+        return Ok(list_all(s).await);
+    }
+    let limit = limit.unwrap_or(100);
+    let state = s.clone();
+    let (page, next) = tokio::task::spawn_blocking(move || state.volumes.page(after.as_deref(), limit))
+        .await
+        .map_err(AppError::internal)?;
+    let infos: Vec<serde_json::Value> = page
+        .iter()
+        .map(|item| match item {
+            crate::volumes::Listed::Held(e) => serde_json::to_value(e.info()).unwrap_or_default(),
+            crate::volumes::Listed::Stored(id, m) => m.info(id, &m.source()),
+        })
+        .collect();
+    Ok(axum::Json(json!({ "volumes": infos, "next": next })).into_response())
+}
+
+async fn list_all(s: AppState) -> Response {
     // With a store: also the volumes other replicas stored (from their headers, voxels unread).
     let state = s.clone();
     let stored = tokio::task::spawn_blocking(move || {
@@ -235,11 +290,19 @@ async fn slice_get(State(s): State<AppState>, uri: Uri, headers: HeaderMap) -> R
     if if_none_match(&headers, &tag) {
         return Ok(not_modified(&tag));
     }
+    // Bounded output, then admission: the grey image and its PNG count against the work
+    // budget, and the encoding takes a render slot.
+    let bytes = crate::slice::admit(&entry, &slice, s.config.max_slice_pixels)?;
+    let reserved = s.work.reserve(bytes, &format!("a slice of volume `{}`", entry.id), "axis")?;
+    let slot = s.limiter.acquire().await?;
     let plane = voxcast_core::slice::anatomical_plane(entry.volume.orientation(), slice.axis);
     let volume_id = entry.id.clone();
-    let png = tokio::task::spawn_blocking(move || crate::slice::slice_png(&entry, &slice))
-        .await
-        .map_err(AppError::internal)??;
+    let png = tokio::task::spawn_blocking(move || {
+        let (_slot, _reserved) = (slot, reserved);
+        crate::slice::slice_png(&entry, &slice)
+    })
+    .await
+    .map_err(AppError::internal)??;
     let mut response = (StatusCode::OK, png).into_response();
     let h = response.headers_mut();
     h.insert(header::CONTENT_TYPE, HeaderValue::from_static("image/png"));
@@ -349,6 +412,22 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     if if_none_match(headers, &tag) {
         return Ok(not_modified(&tag));
     }
+    // The cost model first: a render that cannot finish before its deadline does no work.
+    let (ns, threads, deadline_ms) =
+        (s.config.render_ns_per_sample, s.scheduler.tokens(), s.config.render_timeout.as_millis());
+    let (checked_entry, checked) = (entry.clone(), params.clone());
+    let predicted = tokio::task::spawn_blocking(move || crate::cost::predict(&checked_entry, &checked, ns, threads))
+        .await
+        .map_err(AppError::internal)??;
+    if predicted.seconds * 1e3 > deadline_ms as f64 {
+        s.metrics.rejected("predicted");
+        return Err(crate::cost::refusal(&predicted, deadline_ms, ns, threads));
+    }
+    let reserved = s.work.reserve(
+        render_bytes(&params),
+        &format!("a {} x {} render", params.settings.width, params.settings.height),
+        "width",
+    )?;
     let pipeline = params.settings.pipeline;
     let auto = params.auto;
     let volume_id = entry.id.clone();
@@ -361,7 +440,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         let _cancel_on_drop = CancelOnDrop(cancel.clone());
         let slot = state.limiter.acquire().await?;
         tokio::task::spawn_blocking(move || {
-            let _slot = slot;
+            let (_slot, _reserved) = (slot, reserved);
             let started = Instant::now();
             let threads = state.scheduler.tokens();
             let job = state.scheduler.job(threads, deadline, cancel);
@@ -440,6 +519,14 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         h.insert(HeaderName::from_static("x-orientation-labels"), v);
     }
     Ok(response)
+}
+
+/// Output bytes a render allocates: the RGBA image, its PNG (at most about the image), and with
+/// refinement passes the f32 accumulator and the pass being added.
+fn render_bytes(params: &RenderParams) -> usize {
+    let pixels = params.settings.width as usize * params.settings.height as usize;
+    let passes = if params.passes > 1 { 4 * 4 + 4 } else { 0 };
+    pixels.saturating_mul(4 + 4 + passes)
 }
 
 fn deadline_exceeded(s: &AppState) -> AppError {

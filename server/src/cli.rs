@@ -27,7 +27,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Serve the REST API, the metrics and the web viewer (the default command).
-    Serve(ServeArgs),
+    Serve(Box<ServeArgs>),
     /// Render one PNG with the parameters of `GET /api/render`, without a server.
     Render(RenderArgs),
 }
@@ -112,6 +112,20 @@ struct ServeArgs {
     /// Byte budget of the volume store on disk, MiB; an upload past it gets 507.
     #[arg(long, default_value_t = 65_536)]
     store_max_mb: usize,
+    /// What one request's parsing may inflate in total (gzip, zip entries, deflated DICOM, RLE,
+    /// JPEG), MiB; past it 413.
+    #[arg(long, default_value_t = 1024)]
+    max_inflate_mb: usize,
+    /// Largest width * height of a slice image; larger slices get 413.
+    #[arg(long, default_value_t = 4096 * 4096)]
+    max_slice_pixels: u64,
+    /// Bytes of output buffers renders and slices in flight may hold together, MiB; past it 503.
+    #[arg(long, default_value_t = 1024)]
+    max_work_mb: usize,
+    /// The cost model's time per eq. 6 sample on one core, ns: renders predicted past their
+    /// deadline at this rate are refused (422) before any work.
+    #[arg(long, default_value_t = 5.0)]
+    render_ns_per_sample: f64,
 }
 
 #[derive(Debug, Args)]
@@ -154,6 +168,10 @@ impl ServeArgs {
             body_grace: Duration::from_millis(self.body_grace_ms),
             min_body_rate: self.min_body_rate,
             max_concurrent_downloads: self.max_downloads,
+            max_inflate_bytes: mib(self.max_inflate_mb),
+            max_slice_pixels: self.max_slice_pixels,
+            max_work_bytes: mib(self.max_work_mb),
+            render_ns_per_sample: self.render_ns_per_sample,
             delete: match (
                 &self.admin_token.clone().or_else(|| std::env::var("VOXCAST_ADMIN_TOKEN").ok()),
                 self.allow_delete,

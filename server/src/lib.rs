@@ -30,6 +30,7 @@ mod api;
 mod body;
 pub mod cache;
 pub mod cli;
+pub mod cost;
 pub mod dicom;
 pub mod error;
 pub mod fair;
@@ -49,6 +50,7 @@ pub mod serve;
 pub mod slice;
 pub mod store;
 pub mod volumes;
+pub mod work;
 
 pub use api::app;
 pub use error::AppError;
@@ -111,6 +113,17 @@ pub struct Config {
     pub delete: DeletePolicy,
     /// After a stop signal, how long connections may take to finish before they are dropped.
     pub shutdown_grace: Duration,
+    /// What one request's parsing may inflate in total (gzip, zip entries, deflated DICOM data
+    /// sets, RLE and JPEG frames; `voxcast_formats::Inflation`).
+    pub max_inflate_bytes: usize,
+    /// Largest `width * height` of a slice image (`GET /api/slice`).
+    pub max_slice_pixels: u64,
+    /// Bytes of output buffers (images, PNGs, accumulators) that renders and slices in flight
+    /// may hold together ([`work::WorkBudget`]).
+    pub max_work_bytes: usize,
+    /// The cost model's time per eq. 6 sample on one core, ns ([`cost`]): renders predicted past
+    /// their deadline at this rate are refused at admission (0 admits every render).
+    pub render_ns_per_sample: f64,
 }
 
 /// Who may delete volumes.
@@ -153,6 +166,10 @@ impl Default for Config {
             max_concurrent_downloads: 16,
             delete: DeletePolicy::Disabled,
             shutdown_grace: Duration::from_secs(3),
+            max_inflate_bytes: 1 << 30,
+            max_slice_pixels: 4096 * 4096,
+            max_work_bytes: 1 << 30,
+            render_ns_per_sample: 5.0,
         }
     }
 }
@@ -173,6 +190,8 @@ pub struct Shared {
     pub downloads: limit::Limiter,
     /// Bounds the memory of uploads in flight (bodies are read whole before parsing).
     pub uploads: limit::Limiter,
+    /// Bounds the output buffers of the renders and slices in flight.
+    pub work: Arc<work::WorkBudget>,
     pub started: Instant,
 }
 
@@ -210,6 +229,7 @@ impl AppState {
             uploads: limit::Limiter::new(config.max_concurrent_uploads, 0, config.retry_after_secs),
             scheduler: Arc::new(fair::Scheduler::new(cores())),
             downloads: limit::Limiter::new(config.max_concurrent_downloads, 0, config.retry_after_secs),
+            work: Arc::new(work::WorkBudget::new(config.max_work_bytes, config.retry_after_secs)),
             started: Instant::now(),
             config,
         }))

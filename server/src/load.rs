@@ -22,8 +22,8 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use std::path::{Path, PathBuf};
 use voxcast_formats::{
-    Endian, FormatError, Limits, Loaded, NoDataFiles, RawSpec, ScalarType, detect_and_parse_with, parse_raw_with,
-    safe_relative_path,
+    Endian, FormatError, Inflation, Limits, Loaded, NoDataFiles, RawSpec, ScalarType, detect_and_parse_with,
+    parse_raw_with, safe_relative_path,
 };
 
 /// Parameters of `POST /api/volumes`.
@@ -125,6 +125,11 @@ fn upload_error(e: &FormatError, name: &str) -> AppError {
         FormatError::TooLarge { limit, unit, .. } => {
             AppError::too_large("body", message, format!("at most {limit} {unit}"))
         }
+        FormatError::InflationBudget { limit, .. } => AppError::too_large(
+            "body",
+            message,
+            format!("at most {limit} bytes inflated by one request (--max-inflate-mb)"),
+        ),
         FormatError::DecompressedTooLarge { limit, .. } => {
             AppError::too_large("body", message, format!("at most {limit} bytes once inflated"))
         }
@@ -265,7 +270,11 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     let upload_name = name.clone();
     let series = get("series").map(str::to_owned);
     // The parsers check the header's declared size against this before they inflate or allocate.
-    let limits = budget(cap.min(s.volumes.max_bytes().saturating_sub(s.volumes.bytes())));
+    // Room counts the stored volumes an insert may evict; inflation is bounded per request.
+    let limits = budget(cap.min(s.volumes.room_with_eviction())).with_inflation(Inflation::new(
+        u64::try_from(s.config.max_inflate_bytes).unwrap_or(u64::MAX),
+        format!("--max-inflate-mb (now {} MiB)", s.config.max_inflate_bytes >> 20),
+    ));
     let slot = s.limiter.acquire().await?;
     let parsed = tokio::task::spawn_blocking(move || {
         let _slot = slot;

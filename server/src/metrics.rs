@@ -193,8 +193,13 @@ impl Metrics {
                 let _ = writeln!(out, "{name}{{pipeline=\"{pipeline}\"}} {}", get(w));
             }
         }
-        family(&mut out, "voxcast_renders_rejected_total", "counter", "Renders refused: overloaded or deadline.");
-        for reason in ["overloaded", "deadline"] {
+        family(
+            &mut out,
+            "voxcast_renders_rejected_total",
+            "counter",
+            "Renders refused: overloaded, deadline, or predicted past the deadline.",
+        );
+        for reason in ["overloaded", "deadline", "predicted"] {
             let n = inner.rejected.get(reason).copied().unwrap_or(0);
             let _ = writeln!(out, "voxcast_renders_rejected_total{{reason=\"{reason}\"}} {n}");
         }

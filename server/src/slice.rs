@@ -154,6 +154,31 @@ pub fn slice_etag(entry: &VolumeEntry, s: &Slice) -> String {
     format!("\"s-{}\"", hex(h.finish()))
 }
 
+/// The bytes a slice allocates (its grey image and, at most about as large, its PNG), or a 413
+/// naming `--max-slice-pixels` when its image is larger than that.
+pub fn admit(entry: &VolumeEntry, s: &Slice, max_pixels: u64) -> Result<usize, AppError> {
+    let [nx, ny, nz] = entry.volume.dims();
+    let (w, h) = match s.axis {
+        SliceAxis::I => (ny, nz),
+        SliceAxis::J => (nx, nz),
+        SliceAxis::K => (nx, ny),
+    };
+    let pixels = (w as u64).saturating_mul(h as u64);
+    if pixels > max_pixels {
+        return Err(AppError::too_large(
+            "axis",
+            format!(
+                "the slice across {} of volume `{}` is {w} x {h} = {pixels} pixels, more than this server's \
+                 --max-slice-pixels of {max_pixels}",
+                s.axis.name(),
+                entry.id
+            ),
+            format!("slices of at most {max_pixels} pixels"),
+        ));
+    }
+    Ok(usize::try_from(pixels).unwrap_or(usize::MAX).saturating_mul(2))
+}
+
 /// The slice as an 8-bit grey PNG.
 pub fn slice_png(entry: &VolumeEntry, s: &Slice) -> Result<Vec<u8>, AppError> {
     use image::ImageEncoder;

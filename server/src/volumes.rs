@@ -237,6 +237,51 @@ struct Inner {
     bytes: usize,
     /// Ids of the entries that are also in the store (so may be dropped and reloaded).
     stored: std::collections::HashSet<String>,
+    /// Entries dropped from the registry (evicted, deleted) while a download or render still
+    /// held them, with their charged bytes: memory they pin until the last holder ends, counted
+    /// against the budget so that eviction does not make room that is not there.
+    pinned: Vec<(std::sync::Weak<VolumeEntry>, usize)>,
+}
+
+impl Inner {
+    /// Bytes of the dropped entries still held elsewhere (forgetting those no longer held).
+    fn pinned_bytes(&mut self) -> usize {
+        self.pinned.retain(|(w, _)| w.strong_count() > 0);
+        self.pinned.iter().map(|(_, b)| b).sum()
+    }
+
+    /// Whether eviction frees entry `e`: stored (it reloads from the store) and held by nobody
+    /// else (a download or render in flight would keep its memory).
+    fn evictable(&self, e: &Arc<VolumeEntry>) -> bool {
+        self.stored.contains(&e.id) && Arc::strong_count(e) == 1
+    }
+
+    /// `(fixed, busy)`: bytes eviction never frees (embedded and memory-only volumes), and bytes
+    /// freed only when the downloads and renders in flight that hold them end (dropped entries
+    /// still held, and stored entries held).
+    fn unevictable(&mut self) -> (usize, usize) {
+        let pinned = self.pinned_bytes();
+        let (mut fixed, mut busy) = (0usize, pinned);
+        for e in &self.entries {
+            if !self.stored.contains(&e.id) {
+                fixed = fixed.saturating_add(charged_bytes(&e.volume));
+            } else if !self.evictable(e) {
+                busy = busy.saturating_add(charged_bytes(&e.volume));
+            }
+        }
+        (fixed, busy)
+    }
+
+    /// Takes entry `i` out, giving back its bytes; while others hold it, its bytes stay pinned.
+    fn take(&mut self, i: usize) -> Arc<VolumeEntry> {
+        let e = self.entries.remove(i);
+        let size = charged_bytes(&e.volume);
+        self.bytes = self.bytes.saturating_sub(size);
+        if Arc::strong_count(&e) > 1 {
+            self.pinned.push((Arc::downgrade(&e), size));
+        }
+        e
+    }
 }
 
 /// Bytes a volume is charged in the registry besides its voxels (id, name, notes, macrocells'
@@ -357,10 +402,21 @@ impl Registry {
         })
     }
 
-    /// Total bytes charged (voxels plus the per-volume overhead).
+    /// Total bytes charged (voxels plus the per-volume overhead), volumes that downloads or
+    /// renders in flight still hold after they were evicted or deleted included.
     #[must_use]
     pub fn bytes(&self) -> usize {
-        self.read().bytes
+        let mut inner = self.write();
+        inner.bytes.saturating_add(inner.pinned_bytes())
+    }
+
+    /// Bytes an upload may ever take: the budget less what eviction never frees (embedded and
+    /// memory-only volumes). What downloads and renders in flight hold is checked at insertion
+    /// ([`Registry::check_room`]: a 503, as it passes).
+    #[must_use]
+    pub fn room_with_eviction(&self) -> usize {
+        let (fixed, _) = self.write().unevictable();
+        self.max_bytes.saturating_sub(fixed)
     }
 
     /// Bytes of the volumes' own caches built so far (macrocell ranges, B-spline coefficients),
@@ -399,17 +455,32 @@ impl Registry {
         self.max_bytes
     }
 
-    /// A 413 unless `size` more bytes fit in the budget now.
+    /// Whether `size` more bytes fit the budget once the stored volumes are evicted (an insert
+    /// evicts them as needed, least recently used first). A 413 when they never can; a 503 with
+    /// `Retry-After` when they can once the downloads and renders in flight that pin evicted or
+    /// deleted volumes end.
     pub fn check_room(&self, size: usize) -> Result<(), AppError> {
-        let held = self.bytes();
-        if held.saturating_add(size) > self.max_bytes {
+        let (fixed, busy) = self.write().unevictable();
+        if fixed.saturating_add(size) > self.max_bytes {
             return Err(AppError::too_large(
                 "body",
                 format!(
-                    "the volume needs {size} bytes; this server holds {held} of at most {} bytes of volumes",
+                    "the volume needs {size} bytes; this server holds {fixed} bytes of volumes it cannot evict, of at \
+                     most {} bytes of volumes (--max-volume-mb)",
                     self.max_bytes
                 ),
-                format!("at most {} bytes more", self.max_bytes.saturating_sub(held)),
+                format!("at most {} bytes more", self.max_bytes.saturating_sub(fixed)),
+            ));
+        }
+        if fixed.saturating_add(busy).saturating_add(size) > self.max_bytes {
+            return Err(AppError::unavailable(
+                "memory_busy",
+                format!(
+                    "the volume needs {size} bytes; {busy} bytes of the {} byte volume budget are held by downloads \
+                     and renders in flight; try again when they end",
+                    self.max_bytes
+                ),
+                1,
             ));
         }
         Ok(())
@@ -426,6 +497,8 @@ impl Registry {
             return Ok(Inserted::Existing(same.clone()));
         }
         self.check_room(charged_bytes(&entry.volume))?;
+        // Memory is a cache of the store: make room by dropping stored volumes, not by refusing.
+        self.evict_for(charged_bytes(&entry.volume), "");
         // Written (once per content) before it is served; the id is the store's, shared by every
         // process using it. Ids held here but not stored (embedded volumes) are not handed out.
         let taken = |id: &str| {
@@ -449,14 +522,15 @@ impl Registry {
             return Ok(Inserted::Existing(same.clone()));
         }
         let size = charged_bytes(&entry.volume);
-        if inner.bytes.saturating_add(size) > self.max_bytes {
+        let held = inner.bytes.saturating_add(inner.pinned_bytes());
+        if held.saturating_add(size) > self.max_bytes {
             return Err(AppError::too_large(
                 "body",
                 format!(
-                    "the volume needs {size} bytes; this server holds {} of at most {} bytes of volumes",
-                    inner.bytes, self.max_bytes
+                    "the volume needs {size} bytes; this server holds {held} of at most {} bytes of volumes",
+                    self.max_bytes
                 ),
-                format!("at most {} bytes more", self.max_bytes.saturating_sub(inner.bytes)),
+                format!("at most {} bytes more", self.max_bytes.saturating_sub(held)),
             ));
         }
         let id = match stored_id {
@@ -493,9 +567,7 @@ impl Registry {
                 let mut inner = self.write();
                 inner.stored.remove(id);
                 if let Some(i) = inner.entries.iter().position(|e| e.id == id) {
-                    let entry = inner.entries.remove(i);
-                    inner.bytes = inner.bytes.saturating_sub(charged_bytes(&entry.volume));
-                    return Ok(Some(entry));
+                    return Ok(Some(inner.take(i)));
                 }
                 return Ok(None);
             }
@@ -516,9 +588,64 @@ impl Registry {
             )
             .with_field("id"));
         }
-        let entry = inner.entries.remove(i);
-        inner.bytes = inner.bytes.saturating_sub(charged_bytes(&entry.volume));
-        Ok(Some(entry))
+        Ok(Some(inner.take(i)))
+    }
+}
+
+/// One volume of a page of `GET /api/volumes`.
+#[derive(Debug)]
+pub enum Listed {
+    /// Held in memory here.
+    Held(Arc<VolumeEntry>),
+    /// Only in the store (another replica's, or evicted here): its id and stored metadata.
+    Stored(String, Box<crate::store::StoredMeta>),
+}
+
+/// The listing, paged: every volume (in memory and in the store) in order of id, so a page's
+/// cursor, the last id it holds, stays valid while volumes are added, evicted or reloaded.
+impl Registry {
+    /// At most `limit` volumes with ids after `after` (all when `None`), in order of id, and the
+    /// cursor of the next page when more follow. Reads only the page's stored headers: call it
+    /// from a blocking thread when there is a store.
+    #[must_use]
+    pub fn page(&self, after: Option<&str>, limit: usize) -> (Vec<Listed>, Option<String>) {
+        let held = self.list();
+        let mut ids: Vec<(&str, Option<&Arc<VolumeEntry>>)> = held.iter().map(|e| (e.id.as_str(), Some(e))).collect();
+        // The store's names as a folder listing only: a name's key is read for this page alone.
+        let names: Vec<String> = self
+            .store
+            .as_ref()
+            .and_then(|s| std::fs::read_dir(s.dir().join("names")).ok())
+            .map(|rd| rd.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+            .unwrap_or_default();
+        let in_memory: std::collections::HashSet<&str> = held.iter().map(|e| e.id.as_str()).collect();
+        ids.extend(names.iter().filter(|id| !in_memory.contains(id.as_str())).map(|id| (id.as_str(), None)));
+        ids.sort_unstable_by(|a, b| a.0.cmp(b.0));
+        let start = after.map_or(0, |a| ids.partition_point(|x| x.0 <= a));
+        let rest = ids.get(start..).unwrap_or_default();
+        let mut page = Vec::with_capacity(limit.min(rest.len()));
+        let mut last = None;
+        let mut taken = 0;
+        for (id, entry) in rest {
+            if taken == limit {
+                break;
+            }
+            taken += 1;
+            last = Some((*id).to_owned());
+            match (entry, &self.store) {
+                (Some(e), _) => page.push(Listed::Held(Arc::clone(e))),
+                // A name being written, a corrupt or vanished header: left out, as in the full
+                // listing.
+                (None, Some(store)) => {
+                    if let Some(m) = store.key_of(id).and_then(|k| store.meta(k).ok()) {
+                        page.push(Listed::Stored((*id).to_owned(), Box::new(m)));
+                    }
+                }
+                (None, None) => {}
+            }
+        }
+        let more = rest.len() > taken;
+        (page, if more { last } else { None })
     }
 }
 
@@ -545,9 +672,8 @@ impl Registry {
         }
         let mut inner = self.write();
         if let Some(i) = inner.entries.iter().position(|x| Arc::ptr_eq(x, &e)) {
-            inner.entries.remove(i);
+            inner.take(i);
             inner.stored.remove(id);
-            inner.bytes = inner.bytes.saturating_sub(charged_bytes(&e.volume));
         }
         None
     }
@@ -589,7 +715,8 @@ impl Registry {
     fn evict_for(&self, need: usize, keep: &str) {
         loop {
             let mut inner = self.write();
-            if inner.bytes.saturating_add(need) <= self.max_bytes {
+            let held = inner.bytes.saturating_add(inner.pinned_bytes());
+            if held.saturating_add(need) <= self.max_bytes {
                 return;
             }
             let used = self.used.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -597,14 +724,13 @@ impl Registry {
                 .entries
                 .iter()
                 .enumerate()
-                .filter(|(_, e)| inner.stored.contains(&e.id) && e.id != keep)
+                .filter(|(_, e)| inner.evictable(e) && e.id != keep)
                 .min_by_key(|(_, e)| used.1.get(&e.id).copied().unwrap_or(0))
                 .map(|(i, _)| i);
             drop(used);
             let Some(i) = victim else { return };
-            let e = inner.entries.remove(i);
+            let e = inner.take(i);
             inner.stored.remove(&e.id);
-            inner.bytes = inner.bytes.saturating_sub(charged_bytes(&e.volume));
         }
     }
 

@@ -60,7 +60,9 @@ async fn a_cheap_render_is_not_starved_by_an_expensive_one_which_stops_when_its_
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_render_past_its_deadline_is_stopped_and_counted() {
-    let s = state_with(Config { render_timeout: Duration::from_millis(300), ..config() });
+    // The cost model would refuse this render at admission; at 0 ns a sample it admits it, so
+    // the deadline's cancellation is what is tested.
+    let s = state_with(Config { render_timeout: Duration::from_millis(300), render_ns_per_sample: 0.0, ..config() });
     let router = app(s.clone());
     let t0 = Instant::now();
     let r = get(&router, EXPENSIVE).await;

@@ -70,7 +70,8 @@ async fn the_queue_is_bounded() {
 
 #[tokio::test]
 async fn a_render_past_its_deadline_gets_503() {
-    let s = state_with(Config { render_timeout: Duration::from_millis(1), ..one_slot(4) });
+    // At 0 ns a sample the cost model admits every render: the deadline itself is tested.
+    let s = state_with(Config { render_timeout: Duration::from_millis(1), render_ns_per_sample: 0.0, ..one_slot(4) });
     let app = app(s.clone());
     let held = s.limiter.acquire().await.unwrap();
     // Waiting for a slot counts against the deadline too.

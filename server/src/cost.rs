@@ -1,0 +1,91 @@
+//! The cost model at admission: a render the model predicts cannot finish before its deadline
+//! is refused before any work, instead of running until the deadline cancels it.
+//!
+//! The prediction is the one the viewer makes before each frame (`quality::MODEL`, eq. 7-11):
+//! sample positions (the clipped rays of a grid of pixels, scaled to the image and the passes)
+//! times the method's cost per sample relative to eq. 6, times the occupied fraction of
+//! macrocells for methods that leap empty space, times a time per eq. 6 sample on one core,
+//! over the cores a render may use. The time per sample is the server's `--render-ns-per-sample`,
+//! chosen faster than the renderer measures, and early ray termination is not predicted, so the
+//! prediction errs towards admitting: only renders far past the deadline are refused.
+
+use crate::error::AppError;
+use crate::params::RenderParams;
+use crate::volumes::VolumeEntry;
+use voxcast_core::quality::{MODEL, occupancy};
+use voxcast_core::{Pipeline, Prepared};
+
+/// Pixels per image axis whose rays are measured.
+const GRID: u32 = 32;
+
+/// What the model predicts for one render.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Prediction {
+    /// Sample positions along every ray of every pass.
+    pub samples: f64,
+    /// Cost per sample position relative to eq. 6, the occupied fraction included.
+    pub relative_cost: f64,
+    /// Predicted wall time on `threads` cores.
+    pub seconds: f64,
+}
+
+/// Predicts `params` (transfer function resolved) on `entry` at `ns_per_sample` per eq. 6 sample
+/// on one core, spread over `threads`. Builds the volume's macrocell ranges when a leaping
+/// method needs them (kept for the render): call it from a blocking thread.
+pub fn predict(
+    entry: &VolumeEntry,
+    params: &RenderParams,
+    ns_per_sample: f64,
+    threads: usize,
+) -> Result<Prediction, AppError> {
+    let tf = params.transfer_function().ok_or_else(|| AppError::internal("transfer function not resolved"))?;
+    let s = &params.settings;
+    let prepared = Prepared::new(&entry.volume, tf, &params.camera, s).map_err(crate::render::render_error)?;
+    let (gx, gy) = (GRID.min(s.width), GRID.min(s.height));
+    let mut positions = 0u64;
+    for y in 0..gy {
+        for x in 0..gx {
+            let px = ((f64::from(x) + 0.5) * f64::from(s.width) / f64::from(gx)) as u32;
+            let py = ((f64::from(y) + 0.5) * f64::from(s.height) / f64::from(gy)) as u32;
+            positions += prepared.rays.segment(px, py).map_or(0, |r| u64::from(r.samples));
+        }
+    }
+    let per_pixel = positions as f64 / f64::from(gx * gy);
+    let samples = per_pixel * f64::from(s.width) * f64::from(s.height) * f64::from(params.passes.max(1));
+    let (cost, leaps) = match s.pipeline {
+        // Levoy's resampling of the RGBO volume is at least eq. 6's work a sample.
+        Pipeline::Levoy => (1.0, true),
+        _ => MODEL
+            .methods
+            .iter()
+            .find(|m| m.reconstruction == s.reconstruction)
+            .map_or((1.0, true), |m| (m.cost, m.leaps)),
+    };
+    let occupied = if leaps && s.empty_space_skipping { f64::from(occupancy(&entry.volume, tf)) } else { 1.0 };
+    let relative_cost = cost * occupied.max(0.01);
+    let seconds = samples * relative_cost * ns_per_sample * 1e-9 / threads.max(1) as f64;
+    Ok(Prediction { samples, relative_cost, seconds })
+}
+
+/// The refusal of a render predicted past `deadline_ms`: 422 naming the prediction and the
+/// deadline (waiting cannot help, unlike a 503).
+#[must_use]
+pub fn refusal(p: &Prediction, deadline_ms: u128, ns_per_sample: f64, threads: usize) -> AppError {
+    AppError {
+        field: Some("width".into()),
+        allowed: Some(format!(
+            "a render predicted to finish within the deadline of {deadline_ms} ms: fewer pixels, a larger step, a \
+             cheaper reconstruction, fewer passes"
+        )),
+        ..AppError::new_status(
+            axum::http::StatusCode::UNPROCESSABLE_ENTITY,
+            "deadline_unreachable",
+            format!(
+                "the cost model predicts this render takes {:.1} s ({:.3e} sample positions x {:.2} relative cost x \
+                 {ns_per_sample} ns on {threads} cores), past this server's deadline of {deadline_ms} ms; it was \
+                 refused before any work",
+                p.seconds, p.samples, p.relative_cost
+            ),
+        )
+    }
+}

@@ -1,0 +1,232 @@
+//! Memory bounded by budgets and fair admission (issue 27, items 3 and 6): slice sizes, output
+//! buffers, renders the cost model says cannot finish, volumes pinned by downloads, uploads that
+//! evict stored volumes, and the paged listing.
+
+use crate::common::*;
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use std::path::PathBuf;
+use std::time::Duration;
+use tower::ServiceExt;
+use voxcast_server::store::Store;
+use voxcast_server::{AppState, Config, DeletePolicy, app};
+
+/// A fresh store folder under the system temp dir, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("voxcast-budgets-{tag}-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Self(dir)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// An attached NRRD of `dims` u8 voxels, distinct per `seed`.
+fn nrrd_u8(dims: [usize; 3], seed: u8) -> Vec<u8> {
+    let n = dims.iter().product::<usize>();
+    let mut bytes = format!(
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: {} {} {}\nspacings: 1 1 1\nencoding: raw\n\n",
+        dims[0], dims[1], dims[2]
+    )
+    .into_bytes();
+    bytes.extend((0..n).map(|i| (i as u8).wrapping_mul(31).wrapping_add(seed)));
+    bytes
+}
+
+fn metric(text: &str, line_start: &str) -> f64 {
+    text.lines()
+        .find(|l| l.starts_with(line_start))
+        .and_then(|l| l.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no metric {line_start}"))
+}
+
+async fn metrics(app: &axum::Router) -> String {
+    String::from_utf8(get(app, "/metrics").await.body).unwrap()
+}
+
+#[tokio::test]
+async fn a_slice_past_the_pixel_limit_is_a_413_naming_the_limit() {
+    // The small phantom is 32 x 32 x 16: across k a slice is 1024 pixels, across i 512.
+    let app = app(state_with(Config { max_slice_pixels: 600, ..config() }));
+    let r = get(&app, "/api/slice?axis=k").await;
+    assert_eq!(r.status, StatusCode::PAYLOAD_TOO_LARGE);
+    assert_eq!(r.error(), ("too_large".into(), Some("axis".into())));
+    let msg = r.json()["error"]["message"].as_str().unwrap().to_owned();
+    assert!(msg.contains("32 x 32 = 1024 pixels") && msg.contains("--max-slice-pixels of 600"), "{msg}");
+    assert_eq!(get(&app, "/api/slice?axis=i").await.status, StatusCode::OK);
+}
+
+#[tokio::test]
+async fn output_buffers_past_the_work_budget_are_refused_before_rendering() {
+    // 64 x 64 RGBA and its PNG need 32 KiB; the budget is 16 KiB.
+    let app = app(state_with(Config { max_work_bytes: 16 << 10, ..config() }));
+    let r = get(&app, "/api/render?width=64&height=64").await;
+    assert_eq!(r.status, StatusCode::PAYLOAD_TOO_LARGE);
+    assert_eq!(r.error(), ("too_large".into(), Some("width".into())));
+    assert!(r.json()["error"]["message"].as_str().unwrap().contains("--max-work-mb"));
+    // A slice of 1024 pixels needs 2 KiB: admitted.
+    assert_eq!(get(&app, "/api/slice").await.status, StatusCode::OK);
+    assert_eq!(get(&app, "/api/render?width=32&height=32").await.status, StatusCode::OK);
+    let m = metrics(&app).await;
+    assert_eq!(metric(&m, "voxcast_render_seconds_count{pipeline=\"fused\"}"), 1.0, "only the small render ran");
+}
+
+/// Found at 7560a40: 16 expensive renders ran until the 30 s deadline and then failed. A render
+/// the cost model predicts past the deadline is now refused before any work (checked by the
+/// render counter, not by time).
+#[tokio::test]
+async fn a_render_predicted_past_its_deadline_is_refused_before_any_work() {
+    let cfg = Config { render_timeout: Duration::from_millis(50), max_pixels: 2048 * 2048, ..config() };
+    let app = app(state_with(cfg));
+    let r = get(&app, "/api/render?width=2048&height=2048&reconstruction=catmull-rom&step=0.05&passes=8").await;
+    assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.error().0, "deadline_unreachable");
+    let msg = r.json()["error"]["message"].as_str().unwrap().to_owned();
+    assert!(msg.contains("predicts") && msg.contains("deadline of 50 ms"), "{msg}");
+    let m = metrics(&app).await;
+    assert_eq!(metric(&m, "voxcast_renders_rejected_total{reason=\"predicted\"}"), 1.0);
+    assert!(!m.contains("voxcast_render_seconds_count{pipeline=\"fused\"}"), "no render ran:\n{m}");
+}
+
+/// Found at 7560a40: slow downloads held evicted or deleted volumes past the memory budget. What
+/// a download pins now counts against the budget until it ends.
+#[tokio::test]
+async fn a_download_pins_a_deleted_volume_against_the_budget_until_it_ends() {
+    let tmp = TempDir::new("pin");
+    let unit = 64 * 64 * 64 + 4096;
+    let budget = unit + unit / 2;
+    let cfg = Config { max_volume_bytes: budget, delete: DeletePolicy::Anyone, ..config() };
+    let s = AppState::with_store(cfg, Some(Store::open(&tmp.0, u64::MAX).unwrap()));
+    let app = app(s.clone());
+    let upload = |name: &'static str, seed: u8| {
+        let app = app.clone();
+        async move {
+            let uri = format!("/api/volumes?name={name}.nrrd");
+            post(&app, &uri, "application/octet-stream", nrrd_u8([64, 64, 64], seed)).await
+        }
+    };
+    assert_eq!(upload("a", 1).await.status, StatusCode::CREATED);
+    // A download that is not read: it holds volume a, which eviction could otherwise drop.
+    let held = app.clone().oneshot(Request::get("/api/volumes/a/data").body(Body::empty()).unwrap()).await.unwrap();
+    assert_eq!(held.status(), StatusCode::OK);
+    let b = upload("b", 2).await;
+    assert_eq!(b.status, StatusCode::SERVICE_UNAVAILABLE, "{}", String::from_utf8_lossy(&b.body));
+    assert_eq!(b.error().0, "memory_busy");
+    assert!(b.headers.contains_key("retry-after"));
+    let del = send(&app, Request::delete("/api/volumes/a").body(Body::empty()).unwrap()).await;
+    assert_eq!(del.status, StatusCode::NO_CONTENT);
+    let bytes = metric(&metrics(&app).await, "voxcast_volume_bytes");
+    assert_eq!(bytes, unit as f64, "the deleted volume still counts while it is downloaded");
+    assert_eq!(upload("b", 2).await.status, StatusCode::SERVICE_UNAVAILABLE);
+    drop(held);
+    let b = upload("b", 2).await;
+    assert_eq!(b.status, StatusCode::CREATED, "{}", String::from_utf8_lossy(&b.body));
+    assert_eq!(s.volumes.bytes(), unit);
+}
+
+/// Found at 7560a40: with memory full of stored volumes every upload got 413, even after a
+/// restart. Uploads now evict stored volumes (they reload from the store).
+#[tokio::test]
+async fn uploads_evict_stored_volumes_instead_of_refusing_even_after_a_restart() {
+    let tmp = TempDir::new("evict");
+    let cfg = || Config { max_volume_bytes: 64 * 64 * 64 + 4096 + 1000, ..config() };
+    let s = AppState::with_store(cfg(), Some(Store::open(&tmp.0, u64::MAX).unwrap()));
+    let app1 = app(s.clone());
+    for seed in 1..=3 {
+        let name = format!("/api/volumes?name=v{seed}.nrrd");
+        let r = post(&app1, &name, "application/octet-stream", nrrd_u8([64, 64, 64], seed)).await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", String::from_utf8_lossy(&r.body));
+    }
+    assert_eq!(s.volumes.list().len(), 1, "one volume fits in memory");
+    // A restart loads what fits; the next upload still evicts.
+    let s2 = AppState::with_store(cfg(), Some(Store::open(&tmp.0, u64::MAX).unwrap()));
+    s2.volumes.load_store();
+    let app2 = app(s2.clone());
+    let r = post(&app2, "/api/volumes?name=v4.nrrd", "application/octet-stream", nrrd_u8([64, 64, 64], 4)).await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", String::from_utf8_lossy(&r.body));
+    // Every volume is still served (loaded back on demand).
+    for id in ["v1", "v2", "v3", "v4"] {
+        assert_eq!(get(&app2, &format!("/api/slice?volume={id}")).await.status, StatusCode::OK, "{id}");
+    }
+    // What can never fit is still a 413.
+    let big = post(&app2, "/api/volumes?name=big.nrrd", "application/octet-stream", nrrd_u8([80, 80, 80], 5)).await;
+    assert_eq!(big.status, StatusCode::PAYLOAD_TOO_LARGE);
+}
+
+async fn page(app: &axum::Router, query: &str) -> (Vec<String>, Option<String>) {
+    let r = get(app, &format!("/api/volumes?{query}")).await;
+    assert_eq!(r.status, StatusCode::OK, "{}", String::from_utf8_lossy(&r.body));
+    let j = r.json();
+    let ids = j["volumes"].as_array().unwrap().iter().map(|v| v["id"].as_str().unwrap().to_owned()).collect();
+    (ids, j["next"].as_str().map(str::to_owned))
+}
+
+#[tokio::test]
+async fn the_listing_pages_in_a_stable_order_without_gaps_or_duplicates_while_volumes_are_added() {
+    let (s, app) = router();
+    let add = |name: String, seed: u8| {
+        let e = voxcast_server::volumes::VolumeEntry::new(
+            name,
+            voxcast_server::volumes::Source::Upload,
+            "NRRD".into(),
+            voxcast_core::Volume::new([2, 2, 2], [1.0; 3], voxcast_core::VoxelData::U8(vec![seed; 8])).unwrap(),
+            vec![],
+        );
+        s.volumes.insert(e).unwrap();
+    };
+    for i in 0..23u8 {
+        add(format!("scan-{i:02}"), i);
+    }
+    let before: Vec<String> = page(&app, "limit=1000").await.0;
+    assert_eq!(before.len(), 24);
+    assert!(before.windows(2).all(|w| w[0] < w[1]), "in order of id");
+    let (mut seen, mut next) = page(&app, "limit=5").await;
+    let mut added = 0u8;
+    while let Some(after) = next {
+        // Volumes arrive between pages, before and after the cursor.
+        add(format!("aaa-{added}"), 100 + added);
+        add(format!("zzz-{added}"), 150 + added);
+        added += 1;
+        let (ids, n) = page(&app, &format!("limit=5&after={after}")).await;
+        assert!(ids.len() <= 5);
+        assert!(ids.iter().all(|id| id.as_str() > after.as_str()), "after the cursor");
+        seen.extend(ids);
+        next = n;
+    }
+    let mut dedup = seen.clone();
+    dedup.dedup();
+    assert_eq!(dedup, seen, "no duplicates, in order");
+    for id in &before {
+        assert!(seen.contains(id), "no gap: {id}");
+    }
+    assert!(seen.iter().any(|id| id.starts_with("zzz-")), "volumes added after the cursor are listed");
+    // Bad parameters are 400s naming them.
+    for (q, field) in [
+        ("limit=0", "limit"),
+        ("limit=1001", "limit"),
+        ("limit=x", "limit"),
+        ("limit=2&limit=3", "limit"),
+        ("after=", "after"),
+        ("after=..%2Fetc", "after"),
+    ] {
+        let r = get(&app, &format!("/api/volumes?{q}")).await;
+        assert_eq!(r.status, StatusCode::BAD_REQUEST, "{q}");
+        assert_eq!(r.error().1.as_deref(), Some(field), "{q}");
+    }
+    let r = get(&app, "/api/volumes?page=2").await;
+    assert_eq!(r.error(), ("unknown_parameter".into(), Some("page".into())));
+    // Without limit or after: the whole list, as before.
+    let all = get(&app, "/api/volumes").await.json();
+    assert!(all["next"].is_null() && all["volumes"].as_array().unwrap().len() > 24);
+}
