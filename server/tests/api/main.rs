@@ -1,6 +1,7 @@
 //! The service's tests, one binary with a module per area: every endpoint through
 //! `tower::ServiceExt::oneshot`, and a real socket on 127.0.0.1 with concurrent clients.
 
+mod address_space;
 mod budgets;
 mod cli;
 mod common;
