@@ -142,8 +142,8 @@ async fn healthz(State(s): State<AppState>) -> Response {
 
 async fn metrics(State(s): State<AppState>) -> Response {
     let g = Gauges {
-        renders_running: s.limiter.running(),
-        renders_waiting: s.limiter.waiting(),
+        renders_running: s.limiter.running() + s.cheap.running(),
+        renders_waiting: s.limiter.waiting() + s.cheap.waiting(),
         render_slots: s.limiter.max_running(),
         volumes: s.volumes.list().len(),
         volume_bytes: s.volumes.bytes(),
@@ -294,7 +294,7 @@ async fn slice_get(State(s): State<AppState>, uri: Uri, headers: HeaderMap) -> R
     // budget, and the encoding takes a render slot.
     let bytes = crate::slice::admit(&entry, &slice, s.config.max_slice_pixels)?;
     let reserved = s.work.reserve(bytes, &format!("a slice of volume `{}`", entry.id), "axis")?;
-    let slot = s.limiter.acquire().await?;
+    let slot = s.cheap.acquire().await?;
     let plane = voxcast_core::slice::anatomical_plane(entry.volume.orientation(), slice.axis);
     let volume_id = entry.id.clone();
     let png = tokio::task::spawn_blocking(move || {
@@ -428,6 +428,9 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         &format!("a {} x {} render", params.settings.width, params.settings.height),
         "width",
     )?;
+    // Cheap renders have a lane of their own: they never queue behind expensive ones (the CPU is
+    // shared between all of them by the fair scheduler).
+    let cheap = predicted.seconds < s.config.cheap_render.as_secs_f64();
     let pipeline = params.settings.pipeline;
     let auto = params.auto;
     let volume_id = entry.id.clone();
@@ -438,7 +441,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let work = async move {
         // Dropped when the deadline answers first or the client leaves: the render stops.
         let _cancel_on_drop = CancelOnDrop(cancel.clone());
-        let slot = state.limiter.acquire().await?;
+        let slot = if cheap { state.cheap.acquire().await? } else { state.limiter.acquire().await? };
         tokio::task::spawn_blocking(move || {
             let (_slot, _reserved) = (slot, reserved);
             let started = Instant::now();

@@ -126,6 +126,12 @@ struct ServeArgs {
     /// deadline at this rate are refused (422) before any work.
     #[arg(long, default_value_t = 5.0)]
     render_ns_per_sample: f64,
+    /// Renders predicted to take at most this long (ms), and slices, use a lane of their own.
+    #[arg(long, default_value_t = 100)]
+    cheap_render_ms: u64,
+    /// Slots of the cheap lane [default: two per core; its queue is four times this].
+    #[arg(long)]
+    max_cheap_renders: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -172,6 +178,8 @@ impl ServeArgs {
             max_slice_pixels: self.max_slice_pixels,
             max_work_bytes: mib(self.max_work_mb),
             render_ns_per_sample: self.render_ns_per_sample,
+            cheap_render: Duration::from_millis(self.cheap_render_ms),
+            max_cheap_renders: self.max_cheap_renders.unwrap_or(d.max_cheap_renders),
             delete: match (
                 &self.admin_token.clone().or_else(|| std::env::var("VOXCAST_ADMIN_TOKEN").ok()),
                 self.allow_delete,

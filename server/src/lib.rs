@@ -124,6 +124,11 @@ pub struct Config {
     /// The cost model's time per eq. 6 sample on one core, ns ([`cost`]): renders predicted past
     /// their deadline at this rate are refused at admission (0 admits every render).
     pub render_ns_per_sample: f64,
+    /// Renders predicted to take at most this long, and slices, are admitted through a lane of
+    /// their own ([`Shared::cheap`]), so they never wait for a slot behind expensive renders.
+    pub cheap_render: Duration,
+    /// Slots of the cheap lane (its queue is four times this).
+    pub max_cheap_renders: usize,
 }
 
 /// Who may delete volumes.
@@ -170,6 +175,8 @@ impl Default for Config {
             max_slice_pixels: 4096 * 4096,
             max_work_bytes: 1 << 30,
             render_ns_per_sample: 5.0,
+            cheap_render: Duration::from_millis(100),
+            max_cheap_renders: 2 * cores,
         }
     }
 }
@@ -184,6 +191,8 @@ pub struct Shared {
     pub features: features::FeatureCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
+    /// Admission of cheap work: renders predicted within [`Config::cheap_render`], and slices.
+    pub cheap: limit::Limiter,
     /// Shares the CPU between renders tile by tile and cancels them ([`fair`]).
     pub scheduler: Arc<fair::Scheduler>,
     /// Bounds the volume downloads streaming at once.
@@ -224,6 +233,11 @@ impl AppState {
             limiter: limit::Limiter::new(
                 config.max_concurrent_renders,
                 config.max_queued_renders,
+                config.retry_after_secs,
+            ),
+            cheap: limit::Limiter::new(
+                config.max_cheap_renders,
+                config.max_cheap_renders.saturating_mul(4),
                 config.retry_after_secs,
             ),
             uploads: limit::Limiter::new(config.max_concurrent_uploads, 0, config.retry_after_secs),

@@ -230,3 +230,20 @@ async fn the_listing_pages_in_a_stable_order_without_gaps_or_duplicates_while_vo
     let all = get(&app, "/api/volumes").await.json();
     assert!(all["next"].is_null() && all["volumes"].as_array().unwrap().len() > 24);
 }
+
+/// Found at 7560a40: cheap renders waited for slots behind expensive ones. A render the cost
+/// model predicts cheap takes a slot of the cheap lane, even with every render slot held.
+#[tokio::test]
+async fn a_cheap_render_is_admitted_while_every_render_slot_is_held() {
+    let cfg = Config { max_concurrent_renders: 1, max_queued_renders: 0, ..config() };
+    let s = state_with(cfg);
+    let app = app(s.clone());
+    let held = s.limiter.acquire().await.unwrap();
+    assert_eq!(get(&app, "/api/render?width=32&height=32").await.status, StatusCode::OK);
+    assert_eq!(get(&app, "/api/slice").await.status, StatusCode::OK);
+    // An expensive one finds the held slot and no queue.
+    let r = get(&app, "/api/render?width=512&height=512&step=0.05&reconstruction=catmull-rom").await;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.error().0, "overloaded");
+    drop(held);
+}

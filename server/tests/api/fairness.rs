@@ -61,8 +61,13 @@ async fn a_cheap_render_is_not_starved_by_an_expensive_one_which_stops_when_its_
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_render_past_its_deadline_is_stopped_and_counted() {
     // The cost model would refuse this render at admission; at 0 ns a sample it admits it, so
-    // the deadline's cancellation is what is tested.
-    let s = state_with(Config { render_timeout: Duration::from_millis(300), render_ns_per_sample: 0.0, ..config() });
+    // the deadline's cancellation is what is tested (through the render slots: no cheap lane).
+    let s = state_with(Config {
+        render_timeout: Duration::from_millis(300),
+        render_ns_per_sample: 0.0,
+        cheap_render: Duration::ZERO,
+        ..config()
+    });
     let router = app(s.clone());
     let t0 = Instant::now();
     let r = get(&router, EXPENSIVE).await;

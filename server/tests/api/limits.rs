@@ -5,8 +5,15 @@ use axum::http::StatusCode;
 use std::time::Duration;
 use voxcast_server::{Config, app};
 
+/// One render slot; no cheap lane, so every render goes through that slot.
 fn one_slot(queue: usize) -> Config {
-    Config { max_concurrent_renders: 1, max_queued_renders: queue, retry_after_secs: 2, ..config() }
+    Config {
+        max_concurrent_renders: 1,
+        max_queued_renders: queue,
+        retry_after_secs: 2,
+        cheap_render: std::time::Duration::ZERO,
+        ..config()
+    }
 }
 
 #[tokio::test]
