@@ -43,8 +43,9 @@ fn nrrd_u8(dims: [usize; 3], seed: u32) -> Vec<u8> {
     )
     .into_bytes();
     let n: usize = dims.iter().product();
-    bytes
-        .extend((0..n as u32).map(|i| (i.wrapping_mul(2_654_435_761).wrapping_add(seed.wrapping_mul(97)) >> 24) as u8));
+    // The seed's bytes first, so every seed is distinct content (no deduplication).
+    let seed = seed.to_le_bytes();
+    bytes.extend((0..n).map(|k| seed.get(k).copied().unwrap_or((k as u8).wrapping_mul(37))));
     bytes
 }
 

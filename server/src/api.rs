@@ -431,6 +431,19 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     // Cheap renders have a lane of their own: they never queue behind expensive ones (the CPU is
     // shared between all of them by the fair scheduler).
     let cheap = predicted.seconds < s.config.cheap_render.as_secs_f64();
+    // An expensive render shares the cores with the expensive renders in flight: admitted only
+    // when it and they are predicted within the deadline together.
+    let commitment = if cheap {
+        None
+    } else {
+        match s.committed.commit(predicted.seconds, deadline_ms as f64 / 1e3) {
+            Ok(c) => Some(c),
+            Err(committed) => {
+                s.metrics.rejected("predicted");
+                return Err(crate::cost::busy(&predicted, committed, deadline_ms, s.limiter.retry_after()));
+            }
+        }
+    };
     let pipeline = params.settings.pipeline;
     let auto = params.auto;
     let volume_id = entry.id.clone();
@@ -443,7 +456,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         let _cancel_on_drop = CancelOnDrop(cancel.clone());
         let slot = if cheap { state.cheap.acquire().await? } else { state.limiter.acquire().await? };
         tokio::task::spawn_blocking(move || {
-            let (_slot, _reserved) = (slot, reserved);
+            let (_slot, _reserved, _commitment) = (slot, reserved, commitment);
             let started = Instant::now();
             let threads = state.scheduler.tokens();
             let job = state.scheduler.job(threads, deadline, cancel);

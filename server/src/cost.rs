@@ -67,6 +67,60 @@ pub fn predict(
     Ok(Prediction { samples, relative_cost, seconds })
 }
 
+/// The predicted time of the renders admitted and not yet finished (the expensive lane): a
+/// render shares the cores with them, so it is admitted only when it and they together are
+/// predicted within the deadline. Deterministic: a sum of predictions, not of measurements.
+#[derive(Debug, Default)]
+pub struct Committed(std::sync::Mutex<f64>);
+
+/// One render's share of [`Committed`], given back on drop.
+#[derive(Debug)]
+pub struct Commitment {
+    committed: std::sync::Arc<Committed>,
+    seconds: f64,
+}
+
+impl Drop for Commitment {
+    fn drop(&mut self) {
+        let mut t = self.committed.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        *t = (*t - self.seconds).max(0.0);
+    }
+}
+
+impl Committed {
+    /// Commits `seconds` when the renders in flight and it are predicted within `deadline`
+    /// seconds; else the seconds already committed.
+    pub fn commit(self: &std::sync::Arc<Self>, seconds: f64, deadline: f64) -> Result<Commitment, f64> {
+        let mut t = self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if *t > 0.0 && *t + seconds > deadline {
+            return Err(*t);
+        }
+        *t += seconds;
+        Ok(Commitment { committed: self.clone(), seconds })
+    }
+
+    /// Seconds committed now.
+    #[must_use]
+    pub fn seconds(&self) -> f64 {
+        *self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+/// The refusal of a render that fits the deadline alone but not beside the renders in flight:
+/// 503 with `Retry-After`, naming both predictions and the deadline.
+#[must_use]
+pub fn busy(p: &Prediction, committed: f64, deadline_ms: u128, retry_after: u64) -> AppError {
+    AppError::unavailable(
+        "overloaded",
+        format!(
+            "the cost model predicts this render takes {:.1} s beside {committed:.1} s of renders in flight, past this \
+             server's deadline of {deadline_ms} ms; try again shortly",
+            p.seconds
+        ),
+        retry_after,
+    )
+}
+
 /// The refusal of a render predicted past `deadline_ms`: 422 naming the prediction and the
 /// deadline (waiting cannot help, unlike a 503).
 #[must_use]

@@ -193,6 +193,8 @@ pub struct Shared {
     pub limiter: limit::Limiter,
     /// Admission of cheap work: renders predicted within [`Config::cheap_render`], and slices.
     pub cheap: limit::Limiter,
+    /// Predicted time of the expensive renders in flight ([`cost::Committed`]).
+    pub committed: Arc<cost::Committed>,
     /// Shares the CPU between renders tile by tile and cancels them ([`fair`]).
     pub scheduler: Arc<fair::Scheduler>,
     /// Bounds the volume downloads streaming at once.
@@ -240,6 +242,7 @@ impl AppState {
                 config.max_cheap_renders.saturating_mul(4),
                 config.retry_after_secs,
             ),
+            committed: Arc::default(),
             uploads: limit::Limiter::new(config.max_concurrent_uploads, 0, config.retry_after_secs),
             scheduler: Arc::new(fair::Scheduler::new(cores())),
             downloads: limit::Limiter::new(config.max_concurrent_downloads, 0, config.retry_after_secs),

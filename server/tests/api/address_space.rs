@@ -7,9 +7,7 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-#[path = "../../../formats/tests/common/dicom.rs"]
-#[allow(dead_code)]
-mod writer;
+use crate::dicom::writer;
 
 /// The address-space limit, KiB.
 const LIMIT_KIB: u64 = 2 << 20;

@@ -247,3 +247,24 @@ async fn a_cheap_render_is_admitted_while_every_render_slot_is_held() {
     assert_eq!(r.error().0, "overloaded");
     drop(held);
 }
+
+/// Found at 7560a40: 16 expensive renders shared the cores until all of them missed the
+/// deadline. An expensive render is admitted only when it and the expensive renders in flight
+/// are predicted within the deadline together (a sum of predictions: no timing involved).
+#[tokio::test]
+async fn an_expensive_render_beside_committed_work_past_the_deadline_is_refused() {
+    let s = state_with(Config { render_timeout: Duration::from_secs(10), ..config() });
+    let app = app(s.clone());
+    let in_flight = s.committed.commit(9.9, 10.0).unwrap();
+    let r = get(&app, "/api/render?width=512&height=512&step=0.05&reconstruction=catmull-rom").await;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.error().0, "overloaded");
+    let msg = r.json()["error"]["message"].as_str().unwrap().to_owned();
+    assert!(msg.contains("beside 9.9 s of renders in flight") && msg.contains("deadline of 10000 ms"), "{msg}");
+    // A cheap render is not held back by it.
+    assert_eq!(get(&app, "/api/render?width=32&height=32").await.status, StatusCode::OK);
+    let m = metrics(&app).await;
+    assert_eq!(metric(&m, "voxcast_renders_rejected_total{reason=\"predicted\"}"), 1.0);
+    drop(in_flight);
+    assert_eq!(s.committed.seconds(), 0.0);
+}
