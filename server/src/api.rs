@@ -418,8 +418,17 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         return Ok(not_modified(&tag));
     }
     // The cost model first: a render that cannot finish before its deadline does no work.
-    let (ns, threads, deadline_ms) =
-        (s.config.render_ns_per_sample, s.scheduler.tokens(), s.config.render_timeout.as_millis());
+    let method = crate::calibration::method(params.settings.pipeline, params.settings.reconstruction);
+    let (ns, threads, deadline_ms) = (
+        // 0 turns the check off; otherwise the rate learned for the method, once it has run.
+        if s.config.render_ns_per_sample == 0.0 {
+            0.0
+        } else {
+            s.calibration.rate(method, s.config.render_ns_per_sample)
+        },
+        s.scheduler.tokens(),
+        s.config.render_timeout.as_millis(),
+    );
     let (checked_entry, checked) = (entry.clone(), params.clone());
     let predicted = tokio::task::spawn_blocking(move || crate::cost::predict(&checked_entry, &checked, ns, threads))
         .await
@@ -471,6 +480,18 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             };
             let seconds = started.elapsed().as_secs_f64();
             state.metrics.render_seconds(pipeline, seconds);
+            // The cost model learns this method's time per sample from every render that ends.
+            // A render stopped when its deadline had come (by the deadline itself, or by the
+            // request's timeout dropping it) needed more than the time it ran.
+            let work = predicted.samples * predicted.relative_cost;
+            let ran_out = Instant::now() >= deadline;
+            match job.reason() {
+                None if out.is_ok() => state.calibration.finished(method, seconds, threads, work),
+                Some(CancelReason::Deadline | CancelReason::ClientGone) if ran_out => {
+                    state.calibration.stopped(method, seconds, threads, work);
+                }
+                _ => {}
+            }
             if let Some(reason) = job.reason() {
                 state.metrics.cancelled(reason.name());
             }

@@ -122,8 +122,9 @@ struct ServeArgs {
     /// Bytes of output buffers renders and slices in flight may hold together, MiB; past it 503.
     #[arg(long, default_value_t = 1024)]
     max_work_mb: usize,
-    /// The cost model's time per eq. 6 sample on one core, ns: renders predicted past their
-    /// deadline at this rate are refused (422) before any work.
+    /// The cost model's time per eq. 6 sample on one core, ns, until the rate of a method is
+    /// learned from its renders: renders predicted past their deadline are refused (422) before
+    /// any work; 0 admits every render.
     #[arg(long, default_value_t = 5.0)]
     render_ns_per_sample: f64,
     /// Renders predicted to take at most this long (ms), and slices, use a lane of their own.

@@ -5,9 +5,9 @@
 //! sample positions (the clipped rays of a grid of pixels, scaled to the image and the passes)
 //! times the method's cost per sample relative to eq. 6, times the occupied fraction of
 //! macrocells for methods that leap empty space, times a time per eq. 6 sample on one core,
-//! over the cores a render may use. The time per sample is the server's `--render-ns-per-sample`,
-//! chosen faster than the renderer measures, and early ray termination is not predicted, so the
-//! prediction errs towards admitting: only renders far past the deadline are refused.
+//! over the cores a render may use. The time per sample is learned per method from the renders
+//! that ran ([`crate::calibration`]); until a method has run, the server's
+//! `--render-ns-per-sample`, chosen faster than the renderer measures, stands in.
 
 use crate::error::AppError;
 use crate::params::RenderParams;

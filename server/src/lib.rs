@@ -31,6 +31,7 @@
 mod api;
 mod body;
 pub mod cache;
+pub mod calibration;
 pub mod cli;
 pub mod cost;
 pub mod dicom;
@@ -200,6 +201,8 @@ pub struct Shared {
     pub cheap: limit::Limiter,
     /// Predicted time of the expensive renders in flight ([`cost::Committed`]).
     pub committed: Arc<cost::Committed>,
+    /// The cost model's time per sample, learned from the renders run ([`calibration`]).
+    pub calibration: Arc<calibration::Calibration>,
     /// Shares the CPU between renders tile by tile and cancels them ([`fair`]).
     pub scheduler: Arc<fair::Scheduler>,
     /// Bounds the volume downloads streaming at once.
@@ -248,6 +251,7 @@ impl AppState {
                 config.retry_after_secs,
             ),
             committed: Arc::default(),
+            calibration: Arc::default(),
             uploads: limit::Limiter::new(config.max_concurrent_uploads, 0, config.retry_after_secs),
             scheduler: Arc::new(fair::Scheduler::new(cores())),
             downloads: limit::Limiter::new(config.max_concurrent_downloads, 0, config.retry_after_secs),

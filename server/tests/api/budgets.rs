@@ -99,6 +99,40 @@ async fn a_render_predicted_past_its_deadline_is_refused_before_any_work() {
     assert!(!m.contains("voxcast_render_seconds_count{pipeline=\"fused\"}"), "no render ran:\n{m}");
 }
 
+/// Found at 7560a40 (and still on the first version of the admission check): the configured time
+/// per sample under-predicted cubic renders several times over, so 1024² B-spline renders were
+/// admitted and ran to their deadline. The rate is now learned from the renders that ran: after
+/// one small render of a method, a render of it ten million times larger is refused at
+/// admission, even with a configured rate that admits everything. (A render taking more than
+/// about a microsecond is all this relies on.)
+#[tokio::test]
+async fn the_cost_model_learns_its_rate_from_the_renders_it_ran() {
+    let cfg = Config {
+        render_timeout: Duration::from_secs(5),
+        max_pixels: 2048 * 2048,
+        render_ns_per_sample: 1e-6,
+        ..config()
+    };
+    let state = state_with(cfg);
+    let app = app(state.clone());
+    let method =
+        voxcast_server::calibration::method(voxcast_core::Pipeline::Fused, voxcast_core::Reconstruction::CubicBSpline);
+    assert_eq!(state.calibration.rate(method, 1e-6), 1e-6, "nothing learned yet");
+    let small = get(&app, "/api/render?width=8&height=8&reconstruction=bspline&step=1").await;
+    assert_eq!(small.status, StatusCode::OK);
+    assert!(state.calibration.rate(method, 1e-6) > 1e-6, "the small render taught a rate");
+    let big = get(&app, "/api/render?width=2048&height=2048&reconstruction=bspline&step=0.05&passes=8").await;
+    assert_eq!(big.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", String::from_utf8_lossy(&big.body));
+    assert_eq!(big.error().0, "deadline_unreachable");
+    let m = metrics(&app).await;
+    assert_eq!(metric(&m, "voxcast_renders_rejected_total{reason=\"predicted\"}"), 1.0);
+    assert_eq!(metric(&m, "voxcast_render_seconds_count{pipeline=\"fused\"}"), 1.0, "only the small render ran");
+    // Another method has not run: it is still predicted with the configured rate.
+    let other =
+        voxcast_server::calibration::method(voxcast_core::Pipeline::Fused, voxcast_core::Reconstruction::CatmullRom);
+    assert_eq!(state.calibration.rate(other, 1e-6), 1e-6);
+}
+
 /// Found at 7560a40: slow downloads held evicted or deleted volumes past the memory budget. What
 /// a download pins now counts against the budget until it ends.
 #[tokio::test]

@@ -1,0 +1,112 @@
+//! The time per sample the cost model ([`crate::cost`]) predicts with, learned from the renders
+//! this server ran.
+//!
+//! `--render-ns-per-sample` is a guess made before any render: the model's cost per method
+//! (`quality::MODEL`) and the machine's speed both drift from it, and a render predicted from it
+//! alone was admitted, ran until its deadline and failed. Every render that ends teaches the rate
+//! of its method (pipeline and reconstruction): a finished one its measured time per predicted
+//! sample, an averaged estimate; one stopped by the deadline a lower bound (it took at least the
+//! deadline), which the rate is raised to at once, so the same render asked again is refused at
+//! admission instead of running to its deadline a second time. Until a method has run, the
+//! configured rate is used.
+
+use std::collections::HashMap;
+use std::sync::{Mutex, PoisonError};
+use voxcast_core::{Pipeline, Reconstruction};
+
+/// What a rate is learned for: the pipeline and, in the fused one, the reconstruction.
+pub type Method = (Pipeline, Option<Reconstruction>);
+
+/// The weight of a new measurement in the running estimate.
+const WEIGHT: f64 = 0.5;
+
+/// Learned nanoseconds per relative sample on one core, per [`Method`].
+#[derive(Debug, Default)]
+pub struct Calibration(Mutex<HashMap<Method, f64>>);
+
+/// The method a render's settings use.
+#[must_use]
+pub fn method(pipeline: Pipeline, reconstruction: Reconstruction) -> Method {
+    (pipeline, (pipeline == Pipeline::Fused).then_some(reconstruction))
+}
+
+/// Nanoseconds per relative sample on one core that `seconds` of wall time on `threads` cores
+/// for `work` relative samples (sample positions times relative cost) mean.
+fn rate_of(seconds: f64, threads: usize, work: f64) -> Option<f64> {
+    let ns = seconds * threads.max(1) as f64 * 1e9 / work;
+    (work > 0.0 && ns.is_finite() && ns > 0.0).then_some(ns)
+}
+
+impl Calibration {
+    /// The rate to predict `m` with: learned, else `configured`.
+    #[must_use]
+    pub fn rate(&self, m: Method, configured: f64) -> f64 {
+        self.0.lock().unwrap_or_else(PoisonError::into_inner).get(&m).copied().unwrap_or(configured)
+    }
+
+    /// A render of `m` finished in `seconds` on `threads` cores for `work` relative samples.
+    pub fn finished(&self, m: Method, seconds: f64, threads: usize, work: f64) {
+        let Some(ns) = rate_of(seconds, threads, work) else { return };
+        let mut rates = self.0.lock().unwrap_or_else(PoisonError::into_inner);
+        let rate = rates.entry(m).or_insert(ns);
+        *rate += WEIGHT * (ns - *rate);
+    }
+
+    /// A render of `m` was stopped by its deadline after `seconds` on `threads` cores, before
+    /// its `work` relative samples were done: the rate is at least what finishing then means.
+    pub fn stopped(&self, m: Method, seconds: f64, threads: usize, work: f64) {
+        let Some(ns) = rate_of(seconds, threads, work) else { return };
+        let mut rates = self.0.lock().unwrap_or_else(PoisonError::into_inner);
+        let rate = rates.entry(m).or_insert(ns);
+        *rate = rate.max(ns);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FUSED_EQ6: Method = (Pipeline::Fused, Some(Reconstruction::TrilinearEq6));
+
+    #[test]
+    fn the_configured_rate_stands_until_a_method_has_run() {
+        let c = Calibration::default();
+        assert_eq!(c.rate(FUSED_EQ6, 5.0), 5.0);
+        c.finished(FUSED_EQ6, 1.0, 2, 1e8);
+        assert_eq!(c.rate(FUSED_EQ6, 5.0), 20.0, "1 s on 2 cores for 1e8 samples: 20 ns a sample");
+        assert_eq!(c.rate((Pipeline::Levoy, None), 5.0), 5.0, "another method keeps the configured rate");
+    }
+
+    #[test]
+    fn finished_renders_average_and_a_deadline_raises_the_rate_at_once() {
+        let c = Calibration::default();
+        c.finished(FUSED_EQ6, 1.0, 1, 1e8); // 10 ns
+        c.finished(FUSED_EQ6, 3.0, 1, 1e8); // 30 ns: halfway
+        assert_eq!(c.rate(FUSED_EQ6, 5.0), 20.0);
+        c.stopped(FUSED_EQ6, 30.0, 1, 1e8); // at least 300 ns
+        assert_eq!(c.rate(FUSED_EQ6, 5.0), 300.0);
+        c.stopped(FUSED_EQ6, 1.0, 1, 1e8); // a lower bound under the rate changes nothing
+        assert_eq!(c.rate(FUSED_EQ6, 5.0), 300.0);
+    }
+
+    #[test]
+    fn empty_or_broken_measurements_are_ignored() {
+        let c = Calibration::default();
+        c.finished(FUSED_EQ6, 1.0, 1, 0.0);
+        c.stopped(FUSED_EQ6, f64::NAN, 1, 1e8);
+        c.finished(FUSED_EQ6, 0.0, 1, 1e8);
+        assert_eq!(c.rate(FUSED_EQ6, 5.0), 5.0);
+    }
+
+    #[test]
+    fn levoy_is_one_method_whatever_the_reconstruction() {
+        assert_eq!(
+            method(Pipeline::Levoy, Reconstruction::TrilinearEq6),
+            method(Pipeline::Levoy, Reconstruction::CatmullRom)
+        );
+        assert_ne!(
+            method(Pipeline::Fused, Reconstruction::TrilinearEq6),
+            method(Pipeline::Fused, Reconstruction::CatmullRom)
+        );
+    }
+}
