@@ -180,3 +180,29 @@ export function compareWithServer(page) {
     return { size: [bitmap.width, bitmap.height], canvas: [c.width, c.height], mean: sum / theirs.length, max, differing, headers };
   });
 }
+
+/**
+ * Drags across the canvas, a move every 40 ms, until at least `count` coarse frames newer than
+ * `afterId` have been shown while the button is down, and at least `minMoves` moves (a bounded
+ * number of moves, so the test depends on frames arriving, never on how fast). Returns the drag's start and end (page clock)
+ * and the coarse frames shown during it.
+ */
+export async function dragUntilCoarse(p, afterId, count, { minMoves = 1, maxMoves = 400 } = {}) {
+  const box = await p.locator('#canvas').boundingBox();
+  const [x, y] = [box.x + box.width / 4, box.y + box.height / 2];
+  await p.mouse.move(x, y);
+  const start = await p.evaluate(() => performance.now());
+  await p.mouse.down();
+  let frames = [];
+  for (let i = 1; i <= maxMoves && (i <= minMoves || frames.length < count); i++) {
+    // Back and forth over half the canvas, so the pointer never leaves it, and never back at
+    // the start (the view has always moved).
+    const dx = (1 + Math.abs(((i + 39) % 78) - 39)) * 6;
+    await p.mouse.move(x + dx, y + (i % 2));
+    await p.waitForTimeout(40);
+    frames = await p.evaluate((n) => window.voxcast.history.filter((f) => f.id > n && f.quality === 'coarse'), afterId);
+  }
+  const end = await p.evaluate(() => performance.now());
+  await p.mouse.up();
+  return { start, end, frames };
+}

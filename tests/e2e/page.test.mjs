@@ -6,7 +6,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { startViewer, nextFullFrame, compareWithServer, FRAME_MS } from './harness.mjs';
+import { startViewer, nextFullFrame, compareWithServer, dragUntilCoarse, FRAME_MS } from './harness.mjs';
 
 let viewer;
 let page;
@@ -49,31 +49,6 @@ async function drag(p, steps, gap, dx = 6, dy = 1) {
   const end = await p.evaluate(() => performance.now());
   await p.mouse.up();
   return { start, end };
-}
-
-/**
- * Drags across the canvas, a move every 40 ms, until at least `count` coarse frames newer than
- * `afterId` have been shown while the button is down (a bounded number of moves, so the test
- * depends on frames arriving, never on how fast). Returns the drag's start and end (page clock)
- * and the coarse frames shown during it.
- */
-async function dragUntilCoarse(p, afterId, count, maxMoves = 400) {
-  const box = await p.locator('#canvas').boundingBox();
-  const [x, y] = [box.x + box.width / 4, box.y + box.height / 2];
-  await p.mouse.move(x, y);
-  const start = await p.evaluate(() => performance.now());
-  await p.mouse.down();
-  let frames = [];
-  for (let i = 1; i <= maxMoves && frames.length < count; i++) {
-    // Back and forth over half the canvas, so the pointer never leaves it.
-    const dx = ((i % 80) < 40 ? i % 40 : 40 - (i % 40)) * 6;
-    await p.mouse.move(x + dx, y + (i % 2));
-    await p.waitForTimeout(40);
-    frames = await p.evaluate((n) => window.voxcast.history.filter((f) => f.id > n && f.quality === 'coarse'), afterId);
-  }
-  const end = await p.evaluate(() => performance.now());
-  await p.mouse.up();
-  return { start, end, frames };
 }
 
 /** A hash of the canvas's pixels, computed in the page. */
@@ -136,19 +111,21 @@ async function slowFrameCancelledByADrag() {
     return r.heldBands > 0 && r.heldBands === r.workers.filter((s) => s.busy).length;
   }, null, { timeout: FRAME_MS });
   const { cancelled, held } = await page.evaluate(() => ({ cancelled: window.voxcast.renderer.cancelledBands, held: window.voxcast.renderer.heldBands }));
-  const { start } = await drag(page, 6, 40);
-  await page.waitForFunction((n) => window.voxcast.history.some((f) => f.id > n && f.quality === 'coarse'), startId, { timeout: FRAME_MS })
-    .catch(async (err) => {
-      const state = await page.evaluate(() => {
-        const r = window.voxcast.renderer;
-        return {
-          frame: r.frame && { id: r.frame.id, quality: r.frame.meta.quality, outstanding: r.frame.outstanding, queued: r.frame.queue.length },
-          shared: r.wanted && [...r.wanted], busy: r.workers.map((s) => s.busy), cancelled: r.cancelledBands, dropped: r.droppedBands,
-          recent: window.voxcast.history.slice(-4).map((f) => `${f.id} ${f.quality}`), errors: window.voxcast.errors,
-        };
-      });
-      throw new Error(`${err.message}\nno coarse frame after the drag; renderer: ${JSON.stringify(state)}`);
+  // Drag until the first coarse frame is shown: a drag that paused before it arrived would
+  // rightly replace it with the full frame (on a loaded machine the coarse frame can take longer
+  // than the pause), so the test keeps moving instead of depending on how fast it comes.
+  const { start, frames: coarseFrames } = await dragUntilCoarse(page, startId, 1);
+  if (coarseFrames.length === 0) {
+    const state = await page.evaluate(() => {
+      const r = window.voxcast.renderer;
+      return {
+        frame: r.frame && { id: r.frame.id, quality: r.frame.meta.quality, outstanding: r.frame.outstanding, queued: r.frame.queue.length },
+        shared: r.wanted && [...r.wanted], busy: r.workers.map((s) => s.busy), cancelled: r.cancelledBands, dropped: r.droppedBands,
+        recent: window.voxcast.history.slice(-4).map((f) => `${f.id} ${f.quality}`), errors: window.voxcast.errors,
+      };
     });
+    assert.fail(`no coarse frame during a long drag; renderer: ${JSON.stringify(state)}`);
+  }
   const after = await historyAfter(startId);
   const firstCoarse = after.find((f) => f.quality === 'coarse');
   const state = await page.evaluate(() => ({

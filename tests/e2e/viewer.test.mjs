@@ -6,7 +6,7 @@ import assert from 'node:assert/strict';
 import { writeFileSync, copyFileSync } from 'node:fs';
 import path from 'node:path';
 import {
-  ROOT, ARTIFACTS, FRAME_MS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF,
+  ROOT, ARTIFACTS, FRAME_MS, dragUntilCoarse, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF,
   startViewer, nextFullFrame, snapshot, changedSinceSnapshot, litPixels, compareWithServer,
 } from './harness.mjs';
 
@@ -93,15 +93,9 @@ test('the canvas equals the server PNG of the same view within tolerance', async
 test('a drag orbits the view: coarse frames while dragging, then a full-quality frame', async () => {
   const before = await page.evaluate(() => ({ id: window.voxcast.lastFull.id, az: window.voxcast.params.azimuth, n: window.voxcast.history.length }));
   await snapshot(page);
-  const box = await page.locator('#canvas').boundingBox();
-  const [x, y] = [box.x + box.width / 2, box.y + box.height / 2];
-  await page.mouse.move(x, y);
-  await page.mouse.down();
-  for (let i = 1; i <= 20; i++) {
-    await page.mouse.move(x + i * 8, y + i * 2);
-    await page.waitForTimeout(30);
-  }
-  await page.mouse.up();
+  // Drags until a coarse frame has been shown (not for a fixed time: how fast one comes depends
+  // on the machine's load).
+  await dragUntilCoarse(page, await page.evaluate(() => window.voxcast.lastFrame.id), 1, { minMoves: 20 });
   const frame = await nextFullFrame(page, before.id);
   const after = await page.evaluate(() => window.voxcast.params.azimuth);
   assert.notEqual(after, before.az);
