@@ -32,6 +32,7 @@ mod api;
 mod body;
 pub mod cache;
 pub mod cli;
+pub mod cost;
 pub mod dicom;
 pub mod error;
 pub mod fair;
@@ -54,6 +55,7 @@ pub mod store;
 pub mod store_faults;
 pub mod store_v2;
 pub mod volumes;
+pub mod work;
 
 pub use api::app;
 pub use error::AppError;
@@ -116,6 +118,22 @@ pub struct Config {
     pub delete: DeletePolicy,
     /// After a stop signal, how long connections may take to finish before they are dropped.
     pub shutdown_grace: Duration,
+    /// What one request's parsing may inflate in total (gzip, zip entries, deflated DICOM data
+    /// sets, RLE and JPEG frames; `voxcast_formats::Inflation`).
+    pub max_inflate_bytes: usize,
+    /// Largest `width * height` of a slice image (`GET /api/slice`).
+    pub max_slice_pixels: u64,
+    /// Bytes of output buffers (images, PNGs, accumulators) that renders and slices in flight
+    /// may hold together ([`work::WorkBudget`]).
+    pub max_work_bytes: usize,
+    /// The cost model's time per eq. 6 sample on one core, ns ([`cost`]): renders predicted past
+    /// their deadline at this rate are refused at admission (0 admits every render).
+    pub render_ns_per_sample: f64,
+    /// Renders predicted to take at most this long, and slices, are admitted through a lane of
+    /// their own ([`Shared::cheap`]), so they never wait for a slot behind expensive renders.
+    pub cheap_render: Duration,
+    /// Slots of the cheap lane (its queue is four times this).
+    pub max_cheap_renders: usize,
 }
 
 /// Who may delete volumes.
@@ -158,6 +176,12 @@ impl Default for Config {
             max_concurrent_downloads: 16,
             delete: DeletePolicy::Disabled,
             shutdown_grace: Duration::from_secs(3),
+            max_inflate_bytes: 1 << 30,
+            max_slice_pixels: 4096 * 4096,
+            max_work_bytes: 1 << 30,
+            render_ns_per_sample: 5.0,
+            cheap_render: Duration::from_millis(100),
+            max_cheap_renders: 2 * cores,
         }
     }
 }
@@ -172,12 +196,16 @@ pub struct Shared {
     pub features: features::FeatureCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
+    /// Admission of cheap work: renders predicted within [`Config::cheap_render`], and slices.
+    pub cheap: limit::Limiter,
     /// Shares the CPU between renders tile by tile and cancels them ([`fair`]).
     pub scheduler: Arc<fair::Scheduler>,
     /// Bounds the volume downloads streaming at once.
     pub downloads: limit::Limiter,
     /// Bounds the memory of uploads in flight (bodies are read whole before parsing).
     pub uploads: limit::Limiter,
+    /// Bounds the output buffers of the renders and slices in flight.
+    pub work: Arc<work::WorkBudget>,
     pub started: Instant,
 }
 
@@ -212,9 +240,15 @@ impl AppState {
                 config.max_queued_renders,
                 config.retry_after_secs,
             ),
+            cheap: limit::Limiter::new(
+                config.max_cheap_renders,
+                config.max_cheap_renders.saturating_mul(4),
+                config.retry_after_secs,
+            ),
             uploads: limit::Limiter::new(config.max_concurrent_uploads, 0, config.retry_after_secs),
             scheduler: Arc::new(fair::Scheduler::new(cores())),
             downloads: limit::Limiter::new(config.max_concurrent_downloads, 0, config.retry_after_secs),
+            work: Arc::new(work::WorkBudget::new(config.max_work_bytes, config.retry_after_secs)),
             started: Instant::now(),
             config,
         }))
