@@ -51,6 +51,8 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
 # opt-level 2): a release build of every dependency would add minutes and test nothing more.
 export VOXCAST_TEST_PROFILE=test
 export VOXCAST_SERVER_BIN=target/debug/voxcast
+step "reliability: attacks, faults and load (quick)"
+./scripts/reliability.sh --quick
 step "cluster: 3 replicas sharing a volume store behind nginx, one killed under load"
 PATH="$PATH:/usr/sbin" ./scripts/cluster-test.sh
 
