@@ -7,9 +7,8 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-#[path = "../../../formats/tests/common/dicom.rs"]
-#[allow(dead_code)]
-mod writer;
+// The DICOM writer, loaded once for the test binary by `dicom.rs`.
+use crate::dicom::writer;
 
 /// The address-space limit, KiB.
 const LIMIT_KIB: u64 = 2 << 20;

@@ -8,7 +8,7 @@ use axum::http::StatusCode;
 
 #[path = "../../../formats/tests/common/dicom.rs"]
 #[allow(dead_code)]
-mod writer;
+pub(crate) mod writer;
 
 use writer::{SliceSpec, files, series};
 
