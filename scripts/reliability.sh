@@ -1,58 +1,119 @@
 #!/usr/bin/env bash
-# Runs the attacks of issue 12 and a load test against a real `voxcast serve` on loopback, and
-# writes docs/reliability.md (attacks and results, fairness, load table, shutdown, fuzzing).
-#   ./scripts/reliability.sh [SECONDS_PER_LOAD_LEVEL]   (default 10)
+# The attack, fault and load suite of issues 12 and 27 against real `voxcast serve` processes on
+# 127.0.0.1 (server/examples/reliability/: every attack a row that can fail).
+#   ./scripts/reliability.sh [SECONDS_PER_LOAD_LEVEL]   full run (default 10 s a level, a 30 s
+#                                                       overload, 3000 volumes listed); writes
+#                                                       docs/reliability.md
+#   ./scripts/reliability.sh --quick                    2 s a level, a 3 s overload, smaller counts;
+#                                                       writes target/reliability-quick.md only
+# Exits non-zero when a row fails (rows with a time bound fail only in the full run) or the
+# server dies. Stores are temporary folders; ports are picked by the kernel (port 0).
+#   VOXCAST_SERVER_BIN=path   use this server binary instead of building one
+#   VOXCAST_TEST_PROFILE=test build the example in the test profile (what scripts/test.sh sets)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-per_level=${1:-10}
-cargo build --release --quiet -p voxcast-server --bin voxcast --example reliability
-addr=127.0.0.1:${VOXCAST_RELIABILITY_PORT:-18089}
-token="rel-$RANDOM$RANDOM"
-log=target/reliability-server.log
-start_server() {
-  VOXCAST_ADMIN_TOKEN="$token" target/release/voxcast serve --addr "$addr" --web-dir /nonexistent --store none \
-    --header-timeout-ms 2000 --body-grace-ms 2000 >>"$log" 2>&1 &
-  pid=$!
-  for _ in $(seq 100); do
-    curl -fs "http://$addr/healthz" >/dev/null 2>&1 && return 0
-    sleep 0.1
-  done
-  echo "the server did not start; see $log" >&2
-  exit 1
+quick=0
+per_level=10
+for arg in "$@"; do
+  case "$arg" in
+    --quick) quick=1 ;;
+    *[!0-9.]* | '') echo "usage: $0 [SECONDS_PER_LOAD_LEVEL | --quick]" >&2; exit 2 ;;
+    *) per_level=$arg ;;
+  esac
+done
+profile=${VOXCAST_TEST_PROFILE:-release}
+target=${CARGO_TARGET_DIR:-target}
+case "$profile" in release) out=$target/release ;; test|dev) out=$target/debug ;; *) out=$target/$profile ;; esac
+# With the test profile, the whole workspace's features (as `cargo test --workspace` built them),
+# so nothing the suite already built is rebuilt.
+if [ "$profile" = release ]; then packages=(-p voxcast-server); else packages=(--workspace); fi
+if [ -n "${VOXCAST_SERVER_BIN:-}" ]; then
+  bin=$VOXCAST_SERVER_BIN
+  cargo build --profile "$profile" --quiet "${packages[@]}" --example reliability
+else
+  cargo build --profile "$profile" --quiet "${packages[@]}" --bin voxcast --example reliability
+  bin=$out/voxcast
+fi
+case "$bin" in /*) ;; *) bin=$PWD/$bin ;; esac
+client=$out/examples/reliability
+
+run=$(mktemp -d -t voxcast-reliability.XXXXXX)
+log=$run/server.log
+pid=
+cleanup() {
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid" 2>/dev/null || true; fi
+  rm -rf "$run"
 }
-: >"$log"
+trap cleanup EXIT
+token="rel-$RANDOM$RANDOM"
+flags=(--web-dir /nonexistent --store none --header-timeout-ms 2000 --body-grace-ms 2000)
+VOXCAST_ADMIN_TOKEN="$token" "$bin" serve --addr 127.0.0.1:0 "${flags[@]}" >"$log" 2>&1 &
+pid=$!
+addr=
+for _ in $(seq 300); do
+  addr=$(sed -n 's|.*listening on http://\([0-9.:]*\)/.*|\1|p' "$log" | head -n1)
+  [ -n "$addr" ] && break
+  kill -0 "$pid" 2>/dev/null || break
+  sleep 0.1
+done
+if [ -z "$addr" ]; then
+  echo "the server did not start:" >&2
+  cat "$log" >&2
+  exit 1
+fi
+
 # The state of the code measured (the report itself does not count).
 dirty=$(git diff --quiet HEAD -- . ':!docs/reliability.md' || echo ' (with uncommitted changes)')
-start_server
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
-report=$(target/release/examples/reliability "$addr" "$pid" "$token" "$per_level")
+t_start=$(date +%s)
+if [ "$quick" = 1 ]; then per_level=2; fi
+args=(--addr "$addr" --pid "$pid" --token "$token" --bin "$bin" --scratch "$run" --seconds "$per_level")
+if [ "$quick" = 1 ]; then args+=(--quick); fi
+status=0
+report=$("$client" "${args[@]}") || status=$?
 load_after=$(cut -d' ' -f1-3 /proc/loadavg)
-if kill -0 "$pid" 2>/dev/null; then alive=yes; else alive="**no: the server died** (see $log)"; fi
+if kill -0 "$pid" 2>/dev/null; then alive=yes; else alive="**no: the server died**"; status=1; fi
 
 # Shutdown during a long render: SIGTERM, then time until the process has exited.
-curl -s -o /dev/null -w '%{http_code}' \
-  "http://$addr/api/render?width=1024&height=1024&step=0.05&empty_space=off&reconstruction=catmull-rom" \
-  >target/reliability-shutdown-status.txt 2>/dev/null &
-curl_pid=$!
-sleep 1
-t0=$(date +%s.%N)
-kill -TERM "$pid"
-wait "$pid" || true
-t1=$(date +%s.%N)
-wait "$curl_pid" || true
-shutdown_s=$(printf '%.2f' "$(echo "$t1 - $t0" | bc)")
-shutdown_status=$(cat target/reliability-shutdown-status.txt)
+shutdown_s=-
+shutdown_status=-
+if [ "$alive" = yes ]; then
+  curl -s -o /dev/null -w '%{http_code}' \
+    "http://$addr/api/render?width=1024&height=1024&step=0.05&empty_space=off&reconstruction=catmull-rom" \
+    >"$run/shutdown-status.txt" 2>/dev/null &
+  curl_pid=$!
+  sleep 1
+  t0=$(date +%s.%N)
+  kill -TERM "$pid"
+  wait "$pid" || true
+  t1=$(date +%s.%N)
+  wait "$curl_pid" || true
+  shutdown_s=$(printf '%.2f' "$(echo "$t1 - $t0" | bc)")
+  shutdown_status=$(cat "$run/shutdown-status.txt")
+fi
+elapsed=$(($(date +%s) - t_start))
 
+if [ "$quick" = 1 ]; then
+  mkdir -p target
+  doc=target/reliability-quick.md
+  how="scripts/reliability.sh --quick"
+else
+  doc=docs/reliability.md
+  how="scripts/reliability.sh $per_level"
+fi
 {
   echo "# Reliability under attack"
   echo
-  echo "Generated by \`scripts/reliability.sh $per_level\` on $(date -u '+%Y-%m-%d %H:%M UTC'), commit"
-  echo "\`$(git rev-parse --short HEAD)\`$dirty, against"
-  echo "\`voxcast serve\` (release build) on $addr: $(nproc) cores, load average $load_before before and"
-  echo "$load_after after (1, 5, 15 min; the machine is shared with other builds, so times are indicative)."
-  echo "The client is \`server/examples/reliability.rs\` (plain HTTP/1.1 over tokio, one connection a request)."
-  echo "Server flags: \`--header-timeout-ms 2000 --body-grace-ms 2000\`, an admin token; defaults otherwise."
-  echo "Server alive after the attacks and the load: $alive."
+  echo "Generated by \`$how\` on $(date -u '+%Y-%m-%d %H:%M UTC'), commit"
+  echo "\`$(git rev-parse --short HEAD)\`$dirty, in $elapsed s, against \`voxcast serve\` ($profile build)"
+  echo "on 127.0.0.1: $(nproc) cores, load average $load_before before and $load_after after (1, 5, 15 min;"
+  echo "the machine is shared with other builds, so times are indicative)."
+  echo "The client is \`server/examples/reliability/\` (plain HTTP/1.1 over tokio, one connection a request)."
+  echo "The main server: \`--store none --header-timeout-ms 2000 --body-grace-ms 2000\`, an admin token,"
+  echo "defaults otherwise. The memory rows run on a server of their own with"
+  echo "\`--max-inflate-mb 256 --max-work-mb 128 --max-downloads 8 --max-volume-mb 1024\`; the store rows on"
+  echo "servers of their own, each on a temporary \`--store\` folder, restarted or killed by the client."
+  echo "Main server alive after the attacks and the load: $alive."
   echo
   echo "$report"
   echo
@@ -62,12 +123,23 @@ shutdown_status=$(cat target/reliability-shutdown-status.txt)
   echo "process exited after **${shutdown_s} s**; the render's client got HTTP $shutdown_status (the render is cancelled"
   echo "at its next tile and answered 503 \`shutting_down\`)."
   echo
-  if [ -f docs/reliability-fuzzing.md ]; then
+  if [ "$quick" = 1 ]; then
+    echo "## Fuzzing"
+    echo
+    echo "Not run by the quick mode (scripts/fuzz.sh; the full report includes docs/reliability-fuzzing.md)."
+  elif [ -f docs/reliability-fuzzing.md ]; then
     cat docs/reliability-fuzzing.md
   else
     echo "## Fuzzing"
     echo
     echo "docs/reliability-fuzzing.md (written by scripts/fuzz.sh) was not found in this checkout."
   fi
-} >docs/reliability.md
-echo "wrote docs/reliability.md"
+} >"$doc"
+echo "wrote $doc ($elapsed s)"
+if [ "$status" != 0 ]; then
+  mkdir -p target/reliability-logs
+  cp "$run"/*.log target/reliability-logs/ 2>/dev/null || true
+  echo "reliability: FAILED (see $doc and the servers' logs in target/reliability-logs/)" >&2
+  grep -F '**FAIL**' "$doc" >&2 || true
+fi
+exit "$status"

@@ -1,122 +1,15 @@
-//! The attacks of issue 12 and a load test against a running `voxcast serve`, as Markdown on
-//! stdout (`scripts/reliability.sh` starts the server and writes docs/reliability.md).
-//!
-//! `cargo run --release -p voxcast-server --example reliability -- ADDR PID TOKEN [SECONDS]`:
-//! ADDR of the server, PID to read its RSS from `/proc`, TOKEN its `--admin-token`, SECONDS per
-//! load level (default 10). The HTTP client is a minimal HTTP/1.1 one on tokio's `TcpStream`
-//! (`Connection: close`), so the load generator needs nothing from a registry.
+//! The attacks of the first two rounds (issue 12 and its follow-up): hostile files, slow
+//! clients, starvation, memory, lost capacity, silent wrongness, inconsistent rules; then the
+//! fairness check and the load table.
 
+use crate::http::{Reply, Row, alive, get, median_spread, nrrd_u8, percentile, post, request, row, rss_mb, timed};
 use std::fmt::Write as _;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
-#[derive(Debug, Default)]
-struct Reply {
-    status: u16,
-    head: String,
-    body: Vec<u8>,
-}
-
-impl Reply {
-    fn code(&self) -> String {
-        let j: serde_json::Value = serde_json::from_slice(&self.body).unwrap_or_default();
-        j["error"]["code"].as_str().unwrap_or("-").to_owned()
-    }
-    fn message(&self) -> String {
-        let j: serde_json::Value = serde_json::from_slice(&self.body).unwrap_or_default();
-        j["error"]["message"].as_str().unwrap_or("").to_owned()
-    }
-    fn is_json(&self) -> bool {
-        self.head.to_ascii_lowercase().contains("content-type: application/json")
-    }
-}
-
-async fn request(addr: SocketAddr, method: &str, path: &str, headers: &str, body: &[u8]) -> std::io::Result<Reply> {
-    let mut s = TcpStream::connect(addr).await?;
-    let head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n{headers}\r\n",
-        body.len()
-    );
-    s.write_all(head.as_bytes()).await?;
-    s.write_all(body).await?;
-    let mut buf = Vec::new();
-    s.read_to_end(&mut buf).await?;
-    let split = buf.windows(4).position(|w| w == b"\r\n\r\n").unwrap_or(buf.len());
-    let head = String::from_utf8_lossy(&buf[..split]).into_owned();
-    let status = head.split(' ').nth(1).and_then(|s| s.parse().ok()).unwrap_or(0);
-    let body = buf.get(split + 4..).unwrap_or_default().to_vec();
-    Ok(Reply { status, head, body })
-}
-
-async fn get(addr: SocketAddr, path: &str) -> Reply {
-    request(addr, "GET", path, "", &[]).await.unwrap_or_default()
-}
-
-async fn post(addr: SocketAddr, path: &str, body: &[u8]) -> Reply {
-    request(addr, "POST", path, "", body).await.unwrap_or_default()
-}
-
-fn rss_mb(pid: u32) -> f64 {
-    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    let kb: f64 = text
-        .lines()
-        .find(|l| l.starts_with("VmRSS:"))
-        .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
-        .unwrap_or(f64::NAN);
-    kb / 1024.0
-}
-
-async fn alive(addr: SocketAddr) -> bool {
-    matches!(tokio::time::timeout(Duration::from_secs(10), get(addr, "/healthz")).await, Ok(r) if r.status == 200)
-}
-
-/// One attack's row.
-struct Row {
-    class: &'static str,
-    attack: String,
-    expected: String,
-    observed: String,
-    ok: bool,
-}
-
-fn row(class: &'static str, attack: impl Into<String>, expected: &str, observed: String, ok: bool) -> Row {
-    Row { class, attack: attack.into(), expected: expected.to_owned(), observed, ok }
-}
-
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
-fn median_spread(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (percentile(&v, 0.5), v.first().copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN))
-}
-
-async fn timed(addr: SocketAddr, path: &str) -> (f64, u16) {
-    let t0 = Instant::now();
-    let r = get(addr, path).await;
-    (t0.elapsed().as_secs_f64() * 1e3, r.status)
-}
-
-fn nrrd_u8(dims: [usize; 3], seed: u32) -> Vec<u8> {
-    let n = dims.iter().product::<usize>();
-    let mut b =
-        format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: {} {} {}\nencoding: raw\n\n", dims[0], dims[1], dims[2])
-            .into_bytes();
-    let start = b.len();
-    b.extend((0..n as u32).map(|i| i.wrapping_mul(2_654_435_761) as u8));
-    // The seed in the first voxels, so every seed is different content.
-    b[start..start + 4].copy_from_slice(&seed.to_le_bytes());
-    b
-}
-
-async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
+pub async fn attacks(addr: SocketAddr, pid: u32, token: &str, uploads: u32) -> Vec<Row> {
     let mut rows = Vec::new();
     // Crash: a gzip NRRD declaring 2^31 float voxels (8 GiB) with a small stream.
     let mut z = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
@@ -289,17 +182,17 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
         del.status == 204 && del_phantom.status == 403 && del_anon.status == 401,
     ));
     let mut created = 0;
-    for i in 0..300u32 {
+    for i in 0..uploads {
         if post(addr, &format!("/api/volumes?name=s{i}.nrrd"), &nrrd_u8([16, 16, 16], i)).await.status == 201 {
             created += 1;
         }
     }
     rows.push(row(
         "lost capacity",
-        "300 uploads of 4 KB",
+        format!("{uploads} uploads of 4 KB"),
         "all 201",
-        format!("{created} of 300 created"),
-        created == 300,
+        format!("{created} of {uploads} created"),
+        created == uploads,
     ));
     // Silent wrongness.
     let r = post(addr, "/api/volumes?name=s.raw&dims=4,4,4&type=uint8&spacing=1e-40,1e-40,1e-40", &[9u8; 64]).await;
@@ -373,7 +266,9 @@ async fn attacks(addr: SocketAddr, pid: u32, token: &str) -> Vec<Row> {
     rows
 }
 
-async fn fairness(addr: SocketAddr) -> String {
+/// Cheap renders idle and during an expensive one. Quick mode closes the expensive render's
+/// connection once measured (the server cancels it) instead of waiting for its deadline.
+pub async fn fairness(addr: SocketAddr, quick: bool) -> String {
     let cheap = "/api/render?width=256&height=256";
     let mut idle = Vec::new();
     for i in 0..7 {
@@ -389,6 +284,9 @@ async fn fairness(addr: SocketAddr) -> String {
         tokio::time::sleep(Duration::from_millis(300)).await;
     }
     let still = !long.is_finished();
+    if quick && still {
+        long.abort();
+    }
     let (long_ms, long_status) = long.await.unwrap_or((f64::NAN, 0));
     let (im, ilo, ihi) = median_spread(idle);
     let (bm, blo, bhi) = median_spread(busy);
@@ -396,17 +294,21 @@ async fn fairness(addr: SocketAddr) -> String {
     let _ = writeln!(out, "| 256² render | median ms | min | max |\n|---|---|---|---|");
     let _ = writeln!(out, "| idle (7 renders) | {im:.1} | {ilo:.1} | {ihi:.1} |");
     let _ = writeln!(out, "| during the expensive render (7) | {bm:.1} | {blo:.1} | {bhi:.1} |");
+    let took = if long_status == 0 {
+        "was cancelled by closing its connection once measured (quick mode)".to_owned()
+    } else {
+        format!("took {:.1} s (status {long_status})", long_ms / 1e3)
+    };
     let _ = writeln!(
         out,
         "\nRatio of medians busy/idle: **{:.2}** (goal: at most 2). The expensive render (1024², Catmull–Rom, step \
-         0.05, no leaping) took {:.1} s (status {long_status}); it was still running after the last cheap render: {still}.",
+         0.05, no leaping) {took}; it was still running after the last cheap render: {still}.",
         bm / im,
-        long_ms / 1e3
     );
     out
 }
 
-async fn load_level(addr: SocketAddr, concurrency: usize, seconds: f64) -> (usize, f64, f64, f64, usize, usize) {
+pub async fn load_level(addr: SocketAddr, concurrency: usize, seconds: f64) -> (usize, f64, f64, f64, usize, usize) {
     let stop = Instant::now() + Duration::from_secs_f64(seconds);
     let mut tasks = Vec::new();
     for c in 0..concurrency {
@@ -442,59 +344,4 @@ async fn load_level(addr: SocketAddr, concurrency: usize, seconds: f64) -> (usiz
     let wall = t0.elapsed().as_secs_f64().max(seconds);
     lat.sort_by(f64::total_cmp);
     (lat.len(), lat.len() as f64 / wall, percentile(&lat, 0.5), percentile(&lat, 0.99), shed, other)
-}
-
-#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
-async fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let addr: SocketAddr =
-        args.get(1).and_then(|a| a.parse().ok()).unwrap_or_else(|| "127.0.0.1:8089".parse().unwrap());
-    let pid: u32 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(0);
-    let token = args.get(3).cloned().unwrap_or_default();
-    let seconds: f64 = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(10.0);
-    let mut out = String::new();
-    let _ = writeln!(out, "## Attacks\n\n| class | attack | expected | observed | result |\n|---|---|---|---|---|");
-    for r in attacks(addr, pid, &token).await {
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} |",
-            r.class,
-            r.attack.replace('|', "\\|"),
-            r.expected,
-            r.observed.replace('|', "\\|").replace('\n', " "),
-            if r.ok { "pass" } else { "**FAIL**" }
-        );
-    }
-    let _ = writeln!(out, "\n## Fairness\n\n{}", fairness(addr).await);
-    let _ = writeln!(
-        out,
-        "## Load\n\n`GET /api/render?width=256&height=256&azimuth=…` (the embedded phantom, fused, default step), \
-         {seconds} s per level, each client one request at a time on a new connection, a 503 followed by a 100 ms \
-         pause.\n\n| concurrency | renders | renders/s | p50 ms | p99 ms | 503 | other errors | RSS after MB |\n\
-         |---|---|---|---|---|---|---|---|"
-    );
-    let rss_before = rss_mb(pid);
-    let (idle_ms, _) = timed(addr, "/api/render?width=256&height=256&azimuth=1").await;
-    for c in [1, 8, 32, 128] {
-        let (n, rate, p50, p99, shed, other) = load_level(addr, c, seconds).await;
-        let _ =
-            writeln!(out, "| {c} | {n} | {rate:.1} | {p50:.1} | {p99:.1} | {shed} | {other} | {:.1} |", rss_mb(pid));
-    }
-    // Recovery: after the flood, how long until a render answers 200 within 2x its idle latency.
-    let t0 = Instant::now();
-    let mut recovered = f64::NAN;
-    while t0.elapsed() < Duration::from_secs(30) {
-        let (ms, status) = timed(addr, "/api/render?width=256&height=256&azimuth=2").await;
-        if status == 200 && ms <= 2.0 * idle_ms.max(1.0) {
-            recovered = t0.elapsed().as_secs_f64() * 1e3;
-            break;
-        }
-    }
-    let _ = writeln!(
-        out,
-        "\nRSS before the load: {rss_before:.1} MB; after: {:.1} MB. Recovery after the 128-client level: the first \
-         render within 2x its idle latency ({idle_ms:.1} ms) came {recovered:.0} ms after the flood stopped.",
-        rss_mb(pid)
-    );
-    print!("{out}");
 }
