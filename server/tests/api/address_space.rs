@@ -7,6 +7,7 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
+// The DICOM writer, loaded once for the test binary by `dicom.rs`.
 use crate::dicom::writer;
 
 /// The address-space limit, KiB.
