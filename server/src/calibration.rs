@@ -9,6 +9,11 @@
 //! deadline), which the rate is raised to at once, so the same render asked again is refused at
 //! admission instead of running to its deadline a second time. Until a method has run, the
 //! configured rate is used.
+//!
+//! A rate learned while the machine was overloaded would refuse the method's large renders for
+//! good once the load is gone (refused renders teach nothing). So every [`PROBE_EVERY`]th render
+//! of a method predicted past its deadline is admitted anyway: it runs and corrects the rate,
+//! down when it finishes, up when the deadline stops it.
 
 use std::collections::HashMap;
 use std::sync::{Mutex, PoisonError};
@@ -20,9 +25,21 @@ pub type Method = (Pipeline, Option<Reconstruction>);
 /// The weight of a new measurement in the running estimate.
 const WEIGHT: f64 = 0.5;
 
+/// Of the renders of a method predicted past their deadline, every this many is admitted to
+/// measure the rate again.
+pub const PROBE_EVERY: u32 = 4;
+
 /// Learned nanoseconds per relative sample on one core, per [`Method`].
 #[derive(Debug, Default)]
-pub struct Calibration(Mutex<HashMap<Method, f64>>);
+pub struct Calibration(Mutex<HashMap<Method, Learned>>);
+
+/// What is known of one method.
+#[derive(Clone, Copy, Debug)]
+struct Learned {
+    ns: f64,
+    /// Renders predicted past their deadline since the last one admitted to measure again.
+    refused: u32,
+}
 
 /// The method a render's settings use.
 #[must_use]
@@ -41,15 +58,29 @@ impl Calibration {
     /// The rate to predict `m` with: learned, else `configured`.
     #[must_use]
     pub fn rate(&self, m: Method, configured: f64) -> f64 {
-        self.0.lock().unwrap_or_else(PoisonError::into_inner).get(&m).copied().unwrap_or(configured)
+        self.0.lock().unwrap_or_else(PoisonError::into_inner).get(&m).map_or(configured, |l| l.ns)
+    }
+
+    /// A render of `m` is predicted past its deadline: whether to admit it all the same, to
+    /// measure the rate again (every [`PROBE_EVERY`]th such render of a method with a learned
+    /// rate; never on the configured rate alone).
+    pub fn probe(&self, m: Method) -> bool {
+        let mut rates = self.0.lock().unwrap_or_else(PoisonError::into_inner);
+        let Some(l) = rates.get_mut(&m) else { return false };
+        l.refused += 1;
+        if l.refused < PROBE_EVERY {
+            return false;
+        }
+        l.refused = 0;
+        true
     }
 
     /// A render of `m` finished in `seconds` on `threads` cores for `work` relative samples.
     pub fn finished(&self, m: Method, seconds: f64, threads: usize, work: f64) {
         let Some(ns) = rate_of(seconds, threads, work) else { return };
         let mut rates = self.0.lock().unwrap_or_else(PoisonError::into_inner);
-        let rate = rates.entry(m).or_insert(ns);
-        *rate += WEIGHT * (ns - *rate);
+        let l = rates.entry(m).or_insert(Learned { ns, refused: 0 });
+        l.ns += WEIGHT * (ns - l.ns);
     }
 
     /// A render of `m` was stopped by its deadline after `seconds` on `threads` cores, before
@@ -57,8 +88,8 @@ impl Calibration {
     pub fn stopped(&self, m: Method, seconds: f64, threads: usize, work: f64) {
         let Some(ns) = rate_of(seconds, threads, work) else { return };
         let mut rates = self.0.lock().unwrap_or_else(PoisonError::into_inner);
-        let rate = rates.entry(m).or_insert(ns);
-        *rate = rate.max(ns);
+        let l = rates.entry(m).or_insert(Learned { ns, refused: 0 });
+        l.ns = l.ns.max(ns);
     }
 }
 
@@ -87,6 +118,21 @@ mod tests {
         assert_eq!(c.rate(FUSED_EQ6, 5.0), 300.0);
         c.stopped(FUSED_EQ6, 1.0, 1, 1e8); // a lower bound under the rate changes nothing
         assert_eq!(c.rate(FUSED_EQ6, 5.0), 300.0);
+    }
+
+    #[test]
+    fn every_fourth_render_predicted_past_its_deadline_is_admitted_to_measure_again() {
+        let c = Calibration::default();
+        assert!(!c.probe(FUSED_EQ6), "no probe on the configured rate alone");
+        c.stopped(FUSED_EQ6, 30.0, 1, 1e8);
+        let admitted: Vec<bool> = (0..2 * PROBE_EVERY).map(|_| c.probe(FUSED_EQ6)).collect();
+        let mut want = vec![false; 2 * PROBE_EVERY as usize];
+        want[PROBE_EVERY as usize - 1] = true;
+        want[2 * PROBE_EVERY as usize - 1] = true;
+        assert_eq!(admitted, want);
+        // The probe finished quickly: the rate falls, and it is averaged from there.
+        c.finished(FUSED_EQ6, 1.0, 1, 1e8);
+        assert_eq!(c.rate(FUSED_EQ6, 5.0), 155.0);
     }
 
     #[test]
