@@ -3,33 +3,13 @@
 //! evict stored volumes, and the paged listing.
 
 use crate::common::*;
+use crate::store::TempDir;
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
-use std::path::PathBuf;
 use std::time::Duration;
 use tower::ServiceExt;
 use voxcast_server::store::Store;
 use voxcast_server::{AppState, Config, DeletePolicy, app};
-
-/// A fresh store folder under the system temp dir, removed when dropped.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("voxcast-budgets-{tag}-{}-{n}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Self(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// An attached NRRD of `dims` u8 voxels, distinct per `seed`.
 fn nrrd_u8(dims: [usize; 3], seed: u8) -> Vec<u8> {
