@@ -419,6 +419,13 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     }
     // The cost model first: a render that cannot finish before its deadline does no work.
     let method = crate::calibration::method(params.settings.pipeline, params.settings.reconstruction);
+    if s.config.render_ns_per_sample != 0.0 && !s.calibration.knows(method) {
+        // The method's first render here: a small probe render teaches the rate first.
+        let (probe_entry, probe_params, calibration) = (entry.clone(), params.clone(), s.calibration.clone());
+        tokio::task::spawn_blocking(move || crate::cost::calibrate(&probe_entry, &probe_params, &calibration))
+            .await
+            .map_err(AppError::internal)?;
+    }
     let (ns, threads, deadline_ms) = (
         // 0 turns the check off; otherwise the rate learned for the method, once it has run.
         if s.config.render_ns_per_sample == 0.0 {

@@ -8,7 +8,8 @@
 //! sample, an averaged estimate; one stopped by the deadline a lower bound (it took at least the
 //! deadline), which the rate is raised to at once, so the same render asked again is refused at
 //! admission instead of running to its deadline a second time. Until a method has run, the
-//! configured rate is used.
+//! configured rate is used; the service probes a method with a small render of its own before
+//! its first render ([`crate::cost::calibrate`]), so that stand-in rarely decides anything.
 //!
 //! A rate learned while the machine was overloaded would refuse the method's large renders for
 //! good once the load is gone (refused renders teach nothing). So every [`PROBE_EVERY`]th render
@@ -59,6 +60,12 @@ impl Calibration {
     #[must_use]
     pub fn rate(&self, m: Method, configured: f64) -> f64 {
         self.0.lock().unwrap_or_else(PoisonError::into_inner).get(&m).map_or(configured, |l| l.ns)
+    }
+
+    /// Whether a rate has been learned for `m`.
+    #[must_use]
+    pub fn knows(&self, m: Method) -> bool {
+        self.0.lock().unwrap_or_else(PoisonError::into_inner).contains_key(&m)
     }
 
     /// A render of `m` is predicted past its deadline: whether to admit it all the same, to

@@ -67,6 +67,36 @@ pub fn predict(
     Ok(Prediction { samples, relative_cost, seconds })
 }
 
+/// Pixels per axis of the probe [`calibrate`] renders.
+const PROBE: u32 = 32;
+
+/// Teaches `calibration` the rate of `params`' method on `entry` before its first render is
+/// admitted: renders a [`PROBE`]-pixel-square frame of the same volume, transfer function, view
+/// and settings on one core and records its time per predicted sample. Without it the first
+/// renders of a method are predicted from the configured rate alone, which admitted a burst of
+/// renders that then ran to their deadline. Only the fused pipeline is probed (Levoy's first
+/// frame builds an RGBO volume of the whole volume, which a probe should not pay); the volume's
+/// one-off preparations (macrocells, B-spline coefficients) happen before the probe's clock
+/// starts. Call it from a blocking thread.
+pub fn calibrate(entry: &VolumeEntry, params: &RenderParams, calibration: &crate::calibration::Calibration) {
+    if params.settings.pipeline != Pipeline::Fused {
+        return;
+    }
+    let mut probe = params.clone();
+    probe.settings.width = params.settings.width.min(PROBE);
+    probe.settings.height = params.settings.height.min(PROBE);
+    probe.passes = 1;
+    let Ok(predicted) = predict(entry, &probe, 1.0, 1) else { return };
+    let Some(tf) = probe.transfer_function() else { return };
+    let Ok(prepared) = Prepared::new(&entry.volume, tf, &probe.camera, &probe.settings) else { return };
+    let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(1).build() else { return };
+    let started = std::time::Instant::now();
+    if pool.install(|| prepared.render(None, voxcast_core::system_clock)).is_ok() {
+        let method = crate::calibration::method(probe.settings.pipeline, probe.settings.reconstruction);
+        calibration.finished(method, started.elapsed().as_secs_f64(), 1, predicted.samples * predicted.relative_cost);
+    }
+}
+
 /// The predicted time of the renders admitted and not yet finished (the expensive lane): a
 /// render shares the cores with them, so it is admitted only when it and they together are
 /// predicted within the deadline. Deterministic: a sum of predictions, not of measurements.

@@ -113,6 +113,30 @@ async fn the_cost_model_learns_its_rate_from_the_renders_it_ran() {
     assert_eq!(state.calibration.rate(other, 1e-6), 1e-6);
 }
 
+/// The first render of a method is predicted from a probe of the method, not from the configured
+/// rate: at a configured rate that admits everything, a first render ten million times a probe's
+/// size is refused at admission (the probe is no render of the API's: nothing is counted).
+#[tokio::test]
+async fn the_first_render_of_a_method_is_predicted_from_a_probe() {
+    let cfg = Config {
+        render_timeout: Duration::from_secs(5),
+        max_pixels: 2048 * 2048,
+        render_ns_per_sample: 1e-6,
+        ..config()
+    };
+    let state = state_with(cfg);
+    let app = app(state.clone());
+    let method =
+        voxcast_server::calibration::method(voxcast_core::Pipeline::Fused, voxcast_core::Reconstruction::CatmullRom);
+    assert!(!state.calibration.knows(method));
+    let big = get(&app, "/api/render?width=2048&height=2048&reconstruction=catmull-rom&step=0.05&passes=8").await;
+    assert_eq!(big.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", String::from_utf8_lossy(&big.body));
+    assert_eq!(big.error().0, "deadline_unreachable");
+    assert!(state.calibration.knows(method), "the probe taught the rate");
+    let m = metrics(&app).await;
+    assert!(!m.contains("voxcast_render_seconds_count{pipeline=\"fused\"}"), "no render ran:\n{m}");
+}
+
 /// Found at 7560a40: slow downloads held evicted or deleted volumes past the memory budget. What
 /// a download pins now counts against the budget until it ends.
 #[tokio::test]
