@@ -63,7 +63,7 @@ step "native tests"
 # Tests that need ../shared/data list themselves here when it is missing (they fail under CI).
 skip_log="$PWD/target/voxcast-skipped-tests.txt"
 rm -f "$skip_log"
-cargo test --workspace --quiet
+cargo test --workspace --quiet --no-fail-fast
 if [ -s "$skip_log" ]; then
   echo "== tests skipped for missing data:"
   cat "$skip_log"

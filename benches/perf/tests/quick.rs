@@ -54,12 +54,8 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     assert!(out.status.success(), "perf --quick failed: {}", String::from_utf8_lossy(&out.stderr));
     let path = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
     assert_eq!(path.parent(), Some(dir.0.as_path()));
-    let name = path.file_name().unwrap().to_str().unwrap();
-    // YYYY-MM-DD.md
-    assert!(
-        name.len() == 13 && name.ends_with(".md") && name.as_bytes()[4] == b'-' && name.as_bytes()[7] == b'-',
-        "{name}"
-    );
+    // The current report has a stable name; its date is in its header.
+    assert_eq!(path.file_name().and_then(|n| n.to_str()), Some("report.md"));
     let doc = std::fs::read_to_string(&path).unwrap();
 
     assert!(doc.starts_with("# Performance report "), "{doc}");
