@@ -440,7 +440,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let predicted = tokio::task::spawn_blocking(move || crate::cost::predict(&checked_entry, &checked, ns, threads))
         .await
         .map_err(AppError::internal)??;
-    if predicted.seconds * 1e3 > deadline_ms as f64 && !s.calibration.probe(method) {
+    if predicted.seconds * 1e3 > deadline_ms as f64 && !s.calibration.remeasure(method) {
         s.metrics.rejected("predicted");
         return Err(crate::cost::refusal(&predicted, deadline_ms, ns, threads));
     }

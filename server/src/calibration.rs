@@ -12,7 +12,7 @@
 //! its first render ([`crate::cost::calibrate`]), so that stand-in rarely decides anything.
 //!
 //! A rate learned while the machine was overloaded would refuse the method's large renders for
-//! good once the load is gone (refused renders teach nothing). So every [`PROBE_EVERY`]th render
+//! good once the load is gone (refused renders teach nothing). So every [`REMEASURE_EVERY`]th render
 //! of a method predicted past its deadline is admitted anyway: it runs and corrects the rate,
 //! down when it finishes, up when the deadline stops it.
 
@@ -28,7 +28,7 @@ const WEIGHT: f64 = 0.5;
 
 /// Of the renders of a method predicted past their deadline, every this many is admitted to
 /// measure the rate again.
-pub const PROBE_EVERY: u32 = 4;
+pub const REMEASURE_EVERY: u32 = 4;
 
 /// Learned nanoseconds per relative sample on one core, per [`Method`].
 #[derive(Debug, Default)]
@@ -69,13 +69,13 @@ impl Calibration {
     }
 
     /// A render of `m` is predicted past its deadline: whether to admit it all the same, to
-    /// measure the rate again (every [`PROBE_EVERY`]th such render of a method with a learned
+    /// measure the rate again (every [`REMEASURE_EVERY`]th such render of a method with a learned
     /// rate; never on the configured rate alone).
-    pub fn probe(&self, m: Method) -> bool {
+    pub fn remeasure(&self, m: Method) -> bool {
         let mut rates = self.0.lock().unwrap_or_else(PoisonError::into_inner);
         let Some(l) = rates.get_mut(&m) else { return false };
         l.refused += 1;
-        if l.refused < PROBE_EVERY {
+        if l.refused < REMEASURE_EVERY {
             return false;
         }
         l.refused = 0;
@@ -130,14 +130,14 @@ mod tests {
     #[test]
     fn every_fourth_render_predicted_past_its_deadline_is_admitted_to_measure_again() {
         let c = Calibration::default();
-        assert!(!c.probe(FUSED_EQ6), "no probe on the configured rate alone");
+        assert!(!c.remeasure(FUSED_EQ6), "no re-measuring on the configured rate alone");
         c.stopped(FUSED_EQ6, 30.0, 1, 1e8);
-        let admitted: Vec<bool> = (0..2 * PROBE_EVERY).map(|_| c.probe(FUSED_EQ6)).collect();
-        let mut want = vec![false; 2 * PROBE_EVERY as usize];
-        want[PROBE_EVERY as usize - 1] = true;
-        want[2 * PROBE_EVERY as usize - 1] = true;
+        let admitted: Vec<bool> = (0..2 * REMEASURE_EVERY).map(|_| c.remeasure(FUSED_EQ6)).collect();
+        let mut want = vec![false; 2 * REMEASURE_EVERY as usize];
+        want[REMEASURE_EVERY as usize - 1] = true;
+        want[2 * REMEASURE_EVERY as usize - 1] = true;
         assert_eq!(admitted, want);
-        // The probe finished quickly: the rate falls, and it is averaged from there.
+        // The re-measuring render finished quickly: the rate falls, and it is averaged from there.
         c.finished(FUSED_EQ6, 1.0, 1, 1e8);
         assert_eq!(c.rate(FUSED_EQ6, 5.0), 155.0);
     }

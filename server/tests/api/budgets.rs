@@ -79,6 +79,22 @@ async fn a_render_predicted_past_its_deadline_is_refused_before_any_work() {
     assert!(!m.contains("voxcast_render_seconds_count{pipeline=\"fused\"}"), "no render ran:\n{m}");
 }
 
+/// A server whose configured time per sample admits every render, with a 5 s deadline: what it
+/// refuses, it refuses from a learned rate.
+fn learning_state() -> AppState {
+    state_with(Config {
+        render_timeout: Duration::from_secs(5),
+        max_pixels: 2048 * 2048,
+        render_ns_per_sample: 1e-6,
+        ..config()
+    })
+}
+
+/// The calibration key of the fused pipeline with `r`.
+fn fused(r: voxcast_core::Reconstruction) -> voxcast_server::calibration::Method {
+    voxcast_server::calibration::method(voxcast_core::Pipeline::Fused, r)
+}
+
 /// Found at 7560a40 (and still on the first version of the admission check): the configured time
 /// per sample under-predicted cubic renders several times over, so 1024² B-spline renders were
 /// admitted and ran to their deadline. The rate is now learned from the renders that ran: after
@@ -87,16 +103,9 @@ async fn a_render_predicted_past_its_deadline_is_refused_before_any_work() {
 /// about a microsecond is all this relies on.)
 #[tokio::test]
 async fn the_cost_model_learns_its_rate_from_the_renders_it_ran() {
-    let cfg = Config {
-        render_timeout: Duration::from_secs(5),
-        max_pixels: 2048 * 2048,
-        render_ns_per_sample: 1e-6,
-        ..config()
-    };
-    let state = state_with(cfg);
+    let state = learning_state();
     let app = app(state.clone());
-    let method =
-        voxcast_server::calibration::method(voxcast_core::Pipeline::Fused, voxcast_core::Reconstruction::CubicBSpline);
+    let method = fused(voxcast_core::Reconstruction::CubicBSpline);
     assert_eq!(state.calibration.rate(method, 1e-6), 1e-6, "nothing learned yet");
     let small = get(&app, "/api/render?width=8&height=8&reconstruction=bspline&step=1").await;
     assert_eq!(small.status, StatusCode::OK);
@@ -108,26 +117,19 @@ async fn the_cost_model_learns_its_rate_from_the_renders_it_ran() {
     assert_eq!(metric(&m, "voxcast_renders_rejected_total{reason=\"predicted\"}"), 1.0);
     assert_eq!(metric(&m, "voxcast_render_seconds_count{pipeline=\"fused\"}"), 1.0, "only the small render ran");
     // Another method has not run: it is still predicted with the configured rate.
-    let other =
-        voxcast_server::calibration::method(voxcast_core::Pipeline::Fused, voxcast_core::Reconstruction::CatmullRom);
+    let other = fused(voxcast_core::Reconstruction::CatmullRom);
     assert_eq!(state.calibration.rate(other, 1e-6), 1e-6);
 }
 
 /// The first render of a method is predicted from a probe of the method, not from the configured
-/// rate: at a configured rate that admits everything, a first render ten million times a probe's
-/// size is refused at admission (the probe is no render of the API's: nothing is counted).
+/// rate: at a configured rate that admits everything, a first render 32768 times a probe's size
+/// (its pixels and passes) is refused at admission (the probe is no render of the API's: nothing
+/// is counted).
 #[tokio::test]
 async fn the_first_render_of_a_method_is_predicted_from_a_probe() {
-    let cfg = Config {
-        render_timeout: Duration::from_secs(5),
-        max_pixels: 2048 * 2048,
-        render_ns_per_sample: 1e-6,
-        ..config()
-    };
-    let state = state_with(cfg);
+    let state = learning_state();
     let app = app(state.clone());
-    let method =
-        voxcast_server::calibration::method(voxcast_core::Pipeline::Fused, voxcast_core::Reconstruction::CatmullRom);
+    let method = fused(voxcast_core::Reconstruction::CatmullRom);
     assert!(!state.calibration.knows(method));
     let big = get(&app, "/api/render?width=2048&height=2048&reconstruction=catmull-rom&step=0.05&passes=8").await;
     assert_eq!(big.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", String::from_utf8_lossy(&big.body));
