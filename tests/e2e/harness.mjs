@@ -104,6 +104,19 @@ export async function nextFullFrame(page, afterId, pred = 'true') {
   return page.evaluate(() => window.voxcast.lastFrame);
 }
 
+/**
+ * Waits until the canvas has the size its layout asks for and the last frame is a full frame of
+ * that size (after a layout change, whose resize reaches the canvas a moment later).
+ */
+export function settledFullFrame(page) {
+  return page.waitForFunction(() => {
+    const v = window.voxcast;
+    const c = document.getElementById('canvas');
+    return v.canvasSized() && v.lastFull && v.lastFrame.id === v.lastFull.id
+      && v.lastFull.width === c.width && v.lastFull.height === c.height;
+  }, null, { timeout: FRAME_MS, polling: 50 });
+}
+
 async function waitFullFrame(page, afterId, pred) {
   await page.waitForFunction(
     ([id, p]) => {
@@ -153,9 +166,10 @@ export function litPixels(page) {
 
 /**
  * Compares the canvas with the server's PNG of the last full frame's parameters (same volume):
- * `{ size, canvas, mean, max, differing, headers }`.
+ * `{ size, canvas, mean, max, differing, headers }`, once the canvas has settled at its layout size.
  */
-export function compareWithServer(page) {
+export async function compareWithServer(page) {
+  await settledFullFrame(page);
   return page.evaluate(async () => {
     const { serverRender } = await import('./api.js');
     const v = window.voxcast;

@@ -6,7 +6,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { startViewer, nextFullFrame, compareWithServer, dragUntilCoarse, FRAME_MS } from './harness.mjs';
+import { startViewer, nextFullFrame, settledFullFrame, compareWithServer, dragUntilCoarse, FRAME_MS } from './harness.mjs';
 
 let viewer;
 let page;
@@ -342,6 +342,7 @@ test('the URL carries the render mode, window/level, iso value, crop, clip plane
   await page.click('#crop_reset');
   await page.selectOption('#layout', '3d');
   await nextFullFrame(page, id, 'true');
+  await settledFullFrame(page);
   await page.waitForFunction(() => !location.search.includes('mode=') && !location.search.includes('crop=') && !location.search.includes('layout='));
 });
 

@@ -7,7 +7,7 @@ import { writeFileSync, copyFileSync } from 'node:fs';
 import path from 'node:path';
 import {
   ROOT, ARTIFACTS, FRAME_MS, dragUntilCoarse, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF,
-  startViewer, nextFullFrame, snapshot, changedSinceSnapshot, litPixels, compareWithServer,
+  startViewer, nextFullFrame, settledFullFrame, snapshot, changedSinceSnapshot, litPixels, compareWithServer,
 } from './harness.mjs';
 
 let viewer;
@@ -63,15 +63,6 @@ test('the page loads without console errors and shows a full-quality frame in ti
   await settledFullFrame(page);
   assert.deepEqual(consoleErrors, []);
 });
-
-/** Waits until the last frame is a full frame of the canvas's current size (after a layout change). */
-function settledFullFrame(p) {
-  return p.waitForFunction(() => {
-    const v = window.voxcast;
-    const c = document.getElementById('canvas');
-    return v.lastFull && v.lastFrame.id === v.lastFull.id && v.lastFull.width === c.width && v.lastFull.height === c.height;
-  }, null, { timeout: FRAME_MS, polling: 50 });
-}
 
 test('the canvas equals the server PNG of the same view within tolerance', async () => {
   const result = await compareWithServer(page);

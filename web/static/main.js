@@ -483,6 +483,12 @@ function resizeCanvas() {
 }
 new ResizeObserver(resizeCanvas).observe(canvas);
 watchPixelRatio(resizeCanvas);
+// Whether the canvas's backing store already has the size its layout asks for: after a layout
+// change the resize observer runs later, and until it has, the last frame is of the old size.
+view.canvasSized = () => {
+  const { width, height } = backingSize(canvas.clientWidth, canvas.clientHeight, window.devicePixelRatio || 1);
+  return width === canvas.width && height === canvas.height;
+};
 
 
 // --- Volumes: embedded phantom, the server's list, dropped files ------------------------------
