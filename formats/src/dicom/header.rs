@@ -1,12 +1,9 @@
 //! One DICOM file: its encoding, and the attributes a volume needs, read into a [`Slice`].
 
-use std::borrow::Cow;
-use std::io::Read;
-
+use super::body::{Body, inflate_first};
 use super::element::{self, Dataset, ElementError, Found, PIXEL_DATA, Tag, preamble, read_dataset, tag_name};
 use super::syntax::{Compression, TransferSyntax};
-use crate::error::widen;
-use crate::{Format, FormatError, Limits};
+use crate::{FormatError, Limits};
 
 pub(crate) const MODALITY: Tag = 0x0008_0060;
 pub(crate) const SERIES_DESCRIPTION: Tag = 0x0008_103E;
@@ -102,8 +99,8 @@ pub(crate) fn err(file: &str, tag: Option<Tag>, message: impl Into<String>) -> F
 #[derive(Clone, Debug)]
 pub(crate) struct Slice<'a> {
     pub file: String,
-    /// The data set's bytes (the file itself, or the inflated data set of a deflated file).
-    pub body: Cow<'a, [u8]>,
+    /// The data set's bytes (the file itself, or its deflated data set, inflated when read).
+    pub body: Body<'a>,
     pub syntax: TransferSyntax,
     pub dataset: Dataset,
     pub series_uid: Option<String>,
@@ -151,38 +148,25 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
             return Err(err(file, Some(element::TRANSFER_SYNTAX), "the file meta information has no transfer syntax"));
         }
     };
-    let body: Cow<'a, [u8]> = if syntax.compression == Compression::Deflate {
-        let rest = bytes.get(pre.start..).unwrap_or_default();
-        let mut out = Vec::new();
-        // At most one volume's bytes a file, and never past what the request may still inflate:
-        // a set of deflated files is held inflated together, so their sum is what is bounded.
-        let budget = &limits.inflation;
-        let cap = limits.max_bytes.min(budget.left()).saturating_add(1);
-        flate2::read::DeflateDecoder::new(rest)
-            .take(cap)
-            .read_to_end(&mut out)
-            .map_err(|e| err(file, None, format!("deflated data set does not inflate: {e}")))?;
-        if widen(out.len()) > limits.max_bytes {
-            return Err(FormatError::DecompressedTooLarge {
-                format: Format::Dicom,
-                codec: "deflate",
-                limit: limits.max_bytes,
-            });
-        }
-        budget.charge(Format::Dicom, "deflate", &format!("the data set of `{file}`"), widen(out.len()))?;
-        Cow::Owned(out)
+    // A deflated data set is inflated here to read its header, then dropped: its pixels are
+    // inflated again, one file at a time, when the volume is assembled.
+    let rest = bytes.get(pre.start..).unwrap_or_default();
+    let (inflated, body, start) = if syntax.compression == Compression::Deflate {
+        let out = inflate_first(file, rest, limits)?;
+        let len = out.len();
+        (Some(out), Body::Deflated { compressed: rest, len }, 0)
     } else {
-        Cow::Borrowed(bytes)
+        (None, Body::Plain(bytes), pre.start)
     };
-    let start = if matches!(body, Cow::Owned(_)) { 0 } else { pre.start };
-    let dataset = match read_dataset(&body, start, syntax.encoding, |t| KEPT.contains(&t)) {
+    let read: &[u8] = inflated.as_deref().unwrap_or(bytes);
+    let dataset = match read_dataset(read, start, syntax.encoding, |t| KEPT.contains(&t)) {
         Ok(d) => d,
         // Without `DICM` the first bytes were only a guess: a file that does not walk as a data
         // set is not DICOM (skipped), not a broken DICOM file.
         Err(_) if pre.guessed.is_some() => return Ok(None),
         Err(e) => return Err(elem(e)),
     };
-    let v = Values { file, body: &body, dataset: &dataset, big: syntax.encoding.big_endian };
+    let v = Values { file, body: read, dataset: &dataset, big: syntax.encoding.big_endian };
     let slice = Slice {
         series_uid: v.string(SERIES_UID),
         description: v.string(SERIES_DESCRIPTION).unwrap_or_default(),
@@ -209,7 +193,7 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
         file: file.to_owned(),
         syntax,
         dataset: Dataset::default(),
-        body: Cow::Borrowed(&[]),
+        body: Body::Plain(&[]),
     };
     Ok(Some(Slice { body, dataset, ..slice }))
 }

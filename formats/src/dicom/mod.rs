@@ -48,6 +48,7 @@
 //! objects in series of their own are listed but never chosen by default over an image series.
 
 mod archive;
+mod body;
 mod element;
 mod header;
 mod pixels;

@@ -63,30 +63,27 @@ pub(crate) fn frame<'s>(
         budget.charge(Format::Dicom, codec, &format!("the pixels of `{file}`"), crate::error::widen(want))
     };
     let pixel_err = |m: String| err(file, Some(PIXEL_DATA), m);
+    let body = slice.body.bytes(file)?;
     match (&slice.syntax.compression, &slice.dataset.fragments) {
         (Compression::None | Compression::Deflate, None) => {
             let found = slice.dataset.get(PIXEL_DATA).ok_or_else(|| pixel_err("missing".into()))?;
-            let bytes = slice.body.get(found.value.clone()).unwrap_or_default();
+            let found = found.value.clone();
+            let len = body.get(found.clone()).map_or(0, <[u8]>::len);
             // One byte of padding to an even length is allowed.
-            if bytes.len() != want && bytes.len() != want.saturating_add(1) {
+            if len != want && len != want.saturating_add(1) {
                 return Err(pixel_err(format!(
-                    "{} bytes, but {} rows x {} columns x {} bytes a sample need {want}",
-                    bytes.len(),
-                    layout.rows,
-                    layout.columns,
-                    layout.bytes_per_sample
+                    "{len} bytes, but {} rows x {} columns x {} bytes a sample need {want}",
+                    layout.rows, layout.columns, layout.bytes_per_sample
                 )));
             }
-            let bytes = bytes.get(..want).unwrap_or_default();
+            let pixels = found.start..found.start.saturating_add(want);
+            let mut bytes = sub_range(body, pixels);
             if slice.syntax.encoding.big_endian && layout.bytes_per_sample > 1 {
-                let mut v = bytes.to_vec();
-                for c in v.chunks_exact_mut(layout.bytes_per_sample) {
+                for c in bytes.to_mut().chunks_exact_mut(layout.bytes_per_sample) {
                     c.reverse();
                 }
-                Ok(Cow::Owned(v))
-            } else {
-                Ok(Cow::Borrowed(bytes))
             }
+            Ok(bytes)
         }
         (Compression::None | Compression::Deflate, Some(_)) => {
             Err(pixel_err(format!("encapsulated pixel data in a native transfer syntax, {}", slice.syntax.name())))
@@ -98,7 +95,7 @@ pub(crate) fn frame<'s>(
             let [one] = fragments.as_slice() else {
                 return Err(pixel_err(format!("{} fragments; an RLE frame is one fragment", fragments.len())));
             };
-            let data = slice.body.get(one.clone()).unwrap_or_default();
+            let data = body.get(one.clone()).unwrap_or_default();
             decoded("RLE")?;
             rle::decode(data, layout.pixels(), layout.bytes_per_sample).map(Cow::Owned).map_err(pixel_err)
         }
@@ -112,7 +109,7 @@ pub(crate) fn frame<'s>(
         }
         (Compression::Jpeg, Some(fragments)) => decoded("JPEG")
             .and_then(|()| {
-                jpeg(slice, fragments, layout).map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name())))
+                jpeg(&body, fragments, layout).map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name())))
             })
             .map(Cow::Owned),
         (Compression::Unsupported, Some(_)) => Err(err(
@@ -127,11 +124,24 @@ pub(crate) fn frame<'s>(
     }
 }
 
+/// `range` of `bytes`, still borrowed where `bytes` is (a plain file), cut out of the owned
+/// buffer where it is not (an inflated data set), so only the pixels stay held.
+fn sub_range(bytes: Cow<'_, [u8]>, range: std::ops::Range<usize>) -> Cow<'_, [u8]> {
+    match bytes {
+        Cow::Borrowed(b) => Cow::Borrowed(b.get(range).unwrap_or_default()),
+        Cow::Owned(mut v) => {
+            v.truncate(range.end);
+            v.drain(..range.start.min(v.len()));
+            Cow::Owned(v)
+        }
+    }
+}
+
 /// A JPEG frame (fragments joined), checked against the layout before it is decoded.
-fn jpeg(slice: &Slice<'_>, fragments: &[std::ops::Range<usize>], layout: &Layout) -> Result<Vec<u8>, String> {
+fn jpeg(body: &[u8], fragments: &[std::ops::Range<usize>], layout: &Layout) -> Result<Vec<u8>, String> {
     let mut stream = Vec::new();
     for f in fragments {
-        stream.extend_from_slice(slice.body.get(f.clone()).unwrap_or_default());
+        stream.extend_from_slice(body.get(f.clone()).unwrap_or_default());
     }
     let mut dec = jpeg_decoder::Decoder::new(stream.as_slice());
     dec.set_max_decoding_buffer_size(layout.frame_bytes().saturating_add(64));

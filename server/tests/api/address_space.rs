@@ -18,6 +18,11 @@ const BIG: [usize; 3] = [16384, 16384, 2];
 const SIDE: u16 = 9800;
 /// Files in the zip: 12 x 183 MiB inflated, more than the limit.
 const FILES: usize = 12;
+/// The series that must load: `SERIES_FILES` unsigned 16-bit slices of `SERIES_SIDE`², 128 MiB a
+/// file inflated, 1 GiB in all. Held inflated together beside the volume they make (2 GiB),
+/// they would pass the limit; one file at a time beside the volume they fit.
+const SERIES_SIDE: u16 = 8192;
+const SERIES_FILES: usize = 8;
 
 struct Server {
     child: Child,
@@ -33,15 +38,19 @@ impl Drop for Server {
     }
 }
 
-fn start() -> Server {
-    let dir = std::env::temp_dir().join(format!("voxcast-ulimit-{}", std::process::id()));
+/// Starts the service under the limit with `flags`; with `big`, it also serves the large volume.
+fn start(tag: &str, flags: &str, big: bool) -> Server {
+    let dir = std::env::temp_dir().join(format!("voxcast-ulimit-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let raw = dir.join(format!("big_{}x{}x{}_uint8.raw", BIG[0], BIG[1], BIG[2]));
-    std::fs::write(&raw, vec![9u8; BIG.iter().product()]).unwrap();
+    let volume = if big {
+        std::fs::write(&raw, vec![9u8; BIG.iter().product()]).unwrap();
+        "--volume \"$1\""
+    } else {
+        ""
+    };
     let script = format!(
-        "ulimit -v {LIMIT_KIB}; exec \"$0\" serve --addr 127.0.0.1:0 --web-dir /nonexistent --store none \
-         --max-volume-mb 1024 --max-upload-volume-mb 256 --max-inflate-mb 400 --max-body-mb 64 --max-work-mb 256 \
-         --max-downloads 8 --volume \"$1\""
+        "ulimit -v {LIMIT_KIB}; exec \"$0\" serve --addr 127.0.0.1:0 --web-dir /nonexistent --store none {flags} {volume}"
     );
     let mut child = Command::new("sh")
         .arg("-c")
@@ -105,10 +114,24 @@ fn deflate_zeros(head: &[u8], zeros: usize) -> Vec<u8> {
     out
 }
 
-/// One deflated DICOM file of a `SIDE` x `SIDE` 16-bit slice at `z`, all zero pixels.
-fn deflated_slice(z: f64, instance: i64) -> Vec<u8> {
-    let pixel_bytes = usize::from(SIDE) * usize::from(SIDE) * 2;
-    let mut spec = writer::SliceSpec::ct("1.2.3.27", SIDE, SIDE, z, Vec::new());
+/// One deflated DICOM file of a `side` x `side` 16-bit CT slice at `z`, all zero pixels.
+fn deflated_slice(side: u16, z: f64, instance: i64) -> Vec<u8> {
+    deflated(writer::SliceSpec::ct("1.2.3.27", side, side, z, Vec::new()), instance)
+}
+
+/// The same, unsigned and without a rescale: its voxels are stored as u16, 2 bytes each.
+fn deflated_u16_slice(side: u16, z: f64, instance: i64) -> Vec<u8> {
+    let mut spec = writer::SliceSpec::ct("1.2.3.28", side, side, z, Vec::new());
+    spec.signed = false;
+    spec.bits_stored = 16;
+    spec.slope = None;
+    spec.intercept = None;
+    deflated(spec, instance)
+}
+
+/// `spec` (all zero pixels) as a deflated DICOM file.
+fn deflated(mut spec: writer::SliceSpec, instance: i64) -> Vec<u8> {
+    let pixel_bytes = usize::from(spec.rows) * usize::from(spec.columns) * 2;
     spec.instance = instance;
     spec.with_pixels = false;
     spec.preamble = false;
@@ -150,14 +173,19 @@ fn the_service_answers_and_stays_up_under_an_address_space_limit() {
     if !cfg!(target_os = "linux") {
         return;
     }
-    let server = start();
+    let server = start(
+        "attacks",
+        "--max-volume-mb 1024 --max-upload-volume-mb 256 --max-inflate-mb 400 --max-body-mb 64 --max-work-mb 256 \
+         --max-downloads 8",
+        true,
+    );
     let addr = server.addr.clone();
     let alive = || request(&addr, "GET", "/healthz", b"").0 == 200;
     assert!(alive());
 
     // 1. A zip of deflated DICOM files whose inflated total exceeds the address space.
     let files: Vec<(String, Vec<u8>)> =
-        (0..FILES).map(|i| (format!("s/IM{i:03}.dcm"), deflated_slice(2.0 * i as f64, i as i64 + 1))).collect();
+        (0..FILES).map(|i| (format!("s/IM{i:03}.dcm"), deflated_slice(SIDE, 2.0 * i as f64, i as i64 + 1))).collect();
     let archive = zip_of(&files);
     assert!(archive.len() < 32 << 20, "a small upload: {} bytes", archive.len());
     let (status, text) = request(&addr, "POST", "/api/volumes?name=bomb.zip", &archive);
@@ -197,4 +225,31 @@ fn the_service_answers_and_stays_up_under_an_address_space_limit() {
     drop(readers);
     let (status, _) = request(&addr, "GET", "/api/render?width=64&height=64", b"");
     assert_eq!(status, 200, "renders still answer");
+}
+
+#[test]
+fn a_deflated_series_is_inflated_one_file_at_a_time_into_its_volume() {
+    if !cfg!(target_os = "linux") {
+        return;
+    }
+    let server = start(
+        "series",
+        "--max-volume-mb 1100 --max-upload-volume-mb 1100 --max-inflate-mb 1100 --max-body-mb 64",
+        false,
+    );
+    let addr = server.addr.clone();
+    let files: Vec<(String, Vec<u8>)> = (0..SERIES_FILES)
+        .map(|i| (format!("s/IM{i:03}.dcm"), deflated_u16_slice(SERIES_SIDE, 2.0 * i as f64, i as i64 + 1)))
+        .collect();
+    let archive = zip_of(&files);
+    assert!(archive.len() < 32 << 20, "a small upload: {} bytes", archive.len());
+    let (status, text) = request(&addr, "POST", "/api/volumes?name=series.zip", &archive);
+    assert!(status == 200 || status == 201, "the 1 GiB series loads under the 2 GiB limit: {text}");
+    assert!(
+        text.contains(&format!("{SERIES_SIDE}x{SERIES_SIDE}x{SERIES_FILES}"))
+            || text.contains(&format!("[{SERIES_SIDE},{SERIES_SIDE},{SERIES_FILES}]")),
+        "{text}"
+    );
+    assert!(text.contains("uint16") || text.contains("u16"), "stored as 16-bit voxels: {text}");
+    assert_eq!(request(&addr, "GET", "/healthz", b"").0, 200);
 }
