@@ -422,9 +422,12 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     if s.config.render_ns_per_sample != 0.0 && !s.calibration.knows(method) {
         // The method's first render here: a small probe render teaches the rate first.
         let (probe_entry, probe_params, calibration) = (entry.clone(), params.clone(), s.calibration.clone());
-        tokio::task::spawn_blocking(move || crate::cost::calibrate(&probe_entry, &probe_params, &calibration))
-            .await
-            .map_err(AppError::internal)?;
+        let (scheduler, deadline) = (s.scheduler.clone(), Instant::now() + s.config.render_timeout);
+        tokio::task::spawn_blocking(move || {
+            crate::cost::calibrate(&probe_entry, &probe_params, &calibration, &scheduler, deadline);
+        })
+        .await
+        .map_err(AppError::internal)?;
     }
     let (ns, threads, deadline_ms) = (
         // 0 turns the check off; otherwise the rate learned for the method, once it has run.
@@ -457,7 +460,10 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let commitment = if cheap {
         None
     } else {
-        match s.committed.commit(predicted.seconds, deadline_ms as f64 / 1e3) {
+        // Expensive renders run one after another on the cores reserved for them (more when the
+        // cheap lane is idle), so the sum is of predictions on those cores.
+        match s.committed.commit(predicted.cpu_seconds / s.scheduler.expensive_cores() as f64, deadline_ms as f64 / 1e3)
+        {
             Ok(c) => Some(c),
             Err(committed) => {
                 s.metrics.rejected("predicted");
@@ -480,7 +486,8 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             let (_slot, _reserved, _commitment) = (slot, reserved, commitment);
             let started = Instant::now();
             let threads = state.scheduler.tokens();
-            let job = state.scheduler.job(threads, deadline, cancel);
+            let lane = if cheap { crate::fair::Lane::Cheap } else { crate::fair::Lane::Expensive };
+            let job = state.scheduler.job(lane, threads, deadline, cancel);
             let out = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
                 Ok(pool) => pool.install(|| render_png(&entry, &params, Some(&state.cache), Some(Interrupt(&job)))),
                 Err(e) => Err(AppError::internal(e)),
@@ -490,12 +497,15 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             // The cost model learns this method's time per sample from every render that ends.
             // A render stopped when its deadline had come (by the deadline itself, or by the
             // request's timeout dropping it) needed more than the time it ran.
+            // It learns from the CPU time the render's tiles held tokens for, which waiting for
+            // a token under load does not lengthen.
             let work = predicted.samples * predicted.relative_cost;
+            let cpu = job.attained().as_secs_f64();
             let ran_out = Instant::now() >= deadline;
             match job.reason() {
-                None if out.is_ok() => state.calibration.finished(method, seconds, threads, work),
+                None if out.is_ok() => state.calibration.finished(method, cpu, work),
                 Some(CancelReason::Deadline | CancelReason::ClientGone) if ran_out => {
-                    state.calibration.stopped(method, seconds, threads, work);
+                    state.calibration.stopped(method, cpu, work);
                 }
                 _ => {}
             }

@@ -25,6 +25,8 @@ pub struct Prediction {
     pub samples: f64,
     /// Cost per sample position relative to eq. 6, the occupied fraction included.
     pub relative_cost: f64,
+    /// Predicted CPU time on one core.
+    pub cpu_seconds: f64,
     /// Predicted wall time on `threads` cores.
     pub seconds: f64,
 }
@@ -63,8 +65,9 @@ pub fn predict(
     };
     let occupied = if leaps && s.empty_space_skipping { f64::from(occupancy(&entry.volume, tf)) } else { 1.0 };
     let relative_cost = cost * occupied.max(0.01);
-    let seconds = samples * relative_cost * ns_per_sample * 1e-9 / threads.max(1) as f64;
-    Ok(Prediction { samples, relative_cost, seconds })
+    let cpu_seconds = samples * relative_cost * ns_per_sample * 1e-9;
+    let seconds = cpu_seconds / threads.max(1) as f64;
+    Ok(Prediction { samples, relative_cost, cpu_seconds, seconds })
 }
 
 /// Pixels per axis of the probe [`calibrate`] renders.
@@ -72,13 +75,20 @@ const PROBE: u32 = 32;
 
 /// Teaches `calibration` the rate of `params`' method on `entry` before its first render is
 /// admitted: renders a [`PROBE`]-pixel-square frame of the same volume, transfer function, view
-/// and settings on one core and records its time per predicted sample. Without it the first
-/// renders of a method are predicted from the configured rate alone, which admitted a burst of
-/// renders that then ran to their deadline. Only the fused pipeline is probed (Levoy's first
-/// frame builds an RGBO volume of the whole volume, which a probe should not pay); the volume's
-/// one-off preparations (macrocells, B-spline coefficients) happen before the probe's clock
-/// starts. Call it from a blocking thread.
-pub fn calibrate(entry: &VolumeEntry, params: &RenderParams, calibration: &crate::calibration::Calibration) {
+/// and settings on one core and records the CPU time its tiles held a token of `scheduler` for
+/// (as every render's rate is learned: waiting for a token under load does not count) per
+/// predicted sample. Without it the first renders of a method are predicted from the configured
+/// rate alone, which admitted a burst of renders that then ran to their deadline. Only the fused
+/// pipeline is probed (Levoy's first frame builds an RGBO volume of the whole volume, which a
+/// probe should not pay); the volume's one-off preparations (macrocells, B-spline coefficients)
+/// happen before. Call it from a blocking thread.
+pub fn calibrate(
+    entry: &VolumeEntry,
+    params: &RenderParams,
+    calibration: &crate::calibration::Calibration,
+    scheduler: &std::sync::Arc<crate::fair::Scheduler>,
+    deadline: std::time::Instant,
+) {
     if params.settings.pipeline != Pipeline::Fused {
         return;
     }
@@ -90,16 +100,19 @@ pub fn calibrate(entry: &VolumeEntry, params: &RenderParams, calibration: &crate
     let Some(tf) = probe.transfer_function() else { return };
     let Ok(prepared) = Prepared::new(&entry.volume, tf, &probe.camera, &probe.settings) else { return };
     let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(1).build() else { return };
-    let started = std::time::Instant::now();
+    let job = scheduler.job(crate::fair::Lane::Cheap, 1, deadline, std::sync::Arc::default());
+    let prepared = prepared.with_interrupt(voxcast_core::Interrupt(&job));
     if pool.install(|| prepared.render(None, voxcast_core::system_clock)).is_ok() {
         let method = crate::calibration::method(probe.settings.pipeline, probe.settings.reconstruction);
-        calibration.finished(method, started.elapsed().as_secs_f64(), 1, predicted.samples * predicted.relative_cost);
+        calibration.finished(method, job.attained().as_secs_f64(), predicted.samples * predicted.relative_cost);
     }
 }
 
-/// The predicted time of the renders admitted and not yet finished (the expensive lane): a
-/// render shares the cores with them, so it is admitted only when it and they together are
-/// predicted within the deadline. Deterministic: a sum of predictions, not of measurements.
+/// The predicted time of the renders admitted and not yet finished (the expensive lane): they
+/// run earliest deadline first on the cores the lane can count on
+/// ([`crate::fair::Scheduler::expensive_cores`]), so a render is admitted only when it and they
+/// together are predicted within the deadline on those cores. Deterministic: a sum of
+/// predictions, not of measurements.
 #[derive(Debug, Default)]
 pub struct Committed(std::sync::Mutex<f64>);
 

@@ -11,6 +11,14 @@
 //! about its idle latency; renders of equal age share the CPU equally. Only an RGBO build
 //! (Levoy's T1) runs outside the tokens, on its render's pool.
 //!
+//! Renders come in two lanes, chosen at admission by their predicted time ([`Lane`]). Cheap
+//! renders share their tokens by least attained service, as above. Expensive renders go earliest
+//! deadline first among themselves, so they finish one after another as the admission's sum of
+//! predictions assumes, instead of all sharing the CPU and all missing their deadlines together.
+//! And the expensive lane is guaranteed [`Scheduler::reserved`] tokens (half of them, rounded
+//! down) whenever it wants them: a flood of cheap renders, each newer than any expensive one,
+//! would otherwise take every token for as long as it lasts, and no expensive render would end.
+//!
 //! The same check stops a render: its deadline passed, its client left (the handler's future was
 //! dropped, see [`CancelOnDrop`]), or the service is shutting down. The core then ends the frame
 //! with [`voxcast_core::RenderError::Cancelled`] within one tile.
@@ -41,8 +49,19 @@ impl CancelReason {
     }
 }
 
+/// Which lane a render was admitted to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lane {
+    /// Predicted shorter than the cheap-render threshold: least attained service first.
+    Cheap,
+    /// The rest: earliest deadline first, with tokens reserved for the lane.
+    Expensive,
+}
+
 #[derive(Debug)]
 struct Rec {
+    lane: Lane,
+    deadline: Instant,
     /// CPU time its tiles have held tokens for.
     attained: Duration,
     /// Its threads waiting for a token.
@@ -55,26 +74,51 @@ struct Rec {
 struct State {
     free: usize,
     next_id: u64,
+    /// Tokens the expensive lane may always have (see [`Scheduler::reserved`]).
+    reserved: usize,
     renders: BTreeMap<u64, Rec>,
 }
 
 impl State {
-    /// Whether a waiting render other than `id` has received less (ties: the older first): then
-    /// `id` hands over the token it holds.
+    /// Whether a waiting render other than `id` goes before it: then `id` hands over the token
+    /// it holds.
     fn someone_ahead(&self, id: u64) -> bool {
-        self.ahead(id, |r| r.waiting > 0)
+        self.ahead(id, true, |r| r.waiting > 0)
     }
 
-    /// Whether a render other than `id` that has received less is waiting or rendering: then
-    /// `id` leaves a free token to it (a thread of the cheap render that ends a band takes its
-    /// token back at once instead of losing it to the expensive render for a tile).
+    /// Whether a render other than `id` that goes before it is waiting or rendering: then `id`
+    /// leaves a free token to it (a thread of the cheap render that ends a band takes its token
+    /// back at once instead of losing it to the expensive render for a tile).
     fn someone_ahead_active(&self, id: u64) -> bool {
-        self.ahead(id, |r| r.waiting > 0 || r.held.iter().any(Option::is_some))
+        self.ahead(id, false, |r| r.waiting > 0 || r.held.iter().any(Option::is_some))
     }
 
-    fn ahead(&self, id: u64, active: impl Fn(&Rec) -> bool) -> bool {
+    /// Tokens the renders of the expensive lane hold now.
+    fn expensive_held(&self) -> usize {
+        self.renders.values().filter(|r| r.lane == Lane::Expensive).map(|r| r.held.iter().flatten().count()).sum()
+    }
+
+    /// Whether `other` goes before `me` for a token (`holding`: `me` holds the token in question).
+    fn before(&self, (o, other): (u64, &Rec), (m, me): (u64, &Rec), holding: bool) -> bool {
+        match (other.lane, me.lane) {
+            (Lane::Cheap, Lane::Cheap) => (other.attained, o) < (me.attained, m),
+            (Lane::Expensive, Lane::Expensive) => (other.deadline, o) < (me.deadline, m),
+            // An expensive render below the lane's reservation goes first; else the one that
+            // has received less.
+            (Lane::Expensive, Lane::Cheap) => {
+                self.expensive_held() < self.reserved || (other.attained, o) < (me.attained, m)
+            }
+            (Lane::Cheap, Lane::Expensive) => {
+                let held = self.expensive_held();
+                let within = if holding { held <= self.reserved } else { held < self.reserved };
+                !within && (other.attained, o) < (me.attained, m)
+            }
+        }
+    }
+
+    fn ahead(&self, id: u64, holding: bool, active: impl Fn(&Rec) -> bool) -> bool {
         let Some(me) = self.renders.get(&id) else { return false };
-        self.renders.iter().any(|(&other, r)| other != id && active(r) && (r.attained, other) < (me.attained, id))
+        self.renders.iter().any(|(&other, r)| other != id && active(r) && self.before((other, r), (id, me), holding))
     }
 }
 
@@ -94,7 +138,7 @@ impl Scheduler {
     pub fn new(tokens: usize) -> Self {
         let tokens = tokens.max(1);
         Self {
-            state: Mutex::new(State { free: tokens, next_id: 0, renders: BTreeMap::new() }),
+            state: Mutex::new(State { free: tokens, next_id: 0, reserved: tokens / 2, renders: BTreeMap::new() }),
             wake: Condvar::new(),
             tokens,
             shutdown: AtomicBool::new(false),
@@ -122,19 +166,34 @@ impl Scheduler {
         self.shutdown.load(Ordering::SeqCst)
     }
 
+    /// Tokens the expensive lane is guaranteed whenever it wants them: half, rounded down (none
+    /// with one token, where the lanes share by attained service alone).
+    #[must_use]
+    pub fn reserved(&self) -> usize {
+        self.tokens / 2
+    }
+
+    /// The cores an expensive render can count on under any load: the reservation, or every
+    /// token when there is no reservation.
+    #[must_use]
+    pub fn expensive_cores(&self) -> usize {
+        self.reserved().max(1).min(self.tokens)
+    }
+
     /// Renders registered now.
     #[must_use]
     pub fn active(&self) -> usize {
         self.lock().renders.len()
     }
 
-    /// Registers a render with `threads` pool threads, its deadline and its cancel flag.
+    /// Registers a render of `lane` with `threads` pool threads, its deadline and its cancel flag.
     #[must_use]
-    pub fn job(self: &Arc<Self>, threads: usize, deadline: Instant, cancel: Arc<AtomicBool>) -> Job {
+    pub fn job(self: &Arc<Self>, lane: Lane, threads: usize, deadline: Instant, cancel: Arc<AtomicBool>) -> Job {
         let mut st = self.lock();
         let id = st.next_id;
         st.next_id += 1;
-        st.renders.insert(id, Rec { attained: Duration::ZERO, waiting: 0, held: vec![None; threads.max(1)] });
+        st.renders
+            .insert(id, Rec { lane, deadline, attained: Duration::ZERO, waiting: 0, held: vec![None; threads.max(1)] });
         drop(st);
         Job { sched: self.clone(), id, deadline, cancel, reason: AtomicU8::new(0) }
     }
@@ -169,6 +228,16 @@ impl Job {
         let code = CancelReason::ALL.iter().position(|r| *r == why).map_or(0, |i| i as u8 + 1);
         let _ = self.reason.compare_exchange(0, code, Ordering::SeqCst, Ordering::SeqCst);
         false
+    }
+
+    /// CPU time its tiles have held tokens for so far: the render's own work, whatever the load
+    /// (time spent waiting for a token is not in it).
+    #[must_use]
+    pub fn attained(&self) -> Duration {
+        let st = self.sched.lock();
+        let Some(me) = st.renders.get(&self.id) else { return Duration::ZERO };
+        let now = Instant::now();
+        me.attained + me.held.iter().flatten().map(|since| now.saturating_duration_since(*since)).sum::<Duration>()
     }
 
     /// Why the render was stopped, once [`Job::go_on`] said no.
@@ -286,10 +355,10 @@ mod tests {
     fn a_waiting_newcomer_takes_the_token_from_an_older_render() {
         let sched = Arc::new(Scheduler::new(1));
         let far = Instant::now() + Duration::from_secs(60);
-        let old = sched.job(1, far, Arc::default());
+        let old = sched.job(Lane::Cheap, 1, far, Arc::default());
         assert!(old.go_on());
         std::thread::sleep(Duration::from_millis(5));
-        let new = Arc::new(sched.job(1, far, Arc::default()));
+        let new = Arc::new(sched.job(Lane::Cheap, 1, far, Arc::default()));
         let waiter = {
             let new = new.clone();
             std::thread::spawn(move || new.go_on())
@@ -316,20 +385,122 @@ mod tests {
     fn cancel_flag_deadline_and_shutdown_stop_with_their_reason() {
         let sched = Arc::new(Scheduler::new(2));
         let flag = Arc::new(AtomicBool::new(false));
-        let gone = sched.job(1, Instant::now() + Duration::from_secs(60), flag.clone());
+        let gone = sched.job(Lane::Cheap, 1, Instant::now() + Duration::from_secs(60), flag.clone());
         assert!(gone.go_on());
         drop(CancelOnDrop(flag));
         assert!(!gone.go_on());
         assert_eq!(gone.reason(), Some(CancelReason::ClientGone));
-        let late = sched.job(1, Instant::now(), Arc::default());
+        let late = sched.job(Lane::Cheap, 1, Instant::now(), Arc::default());
         assert!(!late.go_on());
         assert_eq!(late.reason(), Some(CancelReason::Deadline));
-        let job = sched.job(1, Instant::now() + Duration::from_secs(60), Arc::default());
+        let job = sched.job(Lane::Cheap, 1, Instant::now() + Duration::from_secs(60), Arc::default());
         sched.shut_down();
         assert!(!job.go_on());
         assert_eq!(job.reason(), Some(CancelReason::Shutdown));
         drop((gone, job, late));
         assert_eq!(sched.active(), 0);
         assert_eq!(sched.lock().free, 2, "every token came back");
+    }
+
+    /// Spins until render `id` has a thread waiting for a token.
+    fn until_waiting(sched: &Scheduler, id: u64) {
+        while sched.lock().renders.get(&id).is_none_or(|r| r.waiting == 0) {
+            std::thread::yield_now();
+        }
+    }
+
+    /// Sets the CPU time render `id` has received (instead of sleeping for it).
+    fn set_attained(sched: &Scheduler, id: u64, ms: u64) {
+        if let Some(r) = sched.lock().renders.get_mut(&id) {
+            r.attained = Duration::from_millis(ms);
+        }
+    }
+
+    #[test]
+    fn the_expensive_lane_keeps_its_reserved_token_against_newer_cheap_renders() {
+        let sched = Arc::new(Scheduler::new(2));
+        assert_eq!((sched.reserved(), sched.expensive_cores()), (1, 1));
+        let far = Instant::now() + Duration::from_secs(60);
+        let expensive = sched.job(Lane::Expensive, 1, far, Arc::default());
+        assert!(expensive.go_on());
+        set_attained(&sched, 0, 200);
+        let cheap = sched.job(Lane::Cheap, 1, far, Arc::default());
+        assert!(cheap.go_on());
+        set_attained(&sched, 1, 100);
+        // A newcomer has received nothing: by attained service alone it goes first.
+        let newcomer = Arc::new(sched.job(Lane::Cheap, 1, far, Arc::default()));
+        let waiter = {
+            let newcomer = newcomer.clone();
+            std::thread::spawn(move || newcomer.go_on())
+        };
+        until_waiting(&sched, 2);
+        // The expensive render holds the lane's one reserved token, so it keeps it; the older
+        // cheap render gives its own up.
+        assert!(expensive.go_on());
+        assert!(expensive.go_on());
+        assert_eq!(sched.lock().renders.get(&2).map(|r| r.waiting), Some(1), "the newcomer still waits");
+        let cheap_thread = std::thread::spawn(move || {
+            let r = cheap.go_on();
+            drop(cheap);
+            r
+        });
+        assert!(waiter.join().unwrap(), "the newcomer got the cheap render's token");
+        drop(newcomer);
+        assert!(cheap_thread.join().unwrap());
+        assert!(expensive.attained() >= Duration::from_millis(200));
+    }
+
+    #[test]
+    fn a_cheap_render_takes_a_token_beyond_the_reservation() {
+        let sched = Arc::new(Scheduler::new(2));
+        let far = Instant::now() + Duration::from_secs(60);
+        // An expensive render on both tokens (two pool threads: held entries 0 and 1).
+        let expensive = sched.job(Lane::Expensive, 2, far, Arc::default());
+        {
+            let mut st = sched.lock();
+            st.free = 0;
+            let now = Instant::now();
+            st.renders.get_mut(&0).unwrap().held = vec![Some(now), Some(now)];
+        }
+        set_attained(&sched, 0, 100);
+        let cheap = Arc::new(sched.job(Lane::Cheap, 1, far, Arc::default()));
+        let waiter = {
+            let cheap = cheap.clone();
+            std::thread::spawn(move || cheap.go_on())
+        };
+        until_waiting(&sched, 1);
+        // The expensive thread at index 0 ends a tile: two tokens is past the reservation, and
+        // the cheap newcomer has received less, so the token goes to it.
+        let handed = std::thread::spawn(move || {
+            let r = expensive.go_on();
+            drop(expensive);
+            r
+        });
+        assert!(waiter.join().unwrap());
+        drop(cheap);
+        assert!(handed.join().unwrap());
+    }
+
+    #[test]
+    fn expensive_renders_go_earliest_deadline_first() {
+        let sched = Arc::new(Scheduler::new(1));
+        let now = Instant::now();
+        let first = sched.job(Lane::Expensive, 1, now + Duration::from_secs(60), Arc::default());
+        assert!(first.go_on());
+        set_attained(&sched, 0, 100);
+        let later = Arc::new(sched.job(Lane::Expensive, 1, now + Duration::from_secs(61), Arc::default()));
+        let waiter = {
+            let later = later.clone();
+            std::thread::spawn(move || later.go_on())
+        };
+        until_waiting(&sched, 1);
+        // By attained service the newcomer would take the token; by deadline the first keeps it.
+        assert!(first.go_on());
+        assert!(first.go_on());
+        assert_eq!(sched.lock().renders.get(&1).map(|r| r.waiting), Some(1), "the later render still waits");
+        drop(first);
+        assert!(waiter.join().unwrap());
+        drop(later);
+        assert_eq!(sched.lock().free, 1);
     }
 }

@@ -294,6 +294,10 @@ async fn a_cheap_render_is_admitted_while_every_render_slot_is_held() {
 #[tokio::test]
 async fn an_expensive_render_beside_committed_work_past_the_deadline_is_refused() {
     let s = state_with(Config { render_timeout: Duration::from_secs(10), ..config() });
+    // A known rate for the method (20 ns a relative sample), so no probe measures it: the
+    // prediction, about 2 s, does not depend on the machine's load.
+    let catmull_rom = fused(voxcast_core::Reconstruction::CatmullRom);
+    s.calibration.finished(catmull_rom, 2.0, 1e8);
     let app = app(s.clone());
     let in_flight = s.committed.commit(9.9, 10.0).unwrap();
     let r = get(&app, "/api/render?width=512&height=512&step=0.05&reconstruction=catmull-rom").await;
