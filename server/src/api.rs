@@ -6,6 +6,7 @@ use crate::fair::{CancelOnDrop, CancelReason};
 use crate::metrics::Gauges;
 use crate::params::{Fields, RenderParams};
 use crate::render::{Rendered, etag, render_png};
+use crate::routes::{Handler, LIST_PARAMETERS, PRESET_PARAMETERS, ROUTES, Route};
 use crate::volumes::{MEDIA_TYPE, VolumeStream};
 use crate::{AppState, OPENAPI_JSON, page};
 use axum::Router;
@@ -14,7 +15,7 @@ use axum::extract::{MatchedPath, Path, Query, Request, State};
 use axum::http::{HeaderMap, HeaderName, HeaderValue, StatusCode, Uri, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
+use axum::routing::{MethodRouter, on};
 use serde_json::json;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -24,33 +25,34 @@ use voxcast_core::{Interrupt, RenderStats};
 
 /// The whole service: `/api/...`, `/healthz`, `/metrics`, and `/` (the web viewer's files from
 /// [`crate::Config::web_dir`], or a placeholder page listing the volumes when that folder is
-/// absent). Every response is counted in the metrics.
+/// absent), routed by [`ROUTES`]. Every response is counted in the metrics.
 pub fn app(state: AppState) -> Router {
-    let api = Router::new()
-        .route("/volumes", get(list_volumes).post(crate::load::upload))
-        .route("/volumes/{id}", get(get_volume).delete(crate::load::delete_volume))
-        .route("/volumes/{id}/data", get(volume_data))
-        .route("/render", get(render_get).post(render_post))
-        .route("/presets", get(presets))
-        .route("/slice", get(slice_get))
-        .route("/openapi.json", get(openapi))
-        // A balancer's routing hint must match the volume the path or query names (crate::route).
-        .route_layer(middleware::from_fn(crate::route::check_uri))
-        .fallback(api_not_found)
-        .method_not_allowed_fallback(method_not_allowed);
-    let router = Router::new()
-        .nest("/api", api)
-        .route("/healthz", get(healthz))
-        .route("/metrics", get(metrics))
-        .method_not_allowed_fallback(method_not_allowed);
     let web_dir = state.config.web_dir.clone().filter(|d| d.join("index.html").is_file());
+    let (mut api, mut router) = (Router::new(), Router::new());
+    for route in &ROUTES {
+        // With a built viewer its files answer `/` (the fallback service below).
+        if route.handler == Handler::Index && web_dir.is_some() {
+            continue;
+        }
+        let mut method_router = handler(route);
+        if route.hint_in_uri {
+            // A balancer's routing hint must match the volume the path or query names.
+            method_router = method_router.route_layer(middleware::from_fn(crate::route::check_uri));
+        }
+        match route.path.strip_prefix("/api") {
+            Some(path) => api = api.route(path, method_router),
+            None => router = router.route(route.path, method_router),
+        }
+    }
+    let api = api.fallback(api_not_found).method_not_allowed_fallback(method_not_allowed);
+    let router = router.nest("/api", api).method_not_allowed_fallback(method_not_allowed);
     let router = match web_dir {
         Some(dir) => router.fallback_service(
             tower_http::services::ServeDir::new(dir)
                 .append_index_html_on_directories(true)
                 .fallback(axum::handler::HandlerWithoutStateExt::into_service(not_found)),
         ),
-        None => router.route("/", get(page::index)).fallback(not_found),
+        None => router.fallback(not_found),
     };
     router
         .layer(middleware::from_fn_with_state(state.clone(), track))
@@ -60,6 +62,26 @@ pub fn app(state: AppState) -> Router {
             AppError::internal("a handler panicked").into_response()
         }))
         .with_state(state)
+}
+
+/// The handler of `route`, on its method.
+fn handler(route: &Route) -> MethodRouter<AppState> {
+    let m = route.method.filter();
+    match route.handler {
+        Handler::ListVolumes => on(m, list_volumes),
+        Handler::Upload => on(m, crate::load::upload),
+        Handler::Volume => on(m, get_volume),
+        Handler::DeleteVolume => on(m, crate::load::delete_volume),
+        Handler::VolumeData => on(m, volume_data),
+        Handler::RenderGet => on(m, render_get),
+        Handler::RenderPost => on(m, render_post),
+        Handler::Presets => on(m, presets),
+        Handler::Slice => on(m, slice_get),
+        Handler::OpenApi => on(m, openapi),
+        Handler::Healthz => on(m, healthz),
+        Handler::Metrics => on(m, metrics),
+        Handler::Index => on(m, page::index),
+    }
 }
 
 /// Longest request target (path and query) answered; longer gets a JSON 414.
@@ -202,7 +224,7 @@ async fn list_volumes(State(s): State<AppState>, uri: Uri) -> Result<Response, A
             "limit" | "after" => {
                 return Err(AppError::invalid(&k, format!("`{k}` is given more than once"), "one value"));
             }
-            other => return Err(AppError::unknown_parameter(other, &["limit", "after"])),
+            other => return Err(AppError::unknown_parameter(other, &LIST_PARAMETERS)),
         }
     }
     if limit.is_none() && after.is_none() {
@@ -256,7 +278,7 @@ async fn presets(State(s): State<AppState>, uri: Uri) -> Result<Response, AppErr
         match k.as_str() {
             "volume" if volume.is_none() => volume = Some(crate::resolve::resolve(&s, Some(&v)).await?),
             "volume" => return Err(AppError::invalid("volume", "`volume` is given more than once", "one value")),
-            other => return Err(AppError::unknown_parameter(other, &["volume"])),
+            other => return Err(AppError::unknown_parameter(other, &PRESET_PARAMETERS)),
         }
     }
     let list: Vec<_> = NamedPreset::ALL

@@ -9,6 +9,54 @@ use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
+/// Every error code the service answers, with its status: the API's error kinds (the `Error`
+/// schema of `server/openapi.json` lists the same codes, docs/api.md explains them). A route's
+/// possible codes are in [`crate::routes::ROUTES`].
+pub const CODES: [(&str, StatusCode); 36] = [
+    ("unknown_parameter", StatusCode::BAD_REQUEST),
+    ("out_of_range", StatusCode::BAD_REQUEST),
+    ("invalid_parameter", StatusCode::BAD_REQUEST),
+    ("invalid_transfer_function", StatusCode::BAD_REQUEST),
+    ("preset_not_applicable", StatusCode::BAD_REQUEST),
+    ("malformed_json", StatusCode::BAD_REQUEST),
+    ("malformed_query", StatusCode::BAD_REQUEST),
+    ("misrouted", StatusCode::BAD_REQUEST),
+    ("malformed_file", StatusCode::BAD_REQUEST),
+    ("detached_header", StatusCode::BAD_REQUEST),
+    ("empty_body", StatusCode::BAD_REQUEST),
+    ("body_read", StatusCode::BAD_REQUEST),
+    ("unauthorized", StatusCode::UNAUTHORIZED),
+    ("deletion_disabled", StatusCode::FORBIDDEN),
+    ("embedded_volume", StatusCode::FORBIDDEN),
+    ("unknown_volume", StatusCode::NOT_FOUND),
+    ("no_such_endpoint", StatusCode::NOT_FOUND),
+    ("not_found", StatusCode::NOT_FOUND),
+    ("method_not_allowed", StatusCode::METHOD_NOT_ALLOWED),
+    ("body_too_slow", StatusCode::REQUEST_TIMEOUT),
+    ("too_large", StatusCode::PAYLOAD_TOO_LARGE),
+    ("uri_too_long", StatusCode::URI_TOO_LONG),
+    ("unsupported_format", StatusCode::UNSUPPORTED_MEDIA_TYPE),
+    ("deadline_unreachable", StatusCode::UNPROCESSABLE_ENTITY),
+    ("headers_too_large", StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE),
+    ("internal", StatusCode::INTERNAL_SERVER_ERROR),
+    ("stored_volume_corrupt", StatusCode::INTERNAL_SERVER_ERROR),
+    ("overloaded", StatusCode::SERVICE_UNAVAILABLE),
+    ("deadline_exceeded", StatusCode::SERVICE_UNAVAILABLE),
+    ("shutting_down", StatusCode::SERVICE_UNAVAILABLE),
+    ("memory_busy", StatusCode::SERVICE_UNAVAILABLE),
+    ("stored_volume_old_version", StatusCode::SERVICE_UNAVAILABLE),
+    ("cancelled", StatusCode::SERVICE_UNAVAILABLE),
+    ("store_full", StatusCode::INSUFFICIENT_STORAGE),
+    ("store_no_space", StatusCode::INSUFFICIENT_STORAGE),
+    ("store_read_only", StatusCode::INSUFFICIENT_STORAGE),
+];
+
+/// The status of `code`, when it is one of [`CODES`].
+#[must_use]
+pub fn status_of(code: &str) -> Option<StatusCode> {
+    CODES.iter().find(|(c, _)| *c == code).map(|(_, s)| *s)
+}
+
 /// An error answered as JSON.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AppError {
@@ -165,5 +213,36 @@ impl IntoResponse for AppError {
             response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(secs));
         }
         response
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_are_unique_and_the_constructors_answer_their_listed_status() {
+        let mut names: Vec<&str> = CODES.iter().map(|(c, _)| *c).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), CODES.len(), "a code is listed twice");
+        for e in [
+            AppError::request_timeout("m"),
+            AppError::forbidden("deletion_disabled", "m"),
+            AppError::unauthorized("m"),
+            AppError::invalid("f", "m", "a"),
+            AppError::out_of_range("f", 1, 0, 0),
+            AppError::unknown_parameter("f", &[]),
+            AppError::bad_request("malformed_json", "m"),
+            AppError::not_found("unknown_volume", "m"),
+            AppError::unsupported_media("m", "a"),
+            AppError::too_large("f", "m", "a"),
+            AppError::method_not_allowed(),
+            AppError::unavailable("overloaded", "m", 1),
+            AppError::internal("a test"),
+        ] {
+            assert_eq!(status_of(e.code), Some(e.status), "{e}");
+        }
+        assert_eq!(status_of("no_such_code"), None);
     }
 }

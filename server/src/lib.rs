@@ -16,7 +16,8 @@
 //! Module map: [`params`] (request parsing and validation), [`error`] (one JSON error type),
 //! [`volumes`] (registry and binary volume format), [`load`] (files and uploads through
 //! `voxcast-formats`), [`cache`] (Levoy's RGBO volumes), [`limit`] (admission control),
-//! [`metrics`], [`render`] (one render to PNG), [`route`] (a load balancer's routing hint), [`cli`]
+//! [`metrics`], [`render`] (one render to PNG), [`route`] (a load balancer's routing hint), [`routes`]
+//! (the route table: every method and path, what it reads and what it can answer), [`cli`]
 //! (the `voxcast` command), [`serve`] (the socket: timeouts, the connection cap, lingering after
 //! refusals), `api` (the router and handlers) and `page` (the placeholder page served when no web
 //! viewer is built).
@@ -50,6 +51,7 @@ pub mod params;
 pub mod render;
 pub mod resolve;
 pub mod route;
+pub mod routes;
 pub mod serve;
 pub mod slice;
 pub mod store;
