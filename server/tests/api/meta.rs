@@ -1,5 +1,5 @@
-//! `/healthz`, `/metrics`, `/api/openapi.json`, `/api/presets` and `/` (static files or the
-//! placeholder page).
+//! `/healthz`, `/metrics`, `/api/presets` and `/` (static files or the placeholder page); the
+//! OpenAPI document is checked in `openapi.rs`.
 
 use crate::common::{config, get, router, state_with};
 use axum::http::StatusCode;
@@ -46,90 +46,6 @@ async fn metrics_count_requests_errors_renders_and_samples() {
         let name = line.split(['{', ' ']).next().unwrap();
         let family = name.trim_end_matches("_bucket").trim_end_matches("_sum").trim_end_matches("_count");
         assert!(text.contains(&format!("# TYPE {family} ")), "{name} has no TYPE line");
-    }
-}
-
-#[tokio::test]
-async fn openapi_documents_every_route_and_parameter() {
-    let (_, app) = router();
-    let r = get(&app, "/api/openapi.json").await;
-    assert_eq!(r.status, StatusCode::OK);
-    let doc = r.json();
-    assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
-    // Every method each route serves, with the statuses it answers.
-    for (path, method, statuses) in [
-        ("/api/volumes/{id}", "get", &["200", "404"][..]),
-        ("/api/volumes/{id}", "delete", &["204", "401", "403", "404", "507"][..]),
-        ("/api/volumes/{id}/data", "get", &["200", "404"][..]),
-        ("/api/volumes", "get", &["200"][..]),
-        ("/api/volumes", "post", &["200", "201", "400", "413", "507"][..]),
-    ] {
-        let op = &doc["paths"][path][method];
-        assert!(op.is_object(), "{method} {path} is not documented");
-        for status in statuses {
-            assert!(op["responses"][*status].is_object(), "{method} {path} does not document {status}");
-        }
-    }
-    for path in [
-        "/api/volumes",
-        "/api/volumes/{id}",
-        "/api/volumes/{id}/data",
-        "/api/render",
-        "/api/presets",
-        "/api/slice",
-        "/api/openapi.json",
-        "/healthz",
-        "/metrics",
-    ] {
-        assert!(doc["paths"][path].is_object(), "{path} is not documented");
-    }
-    let get_params: Vec<&str> = doc["paths"]["/api/render"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["name"].as_str().unwrap())
-        .collect();
-    for name in voxcast_server::params::PARAMETERS {
-        assert!(get_params.contains(&name), "GET /api/render does not document `{name}`");
-    }
-    // Every reconstruction the core has is a documented choice, and the documented default is the
-    // one a request without it renders with.
-    let recon = doc["paths"]["/api/render"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "reconstruction")
-        .expect("reconstruction is documented");
-    let names: Vec<&str> = recon["schema"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    assert_eq!(names, voxcast_core::Reconstruction::ALL.map(|r| r.name()));
-    assert_eq!(
-        recon["schema"]["default"].as_str(),
-        Some(voxcast_core::RenderSettings::default().reconstruction.name())
-    );
-    // Every named preset is a documented choice, and every slice parameter is documented.
-    let preset = doc["paths"]["/api/render"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "preset")
-        .expect("preset is documented");
-    let names: Vec<&str> = preset["schema"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    assert_eq!(names, voxcast_core::presets::NamedPreset::ALL.map(|p| p.name()));
-    let slice_params: Vec<&str> = doc["paths"]["/api/slice"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter_map(|p| p["name"].as_str())
-        .collect();
-    for name in voxcast_server::slice::SLICE_PARAMETERS {
-        assert!(slice_params.contains(&name), "GET /api/slice does not document `{name}`");
-    }
-    let text = String::from_utf8(r.body).unwrap();
-    for header in ["X-Render-Time-Ms", "X-Samples", "X-Samples-Shaded", "X-Rgbo-Bytes", "X-Rgbo-Built", "ETag"] {
-        assert!(text.contains(header), "{header} is not documented");
-    }
-    for upload in voxcast_server::load::UPLOAD_PARAMETERS {
-        assert!(text.contains(&format!("\"name\": \"{upload}\"")), "upload parameter {upload} is not documented");
     }
 }
 
