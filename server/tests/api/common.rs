@@ -69,12 +69,46 @@ pub fn state() -> AppState {
     state_with(config())
 }
 
+/// Sends `req`, and asserts that the answer is one the route table says its route can give.
 pub async fn send(app: &Router, req: Request<Body>) -> Reply {
+    let (method, path) = (req.method().to_string(), req.uri().path().to_owned());
     let res = app.clone().oneshot(req).await.unwrap();
     let status = res.status();
     let headers = res.headers().clone();
     let body = axum::body::to_bytes(res.into_body(), usize::MAX).await.unwrap().to_vec();
-    Reply { status, headers, body }
+    let reply = Reply { status, headers, body };
+    if let Err(e) = answer_of_its_route(&method, &path, &reply) {
+        panic!("{e}");
+    }
+    reply
+}
+
+/// Whether `reply` to `method path` is an answer its route in `voxcast_server::routes::ROUTES`
+/// lists: a success status of the route, or an error whose code is one of the route's with that
+/// code's status. Requests no route answers (static files, unknown paths and methods) pass.
+pub fn answer_of_its_route(method: &str, path: &str, reply: &Reply) -> Result<(), String> {
+    let Some(route) = voxcast_server::routes::find(method, path) else { return Ok(()) };
+    let name = format!("{method} {path} (route {} {})", route.method.name(), route.path);
+    if reply.status.as_u16() < 400 {
+        return if route.success.contains(&reply.status) {
+            Ok(())
+        } else {
+            Err(format!("{name} answered {}, which its route does not list in `success`", reply.status))
+        };
+    }
+    let json: Option<serde_json::Value> = serde_json::from_slice(&reply.body).ok();
+    let code = json.as_ref().and_then(|j| j["error"]["code"].as_str()).unwrap_or("");
+    if !route.codes().contains(&code) {
+        return Err(format!(
+            "{name} answered {} `{code}`, which is no code of its route: add it to the route table \
+             (voxcast_server::routes) and document it in server/openapi.json",
+            reply.status
+        ));
+    }
+    match voxcast_server::error::status_of(code) {
+        Some(s) if s == reply.status => Ok(()),
+        listed => Err(format!("{name} answered `{code}` with {}, error::CODES says {listed:?}", reply.status)),
+    }
 }
 
 pub async fn get(app: &Router, uri: &str) -> Reply {

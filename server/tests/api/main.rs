@@ -23,6 +23,7 @@ mod slices;
 mod slow_clients;
 mod socket;
 mod sources;
+mod statuses;
 mod store;
 mod store_healing;
 mod store_identity;

@@ -335,3 +335,35 @@ fn the_checks_find_every_kind_of_drift() {
     let slice = ROUTES.iter().find(|r| r.path == "/api/slice").unwrap();
     assert!(slice.codes().starts_with(LIMITS) && slice.codes().contains(&HINT[0]));
 }
+
+/// The router serves no method the document omits: every other method on a documented path
+/// answers 405 `method_not_allowed`, except `HEAD`, answered wherever `GET` is; a path under
+/// `/api/` the document does not list answers 404 `no_such_endpoint`.
+#[tokio::test]
+async fn no_method_or_api_path_the_document_omits_is_served() {
+    let (_, app) = router();
+    let doc = document();
+    let documented = operations(&doc);
+    for path in documented.iter().map(|(_, p)| p.clone()).collect::<BTreeSet<_>>() {
+        let uri = path.replace("{id}", "head-phantom");
+        for method in ["GET", "HEAD", "POST", "PUT", "DELETE", "PATCH", "OPTIONS"] {
+            let listed =
+                documented.iter().any(|(m, p)| *p == path && (m == method || (method == "HEAD" && m == "GET")));
+            let req = axum::http::Request::builder().method(method).uri(&uri).body(axum::body::Body::empty()).unwrap();
+            let r = crate::common::send(&app, req).await;
+            if listed {
+                assert_ne!(r.status, StatusCode::METHOD_NOT_ALLOWED, "{method} {path} is documented");
+                if method == "HEAD" {
+                    assert!(r.status.is_success() && r.body.is_empty(), "HEAD {path}: {}", r.status);
+                }
+            } else {
+                assert_eq!(r.status, StatusCode::METHOD_NOT_ALLOWED, "{method} {path} is not documented");
+                assert_eq!(r.error().0, "method_not_allowed", "{method} {path}");
+            }
+        }
+    }
+    for path in ["/api/volume", "/api/render/x", "/api/volumes/head-phantom/data/x"] {
+        let r = get(&app, path).await;
+        assert_eq!((r.status, r.error().0.as_str()), (StatusCode::NOT_FOUND, "no_such_endpoint"), "{path}");
+    }
+}

@@ -222,7 +222,7 @@ fn volumes_differing_in_one_voxel_or_one_geometry_field_share_no_id_etag_or_cach
 
 /// Writes `entry` into `dir` as store version 2 wrote it (64-byte header, orientation in the
 /// metadata, keyed and checked by the old hash) under the name `id`; its old key.
-fn write_v2(dir: &std::path::Path, entry: &VolumeEntry, id: &str) -> u128 {
+pub(crate) fn write_v2(dir: &std::path::Path, entry: &VolumeEntry, id: &str) -> u128 {
     let v = &entry.volume;
     let d = v.orientation().direction();
     let written = StoredOrientation {
