@@ -102,3 +102,53 @@ async fn web_dir_is_served_when_it_has_an_index() {
     assert_eq!(get(&app, "/api/volumes").await.status, StatusCode::OK);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// The metric names `text` spells out: every word `voxcast_...`, with a group `{a,b}` inside a
+/// name expanded (`voxcast_x_{a,b}_total`: `voxcast_x_a_total`, `voxcast_x_b_total`); a group at
+/// a name's end is its labels.
+fn named_metrics(text: &str) -> std::collections::BTreeSet<String> {
+    let mut out = std::collections::BTreeSet::new();
+    for (at, _) in text.match_indices("voxcast_") {
+        let rest = &text[at..];
+        let end = rest.find(|c: char| !(c.is_ascii_alphanumeric() || "_{},".contains(c))).unwrap_or(rest.len());
+        let word = &rest[..end];
+        match (word.find('{'), word.find('}')) {
+            (Some(open), Some(close)) if close + 1 < word.len() && word[close + 1..].starts_with('_') => {
+                let tail: String =
+                    word[close + 1..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+                for alt in word[open + 1..close].split(',') {
+                    out.insert(format!("{}{alt}{tail}", &word[..open]));
+                }
+            }
+            _ => {
+                out.insert(word.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect());
+            }
+        }
+    }
+    out
+}
+
+#[tokio::test]
+async fn every_metric_family_is_documented_in_openapi_json_and_api_md() {
+    let tmp = crate::store::TempDir::new("metrics-docs");
+    let s = voxcast_server::AppState::with_store(
+        config(),
+        Some(voxcast_server::store::Store::open(&tmp.0, u64::MAX).unwrap()),
+    );
+    s.volumes.insert(crate::common::small_phantom()).unwrap();
+    let app = app(s);
+    let _ = get(&app, "/api/render?width=8&height=8").await;
+    let text = String::from_utf8(get(&app, "/metrics").await.body).unwrap();
+    let families: Vec<&str> = text.lines().filter_map(|l| l.strip_prefix("# TYPE ")?.split(' ').next()).collect();
+    assert!(families.contains(&"voxcast_store_corrupt_total") && families.len() > 30, "{families:?}");
+    let doc = crate::openapi::document();
+    let in_openapi = named_metrics(doc["paths"]["/metrics"]["get"]["description"].as_str().unwrap());
+    let api_md = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/api.md")).unwrap();
+    let in_api_md = named_metrics(api_md.split("\n## Metrics").nth(1).unwrap());
+    for family in families {
+        assert!(in_openapi.contains(family), "{family} is not in the /metrics description of server/openapi.json");
+        assert!(in_api_md.contains(family), "{family} is not in docs/api.md, \"Metrics\"");
+    }
+    let expanded = named_metrics("`voxcast_a_{b,c}_total`, `voxcast_d_total{route,class}`");
+    assert_eq!(expanded.into_iter().collect::<Vec<_>>(), ["voxcast_a_b_total", "voxcast_a_c_total", "voxcast_d_total"]);
+}
