@@ -367,3 +367,45 @@ async fn no_method_or_api_path_the_document_omits_is_served() {
         assert_eq!((r.status, r.error().0.as_str()), (StatusCode::NOT_FOUND, "no_such_endpoint"), "{path}");
     }
 }
+
+/// The route table's parameters are the ones the handlers take: a request giving one of a
+/// route's query parameters (or JSON body fields) a bad value is never refused as an unknown
+/// parameter, and a name not in the list is, on every route that takes parameters.
+#[tokio::test]
+async fn the_handlers_take_exactly_the_parameters_of_the_route_table() {
+    let (_, app) = router();
+    let refused_as_unknown = |r: &crate::common::Reply, name: &str| {
+        let j: Option<Value> = serde_json::from_slice(&r.body).ok();
+        j.is_some_and(|j| j["error"]["code"] == "unknown_parameter" && j["error"]["field"] == name)
+    };
+    for r in &ROUTES {
+        let path = r.path.replace("{id}", "head-phantom");
+        let small = if r.path == "/api/render" { "width=8&height=8&" } else { "" };
+        let send = |query: String| {
+            let req = axum::http::Request::builder().method(r.method.name()).uri(format!("{path}?{query}"));
+            crate::common::send(&app, req.body(axum::body::Body::empty()).unwrap())
+        };
+        for name in r.query {
+            let prefix = if ["width", "height"].contains(name) { "" } else { small };
+            let reply = send(format!("{prefix}{name}=x%01")).await;
+            assert!(!refused_as_unknown(&reply, name), "{} {path}: `{name}` is refused as unknown", r.method.name());
+        }
+        if !r.query.is_empty() {
+            let reply = send(format!("{small}not_a_parameter=1")).await;
+            assert!(refused_as_unknown(&reply, "not_a_parameter"), "{} {path} takes any name", r.method.name());
+        }
+        for name in r.body {
+            let body = if ["width", "height"].contains(name) {
+                format!(r#"{{"{name}": "x"}}"#)
+            } else {
+                format!(r#"{{"width": 8, "height": 8, "{name}": "x\u0001"}}"#)
+            };
+            let reply = crate::common::post(&app, r.path, "application/json", body).await;
+            assert!(!refused_as_unknown(&reply, name), "{} {path}: body field `{name}` is refused", r.method.name());
+        }
+        if !r.body.is_empty() {
+            let reply = crate::common::post(&app, r.path, "application/json", r#"{"not_a_parameter": 1}"#).await;
+            assert!(refused_as_unknown(&reply, "not_a_parameter"), "{} {path} takes any field", r.method.name());
+        }
+    }
+}
