@@ -1,5 +1,5 @@
-//! `/healthz`, `/metrics`, `/api/openapi.json`, `/api/presets` and `/` (static files or the
-//! placeholder page).
+//! `/healthz`, `/metrics`, `/api/presets` and `/` (static files or the placeholder page); the
+//! OpenAPI document is checked in `openapi.rs`.
 
 use crate::common::{config, get, router, state_with};
 use axum::http::StatusCode;
@@ -46,90 +46,6 @@ async fn metrics_count_requests_errors_renders_and_samples() {
         let name = line.split(['{', ' ']).next().unwrap();
         let family = name.trim_end_matches("_bucket").trim_end_matches("_sum").trim_end_matches("_count");
         assert!(text.contains(&format!("# TYPE {family} ")), "{name} has no TYPE line");
-    }
-}
-
-#[tokio::test]
-async fn openapi_documents_every_route_and_parameter() {
-    let (_, app) = router();
-    let r = get(&app, "/api/openapi.json").await;
-    assert_eq!(r.status, StatusCode::OK);
-    let doc = r.json();
-    assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
-    // Every method each route serves, with the statuses it answers.
-    for (path, method, statuses) in [
-        ("/api/volumes/{id}", "get", &["200", "404"][..]),
-        ("/api/volumes/{id}", "delete", &["204", "401", "403", "404", "507"][..]),
-        ("/api/volumes/{id}/data", "get", &["200", "404"][..]),
-        ("/api/volumes", "get", &["200"][..]),
-        ("/api/volumes", "post", &["200", "201", "400", "413", "507"][..]),
-    ] {
-        let op = &doc["paths"][path][method];
-        assert!(op.is_object(), "{method} {path} is not documented");
-        for status in statuses {
-            assert!(op["responses"][*status].is_object(), "{method} {path} does not document {status}");
-        }
-    }
-    for path in [
-        "/api/volumes",
-        "/api/volumes/{id}",
-        "/api/volumes/{id}/data",
-        "/api/render",
-        "/api/presets",
-        "/api/slice",
-        "/api/openapi.json",
-        "/healthz",
-        "/metrics",
-    ] {
-        assert!(doc["paths"][path].is_object(), "{path} is not documented");
-    }
-    let get_params: Vec<&str> = doc["paths"]["/api/render"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["name"].as_str().unwrap())
-        .collect();
-    for name in voxcast_server::params::PARAMETERS {
-        assert!(get_params.contains(&name), "GET /api/render does not document `{name}`");
-    }
-    // Every reconstruction the core has is a documented choice, and the documented default is the
-    // one a request without it renders with.
-    let recon = doc["paths"]["/api/render"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "reconstruction")
-        .expect("reconstruction is documented");
-    let names: Vec<&str> = recon["schema"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    assert_eq!(names, voxcast_core::Reconstruction::ALL.map(|r| r.name()));
-    assert_eq!(
-        recon["schema"]["default"].as_str(),
-        Some(voxcast_core::RenderSettings::default().reconstruction.name())
-    );
-    // Every named preset is a documented choice, and every slice parameter is documented.
-    let preset = doc["paths"]["/api/render"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "preset")
-        .expect("preset is documented");
-    let names: Vec<&str> = preset["schema"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    assert_eq!(names, voxcast_core::presets::NamedPreset::ALL.map(|p| p.name()));
-    let slice_params: Vec<&str> = doc["paths"]["/api/slice"]["get"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter_map(|p| p["name"].as_str())
-        .collect();
-    for name in voxcast_server::slice::SLICE_PARAMETERS {
-        assert!(slice_params.contains(&name), "GET /api/slice does not document `{name}`");
-    }
-    let text = String::from_utf8(r.body).unwrap();
-    for header in ["X-Render-Time-Ms", "X-Samples", "X-Samples-Shaded", "X-Rgbo-Bytes", "X-Rgbo-Built", "ETag"] {
-        assert!(text.contains(header), "{header} is not documented");
-    }
-    for upload in voxcast_server::load::UPLOAD_PARAMETERS {
-        assert!(text.contains(&format!("\"name\": \"{upload}\"")), "upload parameter {upload} is not documented");
     }
 }
 
@@ -185,4 +101,54 @@ async fn web_dir_is_served_when_it_has_an_index() {
     assert_eq!(get(&app, "/api/nothing").await.error().0, "no_such_endpoint");
     assert_eq!(get(&app, "/api/volumes").await.status, StatusCode::OK);
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// The metric names `text` spells out: every word `voxcast_...`, with a group `{a,b}` inside a
+/// name expanded (`voxcast_x_{a,b}_total`: `voxcast_x_a_total`, `voxcast_x_b_total`); a group at
+/// a name's end is its labels.
+fn named_metrics(text: &str) -> std::collections::BTreeSet<String> {
+    let mut out = std::collections::BTreeSet::new();
+    for (at, _) in text.match_indices("voxcast_") {
+        let rest = &text[at..];
+        let end = rest.find(|c: char| !(c.is_ascii_alphanumeric() || "_{},".contains(c))).unwrap_or(rest.len());
+        let word = &rest[..end];
+        match (word.find('{'), word.find('}')) {
+            (Some(open), Some(close)) if close + 1 < word.len() && word[close + 1..].starts_with('_') => {
+                let tail: String =
+                    word[close + 1..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+                for alt in word[open + 1..close].split(',') {
+                    out.insert(format!("{}{alt}{tail}", &word[..open]));
+                }
+            }
+            _ => {
+                out.insert(word.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect());
+            }
+        }
+    }
+    out
+}
+
+#[tokio::test]
+async fn every_metric_family_is_documented_in_openapi_json_and_api_md() {
+    let tmp = crate::store::TempDir::new("metrics-docs");
+    let s = voxcast_server::AppState::with_store(
+        config(),
+        Some(voxcast_server::store::Store::open(&tmp.0, u64::MAX).unwrap()),
+    );
+    s.volumes.insert(crate::common::small_phantom()).unwrap();
+    let app = app(s);
+    let _ = get(&app, "/api/render?width=8&height=8").await;
+    let text = String::from_utf8(get(&app, "/metrics").await.body).unwrap();
+    let families: Vec<&str> = text.lines().filter_map(|l| l.strip_prefix("# TYPE ")?.split(' ').next()).collect();
+    assert!(families.contains(&"voxcast_store_corrupt_total") && families.len() > 30, "{families:?}");
+    let doc = crate::openapi::document();
+    let in_openapi = named_metrics(doc["paths"]["/metrics"]["get"]["description"].as_str().unwrap());
+    let api_md = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/api.md")).unwrap();
+    let in_api_md = named_metrics(api_md.split("\n## Metrics").nth(1).unwrap());
+    for family in families {
+        assert!(in_openapi.contains(family), "{family} is not in the /metrics description of server/openapi.json");
+        assert!(in_api_md.contains(family), "{family} is not in docs/api.md, \"Metrics\"");
+    }
+    let expanded = named_metrics("`voxcast_a_{b,c}_total`, `voxcast_d_total{route,class}`");
+    assert_eq!(expanded.into_iter().collect::<Vec<_>>(), ["voxcast_a_b_total", "voxcast_a_c_total", "voxcast_d_total"]);
 }
