@@ -12,12 +12,13 @@
 //! (Levoy's T1) runs outside the tokens, on its render's pool.
 //!
 //! Renders come in two lanes, chosen at admission by their predicted time ([`Lane`]). Cheap
-//! renders share their tokens by least attained service, as above. Expensive renders go earliest
-//! deadline first among themselves, so they finish one after another as the admission's sum of
-//! predictions assumes, instead of all sharing the CPU and all missing their deadlines together.
-//! And the expensive lane is guaranteed [`Scheduler::reserved`] tokens (half of them, rounded
-//! down) whenever it wants them: a flood of cheap renders, each newer than any expensive one,
-//! would otherwise take every token for as long as it lasts, and no expensive render would end.
+//! renders share their tokens by least attained service, as above, and go before expensive ones,
+//! except that the expensive lane is guaranteed [`Scheduler::reserved`] tokens (half of them,
+//! rounded down) whenever it wants them: a flood of cheap renders, each newer than any expensive
+//! one, would otherwise take every token for as long as it lasts, and no expensive render would
+//! end. Expensive renders go earliest deadline first among themselves, so they finish one after
+//! another as the admission's sum of predictions assumes, instead of all sharing the CPU and all
+//! missing their deadlines together.
 //!
 //! The same check stops a render: its deadline passed, its client left (the handler's future was
 //! dropped, see [`CancelOnDrop`]), or the service is shutting down. The core then ends the frame
@@ -99,19 +100,19 @@ impl State {
     }
 
     /// Whether `other` goes before `me` for a token (`holding`: `me` holds the token in question).
+    /// One order at a time, so no two renders each wait for the other: the expensive lane goes
+    /// first while it holds less than its reservation (an expensive holder: up to it), the cheap
+    /// lane first otherwise; within the cheap lane the one that has received less goes first,
+    /// within the expensive lane the earliest deadline.
     fn before(&self, (o, other): (u64, &Rec), (m, me): (u64, &Rec), holding: bool) -> bool {
         match (other.lane, me.lane) {
             (Lane::Cheap, Lane::Cheap) => (other.attained, o) < (me.attained, m),
             (Lane::Expensive, Lane::Expensive) => (other.deadline, o) < (me.deadline, m),
-            // An expensive render below the lane's reservation goes first; else the one that
-            // has received less.
-            (Lane::Expensive, Lane::Cheap) => {
-                self.expensive_held() < self.reserved || (other.attained, o) < (me.attained, m)
-            }
+            (Lane::Expensive, Lane::Cheap) => self.expensive_held() < self.reserved,
             (Lane::Cheap, Lane::Expensive) => {
                 let held = self.expensive_held();
                 let within = if holding { held <= self.reserved } else { held < self.reserved };
-                !within && (other.attained, o) < (me.attained, m)
+                !within
             }
         }
     }
@@ -167,7 +168,7 @@ impl Scheduler {
     }
 
     /// Tokens the expensive lane is guaranteed whenever it wants them: half, rounded down (none
-    /// with one token, where the lanes share by attained service alone).
+    /// with one token, where cheap renders always go first).
     #[must_use]
     pub fn reserved(&self) -> usize {
         self.tokens / 2
@@ -502,5 +503,32 @@ mod tests {
         assert!(waiter.join().unwrap());
         drop(later);
         assert_eq!(sched.lock().free, 1);
+    }
+
+    /// Found in the mixed overload: a cheap render deferred to a waiting expensive one (neither
+    /// had received anything), which deferred to an earlier expensive one by deadline, which
+    /// deferred to the cheap render: a free token that nobody took, and cheap renders waiting
+    /// until their deadline. One order at a time: the cheap render takes it.
+    #[test]
+    fn a_free_token_goes_to_someone_when_both_lanes_wait() {
+        let sched = Arc::new(Scheduler::new(2));
+        let now = Instant::now();
+        let first = sched.job(Lane::Expensive, 1, now + Duration::from_secs(60), Arc::default());
+        assert!(first.go_on());
+        set_attained(&sched, 0, 100);
+        let second = Arc::new(sched.job(Lane::Expensive, 1, now + Duration::from_secs(61), Arc::default()));
+        let second_waits = {
+            let second = second.clone();
+            std::thread::spawn(move || second.go_on())
+        };
+        until_waiting(&sched, 1);
+        let cheap = sched.job(Lane::Cheap, 1, now + Duration::from_secs(60), Arc::default());
+        assert!(cheap.go_on(), "the cheap render takes the free token");
+        assert_eq!(sched.lock().renders.get(&1).map(|r| r.waiting), Some(1), "the second expensive render waits");
+        drop(cheap);
+        drop(first);
+        assert!(second_waits.join().unwrap());
+        drop(second);
+        assert_eq!(sched.lock().free, 2);
     }
 }

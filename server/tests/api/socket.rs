@@ -1,12 +1,12 @@
 //! A real socket on 127.0.0.1: concurrent clients, and graceful shutdown with a request in
 //! flight. The client is a minimal HTTP/1.1 one (`Connection: close`) on tokio's TcpStream.
 
-use crate::common::{get, state};
+use crate::common::{config, get, state, state_with};
 use std::net::SocketAddr;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
-use voxcast_server::{AppState, app};
+use voxcast_server::{AppState, Config, app};
 
 /// `(status, headers (lower-case names), body)` of one request.
 pub async fn http_get(addr: SocketAddr, path: &str) -> (u16, Vec<(String, String)>, Vec<u8>) {
@@ -97,27 +97,29 @@ async fn eight_concurrent_clients_on_a_real_socket() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn shutdown_cancels_a_long_render_and_ends_within_seconds() {
-    let s = state();
+    // A deadline far past the render's predicted time, so the cost model admits it whatever the
+    // machine's load made its probe measure.
+    let s = state_with(Config { render_timeout: Duration::from_secs(600), ..config() });
     let Served { addr, stop, server } = serve(&s).await;
-    // A render of many seconds: 512^2, the finest step, no leaping, Catmull-Rom.
+    // A render of a minute or more: 512², the finest step, 8 passes, no leaping, prefiltered
+    // B-spline. The bounds below are for liveness (a shutdown that waited for the render would
+    // take that minute), not measurements.
     let slow = tokio::spawn(http_get(
         addr,
-        "/api/render?width=512&height=512&step=0.05&empty_space=off&reconstruction=catmull-rom",
+        "/api/render?width=512&height=512&step=0.05&passes=8&empty_space=off&reconstruction=bspline-prefiltered",
     ));
     let t0 = std::time::Instant::now();
-    while s.limiter.running() == 0 {
-        assert!(t0.elapsed() < Duration::from_secs(20), "the render never started");
+    while s.limiter.running() == 0 || s.scheduler.active() == 0 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the render never started");
+        assert!(!slow.is_finished(), "the render was answered before it ran");
         tokio::time::sleep(Duration::from_millis(2)).await;
     }
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    let stopping = std::time::Instant::now();
     stop.send(()).unwrap();
     let (status, _, body) = slow.await.unwrap();
     assert_eq!(status, 503, "the render in flight was cancelled: {}", String::from_utf8_lossy(&body));
     let j: serde_json::Value = serde_json::from_slice(&body).unwrap();
     assert_eq!(j["error"]["code"], "shutting_down", "{j}");
-    tokio::time::timeout(Duration::from_secs(5), server).await.expect("the server stopped").unwrap().unwrap();
-    assert!(stopping.elapsed() < Duration::from_secs(5), "stopped in {:?}", stopping.elapsed());
+    tokio::time::timeout(Duration::from_secs(30), server).await.expect("the server stopped").unwrap().unwrap();
     assert!(TcpStream::connect(addr).await.is_err(), "no longer listening");
     let m = s.metrics.render_text(&gauges(&s));
     assert!(m.contains("voxcast_renders_cancelled_total{reason=\"shutdown\"} 1"), "{m}");
