@@ -13,7 +13,7 @@ pub enum Run {
     /// (Levoy's pipeline has it in the paper; the proposed pipeline classifies "equal to Levoy's
     /// approach", so both get it). One thread, as the paper's sequential implementation.
     Paper,
-    /// Today's default path: `RenderSettings::default()` but size, step and threads (four lanes,
+    /// Today's default path: `RenderSettings::default()` but size, step and threads (SIMD lanes,
     /// early termination at the default opacity, empty-space skipping on), with the paper's
     /// reconstruction (eq. 6) named explicitly, since the service's default is now interpolated
     /// central differences and this run is about the paper's two pipelines; the same transfer
@@ -81,12 +81,6 @@ impl Run {
             Self::Today => RenderSettings { reconstruction: Reconstruction::TrilinearEq6, ..base },
         }
     }
-
-    /// "scalar loop" or "four lanes" (`RenderSettings::simd`), as this run's settings have it.
-    #[must_use]
-    pub fn sample_path(self) -> &'static str {
-        if self.settings(Pipeline::Fused, Threads::Single, 0.5, 1, 1).simd { "four lanes" } else { "scalar loop" }
-    }
 }
 
 #[cfg(test)]
@@ -106,7 +100,6 @@ mod tests {
             (d.simd, d.early_termination, d.empty_space_skipping)
         );
         assert_eq!(t.reconstruction, Reconstruction::TrilinearEq6);
-        assert_eq!(Run::Paper.sample_path(), "scalar loop");
         let base = voxcast_core::Preset::Ramp.transfer_function();
         assert_eq!(Run::Paper.transfer(&base, 0.1).gradient_opacity, Some(0.1));
         assert_eq!(Run::Today.transfer(&base, 0.1).gradient_opacity, None);

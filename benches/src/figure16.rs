@@ -77,7 +77,7 @@ fn render(
     f32_rgbo: bool,
 ) -> anyhow::Result<Image> {
     let run = Run::Paper;
-    // Run A's settings on every thread and four lanes: the same pixels as its scalar, 1-thread
+    // Run A's settings on every thread and the SIMD lanes: the same pixels as its scalar, 1-thread
     // frames (the core asserts both), in a fraction of the time.
     let mut s =
         voxcast_core::RenderSettings { parallel: true, simd: true, ..run.settings(pipeline, Threads::All, sr, w, h) };

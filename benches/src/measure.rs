@@ -51,7 +51,7 @@ pub struct Plan {
     pub reps: usize,
     /// The configurations measured (each with its own thread modes, [`Run::threads`]).
     pub runs: Vec<Run>,
-    /// The rows run A measures (a subset of `rows`: without early termination or the four-lane
+    /// The rows run A measures (a subset of `rows`: without early termination or the SIMD
     /// path its frames cost about ten times run B's, and the full run must fit in ~20 minutes on
     /// a loaded 2-core machine).
     pub paper_rows: Vec<usize>,

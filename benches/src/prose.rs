@@ -6,6 +6,7 @@
 use crate::bootstrap::Interval;
 use crate::model::Case;
 use crate::uncertainty::{Faster, GroupUncertainty, RowRatio};
+use voxcast_core::SimdPath;
 
 /// A share as a percentage without false precision: "100 %" only when every draw agrees.
 #[must_use]
@@ -158,6 +159,15 @@ pub fn fewer_more(ours: f64, theirs: f64) -> &'static str {
     }
 }
 
+/// A frame's sample path as the report names it: "scalar loop" (`simd: false`), or the SIMD
+/// path the core runs (`RenderSettings::simd_path`, else the one detected at run time) with its
+/// lane count, e.g. "avx2, 8 lanes" (the trilinear kernels of both pipelines take that many
+/// consecutive samples of a ray per batch).
+#[must_use]
+pub fn sample_path(simd: bool, path: SimdPath) -> String {
+    if simd { format!("{}, {} lanes", path.name(), path.lanes()) } else { "scalar loop".to_owned() }
+}
+
 /// The lerp comparison: the paper's argument (28 against 15 per sample) against the counts of
 /// this workload.
 #[must_use]
@@ -248,6 +258,14 @@ mod tests {
         assert!(lerp_sentence(7.0, 7.3).contains("the reverse of the paper's argument"));
         assert_eq!(fewer_more(7.0, 15.0), "fewer");
         assert_eq!(fewer_more(28.0, 15.0), "more");
+    }
+
+    #[test]
+    fn the_sample_path_names_its_lanes() {
+        assert_eq!(sample_path(false, SimdPath::Avx2), "scalar loop");
+        assert_eq!(sample_path(true, SimdPath::Avx2), "avx2, 8 lanes");
+        assert_eq!(sample_path(true, SimdPath::Avx512), "avx512, 16 lanes");
+        assert!(sample_path(true, SimdPath::Baseline).ends_with(", 4 lanes"));
     }
 
     #[test]

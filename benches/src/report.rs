@@ -11,7 +11,7 @@ use crate::prose::{self, interval, share, sig};
 use crate::reproduction::{FIGURE_14, FIGURE_15, FIGURE_16, PAPER_CUBE_RGBO_BYTES, Results, SWEEP_SRS};
 use crate::uncertainty::{GroupUncertainty, relative_change};
 use std::fmt::Write as _;
-use voxcast_core::Pipeline;
+use voxcast_core::{Pipeline, SimdPath};
 
 /// Seconds as milliseconds, about three significant figures.
 #[must_use]
@@ -133,6 +133,16 @@ pub fn markdown(r: &Results) -> String {
     o
 }
 
+/// The SIMD path a run's frames take on this machine (forced, or detected at run time).
+fn run_simd_path(run: Run) -> SimdPath {
+    run.settings(Pipeline::Fused, Threads::Single, 0.5, 1, 1).simd_path.unwrap_or_else(SimdPath::detect)
+}
+
+/// A run's sample path, e.g. "scalar loop" or "avx2, 8 lanes".
+fn run_path(run: Run) -> String {
+    prose::sample_path(run.settings(Pipeline::Fused, Threads::Single, 0.5, 1, 1).simd, run_simd_path(run))
+}
+
 fn header(o: &mut String, r: &Results) {
     let m = &r.machine;
     let _ = writeln!(o, "# Reproduction of Zuffo & Lopes, section 5: Tables 1 and 2, Figures 14 to 16\n");
@@ -206,7 +216,7 @@ fn header(o: &mut String, r: &Results) {
              opacity {}{}; empty-space skipping {}; eq. 1 {}; section 3.2's skip of samples of opacity 0 in both \
              pipelines; Blinn-Phong headlight; RGBO 4 x u8; threads: {} |",
             run.label(),
-            run.sample_path(),
+            run_path(*run),
             s.simd,
             s.reconstruction,
             s.early_termination,
@@ -303,6 +313,7 @@ fn summary_section(o: &mut String, r: &Results) {
 
 fn departures(o: &mut String, r: &Results) {
     let [sx, sy, sz] = r.spacing;
+    let lanes = run_simd_path(Run::Today).lanes();
     let _ = writeln!(o, "## Departures from the paper\n");
     let _ = writeln!(
         o,
@@ -373,9 +384,11 @@ fn departures(o: &mut String, r: &Results) {
         [
             "sample path".into(),
             "scalar C".into(),
-            format!("run A: {}; run B: {}", Run::Paper.sample_path(), Run::Today.sample_path()),
-            "four lanes issue the gathers of four samples before the first test: fewer stalls, same operations".into(),
-            "A scalar, B four lanes".into(),
+            format!("run A: {}; run B: {}", run_path(Run::Paper), run_path(Run::Today)),
+            format!(
+                "{lanes} lanes issue the gathers of {lanes} samples before the first test: fewer stalls, same operations"
+            ),
+            format!("A scalar, B {lanes} lanes"),
         ],
         [
             "threads".into(),

@@ -73,12 +73,15 @@ fn quick_mode_writes_a_complete_report_whose_counters_add_up() {
         "| load |",
         "| volume |",
         "sample path: **scalar loop**",
-        "sample path: **four lanes**",
         "Quick mode",
     ] {
         assert!(md.contains(heading), "report lacks `{heading}`");
     }
     assert!(md.contains("head phantom") || md.contains("MRI head"), "the report must name the volume");
+    // Run B's lanes are those of the SIMD path detected at run time (8 on AVX2), not a fixed four.
+    let path = voxcast_core::SimdPath::detect();
+    let lanes = format!("sample path: **{}, {} lanes**", path.name(), path.lanes());
+    assert!(md.contains(&lanes), "the report must name run B's path as `{lanes}`");
     // Every departure the issue lists has a row.
     let departures = table_after(&md, "## Departures from the paper");
     for what in [

@@ -185,7 +185,7 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
         section("Where the goal frame's time goes, and the ceilings", measured(&mut || suite::ceiling(cfg, &sources)));
     }
     if cfg.wants("simd") {
-        section("Four-lane sampling against the scalar loop", measured(&mut || suite::simd(cfg, &sources)));
+        section("SIMD lanes against the scalar loop", measured(&mut || suite::simd(cfg, &sources)));
     }
     if cfg.wants("optimisations") {
         section(

@@ -452,8 +452,9 @@ fn in_turn(
     runs
 }
 
-/// The four-lane sample path against the scalar loop on the first volume, one thread, and the
-/// interpolation work per sample of each pipeline (the paper's 15 lerps against 28).
+/// The SIMD sample path (`simd: true`, on the path detected at run time) against the scalar loop
+/// on the first volume, one thread, and the interpolation work per sample of each pipeline (the
+/// paper's 15 lerps against 28).
 pub fn simd(cfg: &Config, sources: &[Source]) -> String {
     let src = &sources[0];
     let cams = orbit(cfg.short_frames);
@@ -463,11 +464,11 @@ pub fn simd(cfg: &Config, sources: &[Source]) -> String {
         "TF",
         "pipeline",
         "scalar frame ms",
-        "four-lane frame ms",
+        "SIMD frame ms",
         "scalar CPU ns/sample",
-        "four-lane CPU ns/sample",
+        "SIMD CPU ns/sample",
         "speed-up (CPU)",
-        "four-lane Msamples per CPU-s",
+        "SIMD Msamples per CPU-s",
         "image and counters",
         "lerps / sample (all samples)",
         "lerps / visible sample",
@@ -509,15 +510,18 @@ pub fn simd(cfg: &Config, sources: &[Source]) -> String {
             ]);
         }
     }
+    let path = voxcast_core::SimdPath::detect();
     format!(
         "{}, {size}x{size}, step {step}, shading on, one thread (`parallel: false`), median of {} views x {rounds} \
-         rounds, scalar and four-lane runs alternating. *CPU ns/sample*: CPU time of the frame over its samples \
-         (leapt positions excluded). *Four-lane*: `RenderSettings::simd` (`voxcast_core::batch`, glam `Vec4`, \
-         SSE2 on this build); the scalar loop is `simd: false`. *Lerps*: as implemented, 7 per sample for the value \
+         rounds, scalar and SIMD runs alternating. *CPU ns/sample*: CPU time of the frame over its samples \
+         (leapt positions excluded). *SIMD*: `RenderSettings::simd` on the path detected at run time, {} ({} \
+         lanes: `voxcast_core::wide`'s kernels compiled for it); the scalar loop is `simd: false`. *Lerps*: as implemented, 7 per sample for the value \
          (Levoy: the opacity), plus 5 for the fused gradient (eq. 6) or 21 for Levoy's colour, each only on \
          visible samples (section 3.2 skips the rest); the paper counts 15 and 28 per sample.\n\n{}",
         src.label,
         cfg.short_frames,
+        path.name(),
+        path.lanes(),
         t.markdown()
     )
 }

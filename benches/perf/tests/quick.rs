@@ -70,7 +70,7 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
             "Standard scene set",
             "SIMD paths chosen at run time",
             "Where the goal frame's time goes, and the ceilings",
-            "Four-lane sampling against the scalar loop",
+            "SIMD lanes against the scalar loop",
             "Optimisations, one at a time",
             "Empty-space classification cost",
             "Scaling with volume size",
@@ -126,9 +126,9 @@ fn quick_run_writes_a_report_with_every_section_and_table() {
     assert!(goals[2][1].contains("fps"));
     assert!(goals[4][1].contains("M/s"));
 
-    // Four lanes against the scalar loop: both transfer functions and pipelines, the same image
-    // and counters, and the lerp counts of the paper's comparison.
-    let lanes = table("Four-lane sampling against the scalar loop");
+    // The SIMD lanes against the scalar loop: both transfer functions and pipelines, the same
+    // image and counters, and the lerp counts of the paper's comparison.
+    let lanes = table("SIMD lanes against the scalar loop");
     assert_eq!(lanes.len() - 2, 2 * 2);
     for r in &lanes[2..] {
         assert_eq!(r[8], "identical", "{r:?}");
