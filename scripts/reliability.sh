@@ -3,7 +3,8 @@
 # 127.0.0.1 (server/examples/reliability/: every attack a row that can fail).
 #   ./scripts/reliability.sh [SECONDS_PER_LOAD_LEVEL]   full run (default 10 s a level, a 30 s
 #                                                       overload, 3000 volumes listed); writes
-#                                                       docs/reliability.md
+#                                                       docs/reliability.md, then its figures
+#                                                       (docs/figures/reliability.json, README)
 #   ./scripts/reliability.sh --quick                    2 s a level, a 3 s overload, smaller counts;
 #                                                       writes target/reliability-quick.md only
 # Exits non-zero when a row fails (rows with a time bound fail only in the full run) or the
@@ -136,6 +137,13 @@ fi
   fi
 } >"$doc"
 echo "wrote $doc ($elapsed s)"
+# The figures README and the docs quote (docs/figures/reliability.json and the sections filled
+# from it, `cargo run -p voxcast-figures`); the quick run only checks that they can be read.
+if [ "$quick" = 1 ]; then
+  cargo run --quiet --profile "$profile" -p voxcast-figures -- --print reliability "$doc" >/dev/null || status=1
+else
+  cargo run --quiet --profile "$profile" -p voxcast-figures -- reliability || status=1
+fi
 if [ "$status" != 0 ]; then
   mkdir -p target/reliability-logs
   cp "$run"/*.log target/reliability-logs/ 2>/dev/null || true

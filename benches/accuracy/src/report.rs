@@ -313,7 +313,12 @@ pub fn write(report: &Report) -> Result<Vec<PathBuf>, Error> {
 
     let md_path = o.out.join("accuracy.md");
     std::fs::write(&md_path, markdown(report))?;
+    // The figures README and the docs quote: read from the report (a quick run checks they can
+    // be), and written with the sections that quote them when this is the committed report.
+    let quoted = voxcast_figures::publish(voxcast_figures::Study::Accuracy, &md_path)
+        .map_err(|e| Error::Input(format!("{}: {e}", md_path.display())))?;
     files.insert(0, md_path);
+    files.extend(quoted);
     Ok(files)
 }
 
@@ -754,8 +759,9 @@ fn markdown(report: &Report) -> String {
     );
     let _ = writeln!(
         m,
-        "- **Run**: commit `{}`, {}, load average {} at the end; {:.0} s wall clock; {} frames timed per point \
-         (median, min–max shown), CPU time of the rendering thread{}.",
+        "- **Run**: {} UTC, commit `{}`, {}, load average {} at the end; {:.0} s wall clock; {} frames timed per \
+         point (median, min–max shown), CPU time of the rendering thread{}.",
+        voxcast_figures::utc_now(),
         commit(),
         machine(),
         load(),

@@ -280,5 +280,12 @@ fn run(cfg: &Config) -> Result<PathBuf, String> {
     // `archive/` (move the previous `report.md` there, dated, before committing a new run).
     let path = out.join(REPORT_NAME);
     std::fs::write(&path, doc).map_err(|e| format!("{}: {e}", path.display()))?;
+    // The figures README and the docs quote: read from the report (a quick run checks they can
+    // be), and written with the sections that quote them when this is the committed report.
+    for f in
+        voxcast_figures::publish(voxcast_figures::Study::Perf, &path).map_err(|e| format!("{}: {e}", path.display()))?
+    {
+        eprintln!("figures: wrote {}", f.display());
+    }
     Ok(path)
 }

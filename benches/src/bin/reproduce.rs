@@ -108,6 +108,10 @@ fn main() -> anyhow::Result<()> {
         (FIGURE_16, results.fig16_png.clone()),
     ];
     write_atomically(&out, &files)?;
+    // The figures README and the docs quote; rewritten only when `out` is the committed docs/.
+    for f in voxcast_figures::publish(voxcast_figures::Study::Reproduction, &out.join(REPORT))? {
+        eprintln!("figures: wrote {}", f.display());
+    }
 
     for (g, u) in results.groups.iter().zip(&results.uncertainty) {
         eprintln!(
