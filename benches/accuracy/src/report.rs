@@ -373,7 +373,7 @@ fn throughput(m: &mut String, report: &Report) {
         m,
         "Samples taken per second of ray casting (one thread), median and range over every row of every scene, and \
          the fraction of samples leapt by empty-space skipping. Each method runs its own default path \
-         (`RenderSettings::default()`, `simd: true`): where a method has no four-lane path it runs the scalar loop, \
+         (`RenderSettings::default()`, `simd: true`): where a method has no lane (SIMD) path it runs the scalar loop, \
          and where it does not leap it leaps nothing; both show here.\n"
     );
     let _ = writeln!(m, "| method | median Msamples/s | min | max | samples leapt | rows |\n|---|--:|--:|--:|--:|--:|");
