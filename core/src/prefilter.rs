@@ -1,7 +1,9 @@
 //! The prefiltered cubic B-spline: voxel values turned once per volume into cubic B-spline
 //! coefficients by Unser's recursive filter (Unser, Aldroubi & Eden 1991; Thévenaz, Blu & Unser,
 //! "Interpolation revisited", 2000), so that the B-spline over the coefficients *interpolates*
-//! the voxels instead of smoothing them, with its analytic gradient.
+//! the voxels instead of smoothing them. Its value and analytic gradient are the cubic kernel of
+//! [`crate::reconstruction`] over the coefficients, outer taps mirrored as below
+//! ([`crate::reconstruction::bspline_value_grad`]).
 //!
 //! # The filter
 //! Interpolation asks for coefficients `c` with `(c[k-1] + 4 c[k] + c[k+1]) / 6 = s[k]` at every
@@ -31,11 +33,7 @@
 //! stays exact. The coefficients themselves overshoot the voxel range (an interpolating spline
 //! rings), which the lookup table's clamp absorbs in the same monotonic way for samples and ranges.
 
-use crate::macrocell::{MacroGrid, MinMax, ranges};
-use crate::reconstruction::Reconstruction;
-use crate::sampling::{Grid, Lattice};
-use crate::volume::{Volume, Voxel, VoxelData};
-use glam::Vec3;
+use crate::macrocell::{MacroGrid, MinMax};
 
 /// The pole of the cubic B-spline's interpolation prefilter, `sqrt(3) - 2`.
 pub const POLE: f64 = -0.267_949_192_431_122_7;
@@ -46,7 +44,8 @@ const GAIN: f64 = 6.0;
 pub const HORIZON: usize = 28;
 
 /// Cubic B-spline coefficients of a volume (f32, same dims and layout as the voxels), and their
-/// macrocell ranges for empty-space leaping. Built once per volume ([`Volume::bspline`]).
+/// macrocell ranges for empty-space leaping. Built once per volume ([`crate::Volume::bspline`],
+/// by [`BSplineCoefficients::new`] beside the volume's other caches).
 #[derive(Clone, Debug, PartialEq)]
 pub struct BSplineCoefficients {
     pub dims: [usize; 3],
@@ -57,23 +56,6 @@ pub struct BSplineCoefficients {
 }
 
 impl BSplineCoefficients {
-    /// Prefilters `volume` (three passes of the recursive filter) and computes the coefficients'
-    /// macrocell ranges.
-    #[must_use]
-    pub fn new(volume: &Volume) -> Self {
-        let dims = volume.dims();
-        let mut coefficients: Vec<f32> = match volume.data() {
-            VoxelData::U8(d) => d.iter().map(|v| v.to_f32()).collect(),
-            VoxelData::U16(d) => d.iter().map(|v| v.to_f32()).collect(),
-            VoxelData::F32(d) => d.clone(),
-        };
-        prefilter(&mut coefficients, dims);
-        let c = &coefficients;
-        let grid = MacroGrid::of(dims);
-        let macrocells = MinMax::from_ranges(grid, ranges(dims, grid, 0, |i| c[i]), ranges(dims, grid, 1, |i| c[i]));
-        Self { dims, coefficients, macrocells }
-    }
-
     /// Bytes held: the coefficients and their macrocell ranges ([`BSplineCoefficients::bytes_for`]).
     #[must_use]
     pub fn byte_size(&self) -> usize {
@@ -210,45 +192,4 @@ pub(crate) fn mirror(i: isize, n: usize) -> usize {
     let i = i.abs();
     let i = if i > last { 2 * last - i } else { i };
     i.abs().min(last) as usize
-}
-
-/// Cubic B-spline value and analytic gradient (value units per voxel) at voxel position `p`, over
-/// the 4x4x4 coefficients of `coefficients` around it, outer taps mirrored: exactly what the fused
-/// kernel computes ([`crate::reconstruction`]'s cubic with mirrored taps). With the prefiltered
-/// coefficients this interpolates the voxels. In the outer half voxel the position is clamped to
-/// `[0, n-1]` (value clamp-to-edge) and the gradient component along that face normal is 0; at the
-/// border voxel centre the spline's own normal derivative is 0 (the mirrored taps on both sides are
-/// the same numbers), so both are continuous there.
-#[must_use]
-pub fn bspline_value_grad<T: Voxel>(coefficients: &[T], lattice: &Lattice, p: Vec3) -> (f32, Vec3) {
-    crate::reconstruction::cubic_value_grad_on(coefficients, lattice, p, false, true)
-}
-
-/// The prefiltered B-spline at `p` of the voxels `grid`, prefiltering them on every call (O(n)
-/// per call: for one-off probes; [`Reconstruction::value_grad_volume`] uses the volume's cached
-/// coefficients). Equal to what the kernel computes from the cached coefficients.
-#[must_use]
-pub fn prefiltered_value_grad<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
-    let mut c: Vec<f32> = grid.data.iter().map(|v| v.to_f32()).collect();
-    prefilter(&mut c, grid.lattice.dims);
-    bspline_value_grad(&c, &grid.lattice, p)
-}
-
-// Sampling by volume, beside the coefficients it needs (the enum lives in `reconstruction`).
-impl Reconstruction {
-    /// Value and gradient (value units per voxel) at voxel position `p` of `volume`, as the fused
-    /// kernel computes them with this method: from the voxels, or for
-    /// [`Reconstruction::CubicBSplinePrefiltered`] from the volume's cached coefficients
-    /// ([`Volume::bspline`], built on the first call).
-    #[must_use]
-    pub fn value_grad_volume(self, volume: &Volume, p: Vec3) -> (f32, Vec3) {
-        if self == Self::CubicBSplinePrefiltered {
-            return bspline_value_grad(&volume.bspline().coefficients, &Lattice::new(volume.dims()), p);
-        }
-        match volume.data() {
-            VoxelData::U8(d) => self.value_grad(&Grid::new(volume, d), p),
-            VoxelData::U16(d) => self.value_grad(&Grid::new(volume, d), p),
-            VoxelData::F32(d) => self.value_grad(&Grid::new(volume, d), p),
-        }
-    }
 }

@@ -30,9 +30,10 @@
 
 use crate::batch::{Cells4, LANES, Located4};
 use crate::lanes::mask;
+use crate::prefilter::prefilter;
 use crate::ray::RaySegment;
 use crate::sampling::{Cell, CellIndex, Grid, Interp, Lattice, lerp};
-use crate::volume::Voxel;
+use crate::volume::{Volume, Voxel, VoxelData};
 use crate::wide::{CellsN, F32s, LocatedN, lerp_n};
 use glam::{Vec3, Vec4};
 
@@ -95,7 +96,23 @@ impl Reconstruction {
             Self::TrilinearCentral => both::<Central, T>(grid, p),
             Self::CubicBSpline => both::<Cubic<false>, T>(grid, p),
             Self::CatmullRom => both::<Cubic<true>, T>(grid, p),
-            Self::CubicBSplinePrefiltered => crate::prefilter::prefiltered_value_grad(grid, p),
+            Self::CubicBSplinePrefiltered => prefiltered_value_grad(grid, p),
+        }
+    }
+
+    /// Value and gradient (value units per voxel) at voxel position `p` of `volume`, as the fused
+    /// kernel computes them with this method: from the voxels, or for
+    /// [`Reconstruction::CubicBSplinePrefiltered`] from the volume's cached coefficients
+    /// ([`Volume::bspline`], built on the first call).
+    #[must_use]
+    pub fn value_grad_volume(self, volume: &Volume, p: Vec3) -> (f32, Vec3) {
+        if self == Self::CubicBSplinePrefiltered {
+            return bspline_value_grad(&volume.bspline().coefficients, &Lattice::new(volume.dims()), p);
+        }
+        match volume.data() {
+            VoxelData::U8(d) => self.value_grad(&Grid::new(volume, d), p),
+            VoxelData::U16(d) => self.value_grad(&Grid::new(volume, d), p),
+            VoxelData::F32(d) => self.value_grad(&Grid::new(volume, d), p),
         }
     }
 
@@ -573,6 +590,28 @@ pub fn cubic_value_grad_on<T: Voxel>(
     let grid = Grid::on_lattice(data, *lattice);
     let at = lattice.locate(p);
     (cubic_value(&grid, &at, catmull_rom, mirror), cubic_grad(&grid, &at, catmull_rom, mirror))
+}
+
+/// Cubic B-spline value and analytic gradient (value units per voxel) at voxel position `p`, over
+/// the 4x4x4 coefficients of `coefficients` around it, outer taps mirrored: exactly what the fused
+/// kernel computes ([`CubicPrefiltered`]). With the prefiltered coefficients ([`crate::prefilter`])
+/// this interpolates the voxels. In the outer half voxel the position is clamped to `[0, n-1]`
+/// (value clamp-to-edge) and the gradient component along that face normal is 0; at the border
+/// voxel centre the spline's own normal derivative is 0 (the mirrored taps on both sides are the
+/// same numbers), so both are continuous there.
+#[must_use]
+pub fn bspline_value_grad<T: Voxel>(coefficients: &[T], lattice: &Lattice, p: Vec3) -> (f32, Vec3) {
+    cubic_value_grad_on(coefficients, lattice, p, false, true)
+}
+
+/// The prefiltered B-spline at `p` of the voxels `grid`, prefiltering them on every call (O(n)
+/// per call: for one-off probes; [`Reconstruction::value_grad_volume`] uses the volume's cached
+/// coefficients). Equal to what the kernel computes from the cached coefficients.
+#[must_use]
+pub fn prefiltered_value_grad<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
+    let mut c: Vec<f32> = grid.data.iter().map(|v| v.to_f32()).collect();
+    prefilter(&mut c, grid.lattice.dims);
+    bspline_value_grad(&c, &grid.lattice, p)
 }
 
 #[cfg(test)]

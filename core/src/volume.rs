@@ -18,7 +18,7 @@
 
 use crate::macrocell::{MacroGrid, MinMax, ranges};
 use crate::orientation::Orientation;
-use crate::prefilter::BSplineCoefficients;
+use crate::prefilter::{BSplineCoefficients, prefilter};
 use glam::Vec3;
 use std::sync::OnceLock;
 
@@ -435,6 +435,7 @@ fn value_range(data: &VoxelData) -> (f32, f32) {
     }
 }
 
+// The caches' builders: their types live below the volume (`macrocell`, `prefilter`).
 impl MinMax {
     /// Computes the ranges (one pass over the volume per apron).
     #[must_use]
@@ -447,5 +448,24 @@ impl MinMax {
             VoxelData::F32(d) => (ranges(dims, g, 0, |i| d[i]), ranges(dims, g, 1, |i| d[i])),
         };
         Self::from_ranges(g, range, range_apron)
+    }
+}
+
+impl BSplineCoefficients {
+    /// Prefilters `volume` (three passes of the recursive filter) and computes the coefficients'
+    /// macrocell ranges.
+    #[must_use]
+    pub fn new(volume: &Volume) -> Self {
+        let dims = volume.dims();
+        let mut coefficients: Vec<f32> = match volume.data() {
+            VoxelData::U8(d) => d.iter().map(|v| v.to_f32()).collect(),
+            VoxelData::U16(d) => d.iter().map(|v| v.to_f32()).collect(),
+            VoxelData::F32(d) => d.clone(),
+        };
+        prefilter(&mut coefficients, dims);
+        let c = &coefficients;
+        let grid = MacroGrid::of(dims);
+        let macrocells = MinMax::from_ranges(grid, ranges(dims, grid, 0, |i| c[i]), ranges(dims, grid, 1, |i| c[i]));
+        Self { dims, coefficients, macrocells }
     }
 }

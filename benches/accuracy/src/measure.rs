@@ -159,7 +159,7 @@ impl<'a> AnyGrid<'a> {
     #[must_use]
     pub fn value_grad(&self, recon: Reconstruction, p: Vec3) -> (f32, Vec3) {
         let (v, d) = if recon == Reconstruction::CubicBSplinePrefiltered {
-            voxcast_core::prefilter::bspline_value_grad(&self.volume.bspline().coefficients, &self.lattice, p)
+            voxcast_core::reconstruction::bspline_value_grad(&self.volume.bspline().coefficients, &self.lattice, p)
         } else {
             match &self.grid {
                 Typed::U8(g) => recon.value_grad(g, p),

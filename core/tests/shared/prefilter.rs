@@ -5,8 +5,9 @@
 
 use crate::common::Rng;
 use glam::Vec3;
-use voxcast_core::prefilter::{BSplineCoefficients, HORIZON, POLE, bspline_value_grad, prefilter};
+use voxcast_core::prefilter::{BSplineCoefficients, HORIZON, POLE, prefilter};
 use voxcast_core::procedural::head_phantom;
+use voxcast_core::reconstruction::bspline_value_grad;
 use voxcast_core::sampling::{Grid, Lattice};
 use voxcast_core::{
     Accum, OrbitCamera, Pipeline, Prepared, Preset, Projection, Reconstruction, RenderSettings, Volume, VoxelData,
