@@ -27,6 +27,7 @@ pub mod crop;
 pub mod defaults;
 pub mod empty_space;
 pub mod histogram;
+pub mod hounsfield;
 mod keep;
 mod lanes;
 pub mod leap;

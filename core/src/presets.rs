@@ -9,6 +9,7 @@
 //! meaning: the same HU gives the same colour and opacity on every CT in HU.
 
 use crate::histogram::Histogram;
+use crate::hounsfield::hounsfield_check;
 use crate::transfer::{ColourPoint, MAX_POINTS, OpacityPoint, Preset, TransferFunction};
 
 /// CT presets placed at Hounsfield units (valid only for CT in HU).
@@ -132,7 +133,7 @@ impl NamedPreset {
         match self {
             Self::CtHu(_) if !hounsfield => Err(PresetError::NotHounsfield {
                 preset: self.name(),
-                why: crate::defaults::hounsfield_check(histogram).err().unwrap_or_else(|| "not a CT".to_owned()),
+                why: hounsfield_check(histogram).err().unwrap_or_else(|| "not a CT".to_owned()),
             }),
             Self::Labels => labels_of(histogram).map(|_| ()),
             _ => Ok(()),

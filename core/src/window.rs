@@ -7,6 +7,7 @@
 //! native and wasm32 builds give the same bytes).
 
 use crate::histogram::Histogram;
+use crate::hounsfield::hounsfield_check;
 use crate::presets::PresetError;
 
 /// A grey window: `width` (> 0) and its centre `level`, in the volume's value units.
@@ -118,7 +119,7 @@ impl WindowPreset {
             } else {
                 Err(PresetError::NotHounsfield {
                     preset: self.name(),
-                    why: crate::defaults::hounsfield_check(h).err().unwrap_or_else(|| "not a CT".to_owned()),
+                    why: hounsfield_check(h).err().unwrap_or_else(|| "not a CT".to_owned()),
                 })
             }
         };

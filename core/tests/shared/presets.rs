@@ -1,7 +1,8 @@
 //! Histograms, per-volume presets and defaults against analytic histograms.
 
-use voxcast_core::defaults::{FRAME_FILL, ModalitySource, VolumeDefaults, default_zoom, hounsfield_check};
+use voxcast_core::defaults::{FRAME_FILL, ModalitySource, VolumeDefaults, default_zoom};
 use voxcast_core::histogram::{BINS, Histogram};
+use voxcast_core::hounsfield::hounsfield_check;
 use voxcast_core::presets::{CtHuPreset, LABEL_OPACITY, MrPreset, NamedPreset, PresetError, label_colour};
 use voxcast_core::screen::screen_from_world;
 use voxcast_core::window::{Window, WindowPreset};
