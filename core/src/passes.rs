@@ -1,10 +1,10 @@
 //! Idle refinement: passes of the same view, each with its rays' first samples offset by another
 //! fraction of a step, averaged into a running mean.
 //!
-//! Pass `i` offsets every ray's first sample by [`pass_offset`]`(i)` of a step, the additive
-//! recurrence `frac(i / phi)` (the golden-ratio, "R1", low-discrepancy sequence: any `N`
-//! consecutive offsets spread over `[0, 1)` within about `1/N` of evenly), the same for every pixel,
-//! build and thread count, so a pass count gives one image. With jitter on, the offset is added
+//! Pass `i` offsets every ray's first sample by [`pass_offset`]`(i)` of a step (in the ray set-up,
+//! [`crate::pipeline`]), the additive recurrence `frac(i / phi)` (the golden-ratio, "R1",
+//! low-discrepancy sequence: any `N` consecutive offsets spread over `[0, 1)` within about `1/N`
+//! of evenly), the same for every pixel, build and thread count, so a pass count gives one image. With jitter on, the offset is added
 //! to the pixel's own jitter fraction (modulo 1: a Cranley–Patterson rotation of the sequence), so
 //! each pixel's offsets are still evenly spread and the noise averages out. Pass 0 is the plain
 //! frame, bit for bit (asserted), so `passes = 1` is today's image.
@@ -14,6 +14,8 @@
 //! refined images are equal pixel for pixel. [`Accumulator::add`] returns the change per pass, the
 //! mean absolute change of the running mean over all channels, in 8-bit levels; the viewer stops
 //! refining when it is below [`CONVERGED_LEVELS`] (0.5 of a level).
+//!
+//! [`pass_offset`]: crate::pipeline::pass_offset
 
 use crate::camera::OrbitCamera;
 use crate::clock::Clock;
@@ -27,18 +29,6 @@ pub const MAX_PASSES: u32 = 64;
 
 /// The viewer's convergence threshold: mean change per pass, in 8-bit levels.
 pub const CONVERGED_LEVELS: f64 = 0.5;
-
-/// `1 / phi`, the R1 sequence's increment.
-const INV_PHI: f64 = 0.618_033_988_749_894_8;
-
-/// Pass `pass`'s offset of every ray's first sample, in steps, in `[0, 1)`: `frac(pass / phi)`
-/// (0 for pass 0), computed in f64 and rounded once, so every build gets the same f32.
-#[must_use]
-pub fn pass_offset(pass: u32) -> f32 {
-    let v = (f64::from(pass) * INV_PHI).fract() as f32;
-    // Rounding to f32 can reach 1.0 just below it; keep the half-open interval.
-    if v >= 1.0 { 0.0 } else { v }
-}
 
 /// A running mean of 8-bit RGBA passes (module docs).
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -3,19 +3,20 @@
 use crate::camera::{CameraError, OrbitCamera};
 use crate::clock::Clock;
 use crate::composite::to_rgba8;
-use crate::crop::{Crop, CropError};
+use crate::crop::{Crop, CropError, VoxelCrop};
 use crate::empty_space::{ClassKey, EmptySpace, MinMax};
 use crate::leap::{Entry, PACKET, first_leaps, fits_packet};
 use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
-use crate::pipeline::projection::{RenderMode, Window};
+use crate::pipeline::projection::{ModeBounds, ModeKernel, RenderMode, Window};
 use crate::pipeline::{Kernel, Pipeline, RaySetup, span};
 use crate::reconstruction::{Central, Cubic, CubicPrefiltered, Eq6, Reconstruct, Reconstruction, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
 use crate::stats::RenderStats;
 use crate::transfer::{Lut, TransferError, TransferFunction};
-use crate::volume::{Volume, VoxelData};
+use crate::volume::{Volume, Voxel, VoxelData};
+use glam::Vec3;
 use voxcast_simd::Path as SimdPath;
 
 /// Smallest and largest step, in voxels (the paper's SR).
@@ -489,6 +490,48 @@ impl<'a> Prepared<'a> {
         }
     }
 
+    /// Rows `y0 .. y1` of a frame in a mode other than compositing, monomorphised for the voxel
+    /// type and the reconstruction.
+    fn cast_mode(&self, y0: u32, y1: u32) -> (Image, RenderStats) {
+        let s = &self.settings;
+        let volume = self.volume;
+        let bound = s.reconstruction.value_bound();
+        let minmax = match s.reconstruction {
+            Reconstruction::CubicBSplinePrefiltered => &volume.bspline().macrocells,
+            _ => volume.macrocells(),
+        };
+        let raw = if bound.apron { &minmax.range_apron } else { &minmax.range };
+        let (vmin, vmax) = volume.value_range();
+        let exact_constants = !bound.apron || vmin == 0.0;
+        let bounds = ModeBounds::new(minmax.grid, raw, bound.overshoot, exact_constants, vmin);
+        let ctx = ModeContext {
+            bounds: &bounds,
+            window: s.window.unwrap_or_else(|| Window::spanning(vmin, vmax)),
+            vmin,
+            iso_rgb: self.lut.lookup(s.iso_value).rgb,
+            faces: self.rays.crop.unwrap_or_else(|| VoxelCrop::domain(volume)),
+        };
+        macro_rules! by_method {
+            ($grid:expr) => {
+                match s.reconstruction {
+                    Reconstruction::TrilinearEq6 => self.cast(&ctx.kernel::<_, Eq6>(self, $grid), y0, y1),
+                    Reconstruction::TrilinearCentral => self.cast(&ctx.kernel::<_, Central>(self, $grid), y0, y1),
+                    Reconstruction::CubicBSpline => self.cast(&ctx.kernel::<_, Cubic<false>>(self, $grid), y0, y1),
+                    Reconstruction::CatmullRom => self.cast(&ctx.kernel::<_, Cubic<true>>(self, $grid), y0, y1),
+                    Reconstruction::CubicBSplinePrefiltered => {
+                        let coefficients = Grid::new(volume, &volume.bspline().coefficients);
+                        self.cast(&ctx.kernel::<f32, CubicPrefiltered>(self, coefficients), y0, y1)
+                    }
+                }
+            };
+        }
+        match volume.data() {
+            VoxelData::U8(d) => by_method!(Grid::new(volume, d)),
+            VoxelData::U16(d) => by_method!(Grid::new(volume, d)),
+            VoxelData::F32(d) => by_method!(Grid::new(volume, d)),
+        }
+    }
+
     /// A reconstruction on the four-lane path (`simd`) or the scalar loop.
     fn cast_lanes<T: crate::Voxel, R: Reconstruct>(
         &self,
@@ -624,6 +667,39 @@ impl<K: Kernel> voxcast_simd::Job for Band<'_, '_, '_, '_, K> {
     #[inline(always)]
     fn run<const N: usize>(self) -> RenderStats {
         self.frame.band_on::<K, N>(self.kernel, self.y0, self.dst)
+    }
+}
+
+/// What every mode kernel of a frame shares.
+struct ModeContext<'a> {
+    bounds: &'a ModeBounds,
+    window: Window,
+    vmin: f32,
+    iso_rgb: Vec3,
+    faces: VoxelCrop,
+}
+
+impl<'a> ModeContext<'a> {
+    fn kernel<'k, T: Voxel, R: Reconstruct>(
+        &'k self,
+        prepared: &'k Prepared<'_>,
+        grid: Grid<'k, T>,
+    ) -> ModeKernel<'k, T, R> {
+        let s = &prepared.settings;
+        ModeKernel {
+            grid,
+            reconstruction: std::marker::PhantomData,
+            mode: s.mode,
+            bounds: self.bounds,
+            leap: s.empty_space_skipping,
+            simd: s.simd,
+            window: self.window,
+            vmin: self.vmin,
+            iso: s.iso_value,
+            iso_rgb: self.iso_rgb,
+            shader: &prepared.shader,
+            faces: self.faces,
+        }
     }
 }
 

@@ -67,7 +67,7 @@ pub struct RaySetup {
     /// The frame's crop in voxel coordinates, `None` when it crops nothing ([`crate::crop`]).
     pub crop: Option<VoxelCrop>,
     /// The refinement pass ([`crate::passes`]): offsets every first sample by
-    /// [`crate::passes::pass_offset`] of a step; 0 is the plain frame.
+    /// [`pass_offset`] of a step; 0 is the plain frame.
     pass: u32,
     /// The pixels whose rays may meet the volume's box ([`crate::screen::footprint`]): every
     /// other pixel is a miss without a ray.
@@ -175,7 +175,7 @@ impl RaySetup {
         let mut t_near = t_near.max(0.0);
         if self.pass > 0 {
             let base = if self.jitter { jitter_fraction(px, py) } else { 0.0 };
-            t_near += (base + crate::passes::pass_offset(self.pass)).fract() * self.dt;
+            t_near += (base + pass_offset(self.pass)).fract() * self.dt;
         } else if self.jitter {
             t_near += jitter_fraction(px, py) * self.dt;
         }
@@ -200,6 +200,19 @@ pub fn jitter_fraction(px: u32, py: u32) -> f32 {
     x = x.wrapping_mul(0x846C_A68B);
     x ^= x >> 16;
     (x >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// `1 / phi`, the R1 sequence's increment.
+const INV_PHI: f64 = 0.618_033_988_749_894_8;
+
+/// Refinement pass `pass`'s offset of every ray's first sample ([`crate::passes`]), in steps, in
+/// `[0, 1)`: `frac(pass / phi)` (0 for pass 0), computed in f64 and rounded once, so every build
+/// gets the same f32.
+#[must_use]
+pub fn pass_offset(pass: u32) -> f32 {
+    let v = (f64::from(pass) * INV_PHI).fract() as f32;
+    // Rounding to f32 can reach 1.0 just below it; keep the half-open interval.
+    if v >= 1.0 { 0.0 } else { v }
 }
 
 /// A pipeline's per-ray work, monomorphised per voxel type and pipeline (no dynamic dispatch in

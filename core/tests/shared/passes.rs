@@ -2,7 +2,8 @@
 //! low-discrepancy sequence, the running mean is exact integer arithmetic, and passes bring a
 //! coarse step's image towards a fine step's.
 
-use voxcast_core::passes::{Accumulator, MAX_PASSES, pass_offset, render_passes};
+use voxcast_core::passes::{Accumulator, MAX_PASSES, render_passes};
+use voxcast_core::pipeline::pass_offset;
 use voxcast_core::procedural::head_phantom;
 use voxcast_core::{Image, OrbitCamera, Pipeline, Preset, RenderMode, RenderSettings, render, system_clock};
 
