@@ -87,17 +87,9 @@ impl Reconstruction {
     /// [`Reconstruction::value_grad_volume`] reads a volume's cached coefficients instead.
     #[must_use]
     pub fn value_grad<T: Voxel>(self, grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
-        fn both<R: Reconstruct, T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
-            let (v, at) = R::value(grid, p);
-            (v, R::grad(grid, &at))
-        }
-        match self {
-            Self::TrilinearEq6 => both::<Eq6, T>(grid, p),
-            Self::TrilinearCentral => both::<Central, T>(grid, p),
-            Self::CubicBSpline => both::<Cubic<false>, T>(grid, p),
-            Self::CatmullRom => both::<Cubic<true>, T>(grid, p),
-            Self::CubicBSplinePrefiltered => prefiltered_value_grad(grid, p),
-        }
+        let prefiltered = std::cell::OnceCell::new();
+        let coefficients = || Grid::on_lattice(prefiltered.get_or_init(|| coefficients_of(grid)), grid.lattice);
+        self.on_grid(*grid, coefficients, ValueGrad(p))
     }
 
     /// Value and gradient (value units per voxel) at voxel position `p` of `volume`, as the fused
@@ -106,13 +98,36 @@ impl Reconstruction {
     /// ([`Volume::bspline`], built on the first call).
     #[must_use]
     pub fn value_grad_volume(self, volume: &Volume, p: Vec3) -> (f32, Vec3) {
-        if self == Self::CubicBSplinePrefiltered {
-            return bspline_value_grad(&volume.bspline().coefficients, &Lattice::new(volume.dims()), p);
+        self.on_volume(volume, ValueGrad(p))
+    }
+
+    /// `job` with this method's type ([`Reconstruct`]) over `grid`, or for the prefiltered
+    /// B-spline over the coefficient grid `coefficients` gives (f32 whatever the voxel type,
+    /// asked for only then): the one match from a method to its type, for the fused pipeline,
+    /// the modes and the probes alike. Once per frame or probe, never per sample.
+    pub(crate) fn on_grid<'g, T: Voxel, J: MethodJob<'g>>(
+        self,
+        grid: Grid<'g, T>,
+        coefficients: impl FnOnce() -> Grid<'g, f32>,
+        job: J,
+    ) -> J::Output {
+        match self {
+            Self::TrilinearEq6 => job.run_trilinear::<T, Eq6>(grid),
+            Self::TrilinearCentral => job.run_trilinear::<T, Central>(grid),
+            Self::CubicBSpline => job.run::<T, Cubic<false>>(grid),
+            Self::CatmullRom => job.run::<T, Cubic<true>>(grid),
+            Self::CubicBSplinePrefiltered => job.run::<f32, CubicPrefiltered>(coefficients()),
         }
+    }
+
+    /// [`Reconstruction::on_grid`] over `volume`'s voxels (matched once on their type) and its
+    /// cached coefficients ([`Volume::bspline`], built on first use).
+    pub(crate) fn on_volume<'v, J: MethodJob<'v>>(self, volume: &'v Volume, job: J) -> J::Output {
+        let coefficients = || Grid::new(volume, &volume.bspline().coefficients);
         match volume.data() {
-            VoxelData::U8(d) => self.value_grad(&Grid::new(volume, d), p),
-            VoxelData::U16(d) => self.value_grad(&Grid::new(volume, d), p),
-            VoxelData::F32(d) => self.value_grad(&Grid::new(volume, d), p),
+            VoxelData::U8(d) => self.on_grid(Grid::new(volume, d), coefficients, job),
+            VoxelData::U16(d) => self.on_grid(Grid::new(volume, d), coefficients, job),
+            VoxelData::F32(d) => self.on_grid(Grid::new(volume, d), coefficients, job),
         }
     }
 
@@ -152,6 +167,30 @@ pub struct ValueBound {
 /// attained at `t = 1/2` on all axes by taps at `M` under positive and `m` under negative weights
 /// (asserted in `core/tests/shared/empty_space.rs`).
 pub const CATMULL_ROM_OVERSHOOT: f32 = (1.25 * 1.25 * 1.25 - 1.0) / 2.0;
+
+/// Work monomorphised for one reconstruction, which [`Reconstruction::on_grid`] runs with the
+/// method's type (as [`voxcast_simd::Job`] is run with a lane count).
+pub(crate) trait MethodJob<'g>: Sized {
+    type Output;
+    /// With the method `R`, any of them, over `grid`.
+    fn run<T: Voxel, R: Reconstruct>(self, grid: Grid<'g, T>) -> Self::Output;
+    /// With a trilinear-valued method, whose batched paths may share their cells; by default
+    /// [`MethodJob::run`].
+    fn run_trilinear<T: Voxel, R: TrilinearValued>(self, grid: Grid<'g, T>) -> Self::Output {
+        self.run::<T, R>(grid)
+    }
+}
+
+/// Value and gradient at a position: [`Reconstruction::value_grad`]'s job.
+struct ValueGrad(Vec3);
+
+impl<'g> MethodJob<'g> for ValueGrad {
+    type Output = (f32, Vec3);
+    fn run<T: Voxel, R: Reconstruct>(self, grid: Grid<'g, T>) -> (f32, Vec3) {
+        let (v, at) = R::value(&grid, self.0);
+        (v, R::grad(&grid, &at))
+    }
+}
 
 /// A reconstruction, monomorphised into the fused kernels: `value` first (classification needs
 /// only it), `grad` later and only for visible samples.
@@ -609,9 +648,14 @@ pub fn bspline_value_grad<T: Voxel>(coefficients: &[T], lattice: &Lattice, p: Ve
 /// coefficients). Equal to what the kernel computes from the cached coefficients.
 #[must_use]
 pub fn prefiltered_value_grad<T: Voxel>(grid: &Grid<'_, T>, p: Vec3) -> (f32, Vec3) {
+    bspline_value_grad(&coefficients_of(grid), &grid.lattice, p)
+}
+
+/// The cubic B-spline coefficients of the voxels `grid` ([`crate::prefilter`]), computed anew.
+fn coefficients_of<T: Voxel>(grid: &Grid<'_, T>) -> Vec<f32> {
     let mut c: Vec<f32> = grid.data.iter().map(|v| v.to_f32()).collect();
     prefilter(&mut c, grid.lattice.dims);
-    bspline_value_grad(&c, &grid.lattice, p)
+    c
 }
 
 #[cfg(test)]

@@ -10,12 +10,12 @@ use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
 use crate::pipeline::projection::{ModeBounds, ModeKernel, RenderMode, Window};
 use crate::pipeline::{Kernel, Pipeline, RaySetup, span};
-use crate::reconstruction::{Central, Cubic, CubicPrefiltered, Eq6, Reconstruct, Reconstruction, TrilinearValued};
+use crate::reconstruction::{MethodJob, Reconstruct, Reconstruction, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
 use crate::stats::RenderStats;
 use crate::transfer::{Lut, TransferError, TransferFunction};
-use crate::volume::{Volume, Voxel, VoxelData};
+use crate::volume::{Volume, Voxel};
 use glam::Vec3;
 use voxcast_simd::Path as SimdPath;
 
@@ -415,11 +415,7 @@ impl<'a> Prepared<'a> {
                     }
                     (None, _) => None,
                 };
-                let out = match self.volume.data() {
-                    VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
-                    VoxelData::U16(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
-                    VoxelData::F32(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
-                };
+                let out = s.reconstruction.on_volume(self.volume, FusedRows { frame: self, empty, y0, y1 });
                 stats.render_seconds = clock() - started;
                 out
             }
@@ -469,37 +465,13 @@ impl<'a> Prepared<'a> {
         Ok(Frame { image, stats })
     }
 
-    /// The fused pipeline, monomorphised for the voxel type and the reconstruction.
-    fn cast_fused<T: crate::Voxel>(
-        &self,
-        grid: Grid<'a, T>,
-        empty: Option<&EmptySpace>,
-        y0: u32,
-        y1: u32,
-    ) -> (Image, RenderStats) {
-        match self.settings.reconstruction {
-            Reconstruction::TrilinearEq6 => self.cast_cells::<T, Eq6>(grid, empty, y0, y1),
-            Reconstruction::TrilinearCentral => self.cast_cells::<T, Central>(grid, empty, y0, y1),
-            Reconstruction::CubicBSpline => self.cast_lanes::<T, Cubic<false>>(grid, empty, y0, y1),
-            Reconstruction::CatmullRom => self.cast_lanes::<T, Cubic<true>>(grid, empty, y0, y1),
-            // Its kernel samples the coefficient volume (f32), whatever the voxel type.
-            Reconstruction::CubicBSplinePrefiltered => {
-                let coefficients = Grid::new(self.volume, &self.volume.bspline().coefficients);
-                self.cast_lanes::<f32, CubicPrefiltered>(coefficients, empty, y0, y1)
-            }
-        }
-    }
-
     /// Rows `y0 .. y1` of a frame in a mode other than compositing, monomorphised for the voxel
-    /// type and the reconstruction.
+    /// type and the reconstruction ([`ModeRows`]).
     fn cast_mode(&self, y0: u32, y1: u32) -> (Image, RenderStats) {
         let s = &self.settings;
         let volume = self.volume;
         let bound = s.reconstruction.value_bound();
-        let minmax = match s.reconstruction {
-            Reconstruction::CubicBSplinePrefiltered => &volume.bspline().macrocells,
-            _ => volume.macrocells(),
-        };
+        let (minmax, _) = self.scalar_ranges();
         let raw = if bound.apron { &minmax.range_apron } else { &minmax.range };
         let (vmin, vmax) = volume.value_range();
         let exact_constants = !bound.apron || vmin == 0.0;
@@ -511,25 +483,7 @@ impl<'a> Prepared<'a> {
             iso_rgb: self.lut.lookup(s.iso_value).rgb,
             faces: self.rays.crop.unwrap_or_else(|| VoxelCrop::domain(volume)),
         };
-        macro_rules! by_method {
-            ($grid:expr) => {
-                match s.reconstruction {
-                    Reconstruction::TrilinearEq6 => self.cast(&ctx.kernel::<_, Eq6>(self, $grid), y0, y1),
-                    Reconstruction::TrilinearCentral => self.cast(&ctx.kernel::<_, Central>(self, $grid), y0, y1),
-                    Reconstruction::CubicBSpline => self.cast(&ctx.kernel::<_, Cubic<false>>(self, $grid), y0, y1),
-                    Reconstruction::CatmullRom => self.cast(&ctx.kernel::<_, Cubic<true>>(self, $grid), y0, y1),
-                    Reconstruction::CubicBSplinePrefiltered => {
-                        let coefficients = Grid::new(volume, &volume.bspline().coefficients);
-                        self.cast(&ctx.kernel::<f32, CubicPrefiltered>(self, coefficients), y0, y1)
-                    }
-                }
-            };
-        }
-        match volume.data() {
-            VoxelData::U8(d) => by_method!(Grid::new(volume, d)),
-            VoxelData::U16(d) => by_method!(Grid::new(volume, d)),
-            VoxelData::F32(d) => by_method!(Grid::new(volume, d)),
-        }
+        s.reconstruction.on_volume(volume, ModeRows { frame: self, ctx: &ctx, y0, y1 })
     }
 
     /// A reconstruction on the four-lane path (`simd`) or the scalar loop.
@@ -667,6 +621,41 @@ impl<K: Kernel> voxcast_simd::Job for Band<'_, '_, '_, '_, K> {
     #[inline(always)]
     fn run<const N: usize>(self) -> RenderStats {
         self.frame.band_on::<K, N>(self.kernel, self.y0, self.dst)
+    }
+}
+
+/// The fused pipeline's rows `y0 .. y1`, monomorphised for the voxel type and the
+/// reconstruction ([`Reconstruction::on_volume`]).
+struct FusedRows<'p, 'a> {
+    frame: &'p Prepared<'a>,
+    empty: Option<&'p EmptySpace>,
+    y0: u32,
+    y1: u32,
+}
+
+impl<'a> MethodJob<'a> for FusedRows<'_, 'a> {
+    type Output = (Image, RenderStats);
+    fn run<T: Voxel, R: Reconstruct>(self, grid: Grid<'a, T>) -> Self::Output {
+        self.frame.cast_lanes::<T, R>(grid, self.empty, self.y0, self.y1)
+    }
+    fn run_trilinear<T: Voxel, R: TrilinearValued>(self, grid: Grid<'a, T>) -> Self::Output {
+        self.frame.cast_cells::<T, R>(grid, self.empty, self.y0, self.y1)
+    }
+}
+
+/// A mode's rows `y0 .. y1`, monomorphised for the voxel type and the reconstruction
+/// ([`Reconstruction::on_volume`]).
+struct ModeRows<'p, 'a> {
+    frame: &'p Prepared<'a>,
+    ctx: &'p ModeContext<'p>,
+    y0: u32,
+    y1: u32,
+}
+
+impl<'a> MethodJob<'a> for ModeRows<'_, 'a> {
+    type Output = (Image, RenderStats);
+    fn run<T: Voxel, R: Reconstruct>(self, grid: Grid<'a, T>) -> Self::Output {
+        self.frame.cast(&self.ctx.kernel::<T, R>(self.frame, grid), self.y0, self.y1)
     }
 }
 
