@@ -11,8 +11,6 @@ use std::path::{Path, PathBuf};
 
 use voxcast_formats::{FormatError, Limits, Loaded, MAX_ZIP_ENTRIES, parse_dicom_series_with, unzip_files};
 
-use crate::volumes::{Source, VolumeEntry};
-
 /// Deepest folder level read below a `--volume DIR`.
 pub const MAX_DEPTH: usize = 8;
 
@@ -30,8 +28,9 @@ pub fn dicom_dir(path: &Path) -> Option<(PathBuf, Option<String>)> {
     Path::new(dir).is_dir().then(|| (PathBuf::from(dir), Some(uid.to_owned())))
 }
 
-/// Loads the series `uid` (or the default one) of the DICOM files under `dir`.
-pub fn load_dir(dir: &Path, uid: Option<&str>, limits: Limits) -> anyhow::Result<VolumeEntry> {
+/// Loads the series `uid` (or the default one) of the DICOM files under `dir`, named after the
+/// folder.
+pub fn load_dir(dir: &Path, uid: Option<&str>, limits: Limits) -> anyhow::Result<Loaded> {
     let mut files = Vec::new();
     let mut total = 0u64;
     read_tree(dir, dir, 0, limits.max_bytes.saturating_mul(2), &mut total, &mut files)?;
@@ -46,7 +45,7 @@ pub fn load_dir(dir: &Path, uid: Option<&str>, limits: Limits) -> anyhow::Result
     let mut loaded = parsed.map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     name_after(&mut loaded, dir.file_name().and_then(|n| n.to_str()).unwrap_or("dicom"));
-    Ok(crate::load::entry(loaded, Source::File))
+    Ok(loaded)
 }
 
 /// The volume is named after its folder (or upload); the Series Description becomes a note.

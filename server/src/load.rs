@@ -39,7 +39,8 @@ pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
 /// anything is inflated or allocated (and never more than the formats crate's default budget).
 pub fn load_path_within(path: &Path, max_bytes: usize) -> anyhow::Result<VolumeEntry> {
     if let Some((dir, uid)) = crate::dicom::dicom_dir(path) {
-        return crate::dicom::load_dir(&dir, uid.as_deref(), budget(max_bytes));
+        let loaded = crate::dicom::load_dir(&dir, uid.as_deref(), budget(max_bytes))?;
+        return Ok(entry(loaded, Source::File));
     }
     let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
     let dir = path
@@ -82,7 +83,7 @@ pub(crate) fn budget(max_bytes: usize) -> Limits {
     Limits::with_max_bytes(u64::try_from(max_bytes).unwrap_or(u64::MAX).min(default.max_bytes))
 }
 
-pub(crate) fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
+fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
     let mut notes = loaded.notes;
     notes.insert(0, format!("stored as {}", loaded.source_type.name()));
     VolumeEntry::new(loaded.name, source, loaded.format.name().to_owned(), loaded.volume, notes)
