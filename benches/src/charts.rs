@@ -5,8 +5,7 @@
 //! (c) `T_Levoy / T_New`, which has no unit, for the paper and both runs (bars: bootstrap 95 %
 //! intervals), with the line where the pipelines are equal.
 
-use crate::config::Run;
-use crate::measure::Threads;
+use crate::config::{Run, Threads};
 use crate::paper::TABLES;
 use crate::reproduction::Results;
 use plotters::coord::Shift;

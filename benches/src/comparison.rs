@@ -17,8 +17,8 @@
 //! The SR sweep ([`SweepPoint`]: one image size at SRs the tables do not have) can: M1 predicts
 //! it, M2 has no cost for those SRs.
 
-use crate::config::Run;
-use crate::measure::{Summary, Threads};
+use crate::config::{Run, Threads};
+use crate::measure::Summary;
 use crate::model::{Coef, GroupFit, least_squares};
 use voxcast_core::Pipeline;
 

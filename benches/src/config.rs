@@ -1,8 +1,41 @@
 //! The two measured configurations: the paper's setting (its operations, as far as the core can
-//! express them) and today's default path.
+//! express them) and today's default path, and the threads a frame runs on.
 
-use crate::measure::Threads;
 use voxcast_core::{Pipeline, Reconstruction, RenderSettings, TransferFunction};
+
+/// Single-threaded (as the paper's sequential implementation) or on every thread of rayon's pool.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Threads {
+    Single,
+    All,
+}
+
+impl Threads {
+    pub const BOTH: [Self; 2] = [Self::Single, Self::All];
+
+    #[must_use]
+    pub const fn parallel(self) -> bool {
+        matches!(self, Self::All)
+    }
+
+    /// `1` or `all` (CSV).
+    #[must_use]
+    pub const fn key(self) -> &'static str {
+        match self {
+            Self::Single => "1",
+            Self::All => "all",
+        }
+    }
+
+    /// For prose: "1 thread" or "all N threads".
+    #[must_use]
+    pub fn label(self) -> String {
+        match self {
+            Self::Single => "1 thread".to_owned(),
+            Self::All => format!("all {} threads", rayon::current_num_threads()),
+        }
+    }
+}
 
 /// Which configuration a frame was rendered with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

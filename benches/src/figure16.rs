@@ -5,8 +5,7 @@
 //! artefacts (wood-grain rings, and for Levoy the 8-bit storage) from the difference between the
 //! pipelines.
 
-use crate::config::Run;
-use crate::measure::Threads;
+use crate::config::{Run, Threads};
 use crate::workload::Workload;
 use voxcast_core::{Image, Pipeline, Prepared, system_clock};
 

@@ -1,43 +1,9 @@
 //! Timing frames of both pipelines over the paper's image sizes, with repetitions and medians.
 
-use crate::config::Run;
+use crate::config::{Run, Threads};
 use crate::paper::{PaperTable, TABLES};
 use crate::workload::Workload;
 use voxcast_core::{Pipeline, Prepared, RenderStats, system_clock};
-
-/// Single-threaded (as the paper's sequential implementation) or on every thread of rayon's pool.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Threads {
-    Single,
-    All,
-}
-
-impl Threads {
-    pub const BOTH: [Self; 2] = [Self::Single, Self::All];
-
-    #[must_use]
-    pub const fn parallel(self) -> bool {
-        matches!(self, Self::All)
-    }
-
-    /// `1` or `all` (CSV).
-    #[must_use]
-    pub const fn key(self) -> &'static str {
-        match self {
-            Self::Single => "1",
-            Self::All => "all",
-        }
-    }
-
-    /// For prose: "1 thread" or "all N threads".
-    #[must_use]
-    pub fn label(self) -> String {
-        match self {
-            Self::Single => "1 thread".to_owned(),
-            Self::All => format!("all {} threads", rayon::current_num_threads()),
-        }
-    }
-}
 
 /// What to measure.
 #[derive(Clone, Debug, PartialEq)]

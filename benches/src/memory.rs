@@ -3,8 +3,7 @@
 //! separate) running this same binary with `--rss-child`. The child resets its peak after loading
 //! the volume, so the peak it reports is the frame's, not that of decompressing the file.
 
-use crate::config::Run;
-use crate::measure::Threads;
+use crate::config::{Run, Threads};
 use crate::workload::{CUBE_DIMS, Workload};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

@@ -4,8 +4,8 @@
 //! least-squares slopes through the origin over the image sizes, per run, table and thread mode.
 //! Extended models (a per-ray term, costs per SR) are compared in [`crate::comparison`].
 
-use crate::config::Run;
-use crate::measure::{Summary, Threads};
+use crate::config::{Run, Threads};
+use crate::measure::Summary;
 use voxcast_core::Pipeline;
 
 /// A fitted coefficient and its standard error.

@@ -2,8 +2,8 @@
 //! numbers they are about; this module lays out tables and calls it.
 
 use crate::comparison::{ModelKind, predict_sweep};
-use crate::config::Run;
-use crate::measure::{Summary, Threads};
+use crate::config::{Run, Threads};
+use crate::measure::Summary;
 use crate::mechanism::{KernelCosts, OpsPerSample, case3_budget, ops_per_sample, rebuild};
 use crate::model::{Case, GroupFit};
 use crate::paper::TABLES;

@@ -2,10 +2,10 @@
 //! write the report, CSV and charts atomically.
 
 use crate::comparison::{Comparison, SweepPoint, compare};
-use crate::config::Run;
+use crate::config::{Run, Threads};
 use crate::figure16::{Comparison16, figure_16};
 use crate::machine::Machine;
-use crate::measure::{FrameKey, Plan, Summary, Threads, Timing, counters, median, summarise, time_frame};
+use crate::measure::{FrameKey, Plan, Summary, Timing, counters, median, summarise, time_frame};
 use crate::mechanism::{KernelCosts, measure_kernels};
 use crate::memory::{ChildVolume, MemoryRow, measure_memory};
 use crate::model::{GroupFit, fit_group};
