@@ -18,6 +18,7 @@
 //! println!("{}", report.conclusions.most_accurate);
 //! ```
 
+pub mod analytic;
 pub mod auto;
 pub mod chart;
 pub mod fit;

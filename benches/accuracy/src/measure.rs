@@ -18,7 +18,8 @@
 //! component along a clamped axis set to 0. Everywhere inside `[-1, 1]^3` it is the analytic field.
 
 use crate::EARLY_TERMINATION;
-use crate::scenes::{Analytic, Method, Scene, Truth};
+use crate::analytic::Analytic;
+use crate::scenes::{Method, Scene, Truth};
 use glam::Vec3;
 use rayon::prelude::*;
 use voxcast_core::sampling::Grid;

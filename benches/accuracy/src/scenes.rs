@@ -7,6 +7,7 @@
 //! and the stability sweeps: noise, quantisation, anisotropic spacing, a label volume, a
 //! homogeneous region, transfer-function width).
 
+use crate::analytic::Analytic;
 use crate::volumes as data;
 use glam::Vec3;
 use std::sync::Arc;
@@ -15,41 +16,6 @@ use voxcast_core::{
     ColourPoint, OpacityPoint, OrbitCamera, Pipeline, Preset, Reconstruction, RenderSettings, RgboPrecision,
     TransferFunction, UpAxis, Volume,
 };
-
-/// A closed-form field on `[-1, 1]^3` (world units of `sample_field` volumes).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Analytic {
-    Field(Field),
-    /// `clamp((at - inner) / width, 0, 1)`: 1 where `inner < at - width`, falling linearly to 0
-    /// across `[at - width, at]` (a solid with a one-ramp-wide boundary: a label's ideal edge, or
-    /// a homogeneous plateau).
-    Ramp {
-        inner: Field,
-        at: f32,
-        width: f32,
-    },
-}
-
-impl Analytic {
-    #[must_use]
-    pub fn value(&self, p: Vec3) -> f32 {
-        match self {
-            Self::Field(f) => f.value(p),
-            Self::Ramp { inner, at, width } => ((at - inner.value(p)) / width).clamp(0.0, 1.0),
-        }
-    }
-
-    #[must_use]
-    pub fn gradient(&self, p: Vec3) -> Vec3 {
-        match self {
-            Self::Field(f) => f.gradient(p),
-            Self::Ramp { inner, at, width } => {
-                let v = inner.value(p);
-                if v > at - width && v < *at { -inner.gradient(p) / *width } else { Vec3::ZERO }
-            }
-        }
-    }
-}
 
 /// What a scene's methods are measured against.
 #[derive(Clone, Debug)]

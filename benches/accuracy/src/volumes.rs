@@ -1,7 +1,7 @@
 //! The volumes of the study's scenes that are not plain samples of a field: noise, quantisation,
 //! a label map, the reduction of a scan by 2.
 
-use crate::scenes::Analytic;
+use crate::analytic::Analytic;
 use glam::Vec3;
 use voxcast_core::{Volume, VoxelData, VoxelType};
 

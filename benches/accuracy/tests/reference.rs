@@ -2,8 +2,9 @@
 //! shared), they must agree where both are exact, and its shading must equal the core's shader.
 
 use glam::Vec3;
+use voxcast_accuracy::analytic::Analytic;
 use voxcast_accuracy::measure::{self, Lit, Picture};
-use voxcast_accuracy::scenes::{Analytic, Group, Method, Scene, Truth, views};
+use voxcast_accuracy::scenes::{Group, Method, Scene, Truth, views};
 use voxcast_core::procedural::{Field, sample_field};
 use voxcast_core::{ColourPoint, Lighting, OpacityPoint, OrbitCamera, Shader, TransferFunction};
 
