@@ -3,19 +3,20 @@
 use crate::camera::{CameraError, OrbitCamera};
 use crate::clock::Clock;
 use crate::composite::to_rgba8;
-use crate::crop::{Crop, CropError};
+use crate::crop::{Crop, CropError, VoxelCrop};
 use crate::empty_space::{ClassKey, EmptySpace, MinMax};
 use crate::leap::{Entry, PACKET, first_leaps, fits_packet};
 use crate::pipeline::fused::{FusedCells4, FusedKernel, FusedKernel4};
 use crate::pipeline::levoy::{LevoyKernel, RgboData, RgboKey, RgboPrecision, RgboVolume};
-use crate::pipeline::projection::{RenderMode, Window};
+use crate::pipeline::projection::{ModeBounds, ModeKernel, RenderMode, Window};
 use crate::pipeline::{Kernel, Pipeline, RaySetup, span};
-use crate::reconstruction::{Central, Cubic, CubicPrefiltered, Eq6, Reconstruct, Reconstruction, TrilinearValued};
+use crate::reconstruction::{MethodJob, Reconstruct, Reconstruction, TrilinearValued};
 use crate::sampling::Grid;
 use crate::shading::{Lighting, LightingError, Shader};
 use crate::stats::RenderStats;
 use crate::transfer::{Lut, TransferError, TransferFunction};
-use crate::volume::{Volume, VoxelData};
+use crate::volume::{Volume, Voxel};
+use glam::Vec3;
 use voxcast_simd::Path as SimdPath;
 
 /// Smallest and largest step, in voxels (the paper's SR).
@@ -414,11 +415,7 @@ impl<'a> Prepared<'a> {
                     }
                     (None, _) => None,
                 };
-                let out = match self.volume.data() {
-                    VoxelData::U8(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
-                    VoxelData::U16(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
-                    VoxelData::F32(d) => self.cast_fused(Grid::new(self.volume, d), empty, y0, y1),
-                };
+                let out = s.reconstruction.on_volume(self.volume, FusedRows { frame: self, empty, y0, y1 });
                 stats.render_seconds = clock() - started;
                 out
             }
@@ -468,25 +465,25 @@ impl<'a> Prepared<'a> {
         Ok(Frame { image, stats })
     }
 
-    /// The fused pipeline, monomorphised for the voxel type and the reconstruction.
-    fn cast_fused<T: crate::Voxel>(
-        &self,
-        grid: Grid<'a, T>,
-        empty: Option<&EmptySpace>,
-        y0: u32,
-        y1: u32,
-    ) -> (Image, RenderStats) {
-        match self.settings.reconstruction {
-            Reconstruction::TrilinearEq6 => self.cast_cells::<T, Eq6>(grid, empty, y0, y1),
-            Reconstruction::TrilinearCentral => self.cast_cells::<T, Central>(grid, empty, y0, y1),
-            Reconstruction::CubicBSpline => self.cast_lanes::<T, Cubic<false>>(grid, empty, y0, y1),
-            Reconstruction::CatmullRom => self.cast_lanes::<T, Cubic<true>>(grid, empty, y0, y1),
-            // Its kernel samples the coefficient volume (f32), whatever the voxel type.
-            Reconstruction::CubicBSplinePrefiltered => {
-                let coefficients = Grid::new(self.volume, &self.volume.bspline().coefficients);
-                self.cast_lanes::<f32, CubicPrefiltered>(coefficients, empty, y0, y1)
-            }
-        }
+    /// Rows `y0 .. y1` of a frame in a mode other than compositing, monomorphised for the voxel
+    /// type and the reconstruction ([`ModeRows`]).
+    fn cast_mode(&self, y0: u32, y1: u32) -> (Image, RenderStats) {
+        let s = &self.settings;
+        let volume = self.volume;
+        let bound = s.reconstruction.value_bound();
+        let (minmax, _) = self.scalar_ranges();
+        let raw = if bound.apron { &minmax.range_apron } else { &minmax.range };
+        let (vmin, vmax) = volume.value_range();
+        let exact_constants = !bound.apron || vmin == 0.0;
+        let bounds = ModeBounds::new(minmax.grid, raw, bound.overshoot, exact_constants, vmin);
+        let ctx = ModeContext {
+            bounds: &bounds,
+            window: s.window.unwrap_or_else(|| Window::spanning(vmin, vmax)),
+            vmin,
+            iso_rgb: self.lut.lookup(s.iso_value).rgb,
+            faces: self.rays.crop.unwrap_or_else(|| VoxelCrop::domain(volume)),
+        };
+        s.reconstruction.on_volume(volume, ModeRows { frame: self, ctx: &ctx, y0, y1 })
     }
 
     /// A reconstruction on the four-lane path (`simd`) or the scalar loop.
@@ -624,6 +621,74 @@ impl<K: Kernel> voxcast_simd::Job for Band<'_, '_, '_, '_, K> {
     #[inline(always)]
     fn run<const N: usize>(self) -> RenderStats {
         self.frame.band_on::<K, N>(self.kernel, self.y0, self.dst)
+    }
+}
+
+/// The fused pipeline's rows `y0 .. y1`, monomorphised for the voxel type and the
+/// reconstruction ([`Reconstruction::on_volume`]).
+struct FusedRows<'p, 'a> {
+    frame: &'p Prepared<'a>,
+    empty: Option<&'p EmptySpace>,
+    y0: u32,
+    y1: u32,
+}
+
+impl<'a> MethodJob<'a> for FusedRows<'_, 'a> {
+    type Output = (Image, RenderStats);
+    fn run<T: Voxel, R: Reconstruct>(self, grid: Grid<'a, T>) -> Self::Output {
+        self.frame.cast_lanes::<T, R>(grid, self.empty, self.y0, self.y1)
+    }
+    fn run_trilinear<T: Voxel, R: TrilinearValued>(self, grid: Grid<'a, T>) -> Self::Output {
+        self.frame.cast_cells::<T, R>(grid, self.empty, self.y0, self.y1)
+    }
+}
+
+/// A mode's rows `y0 .. y1`, monomorphised for the voxel type and the reconstruction
+/// ([`Reconstruction::on_volume`]).
+struct ModeRows<'p, 'a> {
+    frame: &'p Prepared<'a>,
+    ctx: &'p ModeContext<'p>,
+    y0: u32,
+    y1: u32,
+}
+
+impl<'a> MethodJob<'a> for ModeRows<'_, 'a> {
+    type Output = (Image, RenderStats);
+    fn run<T: Voxel, R: Reconstruct>(self, grid: Grid<'a, T>) -> Self::Output {
+        self.frame.cast(&self.ctx.kernel::<T, R>(self.frame, grid), self.y0, self.y1)
+    }
+}
+
+/// What every mode kernel of a frame shares.
+struct ModeContext<'a> {
+    bounds: &'a ModeBounds,
+    window: Window,
+    vmin: f32,
+    iso_rgb: Vec3,
+    faces: VoxelCrop,
+}
+
+impl<'a> ModeContext<'a> {
+    fn kernel<'k, T: Voxel, R: Reconstruct>(
+        &'k self,
+        prepared: &'k Prepared<'_>,
+        grid: Grid<'k, T>,
+    ) -> ModeKernel<'k, T, R> {
+        let s = &prepared.settings;
+        ModeKernel {
+            grid,
+            reconstruction: std::marker::PhantomData,
+            mode: s.mode,
+            bounds: self.bounds,
+            leap: s.empty_space_skipping,
+            simd: s.simd,
+            window: self.window,
+            vmin: self.vmin,
+            iso: s.iso_value,
+            iso_rgb: self.iso_rgb,
+            shader: &prepared.shader,
+            faces: self.faces,
+        }
     }
 }
 

@@ -18,7 +18,8 @@
 //! component along a clamped axis set to 0. Everywhere inside `[-1, 1]^3` it is the analytic field.
 
 use crate::EARLY_TERMINATION;
-use crate::scenes::{Analytic, Method, Scene, Truth};
+use crate::analytic::Analytic;
+use crate::scenes::{Method, Scene, Truth};
 use glam::Vec3;
 use rayon::prelude::*;
 use voxcast_core::sampling::Grid;
@@ -159,7 +160,7 @@ impl<'a> AnyGrid<'a> {
     #[must_use]
     pub fn value_grad(&self, recon: Reconstruction, p: Vec3) -> (f32, Vec3) {
         let (v, d) = if recon == Reconstruction::CubicBSplinePrefiltered {
-            voxcast_core::prefilter::bspline_value_grad(&self.volume.bspline().coefficients, &self.lattice, p)
+            voxcast_core::reconstruction::bspline_value_grad(&self.volume.bspline().coefficients, &self.lattice, p)
         } else {
             match &self.grid {
                 Typed::U8(g) => recon.value_grad(g, p),
