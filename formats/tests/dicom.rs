@@ -1,4 +1,4 @@
-//! DICOM series: synthetic series written by `common::dicom`, in every supported transfer
+//! DICOM series: synthetic series written by `voxcast_testfiles::dicom`, in every supported transfer
 //! syntax, sorted, spaced and rescaled; several series in one set; and every bad series refused
 //! with the file and the attribute named. Runs natively and on wasm32 (Node, wasm-bindgen-test:
 //! `scripts/test.sh`), where the viewer parses dropped series.
@@ -6,11 +6,11 @@
 #[macro_use]
 mod common;
 
-use common::dicom::*;
 use voxcast_core::{Modality, VoxelData};
 use voxcast_formats::{
     Format, FormatError, Limits, detect_and_parse, list_dicom_series, parse_dicom_series, parse_dicom_series_with,
 };
+use voxcast_testfiles::dicom::*;
 
 const UID: &str = "1.2.826.0.1.3680043.2.1125.1";
 const ROWS: u16 = 3;

@@ -419,12 +419,6 @@ impl Session {
     }
 }
 
-/// The DICOM test writer of the formats crate.
-#[cfg(test)]
-#[path = "../../formats/tests/common/dicom.rs"]
-#[allow(dead_code, clippy::all, clippy::pedantic)]
-mod dicom_writer;
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -735,7 +729,7 @@ mod tests {
         assert!(session_from_files(vec![("notes.txt".to_owned(), b"hello".to_vec())]).is_err());
     }
 
-    use super::dicom_writer;
+    use voxcast_testfiles::dicom as dicom_writer;
 
     #[test]
     fn a_dropped_dicom_folder_is_one_series_with_its_orientation() {

@@ -7,8 +7,6 @@ use std::io::Write;
 use voxcast_core::VoxelType;
 use voxcast_formats::{Endian, Loaded, ScalarType};
 
-pub mod dicom;
-
 /// Every stored type the parsers read.
 pub const ALL_TYPES: [ScalarType; 10] = [
     ScalarType::I8,

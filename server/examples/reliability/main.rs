@@ -18,9 +18,7 @@ mod memory;
 mod operator;
 mod spawn;
 mod store;
-#[path = "../../../formats/tests/common/dicom.rs"]
-#[allow(dead_code)]
-mod writer;
+use voxcast_testfiles::dicom as writer;
 
 use http::{Row, rss_mb, timed};
 use std::fmt::Write as _;

@@ -6,9 +6,7 @@ use std::io::Write;
 use crate::common::{get, post, router};
 use axum::http::StatusCode;
 
-#[path = "../../../formats/tests/common/dicom.rs"]
-#[allow(dead_code)]
-pub(crate) mod writer;
+pub(crate) use voxcast_testfiles::dicom as writer;
 
 use writer::{SliceSpec, files, series};
 
