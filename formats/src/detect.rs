@@ -148,6 +148,9 @@ pub fn detect_and_parse_with(
         Format::Npz => npy::parse_archive(bytes, limits)?,
         // One file: a series of one slice (a folder or a set of files goes to `parse_dicom_series`).
         Format::Dicom => crate::parse_dicom_series_with(&[(name, bytes)], None, limits)?,
+        // Not told by `detect_format`: the server's download form is decoded by `vxcv::decode`
+        // where it is expected, not taken for an uploaded or dropped file.
+        Format::Vxcv => crate::vxcv::loaded(bytes, limits)?,
         Format::Raw => {
             let spec = RawSpec::from_file_name(base).ok_or_else(|| FormatError::UnknownFormat {
                 name: name.to_owned(),

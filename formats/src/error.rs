@@ -30,6 +30,8 @@ pub enum Format {
     Npz,
     /// A DICOM series (a set of Part 10 files, one slice each).
     Dicom,
+    /// voxcast's own binary form (`VXCV`, [`crate::vxcv`]).
+    Vxcv,
 }
 
 impl Format {
@@ -46,6 +48,7 @@ impl Format {
             Self::Npy => "NumPy .npy",
             Self::Npz => "NumPy .npz",
             Self::Dicom => "DICOM",
+            Self::Vxcv => "VXCV",
         }
     }
 }

@@ -54,16 +54,7 @@ pub(crate) fn orientation(
         };
     }
     let origin32 = origin.map(|v| v as f32);
-    let o = Orientation::new(unit, origin32).map_err(|e| {
-        let why = match e {
-            OrientationError::NonFinite { .. } => "values must be finite numbers".to_owned(),
-            OrientationError::ZeroAxis { axis } => format!("the vector of voxel axis {axis} is zero"),
-            OrientationError::Degenerate { det } => format!(
-                "the voxel axes are (nearly) coplanar (determinant {det:.2e} of the unit vectors): not an orientation"
-            ),
-        };
-        FormatError::field(format, line, field, why)
-    })?;
+    let o = Orientation::new(unit, origin32).map_err(|e| orientation_error(format, line, field, e))?;
     let kind = if o.is_identity_direction() {
         "the identity"
     } else if o.is_axis_aligned() {
@@ -86,6 +77,18 @@ pub(crate) fn orientation(
         ));
     }
     Ok(o)
+}
+
+/// Why `Orientation::new` refused an orientation, as an error naming `field`.
+pub(crate) fn orientation_error(format: Format, line: usize, field: &str, e: OrientationError) -> FormatError {
+    let why = match e {
+        OrientationError::NonFinite { .. } => "values must be finite numbers".to_owned(),
+        OrientationError::ZeroAxis { axis } => format!("the vector of voxel axis {axis} is zero"),
+        OrientationError::Degenerate { det } => format!(
+            "the voxel axes are (nearly) coplanar (determinant {det:.2e} of the unit vectors): not an orientation"
+        ),
+    };
+    FormatError::field(format, line, field, why)
 }
 
 /// Three finite numbers from `values` (a position or vector), or an error naming `field`.

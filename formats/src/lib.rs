@@ -14,6 +14,7 @@
 //! | vtk.js | [`parse_vtkjs`] | `HttpDataSetReader` `index.json` + (gzipped) raw array |
 //! | raw | [`parse_raw`] | headerless, described by a [`RawSpec`]; gzip by magic |
 //! | NumPy | [`parse_npy`], [`parse_npz`] | `.npy` v1–v3, `.npz` (stored or deflated) |
+//! | VXCV (voxcast's own) | [`vxcv::decode`], [`vxcv::encode`] | versions 1 and 2 (the server's download form) |
 //! | DICOM series | [`parse_dicom_series`], [`list_dicom_series`] | a set of files, one slice each: native (implicit/explicit VR LE, explicit BE, deflated), RLE Lossless, JPEG Lossless; see [`dicom`](crate::parse_dicom_series) |
 //!
 //! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
@@ -77,6 +78,7 @@ mod raw;
 mod resolve;
 mod vtk_legacy;
 mod vtkjs;
+pub mod vxcv;
 
 pub use convert::{Endian, MAX_VOXELS, ScalarType};
 pub use detect::{detect_and_parse, detect_and_parse_with, detect_format};

@@ -6,7 +6,7 @@ use crate::fair::{CancelOnDrop, CancelReason};
 use crate::metrics::Gauges;
 use crate::params::{Fields, RenderParams};
 use crate::render::{Rendered, etag, render_png};
-use crate::volumes::{MEDIA_TYPE, VolumeStream};
+use crate::volumes::VolumeStream;
 use crate::{AppState, OPENAPI_JSON, page};
 use axum::Router;
 use axum::body::Body;
@@ -21,6 +21,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Interrupt, RenderStats};
+use voxcast_formats::vxcv::MEDIA_TYPE;
 
 /// The whole service: `/api/...`, `/healthz`, `/metrics`, and `/` (the web viewer's files from
 /// [`crate::Config::web_dir`], or a placeholder page listing the volumes when that folder is

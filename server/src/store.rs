@@ -66,7 +66,7 @@
 
 use crate::hash::{Geometry, Hasher128, hex};
 use crate::store_faults::Faults;
-use crate::volumes::{MAGIC, Source, VolumeEntry};
+use crate::volumes::{Source, VolumeEntry};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
 use std::fs::{self, File, OpenOptions};
@@ -77,12 +77,13 @@ use std::sync::{Mutex, PoisonError};
 use std::time::SystemTime;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Modality, Orientation, Volume, VoxelData, VoxelType};
+use voxcast_formats::vxcv::{self, MAGIC, voxel_type_of};
 
 /// Version of the store's binary form.
 pub const STORE_VERSION: u32 = 3;
 
 /// The store file's fixed header (the download form's 128 bytes).
-const HEAD_BYTES: usize = 128;
+const HEAD_BYTES: usize = vxcv::HEADER_BYTES;
 /// Largest metadata document accepted on read.
 pub const MAX_METADATA_BYTES: usize = 1 << 20;
 /// Bytes read per chunk when loading voxels (the only buffer besides the voxels themselves).
@@ -940,23 +941,6 @@ pub(crate) fn u32_at(b: &[u8], o: usize) -> u32 {
     u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]])
 }
 
-fn type_code(t: VoxelType) -> u32 {
-    match t {
-        VoxelType::U8 => 0,
-        VoxelType::U16 => 1,
-        VoxelType::F32 => 2,
-    }
-}
-
-pub(crate) fn voxel_type_of(code: u32) -> Option<VoxelType> {
-    match code {
-        0 => Some(VoxelType::U8),
-        1 => Some(VoxelType::U16),
-        2 => Some(VoxelType::F32),
-        _ => None,
-    }
-}
-
 /// The metadata document of `entry`.
 #[must_use]
 pub fn metadata_of(entry: &VolumeEntry) -> Metadata {
@@ -983,29 +967,11 @@ pub fn write_object(out: &mut impl Write, entry: &VolumeEntry) -> io::Result<u64
 pub fn write_object_with(out: &mut impl Write, volume: &Volume, meta: &Metadata) -> io::Result<u64> {
     let json = serde_json::to_vec(meta).map_err(io::Error::other)?;
     let offset = (HEAD_BYTES + json.len()).div_ceil(64) * 64;
-    let dims = volume.dims();
-    let (lo, hi) = volume.value_range();
+    // The download form's fixed header with this version; the metadata length in its first
+    // reserved word, the check word (below) in the second.
     let mut head = Vec::with_capacity(offset);
-    head.extend_from_slice(MAGIC);
-    head.extend_from_slice(&STORE_VERSION.to_le_bytes());
-    head.extend_from_slice(&type_code(volume.voxel_type()).to_le_bytes());
-    for d in dims {
-        head.extend_from_slice(&u32::try_from(d).map_err(io::Error::other)?.to_le_bytes());
-    }
-    for s in volume.spacing().to_array() {
-        head.extend_from_slice(&s.to_le_bytes());
-    }
-    head.extend_from_slice(&lo.to_le_bytes());
-    head.extend_from_slice(&hi.to_le_bytes());
-    head.extend_from_slice(&u32::try_from(offset).map_err(io::Error::other)?.to_le_bytes());
-    head.extend_from_slice(&(volume.byte_size() as u64).to_le_bytes());
-    head.extend_from_slice(&u32::try_from(json.len()).map_err(io::Error::other)?.to_le_bytes());
-    head.extend_from_slice(&[0; 4]);
-    let o = volume.orientation();
-    for v in o.direction().to_cols_array().iter().chain(&o.origin().to_array()) {
-        head.extend_from_slice(&v.to_le_bytes());
-    }
-    head.resize(HEAD_BYTES, 0);
+    head.extend_from_slice(&vxcv::header(volume, STORE_VERSION, u32::try_from(offset).map_err(io::Error::other)?));
+    head[56..60].copy_from_slice(&u32::try_from(json.len()).map_err(io::Error::other)?.to_le_bytes());
     let check = check_word(&head, &json);
     head[60..64].copy_from_slice(&check.to_le_bytes());
     head.extend_from_slice(&json);
@@ -1013,18 +979,11 @@ pub fn write_object_with(out: &mut impl Write, volume: &Volume, meta: &Metadata)
     out.write_all(&head)?;
     // Voxels in chunks, little-endian.
     let per = READ_CHUNK / volume.voxel_type().size();
-    let mut buf = Vec::with_capacity(READ_CHUNK);
     let n = volume.voxel_count();
     let mut from = 0;
     while from < n {
         let to = (from + per).min(n);
-        buf.clear();
-        match volume.data() {
-            VoxelData::U8(v) => buf.extend_from_slice(&v[from..to]),
-            VoxelData::U16(v) => v[from..to].iter().for_each(|x| buf.extend_from_slice(&x.to_le_bytes())),
-            VoxelData::F32(v) => v[from..to].iter().for_each(|x| buf.extend_from_slice(&x.to_le_bytes())),
-        }
-        out.write_all(&buf)?;
+        out.write_all(&vxcv::voxel_bytes(volume, from, to))?;
         from = to;
     }
     out.flush()?;

@@ -16,13 +16,14 @@
 
 use crate::store::{
     self, Healed, Metadata, StoreError, StoredOrientation, io_err, modality_from_name, read_chunks, source_from,
-    sync_dir, u32_at, voxel_type_of,
+    sync_dir, u32_at,
 };
-use crate::volumes::{MAGIC, VolumeEntry};
+use crate::volumes::VolumeEntry;
 use std::fs::{self, File};
 use std::io::{self, Read};
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Orientation, Volume, VoxelData, VoxelType};
+use voxcast_formats::vxcv::{MAGIC, voxel_type_of};
 
 /// Header bytes of a version 2 object.
 const HEAD_BYTES: usize = 64;

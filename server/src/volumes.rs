@@ -1,27 +1,5 @@
-//! The volume registry (ids, names, content hashes, a memory budget) and the compact binary
-//! form of `GET /api/volumes/{id}/data`.
-//!
-//! # Binary volume format (`application/x-voxcast-volume`, version 2)
-//! A 128-byte header, then the voxels. All numbers little-endian. Version 1 (64-byte header,
-//! no orientation: the identity) is still read.
-//!
-//! | offset | type | field |
-//! |---|---|---|
-//! | 0 | `[u8; 4]` | magic `VXCV` |
-//! | 4 | `u32` | version, 1 |
-//! | 8 | `u32` | voxel type: 0 = u8, 1 = u16, 2 = f32 |
-//! | 12 | `u32 x 3` | dims `nx, ny, nz` |
-//! | 24 | `f32 x 3` | spacing `sx, sy, sz` (world units per voxel) |
-//! | 36 | `f32 x 2` | value range `min, max` |
-//! | 44 | `u32` | offset of the voxels in bytes (128 in version 2, 64 in version 1; readers must honour it) |
-//! | 48 | `u64` | byte length of the voxels, `nx * ny * nz * bytes_per_voxel` |
-//! | 56 | `[u8; 8]` | reserved, zero |
-//! | 64 | `f32 x 9` | direction in LPS: the unit vectors of voxel axes `i`, `j`, `k`, three each (version 2) |
-//! | 100 | `f32 x 3` | LPS position (mm) of voxel `(0, 0, 0)` (version 2) |
-//! | 112 | `[u8; 16]` | reserved, zero |
-//! | 128 | | voxels, x fastest, then y, then z |
-//!
-//! The offset 128 keeps the voxels aligned for a `Uint16Array`/`Float32Array` view in a browser.
+//! The volume registry (ids, names, content hashes, a memory budget) and the stream of
+//! `GET /api/volumes/{id}/data`, in the compact binary form `voxcast_formats::vxcv`.
 
 use crate::error::AppError;
 use crate::hash::{hex, volume_hash};
@@ -31,14 +9,8 @@ use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::slice::{SliceAxis, anatomical_plane};
-use voxcast_core::{Modality, Preset, Volume, VoxelData, VoxelType};
-
-/// Magic bytes of the binary volume format.
-pub const MAGIC: &[u8; 4] = b"VXCV";
-/// Header bytes; the voxels follow.
-pub const HEADER_BYTES: usize = 128;
-/// Media type of the binary volume format.
-pub const MEDIA_TYPE: &str = "application/x-voxcast-volume";
+use voxcast_core::{Modality, Preset, Volume};
+use voxcast_formats::vxcv;
 
 /// Where a volume came from.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
@@ -844,63 +816,10 @@ pub fn slug(name: &str) -> String {
     if out.is_empty() { "volume".to_owned() } else { out }
 }
 
-/// Encodes `volume` in the binary volume format (module docs).
-#[must_use]
-pub fn encode_volume(volume: &Volume) -> Vec<u8> {
-    let mut out = encode_header(volume);
-    out.extend_from_slice(&voxel_bytes(volume, 0, volume.data().len()));
-    out
-}
-
-/// The 128-byte header of the binary volume format.
-#[must_use]
-pub fn encode_header(volume: &Volume) -> Vec<u8> {
-    let dims = volume.dims();
-    let (lo, hi) = volume.value_range();
-    let code: u32 = match volume.voxel_type() {
-        VoxelType::U8 => 0,
-        VoxelType::U16 => 1,
-        VoxelType::F32 => 2,
-    };
-    let mut out = Vec::with_capacity(HEADER_BYTES + volume.byte_size());
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&code.to_le_bytes());
-    for d in dims {
-        out.extend_from_slice(&(d as u32).to_le_bytes());
-    }
-    for s in volume.spacing().to_array() {
-        out.extend_from_slice(&s.to_le_bytes());
-    }
-    out.extend_from_slice(&lo.to_le_bytes());
-    out.extend_from_slice(&hi.to_le_bytes());
-    out.extend_from_slice(&(HEADER_BYTES as u32).to_le_bytes());
-    out.extend_from_slice(&(volume.byte_size() as u64).to_le_bytes());
-    out.resize(64, 0);
-    let o = volume.orientation();
-    for x in o.direction().to_cols_array().iter().chain(o.origin().to_array().iter()) {
-        out.extend_from_slice(&x.to_le_bytes());
-    }
-    out.resize(HEADER_BYTES, 0);
-    out
-}
-
-/// Voxels `from .. to` (indices, clamped to the volume) as little-endian bytes.
-#[must_use]
-pub fn voxel_bytes(volume: &Volume, from: usize, to: usize) -> Vec<u8> {
-    let to = to.min(volume.data().len());
-    let from = from.min(to);
-    match volume.data() {
-        VoxelData::U8(v) => v.get(from..to).unwrap_or_default().to_vec(),
-        VoxelData::U16(v) => v.get(from..to).unwrap_or_default().iter().flat_map(|x| x.to_le_bytes()).collect(),
-        VoxelData::F32(v) => v.get(from..to).unwrap_or_default().iter().flat_map(|x| x.to_le_bytes()).collect(),
-    }
-}
-
 /// Bytes of voxels sent per chunk of a download.
 pub const CHUNK_BYTES: usize = 256 << 10;
 
-/// The body of `GET /api/volumes/{id}/data`: the header, then the voxels in chunks of
+/// The body of `GET /api/volumes/{id}/data` ([`vxcv`], version 2): the header, then the voxels in chunks of
 /// [`CHUNK_BYTES`] read from the shared volume as the connection takes them, so a download holds
 /// one chunk, not a copy of the volume. It holds its download place until it ends, and ends with
 /// an error (the connection closes) when the client reads slower than `min_rate` bytes/s on
@@ -951,12 +870,12 @@ impl http_body::Body for VolumeStream {
                 return Poll::Ready(None);
             }
             let to = from.saturating_add(per).min(volume.data().len());
-            let bytes = voxel_bytes(volume, from, to);
+            let bytes = vxcv::voxel_bytes(volume, from, to);
             self.next = to;
             bytes
         } else {
             self.header_sent = true;
-            encode_header(volume)
+            vxcv::encode_header(volume).to_vec()
         };
         self.sent += chunk.len();
         Poll::Ready(Some(Ok(http_body::Frame::data(axum::body::Bytes::from(chunk)))))
@@ -967,43 +886,9 @@ impl http_body::Body for VolumeStream {
     }
 
     fn size_hint(&self) -> http_body::SizeHint {
-        let total = (HEADER_BYTES + self.entry.volume.byte_size()) as u64;
+        let total = (vxcv::HEADER_BYTES + self.entry.volume.byte_size()) as u64;
         http_body::SizeHint::with_exact(total.saturating_sub(self.sent as u64))
     }
-}
-
-/// Decodes the binary volume format; the inverse of [`encode_volume`].
-pub fn decode_volume(bytes: &[u8]) -> Result<Volume, String> {
-    let u32_at = |o: usize| bytes.get(o..o + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
-    let f32_at = |o: usize| u32_at(o).map(f32::from_bits);
-    if bytes.len() < 64 || &bytes[..4] != MAGIC {
-        return Err("not a voxcast volume (magic VXCV, 64- or 128-byte header)".into());
-    }
-    let version = u32_at(4);
-    if !matches!(version, Some(1 | 2)) {
-        return Err(format!("unsupported version {version:?}"));
-    }
-    let orientation = if version == Some(2) {
-        if bytes.len() < HEADER_BYTES {
-            return Err("truncated version 2 header (128 bytes)".into());
-        }
-        let v = |i: usize| f32_at(64 + 4 * i).unwrap_or(f32::NAN);
-        let col = |a: usize| [v(3 * a), v(3 * a + 1), v(3 * a + 2)];
-        voxcast_core::Orientation::new([col(0), col(1), col(2)], [v(9), v(10), v(11)]).map_err(|e| e.to_string())?
-    } else {
-        voxcast_core::Orientation::IDENTITY
-    };
-    let dims = [0, 1, 2].map(|i| u32_at(12 + 4 * i).unwrap_or(0) as usize);
-    let spacing = [0, 1, 2].map(|i| f32_at(24 + 4 * i).unwrap_or(0.0));
-    let offset = u32_at(44).unwrap_or(0) as usize;
-    let body = bytes.get(offset..).ok_or("voxel offset past the end")?;
-    let data = match u32_at(8) {
-        Some(0) => VoxelData::U8(body.to_vec()),
-        Some(1) => VoxelData::U16(body.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect()),
-        Some(2) => VoxelData::F32(body.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()),
-        other => return Err(format!("unknown voxel type {other:?}")),
-    };
-    Ok(Volume::new(dims, spacing, data).map_err(|e| e.to_string())?.with_orientation(orientation))
 }
 
 #[cfg(test)]
@@ -1016,26 +901,5 @@ mod tests {
         assert_eq!(slug("../etc/passwd"), "etc-passwd");
         assert_eq!(slug("<script>"), "script");
         assert_eq!(slug("***"), "volume");
-    }
-
-    #[test]
-    fn binary_round_trip_every_type() {
-        for data in [
-            VoxelData::U8(vec![1, 2, 3, 4, 5, 6]),
-            VoxelData::U16(vec![1, 2, 300, 4, 5, 65535]),
-            VoxelData::F32(vec![0.5, -2.0, 3.25, 4.0, 1e9, 6.0]),
-        ] {
-            let v = Volume::new([3, 2, 1], [1.0, 0.5, 2.0], data).unwrap();
-            let bytes = encode_volume(&v);
-            assert_eq!(bytes.len(), HEADER_BYTES + v.byte_size());
-            assert_eq!(decode_volume(&bytes).unwrap(), v);
-            let o =
-                voxcast_core::Orientation::new([[0.0, 0.6, 0.8], [-1.0, 0.0, 0.0], [0.0, -0.8, 0.6]], [1.0, -2.5, 3.0])
-                    .unwrap();
-            let v = v.with_orientation(o);
-            let bytes = encode_volume(&v);
-            assert_eq!(decode_volume(&bytes).unwrap(), v);
-            assert_eq!(decode_volume(&bytes).unwrap().orientation(), &o);
-        }
     }
 }

@@ -4,10 +4,9 @@
 
 use crate::bench;
 use crate::params::ViewParams;
-use crate::session::{
-    Session, orientation_from_numbers, session_from_files, volume_from_le_bytes, volume_from_vxcv, voxel_type_from_name,
-};
+use crate::session::{Session, orientation_from_numbers, session_from_files, voxel_type_from_name};
 use voxcast_core::{STEP_RANGE, TransferFunction};
+use voxcast_formats::vxcv;
 use wasm_bindgen::prelude::*;
 
 #[wasm_bindgen]
@@ -61,13 +60,13 @@ impl Engine {
         let ty = voxel_type_from_name(voxel_type)
             .ok_or_else(|| js_error(format!("voxel type {voxel_type:?}: expected u8, u16 or f32")))?;
         let orientation = orientation_from_numbers(orientation).map_err(js_error)?;
-        let volume = volume_from_le_bytes(dims.map(|d| d as usize), spacing, ty, bytes).map_err(js_error)?;
+        let volume = vxcv::volume_from_voxel_bytes(dims.map(|d| d as usize), spacing, ty, bytes).map_err(js_error)?;
         Ok(Self::wrap(Session::new(volume.with_orientation(orientation), name, vec![])))
     }
 
-    /// A volume in the server's binary form (`GET /api/volumes/{id}/data`), named `name`.
+    /// A volume in the server's binary form (`GET /api/volumes/{id}/data`, [`vxcv`]), named `name`.
     pub fn from_server_data(name: &str, bytes: &[u8]) -> Result<Engine, JsError> {
-        let volume = volume_from_vxcv(bytes).map_err(js_error)?;
+        let volume = vxcv::decode(bytes).map_err(js_error)?;
         Ok(Self::wrap(Session::new(volume, name, vec![])))
     }
 

@@ -15,8 +15,7 @@ use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::quality::{self, SceneFeatures};
 use voxcast_core::{
-    Clock, Gate, Interrupt, Modality, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelData,
-    VoxelType,
+    Clock, Gate, Interrupt, Modality, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelType,
 };
 
 /// The error of a band its gate stopped ([`Session::render_rows_gated`]).
@@ -89,32 +88,6 @@ pub fn voxel_type_from_name(name: &str) -> Option<VoxelType> {
     [VoxelType::U8, VoxelType::U16, VoxelType::F32].into_iter().find(|t| t.name() == name)
 }
 
-/// Builds a volume from little-endian voxel bytes, as [`Session::voxel_bytes`] writes them.
-pub fn volume_from_le_bytes(
-    dims: [usize; 3],
-    spacing: [f32; 3],
-    voxel_type: VoxelType,
-    bytes: &[u8],
-) -> Result<Volume, String> {
-    let n = dims.iter().try_fold(1usize, |n, d| n.checked_mul(*d)).ok_or("dims overflow")?;
-    if n.checked_mul(voxel_type.size()) != Some(bytes.len()) {
-        return Err(format!(
-            "{} bytes given, but dims {dims:?} of {} take {}",
-            bytes.len(),
-            voxel_type.name(),
-            n.saturating_mul(voxel_type.size())
-        ));
-    }
-    let data = match voxel_type {
-        VoxelType::U8 => VoxelData::U8(bytes.to_vec()),
-        VoxelType::U16 => VoxelData::U16(bytes.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect()),
-        VoxelType::F32 => {
-            VoxelData::F32(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
-        }
-    };
-    Volume::new(dims, spacing, data).map_err(|e| e.to_string())
-}
-
 /// An orientation as 12 numbers: the direction of voxel axes i, j, k, then the origin.
 #[must_use]
 pub fn orientation_numbers(o: &voxcast_core::Orientation) -> [f32; 12] {
@@ -135,54 +108,6 @@ pub fn orientation_from_numbers(v: &[f32]) -> Result<voxcast_core::Orientation, 
     };
     voxcast_core::Orientation::new([[a, b, c], [d, e, f], [g, h, i]], [x, y, z])
         .map_err(|e| format!("orientation: {e}"))
-}
-
-/// Magic of the server's binary volume form (`GET /api/volumes/{id}/data`, `docs/api.md`).
-pub const VXCV_MAGIC: &[u8; 4] = b"VXCV";
-
-/// Decodes the server's binary volume form, version 2 (a 128-byte little-endian header: magic
-/// `VXCV`, version, voxel type 0/1/2 = u8/u16/f32, dims, spacing, value range, voxel offset,
-/// voxel byte length, then at byte 64 the LPS direction of voxel axes i, j, k and the origin)
-/// or version 1 (the first 64 bytes, no orientation), then the voxels, x fastest.
-pub fn volume_from_vxcv(bytes: &[u8]) -> Result<Volume, String> {
-    const HEADER_V1: usize = 64;
-    const HEADER_V2: usize = 128;
-    if bytes.len() < HEADER_V1 || &bytes[..4] != VXCV_MAGIC {
-        return Err("not a voxcast volume (magic VXCV, 64- or 128-byte header)".into());
-    }
-    let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
-    let f32_at = |o: usize| f32::from_bits(u32_at(o));
-    let version = u32_at(4);
-    let header = match version {
-        1 => HEADER_V1,
-        2 if bytes.len() >= HEADER_V2 => HEADER_V2,
-        2 => return Err("voxcast volume: truncated version 2 header (128 bytes)".into()),
-        _ => return Err(format!("voxcast volume version {version}: this viewer reads versions 1 and 2")),
-    };
-    let voxel_type = match u32_at(8) {
-        0 => VoxelType::U8,
-        1 => VoxelType::U16,
-        2 => VoxelType::F32,
-        t => return Err(format!("voxcast volume: unknown voxel type {t}")),
-    };
-    let dims = [u32_at(12), u32_at(16), u32_at(20)].map(|d| d as usize);
-    let spacing = [f32_at(24), f32_at(28), f32_at(32)];
-    let offset = u32_at(44) as usize;
-    let len = u64::from(u32_at(48)) | (u64::from(u32_at(52)) << 32);
-    let end =
-        usize::try_from(len).ok().and_then(|l| offset.checked_add(l)).filter(|&e| offset >= header && e <= bytes.len());
-    let end = end.ok_or_else(|| {
-        format!("voxcast volume: {len} voxel bytes at offset {offset} overrun the {} bytes received", bytes.len())
-    })?;
-    let orientation = if version == 2 {
-        let v = |i: usize| f32_at(64 + 4 * i);
-        let col = |a: usize| [v(3 * a), v(3 * a + 1), v(3 * a + 2)];
-        voxcast_core::Orientation::new([col(0), col(1), col(2)], [v(9), v(10), v(11)])
-            .map_err(|e| format!("voxcast volume: orientation: {e}"))?
-    } else {
-        voxcast_core::Orientation::IDENTITY
-    };
-    Ok(volume_from_le_bytes(dims, spacing, voxel_type, &bytes[offset..end])?.with_orientation(orientation))
 }
 
 /// Parses dropped files with the server's parsers: the header (`.nhdr`, `.mhd`, vtk.js
@@ -298,14 +223,11 @@ impl Session {
         }
     }
 
-    /// The voxels as little-endian bytes (x fastest), to hand to other instances.
+    /// The voxels as little-endian bytes (x fastest), to hand to other instances
+    /// ([`voxcast_formats::vxcv::volume_from_voxel_bytes`] reads them back).
     #[must_use]
     pub fn voxel_bytes(&self) -> Vec<u8> {
-        match self.volume.data() {
-            VoxelData::U8(v) => v.clone(),
-            VoxelData::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            VoxelData::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-        }
+        voxcast_formats::vxcv::voxel_bytes(&self.volume, 0, self.volume.voxel_count())
     }
 
     /// Voxel counts in `bins` equal bins over the value range (the last bin includes the maximum).
@@ -423,7 +345,7 @@ impl Session {
 mod tests {
     use super::*;
     use voxcast_core::procedural::head_phantom;
-    use voxcast_core::{RenderSettings, render, system_clock};
+    use voxcast_core::{RenderSettings, VoxelData, render, system_clock};
 
     fn small() -> Session {
         Session::new(head_phantom([24, 24, 12]), "phantom", vec![])
@@ -710,10 +632,10 @@ mod tests {
             let volume = Volume::new(dims, [1.0, 2.0, 0.5], data).unwrap();
             let session = Session::new(volume.clone(), "v", vec![]);
             let ty = voxel_type_from_name(session.info().voxel_type).unwrap();
-            let back = volume_from_le_bytes(dims, [1.0, 2.0, 0.5], ty, &session.voxel_bytes()).unwrap();
+            let bytes = session.voxel_bytes();
+            let back = voxcast_formats::vxcv::volume_from_voxel_bytes(dims, [1.0, 2.0, 0.5], ty, &bytes).unwrap();
             assert_eq!(back, volume);
         }
-        assert!(volume_from_le_bytes(dims, [1.0; 3], VoxelType::U16, &[0; 23]).unwrap_err().contains("23 bytes"));
     }
 
     #[test]
@@ -746,50 +668,6 @@ mod tests {
         files.remove(2);
         let err = session_from_files(files).unwrap_err();
         assert!(err.contains("(0020,0032)") && err.contains("uneven"), "{err}");
-    }
-
-    /// The server's binary form, written by hand from `docs/api.md`.
-    fn vxcv(ty: u32, dims: [u32; 3], spacing: [f32; 3], voxels: &[u8]) -> Vec<u8> {
-        let mut out = b"VXCV".to_vec();
-        for v in [1, ty, dims[0], dims[1], dims[2]] {
-            out.extend(u32::to_le_bytes(v));
-        }
-        for v in spacing.into_iter().chain([0.0, 1.0]) {
-            out.extend(f32::to_le_bytes(v));
-        }
-        out.extend(64u32.to_le_bytes());
-        out.extend((voxels.len() as u64).to_le_bytes());
-        out.extend([0; 8]);
-        out.extend(voxels);
-        out
-    }
-
-    #[test]
-    fn the_servers_binary_volume_form_decodes() {
-        let voxels: Vec<u8> = [0u16, 1, 500, 65535].iter().flat_map(|v| v.to_le_bytes()).collect();
-        let v = volume_from_vxcv(&vxcv(1, [2, 2, 1], [0.5, 1.0, 2.0], &voxels)).unwrap();
-        assert_eq!((v.dims(), v.spacing().to_array(), v.value_range()), ([2, 2, 1], [0.5, 1.0, 2.0], (0.0, 65535.0)));
-        let good = vxcv(0, [2, 2, 2], [1.0; 3], &[7; 8]);
-        assert!(volume_from_vxcv(&good[..good.len() - 1]).unwrap_err().contains("overrun"));
-        assert!(volume_from_vxcv(&good[..40]).is_err());
-        assert!(volume_from_vxcv(&vxcv(9, [2, 2, 2], [1.0; 3], &[7; 8])).unwrap_err().contains("type 9"));
-        // Version 2 carries the orientation at byte 64 and the voxels at 128.
-        let mut v2 = good[..64].to_vec();
-        v2[4] = 2;
-        v2[44] = 128;
-        let (dir, origin) = ([0.0f32, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0], [5.0f32, -6.0, 7.5]);
-        for x in dir.iter().chain(&origin) {
-            v2.extend(x.to_le_bytes());
-        }
-        v2.resize(128, 0);
-        v2.extend([7; 8]);
-        let v = volume_from_vxcv(&v2).unwrap();
-        assert_eq!(v.orientation().code(), "SLP");
-        assert_eq!(v.orientation().origin().to_array(), origin);
-        v2[64] = 0; // a zero i axis: not an orientation
-        v2[64..68].copy_from_slice(&0f32.to_le_bytes());
-        v2[68..76].copy_from_slice(&[0; 8]);
-        assert!(volume_from_vxcv(&v2).unwrap_err().contains("orientation"), "{:?}", volume_from_vxcv(&v2));
     }
 
     #[test]

@@ -4,8 +4,9 @@
 
 use crate::common::{get, post, router};
 use axum::http::StatusCode;
+use voxcast_formats::vxcv;
 use voxcast_server::orientation::assume;
-use voxcast_server::volumes::{Source, VolumeEntry, decode_volume};
+use voxcast_server::volumes::{Source, VolumeEntry};
 
 /// An attached NRRD (uint8) of a small asymmetric block, stored with `space directions`.
 fn block_nrrd(dims: [usize; 3], directions: &str, value: impl Fn(usize, usize, usize) -> u8) -> Vec<u8> {
@@ -57,7 +58,7 @@ async fn the_listing_shows_the_orientation_and_the_data_carries_it() {
     let listed = get(&app, &format!("/api/volumes/{id}")).await.json();
     assert_eq!(listed["direction"], v["direction"]);
     let data = get(&app, &format!("/api/volumes/{id}/data")).await;
-    let decoded = decode_volume(&data.body).unwrap();
+    let decoded = vxcv::decode(&data.body).unwrap();
     assert_eq!(decoded.orientation().code(), "ALS");
     assert_eq!(decoded.orientation().origin().to_array(), [-5.0, -6.0, 7.0]);
 }

@@ -6,7 +6,8 @@ use crate::common::{config, get, post, send, small_phantom, state_with};
 use crate::upload::nrrd;
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
-use voxcast_server::volumes::{ENTRY_OVERHEAD_BYTES, decode_volume, encode_volume};
+use voxcast_formats::vxcv;
+use voxcast_server::volumes::ENTRY_OVERHEAD_BYTES;
 use voxcast_server::{Config, DeletePolicy, app};
 
 fn delete(uri: &str, token: Option<&str>) -> Request<Body> {
@@ -147,19 +148,16 @@ async fn downloads_stream_the_documented_bytes_under_a_limit() {
     .await
     .unwrap();
     assert_eq!(held.status(), StatusCode::OK);
-    assert_eq!(
-        held.headers()["content-length"],
-        (voxcast_server::volumes::HEADER_BYTES + 32 * 32 * 16).to_string().as_str()
-    );
+    assert_eq!(held.headers()["content-length"], (vxcv::HEADER_BYTES + 32 * 32 * 16).to_string().as_str());
     let r = get(&app, "/api/volumes/head-phantom/data").await;
     assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE);
     assert!(r.headers.contains_key("retry-after"));
     let body = axum::body::to_bytes(held.into_body(), usize::MAX).await.unwrap();
-    assert_eq!(body.as_ref(), encode_volume(&small_phantom().volume).as_slice());
+    assert_eq!(body.as_ref(), vxcv::encode(&small_phantom().volume).as_slice());
     // The place is free once the body ended.
     let r = get(&app, "/api/volumes/head-phantom/data").await;
     assert_eq!(r.status, StatusCode::OK);
-    assert_eq!(decode_volume(&r.body).unwrap(), small_phantom().volume);
+    assert_eq!(vxcv::decode(&r.body).unwrap(), small_phantom().volume);
 }
 
 #[tokio::test]
@@ -177,7 +175,7 @@ async fn a_large_u16_volume_streams_in_chunks_equal_to_the_one_shot_encoding() {
     );
     s.volumes.insert(entry).unwrap();
     let r = get(&app(s), "/api/volumes/big/data").await;
-    assert_eq!(r.body, encode_volume(&volume));
+    assert_eq!(r.body, vxcv::encode(&volume));
 }
 
 #[tokio::test]

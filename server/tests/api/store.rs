@@ -322,7 +322,7 @@ async fn replicas_sharing_a_store_serve_each_others_uploads_and_deletes() {
     assert_eq!(ra.header("etag"), rb.header("etag"));
     assert_eq!(ra.body, rb.body, "the same PNG from both replicas");
     let data = get(&b, "/api/volumes/shared/data").await;
-    assert_eq!(voxcast_server::volumes::decode_volume(&data.body).unwrap(), volume);
+    assert_eq!(voxcast_formats::vxcv::decode(&data.body).unwrap(), volume);
     // The same upload on B is the same volume.
     let r = post(&b, "/api/volumes?name=shared.nrrd", "application/octet-stream", bytes).await;
     assert_eq!((r.status, r.json()["id"].as_str()), (StatusCode::OK, Some("shared")));

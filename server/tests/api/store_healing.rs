@@ -309,7 +309,7 @@ fn reuploads_racing_deletes_never_answer_500() {
                 StatusCode::OK,
                 "round {round}: the acknowledged `{id}` is served by both replicas"
             );
-            assert_eq!(voxcast_server::volumes::decode_volume(&data.body).unwrap(), volume);
+            assert_eq!(voxcast_formats::vxcv::decode(&data.body).unwrap(), volume);
         }
     }
     println!("race test answers: {seen:?}");

@@ -229,7 +229,7 @@ fn write_v2(dir: &std::path::Path, entry: &VolumeEntry, id: &str) -> u128 {
         columns: [d.x_axis.to_array(), d.y_axis.to_array(), d.z_axis.to_array()],
         origin: v.orientation().origin().to_array(),
     };
-    let voxels = voxcast_server::volumes::voxel_bytes(v, 0, v.voxel_count());
+    let voxels = voxcast_formats::vxcv::voxel_bytes(v, 0, v.voxel_count());
     let key = store_v2::store_key(
         store_v2::content_hash(v.voxel_type(), v.dims(), v.spacing().to_array(), &voxels, &written),
         &written,

@@ -4,7 +4,7 @@
 use crate::common::{config, get, post, router, state_with};
 use axum::http::StatusCode;
 use voxcast_core::{Volume, VoxelData};
-use voxcast_server::volumes::decode_volume;
+use voxcast_formats::vxcv;
 
 /// An attached NRRD of `dims` uint16 big-endian voxels `i * 7 % 1000`, spacing 0.5 1 2.
 pub fn nrrd(dims: [usize; 3]) -> (Vec<u8>, Volume) {
@@ -43,7 +43,7 @@ async fn a_small_nrrd_uploads_renders_and_round_trips() {
     assert_eq!(j["value_range"], serde_json::json!([0.0, 999.0]));
     assert_eq!(volume_ids(&app).await, ["head-phantom", "tiny"]);
     let data = get(&app, "/api/volumes/tiny/data").await;
-    assert_eq!(decode_volume(&data.body).unwrap(), volume);
+    assert_eq!(vxcv::decode(&data.body).unwrap(), volume);
     let png = get(&app, "/api/render?volume=tiny&width=24&height=24&pipeline=levoy").await;
     assert_eq!(png.status, StatusCode::OK);
     let reference = voxcast_core::render(

@@ -3,7 +3,7 @@
 use crate::common::{get, router, send, small_phantom};
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
-use voxcast_server::volumes::{HEADER_BYTES, MEDIA_TYPE, decode_volume};
+use voxcast_formats::vxcv::{self, HEADER_BYTES, MEDIA_TYPE};
 
 #[tokio::test]
 async fn list_describes_each_volume() {
@@ -41,7 +41,7 @@ async fn data_is_the_documented_binary_form() {
     assert_eq!(u32_at(44) as usize, HEADER_BYTES);
     assert_eq!(u64::from_le_bytes(b[48..56].try_into().unwrap()), 32 * 32 * 16);
     assert_eq!(b.len(), HEADER_BYTES + 32 * 32 * 16);
-    assert_eq!(decode_volume(b).unwrap(), small_phantom().volume);
+    assert_eq!(vxcv::decode(b).unwrap(), small_phantom().volume);
 
     let tag = r.header("etag").to_owned();
     let again = send(
