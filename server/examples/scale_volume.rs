@@ -9,8 +9,8 @@
 
 use rayon::prelude::*;
 use voxcast_core::{Preset, Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::store::Store;
-use voxcast_server::volumes::{Source, VolumeEntry};
 
 /// `(centre, semi-axes, value)`; a point's value is that of the last ellipsoid holding it.
 const PARTS: [([f32; 3], [f32; 3], f32); 6] = [

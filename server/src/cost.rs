@@ -9,9 +9,9 @@
 //! that ran ([`crate::calibration`]); until a method has run, the server's
 //! `--render-ns-per-sample`, chosen faster than the renderer measures, stands in.
 
+use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::params::RenderParams;
-use crate::volumes::VolumeEntry;
 use voxcast_core::quality::{MODEL, occupancy};
 use voxcast_core::{Pipeline, Prepared};
 

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use voxcast_formats::{FormatError, Limits, Loaded, MAX_ZIP_ENTRIES, parse_dicom_series_with, unzip_files};
 
-use crate::volumes::{Source, VolumeEntry};
+use crate::entry::{Source, VolumeEntry};
 
 /// Deepest folder level read below a `--volume DIR`.
 pub const MAX_DEPTH: usize = 8;

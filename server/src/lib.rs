@@ -14,7 +14,7 @@
 //! ```
 //!
 //! Module map: [`params`] (request parsing and validation), [`error`] (one JSON error type),
-//! [`volumes`] (registry and binary volume format), [`load`] (files and uploads through
+//! [`entry`] (a loaded volume and its listing), [`volumes`] (the registry and the download stream), [`load`] (files and uploads through
 //! `voxcast-formats`), [`cache`] (Levoy's RGBO volumes), [`limit`] (admission control),
 //! [`metrics`], [`render`] (one render to PNG), [`route`] (a load balancer's routing hint), [`cli`]
 //! (the `voxcast` command), [`serve`] (the socket: timeouts, the connection cap, lingering after
@@ -35,6 +35,7 @@ pub mod calibration;
 pub mod cli;
 pub mod cost;
 pub mod dicom;
+pub mod entry;
 pub mod error;
 pub mod fair;
 pub mod features;
@@ -61,10 +62,11 @@ pub mod work;
 pub use api::app;
 pub use error::AppError;
 
+use entry::{Source, VolumeEntry};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use volumes::{Registry, Source, VolumeEntry};
+use volumes::Registry;
 use voxcast_core::{Preset, procedural};
 
 /// The OpenAPI 3.1 description of the service, served at `/api/openapi.json`.

@@ -13,9 +13,9 @@
 
 use crate::AppState;
 use crate::body::{Pace, read_body};
+use crate::entry::{Source, VolumeEntry};
 use crate::error::AppError;
 use crate::volumes::{Inserted, check_renderable};
-use crate::volumes::{Source, VolumeEntry};
 use axum::body::Body;
 use axum::extract::{Query, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};

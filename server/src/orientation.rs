@@ -1,48 +1,14 @@
-//! Patient space in the API: what the volume listing says about a volume's orientation, and the
-//! anatomical labels of a rendered view's edges (`X-Orientation-Labels`).
+//! Patient space in the API: the anatomical labels of a rendered view's edges
+//! (`X-Orientation-Labels`) and the orientations given on the command line (`--orientation`).
+//! What the volume listing says about an orientation is [`crate::entry::OrientationInfo`].
 //!
 //! The whole project renders in LPS patient space (mm): `+x` the patient's left, `+y` posterior,
 //! `+z` superior (see `voxcast_core::Orientation`). The camera orbits there, so which patient
 //! direction an image edge shows depends on the camera alone.
 
+use crate::entry::VolumeEntry;
 use crate::params::RenderParams;
-use crate::volumes::VolumeEntry;
-use serde::Serialize;
-use voxcast_core::{Orientation, Volume, screen_labels};
-
-/// The orientation fields of `GET /api/volumes`.
-#[derive(Debug, Serialize)]
-pub struct OrientationInfo {
-    /// Always `LPS`: the frame `direction`, `origin` and `centre` are in.
-    pub patient_space: &'static str,
-    /// Unit direction of voxel axes `i`, `j`, `k` (one vector each), as the file gives it.
-    pub direction: [[f32; 3]; 3],
-    /// Position (mm) of the centre of voxel `(0, 0, 0)`.
-    pub origin: [f32; 3],
-    /// The patient directions the voxel axes point to most, e.g. `RAS` (the voxel axes of a
-    /// file without orientation are taken as `LPS`).
-    pub axes: String,
-    /// Position (mm) of the volume's centre, about which the camera orbits.
-    pub centre: [f32; 3],
-    /// Whether the axes are not along patient axes (rays are turned, the voxels never resampled).
-    pub oblique: bool,
-}
-
-impl OrientationInfo {
-    #[must_use]
-    pub fn of(volume: &Volume) -> Self {
-        let o = volume.orientation();
-        let d = o.direction();
-        Self {
-            patient_space: "LPS",
-            direction: [d.x_axis.to_array(), d.y_axis.to_array(), d.z_axis.to_array()],
-            origin: o.origin().to_array(),
-            axes: o.code(),
-            centre: volume.patient_centre().to_array(),
-            oblique: !o.is_axis_aligned(),
-        }
-    }
-}
+use voxcast_core::{Orientation, screen_labels};
 
 /// `left=R right=L top=S bottom=I`: the patient directions at the image's edges for the render
 /// `params` describe (empty when the camera is invalid, which validation has refused before).

@@ -491,7 +491,7 @@ impl RenderParams {
     }
 
     /// [`RenderParams::resolve_transfer`] for a registered volume, with its default preset.
-    pub fn resolve_transfer_for(&mut self, entry: &crate::volumes::VolumeEntry) -> Result<(), AppError> {
+    pub fn resolve_transfer_for(&mut self, entry: &crate::entry::VolumeEntry) -> Result<(), AppError> {
         if let (None, Some(p)) = (&self.transfer, self.preset) {
             // The volume's own error: it lists the presets that apply to it.
             entry.preset_tf(p)?;

@@ -2,10 +2,10 @@
 //! The server calls this on a blocking thread; the `render` command calls it directly.
 
 use crate::cache::RgboCache;
+use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
 use crate::params::RenderParams;
-use crate::volumes::VolumeEntry;
 use voxcast_core::{Frame, Image, Interrupt, Pipeline, Prepared, RenderError, system_clock};
 
 /// A rendered frame as PNG.

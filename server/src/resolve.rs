@@ -2,8 +2,8 @@
 //! thread, since it may be gigabytes), so any replica serves any stored volume.
 
 use crate::AppState;
+use crate::entry::VolumeEntry;
 use crate::error::AppError;
-use crate::volumes::VolumeEntry;
 use std::sync::Arc;
 
 /// The volume `id` (or the default one for `None`); a 404 naming the known ids otherwise.

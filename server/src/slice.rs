@@ -1,9 +1,9 @@
 //! `GET /api/slice`: one slice of a volume through a window/level, as an 8-bit grey PNG, by the
 //! core's [`render_slice`] (the browser viewer calls the same function, so the bytes agree).
 
+use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
-use crate::volumes::VolumeEntry;
 use voxcast_core::slice::{SliceAxis, anatomical_plane, render_slice, slice_count};
 use voxcast_core::window::{Window, WindowPreset};
 

@@ -30,7 +30,7 @@
 //! nothing any live writer is using. No grace period, no clock.
 //!
 //! # Binary volume format, version 3 (the store's form)
-//! The download form's 128-byte header (see [`crate::volumes`], version 2 there) with
+//! The download form's 128-byte header (`voxcast_formats::vxcv`, version 2 there) with
 //! `version = 3` and its first reserved words used, then a metadata document, then the voxels:
 //!
 //! | offset | type | field |
@@ -64,9 +64,9 @@
 //! that is not writable opens read-only: it serves what it holds, and uploads and deletes get
 //! [`StoreError::ReadOnly`] (507). [`crate::store_faults`] simulates both for the tests.
 
+use crate::entry::{Source, VolumeEntry};
 use crate::hash::{Geometry, Hasher128, hex};
 use crate::store_faults::Faults;
-use crate::volumes::{Source, VolumeEntry};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
 use std::fs::{self, File, OpenOptions};

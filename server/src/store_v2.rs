@@ -14,11 +14,11 @@
 //! removed. Each step is idempotent, so a migration killed half way finishes at the next open.
 //! An object that fails its old checks is moved to `corrupt/` (it would never have loaded).
 
+use crate::entry::VolumeEntry;
 use crate::store::{
     self, Healed, Metadata, StoreError, StoredOrientation, io_err, modality_from_name, read_chunks, source_from,
     sync_dir, u32_at,
 };
-use crate::volumes::VolumeEntry;
 use std::fs::{self, File};
 use std::io::{self, Read};
 use voxcast_core::presets::NamedPreset;

@@ -216,9 +216,9 @@ async fn page(app: &axum::Router, query: &str) -> (Vec<String>, Option<String>) 
 async fn the_listing_pages_in_a_stable_order_without_gaps_or_duplicates_while_volumes_are_added() {
     let (s, app) = router();
     let add = |name: String, seed: u8| {
-        let e = voxcast_server::volumes::VolumeEntry::new(
+        let e = voxcast_server::entry::VolumeEntry::new(
             name,
-            voxcast_server::volumes::Source::Upload,
+            voxcast_server::entry::Source::Upload,
             "NRRD".into(),
             voxcast_core::Volume::new([2, 2, 2], [1.0; 3], voxcast_core::VoxelData::U8(vec![seed; 8])).unwrap(),
             vec![],

@@ -6,7 +6,7 @@ use axum::http::{HeaderMap, Request, StatusCode};
 use std::sync::OnceLock;
 use tower::ServiceExt;
 use voxcast_core::procedural;
-use voxcast_server::volumes::{Source, VolumeEntry};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::{AppState, Config, app};
 
 /// The response of one request.

@@ -5,8 +5,8 @@
 use crate::common::{get, post, router};
 use axum::http::StatusCode;
 use voxcast_formats::vxcv;
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::orientation::assume;
-use voxcast_server::volumes::{Source, VolumeEntry};
 
 /// An attached NRRD (uint8) of a small asymmetric block, stored with `space directions`.
 fn block_nrrd(dims: [usize; 3], directions: &str, value: impl Fn(usize, usize, usize) -> u8) -> Vec<u8> {

@@ -166,9 +166,9 @@ async fn a_large_u16_volume_streams_in_chunks_equal_to_the_one_shot_encoding() {
     let values: Vec<u16> = (0..300_000u32).map(|i| (i * 7) as u16).collect();
     let volume =
         voxcast_core::Volume::new([100, 100, 30], [1.0, 1.0, 1.0], voxcast_core::VoxelData::U16(values)).unwrap();
-    let entry = voxcast_server::volumes::VolumeEntry::new(
+    let entry = voxcast_server::entry::VolumeEntry::new(
         "big".into(),
-        voxcast_server::volumes::Source::File,
+        voxcast_server::entry::Source::File,
         "raw".into(),
         volume.clone(),
         vec![],

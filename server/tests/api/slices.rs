@@ -6,7 +6,7 @@ use voxcast_core::slice::{SliceAxis, render_slice};
 use voxcast_core::window::Window;
 use voxcast_core::{Modality, Volume, VoxelData};
 use voxcast_server::app;
-use voxcast_server::volumes::{Source, VolumeEntry};
+use voxcast_server::entry::{Source, VolumeEntry};
 
 /// A 24 x 20 x 16 CT in HU: air (-1000) around a ball of soft tissue (40) with a bone core
 /// (1000), plus a +-10 HU ripple so it is not a label map.

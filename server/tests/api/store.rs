@@ -8,8 +8,8 @@ use axum::http::{Request, StatusCode};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Barrier};
 use voxcast_core::{Orientation, Preset, Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::store::{Store, StoreError};
-use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, app};
 
 /// A fresh store folder under the system temp dir, removed when dropped.

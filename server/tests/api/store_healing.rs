@@ -10,9 +10,9 @@ use axum::http::{Request, StatusCode};
 use std::io::BufRead;
 use std::path::Path;
 use voxcast_core::{Orientation, Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::store::Store;
 use voxcast_server::store_faults::Faults;
-use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, app};
 
 /// Names of `dir/sub`, sorted.

@@ -8,9 +8,9 @@ use crate::store::TempDir;
 use glam::{Mat3, Quat, Vec3};
 use std::collections::HashSet;
 use voxcast_core::{Modality, Orientation, Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::hash::hex;
 use voxcast_server::store::{Store, StoredOrientation};
-use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, app, store_v2};
 
 /// xorshift64*: deterministic, no crate.
