@@ -4,7 +4,6 @@ use crate::body::{Pace, read_body};
 use crate::error::AppError;
 use crate::fair::{CancelOnDrop, CancelReason};
 use crate::metrics::Gauges;
-use crate::params::{Fields, RenderParams};
 use crate::render::{Rendered, etag, render_png};
 use crate::volumes::VolumeStream;
 use crate::{AppState, OPENAPI_JSON, page};
@@ -22,6 +21,7 @@ use std::time::Instant;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Interrupt, RenderStats};
 use voxcast_formats::vxcv::MEDIA_TYPE;
+use voxcast_request::{Fields, RenderRequest};
 
 /// The whole service: `/api/...`, `/healthz`, `/metrics`, and `/` (the web viewer's files from
 /// [`crate::Config::web_dir`], or a placeholder page listing the volumes when that folder is
@@ -383,12 +383,12 @@ async fn render_post(State(s): State<AppState>, headers: HeaderMap, body: Body) 
 /// Validates, answers 304 when the client has this render, else renders under the limiter and
 /// the deadline.
 async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Response, AppError> {
-    let limits = crate::params::Limits { max_pixels: s.config.max_pixels };
-    let mut params = RenderParams::parse(fields, &limits)?;
+    let limits = voxcast_request::Limits { max_pixels: s.config.max_pixels };
+    let mut params = RenderRequest::parse(fields, &limits)?;
     // POST's volume is in the body: checked against the balancer's routing hint here.
     crate::route::check(headers, params.volume.as_deref())?;
     let entry = crate::resolve::resolve(&s, params.volume.as_deref()).await?;
-    params.resolve_transfer_for(&entry)?;
+    entry.resolve_transfer(&mut params)?;
     let mut features_cached = false;
     if params.auto_budget_db.is_some() {
         // quality=auto reads the whole volume: off the async threads.
@@ -573,7 +573,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
 
 /// Output bytes a render allocates: the RGBA image, its PNG (at most about the image), and with
 /// refinement passes the f32 accumulator and the pass being added.
-fn render_bytes(params: &RenderParams) -> usize {
+fn render_bytes(params: &RenderRequest) -> usize {
     let pixels = params.settings.width as usize * params.settings.height as usize;
     let passes = if params.passes > 1 { 4 * 4 + 4 } else { 0 };
     pixels.saturating_mul(4 + 4 + passes)

@@ -1,6 +1,5 @@
 //! The `voxcast` command line: `serve` (the default) and `render`.
 
-use crate::params::{Fields, Limits, RenderParams};
 use crate::render::{etag, render_png};
 use crate::{AppState, Config, head_phantom_entry, load};
 use anyhow::{Context, bail};
@@ -9,6 +8,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 use voxcast_core::quality::SceneFeatures;
+use voxcast_request::{Fields, Limits, RenderRequest};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -329,11 +329,9 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         fields.set_text(k, v);
     }
     let limits = Limits { max_pixels: u64::MAX };
-    let mut params = RenderParams::parse(fields, &limits).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
-    params.resolve_transfer_for(&entry).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
-    params
-        .resolve_quality(|tf| SceneFeatures::measure(&entry.volume, tf))
-        .map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
+    let mut params = RenderRequest::parse(fields, &limits).map_err(|e| anyhow::anyhow!("{e}"))?;
+    entry.resolve_transfer(&mut params).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
+    params.resolve_quality(|tf| SceneFeatures::measure(&entry.volume, tf)).map_err(|e| anyhow::anyhow!("{e}"))?;
     let out = render_png(&entry, &params, None, None).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     std::fs::write(&args.out, &out.png).with_context(|| format!("cannot write {}", args.out.display()))?;
     let s = &out.frame.stats;

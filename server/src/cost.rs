@@ -11,9 +11,9 @@
 
 use crate::entry::VolumeEntry;
 use crate::error::AppError;
-use crate::params::RenderParams;
 use voxcast_core::quality::{MODEL, occupancy};
 use voxcast_core::{Pipeline, Prepared};
+use voxcast_request::RenderRequest;
 
 /// Pixels per image axis whose rays are measured.
 const GRID: u32 = 32;
@@ -34,7 +34,7 @@ pub struct Prediction {
 /// method needs them (kept for the render): call it from a blocking thread.
 pub fn predict(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     ns_per_sample: f64,
     threads: usize,
 ) -> Result<Prediction, AppError> {
@@ -78,7 +78,7 @@ const PROBE: u32 = 32;
 /// frame builds an RGBO volume of the whole volume, which a probe should not pay); the volume's
 /// one-off preparations (macrocells, B-spline coefficients) happen before the probe's clock
 /// starts. Call it from a blocking thread.
-pub fn calibrate(entry: &VolumeEntry, params: &RenderParams, calibration: &crate::calibration::Calibration) {
+pub fn calibrate(entry: &VolumeEntry, params: &RenderRequest, calibration: &crate::calibration::Calibration) {
     if params.settings.pipeline != Pipeline::Fused {
         return;
     }

@@ -10,6 +10,7 @@ use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::slice::{SliceAxis, anatomical_plane};
 use voxcast_core::{Modality, Volume};
+use voxcast_request::RenderRequest;
 
 /// Where a volume came from.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
@@ -149,6 +150,17 @@ impl VolumeEntry {
                 ..AppError::invalid("preset", format!("volume `{}`: {e}", self.id), offered.join(", "))
             }
         })
+    }
+
+    /// Resolves `request`'s transfer function for this volume: the named preset (a 400 naming
+    /// `preset` and this volume's presets when it does not apply), else the body's, else the
+    /// volume's default preset ([`RenderRequest::resolve_transfer`]).
+    pub fn resolve_transfer(&self, request: &mut RenderRequest) -> Result<(), AppError> {
+        if let (None, Some(p)) = (request.transfer_function(), request.preset) {
+            // The volume's own error: it lists the presets that apply to it.
+            self.preset_tf(p)?;
+        }
+        Ok(request.resolve_transfer(self.default_preset, &self.histogram, self.defaults.hounsfield)?)
     }
 
     #[must_use]

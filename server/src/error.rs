@@ -148,6 +148,20 @@ impl std::fmt::Display for AppError {
 
 impl std::error::Error for AppError {}
 
+/// A refused request: a 400 with its code, field, message and what is allowed.
+impl From<voxcast_request::RequestError> for AppError {
+    fn from(e: voxcast_request::RequestError) -> Self {
+        Self {
+            status: StatusCode::BAD_REQUEST,
+            code: e.code,
+            field: e.field,
+            message: e.message,
+            allowed: e.allowed,
+            retry_after: None,
+        }
+    }
+}
+
 impl IntoResponse for AppError {
     fn into_response(self) -> Response {
         let body = Body {

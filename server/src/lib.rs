@@ -13,7 +13,8 @@
 //! # Ok(()) }
 //! ```
 //!
-//! Module map: [`params`] (request parsing and validation), [`error`] (one JSON error type),
+//! Module map: [`error`] (one JSON error type; render requests are parsed and validated by
+//! `voxcast-request`, shared with the viewer),
 //! [`entry`] (a loaded volume and its listing), [`volumes`] (the registry and the download stream), [`load`] (files and uploads through
 //! `voxcast-formats`), [`cache`] (Levoy's RGBO volumes), [`limit`] (admission control),
 //! [`metrics`], [`render`] (one render to PNG), [`route`] (a load balancer's routing hint), [`cli`]
@@ -41,13 +42,11 @@ pub mod fair;
 pub mod features;
 pub mod hash;
 pub mod isolation;
-pub mod json;
 pub mod limit;
 pub mod load;
 pub mod metrics;
 pub mod orientation;
 mod page;
-pub mod params;
 pub mod render;
 pub mod resolve;
 pub mod route;

@@ -7,13 +7,13 @@
 //! direction an image edge shows depends on the camera alone.
 
 use crate::entry::VolumeEntry;
-use crate::params::RenderParams;
 use voxcast_core::{Orientation, screen_labels};
+use voxcast_request::RenderRequest;
 
 /// `left=R right=L top=S bottom=I`: the patient directions at the image's edges for the render
 /// `params` describe (empty when the camera is invalid, which validation has refused before).
 #[must_use]
-pub fn orientation_labels(params: &RenderParams) -> String {
+pub fn orientation_labels(params: &RenderRequest) -> String {
     let s = &params.settings;
     let Ok(view) = params.camera.view(1.0, s.width, s.height) else { return String::new() };
     let [left, right, top, bottom] = screen_labels(view.right, view.up);

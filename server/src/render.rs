@@ -5,8 +5,8 @@ use crate::cache::RgboCache;
 use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
-use crate::params::RenderParams;
 use voxcast_core::{Frame, Image, Interrupt, Pipeline, Prepared, RenderError, system_clock};
+use voxcast_request::RenderRequest;
 
 /// A rendered frame as PNG.
 #[derive(Debug)]
@@ -18,7 +18,7 @@ pub struct Rendered {
 /// The ETag of a render: the renderer's version, the volume's content hash and the canonical
 /// parameters. Quoted, as HTTP wants it.
 #[must_use]
-pub fn etag(entry: &VolumeEntry, params: &RenderParams) -> String {
+pub fn etag(entry: &VolumeEntry, params: &RenderRequest) -> String {
     let mut h = Hasher128::default();
     h.write(concat!("voxcast-render/", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
     h.write(&entry.hash.to_le_bytes());
@@ -34,7 +34,7 @@ pub fn etag(entry: &VolumeEntry, params: &RenderParams) -> String {
 /// (`voxcast_core::passes`), each asking `interrupt` as a frame does.
 pub fn render_frame(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     cache: Option<&RgboCache>,
     interrupt: Option<Interrupt<'_>>,
 ) -> Result<Frame, AppError> {
@@ -55,7 +55,7 @@ impl From<RenderError> for AppError {
 
 fn render_pass(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     settings: &voxcast_core::RenderSettings,
     cache: Option<&RgboCache>,
     interrupt: Option<Interrupt<'_>>,
@@ -94,7 +94,7 @@ fn render_pass(
 /// [`render_frame`] and PNG encoding.
 pub fn render_png(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     cache: Option<&RgboCache>,
     interrupt: Option<Interrupt<'_>>,
 ) -> Result<Rendered, AppError> {
@@ -116,19 +116,9 @@ pub fn encode_png(image: &Image) -> Result<Vec<u8>, AppError> {
 
 /// The core's validation errors as 400s with this API's field names.
 pub fn render_error(e: RenderError) -> AppError {
-    match &e {
-        RenderError::OutOfRange { field, min, max, value } => {
-            let name = match *field {
-                "skip_threshold" => "threshold",
-                other => other,
-            };
-            AppError::out_of_range(name, value, min, max)
-        }
-        RenderError::Transfer(t) => AppError::invalid("transfer_function", t.to_string(), "see /api/openapi.json"),
-        RenderError::Camera(c) => AppError::invalid("camera", c.to_string(), "see /api/openapi.json"),
-        RenderError::Lighting(l) => AppError::invalid("lighting", l.to_string(), "see /api/openapi.json"),
-        RenderError::Crop(c) => AppError::invalid("crop", c.to_string(), "see /api/openapi.json"),
-        RenderError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
-        _ => AppError::internal(e),
+    match voxcast_request::RequestError::from_render(&e) {
+        Some(r) => r.into(),
+        None if e == RenderError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
+        None => AppError::internal(e),
     }
 }

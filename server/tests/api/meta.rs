@@ -89,7 +89,7 @@ async fn openapi_documents_every_route_and_parameter() {
         .iter()
         .map(|p| p["name"].as_str().unwrap())
         .collect();
-    for name in voxcast_server::params::PARAMETERS {
+    for name in voxcast_request::PARAMETERS {
         assert!(get_params.contains(&name), "GET /api/render does not document `{name}`");
     }
     // Every reconstruction the core has is a documented choice, and the documented default is the

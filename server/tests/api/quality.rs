@@ -52,13 +52,13 @@ async fn the_default_budget_is_documented_and_etags_follow_the_resolved_settings
     let implicit = get(&app, "/api/render?width=32&height=32&quality=auto").await;
     let explicit = get(
         &app,
-        &format!("/api/render?width=32&height=32&quality=auto&budget_db={}", voxcast_server::params::DEFAULT_BUDGET_DB),
+        &format!("/api/render?width=32&height=32&quality=auto&budget_db={}", voxcast_request::DEFAULT_BUDGET_DB),
     )
     .await;
     assert_eq!(implicit.status, StatusCode::OK);
     assert_eq!(implicit.header("etag"), explicit.header("etag"));
     // The same image by hand has the same tag: the tag is of what renders, not of how it was asked.
-    let c = core_choice(voxcast_server::params::DEFAULT_BUDGET_DB);
+    let c = core_choice(voxcast_request::DEFAULT_BUDGET_DB);
     let manual = get(
         &app,
         &format!(

@@ -1,5 +1,5 @@
 //! JSON bodies parsed strictly: a key given twice in one object, at any depth, is an error
-//! naming its path, like a query parameter given twice ([`crate::params::Fields::from_query`]).
+//! naming its path, like a query parameter given twice ([`crate::Fields::from_query`]).
 //! `serde_json::Value` alone keeps the last of duplicate keys silently.
 
 use serde::Deserialize;

@@ -1,0 +1,31 @@
+//! What voxcast's HTTP service and its browser viewer share about a render: one request type with
+//! one set of names (the server's API, `docs/api.md`), parsed from a query string or a JSON body
+//! and validated with errors naming the field ([`RenderRequest`], [`Fields`], [`RequestError`]).
+//!
+//! Pure like the core it sits on: no I/O, no clock, no threads of its own. Below
+//! `voxcast-server` and `voxcast-web`, above `voxcast-core`.
+//!
+//! ```
+//! use voxcast_request::{Fields, Limits, RenderRequest};
+//! let pairs = [("width", "64"), ("pipeline", "levoy"), ("threshold", "0.02")];
+//! let fields = Fields::from_query(pairs.map(|(k, v)| (k.to_owned(), v.to_owned())))?;
+//! let request = RenderRequest::parse(fields, &Limits::default())?;
+//! assert_eq!((request.settings.width, request.settings.skip_threshold), (64, 0.02));
+//! let body = Fields::from_json(br#"{"rgbo": "f16"}"#)?;
+//! let e = RenderRequest::parse(body, &Limits::default()).unwrap_err();
+//! assert_eq!(e.field.as_deref(), Some("rgbo"));
+//! # Ok::<(), voxcast_request::RequestError>(())
+//! ```
+#![forbid(unsafe_code)]
+
+mod error;
+mod fields;
+pub mod json;
+mod names;
+mod request;
+mod transfer;
+
+pub use error::RequestError;
+pub use fields::Fields;
+pub use names::{DEFAULT_BUDGET_DB, PARAMETERS, RANGES};
+pub use request::{Limits, RenderRequest, TransferSource, parse_preset};
