@@ -1,6 +1,8 @@
 //! What voxcast's HTTP service and its browser viewer share about a render: one request type with
 //! one set of names (the server's API, `docs/api.md`), parsed from a query string or a JSON body
-//! and validated with errors naming the field ([`RenderRequest`], [`Fields`], [`RequestError`]).
+//! and validated with errors naming the field ([`RenderRequest`], [`Fields`], [`RequestError`]),
+//! and the cache of Levoy's RGBO volumes both keep across frames ([`RgboCache`], with a policy
+//! each).
 //!
 //! Pure like the core it sits on: no I/O, no clock, no threads of its own. Below
 //! `voxcast-server` and `voxcast-web`, above `voxcast-core`.
@@ -23,9 +25,11 @@ mod fields;
 pub mod json;
 mod names;
 mod request;
+pub mod rgbo_cache;
 mod transfer;
 
 pub use error::RequestError;
 pub use fields::Fields;
 pub use names::{DEFAULT_BUDGET_DB, PARAMETERS, RANGES};
 pub use request::{Limits, RenderRequest, TransferSource, parse_preset};
+pub use rgbo_cache::{CacheStats, RgboCache, RgboPolicy};

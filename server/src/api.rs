@@ -412,7 +412,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         s.volumes.admit_bspline(&entry)?;
     }
     if params.settings.pipeline == voxcast_core::Pipeline::Levoy {
-        s.cache.admit(entry.volume.voxel_count(), params.settings.rgbo_precision)?;
+        crate::cache::admit(&s.cache, entry.volume.voxel_count(), params.settings.rgbo_precision)?;
     }
     let tag = etag(&entry, &params);
     if if_none_match(headers, &tag) {

@@ -193,7 +193,7 @@ impl Default for Config {
 pub struct Shared {
     pub config: Config,
     pub volumes: Registry,
-    pub cache: cache::RgboCache,
+    pub cache: voxcast_request::RgboCache,
     /// `quality=auto`'s scene features per (volume, transfer function).
     pub features: features::FeatureCache,
     pub metrics: metrics::Metrics,
@@ -238,7 +238,7 @@ impl AppState {
     pub fn with_store(config: Config, store: Option<store::Store>) -> Self {
         Self(Arc::new(Shared {
             volumes: Registry::with_store(config.max_volume_bytes, store),
-            cache: cache::RgboCache::new(config.rgbo_cache_bytes),
+            cache: cache::service_cache(config.rgbo_cache_bytes),
             features: features::FeatureCache::default(),
             metrics: metrics::Metrics::default(),
             limiter: limit::Limiter::new(

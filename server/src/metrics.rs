@@ -1,10 +1,10 @@
 //! Counters for `GET /metrics`, in the Prometheus text exposition format (version 0.0.4).
 
-use crate::cache::CacheStats;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::sync::{Mutex, PoisonError};
 use voxcast_core::{Pipeline, RenderStats};
+use voxcast_request::CacheStats;
 
 /// Upper bounds (seconds) of the render-time histogram buckets.
 pub const BUCKETS: [f64; 14] = [0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0];

@@ -1,12 +1,12 @@
 //! One render, synchronously: validated parameters in, PNG bytes and the core's counters out.
 //! The server calls this on a blocking thread; the `render` command calls it directly.
 
-use crate::cache::RgboCache;
 use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
 use voxcast_core::{Frame, Image, Interrupt, Pipeline, Prepared, RenderError, system_clock};
 use voxcast_request::RenderRequest;
+use voxcast_request::RgboCache;
 
 /// A rendered frame as PNG.
 #[derive(Debug)]

@@ -22,5 +22,4 @@ pub mod bench;
 pub mod bindings;
 pub mod inspect;
 pub mod params;
-pub mod rgbo_cache;
 pub mod session;

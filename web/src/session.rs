@@ -8,7 +8,6 @@
 //! one RGBO volume across orbit steps ([`RgboCache`]).
 
 use crate::params::{ParamError, ViewParams};
-use crate::rgbo_cache::RgboCache;
 use serde::Serialize;
 use std::sync::OnceLock;
 use voxcast_core::histogram::Histogram;
@@ -17,6 +16,7 @@ use voxcast_core::quality::{self, SceneFeatures};
 use voxcast_core::{
     Clock, Gate, Interrupt, Modality, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelType,
 };
+use voxcast_request::{RgboCache, RgboPolicy};
 
 /// The error of a band its gate stopped ([`Session::render_rows_gated`]).
 pub const CANCELLED: &str = "the render was cancelled";
@@ -181,7 +181,7 @@ impl Session {
             volume,
             name: name.into(),
             notes,
-            rgbo: RgboCache::default(),
+            rgbo: RgboCache::new(RgboPolicy::WORKER),
             features: None,
             classified: voxcast_core::KeptClassification::default(),
             stated_modality: None,
@@ -324,12 +324,13 @@ impl Session {
         }
         // The other modes resample the scalar field: no RGBO volume.
         let frame = if settings.pipeline == Pipeline::Levoy && settings.mode == voxcast_core::RenderMode::Composite {
-            let (rgbo, built) = self.rgbo.get_or_build(&prepared.rgbo_key(), || prepared.build_rgbo(clock));
-            let mut frame = prepared.render_rows(y0, y1, Some(rgbo), clock).map_err(err)?;
-            if let Some(b) = built {
+            // One volume a session: its identity in the cache is 0.
+            let (rgbo, built) = self.rgbo.get_or_build(0, &prepared.rgbo_key(), || prepared.build_rgbo(clock));
+            let mut frame = prepared.render_rows(y0, y1, Some(&rgbo), clock).map_err(err)?;
+            if built {
                 let s = &mut frame.stats;
                 (s.rgbo_built, s.rgbo_build_seconds, s.voxels_classified, s.voxels_shaded) =
-                    (true, b.seconds, b.voxels_classified, b.voxels_shaded);
+                    (true, rgbo.build_seconds, rgbo.voxels_classified, rgbo.voxels_shaded);
             }
             frame
         } else {
