@@ -47,6 +47,16 @@ impl Fields {
         Ok(Self(obj.into_iter().map(|(k, v)| (k, Raw::Json(v))).collect()))
     }
 
+    /// The fields of the JSON object `name` holds (a body nested in another, as the viewer sends
+    /// its request), taken out of these fields.
+    pub fn take_object(&mut self, name: &str) -> Result<Option<Self>, RequestError> {
+        match self.take(name) {
+            None => Ok(None),
+            Some(Raw::Json(v @ Value::Object(_))) => Self::from_value(v).map(Some),
+            Some(_) => Err(RequestError::invalid(name, format!("{name} must be a JSON object"), "a JSON object")),
+        }
+    }
+
     /// Sets `name` to query text, replacing any earlier value.
     pub fn set_text(&mut self, name: &str, value: &str) {
         self.0.insert(name.to_owned(), Raw::Text(value.to_owned()));
@@ -151,6 +161,17 @@ impl Fields {
             let list: Vec<&str> = names.iter().map(|(n, _)| *n).collect();
             RequestError::invalid(name, format!("{name} = `{s}` is not one of {}", list.join(", ")), list.join(", "))
         })
+    }
+
+    /// Whether `name` is given as none: JSON `null`, or the text `null` or `off`.
+    pub(crate) fn is_null(&self, name: &str) -> bool {
+        match self.0.get(name) {
+            Some(Raw::Json(Value::Null)) => true,
+            Some(Raw::Text(s) | Raw::Json(Value::String(s))) => {
+                s.trim().eq_ignore_ascii_case("null") || s.trim().eq_ignore_ascii_case("off")
+            }
+            _ => false,
+        }
     }
 
     /// Whether `name` is (still) given.

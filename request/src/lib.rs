@@ -1,8 +1,9 @@
 //! What voxcast's HTTP service and its browser viewer share about a render: one request type with
 //! one set of names (the server's API, `docs/api.md`), parsed from a query string or a JSON body
-//! and validated with errors naming the field ([`RenderRequest`], [`Fields`], [`RequestError`]),
-//! and the cache of Levoy's RGBO volumes both keep across frames ([`RgboCache`], with a policy
-//! each).
+//! and validated with errors naming the field ([`RenderRequest`], [`Fields`], [`RequestError`]);
+//! one set-up of a frame from it ([`render_frame`]: the server's whole frames and passes, the
+//! viewer's bands, with the viewer's [`FrameOptions`]); and the cache of Levoy's RGBO volumes
+//! both keep across frames ([`RgboCache`], with a policy each).
 //!
 //! Pure like the core it sits on: no I/O, no clock, no threads of its own. Below
 //! `voxcast-server` and `voxcast-web`, above `voxcast-core`.
@@ -22,6 +23,7 @@
 
 mod error;
 mod fields;
+pub mod frame;
 pub mod json;
 mod names;
 mod request;
@@ -30,6 +32,7 @@ mod transfer;
 
 pub use error::RequestError;
 pub use fields::Fields;
+pub use frame::{FrameError, FrameOptions, Scene, render_frame};
 pub use names::{DEFAULT_BUDGET_DB, PARAMETERS, RANGES};
 pub use request::{Limits, RenderRequest, TransferSource, parse_preset};
 pub use rgbo_cache::{CacheStats, RgboCache, RgboPolicy};

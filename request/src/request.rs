@@ -56,7 +56,8 @@ pub struct RenderRequest {
     pub transfer: Option<(TransferSource, TransferFunction)>,
     /// A `preset` given by name, placed per volume by [`RenderRequest::resolve_transfer`].
     pub preset: Option<NamedPreset>,
-    /// `gradient_opacity` given as a parameter, applied over the preset's or body's value.
+    /// `gradient_opacity` given as a parameter, until [`RenderRequest::resolve_transfer`] applies
+    /// it over the preset's value (over a body's transfer function, parsing does).
     gradient_opacity: Option<Option<f32>>,
     /// `quality=auto`: the PSNR budget (dB), until [`RenderRequest::resolve_quality`] applies it.
     pub auto_budget_db: Option<f32>,
@@ -201,7 +202,7 @@ impl RenderRequest {
         let preset = f.text("preset")?;
         let custom = f.take("transfer_function");
         let mut named = None;
-        let transfer = match (preset, custom) {
+        let mut transfer = match (preset, custom) {
             (Some(_), Some(_)) => {
                 return Err(RequestError::invalid(
                     "preset",
@@ -215,6 +216,14 @@ impl RenderRequest {
             }
             (None, Some(raw)) => Some((TransferSource::Custom, parse_transfer(raw)?)),
             (None, None) => None,
+        };
+        // Over the body's own value now; over a preset's once it is placed (`resolve_transfer`).
+        let gradient_opacity = match (gradient_opacity, transfer.as_mut()) {
+            (Some(g), Some((_, tf))) => {
+                tf.gradient_opacity = g;
+                None
+            }
+            (g, _) => g,
         };
         let mut params = finish(f, volume, camera, settings, transfer, gradient_opacity)?;
         params.auto_budget_db = auto_budget_db;
@@ -242,8 +251,9 @@ impl RenderRequest {
 
     /// Places the named preset (or `default` when the request named no transfer function) for a
     /// volume with histogram `histogram` (`hounsfield`: values in HU), and applies a
-    /// `gradient_opacity` parameter. A preset that does not apply to the volume is a 400 naming
-    /// `preset`.
+    /// `gradient_opacity` parameter over it. A preset that does not apply to the volume is a 400
+    /// naming `preset`. Nothing is left to do when the body gave the transfer function
+    /// ([`RenderRequest::transfer_function`] is then `Some` from parsing on).
     pub fn resolve_transfer(
         &mut self,
         default: NamedPreset,
@@ -272,6 +282,123 @@ impl RenderRequest {
     #[must_use]
     pub fn transfer_function(&self) -> Option<&TransferFunction> {
         self.transfer.as_ref().map(|t| &t.1)
+    }
+
+    /// The request as a JSON body in the public names, every field given: what
+    /// [`RenderRequest::parse`] reads back as this request (before `quality=auto` is resolved; a
+    /// resolved transfer function is written as its control points). The viewer starts its
+    /// controls from the body of the default request.
+    #[must_use]
+    pub fn to_body(&self) -> String {
+        #[derive(Serialize)]
+        #[serde(untagged)]
+        enum Either<'a, T> {
+            Name(&'a str),
+            Value(T),
+        }
+        #[derive(Serialize)]
+        struct Body<'a> {
+            #[serde(skip_serializing_if = "Option::is_none")]
+            volume: Option<&'a str>,
+            width: u32,
+            height: u32,
+            azimuth: f32,
+            elevation: f32,
+            up: &'a str,
+            zoom: f32,
+            target: [f32; 3],
+            projection: &'a str,
+            fov: f32,
+            quality: &'a str,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            budget_db: Option<f32>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            pipeline: Option<&'a str>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            step: Option<f32>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            reconstruction: Option<&'a str>,
+            threshold: f32,
+            early_termination: f32,
+            background: [f32; 4],
+            shading: bool,
+            ambient: f32,
+            diffuse: f32,
+            specular: f32,
+            shininess: f32,
+            light: Either<'a, [f32; 3]>,
+            surface_gradient: f32,
+            rgbo: &'a str,
+            jitter: bool,
+            empty_space: bool,
+            simd: bool,
+            mode: &'a str,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            iso: Option<f32>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            window: Option<f32>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            level: Option<f32>,
+            crop: [f32; 6],
+            #[serde(skip_serializing_if = "Option::is_none")]
+            clip: Option<[f32; 4]>,
+            passes: u32,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            gradient_opacity: Option<Either<'a, f32>>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            preset: Option<&'a str>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            transfer_function: Option<&'a TransferFunction>,
+        }
+        let (s, c, m) = (&self.settings, &self.camera, &self.settings.lighting.material);
+        let auto = self.auto_budget_db.is_some();
+        let manual = |v| (!auto).then_some(v);
+        let (lo, hi) = (s.crop.lo, s.crop.hi);
+        let body = Body {
+            volume: self.volume.as_deref(),
+            width: s.width,
+            height: s.height,
+            azimuth: c.azimuth_deg,
+            elevation: c.elevation_deg,
+            up: c.up.name(),
+            zoom: c.zoom,
+            target: c.target.to_array(),
+            projection: c.projection.name(),
+            fov: c.fov_y_deg,
+            quality: if auto { "auto" } else { "manual" },
+            budget_db: self.auto_budget_db,
+            pipeline: manual(s.pipeline.name()),
+            step: (!auto).then_some(s.step),
+            reconstruction: manual(s.reconstruction.name()),
+            threshold: s.skip_threshold,
+            early_termination: s.early_termination,
+            background: s.background,
+            shading: s.lighting.enabled,
+            ambient: m.ambient,
+            diffuse: m.diffuse,
+            specular: m.specular,
+            shininess: m.shininess,
+            light: match s.lighting.light {
+                Light::Headlight => Either::Name("headlight"),
+                Light::Directional(d) => Either::Value(d.to_array()),
+            },
+            surface_gradient: s.lighting.surface_gradient,
+            rgbo: s.rgbo_precision.name(),
+            jitter: s.jitter,
+            empty_space: s.empty_space_skipping,
+            simd: s.simd,
+            mode: s.mode.name(),
+            iso: (s.mode == RenderMode::Isosurface).then_some(s.iso_value),
+            window: s.window.map(|w| w.width),
+            level: s.window.map(|w| w.level),
+            crop: [lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]],
+            clip: s.crop.plane.map(|p| [p.normal[0], p.normal[1], p.normal[2], p.offset]),
+            passes: self.passes,
+            gradient_opacity: self.gradient_opacity.map(|g| g.map_or(Either::Name("off"), Either::Value)),
+            preset: self.preset.filter(|_| self.transfer.is_none()).map(|p| p.name()),
+            transfer_function: self.transfer_function(),
+        };
+        serde_json::to_string(&body).unwrap_or_default()
     }
 
     /// A canonical text of everything that determines the image except the volume (which the
@@ -558,6 +685,55 @@ mod tests {
         a.resolve_transfer(NamedPreset::Range(Preset::HeadPhantom), &h, false).unwrap();
         b.resolve_transfer(NamedPreset::Range(Preset::HeadPhantom), &h, false).unwrap();
         assert_eq!(a.canonical(), b.canonical());
+    }
+
+    #[test]
+    fn the_body_of_a_request_parses_back_to_it() {
+        let tf = r#"{"colour": [{"x": 0, "rgb": [1, 0.5, 0]}], "opacity": [{"x": 0.1, "alpha": 0}, {"x": 0.9, "alpha": 0.7}]}"#;
+        let cases: [&[(&str, &str)]; 7] = [
+            &[],
+            &[
+                ("volume", "ct"),
+                ("width", "97"),
+                ("azimuth", "12.3"),
+                ("elevation", "-40.5"),
+                ("up", "-z"),
+                ("zoom", "1.7"),
+                ("target", "1,-2.5,3"),
+                ("projection", "orthographic"),
+                ("pipeline", "levoy"),
+                ("step", "0.3"),
+                ("threshold", "0.02"),
+                ("early_termination", "0.9"),
+                ("background", "#10204080"),
+                ("shading", "off"),
+                ("ambient", "0.3"),
+                ("specular", "0.1"),
+                ("light", "0.5,-0.6,0.8"),
+                ("surface_gradient", "0.01"),
+                ("rgbo", "f32"),
+                ("jitter", "on"),
+                ("empty_space", "off"),
+                ("simd", "off"),
+                ("crop", "0.1,0.9,0,0.5,0.2,1"),
+                ("clip", "1,0,1,0.25"),
+                ("passes", "4"),
+            ],
+            &[("quality", "auto"), ("budget_db", "42")],
+            &[("mode", "isosurface"), ("iso", "0.4"), ("reconstruction", "catmull-rom")],
+            &[("mode", "mip"), ("window", "80"), ("level", "120")],
+            &[("preset", "ct-bone"), ("gradient_opacity", "0.2")],
+            &[("transfer_function", tf), ("gradient_opacity", "off")],
+        ];
+        for pairs in cases {
+            let r = q(pairs).unwrap();
+            let body = r.to_body();
+            let back = RenderRequest::parse(Fields::from_json(body.as_bytes()).unwrap(), &Limits::default());
+            assert_eq!(back.as_ref(), Ok(&r), "{pairs:?}: {body}");
+        }
+        // Numbers in their shortest form, so a page shows 0.99, not 0.9900000095367432.
+        let body = q(&[]).unwrap().to_body();
+        assert!(body.contains(r#""early_termination":0.99,"#), "{body}");
     }
 
     #[test]

@@ -4,9 +4,8 @@
 use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
-use voxcast_core::{Frame, Image, Interrupt, Pipeline, Prepared, RenderError, system_clock};
-use voxcast_request::RenderRequest;
-use voxcast_request::RgboCache;
+use voxcast_core::{Frame, Image, Interrupt, RenderError, system_clock};
+use voxcast_request::{FrameError, FrameOptions, RenderRequest, RgboCache, Scene};
 
 /// A rendered frame as PNG.
 #[derive(Debug)]
@@ -26,10 +25,11 @@ pub fn etag(entry: &VolumeEntry, params: &RenderRequest) -> String {
     format!("\"r-{}\"", hex(h.finish()))
 }
 
-/// Renders `params` (transfer function resolved) of `entry`. Levoy's RGBO volume comes from
+/// Renders `params` (transfer function resolved) of `entry`: the frame set up as the viewer's
+/// workers set theirs up ([`voxcast_request::render_frame`]). Levoy's RGBO volume comes from
 /// `cache` when given (built and stored on a miss); the stats say whether T1 was paid here.
 /// `interrupt` is asked before every tile (the service's fair scheduler and cancellation); a
-/// stopped frame is [`RenderError::Cancelled`].
+/// stopped frame is a 503 `cancelled`.
 /// With `passes > 1` the frame is the mean of that many refinement passes
 /// (`voxcast_core::passes`), each asking `interrupt` as a frame does.
 pub fn render_frame(
@@ -38,13 +38,23 @@ pub fn render_frame(
     cache: Option<&RgboCache>,
     interrupt: Option<Interrupt<'_>>,
 ) -> Result<Frame, AppError> {
+    let scene = Scene { volume: &entry.volume, classified: &entry.classified, rgbo: cache.map(|c| (c, entry.hash)) };
+    let pass = |pass| {
+        voxcast_request::render_frame(
+            &scene,
+            params,
+            &FrameOptions { pass, ..FrameOptions::default() },
+            None,
+            interrupt,
+            system_clock,
+        )
+        .map_err(AppError::from)
+    };
     if params.passes <= 1 {
-        return render_pass(entry, params, &params.settings, cache, interrupt);
+        return pass(0);
     }
     let s = &params.settings;
-    voxcast_core::passes::accumulate(params.passes, s.width, s.height, |pass| {
-        render_pass(entry, params, &voxcast_core::RenderSettings { pass, ..*s }, cache, interrupt)
-    })
+    voxcast_core::passes::accumulate(params.passes, s.width, s.height, pass)
 }
 
 impl From<RenderError> for AppError {
@@ -53,41 +63,13 @@ impl From<RenderError> for AppError {
     }
 }
 
-fn render_pass(
-    entry: &VolumeEntry,
-    params: &RenderRequest,
-    settings: &voxcast_core::RenderSettings,
-    cache: Option<&RgboCache>,
-    interrupt: Option<Interrupt<'_>>,
-) -> Result<Frame, AppError> {
-    let tf = params.transfer_function().ok_or_else(|| AppError::internal("transfer function not resolved"))?;
-    let mut prepared = Prepared::new(&entry.volume, tf, &params.camera, settings).map_err(render_error)?;
-    if let Some(i) = interrupt {
-        prepared = prepared.with_interrupt(i);
-        // Stopped or cancelled before the first tile (the check also waits for a fair turn).
-        let go = i.0.go_on();
-        i.0.band_done();
-        if !go {
-            return Err(render_error(RenderError::Cancelled));
+impl From<FrameError> for AppError {
+    fn from(e: FrameError) -> Self {
+        match e {
+            FrameError::Invalid(r) => r.into(),
+            FrameError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
+            FrameError::Failed(why) => AppError::internal(why),
         }
-    }
-    // After the fair turn: the classification is the frame's first work.
-    prepared = entry.classified.apply(prepared);
-    match (settings.pipeline, cache) {
-        (Pipeline::Levoy, Some(cache)) if settings.mode == voxcast_core::RenderMode::Composite => {
-            let key = prepared.rgbo_key();
-            let (rgbo, built) = cache.get_or_build(entry.hash, &key, || prepared.build_rgbo(system_clock));
-            let mut frame = prepared.render(Some(&rgbo), system_clock).map_err(render_error)?;
-            if built {
-                let s = &mut frame.stats;
-                s.rgbo_built = true;
-                s.rgbo_build_seconds = rgbo.build_seconds;
-                s.voxels_classified = rgbo.voxels_classified;
-                s.voxels_shaded = rgbo.voxels_shaded;
-            }
-            Ok(frame)
-        }
-        _ => prepared.render(None, system_clock).map_err(render_error),
     }
 }
 
@@ -116,9 +98,5 @@ pub fn encode_png(image: &Image) -> Result<Vec<u8>, AppError> {
 
 /// The core's validation errors as 400s with this API's field names.
 pub fn render_error(e: RenderError) -> AppError {
-    match voxcast_request::RequestError::from_render(&e) {
-        Some(r) => r.into(),
-        None if e == RenderError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
-        None => AppError::internal(e),
-    }
+    FrameError::from(e).into()
 }
