@@ -15,7 +15,7 @@ if (process.argv[5] === 'ceiling') {
 const e = pkg.Engine.phantom();
 for (const p of ['fused', 'levoy']) {
   const params = pkg.bench_params(p);
-  const h = JSON.parse(params).height;
+  const h = JSON.parse(params).request.height;
   e.render_rows(params, 0, h); // warm-up (Levoy: T1)
   let best = Infinity, samples = 0;
   for (let i = 0; i < repeats; i++) {

@@ -1,4 +1,5 @@
-//! The render parameter readers from a JSON body, as `POST /api/render` decodes it.
+//! The render request readers from a JSON body, as `POST /api/render` and the viewer's workers
+//! decode it (`voxcast_request`).
 #![no_main]
 use voxcast_request::{Fields, Limits, RenderRequest};
 

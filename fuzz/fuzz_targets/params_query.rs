@@ -1,4 +1,5 @@
-//! The render parameter readers from a query string, as `GET /api/render` decodes it.
+//! The render request readers from a query string, as `GET /api/render` decodes it
+//! (`voxcast_request`).
 #![no_main]
 use voxcast_request::{Fields, Limits, RenderRequest};
 

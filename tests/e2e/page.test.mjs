@@ -206,10 +206,10 @@ test('the URL carries the view state: a link reopens the same picture', async ()
   assert.ok(await page.evaluate(() => window.voxcast.editor.value().opacity[3].alpha > 0.1), 'point 3 raised');
   await page.selectOption('#projection', 'orthographic');
   const frame = await nextFullFrame(page, id);
-  await page.waitForFunction((fid) => window.voxcast.lastFull.id === fid && location.search.includes('tf='), frame.id);
+  await page.waitForFunction((fid) => window.voxcast.lastFull.id === fid && location.search.includes('transfer_function='), frame.id);
   const url = page.url();
   console.log(`link: ${url.length} characters`);
-  for (const key of ['volume=', 'camera=', 'projection=orthographic', 'tf=']) assert.ok(url.includes(key), `${key} in ${url}`);
+  for (const key of ['volume=', 'camera=', 'projection=orthographic', 'transfer_function=']) assert.ok(url.includes(key), `${key} in ${url}`);
   const state = await page.evaluate(() => ({ p: window.voxcast.params, tf: window.voxcast.editor.value() }));
   const hash = await canvasHash(page);
   const other = await browser.newPage({ viewport: { width: 900, height: 560 } });
@@ -222,6 +222,22 @@ test('the URL carries the view state: a link reopens the same picture', async ()
   assert.deepEqual(again.tf, state.tf);
   assert.equal(await canvasHash(other), hash, 'the same pixels');
   await other.close();
+  // A link of the names the viewer used before it took the request's (`tf`, `rgbo_precision`)
+  // opens the same view, and the page rewrites it in the request's names.
+  const former = `${url.replace('transfer_function=', 'tf=')}&rgbo_precision=f32`;
+  const old = await browser.newPage({ viewport: { width: 900, height: 560 } });
+  old.on('pageerror', (e) => consoleErrors.push(`former-names page: ${e.message}`));
+  await old.goto(former);
+  await nextFullFrame(old, 0);
+  const read = await old.evaluate(() => ({ p: window.voxcast.params, tf: window.voxcast.editor.value(), errors: window.voxcast.urlErrors }));
+  assert.deepEqual(read.errors, []);
+  assert.deepEqual(read.tf, state.tf);
+  assert.equal(read.p.rgbo, 'f32');
+  assert.equal(read.p.pipeline, 'fused');
+  assert.equal(await canvasHash(old), hash, 'the same pixels (the RGBO precision is Levoy\'s alone)');
+  await old.waitForFunction(() => /[?&]rgbo=f32/.test(location.search) && /[?&]transfer_function=/.test(location.search)
+    && !/[?&](tf|rgbo_precision)=/.test(location.search));
+  await old.close();
   id = await lastId();
   await page.selectOption('#projection', 'perspective');
   await nextFullFrame(page, id);

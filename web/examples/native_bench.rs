@@ -28,14 +28,14 @@ fn main() {
         return;
     }
     for pipeline in ["fused", "levoy"] {
-        let params = bench_params(pipeline);
+        let params = bench_params(pipeline).unwrap();
         let mut best = f64::INFINITY;
         let mut samples = 0;
         let mut t1 = 0.0;
         for _ in 0..repeats {
             // A new azimuth each time would rebuild Levoy's RGBO; the same view reuses it, so T1
             // is reported apart from ray casting, as in the page.
-            let stats = session.render_rows(&params, 0, params.height, system_clock).unwrap().1.stats;
+            let stats = session.render_rows(&params, 0, params.request.settings.height, system_clock).unwrap().1.stats;
             if stats.rgbo_built {
                 t1 = stats.rgbo_build_seconds;
             }

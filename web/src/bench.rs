@@ -1,9 +1,10 @@
 //! The benchmark scene, defined once for the browser's benchmark page and the native example
 //! (`cargo run --release -p voxcast-web --example native_bench`), so both time the same work.
 
-use crate::params::ViewParams;
+use crate::params::{ParamError, ViewFrame};
 use crate::session::Session;
 use voxcast_core::procedural::{HEAD_PHANTOM_DIMS, head_phantom};
+use voxcast_request::TransferSource;
 
 /// Image side of the benchmark.
 pub const BENCH_SIDE: u32 = 512;
@@ -20,16 +21,13 @@ pub fn phantom_session() -> Session {
 }
 
 /// The benchmark view: the default camera and head-phantom preset at 512x512, step 0.5, shading
-/// on, with `pipeline` (`fused` or `levoy`).
-#[must_use]
-pub fn bench_params(pipeline: &str) -> ViewParams {
-    ViewParams {
-        width: BENCH_SIDE,
-        height: BENCH_SIDE,
-        step: BENCH_STEP,
-        pipeline: pipeline.into(),
-        ..ViewParams::default()
-    }
+/// on, with `pipeline` (`fused` or `levoy`; another name is the request's error).
+pub fn bench_params(pipeline: &str) -> Result<ViewFrame, ParamError> {
+    let tf = serde_json::to_string(&voxcast_core::Preset::HeadPhantom.transfer_function()).unwrap_or_default();
+    ViewFrame::from_json(&format!(
+        r#"{{"request": {{"width": {BENCH_SIDE}, "height": {BENCH_SIDE}, "step": {BENCH_STEP}, "pipeline": "{pipeline}",
+            "transfer_function": {tf}}}}}"#
+    ))
 }
 
 /// The variants of the perf suite's ceiling section (`voxcast-perf --only ceiling`) on the
@@ -40,18 +38,26 @@ pub fn bench_params(pipeline: &str) -> ViewParams {
 /// `powf`). Timed in wasm and natively, they split the wasm-over-native
 /// ratio into per-ray and per-sample parts.
 #[must_use]
-pub fn ceiling_params(side: u32) -> Vec<(&'static str, ViewParams)> {
-    let flat = voxcast_core::TransferFunction::uniform;
-    let goal = ViewParams { width: side, height: side, ..bench_params("fused") };
+pub fn ceiling_params(side: u32) -> Vec<(&'static str, ViewFrame)> {
+    let Ok(mut goal) = bench_params("fused") else { return Vec::new() };
+    (goal.request.settings.width, goal.request.settings.height) = (side, side);
+    let variant = |opacity: Option<f32>, leap: bool, specular: Option<f32>| {
+        let mut f = goal.clone();
+        if let Some(a) = opacity {
+            f.request.transfer = Some((TransferSource::Custom, voxcast_core::TransferFunction::uniform(a)));
+        }
+        f.request.settings.empty_space_skipping = leap;
+        if let Some(s) = specular {
+            f.request.settings.lighting.material.specular = s;
+        }
+        f
+    };
     vec![
         ("benchmark view", goal.clone()),
-        ("rays only", ViewParams { tf: flat(0.0), ..goal.clone() }),
-        ("transparent samples", ViewParams { tf: flat(0.0), empty_space_skipping: false, ..goal.clone() }),
-        ("shaded samples", ViewParams { tf: flat(1e-4), empty_space_skipping: false, ..goal.clone() }),
-        (
-            "shaded samples, no highlight",
-            ViewParams { tf: flat(1e-4), empty_space_skipping: false, specular: 0.0, ..goal },
-        ),
+        ("rays only", variant(Some(0.0), true, None)),
+        ("transparent samples", variant(Some(0.0), false, None)),
+        ("shaded samples", variant(Some(1e-4), false, None)),
+        ("shaded samples, no highlight", variant(Some(1e-4), false, Some(0.0))),
     ]
 }
 
@@ -63,7 +69,8 @@ pub fn ceiling_run(session: &mut Session, side: u32, repeats: usize, clock: voxc
     ceiling_params(side)
         .into_iter()
         .map(|(name, params)| {
-            let mut frame = || session.render_rows(&params, 0, params.height, clock).map(|(_, s)| s.stats);
+            let height = params.request.settings.height;
+            let mut frame = || session.render_rows(&params, 0, height, clock).map(|(_, s)| s.stats);
             let mut row = CeilingRow { name, seconds: f64::INFINITY, rays: 0, samples: 0, shaded: 0 };
             if frame().is_err() {
                 return row;

@@ -3,7 +3,7 @@
 //! Structured values cross as JSON strings, pixels and voxels as typed arrays.
 
 use crate::bench;
-use crate::params::ViewParams;
+use crate::params::ViewFrame;
 use crate::session::{Session, orientation_from_numbers, session_from_files, voxel_type_from_name};
 use voxcast_core::{STEP_RANGE, TransferFunction};
 use voxcast_formats::vxcv;
@@ -99,10 +99,10 @@ impl Engine {
         self.session.histogram(bins)
     }
 
-    /// Renders rows `y0 .. y1` of the frame described by `params` (JSON, see `ViewParams`):
+    /// Renders rows `y0 .. y1` of the frame described by `params` (JSON, see `ViewFrame`):
     /// RGBA8 bytes, `width x (y1 - y0)`. The band's counters are in [`Engine::last_stats`].
     pub fn render_rows(&mut self, params: &str, y0: u32, y1: u32) -> Result<Vec<u8>, JsError> {
-        let params = ViewParams::from_json(params).map_err(js_error)?;
+        let params = ViewFrame::from_json(params).map_err(js_error)?;
         let (rgba, stats) = self.session.render_rows(&params, y0, y1, clock).map_err(js_error)?;
         self.last_stats = serde_json::to_string(&stats).unwrap_or_default();
         Ok(rgba)
@@ -111,7 +111,7 @@ impl Engine {
     /// The camera target after dragging the view by `(dx, dy)` pixels of the frame `params` (JSON)
     /// describes: `[x, y, z]`.
     pub fn pan_target(&self, params: &str, dx: f32, dy: f32) -> Result<Vec<f32>, JsError> {
-        let params = ViewParams::from_json(params).map_err(js_error)?;
+        let params = ViewFrame::from_json(params).map_err(js_error)?;
         Ok(self.session.pan_target(&params, dx, dy).map_err(js_error)?.to_vec())
     }
 
@@ -119,7 +119,7 @@ impl Engine {
     /// `self.voxcastWanted(frame)` says the page no longer wants it: then the error's message is
     /// [`crate::session::CANCELLED`].
     pub fn render_rows_of(&mut self, params: &str, y0: u32, y1: u32, frame: u32) -> Result<Vec<u8>, JsError> {
-        let params = ViewParams::from_json(params).map_err(js_error)?;
+        let params = ViewFrame::from_json(params).map_err(js_error)?;
         let gate = move || frame_wanted(frame);
         let (rgba, stats) = self.session.render_rows_gated(&params, y0, y1, clock, Some(&gate)).map_err(js_error)?;
         self.last_stats = serde_json::to_string(&stats).unwrap_or_default();
@@ -173,16 +173,16 @@ impl Engine {
     /// The four corners (x0, y0, ... x3, y3, frame pixels) of slice `index` across `axis` in the
     /// frame `params` (JSON) describes; empty when a corner is behind the eye.
     pub fn slice_outline(&self, params: &str, axis: &str, index: u32) -> Result<Vec<f32>, JsError> {
-        let params = ViewParams::from_json(params).map_err(js_error)?;
+        let params = ViewFrame::from_json(params).map_err(js_error)?;
         let quad = crate::inspect::slice_outline(self.session.volume(), &params, axis, index).map_err(js_error)?;
         Ok(quad.map(|q| q.iter().flatten().copied().collect()).unwrap_or_default())
     }
 }
 
-/// The default view parameters, as JSON.
+/// The page's starting state, as JSON ([`crate::params::page_defaults`]).
 #[wasm_bindgen]
 pub fn default_params() -> String {
-    serde_json::to_string(&ViewParams::default()).unwrap_or_default()
+    crate::params::page_defaults()
 }
 
 /// The core's transfer-function presets, as JSON `[{name, tf}]`.
@@ -208,10 +208,11 @@ pub fn ceiling_run(repeats: usize) -> String {
     serde_json::to_string(&bench::ceiling_run(&mut session, bench::BENCH_SIDE, repeats, clock)).unwrap_or_default()
 }
 
-/// The benchmark's view (head phantom, 512x512, step 0.5) for `pipeline`, as JSON.
+/// The benchmark's frame (head phantom, 512x512, step 0.5) for `pipeline`, as the page's JSON
+/// (`ViewFrame::to_json`).
 #[wasm_bindgen]
-pub fn bench_params(pipeline: &str) -> String {
-    serde_json::to_string(&bench::bench_params(pipeline)).unwrap_or_default()
+pub fn bench_params(pipeline: &str) -> Result<String, JsError> {
+    Ok(bench::bench_params(pipeline).map_err(js_error)?.to_json())
 }
 
 /// The cost model of `quality = auto` (`voxcast_core::quality::MODEL`) as JSON

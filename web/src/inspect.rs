@@ -3,7 +3,7 @@
 //! through a window/level (the core's `render_slice`, as `GET /api/slice` serves them), the value
 //! under the cursor, and where a slice plane lies in the 3D view.
 
-use crate::params::ViewParams;
+use crate::params::ViewFrame;
 use serde::Serialize;
 use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
@@ -148,19 +148,19 @@ pub fn value_at(
         .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64, f64::from(volume.voxel(p[0], p[1], p[2]))]))
 }
 
-/// The image positions (pixels of a `params.width x params.height` frame) of the four corners of
+/// The image positions (pixels of the frame `params` describes) of the four corners of
 /// slice `index` across `axis` (the plane through the voxel centres, spanning the domain box),
 /// in order around the quad; `None` when a corner is behind the eye.
 pub fn slice_outline(
     volume: &Volume,
-    params: &ViewParams,
+    params: &ViewFrame,
     axis_name: &str,
     index: u32,
 ) -> Result<Option<[[f32; 2]; 4]>, String> {
     let a = axis(axis_name)?;
-    let (camera, settings, _) = params.resolve().map_err(|e| e.to_string())?;
+    let s = &params.request.settings;
     let radius = volume.world_half_extent().length();
-    let view = camera.view(radius, settings.width, settings.height).map_err(|e| e.to_string())?;
+    let view = params.request.camera.view(radius, s.width, s.height).map_err(|e| e.to_string())?;
     let (lo, hi) = volume.voxel_box();
     let (u, v, _) = a.image_axes();
     let mut out = [[0.0; 2]; 4];
@@ -207,7 +207,7 @@ mod tests {
         assert!(value_at(&v, "k", 2, 16, 0).unwrap().is_none());
         assert!(slice(&v, "q", 0, 1.0, 0.0).is_err() && slice(&v, "k", 8, 1.0, 0.0).is_err());
         // The k plane through the middle, seen from above, covers the middle of the frame.
-        let params = ViewParams { width: 100, height: 100, elevation: 89.0, ..ViewParams::default() };
+        let params = ViewFrame::from_json(r#"{"request": {"width": 100, "height": 100, "elevation": 89}}"#).unwrap();
         let quad = slice_outline(&v, &params, "k", 4).unwrap().unwrap();
         let centre = quad.iter().fold([0.0, 0.0], |c, p| [c[0] + p[0] / 4.0, c[1] + p[1] / 4.0]);
         assert!((centre[0] - 50.0).abs() < 2.0 && (centre[1] - 50.0).abs() < 2.0, "{quad:?}");

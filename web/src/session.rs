@@ -4,19 +4,19 @@
 //! it is given. Levoy's RGBO volume depends on the transfer function, the lighting *and the view*
 //! (the headlight and the Blinn half vector follow the camera), so it is built once per frame per
 //! worker, on that worker's first band, and reused for the frame's other bands; frames shaded as
-//! from one fixed view ([`ViewParams::shade_as`], the page's coarse frames while orbiting) share
-//! one RGBO volume across orbit steps ([`RgboCache`]).
+//! from one fixed view ([`voxcast_request::FrameOptions::shade_as`], the page's coarse frames
+//! while orbiting) share one RGBO volume across orbit steps ([`RgboCache`]).
 
-use crate::params::{ParamError, ViewParams};
+use crate::params::{ParamError, ViewFrame};
 use serde::Serialize;
 use std::sync::OnceLock;
+use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
-use voxcast_core::quality::{self, SceneFeatures};
-use voxcast_core::{
-    Clock, Gate, Interrupt, Modality, Pipeline, Prepared, RenderStats, Shader, TransferFunction, Volume, VoxelType,
-};
-use voxcast_request::{RgboCache, RgboPolicy};
+use voxcast_core::quality::SceneFeatures;
+use voxcast_core::{Clock, Gate, Interrupt, Modality, RenderStats, TransferFunction, Volume, VoxelType};
+use voxcast_request::frame::uses_rgbo;
+use voxcast_request::{RenderRequest, RgboCache, RgboPolicy, Scene, render_frame};
 
 /// The error of a band its gate stopped ([`Session::render_rows_gated`]).
 pub const CANCELLED: &str = "the render was cancelled";
@@ -245,10 +245,11 @@ impl Session {
         counts
     }
 
-    /// The camera target after dragging the view by `(dx, dy)` pixels of the frame `params`
+    /// The camera target after dragging the view by `(dx, dy)` pixels of the frame `frame`
     /// describes (x right, y down): the point at the target's depth moves with the pointer.
-    pub fn pan_target(&self, params: &ViewParams, dx: f32, dy: f32) -> Result<[f32; 3], ParamError> {
-        let (camera, settings, _) = params.resolve()?;
+    pub fn pan_target(&self, frame: &ViewFrame, dx: f32, dy: f32) -> Result<[f32; 3], ParamError> {
+        let camera = &frame.request.camera;
+        let settings = frame.request.frame_settings(&frame.options);
         let radius = self.volume.world_half_extent().length();
         let view = camera.view(radius, settings.width, settings.height).map_err(|e| ParamError(e.to_string()))?;
         let per_pixel = match view.projection {
@@ -262,83 +263,72 @@ impl Session {
         Ok(moved.to_array())
     }
 
-    /// Renders rows `y0 .. y1` of the frame `params` describes. Levoy's RGBO volume is reused
-    /// while its key (transfer function, lighting, view direction, step) is unchanged.
+    /// Resolves `request` for this volume as the server resolves a request for one of its own:
+    /// a request naming no transfer function gets its preset (or the volume's default) placed
+    /// from the histogram, and `quality=auto` its choice, from scene features measured once per
+    /// transfer function (measuring is a pass over the volume, not to be paid per band nor per
+    /// budget).
+    fn resolve(&mut self, request: &mut RenderRequest) -> Result<(), ParamError> {
+        if request.transfer_function().is_none() {
+            let h = self.value_histogram();
+            let d = VolumeDefaults::decide(&self.volume, h, self.stated_modality);
+            request.resolve_transfer(self.preset_override.unwrap_or(d.preset), h, d.hounsfield)?;
+        }
+        let (volume, features) = (&self.volume, &mut self.features);
+        request.resolve_quality(|tf| {
+            if let Some((_, f)) = features.as_ref().filter(|(for_tf, _)| for_tf == tf) {
+                return *f;
+            }
+            let f = SceneFeatures::measure(volume, tf);
+            *features = Some((tf.clone(), f));
+            f
+        })?;
+        Ok(())
+    }
+
+    /// Renders rows `y0 .. y1` of `frame`. Levoy's RGBO volume is reused while its key (transfer
+    /// function, lighting, view direction, step) is unchanged.
     pub fn render_rows(
         &mut self,
-        params: &ViewParams,
+        frame: &ViewFrame,
         y0: u32,
         y1: u32,
         clock: Clock,
     ) -> Result<(Vec<u8>, BandStats), ParamError> {
-        self.render_rows_gated(params, y0, y1, clock, None)
+        self.render_rows_gated(frame, y0, y1, clock, None)
     }
 
-    /// [`Session::render_rows`], asking `gate` before every tile of 8 columns whether to go on: a
-    /// `false` stops the band and answers the error [`CANCELLED`] (the page's superseded frames).
-    /// A band that ends has the same pixels and counters as without the gate.
+    /// [`Session::render_rows`], asking `gate` before the band's first work and every tile of 8
+    /// columns whether to go on: a `false` stops the band and answers the error [`CANCELLED`]
+    /// (the page's superseded frames). A band that ends has the same pixels and counters as
+    /// without the gate. The frame is set up as the server sets its frames up
+    /// ([`voxcast_request::render_frame`]), on this session's classification and RGBO volumes.
     pub fn render_rows_gated(
         &mut self,
-        params: &ViewParams,
+        frame: &ViewFrame,
         y0: u32,
         y1: u32,
         clock: Clock,
         gate: Option<&dyn Gate>,
     ) -> Result<(Vec<u8>, BandStats), ParamError> {
-        let (camera, mut settings, tf) = params.resolve()?;
-        let mut auto = None;
-        if let Some(budget) = params.auto_budget()? {
-            let features = match &self.features {
-                Some((for_tf, f)) if for_tf == tf => *f,
-                _ => {
-                    let f = SceneFeatures::measure(&self.volume, tf);
-                    self.features = Some((tf.clone(), f));
-                    f
-                }
-            };
-            let choice = quality::choose_with(&features, budget).map_err(|e| ParamError(e.to_string()))?;
-            settings = choice.apply(&settings);
-            auto = Some(AutoPick {
-                reconstruction: choice.reconstruction.name(),
-                step: choice.step,
-                predicted_psnr: choice.predicted_psnr,
-                meets_budget: choice.meets_budget,
-            });
-        }
-        let factor = params.checked_step_factor()?;
-        if factor != 1.0 {
-            settings.step = (settings.step * factor).min(voxcast_core::STEP_RANGE.1);
-        }
-        let err = |e: voxcast_core::RenderError| ParamError(e.to_string());
-        let mut prepared = Prepared::new(&self.volume, tf, &camera, &settings).map_err(err)?;
-        if let Some(gate) = gate {
-            prepared = prepared.with_interrupt(Interrupt(gate));
-        }
-        prepared = self.classified.apply(prepared);
-        if let Some([azimuth_deg, elevation_deg]) = params.shade_as {
-            let shading_camera = voxcast_core::OrbitCamera { azimuth_deg, elevation_deg, ..camera };
-            let radius = self.volume.world_half_extent().length();
-            let view = shading_camera.view(radius, settings.width, settings.height).map_err(|e| err(e.into()))?;
-            let (lo, hi) = self.volume.value_range();
-            prepared.shader = Shader::new(&settings.lighting, view.forward, hi - lo, self.volume.min_spacing());
-        }
-        // The other modes resample the scalar field: no RGBO volume.
-        let frame = if settings.pipeline == Pipeline::Levoy && settings.mode == voxcast_core::RenderMode::Composite {
-            // One volume a session: its identity in the cache is 0.
-            let (rgbo, built) = self.rgbo.get_or_build(0, &prepared.rgbo_key(), || prepared.build_rgbo(clock));
-            let mut frame = prepared.render_rows(y0, y1, Some(&rgbo), clock).map_err(err)?;
-            if built {
-                let s = &mut frame.stats;
-                (s.rgbo_built, s.rgbo_build_seconds, s.voxels_classified, s.voxels_shaded) =
-                    (true, rgbo.build_seconds, rgbo.voxels_classified, rgbo.voxels_shaded);
-            }
-            frame
-        } else {
+        let mut request = frame.request.clone();
+        self.resolve(&mut request)?;
+        let auto = request.auto.map(|c| AutoPick {
+            reconstruction: c.reconstruction.name(),
+            step: c.step,
+            predicted_psnr: c.predicted_psnr,
+            meets_budget: c.meets_budget,
+        });
+        let settings = request.frame_settings(&frame.options);
+        // One volume a session: its identity in the cache is 0.
+        let scene = Scene { volume: &self.volume, classified: &self.classified, rgbo: Some((&self.rgbo, 0)) };
+        let band = render_frame(&scene, &request, &frame.options, Some((y0, y1)), gate.map(Interrupt), clock)?;
+        if !uses_rgbo(&settings) {
+            // A frame that needs no RGBO volume frees the worker's.
             self.rgbo.clear();
-            prepared.render_rows(y0, y1, None, clock).map_err(err)?
-        };
-        let stats = BandStats { y0, y1, stats: frame.stats, auto, step: settings.step };
-        Ok((frame.image.rgba, stats))
+        }
+        let stats = BandStats { y0, y1, stats: band.stats, auto, step: settings.step };
+        Ok((band.image.rgba, stats))
     }
 }
 
@@ -346,19 +336,48 @@ impl Session {
 mod tests {
     use super::*;
     use voxcast_core::procedural::head_phantom;
-    use voxcast_core::{RenderSettings, VoxelData, render, system_clock};
+    use voxcast_core::{Light, OrbitCamera, Preset, RenderSettings, VoxelData, quality, render, system_clock};
+    use voxcast_request::{FrameOptions, TransferSource};
 
     fn small() -> Session {
         Session::new(head_phantom([24, 24, 12]), "phantom", vec![])
+    }
+
+    /// A frame of the request `query` (`name=value&...`, the server's names) with the options
+    /// `options` (JSON members), carrying the head phantom's preset when the query names no
+    /// transfer function, as the page always sends one.
+    fn view_with(query: &str, options: &str) -> ViewFrame {
+        let mut request: serde_json::Map<String, serde_json::Value> = query
+            .split('&')
+            .filter(|p| !p.is_empty())
+            .map(|p| p.split_once('=').map(|(k, v)| (k.to_owned(), v.into())).unwrap())
+            .collect();
+        request
+            .entry("transfer_function")
+            .or_insert_with(|| serde_json::to_value(Preset::HeadPhantom.transfer_function()).unwrap());
+        let sep = if options.is_empty() { "" } else { ", " };
+        ViewFrame::from_json(&format!(r#"{{"request": {}{sep}{options}}}"#, serde_json::Value::Object(request)))
+            .unwrap()
+    }
+
+    fn view(query: &str) -> ViewFrame {
+        view_with(query, "")
+    }
+
+    /// What the core renders `f` with: its camera, its settings with its pass (the step as the
+    /// request gives it) and its transfer function.
+    fn core_view(f: &ViewFrame) -> (OrbitCamera, RenderSettings, TransferFunction) {
+        let tf = f.request.transfer_function().expect("a transfer function").clone();
+        (f.request.camera, RenderSettings { pass: f.options.pass, ..f.request.settings }, tf)
     }
 
     #[test]
     fn bands_stitch_to_the_cores_full_image_for_both_pipelines() {
         let mut session = small();
         for pipeline in ["fused", "levoy"] {
-            let params = ViewParams { width: 20, height: 17, pipeline: pipeline.into(), ..ViewParams::default() };
-            let (cam, settings, tf) = params.resolve().unwrap();
-            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+            let params = view(&format!("width=20&height=17&pipeline={pipeline}"));
+            let (cam, settings, tf) = core_view(&params);
+            let full = render(session.volume(), &tf, &cam, &settings).unwrap();
             let (mut rgba, mut builds) = (Vec::new(), 0);
             for (y0, y1) in [(0, 5), (5, 6), (6, 17)] {
                 let (band, stats) = session.render_rows(&params, y0, y1, system_clock).unwrap();
@@ -373,53 +392,66 @@ mod tests {
     }
 
     #[test]
+    fn a_request_without_a_transfer_function_gets_the_volumes_preset_as_on_the_server() {
+        let mut session = small();
+        session.preset_override = Some(NamedPreset::Range(Preset::HeadPhantom));
+        let f = ViewFrame::from_json(r#"{"request": {"width": 12, "height": 9}}"#).unwrap();
+        let tf = NamedPreset::Range(Preset::HeadPhantom).transfer_function(session.value_histogram(), false).unwrap();
+        let full = render(session.volume(), &tf, &f.request.camera, &f.request.settings).unwrap();
+        assert!(session.render_rows(&f, 0, 9, system_clock).unwrap().0 == full.image.rgba);
+        // A preset named in the request, placed for the volume.
+        let bone = ViewFrame::from_json(r#"{"request": {"width": 12, "height": 9, "preset": "ct-bone"}}"#).unwrap();
+        let tf =
+            NamedPreset::from_name("ct-bone").unwrap().transfer_function(session.value_histogram(), false).unwrap();
+        let full = render(session.volume(), &tf, &f.request.camera, &f.request.settings).unwrap();
+        assert!(session.render_rows(&bone, 0, 9, system_clock).unwrap().0 == full.image.rgba);
+    }
+
+    #[test]
     fn bands_share_one_classification_until_a_transfer_function_changes_what_is_visible() {
         // Each frame is checked against the core's own full render (which classifies afresh).
         let mut session = small();
-        let frame = |session: &mut Session, params: &ViewParams| {
-            let (cam, settings, tf) = params.resolve().unwrap();
-            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+        let frame = |session: &mut Session, params: &ViewFrame| {
+            let (cam, settings, tf) = core_view(params);
+            let full = render(session.volume(), &tf, &cam, &settings).unwrap();
             let mut rgba = Vec::new();
             for (y0, y1) in [(0, 5), (5, 11), (11, 17)] {
                 rgba.extend(session.render_rows(params, y0, y1, system_clock).unwrap().0);
             }
-            assert!(rgba == full.image.rgba, "{:?}", params.tf);
+            assert!(rgba == full.image.rgba, "{tf:?}");
             session.classified.made()
         };
-        let skin = ViewParams { width: 20, height: 17, ..ViewParams::default() };
+        let skin = view("width=20&height=17");
         assert_eq!(frame(&mut session, &skin), 1, "three bands, one classification");
         // Air made visible: another key. Kept from the first frame, the classification would
         // leap the air this one shows, and the image above would differ.
         let mut air = skin.clone();
-        air.tf.opacity = vec![voxcast_core::OpacityPoint { x: 0.0, alpha: 0.05 }];
+        let mut tf = Preset::HeadPhantom.transfer_function();
+        tf.opacity = vec![voxcast_core::OpacityPoint { x: 0.0, alpha: 0.05 }];
+        air.request.transfer = Some((TransferSource::Custom, tf));
         assert_eq!(frame(&mut session, &air), 2);
         assert_eq!(frame(&mut session, &skin), 3);
         // A longer step changes opacities, not which entries are visible: the same key.
-        assert_eq!(frame(&mut session, &ViewParams { step: 1.5, ..skin.clone() }), 3);
+        assert_eq!(frame(&mut session, &view("width=20&height=17&step=1.5")), 3);
         // No leaping, or a mode: nothing classified.
-        assert_eq!(frame(&mut session, &ViewParams { empty_space_skipping: false, ..skin.clone() }), 3);
-        assert_eq!(frame(&mut session, &ViewParams { mode: "mip".into(), ..skin.clone() }), 3);
-        assert_eq!(frame(&mut session, &ViewParams { reconstruction: "catmull-rom".into(), ..skin }), 4);
+        assert_eq!(frame(&mut session, &view("width=20&height=17&empty_space=off")), 3);
+        assert_eq!(frame(&mut session, &view("width=20&height=17&mode=mip")), 3);
+        assert_eq!(frame(&mut session, &view("width=20&height=17&reconstruction=catmull-rom")), 4);
     }
 
     #[test]
     fn modes_crops_and_passes_stitch_to_the_cores_image_without_an_rgbo_volume() {
         let mut session = small();
         for (mode, pipeline) in [("mip", "levoy"), ("isosurface", "fused"), ("composite", "levoy")] {
-            let params = ViewParams {
-                width: 20,
-                height: 17,
-                pipeline: pipeline.into(),
-                mode: mode.into(),
-                iso: 90.0,
-                crop: [0.1, 0.9, 0.0, 0.8, 0.0, 1.0],
-                clip: Some([1.0, 0.5, 0.0, 0.1]),
-                pass: 3,
-                jitter: true,
-                ..ViewParams::default()
-            };
-            let (cam, settings, tf) = params.resolve().unwrap();
-            let full = render(session.volume(), tf, &cam, &settings).unwrap();
+            let iso = if mode == "isosurface" { "&iso=90" } else { "" };
+            let params = view_with(
+                &format!(
+                    "width=20&height=17&pipeline={pipeline}&mode={mode}{iso}&crop=0.1,0.9,0,0.8,0,1&clip=1,0.5,0,0.1&jitter=on"
+                ),
+                r#""pass": 3"#,
+            );
+            let (cam, settings, tf) = core_view(&params);
+            let full = render(session.volume(), &tf, &cam, &settings).unwrap();
             let (mut rgba, mut builds) = (Vec::new(), 0);
             for (y0, y1) in [(0, 9), (9, 17)] {
                 let (band, stats) = session.render_rows(&params, y0, y1, system_clock).unwrap();
@@ -434,8 +466,7 @@ mod tests {
     #[test]
     fn band_stats_serialise_flat_as_the_page_reads_them() {
         let mut session = small();
-        let params = ViewParams { width: 8, height: 8, ..ViewParams::default() };
-        let (_, stats) = session.render_rows(&params, 2, 6, system_clock).unwrap();
+        let (_, stats) = session.render_rows(&view("width=8&height=8"), 2, 6, system_clock).unwrap();
         let json = serde_json::to_value(&stats).unwrap();
         assert_eq!((json["y0"].as_u64(), json["y1"].as_u64()), (Some(2), Some(6)));
         assert_eq!(json["pixels"].as_u64(), Some(32));
@@ -446,31 +477,27 @@ mod tests {
     #[test]
     fn auto_quality_renders_the_cores_choice_and_reports_it() {
         let mut session = small();
-        let params = ViewParams {
-            width: 16,
-            height: 12,
-            pipeline: "levoy".into(),
-            quality: "auto".into(),
-            budget_db: 35.0,
-            ..ViewParams::default()
-        };
-        let (cam, settings, tf) = params.resolve().unwrap();
-        let choice = quality::choose(session.volume(), tf, 35.0).unwrap();
-        let full = render(session.volume(), tf, &cam, &choice.apply(&settings)).unwrap();
+        let params = view("width=16&height=12&quality=auto&budget_db=35");
+        let (cam, settings, tf) = core_view(&params);
+        let choice = quality::choose(session.volume(), &tf, 35.0).unwrap();
+        let full = render(session.volume(), &tf, &cam, &choice.apply(&settings)).unwrap();
         let (rgba, stats) = session.render_rows(&params, 0, 12, system_clock).unwrap();
-        assert!(rgba == full.image.rgba, "the band is the core's render of the choice (fused, not the levoy asked)");
+        assert!(rgba == full.image.rgba, "the band is the core's render of the choice");
         let pick = stats.auto.expect("auto reports its pick");
         assert_eq!((pick.reconstruction, pick.step), (choice.reconstruction.name(), choice.step));
-        let (_, manual) =
-            session.render_rows(&ViewParams { quality: "manual".into(), ..params }, 0, 12, system_clock).unwrap();
+        let (_, manual) = session.render_rows(&view("width=16&height=12&pipeline=levoy"), 0, 12, system_clock).unwrap();
         assert!(manual.auto.is_none() && manual.stats.rgbo_built, "manual renders levoy as asked");
+        // What auto chooses may not be asked beside it, as on the server.
+        let f = ViewFrame::from_json(r#"{"request": {"quality": "auto", "pipeline": "levoy"}}"#);
+        assert!(f.unwrap_err().0.starts_with("`pipeline` is chosen by quality=auto"));
     }
 
     #[test]
     fn a_new_view_rebuilds_the_rgbo_volume() {
         let mut session = small();
-        let a = ViewParams { width: 8, height: 8, pipeline: "levoy".into(), ..ViewParams::default() };
-        let b = ViewParams { azimuth: a.azimuth + 10.0, ..a.clone() };
+        let a = view("width=8&height=8&pipeline=levoy");
+        let mut b = a.clone();
+        b.request.camera.azimuth_deg += 10.0;
         assert!(session.render_rows(&a, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
         assert!(!session.render_rows(&a, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
         assert!(session.render_rows(&b, 0, 8, system_clock).unwrap().1.stats.rgbo_built);
@@ -479,22 +506,20 @@ mod tests {
     #[test]
     fn frames_shaded_from_one_view_share_the_rgbo_volume_across_orbit_steps() {
         let mut session = small();
-        let base = ViewParams { width: 12, height: 10, pipeline: "levoy".into(), ..ViewParams::default() };
-        let frozen = Some([base.azimuth, base.elevation]);
+        let base = view("width=12&height=10&pipeline=levoy");
+        let c = base.request.camera;
+        let frozen = FrameOptions { shade_as: Some([c.azimuth_deg, c.elevation_deg]), ..base.options };
         // Shaded as from its own view, a frame is exactly the plain frame (image and counters).
         let plain = session.render_rows(&base, 0, 10, system_clock).unwrap();
-        let own = session.render_rows(&ViewParams { shade_as: frozen, ..base.clone() }, 0, 10, system_clock).unwrap();
+        let own = session.render_rows(&ViewFrame { options: frozen, ..base.clone() }, 0, 10, system_clock).unwrap();
         assert!(own.0 == plain.0);
         assert!(!own.1.stats.rgbo_built, "the same key: the plain frame's RGBO volume is reused");
         assert_eq!(own.1.stats.samples, plain.1.stats.samples);
         // Orbit steps under the frozen light build nothing.
         for da in [5.0, 10.0, 40.0] {
-            let p = ViewParams {
-                azimuth: base.azimuth + da,
-                elevation: base.elevation - da / 4.0,
-                shade_as: frozen,
-                ..base.clone()
-            };
+            let mut p = ViewFrame { options: frozen, ..base.clone() };
+            p.request.camera.azimuth_deg = c.azimuth_deg + da;
+            p.request.camera.elevation_deg = c.elevation_deg - da / 4.0;
             assert!(!session.render_rows(&p, 0, 10, system_clock).unwrap().1.stats.rgbo_built, "orbit {da}");
         }
     }
@@ -505,78 +530,68 @@ mod tests {
         // view may change no pixel then: the frozen shader is the frame's shader, not another.
         let mut session = small();
         for pipeline in ["levoy", "fused"] {
-            let p = ViewParams {
-                width: 14,
-                height: 11,
-                pipeline: pipeline.into(),
-                light: "fixed".into(),
-                specular: 0.0,
-                azimuth: 70.0,
-                ..ViewParams::default()
-            };
-            let (cam, settings, tf) = p.resolve().unwrap();
-            let full = render(session.volume(), tf, &cam, &settings).unwrap();
-            let frozen = ViewParams { shade_as: Some([10.0, -30.0]), ..p.clone() };
+            // The page's `fixed` light: a world direction from the upper left front.
+            let p = view(&format!("width=14&height=11&pipeline={pipeline}&light=0.5,-0.6,0.8&specular=0&azimuth=70"));
+            let (cam, settings, tf) = core_view(&p);
+            let full = render(session.volume(), &tf, &cam, &settings).unwrap();
+            let frozen =
+                ViewFrame { options: FrameOptions { shade_as: Some([10.0, -30.0]), ..p.options }, ..p.clone() };
             let (rgba, stats) = session.render_rows(&frozen, 0, 11, system_clock).unwrap();
             assert!(rgba == full.image.rgba, "{pipeline}");
             assert_eq!(stats.stats.samples_shaded, full.stats.samples_shaded, "{pipeline}");
             // With a headlight the frozen view does change the shading.
-            let head = ViewParams { light: "headlight".into(), ..frozen };
+            let mut head = frozen.clone();
+            head.request.settings.lighting.light = Light::Headlight;
             let (moved, _) = session.render_rows(&head, 0, 11, system_clock).unwrap();
-            let own =
-                session.render_rows(&ViewParams { shade_as: None, ..head.clone() }, 0, 11, system_clock).unwrap().0;
-            assert!(moved != own, "{pipeline}");
+            let own = ViewFrame { options: FrameOptions::default(), ..head.clone() };
+            assert!(moved != session.render_rows(&own, 0, 11, system_clock).unwrap().0, "{pipeline}");
         }
     }
 
     #[test]
     fn the_step_factor_applies_after_auto_and_manual_alike() {
         let mut session = small();
-        let manual = ViewParams { width: 10, height: 8, step: 0.5, step_factor: 3.0, ..ViewParams::default() };
-        let (cam, settings, tf) = manual.resolve().unwrap();
-        let want = render(session.volume(), tf, &cam, &RenderSettings { step: 1.5, ..settings }).unwrap();
+        let manual = view_with("width=10&height=8&step=0.5", r#""step_factor": 3"#);
+        let (cam, settings, tf) = core_view(&manual);
+        let want = render(session.volume(), &tf, &cam, &RenderSettings { step: 1.5, ..settings }).unwrap();
         let (rgba, stats) = session.render_rows(&manual, 0, 8, system_clock).unwrap();
         assert!(rgba == want.image.rgba);
         assert_eq!(stats.step, 1.5);
-        let auto = ViewParams { quality: "auto".into(), budget_db: 30.0, ..manual.clone() };
-        let choice = quality::choose(session.volume(), tf, 30.0).unwrap();
+        let auto = view_with("width=10&height=8&quality=auto&budget_db=30", r#""step_factor": 3"#);
+        let choice = quality::choose(session.volume(), &tf, 30.0).unwrap();
         let step = (choice.step * 3.0).min(voxcast_core::STEP_RANGE.1);
-        let want = render(session.volume(), tf, &cam, &RenderSettings { step, ..choice.apply(&settings) }).unwrap();
+        let want = render(session.volume(), &tf, &cam, &RenderSettings { step, ..choice.apply(&settings) }).unwrap();
         let (rgba, stats) = session.render_rows(&auto, 0, 8, system_clock).unwrap();
         assert!(rgba == want.image.rgba, "auto honours the coarse step factor");
         assert_eq!(stats.step, step);
-        let capped = session.render_rows(&ViewParams { step: 3.0, ..manual.clone() }, 0, 8, system_clock).unwrap();
-        assert_eq!(capped.1.step, voxcast_core::STEP_RANGE.1);
-        for bad in [0.5, f32::NAN, 81.0] {
-            let err = session.render_rows(&ViewParams { step_factor: bad, ..manual.clone() }, 0, 8, system_clock);
-            assert!(err.unwrap_err().0.starts_with("step_factor"), "{bad}");
+        let capped =
+            session.render_rows(&view_with("width=10&height=8&step=3", r#""step_factor": 3"#), 0, 8, system_clock);
+        assert_eq!(capped.unwrap().1.step, voxcast_core::STEP_RANGE.1);
+        for bad in ["0.5", "\"NaN\"", "81"] {
+            let err = ViewFrame::from_json(&format!(r#"{{"step_factor": {bad}}}"#)).unwrap_err();
+            assert!(err.0.starts_with("step_factor"), "{bad}: {err}");
         }
     }
 
     #[test]
     fn a_panned_target_is_the_cores_camera_target() {
         let mut session = small();
-        let p = ViewParams { width: 12, height: 9, target: [3.0, -2.0, 1.0], ..ViewParams::default() };
-        let (cam, settings, tf) = p.resolve().unwrap();
+        let p = view("width=12&height=9&target=3,-2,1");
+        let (cam, settings, tf) = core_view(&p);
         assert_eq!(cam.target, glam::Vec3::new(3.0, -2.0, 1.0));
-        let full = render(session.volume(), tf, &cam, &settings).unwrap();
+        let full = render(session.volume(), &tf, &cam, &settings).unwrap();
         assert!(session.render_rows(&p, 0, 9, system_clock).unwrap().0 == full.image.rgba);
-        let centred = session.render_rows(&ViewParams { target: [0.0; 3], ..p }, 0, 9, system_clock).unwrap().0;
-        assert!(centred != full.image.rgba);
+        let mut centred = p.clone();
+        centred.request.camera.target = glam::Vec3::ZERO;
+        assert!(session.render_rows(&centred, 0, 9, system_clock).unwrap().0 != full.image.rgba);
     }
 
     #[test]
     fn panning_moves_the_target_in_the_view_plane_by_the_pixels_dragged() {
         let session = small();
         for projection in ["perspective", "orthographic"] {
-            let p = ViewParams {
-                width: 200,
-                height: 100,
-                projection: projection.into(),
-                azimuth: 30.0,
-                ..ViewParams::default()
-            };
-            let (cam, settings, _) = p.resolve().unwrap();
+            let p = view(&format!("width=200&height=100&projection={projection}&azimuth=30"));
+            let (cam, settings, _) = core_view(&p);
             let view =
                 cam.view(session.volume().world_half_extent().length(), settings.width, settings.height).unwrap();
             let t = glam::Vec3::from_array(session.pan_target(&p, 10.0, 0.0).unwrap());
@@ -603,7 +618,7 @@ mod tests {
         assert_eq!(voxcast_core::RenderError::Cancelled.to_string(), CANCELLED);
         let mut session = small();
         for pipeline in ["fused", "levoy"] {
-            let p = ViewParams { width: 40, height: 9, pipeline: pipeline.into(), ..ViewParams::default() };
+            let p = view(&format!("width=40&height=9&pipeline={pipeline}"));
             let plain = session.render_rows(&p, 0, 9, system_clock).unwrap();
             let asked = std::sync::atomic::AtomicUsize::new(0);
             let go_on = || {
@@ -613,11 +628,11 @@ mod tests {
             let gated = session.render_rows_gated(&p, 0, 9, system_clock, Some(&go_on)).unwrap();
             assert!(gated.0 == plain.0, "{pipeline}");
             assert_eq!(gated.1.stats.samples, plain.1.stats.samples);
-            assert!(asked.into_inner() >= 5, "asked per tile of 8 columns");
+            assert!(asked.into_inner() >= 6, "asked before the band's first work and per tile of 8 columns");
             // Stopped after the first tile: the band answers CANCELLED, not a partial image.
-            let left = std::sync::atomic::AtomicUsize::new(1);
-            let once = || left.fetch_sub(1, std::sync::atomic::Ordering::Relaxed) > 0;
-            let err = session.render_rows_gated(&p, 0, 9, system_clock, Some(&once)).unwrap_err();
+            let left = std::sync::atomic::AtomicUsize::new(2);
+            let twice = || left.fetch_sub(1, std::sync::atomic::Ordering::Relaxed) > 0;
+            let err = session.render_rows_gated(&p, 0, 9, system_clock, Some(&twice)).unwrap_err();
             assert_eq!(err.0, CANCELLED, "{pipeline}");
         }
     }
@@ -682,8 +697,10 @@ mod tests {
     #[test]
     fn bad_rows_and_ranges_are_errors_not_panics() {
         let mut session = small();
-        let p = ViewParams { width: 8, height: 8, ..ViewParams::default() };
+        let p = view("width=8&height=8");
         assert!(session.render_rows(&p, 0, 9, system_clock).is_err());
-        assert!(session.render_rows(&ViewParams { step: 0.0, ..p.clone() }, 0, 8, system_clock).is_err());
+        let mut zero = p.clone();
+        zero.request.settings.step = 0.0;
+        assert!(session.render_rows(&zero, 0, 8, system_clock).unwrap_err().0.starts_with("step"));
     }
 }

@@ -30,7 +30,8 @@ for (const workers of [...new Set([1, all])]) {
   await renderer.ready;
   await renderer.setVolume(volume);
   for (const pipeline of ['fused', 'levoy']) {
-    const params = JSON.parse(bench_params(pipeline));
+    // The benchmark request (`voxcast_web::bench`) is a page state as it stands.
+    const params = JSON.parse(bench_params(pipeline)).request;
     const warm = await frame(renderer, params); // builds Levoy's RGBO volumes (T1)
     let best = null;
     for (let i = 0; i < repeats; i++) {

@@ -12,6 +12,7 @@ import { saveScreenshot } from './screenshot.js';
 import * as tfFile from './tf-file.js';
 import * as urlState from './url-state.js';
 import * as api from './api.js';
+import { viewFrame } from './request.js';
 import { OrientationLabels } from './orientation.js';
 import { filesFromDrop } from './dicom-drop.js';
 import { Slices } from './slices.js';
@@ -67,13 +68,13 @@ view.paramDefaults = DEFAULTS;
 // --- Controls --------------------------------------------------------------------------------
 
 const NUMBER_INPUTS = [
-  'step', 'early_termination', 'skip_threshold', 'fov', 'ambient', 'diffuse', 'specular', 'shininess',
+  'step', 'early_termination', 'threshold', 'fov', 'ambient', 'diffuse', 'specular', 'shininess',
   'surface_gradient', 'budget_db',
 ];
-const SELECTS = ['pipeline', 'rgbo_precision', 'reconstruction', 'projection', 'up', 'light', 'quality'];
+const SELECTS = ['pipeline', 'rgbo', 'reconstruction', 'projection', 'up', 'light', 'quality'];
 // quality = auto chooses these; the page greys them out.
 const CHOSEN_BY_AUTO = ['pipeline', 'reconstruction', 'step'];
-const CHECKBOXES = ['shading', 'jitter', 'empty_space_skipping', 'simd'];
+const CHECKBOXES = ['shading', 'jitter', 'empty_space', 'simd'];
 
 function showOutput(id) {
   const out = document.querySelector(`output[for=${id}]`);
@@ -166,7 +167,7 @@ let shadeAs = null;
 // quality = auto: the last pick, for predictions (the pick depends on the transfer function and
 // the budget only).
 let lastAuto = null;
-const autoKey = (p) => JSON.stringify([p.tf, p.budget_db]);
+const autoKey = (p) => JSON.stringify([p.transfer_function, p.budget_db]);
 
 function canvasSize() {
   return { width: Math.max(1, canvas.width), height: Math.max(1, canvas.height) };
@@ -186,7 +187,7 @@ function plan(p) {
   }
   if (step !== null) step = Math.min(4, step * factor);
   const rgboKey = pipeline === 'levoy'
-    ? JSON.stringify([p.tf, step, p.rgbo_precision, p.skip_threshold, p.shading, p.ambient, p.diffuse, p.specular,
+    ? JSON.stringify([p.transfer_function, step, p.rgbo, p.threshold, p.shading, p.ambient, p.diffuse, p.specular,
       p.shininess, p.surface_gradient, p.light, p.shade_as ?? [p.azimuth, p.elevation, p.up]])
     : null;
   return { pipeline, reconstruction, step, rgboKey };
@@ -212,7 +213,7 @@ function scaled(p, divisor) {
 
 function frameParams(quality) {
   const { width, height } = canvasSize();
-  const p = { ...params, tf: transferFunction(), width, height };
+  const p = { ...params, transfer_function: transferFunction(), width, height };
   if (quality === 'preview') {
     // Levoy's preview keeps the step: its RGBO volume is then the full frame's too.
     const levoy = plan(p).pipeline === 'levoy';
@@ -455,7 +456,7 @@ function pan(dx, dy) {
   if (!view.engine) return;
   const { width, height } = canvasSize();
   const s = width / Math.max(1, canvas.clientWidth);
-  const target = view.engine.pan_target(JSON.stringify({ ...params, tf: transferFunction(), width, height, shade_as: null }), dx * s, dy * s);
+  const target = view.engine.pan_target(JSON.stringify(viewFrame({ ...params, transfer_function: transferFunction(), width, height })), dx * s, dy * s);
   params.target = Array.from(target);
   interact();
 }
@@ -748,9 +749,11 @@ urlState.field('target', () => params.target.join(','), (v) => {
   if (t.length !== 3) throw new Error('expected x,y,z');
   params.target = t;
 });
-for (const id of ['up', 'projection', 'fov', 'pipeline', 'reconstruction', 'step', 'quality', 'budget_db', 'rgbo_precision', 'light', 'shading', 'jitter']) {
+for (const id of ['up', 'projection', 'fov', 'pipeline', 'reconstruction', 'step', 'quality', 'budget_db', 'light', 'shading', 'jitter']) {
   urlState.field(id, () => String(params[id]), (v) => setControl(id, v));
 }
+// Links from before the viewer took the request's names still open.
+urlState.field('rgbo', () => String(params.rgbo), (v) => setControl('rgbo', v), { formerly: ['rgbo_precision'] });
 urlState.field('colours', () => $('colourmap').value || null, (v) => {
   if (!COLOUR_MAPS[v]) throw new Error(`unknown colour map ${v}`);
   $('colourmap').value = v;
@@ -760,11 +763,11 @@ urlState.field('preset', () => (tfEdited() ? null : $('preset').value), (v) => {
   if (!volumePresets.some((p) => p.name === v)) throw new Error(`unknown preset ${v}`);
   applyPreset(v);
 }, { always: true });
-urlState.field('tf', () => (tfEdited() ? JSON.stringify(transferFunction()) : null), (v) => {
+urlState.field('transfer_function', () => (tfEdited() ? JSON.stringify(transferFunction()) : null), (v) => {
   const tf = tfFile.parse(v);
   editor.setTf(tf);
   gradientCurve.setValue(tf.gradient_opacity);
-});
+}, { formerly: ['tf'] });
 // View tools (modes.js) and slices (slices.js).
 const numbers = (v, n) => {
   const a = v.split(',').map(num);

@@ -12,6 +12,8 @@
 // runs its band to the end; frames predicted slow are therefore also cut into bands predicted to
 // take about `BAND_MS` each (`meta.predictedMs`), which bounds the wait to about one band.
 
+import { viewFrame } from './request.js';
+
 /** The time one band should take on one worker when the frame's time is predicted. */
 export const BAND_MS = 60;
 /** A band in the middle of the image costs about this many times the frame's mean row. */
@@ -84,7 +86,7 @@ export class Renderer {
     this.frame = {
       id,
       params,
-      json: JSON.stringify(params),
+      json: JSON.stringify(viewFrame(params)),
       meta,
       width,
       height,

@@ -4,6 +4,8 @@
 // over the 3D view. Every slice comes from the core's `render_slice` in wasm, the function the
 // server's GET /api/slice calls, so the two give the same bytes.
 
+import { viewFrame } from './request.js';
+
 const AXES = ['i', 'j', 'k'];
 const COLOURS = { i: '#ff7070', j: '#70e070', k: '#70a8ff' };
 // Voxel axes of a slice's columns and rows (core/src/slice.rs).
@@ -289,7 +291,7 @@ export class Slices {
     g.clearRect(0, 0, overlay.width, overlay.height);
     this.planes = {};
     if (!$('show-planes').checked) return;
-    const json = JSON.stringify(f.params);
+    const json = JSON.stringify(viewFrame(f.params));
     const sx = overlay.width / f.params.width;
     const sy = overlay.height / f.params.height;
     for (const axis of AXES) {

@@ -3,6 +3,9 @@
 //
 //   urlState.field('pipeline', () => params.pipeline, (v) => setControl('pipeline', v));
 //
+// A field renamed keeps reading links of its former names: `{ formerly: ['old_name'] }` (read when
+// the query lacks the name; the next `write()` puts the current name instead).
+//
 // `freezeDefaults()` notes every field's value at start-up; `write()` puts only the fields that
 // differ from it into the query (a field registered with `{ always: true }`, whose value the
 // volume's own defaults decide, whenever it is not null) (history.replaceState, no new history entry); `apply()` calls the
@@ -15,10 +18,12 @@ let defaults = new Map();
 /**
  * Registers a field: `get()` returns a string (or null: absent), `set(string)` applies one.
  * `always`: written even when equal to its start-up value (for values a volume's defaults set).
+ * `formerly`: names the field had in older links, still read.
  */
-export function field(name, get, set, { always = false } = {}) {
-  if (fields.some((f) => f.name === name)) throw new Error(`url state: field ${name} registered twice`);
-  fields.push({ name, get, set, always });
+export function field(name, get, set, { always = false, formerly = [] } = {}) {
+  const names = [name, ...formerly];
+  if (fields.some((f) => f.names.some((n) => names.includes(n)))) throw new Error(`url state: field ${name} registered twice`);
+  fields.push({ name, names, get, set, always });
 }
 
 /** Notes the current values as the defaults (left out of the URL). */
@@ -45,7 +50,7 @@ export function link() {
 /** Replaces the URL by the current state's (keeps page options such as `workers`). */
 export function write() {
   const keep = new URLSearchParams(location.search);
-  for (const f of fields) keep.delete(f.name);
+  for (const f of fields) f.names.forEach((n) => keep.delete(n));
   const q = new URLSearchParams(query());
   for (const [k, v] of keep) q.set(k, v);
   const s = q.toString();
@@ -61,11 +66,12 @@ export function apply(search = location.search) {
   const q = new URLSearchParams(search);
   const errors = [];
   for (const f of fields) {
-    if (!q.has(f.name)) continue;
+    const given = f.names.find((n) => q.has(n));
+    if (given === undefined) continue;
     try {
-      f.set(q.get(f.name));
+      f.set(q.get(given));
     } catch (err) {
-      errors.push(`${f.name}: ${err.message ?? err}`);
+      errors.push(`${given}: ${err.message ?? err}`);
     }
   }
   return errors;

@@ -6,7 +6,7 @@
 use voxcast_core::procedural::head_phantom;
 use voxcast_core::render;
 use voxcast_web::bindings::{Engine, bench_params, default_params, presets};
-use voxcast_web::params::ViewParams;
+use voxcast_web::params::ViewFrame;
 use voxcast_web::session::Session;
 use wasm_bindgen_test::wasm_bindgen_test;
 
@@ -21,10 +21,13 @@ fn small_engine() -> Engine {
 fn bands_through_the_bindings_equal_the_cores_frame() {
     let mut engine = small_engine();
     for pipeline in ["fused", "levoy"] {
-        let params = ViewParams { width: 30, height: 21, pipeline: pipeline.into(), ..ViewParams::default() };
-        let json = serde_json::to_string(&params).unwrap();
-        let (cam, settings, tf) = params.resolve().unwrap();
-        let full = render(&head_phantom([24, 24, 12]), tf, &cam, &settings).unwrap();
+        let tf = voxcast_core::Preset::HeadPhantom.transfer_function();
+        let json = format!(
+            r#"{{"request": {{"width": 30, "height": 21, "pipeline": "{pipeline}", "transfer_function": {}}}}}"#,
+            serde_json::to_string(&tf).unwrap()
+        );
+        let r = ViewFrame::from_json(&json).unwrap().request;
+        let full = render(&head_phantom([24, 24, 12]), &tf, &r.camera, &r.settings).unwrap();
         let mut rgba = engine.render_rows(&json, 0, 11).unwrap();
         rgba.extend(engine.render_rows(&json, 11, 21).unwrap());
         assert!(rgba == full.image.rgba, "{pipeline}");
@@ -37,8 +40,8 @@ fn bands_through_the_bindings_equal_the_cores_frame() {
 #[wasm_bindgen_test]
 fn the_wasm_clock_measures_time() {
     let mut engine = small_engine();
-    let json = serde_json::to_string(&ViewParams { width: 64, height: 64, ..ViewParams::default() }).unwrap();
-    let _ = engine.render_rows(&json, 0, 64).unwrap();
+    let json = r#"{"request": {"width": 64, "height": 64}}"#;
+    let _ = engine.render_rows(json, 0, 64).unwrap();
     let stats: serde_json::Value = serde_json::from_str(&engine.last_stats()).unwrap();
     assert!(stats["samples"].as_u64().unwrap() > 0);
     assert!(stats["render_seconds"].as_f64().unwrap() > 0.0, "performance.now() clock: {stats}");
@@ -48,8 +51,9 @@ fn the_wasm_clock_measures_time() {
 fn bad_input_is_an_error_not_a_trap() {
     let mut engine = small_engine();
     assert!(engine.render_rows("{not json", 0, 1).is_err());
-    assert!(engine.render_rows(r#"{"width": 4, "height": 4}"#, 0, 5).is_err());
-    assert!(engine.render_rows(r#"{"step": 99}"#, 0, 1).is_err());
+    assert!(engine.render_rows(r#"{"request": {"width": 4, "height": 4}}"#, 0, 5).is_err());
+    assert!(engine.render_rows(r#"{"request": {"step": 99}}"#, 0, 1).is_err());
+    assert!(engine.render_rows(r#"{"width": 4}"#, 0, 1).is_err(), "request fields belong in `request`");
     assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "u16", &[0; 15], &[]).is_err());
     assert!(Engine::from_voxels("x", &[2, 2], &[1.0; 3], "u8", &[0; 4], &[]).is_err());
     assert!(Engine::from_voxels("x", &[2, 2, 2], &[1.0; 3], "i64", &[0; 8], &[]).is_err());
@@ -57,10 +61,10 @@ fn bad_input_is_an_error_not_a_trap() {
 
 #[wasm_bindgen_test]
 fn the_page_gets_defaults_presets_and_the_bench_view() {
-    let defaults = ViewParams::from_json(&default_params()).unwrap();
-    assert_eq!(defaults, ViewParams::default());
+    let defaults: serde_json::Value = serde_json::from_str(&default_params()).unwrap();
+    assert_eq!((defaults["width"].as_u64(), defaults["rgbo"].as_str()), (Some(512), Some("u8")));
     let list: serde_json::Value = serde_json::from_str(&presets()).unwrap();
     assert_eq!(list.as_array().unwrap().len(), voxcast_core::TransferFunction::PRESETS.len());
-    let bench = ViewParams::from_json(&bench_params("fused")).unwrap();
+    let bench = ViewFrame::from_json(&bench_params("fused").unwrap()).unwrap().request.settings;
     assert_eq!((bench.width, bench.height, bench.step), (512, 512, 0.5));
 }

@@ -346,12 +346,12 @@ fn chromium_ratio(path: &std::path::Path) -> Result<(f64, f64, f64), String> {
         .and_then(|r| r["samplesPerSecond"].as_f64())
         .ok_or_else(|| format!("{}: no fused one-worker result", path.display()))?;
     let mut session = voxcast_web::bench::phantom_session();
-    let params = voxcast_web::bench::bench_params("fused");
+    let params = voxcast_web::bench::bench_params("fused").map_err(|e| format!("native bench: {e}"))?;
     let mut best = f64::INFINITY;
     let mut samples = 0;
     for _ in 0..5 {
         let stats = session
-            .render_rows(&params, 0, params.height, voxcast_core::system_clock)
+            .render_rows(&params, 0, params.request.settings.height, voxcast_core::system_clock)
             .map_err(|e| format!("native bench: {e:?}"))?
             .1
             .stats;
