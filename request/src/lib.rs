@@ -2,8 +2,9 @@
 //! one set of names (the server's API, `docs/api.md`), parsed from a query string or a JSON body
 //! and validated with errors naming the field ([`RenderRequest`], [`Fields`], [`RequestError`]);
 //! one set-up of a frame from it ([`render_frame`]: the server's whole frames and passes, the
-//! viewer's bands, with the viewer's [`FrameOptions`]); and the cache of Levoy's RGBO volumes
-//! both keep across frames ([`RgboCache`], with a policy each).
+//! viewer's bands, with the viewer's [`FrameOptions`]); and the caches both keep across frames:
+//! Levoy's RGBO volumes ([`RgboCache`], with a policy each) and `quality=auto`'s scene features
+//! ([`FeatureCache`]).
 //!
 //! Pure like the core it sits on: no I/O, no clock, no threads of its own. Below
 //! `voxcast-server` and `voxcast-web`, above `voxcast-core`.
@@ -22,6 +23,7 @@
 #![forbid(unsafe_code)]
 
 mod error;
+pub mod features;
 mod fields;
 pub mod frame;
 pub mod json;
@@ -31,6 +33,7 @@ pub mod rgbo_cache;
 mod transfer;
 
 pub use error::RequestError;
+pub use features::FeatureCache;
 pub use fields::Fields;
 pub use frame::{FrameError, FrameOptions, Scene, render_frame};
 pub use names::{DEFAULT_BUDGET_DB, PARAMETERS, RANGES};

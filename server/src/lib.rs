@@ -39,7 +39,6 @@ pub mod dicom;
 pub mod entry;
 pub mod error;
 pub mod fair;
-pub mod features;
 pub mod hash;
 pub mod isolation;
 pub mod limit;
@@ -195,7 +194,7 @@ pub struct Shared {
     pub volumes: Registry,
     pub cache: voxcast_request::RgboCache,
     /// `quality=auto`'s scene features per (volume, transfer function).
-    pub features: features::FeatureCache,
+    pub features: voxcast_request::FeatureCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
     /// Admission of cheap work: renders predicted within [`Config::cheap_render`], and slices.
@@ -239,7 +238,7 @@ impl AppState {
         Self(Arc::new(Shared {
             volumes: Registry::with_store(config.max_volume_bytes, store),
             cache: cache::service_cache(config.rgbo_cache_bytes),
-            features: features::FeatureCache::default(),
+            features: voxcast_request::FeatureCache::default(),
             metrics: metrics::Metrics::default(),
             limiter: limit::Limiter::new(
                 config.max_concurrent_renders,

@@ -13,10 +13,9 @@ use std::sync::OnceLock;
 use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
-use voxcast_core::quality::SceneFeatures;
-use voxcast_core::{Clock, Gate, Interrupt, Modality, RenderStats, TransferFunction, Volume, VoxelType};
+use voxcast_core::{Clock, Gate, Interrupt, Modality, RenderStats, Volume, VoxelType};
 use voxcast_request::frame::uses_rgbo;
-use voxcast_request::{RenderRequest, RgboCache, RgboPolicy, Scene, render_frame};
+use voxcast_request::{FeatureCache, RenderRequest, RgboCache, RgboPolicy, Scene, render_frame};
 
 /// The error of a band its gate stopped ([`Session::render_rows_gated`]).
 pub const CANCELLED: &str = "the render was cancelled";
@@ -28,9 +27,9 @@ pub struct Session {
     name: String,
     notes: Vec<String>,
     rgbo: RgboCache,
-    /// The scene features `quality = auto` last measured and the transfer function they are for:
-    /// measuring is a pass over the volume, not to be paid per band nor per budget.
-    features: Option<(TransferFunction, SceneFeatures)>,
+    /// The scene features `quality = auto` last measured, by transfer function: measuring is a
+    /// pass over the volume, not to be paid per band nor per budget.
+    features: FeatureCache,
     /// The last classification of macrocells: a frame's bands, and frames whose transfer
     /// function leaves every table entry's visibility alone, share it instead of each
     /// classifying (and building the reach map) anew.
@@ -182,7 +181,7 @@ impl Session {
             name: name.into(),
             notes,
             rgbo: RgboCache::new(RgboPolicy::WORKER),
-            features: None,
+            features: FeatureCache::with_capacity(1),
             classified: voxcast_core::KeptClassification::default(),
             stated_modality: None,
             preset_override: None,
@@ -274,15 +273,7 @@ impl Session {
             let d = VolumeDefaults::decide(&self.volume, h, self.stated_modality);
             request.resolve_transfer(self.preset_override.unwrap_or(d.preset), h, d.hounsfield)?;
         }
-        let (volume, features) = (&self.volume, &mut self.features);
-        request.resolve_quality(|tf| {
-            if let Some((_, f)) = features.as_ref().filter(|(for_tf, _)| for_tf == tf) {
-                return *f;
-            }
-            let f = SceneFeatures::measure(volume, tf);
-            *features = Some((tf.clone(), f));
-            f
-        })?;
+        request.resolve_quality(|tf| self.features.get_or_measure(0, &self.volume, tf).0)?;
         Ok(())
     }
 
@@ -336,7 +327,9 @@ impl Session {
 mod tests {
     use super::*;
     use voxcast_core::procedural::head_phantom;
-    use voxcast_core::{Light, OrbitCamera, Preset, RenderSettings, VoxelData, quality, render, system_clock};
+    use voxcast_core::{
+        Light, OrbitCamera, Preset, RenderSettings, TransferFunction, VoxelData, quality, render, system_clock,
+    };
     use voxcast_request::{FrameOptions, TransferSource};
 
     fn small() -> Session {

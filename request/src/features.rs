@@ -1,25 +1,41 @@
-//! `quality=auto`'s scene features, kept per (volume content, transfer function): measuring them
+//! `quality=auto`'s scene features, kept per (volume identity, transfer function): measuring them
 //! is a pass over up to 2^21 voxels, and they depend on nothing else, so orbiting, zooming or
-//! changing the budget reuses them.
+//! changing the budget reuses them. The server keeps [`CAPACITY`] of them for all its volumes, a
+//! viewer's session one for its volume ([`FeatureCache::with_capacity`]).
 
 use std::collections::VecDeque;
 use std::sync::Mutex;
 use voxcast_core::quality::SceneFeatures;
 use voxcast_core::{TransferFunction, Volume};
 
-/// Entries kept (each is a few dozen bytes plus its transfer function's text).
+/// Entries a server keeps (each is a few dozen bytes plus its transfer function's text).
 pub const CAPACITY: usize = 64;
 
 /// A small most-recently-used list; the oldest entry goes first.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct FeatureCache {
     entries: Mutex<VecDeque<(Key, SceneFeatures)>>,
+    capacity: usize,
+}
+
+/// [`CAPACITY`] entries.
+impl Default for FeatureCache {
+    fn default() -> Self {
+        Self::with_capacity(CAPACITY)
+    }
 }
 
 type Key = (u128, String);
 
 impl FeatureCache {
-    /// The features of `volume` (content hash `hash`) under `tf`, and whether they were cached.
+    /// A cache of at most `capacity` entries (at least one).
+    #[must_use]
+    pub fn with_capacity(capacity: usize) -> Self {
+        Self { entries: Mutex::default(), capacity: capacity.max(1) }
+    }
+
+    /// The features of `volume` (identity `hash`, such as a content hash) under `tf`, and
+    /// whether they were cached.
     /// Measuring runs outside the lock, so concurrent requests never wait on each other's pass.
     pub fn get_or_measure(&self, hash: u128, volume: &Volume, tf: &TransferFunction) -> (SceneFeatures, bool) {
         let key = (hash, serde_json::to_string(tf).unwrap_or_default());
@@ -29,7 +45,7 @@ impl FeatureCache {
         let features = SceneFeatures::measure(volume, tf);
         let mut entries = self.entries.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         if !entries.iter().any(|(k, _)| *k == key) {
-            if entries.len() == CAPACITY {
+            if entries.len() >= self.capacity {
                 entries.pop_front();
             }
             entries.push_back((key, features));
@@ -78,5 +94,10 @@ mod tests {
         }
         assert_eq!(cache.len(), CAPACITY);
         assert!(!cache.get_or_measure(1, &volume, &skin).1, "the oldest entries went first");
+        // A viewer's session keeps the last one.
+        let one = FeatureCache::with_capacity(1);
+        assert!(!one.get_or_measure(0, &volume, &skin).1 && one.get_or_measure(0, &volume, &skin).1);
+        assert!(!one.get_or_measure(0, &volume, &bone).1 && !one.get_or_measure(0, &volume, &skin).1);
+        assert_eq!(one.len(), 1);
     }
 }
