@@ -9,11 +9,11 @@
 //! that ran ([`crate::calibration`]); until a method has run, the server's
 //! `--render-ns-per-sample`, chosen faster than the renderer measures, stands in.
 
+use crate::entry::VolumeEntry;
 use crate::error::AppError;
-use crate::params::RenderParams;
-use crate::volumes::VolumeEntry;
 use voxcast_core::quality::{MODEL, occupancy};
 use voxcast_core::{Pipeline, Prepared};
+use voxcast_request::RenderRequest;
 
 /// Pixels per image axis whose rays are measured.
 const GRID: u32 = 32;
@@ -36,7 +36,7 @@ pub struct Prediction {
 /// method needs them (kept for the render): call it from a blocking thread.
 pub fn predict(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     ns_per_sample: f64,
     threads: usize,
 ) -> Result<Prediction, AppError> {
@@ -84,7 +84,7 @@ const PROBE: u32 = 32;
 /// happen before. Call it from a blocking thread.
 pub fn calibrate(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     calibration: &crate::calibration::Calibration,
     scheduler: &std::sync::Arc<crate::fair::Scheduler>,
     deadline: std::time::Instant,

@@ -13,8 +13,9 @@
 //! # Ok(()) }
 //! ```
 //!
-//! Module map: [`params`] (request parsing and validation), [`error`] (one JSON error type),
-//! [`volumes`] (registry and binary volume format), [`load`] (files and uploads through
+//! Module map: [`error`] (one JSON error type; render requests are parsed and validated by
+//! `voxcast-request`, shared with the viewer),
+//! [`entry`] (a loaded volume and its listing), [`volumes`] (the registry and the download stream), [`load`] (files and uploads through
 //! `voxcast-formats`), [`cache`] (Levoy's RGBO volumes), [`limit`] (admission control),
 //! [`metrics`], [`render`] (one render to PNG), [`route`] (a load balancer's routing hint), [`routes`]
 //! (the route table: every method and path, what it reads and what it can answer), [`cli`]
@@ -36,18 +37,16 @@ pub mod calibration;
 pub mod cli;
 pub mod cost;
 pub mod dicom;
+pub mod entry;
 pub mod error;
 pub mod fair;
-pub mod features;
 pub mod hash;
 pub mod isolation;
-pub mod json;
 pub mod limit;
 pub mod load;
 pub mod metrics;
 pub mod orientation;
 mod page;
-pub mod params;
 pub mod render;
 pub mod resolve;
 pub mod route;
@@ -63,10 +62,11 @@ pub mod work;
 pub use api::app;
 pub use error::AppError;
 
+use entry::{Source, VolumeEntry};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use volumes::{Registry, Source, VolumeEntry};
+use volumes::Registry;
 use voxcast_core::{Preset, procedural};
 
 /// The OpenAPI 3.1 description of the service, served at `/api/openapi.json`.
@@ -194,9 +194,9 @@ impl Default for Config {
 pub struct Shared {
     pub config: Config,
     pub volumes: Registry,
-    pub cache: cache::RgboCache,
+    pub cache: voxcast_request::RgboCache,
     /// `quality=auto`'s scene features per (volume, transfer function).
-    pub features: features::FeatureCache,
+    pub features: voxcast_request::FeatureCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
     /// Admission of cheap work: renders predicted within [`Config::cheap_render`], and slices.
@@ -239,8 +239,8 @@ impl AppState {
     pub fn with_store(config: Config, store: Option<store::Store>) -> Self {
         Self(Arc::new(Shared {
             volumes: Registry::with_store(config.max_volume_bytes, store),
-            cache: cache::RgboCache::new(config.rgbo_cache_bytes),
-            features: features::FeatureCache::default(),
+            cache: cache::service_cache(config.rgbo_cache_bytes),
+            features: voxcast_request::FeatureCache::default(),
             metrics: metrics::Metrics::default(),
             limiter: limit::Limiter::new(
                 config.max_concurrent_renders,

@@ -1,12 +1,11 @@
 //! One render, synchronously: validated parameters in, PNG bytes and the core's counters out.
 //! The server calls this on a blocking thread; the `render` command calls it directly.
 
-use crate::cache::RgboCache;
+use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
-use crate::params::RenderParams;
-use crate::volumes::VolumeEntry;
-use voxcast_core::{Frame, Image, Interrupt, Pipeline, Prepared, RenderError, system_clock};
+use voxcast_core::{Frame, Image, Interrupt, RenderError, system_clock};
+use voxcast_request::{FrameError, FrameOptions, RenderRequest, RgboCache, Scene};
 
 /// A rendered frame as PNG.
 #[derive(Debug)]
@@ -18,7 +17,7 @@ pub struct Rendered {
 /// The ETag of a render: the renderer's version, the volume's content hash and the canonical
 /// parameters. Quoted, as HTTP wants it.
 #[must_use]
-pub fn etag(entry: &VolumeEntry, params: &RenderParams) -> String {
+pub fn etag(entry: &VolumeEntry, params: &RenderRequest) -> String {
     let mut h = Hasher128::default();
     h.write(concat!("voxcast-render/", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
     h.write(&entry.hash.to_le_bytes());
@@ -26,25 +25,36 @@ pub fn etag(entry: &VolumeEntry, params: &RenderParams) -> String {
     format!("\"r-{}\"", hex(h.finish()))
 }
 
-/// Renders `params` (transfer function resolved) of `entry`. Levoy's RGBO volume comes from
+/// Renders `params` (transfer function resolved) of `entry`: the frame set up as the viewer's
+/// workers set theirs up ([`voxcast_request::render_frame`]). Levoy's RGBO volume comes from
 /// `cache` when given (built and stored on a miss); the stats say whether T1 was paid here.
 /// `interrupt` is asked before every tile (the service's fair scheduler and cancellation); a
-/// stopped frame is [`RenderError::Cancelled`].
+/// stopped frame is a 503 `cancelled`.
 /// With `passes > 1` the frame is the mean of that many refinement passes
 /// (`voxcast_core::passes`), each asking `interrupt` as a frame does.
 pub fn render_frame(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     cache: Option<&RgboCache>,
     interrupt: Option<Interrupt<'_>>,
 ) -> Result<Frame, AppError> {
+    let scene = Scene { volume: &entry.volume, classified: &entry.classified, rgbo: cache.map(|c| (c, entry.hash)) };
+    let pass = |pass| {
+        voxcast_request::render_frame(
+            &scene,
+            params,
+            &FrameOptions { pass, ..FrameOptions::default() },
+            None,
+            interrupt,
+            system_clock,
+        )
+        .map_err(AppError::from)
+    };
     if params.passes <= 1 {
-        return render_pass(entry, params, &params.settings, cache, interrupt);
+        return pass(0);
     }
     let s = &params.settings;
-    voxcast_core::passes::accumulate(params.passes, s.width, s.height, |pass| {
-        render_pass(entry, params, &voxcast_core::RenderSettings { pass, ..*s }, cache, interrupt)
-    })
+    voxcast_core::passes::accumulate(params.passes, s.width, s.height, pass)
 }
 
 impl From<RenderError> for AppError {
@@ -53,48 +63,20 @@ impl From<RenderError> for AppError {
     }
 }
 
-fn render_pass(
-    entry: &VolumeEntry,
-    params: &RenderParams,
-    settings: &voxcast_core::RenderSettings,
-    cache: Option<&RgboCache>,
-    interrupt: Option<Interrupt<'_>>,
-) -> Result<Frame, AppError> {
-    let tf = params.transfer_function().ok_or_else(|| AppError::internal("transfer function not resolved"))?;
-    let mut prepared = Prepared::new(&entry.volume, tf, &params.camera, settings).map_err(render_error)?;
-    if let Some(i) = interrupt {
-        prepared = prepared.with_interrupt(i);
-        // Stopped or cancelled before the first tile (the check also waits for a fair turn).
-        let go = i.0.go_on();
-        i.0.band_done();
-        if !go {
-            return Err(render_error(RenderError::Cancelled));
+impl From<FrameError> for AppError {
+    fn from(e: FrameError) -> Self {
+        match e {
+            FrameError::Invalid(r) => r.into(),
+            FrameError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
+            FrameError::Failed(why) => AppError::internal(why),
         }
-    }
-    // After the fair turn: the classification is the frame's first work.
-    prepared = entry.classified.apply(prepared);
-    match (settings.pipeline, cache) {
-        (Pipeline::Levoy, Some(cache)) if settings.mode == voxcast_core::RenderMode::Composite => {
-            let key = prepared.rgbo_key();
-            let (rgbo, built) = cache.get_or_build(entry.hash, &key, || prepared.build_rgbo(system_clock));
-            let mut frame = prepared.render(Some(&rgbo), system_clock).map_err(render_error)?;
-            if built {
-                let s = &mut frame.stats;
-                s.rgbo_built = true;
-                s.rgbo_build_seconds = rgbo.build_seconds;
-                s.voxels_classified = rgbo.voxels_classified;
-                s.voxels_shaded = rgbo.voxels_shaded;
-            }
-            Ok(frame)
-        }
-        _ => prepared.render(None, system_clock).map_err(render_error),
     }
 }
 
 /// [`render_frame`] and PNG encoding.
 pub fn render_png(
     entry: &VolumeEntry,
-    params: &RenderParams,
+    params: &RenderRequest,
     cache: Option<&RgboCache>,
     interrupt: Option<Interrupt<'_>>,
 ) -> Result<Rendered, AppError> {
@@ -116,19 +98,5 @@ pub fn encode_png(image: &Image) -> Result<Vec<u8>, AppError> {
 
 /// The core's validation errors as 400s with this API's field names.
 pub fn render_error(e: RenderError) -> AppError {
-    match &e {
-        RenderError::OutOfRange { field, min, max, value } => {
-            let name = match *field {
-                "skip_threshold" => "threshold",
-                other => other,
-            };
-            AppError::out_of_range(name, value, min, max)
-        }
-        RenderError::Transfer(t) => AppError::invalid("transfer_function", t.to_string(), "see /api/openapi.json"),
-        RenderError::Camera(c) => AppError::invalid("camera", c.to_string(), "see /api/openapi.json"),
-        RenderError::Lighting(l) => AppError::invalid("lighting", l.to_string(), "see /api/openapi.json"),
-        RenderError::Crop(c) => AppError::invalid("crop", c.to_string(), "see /api/openapi.json"),
-        RenderError::Cancelled => AppError::unavailable("cancelled", "the render was cancelled", 1),
-        _ => AppError::internal(e),
-    }
+    FrameError::from(e).into()
 }

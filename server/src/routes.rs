@@ -153,7 +153,7 @@ const RESOLVE: &[&str] =
     &["unknown_volume", "too_large", "memory_busy", "stored_volume_corrupt", "stored_volume_old_version", "internal"];
 /// A request body read within its byte limit and pace (`crate::body::read_body`).
 const BODY: &[&str] = &["too_large", "body_too_slow", "body_read"];
-/// Render parameters ([`crate::params`]), the preset placed for the volume included.
+/// Render parameters ([`voxcast_request`]), the preset placed for the volume included.
 const RENDER_PARAMS: &[&str] =
     &["unknown_parameter", "out_of_range", "invalid_parameter", "invalid_transfer_function", "preset_not_applicable"];
 /// A render's admission and run: memory budgets (`too_large`), the cost model
@@ -241,7 +241,7 @@ pub const ROUTES: [Route; 13] = [
         method: Method::Get,
         path: "/api/render",
         handler: Handler::RenderGet,
-        query: &crate::params::PARAMETERS,
+        query: &voxcast_request::PARAMETERS,
         body: &[],
         headers: IF_NONE_MATCH,
         hint_in_uri: true,
@@ -253,7 +253,7 @@ pub const ROUTES: [Route; 13] = [
         path: "/api/render",
         handler: Handler::RenderPost,
         query: &[],
-        body: &crate::params::PARAMETERS,
+        body: &voxcast_request::PARAMETERS,
         // The body names the volume: its handler checks the routing hint.
         headers: &["If-None-Match", HINT_HEADER],
         hint_in_uri: false,

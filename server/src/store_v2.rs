@@ -14,15 +14,16 @@
 //! removed. Each step is idempotent, so a migration killed half way finishes at the next open.
 //! An object that fails its old checks is moved to `corrupt/` (it would never have loaded).
 
+use crate::entry::VolumeEntry;
 use crate::store::{
     self, Healed, Metadata, StoreError, StoredOrientation, io_err, modality_from_name, read_chunks, source_from,
-    sync_dir, u32_at, voxel_type_of,
+    sync_dir, u32_at,
 };
-use crate::volumes::{MAGIC, VolumeEntry};
 use std::fs::{self, File};
 use std::io::{self, Read};
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Orientation, Volume, VoxelData, VoxelType};
+use voxcast_formats::vxcv::{MAGIC, voxel_type_of};
 
 /// Header bytes of a version 2 object.
 const HEAD_BYTES: usize = 64;

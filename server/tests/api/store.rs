@@ -8,8 +8,8 @@ use axum::http::{Request, StatusCode};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Barrier};
 use voxcast_core::{Orientation, Preset, Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::store::{Store, StoreError};
-use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, app};
 
 /// A fresh store folder under the system temp dir, removed when dropped.
@@ -322,7 +322,7 @@ async fn replicas_sharing_a_store_serve_each_others_uploads_and_deletes() {
     assert_eq!(ra.header("etag"), rb.header("etag"));
     assert_eq!(ra.body, rb.body, "the same PNG from both replicas");
     let data = get(&b, "/api/volumes/shared/data").await;
-    assert_eq!(voxcast_server::volumes::decode_volume(&data.body).unwrap(), volume);
+    assert_eq!(voxcast_formats::vxcv::decode(&data.body).unwrap(), volume);
     // The same upload on B is the same volume.
     let r = post(&b, "/api/volumes?name=shared.nrrd", "application/octet-stream", bytes).await;
     assert_eq!((r.status, r.json()["id"].as_str()), (StatusCode::OK, Some("shared")));

@@ -10,9 +10,9 @@ use axum::http::{Request, StatusCode};
 use std::io::BufRead;
 use std::path::Path;
 use voxcast_core::{Orientation, Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::store::Store;
 use voxcast_server::store_faults::Faults;
-use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, app};
 
 /// Names of `dir/sub`, sorted.
@@ -309,7 +309,7 @@ fn reuploads_racing_deletes_never_answer_500() {
                 StatusCode::OK,
                 "round {round}: the acknowledged `{id}` is served by both replicas"
             );
-            assert_eq!(voxcast_server::volumes::decode_volume(&data.body).unwrap(), volume);
+            assert_eq!(voxcast_formats::vxcv::decode(&data.body).unwrap(), volume);
         }
     }
     println!("race test answers: {seen:?}");

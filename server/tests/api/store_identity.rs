@@ -8,9 +8,9 @@ use crate::store::TempDir;
 use glam::{Mat3, Quat, Vec3};
 use std::collections::HashSet;
 use voxcast_core::{Modality, Orientation, Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::hash::hex;
 use voxcast_server::store::{Store, StoredOrientation};
-use voxcast_server::volumes::{Source, VolumeEntry};
 use voxcast_server::{AppState, app, store_v2};
 
 /// xorshift64*: deterministic, no crate.
@@ -229,7 +229,7 @@ pub(crate) fn write_v2(dir: &std::path::Path, entry: &VolumeEntry, id: &str) -> 
         columns: [d.x_axis.to_array(), d.y_axis.to_array(), d.z_axis.to_array()],
         origin: v.orientation().origin().to_array(),
     };
-    let voxels = voxcast_server::volumes::voxel_bytes(v, 0, v.voxel_count());
+    let voxels = voxcast_formats::vxcv::voxel_bytes(v, 0, v.voxel_count());
     let key = store_v2::store_key(
         store_v2::content_hash(v.voxel_type(), v.dims(), v.spacing().to_array(), &voxels, &written),
         &written,

@@ -16,10 +16,11 @@ use graph::{Arrows, Crate};
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// Circles being broken on another branch: `(member, files)`. A circle made only of such files
-/// is allowed; an entry that no longer matches a circle fails, so that it is removed.
-const PENDING: &[(&str, &[&str])] =
-    &[("server", &["orientation.rs", "params.rs", "store.rs", "store_v2.rs", "volumes.rs"])];
+/// Circles not broken yet: `(member, files)`. A circle made only of such files is allowed; an
+/// entry that no longer matches a circle fails, so that it is removed. Left: the store runs the
+/// version-2 migration when it opens, and the migration reads and writes objects with the
+/// store's own helpers; breaking it means moving the object-file helpers below both.
+const PENDING: &[(&str, &[&str])] = &[("server", &["store.rs", "store_v2.rs"])];
 
 #[test]
 fn no_crate_has_an_import_cycle_between_its_files() {
