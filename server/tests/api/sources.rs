@@ -8,12 +8,13 @@ use axum::http::StatusCode;
 use std::collections::BTreeSet;
 use voxcast_server::error::{CODES, status_of};
 
-/// `(file name, text)` of every source file of the server.
+/// `(file name, text)` of every source file of the server and of the request crate.
 fn sources() -> Vec<(String, String)> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut out: Vec<(String, String)> = std::fs::read_dir(&dir)
-        .unwrap()
-        .flatten()
+    // The server's sources and the request crate's (its errors are the server's 400s).
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut out: Vec<(String, String)> = [root.join("src"), root.join("../request/src")]
+        .iter()
+        .flat_map(|dir| std::fs::read_dir(dir).unwrap().flatten())
         .filter(|e| e.path().extension().is_some_and(|x| x == "rs"))
         .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read_to_string(e.path()).unwrap()))
         .collect();

@@ -27,9 +27,9 @@ use std::task::{Context, Poll};
 use std::time::Duration;
 use tower::ServiceExt;
 use voxcast_core::{Volume, VoxelData};
+use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::store::Store;
 use voxcast_server::store_faults::Faults;
-use voxcast_server::entry::{Source, VolumeEntry};
 use voxcast_server::{AppState, Config, DeletePolicy, app};
 
 /// A documented (method, path pattern, status).
