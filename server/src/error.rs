@@ -120,26 +120,19 @@ impl AppError {
         }
     }
 
-    /// A number outside `[min, max]` (or not finite).
+    /// A number outside `[min, max]` (or not finite): the request crate's error of that name.
     pub fn out_of_range(
         field: &str,
         value: impl std::fmt::Display,
         min: impl std::fmt::Display,
         max: impl std::fmt::Display,
     ) -> Self {
-        let allowed = format!("[{min}, {max}]");
-        Self {
-            code: "out_of_range",
-            ..Self::invalid(field, format!("{field} = {value} is outside {allowed} (or not finite)"), allowed)
-        }
+        voxcast_request::RequestError::out_of_range(field, value, min, max).into()
     }
 
-    /// A parameter name the endpoint does not know.
+    /// A parameter name the endpoint does not know: the request crate's error of that name.
     pub fn unknown_parameter(field: &str, known: &[&str]) -> Self {
-        Self {
-            code: "unknown_parameter",
-            ..Self::invalid(field, format!("unknown parameter `{field}`"), known.join(", "))
-        }
+        voxcast_request::RequestError::unknown_parameter(field, known).into()
     }
 
     pub fn bad_request(code: &'static str, message: impl Into<String>) -> Self {
