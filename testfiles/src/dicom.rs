@@ -503,3 +503,53 @@ pub fn jpeg_dct(s: &SliceSpec, sof: u8, precision: u8) -> Vec<u8> {
     out.extend([0xFF, 0xD9]);
     out
 }
+
+/// A raw DEFLATE stream of `head` followed by `mib` MiB of zero bytes, built from one compressed
+/// MiB repeated (a block after a sync flush is byte-aligned and, over zeros, the same wherever it
+/// sits), so a test does not deflate gigabytes.
+#[must_use]
+pub fn deflate_zeros(head: &[u8], mib: usize) -> Vec<u8> {
+    use flate2::write::DeflateEncoder;
+    let zeros = vec![0u8; 1 << 20];
+    let mut z = DeflateEncoder::new(Vec::new(), flate2::Compression::fast());
+    let _ = z.write_all(head);
+    let _ = z.write_all(&zeros);
+    let _ = z.flush();
+    let first = std::mem::take(z.get_mut());
+    let _ = z.write_all(&zeros);
+    let _ = z.flush();
+    let repeated = std::mem::take(z.get_mut());
+    let last = z.finish().unwrap_or_default();
+    let mut out = first;
+    for _ in 1..mib {
+        out.extend_from_slice(&repeated);
+    }
+    out.extend(last);
+    out
+}
+
+/// `spec` (16-bit, its pixels all zero, whatever `spec.pixels` holds) as a Deflated Explicit VR
+/// Little Endian file, cheap to build at any size: an inflation bomb for the budget tests.
+#[must_use]
+pub fn deflated_zero_slice(mut spec: SliceSpec) -> Vec<u8> {
+    let pixel_bytes = usize::from(spec.rows) * usize::from(spec.columns) * 2;
+    spec.with_pixels = false;
+    spec.preamble = false;
+    let mut head = write(&spec);
+    // Pixel Data (7FE0,0010), OW, explicit little endian; the zeros after whole MiB go with the
+    // head, which is compressed once.
+    head.extend([0xE0, 0x7F, 0x10, 0x00]);
+    head.extend(b"OW\0\0");
+    head.extend(u32::try_from(pixel_bytes).unwrap_or(u32::MAX).to_le_bytes());
+    head.extend(std::iter::repeat_n(0u8, pixel_bytes % (1 << 20)));
+    let stream = deflate_zeros(&head, pixel_bytes >> 20);
+    // The meta information of a deflated file, from the writer (its own deflated data set cut off).
+    spec.syntax = DEFLATED;
+    spec.preamble = true;
+    let whole = write(&spec);
+    spec.preamble = false;
+    let own = write(&spec).len();
+    let mut file = whole.get(..whole.len().saturating_sub(own)).unwrap_or_default().to_vec();
+    file.extend(stream);
+    file
+}

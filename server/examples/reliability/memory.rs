@@ -19,48 +19,11 @@ const SIDE: u16 = 9800;
 /// default `--max-slice-pixels`, and reserves 32 MiB of the 128 MiB work budget.
 const BIG: [usize; 3] = [4096, 4096, 4];
 
-/// A raw DEFLATE stream of `head` then `mib` MiB of zeros, from one compressed MiB repeated (a
-/// block after a sync flush is byte-aligned and, over zeros, the same wherever it sits).
-fn deflate_zeros(head: &[u8], mib: usize) -> Vec<u8> {
-    let zeros = vec![0u8; 1 << 20];
-    let mut z = flate2::write::DeflateEncoder::new(Vec::new(), flate2::Compression::fast());
-    let _ = z.write_all(head);
-    let _ = z.write_all(&zeros);
-    let _ = z.flush();
-    let first = std::mem::take(z.get_mut());
-    let _ = z.write_all(&zeros);
-    let _ = z.flush();
-    let repeated = std::mem::take(z.get_mut());
-    let last = z.finish().unwrap_or_default();
-    let mut out = first;
-    for _ in 1..mib {
-        out.extend_from_slice(&repeated);
-    }
-    out.extend(last);
-    out
-}
-
 /// One Deflated Explicit VR Little Endian file of a `SIDE` x `SIDE` 16-bit slice of zeros.
 fn deflated_slice(z: f64, instance: i64) -> Vec<u8> {
-    let pixel_bytes = usize::from(SIDE) * usize::from(SIDE) * 2;
     let mut spec = writer::SliceSpec::ct("1.2.3.27", SIDE, SIDE, z, Vec::new());
     spec.instance = instance;
-    spec.with_pixels = false;
-    spec.preamble = false;
-    let mut head = writer::write(&spec);
-    head.extend([0xE0, 0x7F, 0x10, 0x00]);
-    head.extend(b"OW\0\0");
-    head.extend((pixel_bytes as u32).to_le_bytes());
-    head.extend(std::iter::repeat_n(0u8, pixel_bytes % (1 << 20)));
-    let stream = deflate_zeros(&head, pixel_bytes >> 20);
-    spec.syntax = writer::DEFLATED;
-    spec.preamble = true;
-    let whole = writer::write(&spec);
-    spec.preamble = false;
-    let own = writer::write(&spec).len();
-    let mut file = whole[..whole.len() - own].to_vec();
-    file.extend(stream);
-    file
+    writer::deflated_zero_slice(spec)
 }
 
 pub fn zip_of(files: &[(String, Vec<u8>)]) -> Vec<u8> {

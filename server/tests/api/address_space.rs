@@ -91,29 +91,6 @@ fn request(addr: &str, method: &str, path: &str, body: &[u8]) -> (u16, String) {
     (status, text)
 }
 
-/// A raw DEFLATE stream of `head` followed by `zeros` MiB of zero bytes, built from one
-/// compressed MiB repeated (a block after a sync flush is byte-aligned and, over zeros, the
-/// same wherever it sits), so the test does not deflate gigabytes.
-fn deflate_zeros(head: &[u8], zeros: usize) -> Vec<u8> {
-    use flate2::write::DeflateEncoder;
-    let mib = vec![0u8; 1 << 20];
-    let mut z = DeflateEncoder::new(Vec::new(), flate2::Compression::fast());
-    z.write_all(head).unwrap();
-    z.write_all(&mib).unwrap();
-    z.flush().unwrap();
-    let first = std::mem::take(z.get_mut());
-    z.write_all(&mib).unwrap();
-    z.flush().unwrap();
-    let repeated = std::mem::take(z.get_mut());
-    let last = z.finish().unwrap();
-    let mut out = first;
-    for _ in 1..zeros {
-        out.extend_from_slice(&repeated);
-    }
-    out.extend(last);
-    out
-}
-
 /// One deflated DICOM file of a `side` x `side` 16-bit CT slice at `z`, all zero pixels.
 fn deflated_slice(side: u16, z: f64, instance: i64) -> Vec<u8> {
     deflated(writer::SliceSpec::ct("1.2.3.27", side, side, z, Vec::new()), instance)
@@ -131,31 +108,8 @@ fn deflated_u16_slice(side: u16, z: f64, instance: i64) -> Vec<u8> {
 
 /// `spec` (all zero pixels) as a deflated DICOM file.
 fn deflated(mut spec: writer::SliceSpec, instance: i64) -> Vec<u8> {
-    let pixel_bytes = usize::from(spec.rows) * usize::from(spec.columns) * 2;
     spec.instance = instance;
-    spec.with_pixels = false;
-    spec.preamble = false;
-    let mut head = writer::write(&spec);
-    // Pixel Data (7FE0,0010), OW, explicit little endian.
-    head.extend([0xE0, 0x7F, 0x10, 0x00]);
-    head.extend(b"OW\0\0");
-    head.extend((pixel_bytes as u32).to_le_bytes());
-    let mib = pixel_bytes >> 20;
-    let tail = pixel_bytes - (mib << 20);
-    assert_eq!(tail, pixel_bytes % (1 << 20));
-    // The zeros after whole MiB: appended to the head, which is compressed once.
-    let mut with_tail = head;
-    with_tail.extend(std::iter::repeat_n(0u8, tail));
-    let stream = deflate_zeros(&with_tail, mib);
-    // The meta information of a deflated file, from the writer (its own deflated data set cut off).
-    spec.syntax = writer::DEFLATED;
-    spec.preamble = true;
-    let whole = writer::write(&spec);
-    spec.preamble = false;
-    let own = writer::write(&spec).len();
-    let mut file = whole[..whole.len() - own].to_vec();
-    file.extend(stream);
-    file
+    writer::deflated_zero_slice(spec)
 }
 
 fn zip_of(files: &[(String, Vec<u8>)]) -> Vec<u8> {
