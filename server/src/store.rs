@@ -1060,26 +1060,38 @@ pub(crate) fn read_chunks(f: &mut impl Read, bytes: u64, mut take: impl FnMut(&[
     Ok(())
 }
 
-/// Reads the voxels into one buffer of their final type, chunk by chunk, hashing the bytes as
-/// read with the header's record. `Err`: the file is corrupt (its bytes do not hash to its
-/// key). `Ok(Err)`: the bytes verified but do not make the volume they were written from (an
-/// orientation that is not canonical: a writer's fault, the file is left where it is).
-fn read_voxels(f: &mut File, m: &StoredMeta) -> Result<Result<VolumeEntry, String>, String> {
-    let n = usize::try_from(m.voxel_bytes).map_err(|_| "too large for this machine")? / m.voxel_type.size();
-    let mut data = match m.voxel_type {
+/// Reads `voxel_bytes` of little-endian `voxel_type` voxels into one buffer of that type, chunk
+/// by chunk, handing each chunk's bytes as read to `hash` too.
+pub(crate) fn read_voxel_data(
+    f: &mut impl Read,
+    voxel_type: VoxelType,
+    voxel_bytes: u64,
+    mut hash: impl FnMut(&[u8]),
+) -> Result<VoxelData, String> {
+    let n = usize::try_from(voxel_bytes).map_err(|_| "too large for this machine")? / voxel_type.size();
+    let mut data = match voxel_type {
         VoxelType::U8 => VoxelData::U8(Vec::with_capacity(n)),
         VoxelType::U16 => VoxelData::U16(Vec::with_capacity(n)),
         VoxelType::F32 => VoxelData::F32(Vec::with_capacity(n)),
     };
-    let mut h = m.geometry().hasher();
-    read_chunks(f, m.voxel_bytes, |c| {
-        h.write(c);
+    read_chunks(f, voxel_bytes, |c| {
+        hash(c);
         match &mut data {
             VoxelData::U8(v) => v.extend_from_slice(c),
             VoxelData::U16(v) => v.extend(c.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]]))),
             VoxelData::F32(v) => v.extend(c.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))),
         }
     })?;
+    Ok(data)
+}
+
+/// Reads the voxels into one buffer of their final type, chunk by chunk, hashing the bytes as
+/// read with the header's record. `Err`: the file is corrupt (its bytes do not hash to its
+/// key). `Ok(Err)`: the bytes verified but do not make the volume they were written from (an
+/// orientation that is not canonical: a writer's fault, the file is left where it is).
+fn read_voxels(f: &mut File, m: &StoredMeta) -> Result<Result<VolumeEntry, String>, String> {
+    let mut h = m.geometry().hasher();
+    let data = read_voxel_data(f, m.voxel_type, m.voxel_bytes, |c| h.write(c))?;
     let got = h.finish();
     if got != m.key {
         return Err(mismatch(got, m.key));

@@ -16,13 +16,12 @@
 
 use crate::entry::VolumeEntry;
 use crate::store::{
-    self, Healed, Metadata, StoreError, StoredOrientation, io_err, modality_from_name, read_chunks, source_from,
-    sync_dir, u32_at,
+    self, Healed, Metadata, StoreError, StoredOrientation, io_err, modality_from_name, source_from, sync_dir, u32_at,
 };
 use std::fs::{self, File};
 use std::io::{self, Read};
 use voxcast_core::presets::NamedPreset;
-use voxcast_core::{Orientation, Volume, VoxelData, VoxelType};
+use voxcast_core::{Orientation, Volume, VoxelType};
 use voxcast_formats::vxcv::{MAGIC, voxel_type_of};
 
 /// Header bytes of a version 2 object.
@@ -237,21 +236,8 @@ fn read_v2(f: &mut File, key: u128, file_bytes: u64) -> Result<(VolumeEntry, Met
         columns: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
         origin: [0.0; 3],
     });
-    let n = usize::try_from(voxel_bytes).map_err(|_| "too large for this machine")? / voxel_type.size();
-    let mut data = match voxel_type {
-        VoxelType::U8 => VoxelData::U8(Vec::with_capacity(n)),
-        VoxelType::U16 => VoxelData::U16(Vec::with_capacity(n)),
-        VoxelType::F32 => VoxelData::F32(Vec::with_capacity(n)),
-    };
     let mut h = content_hasher(voxel_type, dims, spacing);
-    read_chunks(f, voxel_bytes, |c| {
-        h.write(c);
-        match &mut data {
-            VoxelData::U8(v) => v.extend_from_slice(c),
-            VoxelData::U16(v) => v.extend(c.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]]))),
-            VoxelData::F32(v) => v.extend(c.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))),
-        }
-    })?;
+    let data = store::read_voxel_data(f, voxel_type, voxel_bytes, |c| h.write(c))?;
     let got = store_key(finish_content(h, &written), &written);
     if got != key {
         return Err(format!("its content hashes to {got:032x} instead of its name {key:032x}"));
