@@ -21,8 +21,9 @@
 //! empty-space skipping removes the transparent macrocells, except for Catmull–Rom, which never
 //! leaps). [`choose`] solves the model for the largest step that meets the budget for each method
 //! and takes the cheapest. The coefficients in [`MODEL`] are fitted by the accuracy study
-//! (`benches/accuracy`, `fit.rs`) against analytic references; `docs/accuracy.md` prints the
-//! refit of every run next to them, and how to refit.
+//! (`benches/accuracy`, `fit.rs`) against analytic references and generated into
+//! `quality_fit.rs` by its `--refit` command, beside the record of the fit
+//! (`docs/accuracy/fit.json`); the study scores them as they are.
 //!
 //! Only the fused pipeline is chosen: Levoy's classifies voxels before resampling, so it loses any
 //! feature thinner than a voxel whatever the step (the thin sheet of the study), which these
@@ -116,59 +117,10 @@ pub struct AutoChoice {
     pub relative_cost: f64,
 }
 
-/// Fitted by the accuracy study, `cargo run --release -p voxcast-accuracy -- --out docs`, on its
-/// four analytic scenes only (128x128, steps 0.1 to 2, reference step 0.02; every reconstruction
-/// on the four-lane path with leaping): the error terms from its RMSEs, the costs from its
-/// single-threaded frame times. The study scores it on scenes it was not fitted on. Section "Fitted model" of
-/// `docs/accuracy.md` prints each run's refit as Rust, for the next refit.
-pub const MODEL: Model = Model {
-    ln_b: -4.6420,
-    q: 1.8127,
-    min_step: 0.1,
-    max_step: 2.0,
-    methods: Cow::Borrowed(&[
-        MethodModel {
-            reconstruction: Reconstruction::TrilinearEq6,
-            shading: 0.12345,
-            position: 0.00632,
-            margin_db: 4.38,
-            cost: 1.00,
-            leaps: true,
-        },
-        MethodModel {
-            reconstruction: Reconstruction::TrilinearCentral,
-            shading: 0.11628,
-            position: 0.00619,
-            margin_db: 2.88,
-            cost: 1.08,
-            leaps: true,
-        },
-        MethodModel {
-            reconstruction: Reconstruction::CubicBSpline,
-            shading: 0.06688,
-            position: 0.02442,
-            margin_db: 4.37,
-            cost: 2.46,
-            leaps: true,
-        },
-        MethodModel {
-            reconstruction: Reconstruction::CatmullRom,
-            shading: 0.06353,
-            position: 0.00595,
-            margin_db: 4.54,
-            cost: 2.95,
-            leaps: true,
-        },
-        MethodModel {
-            reconstruction: Reconstruction::CubicBSplinePrefiltered,
-            shading: 0.06518,
-            position: 0.00172,
-            margin_db: 4.09,
-            cost: 3.06,
-            leaps: true,
-        },
-    ]),
-};
+/// The fitted model (generated, with the record of its fit in `docs/accuracy/fit.json`).
+#[path = "quality_fit.rs"]
+mod fitted;
+pub use fitted::MODEL;
 
 /// PSNR in dB of an RMSE with channels in `[0, 1]`.
 #[must_use]

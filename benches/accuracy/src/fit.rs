@@ -12,14 +12,13 @@
 //! - **Cost** per sample relative to eq. 6: the median over rows of `frame time * step /
 //!   occupied`, divided by eq. 6's.
 //!
-//! To refit: run the study, then copy the Rust printed under "Fitted model" in
-//! `docs/accuracy.md` over `MODEL` in `core/src/quality.rs`, and run the study again (its
-//! auto rows use the committed model).
+//! To refit: `cargo run --release -p voxcast-accuracy -- --refit` measures the analytic scenes,
+//! fits them, writes `core/src/quality_fit.rs` and `docs/accuracy/fit.json` ([`crate::shipped`])
+//! and runs the study again, which scores the model as shipped.
 
 use crate::scenes::Method;
 use crate::{Row, SceneResult};
 use std::borrow::Cow;
-use std::fmt::Write as _;
 use voxcast_core::Reconstruction;
 use voxcast_core::quality::{MethodModel, Model, SceneFeatures, psnr_of};
 
@@ -148,27 +147,6 @@ pub fn fit(scenes: &[(&SceneResult, SceneFeatures)]) -> Model {
             .fold(0.0, f64::max);
     }
     model
-}
-
-/// The model as the Rust of `MODEL` in `core/src/quality.rs`.
-#[must_use]
-pub fn as_rust(model: &Model) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "pub const MODEL: Model = Model {{\n    ln_b: {:.4},\n    q: {:.4},\n    min_step: {:?},\n    max_step: {:?},\n    methods: Cow::Borrowed(&[",
-        model.ln_b, model.q, model.min_step, model.max_step
-    );
-    for m in model.methods.iter() {
-        let _ = writeln!(
-            s,
-            "        MethodModel {{\n            reconstruction: Reconstruction::{:?},\n            shading: {:.5},\n            \
-             position: {:.5},\n            margin_db: {:.2},\n            cost: {:.2},\n            leaps: {},\n        }},",
-            m.reconstruction, m.shading, m.position, m.margin_db, m.cost, m.leaps
-        );
-    }
-    s.push_str("    ]),\n};\n");
-    s
 }
 
 #[cfg(test)]

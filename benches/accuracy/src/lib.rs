@@ -26,6 +26,7 @@ pub mod passes;
 pub mod picture;
 pub mod report;
 pub mod scenes;
+pub mod shipped;
 pub mod ssim;
 pub mod variants;
 pub mod volumes;
@@ -35,7 +36,7 @@ use measure::{AngleStats, Picture};
 use scenes::{Group, Method, Scene};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use voxcast_core::quality::{Model, SceneFeatures};
+use voxcast_core::quality::{MODEL, Model, SceneFeatures};
 use voxcast_core::{Preset, Reconstruction, TransferFunction, Volume};
 
 /// Early ray termination of every render, the core's and the reference's: high enough that the
@@ -195,7 +196,9 @@ pub struct Report {
     /// Analytic scenes first (Marschner–Lobb 41³ the first), then the unseen ones.
     pub scenes: Vec<SceneResult>,
     pub conclusions: Conclusions,
-    /// The model fitted on the analytic scenes of this run (auto's picks use it).
+    /// The model [`fit::fit`] makes of this run's analytic scenes, shown beside the shipped one
+    /// (`quality::MODEL`, which auto's picks use) to show how far it has drifted; `--refit` ships a
+    /// refit.
     pub fitted: Model,
     /// The reconstruction of the scans' references.
     pub scan_reference: Reconstruction,
@@ -477,6 +480,58 @@ fn scan_scenes(options: &Options, reference: Reconstruction) -> Result<Vec<Scene
     Ok(out)
 }
 
+/// Measures the analytic scenes (the fit's) with `options.analytic`.
+fn measure_analytic(
+    scenes: Vec<Scene>,
+    options: &Options,
+    own_normals: bool,
+    bar: &ProgressBar,
+) -> Result<Vec<SceneResult>, Error> {
+    scenes
+        .into_iter()
+        .map(|scene| measure_scene(scene, &options.analytic, options.frames, options.grid_step, own_normals, bar, None))
+        .collect()
+}
+
+/// The model [`fit::fit`] makes of measured analytic scenes.
+fn fit_of(analytic: &[SceneResult]) -> Model {
+    let fit_set: Vec<(&SceneResult, SceneFeatures)> = analytic.iter().map(|s| (s, s.features)).collect();
+    fit::fit(&fit_set)
+}
+
+/// `accuracy --refit`: measures the analytic scenes as [`run`] does (without the normal errors,
+/// which the fit does not read) and fits the model to them, every term rounded as it is shipped.
+/// The caller writes it ([`shipped::FitRecord::write`]) and runs the study again, which scores
+/// the model the core then compiles.
+///
+/// # Errors
+/// If the core rejects a configuration.
+pub fn refit(options: &Options) -> Result<shipped::FitRecord, Error> {
+    let analytic = Scene::analytic_all();
+    let jobs = analytic.len() * (1 + Method::all().len() * options.analytic.steps.len());
+    let bar = progress(options.progress, jobs as u64);
+    let results = measure_analytic(analytic, options, false, &bar)?;
+    bar.finish_and_clear();
+    let a = &options.analytic;
+    let provenance = shipped::Provenance {
+        commit: report::commit(),
+        machine: report::machine(),
+        load_average: report::load(),
+        scenes: results.iter().map(|s| s.scene.slug.clone()).collect(),
+        width: a.width,
+        height: a.height,
+        steps: a.steps.clone(),
+        reference_step: a.reference_step,
+        frames: options.frames,
+        clock: if measure::HAS_THREAD_CPU_CLOCK {
+            "the rendering thread's CPU time".into()
+        } else {
+            "the wall clock".into()
+        },
+    };
+    Ok(shipped::FitRecord::rounded(&fit_of(&results), provenance))
+}
+
 /// Runs the study and writes the report, charts and pictures under `options.out`.
 ///
 /// # Errors
@@ -491,12 +546,8 @@ pub fn run(options: &Options) -> Result<Report, Error> {
         + sweeps.len() * (1 + methods * options.sweeps.steps.len())
         + n_scans * (1 + methods * options.scans.steps.len());
     let bar = progress(options.progress, jobs as u64);
-    let mut results = Vec::new();
-    for scene in analytic {
-        results.push(measure_scene(scene, &options.analytic, options.frames, options.grid_step, true, &bar, None)?);
-    }
-    let fit_set: Vec<(&SceneResult, SceneFeatures)> = results.iter().map(|s| (s, s.features)).collect();
-    let fitted = fit::fit(&fit_set);
+    let mut results = measure_analytic(analytic, options, true, &bar)?;
+    let fitted = fit_of(&results);
     let scan_reference = most_accurate(&results);
     for scene in sweeps {
         results.push(measure_scene(scene, &options.sweeps, options.frames, options.grid_step, false, &bar, None)?);
@@ -527,7 +578,7 @@ pub fn run(options: &Options) -> Result<Report, Error> {
     };
     bar.set_message("quality = auto");
     for s in &mut results {
-        s.auto = auto::evaluate(&fitted, s, options.frames)?;
+        s.auto = auto::evaluate(&MODEL, s, options.frames)?;
     }
     bar.set_message("jitter and eq. 1");
     let sphere = results.iter().find(|s| s.scene.slug == "sphere48").expect("the sphere scene");

@@ -1,15 +1,23 @@
 //! `accuracy [--quick] [--out DIR]`: runs the accuracy study and writes `DIR/accuracy.md` and
-//! `DIR/accuracy/*.svg|png` (default `DIR` = `docs`).
+//! `DIR/accuracy/*.svg|png` (default `DIR` = `docs`). It scores `quality::MODEL` as shipped.
 //!
 //! `accuracy --volume FILE [--preset P | --tf BODY.json] [--up AXIS] [--quick] [--out DIR]`: the
 //! real-scan study on any file the formats crate reads (the file reduced by 2 against its full
 //! resolution): every method's Pareto front and auto's pick, in `DIR/accuracy-volume.md`.
+//!
+//! `accuracy --refit [--no-score] [--out DIR]`: fits the model on the analytic scenes, writes
+//! `core/src/quality_fit.rs` and `docs/accuracy/fit.json`, then runs the study again through
+//! cargo (so that it scores the constants just written) unless `--no-score`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use voxcast_core::{OrbitCamera, Preset, TransferFunction, UpAxis};
 
-const USAGE: &str = "usage: accuracy [--quick] [--out DIR]\n       accuracy --volume FILE [--preset NAME | --tf BODY.json] [--up AXIS] [--quick] [--out DIR]\n  writes DIR/accuracy.md and DIR/accuracy/ (default DIR: docs), or DIR/accuracy-volume.md with --volume";
+const USAGE: &str = "usage: accuracy [--quick] [--out DIR]
+       accuracy --volume FILE [--preset NAME | --tf BODY.json] [--up AXIS] [--quick] [--out DIR]
+       accuracy --refit [--no-score] [--out DIR]
+  writes DIR/accuracy.md and DIR/accuracy/ (default DIR: docs), or DIR/accuracy-volume.md with --volume;
+  --refit writes core/src/quality_fit.rs and docs/accuracy/fit.json";
 
 fn transfer_from_json(path: &str) -> Result<TransferFunction, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
@@ -21,84 +29,185 @@ fn transfer_from_json(path: &str) -> Result<TransferFunction, String> {
     Ok(tf)
 }
 
-fn main() -> ExitCode {
-    let start = std::time::Instant::now();
-    let (mut quick, mut out, mut volume, mut tf, mut up) = (false, PathBuf::from("docs"), None, None, None);
-    let mut args = std::env::args().skip(1);
+/// Everything the command line gives.
+#[derive(Default)]
+struct Args {
+    quick: bool,
+    out: Option<PathBuf>,
+    volume: Option<PathBuf>,
+    refit: bool,
+    no_score: bool,
+    preset: Option<String>,
+    tf: Option<(String, TransferFunction)>,
+    up: Option<UpAxis>,
+}
+
+fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String> {
+    let mut a = Args::default();
     while let Some(arg) = args.next() {
         let mut value = |name: &str| args.next().ok_or_else(|| format!("{name} needs a value"));
-        let result: Result<(), String> = match arg.as_str() {
-            "--quick" => {
-                quick = true;
-                Ok(())
+        match arg.as_str() {
+            "--quick" => a.quick = true,
+            "--refit" => a.refit = true,
+            "--no-score" => a.no_score = true,
+            "--out" => a.out = Some(value("--out")?.into()),
+            "--volume" => a.volume = Some(value("--volume")?.into()),
+            "--preset" => a.preset = Some(value("--preset")?),
+            "--tf" => {
+                let f = value("--tf")?;
+                a.tf = Some((f.clone(), transfer_from_json(&f)?));
             }
-            "--out" => value("--out").map(|d| out = d.into()),
-            "--volume" => value("--volume").map(|f| volume = Some(PathBuf::from(f))),
-            "--preset" => value("--preset").and_then(|p| {
-                Preset::from_name(&p).map(|p| tf = Some(p.transfer_function())).ok_or_else(|| {
-                    format!("unknown preset {p:?}; one of: {}", TransferFunction::PRESETS.map(Preset::name).join(", "))
-                })
-            }),
-            "--tf" => value("--tf").and_then(|f| transfer_from_json(&f).map(|t| tf = Some(t))),
-            "--up" => value("--up").and_then(|a| {
-                UpAxis::from_name(&a)
-                    .map(|a| up = Some(a))
-                    .ok_or_else(|| format!("unknown axis {a:?}: x, -x, y, -y, z or -z"))
-            }),
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return ExitCode::SUCCESS;
+            "--up" => {
+                let v = value("--up")?;
+                a.up = Some(UpAxis::from_name(&v).ok_or_else(|| format!("unknown axis {v:?}: x, -x, y, -y, z or -z"))?);
             }
-            other => Err(format!("unknown argument {other:?}")),
-        };
-        if let Err(e) = result {
+            "-h" | "--help" => return Ok(None),
+            other => return Err(format!("unknown argument {other:?}")),
+        }
+    }
+    if a.volume.is_some() && a.refit {
+        return Err("--volume and --refit are separate commands".into());
+    }
+    if a.preset.is_some() && a.tf.is_some() {
+        return Err("give --preset or --tf, not both".into());
+    }
+    if a.volume.is_none() && (a.preset.is_some() || a.tf.is_some() || a.up.is_some()) {
+        return Err("--preset, --tf and --up apply only with --volume".into());
+    }
+    if a.refit && a.quick {
+        return Err("--refit fits the full analytic sweep (a quick fit is not one to ship)".into());
+    }
+    if a.no_score && !a.refit {
+        return Err("--no-score applies only with --refit".into());
+    }
+    Ok(Some(a))
+}
+
+fn main() -> ExitCode {
+    let args = match parse(std::env::args().skip(1)) {
+        Ok(Some(a)) => a,
+        Ok(None) => {
+            println!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
             eprintln!("accuracy: {e}\n{USAGE}");
             return ExitCode::from(2);
         }
-    }
-    let full = voxcast_accuracy::Options::full(out.clone());
-    let quick_options = voxcast_accuracy::Options::quick(out.clone());
-    if let Some(path) = volume {
-        let sweep = if quick { quick_options.scans } else { full.scans };
-        let frames = if quick { quick_options.frames } else { full.frames };
-        let tf = tf.unwrap_or_else(|| Preset::CtSkin.transfer_function());
-        let camera = OrbitCamera { up: up.unwrap_or_default(), ..voxcast_accuracy::scenes::scan_camera(false) };
-        return match voxcast_accuracy::run_volume(&path, tf, camera, &sweep, frames, &out) {
-            Ok(r) => {
-                println!("{}", r.text);
-                println!("wrote {}", out.join("accuracy-volume.md").display());
-                println!("elapsed: {:.1} s", start.elapsed().as_secs_f64());
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("accuracy: {e}");
-                ExitCode::FAILURE
-            }
-        };
-    }
-    if tf.is_some() || up.is_some() {
-        eprintln!("accuracy: --preset, --tf and --up apply only with --volume\n{USAGE}");
-        return ExitCode::from(2);
-    }
-    let mut options = if quick { quick_options } else { full };
-    options.progress = true;
-    match voxcast_accuracy::run(&options) {
-        Ok(report) => {
-            let c = &report.conclusions;
-            println!("most accurate: {}\nfastest within 1 dB: {}", c.most_accurate, c.fastest_within_1db);
-            for f in &report.files {
-                println!("wrote {}", f.display());
-            }
-            println!(
-                "elapsed: {:.1} s (load average {})",
-                start.elapsed().as_secs_f64(),
-                voxcast_accuracy::report::load()
-            );
-            ExitCode::SUCCESS
-        }
+    };
+    let result = if args.refit { run_refit(&args) } else { run_study(&args) };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("accuracy: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+fn run_refit(args: &Args) -> Result<(), String> {
+    use voxcast_accuracy::shipped;
+    let start = std::time::Instant::now();
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("docs"));
+    let shipped_before = voxcast_core::quality::MODEL;
+    let record = voxcast_accuracy::refit(&voxcast_accuracy::Options::full(out.clone())).map_err(|e| e.to_string())?;
+    for f in record.write(&shipped::repo_root()).map_err(|e| e.to_string())? {
+        println!("wrote {}", f.display());
+    }
+    println!("{}", refit_changes(&shipped_before, &record));
+    println!("fit: {:.1} s (load average {})", start.elapsed().as_secs_f64(), voxcast_accuracy::report::load());
+    if args.no_score {
+        return Ok(());
+    }
+    // The study scores what the core compiles: run it again, rebuilt with the constants just written.
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let status = std::process::Command::new(cargo)
+        .current_dir(shipped::repo_root())
+        .args(["run", "--release", "-p", "voxcast-accuracy", "--bin", "accuracy", "--", "--out"])
+        .arg(if out.is_absolute() { out.clone() } else { std::env::current_dir().unwrap_or_default().join(&out) })
+        .status()
+        .map_err(|e| format!("could not run the study again: {e}"))?;
+    if status.success() { Ok(()) } else { Err(format!("the study's run after the refit failed ({status})")) }
+}
+
+/// Each term of the shipped model beside the refit's (a line each that changed).
+fn refit_changes(before: &voxcast_core::quality::Model, after: &voxcast_accuracy::shipped::FitRecord) -> String {
+    let m = &after.model;
+    let mut lines = vec![format!("ln b {:.4} -> {:.4}, q {:.4} -> {:.4}", before.ln_b, m.ln_b, before.q, m.q)];
+    for a in m.methods.iter() {
+        let b = before.methods.iter().find(|b| b.reconstruction == a.reconstruction);
+        let was =
+            |f: fn(&voxcast_core::quality::MethodModel) -> f64| b.map_or("new".into(), |b| format!("{:.5}", f(b)));
+        lines.push(format!(
+            "{}: shading {} -> {:.5}, position {} -> {:.5}, margin {} -> {:.2} dB, cost {} -> {:.2}",
+            a.reconstruction.name(),
+            was(|c| c.shading),
+            a.shading,
+            was(|c| c.position),
+            a.position,
+            was(|c| c.margin_db),
+            a.margin_db,
+            was(|c| c.cost),
+            a.cost
+        ));
+    }
+    lines.join("\n")
+}
+
+fn run_study(args: &Args) -> Result<(), String> {
+    let start = std::time::Instant::now();
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("docs"));
+    let full = voxcast_accuracy::Options::full(out.clone());
+    let quick_options = voxcast_accuracy::Options::quick(out.clone());
+    if let Some(path) = &args.volume {
+        let sweep = if args.quick { quick_options.scans } else { full.scans };
+        let frames = if args.quick { quick_options.frames } else { full.frames };
+        let tf = match (&args.tf, &args.preset) {
+            (Some((_, tf)), _) => tf.clone(),
+            (None, Some(p)) => Preset::from_name(p).map(Preset::transfer_function).ok_or_else(|| {
+                format!("unknown preset {p:?}; one of: {}", TransferFunction::PRESETS.map(Preset::name).join(", "))
+            })?,
+            (None, None) => Preset::CtSkin.transfer_function(),
+        };
+        let camera = OrbitCamera { up: args.up.unwrap_or_default(), ..voxcast_accuracy::scenes::scan_camera(false) };
+        let r = voxcast_accuracy::run_volume(path, tf, camera, &sweep, frames, &out).map_err(|e| e.to_string())?;
+        println!("{}", r.text);
+        println!("wrote {}", out.join("accuracy-volume.md").display());
+        println!("elapsed: {:.1} s", start.elapsed().as_secs_f64());
+        return Ok(());
+    }
+    let mut options = if args.quick { quick_options } else { full };
+    options.progress = true;
+    let report = voxcast_accuracy::run(&options).map_err(|e| e.to_string())?;
+    let c = &report.conclusions;
+    println!("most accurate: {}\nfastest within 1 dB: {}", c.most_accurate, c.fastest_within_1db);
+    for f in &report.files {
+        println!("wrote {}", f.display());
+    }
+    println!("elapsed: {:.1} s (load average {})", start.elapsed().as_secs_f64(), voxcast_accuracy::report::load());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse;
+
+    fn args(line: &str) -> Result<Option<super::Args>, String> {
+        parse(line.split_whitespace().map(str::to_owned))
+    }
+
+    #[test]
+    fn the_refit_options_are_read_and_misplaced_ones_refused() {
+        for (line, says) in [
+            ("--refit --volume v", "separate commands"),
+            ("--refit --quick", "quick fit"),
+            ("--no-score", "only with --refit"),
+            ("--preset ct-skin", "only with --volume"),
+        ] {
+            let e = args(line).err().unwrap_or_else(|| panic!("{line:?} was accepted"));
+            assert!(e.contains(says), "{line:?}: {e}");
+        }
+        assert!(args("--help").unwrap().is_none());
+        assert!(args("--refit --no-score --out x").unwrap().is_some_and(|a| a.refit && a.no_score));
     }
 }

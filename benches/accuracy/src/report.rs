@@ -155,7 +155,9 @@ fn sweep_table(out: &mut String, s: &SceneResult) {
     }
 }
 
-fn machine() -> String {
+/// The CPU model and its core count.
+#[must_use]
+pub fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {
@@ -510,8 +512,8 @@ fn auto_section(m: &mut String, report: &Report) {
          method's whole-frame RMSE at every step and returns the cheapest method and step predicted to meet the \
          budget; when none is, the cheapest predicted within {} dB of the best prediction, never a step outside the \
          fitted range (the server says `X-Auto-Meets-Budget: false` and `X-Auto-Shortfall-Db`). The picks below are \
-         this run's refit (section *Fitted model*), **fitted on the analytic scenes only**; every other scene is out of \
-         sample. Budgets {:?} dB (whole-frame PSNR, the unit of `budget_db`). *Cheapest meeting*: the fastest measured \
+         the shipped model's, `quality::MODEL` as committed (section *Fitted model*), **fitted on the analytic scenes \
+         only**; every other scene is out of sample. Budgets {:?} dB (whole-frame PSNR, the unit of `budget_db`). *Cheapest meeting*: the fastest measured \
          configuration of the sweep whose PSNR meets the budget; the ratio is auto's frame time over it.\n",
         voxcast_core::quality::KNEE_DB,
         BUDGETS_DB
@@ -616,16 +618,18 @@ fn auto_section(m: &mut String, report: &Report) {
     }
 }
 
-/// The model fitted in this run, against the committed one.
+/// The shipped model against the fit of this run's analytic rows.
 fn model_section(m: &mut String, report: &Report) {
     use voxcast_core::quality::MODEL;
     let _ = writeln!(m, "\n## Fitted model\n");
     let _ = writeln!(
         m,
         "Fitted by `benches/accuracy/src/fit.rs` on the fused rows of the analytic scenes only (method in its docs). \
-         Committed: `MODEL` in `core/src/quality.rs` (what the service and the viewer use); this run's refit is what \
-         the picks above used. To commit it, copy the Rust below over `MODEL` (the error terms depend only on RMSE, \
-         which is deterministic; the costs come from timings and move with the machine's noise).\n"
+         Committed: `MODEL`, generated into `core/src/quality_fit.rs` with the record of its fit in \
+         `docs/accuracy/fit.json` (what the service and the viewer use, and what the picks above used); *this run*: \
+         the same fit of this run's analytic rows, not used. `cargo run --release -p voxcast-accuracy -- --refit` \
+         ships a refit (the error terms depend only on RMSE, which is deterministic; the costs come from timings and \
+         move with the machine and its load).\n"
     );
     let _ = writeln!(
         m,
@@ -658,7 +662,6 @@ fn model_section(m: &mut String, report: &Report) {
             f.leaps
         );
     }
-    let _ = writeln!(m, "\n```rust\n{}```", crate::fit::as_rust(&report.fitted));
 }
 
 /// Refinement passes (`passes=N`: jittered passes averaged) against single frames at smaller

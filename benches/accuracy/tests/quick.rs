@@ -33,7 +33,7 @@ fn quick_mode_writes_a_complete_report() {
         "- **out of sample (every scene not fitted on)**: met",
         "Targets: budgets met >= 90 %",
         "## Fitted model",
-        "pub const MODEL: Model = Model {",
+        "generated into `core/src/quality_fit.rs`",
         "## Additive noise",
         "## Quantisation: u8, u16, f32",
         "## Anisotropic spacing 1:1:3",
@@ -80,13 +80,12 @@ fn quick_mode_writes_a_complete_report() {
         assert_eq!(s.auto.len(), voxcast_accuracy::auto::BUDGETS_DB.len(), "{}", s.scene.slug);
         assert_eq!(s.normals_same.len(), methods.len(), "{}", s.scene.slug);
         assert!(s.references.len() == s.scene.views.len() && !s.scene.views.is_empty());
-        // Picks stay inside the fitted range.
-        assert!(
-            s.auto
-                .iter()
-                .all(|a| a.choice.step >= report.fitted.min_step - 1e-6
-                    && a.choice.step <= report.fitted.max_step + 1e-6)
-        );
+        // The picks are the shipped model's, inside its fitted range.
+        let model = voxcast_core::quality::MODEL;
+        for a in &s.auto {
+            assert_eq!(a.choice, model.choose_for(&s.features, a.budget_db), "{}", s.scene.slug);
+            assert!(a.choice.step >= model.min_step - 1e-6 && a.choice.step <= model.max_step + 1e-6);
+        }
     }
     // Levoy's like-for-like normal is the interpolated central differences.
     for s in &report.scenes {
