@@ -36,7 +36,8 @@ use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 use std::borrow::Cow;
 
-/// Budgets [`choose`] accepts, PSNR in dB over 8-bit R, G, B.
+/// Budgets [`choose`] accepts, PSNR in dB over 8-bit R, G, B of the whole frame against the
+/// converged render (`docs/api.md`, "The budget of `quality=auto`").
 pub const BUDGET_RANGE_DB: (f32, f32) = (10.0, 60.0);
 /// Most voxels [`SceneFeatures::measure`] visits; larger volumes are visited on a regular
 /// sub-lattice (every `stride`-th voxel per axis, differences still over neighbours).

@@ -11,7 +11,9 @@
 //! several frames with their range), renders a reference with the study's own renderer
 //! ([`measure::reference`]: only the rays are the core's), and measures whole-frame and
 //! foreground PSNR and SSIM, the normal error of every method at the same positions, and where
-//! auto lands ([`auto`]). [`run_volume`] does the real-scan study on any file.
+//! auto lands ([`auto`]), with `quality::MODEL` as shipped. [`run_volume`] does the real-scan
+//! study on any file, [`oracle`] measures auto against a brute-force oracle on one, and [`refit`]
+//! fits the model that [`shipped`] writes into the core.
 //!
 //! ```no_run
 //! let report = voxcast_accuracy::run(&voxcast_accuracy::Options::quick("target/accuracy".into())).unwrap();
@@ -22,6 +24,7 @@ pub mod auto;
 pub mod chart;
 pub mod fit;
 pub mod measure;
+pub mod oracle;
 pub mod passes;
 pub mod picture;
 pub mod report;
@@ -268,12 +271,48 @@ pub fn pareto(points: &[(f64, f64)]) -> Vec<bool> {
 /// # Errors
 /// The file's I/O or parse error, naming the file.
 pub fn load_volume(path: &Path) -> Result<Volume, Error> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
+    load_file(path).map(|l| l.volume)
+}
+
+/// [`load_volume`] with what the reader says of the file, and a folder read as a DICOM series
+/// (its files in name order, sub-folders to a depth of 8, hidden entries and symbolic links
+/// skipped; the default series).
+///
+/// # Errors
+/// The file's I/O or parse error, naming the file.
+pub fn load_file(path: &Path) -> Result<voxcast_formats::Loaded, Error> {
+    let named = |e: &dyn std::fmt::Display| Error::Input(format!("{}: {e}", path.display()));
+    if path.is_dir() {
+        let mut files = Vec::new();
+        read_tree(path, path, 0, &mut files).map_err(|e| named(&e))?;
+        files.sort_by(|a, b| a.0.cmp(&b.0));
+        return voxcast_formats::parse_dicom_series(&files, None).map_err(|e| named(&e));
+    }
+    let bytes = std::fs::read(path).map_err(|e| named(&e))?;
     let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_owned();
-    voxcast_formats::detect_and_parse(&name, &bytes, |rel: &str| std::fs::read(dir.join(rel)))
-        .map(|l| l.volume)
-        .map_err(|e| Error::Input(format!("{}: {e}", path.display())))
+    voxcast_formats::detect_and_parse(&name, &bytes, |rel: &str| std::fs::read(dir.join(rel))).map_err(|e| named(&e))
+}
+
+/// The files under `dir` as (path relative to `root`, bytes).
+fn read_tree(root: &Path, dir: &Path, depth: usize, out: &mut Vec<(String, Vec<u8>)>) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let kind = entry.file_type()?;
+        if entry.file_name().to_string_lossy().starts_with('.') || kind.is_symlink() {
+            continue;
+        }
+        let path = entry.path();
+        if kind.is_dir() {
+            if depth < 8 {
+                read_tree(root, &path, depth + 1, out)?;
+            }
+        } else {
+            let name = path.strip_prefix(root).unwrap_or(&path).to_string_lossy().into_owned();
+            out.push((name, std::fs::read(&path)?));
+        }
+    }
+    Ok(())
 }
 
 fn progress(on: bool, jobs: u64) -> ProgressBar {

@@ -5,19 +5,27 @@
 //! real-scan study on any file the formats crate reads (the file reduced by 2 against its full
 //! resolution): every method's Pareto front and auto's pick, in `DIR/accuracy-volume.md`.
 //!
+//! `accuracy --oracle FILE|DICOM-DIR [--preset P | --tf BODY.json] [--up AXIS] [--views N]
+//! [--size PX] [--budgets 25,30,35] [--frames N] [--json]`: `quality = auto` against the
+//! brute-force oracle on one volume ([`voxcast_accuracy::oracle`]), printed as markdown or JSON.
+//!
 //! `accuracy --refit [--no-score] [--out DIR]`: fits the model on the analytic scenes, writes
 //! `core/src/quality_fit.rs` and `docs/accuracy/fit.json`, then runs the study again through
 //! cargo (so that it scores the constants just written) unless `--no-score`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use voxcast_accuracy::oracle;
+use voxcast_core::presets::NamedPreset;
 use voxcast_core::{OrbitCamera, Preset, TransferFunction, UpAxis};
 
 const USAGE: &str = "usage: accuracy [--quick] [--out DIR]
        accuracy --volume FILE [--preset NAME | --tf BODY.json] [--up AXIS] [--quick] [--out DIR]
+       accuracy --oracle FILE|DICOM-DIR [--preset NAME | --tf BODY.json] [--up AXIS] [--views N] [--size PX]
+                [--budgets 25,30,35] [--frames N] [--json]
        accuracy --refit [--no-score] [--out DIR]
   writes DIR/accuracy.md and DIR/accuracy/ (default DIR: docs), or DIR/accuracy-volume.md with --volume;
-  --refit writes core/src/quality_fit.rs and docs/accuracy/fit.json";
+  --oracle prints its tables; --refit writes core/src/quality_fit.rs and docs/accuracy/fit.json";
 
 fn transfer_from_json(path: &str) -> Result<TransferFunction, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
@@ -35,11 +43,21 @@ struct Args {
     quick: bool,
     out: Option<PathBuf>,
     volume: Option<PathBuf>,
+    oracle: Option<PathBuf>,
     refit: bool,
     no_score: bool,
     preset: Option<String>,
     tf: Option<(String, TransferFunction)>,
     up: Option<UpAxis>,
+    views: Option<usize>,
+    size: Option<u32>,
+    budgets: Option<Vec<f32>>,
+    frames: Option<usize>,
+    json: bool,
+}
+
+fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, String> {
+    text.parse().map_err(|_| format!("{name}: {text:?} is not a valid number"))
 }
 
 fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String> {
@@ -48,10 +66,12 @@ fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String>
         let mut value = |name: &str| args.next().ok_or_else(|| format!("{name} needs a value"));
         match arg.as_str() {
             "--quick" => a.quick = true,
+            "--json" => a.json = true,
             "--refit" => a.refit = true,
             "--no-score" => a.no_score = true,
             "--out" => a.out = Some(value("--out")?.into()),
             "--volume" => a.volume = Some(value("--volume")?.into()),
+            "--oracle" => a.oracle = Some(value("--oracle")?.into()),
             "--preset" => a.preset = Some(value("--preset")?),
             "--tf" => {
                 let f = value("--tf")?;
@@ -61,18 +81,33 @@ fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String>
                 let v = value("--up")?;
                 a.up = Some(UpAxis::from_name(&v).ok_or_else(|| format!("unknown axis {v:?}: x, -x, y, -y, z or -z"))?);
             }
+            "--views" => a.views = Some(number("--views", &value("--views")?)?),
+            "--size" => a.size = Some(number("--size", &value("--size")?)?),
+            "--frames" => a.frames = Some(number("--frames", &value("--frames")?)?),
+            "--budgets" => {
+                let list = value("--budgets")?;
+                a.budgets = Some(list.split(',').map(|b| number("--budgets", b.trim())).collect::<Result<_, _>>()?);
+            }
             "-h" | "--help" => return Ok(None),
             other => return Err(format!("unknown argument {other:?}")),
         }
     }
-    if a.volume.is_some() && a.refit {
-        return Err("--volume and --refit are separate commands".into());
+    let modes = [a.volume.is_some(), a.oracle.is_some(), a.refit].iter().filter(|&&m| m).count();
+    if modes > 1 {
+        return Err("--volume, --oracle and --refit are separate commands".into());
     }
     if a.preset.is_some() && a.tf.is_some() {
         return Err("give --preset or --tf, not both".into());
     }
-    if a.volume.is_none() && (a.preset.is_some() || a.tf.is_some() || a.up.is_some()) {
-        return Err("--preset, --tf and --up apply only with --volume".into());
+    if a.volume.is_none() && a.oracle.is_none() && (a.preset.is_some() || a.tf.is_some() || a.up.is_some()) {
+        return Err("--preset, --tf and --up apply only with --volume or --oracle".into());
+    }
+    let oracle_only = a.views.is_some() || a.size.is_some() || a.budgets.is_some() || a.frames.is_some() || a.json;
+    if a.oracle.is_none() && oracle_only {
+        return Err("--views, --size, --budgets, --frames and --json apply only with --oracle".into());
+    }
+    if a.oracle.is_some() && (a.quick || a.out.is_some()) {
+        return Err("--oracle prints its report: --quick and --out do not apply".into());
     }
     if a.refit && a.quick {
         return Err("--refit fits the full analytic sweep (a quick fit is not one to ship)".into());
@@ -95,7 +130,13 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let result = if args.refit { run_refit(&args) } else { run_study(&args) };
+    let result = if let Some(path) = &args.oracle {
+        run_oracle(path, &args)
+    } else if args.refit {
+        run_refit(&args)
+    } else {
+        run_study(&args)
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -103,6 +144,45 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn run_oracle(path: &std::path::Path, args: &Args) -> Result<(), String> {
+    let loaded = voxcast_accuracy::load_file(path).map_err(|e| e.to_string())?;
+    let volume = loaded.volume;
+    // As the service: a named preset placed for the volume, else the volume's default preset.
+    let histogram = voxcast_core::histogram::Histogram::of(&volume);
+    let defaults = voxcast_core::defaults::VolumeDefaults::decide(&volume, &histogram, loaded.modality);
+    let (tf, tf_name) = match (&args.tf, &args.preset) {
+        (Some((file, tf)), _) => (tf.clone(), format!("from {file}")),
+        (None, name) => {
+            let preset = match name {
+                Some(n) => NamedPreset::from_name(n).ok_or_else(|| {
+                    let all: Vec<&str> = NamedPreset::ALL.iter().map(|p| p.name()).collect();
+                    format!("unknown preset {n:?}; one of: {}", all.join(", "))
+                })?,
+                None => defaults.preset,
+            };
+            let tf = preset.transfer_function(&histogram, defaults.hounsfield).map_err(|e| e.to_string())?;
+            (tf, format!("preset `{}`{}", preset.name(), if name.is_none() { " (the volume's default)" } else { "" }))
+        }
+    };
+    let base = oracle::Config::default();
+    let config = oracle::Config {
+        size: args.size.unwrap_or(base.size),
+        views: args.views.unwrap_or(base.views),
+        budgets: args.budgets.clone().unwrap_or(base.budgets),
+        frames: args.frames.unwrap_or(base.frames),
+        camera: OrbitCamera { up: args.up.unwrap_or_default(), ..base.camera },
+        ..base
+    };
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("volume");
+    let report = oracle::run(&volume, &tf, name, &tf_name, &config).map_err(|e| e.to_string())?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report.json()).expect("JSON of plain values"));
+    } else {
+        println!("{}", report.markdown());
+    }
+    Ok(())
 }
 
 fn run_refit(args: &Args) -> Result<(), String> {
@@ -197,12 +277,20 @@ mod tests {
     }
 
     #[test]
-    fn the_refit_options_are_read_and_misplaced_ones_refused() {
+    fn the_oracles_options_are_read_and_misplaced_ones_refused() {
+        let a =
+            args("--oracle v.nrrd --views 2 --size 128 --budgets 25,30.5 --frames 4 --json --up -z").unwrap().unwrap();
+        assert_eq!(a.oracle.as_deref(), Some(std::path::Path::new("v.nrrd")));
+        assert_eq!((a.views, a.size, a.frames, a.json), (Some(2), Some(128), Some(4), true));
+        assert_eq!(a.budgets, Some(vec![25.0, 30.5]));
         for (line, says) in [
-            ("--refit --volume v", "separate commands"),
+            ("--views 2", "only with --oracle"),
+            ("--oracle v --quick", "do not apply"),
+            ("--oracle v --volume w", "separate commands"),
+            ("--oracle v --budgets 25,x", "not a valid number"),
             ("--refit --quick", "quick fit"),
             ("--no-score", "only with --refit"),
-            ("--preset ct-skin", "only with --volume"),
+            ("--preset ct-skin", "only with --volume or --oracle"),
         ] {
             let e = args(line).err().unwrap_or_else(|| panic!("{line:?} was accepted"));
             assert!(e.contains(says), "{line:?}: {e}");

@@ -585,10 +585,27 @@ pub fn time_frames(
     settings: &RenderSettings,
     frames: usize,
 ) -> Result<Timing, RenderError> {
+    time_render(&scene.volume, &scene.render_transfer, camera, settings, frames)
+}
+
+/// [`time_frames`] of any volume under any transfer function.
+///
+/// # Errors
+/// If the core rejects the settings.
+///
+/// # Panics
+/// If `frames` is 0 or two frames differ (the core is deterministic).
+pub fn time_render(
+    volume: &Volume,
+    transfer: &voxcast_core::TransferFunction,
+    camera: &OrbitCamera,
+    settings: &RenderSettings,
+    frames: usize,
+) -> Result<Timing, RenderError> {
     assert!(frames > 0, "at least one frame");
     let mut runs = Vec::with_capacity(frames);
     for _ in 0..frames {
-        let prepared = Prepared::new(&scene.volume, &scene.render_transfer, camera, settings)?;
+        let prepared = Prepared::new(volume, transfer, camera, settings)?;
         runs.push(prepared.render(None, thread_cpu_seconds)?);
     }
     assert!(runs.windows(2).all(|w| w[0].image == w[1].image), "frames are identical");

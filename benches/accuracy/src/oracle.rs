@@ -1,0 +1,520 @@
+//! `accuracy --oracle FILE`: `quality = auto` against a brute-force oracle on one volume.
+//!
+//! **The budget** (as `docs/api.md` defines it): the PSNR over 8-bit R, G and B of the whole
+//! frame, background pixels included, against the *converged render* of the same volume, transfer
+//! function, view and settings, pooled over the views (the mean squared error of all their
+//! pixels). The converged render is the fused pipeline's prefiltered cubic B-spline
+//! (`bspline-prefiltered`) at the first step, halving from [`REFERENCE_START`], at which halving it
+//! once more changes the PSNR of every frame that can decide a budget (every frame scored here
+//! whose PSNR is at most the highest budget plus [`DECIDING_DB`]) by less than [`CONVERGED_DB`].
+//! Halving stops at [`REFERENCE_FLOOR`]: its half is below the core's smallest step, so a
+//! reference there cannot be checked and is reported as not converged.
+//!
+//! [`run`] renders every fused reconstruction at every step of [`STEPS`] in every view, each frame
+//! on one thread (`parallel: false`), several times, timed by the thread's CPU clock (the
+//! configurations run side by side, one per core of rayon's pool); a configuration's time is the
+//! mean over the views of each view's median. Per budget the oracle is the fastest configuration
+//! of that grid whose PSNR meets the budget, and auto is `quality::choose_with` on the volume's
+//! features (`SceneFeatures::measure`, as the service measures them) with the shipped `MODEL`,
+//! rendered and measured the same way.
+
+use crate::measure::{self, Picture};
+use crate::{Error, report};
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use voxcast_core::quality::{self, AutoChoice, SceneFeatures};
+use voxcast_core::{OrbitCamera, Pipeline, Reconstruction, RenderSettings, STEP_RANGE, TransferFunction, Volume};
+
+/// The steps of the grid, voxels.
+pub const STEPS: [f32; 5] = [2.0, 1.0, 0.5, 0.25, 0.125];
+/// The first step tried for the converged render.
+pub const REFERENCE_START: f32 = 0.25;
+/// The smallest halving of [`REFERENCE_START`] in the core's step range whose half is outside it.
+pub const REFERENCE_FLOOR: f32 = 0.0625;
+/// Largest change of a deciding frame's PSNR (dB) when the reference's step is halved, for the
+/// reference to count as converged.
+pub const CONVERGED_DB: f64 = 0.1;
+/// Frames whose PSNR is more than this above the highest budget do not decide one (dB).
+pub const DECIDING_DB: f64 = 10.0;
+/// The reconstruction of the converged render.
+pub const REFERENCE: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
+
+/// What to run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// Image side, pixels (square frames).
+    pub size: u32,
+    /// The views ([`views`] of the base camera).
+    pub views: usize,
+    /// Budgets, dB (in `quality::BUDGET_RANGE_DB`).
+    pub budgets: Vec<f32>,
+    /// Frames timed per configuration and view (the median is kept).
+    pub frames: usize,
+    /// The grid's steps.
+    pub steps: Vec<f32>,
+    /// The orbit's up axis and base azimuth and elevation (zoom is the viewer's default for it).
+    pub camera: OrbitCamera,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            size: 256,
+            views: 3,
+            budgets: vec![25.0, 30.0, 35.0],
+            frames: 3,
+            steps: STEPS.to_vec(),
+            camera: OrbitCamera::default(),
+        }
+    }
+}
+
+/// `n` views around `base`: azimuths `360 i / n` degrees apart from the base's, elevations
+/// alternately the base's and its opposite, every one at the viewer's default zoom for `volume`
+/// (the box fills 85 % of the frame).
+#[must_use]
+pub fn views(volume: &Volume, base: OrbitCamera, n: usize) -> Vec<OrbitCamera> {
+    (0..n.max(1))
+        .map(|i| {
+            let cam = OrbitCamera {
+                azimuth_deg: base.azimuth_deg + 360.0 * i as f32 / n.max(1) as f32,
+                elevation_deg: if i % 2 == 0 { base.elevation_deg } else { -base.elevation_deg },
+                ..base
+            };
+            OrbitCamera { zoom: voxcast_core::defaults::default_zoom(volume, &cam), ..cam }
+        })
+        .collect()
+}
+
+/// One configuration rendered in every view and measured against the converged render.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measured {
+    pub reconstruction: Reconstruction,
+    pub step: f32,
+    /// Whole-frame PSNR over the views (dB).
+    pub psnr: f64,
+    /// Mean over the views of the median frame time (seconds, one thread).
+    pub seconds: f64,
+}
+
+/// One halving of the reference's step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Halving {
+    pub step: f32,
+    pub half: f32,
+    /// PSNR of the render at `step` against the render at `half` (dB, over the views).
+    pub psnr_between: f64,
+    /// Largest change of a deciding frame's PSNR (dB), and that frame (`reconstruction at step`).
+    pub max_change_db: f64,
+    pub worst: String,
+    pub converged: bool,
+}
+
+/// The converged render found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceInfo {
+    pub step: f32,
+    /// Whether its halving check passed (false at the floor).
+    pub converged: bool,
+    pub halvings: Vec<Halving>,
+}
+
+/// One budget: the oracle's pick and auto's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BudgetRow {
+    pub budget_db: f32,
+    /// The fastest grid configuration meeting the budget, if any does.
+    pub oracle: Option<Measured>,
+    pub choice: AutoChoice,
+    pub auto: Measured,
+}
+
+impl BudgetRow {
+    /// Whether auto's measured PSNR meets the budget.
+    #[must_use]
+    pub fn met(&self) -> bool {
+        self.auto.psnr >= f64::from(self.budget_db)
+    }
+
+    /// Auto's time over the oracle's.
+    #[must_use]
+    pub fn ratio(&self) -> Option<f64> {
+        self.oracle.as_ref().map(|o| self.auto.seconds / o.seconds)
+    }
+}
+
+/// Everything [`run`] measured.
+#[derive(Clone, Debug)]
+pub struct Oracle {
+    /// What was loaded (a name for the report) and how the transfer function was given.
+    pub name: String,
+    pub transfer: String,
+    pub dims: [usize; 3],
+    pub config: Config,
+    pub views: Vec<OrbitCamera>,
+    pub features: SceneFeatures,
+    pub reference: ReferenceInfo,
+    /// The grid, in the order of `Reconstruction::ALL` then the steps.
+    pub rows: Vec<Measured>,
+    pub budgets: Vec<BudgetRow>,
+    /// Threads in rayon's pool (configurations timed side by side).
+    pub pool: usize,
+    pub machine: String,
+    pub load_average: String,
+    pub commit: String,
+}
+
+/// Settings of a frame: the API's defaults, the fused pipeline, one thread.
+fn settings(size: u32, reconstruction: Reconstruction, step: f32, parallel: bool) -> RenderSettings {
+    RenderSettings {
+        width: size,
+        height: size,
+        pipeline: Pipeline::Fused,
+        reconstruction,
+        step,
+        parallel,
+        ..RenderSettings::default()
+    }
+}
+
+/// A configuration's frames, one per view, and its time.
+struct Rendered {
+    reconstruction: Reconstruction,
+    step: f32,
+    pictures: Vec<Picture>,
+    seconds: f64,
+}
+
+/// PSNR of `pictures` against `reference`, pooled over the views.
+fn psnr_over(pictures: &[Picture], reference: &[Picture]) -> f64 {
+    let mse = pictures.iter().zip(reference).map(|(p, r)| p.error(r).mse).sum::<f64>() / pictures.len() as f64;
+    measure::psnr(mse.sqrt())
+}
+
+/// Runs the oracle on `volume` under `transfer` (`name` and `transfer_name` label the report).
+///
+/// # Errors
+/// If the configuration is out of range or the core rejects a render.
+pub fn run(
+    volume: &Volume,
+    transfer: &TransferFunction,
+    name: &str,
+    transfer_name: &str,
+    config: &Config,
+) -> Result<Oracle, Error> {
+    transfer.validate().map_err(|e| Error::Input(format!("transfer function: {e}")))?;
+    if config.budgets.is_empty() || config.steps.is_empty() || config.frames == 0 || config.views == 0 {
+        return Err(Error::Input("the oracle needs budgets, steps, frames and views".into()));
+    }
+    let views = views(volume, config.camera, config.views);
+    let features = SceneFeatures::measure(volume, transfer);
+    let choices = config
+        .budgets
+        .iter()
+        .map(|&b| quality::choose_with(&features, b).map_err(|e| Error::Input(format!("budget {b}: {e}"))))
+        .collect::<Result<Vec<AutoChoice>, Error>>()?;
+    // The grid, then auto's picks that are not on it.
+    let mut jobs: Vec<(Reconstruction, f32)> =
+        Reconstruction::ALL.into_iter().flat_map(|r| config.steps.iter().map(move |&s| (r, s))).collect();
+    let grid = jobs.len();
+    for c in &choices {
+        if !jobs.contains(&(c.reconstruction, c.step)) {
+            jobs.push((c.reconstruction, c.step));
+        }
+    }
+    let rendered = jobs
+        .par_iter()
+        .map(|&(reconstruction, step)| {
+            let s = settings(config.size, reconstruction, step, false);
+            let mut pictures = Vec::new();
+            let mut seconds = 0.0;
+            for camera in &views {
+                let t = measure::time_render(volume, transfer, camera, &s, config.frames)?;
+                seconds += t.frame_seconds / views.len() as f64;
+                pictures.push(Picture::from_image(&t.image));
+            }
+            Ok(Rendered { reconstruction, step, pictures, seconds })
+        })
+        .collect::<Result<Vec<Rendered>, Error>>()?;
+    // References: taken from the grid where it has them (the core is deterministic whatever the
+    // thread count), else rendered on the whole pool.
+    let mut references: Vec<(f32, Vec<Picture>)> = Vec::new();
+    let mut reference_at = |step: f32| -> Result<Vec<Picture>, Error> {
+        if let Some((_, p)) = references.iter().find(|(s, _)| *s == step) {
+            return Ok(p.clone());
+        }
+        let pictures = match rendered.iter().find(|r| r.reconstruction == REFERENCE && r.step == step) {
+            Some(r) => r.pictures.clone(),
+            None => views
+                .iter()
+                .map(|camera| {
+                    let s = settings(config.size, REFERENCE, step, true);
+                    voxcast_core::render(volume, transfer, camera, &s).map(|f| Picture::from_image(&f.image))
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+        };
+        references.push((step, pictures.clone()));
+        Ok(pictures)
+    };
+    let highest = config.budgets.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let mut halvings = Vec::new();
+    let mut step = REFERENCE_START;
+    let converged = loop {
+        if step <= REFERENCE_FLOOR || step / 2.0 < STEP_RANGE.0 {
+            break false;
+        }
+        let (coarse, fine) = (reference_at(step)?, reference_at(step / 2.0)?);
+        let (mut max_change, mut worst) = (0.0f64, String::from("none"));
+        for r in &rendered {
+            let against_fine = psnr_over(&r.pictures, &fine);
+            if against_fine > f64::from(highest) + DECIDING_DB {
+                continue;
+            }
+            let change = (psnr_over(&r.pictures, &coarse) - against_fine).abs();
+            if change > max_change {
+                max_change = change;
+                worst = format!("{} at {}", r.reconstruction.name(), r.step);
+            }
+        }
+        let ok = max_change < CONVERGED_DB;
+        halvings.push(Halving {
+            step,
+            half: step / 2.0,
+            psnr_between: psnr_over(&coarse, &fine),
+            max_change_db: max_change,
+            worst,
+            converged: ok,
+        });
+        if ok {
+            break true;
+        }
+        step /= 2.0;
+    };
+    let reference = reference_at(step)?;
+    let measured: Vec<Measured> = rendered
+        .iter()
+        .map(|r| Measured {
+            reconstruction: r.reconstruction,
+            step: r.step,
+            psnr: psnr_over(&r.pictures, &reference),
+            seconds: r.seconds,
+        })
+        .collect();
+    let rows = measured[..grid].to_vec();
+    let budgets = config
+        .budgets
+        .iter()
+        .zip(&choices)
+        .map(|(&budget_db, choice)| {
+            let oracle = rows
+                .iter()
+                .filter(|r| r.psnr >= f64::from(budget_db))
+                .min_by(|a, b| a.seconds.total_cmp(&b.seconds))
+                .cloned();
+            let auto = measured
+                .iter()
+                .find(|m| m.reconstruction == choice.reconstruction && m.step == choice.step)
+                .cloned()
+                .expect("every pick was rendered");
+            BudgetRow { budget_db, oracle, choice: *choice, auto }
+        })
+        .collect();
+    Ok(Oracle {
+        name: name.to_owned(),
+        transfer: transfer_name.to_owned(),
+        dims: volume.dims(),
+        config: config.clone(),
+        views,
+        features,
+        reference: ReferenceInfo { step, converged, halvings },
+        rows,
+        budgets,
+        pool: rayon::current_num_threads(),
+        machine: report::machine(),
+        load_average: report::load(),
+        commit: report::commit(),
+    })
+}
+
+/// An f32 as JSON prints it (`1.6`, not the widened `1.600000023841858`).
+fn j(x: f32) -> f64 {
+    x.to_string().parse().expect("a printed f32 parses")
+}
+
+fn at(r: Reconstruction, step: f32) -> String {
+    format!("{} at {step}", r.name())
+}
+
+impl Oracle {
+    /// The report as markdown tables.
+    #[must_use]
+    pub fn markdown(&self) -> String {
+        let c = &self.config;
+        let mut m = String::new();
+        let _ = writeln!(m, "# `quality = auto` against the oracle: {}\n", self.name);
+        let views: Vec<String> = self
+            .views
+            .iter()
+            .map(|v| format!("azimuth {}°, elevation {}°, zoom {:.2}", v.azimuth_deg, v.elevation_deg, v.zoom))
+            .collect();
+        let f = &self.features;
+        let _ = writeln!(
+            m,
+            "- **Volume** {:?} voxels; **transfer function** {}; {}x{} pixels; {} view(s): {}.\n\
+             - **PSNR**: 8-bit R, G, B of the whole frame, background pixels included, pooled over the views, against \
+             the converged render (`{}`, below).\n\
+             - **Time**: per view the median of {} frames on one thread (thread CPU time), then the mean over the \
+             views; configurations timed side by side, {} at a time. {}; load average {} at the end; commit `{}`.\n\
+             - **Features** (`SceneFeatures::measure`): slope {:.4}, curvature {:.5}, roughness {:.3}, turning \
+             {:.4}, occupied {:.2}, {} visible voxels.\n",
+            self.dims,
+            self.transfer,
+            c.size,
+            c.size,
+            self.views.len(),
+            views.join("; "),
+            REFERENCE.name(),
+            c.frames,
+            self.pool,
+            self.machine,
+            self.load_average,
+            self.commit,
+            f.slope,
+            f.curvature,
+            f.roughness,
+            f.turning,
+            f.occupied,
+            f.visible,
+        );
+        let r = &self.reference;
+        let _ = writeln!(
+            m,
+            "## Converged reference\n\n`{}` at step **{}**: {}.\n",
+            REFERENCE.name(),
+            r.step,
+            if r.converged {
+                format!(
+                    "halving it changes no deciding frame's PSNR (at most {} dB above the highest budget) by {} dB or \
+                     more",
+                    DECIDING_DB, CONVERGED_DB
+                )
+            } else {
+                format!(
+                    "**not converged**: the floor ({REFERENCE_FLOOR}; its half is below the core's smallest step, {})",
+                    STEP_RANGE.0
+                )
+            }
+        );
+        let _ = writeln!(
+            m,
+            "| step | half | PSNR of one against the other (dB) | largest change of a deciding frame's PSNR (dB) | that frame | under {CONVERGED_DB} dB |\n|--:|--:|--:|--:|---|:-:|"
+        );
+        for h in &r.halvings {
+            let _ = writeln!(
+                m,
+                "| {} | {} | {:.2} | {:.3} | {} | {} |",
+                h.step,
+                h.half,
+                h.psnr_between,
+                h.max_change_db,
+                h.worst,
+                if h.converged { "yes" } else { "no" }
+            );
+        }
+        let _ = writeln!(
+            m,
+            "\n## Every fused reconstruction and step\n\n| reconstruction | step | PSNR (dB) | ms / frame |\n|---|--:|--:|--:|"
+        );
+        for row in &self.rows {
+            let _ = writeln!(
+                m,
+                "| {} | {} | {:.2} | {:.1} |",
+                row.reconstruction.name(),
+                row.step,
+                row.psnr,
+                row.seconds * 1e3
+            );
+        }
+        let _ = writeln!(
+            m,
+            "\n## Per budget\n\n| budget (dB) | oracle | its PSNR | its ms | auto | predicted | measured PSNR | met | its ms | auto / oracle |\n|--:|---|--:|--:|---|--:|--:|:-:|--:|--:|"
+        );
+        for b in &self.budgets {
+            let (o, o_psnr, o_ms) = match &b.oracle {
+                Some(o) => (at(o.reconstruction, o.step), format!("{:.2}", o.psnr), format!("{:.1}", o.seconds * 1e3)),
+                None => ("none in the grid".into(), "–".into(), "–".into()),
+            };
+            let _ = writeln!(
+                m,
+                "| {} | {o} | {o_psnr} | {o_ms} | {}{} | {:.2} | {:.2} | {} | {:.1} | {} |",
+                b.budget_db,
+                at(b.choice.reconstruction, b.choice.step),
+                if b.choice.meets_budget { "" } else { " (knee)" },
+                b.choice.predicted_psnr,
+                b.auto.psnr,
+                if b.met() { "yes" } else { "**no**" },
+                b.auto.seconds * 1e3,
+                b.ratio().map_or("–".into(), |x| format!("{x:.2}")),
+            );
+        }
+        m
+    }
+
+    /// The report as JSON.
+    #[must_use]
+    pub fn json(&self) -> serde_json::Value {
+        let measured = |r: &Measured| {
+            serde_json::json!({
+                "reconstruction": r.reconstruction.name(),
+                "step": j(r.step),
+                "psnr_db": r.psnr,
+                "seconds": r.seconds,
+            })
+        };
+        let f = &self.features;
+        let c = &self.config;
+        serde_json::json!({
+            "volume": self.name,
+            "dims": self.dims,
+            "transfer_function": self.transfer,
+            "size": [c.size, c.size],
+            "frames": c.frames,
+            "timing": format!("median of the frames of each view on one thread (thread CPU time), mean over the views; {} configurations at a time", self.pool),
+            "psnr": "8-bit RGB, whole frame including the background, pooled over the views",
+            "views": self.views.iter().map(|v| serde_json::json!({
+                "azimuth_deg": j(v.azimuth_deg), "elevation_deg": j(v.elevation_deg), "zoom": j(v.zoom),
+            })).collect::<Vec<_>>(),
+            "features": {
+                "slope": j(f.slope), "curvature": j(f.curvature), "roughness": j(f.roughness),
+                "turning": j(f.turning), "occupied": j(f.occupied), "visible": f.visible,
+            },
+            "reference": {
+                "reconstruction": REFERENCE.name(),
+                "step": j(self.reference.step),
+                "converged": self.reference.converged,
+                "halvings": self.reference.halvings.iter().map(|h| serde_json::json!({
+                    "step": j(h.step), "half": j(h.half), "psnr_between_db": h.psnr_between,
+                    "max_change_db": h.max_change_db, "worst": h.worst, "converged": h.converged,
+                })).collect::<Vec<_>>(),
+            },
+            "rows": self.rows.iter().map(measured).collect::<Vec<_>>(),
+            "budgets": self.budgets.iter().map(|b| serde_json::json!({
+                "budget_db": j(b.budget_db),
+                "oracle": b.oracle.as_ref().map(measured),
+                "auto": {
+                    "reconstruction": b.choice.reconstruction.name(),
+                    "step": j(b.choice.step),
+                    "predicted_psnr_db": b.choice.predicted_psnr,
+                    "meets_budget_predicted": b.choice.meets_budget,
+                    "psnr_db": b.auto.psnr,
+                    "seconds": b.auto.seconds,
+                    "met": b.met(),
+                },
+                "auto_over_oracle": b.ratio(),
+            })).collect::<Vec<_>>(),
+            "machine": self.machine,
+            "load_average": self.load_average,
+            "commit": self.commit,
+        })
+    }
+}
