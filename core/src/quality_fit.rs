@@ -6,7 +6,7 @@ use super::{MethodModel, Model};
 use crate::reconstruction::Reconstruction;
 use std::borrow::Cow;
 
-/// Fitted by the accuracy study at commit `de1668db726a` on its analytic scenes only (ml41, ml81,
+/// Fitted by the accuracy study at commit `59ac88e22a1f` on its analytic scenes only (ml41, ml81,
 /// sphere48, sheet48; 128x128 pixels, steps 0.1, 0.25, 0.5, 1, 2, reference step 0.02; every fused
 /// reconstruction on the four-lane path with leaping): the error terms from their RMSEs, the costs
 /// from their single-threaded frame times (the rendering thread's CPU time, median of 5 frames).
@@ -30,7 +30,7 @@ pub const MODEL: Model = Model {
             shading: 0.11628,
             position: 0.00619,
             margin_db: 2.88,
-            cost: 1.08,
+            cost: 1.11,
             leaps: true,
         },
         MethodModel {
@@ -38,7 +38,7 @@ pub const MODEL: Model = Model {
             shading: 0.06688,
             position: 0.02442,
             margin_db: 4.37,
-            cost: 2.46,
+            cost: 3.38,
             leaps: true,
         },
         MethodModel {
@@ -46,7 +46,7 @@ pub const MODEL: Model = Model {
             shading: 0.06353,
             position: 0.00595,
             margin_db: 4.54,
-            cost: 2.95,
+            cost: 4.46,
             leaps: true,
         },
         MethodModel {
@@ -54,7 +54,7 @@ pub const MODEL: Model = Model {
             shading: 0.06518,
             position: 0.00172,
             margin_db: 4.09,
-            cost: 3.06,
+            cost: 4.22,
             leaps: true,
         },
     ]),
