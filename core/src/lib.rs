@@ -39,6 +39,8 @@ pub mod prefilter;
 pub mod presets;
 pub mod procedural;
 pub mod quality;
+mod quality_fit;
+mod quality_model;
 mod ray;
 pub mod reconstruction;
 mod render;

@@ -11,7 +11,9 @@
 //! several frames with their range), renders a reference with the study's own renderer
 //! ([`measure::reference`]: only the rays are the core's), and measures whole-frame and
 //! foreground PSNR and SSIM, the normal error of every method at the same positions, and where
-//! auto lands ([`auto`]). [`run_volume`] does the real-scan study on any file.
+//! auto lands ([`auto`]), with `quality::MODEL` as shipped. [`run_volume`] does the real-scan
+//! study on any file, [`oracle`] measures auto against a brute-force oracle on one, and [`refit`]
+//! fits the model that [`shipped`] writes into the core.
 //!
 //! ```no_run
 //! let report = voxcast_accuracy::run(&voxcast_accuracy::Options::quick("target/accuracy".into())).unwrap();
@@ -23,10 +25,12 @@ pub mod auto;
 pub mod chart;
 pub mod fit;
 pub mod measure;
+pub mod oracle;
 pub mod passes;
 pub mod picture;
 pub mod report;
 pub mod scenes;
+pub mod shipped;
 pub mod ssim;
 pub mod variants;
 pub mod volumes;
@@ -36,7 +40,7 @@ use measure::{AngleStats, Picture};
 use scenes::{Group, Method, Scene};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use voxcast_core::quality::{Model, SceneFeatures};
+use voxcast_core::quality::{MODEL, Model, SceneFeatures};
 use voxcast_core::{Preset, Reconstruction, TransferFunction, Volume};
 
 /// Early ray termination of every render, the core's and the reference's: high enough that the
@@ -196,7 +200,9 @@ pub struct Report {
     /// Analytic scenes first (Marschner–Lobb 41³ the first), then the unseen ones.
     pub scenes: Vec<SceneResult>,
     pub conclusions: Conclusions,
-    /// The model fitted on the analytic scenes of this run (auto's picks use it).
+    /// The model [`fit::fit`] makes of this run's analytic scenes, shown beside the shipped one
+    /// (`quality::MODEL`, which auto's picks use) to show how far it has drifted; `--refit` ships a
+    /// refit.
     pub fitted: Model,
     /// The reconstruction of the scans' references.
     pub scan_reference: Reconstruction,
@@ -266,12 +272,48 @@ pub fn pareto(points: &[(f64, f64)]) -> Vec<bool> {
 /// # Errors
 /// The file's I/O or parse error, naming the file.
 pub fn load_volume(path: &Path) -> Result<Volume, Error> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
+    load_file(path).map(|l| l.volume)
+}
+
+/// [`load_volume`] with what the reader says of the file, and a folder read as a DICOM series
+/// (its files in name order, sub-folders to a depth of 8, hidden entries and symbolic links
+/// skipped; the default series).
+///
+/// # Errors
+/// The file's I/O or parse error, naming the file.
+pub fn load_file(path: &Path) -> Result<voxcast_formats::Loaded, Error> {
+    let named = |e: &dyn std::fmt::Display| Error::Input(format!("{}: {e}", path.display()));
+    if path.is_dir() {
+        let mut files = Vec::new();
+        read_tree(path, path, 0, &mut files).map_err(|e| named(&e))?;
+        files.sort_by(|a, b| a.0.cmp(&b.0));
+        return voxcast_formats::parse_dicom_series(&files, None).map_err(|e| named(&e));
+    }
+    let bytes = std::fs::read(path).map_err(|e| named(&e))?;
     let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_owned();
-    voxcast_formats::detect_and_parse(&name, &bytes, |rel: &str| std::fs::read(dir.join(rel)))
-        .map(|l| l.volume)
-        .map_err(|e| Error::Input(format!("{}: {e}", path.display())))
+    voxcast_formats::detect_and_parse(&name, &bytes, |rel: &str| std::fs::read(dir.join(rel))).map_err(|e| named(&e))
+}
+
+/// The files under `dir` as (path relative to `root`, bytes).
+fn read_tree(root: &Path, dir: &Path, depth: usize, out: &mut Vec<(String, Vec<u8>)>) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let kind = entry.file_type()?;
+        if entry.file_name().to_string_lossy().starts_with('.') || kind.is_symlink() {
+            continue;
+        }
+        let path = entry.path();
+        if kind.is_dir() {
+            if depth < 8 {
+                read_tree(root, &path, depth + 1, out)?;
+            }
+        } else {
+            let name = path.strip_prefix(root).unwrap_or(&path).to_string_lossy().into_owned();
+            out.push((name, std::fs::read(&path)?));
+        }
+    }
+    Ok(())
 }
 
 fn progress(on: bool, jobs: u64) -> ProgressBar {
@@ -478,6 +520,58 @@ fn scan_scenes(options: &Options, reference: Reconstruction) -> Result<Vec<Scene
     Ok(out)
 }
 
+/// Measures the analytic scenes (the fit's) with `options.analytic`.
+fn measure_analytic(
+    scenes: Vec<Scene>,
+    options: &Options,
+    own_normals: bool,
+    bar: &ProgressBar,
+) -> Result<Vec<SceneResult>, Error> {
+    scenes
+        .into_iter()
+        .map(|scene| measure_scene(scene, &options.analytic, options.frames, options.grid_step, own_normals, bar, None))
+        .collect()
+}
+
+/// The model [`fit::fit`] makes of measured analytic scenes.
+fn fit_of(analytic: &[SceneResult]) -> Model {
+    let fit_set: Vec<(&SceneResult, SceneFeatures)> = analytic.iter().map(|s| (s, s.features)).collect();
+    fit::fit(&fit_set)
+}
+
+/// `accuracy --refit`: measures the analytic scenes as [`run`] does (without the normal errors,
+/// which the fit does not read) and fits the model to them, every term rounded as it is shipped.
+/// The caller writes it ([`shipped::FitRecord::write`]) and runs the study again, which scores
+/// the model the core then compiles.
+///
+/// # Errors
+/// If the core rejects a configuration.
+pub fn refit(options: &Options) -> Result<shipped::FitRecord, Error> {
+    let analytic = Scene::analytic_all();
+    let jobs = analytic.len() * (1 + Method::all().len() * options.analytic.steps.len());
+    let bar = progress(options.progress, jobs as u64);
+    let results = measure_analytic(analytic, options, false, &bar)?;
+    bar.finish_and_clear();
+    let a = &options.analytic;
+    let provenance = shipped::Provenance {
+        commit: report::commit(),
+        machine: report::machine(),
+        load_average: report::load(),
+        scenes: results.iter().map(|s| s.scene.slug.clone()).collect(),
+        width: a.width,
+        height: a.height,
+        steps: a.steps.clone(),
+        reference_step: a.reference_step,
+        frames: options.frames,
+        clock: if measure::HAS_THREAD_CPU_CLOCK {
+            "the rendering thread's CPU time".into()
+        } else {
+            "the wall clock".into()
+        },
+    };
+    Ok(shipped::FitRecord::rounded(&fit_of(&results), provenance))
+}
+
 /// Runs the study and writes the report, charts and pictures under `options.out`.
 ///
 /// # Errors
@@ -492,12 +586,8 @@ pub fn run(options: &Options) -> Result<Report, Error> {
         + sweeps.len() * (1 + methods * options.sweeps.steps.len())
         + n_scans * (1 + methods * options.scans.steps.len());
     let bar = progress(options.progress, jobs as u64);
-    let mut results = Vec::new();
-    for scene in analytic {
-        results.push(measure_scene(scene, &options.analytic, options.frames, options.grid_step, true, &bar, None)?);
-    }
-    let fit_set: Vec<(&SceneResult, SceneFeatures)> = results.iter().map(|s| (s, s.features)).collect();
-    let fitted = fit::fit(&fit_set);
+    let mut results = measure_analytic(analytic, options, true, &bar)?;
+    let fitted = fit_of(&results);
     let scan_reference = most_accurate(&results);
     for scene in sweeps {
         results.push(measure_scene(scene, &options.sweeps, options.frames, options.grid_step, false, &bar, None)?);
@@ -528,7 +618,7 @@ pub fn run(options: &Options) -> Result<Report, Error> {
     };
     bar.set_message("quality = auto");
     for s in &mut results {
-        s.auto = auto::evaluate(&fitted, s, options.frames)?;
+        s.auto = auto::evaluate(&MODEL, s, options.frames)?;
     }
     bar.set_message("jitter and eq. 1");
     let sphere = results.iter().find(|s| s.scene.slug == "sphere48").expect("the sphere scene");
