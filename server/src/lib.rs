@@ -55,6 +55,7 @@ pub mod serve;
 pub mod slice;
 pub mod store;
 pub mod store_faults;
+pub mod store_object;
 pub mod store_v2;
 pub mod volumes;
 pub mod work;

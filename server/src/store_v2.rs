@@ -8,18 +8,19 @@
 //! failed their check on a second read; here the written numbers are hashed as they are, so
 //! those verify and are rescued.
 //!
-//! Migration runs when the store is opened writable, under its lock: every version 2 object is
+//! Migration ([`crate::store`]) runs when the store is opened writable, under its lock: every version 2 object is
 //! read and verified, written as version 3 under its new key (its metadata's creation time
 //! kept), every name holding the old key is pointed at the new one, then the old file is
 //! removed. Each step is idempotent, so a migration killed half way finishes at the next open.
 //! An object that fails its old checks is moved to `corrupt/` (it would never have loaded).
 
 use crate::entry::VolumeEntry;
-use crate::store::{
-    self, Healed, Metadata, StoreError, StoredOrientation, io_err, modality_from_name, source_from, sync_dir, u32_at,
+use crate::store_object::{
+    MAX_METADATA_BYTES, Metadata, StoredOrientation, metadata_of, modality_from_name, read_voxel_data, source_from,
+    u32_at,
 };
-use std::fs::{self, File};
-use std::io::{self, Read};
+use std::fs::File;
+use std::io::Read;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Orientation, Volume, VoxelType};
 use voxcast_formats::vxcv::{MAGIC, voxel_type_of};
@@ -155,56 +156,15 @@ pub fn store_key(content_hash: u128, o: &StoredOrientation) -> u128 {
 }
 
 /// The store version of the object at `path` (its bytes 4..8), if it starts with the magic.
-fn version_of(path: &std::path::Path) -> Option<u32> {
+pub(crate) fn version_of(path: &std::path::Path) -> Option<u32> {
     let mut head = [0u8; 8];
     File::open(path).ok()?.read_exact(&mut head).ok()?;
     (&head[..4] == MAGIC).then(|| u32_at(&head, 4))
 }
 
-/// Migrates every version 2 object of `store` (the caller holds its lock).
-pub(crate) fn migrate(store: &store::Store, lock: &File, healed: &mut Healed) -> Result<(), StoreError> {
-    let dir = store.dir().to_path_buf();
-    for (old_key, path, file_bytes) in store.object_files()? {
-        if version_of(&path) != Some(2) {
-            continue;
-        }
-        let read = File::open(&path).map_err(|e| e.to_string()).and_then(|mut f| read_v2(&mut f, old_key, file_bytes));
-        let (entry, meta) = match read {
-            Ok(read) => read,
-            Err(reason) => {
-                store.quarantine(&path, old_key, format!("(store version 2) {reason}"));
-                healed.migration_failed += 1;
-                continue;
-            }
-        };
-        let new_key = entry.hash;
-        let object = store.object_path(new_key);
-        if !object.exists() {
-            let tmp = store.write_tmp_locked(lock, &entry, &meta)?;
-            match fs::hard_link(tmp.path(), &object) {
-                Ok(()) => {}
-                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
-                Err(e) => return Err(io_err(&dir)(e)),
-            }
-            sync_dir(&dir.join("objects")).map_err(io_err(&dir))?;
-        }
-        for (id, k) in store.names()? {
-            if k == old_key {
-                store.replace_name(&id, new_key)?;
-            }
-        }
-        if new_key != old_key {
-            fs::remove_file(&path).map_err(io_err(&dir))?;
-            sync_dir(&dir.join("objects")).map_err(io_err(&dir))?;
-        }
-        healed.migrated += 1;
-    }
-    Ok(())
-}
-
 /// Reads a version 2 object and verifies it by version 2's rules: its entry (in version 3's
 /// canonical form) and the metadata to write it with.
-fn read_v2(f: &mut File, key: u128, file_bytes: u64) -> Result<(VolumeEntry, Metadata), String> {
+pub(crate) fn read_v2(f: &mut File, key: u128, file_bytes: u64) -> Result<(VolumeEntry, Metadata), String> {
     let mut head = [0u8; HEAD_BYTES];
     f.read_exact(&mut head).map_err(|e| format!("its header cannot be read: {e}"))?;
     let voxel_type =
@@ -214,7 +174,7 @@ fn read_v2(f: &mut File, key: u128, file_bytes: u64) -> Result<(VolumeEntry, Met
     let offset = u32_at(&head, 44) as usize;
     let voxel_bytes = u64::from_le_bytes(head[48..56].try_into().map_err(|_| "short header")?);
     let meta_len = u32_at(&head, 56) as usize;
-    if meta_len > store::MAX_METADATA_BYTES || offset < HEAD_BYTES + meta_len {
+    if meta_len > MAX_METADATA_BYTES || offset < HEAD_BYTES + meta_len {
         return Err(format!("metadata of {meta_len} bytes does not fit before the voxels at {offset}"));
     }
     let mut rest = vec![0u8; offset - HEAD_BYTES];
@@ -237,7 +197,7 @@ fn read_v2(f: &mut File, key: u128, file_bytes: u64) -> Result<(VolumeEntry, Met
         origin: [0.0; 3],
     });
     let mut h = content_hasher(voxel_type, dims, spacing);
-    let data = store::read_voxel_data(f, voxel_type, voxel_bytes, |c| h.write(c))?;
+    let data = read_voxel_data(f, voxel_type, voxel_bytes, |c| h.write(c))?;
     let got = store_key(finish_content(h, &written), &written);
     if got != key {
         return Err(format!("its content hashes to {got:032x} instead of its name {key:032x}"));
@@ -253,6 +213,6 @@ fn read_v2(f: &mut File, key: u128, file_bytes: u64) -> Result<(VolumeEntry, Met
     if let Some(p) = NamedPreset::from_name(&meta.default_preset) {
         entry.default_preset = p;
     }
-    let meta = Metadata { created_unix: meta.created_unix, ..store::metadata_of(&entry) };
+    let meta = Metadata { created_unix: meta.created_unix, ..metadata_of(&entry) };
     Ok((entry, meta))
 }

@@ -16,37 +16,21 @@ use graph::{Arrows, Crate};
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// Circles not broken yet: `(member, files)`. A circle made only of such files is allowed; an
-/// entry that no longer matches a circle fails, so that it is removed. Left: the store runs the
-/// version-2 migration when it opens, and the migration reads and writes objects with the
-/// store's own helpers; breaking it means moving the object-file helpers below both.
-const PENDING: &[(&str, &[&str])] = &[("server", &["store.rs", "store_v2.rs"])];
-
 #[test]
 fn no_crate_has_an_import_cycle_between_its_files() {
     let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut found = Vec::new();
-    let mut pending_seen = vec![false; PENDING.len()];
     for member in members(&workspace) {
         let src = workspace.join(&member).join("src");
         for root in roots(&src) {
             let read = |file: &str| fs::read_to_string(src.join(file)).ok();
             let arrows = Crate::load(&root, &read).arrows();
             for circle in circles(&graph_of(&arrows)) {
-                let pending = PENDING
-                    .iter()
-                    .position(|(m, files)| *m == member && circle.iter().all(|f| files.contains(&f.as_str())));
-                match pending {
-                    Some(p) => pending_seen[p] = true,
-                    None => found.push(describe(&format!("{member}/src/{root}"), &circle, &arrows)),
-                }
+                found.push(describe(&format!("{member}/src/{root}"), &circle, &arrows));
             }
         }
     }
     assert!(found.is_empty(), "import cycles between files:\n\n{}", found.join("\n"));
-    for ((member, files), seen) in PENDING.iter().zip(pending_seen) {
-        assert!(seen, "{member}: {files:?} no longer form a circle: remove them from PENDING");
-    }
 }
 
 #[test]
