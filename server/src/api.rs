@@ -18,7 +18,7 @@ use axum::routing::{MethodRouter, on};
 use serde_json::json;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Interrupt, RenderStats};
 use voxcast_formats::vxcv::MEDIA_TYPE;
@@ -510,7 +510,18 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             let started = Instant::now();
             let threads = state.scheduler.tokens();
             let lane = if cheap { crate::fair::Lane::Cheap } else { crate::fair::Lane::Expensive };
-            let job = state.scheduler.job(lane, threads, deadline, cancel);
+            let mut job = state.scheduler.job(lane, threads, deadline, cancel);
+            if !cheap && ns != 0.0 {
+                // Its predicted CPU time at the rate learned by now, asked again at every tile:
+                // when the renders ahead of it ran slower than admission predicted, it stops as
+                // soon as it can no longer end in time.
+                let (calibration, configured) = (state.calibration.clone(), state.config.render_ns_per_sample);
+                let work = predicted.samples * predicted.relative_cost;
+                job = job.needing(crate::fair::Need(Box::new(move || {
+                    Duration::try_from_secs_f64(work * calibration.rate(method, configured) * 1e-9)
+                        .unwrap_or(Duration::MAX)
+                })));
+            }
             let out = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
                 Ok(pool) => pool.install(|| render_png(&entry, &params, Some(&state.cache), Some(Interrupt(&job)))),
                 Err(e) => Err(AppError::internal(e)),
@@ -557,6 +568,19 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         Some(CancelReason::Deadline) => {
             s.metrics.rejected("deadline");
             return Err(deadline_exceeded(&s));
+        }
+        Some(CancelReason::Late) => {
+            s.metrics.rejected("late");
+            return Err(AppError::unavailable(
+                "overloaded",
+                format!(
+                    "the renders ahead of this one took longer than predicted: the cost model now predicts it would \
+                     end past this server's deadline of {} ms, so it was stopped after {seconds:.1} s; try again \
+                     shortly",
+                    s.config.render_timeout.as_millis()
+                ),
+                s.limiter.retry_after(),
+            ));
         }
         Some(CancelReason::Shutdown) => {
             return Err(AppError::unavailable(

@@ -20,6 +20,15 @@
 //! another as the admission's sum of predictions assumes, instead of all sharing the CPU and all
 //! missing their deadlines together.
 //!
+//! An expensive render may carry its predicted CPU time ([`Job::needing`], re-read at every
+//! check, so it follows what the cost model learns meanwhile). Before each of its tiles, and
+//! while it waits for a token, the scheduler checks that it can still end in time: the predicted
+//! CPU time left of it and of every expensive render with an earlier deadline, on the lane's
+//! cores, must end before its deadline. When the renders ahead turned out slower than admission
+//! predicted, the renders that can no longer make it stop at once ([`CancelReason::Late`],
+//! answered 503 like a refusal at admission), usually before their first tile, instead of
+//! holding the CPU until their deadline and failing anyway.
+//!
 //! The same check stops a render: its deadline passed, its client left (the handler's future was
 //! dropped, see [`CancelOnDrop`]), or the service is shutting down. The core then ends the frame
 //! with [`voxcast_core::RenderError::Cancelled`] within one tile.
@@ -33,17 +42,20 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CancelReason {
     Deadline,
+    /// Predicted to end past its deadline, behind the expensive renders before it.
+    Late,
     ClientGone,
     Shutdown,
 }
 
 impl CancelReason {
-    pub const ALL: [Self; 3] = [Self::Deadline, Self::ClientGone, Self::Shutdown];
+    pub const ALL: [Self; 4] = [Self::Deadline, Self::Late, Self::ClientGone, Self::Shutdown];
 
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Self::Deadline => "deadline",
+            Self::Late => "late",
             Self::ClientGone => "client_gone",
             Self::Shutdown => "shutdown",
         }
@@ -69,6 +81,15 @@ struct Rec {
     waiting: usize,
     /// Per pool thread: since when it holds a token.
     held: Vec<Option<Instant>>,
+    /// Predicted CPU time in all ([`Job::needing`]); `None`: not predicted.
+    need: Option<Duration>,
+}
+
+impl Rec {
+    /// CPU time received by `now`, the tiles rendering now included.
+    fn attained_by(&self, now: Instant) -> Duration {
+        self.attained + self.held.iter().flatten().map(|since| now.saturating_duration_since(*since)).sum::<Duration>()
+    }
 }
 
 #[derive(Debug)]
@@ -115,6 +136,23 @@ impl State {
                 !within
             }
         }
+    }
+
+    /// Whether expensive render `id`, after the predicted CPU time left of itself and of the
+    /// expensive renders with earlier deadlines on the lane's `cores`, ends past its deadline.
+    fn late(&self, id: u64, now: Instant, cores: usize) -> bool {
+        let Some(me) = self.renders.get(&id) else { return false };
+        if me.lane != Lane::Expensive || me.need.is_none() {
+            return false;
+        }
+        let left = self
+            .renders
+            .iter()
+            .filter(|&(&o, r)| r.lane == Lane::Expensive && (r.deadline, o) <= (me.deadline, id))
+            .map(|(_, r)| r.need.map_or(Duration::ZERO, |n| n.saturating_sub(r.attained_by(now))))
+            .fold(Duration::ZERO, Duration::saturating_add);
+        let on_cores = left / u32::try_from(cores.max(1)).unwrap_or(u32::MAX);
+        now.checked_add(on_cores).is_none_or(|end| end > me.deadline)
     }
 
     fn ahead(&self, id: u64, holding: bool, active: impl Fn(&Rec) -> bool) -> bool {
@@ -193,10 +231,10 @@ impl Scheduler {
         let mut st = self.lock();
         let id = st.next_id;
         st.next_id += 1;
-        st.renders
-            .insert(id, Rec { lane, deadline, attained: Duration::ZERO, waiting: 0, held: vec![None; threads.max(1)] });
+        let held = vec![None; threads.max(1)];
+        st.renders.insert(id, Rec { lane, deadline, attained: Duration::ZERO, waiting: 0, held, need: None });
         drop(st);
-        Job { sched: self.clone(), id, deadline, cancel, reason: AtomicU8::new(0) }
+        Job { sched: self.clone(), id, deadline, cancel, reason: AtomicU8::new(0), need: None }
     }
 }
 
@@ -209,9 +247,44 @@ pub struct Job {
     cancel: Arc<AtomicBool>,
     /// 0, or 1 + the index of the [`CancelReason`] that stopped it.
     reason: AtomicU8,
+    /// Its predicted CPU time in all, asked again at every check ([`Job::needing`]).
+    need: Option<Need>,
+}
+
+/// A render's predicted CPU time in all, as the cost model predicts it now.
+pub struct Need(pub Box<dyn Fn() -> Duration + Send + Sync>);
+
+impl std::fmt::Debug for Need {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("Need").field(&(self.0)()).finish()
+    }
 }
 
 impl Job {
+    /// Gives the render its predicted CPU time, asked again before every tile: an expensive
+    /// render that can no longer end before its deadline stops ([`CancelReason::Late`]).
+    #[must_use]
+    pub fn needing(mut self, need: Need) -> Self {
+        let first = (need.0)();
+        if let Some(me) = self.sched.lock().renders.get_mut(&self.id) {
+            me.need = Some(first);
+        }
+        self.need = Some(need);
+        self
+    }
+
+    /// Refreshes its predicted CPU time (under the lock `st`) and says whether it is late.
+    fn is_late(&self, st: &mut State) -> bool {
+        let Some(need) = &self.need else { return false };
+        if self.reason().is_some() {
+            return false;
+        }
+        if let Some(me) = st.renders.get_mut(&self.id) {
+            me.need = Some((need.0)());
+        }
+        st.late(self.id, Instant::now(), self.sched.expensive_cores())
+    }
+
     /// Why it must stop now, if it must.
     fn must_stop(&self) -> Option<CancelReason> {
         if self.sched.is_shut_down() {
@@ -225,6 +298,22 @@ impl Job {
         }
     }
 
+    /// Stops a late render: the token its thread holds goes back at once.
+    fn stop_late(&self, mut st: MutexGuard<'_, State>) -> bool {
+        if let Some(me) = st.renders.get_mut(&self.id) {
+            // It no longer holds up the renders behind it.
+            me.need = None;
+            let i = rayon::current_thread_index().unwrap_or(0) % me.held.len();
+            if let Some(since) = me.held[i].take() {
+                me.attained += since.elapsed();
+                st.free += 1;
+            }
+        }
+        drop(st);
+        self.sched.wake.notify_all();
+        self.stop(CancelReason::Late)
+    }
+
     fn stop(&self, why: CancelReason) -> bool {
         let code = CancelReason::ALL.iter().position(|r| *r == why).map_or(0, |i| i as u8 + 1);
         let _ = self.reason.compare_exchange(0, code, Ordering::SeqCst, Ordering::SeqCst);
@@ -236,9 +325,7 @@ impl Job {
     #[must_use]
     pub fn attained(&self) -> Duration {
         let st = self.sched.lock();
-        let Some(me) = st.renders.get(&self.id) else { return Duration::ZERO };
-        let now = Instant::now();
-        me.attained + me.held.iter().flatten().map(|since| now.saturating_duration_since(*since)).sum::<Duration>()
+        st.renders.get(&self.id).map_or(Duration::ZERO, |me| me.attained_by(Instant::now()))
     }
 
     /// Why the render was stopped, once [`Job::go_on`] said no.
@@ -252,11 +339,18 @@ impl Job {
     /// frame; otherwise returns once this thread holds a token, after lending it to a render that
     /// has received less CPU time, if one waits.
     pub fn go_on(&self) -> bool {
+        if self.reason().is_some() {
+            // Another thread of the render stopped it.
+            return false;
+        }
         if let Some(why) = self.must_stop() {
             return self.stop(why);
         }
         let sched = &*self.sched;
         let mut st = sched.lock();
+        if self.is_late(&mut st) {
+            return self.stop_late(st);
+        }
         let now = Instant::now();
         let ahead = st.someone_ahead(self.id);
         let Some(me) = st.renders.get_mut(&self.id) else { return self.stop(CancelReason::Shutdown) };
@@ -281,6 +375,12 @@ impl Job {
                 drop(st);
                 sched.wake.notify_all();
                 return self.stop(why);
+            }
+            if self.is_late(&mut st) {
+                if let Some(me) = st.renders.get_mut(&self.id) {
+                    me.waiting -= 1;
+                }
+                return self.stop_late(st);
             }
             if st.free > 0 && !st.someone_ahead_active(self.id) {
                 break;
@@ -401,6 +501,69 @@ mod tests {
         drop((gone, job, late));
         assert_eq!(sched.active(), 0);
         assert_eq!(sched.lock().free, 2, "every token came back");
+    }
+
+    fn seconds(s: u64) -> Need {
+        Need(Box::new(move || Duration::from_secs(s)))
+    }
+
+    #[test]
+    fn an_expensive_render_that_can_no_longer_end_in_time_stops_late() {
+        let sched = Arc::new(Scheduler::new(2));
+        let now = Instant::now();
+        let at = |s: u64| now + Duration::from_secs(s);
+        let first = sched.job(Lane::Expensive, 2, at(600), Arc::default()).needing(seconds(500));
+        assert!(first.go_on(), "500 s of work before a deadline in 600 s");
+        // Behind 500 s of the earlier deadline's work on the lane's one core, 300 s more end
+        // past a deadline in 700 s: stopped before its first tile.
+        let behind = sched.job(Lane::Expensive, 2, at(700), Arc::default()).needing(seconds(300));
+        assert!(!behind.go_on());
+        assert_eq!(behind.reason(), Some(CancelReason::Late));
+        // Once the first has received 450 s, a render of 400 s fits (the one stopped late no
+        // longer counts: with its 300 s it would not).
+        set_attained(&sched, first.id, 450_000);
+        let fits = sched.job(Lane::Expensive, 2, at(700), Arc::default()).needing(seconds(400));
+        assert!(!fits.is_late(&mut sched.lock()), "50 s left ahead and 400 s of its own fit in 700 s");
+        // A cheap or unpredicted render is never late.
+        let cheap = sched.job(Lane::Cheap, 2, at(1), Arc::default());
+        assert!(!cheap.is_late(&mut sched.lock()));
+        let unpredicted = sched.job(Lane::Expensive, 2, at(1), Arc::default());
+        assert!(!unpredicted.is_late(&mut sched.lock()));
+        drop((first, behind, fits, cheap, unpredicted));
+        assert_eq!(sched.lock().free, 2, "every token came back");
+    }
+
+    #[test]
+    fn a_render_follows_its_prediction_as_it_changes() {
+        let sched = Arc::new(Scheduler::new(2));
+        let need = Arc::new(std::sync::atomic::AtomicU64::new(100));
+        let read = need.clone();
+        let job = sched
+            .job(Lane::Expensive, 1, Instant::now() + Duration::from_secs(600), Arc::default())
+            .needing(Need(Box::new(move || Duration::from_secs(read.load(Ordering::SeqCst)))));
+        assert!(job.go_on(), "100 s of 600");
+        need.store(1000, Ordering::SeqCst);
+        assert!(!job.go_on(), "the model now predicts 1000 s: it stops at the next tile");
+        assert_eq!(job.reason(), Some(CancelReason::Late));
+        need.store(100, Ordering::SeqCst);
+        assert!(!job.go_on(), "a stopped render stays stopped on every thread");
+        assert_eq!(sched.lock().free, 2, "its token went back when it stopped");
+        drop(job);
+        assert_eq!(sched.lock().free, 2);
+    }
+
+    #[test]
+    fn a_prediction_beyond_any_clock_is_late_and_does_not_panic() {
+        let sched = Arc::new(Scheduler::new(2));
+        let job = sched
+            .job(Lane::Expensive, 1, Instant::now() + Duration::from_secs(600), Arc::default())
+            .needing(Need(Box::new(|| Duration::MAX)));
+        let other = sched
+            .job(Lane::Expensive, 1, Instant::now() + Duration::from_secs(900), Arc::default())
+            .needing(Need(Box::new(|| Duration::MAX)));
+        assert!(!other.go_on());
+        assert!(!job.go_on());
+        assert_eq!((job.reason(), other.reason()), (Some(CancelReason::Late), Some(CancelReason::Late)));
     }
 
     /// Spins until render `id` has a thread waiting for a token.

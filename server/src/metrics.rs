@@ -197,9 +197,9 @@ impl Metrics {
             &mut out,
             "voxcast_renders_rejected_total",
             "counter",
-            "Renders refused: overloaded, deadline, or predicted past the deadline.",
+            "Renders refused: overloaded, deadline, predicted past the deadline at admission, or late behind slower renders.",
         );
-        for reason in ["overloaded", "deadline", "predicted"] {
+        for reason in ["overloaded", "deadline", "predicted", "late"] {
             let n = inner.rejected.get(reason).copied().unwrap_or(0);
             let _ = writeln!(out, "voxcast_renders_rejected_total{{reason=\"{reason}\"}} {n}");
         }
@@ -207,7 +207,7 @@ impl Metrics {
             &mut out,
             "voxcast_renders_cancelled_total",
             "counter",
-            "Renders stopped before their end: deadline passed, client gone, or shutdown.",
+            "Renders stopped before their end: deadline passed, late behind slower renders, client gone, or shutdown.",
         );
         for reason in crate::fair::CancelReason::ALL.map(crate::fair::CancelReason::name) {
             let n = inner.cancelled.get(reason).copied().unwrap_or(0);

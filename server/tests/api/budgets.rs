@@ -8,6 +8,7 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use std::time::Duration;
 use tower::ServiceExt;
+use voxcast_server::fair::{Lane, Need};
 use voxcast_server::store::Store;
 use voxcast_server::{AppState, Config, DeletePolicy, app};
 
@@ -311,4 +312,34 @@ async fn an_expensive_render_beside_committed_work_past_the_deadline_is_refused(
     assert_eq!(metric(&m, "voxcast_renders_rejected_total{reason=\"predicted\"}"), 1.0);
     drop(in_flight);
     assert_eq!(s.committed.seconds(), 0.0);
+}
+
+/// An admitted expensive render stops as soon as the renders ahead of it (earlier deadlines) and
+/// its own predicted work no longer fit before its deadline: 503 `overloaded`, before its first
+/// tile, instead of running until the deadline. The render ahead is a registration holding 9 s of
+/// predicted work (no timing involved: 9 s ahead and about 2 s of its own exceed 10 s however
+/// fast the machine is).
+#[tokio::test]
+async fn an_admitted_render_behind_slower_renders_stops_late_with_503() {
+    let s = state_with(Config { render_timeout: Duration::from_secs(10), ..config() });
+    let catmull_rom = fused(voxcast_core::Reconstruction::CatmullRom);
+    s.calibration.finished(catmull_rom, 2.0, 1e8);
+    let app = app(s.clone());
+    let url = "/api/render?width=512&height=512&step=0.05&reconstruction=catmull-rom";
+    let ahead = s
+        .scheduler
+        .job(Lane::Expensive, 1, std::time::Instant::now() + Duration::from_secs(5), Default::default())
+        .needing(Need(Box::new(|| Duration::from_secs(9))));
+    let r = get(&app, url).await;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.error().0, "overloaded");
+    assert!(r.headers.contains_key("retry-after"));
+    let msg = r.json()["error"]["message"].as_str().unwrap().to_owned();
+    assert!(msg.contains("took longer than predicted") && msg.contains("deadline of 10000 ms"), "{msg}");
+    let m = metrics(&app).await;
+    assert_eq!(metric(&m, "voxcast_renders_rejected_total{reason=\"late\"}"), 1.0);
+    assert_eq!(metric(&m, "voxcast_renders_cancelled_total{reason=\"late\"}"), 1.0);
+    assert_eq!(s.committed.seconds(), 0.0, "its commitment went back");
+    drop(ahead);
+    assert_eq!(s.scheduler.active(), 0);
 }
