@@ -41,6 +41,7 @@ pub mod procedural;
 pub mod quality;
 mod quality_fit;
 mod quality_model;
+pub mod quality_probe;
 mod ray;
 pub mod reconstruction;
 mod render;

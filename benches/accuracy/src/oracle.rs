@@ -23,6 +23,7 @@ use crate::{Error, report};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use voxcast_core::quality::{self, AutoChoice, SceneFeatures};
+use voxcast_core::quality_probe::{self, Probed};
 use voxcast_core::{OrbitCamera, Pipeline, Reconstruction, RenderSettings, STEP_RANGE, TransferFunction, Volume};
 
 /// The steps of the grid, voxels.
@@ -36,6 +37,8 @@ pub const REFERENCE_FLOOR: f32 = 0.0625;
 pub const CONVERGED_DB: f64 = 0.1;
 /// Frames whose PSNR is more than this above the highest budget do not decide one (dB).
 pub const DECIDING_DB: f64 = 10.0;
+/// How far below the budget a measured PSNR may fall and still count as meeting it (dB).
+pub const SLACK_DB: f64 = 0.5;
 /// The reconstruction of the converged render.
 pub const REFERENCE: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
 
@@ -143,6 +146,52 @@ impl BudgetRow {
     }
 }
 
+/// One view and budget: the oracle of that view, auto by probing (`quality_probe`) and auto by
+/// the model alone (`quality::choose_with`), each measured in that view against the converged
+/// render.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Case {
+    pub view: usize,
+    pub budget_db: f32,
+    /// The fastest grid configuration meeting the budget in this view, if any does.
+    pub oracle: Option<Measured>,
+    pub probed: Probed,
+    /// The probed choice's frame in this view.
+    pub probe_auto: Measured,
+    /// The probes' own time (one thread, thread CPU time).
+    pub probe_seconds: f64,
+    pub model: AutoChoice,
+    pub model_auto: Measured,
+    /// The API's default frame (`RenderSettings::default()`'s reconstruction and step).
+    pub default: Measured,
+}
+
+impl Case {
+    /// Whether `m` meets the budget within the stated slack (dB).
+    #[must_use]
+    pub fn met(&self, m: &Measured, slack_db: f64) -> bool {
+        m.psnr >= f64::from(self.budget_db) - slack_db
+    }
+
+    /// Probed auto's time, its probes included once, over the oracle's.
+    #[must_use]
+    pub fn probe_ratio(&self) -> Option<f64> {
+        self.oracle.as_ref().map(|o| (self.probe_auto.seconds + self.probe_seconds) / o.seconds)
+    }
+
+    /// Probed auto's frame alone over the oracle's (the probes amortised over many frames).
+    #[must_use]
+    pub fn frame_ratio(&self) -> Option<f64> {
+        self.oracle.as_ref().map(|o| self.probe_auto.seconds / o.seconds)
+    }
+
+    /// The model's choice's time over the oracle's.
+    #[must_use]
+    pub fn model_ratio(&self) -> Option<f64> {
+        self.oracle.as_ref().map(|o| self.model_auto.seconds / o.seconds)
+    }
+}
+
 /// Everything [`run`] measured.
 #[derive(Clone, Debug)]
 pub struct Oracle {
@@ -157,6 +206,8 @@ pub struct Oracle {
     /// The grid, in the order of `Reconstruction::ALL` then the steps.
     pub rows: Vec<Measured>,
     pub budgets: Vec<BudgetRow>,
+    /// Every view and budget ([`Case`]).
+    pub cases: Vec<Case>,
     /// Threads in rayon's pool (configurations timed side by side).
     pub pool: usize,
     pub machine: String,
@@ -183,6 +234,8 @@ struct Rendered {
     step: f32,
     pictures: Vec<Picture>,
     seconds: f64,
+    /// Per view, the median frame time.
+    view_seconds: Vec<f64>,
 }
 
 /// PSNR of `pictures` against `reference`, pooled over the views.
@@ -217,9 +270,28 @@ pub fn run(
     let mut jobs: Vec<(Reconstruction, f32)> =
         Reconstruction::ALL.into_iter().flat_map(|r| config.steps.iter().map(move |&s| (r, s))).collect();
     let grid = jobs.len();
-    for c in &choices {
-        if !jobs.contains(&(c.reconstruction, c.step)) {
-            jobs.push((c.reconstruction, c.step));
+    let default = RenderSettings::default();
+    let default_job = (default.reconstruction, default.step);
+    for c in choices.iter().map(|c| (c.reconstruction, c.step)).chain([default_job]) {
+        if !jobs.contains(&c) {
+            jobs.push(c);
+        }
+    }
+    // Probed auto, per view and budget (each on one thread, timed by its CPU clock).
+    let probe_jobs: Vec<(usize, f32)> =
+        (0..views.len()).flat_map(|v| config.budgets.iter().map(move |&b| (v, b))).collect();
+    let probes = probe_jobs
+        .par_iter()
+        .map(|&(v, b)| {
+            let s = settings(config.size, Reconstruction::default(), 1.0, false);
+            let t0 = measure::thread_cpu_seconds();
+            let p = quality_probe::choose_by_probe(volume, transfer, &views[v], &s, &features, b)?;
+            Ok((p, measure::thread_cpu_seconds() - t0))
+        })
+        .collect::<Result<Vec<(Probed, f64)>, Error>>()?;
+    for c in probes.iter().map(|(p, _)| (p.choice.reconstruction, p.choice.step)) {
+        if !jobs.contains(&c) {
+            jobs.push(c);
         }
     }
     let rendered = jobs
@@ -227,13 +299,14 @@ pub fn run(
         .map(|&(reconstruction, step)| {
             let s = settings(config.size, reconstruction, step, false);
             let mut pictures = Vec::new();
-            let mut seconds = 0.0;
+            let (mut seconds, mut view_seconds) = (0.0, Vec::new());
             for camera in &views {
                 let t = measure::time_render(volume, transfer, camera, &s, config.frames)?;
                 seconds += t.frame_seconds / views.len() as f64;
+                view_seconds.push(t.frame_seconds);
                 pictures.push(Picture::from_image(&t.image));
             }
-            Ok(Rendered { reconstruction, step, pictures, seconds })
+            Ok(Rendered { reconstruction, step, pictures, seconds, view_seconds })
         })
         .collect::<Result<Vec<Rendered>, Error>>()?;
     // References: taken from the grid where it has them (the core is deterministic whatever the
@@ -301,6 +374,39 @@ pub fn run(
         })
         .collect();
     let rows = measured[..grid].to_vec();
+    // Per view: every configuration against that view's converged frame.
+    let in_view = |r: &Rendered, v: usize| Measured {
+        reconstruction: r.reconstruction,
+        step: r.step,
+        psnr: measure::psnr(r.pictures[v].error(&reference[v]).mse.sqrt()),
+        seconds: r.view_seconds[v],
+    };
+    let find = |reconstruction: Reconstruction, step: f32| {
+        rendered.iter().find(|r| r.reconstruction == reconstruction && r.step == step).expect("every pick was rendered")
+    };
+    let cases = probe_jobs
+        .iter()
+        .zip(&probes)
+        .map(|(&(v, budget_db), &(probed, probe_seconds))| {
+            let oracle = rendered[..grid]
+                .iter()
+                .map(|r| in_view(r, v))
+                .filter(|m| m.psnr >= f64::from(budget_db))
+                .min_by(|a, b| a.seconds.total_cmp(&b.seconds));
+            let model = choices[config.budgets.iter().position(|&b| b == budget_db).expect("a budget")];
+            Case {
+                view: v,
+                budget_db,
+                oracle,
+                probed,
+                probe_auto: in_view(find(probed.choice.reconstruction, probed.choice.step), v),
+                probe_seconds,
+                model,
+                model_auto: in_view(find(model.reconstruction, model.step), v),
+                default: in_view(find(default_job.0, default_job.1), v),
+            }
+        })
+        .collect();
     let budgets = config
         .budgets
         .iter()
@@ -329,6 +435,7 @@ pub fn run(
         reference: ReferenceInfo { step, converged, halvings },
         rows,
         budgets,
+        cases,
         pool: rayon::current_num_threads(),
         machine: report::machine(),
         load_average: report::load(),
@@ -457,6 +564,43 @@ impl Oracle {
                 b.ratio().map_or("–".into(), |x| format!("{x:.2}")),
             );
         }
+        let _ = writeln!(
+            m,
+            "\n## Per view and budget: auto by probing, and by the model alone\n\n\
+             Probed auto's time is its frame plus its probes (once; `frame only` is the frame alone, the probes \
+             amortised over the frames that reuse them).\n\n\
+             | view | budget (dB) | oracle | its ms | probed | probe PSNR | measured PSNR | met | ms + probes | probed / oracle | frame only | model | measured PSNR | met | model / oracle | default PSNR | default ms |\n\
+             |--:|--:|---|--:|---|--:|--:|:-:|--:|--:|--:|---|--:|:-:|--:|--:|--:|"
+        );
+        let ratio = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.2}"));
+        let yes = |b: bool| if b { "yes" } else { "**no**" };
+        for c in &self.cases {
+            let (o, o_ms) = match &c.oracle {
+                Some(o) => (at(o.reconstruction, o.step), format!("{:.1}", o.seconds * 1e3)),
+                None => ("none in the grid".into(), "–".into()),
+            };
+            let _ = writeln!(
+                m,
+                "| {} | {} | {o} | {o_ms} | {}{} | {:.2} | {:.2} | {} | {:.1} | {} | {} | {}{} | {:.2} | {} | {} | {:.2} | {:.1} |",
+                c.view,
+                c.budget_db,
+                at(c.probed.choice.reconstruction, c.probed.choice.step),
+                if c.probed.choice.meets_budget { "" } else { " (knee)" },
+                c.probed.choice.predicted_psnr,
+                c.probe_auto.psnr,
+                yes(c.met(&c.probe_auto, SLACK_DB)),
+                (c.probe_auto.seconds + c.probe_seconds) * 1e3,
+                ratio(c.probe_ratio()),
+                ratio(c.frame_ratio()),
+                at(c.model.reconstruction, c.model.step),
+                if c.model.meets_budget { "" } else { " (knee)" },
+                c.model_auto.psnr,
+                yes(c.met(&c.model_auto, SLACK_DB)),
+                ratio(c.model_ratio()),
+                c.default.psnr,
+                c.default.seconds * 1e3,
+            );
+        }
         m
     }
 
@@ -511,6 +655,33 @@ impl Oracle {
                     "met": b.met(),
                 },
                 "auto_over_oracle": b.ratio(),
+            })).collect::<Vec<_>>(),
+            "cases": self.cases.iter().map(|c| serde_json::json!({
+                "view": c.view,
+                "budget_db": j(c.budget_db),
+                "oracle": c.oracle.as_ref().map(measured),
+                "probed": {
+                    "reconstruction": c.probed.choice.reconstruction.name(),
+                    "step": j(c.probed.choice.step),
+                    "probe_psnr_db": c.probed.choice.predicted_psnr,
+                    "meets_budget_probed": c.probed.choice.meets_budget,
+                    "probe_frames": c.probed.frames,
+                    "probe_cost_samples": c.probed.cost_samples,
+                    "probe_seconds": c.probe_seconds,
+                    "frame": measured(&c.probe_auto),
+                    "met": c.met(&c.probe_auto, SLACK_DB),
+                    "over_oracle": c.probe_ratio(),
+                    "frame_over_oracle": c.frame_ratio(),
+                },
+                "model": {
+                    "reconstruction": c.model.reconstruction.name(),
+                    "step": j(c.model.step),
+                    "predicted_psnr_db": c.model.predicted_psnr,
+                    "frame": measured(&c.model_auto),
+                    "met": c.met(&c.model_auto, SLACK_DB),
+                    "over_oracle": c.model_ratio(),
+                },
+                "default": measured(&c.default),
             })).collect::<Vec<_>>(),
             "machine": self.machine,
             "load_average": self.load_average,

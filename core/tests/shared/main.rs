@@ -27,6 +27,7 @@ mod prefilter;
 mod presets;
 mod procedural;
 mod quality;
+mod quality_probe;
 mod reconstruction;
 mod sampling;
 mod shading;

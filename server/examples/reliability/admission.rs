@@ -88,7 +88,15 @@ async fn run_class(
                     break;
                 };
                 let r: Reply = r.unwrap_or_default();
-                let key = if r.status == 200 { "200".to_owned() } else { format!("{} {}", r.status, r.code()) };
+                // An admitted render stopped late behind slower renders is told apart from a
+                // refusal at admission (both are 503 overloaded) by its message.
+                let late =
+                    r.json()["error"]["message"].as_str().is_some_and(|m| m.contains("took longer than predicted"));
+                let key = match r.status {
+                    200 => "200".to_owned(),
+                    _ if late => format!("{} {} (stopped late)", r.status, r.code()),
+                    _ => format!("{} {}", r.status, r.code()),
+                };
                 *o.statuses.entry(key).or_default() += 1;
                 match r.status {
                     200 => o.lat.push(t0.elapsed().as_secs_f64() * 1e3),

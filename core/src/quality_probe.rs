@@ -1,0 +1,169 @@
+//! `quality = auto` by measurement: a few small probe frames of the very view, volume, transfer
+//! function and settings, rendered at candidate configurations and at the converged setting, and
+//! the cheapest candidate whose measured PSNR meets the budget.
+//!
+//! A ray caster samples the image at points, so a probe frame of [`PROBE_PIXELS`] on its longer
+//! side with the same camera and aspect samples the same continuous image as the full frame at
+//! fewer points: the mean squared error over its pixels estimates the full frame's, background
+//! included, without any model of the scene. The budget's reference, the converged render
+//! (`docs/api.md`), is the prefiltered cubic B-spline at [`REFERENCE_STEP`], the finest step its
+//! definition halves to.
+//!
+//! Candidates are every reconstruction of [`MODEL`] at the steps of [`STEPS`], tried in the
+//! order of the model's predicted cost (the scene features' occupancy, [`Model::cost`]); the
+//! first that meets the budget plus [`MARGIN_DB`] is the choice, so the probes stop at the
+//! cheapest that does. When none does, the choice is the cheapest within [`KNEE_DB`] of the best
+//! measured, and the answer says how far it falls short. The probes' cost, in eq.-6 sample
+//! equivalents, is reported with the choice so that callers can count it.
+
+use crate::Pipeline;
+use crate::camera::OrbitCamera;
+use crate::quality::{AutoChoice, KNEE_DB, MODEL, Model, SceneFeatures};
+use crate::reconstruction::Reconstruction;
+use crate::render::{Image, Prepared, RenderError, RenderSettings, STEP_RANGE};
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+
+/// Probe frames are not timed: their cost is counted in samples.
+fn no_clock() -> f64 {
+    0.0
+}
+
+/// Pixels on the probe frame's longer side.
+pub const PROBE_PIXELS: u32 = 32;
+/// The candidate steps, voxels (the oracle's grid).
+pub const STEPS: [f32; 5] = [2.0, 1.0, 0.5, 0.25, 0.125];
+/// The reconstruction of the converged render.
+pub const REFERENCE: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
+/// The reference's step: the finest the converged render's definition halves to.
+pub const REFERENCE_STEP: f32 = 0.0625;
+/// A candidate is chosen when its probe PSNR is at least the budget plus this (dB): the probe's
+/// pixels are a sample of the frame's.
+pub const MARGIN_DB: f64 = 0.25;
+
+/// What the probes chose and what they cost.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Probed {
+    /// The configuration; its `predicted_psnr` is the probe's measured PSNR.
+    pub choice: AutoChoice,
+    /// The step of the reference the probes were measured against.
+    pub reference_step: f32,
+    /// Probe frames rendered (the reference's included).
+    pub frames: u32,
+    /// Their sample positions times the reconstruction's relative cost: eq.-6 sample equivalents.
+    pub cost_samples: f64,
+}
+
+/// PSNR (dB) over the 8-bit R, G and B of two images of one size; infinite when equal.
+#[must_use]
+pub fn psnr_rgb(a: &Image, b: &Image) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for (p, q) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
+        for c in 0..3 {
+            let d = f64::from(p[c]) - f64::from(q[c]);
+            sum += d * d;
+        }
+        n += 3;
+    }
+    let mse = sum / n.max(1) as f64;
+    if mse == 0.0 { f64::INFINITY } else { 10.0 * (255.0 * 255.0 / mse).log10() }
+}
+
+/// The probe frame's settings: `settings` at [`PROBE_PIXELS`] on the longer side, same aspect.
+#[must_use]
+pub fn probe_settings(settings: &RenderSettings) -> RenderSettings {
+    let long = settings.width.max(settings.height).max(1);
+    let k = f64::from(PROBE_PIXELS.min(long)) / f64::from(long);
+    let side = |n: u32| ((f64::from(n) * k).round() as u32).max(1);
+    RenderSettings {
+        width: side(settings.width),
+        height: side(settings.height),
+        pipeline: Pipeline::Fused,
+        ..*settings
+    }
+}
+
+/// One probe frame and its cost.
+struct Probe {
+    image: Image,
+    cost: f64,
+}
+
+fn render_probe(
+    volume: &Volume,
+    tf: &TransferFunction,
+    camera: &OrbitCamera,
+    base: &RenderSettings,
+    reconstruction: Reconstruction,
+    step: f32,
+) -> Result<Probe, RenderError> {
+    let s = RenderSettings { reconstruction, step, ..*base };
+    let frame = Prepared::new(volume, tf, camera, &s)?.render(None, no_clock)?;
+    let relative = MODEL.methods.iter().find(|m| m.reconstruction == reconstruction).map_or(1.0, |m| m.cost);
+    Ok(Probe { image: frame.image, cost: frame.stats.samples as f64 * relative })
+}
+
+/// Chooses by probing (module docs) for a frame of `settings` of `volume` under `tf` seen by
+/// `camera`, with `features` ordering the candidates by predicted cost.
+///
+/// # Errors
+/// What the core's checks of the settings give (the budget is checked by the caller).
+pub fn choose_by_probe(
+    volume: &Volume,
+    tf: &TransferFunction,
+    camera: &OrbitCamera,
+    settings: &RenderSettings,
+    features: &SceneFeatures,
+    budget_db: f32,
+) -> Result<Probed, RenderError> {
+    let base = probe_settings(settings);
+    let reference_step = REFERENCE_STEP.max(STEP_RANGE.0);
+    let reference = render_probe(volume, tf, camera, &base, REFERENCE, reference_step)?;
+    let mut frames = 1;
+    let mut cost_samples = reference.cost;
+    let mut candidates: Vec<(Reconstruction, f32, f64)> = MODEL
+        .methods
+        .iter()
+        .flat_map(|m| {
+            STEPS
+                .into_iter()
+                .filter(|s| (STEP_RANGE.0..=STEP_RANGE.1).contains(s))
+                .map(move |s| (m.reconstruction, s, Model::cost(m, features, s)))
+        })
+        .collect();
+    candidates.sort_by(|a, b| a.2.total_cmp(&b.2));
+    let target = f64::from(budget_db) + MARGIN_DB;
+    let mut measured: Vec<(Reconstruction, f32, f64, f64)> = Vec::new();
+    for &(reconstruction, step, relative_cost) in &candidates {
+        // The reference itself meets any budget; a candidate that is the reference's
+        // configuration is not rendered again.
+        let psnr = if reconstruction == REFERENCE && step == reference_step {
+            f64::INFINITY
+        } else {
+            let probe = render_probe(volume, tf, camera, &base, reconstruction, step)?;
+            frames += 1;
+            cost_samples += probe.cost;
+            psnr_rgb(&probe.image, &reference.image)
+        };
+        measured.push((reconstruction, step, psnr, relative_cost));
+        if psnr >= target {
+            break;
+        }
+    }
+    let choice = |&(reconstruction, step, psnr, relative_cost): &(Reconstruction, f32, f64, f64)| AutoChoice {
+        reconstruction,
+        step,
+        predicted_psnr: psnr,
+        meets_budget: psnr >= target,
+        shortfall_db: (f64::from(budget_db) - psnr).max(0.0),
+        relative_cost,
+    };
+    let last = measured.last().copied().expect("the model has a method and a step");
+    let picked = if last.2 >= target {
+        last
+    } else {
+        let best = measured.iter().map(|m| m.2).fold(f64::NEG_INFINITY, f64::max);
+        measured.iter().copied().filter(|m| m.2 >= best - KNEE_DB).min_by(|a, b| a.3.total_cmp(&b.3)).unwrap_or(last)
+    };
+    Ok(Probed { choice: choice(&picked), reference_step, frames, cost_samples })
+}
