@@ -54,7 +54,10 @@ pub struct Probed {
     pub cost_samples: f64,
 }
 
-/// PSNR (dB) over the 8-bit R, G and B of two images of one size; infinite when equal.
+/// The PSNR reported for equal images (dB): above any budget, and finite.
+pub const PSNR_EQUAL: f64 = 100.0;
+
+/// PSNR (dB) over the 8-bit R, G and B of two images of one size, at most [`PSNR_EQUAL`].
 #[must_use]
 pub fn psnr_rgb(a: &Image, b: &Image) -> f64 {
     let (mut sum, mut n) = (0.0f64, 0usize);
@@ -66,7 +69,7 @@ pub fn psnr_rgb(a: &Image, b: &Image) -> f64 {
         n += 3;
     }
     let mse = sum / n.max(1) as f64;
-    if mse == 0.0 { f64::INFINITY } else { 10.0 * (255.0 * 255.0 / mse).log10() }
+    if mse == 0.0 { PSNR_EQUAL } else { (10.0 * (255.0 * 255.0 / mse).log10()).min(PSNR_EQUAL) }
 }
 
 /// The probe frame's settings: `settings` at [`PROBE_PIXELS`] on the longer side, same aspect.
@@ -81,6 +84,26 @@ pub fn probe_settings(settings: &RenderSettings) -> RenderSettings {
         pipeline: Pipeline::Fused,
         ..*settings
     }
+}
+
+/// Degrees between view buckets (azimuth and elevation).
+pub const BUCKET_DEG: f32 = 10.0;
+/// Zoom buckets per doubling.
+pub const ZOOM_BUCKETS: f32 = 8.0;
+
+/// The view the probes of `camera` are rendered from: azimuth and elevation to the nearest
+/// [`BUCKET_DEG`], zoom to the nearest of [`ZOOM_BUCKETS`] a doubling, the rest as it is. Every
+/// camera of a bucket gets the same choice, so a cache of choices by bucket answers exactly what
+/// probing would.
+#[must_use]
+pub fn view_bucket(camera: &OrbitCamera) -> OrbitCamera {
+    let deg = |a: f32| (a / BUCKET_DEG).round() * BUCKET_DEG;
+    let zoom = if camera.zoom > 0.0 && camera.zoom.is_finite() {
+        ((camera.zoom.log2() * ZOOM_BUCKETS).round() / ZOOM_BUCKETS).exp2()
+    } else {
+        camera.zoom
+    };
+    OrbitCamera { azimuth_deg: deg(camera.azimuth_deg), elevation_deg: deg(camera.elevation_deg), zoom, ..*camera }
 }
 
 /// One probe frame and its cost.
@@ -104,7 +127,8 @@ fn render_probe(
 }
 
 /// Chooses by probing (module docs) for a frame of `settings` of `volume` under `tf` seen by
-/// `camera`, with `features` ordering the candidates by predicted cost.
+/// `camera` (probed from its [`view_bucket`]), with `features` ordering the candidates by
+/// predicted cost.
 ///
 /// # Errors
 /// What the core's checks of the settings give (the budget is checked by the caller).
@@ -117,6 +141,7 @@ pub fn choose_by_probe(
     budget_db: f32,
 ) -> Result<Probed, RenderError> {
     let base = probe_settings(settings);
+    let camera = &view_bucket(camera);
     let reference_step = REFERENCE_STEP.max(STEP_RANGE.0);
     let reference = render_probe(volume, tf, camera, &base, REFERENCE, reference_step)?;
     let mut frames = 1;
@@ -138,7 +163,7 @@ pub fn choose_by_probe(
         // The reference itself meets any budget; a candidate that is the reference's
         // configuration is not rendered again.
         let psnr = if reconstruction == REFERENCE && step == reference_step {
-            f64::INFINITY
+            PSNR_EQUAL
         } else {
             let probe = render_probe(volume, tf, camera, &base, reconstruction, step)?;
             frames += 1;

@@ -3,8 +3,8 @@
 //! and validated with errors naming the field ([`RenderRequest`], [`Fields`], [`RequestError`]);
 //! one set-up of a frame from it ([`render_frame`]: the server's whole frames and passes, the
 //! viewer's bands, with the viewer's [`FrameOptions`]); and the caches both keep across frames:
-//! Levoy's RGBO volumes ([`RgboCache`], with a policy each) and `quality=auto`'s scene features
-//! ([`FeatureCache`]).
+//! Levoy's RGBO volumes ([`RgboCache`], with a policy each), `quality=auto`'s scene features
+//! ([`FeatureCache`]) and its probed choices ([`ProbeCache`]).
 //!
 //! Pure like the core it sits on: no I/O, no clock, no threads of its own. Below
 //! `voxcast-server` and `voxcast-web`, above `voxcast-core`.
@@ -28,6 +28,7 @@ mod fields;
 pub mod frame;
 pub mod json;
 mod names;
+pub mod probes;
 mod request;
 pub mod rgbo_cache;
 mod transfer;
@@ -37,5 +38,6 @@ pub use features::FeatureCache;
 pub use fields::Fields;
 pub use frame::{FrameError, FrameOptions, Scene, render_frame};
 pub use names::{DEFAULT_BUDGET_DB, PARAMETERS, RANGES};
-pub use request::{Limits, RenderRequest, TransferSource, parse_preset};
+pub use probes::ProbeCache;
+pub use request::{AutoReuse, Limits, RenderRequest, TransferSource, parse_preset};
 pub use rgbo_cache::{CacheStats, RgboCache, RgboPolicy};

@@ -8,18 +8,21 @@
 //! ([`RequestError`]).
 
 use crate::RequestError;
+use crate::features::FeatureCache;
 use crate::fields::{Fields, ON_OFF, Raw, parse_number};
 use crate::names::{CHOSEN_BY_AUTO, DEFAULT_BUDGET_DB, PARAMETERS};
+use crate::probes::ProbeCache;
 use crate::transfer::parse_transfer;
 use serde::Serialize;
 use serde_json::Value;
 use voxcast_core::histogram::Histogram;
 use voxcast_core::passes::MAX_PASSES;
 use voxcast_core::presets::NamedPreset;
-use voxcast_core::quality::{self, AutoChoice, BUDGET_RANGE_DB, SceneFeatures};
+use voxcast_core::quality::{AutoChoice, BUDGET_RANGE_DB};
+use voxcast_core::quality_probe::Probed;
 use voxcast_core::{
     ClipPlane, Crop, Light, Lighting, Material, OrbitCamera, Pipeline, Projection, Reconstruction, RenderMode,
-    RenderSettings, RgboPrecision, TransferFunction, UpAxis, Window,
+    RenderSettings, RgboPrecision, TransferFunction, UpAxis, Volume, Window,
 };
 
 /// Limits that depend on who renders (a server's configuration, the viewer's canvas) rather
@@ -63,6 +66,8 @@ pub struct RenderRequest {
     pub auto_budget_db: Option<f32>,
     /// What `quality=auto` chose, once resolved.
     pub auto: Option<AutoChoice>,
+    /// The probes behind that choice.
+    pub auto_probe: Option<Probed>,
     /// Refinement passes averaged into the image (`passes`, 1 = the plain frame).
     pub passes: u32,
 }
@@ -232,21 +237,40 @@ impl RenderRequest {
         Ok(params)
     }
 
-    /// With `quality=auto`, measures the scene under the resolved transfer function (`measure`,
-    /// e.g. [`SceneFeatures::measure`] of the volume, or a cache of it) and applies the cheapest
-    /// pipeline, reconstruction and step predicted to meet the budget (`voxcast_core::quality`).
-    /// Call after [`RenderRequest::resolve_transfer`]; measuring is a pass over the volume, so not
-    /// on an async thread.
+    /// With `quality=auto`, chooses the cheapest fused reconstruction and step measured to meet
+    /// the budget in this view: the scene's features under the resolved transfer function order
+    /// the candidates by predicted cost (`features`, kept per volume identity `hash` and transfer
+    /// function), and small probe frames of this view measure them
+    /// (`voxcast_core::quality_probe`, kept per view bucket in `probes`). Call after
+    /// [`RenderRequest::resolve_transfer`]; measuring and probing read the volume, so not on an
+    /// async thread.
+    ///
+    /// # Errors
+    /// The budget out of range, or the core's refusal of the frame's settings.
     pub fn resolve_quality(
         &mut self,
-        measure: impl FnOnce(&TransferFunction) -> SceneFeatures,
-    ) -> Result<(), RequestError> {
-        let (Some(budget), Some(tf)) = (self.auto_budget_db.take(), self.transfer_function()) else { return Ok(()) };
-        let choice = quality::choose_with(&measure(tf), budget)
-            .map_err(|e| RequestError::invalid("budget_db", e.to_string(), "[10, 60]"))?;
-        self.settings = choice.apply(&self.settings);
-        self.auto = Some(choice);
-        Ok(())
+        hash: u128,
+        volume: &Volume,
+        features: &FeatureCache,
+        probes: &ProbeCache,
+    ) -> Result<AutoReuse, RequestError> {
+        let (Some(budget), Some(tf)) = (self.auto_budget_db, self.transfer_function()) else {
+            return Ok(AutoReuse::default());
+        };
+        let (min, max) = BUDGET_RANGE_DB;
+        if !(min..=max).contains(&budget) {
+            return Err(RequestError::out_of_range("budget_db", &f64::from(budget), &f64::from(min), &f64::from(max)));
+        }
+        let (f, features_cached) = features.get_or_measure(hash, volume, tf);
+        let (probed, probe_cached) =
+            probes.get_or_probe(hash, volume, tf, &self.camera, &self.settings, &f, budget).map_err(|e| {
+                RequestError::from_render(&e).unwrap_or_else(|| RequestError::invalid("quality", e.to_string(), "auto"))
+            })?;
+        self.auto_budget_db = None;
+        self.settings = probed.choice.apply(&self.settings);
+        self.auto = Some(probed.choice);
+        self.auto_probe = Some(probed);
+        Ok(AutoReuse { features_cached, probe_cached })
     }
 
     /// Places the named preset (or `default` when the request named no transfer function) for a
@@ -514,6 +538,7 @@ fn finish(
         preset: None,
         gradient_opacity,
         auto_budget_db: None,
+        auto_probe: None,
         auto: None,
         passes: 1,
     })
@@ -664,6 +689,13 @@ fn parse_light(f: &mut Fields) -> Result<Option<Light>, RequestError> {
         return Err(RequestError::invalid("light", "the light direction must be non-zero", allowed));
     }
     Ok(Some(Light::Directional(d)))
+}
+
+/// What resolving `quality=auto` reused from the caches.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AutoReuse {
+    pub features_cached: bool,
+    pub probe_cached: bool,
 }
 
 #[cfg(test)]

@@ -411,22 +411,18 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     crate::route::check(headers, params.volume.as_deref())?;
     let entry = crate::resolve::resolve(&s, params.volume.as_deref()).await?;
     entry.resolve_transfer(&mut params)?;
-    let mut features_cached = false;
+    let mut reuse = voxcast_request::AutoReuse::default();
     if params.auto_budget_db.is_some() {
-        // quality=auto reads the whole volume: off the async threads.
+        // quality=auto reads the whole volume and renders its probes: off the async threads.
         let (volume_entry, state) = (entry.clone(), s.clone());
         let resolved = tokio::task::spawn_blocking(move || {
-            let mut cached = false;
-            let measure = |tf: &_| {
-                let (features, hit) = state.features.get_or_measure(volume_entry.hash, &volume_entry.volume, tf);
-                cached = hit;
-                features
-            };
-            params.resolve_quality(measure).map(|()| (params, cached))
+            params
+                .resolve_quality(volume_entry.hash, &volume_entry.volume, &state.features, &state.probes)
+                .map(|r| (params, r))
         })
         .await
         .map_err(AppError::internal)??;
-        (params, features_cached) = resolved;
+        (params, reuse) = resolved;
     }
     if params.settings.pipeline == voxcast_core::Pipeline::Fused
         && params.settings.reconstruction == voxcast_core::Reconstruction::CubicBSplinePrefiltered
@@ -610,7 +606,8 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             ("x-auto-meets-budget", choice.meets_budget.to_string()),
             // How far the prediction falls short of the budget (0.00 when it meets it).
             ("x-auto-shortfall-db", format!("{:.2}", choice.shortfall_db)),
-            ("x-auto-features", if features_cached { "cached" } else { "measured" }.to_owned()),
+            ("x-auto-features", if reuse.features_cached { "cached" } else { "measured" }.to_owned()),
+            ("x-auto-probes", if reuse.probe_cached { "cached" } else { "measured" }.to_owned()),
         ];
         for (name, value) in pairs {
             if let Ok(v) = HeaderValue::from_str(&value) {

@@ -7,7 +7,6 @@ use clap::{Args, Parser, Subcommand};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
-use voxcast_core::quality::SceneFeatures;
 use voxcast_request::{Fields, Limits, RenderRequest};
 
 #[derive(Debug, Parser)]
@@ -331,7 +330,9 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let limits = Limits { max_pixels: u64::MAX };
     let mut params = RenderRequest::parse(fields, &limits).map_err(|e| anyhow::anyhow!("{e}"))?;
     entry.resolve_transfer(&mut params).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
-    params.resolve_quality(|tf| SceneFeatures::measure(&entry.volume, tf)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (features, probes) =
+        (voxcast_request::FeatureCache::with_capacity(1), voxcast_request::ProbeCache::with_capacity(1));
+    params.resolve_quality(entry.hash, &entry.volume, &features, &probes).map_err(|e| anyhow::anyhow!("{e}"))?;
     let out = render_png(&entry, &params, None, None).map_err(|e| anyhow::anyhow!("{}", describe(&e)))?;
     std::fs::write(&args.out, &out.png).with_context(|| format!("cannot write {}", args.out.display()))?;
     let s = &out.frame.stats;

@@ -198,6 +198,8 @@ pub struct Shared {
     pub cache: voxcast_request::RgboCache,
     /// `quality=auto`'s scene features per (volume, transfer function).
     pub features: voxcast_request::FeatureCache,
+    /// `quality=auto`'s probed choices per (volume, transfer function, view bucket, settings).
+    pub probes: voxcast_request::ProbeCache,
     pub metrics: metrics::Metrics,
     pub limiter: limit::Limiter,
     /// Admission of cheap work: renders predicted within [`Config::cheap_render`], and slices.
@@ -242,6 +244,7 @@ impl AppState {
             volumes: Registry::with_store(config.max_volume_bytes, store),
             cache: cache::service_cache(config.rgbo_cache_bytes),
             features: voxcast_request::FeatureCache::default(),
+            probes: voxcast_request::ProbeCache::default(),
             metrics: metrics::Metrics::default(),
             limiter: limit::Limiter::new(
                 config.max_concurrent_renders,

@@ -15,10 +15,13 @@ use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Clock, Gate, Interrupt, Modality, RenderStats, Volume, VoxelType};
 use voxcast_request::frame::uses_rgbo;
-use voxcast_request::{FeatureCache, RenderRequest, RgboCache, RgboPolicy, Scene, render_frame};
+use voxcast_request::{FeatureCache, ProbeCache, RenderRequest, RgboCache, RgboPolicy, Scene, render_frame};
 
 /// The error of a band its gate stopped ([`Session::render_rows_gated`]).
 pub const CANCELLED: &str = "the render was cancelled";
+
+/// View buckets whose probed choices a session keeps.
+const PROBES_KEPT: usize = 16;
 
 /// A volume loaded in this instance.
 #[derive(Debug)]
@@ -30,6 +33,9 @@ pub struct Session {
     /// The scene features `quality = auto` last measured, by transfer function: measuring is a
     /// pass over the volume, not to be paid per band nor per budget.
     features: FeatureCache,
+    /// `quality = auto`'s probed choices for the last few view buckets: a frame's bands, its
+    /// refinement passes and the frames of one bucket share one probing.
+    probes: ProbeCache,
     /// The last classification of macrocells: a frame's bands, and frames whose transfer
     /// function leaves every table entry's visibility alone, share it instead of each
     /// classifying (and building the reach map) anew.
@@ -182,6 +188,7 @@ impl Session {
             notes,
             rgbo: RgboCache::new(RgboPolicy::WORKER),
             features: FeatureCache::with_capacity(1),
+            probes: ProbeCache::with_capacity(PROBES_KEPT),
             classified: voxcast_core::KeptClassification::default(),
             stated_modality: None,
             preset_override: None,
@@ -273,7 +280,7 @@ impl Session {
             let d = VolumeDefaults::decide(&self.volume, h, self.stated_modality);
             request.resolve_transfer(self.preset_override.unwrap_or(d.preset), h, d.hounsfield)?;
         }
-        request.resolve_quality(|tf| self.features.get_or_measure(0, &self.volume, tf).0)?;
+        request.resolve_quality(0, &self.volume, &self.features, &self.probes)?;
         Ok(())
     }
 

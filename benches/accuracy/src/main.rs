@@ -43,7 +43,7 @@ struct Args {
     quick: bool,
     out: Option<PathBuf>,
     volume: Option<PathBuf>,
-    oracle: Option<PathBuf>,
+    oracle: Vec<PathBuf>,
     refit: bool,
     no_score: bool,
     preset: Option<String>,
@@ -71,7 +71,7 @@ fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String>
             "--no-score" => a.no_score = true,
             "--out" => a.out = Some(value("--out")?.into()),
             "--volume" => a.volume = Some(value("--volume")?.into()),
-            "--oracle" => a.oracle = Some(value("--oracle")?.into()),
+            "--oracle" => a.oracle.push(value("--oracle")?.into()),
             "--preset" => a.preset = Some(value("--preset")?),
             "--tf" => {
                 let f = value("--tf")?;
@@ -92,21 +92,21 @@ fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String>
             other => return Err(format!("unknown argument {other:?}")),
         }
     }
-    let modes = [a.volume.is_some(), a.oracle.is_some(), a.refit].iter().filter(|&&m| m).count();
+    let modes = [a.volume.is_some(), !a.oracle.is_empty(), a.refit].iter().filter(|&&m| m).count();
     if modes > 1 {
         return Err("--volume, --oracle and --refit are separate commands".into());
     }
     if a.preset.is_some() && a.tf.is_some() {
         return Err("give --preset or --tf, not both".into());
     }
-    if a.volume.is_none() && a.oracle.is_none() && (a.preset.is_some() || a.tf.is_some() || a.up.is_some()) {
+    if a.volume.is_none() && a.oracle.is_empty() && (a.preset.is_some() || a.tf.is_some() || a.up.is_some()) {
         return Err("--preset, --tf and --up apply only with --volume or --oracle".into());
     }
     let oracle_only = a.views.is_some() || a.size.is_some() || a.budgets.is_some() || a.frames.is_some() || a.json;
-    if a.oracle.is_none() && oracle_only {
+    if a.oracle.is_empty() && oracle_only {
         return Err("--views, --size, --budgets, --frames and --json apply only with --oracle".into());
     }
-    if a.oracle.is_some() && (a.quick || a.out.is_some()) {
+    if !a.oracle.is_empty() && (a.quick || a.out.is_some()) {
         return Err("--oracle prints its report: --quick and --out do not apply".into());
     }
     if a.refit && a.quick {
@@ -130,8 +130,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let result = if let Some(path) = &args.oracle {
-        run_oracle(path, &args)
+    let result = if !args.oracle.is_empty() {
+        run_oracles(&args)
     } else if args.refit {
         run_refit(&args)
     } else {
@@ -146,7 +146,25 @@ fn main() -> ExitCode {
     }
 }
 
-fn run_oracle(path: &std::path::Path, args: &Args) -> Result<(), String> {
+/// Every `--oracle` volume's report, then (with more than one) the summary over all of them.
+fn run_oracles(args: &Args) -> Result<(), String> {
+    let mut reports = Vec::new();
+    for path in &args.oracle {
+        let report = run_oracle(path, args)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report.json()).expect("JSON of plain values"));
+        } else {
+            println!("{}", report.markdown());
+        }
+        reports.push(report);
+    }
+    if reports.len() > 1 && !args.json {
+        println!("{}", oracle::summary(&reports));
+    }
+    Ok(())
+}
+
+fn run_oracle(path: &std::path::Path, args: &Args) -> Result<oracle::Oracle, String> {
     let loaded = voxcast_accuracy::load_file(path).map_err(|e| e.to_string())?;
     let volume = loaded.volume;
     // As the service: a named preset placed for the volume, else the volume's default preset.
@@ -176,13 +194,7 @@ fn run_oracle(path: &std::path::Path, args: &Args) -> Result<(), String> {
         ..base
     };
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("volume");
-    let report = oracle::run(&volume, &tf, name, &tf_name, &config).map_err(|e| e.to_string())?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report.json()).expect("JSON of plain values"));
-    } else {
-        println!("{}", report.markdown());
-    }
-    Ok(())
+    oracle::run(&volume, &tf, name, &tf_name, &config).map_err(|e| e.to_string())
 }
 
 fn run_refit(args: &Args) -> Result<(), String> {
@@ -280,7 +292,7 @@ mod tests {
     fn the_oracles_options_are_read_and_misplaced_ones_refused() {
         let a =
             args("--oracle v.nrrd --views 2 --size 128 --budgets 25,30.5 --frames 4 --json --up -z").unwrap().unwrap();
-        assert_eq!(a.oracle.as_deref(), Some(std::path::Path::new("v.nrrd")));
+        assert_eq!(a.oracle, [std::path::PathBuf::from("v.nrrd")]);
         assert_eq!((a.views, a.size, a.frames, a.json), (Some(2), Some(128), Some(4), true));
         assert_eq!(a.budgets, Some(vec![25.0, 30.5]));
         for (line, says) in [

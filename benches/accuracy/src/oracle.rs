@@ -689,3 +689,51 @@ impl Oracle {
         })
     }
 }
+
+/// The median and the largest of `xs` (`None` when empty).
+fn median_max(mut xs: Vec<f64>) -> Option<(f64, f64)> {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    (n > 0).then(|| (if n % 2 == 1 { xs[n / 2] } else { (xs[n / 2 - 1] + xs[n / 2]) / 2.0 }, xs[n - 1]))
+}
+
+/// The summary over several volumes' cases, per budget: how often each way of choosing met the
+/// budget (within [`SLACK_DB`]) and its time over the oracle's and over the default frame's.
+#[must_use]
+pub fn summary(reports: &[Oracle]) -> String {
+    let mut m = String::new();
+    let cases: Vec<&Case> = reports.iter().flat_map(|r| &r.cases).collect();
+    let mut budgets: Vec<f32> = cases.iter().map(|c| c.budget_db).collect();
+    budgets.sort_by(f32::total_cmp);
+    budgets.dedup();
+    let _ = writeln!(
+        m,
+        "# Summary over {} volumes, {} cases (view and budget)\n\n\
+         Met: measured PSNR at least the budget less {SLACK_DB} dB. Ratios over the cases whose oracle exists \
+         (median, worst). `probed` counts its probes once per case; `frame only` amortises them away.\n\n\
+         | budget (dB) | cases | oracle exists | probed met | probed / oracle | frame only / oracle | probed / default (worst) | model met | model / oracle | default met |\n\
+         |--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
+        reports.len(),
+        cases.len()
+    );
+    let mm = |xs: Vec<f64>| median_max(xs).map_or("–".into(), |(a, b)| format!("{a:.2}, {b:.2}"));
+    for b in budgets {
+        let here: Vec<&&Case> = cases.iter().filter(|c| c.budget_db == b).collect();
+        let n = here.len();
+        let pct = |k: usize| format!("{k}/{n} ({:.0} %)", 100.0 * k as f64 / n.max(1) as f64);
+        let _ = writeln!(
+            m,
+            "| {b} | {n} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            here.iter().filter(|c| c.oracle.is_some()).count(),
+            pct(here.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count()),
+            mm(here.iter().filter_map(|c| c.probe_ratio()).collect()),
+            mm(here.iter().filter_map(|c| c.frame_ratio()).collect()),
+            median_max(here.iter().map(|c| (c.probe_auto.seconds + c.probe_seconds) / c.default.seconds).collect())
+                .map_or("–".into(), |(_, w)| format!("{w:.2}")),
+            pct(here.iter().filter(|c| c.met(&c.model_auto, SLACK_DB)).count()),
+            mm(here.iter().filter_map(|c| c.model_ratio()).collect()),
+            pct(here.iter().filter(|c| c.met(&c.default, SLACK_DB)).count()),
+        );
+    }
+    m
+}

@@ -3,7 +3,9 @@
 
 use voxcast_core::procedural::head_phantom;
 use voxcast_core::quality::{KNEE_DB, MODEL, Model, SceneFeatures};
-use voxcast_core::quality_probe::{self, MARGIN_DB, REFERENCE, REFERENCE_STEP, STEPS, probe_settings, psnr_rgb};
+use voxcast_core::quality_probe::{
+    self, MARGIN_DB, PSNR_EQUAL, REFERENCE, REFERENCE_STEP, STEPS, probe_settings, psnr_rgb,
+};
 use voxcast_core::{Image, OrbitCamera, Preset, RenderSettings, TransferFunction, Volume, defaults, render};
 
 fn scene() -> (Volume, TransferFunction, OrbitCamera) {
@@ -25,12 +27,12 @@ fn probe_of(
 }
 
 both! {
-    fn psnr_over_rgb_ignores_alpha_and_is_infinite_for_equal_images() {
+    fn psnr_over_rgb_ignores_alpha_and_is_psnr_equal_for_equal_images() {
         let a = Image { width: 2, height: 1, rgba: vec![10, 20, 30, 255, 0, 0, 0, 0] };
         let mut b = a.clone();
-        assert_eq!(psnr_rgb(&a, &b), f64::INFINITY);
+        assert_eq!(psnr_rgb(&a, &b), PSNR_EQUAL);
         b.rgba[3] = 0;
-        assert_eq!(psnr_rgb(&a, &b), f64::INFINITY, "alpha does not count");
+        assert_eq!(psnr_rgb(&a, &b), PSNR_EQUAL, "alpha does not count");
         // Every channel of every pixel off by one: MSE 1, PSNR 20 log10(255).
         b.rgba = vec![11, 21, 31, 255, 1, 1, 1, 0];
         assert!((psnr_rgb(&a, &b) - 20.0 * 255f64.log10()).abs() < 1e-12);
@@ -113,7 +115,7 @@ both! {
             .flat_map(|m| STEPS.map(|s| Model::cost(m, &features, s)))
             .fold(f64::INFINITY, f64::min);
         assert_eq!(p.choice.relative_cost, cheapest, "{p:?}");
-        assert_eq!(p.choice.predicted_psnr, f64::INFINITY, "every candidate equals the reference");
+        assert_eq!(p.choice.predicted_psnr, PSNR_EQUAL, "every candidate equals the reference");
         assert_eq!(p.frames, 2, "the reference and one candidate");
         let _ = volume;
     }

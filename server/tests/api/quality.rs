@@ -1,34 +1,40 @@
-//! `quality=auto`: the service renders exactly what the core's model picks for the budget.
+//! `quality=auto`: the service renders exactly what the core's probes choose for the budget.
 
 use crate::common::{get, router, small_phantom};
 use axum::http::StatusCode;
-use voxcast_core::quality::{self, AutoChoice};
+use voxcast_core::quality::{AutoChoice, SceneFeatures};
+use voxcast_core::quality_probe::choose_by_probe;
 use voxcast_core::{OrbitCamera, Preset, RenderSettings, render};
 
+/// The core's choice for a frame of the small phantom under its preset.
+fn core_choice_for(budget_db: f32, width: u32, height: u32, camera: &OrbitCamera) -> AutoChoice {
+    let (volume, tf) = (small_phantom().volume, Preset::HeadPhantom.transfer_function());
+    let s = RenderSettings { width, height, ..RenderSettings::default() };
+    choose_by_probe(&volume, &tf, camera, &s, &SceneFeatures::measure(&volume, &tf), budget_db).unwrap().choice
+}
+
 fn core_choice(budget_db: f32) -> AutoChoice {
-    quality::choose(&small_phantom().volume, &Preset::HeadPhantom.transfer_function(), budget_db).unwrap()
+    core_choice_for(budget_db, 32, 32, &OrbitCamera::default())
 }
 
 #[tokio::test]
 async fn auto_renders_the_cores_choice_pixel_for_pixel_and_says_what_it_chose() {
     let (_, app) = router();
-    // 60 dB is beyond any method on the phantom: the knee is served, with its shortfall.
+    // Whether a budget is reachable is the probes' finding (the core's tests cover the knee).
     for budget in [20.0f32, 35.0, 60.0] {
         let r =
             get(&app, &format!("/api/render?width=48&height=40&preset=head-phantom&quality=auto&budget_db={budget}"))
                 .await;
         assert_eq!(r.status, StatusCode::OK, "{}", String::from_utf8_lossy(&r.body));
-        let choice = core_choice(budget);
+        let choice = core_choice_for(budget, 48, 40, &OrbitCamera::default());
         assert_eq!(r.header("x-auto-reconstruction"), choice.reconstruction.name());
         assert_eq!(r.header("x-auto-step").parse::<f32>().unwrap(), choice.step);
         assert_eq!(r.header("x-auto-meets-budget"), choice.meets_budget.to_string());
         let shortfall: f64 = r.header("x-auto-shortfall-db").parse().unwrap();
         assert!((shortfall - choice.shortfall_db).abs() < 0.006, "{shortfall} {choice:?}");
         assert_eq!(choice.meets_budget, shortfall == 0.0, "{choice:?}");
-        if budget == 60.0 {
-            assert!(!choice.meets_budget && shortfall > 0.0, "{choice:?}");
-        }
-        assert!(r.header("x-auto-predicted-psnr").parse::<f64>().unwrap().is_finite());
+        let psnr: f64 = r.header("x-auto-predicted-psnr").parse().unwrap();
+        assert!((psnr - choice.predicted_psnr).abs() < 0.006, "the probes' measured PSNR: {psnr} {choice:?}");
         assert_eq!(r.header("x-pipeline"), "fused");
         let settings = choice.apply(&RenderSettings { width: 48, height: 40, ..RenderSettings::default() });
         let frame = render(
@@ -86,5 +92,28 @@ async fn scene_features_are_measured_once_per_volume_and_transfer_function() {
     assert_eq!(other.header("x-auto-features"), "measured", "another transfer function");
     assert_eq!(state.features.len(), 2);
     // The cached features choose what fresh ones do.
-    assert_eq!(again.header("x-auto-step").parse::<f32>().unwrap(), core_choice(40.0).step);
+    let az120 = OrbitCamera { azimuth_deg: 120.0, ..OrbitCamera::default() };
+    assert_eq!(again.header("x-auto-step").parse::<f32>().unwrap(), core_choice_for(40.0, 24, 20, &az120).step);
+}
+
+#[tokio::test]
+async fn probes_are_kept_per_view_bucket_and_a_cached_choice_is_the_fresh_one() {
+    let (state, app) = router();
+    let ask = |query: &str| format!("/api/render?width=40&height=30&quality=auto&budget_db=30&{query}");
+    let first = get(&app, &ask("azimuth=30")).await;
+    assert_eq!(first.status, StatusCode::OK, "{}", String::from_utf8_lossy(&first.body));
+    assert_eq!(first.header("x-auto-probes"), "measured");
+    // 3 degrees away, at twice the size (the same aspect): the same bucket, the same choice.
+    let near = get(&app, &"/api/render?width=80&height=60&quality=auto&budget_db=30&azimuth=33".to_string()).await;
+    assert_eq!(near.header("x-auto-probes"), "cached");
+    for h in ["x-auto-reconstruction", "x-auto-step", "x-auto-predicted-psnr"] {
+        assert_eq!(near.header(h), first.header(h), "{h}");
+    }
+    let cam = OrbitCamera { azimuth_deg: 33.0, ..OrbitCamera::default() };
+    let fresh = core_choice_for(30.0, 80, 60, &cam);
+    assert_eq!(near.header("x-auto-reconstruction"), fresh.reconstruction.name());
+    assert_eq!(near.header("x-auto-step").parse::<f32>().unwrap(), fresh.step);
+    let far = get(&app, &ask("azimuth=90")).await;
+    assert_eq!(far.header("x-auto-probes"), "measured", "another view bucket");
+    assert_eq!(state.probes.len(), 2);
 }

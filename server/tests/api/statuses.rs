@@ -160,11 +160,11 @@ async fn plain(out: &mut Vec<Answer>) {
     c.get(RENDER, "/api/render?width=16&height=16&pipeline=levoy", 200, None).await;
     c.get(RENDER, "/api/render?width=16&height=16&quality=auto", 200, None).await;
     let low = c.get(RENDER, "/api/render?width=16&height=16&quality=auto&budget_db=60", 200, None).await;
-    // An unreachable budget: the knee, and by how much it falls short.
-    assert_eq!(low.header("x-auto-meets-budget"), "false");
+    // The highest budget: met or not, the shortfall is what the measured PSNR lacks.
     let shortfall: f64 = low.header("x-auto-shortfall-db").parse().unwrap();
     let predicted: f64 = low.header("x-auto-predicted-psnr").parse().unwrap();
-    assert!(shortfall > 0.0 && (60.0 - predicted - shortfall).abs() < 0.011, "{shortfall} {predicted}");
+    assert!(((60.0 - predicted).max(0.0) - shortfall).abs() < 0.011, "{shortfall} {predicted}");
+    assert_eq!(low.header("x-auto-meets-budget"), (shortfall == 0.0).to_string());
     let cached = [("if-none-match", tag.as_str())];
     c.expect(("GET", RENDER), "/api/render?width=16&height=16", &cached, Body::empty(), (304, None)).await;
     c.get(RENDER, "/api/render?zoom=0", 400, Some("out_of_range")).await;
