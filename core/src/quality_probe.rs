@@ -6,10 +6,10 @@
 //! side with the same camera and aspect samples the same continuous image as the full frame at
 //! fewer points: the mean squared error over its pixels estimates the full frame's, background
 //! included, without any model of the scene. The budget's reference, the converged render
-//! (`docs/api.md`), is the prefiltered cubic B-spline at [`REFERENCE_STEP`], the finest step its
-//! definition halves to.
+//! (`docs/api.md`), is the prefiltered cubic B-spline at [`REFERENCE_STEP`].
 //!
-//! Candidates are every reconstruction of [`MODEL`] at the steps of [`STEPS`], tried in the
+//! Candidates are every reconstruction of [`MODEL`] at the steps of [`STEPS`] (but the
+//! reference's own configuration, which would measure as equal to itself), tried in the
 //! order of the model's predicted cost (the scene features' occupancy, [`Model::cost`]); the
 //! first that meets the budget plus [`MARGIN_DB`] is the choice, so the probes stop at the
 //! cheapest that does. When none does, the choice is the cheapest within [`KNEE_DB`] of the best
@@ -30,16 +30,33 @@ fn no_clock() -> f64 {
 }
 
 /// Pixels on the probe frame's longer side.
-pub const PROBE_PIXELS: u32 = 32;
+pub const PROBE_PIXELS: u32 = 48;
 /// The candidate steps, voxels (the oracle's grid).
 pub const STEPS: [f32; 5] = [2.0, 1.0, 0.5, 0.25, 0.125];
 /// The reconstruction of the converged render.
 pub const REFERENCE: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
-/// The reference's step: the finest the converged render's definition halves to.
-pub const REFERENCE_STEP: f32 = 0.0625;
+/// The reference's step: the converged render's definition halved once from 0.25 (its error is
+/// far below any budget's; the accuracy study's probe comparison chose it against 0.0625).
+pub const REFERENCE_STEP: f32 = 0.125;
 /// A candidate is chosen when its probe PSNR is at least the budget plus this (dB): the probe's
 /// pixels are a sample of the frame's.
-pub const MARGIN_DB: f64 = 0.25;
+pub const MARGIN_DB: f64 = 0.5;
+
+/// How to probe: the probe frame's size, the reference's step, the margin over the budget.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbeConfig {
+    /// Pixels on the probe frame's longer side.
+    pub pixels: u32,
+    /// The step of the converged render the probes are measured against.
+    pub reference_step: f32,
+    /// A candidate is chosen when its probe PSNR is at least the budget plus this (dB).
+    pub margin_db: f64,
+}
+
+impl ProbeConfig {
+    /// What the service and the viewer use.
+    pub const SHIPPED: Self = Self { pixels: PROBE_PIXELS, reference_step: REFERENCE_STEP, margin_db: MARGIN_DB };
+}
 
 /// What the probes chose and what they cost.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,8 +92,14 @@ pub fn psnr_rgb(a: &Image, b: &Image) -> f64 {
 /// The probe frame's settings: `settings` at [`PROBE_PIXELS`] on the longer side, same aspect.
 #[must_use]
 pub fn probe_settings(settings: &RenderSettings) -> RenderSettings {
+    probe_settings_of(settings, PROBE_PIXELS)
+}
+
+/// `settings` at `pixels` on the longer side (never more than the frame's), same aspect.
+#[must_use]
+pub fn probe_settings_of(settings: &RenderSettings, pixels: u32) -> RenderSettings {
     let long = settings.width.max(settings.height).max(1);
-    let k = f64::from(PROBE_PIXELS.min(long)) / f64::from(long);
+    let k = f64::from(pixels.max(1).min(long)) / f64::from(long);
     let side = |n: u32| ((f64::from(n) * k).round() as u32).max(1);
     RenderSettings {
         width: side(settings.width),
@@ -140,9 +163,25 @@ pub fn choose_by_probe(
     features: &SceneFeatures,
     budget_db: f32,
 ) -> Result<Probed, RenderError> {
-    let base = probe_settings(settings);
+    choose_by_probe_with(&ProbeConfig::SHIPPED, volume, tf, camera, settings, features, budget_db)
+}
+
+/// [`choose_by_probe`] probing as `config` says (the accuracy study compares configurations).
+///
+/// # Errors
+/// What the core's checks of the settings give.
+pub fn choose_by_probe_with(
+    config: &ProbeConfig,
+    volume: &Volume,
+    tf: &TransferFunction,
+    camera: &OrbitCamera,
+    settings: &RenderSettings,
+    features: &SceneFeatures,
+    budget_db: f32,
+) -> Result<Probed, RenderError> {
+    let base = probe_settings_of(settings, config.pixels);
     let camera = &view_bucket(camera);
-    let reference_step = REFERENCE_STEP.max(STEP_RANGE.0);
+    let reference_step = config.reference_step.clamp(STEP_RANGE.0, STEP_RANGE.1);
     let reference = render_probe(volume, tf, camera, &base, REFERENCE, reference_step)?;
     let mut frames = 1;
     let mut cost_samples = reference.cost;
@@ -157,19 +196,17 @@ pub fn choose_by_probe(
         })
         .collect();
     candidates.sort_by(|a, b| a.2.total_cmp(&b.2));
-    let target = f64::from(budget_db) + MARGIN_DB;
+    let target = f64::from(budget_db) + config.margin_db;
     let mut measured: Vec<(Reconstruction, f32, f64, f64)> = Vec::new();
+    // The reference's own configuration (and finer ones) would measure as equal to it: not a
+    // candidate, so that a budget beyond what the probes can tell apart is reported out of
+    // reach rather than met.
+    candidates.retain(|&(r, s, _)| !(r == REFERENCE && s <= reference_step));
     for &(reconstruction, step, relative_cost) in &candidates {
-        // The reference itself meets any budget; a candidate that is the reference's
-        // configuration is not rendered again.
-        let psnr = if reconstruction == REFERENCE && step == reference_step {
-            PSNR_EQUAL
-        } else {
-            let probe = render_probe(volume, tf, camera, &base, reconstruction, step)?;
-            frames += 1;
-            cost_samples += probe.cost;
-            psnr_rgb(&probe.image, &reference.image)
-        };
+        let probe = render_probe(volume, tf, camera, &base, reconstruction, step)?;
+        frames += 1;
+        cost_samples += probe.cost;
+        let psnr = psnr_rgb(&probe.image, &reference.image);
         measured.push((reconstruction, step, psnr, relative_cost));
         if psnr >= target {
             break;

@@ -259,7 +259,7 @@ impl RenderRequest {
         };
         let (min, max) = BUDGET_RANGE_DB;
         if !(min..=max).contains(&budget) {
-            return Err(RequestError::out_of_range("budget_db", &f64::from(budget), &f64::from(min), &f64::from(max)));
+            return Err(RequestError::out_of_range("budget_db", f64::from(budget), f64::from(min), f64::from(max)));
         }
         let (f, features_cached) = features.get_or_measure(hash, volume, tf);
         let (probed, probe_cached) =

@@ -334,9 +334,7 @@ impl Session {
 mod tests {
     use super::*;
     use voxcast_core::procedural::head_phantom;
-    use voxcast_core::{
-        Light, OrbitCamera, Preset, RenderSettings, TransferFunction, VoxelData, quality, render, system_clock,
-    };
+    use voxcast_core::{Light, OrbitCamera, Preset, RenderSettings, TransferFunction, VoxelData, render, system_clock};
     use voxcast_request::{FrameOptions, TransferSource};
 
     fn small() -> Session {
@@ -474,12 +472,24 @@ mod tests {
         assert!(json.get("stats").is_none(), "counters must not nest: {json}");
     }
 
+    /// The core's choice by probing, as a server makes it.
+    fn probed(
+        volume: &Volume,
+        tf: &voxcast_core::TransferFunction,
+        cam: &voxcast_core::OrbitCamera,
+        settings: &RenderSettings,
+        budget: f32,
+    ) -> voxcast_core::quality::AutoChoice {
+        let features = voxcast_core::quality::SceneFeatures::measure(volume, tf);
+        voxcast_core::quality_probe::choose_by_probe(volume, tf, cam, settings, &features, budget).unwrap().choice
+    }
+
     #[test]
     fn auto_quality_renders_the_cores_choice_and_reports_it() {
         let mut session = small();
         let params = view("width=16&height=12&quality=auto&budget_db=35");
         let (cam, settings, tf) = core_view(&params);
-        let choice = quality::choose(session.volume(), &tf, 35.0).unwrap();
+        let choice = probed(session.volume(), &tf, &cam, &settings, 35.0);
         let full = render(session.volume(), &tf, &cam, &choice.apply(&settings)).unwrap();
         let (rgba, stats) = session.render_rows(&params, 0, 12, system_clock).unwrap();
         assert!(rgba == full.image.rgba, "the band is the core's render of the choice");
@@ -558,7 +568,7 @@ mod tests {
         assert!(rgba == want.image.rgba);
         assert_eq!(stats.step, 1.5);
         let auto = view_with("width=10&height=8&quality=auto&budget_db=30", r#""step_factor": 3"#);
-        let choice = quality::choose(session.volume(), &tf, 30.0).unwrap();
+        let choice = probed(session.volume(), &tf, &cam, &settings, 30.0);
         let step = (choice.step * 3.0).min(voxcast_core::STEP_RANGE.1);
         let want = render(session.volume(), &tf, &cam, &RenderSettings { step, ..choice.apply(&settings) }).unwrap();
         let (rgba, stats) = session.render_rows(&auto, 0, 8, system_clock).unwrap();

@@ -418,7 +418,7 @@ function showFigures(f) {
     ['frame', `${v.quality}, ${v.width}×${v.height}, step ${v.step}`],
     ['frame time', `${v.ms.toFixed(1)} ms`],
     ['quality', v.auto
-      ? `auto: ${v.auto.reconstruction} at step ${v.auto.step}, predicted ${v.auto.predicted_psnr.toFixed(1)} dB${v.auto.meets_budget ? '' : ' (budget out of reach)'}`
+      ? `auto: ${v.auto.reconstruction} at step ${v.auto.step}, ${v.auto.predicted_psnr.toFixed(1)} dB measured on probe frames${v.auto.meets_budget ? '' : ' (budget out of reach: the cheapest within 0.5 dB of the best reachable)'}`
       : 'manual'],
     ['samples', fmt.int(v.samples)],
     ['samples / s (wall)', fmt.mega(v.samplesPerSecond)],

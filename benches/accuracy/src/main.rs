@@ -53,7 +53,22 @@ struct Args {
     size: Option<u32>,
     budgets: Option<Vec<f32>>,
     frames: Option<usize>,
+    /// `--probe PIXELS:REFERENCE_STEP:MARGIN_DB`, repeatable: ways of probing compared.
+    probes: Vec<voxcast_core::quality_probe::ProbeConfig>,
     json: bool,
+}
+
+/// `PIXELS:REFERENCE_STEP:MARGIN_DB`.
+fn probe_config(text: &str) -> Result<voxcast_core::quality_probe::ProbeConfig, String> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let [px, step, margin] = parts[..] else {
+        return Err(format!("--probe {text:?}: PIXELS:REFERENCE_STEP:MARGIN_DB, e.g. 32:0.0625:0.25"));
+    };
+    Ok(voxcast_core::quality_probe::ProbeConfig {
+        pixels: number("--probe pixels", px)?,
+        reference_step: number("--probe reference step", step)?,
+        margin_db: number("--probe margin", margin)?,
+    })
 }
 
 fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, String> {
@@ -84,6 +99,7 @@ fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String>
             "--views" => a.views = Some(number("--views", &value("--views")?)?),
             "--size" => a.size = Some(number("--size", &value("--size")?)?),
             "--frames" => a.frames = Some(number("--frames", &value("--frames")?)?),
+            "--probe" => a.probes.push(probe_config(&value("--probe")?)?),
             "--budgets" => {
                 let list = value("--budgets")?;
                 a.budgets = Some(list.split(',').map(|b| number("--budgets", b.trim())).collect::<Result<_, _>>()?);
@@ -102,9 +118,14 @@ fn parse(mut args: impl Iterator<Item = String>) -> Result<Option<Args>, String>
     if a.volume.is_none() && a.oracle.is_empty() && (a.preset.is_some() || a.tf.is_some() || a.up.is_some()) {
         return Err("--preset, --tf and --up apply only with --volume or --oracle".into());
     }
-    let oracle_only = a.views.is_some() || a.size.is_some() || a.budgets.is_some() || a.frames.is_some() || a.json;
+    let oracle_only = a.views.is_some()
+        || a.size.is_some()
+        || a.budgets.is_some()
+        || a.frames.is_some()
+        || !a.probes.is_empty()
+        || a.json;
     if a.oracle.is_empty() && oracle_only {
-        return Err("--views, --size, --budgets, --frames and --json apply only with --oracle".into());
+        return Err("--views, --size, --budgets, --frames, --probe and --json apply only with --oracle".into());
     }
     if !a.oracle.is_empty() && (a.quick || a.out.is_some()) {
         return Err("--oracle prints its report: --quick and --out do not apply".into());
@@ -190,6 +211,7 @@ fn run_oracle(path: &std::path::Path, args: &Args) -> Result<oracle::Oracle, Str
         views: args.views.unwrap_or(base.views),
         budgets: args.budgets.clone().unwrap_or(base.budgets),
         frames: args.frames.unwrap_or(base.frames),
+        probes: if args.probes.is_empty() { base.probes.clone() } else { args.probes.clone() },
         camera: OrbitCamera { up: args.up.unwrap_or_default(), ..base.camera },
         ..base
     };

@@ -23,7 +23,7 @@ use crate::{Error, report};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use voxcast_core::quality::{self, AutoChoice, SceneFeatures};
-use voxcast_core::quality_probe::{self, Probed};
+use voxcast_core::quality_probe::{self, ProbeConfig, Probed};
 use voxcast_core::{OrbitCamera, Pipeline, Reconstruction, RenderSettings, STEP_RANGE, TransferFunction, Volume};
 
 /// The steps of the grid, voxels.
@@ -57,6 +57,8 @@ pub struct Config {
     pub steps: Vec<f32>,
     /// The orbit's up axis and base azimuth and elevation (zoom is the viewer's default for it).
     pub camera: OrbitCamera,
+    /// The ways of probing compared (the shipped one first by default).
+    pub probes: Vec<ProbeConfig>,
 }
 
 impl Default for Config {
@@ -68,6 +70,7 @@ impl Default for Config {
             frames: 3,
             steps: STEPS.to_vec(),
             camera: OrbitCamera::default(),
+            probes: vec![ProbeConfig::SHIPPED],
         }
     }
 }
@@ -151,6 +154,8 @@ impl BudgetRow {
 /// render.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Case {
+    /// How it probed.
+    pub probe: ProbeConfig,
     pub view: usize,
     pub budget_db: f32,
     /// The fastest grid configuration meeting the budget in this view, if any does.
@@ -278,14 +283,17 @@ pub fn run(
         }
     }
     // Probed auto, per view and budget (each on one thread, timed by its CPU clock).
-    let probe_jobs: Vec<(usize, f32)> =
-        (0..views.len()).flat_map(|v| config.budgets.iter().map(move |&b| (v, b))).collect();
+    let probe_jobs: Vec<(ProbeConfig, usize, f32)> = config
+        .probes
+        .iter()
+        .flat_map(|&p| (0..views.len()).flat_map(move |v| config.budgets.iter().map(move |&b| (p, v, b))))
+        .collect();
     let probes = probe_jobs
         .par_iter()
-        .map(|&(v, b)| {
+        .map(|&(probe, v, b)| {
             let s = settings(config.size, Reconstruction::default(), 1.0, false);
             let t0 = measure::thread_cpu_seconds();
-            let p = quality_probe::choose_by_probe(volume, transfer, &views[v], &s, &features, b)?;
+            let p = quality_probe::choose_by_probe_with(&probe, volume, transfer, &views[v], &s, &features, b)?;
             Ok((p, measure::thread_cpu_seconds() - t0))
         })
         .collect::<Result<Vec<(Probed, f64)>, Error>>()?;
@@ -387,7 +395,7 @@ pub fn run(
     let cases = probe_jobs
         .iter()
         .zip(&probes)
-        .map(|(&(v, budget_db), &(probed, probe_seconds))| {
+        .map(|(&(probe, v, budget_db), &(probed, probe_seconds))| {
             let oracle = rendered[..grid]
                 .iter()
                 .map(|r| in_view(r, v))
@@ -395,6 +403,7 @@ pub fn run(
                 .min_by(|a, b| a.seconds.total_cmp(&b.seconds));
             let model = choices[config.budgets.iter().position(|&b| b == budget_db).expect("a budget")];
             Case {
+                probe,
                 view: v,
                 budget_db,
                 oracle,
@@ -446,6 +455,10 @@ pub fn run(
 /// An f32 as JSON prints it (`1.6`, not the widened `1.600000023841858`).
 fn j(x: f32) -> f64 {
     x.to_string().parse().expect("a printed f32 parses")
+}
+
+fn probe_name(p: &ProbeConfig) -> String {
+    format!("{}, {}, {}", p.pixels, p.reference_step, p.margin_db)
 }
 
 fn at(r: Reconstruction, step: f32) -> String {
@@ -569,8 +582,8 @@ impl Oracle {
             "\n## Per view and budget: auto by probing, and by the model alone\n\n\
              Probed auto's time is its frame plus its probes (once; `frame only` is the frame alone, the probes \
              amortised over the frames that reuse them).\n\n\
-             | view | budget (dB) | oracle | its ms | probed | probe PSNR | measured PSNR | met | ms + probes | probed / oracle | frame only | model | measured PSNR | met | model / oracle | default PSNR | default ms |\n\
-             |--:|--:|---|--:|---|--:|--:|:-:|--:|--:|--:|---|--:|:-:|--:|--:|--:|"
+             | probe (px, reference step, margin dB) | view | budget (dB) | oracle | its ms | probed | probe PSNR | measured PSNR | met | ms + probes | probed / oracle | frame only | model | measured PSNR | met | model / oracle | default PSNR | default ms |\n\
+             |---|--:|--:|---|--:|---|--:|--:|:-:|--:|--:|--:|---|--:|:-:|--:|--:|--:|"
         );
         let ratio = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.2}"));
         let yes = |b: bool| if b { "yes" } else { "**no**" };
@@ -581,7 +594,8 @@ impl Oracle {
             };
             let _ = writeln!(
                 m,
-                "| {} | {} | {o} | {o_ms} | {}{} | {:.2} | {:.2} | {} | {:.1} | {} | {} | {}{} | {:.2} | {} | {} | {:.2} | {:.1} |",
+                "| {} | {} | {} | {o} | {o_ms} | {}{} | {:.2} | {:.2} | {} | {:.1} | {} | {} | {}{} | {:.2} | {} | {} | {:.2} | {:.1} |",
+                probe_name(&c.probe),
                 c.view,
                 c.budget_db,
                 at(c.probed.choice.reconstruction, c.probed.choice.step),
@@ -657,6 +671,7 @@ impl Oracle {
                 "auto_over_oracle": b.ratio(),
             })).collect::<Vec<_>>(),
             "cases": self.cases.iter().map(|c| serde_json::json!({
+                "probe": {"pixels": c.probe.pixels, "reference_step": j(c.probe.reference_step), "margin_db": c.probe.margin_db},
                 "view": c.view,
                 "budget_db": j(c.budget_db),
                 "oracle": c.oracle.as_ref().map(measured),
@@ -706,24 +721,31 @@ pub fn summary(reports: &[Oracle]) -> String {
     let mut budgets: Vec<f32> = cases.iter().map(|c| c.budget_db).collect();
     budgets.sort_by(f32::total_cmp);
     budgets.dedup();
+    let mut configs: Vec<ProbeConfig> = Vec::new();
+    for c in &cases {
+        if !configs.contains(&c.probe) {
+            configs.push(c.probe);
+        }
+    }
     let _ = writeln!(
         m,
         "# Summary over {} volumes, {} cases (view and budget)\n\n\
          Met: measured PSNR at least the budget less {SLACK_DB} dB. Ratios over the cases whose oracle exists \
          (median, worst). `probed` counts its probes once per case; `frame only` amortises them away.\n\n\
-         | budget (dB) | cases | oracle exists | probed met | probed / oracle | frame only / oracle | probed / default (worst) | model met | model / oracle | default met |\n\
-         |--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
+         | probe (px, reference step, margin dB) | budget (dB) | cases | oracle exists | probed met | probed / oracle | frame only / oracle | probed / default (worst) | model met | model / oracle | default met |\n\
+         |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
         reports.len(),
-        cases.len()
+        cases.len() / configs.len().max(1)
     );
     let mm = |xs: Vec<f64>| median_max(xs).map_or("–".into(), |(a, b)| format!("{a:.2}, {b:.2}"));
-    for b in budgets {
-        let here: Vec<&&Case> = cases.iter().filter(|c| c.budget_db == b).collect();
+    for (p, b) in configs.iter().flat_map(|p| budgets.iter().map(move |b| (p, *b))) {
+        let here: Vec<&&Case> = cases.iter().filter(|c| c.budget_db == b && c.probe == *p).collect();
         let n = here.len();
         let pct = |k: usize| format!("{k}/{n} ({:.0} %)", 100.0 * k as f64 / n.max(1) as f64);
         let _ = writeln!(
             m,
-            "| {b} | {n} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {b} | {n} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            probe_name(p),
             here.iter().filter(|c| c.oracle.is_some()).count(),
             pct(here.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count()),
             mm(here.iter().filter_map(|c| c.probe_ratio()).collect()),

@@ -4,7 +4,7 @@
 use voxcast_core::procedural::head_phantom;
 use voxcast_core::quality::{KNEE_DB, MODEL, Model, SceneFeatures};
 use voxcast_core::quality_probe::{
-    self, MARGIN_DB, PSNR_EQUAL, REFERENCE, REFERENCE_STEP, STEPS, probe_settings, psnr_rgb,
+    self, MARGIN_DB, PROBE_PIXELS, PSNR_EQUAL, REFERENCE, REFERENCE_STEP, STEPS, probe_settings, psnr_rgb, view_bucket,
 };
 use voxcast_core::{Image, OrbitCamera, Preset, RenderSettings, TransferFunction, Volume, defaults, render};
 
@@ -23,7 +23,8 @@ fn probe_of(
     r: voxcast_core::Reconstruction,
     step: f32,
 ) -> Image {
-    render(volume, tf, cam, &RenderSettings { reconstruction: r, step, ..probe_settings(base) }).unwrap().image
+    let cam = view_bucket(cam);
+    render(volume, tf, &cam, &RenderSettings { reconstruction: r, step, ..probe_settings(base) }).unwrap().image
 }
 
 both! {
@@ -41,9 +42,9 @@ both! {
     fn the_probe_frame_keeps_the_aspect_and_never_grows() {
         let s = |width, height| RenderSettings { width, height, ..RenderSettings::default() };
         let p = probe_settings(&s(512, 256));
-        assert_eq!((p.width, p.height), (32, 16));
+        assert_eq!((p.width, p.height), (PROBE_PIXELS, PROBE_PIXELS / 2));
         let p = probe_settings(&s(300, 1000));
-        assert_eq!((p.width, p.height), (10, 32));
+        assert_eq!((p.width, p.height), ((0.3 * PROBE_PIXELS as f64).round() as u32, PROBE_PIXELS));
         let p = probe_settings(&s(16, 8));
         assert_eq!((p.width, p.height), (16, 8), "a frame smaller than a probe is probed as it is");
     }
@@ -90,6 +91,7 @@ both! {
             .methods
             .iter()
             .flat_map(|m| STEPS.map(|s| (m, s)))
+            .filter(|(m, s)| !(m.reconstruction == REFERENCE && *s <= REFERENCE_STEP))
             .map(|(m, s)| {
                 let psnr = psnr_rgb(&probe_of(&volume, &tf, &cam, &base, m.reconstruction, s), &reference);
                 (psnr, Model::cost(m, &features, s))
@@ -112,11 +114,24 @@ both! {
         let cheapest = MODEL
             .methods
             .iter()
-            .flat_map(|m| STEPS.map(|s| Model::cost(m, &features, s)))
+            .flat_map(|m| STEPS.map(|s| (m, s)))
+            .filter(|(m, s)| !(m.reconstruction == REFERENCE && *s <= REFERENCE_STEP))
+            .map(|(m, s)| Model::cost(m, &features, s))
             .fold(f64::INFINITY, f64::min);
         assert_eq!(p.choice.relative_cost, cheapest, "{p:?}");
         assert_eq!(p.choice.predicted_psnr, PSNR_EQUAL, "every candidate equals the reference");
         assert_eq!(p.frames, 2, "the reference and one candidate");
         let _ = volume;
+    }
+}
+
+both! {
+    fn a_view_bucket_rounds_the_orbit_and_is_its_own_bucket() {
+        let cam = OrbitCamera { azimuth_deg: 33.0, elevation_deg: -26.0, zoom: 1.3, ..OrbitCamera::default() };
+        let b = view_bucket(&cam);
+        assert_eq!((b.azimuth_deg, b.elevation_deg), (30.0, -30.0));
+        assert!((b.zoom.log2() * 8.0 - (1.3f32.log2() * 8.0).round()).abs() < 1e-4, "{}", b.zoom);
+        assert_eq!(view_bucket(&b), b, "idempotent");
+        assert_eq!((b.projection, b.up, b.target, b.fov_y_deg), (cam.projection, cam.up, cam.target, cam.fov_y_deg));
     }
 }

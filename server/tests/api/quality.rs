@@ -104,7 +104,7 @@ async fn probes_are_kept_per_view_bucket_and_a_cached_choice_is_the_fresh_one() 
     assert_eq!(first.status, StatusCode::OK, "{}", String::from_utf8_lossy(&first.body));
     assert_eq!(first.header("x-auto-probes"), "measured");
     // 3 degrees away, at twice the size (the same aspect): the same bucket, the same choice.
-    let near = get(&app, &"/api/render?width=80&height=60&quality=auto&budget_db=30&azimuth=33".to_string()).await;
+    let near = get(&app, "/api/render?width=80&height=60&quality=auto&budget_db=30&azimuth=33").await;
     assert_eq!(near.header("x-auto-probes"), "cached");
     for h in ["x-auto-reconstruction", "x-auto-step", "x-auto-predicted-psnr"] {
         assert_eq!(near.header(h), first.header(h), "{h}");
