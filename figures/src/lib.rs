@@ -52,10 +52,12 @@ pub enum Study {
     Perf,
     Reliability,
     Scale,
+    Oracle,
 }
 
 impl Study {
-    pub const ALL: [Self; 5] = [Self::Reproduction, Self::Accuracy, Self::Perf, Self::Reliability, Self::Scale];
+    pub const ALL: [Self; 6] =
+        [Self::Reproduction, Self::Accuracy, Self::Perf, Self::Reliability, Self::Scale, Self::Oracle];
 
     /// The name of its figures file and of its placeholders (`{perf.fps}`).
     #[must_use]
@@ -66,6 +68,7 @@ impl Study {
             Self::Perf => "perf",
             Self::Reliability => "reliability",
             Self::Scale => "scale",
+            Self::Oracle => "oracle",
         }
     }
 
@@ -83,6 +86,7 @@ impl Study {
             Self::Perf => "docs/perf/report.md",
             Self::Reliability => "docs/reliability.md",
             Self::Scale => "docs/scale-bench.md",
+            Self::Oracle => "docs/accuracy/oracle.md",
         }
     }
 
@@ -95,6 +99,7 @@ impl Study {
             Self::Perf => "cargo run --release -p voxcast-perf",
             Self::Reliability => "scripts/reliability.sh",
             Self::Scale => "scripts/scale-bench.sh --doc",
+            Self::Oracle => "scripts/oracle.sh --doc",
         }
     }
 
@@ -115,6 +120,7 @@ impl Study {
             Self::Perf => extract::perf::extract(report),
             Self::Reliability => extract::reliability::extract(report),
             Self::Scale => extract::scale::extract(report),
+            Self::Oracle => extract::oracle::extract(report),
         };
         f.map_err(|e| e.context(format!("{} report", self.name())))
     }
@@ -280,8 +286,14 @@ fn lookup(all: &BTreeMap<Study, Figures>) -> impl Fn(&str, &str) -> Option<Strin
     |study, key| Study::from_name(study).and_then(|s| all.get(&s)).and_then(|f| f.get(key))
 }
 
-const NAMES: [&str; 5] =
-    [Study::ALL[0].name(), Study::ALL[1].name(), Study::ALL[2].name(), Study::ALL[3].name(), Study::ALL[4].name()];
+const NAMES: [&str; 6] = [
+    Study::ALL[0].name(),
+    Study::ALL[1].name(),
+    Study::ALL[2].name(),
+    Study::ALL[3].name(),
+    Study::ALL[4].name(),
+    Study::ALL[5].name(),
+];
 
 /// Rewrites every generated section of the documents under `root` from the figures files;
 /// returns the documents that changed.

@@ -11,8 +11,7 @@ use std::path::Path;
 use std::process::ExitCode;
 use voxcast_figures::{Study, check, refresh, repo_root};
 
-const USAGE: &str =
-    "usage: figures [STUDY...] | --check | --print STUDY FILE\n  studies: reproduction accuracy perf reliability scale";
+const USAGE: &str = "usage: figures [STUDY...] | --check | --print STUDY FILE\n  studies: reproduction accuracy perf reliability scale oracle";
 
 fn study(name: &str) -> Result<Study, String> {
     Study::from_name(name).ok_or_else(|| format!("unknown study {name:?}\n{USAGE}"))
