@@ -34,9 +34,17 @@ load_after=$(cut -d' ' -f1-3 /proc/loadavg)
   echo "$(nproc) cores, load average $load_before before and $load_after after (1, 5, 15 min)."
   echo "The summary first, then each volume's report (\`voxcast-accuracy --oracle\`)."
   echo
+  echo "**What was tried.** The model alone (\`quality::choose_with\`: scene features, fitted on the"
+  echo "analytic scenes; every real scan here is out of its sample) is the \`model\` column: it misses"
+  echo "most budgets above 25 dB on real scans. Auto now measures instead: probe frames of the very view"
+  echo "against the converged render (\`voxcast_core::quality_probe\`), the candidates in the model's cost"
+  echo "order. Four ways of probing are compared below (pixels on the longer side, the reference's step,"
+  echo "the margin over the budget); the first is shipped (\`ProbeConfig::SHIPPED\`). Nothing of the"
+  echo "probing is fitted to these volumes: the three numbers are the only choice made from them."
+  echo
   printf '%s\n' "$body" | sed -n '/^# Summary over/,$p' | sed '1s/^# /## /'
   echo
   printf '%s\n' "$body" | sed '/^# Summary over/,$d' | sed 's/^# /## /; s/^## \([A-Z]\)/### \1/'
 } >"$out"
 echo "wrote $out"
-if [ "$doc" = 1 ]; then cargo run --quiet -p voxcast-figures -- --publish oracle "$out"; fi
+if [ "$doc" = 1 ]; then cargo run --quiet -p voxcast-figures -- oracle; fi

@@ -731,8 +731,10 @@ pub fn summary(reports: &[Oracle]) -> String {
         m,
         "# Summary over {} volumes, {} cases (view and budget)\n\n\
          Met: measured PSNR at least the budget less {SLACK_DB} dB. Ratios over the cases whose oracle exists \
-         (median, worst). `probed` counts its probes once per case; `frame only` amortises them away.\n\n\
-         | probe (px, reference step, margin dB) | budget (dB) | cases | oracle exists | probed met | probed / oracle | frame only / oracle | probed / default (worst) | model met | model / oracle | default met |\n\
+         (median, worst). `probed` counts its probes once per case; `frame only` amortises them away. The \
+         default frame is the API's default (central differences at step 0.5): auto's time over it, or over \
+         the oracle's where the oracle needs more, is at most 3 in the target.\n\n\
+         | probe (px, reference step, margin dB) | budget (dB) | cases | oracle exists | probed met | probed / oracle | frame only / oracle | probed / the default or the oracle, the slower (worst) | model met | model / oracle | default met |\n\
          |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
         reports.len(),
         cases.len() / configs.len().max(1)
@@ -750,8 +752,15 @@ pub fn summary(reports: &[Oracle]) -> String {
             pct(here.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count()),
             mm(here.iter().filter_map(|c| c.probe_ratio()).collect()),
             mm(here.iter().filter_map(|c| c.frame_ratio()).collect()),
-            median_max(here.iter().map(|c| (c.probe_auto.seconds + c.probe_seconds) / c.default.seconds).collect())
-                .map_or("–".into(), |(_, w)| format!("{w:.2}")),
+            median_max(
+                here.iter()
+                    .map(|c| {
+                        let needed = c.oracle.as_ref().map_or(c.default.seconds, |o| o.seconds.max(c.default.seconds));
+                        (c.probe_auto.seconds + c.probe_seconds) / needed
+                    })
+                    .collect()
+            )
+            .map_or("–".into(), |(_, w)| format!("{w:.2}")),
             pct(here.iter().filter(|c| c.met(&c.model_auto, SLACK_DB)).count()),
             mm(here.iter().filter_map(|c| c.model_ratio()).collect()),
             pct(here.iter().filter(|c| c.met(&c.default, SLACK_DB)).count()),

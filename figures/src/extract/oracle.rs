@@ -5,7 +5,7 @@
 //! of probing), `probe` ("48, 0.125, 0.5": pixels, reference step, margin dB), `budgets`
 //! ("25 30 35"); per budget B: `B.probed_met` ("16/16 (100 %)"), `B.probed_median`,
 //! `B.probed_worst` (probes counted once), `B.frame_median`, `B.frame_worst` (the frame alone),
-//! `B.over_default_worst`, `B.model_met`, `B.model_median`, `B.model_worst`, `B.default_met`.
+//! `B.over_default_worst` (over the default frame, or the oracle where it is slower), `B.model_met`, `B.model_median`, `B.model_worst`, `B.default_met`.
 
 use super::date;
 use crate::md::{self, after, between, number_text, short_commit, words};
@@ -19,7 +19,7 @@ const COLUMNS: [&str; 11] = [
     "probed met",
     "probed / oracle",
     "frame only / oracle",
-    "probed / default (worst)",
+    "probed / the default or the oracle, the slower (worst)",
     "model met",
     "model / oracle",
     "default met",
@@ -84,7 +84,7 @@ mod tests {
         on 2026-12-24 17:10 UTC, commit `98acb39`, in 88 s:\n2 cores, load average 1.0 2.0 3.0 before and 4.0 5.0 6.0 \
         after (1, 5, 15 min).\n\n## Summary over 8 volumes, 48 cases (view and budget)\n\nMet: ...\n\n\
         | probe (px, reference step, margin dB) | budget (dB) | cases | oracle exists | probed met | probed / oracle | \
-        frame only / oracle | probed / default (worst) | model met | model / oracle | default met |\n\
+        frame only / oracle | probed / the default or the oracle, the slower (worst) | model met | model / oracle | default met |\n\
         |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|\n\
         | 48, 0.125, 0.5 | 25 | 16 | 16 | 16/16 (100 %) | 2.18, 5.36 | 1.00, 1.48 | 2.90 | 16/16 (100 %) | 2.66, 4.04 | 16/16 (100 %) |\n\
         | 48, 0.125, 0.5 | 30 | 16 | 16 | 15/16 (94 %) | 2.47, 4.42 | 1.04, 2.91 | 5.61 | 7/16 (44 %) | 1.99, 5.79 | 10/16 (62 %) |\n\
