@@ -69,6 +69,43 @@ fn check(o: &Oracle, volume: &Volume, tf: &TransferFunction) {
         assert_eq!(b.met(), b.auto.psnr >= f64::from(b.budget_db));
         assert_eq!(b.ratio().is_some(), b.oracle.is_some());
     }
+    // Per view and budget: probed auto is the core's probing of that view, and every frame is
+    // measured in that view against the reference rendered here.
+    assert_eq!(o.cases.len(), c.probes.len() * o.views.len() * c.budgets.len());
+    let features = voxcast_core::quality::SceneFeatures::measure(volume, tf);
+    for case in &o.cases {
+        let s = RenderSettings { width: c.size, height: c.size, parallel: false, ..RenderSettings::default() };
+        let probed = voxcast_core::quality_probe::choose_by_probe_with(
+            &case.probe,
+            volume,
+            tf,
+            &o.views[case.view],
+            &s,
+            &features,
+            case.budget_db,
+        )
+        .unwrap();
+        assert_eq!(case.probed, probed);
+        let view_psnr = |recon, step| {
+            let p = &render(recon, step)[case.view];
+            measure::psnr(p.error(&reference[case.view]).mse.sqrt())
+        };
+        let a = &case.probe_auto;
+        assert_eq!((a.reconstruction, a.step), (probed.choice.reconstruction, probed.choice.step));
+        assert!((view_psnr(a.reconstruction, a.step) - a.psnr).abs() < 1e-9, "{case:?}");
+        if let Some(pick) = &case.oracle {
+            assert!(pick.psnr >= f64::from(case.budget_db), "{case:?}");
+            assert!((view_psnr(pick.reconstruction, pick.step) - pick.psnr).abs() < 1e-9, "{case:?}");
+        }
+        assert_eq!(case.probe_ratio().is_some(), case.oracle.is_some());
+        assert!(case.probe_seconds > 0.0, "{case:?}");
+    }
+    let summary = oracle::summary(&[o.clone(), o.clone()]);
+    assert!(summary.starts_with("# Summary over 2 volumes"), "{summary}");
+    for b in &c.budgets {
+        let rows = summary.lines().filter(|l| l.contains(&format!(" | {b} | "))).count();
+        assert_eq!(rows, c.probes.len(), "one row per way of probing and budget {b}:\n{summary}");
+    }
     let md = o.markdown();
     for needle in
         ["## Converged reference", "## Every fused reconstruction and step", "## Per budget", "| budget (dB) |"]
