@@ -156,8 +156,9 @@ test('quality auto at 30 dB never blocks a drag: coarse frames keep coming and h
     + `worst interval ${Math.max(...gaps).toFixed(0)} ms, coarse step ${frames[0].step}, ${frames[0].width}x${frames[0].height}`);
   assert.ok(frames.length >= 3, `${frames.length} coarse frames while the drag went on`);
   for (const f of frames) {
-    assert.equal(f.auto.step, pick.step);
-    assert.equal(f.step, Math.min(4, pick.step * 2), 'coarse frames take the step x 2 of the coarse setting');
+    // Each view bucket has its own probed choice: a coarse frame takes its own pick's step x 2.
+    assert.ok(f.auto, 'a coarse frame of quality auto says what auto chose');
+    assert.equal(f.step, Math.min(4, f.auto.step * 2), 'coarse frames take the step x 2 of the coarse setting');
   }
   await page.selectOption('#quality', 'manual');
   await nextFullFrame(page, await lastId(), 'f.auto === null');
