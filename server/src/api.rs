@@ -479,6 +479,13 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     let commitment = if cheap {
         None
     } else {
+        // The expensive renders registered now, at the rate learned by now: the check that would
+        // stop this render before its first tile, made before it waits for a slot.
+        let need = Duration::try_from_secs_f64(predicted.cpu_seconds).unwrap_or(Duration::MAX);
+        if ns != 0.0 && !s.scheduler.fits(Instant::now() + s.config.render_timeout, need) {
+            s.metrics.rejected("predicted");
+            return Err(crate::cost::behind(&predicted, deadline_ms, s.limiter.retry_after()));
+        }
         // Expensive renders run one after another on the cores reserved for them (more when the
         // cheap lane is idle), so the sum is of predictions on those cores.
         match s.committed.commit(predicted.cpu_seconds / s.scheduler.expensive_cores() as f64, deadline_ms as f64 / 1e3)

@@ -164,6 +164,21 @@ pub fn busy(p: &Prediction, committed: f64, deadline_ms: u128, retry_after: u64)
     )
 }
 
+/// The refusal of a render that fits the deadline alone but not behind the expensive renders
+/// running or waiting with earlier deadlines, at the rate learned by now: 503 with `Retry-After`.
+#[must_use]
+pub fn behind(p: &Prediction, deadline_ms: u128, retry_after: u64) -> AppError {
+    AppError::unavailable(
+        "overloaded",
+        format!(
+            "the cost model predicts this render takes {:.1} s behind the renders in flight with earlier deadlines, \
+             past this server's deadline of {deadline_ms} ms; try again shortly",
+            p.seconds
+        ),
+        retry_after,
+    )
+}
+
 /// The refusal of a render predicted past `deadline_ms`: 422 naming the prediction and the
 /// deadline (waiting cannot help, unlike a 503).
 #[must_use]

@@ -219,6 +219,23 @@ impl Scheduler {
         self.reserved().max(1).min(self.tokens)
     }
 
+    /// Whether an expensive render with `deadline` and `need` of CPU time, registered now, would
+    /// end in time behind the expensive renders registered with earlier deadlines (the check that
+    /// stops a late render, [`CancelReason::Late`], made at admission).
+    #[must_use]
+    pub fn fits(&self, deadline: Instant, need: Duration) -> bool {
+        let st = self.lock();
+        let now = Instant::now();
+        let ahead = st
+            .renders
+            .values()
+            .filter(|r| r.lane == Lane::Expensive && r.deadline <= deadline)
+            .map(|r| r.need.map_or(Duration::ZERO, |n| n.saturating_sub(r.attained_by(now))))
+            .fold(need, Duration::saturating_add);
+        let on_cores = ahead / u32::try_from(self.expensive_cores()).unwrap_or(u32::MAX);
+        now.checked_add(on_cores).is_some_and(|end| end <= deadline)
+    }
+
     /// Renders registered now.
     #[must_use]
     pub fn active(&self) -> usize {
@@ -531,6 +548,22 @@ mod tests {
         assert!(!unpredicted.is_late(&mut sched.lock()));
         drop((first, behind, fits, cheap, unpredicted));
         assert_eq!(sched.lock().free, 2, "every token came back");
+    }
+
+    #[test]
+    fn admission_asks_the_same_question_as_the_late_check() {
+        let sched = Arc::new(Scheduler::new(2));
+        let now = Instant::now();
+        let at = |s: u64| now + Duration::from_secs(s);
+        assert!(sched.fits(at(600), Duration::from_secs(500)), "nothing ahead");
+        assert!(!sched.fits(at(600), Duration::from_secs(700)), "alone past its deadline");
+        let first = sched.job(Lane::Expensive, 2, at(600), Arc::default()).needing(seconds(500));
+        assert!(!sched.fits(at(700), Duration::from_secs(300)), "500 s ahead and 300 s of its own");
+        assert!(sched.fits(at(900), Duration::from_secs(300)));
+        assert!(sched.fits(at(550), Duration::from_secs(300)), "a render with an earlier deadline goes first");
+        set_attained(&sched, first.id, 450_000);
+        assert!(sched.fits(at(700), Duration::from_secs(300)), "50 s left ahead");
+        drop(first);
     }
 
     #[test]

@@ -314,23 +314,54 @@ async fn an_expensive_render_beside_committed_work_past_the_deadline_is_refused(
     assert_eq!(s.committed.seconds(), 0.0);
 }
 
-/// An admitted expensive render stops as soon as the renders ahead of it (earlier deadlines) and
-/// its own predicted work no longer fit before its deadline: 503 `overloaded`, before its first
-/// tile, instead of running until the deadline. The render ahead is a registration holding 9 s of
-/// predicted work (no timing involved: 9 s ahead and about 2 s of its own exceed 10 s however
-/// fast the machine is).
+/// An expensive render is refused at admission when the expensive renders registered with
+/// earlier deadlines and its own predicted work do not fit before its deadline; one admitted
+/// before they came stops at its first tile with 503 `overloaded`, instead of running until the
+/// deadline. The render ahead is a registration holding 9 s of predicted work: 9 s ahead and
+/// about 2 s of its own exceed 10 s however fast the machine is, and the admitted render waits
+/// for a held render slot (a state the test waits for, not a time) while it is registered.
 #[tokio::test]
-async fn an_admitted_render_behind_slower_renders_stops_late_with_503() {
-    let s = state_with(Config { render_timeout: Duration::from_secs(10), ..config() });
+async fn renders_behind_slower_renders_are_refused_or_stop_late_with_503() {
+    let cfg = Config {
+        render_timeout: Duration::from_secs(10),
+        max_concurrent_renders: 1,
+        max_queued_renders: 1,
+        ..config()
+    };
+    let s = state_with(cfg);
     let catmull_rom = fused(voxcast_core::Reconstruction::CatmullRom);
     s.calibration.finished(catmull_rom, 2.0, 1e8);
     let app = app(s.clone());
     let url = "/api/render?width=512&height=512&step=0.05&reconstruction=catmull-rom";
-    let ahead = s
-        .scheduler
-        .job(Lane::Expensive, 1, std::time::Instant::now() + Duration::from_secs(5), Default::default())
-        .needing(Need(Box::new(|| Duration::from_secs(9))));
+    let register_ahead = || {
+        s.scheduler
+            .job(Lane::Expensive, 1, std::time::Instant::now() + Duration::from_secs(5), Default::default())
+            .needing(Need(Box::new(|| Duration::from_secs(9))))
+    };
+    // Registered before: refused at admission.
+    let ahead = register_ahead();
     let r = get(&app, url).await;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.error().0, "overloaded");
+    assert!(
+        r.json()["error"]["message"].as_str().unwrap().contains("behind the renders in flight with earlier deadlines"),
+        "{:?}",
+        r.json()
+    );
+    assert_eq!(metric(&metrics(&app).await, "voxcast_renders_rejected_total{reason=\"predicted\"}"), 1.0);
+    drop(ahead);
+    // Registered after its admission, while it waits for the one render slot: stopped late.
+    let held = s.limiter.acquire().await.unwrap();
+    let request = tokio::spawn({
+        let app = app.clone();
+        async move { get(&app, url).await }
+    });
+    while s.limiter.waiting() == 0 {
+        tokio::task::yield_now().await;
+    }
+    let ahead = register_ahead();
+    drop(held);
+    let r = request.await.unwrap();
     assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", String::from_utf8_lossy(&r.body));
     assert_eq!(r.error().0, "overloaded");
     assert!(r.headers.contains_key("retry-after"));
