@@ -216,7 +216,9 @@ pub fn choose_by_probe_with(
         reconstruction,
         step,
         predicted_psnr: psnr,
-        meets_budget: psnr >= target,
+        // What the probes measured: a knee at or above the budget (short only of the margin)
+        // meets it.
+        meets_budget: psnr >= f64::from(budget_db),
         shortfall_db: (f64::from(budget_db) - psnr).max(0.0),
         relative_cost,
     };

@@ -99,18 +99,18 @@ async fn scene_features_are_measured_once_per_volume_and_transfer_function() {
 #[tokio::test]
 async fn probes_are_kept_per_view_bucket_and_a_cached_choice_is_the_fresh_one() {
     let (state, app) = router();
-    let ask = |query: &str| format!("/api/render?width=40&height=30&quality=auto&budget_db=30&{query}");
+    let ask = |query: &str| format!("/api/render?width=96&height=72&quality=auto&budget_db=30&{query}");
     let first = get(&app, &ask("azimuth=30")).await;
     assert_eq!(first.status, StatusCode::OK, "{}", String::from_utf8_lossy(&first.body));
     assert_eq!(first.header("x-auto-probes"), "measured");
     // 3 degrees away, at twice the size (the same aspect): the same bucket, the same choice.
-    let near = get(&app, "/api/render?width=80&height=60&quality=auto&budget_db=30&azimuth=33").await;
+    let near = get(&app, "/api/render?width=192&height=144&quality=auto&budget_db=30&azimuth=33").await;
     assert_eq!(near.header("x-auto-probes"), "cached");
     for h in ["x-auto-reconstruction", "x-auto-step", "x-auto-predicted-psnr"] {
         assert_eq!(near.header(h), first.header(h), "{h}");
     }
     let cam = OrbitCamera { azimuth_deg: 33.0, ..OrbitCamera::default() };
-    let fresh = core_choice_for(30.0, 80, 60, &cam);
+    let fresh = core_choice_for(30.0, 192, 144, &cam);
     assert_eq!(near.header("x-auto-reconstruction"), fresh.reconstruction.name());
     assert_eq!(near.header("x-auto-step").parse::<f32>().unwrap(), fresh.step);
     let far = get(&app, &ask("azimuth=90")).await;
