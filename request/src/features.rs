@@ -3,20 +3,16 @@
 //! changing the budget reuses them. The server keeps [`CAPACITY`] of them for all its volumes, a
 //! viewer's session one for its volume ([`FeatureCache::with_capacity`]).
 
-use std::collections::VecDeque;
-use std::sync::Mutex;
+use crate::mru::Mru;
 use voxcast_core::quality::SceneFeatures;
 use voxcast_core::{TransferFunction, Volume};
 
 /// Entries a server keeps (each is a few dozen bytes plus its transfer function's text).
 pub const CAPACITY: usize = 64;
 
-/// A small most-recently-used list; the oldest entry goes first.
+/// The features by (volume identity, transfer function as JSON).
 #[derive(Debug)]
-pub struct FeatureCache {
-    entries: Mutex<VecDeque<(Key, SceneFeatures)>>,
-    capacity: usize,
-}
+pub struct FeatureCache(Mru<(u128, String), SceneFeatures>);
 
 /// [`CAPACITY`] entries.
 impl Default for FeatureCache {
@@ -25,13 +21,11 @@ impl Default for FeatureCache {
     }
 }
 
-type Key = (u128, String);
-
 impl FeatureCache {
     /// A cache of at most `capacity` entries (at least one).
     #[must_use]
     pub fn with_capacity(capacity: usize) -> Self {
-        Self { entries: Mutex::default(), capacity: capacity.max(1) }
+        Self(Mru::with_capacity(capacity))
     }
 
     /// The features of `volume` (identity `hash`, such as a content hash) under `tf`, and
@@ -39,32 +33,17 @@ impl FeatureCache {
     /// Measuring runs outside the lock, so concurrent requests never wait on each other's pass.
     pub fn get_or_measure(&self, hash: u128, volume: &Volume, tf: &TransferFunction) -> (SceneFeatures, bool) {
         let key = (hash, serde_json::to_string(tf).unwrap_or_default());
-        if let Some(found) = self.lookup(&key) {
+        if let Some(found) = self.0.get(&key) {
             return (found, true);
         }
         let features = SceneFeatures::measure(volume, tf);
-        let mut entries = self.entries.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if !entries.iter().any(|(k, _)| *k == key) {
-            if entries.len() >= self.capacity {
-                entries.pop_front();
-            }
-            entries.push_back((key, features));
-        }
+        self.0.insert(key, features);
         (features, false)
-    }
-
-    fn lookup(&self, key: &Key) -> Option<SceneFeatures> {
-        let mut entries = self.entries.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        let i = entries.iter().position(|(k, _)| k == key)?;
-        let entry = entries.remove(i)?;
-        let features = entry.1;
-        entries.push_back(entry);
-        Some(features)
     }
 
     /// Entries held.
     pub fn len(&self) -> usize {
-        self.entries.lock().unwrap_or_else(std::sync::PoisonError::into_inner).len()
+        self.0.len()
     }
 
     pub fn is_empty(&self) -> bool {

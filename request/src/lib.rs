@@ -27,6 +27,7 @@ pub mod features;
 mod fields;
 pub mod frame;
 pub mod json;
+mod mru;
 mod names;
 pub mod probes;
 mod request;

@@ -4,8 +4,7 @@
 //! idle refinement and the other bands of a frame reuse it. The server keeps [`CAPACITY`] for
 //! all its volumes, a viewer's session a few for its volume.
 
-use std::collections::VecDeque;
-use std::sync::{Mutex, PoisonError};
+use crate::mru::Mru;
 use voxcast_core::quality::SceneFeatures;
 use voxcast_core::quality_probe::{self, Probed, probe_settings, view_bucket};
 use voxcast_core::{OrbitCamera, Reconstruction, RenderError, RenderSettings, TransferFunction, Volume};
@@ -13,12 +12,9 @@ use voxcast_core::{OrbitCamera, Reconstruction, RenderError, RenderSettings, Tra
 /// Entries a server keeps.
 pub const CAPACITY: usize = 256;
 
-/// A small most-recently-used list; the oldest entry goes first.
+/// The choices by [`key`]; the least recently used goes first.
 #[derive(Debug)]
-pub struct ProbeCache {
-    entries: Mutex<VecDeque<(String, Probed)>>,
-    capacity: usize,
-}
+pub struct ProbeCache(Mru<String, Probed>);
 
 impl Default for ProbeCache {
     fn default() -> Self {
@@ -50,7 +46,7 @@ impl ProbeCache {
     /// A cache of at most `capacity` entries (at least one).
     #[must_use]
     pub fn with_capacity(capacity: usize) -> Self {
-        Self { entries: Mutex::default(), capacity: capacity.max(1) }
+        Self(Mru::with_capacity(capacity))
     }
 
     /// The probed choice for a frame of `settings` of `volume` (identity `hash`) under `tf` seen
@@ -70,32 +66,17 @@ impl ProbeCache {
         budget_db: f32,
     ) -> Result<(Probed, bool), RenderError> {
         let key = key(hash, tf, camera, settings, budget_db);
-        if let Some(found) = self.lookup(&key) {
+        if let Some(found) = self.0.get(&key) {
             return Ok((found, true));
         }
         let probed = quality_probe::choose_by_probe(volume, tf, camera, settings, features, budget_db)?;
-        let mut entries = self.entries.lock().unwrap_or_else(PoisonError::into_inner);
-        if !entries.iter().any(|(k, _)| *k == key) {
-            if entries.len() >= self.capacity {
-                entries.pop_front();
-            }
-            entries.push_back((key, probed));
-        }
+        self.0.insert(key, probed);
         Ok((probed, false))
-    }
-
-    fn lookup(&self, key: &str) -> Option<Probed> {
-        let mut entries = self.entries.lock().unwrap_or_else(PoisonError::into_inner);
-        let i = entries.iter().position(|(k, _)| k == key)?;
-        let entry = entries.remove(i)?;
-        let probed = entry.1;
-        entries.push_back(entry);
-        Some(probed)
     }
 
     /// Entries held.
     pub fn len(&self) -> usize {
-        self.entries.lock().unwrap_or_else(PoisonError::into_inner).len()
+        self.0.len()
     }
 
     pub fn is_empty(&self) -> bool {

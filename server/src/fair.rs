@@ -145,14 +145,40 @@ impl State {
         if me.lane != Lane::Expensive || me.need.is_none() {
             return false;
         }
+        // Its own work left is among the renders selected (its deadline and id are its own).
+        let ahead = |o: u64, r: &Rec| (r.deadline, o) <= (me.deadline, id);
+        !self.ends_in_time(now, me.deadline, cores, Duration::ZERO, ahead)
+    }
+
+    /// Whether `need` of CPU time, after the predicted work left of the expensive renders that
+    /// `ahead` selects, ends by `deadline` on `cores`.
+    fn ends_in_time(
+        &self,
+        now: Instant,
+        deadline: Instant,
+        cores: usize,
+        need: Duration,
+        ahead: impl Fn(u64, &Rec) -> bool,
+    ) -> bool {
         let left = self
             .renders
             .iter()
-            .filter(|&(&o, r)| r.lane == Lane::Expensive && (r.deadline, o) <= (me.deadline, id))
+            .filter(|&(&o, r)| r.lane == Lane::Expensive && ahead(o, r))
             .map(|(_, r)| r.need.map_or(Duration::ZERO, |n| n.saturating_sub(r.attained_by(now))))
-            .fold(Duration::ZERO, Duration::saturating_add);
+            .fold(need, Duration::saturating_add);
         let on_cores = left / u32::try_from(cores.max(1)).unwrap_or(u32::MAX);
-        now.checked_add(on_cores).is_none_or(|end| end > me.deadline)
+        now.checked_add(on_cores).is_some_and(|end| end <= deadline)
+    }
+
+    /// Gives back the token that this pool thread of render `id` holds, if it holds one (its time
+    /// goes to the render's attained service); whether it did.
+    fn give_back(&mut self, id: u64) -> bool {
+        let Some(me) = self.renders.get_mut(&id) else { return false };
+        let i = rayon::current_thread_index().unwrap_or(0) % me.held.len();
+        let Some(since) = me.held[i].take() else { return false };
+        me.attained += since.elapsed();
+        self.free += 1;
+        true
     }
 
     fn ahead(&self, id: u64, holding: bool, active: impl Fn(&Rec) -> bool) -> bool {
@@ -225,15 +251,7 @@ impl Scheduler {
     #[must_use]
     pub fn fits(&self, deadline: Instant, need: Duration) -> bool {
         let st = self.lock();
-        let now = Instant::now();
-        let ahead = st
-            .renders
-            .values()
-            .filter(|r| r.lane == Lane::Expensive && r.deadline <= deadline)
-            .map(|r| r.need.map_or(Duration::ZERO, |n| n.saturating_sub(r.attained_by(now))))
-            .fold(need, Duration::saturating_add);
-        let on_cores = ahead / u32::try_from(self.expensive_cores()).unwrap_or(u32::MAX);
-        now.checked_add(on_cores).is_some_and(|end| end <= deadline)
+        st.ends_in_time(Instant::now(), deadline, self.expensive_cores(), need, |_, r| r.deadline <= deadline)
     }
 
     /// Renders registered now.
@@ -320,12 +338,8 @@ impl Job {
         if let Some(me) = st.renders.get_mut(&self.id) {
             // It no longer holds up the renders behind it.
             me.need = None;
-            let i = rayon::current_thread_index().unwrap_or(0) % me.held.len();
-            if let Some(since) = me.held[i].take() {
-                me.attained += since.elapsed();
-                st.free += 1;
-            }
         }
+        st.give_back(self.id);
         drop(st);
         self.sched.wake.notify_all();
         self.stop(CancelReason::Late)
@@ -422,11 +436,7 @@ impl Job {
     /// leaves idle never sits on a token.
     pub fn band_done(&self) {
         let mut st = self.sched.lock();
-        let Some(me) = st.renders.get_mut(&self.id) else { return };
-        let i = rayon::current_thread_index().unwrap_or(0) % me.held.len();
-        if let Some(since) = me.held[i].take() {
-            me.attained += since.elapsed();
-            st.free += 1;
+        if st.give_back(self.id) {
             drop(st);
             self.sched.wake.notify_all();
         }
