@@ -276,16 +276,29 @@ pub(crate) fn read_meta(f: &mut File, key: u128, file_bytes: u64) -> Result<Stor
     if check_word(&head, json) != u32_at(&head, 60) {
         return Err("its header or metadata fails its check word".to_owned().into());
     }
+    check_lengths(voxel_type, dims, voxel_bytes, offset, file_bytes)?;
+    let meta: Metadata = serde_json::from_slice(json).map_err(|e| format!("its metadata is not valid JSON: {e}"))?;
+    Ok(StoredMeta { key, voxel_type, dims, spacing, direction, origin, value_range, voxel_bytes, file_bytes, meta })
+}
+
+/// Whether a header's dims and voxel type make its voxel length, and its voxels at `offset` end
+/// where the file does (every store version's reader checks it).
+pub(crate) fn check_lengths(
+    voxel_type: VoxelType,
+    dims: [usize; 3],
+    voxel_bytes: u64,
+    offset: usize,
+    file_bytes: u64,
+) -> Result<(), String> {
     let expected = dims
         .iter()
         .try_fold(voxel_type.size() as u64, |a, &d| a.checked_mul(d as u64))
         .filter(|&n| n == voxel_bytes)
         .ok_or_else(|| format!("dims {dims:?} of {} do not make {voxel_bytes} bytes", voxel_type.name()))?;
     if file_bytes != offset as u64 + expected {
-        return Err(format!("it is {file_bytes} bytes, its header says {}", offset as u64 + expected).into());
+        return Err(format!("it is {file_bytes} bytes, its header says {}", offset as u64 + expected));
     }
-    let meta: Metadata = serde_json::from_slice(json).map_err(|e| format!("its metadata is not valid JSON: {e}"))?;
-    Ok(StoredMeta { key, voxel_type, dims, spacing, direction, origin, value_range, voxel_bytes, file_bytes, meta })
+    Ok(())
 }
 
 /// Reads `bytes` bytes from `f` in chunks of at most [`READ_CHUNK`], handing each to `take`.

@@ -16,8 +16,8 @@
 
 use crate::entry::VolumeEntry;
 use crate::store_object::{
-    MAX_METADATA_BYTES, Metadata, StoredOrientation, metadata_of, modality_from_name, read_voxel_data, source_from,
-    u32_at,
+    MAX_METADATA_BYTES, Metadata, StoredOrientation, check_lengths, metadata_of, modality_from_name, read_voxel_data,
+    source_from, u32_at,
 };
 use std::fs::File;
 use std::io::Read;
@@ -183,14 +183,7 @@ pub(crate) fn read_v2(f: &mut File, key: u128, file_bytes: u64) -> Result<(Volum
     if check_word(&head, json) != u32_at(&head, 60) {
         return Err("its header or metadata fails its check word".into());
     }
-    let expected = dims
-        .iter()
-        .try_fold(voxel_type.size() as u64, |a, &d| a.checked_mul(d as u64))
-        .filter(|&n| n == voxel_bytes)
-        .ok_or_else(|| format!("dims {dims:?} of {} do not make {voxel_bytes} bytes", voxel_type.name()))?;
-    if file_bytes != offset as u64 + expected {
-        return Err(format!("it is {file_bytes} bytes, its header says {}", offset as u64 + expected));
-    }
+    check_lengths(voxel_type, dims, voxel_bytes, offset, file_bytes)?;
     let meta: Metadata = serde_json::from_slice(json).map_err(|e| format!("its metadata is not valid JSON: {e}"))?;
     let written = meta.orientation.unwrap_or(StoredOrientation {
         columns: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
