@@ -68,6 +68,40 @@ pub struct VolumeDefaults {
     pub notes: Vec<String>,
 }
 
+/// The default window of `preset`, unless it spans less than [`MIN_WINDOW_SHARE`] of the value
+/// range (a volume that is mostly one value, such as the air around an angiography's vessels,
+/// has its 1st and 99th percentiles next to each other, and its slices would show black and
+/// white only): then the foreground window, then the full range, with a note.
+fn broad_window(
+    preset: WindowPreset,
+    h: &Histogram,
+    hounsfield: bool,
+    notes: &mut Vec<String>,
+) -> (WindowPreset, Window) {
+    let (lo, hi) = h.range();
+    let of = |p: WindowPreset| p.window(h, hounsfield).unwrap_or_else(|_| Window::spanning(lo, hi));
+    let first = of(preset);
+    if preset.is_hounsfield() || hi <= lo || first.width >= MIN_WINDOW_SHARE * (hi - lo) {
+        return (preset, first);
+    }
+    let (next, window) = [WindowPreset::Foreground, WindowPreset::Full]
+        .into_iter()
+        .filter(|&p| p != preset)
+        .map(|p| (p, of(p)))
+        .find(|(_, w)| w.width >= MIN_WINDOW_SHARE * (hi - lo))
+        .unwrap_or((WindowPreset::Full, Window::spanning(lo, hi)));
+    notes.push(format!(
+        "the {} window is {} wide on values from {lo} to {hi} (mostly one value): using the {} window",
+        preset.name(),
+        first.width,
+        next.name()
+    ));
+    (next, window)
+}
+
+/// The smallest share of the value range a default window spans.
+pub const MIN_WINDOW_SHARE: f32 = 1.0 / 64.0;
+
 impl VolumeDefaults {
     /// The defaults of `volume` (with its histogram `h`), given what its file states.
     #[must_use]
@@ -102,10 +136,7 @@ impl VolumeDefaults {
             notes.push(format!("{e}; using ct-skin-bone"));
             preset = NamedPreset::Range(Preset::CtSkinBone);
         }
-        let window = window_preset.window(h, hounsfield).unwrap_or_else(|_| {
-            let (lo, hi) = h.range();
-            Window::spanning(lo, hi)
-        });
+        let (window_preset, window) = broad_window(window_preset, h, hounsfield, &mut notes);
         let how = match modality_source {
             ModalitySource::File => "as the file states",
             ModalitySource::Inferred => "inferred from the values",

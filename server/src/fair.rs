@@ -23,8 +23,9 @@
 //! An expensive render may carry its predicted CPU time ([`Job::needing`], re-read at every
 //! check, so it follows what the cost model learns meanwhile). Before each of its tiles, and
 //! while it waits for a token, the scheduler checks that it can still end in time: the predicted
-//! CPU time left of it and of every expensive render with an earlier deadline, on the lane's
-//! cores, must end before its deadline. When the renders ahead turned out slower than admission
+//! CPU time left of it and of every expensive render with an earlier deadline, on the cores the
+//! lane can count on now (its reservation while cheap renders are registered, every core
+//! otherwise), must end before its deadline. When the renders ahead turned out slower than admission
 //! predicted, the renders that can no longer make it stop at once ([`CancelReason::Late`],
 //! answered 503 like a refusal at admission), usually before their first tile, instead of
 //! holding the CPU until their deadline and failing anyway.
@@ -251,7 +252,13 @@ impl Scheduler {
     #[must_use]
     pub fn fits(&self, deadline: Instant, need: Duration) -> bool {
         let st = self.lock();
-        st.ends_in_time(Instant::now(), deadline, self.expensive_cores(), need, |_, r| r.deadline <= deadline)
+        st.ends_in_time(Instant::now(), deadline, self.cores_now(&st), need, |_, r| r.deadline <= deadline)
+    }
+
+    /// The cores the expensive lane can count on now: its reservation while a cheap render is
+    /// registered, every token otherwise (the late check and admission use it).
+    fn cores_now(&self, st: &State) -> usize {
+        if st.renders.values().any(|r| r.lane == Lane::Cheap) { self.expensive_cores() } else { self.tokens }
     }
 
     /// Renders registered now.
@@ -317,7 +324,8 @@ impl Job {
         if let Some(me) = st.renders.get_mut(&self.id) {
             me.need = Some((need.0)());
         }
-        st.late(self.id, Instant::now(), self.sched.expensive_cores())
+        let cores = self.sched.cores_now(st);
+        st.late(self.id, Instant::now(), cores)
     }
 
     /// Why it must stop now, if it must.
@@ -539,6 +547,8 @@ mod tests {
         let sched = Arc::new(Scheduler::new(2));
         let now = Instant::now();
         let at = |s: u64| now + Duration::from_secs(s);
+        // A cheap render registered: the expensive lane counts on its one reserved core.
+        let flood = sched.job(Lane::Cheap, 1, at(1000), Arc::default());
         let first = sched.job(Lane::Expensive, 2, at(600), Arc::default()).needing(seconds(500));
         assert!(first.go_on(), "500 s of work before a deadline in 600 s");
         // Behind 500 s of the earlier deadline's work on the lane's one core, 300 s more end
@@ -556,7 +566,7 @@ mod tests {
         assert!(!cheap.is_late(&mut sched.lock()));
         let unpredicted = sched.job(Lane::Expensive, 2, at(1), Arc::default());
         assert!(!unpredicted.is_late(&mut sched.lock()));
-        drop((first, behind, fits, cheap, unpredicted));
+        drop((first, behind, fits, cheap, unpredicted, flood));
         assert_eq!(sched.lock().free, 2, "every token came back");
     }
 
@@ -565,6 +575,10 @@ mod tests {
         let sched = Arc::new(Scheduler::new(2));
         let now = Instant::now();
         let at = |s: u64| now + Duration::from_secs(s);
+        // With no cheap render registered the lane counts on both cores: 1000 s in 600 s fits.
+        assert!(sched.fits(at(600), Duration::from_secs(1000)));
+        assert!(!sched.fits(at(600), Duration::from_secs(1300)));
+        let flood = sched.job(Lane::Cheap, 1, at(1000), Arc::default());
         assert!(sched.fits(at(600), Duration::from_secs(500)), "nothing ahead");
         assert!(!sched.fits(at(600), Duration::from_secs(700)), "alone past its deadline");
         let first = sched.job(Lane::Expensive, 2, at(600), Arc::default()).needing(seconds(500));
@@ -573,7 +587,7 @@ mod tests {
         assert!(sched.fits(at(550), Duration::from_secs(300)), "a render with an earlier deadline goes first");
         set_attained(&sched, first.id, 450_000);
         assert!(sched.fits(at(700), Duration::from_secs(300)), "50 s left ahead");
-        drop(first);
+        drop((first, flood));
     }
 
     #[test]
@@ -585,8 +599,8 @@ mod tests {
             .job(Lane::Expensive, 1, Instant::now() + Duration::from_secs(600), Arc::default())
             .needing(Need(Box::new(move || Duration::from_secs(read.load(Ordering::SeqCst)))));
         assert!(job.go_on(), "100 s of 600");
-        need.store(1000, Ordering::SeqCst);
-        assert!(!job.go_on(), "the model now predicts 1000 s: it stops at the next tile");
+        need.store(1300, Ordering::SeqCst);
+        assert!(!job.go_on(), "the model now predicts 1300 s, 650 s on both cores: it stops at the next tile");
         assert_eq!(job.reason(), Some(CancelReason::Late));
         need.store(100, Ordering::SeqCst);
         assert!(!job.go_on(), "a stopped render stays stopped on every thread");

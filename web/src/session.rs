@@ -176,7 +176,10 @@ fn dicom_session(files: &[(String, Vec<u8>)]) -> Result<Option<Session>, String>
     let label = if loaded.name.is_empty() { "DICOM series".to_owned() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("DICOM series, {} slices from {} files", loaded.volume.dims()[2], set.len()));
-    Ok(Some(Session::new(loaded.volume, label, notes)))
+    let mut session = Session::new(loaded.volume, label, notes);
+    // The series' Modality (0008,0060) picks its defaults, as for the same series uploaded.
+    session.stated_modality = loaded.modality;
+    Ok(Some(session))
 }
 
 impl Session {
@@ -690,6 +693,12 @@ mod tests {
         assert_eq!((info.dims, info.spacing), ([6, 4, 5], [0.75, 0.5, 1.5]));
         assert_eq!(info.range, [-1024.0, -1024.0 + 5.0 + 30.0 + 400.0]);
         assert!(info.notes.iter().any(|n| n.contains("DICOM series, 5 slices")), "{:?}", info.notes);
+        assert_eq!(session.stated_modality, Some(Modality::Ct), "the series' Modality is kept");
+        // An MR series is read as MR, whatever its values look like.
+        let mr: Vec<_> =
+            specs.iter().cloned().map(|s| dicom_writer::SliceSpec { modality: Some("MR".into()), ..s }).collect();
+        let as_mr = session_from_files(dicom_writer::files("mr/IM", &mr)).unwrap();
+        assert_eq!(as_mr.stated_modality, Some(Modality::Mr));
         // Broken series: the error names the file and the tag.
         files.remove(2);
         let err = session_from_files(files).unwrap_err();

@@ -167,6 +167,28 @@ both! {
         }
     }
 
+    fn a_volume_that_is_mostly_one_value_gets_a_window_that_shows_its_range() {
+        // An angiography: 99.5 % air at 0, vessels spread from 40 to 255 (not whole values
+        // only, so not a label map).
+        let mut values = vec![0.0f32; 199_000];
+        values.extend((0..1000).map(|i| 40.0 + 215.0 * i as f32 / 999.0));
+        let v = f32_volume(values);
+        let h = Histogram::of(&v);
+        let p1_p99 = WindowPreset::Percentiles.window(&h, false).unwrap();
+        assert!(p1_p99.width < 255.0 / 64.0, "the case this is about: {p1_p99:?}");
+        let d = VolumeDefaults::decide(&v, &h, None);
+        assert_eq!(d.modality, Modality::Other);
+        assert_ne!(d.window_preset, WindowPreset::Percentiles);
+        assert!(d.window.width >= 255.0 / 64.0, "{:?}", d.window);
+        assert_eq!(d.window, d.window_preset.window(&h, false).unwrap(), "the window is its preset's");
+        assert!(d.notes.iter().any(|n| n.contains("mostly one value")), "{:?}", d.notes);
+        // A volume whose percentiles span its range keeps them, without a note.
+        let spread = f32_volume((0..10_000).map(|i| i as f32).collect());
+        let d = VolumeDefaults::decide(&spread, &Histogram::of(&spread), None);
+        assert_eq!(d.window_preset, WindowPreset::Percentiles);
+        assert!(!d.notes.iter().any(|n| n.contains("mostly one value")), "{:?}", d.notes);
+    }
+
     fn a_label_map_gets_a_distinct_colour_per_label_and_a_clear_background() {
         let labels = [0u8, 3, 7, 12];
         let data: Vec<u8> = (0..4000).map(|i| labels[(i * 7 / 3) % 4]).collect();

@@ -317,8 +317,8 @@ async fn an_expensive_render_beside_committed_work_past_the_deadline_is_refused(
 /// An expensive render is refused at admission when the expensive renders registered with
 /// earlier deadlines and its own predicted work do not fit before its deadline; one admitted
 /// before they came stops at its first tile with 503 `overloaded`, instead of running until the
-/// deadline. The render ahead is a registration holding 9 s of predicted work: 9 s ahead and
-/// about 2 s of its own exceed 10 s however fast the machine is, and the admitted render waits
+/// deadline. The render ahead is a registration holding 30 s of predicted work: 30 s ahead and
+/// its own exceed 10 s on every core however fast the machine is, and the admitted render waits
 /// for a held render slot (a state the test waits for, not a time) while it is registered.
 #[tokio::test]
 async fn renders_behind_slower_renders_are_refused_or_stop_late_with_503() {
@@ -336,7 +336,7 @@ async fn renders_behind_slower_renders_are_refused_or_stop_late_with_503() {
     let register_ahead = || {
         s.scheduler
             .job(Lane::Expensive, 1, std::time::Instant::now() + Duration::from_secs(5), Default::default())
-            .needing(Need(Box::new(|| Duration::from_secs(9))))
+            .needing(Need(Box::new(|| Duration::from_secs(30))))
     };
     // Registered before: refused at admission.
     let ahead = register_ahead();
