@@ -21,6 +21,9 @@
 //! | MR | `mr-surface` (percentiles) | `foreground` |
 //! | label map | `labels` | `full-range` |
 //! | other | `ct-skin-bone` (fractions of the range) | `p1-p99` |
+//!
+//! A percentile window narrower than [`MIN_WINDOW_SHARE`] of the value range (a volume that is
+//! mostly one value) gives way to `foreground`, then `full-range`, with a note.
 
 use crate::camera::OrbitCamera;
 use crate::histogram::Histogram;
