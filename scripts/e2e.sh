@@ -19,8 +19,11 @@ cargo test -p voxcast-web --target wasm32-unknown-unknown
 step "web crate tests on wasm32 in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 cargo test -p voxcast-web --target wasm32-unknown-unknown
 
+# With VOXCAST_TEST_PROFILE=test (what scripts/test.sh sets) the viewer is the test build's
+# cdylib, as the server is the native tests' build: a release build would compile the core for
+# wasm32 again and test nothing more.
 step "build the viewer (web/dist)"
-./web/build.sh
+VOXCAST_WEB_PROFILE=${VOXCAST_TEST_PROFILE:-release} ./web/build.sh
 
 if [ -z "${VOXCAST_SERVER_BIN:-}" ]; then
   step "build the server"

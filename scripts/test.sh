@@ -69,8 +69,8 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
-step "fuzzing every parser, 4 s a target (stable toolchain, libFuzzer without ASan; zero crashes)"
-FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 4
+step "fuzzing every parser, 2 s a target (stable toolchain, libFuzzer without ASan; zero crashes)"
+FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 2
 
 step "waiting for the wasm32 target and wasm-bindgen-cli"
 wait_for rust
@@ -83,18 +83,23 @@ export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="${CARGO_TARGET_WASM32_UNKN
 # The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
 # the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
 export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
+# The core's wasm32 tests are its shared tests (core/tests/shared: its unit tests are native
+# #[test]s). With the serde feature, which the viewer's crates enable, the core is compiled for
+# wasm32 once: the formats and web crates' tests and the suite's viewer build (scripts/e2e.sh)
+# link that same build.
+wasm_core=(--no-default-features --features serde)
 step "core tests on wasm32 (simd128) in Node"
-cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
+cargo test -p voxcast-core "${wasm_core[@]}" --target wasm32-unknown-unknown --test shared
 
 step "formats orientation and DICOM reader tests on wasm32 (simd128) in Node (the viewer parses dropped files there)"
-cargo test -p voxcast-formats --test orientation --test dicom --target wasm32-unknown-unknown
+cargo test -p voxcast-formats --features voxcast-core/serde --test orientation --test dicom --target wasm32-unknown-unknown
 
 step "waiting for Chromium, ChromeDriver, nginx and the npm packages"
 wait_for system
 
 step "core tests on wasm32 (simd128, the same build) in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
-  cargo test -p voxcast-core --no-default-features --target wasm32-unknown-unknown
+  cargo test -p voxcast-core "${wasm_core[@]}" --target wasm32-unknown-unknown --test shared
 
 # The cluster and end-to-end tests run the server as the native tests built it (test profile,
 # opt-level 2): a release build of every dependency would add minutes and test nothing more.

@@ -3,6 +3,10 @@
 # plus the static files. The server serves web/dist/ (its --web-dir). Nothing here is committed.
 #   web/build.sh            release build (what the README's run command uses), with wasm SIMD
 #   VOXCAST_WASM_SIMD=0 web/build.sh   without SIMD (simd128), for browsers that lack it
+#   VOXCAST_WEB_PROFILE=test web/build.sh   the test profile (opt-level 2), built by the very
+#       invocation that builds the web crate's wasm tests (scripts/e2e.sh), so that the test
+#       suite compiles the core for wasm32 once: `cargo build` would resolve the dependencies'
+#       features without the tests' dev-dependencies and compile them all again
 # wasm SIMD (simd128: Chrome 91, Firefox 89, Safari 16.4 and later) compiles the core's four-lane
 # sample path (glam's Vec4) to v128 instructions; without it the same code runs on scalar lanes
 # and renders the same image. Measured on the benchmark scene: see docs/decisions.md.
@@ -18,10 +22,23 @@ if [ "$simd" = 1 ]; then
   # Appended to the caller's flags: only this build's target code gets simd128.
   export RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128"
 fi
-cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
+profile=${VOXCAST_WEB_PROFILE:-release}
+case "$profile" in
+  release)
+    cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
+    wasm="$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
+    ;;
+  test)
+    # The library's cdylib is an artifact of the test build (the integration tests link it).
+    wasm=$(cargo test -p voxcast-web --target wasm32-unknown-unknown --no-run --quiet --message-format=json 2>/dev/null |
+      grep -o '"filenames":\["[^"]*/voxcast_web\.wasm"' | sed 's/.*\["//; s/"$//' | tail -1)
+    [ -n "$wasm" ] || { echo "web/build.sh: the test build gave no voxcast_web.wasm" >&2; exit 1; }
+    ;;
+  *) echo "VOXCAST_WEB_PROFILE must be release or test, not $profile" >&2; exit 2 ;;
+esac
 rm -rf "$dist"
 mkdir -p "$dist/pkg"
-wasm-bindgen --target web --out-dir "$dist/pkg" "$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
+wasm-bindgen --target web --out-dir "$dist/pkg" "$wasm"
 if command -v wasm-opt >/dev/null; then
   # The bulk-memory and sign-ext features are what rustc emits for wasm32 by default.
   features=(--enable-bulk-memory --enable-sign-ext --enable-nontrapping-float-to-int --enable-mutable-globals)
@@ -29,4 +46,4 @@ if command -v wasm-opt >/dev/null; then
   wasm-opt -O3 "${features[@]}" -o "$dist/pkg/voxcast_web_bg.wasm" "$dist/pkg/voxcast_web_bg.wasm"
 fi
 cp -r web/static/. "$dist/"
-echo "web/build.sh: built $dist ($(du -sh "$dist" | cut -f1)), wasm SIMD $([ "$simd" = 1 ] && echo on || echo off)"
+echo "web/build.sh: built $dist ($(du -sh "$dist" | cut -f1)), $profile profile, wasm SIMD $([ "$simd" = 1 ] && echo on || echo off)"

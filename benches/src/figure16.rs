@@ -131,14 +131,7 @@ pub fn figure_16(workload: &Workload, settings: &[(f32, (u32, u32))]) -> anyhow:
             }
         }
     }
-    let mut png = Vec::new();
-    image::ImageEncoder::write_image(
-        image::codecs::png::PngEncoder::new(&mut png),
-        &canvas,
-        cw,
-        ch,
-        image::ExtendedColorType::Rgba8,
-    )?;
+    let png = voxcast_figures::png::encode(&canvas, cw, ch, voxcast_figures::png::ColorType::Rgba)?;
     Ok((out, png))
 }
 

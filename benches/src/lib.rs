@@ -11,7 +11,7 @@
 //!   finding in its prose is worded by [`prose`] from the numbers.
 //! - `cargo run --release -p voxcast-benches --bin throughput` prints single-thread samples/s of
 //!   both pipelines on the 128x128x60 phantom at 512 x 512, step 0.5.
-//! - `cargo bench -p voxcast-benches --bench kernels` times the per-sample kernels.
+//! - `cargo bench -p voxcast-kernels` times the per-sample kernels.
 //!
 //! The modules follow the run: [`paper`] (the paper's numbers), [`workload`] (which head, and
 //! [`resample_trilinear`]), [`measure`] (timed frames, medians), [`model`] (least squares, the

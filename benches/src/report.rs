@@ -719,7 +719,7 @@ fn mechanism_section(o: &mut String, r: &Results) {
         o,
         "Cost of each part on this machine (`voxcast_benches::mechanism::measure_kernels`: the core's own kernels on \
          this volume, one thread, positions along seeded straight walks at the table's step, median ns per call over \
-         {} batches of {}; the criterion versions are in `benches/benches/kernels.rs`):\n",
+         {} batches of {}; the criterion versions are in `benches/kernels/benches/kernels.rs`):\n",
         r.kernels[0].1.repeats, r.kernels[0].1.batch
     );
     let _ = writeln!(

@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         OrbitCamera { zoom: std::env::var("VOXCAST_ZOOM").ok().and_then(|z| z.parse().ok()).unwrap_or(1.0), ..camera };
     let frame = render(&volume, &preset.transfer_function(), &camera, &settings)?;
     let img = &frame.image;
-    image::save_buffer(out, &img.rgba, img.width, img.height, image::ColorType::Rgba8)?;
+    voxcast_figures::png::write(out.as_ref(), &img.rgba, img.width, img.height, voxcast_figures::png::ColorType::Rgba)?;
     let s = &frame.stats;
     println!(
         "{out}: {} {}x{} samples {} skipped {} shaded {} T1 {:.1} ms render {:.1} ms rgbo {} B",

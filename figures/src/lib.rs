@@ -11,10 +11,12 @@
 //!   committed report ([`publish`]).
 //! - `cargo run -p voxcast-figures -- --check` and the test `tests/tests/figures.rs` ([`check`])
 //!   fail when a figures file differs from its report or a section from its figures, naming it.
+//! - [`png`] writes the studies' pictures and reads PNGs back for the tests.
 #![forbid(unsafe_code)]
 
 mod extract;
 pub mod md;
+pub mod png;
 pub mod sections;
 
 use std::collections::BTreeMap;

@@ -47,6 +47,7 @@ pub mod load;
 pub mod metrics;
 pub mod orientation;
 mod page;
+pub mod png;
 pub mod render;
 pub mod resolve;
 pub mod route;

@@ -85,15 +85,12 @@ pub fn render_png(
     Ok(Rendered { png, frame })
 }
 
-/// RGBA8 PNG, fast compression (renders are small and requested often).
+/// The frame as an RGBA PNG.
+///
+/// # Errors
+/// 500 if the image's buffer does not match its size.
 pub fn encode_png(image: &Image) -> Result<Vec<u8>, AppError> {
-    use image::ImageEncoder;
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    let mut out = Vec::with_capacity(image.rgba.len() / 2);
-    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(&image.rgba, image.width, image.height, image::ExtendedColorType::Rgba8)
-        .map_err(AppError::internal)?;
-    Ok(out)
+    crate::png::encode(&image.rgba, image.width, image.height, png::ColorType::Rgba)
 }
 
 /// The core's validation errors as 400s with this API's field names.

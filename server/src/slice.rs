@@ -181,15 +181,9 @@ pub fn admit(entry: &VolumeEntry, s: &Slice, max_pixels: u64) -> Result<usize, A
 
 /// The slice as an 8-bit grey PNG.
 pub fn slice_png(entry: &VolumeEntry, s: &Slice) -> Result<Vec<u8>, AppError> {
-    use image::ImageEncoder;
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
     let img = render_slice(&entry.volume, s.axis, s.index, s.window)
         .map_err(|e| AppError::invalid("index", e.to_string(), "0..count-1"))?;
-    let mut out = Vec::with_capacity(img.grey.len() / 2);
     let (w, h) =
         (u32::try_from(img.width).map_err(AppError::internal)?, u32::try_from(img.height).map_err(AppError::internal)?);
-    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(&img.grey, w, h, image::ExtendedColorType::L8)
-        .map_err(AppError::internal)?;
-    Ok(out)
+    crate::png::encode(&img.grey, w, h, png::ColorType::Grayscale)
 }

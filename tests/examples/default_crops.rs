@@ -12,6 +12,7 @@
 
 use std::time::Instant;
 use voxcast_core::{OrbitCamera, Preset, Reconstruction, RenderSettings, UpAxis, Volume, render};
+use voxcast_figures::png;
 use voxcast_tests::{load, shared_data};
 
 /// A scene of the study: a real volume, a preset, a view, and the crop of its skin (pixels of the
@@ -122,13 +123,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         let path = out.join(format!("default-{}.png", scene.name));
-        image::save_buffer(&path, &rgba, pw, ph, image::ColorType::Rgba8)?;
+        png::write(&path, &rgba, pw, ph, png::ColorType::Rgba)?;
         eprintln!("wrote {}", path.display());
         if std::env::var_os("VOXCAST_FULL_FRAMES").is_some() {
             for (slot, m) in methods.iter().enumerate() {
                 let f = &frames[slot].image;
                 let path = out.join(format!("full-{}-{}.png", scene.name, m.name()));
-                image::save_buffer(&path, &f.rgba, f.width, f.height, image::ColorType::Rgba8)?;
+                png::write(&path, &f.rgba, f.width, f.height, png::ColorType::Rgba)?;
             }
         }
     }

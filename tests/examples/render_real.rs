@@ -3,6 +3,7 @@
 //! `cargo run --release -p voxcast-tests --example render_real -- docs/images/real`
 
 use voxcast_core::{OrbitCamera, Pipeline, Preset, RenderSettings, UpAxis, render};
+use voxcast_figures::png;
 use voxcast_tests::{REAL_VOLUMES, load, shared_data};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -20,13 +21,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let s = RenderSettings { width: 384, height: 384, pipeline, ..RenderSettings::default() };
             let frame = render(&loaded.volume, &preset.transfer_function(), &cam, &s)?;
             let path = out.join(format!("{folder}-{}.png", pipeline.name()));
-            image::save_buffer(
-                &path,
-                &frame.image.rgba,
-                frame.image.width,
-                frame.image.height,
-                image::ColorType::Rgba8,
-            )?;
+            let image = &frame.image;
+            png::write(&path, &image.rgba, image.width, image.height, png::ColorType::Rgba)?;
             println!(
                 "{}: {:?} {} samples, {:.0} ms",
                 path.display(),

@@ -226,7 +226,7 @@ pub enum Error {
     Render(voxcast_core::RenderError),
     Io(std::io::Error),
     Chart(String),
-    Image(image::ImageError),
+    Image(voxcast_figures::png::Error),
     Input(String),
 }
 
@@ -236,7 +236,7 @@ impl std::fmt::Display for Error {
             Self::Render(e) => write!(f, "render: {e}"),
             Self::Io(e) => write!(f, "i/o: {e}"),
             Self::Chart(e) => write!(f, "chart: {e}"),
-            Self::Image(e) => write!(f, "png: {e}"),
+            Self::Image(e) => write!(f, "{e}"),
             Self::Input(e) => write!(f, "{e}"),
         }
     }
@@ -254,8 +254,8 @@ impl From<std::io::Error> for Error {
         Self::Io(e)
     }
 }
-impl From<image::ImageError> for Error {
-    fn from(e: image::ImageError) -> Self {
+impl From<voxcast_figures::png::Error> for Error {
+    fn from(e: voxcast_figures::png::Error) -> Self {
         Self::Image(e)
     }
 }

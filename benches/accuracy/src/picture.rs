@@ -3,8 +3,8 @@
 
 use crate::measure::Picture;
 use glam::Vec3;
-use image::{Rgb, RgbImage};
 use std::path::Path;
+use voxcast_figures::png;
 
 /// Per-pixel RMS error over R, G, B that maps to the top of the heat map's scale.
 pub const HEAT_FULL_SCALE: f32 = 0.25;
@@ -24,7 +24,7 @@ pub struct Tile<'a> {
 ///
 /// # Panics
 /// If `top` and `heat` differ in length.
-pub fn grid(path: &Path, top: &[Tile<'_>], heat: &[Tile<'_>], reference: &Picture) -> Result<(), image::ImageError> {
+pub fn grid(path: &Path, top: &[Tile<'_>], heat: &[Tile<'_>], reference: &Picture) -> Result<(), png::Error> {
     let refs: Vec<&Picture> = vec![reference; top.len()];
     grid_per_column(path, top, heat, &refs)
 }
@@ -41,7 +41,7 @@ pub fn grid_per_column(
     top: &[Tile<'_>],
     heat: &[Tile<'_>],
     references: &[&Picture],
-) -> Result<(), image::ImageError> {
+) -> Result<(), png::Error> {
     assert_eq!(top.len(), heat.len(), "one heat map per column");
     assert_eq!(top.len(), references.len(), "one reference per column");
     let reference = references[0];
@@ -49,7 +49,7 @@ pub fn grid_per_column(
     let scale = if w >= 192 { 2 } else { 1 };
     let strip = 7 * scale;
     let (cols, gap) = (top.len() as u32, 4);
-    let mut out = RgbImage::from_pixel(cols * (w + gap) - gap, 2 * (h + strip) + gap, Rgb([255, 255, 255]));
+    let mut out = Canvas::filled(cols * (w + gap) - gap, 2 * (h + strip) + gap, [255, 255, 255]);
     // Labels are cut to the tile's width.
     let fit = |s: &str| s.chars().take((w / (4 * scale)) as usize).collect::<String>();
     for (c, ((t, hm), reference)) in top.iter().zip(heat).zip(references).enumerate() {
@@ -72,14 +72,35 @@ pub fn grid_per_column(
         };
         blit(&mut out, x0, y1 + strip, &diff, |v| v);
     }
-    out.save(path)
+    png::write(path, &out.rgb, out.width, out.height, png::ColorType::Rgb)
 }
 
-fn blit(out: &mut RgbImage, x0: u32, y0: u32, p: &Picture, map: impl Fn(Vec3) -> Vec3) {
+/// An 8-bit RGB picture being drawn, rows top to bottom.
+struct Canvas {
+    width: u32,
+    height: u32,
+    rgb: Vec<u8>,
+}
+
+impl Canvas {
+    fn filled(width: u32, height: u32, colour: [u8; 3]) -> Self {
+        Self { width, height, rgb: colour.repeat((width * height) as usize) }
+    }
+
+    /// # Panics
+    /// Outside the picture.
+    fn put(&mut self, x: u32, y: u32, colour: [u8; 3]) {
+        assert!(x < self.width && y < self.height, "({x}, {y}) outside {}x{}", self.width, self.height);
+        let at = 3 * (y * self.width + x) as usize;
+        self.rgb[at..at + 3].copy_from_slice(&colour);
+    }
+}
+
+fn blit(out: &mut Canvas, x0: u32, y0: u32, p: &Picture, map: impl Fn(Vec3) -> Vec3) {
     for y in 0..p.height {
         for x in 0..p.width {
             let c = map(p.rgb[(y * p.width + x) as usize]).clamp(Vec3::ZERO, Vec3::ONE) * 255.0 + 0.5;
-            out.put_pixel(x0 + x, y0 + y, Rgb([c.x as u8, c.y as u8, c.z as u8]));
+            out.put(x0 + x, y0 + y, [c.x as u8, c.y as u8, c.z as u8]);
         }
     }
 }
@@ -146,7 +167,7 @@ fn glyph(c: char) -> [u8; 5] {
 }
 
 /// Draws `s` in black at `(x0, y0)`, each font pixel `scale` pixels; clipped to the image.
-fn text(out: &mut RgbImage, x0: u32, y0: u32, scale: u32, s: &str) {
+fn text(out: &mut Canvas, x0: u32, y0: u32, scale: u32, s: &str) {
     for (n, c) in s.chars().enumerate() {
         let g = glyph(c);
         let cx = x0 + n as u32 * 4 * scale;
@@ -158,8 +179,8 @@ fn text(out: &mut RgbImage, x0: u32, y0: u32, scale: u32, s: &str) {
                 for dy in 0..scale {
                     for dx in 0..scale {
                         let (x, y) = (cx + col * scale + dx, y0 + row as u32 * scale + dy);
-                        if x < out.width() && y < out.height() {
-                            out.put_pixel(x, y, Rgb([0, 0, 0]));
+                        if x < out.width && y < out.height {
+                            out.put(x, y, [0, 0, 0]);
                         }
                     }
                 }

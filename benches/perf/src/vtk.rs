@@ -8,6 +8,7 @@ use crate::scenes::Source;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use voxcast_core::{Image, Lighting, Pipeline, Preset, RenderSettings, VoxelData};
+use voxcast_figures::png;
 
 /// What VTK's script reported for one orbit.
 #[derive(Debug)]
@@ -123,19 +124,23 @@ struct Pixels {
 
 /// Ours | VTK | 4x their absolute difference, side by side.
 fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<Pixels, String> {
-    let theirs = image::open(vtk_png).map_err(|e| format!("{}: {e}", vtk_png.display()))?.to_rgba8();
+    let (tw, th, theirs) = png::read_rgba(vtk_png).map_err(|e| e.to_string())?;
     let (w, h) = (ours.width, ours.height);
-    if theirs.dimensions() != (w, h) {
-        return Err(format!("VTK's image is {:?}, ours {w}x{h}", theirs.dimensions()));
+    if (tw, th) != (w, h) {
+        return Err(format!("VTK's image is {tw}x{th}, ours {w}x{h}"));
     }
-    let mut canvas = image::RgbaImage::new(3 * w, h);
+    let mut canvas = vec![0u8; (3 * w * h * 4) as usize];
+    let mut put = |x: u32, y: u32, p: [u8; 3]| {
+        let at = 4 * (y * 3 * w + x) as usize;
+        canvas[at..at + 4].copy_from_slice(&[p[0], p[1], p[2], 255]);
+    };
     let (mut sum, mut max) = (0u64, 0u8);
     // Mean brightness of each image over the pixels where either shows the volume.
     let (mut ours_sum, mut theirs_sum, mut covered) = (0u64, 0u64, 0u64);
     for y in 0..h {
         for x in 0..w {
             let a = ours.pixel(x, y);
-            let b = theirs.get_pixel(x, y).0;
+            let b = &theirs[4 * (y * w + x) as usize..][..4];
             let d: [u8; 3] = std::array::from_fn(|c| a[c].abs_diff(b[c]));
             for v in d {
                 sum += u64::from(v);
@@ -147,12 +152,12 @@ fn side_by_side(ours: &Image, vtk_png: &Path, out: &Path) -> Result<Pixels, Stri
                 covered += 3;
             }
             let [dr, dg, db] = d.map(|v| v.saturating_mul(4));
-            canvas.put_pixel(x, y, image::Rgba([a[0], a[1], a[2], 255]));
-            canvas.put_pixel(w + x, y, image::Rgba([b[0], b[1], b[2], 255]));
-            canvas.put_pixel(2 * w + x, y, image::Rgba([dr, dg, db, 255]));
+            put(x, y, [a[0], a[1], a[2]]);
+            put(w + x, y, [b[0], b[1], b[2]]);
+            put(2 * w + x, y, [dr, dg, db]);
         }
     }
-    canvas.save(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    png::write(out, &canvas, 3 * w, h, png::ColorType::Rgba).map_err(|e| e.to_string())?;
     let covered = covered.max(1) as f64;
     Ok(Pixels {
         mean_diff: sum as f64 / (3.0 * f64::from(w) * f64::from(h)),

@@ -15,7 +15,7 @@ async fn render_command_writes_the_png_the_server_serves() {
         .unwrap();
     assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
     assert!(String::from_utf8_lossy(&status.stderr).contains("levoy 80x60"));
-    let cli = image::open(&out).unwrap().to_rgba8().into_raw();
+    let cli = crate::common::decode_png(&std::fs::read(&out).unwrap()).1;
     // The embedded phantom at full size, as `voxcast serve` holds it.
     let app = app(AppState::with_default_volume(crate::common::config()));
     let r = get(&app, "/api/render?width=80&height=60&pipeline=levoy&azimuth=120&preset=ct-skin-bone&step=0.8").await;

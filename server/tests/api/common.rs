@@ -40,9 +40,19 @@ impl Reply {
     /// Decodes the PNG body as RGBA8.
     pub fn rgba(&self) -> (u32, u32, Vec<u8>) {
         assert_eq!(self.header("content-type"), "image/png");
-        let img = image::load_from_memory_with_format(&self.body, image::ImageFormat::Png).expect("a PNG").to_rgba8();
-        (img.width(), img.height(), img.into_raw())
+        let (info, rgba) = decode_png(&self.body);
+        assert_eq!((info.color_type, info.bit_depth), (png::ColorType::Rgba, png::BitDepth::Eight), "an RGBA8 PNG");
+        (info.width, info.height, rgba)
     }
+}
+
+/// A PNG's header and pixels as stored (the service writes 8-bit RGBA renders, grey slices).
+pub fn decode_png(bytes: &[u8]) -> (png::OutputInfo, Vec<u8>) {
+    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().expect("a PNG");
+    let mut pixels = vec![0; reader.output_buffer_size().expect("a PNG of a sane size")];
+    let info = reader.next_frame(&mut pixels).expect("a PNG's pixels");
+    pixels.truncate(info.buffer_size());
+    (info, pixels)
 }
 
 /// Test configuration: small limits, no web dir.

@@ -34,10 +34,13 @@ fn ct_hu(name: &str, bone: f32) -> VolumeEntry {
 
 fn grey(reply: &crate::common::Reply) -> (u32, u32, Vec<u8>) {
     assert_eq!(reply.header("content-type"), "image/png");
-    let img = image::load_from_memory_with_format(&reply.body, image::ImageFormat::Png).unwrap();
-    assert_eq!(img.color(), image::ColorType::L8, "an 8-bit grey PNG");
-    let img = img.to_luma8();
-    (img.width(), img.height(), img.into_raw())
+    let (info, grey) = crate::common::decode_png(&reply.body);
+    assert_eq!(
+        (info.color_type, info.bit_depth),
+        (png::ColorType::Grayscale, png::BitDepth::Eight),
+        "an 8-bit grey PNG"
+    );
+    (info.width, info.height, grey)
 }
 
 #[tokio::test]

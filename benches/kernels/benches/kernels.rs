@@ -12,7 +12,7 @@
 //! 0.5, shaded, one thread) with every reconstruction on the scalar loop, the four-lane path and
 //! the four-lane path with empty-space skipping, in ray positions per second (samples taken plus
 //! leapt), so the methods' throughputs compare on the same sample path.
-//! `cargo bench -p voxcast-benches --bench kernels` (about three minutes).
+//! `cargo bench -p voxcast-kernels` (about three minutes).
 
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main, measurement::WallTime};
 use glam::Vec3;
