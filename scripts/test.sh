@@ -55,11 +55,16 @@ step "set-up in the background: apt and npm packages; the wasm32 target and wasm
 start_setup system system npm
 start_setup rust rust
 
-step "format and lints"
+step "format"
 cargo fmt --all -- --check
-cargo clippy --workspace --all-targets --quiet -- -D warnings
 
-step "native tests"
+# Lints as the crates compile: clippy-driver wraps rustc for the workspace's own crates in every
+# build of the suite (as `cargo clippy` does for its check build; warnings denied), so that each
+# crate is compiled once, linted, rather than checked by clippy and then compiled again. Every
+# later step builds with the same wrapper, so it reuses these builds.
+export RUSTC_WORKSPACE_WRAPPER=clippy-driver
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+step "native tests, compiled with the lints (clippy, warnings denied)"
 # Tests that need ../shared/data list themselves here when it is missing (they fail under CI).
 skip_log="$PWD/target/voxcast-skipped-tests.txt"
 rm -f "$skip_log"
@@ -69,8 +74,12 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
+step "lints of the targets the tests do not build (the criterion benchmarks)"
+cargo clippy --workspace --benches --quiet -- -D warnings
+
 step "fuzzing every parser, 2 s a target (stable toolchain, libFuzzer without ASan; zero crashes)"
-FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 2
+# The fuzz crate is a workspace of its own, not linted here.
+env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 2
 
 step "waiting for the wasm32 target and wasm-bindgen-cli"
 wait_for rust
