@@ -28,7 +28,9 @@ setup_rust() {
     # No --locked: one locked dependency is not served by this machine's registry. --debug: a
     # cold install then takes about half the compile time of a release build, and the tools
     # spend most of their time in Node or Chromium running the tests, not in their own code.
-    cargo install wasm-bindgen-cli --debug --version "=$WASM_BINDGEN_VERSION"
+    # --no-default-features: no TLS (rustls and its crypto), which only downloads of drivers
+    # need; the runner talks to Node and to ChromeDriver on 127.0.0.1 (42 s against 72 s cold).
+    cargo install wasm-bindgen-cli --debug --no-default-features --version "=$WASM_BINDGEN_VERSION"
   fi
 }
 

@@ -68,14 +68,27 @@ step "native tests, compiled with the lints (clippy, warnings denied)"
 # Tests that need ../shared/data list themselves here when it is missing (they fail under CI).
 skip_log="$PWD/target/voxcast-skipped-tests.txt"
 rm -f "$skip_log"
-cargo test --workspace --quiet --no-fail-fast
+cargo test --workspace --quiet --no-fail-fast --no-run
+# The studies' quick runs (each a test named below, in a `quick` test target) and the kernel
+# benchmarks' test mode spend most of a minute on one core: they run beside the other tests,
+# which skip them by exact name (a renamed one runs in both), and their output follows.
+beside=(quick_mode_writes_a_complete_report_whose_counters_add_up quick_mode_writes_a_complete_report
+  quick_run_writes_a_report_with_every_section_and_table)
+skips=()
+for t in "${beside[@]}"; do skips+=(--skip "$t"); done
+cargo test --workspace --quiet --no-fail-fast --test quick --bench kernels > target/tests-beside.log 2>&1 &
+beside_pid=$!
+native_status=0
+cargo test --workspace --quiet --no-fail-fast --lib --bins --test '*' -- --exact "${skips[@]}" || native_status=$?
+cargo test --workspace --quiet --doc || native_status=$?
+wait "$beside_pid" || native_status=$?
+echo "== the studies' quick runs and the kernel benchmarks' test mode (beside the other tests)"
+cat target/tests-beside.log
+[ "$native_status" -eq 0 ] || exit "$native_status"
 if [ -s "$skip_log" ]; then
   echo "== tests skipped for missing data:"
   cat "$skip_log"
 fi
-
-step "lints of the targets the tests do not build (the criterion benchmarks)"
-cargo clippy --workspace --benches --quiet -- -D warnings
 
 step "fuzzing every parser, 2 s a target (stable toolchain, libFuzzer without ASan; zero crashes)"
 # The fuzz crate is a workspace of its own, not linted here.
