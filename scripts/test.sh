@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# The whole test suite: set-up, then native tests, the core's tests on wasm32 in Node and in
-# headless Chromium, and the browser end-to-end test when the viewer is present.
+# The whole test suite: set-up, then the native tests (compiled with clippy's lints), seconds of
+# fuzzing, the core's tests on wasm32 in Node and in headless Chromium, the quick reliability and
+# cluster runs, and the browser end-to-end test when the viewer is present.
 #
 # The set-up's network-bound parts (apt, npm) run in the background from the start, and so does
-# the one compiled tool (wasm-bindgen-cli), beside the format check, lints and native tests; each
-# is waited for just before the first step that needs it. Every step's time is printed at the end.
+# the one compiled tool (wasm-bindgen-cli), beside the format check and the native tests; each is
+# waited for just before the first step that needs it. Every step's time is printed at the end.
+# Each crate is compiled once for each target it runs on (see the comments below): on this
+# 2-core machine the cold suite is mostly compilation.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # A cold build gains nothing from incremental compilation's bookkeeping.
