@@ -16,7 +16,7 @@ volumes=(ct-head/CThead.nhdr mri-head-t1/chris_t1.nii.gz mri-flair/FLAIR.nrrd ct
 args=()
 for v in "${volumes[@]}"; do args+=(--oracle "$data/$v"); done
 # The shipped way of probing first (its figures are quoted), then the ones it was chosen over.
-probes=(--probe 48:0.125:0.5 --probe 32:0.0625:0.25 --probe 32:0.125:1 --probe 64:0.125:0.5)
+probes=(--probe 40:0.25:0.5:2:0 --probe 48:0.125:0.5:1:0 --probe 48:0.125:0.5:2:0 --probe 40:0.25:0:2:1.5 --probe 56:0.125:0.5:2:0 --probe 32:0.125:1:2:0)
 cargo build --release --quiet -p voxcast-accuracy --bin accuracy
 if [ "$doc" = 1 ]; then out=docs/accuracy/oracle.md; how="scripts/oracle.sh --doc"; else
   mkdir -p target; out=target/oracle.md; how="scripts/oracle.sh"; fi
@@ -38,9 +38,10 @@ load_after=$(cut -d' ' -f1-3 /proc/loadavg)
   echo "analytic scenes; every real scan here is out of its sample) is the \`model\` column: it misses"
   echo "most budgets above 25 dB on real scans. Auto now measures instead: probe frames of the very view"
   echo "against the converged render (\`voxcast_core::quality_probe\`), the candidates in the model's cost"
-  echo "order. Four ways of probing are compared below (pixels on the longer side, the reference's step,"
-  echo "the margin over the budget); the first is shipped (\`ProbeConfig::SHIPPED\`). Nothing of the"
-  echo "probing is fitted to these volumes: the three numbers are the only choice made from them."
+  echo "order. $(( ${#probes[@]} / 2 )) ways of probing are compared below (pixels on the longer side, the reference's"
+  echo "step, the margin over the budget); the first is shipped (\`ProbeConfig::SHIPPED\`). Its three"
+  echo "numbers are the only choice made from these volumes, by the rule of the held-apart section, which"
+  echo "also scores each volume with the way the rule picks from the other volumes alone."
   echo
   printf '%s\n' "$body" | sed -n '/^# Summary over/,$p' | sed '1s/^# /## /'
   echo

@@ -8,7 +8,7 @@
 //! included, without any model of the scene. The budget's reference, the converged render
 //! (`docs/api.md`), is the prefiltered cubic B-spline at [`REFERENCE_STEP`].
 //!
-//! Candidates are every reconstruction of [`MODEL`] at the steps of [`STEPS`] (but the
+//! Candidates are every reconstruction of [`MODEL`] at the steps of [`ProbeConfig::steps`] (but the
 //! reference's own configuration, which would measure as equal to itself), tried in the
 //! order of the model's predicted cost (the scene features' occupancy, [`Model::cost`]); the
 //! first that meets the budget plus [`MARGIN_DB`] is the choice, so the probes stop at the
@@ -30,19 +30,28 @@ fn no_clock() -> f64 {
 }
 
 /// Pixels on the probe frame's longer side.
-pub const PROBE_PIXELS: u32 = 48;
+pub const PROBE_PIXELS: u32 = 40;
 /// The candidate steps, voxels (the oracle's grid).
 pub const STEPS: [f32; 5] = [2.0, 1.0, 0.5, 0.25, 0.125];
 /// The reconstruction of the converged render.
 pub const REFERENCE: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
-/// The reference's step: the converged render's definition halved once from 0.25 (its error is
-/// far below any budget's; the accuracy study's probe comparison chose it against 0.0625).
-pub const REFERENCE_STEP: f32 = 0.125;
+/// The reference's step: the oracle study's first converged step, halved once less than the
+/// study's own reference (the probes' margin covers the difference; the study compares both).
+pub const REFERENCE_STEP: f32 = 0.25;
 /// A candidate is chosen when its probe PSNR is at least the budget plus this (dB): the probe's
 /// pixels are a sample of the frame's.
 pub const MARGIN_DB: f64 = 0.5;
 
-/// How to probe: the probe frame's size, the reference's step, the margin over the budget.
+/// Candidate steps to each halving of the step: the grid's coarsest step is [`STEPS`]' first,
+/// its finest [`STEPS`]' last.
+pub const STEPS_PER_OCTAVE: u32 = 2;
+/// Standard errors of the probe's MSE the shipped comparison adds ([`ProbeConfig::confidence_z`]).
+pub const CONFIDENCE_Z: f64 = 0.0;
+/// The most steps per octave a [`ProbeConfig`] may ask for.
+pub const MOST_STEPS_PER_OCTAVE: u32 = 8;
+
+/// How to probe: the probe frame's size, the reference's step, the margin over the budget, the
+/// candidates' step grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProbeConfig {
     /// Pixels on the probe frame's longer side.
@@ -51,11 +60,40 @@ pub struct ProbeConfig {
     pub reference_step: f32,
     /// A candidate is chosen when its probe PSNR is at least the budget plus this (dB).
     pub margin_db: f64,
+    /// Candidate steps to each halving (1: the steps of [`STEPS`]; 2 adds their geometric means).
+    pub steps_per_octave: u32,
+    /// Standard errors of the probe's mean squared error added before the comparison (0: the
+    /// probe's PSNR as measured; `z`: the PSNR of the MSE's upper bound `mse + z se`, `se` from
+    /// the spread of the probe's per-pixel squared errors).
+    pub confidence_z: f64,
 }
 
 impl ProbeConfig {
     /// What the service and the viewer use.
-    pub const SHIPPED: Self = Self { pixels: PROBE_PIXELS, reference_step: REFERENCE_STEP, margin_db: MARGIN_DB };
+    pub const SHIPPED: Self = Self {
+        pixels: PROBE_PIXELS,
+        reference_step: REFERENCE_STEP,
+        margin_db: MARGIN_DB,
+        steps_per_octave: STEPS_PER_OCTAVE,
+        confidence_z: CONFIDENCE_Z,
+    };
+
+    /// The candidate steps, coarsest first: from [`STEPS`]' first to its last, `steps_per_octave`
+    /// (clamped to `1..=`[`MOST_STEPS_PER_OCTAVE`]) to each halving; the steps of [`STEPS`] are
+    /// among them exactly.
+    #[must_use]
+    pub fn steps(&self) -> Vec<f32> {
+        let k = self.steps_per_octave.clamp(1, MOST_STEPS_PER_OCTAVE);
+        let (coarsest, finest) = (STEPS[0], STEPS[STEPS.len() - 1]);
+        let octaves = (coarsest / finest).log2().round() as u32;
+        (0..=octaves * k)
+            .map(|i| {
+                let whole = coarsest / (1u32 << (i / k)) as f32;
+                let part = (i % k) as f32 / k as f32;
+                if i % k == 0 { whole } else { whole * (-part).exp2() }
+            })
+            .collect()
+    }
 }
 
 /// What the probes chose and what they cost.
@@ -77,16 +115,38 @@ pub const PSNR_EQUAL: f64 = 100.0;
 /// PSNR (dB) over the 8-bit R, G and B of two images of one size, at most [`PSNR_EQUAL`].
 #[must_use]
 pub fn psnr_rgb(a: &Image, b: &Image) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
+    psnr_rgb_bound(a, b, 0.0)
+}
+
+/// PSNR of a mean squared error (8-bit levels), at most [`PSNR_EQUAL`].
+fn psnr_of(mse: f64) -> f64 {
+    if mse <= 0.0 { PSNR_EQUAL } else { (10.0 * (255.0 * 255.0 / mse).log10()).min(PSNR_EQUAL) }
+}
+
+/// [`psnr_rgb`] of the upper bound `mse + z se` of the mean squared error, `se` the standard
+/// error of the mean of the pixels' squared errors (each pixel's mean over R, G and B); `z = 0`
+/// is [`psnr_rgb`] itself.
+#[must_use]
+pub fn psnr_rgb_bound(a: &Image, b: &Image, z: f64) -> f64 {
+    let (mut sum, mut sum_sq, mut n) = (0.0f64, 0.0f64, 0usize);
     for (p, q) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
+        let mut e = 0.0;
         for c in 0..3 {
             let d = f64::from(p[c]) - f64::from(q[c]);
-            sum += d * d;
+            e += d * d;
         }
-        n += 3;
+        let e = e / 3.0;
+        sum += e;
+        sum_sq += e * e;
+        n += 1;
     }
-    let mse = sum / n.max(1) as f64;
-    if mse == 0.0 { PSNR_EQUAL } else { (10.0 * (255.0 * 255.0 / mse).log10()).min(PSNR_EQUAL) }
+    let n = n.max(1) as f64;
+    let mse = sum / n;
+    if z == 0.0 {
+        return psnr_of(mse);
+    }
+    let variance = (sum_sq / n - mse * mse).max(0.0);
+    psnr_of(mse + z * (variance / n).sqrt())
 }
 
 /// The probe frame's settings: `settings` at [`PROBE_PIXELS`] on the longer side, same aspect.
@@ -185,12 +245,14 @@ pub fn choose_by_probe_with(
     let reference = render_probe(volume, tf, camera, &base, REFERENCE, reference_step)?;
     let mut frames = 1;
     let mut cost_samples = reference.cost;
+    let steps = config.steps();
     let mut candidates: Vec<(Reconstruction, f32, f64)> = MODEL
         .methods
         .iter()
         .flat_map(|m| {
-            STEPS
-                .into_iter()
+            steps
+                .iter()
+                .copied()
                 .filter(|s| (STEP_RANGE.0..=STEP_RANGE.1).contains(s))
                 .map(move |s| (m.reconstruction, s, Model::cost(m, features, s)))
         })
@@ -198,6 +260,7 @@ pub fn choose_by_probe_with(
     candidates.sort_by(|a, b| a.2.total_cmp(&b.2));
     let target = f64::from(budget_db) + config.margin_db;
     let mut measured: Vec<(Reconstruction, f32, f64, f64)> = Vec::new();
+    let mut chosen = None;
     // The reference's own configuration (and finer ones) would measure as equal to it: not a
     // candidate, so that a budget beyond what the probes can tell apart is reported out of
     // reach rather than met.
@@ -207,8 +270,10 @@ pub fn choose_by_probe_with(
         frames += 1;
         cost_samples += probe.cost;
         let psnr = psnr_rgb(&probe.image, &reference.image);
+        let bound = psnr_rgb_bound(&probe.image, &reference.image, config.confidence_z);
         measured.push((reconstruction, step, psnr, relative_cost));
-        if psnr >= target {
+        if bound >= target {
+            chosen = Some(measured.len() - 1);
             break;
         }
     }
@@ -223,8 +288,8 @@ pub fn choose_by_probe_with(
         relative_cost,
     };
     let last = measured.last().copied().expect("the model has a method and a step");
-    let picked = if last.2 >= target {
-        last
+    let picked = if let Some(i) = chosen {
+        measured[i]
     } else {
         let best = measured.iter().map(|m| m.2).fold(f64::NEG_INFINITY, f64::max);
         measured.iter().copied().filter(|m| m.2 >= best - KNEE_DB).min_by(|a, b| a.3.total_cmp(&b.3)).unwrap_or(last)

@@ -69,6 +69,14 @@ test('opening shows a quick preview before the full frame', async () => {
   assert.equal(t.first.quality, 'preview', 'the first frame shown is the preview');
   assert.ok(t.first.width * t.first.height * 4 <= full.width * full.height, 'the preview has at most a quarter of the pixels');
   assert.ok(t.preview < t.full);
+  // No false alarm on opening: the slow-frame warning follows the full frame's measured time, not
+  // a prediction from the preview (which pays the volume's set-up in the workers).
+  const warning = await page.evaluate(() => ({
+    shown: !document.getElementById('cost-warning').hidden,
+    text: document.getElementById('cost-warning').textContent,
+  }));
+  assert.equal(warning.shown, full.ms > 2000, `warning ${JSON.stringify(warning)} after a full frame of ${full.ms.toFixed(0)} ms`);
+  if (warning.shown) assert.match(warning.text, /^Slow: .* for the last frame/);
   assert.deepEqual(consoleErrors, []);
 });
 
@@ -144,9 +152,9 @@ async function slowFrameCancelledByADrag() {
 }
 
 test('quality auto at 30 dB never blocks a drag: coarse frames keep coming and honour the coarse setting', async () => {
+  const from = await lastId();
   await page.selectOption('#quality', 'auto');
-  await page.waitForFunction(() => window.voxcast.lastFrame?.auto, null, { timeout: FRAME_MS });
-  const pick = await page.evaluate(() => window.voxcast.lastFrame.auto);
+  const pick = (await nextFullFrame(page, from, 'f.auto !== null')).auto;
   const id = await lastId();
   const { start, end, frames } = await dragUntilCoarse(page, id, 3);
   const times = [start, ...frames.map((f) => f.at)];
@@ -156,10 +164,17 @@ test('quality auto at 30 dB never blocks a drag: coarse frames keep coming and h
     + `worst interval ${Math.max(...gaps).toFixed(0)} ms, coarse step ${frames[0].step}, ${frames[0].width}x${frames[0].height}`);
   assert.ok(frames.length >= 3, `${frames.length} coarse frames while the drag went on`);
   for (const f of frames) {
-    // Each view bucket has its own probed choice: a coarse frame takes its own pick's step x 2.
+    // A drag does not probe the view buckets it crosses: its coarse frames take the pick of the
+    // full frame where it started, at its step x 2.
     assert.ok(f.auto, 'a coarse frame of quality auto says what auto chose');
+    assert.equal(f.auto.probes, 'reused', 'a coarse frame reuses the last pick instead of probing');
+    assert.deepEqual([f.auto.reconstruction, f.auto.step], [pick.reconstruction, pick.step], 'the pick of the view where the drag began');
+    assert.equal(f.pipeline, 'fused');
     assert.equal(f.step, Math.min(4, f.auto.step * 2), 'coarse frames take the step x 2 of the coarse setting');
   }
+  // At rest, the full frame probes its own view bucket again.
+  const rest = await nextFullFrame(page, frames.at(-1).id, 'f.auto !== null');
+  assert.ok(rest.auto && rest.auto.probes === undefined, `the full frame at rest is probed: ${JSON.stringify(rest.auto)}`);
   await page.selectOption('#quality', 'manual');
   await nextFullFrame(page, await lastId(), 'f.auto === null');
 });

@@ -7,12 +7,20 @@
 // (the last leaping frame's `samples / positions`), Catmull–Rom takes all. Its time is
 // `taken x k x cost(method)`, `k` being the wall milliseconds per sample of eq. 6 measured on the
 // last frame of that pipeline (Levoy's pipeline has its own `k`, and pays its RGBO build on top when
-// its key changes). No frame rendered yet: no prediction (`null`).
+// its key changes). No frame rendered yet: no prediction (`null`). A new volume starts afresh
+// (`reset`); its first frame pays the volume's one-time set-up in the workers, so a prediction is
+// `settled` only once a later frame has been learned.
 
 export class FrameCost {
   /** @param {Record<string, {cost: number, leaps: boolean}>} methods the core's model */
   constructor(methods) {
     this.methods = methods;
+    this.reset();
+  }
+
+  /** Forgets every frame learned (a new volume). */
+  reset() {
+    this.frames = 0; // frames learned since the last reset
     this.k = new Map(); // pipeline -> wall ms per eq.-6-equivalent sample
     this.last = null; // { positions, pixels, step }
     this.occupied = 1; // taken / positions of the last frame of a leaping method
@@ -37,6 +45,12 @@ export class FrameCost {
     this.last = { positions, pixels: f.width * f.height, step: plan.step };
     if (f.rgboBuilds > 0) this.rgboMs = f.rgboSeconds * 1000;
     if (plan.pipeline === 'levoy') this.rgboKey = plan.rgboKey;
+    this.frames++;
+  }
+
+  /** Whether predictions rest on a frame after the volume's first. */
+  get settled() {
+    return this.frames >= 2;
   }
 
   /**

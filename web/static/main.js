@@ -164,8 +164,8 @@ view.timeline = {};
 // While the user orbits Levoy's pipeline, coarse frames shade as from the view where the
 // interaction started (a light fixed in the world meanwhile), so they share one RGBO volume.
 let shadeAs = null;
-// quality = auto: the last pick, for predictions (the pick depends on the transfer function and
-// the budget only).
+// quality = auto: the last pick of this volume, for predictions (the pick depends on the transfer
+// function, the budget and the view) and for coarse frames, which take it instead of probing.
 let lastAuto = null;
 const autoKey = (p) => JSON.stringify([p.transfer_function, p.budget_db]);
 
@@ -229,8 +229,22 @@ function frameParams(quality) {
     }
     const choice = $('coarse').value;
     scaled(p, choice === 'auto' ? divisorFor(predictMs(p), COARSE_TARGET_MS, 1, 8, 4) : Number(choice));
+    reuseAuto(p);
   }
   return p;
+}
+
+/**
+ * quality = auto while the view moves: a coarse frame takes the last pick for this transfer
+ * function and budget (of the view where the interaction started) as explicit settings, instead
+ * of probing every view bucket the drag crosses; the full frame at rest probes its own bucket.
+ * Before any pick, the coarse frame probes as a full frame does.
+ */
+function reuseAuto(p) {
+  if (p.quality !== 'auto' || !lastAuto || lastAuto.key !== autoKey(p)) return;
+  const pick = lastAuto.pick;
+  Object.assign(p, { quality: 'manual', pipeline: 'fused', reconstruction: pick.reconstruction, step: pick.step });
+  p.reusedAuto = { ...pick, probes: 'reused' };
 }
 
 function start(p, meta) {
@@ -243,17 +257,22 @@ function start(p, meta) {
 }
 progress.onupdate = (text) => status(text);
 
-/** The warning beside the controls when the settings are predicted slow at full resolution. */
-function showCostWarning(p, predicted) {
+/**
+ * The warning beside the controls when the settings are slow at full resolution: `ms` measured on
+ * the full frame just shown, or predicted from frames of this volume after its first (the first
+ * pays the volume's set-up, so a prediction from it alone would be a false alarm).
+ */
+function showCostWarning(p, ms, measured = false) {
   const el = $('cost-warning');
-  const slow = predicted !== null && predicted > SLOW_WARNING_MS;
+  const slow = ms !== null && ms > SLOW_WARNING_MS && (measured || frameCost.settled);
   el.hidden = !slow;
   if (!slow) return;
   const pl = plan(p);
   const what = pl.pipeline === 'levoy' ? 'Levoy' : $('reconstruction').selectedOptions[0]?.textContent ?? pl.reconstruction;
   const cubic = pl.pipeline === 'fused' && !['eq6', 'central'].includes(pl.reconstruction);
   const advice = [pl.step < 0.5 ? 'a larger sample spacing' : null, cubic ? 'linear smoothing' : null, 'a smaller window'].filter(Boolean);
-  el.textContent = `Slow: about ${formatSeconds(predicted / 1000)} a frame at ${p.width}×${p.height} (${what}, spacing ${+pl.step.toFixed(3)}). `
+  const took = measured ? `${formatSeconds(ms / 1000)} for the last frame` : `about ${formatSeconds(ms / 1000)} a frame`;
+  el.textContent = `Slow: ${took} at ${p.width}×${p.height} (${what}, spacing ${+pl.step.toFixed(3)}). `
     + `The view shows a preview first and stays responsive; ${advice.join(' or ')} is faster.`;
 }
 
@@ -325,7 +344,8 @@ renderer.onframe = (f) => {
   view.labels = orientationLabels.update(f.params);
   slices.onFrame(f);
   if (f.meta.plan) frameCost.learn(f, f.meta.plan);
-  if (f.auto) lastAuto = { key: autoKey(f.params), pick: f.auto };
+  if (f.params.reusedAuto) f.auto = f.params.reusedAuto;
+  else if (f.auto) lastAuto = { key: autoKey(f.params), pick: { ...f.auto, probes: 'probed' } };
   view.timeline[f.meta.quality] ??= performance.now();
   view.frames++;
   view.lastFrame = summary(f);
@@ -334,6 +354,7 @@ renderer.onframe = (f) => {
   if (f.meta.quality === 'full') {
     view.fullFrames++;
     view.lastFull = f;
+    showCostWarning(f.params, f.seconds * 1000, true);
     status(`${f.width}×${f.height} in ${(f.seconds * 1000).toFixed(0)} ms, ${renderer.count} workers`);
     if ($('compare').checked) compareWithServer(f);
     urlState.write();
@@ -418,7 +439,7 @@ function showFigures(f) {
     ['frame', `${v.quality}, ${v.width}×${v.height}, step ${v.step}`],
     ['frame time', `${v.ms.toFixed(1)} ms`],
     ['quality', v.auto
-      ? `auto: ${v.auto.reconstruction} at step ${v.auto.step}, ${v.auto.predicted_psnr.toFixed(1)} dB measured on probe frames${v.auto.meets_budget ? '' : ' (budget out of reach: the cheapest within 0.5 dB of the best reachable)'}`
+      ? `auto: ${v.auto.reconstruction} at step ${v.auto.step}, ${v.auto.predicted_psnr.toFixed(1)} dB measured on probe frames${v.auto.meets_budget ? '' : ' (budget out of reach: the cheapest within 0.5 dB of the best reachable)'}${v.auto.probes === 'reused' ? ', kept from the view where the interaction started' : ''}`
       : 'manual'],
     ['samples', fmt.int(v.samples)],
     ['samples / s (wall)', fmt.mega(v.samplesPerSecond)],
@@ -537,6 +558,8 @@ async function useEngine(engine, key, serverId) {
   if (view.engine && view.engine !== engine && ![...kept.values()].includes(view.engine)) view.engine.free();
   view.engine = engine;
   view.volume = info;
+  lastAuto = null;
+  frameCost.reset();
   current = { key, serverId };
   editor.setHistogram(engine.histogram(256));
   const defaults = JSON.parse(engine.defaults());

@@ -53,22 +53,41 @@ struct Args {
     size: Option<u32>,
     budgets: Option<Vec<f32>>,
     frames: Option<usize>,
-    /// `--probe PIXELS:REFERENCE_STEP:MARGIN_DB`, repeatable: ways of probing compared.
+    /// `--probe PIXELS:REFERENCE_STEP:MARGIN_DB[:STEPS_PER_OCTAVE[:Z]]`, repeatable: ways of
+    /// probing compared.
     probes: Vec<voxcast_core::quality_probe::ProbeConfig>,
     json: bool,
 }
 
-/// `PIXELS:REFERENCE_STEP:MARGIN_DB`.
+/// `PIXELS:REFERENCE_STEP:MARGIN_DB[:STEPS_PER_OCTAVE[:Z]]` (candidate steps a halving, 1 when
+/// left out; standard errors of the probe's MSE added, 0 when left out).
 fn probe_config(text: &str) -> Result<voxcast_core::quality_probe::ProbeConfig, String> {
     let parts: Vec<&str> = text.split(':').collect();
-    let [px, step, margin] = parts[..] else {
-        return Err(format!("--probe {text:?}: PIXELS:REFERENCE_STEP:MARGIN_DB, e.g. 32:0.0625:0.25"));
+    let (px, step, margin, per_octave, z) = match parts[..] {
+        [px, step, margin] => (px, step, margin, "1", "0"),
+        [px, step, margin, k] => (px, step, margin, k, "0"),
+        [px, step, margin, k, z] => (px, step, margin, k, z),
+        _ => {
+            return Err(format!(
+                "--probe {text:?}: PIXELS:REFERENCE_STEP:MARGIN_DB[:STEPS_PER_OCTAVE[:Z]], e.g. 32:0.0625:0.25 or 48:0.125:0.5:2:1"
+            ));
+        }
     };
-    Ok(voxcast_core::quality_probe::ProbeConfig {
+    let config = voxcast_core::quality_probe::ProbeConfig {
         pixels: number("--probe pixels", px)?,
         reference_step: number("--probe reference step", step)?,
         margin_db: number("--probe margin", margin)?,
-    })
+        steps_per_octave: number("--probe steps per octave", per_octave)?,
+        confidence_z: number("--probe z", z)?,
+    };
+    if !(1..=voxcast_core::quality_probe::MOST_STEPS_PER_OCTAVE).contains(&config.steps_per_octave) {
+        return Err(format!(
+            "--probe {text:?}: steps per octave {} is not in 1..={}",
+            config.steps_per_octave,
+            voxcast_core::quality_probe::MOST_STEPS_PER_OCTAVE
+        ));
+    }
+    Ok(config)
 }
 
 fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, String> {

@@ -41,6 +41,13 @@ pub const DECIDING_DB: f64 = 10.0;
 pub const SLACK_DB: f64 = 0.5;
 /// The reconstruction of the converged render.
 pub const REFERENCE: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
+/// The issue's time targets for auto over the oracle, its probes included: median and worst.
+pub const TARGET_MEDIAN: f64 = 1.3;
+/// See [`TARGET_MEDIAN`].
+pub const TARGET_WORST: f64 = 2.0;
+/// The most frames of a view bucket [`summary`] tries when it looks for the number of frames
+/// that share a bucket's probes for the targets to hold.
+pub const MOST_FRAMES: u32 = 64;
 
 /// What to run.
 #[derive(Clone, Debug, PartialEq)]
@@ -181,7 +188,15 @@ impl Case {
     /// Probed auto's time, its probes included once, over the oracle's.
     #[must_use]
     pub fn probe_ratio(&self) -> Option<f64> {
-        self.oracle.as_ref().map(|o| (self.probe_auto.seconds + self.probe_seconds) / o.seconds)
+        self.probes_over(1)
+    }
+
+    /// Probed auto's time per frame when `frames` frames of the view bucket share its probes,
+    /// over the oracle's.
+    #[must_use]
+    pub fn probes_over(&self, frames: u32) -> Option<f64> {
+        let per_frame = self.probe_auto.seconds + self.probe_seconds / f64::from(frames.max(1));
+        self.oracle.as_ref().map(|o| per_frame / o.seconds)
     }
 
     /// Probed auto's frame alone over the oracle's (the probes amortised over many frames).
@@ -207,6 +222,11 @@ pub struct Oracle {
     pub config: Config,
     pub views: Vec<OrbitCamera>,
     pub features: SceneFeatures,
+    /// What is paid once per volume and transfer function, and kept by the service and the
+    /// viewer (thread CPU seconds): measuring the features, and the prefiltered B-spline's
+    /// coefficients (once per volume; probes and cubic frames use them).
+    pub features_seconds: f64,
+    pub prefilter_seconds: f64,
     pub reference: ReferenceInfo,
     /// The grid, in the order of `Reconstruction::ALL` then the steps.
     pub rows: Vec<Measured>,
@@ -265,7 +285,13 @@ pub fn run(
         return Err(Error::Input("the oracle needs budgets, steps, frames and views".into()));
     }
     let views = views(volume, config.camera, config.views);
+    let t0 = measure::thread_cpu_seconds();
     let features = SceneFeatures::measure(volume, transfer);
+    let features_seconds = measure::thread_cpu_seconds() - t0;
+    // Built once per volume and kept with it: timed here, so that no probe is charged for it.
+    let t0 = measure::thread_cpu_seconds();
+    let _built = volume.bspline();
+    let prefilter_seconds = measure::thread_cpu_seconds() - t0;
     let choices = config
         .budgets
         .iter()
@@ -282,7 +308,8 @@ pub fn run(
             jobs.push(c);
         }
     }
-    // Probed auto, per view and budget (each on one thread, timed by its CPU clock).
+    // Probed auto, per view and budget (each on one thread, timed by its CPU clock: the median
+    // of as many runs as frames are timed).
     let probe_jobs: Vec<(ProbeConfig, usize, f32)> = config
         .probes
         .iter()
@@ -292,9 +319,15 @@ pub fn run(
         .par_iter()
         .map(|&(probe, v, b)| {
             let s = settings(config.size, Reconstruction::default(), 1.0, false);
-            let t0 = measure::thread_cpu_seconds();
-            let p = quality_probe::choose_by_probe_with(&probe, volume, transfer, &views[v], &s, &features, b)?;
-            Ok((p, measure::thread_cpu_seconds() - t0))
+            let mut seconds = Vec::with_capacity(config.frames);
+            let mut probed = None;
+            for _ in 0..config.frames {
+                let t0 = measure::thread_cpu_seconds();
+                probed = Some(quality_probe::choose_by_probe_with(&probe, volume, transfer, &views[v], &s, &features, b)?);
+                seconds.push(measure::thread_cpu_seconds() - t0);
+            }
+            let (median, _) = median_max(seconds).expect("frames > 0");
+            Ok((probed.expect("frames > 0"), median))
         })
         .collect::<Result<Vec<(Probed, f64)>, Error>>()?;
     for c in probes.iter().map(|(p, _)| (p.choice.reconstruction, p.choice.step)) {
@@ -441,6 +474,8 @@ pub fn run(
         config: config.clone(),
         views,
         features,
+        features_seconds,
+        prefilter_seconds,
         reference: ReferenceInfo { step, converged, halvings },
         rows,
         budgets,
@@ -458,7 +493,7 @@ fn j(x: f32) -> f64 {
 }
 
 fn probe_name(p: &ProbeConfig) -> String {
-    format!("{}, {}, {}", p.pixels, p.reference_step, p.margin_db)
+    format!("{}, {}, {}, {}, {}", p.pixels, p.reference_step, p.margin_db, p.steps_per_octave, p.confidence_z)
 }
 
 fn at(r: Reconstruction, step: f32) -> String {
@@ -486,7 +521,7 @@ impl Oracle {
              - **Time**: per view the median of {} frames on one thread (thread CPU time), then the mean over the \
              views; configurations timed side by side, {} at a time. {}; load average {} at the end; commit `{}`.\n\
              - **Features** (`SceneFeatures::measure`): slope {:.4}, curvature {:.5}, roughness {:.3}, turning \
-             {:.4}, occupied {:.2}, {} visible voxels.\n",
+             {:.4}, occupied {:.2}, {} visible voxels.\n             - **Once per volume and transfer function** (thread CPU time, kept by the service and the viewer, in              no ratio below): the features {:.1} ms, the prefiltered B-spline's coefficients {:.1} ms.\n",
             self.dims,
             self.transfer,
             c.size,
@@ -505,6 +540,8 @@ impl Oracle {
             f.turning,
             f.occupied,
             f.visible,
+            self.features_seconds * 1e3,
+            self.prefilter_seconds * 1e3,
         );
         let r = &self.reference;
         let _ = writeln!(
@@ -580,9 +617,9 @@ impl Oracle {
         let _ = writeln!(
             m,
             "\n## Per view and budget: auto by probing, and by the model alone\n\n\
-             Probed auto's time is its frame plus its probes (once; `frame only` is the frame alone, the probes \
-             amortised over the frames that reuse them).\n\n\
-             | probe (px, reference step, margin dB) | view | budget (dB) | oracle | its ms | probed | probe PSNR | measured PSNR | met | ms + probes | probed / oracle | frame only | model | measured PSNR | met | model / oracle | default PSNR | default ms |\n\
+             Probed auto's time is its frame plus its probes (the median of as many runs as frames; counted once \
+             here; `frame only` is the frame alone, the probes amortised over the frames that reuse them).\n\n\
+             | probe (px, reference step, margin dB, steps an octave, z) | view | budget (dB) | oracle | its ms | probed | probe PSNR | measured PSNR | met | ms + probes | probed / oracle | frame only | model | measured PSNR | met | model / oracle | default PSNR | default ms |\n\
              |---|--:|--:|---|--:|---|--:|--:|:-:|--:|--:|--:|---|--:|:-:|--:|--:|--:|"
         );
         let ratio = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.2}"));
@@ -642,6 +679,8 @@ impl Oracle {
             "views": self.views.iter().map(|v| serde_json::json!({
                 "azimuth_deg": j(v.azimuth_deg), "elevation_deg": j(v.elevation_deg), "zoom": j(v.zoom),
             })).collect::<Vec<_>>(),
+            "features_seconds": self.features_seconds,
+            "prefilter_seconds": self.prefilter_seconds,
             "features": {
                 "slope": j(f.slope), "curvature": j(f.curvature), "roughness": j(f.roughness),
                 "turning": j(f.turning), "occupied": j(f.occupied), "visible": f.visible,
@@ -671,7 +710,7 @@ impl Oracle {
                 "auto_over_oracle": b.ratio(),
             })).collect::<Vec<_>>(),
             "cases": self.cases.iter().map(|c| serde_json::json!({
-                "probe": {"pixels": c.probe.pixels, "reference_step": j(c.probe.reference_step), "margin_db": c.probe.margin_db},
+                "probe": {"pixels": c.probe.pixels, "reference_step": j(c.probe.reference_step), "margin_db": c.probe.margin_db, "steps_per_octave": c.probe.steps_per_octave, "confidence_z": c.probe.confidence_z},
                 "view": c.view,
                 "budget_db": j(c.budget_db),
                 "oracle": c.oracle.as_ref().map(measured),
@@ -733,12 +772,25 @@ pub fn summary(reports: &[Oracle]) -> String {
          Met: measured PSNR at least the budget less {SLACK_DB} dB. Ratios over the cases whose oracle exists \
          (median, worst). `probed` counts its probes once per case; `frame only` amortises them away. The \
          default frame is the API's default (central differences at step 0.5): auto's time over it, or over \
-         the oracle's where the oracle needs more, is at most 3 in the target.\n\n\
-         | probe (px, reference step, margin dB) | budget (dB) | cases | oracle exists | probed met | probed / oracle | frame only / oracle | probed / the default or the oracle, the slower (worst) | model met | model / oracle | default met |\n\
-         |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
+         the oracle's where the oracle needs more, is at most 3 in the target. `frames a bucket` is the fewest \
+         frames of a view bucket sharing its probes (the service's and the viewer's caches keep them per \
+         bucket) for auto's time per frame to be at most {TARGET_MEDIAN}x the oracle's at the median and \
+         {TARGET_WORST}x at worst (`over {MOST_FRAMES}` when no number of frames is enough: the frame alone \
+         misses).\n\n\
+         {}\n\n\
+         | probe (px, reference step, margin dB, steps an octave, z) | budget (dB) | cases | oracle exists | probed met | probed / oracle | frame only / oracle | probed / the default or the oracle, the slower (worst) | model met | model / oracle | default met | frames a bucket |\n\
+         |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
         reports.len(),
-        cases.len() / configs.len().max(1)
+        cases.len() / configs.len().max(1),
+        once_per_volume(reports),
     );
+    let frames_a_bucket = |here: &[&&Case]| -> String {
+        if here.iter().all(|c| c.oracle.is_none()) {
+            return "–".into();
+        }
+        let here: Vec<&Case> = here.iter().map(|c| **c).collect();
+        frames_a_bucket(&here).map_or(format!("over {MOST_FRAMES}"), |k| k.to_string())
+    };
     let mm = |xs: Vec<f64>| median_max(xs).map_or("–".into(), |(a, b)| format!("{a:.2}, {b:.2}"));
     for (p, b) in configs.iter().flat_map(|p| budgets.iter().map(move |b| (p, *b))) {
         let here: Vec<&&Case> = cases.iter().filter(|c| c.budget_db == b && c.probe == *p).collect();
@@ -746,7 +798,7 @@ pub fn summary(reports: &[Oracle]) -> String {
         let pct = |k: usize| format!("{k}/{n} ({:.0} %)", 100.0 * k as f64 / n.max(1) as f64);
         let _ = writeln!(
             m,
-            "| {} | {b} | {n} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {b} | {n} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             probe_name(p),
             here.iter().filter(|c| c.oracle.is_some()).count(),
             pct(here.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count()),
@@ -764,7 +816,135 @@ pub fn summary(reports: &[Oracle]) -> String {
             pct(here.iter().filter(|c| c.met(&c.model_auto, SLACK_DB)).count()),
             mm(here.iter().filter_map(|c| c.model_ratio()).collect()),
             pct(here.iter().filter(|c| c.met(&c.default, SLACK_DB)).count()),
+            frames_a_bucket(&here),
         );
     }
+    m.push_str(&held_apart(reports, &budgets));
     m
+}
+
+/// The fewest frames of a view bucket (at most [`MOST_FRAMES`]) that, sharing its probes, bring
+/// auto's time per frame over the oracle's to at most [`TARGET_MEDIAN`] at the median and
+/// [`TARGET_WORST`] at worst over those of `cases` whose oracle exists; `None` when no number of
+/// frames is enough, or no case has an oracle.
+#[must_use]
+pub fn frames_a_bucket(cases: &[&Case]) -> Option<u32> {
+    (1..=MOST_FRAMES).find(|&k| {
+        median_max(cases.iter().filter_map(|c| c.probes_over(k)).collect())
+            .is_some_and(|(median, worst)| median <= TARGET_MEDIAN && worst <= TARGET_WORST)
+    })
+}
+
+/// The share of cases per budget that must meet it for a way of probing to be chosen.
+pub const MET_SHARE: f64 = 0.9;
+
+/// The way of probing the rule below picks from `cases` (of any volumes): among the ways that
+/// meet every budget (within [`SLACK_DB`]) in at least [`MET_SHARE`] of their cases, the one of
+/// the lowest median time over the oracle's, its probes counted once; when none does, the one
+/// whose worst budget is met most often. The shipped way is this rule on every volume; scored on
+/// a volume it was chosen without (leave one volume out), it is out of sample.
+#[must_use]
+pub fn pick_probe(cases: &[&Case]) -> Option<ProbeConfig> {
+    let mut configs: Vec<ProbeConfig> = Vec::new();
+    for c in cases {
+        if !configs.contains(&c.probe) {
+            configs.push(c.probe);
+        }
+    }
+    let of = |p: &ProbeConfig| cases.iter().filter(|c| c.probe == *p).copied().collect::<Vec<&Case>>();
+    let worst_share = |p: &ProbeConfig| {
+        let here = of(p);
+        let mut budgets: Vec<f32> = here.iter().map(|c| c.budget_db).collect();
+        budgets.sort_by(f32::total_cmp);
+        budgets.dedup();
+        budgets
+            .iter()
+            .map(|&b| {
+                let at: Vec<&&Case> = here.iter().filter(|c| c.budget_db == b).collect();
+                at.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count() as f64 / at.len().max(1) as f64
+            })
+            .fold(1.0, f64::min)
+    };
+    let median = |p: &ProbeConfig| {
+        median_max(of(p).iter().filter_map(|c| c.probe_ratio()).collect()).map_or(f64::INFINITY, |(m, _)| m)
+    };
+    let eligible: Vec<&ProbeConfig> = configs.iter().filter(|p| worst_share(p) >= MET_SHARE).collect();
+    if eligible.is_empty() {
+        // The first of the most met (`min_by` keeps the first of equals).
+        configs.iter().copied().min_by(|a, b| worst_share(b).total_cmp(&worst_share(a)))
+    } else {
+        eligible.into_iter().copied().min_by(|a, b| median(a).total_cmp(&median(b)))
+    }
+}
+
+/// Leave one volume out: each volume's cases scored with the way of probing [`pick_probe`]
+/// chooses from the other volumes, beside the way it chooses from all of them (in sample).
+fn held_apart(reports: &[Oracle], budgets: &[f32]) -> String {
+    let all: Vec<&Case> = reports.iter().flat_map(|r| &r.cases).collect();
+    let mut m = String::new();
+    let Some(shipped) = pick_probe(&all) else { return m };
+    let mut outside: Vec<&Case> = Vec::new();
+    let mut chosen: Vec<String> = Vec::new();
+    for (i, r) in reports.iter().enumerate() {
+        let others: Vec<&Case> = reports.iter().enumerate().filter(|(j, _)| *j != i).flat_map(|(_, o)| &o.cases).collect();
+        let Some(way) = pick_probe(&others) else { continue };
+        chosen.push(format!("{}: {}", r.name, probe_name(&way)));
+        outside.extend(r.cases.iter().filter(|c| c.probe == way));
+    }
+    let inside: Vec<&Case> = all.iter().copied().filter(|c| c.probe == shipped).collect();
+    let _ = writeln!(
+        m,
+        "\n## Held apart: the way of probing chosen without the volume it is scored on\n\n\
+         The rule (`oracle::pick_probe`): among the ways above that meet every budget in at least {:.0} % of \
+         their cases, the lowest median `probed / oracle`. In sample, it chooses from every volume's cases \
+         ({}) and is scored on them; out of sample, each volume is scored with the way the rule chooses from \
+         the other volumes ({}).{}\n\n\
+         | cases scored | budget (dB) | cases | met | probed / oracle | frame only / oracle | frames a bucket |\n\
+         |---|--:|--:|--:|--:|--:|--:|",
+        MET_SHARE * 100.0,
+        probe_name(&shipped),
+        chosen.join("; "),
+        if shipped == ProbeConfig::SHIPPED {
+            " It is the shipped way (`ProbeConfig::SHIPPED`).".to_owned()
+        } else {
+            format!(" **It is not the shipped way** (`ProbeConfig::SHIPPED`: {}).", probe_name(&ProbeConfig::SHIPPED))
+        },
+    );
+    for (label, set) in [("in sample", &inside), ("out of sample", &outside)] {
+        for &b in budgets {
+            let here: Vec<&Case> = set.iter().copied().filter(|c| c.budget_db == b).collect();
+            let n = here.len();
+            let met = here.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count();
+            let mm = |xs: Vec<f64>| median_max(xs).map_or("–".into(), |(a, w)| format!("{a:.2}, {w:.2}"));
+            let _ = writeln!(
+                m,
+                "| {label} | {b} | {n} | {met}/{n} ({:.0} %) | {} | {} | {} |",
+                100.0 * met as f64 / n.max(1) as f64,
+                mm(here.iter().filter_map(|c| c.probe_ratio()).collect()),
+                mm(here.iter().filter_map(|c| c.frame_ratio()).collect()),
+                if here.iter().all(|c| c.oracle.is_none()) {
+                    "–".into()
+                } else {
+                    frames_a_bucket(&here).map_or(format!("over {MOST_FRAMES}"), |k| k.to_string())
+                },
+            );
+        }
+    }
+    m
+}
+
+/// What every volume paid once (features and the prefiltered coefficients), as a sentence.
+fn once_per_volume(reports: &[Oracle]) -> String {
+    let ms = |xs: Vec<f64>| {
+        median_max(xs.iter().map(|x| x * 1e3).collect()).map_or("–".into(), |(median, worst)| {
+            let least = xs.iter().copied().fold(f64::INFINITY, f64::min) * 1e3;
+            format!("median {median:.1} ms ({least:.1} to {worst:.1})")
+        })
+    };
+    format!(
+        "Paid once per volume and transfer function and kept by the service and the viewer, so in no ratio \
+         below (thread CPU time): the scene features {}, the prefiltered B-spline's coefficients {}.",
+        ms(reports.iter().map(|r| r.features_seconds).collect()),
+        ms(reports.iter().map(|r| r.prefilter_seconds).collect()),
+    )
 }

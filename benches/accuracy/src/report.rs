@@ -513,6 +513,18 @@ fn auto_section(m: &mut String, report: &Report) {
     let _ = writeln!(m, "\n## `quality = auto`, out of sample\n");
     let _ = writeln!(
         m,
+        "**What ships, and what was tried.** The service and the viewer choose by *probing*, not by this model \
+         (`voxcast_core::quality_probe`): small probe frames of the very view, at the candidates in the model's cost \
+         order and at the converged render, and the cheapest candidate whose measured PSNR meets the budget plus a \
+         margin. Tried, in order: the model alone (this section: fitted on the analytic scenes, it misses most \
+         budgets above 25 dB on real scans, see the oracle study); probing at several probe sizes, reference steps \
+         and margins, each scored against a brute-force oracle on every real volume of the shared data \
+         ([accuracy/oracle.md](accuracy/oracle.md), `scripts/oracle.sh --doc`), the way shipped picked from them by a \
+         stated rule and scored leave-one-volume-out (each volume with the way the rule picks from the others). The \
+         model below now only orders the probes' candidates and prices renders at admission.\n"
+    );
+    let _ = writeln!(
+        m,
         "`voxcast_core::quality::choose` reads the scene's features in one bounded pass, predicts every fused \
          method's whole-frame RMSE at every step and returns the cheapest method and step predicted to meet the \
          budget; when none is, the cheapest predicted within {} dB of the best prediction, never a step outside the \

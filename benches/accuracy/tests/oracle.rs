@@ -99,12 +99,22 @@ fn check(o: &Oracle, volume: &Volume, tf: &TransferFunction) {
         }
         assert_eq!(case.probe_ratio().is_some(), case.oracle.is_some());
         assert!(case.probe_seconds > 0.0, "{case:?}");
+        if let (Some(one), Some(eight), Some(alone)) = (case.probes_over(1), case.probes_over(8), case.frame_ratio()) {
+            // Frames of a bucket share its probes: per frame they cost less, never less than the frame.
+            assert!(one > eight && eight > alone, "{case:?}");
+            assert_eq!(case.probe_ratio(), Some(one));
+        }
     }
+    assert!(o.features_seconds > 0.0 && o.prefilter_seconds > 0.0, "{} {}", o.features_seconds, o.prefilter_seconds);
+    assert!(volume.bspline_built(), "the run builds the coefficients before it times probes");
     let summary = oracle::summary(&[o.clone(), o.clone()]);
     assert!(summary.starts_with("# Summary over 2 volumes"), "{summary}");
     for b in &c.budgets {
-        let rows = summary.lines().filter(|l| l.contains(&format!(" | {b} | "))).count();
+        let at = |l: &&str| l.contains(&format!(" | {b} | "));
+        let held = |l: &&str| l.starts_with("| in sample |") || l.starts_with("| out of sample |");
+        let rows = summary.lines().filter(|l| at(l) && !held(l)).count();
         assert_eq!(rows, c.probes.len(), "one row per way of probing and budget {b}:\n{summary}");
+        assert_eq!(summary.lines().filter(|l| at(l) && held(l)).count(), 2, "in and out of sample at {b}:\n{summary}");
     }
     let md = o.markdown();
     for needle in
@@ -150,4 +160,87 @@ fn the_oracle_on_the_small_mri_head_of_the_shared_data() {
     let tf = Preset::CtSkin.transfer_function();
     let o = oracle::run(&volume, &tf, "HeadMRVolume.mhd", "ct-skin", &Config { views: 1, ..tiny() }).unwrap();
     check(&o, &volume, &tf);
+}
+
+#[test]
+fn frames_a_bucket_is_the_fewest_frames_sharing_the_probes_for_the_time_targets() {
+    let field = Field::SphereDistance { centre: Vec3::ZERO };
+    let volume = sample_field(&field, [16; 3]);
+    let tf = iso_shell(volume.value_range(), 0.7, 0.1, 0.8, [0.95, 0.75, 0.55]);
+    let o = oracle::run(&volume, &tf, "sphere 16³", "iso shell", &Config { budgets: vec![20.0], ..tiny() }).unwrap();
+    let timed = |frame: f64, probes: f64| -> Vec<oracle::Case> {
+        o.cases
+            .iter()
+            .filter(|c| c.oracle.is_some())
+            .map(|c| {
+                let mut c = c.clone();
+                c.oracle.as_mut().unwrap().seconds = 1.0;
+                c.probe_auto.seconds = frame;
+                c.probe_seconds = probes;
+                c
+            })
+            .collect()
+    };
+    let fewest = |cases: &[oracle::Case]| oracle::frames_a_bucket(&cases.iter().collect::<Vec<_>>());
+    assert!(!timed(1.0, 0.0).is_empty(), "the sphere has an oracle at 20 dB");
+    // 1 + 1 / k <= 1.3 from k = 4 on (1.33 at 3); the worst is the same, under 2.
+    assert_eq!(fewest(&timed(1.0, 1.0)), Some(4));
+    assert_eq!(fewest(&timed(1.0, 0.0)), Some(1));
+    // A frame over the target is never amortised into it.
+    assert_eq!(fewest(&timed(1.5, 0.0)), None);
+    assert_eq!(fewest(&timed(1.0, 1e9)), None, "nor probes too dear for the most frames tried");
+    // The worst case decides: 1.5 + 1.5 / k <= 2 from k = 3; the others' median is 1.25 from k = 1.
+    let mut mixed = [timed(1.0, 0.25), timed(1.0, 0.25), timed(1.0, 0.25)].concat();
+    mixed[0].probe_auto.seconds = 1.5;
+    mixed[0].probe_seconds = 1.5;
+    assert_eq!(fewest(&mixed), Some(3));
+    assert_eq!(fewest(&[]), None);
+}
+
+#[test]
+fn the_way_of_probing_is_picked_by_its_met_share_then_its_median_time() {
+    let field = Field::SphereDistance { centre: Vec3::ZERO };
+    let volume = sample_field(&field, [16; 3]);
+    let tf = iso_shell(volume.value_range(), 0.7, 0.1, 0.8, [0.95, 0.75, 0.55]);
+    let other = voxcast_core::quality_probe::ProbeConfig {
+        pixels: 16,
+        reference_step: 0.25,
+        margin_db: 1.0,
+        steps_per_octave: 2,
+        confidence_z: 1.0,
+    };
+    let probes = vec![voxcast_core::quality_probe::ProbeConfig::SHIPPED, other];
+    let o = oracle::run(&volume, &tf, "sphere 16³", "iso shell", &Config { budgets: vec![20.0], probes, ..tiny() }).unwrap();
+    // Every case meets 20 dB at a time over the oracle's of 1 + probes; `miss` of the other way's
+    // cases miss it.
+    let set = |shipped_probes: f64, other_probes: f64, shipped_miss: usize, other_miss: usize| -> Vec<oracle::Case> {
+        let (mut a, mut b) = (0, 0);
+        o.cases
+            .iter()
+            .filter(|c| c.oracle.is_some())
+            .map(|c| {
+                let mut c = c.clone();
+                c.oracle.as_mut().unwrap().seconds = 1.0;
+                c.probe_auto.seconds = 1.0;
+                let shipped = c.probe == voxcast_core::quality_probe::ProbeConfig::SHIPPED;
+                c.probe_seconds = if shipped { shipped_probes } else { other_probes };
+                let (seen, misses) = if shipped { (&mut a, shipped_miss) } else { (&mut b, other_miss) };
+                let miss = *seen < misses;
+                *seen += 1;
+                c.probe_auto.psnr = if miss { 18.0 } else { 20.0 };
+                c
+            })
+            .collect()
+    };
+    let pick = |cases: Vec<oracle::Case>| oracle::pick_probe(&cases.iter().collect::<Vec<_>>());
+    let n = set(0.0, 0.0, 0, 0).len() / 2;
+    assert!(n >= 1, "both ways have cases with an oracle");
+    assert_eq!(pick(set(1.0, 0.5, 0, 0)), Some(other), "both meet: the faster");
+    assert_eq!(pick(set(0.5, 1.0, 0, 0)), Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED));
+    assert_eq!(pick(set(1.0, 0.5, 0, n)), Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED), "a way that misses is not chosen");
+    assert_eq!(pick(set(1.0, 0.5, n, n)), Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED), "none meets: the first most met");
+    if n >= 2 {
+        assert_eq!(pick(set(0.5, 1.0, n, 1)), Some(other), "none meets: the one met more often");
+    }
+    assert_eq!(oracle::pick_probe(&[]), None);
 }

@@ -4,7 +4,8 @@
 use voxcast_core::procedural::head_phantom;
 use voxcast_core::quality::{KNEE_DB, MODEL, Model, SceneFeatures};
 use voxcast_core::quality_probe::{
-    self, MARGIN_DB, PROBE_PIXELS, PSNR_EQUAL, REFERENCE, REFERENCE_STEP, STEPS, probe_settings, psnr_rgb, view_bucket,
+    self, MARGIN_DB, PROBE_PIXELS, PSNR_EQUAL, ProbeConfig, REFERENCE, REFERENCE_STEP, STEPS, probe_settings, psnr_rgb,
+    view_bucket,
 };
 use voxcast_core::{Image, OrbitCamera, Preset, RenderSettings, TransferFunction, Volume, defaults, render};
 
@@ -65,7 +66,7 @@ both! {
             assert!(c.meets_budget && measured >= target, "{budget} dB: {c:?}");
             // Every candidate the model prices below it measures short of the budget.
             for m in MODEL.methods.iter() {
-                for step in STEPS {
+                for step in ProbeConfig::SHIPPED.steps() {
                     if Model::cost(m, &features, step) >= c.relative_cost {
                         continue;
                     }
@@ -90,7 +91,7 @@ both! {
         let all: Vec<(f64, f64)> = MODEL
             .methods
             .iter()
-            .flat_map(|m| STEPS.map(|s| (m, s)))
+            .flat_map(|m| ProbeConfig::SHIPPED.steps().into_iter().map(move |s| (m, s)))
             .filter(|(m, s)| !(m.reconstruction == REFERENCE && *s <= REFERENCE_STEP))
             .map(|(m, s)| {
                 let psnr = psnr_rgb(&probe_of(&volume, &tf, &cam, &base, m.reconstruction, s), &reference);
@@ -114,7 +115,7 @@ both! {
         let cheapest = MODEL
             .methods
             .iter()
-            .flat_map(|m| STEPS.map(|s| (m, s)))
+            .flat_map(|m| ProbeConfig::SHIPPED.steps().into_iter().map(move |s| (m, s)))
             .filter(|(m, s)| !(m.reconstruction == REFERENCE && *s <= REFERENCE_STEP))
             .map(|(m, s)| Model::cost(m, &features, s))
             .fold(f64::INFINITY, f64::min);
@@ -126,6 +127,22 @@ both! {
 }
 
 both! {
+    fn the_candidate_steps_are_the_octave_grid_and_its_geometric_divisions() {
+        let with = |k| ProbeConfig { steps_per_octave: k, ..ProbeConfig::SHIPPED }.steps();
+        assert_eq!(with(1), STEPS.to_vec(), "one a halving: the octave grid, exactly");
+        let two = with(2);
+        assert_eq!(two.len(), 2 * (STEPS.len() - 1) + 1);
+        for (i, s) in STEPS.iter().enumerate() {
+            assert_eq!(two[2 * i], *s, "the octave grid's steps are among them exactly");
+        }
+        for w in two.windows(3).step_by(2) {
+            assert!((w[1] - (w[0] * w[2]).sqrt()).abs() < 1e-6, "{w:?}: the geometric mean between");
+        }
+        assert_eq!(with(0), with(1), "clamped to one a halving");
+        assert_eq!(with(1000).len(), with(quality_probe::MOST_STEPS_PER_OCTAVE).len());
+        assert!(two.windows(2).all(|w| w[0] > w[1]), "coarsest first: {two:?}");
+    }
+
     fn a_view_bucket_rounds_the_orbit_and_is_its_own_bucket() {
         let cam = OrbitCamera { azimuth_deg: 33.0, elevation_deg: -26.0, zoom: 1.3, ..OrbitCamera::default() };
         let b = view_bucket(&cam);
