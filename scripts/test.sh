@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite: set-up, then the native tests (compiled with clippy's lints), seconds of
-# fuzzing, the core's tests on wasm32 in Node and in headless Chromium, the quick reliability and
-# cluster runs, and the browser end-to-end test when the viewer is present.
+# fuzzing beside the quick reliability run, the core's tests on wasm32 in Node and in headless
+# Chromium, the cluster run, and the browser end-to-end test when the viewer is present.
 #
 # The set-up's network-bound parts (apt, npm) run in the background from the start, and so does
 # the one compiled tool (wasm-bindgen-cli), beside the format check and the native tests; each is
@@ -93,9 +93,23 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
-step "fuzzing every parser, 2 s a target (stable toolchain, libFuzzer without ASan; zero crashes)"
+# The cluster and end-to-end tests run the server as the native tests built it (test profile,
+# opt-level 2): a release build of every dependency would add minutes and test nothing more.
+export VOXCAST_TEST_PROFILE=test
+export VOXCAST_SERVER_BIN=target/debug/voxcast
+# The quick reliability run is mostly fixed-length phases of load that leave the CPU part idle,
+# and its rows with a time bound are reported, not asserted, in quick mode: the fuzzing runs
+# beside it (output after), so contention changes the quick report's figures, not its verdict.
+step "fuzzing every parser, 2 s a target (libFuzzer without ASan; zero crashes), beside the quick reliability run (attacks, faults, load)"
 # The fuzz crate is a workspace of its own, not linted here.
-env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 2
+env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 2 > target/fuzz-beside.log 2>&1 &
+fuzz_pid=$!
+beside_status=0
+./scripts/reliability.sh --quick || beside_status=$?
+wait "$fuzz_pid" || beside_status=$?
+echo "== fuzzing (beside the reliability run)"
+cat target/fuzz-beside.log
+[ "$beside_status" -eq 0 ] || exit "$beside_status"
 
 step "waiting for the wasm32 target and wasm-bindgen-cli"
 wait_for rust
@@ -126,14 +140,9 @@ step "core tests on wasm32 (simd128, the same build) in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
   cargo test -p voxcast-core "${wasm_core[@]}" --target wasm32-unknown-unknown --test shared
 
-# The cluster and end-to-end tests run the server as the native tests built it (test profile,
-# opt-level 2): a release build of every dependency would add minutes and test nothing more.
-export VOXCAST_TEST_PROFILE=test
-export VOXCAST_SERVER_BIN=target/debug/voxcast
-step "reliability: attacks, faults and load (quick)"
-./scripts/reliability.sh --quick
 step "cluster: 3 replicas sharing a volume store behind nginx, one killed under load"
-PATH="$PATH:/usr/sbin" ./scripts/cluster-test.sh
+# Phases of 4 s at 32 renders a second: the default's request counts in half its time.
+CLUSTER_TEST_SECONDS=4 CLUSTER_TEST_RATE=32 PATH="$PATH:/usr/sbin" ./scripts/cluster-test.sh
 
 if [ -x scripts/e2e.sh ]; then
   step "browser end-to-end test"

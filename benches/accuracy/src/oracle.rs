@@ -323,7 +323,8 @@ pub fn run(
             let mut probed = None;
             for _ in 0..config.frames {
                 let t0 = measure::thread_cpu_seconds();
-                probed = Some(quality_probe::choose_by_probe_with(&probe, volume, transfer, &views[v], &s, &features, b)?);
+                probed =
+                    Some(quality_probe::choose_by_probe_with(&probe, volume, transfer, &views[v], &s, &features, b)?);
                 seconds.push(measure::thread_cpu_seconds() - t0);
             }
             let (median, _) = median_max(seconds).expect("frames > 0");
@@ -886,7 +887,8 @@ fn held_apart(reports: &[Oracle], budgets: &[f32]) -> String {
     let mut outside: Vec<&Case> = Vec::new();
     let mut chosen: Vec<String> = Vec::new();
     for (i, r) in reports.iter().enumerate() {
-        let others: Vec<&Case> = reports.iter().enumerate().filter(|(j, _)| *j != i).flat_map(|(_, o)| &o.cases).collect();
+        let others: Vec<&Case> =
+            reports.iter().enumerate().filter(|(j, _)| *j != i).flat_map(|(_, o)| &o.cases).collect();
         let Some(way) = pick_probe(&others) else { continue };
         chosen.push(format!("{}: {}", r.name, probe_name(&way)));
         outside.extend(r.cases.iter().filter(|c| c.probe == way));

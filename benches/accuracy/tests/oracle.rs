@@ -210,7 +210,8 @@ fn the_way_of_probing_is_picked_by_its_met_share_then_its_median_time() {
         confidence_z: 1.0,
     };
     let probes = vec![voxcast_core::quality_probe::ProbeConfig::SHIPPED, other];
-    let o = oracle::run(&volume, &tf, "sphere 16³", "iso shell", &Config { budgets: vec![20.0], probes, ..tiny() }).unwrap();
+    let o = oracle::run(&volume, &tf, "sphere 16³", "iso shell", &Config { budgets: vec![20.0], probes, ..tiny() })
+        .unwrap();
     // Every case meets 20 dB at a time over the oracle's of 1 + probes; `miss` of the other way's
     // cases miss it.
     let set = |shipped_probes: f64, other_probes: f64, shipped_miss: usize, other_miss: usize| -> Vec<oracle::Case> {
@@ -237,8 +238,16 @@ fn the_way_of_probing_is_picked_by_its_met_share_then_its_median_time() {
     assert!(n >= 1, "both ways have cases with an oracle");
     assert_eq!(pick(set(1.0, 0.5, 0, 0)), Some(other), "both meet: the faster");
     assert_eq!(pick(set(0.5, 1.0, 0, 0)), Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED));
-    assert_eq!(pick(set(1.0, 0.5, 0, n)), Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED), "a way that misses is not chosen");
-    assert_eq!(pick(set(1.0, 0.5, n, n)), Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED), "none meets: the first most met");
+    assert_eq!(
+        pick(set(1.0, 0.5, 0, n)),
+        Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED),
+        "a way that misses is not chosen"
+    );
+    assert_eq!(
+        pick(set(1.0, 0.5, n, n)),
+        Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED),
+        "none meets: the first most met"
+    );
     if n >= 2 {
         assert_eq!(pick(set(0.5, 1.0, n, 1)), Some(other), "none meets: the one met more often");
     }

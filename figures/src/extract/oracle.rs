@@ -139,14 +139,26 @@ mod tests {
             ("1.00".into(), "2.91".into())
         );
         assert_eq!(f.get("30.model_worst").unwrap(), "5.79");
-        assert_eq!((f.get("25.frames_a_bucket").unwrap(), f.get("30.frames_a_bucket").unwrap()), ("6".into(), "over 64".into()));
+        assert_eq!(
+            (f.get("25.frames_a_bucket").unwrap(), f.get("30.frames_a_bucket").unwrap()),
+            ("6".into(), "over 64".into())
+        );
         assert_eq!((f.get("volumes").unwrap(), f.get("cases").unwrap()), ("8".into(), "48".into()));
         assert_eq!(f.get("run_s").unwrap(), "88");
         assert_eq!(f.get("commit_note").unwrap(), "");
         assert!(extract(&REPORT.replace("probed met", "met")).is_err(), "a column renamed is an error");
-        assert_eq!((f.get("in.25.met").unwrap(), f.get("out.25.met").unwrap()), ("16/16 (100 %)".into(), "15/16 (94 %)".into()));
-        assert_eq!((f.get("out.25.probed_worst").unwrap(), f.get("out.25.frames_a_bucket").unwrap()), ("9.17".into(), "over 64".into()));
-        assert_eq!((f.get("held_shipped").unwrap(), f.get("held_is_shipped").unwrap()), ("48, 0.125, 0.5".into(), "yes".into()));
+        assert_eq!(
+            (f.get("in.25.met").unwrap(), f.get("out.25.met").unwrap()),
+            ("16/16 (100 %)".into(), "15/16 (94 %)".into())
+        );
+        assert_eq!(
+            (f.get("out.25.probed_worst").unwrap(), f.get("out.25.frames_a_bucket").unwrap()),
+            ("9.17".into(), "over 64".into())
+        );
+        assert_eq!(
+            (f.get("held_shipped").unwrap(), f.get("held_is_shipped").unwrap()),
+            ("48, 0.125, 0.5".into(), "yes".into())
+        );
         assert!(extract(&REPORT.replace("| out of sample |", "| outside |")).is_err(), "an unknown row is an error");
     }
 }
