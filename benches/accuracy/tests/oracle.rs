@@ -162,19 +162,29 @@ fn the_oracle_on_the_small_mri_head_of_the_shared_data() {
     check(&o, &volume, &tf);
 }
 
-#[test]
-fn frames_a_bucket_is_the_fewest_frames_sharing_the_probes_for_the_time_targets() {
+/// The oracle on a 16³ sphere at 20 dB, probing each of `probes` ways.
+fn sphere_at_20_db(probes: Vec<voxcast_core::quality_probe::ProbeConfig>) -> Oracle {
     let field = Field::SphereDistance { centre: Vec3::ZERO };
     let volume = sample_field(&field, [16; 3]);
     let tf = iso_shell(volume.value_range(), 0.7, 0.1, 0.8, [0.95, 0.75, 0.55]);
-    let o = oracle::run(&volume, &tf, "sphere 16³", "iso shell", &Config { budgets: vec![20.0], ..tiny() }).unwrap();
+    oracle::run(&volume, &tf, "sphere 16³", "iso shell", &Config { budgets: vec![20.0], probes, ..tiny() }).unwrap()
+}
+
+/// Copies of `o`'s cases that have an oracle, the oracle's time set to one second.
+fn with_oracle_at_one_second(o: &Oracle) -> impl Iterator<Item = oracle::Case> + '_ {
+    o.cases.iter().filter(|c| c.oracle.is_some()).map(|c| {
+        let mut c = c.clone();
+        c.oracle.as_mut().unwrap().seconds = 1.0;
+        c
+    })
+}
+
+#[test]
+fn frames_a_bucket_is_the_fewest_frames_sharing_the_probes_for_the_time_targets() {
+    let o = sphere_at_20_db(tiny().probes);
     let timed = |frame: f64, probes: f64| -> Vec<oracle::Case> {
-        o.cases
-            .iter()
-            .filter(|c| c.oracle.is_some())
-            .map(|c| {
-                let mut c = c.clone();
-                c.oracle.as_mut().unwrap().seconds = 1.0;
+        with_oracle_at_one_second(&o)
+            .map(|mut c| {
                 c.probe_auto.seconds = frame;
                 c.probe_seconds = probes;
                 c
@@ -199,9 +209,6 @@ fn frames_a_bucket_is_the_fewest_frames_sharing_the_probes_for_the_time_targets(
 
 #[test]
 fn the_way_of_probing_is_picked_by_its_met_share_then_its_median_time() {
-    let field = Field::SphereDistance { centre: Vec3::ZERO };
-    let volume = sample_field(&field, [16; 3]);
-    let tf = iso_shell(volume.value_range(), 0.7, 0.1, 0.8, [0.95, 0.75, 0.55]);
     let other = voxcast_core::quality_probe::ProbeConfig {
         pixels: 16,
         reference_step: 0.25,
@@ -209,19 +216,13 @@ fn the_way_of_probing_is_picked_by_its_met_share_then_its_median_time() {
         steps_per_octave: 2,
         confidence_z: 1.0,
     };
-    let probes = vec![voxcast_core::quality_probe::ProbeConfig::SHIPPED, other];
-    let o = oracle::run(&volume, &tf, "sphere 16³", "iso shell", &Config { budgets: vec![20.0], probes, ..tiny() })
-        .unwrap();
+    let o = sphere_at_20_db(vec![voxcast_core::quality_probe::ProbeConfig::SHIPPED, other]);
     // Every case meets 20 dB at a time over the oracle's of 1 + probes; `miss` of the other way's
     // cases miss it.
     let set = |shipped_probes: f64, other_probes: f64, shipped_miss: usize, other_miss: usize| -> Vec<oracle::Case> {
         let (mut a, mut b) = (0, 0);
-        o.cases
-            .iter()
-            .filter(|c| c.oracle.is_some())
-            .map(|c| {
-                let mut c = c.clone();
-                c.oracle.as_mut().unwrap().seconds = 1.0;
+        with_oracle_at_one_second(&o)
+            .map(|mut c| {
                 c.probe_auto.seconds = 1.0;
                 let shipped = c.probe == voxcast_core::quality_probe::ProbeConfig::SHIPPED;
                 c.probe_seconds = if shipped { shipped_probes } else { other_probes };
