@@ -115,7 +115,7 @@ pub const PSNR_EQUAL: f64 = 100.0;
 /// PSNR (dB) over the 8-bit R, G and B of two images of one size, at most [`PSNR_EQUAL`].
 #[must_use]
 pub fn psnr_rgb(a: &Image, b: &Image) -> f64 {
-    psnr_rgb_bound(a, b, 0.0)
+    psnr_and_bound(a, b, 0.0).0
 }
 
 /// PSNR of a mean squared error (8-bit levels), at most [`PSNR_EQUAL`].
@@ -128,6 +128,11 @@ fn psnr_of(mse: f64) -> f64 {
 /// is [`psnr_rgb`] itself.
 #[must_use]
 pub fn psnr_rgb_bound(a: &Image, b: &Image, z: f64) -> f64 {
+    psnr_and_bound(a, b, z).1
+}
+
+/// [`psnr_rgb`] and [`psnr_rgb_bound`] in one pass over the pixels.
+fn psnr_and_bound(a: &Image, b: &Image, z: f64) -> (f64, f64) {
     let (mut sum, mut sum_sq, mut n) = (0.0f64, 0.0f64, 0usize);
     for (p, q) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
         let mut e = 0.0;
@@ -142,11 +147,12 @@ pub fn psnr_rgb_bound(a: &Image, b: &Image, z: f64) -> f64 {
     }
     let n = n.max(1) as f64;
     let mse = sum / n;
+    let psnr = psnr_of(mse);
     if z == 0.0 {
-        return psnr_of(mse);
+        return (psnr, psnr);
     }
     let variance = (sum_sq / n - mse * mse).max(0.0);
-    psnr_of(mse + z * (variance / n).sqrt())
+    (psnr, psnr_of(mse + z * (variance / n).sqrt()))
 }
 
 /// The probe frame's settings: `settings` at [`PROBE_PIXELS`] on the longer side, same aspect.
@@ -269,8 +275,7 @@ pub fn choose_by_probe_with(
         let probe = render_probe(volume, tf, camera, &base, reconstruction, step)?;
         frames += 1;
         cost_samples += probe.cost;
-        let psnr = psnr_rgb(&probe.image, &reference.image);
-        let bound = psnr_rgb_bound(&probe.image, &reference.image, config.confidence_z);
+        let (psnr, bound) = psnr_and_bound(&probe.image, &reference.image, config.confidence_z);
         measured.push((reconstruction, step, psnr, relative_cost));
         if bound >= target {
             chosen = Some(measured.len() - 1);
