@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The browser viewer's tests: the web crate's wasm tests (Node and headless Chromium), then the
-# end-to-end test (tests/e2e) of the real page in headless Chromium against the real server on
-# 127.0.0.1. Builds web/dist (web/build.sh) and the server first. Called by scripts/test.sh.
+# The browser viewer's end-to-end test (tests/e2e): the real page in headless Chromium against
+# the real server on 127.0.0.1. Builds web/dist (web/build.sh) and the server first. Called by
+# scripts/test.sh, which runs the web crate's wasm tests before it.
 #   VOXCAST_SERVER_BIN=path   use this server binary instead of building one
 #   VOXCAST_UPDATE_DOCS=1     also refresh docs/viewer.png (the README's screenshot)
 set -euo pipefail
@@ -9,15 +9,6 @@ cd "$(dirname "$0")/.."
 target_dir=${CARGO_TARGET_DIR:-target}
 
 step() { printf '\n== %s\n' "$*"; }
-
-export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
-# The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
-# the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
-export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
-step "web crate tests on wasm32 in Node"
-cargo test -p voxcast-web --target wasm32-unknown-unknown
-step "web crate tests on wasm32 in headless Chromium"
-CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 cargo test -p voxcast-web --target wasm32-unknown-unknown
 
 # With VOXCAST_TEST_PROFILE=test (what scripts/test.sh sets) the viewer is the test build's
 # cdylib, as the server is the native tests' build: a release build would compile the core for

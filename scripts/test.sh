@@ -122,23 +122,32 @@ export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="${CARGO_TARGET_WASM32_UNKN
 # The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
 # the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
 export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
-# The core's wasm32 tests are its shared tests (core/tests/shared: its unit tests are native
-# #[test]s). With the serde feature, which the viewer's crates enable, the core is compiled for
-# wasm32 once: the formats and web crates' tests and the suite's viewer build (scripts/e2e.sh)
-# link that same build.
-wasm_core=(--no-default-features --features serde)
-step "core tests on wasm32 (simd128) in Node"
-cargo test -p voxcast-core "${wasm_core[@]}" --target wasm32-unknown-unknown --test shared
+# The wasm32 tests: the core's shared tests (core/tests/shared: its unit tests are native
+# #[test]s), the formats' orientation and DICOM readers (the viewer parses dropped files there)
+# and the web crate's engine, from one build (scripts/wasm-tests.sh) that the suite's viewer
+# build (scripts/e2e.sh) links too, so the core is compiled for wasm32 once.
+# shellcheck source=wasm-tests.sh
+. scripts/wasm-tests.sh
+step "wasm32 test build (core, formats, web; simd128)"
+cargo test "${wasm_tests[@]}" "${wasm_test_targets[@]}" --no-run
 
-step "formats orientation and DICOM reader tests on wasm32 (simd128) in Node (the viewer parses dropped files there)"
-cargo test -p voxcast-formats --features voxcast-core/serde --test orientation --test dicom --target wasm32-unknown-unknown
+# Each run in Node is one thread: the core's runs beside the other two.
+step "wasm32 tests in Node: the core's beside the formats' readers' and the web crate's"
+cargo test "${wasm_tests[@]}" --test shared > target/wasm-node-core.log 2>&1 &
+node_core_pid=$!
+node_status=0
+cargo test "${wasm_tests[@]}" --test orientation --test dicom --test engine || node_status=$?
+wait "$node_core_pid" || node_status=$?
+echo "== the core's tests on wasm32 in Node (beside the others)"
+cat target/wasm-node-core.log
+[ "$node_status" -eq 0 ] || exit "$node_status"
 
 step "waiting for Chromium, ChromeDriver, nginx and the npm packages"
 wait_for system
 
-step "core tests on wasm32 (simd128, the same build) in headless Chromium"
+step "wasm32 tests (the same build) in headless Chromium: the core's and the web crate's"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
-  cargo test -p voxcast-core "${wasm_core[@]}" --target wasm32-unknown-unknown --test shared
+  cargo test "${wasm_tests[@]}" --test shared --test engine
 
 step "cluster: 3 replicas sharing a volume store behind nginx, one killed under load"
 # Phases of 4 s at 32 renders a second: the default's request counts in half its time.

@@ -3,8 +3,8 @@
 # plus the static files. The server serves web/dist/ (its --web-dir). Nothing here is committed.
 #   web/build.sh            release build (what the README's run command uses), with wasm SIMD
 #   VOXCAST_WASM_SIMD=0 web/build.sh   without SIMD (simd128), for browsers that lack it
-#   VOXCAST_WEB_PROFILE=test web/build.sh   the test profile (opt-level 2), built by the very
-#       invocation that builds the web crate's wasm tests (scripts/e2e.sh), so that the test
+#   VOXCAST_WEB_PROFILE=test web/build.sh   the test profile (the core at opt-level 2), the
+#       cdylib of the test suite's one wasm32 test build (scripts/wasm-tests.sh), so that the
 #       suite compiles the core for wasm32 once: `cargo build` would resolve the dependencies'
 #       features without the tests' dev-dependencies and compile them all again
 # wasm SIMD (simd128: Chrome 91, Firefox 89, Safari 16.4 and later) compiles the core's four-lane
@@ -29,8 +29,11 @@ case "$profile" in
     wasm="$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
     ;;
   test)
-    # The library's cdylib is an artifact of the test build (the integration tests link it).
-    wasm=$(cargo test -p voxcast-web --target wasm32-unknown-unknown --no-run --quiet --message-format=json 2>/dev/null |
+    # The library's cdylib is an artifact of the suite's one wasm32 test build (the web crate's
+    # tests link it): the same packages and features (scripts/wasm-tests.sh) reuse it.
+    # shellcheck source=../scripts/wasm-tests.sh
+    . scripts/wasm-tests.sh
+    wasm=$(cargo test "${wasm_tests[@]}" --test engine --no-run --quiet --message-format=json 2>/dev/null |
       grep -o '"filenames":\["[^"]*/voxcast_web\.wasm"' | sed 's/.*\["//; s/"$//' | tail -1)
     [ -n "$wasm" ] || { echo "web/build.sh: the test build gave no voxcast_web.wasm" >&2; exit 1; }
     ;;
