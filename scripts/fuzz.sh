@@ -174,7 +174,7 @@ done
   echo "Crashes in this run: ${#failed[@]} target(s)${failed[*]:+ (${failed[*]})}. A run with a crash fails; its input"
   echo "is kept in \`fuzz/artifacts/<target>/\` and becomes a regression test in \`formats/tests/\`."
   echo "The parser attacks of issue 12 (found by hand, before the fuzzer) are the regression tests of"
-  echo "\`formats/tests/attacks.rs\`; the seeds include two of them (\`nrrd/attack_pattern\`,"
+  echo "\`formats/tests/readers/attacks.rs\`; the seeds include two of them (\`nrrd/attack_pattern\`,"
   echo "\`npy/attack_descr\`)."
 } > "$report"
 

@@ -136,7 +136,7 @@ step "wasm32 tests in Node: the core's beside the formats' readers' and the web 
 cargo test "${wasm_tests[@]}" --test shared > target/wasm-node-core.log 2>&1 &
 node_core_pid=$!
 node_status=0
-cargo test "${wasm_tests[@]}" --test orientation --test dicom --test engine || node_status=$?
+cargo test "${wasm_tests[@]}" --test readers --test engine || node_status=$?
 wait "$node_core_pid" || node_status=$?
 echo "== the core's tests on wasm32 in Node (beside the others)"
 cat target/wasm-node-core.log

@@ -10,4 +10,4 @@ wasm_tests=(-p voxcast-core -p voxcast-formats -p voxcast-web --no-default-featu
   --features voxcast-core/serde --target wasm32-unknown-unknown)
 # Its test targets: each crate's tests that run on wasm32 (the web crate's library tests are
 # native `#[test]`s of its session logic).
-wasm_test_targets=(--test shared --test orientation --test dicom --test engine)
+wasm_test_targets=(--test shared --test readers --test engine)

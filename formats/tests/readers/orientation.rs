@@ -1,12 +1,9 @@
 //! Orientation from every file: each reader's source of direction cosines and origin, checked
 //! against patient positions worked out by hand; malformed orientations refused; and the same
 //! anatomy stored permuted, flipped or oblique renders the image of it stored axis-aligned.
-//! Runs natively and on wasm32 (`cargo test -p voxcast-formats --test orientation --target
-//! wasm32-unknown-unknown`, in Node), where the viewer parses dropped files.
+//! Runs natively and on wasm32 (`scripts/test.sh`, in Node), where the viewer parses dropped files.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use glam::{Mat3, Quat, Vec3};
 use voxcast_core::{
     Image, OrbitCamera, Orientation, Pipeline, Preset, Projection, RenderSettings, Volume, VoxelData, render,

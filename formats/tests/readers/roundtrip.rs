@@ -1,9 +1,7 @@
 //! Files written in memory by small writers, parsed back: dims, spacing and every voxel, for each
 //! stored type, byte order and encoding each format allows.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use voxcast_core::VoxelType;
 use voxcast_formats::{
     Endian, Format, NoDataFiles, RawSpec, ScalarType, detect_and_parse, detect_format, parse_metaimage, parse_nifti,

@@ -2,12 +2,9 @@
 //! feeds the exact input of the report, or the input class it stands for, and asserts a clear
 //! error, fast, with no panic and no allocation of what the header declares.
 
-#[macro_use]
-mod common;
-
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use voxcast_formats::{
     FormatError, Limits, NoDataFiles, RawSpec, ScalarType, detect_and_parse, detect_and_parse_with, parse_metaimage,
     parse_nifti, parse_npy, parse_npz, parse_nrrd, parse_raw, parse_raw_with, parse_vtk_legacy, parse_vtkjs,

@@ -1,12 +1,9 @@
 //! Broken, lying, hostile and unsupported inputs fail with the right error, fast, and without
 //! touching files outside the header's folder.
 
-#[macro_use]
-mod common;
-
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use voxcast_formats::{
     Endian, FormatError, NoDataFiles, RawSpec, ScalarType, detect_and_parse, parse_metaimage, parse_nifti, parse_npy,
     parse_npz, parse_nrrd, parse_raw, parse_vtk_legacy, parse_vtkjs, safe_relative_path,

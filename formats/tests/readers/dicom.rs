@@ -3,9 +3,6 @@
 //! with the file and the attribute named. Runs natively and on wasm32 (Node, wasm-bindgen-test:
 //! `scripts/test.sh`), where the viewer parses dropped series.
 
-#[macro_use]
-mod common;
-
 use voxcast_core::{Modality, VoxelData};
 use voxcast_formats::{
     Format, FormatError, Limits, detect_and_parse, list_dicom_series, parse_dicom_series, parse_dicom_series_with,
