@@ -8,7 +8,7 @@ use crate::error::widen;
 use crate::geometry;
 use crate::limits::{Declared, Limits};
 use crate::{Format, FormatError, Loaded};
-use voxcast_core::Orientation;
+use voxcast_core::{Modality, Orientation};
 
 const F: Format = Format::Nifti;
 const HEADER: usize = 348;
@@ -270,7 +270,17 @@ fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) 
     };
     let volume = convert::make_volume(F, layout.dims, spacing, voxels)?.with_orientation(orientation);
     let name = String::from_utf8_lossy(&h.descrip).trim_matches(|c: char| c == '\0' || c.is_whitespace()).to_owned();
-    Ok(Loaded { volume, name, format: F, source_type: layout.ty, notes, modality: None })
+    Ok(Loaded { volume, name, format: F, source_type: layout.ty, notes, modality: stated_modality(h.intent_code) })
+}
+
+/// `NIFTI_INTENT_LABEL` (a label map: each value a structure) and `NIFTI_INTENT_NEURONAME` (the
+/// same, the values indices into a table of anatomical names) in `intent_code`.
+const LABEL_INTENTS: [i16; 2] = [1002, 1003];
+
+/// The modality the header states: a label map for the label intents. NIfTI has no modality
+/// field, and its other intents (statistics, vectors, ...) name no kind of scan.
+fn stated_modality(intent_code: i16) -> Option<Modality> {
+    LABEL_INTENTS.contains(&intent_code).then_some(Modality::Label)
 }
 
 /// The orientation the header states: sform when `sform_code > 0`, else qform when

@@ -2,7 +2,7 @@
 //! stored type, byte order and encoding each format allows.
 
 use crate::common::*;
-use voxcast_core::VoxelType;
+use voxcast_core::{Modality, VoxelType};
 use voxcast_formats::{
     Endian, Format, NoDataFiles, RawSpec, ScalarType, detect_and_parse, detect_format, parse_metaimage, parse_nifti,
     parse_npy, parse_npz, parse_nrrd, parse_raw, parse_vtk_legacy, parse_vtkjs,
@@ -240,6 +240,23 @@ fn nifti_scaling_offset_and_4d() {
         let l = parse_nifti(&file).unwrap();
         assert_volume(&l, DIMS, [1.0; 3], ScalarType::U8, &u8s, "4-D");
         assert!(l.notes.iter().any(|n| n.contains("first")), "{:?}", l.notes);
+    }
+}
+
+#[test]
+fn nifti_label_intents_state_a_label_map_and_other_intents_nothing() {
+    let labels: Vec<f64> = (0..count(DIMS)).map(|i| (i % 4) as f64).collect();
+    for (intent, stated) in
+        [(1002, Some(Modality::Label)), (1003, Some(Modality::Label)), (0, None), (2, None), (1007, None)]
+    {
+        let mut n = Nifti::new(DIMS, ScalarType::U8);
+        n.intent = intent;
+        let file = n.write(&encode(ScalarType::U8, &labels, Endian::Little));
+        for file in [file.clone(), gzip(&file)] {
+            let l = parse_nifti(&file).unwrap();
+            assert_eq!(l.modality, stated, "intent_code {intent}");
+            assert_volume(&l, DIMS, [1.0; 3], ScalarType::U8, &labels, "labels");
+        }
     }
 }
 

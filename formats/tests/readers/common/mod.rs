@@ -194,6 +194,8 @@ pub struct Nifti {
     pub vox_offset: f32,
     pub magic: [u8; 4],
     pub endian: Endian,
+    /// `intent_code` (0: none).
+    pub intent: i16,
 }
 
 impl Nifti {
@@ -208,6 +210,7 @@ impl Nifti {
             vox_offset: 352.0,
             magic: *b"n+1\0",
             endian: Endian::Little,
+            intent: 0,
         }
     }
 
@@ -230,6 +233,7 @@ impl Nifti {
         for i in self.dims.len()..8 {
             put_i16(&mut h, 40 + 2 * i, 1);
         }
+        put_i16(&mut h, 68, self.intent);
         put_i16(&mut h, 70, self.datatype);
         put_i16(&mut h, 72, self.bitpix);
         put_f32(&mut h, 76, 1.0); // pixdim[0] = qfac
