@@ -5,11 +5,12 @@
 // superior side shows at the view's L and S edges. The same series uploaded to the server as a
 // zip renders the same image there.
 // The folder walk of dicom-drop.js is checked on a mock directory tree (a synthetic
-// DataTransfer cannot carry a real directory). VOXCAST_UPDATE_DOCS=1 also writes
+// DataTransfer cannot carry a real directory); the folder button is given a real folder. VOXCAST_UPDATE_DOCS=1 also writes
 // docs/viewer-dicom.png for the README.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { copyFileSync } from 'node:fs';
+import { copyFileSync, mkdirSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
+import os from 'node:os';
 import path from 'node:path';
 import {
   ROOT, ARTIFACTS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF, startViewer, nextFullFrame, litPixels,
@@ -240,4 +241,44 @@ test('dicom-drop.js walks a dropped folder tree into files named by their paths'
     return (await filesFromDrop(dt)).map((f) => f.name);
   });
   assert.deepEqual(names, ['study/a.dcm', 'study/b.dcm', 'study/series2/c.dcm']);
+});
+
+test('a DICOM folder opened with the folder button renders as the dropped series does, hidden files skipped', async () => {
+  const { page, base, consoleErrors } = viewer;
+  // The series in a CD-like tree, with what a copied folder carries besides: a hidden folder
+  // holding a broken DICOM file (which would fail the series if it were read) and a .DS_Store.
+  const dir = mkdtempSync(path.join(os.tmpdir(), 'voxcast-folder-'));
+  try {
+    const series = path.join(dir, 'CD', 'DICOM', 'S1');
+    mkdirSync(series, { recursive: true });
+    mkdirSync(path.join(dir, 'CD', '.trash'));
+    for (const [name, bytes] of FILES) writeFileSync(path.join(series, name), bytes);
+    writeFileSync(path.join(dir, 'CD', '.trash', 'IM9999.dcm'), Buffer.concat([Buffer.alloc(128), Buffer.from('DICM'), Buffer.from([2, 0, 0x10, 0])]));
+    writeFileSync(path.join(dir, 'CD', '.DS_Store'), Buffer.from('not a volume'));
+
+    await page.goto(`${base}/`);
+    const first = await nextFullFrame(page, 0);
+    await page.evaluate(async (files) => {
+      const dt = new DataTransfer();
+      for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
+      window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+    }, FILES.map(([n, b]) => [n, b.toString('base64')]));
+    const dropped = await nextFullFrame(page, first.id);
+    const droppedVolume = await page.evaluate(() => window.voxcast.volume);
+    const droppedPreset = await page.inputValue('#preset');
+
+    await page.setInputFiles('#folder', path.join(dir, 'CD'));
+    const picked = await nextFullFrame(page, dropped.id);
+    const volume = await page.evaluate(() => window.voxcast.volume);
+    const names = (await page.evaluate(() => window.voxcast.droppedFile)).split(' + ');
+    assert.equal(names.length, FILES.length, `every file of the series and no hidden one: ${names.join(', ')}`);
+    assert.ok(names.every((n) => n.startsWith('CD/DICOM/S1/')), names.join(', '));
+    assert.deepEqual(names, [...names].sort(), 'in the order of a dropped folder\'s walk');
+    for (const key of ['dims', 'spacing', 'voxel_type', 'range', 'axes']) assert.deepEqual(volume[key], droppedVolume[key], key);
+    assert.equal(await page.inputValue('#preset'), droppedPreset);
+    assert.equal(picked.samplesComposited, dropped.samplesComposited, 'the same view of the same series');
+    assert.deepEqual(consoleErrors, []);
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
 });

@@ -14,7 +14,7 @@ import * as urlState from './url-state.js';
 import * as api from './api.js';
 import { viewFrame } from './request.js';
 import { OrientationLabels } from './orientation.js';
-import { filesFromDrop } from './dicom-drop.js';
+import { filesFromDrop, filesFromFolder } from './dicom-drop.js';
 import { Slices } from './slices.js';
 import { setupModes } from './modes.js';
 import { Refinement } from './refine.js';
@@ -631,6 +631,15 @@ async function loadFiles(fileList) {
 
 $('volume').addEventListener('change', () => loadKey($('volume').value));
 $('file').addEventListener('change', () => { if ($('file').files.length) loadFiles($('file').files); });
+$('folder').addEventListener('change', () => {
+  try {
+    const files = filesFromFolder($('folder').files);
+    if (files.length) loadFiles(files);
+    else status('the folder holds no files (hidden ones are skipped)', true);
+  } catch (err) {
+    status(`could not read the folder: ${err.message ?? err}`, true);
+  }
+});
 const hint = $('drop-hint');
 window.addEventListener('dragover', (e) => { e.preventDefault(); hint.hidden = false; });
 window.addEventListener('dragleave', (e) => { if (!e.relatedTarget) hint.hidden = true; });
