@@ -42,6 +42,27 @@ pub struct DicomListing {
     pub skipped: Vec<String>,
 }
 
+impl DicomSeries {
+    /// The series as a reader names it: number, description, modality and image count, then the
+    /// UID (what the API's series choice takes), e.g. `#7 "T1 small" (MR, 2 images; UID 1.2.3)`.
+    #[must_use]
+    pub fn label(&self) -> String {
+        let mut s = String::new();
+        if let Some(n) = self.number {
+            s.push_str(&format!("#{n} "));
+        }
+        if !self.description.trim().is_empty() {
+            s.push_str(&format!("\"{}\" ", crate::error::shown(self.description.trim())));
+        }
+        let modality = if self.modality.trim().is_empty() { "modality not stated" } else { self.modality.trim() };
+        let images = if self.slices == 1 { "1 image".to_owned() } else { format!("{} images", self.slices) };
+        let uid =
+            if self.uid.is_empty() { "no UID".to_owned() } else { format!("UID {}", crate::error::shown(&self.uid)) };
+        s.push_str(&format!("({modality}, {images}; {uid})"));
+        s
+    }
+}
+
 /// Reads every file; non-DICOM files are skipped, grouped per series UID.
 struct Set<'a> {
     groups: BTreeMap<String, Vec<Slice<'a>>>,
@@ -123,9 +144,9 @@ pub(crate) fn load<S: AsRef<str>, B: AsRef<[u8]>>(
         notes.push(format!("{what} skipped: {}", shown_list(&set.skipped)));
     }
     if order.len() > 1 {
-        let others: Vec<String> =
-            order.iter().filter(|s| s.uid != chosen).map(|s| format!("{} ({} slices)", s.uid, s.slices)).collect();
-        notes.push(format!("the set holds {} series; loaded {chosen}, not {}", order.len(), others.join(", ")));
+        let loaded = order.iter().find(|s| s.uid == chosen).map_or_else(|| chosen.clone(), DicomSeries::label);
+        let others: Vec<String> = order.iter().filter(|s| s.uid != chosen).map(DicomSeries::label).collect();
+        notes.push(format!("the set holds {} series; loaded {loaded}, not {}", order.len(), others.join("; ")));
     }
     let Some(slices) = set.groups.remove(&chosen) else {
         let known: Vec<&str> = order.iter().map(|s| s.uid.as_str()).collect();

@@ -328,7 +328,17 @@ fn several_series_are_listed_and_chosen_by_uid() {
 
     let default = parse_dicom_series(&set, None).unwrap();
     assert_eq!(default.volume.dims(), [COLS as usize, ROWS as usize, N]);
-    assert!(default.notes.iter().any(|n| n.contains("2 series") && n.contains("1.2.3.999")), "{:?}", default.notes);
+    assert!(
+        default.notes.iter().any(|n| n.contains("the set holds 2 series; loaded ")
+            && n.contains("not #7 \"T1 small\" (MR, 2 images; UID 1.2.3.999)")),
+        "the other series named by number, description, modality and count: {:?}",
+        default.notes
+    );
+    assert_eq!(second.label(), "#7 \"T1 small\" (MR, 2 images; UID 1.2.3.999)");
+    let mut bare = second.clone();
+    (bare.uid, bare.description, bare.modality, bare.number, bare.slices) =
+        (String::new(), " ".into(), String::new(), None, 1);
+    assert_eq!(bare.label(), "(modality not stated, 1 image; no UID)");
     assert!(default.notes.iter().any(|n| n.contains("README.txt") && n.contains("skipped")));
     let mr = parse_dicom_series(&set, Some("1.2.3.999")).unwrap();
     assert_eq!(mr.volume.dims(), [2, 2, 2]);
