@@ -40,8 +40,11 @@ const IOP = '-1\\0\\0\\0\\1\\0';
 const CENTRE = [X0 - ((COLS - 1) / 2) * 0.8, Y0 + ((ROWS - 1) / 2) * 0.9, ((SLICES - 1) / 2) * 2.5];
 const KNOT = [CENTRE[0] + 8, CENTRE[1], CENTRE[2] + 8];
 
+/** The series the slices belong to by default: the ball. */
+const BALL = { uid: UID, description: 'e2e ball', modality: 'CT', number: null };
+
 /** One slice: a ball of 1000 HU (radius 9 mm) with a knot (radius 4 mm) in -1000 HU air, at height k * 2.5 mm. */
-function slice(k) {
+function slice(k, series = BALL) {
   const px = Buffer.alloc(COLS * ROWS * 2);
   for (let j = 0; j < ROWS; j++) for (let i = 0; i < COLS; i++) {
     const p = [X0 - i * 0.8, Y0 + j * 0.9, k * 2.5];
@@ -49,9 +52,10 @@ function slice(k) {
     px.writeInt16LE((inside ? 1000 : -1000) + 1024, 2 * (j * COLS + i));
   }
   const ds = Buffer.concat([
-    element(0x0008, 0x0060, 'CS', str('CT')),
-    element(0x0008, 0x103e, 'LO', str('e2e ball')),
-    element(0x0020, 0x000e, 'UI', str(UID, '\0')),
+    element(0x0008, 0x0060, 'CS', str(series.modality)),
+    element(0x0008, 0x103e, 'LO', str(series.description)),
+    element(0x0020, 0x000e, 'UI', str(series.uid, '\0')),
+    ...(series.number === null ? [] : [element(0x0020, 0x0011, 'IS', str(String(series.number)))]),
     element(0x0020, 0x0013, 'IS', str(String(k + 1))),
     element(0x0020, 0x0032, 'DS', str(`${X0}\\${Y0}\\${(k * 2.5).toFixed(1)}`)),
     element(0x0020, 0x0037, 'DS', str(IOP)),
@@ -281,4 +285,50 @@ test('a DICOM folder opened with the folder button renders as the dropped series
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }
+});
+
+test('a dropped set of two series offers a picker naming each, and loads the one chosen', async () => {
+  const { page, base, consoleErrors } = viewer;
+  const scout = { uid: `${UID}.2`, description: 'e2e scout', modality: 'MR', number: 9 };
+  const both = [...FILES, ...[0, 1, 2, 3].map((k) => [`S2/IM${k}.dcm`, slice(k, scout)])];
+  await page.goto(`${base}/`);
+  const before = (await nextFullFrame(page, 0)).id;
+  assert.equal(await page.isVisible('#series'), false, 'no picker for a listed volume');
+  await page.evaluate(async (files) => {
+    const dt = new DataTransfer();
+    for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, both.map(([n, b]) => [n, b.toString('base64')]));
+  const first = await nextFullFrame(page, before);
+  assert.deepEqual((await page.evaluate(() => window.voxcast.volume)).dims, [COLS, ROWS, SLICES], 'the larger series first');
+  assert.equal(await page.isVisible('#series'), true);
+  const options = () => page.$$eval('#series option', (os) => os.map((o) => ({ uid: o.value, label: o.textContent, selected: o.selected })));
+  let listed = await options();
+  assert.equal(listed.length, 2, JSON.stringify(listed));
+  assert.deepEqual(listed.map((o) => [o.uid, o.selected]), [[UID, true], [scout.uid, false]]);
+  assert.equal(listed[0].label, `"e2e ball" (CT, ${SLICES} images; UID ${UID})`);
+  assert.equal(listed[1].label, `#9 "e2e scout" (MR, 4 images; UID ${scout.uid})`);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-series-picker.png') });
+
+  await page.selectOption('#series', scout.uid);
+  const second = await nextFullFrame(page, first.id);
+  const volume = await page.evaluate(() => window.voxcast.volume);
+  assert.deepEqual(volume.dims, [COLS, ROWS, 4], 'the scout series');
+  listed = await options();
+  assert.deepEqual(listed.map((o) => o.selected), [false, true]);
+  assert.ok(volume.notes.some((n) => n.includes('loaded #9 "e2e scout"')), JSON.stringify(volume.notes));
+
+  await page.selectOption('#series', UID);
+  await nextFullFrame(page, second.id);
+  assert.deepEqual((await page.evaluate(() => window.voxcast.volume)).dims, [COLS, ROWS, SLICES], 'back to the ball');
+  // A single series has nothing to choose: the picker goes away.
+  const last = await page.evaluate(() => window.voxcast.lastFull.id);
+  await page.evaluate(async (files) => {
+    const dt = new DataTransfer();
+    for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, FILES.map(([n, b]) => [n, b.toString('base64')]));
+  await nextFullFrame(page, last);
+  assert.equal(await page.isVisible('#series'), false);
+  assert.deepEqual(consoleErrors, []);
 });

@@ -71,13 +71,18 @@ impl Engine {
     }
 
     /// A volume parsed from dropped files by the server's parsers (`voxcast-formats`): one
-    /// self-contained file, or a header with its data files.
-    pub fn from_files(names: Vec<String>, contents: Vec<js_sys::Uint8Array>) -> Result<Engine, JsError> {
+    /// self-contained file, a header with its data files, or a DICOM set (`series`: the UID of
+    /// the series to load, by default the reader's first; `info().series` lists them).
+    pub fn from_files(
+        names: Vec<String>,
+        contents: Vec<js_sys::Uint8Array>,
+        series: Option<String>,
+    ) -> Result<Engine, JsError> {
         if names.len() != contents.len() {
             return Err(js_error("from_files: one content per name"));
         }
         let files = names.into_iter().zip(contents.iter().map(js_sys::Uint8Array::to_vec)).collect();
-        Ok(Self::wrap(session_from_files(files).map_err(js_error)?))
+        Ok(Self::wrap(session_from_files(files, series.as_deref()).map_err(js_error)?))
     }
 
     fn wrap(session: Session) -> Engine {

@@ -42,6 +42,8 @@ pub struct Session {
     classified: voxcast_core::KeptClassification,
     /// The modality the file states (a dropped file's, or the server listing's).
     pub stated_modality: Option<Modality>,
+    /// The series of the dropped DICOM set this volume is one of, when it holds several.
+    pub series: Vec<SeriesChoice>,
     /// A preset the volume's source insists on (the embedded phantom's own).
     pub preset_override: Option<NamedPreset>,
     /// The value histogram, on first use (the page's main thread; workers never need it).
@@ -72,6 +74,19 @@ pub struct VolumeInfo {
     pub orientation: [f32; 12],
     /// The patient directions the voxel axes point to most (`LPS` for none given).
     pub axes: String,
+    /// The series of a dropped DICOM set when it holds more than one (the loaded one marked), in
+    /// the order the reader prefers them; empty otherwise.
+    pub series: Vec<SeriesChoice>,
+}
+
+/// One series of a dropped DICOM set, as the page's series picker lists it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct SeriesChoice {
+    /// Series Instance UID: what [`session_from_files`] takes to load it.
+    pub uid: String,
+    /// Number, description, modality and image count ([`voxcast_formats::DicomSeries::label`]).
+    pub label: String,
+    pub loaded: bool,
 }
 
 /// A band's counters as the page reads them: the band's place and the core's
@@ -117,8 +132,8 @@ pub fn orientation_from_numbers(v: &[f32]) -> Result<voxcast_core::Orientation, 
 
 /// Parses dropped files with the server's parsers: the header (`.nhdr`, `.mhd`, vtk.js
 /// `index.json`) or the single self-contained file, with the other files as its data files.
-pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, String> {
-    if let Some(session) = dicom_session(&files)? {
+pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -> Result<Session, String> {
+    if let Some(session) = dicom_session(&files, series)? {
         return Ok(session);
     }
     let is_header = |name: &str| {
@@ -156,8 +171,9 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>) -> Result<Session, Stri
 
 /// A DICOM series when the files are DICOM (a dropped folder or many `.dcm` files) or one zip of
 /// them; `None` for anything else. Files that are not DICOM are skipped with a note, as on the
-/// server; the default series is loaded (the notes name the others).
-fn dicom_session(files: &[(String, Vec<u8>)]) -> Result<Option<Session>, String> {
+/// server; the series with that UID is loaded, by default the reader's first (the notes and
+/// [`VolumeInfo::series`] name the others).
+fn dicom_session(files: &[(String, Vec<u8>)], series: Option<&str>) -> Result<Option<Session>, String> {
     let unzipped;
     let set: &[(String, Vec<u8>)] = match files {
         [(name, bytes)] if name.to_ascii_lowercase().ends_with(".zip") => {
@@ -172,13 +188,23 @@ fn dicom_session(files: &[(String, Vec<u8>)]) -> Result<Option<Session>, String>
     if !set.iter().any(|(_, b)| voxcast_formats::is_dicom(b)) {
         return Ok(None);
     }
-    let loaded = voxcast_formats::parse_dicom_series(set, None).map_err(|e| e.to_string())?;
+    let limits = voxcast_formats::Limits::default();
+    let listing = voxcast_formats::list_dicom_series(set, &limits).map_err(|e| e.to_string())?;
+    let loaded = voxcast_formats::parse_dicom_series_with(set, series, &limits).map_err(|e| e.to_string())?;
+    let chosen = series.or_else(|| listing.series.first().map(|s| s.uid.as_str())).unwrap_or_default();
     let label = if loaded.name.is_empty() { "DICOM series".to_owned() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("DICOM series, {} slices from {} files", loaded.volume.dims()[2], set.len()));
     let mut session = Session::new(loaded.volume, label, notes);
     // The series' Modality (0008,0060) picks its defaults, as for the same series uploaded.
     session.stated_modality = loaded.modality;
+    if listing.series.len() > 1 {
+        session.series = listing
+            .series
+            .iter()
+            .map(|s| SeriesChoice { uid: s.uid.clone(), label: s.label(), loaded: s.uid == chosen })
+            .collect();
+    }
     Ok(Some(session))
 }
 
@@ -194,6 +220,7 @@ impl Session {
             probes: ProbeCache::with_capacity(PROBES_KEPT),
             classified: voxcast_core::KeptClassification::default(),
             stated_modality: None,
+            series: Vec::new(),
             preset_override: None,
             histogram: OnceLock::new(),
         }
@@ -229,6 +256,7 @@ impl Session {
             notes: self.notes.clone(),
             orientation: orientation_numbers(v.orientation()),
             axes: v.orientation().code(),
+            series: self.series.clone(),
         }
     }
 
@@ -672,12 +700,12 @@ mod tests {
         let header =
             "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nspacings: 1 1 2\nencoding: raw\ndata file: v.raw\n\n";
         let files = vec![("v.raw".to_owned(), (0..8).collect()), ("v.nhdr".to_owned(), header.as_bytes().to_vec())];
-        let session = session_from_files(files).unwrap();
+        let session = session_from_files(files, None).unwrap();
         let info = session.info();
         assert_eq!((info.dims, info.spacing, info.range), ([2, 2, 2], [1.0, 1.0, 2.0], [0.0, 7.0]));
-        let missing = session_from_files(vec![("v.nhdr".to_owned(), header.as_bytes().to_vec())]).unwrap_err();
+        let missing = session_from_files(vec![("v.nhdr".to_owned(), header.as_bytes().to_vec())], None).unwrap_err();
         assert!(missing.contains("v.raw"), "{missing}");
-        assert!(session_from_files(vec![("notes.txt".to_owned(), b"hello".to_vec())]).is_err());
+        assert!(session_from_files(vec![("notes.txt".to_owned(), b"hello".to_vec())], None).is_err());
     }
 
     use voxcast_testfiles::dicom as dicom_writer;
@@ -688,7 +716,7 @@ mod tests {
         let mut files = dicom_writer::files("head/IM", &specs);
         files.reverse();
         files.push(("head/DICOMDIR.txt".into(), b"index".to_vec()));
-        let session = session_from_files(files.clone()).unwrap();
+        let session = session_from_files(files.clone(), None).unwrap();
         let info = session.info();
         assert_eq!((info.dims, info.spacing), ([6, 4, 5], [0.75, 0.5, 1.5]));
         assert_eq!(info.range, [-1024.0, -1024.0 + 5.0 + 30.0 + 400.0]);
@@ -697,12 +725,42 @@ mod tests {
         // An MR series is read as MR, whatever its values look like.
         let mr: Vec<_> =
             specs.iter().cloned().map(|s| dicom_writer::SliceSpec { modality: Some("MR".into()), ..s }).collect();
-        let as_mr = session_from_files(dicom_writer::files("mr/IM", &mr)).unwrap();
+        let as_mr = session_from_files(dicom_writer::files("mr/IM", &mr), None).unwrap();
         assert_eq!(as_mr.stated_modality, Some(Modality::Mr));
         // Broken series: the error names the file and the tag.
         files.remove(2);
-        let err = session_from_files(files).unwrap_err();
+        let err = session_from_files(files, None).unwrap_err();
         assert!(err.contains("(0020,0032)") && err.contains("uneven"), "{err}");
+    }
+
+    #[test]
+    fn a_dropped_set_of_two_series_lists_both_and_loads_the_one_chosen() {
+        let ct = dicom_writer::series("1.2.3", 4, 6, 5, 10.0, 1.5, |i, j, k| (i + 10 * j + 100 * k) as i64);
+        let mr: Vec<_> = dicom_writer::series("1.2.9", 3, 3, 2, 0.0, 2.0, |i, _, _| i as i64)
+            .into_iter()
+            .map(|s| dicom_writer::SliceSpec {
+                modality: Some("MR".into()),
+                description: "T1 scout".into(),
+                series_number: 4,
+                ..s
+            })
+            .collect();
+        let mut files = dicom_writer::files("cd/ct/IM", &ct);
+        files.extend(dicom_writer::files("cd/mr/IM", &mr));
+        let first = session_from_files(files.clone(), None).unwrap();
+        let info = first.info();
+        assert_eq!(info.dims, [6, 4, 5], "the larger series first");
+        let listed: Vec<(&str, bool)> = info.series.iter().map(|s| (s.uid.as_str(), s.loaded)).collect();
+        assert_eq!(listed, [("1.2.3", true), ("1.2.9", false)]);
+        assert_eq!(info.series[1].label, "#4 \"T1 scout\" (MR, 2 images; UID 1.2.9)");
+        let chosen = session_from_files(files.clone(), Some("1.2.9")).unwrap();
+        let info = chosen.info();
+        assert_eq!((info.dims, chosen.stated_modality), ([3, 3, 2], Some(Modality::Mr)));
+        assert_eq!(info.series.iter().map(|s| s.loaded).collect::<Vec<_>>(), [false, true]);
+        let err = session_from_files(files, Some("9.9")).unwrap_err();
+        assert!(err.contains("9.9") && err.contains("1.2.3"), "{err}");
+        // One series: nothing to choose.
+        assert!(session_from_files(dicom_writer::files("ct/IM", &ct), None).unwrap().info().series.is_empty());
     }
 
     #[test]

@@ -558,6 +558,7 @@ async function useEngine(engine, key, serverId) {
   if (view.engine && view.engine !== engine && ![...kept.values()].includes(view.engine)) view.engine.free();
   view.engine = engine;
   view.volume = info;
+  showSeries(info.series ?? []);
   lastAuto = null;
   frameCost.reset();
   current = { key, serverId };
@@ -610,15 +611,22 @@ async function loadKey(key) {
   }
 }
 
-/** Parses dropped or opened files in wasm: one self-contained file, or a header and its data. */
-async function loadFiles(fileList) {
+/** The files last dropped or opened, for the series picker to load another series of them. */
+let droppedFiles = null;
+
+/**
+ * Parses dropped or opened files in wasm: one self-contained file, a header and its data, or a
+ * DICOM set (`series`: the UID of the series to load, by default the reader's first).
+ */
+async function loadFiles(fileList, series = null) {
   const files = [...fileList];
   const label = files.map((f) => f.name).join(' + ');
   try {
     status(`parsing ${label} in wasm…`);
     const contents = await Promise.all(files.map(async (f) => new Uint8Array(await f.arrayBuffer())));
-    const engine = Engine.from_files(files.map((f) => f.name), contents);
-    const key = `file:${label}:${files.reduce((n, f) => n + f.size, 0)}`;
+    const engine = Engine.from_files(files.map((f) => f.name), contents, series ?? undefined);
+    droppedFiles = files;
+    const key = `file:${label}:${files.reduce((n, f) => n + f.size, 0)}:${series ?? ''}`;
     const old = kept.get(key);
     kept.set(key, engine);
     if (old && old !== engine && old !== view.engine) old.free();
@@ -628,6 +636,15 @@ async function loadFiles(fileList) {
     status(`could not open ${label}: ${err.message ?? err}`, true);
   }
 }
+
+/** The series picker: shown when the dropped DICOM set holds several series, the loaded one chosen. */
+function showSeries(series) {
+  const select = $('series');
+  select.replaceChildren(...series.map((s) => new Option(s.label, s.uid, s.loaded, s.loaded)));
+  select.title = series.find((s) => s.loaded)?.label ?? ''; // the whole label, which the menu may cut
+  $('series-row').hidden = series.length < 2;
+}
+$('series').addEventListener('change', () => { if (droppedFiles) loadFiles(droppedFiles, $('series').value); });
 
 $('volume').addEventListener('change', () => loadKey($('volume').value));
 $('file').addEventListener('change', () => { if ($('file').files.length) loadFiles($('file').files); });
