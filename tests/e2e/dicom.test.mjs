@@ -145,6 +145,16 @@ function labelPlaces(page) {
   });
 }
 
+/** Drops `files` ([name, bytes] pairs) on the page, as a drag from the desktop does. */
+function dropFiles(page, files) {
+  return page.evaluate(async (named) => {
+    const dt = new DataTransfer();
+    for (const [name, b64] of named) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
+    window.dispatchEvent(new DragEvent('dragover', { dataTransfer: dt, cancelable: true }));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, files.map(([n, b]) => [n, b.toString('base64')]));
+}
+
 let viewer;
 before(async () => { viewer = await startViewer(); });
 after(async () => { await viewer?.stop(); });
@@ -153,12 +163,7 @@ test('a dropped DICOM series renders in wasm and matches the server PNG of the u
   const { page, base, consoleErrors } = viewer;
   await page.goto(`${base}/`);
   const first = await nextFullFrame(page, 0);
-  await page.evaluate(async (files) => {
-    const dt = new DataTransfer();
-    for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
-    window.dispatchEvent(new DragEvent('dragover', { dataTransfer: dt, cancelable: true }));
-    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
-  }, FILES.map(([n, b]) => [n, b.toString('base64')]));
+  await dropFiles(page, FILES);
   const frame = await nextFullFrame(page, first.id);
   const volume = await page.evaluate(() => window.voxcast.volume);
   assert.deepEqual(volume.dims, [COLS, ROWS, SLICES]);
@@ -262,11 +267,7 @@ test('a DICOM folder opened with the folder button renders as the dropped series
 
     await page.goto(`${base}/`);
     const first = await nextFullFrame(page, 0);
-    await page.evaluate(async (files) => {
-      const dt = new DataTransfer();
-      for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
-      window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
-    }, FILES.map(([n, b]) => [n, b.toString('base64')]));
+    await dropFiles(page, FILES);
     const dropped = await nextFullFrame(page, first.id);
     const droppedVolume = await page.evaluate(() => window.voxcast.volume);
     const droppedPreset = await page.inputValue('#preset');
@@ -294,11 +295,7 @@ test('a dropped set of two series offers a picker naming each, and loads the one
   await page.goto(`${base}/`);
   const before = (await nextFullFrame(page, 0)).id;
   assert.equal(await page.isVisible('#series'), false, 'no picker for a listed volume');
-  await page.evaluate(async (files) => {
-    const dt = new DataTransfer();
-    for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
-    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
-  }, both.map(([n, b]) => [n, b.toString('base64')]));
+  await dropFiles(page, both);
   const first = await nextFullFrame(page, before);
   assert.deepEqual((await page.evaluate(() => window.voxcast.volume)).dims, [COLS, ROWS, SLICES], 'the larger series first');
   assert.equal(await page.isVisible('#series'), true);
@@ -323,11 +320,7 @@ test('a dropped set of two series offers a picker naming each, and loads the one
   assert.deepEqual((await page.evaluate(() => window.voxcast.volume)).dims, [COLS, ROWS, SLICES], 'back to the ball');
   // A single series has nothing to choose: the picker goes away.
   const last = await page.evaluate(() => window.voxcast.lastFull.id);
-  await page.evaluate(async (files) => {
-    const dt = new DataTransfer();
-    for (const [name, b64] of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
-    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
-  }, FILES.map(([n, b]) => [n, b.toString('base64')]));
+  await dropFiles(page, FILES);
   await nextFullFrame(page, last);
   assert.equal(await page.isVisible('#series'), false);
   assert.deepEqual(consoleErrors, []);
