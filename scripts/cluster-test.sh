@@ -13,8 +13,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v nginx >/dev/null || { echo "nginx is missing: run scripts/setup.sh" >&2; exit 1; }
-# VOXCAST_TEST_PROFILE=test (what scripts/test.sh sets) reuses the native tests' build (opt-level
-# 2) instead of a release build of every dependency; the default is release.
+# VOXCAST_TEST_PROFILE=test (what scripts/test.sh sets) reuses the native tests' build (the core
+# at opt-level 2, the rest at 1) instead of a release build of every dependency; the default is
+# release.
 profile=${VOXCAST_TEST_PROFILE:-release}
 target=${CARGO_TARGET_DIR:-target}
 case "$profile" in release) out=$target/release ;; test|dev) out=$target/debug ;; *) out=$target/$profile ;; esac

@@ -93,8 +93,8 @@ if [ -s "$skip_log" ]; then
   cat "$skip_log"
 fi
 
-# The cluster and end-to-end tests run the server as the native tests built it (test profile,
-# opt-level 2): a release build of every dependency would add minutes and test nothing more.
+# The cluster and end-to-end tests run the server as the native tests built it (test profile: the
+# core at opt-level 2, the rest at 1): a release build would add minutes and test nothing more.
 export VOXCAST_TEST_PROFILE=test
 export VOXCAST_SERVER_BIN=target/debug/voxcast
 # The quick reliability run is mostly fixed-length phases of load that leave the CPU part idle,
