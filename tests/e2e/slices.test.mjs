@@ -1,6 +1,7 @@
 // End-to-end test of the slice views: three slices beside the 3D view, byte for byte the server's
 // GET /api/slice PNGs at the same window/level (presets and drags), the wheel and keys move
-// through slices, the value (HU) under the cursor is shown, the planes are drawn in 3D.
+// through slices, the value (HU) under the cursor is shown, the planes are drawn in 3D, and a
+// double-click (or Enter) enlarges one slice to the whole column and back.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { writeFileSync, mkdirSync } from 'node:fs';
@@ -129,4 +130,31 @@ test('the value under the cursor is shown in HU', async () => {
     await page.waitForFunction((s) => document.getElementById('slice-readout').textContent.includes(s), `= ${v} HU`);
   }
   assert.deepEqual(viewer.consoleErrors, []);
+});
+
+test('a double-click enlarges a slice to the whole column, still the server\'s slice, and Enter restores the three', async () => {
+  const box = (a) => page.$eval(`#slices canvas[data-axis="${a}"]`, (c) => {
+    const r = c.getBoundingClientRect();
+    return { height: r.height, backing: c.height };
+  });
+  const was = Object.fromEntries(await Promise.all(['i', 'j', 'k'].map(async (a) => [a, await box(a)])));
+  assert.ok(['i', 'j', 'k'].every((a) => was[a].height > 0), JSON.stringify(was));
+  await page.dblclick('#slices canvas[data-axis="k"]');
+  // The enlarged slice is drawn again at its new size (its backing store follows its box).
+  await page.waitForFunction((h) => {
+    const c = document.querySelector('#slices canvas[data-axis="k"]');
+    return document.getElementById('slices').classList.contains('enlarged') && c.height > 2.5 * h;
+  }, was.k.backing);
+  const big = await box('k');
+  assert.ok(big.height > 2.5 * was.k.height, `enlarged from ${was.k.height} to ${big.height} px`);
+  for (const a of ['i', 'j']) assert.equal((await box(a)).height, 0, `slice ${a} hidden while k is enlarged`);
+  await allMatch('enlarged');
+  await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-slice-enlarged.png') });
+  await page.focus('#slices canvas[data-axis="k"]');
+  await page.keyboard.press('Enter');
+  await page.waitForFunction(() => !document.getElementById('slices').classList.contains('enlarged'));
+  for (const a of ['i', 'j', 'k']) {
+    const b = await box(a);
+    assert.ok(Math.abs(b.height - was[a].height) < 1, `slice ${a} back to ${was[a].height} px: ${b.height}`);
+  }
 });

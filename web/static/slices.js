@@ -1,8 +1,9 @@
 // Slice views beside the 3D view: three slices across the voxel axes (named sagittal, coronal and
 // axial when the volume is axis-aligned in patient space), window/level by drag and by presets,
-// wheel or arrow keys through the slices, the value under the cursor, and the slice planes drawn
-// over the 3D view. Every slice comes from the core's `render_slice` in wasm, the function the
-// server's GET /api/slice calls, so the two give the same bytes.
+// wheel or arrow keys through the slices, the value under the cursor, a double-click (or Enter)
+// to enlarge one slice to the whole column and back, and the slice planes drawn over the 3D view.
+// Every slice comes from the core's `render_slice` in wasm, the function the server's
+// GET /api/slice calls, so the two give the same bytes.
 
 import { viewFrame } from './request.js';
 
@@ -35,6 +36,8 @@ export class Slices {
     this.lastFrame = null;
     this.figures = {};
     this.pending = new Set();
+    /** The axis whose slice fills the slice column (double-click or Enter), or null. */
+    this.enlarged = null;
     view.slices = this;
     const box = $('slices');
     for (const axis of AXES) {
@@ -45,7 +48,7 @@ export class Slices {
       const caption = document.createElement('figcaption');
       figure.append(canvas, caption);
       box.append(figure);
-      this.figures[axis] = { canvas, caption, rect: null };
+      this.figures[axis] = { figure, canvas, caption, rect: null };
       this.#listen(axis, canvas);
       new ResizeObserver(() => this.#schedule(axis)).observe(canvas);
     }
@@ -81,6 +84,14 @@ export class Slices {
     this.onChange();
   }
 
+  /** Slice `axis` fills the slice column, the other two hidden; the same axis again restores all three. */
+  toggleEnlarged(axis) {
+    this.enlarged = this.enlarged === axis ? null : axis;
+    $('slices').classList.toggle('enlarged', this.enlarged !== null);
+    for (const a of AXES) this.figures[a].figure.classList.toggle('enlarged', a === this.enlarged);
+    for (const a of AXES) this.#schedule(a);
+  }
+
   /** A new volume: middle slices, its default window, its window presets, its plane names. */
   setVolume(engine, info, defaults) {
     this.engine = engine;
@@ -90,7 +101,7 @@ export class Slices {
       const [w, h, count] = engine.slice_shape(axis);
       this.shape[axis] = { width: w, height: h, count };
       this.index[axis] = Math.floor(count / 2);
-      this.figures[axis].canvas.setAttribute('aria-label', `${defaults.slice_planes[n]} slice: wheel or arrow keys to move, drag for window and level`);
+      this.figures[axis].canvas.setAttribute('aria-label', `${defaults.slice_planes[n]} slice: wheel or arrow keys to move, drag for window and level, double-click or Enter to enlarge`);
     }
     const select = $('window-preset');
     select.replaceChildren(...defaults.windows.map((w) => new Option(`${w.name} (W ${+w.width.toPrecision(4)}, L ${+w.level.toPrecision(4)})`, w.name)),
@@ -235,6 +246,7 @@ export class Slices {
       if (step !== undefined) this.setIndex(axis, this.index[axis] + step);
       else if (e.key === 'Home') this.setIndex(axis, 0);
       else if (e.key === 'End') this.setIndex(axis, count - 1);
+      else if (e.key === 'Enter') this.toggleEnlarged(axis);
       else return;
       e.preventDefault();
     });
@@ -273,6 +285,7 @@ export class Slices {
     };
     canvas.addEventListener('pointerup', end);
     canvas.addEventListener('pointercancel', end);
+    canvas.addEventListener('dblclick', (e) => { e.preventDefault(); this.toggleEnlarged(axis); });
   }
 
   /** The three slice planes as outlines over the 3D view (projected by the core's camera). */
