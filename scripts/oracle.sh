@@ -16,7 +16,9 @@ volumes=(ct-head/CThead.nhdr mri-head-t1/chris_t1.nii.gz mri-flair/FLAIR.nrrd ct
 args=()
 for v in "${volumes[@]}"; do args+=(--oracle "$data/$v"); done
 # The shipped way of probing first (its figures are quoted), then the ones it was chosen over.
-probes=(--probe 40:0.25:0.5:2:0 --probe 48:0.125:0.5:1:0 --probe 48:0.125:0.5:2:0 --probe 40:0.25:0:2:1.5 --probe 56:0.125:0.5:2:0 --probe 32:0.125:1:2:0)
+probes=(--probe 56:0.25:0.25:2:0 --probe 40:0.25:0.5:2:0 --probe 48:0.125:0.5:1:0 --probe 48:0.125:0.5:2:0
+  --probe 40:0.25:0:2:1.5 --probe 56:0.125:0.5:2:0 --probe 32:0.125:1:2:0 --probe 56:0.25:0.5:2:0
+  --probe 64:0.125:0.5:2:0 --probe 56:0.25:0:2:0 --probe 64:0.25:0.25:2:0 --probe 48:0.25:0.25:2:0)
 cargo build --release --quiet -p voxcast-accuracy --bin accuracy
 if [ "$doc" = 1 ]; then out=docs/accuracy/oracle.md; how="scripts/oracle.sh --doc"; else
   mkdir -p target; out=target/oracle.md; how="scripts/oracle.sh"; fi
@@ -24,7 +26,7 @@ dirty=$(git diff --quiet HEAD -- . ":!$out" ':!docs/figures' ':!README.md' || ec
 started=$(date -u '+%Y-%m-%d %H:%M UTC')
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
 t0=$(date +%s)
-body=$(target/release/accuracy "${args[@]}" --views 2 --size 256 --frames 3 "${probes[@]}")
+body=$(target/release/accuracy "${args[@]}" --views 2 --size 256 --frames 5 "${probes[@]}")
 t1=$(date +%s)
 load_after=$(cut -d' ' -f1-3 /proc/loadavg)
 {

@@ -30,7 +30,7 @@ fn no_clock() -> f64 {
 }
 
 /// Pixels on the probe frame's longer side.
-pub const PROBE_PIXELS: u32 = 40;
+pub const PROBE_PIXELS: u32 = 56;
 /// The candidate steps, voxels (the oracle's grid).
 pub const STEPS: [f32; 5] = [2.0, 1.0, 0.5, 0.25, 0.125];
 /// The reconstruction of the converged render.
@@ -40,7 +40,7 @@ pub const REFERENCE: Reconstruction = Reconstruction::CubicBSplinePrefiltered;
 pub const REFERENCE_STEP: f32 = 0.25;
 /// A candidate is chosen when its probe PSNR is at least the budget plus this (dB): the probe's
 /// pixels are a sample of the frame's.
-pub const MARGIN_DB: f64 = 0.5;
+pub const MARGIN_DB: f64 = 0.25;
 
 /// Candidate steps to each halving of the step: the grid's coarsest step is [`STEPS`]' first,
 /// its finest [`STEPS`]' last.

@@ -840,10 +840,16 @@ pub fn frames_a_bucket(cases: &[&Case]) -> Option<u32> {
 pub const MET_SHARE: f64 = 0.9;
 
 /// The way of probing the rule below picks from `cases` (of any volumes): among the ways that
-/// meet every budget (within [`SLACK_DB`]) in at least [`MET_SHARE`] of their cases, the one of
-/// the lowest median time over the oracle's, its probes counted once; when none does, the one
-/// whose worst budget is met most often. The shipped way is this rule on every volume; scored on
-/// a volume it was chosen without (leave one volume out), it is out of sample.
+/// meet every budget (within [`SLACK_DB`]) in at least [`MET_SHARE`] of their cases, the one that
+/// meets the time targets with the fewest frames of a view bucket sharing its probes
+/// ([`frames_a_bucket`], the most over the budgets; a way no number of frames brings there
+/// comes last), then the higher share met at its worst budget, then the lowest worst time of
+/// the frame alone over the oracle's (what
+/// amortising the probes tends to), then the lowest median time over the oracle's, its probes
+/// counted once; when
+/// none meets the share, the one whose worst budget is met most often. The shipped way is this
+/// rule on every volume; scored on a volume it was chosen without (leave one volume out), it is
+/// out of sample.
 #[must_use]
 pub fn pick_probe(cases: &[&Case]) -> Option<ProbeConfig> {
     let mut configs: Vec<ProbeConfig> = Vec::new();
@@ -869,12 +875,36 @@ pub fn pick_probe(cases: &[&Case]) -> Option<ProbeConfig> {
     let median = |p: &ProbeConfig| {
         median_max(of(p).iter().filter_map(|c| c.probe_ratio()).collect()).map_or(f64::INFINITY, |(m, _)| m)
     };
+    // The most frames any budget needs; `MOST_FRAMES + 1` when some budget is never brought there
+    // (a budget whose cases have no oracle asks for none).
+    let frames = |p: &ProbeConfig| {
+        let here = of(p);
+        let mut budgets: Vec<f32> = here.iter().map(|c| c.budget_db).collect();
+        budgets.sort_by(f32::total_cmp);
+        budgets.dedup();
+        budgets
+            .iter()
+            .map(|&b| {
+                let at: Vec<&Case> = here.iter().copied().filter(|c| c.budget_db == b).collect();
+                if at.iter().all(|c| c.oracle.is_none()) { 0 } else { frames_a_bucket(&at).unwrap_or(MOST_FRAMES + 1) }
+            })
+            .max()
+            .unwrap_or(0)
+    };
+    // The worst frame alone over the oracle's: what amortising the probes tends to.
+    let frame_worst = |p: &ProbeConfig| of(p).iter().filter_map(|c| c.frame_ratio()).fold(0.0, f64::max);
     let eligible: Vec<&ProbeConfig> = configs.iter().filter(|p| worst_share(p) >= MET_SHARE).collect();
     if eligible.is_empty() {
         // The first of the most met (`min_by` keeps the first of equals).
         configs.iter().copied().min_by(|a, b| worst_share(b).total_cmp(&worst_share(a)))
     } else {
-        eligible.into_iter().copied().min_by(|a, b| median(a).total_cmp(&median(b)))
+        eligible.into_iter().copied().min_by(|a, b| {
+            frames(a)
+                .cmp(&frames(b))
+                .then_with(|| worst_share(b).total_cmp(&worst_share(a)))
+                .then_with(|| frame_worst(a).total_cmp(&frame_worst(b)))
+                .then_with(|| median(a).total_cmp(&median(b)))
+        })
     }
 }
 
@@ -898,7 +928,8 @@ fn held_apart(reports: &[Oracle], budgets: &[f32]) -> String {
         m,
         "\n## Held apart: the way of probing chosen without the volume it is scored on\n\n\
          The rule (`oracle::pick_probe`): among the ways above that meet every budget in at least {:.0} % of \
-         their cases, the lowest median `probed / oracle`. In sample, it chooses from every volume's cases \
+         their cases, the one with the fewest `frames a bucket` (the most over the budgets), then the higher \
+         share met at its worst budget, then the lowest worst `frame only / oracle`, then the lowest median `probed / oracle`. In sample, it chooses from every volume's cases \
          ({}) and is scored on them; out of sample, each volume is scored with the way the rule chooses from \
          the other volumes ({}).{}\n\n\
          | cases scored | budget (dB) | cases | met | probed / oracle | frame only / oracle | frames a bucket |\n\

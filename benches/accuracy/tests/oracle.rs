@@ -208,7 +208,7 @@ fn frames_a_bucket_is_the_fewest_frames_sharing_the_probes_for_the_time_targets(
 }
 
 #[test]
-fn the_way_of_probing_is_picked_by_its_met_share_then_its_median_time() {
+fn the_way_of_probing_is_picked_by_its_met_share_then_its_frames_a_bucket_then_its_median_time() {
     let other = voxcast_core::quality_probe::ProbeConfig {
         pixels: 16,
         reference_step: 0.25,
@@ -252,5 +252,49 @@ fn the_way_of_probing_is_picked_by_its_met_share_then_its_median_time() {
     if n >= 2 {
         assert_eq!(pick(set(0.5, 1.0, n, 1)), Some(other), "none meets: the one met more often");
     }
+    // Fewer frames a bucket beats a lower median: the shipped way's first case takes a frame of
+    // 2.5x the oracle's (no number of frames brings it under 2x) at no probe cost, the other
+    // way's every case 1x with probes of 0.9x (1.9x, three frames a bucket).
+    let mut slow_once = set(0.0, 0.9, 0, 0);
+    let first = slow_once.iter().position(|c| c.probe == voxcast_core::quality_probe::ProbeConfig::SHIPPED).unwrap();
+    slow_once[first].probe_auto.seconds = 2.5;
+    let way = |p| slow_once.iter().filter(|c| c.probe == p).collect::<Vec<_>>();
+    let median = |p| {
+        let mut r: Vec<f64> = way(p).iter().filter_map(|c| c.probe_ratio()).collect();
+        r.sort_by(f64::total_cmp);
+        (r[(r.len() - 1) / 2] + r[r.len() / 2]) / 2.0
+    };
+    assert!(
+        median(voxcast_core::quality_probe::ProbeConfig::SHIPPED) < median(other),
+        "the shipped way is faster at the median"
+    );
+    assert_eq!(oracle::frames_a_bucket(&way(voxcast_core::quality_probe::ProbeConfig::SHIPPED)), None);
+    assert_eq!(oracle::frames_a_bucket(&way(other)), Some(3));
+    assert_eq!(pick(slow_once.clone()), Some(other), "the way that meets the time targets in fewer frames");
+    // When neither way gets there, the lower worst frame alone beats a lower median: the other
+    // way's frames at 2.2x the oracle's (median 2.2), the shipped way's at 2.5x once (median 1.75).
+    let mut neither = slow_once;
+    for c in neither.iter_mut().filter(|c| c.probe == other) {
+        c.probe_auto.seconds = 2.2;
+        c.probe_seconds = 0.0;
+    }
+    assert_eq!(oracle::frames_a_bucket(&neither.iter().filter(|c| c.probe == other).collect::<Vec<_>>()), None);
+    assert_eq!(pick(neither), Some(other), "the way whose frame alone is nearer the target");
+    // Equal frames a bucket: the way that meets the budget more often, though slower. Ten copies
+    // of the cases, so that one miss leaves a share over 90 %.
+    let copies = |c: Vec<oracle::Case>| -> Vec<oracle::Case> { (0..10).flat_map(|_| c.clone()).collect() };
+    let mut once_missed = copies(set(0.2, 0.1, 0, 0));
+    let missed = once_missed.iter().position(|c| c.probe == other).unwrap();
+    once_missed[missed].probe_auto.psnr = 18.0;
+    let ways = |p| once_missed.iter().filter(|c| c.probe == p).collect::<Vec<_>>();
+    assert_eq!(
+        oracle::frames_a_bucket(&ways(other)),
+        oracle::frames_a_bucket(&ways(voxcast_core::quality_probe::ProbeConfig::SHIPPED))
+    );
+    assert_eq!(
+        pick(once_missed),
+        Some(voxcast_core::quality_probe::ProbeConfig::SHIPPED),
+        "met more often at equal frames"
+    );
     assert_eq!(oracle::pick_probe(&[]), None);
 }
