@@ -18,14 +18,20 @@
 //! lowest Series Number, then the UID. [`parse_dicom_series`] loads one by UID, or the default.
 //!
 //! **Geometry.** Slices are sorted by Image Position (Patient) (0020,0032) projected on the normal
-//! of Image Orientation (Patient) (0020,0037) (row cosines x column cosines). The slice spacing is
-//! the mean step between the sorted positions (never Slice Thickness, which is only used for a
-//! single slice); every step must be within 1 % of the mean (at least 0.001 mm), no two slices
-//! may share a position, and every position must lie on the line through the others within the
-//! same tolerance. Voxel axis `i` runs along the row cosines with the column spacing of Pixel
-//! Spacing (0028,0030), `j` along the column cosines, `k` along the step between positions (a
-//! gantry tilt is kept as a sheared grid, with a note); the origin is the first slice's
-//! position. All of it goes into [`voxcast_core::Orientation`].
+//! of Image Orientation (Patient) (0020,0037) (row cosines x column cosines). No two slices may
+//! share a position and every position must lie on the line through the first and the last
+//! within 1 % of the smallest step (at least 0.001 mm). Voxel axis `i` runs along the row cosines
+//! with the column spacing of Pixel Spacing (0028,0030), `j` along the column cosines; the origin
+//! is the first slice's position. When every step along the normal is the smallest (within the
+//! same tolerance) and the slices are not displaced in their plane, `k` runs along the step
+//! between positions, the mean step apart (never Slice Thickness, which is only used for a single
+//! slice). A step a whole number of times the smallest between regular ones is missing slices, an
+//! error. Otherwise (steps of different sizes, or a gantry tilt displacing each slice in its
+//! plane by more than 1 % of a pixel across the stack) the voxels are resampled onto a grid along
+//! the normal at the smallest step (`dicom/regrid.rs`: linear between the two slices around each
+//! voxel, bilinear within a tilted slice, the series' minimum where no slice covers it), with a
+//! note saying so, so a sphere scanned with a tilt is a sphere in patient space. All of it goes
+//! into [`voxcast_core::Orientation`].
 //!
 //! **Values.** Rescale Slope/Intercept (0028,1053/1052), when any slice has one other than 1/0,
 //! give `f32` values `stored * slope + intercept` (Hounsfield units for CT, signed); otherwise the
@@ -36,8 +42,8 @@
 //! **Bad sets** are refused whole, with [`FormatError::Dicom`] naming the file (or the two files
 //! that clash) and the attribute; where files disagree, the file named is the first, in order of
 //! file name, that differs from the first file by name (which the message names as the
-//! reference): a series mixing sizes, bit depths or orientations; uneven
-//! spacing or a gap; duplicate positions; a required attribute missing (Rows, Columns, Bits
+//! reference): a series mixing sizes, bit depths or orientations; missing slices (a gap a
+//! whole number of steps); duplicate positions; a required attribute missing (Rows, Columns, Bits
 //! Allocated, Pixel Representation, Samples per Pixel, Photometric Interpretation, Series
 //! Instance UID, and Image Position/Orientation when there is more than one slice); a DICOM file
 //! without Pixel Data inside the image series; a Pixel Data length that does not match the
@@ -52,6 +58,7 @@ mod body;
 mod element;
 mod header;
 mod pixels;
+mod regrid;
 mod rle;
 mod series;
 mod syntax;

@@ -8,6 +8,7 @@ use voxcast_core::{Modality, Orientation, VoxelData};
 use super::element::PIXEL_DATA;
 use super::header::{self as h, Slice, attr, err, read_slice};
 use super::pixels::{self, Layout};
+use super::regrid;
 use crate::convert::make_volume;
 use crate::error::widen;
 use crate::{Format, FormatError, Limits, Loaded, ScalarType, geometry};
@@ -345,13 +346,10 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     let n = slices.len();
     let positions: Vec<[f64; 3]> = slices.iter().map(|s| s.position.unwrap_or([0.0; 3])).collect();
     let origin = positions.first().copied().unwrap_or([0.0; 3]);
-    let (kdir, kspacing) = if n > 1 {
-        let last = positions.last().copied().unwrap_or(origin);
-        let along = dot(sub(last, origin), normal);
-        let steps = widen(n.saturating_sub(1)) as f64;
-        let mean = along / steps;
-        let tol = (REL_TOL * mean).max(ABS_TOL_MM);
-        let step = scale(sub(last, origin), 1.0 / steps);
+    // The stack's direction and spacing, and when the slices are tilted or unevenly spaced their
+    // heights along the normal, in-plane displacements and the regular grid's slice count (the
+    // voxels are resampled below, onto a grid along the normal).
+    let (kdir, kspacing, regridded) = if n > 1 {
         let gaps: Vec<f64> = positions
             .windows(2)
             .map(|p| match p {
@@ -359,8 +357,6 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
                 _ => 0.0,
             })
             .collect();
-        // The smallest step is the reference: a missing slice shows as one step too large.
-        let reference = gaps.iter().copied().fold(f64::INFINITY, f64::min);
         for ((pair, files), &gap) in positions.windows(2).zip(slices.windows(2)).zip(&gaps) {
             if let (Some(a), Some(fa), Some(fb)) = (pair.first(), files.first(), files.get(1)) {
                 if gap < ABS_TOL_MM {
@@ -374,30 +370,32 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
                 }
             }
         }
-        for (files, &gap) in slices.windows(2).zip(&gaps) {
-            let (Some(fa), Some(fb)) = (files.first(), files.get(1)) else {
-                continue;
-            };
-            if (gap - reference).abs() > tol {
-                return Err(err(
-                    &format!("{} and {}", fa.file, fb.file),
-                    Some(h::POSITION),
-                    format!(
-                        "uneven slice spacing: these neighbours are {gap:.4} mm apart, the smallest step in the series is \
-                         {reference:.4} mm (tolerance {tol:.4} mm): a missing slice, or slices of different series"
-                    ),
-                ));
-            }
+        // The smallest step is the reference: a missing slice shows as a step a whole number of
+        // times larger between regular ones; steps of different sizes otherwise are resampled.
+        let reference = gaps.iter().copied().fold(f64::INFINITY, f64::min);
+        let tol = (REL_TOL * reference).max(ABS_TOL_MM);
+        let spacing = regrid::classify(&gaps, tol);
+        if let regrid::Spacing::Missing { index, multiple } = spacing {
+            let (fa, fb) = (slices.get(index), slices.get(index.saturating_add(1)));
+            let gap = gaps.get(index).copied().unwrap_or(reference);
+            return Err(err(
+                &format!("{} and {}", fa.map_or("?", |s| &s.file), fb.map_or("?", |s| &s.file)),
+                Some(h::POSITION),
+                format!(
+                    "uneven slice spacing: these neighbours are {gap:.4} mm apart, {multiple} times the smallest step in \
+                     the series ({reference:.4} mm, tolerance {tol:.4} mm): {} missing slice(s), or slices of different \
+                     series",
+                    multiple.saturating_sub(1)
+                ),
+            ));
         }
-        for (i, (&b, fb)) in positions.iter().zip(&slices).enumerate().skip(1) {
-            let i = i.saturating_sub(1);
-            // On one line: position i+1 is where the mean step puts it.
-            let expected = [
-                origin[0] + step[0] * (i as f64 + 1.0),
-                origin[1] + step[1] * (i as f64 + 1.0),
-                origin[2] + step[2] * (i as f64 + 1.0),
-            ];
-            let off = sub(b, expected);
+        let last = positions.last().copied().unwrap_or(origin);
+        let span = dot(sub(last, origin), sub(last, origin)).sqrt();
+        let dir = scale(sub(last, origin), 1.0 / span);
+        // Every position on the line from the first to the last.
+        for (&b, fb) in positions.iter().zip(&slices) {
+            let t = dot(sub(b, origin), dir);
+            let off = sub(sub(b, origin), scale(dir, t));
             if dot(off, off).sqrt() > tol {
                 return Err(err(
                     &fb.file,
@@ -406,19 +404,77 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
                 ));
             }
         }
-        let len = dot(step, step).sqrt();
-        let tilt = (dot(step, normal) / len).clamp(-1.0, 1.0).acos().to_degrees();
-        if tilt > 0.01 {
+        // Heights along the normal and displacements in the slices' plane: a gantry tilt
+        // displaces each slice in its plane by its height times the tilt's tangent.
+        let heights: Vec<f64> = positions.iter().map(|&p| dot(sub(p, origin), normal)).collect();
+        let offsets: Vec<[f64; 2]> =
+            positions.iter().map(|&p| [dot(sub(p, origin), row), dot(sub(p, origin), col)]).collect();
+        let [ps_row, ps_col] = pixel_spacing.unwrap_or([1.0, 1.0]);
+        let pixel = [ps_col, ps_row];
+        let stack = regrid::Stack {
+            heights: &heights,
+            offsets: &offsets,
+            pixel,
+            columns: usize::from(columns),
+            rows: usize::from(rows),
+        };
+        let tilt = dot(dir, normal).clamp(-1.0, 1.0).acos().to_degrees();
+        let tilted = stack.tilted();
+        let uneven = matches!(spacing, regrid::Spacing::Uneven { .. });
+        if !tilted && !uneven {
+            if tilt > 0.01 {
+                notes.push(format!(
+                    "slices are stacked {tilt:.2} degrees off their normal (less than a hundredth of a pixel \
+                     across the stack): kept as they are"
+                ));
+            }
+            let k = span / (n.saturating_sub(1).max(1) as f64);
             notes.push(format!(
-                "slices are stacked {tilt:.2} degrees off their normal (gantry tilt): kept as a sheared grid"
+                "{n} slices sorted by Image Position (Patient) along the slice normal; spacing {k:.4} mm from the positions"
             ));
+            (dir, k, None)
+        } else {
+            let height = heights.last().copied().unwrap_or(0.0);
+            let smallest = if uneven { reference } else { height / (n.saturating_sub(1).max(1) as f64) };
+            let count = regrid::grid_count(height, smallest).ok_or_else(|| {
+                err(
+                    &file0,
+                    Some(h::POSITION),
+                    format!(
+                        "uneven slice spacing over {height:.4} mm at a smallest step of {smallest:.4} mm: too many \
+                         slices to resample"
+                    ),
+                )
+            })?;
+            let k = height / (count.saturating_sub(1).max(1) as f64);
+            let largest = gaps.iter().copied().fold(0.0, f64::max);
+            let how = match (tilted, uneven) {
+                (true, true) => format!(
+                    "stacked {tilt:.2} degrees off their normal (gantry tilt) and unevenly spaced ({reference:.4} to \
+                     {largest:.4} mm apart along the normal)"
+                ),
+                (true, false) => format!("stacked {tilt:.2} degrees off their normal (gantry tilt)"),
+                _ => format!("unevenly spaced ({reference:.4} to {largest:.4} mm apart)"),
+            };
+            notes.push(format!(
+                "{n} slices sorted by Image Position (Patient) along the slice normal, {how}: resampled onto {count} \
+                 slices {k:.4} mm apart along the normal (the smallest step), each voxel interpolated linearly between \
+                 the two slices around it{}; the first and the last slice's heights kept",
+                if tilted {
+                    ", bilinearly within each slice, and set to the series' minimum where no slice covers it"
+                } else {
+                    ""
+                }
+            ));
+            (normal, k, Some((heights.clone(), offsets.clone(), count)))
         }
-        (scale(step, 1.0 / len), len)
     } else {
         let k = first_thickness(&slices, &mut notes);
-        (normal, k)
+        notes.push(format!(
+            "{n} slices sorted by Image Position (Patient) along the slice normal; spacing {k:.4} mm from the positions"
+        ));
+        (normal, k, None)
     };
-    notes.push(format!("{n} slices sorted by Image Position (Patient) along the slice normal; spacing {kspacing:.4} mm from the positions"));
     let ps = pixel_spacing.unwrap_or_else(|| {
         notes.push("no Pixel Spacing (0028,0030): 1 mm assumed".into());
         [1.0, 1.0]
@@ -463,6 +519,10 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     };
     let dims = [layout.columns, layout.rows, n];
     let declared = limits.declare(Format::Dicom, &dims.map(widen), source_type)?;
+    // The regular grid is declared too, before any voxel is decoded.
+    if let Some((_, _, count)) = &regridded {
+        limits.declare(Format::Dicom, &[layout.columns, layout.rows, *count].map(widen), source_type)?;
+    }
     let rescale: Vec<(f64, f64)> =
         slices.iter().map(|s| (s.slope.unwrap_or(1.0), s.intercept.unwrap_or(0.0))).collect();
     let scaled = rescale.iter().any(|&(m, b)| m != 1.0 || b != 0.0);
@@ -532,6 +592,19 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
                 VoxelData::F32(out)
             }
         }
+    };
+    let (dims, data) = match &regridded {
+        Some((heights, offsets, count)) => {
+            let stack =
+                regrid::Stack { heights, offsets, pixel: [ps_col, ps_row], columns: layout.columns, rows: layout.rows };
+            let pad = match &data {
+                VoxelData::U8(v) => v.iter().copied().min().map_or(0.0, f64::from),
+                VoxelData::U16(v) => v.iter().copied().min().map_or(0.0, f64::from),
+                VoxelData::F32(v) => v.iter().copied().fold(f32::INFINITY, f32::min).into(),
+            };
+            ([layout.columns, layout.rows, *count], regrid::resample(&data, &stack, *count, pad))
+        }
+        None => (dims, data),
     };
     let volume = make_volume(Format::Dicom, dims, spacing, data)?.with_orientation(orientation);
     let modality = slices.first().and_then(|s| s.modality.as_deref()).map(|m| match m {

@@ -428,13 +428,14 @@ fn mixed_sizes_orientations_and_types_name_the_file_and_tag() {
 
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-fn gaps_uneven_spacing_duplicates_and_off_line_positions() {
+fn missing_slices_duplicates_and_off_line_positions() {
     let msg = bad(|s| {
         s.remove(2);
     });
-    assert_names(&msg, &["b001.dcm and b002.dcm", "(0020,0032) Image Position (Patient)", "uneven slice spacing"]);
-    let msg = bad(|s| s[3].position = Some([-10.0, -20.0, 40.0 + 2.5 * 3.0 + 0.2]));
-    assert_names(&msg, &["(0020,0032)", "uneven", "b003.dcm"]);
+    assert_names(
+        &msg,
+        &["b001.dcm and b002.dcm", "(0020,0032) Image Position (Patient)", "uneven slice spacing", "1 missing slice"],
+    );
     let msg = bad(|s| s[2].position = s[1].position);
     assert_names(&msg, &["duplicate slice position", "b001.dcm", "b002.dcm", "(0020,0032)"]);
     let msg = bad(|s| s[2].position = Some([-9.0, -20.0, 45.0]));
@@ -651,4 +652,149 @@ fn deflated_rle_and_zip_inflation_share_one_budget_per_parse() {
     let files = voxcast_formats::unzip_files(&archive, &limits).unwrap();
     let e = parse_dicom_series_with(&files, None, &limits).unwrap_err();
     assert!(matches!(e, FormatError::InflationBudget { codec: "deflate", .. }), "{e}");
+}
+
+/// A series of axial slices of `rows` x [`COLS`] at distances `t` (mm) along `dir` from
+/// `origin`, voxel values `f(world position)` stored in thousandths (slope 0.001, signed 16 bit),
+/// files in shuffled order.
+fn stacked_along(
+    rows: u16,
+    t: &[f64],
+    dir: [f64; 3],
+    origin: [f64; 3],
+    f: impl Fn([f64; 3]) -> f64,
+) -> Vec<(String, Vec<u8>)> {
+    let specs: Vec<SliceSpec> = t
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| {
+            let at = [origin[0] + t * dir[0], origin[1] + t * dir[1], origin[2] + t * dir[2]];
+            // Pixel Spacing [0.5, 0.75]: columns 0.75 mm apart along x, rows 0.5 mm along y.
+            let pixels = (0..rows as usize)
+                .flat_map(|j| (0..COLS as usize).map(move |i| (i, j)))
+                .map(|(i, j)| (1000.0 * f([at[0] + 0.75 * i as f64, at[1] + 0.5 * j as f64, at[2]])).round() as i64)
+                .collect();
+            let mut s = SliceSpec::ct(UID, rows, COLS, 0.0, pixels);
+            s.position = Some(at);
+            s.instance = k as i64 + 1;
+            s.slope = Some(0.001);
+            s.intercept = Some(0.0);
+            s.bits_stored = 16;
+            s
+        })
+        .collect();
+    shuffled(&files("u", &specs))
+}
+
+/// Every voxel of `l` whose patient position `covered` says a slice covered against `f` there
+/// (the volume's orientation and spacing): the largest difference, and how many were compared.
+fn worst_against(
+    l: &voxcast_formats::Loaded,
+    covered: impl Fn([f64; 3]) -> bool,
+    f: impl Fn([f64; 3]) -> f64,
+) -> (f64, usize) {
+    let v = f32s(l);
+    let [nx, ny, nz] = l.volume.dims();
+    let o = l.volume.orientation();
+    let (mut worst, mut compared) = (0.0f64, 0);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = o.patient_from_voxel(glam::Vec3::new(i as f32, j as f32, k as f32), l.volume.spacing());
+                let p = [f64::from(p.x), f64::from(p.y), f64::from(p.z)];
+                if covered(p) {
+                    worst = worst.max((f64::from(v[i + nx * (j + ny * k)]) - f(p)).abs());
+                    compared += 1;
+                }
+            }
+        }
+    }
+    (worst, compared)
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn unevenly_spaced_slices_are_resampled_onto_the_smallest_step() {
+    // Gaps of 1, 1, 2, 3 and 1 mm: a run of larger gaps, not a missing slice.
+    let t = [0.0, 1.0, 2.0, 4.0, 7.0, 8.0];
+    // Small enough for 16-bit thousandths.
+    let field = |p: [f64; 3]| 2.0 * (p[0] + 10.0) - 3.0 * (p[1] + 20.0) + 2.0 * (p[2] - 40.0);
+    let set = stacked_along(ROWS, &t, [0.0, 0.0, 1.0], [-10.0, -20.0, 40.0], field);
+    let l = parse_dicom_series(&set, None).unwrap();
+    assert_eq!(l.volume.dims(), [COLS as usize, ROWS as usize, 9], "8 mm at the smallest step, 1 mm");
+    assert_eq!(l.volume.spacing().to_array(), [0.75, 0.5, 1.0]);
+    let note = l.notes.iter().find(|n| n.contains("resampled")).expect("a note says the slices were resampled");
+    assert!(note.contains("1.0000 to 3.0000 mm apart") && note.contains("9 slices 1.0000 mm apart"), "{note}");
+    // A linear field is interpolated exactly (to the thousandths it is stored in), everywhere.
+    let (worst, compared) = worst_against(&l, |_| true, field);
+    assert!(worst <= 1e-3, "worst difference {worst}");
+    assert_eq!(compared, COLS as usize * ROWS as usize * 9);
+    // The slices at their own positions are kept as they are: slice 4 is the file at 4 mm.
+    let v = f32s(&l);
+    let slice = COLS as usize * ROWS as usize;
+    assert_eq!(v[4 * slice], ((1000.0 * field([-10.0, -20.0, 44.0])).round() * 0.001) as f32);
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn a_tilted_series_is_resampled_onto_a_grid_along_its_normal() {
+    // Slices stacked 15 degrees off their normal (a gantry tilt about x), evenly and unevenly.
+    let (s, c) = 15f64.to_radians().sin_cos();
+    let dir = [0.0, s, c];
+    let origin = [5.0, -30.0, 12.0];
+    let rows = 24;
+    for t in [vec![0.0, 1.25, 2.5, 3.75, 5.0], vec![0.0, 1.25, 2.5, 5.0, 7.5, 10.0]] {
+        let last = t.last().copied().unwrap();
+        // A point is covered when both slices around its height along the normal cover its y
+        // (each displaced by its height times the tilt's tangent; rows 0.5 mm apart).
+        let covered = |p: [f64; 3]| {
+            let h = p[2] - origin[2];
+            let within = |t: f64| {
+                let y0 = origin[1] + t * s;
+                p[1] >= y0 - 1e-6 && p[1] <= y0 + 0.5 * f64::from(rows - 1) + 1e-6
+            };
+            let below = t.iter().rev().find(|&&t| t * c <= h + 1e-6);
+            let above = t.iter().find(|&&t| t * c >= h - 1e-6);
+            (-1e-6..=last * c + 1e-6).contains(&h)
+                && below.is_some_and(|&t| within(t))
+                && above.is_some_and(|&t| within(t))
+        };
+        let field = |p: [f64; 3]| 0.5 * (p[0] - 5.0) + (p[1] + 30.0) + (p[2] - 12.0);
+        let l = parse_dicom_series(&stacked_along(rows, &t, dir, origin, field), None).unwrap();
+        let steps = if t.len() == 5 { 4 } else { 8 };
+        assert_eq!(l.volume.dims()[2], steps + 1, "{t:?}: the height at the smallest step");
+        assert!((f64::from(l.volume.spacing().z) - 1.25 * c).abs() < 1e-5, "{:?}", l.volume.spacing());
+        let k = l.volume.orientation().direction().z_axis;
+        assert!(k.abs_diff_eq(glam::Vec3::Z, 1e-6), "the grid's third axis is the slices' normal: {k}");
+        assert!(
+            l.notes.iter().any(|n| n.contains("15.00 degrees off their normal") && n.contains("resampled")),
+            "{:?}",
+            l.notes
+        );
+        // Every covered voxel where the orientation puts it: a linear field, exactly (bilinear
+        // within a slice and linear between slices reproduce it).
+        let (worst, compared) = worst_against(&l, covered, field);
+        assert!(worst <= 2e-3, "{t:?}: worst difference {worst}");
+        assert!(compared * 2 > COLS as usize * rows as usize * (steps + 1), "{t:?}: most voxels covered: {compared}");
+        // A sphere scanned so stays a sphere: its distance field is a distance field in patient
+        // space, within the error of interpolating it linearly between slices.
+        let centre = [origin[0] + 1.5, origin[1] + 5.0 + 5.0 * s, origin[2] + 2.5 * c];
+        let sphere =
+            |p: [f64; 3]| ((p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2) + (p[2] - centre[2]).powi(2)).sqrt();
+        let l = parse_dicom_series(&stacked_along(rows, &t, dir, origin, sphere), None).unwrap();
+        let (worst, _) = worst_against(&l, covered, sphere);
+        assert!(worst <= 0.35, "{t:?}: worst difference from the distance field {worst} mm");
+    }
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn resampling_past_the_byte_budget_is_refused_before_decoding() {
+    // A smallest gap of 0.01 mm over 100 mm asks for 10001 slices of 15 voxels (600 KB of f32).
+    let t = [0.0, 0.01, 0.025, 100.0];
+    let set = stacked_along(ROWS, &t, [0.0, 0.0, 1.0], [0.0; 3], |p| p[2] * 0.1);
+    let e = parse_dicom_series_with(&set, None, &Limits::with_max_bytes(400_000)).unwrap_err();
+    assert!(matches!(e, FormatError::TooLarge { .. }), "{e}");
+    assert!(e.to_string().contains("10001"), "the error names the resampled size: {e}");
+    parse_dicom_series_with(&set, None, &Limits::with_max_bytes(1 << 20)).unwrap();
 }
