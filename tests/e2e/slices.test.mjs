@@ -158,3 +158,65 @@ test('a double-click enlarges a slice to the whole column, still the server\'s s
     assert.ok(Math.abs(b.height - was[a].height) < 1, `slice ${a} back to ${was[a].height} px: ${b.height}`);
   }
 });
+
+test('the slices-only layout shows the three slices 2 x 2, renders no 3D frame, and comes back; the link keeps it', async () => {
+  await page.goto(`${viewer.base}/?volume=${ctId}&layout=3d%2Bslices`);
+  await nextFullFrame(page, 0);
+  // Idle refinement may be running: the layout cancels it, and the pass in flight (if any) ends
+  // without a successor.
+  await page.selectOption('#layout', 'slices');
+  assert.equal(await page.evaluate(() => window.voxcast.refinement.state), null, 'refinement cancelled');
+  await page.waitForFunction(() => !window.voxcast.renderer.busy);
+  const before = await page.evaluate(() => window.voxcast.frames);
+  const shown = await page.evaluate(() => {
+    const r = (el) => el.getBoundingClientRect();
+    const v = r(document.getElementById('view'));
+    const cells = ['i', 'j', 'k'].map((a) => r(document.querySelector(`#slices canvas[data-axis="${a}"]`)));
+    return { canvas: r(document.getElementById('canvas')).width, view: [v.width, v.height], cells: cells.map((c) => [c.left - v.left, c.top - v.top, c.width, c.height]) };
+  });
+  assert.equal(shown.canvas, 0, 'the 3D view is hidden');
+  // Two columns and two rows, each about half of the view.
+  const [w, h] = shown.view;
+  for (const [, , cw, ch] of shown.cells) {
+    assert.ok(cw > 0.45 * w && cw < 0.55 * w && ch > 0.4 * h && ch < 0.55 * h, `a quarter of the view: ${JSON.stringify(shown)}`);
+  }
+  assert.ok(shown.cells[1][0] > shown.cells[0][0] && shown.cells[2][1] > shown.cells[0][1], `2 x 2: ${JSON.stringify(shown.cells)}`);
+  // The captions are below the toolbar, which keeps only the panel's toggle.
+  const toolbar = await page.evaluate(() => {
+    const t = document.getElementById('toolbar').getBoundingClientRect();
+    const c = document.querySelector('#slices figcaption').getBoundingClientRect();
+    const shownButtons = [...document.querySelectorAll('#toolbar button, #toolbar label')].filter((b) => b.getBoundingClientRect().width > 0).map((b) => b.id || b.className);
+    return { bottom: t.bottom, caption: c.top, shownButtons, status: document.getElementById('status').textContent };
+  });
+  assert.ok(toolbar.caption >= toolbar.bottom, `caption at ${toolbar.caption}, toolbar to ${toolbar.bottom}`);
+  assert.deepEqual(toolbar.shownButtons, ['panel-toggle']);
+  assert.match(toolbar.status, /3D view is paused/);
+  await page.waitForFunction(() => ['i', 'j', 'k'].every((a) => {
+    const c = document.querySelector(`#slices canvas[data-axis="${a}"]`);
+    return window.voxcast.slices.last[a] && c.width > 1;
+  }));
+  await allMatch('slices only');
+  // A change that renders a full frame in the other layouts starts none here (request() is
+  // synchronous: a frame would be in flight at once), and the slices still follow the keys.
+  await page.selectOption('#preset', { index: 1 });
+  const after = await page.evaluate(() => ({ frames: window.voxcast.frames, busy: window.voxcast.renderer.busy }));
+  assert.deepEqual(after, { frames: before, busy: false }, 'no 3D frame in the slices-only layout');
+  const k = await page.evaluate(() => window.voxcast.slices.index.k);
+  await page.focus('#slices canvas[data-axis="k"]');
+  await page.keyboard.press('ArrowUp');
+  await page.waitForFunction((n) => window.voxcast.slices.last.k?.index === n, k + 1);
+  await allMatch('slices only, moved');
+  await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-slices-only.png') });
+  // The link keeps the layout: reopened, the page renders no 3D frame at all.
+  const link = await page.evaluate(() => window.voxcast.urlState.link());
+  assert.match(link, /layout=slices(&|$)/, link);
+  await page.goto(link);
+  await page.waitForFunction(() => window.voxcast.ready && ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
+  assert.deepEqual(await page.evaluate(() => ({ frames: window.voxcast.frames, busy: window.voxcast.renderer.busy, layout: document.getElementById('layout').value })),
+    { frames: 0, busy: false, layout: 'slices' });
+  // Back to the 3D view: it renders at once.
+  await page.selectOption('#layout', '3d+slices');
+  assert.equal(await page.evaluate(() => window.voxcast.renderer.busy), true, 'a frame starts with the 3D view back');
+  await nextFullFrame(page, 0);
+  assert.deepEqual(viewer.consoleErrors, []);
+});

@@ -277,7 +277,8 @@ function showCostWarning(p, ms, measured = false) {
 }
 
 function request(quality) {
-  if (!view.ready) return;
+  // The slices-only layout shows no 3D view: nothing is rendered until it is back.
+  if (!view.ready || view.slices?.layout === 'slices') return;
   refinement.cancel();
   if (quality === 'coarse' && renderer.busy && renderer.frame.meta.quality === 'coarse') {
     // Coalesce: render the latest view when the coarse frame in flight is done.
@@ -363,6 +364,8 @@ renderer.onframe = (f) => {
     status(`${f.meta.quality} ${f.width}×${f.height} in ${(f.seconds * 1000).toFixed(0)} ms`);
   }
   showFigures(f);
+  // A frame that was in flight when the slices-only layout came: nothing follows it.
+  if (slices.layout === 'slices') return;
   if (f.meta.then === 'full') {
     const p = frameParams('full');
     start(p, { quality: 'full', progressive: true });
@@ -524,7 +527,20 @@ let loadToken = 0;
 // The start-up link is applied once, over the first volume's defaults (useEngine); until then
 // nothing writes the URL.
 let linkPending = true;
-const slices = new Slices({ view, status, onChange: () => linkChanged() });
+const slices = new Slices({ view, status, onChange: () => linkChanged(), onLayout: layoutChanged });
+
+/** Into the slices-only layout the 3D view stops (refinement and a pending frame cancelled); out of it, it renders. */
+function layoutChanged(layout) {
+  if (layout === 'slices') {
+    clearTimeout(refineTimer);
+    coarsePending = false;
+    refinement.cancel();
+    progress.stop();
+    status('slices only: the 3D view is paused');
+  } else {
+    refine();
+  }
+}
 view.kept = kept;
 
 /** Per-volume presets and defaults (the core's, as the server lists them) into the controls. */

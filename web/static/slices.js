@@ -8,6 +8,7 @@
 import { viewFrame } from './request.js';
 
 const AXES = ['i', 'j', 'k'];
+const LAYOUTS = ['3d', '3d+slices', 'slices'];
 const COLOURS = { i: '#ff7070', j: '#70e070', k: '#70a8ff' };
 // Voxel axes of a slice's columns and rows (core/src/slice.rs).
 const IMAGE_AXES = { i: [1, 2], j: [0, 2], k: [0, 1] };
@@ -19,11 +20,15 @@ function formatValue(v) {
 }
 
 export class Slices {
-  /** `onChange()`: the layout, a slice index or the window changed (main.js updates the link). */
-  constructor({ view, status, onChange = () => {} }) {
+  /**
+   * `onChange()`: the layout, a slice index or the window changed (main.js updates the link);
+   * `onLayout(layout)`: the layout changed (main.js pauses the 3D view for `slices`).
+   */
+  constructor({ view, status, onChange = () => {}, onLayout = () => {} }) {
     this.view = view;
     this.status = status;
     this.onChange = onChange;
+    this.onLayout = onLayout;
     this.layout = '3d';
     this.engine = null;
     this.info = null;
@@ -71,16 +76,20 @@ export class Slices {
     return !$('slices').hidden;
   }
 
+  /** `3d`, `3d+slices` or `slices` (the slices alone, 2 x 2; the 3D view renders nothing meanwhile). */
   setLayout(layout) {
-    if (layout !== '3d' && layout !== '3d+slices') throw new Error(`${layout}: expected 3d or 3d+slices`);
+    if (!LAYOUTS.includes(layout)) throw new Error(`${layout}: expected ${LAYOUTS.join(', ')}`);
     $('layout').value = layout;
-    const on = layout === '3d+slices';
+    const on = layout !== '3d';
+    const changed = layout !== this.layout;
     $('slices').hidden = !on;
-    $('view').classList.toggle('with-slices', on);
-    $('planes-overlay').hidden = !on;
+    $('view').classList.toggle('with-slices', layout === '3d+slices');
+    $('view').classList.toggle('slices-only', layout === 'slices');
+    $('planes-overlay').hidden = layout !== '3d+slices';
     this.layout = layout;
     if (on) for (const axis of AXES) this.#schedule(axis);
     this.drawPlanes();
+    if (changed) this.onLayout(layout);
     this.onChange();
   }
 
@@ -293,7 +302,7 @@ export class Slices {
     const overlay = $('planes-overlay');
     const main = $('canvas');
     const f = this.lastFrame;
-    if (!this.visible || !this.engine || !f) return;
+    if (!this.visible || this.layout === 'slices' || !this.engine || !f) return;
     const viewBox = $('view').getBoundingClientRect();
     const b = main.getBoundingClientRect();
     Object.assign(overlay.style, { left: `${b.left - viewBox.left}px`, top: `${b.top - viewBox.top}px`, width: `${b.width}px`, height: `${b.height}px` });
