@@ -475,7 +475,8 @@ impl<'a> Prepared<'a> {
         let raw = if bound.apron { &minmax.range_apron } else { &minmax.range };
         let (vmin, vmax) = volume.value_range();
         let exact_constants = !bound.apron || vmin == 0.0;
-        let bounds = ModeBounds::new(minmax.grid, raw, bound.overshoot, exact_constants, vmin);
+        let shown = (s.mode == RenderMode::MinIp).then_some((&self.lut, s.skip_threshold));
+        let bounds = ModeBounds::new(minmax.grid, raw, bound.overshoot, exact_constants, vmin, shown);
         let ctx = ModeContext {
             bounds: &bounds,
             window: s.window.unwrap_or_else(|| Window::spanning(vmin, vmax)),
@@ -686,6 +687,8 @@ impl<'a> ModeContext<'a> {
             vmin: self.vmin,
             iso: s.iso_value,
             iso_rgb: self.iso_rgb,
+            lut: &prepared.lut,
+            threshold: s.skip_threshold,
             shader: &prepared.shader,
             faces: self.faces,
         }

@@ -1,13 +1,14 @@
-// End-to-end test of the viewer's view tools (web/static/modes.js, refine.js): a MIP against the
-// server's MIP PNG, a crop box and a clip plane (the image changes and matches the server, Shift +
-// drag moves the plane), idle refinement converging with its pass count shown and equal to the
-// server's `passes=N`, and an interaction cancelling it. Set-up and helpers: harness.mjs.
+// End-to-end test of the viewer's view tools (web/static/modes.js, refine.js): a MIP and a MinIP
+// (which spans the body) against the server's PNGs, a crop box and a clip plane (the image
+// changes and matches the server, Shift + drag moves the plane), idle refinement converging with
+// its pass count shown and equal to the server's `passes=N`, and an interaction cancelling it.
+// Set-up and helpers: harness.mjs.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import path from 'node:path';
 import {
   ARTIFACTS, FRAME_MS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF,
-  startViewer, nextFullFrame, snapshot, changedSinceSnapshot, compareWithServer,
+  startViewer, nextFullFrame, snapshot, changedSinceSnapshot, compareWithServer, litPixels,
 } from './harness.mjs';
 
 let viewer;
@@ -72,6 +73,23 @@ test('a MIP in the viewer equals the server MIP PNG', async () => {
   assert.deepEqual(await page.evaluate(() => window.voxcast.lastFull.params.window), [120, 80]);
   assertMatchesServer(await compareWithServer(page), 'MIP with window/level');
   await page.screenshot({ path: path.join(ARTIFACTS, 'modes-mip.png') });
+});
+
+test('a MinIP shows the body, not the air around it, and equals the server MinIP PNG', async () => {
+  let id = await lastId();
+  await page.selectOption('#mode', 'minip');
+  const f = await nextFullFrame(page, id);
+  assert.equal(await page.evaluate(() => window.voxcast.lastFull.params.mode), 'minip');
+  assert.ok(await allGrey(), 'a MinIP is grey');
+  // Over the whole ray every pixel would be the air's minimum, black at the default window; the
+  // body's span shows its lowest tissue instead.
+  const lit = await litPixels(page);
+  assert.ok(lit > 0.1 * f.width * f.height, `${lit} of ${f.width * f.height} pixels brighter than 20`);
+  assertMatchesServer(await compareWithServer(page), 'MinIP');
+  await page.screenshot({ path: path.join(ARTIFACTS, 'modes-minip.png') });
+  id = f.id;
+  await page.selectOption('#mode', 'composite');
+  await nextFullFrame(page, id);
 });
 
 test('a crop box and a clip plane change the image and match the server', async () => {

@@ -16,7 +16,7 @@
 const MODES = [
   ['composite', 'compositing (transfer function)'],
   ['mip', 'maximum intensity (MIP)'],
-  ['minip', 'minimum intensity (MinIP)'],
+  ['minip', 'minimum intensity (MinIP, within what the transfer function shows)'],
   ['average', 'average intensity'],
   ['isosurface', 'isosurface'],
 ];

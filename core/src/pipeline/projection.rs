@@ -6,10 +6,14 @@
 //! # Colour
 //! - **Projections** (MIP, MinIP, average) are grey by window/level ([`Window`], in the volume's
 //!   value units; by default the whole value range): `g = clamp((v - (level - width / 2)) / width,
-//!   0, 1)`, opaque. A projection shows a value per pixel, not materials: opacities mean nothing to
-//!   it, and a transfer function's colours (skin, bone) would paint one value two ways depending on
-//!   the preset. Grey with window/level is how radiologists read a CT MIP, and the slice views use
-//!   the same mapping. Rays that miss the volume (or the crop) show the background.
+//!   0, 1)`, opaque. A projection shows a value per pixel, not materials: a transfer function's
+//!   colours (skin, bone) would paint one value two ways depending on the preset. **MinIP spans
+//!   the body**: a ray's minimum is taken from its first sample the transfer function shows (its
+//!   opacity by value above the skip threshold) to its last, so the air around a body never wins
+//!   and a ray that shows nothing is background, while air inside the body (the airways, the
+//!   lungs between tissue) counts; the transfer function draws the outline. Grey with
+//!   window/level is how radiologists read a CT MIP, and the slice views use the same mapping.
+//!   Rays that miss the volume (or the crop) show the background.
 //! - **Isosurface**: the transfer function's colour at the iso value, Blinn–Phong shaded (the
 //!   frame's lighting) by the unit gradient at the refined hit, opaque. The solid is `{v >= iso}`;
 //!   a ray's hit is its first sample at or above the iso value, refined between it and the sample
@@ -23,8 +27,10 @@
 //! ([`crate::reconstruction::ValueBound`], the same bound compositing leaps by). With empty-space
 //! skipping a ray walks the macrocells ([`crate::empty_space`]'s DDA, the same conservative
 //! exits) and leaps a run when no sample in it can change the result:
-//! - MIP: the macrocell's upper bound is at or below the ray's current maximum; MinIP: its lower
-//!   bound at or above the current minimum;
+//! - MIP: the macrocell's upper bound is at or below the ray's current maximum; MinIP, before the
+//!   ray's first shown sample: no value of the macrocell's range is shown; after it: its lower
+//!   bound at or above the current minimum, and the lowest sample since the last shown one (which
+//!   a later shown sample would take in) not below it either;
 //! - isosurface: its upper bound is below the iso value (no sample can hit);
 //! - average: only when every sample in it is exactly the volume's minimum `m` (its range is
 //!   `[m, m]` and the method reproduces a constant exactly: the trilinear ones always, the cubics
@@ -53,6 +59,7 @@ use crate::sampling::Grid;
 use crate::sampling::Lattice;
 use crate::shading::Shader;
 use crate::stats::RenderStats;
+use crate::transfer::Lut;
 use crate::volume::Voxel;
 use glam::Vec3;
 
@@ -131,17 +138,34 @@ pub(crate) struct ModeBounds {
     pub ranges: Vec<(f32, f32)>,
     /// Average only: the macrocell's every sample is exactly the volume minimum.
     pub constant_min: Vec<bool>,
+    /// MinIP only: some value of the macrocell's range is shown (empty for the other modes).
+    pub shows: Vec<bool>,
     pub global: (f32, f32),
 }
 
 impl ModeBounds {
     /// `raw`: the method's unwidened macrocell ranges (with its apron); `exact_constants`: the
     /// method reproduces a constant field exactly; `vmin`: the volume's minimum.
-    pub fn new(grid: MacroGrid, raw: &[(f32, f32)], overshoot: f32, exact_constants: bool, vmin: f32) -> Self {
+    /// `shown`: for MinIP, the frame's table and skip threshold (a macrocell shows something when
+    /// a table entry its widened range reads is above the threshold).
+    pub fn new(
+        grid: MacroGrid,
+        raw: &[(f32, f32)],
+        overshoot: f32,
+        exact_constants: bool,
+        vmin: f32,
+        shown: Option<(&Lut, f32)>,
+    ) -> Self {
         let ranges: Vec<(f32, f32)> = raw.iter().map(|&(lo, hi)| widen(lo, hi, overshoot)).collect();
         let global = ranges.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |g, r| (g.0.min(r.0), g.1.max(r.1)));
         let constant_min = raw.iter().map(|&(lo, hi)| lo == vmin && hi == vmin && exact_constants).collect();
-        Self { grid, ranges, constant_min, global }
+        let shows = shown.map_or_else(Vec::new, |(lut, threshold)| {
+            ranges
+                .iter()
+                .map(|&(lo, hi)| (lut.index(lo)..=lut.index(hi)).any(|i| lut.entry(i).alpha > threshold))
+                .collect()
+        });
+        Self { grid, ranges, constant_min, shows, global }
     }
 }
 
@@ -159,6 +183,9 @@ pub(crate) struct ModeKernel<'a, T, R> {
     pub vmin: f32,
     pub iso: f32,
     pub iso_rgb: Vec3,
+    /// The frame's transfer function and skip threshold: what MinIP's span counts as shown.
+    pub lut: &'a Lut,
+    pub threshold: f32,
     pub shader: &'a Shader,
     /// The kept region's faces, for caps.
     pub faces: VoxelCrop,
@@ -167,8 +194,14 @@ pub(crate) struct ModeKernel<'a, T, R> {
 /// What a ray has gathered so far.
 #[derive(Clone, Copy, Debug)]
 enum State {
-    /// MIP: maximum; MinIP: minimum; average: the sum of `v - vmin`.
+    /// MIP: maximum; average: the sum of `v - vmin`.
     Value(f64),
+    /// MinIP after the first shown sample: the minimum up to the last shown sample, and the
+    /// lowest sample since then (taken in by the next shown sample, dropped at the ray's end).
+    Span {
+        min: f64,
+        pending: f64,
+    },
     /// Isosurface: the index of the first sample at or above the iso value.
     Hit(u32),
     Searching,
@@ -186,7 +219,8 @@ impl<T: Voxel, R: Reconstruct> ModeKernel<'_, T, R> {
         let (lo, hi) = self.bounds.ranges[b];
         match (self.mode, state) {
             (RenderMode::Mip, State::Value(m)) => f64::from(hi) <= m,
-            (RenderMode::MinIp, State::Value(m)) => f64::from(lo) >= m,
+            (RenderMode::MinIp, State::Searching) => !self.bounds.shows[b],
+            (RenderMode::MinIp, State::Span { min, pending }) => f64::from(lo) >= min && pending >= min,
             (RenderMode::Average, _) => self.bounds.constant_min[b],
             (RenderMode::Isosurface, State::Searching) => hi < self.iso,
             _ => false,
@@ -197,20 +231,33 @@ impl<T: Voxel, R: Reconstruct> ModeKernel<'_, T, R> {
     #[inline(always)]
     fn fold(&self, state: &mut State, k: u32, v: f32, stats: &mut RenderStats) -> bool {
         match self.mode {
-            RenderMode::Mip | RenderMode::MinIp => {
+            RenderMode::Mip => {
                 stats.samples_composited += 1;
                 let v = f64::from(v);
                 let m = match *state {
-                    State::Value(m) if self.mode == RenderMode::Mip => m.max(v),
-                    State::Value(m) => m.min(v),
+                    State::Value(m) => m.max(v),
                     _ => v,
                 };
                 *state = State::Value(m);
-                let done = if self.mode == RenderMode::Mip {
-                    m >= f64::from(self.bounds.global.1)
-                } else {
-                    m <= f64::from(self.bounds.global.0)
+                let done = m >= f64::from(self.bounds.global.1);
+                if done {
+                    stats.rays_terminated += 1;
+                }
+                done
+            }
+            RenderMode::MinIp => {
+                stats.samples_composited += 1;
+                let shown = self.lut.lookup(v).alpha > self.threshold;
+                let v = f64::from(v);
+                *state = match (*state, shown) {
+                    (State::Span { min, pending }, true) => {
+                        State::Span { min: min.min(pending).min(v), pending: f64::INFINITY }
+                    }
+                    (State::Span { min, pending }, false) => State::Span { min, pending: pending.min(v) },
+                    (_, true) => State::Span { min: v, pending: f64::INFINITY },
+                    (other, false) => other,
                 };
+                let done = matches!(*state, State::Span { min, .. } if min <= f64::from(self.bounds.global.0));
                 if done {
                     stats.rays_terminated += 1;
                 }
@@ -271,7 +318,7 @@ impl<T: Voxel, R: Reconstruct> ModeKernel<'_, T, R> {
             Accum { rgb: Vec3::splat(g), alpha: 1.0 }
         };
         match (self.mode, state) {
-            (RenderMode::Mip | RenderMode::MinIp, State::Value(m)) => grey(m as f32),
+            (RenderMode::Mip, State::Value(m)) | (RenderMode::MinIp, State::Span { min: m, .. }) => grey(m as f32),
             (RenderMode::Average, State::Value(s)) => grey((s / f64::from(total.max(1))) as f32 + self.vmin),
             // Every sample of an average ray was leapt: all were the minimum.
             (RenderMode::Average, _) => grey(self.vmin),

@@ -38,16 +38,26 @@ fn plain_projection(volume: &Volume, cam: &OrbitCamera, s: &RenderSettings) -> V
                     let values: Vec<f64> = (0..ray.samples)
                         .map(|k| f64::from(s.reconstruction.value_grad(&grid, ray.start + ray.delta * k as f32).0))
                         .collect();
+                    // MinIP: from the first sample the transfer function shows to the last.
+                    let shown = |v: f64| prepared.lut.lookup(v as f32).alpha > s.skip_threshold;
+                    let span = values.iter().position(|&v| shown(v)).zip(values.iter().rposition(|&v| shown(v)));
                     let v = match s.mode {
-                        RenderMode::Mip => values.iter().copied().fold(f64::NEG_INFINITY, f64::max) as f32,
-                        RenderMode::MinIp => values.iter().copied().fold(f64::INFINITY, f64::min) as f32,
+                        RenderMode::Mip => Some(values.iter().copied().fold(f64::NEG_INFINITY, f64::max) as f32),
+                        RenderMode::MinIp => {
+                            span.map(|(a, b)| values[a..=b].iter().copied().fold(f64::INFINITY, f64::min) as f32)
+                        }
                         _ => {
                             let sum: f64 = values.iter().map(|&v| f64::from(v as f32 - vmin)).sum();
-                            (sum / values.len() as f64) as f32 + vmin
+                            Some((sum / values.len() as f64) as f32 + vmin)
                         }
                     };
-                    let g = window.grey(v);
-                    to_rgba8([g, g, g, 1.0])
+                    match v {
+                        Some(v) => {
+                            let g = window.grey(v);
+                            to_rgba8([g, g, g, 1.0])
+                        }
+                        None => to_rgba8(s.background),
+                    }
                 }
             };
             out.extend_from_slice(&px_rgba);
@@ -70,6 +80,95 @@ fn without_leapt(mode: RenderMode, s: RenderStats) -> RenderStats {
 }
 
 both! {
+    fn minip_spans_the_body_the_transfer_function_shows() {
+        // A ball of tissue (100) in air (-1000) with an air pocket (0) inside it; the transfer
+        // function shows values from 50 up. Looking down x, a ray through the pocket shows its
+        // 0 (air inside the body counts), a ray through tissue only its tissue, a ray past the
+        // ball the background, not the air's -1000.
+        let dims = [33, 33, 33];
+        let n = 48;
+        let r = |c: Vec3| sample_field(&Field::SphereDistance { centre: c }, dims);
+        let (outer, inner) = (r(Vec3::ZERO), r(Vec3::new(0.0, 0.3, 0.0)));
+        let (VoxelData::F32(a), VoxelData::F32(b)) = (outer.data(), inner.data()) else { unreachable!() };
+        let v: Vec<f32> =
+            a.iter().zip(b).map(|(&a, &b)| if a > 0.8 { -1000.0 } else if b < 0.3 { 0.0 } else { 100.0 }).collect();
+        let volume = Volume::new(dims, outer.spacing().to_array(), VoxelData::F32(v)).unwrap();
+        let (lo, hi) = volume.value_range();
+        let at = |x: f32| (x - lo) / (hi - lo);
+        let tf = voxcast_core::TransferFunction {
+            opacity: vec![
+                voxcast_core::OpacityPoint { x: 0.0, alpha: 0.0 },
+                voxcast_core::OpacityPoint { x: at(50.0), alpha: 0.0 },
+                voxcast_core::OpacityPoint { x: at(51.0), alpha: 0.5 },
+                voxcast_core::OpacityPoint { x: 1.0, alpha: 0.5 },
+            ],
+            ..Preset::Ramp.transfer_function()
+        };
+        let window = Window { level: 50.0, width: 100.0 };
+        let background = [0.2, 0.3, 0.4, 1.0];
+        let s = RenderSettings { width: n, height: n, mode: RenderMode::MinIp, window: Some(window), background, ..RenderSettings::default() };
+        let cam = ortho_along_x();
+        let frame = render(&volume, &tf, &cam, &s).unwrap();
+        let prepared = Prepared::new(&volume, &tf, &cam, &s).unwrap();
+        let (mut pocket, mut tissue, mut outside) = (0, 0, 0);
+        for py in 0..n {
+            for px in 0..n {
+                let (o, _) = prepared.rays.view.ray(px, py);
+                let (y, z) = (o.y, o.z);
+                let got = frame.image.pixel(px, py);
+                // Within 0.15 of the pocket's axis every corner of a sample's cell is in it.
+                if ((y - 0.3).powi(2) + z * z).sqrt() < 0.15 {
+                    assert_eq!(got[0], 0, "({px}, {py}) through the pocket: its 0 is black in the window");
+                    pocket += 1;
+                } else if (y * y + z * z).sqrt() < 0.6 && ((y - 0.3).powi(2) + z * z).sqrt() > 0.42 {
+                    assert!(got[0] >= 126, "({px}, {py}) through tissue only: {got:?}");
+                    tissue += 1;
+                } else if (y * y + z * z).sqrt() > 1.0 && y.abs() <= 1.0 && z.abs() <= 1.0 {
+                    assert_eq!(got, to_rgba8(background), "({px}, {py}) past the ball: the background");
+                    outside += 1;
+                }
+            }
+        }
+        assert!(pocket >= 8 && tissue > 60 && outside > 50, "{pocket} {tissue} {outside}");
+        // Without the span every ray would take the air's -1000 (black): the point of it.
+        assert!(frame.image.rgba.chunks(4).filter(|p| p[0] == 0).count() < (n * n / 4) as usize);
+    }
+
+    fn minip_leaps_keep_the_air_between_shown_samples() {
+        // Tissue (100) on both sides of an air gap (0) along x, the gap's last voxel on the ray's
+        // way (x descending) one past a macrocell's first voxel (macrocells of 4 voxels, sharing
+        // their faces), so that at some sample phases the first shown sample after the gap lies
+        // in a macrocell of tissue alone: a leap there must not drop the gap's 0.
+        let dims = [33, 5, 5];
+        let v: Vec<f32> = (0..33 * 25).map(|n| if (13..=18).contains(&(n % 33)) { 0.0 } else { 100.0 }).collect();
+        let volume = Volume::new(dims, [1.0; 3], VoxelData::F32(v)).unwrap();
+        let tf = voxcast_core::TransferFunction {
+            opacity: vec![
+                voxcast_core::OpacityPoint { x: 0.0, alpha: 0.0 },
+                voxcast_core::OpacityPoint { x: 0.5, alpha: 0.0 },
+                voxcast_core::OpacityPoint { x: 0.51, alpha: 0.5 },
+                voxcast_core::OpacityPoint { x: 1.0, alpha: 0.5 },
+            ],
+            ..Preset::Ramp.transfer_function()
+        };
+        let cam = ortho_along_x();
+        let window = Window { level: 50.0, width: 100.0 };
+        let mut steps_tried = 0;
+        for step in [0.7, 0.9, 1.0, 1.1, 1.3, 1.6, 1.9, 2.3, 2.9] {
+            let s = RenderSettings { width: 12, height: 12, mode: RenderMode::MinIp, window: Some(window), step, ..RenderSettings::default() };
+            let plain = render(&volume, &tf, &cam, &RenderSettings { empty_space_skipping: false, simd: false, ..s }).unwrap();
+            for (simd, ess) in [(false, true), (true, true)] {
+                let f = render(&volume, &tf, &cam, &RenderSettings { simd, empty_space_skipping: ess, ..s }).unwrap();
+                assert_eq!(f.image, plain.image, "step {step} simd {simd}");
+            }
+            // Every ray through the volume crosses the gap, whose 0 is black at this window.
+            let through: Vec<&[u8]> = plain.image.rgba.chunks(4).filter(|p| p[3] == 255 && p[0] != 0).collect();
+            assert!(through.iter().all(|p| p[0] < 40), "step {step}: {:?}", &through[..through.len().min(4)]);
+            steps_tried += 1;
+        }
+        assert_eq!(steps_tried, 9);
+    }
+
     fn mip_and_minip_of_a_linear_field_along_x_are_its_values_on_the_faces() {
         // v = 0.5 x + 0.25 y - 0.2 z + 1 on [-1, 1]^3; looking down -x (image right +y, up +z) the
         // first sample lies in the outer half voxel of x = +1 (clamped: exactly the face's value)
@@ -78,7 +177,11 @@ both! {
         let volume = sample_field(&field, [17, 17, 17]);
         let cam = ortho_along_x();
         let window = Window { level: 1.0, width: 2.0 };
-        let tf = Preset::HeadPhantom.transfer_function();
+        // Every value shown, so that MinIP's span is the whole ray.
+        let tf = voxcast_core::TransferFunction {
+            opacity: vec![voxcast_core::OpacityPoint { x: 0.0, alpha: 0.5 }, voxcast_core::OpacityPoint { x: 1.0, alpha: 0.5 }],
+            ..Preset::Ramp.transfer_function()
+        };
         for (mode, x) in [(RenderMode::Mip, 1.0), (RenderMode::MinIp, -1.0)] {
             let s = RenderSettings { width: 48, height: 48, mode, window: Some(window), ..RenderSettings::default() };
             let frame = render(&volume, &tf, &cam, &s).unwrap();
