@@ -8,7 +8,7 @@ import assert from 'node:assert/strict';
 import path from 'node:path';
 import {
   ARTIFACTS, FRAME_MS, MAX_MEAN_DIFF, MAX_CHANNEL_DIFF,
-  startViewer, nextFullFrame, snapshot, changedSinceSnapshot, compareWithServer, litPixels,
+  startViewer, nextFullFrame, snapshot, changedSinceSnapshot, compareWithServer,
 } from './harness.mjs';
 
 let viewer;
@@ -78,13 +78,24 @@ test('a MIP in the viewer equals the server MIP PNG', async () => {
 test('a MinIP shows the body, not the air around it, and equals the server MinIP PNG', async () => {
   let id = await lastId();
   await page.selectOption('#mode', 'minip');
+  id = (await nextFullFrame(page, id)).id;
+  // The full range (the MIP test left a narrow window): the fields emptied.
+  await page.fill('#level', '');
+  await page.fill('#window', '');
+  await page.$eval('#window', (el) => el.dispatchEvent(new Event('change')));
   const f = await nextFullFrame(page, id);
-  assert.equal(await page.evaluate(() => window.voxcast.lastFull.params.mode), 'minip');
+  assert.deepEqual(await page.evaluate(() => [window.voxcast.lastFull.params.mode, window.voxcast.lastFull.params.window]), ['minip', null]);
   assert.ok(await allGrey(), 'a MinIP is grey');
-  // Over the whole ray every pixel would be the air's minimum, black at the default window; the
+  // Over the whole ray every pixel would be the air's minimum, black at the full range; the
   // body's span shows its lowest tissue instead.
-  const lit = await litPixels(page);
-  assert.ok(lit > 0.1 * f.width * f.height, `${lit} of ${f.width * f.height} pixels brighter than 20`);
+  const shown = await page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] > 8) n++;
+    return n;
+  });
+  assert.ok(shown > 0.1 * f.width * f.height, `${shown} of ${f.width * f.height} pixels brighter than 8`);
   assertMatchesServer(await compareWithServer(page), 'MinIP');
   await page.screenshot({ path: path.join(ARTIFACTS, 'modes-minip.png') });
   id = f.id;

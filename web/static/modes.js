@@ -16,7 +16,7 @@
 const MODES = [
   ['composite', 'compositing (transfer function)'],
   ['mip', 'maximum intensity (MIP)'],
-  ['minip', 'minimum intensity (MinIP, within what the transfer function shows)'],
+  ['minip', 'minimum intensity (MinIP)', 'the lowest value between the first and the last sample the transfer function shows: the air around the body is left out, the air inside it counts'],
   ['average', 'average intensity'],
   ['isosurface', 'isosurface'],
 ];
@@ -44,7 +44,7 @@ export function setupModes({ params, interact, refine, canvas, panel }) {
   params.clip = params.clip ?? null;
   params.window = params.window ?? null;
 
-  const mode = el('select', { id: 'mode' }, ...MODES.map(([v, t]) => new Option(t, v)));
+  const mode = el('select', { id: 'mode' }, ...MODES.map(([v, t, title]) => Object.assign(new Option(t, v), { title: title ?? '' })));
   mode.value = params.mode;
   const iso = range('iso', 0, 1, 'any', params.iso ?? 0, 'the value the surface is drawn at, in the volume’s units');
   const isoOut = el('output', { htmlFor: 'iso' });
