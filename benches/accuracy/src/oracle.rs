@@ -859,17 +859,18 @@ pub fn pick_probe(cases: &[&Case]) -> Option<ProbeConfig> {
         }
     }
     let of = |p: &ProbeConfig| cases.iter().filter(|c| c.probe == *p).copied().collect::<Vec<&Case>>();
-    let worst_share = |p: &ProbeConfig| {
+    // A way's cases, budget by budget.
+    let by_budget = |p: &ProbeConfig| -> Vec<Vec<&Case>> {
         let here = of(p);
         let mut budgets: Vec<f32> = here.iter().map(|c| c.budget_db).collect();
         budgets.sort_by(f32::total_cmp);
         budgets.dedup();
-        budgets
+        budgets.iter().map(|&b| here.iter().copied().filter(|c| c.budget_db == b).collect()).collect()
+    };
+    let worst_share = |p: &ProbeConfig| {
+        by_budget(p)
             .iter()
-            .map(|&b| {
-                let at: Vec<&&Case> = here.iter().filter(|c| c.budget_db == b).collect();
-                at.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count() as f64 / at.len().max(1) as f64
-            })
+            .map(|at| at.iter().filter(|c| c.met(&c.probe_auto, SLACK_DB)).count() as f64 / at.len().max(1) as f64)
             .fold(1.0, f64::min)
     };
     let median = |p: &ProbeConfig| {
@@ -877,20 +878,20 @@ pub fn pick_probe(cases: &[&Case]) -> Option<ProbeConfig> {
     };
     // The most frames any budget needs; `MOST_FRAMES + 1` when some budget is never brought there
     // (a budget whose cases have no oracle asks for none).
-    let frames = |p: &ProbeConfig| {
-        let here = of(p);
-        let mut budgets: Vec<f32> = here.iter().map(|c| c.budget_db).collect();
-        budgets.sort_by(f32::total_cmp);
-        budgets.dedup();
-        budgets
-            .iter()
-            .map(|&b| {
-                let at: Vec<&Case> = here.iter().copied().filter(|c| c.budget_db == b).collect();
-                if at.iter().all(|c| c.oracle.is_none()) { 0 } else { frames_a_bucket(&at).unwrap_or(MOST_FRAMES + 1) }
-            })
-            .max()
-            .unwrap_or(0)
-    };
+    let frames =
+        |p: &ProbeConfig| {
+            by_budget(p)
+                .iter()
+                .map(|at| {
+                    if at.iter().all(|c| c.oracle.is_none()) {
+                        0
+                    } else {
+                        frames_a_bucket(at).unwrap_or(MOST_FRAMES + 1)
+                    }
+                })
+                .max()
+                .unwrap_or(0)
+        };
     // The worst frame alone over the oracle's: what amortising the probes tends to.
     let frame_worst = |p: &ProbeConfig| of(p).iter().filter_map(|c| c.frame_ratio()).fold(0.0, f64::max);
     let eligible: Vec<&ProbeConfig> = configs.iter().filter(|p| worst_share(p) >= MET_SHARE).collect();
