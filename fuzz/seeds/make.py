@@ -110,12 +110,13 @@ def dcm_el(g, e, vr, value, explicit=True):
 def dcm_s(text, pad=b" "):
     b = text.encode()
     return b + pad if len(b) % 2 else b
-def dicom(z, ts="1.2.840.10008.1.2.1", explicit=True, pixels=None, seq=False):
+def dicom(z, ts="1.2.840.10008.1.2.1", explicit=True, pixels=None, seq=False, position=None):
     us = lambda v: struct.pack("<H", v)
+    at = "0\\0\\%g" % z if position is None else "%.3f\\%.3f\\%.3f" % position
     ds = b"".join([
         dcm_el(0x0008, 0x0060, "CS", dcm_s("CT"), explicit),
         dcm_el(0x0020, 0x000E, "UI", dcm_s("1.2.3", b"\0"), explicit),
-        dcm_el(0x0020, 0x0032, "DS", dcm_s("0\\0\\%g" % z), explicit),
+        dcm_el(0x0020, 0x0032, "DS", dcm_s(at), explicit),
         dcm_el(0x0020, 0x0037, "DS", dcm_s("1\\0\\0\\0\\1\\0"), explicit),
         dcm_el(0x0028, 0x0002, "US", us(1), explicit),
         dcm_el(0x0028, 0x0004, "CS", dcm_s("MONOCHROME2"), explicit),
@@ -139,6 +140,10 @@ def dicom(z, ts="1.2.840.10008.1.2.1", explicit=True, pixels=None, seq=False):
     return bytes(128) + b"DICM" + dcm_el(0x0002, 0x0000, "UL", struct.pack("<I", len(meta))) + meta + ds
 rle = struct.pack("<16I", 2, 64, 68, *([0] * 13)) + bytes([1, 0, 0x80, 0x80]) + bytes([3, 1, 2, 3, 4, 0x80])
 add("dicom", "two_slices", bytes([1]) + dicom(0) + dicom(2.5))
+# Three slices tilted 15 degrees (displaced along y by tan 15 per mm of z), 1 and 1.5 mm apart:
+# resampled onto a grid along the normal (formats/src/dicom/regrid.rs). Equal lengths, so the
+# target's even cut gives back the three files.
+add("dicom", "tilted_uneven", bytes([2]) + b"".join(dicom(0, position=(0, 0.268 * z, z)) for z in (0.0, 1.0, 2.5)))
 add("dicom", "implicit", bytes([0]) + dicom(0, "1.2.840.10008.1.2", explicit=False))
 add("dicom", "rle_seq", bytes([0]) + dicom(0, "1.2.840.10008.1.2.5", pixels=rle + b"\0", seq=True))
 zbuf = io.BytesIO()

@@ -458,8 +458,9 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
             };
             notes.push(format!(
                 "{n} slices sorted by Image Position (Patient) along the slice normal, {how}: resampled onto {count} \
-                 slices {k:.4} mm apart along the normal (the smallest step), each voxel interpolated linearly between \
-                 the two slices around it{}; the first and the last slice's heights kept",
+                 slices {k:.4} mm apart along the normal (the smallest step, fitted to the stack's height), each \
+                 voxel interpolated linearly between the two slices around it{}; the first and the last slice's \
+                 heights kept",
                 if tilted {
                     ", bilinearly within each slice, and set to the series' minimum where no slice covers it"
                 } else {
