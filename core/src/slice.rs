@@ -17,9 +17,10 @@
 //! is the radiological display: the axial (`k`) slice has the patient's right on the left of the
 //! image and anterior at the top, the coronal (`j`) and sagittal (`i`) slices have superior at the
 //! top. Other orientations are shown in voxel order; [`anatomical_plane`] names a slice when the
-//! orientation is axis-aligned.
+//! orientation is axis-aligned, and [`slice_labels`] gives the patient direction at each edge of
+//! any slice (so a mirrored file reads as mirrored).
 
-use crate::orientation::Orientation;
+use crate::orientation::{Orientation, screen_labels};
 use crate::volume::Volume;
 use crate::window::Window;
 
@@ -147,4 +148,18 @@ pub fn anatomical_plane(orientation: &Orientation, axis: SliceAxis) -> Option<&'
     } else {
         "axial"
     })
+}
+
+/// The patient directions at the edges of slices across `axis`: `[left, right, top, bottom]`
+/// ([`screen_labels`] of the directions the image's columns and rows run along in LPS), e.g.
+/// `["R", "L", "A", "P"]` for the axial slice of the identity orientation.
+#[must_use]
+pub fn slice_labels(orientation: &Orientation, axis: SliceAxis) -> [String; 4] {
+    let d = orientation.direction();
+    let dirs = [d.x_axis, d.y_axis, d.z_axis];
+    let (columns, rows, rows_down) = axis.image_axes();
+    let right = dirs[columns];
+    // Rows top to bottom run along `rows` ascending when `rows_down`, else descending.
+    let down = if rows_down { dirs[rows] } else { -dirs[rows] };
+    screen_labels(right, -down)
 }

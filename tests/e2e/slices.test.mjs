@@ -220,3 +220,17 @@ test('the slices-only layout shows the three slices 2 x 2, renders no 3D frame, 
   await nextFullFrame(page, 0);
   assert.deepEqual(viewer.consoleErrors, []);
 });
+
+test('each slice has the patient direction at its edges, as the server\'s X-Orientation-Labels say', async () => {
+  await page.goto(`${viewer.base}/?volume=${ctId}&layout=3d%2Bslices`);
+  await page.waitForFunction(() => window.voxcast.ready && ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
+  for (const axis of ['i', 'j', 'k']) {
+    const shown = await page.$$eval(`#slices canvas[data-axis="${axis}"] ~ .edge-label`, (els) => Object.fromEntries(els.map((e) => [e.classList[1], e.textContent])));
+    const header = await page.evaluate(async ([a, v]) => (await fetch(`api/slice?volume=${v}&axis=${a}&index=0`)).headers.get('x-orientation-labels'), [axis, ctId]);
+    const server = Object.fromEntries(header.split(' ').map((p) => p.split('=')));
+    assert.deepEqual(shown, server, `${axis}: the page's letters and the server's`);
+  }
+  // The CT is stored in LPS voxel order: the axial slice is the radiological display.
+  const axial = await page.$$eval('#slices canvas[data-axis="k"] ~ .edge-label', (els) => els.map((e) => e.textContent));
+  assert.deepEqual(axial, ['R', 'L', 'A', 'P']);
+});

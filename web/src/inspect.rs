@@ -9,7 +9,7 @@ use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::screen::screen_from_world;
-use voxcast_core::slice::{SliceAxis, anatomical_plane, render_slice, slice_count, voxel_at};
+use voxcast_core::slice::{SliceAxis, anatomical_plane, render_slice, slice_count, slice_labels, voxel_at};
 use voxcast_core::window::Window;
 use voxcast_core::{Modality, TransferFunction, Volume};
 
@@ -49,6 +49,9 @@ pub struct PageDefaults {
     pub windows: Vec<PlacedWindow>,
     /// Names of the slices across `i`, `j`, `k`: anatomical for axis-aligned orientations.
     pub slice_planes: [&'static str; 3],
+    /// The patient directions at the edges of the slices across `i`, `j`, `k`: `[left, right,
+    /// top, bottom]` each (`voxcast_core::slice::slice_labels`, what `GET /api/slice` sends).
+    pub slice_labels: [[String; 4]; 3],
     /// The unit of values shown to the user (`HU` for CT in HU, else empty).
     pub units: &'static str,
     pub notes: Vec<String>,
@@ -102,6 +105,7 @@ pub fn page_defaults(
         presets,
         windows,
         slice_planes,
+        slice_labels: SliceAxis::ALL.map(|a| slice_labels(orientation, a)),
         units: if d.hounsfield { "HU" } else { "" },
         notes: d.notes,
     }
@@ -188,6 +192,7 @@ mod tests {
         let core = VolumeDefaults::decide(&v, &h, None);
         assert_eq!((d.preset, d.zoom, d.modality), (core.preset.name(), core.zoom, core.modality.name()));
         assert_eq!(d.slice_planes, ["sagittal", "coronal", "axial"]);
+        assert_eq!(d.slice_labels[2], ["R", "L", "A", "P"].map(String::from), "the axial slice in LPS voxel order");
         assert!(d.presets.iter().all(|p| p.tf.validate().is_ok()));
         let forced =
             page_defaults(&v, &h, Some(Modality::Mr), Some(NamedPreset::Range(voxcast_core::Preset::HeadPhantom)));

@@ -1,7 +1,8 @@
 // Slice views beside the 3D view: three slices across the voxel axes (named sagittal, coronal and
-// axial when the volume is axis-aligned in patient space), window/level by drag and by presets,
-// wheel or arrow keys through the slices, the value under the cursor, a double-click (or Enter)
-// to enlarge one slice to the whole column and back, and the slice planes drawn over the 3D view.
+// axial when the volume is axis-aligned in patient space; the patient direction at each edge),
+// window/level by drag and by presets, wheel or arrow keys through the slices, the value under
+// the cursor, a double-click (or Enter) to enlarge one slice to the whole column and back, and
+// the slice planes drawn over the 3D view.
 // Every slice comes from the core's `render_slice` in wasm, the function the server's
 // GET /api/slice calls, so the two give the same bytes.
 
@@ -9,6 +10,7 @@ import { viewFrame } from './request.js';
 
 const AXES = ['i', 'j', 'k'];
 const LAYOUTS = ['3d', '3d+slices', 'slices'];
+const EDGES = ['left', 'right', 'top', 'bottom'];
 const COLOURS = { i: '#ff7070', j: '#70e070', k: '#70a8ff' };
 // Voxel axes of a slice's columns and rows (core/src/slice.rs).
 const IMAGE_AXES = { i: [1, 2], j: [0, 2], k: [0, 1] };
@@ -51,9 +53,16 @@ export class Slices {
       canvas.tabIndex = 0;
       canvas.dataset.axis = axis;
       const caption = document.createElement('figcaption');
-      figure.append(canvas, caption);
+      // The patient direction at each edge (the server's X-Orientation-Labels of the slice).
+      const edges = Object.fromEntries(EDGES.map((edge) => {
+        const span = document.createElement('span');
+        span.className = `edge-label ${edge}`;
+        span.setAttribute('aria-hidden', 'true');
+        return [edge, span];
+      }));
+      figure.append(canvas, caption, ...Object.values(edges));
       box.append(figure);
-      this.figures[axis] = { figure, canvas, caption, rect: null };
+      this.figures[axis] = { figure, canvas, caption, edges, rect: null };
       this.#listen(axis, canvas);
       new ResizeObserver(() => this.#schedule(axis)).observe(canvas);
     }
@@ -110,7 +119,10 @@ export class Slices {
       const [w, h, count] = engine.slice_shape(axis);
       this.shape[axis] = { width: w, height: h, count };
       this.index[axis] = Math.floor(count / 2);
-      this.figures[axis].canvas.setAttribute('aria-label', `${defaults.slice_planes[n]} slice: wheel or arrow keys to move, drag for window and level, double-click or Enter to enlarge`);
+      const labels = defaults.slice_labels[n];
+      EDGES.forEach((edge, e) => { this.figures[axis].edges[edge].textContent = labels[e]; });
+      const facing = `${labels[0]} on the left, ${labels[2]} at the top`;
+      this.figures[axis].canvas.setAttribute('aria-label', `${defaults.slice_planes[n]} slice (${facing}): wheel or arrow keys to move, drag for window and level, double-click or Enter to enlarge`);
     }
     const select = $('window-preset');
     select.replaceChildren(...defaults.windows.map((w) => new Option(`${w.name} (W ${+w.width.toPrecision(4)}, L ${+w.level.toPrecision(4)})`, w.name)),
@@ -205,6 +217,10 @@ export class Slices {
     g.strokeRect(rect.x + 0.5, rect.y + 0.5, rect.w - 1, rect.h - 1);
     const n = AXES.indexOf(axis);
     caption.textContent = `${this.defaults.slice_planes[n]} ${index + 1}/${this.shape[axis].count}`;
+    // The edge letters just inside the image (CSS pixels; each label's transform centres it).
+    const [x0, y0, x1, y1] = [rect.x / dpr, rect.y / dpr, (rect.x + rect.w) / dpr, (rect.y + rect.h) / dpr];
+    const at = { left: [x0 + 4, (y0 + y1) / 2], right: [x1 - 4, (y0 + y1) / 2], top: [(x0 + x1) / 2, y0 + 2], bottom: [(x0 + x1) / 2, y1 - 2] };
+    for (const edge of EDGES) Object.assign(this.figures[axis].edges[edge].style, { left: `${at[edge][0]}px`, top: `${at[edge][1]}px` });
   }
 
   /** The slice pixel `{ column, row }` under a pointer event, or null. */

@@ -1,6 +1,6 @@
 //! Slices with window/level against the voxels they show.
 
-use voxcast_core::slice::{SliceAxis, SliceError, anatomical_plane, render_slice, slice_count, voxel_at};
+use voxcast_core::slice::{SliceAxis, SliceError, anatomical_plane, render_slice, slice_count, slice_labels, voxel_at};
 use voxcast_core::window::{Window, WindowError};
 use voxcast_core::{Orientation, Volume, VoxelData};
 
@@ -67,5 +67,29 @@ both! {
         );
         let oblique = Orientation::new([[1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]).unwrap();
         assert_eq!(anatomical_plane(&oblique, SliceAxis::K), None);
+    }
+
+    fn slice_edges_are_labelled_with_the_patient_directions() {
+        let labels = |o: &Orientation| SliceAxis::ALL.map(|a| slice_labels(o, a));
+        // LPS voxel order: the radiological display (the module docs' table).
+        assert_eq!(
+            labels(&Orientation::IDENTITY),
+            [
+                ["A", "P", "S", "I"].map(String::from),
+                ["R", "L", "S", "I"].map(String::from),
+                ["R", "L", "A", "P"].map(String::from),
+            ]
+        );
+        // RAS voxel order (a typical NIfTI): the same head shown mirrored, and the letters say so.
+        let ras = Orientation::new([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]).unwrap();
+        assert_eq!(labels(&ras)[2], ["L", "R", "P", "A"].map(String::from));
+        assert_eq!(labels(&ras)[1], ["L", "R", "S", "I"].map(String::from));
+        // The permuted orientation above: slices across i (axial there) have j (left) as columns
+        // and k (anterior) as rows upwards.
+        let permuted = Orientation::new([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], [0.0; 3]).unwrap();
+        assert_eq!(slice_labels(&permuted, SliceAxis::I), ["R", "L", "A", "P"].map(String::from));
+        // An oblique axis gets two letters, strongest first.
+        let oblique = Orientation::new([[1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]).unwrap();
+        assert_eq!(slice_labels(&oblique, SliceAxis::K)[1], "LP");
     }
 }

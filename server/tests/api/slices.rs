@@ -132,6 +132,8 @@ async fn a_slice_is_the_cores_slice_with_an_etag() {
         assert!(px == want.grey, "{query}: the PNG holds the core's slice bytes");
         assert_eq!(r.header("x-slice-axis"), axis.name());
         assert_eq!(r.header("x-slice-index"), index.to_string());
+        let [left, right, top, bottom] = voxcast_core::slice::slice_labels(entry.volume.orientation(), axis);
+        assert_eq!(r.header("x-orientation-labels"), format!("left={left} right={right} top={top} bottom={bottom}"));
         let tag = r.header("etag").to_owned();
         let again = crate::common::send(
             &app,
@@ -147,6 +149,8 @@ async fn a_slice_is_the_cores_slice_with_an_etag() {
     let b = get(&app, "/api/slice?volume=ct&index=4").await;
     assert_ne!(a.header("etag"), b.header("etag"));
     assert_eq!(get(&app, "/api/slice?volume=ct&axis=axial&index=3").await.header("etag"), a.header("etag"));
+    // The CT here is in LPS voxel order: the axial slice is the radiological display.
+    assert_eq!(a.header("x-orientation-labels"), "left=R right=L top=A bottom=P");
 }
 
 #[tokio::test]
