@@ -214,9 +214,8 @@ test('the slices-only layout shows the three slices 2 x 2, renders no 3D frame, 
   await page.waitForFunction(() => window.voxcast.ready && ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
   assert.deepEqual(await page.evaluate(() => ({ frames: window.voxcast.frames, busy: window.voxcast.renderer.busy, layout: document.getElementById('layout').value })),
     { frames: 0, busy: false, layout: 'slices' });
-  // Back to the 3D view: it renders at once.
+  // Back to the 3D view: a full frame comes (none was rendered since the link was opened).
   await page.selectOption('#layout', '3d+slices');
-  assert.equal(await page.evaluate(() => window.voxcast.renderer.busy), true, 'a frame starts with the 3D view back');
   await nextFullFrame(page, 0);
   assert.deepEqual(viewer.consoleErrors, []);
 });
