@@ -4,7 +4,7 @@
 #
 #   scripts/setup.sh [PART...]    PART: rust, system, npm (default: all three)
 #
-# rust: the wasm32 target and the pinned wasm-bindgen-cli; system: Chromium, ChromeDriver and
+# rust: the wasm32 builds' pinned nightly and the pinned wasm-bindgen-cli; system: Chromium, ChromeDriver and
 # nginx from apt (one install; VOXCAST_SKIP_BROWSER=1 leaves the browser out); npm: the
 # end-to-end tests' packages. The parts are independent, so the test suite runs `system` and
 # `npm` (network and disk) beside the compilation of `rust` and the native tests.
@@ -20,8 +20,18 @@ APT=(apt-get -o DPkg::Lock::Timeout=600 -qq)
 step() { printf '\n== %s\n' "$*"; }
 
 setup_rust() {
-  step "rust target wasm32-unknown-unknown"
-  rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
+  # The wasm32 builds' pinned nightly (scripts/wasm-tests.sh: shared memory needs the standard
+  # library rebuilt with atomics), with its sources, the wasm32 target and clippy (the suite
+  # lints the wasm32-only code as it compiles).
+  # shellcheck source=wasm-tests.sh
+  . scripts/wasm-tests.sh
+  step "rust $wasm_toolchain: rust-src, clippy, target wasm32-unknown-unknown"
+  if ! rustup run "$wasm_toolchain" rustc --print sysroot >/dev/null 2>&1 ||
+    ! rustup component list --toolchain "$wasm_toolchain" --installed 2>/dev/null | grep -q '^rust-src' ||
+    ! rustup component list --toolchain "$wasm_toolchain" --installed 2>/dev/null | grep -q '^clippy' ||
+    ! rustup target list --toolchain "$wasm_toolchain" --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
+    rustup toolchain install "$wasm_toolchain" --profile minimal --component rust-src,clippy --target wasm32-unknown-unknown
+  fi
 
   step "wasm-bindgen-cli $WASM_BINDGEN_VERSION"
   if ! wasm-bindgen --version 2>/dev/null | grep -q " $WASM_BINDGEN_VERSION\$"; then

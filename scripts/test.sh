@@ -115,28 +115,25 @@ step "waiting for the wasm32 target and wasm-bindgen-cli"
 wait_for rust
 
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
-# Every wasm32 test build (core, formats, web; Node and Chromium) has simd128, as the viewer ships
-# (web/build.sh), so the core is compiled for wasm32 tests once. Without simd128 the same code
-# runs glam's vectors on scalar lanes (VOXCAST_WASM_SIMD=0 web/build.sh).
-export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="${CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS:-} -C target-feature=+simd128"
 # The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
 # the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
 export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
 # The wasm32 tests: the core's shared tests (core/tests/shared: its unit tests are native
 # #[test]s), the formats' orientation and DICOM readers (the viewer parses dropped files there)
-# and the web crate's engine, from one build (scripts/wasm-tests.sh) that the suite's viewer
-# build (scripts/e2e.sh) links too, so the core is compiled for wasm32 once.
+# and the web crate's engine, from one build (scripts/wasm-tests.sh: shared memory, simd128, as
+# the viewer ships) that the suite's viewer build (scripts/e2e.sh) links too, so the core is
+# compiled for wasm32 once.
 # shellcheck source=wasm-tests.sh
 . scripts/wasm-tests.sh
-step "wasm32 test build (core, formats, web; simd128)"
-cargo test "${wasm_tests[@]}" "${wasm_test_targets[@]}" --no-run
+step "wasm32 test build (core, formats, web; shared memory, simd128)"
+env "${wasm_env[@]}" cargo test "${wasm_tests[@]}" "${wasm_test_targets[@]}" --no-run
 
 # Each run in Node is one thread: the core's runs beside the other two.
 step "wasm32 tests in Node: the core's beside the formats' readers' and the web crate's"
-cargo test "${wasm_tests[@]}" --test shared > target/wasm-node-core.log 2>&1 &
+env "${wasm_env[@]}" cargo test "${wasm_tests[@]}" --test shared > target/wasm-node-core.log 2>&1 &
 node_core_pid=$!
 node_status=0
-cargo test "${wasm_tests[@]}" --test readers --test engine || node_status=$?
+env "${wasm_env[@]}" cargo test "${wasm_tests[@]}" --test readers --test engine || node_status=$?
 wait "$node_core_pid" || node_status=$?
 echo "== the core's tests on wasm32 in Node (beside the others)"
 cat target/wasm-node-core.log
@@ -147,7 +144,7 @@ wait_for system
 
 step "wasm32 tests (the same build) in headless Chromium: the core's and the web crate's"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
-  cargo test "${wasm_tests[@]}" --test shared --test engine
+  env "${wasm_env[@]}" cargo test "${wasm_tests[@]}" --test shared --test engine
 
 step "cluster: 3 replicas sharing a volume store behind nginx, one killed under load"
 # Phases of 4 s at 32 renders a second: the default's request counts in half its time.

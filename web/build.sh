@@ -7,9 +7,11 @@
 #       cdylib of the test suite's one wasm32 test build (scripts/wasm-tests.sh), so that the
 #       suite compiles the core for wasm32 once: `cargo build` would resolve the dependencies'
 #       features without the tests' dev-dependencies and compile them all again
-# wasm SIMD (simd128: Chrome 91, Firefox 89, Safari 16.4 and later) compiles the core's four-lane
-# sample path (glam's Vec4) to v128 instructions; without it the same code runs on scalar lanes
-# and renders the same image. Measured on the benchmark scene: see docs/decisions.md.
+# The module is built with shared memory (the page and its workers hold one copy of the volume)
+# on a pinned nightly, with wasm SIMD (simd128: Chrome 91, Firefox 89, Safari 16.4 and later)
+# unless VOXCAST_WASM_SIMD=0: scripts/wasm-tests.sh says how and why. The page must be
+# cross-origin isolated for a shared memory (the server sends the headers). Measured on the
+# benchmark scene: see docs/decisions.md.
 # Honours CARGO_TARGET_DIR. Runs wasm-opt when one is installed (apt package binaryen); the
 # viewer does not need it.
 set -euo pipefail
@@ -18,22 +20,18 @@ target_dir=${CARGO_TARGET_DIR:-target}
 dist=web/dist
 
 simd=${VOXCAST_WASM_SIMD:-1}
-if [ "$simd" = 1 ]; then
-  # Appended to the caller's flags: only this build's target code gets simd128.
-  export RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128"
-fi
+# shellcheck source=../scripts/wasm-tests.sh
+. scripts/wasm-tests.sh
 profile=${VOXCAST_WEB_PROFILE:-release}
 case "$profile" in
   release)
-    cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
+    env "${wasm_env[@]}" cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
     wasm="$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
     ;;
   test)
     # The library's cdylib is an artifact of the suite's one wasm32 test build (the web crate's
     # tests link it): the same packages and features (scripts/wasm-tests.sh) reuse it.
-    # shellcheck source=../scripts/wasm-tests.sh
-    . scripts/wasm-tests.sh
-    wasm=$(cargo test "${wasm_tests[@]}" --test engine --no-run --quiet --message-format=json 2>/dev/null |
+    wasm=$(env "${wasm_env[@]}" cargo test "${wasm_tests[@]}" --test engine --no-run --quiet --message-format=json 2>/dev/null |
       grep -o '"filenames":\["[^"]*/voxcast_web\.wasm"' | sed 's/.*\["//; s/"$//' | tail -1)
     [ -n "$wasm" ] || { echo "web/build.sh: the test build gave no voxcast_web.wasm" >&2; exit 1; }
     ;;
@@ -44,7 +42,7 @@ mkdir -p "$dist/pkg"
 wasm-bindgen --target web --out-dir "$dist/pkg" "$wasm"
 if command -v wasm-opt >/dev/null; then
   # The bulk-memory and sign-ext features are what rustc emits for wasm32 by default.
-  features=(--enable-bulk-memory --enable-sign-ext --enable-nontrapping-float-to-int --enable-mutable-globals)
+  features=(--enable-bulk-memory --enable-sign-ext --enable-nontrapping-float-to-int --enable-mutable-globals --enable-threads)
   if [ "$simd" = 1 ]; then features+=(--enable-simd); fi
   wasm-opt -O3 "${features[@]}" -o "$dist/pkg/voxcast_web_bg.wasm" "$dist/pkg/voxcast_web_bg.wasm"
 fi

@@ -1,5 +1,6 @@
 //! The JavaScript face of the crate (wasm32 only): an [`Engine`] per wasm instance (the page's
-//! main thread has one for histograms and file parsing; each worker has one that renders bands).
+//! main thread has one for histograms and file parsing; each worker has one that renders bands,
+//! attached to the main thread's volume in the shared memory, [`crate::shared`]).
 //! Structured values cross as JSON strings, pixels and voxels as typed arrays.
 
 use crate::bench;
@@ -44,7 +45,7 @@ impl Engine {
         Self::wrap(bench::phantom_session())
     }
 
-    /// A volume from little-endian voxels (x fastest), as [`Engine::voxel_bytes`] gives them,
+    /// A volume from little-endian voxels (x fastest), as [`Session::voxel_bytes`] gives them,
     /// placed in patient space by `orientation` (12 numbers as `info().orientation` gives them;
     /// empty for none).
     pub fn from_voxels(
@@ -62,6 +63,19 @@ impl Engine {
         let orientation = orientation_from_numbers(orientation).map_err(js_error)?;
         let volume = vxcv::volume_from_voxel_bytes(dims.map(|d| d as usize), spacing, ty, bytes).map_err(js_error)?;
         Ok(Self::wrap(Session::new(volume.with_orientation(orientation), name, vec![])))
+    }
+
+    /// A session in this instance over the volume another instance of the page published as
+    /// `token` ([`Engine::share`]): the same voxels in the shared memory, not a copy.
+    pub fn attach(token: u32, name: &str) -> Result<Engine, JsError> {
+        let volume = crate::shared::attach(token).map_err(js_error)?;
+        Ok(Self::wrap(Session::over(volume, name, vec![])))
+    }
+
+    /// Publishes this engine's volume to the page's other instances: the token
+    /// [`Engine::attach`] takes. The volume stays published while some engine holds it.
+    pub fn share(&self) -> u32 {
+        crate::shared::publish(self.session.shared_volume())
     }
 
     /// A volume in the server's binary form (`GET /api/volumes/{id}/data`, [`vxcv`]), named `name`.
@@ -92,11 +106,6 @@ impl Engine {
     /// Name, dims, spacing, voxel type, value range, bytes and parser notes, as JSON.
     pub fn info(&self) -> String {
         serde_json::to_string(&self.session.info()).unwrap_or_default()
-    }
-
-    /// The voxels as little-endian bytes, to start the workers' engines with.
-    pub fn voxel_bytes(&self) -> Vec<u8> {
-        self.session.voxel_bytes()
     }
 
     /// Voxel counts in `bins` equal bins over the value range.

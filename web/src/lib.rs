@@ -1,7 +1,8 @@
 //! voxcast's browser viewer: the core compiled to WebAssembly, ray-marching on the browser's CPU.
 //!
 //! The page (`web/static/`) runs one wasm instance on its main thread (file parsing, histogram)
-//! and one per Web Worker; each worker holds the same volume in a [`session::Session`] and
+//! and one per Web Worker over one shared memory; each worker holds the main thread's volume
+//! ([`shared`]: one copy of the voxels, whatever the worker count) in a [`session::Session`] and
 //! renders the bands of rows the page hands out ([`voxcast_core::Prepared::render_rows`]), so a
 //! frame stitched from bands is byte for byte the frame the core renders whole.
 //!
@@ -28,3 +29,4 @@ pub mod bindings;
 pub mod inspect;
 pub mod params;
 pub mod session;
+pub mod shared;

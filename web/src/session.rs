@@ -9,7 +9,7 @@
 
 use crate::params::{ParamError, ViewFrame};
 use serde::Serialize;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
@@ -26,7 +26,8 @@ const PROBES_KEPT: usize = 16;
 /// A volume loaded in this instance.
 #[derive(Debug)]
 pub struct Session {
-    volume: Volume,
+    /// Shared with the page's other instances ([`crate::shared`]).
+    volume: Arc<Volume>,
     name: String,
     notes: Vec<String>,
     rgbo: RgboCache,
@@ -211,6 +212,13 @@ fn dicom_session(files: &[(String, Vec<u8>)], series: Option<&str>) -> Result<Op
 impl Session {
     #[must_use]
     pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
+        Self::over(Arc::new(volume), name, notes)
+    }
+
+    /// A session over a volume another session holds too ([`crate::shared::attach`]): each has
+    /// its own caches (RGBO volume, probes, classification), the voxels are one copy.
+    #[must_use]
+    pub fn over(volume: Arc<Volume>, name: impl Into<String>, notes: Vec<String>) -> Self {
         Self {
             volume,
             name: name.into(),
@@ -239,6 +247,12 @@ impl Session {
 
     #[must_use]
     pub fn volume(&self) -> &Volume {
+        &self.volume
+    }
+
+    /// The volume as the sessions that share it hold it ([`crate::shared::publish`]).
+    #[must_use]
+    pub fn shared_volume(&self) -> &Arc<Volume> {
         &self.volume
     }
 

@@ -10,10 +10,9 @@ document.getElementById('repeats').textContent = repeats;
 const out = document.getElementById('results');
 
 const module = await WebAssembly.compileStreaming(fetch(new URL('./pkg/voxcast_web_bg.wasm', import.meta.url)));
-await init({ module_or_path: module });
+const { memory } = await init({ module_or_path: module });
 const phantom = Engine.phantom();
-const info = JSON.parse(phantom.info());
-const volume = { name: info.name, dims: info.dims, spacing: info.spacing, voxelType: info.voxel_type, bytes: phantom.voxel_bytes() };
+const volume = { token: phantom.share(), name: JSON.parse(phantom.info()).name };
 
 function frame(renderer, params) {
   return new Promise((resolve, reject) => {
@@ -26,7 +25,7 @@ function frame(renderer, params) {
 const results = [];
 const lines = [];
 for (const workers of [...new Set([1, all])]) {
-  const renderer = new Renderer(module, workers);
+  const renderer = new Renderer(module, memory, workers);
   await renderer.ready;
   await renderer.setVolume(volume);
   for (const pipeline of ['fused', 'levoy']) {

@@ -49,10 +49,18 @@ window.voxcast = view;
 const query = new URLSearchParams(location.search);
 const wasmUrl = new URL('./pkg/voxcast_web_bg.wasm', import.meta.url);
 const wasmModule = await WebAssembly.compileStreaming(fetch(wasmUrl));
-await init({ module_or_path: wasmModule });
+// The module's memory is shared by the page and its workers (one copy of the volume), which a
+// browser allows only on a cross-origin isolated page (the voxcast server sends the headers).
+if (!globalThis.crossOriginIsolated) {
+  status('this page is not cross-origin isolated: the viewer shares one wasm memory between its workers, '
+    + 'which needs the headers Cross-Origin-Opener-Policy: same-origin and Cross-Origin-Embedder-Policy: '
+    + 'require-corp (the voxcast server sends them)', true);
+  throw new Error('voxcast: not cross-origin isolated');
+}
+const { memory } = await init({ module_or_path: wasmModule });
 
 const workerCount = Math.max(1, Number(query.get('workers')) || navigator.hardwareConcurrency || 2);
-const renderer = new Renderer(wasmModule, workerCount);
+const renderer = new Renderer(wasmModule, memory, workerCount);
 view.renderer = renderer;
 
 const DEFAULTS = JSON.parse(default_params());
@@ -561,11 +569,8 @@ function applyDefaults(defaults) {
 async function useEngine(engine, key, serverId) {
   const token = ++loadToken;
   const info = JSON.parse(engine.info());
-  status(`sending ${info.name} to ${renderer.count} workers…`);
-  await renderer.setVolume({
-    name: info.name, dims: info.dims, spacing: info.spacing, voxelType: info.voxel_type, bytes: engine.voxel_bytes(),
-    orientation: info.orientation,
-  });
+  status(`handing ${info.name} to ${renderer.count} workers…`);
+  await renderer.setVolume({ token: engine.share(), name: info.name });
   if (token !== loadToken) {
     // A later choice won while this one was on its way to the workers.
     if (!kept.has(key)) engine.free();

@@ -1,4 +1,6 @@
-// A pool of render workers, each with its own wasm instance, and the band scheduler over them.
+// A pool of render workers, each with its own wasm instance over the page's one shared wasm
+// memory, and the band scheduler over them. The workers render the volume the page's main
+// thread holds in that memory (`voxcast_web::shared`): one copy, whatever the worker count.
 //
 // A frame is split into bands of rows, handed out one band per idle worker and the next band to
 // whichever worker finishes first (so a slow band does not hold the others up). A new frame
@@ -25,8 +27,11 @@ const SUM_FIELDS = [
 ];
 
 export class Renderer {
-  /** @param {WebAssembly.Module} module compiled once, instantiated by every worker */
-  constructor(module, count) {
+  /**
+   * @param {WebAssembly.Module} module compiled once, instantiated by every worker
+   * @param {WebAssembly.Memory} memory the page's shared memory (its main-thread instance's)
+   */
+  constructor(module, memory, count) {
     this.count = count;
     this.workers = [];
     this.frame = null;
@@ -53,21 +58,22 @@ export class Renderer {
       }));
       worker.onmessage = (e) => this.#message(slot, e.data);
       worker.onerror = (e) => this.onerror(new Error(`worker ${i}: ${e.message}`));
-      worker.postMessage({ type: 'init', module, wanted: shared });
+      worker.postMessage({ type: 'init', module, memory, wanted: shared });
       this.workers.push(slot);
     }
     this.ready = Promise.all(ready);
   }
 
-  /** Sends a volume to every worker (each gets its own copy) and waits until all hold it. */
-  async setVolume({ name, dims, spacing, voxelType, bytes, orientation = [] }) {
+  /**
+   * Has every worker attach to the volume the page published as `token` (`Engine.share`) and
+   * waits until all hold it: no voxel is copied.
+   */
+  async setVolume({ token, name }) {
     this.frame = null; // anything in flight is for the old volume
-    const token = this.nextId++;
-    this.#want(token);
+    this.#want(this.nextId++);
     await Promise.all(this.workers.map((slot) => new Promise((resolve, reject) => {
       slot.waiters.push({ type: 'volume', resolve, reject });
-      const copy = bytes.slice().buffer;
-      slot.worker.postMessage({ type: 'volume', token, name, dims, spacing, voxelType, bytes: copy, orientation }, [copy]);
+      slot.worker.postMessage({ type: 'volume', token, name });
     })));
   }
 

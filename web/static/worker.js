@@ -1,6 +1,7 @@
-// One render worker: its own wasm instance and its own copy of the volume; renders the bands of
-// rows the page hands out. Messages are handled strictly in order, so a band sent after a new
-// volume always renders that volume.
+// One render worker: its own wasm instance over the page's one shared memory, attached to the
+// volume the page's main thread holds there (one copy of the voxels for every worker); renders
+// the bands of rows the page hands out. Messages are handled strictly in order, so a band sent
+// after a new volume always renders that volume.
 import init, { Engine } from './pkg/voxcast_web.js';
 
 let engine = null;
@@ -32,15 +33,14 @@ self.onmessage = (event) => {
 async function handle(msg) {
   switch (msg.type) {
     case 'init':
-      await init({ module_or_path: msg.module });
+      await init({ module_or_path: msg.module, memory: msg.memory });
       if (msg.wanted) wanted = new Int32Array(msg.wanted);
       self.postMessage({ type: 'ready' });
       break;
     case 'volume': {
       if (engine) engine.free();
       engine = null;
-      engine = Engine.from_voxels(msg.name, msg.dims, msg.spacing, msg.voxelType, new Uint8Array(msg.bytes),
-        new Float32Array(msg.orientation ?? []));
+      engine = Engine.attach(msg.token, msg.name);
       self.postMessage({ type: 'volume', token: msg.token });
       break;
     }

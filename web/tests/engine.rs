@@ -38,6 +38,23 @@ fn bands_through_the_bindings_equal_the_cores_frame() {
 }
 
 #[wasm_bindgen_test]
+fn an_attached_engine_renders_the_shared_volume_and_a_released_token_is_an_error() {
+    let tf = serde_json::to_string(&voxcast_core::Preset::HeadPhantom.transfer_function()).unwrap();
+    let json = format!(r#"{{"request": {{"width": 20, "height": 12, "transfer_function": {tf}}}}}"#);
+    let mut page = small_engine();
+    let token = page.share();
+    let mut worker = Engine::attach(token, "worker").unwrap();
+    let rows = worker.render_rows(&json, 0, 12).unwrap();
+    assert!(rows == page.render_rows(&json, 0, 12).unwrap());
+    let info: serde_json::Value = serde_json::from_str(&worker.info()).unwrap();
+    assert_eq!((info["name"].as_str(), info["dims"].clone()), (Some("worker"), serde_json::json!([24, 24, 12])));
+    drop(page);
+    assert!(worker.render_rows(&json, 0, 12).unwrap() == rows, "the worker's hold keeps the volume");
+    drop(worker);
+    assert!(Engine::attach(token, "late").is_err(), "no engine holds the volume any more");
+}
+
+#[wasm_bindgen_test]
 fn the_wasm_clock_measures_time() {
     let mut engine = small_engine();
     let json = r#"{"request": {"width": 64, "height": 64}}"#;
