@@ -1,12 +1,15 @@
 // End-to-end test of the viewer page itself: never freezing (a preview first, a slow frame
 // cancelled by a drag, auto quality never blocking a drag, Levoy's orbit reusing its RGBO volume),
 // the URL round trip (camera, transfer function, render mode, crop, clip plane, layout, slices), high-DPI rendering, the 600 px layout, keyboard and pointer gestures, the
-// editor's accessibility and editing, transfer-function files and the screenshot button.
+// editor's accessibility and editing, transfer-function files, the screenshot button, and the
+// message of a page served without cross-origin isolation.
 // Prints the time to the first preview, drag fps and Levoy's orbit fps with and without reuse.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { startViewer, nextFullFrame, settledFullFrame, compareWithServer, dragUntilCoarse, FRAME_MS } from './harness.mjs';
+import { createServer } from 'node:http';
+import path from 'node:path';
+import { WEB_DIR, startViewer, nextFullFrame, settledFullFrame, compareWithServer, dragUntilCoarse, FRAME_MS } from './harness.mjs';
 
 let viewer;
 let page;
@@ -535,4 +538,34 @@ test('at 600 px wide the whole head is visible and the panel collapses', async (
   assert.ok(await narrow.isVisible('#panel'));
   await narrow.close();
   assert.deepEqual(consoleErrors, []);
+});
+
+test('served without cross-origin isolation, the page names the headers its shared memory needs', async () => {
+  // The viewer's files from a plain static server that sends no COOP/COEP headers.
+  const types = { '.html': 'text/html', '.js': 'text/javascript', '.wasm': 'application/wasm', '.css': 'text/css' };
+  const plain = createServer((req, res) => {
+    const file = path.join(WEB_DIR, new URL(req.url, 'http://x').pathname.replace(/\/$/, '/index.html'));
+    try {
+      const body = readFileSync(file);
+      res.writeHead(200, { 'Content-Type': types[path.extname(file)] ?? 'application/octet-stream' });
+      res.end(body);
+    } catch {
+      res.writeHead(404);
+      res.end();
+    }
+  });
+  await new Promise((resolve) => plain.listen(0, '127.0.0.1', resolve));
+  const other = await browser.newPage();
+  try {
+    await other.goto(`http://127.0.0.1:${plain.address().port}/`);
+    await other.waitForFunction(() => document.getElementById('status').classList.contains('error'), null, { timeout: FRAME_MS });
+    const text = await other.locator('#status').textContent();
+    assert.match(text, /not cross-origin isolated/);
+    assert.match(text, /Cross-Origin-Opener-Policy: same-origin/);
+    assert.match(text, /Cross-Origin-Embedder-Policy: require-corp/);
+    assert.equal(await other.evaluate(() => globalThis.crossOriginIsolated), false);
+  } finally {
+    await other.close();
+    plain.close();
+  }
 });
