@@ -124,7 +124,12 @@ test('switching the pipeline changes the reported intermediate bytes', async () 
   await page.selectOption('#pipeline', 'levoy');
   const levoy = await nextFullFrame(page, id, "f.pipeline === 'levoy'");
   assert.equal(levoy.intermediateBytes, 128 * 128 * 60 * 4, 'RGBO volume of 4 bytes a voxel');
-  assert.match(await page.textContent('tr[data-figure="intermediate data"]'), /MiB per worker/);
+  // Each frame's RGBO volume is built by one worker for all (a frame with the key of an earlier
+  // one, such as a preview's, reuses it and builds none).
+  const builds = await page.evaluate((n) => window.voxcast.history.filter((f) => f.id > n && f.pipeline === 'levoy')
+    .map((f) => f.rgboBuilds), id);
+  assert.ok(builds.every((b) => b <= 1) && builds.includes(1), `RGBO builds per Levoy frame: ${builds}`);
+  assert.match(await page.textContent('tr[data-figure="intermediate data"]'), /MiB, shared by the workers/);
   id = levoy.id;
   await page.selectOption('#pipeline', 'fused');
   const back = await nextFullFrame(page, id, "f.pipeline === 'fused'");

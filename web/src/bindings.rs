@@ -68,14 +68,14 @@ impl Engine {
     /// A session in this instance over the volume another instance of the page published as
     /// `token` ([`Engine::share`]): the same voxels in the shared memory, not a copy.
     pub fn attach(token: u32, name: &str) -> Result<Engine, JsError> {
-        let volume = crate::shared::attach(token).map_err(js_error)?;
-        Ok(Self::wrap(Session::over(volume, name, vec![])))
+        let held = crate::shared::attach(token).map_err(js_error)?;
+        Ok(Self::wrap(Session::over(held, name, vec![])))
     }
 
     /// Publishes this engine's volume to the page's other instances: the token
     /// [`Engine::attach`] takes. The volume stays published while some engine holds it.
     pub fn share(&self) -> u32 {
-        crate::shared::publish(self.session.shared_volume())
+        crate::shared::publish(self.session.held())
     }
 
     /// A volume in the server's binary form (`GET /api/volumes/{id}/data`, [`vxcv`]), named `name`.

@@ -1,13 +1,16 @@
-//! One wasm instance's state: a volume and, for Levoy's pipeline, its cached RGBO volume.
+//! One wasm instance's state: a volume, shared with the page's other instances, and what this
+//! instance shows about it.
 //!
-//! Every worker of the page holds a [`Session`] over the same volume and renders the bands of rows
-//! it is given. Levoy's RGBO volume depends on the transfer function, the lighting *and the view*
-//! (the headlight and the Blinn half vector follow the camera), so it is built once per frame per
-//! worker, on that worker's first band, and reused for the frame's other bands; frames shaded as
-//! from one fixed view ([`voxcast_request::FrameOptions::shade_as`], the page's coarse frames
-//! while orbiting) share one RGBO volume across orbit steps ([`RgboCache`]).
+//! Every worker of the page holds a [`Session`] over the same [`Held`] volume and renders the
+//! bands of rows it is given. Levoy's RGBO volume depends on the transfer function, the lighting
+//! *and the view* (the headlight and the Blinn half vector follow the camera), so it is built once
+//! per frame, by the worker that renders the frame's first band while the others wait for it, and
+//! reused for the frame's other bands; frames shaded as from one fixed view
+//! ([`voxcast_request::FrameOptions::shade_as`], the page's coarse frames while orbiting) share
+//! one RGBO volume across orbit steps ([`voxcast_request::RgboCache`]).
 
 use crate::params::{ParamError, ViewFrame};
+use crate::shared::Held;
 use serde::Serialize;
 use std::sync::{Arc, OnceLock};
 use voxcast_core::defaults::VolumeDefaults;
@@ -15,32 +18,18 @@ use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::{Clock, Gate, Interrupt, Modality, RenderStats, Volume, VoxelType};
 use voxcast_request::frame::uses_rgbo;
-use voxcast_request::{FeatureCache, ProbeCache, RenderRequest, RgboCache, RgboPolicy, Scene, render_frame};
+use voxcast_request::{RenderRequest, Scene, render_frame};
 
 /// The error of a band its gate stopped ([`Session::render_rows_gated`]).
 pub const CANCELLED: &str = "the render was cancelled";
-
-/// View buckets whose probed choices a session keeps.
-const PROBES_KEPT: usize = 16;
 
 /// A volume loaded in this instance.
 #[derive(Debug)]
 pub struct Session {
     /// Shared with the page's other instances ([`crate::shared`]).
-    volume: Arc<Volume>,
+    held: Arc<Held>,
     name: String,
     notes: Vec<String>,
-    rgbo: RgboCache,
-    /// The scene features `quality = auto` last measured, by transfer function: measuring is a
-    /// pass over the volume, not to be paid per band nor per budget.
-    features: FeatureCache,
-    /// `quality = auto`'s probed choices for the last few view buckets: a frame's bands, its
-    /// refinement passes and the frames of one bucket share one probing.
-    probes: ProbeCache,
-    /// The last classification of macrocells: a frame's bands, and frames whose transfer
-    /// function leaves every table entry's visibility alone, share it instead of each
-    /// classifying (and building the reach map) anew.
-    classified: voxcast_core::KeptClassification,
     /// The modality the file states (a dropped file's, or the server listing's).
     pub stated_modality: Option<Modality>,
     /// The series of the dropped DICOM set this volume is one of, when it holds several.
@@ -212,21 +201,17 @@ fn dicom_session(files: &[(String, Vec<u8>)], series: Option<&str>) -> Result<Op
 impl Session {
     #[must_use]
     pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
-        Self::over(Arc::new(volume), name, notes)
+        Self::over(Arc::new(Held::new(volume)), name, notes)
     }
 
-    /// A session over a volume another session holds too ([`crate::shared::attach`]): each has
-    /// its own caches (RGBO volume, probes, classification), the voxels are one copy.
+    /// A session over a volume other sessions hold too ([`crate::shared::attach`]): the voxels
+    /// and what rendering them learns are one copy.
     #[must_use]
-    pub fn over(volume: Arc<Volume>, name: impl Into<String>, notes: Vec<String>) -> Self {
+    pub fn over(held: Arc<Held>, name: impl Into<String>, notes: Vec<String>) -> Self {
         Self {
-            volume,
+            held,
             name: name.into(),
             notes,
-            rgbo: RgboCache::new(RgboPolicy::WORKER),
-            features: FeatureCache::with_capacity(1),
-            probes: ProbeCache::with_capacity(PROBES_KEPT),
-            classified: voxcast_core::KeptClassification::default(),
             stated_modality: None,
             series: Vec::new(),
             preset_override: None,
@@ -236,29 +221,29 @@ impl Session {
 
     /// The volume's value histogram (computed on first use).
     pub fn value_histogram(&self) -> &Histogram {
-        self.histogram.get_or_init(|| Histogram::of(&self.volume))
+        self.histogram.get_or_init(|| Histogram::of(self.volume()))
     }
 
     /// What the volume opens with: the core's defaults, as the server lists them.
     #[must_use]
     pub fn defaults(&self) -> crate::inspect::PageDefaults {
-        crate::inspect::page_defaults(&self.volume, self.value_histogram(), self.stated_modality, self.preset_override)
+        crate::inspect::page_defaults(self.volume(), self.value_histogram(), self.stated_modality, self.preset_override)
     }
 
     #[must_use]
     pub fn volume(&self) -> &Volume {
-        &self.volume
+        &self.held.volume
     }
 
     /// The volume as the sessions that share it hold it ([`crate::shared::publish`]).
     #[must_use]
-    pub fn shared_volume(&self) -> &Arc<Volume> {
-        &self.volume
+    pub fn held(&self) -> &Arc<Held> {
+        &self.held
     }
 
     #[must_use]
     pub fn info(&self) -> VolumeInfo {
-        let v = &self.volume;
+        let v = self.volume();
         let (lo, hi) = v.value_range();
         VolumeInfo {
             name: self.name.clone(),
@@ -278,7 +263,7 @@ impl Session {
     /// ([`voxcast_formats::vxcv::volume_from_voxel_bytes`] reads them back).
     #[must_use]
     pub fn voxel_bytes(&self) -> Vec<u8> {
-        voxcast_formats::vxcv::voxel_bytes(&self.volume, 0, self.volume.voxel_count())
+        voxcast_formats::vxcv::voxel_bytes(self.volume(), 0, self.volume().voxel_count())
     }
 
     /// Voxel counts in `bins` equal bins over the value range (the last bin includes the maximum).
@@ -286,9 +271,9 @@ impl Session {
     pub fn histogram(&self, bins: usize) -> Vec<u32> {
         let bins = bins.max(1);
         let mut counts = vec![0u32; bins];
-        let (lo, hi) = self.volume.value_range();
+        let (lo, hi) = self.volume().value_range();
         let scale = if hi > lo { bins as f32 / (hi - lo) } else { 0.0 };
-        let data = self.volume.data();
+        let data = self.volume().data();
         for i in 0..data.len() {
             let b = (((data.get(i) - lo) * scale) as usize).min(bins - 1);
             counts[b] = counts[b].saturating_add(1);
@@ -301,7 +286,7 @@ impl Session {
     pub fn pan_target(&self, frame: &ViewFrame, dx: f32, dy: f32) -> Result<[f32; 3], ParamError> {
         let camera = &frame.request.camera;
         let settings = frame.request.frame_settings(&frame.options);
-        let radius = self.volume.world_half_extent().length();
+        let radius = self.volume().world_half_extent().length();
         let view = camera.view(radius, settings.width, settings.height).map_err(|e| ParamError(e.to_string()))?;
         let per_pixel = match view.projection {
             voxcast_core::Projection::Perspective => 2.0 * (view.eye - camera.target).length() * view.scale,
@@ -322,10 +307,11 @@ impl Session {
     fn resolve(&mut self, request: &mut RenderRequest) -> Result<(), ParamError> {
         if request.transfer_function().is_none() {
             let h = self.value_histogram();
-            let d = VolumeDefaults::decide(&self.volume, h, self.stated_modality);
+            let d = VolumeDefaults::decide(self.volume(), h, self.stated_modality);
             request.resolve_transfer(self.preset_override.unwrap_or(d.preset), h, d.hounsfield)?;
         }
-        request.resolve_quality(0, &self.volume, &self.features, &self.probes)?;
+        let held = &*self.held;
+        request.resolve_quality(0, &held.volume, &held.features, &held.probes)?;
         Ok(())
     }
 
@@ -364,11 +350,12 @@ impl Session {
         });
         let settings = request.frame_settings(&frame.options);
         // One volume a session: its identity in the cache is 0.
-        let scene = Scene { volume: &self.volume, classified: &self.classified, rgbo: Some((&self.rgbo, 0)) };
+        let held = &*self.held;
+        let scene = Scene { volume: &held.volume, classified: &held.classified, rgbo: Some((&held.rgbo, 0)) };
         let band = render_frame(&scene, &request, &frame.options, Some((y0, y1)), gate.map(Interrupt), clock)?;
         if !uses_rgbo(&settings) {
-            // A frame that needs no RGBO volume frees the worker's.
-            self.rgbo.clear();
+            // A frame that needs no RGBO volume frees the page's.
+            held.rgbo.clear();
         }
         let stats = BandStats { y0, y1, stats: band.stats, auto, step: settings.step };
         Ok((band.image.rgba, stats))
@@ -462,7 +449,7 @@ mod tests {
                 rgba.extend(session.render_rows(params, y0, y1, system_clock).unwrap().0);
             }
             assert!(rgba == full.image.rgba, "{tf:?}");
-            session.classified.made()
+            session.held.classified.made()
         };
         let skin = view("width=20&height=17");
         assert_eq!(frame(&mut session, &skin), 1, "three bands, one classification");
@@ -690,6 +677,73 @@ mod tests {
             let err = session.render_rows_gated(&p, 0, 9, system_clock, Some(&twice)).unwrap_err();
             assert_eq!(err.0, CANCELLED, "{pipeline}");
         }
+    }
+
+    /// Sessions attached on other threads to a published volume, as the page's workers are.
+    fn attached_bands(token: u32, f: &ViewFrame, bands: &[(u32, u32)]) -> Vec<(Vec<u8>, BandStats, bool)> {
+        std::thread::scope(|s| {
+            let workers: Vec<_> = bands
+                .iter()
+                .map(|&(y0, y1)| {
+                    s.spawn(move || {
+                        let mut worker = Session::over(crate::shared::attach(token).unwrap(), "worker", vec![]);
+                        let same = Arc::ptr_eq(worker.held(), &crate::shared::attach(token).unwrap());
+                        let (rgba, stats) = worker.render_rows(f, y0, y1, system_clock).unwrap();
+                        (rgba, stats, same)
+                    })
+                })
+                .collect();
+            workers.into_iter().map(|w| w.join().unwrap()).collect()
+        })
+    }
+
+    #[test]
+    fn sessions_on_other_threads_hold_the_published_volume_itself_and_render_its_rows() {
+        let bands = [(0, 6), (6, 11), (11, 16)];
+        for (pipeline, reconstruction) in [("fused", "bspline-prefiltered"), ("levoy", "eq6")] {
+            let f = view(&format!("width=24&height=16&pipeline={pipeline}&reconstruction={reconstruction}"));
+            let whole = small().render_rows(&f, 0, 16, system_clock).unwrap().0;
+            // A fresh volume: its coefficients, classification and RGBO volume not made yet.
+            let mut page = small();
+            let token = crate::shared::publish(page.held());
+            let rows = attached_bands(token, &f, &bands);
+            assert!(rows.iter().all(|r| r.2), "{pipeline}: one volume, not copies");
+            let stitched: Vec<u8> = rows.iter().flat_map(|r| r.0.clone()).collect();
+            assert!(stitched == whole, "{pipeline}: the attached sessions' bands are the frame, byte for byte");
+            let built = rows.iter().filter(|r| r.1.stats.rgbo_built).count();
+            let samples: u64 = rows.iter().map(|r| r.1.stats.samples).sum();
+            assert_eq!(samples, small().render_rows(&f, 0, 16, system_clock).unwrap().1.stats.samples);
+            if pipeline == "levoy" {
+                assert_eq!(built, 1, "one RGBO volume for the frame, whichever worker built it");
+                assert_eq!(page.held().rgbo.len(), 1);
+            } else {
+                assert_eq!(built, 0);
+                assert!(page.volume().bspline_built(), "the workers' coefficients are the publisher's");
+            }
+            // The publisher's own render after the workers: the same frame, nothing rebuilt.
+            let (again, stats) = page.render_rows(&f, 0, 16, system_clock).unwrap();
+            assert!(again == whole && !stats.stats.rgbo_built, "{pipeline}");
+        }
+    }
+
+    #[test]
+    fn a_token_names_its_volume_while_some_session_holds_it_and_no_other() {
+        use crate::shared::{attach, publish};
+        let first = Session::new(head_phantom([8, 8, 4]), "a", vec![]);
+        let second = Session::new(head_phantom([10, 8, 4]), "b", vec![]);
+        let (a, b) = (publish(first.held()), publish(second.held()));
+        assert_ne!(a, b);
+        assert_eq!(attach(b).unwrap().volume.dims(), [10, 8, 4]);
+        let worker = Session::over(attach(a).unwrap(), "worker", vec![]);
+        assert_eq!(worker.info().name, "worker");
+        drop(first);
+        assert_eq!(attach(a).unwrap().volume.dims(), [8, 8, 4], "a worker still holds it");
+        drop(worker);
+        let gone = attach(a).unwrap_err();
+        assert!(gone.contains("no longer held"), "{gone}");
+        let never = attach(u32::MAX).unwrap_err();
+        assert!(never.contains("never published"), "{never}");
+        assert_eq!(attach(b).unwrap().volume.dims(), [10, 8, 4]);
     }
 
     #[test]

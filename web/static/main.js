@@ -459,8 +459,8 @@ function showFigures(f) {
     ['skipped (transparent)', `${fmt.int(v.samplesSkipped)} (${fmt.pct(v.samplesSkipped, v.samples)})`],
     ['leapt (empty space)', fmt.int(v.samplesLeapt)],
     ['rays terminated early', fmt.int(v.raysTerminated)],
-    ['RGBO build (T1)', v.rgboBuilds ? `${v.rgboMs.toFixed(1)} ms × ${v.rgboBuilds} workers` : v.pipeline === 'levoy' ? 'cached' : '–'],
-    ['intermediate data', v.intermediateBytes ? `${fmt.bytes(v.intermediateBytes)} per worker` : 'none'],
+    ['RGBO build (T1)', v.rgboBuilds ? `${v.rgboMs.toFixed(1)} ms, one for all workers` : v.pipeline === 'levoy' ? 'cached' : '–'],
+    ['intermediate data', v.intermediateBytes ? `${fmt.bytes(v.intermediateBytes)}, shared by the workers` : 'none'],
     ['workers', `${v.workers} (stale bands dropped: ${v.droppedBands})`],
   ];
   const body = $('figures').tBodies[0];

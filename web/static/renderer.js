@@ -184,7 +184,8 @@ export class Renderer {
     for (const k of SUM_FIELDS) f.stats[k] += s[k];
     if (s.rgbo_built) {
       f.rgboBuilds++;
-      // Workers build their RGBO volumes side by side: the frame waited for the slowest.
+      // One worker builds the frame's RGBO volume (the page's workers share it) while the
+      // others wait for it.
       f.rgboSeconds = Math.max(f.rgboSeconds, s.rgbo_build_seconds);
     }
     f.intermediateBytes = Math.max(f.intermediateBytes, s.intermediate_bytes);
