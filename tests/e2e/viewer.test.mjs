@@ -154,8 +154,7 @@ test('quality auto picks a fused reconstruction and step for the budget and says
 });
 
 /** A 40x36x32 NRRD (uint16, gzip-free raw): a bright ball in a dim box. */
-function ballNrrd() {
-  const [nx, ny, nz] = [40, 36, 32];
+function ballNrrd([nx, ny, nz] = [40, 36, 32]) {
   const header = `NRRD0004\ntype: uint16\ndimension: 3\nsizes: ${nx} ${ny} ${nz}\nspacings: 1 1 1.25\nencoding: raw\nendian: little\ncontent: e2e ball\n\n`;
   const data = Buffer.alloc(nx * ny * nz * 2);
   let i = 0;
@@ -186,6 +185,35 @@ test('a dropped NRRD file renders', async () => {
   const lit = await litPixels(page);
   assert.ok(lit > 1000, `the ball is visible (${lit} lit pixels)`);
   await page.screenshot({ path: path.join(ARTIFACTS, 'viewer-dropped-nrrd.png') });
+  assert.deepEqual(consoleErrors, []);
+});
+
+test('a file parses off the page: while its load waits in the loading worker, the page orbits', async () => {
+  const before = await page.evaluate(() => window.voxcast.volume.dims);
+  const dims = [24, 28, 20];
+  await page.evaluate(() => window.voxcast.loader.hold(true));
+  try {
+    await page.evaluate(async (b64) => {
+      const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+      const dt = new DataTransfer();
+      dt.items.add(new File([bin], 'small-ball.nrrd'));
+      window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+    }, ballNrrd(dims).toString('base64'));
+    // The load is in the worker, waiting; the page's thread is free: a drag orbits the volume shown.
+    await page.waitForFunction(() => window.voxcast.loader.heldLoads === 1, null, { timeout: FRAME_MS });
+    const id = await page.evaluate(() => window.voxcast.lastFrame.id);
+    const { frames } = await dragUntilCoarse(page, id, 3);
+    assert.ok(frames.length >= 3, `coarse frames while the load waits: ${frames.length}`);
+    assert.deepEqual(await page.evaluate(() => window.voxcast.volume.dims), before, 'still the volume shown before');
+  } finally {
+    await page.evaluate(() => window.voxcast.loader.hold(false));
+  }
+  // Let go, the load ends: the new volume is the one shown and rendered.
+  await page.waitForFunction((d) => JSON.stringify(window.voxcast.volume?.dims) === JSON.stringify(d), dims, { timeout: FRAME_MS });
+  const shown = await page.evaluate(() => window.voxcast.history.length);
+  await page.waitForFunction((n) => window.voxcast.history.slice(n).some((f) => f.quality !== 'coarse'), shown, { timeout: FRAME_MS });
+  assert.ok(await litPixels(page) > 100, 'the small ball is drawn');
+  assert.equal(await page.evaluate(() => window.voxcast.loader.heldLoads), 0);
   assert.deepEqual(consoleErrors, []);
 });
 

@@ -3,6 +3,7 @@
 
 use crate::params::{ParamError, ViewFrame};
 use crate::session::Session;
+use crate::shared::Facts;
 use voxcast_core::procedural::{HEAD_PHANTOM_DIMS, head_phantom};
 use voxcast_request::TransferSource;
 
@@ -14,10 +15,12 @@ pub const BENCH_STEP: f32 = 0.5;
 /// The 128x128x60 head phantom, as the page's embedded default.
 #[must_use]
 pub fn phantom_session() -> Session {
-    let mut s = Session::new(head_phantom(HEAD_PHANTOM_DIMS), "head phantom (128x128x60, embedded)", vec![]);
-    s.stated_modality = Some(voxcast_core::Modality::Other);
-    s.preset_override = Some(voxcast_core::presets::NamedPreset::Range(voxcast_core::Preset::HeadPhantom));
-    s
+    let facts = Facts {
+        stated_modality: Some(voxcast_core::Modality::Other),
+        preset_override: Some(voxcast_core::presets::NamedPreset::Range(voxcast_core::Preset::HeadPhantom)),
+        ..Facts::default()
+    };
+    Session::with_facts(head_phantom(HEAD_PHANTOM_DIMS), "head phantom (128x128x60, embedded)", facts)
 }
 
 /// The benchmark view: the default camera and head-phantom preset at 512x512, step 0.5, shading

@@ -69,7 +69,7 @@ impl Engine {
     /// `token` ([`Engine::share`]): the same voxels in the shared memory, not a copy.
     pub fn attach(token: u32, name: &str) -> Result<Engine, JsError> {
         let held = crate::shared::attach(token).map_err(js_error)?;
-        Ok(Self::wrap(Session::over(held, name, vec![])))
+        Ok(Self::wrap(Session::over(held, name)))
     }
 
     /// Publishes this engine's volume to the page's other instances: the token
@@ -148,11 +148,12 @@ impl Engine {
     /// Sets the modality the volume's source states (`ct`, `mr`, `label`, `other`; empty for
     /// none) and, optionally, a preset it insists on (empty for none).
     pub fn set_source_facts(&mut self, modality: &str, preset: &str) -> Result<(), JsError> {
-        self.session.stated_modality = match modality {
+        let facts = self.session.facts_mut().map_err(js_error)?;
+        facts.stated_modality = match modality {
             "" => None,
             m => Some(crate::inspect::modality_from_name(m).ok_or_else(|| js_error(format!("modality {m:?}")))?),
         };
-        self.session.preset_override = match preset {
+        facts.preset_override = match preset {
             "" => None,
             p => Some(
                 voxcast_core::presets::NamedPreset::from_name(p).ok_or_else(|| js_error(format!("preset {p:?}")))?,

@@ -10,13 +10,13 @@
 //! one RGBO volume across orbit steps ([`voxcast_request::RgboCache`]).
 
 use crate::params::{ParamError, ViewFrame};
-use crate::shared::Held;
+pub use crate::shared::SeriesChoice;
+use crate::shared::{Facts, Held};
 use serde::Serialize;
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
-use voxcast_core::presets::NamedPreset;
-use voxcast_core::{Clock, Gate, Interrupt, Modality, RenderStats, Volume, VoxelType};
+use voxcast_core::{Clock, Gate, Interrupt, RenderStats, Volume, VoxelType};
 use voxcast_request::frame::uses_rgbo;
 use voxcast_request::{RenderRequest, Scene, render_frame};
 
@@ -29,15 +29,6 @@ pub struct Session {
     /// Shared with the page's other instances ([`crate::shared`]).
     held: Arc<Held>,
     name: String,
-    notes: Vec<String>,
-    /// The modality the file states (a dropped file's, or the server listing's).
-    pub stated_modality: Option<Modality>,
-    /// The series of the dropped DICOM set this volume is one of, when it holds several.
-    pub series: Vec<SeriesChoice>,
-    /// A preset the volume's source insists on (the embedded phantom's own).
-    pub preset_override: Option<NamedPreset>,
-    /// The value histogram, on first use (the page's main thread; workers never need it).
-    histogram: OnceLock<Histogram>,
 }
 
 /// What `quality = auto` chose for a frame, as the page shows it.
@@ -67,16 +58,6 @@ pub struct VolumeInfo {
     /// The series of a dropped DICOM set when it holds more than one (the loaded one marked), in
     /// the order the reader prefers them; empty otherwise.
     pub series: Vec<SeriesChoice>,
-}
-
-/// One series of a dropped DICOM set, as the page's series picker lists it.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-pub struct SeriesChoice {
-    /// Series Instance UID: what [`session_from_files`] takes to load it.
-    pub uid: String,
-    /// Number, description, modality and image count ([`voxcast_formats::DicomSeries::label`]).
-    pub label: String,
-    pub loaded: bool,
 }
 
 /// A band's counters as the page reads them: the band's place and the core's
@@ -154,9 +135,7 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -
     let label = if loaded.name.is_empty() { name.clone() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("{} file {name}", loaded.format.name()));
-    let mut session = Session::new(loaded.volume, label, notes);
-    session.stated_modality = loaded.modality;
-    Ok(session)
+    Ok(Session::with_facts(loaded.volume, label, Facts { notes, stated_modality: loaded.modality, ..Facts::default() }))
 }
 
 /// A DICOM series when the files are DICOM (a dropped folder or many `.dcm` files) or one zip of
@@ -185,49 +164,64 @@ fn dicom_session(files: &[(String, Vec<u8>)], series: Option<&str>) -> Result<Op
     let label = if loaded.name.is_empty() { "DICOM series".to_owned() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("DICOM series, {} slices from {} files", loaded.volume.dims()[2], set.len()));
-    let mut session = Session::new(loaded.volume, label, notes);
     // The series' Modality (0008,0060) picks its defaults, as for the same series uploaded.
-    session.stated_modality = loaded.modality;
+    let mut facts = Facts { notes, stated_modality: loaded.modality, ..Facts::default() };
     if listing.series.len() > 1 {
-        session.series = listing
+        facts.series = listing
             .series
             .iter()
             .map(|s| SeriesChoice { uid: s.uid.clone(), label: s.label(), loaded: s.uid == chosen })
             .collect();
     }
-    Ok(Some(session))
+    Ok(Some(Session::with_facts(loaded.volume, label, facts)))
 }
 
 impl Session {
     #[must_use]
     pub fn new(volume: Volume, name: impl Into<String>, notes: Vec<String>) -> Self {
-        Self::over(Arc::new(Held::new(volume)), name, notes)
+        Self::with_facts(volume, name, Facts { notes, ..Facts::default() })
     }
 
-    /// A session over a volume other sessions hold too ([`crate::shared::attach`]): the voxels
-    /// and what rendering them learns are one copy.
+    /// A session over `volume`, with what its source says about it.
     #[must_use]
-    pub fn over(held: Arc<Held>, name: impl Into<String>, notes: Vec<String>) -> Self {
-        Self {
-            held,
-            name: name.into(),
-            notes,
-            stated_modality: None,
-            series: Vec::new(),
-            preset_override: None,
-            histogram: OnceLock::new(),
-        }
+    pub fn with_facts(volume: Volume, name: impl Into<String>, facts: Facts) -> Self {
+        Self::over(Arc::new(Held::new(volume, facts)), name)
     }
 
-    /// The volume's value histogram (computed on first use).
+    /// A session over a volume other sessions hold too ([`crate::shared::attach`]): the voxels,
+    /// their facts and what rendering them learns are one copy.
+    #[must_use]
+    pub fn over(held: Arc<Held>, name: impl Into<String>) -> Self {
+        Self { held, name: name.into() }
+    }
+
+    /// What the volume's source says about it.
+    #[must_use]
+    pub fn facts(&self) -> &Facts {
+        &self.held.facts
+    }
+
+    /// The facts, to change them before the volume is shared (after, other sessions rely on them).
+    pub fn facts_mut(&mut self) -> Result<&mut Facts, String> {
+        Arc::get_mut(&mut self.held)
+            .map(|held| &mut held.facts)
+            .ok_or_else(|| "the volume is shared with other sessions: its facts are fixed".to_owned())
+    }
+
+    /// The volume's value histogram (computed on first use; see [`Held::histogram`]).
     pub fn value_histogram(&self) -> &Histogram {
-        self.histogram.get_or_init(|| Histogram::of(self.volume()))
+        self.held.histogram.get_or_init(|| Histogram::of(self.volume()))
     }
 
     /// What the volume opens with: the core's defaults, as the server lists them.
     #[must_use]
     pub fn defaults(&self) -> crate::inspect::PageDefaults {
-        crate::inspect::page_defaults(self.volume(), self.value_histogram(), self.stated_modality, self.preset_override)
+        crate::inspect::page_defaults(
+            self.volume(),
+            self.value_histogram(),
+            self.facts().stated_modality,
+            self.facts().preset_override,
+        )
     }
 
     #[must_use]
@@ -252,10 +246,10 @@ impl Session {
             voxel_type: v.voxel_type().name(),
             range: [lo, hi],
             bytes: v.byte_size(),
-            notes: self.notes.clone(),
+            notes: self.facts().notes.clone(),
             orientation: orientation_numbers(v.orientation()),
             axes: v.orientation().code(),
-            series: self.series.clone(),
+            series: self.facts().series.clone(),
         }
     }
 
@@ -307,8 +301,8 @@ impl Session {
     fn resolve(&mut self, request: &mut RenderRequest) -> Result<(), ParamError> {
         if request.transfer_function().is_none() {
             let h = self.value_histogram();
-            let d = VolumeDefaults::decide(self.volume(), h, self.stated_modality);
-            request.resolve_transfer(self.preset_override.unwrap_or(d.preset), h, d.hounsfield)?;
+            let d = VolumeDefaults::decide(self.volume(), h, self.facts().stated_modality);
+            request.resolve_transfer(self.facts().preset_override.unwrap_or(d.preset), h, d.hounsfield)?;
         }
         let held = &*self.held;
         request.resolve_quality(0, &held.volume, &held.features, &held.probes)?;
@@ -365,6 +359,8 @@ impl Session {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use voxcast_core::Modality;
+    use voxcast_core::presets::NamedPreset;
     use voxcast_core::procedural::head_phantom;
     use voxcast_core::{Light, OrbitCamera, Preset, RenderSettings, TransferFunction, VoxelData, render, system_clock};
     use voxcast_request::{FrameOptions, TransferSource};
@@ -424,7 +420,7 @@ mod tests {
     #[test]
     fn a_request_without_a_transfer_function_gets_the_volumes_preset_as_on_the_server() {
         let mut session = small();
-        session.preset_override = Some(NamedPreset::Range(Preset::HeadPhantom));
+        session.facts_mut().unwrap().preset_override = Some(NamedPreset::Range(Preset::HeadPhantom));
         let f = ViewFrame::from_json(r#"{"request": {"width": 12, "height": 9}}"#).unwrap();
         let tf = NamedPreset::Range(Preset::HeadPhantom).transfer_function(session.value_histogram(), false).unwrap();
         let full = render(session.volume(), &tf, &f.request.camera, &f.request.settings).unwrap();
@@ -686,7 +682,7 @@ mod tests {
                 .iter()
                 .map(|&(y0, y1)| {
                     s.spawn(move || {
-                        let mut worker = Session::over(crate::shared::attach(token).unwrap(), "worker", vec![]);
+                        let mut worker = Session::over(crate::shared::attach(token).unwrap(), "worker");
                         let same = Arc::ptr_eq(worker.held(), &crate::shared::attach(token).unwrap());
                         let (rgba, stats) = worker.render_rows(f, y0, y1, system_clock).unwrap();
                         (rgba, stats, same)
@@ -734,7 +730,7 @@ mod tests {
         let (a, b) = (publish(first.held()), publish(second.held()));
         assert_ne!(a, b);
         assert_eq!(attach(b).unwrap().volume.dims(), [10, 8, 4]);
-        let worker = Session::over(attach(a).unwrap(), "worker", vec![]);
+        let worker = Session::over(attach(a).unwrap(), "worker");
         assert_eq!(worker.info().name, "worker");
         drop(first);
         assert_eq!(attach(a).unwrap().volume.dims(), [8, 8, 4], "a worker still holds it");
@@ -744,6 +740,14 @@ mod tests {
         let never = attach(u32::MAX).unwrap_err();
         assert!(never.contains("never published"), "{never}");
         assert_eq!(attach(b).unwrap().volume.dims(), [10, 8, 4]);
+        // The facts are the source's until the volume is published; after, every session sees
+        // the same ones, fixed.
+        let mut third = Session::new(head_phantom([8, 8, 4]), "c", vec!["a note".into()]);
+        third.facts_mut().unwrap().stated_modality = Some(Modality::Mr);
+        let c = publish(third.held());
+        let worker = Session::over(attach(c).unwrap(), "worker");
+        assert_eq!((worker.facts().stated_modality, worker.info().notes), (Some(Modality::Mr), vec!["a note".into()]));
+        assert!(third.facts_mut().unwrap_err().contains("fixed"));
     }
 
     #[test]
@@ -789,12 +793,12 @@ mod tests {
         assert_eq!((info.dims, info.spacing), ([6, 4, 5], [0.75, 0.5, 1.5]));
         assert_eq!(info.range, [-1024.0, -1024.0 + 5.0 + 30.0 + 400.0]);
         assert!(info.notes.iter().any(|n| n.contains("DICOM series, 5 slices")), "{:?}", info.notes);
-        assert_eq!(session.stated_modality, Some(Modality::Ct), "the series' Modality is kept");
+        assert_eq!(session.facts().stated_modality, Some(Modality::Ct), "the series' Modality is kept");
         // An MR series is read as MR, whatever its values look like.
         let mr: Vec<_> =
             specs.iter().cloned().map(|s| dicom_writer::SliceSpec { modality: Some("MR".into()), ..s }).collect();
         let as_mr = session_from_files(dicom_writer::files("mr/IM", &mr), None).unwrap();
-        assert_eq!(as_mr.stated_modality, Some(Modality::Mr));
+        assert_eq!(as_mr.facts().stated_modality, Some(Modality::Mr));
         // Broken series: the error names the file and the tag.
         files.remove(2);
         let err = session_from_files(files, None).unwrap_err();
@@ -823,7 +827,7 @@ mod tests {
         assert_eq!(info.series[1].label, "#4 \"T1 scout\" (MR, 2 images; UID 1.2.9)");
         let chosen = session_from_files(files.clone(), Some("1.2.9")).unwrap();
         let info = chosen.info();
-        assert_eq!((info.dims, chosen.stated_modality), ([3, 3, 2], Some(Modality::Mr)));
+        assert_eq!((info.dims, chosen.facts().stated_modality), ([3, 3, 2], Some(Modality::Mr)));
         assert_eq!(info.series.iter().map(|s| s.loaded).collect::<Vec<_>>(), [false, true]);
         let err = session_from_files(files, Some("9.9")).unwrap_err();
         assert!(err.contains("9.9") && err.contains("1.2.3"), "{err}");

@@ -17,17 +17,47 @@
 //! is only ever tried, in a spin: each holder keeps it for a lookup or a push.
 
 use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, TryLockError, Weak};
-use voxcast_core::{KeptClassification, Volume};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock, TryLockError, Weak};
+use voxcast_core::histogram::Histogram;
+use voxcast_core::presets::NamedPreset;
+use voxcast_core::{KeptClassification, Modality, Volume};
 use voxcast_request::{FeatureCache, ProbeCache, RgboCache, RgboPolicy};
 
 /// View buckets whose probed choices the page keeps.
 const PROBES_KEPT: usize = 16;
 
+/// What a volume's source says about it, fixed once the volume is shared.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Facts {
+    /// The parser's notes (format, orientation, conversions).
+    pub notes: Vec<String>,
+    /// The modality the file states (a dropped file's, or the server listing's).
+    pub stated_modality: Option<Modality>,
+    /// The series of the dropped DICOM set this volume is one of, when it holds several.
+    pub series: Vec<SeriesChoice>,
+    /// A preset the volume's source insists on (the embedded phantom's own).
+    pub preset_override: Option<NamedPreset>,
+}
+
+/// One series of a dropped DICOM set, as the page's series picker lists it.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct SeriesChoice {
+    /// Series Instance UID: what [`crate::session::session_from_files`] takes to load it.
+    pub uid: String,
+    /// Number, description, modality and image count ([`voxcast_formats::DicomSeries::label`]).
+    pub label: String,
+    pub loaded: bool,
+}
+
 /// A volume and what the page's sessions learn rendering it, one for all of them.
 #[derive(Debug)]
 pub struct Held {
     pub volume: Volume,
+    pub facts: Facts,
+    /// The value histogram, on first use: the instance that loads a volume makes it before it
+    /// publishes the volume, so that no other instance waits for it (a browser's main thread
+    /// may not wait).
+    pub histogram: OnceLock<Histogram>,
     /// Levoy's RGBO volumes: a frame's bands, whichever worker renders them, share one, and
     /// frames shaded as from one fixed view share one across orbit steps.
     pub rgbo: RgboCache,
@@ -47,9 +77,11 @@ impl Held {
     /// `volume` with nothing learnt yet; the RGBO volumes kept as a viewer keeps them
     /// ([`RgboPolicy::WORKER`]: the newest and one older, coarse and full frames alternating).
     #[must_use]
-    pub fn new(volume: Volume) -> Self {
+    pub fn new(volume: Volume, facts: Facts) -> Self {
         Self {
             volume,
+            facts,
+            histogram: OnceLock::new(),
             rgbo: RgboCache::new(RgboPolicy::WORKER),
             features: FeatureCache::with_capacity(1),
             probes: ProbeCache::with_capacity(PROBES_KEPT),

@@ -1,7 +1,8 @@
 // The viewer page: controls, orbit and zoom, adaptive refinement, figures, volume loading and the
 // compare-with-server switch. Every pixel comes from the Rust core compiled to wasm, in workers.
-import init, { Engine, default_params, presets, method_costs } from './pkg/voxcast_web.js';
+import init, { default_params, presets, method_costs } from './pkg/voxcast_web.js';
 import { Renderer } from './renderer.js';
+import { Loader, EDITOR_BINS } from './loader.js';
 import { TfEditor } from './tf-editor.js';
 import { COLOUR_MAPS } from './colourmaps.js';
 import { GradientCurve } from './gradient-curve.js';
@@ -61,6 +62,8 @@ const { memory } = await init({ module_or_path: wasmModule });
 
 const workerCount = Math.max(1, Number(query.get('workers')) || navigator.hardwareConcurrency || 2);
 const renderer = new Renderer(wasmModule, memory, workerCount);
+const loader = new Loader(wasmModule, memory);
+view.loader = loader;
 view.renderer = renderer;
 
 const DEFAULTS = JSON.parse(default_params());
@@ -583,7 +586,7 @@ async function useEngine(engine, key, serverId) {
   lastAuto = null;
   frameCost.reset();
   current = { key, serverId };
-  editor.setHistogram(engine.histogram(256));
+  editor.setHistogram(engine.editorHistogram ?? engine.histogram(EDITOR_BINS));
   const defaults = JSON.parse(engine.defaults());
   applyDefaults(defaults);
   tools.onVolume(info);
@@ -610,15 +613,15 @@ async function useEngine(engine, key, serverId) {
 async function loadKey(key) {
   try {
     if (key === 'phantom') {
-      await useEngine(Engine.phantom(), key, null);
+      await useEngine(await loader.phantom(), key, null);
     } else if (key.startsWith('server:')) {
       const id = key.slice('server:'.length);
       status(`loading volume ${id} from the server…`);
       const bytes = await api.fetchVolumeData(id);
       const entry = serverVolumes.find((v) => String(v.id) === id);
-      const engine = Engine.from_server_data(`${entry?.name ?? id} (server)`, bytes);
       // The server's word on its volume: what its file states, and its default preset.
-      if (entry) engine.set_source_facts(entry.defaults?.modality_source === 'file' ? entry.modality : '', entry.default_preset ?? '');
+      const engine = await loader.server(`${entry?.name ?? id} (server)`, bytes,
+        entry?.defaults?.modality_source === 'file' ? entry.modality : '', entry?.default_preset ?? '');
       await useEngine(engine, key, id);
     } else if (kept.has(key)) {
       await useEngine(kept.get(key), key, null);
@@ -644,8 +647,8 @@ async function loadFiles(fileList, series = null) {
   const label = files.map((f) => f.name).join(' + ');
   try {
     status(`parsing ${label} in wasm…`);
-    const contents = await Promise.all(files.map(async (f) => new Uint8Array(await f.arrayBuffer())));
-    const engine = Engine.from_files(files.map((f) => f.name), contents, series ?? undefined);
+    const contents = await Promise.all(files.map((f) => f.arrayBuffer()));
+    const engine = await loader.files(files.map((f) => f.name), contents, series);
     droppedFiles = files;
     const key = `file:${label}:${files.reduce((n, f) => n + f.size, 0)}:${series ?? ''}`;
     const old = kept.get(key);

@@ -1,10 +1,15 @@
-// One render worker: its own wasm instance over the page's one shared memory, attached to the
-// volume the page's main thread holds there (one copy of the voxels for every worker); renders
-// the bands of rows the page hands out. Messages are handled strictly in order, so a band sent
-// after a new volume always renders that volume.
+// One worker: its own wasm instance over the page's one shared memory. A render worker attaches
+// to the volume the page holds there (one copy of the voxels for every worker) and renders the
+// bands of rows the page hands out; the loading worker (`loader.js`) parses volumes there and
+// publishes them. Messages are handled strictly in order, so a band sent after a new volume
+// always renders that volume.
 import init, { Engine } from './pkg/voxcast_web.js';
 
 let engine = null;
+/** The loading worker's published volumes, by token, until the page holds them. */
+const loaded = new Map();
+/** The loading worker's hold flag (`Loader.hold`, a test seam): [0] held, [1] loads waiting. */
+let held = null;
 let queue = Promise.resolve();
 // The page's current frame id, in a SharedArrayBuffer it writes when the page is cross-origin
 // isolated (else null: bands then always run to their end). The core asks `voxcastWanted` between
@@ -26,7 +31,7 @@ const CANCELLED = 'the render was cancelled';
 
 self.onmessage = (event) => {
   queue = queue.then(() => handle(event.data)).catch((err) => {
-    self.postMessage({ type: 'error', frame: event.data.frame ?? null, message: String(err?.message ?? err) });
+    self.postMessage({ type: 'error', frame: event.data.frame ?? null, id: event.data.id ?? null, message: String(err?.message ?? err) });
   });
 };
 
@@ -35,6 +40,7 @@ async function handle(msg) {
     case 'init':
       await init({ module_or_path: msg.module, memory: msg.memory });
       if (msg.wanted) wanted = new Int32Array(msg.wanted);
+      if (msg.held) held = new Int32Array(msg.held);
       self.postMessage({ type: 'ready' });
       break;
     case 'volume': {
@@ -58,7 +64,48 @@ async function handle(msg) {
       self.postMessage({ type: 'band', frame: msg.frame, y0: msg.y0, y1: msg.y1, rgba, stats }, [rgba.buffer]);
       break;
     }
+    case 'files':
+      waitWhileHeld();
+      publish(msg, Engine.from_files(msg.names, msg.contents.map((b) => new Uint8Array(b)), msg.series ?? undefined));
+      break;
+    case 'server': {
+      waitWhileHeld();
+      const e = Engine.from_server_data(msg.name, new Uint8Array(msg.bytes));
+      try {
+        e.set_source_facts(msg.modality, msg.preset);
+      } catch (err) {
+        e.free();
+        throw err;
+      }
+      publish(msg, e);
+      break;
+    }
+    case 'phantom':
+      publish(msg, Engine.phantom());
+      break;
+    case 'release':
+      loaded.get(msg.token)?.free();
+      loaded.delete(msg.token);
+      break;
     default:
       throw new Error(`unknown message ${msg.type}`);
   }
+}
+
+/** Waits while the page holds loads (`Loader.hold`). */
+function waitWhileHeld() {
+  if (!held || Atomics.load(held, 0) === 0) return;
+  Atomics.add(held, 1, 1);
+  while (Atomics.load(held, 0) === 1) Atomics.wait(held, 0, 1, 1000);
+  Atomics.sub(held, 1, 1);
+}
+
+/** The loading worker's answer: the volume published, what the page shows first measured here. */
+function publish(msg, e) {
+  const histogram = e.histogram(msg.bins);
+  e.defaults(); // makes the volume's value histogram, before any other instance may want it
+  const token = e.share();
+  loaded.set(token, e);
+  const name = JSON.parse(e.info()).name;
+  self.postMessage({ type: 'loaded', id: msg.id, token, name, histogram }, [histogram.buffer]);
 }
