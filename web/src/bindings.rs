@@ -1,6 +1,7 @@
-//! The JavaScript face of the crate (wasm32 only): an [`Engine`] per wasm instance (the page's
-//! main thread has one for histograms and file parsing; each worker has one that renders bands,
-//! attached to the main thread's volume in the shared memory, [`crate::shared`]).
+//! The JavaScript face of the crate (wasm32 only): an [`Engine`] per wasm instance (the loading
+//! worker's parses files and publishes the volume; the page's main thread has one for slices and
+//! values, each render worker one that renders bands, both attached to the published volume in
+//! the shared memory, [`crate::shared`]).
 //! Structured values cross as JSON strings, pixels and voxels as typed arrays.
 
 use crate::bench;

@@ -1,7 +1,8 @@
 //! voxcast's browser viewer: the core compiled to WebAssembly, ray-marching on the browser's CPU.
 //!
-//! The page (`web/static/`) runs one wasm instance on its main thread (file parsing, histogram)
-//! and one per Web Worker over one shared memory; each worker holds the main thread's volume
+//! The page (`web/static/`) runs one wasm instance on its main thread (slices, values), one in a
+//! loading worker (file parsing, histograms) and one per render worker, over one shared memory;
+//! each holds the loaded volume
 //! ([`shared`]: one copy of the voxels, whatever the worker count) in a [`session::Session`] and
 //! renders the bands of rows the page hands out ([`voxcast_core::Prepared::render_rows`]), so a
 //! frame stitched from bands is byte for byte the frame the core renders whole.
