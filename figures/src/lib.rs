@@ -55,11 +55,19 @@ pub enum Study {
     Reliability,
     Scale,
     Oracle,
+    BrowserMemory,
 }
 
 impl Study {
-    pub const ALL: [Self; 6] =
-        [Self::Reproduction, Self::Accuracy, Self::Perf, Self::Reliability, Self::Scale, Self::Oracle];
+    pub const ALL: [Self; 7] = [
+        Self::Reproduction,
+        Self::Accuracy,
+        Self::Perf,
+        Self::Reliability,
+        Self::Scale,
+        Self::Oracle,
+        Self::BrowserMemory,
+    ];
 
     /// The name of its figures file and of its placeholders (`{perf.fps}`).
     #[must_use]
@@ -71,6 +79,7 @@ impl Study {
             Self::Reliability => "reliability",
             Self::Scale => "scale",
             Self::Oracle => "oracle",
+            Self::BrowserMemory => "browser_memory",
         }
     }
 
@@ -89,6 +98,7 @@ impl Study {
             Self::Reliability => "docs/reliability.md",
             Self::Scale => "docs/scale-bench.md",
             Self::Oracle => "docs/accuracy/oracle.md",
+            Self::BrowserMemory => "docs/perf/browser-memory.md",
         }
     }
 
@@ -102,6 +112,7 @@ impl Study {
             Self::Reliability => "scripts/reliability.sh",
             Self::Scale => "scripts/scale-bench.sh --doc",
             Self::Oracle => "scripts/oracle.sh --doc",
+            Self::BrowserMemory => "scripts/browser-memory.sh --rounds 3 --out docs/perf/browser-memory.md",
         }
     }
 
@@ -123,6 +134,7 @@ impl Study {
             Self::Reliability => extract::reliability::extract(report),
             Self::Scale => extract::scale::extract(report),
             Self::Oracle => extract::oracle::extract(report),
+            Self::BrowserMemory => extract::browser_memory::extract(report),
         };
         f.map_err(|e| e.context(format!("{} report", self.name())))
     }
@@ -288,13 +300,14 @@ fn lookup(all: &BTreeMap<Study, Figures>) -> impl Fn(&str, &str) -> Option<Strin
     |study, key| Study::from_name(study).and_then(|s| all.get(&s)).and_then(|f| f.get(key))
 }
 
-const NAMES: [&str; 6] = [
+const NAMES: [&str; 7] = [
     Study::ALL[0].name(),
     Study::ALL[1].name(),
     Study::ALL[2].name(),
     Study::ALL[3].name(),
     Study::ALL[4].name(),
     Study::ALL[5].name(),
+    Study::ALL[6].name(),
 ];
 
 /// Rewrites every generated section of the documents under `root` from the figures files;

@@ -2,6 +2,7 @@
 //! tables and lines its study's writer prints, and fails naming the line or table it missed.
 
 pub mod accuracy;
+pub mod browser_memory;
 pub mod oracle;
 pub mod perf;
 pub mod reliability;
