@@ -442,6 +442,21 @@ function spread(xs, fmt) {
   return `${fmt(median(ok))} (${fmt(Math.min(...ok))}–${fmt(Math.max(...ok))})${ok.length < xs.length ? ` [${ok.length}/${xs.length}]` : ''}`;
 }
 
+/** The command's arguments without those naming side outputs (the JSON, the screenshots), which
+ * do not change what is measured. */
+function measuredArgs(args) {
+  const out = [];
+  for (let i = 0; i < args.length; i++) {
+    const [name] = args[i].split('=');
+    if (name === '--json' || name === '--screenshots') {
+      if (!args[i].includes('=')) i++;
+      continue;
+    }
+    out.push(args[i]);
+  }
+  return out;
+}
+
 /** The repository's commit (7 hex digits), `+changes` when the work tree differs from it. */
 function commitMeasured() {
   const git = (...args) => execFileSync('git', ['-C', ROOT, ...args], { encoding: 'utf8' }).trim();
@@ -499,7 +514,7 @@ async function main() {
 
   const env = ['VOXCAST_SERVER_BIN', 'VOXCAST_WEB_DIR'].filter((k) => process.env[k]).map((k) => `${k}=${process.env[k]} `).join('');
   const run = {
-    command: `${env}scripts/browser-memory.sh ${process.argv.slice(2).join(' ')}`.trim(),
+    command: `${env}scripts/browser-memory.sh ${measuredArgs(process.argv.slice(2)).join(' ')}`.trim(),
     date: new Date().toISOString(),
     commit: commitMeasured(),
     cpus: os.cpus().length,
