@@ -4,25 +4,29 @@
 //!
 //! # Layout
 //! A slice across voxel axis `a` at index `n` holds the voxels whose `a` coordinate is `n`, one
-//! pixel per voxel (no resampling; a viewer scales it by the spacing). Its columns run along the
-//! lower of the two other axes, left to right; its rows along the higher one:
+//! pixel per voxel (no resampling; a viewer scales it by the spacing). It is laid out in patient
+//! space ([`slice_layout`]): the slice is the sagittal, coronal or axial plane its axis points
+//! nearest to in LPS, and its columns and rows run along the two other voxel axes, each forward or
+//! backward, so that the image reads as a radiologist expects whatever order the file stores
+//! its voxels in:
 //!
-//! | slice across | columns | rows (top to bottom) |
-//! |---|---|---|
-//! | `i` | `j` ascending | `k` descending |
-//! | `j` | `i` ascending | `k` descending |
-//! | `k` | `i` ascending | `j` ascending |
+//! | plane | screen right (radiological) | screen right (neurological) | screen down |
+//! |---|---|---|---|
+//! | axial | patient left (L) | patient right (R) | posterior (P) |
+//! | coronal | patient left (L) | patient right (R) | inferior (I) |
+//! | sagittal | posterior (P) | posterior (P) | inferior (I) |
 //!
-//! For the identity LPS orientation (`i` to the patient's left, `j` posterior, `k` superior) this
-//! is the radiological display: the axial (`k`) slice has the patient's right on the left of the
-//! image and anterior at the top, the coronal (`j`) and sagittal (`i`) slices have superior at the
-//! top. Other orientations are shown in voxel order; [`anatomical_plane`] names a slice when the
-//! orientation is axis-aligned, and [`slice_labels`] gives the patient direction at each edge of
-//! any slice (so a mirrored file reads as mirrored).
+//! The radiological convention (the default) shows the patient as if facing them, their right on
+//! the image's left; the neurological one as if from behind. An RAS NIfTI and an LPS DICOM of the
+//! same head therefore give the same slice images. For an axis-aligned orientation the edges are
+//! exactly those directions; for an oblique one the slice is still one voxel plane (not
+//! resliced), laid out along the axes nearest to them, and [`slice_labels`] gives the patient
+//! direction at each edge of any slice (two letters where oblique).
 
 use crate::orientation::{Orientation, screen_labels};
 use crate::volume::Volume;
 use crate::window::Window;
+use glam::Vec3;
 
 /// The voxel axis a slice is taken across.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -59,15 +63,90 @@ impl SliceAxis {
         }
     }
 
-    /// The voxel axes of the image's columns and rows, and whether the rows run downwards in
-    /// voxel order (module docs).
+    /// The two other voxel axes, lower first.
     #[must_use]
-    pub const fn image_axes(self) -> (usize, usize, bool) {
+    pub const fn others(self) -> (usize, usize) {
         match self {
-            Self::I => (1, 2, false),
-            Self::J => (0, 2, false),
-            Self::K => (0, 1, true),
+            Self::I => (1, 2),
+            Self::J => (0, 2),
+            Self::K => (0, 1),
         }
+    }
+}
+
+/// Which side a slice shows the patient from (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Convention {
+    /// As if facing the patient: their right on the image's left (radiology's convention).
+    #[default]
+    Radiological,
+    /// As if from behind: their right on the image's right (neurology's convention).
+    Neurological,
+}
+
+impl Convention {
+    pub const ALL: [Self; 2] = [Self::Radiological, Self::Neurological];
+
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Radiological => "radiological",
+            Self::Neurological => "neurological",
+        }
+    }
+
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+/// Where a slice's pixels come from: the voxel axes its columns and rows run along, and whether
+/// each runs against the voxel order (column 0 or row 0 at the axis's last voxel).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SliceLayout {
+    pub columns: usize,
+    pub columns_reversed: bool,
+    pub rows: usize,
+    pub rows_reversed: bool,
+}
+
+impl SliceLayout {
+    /// `(width, height)` of the slice image of a volume of `dims`.
+    #[must_use]
+    pub const fn size(self, dims: [usize; 3]) -> (usize, usize) {
+        (dims[self.columns], dims[self.rows])
+    }
+}
+
+/// How slices across `axis` of a volume in `orientation` are laid out for `convention` (module
+/// docs): of the two other voxel axes, the one nearer the screen's right direction runs along the
+/// columns (the lower axis on a tie), the other along the rows, each reversed when it points
+/// away from the screen's right or down.
+#[must_use]
+pub fn slice_layout(orientation: &Orientation, axis: SliceAxis, convention: Convention) -> SliceLayout {
+    let d = orientation.direction();
+    let dirs = [d.x_axis, d.y_axis, d.z_axis];
+    let normal = dirs[axis.index()].abs();
+    let left = match convention {
+        Convention::Radiological => Vec3::X,
+        Convention::Neurological => -Vec3::X,
+    };
+    // Screen right and down in LPS for the plane the axis points nearest to.
+    let (right, down) = if normal.x >= normal.y && normal.x >= normal.z {
+        (Vec3::Y, -Vec3::Z)
+    } else if normal.y >= normal.z {
+        (left, -Vec3::Z)
+    } else {
+        (left, Vec3::Y)
+    };
+    let (a, b) = axis.others();
+    let (columns, rows) = if dirs[a].dot(right).abs() >= dirs[b].dot(right).abs() { (a, b) } else { (b, a) };
+    SliceLayout {
+        columns,
+        columns_reversed: dirs[columns].dot(right) < 0.0,
+        rows,
+        rows_reversed: dirs[rows].dot(down) < 0.0,
     }
 }
 
@@ -93,37 +172,60 @@ pub fn slice_count(volume: &Volume, axis: SliceAxis) -> usize {
     volume.dims()[axis.index()]
 }
 
-/// The voxel shown at pixel `(column, row)` of slice `index` across `axis`, or `None` outside the
-/// image.
+/// The voxel shown at pixel `(column, row)` of slice `index` across `axis` laid out for
+/// `convention`, or `None` outside the image.
 #[must_use]
-pub fn voxel_at(volume: &Volume, axis: SliceAxis, index: usize, column: usize, row: usize) -> Option<[usize; 3]> {
-    let dims = volume.dims();
-    let (u, v, down) = axis.image_axes();
-    if index >= dims[axis.index()] || column >= dims[u] || row >= dims[v] {
+pub fn voxel_at(
+    volume: &Volume,
+    axis: SliceAxis,
+    convention: Convention,
+    index: usize,
+    column: usize,
+    row: usize,
+) -> Option<[usize; 3]> {
+    pixel_voxel(volume.dims(), axis, slice_layout(volume.orientation(), axis, convention), index, column, row)
+}
+
+fn pixel_voxel(
+    dims: [usize; 3],
+    axis: SliceAxis,
+    layout: SliceLayout,
+    index: usize,
+    column: usize,
+    row: usize,
+) -> Option<[usize; 3]> {
+    let (width, height) = layout.size(dims);
+    if index >= dims[axis.index()] || column >= width || row >= height {
         return None;
     }
     let mut p = [0; 3];
     p[axis.index()] = index;
-    p[u] = column;
-    p[v] = if down { row } else { dims[v] - 1 - row };
+    p[layout.columns] = if layout.columns_reversed { width - 1 - column } else { column };
+    p[layout.rows] = if layout.rows_reversed { height - 1 - row } else { row };
     Some(p)
 }
 
-/// Slice `index` across `axis` through `window` (module docs).
-pub fn render_slice(volume: &Volume, axis: SliceAxis, index: usize, window: Window) -> Result<SliceImage, SliceError> {
+/// Slice `index` across `axis` through `window`, laid out for `convention` (module docs).
+pub fn render_slice(
+    volume: &Volume,
+    axis: SliceAxis,
+    index: usize,
+    window: Window,
+    convention: Convention,
+) -> Result<SliceImage, SliceError> {
     let dims = volume.dims();
     let count = dims[axis.index()];
     if index >= count {
         return Err(SliceError::Index { axis: axis.name(), index, count });
     }
-    let (u, v, _) = axis.image_axes();
-    let (width, height) = (dims[u], dims[v]);
+    let layout = slice_layout(volume.orientation(), axis, convention);
+    let (width, height) = layout.size(dims);
     let data = volume.data();
     let mut grey = Vec::with_capacity(width * height);
     for row in 0..height {
         for column in 0..width {
             // In range by construction: index, column and row are inside their axes.
-            let p = voxel_at(volume, axis, index, column, row).unwrap_or([0; 3]);
+            let p = pixel_voxel(dims, axis, layout, index, column, row).unwrap_or([0; 3]);
             grey.push(window.grey(data.get(volume.index(p[0], p[1], p[2]))));
         }
     }
@@ -150,16 +252,16 @@ pub fn anatomical_plane(orientation: &Orientation, axis: SliceAxis) -> Option<&'
     })
 }
 
-/// The patient directions at the edges of slices across `axis`: `[left, right, top, bottom]`
-/// ([`screen_labels`] of the directions the image's columns and rows run along in LPS), e.g.
-/// `["R", "L", "A", "P"]` for the axial slice of the identity orientation.
+/// The patient directions at the edges of slices across `axis` laid out for `convention`:
+/// `[left, right, top, bottom]` ([`screen_labels`] of the directions the image's columns and rows
+/// run along in LPS), e.g. `["R", "L", "A", "P"]` for a radiological axial slice of an axis-aligned
+/// volume.
 #[must_use]
-pub fn slice_labels(orientation: &Orientation, axis: SliceAxis) -> [String; 4] {
+pub fn slice_labels(orientation: &Orientation, axis: SliceAxis, convention: Convention) -> [String; 4] {
     let d = orientation.direction();
     let dirs = [d.x_axis, d.y_axis, d.z_axis];
-    let (columns, rows, rows_down) = axis.image_axes();
-    let right = dirs[columns];
-    // Rows top to bottom run along `rows` ascending when `rows_down`, else descending.
-    let down = if rows_down { dirs[rows] } else { -dirs[rows] };
+    let layout = slice_layout(orientation, axis, convention);
+    let right = if layout.columns_reversed { -dirs[layout.columns] } else { dirs[layout.columns] };
+    let down = if layout.rows_reversed { -dirs[layout.rows] } else { dirs[layout.rows] };
     screen_labels(right, -down)
 }

@@ -322,7 +322,8 @@ async fn slice_get(State(s): State<AppState>, uri: Uri, headers: HeaderMap) -> R
     let reserved = s.work.reserve(bytes, &format!("a slice of volume `{}`", entry.id), "axis")?;
     let slot = s.cheap.acquire().await?;
     let plane = voxcast_core::slice::anatomical_plane(entry.volume.orientation(), slice.axis);
-    let [left, right, top, bottom] = voxcast_core::slice::slice_labels(entry.volume.orientation(), slice.axis);
+    let [left, right, top, bottom] =
+        voxcast_core::slice::slice_labels(entry.volume.orientation(), slice.axis, slice.convention);
     let volume_id = entry.id.clone();
     let png = tokio::task::spawn_blocking(move || {
         let (_slot, _reserved) = (slot, reserved);
@@ -341,6 +342,7 @@ async fn slice_get(State(s): State<AppState>, uri: Uri, headers: HeaderMap) -> R
         ("x-slice-index", slice.index.to_string()),
         ("x-slice-plane", plane.unwrap_or("oblique").to_owned()),
         ("x-orientation-labels", format!("left={left} right={right} top={top} bottom={bottom}")),
+        ("x-slice-convention", slice.convention.name().to_owned()),
         ("x-window", slice.window.width.to_string()),
         ("x-level", slice.window.level.to_string()),
     ];

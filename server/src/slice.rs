@@ -4,11 +4,11 @@
 use crate::entry::VolumeEntry;
 use crate::error::AppError;
 use crate::hash::{Hasher128, hex};
-use voxcast_core::slice::{SliceAxis, anatomical_plane, render_slice, slice_count};
+use voxcast_core::slice::{Convention, SliceAxis, anatomical_plane, render_slice, slice_count, slice_layout};
 use voxcast_core::window::{Window, WindowPreset};
 
 /// Every parameter of `GET /api/slice`.
-pub const SLICE_PARAMETERS: [&str; 6] = ["volume", "axis", "index", "window", "level", "window_preset"];
+pub const SLICE_PARAMETERS: [&str; 7] = ["volume", "axis", "index", "window", "level", "window_preset", "convention"];
 
 /// Axis names accepted besides the voxel axes (for axis-aligned orientations).
 const PLANES: [&str; 3] = ["sagittal", "coronal", "axial"];
@@ -23,6 +23,7 @@ pub struct SliceParams {
     window: Option<f32>,
     level: Option<f32>,
     preset: Option<WindowPreset>,
+    convention: Convention,
 }
 
 /// A slice request resolved for its volume.
@@ -31,6 +32,8 @@ pub struct Slice {
     pub axis: SliceAxis,
     pub index: usize,
     pub window: Window,
+    /// Which side the slice shows the patient from (`voxcast_core::slice`'s layout).
+    pub convention: Convention,
 }
 
 fn number(name: &str, s: &str) -> Result<f64, AppError> {
@@ -46,7 +49,15 @@ impl SliceParams {
     /// Parses query pairs: unknown names and repeated names are errors.
     pub fn parse(pairs: Vec<(String, String)>) -> Result<Self, AppError> {
         let mut seen: Vec<String> = Vec::new();
-        let mut p = Self { volume: None, axis: "k".into(), index: None, window: None, level: None, preset: None };
+        let mut p = Self {
+            volume: None,
+            axis: "k".into(),
+            index: None,
+            window: None,
+            level: None,
+            preset: None,
+            convention: Convention::default(),
+        };
         for (k, v) in pairs {
             if seen.contains(&k) {
                 return Err(AppError::invalid(&k, format!("`{k}` is given more than once"), "one value"));
@@ -87,6 +98,15 @@ impl SliceParams {
                         let names: Vec<&str> = WindowPreset::ALL.iter().map(|w| w.name()).collect();
                         AppError::invalid("window_preset", format!("unknown window preset `{v}`"), names.join(", "))
                     })?);
+                }
+                "convention" => {
+                    p.convention = Convention::from_name(v.trim()).ok_or_else(|| {
+                        AppError::invalid(
+                            "convention",
+                            format!("convention = `{v}` is not a display convention"),
+                            "radiological, neurological",
+                        )
+                    })?;
                 }
                 other => return Err(AppError::unknown_parameter(other, &SLICE_PARAMETERS)),
             }
@@ -140,29 +160,27 @@ impl SliceParams {
             })?,
             _ => entry.defaults.window,
         };
-        Ok(Slice { axis, index, window })
+        Ok(Slice { axis, index, window, convention: self.convention })
     }
 }
 
-/// The ETag of a slice: the volume's content and the resolved axis, index and window.
+/// The ETag of a slice: the volume's content and the resolved axis, index, window and convention.
 #[must_use]
 pub fn slice_etag(entry: &VolumeEntry, s: &Slice) -> String {
     let mut h = Hasher128::default();
     h.write(concat!("voxcast-slice/", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
     h.write(&entry.hash.to_le_bytes());
-    h.write(format!("{} {} {:?} {:?}", s.axis.name(), s.index, s.window.width, s.window.level).as_bytes());
+    h.write(
+        format!("{} {} {:?} {:?} {}", s.axis.name(), s.index, s.window.width, s.window.level, s.convention.name())
+            .as_bytes(),
+    );
     format!("\"s-{}\"", hex(h.finish()))
 }
 
 /// The bytes a slice allocates (its grey image and, at most about as large, its PNG), or a 413
 /// naming `--max-slice-pixels` when its image is larger than that.
 pub fn admit(entry: &VolumeEntry, s: &Slice, max_pixels: u64) -> Result<usize, AppError> {
-    let [nx, ny, nz] = entry.volume.dims();
-    let (w, h) = match s.axis {
-        SliceAxis::I => (ny, nz),
-        SliceAxis::J => (nx, nz),
-        SliceAxis::K => (nx, ny),
-    };
+    let (w, h) = slice_layout(entry.volume.orientation(), s.axis, s.convention).size(entry.volume.dims());
     let pixels = (w as u64).saturating_mul(h as u64);
     if pixels > max_pixels {
         return Err(AppError::too_large(
@@ -181,7 +199,7 @@ pub fn admit(entry: &VolumeEntry, s: &Slice, max_pixels: u64) -> Result<usize, A
 
 /// The slice as an 8-bit grey PNG.
 pub fn slice_png(entry: &VolumeEntry, s: &Slice) -> Result<Vec<u8>, AppError> {
-    let img = render_slice(&entry.volume, s.axis, s.index, s.window)
+    let img = render_slice(&entry.volume, s.axis, s.index, s.window, s.convention)
         .map_err(|e| AppError::invalid("index", e.to_string(), "0..count-1"))?;
     let (w, h) =
         (u32::try_from(img.width).map_err(AppError::internal)?, u32::try_from(img.height).map_err(AppError::internal)?);

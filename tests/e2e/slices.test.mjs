@@ -1,7 +1,8 @@
 // End-to-end test of the slice views: three slices beside the 3D view, byte for byte the server's
 // GET /api/slice PNGs at the same window/level (presets and drags), the wheel and keys move
-// through slices, the value (HU) under the cursor is shown, the planes are drawn in 3D, and a
-// double-click (or Enter) enlarges one slice to the whole column and back.
+// through slices, the value (HU) under the cursor is shown, the planes are drawn in 3D, a
+// double-click (or Enter) enlarges one slice to the whole column and back, and the neurological
+// convention mirrors the axial and coronal slices as the server's do.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { writeFileSync, mkdirSync } from 'node:fs';
@@ -34,7 +35,7 @@ after(async () => {
 function compareSlice(axis, extra = '') {
   return page.evaluate(async ([a, volume, q]) => {
     const s = window.voxcast.slices.last[a];
-    const url = `api/slice?volume=${volume}&axis=${a}&index=${s.index}${q || `&window=${s.window}&level=${s.level}`}`;
+    const url = `api/slice?volume=${volume}&axis=${a}&index=${s.index}&convention=${s.convention}${q || `&window=${s.window}&level=${s.level}`}`;
     const res = await fetch(url);
     if (!res.ok) return { error: `${res.status} ${await res.text()}` };
     const bitmap = await createImageBitmap(await res.blob(), { colorSpaceConversion: 'none', premultiplyAlpha: 'none' });
@@ -232,4 +233,30 @@ test('each slice has the patient direction at its edges, as the server\'s X-Orie
   // The CT is stored in LPS voxel order: the axial slice is the radiological display.
   const axial = await page.$$eval('#slices canvas[data-axis="k"] ~ .edge-label', (els) => els.map((e) => e.textContent));
   assert.deepEqual(axial, ['R', 'L', 'A', 'P']);
+});
+
+test('the neurological convention mirrors the axial and coronal slices, as the server\'s do, and the link keeps it', async () => {
+  await page.goto(`${viewer.base}/?volume=${ctId}&layout=3d%2Bslices`);
+  await page.waitForFunction(() => window.voxcast.ready && ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
+  const before = await page.evaluate(() => Object.fromEntries(['i', 'j', 'k'].map((a) => [a, { ...window.voxcast.slices.last[a], grey: Array.from(window.voxcast.slices.last[a].grey) }])));
+  await page.selectOption('#slice-convention', 'neurological');
+  await page.waitForFunction(() => ['i', 'j', 'k'].every((a) => window.voxcast.slices.last[a]?.convention === 'neurological'));
+  await allMatch('neurological');
+  const after = await page.evaluate(() => Object.fromEntries(['i', 'j', 'k'].map((a) => [a, Array.from(window.voxcast.slices.last[a].grey)])));
+  for (const axis of ['i', 'j', 'k']) {
+    const { width, grey } = before[axis];
+    const mirrored = [];
+    for (let r = 0; r < grey.length / width; r++) mirrored.push(...grey.slice(r * width, (r + 1) * width).reverse());
+    // Sagittal (across i here) is the same in both conventions; axial and coronal are mirrored.
+    assert.deepEqual(after[axis], axis === 'i' ? grey : mirrored, `${axis}`);
+  }
+  const axial = await page.$$eval('#slices canvas[data-axis="k"] ~ .edge-label', (els) => els.map((e) => e.textContent));
+  assert.deepEqual(axial, ['L', 'R', 'A', 'P']);
+  const link = await page.evaluate(() => window.voxcast.urlState.link());
+  assert.match(link, /slice_convention=neurological/);
+  await page.goto(link);
+  await page.waitForFunction(() => window.voxcast.ready && ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
+  assert.equal(await page.evaluate(() => window.voxcast.slices.convention), 'neurological');
+  assert.equal(await page.inputValue('#slice-convention'), 'neurological');
+  await allMatch('neurological, from the link');
 });

@@ -168,21 +168,34 @@ impl Engine {
         serde_json::to_string(&self.session.defaults()).unwrap_or_default()
     }
 
-    /// Slice `index` across voxel axis `axis` (`i`, `j`, `k`) through a window: grey bytes,
-    /// `slice_shape(axis)[0]` wide.
-    pub fn slice(&self, axis: &str, index: u32, width: f32, level: f32) -> Result<Vec<u8>, JsError> {
-        crate::inspect::slice(self.session.volume(), axis, index, width, level).map(|s| s.2).map_err(js_error)
+    /// Slice `index` across voxel axis `axis` (`i`, `j`, `k`) through a window, laid out for the
+    /// display `convention` (`radiological`, `neurological`): grey bytes,
+    /// `slice_shape(axis, convention)[0]` wide.
+    pub fn slice(&self, axis: &str, index: u32, width: f32, level: f32, convention: &str) -> Result<Vec<u8>, JsError> {
+        crate::inspect::slice(self.session.volume(), axis, index, width, level, convention)
+            .map(|s| s.2)
+            .map_err(js_error)
     }
 
-    /// `[image width, image height, slice count]` of slices across `axis`.
-    pub fn slice_shape(&self, axis: &str) -> Result<Vec<u32>, JsError> {
-        let s = crate::inspect::slice_shape(self.session.volume(), axis).map_err(js_error)?;
+    /// `[image width, image height, slice count, voxel axis of the columns, voxel axis of the
+    /// rows]` of slices across `axis` laid out for `convention`.
+    pub fn slice_shape(&self, axis: &str, convention: &str) -> Result<Vec<u32>, JsError> {
+        let s = crate::inspect::slice_shape(self.session.volume(), axis, convention).map_err(js_error)?;
         Ok(s.iter().map(|&n| n as u32).collect())
     }
 
-    /// `[i, j, k, value]` of the voxel at pixel `(column, row)` of a slice; empty outside it.
-    pub fn value_at(&self, axis: &str, index: u32, column: u32, row: u32) -> Result<Vec<f64>, JsError> {
-        let v = crate::inspect::value_at(self.session.volume(), axis, index, column, row).map_err(js_error)?;
+    /// `[i, j, k, value]` of the voxel at pixel `(column, row)` of a slice laid out for
+    /// `convention`; empty outside it.
+    pub fn value_at(
+        &self,
+        axis: &str,
+        convention: &str,
+        index: u32,
+        column: u32,
+        row: u32,
+    ) -> Result<Vec<f64>, JsError> {
+        let v =
+            crate::inspect::value_at(self.session.volume(), axis, convention, index, column, row).map_err(js_error)?;
         Ok(v.map(|a| a.to_vec()).unwrap_or_default())
     }
 

@@ -9,7 +9,9 @@ use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::screen::screen_from_world;
-use voxcast_core::slice::{SliceAxis, anatomical_plane, render_slice, slice_count, slice_labels, voxel_at};
+use voxcast_core::slice::{
+    Convention, SliceAxis, anatomical_plane, render_slice, slice_count, slice_labels, slice_layout, voxel_at,
+};
 use voxcast_core::window::Window;
 use voxcast_core::{Modality, TransferFunction, Volume};
 
@@ -49,9 +51,10 @@ pub struct PageDefaults {
     pub windows: Vec<PlacedWindow>,
     /// Names of the slices across `i`, `j`, `k`: anatomical for axis-aligned orientations.
     pub slice_planes: [&'static str; 3],
-    /// The patient directions at the edges of the slices across `i`, `j`, `k`: `[left, right,
-    /// top, bottom]` each (`voxcast_core::slice::slice_labels`, what `GET /api/slice` sends).
-    pub slice_labels: [[String; 4]; 3],
+    /// The patient directions at the edges of the slices across `i`, `j`, `k` in each display
+    /// convention (`radiological`, `neurological`): `[left, right, top, bottom]` each
+    /// (`voxcast_core::slice::slice_labels`, what `GET /api/slice` sends).
+    pub slice_labels: std::collections::BTreeMap<&'static str, [[String; 4]; 3]>,
     /// The unit of values shown to the user (`HU` for CT in HU, else empty).
     pub units: &'static str,
     pub notes: Vec<String>,
@@ -105,7 +108,10 @@ pub fn page_defaults(
         presets,
         windows,
         slice_planes,
-        slice_labels: SliceAxis::ALL.map(|a| slice_labels(orientation, a)),
+        slice_labels: Convention::ALL
+            .into_iter()
+            .map(|c| (c.name(), SliceAxis::ALL.map(|a| slice_labels(orientation, a, c))))
+            .collect(),
         units: if d.hounsfield { "HU" } else { "" },
         notes: d.notes,
     }
@@ -115,27 +121,33 @@ fn axis(name: &str) -> Result<SliceAxis, String> {
     SliceAxis::from_name(name).ok_or_else(|| format!("axis {name:?}: expected i, j or k"))
 }
 
-/// Slice `index` across `axis` through the window `(width, level)`: `(image width, height, grey
-/// bytes)`.
+fn convention(name: &str) -> Result<Convention, String> {
+    Convention::from_name(name).ok_or_else(|| format!("convention {name:?}: expected radiological or neurological"))
+}
+
+/// Slice `index` across `axis` through the window `(width, level)`, laid out for the display
+/// convention named `convention`: `(image width, height, grey bytes)`.
 pub fn slice(
     volume: &Volume,
     axis_name: &str,
     index: u32,
     width: f32,
     level: f32,
+    convention_name: &str,
 ) -> Result<(usize, usize, Vec<u8>), String> {
-    let a = axis(axis_name)?;
+    let (a, c) = (axis(axis_name)?, convention(convention_name)?);
     let window = Window::new(width, level).map_err(|e| e.to_string())?;
-    let img = render_slice(volume, a, index as usize, window).map_err(|e| e.to_string())?;
+    let img = render_slice(volume, a, index as usize, window, c).map_err(|e| e.to_string())?;
     Ok((img.width, img.height, img.grey))
 }
 
-/// `[image width, image height, slice count]` of slices across `axis`.
-pub fn slice_shape(volume: &Volume, axis_name: &str) -> Result<[usize; 3], String> {
+/// `[image width, image height, slice count, voxel axis of the columns, voxel axis of the rows]`
+/// of slices across `axis` laid out for `convention` (the page scales each by its spacing).
+pub fn slice_shape(volume: &Volume, axis_name: &str, convention_name: &str) -> Result<[usize; 5], String> {
     let a = axis(axis_name)?;
-    let (u, v, _) = a.image_axes();
-    let dims = volume.dims();
-    Ok([dims[u], dims[v], slice_count(volume, a)])
+    let layout = slice_layout(volume.orientation(), a, convention(convention_name)?);
+    let (width, height) = layout.size(volume.dims());
+    Ok([width, height, slice_count(volume, a), layout.columns, layout.rows])
 }
 
 /// The voxel at pixel `(column, row)` of a slice and its value: `[i, j, k, value]`, or `None`
@@ -143,12 +155,13 @@ pub fn slice_shape(volume: &Volume, axis_name: &str) -> Result<[usize; 3], Strin
 pub fn value_at(
     volume: &Volume,
     axis_name: &str,
+    convention_name: &str,
     index: u32,
     column: u32,
     row: u32,
 ) -> Result<Option<[f64; 4]>, String> {
-    let a = axis(axis_name)?;
-    Ok(voxel_at(volume, a, index as usize, column as usize, row as usize)
+    let (a, c) = (axis(axis_name)?, convention(convention_name)?);
+    Ok(voxel_at(volume, a, c, index as usize, column as usize, row as usize)
         .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64, f64::from(volume.voxel(p[0], p[1], p[2]))]))
 }
 
@@ -166,7 +179,7 @@ pub fn slice_outline(
     let radius = volume.world_half_extent().length();
     let view = params.request.camera.view(radius, s.width, s.height).map_err(|e| e.to_string())?;
     let (lo, hi) = volume.voxel_box();
-    let (u, v, _) = a.image_axes();
+    let (u, v) = a.others();
     let mut out = [[0.0; 2]; 4];
     for (n, (su, sv)) in [(false, false), (true, false), (true, true), (false, true)].into_iter().enumerate() {
         let mut p = glam::Vec3::ZERO;
@@ -192,7 +205,9 @@ mod tests {
         let core = VolumeDefaults::decide(&v, &h, None);
         assert_eq!((d.preset, d.zoom, d.modality), (core.preset.name(), core.zoom, core.modality.name()));
         assert_eq!(d.slice_planes, ["sagittal", "coronal", "axial"]);
-        assert_eq!(d.slice_labels[2], ["R", "L", "A", "P"].map(String::from), "the axial slice in LPS voxel order");
+        assert_eq!(d.slice_labels["radiological"][2], ["R", "L", "A", "P"].map(String::from), "axial, radiological");
+        assert_eq!(d.slice_labels["neurological"][2], ["L", "R", "A", "P"].map(String::from), "axial, neurological");
+        assert_eq!(d.slice_labels.len(), 2);
         assert!(d.presets.iter().all(|p| p.tf.validate().is_ok()));
         let forced =
             page_defaults(&v, &h, Some(Modality::Mr), Some(NamedPreset::Range(voxcast_core::Preset::HeadPhantom)));
@@ -203,14 +218,20 @@ mod tests {
     #[test]
     fn slices_values_and_outlines() {
         let v = head_phantom([16, 12, 8]);
-        let (w, h, grey) = slice(&v, "j", 3, 255.0, 127.5).unwrap();
+        let (w, h, grey) = slice(&v, "j", 3, 255.0, 127.5, "radiological").unwrap();
         assert_eq!((w, h, grey.len()), (16, 8, 128));
-        assert_eq!(slice_shape(&v, "i").unwrap(), [12, 8, 16]);
-        let [i, j, k, value] = value_at(&v, "k", 2, 5, 4).unwrap().unwrap();
+        assert_eq!(slice_shape(&v, "i", "radiological").unwrap(), [12, 8, 16, 1, 2]);
+        let [i, j, k, value] = value_at(&v, "k", "radiological", 2, 5, 4).unwrap().unwrap();
         assert_eq!((i, j, k), (5.0, 4.0, 2.0));
         assert_eq!(value as f32, v.voxel(5, 4, 2));
-        assert!(value_at(&v, "k", 2, 16, 0).unwrap().is_none());
-        assert!(slice(&v, "q", 0, 1.0, 0.0).is_err() && slice(&v, "k", 8, 1.0, 0.0).is_err());
+        // Neurologically the axial slice is mirrored: column 5 shows i = 15 - 5.
+        let [i, ..] = value_at(&v, "k", "neurological", 2, 5, 4).unwrap().unwrap();
+        assert_eq!(i, 10.0);
+        assert!(value_at(&v, "k", "radiological", 2, 16, 0).unwrap().is_none());
+        assert!(slice(&v, "q", 0, 1.0, 0.0, "radiological").is_err());
+        assert!(slice(&v, "k", 8, 1.0, 0.0, "radiological").is_err());
+        let bad = slice(&v, "k", 0, 1.0, 0.0, "upside-down").unwrap_err();
+        assert!(bad.contains("radiological or neurological"), "{bad}");
         // The k plane through the middle, seen from above, covers the middle of the frame.
         let params = ViewFrame::from_json(r#"{"request": {"width": 100, "height": 100, "elevation": 89}}"#).unwrap();
         let quad = slice_outline(&v, &params, "k", 4).unwrap().unwrap();

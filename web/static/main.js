@@ -854,6 +854,7 @@ urlState.field('level', () => (params.window ? String(params.window[0]) : null),
 urlState.field('crop', () => params.crop.join(','), (v) => tools.setCrop(numbers(v, 6)));
 urlState.field('clip', () => (params.clip ? params.clip.join(',') : null), (v) => tools.setClip(numbers(v, 4)));
 urlState.field('layout', () => slices.layout, (v) => slices.setLayout(v));
+urlState.field('slice_convention', () => slices.convention, (v) => slices.setConvention(v));
 urlState.field('slices', () => (slices.engine ? ['i', 'j', 'k'].map((a) => slices.index[a]).join(',') : null), (v) => {
   const [i, j, k] = numbers(v, 3);
   Object.entries({ i, j, k }).forEach(([a, n]) => slices.setIndex(a, n));

@@ -1,5 +1,6 @@
-// Slice views beside the 3D view: three slices across the voxel axes (named sagittal, coronal and
-// axial when the volume is axis-aligned in patient space; the patient direction at each edge),
+// Slice views beside the 3D view: three slices across the voxel axes, laid out in patient space in
+// the radiological or neurological convention (named sagittal, coronal and axial when the volume
+// is axis-aligned; the patient direction at each edge),
 // window/level by drag and by presets, wheel or arrow keys through the slices, the value under
 // the cursor, a double-click (or Enter) to enlarge one slice to the whole column and back, and
 // the slice planes drawn over the 3D view.
@@ -12,8 +13,7 @@ const AXES = ['i', 'j', 'k'];
 const LAYOUTS = ['3d', '3d+slices', 'slices'];
 const EDGES = ['left', 'right', 'top', 'bottom'];
 const COLOURS = { i: '#ff7070', j: '#70e070', k: '#70a8ff' };
-// Voxel axes of a slice's columns and rows (core/src/slice.rs).
-const IMAGE_AXES = { i: [1, 2], j: [0, 2], k: [0, 1] };
+const CONVENTIONS = ['radiological', 'neurological'];
 
 const $ = (id) => document.getElementById(id);
 
@@ -38,6 +38,8 @@ export class Slices {
     this.index = { i: 0, j: 0, k: 0 };
     this.shape = {};
     this.window = { width: 1, level: 0.5, preset: '' };
+    /** Which side the slices show the patient from (`voxcast_core::slice::Convention`). */
+    this.convention = 'radiological';
     this.last = {};
     this.readout = '';
     this.lastFrame = null;
@@ -67,6 +69,7 @@ export class Slices {
       new ResizeObserver(() => this.#schedule(axis)).observe(canvas);
     }
     $('layout').addEventListener('change', () => this.setLayout($('layout').value));
+    $('slice-convention').addEventListener('change', () => this.setConvention($('slice-convention').value));
     $('window-preset').addEventListener('change', () => {
       const w = this.defaults?.windows.find((x) => x.name === $('window-preset').value);
       if (w) this.setWindow(w.width, w.level, w.name);
@@ -115,19 +118,38 @@ export class Slices {
     this.engine = engine;
     this.info = info;
     this.defaults = defaults;
-    for (const [n, axis] of AXES.entries()) {
-      const [w, h, count] = engine.slice_shape(axis);
-      this.shape[axis] = { width: w, height: h, count };
-      this.index[axis] = Math.floor(count / 2);
-      const labels = defaults.slice_labels[n];
-      EDGES.forEach((edge, e) => { this.figures[axis].edges[edge].textContent = labels[e]; });
-      const facing = `${labels[0]} on the left, ${labels[2]} at the top`;
-      this.figures[axis].canvas.setAttribute('aria-label', `${defaults.slice_planes[n]} slice (${facing}): wheel or arrow keys to move, drag for window and level, double-click or Enter to enlarge`);
-    }
+    for (const axis of AXES) this.index[axis] = Math.floor(engine.slice_shape(axis, this.convention)[2] / 2);
+    this.#layOut();
     const select = $('window-preset');
     select.replaceChildren(...defaults.windows.map((w) => new Option(`${w.name} (W ${+w.width.toPrecision(4)}, L ${+w.level.toPrecision(4)})`, w.name)),
       new Option('custom', 'custom'));
     this.setWindow(defaults.window.width, defaults.window.level, defaults.window.name);
+  }
+
+  /** `radiological` or `neurological`: the slices are laid out again and redrawn. */
+  setConvention(convention) {
+    if (!CONVENTIONS.includes(convention)) throw new Error(`${convention}: expected ${CONVENTIONS.join(' or ')}`);
+    $('slice-convention').value = convention;
+    if (convention === this.convention) return;
+    this.convention = convention;
+    if (this.engine) {
+      this.#layOut();
+      for (const axis of AXES) this.#schedule(axis);
+    }
+    this.onChange();
+  }
+
+  /** Each slice's image size, the voxel axes of its columns and rows, and its edge letters. */
+  #layOut() {
+    const labelsOf = this.defaults.slice_labels[this.convention];
+    for (const [n, axis] of AXES.entries()) {
+      const [width, height, count, columns, rows] = this.engine.slice_shape(axis, this.convention);
+      this.shape[axis] = { width, height, count, columns, rows };
+      const labels = labelsOf[n];
+      EDGES.forEach((edge, e) => { this.figures[axis].edges[edge].textContent = labels[e]; });
+      const facing = `${labels[0]} on the left, ${labels[2]} at the top`;
+      this.figures[axis].canvas.setAttribute('aria-label', `${this.defaults.slice_planes[n]} slice (${facing}): wheel or arrow keys to move, drag for window and level, double-click or Enter to enlarge`);
+    }
   }
 
   setWindow(width, level, preset) {
@@ -173,12 +195,12 @@ export class Slices {
     const { width: ww, level } = this.window;
     let grey;
     try {
-      grey = this.engine.slice(axis, index, ww, level);
+      grey = this.engine.slice(axis, index, ww, level, this.convention);
     } catch (err) {
       this.status(`slice ${axis} ${index}: ${err.message ?? err}`, true);
       return;
     }
-    this.last[axis] = { axis, index, width, height, window: ww, level, grey };
+    this.last[axis] = { axis, index, width, height, window: ww, level, convention: this.convention, grey };
     const rgba = new Uint8ClampedArray(width * height * 4);
     for (let p = 0; p < grey.length; p++) {
       const g = grey[p];
@@ -198,10 +220,9 @@ export class Slices {
       canvas.width = cw;
       canvas.height = ch;
     }
-    const [u, v] = IMAGE_AXES[axis];
     const sp = this.info.spacing;
-    const physW = width * sp[u];
-    const physH = height * sp[v];
+    const physW = width * sp[this.shape[axis].columns];
+    const physH = height * sp[this.shape[axis].rows];
     const scale = Math.min(cw / physW, ch / physH);
     const dw = physW * scale;
     const dh = physH * scale;
@@ -251,7 +272,7 @@ export class Slices {
   #showValue(axis, e) {
     const p = this.pixelAt(axis, e);
     if (!p || !this.engine) return;
-    const [i, j, k, value] = this.engine.value_at(axis, this.index[axis], p.column, p.row);
+    const [i, j, k, value] = this.engine.value_at(axis, this.convention, this.index[axis], p.column, p.row);
     const n = AXES.indexOf(axis);
     const units = this.defaults.units ? ` ${this.defaults.units}` : '';
     this.readout = `${this.defaults.slice_planes[n]} ${this.index[axis] + 1}: voxel (${i}, ${j}, ${k}) = ${formatValue(value)}${units}`;
@@ -301,7 +322,7 @@ export class Slices {
         // A click: the other two slices move to the voxel under the cursor.
         const p = this.pixelAt(axis, e);
         if (p && this.engine) {
-          const v = this.engine.value_at(axis, this.index[axis], p.column, p.row);
+          const v = this.engine.value_at(axis, this.convention, this.index[axis], p.column, p.row);
           for (const [n, other] of AXES.entries()) if (other !== axis) this.setIndex(other, v[n]);
         }
       }

@@ -1,6 +1,9 @@
 //! Slices with window/level against the voxels they show.
 
-use voxcast_core::slice::{SliceAxis, SliceError, anatomical_plane, render_slice, slice_count, slice_labels, voxel_at};
+use voxcast_core::slice::{
+    Convention, SliceAxis, SliceError, anatomical_plane, render_slice, slice_count, slice_labels, slice_layout,
+    voxel_at,
+};
 use voxcast_core::window::{Window, WindowError};
 use voxcast_core::{Orientation, Volume, VoxelData};
 
@@ -8,6 +11,36 @@ use voxcast_core::{Orientation, Volume, VoxelData};
 fn indexed() -> Volume {
     let data = (0..60).map(|n| n as f32).collect();
     Volume::new([5, 4, 3], [1.0, 2.0, 3.0], VoxelData::F32(data)).unwrap()
+}
+
+const RAD: Convention = Convention::Radiological;
+
+/// `v` (LPS voxel order) stored another way: axis `t` of the copy is `v`'s axis `perm[t]`, backwards
+/// when `flip[t]`, with the orientation that says so (the same anatomy).
+fn stored(v: &Volume, perm: [usize; 3], flip: [bool; 3]) -> Volume {
+    let d = v.dims();
+    let dims = perm.map(|a| d[a]);
+    let spacing = perm.map(|a| v.spacing().to_array()[a]);
+    let mut data = Vec::with_capacity(v.voxel_count());
+    for p2 in 0..dims[2] {
+        for p1 in 0..dims[1] {
+            for p0 in 0..dims[0] {
+                let mut q = [0; 3];
+                for (t, p) in [p0, p1, p2].into_iter().enumerate() {
+                    q[perm[t]] = if flip[t] { dims[t] - 1 - p } else { p };
+                }
+                data.push(v.voxel(q[0], q[1], q[2]));
+            }
+        }
+    }
+    let rows = std::array::from_fn(|t| {
+        let mut r = [0.0; 3];
+        r[perm[t]] = if flip[t] { -1.0 } else { 1.0 };
+        r
+    });
+    Volume::new(dims, spacing, VoxelData::F32(data))
+        .unwrap()
+        .with_orientation(Orientation::new(rows, [0.0; 3]).unwrap())
 }
 
 both! {
@@ -28,7 +61,7 @@ both! {
         let value = |i: usize, j: usize, k: usize| (i + 5 * j + 20 * k) as u8;
         for axis in SliceAxis::ALL {
             for index in 0..slice_count(&v, axis) {
-                let img = render_slice(&v, axis, index, w).unwrap();
+                let img = render_slice(&v, axis, index, w, RAD).unwrap();
                 let (width, height) = match axis {
                     SliceAxis::I => (4, 3),
                     SliceAxis::J => (5, 3),
@@ -43,14 +76,14 @@ both! {
                             SliceAxis::K => value(col, row, index),
                         };
                         assert_eq!(img.grey[row * width + col], want, "{axis:?} {index} ({col}, {row})");
-                        let p = voxel_at(&v, axis, index, col, row).unwrap();
+                        let p = voxel_at(&v, axis, RAD, index, col, row).unwrap();
                         assert_eq!(v.voxel(p[0], p[1], p[2]) as u8, want);
                     }
                 }
             }
         }
-        assert_eq!(render_slice(&v, SliceAxis::J, 4, w), Err(SliceError::Index { axis: "j", index: 4, count: 4 }));
-        assert_eq!(voxel_at(&v, SliceAxis::K, 0, 5, 0), None);
+        assert_eq!(render_slice(&v, SliceAxis::J, 4, w, RAD), Err(SliceError::Index { axis: "j", index: 4, count: 4 }));
+        assert_eq!(voxel_at(&v, SliceAxis::K, RAD, 0, 5, 0), None);
     }
 
     fn slices_are_named_anatomically_only_for_axis_aligned_orientations() {
@@ -70,7 +103,7 @@ both! {
     }
 
     fn slice_edges_are_labelled_with_the_patient_directions() {
-        let labels = |o: &Orientation| SliceAxis::ALL.map(|a| slice_labels(o, a));
+        let labels = |o: &Orientation| SliceAxis::ALL.map(|a| slice_labels(o, a, RAD));
         // LPS voxel order: the radiological display (the module docs' table).
         assert_eq!(
             labels(&Orientation::IDENTITY),
@@ -80,16 +113,79 @@ both! {
                 ["R", "L", "A", "P"].map(String::from),
             ]
         );
-        // RAS voxel order (a typical NIfTI): the same head shown mirrored, and the letters say so.
+        // RAS voxel order (a typical NIfTI): laid out in patient space, the same letters.
         let ras = Orientation::new([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]).unwrap();
-        assert_eq!(labels(&ras)[2], ["L", "R", "P", "A"].map(String::from));
-        assert_eq!(labels(&ras)[1], ["L", "R", "S", "I"].map(String::from));
+        assert_eq!(labels(&ras), labels(&Orientation::IDENTITY));
+        // Neurologically: the patient's right on the right of axial and coronal slices.
+        let neuro = SliceAxis::ALL.map(|a| slice_labels(&ras, a, Convention::Neurological));
+        assert_eq!(neuro[2], ["L", "R", "A", "P"].map(String::from));
+        assert_eq!(neuro[1], ["L", "R", "S", "I"].map(String::from));
+        assert_eq!(neuro[0], ["A", "P", "S", "I"].map(String::from), "sagittal slices are the same");
         // The permuted orientation above: slices across i (axial there) have j (left) as columns
         // and k (anterior) as rows upwards.
         let permuted = Orientation::new([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], [0.0; 3]).unwrap();
-        assert_eq!(slice_labels(&permuted, SliceAxis::I), ["R", "L", "A", "P"].map(String::from));
+        assert_eq!(slice_labels(&permuted, SliceAxis::I, RAD), ["R", "L", "A", "P"].map(String::from));
         // An oblique axis gets two letters, strongest first.
         let oblique = Orientation::new([[1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]).unwrap();
-        assert_eq!(slice_labels(&oblique, SliceAxis::K)[1], "LP");
+        assert_eq!(slice_labels(&oblique, SliceAxis::K, RAD)[1], "LP");
+        // Its axial slices still read from the patient's right (the column axis i points L and
+        // P: forward), anterior at the top (the row axis j points R and P: forward too).
+        let layout = slice_layout(&oblique, SliceAxis::K, RAD);
+        assert_eq!((layout.columns, layout.columns_reversed, layout.rows, layout.rows_reversed), (0, false, 1, false));
+        assert_eq!(slice_labels(&oblique, SliceAxis::K, RAD), ["RA", "LP", "LA", "RP"].map(String::from));
+    }
+
+    fn the_same_anatomy_stored_in_any_voxel_order_gives_the_same_slices() {
+        // An asymmetric head-like volume in LPS order, and the same anatomy stored permuted and
+        // flipped (RAS, a DICOM stack crown first, a sagittal acquisition).
+        let v = indexed();
+        let w = Window::spanning(0.0, 60.0);
+        for (perm, flip) in [
+            ([0, 1, 2], [true, true, false]),
+            ([0, 1, 2], [false, false, true]),
+            ([2, 0, 1], [false, true, false]),
+            ([1, 2, 0], [true, false, true]),
+        ] {
+            let s = stored(&v, perm, flip);
+            for convention in Convention::ALL {
+                for (a, axis) in SliceAxis::ALL.into_iter().enumerate() {
+                    let t = perm.iter().position(|&p| p == a).unwrap();
+                    let theirs = SliceAxis::ALL[t];
+                    assert_eq!(anatomical_plane(s.orientation(), theirs), anatomical_plane(v.orientation(), axis));
+                    assert_eq!(
+                        slice_labels(s.orientation(), theirs, convention),
+                        slice_labels(v.orientation(), axis, convention)
+                    );
+                    for index in 0..slice_count(&v, axis) {
+                        let there = if flip[t] { slice_count(&v, axis) - 1 - index } else { index };
+                        let want = render_slice(&v, axis, index, w, convention).unwrap();
+                        let got = render_slice(&s, theirs, there, w, convention).unwrap();
+                        assert_eq!(got, want, "{perm:?} {flip:?} {convention:?} {axis:?} {index}");
+                        // The voxel under each pixel is the same point of the anatomy.
+                        for (col, row) in [(0, 0), (want.width - 1, want.height - 1), (1, want.height / 2)] {
+                            let p = voxel_at(&v, axis, convention, index, col, row).unwrap();
+                            let q = voxel_at(&s, theirs, convention, there, col, row).unwrap();
+                            assert_eq!(s.voxel(q[0], q[1], q[2]), v.voxel(p[0], p[1], p[2]));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn the_neurological_convention_mirrors_axial_and_coronal_slices_only() {
+        let v = stored(&indexed(), [0, 1, 2], [true, true, false]);
+        let w = Window::spanning(0.0, 60.0);
+        for axis in SliceAxis::ALL {
+            let rad = render_slice(&v, axis, 1, w, Convention::Radiological).unwrap();
+            let neuro = render_slice(&v, axis, 1, w, Convention::Neurological).unwrap();
+            let mirrored: Vec<u8> = rad.grey.chunks(rad.width).flat_map(|r| r.iter().rev().copied()).collect();
+            let want = if axis == SliceAxis::I { rad.grey.clone() } else { mirrored };
+            assert_eq!((neuro.width, neuro.height), (rad.width, rad.height));
+            assert_eq!(neuro.grey, want, "{axis:?}");
+        }
+        assert_eq!(Convention::from_name("neurological"), Some(Convention::Neurological));
+        assert_eq!(Convention::default().name(), "radiological");
+        assert_eq!(Convention::from_name("Radiological"), None);
     }
 }

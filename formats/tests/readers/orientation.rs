@@ -477,13 +477,35 @@ fn parse(name: &str, bytes: &[u8]) -> Loaded {
     .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
+/// The slices of `stored` (`lps`'s anatomy with voxel axes along the columns of `m`, a signed
+/// permutation) equal `lps`'s, byte for byte, in both display conventions.
+fn same_slices(lps: &Volume, stored: &Volume, m: Mat3, what: &str) {
+    use voxcast_core::slice::{Convention, SliceAxis, render_slice, slice_count};
+    let (lo, hi) = lps.value_range();
+    let window = voxcast_core::window::Window::spanning(lo, hi);
+    for (a, axis) in SliceAxis::ALL.into_iter().enumerate() {
+        let t = (0..3).find(|&t| m.col(t)[a] != 0.0).unwrap();
+        let flipped = m.col(t)[a] < 0.0;
+        let count = slice_count(lps, axis);
+        for index in [0, count / 3, count - 1] {
+            let there = if flipped { count - 1 - index } else { index };
+            for convention in Convention::ALL {
+                let want = render_slice(lps, axis, index, window, convention).unwrap();
+                let got = render_slice(stored, SliceAxis::ALL[t], there, window, convention).unwrap();
+                assert!(got == want, "{what}: {convention:?} slice {index} across {axis:?}");
+            }
+        }
+    }
+}
+
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn the_same_anatomy_stored_permuted_flipped_or_oblique_renders_the_same_image() {
     let dims = [20usize, 22, 24];
     let spacing = Vec3::new(1.0, 1.1, 1.2);
     let (voxels, _) = sample(dims, spacing, Mat3::IDENTITY);
-    let reference = images(&Volume::new(dims, spacing.to_array(), VoxelData::F32(voxels)).unwrap());
+    let lps = Volume::new(dims, spacing.to_array(), VoxelData::F32(voxels)).unwrap();
+    let reference = images(&lps);
     let writers: [(&str, Writer); 4] =
         [("nifti", nifti_of), ("nifti qform", nifti_qform_of), ("nrrd", nrrd_of), ("mha", mha_of)];
     let qform_only = |name: &str, l: &Loaded| {
@@ -507,6 +529,7 @@ fn the_same_anatomy_stored_permuted_flipped_or_oblique_renders_the_same_image() 
             let (mean, max) = difference(&reference, &images(&l.volume));
             eprintln!("{name} permuted and flipped ({code}): worst mean {mean:.4}, max {max}");
             assert_eq!((mean, max), (0.0, 0), "{name} {code}: a signed permutation renders exactly the same images");
+            same_slices(&lps, &l.volume, m, &format!("{name} {code}"));
         }
     }
 

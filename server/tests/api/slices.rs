@@ -2,7 +2,7 @@
 
 use crate::common::{get, state};
 use axum::http::StatusCode;
-use voxcast_core::slice::{SliceAxis, render_slice};
+use voxcast_core::slice::{Convention, SliceAxis, render_slice};
 use voxcast_core::window::Window;
 use voxcast_core::{Modality, Volume, VoxelData};
 use voxcast_server::app;
@@ -117,23 +117,33 @@ async fn a_slice_is_the_cores_slice_with_an_etag() {
     s.volumes.insert(ct_hu("ct", 1000.0)).unwrap();
     let app = app(s);
     let entry = ct_hu("ct", 1000.0);
-    for (query, axis, index, window) in [
-        ("axis=k&index=7&window=400&level=40", SliceAxis::K, 7, Window { width: 400.0, level: 40.0 }),
-        ("axis=i&index=0&window=1800&level=400", SliceAxis::I, 0, Window { width: 1800.0, level: 400.0 }),
-        ("axis=coronal&index=19&window_preset=ct-lung", SliceAxis::J, 19, Window { width: 1500.0, level: -600.0 }),
-        // Defaults: the middle slice across k, the volume's window (soft tissue).
-        ("", SliceAxis::K, 8, Window { width: 400.0, level: 40.0 }),
+    let (rad, neuro) = (Convention::Radiological, Convention::Neurological);
+    for (query, axis, index, window, convention) in [
+        ("axis=k&index=7&window=400&level=40", SliceAxis::K, 7, Window { width: 400.0, level: 40.0 }, rad),
+        ("axis=i&index=0&window=1800&level=400", SliceAxis::I, 0, Window { width: 1800.0, level: 400.0 }, rad),
+        ("axis=coronal&index=19&window_preset=ct-lung", SliceAxis::J, 19, Window { width: 1500.0, level: -600.0 }, rad),
+        (
+            "axis=k&index=7&window=400&level=40&convention=neurological",
+            SliceAxis::K,
+            7,
+            Window { width: 400.0, level: 40.0 },
+            neuro,
+        ),
+        // Defaults: the middle slice across k, the volume's window (soft tissue), radiological.
+        ("", SliceAxis::K, 8, Window { width: 400.0, level: 40.0 }, rad),
     ] {
         let r = get(&app, &format!("/api/slice?volume=ct&{query}")).await;
         assert_eq!(r.status, StatusCode::OK, "{query}: {}", String::from_utf8_lossy(&r.body));
-        let want = render_slice(&entry.volume, axis, index, window).unwrap();
+        let want = render_slice(&entry.volume, axis, index, window, convention).unwrap();
         let (w, h, px) = grey(&r);
         assert_eq!((w as usize, h as usize), (want.width, want.height), "{query}");
         assert!(px == want.grey, "{query}: the PNG holds the core's slice bytes");
         assert_eq!(r.header("x-slice-axis"), axis.name());
         assert_eq!(r.header("x-slice-index"), index.to_string());
-        let [left, right, top, bottom] = voxcast_core::slice::slice_labels(entry.volume.orientation(), axis);
+        let [left, right, top, bottom] =
+            voxcast_core::slice::slice_labels(entry.volume.orientation(), axis, convention);
         assert_eq!(r.header("x-orientation-labels"), format!("left={left} right={right} top={top} bottom={bottom}"));
+        assert_eq!(r.header("x-slice-convention"), convention.name());
         let tag = r.header("etag").to_owned();
         let again = crate::common::send(
             &app,
@@ -151,6 +161,13 @@ async fn a_slice_is_the_cores_slice_with_an_etag() {
     assert_eq!(get(&app, "/api/slice?volume=ct&axis=axial&index=3").await.header("etag"), a.header("etag"));
     // The CT here is in LPS voxel order: the axial slice is the radiological display.
     assert_eq!(a.header("x-orientation-labels"), "left=R right=L top=A bottom=P");
+    let n = get(&app, "/api/slice?volume=ct&index=3&convention=neurological").await;
+    assert_eq!(n.header("x-orientation-labels"), "left=L right=R top=A bottom=P");
+    assert_ne!(n.header("etag"), a.header("etag"), "the convention is part of the tag");
+    // Mirrored left to right, row by row.
+    let ((w, _, ra), (_, _, ne)) = (grey(&a), grey(&n));
+    let mirrored: Vec<u8> = ra.chunks(w as usize).flat_map(|r| r.iter().rev().copied()).collect();
+    assert!(ne == mirrored);
 }
 
 #[tokio::test]
@@ -172,6 +189,8 @@ async fn bad_slice_requests_name_the_field() {
         ("window_preset=nope", "invalid_parameter", "window_preset"),
         ("zoom=2", "unknown_parameter", "zoom"),
         ("index=1&index=2", "invalid_parameter", "index"),
+        ("convention=upside-down", "invalid_parameter", "convention"),
+        ("convention=Radiological", "invalid_parameter", "convention"),
     ] {
         let r = get(&app, &format!("/api/slice?volume=ct&{query}")).await;
         assert_eq!(r.status, StatusCode::BAD_REQUEST, "{query}");
