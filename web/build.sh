@@ -16,7 +16,6 @@
 # viewer does not need it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-target_dir=${CARGO_TARGET_DIR:-target}
 dist=web/dist
 
 simd=${VOXCAST_WASM_SIMD:-1}
@@ -26,7 +25,7 @@ profile=${VOXCAST_WEB_PROFILE:-release}
 case "$profile" in
   release)
     env "${wasm_env[@]}" cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
-    wasm="$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
+    wasm="$wasm_target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
     ;;
   test)
     # The library's cdylib is an artifact of the suite's one wasm32 test build (the web crate's

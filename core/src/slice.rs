@@ -22,6 +22,12 @@
 //! exactly those directions; for an oblique one the slice is still one voxel plane (not
 //! resliced), laid out along the axes nearest to them, and [`slice_labels`] gives the patient
 //! direction at each edge of any slice (two letters where oblique).
+//!
+//! # Measuring
+//! A point of a slice image is `[column, row]` in pixels, fractional: pixel `(c, r)` covers
+//! `[c, c + 1) x [r, r + 1)`, its voxel's centre at `(c + 0.5, r + 0.5)`. [`slice_point`] places a
+//! point in patient space (mm), so [`distance_mm`] and the circles of [`roi_stats`] are true
+//! lengths whatever the spacing and orientation.
 
 use crate::orientation::{Orientation, screen_labels};
 use crate::volume::Volume;
@@ -230,6 +236,107 @@ pub fn render_slice(
         }
     }
     Ok(SliceImage { width, height, grey })
+}
+
+/// Where the point `at` of slice `index` across `axis` (laid out for `convention`) lies in the
+/// volume's world frame (patient space, mm, the volume's centre at the origin: see
+/// [`Volume::world_from_voxel`]).
+#[must_use]
+pub fn slice_point(volume: &Volume, axis: SliceAxis, convention: Convention, index: usize, at: [f64; 2]) -> Vec3 {
+    let dims = volume.dims();
+    let layout = slice_layout(volume.orientation(), axis, convention);
+    let (width, height) = layout.size(dims);
+    // Pixel centres at whole voxel coordinates; reversed axes count from their far end.
+    let along = |x: f64, n: usize, reversed: bool| {
+        let v = x - 0.5;
+        (if reversed { (n as f64 - 1.0) - v } else { v }) as f32
+    };
+    let mut p = Vec3::ZERO;
+    p[axis.index()] = index as f32;
+    p[layout.columns] = along(at[0], width, layout.columns_reversed);
+    p[layout.rows] = along(at[1], height, layout.rows_reversed);
+    volume.world_from_voxel(p)
+}
+
+/// The distance in mm between the points `a` and `b` of one slice.
+#[must_use]
+pub fn distance_mm(
+    volume: &Volume,
+    axis: SliceAxis,
+    convention: Convention,
+    index: usize,
+    a: [f64; 2],
+    b: [f64; 2],
+) -> f64 {
+    let (pa, pb) = (slice_point(volume, axis, convention, index, a), slice_point(volume, axis, convention, index, b));
+    f64::from((pa - pb).length())
+}
+
+/// The values of a slice's voxels inside a circle: how many, their mean, standard deviation
+/// (over `count - 1`; 0 for one voxel), least and greatest, in the volume's units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoiStats {
+    pub count: usize,
+    pub mean: f64,
+    pub sd: f64,
+    pub min: f32,
+    pub max: f32,
+}
+
+/// The statistics of the voxels of slice `index` across `axis` whose centres lie within the
+/// circle about `centre` through `edge` (points of the slice, module docs), measured in mm in
+/// patient space. `count` is 0 (and the rest 0) when no voxel centre is inside.
+pub fn roi_stats(
+    volume: &Volume,
+    axis: SliceAxis,
+    convention: Convention,
+    index: usize,
+    centre: [f64; 2],
+    edge: [f64; 2],
+) -> Result<RoiStats, SliceError> {
+    let dims = volume.dims();
+    let count = dims[axis.index()];
+    if index >= count {
+        return Err(SliceError::Index { axis: axis.name(), index, count });
+    }
+    let layout = slice_layout(volume.orientation(), axis, convention);
+    let (width, height) = layout.size(dims);
+    let c = slice_point(volume, axis, convention, index, centre);
+    let radius = distance_mm(volume, axis, convention, index, centre, edge);
+    // The pixels whose centres can be inside: the circle's box in pixels, by the smaller spacing.
+    let spacing = volume.spacing();
+    let step = f64::from(spacing[layout.columns].min(spacing[layout.rows]));
+    let reach = (radius / step).ceil() + 1.0;
+    let span = |x: f64, n: usize| {
+        let lo = (x - reach).floor().max(0.0) as usize;
+        let hi = ((x + reach).ceil().max(0.0) as usize).min(n);
+        lo..hi
+    };
+    let (columns, rows) = (span(centre[0], width), span(centre[1], height));
+    let data = volume.data();
+    // Welford's running mean and sum of squared differences.
+    let (mut n, mut mean, mut m2, mut min, mut max) = (0usize, 0.0f64, 0.0f64, f32::INFINITY, f32::NEG_INFINITY);
+    for row in rows {
+        for column in columns.clone() {
+            let at = [column as f64 + 0.5, row as f64 + 0.5];
+            if f64::from((slice_point(volume, axis, convention, index, at) - c).length()) > radius {
+                continue;
+            }
+            let Some(p) = pixel_voxel(dims, axis, layout, index, column, row) else { continue };
+            let v = data.get(volume.index(p[0], p[1], p[2]));
+            n += 1;
+            let d = f64::from(v) - mean;
+            mean += d / n as f64;
+            m2 += d * (f64::from(v) - mean);
+            min = min.min(v);
+            max = max.max(v);
+        }
+    }
+    if n == 0 {
+        return Ok(RoiStats { count: 0, mean: 0.0, sd: 0.0, min: 0.0, max: 0.0 });
+    }
+    let sd = if n > 1 { (m2 / (n - 1) as f64).sqrt() } else { 0.0 };
+    Ok(RoiStats { count: n, mean, sd, min, max })
 }
 
 /// The anatomical name of slices across `axis` (`axial`, `coronal` or `sagittal`) when the

@@ -260,3 +260,60 @@ test('the neurological convention mirrors the axial and coronal slices, as the s
   assert.equal(await page.inputValue('#slice-convention'), 'neurological');
   await allMatch('neurological, from the link');
 });
+
+/** Drags on slice `axis` from the centre of pixel `from` to that of pixel `to` (`[column, row]`). */
+async function dragOnSlice(axis, from, to) {
+  const a = await page.evaluate(([x, p]) => window.voxcast.slices.clientOf(x, ...p), [axis, from]);
+  const b = await page.evaluate(([x, p]) => window.voxcast.slices.clientOf(x, ...p), [axis, to]);
+  await page.mouse.move(a.x, a.y);
+  await page.mouse.down();
+  for (let s = 1; s <= 8; s++) await page.mouse.move(a.x + ((b.x - a.x) * s) / 8, a.y + ((b.y - a.y) * s) / 8);
+  await page.mouse.up();
+  return page.evaluate(() => window.voxcast.slices.measurement);
+}
+
+test('a drag measures a distance in mm and a circle\'s values in HU on a slice; the link keeps it', async () => {
+  await page.goto(`${viewer.base}/?volume=${ctId}&layout=3d%2Bslices`);
+  await page.waitForFunction(() => window.voxcast.ready && ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
+  const windowBefore = await page.evaluate(() => ({ ...window.voxcast.slices.window }));
+  await page.selectOption('#slice-tool', 'distance');
+  // The axial slice of this CT (LPS voxel order, 1 x 1 mm pixels): 20 pixels along i.
+  const d = await dragOnSlice('k', [10, 20], [30, 20]);
+  assert.equal(d.kind, 'distance');
+  const [c0, r0, c1, r1] = d.points;
+  assert.ok(Math.abs(d.result[0] - Math.hypot(c1 - c0, r1 - r0)) < 1e-4, `mm from the points: ${d.result[0]}`);
+  assert.ok(Math.abs(d.result[0] - 20) < 0.5, `about 20 mm: ${d.result[0]}`);
+  assert.match(await page.textContent('#slice-measure'), /^distance \d+\.\d mm \(axial \d+\)$/);
+  assert.deepEqual(await page.evaluate(() => ({ ...window.voxcast.slices.window })), windowBefore, 'a measuring drag leaves the window');
+
+  await page.selectOption('#slice-tool', 'circle');
+  const c = await dragOnSlice('k', [23, 21], [27, 23]);
+  assert.equal(c.kind, 'circle');
+  // Independently: the voxels of this slice whose centres lie in the circle, by the CT's formula.
+  const k = c.index;
+  const [cx, cy, ex, ey] = c.points;
+  const radius = Math.hypot(ex - cx, ey - cy);
+  const values = [];
+  for (let j = 0; j < 44; j++) for (let i = 0; i < 48; i++) {
+    if (Math.hypot(i + 0.5 - cx, j + 0.5 - cy) > radius) continue;
+    const r = Math.hypot(i - 23.5, j - 21.5, (k - 17.5) * 1.5);
+    values.push((r < 6 ? 1000 : r < 15 ? 40 : -1000) + ((i * 7 + j * 3 + k) % 21) - 10);
+  }
+  const mean = values.reduce((s, v) => s + v, 0) / values.length;
+  const sd = Math.sqrt(values.reduce((s, v) => s + (v - mean) ** 2, 0) / (values.length - 1));
+  const [count, gotMean, gotSd, min, max] = c.result;
+  assert.ok(values.length > 20, `a circle of ${values.length} voxels`);
+  assert.equal(count, values.length);
+  assert.ok(Math.abs(gotMean - mean) < 1e-6 && Math.abs(gotSd - sd) < 1e-6, `mean ${gotMean} sd ${gotSd} against ${mean} ${sd}`);
+  assert.deepEqual([min, max], [Math.min(...values), Math.max(...values)]);
+  const text = await page.textContent('#slice-measure');
+  assert.match(text, new RegExp(`^circle r \\d+\\.\\d mm \\(axial ${k + 1}\\): ${values.length} voxels, mean .* HU, min .*, max .* HU$`));
+
+  await page.screenshot({ path: path.join(ARTIFACTS, 'slices-measure.png') });
+  const link = await page.evaluate(() => window.voxcast.urlState.link());
+  assert.match(link, /measure=circle%2Ck%2C/);
+  await page.goto(link);
+  await page.waitForFunction(() => window.voxcast.ready && window.voxcast.slices?.measurement);
+  assert.equal(await page.textContent('#slice-measure'), text, 'the link reopens the same measurement');
+  await page.selectOption('#slice-tool', 'window');
+});

@@ -199,6 +199,24 @@ impl Engine {
         Ok(v.map(|a| a.to_vec()).unwrap_or_default())
     }
 
+    /// A measurement between the points `[c0, r0, c1, r1]` (fractional pixels) of slice `index`
+    /// across `axis` laid out for `convention`: `distance` gives `[mm]`, `circle` (about the
+    /// first point, through the second) `[count, mean, sd, min, max]` in the volume's units.
+    pub fn measure(
+        &self,
+        kind: &str,
+        axis: &str,
+        convention: &str,
+        index: u32,
+        points: &[f64],
+    ) -> Result<Vec<f64>, JsError> {
+        let &[c0, r0, c1, r1] = points else {
+            return Err(js_error(format!("measure: 4 numbers (two points), not {}", points.len())));
+        };
+        crate::inspect::measure(self.session.volume(), kind, axis, convention, index, [c0, r0], [c1, r1])
+            .map_err(js_error)
+    }
+
     /// The four corners (x0, y0, ... x3, y3, frame pixels) of slice `index` across `axis` in the
     /// frame `params` (JSON) describes; empty when a corner is behind the eye.
     pub fn slice_outline(&self, params: &str, axis: &str, index: u32) -> Result<Vec<f32>, JsError> {

@@ -10,7 +10,8 @@ use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::screen::screen_from_world;
 use voxcast_core::slice::{
-    Convention, SliceAxis, anatomical_plane, render_slice, slice_count, slice_labels, slice_layout, voxel_at,
+    Convention, SliceAxis, anatomical_plane, distance_mm, render_slice, roi_stats, slice_count, slice_labels,
+    slice_layout, voxel_at,
 };
 use voxcast_core::window::Window;
 use voxcast_core::{Modality, TransferFunction, Volume};
@@ -165,6 +166,37 @@ pub fn value_at(
         .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64, f64::from(volume.voxel(p[0], p[1], p[2]))]))
 }
 
+/// A measurement on slice `index` across `axis` (laid out for `convention`) between the slice
+/// points `a` and `b` (`[column, row]`, fractional pixels): `kind` `distance` gives `[mm]`,
+/// `circle` (about `a`, through `b`) gives `[count, mean, sd, min, max]` of the voxels inside, in
+/// the volume's units.
+pub fn measure(
+    volume: &Volume,
+    kind: &str,
+    axis_name: &str,
+    convention_name: &str,
+    index: u32,
+    a: [f64; 2],
+    b: [f64; 2],
+) -> Result<Vec<f64>, String> {
+    let (ax, c) = (axis(axis_name)?, convention(convention_name)?);
+    if [a, b].iter().flatten().any(|x| !x.is_finite()) {
+        return Err(format!("measure: points must be finite, not {a:?} and {b:?}"));
+    }
+    let index = index as usize;
+    if index >= slice_count(volume, ax) {
+        return Err(format!("measure: slice {index} is past the {} across {}", slice_count(volume, ax), ax.name()));
+    }
+    match kind {
+        "distance" => Ok(vec![distance_mm(volume, ax, c, index, a, b)]),
+        "circle" => {
+            let s = roi_stats(volume, ax, c, index, a, b).map_err(|e| e.to_string())?;
+            Ok(vec![s.count as f64, s.mean, s.sd, f64::from(s.min), f64::from(s.max)])
+        }
+        other => Err(format!("measure {other:?}: expected distance or circle")),
+    }
+}
+
 /// The image positions (pixels of the frame `params` describes) of the four corners of
 /// slice `index` across `axis` (the plane through the voxel centres, spanning the domain box),
 /// in order around the quad; `None` when a corner is behind the eye.
@@ -232,6 +264,20 @@ mod tests {
         assert!(slice(&v, "k", 8, 1.0, 0.0, "radiological").is_err());
         let bad = slice(&v, "k", 0, 1.0, 0.0, "upside-down").unwrap_err();
         assert!(bad.contains("radiological or neurological"), "{bad}");
+        // Measurements: 3 pixels along i at 1 mm; a circle of one voxel holds that voxel.
+        assert_eq!(measure(&v, "distance", "k", "radiological", 2, [0.5, 0.5], [3.5, 0.5]).unwrap().len(), 1);
+        let one = measure(&v, "circle", "k", "radiological", 2, [5.5, 4.5], [5.7, 4.5]).unwrap();
+        assert_eq!(
+            one,
+            vec![1.0, f64::from(v.voxel(5, 4, 2)), 0.0, f64::from(v.voxel(5, 4, 2)), f64::from(v.voxel(5, 4, 2))]
+        );
+        assert!(
+            measure(&v, "angle", "k", "radiological", 2, [0.0; 2], [1.0; 2])
+                .unwrap_err()
+                .contains("distance or circle")
+        );
+        assert!(measure(&v, "circle", "k", "radiological", 8, [0.0; 2], [1.0; 2]).is_err());
+        assert!(measure(&v, "distance", "k", "radiological", 2, [f64::NAN, 0.0], [1.0; 2]).is_err());
         // The k plane through the middle, seen from above, covers the middle of the frame.
         let params = ViewFrame::from_json(r#"{"request": {"width": 100, "height": 100, "elevation": 89}}"#).unwrap();
         let quad = slice_outline(&v, &params, "k", 4).unwrap().unwrap();

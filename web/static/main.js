@@ -859,6 +859,15 @@ urlState.field('slices', () => (slices.engine ? ['i', 'j', 'k'].map((a) => slice
   const [i, j, k] = numbers(v, 3);
   Object.entries({ i, j, k }).forEach(([a, n]) => slices.setIndex(a, n));
 }, { always: true });
+urlState.field('measure', () => {
+  const m = slices.measurement;
+  return m ? [m.kind, m.axis, m.index, ...m.points].join(',') : null;
+}, (v) => {
+  const [kind, axis, index, ...rest] = v.split(',');
+  const points = rest.map(Number);
+  if (points.length !== 4 || points.some((x) => !Number.isFinite(x))) throw new Error('expected kind,axis,index and four numbers');
+  slices.measure(kind, axis, Number(index), points);
+});
 urlState.field('slice_window', () => (slices.engine ? `${slices.window.width},${slices.window.level}` : null), (v) => {
   const [width, level] = numbers(v, 2);
   if (!(width > 0)) throw new Error('the width must be above 0');

@@ -2,8 +2,9 @@
 // the radiological or neurological convention (named sagittal, coronal and axial when the volume
 // is axis-aligned; the patient direction at each edge),
 // window/level by drag and by presets, wheel or arrow keys through the slices, the value under
-// the cursor, a double-click (or Enter) to enlarge one slice to the whole column and back, and
-// the slice planes drawn over the 3D view.
+// the cursor, a double-click (or Enter) to enlarge one slice to the whole column and back,
+// distances (mm) and circle statistics measured on a slice, and the slice planes drawn over the
+// 3D view.
 // Every slice comes from the core's `render_slice` in wasm, the function the server's
 // GET /api/slice calls, so the two give the same bytes.
 
@@ -14,6 +15,8 @@ const LAYOUTS = ['3d', '3d+slices', 'slices'];
 const EDGES = ['left', 'right', 'top', 'bottom'];
 const COLOURS = { i: '#ff7070', j: '#70e070', k: '#70a8ff' };
 const CONVENTIONS = ['radiological', 'neurological'];
+const TOOLS = ['window', 'distance', 'circle'];
+const MEASURES = ['distance', 'circle'];
 
 const $ = (id) => document.getElementById(id);
 
@@ -40,6 +43,13 @@ export class Slices {
     this.window = { width: 1, level: 0.5, preset: '' };
     /** Which side the slices show the patient from (`voxcast_core::slice::Convention`). */
     this.convention = 'radiological';
+    /** What a drag on a slice does: `window` (window/level), `distance` or `circle`. */
+    this.tool = 'window';
+    /**
+     * The measurement shown, or null: `{ kind, axis, index, points: [c0, r0, c1, r1], result }`
+     * (points in fractional slice pixels; result as `Engine.measure` gives it).
+     */
+    this.measurement = null;
     this.last = {};
     this.readout = '';
     this.lastFrame = null;
@@ -70,6 +80,7 @@ export class Slices {
     }
     $('layout').addEventListener('change', () => this.setLayout($('layout').value));
     $('slice-convention').addEventListener('change', () => this.setConvention($('slice-convention').value));
+    $('slice-tool').addEventListener('change', () => { this.tool = $('slice-tool').value; });
     $('window-preset').addEventListener('change', () => {
       const w = this.defaults?.windows.find((x) => x.name === $('window-preset').value);
       if (w) this.setWindow(w.width, w.level, w.name);
@@ -119,6 +130,8 @@ export class Slices {
     this.info = info;
     this.defaults = defaults;
     for (const axis of AXES) this.index[axis] = Math.floor(engine.slice_shape(axis, this.convention)[2] / 2);
+    this.measurement = null;
+    $('slice-measure').textContent = '';
     this.#layOut();
     const select = $('window-preset');
     select.replaceChildren(...defaults.windows.map((w) => new Option(`${w.name} (W ${+w.width.toPrecision(4)}, L ${+w.level.toPrecision(4)})`, w.name)),
@@ -132,11 +145,81 @@ export class Slices {
     $('slice-convention').value = convention;
     if (convention === this.convention) return;
     this.convention = convention;
+    // A measurement's points are pixels of the old layout.
+    this.clearMeasurement();
     if (this.engine) {
       this.#layOut();
       for (const axis of AXES) this.#schedule(axis);
     }
     this.onChange();
+  }
+
+  /** What a drag on a slice does: `window`, `distance` or `circle`. */
+  setTool(tool) {
+    if (!TOOLS.includes(tool)) throw new Error(`${tool}: expected ${TOOLS.join(', ')}`);
+    this.tool = tool;
+    $('slice-tool').value = tool;
+  }
+
+  /**
+   * Shows measurement `kind` (`distance`, or `circle` about the first point through the second)
+   * between the points `[c0, r0, c1, r1]` (fractional pixels) of slice `index` across `axis`.
+   */
+  measure(kind, axis, index, points) {
+    if (!MEASURES.includes(kind)) throw new Error(`${kind}: expected ${MEASURES.join(' or ')}`);
+    if (!AXES.includes(axis)) throw new Error(`${axis}: expected ${AXES.join(', ')}`);
+    const result = Array.from(this.engine.measure(kind, axis, this.convention, index, new Float64Array(points)));
+    this.measurement = { kind, axis, index, points: [...points], result };
+    const n = AXES.indexOf(axis);
+    const where = `${this.defaults.slice_planes[n]} ${index + 1}`;
+    const units = this.defaults.units ? ` ${this.defaults.units}` : '';
+    let text;
+    if (kind === 'distance') {
+      text = `distance ${result[0].toFixed(1)} mm (${where})`;
+    } else {
+      const [count, mean, sd, min, max] = result;
+      const [c0, r0, c1, r1] = points;
+      const radius = this.engine.measure('distance', axis, this.convention, index, new Float64Array([c0, r0, c1, r1]))[0];
+      text = count === 0
+        ? `circle r ${radius.toFixed(1)} mm (${where}): no voxel inside`
+        : `circle r ${radius.toFixed(1)} mm (${where}): ${count} voxels, mean ${formatValue(+mean.toFixed(2))} ± ${formatValue(+sd.toFixed(2))}${units}, `
+          + `min ${formatValue(min)}, max ${formatValue(max)}${units}`;
+    }
+    this.measurement.text = text;
+    $('slice-measure').textContent = text;
+    this.#schedule(axis);
+    this.onChange();
+  }
+
+  clearMeasurement() {
+    const axis = this.measurement?.axis;
+    this.measurement = null;
+    $('slice-measure').textContent = '';
+    if (axis) this.#schedule(axis);
+  }
+
+  /** The measurement's line or circle over slice `axis`, when it is on the slice shown. */
+  #drawMeasurement(axis, g, rect) {
+    const m = this.measurement;
+    if (!m || m.axis !== axis || m.index !== this.index[axis]) return;
+    const { width, height } = this.shape[axis];
+    const at = (c, r) => [rect.x + (c / width) * rect.w, rect.y + (r / height) * rect.h];
+    const [a, b] = [at(m.points[0], m.points[1]), at(m.points[2], m.points[3])];
+    g.strokeStyle = '#ffd24a';
+    g.lineWidth = Math.max(1, 1.5 * rect.dpr);
+    g.beginPath();
+    if (m.kind === 'distance') {
+      g.moveTo(...a);
+      g.lineTo(...b);
+    } else {
+      // A circle in mm is an ellipse in pixels when the two spacings differ.
+      const sp = this.info.spacing;
+      const r = m.result && this.engine.measure('distance', axis, this.convention, m.index, new Float64Array(m.points))[0];
+      const rx = (r / sp[this.shape[axis].columns]) * (rect.w / width);
+      const ry = (r / sp[this.shape[axis].rows]) * (rect.h / height);
+      g.ellipse(a[0], a[1], rx, ry, 0, 0, 2 * Math.PI);
+    }
+    g.stroke();
   }
 
   /** Each slice's image size, the voxel axes of its columns and rows, and its edge letters. */
@@ -236,6 +319,7 @@ export class Slices {
     g.strokeStyle = COLOURS[axis];
     g.lineWidth = Math.max(1, dpr);
     g.strokeRect(rect.x + 0.5, rect.y + 0.5, rect.w - 1, rect.h - 1);
+    this.#drawMeasurement(axis, g, rect);
     const n = AXES.indexOf(axis);
     caption.textContent = `${this.defaults.slice_planes[n]} ${index + 1}/${this.shape[axis].count}`;
     // The edge letters just inside the image (CSS pixels; each label's transform centres it).
@@ -256,6 +340,15 @@ export class Slices {
     const row = Math.floor((y / rect.h) * height);
     if (column < 0 || row < 0 || column >= width || row >= height) return null;
     return { column, row };
+  }
+
+  /** The fractional slice point `[column, row]` under a pointer event (may lie outside). */
+  pointAt(axis, e) {
+    const { canvas, rect } = this.figures[axis];
+    if (!rect) return null;
+    const b = canvas.getBoundingClientRect();
+    const { width, height } = this.shape[axis];
+    return [((e.clientX - b.left) * rect.dpr - rect.x) / rect.w * width, ((e.clientY - b.top) * rect.dpr - rect.y) / rect.h * height];
   }
 
   /** Client position of pixel (column, row)'s centre on slice `axis` (for tests and tooling). */
@@ -300,12 +393,20 @@ export class Slices {
     canvas.addEventListener('pointerdown', (e) => {
       if (e.button !== 0) return;
       canvas.focus();
-      drag = { x: e.clientX, y: e.clientY, width: this.window.width, level: this.window.level, moved: false };
+      const start = this.tool === 'window' ? null : this.pointAt(axis, e);
+      drag = { x: e.clientX, y: e.clientY, width: this.window.width, level: this.window.level, moved: false, start };
       canvas.setPointerCapture(e.pointerId);
     });
     canvas.addEventListener('pointermove', (e) => {
       if (!drag) {
         this.#showValue(axis, e);
+        return;
+      }
+      if (drag.start) {
+        // A measuring drag: from where it began to the pointer.
+        const end = this.pointAt(axis, e);
+        if (Math.abs(e.clientX - drag.x) + Math.abs(e.clientY - drag.y) > 2) drag.moved = true;
+        if (drag.moved && end) this.measure(this.tool, axis, this.index[axis], [...drag.start, ...end]);
         return;
       }
       const dx = e.clientX - drag.x;
@@ -318,7 +419,10 @@ export class Slices {
     });
     const end = (e) => {
       if (!drag) return;
-      if (!drag.moved) {
+      if (drag.start && drag.moved) {
+        const end = this.pointAt(axis, e);
+        if (end) this.measure(this.tool, axis, this.index[axis], [...drag.start, ...end]);
+      } else if (!drag.moved) {
         // A click: the other two slices move to the voxel under the cursor.
         const p = this.pixelAt(axis, e);
         if (p && this.engine) {

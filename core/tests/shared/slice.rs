@@ -1,8 +1,8 @@
 //! Slices with window/level against the voxels they show.
 
 use voxcast_core::slice::{
-    Convention, SliceAxis, SliceError, anatomical_plane, render_slice, slice_count, slice_labels, slice_layout,
-    voxel_at,
+    Convention, SliceAxis, SliceError, anatomical_plane, distance_mm, render_slice, roi_stats, slice_count,
+    slice_labels, slice_layout, voxel_at,
 };
 use voxcast_core::window::{Window, WindowError};
 use voxcast_core::{Orientation, Volume, VoxelData};
@@ -187,5 +187,75 @@ both! {
         assert_eq!(Convention::from_name("neurological"), Some(Convention::Neurological));
         assert_eq!(Convention::default().name(), "radiological");
         assert_eq!(Convention::from_name("Radiological"), None);
+    }
+
+    fn distances_on_a_slice_are_millimetres_in_patient_space() {
+        // Spacing 1 x 2 x 3 mm: along i 1 mm a pixel, along j 2 mm, along k 3 mm.
+        let v = indexed();
+        let d = |axis, a, b| distance_mm(&v, axis, RAD, 1, a, b);
+        assert!((d(SliceAxis::K, [0.5, 0.5], [3.5, 0.5]) - 3.0).abs() < 1e-5);
+        assert!((d(SliceAxis::K, [0.5, 0.5], [0.5, 2.5]) - 4.0).abs() < 1e-5);
+        assert!((d(SliceAxis::K, [0.5, 0.5], [3.5, 4.5]) - 3.0f64.hypot(8.0)).abs() < 1e-4);
+        assert!((d(SliceAxis::I, [0.5, 0.5], [0.5, 2.5]) - 6.0).abs() < 1e-5, "rows of a sagittal slice run along k");
+        // The same anatomy stored otherwise, and the same grid turned obliquely: the same lengths.
+        let s = stored(&v, [2, 0, 1], [false, true, false]);
+        assert!((distance_mm(&s, SliceAxis::I, RAD, 1, [0.5, 0.5], [3.5, 2.5]) - 3.0f64.hypot(4.0)).abs() < 1e-5);
+        let turned = indexed().with_orientation(
+            Orientation::new([[0.8, 0.6, 0.0], [-0.6, 0.8, 0.0], [0.0, 0.0, 1.0]], [5.0, -3.0, 2.0]).unwrap(),
+        );
+        for convention in Convention::ALL {
+            let here = distance_mm(&turned, SliceAxis::K, convention, 2, [1.25, 0.5], [4.0, 3.75]);
+            let layout = slice_layout(turned.orientation(), SliceAxis::K, convention);
+            let sp = turned.spacing().to_array();
+            let want = (2.75 * f64::from(sp[layout.columns])).hypot(3.25 * f64::from(sp[layout.rows]));
+            assert!((here - want).abs() < 1e-4, "{convention:?}: {here} against {want}");
+        }
+    }
+
+    fn circle_statistics_are_those_of_the_voxels_whose_centres_are_inside() {
+        let v = stored(&indexed(), [0, 1, 2], [true, false, true]);
+        let sp = v.spacing().to_array();
+        for convention in Convention::ALL {
+            for axis in SliceAxis::ALL {
+                let layout = slice_layout(v.orientation(), axis, convention);
+                let (w, h) = layout.size(v.dims());
+                let (cs, rs) = (f64::from(sp[layout.columns]), f64::from(sp[layout.rows]));
+                for (centre, edge) in [([1.5, 1.5], [2.6, 1.5]), ([2.0, 1.0], [2.0, 3.7]), ([0.2, 0.2], [0.3, 0.2])] {
+                    let got = roi_stats(&v, axis, convention, 1, centre, edge).unwrap();
+                    // Independently: every pixel's centre against the radius, in mm by the spacing.
+                    let radius = ((edge[0] - centre[0]) * cs).hypot((edge[1] - centre[1]) * rs);
+                    let mut inside = Vec::new();
+                    for row in 0..h {
+                        for col in 0..w {
+                            let dx = (col as f64 + 0.5 - centre[0]) * cs;
+                            let dy = (row as f64 + 0.5 - centre[1]) * rs;
+                            if dx.hypot(dy) <= radius {
+                                let p = voxel_at(&v, axis, convention, 1, col, row).unwrap();
+                                inside.push(f64::from(v.voxel(p[0], p[1], p[2])));
+                            }
+                        }
+                    }
+                    let what = format!("{convention:?} {axis:?} {centre:?} {edge:?}");
+                    assert_eq!(got.count, inside.len(), "{what}");
+                    if inside.is_empty() {
+                        assert_eq!((got.mean, got.sd), (0.0, 0.0), "{what}");
+                        continue;
+                    }
+                    let mean = inside.iter().sum::<f64>() / inside.len() as f64;
+                    let sd = if inside.len() > 1 {
+                        (inside.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (inside.len() - 1) as f64).sqrt()
+                    } else {
+                        0.0
+                    };
+                    assert!((got.mean - mean).abs() < 1e-9 && (got.sd - sd).abs() < 1e-9, "{what}: {got:?} {mean} {sd}");
+                    let lo = inside.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = inside.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    assert_eq!((f64::from(got.min), f64::from(got.max)), (lo, hi), "{what}");
+                }
+            }
+        }
+        // A circle off the image holds nothing; an index past the stack is the slice's error.
+        assert_eq!(roi_stats(&v, SliceAxis::K, RAD, 0, [-50.0, -50.0], [-49.0, -50.0]).unwrap().count, 0);
+        assert!(matches!(roi_stats(&v, SliceAxis::K, RAD, 3, [1.0, 1.0], [2.0, 1.0]), Err(SliceError::Index { .. })));
     }
 }
