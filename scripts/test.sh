@@ -35,18 +35,25 @@ report_times() {
 }
 trap report_times EXIT
 
-# Background set-up; `wait_for NAME` prints its log and fails the suite if it failed.
+# Background set-up; `wait_for NAME` prints its log and fails the suite if it failed. Each part
+# writes its exit status to a file when it ends, so a subshell can wait for it too.
 declare -A setup_pid
 start_setup() { # name part...
   local name=$1
   shift
-  ./scripts/setup.sh "$@" > "target/setup-$name.log" 2>&1 &
+  rm -f "target/setup-$name.rc"
+  (
+    status=0
+    ./scripts/setup.sh "$@" > "target/setup-$name.log" 2>&1 || status=$?
+    echo "$status" > "target/setup-$name.rc"
+  ) &
   setup_pid[$name]=$!
 }
 wait_for() {
-  local name=$1 status=0
+  local name=$1 status
   [ -n "${setup_pid[$name]:-}" ] || return 0
-  wait "${setup_pid[$name]}" || status=$?
+  while [ ! -s "target/setup-$name.rc" ]; do sleep 1; done
+  status=$(cat "target/setup-$name.rc")
   unset "setup_pid[$name]"
   cat "target/setup-$name.log"
   if [ "$status" -ne 0 ]; then
@@ -54,7 +61,7 @@ wait_for() {
     exit "$status"
   fi
 }
-step "set-up in the background: apt and npm packages; the wasm32 target and wasm-bindgen-cli"
+step "set-up in the background: apt and npm packages; the wasm32 build's pinned nightly and wasm-bindgen-cli"
 start_setup system system npm
 start_setup rust rust
 
@@ -97,23 +104,6 @@ fi
 # core at opt-level 2, the rest at 1): a release build would add minutes and test nothing more.
 export VOXCAST_TEST_PROFILE=test
 export VOXCAST_SERVER_BIN=target/debug/voxcast
-# The quick reliability run is mostly fixed-length phases of load that leave the CPU part idle,
-# and its rows with a time bound are reported, not asserted, in quick mode: the fuzzing runs
-# beside it (output after), so contention changes the quick report's figures, not its verdict.
-step "fuzzing every parser, 2 s a target (libFuzzer without ASan; zero crashes), beside the quick reliability run (attacks, faults, load)"
-# The fuzz crate is a workspace of its own, not linted here.
-env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 2 > target/fuzz-beside.log 2>&1 &
-fuzz_pid=$!
-beside_status=0
-./scripts/reliability.sh --quick || beside_status=$?
-wait "$fuzz_pid" || beside_status=$?
-echo "== fuzzing (beside the reliability run)"
-cat target/fuzz-beside.log
-[ "$beside_status" -eq 0 ] || exit "$beside_status"
-
-step "waiting for the wasm32 target and wasm-bindgen-cli"
-wait_for rust
-
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner
 # The runner gives a headless browser run 20 s in all by default (WASM_BINDGEN_TEST_TIMEOUT);
 # the core suite takes about 15 s on this machine and more on a slower one, which failed CI.
@@ -125,8 +115,32 @@ export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-600}
 # compiled for wasm32 once.
 # shellcheck source=wasm-tests.sh
 . scripts/wasm-tests.sh
-step "wasm32 test build (core, formats, web; shared memory, simd128)"
-env "${wasm_env[@]}" cargo test "${wasm_tests[@]}" "${wasm_test_targets[@]}" --no-run
+# The quick reliability run is mostly fixed-length phases of load that leave the CPU part idle,
+# and its rows with a time bound are reported, not asserted, in quick mode: the fuzzing and the
+# wasm32 test build run beside it (their output after; the wasm32 build has a target directory
+# of its own, so neither waits for the other's lock), so contention changes the quick report's
+# figures, not its verdict.
+step "beside each other: the quick reliability run (attacks, faults, load), fuzzing every parser 2 s a target (libFuzzer without ASan; zero crashes), and the wasm32 test build (core, formats, web; shared memory, simd128)"
+# The fuzz crate is a workspace of its own, not linted here.
+env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS FUZZ_SANITIZER=none FUZZ_QUICK=1 ./scripts/fuzz.sh 2 > target/fuzz-beside.log 2>&1 &
+fuzz_pid=$!
+# The wasm32 build needs the pinned nightly and wasm-bindgen-cli (the background set-up).
+(wait_for rust && env "${wasm_env[@]}" cargo test "${wasm_tests[@]}" "${wasm_test_targets[@]}" --no-run) \
+  > target/wasm-build-beside.log 2>&1 &
+wasm_build_pid=$!
+beside_status=0
+./scripts/reliability.sh --quick || beside_status=$?
+wait "$fuzz_pid" || beside_status=$?
+echo "== fuzzing (beside the reliability run)"
+cat target/fuzz-beside.log
+wasm_build_status=0
+wait "$wasm_build_pid" || wasm_build_status=$?
+echo "== the wasm32 test build (beside the reliability run), with the set-up it waited for"
+cat target/wasm-build-beside.log
+[ "$beside_status" -eq 0 ] || exit "$beside_status"
+[ "$wasm_build_status" -eq 0 ] || exit "$wasm_build_status"
+# Its set-up was waited for in the subshell; this shell notes it done.
+unset "setup_pid[rust]"
 
 # Each run in Node is one thread: the core's runs beside the other two.
 step "wasm32 tests in Node: the core's beside the formats' readers' and the web crate's"

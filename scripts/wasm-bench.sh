@@ -23,8 +23,8 @@ for variant in plain simd; do
     # shellcheck source=wasm-tests.sh
     . scripts/wasm-tests.sh
     env "${wasm_env[@]}" cargo build -p voxcast-web --target wasm32-unknown-unknown --release --quiet
+    wasm-bindgen --target nodejs --out-dir "$out/$variant" "$wasm_target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
   )
-  wasm-bindgen --target nodejs --out-dir "$out/$variant" "$target_dir/wasm32-unknown-unknown/release/voxcast_web.wasm"
 done
 for variant in plain simd; do
   if [ "$mode" = ceiling ] && [ "$variant" = plain ]; then continue; fi

@@ -22,8 +22,12 @@ for export in __wasm_init_tls __tls_size __tls_align __tls_base; do
 done
 # Every wasm32 cargo command runs under `env "${wasm_env[@]}" cargo ...`: the toolchain, the
 # standard library rebuilt, the flags above for wasm32 code only (host build scripts and proc
-# macros are compiled as usual).
+# macros are compiled as usual), and a target directory of its own: another toolchain shares no
+# artifact with the native builds anyway, and a build there does not wait for the lock of theirs
+# (the test suite runs it beside the reliability run, which builds natively).
+wasm_target_dir="${CARGO_TARGET_DIR:-target}/wasm"
 wasm_env=(RUSTUP_TOOLCHAIN="$wasm_toolchain" CARGO_UNSTABLE_BUILD_STD=panic_abort,std
+  CARGO_TARGET_DIR="$wasm_target_dir"
   CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="${CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS:-} $wasm_rustflags")
 
 # The one wasm32 test build of every crate whose tests run there (the core's shared tests, the
