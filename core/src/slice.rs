@@ -211,6 +211,23 @@ fn pixel_voxel(
     Some(p)
 }
 
+/// The layout of slice `index` across `axis` and its image's width and height, or the error of
+/// an index past the stack.
+fn checked_layout(
+    volume: &Volume,
+    axis: SliceAxis,
+    index: usize,
+    convention: Convention,
+) -> Result<(SliceLayout, usize, usize), SliceError> {
+    let count = volume.dims()[axis.index()];
+    if index >= count {
+        return Err(SliceError::Index { axis: axis.name(), index, count });
+    }
+    let layout = slice_layout(volume.orientation(), axis, convention);
+    let (width, height) = layout.size(volume.dims());
+    Ok((layout, width, height))
+}
+
 /// Slice `index` across `axis` through `window`, laid out for `convention` (module docs).
 pub fn render_slice(
     volume: &Volume,
@@ -219,13 +236,8 @@ pub fn render_slice(
     window: Window,
     convention: Convention,
 ) -> Result<SliceImage, SliceError> {
+    let (layout, width, height) = checked_layout(volume, axis, index, convention)?;
     let dims = volume.dims();
-    let count = dims[axis.index()];
-    if index >= count {
-        return Err(SliceError::Index { axis: axis.name(), index, count });
-    }
-    let layout = slice_layout(volume.orientation(), axis, convention);
-    let (width, height) = layout.size(dims);
     let data = volume.data();
     let mut grey = Vec::with_capacity(width * height);
     for row in 0..height {
@@ -238,11 +250,20 @@ pub fn render_slice(
     Ok(SliceImage { width, height, grey })
 }
 
-/// Where the point `at` of slice `index` across `axis` (laid out for `convention`) lies in the
-/// volume's world frame (patient space, mm, the volume's centre at the origin: see
-/// [`Volume::world_from_voxel`]).
+/// One slice of a volume, as measurements name it: across `axis` at `index`, laid out for
+/// `convention`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SliceAt {
+    pub axis: SliceAxis,
+    pub index: usize,
+    pub convention: Convention,
+}
+
+/// Where the point `at` of `slice` lies in the volume's world frame (patient space, mm, the
+/// volume's centre at the origin: see [`Volume::world_from_voxel`]).
 #[must_use]
-pub fn slice_point(volume: &Volume, axis: SliceAxis, convention: Convention, index: usize, at: [f64; 2]) -> Vec3 {
+pub fn slice_point(volume: &Volume, slice: SliceAt, at: [f64; 2]) -> Vec3 {
+    let SliceAt { axis, index, convention } = slice;
     let dims = volume.dims();
     let layout = slice_layout(volume.orientation(), axis, convention);
     let (width, height) = layout.size(dims);
@@ -258,18 +279,10 @@ pub fn slice_point(volume: &Volume, axis: SliceAxis, convention: Convention, ind
     volume.world_from_voxel(p)
 }
 
-/// The distance in mm between the points `a` and `b` of one slice.
+/// The distance in mm between the points `a` and `b` of `slice`.
 #[must_use]
-pub fn distance_mm(
-    volume: &Volume,
-    axis: SliceAxis,
-    convention: Convention,
-    index: usize,
-    a: [f64; 2],
-    b: [f64; 2],
-) -> f64 {
-    let (pa, pb) = (slice_point(volume, axis, convention, index, a), slice_point(volume, axis, convention, index, b));
-    f64::from((pa - pb).length())
+pub fn distance_mm(volume: &Volume, slice: SliceAt, a: [f64; 2], b: [f64; 2]) -> f64 {
+    f64::from((slice_point(volume, slice, a) - slice_point(volume, slice, b)).length())
 }
 
 /// The values of a slice's voxels inside a circle: how many, their mean, standard deviation
@@ -283,26 +296,15 @@ pub struct RoiStats {
     pub max: f32,
 }
 
-/// The statistics of the voxels of slice `index` across `axis` whose centres lie within the
-/// circle about `centre` through `edge` (points of the slice, module docs), measured in mm in
-/// patient space. `count` is 0 (and the rest 0) when no voxel centre is inside.
-pub fn roi_stats(
-    volume: &Volume,
-    axis: SliceAxis,
-    convention: Convention,
-    index: usize,
-    centre: [f64; 2],
-    edge: [f64; 2],
-) -> Result<RoiStats, SliceError> {
+/// The statistics of the voxels of `slice` whose centres lie within the circle about `centre`
+/// through `edge` (points of the slice, module docs), measured in mm in patient space. `count` is
+/// 0 (and the rest 0) when no voxel centre is inside.
+pub fn roi_stats(volume: &Volume, slice: SliceAt, centre: [f64; 2], edge: [f64; 2]) -> Result<RoiStats, SliceError> {
+    let SliceAt { axis, index, convention } = slice;
+    let (layout, width, height) = checked_layout(volume, axis, index, convention)?;
     let dims = volume.dims();
-    let count = dims[axis.index()];
-    if index >= count {
-        return Err(SliceError::Index { axis: axis.name(), index, count });
-    }
-    let layout = slice_layout(volume.orientation(), axis, convention);
-    let (width, height) = layout.size(dims);
-    let c = slice_point(volume, axis, convention, index, centre);
-    let radius = distance_mm(volume, axis, convention, index, centre, edge);
+    let c = slice_point(volume, slice, centre);
+    let radius = distance_mm(volume, slice, centre, edge);
     // The pixels whose centres can be inside: the circle's box in pixels, by the smaller spacing.
     let spacing = volume.spacing();
     let step = f64::from(spacing[layout.columns].min(spacing[layout.rows]));
@@ -319,7 +321,7 @@ pub fn roi_stats(
     for row in rows {
         for column in columns.clone() {
             let at = [column as f64 + 0.5, row as f64 + 0.5];
-            if f64::from((slice_point(volume, axis, convention, index, at) - c).length()) > radius {
+            if f64::from((slice_point(volume, slice, at) - c).length()) > radius {
                 continue;
             }
             let Some(p) = pixel_voxel(dims, axis, layout, index, column, row) else { continue };

@@ -7,10 +7,12 @@
 // (default web/dist).
 import { spawn } from 'node:child_process';
 import { mkdirSync } from 'node:fs';
-import net from 'node:net';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
+import { freePort, waitForHealth } from './net.mjs';
+
+export { freePort, waitForHealth };
 
 export const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
 export const SERVER_BIN = process.env.VOXCAST_SERVER_BIN ?? path.join(ROOT, 'target/release/voxcast');
@@ -28,29 +30,6 @@ export const FRAME_MS = 30_000; // any later full-quality frame
 // level per channel, no channel off by more than 4 levels.
 export const MAX_MEAN_DIFF = 0.05;
 export const MAX_CHANNEL_DIFF = 4;
-
-export function freePort() {
-  return new Promise((resolve, reject) => {
-    const s = net.createServer();
-    s.once('error', reject);
-    s.listen(0, '127.0.0.1', () => {
-      const { port } = s.address();
-      s.close(() => resolve(port));
-    });
-  });
-}
-
-export async function waitForHealth(url, ms) {
-  const deadline = Date.now() + ms;
-  for (;;) {
-    try {
-      const res = await fetch(`${url}/healthz`);
-      if (res.ok) return;
-    } catch { /* not up yet */ }
-    if (Date.now() > deadline) throw new Error(`server did not answer ${url}/healthz within ${ms} ms`);
-    await new Promise((r) => setTimeout(r, 100));
-  }
-}
 
 /**
  * Starts the server (extra `serverArgs` after `serve --addr --web-dir`) and Chromium with one page

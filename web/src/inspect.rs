@@ -10,7 +10,7 @@ use voxcast_core::histogram::Histogram;
 use voxcast_core::presets::NamedPreset;
 use voxcast_core::screen::screen_from_world;
 use voxcast_core::slice::{
-    Convention, SliceAxis, anatomical_plane, distance_mm, render_slice, roi_stats, slice_count, slice_labels,
+    Convention, SliceAt, SliceAxis, anatomical_plane, distance_mm, render_slice, roi_stats, slice_count, slice_labels,
     slice_layout, voxel_at,
 };
 use voxcast_core::window::Window;
@@ -187,10 +187,11 @@ pub fn measure(
     if index >= slice_count(volume, ax) {
         return Err(format!("measure: slice {index} is past the {} across {}", slice_count(volume, ax), ax.name()));
     }
+    let slice = SliceAt { axis: ax, index, convention: c };
     match kind {
-        "distance" => Ok(vec![distance_mm(volume, ax, c, index, a, b)]),
+        "distance" => Ok(vec![distance_mm(volume, slice, a, b)]),
         "circle" => {
-            let s = roi_stats(volume, ax, c, index, a, b).map_err(|e| e.to_string())?;
+            let s = roi_stats(volume, slice, a, b).map_err(|e| e.to_string())?;
             Ok(vec![s.count as f64, s.mean, s.sd, f64::from(s.min), f64::from(s.max)])
         }
         other => Err(format!("measure {other:?}: expected distance or circle")),

@@ -1,7 +1,7 @@
 //! Slices with window/level against the voxels they show.
 
 use voxcast_core::slice::{
-    Convention, SliceAxis, SliceError, anatomical_plane, distance_mm, render_slice, roi_stats, slice_count,
+    Convention, SliceAt, SliceAxis, SliceError, anatomical_plane, distance_mm, render_slice, roi_stats, slice_count,
     slice_labels, slice_layout, voxel_at,
 };
 use voxcast_core::window::{Window, WindowError};
@@ -192,19 +192,19 @@ both! {
     fn distances_on_a_slice_are_millimetres_in_patient_space() {
         // Spacing 1 x 2 x 3 mm: along i 1 mm a pixel, along j 2 mm, along k 3 mm.
         let v = indexed();
-        let d = |axis, a, b| distance_mm(&v, axis, RAD, 1, a, b);
+        let d = |axis, a, b| distance_mm(&v, SliceAt { axis, index: 1, convention: RAD }, a, b);
         assert!((d(SliceAxis::K, [0.5, 0.5], [3.5, 0.5]) - 3.0).abs() < 1e-5);
         assert!((d(SliceAxis::K, [0.5, 0.5], [0.5, 2.5]) - 4.0).abs() < 1e-5);
         assert!((d(SliceAxis::K, [0.5, 0.5], [3.5, 4.5]) - 3.0f64.hypot(8.0)).abs() < 1e-4);
         assert!((d(SliceAxis::I, [0.5, 0.5], [0.5, 2.5]) - 6.0).abs() < 1e-5, "rows of a sagittal slice run along k");
         // The same anatomy stored otherwise, and the same grid turned obliquely: the same lengths.
         let s = stored(&v, [2, 0, 1], [false, true, false]);
-        assert!((distance_mm(&s, SliceAxis::I, RAD, 1, [0.5, 0.5], [3.5, 2.5]) - 3.0f64.hypot(4.0)).abs() < 1e-5);
+        assert!((distance_mm(&s, SliceAt { axis: SliceAxis::I, index: 1, convention: RAD }, [0.5, 0.5], [3.5, 2.5]) - 3.0f64.hypot(4.0)).abs() < 1e-5);
         let turned = indexed().with_orientation(
             Orientation::new([[0.8, 0.6, 0.0], [-0.6, 0.8, 0.0], [0.0, 0.0, 1.0]], [5.0, -3.0, 2.0]).unwrap(),
         );
         for convention in Convention::ALL {
-            let here = distance_mm(&turned, SliceAxis::K, convention, 2, [1.25, 0.5], [4.0, 3.75]);
+            let here = distance_mm(&turned, SliceAt { axis: SliceAxis::K, index: 2, convention }, [1.25, 0.5], [4.0, 3.75]);
             let layout = slice_layout(turned.orientation(), SliceAxis::K, convention);
             let sp = turned.spacing().to_array();
             let want = (2.75 * f64::from(sp[layout.columns])).hypot(3.25 * f64::from(sp[layout.rows]));
@@ -221,7 +221,7 @@ both! {
                 let (w, h) = layout.size(v.dims());
                 let (cs, rs) = (f64::from(sp[layout.columns]), f64::from(sp[layout.rows]));
                 for (centre, edge) in [([1.5, 1.5], [2.6, 1.5]), ([2.0, 1.0], [2.0, 3.7]), ([0.2, 0.2], [0.3, 0.2])] {
-                    let got = roi_stats(&v, axis, convention, 1, centre, edge).unwrap();
+                    let got = roi_stats(&v, SliceAt { axis, index: 1, convention }, centre, edge).unwrap();
                     // Independently: every pixel's centre against the radius, in mm by the spacing.
                     let radius = ((edge[0] - centre[0]) * cs).hypot((edge[1] - centre[1]) * rs);
                     let mut inside = Vec::new();
@@ -255,7 +255,7 @@ both! {
             }
         }
         // A circle off the image holds nothing; an index past the stack is the slice's error.
-        assert_eq!(roi_stats(&v, SliceAxis::K, RAD, 0, [-50.0, -50.0], [-49.0, -50.0]).unwrap().count, 0);
-        assert!(matches!(roi_stats(&v, SliceAxis::K, RAD, 3, [1.0, 1.0], [2.0, 1.0]), Err(SliceError::Index { .. })));
+        assert_eq!(roi_stats(&v, SliceAt { axis: SliceAxis::K, index: 0, convention: RAD }, [-50.0, -50.0], [-49.0, -50.0]).unwrap().count, 0);
+        assert!(matches!(roi_stats(&v, SliceAt { axis: SliceAxis::K, index: 3, convention: RAD }, [1.0, 1.0], [2.0, 1.0]), Err(SliceError::Index { .. })));
     }
 }
