@@ -47,7 +47,8 @@ export class Slices {
     this.tool = 'window';
     /**
      * The measurement shown, or null: `{ kind, axis, index, points: [c0, r0, c1, r1], result }`
-     * (points in fractional slice pixels; result as `Engine.measure` gives it).
+     * (points in fractional slice pixels; result as `Engine.measure` gives it; a circle's
+     * `radius` in mm too).
      */
     this.measurement = null;
     this.last = {};
@@ -178,8 +179,8 @@ export class Slices {
       text = `distance ${result[0].toFixed(1)} mm (${where})`;
     } else {
       const [count, mean, sd, min, max] = result;
-      const [c0, r0, c1, r1] = points;
-      const radius = this.engine.measure('distance', axis, this.convention, index, new Float64Array([c0, r0, c1, r1]))[0];
+      const radius = this.engine.measure('distance', axis, this.convention, index, new Float64Array(points))[0];
+      this.measurement.radius = radius;
       text = count === 0
         ? `circle r ${radius.toFixed(1)} mm (${where}): no voxel inside`
         : `circle r ${radius.toFixed(1)} mm (${where}): ${count} voxels, mean ${formatValue(+mean.toFixed(2))} ± ${formatValue(+sd.toFixed(2))}${units}, `
@@ -214,7 +215,7 @@ export class Slices {
     } else {
       // A circle in mm is an ellipse in pixels when the two spacings differ.
       const sp = this.info.spacing;
-      const r = m.result && this.engine.measure('distance', axis, this.convention, m.index, new Float64Array(m.points))[0];
+      const r = m.radius;
       const rx = (r / sp[this.shape[axis].columns]) * (rect.w / width);
       const ry = (r / sp[this.shape[axis].rows]) * (rect.h / height);
       g.ellipse(a[0], a[1], rx, ry, 0, 0, 2 * Math.PI);
