@@ -53,7 +53,11 @@ setup_system() {
   fi
   local nginx_new=0
   if ! command -v nginx >/dev/null && [ ! -x /usr/sbin/nginx ]; then want+=(nginx); nginx_new=1; fi
-  step "apt packages: ${want[*]:-none missing} (nginx is the cluster test's load balancer, run as the user)"
+  # A real DICOMweb archive for the PACS test, run as the user on 127.0.0.1 (the package's own
+  # service is not wanted; the test starts its own with a temporary configuration).
+  [ -x /usr/sbin/Orthanc ] || want+=(orthanc)
+  [ -f /usr/share/orthanc/plugins/libOrthancDicomWeb.so ] || want+=(orthanc-dicomweb)
+  step "apt packages: ${want[*]:-none missing} (nginx is the cluster test's load balancer, Orthanc the DICOMweb test's archive; both run as the user)"
   if [ ${#want[@]} -gt 0 ]; then
     $SUDO "${APT[@]}" update
     DEBIAN_FRONTEND=noninteractive $SUDO "${APT[@]}" install -y "${want[@]}" >/dev/null
@@ -63,6 +67,8 @@ setup_system() {
     if command -v systemctl >/dev/null; then $SUDO systemctl disable --now nginx >/dev/null 2>&1 || true; fi
     $SUDO nginx -s stop >/dev/null 2>&1 || true
   fi
+  # Where the package started its own archive, it is stopped (its ports stay free).
+  if command -v systemctl >/dev/null; then $SUDO systemctl disable --now orthanc >/dev/null 2>&1 || true; fi
 }
 
 setup_npm() {

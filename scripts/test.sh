@@ -84,7 +84,9 @@ cargo test --workspace --quiet --no-fail-fast --no-run
 # which skip them by exact name (a renamed one runs in both), and their output follows.
 beside=(quick_mode_writes_a_complete_report_whose_counters_add_up quick_mode_writes_a_complete_report
   quick_run_writes_a_report_with_every_section_and_table)
-skips=()
+# The DICOMweb test against a real Orthanc runs once the background set-up has installed it.
+orthanc_test=dicomweb::a_real_orthanc_archive_is_searched_and_its_series_opens_as_its_upload
+skips=(--skip "$orthanc_test")
 for t in "${beside[@]}"; do skips+=(--skip "$t"); done
 cargo test --workspace --quiet --no-fail-fast --test quick --bench kernels > target/tests-beside.log 2>&1 &
 beside_pid=$!
@@ -153,8 +155,11 @@ echo "== the core's tests on wasm32 in Node (beside the others)"
 cat target/wasm-node-core.log
 [ "$node_status" -eq 0 ] || exit "$node_status"
 
-step "waiting for Chromium, ChromeDriver, nginx and the npm packages"
+step "waiting for Chromium, ChromeDriver, nginx, Orthanc and the npm packages"
 wait_for system
+
+step "DICOMweb against a real archive: Orthanc with its DICOMweb plugin, run as the user on 127.0.0.1"
+cargo test --quiet -p voxcast-server --test api -- --exact "$orthanc_test"
 
 step "wasm32 tests (the same build) in headless Chromium: the core's and the web crate's"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \

@@ -81,6 +81,10 @@ fn handler(route: &Route) -> MethodRouter<AppState> {
         Handler::OpenApi => on(m, openapi),
         Handler::Healthz => on(m, healthz),
         Handler::Metrics => on(m, metrics),
+        Handler::DicomWebServers => on(m, crate::dicomweb::servers),
+        Handler::DicomWebStudies => on(m, crate::dicomweb::studies),
+        Handler::DicomWebSeries => on(m, crate::dicomweb::series),
+        Handler::DicomWebRetrieve => on(m, crate::dicomweb::retrieve),
         Handler::Index => on(m, page::index),
     }
 }

@@ -132,6 +132,17 @@ struct ServeArgs {
     /// Slots of the cheap lane [default: two per core; its queue is four times this].
     #[arg(long)]
     max_cheap_renders: Option<usize>,
+    /// A DICOMweb archive (PACS) the viewer may search (QIDO-RS) and retrieve series from
+    /// (WADO-RS), its root URL, e.g. `http://127.0.0.1:8042/dicom-web` (repeatable; plain http).
+    #[arg(long = "dicomweb", value_name = "URL")]
+    dicomweb: Vec<String>,
+    /// A file holding the whole `Authorization` header value (e.g. `Basic dXNlcjpwYXNz`) for the
+    /// `--dicomweb` of the same position (repeatable; `none` for one without).
+    #[arg(long = "dicomweb-auth", value_name = "FILE|none")]
+    dicomweb_auth: Vec<String>,
+    /// A DICOMweb request (a search, or a series' retrieval) must end within this, ms.
+    #[arg(long, default_value_t = 120_000)]
+    dicomweb_timeout_ms: u64,
 }
 
 #[derive(Debug, Args)]
@@ -156,6 +167,31 @@ struct RenderArgs {
 }
 
 impl ServeArgs {
+    /// The `--dicomweb` archives, each with its `--dicomweb-auth` file's header value.
+    fn dicomweb(&self) -> anyhow::Result<Vec<crate::dicomweb::DicomWebSource>> {
+        if self.dicomweb_auth.len() > self.dicomweb.len() {
+            anyhow::bail!(
+                "{} --dicomweb-auth files for {} --dicomweb archives: give one per archive, in the same order (`none` for one without)",
+                self.dicomweb_auth.len(),
+                self.dicomweb.len()
+            );
+        }
+        self.dicomweb
+            .iter()
+            .enumerate()
+            .map(|(i, url)| {
+                let auth = match self.dicomweb_auth.get(i).map(String::as_str) {
+                    None | Some("none") => None,
+                    Some(file) => Some(
+                        std::fs::read_to_string(file)
+                            .map_err(|e| anyhow::anyhow!("--dicomweb-auth {file}: cannot read it: {e}"))?,
+                    ),
+                };
+                crate::dicomweb::DicomWebSource::new(url, auth.as_deref()).map_err(anyhow::Error::msg)
+            })
+            .collect()
+    }
+
     fn config(&self) -> Config {
         let d = Config::default();
         Config {
@@ -180,6 +216,7 @@ impl ServeArgs {
             render_ns_per_sample: self.render_ns_per_sample,
             cheap_render: Duration::from_millis(self.cheap_render_ms),
             max_cheap_renders: self.max_cheap_renders.unwrap_or(d.max_cheap_renders),
+            dicomweb_timeout: Duration::from_millis(self.dicomweb_timeout_ms),
             delete: match (
                 &self.admin_token.clone().or_else(|| std::env::var("VOXCAST_ADMIN_TOKEN").ok()),
                 self.allow_delete,
@@ -222,8 +259,9 @@ fn open_store(args: &ServeArgs) -> anyhow::Result<Option<crate::store::Store>> {
 }
 
 fn serve(args: &ServeArgs) -> anyhow::Result<()> {
+    let dicomweb = args.dicomweb()?;
     let store = open_store(args)?;
-    let state = AppState::with_default_volume_in(args.config(), store);
+    let state = AppState::with_default_volume_in(Config { dicomweb, ..args.config() }, store);
     let assumed = crate::orientation::parse_assumed(&args.orientations)?;
     if let Some(store) = state.volumes.store() {
         let started = std::time::Instant::now();
@@ -358,5 +396,47 @@ fn describe(e: &crate::AppError) -> String {
     match &e.allowed {
         Some(a) => format!("{} (allowed: {a})", e.message),
         None => e.message.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn serve_args(args: &[&str]) -> ServeArgs {
+        let cli = Cli::parse_from(["voxcast", "serve"].iter().chain(args));
+        let Some(Command::Serve(s)) = cli.command else { panic!("not serve") };
+        *s
+    }
+
+    #[test]
+    fn each_dicomweb_archive_takes_the_auth_file_of_its_position() {
+        let dir = std::env::temp_dir().join(format!("voxcast-cli-auth-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("auth");
+        std::fs::write(&file, "Bearer abc\n").unwrap();
+        let f = file.to_str().unwrap();
+        let s = serve_args(&[
+            "--dicomweb",
+            "http://a:1/dw",
+            "--dicomweb",
+            "http://b:2/",
+            "--dicomweb-auth",
+            "none",
+            "--dicomweb-auth",
+            f,
+        ]);
+        let sources = s.dicomweb().unwrap();
+        assert_eq!(
+            sources.iter().map(|d| (d.root.as_str(), d.authorized())).collect::<Vec<_>>(),
+            [("http://a:1/dw", false), ("http://b:2", true)]
+        );
+        let too_many = serve_args(&["--dicomweb", "http://a/", "--dicomweb-auth", f, "--dicomweb-auth", f]);
+        assert!(too_many.dicomweb().unwrap_err().to_string().contains("2 --dicomweb-auth files for 1"));
+        let missing = serve_args(&["--dicomweb", "http://a/", "--dicomweb-auth", "/nonexistent/auth"]);
+        assert!(missing.dicomweb().unwrap_err().to_string().contains("cannot read it"));
+        let https = serve_args(&["--dicomweb", "https://pacs/dicom-web"]);
+        assert!(https.dicomweb().unwrap_err().to_string().contains("https is not supported"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -12,7 +12,7 @@ use serde::Serialize;
 /// Every error code the service answers, with its status: the API's error kinds (the `Error`
 /// schema of `server/openapi.json` lists the same codes, docs/api.md explains them). A route's
 /// possible codes are in [`crate::routes::ROUTES`].
-pub const CODES: [(&str, StatusCode); 36] = [
+pub const CODES: [(&str, StatusCode); 40] = [
     ("unknown_parameter", StatusCode::BAD_REQUEST),
     ("out_of_range", StatusCode::BAD_REQUEST),
     ("invalid_parameter", StatusCode::BAD_REQUEST),
@@ -31,6 +31,7 @@ pub const CODES: [(&str, StatusCode); 36] = [
     ("unknown_volume", StatusCode::NOT_FOUND),
     ("no_such_endpoint", StatusCode::NOT_FOUND),
     ("not_found", StatusCode::NOT_FOUND),
+    ("unknown_dicomweb_server", StatusCode::NOT_FOUND),
     ("method_not_allowed", StatusCode::METHOD_NOT_ALLOWED),
     ("body_too_slow", StatusCode::REQUEST_TIMEOUT),
     ("too_large", StatusCode::PAYLOAD_TOO_LARGE),
@@ -40,12 +41,15 @@ pub const CODES: [(&str, StatusCode); 36] = [
     ("headers_too_large", StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE),
     ("internal", StatusCode::INTERNAL_SERVER_ERROR),
     ("stored_volume_corrupt", StatusCode::INTERNAL_SERVER_ERROR),
+    ("dicomweb_refused", StatusCode::BAD_GATEWAY),
+    ("dicomweb_unreachable", StatusCode::BAD_GATEWAY),
     ("overloaded", StatusCode::SERVICE_UNAVAILABLE),
     ("deadline_exceeded", StatusCode::SERVICE_UNAVAILABLE),
     ("shutting_down", StatusCode::SERVICE_UNAVAILABLE),
     ("memory_busy", StatusCode::SERVICE_UNAVAILABLE),
     ("stored_volume_old_version", StatusCode::SERVICE_UNAVAILABLE),
     ("cancelled", StatusCode::SERVICE_UNAVAILABLE),
+    ("dicomweb_timeout", StatusCode::GATEWAY_TIMEOUT),
     ("store_full", StatusCode::INSUFFICIENT_STORAGE),
     ("store_no_space", StatusCode::INSUFFICIENT_STORAGE),
     ("store_read_only", StatusCode::INSUFFICIENT_STORAGE),

@@ -37,6 +37,8 @@ pub mod calibration;
 pub mod cli;
 pub mod cost;
 pub mod dicom;
+pub mod dicom_json;
+pub mod dicomweb;
 pub mod entry;
 pub mod error;
 pub mod fair;
@@ -45,6 +47,7 @@ pub mod isolation;
 pub mod limit;
 pub mod load;
 pub mod metrics;
+pub mod multipart;
 pub mod orientation;
 mod page;
 pub mod png;
@@ -128,6 +131,10 @@ pub struct Config {
     pub max_inflate_bytes: usize,
     /// Largest `width * height` of a slice image (`GET /api/slice`).
     pub max_slice_pixels: u64,
+    /// The DICOMweb archives the viewer may search and retrieve from (`--dicomweb`), by position.
+    pub dicomweb: Vec<dicomweb::DicomWebSource>,
+    /// A DICOMweb request (search or retrieval) must end within this.
+    pub dicomweb_timeout: Duration,
     /// Bytes of output buffers (images, PNGs, accumulators) that renders and slices in flight
     /// may hold together ([`work::WorkBudget`]).
     pub max_work_bytes: usize,
@@ -183,6 +190,8 @@ impl Default for Config {
             shutdown_grace: Duration::from_secs(3),
             max_inflate_bytes: 1 << 30,
             max_slice_pixels: 4096 * 4096,
+            dicomweb: Vec::new(),
+            dicomweb_timeout: Duration::from_secs(120),
             max_work_bytes: 1 << 30,
             render_ns_per_sample: 5.0,
             cheap_render: Duration::from_millis(100),

@@ -83,7 +83,16 @@ pub(crate) fn budget(max_bytes: usize) -> Limits {
     Limits::with_max_bytes(u64::try_from(max_bytes).unwrap_or(u64::MAX).min(default.max_bytes))
 }
 
-fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
+/// The parsers' limits for one upload of at most `cap` voxel bytes: the room the store has
+/// (counting what an insert may evict) and the inflation allowed a request.
+pub(crate) fn upload_limits(s: &AppState, cap: usize) -> Limits {
+    budget(cap.min(s.volumes.room_with_eviction())).with_inflation(Inflation::new(
+        u64::try_from(s.config.max_inflate_bytes).unwrap_or(u64::MAX),
+        format!("--max-inflate-mb (now {} MiB)", s.config.max_inflate_bytes >> 20),
+    ))
+}
+
+pub(crate) fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
     let mut notes = loaded.notes;
     notes.insert(0, format!("stored as {}", loaded.source_type.name()));
     VolumeEntry::new(loaded.name, source, loaded.format.name().to_owned(), loaded.volume, notes)
@@ -92,7 +101,7 @@ fn entry(loaded: Loaded, source: Source) -> VolumeEntry {
 
 /// The 4xx an unreadable upload gets: 415 for an unknown format, 413 for dims past the voxel
 /// limit, 400 for everything malformed, truncated or inconsistent.
-fn upload_error(e: &FormatError, name: &str) -> AppError {
+pub(crate) fn upload_error(e: &FormatError, name: &str) -> AppError {
     let message = e.to_string();
     let lower = name.to_ascii_lowercase();
     if matches!(e, FormatError::UnknownFormat { .. }) && (lower.ends_with(".raw") || lower.ends_with(".raw.gz")) {
@@ -272,10 +281,7 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     let series = get("series").map(str::to_owned);
     // The parsers check the header's declared size against this before they inflate or allocate.
     // Room counts the stored volumes an insert may evict; inflation is bounded per request.
-    let limits = budget(cap.min(s.volumes.room_with_eviction())).with_inflation(Inflation::new(
-        u64::try_from(s.config.max_inflate_bytes).unwrap_or(u64::MAX),
-        format!("--max-inflate-mb (now {} MiB)", s.config.max_inflate_bytes >> 20),
-    ));
+    let limits = upload_limits(s, cap);
     let slot = s.limiter.acquire().await?;
     let parsed = tokio::task::spawn_blocking(move || {
         let _slot = slot;
@@ -306,6 +312,14 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
             .with_field("body")
     })?;
     let entry = parsed.map_err(|e| upload_error(&e, &upload_name))?;
+    keep(s, entry, cap).await
+}
+
+/// Keeps a parsed upload (or a series retrieved over DICOMweb): checked against the upload
+/// limit `cap` and for rendering, stored (written and synced first with a store) and answered
+/// as an upload is: 201 with the new volume, or 200 with the volume already holding the same
+/// content, and its `Location`.
+pub(crate) async fn keep(s: &AppState, entry: VolumeEntry, cap: usize) -> Result<Response, AppError> {
     let size = entry.volume.byte_size();
     if size > cap {
         return Err(AppError::too_large(

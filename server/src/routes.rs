@@ -53,6 +53,10 @@ pub enum Handler {
     OpenApi,
     Healthz,
     Metrics,
+    DicomWebServers,
+    DicomWebStudies,
+    DicomWebSeries,
+    DicomWebRetrieve,
     /// The placeholder page; with a built viewer (`--web-dir`) its files answer `/` instead.
     Index,
 }
@@ -163,12 +167,17 @@ const RENDER_PARAMS: &[&str] =
 const RENDER: &[&str] =
     &["too_large", "deadline_unreachable", "overloaded", "deadline_exceeded", "shutting_down", "internal"];
 
+/// A request to a DICOMweb archive ([`crate::dicomweb`]): it failed to answer in time, could not
+/// be reached, refused or answered what is not DICOMweb, said the study or series is not there
+/// (`not_found`), or answered past the byte limit (`too_large`).
+const DICOMWEB: &[&str] = &["dicomweb_timeout", "dicomweb_unreachable", "dicomweb_refused", "not_found", "too_large"];
+
 const OK: &[StatusCode] = &[StatusCode::OK];
 const OK_OR_CACHED: &[StatusCode] = &[StatusCode::OK, StatusCode::NOT_MODIFIED];
 const IF_NONE_MATCH: &[&str] = &["If-None-Match"];
 
 /// Every route of the service.
-pub const ROUTES: [Route; 13] = [
+pub const ROUTES: [Route; 17] = [
     Route {
         method: Method::Get,
         path: "/api/volumes",
@@ -320,6 +329,56 @@ pub const ROUTES: [Route; 13] = [
         hint_in_uri: false,
         success: OK,
         errors: &[],
+    },
+    Route {
+        method: Method::Get,
+        path: "/api/dicomweb",
+        handler: Handler::DicomWebServers,
+        query: &[],
+        body: &[],
+        headers: &[],
+        hint_in_uri: false,
+        success: OK,
+        errors: &[],
+    },
+    Route {
+        method: Method::Get,
+        path: "/api/dicomweb/{server}/studies",
+        handler: Handler::DicomWebStudies,
+        query: &crate::dicomweb::SEARCH_PARAMETERS,
+        body: &[],
+        headers: &[],
+        hint_in_uri: false,
+        success: OK,
+        errors: &[&["malformed_query", "unknown_parameter", "invalid_parameter", "unknown_dicomweb_server"], DICOMWEB],
+    },
+    Route {
+        method: Method::Get,
+        path: "/api/dicomweb/{server}/studies/{study}/series",
+        handler: Handler::DicomWebSeries,
+        query: &[],
+        body: &[],
+        headers: &[],
+        hint_in_uri: false,
+        success: OK,
+        errors: &[&["invalid_parameter", "unknown_dicomweb_server"], DICOMWEB],
+    },
+    Route {
+        method: Method::Post,
+        path: "/api/dicomweb/{server}/studies/{study}/series/{series}",
+        handler: Handler::DicomWebRetrieve,
+        query: &[],
+        body: &[],
+        headers: &[],
+        hint_in_uri: false,
+        success: &[StatusCode::OK, StatusCode::CREATED],
+        errors: &[
+            &["invalid_parameter", "unknown_dicomweb_server"],
+            DICOMWEB,
+            // Read and kept as an upload is: its slots, limits, reader and store.
+            &["overloaded", "too_large", "memory_busy", "malformed_file"],
+            &["store_full", "store_no_space", "store_read_only", "internal"],
+        ],
     },
     Route {
         method: Method::Get,

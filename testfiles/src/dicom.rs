@@ -45,6 +45,20 @@ pub struct SliceSpec {
     pub pixel_len_delta: isize,
     /// Drop these tags.
     pub omit: Vec<u32>,
+    /// The study and patient (an archive needs them): with them the SOP Instance UID is the
+    /// series UID and the instance number, unique across series.
+    pub study: Option<Study>,
+}
+
+/// The study and patient attributes of a slice.
+#[derive(Clone, Debug)]
+pub struct Study {
+    pub uid: String,
+    /// `YYYYMMDD`.
+    pub date: String,
+    pub description: String,
+    pub patient_name: String,
+    pub patient_id: String,
 }
 
 impl SliceSpec {
@@ -75,6 +89,7 @@ impl SliceSpec {
             with_pixels: true,
             pixel_len_delta: 0,
             omit: Vec::new(),
+            study: None,
         }
     }
 }
@@ -91,7 +106,9 @@ fn vr_of(tag: u32) -> &'static [u8; 2] {
         0x0002_0002 | 0x0002_0003 | 0x0002_0010 | 0x0002_0012 | 0x0008_0016 | 0x0008_0018 | 0x0020_000D
         | 0x0020_000E => b"UI",
         0x0008_0060 | 0x0028_0004 => b"CS",
-        0x0008_103E | 0x0009_1001 => b"LO",
+        0x0008_0020 => b"DA",
+        0x0010_0010 => b"PN",
+        0x0008_1030 | 0x0008_103E | 0x0009_1001 | 0x0010_0020 => b"LO",
         0x0008_1140 => b"SQ",
         0x0020_0011 | 0x0020_0013 | 0x0028_0008 => b"IS",
         0x0018_0050 | 0x0020_0032 | 0x0020_0037 | 0x0028_0030 | 0x0028_1052 | 0x0028_1053 => b"DS",
@@ -229,9 +246,15 @@ pub fn write_with_frame(s: &SliceSpec, frame: Option<Vec<u8>>) -> Vec<u8> {
     };
     let us = |v: u16| if enc.big { v.to_be_bytes().to_vec() } else { v.to_le_bytes().to_vec() };
     add(&mut ds_bytes, 0x0008_0016, text("1.2.840.10008.5.1.4.1.1.2", true));
-    add(&mut ds_bytes, 0x0008_0018, text(&format!("1.2.3.4.{}", s.instance), true));
+    add(&mut ds_bytes, 0x0008_0018, text(&sop_uid(s), true));
+    if let Some(st) = &s.study {
+        add(&mut ds_bytes, 0x0008_0020, text(&st.date, false));
+    }
     if let Some(m) = &s.modality {
         add(&mut ds_bytes, 0x0008_0060, text(m, false));
+    }
+    if let Some(st) = &s.study {
+        add(&mut ds_bytes, 0x0008_1030, text(&st.description, false));
     }
     add(&mut ds_bytes, 0x0008_103E, text(&s.description, false));
     // A sequence of undefined length with one item of undefined length, holding an element with
@@ -250,8 +273,15 @@ pub fn write_with_frame(s: &SliceSpec, frame: Option<Vec<u8>>) -> Vec<u8> {
         put32(&mut ds_bytes, 0, enc.big);
     }
     add(&mut ds_bytes, 0x0009_1001, text("private", false));
+    if let Some(st) = &s.study {
+        add(&mut ds_bytes, 0x0010_0010, text(&st.patient_name, false));
+        add(&mut ds_bytes, 0x0010_0020, text(&st.patient_id, false));
+    }
     if let Some(t) = s.thickness {
         add(&mut ds_bytes, 0x0018_0050, ds(&[t]));
+    }
+    if let Some(st) = &s.study {
+        add(&mut ds_bytes, 0x0020_000D, text(&st.uid, true));
     }
     if let Some(u) = &s.series_uid {
         add(&mut ds_bytes, 0x0020_000E, text(u, true));
@@ -325,7 +355,7 @@ pub fn write_with_frame(s: &SliceSpec, frame: Option<Vec<u8>>) -> Vec<u8> {
     let mut meta = Vec::new();
     element(&mut meta, &meta_enc, 0x0002_0001, &[0, 1]);
     element(&mut meta, &meta_enc, 0x0002_0002, &text("1.2.840.10008.5.1.4.1.1.2", true));
-    element(&mut meta, &meta_enc, 0x0002_0003, &text(&format!("1.2.3.4.{}", s.instance), true));
+    element(&mut meta, &meta_enc, 0x0002_0003, &text(&sop_uid(s), true));
     element(&mut meta, &meta_enc, 0x0002_0010, &text(s.syntax, true));
     let mut out = vec![0u8; 128];
     out.extend(b"DICM");
@@ -333,6 +363,14 @@ pub fn write_with_frame(s: &SliceSpec, frame: Option<Vec<u8>>) -> Vec<u8> {
     out.extend(meta);
     out.extend(ds_bytes);
     out
+}
+
+/// The SOP Instance UID of `s`: the series UID and instance number when it has a study.
+fn sop_uid(s: &SliceSpec) -> String {
+    match (&s.study, &s.series_uid) {
+        (Some(_), Some(series)) => format!("{series}.{}", s.instance),
+        _ => format!("1.2.3.4.{}", s.instance),
+    }
 }
 
 /// A series of `n` axial slices `rows x columns`, `dz` mm apart from `z0`, voxel `(i, j, k)`

@@ -106,6 +106,14 @@ pub fn answer_of_its_route(method: &str, path: &str, reply: &Reply) -> Result<()
             Err(format!("{name} answered {}, which its route does not list in `success`", reply.status))
         };
     }
+    if method == "HEAD" && reply.body.is_empty() {
+        // An error without its body: its status must be one of the route's.
+        return if route.statuses().contains(&reply.status) {
+            Ok(())
+        } else {
+            Err(format!("{name} answered {}, which its route does not list", reply.status))
+        };
+    }
     let json: Option<serde_json::Value> = serde_json::from_slice(&reply.body).ok();
     let code = json.as_ref().and_then(|j| j["error"]["code"].as_str()).unwrap_or("");
     if !route.codes().contains(&code) {

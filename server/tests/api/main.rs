@@ -6,6 +6,7 @@ mod budgets;
 mod cli;
 mod common;
 mod dicom;
+mod dicomweb;
 mod errors;
 mod fairness;
 mod limits;

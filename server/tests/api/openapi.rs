@@ -354,11 +354,21 @@ async fn no_method_or_api_path_the_document_omits_is_served() {
             if listed {
                 assert_ne!(r.status, StatusCode::METHOD_NOT_ALLOWED, "{method} {path} is documented");
                 if method == "HEAD" {
-                    assert!(r.status.is_success() && r.body.is_empty(), "HEAD {path}: {}", r.status);
+                    // GET's answer without its body (a path naming no DICOMweb archive: 404).
+                    let get = crate::common::get(&app, &uri).await;
+                    assert!(
+                        r.status == get.status && r.body.is_empty(),
+                        "HEAD {path}: {} (GET: {})",
+                        r.status,
+                        get.status
+                    );
                 }
             } else {
                 assert_eq!(r.status, StatusCode::METHOD_NOT_ALLOWED, "{method} {path} is not documented");
-                assert_eq!(r.error().0, "method_not_allowed", "{method} {path}");
+                // HEAD's answer has no body to name the code (a path with POST only).
+                if method != "HEAD" {
+                    assert_eq!(r.error().0, "method_not_allowed", "{method} {path}");
+                }
             }
         }
     }

@@ -360,6 +360,69 @@ async fn failing_stores(out: &mut Vec<Answer>) {
     c.expect(("DELETE", VOLUME), "/api/volumes/kept", &[], Body::empty(), (500, Some("internal"))).await;
 }
 
+/// DICOMweb searches and retrievals against a small archive served in the test (and a port with
+/// nothing on it): every way it fails, held upload slots (503), failing stores (507, 500).
+async fn dicomweb(out: &mut Vec<Answer>) {
+    use crate::dicomweb::{Archive, GARBLED, HANGS, HUGE, MISSING, SERIES, STUDY, closed_port, serve, slices};
+    use voxcast_server::dicomweb::DicomWebSource;
+    const SERVERS: &str = "/api/dicomweb";
+    const STUDIES: &str = "/api/dicomweb/{server}/studies";
+    const SERIES_OF: &str = "/api/dicomweb/{server}/studies/{study}/series";
+    const RETRIEVE: &str = "/api/dicomweb/{server}/studies/{study}/series/{series}";
+    let instances = crate::dicom::writer::files("slice", &slices()).into_iter().map(|f| f.1).collect();
+    let archive = std::sync::Arc::new(Archive { instances, transcodes: true, asked: std::sync::Mutex::default() });
+    let root = serve(archive).await;
+    let down = format!("http://127.0.0.1:{}/dicom-web", closed_port());
+    let sources = vec![DicomWebSource::new(&root, None).unwrap(), DicomWebSource::new(&down, None).unwrap()];
+    let cfg = Config {
+        dicomweb: sources,
+        dicomweb_timeout: Duration::from_millis(300),
+        max_body_bytes: 1 << 20,
+        max_concurrent_uploads: 1,
+        ..config()
+    };
+    let s = state_with(cfg.clone());
+    let mut c = Cases { app: app(s.clone()), out };
+    c.get(SERVERS, "/api/dicomweb", 200, None).await;
+    c.get(STUDIES, "/api/dicomweb/0/studies?PatientName=Doe*", 200, None).await;
+    c.get(STUDIES, "/api/dicomweb/0/studies?limit=501", 400, Some("invalid_parameter")).await;
+    c.get(STUDIES, "/api/dicomweb/9/studies", 404, Some("unknown_dicomweb_server")).await;
+    c.get(STUDIES, "/api/dicomweb/0/studies?PatientID=huge", 413, Some("too_large")).await;
+    c.get(STUDIES, "/api/dicomweb/1/studies", 502, Some("dicomweb_unreachable")).await;
+    c.get(STUDIES, "/api/dicomweb/0/studies?PatientID=hang", 504, Some("dicomweb_timeout")).await;
+    c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{STUDY}/series"), 200, None).await;
+    c.get(SERIES_OF, "/api/dicomweb/0/studies/x/series", 400, Some("invalid_parameter")).await;
+    c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{MISSING}/series"), 404, Some("not_found")).await;
+    c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{HUGE}/series"), 413, Some("too_large")).await;
+    c.get(SERIES_OF, &format!("/api/dicomweb/1/studies/{STUDY}/series"), 502, Some("dicomweb_unreachable")).await;
+    c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{HANGS}/series"), 504, Some("dicomweb_timeout")).await;
+    let post = |series: &str, server: &str| format!("/api/dicomweb/{server}/studies/{STUDY}/series/{series}");
+    for (uri, status, code) in [
+        (post(SERIES, "0"), 201, None),
+        (post(SERIES, "0"), 200, None),
+        (post("x", "0"), 400, Some("invalid_parameter")),
+        (post(MISSING, "0"), 404, Some("not_found")),
+        (post(HUGE, "0"), 413, Some("too_large")),
+        (post(GARBLED, "0"), 502, Some("dicomweb_refused")),
+        (post(HANGS, "0"), 504, Some("dicomweb_timeout")),
+    ] {
+        c.expect(("POST", RETRIEVE), &uri, &[], Body::empty(), (status, code)).await;
+    }
+    let slot = s.uploads.acquire().await.unwrap();
+    c.expect(("POST", RETRIEVE), &post(SERIES, "0"), &[], Body::empty(), (503, Some("overloaded"))).await;
+    drop(slot);
+    // Stores that fail: a full disk (507), a lock file that cannot be opened (500).
+    let tmp = TempDir::new("statuses-dicomweb-full");
+    let mut c = Cases { app: app(replica(&tmp.0, cfg.clone(), Faults::disk_full_after(0))), out: c.out };
+    c.expect(("POST", RETRIEVE), &post(SERIES, "0"), &[], Body::empty(), (507, Some("store_no_space"))).await;
+    let tmp = TempDir::new("statuses-dicomweb-io");
+    let s = replica(&tmp.0, cfg, Faults::default());
+    std::fs::remove_file(tmp.0.join("lock")).unwrap();
+    std::fs::create_dir(tmp.0.join("lock")).unwrap();
+    let mut c = Cases { app: app(s), out: c.out };
+    c.expect(("POST", RETRIEVE), &post(SERIES, "0"), &[], Body::empty(), (500, Some("internal"))).await;
+}
+
 /// Every answer of every case.
 async fn answers() -> Vec<Answer> {
     let mut out = Vec::new();
@@ -370,6 +433,7 @@ async fn answers() -> Vec<Answer> {
     slow_bodies(&mut out).await;
     stored_volumes(&mut out).await;
     failing_stores(&mut out).await;
+    dicomweb(&mut out).await;
     out
 }
 
