@@ -312,7 +312,8 @@ pub async fn studies(State(s): State<AppState>, Path(server): Path<String>, uri:
     let src = source(&s, &server)?;
     query.push(("limit".into(), limit.to_string()));
     query.push(("offset".into(), offset.to_string()));
-    query.push(("includefield".into(), STUDY_FIELDS.into()));
+    // One `includefield` a tag: archives differ on comma-separated lists (Orthanc 1.10 reads one).
+    query.extend(STUDY_FIELDS.split(',').map(|t| ("includefield".to_owned(), t.to_owned())));
     let q = serde_urlencoded::to_string(&query).map_err(AppError::internal)?;
     let answer = get(&s, src, &format!("/studies?{q}"), "application/dicom+json", MAX_SEARCH_BYTES).await?;
     let found = dicom_json::studies(&json_of(src, "the study search", &answer)?).map_err(|e| bad_answer(src, &e))?;
@@ -326,7 +327,8 @@ pub async fn series(
 ) -> Result<Response, AppError> {
     let src = source(&s, &server)?;
     check_uid("study", &study)?;
-    let path = format!("/studies/{study}/series?includefield={SERIES_FIELDS}");
+    let fields: Vec<String> = SERIES_FIELDS.split(',').map(|t| format!("includefield={t}")).collect();
+    let path = format!("/studies/{study}/series?{}", fields.join("&"));
     let answer = get(&s, src, &path, "application/dicom+json", MAX_SEARCH_BYTES).await?;
     let found = dicom_json::series(&json_of(src, &format!("the series search of study {study}"), &answer)?)
         .map_err(|e| bad_answer(src, &e))?;

@@ -48,3 +48,41 @@ export async function serverRender(volumeId, params) {
   const headers = Object.fromEntries([...res.headers].filter(([k]) => k.startsWith('x-')));
   return { bitmap: await createImageBitmap(await res.blob(), { colorSpaceConversion: 'none', premultiplyAlpha: 'none' }), headers };
 }
+
+/** The DICOMweb archives the server may search (`--dicomweb`), or [] (none, or no server). */
+export async function dicomwebServers() {
+  try {
+    const res = await fetch('api/dicomweb', { headers: { accept: 'application/json' } });
+    if (!res.ok) return [];
+    return (await res.json()).servers ?? [];
+  } catch {
+    return [];
+  }
+}
+
+async function dicomwebJson(res, what) {
+  if (!res.ok) throw new Error(`${what}: ${res.status} ${await errorText(res)}`);
+  return res.json();
+}
+
+/** Studies of archive `server` matching `query` ({PatientName, PatientID, StudyDate, ...}). */
+export async function searchStudies(server, query) {
+  const q = new URLSearchParams(Object.entries(query).filter(([, v]) => v));
+  const res = await fetch(`api/dicomweb/${encodeURIComponent(server)}/studies?${q}`);
+  return (await dicomwebJson(res, 'the study search')).studies;
+}
+
+/** The series of study `study` in archive `server`. */
+export async function studySeries(server, study) {
+  const res = await fetch(`api/dicomweb/${encodeURIComponent(server)}/studies/${encodeURIComponent(study)}/series`);
+  return (await dicomwebJson(res, 'the series search')).series;
+}
+
+/** Retrieves a series into the server (kept like an upload); the server's Volume. */
+export async function retrieveSeries(server, study, series) {
+  const res = await fetch(
+    `api/dicomweb/${encodeURIComponent(server)}/studies/${encodeURIComponent(study)}/series/${encodeURIComponent(series)}`,
+    { method: 'POST' },
+  );
+  return dicomwebJson(res, 'the retrieval');
+}

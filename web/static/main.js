@@ -21,6 +21,7 @@ import { setupModes } from './modes.js';
 import { Refinement } from './refine.js';
 import { FrameCost } from './frame-cost.js';
 import { Progress, SHOW_ABOVE_MS, formatSeconds } from './progress.js';
+import { Pacs } from './pacs.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
@@ -896,5 +897,18 @@ $('volume').add(new Option('head phantom (embedded, generated in wasm)', 'phanto
 for (const v of serverVolumes) {
   $('volume').add(new Option(`${v.name ?? v.id} (server${v.dims ? `, ${v.dims.join('×')}` : ''})`, `server:${v.id}`));
 }
+// A series retrieved from a PACS is a server volume from then on.
+const pacs = new Pacs({
+  status,
+  open: async (volume) => {
+    const key = `server:${volume.id}`;
+    if (!serverVolumes.some((v) => String(v.id) === String(volume.id))) {
+      serverVolumes.push(volume);
+      $('volume').add(new Option(`${volume.name ?? volume.id} (server, ${volume.dims.join('×')})`, key));
+    }
+    await loadKey(key);
+  },
+});
+await pacs.start();
 const wanted = query.get('volume');
 await loadKey(wanted ? (wanted === 'phantom' ? 'phantom' : `server:${wanted}`) : serverVolumes.length ? `server:${serverVolumes[0].id}` : 'phantom');

@@ -404,7 +404,11 @@ async fn a_real_orthanc_archive_is_searched_and_its_series_opens_as_its_upload()
     let studies = r.json()["studies"].clone();
     assert_eq!(studies.as_array().map(Vec::len), Some(1), "{studies}");
     assert_eq!((&studies[0]["study_uid"], &studies[0]["patient_name"]), (&json!(STUDY), &json!("Doe Jane")));
-    assert_eq!(studies[0]["study_date"], "20240131");
+    assert_eq!((&studies[0]["study_date"], &studies[0]["description"]), (&json!("20240131"), &json!("CT head")));
+    assert_eq!(
+        (&studies[0]["series"], &studies[0]["instances"], &studies[0]["modalities"]),
+        (&json!(1), &json!(5), &json!(["CT"]))
+    );
     let nobody = get(&app, "/api/dicomweb/0/studies?PatientID=nobody").await.json();
     assert_eq!(nobody["studies"], json!([]));
 
