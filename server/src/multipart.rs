@@ -140,6 +140,40 @@ mod tests {
         assert_eq!(parts[2].header("content-id"), Some("<1>"));
     }
 
+    /// Cut, flipped and spliced bodies (a fixed pseudo-random sequence): never a panic, and every
+    /// part answered lies inside the body.
+    #[test]
+    fn damaged_bodies_never_panic_and_parts_stay_inside_the_body() {
+        let good = body("b7", &[("Content-Type: application/dicom", b"DICM\r\n--b"), ("A: b", b"\r\n\r\n")]);
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for _ in 0..20_000 {
+            let mut b = good.clone();
+            for _ in 0..(next() % 4) {
+                let i = (next() as usize) % b.len();
+                match next() % 3 {
+                    0 => b[i] = next() as u8,
+                    1 => b.truncate(i),
+                    _ => b.insert(i, [b'-', b'\r', b'\n', b'b', b'7'][(next() % 5) as usize]),
+                }
+                if b.is_empty() {
+                    break;
+                }
+            }
+            if let Ok(parts) = split(&b, "b7", 8) {
+                let range = b.as_ptr_range();
+                for p in parts {
+                    assert!(p.body.is_empty() || range.contains(&p.body.as_ptr()), "a part outside the body");
+                }
+            }
+        }
+    }
+
     #[test]
     fn malformed_bodies_are_errors_naming_the_fault() {
         let ok = body("q", &[("A: b", b"x")]);
