@@ -168,7 +168,7 @@ struct RenderArgs {
 
 impl ServeArgs {
     /// The `--dicomweb` archives, each with its `--dicomweb-auth` file's header value.
-    fn dicomweb(&self) -> anyhow::Result<Vec<crate::dicomweb::DicomWebSource>> {
+    fn dicomweb(&self) -> anyhow::Result<Vec<crate::dicomweb_source::DicomWebSource>> {
         if self.dicomweb_auth.len() > self.dicomweb.len() {
             anyhow::bail!(
                 "{} --dicomweb-auth files for {} --dicomweb archives: give one per archive, in the same order (`none` for one without)",
@@ -187,7 +187,7 @@ impl ServeArgs {
                             .map_err(|e| anyhow::anyhow!("--dicomweb-auth {file}: cannot read it: {e}"))?,
                     ),
                 };
-                crate::dicomweb::DicomWebSource::new(url, auth.as_deref()).map_err(anyhow::Error::msg)
+                crate::dicomweb_source::DicomWebSource::new(url, auth.as_deref()).map_err(anyhow::Error::msg)
             })
             .collect()
     }

@@ -39,6 +39,7 @@ pub mod cost;
 pub mod dicom;
 pub mod dicom_json;
 pub mod dicomweb;
+pub mod dicomweb_source;
 pub mod entry;
 pub mod error;
 pub mod fair;
@@ -132,7 +133,7 @@ pub struct Config {
     /// Largest `width * height` of a slice image (`GET /api/slice`).
     pub max_slice_pixels: u64,
     /// The DICOMweb archives the viewer may search and retrieve from (`--dicomweb`), by position.
-    pub dicomweb: Vec<dicomweb::DicomWebSource>,
+    pub dicomweb: Vec<dicomweb_source::DicomWebSource>,
     /// A DICOMweb request (search or retrieval) must end within this.
     pub dicomweb_timeout: Duration,
     /// Bytes of output buffers (images, PNGs, accumulators) that renders and slices in flight
