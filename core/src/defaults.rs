@@ -24,7 +24,14 @@
 //!
 //! A percentile window narrower than [`MIN_WINDOW_SHARE`] of the value range (a volume that is
 //! mostly one value) gives way to `foreground`, then `full-range`, with a note.
+//!
+//! # Pipeline
+//! A label map renders by Levoy's pipeline: each voxel is classified by its own label before
+//! the colours are interpolated, so between two labels only their two colours blend. The
+//! resample-first pipeline would interpolate the label numbers first and show the colours of
+//! every label numbered between them as fringes. Everything else renders resample-first.
 
+use crate::Pipeline;
 use crate::camera::OrbitCamera;
 use crate::histogram::Histogram;
 use crate::hounsfield::hounsfield_check;
@@ -65,6 +72,8 @@ pub struct VolumeDefaults {
     pub preset: NamedPreset,
     pub window_preset: WindowPreset,
     pub window: Window,
+    /// The pipeline a render names none of renders by (module docs).
+    pub pipeline: Pipeline,
     /// A zoom at which the default camera's view holds the whole volume box with a margin.
     pub zoom: f32,
     /// What was decided and why, for the user.
@@ -140,6 +149,14 @@ impl VolumeDefaults {
             preset = NamedPreset::Range(Preset::CtSkinBone);
         }
         let (window_preset, window) = broad_window(window_preset, h, hounsfield, &mut notes);
+        let pipeline = Self::pipeline_for(preset);
+        if pipeline == Pipeline::Levoy {
+            notes.push(
+                "labels are classified voxel by voxel (Levoy's pipeline), so no colour of a label numbered in between \
+                 shows at a boundary"
+                    .to_owned(),
+            );
+        }
         let how = match modality_source {
             ModalitySource::File => "as the file states",
             ModalitySource::Inferred => "inferred from the values",
@@ -152,9 +169,17 @@ impl VolumeDefaults {
             preset,
             window_preset,
             window,
+            pipeline,
             zoom: default_zoom(volume, &OrbitCamera::default()),
             notes,
         }
+    }
+
+    /// The pipeline of a volume whose default preset is `preset` (module docs): Levoy's for the
+    /// `labels` colour table, else resample-first.
+    #[must_use]
+    pub fn pipeline_for(preset: NamedPreset) -> Pipeline {
+        if preset == NamedPreset::Labels { Pipeline::Levoy } else { Pipeline::Fused }
     }
 
     /// The presets a viewer offers for this volume: every range preset, the HU presets for CT in

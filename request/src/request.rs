@@ -70,6 +70,8 @@ pub struct RenderRequest {
     pub auto_probe: Option<Probed>,
     /// Refinement passes averaged into the image (`passes`, 1 = the plain frame).
     pub passes: u32,
+    /// Whether `pipeline` was given; else [`RenderRequest::resolve_pipeline`] takes the volume's.
+    pipeline_given: bool,
 }
 
 impl RenderRequest {
@@ -119,6 +121,7 @@ impl RenderRequest {
             return Err(RequestError::invalid("budget_db", "budget_db applies only with quality=auto", "quality=auto"));
         }
         let auto_budget_db = auto.then(|| budget.map_or(DEFAULT_BUDGET_DB, |b| b as f32));
+        let pipeline_given = f.has("pipeline");
         let pipeline = f.choice("pipeline", &Pipeline::ALL.map(|p| (p.name(), p)))?.unwrap_or(d.pipeline);
         let step = f.ranged("step")?.map_or(d.step, |v| v as f32);
         let skip_threshold = f.ranged("threshold")?.map_or(d.skip_threshold, |v| v as f32);
@@ -234,7 +237,24 @@ impl RenderRequest {
         params.auto_budget_db = auto_budget_db;
         params.preset = named;
         params.passes = passes;
+        params.pipeline_given = pipeline_given;
         Ok(params)
+    }
+
+    /// A request naming no pipeline renders by the volume's default (`default`: Levoy's for a
+    /// label map, `voxcast_core::defaults`); `quality=auto` chooses among the fused
+    /// reconstructions, so it stays on the fused pipeline.
+    pub fn resolve_pipeline(&mut self, default: Pipeline) {
+        if self.names_pipeline() {
+            return;
+        }
+        self.settings.pipeline = default;
+    }
+
+    /// Whether the pipeline is settled without the volume: given, or fused for `quality=auto`.
+    #[must_use]
+    pub fn names_pipeline(&self) -> bool {
+        self.pipeline_given || self.auto_budget_db.is_some()
     }
 
     /// With `quality=auto`, chooses the cheapest fused reconstruction and step measured to meet
@@ -308,7 +328,8 @@ impl RenderRequest {
         self.transfer.as_ref().map(|t| &t.1)
     }
 
-    /// The request as a JSON body in the public names, every field given: what
+    /// The request as a JSON body in the public names, every field given (the pipeline too, so
+    /// the body no longer takes the volume's default pipeline): what
     /// [`RenderRequest::parse`] reads back as this request (before `quality=auto` is resolved; a
     /// resolved transfer function is written as its control points). The viewer starts its
     /// controls from the body of the default request.
@@ -541,6 +562,7 @@ fn finish(
         auto_probe: None,
         auto: None,
         passes: 1,
+        pipeline_given: false,
     })
 }
 
@@ -761,7 +783,10 @@ mod tests {
             let r = q(pairs).unwrap();
             let body = r.to_body();
             let back = RenderRequest::parse(Fields::from_json(body.as_bytes()).unwrap(), &Limits::default());
-            assert_eq!(back.as_ref(), Ok(&r), "{pairs:?}: {body}");
+            // A body names the pipeline (but with quality=auto, which chooses it): read back, the
+            // request no longer takes the volume's.
+            let named = RenderRequest { pipeline_given: r.auto_budget_db.is_none(), ..r.clone() };
+            assert_eq!(back.as_ref(), Ok(&named), "{pairs:?}: {body}");
         }
         // Numbers in their shortest form, so a page shows 0.99, not 0.9900000095367432.
         let body = q(&[]).unwrap().to_body();

@@ -60,6 +60,8 @@ pub struct DefaultsInfo<'a> {
     /// Values are CT numbers in Hounsfield units.
     pub hounsfield: bool,
     pub preset: &'static str,
+    /// The pipeline a render naming none renders by: `levoy` for a label map, else `fused`.
+    pub pipeline: &'static str,
     pub window: WindowInfo,
     pub zoom: f64,
     /// The transfer-function presets that apply to this volume.
@@ -154,8 +156,10 @@ impl VolumeEntry {
 
     /// Resolves `request`'s transfer function for this volume: the named preset (a 400 naming
     /// `preset` and this volume's presets when it does not apply), else the body's, else the
-    /// volume's default preset ([`RenderRequest::resolve_transfer`]).
+    /// volume's default preset ([`RenderRequest::resolve_transfer`]); and its pipeline, when it
+    /// names none, the volume's ([`RenderRequest::resolve_pipeline`]).
     pub fn resolve_transfer(&self, request: &mut RenderRequest) -> Result<(), AppError> {
+        request.resolve_pipeline(VolumeDefaults::pipeline_for(self.default_preset));
         if let (None, Some(p)) = (request.transfer_function(), request.preset) {
             // The volume's own error: it lists the presets that apply to it.
             self.preset_tf(p)?;
@@ -198,6 +202,7 @@ impl VolumeEntry {
             modality_source: d.modality_source.name(),
             hounsfield: d.hounsfield,
             preset: self.default_preset.name(),
+            pipeline: VolumeDefaults::pipeline_for(self.default_preset).name(),
             window: WindowInfo {
                 preset: d.window_preset.name(),
                 width: short(d.window.width),

@@ -50,6 +50,7 @@ const state = () => page.evaluate(() => ({
   defaults: window.voxcast.defaults,
   zoom: window.voxcast.params.zoom,
   lastFull: window.voxcast.lastFull.id,
+  pipeline: [window.voxcast.params.pipeline, document.getElementById('pipeline').value, window.voxcast.lastFull.params.pipeline],
 }));
 
 async function choose(key) {
@@ -115,6 +116,9 @@ test('a dropped file gets its own defaults (a label map), not the previous trans
   assert.equal(s.preset, 'labels');
   assert.notDeepEqual(s.tf, ctTf, 'the CT\'s transfer function is not kept');
   assert.deepEqual(s.tf, s.defaults.presets.find((p) => p.name === 'labels').tf);
+  // Labels are classified voxel by voxel (no colours of labels in between): Levoy's pipeline.
+  assert.equal(s.defaults.pipeline, 'levoy');
+  assert.deepEqual(s.pipeline, ['levoy', 'levoy', 'levoy']);
   assert.ok((await litPixels(page)) > 500, 'the ball is visible in its label colour');
   assert.ok((await keep('dropped', 'ct')) > 0, 'not the CT image');
   await page.screenshot({ path: path.join(ARTIFACTS, 'volumes-dropped.png') });
@@ -128,6 +132,7 @@ test('every volume can be chosen again; menu, info line and image agree', async 
   assert.deepEqual(s.dims, [48, 44, 36]);
   assert.match(s.info, /48×44×36/);
   assert.equal(s.preset, 'ct-hu-skin-bone');
+  assert.deepEqual(s.pipeline, ['fused', 'fused', 'fused'], 'the CT renders resample-first again');
   assert.equal(await keep('ct2', 'ct'), 0, 'the CT image, as before');
   s = await choose(dropped);
   assert.equal(s.menu, dropped, 'the menu shows the dropped file');

@@ -46,6 +46,9 @@ pub struct PageDefaults {
     pub modality_source: &'static str,
     pub hounsfield: bool,
     pub preset: &'static str,
+    /// The pipeline the volume renders by: `levoy` for a label map, else `fused`
+    /// (`voxcast_core::defaults`).
+    pub pipeline: &'static str,
     pub window: PlacedWindow,
     pub zoom: f32,
     pub presets: Vec<PlacedPreset>,
@@ -104,6 +107,7 @@ pub fn page_defaults(
         modality_source: d.modality_source.name(),
         hounsfield: d.hounsfield,
         preset: preset.name(),
+        pipeline: VolumeDefaults::pipeline_for(preset).name(),
         window: PlacedWindow { name: d.window_preset.name(), width: d.window.width, level: d.window.level },
         zoom: d.zoom,
         presets,

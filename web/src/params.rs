@@ -202,7 +202,8 @@ mod tests {
             assert!(voxcast_request::PARAMETERS.contains(&name.as_str()), "{name} is not a request field");
         }
         let back = ViewFrame::from_json(&format!(r#"{{"request": {}}}"#, serde_json::Value::Object(state))).unwrap();
-        assert_eq!(back, ViewFrame::from_json("{}").unwrap());
+        // With its pipeline named, as every body names it.
+        assert_eq!(back, ViewFrame::from_json(r#"{"request": {"pipeline": "fused"}}"#).unwrap());
     }
 
     #[test]

@@ -299,10 +299,15 @@ impl Session {
     /// transfer function (measuring is a pass over the volume, not to be paid per band nor per
     /// budget).
     fn resolve(&mut self, request: &mut RenderRequest) -> Result<(), ParamError> {
-        if request.transfer_function().is_none() {
+        // The viewer names both; other callers get the volume's defaults, as from the server.
+        if !request.names_pipeline() || request.transfer_function().is_none() {
             let h = self.value_histogram();
             let d = VolumeDefaults::decide(self.volume(), h, self.facts().stated_modality);
-            request.resolve_transfer(self.facts().preset_override.unwrap_or(d.preset), h, d.hounsfield)?;
+            let preset = self.facts().preset_override.unwrap_or(d.preset);
+            request.resolve_pipeline(VolumeDefaults::pipeline_for(preset));
+            if request.transfer_function().is_none() {
+                request.resolve_transfer(preset, h, d.hounsfield)?;
+            }
         }
         let held = &*self.held;
         request.resolve_quality(0, &held.volume, &held.features, &held.probes)?;
@@ -371,7 +376,7 @@ mod tests {
 
     /// A frame of the request `query` (`name=value&...`, the server's names) with the options
     /// `options` (JSON members), carrying the head phantom's preset when the query names no
-    /// transfer function, as the page always sends one.
+    /// transfer function and the fused pipeline when it names none, as the page always sends both.
     fn view_with(query: &str, options: &str) -> ViewFrame {
         let mut request: serde_json::Map<String, serde_json::Value> = query
             .split('&')
@@ -381,6 +386,11 @@ mod tests {
         request
             .entry("transfer_function")
             .or_insert_with(|| serde_json::to_value(Preset::HeadPhantom.transfer_function()).unwrap());
+        // The page names the pipeline too (this small phantom reads as a label map, whose
+        // default pipeline is Levoy's).
+        if !query.contains("quality=auto") {
+            request.entry("pipeline").or_insert_with(|| "fused".into());
+        }
         let sep = if options.is_empty() { "" } else { ", " };
         ViewFrame::from_json(&format!(r#"{{"request": {}{sep}{options}}}"#, serde_json::Value::Object(request)))
             .unwrap()

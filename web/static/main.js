@@ -567,6 +567,10 @@ function applyDefaults(defaults) {
   } else {
     applyPreset(defaults.preset);
     params.zoom = defaults.zoom;
+    // A label map renders by Levoy's pipeline: each voxel's label classified before the colours
+    // are interpolated, so no colour of a label numbered in between shows at a boundary.
+    params.pipeline = defaults.pipeline;
+    $('pipeline').value = defaults.pipeline;
   }
 }
 
@@ -823,9 +827,13 @@ urlState.field('target', () => params.target.join(','), (v) => {
   if (t.length !== 3) throw new Error('expected x,y,z');
   params.target = t;
 });
-for (const id of ['up', 'projection', 'fov', 'pipeline', 'reconstruction', 'step', 'quality', 'budget_db', 'light', 'shading', 'jitter']) {
+for (const id of ['up', 'projection', 'fov', 'reconstruction', 'step', 'quality', 'budget_db', 'light', 'shading', 'jitter']) {
   urlState.field(id, () => String(params[id]), (v) => setControl(id, v));
 }
+// The volume's defaults set the pipeline (Levoy's for a label map): a link names it only when it
+// differs from the volume's.
+urlState.field('pipeline', () => (params.pipeline === (view.defaults?.pipeline ?? 'fused') ? null : params.pipeline),
+  (v) => setControl('pipeline', v), { always: true });
 // Links from before the viewer took the request's names still open.
 urlState.field('rgbo', () => String(params.rgbo), (v) => setControl('rgbo', v), { formerly: ['rgbo_precision'] });
 urlState.field('colours', () => $('colourmap').value || null, (v) => {

@@ -174,3 +174,77 @@ fn images_and_counters_are_identical_with_1_2_and_3_threads() {
         }
     }
 }
+
+/// A label map: a block of label 1 behind a one-voxel sheet of label 5 (the rays, along `-x`,
+/// meet the sheet first and cross into the block while still mostly transparent), and labels 2,
+/// 3 and 4 in one-voxel corners only (so that the table colours them too).
+fn two_labels_side_by_side() -> voxcast_core::Volume {
+    let n = 24;
+    let mut data = vec![0u8; n * n * n];
+    for z in 6..18 {
+        for y in 6..18 {
+            for x in 4..20 {
+                data[(z * n + y) * n + x] = if x < 19 { 1 } else { 5 };
+            }
+        }
+    }
+    for (i, label) in [(0, 2), (n - 1, 3), (n * n - 1, 4)] {
+        data[i] = label;
+    }
+    voxcast_core::Volume::new([n; 3], [1.0; 3], voxcast_core::VoxelData::U8(data)).unwrap()
+}
+
+/// How far `p` lies from the cone of non-negative blends of `a` and `b` (RGB in 0..1).
+fn off_the_blends(p: [f32; 3], a: [f32; 3], b: [f32; 3]) -> f32 {
+    let dot = |u: [f32; 3], v: [f32; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    let dist = |s: f32, t: f32| {
+        let q = [0, 1, 2].map(|i| p[i] - s * a[i] - t * b[i]);
+        dot(q, q).sqrt()
+    };
+    let (aa, bb, ab, pa, pb) = (dot(a, a), dot(b, b), dot(a, b), dot(p, a), dot(p, b));
+    let det = aa * bb - ab * ab;
+    let (s, t) = ((pa * bb - pb * ab) / det, (pb * aa - pa * ab) / det);
+    if s >= 0.0 && t >= 0.0 {
+        return dist(s, t);
+    }
+    dist((pa / aa).max(0.0), 0.0).min(dist(0.0, (pb / bb).max(0.0)))
+}
+
+both! {
+    fn labels_by_levoys_pipeline_blend_only_the_two_labels_that_meet() {
+        use voxcast_core::Lighting;
+        use voxcast_core::defaults::VolumeDefaults;
+        use voxcast_core::histogram::Histogram;
+        use voxcast_core::presets::{NamedPreset, label_colour};
+        let volume = two_labels_side_by_side();
+        let h = Histogram::of(&volume);
+        let d = VolumeDefaults::decide(&volume, &h, None);
+        assert_eq!((d.preset, d.pipeline), (NamedPreset::Labels, Pipeline::Levoy));
+        let tf = NamedPreset::Labels.transfer_function(&h, false).unwrap();
+        // Label n (1..=5) has the n-th colour of the table (label 0 is the background).
+        let (one, five) = (label_colour(0), label_colour(4));
+        // Looking along -x: every ray of the image's middle crosses label 5, then label 1.
+        let cam = crate::common::ortho_along_x();
+        let off = |pipeline| {
+            let s = RenderSettings {
+                width: 48,
+                height: 48,
+                pipeline,
+                lighting: Lighting { enabled: false, ..Lighting::default() },
+                ..RenderSettings::default()
+            };
+            let image = render(&volume, &tf, &cam, &s).unwrap().image;
+            let mut worst = 0.0f32;
+            for y in 18..30 {
+                for x in 18..30 {
+                    let p = image.pixel(x, y);
+                    worst = worst.max(off_the_blends([0, 1, 2].map(|i| f32::from(p[i]) / 255.0), one, five));
+                }
+            }
+            worst
+        };
+        let (levoy, fused) = (off(Pipeline::Levoy), off(Pipeline::Fused));
+        assert!(levoy < 0.01, "Levoy's pipeline shows a colour off the blends of labels 1 and 5: {levoy}");
+        assert!(fused > 0.03, "interpolating the labels first shows the labels in between: {fused} (levoy {levoy})");
+    }
+}

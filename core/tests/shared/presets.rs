@@ -6,7 +6,7 @@ use voxcast_core::hounsfield::hounsfield_check;
 use voxcast_core::presets::{CtHuPreset, LABEL_OPACITY, MrPreset, NamedPreset, PresetError, label_colour};
 use voxcast_core::screen::screen_from_world;
 use voxcast_core::window::{Window, WindowPreset};
-use voxcast_core::{Modality, OrbitCamera, Preset, Projection, TransferFunction, Volume, VoxelData};
+use voxcast_core::{Modality, OrbitCamera, Pipeline, Preset, Projection, TransferFunction, Volume, VoxelData};
 
 fn f32_volume(values: Vec<f32>) -> Volume {
     let n = values.len();
@@ -196,6 +196,8 @@ both! {
         let h = Histogram::of(&v);
         let d = VolumeDefaults::decide(&v, &h, None);
         assert_eq!((d.modality, d.preset, d.window_preset), (Modality::Label, NamedPreset::Labels, WindowPreset::Full));
+        assert_eq!(d.pipeline, Pipeline::Levoy, "labels are classified before they are interpolated");
+        assert_eq!(VolumeDefaults::decide(&ct_hu(3071.0), &Histogram::of(&ct_hu(3071.0)), None).pipeline, Pipeline::Fused);
         let tf = NamedPreset::Labels.transfer_function(&h, false).unwrap();
         tf.validate().unwrap();
         assert_eq!(tf.opacity_at(0.0), 0.0, "label 0 is the background");

@@ -308,3 +308,40 @@ async fn coefficients_beyond_the_volume_budget_are_refused_and_change_nothing() 
     // The other methods still render.
     assert_eq!(get(&app, "/api/render?width=16&height=16&reconstruction=bspline").await.status, StatusCode::OK);
 }
+
+/// A label map (u8 labels 0, 1, 2, 7 in blocks) named `labels`, as an upload.
+fn label_map() -> voxcast_server::entry::VolumeEntry {
+    let n = 16;
+    let data = (0..n * n * n).map(|i| [0u8, 1, 2, 7][(i / n / 3) % 4]).collect();
+    let volume = voxcast_core::Volume::new([n; 3], [1.0; 3], voxcast_core::VoxelData::U8(data)).unwrap();
+    voxcast_server::entry::VolumeEntry::new(
+        "labels".into(),
+        voxcast_server::entry::Source::Upload,
+        "raw".into(),
+        volume,
+        vec![],
+    )
+}
+
+#[tokio::test]
+async fn a_label_map_renders_by_levoys_pipeline_unless_the_request_names_one() {
+    let s = state();
+    s.volumes.insert(label_map()).unwrap();
+    let app = voxcast_server::app(s);
+    let listed = get(&app, "/api/volumes/labels").await.json();
+    assert_eq!((&listed["defaults"]["preset"], &listed["defaults"]["pipeline"]), (&"labels".into(), &"levoy".into()));
+    let phantom = get(&app, "/api/volumes/head-phantom").await.json();
+    assert_eq!(phantom["defaults"]["pipeline"], "fused");
+    let r = get(&app, "/api/render?volume=labels&width=24&height=24").await;
+    assert_eq!((r.status, r.header("x-pipeline")), (StatusCode::OK, "levoy"));
+    let named = get(&app, "/api/render?volume=labels&width=24&height=24&pipeline=levoy").await;
+    assert_eq!((named.body == r.body, named.header("etag") == r.header("etag")), (true, true), "the same render");
+    let fused = get(&app, "/api/render?volume=labels&width=24&height=24&pipeline=fused").await;
+    assert_eq!(fused.header("x-pipeline"), "fused");
+    assert_ne!(fused.header("etag"), r.header("etag"));
+    // quality=auto chooses among the fused reconstructions.
+    let auto = get(&app, "/api/render?volume=labels&width=24&height=24&quality=auto").await;
+    assert_eq!(auto.header("x-pipeline"), "fused");
+    // Other volumes keep the resample-first default.
+    assert_eq!(get(&app, "/api/render?width=24&height=24").await.header("x-pipeline"), "fused");
+}
