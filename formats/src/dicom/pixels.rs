@@ -112,12 +112,17 @@ pub(crate) fn frame<'s>(
                 jpeg(&body, fragments, layout).map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name())))
             })
             .map(Cow::Owned),
+        (Compression::Jpeg2000, Some(fragments)) => decoded("JPEG 2000")
+            .and_then(|()| {
+                jpeg2000(&body, fragments, layout).map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name())))
+            })
+            .map(Cow::Owned),
         (Compression::Unsupported, Some(_)) => Err(err(
             file,
             Some(super::element::TRANSFER_SYNTAX),
             format!(
                 "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG \
-                 Lossless, 8-bit JPEG Baseline and Extended)",
+                 Lossless, 8-bit JPEG Baseline and Extended, JPEG 2000)",
                 slice.syntax.name()
             ),
         )),
@@ -166,6 +171,60 @@ fn jpeg(body: &[u8], fragments: &[std::ops::Range<usize>], layout: &Layout) -> R
             let v = u16::from_ne_bytes([c.first().copied().unwrap_or(0), c.get(1).copied().unwrap_or(0)]);
             c.copy_from_slice(&v.to_le_bytes());
         }
+    }
+    Ok(out)
+}
+
+/// The image size a JPEG 2000 codestream declares (its SIZ marker segment, which follows SOC),
+/// read before anything is decoded: `(width, height, components)`.
+fn j2k_size(stream: &[u8]) -> Result<(u32, u32, u16), String> {
+    let be32 =
+        |at: usize| -> Option<u32> { Some(u32::from_be_bytes(stream.get(at..at.checked_add(4)?)?.try_into().ok()?)) };
+    let be16 =
+        |at: usize| -> Option<u16> { Some(u16::from_be_bytes(stream.get(at..at.checked_add(2)?)?.try_into().ok()?)) };
+    if stream.get(..4) != Some(&[0xFF, 0x4F, 0xFF, 0x51]) {
+        return Err("not a JPEG 2000 codestream (no SOC and SIZ markers at its start)".into());
+    }
+    match (be32(8), be32(12), be32(16), be32(20), be16(40)) {
+        (Some(x), Some(y), Some(x0), Some(y0), Some(c)) if x > x0 && y > y0 => {
+            Ok((x.saturating_sub(x0), y.saturating_sub(y0), c))
+        }
+        _ => Err("the codestream's SIZ marker segment is truncated or declares an empty image".into()),
+    }
+}
+
+/// A JPEG 2000 frame (fragments joined into one codestream), its declared size checked against
+/// the layout before it is decoded; one grey-scale component, samples written as little-endian
+/// values of `Bits Allocated` (the stored bits, as the native path reads them).
+fn jpeg2000(body: &[u8], fragments: &[std::ops::Range<usize>], layout: &Layout) -> Result<Vec<u8>, String> {
+    let mut stream = Vec::new();
+    for f in fragments {
+        stream.extend_from_slice(body.get(f.clone()).unwrap_or_default());
+    }
+    let (w, h, components) = j2k_size(&stream)?;
+    if (usize::try_from(w).ok(), usize::try_from(h).ok()) != (Some(layout.columns), Some(layout.rows)) {
+        return Err(format!("the codestream is {w}x{h}, the header says {}x{}", layout.columns, layout.rows));
+    }
+    if components != 1 {
+        return Err(format!("{components} components; a grey-scale frame has one"));
+    }
+    let image = rust_j2k::decode(&stream).map_err(|e| format!("JPEG 2000 decoding failed: {e}"))?;
+    let c = image.component(0).ok_or("the codestream decoded to no component")?;
+    if (usize::try_from(c.width).ok(), usize::try_from(c.height).ok()) != (Some(layout.columns), Some(layout.rows))
+        || c.samples.len() != layout.pixels()
+    {
+        return Err(format!(
+            "the component is {}x{} (sub-sampled?), the frame {}x{}",
+            c.width, c.height, layout.columns, layout.rows
+        ));
+    }
+    let allocated = layout.bytes_per_sample.saturating_mul(8);
+    if usize::from(c.bit_depth) > allocated {
+        return Err(format!("{}-bit samples do not fit Bits Allocated {allocated}", c.bit_depth));
+    }
+    let mut out = Vec::with_capacity(layout.frame_bytes());
+    for &v in &c.samples {
+        out.extend(v.to_le_bytes().iter().take(layout.bytes_per_sample));
     }
     Ok(out)
 }

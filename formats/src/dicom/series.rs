@@ -495,10 +495,11 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
     let lossy: Vec<&Slice<'_>> = slices.iter().filter(|s| s.syntax.lossy()).collect();
     if let Some(s) = lossy.first() {
         notes.push(format!(
-            "{} of {n} slices decoded from lossy {} by jpeg-decoder: the values are what the compression left, not \
-             the scanner's originals",
+            "{} of {n} slices decoded from lossy {} by {}: the values are what the compression left, not the \
+             scanner's originals",
             lossy.len(),
-            s.syntax.name()
+            s.syntax.name(),
+            s.syntax.decoder()
         ));
     }
 

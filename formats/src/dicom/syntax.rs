@@ -15,7 +15,9 @@ pub(crate) enum Compression {
     /// JPEG via `jpeg-decoder`: Lossless (process 14, and its selection value 1), and the lossy
     /// Baseline (process 1) and Extended (processes 2 and 4) at 8 bits ([`TransferSyntax::lossy`]).
     Jpeg,
-    /// An encapsulated syntax this crate does not decode (JPEG-LS, JPEG 2000, HTJ2K, MPEG, …).
+    /// JPEG 2000 (Part 1 codestreams, lossless 5/3 and lossy 9/7) via `rust-j2k`.
+    Jpeg2000,
+    /// An encapsulated syntax this crate does not decode (HTJ2K, MPEG, …).
     Unsupported,
 }
 
@@ -41,15 +43,26 @@ impl TransferSyntax {
             | "1.2.840.10008.1.2.4.51"
             | "1.2.840.10008.1.2.4.57"
             | "1.2.840.10008.1.2.4.70" => (Encoding::EXPLICIT_LE, Compression::Jpeg),
+            "1.2.840.10008.1.2.4.90" | "1.2.840.10008.1.2.4.91" => (Encoding::EXPLICIT_LE, Compression::Jpeg2000),
             _ => (Encoding::EXPLICIT_LE, Compression::Unsupported),
         };
         Self { uid: uid.to_owned(), encoding, compression }
     }
 
-    /// Whether the pixels were compressed with loss (JPEG Baseline and Extended): the decoded
-    /// values approximate the scanner's, as the compression left them.
+    /// Whether the pixels may have been compressed with loss (JPEG Baseline and Extended, JPEG
+    /// 2000 "lossy or lossless"): the decoded values approximate the scanner's, as the compression
+    /// left them.
     pub(crate) fn lossy(&self) -> bool {
-        matches!(self.uid.as_str(), "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51")
+        matches!(self.uid.as_str(), "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51" | "1.2.840.10008.1.2.4.91")
+    }
+
+    /// The library that decodes these pixels, for notes.
+    pub(crate) fn decoder(&self) -> &'static str {
+        match self.compression {
+            Compression::Jpeg => "jpeg-decoder",
+            Compression::Jpeg2000 => "rust-j2k",
+            _ => "this reader",
+        }
     }
 
     /// For a file without meta information: the encoding guessed from its first element.

@@ -1,11 +1,12 @@
 //! The readers' tests, one test binary: natively every module; on wasm32 (in Node, where the
-//! viewer parses dropped files) the orientation and DICOM modules, whose tests are also
+//! viewer parses dropped files) the orientation, DICOM and codec modules, whose tests are also
 //! `#[wasm_bindgen_test]`s. The others read the file system or bound wall-clock time, which a
 //! wasm32 test has neither of.
 
 #[macro_use]
 mod common;
 
+mod codecs;
 mod dicom;
 mod orientation;
 

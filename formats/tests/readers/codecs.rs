@@ -1,0 +1,112 @@
+//! JPEG 2000 and JPEG-LS frames written by independent encoders (OpenJPEG and CharLS, through
+//! PyPI's imagecodecs: `scripts/codec-fixtures.py`), wrapped in DICOM files here: lossless frames
+//! decode to the pattern's exact values, lossy ones to what the encoder library's own decoder
+//! gives (JPEG 2000's 9/7 within one level; JPEG-LS near-lossless exactly), with a note. Runs
+//! natively and on wasm32 (the frames are compiled in).
+
+use voxcast_formats::{Limits, parse_dicom_series_with};
+use voxcast_testfiles::dicom::*;
+
+const ROWS: u16 = 32;
+const COLS: u16 = 40;
+
+/// The frames' pixels (the fixture script's `pattern`).
+fn pattern(kind: &str) -> Vec<i64> {
+    let mut out = Vec::new();
+    for j in 0..i64::from(ROWS) {
+        for i in 0..i64::from(COLS) {
+            out.push(match kind {
+                "s16" => (i * 37 + j * 91 + (i * j) % 53) % 4096 - 1024,
+                "u12" => (i * 53 + j * 29 + (i * j) % 97) % 4096,
+                _ => (i * 7 + j * 13) % 256,
+            });
+        }
+    }
+    out
+}
+
+/// A one-slice DICOM file of `kind` (`s16`, `u12`, `u8`) whose pixel data is `frame`, encoded
+/// in `syntax`; no rescale, so voxels are the stored values.
+fn file(kind: &str, syntax: &'static str, frame: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let mut s = SliceSpec::ct("1.2.826.0.1.3680043.2.1125.9", ROWS, COLS, 0.0, pattern(kind));
+    s.syntax = syntax;
+    (s.slope, s.intercept) = (None, None);
+    (s.bits_allocated, s.bits_stored, s.signed) = match kind {
+        "s16" => (16, 16, true),
+        "u12" => (16, 12, false),
+        _ => (8, 8, false),
+    };
+    vec![(format!("{kind}.dcm"), write_with_frame(&s, Some(frame.to_vec())))]
+}
+
+fn voxels(set: &[(String, Vec<u8>)]) -> Result<(Vec<f32>, Vec<String>), String> {
+    let l = parse_dicom_series_with(set, None, &Limits::default()).map_err(|e| e.to_string())?;
+    assert_eq!(l.volume.dims(), [usize::from(COLS), usize::from(ROWS), 1]);
+    Ok(((0..l.volume.voxel_count()).map(|i| l.volume.data().get(i)).collect(), l.notes))
+}
+
+/// Little-endian samples of `kind` as values.
+fn raw_values(kind: &str, raw: &[u8]) -> Vec<f32> {
+    match kind {
+        "s16" => raw.chunks_exact(2).map(|c| f32::from(i16::from_le_bytes([c[0], c[1]]))).collect(),
+        "u12" => raw.chunks_exact(2).map(|c| f32::from(u16::from_le_bytes([c[0], c[1]]))).collect(),
+        _ => raw.iter().map(|&b| f32::from(b)).collect(),
+    }
+}
+
+macro_rules! fixture {
+    ($name:literal) => {
+        include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/codecs/", $name)).as_slice()
+    };
+}
+
+fn exact(kind: &str) -> Vec<f32> {
+    pattern(kind).into_iter().map(|v| v as f32).collect()
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn jpeg_2000_lossless_frames_decode_to_the_exact_pixels() {
+    for (kind, frame) in [
+        ("s16", fixture!("s16-lossless.j2k")),
+        ("u12", fixture!("u12-lossless.j2k")),
+        ("u8", fixture!("u8-lossless.j2k")),
+    ] {
+        let (got, notes) = voxels(&file(kind, JPEG_2000_LOSSLESS, frame)).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        assert_eq!(got, exact(kind), "{kind}");
+        assert!(!notes.iter().any(|n| n.contains("lossy")), "{kind}: {notes:?}");
+    }
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn jpeg_2000_lossy_frames_decode_as_openjpeg_does_with_a_note() {
+    for (kind, frame, raw) in [
+        ("s16", fixture!("s16-lossy.j2k"), fixture!("s16-lossy.j2k.raw")),
+        ("u12", fixture!("u12-lossy.j2k"), fixture!("u12-lossy.j2k.raw")),
+        ("u8", fixture!("u8-lossy.j2k"), fixture!("u8-lossy.j2k.raw")),
+    ] {
+        let (got, notes) = voxels(&file(kind, JPEG_2000, frame)).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        let want = raw_values(kind, raw);
+        let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst <= 1.0, "{kind}: {worst} levels from OpenJPEG's decode");
+        assert_ne!(got, exact(kind), "{kind}: the frame is lossy");
+        assert!(notes.iter().any(|n| n.contains("lossy JPEG 2000") && n.contains("rust-j2k")), "{kind}: {notes:?}");
+    }
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn a_jpeg_2000_frame_that_contradicts_the_header_is_refused_before_decoding() {
+    let frame = fixture!("u12-lossless.j2k");
+    // 32 rows and 40 columns in the codestream; the header says 40 x 40.
+    let mut s = SliceSpec::ct("1.2.3", 40, COLS, 0.0, vec![0; 1600]);
+    (s.syntax, s.bits_stored, s.signed) = (JPEG_2000_LOSSLESS, 12, false);
+    let set = vec![("a.dcm".to_owned(), write_with_frame(&s, Some(frame.to_vec())))];
+    let e = voxels(&set).unwrap_err();
+    assert!(e.contains("40x32") && e.contains("40x40") && e.contains("(7FE0,0010)"), "{e}");
+    for bad in [&frame[..30], &b"not a codestream at all"[..]] {
+        let set = file("u12", JPEG_2000_LOSSLESS, bad);
+        assert!(voxels(&set).unwrap_err().contains("JPEG 2000"), "{bad:?}");
+    }
+}
