@@ -25,14 +25,19 @@ def pattern(kind):
         return ((i * 53 + j * 29 + (i * j) % 97) % 4096).astype("<u2")
     if kind == "u8":
         return ((i * 7 + j * 13) % 256).astype("u1")
+    if kind == "runs":  # 12-bit with flat regions (JPEG-LS run mode): air, a flat disc, a ripple
+        inside = (i - 20) ** 2 + (j - 16) ** 2 < 14**2
+        v = np.where(inside, np.where(i < 20, 2000, 1000 + (i * j) % 17), 0)
+        v = np.where((i * 31 + j * 17) % 101 == 0, 4095, v)  # isolated bright pixels break runs
+        return v.astype("<u2")
     raise ValueError(kind)
 
 
 def main():
     OUT.mkdir(parents=True, exist_ok=True)
-    for kind in ["s16", "u12", "u8"]:
+    for kind in ["s16", "u12", "u8", "runs"]:
         px = pattern(kind)
-        bits = {"s16": 16, "u12": 12, "u8": 8}[kind]
+        bits = {"s16": 16, "u12": 12, "u8": 8, "runs": 12}[kind]
         lossless = imagecodecs.jpeg2k_encode(px, level=0, codecformat="J2K", reversible=True, bitspersample=bits)
         (OUT / f"{kind}-lossless.j2k").write_bytes(lossless)
         assert np.array_equal(imagecodecs.jpeg2k_decode(lossless), px), kind

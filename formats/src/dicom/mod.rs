@@ -57,6 +57,7 @@ mod archive;
 mod body;
 mod element;
 mod header;
+mod jpeg_ls;
 mod pixels;
 mod regrid;
 mod rle;

@@ -117,12 +117,17 @@ pub(crate) fn frame<'s>(
                 jpeg2000(&body, fragments, layout).map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name())))
             })
             .map(Cow::Owned),
+        (Compression::JpegLs, Some(fragments)) => decoded("JPEG-LS")
+            .and_then(|()| {
+                jpeg_ls(&body, fragments, layout).map_err(|m| pixel_err(format!("{}: {m}", slice.syntax.name())))
+            })
+            .map(Cow::Owned),
         (Compression::Unsupported, Some(_)) => Err(err(
             file,
             Some(super::element::TRANSFER_SYNTAX),
             format!(
                 "pixels compressed as {} cannot be decoded (supported: native, deflated, RLE Lossless, JPEG \
-                 Lossless, 8-bit JPEG Baseline and Extended, JPEG 2000)",
+                 Lossless, 8-bit JPEG Baseline and Extended, JPEG 2000, JPEG-LS)",
                 slice.syntax.name()
             ),
         )),
@@ -225,6 +230,23 @@ fn jpeg2000(body: &[u8], fragments: &[std::ops::Range<usize>], layout: &Layout) 
     let mut out = Vec::with_capacity(layout.frame_bytes());
     for &v in &c.samples {
         out.extend(v.to_le_bytes().iter().take(layout.bytes_per_sample));
+    }
+    Ok(out)
+}
+
+/// A JPEG-LS frame (fragments joined), its size checked against the layout before any sample is
+/// decoded ([`super::jpeg_ls::decode`]); samples written as little-endian values of `Bits
+/// Allocated` (the stored bits, as the native path reads them).
+fn jpeg_ls(body: &[u8], fragments: &[std::ops::Range<usize>], layout: &Layout) -> Result<Vec<u8>, String> {
+    let mut stream = Vec::new();
+    for f in fragments {
+        stream.extend_from_slice(body.get(f.clone()).unwrap_or_default());
+    }
+    let allocated = u32::try_from(layout.bytes_per_sample.saturating_mul(8)).unwrap_or(32);
+    let frame = super::jpeg_ls::decode(&stream, layout.columns, layout.rows, allocated.min(16))?;
+    let mut out = Vec::with_capacity(layout.frame_bytes());
+    for v in frame.samples {
+        out.extend(u32::from(v).to_le_bytes().iter().take(layout.bytes_per_sample));
     }
     Ok(out)
 }

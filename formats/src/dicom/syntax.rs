@@ -17,6 +17,8 @@ pub(crate) enum Compression {
     Jpeg,
     /// JPEG 2000 (Part 1 codestreams, lossless 5/3 and lossy 9/7) via `rust-j2k`.
     Jpeg2000,
+    /// JPEG-LS, lossless and near-lossless (this crate's decoder, `jpeg_ls.rs`).
+    JpegLs,
     /// An encapsulated syntax this crate does not decode (HTJ2K, MPEG, …).
     Unsupported,
 }
@@ -44,6 +46,7 @@ impl TransferSyntax {
             | "1.2.840.10008.1.2.4.57"
             | "1.2.840.10008.1.2.4.70" => (Encoding::EXPLICIT_LE, Compression::Jpeg),
             "1.2.840.10008.1.2.4.90" | "1.2.840.10008.1.2.4.91" => (Encoding::EXPLICIT_LE, Compression::Jpeg2000),
+            "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81" => (Encoding::EXPLICIT_LE, Compression::JpegLs),
             _ => (Encoding::EXPLICIT_LE, Compression::Unsupported),
         };
         Self { uid: uid.to_owned(), encoding, compression }
@@ -53,7 +56,10 @@ impl TransferSyntax {
     /// 2000 "lossy or lossless"): the decoded values approximate the scanner's, as the compression
     /// left them.
     pub(crate) fn lossy(&self) -> bool {
-        matches!(self.uid.as_str(), "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51" | "1.2.840.10008.1.2.4.91")
+        matches!(
+            self.uid.as_str(),
+            "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51" | "1.2.840.10008.1.2.4.81" | "1.2.840.10008.1.2.4.91"
+        )
     }
 
     /// The library that decodes these pixels, for notes.
@@ -61,6 +67,7 @@ impl TransferSyntax {
         match self.compression {
             Compression::Jpeg => "jpeg-decoder",
             Compression::Jpeg2000 => "rust-j2k",
+            Compression::JpegLs => "this reader's JPEG-LS decoder",
             _ => "this reader",
         }
     }

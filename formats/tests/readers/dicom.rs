@@ -553,7 +553,18 @@ fn unsupported_compression_and_multi_frame_are_clear_errors() {
         .map(|(i, s)| (format!("j{i}.dcm"), write_with_frame(s, Some(vec![1, 2, 3, 4]))))
         .collect();
     let msg = err_text(parse_dicom_series(&set, None));
-    assert_names(&msg, &["(0002,0010) Transfer Syntax UID", "JPEG-LS Lossless", "cannot be decoded"]);
+    assert_names(&msg, &["(7FE0,0010) Pixel Data", "JPEG-LS Lossless", "not a JPEG-LS stream"]);
+    // A syntax the reader does not decode (High-Throughput JPEG 2000) is named.
+    for s in &mut specs {
+        s.syntax = "1.2.840.10008.1.2.4.201";
+    }
+    let set: Vec<(String, Vec<u8>)> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (format!("j{i}.dcm"), write_with_frame(s, Some(vec![1, 2, 3, 4]))))
+        .collect();
+    let msg = err_text(parse_dicom_series(&set, None));
+    assert_names(&msg, &["(0002,0010) Transfer Syntax UID", "1.2.840.10008.1.2.4.201", "cannot be decoded"]);
 }
 
 #[cfg_attr(not(target_arch = "wasm32"), test)]
