@@ -34,6 +34,7 @@ pub mod leap;
 pub mod macrocell;
 mod orientation;
 pub mod passes;
+pub mod pick;
 pub mod pipeline;
 pub mod prefilter;
 pub mod presets;

@@ -317,3 +317,32 @@ test('a drag measures a distance in mm and a circle\'s values in HU on a slice; 
   assert.equal(await page.textContent('#slice-measure'), text, 'the link reopens the same measurement');
   await page.selectOption('#slice-tool', 'window');
 });
+
+test('a click on the 3D view places the slices at the point it shows; a click beside the volume says so', async () => {
+  await page.selectOption('#layout', '3d+slices');
+  const before = await page.evaluate(() => ({ ...window.voxcast.slices.index }));
+  const box = await page.locator('#canvas').boundingBox();
+  await page.mouse.click(box.x + box.width / 2, box.y + box.height / 2);
+  await page.waitForFunction(() => window.voxcast.pick);
+  const pick = await page.evaluate(() => window.voxcast.pick);
+  const index = await page.evaluate(() => ({ ...window.voxcast.slices.index }));
+  assert.deepEqual(index, { i: Math.round(pick.voxel[0]), j: Math.round(pick.voxel[1]), k: Math.round(pick.voxel[2]) },
+    JSON.stringify({ pick, before }));
+  // The centre pixel's ray passes through the ball's centre (the view's target): the hit is on
+  // the ball (soft tissue 15 mm, bone 6 mm around voxel (23.5, 21.5, 17.5), spacing 1, 1, 1.5),
+  // in front of its centre, where the picture shows something.
+  const [di, dj, dk] = [pick.voxel[0] - 23.5, pick.voxel[1] - 21.5, (pick.voxel[2] - 17.5) * 1.5];
+  const r = Math.hypot(di, dj, dk);
+  assert.ok(r > 0.5 && r < 15.5, `${r} mm from the ball's centre: ${JSON.stringify(pick)}`);
+  assert.ok(pick.value > -500, `the hit shows tissue, not air: ${pick.value} HU`);
+  assert.match(await page.textContent('#pick-readout'), /picked \(.+\) mm LPS, voxel \(\d+, \d+, \d+\), value .+ HU/);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'slices-picked.png') });
+  // The link keeps the slices there.
+  const link = await page.evaluate(() => new URL(window.location.href).searchParams.get('slices'));
+  assert.equal(link, [index.i, index.j, index.k].join(','));
+  // Beside the volume: nothing is picked and the slices stay.
+  await page.mouse.click(box.x + 3, box.y + 3);
+  await page.waitForFunction(() => window.voxcast.pick === null);
+  assert.deepEqual(await page.evaluate(() => ({ ...window.voxcast.slices.index })), index);
+  assert.match(await page.textContent('#pick-readout'), /nothing shows there/);
+});

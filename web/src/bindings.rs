@@ -217,6 +217,20 @@ impl Engine {
             .map_err(js_error)
     }
 
+    /// The point pixel `(x, y)` of the frame `params` (JSON) shows: `[i, j, k, x, y, z, value]`
+    /// (voxel coordinates, then patient mm, LPS), empty when the pixel shows nothing
+    /// (`voxcast_core::pick`).
+    pub fn pick(&mut self, params: &str, x: u32, y: u32) -> Result<Vec<f64>, JsError> {
+        let frame = ViewFrame::from_json(params).map_err(js_error)?;
+        let hit = self.session.pick(&frame, x, y).map_err(js_error)?;
+        Ok(hit
+            .map(|h| {
+                let (v, p) = (h.voxel, h.patient);
+                [v.x, v.y, v.z, p.x, p.y, p.z, h.value].map(f64::from).to_vec()
+            })
+            .unwrap_or_default())
+    }
+
     /// The four corners (x0, y0, ... x3, y3, frame pixels) of slice `index` across `axis` in the
     /// frame `params` (JSON) describes; empty when a corner is behind the eye.
     pub fn slice_outline(&self, params: &str, axis: &str, index: u32) -> Result<Vec<f32>, JsError> {

@@ -16,7 +16,8 @@ use serde::Serialize;
 use std::sync::Arc;
 use voxcast_core::defaults::VolumeDefaults;
 use voxcast_core::histogram::Histogram;
-use voxcast_core::{Clock, Gate, Interrupt, RenderStats, Volume, VoxelType};
+use voxcast_core::pick::{HIT_SHARE, Hit, first_hit};
+use voxcast_core::{Clock, Gate, Interrupt, Prepared, RenderStats, Volume, VoxelType};
 use voxcast_request::frame::uses_rgbo;
 use voxcast_request::{RenderRequest, Scene, render_frame};
 
@@ -359,6 +360,20 @@ impl Session {
         let stats = BandStats { y0, y1, stats: band.stats, auto, step: settings.step };
         Ok((band.image.rgba, stats))
     }
+
+    /// The point pixel `(x, y)` of `frame` shows ([`voxcast_core::pick`]), or `None`. The frame
+    /// is resolved as for rendering, but `quality=auto` is not probed (a click must not render
+    /// probe frames): its step and reconstruction are the frame's own.
+    pub fn pick(&mut self, frame: &ViewFrame, x: u32, y: u32) -> Result<Option<Hit>, ParamError> {
+        let mut request = frame.request.clone();
+        request.auto_budget_db = None;
+        self.resolve(&mut request)?;
+        let settings = request.frame_settings(&frame.options);
+        let tf = request.transfer_function().ok_or_else(|| ParamError("the frame has no transfer function".into()))?;
+        let prepared =
+            Prepared::new(self.volume(), tf, &request.camera, &settings).map_err(|e| ParamError(e.to_string()))?;
+        Ok(first_hit(&prepared, x, y, HIT_SHARE))
+    }
 }
 
 #[cfg(test)]
@@ -619,6 +634,27 @@ mod tests {
             let err = ViewFrame::from_json(&format!(r#"{{"step_factor": {bad}}}"#)).unwrap_err();
             assert!(err.0.starts_with("step_factor"), "{bad}: {err}");
         }
+    }
+
+    #[test]
+    fn a_pick_is_the_cores_first_hit_of_the_frame_the_page_shows() {
+        let mut session = small();
+        let f = view("width=32&height=24&azimuth=30&zoom=1.4");
+        let (cam, settings, tf) = core_view(&f);
+        let volume = session.volume().clone();
+        let prepared = voxcast_core::Prepared::new(&volume, &tf, &cam, &settings).unwrap();
+        let mut hits = 0;
+        for (x, y) in [(16, 12), (10, 8), (0, 0), (31, 23), (20, 15)] {
+            let want = first_hit(&prepared, x, y, HIT_SHARE);
+            assert_eq!(session.pick(&f, x, y).unwrap(), want, "({x}, {y})");
+            hits += usize::from(want.is_some());
+        }
+        assert!(hits >= 2, "the phantom is hit at the centre");
+        assert_eq!(session.pick(&f, 0, 0).unwrap(), None, "a corner shows the background");
+        // quality=auto is not probed for a pick.
+        let auto = view("width=32&height=24&quality=auto");
+        assert!(session.pick(&auto, 16, 12).unwrap().is_some());
+        assert_eq!(session.held.probes.len(), 0, "no probe frames for a click");
     }
 
     #[test]

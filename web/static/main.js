@@ -502,11 +502,35 @@ function resetView() {
   if (view.defaults?.zoom !== undefined) params.zoom = view.defaults.zoom;
   refine();
 }
+/**
+ * A click on the 3D view: the point it shows (the core's pick on the frame of the current view)
+ * places the three slices there and is reported; a click on the background says so.
+ */
+function pickAt(cssX, cssY) {
+  if (!view.engine) return;
+  const { width, height } = canvasSize();
+  const [x, y] = [Math.floor(cssX * width / Math.max(1, canvas.clientWidth)), Math.floor(cssY * height / Math.max(1, canvas.clientHeight))];
+  const frame = JSON.stringify(viewFrame({ ...params, transfer_function: transferFunction(), width, height }));
+  const hit = Array.from(view.engine.pick(frame, x, y));
+  if (hit.length === 0) {
+    view.pick = null;
+    $('pick-readout').textContent = 'nothing shows there: a click on the volume places the slices at the point it shows';
+    return;
+  }
+  const [i, j, k, px, py, pz, value] = hit;
+  view.pick = { voxel: [i, j, k], patient: [px, py, pz], value, pixel: [x, y] };
+  for (const [axis, n] of [['i', i], ['j', j], ['k', k]]) slices.setIndex(axis, n);
+  const units = view.defaults?.units ? ` ${view.defaults.units}` : '';
+  $('pick-readout').textContent = `picked (${[px, py, pz].map((v) => v.toFixed(1)).join(', ')}) mm LPS, voxel `
+    + `(${[i, j, k].map((v) => Math.round(v)).join(', ')}), value ${+value.toPrecision(4)}${units}: the slices are there`;
+}
+
 attachGestures(canvas, {
   orbit: (dx, dy) => orbit(-dx * 0.4, dy * 0.4),
   zoom: zoomBy,
   pan,
   end: refine,
+  click: pickAt,
 });
 attachKeyboard(canvas, { orbit: (da, de) => orbit(-da, de), zoom: zoomBy, pan, reset: resetView, end: refine });
 

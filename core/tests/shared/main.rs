@@ -22,6 +22,7 @@ mod empty_space;
 mod modes;
 mod orientation;
 mod passes;
+mod pick;
 mod pipelines;
 mod prefilter;
 mod presets;

@@ -21,7 +21,11 @@ fn pattern(kind: &str) -> Vec<i64> {
                 // Flat regions (JPEG-LS run mode) broken by isolated bright pixels.
                 "runs" if (i * 31 + j * 17) % 101 == 0 => 4095,
                 "runs" if (i - 20).pow(2) + (j - 16).pow(2) < 14 * 14 => {
-                    if i < 20 { 2000 } else { 1000 + (i * j) % 17 }
+                    if i < 20 {
+                        2000
+                    } else {
+                        1000 + (i * j) % 17
+                    }
                 }
                 "runs" => 0,
                 _ => (i * 7 + j * 13) % 256,
