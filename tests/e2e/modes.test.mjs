@@ -117,7 +117,7 @@ test('a crop box and a clip plane change the image and match the server', async 
   assertMatchesServer(await compareWithServer(page), 'crop box');
   // A clip plane, then Shift + drag on the view moves it.
   id = cropped.id;
-  await page.selectOption('#clip', 'x');
+  await page.selectOption('#clip', 'L');
   const clipped = await nextFullFrame(page, id);
   assert.deepEqual(await page.evaluate(() => window.voxcast.lastFull.params.clip), [1, 0, 0, 0]);
   assertMatchesServer(await compareWithServer(page), 'clip plane');

@@ -15,6 +15,8 @@ let viewer;
 let page;
 let base;
 let consoleErrors;
+/** The oblique head as uploaded to the server (the first test). */
+let obliqueId;
 
 before(async () => {
   viewer = await startViewer();
@@ -200,6 +202,7 @@ test('a dropped NIfTI with an oblique sform renders upright, facing the viewer, 
   const aligned = headNifti(ALIGNED);
   writeFileSync(path.join(ARTIFACTS, 'oblique-head.nii'), oblique);
   const up = await upload('oblique-head.nii', oblique);
+  obliqueId = up.id;
   const upAligned = await upload('aligned-head.nii', aligned);
   assert.equal(up.axes, 'ILA', `the server read the sform's axes: ${JSON.stringify(up)}`);
   assert.equal(up.oblique, true);
@@ -272,4 +275,34 @@ test('a dropped NIfTI with an oblique sform renders upright, facing the viewer, 
   assert.ok(cmp2.mean <= MAX_MEAN_DIFF && cmp2.max <= MAX_CHANNEL_DIFF, JSON.stringify(cmp2));
   await page.screenshot({ path: path.join(ARTIFACTS, 'orientation-orbited.png') });
   assert.deepEqual(consoleErrors, []);
+});
+
+test('the clip plane removes the patient direction it names, on the oblique head too, as the server does', async () => {
+  let frame = await page.evaluate(() => window.voxcast.lastFull);
+  await page.click('#reset');
+  frame = await nextFullFrame(page, frame.id);
+  const whole = await litExtent();
+  const clipNames = await page.$$eval('#clip option', (os) => os.filter((o) => !o.hidden).map((o) => o.value));
+  assert.deepEqual(clipNames, ['', 'L', 'R', 'P', 'A', 'S', 'I']);
+  await page.selectOption('#clip', 'L');
+  frame = await nextFullFrame(page, frame.id);
+  // The normal is the patient's left (LPS +x) along the oblique file's voxel axes.
+  const { clip, orientation } = await page.evaluate(() => ({
+    clip: window.voxcast.lastFull.params.clip,
+    orientation: window.voxcast.volume.orientation,
+  }));
+  const want = [0, 1, 2].map((a) => orientation[3 * a]);
+  assert.ok(clip.slice(0, 3).every((c, i) => Math.abs(c - want[i]) < 1e-5) && clip[3] === 0, JSON.stringify({ clip, want }));
+  // Facing the patient, the patient's left is the image's right: that half is gone.
+  const cut = await litExtent();
+  console.log(`lit extent, whole ${JSON.stringify(whole)}, the left removed ${JSON.stringify(cut)}`);
+  assert.ok(cut.right < 0.02 * cut.width && whole.right > 0.1 * whole.width, JSON.stringify({ whole, cut }));
+  assert.ok(Math.abs(cut.left - whole.left) < 0.02 * cut.width, 'the right side stays');
+  const cmp = await compareCanvasWith(obliqueId);
+  assert.ok(cmp.mean <= MAX_MEAN_DIFF && cmp.max <= MAX_CHANNEL_DIFF, JSON.stringify(cmp));
+  // The crop rows are named by the patient directions at their ends (axes ILA).
+  const rows = await page.$$eval('label.crop .crop-name', (els) => els.map((e) => e.textContent.trim()));
+  assert.deepEqual(rows, ['crop S–I', 'crop R–L', 'crop P–A']);
+  await page.selectOption('#clip', '');
+  await nextFullFrame(page, frame.id);
 });

@@ -4,7 +4,11 @@
 //   in the volume's units; empty fields mean the whole value range), isosurface (iso value slider
 //   over the volume's range);
 // - crop box: two sliders per axis (normalised 0..1 of the volume's extent, the server's `crop`);
-// - clip plane: an axis normal and an offset slider (in bounding radii, the server's `clip`);
+// - clip plane: the patient direction it removes (L, R, P, A, S, I: its normal, in the
+//   renderer's frame of the volume's axes, from the volume's orientation, so "removes the
+//   patient's left" does on an RAS file and an oblique one alike) and an offset slider (in
+//   bounding radii, the server's `clip`); the crop sliders are named by the patient directions
+//   of their ends;
 //   Shift + drag on the view moves the plane;
 // - refine at rest: off, only jittered frames (the default: an unjittered frame is exactly the
 //   image a link or the service gives for the view, a jittered one is noisy until refined), or
@@ -21,7 +25,22 @@ const MODES = [
   ['isosurface', 'isosurface'],
 ];
 const AXES = ['x', 'y', 'z'];
-const NORMALS = { x: [1, 0, 0], '-x': [-1, 0, 0], y: [0, 1, 0], '-y': [0, -1, 0], z: [0, 0, 1], '-z': [0, 0, -1] };
+/** The patient directions, as unit vectors of LPS patient space. */
+const PATIENT = { L: [1, 0, 0], R: [-1, 0, 0], P: [0, 1, 0], A: [0, -1, 0], S: [0, 0, 1], I: [0, 0, -1] };
+const NAMES = { L: 'left', R: 'right', P: 'back (posterior)', A: 'front (anterior)', S: 'top (superior)', I: 'bottom (inferior)' };
+const OPPOSITE = { L: 'R', R: 'L', P: 'A', A: 'P', S: 'I', I: 'S' };
+
+/**
+ * The clip normal of each patient direction in the renderer's frame (the volume's voxel axes i,
+ * j, k, in mm): the direction's components along the unit LPS directions of the voxel axes
+ * (`orientation`'s first nine numbers), rounded to 6 decimals.
+ */
+function normalsFor(orientation) {
+  const axes = [0, 1, 2].map((a) => orientation.slice(3 * a, 3 * a + 3));
+  const r = (v) => Math.round(v * 1e6) / 1e6 + 0; // + 0: no -0
+  return Object.fromEntries(Object.entries(PATIENT).map(([k, n]) => [k, axes.map((d) => r(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]))]));
+}
+let NORMALS = normalsFor([1, 0, 0, 0, 1, 0, 0, 0, 1]);
 
 function el(tag, attrs = {}, ...children) {
   const e = Object.assign(document.createElement(tag), attrs);
@@ -57,11 +76,13 @@ export function setupModes({ params, interact, refine, canvas, panel }) {
     range(`crop_${a}0`, 0, 1, 0.01, params.crop[2 * i], `crop ${a}: low side`),
     range(`crop_${a}1`, 0, 1, 0.01, params.crop[2 * i + 1], `crop ${a}: high side`),
   ]);
-  const cropRows = AXES.map((a, i) => el('label', { className: 'crop' }, `crop ${a} `, crops[2 * i], crops[2 * i + 1]));
+  const cropNames = AXES.map((a) => el('span', { className: 'crop-name', textContent: `crop ${a} ` }));
+  const cropRows = AXES.map((a, i) => el('label', { className: 'crop' }, cropNames[i], crops[2 * i], crops[2 * i + 1]));
   const resetCrop = el('button', { id: 'crop_reset', type: 'button', textContent: 'uncrop' });
 
-  const clip = el('select', { id: 'clip', title: 'removes the side the normal points to' },
-    new Option('off', ''), ...Object.keys(NORMALS).map((n) => new Option(`normal ${n}`, n)));
+  const clip = el('select', { id: 'clip', title: 'removes the part of the volume towards a patient direction, up to the plane' },
+    new Option('off', ''), ...Object.keys(PATIENT).map((k) => new Option(`removes the ${NAMES[k]} (${k})`, k)),
+    Object.assign(new Option('another normal (from a link)', 'custom'), { hidden: true }));
   const clipOffset = range('clip_offset', -1, 1, 0.01, 0, 'plane position, in bounding radii from the centre (Shift + drag on the view)');
   const clipOut = el('output', { htmlFor: 'clip_offset' });
 
@@ -109,7 +130,9 @@ export function setupModes({ params, interact, refine, canvas, panel }) {
     params.crop = v.map((x) => +x.toFixed(4));
   };
   const readClip = () => {
-    params.clip = clip.value ? [...NORMALS[clip.value], Number(clipOffset.value)] : null;
+    if (!clip.value) params.clip = null;
+    else if (clip.value === 'custom') params.clip = params.clip ? [...params.clip.slice(0, 3), Number(clipOffset.value)] : null;
+    else params.clip = [...NORMALS[clip.value], Number(clipOffset.value)];
   };
 
   mode.addEventListener('change', () => { params.mode = mode.value; showRows(); refine(); });
@@ -162,6 +185,19 @@ export function setupModes({ params, interact, refine, canvas, panel }) {
   return {
     /** A new volume: the iso slider spans its values and starts a third of the way up. */
     onVolume(info) {
+      NORMALS = normalsFor(info.orientation ?? [1, 0, 0, 0, 1, 0, 0, 0, 1]);
+      // Each crop row by the patient directions of its low and high ends (the axes' letters).
+      const letters = (info.axes ?? 'LPS').split('');
+      letters.forEach((to, i) => {
+        const from = OPPOSITE[to] ?? '-';
+        cropNames[i].textContent = `crop ${from}–${to} `;
+        crops[2 * i].title = `crop from the ${NAMES[from] ?? from} side (voxel axis ${'ijk'[i]})`;
+        crops[2 * i + 1].title = `crop from the ${NAMES[to] ?? to} side (voxel axis ${'ijk'[i]})`;
+      });
+      if (params.clip && clip.value in NORMALS) {
+        // The same patient direction on the new volume.
+        params.clip = [...NORMALS[clip.value], params.clip[3]];
+      }
       valueRange = info.range;
       const [lo, hi] = valueRange;
       iso.min = lo;
@@ -204,11 +240,14 @@ export function setupModes({ params, interact, refine, canvas, panel }) {
       params.crop = v;
     },
     setClip(v) {
-      const key = Object.keys(NORMALS).find((n) => NORMALS[n].every((c, i) => c === v[i]));
-      if (v.length !== 4 || !key || !(Math.abs(v[3]) <= 1)) throw new Error('expected an axis normal and an offset in -1..1');
-      clip.value = key;
+      if (v.length !== 4 || !v.slice(0, 3).some((c) => c !== 0) || !(Math.abs(v[3]) <= 1)) {
+        throw new Error('expected a non-zero normal and an offset in -1..1');
+      }
+      // A patient direction when the normal is one's on this volume, else kept as given.
+      const key = Object.keys(NORMALS).find((n) => NORMALS[n].every((c, i) => Math.abs(c - v[i]) < 1e-5));
+      clip.value = key ?? 'custom';
       clipOffset.value = v[3];
-      params.clip = [...NORMALS[key], v[3]];
+      params.clip = key ? [...NORMALS[key], v[3]] : v.slice();
       showRows();
     },
     showPasses(s) {
