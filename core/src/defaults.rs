@@ -17,10 +17,15 @@
 //! | modality | preset | window |
 //! |---|---|---|
 //! | CT in HU | `ct-hu-skin-bone` | `ct-soft-tissue` |
-//! | CT not in HU | `ct-skin-bone` (fractions of the range) | `p1-p99` |
+//! | CT not in HU | `ct-skin-bone` (fractions of the range) | `foreground` with a background, else `p1-p99` |
 //! | MR | `mr-surface` (percentiles) | `foreground` |
 //! | label map | `labels` | `full-range` |
-//! | other | `ct-skin-bone` (fractions of the range) | `p1-p99` |
+//! | other | `ct-skin-bone` (fractions of the range) | `foreground` with a background, else `p1-p99` |
+//!
+//! A volume has a **background** ([`has_background`]) when at least [`BACKGROUND_SHARE`] of its
+//! voxels lie in the lowest [`BACKGROUND_BAND`] of its value range (the air around a scan): its
+//! slices are then windowed on the foreground (the 2nd to 98th percentile above Otsu's
+//! threshold), so the air does not take half the grey levels.
 //!
 //! A percentile window narrower than [`MIN_WINDOW_SHARE`] of the value range (a volume that is
 //! mostly one value) gives way to `foreground`, then `full-range`, with a note.
@@ -114,6 +119,24 @@ fn broad_window(
 /// The smallest share of the value range a default window spans.
 pub const MIN_WINDOW_SHARE: f32 = 1.0 / 64.0;
 
+/// Share of the voxels in the lowest [`BACKGROUND_BAND`] of the range that makes a background.
+pub const BACKGROUND_SHARE: f64 = 0.2;
+/// The lowest part of the value range a background lies in.
+pub const BACKGROUND_BAND: f32 = 0.02;
+
+/// Whether the volume of histogram `h` has a background (module docs).
+#[must_use]
+pub fn has_background(h: &Histogram) -> bool {
+    let (lo, hi) = h.range();
+    hi > lo && h.fraction_between(f32::NEG_INFINITY, lo + BACKGROUND_BAND * (hi - lo)) >= BACKGROUND_SHARE
+}
+
+/// The slice window of a volume that is neither CT in HU, MR nor a label map: the foreground's
+/// with a background, else the 1st to 99th percentile.
+fn plain_window(h: &Histogram) -> WindowPreset {
+    if has_background(h) { WindowPreset::Foreground } else { WindowPreset::Percentiles }
+}
+
 impl VolumeDefaults {
     /// The defaults of `volume` (with its histogram `h`), given what its file states.
     #[must_use]
@@ -137,11 +160,11 @@ impl VolumeDefaults {
                      using ct-skin-bone (fractions of the value range)",
                     hu.as_ref().err().map_or("", String::as_str)
                 ));
-                (NamedPreset::Range(Preset::CtSkinBone), WindowPreset::Percentiles)
+                (NamedPreset::Range(Preset::CtSkinBone), plain_window(h))
             }
             Modality::Mr => (NamedPreset::Mr(MrPreset::Surface), WindowPreset::Foreground),
             Modality::Label => (NamedPreset::Labels, WindowPreset::Full),
-            Modality::Other => (NamedPreset::Range(Preset::CtSkinBone), WindowPreset::Percentiles),
+            Modality::Other => (NamedPreset::Range(Preset::CtSkinBone), plain_window(h)),
         };
         if let Err(e) = preset.check(h, hounsfield) {
             // A file stating a label map that is not one.

@@ -178,12 +178,28 @@ both! {
         assert!(p1_p99.width < 255.0 / 64.0, "the case this is about: {p1_p99:?}");
         let d = VolumeDefaults::decide(&v, &h, None);
         assert_eq!(d.modality, Modality::Other);
-        assert_ne!(d.window_preset, WindowPreset::Percentiles);
+        // The air is a background: the window lies on the vessels (the 2nd to 98th percentile
+        // above Otsu's threshold, which the mass of air puts inside the vessels' range).
+        assert!(voxcast_core::defaults::has_background(&h));
+        assert_eq!(d.window_preset, WindowPreset::Foreground);
         assert!(d.window.width >= 255.0 / 64.0, "{:?}", d.window);
+        let (lo, hi) = (d.window.level - d.window.width / 2.0, d.window.level + d.window.width / 2.0);
+        assert!((40.0..100.0).contains(&lo) && (245.0..256.0).contains(&hi), "{:?}", d.window);
         assert_eq!(d.window, d.window_preset.window(&h, false).unwrap(), "the window is its preset's");
+        // Without a background, a volume mostly of one value still gets a window that shows its
+        // range, with a note: 99.5 % at 100 in the middle of 0..255.
+        let mut middle = vec![100.0f32; 199_000];
+        middle.extend((0..1000).map(|i| 255.0 * i as f32 / 999.0));
+        let m = f32_volume(middle);
+        let hm = Histogram::of(&m);
+        let d = VolumeDefaults::decide(&m, &hm, None);
+        assert!(!voxcast_core::defaults::has_background(&hm));
+        assert!(d.window.width >= 255.0 / 64.0, "{:?}", d.window);
         assert!(d.notes.iter().any(|n| n.contains("mostly one value")), "{:?}", d.notes);
-        // A volume whose percentiles span its range keeps them, without a note.
+        // A volume whose percentiles span its range, without a background, keeps them, without
+        // a note.
         let spread = f32_volume((0..10_000).map(|i| i as f32).collect());
+        assert!(!voxcast_core::defaults::has_background(&Histogram::of(&spread)));
         let d = VolumeDefaults::decide(&spread, &Histogram::of(&spread), None);
         assert_eq!(d.window_preset, WindowPreset::Percentiles);
         assert!(!d.notes.iter().any(|n| n.contains("mostly one value")), "{:?}", d.notes);
