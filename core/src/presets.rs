@@ -293,6 +293,20 @@ pub const LABEL_OPACITY: f32 = 0.6;
 /// `[label - 0.45, label + 0.45]`; the background (label 0 when present, else the most frequent)
 /// transparent. Interpolated values between two labels blend them.
 fn label_table(h: &Histogram) -> Result<TransferFunction, PresetError> {
+    label_table_with(h, &|_| None, &[])
+}
+
+/// The `labels` colour table ([`NamedPreset::Labels`]) with a label's colour from `colour_of` where
+/// it gives one (a label list's: ITK-SNAP, FreeSurfer), else the preset's own, and the labels
+/// in `hidden` transparent (a viewer's per-label visibility).
+///
+/// # Errors
+/// When the histogram is not a label map's ([`labels_of`]).
+pub fn label_table_with(
+    h: &Histogram,
+    colour_of: &dyn Fn(f32) -> Option<[f32; 3]>,
+    hidden: &[f32],
+) -> Result<TransferFunction, PresetError> {
     let labels = labels_of(h)?;
     let background =
         labels.iter().find(|l| l.0 == 0.0).or_else(|| labels.iter().max_by_key(|l| l.1)).map_or(f32::NAN, |l| l.0);
@@ -307,7 +321,8 @@ fn label_table(h: &Histogram) -> Result<TransferFunction, PresetError> {
             ([0.0; 3], 0.0)
         } else {
             n += 1;
-            (label_colour(n - 1), LABEL_OPACITY)
+            let alpha = if hidden.contains(&v) { 0.0 } else { LABEL_OPACITY };
+            (colour_of(v).unwrap_or_else(|| label_colour(n - 1)), alpha)
         };
         for p in [x(v - d), x(v + d)] {
             colour.push(ColourPoint { x: p, rgb });

@@ -68,6 +68,7 @@ mod dicom;
 mod error;
 mod geometry;
 mod inflation;
+pub mod label_names;
 mod limits;
 mod lines;
 mod metaimage;

@@ -159,3 +159,64 @@ test('a pinned transfer function is kept when the volume changes', async () => {
   assert.equal(back.preset, 'ct-hu-skin-bone');
   assert.deepEqual(viewer.consoleErrors, []);
 });
+
+/** A label map: 0 around, label 1 on the left half of a ball, label 7 on its right half. */
+function twoLabelNrrd() {
+  const [nx, ny, nz] = [40, 36, 32];
+  const header = `NRRD0004\ntype: uint8\ndimension: 3\nsizes: ${nx} ${ny} ${nz}\nspace: left-posterior-superior\nspace directions: (1,0,0) (0,1,0) (0,0,1)\nencoding: raw\ncontent: e2e labels\n\n`;
+  const data = Buffer.alloc(nx * ny * nz);
+  let i = 0;
+  for (let z = 0; z < nz; z++) for (let y = 0; y < ny; y++) for (let x = 0; x < nx; x++) {
+    data[i++] = Math.hypot(x - nx / 2, y - ny / 2, z - nz / 2) < 12 ? (x < nx / 2 ? 1 : 7) : 0;
+  }
+  return Buffer.concat([Buffer.from(header, 'latin1'), data]);
+}
+
+const LABEL_LIST = '# ITK-SnAP Label Description File\n0 0 0 0 0 0 0 "Clear Label"\n1 255 0 0 1 1 1 "Right half"\n7 0 0 255 1 1 1 "Left half"\n';
+
+/** Canvas pixels whose colour is mostly `channel` (0 red, 2 blue). */
+function pixelsOf(channel) {
+  return page.evaluate((c) => {
+    const cv = document.getElementById('canvas');
+    const d = cv.getContext('2d').getImageData(0, 0, cv.width, cv.height).data;
+    let n = 0;
+    for (let p = 0; p < d.length; p += 4) {
+      const other = Math.max(...[0, 1, 2].filter((k) => k !== c).map((k) => d[p + k]));
+      if (d[p + c] > 60 && d[p + c] > 2 * other) n++;
+    }
+    return n;
+  }, channel);
+}
+
+test('a label map dropped with its label list names its labels, and each can be hidden', async () => {
+  const id = await page.evaluate(() => window.voxcast.lastFull.id);
+  await page.evaluate(async ([b64, list]) => {
+    const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+    const dt = new DataTransfer();
+    dt.items.add(new File([bin], 'seg.nrrd'));
+    dt.items.add(new File([list], 'seg.txt'));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, [twoLabelNrrd().toString('base64'), LABEL_LIST]);
+  await page.waitForFunction(() => window.voxcast.volume?.dims[0] === 40 && window.voxcast.defaults?.modality === 'label');
+  let frame = await nextFullFrame(page, id);
+  assert.equal(await page.isVisible('#labels-panel'), true);
+  const rows = await page.$$eval('#labels-rows tr', (trs) => trs.map((tr) => [...tr.cells].slice(2).map((c) => c.textContent)));
+  assert.deepEqual(rows.map((r) => r.slice(0, 2)), [['0', 'Clear Label'], ['1', 'Right half'], ['7', 'Left half']]);
+  assert.match(await page.textContent('#volume-info'), /3 label names from seg\.txt/);
+  // The list's colours: label 1 red, label 7 blue, both on the canvas.
+  const [red, blue] = [await pixelsOf(0), await pixelsOf(2)];
+  assert.ok(red > 300 && blue > 300, `red ${red}, blue ${blue}`);
+  // Untick label 7: it is gone, label 1 stays.
+  await page.click('#labels-rows tr[data-value="7"] input');
+  frame = await nextFullFrame(page, frame.id);
+  const [red2, blue2] = [await pixelsOf(0), await pixelsOf(2)];
+  assert.ok(blue2 < blue / 20 && red2 > red / 2, `after hiding 7: red ${red2}, blue ${blue2}`);
+  assert.equal(await page.$eval('#labels-rows tr[data-value="7"] input', (b) => b.checked), false);
+  // The link carries the transfer function, so the hidden label stays hidden in it.
+  const link = await page.evaluate(() => new URL(window.location.href).searchParams.get('transfer_function'));
+  assert.ok(link, 'the edited transfer function is in the link');
+  await page.screenshot({ path: path.join(ARTIFACTS, 'volumes-labels.png') });
+  await page.click('#labels-rows tr[data-value="7"] input');
+  await nextFullFrame(page, frame.id);
+  assert.ok((await pixelsOf(2)) > blue / 2, 'shown again');
+});

@@ -217,6 +217,25 @@ impl Engine {
             .map_err(js_error)
     }
 
+    /// The labels of a label map as JSON `[{value, voxels, name, rgb, shown}]` under the transfer
+    /// function `tf` (JSON; `shown`: it gives the label any opacity); `[]` for another volume.
+    pub fn labels(&self, tf: &str) -> Result<String, JsError> {
+        let tf: voxcast_core::TransferFunction =
+            serde_json::from_str(tf).map_err(|e| js_error(format!("labels: the transfer function: {e}")))?;
+        let rows = crate::inspect::label_rows(self.session.value_histogram(), &self.session.facts().label_names, &tf);
+        Ok(serde_json::to_string(&rows).unwrap_or_default())
+    }
+
+    /// The `labels` preset of this label map (the dropped label list's colours) with the label
+    /// values `hidden` transparent, as transfer-function JSON.
+    pub fn label_tf(&self, hidden: &[f64]) -> Result<String, JsError> {
+        let hidden: Vec<f32> = hidden.iter().map(|&v| v as f32).collect();
+        let tf =
+            crate::inspect::label_table(self.session.value_histogram(), &self.session.facts().label_names, &hidden)
+                .map_err(js_error)?;
+        Ok(serde_json::to_string(&tf).unwrap_or_default())
+    }
+
     /// The point pixel `(x, y)` of the frame `params` (JSON) shows: `[i, j, k, x, y, z, value]`
     /// (voxel coordinates, then patient mm, LPS), empty when the pixel shows nothing
     /// (`voxcast_core::pick`).

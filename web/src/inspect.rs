@@ -15,6 +15,7 @@ use voxcast_core::slice::{
 };
 use voxcast_core::window::Window;
 use voxcast_core::{Modality, TransferFunction, Volume};
+use voxcast_formats::label_names::LabelName;
 
 /// A modality from its API name (`ct`, `mr`, `label`, `other`).
 #[must_use]
@@ -73,13 +74,30 @@ pub fn page_defaults(
     stated: Option<Modality>,
     preset_override: Option<NamedPreset>,
 ) -> PageDefaults {
+    page_defaults_named(volume, h, stated, preset_override, &[])
+}
+
+/// [`page_defaults`] for a volume that came with a label list: the `labels` preset takes the
+/// list's colours where it gives them ([`label_table`]).
+#[must_use]
+pub fn page_defaults_named(
+    volume: &Volume,
+    h: &Histogram,
+    stated: Option<Modality>,
+    preset_override: Option<NamedPreset>,
+    names: &[LabelName],
+) -> PageDefaults {
     let d = VolumeDefaults::decide(volume, h, stated);
     let preset = preset_override.unwrap_or(d.preset);
     let mut presets: Vec<PlacedPreset> = d
         .offered_presets(h)
         .into_iter()
         .filter_map(|p| {
-            let tf = p.transfer_function(h, d.hounsfield).ok()?;
+            let tf = if p == NamedPreset::Labels {
+                label_table(h, names, &[]).ok()?
+            } else {
+                p.transfer_function(h, d.hounsfield).ok()?
+            };
             Some(PlacedPreset { name: p.name(), placement: p.placement(), tf })
         })
         .collect();
@@ -120,6 +138,48 @@ pub fn page_defaults(
         units: if d.hounsfield { "HU" } else { "" },
         notes: d.notes,
     }
+}
+
+/// One label of a label map, as the page lists it: its value, voxel count, name (from a label
+/// list, else empty), colour and whether the transfer function shows it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LabelRow {
+    pub value: f32,
+    pub voxels: u64,
+    pub name: String,
+    pub rgb: [f32; 3],
+    pub shown: bool,
+}
+
+/// The `labels` colour table with the list's colours (`names`) and the labels `hidden`
+/// transparent ([`voxcast_core::presets::label_table_with`]).
+///
+/// # Errors
+/// When the volume is not a label map.
+pub fn label_table(h: &Histogram, names: &[LabelName], hidden: &[f32]) -> Result<TransferFunction, String> {
+    let colour = |v: f32| {
+        names.iter().find(|n| n.value as f32 == v).and_then(|n| n.rgb).map(|c| c.map(|b| f32::from(b) / 255.0))
+    };
+    voxcast_core::presets::label_table_with(h, &colour, hidden).map_err(|e| e.to_string())
+}
+
+/// The labels of the map `h` (none for a volume that is not one), under `tf`: a label is shown
+/// when `tf` gives its value any opacity, and has the colour `tf` gives it.
+#[must_use]
+pub fn label_rows(h: &Histogram, names: &[LabelName], tf: &TransferFunction) -> Vec<LabelRow> {
+    let Ok(labels) = voxcast_core::presets::labels_of(h) else { return Vec::new() };
+    let (lo, hi) = h.range();
+    let x = |v: f32| if hi > lo { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) } else { 0.0 };
+    labels
+        .into_iter()
+        .map(|(value, voxels)| LabelRow {
+            value,
+            voxels,
+            name: names.iter().find(|n| n.value as f32 == value).map(|n| n.name.clone()).unwrap_or_default(),
+            rgb: tf.colour_at(x(value)).to_array(),
+            shown: tf.opacity_at(x(value)) > 0.0,
+        })
+        .collect()
 }
 
 fn axis(name: &str) -> Result<SliceAxis, String> {

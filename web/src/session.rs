@@ -136,7 +136,42 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -
     let label = if loaded.name.is_empty() { name.clone() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("{} file {name}", loaded.format.name()));
-    Ok(Session::with_facts(loaded.volume, label, Facts { notes, stated_modality: loaded.modality, ..Facts::default() }))
+    let label_names = label_list(&files, primary, &mut notes);
+    Ok(Session::with_facts(
+        loaded.volume,
+        label,
+        Facts { notes, stated_modality: loaded.modality, label_names, ..Facts::default() },
+    ))
+}
+
+/// The names of a label list dropped beside the volume: the first other file named `.txt`,
+/// `.lut`, `.label` or `.ctbl` that reads as one (ITK-SNAP, FreeSurfer, a plain list), with a
+/// note either way.
+fn label_list(
+    files: &[(String, Vec<u8>)],
+    primary: usize,
+    notes: &mut Vec<String>,
+) -> Vec<voxcast_formats::label_names::LabelName> {
+    let is_list = |n: &str| {
+        let n = n.to_ascii_lowercase();
+        [".txt", ".lut", ".label", ".ctbl"].iter().any(|e| n.ends_with(e))
+    };
+    for (i, (name, bytes)) in files.iter().enumerate() {
+        if i == primary || !is_list(name) {
+            continue;
+        }
+        match std::str::from_utf8(bytes)
+            .map_err(|e| e.to_string())
+            .and_then(voxcast_formats::label_names::parse_label_names)
+        {
+            Ok(names) => {
+                notes.push(format!("{} label names from {name}", names.len()));
+                return names;
+            }
+            Err(e) => notes.push(format!("{name} is not a label list: {e}")),
+        }
+    }
+    Vec::new()
 }
 
 /// A DICOM series when the files are DICOM (a dropped folder or many `.dcm` files) or one zip of
@@ -217,11 +252,12 @@ impl Session {
     /// What the volume opens with: the core's defaults, as the server lists them.
     #[must_use]
     pub fn defaults(&self) -> crate::inspect::PageDefaults {
-        crate::inspect::page_defaults(
+        crate::inspect::page_defaults_named(
             self.volume(),
             self.value_histogram(),
             self.facts().stated_modality,
             self.facts().preset_override,
+            &self.facts().label_names,
         )
     }
 
@@ -827,6 +863,43 @@ mod tests {
     }
 
     use voxcast_testfiles::dicom as dicom_writer;
+
+    #[test]
+    fn a_label_list_dropped_with_a_label_map_names_and_colours_its_labels() {
+        // 4 x 4 x 2 labels 0, 1, 2, 5; an ITK-SNAP list names 1 and 5 and colours 5 blue.
+        let labels: Vec<u8> = (0..32).map(|i| [0u8, 1, 2, 5][i % 4]).collect();
+        let mut nrrd = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 2\nencoding: raw\n\n".to_vec();
+        nrrd.extend(&labels);
+        let list = "# ITK-SnAP\n1 255 0 0 1 1 1 \"Left hippocampus\"\n5 0 0 255 1 1 1 \"Tumour core\"\n";
+        let files = vec![("seg.nrrd".to_owned(), nrrd.clone()), ("seg.txt".to_owned(), list.as_bytes().to_vec())];
+        let session = session_from_files(files, None).unwrap();
+        assert_eq!(session.facts().label_names.len(), 2);
+        assert!(
+            session.info().notes.iter().any(|n| n.contains("2 label names from seg.txt")),
+            "{:?}",
+            session.info().notes
+        );
+        let d = session.defaults();
+        assert_eq!(d.preset, "labels");
+        let tf = d.presets.iter().find(|p| p.name == "labels").unwrap().tf.clone();
+        let rows = crate::inspect::label_rows(session.value_histogram(), &session.facts().label_names, &tf);
+        assert_eq!(
+            rows.iter().map(|r| (r.value, r.voxels, r.name.as_str())).collect::<Vec<_>>(),
+            [(0.0, 8, ""), (1.0, 8, "Left hippocampus"), (2.0, 8, ""), (5.0, 8, "Tumour core")]
+        );
+        assert_eq!(rows[3].rgb, [0.0, 0.0, 1.0], "the list's colour");
+        assert_eq!(rows.iter().map(|r| r.shown).collect::<Vec<_>>(), [false, true, true, true], "0 is the background");
+        // Label 2 hidden: transparent, the others as before.
+        let hidden =
+            crate::inspect::label_table(session.value_histogram(), &session.facts().label_names, &[2.0]).unwrap();
+        let rows = crate::inspect::label_rows(session.value_histogram(), &session.facts().label_names, &hidden);
+        assert_eq!(rows.iter().map(|r| r.shown).collect::<Vec<_>>(), [false, true, false, true]);
+        // A text file that is not a label list is noted, not fatal; the volume has no names.
+        let files = vec![("seg.nrrd".to_owned(), nrrd), ("readme.txt".to_owned(), b"scanned on a Tuesday".to_vec())];
+        let session = session_from_files(files, None).unwrap();
+        assert!(session.facts().label_names.is_empty());
+        assert!(session.info().notes.iter().any(|n| n.contains("readme.txt is not a label list")));
+    }
 
     #[test]
     fn a_dropped_dicom_folder_is_one_series_with_its_orientation() {

@@ -37,6 +37,8 @@ pub struct Facts {
     pub series: Vec<SeriesChoice>,
     /// A preset the volume's source insists on (the embedded phantom's own).
     pub preset_override: Option<NamedPreset>,
+    /// The label names (and colours) of a label list dropped with the volume.
+    pub label_names: Vec<voxcast_formats::label_names::LabelName>,
 }
 
 /// One series of a dropped DICOM set, as the page's series picker lists it.

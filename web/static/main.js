@@ -137,7 +137,40 @@ function applyPreset(name) {
   gradientCurve.setValue(preset.tf.gradient_opacity);
 }
 applyPreset('head-phantom');
-$('preset').addEventListener('change', () => { applyPreset($('preset').value); refine(); });
+$('preset').addEventListener('change', () => { applyPreset($('preset').value); showLabels(); refine(); });
+
+/**
+ * A label map's labels, each with a box that shows or hides it (the `labels` preset with the
+ * unticked labels transparent, and the dropped label list's colours), its colour, value, name
+ * and voxel count; hidden for other volumes.
+ */
+function showLabels() {
+  const rows = view.engine && view.defaults?.modality === 'label' ? JSON.parse(view.engine.labels(JSON.stringify(editor.value()))) : [];
+  view.labelRows = rows;
+  $('labels-panel').hidden = rows.length === 0;
+  $('labels-rows').replaceChildren(...rows.map((r) => {
+    const tr = document.createElement('tr');
+    tr.dataset.value = String(r.value);
+    const box = Object.assign(document.createElement('input'), { type: 'checkbox', checked: r.shown, title: r.shown ? 'shown: untick to hide' : 'hidden: tick to show' });
+    box.addEventListener('change', () => {
+      const hidden = [...$('labels-rows').querySelectorAll('tr')]
+        .filter((row) => !row.querySelector('input').checked).map((row) => Number(row.dataset.value));
+      editor.setTf(JSON.parse(view.engine.label_tf(new Float64Array(hidden))));
+      $('preset').value = 'labels';
+      showLabels();
+      refine();
+    });
+    const swatch = Object.assign(document.createElement('span'), { className: 'swatch' });
+    swatch.style.background = `rgb(${r.rgb.map((c) => Math.round(c * 255)).join(',')})`;
+    const cells = [box, swatch, String(r.value), r.name || '–', `${r.voxels} vx`].map((c) => {
+      const td = document.createElement('td');
+      td.append(c);
+      return td;
+    });
+    tr.append(...cells);
+    return tr;
+  }));
+}
 $('colourmap').addEventListener('change', () => {
   const map = $('colourmap').value;
   if (map) editor.setColours(COLOUR_MAPS[map]);
@@ -635,6 +668,8 @@ async function useEngine(engine, key, serverId) {
     for (const e of view.urlErrors) console.warn(`voxcast: link: ${e}`);
     showQuality();
   }
+  // After a link's transfer function: the labels it hides are unticked.
+  showLabels();
   view.ready = true;
   refine();
 }
