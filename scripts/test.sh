@@ -159,7 +159,8 @@ step "waiting for Chromium, ChromeDriver, nginx, Orthanc and the npm packages"
 wait_for system
 
 step "DICOMweb against a real archive: Orthanc with its DICOMweb plugin, run as the user on 127.0.0.1"
-cargo test --quiet -p voxcast-server --test api -- --exact "$orthanc_test"
+# --workspace: the native step's feature set, so nothing is compiled again.
+cargo test --quiet --workspace --test api -- --exact "$orthanc_test"
 
 step "wasm32 tests (the same build) in headless Chromium: the core's and the web crate's"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_USE_BROWSER=1 \
