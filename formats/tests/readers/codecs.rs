@@ -81,19 +81,27 @@ fn exact(kind: &str) -> Vec<f32> {
     pattern(kind).into_iter().map(|v| v as f32).collect()
 }
 
-#[cfg_attr(not(target_arch = "wasm32"), test)]
-#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-fn jpeg_2000_lossless_frames_decode_to_the_exact_pixels() {
-    for (kind, frame) in [
-        ("s16", fixture!("s16-lossless.j2k")),
-        ("u12", fixture!("u12-lossless.j2k")),
-        ("u8", fixture!("u8-lossless.j2k")),
-        ("runs", fixture!("runs-lossless.j2k")),
-    ] {
-        let (got, notes) = voxels(&file(kind, JPEG_2000_LOSSLESS, frame)).unwrap_or_else(|e| panic!("{kind}: {e}"));
+/// Lossless `frames` (kind, frame) in `syntax` decode to the pattern's values, without a lossy note.
+fn assert_lossless(syntax: &'static str, frames: &[(&str, &[u8])]) {
+    for &(kind, frame) in frames {
+        let (got, notes) = voxels(&file(kind, syntax, frame)).unwrap_or_else(|e| panic!("{kind}: {e}"));
         assert_eq!(got, exact(kind), "{kind}");
         assert!(!notes.iter().any(|n| n.contains("lossy")), "{kind}: {notes:?}");
     }
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn jpeg_2000_lossless_frames_decode_to_the_exact_pixels() {
+    assert_lossless(
+        JPEG_2000_LOSSLESS,
+        &[
+            ("s16", fixture!("s16-lossless.j2k")),
+            ("u12", fixture!("u12-lossless.j2k")),
+            ("u8", fixture!("u8-lossless.j2k")),
+            ("runs", fixture!("runs-lossless.j2k")),
+        ],
+    );
 }
 
 #[cfg_attr(not(target_arch = "wasm32"), test)]
@@ -132,16 +140,15 @@ fn a_jpeg_2000_frame_that_contradicts_the_header_is_refused_before_decoding() {
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn jpeg_ls_lossless_frames_decode_to_the_exact_pixels() {
-    for (kind, frame) in [
-        ("s16", fixture!("s16-lossless.jls")),
-        ("u12", fixture!("u12-lossless.jls")),
-        ("u8", fixture!("u8-lossless.jls")),
-        ("runs", fixture!("runs-lossless.jls")),
-    ] {
-        let (got, notes) = voxels(&file(kind, JPEG_LS, frame)).unwrap_or_else(|e| panic!("{kind}: {e}"));
-        assert_eq!(got, exact(kind), "{kind}");
-        assert!(!notes.iter().any(|n| n.contains("lossy")), "{kind}: {notes:?}");
-    }
+    assert_lossless(
+        JPEG_LS,
+        &[
+            ("s16", fixture!("s16-lossless.jls")),
+            ("u12", fixture!("u12-lossless.jls")),
+            ("u8", fixture!("u8-lossless.jls")),
+            ("runs", fixture!("runs-lossless.jls")),
+        ],
+    );
 }
 
 #[cfg_attr(not(target_arch = "wasm32"), test)]

@@ -543,27 +543,21 @@ fn unsupported_compression_and_multi_frame_are_clear_errors() {
     });
     // Written natively under a JPEG-LS UID: the reader sees native pixels where fragments belong.
     assert_names(&msg, &["(7FE0,0010) Pixel Data", "JPEG-LS"]);
-    let mut specs = ct_series();
-    for s in &mut specs {
-        s.syntax = JPEG_LS;
-    }
-    let set: Vec<(String, Vec<u8>)> = specs
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (format!("j{i}.dcm"), write_with_frame(s, Some(vec![1, 2, 3, 4]))))
-        .collect();
-    let msg = err_text(parse_dicom_series(&set, None));
+    // The series with four bytes of garbage as each slice's one fragment, under `syntax`.
+    let garbage = |syntax: &'static str| -> Vec<(String, Vec<u8>)> {
+        ct_series()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let s = SliceSpec { syntax, ..s.clone() };
+                (format!("j{i}.dcm"), write_with_frame(&s, Some(vec![1, 2, 3, 4])))
+            })
+            .collect()
+    };
+    let msg = err_text(parse_dicom_series(&garbage(JPEG_LS), None));
     assert_names(&msg, &["(7FE0,0010) Pixel Data", "JPEG-LS Lossless", "not a JPEG-LS stream"]);
     // A syntax the reader does not decode (High-Throughput JPEG 2000) is named.
-    for s in &mut specs {
-        s.syntax = "1.2.840.10008.1.2.4.201";
-    }
-    let set: Vec<(String, Vec<u8>)> = specs
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (format!("j{i}.dcm"), write_with_frame(s, Some(vec![1, 2, 3, 4]))))
-        .collect();
-    let msg = err_text(parse_dicom_series(&set, None));
+    let msg = err_text(parse_dicom_series(&garbage("1.2.840.10008.1.2.4.201"), None));
     assert_names(&msg, &["(0002,0010) Transfer Syntax UID", "1.2.840.10008.1.2.4.201", "cannot be decoded"]);
 }
 
