@@ -327,7 +327,7 @@ test('the URL carries the render mode, window/level, iso value, crop, clip plane
   await page.$eval('#window', (el) => el.dispatchEvent(new Event('change')));
   await setValue('crop_z1', 0.8);
   await setValue('crop_x0', 0.1);
-  await page.selectOption('#clip', '-y');
+  await page.selectOption('#clip', 'A'); // the phantom's voxel axes are LPS: the anterior is -y
   await setValue('clip_offset', 0.25);
   await nextFullFrame(page, id, 'true');
   await page.waitForFunction(() => {
