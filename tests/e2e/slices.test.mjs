@@ -340,9 +340,29 @@ test('a click on the 3D view places the slices at the point it shows; a click be
   // The link keeps the slices there.
   const link = await page.evaluate(() => new URL(window.location.href).searchParams.get('slices'));
   assert.equal(link, [index.i, index.j, index.k].join(','));
+  // A second point on the ball: the distance between the two, in mm of patient space, and the
+  // link keeps both points.
+  await page.mouse.click(box.x + box.width / 2 + 25, box.y + box.height / 2 - 15);
+  await page.waitForFunction((first) => window.voxcast.pick && window.voxcast.pick.voxel.join() !== first, pick.voxel.join());
+  const two = await page.evaluate(() => window.voxcast.picked);
+  assert.equal(two.length, 2);
+  const mm = Math.hypot(...two[0].map((c, n) => c - two[1][n]));
+  assert.ok(mm > 1, `${mm} mm between the picks`);
+  assert.match(await page.textContent('#pick-readout'), new RegExp(`; ${mm.toFixed(1).replace('.', '\\.')} mm from the previous point`));
+  const picked = await page.evaluate(() => new URL(window.location.href).searchParams.get('picked'));
+  assert.equal(picked.split(';').length, 2, picked);
+  const at = await page.evaluate(() => ({ ...window.voxcast.slices.index }));
+  const twoPoints = page.url();
   // Beside the volume: nothing is picked and the slices stay.
   await page.mouse.click(box.x + 3, box.y + 3);
   await page.waitForFunction(() => window.voxcast.pick === null);
-  assert.deepEqual(await page.evaluate(() => ({ ...window.voxcast.slices.index })), index);
+  assert.deepEqual(await page.evaluate(() => ({ ...window.voxcast.slices.index })), at);
+  assert.equal(await page.evaluate(() => new URL(window.location.href).searchParams.get('picked')), null);
   assert.match(await page.textContent('#pick-readout'), /nothing shows there/);
+  // The link with two points reopens the slices there and the distance between them.
+  await page.goto(twoPoints);
+  await nextFullFrame(page, 0);
+  await page.waitForFunction(() => ['i', 'j', 'k'].every((a) => window.voxcast.slices?.last[a]));
+  assert.deepEqual(await page.evaluate(() => ({ ...window.voxcast.slices.index })), at);
+  assert.match(await page.textContent('#pick-readout'), new RegExp(`; ${mm.toFixed(1).replace('.', '\\.')} mm from the previous point`));
 });

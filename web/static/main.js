@@ -547,15 +547,29 @@ function pickAt(cssX, cssY) {
   const hit = Array.from(view.engine.pick(frame, x, y));
   if (hit.length === 0) {
     view.pick = null;
+    view.picked = [];
     $('pick-readout').textContent = 'nothing shows there: a click on the volume places the slices at the point it shows';
+    linkChanged();
     return;
   }
   const [i, j, k, px, py, pz, value] = hit;
+  const previous = view.pick;
   view.pick = { voxel: [i, j, k], patient: [px, py, pz], value, pixel: [x, y] };
+  // Two picks measure the distance between the points they show (mm, in patient space).
+  view.picked = previous ? [previous.patient, view.pick.patient] : [view.pick.patient];
   for (const [axis, n] of [['i', i], ['j', j], ['k', k]]) slices.setIndex(axis, n);
   const units = view.defaults?.units ? ` ${view.defaults.units}` : '';
   $('pick-readout').textContent = `picked (${[px, py, pz].map((v) => v.toFixed(1)).join(', ')}) mm LPS, voxel `
-    + `(${[i, j, k].map((v) => Math.round(v)).join(', ')}), value ${+value.toPrecision(4)}${units}: the slices are there`;
+    + `(${[i, j, k].map((v) => Math.round(v)).join(', ')}), value ${+value.toPrecision(4)}${units}: the slices are there`
+    + distanceText(view.picked);
+  linkChanged();
+}
+
+/** `, 23.4 mm from the previous point` for two picked points, else nothing. */
+function distanceText(points) {
+  if (points?.length !== 2) return '';
+  const d = Math.hypot(...points[0].map((c, n) => c - points[1][n]));
+  return `; ${d.toFixed(1)} mm from the previous point`;
 }
 
 attachGestures(canvas, {
@@ -922,6 +936,15 @@ urlState.field('level', () => (params.window ? String(params.window[0]) : null),
 urlState.field('crop', () => params.crop.join(','), (v) => tools.setCrop(numbers(v, 6)));
 urlState.field('clip', () => (params.clip ? params.clip.join(',') : null), (v) => tools.setClip(numbers(v, 4)));
 urlState.field('layout', () => slices.layout, (v) => slices.setLayout(v));
+// The points picked on the 3D view (mm, LPS), `x,y,z[;x,y,z]`: a link shows their distance again.
+urlState.field('picked', () => (view.picked?.length ? view.picked.map((p) => p.map((c) => +c.toFixed(3)).join(',')).join(';') : null), (v) => {
+  const points = v.split(';').map((s) => numbers(s, 3));
+  if (points.length > 2) throw new Error('at most two points x,y,z;x,y,z');
+  view.picked = points;
+  view.pick = { patient: points[points.length - 1] };
+  $('pick-readout').textContent = `picked (${points[points.length - 1].map((c) => c.toFixed(1)).join(', ')}) mm LPS`
+    + distanceText(points);
+});
 urlState.field('slice_convention', () => slices.convention, (v) => slices.setConvention(v));
 urlState.field('slices', () => (slices.engine ? ['i', 'j', 'k'].map((a) => slices.index[a]).join(',') : null), (v) => {
   const [i, j, k] = numbers(v, 3);
