@@ -164,12 +164,18 @@ pub(crate) fn closed_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
+/// The service with `sources`, a 1 MiB answer limit and the default timeout (120 s): no answer
+/// of a working archive comes near it, however loaded the machine.
 fn service(sources: Vec<DicomWebSource>) -> Router {
+    voxcast_server::app(state_with(Config { dicomweb: sources, max_body_bytes: 1 << 20, ..config() }))
+}
+
+/// The service with a 400 ms timeout, for the archive that never answers: only that request is
+/// sent to it, so the timeout is the only outcome whatever the machine's load.
+fn impatient(sources: Vec<DicomWebSource>) -> Router {
     voxcast_server::app(state_with(Config {
         dicomweb: sources,
-        // A hanging archive is cut off; the answers here are immediate.
         dicomweb_timeout: Duration::from_millis(400),
-        max_body_bytes: 1 << 20,
         ..config()
     }))
 }
@@ -261,7 +267,8 @@ async fn every_failure_of_an_archive_is_a_clear_answer_and_keeps_nothing() {
     let archive = Arc::new(Archive { instances: Vec::new(), transcodes: true, asked: Mutex::default() });
     let root = serve(archive).await;
     let down = format!("http://127.0.0.1:{}/dicom-web", closed_port());
-    let app = service(vec![DicomWebSource::new(&root, None).unwrap(), DicomWebSource::new(&down, None).unwrap()]);
+    let sources = vec![DicomWebSource::new(&root, None).unwrap(), DicomWebSource::new(&down, None).unwrap()];
+    let (app, cut) = (service(sources.clone()), impatient(sources));
     let before = get(&app, "/api/volumes").await.json()["volumes"].as_array().unwrap().len();
     let error = |r: &crate::common::Reply| (r.status, r.json()["error"]["code"].as_str().unwrap_or("").to_owned());
 
@@ -275,7 +282,7 @@ async fn every_failure_of_an_archive_is_a_clear_answer_and_keeps_nothing() {
         ("0", "1.2.x", StatusCode::BAD_REQUEST, "invalid_parameter", "not a DICOM UID"),
     ];
     for (server, series, status, code, says) in cases {
-        let r = retrieve_through(&app, server, STUDY, series).await;
+        let r = retrieve_through(if series == HANGS { &cut } else { &app }, server, STUDY, series).await;
         let message = r.json()["error"]["message"].as_str().unwrap_or("").to_owned();
         assert_eq!(error(&r), (status, code.to_owned()), "{server} {series}: {message}");
         assert!(message.contains(says), "{server} {series}: {message}");

@@ -374,29 +374,28 @@ async fn dicomweb(out: &mut Vec<Answer>) {
     let root = serve(archive).await;
     let down = format!("http://127.0.0.1:{}/dicom-web", closed_port());
     let sources = vec![DicomWebSource::new(&root, None).unwrap(), DicomWebSource::new(&down, None).unwrap()];
-    let cfg = Config {
-        dicomweb: sources,
-        dicomweb_timeout: Duration::from_millis(300),
-        max_body_bytes: 1 << 20,
-        max_concurrent_uploads: 1,
-        ..config()
-    };
+    // The default timeout (120 s) for every request but the ones to the archive that never
+    // answers, which go to a service that waits 300 ms: no outcome depends on the machine's speed.
+    let cfg = Config { dicomweb: sources, max_body_bytes: 1 << 20, max_concurrent_uploads: 1, ..config() };
+    let impatient = app(state_with(Config { dicomweb_timeout: Duration::from_millis(300), ..cfg.clone() }));
     let s = state_with(cfg.clone());
-    let mut c = Cases { app: app(s.clone()), out };
+    let mut c = Cases { app: impatient, out };
+    c.get(STUDIES, "/api/dicomweb/0/studies?PatientID=hang", 504, Some("dicomweb_timeout")).await;
+    c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{HANGS}/series"), 504, Some("dicomweb_timeout")).await;
+    let post = |series: &str, server: &str| format!("/api/dicomweb/{server}/studies/{STUDY}/series/{series}");
+    c.expect(("POST", RETRIEVE), &post(HANGS, "0"), &[], Body::empty(), (504, Some("dicomweb_timeout"))).await;
+    let mut c = Cases { app: app(s.clone()), out: c.out };
     c.get(SERVERS, "/api/dicomweb", 200, None).await;
     c.get(STUDIES, "/api/dicomweb/0/studies?PatientName=Doe*", 200, None).await;
     c.get(STUDIES, "/api/dicomweb/0/studies?limit=501", 400, Some("invalid_parameter")).await;
     c.get(STUDIES, "/api/dicomweb/9/studies", 404, Some("unknown_dicomweb_server")).await;
     c.get(STUDIES, "/api/dicomweb/0/studies?PatientID=huge", 413, Some("too_large")).await;
     c.get(STUDIES, "/api/dicomweb/1/studies", 502, Some("dicomweb_unreachable")).await;
-    c.get(STUDIES, "/api/dicomweb/0/studies?PatientID=hang", 504, Some("dicomweb_timeout")).await;
     c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{STUDY}/series"), 200, None).await;
     c.get(SERIES_OF, "/api/dicomweb/0/studies/x/series", 400, Some("invalid_parameter")).await;
     c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{MISSING}/series"), 404, Some("not_found")).await;
     c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{HUGE}/series"), 413, Some("too_large")).await;
     c.get(SERIES_OF, &format!("/api/dicomweb/1/studies/{STUDY}/series"), 502, Some("dicomweb_unreachable")).await;
-    c.get(SERIES_OF, &format!("/api/dicomweb/0/studies/{HANGS}/series"), 504, Some("dicomweb_timeout")).await;
-    let post = |series: &str, server: &str| format!("/api/dicomweb/{server}/studies/{STUDY}/series/{series}");
     for (uri, status, code) in [
         (post(SERIES, "0"), 201, None),
         (post(SERIES, "0"), 200, None),
@@ -404,7 +403,6 @@ async fn dicomweb(out: &mut Vec<Answer>) {
         (post(MISSING, "0"), 404, Some("not_found")),
         (post(HUGE, "0"), 413, Some("too_large")),
         (post(GARBLED, "0"), 502, Some("dicomweb_refused")),
-        (post(HANGS, "0"), 504, Some("dicomweb_timeout")),
     ] {
         c.expect(("POST", RETRIEVE), &uri, &[], Body::empty(), (status, code)).await;
     }
