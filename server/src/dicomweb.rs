@@ -152,7 +152,11 @@ fn source<'a>(s: &'a AppState, id: &str) -> Result<&'a DicomWebSource, AppError>
     id.parse::<usize>().ok().and_then(|i| s.config.dicomweb.get(i)).ok_or_else(|| {
         AppError::not_found(
             "unknown_dicomweb_server",
-            format!("no DICOMweb server `{id}`: this service has {n} (ids 0 to {}; `GET /api/dicomweb`)", n.max(1) - 1),
+            if n == 0 {
+                format!("no DICOMweb server `{id}`: this service has none (start it with --dicomweb URL)")
+            } else {
+                format!("no DICOMweb server `{id}`: this service has {n} (ids 0 to {}; `GET /api/dicomweb`)", n - 1)
+            },
         )
     })
 }
@@ -303,12 +307,11 @@ pub async fn retrieve(
     let boundary = multipart::boundary(&answer.content_type).map_err(|e| bad_answer(&src, &e))?;
     let cap = s.config.max_upload_volume_bytes;
     let limits = crate::load::upload_limits(&s, cap);
-    let slot = s.limiter.acquire().await?;
     let root = src.root.clone();
     let (uid, study_uid) = (series.clone(), study.clone());
-    let parsed = tokio::task::spawn_blocking(move || {
-        let _slot = slot;
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+    let refused =
+        AppError::bad_request("malformed_file", "the retrieved series could not be parsed: the reader failed on it");
+    let entry = crate::load::parse_off_thread(&s, "a retrieved DICOMweb series", refused, move || {
             let parts = multipart::split(&answer.body, &boundary, MAX_ZIP_ENTRIES).map_err(|e| bad_answer(&src, &e))?;
             if parts.is_empty() {
                 return Err(bad_answer(&src, &format!("series {uid} came back with no instances")));
@@ -332,19 +335,7 @@ pub async fn retrieve(
                 loaded.name = format!("series {uid}");
             }
             Ok(crate::load::entry(loaded, Source::Upload))
-        }))
     })
-    .await
-    .map_err(AppError::internal)?;
-    let entry = parsed.map_err(|_| {
-        eprintln!("voxcast: a parser panicked on a retrieved DICOMweb series (a bug); it was refused");
-        AppError::bad_request("malformed_file", "the retrieved series could not be parsed: the reader failed on it")
-    })??;
-    let result = crate::load::keep(&s, entry, cap).await;
-    s.metrics.upload(match &result {
-        Ok(r) if r.status() == StatusCode::OK => "deduplicated",
-        Ok(_) => "accepted",
-        Err(_) => "rejected",
-    });
-    result
+    .await??;
+    crate::load::counted(&s, crate::load::keep(&s, entry, cap).await)
 }

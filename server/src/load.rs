@@ -162,7 +162,11 @@ pub(crate) fn upload_error(e: &FormatError, name: &str) -> AppError {
 /// the body is the file's bytes. Answers 201 with the new volume's description, or 200 with the
 /// volume already holding the same content (type, dims, spacing, voxels).
 pub async fn upload(State(s): State<AppState>, uri: Uri, headers: HeaderMap, body: Body) -> Result<Response, AppError> {
-    let result = upload_inner(&s, &uri, &headers, body).await;
+    counted(&s, upload_inner(&s, &uri, &headers, body).await)
+}
+
+/// `result` of an upload (or a retrieved series), counted in the metrics by its outcome.
+pub(crate) fn counted(s: &AppState, result: Result<Response, AppError>) -> Result<Response, AppError> {
     s.metrics.upload(match &result {
         Ok(r) if r.status() == StatusCode::OK => "deduplicated",
         Ok(_) => "accepted",
@@ -282,37 +286,53 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     // The parsers check the header's declared size against this before they inflate or allocate.
     // Room counts the stored volumes an insert may evict; inflation is bounded per request.
     let limits = upload_limits(s, cap);
+    let refused = AppError::bad_request(
+        "malformed_file",
+        "the file could not be parsed: the parser failed on it; it was refused",
+    )
+    .with_field("body");
+    let parsed = parse_off_thread(s, "an upload", refused, move || {
+        let loaded = match raw {
+            Some(spec) => parse_raw_with(&bytes, &spec, &limits).map(|mut l| {
+                l.name = stem(&name).to_owned();
+                l
+            }),
+            // A zip of DICOM files (a folder): one series, `series=UID` or the default.
+            None if crate::dicom::is_dicom_zip(&bytes, &name) => {
+                crate::dicom::parse_zip(&bytes, series.as_deref(), &limits).map(|mut l| {
+                    crate::dicom::name_after(&mut l, stem(&name));
+                    l
+                })
+            }
+            None => detect_and_parse_with(&name, &bytes, NoDataFiles, &limits),
+        };
+        loaded.map(|l| entry(l, Source::Upload))
+    })
+    .await?;
+    let entry = parsed.map_err(|e| upload_error(&e, &upload_name))?;
+    keep(s, entry, cap).await
+}
+
+/// Runs the parse `f` on a blocking thread in one of the render and parse slots. A parser fault
+/// must not become a 500 or take the service down: a panic (a bug) is logged, naming `what`, and
+/// answered `refused`.
+pub(crate) async fn parse_off_thread<T: Send + 'static>(
+    s: &AppState,
+    what: &'static str,
+    refused: AppError,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, AppError> {
     let slot = s.limiter.acquire().await?;
     let parsed = tokio::task::spawn_blocking(move || {
         let _slot = slot;
-        // A parser fault must not become a 500 or take the service down: refuse the file.
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            let loaded = match raw {
-                Some(spec) => parse_raw_with(&bytes, &spec, &limits).map(|mut l| {
-                    l.name = stem(&name).to_owned();
-                    l
-                }),
-                // A zip of DICOM files (a folder): one series, `series=UID` or the default.
-                None if crate::dicom::is_dicom_zip(&bytes, &name) => {
-                    crate::dicom::parse_zip(&bytes, series.as_deref(), &limits).map(|mut l| {
-                        crate::dicom::name_after(&mut l, stem(&name));
-                        l
-                    })
-                }
-                None => detect_and_parse_with(&name, &bytes, NoDataFiles, &limits),
-            };
-            loaded.map(|l| entry(l, Source::Upload))
-        }))
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
     })
     .await
     .map_err(AppError::internal)?;
-    let parsed = parsed.map_err(|_| {
-        eprintln!("voxcast: a parser panicked on an upload (a bug); the upload was refused");
-        AppError::bad_request("malformed_file", "the file could not be parsed: the parser failed on it; it was refused")
-            .with_field("body")
-    })?;
-    let entry = parsed.map_err(|e| upload_error(&e, &upload_name))?;
-    keep(s, entry, cap).await
+    parsed.map_err(|_| {
+        eprintln!("voxcast: a parser panicked on {what} (a bug); it was refused");
+        refused
+    })
 }
 
 /// Keeps a parsed upload (or a series retrieved over DICOMweb): checked against the upload
