@@ -31,7 +31,7 @@ for a in "$@"; do
     *) secs="$a" ;;
   esac
 done
-all=(nrrd nifti metaimage vtk_legacy vtkjs npy npz raw gzip detect vxcv params_query params_json dicom)
+all=(nrrd nifti metaimage vtk_legacy vtkjs npy npz raw gzip detect vxcv params_query params_json dicom zarr)
 [ ${#targets[@]} -gt 0 ] || targets=("${all[@]}")
 
 sanitizer=${FUZZ_SANITIZER:-address}
@@ -163,7 +163,8 @@ done
   echo
   echo "Targets (\`fuzz/fuzz_targets/\`): \`nrrd\`, \`metaimage\` (any data file a header names is"
   echo "the input itself), \`nifti\`, \`vtk_legacy\`, \`vtkjs\` (JSON, a NUL, then the array file),"
-  echo "\`npy\`, \`npz\` (zip framing), \`dicom\` (1 to 4 files cut from the input, and the input as a zip), \`raw\` (8 bytes choose dims, type, byte order, header"
+  echo "\`npy\`, \`npz\` (zip framing), \`dicom\` (1 to 4 files cut from the input, and the input as a zip), \`zarr\` (a store of"
+  echo "files cut from the input, and the input as a zipped store), \`raw\` (8 bytes choose dims, type, byte order, header"
   echo "bytes and spacing), \`gzip\` (the input as the gzip stream of a NIfTI, raw, NRRD and"
   echo "MetaImage file), \`detect\` (detection and dispatch by name and magic, as an upload),"
   echo "\`vxcv\` (the one decoder of the compact volume form, \`voxcast_formats::vxcv\`, and the round"

@@ -76,6 +76,24 @@ impl<R: Read> Inflate<R> {
         Ok(out)
     }
 
+    /// Reads the whole rest of the stream, at most `limit` bytes: a stream that would inflate
+    /// past it is [`FormatError::DecompressedTooLarge`] (for data whose size no header states).
+    pub(crate) fn read_within(&mut self, limit: usize, what: &str) -> Result<Vec<u8>, FormatError> {
+        let mut out = Vec::with_capacity(limit.min(self.compressed_len.saturating_mul(4)).min(1 << 20));
+        let got =
+            (&mut self.inner).take(widen(limit).saturating_add(1)).read_to_end(&mut out).map_err(|e| self.error(&e))?;
+        if got > limit {
+            return Err(FormatError::DecompressedTooLarge {
+                format: self.format,
+                codec: self.codec,
+                limit: widen(limit),
+            });
+        }
+        self.budget.charge(self.format, self.codec, what, widen(got))?;
+        self.produced = self.produced.saturating_add(got);
+        Ok(out)
+    }
+
     /// Skips `n` decompressed bytes.
     pub(crate) fn skip(&mut self, n: usize, what: &str) -> Result<(), FormatError> {
         self.budget.check(self.format, self.codec, what, widen(n))?;

@@ -25,7 +25,7 @@ const META_KEYS: &[&str] = &[
 /// used), or `None`.
 ///
 /// Magic bytes win over the extension: `NRRD000`, `# vtk DataFile`, NIfTI-1 `n+1\0`/`ni1\0` at
-/// offset 344, `\x93NUMPY`, zip `PK\x03\x04`, a first line `Key = Value` with a MetaImage key
+/// offset 344, `\x93NUMPY`, zip `PK\x03\x04` (a zipped Zarr store when it holds Zarr metadata, else `.npz`), a first line `Key = Value` with a MetaImage key
 /// (`ObjectType`, `NDims`, …), and a JSON object for vtk.js. Gzip (`1f 8b`) is NIfTI when the
 /// name ends in `.nii.gz` or the inflated header carries the NIfTI magic, raw when the name ends
 /// in `.raw.gz`. Otherwise the extension decides: `.nrrd`/`.nhdr`, `.nii`, `.mha`/`.mhd`,
@@ -56,6 +56,9 @@ fn by_magic(base: &str, bytes: &[u8]) -> Option<Format> {
         return Some(Format::Npy);
     }
     if bytes.starts_with(b"PK\x03\x04") || bytes.starts_with(b"PK\x05\x06") {
+        if crate::zarr::is_zarr_zip(bytes) {
+            return Some(Format::Zarr);
+        }
         return Some(Format::Npz);
     }
     if is_gzip(bytes) {
@@ -100,6 +103,7 @@ fn by_extension(base: &str) -> Option<Format> {
         "raw" => Format::Raw,
         "npy" => Format::Npy,
         "npz" => Format::Npz,
+        "ozx" => Format::Zarr,
         "dcm" => Format::Dicom,
         _ => return None,
     })
@@ -146,6 +150,11 @@ pub fn detect_and_parse_with(
         Format::VtkJs => vtkjs::parse(bytes, resolve, limits)?,
         Format::Npy => npy::parse(bytes, limits)?,
         Format::Npz => npy::parse_archive(bytes, limits)?,
+        // A zipped store: the finest level that fits the limits.
+        Format::Zarr => {
+            let mut store = crate::ZipStore::new(bytes, limits)?;
+            crate::parse_zarr(&mut store, crate::ZarrOptions::default(), limits)?
+        }
         // One file: a series of one slice (a folder or a set of files goes to `parse_dicom_series`).
         Format::Dicom => crate::parse_dicom_series_with(&[(name, bytes)], None, limits)?,
         // Not told by `detect_format`: the server's download form is decoded by `vxcv::decode`

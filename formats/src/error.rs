@@ -32,6 +32,8 @@ pub enum Format {
     Dicom,
     /// voxcast's own binary form (`VXCV`, [`crate::vxcv`]).
     Vxcv,
+    /// A Zarr array or OME-Zarr image (a folder of chunks, or a zip of one).
+    Zarr,
 }
 
 impl Format {
@@ -49,6 +51,7 @@ impl Format {
             Self::Npz => "NumPy .npz",
             Self::Dicom => "DICOM",
             Self::Vxcv => "VXCV",
+            Self::Zarr => "Zarr",
         }
     }
 }

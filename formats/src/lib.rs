@@ -15,6 +15,7 @@
 //! | raw | [`parse_raw`] | headerless, described by a [`RawSpec`]; gzip by magic |
 //! | NumPy | [`parse_npy`], [`parse_npz`] | `.npy` v1–v3, `.npz` (stored or deflated) |
 //! | VXCV (voxcast's own) | [`vxcv::decode`], [`vxcv::encode`] | versions 1 and 2 (the server's download form) |
+//! | Zarr, OME-Zarr | [`parse_zarr`] (a [`ZarrStore`]; a zip through [`ZipStore`]), [`write_ome_zarr`] | v2 and v3, NGFF 0.1–0.5 multiscales, sharding, blosc/zstd/gzip/zlib/lz4; see [`parse_zarr`] |
 //! | DICOM series | [`parse_dicom_series`], [`list_dicom_series`] | a set of files, one slice each: native (implicit/explicit VR LE, explicit BE, deflated), RLE Lossless, JPEG Lossless; see [`dicom`](crate::parse_dicom_series) |
 //!
 //! [`detect_and_parse`] picks the parser by magic bytes, then by extension. Every size a header
@@ -80,6 +81,7 @@ mod resolve;
 mod vtk_legacy;
 mod vtkjs;
 pub mod vxcv;
+mod zarr;
 
 pub use convert::{Endian, MAX_VOXELS, ScalarType};
 pub use detect::{detect_and_parse, detect_and_parse_with, detect_format};
@@ -99,6 +101,7 @@ pub use raw::{RawSpec, parse_raw, parse_raw_with};
 pub use resolve::{NoDataFiles, Resolve, safe_relative_path};
 pub use vtk_legacy::parse_vtk_legacy;
 pub use vtkjs::parse_vtkjs;
+pub use zarr::{ZarrOptions, ZarrSink, ZarrStore, ZarrWriteOptions, ZarrWritten, ZipStore, parse_zarr, write_ome_zarr};
 
 use voxcast_core::{Modality, Volume};
 

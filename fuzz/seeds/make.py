@@ -175,6 +175,17 @@ tf = {"colour": [{"x": 0, "rgb": [0, 0, 0]}, {"x": 1, "rgb": [1, 0.5, 0.25]}],
 add("params_json", "tf", json.dumps({"width": 64, "height": 64, "pipeline": "fused", "transfer_function": tf}))
 add("params_json", "plain", json.dumps({"azimuth": 10.5, "preset": "ramp", "jitter": True, "target": [0.1, 0.2, 0.3]}))
 
+# Zarr: the committed test stores, as `KEY\0BYTES` records (the target's store framing) and one
+# as the zip it is.
+ZARR = os.path.join(HERE, "..", "..", "formats", "tests", "fixtures", "zarr")
+for name in ["v2-gzip-u1.zip", "v2-blosc-blosclz-bitshuffle-f4-forder.zip", "v3-ngff05-sharded-zstd.zip",
+             "v3-transpose-bigendian-gzip-crc.zip", "v2-ngff04-blosc-lz4-shuffle.zip"]:
+    with zipfile.ZipFile(os.path.join(ZARR, name)) as z:
+        records = [n.encode() + b"\0" + z.read(n) for n in sorted(z.namelist())]
+    add("zarr", name.removesuffix(".zip"), b"\0\x01\0".join(records))
+with open(os.path.join(ZARR, "v2-zstd-u2-raw.zip"), "rb") as f:
+    add("zarr", "zipped", f.read())
+
 for target, files in seeds.items():
     d = os.path.join(HERE, target)
     os.makedirs(d, exist_ok=True)

@@ -29,6 +29,27 @@ enum Command {
     Serve(Box<ServeArgs>),
     /// Render one PNG with the parameters of `GET /api/render`, without a server.
     Render(RenderArgs),
+    /// Write a volume (any file or folder `--volume` reads) as an OME-Zarr 0.5 pyramid (Zarr
+    /// version 3, gzip chunks), so that any supported format can be made multiscale.
+    Convert(ConvertArgs),
+}
+
+#[derive(Debug, Args)]
+struct ConvertArgs {
+    /// The volume to read: a file, a DICOM folder, a Zarr folder (as `serve --volume`).
+    input: PathBuf,
+    /// The folder to write (new, or empty), e.g. `head.ome.zarr`.
+    output: PathBuf,
+    /// The chunk edge, voxels.
+    #[arg(long, default_value_t = 64)]
+    chunk: usize,
+    /// Most levels of the pyramid, level 0 included; levels stop earlier once one fits in a chunk.
+    #[arg(long, default_value_t = 8)]
+    levels: usize,
+    /// The patient directions of the volume's voxel axes, replacing the file's (see
+    /// `serve --orientation`).
+    #[arg(long, value_name = "AXES")]
+    orientation: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -235,6 +256,7 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> anyhow::Resul
     let cli = Cli::parse_from(args);
     match cli.command {
         Some(Command::Render(r)) => render(&r),
+        Some(Command::Convert(c)) => convert(&c),
         Some(Command::Serve(s)) => serve(&s),
         None => serve(&cli.serve),
     }
@@ -340,6 +362,31 @@ pub async fn shutdown_signal() {
         () = term => {},
     }
     eprintln!("voxcast: shutting down, finishing requests in flight");
+}
+
+fn convert(args: &ConvertArgs) -> anyhow::Result<()> {
+    anyhow::ensure!((1..=1024).contains(&args.chunk), "--chunk {} must be 1 to 1024 voxels", args.chunk);
+    anyhow::ensure!(args.levels >= 1, "--levels must be at least 1");
+    let entry = load::load_path(&args.input)?;
+    let entry = match &args.orientation {
+        Some(axes) => crate::orientation::assume(entry, axes)?,
+        None => entry,
+    };
+    let options = voxcast_formats::ZarrWriteOptions { chunk: args.chunk, max_levels: args.levels };
+    let written = crate::zarr::convert(&entry.volume, &entry.name, &args.output, options)?;
+    let levels: Vec<String> = written.levels.iter().map(|[x, y, z]| format!("{x}x{y}x{z}")).collect();
+    eprintln!(
+        "voxcast: wrote {} ({} levels: {}; {} chunks, {} bytes)",
+        args.output.display(),
+        written.levels.len(),
+        levels.join(", "),
+        written.chunks,
+        written.bytes
+    );
+    for note in entry.notes.iter().chain(&written.notes) {
+        eprintln!("voxcast:   {note}");
+    }
+    Ok(())
 }
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {

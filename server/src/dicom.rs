@@ -104,11 +104,13 @@ fn read_tree(
     Ok(())
 }
 
-/// Whether an upload named `name` is a zip of DICOM files (a zip not named `.npz`).
+/// Whether an upload named `name` is a zip of DICOM files (a zip not named `.npz` that holds no
+/// Zarr store).
 #[must_use]
 pub fn is_dicom_zip(bytes: &[u8], name: &str) -> bool {
     (bytes.starts_with(b"PK\x03\x04") || bytes.starts_with(b"PK\x05\x06"))
         && !name.to_ascii_lowercase().ends_with(".npz")
+        && voxcast_formats::detect_format(name, bytes) != Some(voxcast_formats::Format::Zarr)
 }
 
 /// The series `uid` (or the default one) of the DICOM files in the zip `bytes`.

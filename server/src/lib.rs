@@ -64,6 +64,7 @@ pub mod store_object;
 pub mod store_v2;
 pub mod volumes;
 pub mod work;
+pub mod zarr;
 
 pub use api::app;
 pub use error::AppError;

@@ -108,6 +108,9 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -
     if let Some(session) = dicom_session(&files, series)? {
         return Ok(session);
     }
+    if let Some(session) = zarr_folder_session(&files)? {
+        return Ok(session);
+    }
     let is_header = |name: &str| {
         let n = name.to_ascii_lowercase();
         n.ends_with(".nhdr") || n.ends_with(".mhd") || n.ends_with(".json")
@@ -118,7 +121,7 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -
         .or_else(|| files.iter().position(|(n, b)| voxcast_formats::detect_format(n, b).is_some()))
         .ok_or_else(|| match files.first() {
             Some((n, _)) => {
-                format!("{n}: not a volume format voxcast reads (NRRD, NIfTI, MetaImage, VTK, vtk.js, npy)")
+                format!("{n}: not a volume format voxcast reads (NRRD, NIfTI, MetaImage, VTK, vtk.js, npy, OME-Zarr)")
             }
             None => "no file given".to_owned(),
         })?;
@@ -174,6 +177,41 @@ fn label_list(
     Vec::new()
 }
 
+/// A dropped Zarr folder (files named by their paths, as the folder walk gives them): the root
+/// is the shallowest folder holding Zarr metadata; read as the server reads a store, the finest
+/// level that fits.
+fn zarr_folder_session(files: &[(String, Vec<u8>)]) -> Result<Option<Session>, String> {
+    const ROOT: [&str; 4] = ["zarr.json", ".zgroup", ".zattrs", ".zarray"];
+    let root = files
+        .iter()
+        .filter_map(|(n, _)| {
+            let (dir, base) = n.rsplit_once('/').unwrap_or(("", n));
+            ROOT.contains(&base).then_some(dir)
+        })
+        .min_by_key(|d| (d.matches('/').count(), d.len()));
+    let Some(root) = root.filter(|_| files.len() > 1) else {
+        return Ok(None);
+    };
+    let prefix = if root.is_empty() { String::new() } else { format!("{root}/") };
+    let keys: std::collections::HashMap<&str, &Vec<u8>> =
+        files.iter().filter_map(|(n, b)| n.strip_prefix(prefix.as_str()).map(|k| (k, b))).collect();
+    let mut store = |key: &str| -> Result<Option<Vec<u8>>, String> { Ok(keys.get(key).map(|b| (*b).clone())) };
+    let limits = voxcast_formats::Limits::default();
+    let loaded = voxcast_formats::parse_zarr(&mut store, voxcast_formats::ZarrOptions::default(), &limits)
+        .map_err(|e| e.to_string())?;
+    let folder = root.rsplit('/').next().unwrap_or(root);
+    let stem = folder.strip_suffix(".zarr").unwrap_or(folder);
+    let stem = stem.strip_suffix(".ome").unwrap_or(stem);
+    let label = if loaded.name.is_empty() { stem.to_owned() } else { loaded.name.clone() };
+    let mut notes = loaded.notes.clone();
+    notes.insert(0, format!("Zarr folder {folder}"));
+    Ok(Some(Session::with_facts(
+        loaded.volume,
+        label,
+        Facts { notes, stated_modality: loaded.modality, ..Facts::default() },
+    )))
+}
+
 /// A DICOM series when the files are DICOM (a dropped folder or many `.dcm` files) or one zip of
 /// them; `None` for anything else. Files that are not DICOM are skipped with a note, as on the
 /// server; the series with that UID is loaded, by default the reader's first (the notes and
@@ -181,7 +219,10 @@ fn label_list(
 fn dicom_session(files: &[(String, Vec<u8>)], series: Option<&str>) -> Result<Option<Session>, String> {
     let unzipped;
     let set: &[(String, Vec<u8>)] = match files {
-        [(name, bytes)] if name.to_ascii_lowercase().ends_with(".zip") => {
+        [(name, bytes)]
+            if name.to_ascii_lowercase().ends_with(".zip")
+                && voxcast_formats::detect_format(name, bytes) != Some(voxcast_formats::Format::Zarr) =>
+        {
             unzipped = voxcast_formats::unzip_files(bytes, &voxcast_formats::Limits::default())
                 .map_err(|e| format!("{name}: {e}"))?;
             &unzipped
@@ -860,6 +901,36 @@ mod tests {
         let missing = session_from_files(vec![("v.nhdr".to_owned(), header.as_bytes().to_vec())], None).unwrap_err();
         assert!(missing.contains("v.raw"), "{missing}");
         assert!(session_from_files(vec![("notes.txt".to_owned(), b"hello".to_vec())], None).is_err());
+    }
+
+    /// A Zarr folder as the folder walk names its files (v2 dot files included), and a zipped
+    /// store as one file: both read with the writer's voxels.
+    #[test]
+    fn a_dropped_zarr_folder_or_zip_parses() {
+        let volume = head_phantom([20, 18, 9]);
+        let mut files = Vec::new();
+        let options = voxcast_formats::ZarrWriteOptions { chunk: 8, max_levels: 3 };
+        voxcast_formats::write_ome_zarr(&volume, "phantom", options, &mut |k, b| {
+            files.push((format!("scans/head.ome.zarr/{k}"), b.to_vec()));
+            Ok(())
+        })
+        .unwrap();
+        let session = session_from_files(files.clone(), None).unwrap();
+        assert_eq!(session.volume().data(), volume.data());
+        assert_eq!(session.info().name, "phantom");
+        // One file that is not a store is not taken for one.
+        assert!(session_from_files(vec![("scans/zarr.json".to_owned(), b"{}".to_vec())], None).is_err());
+        let mut zip = Vec::new();
+        {
+            let mut w = zip::ZipWriter::new(std::io::Cursor::new(&mut zip));
+            for (k, b) in &files {
+                w.start_file(k.trim_start_matches("scans/"), zip::write::SimpleFileOptions::default()).unwrap();
+                std::io::Write::write_all(&mut w, b).unwrap();
+            }
+            w.finish().unwrap();
+        }
+        let session = session_from_files(vec![("head.zip".to_owned(), zip)], None).unwrap();
+        assert_eq!(session.volume().data(), volume.data());
     }
 
     use voxcast_testfiles::dicom as dicom_writer;

@@ -18,8 +18,11 @@ function readAll(reader) {
   });
 }
 
+/** Zarr version 2's metadata documents: dot files that a store needs. */
+const ZARR_DOCUMENTS = ['.zarray', '.zattrs', '.zgroup'];
+
 /** A hidden file or folder (.DS_Store, .git) anywhere on `path`: skipped, as the walk skips it. */
-const hidden = (path) => path.split('/').some((part) => part.startsWith('.'));
+const hidden = (path) => path.split('/').some((part) => part.startsWith('.') && !ZARR_DOCUMENTS.includes(part));
 
 const order = (a, b) => (a < b ? -1 : a > b ? 1 : 0);
 const byName = (a, b) => order(a.name, b.name);
@@ -38,7 +41,7 @@ const fileOf = (entry) => new Promise((resolve, reject) => entry.file(resolve, r
 
 async function walk(entry, prefix, out) {
   if (out.length >= MAX_FILES) throw new Error(`the drop holds more than ${MAX_FILES} files`);
-  if (entry.name.startsWith('.')) return; // .DS_Store, .git
+  if (entry.name.startsWith('.') && !ZARR_DOCUMENTS.includes(entry.name)) return; // .DS_Store, .git
   if (entry.isFile) {
     const f = await fileOf(entry);
     out.push(new File([f], prefix + entry.name, { type: f.type }));

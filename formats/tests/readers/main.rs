@@ -9,6 +9,7 @@ mod common;
 mod codecs;
 mod dicom;
 mod orientation;
+mod zarr;
 
 #[cfg(not(target_arch = "wasm32"))]
 mod attacks;

@@ -30,3 +30,4 @@ mod store_healing;
 mod store_identity;
 mod upload;
 mod volumes;
+mod zarr;
