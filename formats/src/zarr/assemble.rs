@@ -2,7 +2,7 @@
 //! C order, little-endian, the fill value wherever no chunk is stored.
 
 use crate::error::widen;
-use crate::zarr::codec::{array_to_bytes, to_little_endian, undo_bytes, undo_transposes};
+use crate::zarr::codec::{array_to_bytes, c_strides, to_little_endian, undo_bytes, undo_transposes};
 use crate::zarr::metadata::{ArrayMeta, Codec, Sharding};
 use crate::zarr::store::{ZarrStore, get};
 use crate::{Format, FormatError, Limits};
@@ -243,22 +243,8 @@ fn copy_into(out: &mut Out<'_>, chunk: &[u8], origin: &[u64], shape: &[u64]) {
         lo.push(a);
         hi.push(b);
     }
-    let strides = |dims: &[u64]| -> Vec<u64> {
-        let mut st = vec![1u64; dims.len()];
-        for k in (0..dims.len().saturating_sub(1)).rev() {
-            let next = st
-                .get(k.saturating_add(1))
-                .copied()
-                .unwrap_or(1)
-                .saturating_mul(dims.get(k.saturating_add(1)).copied().unwrap_or(1));
-            if let Some(x) = st.get_mut(k) {
-                *x = next;
-            }
-        }
-        st
-    };
-    let cst = strides(shape);
-    let ost = strides(&sel.shape);
+    let cst = c_strides(shape);
+    let ost = c_strides(&sel.shape);
     let size = widen(out.size);
     let (Some(&lo_last), Some(&hi_last)) = (lo.last(), hi.last()) else {
         return;

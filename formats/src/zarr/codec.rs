@@ -181,24 +181,30 @@ pub(crate) fn undo_transposes(codecs: &[Codec], data: Vec<u8>, shape: &[u64], si
     data
 }
 
+/// The C-order strides, in elements, of an array of shape `dims` (the last axis fastest).
+pub(crate) fn c_strides(dims: &[u64]) -> Vec<u64> {
+    let mut st = vec![1u64; dims.len()];
+    for k in (0..dims.len().saturating_sub(1)).rev() {
+        let next = st
+            .get(k.saturating_add(1))
+            .copied()
+            .unwrap_or(1)
+            .saturating_mul(dims.get(k.saturating_add(1)).copied().unwrap_or(1));
+        if let Some(x) = st.get_mut(k) {
+            *x = next;
+        }
+    }
+    st
+}
+
 /// `encoded` holds, in C order over `decoded` permuted by `order`, what was an array of shape
 /// `decoded`; returns it in C order over `decoded`.
 fn permute(encoded: &[u8], decoded: &[u64], order: &[usize], size: usize) -> Vec<u8> {
     let n = decoded.len();
-    let encoded_shape: Vec<usize> =
-        order.iter().map(|&a| decoded.get(a).map_or(1, |&d| usize::try_from(d).unwrap_or(1))).collect();
+    let encoded_shape: Vec<u64> = order.iter().map(|&a| decoded.get(a).copied().unwrap_or(1)).collect();
     // C-order strides (in elements) of the encoded array.
-    let mut estride = vec![1usize; n];
-    for k in (0..n.saturating_sub(1)).rev() {
-        let s = estride
-            .get(k.saturating_add(1))
-            .copied()
-            .unwrap_or(1)
-            .saturating_mul(encoded_shape.get(k.saturating_add(1)).copied().unwrap_or(1));
-        if let Some(e) = estride.get_mut(k) {
-            *e = s;
-        }
-    }
+    let estride: Vec<usize> =
+        c_strides(&encoded_shape).iter().map(|&s| usize::try_from(s).unwrap_or(usize::MAX)).collect();
     // The stride in `encoded` of each decoded axis: axis m sits at position k where order[k] = m.
     let mut stride = vec![0usize; n];
     for (k, &m) in order.iter().enumerate() {
