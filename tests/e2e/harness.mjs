@@ -144,18 +144,19 @@ export function litPixels(page) {
 }
 
 /**
- * Compares the canvas with the server's PNG of the last full frame's parameters (same volume):
- * `{ size, canvas, mean, max, differing, headers }`, once the canvas has settled at its layout size.
+ * Compares the canvas with the server's PNG of the last full frame's parameters (the same volume,
+ * or the server's volume `id`): `{ size, canvas, mean, max, differing, headers }`, once the canvas
+ * has settled at its layout size.
  */
-export async function compareWithServer(page) {
+export async function compareWithServer(page, id = null) {
   await settledFullFrame(page);
-  return page.evaluate(async () => {
+  return page.evaluate(async (id) => {
     const { serverRender } = await import('./api.js');
     const v = window.voxcast;
     const f = v.lastFull;
     const c = document.getElementById('canvas');
     const mine = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-    const volumeId = document.getElementById('volume').value.slice('server:'.length);
+    const volumeId = id ?? document.getElementById('volume').value.slice('server:'.length);
     const { bitmap, headers } = await serverRender(volumeId, f.params);
     const o = new OffscreenCanvas(bitmap.width, bitmap.height);
     const g = o.getContext('2d');
@@ -171,7 +172,7 @@ export async function compareWithServer(page) {
       if (d) differing++;
     }
     return { size: [bitmap.width, bitmap.height], canvas: [c.width, c.height], mean: sum / theirs.length, max, differing, headers };
-  });
+  }, id);
 }
 
 /**

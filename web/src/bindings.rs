@@ -6,7 +6,7 @@
 
 use crate::bench;
 use crate::params::ViewFrame;
-use crate::session::{Session, orientation_from_numbers, session_from_files, voxel_type_from_name};
+use crate::session::{Session, orientation_from_numbers, session_from_files, session_from_zarr, voxel_type_from_name};
 use voxcast_core::{STEP_RANGE, TransferFunction};
 use voxcast_formats::vxcv;
 use wasm_bindgen::prelude::*;
@@ -98,6 +98,22 @@ impl Engine {
         }
         let files = names.into_iter().zip(contents.iter().map(js_sys::Uint8Array::to_vec)).collect();
         Ok(Self::wrap(session_from_files(files, series.as_deref()).map_err(js_error)?))
+    }
+
+    /// The image of the Zarr store at `url`, its keys fetched by `get(key)`: the key's bytes as a
+    /// `Uint8Array`, or `null` when the store has none (the loading worker fetches them with
+    /// synchronous requests).
+    pub fn from_zarr(url: &str, get: &js_sys::Function) -> Result<Engine, JsError> {
+        let mut store = |key: &str| -> Result<Option<Vec<u8>>, String> {
+            let v = get.call1(&JsValue::NULL, &JsValue::from_str(key)).map_err(|e| {
+                e.as_string().or_else(|| js_sys::Error::from(e).message().as_string()).unwrap_or_default()
+            })?;
+            if v.is_null() || v.is_undefined() {
+                return Ok(None);
+            }
+            Ok(Some(js_sys::Uint8Array::new(&v).to_vec()))
+        };
+        Ok(Self::wrap(session_from_zarr(url, "OME-Zarr", &mut store).map_err(js_error)?))
     }
 
     fn wrap(session: Session) -> Engine {

@@ -196,20 +196,27 @@ fn zarr_folder_session(files: &[(String, Vec<u8>)]) -> Result<Option<Session>, S
     let keys: std::collections::HashMap<&str, &Vec<u8>> =
         files.iter().filter_map(|(n, b)| n.strip_prefix(prefix.as_str()).map(|k| (k, b))).collect();
     let mut store = |key: &str| -> Result<Option<Vec<u8>>, String> { Ok(keys.get(key).map(|b| (*b).clone())) };
+    session_from_zarr(root, "Zarr folder", &mut store).map(Some)
+}
+
+/// The image at the root of a Zarr store (a dropped folder, or a URL whose keys the page fetches):
+/// its finest level that fits the default limits, named by its title or its folder's name
+/// (`where_` says what it came from, in the first note).
+pub fn session_from_zarr(
+    root: &str,
+    where_: &str,
+    store: &mut dyn voxcast_formats::ZarrStore,
+) -> Result<Session, String> {
     let limits = voxcast_formats::Limits::default();
-    let loaded = voxcast_formats::parse_zarr(&mut store, voxcast_formats::ZarrOptions::default(), &limits)
+    let loaded = voxcast_formats::parse_zarr(store, voxcast_formats::ZarrOptions::default(), &limits)
         .map_err(|e| e.to_string())?;
-    let folder = root.rsplit('/').next().unwrap_or(root);
+    let folder = root.trim_end_matches('/').rsplit('/').next().unwrap_or(root);
     let stem = folder.strip_suffix(".zarr").unwrap_or(folder);
     let stem = stem.strip_suffix(".ome").unwrap_or(stem);
     let label = if loaded.name.is_empty() { stem.to_owned() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
-    notes.insert(0, format!("Zarr folder {folder}"));
-    Ok(Some(Session::with_facts(
-        loaded.volume,
-        label,
-        Facts { notes, stated_modality: loaded.modality, ..Facts::default() },
-    )))
+    notes.insert(0, format!("{where_} {folder}"));
+    Ok(Session::with_facts(loaded.volume, label, Facts { notes, stated_modality: loaded.modality, ..Facts::default() }))
 }
 
 /// A DICOM series when the files are DICOM (a dropped folder or many `.dcm` files) or one zip of

@@ -51,6 +51,11 @@ export class Loader {
     return this.#load({ type: 'server', name, bytes: buffer, modality, preset }, [buffer]);
   }
 
+  /** The OME-Zarr image (or Zarr array) at `url`, its keys fetched by the loading worker. */
+  zarr(url) {
+    return this.#load({ type: 'zarr', url });
+  }
+
   /** The embedded head phantom. */
   phantom() {
     return this.#load({ type: 'phantom' });

@@ -701,6 +701,11 @@ async function loadKey(key) {
       const engine = await loader.server(`${entry?.name ?? id} (server)`, bytes,
         entry?.defaults?.modality_source === 'file' ? entry.modality : '', entry?.default_preset ?? '');
       await useEngine(engine, key, id);
+    } else if (key.startsWith('zarr:')) {
+      const url = key.slice('zarr:'.length);
+      status(`reading the OME-Zarr store ${url}…`);
+      if (!kept.has(key)) kept.set(key, await loader.zarr(url));
+      await useEngine(kept.get(key), key, null);
     } else if (kept.has(key)) {
       await useEngine(kept.get(key), key, null);
     } else {
@@ -749,6 +754,14 @@ function showSeries(series) {
 $('series').addEventListener('change', () => { if (droppedFiles) loadFiles(droppedFiles, $('series').value); });
 
 $('volume').addEventListener('change', () => loadKey($('volume').value));
+/** An OME-Zarr store by its URL (relative to the page, or another site that allows CORS). */
+function openZarr() {
+  const url = $('zarr-url').value.trim();
+  if (!url) return;
+  loadKey(`zarr:${new URL(url, location.href).href}`);
+}
+$('zarr-open').addEventListener('click', openZarr);
+$('zarr-url').addEventListener('keydown', (e) => { if (e.key === 'Enter') openZarr(); });
 $('file').addEventListener('change', () => { if ($('file').files.length) loadFiles($('file').files); });
 $('folder').addEventListener('change', () => {
   try {
@@ -890,7 +903,7 @@ function presetTf() {
   return tf;
 }
 const tfEdited = () => JSON.stringify(transferFunction()) !== JSON.stringify(presetTf());
-urlState.field('volume', () => (current.key === 'phantom' ? 'phantom' : current.serverId), () => {}); // read by the start-up below
+urlState.field('volume', () => (current.key === 'phantom' || current.key?.startsWith('zarr:') ? current.key : current.serverId), () => {}); // read by the start-up below
 urlState.field('camera', () => [params.azimuth, params.elevation, params.zoom].join(','), (v) => {
   const [azimuth, elevation, zoom] = v.split(',').map(num);
   Object.assign(params, { azimuth, elevation, zoom: zoom ?? params.zoom });
@@ -1001,4 +1014,4 @@ const pacs = new Pacs({
 });
 await pacs.start();
 const wanted = query.get('volume');
-await loadKey(wanted ? (wanted === 'phantom' ? 'phantom' : `server:${wanted}`) : serverVolumes.length ? `server:${serverVolumes[0].id}` : 'phantom');
+await loadKey(wanted ? (wanted === 'phantom' || wanted.startsWith('zarr:') ? wanted : `server:${wanted}`) : serverVolumes.length ? `server:${serverVolumes[0].id}` : 'phantom');

@@ -83,6 +83,10 @@ async function handle(msg) {
     case 'phantom':
       publish(msg, Engine.phantom());
       break;
+    case 'zarr':
+      waitWhileHeld();
+      publish(msg, Engine.from_zarr(msg.url, zarrKeys(msg.url)));
+      break;
     case 'release':
       loaded.get(msg.token)?.free();
       loaded.delete(msg.token);
@@ -90,6 +94,28 @@ async function handle(msg) {
     default:
       throw new Error(`unknown message ${msg.type}`);
   }
+}
+
+/**
+ * The keys of the Zarr store at `url`, fetched with synchronous requests (a worker may make them;
+ * the parser asks for one key at a time): a key's bytes, or null for a key the store does not
+ * hold (404, or 403 as object stores answer for a missing key).
+ */
+function zarrKeys(url) {
+  const root = url.replace(/\/+$/, '');
+  return (key) => {
+    const xhr = new XMLHttpRequest();
+    xhr.open('GET', `${root}/${key}`, false);
+    xhr.responseType = 'arraybuffer';
+    try {
+      xhr.send();
+    } catch (err) {
+      throw new Error(`${root}/${key}: the request failed (${err.message ?? err}; a store on another site must allow it with CORS)`);
+    }
+    if (xhr.status === 200) return new Uint8Array(xhr.response);
+    if (xhr.status === 404 || xhr.status === 403) return null;
+    throw new Error(`${root}/${key}: HTTP ${xhr.status}`);
+  };
 }
 
 /** Waits while the page holds loads (`Loader.hold`). */
