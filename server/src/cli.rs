@@ -57,9 +57,10 @@ struct ServeArgs {
     /// Address to listen on.
     #[arg(long, default_value = "127.0.0.1:8080")]
     addr: SocketAddr,
-    /// A volume file, or a folder of DICOM files (`DIR`, or `DIR#SERIES_UID` to pick a series), to
-    /// serve besides the embedded head phantom (repeatable). Detached headers
-    /// read their data files only from their own folder.
+    /// A volume file, a folder of DICOM files (`DIR`, or `DIR#SERIES_UID` to pick a series), a
+    /// Zarr or OME-Zarr folder (`DIR.zarr`, or `DIR.zarr#LEVEL` for one level of a pyramid) or
+    /// store URL (`http://HOST/image.ome.zarr[#LEVEL]`), to serve besides the embedded head
+    /// phantom (repeatable). Detached headers read their data files only from their own folder.
     #[arg(long = "volume", value_name = "PATH")]
     volumes: Vec<PathBuf>,
     /// The orientation of a `--volume` whose file states none or a wrong one (repeatable): its

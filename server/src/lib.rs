@@ -65,6 +65,7 @@ pub mod store_v2;
 pub mod volumes;
 pub mod work;
 pub mod zarr;
+pub mod zarr_http;
 
 pub use api::app;
 pub use error::AppError;

@@ -38,6 +38,11 @@ pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
 /// [`load_path`] with at most `max_bytes` of voxels, checked from the file's header before
 /// anything is inflated or allocated (and never more than the formats crate's default budget).
 pub fn load_path_within(path: &Path, max_bytes: usize) -> anyhow::Result<VolumeEntry> {
+    if let Some((root, level)) = path.to_str().and_then(crate::zarr_http::zarr_url) {
+        let loaded = crate::zarr::load_url(&root, level, &budget(max_bytes))?;
+        crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{root}: {e}"))?;
+        return Ok(entry(loaded, Source::File));
+    }
     if let Some((dir, level)) = crate::zarr::zarr_dir(path) {
         let loaded = crate::zarr::load_dir(&dir, level, &budget(max_bytes))?;
         crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;

@@ -1,6 +1,7 @@
-//! Zarr and OME-Zarr folders on this machine: `--volume image.zarr` (or `image.zarr#LEVEL` for one
-//! level of a pyramid) reads one through a folder store that never leaves the folder, and
-//! `voxcast convert IN OUT.zarr` writes any volume as an OME-Zarr pyramid.
+//! Zarr and OME-Zarr stores: `--volume image.zarr` (or `image.zarr#LEVEL` for one level of a
+//! pyramid) reads one through a folder store that never leaves the folder, `--volume
+//! http://HOST/image.zarr` over HTTP ([`crate::zarr_http`]), and `voxcast convert IN OUT.zarr`
+//! writes any volume as an OME-Zarr pyramid.
 
 use std::path::{Path, PathBuf};
 
@@ -25,6 +26,36 @@ pub fn zarr_dir(path: &Path) -> Option<(PathBuf, Option<usize>)> {
     is_root(Path::new(dir)).then(|| (PathBuf::from(dir), Some(level)))
 }
 
+/// Reads the image of the store at the `http://` URL `root` (its finest level within `limits`,
+/// or `level`), named after the URL's last segment. Call it outside an async context.
+pub fn load_url(root: &str, level: Option<usize>, limits: &Limits) -> anyhow::Result<Loaded> {
+    let mut store = crate::zarr_http::HttpStore::new(root, usize::try_from(limits.max_bytes).unwrap_or(usize::MAX))?;
+    let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        parse_zarr(&mut store, ZarrOptions { level }, limits)
+    }));
+    let Ok(parsed) = parsed else {
+        anyhow::bail!("{root}: the Zarr reader failed on this store (a bug, reported above); refused");
+    };
+    let mut loaded = parsed.map_err(|e| anyhow::anyhow!("{root}: {e}"))?;
+    let last = root.trim_end_matches('/').rsplit('/').next().unwrap_or("zarr");
+    name_after(&mut loaded, last);
+    loaded.notes.push(format!("read over HTTP from {root} ({} requests)", store.requests));
+    Ok(loaded)
+}
+
+/// Names `loaded` after its folder (`image.ome.zarr` gives `image`), keeping a title it states
+/// as a note.
+fn name_after(loaded: &mut Loaded, folder: &str) {
+    let stem = folder.strip_suffix(".zarr").unwrap_or(folder);
+    let stem = stem.strip_suffix(".ome").unwrap_or(stem);
+    if loaded.name.is_empty() {
+        stem.clone_into(&mut loaded.name);
+    } else if loaded.name != stem {
+        let title = std::mem::replace(&mut loaded.name, stem.to_owned());
+        loaded.notes.push(format!("title in file: {title}"));
+    }
+}
+
 /// Reads the image at the root of the folder `dir` (its finest level within `limits`, or
 /// `level`), named after the folder.
 pub fn load_dir(dir: &Path, level: Option<usize>, limits: &Limits) -> anyhow::Result<Loaded> {
@@ -37,15 +68,7 @@ pub fn load_dir(dir: &Path, level: Option<usize>, limits: &Limits) -> anyhow::Re
         anyhow::bail!("{}: the Zarr reader failed on this folder (a bug, reported above); refused", dir.display());
     };
     let mut loaded = parsed.map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
-    let stem = root.file_name().and_then(|n| n.to_str()).unwrap_or("zarr");
-    let stem = stem.strip_suffix(".zarr").unwrap_or(stem);
-    let stem = stem.strip_suffix(".ome").unwrap_or(stem);
-    if loaded.name.is_empty() {
-        stem.clone_into(&mut loaded.name);
-    } else if loaded.name != stem {
-        let title = std::mem::replace(&mut loaded.name, stem.to_owned());
-        loaded.notes.push(format!("title in file: {title}"));
-    }
+    name_after(&mut loaded, root.file_name().and_then(|n| n.to_str()).unwrap_or("zarr"));
     Ok(loaded)
 }
 

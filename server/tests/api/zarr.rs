@@ -134,3 +134,71 @@ fn a_store_folder_never_reads_outside_itself() {
     assert!(err.contains("outside the store's folder"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A static file server for `dir` on a free port (404 for what it does not hold; 500 for the
+/// chunks of a store asked for below `/broken/`), counting requests.
+fn serve_folder(dir: PathBuf) -> (String, std::sync::Arc<std::sync::atomic::AtomicUsize>) {
+    use std::io::{BufRead, BufReader, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let count = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let counted = count.clone();
+    std::thread::spawn(move || {
+        for stream in listener.incoming() {
+            let Ok(mut stream) = stream else { continue };
+            counted.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let mut reader = BufReader::new(stream.try_clone().unwrap());
+            let mut line = String::new();
+            let _ = reader.read_line(&mut line);
+            loop {
+                let mut h = String::new();
+                if reader.read_line(&mut h).unwrap_or(0) <= 2 {
+                    break;
+                }
+            }
+            let path = line.split_whitespace().nth(1).unwrap_or("/").to_owned();
+            let (broken, rel) = match path.strip_prefix("/broken/") {
+                Some(rest) => (true, rest.to_owned()),
+                None => (false, path.trim_start_matches('/').to_owned()),
+            };
+            let file = dir.join(&rel);
+            let reply = if broken && rel.contains("/c/") {
+                b"HTTP/1.1 500 Internal Server Error\r\ncontent-length: 0\r\nconnection: close\r\n\r\n".to_vec()
+            } else if let Ok(body) =
+                std::fs::read(&file).map_err(|_| ()).and_then(|b| if file.is_file() { Ok(b) } else { Err(()) })
+            {
+                let mut r = format!("HTTP/1.1 200 OK\r\ncontent-length: {}\r\nconnection: close\r\n\r\n", body.len())
+                    .into_bytes();
+                r.extend(body);
+                r
+            } else {
+                b"HTTP/1.1 404 Not Found\r\ncontent-length: 0\r\nconnection: close\r\n\r\n".to_vec()
+            };
+            let _ = stream.write_all(&reply);
+        }
+    });
+    (format!("http://{addr}"), count)
+}
+
+#[test]
+fn a_store_over_http_loads_as_the_same_volume() {
+    let dir = temp_dir("http");
+    let (bytes, _) = nrrd([20, 18, 12]);
+    std::fs::write(dir.join("v.nrrd"), &bytes).unwrap();
+    assert!(convert(&dir.join("v.nrrd"), &dir.join("v.ome.zarr"), &["--chunk", "8"]).status.success());
+    let (base, requests) = serve_folder(dir.clone());
+    let e = load_path(Path::new(&format!("{base}/v.ome.zarr"))).unwrap();
+    assert_eq!(e.name, "v");
+    assert_eq!(e.hash, load_path(&dir.join("v.nrrd")).unwrap().hash, "the same voxels and geometry");
+    assert!(requests.load(std::sync::atomic::Ordering::Relaxed) > 3);
+    assert!(e.notes.iter().any(|n| n.contains("read over HTTP")), "{:?}", e.notes);
+    let l1 = load_path(Path::new(&format!("{base}/v.ome.zarr#1"))).unwrap();
+    assert_eq!(l1.volume.dims(), [10, 18, 12]);
+    let err = load_path(Path::new(&format!("{base}/nothing.zarr"))).unwrap_err().to_string();
+    assert!(err.contains("holds no Zarr metadata"), "{err}");
+    let err = load_path(Path::new(&format!("{base}/broken/v.ome.zarr"))).unwrap_err().to_string();
+    assert!(err.contains("500") && err.contains("/c/"), "a chunk the server fails on is named: {err}");
+    let err = load_path(Path::new("https://example.org/x.zarr")).unwrap_err().to_string();
+    assert!(err.contains("https is not supported"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
