@@ -132,6 +132,19 @@ pub fn detect_and_parse_with(
     resolve: impl Resolve,
     limits: &Limits,
 ) -> Result<Loaded, FormatError> {
+    detect_and_parse_frame(name, bytes, resolve, limits, 0)
+}
+
+/// [`detect_and_parse_with`] reading the volume `frame` (0-based) of a 4-D NIfTI file (an fMRI
+/// or diffusion series; [`Loaded::frames`] says how many it holds). Every other format holds
+/// one volume: a `frame` past 0 is refused for it, naming the format.
+pub fn detect_and_parse_frame(
+    name: &str,
+    bytes: &[u8],
+    resolve: impl Resolve,
+    limits: &Limits,
+    frame: usize,
+) -> Result<Loaded, FormatError> {
     let base = base_name(name);
     let lower = base.to_ascii_lowercase();
     let format = detect_format(name, bytes).ok_or_else(|| FormatError::UnknownFormat {
@@ -142,9 +155,17 @@ pub fn detect_and_parse_with(
             "no known magic bytes and no known extension".into()
         },
     })?;
+    if frame > 0 && format != Format::Nifti {
+        return Err(FormatError::field(
+            format,
+            0,
+            "frame",
+            format!("frame {frame} asked for; only 4-D NIfTI files hold several volumes, and this is a {format} file"),
+        ));
+    }
     let mut loaded = match format {
         Format::Nrrd => nrrd::parse(bytes, resolve, limits)?,
-        Format::Nifti => nifti::parse(bytes, limits)?,
+        Format::Nifti => nifti::parse_frame(bytes, limits, frame)?,
         Format::MetaImage => metaimage::parse(bytes, resolve, limits)?,
         Format::VtkLegacy => vtk_legacy::parse(bytes, limits)?,
         Format::VtkJs => vtkjs::parse(bytes, resolve, limits)?,

@@ -8,7 +8,7 @@
 //! | format | function | variants |
 //! |---|---|---|
 //! | NRRD | [`parse_nrrd`] | attached `.nrrd` and detached `.nhdr` (single file, `LIST`, `%d` pattern); raw, gzip, ascii, hex |
-//! | NIfTI-1 | [`parse_nifti`] | `.nii`, `.nii.gz` (by magic), either byte order, `scl_slope`/`scl_inter` |
+//! | NIfTI-1 | [`parse_nifti`] | `.nii`, `.nii.gz` (by magic), either byte order, `scl_slope`/`scl_inter`, a 4-D file's volumes ([`detect_and_parse_frame`]) |
 //! | MetaImage | [`parse_metaimage`] | `.mha` (`LOCAL`) and `.mhd` + data file; raw, zlib, ascii |
 //! | legacy VTK | [`parse_vtk_legacy`] | `STRUCTURED_POINTS`, `BINARY` (big-endian) and `ASCII` |
 //! | vtk.js | [`parse_vtkjs`] | `HttpDataSetReader` `index.json` + (gzipped) raw array |
@@ -84,7 +84,7 @@ pub mod vxcv;
 mod zarr;
 
 pub use convert::{Endian, MAX_VOXELS, ScalarType};
-pub use detect::{detect_and_parse, detect_and_parse_with, detect_format};
+pub use detect::{detect_and_parse, detect_and_parse_frame, detect_and_parse_with, detect_format};
 pub use dicom::{
     DicomListing, DicomSeries, MAX_ZIP_ENTRIES, is_dicom, list_dicom_series, parse_dicom_series,
     parse_dicom_series_with, unzip_files,
@@ -126,4 +126,7 @@ pub struct Loaded {
     /// The kind of scan the file states (DICOM Modality, a NIfTI label intent), `None` when it
     /// says nothing.
     pub modality: Option<Modality>,
+    /// How many volumes the file holds: more than 1 for a 4-D NIfTI (fMRI, diffusion), of which
+    /// `volume` is the one asked for; 1 for every other file.
+    pub frames: usize,
 }

@@ -209,7 +209,7 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
         Some(o) => volume.with_orientation(o),
         None => volume,
     };
-    Ok(Loaded { volume, name: String::new(), format: F, source_type: ty, notes, modality: None })
+    Ok(Loaded { volume, name: String::new(), format: F, source_type: ty, notes, modality: None, frames: 1 })
 }
 
 /// Header fields up to and including `ElementDataFile`, and the offset just after that line.

@@ -21,6 +21,8 @@ struct Layout {
     offset: usize,
     bytes: usize,
     extra_volumes: usize,
+    /// Where the voxels of the volume read start, after `offset`.
+    frame_offset: usize,
 }
 
 /// Parses a NIfTI-1 file, plain or gzip-compressed (told by the first two bytes).
@@ -35,7 +37,9 @@ struct Layout {
 /// - magic `n+1\0` at offset 344, either byte order (told by `dim[0]`, as `nifti_io` does).
 /// - datatypes uint8, int8, int16, uint16, int32, uint32, int64, uint64, float32, float64
 ///   (converted per the crate's type policy).
-/// - `dim[0]` 1..=7; a 4-D or higher file loads its first 3-D volume, with a note.
+/// - `dim[0]` 1..=7; a 4-D or higher file (fMRI, diffusion) loads one 3-D volume, by default
+///   its first ([`crate::detect_and_parse_frame`] picks another), with a note naming the count
+///   ([`Loaded::frames`]).
 /// - spacing from `pixdim[1..=3]` (zero means unknown: 1, with a note; negative keeps the
 ///   magnitude); NaN, infinite, or a magnitude outside
 ///   [`crate::MIN_SPACING`]..=[`crate::MAX_SPACING`] is refused.
@@ -59,14 +63,21 @@ pub fn parse_nifti(bytes: &[u8]) -> Result<Loaded, FormatError> {
 
 /// [`parse_nifti`] within `limits`.
 pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError> {
+    parse_frame(bytes, limits, 0)
+}
+
+/// [`parse`] of the volume `frame` (0-based) of a 4-D file.
+pub(crate) fn parse_frame(bytes: &[u8], limits: &Limits, frame: usize) -> Result<Loaded, FormatError> {
     let mut notes = Vec::new();
     if is_gzip(bytes) {
         let mut z = compress::gzip(F, bytes, &limits.inflation);
         let head = z.read_exact_vec(HEADER, "header")?;
         let h = header(&head)?;
-        let layout = layout(&h, limits, &mut notes)?;
-        // What a .nii.gz inflates: the header, its extensions and the voxels.
-        let inflated = widen(layout.offset).checked_add(widen(layout.bytes));
+        let layout = layout(&h, limits, frame, &mut notes)?;
+        // What a .nii.gz inflates: the header, its extensions, the frames before and the voxels.
+        let inflated = widen(layout.offset)
+            .checked_add(widen(layout.frame_offset))
+            .and_then(|n| n.checked_add(widen(layout.bytes)));
         let dims = layout.dims.map(widen);
         limits.check_bytes(
             F,
@@ -75,6 +86,7 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
             inflated,
         )?;
         z.skip(layout.offset.saturating_sub(HEADER), "header extensions")?;
+        z.skip(layout.frame_offset, "the frames before the one read")?;
         let data = z.read_exact_vec(layout.bytes, "voxel data")?;
         if layout.extra_volumes == 0 {
             trailing_note(z.finish()?, "voxel data", &mut notes);
@@ -82,13 +94,14 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
         build(&h, &layout, &data, notes)
     } else {
         let h = header(bytes)?;
-        let layout = layout(&h, limits, &mut notes)?;
+        let layout = layout(&h, limits, frame, &mut notes)?;
         // The offset is below 1e9 and the bytes within the budget: no overflow on 64-bit targets.
-        let end = layout.offset.saturating_add(layout.bytes);
+        let start = layout.offset.saturating_add(layout.frame_offset);
+        let end = start.saturating_add(layout.bytes);
         if bytes.len() < end {
             return Err(FormatError::truncated(
                 F,
-                format!("voxel data (vox_offset {} + {} bytes)", layout.offset, layout.bytes),
+                format!("voxel data (vox_offset {} + {} bytes)", start, layout.bytes),
                 end,
                 bytes.len(),
             ));
@@ -96,7 +109,7 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
         if layout.extra_volumes == 0 {
             trailing_note(bytes.len().saturating_sub(end), "voxel data", &mut notes);
         }
-        build(&h, &layout, bytes.get(layout.offset..end).unwrap_or_default(), notes)
+        build(&h, &layout, bytes.get(start..end).unwrap_or_default(), notes)
     }
 }
 
@@ -166,7 +179,7 @@ fn field2(head: &[u8], at: usize) -> [u8; 2] {
     [a, b]
 }
 
-fn layout(h: &NiftiHeader, limits: &Limits, notes: &mut Vec<String>) -> Result<Layout, FormatError> {
+fn layout(h: &NiftiHeader, limits: &Limits, frame: usize, notes: &mut Vec<String>) -> Result<Layout, FormatError> {
     let ndim = usize::from(h.dim[0]);
     if !(1..=7).contains(&ndim) {
         return Err(FormatError::field(F, 0, "dim[0]", format!("{ndim} is not a dimensionality in 1..=7")));
@@ -190,8 +203,16 @@ fn layout(h: &NiftiHeader, limits: &Limits, notes: &mut Vec<String>) -> Result<L
     limits.voxels(F, all.get(..ndim.max(3)).unwrap_or(&all))?;
     let extra: u64 = rest.iter().product(); // within the voxel limit, checked just above
     let extra_volumes = usize::try_from(extra.saturating_sub(1)).unwrap_or(usize::MAX);
+    if frame > extra_volumes {
+        return Err(FormatError::field(
+            F,
+            0,
+            "frame",
+            format!("frame {frame} asked for; the file holds frames 0 to {extra_volumes}"),
+        ));
+    }
     if extra_volumes > 0 {
-        notes.push(format!("{ndim}-D NIfTI with {extra} volumes: only the first is loaded"));
+        notes.push(format!("{ndim}-D NIfTI with {extra} volumes: volume {frame} loaded (frames 0 to {extra_volumes})"));
     }
     let ty = match h.datatype {
         2 => ScalarType::U8,
@@ -239,7 +260,9 @@ fn layout(h: &NiftiHeader, limits: &Limits, notes: &mut Vec<String>) -> Result<L
         limits.check_bytes(F, &dims, || format!("dims {dims:?} scaled to float"), decoded)?;
     }
     let dims = dims.map(|d| usize::try_from(d).unwrap_or(usize::MAX));
-    Ok(Layout { dims, count, ty, offset, bytes, extra_volumes })
+    // Within the voxel limit checked above for the whole file.
+    let frame_offset = frame.checked_mul(bytes).ok_or_else(|| FormatError::field(F, 0, "frame", "overflows"))?;
+    Ok(Layout { dims, count, ty, offset, bytes, extra_volumes, frame_offset })
 }
 
 /// Whether `scl_slope`/`scl_inter` scale the voxels (per the standard, a zero slope does not).
@@ -270,7 +293,16 @@ fn build(h: &NiftiHeader, layout: &Layout, data: &[u8], mut notes: Vec<String>) 
     };
     let volume = convert::make_volume(F, layout.dims, spacing, voxels)?.with_orientation(orientation);
     let name = String::from_utf8_lossy(&h.descrip).trim_matches(|c: char| c == '\0' || c.is_whitespace()).to_owned();
-    Ok(Loaded { volume, name, format: F, source_type: layout.ty, notes, modality: stated_modality(h.intent_code) })
+    let frames = layout.extra_volumes.saturating_add(1);
+    Ok(Loaded {
+        volume,
+        name,
+        format: F,
+        source_type: layout.ty,
+        notes,
+        modality: stated_modality(h.intent_code),
+        frames,
+    })
 }
 
 /// `NIFTI_INTENT_LABEL` (a label map: each value a structure) and `NIFTI_INTENT_NEURONAME` (the

@@ -123,7 +123,7 @@ fn build(f: Format, h: &NpyHeader, data: &[u8], mut notes: Vec<String>) -> Resul
     let spacing = geometry::spacing(f, "spacing", 0, [None; 3], &mut notes)?;
     let voxels = convert::decode(f, data, h.ty, h.endian, h.count, &mut notes)?;
     let volume = convert::make_volume(f, h.dims, spacing, voxels)?;
-    Ok(Loaded { volume, name: String::new(), format: f, source_type: h.ty, notes, modality: None })
+    Ok(Loaded { volume, name: String::new(), format: f, source_type: h.ty, notes, modality: None, frames: 1 })
 }
 
 /// Checks the magic and version; returns the preamble length and the header length.

@@ -226,7 +226,7 @@ pub(crate) fn parse(bytes: &[u8], mut resolve: impl Resolve, limits: &Limits) ->
         None => volume,
     };
     let name = header.get("content").map(|f| f.value.trim().to_owned()).unwrap_or_default();
-    Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None })
+    Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None, frames: 1 })
 }
 
 /// Splits the header into fields; stops at the first blank line (attached data) or the end.

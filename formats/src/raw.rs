@@ -138,5 +138,5 @@ pub fn parse_raw_with(bytes: &[u8], spec: &RawSpec, limits: &Limits) -> Result<L
     };
     let voxels = convert::decode(F, data, spec.scalar, spec.endian, count, &mut notes)?;
     let volume = convert::make_volume(F, spec.dims, spacing, voxels)?;
-    Ok(Loaded { volume, name: String::new(), format: F, source_type: spec.scalar, notes, modality: None })
+    Ok(Loaded { volume, name: String::new(), format: F, source_type: spec.scalar, notes, modality: None, frames: 1 })
 }

@@ -213,7 +213,7 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError
         Some(o) => volume.with_orientation(o),
         None => volume,
     };
-    Ok(Loaded { volume, name: title, format: F, source_type: ty, notes, modality: None })
+    Ok(Loaded { volume, name: title, format: F, source_type: ty, notes, modality: None, frames: 1 })
 }
 
 fn three<T: Copy + Default>(

@@ -214,7 +214,7 @@ pub(crate) fn parse(index_json: &[u8], mut resolve: impl Resolve, limits: &Limit
         None => volume,
     };
     let name = index.metadata.and_then(|m| m.name).unwrap_or_default();
-    Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None })
+    Ok(Loaded { volume, name, format: F, source_type: ty, notes, modality: None, frames: 1 })
 }
 
 fn data_type(name: &str) -> Result<ScalarType, FormatError> {

@@ -236,5 +236,5 @@ pub fn decode_with(bytes: &[u8], limits: &Limits) -> Result<Volume, FormatError>
 pub(crate) fn loaded(bytes: &[u8], limits: &Limits) -> Result<Loaded, FormatError> {
     let volume = decode_with(bytes, limits)?;
     let source_type = scalar(volume.voxel_type());
-    Ok(Loaded { volume, name: String::new(), format: F, source_type, notes: Vec::new(), modality: None })
+    Ok(Loaded { volume, name: String::new(), format: F, source_type, notes: Vec::new(), modality: None, frames: 1 })
 }

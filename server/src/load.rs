@@ -22,12 +22,13 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use std::path::{Path, PathBuf};
 use voxcast_formats::{
-    Endian, FormatError, Inflation, Limits, Loaded, NoDataFiles, RawSpec, ScalarType, detect_and_parse_with,
+    Endian, FormatError, Inflation, Limits, Loaded, NoDataFiles, RawSpec, ScalarType, detect_and_parse_frame,
     parse_raw_with, safe_relative_path,
 };
 
 /// Parameters of `POST /api/volumes`.
-pub const UPLOAD_PARAMETERS: [&str; 7] = ["name", "dims", "type", "endian", "spacing", "header_bytes", "series"];
+pub const UPLOAD_PARAMETERS: [&str; 8] =
+    ["name", "dims", "type", "endian", "spacing", "header_bytes", "series", "frame"];
 
 /// Reads the volume file at `path` (see the module docs for which data files it may pull in),
 /// within the formats crate's default budget.
@@ -52,6 +53,14 @@ pub fn load_path_within(path: &Path, max_bytes: usize) -> anyhow::Result<VolumeE
         let loaded = crate::dicom::load_dir(&dir, uid.as_deref(), budget(max_bytes))?;
         return Ok(entry(loaded, Source::File));
     }
+    // `FILE#N`: volume N of a 4-D NIfTI file.
+    let (path, frame) = match path.to_str().and_then(|t| t.rsplit_once('#')) {
+        Some((file, n)) if !path.exists() && Path::new(file).is_file() => {
+            let frame = n.parse().map_err(|_| anyhow::anyhow!("{}: `#{n}` is not a frame number", path.display()))?;
+            (Path::new(file), frame)
+        }
+        _ => (path, 0),
+    };
     let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
     let dir = path
         .parent()
@@ -63,7 +72,7 @@ pub fn load_path_within(path: &Path, max_bytes: usize) -> anyhow::Result<VolumeE
     let name = path.to_string_lossy();
     let limits = budget(max_bytes);
     let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        detect_and_parse_with(&name, &bytes, resolve, &limits)
+        detect_and_parse_frame(&name, &bytes, resolve, &limits, frame)
     }));
     let Ok(parsed) = parsed else {
         anyhow::bail!(
@@ -124,6 +133,12 @@ pub(crate) fn upload_error(e: &FormatError, name: &str) -> AppError {
             "dims=X,Y,Z&type=uint8|int8|uint16|int16|uint32|int32|uint64|int64|float32|float64",
         );
     }
+    // A frame the file does not hold (or a format that holds one volume) names the parameter.
+    if let FormatError::BadField { field, .. } = e {
+        if field == "frame" {
+            return AppError::invalid("frame", message, "a volume the 4-D NIfTI file holds (0-based)");
+        }
+    }
     // A raw upload's layout comes from the query: a bad value there names the query parameter.
     if let FormatError::BadField { format: voxcast_formats::Format::Raw, field, .. } = e {
         if let Some(&param) = UPLOAD_PARAMETERS.iter().find(|&&p| p == field) {
@@ -139,7 +154,7 @@ pub(crate) fn upload_error(e: &FormatError, name: &str) -> AppError {
         FormatError::UnknownFormat { .. } => AppError::unsupported_media(
             message,
             "NRRD (.nrrd), NIfTI-1 (.nii, .nii.gz), MetaImage (.mha), legacy VTK (.vtk), NumPy (.npy, .npz), \
-             DICOM (one .dcm, or a .zip of a series), raw (with dims and type); detected by content, then by the \
+             a zipped OME-Zarr store, DICOM (one .dcm, or a .zip of a series), raw (with dims and type); detected by content, then by the \
              `name` extension",
         ),
         FormatError::TooLarge { limit, unit, .. } => {
@@ -293,6 +308,23 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
     }
     let upload_name = name.clone();
     let series = get("series").map(str::to_owned);
+    let frame = match get("frame") {
+        None => 0,
+        Some(f) => f.parse::<usize>().map_err(|_| {
+            AppError::invalid(
+                "frame",
+                format!("frame = {f} is not a volume number"),
+                "an integer >= 0 (a 4-D NIfTI's volume)",
+            )
+        })?,
+    };
+    if frame > 0 && (raw.is_some() || crate::dicom::is_dicom_zip(&bytes, &name)) {
+        return Err(AppError::invalid(
+            "frame",
+            format!("frame = {frame}: only 4-D NIfTI files hold several volumes"),
+            "0, or a NIfTI file",
+        ));
+    }
     // The parsers check the header's declared size against this before they inflate or allocate.
     // Room counts the stored volumes an insert may evict; inflation is bounded per request.
     let limits = upload_limits(s, cap);
@@ -314,7 +346,7 @@ async fn upload_inner(s: &AppState, uri: &Uri, headers: &HeaderMap, body: Body) 
                     l
                 })
             }
-            None => detect_and_parse_with(&name, &bytes, NoDataFiles, &limits),
+            None => detect_and_parse_frame(&name, &bytes, NoDataFiles, &limits, frame),
         };
         loaded.map(|l| entry(l, Source::Upload))
     })

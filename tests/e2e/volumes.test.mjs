@@ -220,3 +220,56 @@ test('a label map dropped with its label list names its labels, and each can be 
   await nextFullFrame(page, frame.id);
   assert.ok((await pixelsOf(2)) > blue / 2, 'shown again');
 });
+
+/** A 4-D NIfTI-1 of `frames` volumes of 24×20×16 uint16: a smooth blob peaking at 1000 × (frame + 1). */
+function fmriNifti(frames) {
+  const [nx, ny, nz] = [24, 20, 16];
+  const h = Buffer.alloc(352);
+  h.writeInt32LE(348, 0);
+  [4, nx, ny, nz, frames, 1, 1, 1].forEach((d, k) => h.writeInt16LE(d, 40 + 2 * k));
+  h.writeInt16LE(512, 70); // uint16
+  h.writeInt16LE(16, 72);
+  [1, 2, 2, 2].forEach((p, k) => h.writeFloatLE(p, 76 + 4 * k));
+  h.writeFloatLE(352, 108);
+  h.write('n+1\0', 344, 'latin1');
+  const vols = [];
+  for (let f = 0; f < frames; f++) {
+    const v = Buffer.alloc(2 * nx * ny * nz);
+    for (let z = 0; z < nz; z++) for (let y = 0; y < ny; y++) for (let x = 0; x < nx; x++) {
+      const r = Math.hypot(x - 12, y - 10, z - 8);
+      v.writeUInt16LE(Math.round(1000 * (f + 1) * Math.exp(-(r * r) / 40)), 2 * (x + nx * (y + ny * z)));
+    }
+    vols.push(v);
+  }
+  return Buffer.concat([h, ...vols]);
+}
+
+test('a dropped 4-D NIfTI shows its first volume and the volume picker loads another', async () => {
+  const id = await page.evaluate(() => window.voxcast.lastFull.id);
+  await page.evaluate(async (b64) => {
+    const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+    const dt = new DataTransfer();
+    dt.items.add(new File([bin], 'bold.nii'));
+    window.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, cancelable: true }));
+  }, fmriNifti(4).toString('base64'));
+  await nextFullFrame(page, id);
+  await page.waitForFunction(() => window.voxcast.volume.dims.join() === '24,20,16');
+  assert.equal(await page.isVisible('#frame-row'), true, 'a picker for the file\'s volumes');
+  assert.equal(await page.textContent('#frame-label'), '1 of 4');
+  assert.deepEqual(await page.evaluate(() => [window.voxcast.volume.frames, window.voxcast.volume.range[1]]), [4, 1000]);
+  const before = await page.evaluate(() => window.voxcast.lastFull.id);
+  await page.evaluate(() => {
+    const f = document.getElementById('frame');
+    f.value = '2';
+    f.dispatchEvent(new Event('change'));
+  });
+  await page.waitForFunction(() => window.voxcast.volume.frame === 2);
+  await nextFullFrame(page, before);
+  assert.equal(await page.evaluate(() => window.voxcast.volume.range[1]), 3000, 'volume 2 peaks at 3000');
+  assert.equal(await page.textContent('#frame-label'), '3 of 4');
+  assert.ok((await page.evaluate(() => window.voxcast.volume.notes)).some((n) => n.includes('volume 2 loaded')));
+  await page.screenshot({ path: path.join(ARTIFACTS, 'volumes-4d.png') });
+  // A server volume has no volumes to pick.
+  await page.selectOption('#volume', 'phantom');
+  await page.waitForFunction(() => document.getElementById('frame-row').hidden);
+});

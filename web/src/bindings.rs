@@ -6,7 +6,9 @@
 
 use crate::bench;
 use crate::params::ViewFrame;
-use crate::session::{Session, orientation_from_numbers, session_from_files, session_from_zarr, voxel_type_from_name};
+use crate::session::{
+    Session, orientation_from_numbers, session_from_files_frame, session_from_zarr, voxel_type_from_name,
+};
 use voxcast_core::{STEP_RANGE, TransferFunction};
 use voxcast_formats::vxcv;
 use wasm_bindgen::prelude::*;
@@ -87,17 +89,20 @@ impl Engine {
 
     /// A volume parsed from dropped files by the server's parsers (`voxcast-formats`): one
     /// self-contained file, a header with its data files, or a DICOM set (`series`: the UID of
-    /// the series to load, by default the reader's first; `info().series` lists them).
+    /// the series to load, by default the reader's first; `info().series` lists them); `frame`:
+    /// the volume of a 4-D NIfTI file (`info().frames` says how many it holds).
     pub fn from_files(
         names: Vec<String>,
         contents: Vec<js_sys::Uint8Array>,
         series: Option<String>,
+        frame: Option<u32>,
     ) -> Result<Engine, JsError> {
         if names.len() != contents.len() {
             return Err(js_error("from_files: one content per name"));
         }
         let files = names.into_iter().zip(contents.iter().map(js_sys::Uint8Array::to_vec)).collect();
-        Ok(Self::wrap(session_from_files(files, series.as_deref()).map_err(js_error)?))
+        let frame = frame.map_or(0, |f| usize::try_from(f).unwrap_or(usize::MAX));
+        Ok(Self::wrap(session_from_files_frame(files, series.as_deref(), frame).map_err(js_error)?))
     }
 
     /// The image of the Zarr store at `url`, its keys fetched by `get(key)`: the key's bytes as a

@@ -59,6 +59,9 @@ pub struct VolumeInfo {
     /// The series of a dropped DICOM set when it holds more than one (the loaded one marked), in
     /// the order the reader prefers them; empty otherwise.
     pub series: Vec<SeriesChoice>,
+    /// How many volumes the dropped file holds (a 4-D NIfTI: more than 1), and the one shown.
+    pub frames: usize,
+    pub frame: usize,
 }
 
 /// A band's counters as the page reads them: the band's place and the core's
@@ -105,6 +108,15 @@ pub fn orientation_from_numbers(v: &[f32]) -> Result<voxcast_core::Orientation, 
 /// Parses dropped files with the server's parsers: the header (`.nhdr`, `.mhd`, vtk.js
 /// `index.json`) or the single self-contained file, with the other files as its data files.
 pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -> Result<Session, String> {
+    session_from_files_frame(files, series, 0)
+}
+
+/// [`session_from_files`] showing the volume `frame` (0-based) of a 4-D NIfTI file.
+pub fn session_from_files_frame(
+    files: Vec<(String, Vec<u8>)>,
+    series: Option<&str>,
+    frame: usize,
+) -> Result<Session, String> {
     if let Some(session) = dicom_session(&files, series)? {
         return Ok(session);
     }
@@ -135,7 +147,9 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -
             .map(|(_, b)| b.clone())
             .ok_or_else(|| format!("the header names the data file {wanted:?}: drop it together with the header"))
     };
-    let loaded = voxcast_formats::detect_and_parse(name, bytes, resolve).map_err(|e| e.to_string())?;
+    let loaded =
+        voxcast_formats::detect_and_parse_frame(name, bytes, resolve, &voxcast_formats::Limits::default(), frame)
+            .map_err(|e| e.to_string())?;
     let label = if loaded.name.is_empty() { name.clone() } else { loaded.name.clone() };
     let mut notes = loaded.notes.clone();
     notes.insert(0, format!("{} file {name}", loaded.format.name()));
@@ -143,7 +157,14 @@ pub fn session_from_files(files: Vec<(String, Vec<u8>)>, series: Option<&str>) -
     Ok(Session::with_facts(
         loaded.volume,
         label,
-        Facts { notes, stated_modality: loaded.modality, label_names, ..Facts::default() },
+        Facts {
+            notes,
+            stated_modality: loaded.modality,
+            label_names,
+            frames: loaded.frames,
+            frame,
+            ..Facts::default()
+        },
     ))
 }
 
@@ -335,6 +356,8 @@ impl Session {
             orientation: orientation_numbers(v.orientation()),
             axes: v.orientation().code(),
             series: self.facts().series.clone(),
+            frames: self.facts().frames.max(1),
+            frame: self.facts().frame,
         }
     }
 
@@ -938,6 +961,31 @@ mod tests {
         }
         let session = session_from_files(vec![("head.zip".to_owned(), zip)], None).unwrap();
         assert_eq!(session.volume().data(), volume.data());
+    }
+
+    /// A dropped 4-D NIfTI: the first volume by default, another by its frame; the count shows.
+    #[test]
+    fn a_dropped_4d_nifti_shows_the_frame_asked_for() {
+        let mut h = vec![0u8; 352];
+        h[0..4].copy_from_slice(&348i32.to_le_bytes());
+        for (k, d) in [4i16, 3, 2, 2, 5, 1, 1, 1].iter().enumerate() {
+            h[40 + 2 * k..42 + 2 * k].copy_from_slice(&d.to_le_bytes());
+        }
+        h[70..72].copy_from_slice(&2i16.to_le_bytes());
+        h[72..74].copy_from_slice(&8i16.to_le_bytes());
+        h[108..112].copy_from_slice(&352f32.to_le_bytes());
+        h[344..348].copy_from_slice(b"n+1\0");
+        for f in 0..5u8 {
+            h.extend((0..12u8).map(|i| f * 20 + i));
+        }
+        let files = vec![("bold.nii".to_owned(), h)];
+        let first = session_from_files(files.clone(), None).unwrap();
+        assert_eq!((first.info().frames, first.info().frame), (5, 0));
+        let fourth = session_from_files_frame(files.clone(), None, 3).unwrap();
+        assert_eq!(fourth.volume().data(), &VoxelData::U8((60..72).collect()));
+        assert_eq!(fourth.info().frame, 3);
+        let err = session_from_files_frame(files, None, 5).unwrap_err();
+        assert!(err.contains("frames 0 to 4"), "{err}");
     }
 
     use voxcast_testfiles::dicom as dicom_writer;

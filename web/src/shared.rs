@@ -39,6 +39,10 @@ pub struct Facts {
     pub preset_override: Option<NamedPreset>,
     /// The label names (and colours) of a label list dropped with the volume.
     pub label_names: Vec<voxcast_formats::label_names::LabelName>,
+    /// The volumes of the dropped file (a 4-D NIfTI holds several; 1 otherwise) and the one
+    /// shown (0-based).
+    pub frames: usize,
+    pub frame: usize,
 }
 
 /// One series of a dropped DICOM set, as the page's series picker lists it.

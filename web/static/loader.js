@@ -40,9 +40,12 @@ export class Loader {
     return Atomics.load(this.held, 1);
   }
 
-  /** Dropped or opened files (`buffers`: their ArrayBuffers, handed over, not copied). */
-  files(names, buffers, series = null) {
-    return this.#load({ type: 'files', names, contents: buffers, series }, buffers);
+  /**
+   * Dropped or opened files (`buffers`: their ArrayBuffers, handed over, not copied); `series`:
+   * the DICOM series to load, `frame`: the volume of a 4-D NIfTI file.
+   */
+  files(names, buffers, series = null, frame = 0) {
+    return this.#load({ type: 'files', names, contents: buffers, series, frame }, buffers);
   }
 
   /** A volume in the server's binary form, with what the server's listing says of it. */

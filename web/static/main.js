@@ -662,6 +662,7 @@ async function useEngine(engine, key, serverId) {
   lastAuto = null;
   frameCost.reset();
   current = { key, serverId };
+  showFrames(info);
   editor.setHistogram(engine.editorHistogram ?? engine.histogram(EDITOR_BINS));
   const defaults = JSON.parse(engine.defaults());
   applyDefaults(defaults);
@@ -725,15 +726,15 @@ let droppedFiles = null;
  * Parses dropped or opened files in wasm: one self-contained file, a header and its data, or a
  * DICOM set (`series`: the UID of the series to load, by default the reader's first).
  */
-async function loadFiles(fileList, series = null) {
+async function loadFiles(fileList, series = null, frame = 0) {
   const files = [...fileList];
   const label = files.map((f) => f.name).join(' + ');
   try {
     status(`parsing ${label} in wasm…`);
     const contents = await Promise.all(files.map((f) => f.arrayBuffer()));
-    const engine = await loader.files(files.map((f) => f.name), contents, series);
+    const engine = await loader.files(files.map((f) => f.name), contents, series, frame);
     droppedFiles = files;
-    const key = `file:${label}:${files.reduce((n, f) => n + f.size, 0)}:${series ?? ''}`;
+    const key = `file:${label}:${files.reduce((n, f) => n + f.size, 0)}:${series ?? ''}:${frame}`;
     const old = kept.get(key);
     kept.set(key, engine);
     if (old && old !== engine && old !== view.engine) old.free();
@@ -752,6 +753,17 @@ function showSeries(series) {
   $('series-row').hidden = series.length < 2;
 }
 $('series').addEventListener('change', () => { if (droppedFiles) loadFiles(droppedFiles, $('series').value); });
+
+/** The frame picker: shown when the dropped file holds several volumes (a 4-D NIfTI). */
+function showFrames(info) {
+  const frames = info.frames ?? 1;
+  $('frame-row').hidden = frames < 2 || !current.key?.startsWith('file:');
+  $('frame').max = String(frames - 1);
+  $('frame').value = String(info.frame ?? 0);
+  $('frame-label').textContent = `${(info.frame ?? 0) + 1} of ${frames}`;
+}
+$('frame').addEventListener('input', () => { $('frame-label').textContent = `${Number($('frame').value) + 1} of ${Number($('frame').max) + 1}`; });
+$('frame').addEventListener('change', () => { if (droppedFiles) loadFiles(droppedFiles, null, Number($('frame').value)); });
 
 $('volume').addEventListener('change', () => loadKey($('volume').value));
 /** An OME-Zarr store by its URL (relative to the page, or another site that allows CORS). */

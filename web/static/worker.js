@@ -66,7 +66,7 @@ async function handle(msg) {
     }
     case 'files':
       waitWhileHeld();
-      publish(msg, Engine.from_files(msg.names, msg.contents.map((b) => new Uint8Array(b)), msg.series ?? undefined));
+      publish(msg, Engine.from_files(msg.names, msg.contents.map((b) => new Uint8Array(b)), msg.series ?? undefined, msg.frame ?? undefined));
       break;
     case 'server': {
       waitWhileHeld();

@@ -615,7 +615,7 @@ fn assemble(mut slices: Vec<Slice<'_>>, limits: &Limits, mut notes: Vec<String>)
         _ => Modality::Other,
     });
     let name = slices.first().map(|s| s.description.clone()).unwrap_or_default();
-    Ok(Loaded { volume, name, format: Format::Dicom, source_type, notes, modality })
+    Ok(Loaded { volume, name, format: Format::Dicom, source_type, notes, modality, frames: 1 })
 }
 
 fn first_thickness(slices: &[Slice<'_>], notes: &mut Vec<String>) -> f64 {

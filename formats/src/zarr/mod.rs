@@ -400,5 +400,13 @@ fn read_array(
         ),
     );
     debug_assert_eq!(bytes.len(), declared.bytes);
-    Ok(Loaded { volume, name: String::new(), format: F, source_type: meta.dtype.scalar, notes, modality: None })
+    Ok(Loaded {
+        volume,
+        name: String::new(),
+        format: F,
+        source_type: meta.dtype.scalar,
+        notes,
+        modality: None,
+        frames: 1,
+    })
 }

@@ -231,16 +231,37 @@ fn nifti_scaling_offset_and_4d() {
     let l = parse_nifti(&n.write(&encode(ScalarType::U8, &u8s, Endian::Little))).unwrap();
     assert_volume(&l, DIMS, [1.0; 3], ScalarType::U8, &u8s, "slope 1");
 
-    // 4-D with two volumes: the first is loaded, plain and gzipped.
+    // 4-D with three volumes: the first by default, any by its frame, plain and gzipped; a
+    // frame past the last is refused, and so is a frame of a format that holds one volume.
     let mut n = Nifti::new(DIMS, ScalarType::U8);
-    n.dims = vec![4, 3, 4, 5, 2];
-    let mut two = encode(ScalarType::U8, &u8s, Endian::Little);
-    two.extend(std::iter::repeat_n(255u8, count(DIMS)));
-    for file in [n.write(&two), gzip(&n.write(&two))] {
+    n.dims = vec![4, 3, 4, 5, 3];
+    let mut three = encode(ScalarType::U8, &u8s, Endian::Little);
+    three.extend(std::iter::repeat_n(255u8, count(DIMS)));
+    three.extend(u8s.iter().map(|&v| 255 - v as u8));
+    let third: Vec<f64> = u8s.iter().map(|&v| 255.0 - v).collect();
+    for file in [n.write(&three), gzip(&n.write(&three))] {
         let l = parse_nifti(&file).unwrap();
         assert_volume(&l, DIMS, [1.0; 3], ScalarType::U8, &u8s, "4-D");
-        assert!(l.notes.iter().any(|n| n.contains("first")), "{:?}", l.notes);
+        assert_eq!(l.frames, 3);
+        assert!(l.notes.iter().any(|n| n.contains("3 volumes: volume 0 loaded")), "{:?}", l.notes);
+        let limits = voxcast_formats::Limits::default();
+        let l = voxcast_formats::detect_and_parse_frame("fmri.nii", &file, voxcast_formats::NoDataFiles, &limits, 2)
+            .unwrap();
+        assert_volume(&l, DIMS, [1.0; 3], ScalarType::U8, &third, "4-D frame 2");
+        let e = voxcast_formats::detect_and_parse_frame("fmri.nii", &file, voxcast_formats::NoDataFiles, &limits, 3)
+            .unwrap_err();
+        assert!(e.to_string().contains("frame 3 asked for; the file holds frames 0 to 2"), "{e}");
     }
+    let nrrd = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n\x07".to_vec();
+    let e = voxcast_formats::detect_and_parse_frame(
+        "v.nrrd",
+        &nrrd,
+        voxcast_formats::NoDataFiles,
+        &voxcast_formats::Limits::default(),
+        1,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("only 4-D NIfTI files hold several volumes"), "{e}");
 }
 
 #[test]

@@ -181,3 +181,54 @@ async fn names_cannot_inject_markup_into_the_page() {
     assert!(!html.contains("<img src=x"), "the name is escaped");
     assert!(html.contains("&lt;img src=x onerror=alert(1)&gt;"));
 }
+
+/// A NIfTI-1 file of `frames` volumes of `dims` u8 voxels, volume `f` holding `f * 10 + i % 7`.
+fn nifti_4d(dims: [usize; 3], frames: usize) -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    let dim: [i16; 8] = [4, dims[0] as i16, dims[1] as i16, dims[2] as i16, frames as i16, 1, 1, 1];
+    for (k, d) in dim.iter().enumerate() {
+        h[40 + 2 * k..42 + 2 * k].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&2i16.to_le_bytes()); // uint8
+    h[72..74].copy_from_slice(&8i16.to_le_bytes());
+    for (k, p) in [1.0f32, 1.0, 1.0, 1.0].iter().enumerate() {
+        h[76 + 4 * k..80 + 4 * k].copy_from_slice(&p.to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes());
+    h[344..348].copy_from_slice(b"n+1\0");
+    let n = dims.iter().product::<usize>();
+    for f in 0..frames {
+        h.extend((0..n).map(|i| (f * 10 + i % 7) as u8));
+    }
+    h
+}
+
+#[tokio::test]
+async fn a_4d_nifti_uploads_the_frame_asked_for() {
+    let (_, app) = router();
+    let file = nifti_4d([4, 3, 2], 3);
+    let r = post(&app, "/api/volumes?name=fmri.nii&frame=2", "application/octet-stream", file.clone()).await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", String::from_utf8_lossy(&r.body));
+    let j = r.json();
+    assert!(
+        j["notes"].as_array().unwrap().iter().any(|n| n.as_str().unwrap().contains("3 volumes: volume 2 loaded")),
+        "{j}"
+    );
+    let id = j["id"].as_str().unwrap().to_owned();
+    let data = get(&app, &format!("/api/volumes/{id}/data")).await;
+    let v = voxcast_formats::vxcv::decode(&data.body).unwrap();
+    assert_eq!(v.data(), &VoxelData::U8((0..24).map(|i| (20 + i % 7) as u8).collect()));
+    let first = post(&app, "/api/volumes?name=fmri.nii", "application/octet-stream", file.clone()).await;
+    assert_eq!(first.status, StatusCode::CREATED);
+    assert_ne!(first.json()["id"], id.as_str(), "another volume of the file, another volume");
+    for (query, body) in [
+        ("name=fmri.nii&frame=3", file.clone()),
+        ("name=fmri.nii&frame=x", file),
+        ("name=v.nrrd&frame=1", nrrd([2, 2, 2]).0),
+    ] {
+        let r = post(&app, &format!("/api/volumes?{query}"), "application/octet-stream", body).await;
+        assert_eq!(r.status, StatusCode::BAD_REQUEST, "{query}");
+        assert_eq!(r.error(), ("invalid_parameter".to_owned(), Some("frame".to_owned())), "{query}");
+    }
+}
