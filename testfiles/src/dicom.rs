@@ -112,7 +112,10 @@ fn vr_of(tag: u32) -> &'static [u8; 2] {
         0x0008_0020 => b"DA",
         0x0010_0010 => b"PN",
         0x0008_1030 | 0x0008_103E | 0x0009_1001 | 0x0010_0020 => b"LO",
-        0x0008_1140 => b"SQ",
+        0x0008_1140 | 0x5200_9229 | 0x5200_9230 | 0x0020_9111 | 0x0020_9113 | 0x0020_9116 | 0x0028_9110
+        | 0x0028_9145 => b"SQ",
+        0x0028_1054 => b"LO",
+        0x0020_9157 => b"UL",
         0x0020_0011 | 0x0020_0013 | 0x0028_0008 => b"IS",
         0x0018_0050 | 0x0020_0032 | 0x0020_0037 | 0x0028_0030 | 0x0028_1052 | 0x0028_1053 => b"DS",
         0x0028_0002 | 0x0028_0010 | 0x0028_0011 | 0x0028_0100 | 0x0028_0101 | 0x0028_0102 | 0x0028_0103 => b"US",
@@ -365,6 +368,144 @@ pub fn write_with_frame(s: &SliceSpec, frame: Option<Vec<u8>>) -> Vec<u8> {
     element(&mut out, &meta_enc, 0x0002_0000, &(meta.len() as u32).to_le_bytes());
     out.extend(meta);
     out.extend(ds_bytes);
+    out
+}
+
+/// A sequence of defined length holding `items` (each of defined length).
+fn sequence_defined(out: &mut Vec<u8>, enc: &Enc, tag: u32, items: &[Vec<u8>]) {
+    let mut value = Vec::new();
+    for item in items {
+        put16(&mut value, 0xFFFE, enc.big);
+        put16(&mut value, 0xE000, enc.big);
+        put32(&mut value, item.len() as u32, enc.big);
+        value.extend(item);
+    }
+    element(out, enc, tag, &value);
+}
+
+/// A sequence of undefined length holding `items` (each of undefined length).
+fn sequence_undefined(out: &mut Vec<u8>, enc: &Enc, tag: u32, items: &[Vec<u8>]) {
+    element_len(out, enc, tag, &[], u32::MAX);
+    for item in items {
+        put16(out, 0xFFFE, enc.big);
+        put16(out, 0xE000, enc.big);
+        put32(out, u32::MAX, enc.big);
+        out.extend(item);
+        put16(out, 0xFFFE, enc.big);
+        put16(out, 0xE00D, enc.big);
+        put32(out, 0, enc.big);
+    }
+    put16(out, 0xFFFE, enc.big);
+    put16(out, 0xE0DD, enc.big);
+    put32(out, 0, enc.big);
+}
+
+/// One enhanced (multi-frame) CT file of the slices `specs`, stored in the frame order `order`
+/// (a permutation of their indices): the attributes every slice shares (orientation, pixel
+/// spacing, thickness, rescale) in the Shared Functional Groups (defined lengths), each frame's
+/// position in the Per-frame Functional Groups (undefined lengths, with a Frame Content item the
+/// reader must skip), the pixels native or, for `RLE`, one fragment a frame. No top-level
+/// position, orientation or rescale.
+pub fn enhanced(specs: &[SliceSpec], order: &[usize]) -> Vec<u8> {
+    let s0 = &specs[0];
+    let enc = match s0.syntax {
+        IMPLICIT_LE => Enc { explicit: false, big: false },
+        _ => Enc { explicit: true, big: false },
+    };
+    let us = |v: u16| v.to_le_bytes().to_vec();
+    let mut d = Vec::new();
+    element(&mut d, &enc, 0x0008_0016, &text("1.2.840.10008.5.1.4.1.1.2.1", true));
+    element(&mut d, &enc, 0x0008_0018, &text("1.2.3.4.99", true));
+    if let Some(m) = &s0.modality {
+        element(&mut d, &enc, 0x0008_0060, &text(m, false));
+    }
+    element(&mut d, &enc, 0x0008_103E, &text(&s0.description, false));
+    if let Some(u) = &s0.series_uid {
+        element(&mut d, &enc, 0x0020_000E, &text(u, true));
+    }
+    element(&mut d, &enc, 0x0020_0011, &text(&s0.series_number.to_string(), false));
+    element(&mut d, &enc, 0x0020_0013, &text("1", false));
+    element(&mut d, &enc, 0x0028_0002, &us(1));
+    element(&mut d, &enc, 0x0028_0004, &text(&s0.photometric, false));
+    element(&mut d, &enc, 0x0028_0008, &text(&order.len().to_string(), false));
+    element(&mut d, &enc, 0x0028_0010, &us(s0.rows));
+    element(&mut d, &enc, 0x0028_0011, &us(s0.columns));
+    element(&mut d, &enc, 0x0028_0100, &us(s0.bits_allocated));
+    element(&mut d, &enc, 0x0028_0101, &us(s0.bits_stored));
+    element(&mut d, &enc, 0x0028_0102, &us(s0.bits_stored - 1));
+    element(&mut d, &enc, 0x0028_0103, &us(u16::from(s0.signed)));
+    let one = |tag: u32, value: Vec<u8>| {
+        let mut v = Vec::new();
+        element(&mut v, &enc, tag, &value);
+        v
+    };
+    let mut shared = Vec::new();
+    if let Some(o) = s0.orientation {
+        sequence_defined(&mut shared, &enc, 0x0020_9116, &[one(0x0020_0037, ds(&o))]);
+    }
+    let mut measures = Vec::new();
+    if let Some(p) = s0.pixel_spacing {
+        element(&mut measures, &enc, 0x0018_0050, &ds(&[s0.thickness.unwrap_or(1.0)]));
+        element(&mut measures, &enc, 0x0028_0030, &ds(&p));
+    }
+    sequence_defined(&mut shared, &enc, 0x0028_9110, &[measures]);
+    let mut transform = Vec::new();
+    element(&mut transform, &enc, 0x0028_1052, &ds(&[s0.intercept.unwrap_or(0.0)]));
+    element(&mut transform, &enc, 0x0028_1053, &ds(&[s0.slope.unwrap_or(1.0)]));
+    element(&mut transform, &enc, 0x0028_1054, &text("HU", false));
+    sequence_defined(&mut shared, &enc, 0x0028_9145, &[transform]);
+    sequence_defined(&mut d, &enc, 0x5200_9229, &[shared]);
+    let per_frame: Vec<Vec<u8>> = order
+        .iter()
+        .map(|&k| {
+            let mut item = Vec::new();
+            let mut content = Vec::new();
+            element(&mut content, &enc, 0x0020_9157, &(k as u32 + 1).to_le_bytes());
+            sequence_undefined(&mut item, &enc, 0x0020_9111, &[content]);
+            if let Some(p) = specs[k].position {
+                sequence_undefined(&mut item, &enc, 0x0020_9113, &[one(0x0020_0032, ds(&p))]);
+            }
+            item
+        })
+        .collect();
+    sequence_undefined(&mut d, &enc, 0x5200_9230, &per_frame);
+    if s0.syntax == RLE {
+        put16(&mut d, 0x7FE0, false);
+        put16(&mut d, 0x0010, false);
+        d.extend(b"OB\0\0");
+        put32(&mut d, u32::MAX, false);
+        let mut frames = vec![Vec::new()];
+        frames.extend(order.iter().map(|&k| {
+            let mut f = rle_frame(&specs[k]);
+            if f.len() % 2 == 1 {
+                f.push(0);
+            }
+            f
+        }));
+        for item in frames {
+            put16(&mut d, 0xFFFE, false);
+            put16(&mut d, 0xE000, false);
+            put32(&mut d, item.len() as u32, false);
+            d.extend(item);
+        }
+        put16(&mut d, 0xFFFE, false);
+        put16(&mut d, 0xE0DD, false);
+        put32(&mut d, 0, false);
+    } else {
+        let px: Vec<u8> = order.iter().flat_map(|&k| sample_bytes(&specs[k], false)).collect();
+        element(&mut d, &enc, 0x7FE0_0010, &px);
+    }
+    let meta_enc = Enc { explicit: true, big: false };
+    let mut meta = Vec::new();
+    element(&mut meta, &meta_enc, 0x0002_0001, &[0, 1]);
+    element(&mut meta, &meta_enc, 0x0002_0002, &text("1.2.840.10008.5.1.4.1.1.2.1", true));
+    element(&mut meta, &meta_enc, 0x0002_0003, &text("1.2.3.4.99", true));
+    element(&mut meta, &meta_enc, 0x0002_0010, &text(s0.syntax, true));
+    let mut out = vec![0u8; 128];
+    out.extend(b"DICM");
+    element(&mut out, &meta_enc, 0x0002_0000, &(meta.len() as u32).to_le_bytes());
+    out.extend(meta);
+    out.extend(d);
     out
 }
 

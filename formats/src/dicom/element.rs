@@ -135,14 +135,64 @@ pub(crate) fn read_dataset(
             let inner = if vr == Some(*b"UN") { Encoding::IMPLICIT_LE } else { r.enc };
             let saved = r.enc;
             r.enc = inner;
+            let start = r.pos;
             let skipped = r.skip_sequence(tag, 1);
             r.enc = saved;
             skipped?;
+            // A kept sequence: its items and delimiter, for `items` to walk.
+            if keep(tag) && vr != Some(*b"UN") {
+                out.elements.push(Found { tag, vr: Some(*b"SQ"), value: start..r.pos });
+            }
             continue;
         }
         let value = r.value(tag, len)?;
         if keep(tag) {
             out.elements.push(Found { tag, vr, value });
+        }
+    }
+    Ok(out)
+}
+
+/// The elements of `bytes[range]` (an item's content) for which `keep` holds, as
+/// [`read_dataset`] reads a data set (ranges stay offsets into `bytes`).
+pub(crate) fn read_in(
+    bytes: &[u8],
+    range: Range<usize>,
+    enc: Encoding,
+    keep: impl Fn(Tag) -> bool,
+) -> Result<Dataset, ElementError> {
+    let within = bytes.get(..range.end).ok_or_else(|| ElementError::new(None, "an item past the end of the file"))?;
+    read_dataset(within, range.start, enc, keep)
+}
+
+/// The content of each item of the sequence whose value is `bytes[range]` (defined or undefined
+/// length items, up to the sequence's delimiter or the range's end), at most `max` of them.
+pub(crate) fn items(
+    bytes: &[u8],
+    range: Range<usize>,
+    enc: Encoding,
+    tag: Tag,
+    max: usize,
+) -> Result<Vec<Range<usize>>, ElementError> {
+    let within =
+        bytes.get(..range.end).ok_or_else(|| ElementError::new(Some(tag), "a sequence past the end of the file"))?;
+    let mut r = Reader { bytes: within, pos: range.start, enc };
+    let mut out = Vec::new();
+    while r.pos < within.len() {
+        let (t, _, len) = r.header().map_err(|e| ElementError { tag: Some(tag), ..e })?;
+        match t {
+            SEQUENCE_END => break,
+            ITEM if len == UNDEFINED => {
+                let start = r.pos;
+                r.skip_item(tag, 1)?;
+                // The content ends before the 8-byte item delimiter.
+                out.push(start..r.pos.saturating_sub(8));
+            }
+            ITEM => out.push(r.value(tag, len)?),
+            _ => return Err(ElementError::new(Some(tag), format!("expected a sequence item, found {}", tag_name(t)))),
+        }
+        if out.len() > max {
+            return Err(ElementError::new(Some(tag), format!("more than {max} items")));
         }
     }
     Ok(out)

@@ -1,7 +1,9 @@
 //! One DICOM file: its encoding, and the attributes a volume needs, read into a [`Slice`].
 
 use super::body::{Body, inflate_first};
-use super::element::{self, Dataset, ElementError, Found, PIXEL_DATA, Tag, preamble, read_dataset, tag_name};
+use super::element::{
+    self, Dataset, ElementError, Encoding, Found, PIXEL_DATA, Tag, items, preamble, read_dataset, read_in, tag_name,
+};
 use super::syntax::{Compression, TransferSyntax};
 use crate::{FormatError, Limits};
 
@@ -27,6 +29,15 @@ pub(crate) const PIXEL_REPRESENTATION: Tag = 0x0028_0103;
 pub(crate) const RESCALE_INTERCEPT: Tag = 0x0028_1052;
 pub(crate) const RESCALE_SLOPE: Tag = 0x0028_1053;
 pub(crate) const RESCALE_TYPE: Tag = 0x0028_1054;
+/// Enhanced (multi-frame) objects: the functional groups every frame shares, and each frame's.
+pub(crate) const SHARED_GROUPS: Tag = 0x5200_9229;
+pub(crate) const PER_FRAME_GROUPS: Tag = 0x5200_9230;
+const PLANE_POSITION: Tag = 0x0020_9113;
+const PLANE_ORIENTATION: Tag = 0x0020_9116;
+const PIXEL_MEASURES: Tag = 0x0028_9110;
+const VALUE_TRANSFORMATION: Tag = 0x0028_9145;
+/// Most frames one file may hold.
+const MAX_FRAMES: usize = 1 << 16;
 
 const KEPT: &[Tag] = &[
     MODALITY,
@@ -51,6 +62,8 @@ const KEPT: &[Tag] = &[
     RESCALE_INTERCEPT,
     RESCALE_SLOPE,
     RESCALE_TYPE,
+    SHARED_GROUPS,
+    PER_FRAME_GROUPS,
     PIXEL_DATA,
 ];
 
@@ -69,6 +82,8 @@ pub(crate) fn attr(tag: Tag) -> String {
         SAMPLES_PER_PIXEL => "Samples per Pixel",
         PHOTOMETRIC => "Photometric Interpretation",
         NUMBER_OF_FRAMES => "Number of Frames",
+        SHARED_GROUPS => "Shared Functional Groups Sequence",
+        PER_FRAME_GROUPS => "Per-frame Functional Groups Sequence",
         ROWS => "Rows",
         COLUMNS => "Columns",
         PIXEL_SPACING => "Pixel Spacing",
@@ -125,6 +140,10 @@ pub(crate) struct Slice<'a> {
     pub slope: Option<f64>,
     pub intercept: Option<f64>,
     pub rescale_type: Option<String>,
+    /// The frame of a multi-frame file this slice is (0 for a single-frame file), and the
+    /// file's frame count.
+    pub frame_index: usize,
+    pub frames_in_file: usize,
 }
 
 impl Slice<'_> {
@@ -194,8 +213,150 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
         syntax,
         dataset: Dataset::default(),
         body: Body::Plain(&[]),
+        frame_index: 0,
+        frames_in_file: 1,
     };
     Ok(Some(Slice { body, dataset, ..slice }))
+}
+
+/// The frames of a file as slices: the file itself when it holds one frame; else one slice a
+/// frame, each with its own position, orientation, pixel spacing, thickness and rescale (the
+/// per-frame functional groups over the shared ones, as enhanced CT and MR objects state them),
+/// or, for a multi-frame file without functional groups, positions one Spacing Between Slices
+/// apart along the normal from the file's position. The frame count is checked against the pixel
+/// data before a slice is made.
+pub(crate) fn split_frames<'a>(slice: Slice<'a>, notes: &mut Vec<String>) -> Result<Vec<Slice<'a>>, FormatError> {
+    let file = slice.file.clone();
+    let n = match slice.frames {
+        None | Some(1) => return Ok(vec![slice]),
+        Some(n) => usize::try_from(n)
+            .ok()
+            .filter(|&n| (1..=MAX_FRAMES).contains(&n))
+            .ok_or_else(|| err(&file, Some(NUMBER_OF_FRAMES), format!("{n} frames; 1 to {MAX_FRAMES} are read")))?,
+    };
+    if !slice.has_pixels() {
+        return Ok(vec![slice]);
+    }
+    // Every frame must be there: the fragments (one a frame), or the native bytes.
+    let frame_bytes = usize::from(slice.rows.unwrap_or(0))
+        .saturating_mul(usize::from(slice.columns.unwrap_or(0)))
+        .saturating_mul(usize::from(slice.bits_allocated.unwrap_or(8) / 8).max(1))
+        .saturating_mul(usize::from(slice.samples_per_pixel.unwrap_or(1)).max(1));
+    match &slice.dataset.fragments {
+        Some(f) if f.len() != n => {
+            return Err(err(
+                &file,
+                Some(PIXEL_DATA),
+                format!("{} fragments for {n} frames: a multi-frame file is read one fragment a frame", f.len()),
+            ));
+        }
+        Some(_) => {}
+        None => {
+            let len = slice.dataset.get(PIXEL_DATA).map_or(0, |f| f.value.len());
+            let need = frame_bytes.saturating_mul(n);
+            if len < need {
+                return Err(err(&file, Some(PIXEL_DATA), format!("{len} bytes for {n} frames of {frame_bytes} bytes")));
+            }
+        }
+    }
+    let body = slice.body.bytes(&file)?;
+    let enc = slice.syntax.encoding;
+    let elem = |e: ElementError| err(&file, e.tag, e.message);
+    let groups = |tag: Tag| -> Result<Vec<std::ops::Range<usize>>, FormatError> {
+        match slice.dataset.get(tag) {
+            Some(f) => items(&body, f.value.clone(), enc, tag, n).map_err(elem),
+            None => Ok(Vec::new()),
+        }
+    };
+    let shared = groups(SHARED_GROUPS)?;
+    let per_frame = groups(PER_FRAME_GROUPS)?;
+    if !per_frame.is_empty() && per_frame.len() != n {
+        return Err(err(&file, Some(PER_FRAME_GROUPS), format!("{} items for {n} frames", per_frame.len())));
+    }
+    let shared = shared.first().cloned();
+    let mut out = Vec::with_capacity(n);
+    let mut from_groups = false;
+    for k in 0..n {
+        let mut s = slice.clone();
+        s.frame_index = k;
+        s.frames_in_file = n;
+        s.frames = Some(1);
+        s.instance = Some(i64::try_from(k).unwrap_or(i64::MAX).saturating_add(1));
+        s.file = format!("{file} (frame {})", k.saturating_add(1));
+        // The shared groups first, then this frame's over them.
+        for item in shared.iter().chain(per_frame.get(k)) {
+            from_groups |= apply_groups(&mut s, &body, item.clone(), enc)?;
+        }
+        out.push(s);
+    }
+    if from_groups {
+        notes.push(format!("`{file}`: a multi-frame object of {n} frames, their geometry from its functional groups"));
+    } else {
+        // A multi-frame file without functional groups: frames one spacing apart along the normal.
+        let (Some(p), Some(o)) = (slice.position, slice.orientation) else {
+            return Err(err(
+                &file,
+                Some(PER_FRAME_GROUPS),
+                format!(
+                    "{n} frames without per-frame positions (no functional groups, no Image Position and Orientation)"
+                ),
+            ));
+        };
+        let step = slice.spacing_between.or(slice.thickness).filter(|s| *s > 0.0).ok_or_else(|| {
+            err(
+                &file,
+                Some(SPACING_BETWEEN_SLICES),
+                format!("{n} frames without per-frame positions and no spacing between them"),
+            )
+        })?;
+        let normal = cross3([o[0], o[1], o[2]], [o[3], o[4], o[5]]);
+        for (k, s) in out.iter_mut().enumerate() {
+            let t = step * k as f64;
+            s.position = Some([p[0] + normal[0] * t, p[1] + normal[1] * t, p[2] + normal[2] * t]);
+        }
+        notes.push(format!("`{file}`: {n} frames without functional groups, taken {step} mm apart along the normal"));
+    }
+    Ok(out)
+}
+
+fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// Applies the functional groups of one item (`bytes[item]`) to `s`; whether it held any.
+fn apply_groups(
+    s: &mut Slice<'_>,
+    bytes: &[u8],
+    item: std::ops::Range<usize>,
+    enc: Encoding,
+) -> Result<bool, FormatError> {
+    let file = s.file.clone();
+    let elem = |e: ElementError| err(&file, e.tag, e.message);
+    let groups = [PLANE_POSITION, PLANE_ORIENTATION, PIXEL_MEASURES, VALUE_TRANSFORMATION];
+    let outer = read_in(bytes, item, enc, |t| groups.contains(&t)).map_err(elem)?;
+    let mut any = false;
+    for g in groups {
+        let Some(f) = outer.get(g) else { continue };
+        let Some(first) = items(bytes, f.value.clone(), enc, g, 1).map_err(elem)?.into_iter().next() else { continue };
+        let inner = read_in(bytes, first, enc, |t| KEPT.contains(&t)).map_err(elem)?;
+        let v = Values { file: &file, body: bytes, dataset: &inner, big: enc.big_endian };
+        any = true;
+        match g {
+            PLANE_POSITION => s.position = v.decimals::<3>(POSITION)?.or(s.position),
+            PLANE_ORIENTATION => s.orientation = v.decimals::<6>(ORIENTATION)?.or(s.orientation),
+            PIXEL_MEASURES => {
+                s.pixel_spacing = v.decimals::<2>(PIXEL_SPACING)?.or(s.pixel_spacing);
+                s.thickness = v.decimals::<1>(SLICE_THICKNESS)?.map(|[x]| x).or(s.thickness);
+                s.spacing_between = v.decimals::<1>(SPACING_BETWEEN_SLICES)?.map(|[x]| x).or(s.spacing_between);
+            }
+            _ => {
+                s.slope = v.decimals::<1>(RESCALE_SLOPE)?.map(|[x]| x).or(s.slope);
+                s.intercept = v.decimals::<1>(RESCALE_INTERCEPT)?.map(|[x]| x).or(s.intercept);
+                s.rescale_type = v.string(RESCALE_TYPE).or(s.rescale_type.take());
+            }
+        }
+    }
+    Ok(any)
 }
 
 /// Typed access to the kept elements.

@@ -64,19 +64,35 @@ pub(crate) fn frame<'s>(
     };
     let pixel_err = |m: String| err(file, Some(PIXEL_DATA), m);
     let body = slice.body.bytes(file)?;
-    match (&slice.syntax.compression, &slice.dataset.fragments) {
+    // A frame of a multi-frame file: its own fragment, or its share of the native bytes.
+    let frames = slice.frames_in_file.max(1);
+    let own;
+    let fragments = match &slice.dataset.fragments {
+        Some(all) if frames > 1 => {
+            own = all.get(slice.frame_index).cloned().map(|r| vec![r]).ok_or_else(|| {
+                pixel_err(format!("no fragment for frame {} of {frames}", slice.frame_index.saturating_add(1)))
+            })?;
+            Some(&own)
+        }
+        other => other.as_ref(),
+    };
+    let whole = want.saturating_mul(frames);
+    let skip = want.saturating_mul(slice.frame_index);
+    match (&slice.syntax.compression, fragments) {
         (Compression::None | Compression::Deflate, None) => {
             let found = slice.dataset.get(PIXEL_DATA).ok_or_else(|| pixel_err("missing".into()))?;
             let found = found.value.clone();
             let len = body.get(found.clone()).map_or(0, <[u8]>::len);
             // One byte of padding to an even length is allowed.
-            if len != want && len != want.saturating_add(1) {
+            if len != whole && len != whole.saturating_add(1) {
+                let of = if frames > 1 { format!(" x {frames} frames") } else { String::new() };
                 return Err(pixel_err(format!(
-                    "{len} bytes, but {} rows x {} columns x {} bytes a sample need {want}",
+                    "{len} bytes, but {} rows x {} columns x {} bytes a sample{of} need {whole}",
                     layout.rows, layout.columns, layout.bytes_per_sample
                 )));
             }
-            let pixels = found.start..found.start.saturating_add(want);
+            let first = found.start.saturating_add(skip);
+            let pixels = first..first.saturating_add(want);
             let mut bytes = sub_range(body, pixels);
             if slice.syntax.encoding.big_endian && layout.bytes_per_sample > 1 {
                 for c in bytes.to_mut().chunks_exact_mut(layout.bytes_per_sample) {

@@ -68,14 +68,20 @@ impl DicomSeries {
 struct Set<'a> {
     groups: BTreeMap<String, Vec<Slice<'a>>>,
     skipped: Vec<String>,
+    /// What reading the files said (multi-frame objects split into their frames).
+    notes: Vec<String>,
 }
 
 fn read_set<'a, S: AsRef<str>, B: AsRef<[u8]>>(files: &'a [(S, B)], limits: &Limits) -> Result<Set<'a>, FormatError> {
     let mut groups: BTreeMap<String, Vec<Slice<'a>>> = BTreeMap::new();
     let mut skipped = Vec::new();
+    let mut notes = Vec::new();
     for (name, bytes) in files {
         match read_slice(name.as_ref(), bytes.as_ref(), limits)? {
-            Some(s) => groups.entry(s.series_uid.clone().unwrap_or_default()).or_default().push(s),
+            Some(s) => {
+                let group = groups.entry(s.series_uid.clone().unwrap_or_default()).or_default();
+                group.extend(super::header::split_frames(s, &mut notes)?);
+            }
             None => skipped.push(name.as_ref().to_owned()),
         }
     }
@@ -88,7 +94,7 @@ fn read_set<'a, S: AsRef<str>, B: AsRef<[u8]>>(files: &'a [(S, B)], limits: &Lim
             ),
         });
     }
-    Ok(Set { groups, skipped })
+    Ok(Set { groups, skipped, notes })
 }
 
 fn describe(uid: &str, slices: &[Slice<'_>]) -> DicomSeries {
@@ -137,7 +143,7 @@ pub(crate) fn load<S: AsRef<str>, B: AsRef<[u8]>>(
         Some(u) => u.to_owned(),
         None => order.first().map(|s| s.uid.clone()).unwrap_or_default(),
     };
-    let mut notes = Vec::new();
+    let mut notes = std::mem::take(&mut set.notes);
     if !set.skipped.is_empty() {
         let n = set.skipped.len();
         let what =

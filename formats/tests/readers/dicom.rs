@@ -803,3 +803,60 @@ fn resampling_past_the_byte_budget_is_refused_before_decoding() {
     assert!(e.to_string().contains("10001"), "the error names the resampled size: {e}");
     parse_dicom_series_with(&set, None, &Limits::with_max_bytes(1 << 20)).unwrap();
 }
+
+/// An enhanced (multi-frame) CT object, its frames stored out of order with their geometry in
+/// the functional groups, reads as the series of single-frame files of the same slices: the same
+/// voxels in HU, spacing and orientation; natively and as RLE, one fragment a frame.
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn an_enhanced_multi_frame_object_reads_as_its_single_frame_series() {
+    let specs = ct_series();
+    let single = parse_dicom_series(&files("s", &specs), None).unwrap();
+    for syntax in [EXPLICIT_LE, RLE] {
+        let mut s = specs.clone();
+        for x in &mut s {
+            x.syntax = syntax;
+        }
+        let file = enhanced(&s, &[2, 0, 3, 1]);
+        let l = parse_dicom_series(&[("enhanced.dcm", file.clone())], None).unwrap();
+        assert_eq!(l.volume.dims(), [COLS as usize, ROWS as usize, N], "{syntax}");
+        assert_eq!(l.volume.spacing(), single.volume.spacing(), "{syntax}");
+        assert_eq!(f32s(&l), expected_hu(1.0, -1024.0), "{syntax}");
+        assert_eq!(l.volume.orientation(), single.volume.orientation(), "{syntax}");
+        assert!(l.notes.iter().any(|n| n.contains("multi-frame object of 4 frames")), "{:?}", l.notes);
+        // Detection takes the one file as the series it is.
+        let d = detect_and_parse("enhanced.dcm", &file, voxcast_formats::NoDataFiles).unwrap();
+        assert_eq!(d.volume.dims(), [COLS as usize, ROWS as usize, N]);
+        let listing = list_dicom_series(&[("enhanced.dcm", file)], &Limits::default()).unwrap();
+        assert_eq!(listing.series[0].slices, N);
+    }
+}
+
+/// A multi-frame file whose pixels or per-frame groups do not cover its frames is refused,
+/// naming the attribute.
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn a_multi_frame_file_that_lacks_frames_is_refused() {
+    let specs = ct_series();
+    // Frame count 4 in the file, pixels of 3 frames: the native pixel data is short.
+    let mut file = enhanced(&specs, &[0, 1, 2, 3]);
+    let cut = ROWS as usize * COLS as usize * 2;
+    // The pixel data element's length field and the bytes of one frame cut off its end.
+    let len_at = file.len() - ROWS as usize * COLS as usize * 2 * N - 4;
+    let len = u32::from_le_bytes(file[len_at..len_at + 4].try_into().unwrap()) - cut as u32;
+    file[len_at..len_at + 4].copy_from_slice(&len.to_le_bytes());
+    file.truncate(file.len() - cut);
+    let e = err_text(parse_dicom_series(&[("short.dcm", file)], None));
+    assert_names(&e, &["short.dcm", "(7FE0,0010)", "for 4 frames"]);
+    // RLE with one fragment fewer than frames.
+    let mut s = specs.clone();
+    for x in &mut s {
+        x.syntax = RLE;
+    }
+    let mut frames = enhanced(&s, &[0, 1, 2, 3]);
+    let count = b"4 ";
+    let at = frames.windows(2).position(|w| w == count).unwrap();
+    frames[at] = b'5';
+    let e = err_text(parse_dicom_series(&[("rle.dcm", frames)], None));
+    assert_names(&e, &["rle.dcm", "fragments for 5 frames"]);
+}
