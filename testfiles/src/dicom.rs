@@ -51,6 +51,8 @@ pub struct SliceSpec {
     /// The study and patient (an archive needs them): with them the SOP Instance UID is the
     /// series UID and the instance number, unique across series.
     pub study: Option<Study>,
+    /// More elements, written after the series description: `(tag, value)`.
+    pub extra: Vec<(u32, Vec<u8>)>,
 }
 
 /// The study and patient attributes of a slice.
@@ -93,6 +95,7 @@ impl SliceSpec {
             pixel_len_delta: 0,
             omit: Vec::new(),
             study: None,
+            extra: Vec::new(),
         }
     }
 }
@@ -114,7 +117,11 @@ fn vr_of(tag: u32) -> &'static [u8; 2] {
         0x0008_1030 | 0x0008_103E | 0x0009_1001 | 0x0010_0020 => b"LO",
         0x0008_1140 | 0x5200_9229 | 0x5200_9230 | 0x0020_9111 | 0x0020_9113 | 0x0020_9116 | 0x0028_9110
         | 0x0028_9145 => b"SQ",
-        0x0028_1054 => b"LO",
+        0x0028_1054 | 0x0019_0010 => b"LO",
+        0x0008_0008 => b"CS",
+        0x0019_100A => b"US",
+        0x0029_1010 => b"OB",
+        0x0018_0088 => b"DS",
         0x0020_9157 => b"UL",
         0x0020_0011 | 0x0020_0013 | 0x0028_0008 => b"IS",
         0x0018_0050 | 0x0020_0032 | 0x0020_0037 | 0x0028_0030 | 0x0028_1052 | 0x0028_1053 => b"DS",
@@ -263,6 +270,9 @@ pub fn write_with_frame(s: &SliceSpec, frame: Option<Vec<u8>>) -> Vec<u8> {
         add(&mut ds_bytes, 0x0008_1030, text(&st.description, false));
     }
     add(&mut ds_bytes, 0x0008_103E, text(&s.description, false));
+    for (tag, value) in &s.extra {
+        add(&mut ds_bytes, *tag, value.clone());
+    }
     // A sequence of undefined length with one item of undefined length, holding an element with
     // a tag the reader keeps at top level (it must not be picked up from inside the sequence).
     if !s.omit.contains(&0x0008_1140) {
@@ -507,6 +517,86 @@ pub fn enhanced(specs: &[SliceSpec], order: &[usize]) -> Vec<u8> {
     out.extend(meta);
     out.extend(d);
     out
+}
+
+/// A CSA image header (`SV10` layout) holding `NumberOfImagesInMosaic` and, when given,
+/// `SliceNormalVector`.
+pub fn csa_header(images: usize, normal: Option<[f64; 3]>) -> Vec<u8> {
+    let mut tags: Vec<(&str, Vec<String>)> = vec![("EchoLinePosition", vec!["32".into()])];
+    tags.push(("NumberOfImagesInMosaic", vec![images.to_string()]));
+    if let Some(n) = normal {
+        tags.push(("SliceNormalVector", n.iter().map(|v| format!("{v:.8}")).collect()));
+    }
+    let mut out = b"SV10\x04\x03\x02\x01".to_vec();
+    out.extend((tags.len() as u32).to_le_bytes());
+    out.extend(77u32.to_le_bytes());
+    for (name, values) in tags {
+        let mut n = [0u8; 64];
+        n[..name.len()].copy_from_slice(name.as_bytes());
+        out.extend(n);
+        out.extend((values.len() as i32).to_le_bytes()); // vm
+        out.extend(b"IS\0\0"); // vr
+        out.extend(6i32.to_le_bytes()); // syngodt
+        out.extend((values.len() as i32).to_le_bytes()); // nitems
+        out.extend(77i32.to_le_bytes());
+        for v in values {
+            let mut bytes = v.into_bytes();
+            bytes.push(0);
+            let len = bytes.len() as i32;
+            for _ in 0..2 {
+                out.extend(len.to_le_bytes());
+            }
+            out.extend(77i32.to_le_bytes());
+            out.extend(len.to_le_bytes());
+            while bytes.len() % 4 != 0 {
+                bytes.push(0);
+            }
+            out.extend(bytes);
+        }
+    }
+    out
+}
+
+/// One Siemens mosaic file of the axial slices `specs` (equal size, one `spacing` apart along
+/// the normal): their tiles row by row in the smallest square grid, Image Position (Patient) the
+/// mosaic's top-left corner as scanners write it, the tile count in the CSA header (`csa`) or
+/// in the private (0019,100A).
+pub fn mosaic(specs: &[SliceSpec], spacing: f64, csa: bool) -> Vec<u8> {
+    let n = specs.len();
+    let grid = (1..).find(|g: &usize| g * g >= n).unwrap();
+    let (rows, cols) = (specs[0].rows as usize, specs[0].columns as usize);
+    let (mr, mc) = (rows * grid, cols * grid);
+    let mut pixels = vec![0i64; mr * mc];
+    for (k, s) in specs.iter().enumerate() {
+        let (r0, c0) = (k / grid * rows, k % grid * cols);
+        for r in 0..rows {
+            for c in 0..cols {
+                pixels[(r0 + r) * mc + c0 + c] = s.pixels[r * cols + c];
+            }
+        }
+    }
+    let s0 = &specs[0];
+    let mut m = s0.clone();
+    m.rows = mr as u16;
+    m.columns = mc as u16;
+    m.pixels = pixels;
+    let o = s0.orientation.unwrap();
+    let ps = s0.pixel_spacing.unwrap();
+    let p = s0.position.unwrap();
+    let (dx, dy) = ((mc - cols) as f64 / 2.0 * ps[1], (mr - rows) as f64 / 2.0 * ps[0]);
+    m.position = Some([0, 1, 2].map(|a| p[a] - o[a] * dx - o[3 + a] * dy));
+    m.modality = Some("MR".into());
+    m.extra = vec![
+        (0x0008_0008, text("ORIGINAL\\PRIMARY\\M\\ND\\MOSAIC", false)),
+        (0x0018_0088, ds(&[spacing])),
+        (0x0019_0010, text("SIEMENS MR HEADER", false)),
+    ];
+    if csa {
+        m.extra.push((0x0029_1010, csa_header(n, None)));
+    } else {
+        m.extra.push((0x0019_100A, (n as u16).to_le_bytes().to_vec()));
+    }
+    write(&m)
 }
 
 /// The SOP Instance UID of `s`: the series UID and instance number when it has a study.

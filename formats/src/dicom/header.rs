@@ -4,10 +4,15 @@ use super::body::{Body, inflate_first};
 use super::element::{
     self, Dataset, ElementError, Encoding, Found, PIXEL_DATA, Tag, items, preamble, read_dataset, read_in, tag_name,
 };
+use super::mosaic::{MosaicInfo, Tile};
 use super::syntax::{Compression, TransferSyntax};
 use crate::{FormatError, Limits};
 
+pub(crate) const IMAGE_TYPE: Tag = 0x0008_0008;
 pub(crate) const MODALITY: Tag = 0x0008_0060;
+/// Siemens' private NumberOfImagesInMosaic, and its CSA image header.
+const SIEMENS_MOSAIC_IMAGES: Tag = 0x0019_100A;
+const SIEMENS_CSA_IMAGE: Tag = 0x0029_1010;
 pub(crate) const SERIES_DESCRIPTION: Tag = 0x0008_103E;
 pub(crate) const SLICE_THICKNESS: Tag = 0x0018_0050;
 pub(crate) const SPACING_BETWEEN_SLICES: Tag = 0x0018_0088;
@@ -40,7 +45,9 @@ const VALUE_TRANSFORMATION: Tag = 0x0028_9145;
 const MAX_FRAMES: usize = 1 << 16;
 
 const KEPT: &[Tag] = &[
+    IMAGE_TYPE,
     MODALITY,
+    SIEMENS_MOSAIC_IMAGES,
     SERIES_DESCRIPTION,
     SLICE_THICKNESS,
     SPACING_BETWEEN_SLICES,
@@ -62,6 +69,7 @@ const KEPT: &[Tag] = &[
     RESCALE_INTERCEPT,
     RESCALE_SLOPE,
     RESCALE_TYPE,
+    SIEMENS_CSA_IMAGE,
     SHARED_GROUPS,
     PER_FRAME_GROUPS,
     PIXEL_DATA,
@@ -82,6 +90,7 @@ pub(crate) fn attr(tag: Tag) -> String {
         SAMPLES_PER_PIXEL => "Samples per Pixel",
         PHOTOMETRIC => "Photometric Interpretation",
         NUMBER_OF_FRAMES => "Number of Frames",
+        IMAGE_TYPE => "Image Type",
         SHARED_GROUPS => "Shared Functional Groups Sequence",
         PER_FRAME_GROUPS => "Per-frame Functional Groups Sequence",
         ROWS => "Rows",
@@ -144,6 +153,10 @@ pub(crate) struct Slice<'a> {
     /// file's frame count.
     pub frame_index: usize,
     pub frames_in_file: usize,
+    /// A Siemens mosaic (Image Type MOSAIC): what it says of its tiles; once split, each slice's
+    /// tile.
+    pub mosaic: Option<MosaicInfo>,
+    pub tile: Option<Tile>,
 }
 
 impl Slice<'_> {
@@ -215,7 +228,17 @@ pub(crate) fn read_slice<'a>(file: &str, bytes: &'a [u8], limits: &Limits) -> Re
         body: Body::Plain(&[]),
         frame_index: 0,
         frames_in_file: 1,
+        mosaic: None,
+        tile: None,
     };
+    let mosaic = v.string(IMAGE_TYPE).filter(|t| t.split('\\').any(|p| p.trim() == "MOSAIC")).map(|_| {
+        let mut info = v.raw(SIEMENS_CSA_IMAGE).map(|(_, b)| super::mosaic::csa(b)).unwrap_or_default();
+        if info.images.is_none() {
+            info.images = v.us(SIEMENS_MOSAIC_IMAGES).ok().flatten().map(usize::from);
+        }
+        info
+    });
+    let slice = Slice { mosaic, ..slice };
     Ok(Some(Slice { body, dataset, ..slice }))
 }
 
@@ -316,6 +339,73 @@ pub(crate) fn split_frames<'a>(slice: Slice<'a>, notes: &mut Vec<String>) -> Res
         }
         notes.push(format!("`{file}`: {n} frames without functional groups, taken {step} mm apart along the normal"));
     }
+    Ok(out)
+}
+
+/// The slices of the mosaic `slice` (`images` tiles), each placed in patient space.
+pub(crate) fn split_mosaic<'a>(
+    slice: Slice<'a>,
+    info: &MosaicInfo,
+    notes: &mut Vec<String>,
+) -> Result<Vec<Slice<'a>>, FormatError> {
+    let file = slice.file.clone();
+    let Some(n) = info.images.filter(|&n| (1..=1024).contains(&n)) else {
+        return Err(err(
+            &file,
+            Some(IMAGE_TYPE),
+            "a MOSAIC without NumberOfImagesInMosaic (CSA header or (0019,100A))",
+        ));
+    };
+    let grid = (1..=32usize).find(|g| g.saturating_mul(*g) >= n).unwrap_or(32);
+    let (rows, columns) = (slice.rows.unwrap_or(0), slice.columns.unwrap_or(0));
+    let g16 = u16::try_from(grid).unwrap_or(u16::MAX);
+    let (tr, tc) = (rows.checked_div(g16).unwrap_or(0), columns.checked_div(g16).unwrap_or(0));
+    if tr == 0 || tc == 0 || tr.saturating_mul(g16) != rows || tc.saturating_mul(g16) != columns {
+        return Err(err(
+            &file,
+            Some(ROWS),
+            format!("a {rows} x {columns} mosaic is not a {grid} x {grid} grid of {n} tiles"),
+        ));
+    }
+    let (Some(p), Some(o), Some(ps)) = (slice.position, slice.orientation, slice.pixel_spacing) else {
+        return Err(err(&file, Some(POSITION), "a mosaic needs Image Position, Orientation and Pixel Spacing"));
+    };
+    let row = [o[0], o[1], o[2]];
+    let col = [o[3], o[4], o[5]];
+    let [r0, r1, r2] = row;
+    let [c0, c1, c2] = col;
+    let cross = [r1 * c2 - r2 * c1, r2 * c0 - r0 * c2, r0 * c1 - r1 * c0];
+    let normal = info.normal.unwrap_or(cross);
+    let step = slice.spacing_between.or(slice.thickness).filter(|s| *s > 0.0).ok_or_else(|| {
+        err(&file, Some(SPACING_BETWEEN_SLICES), "a mosaic needs Spacing Between Slices or Slice Thickness")
+    })?;
+    // The first tile's corner: half the size difference along rows (columns direction) and columns.
+    let dx = f64::from(columns.saturating_sub(tc)) / 2.0 * ps[1];
+    let dy = f64::from(rows.saturating_sub(tr)) / 2.0 * ps[0];
+    let mut first = [0.0; 3];
+    for (((f, &pa), &ra), &ca) in first.iter_mut().zip(&p).zip(&row).zip(&col) {
+        *f = pa + ra * dx + ca * dy;
+    }
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let mut s = slice.clone();
+        let t = step * k as f64;
+        let mut at = first;
+        for (x, &d) in at.iter_mut().zip(&normal) {
+            *x += d * t;
+        }
+        s.position = Some(at);
+        s.rows = Some(tr);
+        s.columns = Some(tc);
+        s.tile = Some(Tile { rows, columns, grid, index: k });
+        s.instance = Some(i64::try_from(k).unwrap_or(i64::MAX).saturating_add(1));
+        s.file = format!("{file} (tile {})", k.saturating_add(1));
+        out.push(s);
+    }
+    let from = if info.normal.is_some() { "the CSA header's slice normal" } else { "the orientation's normal" };
+    notes.push(format!(
+        "`{file}`: a Siemens mosaic of {n} slices ({grid} x {grid} tiles of {tc} x {tr}), {step} mm apart along {from}"
+    ));
     Ok(out)
 }
 

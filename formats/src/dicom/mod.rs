@@ -58,6 +58,7 @@ mod body;
 mod element;
 mod header;
 mod jpeg_ls;
+mod mosaic;
 mod pixels;
 mod regrid;
 mod rle;

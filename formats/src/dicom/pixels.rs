@@ -57,6 +57,14 @@ pub(crate) fn frame<'s>(
     layout: &Layout,
     budget: &Inflation,
 ) -> Result<Cow<'s, [u8]>, FormatError> {
+    // A tile of a mosaic: the whole mosaic decoded, the tile cut out.
+    if let Some(t) = slice.tile {
+        let whole = Layout { rows: usize::from(t.rows), columns: usize::from(t.columns), ..*layout };
+        let mut mosaic = slice.clone();
+        mosaic.tile = None;
+        let full = frame(&mosaic, &whole, budget)?;
+        return Ok(Cow::Owned(super::mosaic::cut(&full, t, layout.rows, layout.columns, layout.bytes_per_sample)));
+    }
     let want = layout.frame_bytes();
     let file = slice.file.as_str();
     let decoded = |codec: &'static str| {

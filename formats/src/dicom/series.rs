@@ -76,14 +76,38 @@ fn read_set<'a, S: AsRef<str>, B: AsRef<[u8]>>(files: &'a [(S, B)], limits: &Lim
     let mut groups: BTreeMap<String, Vec<Slice<'a>>> = BTreeMap::new();
     let mut skipped = Vec::new();
     let mut notes = Vec::new();
+    // A series of mosaics is a run of volumes (time points): its first by instance number is read.
+    let mut mosaics: BTreeMap<String, (Slice<'a>, usize)> = BTreeMap::new();
     for (name, bytes) in files {
         match read_slice(name.as_ref(), bytes.as_ref(), limits)? {
+            Some(s) if s.mosaic.is_some() && s.has_pixels() => {
+                let uid = s.series_uid.clone().unwrap_or_default();
+                match mosaics.get_mut(&uid) {
+                    Some((kept, count)) => {
+                        *count = count.saturating_add(1);
+                        if (s.instance, &s.file) < (kept.instance, &kept.file) {
+                            *kept = s;
+                        }
+                    }
+                    None => {
+                        mosaics.insert(uid, (s, 1));
+                    }
+                }
+            }
             Some(s) => {
                 let group = groups.entry(s.series_uid.clone().unwrap_or_default()).or_default();
                 group.extend(super::header::split_frames(s, &mut notes)?);
             }
             None => skipped.push(name.as_ref().to_owned()),
         }
+    }
+    for (uid, (s, count)) in mosaics {
+        if count > 1 {
+            notes.push(format!("{count} mosaic volumes (time points) in the series: the first, `{}`, read", s.file));
+        }
+        let info = s.mosaic.clone().unwrap_or_default();
+        let tiles = super::header::split_mosaic(s, &info, &mut notes)?;
+        groups.entry(uid).or_default().extend(tiles);
     }
     if groups.is_empty() {
         return Err(FormatError::BadMagic {

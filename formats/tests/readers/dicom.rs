@@ -860,3 +860,37 @@ fn a_multi_frame_file_that_lacks_frames_is_refused() {
     let e = err_text(parse_dicom_series(&[("rle.dcm", frames)], None));
     assert_names(&e, &["rle.dcm", "fragments for 5 frames"]);
 }
+
+/// A Siemens mosaic reads as the series of its tiles: the same voxels, spacing and orientation,
+/// and the first slice where the single-frame series puts it; the tile count from the CSA header
+/// or from the private (0019,100A). Of several mosaics (time points) the first is read.
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn a_siemens_mosaic_reads_as_the_series_of_its_tiles() {
+    // Five slices: a 3 x 3 grid with four tiles empty.
+    let specs = series(UID, ROWS, COLS, 5, 40.0, 2.5, stored);
+    let single = parse_dicom_series(&files("s", &specs), None).unwrap();
+    for csa in [true, false] {
+        let file = mosaic(&specs, 2.5, csa);
+        let l = parse_dicom_series(&[("mosaic.dcm", file.clone())], None).unwrap();
+        assert_eq!(l.volume.dims(), [COLS as usize, ROWS as usize, 5], "csa {csa}");
+        assert_eq!(l.volume.spacing(), single.volume.spacing(), "csa {csa}");
+        assert_eq!(f32s(&l), f32s(&single), "csa {csa}");
+        assert_eq!(l.volume.orientation(), single.volume.orientation(), "csa {csa}");
+        assert!(
+            l.notes.iter().any(|n| n.contains("a Siemens mosaic of 5 slices (3 x 3 tiles of 5 x 3)")),
+            "{:?}",
+            l.notes
+        );
+        // Two time points: the first by instance number.
+        let mut later = specs.clone();
+        for s in &mut later {
+            s.instance = 9;
+            s.pixels.iter_mut().for_each(|p| *p += 1);
+        }
+        let run = [("b.dcm", mosaic(&later, 2.5, csa)), ("a.dcm", file)];
+        let l = parse_dicom_series(&run, None).unwrap();
+        assert_eq!(f32s(&l), f32s(&single), "the first time point");
+        assert!(l.notes.iter().any(|n| n.contains("2 mosaic volumes")), "{:?}", l.notes);
+    }
+}
