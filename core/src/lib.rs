@@ -31,6 +31,7 @@ pub mod hounsfield;
 mod keep;
 mod lanes;
 pub mod leap;
+pub mod lod;
 pub mod macrocell;
 mod orientation;
 pub mod passes;

@@ -101,7 +101,10 @@ pub use raw::{RawSpec, parse_raw, parse_raw_with};
 pub use resolve::{NoDataFiles, Resolve, safe_relative_path};
 pub use vtk_legacy::parse_vtk_legacy;
 pub use vtkjs::parse_vtkjs;
-pub use zarr::{ZarrOptions, ZarrSink, ZarrStore, ZarrWriteOptions, ZarrWritten, ZipStore, parse_zarr, write_ome_zarr};
+pub use zarr::{
+    ZarrChunkCache, ZarrLevel, ZarrOptions, ZarrPyramid, ZarrSink, ZarrStore, ZarrWriteOptions, ZarrWritten, ZipStore,
+    parse_zarr, write_ome_zarr,
+};
 
 use voxcast_core::{Modality, Volume};
 

@@ -4,7 +4,7 @@
 use crate::error::widen;
 use crate::zarr::codec::{array_to_bytes, c_strides, to_little_endian, undo_bytes, undo_transposes};
 use crate::zarr::metadata::{ArrayMeta, Codec, Sharding};
-use crate::zarr::store::{ZarrStore, get};
+use crate::zarr::store::{ZarrChunkCache, ZarrStore, get};
 use crate::{Format, FormatError, Limits};
 
 const F: Format = Format::Zarr;
@@ -32,13 +32,16 @@ struct Out<'a> {
     size: usize,
 }
 
-/// Reads `sel` of the array at `path` (its chunk keys below `path/`).
+/// Reads `sel` of the array at `path` (its chunk keys below `path/`). With a `cache`, decoded
+/// chunks (and the stored bytes of shards) are taken from it when it holds them and given to it
+/// when read.
 pub(crate) fn read(
     store: &mut dyn ZarrStore,
     path: &str,
     meta: &ArrayMeta,
     sel: &Selection,
     limits: &Limits,
+    mut cache: Option<&mut dyn ZarrChunkCache>,
 ) -> Result<(Vec<u8>, Counts), FormatError> {
     let size = meta.dtype.size();
     let count = sel.shape.iter().try_fold(1u64, |a, &d| a.checked_mul(d)).and_then(|n| usize::try_from(n).ok());
@@ -60,15 +63,38 @@ pub(crate) fn read(
     }
     let mut counts = Counts::default();
     let mut index = first.clone();
+    let sharded = meta.codecs.iter().any(|c| matches!(c, Codec::Sharding(_)));
     loop {
         let key = meta.key.key(&index);
         let full = if path.is_empty() { key } else { format!("{path}/{key}") };
-        match get(store, &full)? {
-            None => counts.missing = counts.missing.saturating_add(1),
-            Some(bytes) => {
-                let origin: Vec<u64> = index.iter().zip(&meta.chunks).map(|(&i, &c)| i.saturating_mul(c)).collect();
-                place(&meta.codecs, bytes, &origin, &meta.chunks, &mut out, cap, limits, &mut counts, &full)?;
+        let origin: Vec<u64> = index.iter().zip(&meta.chunks).map(|(&i, &c)| i.saturating_mul(c)).collect();
+        let raw_key = format!("raw {full}");
+        let cached = cache.as_deref_mut().and_then(|c| c.get(if sharded { &raw_key } else { &full }));
+        match (cached, sharded) {
+            (Some(decoded), false) => {
+                copy_into(&mut out, &decoded, &origin, &meta.chunks);
+                counts.chunks = counts.chunks.saturating_add(1);
             }
+            (Some(shard), true) => {
+                place(&meta.codecs, shard.to_vec(), &origin, &meta.chunks, &mut out, cap, limits, &mut counts, &full)?;
+            }
+            (None, _) => match get(store, &full)? {
+                None => counts.missing = counts.missing.saturating_add(1),
+                Some(bytes) if sharded => {
+                    if let Some(c) = cache.as_deref_mut() {
+                        c.put(&raw_key, std::sync::Arc::new(bytes.clone()));
+                    }
+                    place(&meta.codecs, bytes, &origin, &meta.chunks, &mut out, cap, limits, &mut counts, &full)?;
+                }
+                Some(bytes) => {
+                    let decoded = decode_chunk(&meta.codecs, bytes, &meta.chunks, out.size, cap, limits, &full)?;
+                    copy_into(&mut out, &decoded, &origin, &meta.chunks);
+                    counts.chunks = counts.chunks.saturating_add(1);
+                    if let Some(c) = cache.as_deref_mut() {
+                        c.put(&full, std::sync::Arc::new(decoded));
+                    }
+                }
+            },
         }
         if !advance(&mut index, &first, &last) {
             break;
@@ -110,7 +136,7 @@ fn place(
     let elements = shape.iter().try_fold(1u64, |a, &d| a.checked_mul(d));
     let chunk_bytes = elements.and_then(|n| n.checked_mul(widen(out.size)));
     limits.check_bytes(F, shape, || format!("a chunk of shape {shape:?} (`{key}`)"), chunk_bytes)?;
-    let chunk_bytes = chunk_bytes.and_then(|n| usize::try_from(n).ok()).unwrap_or(usize::MAX);
+
     match a2b {
         Codec::Sharding(sharding) => {
             if !array_codecs.is_empty() {
@@ -123,16 +149,40 @@ fn place(
             let shard = undo_bytes(bytes_codecs, bytes, None, cap, &limits.inflation)?;
             place_shard(sharding, &shard, origin, shape, out, cap, limits, counts, key)
         }
-        Codec::Bytes(endian) => {
-            let mut data = undo_bytes(bytes_codecs, bytes, Some(chunk_bytes), cap, &limits.inflation)?;
-            to_little_endian(&mut data, out.size, *endian);
-            let data = undo_transposes(array_codecs, data, shape, out.size);
+        Codec::Bytes(_) => {
+            let data = decode_chunk(codecs, bytes, shape, out.size, cap, limits, key)?;
             copy_into(out, &data, origin, shape);
             counts.chunks = counts.chunks.saturating_add(1);
             Ok(())
         }
         _ => Err(FormatError::inconsistent(F, "no array-to-bytes codec")),
     }
+}
+
+/// One unsharded chunk decoded: its elements in C order over `shape`, little-endian.
+fn decode_chunk(
+    codecs: &[Codec],
+    bytes: Vec<u8>,
+    shape: &[u64],
+    size: usize,
+    cap: usize,
+    limits: &Limits,
+    key: &str,
+) -> Result<Vec<u8>, FormatError> {
+    let p = array_to_bytes(codecs);
+    let (array_codecs, rest) = codecs.split_at(p);
+    let (a2b, bytes_codecs) =
+        rest.split_first().ok_or_else(|| FormatError::inconsistent(F, "no array-to-bytes codec"))?;
+    let Codec::Bytes(endian) = a2b else {
+        return Err(FormatError::inconsistent(F, "no array-to-bytes codec"));
+    };
+    let elements = shape.iter().try_fold(1u64, |a, &d| a.checked_mul(d));
+    let chunk_bytes = elements.and_then(|n| n.checked_mul(widen(size)));
+    limits.check_bytes(F, shape, || format!("a chunk of shape {shape:?} (`{key}`)"), chunk_bytes)?;
+    let chunk_bytes = chunk_bytes.and_then(|n| usize::try_from(n).ok()).unwrap_or(usize::MAX);
+    let mut data = undo_bytes(bytes_codecs, bytes, Some(chunk_bytes), cap, &limits.inflation)?;
+    to_little_endian(&mut data, size, *endian);
+    Ok(undo_transposes(array_codecs, data, shape, size))
 }
 
 /// The inner chunks of one shard.

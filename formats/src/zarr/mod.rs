@@ -36,7 +36,7 @@ mod store;
 mod write;
 
 pub(crate) use store::is_zarr_zip;
-pub use store::{ZarrStore, ZipStore};
+pub use store::{ZarrChunkCache, ZarrStore, ZipStore};
 pub use write::{ZarrSink, ZarrWriteOptions, ZarrWritten, write_ome_zarr};
 
 use serde_json::Value;
@@ -62,33 +62,283 @@ pub struct ZarrOptions {
 /// Reads the image at the root of `store` (an OME-Zarr multiscale image or a bare array) into
 /// one volume; see the [module docs](self).
 pub fn parse_zarr(store: &mut dyn ZarrStore, options: ZarrOptions, limits: &Limits) -> Result<Loaded, FormatError> {
-    let mut notes = Vec::new();
-    let root = node(store, "")?;
-    let (prefix, root) = match root {
-        Node::Array(meta) => return read_bare(store, "", &meta, limits, notes),
-        Node::Group { attributes } => {
-            if multiscales(&attributes).is_none() && attributes.get("bioformats2raw.layout").is_some() {
-                notes.push("a bioformats2raw layout: its image 0 read".to_owned());
-                match node(store, "0")? {
-                    Node::Group { attributes } => ("0".to_owned(), attributes),
-                    Node::Array(meta) => return read_bare(store, "0", &meta, limits, notes),
+    let pyramid = ZarrPyramid::open(store)?;
+    let levels = pyramid.levels();
+    let fits = |l: &ZarrLevel| limits.declare(F, &l.dims.map(|d| d as u64), l.scalar).is_ok();
+    let chosen = match options.level {
+        Some(l) if l < levels.len() => l,
+        Some(l) => {
+            return Err(FormatError::field(
+                F,
+                0,
+                "level",
+                format!("level {l} asked for; the image has levels 0 to {}", levels.len().saturating_sub(1)),
+            ));
+        }
+        None => levels.iter().position(fits).unwrap_or(0),
+    };
+    let mut notes = pyramid.notes.clone();
+    if levels.len() > 1 || chosen > 0 {
+        let all: Vec<String> =
+            pyramid.levels.iter().enumerate().map(|(i, l)| format!("{i}: {}", shape_text(&l.meta))).collect();
+        let why = if options.level.is_some() {
+            "as asked"
+        } else if chosen > 0 {
+            "the finest that fits this server's volume budget"
+        } else {
+            "the finest"
+        };
+        notes.push(format!(
+            "OME-Zarr {}: level {chosen} read ({why}) of {} ({})",
+            pyramid.version.as_deref().unwrap_or("(version unstated)"),
+            levels.len(),
+            all.join(", ")
+        ));
+    }
+    let dims = levels.get(chosen).map_or([1; 3], |l| l.dims);
+    pyramid.read_region(store, chosen, [0; 3], dims, limits, None, notes)
+}
+
+fn shape_text(m: &ArrayMeta) -> String {
+    m.shape.iter().map(u64::to_string).collect::<Vec<_>>().join("x")
+}
+
+/// One level of a [`ZarrPyramid`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ZarrLevel {
+    /// Voxels along i, j, k (x fastest).
+    pub dims: [usize; 3],
+    /// The voxel spacing along i, j, k: millimetres when the axes' unit is a known length.
+    pub spacing: [f64; 3],
+    /// The element type as stored.
+    pub scalar: crate::ScalarType,
+}
+
+impl ZarrLevel {
+    /// Bytes of the level's voxels as stored.
+    #[must_use]
+    pub fn stored_bytes(&self) -> u64 {
+        self.dims.iter().fold(self.scalar.size() as u64, |a, &d| a.saturating_mul(d as u64))
+    }
+}
+
+/// One level as read from the metadata.
+#[derive(Clone, Debug)]
+struct Level {
+    path: String,
+    meta: ArrayMeta,
+    scale: Vec<f64>,
+    shift: Vec<f64>,
+}
+
+/// An image opened for reading one box of one level at a time: the pyramid of an OME-Zarr image
+/// (or a bare array, one level), its metadata read once.
+#[derive(Clone, Debug)]
+pub struct ZarrPyramid {
+    levels: Vec<Level>,
+    axes: Vec<Axis>,
+    layout: Layout,
+    name: Option<String>,
+    version: Option<String>,
+    /// What opening it said (its layout, the images it holds).
+    pub notes: Vec<String>,
+}
+
+impl ZarrPyramid {
+    /// Reads the metadata of the image at the root of `store`.
+    pub fn open(store: &mut dyn ZarrStore) -> Result<Self, FormatError> {
+        let mut notes = Vec::new();
+        let (prefix, root) = match node(store, "")? {
+            Node::Array(meta) => return Self::bare("", meta, notes),
+            Node::Group { attributes } => {
+                if multiscales(&attributes).is_none() && attributes.get("bioformats2raw.layout").is_some() {
+                    notes.push("a bioformats2raw layout: its image 0 read".to_owned());
+                    match node(store, "0")? {
+                        Node::Group { attributes } => ("0".to_owned(), attributes),
+                        Node::Array(meta) => return Self::bare("0", meta, notes),
+                    }
+                } else {
+                    (String::new(), attributes)
                 }
-            } else {
-                (String::new(), attributes)
+            }
+        };
+        let (list, outer_version) = multiscales(&root).ok_or_else(|| {
+            FormatError::inconsistent(
+                F,
+                "a Zarr group without OME-NGFF `multiscales` metadata: no image to read (open one of its arrays)",
+            )
+        })?;
+        let ms = ngff::parse(list, outer_version.as_deref())?;
+        if ms.images > 1 {
+            notes.push(format!("the group holds {} multiscale images: the first read", ms.images));
+        }
+        Self::multiscale(store, &prefix, &ms, notes)
+    }
+
+    fn multiscale(
+        store: &mut dyn ZarrStore,
+        prefix: &str,
+        ms: &Multiscale,
+        notes: Vec<String>,
+    ) -> Result<Self, FormatError> {
+        let mut levels = Vec::new();
+        for d in &ms.datasets {
+            let path = crate::safe_relative_path(&d.path).map_err(|reason| FormatError::UnsafePath {
+                format: F,
+                name: d.path.clone(),
+                reason,
+            })?;
+            let full = join(prefix, &path);
+            match node(store, &full)? {
+                Node::Array(meta) => levels.push((full, meta, d)),
+                Node::Group { .. } => {
+                    return Err(FormatError::inconsistent(F, format!("the level `{full}` is a group, not an array")));
+                }
             }
         }
-    };
-    let (list, outer_version) = multiscales(&root).ok_or_else(|| {
-        FormatError::inconsistent(
-            F,
-            "a Zarr group without OME-NGFF `multiscales` metadata: no image to read (open one of its arrays)",
-        )
-    })?;
-    let ms = ngff::parse(list, outer_version.as_deref())?;
-    if ms.images > 1 {
-        notes.push(format!("the group holds {} multiscale images: the first read", ms.images));
+        let rank = levels.first().map_or(0, |(_, m, _)| m.shape.len());
+        if let Some((p, m, _)) = levels.iter().find(|(_, m, _)| m.shape.len() != rank) {
+            return Err(FormatError::inconsistent(
+                F,
+                format!("the level `{p}` has {} dimensions, level 0 {rank}", m.shape.len()),
+            ));
+        }
+        let axes: Vec<Axis> = match &ms.axes {
+            Some(a) if a.len() == rank => a.clone(),
+            Some(a) => {
+                return Err(FormatError::inconsistent(F, format!("{} axes for arrays of {rank} dimensions", a.len())));
+            }
+            None => default_axes(rank),
+        };
+        let layout = layout(&axes, rank)?;
+        let levels = levels
+            .into_iter()
+            .map(|(path, meta, d)| {
+                let (scale, shift) = ngff::scale_and_translation(d, &ms.global, rank)?;
+                Ok(Level { path, meta, scale, shift })
+            })
+            .collect::<Result<Vec<_>, FormatError>>()?;
+        Ok(Self { levels, axes, layout, name: ms.name.clone(), version: ms.version.clone(), notes })
     }
-    read_multiscale(store, &prefix, &ms, options, limits, notes)
+
+    fn bare(path: &str, meta: ArrayMeta, mut notes: Vec<String>) -> Result<Self, FormatError> {
+        let rank = meta.shape.len();
+        if rank < 2 {
+            return Err(FormatError::unsupported(
+                F,
+                "Zarr array",
+                format!("{rank} dimension: a volume needs 3 (or 2 for one slice)"),
+            ));
+        }
+        let mut axes = default_axes(rank);
+        if rank == 2 {
+            for a in &mut axes {
+                a.kind = AxisKind::Space;
+            }
+        }
+        if let Some(names) = &meta.dimension_names {
+            for (a, n) in axes.iter_mut().zip(names) {
+                if let Some(n) = n {
+                    a.name.clone_from(n);
+                }
+            }
+        }
+        notes.push("a Zarr array without OME-NGFF metadata: its last axes taken as z, y, x".to_owned());
+        let layout = layout(&axes, rank)?;
+        let level = Level { path: path.to_owned(), meta, scale: vec![1.0; rank], shift: vec![0.0; rank] };
+        Ok(Self { levels: vec![level], axes, layout, name: None, version: None, notes })
+    }
+
+    /// The levels, finest first.
+    #[must_use]
+    pub fn levels(&self) -> Vec<ZarrLevel> {
+        self.levels
+            .iter()
+            .map(|l| {
+                let space = self.volume_axes();
+                let mut dims = [1usize; 3];
+                let mut spacing = [1.0f64; 3];
+                for ((d, s), &a) in dims.iter_mut().zip(spacing.iter_mut()).zip(&space) {
+                    *d = l.meta.shape.get(a).map_or(1, |&n| usize::try_from(n).unwrap_or(usize::MAX));
+                    let mm = self.axes.get(a).and_then(|x| x.mm_per_unit).unwrap_or(1.0);
+                    *s = l.scale.get(a).copied().unwrap_or(1.0) * mm;
+                }
+                ZarrLevel { dims, spacing, scalar: l.meta.dtype.scalar }
+            })
+            .collect()
+    }
+
+    /// The array axes of volume axes i, j, k: the space axes from the fastest (the last) on.
+    fn volume_axes(&self) -> Vec<usize> {
+        self.layout.space.iter().rev().copied().collect()
+    }
+
+    /// The voxels `lo..hi` (i, j, k; `hi` exclusive, within the level's dims) of `level` as a
+    /// volume placed in patient space where they lie in the image (its voxel `(0, 0, 0)` is the
+    /// level's `lo`), reading only the chunks that meet the box; `cache` keeps decoded chunks
+    /// for the next read.
+    pub fn read_box(
+        &self,
+        store: &mut dyn ZarrStore,
+        level: usize,
+        lo: [usize; 3],
+        hi: [usize; 3],
+        limits: &Limits,
+        cache: Option<&mut dyn ZarrChunkCache>,
+    ) -> Result<Loaded, FormatError> {
+        self.read_region(store, level, lo, hi, limits, cache, self.notes.clone())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn read_region(
+        &self,
+        store: &mut dyn ZarrStore,
+        level: usize,
+        lo: [usize; 3],
+        hi: [usize; 3],
+        limits: &Limits,
+        cache: Option<&mut dyn ZarrChunkCache>,
+        notes: Vec<String>,
+    ) -> Result<Loaded, FormatError> {
+        let l = self.levels.get(level).ok_or_else(|| {
+            FormatError::field(
+                F,
+                0,
+                "level",
+                format!("level {level}; the image has levels 0 to {}", self.levels.len().saturating_sub(1)),
+            )
+        })?;
+        let dims = self.levels().get(level).map_or([1; 3], |x| x.dims);
+        if lo.iter().zip(&hi).zip(&dims).any(|((&a, &b), &n)| a >= b || b > n) {
+            return Err(FormatError::field(
+                F,
+                0,
+                "box",
+                format!("{lo:?}..{hi:?} is not a box within the level's dims {dims:?}"),
+            ));
+        }
+        let mut region = [[0u64; 2]; 3];
+        for ((r, &a), &b) in region.iter_mut().zip(&lo).zip(&hi) {
+            *r = [a as u64, b as u64];
+        }
+        let mut loaded = read_array(
+            store,
+            &l.path,
+            &l.meta,
+            &self.axes,
+            &self.layout,
+            &l.scale,
+            &l.shift,
+            limits,
+            notes,
+            region,
+            cache,
+        )?;
+        if let Some(name) = &self.name {
+            loaded.name = name.clone();
+        }
+        Ok(loaded)
+    }
 }
 
 /// A node of the hierarchy.
@@ -157,89 +407,9 @@ fn multiscales(attributes: &Value) -> Option<(&Value, Option<String>)> {
 }
 
 /// The spatial axes (array positions, C order); every other axis is read at index 0.
+#[derive(Clone, Debug)]
 struct Layout {
     space: Vec<usize>,
-}
-
-fn read_multiscale(
-    store: &mut dyn ZarrStore,
-    prefix: &str,
-    ms: &Multiscale,
-    options: ZarrOptions,
-    limits: &Limits,
-    mut notes: Vec<String>,
-) -> Result<Loaded, FormatError> {
-    let mut levels = Vec::new();
-    for d in &ms.datasets {
-        let path = crate::safe_relative_path(&d.path).map_err(|reason| FormatError::UnsafePath {
-            format: F,
-            name: d.path.clone(),
-            reason,
-        })?;
-        let full = join(prefix, &path);
-        match node(store, &full)? {
-            Node::Array(meta) => levels.push((full, meta)),
-            Node::Group { .. } => {
-                return Err(FormatError::inconsistent(F, format!("the level `{full}` is a group, not an array")));
-            }
-        }
-    }
-    let rank = levels.first().map_or(0, |(_, m)| m.shape.len());
-    if let Some((p, m)) = levels.iter().find(|(_, m)| m.shape.len() != rank) {
-        return Err(FormatError::inconsistent(
-            F,
-            format!("the level `{p}` has {} dimensions, level 0 {rank}", m.shape.len()),
-        ));
-    }
-    let axes: Vec<Axis> = match &ms.axes {
-        Some(a) if a.len() == rank => a.clone(),
-        Some(a) => {
-            return Err(FormatError::inconsistent(F, format!("{} axes for arrays of {rank} dimensions", a.len())));
-        }
-        None => default_axes(rank),
-    };
-    let layout = layout(&axes, rank)?;
-    let fits = |m: &ArrayMeta| {
-        let d: Vec<u64> = layout.space.iter().filter_map(|&a| m.shape.get(a).copied()).collect();
-        limits.declare(F, &d, m.dtype.scalar).is_ok()
-    };
-    let chosen = match options.level {
-        Some(l) if l < levels.len() => l,
-        Some(l) => {
-            return Err(FormatError::field(
-                F,
-                0,
-                "level",
-                format!("level {l} asked for; the image has levels 0 to {}", levels.len().saturating_sub(1)),
-            ));
-        }
-        None => levels.iter().position(|(_, m)| fits(m)).unwrap_or(0),
-    };
-    let (path, meta) = levels.get(chosen).ok_or_else(|| FormatError::inconsistent(F, "no level"))?;
-    let shape_of = |m: &ArrayMeta| m.shape.iter().map(u64::to_string).collect::<Vec<_>>().join("x");
-    if levels.len() > 1 || chosen > 0 {
-        let all: Vec<String> = levels.iter().enumerate().map(|(i, (_, m))| format!("{i}: {}", shape_of(m))).collect();
-        let why = if options.level.is_some() {
-            "as asked"
-        } else if chosen > 0 {
-            "the finest that fits this server's volume budget"
-        } else {
-            "the finest"
-        };
-        notes.push(format!(
-            "OME-Zarr {}: level {chosen} read ({why}) of {} ({})",
-            ms.version.as_deref().unwrap_or("(version unstated)"),
-            levels.len(),
-            all.join(", ")
-        ));
-    }
-    let dataset = ms.datasets.get(chosen).ok_or_else(|| FormatError::inconsistent(F, "no dataset"))?;
-    let (scale, shift) = ngff::scale_and_translation(dataset, &ms.global, rank)?;
-    let mut loaded = read_array(store, path, meta, &axes, &layout, &scale, &shift, limits, notes)?;
-    if let Some(name) = &ms.name {
-        loaded.name = name.clone();
-    }
-    Ok(loaded)
 }
 
 /// NGFF before 0.4 stated no axes: the last three are z, y, x.
@@ -271,41 +441,6 @@ fn layout(axes: &[Axis], rank: usize) -> Result<Layout, FormatError> {
     }
 }
 
-fn read_bare(
-    store: &mut dyn ZarrStore,
-    path: &str,
-    meta: &ArrayMeta,
-    limits: &Limits,
-    mut notes: Vec<String>,
-) -> Result<Loaded, FormatError> {
-    let rank = meta.shape.len();
-    if rank < 2 {
-        return Err(FormatError::unsupported(
-            F,
-            "Zarr array",
-            format!("{rank} dimension: a volume needs 3 (or 2 for one slice)"),
-        ));
-    }
-    let mut axes = default_axes(rank);
-    if rank == 2 {
-        for a in &mut axes {
-            a.kind = AxisKind::Space;
-        }
-    }
-    if let Some(names) = &meta.dimension_names {
-        for (a, n) in axes.iter_mut().zip(names) {
-            if let Some(n) = n {
-                a.name.clone_from(n);
-            }
-        }
-    }
-    notes.push("a Zarr array without OME-NGFF metadata: its last axes taken as z, y, x".to_owned());
-    let layout = layout(&axes, rank)?;
-    let scale = vec![1.0; rank];
-    let shift = vec![0.0; rank];
-    read_array(store, path, meta, &axes, &layout, &scale, &shift, limits, notes)
-}
-
 #[allow(clippy::too_many_arguments)]
 fn read_array(
     store: &mut dyn ZarrStore,
@@ -317,27 +452,35 @@ fn read_array(
     shift: &[f64],
     limits: &Limits,
     mut notes: Vec<String>,
+    region: [[u64; 2]; 3],
+    cache: Option<&mut dyn ZarrChunkCache>,
 ) -> Result<Loaded, FormatError> {
     let rank = meta.shape.len();
     let mut sel = Selection { start: vec![0; rank], shape: vec![1; rank] };
     for (i, (a, &n)) in axes.iter().zip(&meta.shape).enumerate() {
-        if layout.space.contains(&i) {
-            if let Some(s) = sel.shape.get_mut(i) {
-                *s = n;
-            }
-        } else if n > 1 {
+        if !layout.space.contains(&i) && n > 1 {
             notes.push(format!("axis `{}` ({n} long) read at index 0", a.name));
         }
     }
-    // Volume axes i, j, k: the space axes from the fastest (the last) on.
+    // Volume axes i, j, k: the space axes from the fastest (the last) on; the box along each.
     let mut space: Vec<usize> = layout.space.clone();
     space.reverse();
     let mut dims3 = [1u64; 3];
-    for (d, &a) in dims3.iter_mut().zip(&space) {
-        *d = meta.shape.get(a).copied().unwrap_or(1);
+    let mut shift = shift.to_vec();
+    for ((d, &a), &[lo, hi]) in dims3.iter_mut().zip(&space).zip(&region) {
+        *d = hi.saturating_sub(lo);
+        if let (Some(st), Some(sh)) = (sel.start.get_mut(a), sel.shape.get_mut(a)) {
+            *st = lo;
+            *sh = *d;
+        }
+        // The box's first voxel is `lo` voxels further along the axis.
+        if let (Some(t), Some(&k)) = (shift.get_mut(a), scale.get(a)) {
+            *t += lo as f64 * k;
+        }
     }
+    let shift = shift.as_slice();
     let declared = limits.declare(F, &dims3, meta.dtype.scalar)?;
-    let (bytes, counts) = assemble::read(store, path, meta, &sel, limits)?;
+    let (bytes, counts) = assemble::read(store, path, meta, &sel, limits, cache)?;
     if counts.missing > 0 {
         notes.push(format!("{} chunks not stored: the fill value there", counts.missing));
     }

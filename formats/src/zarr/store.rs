@@ -31,6 +31,13 @@ where
     }
 }
 
+/// Decoded chunks kept across reads of one image (a brick cache): `get` gives what `put` was
+/// given under the same key, or nothing; the implementor decides how much it keeps.
+pub trait ZarrChunkCache {
+    fn get(&mut self, key: &str) -> Option<std::sync::Arc<Vec<u8>>>;
+    fn put(&mut self, key: &str, bytes: std::sync::Arc<Vec<u8>>);
+}
+
 /// `store.get(key)` after the path check, its errors as [`FormatError`].
 pub(crate) fn get(store: &mut dyn ZarrStore, key: &str) -> Result<Option<Vec<u8>>, FormatError> {
     let safe = crate::safe_relative_path(key).map_err(|reason| FormatError::UnsafePath {

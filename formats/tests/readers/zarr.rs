@@ -319,3 +319,64 @@ fn bad_stores_are_refused_with_the_reason() {
     let e = run(files, &d).unwrap_err();
     assert!(e.to_string().contains("inflates past"), "{e}");
 }
+
+/// A box of a level reads the voxels of the whole level's box, placed where they lie (its voxel
+/// (0,0,0) at the box's first voxel); a chunk cache serves a second read without the store;
+/// sharded stores too.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+#[test]
+fn a_box_of_a_level_is_the_levels_box_and_a_cache_serves_it_again() {
+    use std::collections::HashMap;
+    use std::sync::Arc;
+    #[derive(Default)]
+    struct Cache(HashMap<String, Arc<Vec<u8>>>);
+    impl voxcast_formats::ZarrChunkCache for Cache {
+        fn get(&mut self, key: &str) -> Option<Arc<Vec<u8>>> {
+            self.0.get(key).cloned()
+        }
+        fn put(&mut self, key: &str, bytes: Arc<Vec<u8>>) {
+            self.0.insert(key.to_owned(), bytes);
+        }
+    }
+    for name in ["v2-ngff04", "v3-sharded"] {
+        let bytes: &[u8] = if name == "v2-ngff04" {
+            fixture!("v2-ngff04-blosc-lz4-shuffle.zip")
+        } else {
+            fixture!("v3-ngff05-sharded-zstd.zip")
+        };
+        let limits = Limits::default();
+        let mut zipped = ZipStore::new(bytes, &limits).unwrap();
+        let pyramid = voxcast_formats::ZarrPyramid::open(&mut zipped).unwrap();
+        let dims = pyramid.levels()[0].dims;
+        let full = pyramid.read_box(&mut zipped, 0, [0; 3], dims, &limits, None).unwrap();
+        let (lo, hi) = ([3, 2, 5], [dims[0] - 1, dims[1] - 4, dims[2] - 2]);
+        let gets = std::cell::Cell::new(0usize);
+        let mut counted = |k: &str| -> Result<Option<Vec<u8>>, String> {
+            gets.set(gets.get() + 1);
+            let mut z = ZipStore::new(bytes, &Limits::default()).unwrap();
+            voxcast_formats::ZarrStore::get(&mut z, k).map_err(|e| e.to_string())
+        };
+        let mut cache = Cache::default();
+        let part = pyramid.read_box(&mut counted, 0, lo, hi, &limits, Some(&mut cache)).unwrap();
+        assert_eq!(part.volume.dims(), [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]], "{name}");
+        let mut want = Vec::new();
+        for k in lo[2]..hi[2] {
+            for j in lo[1]..hi[1] {
+                for i in lo[0]..hi[0] {
+                    want.push(full.volume.voxel(i, j, k));
+                }
+            }
+        }
+        let got: Vec<f32> = values(&part.volume).iter().map(|&v| v as f32).collect();
+        assert_eq!(got, want, "{name}");
+        // Placed where it lies: its first voxel is the full volume's voxel `lo`.
+        let at = |v: &Volume, p: [f32; 3]| v.patient_from_voxel(glam::Vec3::from_array(p));
+        let d = at(&part.volume, [0.0; 3]) - at(&full.volume, lo.map(|x| x as f32));
+        assert!(d.length() < 1e-4, "{name}: {d}");
+        let first = gets.get();
+        assert!(first > 0);
+        let again = pyramid.read_box(&mut counted, 0, lo, hi, &limits, Some(&mut cache)).unwrap();
+        assert_eq!(again.volume.data(), part.volume.data(), "{name}");
+        assert_eq!(gets.get(), first, "{name}: the second read is served by the cache");
+    }
+}
