@@ -282,6 +282,18 @@ impl Volume {
         Ok(Self::new(dims, spacing, data)?.with_orientation(self.orientation.moved(offset)))
     }
 
+    /// The volume with a value range that covers `lo..hi` as well as its voxels: the range a
+    /// transfer function's `[0, 1]`, the shading and the projections span. A box of a multiscale
+    /// image takes the image's range, so every level and box maps values alike. A range its voxels
+    /// already span leaves the volume as it is.
+    #[must_use]
+    pub fn covering_range(mut self, lo: f32, hi: f32) -> Self {
+        if lo.is_finite() && hi.is_finite() {
+            self.range = (self.range.0.min(lo), self.range.1.max(hi));
+        }
+        self
+    }
+
     /// The volume placed in patient space by `orientation` (voxels and caches unchanged).
     #[must_use]
     pub fn with_orientation(mut self, orientation: Orientation) -> Self {

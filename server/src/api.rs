@@ -432,6 +432,17 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
         .map_err(AppError::internal)??;
         (params, reuse) = resolved;
     }
+    // A multiscale volume: the level and box this view needs, read off the async threads.
+    let (entry, params, level) = {
+        let (e, p) = (entry.clone(), params.clone());
+        match tokio::task::spawn_blocking(move || crate::lod::frame_entry(&e, &p))
+            .await
+            .map_err(AppError::internal)??
+        {
+            Some((e, p, choice)) => (e, p, Some(choice)),
+            None => (entry, params, None),
+        }
+    };
     if params.settings.pipeline == voxcast_core::Pipeline::Fused
         && params.settings.reconstruction == voxcast_core::Reconstruction::CubicBSplinePrefiltered
     {
@@ -632,6 +643,19 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
     }
     if let Ok(v) = HeaderValue::from_str(&volume_id) {
         h.insert(HeaderName::from_static("x-volume"), v);
+    }
+    if let Some(c) = level {
+        let boxed = (0..3).map(|m| format!("{}-{}", c.lo[m], c.hi[m])).collect::<Vec<_>>().join(",");
+        for (name, value) in [
+            ("x-level", c.level.to_string()),
+            ("x-level-wanted", c.wanted.to_string()),
+            ("x-levels", c.levels.to_string()),
+            ("x-level-box", boxed),
+        ] {
+            if let Ok(v) = HeaderValue::from_str(&value) {
+                h.insert(HeaderName::from_static(name), v);
+            }
+        }
     }
     if let Ok(v) = HeaderValue::from_str(&labels) {
         h.insert(HeaderName::from_static("x-orientation-labels"), v);

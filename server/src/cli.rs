@@ -97,6 +97,11 @@ struct ServeArgs {
     /// Byte budget of all loaded volumes (voxels plus 4 KiB each), MiB.
     #[arg(long, default_value_t = 4096)]
     max_volume_mb: usize,
+    /// Byte budget of the bricks (decoded chunks) of multiscale volumes whose finest level does
+    /// not fit --max-volume-mb, MiB: a render reads the level and box its view needs within it; 0
+    /// renders them from the level held only.
+    #[arg(long, default_value_t = 1024)]
+    brick_budget_mb: usize,
     /// Largest voxel bytes of one uploaded volume after decompression, MiB.
     #[arg(long, default_value_t = 512)]
     max_upload_volume_mb: usize,
@@ -300,7 +305,7 @@ fn serve(args: &ServeArgs) -> anyhow::Result<()> {
     }
     for path in &args.volumes {
         let room = state.volumes.max_bytes().saturating_sub(state.volumes.bytes());
-        let entry = load::load_path_within(path, room)?;
+        let entry = load::load_path_with_bricks(path, room, mib(args.brick_budget_mb))?;
         let entry = match assumed.iter().find(|(name, _)| name.eq_ignore_ascii_case(&entry.name)) {
             Some((_, axes)) => crate::orientation::assume(entry, axes)?,
             None => entry,

@@ -49,6 +49,9 @@ pub struct VolumeEntry {
     /// The last classification of its macrocells, which renders of the same transfer function
     /// (by its visible table entries) share.
     pub classified: voxcast_core::KeptClassification,
+    /// The multiscale store it is a level of, when its finest level did not fit
+    /// ([`crate::pyramid`]): renders read the level and box their view needs from it.
+    pub pyramid: Option<std::sync::Arc<crate::pyramid::Pyramid>>,
 }
 
 /// The per-volume defaults in `GET /api/volumes`.
@@ -129,6 +132,7 @@ impl VolumeEntry {
             stated_modality: None,
             defaults,
             classified: voxcast_core::KeptClassification::default(),
+            pyramid: None,
         }
     }
 

@@ -12,7 +12,7 @@ use serde::Serialize;
 /// Every error code the service answers, with its status: the API's error kinds (the `Error`
 /// schema of `server/openapi.json` lists the same codes, docs/api.md explains them). A route's
 /// possible codes are in [`crate::routes::ROUTES`].
-pub const CODES: [(&str, StatusCode); 40] = [
+pub const CODES: [(&str, StatusCode); 41] = [
     ("unknown_parameter", StatusCode::BAD_REQUEST),
     ("out_of_range", StatusCode::BAD_REQUEST),
     ("invalid_parameter", StatusCode::BAD_REQUEST),
@@ -43,6 +43,7 @@ pub const CODES: [(&str, StatusCode); 40] = [
     ("stored_volume_corrupt", StatusCode::INTERNAL_SERVER_ERROR),
     ("dicomweb_refused", StatusCode::BAD_GATEWAY),
     ("dicomweb_unreachable", StatusCode::BAD_GATEWAY),
+    ("multiscale_read_failed", StatusCode::BAD_GATEWAY),
     ("overloaded", StatusCode::SERVICE_UNAVAILABLE),
     ("deadline_exceeded", StatusCode::SERVICE_UNAVAILABLE),
     ("shutting_down", StatusCode::SERVICE_UNAVAILABLE),

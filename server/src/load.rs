@@ -39,15 +39,48 @@ pub fn load_path(path: &Path) -> anyhow::Result<VolumeEntry> {
 /// [`load_path`] with at most `max_bytes` of voxels, checked from the file's header before
 /// anything is inflated or allocated (and never more than the formats crate's default budget).
 pub fn load_path_within(path: &Path, max_bytes: usize) -> anyhow::Result<VolumeEntry> {
-    if let Some((root, level)) = path.to_str().and_then(crate::zarr_http::zarr_url) {
-        let loaded = crate::zarr::load_url(&root, level, &budget(max_bytes))?;
-        crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{root}: {e}"))?;
-        return Ok(entry(loaded, Source::File));
-    }
-    if let Some((dir, level)) = crate::zarr::zarr_dir(path) {
-        let loaded = crate::zarr::load_dir(&dir, level, &budget(max_bytes))?;
-        crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        return Ok(entry(loaded, Source::File));
+    load_path_with_bricks(path, max_bytes, DEFAULT_BRICK_BUDGET)
+}
+
+/// The brick budget of multiscale volumes when none is given (`--brick-budget-mb`): 1 GiB.
+pub const DEFAULT_BRICK_BUDGET: usize = 1 << 30;
+
+/// [`load_path_within`]; a multiscale store whose finest level does not fit `max_bytes` holds the
+/// finest level that does, and renders read finer levels' boxes under `brick_budget` bytes
+/// ([`crate::pyramid`]; 0: never).
+pub fn load_path_with_bricks(path: &Path, max_bytes: usize, brick_budget: usize) -> anyhow::Result<VolumeEntry> {
+    let zarr = match path.to_str().and_then(crate::zarr_http::zarr_url) {
+        Some((root, level)) => Some((crate::pyramid::PyramidSource::Url(root.clone()), level, root)),
+        None => crate::zarr::zarr_dir(path)
+            .map(|(dir, level)| (crate::pyramid::PyramidSource::Dir(dir.clone()), level, dir.display().to_string())),
+    };
+    if let Some((source, level, shown)) = zarr {
+        let mut loaded = match &source {
+            crate::pyramid::PyramidSource::Url(root) => crate::zarr::load_url(root, level, &budget(max_bytes))?,
+            crate::pyramid::PyramidSource::Dir(dir) => crate::zarr::load_dir(dir, level, &budget(max_bytes))?,
+        };
+        crate::volumes::check_renderable(&loaded.volume).map_err(|e| anyhow::anyhow!("{shown}: {e}"))?;
+        let dims = loaded.volume.dims();
+        // Not a level asked for, and not the finest: a pyramid to render finer levels from.
+        let mut pyramid = None;
+        if level.is_none() && brick_budget > 0 {
+            let opened = crate::pyramid::Pyramid::open(source, 0, brick_budget)?;
+            if let Some(held) = opened.levels.iter().position(|l| l.level.dims == dims).filter(|&h| h > 0) {
+                let opened = opened.holding(held, loaded.volume.value_range());
+                // The held level maps values as every box does: by the image's range.
+                let (lo, hi) = opened.range;
+                loaded.volume = loaded.volume.covering_range(lo, hi);
+                loaded.notes.push(format!(
+                    "multiscale: renders read the level and box their view needs (levels 0 to {}, bricks under {} MiB)",
+                    opened.levels.len().saturating_sub(1),
+                    brick_budget >> 20
+                ));
+                pyramid = Some(std::sync::Arc::new(opened));
+            }
+        }
+        let mut entry = entry(loaded, Source::File);
+        entry.pyramid = pyramid;
+        return Ok(entry);
     }
     if let Some((dir, uid)) = crate::dicom::dicom_dir(path) {
         let loaded = crate::dicom::load_dir(&dir, uid.as_deref(), budget(max_bytes))?;

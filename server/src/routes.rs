@@ -162,10 +162,18 @@ const RENDER_PARAMS: &[&str] =
     &["unknown_parameter", "out_of_range", "invalid_parameter", "invalid_transfer_function", "preset_not_applicable"];
 /// A render's admission and run: memory budgets (`too_large`), the cost model
 /// (`deadline_unreachable`, `overloaded`), the slots and the work budget (`overloaded`), the
-/// deadline, a shutdown, a failure of the renderer (`internal`). A render stopped because its
+/// deadline, a shutdown, a failure of the renderer (`internal`), a multiscale volume's store that
+/// cannot give the box a view needs (`multiscale_read_failed`). A render stopped because its
 /// client went away ends in `cancelled`, which reaches no client: no route lists it.
-const RENDER: &[&str] =
-    &["too_large", "deadline_unreachable", "overloaded", "deadline_exceeded", "shutting_down", "internal"];
+const RENDER: &[&str] = &[
+    "too_large",
+    "deadline_unreachable",
+    "overloaded",
+    "deadline_exceeded",
+    "shutting_down",
+    "internal",
+    "multiscale_read_failed",
+];
 
 /// A request to a DICOMweb archive ([`crate::dicomweb`]): it failed to answer in time, could not
 /// be reached, refused or answered what is not DICOMweb, said the study or series is not there

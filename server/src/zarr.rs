@@ -74,7 +74,7 @@ pub fn load_dir(dir: &Path, level: Option<usize>, limits: &Limits) -> anyhow::Re
 
 /// The bytes of `key` below `root`, `None` when no such file exists; a key that leaves the folder
 /// (also through a symlink) is an error.
-fn read_key(root: &Path, key: &str) -> Result<Option<Vec<u8>>, String> {
+pub(crate) fn read_key(root: &Path, key: &str) -> Result<Option<Vec<u8>>, String> {
     let rel = safe_relative_path(key)?;
     let joined = root.join(&rel);
     let real = match joined.canonicalize() {

@@ -140,6 +140,8 @@ pub struct ZarrPyramid {
     layout: Layout,
     name: Option<String>,
     version: Option<String>,
+    /// The value range the image states (OMERO metadata's first channel window `min`, `max`).
+    range: Option<(f64, f64)>,
     /// What opening it said (its layout, the images it holds).
     pub notes: Vec<String>,
 }
@@ -172,7 +174,22 @@ impl ZarrPyramid {
         if ms.images > 1 {
             notes.push(format!("the group holds {} multiscale images: the first read", ms.images));
         }
-        Self::multiscale(store, &prefix, &ms, notes)
+        let omero = root.get("ome").and_then(|o| o.get("omero")).or_else(|| root.get("omero"));
+        let window = omero
+            .and_then(|o| o.get("channels"))
+            .and_then(Value::as_array)
+            .and_then(|c| c.first())
+            .and_then(|c| c.get("window"));
+        let range = window
+            .and_then(|w| Some((w.get("min")?.as_f64()?, w.get("max")?.as_f64()?)))
+            .filter(|(a, b)| a.is_finite() && b.is_finite() && a <= b);
+        Ok(Self { range, ..Self::multiscale(store, &prefix, &ms, notes)? })
+    }
+
+    /// The value range the image states (its OMERO window's `min` and `max`), if any.
+    #[must_use]
+    pub fn value_range(&self) -> Option<(f64, f64)> {
+        self.range
     }
 
     fn multiscale(
@@ -218,7 +235,7 @@ impl ZarrPyramid {
                 Ok(Level { path, meta, scale, shift })
             })
             .collect::<Result<Vec<_>, FormatError>>()?;
-        Ok(Self { levels, axes, layout, name: ms.name.clone(), version: ms.version.clone(), notes })
+        Ok(Self { levels, axes, layout, name: ms.name.clone(), version: ms.version.clone(), range: None, notes })
     }
 
     fn bare(path: &str, meta: ArrayMeta, mut notes: Vec<String>) -> Result<Self, FormatError> {
@@ -246,7 +263,7 @@ impl ZarrPyramid {
         notes.push("a Zarr array without OME-NGFF metadata: its last axes taken as z, y, x".to_owned());
         let layout = layout(&axes, rank)?;
         let level = Level { path: path.to_owned(), meta, scale: vec![1.0; rank], shift: vec![0.0; rank] };
-        Ok(Self { levels: vec![level], axes, layout, name: None, version: None, notes })
+        Ok(Self { levels: vec![level], axes, layout, name: None, version: None, range: None, notes })
     }
 
     /// The levels, finest first.

@@ -147,10 +147,17 @@ pub fn write_ome_zarr(
             ]})
         })
         .collect();
+    // The value range of level 0 (the others' lie within it), for readers that map values by it.
+    let (vlo, vhi) = volume.value_range();
+    let omero = json!({
+        "channels": [{"label": name, "active": true, "color": "FFFFFF",
+                      "window": {"min": vlo, "max": vhi, "start": vlo, "end": vhi}}],
+        "rdefs": {"model": "greyscale"}
+    });
     let group = json!({
         "zarr_format": 3,
         "node_type": "group",
-        "attributes": {"ome": {"version": "0.5", "multiscales": [{"name": name, "axes": axes_json, "datasets": datasets}]}}
+        "attributes": {"ome": {"version": "0.5", "multiscales": [{"name": name, "axes": axes_json, "datasets": datasets}], "omero": omero}}
     });
     let mut written = ZarrWritten { levels: Vec::new(), chunks: 0, bytes: 0, notes: Vec::new() };
     let mut put = |key: &str, bytes: &[u8], w: &mut ZarrWritten| -> Result<(), FormatError> {

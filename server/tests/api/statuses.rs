@@ -421,6 +421,35 @@ async fn dicomweb(out: &mut Vec<Answer>) {
     c.expect(("POST", RETRIEVE), &post(SERIES, "0"), &[], Body::empty(), (500, Some("internal"))).await;
 }
 
+/// A multiscale volume renders with its level headers; once its store went away, a render that
+/// needs a box it has not read gets 502.
+async fn multiscale(out: &mut Vec<Answer>) {
+    let tmp = TempDir::new("statuses-multiscale");
+    let (bytes, _) = nrrd([40, 32, 24]);
+    std::fs::write(tmp.0.join("v.nrrd"), bytes).unwrap();
+    let store = tmp.0.join("v.zarr");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_voxcast"))
+        .arg("convert")
+        .arg(tmp.0.join("v.nrrd"))
+        .arg(&store)
+        .args(["--chunk", "8"])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let entry = voxcast_server::load::load_path_within(&store, 40_000).unwrap();
+    let s = state_with(config());
+    let id = s.volumes.insert(entry).unwrap().entry().id.clone();
+    let mut c = Cases { app: app(s), out };
+    // Read while the store is there: the level headers.
+    c.get(RENDER, &format!("/api/render?volume={id}&width=256&height=256"), 200, None).await;
+    c.post_json("/api/render", &format!(r#"{{"volume": "{id}", "width": 200, "height": 200}}"#), 200, None).await;
+    std::fs::remove_dir_all(&store).unwrap();
+    c.get(RENDER, &format!("/api/render?volume={id}&width=256&height=256&zoom=2"), 502, Some("multiscale_read_failed"))
+        .await;
+    let json = format!(r#"{{"volume": "{id}", "width": 256, "height": 256, "zoom": 2}}"#);
+    c.post_json("/api/render", &json, 502, Some("multiscale_read_failed")).await;
+}
+
 /// Every answer of every case.
 async fn answers() -> Vec<Answer> {
     let mut out = Vec::new();
@@ -432,6 +461,7 @@ async fn answers() -> Vec<Answer> {
     stored_volumes(&mut out).await;
     failing_stores(&mut out).await;
     dicomweb(&mut out).await;
+    multiscale(&mut out).await;
     out
 }
 

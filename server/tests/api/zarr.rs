@@ -202,3 +202,108 @@ fn a_store_over_http_loads_as_the_same_volume() {
     assert!(err.contains("https is not supported"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A uint16 NRRD of a smooth ball in a ramp, `dims`, spacing 1.
+fn ball_nrrd(dims: [usize; 3]) -> Vec<u8> {
+    let mut bytes = format!(
+        "NRRD0004\ntype: uint16\ndimension: 3\nsizes: {} {} {}\nspacings: 1 1 1\nendian: little\nencoding: raw\n\n",
+        dims[0], dims[1], dims[2]
+    )
+    .into_bytes();
+    let c = dims.map(|d| d as f32 / 2.0);
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let r2 = (i as f32 - c[0]).powi(2) + (j as f32 - c[1]).powi(2) + (k as f32 - c[2]).powi(2);
+                let v = 3000.0 * (-r2 / 150.0).exp() + i as f32 * 4.0;
+                bytes.extend_from_slice(&(v.round() as u16).to_le_bytes());
+            }
+        }
+    }
+    bytes
+}
+
+fn render_body(width: u32, zoom: f32, target: [f32; 3]) -> String {
+    let (azimuth, elevation) = if zoom > 1.0 { (0, 0) } else { (30, 20) };
+    serde_json::json!({
+        "width": width, "height": width, "azimuth": azimuth, "elevation": elevation, "zoom": zoom, "target": target,
+        "projection": "orthographic",
+        "transfer_function": {
+            "colour": [{"x": 0.0, "rgb": [0.1, 0.2, 0.9]}, {"x": 1.0, "rgb": [1.0, 0.9, 0.3]}],
+            "opacity": [{"x": 0.2, "alpha": 0.0}, {"x": 0.6, "alpha": 0.4}]
+        }
+    })
+    .to_string()
+}
+
+/// A multiscale store whose finest level does not fit the volume budget: the service holds a
+/// coarser level and renders each view from the level and box it needs, under the brick budget;
+/// a render of the whole finest level equals the render of the same volume held in memory, bit
+/// for bit; a zoomed view reads a box of it and matches the in-memory render closely; a small
+/// view renders from a coarse level; a brick budget too small for the box renders coarser, and
+/// says which level it wanted.
+#[tokio::test]
+async fn a_pyramid_renders_each_view_from_the_level_and_box_it_needs() {
+    let dir = temp_dir("pyramid");
+    let dims = [64, 48, 32];
+    std::fs::write(dir.join("ball.nrrd"), ball_nrrd(dims)).unwrap();
+    let out = dir.join("ball.zarr");
+    let run = convert(&dir.join("ball.nrrd"), &out, &["--chunk", "16"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    // Level 0 is 196,608 bytes, level 1 24,576: a budget of 100,000 holds level 1.
+    let entry = voxcast_server::load::load_path_within(&out, 100_000).unwrap();
+    assert_eq!(entry.volume.dims(), [32, 24, 16]);
+    assert_eq!(entry.pyramid.as_ref().map(|p| p.held), Some(1));
+    let state = AppState::with_default_volume(crate::common::config());
+    let id = state.volumes.insert(entry).unwrap().entry().id.clone();
+    let memory = voxcast_server::load::load_path(&dir.join("ball.nrrd")).unwrap();
+    let memory_id = state.volumes.insert(memory).unwrap().entry().id.clone();
+    let app = app(state);
+    let render = |volume: &str, body: String| {
+        let mut v: serde_json::Value = serde_json::from_str(&body).unwrap();
+        v["volume"] = serde_json::Value::String(volume.to_owned());
+        let app = app.clone();
+        async move { post(&app, "/api/render", "application/json", v.to_string()).await }
+    };
+    // 256 pixels over the whole ball: a pixel is 0.4 voxels, level 0 whole.
+    let fine = render(&id, render_body(256, 1.0, [0.0; 3])).await;
+    assert_eq!(fine.status, StatusCode::OK, "{}", String::from_utf8_lossy(&fine.body));
+    assert_eq!((fine.header("x-level"), fine.header("x-level-box")), ("0", "0-64,0-48,0-32"));
+    let held = render(&memory_id, render_body(256, 1.0, [0.0; 3])).await;
+    assert!(fine.rgba().2 == held.rgba().2, "level 0 whole renders as the volume in memory");
+    // Zoomed in on a corner, looking along an axis: a box of level 0 (the view's column through
+    // the volume), close to the in-memory render.
+    let target = [12.0, -8.0, 5.0];
+    let zoomed = render(&id, render_body(96, 4.0, target)).await;
+    assert_eq!(zoomed.header("x-level"), "0");
+    let boxed = zoomed.header("x-level-box").to_owned();
+    assert_ne!(boxed, "0-64,0-48,0-32", "only what the view sees");
+    let reference = render(&memory_id, render_body(96, 4.0, target)).await;
+    let (a, b) = (zoomed.rgba().2, reference.rgba().2);
+    let diff: Vec<i32> = a.iter().zip(&b).map(|(x, y)| (*x as i32 - *y as i32).abs()).collect();
+    let mean = diff.iter().sum::<i32>() as f64 / diff.len() as f64;
+    assert!(mean < 1.0 && a.iter().filter(|&&v| v > 20).count() > 500, "box {boxed}: mean difference {mean}");
+    // 20 pixels: a pixel is 4.7 voxels of level 0, level 2 (voxels of 4).
+    let small = render(&id, render_body(20, 1.0, [0.0; 3])).await;
+    assert_eq!((small.header("x-level"), small.header("x-level-wanted")), ("2", "2"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[tokio::test]
+async fn a_brick_budget_too_small_for_the_box_renders_coarser() {
+    let dir = temp_dir("bricks");
+    std::fs::write(dir.join("ball.nrrd"), ball_nrrd([64, 48, 32])).unwrap();
+    let out = dir.join("ball.zarr");
+    assert!(convert(&dir.join("ball.nrrd"), &out, &["--chunk", "16"]).status.success());
+    // Bricks under 100,000 bytes: level 0 whole (196,608 bytes as f32 or u16 of 2) does not fit.
+    let entry = voxcast_server::load::load_path_with_bricks(&out, 100_000, 100_000).unwrap();
+    let state = AppState::with_default_volume(crate::common::config());
+    let id = state.volumes.insert(entry).unwrap().entry().id.clone();
+    let app = app(state);
+    let mut body: serde_json::Value = serde_json::from_str(&render_body(256, 1.0, [0.0; 3])).unwrap();
+    body["volume"] = serde_json::Value::String(id);
+    let r = post(&app, "/api/render", "application/json", body.to_string()).await;
+    assert_eq!(r.status, StatusCode::OK);
+    assert_eq!((r.header("x-level"), r.header("x-level-wanted")), ("1", "0"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

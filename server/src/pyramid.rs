@@ -1,0 +1,175 @@
+//! A multiscale volume read out of core: an OME-Zarr pyramid (a folder or an `http://` store)
+//! whose finest level does not fit the volume budget. The service holds the finest level that
+//! fits (the entry's volume, for slices, downloads and the listing); a render reads the box of
+//! the level its view needs ([`crate::lod`]) through a brick cache of decoded chunks under
+//! `--brick-budget-mb`, least recently used out.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use voxcast_core::Volume;
+use voxcast_formats::{Limits, Loaded, ZarrChunkCache, ZarrLevel, ZarrPyramid, ZarrStore};
+
+/// Where a pyramid's keys are.
+#[derive(Debug, Clone)]
+pub enum PyramidSource {
+    Dir(PathBuf),
+    Url(String),
+}
+
+/// Decoded chunks kept between renders, at most `budget` bytes, least recently used out.
+#[derive(Debug, Default)]
+pub struct BrickCache {
+    map: HashMap<String, (Arc<Vec<u8>>, u64)>,
+    bytes: usize,
+    budget: usize,
+    clock: u64,
+    /// Chunks served from the cache, and read from the store, since the pyramid opened.
+    pub hits: u64,
+    pub misses: u64,
+}
+
+impl BrickCache {
+    #[must_use]
+    pub fn new(budget: usize) -> Self {
+        Self { budget, ..Self::default() }
+    }
+
+    /// Bytes held now.
+    #[must_use]
+    pub fn bytes(&self) -> usize {
+        self.bytes
+    }
+}
+
+impl ZarrChunkCache for BrickCache {
+    fn get(&mut self, key: &str) -> Option<Arc<Vec<u8>>> {
+        self.clock = self.clock.saturating_add(1);
+        let clock = self.clock;
+        let found = self.map.get_mut(key).map(|(b, used)| {
+            *used = clock;
+            b.clone()
+        });
+        if found.is_some() {
+            self.hits = self.hits.saturating_add(1);
+        } else {
+            self.misses = self.misses.saturating_add(1);
+        }
+        found
+    }
+
+    fn put(&mut self, key: &str, bytes: Arc<Vec<u8>>) {
+        let n = bytes.len();
+        if n > self.budget {
+            return;
+        }
+        while self.bytes.saturating_add(n) > self.budget {
+            let Some(oldest) = self.map.iter().min_by_key(|(_, (_, used))| *used).map(|(k, _)| k.clone()) else {
+                break;
+            };
+            if let Some((b, _)) = self.map.remove(&oldest) {
+                self.bytes = self.bytes.saturating_sub(b.len());
+            }
+        }
+        self.clock = self.clock.saturating_add(1);
+        if let Some((old, _)) = self.map.insert(key.to_owned(), (bytes, self.clock)) {
+            self.bytes = self.bytes.saturating_sub(old.len());
+        }
+        self.bytes = self.bytes.saturating_add(n);
+    }
+}
+
+/// One level's place in patient space: a one-voxel read of its first voxel.
+#[derive(Debug)]
+pub struct LevelGeometry {
+    pub level: ZarrLevel,
+    /// The level's voxel (0, 0, 0) as a volume: its orientation (directions, origin) and spacing.
+    pub corner: Volume,
+}
+
+/// An opened pyramid: its levels, which one the entry holds, the brick cache.
+#[derive(Debug)]
+pub struct Pyramid {
+    pub source: PyramidSource,
+    image: ZarrPyramid,
+    pub levels: Vec<LevelGeometry>,
+    /// The level the entry's volume is.
+    pub held: usize,
+    /// The brick budget, bytes: the cache and the box of one render each stay within it.
+    pub budget: usize,
+    /// The value range every level and box renders with (the image's stated range, else the
+    /// held level's, widened by each box's own).
+    pub range: (f32, f32),
+    cache: Mutex<BrickCache>,
+    /// One read at a time (the cache's budget is not exceeded by reads racing).
+    reading: Mutex<()>,
+}
+
+impl Pyramid {
+    /// Opens the pyramid at `source`; the entry holds `held`.
+    pub fn open(source: PyramidSource, held: usize, budget: usize) -> anyhow::Result<Self> {
+        let mut store = open_store(&source, budget)?;
+        let image = ZarrPyramid::open(store.as_mut()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let limits = Limits::with_max_bytes(u64::try_from(budget).unwrap_or(u64::MAX));
+        let levels = image
+            .levels()
+            .into_iter()
+            .enumerate()
+            .map(|(l, level)| {
+                let corner = image
+                    .read_box(store.as_mut(), l, [0; 3], [1; 3], &limits, None)
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                Ok(LevelGeometry { level, corner: corner.volume })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let range = image.value_range().map_or((f32::INFINITY, f32::NEG_INFINITY), |(a, b)| (a as f32, b as f32));
+        Ok(Self {
+            source,
+            image,
+            levels,
+            held,
+            budget,
+            range,
+            cache: Mutex::new(BrickCache::new(budget)),
+            reading: Mutex::new(()),
+        })
+    }
+
+    /// The pyramid, its entry holding `held` of value range `range` (covered by the pyramid's).
+    #[must_use]
+    pub fn holding(self, held: usize, range: (f32, f32)) -> Self {
+        let range = (self.range.0.min(range.0), self.range.1.max(range.1));
+        Self { held, range, ..self }
+    }
+
+    /// The voxels `lo..hi` of `level`, through the brick cache.
+    pub fn read_box(&self, level: usize, lo: [usize; 3], hi: [usize; 3]) -> anyhow::Result<Loaded> {
+        let _one = self.reading.lock().map_err(|_| anyhow::anyhow!("the pyramid's reader failed before"))?;
+        let mut store = open_store(&self.source, self.budget)?;
+        let limits = Limits::with_max_bytes(u64::try_from(self.budget).unwrap_or(u64::MAX));
+        let mut cache = self.cache.lock().map_err(|_| anyhow::anyhow!("the brick cache failed before"))?;
+        let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.image.read_box(store.as_mut(), level, lo, hi, &limits, Some(&mut *cache))
+        }))
+        .map_err(|_| anyhow::anyhow!("the Zarr reader failed on this box (a bug, reported above)"))?;
+        loaded.map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// `(hits, misses, bytes held)` of the brick cache.
+    #[must_use]
+    pub fn cache_counts(&self) -> (u64, u64, usize) {
+        self.cache.lock().map_or((0, 0, 0), |c| (c.hits, c.misses, c.bytes()))
+    }
+}
+
+/// A store over `source`: the folder (keys never leave it) or the URL.
+fn open_store(source: &PyramidSource, budget: usize) -> anyhow::Result<Box<dyn ZarrStore>> {
+    Ok(match source {
+        PyramidSource::Dir(dir) => {
+            let root = dir.canonicalize().map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+            Box::new(move |key: &str| crate::zarr::read_key(&root, key))
+        }
+        PyramidSource::Url(url) => Box::new(crate::zarr_http::HttpStore::new(url, budget)?),
+    })
+}
