@@ -651,6 +651,7 @@ async fn render(s: AppState, fields: Fields, headers: &HeaderMap) -> Result<Resp
             ("x-level-wanted", c.wanted.to_string()),
             ("x-levels", c.levels.to_string()),
             ("x-level-box", boxed),
+            ("x-level-bricks", format!("{} read, {} cached", c.bricks_read, c.bricks_cached)),
         ] {
             if let Ok(v) = HeaderValue::from_str(&value) {
                 h.insert(HeaderName::from_static(name), v);

@@ -28,6 +28,9 @@ pub struct LevelChoice {
     pub lo: [usize; 3],
     pub hi: [usize; 3],
     pub levels: usize,
+    /// Chunks this render read from the store, and took from the brick cache.
+    pub bricks_read: u64,
+    pub bricks_cached: u64,
 }
 
 /// For a render of a multiscale entry: the entry of the box to render, the request in its frame
@@ -83,18 +86,20 @@ pub fn frame_entry(
         if bytes > p.budget {
             continue;
         }
-        let choice = LevelChoice { level, wanted, lo, hi, levels: p.levels.len() };
+        let mut choice =
+            LevelChoice { level, wanted, lo, hi, levels: p.levels.len(), bricks_read: 0, bricks_cached: 0 };
         let whole = lo == [0; 3] && hi == dims;
         let box_entry = if whole && level == p.held {
             entry.clone()
         } else {
-            let loaded = p.read_box(level, lo, hi).map_err(|e| {
+            let (loaded, read, cached) = p.read_box(level, lo, hi).map_err(|e| {
                 AppError::new_status(
                     axum::http::StatusCode::BAD_GATEWAY,
                     "multiscale_read_failed",
                     format!("{}: a level of the multiscale store could not be read: {e}", entry.name),
                 )
             })?;
+            (choice.bricks_read, choice.bricks_cached) = (read, cached);
             Arc::new(box_entry(entry, loaded.volume.covering_range(p.range.0, p.range.1), &choice))
         };
         // The finest level whole: the request as it is, as on that level held in memory.

@@ -143,17 +143,20 @@ impl Pyramid {
         Self { held, range, ..self }
     }
 
-    /// The voxels `lo..hi` of `level`, through the brick cache.
-    pub fn read_box(&self, level: usize, lo: [usize; 3], hi: [usize; 3]) -> anyhow::Result<Loaded> {
+    /// The voxels `lo..hi` of `level`, through the brick cache, and the chunks it read from the
+    /// store and took from the cache.
+    pub fn read_box(&self, level: usize, lo: [usize; 3], hi: [usize; 3]) -> anyhow::Result<(Loaded, u64, u64)> {
         let _one = self.reading.lock().map_err(|_| anyhow::anyhow!("the pyramid's reader failed before"))?;
         let mut store = open_store(&self.source, self.budget)?;
         let limits = Limits::with_max_bytes(u64::try_from(self.budget).unwrap_or(u64::MAX));
         let mut cache = self.cache.lock().map_err(|_| anyhow::anyhow!("the brick cache failed before"))?;
+        let (hits, misses) = (cache.hits, cache.misses);
         let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             self.image.read_box(store.as_mut(), level, lo, hi, &limits, Some(&mut *cache))
         }))
         .map_err(|_| anyhow::anyhow!("the Zarr reader failed on this box (a bug, reported above)"))?;
-        loaded.map_err(|e| anyhow::anyhow!("{e}"))
+        let loaded = loaded.map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok((loaded, cache.misses.saturating_sub(misses), cache.hits.saturating_sub(hits)))
     }
 
     /// `(hits, misses, bytes held)` of the brick cache.

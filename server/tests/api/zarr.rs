@@ -269,6 +269,8 @@ async fn a_pyramid_renders_each_view_from_the_level_and_box_it_needs() {
     let fine = render(&id, render_body(256, 1.0, [0.0; 3])).await;
     assert_eq!(fine.status, StatusCode::OK, "{}", String::from_utf8_lossy(&fine.body));
     assert_eq!((fine.header("x-level"), fine.header("x-level-box")), ("0", "0-64,0-48,0-32"));
+    // 4 x 3 x 2 chunks of 16, all read from the store.
+    assert_eq!(fine.header("x-level-bricks"), "24 read, 0 cached");
     let held = render(&memory_id, render_body(256, 1.0, [0.0; 3])).await;
     assert!(fine.rgba().2 == held.rgba().2, "level 0 whole renders as the volume in memory");
     // Zoomed in on a corner, looking along an axis: a box of level 0 (the view's column through
@@ -276,6 +278,8 @@ async fn a_pyramid_renders_each_view_from_the_level_and_box_it_needs() {
     let target = [12.0, -8.0, 5.0];
     let zoomed = render(&id, render_body(96, 4.0, target)).await;
     assert_eq!(zoomed.header("x-level"), "0");
+    // Level 0 was read whole by the first render: its chunks serve this box.
+    assert!(zoomed.header("x-level-bricks").starts_with("0 read, "), "{}", zoomed.header("x-level-bricks"));
     let boxed = zoomed.header("x-level-box").to_owned();
     assert_ne!(boxed, "0-64,0-48,0-32", "only what the view sees");
     let reference = render(&memory_id, render_body(96, 4.0, target)).await;
