@@ -75,7 +75,8 @@ pub fn parse_zarr(store: &mut dyn ZarrStore, options: ZarrOptions, limits: &Limi
                 format!("level {l} asked for; the image has levels 0 to {}", levels.len().saturating_sub(1)),
             ));
         }
-        None => levels.iter().position(fits).unwrap_or(0),
+        // None fits: the coarsest, refused naming its size.
+        None => levels.iter().position(fits).unwrap_or(levels.len().saturating_sub(1)),
     };
     let mut notes = pyramid.notes.clone();
     if levels.len() > 1 || chosen > 0 {
