@@ -82,8 +82,9 @@ pub fn frame_entry(
                 return Ok(None);
             }
         }
+        // The box is held twice while it is read (assembled, then decoded): at most half the budget.
         let bytes = (0..3).fold(element, |acc, m| acc.saturating_mul(hi[m] - lo[m]));
-        if bytes > p.budget {
+        if bytes.saturating_mul(2) > p.budget {
             continue;
         }
         let mut choice =
@@ -92,7 +93,7 @@ pub fn frame_entry(
         let box_entry = if whole && level == p.held {
             entry.clone()
         } else {
-            let (loaded, read, cached) = p.read_box(level, lo, hi).map_err(|e| {
+            let (loaded, read, cached) = p.read_box(level, lo, hi, bytes).map_err(|e| {
                 AppError::new_status(
                     axum::http::StatusCode::BAD_GATEWAY,
                     "multiscale_read_failed",

@@ -24,6 +24,9 @@ pub struct BrickCache {
     map: HashMap<String, (Arc<Vec<u8>>, u64)>,
     bytes: usize,
     budget: usize,
+    /// Bytes of the budget a read in progress needs for its box (its bytes as assembled and as
+    /// decoded): the cache keeps at most the rest.
+    reserved: usize,
     clock: u64,
     /// Chunks served from the cache, and read from the store, since the pyramid opened.
     pub hits: u64,
@@ -61,10 +64,23 @@ impl ZarrChunkCache for BrickCache {
 
     fn put(&mut self, key: &str, bytes: Arc<Vec<u8>>) {
         let n = bytes.len();
-        if n > self.budget {
+        let room = self.budget.saturating_sub(self.reserved);
+        if n > room {
             return;
         }
-        while self.bytes.saturating_add(n) > self.budget {
+        self.evict_to(room.saturating_sub(n));
+        self.clock = self.clock.saturating_add(1);
+        if let Some((old, _)) = self.map.insert(key.to_owned(), (bytes, self.clock)) {
+            self.bytes = self.bytes.saturating_sub(old.len());
+        }
+        self.bytes = self.bytes.saturating_add(n);
+    }
+}
+
+impl BrickCache {
+    /// Drops the least recently used chunks until at most `keep` bytes are held.
+    fn evict_to(&mut self, keep: usize) {
+        while self.bytes > keep {
             let Some(oldest) = self.map.iter().min_by_key(|(_, (_, used))| *used).map(|(k, _)| k.clone()) else {
                 break;
             };
@@ -72,11 +88,6 @@ impl ZarrChunkCache for BrickCache {
                 self.bytes = self.bytes.saturating_sub(b.len());
             }
         }
-        self.clock = self.clock.saturating_add(1);
-        if let Some((old, _)) = self.map.insert(key.to_owned(), (bytes, self.clock)) {
-            self.bytes = self.bytes.saturating_sub(old.len());
-        }
-        self.bytes = self.bytes.saturating_add(n);
     }
 }
 
@@ -144,17 +155,30 @@ impl Pyramid {
     }
 
     /// The voxels `lo..hi` of `level`, through the brick cache, and the chunks it read from the
-    /// store and took from the cache.
-    pub fn read_box(&self, level: usize, lo: [usize; 3], hi: [usize; 3]) -> anyhow::Result<(Loaded, u64, u64)> {
+    /// store and took from the cache. `box_bytes` (the box's voxels, at most half the budget):
+    /// the cache first makes room for the box twice over (as assembled and as decoded), so the
+    /// cache and the read stay within the budget together.
+    pub fn read_box(
+        &self,
+        level: usize,
+        lo: [usize; 3],
+        hi: [usize; 3],
+        box_bytes: usize,
+    ) -> anyhow::Result<(Loaded, u64, u64)> {
         let _one = self.reading.lock().map_err(|_| anyhow::anyhow!("the pyramid's reader failed before"))?;
         let mut store = open_store(&self.source, self.budget)?;
         let limits = Limits::with_max_bytes(u64::try_from(self.budget).unwrap_or(u64::MAX));
         let mut cache = self.cache.lock().map_err(|_| anyhow::anyhow!("the brick cache failed before"))?;
         let (hits, misses) = (cache.hits, cache.misses);
+        cache.reserved = box_bytes.saturating_mul(2).min(self.budget);
+        let keep = self.budget.saturating_sub(cache.reserved);
+        cache.evict_to(keep);
         let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             self.image.read_box(store.as_mut(), level, lo, hi, &limits, Some(&mut *cache))
         }))
-        .map_err(|_| anyhow::anyhow!("the Zarr reader failed on this box (a bug, reported above)"))?;
+        .map_err(|_| anyhow::anyhow!("the Zarr reader failed on this box (a bug, reported above)"));
+        cache.reserved = 0;
+        let loaded = loaded?;
         let loaded = loaded.map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok((loaded, cache.misses.saturating_sub(misses), cache.hits.saturating_sub(hits)))
     }
@@ -175,4 +199,36 @@ fn open_store(source: &PyramidSource, budget: usize) -> anyhow::Result<Box<dyn Z
         }
         PyramidSource::Url(url) => Box::new(crate::zarr_http::HttpStore::new(url, budget)?),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_brick_cache_keeps_the_most_recent_within_its_budget_and_the_room_a_read_needs() {
+        let mut c = BrickCache::new(100);
+        for k in ["a", "b", "c"] {
+            c.put(k, Arc::new(vec![0; 40]));
+        }
+        // 120 bytes put into 100: the oldest, `a`, went.
+        assert_eq!(c.bytes(), 80);
+        assert!(c.get("a").is_none() && c.get("b").is_some());
+        // `b` was used last: `c` goes for `d`.
+        c.put("d", Arc::new(vec![0; 40]));
+        assert!(c.get("c").is_none() && c.get("b").is_some() && c.get("d").is_some());
+        // A read reserving 70 bytes leaves 30: one chunk of 40 is not kept, and the cache shrinks.
+        c.reserved = 70;
+        c.evict_to(30);
+        assert_eq!(c.bytes(), 0);
+        c.put("e", Arc::new(vec![0; 40]));
+        assert!(c.get("e").is_none());
+        c.put("f", Arc::new(vec![0; 20]));
+        assert_eq!(c.bytes(), 20);
+        // Larger than the budget: never kept.
+        c.reserved = 0;
+        c.put("g", Arc::new(vec![0; 101]));
+        assert!(c.get("g").is_none());
+        assert_eq!((c.hits, c.misses), (3, 4));
+    }
 }
