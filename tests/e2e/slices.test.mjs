@@ -69,6 +69,50 @@ test('the three slices are the server\'s slice PNGs at the default window, and n
   await page.screenshot({ path: path.join(ARTIFACTS, 'slices.png') });
 });
 
+/** Where each slice's crosshair is, against the pixel whose voxel lies on the other slices. */
+const crosshairs = () => page.evaluate(() => {
+  const s = window.voxcast.slices;
+  const AX = ['i', 'j', 'k'];
+  const out = {};
+  for (const axis of AX) {
+    const sh = s.shape[axis];
+    const f = s.figures[axis];
+    // The column (row) whose voxel has the index of the slice across the columns' (rows') axis.
+    const find = (n, along, probe) => {
+      for (let p = 0; p < n; p++) if (probe(p)[along] === s.index[AX[along]]) return p;
+      return -1;
+    };
+    const col = find(sh.width, sh.columns, (c) => s.engine.value_at(axis, s.convention, s.index[axis], c, 0));
+    const row = find(sh.height, sh.rows, (r) => s.engine.value_at(axis, s.convention, s.index[axis], 0, r));
+    const want = s.clientOf(axis, col, row);
+    const v = f.cross.column.getBoundingClientRect();
+    const h = f.cross.row.getBoundingClientRect();
+    out[axis] = { dx: Math.abs(v.left - want.x), dy: Math.abs(h.top - want.y), col, row, shown: !f.cross.column.hidden && !f.cross.row.hidden,
+      colours: [f.cross.column.style.background, f.cross.row.style.background] };
+  }
+  return out;
+});
+
+test('each slice shows a crosshair where the other two cut it, in their colours, and it follows them', async () => {
+  let c = await crosshairs();
+  for (const a of ['i', 'j', 'k']) {
+    assert.ok(c[a].shown && c[a].col >= 0 && c[a].row >= 0, JSON.stringify(c[a]));
+    assert.ok(c[a].dx < 1 && c[a].dy < 1, `${a}: ${JSON.stringify(c[a])}`);
+    assert.equal(new Set(c[a].colours).size, 2, 'the two other slices\' colours');
+  }
+  const before = c;
+  await page.evaluate(() => window.voxcast.slices.setIndex('i', window.voxcast.slices.index.i + 6));
+  c = await crosshairs();
+  for (const a of ['j', 'k']) {
+    assert.ok(c[a].dx < 1 && c[a].dy < 1, `${a} after moving i: ${JSON.stringify(c[a])}`);
+  }
+  assert.notDeepEqual([c.j.col, c.j.row, c.k.col, c.k.row], [before.j.col, before.j.row, before.k.col, before.k.row], 'the lines moved');
+  await page.evaluate(() => window.voxcast.slices.setIndex('i', window.voxcast.slices.index.i - 6));
+  await page.uncheck('#show-crosshair');
+  assert.ok(!(await crosshairs()).k.shown, 'hidden when turned off');
+  await page.check('#show-crosshair');
+});
+
 test('window presets and a window/level drag match the server', async () => {
   await page.selectOption('#window-preset', 'ct-bone');
   await page.waitForFunction(() => window.voxcast.slices.last.k.window === 1800);

@@ -245,6 +245,7 @@ function fmriNifti(frames) {
 }
 
 test('a dropped 4-D NIfTI shows its first volume and the volume picker loads another', async () => {
+  assert.equal(await page.isVisible('#frame-row'), false, 'no picker for a volume of one frame');
   const id = await page.evaluate(() => window.voxcast.lastFull.id);
   await page.evaluate(async (b64) => {
     const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
@@ -272,4 +273,5 @@ test('a dropped 4-D NIfTI shows its first volume and the volume picker loads ano
   // A server volume has no volumes to pick.
   await page.selectOption('#volume', 'phantom');
   await page.waitForFunction(() => document.getElementById('frame-row').hidden);
+  assert.equal(await page.isVisible('#frame-row'), false);
 });

@@ -73,9 +73,18 @@ export class Slices {
         span.setAttribute('aria-hidden', 'true');
         return [edge, span];
       }));
-      figure.append(canvas, caption, ...Object.values(edges));
+      // The crosshair: where the other two slices cut this one, each in its slice's colour (over
+      // the image, not in it: the canvas holds the slice's pixels alone).
+      const cross = Object.fromEntries([['column', 'along-rows'], ['row', 'along-columns']].map(([kind, css]) => {
+        const line = document.createElement('span');
+        line.className = `crosshair ${css}`;
+        line.setAttribute('aria-hidden', 'true');
+        line.hidden = true;
+        return [kind, line];
+      }));
+      figure.append(canvas, caption, ...Object.values(edges), ...Object.values(cross));
       box.append(figure);
-      this.figures[axis] = { figure, canvas, caption, edges, rect: null };
+      this.figures[axis] = { figure, canvas, caption, edges, cross, rect: null };
       this.#listen(axis, canvas);
       new ResizeObserver(() => this.#schedule(axis)).observe(canvas);
     }
@@ -94,6 +103,32 @@ export class Slices {
       });
     }
     $('show-planes').addEventListener('change', () => this.drawPlanes());
+    $('show-crosshair').addEventListener('change', () => this.placeCrosshairs());
+  }
+
+  /**
+   * Draws on each slice where the other two cut it: a line at the column of the slice across
+   * its columns' voxel axis, one at the row of the slice across its rows' axis.
+   */
+  placeCrosshairs() {
+    const on = $('show-crosshair').checked && !!this.engine;
+    for (const axis of AXES) {
+      const f = this.figures[axis];
+      const s = this.shape[axis];
+      const show = on && f.rect && s?.columnOf;
+      f.cross.column.hidden = f.cross.row.hidden = !show;
+      if (!show) continue;
+      const { rect } = f;
+      const col = s.columnOf(this.index[AXES[s.columns]]);
+      const row = s.rowOf(this.index[AXES[s.rows]]);
+      // CSS pixels in the figure: the canvas's offset in it, then the image's rectangle.
+      const [ox, oy] = [f.canvas.offsetLeft, f.canvas.offsetTop];
+      const x = ox + (rect.x + ((col + 0.5) / s.width) * rect.w) / rect.dpr;
+      const y = oy + (rect.y + ((row + 0.5) / s.height) * rect.h) / rect.dpr;
+      const [x0, y0, w, h] = [ox + rect.x / rect.dpr, oy + rect.y / rect.dpr, rect.w / rect.dpr, rect.h / rect.dpr];
+      Object.assign(f.cross.column.style, { left: `${x}px`, top: `${y0}px`, height: `${h}px`, background: COLOURS[AXES[s.columns]] });
+      Object.assign(f.cross.row.style, { left: `${x0}px`, top: `${y}px`, width: `${w}px`, background: COLOURS[AXES[s.rows]] });
+    }
   }
 
   get visible() {
@@ -228,7 +263,7 @@ export class Slices {
     const labelsOf = this.defaults.slice_labels[this.convention];
     for (const [n, axis] of AXES.entries()) {
       const [width, height, count, columns, rows] = this.engine.slice_shape(axis, this.convention);
-      this.shape[axis] = { width, height, count, columns, rows };
+      this.shape[axis] = { width, height, count, columns, rows, ...this.#pixelMaps(axis, width, height, columns, rows) };
       const labels = labelsOf[n];
       EDGES.forEach((edge, e) => { this.figures[axis].edges[edge].textContent = labels[e]; });
       const facing = `${labels[0]} on the left, ${labels[2]} at the top`;
@@ -252,7 +287,24 @@ export class Slices {
     this.index[axis] = index;
     this.#schedule(axis);
     this.drawPlanes();
+    this.placeCrosshairs();
     this.onChange();
+  }
+
+  /**
+   * How a voxel index along the columns' (rows') axis maps to a column (row) of slice `axis`:
+   * read from the voxels at the first and last pixels (a convention or an orientation may run
+   * an axis right to left).
+   */
+  #pixelMaps(axis, width, height, columns, rows) {
+    const at = (c, r) => this.engine.value_at(axis, this.convention, this.index[axis] ?? 0, c, r);
+    const [a, b] = [at(0, 0), at(Math.max(0, width - 1), Math.max(0, height - 1))];
+    if (a.length < 3 || b.length < 3) return {};
+    const map = (first, last) => (v) => (last >= first ? v - first : first - v);
+    return {
+      columnOf: map(a[columns], b[columns]),
+      rowOf: map(a[rows], b[rows]),
+    };
   }
 
   onFrame(f) {
@@ -327,6 +379,7 @@ export class Slices {
     const [x0, y0, x1, y1] = [rect.x / dpr, rect.y / dpr, (rect.x + rect.w) / dpr, (rect.y + rect.h) / dpr];
     const at = { left: [x0 + 4, (y0 + y1) / 2], right: [x1 - 4, (y0 + y1) / 2], top: [(x0 + x1) / 2, y0 + 2], bottom: [(x0 + x1) / 2, y1 - 2] };
     for (const edge of EDGES) Object.assign(this.figures[axis].edges[edge].style, { left: `${at[edge][0]}px`, top: `${at[edge][1]}px` });
+    this.placeCrosshairs();
   }
 
   /** The slice pixel `{ column, row }` under a pointer event, or null. */
