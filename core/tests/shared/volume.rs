@@ -11,6 +11,25 @@ both! {
         ));
     }
 
+    // A range a volume is given (a multiscale image's, for one of its boxes) only widens its own;
+    // its renders then map values by it: the same voxel colours alike in a box and in its image.
+    fn a_covering_range_widens_the_range_and_maps_values_by_it() {
+        use voxcast_core::{OrbitCamera, Preset, RenderSettings, render};
+        let voxels: Vec<u8> = (0..64).map(|i| 100 + (i % 50) as u8).collect();
+        let v = Volume::new([4, 4, 4], [1.0; 3], VoxelData::U8(voxels)).unwrap();
+        assert_eq!(v.value_range(), (100.0, 149.0));
+        let wide = v.clone().covering_range(0.0, 255.0);
+        assert_eq!(wide.value_range(), (0.0, 255.0));
+        assert_eq!(v.clone().covering_range(120.0, 130.0).value_range(), (100.0, 149.0), "never narrower");
+        assert_eq!(v.clone().covering_range(f32::NAN, 1e9).value_range(), (100.0, 149.0), "only finite ranges");
+        assert_eq!(wide, v, "voxels and geometry unchanged");
+        let tf = Preset::Ramp.transfer_function();
+        let settings = RenderSettings { width: 16, height: 16, ..RenderSettings::default() };
+        let narrow = render(&v, &tf, &OrbitCamera::default(), &settings).unwrap();
+        let widened = render(&wide, &tf, &OrbitCamera::default(), &settings).unwrap();
+        assert_ne!(narrow.image.rgba, widened.image.rgba, "the transfer function spans the range given");
+    }
+
     fn spacing_must_be_positive_and_finite() {
         for bad in [[0.0, 1.0, 1.0], [1.0, -1.0, 1.0], [1.0, 1.0, f32::NAN], [f32::INFINITY, 1.0, 1.0]] {
             assert!(matches!(Volume::new([1, 1, 1], bad, VoxelData::U8(vec![0])), Err(VolumeError::BadSpacing(_))));
