@@ -18,8 +18,8 @@ use crate::hash::Hasher128;
 /// Voxels read around the visible box, for the reconstructions' and gradients' neighbours.
 const MARGIN: usize = 3;
 
-/// The level and box a render read.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The level and box a render read, and its hold on the box's bytes (kept while it renders).
+#[derive(Clone, Debug)]
 pub struct LevelChoice {
     pub level: usize,
     /// The level the view needed, when the brick budget made it coarser.
@@ -31,6 +31,7 @@ pub struct LevelChoice {
     /// Chunks this render read from the store, and took from the brick cache.
     pub bricks_read: u64,
     pub bricks_cached: u64,
+    pub lease: Option<Arc<crate::pyramid::BoxLease>>,
 }
 
 /// For a render of a multiscale entry: the entry of the box to render, the request in its frame
@@ -82,14 +83,20 @@ pub fn frame_entry(
                 return Ok(None);
             }
         }
-        // The box is held twice while it is read (assembled, then decoded): at most half the budget.
         let bytes = (0..3).fold(element, |acc, m| acc.saturating_mul(hi[m] - lo[m]));
-        if bytes.saturating_mul(2) > p.budget {
-            continue;
-        }
-        let mut choice =
-            LevelChoice { level, wanted, lo, hi, levels: p.levels.len(), bricks_read: 0, bricks_cached: 0 };
         let whole = lo == [0; 3] && hi == dims;
+        // The held level is in memory already; any other box is leased first (with the boxes of
+        // the renders in flight, half the budget at most), else a coarser level.
+        let lease = if whole && level == p.held {
+            None
+        } else {
+            match crate::pyramid::lease(p, bytes) {
+                Some(l) => Some(Arc::new(l)),
+                None => continue,
+            }
+        };
+        let mut choice =
+            LevelChoice { level, wanted, lo, hi, levels: p.levels.len(), bricks_read: 0, bricks_cached: 0, lease };
         let box_entry = if whole && level == p.held {
             entry.clone()
         } else {

@@ -115,6 +115,34 @@ pub struct Pyramid {
     cache: Mutex<BrickCache>,
     /// One read at a time (the cache's budget is not exceeded by reads racing).
     reading: Mutex<()>,
+    /// Bytes of the boxes renders in flight hold ([`BoxLease`]): with the cache, within the budget.
+    in_flight: Mutex<usize>,
+}
+
+/// A render's hold on the bytes of its box, given back when it is dropped.
+#[derive(Debug)]
+pub struct BoxLease {
+    pyramid: Arc<Pyramid>,
+    bytes: usize,
+}
+
+impl Drop for BoxLease {
+    fn drop(&mut self) {
+        if let Ok(mut n) = self.pyramid.in_flight.lock() {
+            *n = n.saturating_sub(self.bytes);
+        }
+    }
+}
+
+/// Takes `bytes` for a box of `pyramid`, when the boxes in flight and it stay within half the
+/// budget (the other half is the cache's and the read's); `None` otherwise: the render reads a
+/// coarser level, never more memory.
+#[must_use]
+pub fn lease(pyramid: &Arc<Pyramid>, bytes: usize) -> Option<BoxLease> {
+    let mut n = pyramid.in_flight.lock().ok()?;
+    let next = n.checked_add(bytes).filter(|&t| t.saturating_mul(2) <= pyramid.budget)?;
+    *n = next;
+    Some(BoxLease { pyramid: pyramid.clone(), bytes })
 }
 
 impl Pyramid {
@@ -144,6 +172,7 @@ impl Pyramid {
             range,
             cache: Mutex::new(BrickCache::new(budget)),
             reading: Mutex::new(()),
+            in_flight: Mutex::new(0),
         })
     }
 
@@ -155,9 +184,9 @@ impl Pyramid {
     }
 
     /// The voxels `lo..hi` of `level`, through the brick cache, and the chunks it read from the
-    /// store and took from the cache. `box_bytes` (the box's voxels, at most half the budget):
-    /// the cache first makes room for the box twice over (as assembled and as decoded), so the
-    /// cache and the read stay within the budget together.
+    /// store and took from the cache. `box_bytes`: the box's voxels, leased ([`lease`]); the cache
+    /// first makes room for the boxes in flight and this one's second copy while it is decoded,
+    /// so the cache, the boxes and the read stay within the budget together.
     pub fn read_box(
         &self,
         level: usize,
@@ -170,14 +199,15 @@ impl Pyramid {
         let limits = Limits::with_max_bytes(u64::try_from(self.budget).unwrap_or(u64::MAX));
         let mut cache = self.cache.lock().map_err(|_| anyhow::anyhow!("the brick cache failed before"))?;
         let (hits, misses) = (cache.hits, cache.misses);
-        cache.reserved = box_bytes.saturating_mul(2).min(self.budget);
+        let in_flight = self.in_flight.lock().map_or(self.budget, |n| *n);
+        cache.reserved = in_flight.saturating_add(box_bytes).min(self.budget);
         let keep = self.budget.saturating_sub(cache.reserved);
         cache.evict_to(keep);
         let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             self.image.read_box(store.as_mut(), level, lo, hi, &limits, Some(&mut *cache))
         }))
         .map_err(|_| anyhow::anyhow!("the Zarr reader failed on this box (a bug, reported above)"));
-        cache.reserved = 0;
+        cache.reserved = in_flight.min(self.budget);
         let loaded = loaded?;
         let loaded = loaded.map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok((loaded, cache.misses.saturating_sub(misses), cache.hits.saturating_sub(hits)))

@@ -311,3 +311,33 @@ async fn a_brick_budget_too_small_for_the_box_renders_coarser() {
     assert_eq!((r.header("x-level"), r.header("x-level-wanted")), ("1", "0"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Renders in flight hold their boxes' bytes: while others hold most of the budget, a render reads
+/// a coarser level instead of more memory; once they are done, the level its view needs again.
+#[tokio::test]
+async fn boxes_in_flight_share_the_brick_budget() {
+    let dir = temp_dir("leases");
+    std::fs::write(dir.join("ball.nrrd"), ball_nrrd([64, 48, 32])).unwrap();
+    let out = dir.join("ball.zarr");
+    assert!(convert(&dir.join("ball.nrrd"), &out, &["--chunk", "16"]).status.success());
+    let entry = voxcast_server::load::load_path_with_bricks(&out, 100_000, 1_000_000).unwrap();
+    let pyramid = entry.pyramid.clone().unwrap();
+    let state = AppState::with_default_volume(crate::common::config());
+    let id = state.volumes.insert(entry).unwrap().entry().id.clone();
+    let app = app(state);
+    let mut body: serde_json::Value = serde_json::from_str(&render_body(256, 1.0, [0.0; 3])).unwrap();
+    body["volume"] = serde_json::Value::String(id);
+    let level = |r: &crate::common::Reply| (r.header("x-level").to_owned(), r.header("x-level-wanted").to_owned());
+    // Others hold 400,000 of the 500,000 bytes boxes may take: level 0 (196,608) does not fit.
+    let held = voxcast_server::pyramid::lease(&pyramid, 400_000).unwrap();
+    assert!(voxcast_server::pyramid::lease(&pyramid, 200_000).is_none());
+    let r = post(&app, "/api/render", "application/json", body.to_string()).await;
+    assert_eq!(level(&r), ("1".to_owned(), "0".to_owned()));
+    drop(held);
+    let r = post(&app, "/api/render", "application/json", body.to_string()).await;
+    assert_eq!(level(&r), ("0".to_owned(), "0".to_owned()));
+    // The render's own lease was given back with its answer.
+    let all = voxcast_server::pyramid::lease(&pyramid, 500_000);
+    assert!(all.is_some(), "every lease given back");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
