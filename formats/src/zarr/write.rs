@@ -223,8 +223,8 @@ pub fn write_ome_zarr(
     Ok(written)
 }
 
-/// `data` as a gzip stream at level 1: on CT it compressed 10 % smaller than the pure-Rust
-/// Zstandard encoder's fastest level (the only one it implements) in a third of the time.
+/// `data` as a gzip stream at level 1 (the pure-Rust Zstandard encoder implements its fastest
+/// level only, which compressed CT less and more slowly in a one-off comparison).
 fn gzip(data: &[u8]) -> std::io::Result<Vec<u8>> {
     use std::io::Write as _;
     let mut e = flate2::write::GzEncoder::new(Vec::with_capacity(data.len() / 2), flate2::Compression::new(1));
